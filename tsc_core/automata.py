@@ -1,0 +1,317 @@
+"""Charts compiled to deterministic finite automata by Brzozowski derivatives.
+
+The alphabet is the set of valuations of the chart's node views: a *letter* is an integer
+whose bit ``j`` is the truth of view ``j`` at one sample. Over this alphabet every basic chart
+denotes a regular language of nonempty words (the intervals on which it holds):
+
+==================  ==========================================================
+node p [lo..hi]     ``p{lo,hi}``: lo..hi consecutive samples where p is true
+true                ``.+`` (any nonempty word)
+seq(C1, ..., Ck)    concatenation (every part nonempty, so segments are nonempty)
+choice / concurrent union / intersection
+not C               ``.+`` minus ``L(C)``
+==================  ==========================================================
+
+Terms are interned (one object per distinct term) and normalised by smart constructors
+(associativity of concatenation; associativity, commutativity and idempotence of union and
+intersection; double complement), which is what makes the set of derivatives finite. The DFA
+states are *tuples* of terms, so several languages (e.g. the parts of a premise-consequence
+chart) are tracked by one integer state. A transition table row is computed only for the
+letters that differ on the bits the state's terms actually read, then broadcast.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+
+EMPTY, EPS, ALL, DOT, LEAF, CAT, OR, AND, NOT = range(9)
+
+
+class Term:
+    """An interned regular-expression term. Identity is equality."""
+
+    __slots__ = ("kind", "args", "nullable", "mask", "_hash", "__weakref__")
+
+    def __init__(self, kind: int, args: tuple, nullable: bool, mask: int) -> None:
+        self.kind = kind
+        self.args = args
+        self.nullable = nullable
+        self.mask = mask  # bits of the letter this term reads
+        self._hash = hash((kind, args))
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __repr__(self) -> str:
+        return show(self)
+
+
+_TABLE: dict[tuple, Term] = {}
+
+
+def _mk(kind: int, args: tuple, nullable: bool, mask: int) -> Term:
+    key = (kind, args)
+    t = _TABLE.get(key)
+    if t is None:
+        t = Term(kind, args, nullable, mask)
+        _TABLE[key] = t
+    return t
+
+
+E_EMPTY = _mk(EMPTY, (), False, 0)
+E_EPS = _mk(EPS, (), True, 0)
+E_ALL = _mk(ALL, (), True, 0)  # any word, the empty one included
+E_DOT = _mk(DOT, (), False, 0)  # any single letter
+
+
+def leaf(bit: int, lo: int, hi: int | None) -> Term:
+    """``lo..hi`` consecutive letters with ``bit`` set (``hi=None``: unbounded)."""
+    if hi is not None and hi < lo:
+        return E_EMPTY
+    if hi == 0:
+        return E_EPS
+    return _mk(LEAF, (bit, lo, hi), lo == 0, 1 << bit)
+
+
+def cat(a: Term, b: Term) -> Term:
+    if a is E_EMPTY or b is E_EMPTY:
+        return E_EMPTY
+    if a is E_EPS:
+        return b
+    if b is E_EPS:
+        return a
+    if a.kind == CAT:
+        return cat(a.args[0], cat(a.args[1], b))
+    return _mk(CAT, (a, b), a.nullable and b.nullable, a.mask | b.mask)
+
+
+def alt(items: Iterable[Term]) -> Term:
+    s: set[Term] = set()
+    for t in items:
+        if t.kind == OR:
+            s.update(t.args[0])
+        elif t is E_ALL:
+            return E_ALL
+        elif t is not E_EMPTY:
+            s.add(t)
+    if not s:
+        return E_EMPTY
+    if len(s) == 1:
+        return next(iter(s))
+    fs = frozenset(s)
+    mask = 0
+    for t in fs:
+        mask |= t.mask
+    return _mk(OR, (fs,), any(t.nullable for t in fs), mask)
+
+
+def inter(items: Iterable[Term]) -> Term:
+    s: set[Term] = set()
+    for t in items:
+        if t.kind == AND:
+            s.update(t.args[0])
+        elif t is E_EMPTY:
+            return E_EMPTY
+        elif t is not E_ALL:
+            s.add(t)
+    if not s:
+        return E_ALL
+    if E_EPS in s:
+        return E_EPS if all(t.nullable for t in s) else E_EMPTY
+    if len(s) == 1:
+        return next(iter(s))
+    fs = frozenset(s)
+    mask = 0
+    for t in fs:
+        mask |= t.mask
+    return _mk(AND, (fs,), all(t.nullable for t in fs), mask)
+
+
+def compl(a: Term) -> Term:
+    """Complement with respect to all words (the empty word included)."""
+    if a.kind == NOT:
+        return a.args[0]
+    if a is E_EMPTY:
+        return E_ALL
+    if a is E_ALL:
+        return E_EMPTY
+    return _mk(NOT, (a,), not a.nullable, a.mask)
+
+
+PLUS = cat(E_DOT, E_ALL)  # any nonempty word
+
+
+def derive(t: Term, letter: int, memo: dict) -> Term:
+    """Brzozowski derivative of ``t`` by one letter."""
+    letter &= t.mask
+    key = (t, letter)
+    hit = memo.get(key)
+    if hit is not None:
+        return hit
+    k = t.kind
+    if k in (EMPTY, EPS):
+        r = E_EMPTY
+    elif k == ALL:
+        r = E_ALL
+    elif k == DOT:
+        r = E_EPS
+    elif k == LEAF:
+        bit, lo, hi = t.args
+        if letter >> bit & 1:
+            r = leaf(bit, max(lo - 1, 0), None if hi is None else hi - 1)
+        else:
+            r = E_EMPTY
+    elif k == CAT:
+        a, b = t.args
+        r = cat(derive(a, letter, memo), b)
+        if a.nullable:
+            r = alt((r, derive(b, letter, memo)))
+    elif k == OR:
+        r = alt(derive(x, letter, memo) for x in t.args[0])
+    elif k == AND:
+        r = inter(derive(x, letter, memo) for x in t.args[0])
+    else:
+        r = compl(derive(t.args[0], letter, memo))
+    memo[key] = r
+    return r
+
+
+def front_bits(t: Term) -> int:
+    """Bits of the leaves that the next letter can advance (the nodes 'in progress')."""
+    k = t.kind
+    if k == LEAF:
+        return t.mask
+    if k == CAT:
+        a, b = t.args
+        return front_bits(a) | (front_bits(b) if a.nullable else 0)
+    if k in (OR, AND):
+        out = 0
+        for x in t.args[0]:
+            out |= front_bits(x)
+        return out
+    if k == NOT:
+        return front_bits(t.args[0])
+    return 0
+
+
+def show(t: Term) -> str:
+    k = t.kind
+    if k == EMPTY:
+        return "∅"
+    if k == EPS:
+        return "ε"
+    if k == ALL:
+        return ".*"
+    if k == DOT:
+        return "."
+    if k == LEAF:
+        bit, lo, hi = t.args
+        return f"p{bit}{{{lo},{'' if hi is None else hi}}}"
+    if k == CAT:
+        return f"({show(t.args[0])} {show(t.args[1])})"
+    if k in (OR, AND):
+        sym = " | " if k == OR else " & "
+        return "(" + sym.join(sorted(show(x) for x in t.args[0])) + ")"
+    return f"!{show(t.args[0])}"
+
+
+class TooLargeError(ValueError):
+    """The automaton exceeds the configured size."""
+
+
+@dataclass(frozen=True, eq=False)
+class DFA:
+    """A complete DFA over ``2**n_bits`` letters tracking several languages at once.
+
+    ``table[s, letter]`` is the next state; ``accept[s, j]`` says whether the word read so far
+    is in language ``j``; ``front[s]`` is a bit mask of the leaves in progress. State 0 is the
+    initial state (nothing read).
+    """
+
+    table: np.ndarray  # (S, 2**n_bits) int32
+    accept: np.ndarray  # (S, m) bool
+    front: np.ndarray  # (S,) int64
+    n_bits: int
+    terms: tuple  # per state, the tuple of terms (for debugging)
+
+    @property
+    def n_states(self) -> int:
+        return self.table.shape[0]
+
+    def coreachable(self, target: np.ndarray) -> np.ndarray:
+        """States from which some (possibly empty) continuation reaches ``target``."""
+        co = target.copy()
+        while True:
+            nxt = co | co[self.table].any(axis=1)
+            if (nxt == co).all():
+                return co
+            co = nxt
+
+    def distance(self, target: np.ndarray) -> np.ndarray:
+        """Fewest further letters to reach ``target`` (``inf`` if unreachable)."""
+        dist = np.where(target, 0.0, np.inf)
+        while True:
+            nxt = np.minimum(dist, dist[self.table].min(axis=1) + 1.0)
+            if (nxt == dist).all():
+                return dist
+            dist = nxt
+
+
+def compile_dfa(terms: Sequence[Term], n_bits: int, max_states: int = 20000) -> DFA:
+    """Explore the derivatives of a tuple of terms breadth first into a DFA."""
+    if n_bits > 20:
+        raise TooLargeError(f"{n_bits} distinct views: at most 20 are supported by the table monitor")
+    n_letters = 1 << n_bits
+    letters = np.arange(n_letters, dtype=np.int64)
+    start = tuple(terms)
+    index: dict[tuple, int] = {start: 0}
+    order: list[tuple] = [start]
+    rows: list[np.ndarray] = []
+    memo: dict = {}
+    spread_cache: dict[int, tuple[list[int], np.ndarray]] = {}
+    i = 0
+    while i < len(order):
+        state = order[i]
+        mask = 0
+        for t in state:
+            mask |= t.mask
+        spread = spread_cache.get(mask)
+        if spread is None:
+            bits = [b for b in range(n_bits) if mask >> b & 1]
+            idx = np.zeros(n_letters, dtype=np.int64)
+            for j, b in enumerate(bits):
+                idx |= ((letters >> b) & 1) << j
+            spread = (bits, idx)
+            spread_cache[mask] = spread
+        bits, idx = spread
+        targets = np.empty(1 << len(bits), dtype=np.int32)
+        for a in range(1 << len(bits)):
+            letter = 0
+            for j, b in enumerate(bits):
+                if a >> j & 1:
+                    letter |= 1 << b
+            nxt = tuple(derive(t, letter, memo) for t in state)
+            k = index.get(nxt)
+            if k is None:
+                k = len(order)
+                if k >= max_states:
+                    raise TooLargeError(f"the automaton exceeds {max_states} states")
+                index[nxt] = k
+                order.append(nxt)
+            targets[a] = k
+        rows.append(targets[idx])
+        i += 1
+    table = np.stack(rows).astype(np.int32)
+    accept = np.array([[t.nullable for t in s] for s in order], dtype=bool).reshape(len(order), len(terms))
+    front = np.array([_front_of(s) for s in order], dtype=np.int64)
+    return DFA(table, accept, front, n_bits, tuple(order))
+
+
+def _front_of(state: tuple) -> int:
+    out = 0
+    for t in state:
+        out |= front_bits(t)
+    return out

@@ -1,0 +1,1 @@
+"""The ``tscbench`` command line (the top layer). Each subcommand imports its stack lazily."""
