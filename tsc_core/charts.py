@@ -23,8 +23,9 @@ stands for the time step that starts at it, so a one-sample segment lasts ``dt``
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Iterator, Union
+from typing import Union
 
 
 class ChartError(ValueError):
@@ -32,16 +33,16 @@ class ChartError(ValueError):
 
 
 class _Ops:
-    def __rshift__(self, other: "BasicChart") -> "Seq":
+    def __rshift__(self, other: BasicChart) -> Seq:
         return seq(self, other)
 
-    def __or__(self, other: "BasicChart") -> "Choice":
+    def __or__(self, other: BasicChart) -> Choice:
         return choice(self, other)
 
-    def __and__(self, other: "BasicChart") -> "Concurrent":
+    def __and__(self, other: BasicChart) -> Concurrent:
         return concurrent(self, other)
 
-    def __invert__(self) -> "Not":
+    def __invert__(self) -> Not:
         return Not(self)
 
 
@@ -72,22 +73,22 @@ class TrueChart(_Ops):
 
 @dataclass(frozen=True)
 class Seq(_Ops):
-    parts: tuple["BasicChart", ...]
+    parts: tuple[BasicChart, ...]
 
 
 @dataclass(frozen=True)
 class Choice(_Ops):
-    parts: tuple["BasicChart", ...]
+    parts: tuple[BasicChart, ...]
 
 
 @dataclass(frozen=True)
 class Concurrent(_Ops):
-    parts: tuple["BasicChart", ...]
+    parts: tuple[BasicChart, ...]
 
 
 @dataclass(frozen=True)
 class Not(_Ops):
-    part: "BasicChart"
+    part: BasicChart
 
 
 BasicChart = Union[Node, TrueChart, Seq, Choice, Concurrent, Not]

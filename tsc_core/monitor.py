@@ -31,8 +31,8 @@ margins and their negations) finds the largest such ``r``.
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Callable, Mapping
 
 import numpy as np
 
@@ -118,6 +118,10 @@ class CompiledChart:
     status: np.ndarray = field(init=False)  # (S,) Status codes
     target: np.ndarray = field(init=False)  # (S,) the progress target (basic: holds; PC: satisfied)
     distance: np.ndarray = field(init=False)  # (S,) fewest further samples to reach target
+    table_list: list = field(init=False, repr=False)  # the table as Python lists (scalar stepping)
+    atoms: tuple = field(init=False, repr=False)  # distinct atoms of all views
+    atom_offsets: np.ndarray | None = field(init=False, repr=False)  # DFA over atom letters
+    row_offsets: np.ndarray = field(init=False, repr=False)  # flattened table * n_letters
     _sub: dict = field(default_factory=dict, init=False, repr=False)
     _rob: A.DFA | None = field(default=None, init=False, repr=False)
     _rob_bits: list = field(default_factory=list, init=False, repr=False)
@@ -139,6 +143,28 @@ class CompiledChart:
             self.target = self.holds
         self.status = np.where(self.can_hold, status, Status.VIOLATED).astype(np.int8)
         self.distance = self.dfa.distance(self.target)
+        self.table_list = self.dfa.table.tolist()
+        self.row_offsets = (self.dfa.table.astype(np.int64) * self.dfa.table.shape[1]).ravel()
+        self.atoms, self.atom_offsets = self._atom_alphabet()
+
+    def _atom_alphabet(self, max_atoms: int = 10) -> tuple[tuple, np.ndarray | None]:
+        """The same DFA over *atom* valuations (each view is a boolean function of its atoms).
+
+        With few distinct atoms, a batch is checked by packing atom values directly, skipping the
+        per-sample and/or of the views: ``atom_offsets[s * 2**k + a]`` is the next state's row
+        offset for atom letter ``a``.
+        """
+        atoms: list = []
+        for v in self.views:
+            atoms.extend(a for a in v.atoms if a not in atoms)
+        if len(atoms) > max_atoms:
+            return tuple(atoms), None
+        patterns = np.arange(1 << len(atoms), dtype=np.int64)
+        cache = {a: (patterns >> k & 1).astype(bool) for k, a in enumerate(atoms)}
+        lut = pack_letters([v.values({}, None, cache) for v in self.views]).astype(np.int64)
+        lut = np.broadcast_to(lut, patterns.shape)
+        table = self.dfa.table[:, lut].astype(np.int64)
+        return tuple(atoms), (table * len(patterns)).ravel()
 
     # -- letters -------------------------------------------------------------------------------
 
@@ -155,8 +181,9 @@ class CompiledChart:
 
     def letters(self, signals: Mapping[str, np.ndarray]) -> np.ndarray:
         """The letter (view valuation bits) of every sample, same shape as the signals."""
-        values, _ = self.view_values(signals)
-        return pack_letters(values)
+        ev = Evaluator(self.board, signals)
+        cache: dict = {}
+        return pack_letters([v.values(signals, ev, cache) for v in self.views])
 
     # -- sub-automata (witnesses, switching points) --------------------------------------------
 
@@ -222,13 +249,25 @@ def compile_chart(
 
 
 def pack_letters(values: list[np.ndarray]) -> np.ndarray:
-    """Pack per-view boolean arrays into integer letters (bit j = values[j])."""
-    out = None
+    """Pack per-view boolean arrays into integer letters (bit j = values[j]).
+
+    The dtype is the smallest unsigned type that holds the bits (uint8 up to 8 views).
+    """
+    dtype = np.uint8 if len(values) <= 8 else (np.uint16 if len(values) <= 16 else np.uint32)
+    if not values:
+        return np.zeros((), dtype=dtype)
+    shape = np.broadcast_shapes(*(np.shape(v) for v in values))
+    out = np.zeros(shape, dtype=dtype)
+    tmp = np.empty(shape, dtype=np.uint8)
     for j, v in enumerate(values):
-        b = np.asarray(v, dtype=np.int64) << j
-        out = b if out is None else out | b
-    if out is None:
-        return np.zeros((), dtype=np.int64)
+        bits = np.asarray(v, dtype=bool).view(np.uint8)  # 0/1 bytes, no copy
+        if j == 0:
+            out |= bits
+        elif j < 8:
+            np.left_shift(bits, j, out=tmp)
+            out |= tmp
+        else:
+            out |= bits.astype(dtype) << j
     return out
 
 
@@ -320,12 +359,54 @@ def run_states(table: list[list[int]], letters: list[int], start: int = 0) -> li
 
 
 def verdicts_batch(compiled: CompiledChart, letters: np.ndarray) -> np.ndarray:
-    """Final DFA state per trace for letters of shape (B, n): one lookup per sample."""
-    table = compiled.dfa.table
-    state = np.zeros(letters.shape[0], dtype=np.int32)
-    for i in range(letters.shape[1]):
-        state = table[state, letters[:, i]]
-    return state
+    """Final DFA state per trace for letters of shape (B, n): one table lookup per sample.
+
+    Steps all traces at once along time on the flattened table, in place.
+    """
+    n_letters = compiled.dfa.table.shape[1]
+    if letters.shape[0] <= 4:  # a few traces: scalar stepping on Python lists is faster
+        table = compiled.table_list
+        return np.array([run_states(table, row.tolist())[-1] for row in letters], dtype=np.int32)
+    flat = compiled.row_offsets  # table[s, a] * n_letters, flattened: state kept as its row offset
+    by_time = np.ascontiguousarray(letters.T, dtype=np.int64)
+    offset = np.zeros(letters.shape[0], dtype=np.int64)
+    index = np.empty(letters.shape[0], dtype=np.int64)
+    for i in range(by_time.shape[0]):
+        np.add(offset, by_time[i], out=index)
+        np.take(flat, index, out=offset)
+    return (offset // n_letters).astype(np.int32)
+
+
+def final_states(compiled: CompiledChart, signals: Mapping[str, np.ndarray], chunk: int = 256) -> np.ndarray:
+    """Final DFA state per trace for signals of shape (B, n), evaluated in time chunks.
+
+    Views, letters and DFA steps run on ``chunk`` samples at a time, so the working set stays
+    in cache; the result equals ``verdicts_batch(compiled, compiled.letters(signals))``.
+    """
+    arrays = {k: np.asarray(v) for k, v in signals.items()}
+    shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
+    if len(shape) != 2:
+        raise ValueError(f"signals must have shape (batch, samples), got {shape}")
+    batch, n = shape
+    arrays = {k: np.broadcast_to(a, shape) for k, a in arrays.items()}
+    use_atoms = compiled.atom_offsets is not None
+    n_letters = (1 << len(compiled.atoms)) if use_atoms else compiled.dfa.table.shape[1]
+    flat = compiled.atom_offsets if use_atoms else compiled.row_offsets
+    offset = np.zeros(batch, dtype=np.int64)
+    index = np.empty(batch, dtype=np.int64)
+    for start in range(0, n, chunk):
+        part = {k: a[:, start : start + chunk] for k, a in arrays.items()}
+        width = min(chunk, n - start)
+        if use_atoms:
+            ev = Evaluator(compiled.board, part)
+            packed = pack_letters([ev.atom_value(a) for a in compiled.atoms])
+        else:
+            packed = compiled.letters(part)
+        packed = np.broadcast_to(packed, (batch, width))
+        for i in range(packed.shape[1]):  # strided columns stay in cache within a chunk
+            np.add(offset, packed[:, i], out=index)
+            np.take(flat, index, out=offset)
+    return (offset // n_letters).astype(np.int32)
 
 
 def verdict_of_state(compiled: CompiledChart, state: int) -> str:
@@ -505,8 +586,7 @@ def check_trace(
     values = [np.broadcast_to(np.asarray(v, dtype=bool), (n,)) for v in values]
     margins = [np.broadcast_to(np.asarray(m, dtype=float), (n,)) for m in margins]
     letters = pack_letters(values).tolist() if values else [0] * n
-    table = compiled.dfa.table.tolist()
-    states = run_states(table, letters)
+    states = run_states(compiled.table_list, letters)
     tt = end_times(times, dt if dt is not None else compiled.dt)
     status = compiled.status[np.asarray(states)]
     final = states[-1]

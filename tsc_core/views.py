@@ -28,8 +28,8 @@ boolean is false and the margin 0).
 from __future__ import annotations
 
 import ast
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Callable, Mapping
 
 import numpy as np
 
@@ -71,14 +71,14 @@ class Attr:
 
 @dataclass(frozen=True)
 class Neg:
-    arg: "NumExpr"
+    arg: NumExpr
 
 
 @dataclass(frozen=True)
 class BinOp:
     op: str  # + - * /
-    left: "NumExpr"
-    right: "NumExpr"
+    left: NumExpr
+    right: NumExpr
 
 
 @dataclass(frozen=True)
@@ -126,7 +126,7 @@ class Or:
 
 @dataclass(frozen=True)
 class Not:
-    arg: "BoolExpr"
+    arg: BoolExpr
 
 
 BoolExpr = Compare | Geo | BoolConst | And | Or | Not
@@ -244,7 +244,7 @@ class _Parser:
         raise ViewError(f"{type(node).__name__} is not allowed in a view", _col(node))
 
 
-def parse_view(text: str, board: BulletinBoard) -> "View":
+def parse_view(text: str, board: BulletinBoard) -> View:
     """Parse and validate a view against a bulletin board; raises :class:`ViewError`."""
     if not isinstance(text, str) or not text.strip():
         raise ViewError("a view must be a non-empty string")
@@ -319,8 +319,8 @@ class Evaluator:
     def __init__(self, board: BulletinBoard, signals: Signals) -> None:
         self.board = board
         self.signals = signals
-        self._shape = None
         self._corners: dict[str, np.ndarray] = {}
+        self._numbers: dict = {}  # shared numeric sub-expressions (e.g. other.x - ego.x)
 
     def attr(self, owner: str, attr: str) -> np.ndarray | float:
         key = f"{owner}.{attr}"
@@ -349,15 +349,24 @@ class Evaluator:
         if isinstance(expr, Neg):
             return -self.number(expr.arg)
         if isinstance(expr, BinOp):
-            a, b = self.number(expr.left), self.number(expr.right)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                if expr.op == "+":
-                    return a + b
-                if expr.op == "-":
-                    return a - b
-                if expr.op == "*":
-                    return a * b
-                return np.divide(a, b)
+            hit = self._numbers.get(expr)
+            if hit is None:
+                hit = self._numbers[expr] = self._binop(expr)
+            return hit
+        return self._func(expr)
+
+    def _binop(self, expr: BinOp) -> np.ndarray | float:
+        a, b = self.number(expr.left), self.number(expr.right)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if expr.op == "+":
+                return a + b
+            if expr.op == "-":
+                return a - b
+            if expr.op == "*":
+                return a * b
+            return np.divide(a, b)
+
+    def _func(self, expr: Func) -> np.ndarray | float:
         if expr.name == "abs":
             return np.abs(self.number(expr.args[0]))
         if expr.name in ("min", "max"):
@@ -371,6 +380,20 @@ class Evaluator:
         ca = self.corners(a.owner)
         cb = self.board.regions[b.owner].vertices if b.is_region else self.corners(b.owner)
         return geometry.polygon_distance(ca, cb)
+
+    def atom_value(self, atom: Atom, out: np.ndarray | None = None) -> np.ndarray:
+        """Boolean value of one atom (no margin: the cheap path for monitors)."""
+        if isinstance(atom, Compare):
+            left, right = self.number(atom.left), self.number(atom.right)
+            with np.errstate(invalid="ignore"):
+                if out is None:
+                    return _CMP_FUNCS[atom.op](left, right)
+                return _CMP_FUNCS[atom.op](left, right, out=out)
+        value = self.atom(atom)[0]
+        if out is not None:
+            out[...] = value
+            return out
+        return value
 
     def atom(self, atom: Atom) -> tuple[np.ndarray, np.ndarray]:
         """Boolean value and signed margin of one atom."""
@@ -421,6 +444,12 @@ class View:
                     out.update((atom.target, f) for f in FOOTPRINT_ATTRIBUTES)
         return out
 
+    def values(self, signals: Signals, evaluator: Evaluator | None = None, atom_cache: dict | None = None) -> np.ndarray:
+        """Boolean value of the view per sample, without margins."""
+        ev = evaluator if evaluator is not None or atom_cache else Evaluator(self.board, signals)
+        cache = {} if atom_cache is None else atom_cache
+        return _eval_value(self.expr, ev, cache)
+
     def evaluate(
         self, signals: Signals, evaluator: Evaluator | None = None, atom_cache: dict | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -428,6 +457,28 @@ class View:
         ev = evaluator or Evaluator(self.board, signals)
         cache = {} if atom_cache is None else atom_cache
         return _eval_bool(self.expr, ev, cache)
+
+
+_CMP_FUNCS = {"<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater_equal}
+
+
+def _eval_value(expr: BoolExpr, ev: Evaluator, cache: dict) -> np.ndarray:
+    if isinstance(expr, (Compare, Geo)):
+        hit = cache.get(expr)
+        if hit is None:
+            hit = ev.atom_value(expr)
+            cache[expr] = hit
+        return hit
+    if isinstance(expr, BoolConst):
+        return np.bool_(expr.value)
+    if isinstance(expr, Not):
+        return np.logical_not(_eval_value(expr.arg, ev, cache))
+    parts = [_eval_value(a, ev, cache) for a in expr.args]
+    combine: Callable = np.logical_and if isinstance(expr, And) else np.logical_or
+    v = parts[0]
+    for pv in parts[1:]:
+        v = combine(v, pv)
+    return v
 
 
 def _eval_bool(expr: BoolExpr, ev: Evaluator, cache: dict) -> tuple[np.ndarray, np.ndarray]:

@@ -28,9 +28,9 @@ Regions must be convex: geometric predicates are exact for convex regions.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Mapping
 
 import numpy as np
 import shapely
@@ -100,7 +100,7 @@ class Region:
         return {"x_min": x0, "x_max": x1, "y_min": y0, "y_max": y1}[attr]
 
     @staticmethod
-    def from_spec(name: str, spec: Mapping[str, object]) -> "Region":
+    def from_spec(name: str, spec: Mapping[str, object]) -> Region:
         """Build a region from its chart-file mapping; raises :class:`RegionError`."""
         if not isinstance(spec, Mapping):
             raise RegionError("a region must be a mapping such as {y_min: -4.0, y_max: 0.0}")
@@ -154,7 +154,7 @@ class BulletinBoard:
     regions: Mapping[str, Region]
 
     @staticmethod
-    def from_specs(entities: Mapping[str, str], regions: Mapping[str, Mapping[str, object]]) -> "BulletinBoard":
+    def from_specs(entities: Mapping[str, str], regions: Mapping[str, Mapping[str, object]]) -> BulletinBoard:
         ents = {}
         for name, tname in entities.items():
             if tname not in ENTITY_TYPES:

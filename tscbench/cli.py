@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 EXIT_OK, EXIT_VIOLATED, EXIT_USAGE, EXIT_FAULT = 0, 1, 2, 3
 
