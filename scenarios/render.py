@@ -349,14 +349,14 @@ def save_animation(frames: Sequence[np.ndarray], path: str | os.PathLike[str], f
     shape = np.shape(frames[0])
     if len(shape) != 3 or shape[2] != 3:
         raise ValueError(f"frames must be (H, W, 3) arrays, got shape {shape}")
-    stack = np.empty((len(frames),) + tuple(shape), dtype=np.uint8)
-    for i, frame in enumerate(frames):
+    checked = []
+    for i, frame in enumerate(frames):  # validate without copying: a long episode is hundreds of MB
         arr = np.asarray(frame)
         if arr.shape != shape:
             raise ValueError(f"frame {i} has shape {arr.shape}, expected {shape}")
         if arr.dtype != np.uint8:
             raise ValueError(f"frame {i} has dtype {arr.dtype}, expected uint8")
-        stack[i] = arr
+        checked.append(arr)
 
     if suffix == ".mp4":
         import importlib.util
@@ -371,10 +371,10 @@ def save_animation(frames: Sequence[np.ndarray], path: str | os.PathLike[str], f
     os.close(fd)
     try:
         if suffix == ".gif":
-            iio.mimwrite(tmp, list(stack), format="GIF", duration=1000.0 / fps, loop=0)
+            iio.mimwrite(tmp, checked, format="GIF", duration=1000.0 / fps, loop=0)
         else:
             with iio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, macro_block_size=1) as writer:
-                for frame in stack:
+                for frame in checked:
                     writer.append_data(frame)
         os.replace(tmp, path)
     except BaseException:

@@ -108,3 +108,13 @@ def test_import_is_light():
     code = "import sys, scenarios.render; print('matplotlib' in sys.modules, 'torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
+
+
+def test_mp4_without_ffmpeg_says_what_to_install(tmp_path):
+    import importlib.util
+
+    if importlib.util.find_spec("imageio_ffmpeg") is not None:
+        pytest.skip("imageio-ffmpeg is installed")
+    with pytest.raises(RuntimeError, match="imageio-ffmpeg"):
+        save_animation([np.zeros((16, 16, 3), np.uint8)], tmp_path / "x.mp4")
+    assert not list(tmp_path.iterdir())

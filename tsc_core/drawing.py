@@ -35,9 +35,9 @@ Elements carry semantic classes so tests can count structure without looking at 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 from xml.sax.saxutils import escape, quoteattr
 
 from shapely.geometry import LineString, box
@@ -175,6 +175,7 @@ def _fmt_num(expr) -> str:
     if isinstance(expr, V.Neg):
         return f"-{_fmt_num(expr.arg)}"
     if isinstance(expr, V.BinOp):
+
         def side(e, right: bool) -> str:
             s = _fmt_num(e)
             weaker = isinstance(e, V.BinOp) and (e.op in "+-" and (expr.op in "*/" or (right and expr.op == "-")))
@@ -293,7 +294,7 @@ def analyse_view(view: V.View) -> ViewLayout:
             (ent, attr), coef = next(iter(ents.items()))
             if attr == "y" and all(a in ("y_min", "y_max") for _, a in regs):
                 const = k0 + sum(coef_r * reg_vals[k] for k, coef_r in regs.items())
-                y_bounds.setdefault(ent, _Interval()).add(coef > 0, -const / coef, strict, c)
+                y_bounds.setdefault(ent, _Interval()).add(coef > 0, -const / coef + 0.0, strict, c)
                 continue
             if attr == "x" and not regs:
                 # coef * e.x + k0 > 0
@@ -507,9 +508,21 @@ class _Svg:
 
 @dataclass
 class _Block:
+    """A laid-out part: size, the height of its horizontal axis (where seq arrows meet it) and a
+    draw function ``draw(svg, x, y, h)``; ``h >= self.h`` lets node frames stretch to align."""
+
     w: float
     h: float
-    draw: Callable[[_Svg, float, float], None]
+    draw: Callable[[_Svg, float, float, float], None]
+    axis: float | None = None
+    stretch: bool = False  # a node or true frame: may grow to align with its seq neighbours
+
+    def __post_init__(self) -> None:
+        if self.axis is None:
+            self.axis = self.h / 2
+
+    def place(self, svg: _Svg, x: float, y: float, h: float | None = None) -> None:
+        self.draw(svg, x, y, self.h if h is None else max(h, self.h))
 
 
 class _Drawer:
@@ -573,22 +586,26 @@ class _Drawer:
         if len(parts) == 1:
             return parts[0]
         w = sum(p.w for p in parts) + gap * (len(parts) - 1)
-        h = max(p.h for p in parts)
+        axis = max(p.axis for p in parts)
+        below = max(p.h - p.axis for p in parts)
+        frames = [p.h - p.axis for p in parts if p.stretch]
+        frame_below = max(frames) if frames else 0.0
+        h = axis + below
 
-        def draw(svg: _Svg, x: float, y: float) -> None:
+        def draw(svg: _Svg, x: float, y: float, _h: float) -> None:
             cx = x
             for i, p in enumerate(parts):
-                p.draw(svg, cx, y + (h - p.h) / 2)
+                p.place(svg, cx, y + axis - p.axis, p.axis + frame_below if p.stretch else None)
                 cx += p.w
                 if i < len(parts) - 1:
-                    my = y + h / 2
+                    my = y + axis
                     svg.open("g", cls="tsc-arrow seq")
                     svg.line(cx + 4, my, cx + gap - 5, my, stroke="#333", stroke_width=1.6)
                     svg.arrow_head(cx + gap - 3, my, 1, size=8, fill="#333")
                     svg.close("g")
                     cx += gap
 
-        return _Block(w, h, draw)
+        return _Block(w, h, draw, axis)
 
     def stack_block(self, parts: list[_Block], kind: str) -> _Block:
         pad, gap = 8.0, 14.0
@@ -597,25 +614,40 @@ class _Drawer:
         w = inner_w + 2 * pad + bar
         h = sum(p.h for p in parts) + gap * (len(parts) - 1) + 2 * pad + 12
 
-        def draw(svg: _Svg, x: float, y: float) -> None:
+        def draw(svg: _Svg, x: float, y: float, _h: float) -> None:
             svg.open("g", cls=f"tsc-{kind}")
             svg.rect(x, y, w, h, fill="none", stroke="#555", stroke_width=1.2, rx=6)
             svg.text(x + bar + 6, y + 11, kind, size=9, fill="#666", font_style="italic")
             if kind == "choice":
                 svg.rect(x, y, bar, h, fill="#e8e8e8", stroke="#555", stroke_width=1.2, rx=6)
                 svg.el(
-                    "text", "or", x=x + bar / 2 + 4, y=y + h / 2, font_size=12, font_weight="bold",
-                    text_anchor="middle", fill="#333", transform=f"rotate(-90 {x + bar / 2 + 4:.1f} {y + h / 2:.1f})",
+                    "text",
+                    "or",
+                    x=x + bar / 2 + 4,
+                    y=y + h / 2,
+                    font_size=12,
+                    font_weight="bold",
+                    text_anchor="middle",
+                    fill="#333",
+                    transform=f"rotate(-90 {x + bar / 2 + 4:.1f} {y + h / 2:.1f})",
                 )
             cy = y + pad + 12
             for i, p in enumerate(parts):
-                p.draw(svg, x + bar + pad + (inner_w - p.w) / 2, cy)
+                p.place(svg, x + bar + pad + (inner_w - p.w) / 2, cy)
                 cy += p.h
                 if i < len(parts) - 1:
                     sy = cy + gap / 2
                     if kind == "concurrent":
-                        svg.line(x + bar + 3, sy, x + w - 3, sy, cls="tsc-concurrent-sep", stroke="#555",
-                                 stroke_width=1.2, stroke_dasharray="6,4")
+                        svg.line(
+                            x + bar + 3,
+                            sy,
+                            x + w - 3,
+                            sy,
+                            cls="tsc-concurrent-sep",
+                            stroke="#555",
+                            stroke_width=1.2,
+                            stroke_dasharray="6,4",
+                        )
                     else:
                         svg.open("g", cls="tsc-or")
                         svg.line(x + bar + 3, sy, x + w - 3, sy, stroke="#555", stroke_width=1.2)
@@ -631,30 +663,40 @@ class _Drawer:
         panel, pad = 24.0, 8.0
         w, h = part.w + panel + 2 * pad, part.h + 2 * pad
 
-        def draw(svg: _Svg, x: float, y: float) -> None:
+        def draw(svg: _Svg, x: float, y: float, _h: float) -> None:
             svg.open("g", cls="tsc-not")
             svg.rect(x, y, w, h, fill="none", stroke="#555", stroke_width=1.2, rx=6)
             svg.rect(x, y, panel, h, fill="#e8e8e8", stroke="#555", stroke_width=1.2, rx=6)
             cx, cy = x + panel / 2 + 4, y + h / 2
-            svg.el("text", "not", x=cx, y=cy, font_size=12, font_weight="bold", text_anchor="middle", fill="#333",
-                   transform=f"rotate(-90 {cx:.1f} {cy:.1f})")
-            part.draw(svg, x + panel + pad, y + pad)
+            svg.el(
+                "text",
+                "not",
+                x=cx,
+                y=cy,
+                font_size=12,
+                font_weight="bold",
+                text_anchor="middle",
+                fill="#333",
+                transform=f"rotate(-90 {cx:.1f} {cy:.1f})",
+            )
+            part.place(svg, x + panel + pad, y + pad)
             svg.close("g")
 
-        return _Block(w, h, draw)
+        return _Block(w, h, draw, pad + part.axis)
 
     def true_block(self) -> _Block:
-        w, h = 70.0, self.road_h + 44
+        w, h = 70.0, 22.0 + self.road_h + 18
+        axis = 22.0 + self.road_h / 2
 
-        def draw(svg: _Svg, x: float, y: float) -> None:
+        def draw(svg: _Svg, x: float, y: float, hh: float) -> None:
             svg.open("g", cls="tsc-true")
-            svg.rect(x, y, w, h, fill="#fff", stroke="#222", stroke_width=1.6)
-            svg.hatch(x, y, w, h, step=8, stroke="#bbb", stroke_width=1)
-            svg.rect(x + w / 2 - 14, y + h / 2 - 10, 28, 18, fill="#fff", stroke="none")
-            svg.text(x + w / 2, y + h / 2 + 4, "true", size=11, anchor="middle", font_style="italic")
+            svg.rect(x, y, w, hh, fill="#fff", stroke="#222", stroke_width=1.6)
+            svg.hatch(x, y, w, hh, step=8, stroke="#bbb", stroke_width=1)
+            svg.rect(x + w / 2 - 14, y + axis - 10, 28, 18, fill="#fff", stroke="none")
+            svg.text(x + w / 2, y + axis + 4, "true", size=11, anchor="middle", font_style="italic")
             svg.close("g")
 
-        return _Block(w, h, draw)
+        return _Block(w, h, draw, axis, stretch=True)
 
     def pc_block(self, c: PremiseConsequence) -> _Block:
         hist, fut, cons = self.block(c.history), self.block(c.future), self.block(c.consequence)
@@ -666,25 +708,39 @@ class _Drawer:
         gap = 56.0
         w, h = pw + gap + cw, max(ph, ch)
 
-        def draw(svg: _Svg, x: float, y: float) -> None:
+        def draw(svg: _Svg, x: float, y: float, _h: float) -> None:
             py = y + (h - ph) / 2
             svg.open("g", cls="tsc-premise")
             svg.rect(x, py, pw, ph, fill="#fafafa", stroke="#333", stroke_width=1.5, stroke_dasharray="8,4", rx=10)
             svg.text(x + 10, py + 14, "premise", size=11, font_weight="bold")
-            inner = max(hist.h, fut.h)
             iy = py + title + 12 + pad
-            svg.text(x + pad + hist.w / 2, iy - 4, "history", size=9, anchor="middle", fill="#666",
-                     font_style="italic")
-            svg.text(x + pad + hist.w + mid + fut.w / 2, iy - 4, "future", size=9, anchor="middle", fill="#666",
-                     font_style="italic")
+            ax_in = max(hist.axis, fut.axis)
+            svg.text(x + pad + hist.w / 2, iy - 4, "history", size=9, anchor="middle", fill="#666", font_style="italic")
+            svg.text(
+                x + pad + hist.w + mid + fut.w / 2,
+                iy - 4,
+                "future",
+                size=9,
+                anchor="middle",
+                fill="#666",
+                font_style="italic",
+            )
             svg.open("g", cls="tsc-history")
-            hist.draw(svg, x + pad, iy + (inner - hist.h) / 2)
+            hist.place(svg, x + pad, iy + ax_in - hist.axis)
             svg.close("g")
             dx = x + pad + hist.w + mid / 2
-            svg.line(dx, py + title + 4, dx, py + ph - 4, cls="tsc-premise-sep", stroke="#777", stroke_width=1.2,
-                     stroke_dasharray="4,3")
+            svg.line(
+                dx,
+                py + title + 4,
+                dx,
+                py + ph - 4,
+                cls="tsc-premise-sep",
+                stroke="#777",
+                stroke_width=1.2,
+                stroke_dasharray="4,3",
+            )
             svg.open("g", cls="tsc-future")
-            fut.draw(svg, x + pad + hist.w + mid, iy + (inner - fut.h) / 2)
+            fut.place(svg, x + pad + hist.w + mid, iy + ax_in - fut.axis)
             svg.close("g")
             svg.close("g")
             # implication
@@ -698,7 +754,7 @@ class _Drawer:
             svg.open("g", cls="tsc-consequence")
             svg.rect(cx, cy, cw, ch, fill="#fff", stroke="#222", stroke_width=1.8, rx=10)
             svg.text(cx + 10, cy + 14, "consequence", size=11, font_weight="bold")
-            cons.draw(svg, cx + pad, cy + title + pad)
+            cons.place(svg, cx + pad, cy + title + pad)
             svg.close("g")
 
         return _Block(w, h, draw)
@@ -717,7 +773,9 @@ class _Drawer:
             lat = [lay.lateral.get(e) for e in ents]
             split = len(ents) > 1 and _any_overlap(lat, (self.y0, self.y1))
             if ents:
-                widths.append(sum(ent_w[e] for e in ents) + 6 * (len(ents) - 1) if split else max(ent_w[e] for e in ents))
+                widths.append(
+                    sum(ent_w[e] for e in ents) + 6 * (len(ents) - 1) if split else max(ent_w[e] for e in ents)
+                )
             else:
                 widths.append(4.0)
             gaps.append(0.0 if i == 0 else 12.0)
@@ -758,12 +816,26 @@ class _Drawer:
         h = head + self.road_h + 8 + text_h + pad
         hi = n.name in self.highlight
 
-        def draw(svg: _Svg, x: float, y: float) -> None:
+        def draw(svg: _Svg, x: float, y: float, hh: float) -> None:
             svg.open("g", cls="tsc-node" + (" highlight" if hi else ""), data_node=n.name)
-            svg.rect(x, y, w, h, fill="#fff5f5" if hi else "#fff", stroke=HIGHLIGHT if hi else "#222",
-                     stroke_width=3.2 if hi else 1.6)
-            svg.text(x + 7, y + 16, n.name, size=13, font_weight="bold", cls="tsc-node-name",
-                     fill=HIGHLIGHT if hi else "#222")
+            svg.rect(
+                x,
+                y,
+                w,
+                hh,
+                fill="#fff5f5" if hi else "#fff",
+                stroke=HIGHLIGHT if hi else "#222",
+                stroke_width=3.2 if hi else 1.6,
+            )
+            svg.text(
+                x + 7,
+                y + 16,
+                n.name,
+                size=13,
+                font_weight="bold",
+                cls="tsc-node-name",
+                fill=HIGHLIGHT if hi else "#222",
+            )
             if dur:
                 svg.text(x + w - 7, y + 15, dur, size=10, anchor="end", cls="tsc-duration", fill="#444")
             rx = x + (w - road_len) / 2
@@ -772,8 +844,15 @@ class _Drawer:
             self.draw_view(svg, lay, rx, ry, road_len, xs, widths, index)
             ty = ry + self.road_h + 8
             if lines:
-                svg.open("text", cls="tsc-atoms", x=float(x + pad), y=float(ty + 10), font_size=9.5,
-                         font_family=MONO, fill="#7a2e00")
+                svg.open(
+                    "text",
+                    cls="tsc-atoms",
+                    x=float(x + pad),
+                    y=float(ty + 10),
+                    font_size=9.5,
+                    font_family=MONO,
+                    fill="#7a2e00",
+                )
                 for k, t in enumerate(lines):
                     svg.el("tspan", t, x=float(x + pad), dy="0" if k == 0 else "13", cls="tsc-atom")
                 svg.close("text")
@@ -783,7 +862,7 @@ class _Drawer:
                 ty += 12
             svg.close("g")
 
-        return _Block(w, h, draw)
+        return _Block(w, h, draw, head + self.road_h / 2, stretch=True)
 
     def draw_road(self, svg: _Svg, x: float, y: float, length: float) -> None:
         svg.open("g", cls="tsc-road")
@@ -793,8 +872,15 @@ class _Drawer:
         edges = sorted({r.attribute("y_min") for r in self.lanes} | {r.attribute("y_max") for r in self.lanes})
         for yy in edges:
             if self.y0 < yy < self.y1:
-                svg.line(x, y + self.sy(yy), x + length, y + self.sy(yy), stroke="#fff", stroke_width=1.6,
-                         stroke_dasharray="9,7")
+                svg.line(
+                    x,
+                    y + self.sy(yy),
+                    x + length,
+                    y + self.sy(yy),
+                    stroke="#fff",
+                    stroke_width=1.6,
+                    stroke_dasharray="9,7",
+                )
         svg.close("g")
 
     def draw_view(self, svg: _Svg, lay: ViewLayout, rx, ry, road_len, xs, widths, index) -> None:
@@ -815,15 +901,29 @@ class _Drawer:
             svg.rect(x0, top, x1 - x0, bot - top, fill="#fde3bf", stroke=AREA, stroke_width=1.4)
             svg.hatch(x0, top, x1 - x0, bot - top, step=6, stroke=AREA, stroke_width=0.9)
             lab = _area_label(reg, k0)
-            svg.rect((x0 + x1) / 2 - _tw(lab, 9) / 2 - 2, (top + bot) / 2 - 7, _tw(lab, 9) + 4, 12, fill="#fff",
-                     opacity="0.85")
+            svg.rect(
+                (x0 + x1) / 2 - _tw(lab, 9) / 2 - 2,
+                (top + bot) / 2 - 7,
+                _tw(lab, 9) + 4,
+                12,
+                fill="#fff",
+                opacity="0.85",
+            )
             svg.text((x0 + x1) / 2, (top + bot) / 2 + 3, lab, size=9, anchor="middle", fill="#8a4b00")
             svg.close("g")
         for key, lm in lay.landmarks.items():
             if lm.region is None:
                 lx = lm_x(key)
-                svg.line(lx, ry - 3, lx, ry + self.road_h + 3, cls="tsc-landmark", stroke="#8a4b00",
-                         stroke_width=1.2, stroke_dasharray="3,2")
+                svg.line(
+                    lx,
+                    ry - 3,
+                    lx,
+                    ry + self.road_h + 3,
+                    cls="tsc-landmark",
+                    stroke="#8a4b00",
+                    stroke_width=1.2,
+                    stroke_dasharray="3,2",
+                )
                 svg.text(lx + 2, ry - 1, key, size=8, fill="#8a4b00")
 
         # somewhere boxes and vehicles
@@ -845,12 +945,24 @@ class _Drawer:
                     b0, b1 = (c0 + c1) / 2 - ew / 2, (c0 + c1) / 2 + ew / 2
                 boxes[e] = (b0, b1, *self._lat_px(lay.lateral.get(e), ry))
         n_free = len(lay.long_free)
-        for k, e in enumerate(lay.long_free):
+        for e in lay.long_free:
             b0, b1 = rx + 4, rx + road_len - 4
             boxes[e] = (b0, b1, *self._lat_px(lay.lateral.get(e), ry))
         for e, (b0, b1, t, b) in boxes.items():
-            svg.rect(b0, t, b1 - b0, b - t, cls="tsc-somewhere", data_entity=e, fill=SOMEWHERE, fill_opacity="0.07",
-                     stroke=SOMEWHERE, stroke_width=1.5, stroke_dasharray="5,3", rx=3)
+            svg.rect(
+                b0,
+                t,
+                b1 - b0,
+                b - t,
+                cls="tsc-somewhere",
+                data_entity=e,
+                fill=SOMEWHERE,
+                fill_opacity="0.07",
+                stroke=SOMEWHERE,
+                stroke_width=1.5,
+                stroke_dasharray="5,3",
+                rx=3,
+            )
         for e, (b0, b1, t, b) in boxes.items():
             if e in lay.long_free:
                 k = lay.long_free.index(e)
@@ -877,8 +989,11 @@ class _Drawer:
             svg.arrow_head(xb - 1, yy, 1, size=7, fill="#111")
             svg.line(xa + 1, yy - 5, xa + 1, yy + 5, stroke="#111", stroke_width=1)
             svg.line(xb - 1, yy - 5, xb - 1, yy + 5, stroke="#111", stroke_width=1)
-            svg.text((xa + xb) / 2, yy - 5, rel.text, size=10, anchor="middle", cls="tsc-annotation",
-                     font_weight="bold", stroke="#fff", stroke_width="3", paint_order="stroke")
+            tw = _tw(rel.text, 10)
+            svg.rect((xa + xb) / 2 - tw / 2 - 2, yy - 16, tw + 4, 12, fill="#fff", opacity="0.9", rx=2)
+            svg.text(
+                (xa + xb) / 2, yy - 6, rel.text, size=10, anchor="middle", cls="tsc-annotation", font_weight="bold"
+            )
             svg.close("g")
 
     def _lat_px(self, rng: tuple[float, float] | None, ry: float) -> tuple[float, float]:
@@ -921,7 +1036,7 @@ class _Drawer:
         w = 16 + 44 + 8 + tw + 10
         h = 30 + row_h * len(rows) + 8
 
-        def draw(svg: _Svg, x: float, y: float) -> None:
+        def draw(svg: _Svg, x: float, y: float, _h: float) -> None:
             svg.open("g", cls="tsc-board")
             svg.rect(x, y, w, h, fill="#fbfbf4", stroke="#222", stroke_width=1.6)
             svg.line(x, y + 24, x + w, y + 24, stroke="#222", stroke_width=0.8)
@@ -1002,33 +1117,46 @@ def draw_chart(chart_file: ChartFile, highlight: set[str] | None = None, title: 
     margin, gap = 16.0, 28.0
     head = 44.0
     caption = label(chart_file.chart)
+    if isinstance(chart_file.chart, (Seq, Choice, Concurrent)) and len(chart_file.chart.parts) > 1:
+        caption = caption[1:-1]  # label() wraps a multi-part top level in parentheses
     w = margin * 2 + board.w + gap + chart.w
     w = max(w, margin * 2 + _tw(caption, 10.5), margin * 2 + _tw(title or chart_file.name, 15))
     body_h = max(board.h, chart.h)
     h = margin + head + body_h + margin
     svg = _Svg()
     svg.open(
-        "svg", xmlns="http://www.w3.org/2000/svg", width=f"{w:.0f}", height=f"{h:.0f}",
-        viewBox=f"0 0 {w:.0f} {h:.0f}", font_family=FONT, cls="tsc-chart", data_chart=chart_file.name,
+        "svg",
+        xmlns="http://www.w3.org/2000/svg",
+        width=f"{w:.0f}",
+        height=f"{h:.0f}",
+        viewBox=f"0 0 {w:.0f} {h:.0f}",
+        font_family=FONT,
+        cls="tsc-chart",
+        data_chart=chart_file.name,
     )
     svg.el("title", title or f"TSC {chart_file.name}")
     svg.rect(0, 0, w, h, fill="#ffffff")
     svg.text(margin, margin + 14, title or chart_file.name, size=15, font_weight="bold", cls="tsc-title")
     svg.text(margin, margin + 32, caption, size=10.5, fill="#555", font_family=MONO, cls="tsc-caption")
     top = margin + head
-    board.draw(svg, margin, top)
-    chart.draw(svg, margin + board.w + gap, top + (body_h - chart.h) / 2 if chart.h < board.h else top)
+    board.place(svg, margin, top)
+    chart.place(svg, margin + board.w + gap, top)
     svg.close("svg")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + "\n".join(svg.parts) + "\n"
 
 
-def save_drawing(chart_file: ChartFile, path: str | Path, highlight: set[str] | None = None) -> Path:
-    """Write the drawing to ``path``: ``.svg``, or ``.png`` (needs the ``cairosvg`` package)."""
+def save_drawing(
+    chart_file: ChartFile, path: str | Path, highlight: set[str] | None = None, title: str | None = None
+) -> Path:
+    """Write the drawing to ``path``: ``.svg``, or ``.png`` (needs the ``cairosvg`` package).
+
+    Raises ValueError for another suffix, RuntimeError when PNG is asked for without cairosvg.
+    """
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix not in (".svg", ".png"):
         raise ValueError(f"cannot draw to {p.name!r}: use a .svg or .png file name")
-    svg = draw_chart(chart_file, highlight)
+    svg = draw_chart(chart_file, highlight, title)
     if suffix == ".svg":
         p.write_text(svg, encoding="utf-8")
         return p

@@ -438,6 +438,7 @@ def robustness(compiled: CompiledChart, margins: list[np.ndarray]) -> float | np
         cand = np.tile(np.array([-np.inf, np.inf]), (B, 1))
     cand = np.sort(cand, axis=1)
     pols = np.array([pol for _, pol in bits])[None, :, None] if bits else None
+    table_list = table.tolist()
     raw = np.stack([marg[:, v, :] for v, _ in bits], axis=1) if bits else None
 
     def holds_at(r: np.ndarray) -> np.ndarray:
@@ -447,6 +448,9 @@ def robustness(compiled: CompiledChart, margins: list[np.ndarray]) -> float | np
             rr = r[:, None, None]
             truth = np.where(pols > 0, raw >= rr, raw > -rr)
             letters = (truth.astype(np.int64) << np.arange(len(bits))[None, :, None]).sum(axis=1)
+        if B <= 4:  # scalar stepping on Python lists is faster for a few traces
+            final = [run_states(table_list, row)[-1] for row in letters.tolist()]
+            return accept[np.asarray(final, dtype=np.int64)]
         state = np.zeros(B, dtype=np.int32)
         for i in range(n):
             state = table[state, letters[:, i]]

@@ -1,0 +1,108 @@
+"""Trained policies for inference: checkpoints (weights + JSON metadata) and a cheap forward pass.
+
+A checkpoint is a folder with
+
+- ``policy.pt``: the actor's ``state_dict`` (an MLP ``obs -> (loc, scale)``), loaded with
+  ``torch.load(weights_only=True)``;
+- ``meta.json``: scenario id, role, observation names, action bounds, network shape, training
+  config and seed, evaluation results and wall time (see :class:`CheckpointMeta`).
+
+Inference is deterministic: the action is ``low + (tanh(loc) + 1) / 2 * (high - low)``, the mode
+of the TanhNormal the actor was trained with (TorchRL's ``ExplorationType.DETERMINISTIC``).
+:class:`NumpyPolicy` evaluates the same network in numpy: one call costs microseconds instead
+of the ~0.5 ms of a torch module call, which is what the bench and the scripted rollouts use.
+Loading needs torch only (not torchrl).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+META_VERSION = 1
+
+
+class CheckpointError(ValueError):
+    pass
+
+
+@dataclass
+class CheckpointMeta:
+    scenario: str
+    role: str
+    observation_names: list[str]
+    action_low: list[float]
+    action_high: list[float]
+    hidden: list[int]
+    activation: str = "relu"
+    config: dict[str, Any] = field(default_factory=dict)
+    evaluation: dict[str, Any] = field(default_factory=dict)
+    training: dict[str, Any] = field(default_factory=dict)
+    version: int = META_VERSION
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), indent=2, sort_keys=False) + "\n"
+
+
+def read_meta(path: str | Path) -> CheckpointMeta:
+    p = Path(path) / "meta.json"
+    try:
+        data = json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise CheckpointError(f"{p}: cannot read checkpoint metadata: {exc}") from None
+    try:
+        return CheckpointMeta(**data)
+    except TypeError as exc:
+        raise CheckpointError(f"{p}: malformed checkpoint metadata: {exc}") from None
+
+
+def load_state_dict(path: str | Path) -> dict[str, np.ndarray]:
+    """The actor weights as numpy arrays (``torch.load(weights_only=True)``)."""
+    import torch
+
+    p = Path(path) / "policy.pt"
+    try:
+        sd = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any unreadable file is a checkpoint error
+        raise CheckpointError(f"{p}: cannot load weights: {exc}") from None
+    return {k: v.detach().cpu().numpy().astype(np.float64) for k, v in sd.items()}
+
+
+class NumpyPolicy:
+    """Deterministic actor forward pass in numpy; ``act(obs) -> action`` for one or a batch."""
+
+    def __init__(self, meta: CheckpointMeta, weights: dict[str, np.ndarray]) -> None:
+        self.meta = meta
+        keys = sorted({k.rsplit(".", 1)[0] for k in weights if k.endswith(".weight")}, key=_layer_order)
+        self.layers = [(weights[f"{k}.weight"].T.copy(), weights[f"{k}.bias"].copy()) for k in keys]
+        self.low = np.asarray(meta.action_low, dtype=np.float64)
+        self.high = np.asarray(meta.action_high, dtype=np.float64)
+        n_obs = len(meta.observation_names)
+        if self.layers[0][0].shape[0] != n_obs:
+            raise CheckpointError(
+                f"checkpoint for {meta.role}: network takes {self.layers[0][0].shape[0]} inputs,"
+                f" metadata lists {n_obs} observations"
+            )
+
+    @classmethod
+    def load(cls, path: str | Path) -> NumpyPolicy:
+        return cls(read_meta(path), load_state_dict(path))
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        h = np.asarray(obs, dtype=np.float64)
+        for i, (w, b) in enumerate(self.layers):
+            h = h @ w + b
+            if i < len(self.layers) - 1:
+                h = np.maximum(h, 0.0)
+        loc = h[..., : len(self.low)]
+        return self.low + (np.tanh(loc) + 1.0) * 0.5 * (self.high - self.low)
+
+    __call__ = act
+
+
+def _layer_order(key: str) -> tuple:
+    return tuple(int(p) if p.isdigit() else p for p in key.split("."))

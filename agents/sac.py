@@ -1,0 +1,250 @@
+"""Soft Actor-Critic with TorchRL, one learner per trained role.
+
+Reads top to bottom: config, networks, one learner (loss, optimizers, target update), the loop
+(collect with ``torchrl.collectors.Collector`` from a batched native env, extend a replay buffer
+on ``LazyTensorStorage``, update, evaluate with the monitor every ``eval_every`` steps, log).
+
+Keys: each trained role ``r`` has its own ``(r, "observation")``, ``(r, "action")`` and
+``(r, "reward")`` in the env's tensordicts; ``done``/``terminated`` are shared. Several roles
+train at once, each with its own SAC learner sampling the same replay buffer.
+
+Sizing for a 2-core CPU (a 256x2 SAC update at batch 256 runs ~60/s here): the defaults use
+two 128-unit layers, batch 256, 16 parallel envs, action repeat 5 (the paper's reward period),
+and one update per 4 collected decisions, so 200,000 simulation steps cost 10,000 updates.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.data.replay_buffers.samplers import RandomSampler
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """Training configuration. Step counts are simulation steps of ``dt`` (the paper's unit)."""
+
+    total_steps: int = 200_000  #: simulation steps over all parallel envs [steps of dt]
+    num_envs: int = 16  #: parallel worlds in the batched env
+    decisions_per_batch: int = 16  #: collector frames per env per collection
+    hidden: tuple[int, ...] = (128, 128)  #: MLP widths of actor and critics
+    batch_size: int = 256  #: replay samples per update
+    updates_per_batch: int = 64  #: gradient updates after each collection (UTD 0.25)
+    buffer_size: int = 200_000  #: replay capacity [decisions]
+    init_random_steps: int = 10_000  #: uniform-random actions first [simulation steps]
+    lr: float = 3e-4
+    gamma: float = 0.98  #: discount per decision (action repeat of 5 => 0.1 s)
+    tau: float = 0.005  #: soft target update rate
+    alpha_init: float = 0.2
+    eval_every: int = 20_000  #: evaluate every this many simulation steps
+    eval_episodes: int = 50  #: deterministic evaluation episodes on held-out seeds
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("total_steps", "num_envs", "decisions_per_batch", "batch_size", "buffer_size", "eval_episodes"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"SACConfig.{name} must be positive")
+        if not 0 < self.gamma < 1 or not 0 < self.tau <= 1:
+            raise ValueError("SACConfig: gamma must be in (0, 1) and tau in (0, 1]")
+
+
+def make_actor(role: str, n_obs: int, low: torch.Tensor, high: torch.Tensor, hidden: tuple[int, ...]):
+    """Actor MLP ``obs -> (loc, scale)`` under a TanhNormal scaled to the action bounds."""
+    net = MLP(in_features=n_obs, out_features=2 * len(low), num_cells=list(hidden), activation_class=nn.ReLU)
+    module = TensorDictModule(
+        nn.Sequential(net, NormalParamExtractor()), in_keys=[(role, "observation")], out_keys=[(role, "loc"), (role, "scale")]
+    )
+    actor = ProbabilisticActor(
+        module,
+        in_keys=[(role, "loc"), (role, "scale")],
+        out_keys=[(role, "action")],
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": low, "high": high},
+        return_log_prob=False,
+    )
+    return actor, net
+
+
+def make_qvalue(role: str, n_obs: int, n_act: int, hidden: tuple[int, ...]) -> ValueOperator:
+    net = MLP(in_features=n_obs + n_act, out_features=1, num_cells=list(hidden), activation_class=nn.ReLU)
+    return ValueOperator(net, in_keys=[(role, "observation"), (role, "action")], out_keys=[(role, "state_action_value")])
+
+
+@dataclass
+class Learner:
+    """SAC for one role: loss, optimizers, soft target updates."""
+
+    role: str
+    actor: ProbabilisticActor
+    actor_net: nn.Module
+    loss: SACLoss
+    optim: torch.optim.Optimizer
+    target: SoftUpdate
+
+    @staticmethod
+    def build(role: str, n_obs: int, low: np.ndarray, high: np.ndarray, cfg: SACConfig, action_spec) -> Learner:
+        lo, hi = torch.as_tensor(low, dtype=torch.float32), torch.as_tensor(high, dtype=torch.float32)
+        actor, net = make_actor(role, n_obs, lo, hi, cfg.hidden)
+        qvalue = make_qvalue(role, n_obs, len(low), cfg.hidden)
+        # initialise lazy shapes with one forward pass
+        td = TensorDict({(role, "observation"): torch.zeros(1, n_obs)}, batch_size=[1])
+        actor(td)
+        qvalue(td)
+        loss = SACLoss(actor, qvalue, num_qvalue_nets=2, action_spec=action_spec, alpha_init=cfg.alpha_init)
+        loss.set_keys(
+            action=(role, "action"),
+            state_action_value=(role, "state_action_value"),
+            reward=(role, "reward"),
+            done="done",
+            terminated="terminated",
+        )
+        loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
+        optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
+        return Learner(role, actor, net, loss, optim, SoftUpdate(loss, tau=cfg.tau))
+
+    def update(self, batch: TensorDict) -> dict[str, float]:
+        out = self.loss(batch)
+        total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
+        self.optim.zero_grad(set_to_none=True)
+        total.backward()
+        self.optim.step()
+        self.target.step()
+        return {k: float(out[k]) for k in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha")}
+
+
+@dataclass
+class TrainResult:
+    log: list[dict] = field(default_factory=list)
+    evaluations: list[dict] = field(default_factory=list)
+    wall_s: float = 0.0
+    env_steps: int = 0
+    updates: int = 0
+
+
+def train(
+    make_env: Callable[[int, int], EnvBase],
+    roles: dict[str, tuple[int, np.ndarray, np.ndarray]],
+    steps_per_decision: int,
+    cfg: SACConfig,
+    evaluate: Callable[[dict[str, nn.Module], int], dict] | None = None,
+    progress: Callable[[int, dict], None] | None = None,
+    log_path: Path | None = None,
+) -> tuple[dict[str, Learner], TrainResult]:
+    """Train one SAC learner per role on ``make_env(num_envs, seed)``.
+
+    ``roles``: role -> (number of observations, action low, action high). ``evaluate`` gets the
+    actor MLPs and the step count and returns metrics (monitor verdict rates).
+    """
+    torch.manual_seed(cfg.seed)
+    np.random.seed(cfg.seed)
+    torch.set_num_threads(1)
+    env = make_env(cfg.num_envs, cfg.seed)
+    learners = {
+        r: Learner.build(r, n_obs, lo, hi, cfg, env.full_action_spec_unbatched[r, "action"])
+        for r, (n_obs, lo, hi) in roles.items()
+    }
+    policy = TensorDictSequential(*[lr.actor for lr in learners.values()])
+    frames_per_batch = cfg.num_envs * cfg.decisions_per_batch
+    total_frames = max(frames_per_batch, cfg.total_steps // steps_per_decision)
+    total_frames -= total_frames % frames_per_batch
+    collector = Collector(
+        env,
+        policy,
+        frames_per_batch=frames_per_batch,
+        total_frames=total_frames,
+        init_random_frames=cfg.init_random_steps // steps_per_decision,
+        auto_register_policy_transforms=False,
+    )
+    collector.set_seed(cfg.seed)
+    buffer = ReplayBuffer(
+        storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler(), batch_size=cfg.batch_size
+    )
+    result = TrainResult()
+    t0 = time.perf_counter()
+    next_eval = cfg.eval_every
+    writer = None
+    fh = None
+    if log_path is not None:
+        fh = open(log_path, "w", newline="")
+    try:
+        for batch in collector:
+            flat = batch.reshape(-1)
+            buffer.extend(flat)
+            frames = flat.numel()
+            result.env_steps += frames * steps_per_decision
+            row: dict = {"env_steps": result.env_steps, "wall_s": round(time.perf_counter() - t0, 3)}
+            for r in learners:
+                row[f"{r}/reward"] = float(flat["next", r, "reward"].mean())
+            if result.env_steps >= cfg.init_random_steps and len(buffer) >= cfg.batch_size:
+                stats: dict[str, list[float]] = {}
+                for _ in range(cfg.updates_per_batch):
+                    sample = buffer.sample()
+                    for r, lr in learners.items():
+                        for k, v in lr.update(sample).items():
+                            stats.setdefault(f"{r}/{k}", []).append(v)
+                    result.updates += 1
+                row.update({k: float(np.mean(v)) for k, v in stats.items()})
+            row["updates"] = result.updates
+            if evaluate is not None and (result.env_steps >= next_eval or result.env_steps >= cfg.total_steps):
+                next_eval += cfg.eval_every
+                metrics = evaluate({r: lr.actor_net for r, lr in learners.items()}, result.env_steps)
+                metrics = {"env_steps": result.env_steps, "wall_s": row["wall_s"], **metrics}
+                result.evaluations.append(metrics)
+                row.update({f"eval/{k}": v for k, v in metrics.items() if isinstance(v, (int, float))})
+            result.log.append(row)
+            if fh is not None:
+                if writer is None:
+                    keys = sorted({k for r_ in result.log for k in r_}, key=_col_order)
+                    writer = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
+                    writer.writeheader()
+                writer.writerow(row)
+                fh.flush()
+            if progress is not None:
+                progress(frames * steps_per_decision, row)
+    finally:
+        collector.shutdown()
+        if fh is not None:
+            fh.close()
+    result.wall_s = time.perf_counter() - t0
+    return learners, result
+
+
+def _col_order(k: str) -> tuple:
+    return (0 if k == "env_steps" else 1 if k == "wall_s" else 2 if not k.startswith("eval/") else 3, k)
+
+
+@torch.no_grad()
+def deterministic_action(actor: ProbabilisticActor, td: TensorDict) -> TensorDict:
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        return actor(td)
+
+
+def to_config_dict(cfg: SACConfig) -> dict:
+    d = asdict(cfg)
+    d["hidden"] = list(cfg.hidden)
+    return d
+
+
+def steps_to_reach(evaluations: list[dict], key: str, level: float) -> int | None:
+    """The first evaluation's step count at which ``key`` reached ``level`` (None if never)."""
+    for e in evaluations:
+        v = e.get(key)
+        if v is not None and not (isinstance(v, float) and math.isnan(v)) and v >= level:
+            return int(e["env_steps"])
+    return None
