@@ -38,6 +38,7 @@ class CheckpointMeta:
     action_low: list[float]
     action_high: list[float]
     hidden: list[int]
+    obs_scale: list[float] = field(default_factory=list)
     activation: str = "relu"
     config: dict[str, Any] = field(default_factory=dict)
     evaluation: dict[str, Any] = field(default_factory=dict)
@@ -72,6 +73,25 @@ def load_state_dict(path: str | Path) -> dict[str, np.ndarray]:
     return {k: v.detach().cpu().numpy().astype(np.float64) for k, v in sd.items()}
 
 
+def save_checkpoint(path: str | Path, state_dict: dict, meta: CheckpointMeta) -> None:
+    """Write ``policy.pt`` and ``meta.json`` (each atomically)."""
+    import os
+    import tempfile
+
+    import torch
+
+    out = Path(path)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, writer in (("policy.pt", lambda f: torch.save(state_dict, f)), ("meta.json", None)):
+        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.")
+        with os.fdopen(fd, "wb") as fh:
+            if writer is None:
+                fh.write(meta.to_json().encode())
+            else:
+                writer(fh)
+        os.replace(tmp, out / name)
+
+
 class NumpyPolicy:
     """Deterministic actor forward pass in numpy; ``act(obs) -> action`` for one or a batch."""
 
@@ -80,6 +100,8 @@ class NumpyPolicy:
         keys = sorted({k.rsplit(".", 1)[0] for k in weights if k.endswith(".weight")}, key=_layer_order)
         self.layers = [(weights[f"{k}.weight"].T.copy(), weights[f"{k}.bias"].copy()) for k in keys]
         self.low = np.asarray(meta.action_low, dtype=np.float64)
+        n = len(meta.observation_names)
+        self.inv_scale = 1.0 / np.asarray(meta.obs_scale or [1.0] * n, dtype=np.float64)
         self.high = np.asarray(meta.action_high, dtype=np.float64)
         n_obs = len(meta.observation_names)
         if self.layers[0][0].shape[0] != n_obs:
@@ -93,7 +115,8 @@ class NumpyPolicy:
         return cls(read_meta(path), load_state_dict(path))
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        h = np.asarray(obs, dtype=np.float64)
+        """Deterministic action(s) for raw (unscaled) observation(s) ``(..., n_obs)``."""
+        h = np.asarray(obs, dtype=np.float64) * self.inv_scale
         for i, (w, b) in enumerate(self.layers):
             h = h @ w + b
             if i < len(self.layers) - 1:

@@ -125,7 +125,7 @@ class Learner:
         total.backward()
         self.optim.step()
         self.target.step()
-        return {k: float(out[k]) for k in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha")}
+        return {k: float(out[k].detach()) for k in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha")}
 
 
 @dataclass

@@ -1,0 +1,63 @@
+"""scenarios: batched multi-vehicle simulations of TSC scenarios, as PettingZoo / Gymnasium envs.
+
+>>> import scenarios
+>>> env = scenarios.make("overtaking_v0", other_speed=10.0)          # a PettingZoo ParallelEnv
+>>> obs, infos = env.reset(seed=0)
+>>> core = scenarios.make_batched("zipper_v0", 1024, drivers={"b": "late"})  # for training
+
+Scenario ids carry a version (bumped when dynamics, charts or rewards change): see
+:data:`REGISTRY`. Each scenario module's docstring is its documentation page
+(:mod:`scenarios.overtaking`, :mod:`scenarios.zipper`); the shared machinery is
+:mod:`scenarios.base`, scripted drivers :mod:`scenarios.drivers`, the controller protocol
+:mod:`scenarios.controllers`, the Gymnasium view :mod:`scenarios.gym_env`. No torch here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from .base import Params, ParamsError, Scenario, ScenarioCore, TscParallelEnv
+from .overtaking import OvertakingScenario
+from .zipper import ZipperScenario
+
+__all__ = ["REGISTRY", "Params", "ParamsError", "Scenario", "ScenarioCore", "TscParallelEnv", "get", "make",
+           "make_batched"]
+
+#: Scenario id -> Scenario class.
+REGISTRY: dict[str, type[Scenario]] = {
+    OvertakingScenario.id: OvertakingScenario,
+    ZipperScenario.id: ZipperScenario,
+}
+
+
+def get(scenario_id: str) -> type[Scenario]:
+    """The Scenario class of an id; a helpful KeyError for unknown ids."""
+    try:
+        return REGISTRY[scenario_id]
+    except KeyError:
+        raise KeyError(f"unknown scenario {scenario_id!r} (known: {', '.join(sorted(REGISTRY))})") from None
+
+
+def make(
+    scenario_id: str,
+    render_mode: str | None = None,
+    controllers: Mapping[str, Any] | None = None,
+    info_layout: str = "nested",
+    **params: Any,
+) -> TscParallelEnv:
+    """A PettingZoo ParallelEnv; ``controllers`` maps roles to drivers/Controllers (they leave ``agents``).
+
+    ``info_layout="flat"`` for TorchRL (``infos[agent]["tsc/<key>"]`` instead of ``infos[agent]["tsc"][key]``).
+    """
+    return TscParallelEnv(
+        get(scenario_id), render_mode=render_mode, controllers=controllers, info_layout=info_layout, **params
+    )
+
+
+def make_batched(
+    scenario_id: str, batch_size: int, drivers: Mapping[str, Any] | None = None, **params: Any
+) -> ScenarioCore:
+    """The batched core (``batch_size`` worlds); ``drivers`` maps roles to scripted drivers."""
+    cls = get(scenario_id)
+    return ScenarioCore(cls, batch_size, cls.params_cls.from_kwargs(**params), drivers=drivers)

@@ -37,6 +37,7 @@ from tsc_core.charts import (
 )
 from tsc_core.monitor import (
     OnlineMonitor,
+    final_states,
     Status,
     check_trace,
     compile_chart,
@@ -55,9 +56,9 @@ DTS = [0.5, 1.0, 0.3]
 
 
 @st.composite
-def nodes(draw, names):
+def nodes(draw, names, bounds=(False, False, True)):
     name = draw(st.sampled_from(names))
-    if not draw(st.sampled_from([False, False, True])):  # mostly no bounds
+    if not draw(st.sampled_from(bounds)):  # by default mostly no bounds
         return anode(name)
     lo = draw(st.none() | st.sampled_from(DURATIONS))
     hi = draw(st.none() | st.sampled_from([d for d in DURATIONS if lo is None or d >= lo]))
@@ -65,7 +66,7 @@ def nodes(draw, names):
 
 
 @st.composite
-def basic_charts(draw, names, max_leaves=8, max_depth=4):
+def basic_charts(draw, names, max_leaves=8, max_depth=4, bounds=(False, False, True)):
     """A random basic chart: nesting up to ``max_depth`` combinators, at most ``max_leaves`` leaves."""
     budget = [max_leaves]
 
@@ -76,7 +77,7 @@ def basic_charts(draw, names, max_leaves=8, max_depth=4):
         kind = draw(st.sampled_from(kinds))
         if kind in ("node", "true") or budget[0] <= 1 and kind != "not":
             budget[0] -= 1
-            return draw(nodes(names)) if kind != "true" else TRUE
+            return draw(nodes(names, bounds)) if kind != "true" else TRUE
         if kind == "not":
             return Not(tree(depth + 1))
         k = draw(st.sampled_from([1, 2, 2, 2, 3, 3]))
@@ -86,20 +87,20 @@ def basic_charts(draw, names, max_leaves=8, max_depth=4):
                 break
             parts.append(tree(depth + 1))
         if not parts:
-            parts.append(draw(nodes(names)))
+            parts.append(draw(nodes(names, bounds)))
         return {"seq": Seq, "choice": Choice, "concurrent": Concurrent}[kind](tuple(parts))
 
     return tree(0)
 
 
 @st.composite
-def charts(draw, max_names=4, max_leaves=8):
+def charts(draw, max_names=4, max_leaves=8, bounds=(False, False, True)):
     k = draw(st.sampled_from(range(1, max_names + 1)))
     names = NAMES[:k]
     if draw(st.sampled_from([False, False, True])):
-        small = basic_charts(names, 4, 3)
+        small = basic_charts(names, 4, 3, bounds)
         return PremiseConsequence(draw(small), draw(small), draw(small))
-    return draw(basic_charts(names, max_leaves))
+    return draw(basic_charts(names, max_leaves, 4, bounds))
 
 
 POS = st.sampled_from([0.25, 0.5, 1.0, 2.0, 3.0]) | st.floats(1e-3, 10.0)
@@ -119,10 +120,10 @@ def traces(draw, chart, max_n=12):
 
 
 @st.composite
-def cases(draw, max_names=4, max_leaves=8, max_n=12):
-    chart = draw(charts(max_names, max_leaves))
+def cases(draw, max_names=4, max_leaves=8, max_n=12, bounds=(False, False, True), dts=DTS):
+    chart = draw(charts(max_names, max_leaves, bounds))
     n, margins = draw(traces(chart, max_n))
-    dt = draw(st.sampled_from(DTS))
+    dt = draw(st.sampled_from(dts))
     return chart, n, margins, dt
 
 
@@ -235,10 +236,17 @@ def test_offline_against_reference(case):
         assert both[0] == rob
         assert both[1] == ref.robustness(chart, flipped, n, dt)
 
-    # verdicts_batch + verdict_of_state
+    # letters from signals, verdicts_batch (scalar and flattened paths) + verdict_of_state, final_states
     letters = np.asarray([letters_of(c, truth, n)], dtype=np.int64)
+    if c.node_names:
+        assert (np.asarray(c.letters(signals_of(margins))) == letters[0]).all()
     state = verdicts_batch(c, letters)
     assert verdict_of_state(c, int(state[0])) == want
+    many = np.repeat(letters, 6, axis=0)
+    assert (verdicts_batch(c, many) == state[0]).all()
+    if c.node_names:
+        sig = {k: np.repeat(np.asarray(v)[None], 6, axis=0) for k, v in signals_of(margins).items()}
+        assert (final_states(c, sig, chunk=3) == state[0]).all()
 
     segs = [(s["node"], s["start_index"], s["end_index"]) for s in res.segments]
     for s in res.segments:
@@ -273,6 +281,32 @@ def test_offline_against_reference(case):
         assert res.cause is not None
     else:
         assert res.first_violation is None and res.cause is None
+
+
+@settings(max_examples=150, **SETTINGS)
+@given(cases(max_names=2, max_leaves=5, bounds=(True, True, False), dts=[0.25, 0.5]))
+def test_durations_against_reference(case):
+    """Duration-heavy charts: overlapping, adjacent and separated count ranges of one node."""
+    chart, n, margins, dt = case
+    truth = truth_of(margins)
+    c = compiled_for(chart, dt)
+    letters = letters_of(c, truth, n)
+    mon = OnlineMonitor(c, 1)
+    for i, a in enumerate(letters):
+        mon.step_letters(np.array([a], dtype=np.int64))
+        assert bool(mon.holds[0]) == ref_holds_prefix(chart, truth, i + 1, dt)
+    res = check_trace(c, signals_of(margins), np.arange(n) * dt)
+    assert res.verdict == ref.verdict(chart, truth, n, dt)
+    assert res.robustness == ref.robustness(chart, margins, n, dt)
+
+
+def test_separated_count_ranges():
+    """choice(p0 for 0.5..1 s, p0 for 2..3 s) at dt = 0.5: 1-2 or 4-6 samples, never 3."""
+    chart = Choice((anode("p0", 0.5, 1.0), anode("p0", 2.0, 3.0)))
+    c = compiled_for(chart, 0.5)
+    for n in range(1, 9):
+        res = check_trace(c, signals_of({"p0": [1.0] * n}), np.arange(n) * 0.5)
+        assert res.verdict == ("satisfied" if n in (1, 2, 4, 5, 6) else "violated"), n
 
 
 # ---------------------------------------------------------------------------------------------
@@ -323,7 +357,7 @@ def batch_cases(draw):
     chart = draw(charts())
     dt = draw(st.sampled_from(DTS))
     n = draw(st.integers(1, 10))
-    B = draw(st.integers(2, 5))
+    B = draw(st.sampled_from([2, 3, 4, 5, 7]))
     k = len({nd.name for nd in iter_nodes(chart)})
     letters = draw(st.lists(st.lists(st.integers(0, (1 << k) - 1), min_size=n, max_size=n), min_size=B, max_size=B))
     reset_at = draw(st.none() | st.integers(0, n - 1))
@@ -367,9 +401,18 @@ def test_batched_equals_single(case):
         if reset_at is None or reset_at <= n // 2:
             for k, v in end.items():
                 assert (getattr(batch, k) == v).all(), k
-    # verdicts_batch equals the final online states when nothing was reset
+    # verdicts_batch and final_states (atom-letter and view-letter paths, in time chunks) equal
+    # the final online states when nothing was reset
     if reset_at is None:
-        assert (verdicts_batch(c, letters) == np.array([s.state[0] for s in singles])).all()
+        finals = np.array([s.state[0] for s in singles])
+        assert (verdicts_batch(c, letters) == finals).all()
+        assert (verdicts_batch(c, letters[:3]) == finals[:3]).all()
+        if c.node_names:
+            sig = {f"e{name[1:]}.v": np.where(letters >> j & 1, 1.0, 0.0) for j, name in enumerate(c.node_names)}
+            for chunk in (1, 4, 256):
+                assert (final_states(c, sig, chunk=chunk) == finals).all()
+            c.atom_offsets = None  # force the view-letter path
+            assert (final_states(c, sig, chunk=3) == finals).all()
 
 
 # ---------------------------------------------------------------------------------------------

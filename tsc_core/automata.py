@@ -23,6 +23,7 @@ letters that differ on the bits the state's terms actually read, then broadcast.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,6 +89,44 @@ def cat(a: Term, b: Term) -> Term:
     return _mk(CAT, (a, b), a.nullable and b.nullable, a.mask | b.mask)
 
 
+def _merge_counts(s: set[Term]) -> set[Term] | None:
+    """Union of ``p{a,b}·X`` and ``p{c,d}·X`` (same bit, same rest X) with overlapping or adjacent
+    count ranges is ``p{min,max}·X``. Without this rule, duration bounds make the derivatives
+    accumulate unions of many shifted counters. Returns None when nothing merges."""
+    groups: dict[tuple, list[tuple[int, float]]] = {}
+    for t in s:
+        if t.kind == LEAF:
+            leaf_t, rest = t, E_EPS
+        elif t.kind == CAT and t.args[0].kind == LEAF:
+            leaf_t, rest = t.args
+        else:
+            continue
+        bit, lo, hi = leaf_t.args
+        groups.setdefault((bit, rest), []).append((t, lo, math.inf if hi is None else hi))
+    if all(len(g) < 2 for g in groups.values()):
+        return None
+    out = set(s)
+    changed = False
+    for (bit, rest), members in groups.items():
+        if len(members) < 2:
+            continue
+        members.sort(key=lambda m: (m[1], m[2]))
+        merged: list[list] = []
+        for t, lo, hi in members:
+            if merged and lo <= merged[-1][1] + 1:
+                merged[-1][1] = max(merged[-1][1], hi)
+                merged[-1][2].append(t)
+            else:
+                merged.append([lo, hi, [t]])
+        for lo, hi, ts in merged:
+            if len(ts) < 2:
+                continue
+            changed = True
+            out.difference_update(ts)
+            out.add(cat(leaf(bit, lo, None if hi == math.inf else int(hi)), rest))
+    return out if changed else None
+
+
 def alt(items: Iterable[Term]) -> Term:
     s: set[Term] = set()
     for t in items:
@@ -97,6 +136,10 @@ def alt(items: Iterable[Term]) -> Term:
             return E_ALL
         elif t is not E_EMPTY:
             s.add(t)
+    if len(s) > 1:
+        merged = _merge_counts(s)
+        if merged is not None:
+            return alt(merged)
     if not s:
         return E_EMPTY
     if len(s) == 1:
@@ -315,3 +358,49 @@ def _front_of(state: tuple) -> int:
     for t in state:
         out |= front_bits(t)
     return out
+
+
+class LazyDFA:
+    """The same automaton as :func:`compile_dfa`, explored on demand: only the states that the
+    input actually reaches are built. For offline use where the full table would be too large
+    (e.g. the polarity-split robustness automaton of a premise-consequence chart with durations).
+    """
+
+    def __init__(self, terms: Sequence[Term], n_bits: int) -> None:
+        self.n_bits = n_bits
+        self._memo: dict = {}
+        self._index: dict[tuple, int] = {}
+        self._terms: list[tuple] = []
+        self._rows: list[dict[int, int]] = []
+        self.accept: list[tuple[bool, ...]] = []
+        self._state(tuple(terms))
+
+    @property
+    def n_states(self) -> int:
+        return len(self._terms)
+
+    def _state(self, terms: tuple) -> int:
+        k = self._index.get(terms)
+        if k is None:
+            k = len(self._terms)
+            self._index[terms] = k
+            self._terms.append(terms)
+            self._rows.append({})
+            self.accept.append(tuple(t.nullable for t in terms))
+        return k
+
+    def step(self, state: int, letter: int) -> int:
+        row = self._rows[state]
+        nxt = row.get(letter)
+        if nxt is None:
+            nxt = self._state(tuple(derive(t, letter, self._memo) for t in self._terms[state]))
+            row[letter] = nxt
+        return nxt
+
+    def run(self, letters: Iterable[int], start: int = 0) -> int:
+        """The state after reading ``letters`` from ``start``."""
+        s = start
+        for a in letters:
+            s = self.step(s, int(a))
+        return s
+

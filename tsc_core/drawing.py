@@ -24,7 +24,8 @@ windows, ...) is listed as text inside the frame (``class="tsc-atoms"``), never 
 
 Elements carry semantic classes so tests can count structure without looking at pixels:
 ``tsc-node`` (node frames, with ``data-node``), ``tsc-true``, ``tsc-arrow seq``, ``tsc-distance``,
-``tsc-annotation``, ``tsc-somewhere``, ``tsc-vehicle``, ``tsc-area``, ``tsc-atoms``,
+``tsc-annotation``, ``tsc-somewhere``, ``tsc-vehicle``, ``tsc-area``, ``tsc-landmark``, ``tsc-atoms``,
+``tsc-free`` (the unconstrained-entities note), ``tsc-node-name``, ``tsc-duration``,
 ``tsc-concurrent``, ``tsc-concurrent-sep``, ``tsc-choice``, ``tsc-or``, ``tsc-not``,
 ``tsc-premise``, ``tsc-consequence``, ``tsc-implies``, ``tsc-board``.
 
@@ -95,12 +96,15 @@ class _Interval:
     hi_strict: bool = False
     atoms: list = field(default_factory=list)
 
-    def add(self, lower: bool, value: float, strict: bool, atom) -> None:
+    lo_sym: dict | None = None  # the bound in terms of attributes with defaults, e.g. {"a.length": 1}
+    hi_sym: dict | None = None
+
+    def add(self, lower: bool, value: float, strict: bool, atom, sym: dict | None = None) -> None:
         if lower:
             if self.lo is None or value > self.lo or (value == self.lo and strict):
-                self.lo, self.lo_strict = value, strict
+                self.lo, self.lo_strict, self.lo_sym = value, strict, sym
         elif self.hi is None or value < self.hi or (value == self.hi and strict):
-            self.hi, self.hi_strict = value, strict
+            self.hi, self.hi_strict, self.hi_sym = value, strict, sym
         if atom is not None and atom not in self.atoms:
             self.atoms.append(atom)
 
@@ -225,12 +229,32 @@ def _mentioned(expr, out: set) -> None:
         _mentioned(expr.arg, out)
 
 
-def _bound_text(lo, lo_strict, hi, hi_strict) -> str | None:
+def _fmt_sym(value: float, sym: dict | None) -> str:
+    """``2 m``, or a bound with attribute terms such as ``a.length + 2 m``."""
+    terms = {k: c for k, c in (sym or {}).items() if c != 0 and k is not None}
+    if not terms:
+        return f"{_num(value)} m"
+    out = ""
+    for name, c in sorted(terms.items()):
+        mag = "" if abs(c) == 1 else f"{_num(abs(c))}·"
+        out += (" - " if c < 0 else " + ") if out else ("-" if c < 0 else "")
+        out += mag + name
+    const = (sym or {}).get(None, 0.0)
+    if const:
+        out += f" {'-' if const < 0 else '+'} {_num(abs(const))} m"
+    return out
+
+
+def _neg_sym(sym: dict | None) -> dict | None:
+    return None if sym is None else {k: -c for k, c in sym.items()}
+
+
+def _bound_text(lo, lo_strict, hi, hi_strict, lo_sym=None, hi_sym=None) -> str | None:
     parts = []
-    if lo is not None and lo > 0:
-        parts.append(f"{'>' if lo_strict else '≥'} {_num(lo)} m")
+    if lo is not None and (lo > 0 or lo_sym):
+        parts.append(f"{'>' if lo_strict else '≥'} {_fmt_sym(lo, lo_sym)}")
     if hi is not None and math.isfinite(hi):
-        parts.append(f"{'<' if hi_strict else '≤'} {_num(hi)} m")
+        parts.append(f"{'<' if hi_strict else '≤'} {_fmt_sym(hi, hi_sym)}")
     return ", ".join(parts) or None
 
 
@@ -250,9 +274,9 @@ def analyse_view(view: V.View) -> ViewLayout:
         out.landmarks.setdefault(key, Landmark(key, value, region))
         return key
 
-    def add_mark(ent: str, region: str | None, attr: str | None, value: float, lower: bool, off: float, strict, atom):
+    def add_mark(ent, region, attr, value: float, lower: bool, off: float, strict, atom, sym=None) -> None:
         key = landmark(region, attr, value)
-        marks.setdefault((ent, key), _Interval()).add(lower, off, strict, atom)
+        marks.setdefault((ent, key), _Interval()).add(lower, off, strict, atom, sym)
 
     for c in conj:
         if isinstance(c, V.Geo):
@@ -286,6 +310,16 @@ def analyse_view(view: V.View) -> ViewLayout:
         k0 = f.pop(None, 0.0)
         ents = {(k[0], k[1]): v for k, v in f.items() if not k[2]}
         regs = {(k[0], k[1]): v for k, v in f.items() if k[2]}
+        # attributes with a world-model default (length, width, ...) count as constants at their
+        # default for placement; distance annotations keep them by name (e.g. "> a.length")
+        sym: dict = {}
+        k_num = k0
+        for (e, a), coef in list(ents.items()):
+            default = board.entities[e].attributes.get(a)
+            if a not in ("x", "y") and default is not None:
+                del ents[(e, a)]
+                k0 += coef * default
+                sym[f"{e}.{a}"] = coef
         reg_vals = {k: board.regions[k[0]].attribute(k[1]) for k in regs}
         if any(not math.isfinite(v) for v in reg_vals.values()):
             text.append(format_bool(c))
@@ -296,7 +330,7 @@ def analyse_view(view: V.View) -> ViewLayout:
                 const = k0 + sum(coef_r * reg_vals[k] for k, coef_r in regs.items())
                 y_bounds.setdefault(ent, _Interval()).add(coef > 0, -const / coef + 0.0, strict, c)
                 continue
-            if attr == "x" and not regs:
+            if attr == "x" and not regs and not sym:
                 # coef * e.x + k0 > 0
                 add_mark(ent, None, None, -k0 / coef, coef > 0, 0.0, strict, c)
                 continue
@@ -304,7 +338,8 @@ def analyse_view(view: V.View) -> ViewLayout:
                 (rname, rattr), rcoef = next(iter(regs.items()))
                 if rattr in ("x_min", "x_max") and math.isclose(rcoef, -coef):
                     # coef * (e.x - R) + k0 > 0  ->  e.x - R > -k0/coef (coef > 0) or < (coef < 0)
-                    add_mark(ent, rname, rattr, reg_vals[(rname, rattr)], coef > 0, -k0 / coef, strict, c)
+                    bsym = {k: -v / coef for k, v in {**sym, None: k_num}.items()} if sym else None
+                    add_mark(ent, rname, rattr, reg_vals[(rname, rattr)], coef > 0, -k0 / coef, strict, c, bsym)
                     continue
         if len(ents) == 2 and not regs:
             (ka, ca), (kb, cb) = ents.items()
@@ -312,9 +347,10 @@ def analyse_view(view: V.View) -> ViewLayout:
                 # ca * (a.x - b.x) + k0 > 0
                 a, b = ka[0], kb[0]
                 lower, bound = ca > 0, -k0 / ca
+                bsym = {k: -v / ca for k, v in {**sym, None: k_num}.items()} if sym else None
                 if a > b:  # canonical order: bounds on p.x - q.x with p < q by name
-                    a, b, lower, bound = b, a, not lower, -bound
-                pairs.setdefault((a, b), _Interval()).add(lower, bound, strict, c)
+                    a, b, lower, bound, bsym = b, a, not lower, -bound, _neg_sym(bsym)
+                pairs.setdefault((a, b), _Interval()).add(lower, bound, strict, c, bsym)
                 continue
         text.append(format_bool(c))
 
@@ -326,19 +362,31 @@ def analyse_view(view: V.View) -> ViewLayout:
             out.lateral[ent] = (lo, hi)
         else:
             text.extend(format_bool(a) for a in iv.atoms)
-            text.append(f"(no lateral room for {ent})")
+            text.append(f"(no lateral room for {ent}: the bounds on {ent}.y contradict each other)")
 
     # longitudinal order: edges behind -> ahead with annotation
     edges: list[Relation] = []
 
     def resolve(x: str, y: str, iv: _Interval) -> bool:
         """iv bounds x - y (x, y positions). Adds the relation if it fixes an order."""
+        if (
+            iv.lo is not None
+            and iv.hi is not None
+            and (iv.lo > iv.hi or (iv.lo == iv.hi and (iv.lo_strict or iv.hi_strict)))
+        ):
+            text.append(f"(the bounds on {x}.x - {y}.x contradict each other)")
+            text.extend(format_bool(a) for a in iv.atoms)
+            return False
         if iv.lo is not None and iv.lo >= 0:
-            edges.append(Relation(y, x, _bound_text(iv.lo, iv.lo_strict, iv.hi, iv.hi_strict)))
+            edges.append(Relation(y, x, _bound_text(iv.lo, iv.lo_strict, iv.hi, iv.hi_strict, iv.lo_sym, iv.hi_sym)))
             return True
         if iv.hi is not None and iv.hi <= 0:
             lo = None if iv.lo is None else -iv.lo
-            edges.append(Relation(x, y, _bound_text(-iv.hi, iv.hi_strict, lo, iv.lo_strict)))
+            edges.append(
+                Relation(
+                    x, y, _bound_text(-iv.hi, iv.hi_strict, lo, iv.lo_strict, _neg_sym(iv.hi_sym), _neg_sym(iv.lo_sym))
+                )
+            )
             return True
         text.extend(format_bool(a) for a in iv.atoms if format_bool(a) not in text)
         return False
@@ -346,6 +394,19 @@ def analyse_view(view: V.View) -> ViewLayout:
     for (p, q), iv in pairs.items():
         resolve(p, q, iv)
     for (ent, key), iv in marks.items():
+        lm = out.landmarks[key]
+        ordered = (iv.lo is not None and iv.lo >= 0) or (iv.hi is not None and iv.hi <= 0)
+        empty = iv.lo is not None and iv.hi is not None and iv.lo >= iv.hi
+        if not (ordered or empty or iv.lo_sym or iv.hi_sym) and lm.region is not None:
+            # a bound that straddles a region edge (a.x >= works.x_min - 4): order the entity
+            # against a derived mark at the bound instead
+            for off, behind in ((iv.lo, True), (iv.hi, False)):
+                if off is None:
+                    continue
+                mark = f"{key} {'+' if off > 0 else '−'} {_num(abs(off))} m"
+                out.landmarks.setdefault(mark, Landmark(mark, lm.value + off, None))
+                edges.append(Relation(mark, ent, None) if behind else Relation(ent, mark, None))
+            continue
         resolve(ent, key, iv)
 
     # regions drawn as areas: every box region whose edge is referenced, with both edges
@@ -388,7 +449,7 @@ def analyse_view(view: V.View) -> ViewLayout:
         col = by_rank[r]
         lm_col = [n for n in col if n in out.landmarks]
         ent_col = [n for n in col if n not in out.landmarks]
-        out.columns.extend(c for c in (lm_col, ent_col) if c)
+        out.columns.extend(c for c in (ent_col, lm_col) if c)  # no order between them: entities first
     out.relations = [e for e in edges if not (e.behind in out.landmarks and e.ahead in out.landmarks)]
 
     placed = {n for col in out.columns for n in col if n not in out.landmarks}
@@ -402,11 +463,15 @@ def analyse_view(view: V.View) -> ViewLayout:
     mentioned: set = set()
     _mentioned(view.expr, mentioned)
     out.unconstrained = [e for e in board.entities if e not in mentioned]
+    # in the view's order; notes on contradictions last
+    order = {}
+    for i, c in enumerate(conj):
+        order.setdefault(format_bool(c), i)
     seen: list[str] = []
     for t in text:
         if t not in seen:
             seen.append(t)
-    out.text = seen
+    out.text = sorted(seen, key=lambda t: order.get(t, len(conj)))
     return out
 
 
@@ -557,7 +622,7 @@ class _Drawer:
         return (self.y1 - y) * self.scale
 
     def car_len(self, ent: str) -> float:
-        return max(34.0, _tw(ent, 9) + 10)
+        return max(36.0, _tw(ent, 9) + 20)
 
     def car_wid(self, ent: str) -> float:
         width = self.board.entities[ent].attributes.get("width") or 1.8
@@ -651,8 +716,8 @@ class _Drawer:
                     else:
                         svg.open("g", cls="tsc-or")
                         svg.line(x + bar + 3, sy, x + w - 3, sy, stroke="#555", stroke_width=1.2)
-                        svg.rect(x + bar + w / 2 - 16, sy - 7, 32, 14, fill="#fff", stroke="none")
-                        svg.text(x + bar + w / 2, sy + 4, "or", size=10, anchor="middle", font_weight="bold")
+                        svg.rect(x + (bar + w) / 2 - 16, sy - 7, 32, 14, fill="#fff", stroke="none")
+                        svg.text(x + (bar + w) / 2, sy + 4, "or", size=10, anchor="middle", font_weight="bold")
                         svg.close("g")
                     cy += gap
             svg.close("g")
@@ -784,10 +849,10 @@ class _Drawer:
         for rel in lay.relations:
             i0, i1 = index[rel.behind], index[rel.ahead]
             if rel.text:
+                # the annotation sits in the widest gap between the two columns: make it fit
                 need = _tw(rel.text, 10) + 18
-                span = sum(gaps[i0 + 1 : i1 + 1]) + sum(widths[i0 + 1 : i1])
-                if span < need:
-                    gaps[i1] += need - span
+                j = max(range(i0 + 1, i1 + 1), key=lambda k: gaps[k])
+                gaps[j] = max(gaps[j], need)
         for _, (k0, k1) in lay.areas.items():
             i0, i1 = index[k0], index[k1]
             span = sum(gaps[i0 + 1 : i1 + 1]) + sum(widths[i0 + 1 : i1])
@@ -990,10 +1055,12 @@ class _Drawer:
             svg.line(xa + 1, yy - 5, xa + 1, yy + 5, stroke="#111", stroke_width=1)
             svg.line(xb - 1, yy - 5, xb - 1, yy + 5, stroke="#111", stroke_width=1)
             tw = _tw(rel.text, 10)
-            svg.rect((xa + xb) / 2 - tw / 2 - 2, yy - 16, tw + 4, 12, fill="#fff", opacity="0.9", rx=2)
-            svg.text(
-                (xa + xb) / 2, yy - 6, rel.text, size=10, anchor="middle", cls="tsc-annotation", font_weight="bold"
-            )
+            i0, i1 = index[rel.behind], index[rel.ahead]
+            segs = [(rx + xs[k - 1] + widths[k - 1], rx + xs[k]) for k in range(i0 + 1, i1 + 1)]
+            g0, g1 = max(segs, key=lambda g: g[1] - g[0]) if segs else (xa, xb)
+            lx = (max(g0, xa) + min(g1, xb)) / 2
+            svg.rect(lx - tw / 2 - 2, yy - 16, tw + 4, 12, fill="#fff", opacity="0.9", rx=2)
+            svg.text(lx, yy - 6, rel.text, size=10, anchor="middle", cls="tsc-annotation", font_weight="bold")
             svg.close("g")
 
     def _lat_px(self, rng: tuple[float, float] | None, ry: float) -> tuple[float, float]:
@@ -1011,7 +1078,7 @@ class _Drawer:
         svg.rect(cx - ln / 2, cy - wd / 2, ln, wd, fill=col, stroke="#111", stroke_width=0.8, rx=4)
         # windscreen towards the driving direction (+x, to the right)
         svg.rect(cx + ln / 2 - 9, cy - wd / 2 + 2, 4, wd - 4, fill="#e8f0ff", opacity="0.85", rx=1)
-        svg.text(cx - 3, cy + 3.2, ent, size=9, anchor="middle", fill="#fff", font_weight="bold")
+        svg.text(cx - 4, cy + 3.2, ent, size=9, anchor="middle", fill="#fff", font_weight="bold")
         svg.close("g")
 
     # -- bulletin board -----------------------------------------------------------------------

@@ -97,6 +97,10 @@ def _pc_terms(c: PremiseConsequence, bit_of, rev: bool, dt) -> tuple[A.Term, A.T
     return A.cat(h, f), A.cat(h, fv), A.cat(h, A.E_ALL)
 
 
+#: Beyond this many states the robustness automaton is explored lazily, per trace.
+ROB_MAX_STATES = 4096
+
+
 @dataclass(eq=False)
 class CompiledChart:
     """A chart bound to its bulletin board and compiled for a sample period ``dt`` [s].
@@ -123,8 +127,10 @@ class CompiledChart:
     atom_offsets: np.ndarray | None = field(init=False, repr=False)  # DFA over atom letters
     row_offsets: np.ndarray = field(init=False, repr=False)  # flattened table * n_letters
     _sub: dict = field(default_factory=dict, init=False, repr=False)
-    _rob: A.DFA | None = field(default=None, init=False, repr=False)
+    _rob: A.DFA | A.LazyDFA | None = field(default=None, init=False, repr=False)
+    _rob_term: A.Term | None = field(default=None, init=False, repr=False)
     _rob_bits: list = field(default_factory=list, init=False, repr=False)
+    _rob_table_list: list | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         acc = self.dfa.accept
@@ -200,9 +206,9 @@ class CompiledChart:
             self._sub[key] = hit
         return hit[0], hit[1]
 
-    def robustness_dfa(self) -> tuple[A.DFA, list[tuple[int, int]]]:
-        """DFA over polarity-split bits; bits[j] = (view index, polarity)."""
-        if self._rob is None:
+    def robustness_term(self) -> tuple[A.Term, list[tuple[int, int]]]:
+        """The robustness language over polarity-split bits; bits[j] = (view index, polarity)."""
+        if self._rob_term is None:
             bits: list[tuple[int, int]] = []
 
             def bit_of(name: str, pol: int) -> int:
@@ -219,8 +225,22 @@ class CompiledChart:
                 term = A.compl(A.cat(h, A.inter((f, A.compl(cc), A.PLUS))))
             else:
                 term = _to_term(self.chart, bit_of, 1, False, self.dt)
-            self._rob = A.compile_dfa((term,), len(bits))
+            self._rob_term = term
             self._rob_bits = bits
+        return self._rob_term, self._rob_bits
+
+    def robustness_dfa(self) -> tuple[A.DFA | A.LazyDFA, list[tuple[int, int]]]:
+        """DFA over polarity-split bits; bits[j] = (view index, polarity).
+
+        The full table when it has at most ``ROB_MAX_STATES`` states, else a :class:`A.LazyDFA`
+        (the polarity split can make the table much larger than the chart's own DFA).
+        """
+        if self._rob is None:
+            term, bits = self.robustness_term()
+            try:
+                self._rob = A.compile_dfa((term,), len(bits), max_states=ROB_MAX_STATES)
+            except A.TooLargeError:
+                self._rob = A.LazyDFA((term,), len(bits))
         return self._rob, self._rob_bits
 
 
@@ -429,8 +449,12 @@ def robustness(compiled: CompiledChart, margins: list[np.ndarray]) -> float | np
     if single:
         marg = marg[None]
     B, _, n = marg.shape
-    table = dfa.table
-    accept = dfa.accept[:, 0]
+    lazy = isinstance(dfa, A.LazyDFA)
+    if not lazy:
+        table = dfa.table
+        accept = dfa.accept[:, 0]
+        table_list = compiled._rob_table_list or table.tolist()
+        compiled._rob_table_list = table_list
     if bits:
         rho = np.stack([marg[:, v, :] * (1 if pol > 0 else -1) for v, pol in bits], axis=1)  # (B, kb, n)
         cand = np.concatenate([rho.reshape(B, -1), np.full((B, 2), -np.inf), np.full((B, 2), np.inf)], axis=1)
@@ -438,7 +462,6 @@ def robustness(compiled: CompiledChart, margins: list[np.ndarray]) -> float | np
         cand = np.tile(np.array([-np.inf, np.inf]), (B, 1))
     cand = np.sort(cand, axis=1)
     pols = np.array([pol for _, pol in bits])[None, :, None] if bits else None
-    table_list = table.tolist()
     raw = np.stack([marg[:, v, :] for v, _ in bits], axis=1) if bits else None
 
     def holds_at(r: np.ndarray) -> np.ndarray:
@@ -448,6 +471,8 @@ def robustness(compiled: CompiledChart, margins: list[np.ndarray]) -> float | np
             rr = r[:, None, None]
             truth = np.where(pols > 0, raw >= rr, raw > -rr)
             letters = (truth.astype(np.int64) << np.arange(len(bits))[None, :, None]).sum(axis=1)
+        if lazy:  # the full table is too large: explore only the states these traces reach
+            return np.array([dfa.accept[dfa.run(row)][0] for row in letters.tolist()], dtype=bool)
         if B <= 4:  # scalar stepping on Python lists is faster for a few traces
             final = [run_states(table_list, row)[-1] for row in letters.tolist()]
             return accept[np.asarray(final, dtype=np.int64)]

@@ -44,6 +44,13 @@ def _draw_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--title", help="title above the drawing (default: the chart's name)")
 
 
+@command("train", "train SAC agents for a scenario's roles, judged by the monitors", "agents.train:main")
+def _train_args(p: argparse.ArgumentParser) -> None:
+    from agents.train import add_arguments
+
+    add_arguments(p)
+
+
 def resolve_chart_path(arg: str) -> str:
     """A path, or the stem of a shipped chart (``overtaking``, ``zipper_rule``, ...)."""
     from pathlib import Path

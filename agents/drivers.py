@@ -1,0 +1,67 @@
+"""Batched drivers for the scenario core backed by agents: trained policies and mixtures.
+
+A driver has ``act_batch(core, role) -> (B, 2)`` (and optionally ``reset_batch(core, role,
+mask)``), the interface of :mod:`scenarios.drivers`, so a checkpoint can drive A and C in the
+bench or be a frozen partner while another role trains.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from .policy import NumpyPolicy
+
+
+class PolicyDriver:
+    """A deterministic trained policy as a batched driver (numpy forward pass)."""
+
+    def __init__(self, policy: NumpyPolicy, name: str = "policy") -> None:
+        self.policy = policy
+        self.name = name
+
+    def act_batch(self, core: Any, role: str) -> np.ndarray:
+        return self.policy.act(core.obs[role])
+
+
+class MixDriver:
+    """Per world, one of several drivers picked at each reset, plus optional action noise.
+
+    ``weights`` give the pick probabilities; ``noise`` is the standard deviation of Gaussian
+    perturbations added to the chosen action ([m/s^2, rad]), redrawn every step; a world's
+    picks and noise come from its own generator seeded by ``seed`` and the world index.
+    """
+
+    def __init__(
+        self,
+        drivers: Sequence[Any],
+        weights: Sequence[float] | None = None,
+        noise: tuple[float, float] = (0.0, 0.0),
+        seed: int = 0,
+    ) -> None:
+        self.drivers = list(drivers)
+        w = np.ones(len(self.drivers)) if weights is None else np.asarray(weights, dtype=float)
+        self.p = w / w.sum()
+        self.noise = np.asarray(noise, dtype=float)
+        self.seed = seed
+        self.choice: np.ndarray | None = None
+        self.rng: np.random.Generator | None = None
+
+    def reset_batch(self, core: Any, role: str, mask: np.ndarray) -> None:
+        B = core.batch_size
+        if self.choice is None:
+            self.choice = np.zeros(B, dtype=np.int64)
+            self.rng = np.random.default_rng(self.seed)
+        worlds = np.flatnonzero(mask)
+        self.choice[worlds] = self.rng.choice(len(self.drivers), size=len(worlds), p=self.p)
+        for d in self.drivers:
+            if hasattr(d, "reset_batch"):
+                d.reset_batch(core, role, mask)
+
+    def act_batch(self, core: Any, role: str) -> np.ndarray:
+        acts = np.stack([d.act_batch(core, role) for d in self.drivers], axis=0)  # (k, B, 2)
+        out = acts[self.choice, np.arange(core.batch_size)]
+        if self.noise.any():
+            out = out + self.rng.normal(0.0, 1.0, out.shape) * self.noise
+        return out

@@ -1,0 +1,132 @@
+"""Deterministic evaluation of policies on held-out seeds, judged by the monitors.
+
+``evaluate`` runs ``episodes`` worlds of a scenario at once on the batched core, with trained
+roles driven by deterministic policies and the other roles by drivers, until every world has
+ended once (termination or the 40 s truncation). Per world it records, at the world's end:
+
+- ``completed[chart]``: a basic chart held on ``[0, t]`` at some sample ``t`` (the maneuver was
+  completed within the horizon); for a premise-consequence chart: its final verdict is
+  ``satisfied`` (non-vacuously);
+- ``final[chart]``: the verdict of the whole trace (``satisfied`` / ``violated`` / ``vacuous``);
+- collision, off-road, blocked-area flags, end time;
+- ``paper_max``: the largest Eq. 3 value seen (for a chart that is a sequence of nodes) — the
+  paper's memoryless reward pays 1 whenever the last node's view holds, so ``paper_max == 1``
+  with ``completed == False`` counts traces the paper's reward pays for but the monitor rejects.
+
+Evaluation seeds start at ``EVAL_SEED`` (training uses seeds below it), so they are held out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+import scenarios
+from tsc_core.monitor import Status
+from tsc_core.rewards import RewardError, paper_reward, paper_stage_values
+
+EVAL_SEED = 1_000_000
+
+
+@dataclass
+class EvalResult:
+    episodes: int
+    completed: dict[str, np.ndarray]
+    final: dict[str, np.ndarray]
+    collision: np.ndarray
+    offroad: np.ndarray
+    blocked: np.ndarray
+    end_time: np.ndarray
+    paper_max: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def success(self, charts: tuple[str, ...]) -> np.ndarray:
+        """Completed every chart in ``charts`` with no collision, off-road or blocked-area event."""
+        ok = ~(self.collision | self.offroad | self.blocked)
+        for c in charts:
+            ok &= self.completed[c]
+        return ok
+
+    def summary(self, charts: tuple[str, ...]) -> dict[str, Any]:
+        n = self.episodes
+        out: dict[str, Any] = {
+            "episodes": n,
+            "success_rate": float(self.success(charts).mean()),
+            "collision_rate": float(self.collision.mean()),
+            "offroad_rate": float(self.offroad.mean()),
+            "blocked_rate": float(self.blocked.mean()),
+            "mean_end_time_s": float(self.end_time.mean()),
+        }
+        for c in self.completed:
+            out[f"{c}/completed_rate"] = float(self.completed[c].mean())
+            for v in ("satisfied", "violated", "vacuous"):
+                out[f"{c}/final_{v}"] = int(np.count_nonzero(self.final[c] == v))
+        for c, pm in self.paper_max.items():
+            out[f"{c}/paper_pays_rejected"] = int(np.count_nonzero((pm >= 1.0) & ~self.completed[c]))
+        return out
+
+
+def evaluate(
+    scenario_id: str,
+    policies: Mapping[str, Callable[[np.ndarray], np.ndarray]],
+    drivers: Mapping[str, Any] | None = None,
+    params: Mapping[str, Any] | None = None,
+    episodes: int = 200,
+    seed: int = EVAL_SEED,
+) -> EvalResult:
+    """Roll out ``episodes`` seeded worlds; ``policies`` map role -> (obs (B, d) -> actions (B, 2))."""
+    cls = scenarios.get(scenario_id)
+    roles = tuple(policies)
+    core = scenarios.ScenarioCore(
+        cls, episodes, cls.params_cls.from_kwargs(**dict(params or {})), drivers=drivers, external=roles
+    )
+    core.reset(seed=seed)
+    B = episodes
+    names = core.chart_names
+    ever = {c: np.zeros(B, dtype=bool) for c in names}
+    final = {c: np.full(B, "", dtype=object) for c in names}
+    paper: dict[str, np.ndarray] = {}
+    paper_charts = {}
+    for c in names:
+        try:
+            paper_stage_values(core.compiled[c])
+            paper_charts[c] = core.compiled[c]
+            paper[c] = np.full(B, -np.inf)
+        except RewardError:
+            pass
+    alive = np.ones(B, dtype=bool)
+    collision = np.zeros(B, dtype=bool)
+    offroad = np.zeros(B, dtype=bool)
+    blocked = np.zeros(B, dtype=bool)
+    end_time = np.zeros(B)
+
+    def observe() -> None:
+        status = core.monitors.status
+        for k, c in enumerate(names):
+            ever[c] |= alive & ((status[:, k] == Status.HOLDS) | (status[:, k] == Status.SATISFIED))
+        for c, comp in paper_charts.items():
+            values, _ = comp.view_values(core.signals)
+            r = paper_reward(comp, [np.broadcast_to(v, (B,)) for v in values])
+            paper[c] = np.where(alive, np.maximum(paper[c], r), paper[c])
+
+    observe()
+    while alive.any():
+        acts = np.stack([np.asarray(policies[r](core.obs[r]), dtype=np.float64) for r in roles], axis=1)
+        res = core.step(acts)
+        observe()
+        ended = alive & (res.terminated | res.truncated)
+        if ended.any():
+            verdicts = core.verdicts()
+            for c in names:
+                final[c][ended] = verdicts[c][ended]
+            collision[ended] = core.collision.any(axis=1)[ended]
+            offroad[ended] = core.offroad.any(axis=1)[ended]
+            blocked[ended] = core.blocked.any(axis=1)[ended]
+            end_time[ended] = core.t[ended]
+            alive &= ~ended
+    completed = {}
+    for c in names:
+        comp = core.compiled[c]
+        completed[c] = (final[c] == "satisfied") if comp.is_pc else ever[c]
+    return EvalResult(B, completed, {c: final[c].astype(str) for c in names}, collision, offroad, blocked, end_time, paper)

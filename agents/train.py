@@ -1,0 +1,267 @@
+"""``tscbench train``: SAC per role on a scenario, evaluated by the monitors, saved as checkpoints.
+
+    tscbench train overtaking_v0 --role ego --steps 200000 --seed 0 --reward paper --out runs/ot-paper
+
+writes to ``--out``: ``log.csv`` (one row per collection: env steps, wall time, mean reward,
+losses, and evaluation columns ``eval/...`` every ``--eval-every`` steps), ``curve.png`` (success
+rate and reward against env steps), ``eval.json`` (the final evaluation on ``--final-episodes``
+held-out seeds) and one checkpoint folder per trained role (``<role>/policy.pt`` + ``meta.json``).
+
+Training setup (documented in ``docs/results.md``): action repeat 5 (one decision per 0.1 s, the
+paper's reward period), the chart reward paid every decision, 40 s episodes; "env steps" count
+simulation steps of dt = 0.02 s, as in the paper (500,000 there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+TRAIN_PARAMS = {"action_repeat": 5, "reward_period": 1}
+
+
+def parse_driver(scenario_id: str, role: str, spec: str) -> Any:
+    """``builtin:NAME`` / ``NAME`` (scripted driver), ``checkpoint:PATH``, or ``mix:SPEC+SPEC[@noise]``."""
+    from scenarios.drivers import DRIVERS
+
+    from .drivers import MixDriver, PolicyDriver
+    from .policy import NumpyPolicy
+
+    if spec.startswith("mix:"):
+        body, _, noise = spec[4:].partition("@")
+        parts = [parse_driver(scenario_id, role, s) for s in body.split("+")]
+        sigma = tuple(float(x) for x in noise.split(",")) if noise else (0.0, 0.0)
+        return MixDriver(parts, noise=sigma)
+    if spec.startswith("checkpoint:"):
+        return PolicyDriver(NumpyPolicy.load(spec.split(":", 1)[1]), spec)
+    name = spec.split(":", 1)[1] if spec.startswith("builtin:") else spec
+    known = DRIVERS.get(scenario_id, {}).get(role, {})
+    if name not in known:
+        raise ValueError(f"no driver {name!r} for {scenario_id} role {role!r} (known: {', '.join(known)})")
+    return known[name]
+
+
+def torch_policy(net, low: np.ndarray, high: np.ndarray, scale: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """Deterministic action of an actor MLP (the TanhNormal's mode), as a numpy function."""
+    import torch
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            out = net(torch.as_tensor(obs / scale, dtype=torch.float32)).numpy().astype(np.float64)
+        loc = out[..., : len(low)]
+        return low + (np.tanh(loc) + 1.0) * 0.5 * (high - low)
+
+    return act
+
+
+def run(args: argparse.Namespace) -> int:
+    import torch
+
+    import scenarios
+
+    from .policy import CheckpointMeta, save_checkpoint
+    from .sac import SACConfig, steps_to_reach, to_config_dict, train
+    from .torchrl_env import CoreEnv, observation_scale
+    from .evaluate import evaluate
+
+    sc = scenarios.get(args.scenario)
+    roles = tuple(args.role or sc.agent_roles)
+    params = dict(TRAIN_PARAMS)
+    params["reward_mode"] = args.reward
+    for item in args.param or []:
+        k, _, v = item.partition("=")
+        params[k] = _parse_value(v)
+    drivers = {}
+    for item in args.driver or []:
+        r, _, spec = item.partition("=")
+        drivers[r] = parse_driver(args.scenario, r, spec)
+    cfg = SACConfig(
+        total_steps=args.steps,
+        seed=args.seed,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+        **({"num_envs": args.num_envs} if args.num_envs else {}),
+    )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    probe = scenarios.ScenarioCore(sc, 1, sc.params_cls.from_kwargs(**params), drivers=drivers, external=roles)
+    lim = probe.limits
+    low, high = np.array([lim.a_min, -lim.delta_max]), np.array([lim.a_max, lim.delta_max])
+    obs_names = {r: list(probe.observation_names(r)) for r in roles}
+    scales = {r: observation_scale(obs_names[r]) for r in roles}
+    rule = tuple(sc.rule_charts)
+    eval_params = {**params, "reward_mode": args.reward}
+
+    def make_env(n: int, seed: int):
+        return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed)
+
+    def do_eval(nets: dict, steps: int, episodes: int | None = None) -> dict:
+        pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
+        res = evaluate(args.scenario, pols, drivers, eval_params, episodes or cfg.eval_episodes)
+        return res.summary(rule)
+
+    bar = _progress(cfg.total_steps, f"train {args.scenario} {'+'.join(roles)}")
+
+    def progress(n: int, row: dict) -> None:
+        bar.update(n)
+        if "eval/success_rate" in row:
+            bar.set_postfix(success=f"{row['eval/success_rate']:.2f}", refresh=False)
+
+    t0 = time.perf_counter()
+    learners, result = train(
+        make_env,
+        {r: (len(obs_names[r]), low, high) for r in roles},
+        params["action_repeat"],
+        cfg,
+        evaluate=lambda nets, steps: do_eval(nets, steps),
+        progress=progress,
+        log_path=out / "log.csv",
+    )
+    bar.close()
+    train_wall = time.perf_counter() - t0
+    final = do_eval({r: lr.actor_net for r, lr in learners.items()}, result.env_steps, args.final_episodes)
+    transfer = {}
+    for item in args.transfer or []:
+        k, _, v = item.partition("=")
+        tp = {**eval_params, k: _parse_value(v)}
+        pols = {r: torch_policy(learners[r].actor_net, low, high, scales[r]) for r in roles}
+        transfer[item] = evaluate(args.scenario, pols, drivers, tp, args.final_episodes).summary(rule)
+    reach90 = steps_to_reach(result.evaluations, "success_rate", 0.9)
+    evaluation = {
+        "final": final,
+        "final_episodes": args.final_episodes,
+        "steps_to_90": reach90,
+        "transfer": transfer,
+        "during_training": result.evaluations,
+    }
+    for r, lr in learners.items():
+        meta = CheckpointMeta(
+            scenario=args.scenario,
+            role=r,
+            observation_names=obs_names[r],
+            action_low=low.tolist(),
+            action_high=high.tolist(),
+            hidden=list(cfg.hidden),
+            obs_scale=scales[r].tolist(),
+            config={
+                "sac": to_config_dict(cfg),
+                "scenario_params": params,
+                "drivers": {k: v for k, v in (_driver_specs(args.driver))},
+                "trained_roles": list(roles),
+                "command": args.command_line,
+            },
+            evaluation=evaluation,
+            training={
+                "env_steps": result.env_steps,
+                "updates": result.updates,
+                "wall_s": round(train_wall, 1),
+                "torch": torch.__version__,
+            },
+        )
+        save_checkpoint(out / r, {k: v.detach().cpu() for k, v in lr.actor_net.state_dict().items()}, meta)
+    (out / "eval.json").write_text(json.dumps(evaluation, indent=2) + "\n")
+    _plot_curve(out / "curve.png", result.log, f"{args.scenario} {'+'.join(roles)} ({args.reward})")
+    print(
+        f"done in {train_wall:.0f} s: {result.env_steps} env steps, {result.updates} updates;"
+        f" final success {final['success_rate']:.3f} over {args.final_episodes} held-out episodes,"
+        f" collisions {final['collision_rate']:.3f}; 90% reached at {reach90} steps"
+    )
+    for k, v in transfer.items():
+        print(f"transfer {k}: success {v['success_rate']:.3f}, collisions {v['collision_rate']:.3f}")
+    print(f"wrote {out}/ (log.csv, curve.png, eval.json, {', '.join(roles)}/)")
+    return 0
+
+
+def _driver_specs(items: list[str] | None):
+    for item in items or []:
+        r, _, spec = item.partition("=")
+        yield r, spec
+
+
+def _parse_value(v: str) -> Any:
+    for cast in (int, float):
+        try:
+            return cast(v)
+        except ValueError:
+            pass
+    if v.lower() in ("true", "false"):
+        return v.lower() == "true"
+    return v
+
+
+class _NoBar:
+    def update(self, n: int) -> None: ...
+    def set_postfix(self, **kw: Any) -> None: ...
+    def close(self) -> None: ...
+
+
+def _progress(total: int, desc: str):
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return _NoBar()
+    return tqdm(total=total, desc=desc, unit="step", unit_scale=True, dynamic_ncols=True)
+
+
+def _plot_curve(path: Path, log: list[dict], title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = [r["env_steps"] for r in log]
+    fig, ax = plt.subplots(figsize=(7, 3.5), dpi=100)
+    reward_keys = [k for k in log[-1] if k.endswith("/reward") and not k.startswith("eval/")]
+    for k in reward_keys:
+        ax.plot(steps, [r.get(k, math.nan) for r in log], lw=0.8, alpha=0.6, label=f"mean reward ({k.split('/')[0]})")
+    ax.set_xlabel("env steps (dt = 0.02 s)")
+    ax.set_ylabel("reward per decision")
+    ev = [r for r in log if "eval/success_rate" in r]
+    ax2 = ax.twinx()
+    ax2.plot([r["env_steps"] for r in ev], [r["eval/success_rate"] for r in ev], "o-", color="C3", label="success (monitor)")
+    ax2.set_ylim(-0.02, 1.02)
+    ax2.set_ylabel("success rate (held-out)")
+    lines = ax.get_legend_handles_labels()
+    lines2 = ax2.get_legend_handles_labels()
+    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="lower right", fontsize=8)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="scenario id, e.g. overtaking_v0 or zipper_v0")
+    p.add_argument("--role", action="append", help="role to train (repeat to train several at once); default: the scenario's agent roles")
+    p.add_argument("--steps", type=int, default=200_000, help="simulation steps (dt = 0.02 s) over all envs [200000]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--reward", choices=("paper", "progress"), default="paper", help="chart reward mode [paper]")
+    p.add_argument("--out", default="runs/latest", help="output folder [runs/latest]")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="scenario parameter (repeatable)")
+    p.add_argument("--driver", action="append", metavar="ROLE=SPEC", help="driver of another role: NAME, checkpoint:PATH or mix:A+B[@sa,ss]")
+    p.add_argument("--transfer", action="append", metavar="NAME=VALUE", help="also evaluate with this scenario parameter changed")
+    p.add_argument("--num-envs", type=int, default=0, help="parallel worlds [16]")
+    p.add_argument("--eval-every", type=int, default=20_000, help="evaluate every N env steps [20000]")
+    p.add_argument("--eval-episodes", type=int, default=50, help="episodes per evaluation during training [50]")
+    p.add_argument("--final-episodes", type=int, default=200, help="held-out episodes of the final evaluation [200]")
+
+
+def main(args: argparse.Namespace) -> int:
+    import sys
+
+    args.command_line = "tscbench train " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else ""
+    try:
+        return run(args)
+    except (ValueError, KeyError) as exc:
+        print(f"tscbench train: {exc}", file=sys.stderr)
+        return 2
+
+
+_ = replace  # dataclasses.replace is re-exported for callers tweaking SACConfig

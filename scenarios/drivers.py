@@ -1,0 +1,255 @@
+"""Scripted drivers, vectorized over the batch: the compliant and violating behaviours per role.
+
+Every driver implements ``act_batch(world, role) -> (B, 2)`` (``[accel m/s^2, steer rad]``) on a
+:class:`scenarios.controllers.WorldView` (a :class:`scenarios.base.ScenarioCore` is one) and is
+stateless: its action depends on the current state only, so it runs on any batch and as a
+per-episode Controller (``driver.as_controller()``, attach with ``make(..., controllers=...)``).
+
+Building blocks: :func:`lane_steer` (a P controller on the lateral offset that commands a heading,
+and a P controller on the heading error turned into a steering angle through the bicycle model)
+and :func:`idm` (the Intelligent Driver Model; the leader is the nearest vehicle ahead among
+the candidates a driver chooses, gaps are bumper to bumper [m]).
+
+Registry ``DRIVERS[scenario_id][role][name]``:
+
+=============  ====  ===============  ==========================================================
+scenario       role  name             behaviour
+=============  ====  ===============  ==========================================================
+overtaking_v0  ego   compliant        pull out 45 m behind Other, pass on the left lane, rejoin
+                                      the right lane 60 m ahead (satisfies Fig. 1)
+overtaking_v0  ego   never_rejoins    pulls out and passes but stays on the left lane (violates)
+overtaking_v0  other compliant        keeps the right lane centre at ``params.other_speed``
+zipper_v0      a     compliant        keeps the right lane, IDM towards 15 m/s
+zipper_v0      b     compliant        keeps behind a on the left lane, merges into the gap
+                                      between a and c in the 100 m before the works, stops before
+                                      the works while no gap is open
+zipper_v0      b     late             merges only once its rear axle is past the works start
+                                      (drives into the works: NW violated)
+zipper_v0      b     never            stays on the left lane (drives into the works)
+zipper_v0      b     cut_in           speeds up (IDM towards 28 m/s) and merges ahead of a (order violated)
+zipper_v0      c     compliant        keeps the right lane and yields: follows b while b is
+                                      ahead of it (opens the gap for b)
+zipper_v0      c     closes_gap       ignores b, closes up behind a (T = 0.5 s, towards 20 m/s)
+=============  ====  ===============  ==========================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .controllers import WorldView, world_from_info
+
+__all__ = ["DRIVERS", "Driver", "idm", "lane_steer"]
+
+RIGHT, LEFT = -2.0, 2.0  # lane centres [m]
+
+
+def lane_steer(world: WorldView, i: int, y_target, k_y: float = 0.12, max_heading: float = 0.15, k_h: float = 3.0):
+    """Steering [rad] (B,) that brings vehicle ``i`` to the lateral position ``y_target`` [m]."""
+    heading_cmd = np.clip(-k_y * (world.y[:, i] - y_target), -max_heading, max_heading)
+    rate = k_h * (heading_cmd - world.heading[:, i])  # desired yaw rate [rad/s]
+    return np.arctan(2.8 * rate / np.maximum(world.v[:, i], 1.0))
+
+
+@dataclass(frozen=True)
+class IDMParams:
+    """IDM: desired speed v0 [m/s], time headway T [s], jam gap s0 [m], accel a, comfortable decel b [m/s^2]."""
+
+    v0: float = 15.0
+    T: float = 1.5
+    s0: float = 2.0
+    a: float = 1.5
+    b: float = 2.0
+
+
+def idm(v, v0, gap, dv, p: IDMParams) -> np.ndarray:
+    """IDM acceleration (B,); ``gap`` bumper gap to the leader [m] (inf: none), ``dv`` = v - v_leader."""
+    s_star = p.s0 + np.maximum(0.0, v * p.T + v * dv / (2.0 * np.sqrt(p.a * p.b)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inter = np.where(np.isfinite(gap), (s_star / np.maximum(gap, 0.1)) ** 2, 0.0)
+    return np.clip(p.a * (1.0 - (v / v0) ** 4 - inter), -6.0, 3.0)
+
+
+def leader(world: WorldView, i: int, candidates: np.ndarray):
+    """Bumper gap [m] and speed of the nearest vehicle ahead of ``i`` among ``candidates`` (B, N)."""
+    dx = world.x - world.x[:, i : i + 1]
+    gap = dx - 0.5 * (world.length + world.length[:, i : i + 1])
+    ok = candidates & (dx > 0)
+    ok[:, i] = False
+    g = np.where(ok, gap, np.inf)
+    j = np.argmin(g, axis=1)
+    rows = np.arange(len(j))
+    return g[rows, j], world.v[rows, j]
+
+
+def same_lane(world: WorldView, i: int) -> np.ndarray:
+    """(B, N): vehicles whose rear axle is on the same side of the centre line as ``i``."""
+    return (world.y > 0) == (world.y[:, i : i + 1] > 0)
+
+
+class Driver:
+    """Base class: subclasses implement :meth:`act_batch`."""
+
+    def act_batch(self, world: WorldView, role: str) -> np.ndarray:
+        raise NotImplementedError
+
+    def as_controller(self) -> DriverController:
+        return DriverController(self)
+
+
+class DriverController:
+    """A batched driver as a per-episode Controller (``B = 1`` world built from ``info``)."""
+
+    def __init__(self, driver: Driver) -> None:
+        self.driver = driver
+
+    def reset(self, info: dict) -> None:
+        return None
+
+    def act(self, observation: np.ndarray, info: dict) -> np.ndarray:
+        return self.driver.act_batch(world_from_info(info), info["role"])[0]
+
+
+def _out(accel, steer) -> np.ndarray:
+    return np.stack([accel, steer], axis=-1)
+
+
+# -- overtaking ------------------------------------------------------------------------------------
+
+
+class LaneKeeper(Driver):
+    """Keeps the right lane centre at ``params.other_speed`` [m/s] (a P controller on speed)."""
+
+    def act_batch(self, world: WorldView, role: str) -> np.ndarray:
+        i = world.role_index[role]
+        target = float(getattr(world.params, "other_speed", 0.0))
+        accel = np.clip(2.0 * (target - world.v[:, i]), -6.0, 3.0)
+        return _out(accel, lane_steer(world, i, RIGHT))
+
+
+class Overtaker(Driver):
+    """Ego: pull out ``pull_out`` m behind Other, rejoin ``rejoin`` m ahead (never if ``rejoin`` is None).
+
+    Speed target ``max(12, other.v + 8)`` [m/s].
+    """
+
+    def __init__(self, pull_out: float = 45.0, rejoin: float | None = 60.0) -> None:
+        self.pull_out, self.rejoin = pull_out, rejoin
+
+    def act_batch(self, world: WorldView, role: str) -> np.ndarray:
+        i, o = world.role_index[role], world.role_index["other"]
+        ahead = world.x[:, o] - world.x[:, i]  # Other's lead [m]
+        passing = ahead < self.pull_out
+        if self.rejoin is not None:
+            passing &= -ahead < self.rejoin
+        y_target = np.where(passing, LEFT, RIGHT)
+        v_target = np.maximum(12.0, world.v[:, o] + 8.0)
+        accel = np.clip(1.0 * (v_target - world.v[:, i]), -3.0, 2.0)
+        return _out(accel, lane_steer(world, i, y_target))
+
+
+# -- zipper ----------------------------------------------------------------------------------------
+
+
+def _works(world: WorldView) -> float:
+    return float(world.regions["works"].attribute("x_min"))
+
+
+class ZipperA(Driver):
+    """a: keeps the right lane, IDM behind its lane leader towards ``v0``."""
+
+    def __init__(self, p: IDMParams = IDMParams()) -> None:
+        self.p = p
+
+    def act_batch(self, world: WorldView, role: str) -> np.ndarray:
+        i = world.role_index[role]
+        gap, vl = leader(world, i, same_lane(world, i))
+        accel = idm(world.v[:, i], self.p.v0, gap, world.v[:, i] - vl, self.p)
+        return _out(accel, lane_steer(world, i, RIGHT))
+
+
+class ZipperC(Driver):
+    """c: keeps the right lane; ``yields``: b counts as a leader while it is ahead of c."""
+
+    def __init__(self, yields: bool = True, p: IDMParams = IDMParams()) -> None:
+        self.yields, self.p = yields, p
+
+    def act_batch(self, world: WorldView, role: str) -> np.ndarray:
+        i = world.role_index[role]
+        cand = same_lane(world, i)
+        if self.yields:
+            cand[:, world.role_index["b"]] = True
+        gap, vl = leader(world, i, cand)
+        accel = idm(world.v[:, i], self.p.v0, gap, world.v[:, i] - vl, self.p)
+        return _out(accel, lane_steer(world, i, RIGHT))
+
+
+class ZipperB(Driver):
+    """b on the left lane. ``mode``: "compliant" | "late" | "never" | "cut_in".
+
+    compliant: follows a (IDM, a counts as leader in either lane); in the last ``merge_zone`` m
+    before the works it merges once the right-lane gaps to the vehicles ahead and behind exceed
+    ``5 + 0.3 v`` m; while no gap is open it stops before a line ``stop_before`` m ahead of the works.
+    Once its rear axle is right of the centre line it stays on the right lane.
+    """
+
+    def __init__(self, mode: str = "compliant", merge_zone: float = 100.0, stop_before: float = 25.0) -> None:
+        self.mode, self.merge_zone, self.stop_before = mode, merge_zone, stop_before
+        self.p = IDMParams(v0=28.0, a=3.0) if mode == "cut_in" else IDMParams()
+
+    def act_batch(self, world: WorldView, role: str) -> np.ndarray:
+        i, a = world.role_index[role], world.role_index["a"]
+        x, v = world.x[:, i], world.v[:, i]
+        works = _works(world)
+        right = world.y < 0
+        merged = world.y[:, i] < 0
+        if self.mode == "never":
+            want = np.zeros_like(merged)
+        elif self.mode == "late":
+            want = merged | (x > works)
+        elif self.mode == "cut_in":
+            gap_a = x - world.x[:, a] - 0.5 * (world.length[:, i] + world.length[:, a])
+            want = merged | (gap_a > 6.0)
+        else:
+            dx = world.x - x[:, None]
+            half = 0.5 * (world.length + world.length[:, i : i + 1])
+            others = right.copy()
+            others[:, i] = False
+            ahead = np.where(others & (dx > 0), dx - half, np.inf).min(axis=1)
+            behind = np.where(others & (dx <= 0), -dx - half, np.inf).min(axis=1)
+            need = 5.0 + 0.3 * v
+            want = merged | ((x > works - self.merge_zone) & (ahead > need) & (behind > need))
+        # longitudinal
+        if self.mode == "cut_in":
+            cand = np.where(merged[:, None], right, False)
+        elif self.mode == "never":
+            cand = np.zeros_like(right)
+        else:
+            cand = np.where(merged[:, None], right, False)
+            cand[:, a] = True
+        gap, vl = leader(world, i, cand)
+        accel = idm(v, self.p.v0, gap, v - vl, self.p)
+        if self.mode == "compliant":
+            stop_gap = works - self.stop_before - (x + 0.5 * world.length[:, i] + 1.4)
+            stop = idm(v, self.p.v0, np.where(want, np.inf, stop_gap), v, self.p)
+            accel = np.minimum(accel, stop)
+        return _out(accel, lane_steer(world, i, np.where(want, RIGHT, LEFT)))
+
+
+DRIVERS: dict[str, dict[str, dict[str, Driver]]] = {
+    "overtaking_v0": {
+        "ego": {"compliant": Overtaker(), "never_rejoins": Overtaker(rejoin=None)},
+        "other": {"compliant": LaneKeeper()},
+    },
+    "zipper_v0": {
+        "a": {"compliant": ZipperA()},
+        "b": {m: ZipperB(m) for m in ("compliant", "late", "never", "cut_in")},
+        "c": {
+            "compliant": ZipperC(),
+            "closes_gap": ZipperC(yields=False, p=IDMParams(v0=20.0, T=0.5)),
+        },
+    },
+}
+"""``DRIVERS[scenario_id][role][name]`` (see the module docstring)."""

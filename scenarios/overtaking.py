@@ -1,0 +1,85 @@
+"""``overtaking_v0``: Ego overtakes Other on a two-lane road (seed paper Fig. 1, sec. 4).
+
+=========  ==========================================================================
+agents     ``ego`` (Other is driven by a scripted lane keeper, or by ``controllers``)
+vehicles   ``ego``, ``other`` (kinematic bicycle, L = 2.8 m, 4.5 m x 1.8 m)
+action     Box float32 ``[accel, steer]``: accel in [-6, 3] m/s^2, steer in [-0.5, 0.5] rad
+chart      ``tsc_core/charts/overtaking.yaml`` (A -> B -> C -> D -> E, Eq. 2)
+reward     ``overtaking``: Eq. 3 (``reward_mode="paper"``) or the progress reward; ``collision``,
+           ``offroad``: -1 on the step it happens; chart term paid every 5th step
+rule       ``overtaking`` (the report judges Fig. 1)
+=========  ==========================================================================
+
+Road: right lane y in (-4, 0), left lane y in (0, 4); positions are rear-axle centres.
+
+Spawn (per world, from its generator): Other at ``x = x_other`` (default 100 m), ``y = -2``,
+heading 0, speed ``other_speed``; Ego at x ~ U[0, 20] m, y ~ U[-2.5, -1.5] m, heading ~ U[-0.05,
+0.05] rad, v ~ U[5, 15] m/s, so Ego starts 80-100 m behind Other on the right lane (node A).
+
+Observation of ``ego`` (8 floats, ``obs_dedupe="atoms"``): the margins of the chart's atoms
+``(other.x - ego.x) > 50``, ``right_lane.y_min < ego.y``, ``ego.y < right_lane.y_max``,
+``(other.x - ego.x) > 0``, ``ego.y < left_lane.y_max``, ``(other.x - ego.x) < -50``, then
+``ego.heading`` [rad], ``ego.v`` [m/s] (``(other.x - ego.x) < 0`` and ``left_lane.y_min < ego.y``
+are the negations of kept margins). With ``"quantities"``: ``other.x - ego.x``, ``ego.y`` (as a margin
+each), heading, speed. See ``ScenarioCore.observation_names("ego")``.
+
+Termination: collision, off the road, an observation outside its box (|margins| <= obs_range =
+250 m, |heading| <= pi); truncation after 40 s (2000 steps of 0.02 s).
+
+Params (:class:`OvertakingParams`, plus the shared :class:`scenarios.base.Params`):
+``other_speed`` [m/s] in [0, 30] (0 = parked, the paper's training case; 10 = its transfer case),
+``x_other`` [m] in [60, 500].
+
+Version history: v0 — first version (paper defaults).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tsc_core import ChartFile, load, shipped_chart
+
+from .base import Params, Scenario
+
+__all__ = ["OvertakingParams", "OvertakingScenario"]
+
+
+@dataclass(frozen=True)
+class OvertakingParams(Params):
+    """``other_speed`` [m/s] in [0, 30]; ``x_other`` [m] in [60, 500] (Other's start)."""
+
+    other_speed: float = 0.0
+    x_other: float = 100.0
+
+    def validate(self) -> None:
+        super().validate()
+        self._range("other_speed", 0.0, 30.0)
+        self._range("x_other", 60.0, 500.0)
+
+
+_FILES: dict[str, ChartFile] = {}
+
+
+class OvertakingScenario(Scenario):
+    id = "overtaking_v0"
+    params_cls = OvertakingParams
+    roles = ("ego", "other")
+    agent_roles = ("ego",)
+    default_drivers = {"other": "compliant"}
+    reward_charts = {"ego": ("overtaking",)}
+    rule_charts = ("overtaking",)
+
+    @classmethod
+    def chart_files(cls) -> dict[str, ChartFile]:
+        if not _FILES:
+            _FILES["overtaking"] = load(shipped_chart("overtaking"))
+        return dict(_FILES)
+
+    @classmethod
+    def spawn(cls, rng: np.random.Generator, params: OvertakingParams) -> np.ndarray:
+        u = rng.uniform(size=4)
+        ego = [20.0 * u[0], -2.5 + u[1], -0.05 + 0.1 * u[2], 5.0 + 10.0 * u[3]]
+        other = [params.x_other, -2.0, 0.0, params.other_speed]
+        return np.array([ego, other])

@@ -1,0 +1,101 @@
+"""``zipper_v0``: three cars and a construction area that blocks the left lane (seed Fig. 2).
+
+=========  ==========================================================================
+agents     ``a``, ``b``, ``c`` (each can be handed to a controller or scripted driver)
+vehicles   kinematic bicycles, L = 2.8 m, 4.5 m x 1.8 m
+action     Box float32 ``[accel, steer]``: accel in [-6, 3] m/s^2, steer in [-0.5, 0.5] rad
+charts     ``zipper_rule`` (Fig. 2a, premise-consequence), ``zipper_script`` (Fig. 2b), and one
+           sequence chart per role built from the script: ``zipper_a`` = P -> A1 -> A2 -> Q,
+           ``zipper_b`` = P -> B1 -> B2 -> B3 -> B4 -> Q, ``zipper_c`` = P -> C1 -> C2 -> Q
+reward     per role: its sequence chart (Eq. 3 with ``reward_mode="paper"``, else progress), the
+           rule (progress reward, always), ``collision``, ``offroad``, ``blocked_area`` (-1)
+rules      ``zipper_rule`` (``zipper_script`` is monitored and reported too)
+=========  ==========================================================================
+
+Road: right lane y in (-4, 0), left lane y in (0, 4); the works are the box x in [300, 360] m,
+y in [0, 4] (the left lane); a footprint overlapping it is in the blocked area (ends the episode
+with ``terminate_on_blocked``). Positions are rear-axle centres.
+
+Spawn (per world): a at x ~ U[70, 90] m and c at x ~ U[15, 35] m on the right lane, b at
+x ~ U[45, 60] m on the left lane (so c.x < b.x < a.x, node P holds); y ~ lane centre + U[-0.3, 0.3]
+m, heading ~ U[-0.02, 0.02] rad, speeds ~ U[10, 15] m/s independently.
+
+Observation of a role: the margins of the distinct atoms of its sequence chart and of the rule
+(with ``obs_dedupe="atoms"``: 16 margins for each role), then its heading and speed (18 floats); names via
+``ScenarioCore.observation_names(role)``. Bound: |margin| <= obs_range = 1000 m.
+
+Termination: collision, off the road, in the works, an observation outside its box; truncation
+after 40 s. Params: :class:`ZipperParams` (the shared ones, ``obs_range`` defaults to 1000 m).
+
+Version history: v0 — first version.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tsc_core import ChartFile, from_chart, load, shipped_chart
+from tsc_core.charts import Concurrent, Seq, seq
+
+from .base import Params, Scenario
+
+__all__ = ["ZipperParams", "ZipperScenario", "role_charts"]
+
+
+@dataclass(frozen=True)
+class ZipperParams(Params):
+    """Shared params; ``obs_range`` [m] defaults to 1000 (positions relative to the works)."""
+
+    obs_range: float = 1000.0
+
+
+def role_charts(script: ChartFile) -> dict[str, ChartFile]:
+    """Per-role sequence charts seq(P, <the role's branch>, Q) from the script chart file."""
+    top = script.chart
+    assert isinstance(top, Seq) and isinstance(top.parts[0], Concurrent), "unexpected zipper_script form"
+    conc, q = top.parts
+    p_part, *branches = conc.parts
+    p_node = p_part.parts[0]
+    out = {}
+    for role, branch in zip("abc", branches):
+        chart = seq(p_node, *branch.parts, q)
+        desc = f"Role {role}'s branch of zipper_script: seq(P, {', '.join(n.name for n in branch.parts)}, Q)."
+        out[f"zipper_{role}"] = from_chart(f"zipper_{role}", script.entities, script.regions, chart, desc)
+    return out
+
+
+_FILES: dict[str, ChartFile] = {}
+
+
+class ZipperScenario(Scenario):
+    id = "zipper_v0"
+    params_cls = ZipperParams
+    roles = ("a", "b", "c")
+    agent_roles = ("a", "b", "c")
+    reward_charts = {
+        "a": ("zipper_a", "zipper_rule"),
+        "b": ("zipper_b", "zipper_rule"),
+        "c": ("zipper_c", "zipper_rule"),
+    }
+    rule_charts = ("zipper_rule",)
+    blocked_regions = ("works",)
+
+    @classmethod
+    def chart_files(cls) -> dict[str, ChartFile]:
+        if not _FILES:
+            script = load(shipped_chart("zipper_script"))
+            _FILES["zipper_rule"] = load(shipped_chart("zipper_rule"))
+            _FILES["zipper_script"] = script
+            _FILES.update(role_charts(script))
+        return dict(_FILES)
+
+    @classmethod
+    def spawn(cls, rng: np.random.Generator, params: ZipperParams) -> np.ndarray:
+        u = rng.uniform(size=(3, 4))
+        x = np.array([70.0, 45.0, 15.0]) + np.array([20.0, 15.0, 20.0]) * u[:, 0]
+        y = np.array([-2.0, 2.0, -2.0]) - 0.3 + 0.6 * u[:, 1]
+        heading = -0.02 + 0.04 * u[:, 2]
+        v = 10.0 + 5.0 * u[:, 3]
+        return np.stack([x, y, heading, v], axis=1)

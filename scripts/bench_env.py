@@ -1,0 +1,89 @@
+"""Environment throughput: PettingZoo steps/s and batched vehicle-steps/s, with a highway-env ratio.
+
+Run: ``python scripts/bench_env.py [--seconds 2]``. Monitors and rewards are included in every
+number (they run inside each step). highway-env is optional: :func:`bench_highway_env` measures it
+when ``highway_env`` imports and returns None otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import scenarios
+
+
+def bench_pettingzoo(sid: str, seconds: float) -> float:
+    """Env steps/s of the PettingZoo env (zero actions, auto reset)."""
+    env = scenarios.make(sid)
+    env.reset(seed=0)
+    acts = {a: np.zeros(2, dtype=np.float32) for a in env.possible_agents}
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for _ in range(200):
+            env.step({a: acts[a] for a in env.agents})
+            if not env.agents:
+                env.reset()
+        n += 200
+    return n / (time.perf_counter() - t0)
+
+
+def bench_batched(sid: str, batch: int, seconds: float) -> float:
+    """Vehicle-steps/s of the batched core (all roles external, random actions, masked resets)."""
+    cls = scenarios.REGISTRY[sid]
+    core = scenarios.make_batched(sid, batch)
+    core.reset(seed=0)
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-1, 1, size=(16, batch, len(core.external), 2)) * np.array([2.0, 0.02])
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for k in range(16):
+            r = core.step(acts[k])
+            done = r.terminated | r.truncated
+            if done.any():
+                core.reset(mask=done)
+        n += 16
+    return n * batch * len(cls.roles) / (time.perf_counter() - t0)
+
+
+def bench_highway_env(seconds: float) -> float | None:
+    """highway-env ``highway-fast-v0`` env steps/s, or None if highway-env is not installed."""
+    try:
+        import gymnasium
+        import highway_env  # noqa: F401
+    except ImportError:
+        return None
+    env = gymnasium.make("highway-fast-v0")
+    env.reset(seed=0)
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        n += 1
+        if term or trunc:
+            env.reset()
+    return n / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=2.0, help="measuring time per case [s]")
+    ap.add_argument("--batches", type=int, nargs="*", default=[1, 64, 1024, 4096])
+    args = ap.parse_args()
+    hw = bench_highway_env(args.seconds)
+    if hw is None:
+        print("highway-env not installed: pip install highway-env")
+    else:
+        print(f"highway-env highway-fast-v0: {hw:10.0f} steps/s")
+    for sid in sorted(scenarios.REGISTRY):
+        pz = bench_pettingzoo(sid, args.seconds)
+        ratio = f"  ({pz / hw:.1f}x highway-env)" if hw else ""
+        print(f"{sid:14s} PettingZoo: {pz:10.0f} steps/s{ratio}")
+        for b in args.batches:
+            vs = bench_batched(sid, b, args.seconds)
+            print(f"{sid:14s} batched B={b:<5d} {vs:12.0f} vehicle-steps/s")
+
+
+if __name__ == "__main__":
+    main()
