@@ -7,7 +7,8 @@ bench or be a frozen partner while another role trains.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 

@@ -18,8 +18,9 @@ Evaluation seeds start at ``EVAL_SEED`` (training uses seeds below it), so they 
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 

@@ -252,12 +252,19 @@ def _held_at(intervals: Iterable[Sequence[float]], tau: float, eps: float) -> bo
     return any(s - eps <= tau < e - eps for s, e in intervals)
 
 
-def _cause_nodes(cause: str | None) -> list[tuple[str, bool]]:
-    """(node, holds) pairs of the "in progress:" list of a CheckResult cause."""
+_CAUSE_PART = re.compile(r"^\s*([^\s;()]+) \((holds|fails): (.*)\)\s*$", re.S)
+
+
+def _cause_nodes(cause: str | None) -> list[tuple[str, bool, str]]:
+    """(node, holds, view text) of the "in progress:" list of a CheckResult cause."""
     if not cause or "in progress:" not in cause:
         return []
-    tail = cause.split("in progress:", 1)[1]
-    return [(m.group(1), m.group(2) == "holds") for m in re.finditer(r"(?:^|;)\s*([^\s;()]+) \((holds|fails): ", tail)]
+    out = []
+    for part in cause.split("in progress:", 1)[1].split(";"):  # views never contain ";"
+        m = _CAUSE_PART.match(part)
+        if m:
+            out.append((m.group(1), m.group(2) == "holds", m.group(3)))
+    return out
 
 
 def failed_nodes(result: CheckResult, t: np.ndarray) -> list[str]:
@@ -275,7 +282,7 @@ def failed_nodes(result: CheckResult, t: np.ndarray) -> list[str]:
     i = int(np.argmin(np.abs(t - tv)))
     eps = 1e-9 * max(1.0, abs(tv))
     tl = result.timeline
-    in_progress = [name for name, _ in _cause_nodes(result.cause) if name in tl]
+    in_progress = [name for name, _, _ in _cause_nodes(result.cause) if name in tl]
     candidates = in_progress or list(tl)
     failing = [nd for nd in candidates if not _held_at(tl[nd], float(t[i]), eps)]
     if i > 0:
@@ -799,6 +806,12 @@ def trajectory_png(e: Mapping, rec: EpisodeRecord | None = None, width_px: int =
         ax.scatter([ev["x"]], [ev["y"]], marker=mk, s=size, color=col, edgecolor="white", lw=0.8, zorder=9,
                    label=None if kind in seen else str(kind).replace("_", " "))
         seen.add(kind)
+    if rut in states and len(t):
+        for j, f in enumerate(e.get("faults", [])):
+            if isinstance(f.get("t"), (int, float)):
+                k = int(np.argmin(np.abs(t - f["t"])))
+                ax.scatter([states[rut]["x"][k]], [states[rut]["y"][k]], marker="D", s=70, color="#f76707",
+                           edgecolor="#000", lw=0.8, zorder=10, label="controller fault" if j == 0 else None)
     first = True
     for cname, c in e["charts"].items():
         va = c.get("violation_at")
@@ -856,6 +869,9 @@ def timeline_png(e: Mapping, width_px: int = 900) -> str:
                            lw=0.6, zorder=5)
         if c["first_violation"] is not None:
             ax.plot([c["first_violation"]] * 2, [y - 0.5, y + 0.5], color="#e03131", lw=1.6, zorder=4)
+    for f in e.get("faults", []):
+        if isinstance(f.get("t"), (int, float)):
+            ax.axvline(f["t"], color="#f76707", lw=1.6, ls=(0, (4, 2)), zorder=4)
     for i in range(1, n):  # separators between charts
         if rows[i][0] != rows[i - 1][0]:
             ax.axhline(n - i - 0.5, color="#868e96", lw=0.8)
@@ -870,7 +886,9 @@ def timeline_png(e: Mapping, width_px: int = 900) -> str:
     handles = [Patch(color="#a5d8ff", label="view holds"), Patch(color="#1971c2", label="witness segment"),
                Patch(color="#8ce99a", label="satisfied / holds"), Patch(color="#ffe8a3", label="active / pending"),
                Patch(color="#ffa8a8", label="violated (red line: first violation)")]
-    ax.legend(handles=handles, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=5, fontsize=6.5, frameon=False,
+    if e.get("faults"):
+        handles.append(Patch(color="#f76707", label="controller fault"))
+    ax.legend(handles=handles, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=6, fontsize=6.5, frameon=False,
               borderaxespad=0.2)
     return _png(fig)
 
@@ -930,8 +948,8 @@ def _draw(chart_files: Mapping[str, Any] | None, name: str, highlight: Iterable[
         return f'<p class="small">(no drawing of {_e(name)}: {_e(exc)})</p>'
 
 
-def _gap_text(gaps: Mapping) -> str:
-    return ", ".join(f"{_e(k)} {_e(_fnum(v))}" for k, v in gaps.items()) or "-"
+def _gap_text(gaps: Mapping, sep: str = ", ") -> str:
+    return sep.join(f"{_e(k)} {_e(_fnum(v))}" for k, v in gaps.items()) or "-"
 
 
 def _sp_text(sp: list) -> str:
@@ -976,16 +994,17 @@ def render_html(
     for k, v in rows:
         p.append(f"<tr><td>{_e(k)}</td><td class='mono'>{_e(v if isinstance(v, str) else json.dumps(v))}</td></tr>")
     if "params" in meta:
-        params = json.dumps(meta["params"], indent=None, sort_keys=False)
-        p.append(f"<tr><td>params</td><td><details><summary>{len(meta['params'] or {})} parameters</summary>"
-                 f"<code>{_e(params)}</code></details></td></tr>")
+        params = meta["params"] if isinstance(meta["params"], Mapping) else {"": meta["params"]}
+        text = ", ".join(f"{k}={v if isinstance(v, str) else json.dumps(v)}" for k, v in params.items())
+        p.append(f"<tr><td>params</td><td class='mono'>{_e(text) or '-'}</td></tr>")
     p.append("</table>")
     # -- summary
     p.append("<h2 id='summary'>Summary</h2>")
     n = summ["episodes"]
     if status == 3:
+        more = f"; {summ['violated']} other(s) violate a rule chart" if summ["violated"] else ""
         p.append(f'<div class="banner fault">FAULT — the controller faulted in {summ["faulted"]} of {n} episode(s)'
-                 f" (exit status 3)</div>")
+                 f"{more} (exit status 3)</div>")
     elif status == 1:
         p.append(f'<div class="banner fail">FAIL — {n - summ["compliant"]} of {n} episode(s) violate a rule chart'
                  f" (exit status 1)</div>")
@@ -1023,15 +1042,17 @@ def render_html(
         if fv is None:
             fv_s = "-"
         else:
-            cause = e["charts"][fv[1]]["cause"] or ""
+            views = {nd: v for nd, _, v in _cause_nodes(e["charts"][fv[1]]["cause"])}
+            why = "; ".join(f"{nd} fails: {views[nd]}" for nd in fv[2] if nd in views)
+            why = why or (e["charts"][fv[1]]["cause"] or "")
             fv_s = (f"{fv[0]:.2f} s, {_e(fv[1])}" + (f": {_e(', '.join(fv[2]))}" if fv[2] else "")
-                    + f"<div class='cause'>{_e(_short(cause))}</div>")
+                    + f"<div class='cause'>{_e(_short(why))}</div>")
         faults = "; ".join(f"{_e(f.get('kind'))} at {_e(_fnum(f.get('t')))} s" for f in e["faults"]) or "-"
         ep = e["episode"]
         link = f'<a href="#episode-{ep}">{ep}</a>' if i in detailed else str(ep)
         p.append(f"<tr id='row-{ep}'><td>{link}</td><td class='num'>{_e(e['seed'])}</td><td>{_badge(e['outcome'])}</td>"
                  + "".join(f"<td>{_badge(e['charts'][c]['verdict'])}</td>" for c in rule)
-                 + f"<td>{fv_s}</td><td>{faults}</td><td class='small'>{_gap_text(e['min_gaps'])}</td></tr>")
+                 + f"<td>{fv_s}</td><td>{faults}</td><td class='small'>{_gap_text(e['min_gaps'], '<br>')}</td></tr>")
     p.append("</table>")
     if len(detailed) < len(eps):
         p.append(f"<p class='small'>Details below for {len(detailed)} of {len(eps)} episodes (those that do not comply "

@@ -16,11 +16,12 @@ and one update per 4 collected decisions, so 200,000 simulation steps cost 10,00
 from __future__ import annotations
 
 import csv
+import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
@@ -178,10 +179,7 @@ def train(
     result = TrainResult()
     t0 = time.perf_counter()
     next_eval = cfg.eval_every
-    writer = None
-    fh = None
-    if log_path is not None:
-        fh = open(log_path, "w", newline="")
+    stream = open(log_path.with_suffix(".jsonl"), "w") if log_path is not None else None
     try:
         for batch in collector:
             flat = batch.reshape(-1)
@@ -208,21 +206,29 @@ def train(
                 result.evaluations.append(metrics)
                 row.update({f"eval/{k}": v for k, v in metrics.items() if isinstance(v, (int, float))})
             result.log.append(row)
-            if fh is not None:
-                if writer is None:
-                    keys = sorted({k for r_ in result.log for k in r_}, key=_col_order)
-                    writer = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
-                    writer.writeheader()
-                writer.writerow(row)
-                fh.flush()
+            if stream is not None:  # streamed as it happens; the CSV is written at the end
+                stream.write(json.dumps(row) + "\n")
+                stream.flush()
             if progress is not None:
                 progress(frames * steps_per_decision, row)
     finally:
         collector.shutdown()
-        if fh is not None:
-            fh.close()
+        if stream is not None:
+            stream.close()
+        if log_path is not None:
+            write_log_csv(log_path, result.log)
     result.wall_s = time.perf_counter() - t0
     return learners, result
+
+
+def write_log_csv(path: Path, log: list[dict]) -> None:
+    """One row per collection; columns are the union of all rows' keys (evaluations are sparse)."""
+    keys = sorted({k for row in log for k in row}, key=_col_order)
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=keys)
+        writer.writeheader()
+        for row in log:
+            writer.writerow(row)
 
 
 def _col_order(k: str) -> tuple:

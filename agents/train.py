@@ -18,9 +18,10 @@ import argparse
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -66,10 +67,10 @@ def run(args: argparse.Namespace) -> int:
 
     import scenarios
 
+    from .evaluate import evaluate
     from .policy import CheckpointMeta, save_checkpoint
     from .sac import SACConfig, steps_to_reach, to_config_dict, train
     from .torchrl_env import CoreEnv, observation_scale
-    from .evaluate import evaluate
 
     sc = scenarios.get(args.scenario)
     roles = tuple(args.role or sc.agent_roles)

@@ -51,6 +51,20 @@ def _train_args(p: argparse.ArgumentParser) -> None:
     add_arguments(p)
 
 
+@command("run", "run the bench: a controller under test in a scenario, judged by its rule charts", "agents.bench:cmd_run")
+def _run_args(p: argparse.ArgumentParser) -> None:
+    from agents.bench import add_run_arguments
+
+    add_run_arguments(p)
+
+
+@command("demo", "the zipper bench with the bundled example controller (the README's main job)", "agents.bench:cmd_demo")
+def _demo_args(p: argparse.ArgumentParser) -> None:
+    from agents.bench import add_demo_arguments
+
+    add_demo_arguments(p)
+
+
 def resolve_chart_path(arg: str) -> str:
     """A path, or the stem of a shipped chart (``overtaking``, ``zipper_rule``, ...)."""
     from pathlib import Path

@@ -1,0 +1,521 @@
+"""The test bench: a controller under test drives one role, trained agents drive the others,
+the scenario's rule charts judge every episode, and a report is written.
+
+    tscbench run zipper_v0 --controller "exec:python examples/zipper_b_controller.py" --episodes 20
+    tscbench demo
+
+Controller specs (``--controller``):
+
+- ``exec:COMMAND``: any program speaking ``docs/protocol.md`` on stdin/stdout;
+- ``path/to/file.py:NAME`` or ``package.module:NAME``: a Python object with ``act(observation,
+  info)`` (optionally ``reset(info)``), a class (instantiated) or a plain callable;
+- ``builtin:NAME``: a scripted driver of the role (``scenarios.drivers.DRIVERS``);
+- ``checkpoint:PATH``: a trained policy folder (``policy.pt`` + ``meta.json``).
+
+The other roles are driven by the shipped checkpoints in ``agents/checkpoints/<scenario>/<role>``
+(or ``--agents DIR`` with the same layout; ``--agents builtin`` uses the scripted compliant
+drivers). Episode ``k`` uses seed ``seed + k``; episodes are independent, so ``--workers N``
+(processes) and ``--ray`` (tasks on a Ray cluster) give the same ``report.json`` as one process.
+
+Each episode ends at the time limit, at a collision, off-road or blocked-area event, or at the
+controller's first fault (the fault is recorded; the controller is restarted for the next
+episode). The recorded trajectory is then checked offline against every chart of the scenario
+(the same DFA monitors as online), which gives verdicts, robustness, witnesses and node timelines.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+CHECKPOINTS = Path(__file__).resolve().parent / "checkpoints"
+EXIT_OK, EXIT_VIOLATED, EXIT_USAGE, EXIT_FAULT = 0, 1, 2, 3
+
+
+class BenchError(ValueError):
+    """A usage or input error of the bench (exit status 2)."""
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    scenario: str
+    controller: str
+    role: str | None = None
+    episodes: int = 10
+    seed: int = 0
+    params: Mapping[str, Any] = field(default_factory=dict)
+    agents: str | None = None  # folder of checkpoints (<role>/policy.pt) or "builtin"
+    step_timeout: float = 1.0
+    workers: int = 1
+    ray: str | None = None  # None: no Ray; "" local instance; else an address
+
+    def as_meta(self) -> dict:
+        d = asdict(self)
+        d["params"] = dict(self.params)
+        d.pop("workers")
+        d.pop("ray")
+        return d
+
+
+# ---------------------------------------------------------------------------------------------
+# Setting up an episode's actors
+
+
+def scenario_role(cfg: BenchConfig) -> tuple[Any, str]:
+    import scenarios
+
+    try:
+        sc = scenarios.get(cfg.scenario)
+    except KeyError as exc:
+        raise BenchError(str(exc.args[0])) from None
+    role = cfg.role or ("b" if "b" in sc.roles else sc.agent_roles[0])
+    if role not in sc.roles:
+        raise BenchError(f"{cfg.scenario} has no role {role!r} (roles: {', '.join(sc.roles)})")
+    return sc, role
+
+
+def agents_dir(cfg: BenchConfig) -> Path | None:
+    if cfg.agents == "builtin":
+        return None
+    return Path(cfg.agents) if cfg.agents else CHECKPOINTS / cfg.scenario
+
+
+def other_drivers(cfg: BenchConfig, sc: Any, role: str) -> tuple[dict[str, Any], dict[str, str]]:
+    """Drivers of the roles not under test, and a description of each for the report."""
+    from scenarios.drivers import DRIVERS
+
+    from .drivers import PolicyDriver
+    from .policy import CheckpointError, NumpyPolicy
+
+    base = agents_dir(cfg)
+    drivers: dict[str, Any] = {}
+    described: dict[str, str] = {}
+    for r in sc.roles:
+        if r == role:
+            continue
+        ckpt = base / r if base is not None else None
+        if ckpt is not None and (ckpt / "policy.pt").exists():
+            try:
+                pol = NumpyPolicy.load(ckpt)
+            except CheckpointError as exc:
+                raise BenchError(str(exc)) from None
+            if pol.meta.scenario != cfg.scenario or pol.meta.role != r:
+                raise BenchError(f"{ckpt}: checkpoint is for {pol.meta.scenario} role {pol.meta.role}, not {cfg.scenario} {r}")
+            drivers[r] = PolicyDriver(pol, f"checkpoint:{ckpt}")
+            described[r] = f"checkpoint:{_rel(ckpt)}@{_digest(ckpt / 'policy.pt')}"
+        elif ckpt is not None and cfg.agents:
+            raise BenchError(f"--agents {cfg.agents}: no checkpoint for role {r!r} ({ckpt}/policy.pt missing)")
+        else:
+            name = "compliant"
+            if name not in DRIVERS.get(cfg.scenario, {}).get(r, {}):
+                raise BenchError(f"no shipped agent and no scripted driver for {cfg.scenario} role {r!r}")
+            drivers[r] = DRIVERS[cfg.scenario][r][name]
+            described[r] = f"builtin:{name}"
+    return drivers, described
+
+
+def _rel(p: Path) -> str:
+    try:
+        return str(p.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        try:
+            return str(p.resolve().relative_to(CHECKPOINTS.parent.parent))
+        except ValueError:
+            return str(p)
+
+
+def _digest(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
+
+
+def make_controller(spec: str, scenario_id: str, role: str, step_timeout: float) -> Any:
+    """A controller object with start/reset/act/end/close and fault bookkeeping."""
+    from scenarios.external import ControllerSpecError, ExecController, PythonController, load_python_spec
+
+    if spec.startswith("exec:"):
+        cmd = spec[5:].strip()
+        if not cmd:
+            raise BenchError("exec: needs a command, e.g. exec:python my_controller.py")
+        return ExecController(cmd, step_timeout=step_timeout)
+    if spec.startswith("builtin:"):
+        from scenarios.drivers import DRIVERS
+
+        name = spec[8:]
+        known = DRIVERS.get(scenario_id, {}).get(role, {})
+        if name not in known:
+            raise BenchError(f"no builtin driver {name!r} for {scenario_id} role {role!r} (known: {', '.join(known)})")
+        return PythonController(known[name].as_controller(), name=spec)
+    if spec.startswith("checkpoint:"):
+        from .policy import CheckpointError, NumpyPolicy
+
+        try:
+            pol = NumpyPolicy.load(spec[11:])
+        except CheckpointError as exc:
+            raise BenchError(str(exc)) from None
+        return PythonController(lambda obs, info: pol.act(obs), name=spec)
+    try:
+        return load_python_spec(spec)
+    except ControllerSpecError as exc:
+        raise BenchError(str(exc)) from None
+
+
+# ---------------------------------------------------------------------------------------------
+# One episode
+
+
+class EpisodeRunner:
+    """Runs episodes of one bench configuration in this process (one controller instance)."""
+
+    def __init__(self, cfg: BenchConfig) -> None:
+        import scenarios
+        from scenarios.external import make_hello
+
+        self.cfg = cfg
+        self.sc, self.role = scenario_role(cfg)
+        try:
+            self.params = self.sc.params_cls.from_kwargs(**dict(cfg.params))
+        except (scenarios.ParamsError, TypeError) as exc:
+            raise BenchError(str(exc)) from None
+        self.drivers, self.policies = other_drivers(cfg, self.sc, self.role)
+        self.core = scenarios.ScenarioCore(self.sc, 1, self.params, drivers=self.drivers, external=(self.role,))
+        self.files = self.sc.chart_files()
+        self.region_specs = {}
+        for cf in self.files.values():
+            self.region_specs.update({k: dict(v) for k, v in cf.regions.items()})
+        lim = self.core.limits
+        self.low, self.high = [lim.a_min, -lim.delta_max], [lim.a_max, lim.delta_max]
+        self.controller = make_controller(cfg.controller, cfg.scenario, self.role, cfg.step_timeout)
+        self.hello = make_hello(
+            scenario=cfg.scenario,
+            role=self.role,
+            dt=self.core.dt,
+            observation_names=list(self.core.observation_names(self.role)),
+            action_low=self.low,
+            action_high=self.high,
+            regions=self.region_specs,
+        )
+        self.started = False
+
+    def close(self) -> None:
+        self.controller.close()
+
+    def run(self, k: int):
+        from tsc_core.monitor import check_trace
+
+        from .report import EpisodeRecord
+
+        cfg, core, role = self.cfg, self.core, self.role
+        wall0 = time.perf_counter()
+        if not self.started:
+            self.controller.start(self.hello)
+            self.started = True
+        seed = cfg.seed + k
+        obs = core.reset(seed=seed)
+        info_base = {"episode": k, "seed": seed, "role": role, "dt": core.dt, "roles": core.roles,
+                     "regions": core.regions, "params": self.params}
+        self.controller.reset({**info_base, "t": 0.0, "state": core.world_state(0)})
+        N = len(core.roles)
+        cap = core.max_steps + 1
+        hist = np.zeros((cap, 4, N))
+        hist[0] = core._buf[0, :4]
+        times = np.zeros(cap)
+        events: list[dict] = []
+        n = 1
+        reason = "time_limit"
+        while True:
+            info = {**info_base, "t": float(core.t[0]), "state": core.world_state(0)}
+            action = np.asarray(self.controller.act(obs[role][0], info), dtype=np.float64).reshape(1, 1, 2)
+            if getattr(self.controller, "faulted", False):
+                reason = "fault"
+                break
+            res = core.step(action)
+            hist[n] = core._buf[0, :4]
+            times[n] = core.t[0]
+            n += 1
+            events.extend(self._events(core))
+            if res.terminated[0]:
+                reason = next((e["kind"] for e in events if e["t"] == float(core.t[0])), "terminated")
+                if core.out_of_bounds[0] and reason == "terminated":
+                    reason = "out_of_bounds"
+                break
+            if res.truncated[0]:
+                break
+        hist, times = hist[:n], times[:n]
+        states = {
+            r: {
+                "x": hist[:, 0, i].copy(), "y": hist[:, 1, i].copy(), "heading": hist[:, 2, i].copy(),
+                "v": hist[:, 3, i].copy(), "length": np.full(n, core.length[0, i]), "width": np.full(n, core.width[0, i]),
+            }
+            for i, r in enumerate(core.roles)
+        }
+        signals = {f"{r}.{a}": arr for r, d in states.items() for a, arr in d.items()}
+        charts = {name: check_trace(core.compiled[name], signals, times, core.dt) for name in core.chart_names}
+        verdicts = {name: res.verdict for name, res in charts.items()}
+        self.controller.end(k, verdicts)
+        rep = self.controller.episode_report() if hasattr(self.controller, "episode_report") else {}
+        faults = [f.to_dict() if hasattr(f, "to_dict") else dict(f) for f in self.controller.episode_faults()]
+        return EpisodeRecord(
+            episode=k,
+            seed=seed,
+            scenario=cfg.scenario,
+            role_under_test=role,
+            controller=cfg.controller,
+            policies=dict(self.policies),
+            dt=core.dt,
+            t=times,
+            states=states,
+            charts=charts,
+            rule_charts=list(self.sc.rule_charts),
+            events=events,
+            faults=faults,
+            clipped_steps=int(rep.get("clipped_steps", getattr(self.controller, "clipped_steps", 0))),
+            clipped_actions=list(rep.get("clip_events", []))[:5],
+            terminated_reason=reason,
+            regions=self.region_specs,
+            wall_s=time.perf_counter() - wall0,
+        )
+
+    def _events(self, core: Any) -> list[dict]:
+        out = []
+        t = float(core.t[0])
+        for kind, flags in (("collision", core.collision[0]), ("offroad", core.offroad[0]), ("blocked_area", core.blocked[0])):
+            if flags.any():
+                ents = [r for r, f in zip(core.roles, flags) if f]
+                i = core.role_index[ents[0]]
+                out.append({"t": round(t, 6), "kind": kind, "entities": ents,
+                            "x": float(core.x[0, i]), "y": float(core.y[0, i])})
+        return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Many episodes: one process, a process pool, or Ray
+
+
+_WORKER: EpisodeRunner | None = None
+
+
+def _init_worker(cfg: BenchConfig) -> None:
+    global _WORKER
+    _WORKER = EpisodeRunner(cfg)
+
+
+def _run_in_worker(k: int):
+    assert _WORKER is not None
+    return _WORKER.run(k)
+
+
+def _close_worker() -> None:
+    if _WORKER is not None:
+        _WORKER.close()
+
+
+def _ray_chunk(cfg: BenchConfig, ks: list[int]):
+    runner = EpisodeRunner(cfg)
+    try:
+        return [runner.run(k) for k in ks]
+    finally:
+        runner.close()
+
+
+def run_episodes(cfg: BenchConfig, progress: Callable[[int], None] | None = None) -> list:
+    """All episodes of ``cfg``, in episode order, wherever they ran."""
+    ks = list(range(cfg.episodes))
+    if cfg.ray is not None:
+        return _run_ray(cfg, ks, progress)
+    if cfg.workers > 1:
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        EpisodeRunner(cfg).close()  # validate the configuration here, where errors reach the user
+        records = {}
+        with cf.ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                                    initargs=(cfg,)) as pool:
+            futures = {pool.submit(_run_in_worker, k): k for k in ks}
+            for fut in cf.as_completed(futures):
+                records[futures[fut]] = fut.result()
+                if progress:
+                    progress(1)
+            for _ in range(cfg.workers):
+                pool.submit(_close_worker)
+        return [records[k] for k in ks]
+    runner = EpisodeRunner(cfg)
+    out = []
+    try:
+        for k in ks:
+            out.append(runner.run(k))
+            if progress:
+                progress(1)
+    finally:
+        runner.close()
+    return out
+
+
+def _run_ray(cfg: BenchConfig, ks: list[int], progress) -> list:
+    try:
+        import ray
+    except ImportError:
+        raise BenchError("--ray needs Ray: pip install 'tscbench[ray]'") from None
+    EpisodeRunner(cfg).close()
+    started = not ray.is_initialized()
+    if started:
+        ray.init(address=cfg.ray or None, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = ray.remote(_ray_chunk)
+        size = max(1, len(ks) // (4 * max(1, int(ray.available_resources().get("CPU", 1)))))
+        chunks = [ks[i : i + size] for i in range(0, len(ks), size)]
+        pending = {remote.remote(cfg, c): c for c in chunks}
+        records = {}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                for rec in ray.get(ref):
+                    records[rec.episode] = rec
+                    if progress:
+                        progress(1)
+                pending.pop(ref)
+        return [records[k] for k in ks]
+    finally:
+        if started:
+            ray.shutdown()
+
+
+# ---------------------------------------------------------------------------------------------
+# The command
+
+
+def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False) -> tuple[int, dict]:
+    """Run the bench, write the report, print the summary; returns (exit status, summary)."""
+    from .report import exit_status, format_summary_table, summarize, write_report
+
+    if cfg.episodes < 1:
+        raise BenchError("--episodes must be at least 1")
+    bar = _bar(cfg.episodes, f"{cfg.scenario} {cfg.controller}", quiet)
+    t0 = time.perf_counter()
+    try:
+        records = run_episodes(cfg, bar.update)
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    import scenarios
+
+    sc = scenarios.get(cfg.scenario)
+    meta = {
+        "scenario": cfg.scenario,
+        "params": dict(cfg.params),
+        "controller": cfg.controller,
+        "role": records[0].role_under_test if records else cfg.role,
+        "seed": cfg.seed,
+        "episodes": cfg.episodes,
+        "agents": cfg.agents or "shipped",
+        "step_timeout_s": cfg.step_timeout,
+        "run": {"wall_s": round(wall, 3), "workers": cfg.workers, "ray": cfg.ray},
+    }
+    paths = write_report(out, records, meta, chart_files=sc.chart_files())
+    summary = summarize(records)
+    if not quiet:
+        print(format_summary_table(summary, records))
+        print(f"report: {paths.json} and {paths.html}")
+    return exit_status(summary), summary
+
+
+class _NoBar:
+    def update(self, n: int = 1) -> None: ...
+    def close(self) -> None: ...
+
+
+def _bar(total: int, desc: str, quiet: bool):
+    if quiet:
+        return _NoBar()
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return _NoBar()
+    return tqdm(total=total, desc=desc[:60], unit="episode", dynamic_ncols=True)
+
+
+def add_run_arguments(p) -> None:
+    p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
+    p.add_argument("--controller", required=True, metavar="SPEC",
+                   help="exec:COMMAND | file.py:NAME | package.module:NAME | builtin:NAME | checkpoint:PATH")
+    p.add_argument("--role", help="role under test [b for the zipper, else the scenario's agent role]")
+    p.add_argument("--episodes", type=int, default=10, help="number of seeded episodes [10]")
+    p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k [0]")
+    p.add_argument("--out", default="tscbench-report", help="report folder [tscbench-report]")
+    p.add_argument("--agents", help="checkpoint folder for the other roles (<role>/policy.pt), or 'builtin' for scripted drivers")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="scenario parameter (repeatable)")
+    p.add_argument("--step-timeout", type=float, default=1.0, help="seconds an exec: controller may take per step [1]")
+    p.add_argument("--workers", type=int, default=1, help="run episodes in N processes [1]")
+    p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                   help="run episodes as Ray tasks (a local instance when no address is given)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or table")
+
+
+def _parse_params(items: Sequence[str]) -> dict:
+    from .train import _parse_value
+
+    out = {}
+    for item in items:
+        k, sep, v = item.partition("=")
+        if not sep or not k:
+            raise BenchError(f"--param needs NAME=VALUE, got {item!r}")
+        out[k] = _parse_value(v)
+    return out
+
+
+def cmd_run(args) -> int:
+    import sys
+
+    try:
+        cfg = BenchConfig(
+            scenario=args.scenario, controller=args.controller, role=args.role, episodes=args.episodes,
+            seed=args.seed, params=_parse_params(args.param), agents=args.agents, step_timeout=args.step_timeout,
+            workers=max(1, args.workers), ray=args.ray,
+        )
+        status, _ = run_bench(cfg, args.out, quiet=args.quiet)
+        return status
+    except BenchError as exc:
+        print(f"tscbench run: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def cmd_demo(args) -> int:
+    """The README's main job: the zipper bench on the shipped agents with the bundled example."""
+    import shlex
+    import sys
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "zipper_b_controller.py"
+    if not example.exists():
+        print(f"tscbench demo: the bundled example {example} is missing", file=sys.stderr)
+        return EXIT_USAGE
+    cfg = BenchConfig(
+        scenario="zipper_v0",
+        controller=f"exec:{shlex.quote(sys.executable)} {shlex.quote(str(example))}",
+        role="b",
+        episodes=args.episodes,
+        seed=args.seed,
+        workers=max(1, args.workers),
+    )
+    print(f"tscbench demo: zipper_v0, vehicle b driven by {example.name} through exec:, "
+          f"a and c by the shipped agents; {cfg.episodes} episodes")
+    try:
+        status, _ = run_bench(cfg, args.out)
+    except BenchError as exc:
+        print(f"tscbench demo: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    return status
+
+
+def add_demo_arguments(p) -> None:
+    p.add_argument("--episodes", type=int, default=20, help="episodes [20]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="tscbench-report", help="report folder [./tscbench-report]")
+    p.add_argument("--workers", type=int, default=1)
+
