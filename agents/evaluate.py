@@ -113,7 +113,7 @@ def evaluate(
 
     observe()
     while alive.any():
-        acts = np.stack([np.asarray(policies[r](core.obs[r]), dtype=np.float64) for r in roles], axis=1)
+        acts = np.stack([np.asarray(policies[r](core.obs[r]), dtype=np.float64) for r in roles], axis=1) if roles else None
         res = core.step(acts)
         observe()
         ended = alive & (res.terminated | res.truncated)

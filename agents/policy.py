@@ -7,8 +7,12 @@ A checkpoint is a folder with
 - ``meta.json``: scenario id, role, observation names, action bounds, network shape, training
   config and seed, evaluation results and wall time (see :class:`CheckpointMeta`).
 
-Inference is deterministic: the action is ``low + (tanh(loc) + 1) / 2 * (high - low)``, the mode
-of the TanhNormal the actor was trained with (TorchRL's ``ExplorationType.DETERMINISTIC``).
+Inference is deterministic: the network's normalised action is ``u = tanh(loc)`` in [-1, 1]^2 (the
+mode of the TanhNormal the actor was trained with, TorchRL's ``ExplorationType.DETERMINISTIC``),
+mapped to the vehicle by :func:`to_vehicle_action`: ``u = 0`` is "keep speed, wheels straight",
+``accel = u0 * a_max`` for ``u0 > 0`` and ``u0 * (-a_min)`` below, ``steer = u1 * delta_max``. A
+zero-centred map matters for exploration: with the plain affine map onto [-6, 3] m/s^2 the
+untrained policy and uniform random actions brake on average, and the car learns to stand still.
 :class:`NumpyPolicy` evaluates the same network in numpy: one call costs microseconds instead
 of the ~0.5 ms of a torch module call, which is what the bench and the scripted rollouts use.
 Loading needs torch only (not torchrl).
@@ -39,6 +43,7 @@ class CheckpointMeta:
     action_high: list[float]
     hidden: list[int]
     obs_scale: list[float] = field(default_factory=list)
+    action_map: str = "zero_centred"
     activation: str = "relu"
     config: dict[str, Any] = field(default_factory=dict)
     evaluation: dict[str, Any] = field(default_factory=dict)
@@ -47,6 +52,12 @@ class CheckpointMeta:
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2, sort_keys=False) + "\n"
+
+
+def to_vehicle_action(u: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Normalised action(s) ``u`` in [-1, 1] to [accel, steer] with 0 -> 0 (bounds ``low < 0 < high``)."""
+    u = np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0)
+    return np.where(u >= 0.0, u * high, -u * low)
 
 
 def read_meta(path: str | Path) -> CheckpointMeta:
@@ -122,6 +133,8 @@ class NumpyPolicy:
             if i < len(self.layers) - 1:
                 h = np.maximum(h, 0.0)
         loc = h[..., : len(self.low)]
+        if self.meta.action_map == "zero_centred":
+            return to_vehicle_action(np.tanh(loc), self.low, self.high)
         return self.low + (np.tanh(loc) + 1.0) * 0.5 * (self.high - self.low)
 
     __call__ = act

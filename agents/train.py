@@ -50,14 +50,15 @@ def parse_driver(scenario_id: str, role: str, spec: str) -> Any:
 
 
 def torch_policy(net, low: np.ndarray, high: np.ndarray, scale: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-    """Deterministic action of an actor MLP (the TanhNormal's mode), as a numpy function."""
+    """Deterministic vehicle action of an actor MLP (the TanhNormal's mode), as a numpy function."""
     import torch
+
+    from .policy import to_vehicle_action
 
     def act(obs: np.ndarray) -> np.ndarray:
         with torch.no_grad():
             out = net(torch.as_tensor(obs / scale, dtype=torch.float32)).numpy().astype(np.float64)
-        loc = out[..., : len(low)]
-        return low + (np.tanh(loc) + 1.0) * 0.5 * (high - low)
+        return to_vehicle_action(np.tanh(out[..., : len(low)]), low, high)
 
     return act
 
@@ -88,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         eval_every=args.eval_every,
         eval_episodes=args.eval_episodes,
+        gamma=args.gamma,
+        updates_per_batch=args.updates_per_batch,
         **({"num_envs": args.num_envs} if args.num_envs else {}),
     )
     out = Path(args.out)
@@ -100,8 +103,11 @@ def run(args: argparse.Namespace) -> int:
     rule = tuple(sc.rule_charts)
     eval_params = {**params, "reward_mode": args.reward}
 
+    delta = args.reward == "progress" and args.shaping == "delta"
+
     def make_env(n: int, seed: int):
-        return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed)
+        return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed, progress_delta=delta,
+                       robustness_shaping=args.robustness_shaping if delta else 0.0)
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
@@ -118,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     learners, result = train(
         make_env,
-        {r: (len(obs_names[r]), low, high) for r in roles},
+        {r: (len(obs_names[r]), -np.ones(2), np.ones(2)) for r in roles},
         params["action_repeat"],
         cfg,
         evaluate=lambda nets, steps: do_eval(nets, steps),
@@ -153,6 +159,8 @@ def run(args: argparse.Namespace) -> int:
             obs_scale=scales[r].tolist(),
             config={
                 "sac": to_config_dict(cfg),
+                "progress_shaping": args.shaping if args.reward == "progress" else None,
+                "robustness_shaping": args.robustness_shaping if delta else None,
                 "scenario_params": params,
                 "drivers": {k: v for k, v in (_driver_specs(args.driver))},
                 "trained_roles": list(roles),
@@ -244,6 +252,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--steps", type=int, default=200_000, help="simulation steps (dt = 0.02 s) over all envs [200000]")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--reward", choices=("paper", "progress"), default="paper", help="chart reward mode [paper]")
+    p.add_argument("--shaping", choices=("delta", "level"), default="delta",
+                   help="progress reward paid as its change per step (delta) or as its level [delta]")
+    p.add_argument("--robustness-shaping", type=float, default=0.5,
+                   help="weight of the robustness term in the progress potential (delta shaping only) [0.5]")
+    p.add_argument("--gamma", type=float, default=0.99, help="discount per decision (0.1 s) [0.99]")
+    p.add_argument("--updates-per-batch", type=int, default=64, help="SAC updates per 256 collected decisions [64]")
     p.add_argument("--out", default="runs/latest", help="output folder [runs/latest]")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="scenario parameter (repeatable)")
     p.add_argument("--driver", action="append", metavar="ROLE=SPEC", help="driver of another role: NAME, checkpoint:PATH or mix:A+B[@sa,ss]")

@@ -56,8 +56,15 @@ from typing import Any, ClassVar
 import numpy as np
 
 from tsc_core import ChartFile, CompiledChart, OnlineMonitor, Status
-from tsc_core.geometry import footprint_corners, footprints_collide, inside_margin, overlap_margin
-from tsc_core.rewards import paper_reward, paper_stage_values, progress_reward, progress_table
+from tsc_core.geometry import (
+    axis_aligned_box,
+    box_overlap_margin,
+    inside_margin,
+    overlap_margin,
+    rect_overlap_margin,
+    rects_collide,
+)
+from tsc_core.rewards import paper_stage_values, progress_table
 from tsc_core.views import And, BinOp, BoolConst, Compare, Evaluator, Geo, Neg, Not, Num, Or, format_atom
 from tsc_core.views import Attr as _Attr
 
@@ -333,7 +340,13 @@ class _Letters:
         for (pred, target, is_region), members in groups.items():
             board = atom_board[members[0]]
             tgt = board.regions[target].vertices if is_region else ridx[target]
-            fn = inside_margin if pred == "inside" else overlap_margin
+            box = axis_aligned_box(tgt) if is_region else None
+            if pred == "inside":
+                fn = inside_margin
+            elif box is not None:
+                fn = _BoxOverlap(box)
+            else:
+                fn = overlap_margin if is_region else rect_overlap_margin  # footprints are rectangles
             cols = np.array([self.atom_index[a] for a in members])
             ents = np.array([ridx[a.entity] for a in members])
             self._geo.append((fn, tgt, is_region, ents, cols, (pred, target) if is_region else None))
@@ -358,6 +371,7 @@ class _Letters:
             off += len(tab)
         self._table = np.concatenate(tables) if tables else np.zeros(1, dtype=bool)
         self._view_off = np.array(offsets, dtype=np.int64)
+        self._view_idx = _BitProduct(self._w, self._view_off)
         # charts: letter weights (n_views, n_charts)
         self.chart_views = []  # per chart: global view index of each bit
         self._lw = np.zeros((len(views), len(charts)), dtype=np.int64)
@@ -366,25 +380,42 @@ class _Letters:
             self.chart_views.append(np.array(idx, dtype=np.intp))
             for bit, j in enumerate(idx):
                 self._lw[j, ci] += 1 << bit
+        self._letter_idx = _BitProduct(self._lw, np.zeros(len(charts), dtype=np.int64))
+        self._all_strict = bool(self._strict.all())
 
-    def evaluate(self, flat: np.ndarray, corners: np.ndarray, signals: Mapping[str, np.ndarray], known=None):
+    def evaluate(
+        self,
+        flat: np.ndarray,
+        corners: np.ndarray,
+        signals: Mapping[str, np.ndarray],
+        known=None,
+        margins: np.ndarray | None = None,
+        values: np.ndarray | None = None,
+    ):
         """Atom margins and values ``(B, n_atoms)``, view values ``(B, n_views)``, letters ``(B, C)``.
 
         ``known``: ``{("overlaps", region): (value, margin)}`` of shape (B, N) already computed.
+        ``margins`` / ``values``: optional output buffers ``(B, n_atoms)`` (float64 / bool).
         """
         B = flat.shape[0]
         n_atoms = len(self.atoms)
-        margins = np.empty((B, n_atoms))
-        values = np.empty((B, n_atoms), dtype=bool)
-        if self.n_cmp:
+        if margins is None:
+            margins = np.empty((B, n_atoms))
+        if values is None:
+            values = np.empty((B, n_atoms), dtype=bool)
+        nc = self.n_cmp
+        if nc:
             g = flat[:, self._side_idx]  # (B, 2 n_cmp, K)
             side = g[:, :, 0] * self._side_coef[:, 0]
             for k in range(1, g.shape[2]):
                 side += g[:, :, k] * self._side_coef[:, k]
             side += self._side_const
-            lo, hi = side[:, : self.n_cmp], side[:, self.n_cmp :]
-            np.subtract(hi, lo, out=margins[:, : self.n_cmp])
-            values[:, : self.n_cmp] = np.where(self._strict, lo < hi, lo <= hi)
+            lo, hi = side[:, :nc], side[:, nc:]
+            np.subtract(hi, lo, out=margins[:, :nc])
+            if self._all_strict:
+                np.less(lo, hi, out=values[:, :nc])
+            else:
+                values[:, :nc] = np.where(self._strict, lo < hi, lo <= hi)
         for fn, tgt, is_region, ents, cols, key in self._geo:
             if known and key in known:
                 val, marg = known[key][0][:, ents], known[key][1][:, ents]
@@ -399,11 +430,52 @@ class _Letters:
                 val, marg = ev.atom(atom)
                 values[:, j] = val
                 margins[:, j] = marg
-        idx = values.astype(np.int64) @ self._w
-        idx += self._view_off
-        view_values = self._table[idx]
-        letters = view_values.astype(np.int64) @ self._lw
+        view_values = self._table[self._view_idx(values)]
+        letters = self._letter_idx(view_values)
         return margins, values, view_values, letters
+
+
+class _BoxOverlap:
+    """``overlaps(entity, box region)`` in closed form (:func:`tsc_core.geometry.box_overlap_margin`)."""
+
+    def __init__(self, box: tuple[float, float, float, float]) -> None:
+        self.box = box
+
+    def __call__(self, corners: np.ndarray, _target: Any = None) -> tuple[np.ndarray, np.ndarray]:
+        return box_overlap_margin(corners, *self.box)
+
+
+class _BitProduct:
+    """``bools (B, n) -> bools.astype(int64) @ W + off``, exactly, via packed bytes and per-byte tables.
+
+    (An integer matmul costs ~1 ns per multiply-add and BLAS is not exact-friendly; a byte of 8
+    bools indexes a precomputed row of its weighted sum, so the product is ceil(n / 8) row gathers.)
+    """
+
+    def __init__(self, w: np.ndarray, off: np.ndarray) -> None:
+        n, m = w.shape
+        self.n_bytes = nb = max(1, -(-n // 8))
+        wp = np.zeros((nb * 8, m), dtype=np.int64)
+        wp[:n] = w
+        bits = (np.arange(256)[:, None] >> np.arange(8)) & 1  # (256, 8)
+        tab = np.einsum("vb,qbm->qvm", bits, wp.reshape(nb, 8, m))  # (nb, 256, m)
+        tab[0] += off
+        dtype = np.int32 if np.abs(tab).sum(axis=0).max() < 2**31 else np.int64
+        self.tab = np.ascontiguousarray(tab.reshape(nb * 256, m), dtype=dtype)
+        self.byte_off = (256 * np.arange(nb)).astype(np.intp)
+        self.n = n
+
+    def __call__(self, values: np.ndarray) -> np.ndarray:
+        if self.n == 0:
+            return np.repeat(self.tab[:1], len(values), axis=0)
+        packed = np.packbits(values, axis=1, bitorder="little")  # (B, n_bytes) uint8
+        if self.n_bytes == 1:
+            return self.tab[packed[:, 0]]
+        rows = self.tab[packed + self.byte_off]  # (B, n_bytes, m)
+        out = rows[:, 0]
+        for q in range(1, self.n_bytes):
+            out += rows[:, q]
+        return out
 
 
 class MonitorBank:
@@ -429,6 +501,11 @@ class MonitorBank:
         self._status = np.concatenate([c.status for c in charts] or [np.zeros(1)]).astype(np.int64)
         self._holds = np.concatenate([c.holds for c in charts] or [np.zeros(1, bool)])
         self._can_hold = np.concatenate([c.can_hold for c in charts] or [np.zeros(1, bool)])
+        self._width = width
+        self._flat_tab = table.ravel()
+        self._violated = self._status == Status.VIOLATED
+        # (global state, 3): status, holds, can_hold as ints (one gather for an info dict)
+        self.info_table = np.stack([self._status, self._holds, self._can_hold], axis=1).astype(np.int64)
         self.state = np.zeros((batch_size, len(charts)), dtype=np.int32)
         self.first_violation = np.full((batch_size, len(charts)), -1, dtype=np.int64)
         self.samples = np.zeros(batch_size, dtype=np.int64)
@@ -441,12 +518,17 @@ class MonitorBank:
 
     def step(self, letters: np.ndarray, mask: np.ndarray | None = None) -> None:
         """Advance every chart of every world (or of the worlds in ``mask``) by one sample."""
-        nxt = self._tab[self.state + self._off, letters]
+        g = self.state + self._off
+        g *= self._width
+        g += letters
+        nxt = self._flat_tab[g]
         if mask is None:
             self.state[...] = nxt
         else:
             self.state[mask] = nxt[mask]
-        newly = (self.status == Status.VIOLATED) & (self.first_violation < 0)
+        np.add(self.state, self._off, out=g)
+        newly = self._violated[g]
+        newly &= self.first_violation < 0
         if mask is not None:
             newly &= mask[:, None]
         if newly.any():
@@ -455,6 +537,10 @@ class MonitorBank:
             self.samples += 1
         else:
             self.samples[mask] += 1
+
+    def global_states(self) -> np.ndarray:
+        """``(B, C)`` index of each chart's current state in the concatenated tables."""
+        return self.state + self._off
 
     @property
     def status(self) -> np.ndarray:
@@ -526,6 +612,64 @@ def _bundle(scenario: type[Scenario], sample_dt: float) -> _Bundle:
 
 # ---------------------------------------------------------------------------------------------
 # The batched core
+
+_U0 = np.array([-1.0, 1.0, 1.0, -1.0])  # footprint corners in (length/2, width/2) units: x
+_U1 = np.array([-1.0, -1.0, 1.0, 1.0])  # and y (tsc_core.geometry._UNIT_CORNERS)
+
+
+class _Scratch:
+    """Work buffers of one sample evaluation for ``b`` worlds (reused every step for the full batch)."""
+
+    def __init__(self, b: int, n: int, n_atoms: int, n_obs: int) -> None:
+        self.c, self.s, self.h, self.lo = (np.empty((b, n)) for _ in range(4))
+        self.bt = np.empty((b, n), dtype=bool)
+        self.A, self.ly, self.t1 = (np.empty((b, n, 4)) for _ in range(3))
+        self.corners = np.empty((b, n, 4, 2))
+        self.cx, self.cy = self.corners[..., 0], self.corners[..., 1]
+        if n >= 2:
+            self.dd, self.dd2 = np.empty((b, n, n)), np.empty((b, n, n))
+            self.near = np.empty((b, n, n), dtype=bool)
+        else:
+            self.dd = self.dd2 = self.near = None
+        self.F = np.zeros((3, b, n), dtype=bool)  # collision, offroad, blocked
+        self.M = np.zeros((b, n_atoms + 7 * n))  # atom margins, then the flat state
+        self.values = np.empty((b, n_atoms), dtype=bool)
+        self.raw, self.clip = np.empty((b, n_obs)), np.empty((b, n_obs))
+        self.ob1, self.ob2 = np.empty((b, n_obs), dtype=bool), np.empty((b, n_obs), dtype=bool)
+        self.oob = np.zeros(b, dtype=bool)
+        self.any_n = np.zeros(b, dtype=bool)
+
+
+def _reduce_last(op: np.ufunc, a: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``op.reduce(a, axis=-1, out=out)`` for an exact op (min, max, or): a reduce call for small
+    batches, a chain of elementwise calls for large ones (numpy reduces a short last axis slowly)."""
+    if a.shape[0] < max(64, 8 * a.shape[-1]) or a.shape[-1] < 2:
+        return op.reduce(a, axis=-1, out=out)
+    op(a[..., 0], a[..., 1], out=out)
+    for k in range(2, a.shape[-1]):
+        op(out, a[..., k], out=out)
+    return out
+
+
+class _PolyOverlap:
+    """Footprints overlapping a general convex region (:func:`tsc_core.geometry.overlap_margin`)."""
+
+    def __init__(self, poly: np.ndarray) -> None:
+        self.poly = poly
+
+    def __call__(self, corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return overlap_margin(corners, self.poly)
+
+
+def _paper_table(compiled: CompiledChart) -> np.ndarray:
+    """Eq. 3 per letter of a sequence-of-nodes chart: ``tab[letter] == paper_reward(views of letter)``."""
+    bits, stage = paper_stage_values(compiled)
+    letters = np.arange(1 << len(compiled.views), dtype=np.int64)
+    out = np.full(len(letters), -1.0)
+    for b, value in zip(bits, stage):  # later nodes overwrite earlier ones, as paper_reward
+        out = np.where(letters >> b & 1, value, out)
+    return out
+
 
 
 @dataclass
@@ -637,19 +781,32 @@ class ScenarioCore:
         self.steps = np.zeros(B, dtype=np.int64)
         self._rngs = [np.random.default_rng() for _ in range(B)]
         self._blocked_polys = [b.regions[n].vertices for n in scenario.blocked_regions]
+        self._blocked_fns = []
+        for poly in self._blocked_polys:
+            box = axis_aligned_box(poly)
+            self._blocked_fns.append(_BoxOverlap(box) if box is not None else _PolyOverlap(poly))
         i, j = np.triu_indices(N, k=1)
         self._pairs = (i, j)
-        self._incidence = np.zeros((len(i), N), dtype=np.int64)
-        self._incidence[np.arange(len(i)), i] = 1
-        self._incidence[np.arange(len(i)), j] = 1
+        self._upper = np.triu(np.ones((N, N), dtype=bool), k=1)
         self._radius = 0.5 * math.hypot(ln, wd)
+        self._near_gap = 2 * self._radius + 2 * WHEELBASE  # rear axles: centres lie wheelbase/2 ahead
+        self._accel, self._steer = self._act[:, :, 0], self._act[:, :, 1]
+        n_ext = len(self.external)
+        self._act_shape = (B, n_ext, 2)
+        self._ext_slice = slice(0, n_ext) if list(self._ext_idx) == list(range(n_ext)) else None
+        self._driver_list = [(r, self.role_index[r], d) for r, d in self.drivers.items()]
 
         self._build_rewards()
         self._build_observations()
-        self.collision = np.zeros((B, N), dtype=bool)
-        self.offroad = np.zeros((B, N), dtype=bool)
-        self.blocked = np.zeros((B, N), dtype=bool)
-        self.out_of_bounds = np.zeros(B, dtype=bool)
+        self._S = _Scratch(B, N, len(b.letters.atoms), len(self._obs_all))
+        F = self._S.F  # (3, B, N) live flags
+        self.collision, self.offroad, self.blocked = F[0], F[1], F[2]
+        self.out_of_bounds = self._S.oob
+        self.margins = self._S.M[:, : len(b.letters.atoms)]
+        self.letters = np.zeros((B, len(b.names)), dtype=np.int64)
+        self.view_values = np.zeros((B, len(b.letters.views)), dtype=bool)
+        self._obs_arr = np.zeros((B, len(self._obs_all)), dtype=np.float32)
+        self._sampled = False
         self.terminated = np.zeros(B, dtype=bool)
         self.truncated = np.zeros(B, dtype=bool)
         self.obs: dict[str, np.ndarray] = {}
@@ -671,6 +828,35 @@ class ScenarioCore:
         self._safety = [("collision", p.collision_penalty), ("offroad", p.offroad_penalty)]
         if sc.blocked_regions:
             self._safety.append(("blocked_area", p.blocked_penalty))
+        # vectorized layout: one row per (role, term), role-major, in term_names order
+        layout, chart_rows, saf_rows, saf_src, saf_pen, segments = {}, {}, [], [], [], []
+        row = 0
+        for r in self.roles:
+            names, start = [], row
+            for name, c, mode in self._reward_spec[r]:
+                chart_rows.setdefault((c, mode), []).append(row)
+                names.append((name, row))
+                row += 1
+            for s_i, (name, penalty) in enumerate(self._safety):
+                saf_rows.append(row)
+                saf_src.append((s_i, self.role_index[r]))
+                saf_pen.append(-penalty)
+                names.append((name, row))
+                row += 1
+            layout[r] = names
+            segments.append(list(range(start, row)))
+        self._n_terms = row
+        self._term_layout = layout
+        self._role_rows = segments
+        self._chart_terms = []
+        for (c, mode), rows in chart_rows.items():
+            tab = _paper_table(b.compiled[c]) if mode == "paper" else b.progress[c].value
+            self._chart_terms.append((c, mode == "paper", np.asarray(tab, dtype=np.float64), rows))
+        self._saf_rows = np.array(saf_rows, dtype=np.intp)
+        self._saf_s = np.array([a for a, _ in saf_src], dtype=np.intp)
+        self._saf_i = np.array([i for _, i in saf_src], dtype=np.intp)
+        self._saf_pen = np.array(saf_pen, dtype=np.float64)[:, None]
+        self._n_flags = 3 if p.terminate_on_blocked else 2
 
     def term_names(self, role: str) -> tuple[str, ...]:
         """Reward term names of a role: its reward charts, then the safety terms."""
@@ -792,96 +978,156 @@ class ScenarioCore:
         zero = np.zeros(B)
         self.terms = {r: dict.fromkeys(self.term_names(r), zero) for r in self.roles}
         self.reward = dict.fromkeys(self.roles, zero)
+        self._term_values = np.zeros((self._n_terms, B))
+        self._reward_values = np.zeros((len(self.roles), B))
         self.terminated = np.zeros(B, dtype=bool)
         self.truncated = np.zeros(B, dtype=bool)
         return self.obs
 
     def step(self, actions: np.ndarray | None = None) -> StepResult:
         """Advance every world by one env step. ``actions``: (B, len(external), 2) [m/s^2, rad]."""
-        B = self.batch_size
         act = self._act
-        if len(self.external):
+        if self._ext_idx.size:
             a = np.asarray(actions, dtype=np.float64)
-            if a.shape != (B, len(self.external), 2):
-                raise ValueError(f"actions must have shape {(B, len(self.external), 2)}, got {a.shape}")
-            act[:, self._ext_idx] = a
-        for r, d in self.drivers.items():
-            act[:, self.role_index[r]] = d.act_batch(self, r)
-        accel, steer = act[:, :, 0], act[:, :, 1]
-        for _ in range(self.params.action_repeat):
-            step_inplace(self.state, accel, steer, self.params.dt, self.limits)
+            if a.shape != self._act_shape:
+                raise ValueError(f"actions must have shape {self._act_shape}, got {a.shape}")
+            if self._ext_slice is not None:
+                act[:, self._ext_slice] = a
+            else:
+                act[:, self._ext_idx] = a
+        for r, i, d in self._driver_list:
+            act[:, i] = d.act_batch(self, r)
+        p = self.params
+        for _ in range(p.action_repeat):
+            step_inplace(self.state, self._accel, self._steer, p.dt, self.limits)
         self.steps += 1
         np.multiply(self.steps, self.dt, out=self.t)
         self._sample(None)
         self._rewards()
-        done = self.collision.any(axis=1) | self.offroad.any(axis=1) | self.out_of_bounds
-        if self.params.terminate_on_blocked:
-            done |= self.blocked.any(axis=1)
-        if self.params.end_when_decided:
+        F = self._S.F
+        done = self.out_of_bounds.copy()
+        for k in range(self._n_flags):
+            done |= _reduce_last(np.logical_or, F[k], self._S.any_n)
+        if p.end_when_decided:
             done |= self._decided()
         self.terminated = done
-        self.truncated = (self.steps >= self.max_steps) & ~done
-        return StepResult(self.obs, self.reward, self.terms, self.terminated, self.truncated)
+        trunc = self.steps >= self.max_steps
+        trunc &= ~done
+        self.truncated = trunc
+        return StepResult(self.obs, self.reward, self.terms, done, trunc)
 
     def _sample(self, mask: np.ndarray | None) -> None:
-        """Evaluate the current sample: safety flags, atoms, letters, monitors, observations."""
-        buf = self._buf
-        corners = footprint_corners(buf[:, 0], buf[:, 1], buf[:, 2], buf[:, 4], buf[:, 5], buf[:, 6])
-        i, j = self._pairs
-        if len(i):
-            gap = np.hypot(buf[:, 0, i] - buf[:, 0, j], buf[:, 1, i] - buf[:, 1, j])
-            near = gap < 2 * self._radius + 2 * WHEELBASE  # rear axles: centres lie wheelbase/2 ahead
-            hit = np.zeros(near.shape, dtype=bool)
-            if near.any():
-                w, p = np.nonzero(near)  # exact test on the candidate pairs only
-                hit[w, p] = footprints_collide(corners[w, i[p]], corners[w, j[p]])
-            self.collision = (hit.astype(np.int64) @ self._incidence) > 0
-        cy = corners[..., 1]
-        y_min, y_max = self.scenario.road
-        self.offroad = (cy.min(axis=-1) < y_min) | (cy.max(axis=-1) > y_max)
-        known = {}
-        if self._blocked_polys:
-            blk = np.zeros(self.blocked.shape, dtype=bool)
-            for name, poly in zip(self.scenario.blocked_regions, self._blocked_polys):
-                known[("overlaps", name)] = ov = overlap_margin(corners, poly)
-                blk |= ov[0]
-            self.blocked = blk
-        margins, _, view_values, letters = self._bundle.letters.evaluate(self._flat, corners, self.signals, known)
-        self.margins, self.view_values, self.letters = margins, view_values, letters
-        self.monitors.step(letters, mask)
-        raw = np.concatenate([margins, self._flat], axis=1)[:, self._obs_all]
-        self.out_of_bounds = ((raw < self._obs_lo) | (raw > self._obs_hi)).any(axis=1)
-        obs = np.clip(raw, self._obs_lo, self._obs_hi).astype(np.float32)
+        """Evaluate the current sample: safety flags, atoms, letters, monitors, observations.
+
+        With ``mask`` (a masked reset) only the worlds in it are evaluated (the others' state has
+        not changed since their last sample) and only their monitors step.
+        """
+        if mask is None or not self._sampled:
+            view_values, letters, obs = self._compute(self._buf, self._S)
+            self.view_values, self.letters = view_values, letters
+            self._sampled = True
+        else:
+            idx = np.flatnonzero(mask)
+            if not len(idx):
+                return
+            sub = _Scratch(len(idx), len(self.roles), self.margins.shape[1], self._obs_arr.shape[1])
+            view_values, letters, obs_sub = self._compute(self._buf[idx], sub)
+            S = self._S
+            S.F[:, idx] = sub.F
+            S.oob[idx] = sub.oob
+            S.M[idx] = sub.M
+            self.view_values[idx] = view_values
+            self.letters[idx] = letters
+            obs = self._obs_arr.copy()  # the arrays returned before stay as they were
+            obs[idx] = obs_sub
+        self._obs_arr = obs
         self.obs = {r: obs[:, sl] for r, sl in self._obs_slices.items()}
+        self.monitors.step(self.letters, mask)
+
+    def _compute(self, buf: np.ndarray, S: _Scratch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Flags (into ``S.F``), margins (``S.M``), out-of-bounds (``S.oob``) of the worlds in ``buf``
+        ``(b, 7, N)``; returns (view values, letters, observations float32 (b, d))."""
+        x, y = buf[:, 0], buf[:, 1]
+        # footprints, as tsc_core.geometry.footprint_corners (same operations, same order)
+        c, s_, A, ly, t1 = S.c, S.s, S.A, S.ly, S.t1
+        np.cos(buf[:, 2], out=c)
+        np.sin(buf[:, 2], out=s_)
+        np.multiply(buf[:, 4], 0.5, out=S.h)
+        np.multiply(S.h[..., None], _U0, out=A)
+        np.multiply(buf[:, 6], 0.5, out=S.h)
+        np.add(S.h[..., None], A, out=A)
+        np.multiply(buf[:, 5], 0.5, out=S.h)
+        np.multiply(S.h[..., None], _U1, out=ly)
+        c4, s4 = c[..., None], s_[..., None]
+        cx, cy = S.cx, S.cy
+        np.multiply(c4, A, out=t1)
+        np.add(x[..., None], t1, out=cx)
+        np.multiply(s4, ly, out=t1)
+        np.subtract(cx, t1, out=cx)
+        np.multiply(s4, A, out=t1)
+        np.add(y[..., None], t1, out=cy)
+        np.multiply(c4, ly, out=t1)
+        np.add(cy, t1, out=cy)
+        corners, F = S.corners, S.F
+        # collisions: bounding-circle broad phase on the rear axles, exact test on candidates
+        F[0] = False
+        if S.dd is not None:
+            np.subtract(x[:, :, None], x[:, None, :], out=S.dd)
+            np.subtract(y[:, :, None], y[:, None, :], out=S.dd2)
+            np.hypot(S.dd, S.dd2, out=S.dd)
+            np.less(S.dd, self._near_gap, out=S.near)
+            S.near &= self._upper
+            if S.near.any():
+                w, i, j = np.nonzero(S.near)
+                hit = rects_collide(corners[w, i], corners[w, j])
+                F[0][w[hit], i[hit]] = True
+                F[0][w[hit], j[hit]] = True
+        # off the road
+        y_min, y_max = self.scenario.road
+        _reduce_last(np.minimum, cy, S.lo)
+        np.less(S.lo, y_min, out=F[1])
+        _reduce_last(np.maximum, cy, S.lo)
+        np.greater(S.lo, y_max, out=S.bt)
+        F[1] |= S.bt
+        known = {}
+        if self._blocked_fns:
+            F[2] = False
+            for name, fn in zip(self.scenario.blocked_regions, self._blocked_fns):
+                known[("overlaps", name)] = ov = fn(corners)
+                F[2] |= ov[0]
+        lt = self._bundle.letters
+        na = len(lt.atoms)
+        flat = buf.reshape(buf.shape[0], -1)
+        _, _, view_values, letters = lt.evaluate(flat, corners, self.signals, known, S.M[:, :na], S.values)
+        # observations: margins and state columns, clipped into the box
+        S.M[:, na:] = flat
+        raw = S.M.take(self._obs_all, axis=1, out=S.raw)
+        np.less(raw, self._obs_lo, out=S.ob1)
+        np.greater(raw, self._obs_hi, out=S.ob2)
+        S.ob1 |= S.ob2
+        _reduce_last(np.logical_or, S.ob1, S.oob)
+        np.maximum(raw, self._obs_lo, out=S.clip)
+        np.minimum(S.clip, self._obs_hi, out=S.clip)
+        return view_values, letters, S.clip.astype(np.float32)
 
     def _rewards(self) -> None:
-        b = self._bundle
-        paid = (self.steps % self.params.reward_period == 0).astype(np.float64)
+        paid = self.steps % self.params.reward_period == 0
+        T = np.empty((self._n_terms, self.batch_size))
         state = self.monitors.state
-        cache: dict[int, np.ndarray] = {}
-        self.terms, self.reward = {}, {}
-        for r in self.roles:
-            terms: dict[str, np.ndarray] = {}
-            for name, c, mode in self._reward_spec[r]:
-                val = cache.get(c)
-                if val is None:
-                    compiled = b.compiled[c]
-                    if mode == "paper":
-                        vv = self.view_values
-                        val = paper_reward(compiled, [vv[:, j] for j in b.letters.chart_views[c]])
-                    else:
-                        val = progress_reward(compiled, b.progress[c], state[:, c])
-                    cache[c] = val
-                terms[name] = val * paid
-            i = self.role_index[r]
-            for name, penalty in self._safety:
-                flag = {"collision": self.collision, "offroad": self.offroad, "blocked_area": self.blocked}[name]
-                terms[name] = -penalty * flag[:, i]
-            total = np.zeros(self.batch_size)
-            for v in terms.values():
-                total = total + v
-            self.terms[r] = terms
-            self.reward[r] = total
+        for c, is_paper, tab, rows in self._chart_terms:
+            v = tab[(self.letters if is_paper else state)[:, c]]
+            for row in rows:
+                np.multiply(v, paid, out=T[row])
+        if len(self._saf_rows):
+            T[self._saf_rows] = self._S.F[self._saf_s, :, self._saf_i] * self._saf_pen
+        R = np.empty((len(self.roles), self.batch_size))
+        for k, rows in enumerate(self._role_rows):
+            np.add(T[rows[0]], 0.0, out=R[k])  # 0.0 + first term, then left to right
+            for row in rows[1:]:
+                np.add(R[k], T[row], out=R[k])
+        self._term_values, self._reward_values = T, R
+        self.terms = {r: {name: T[row] for name, row in names} for r, names in self._term_layout.items()}
+        self.reward = {r: R[k] for k, r in enumerate(self.roles)}
 
     def _decided(self) -> np.ndarray:
         cols = sorted({c for r in self.external for _, c, _ in self._reward_spec[r]})
@@ -980,6 +1226,12 @@ class TscParallelEnv(_parallel_base()):
             self.observation_spaces[r] = spaces.Box(lo, hi, dtype=np.float32)
         self._actions = np.zeros((1, len(external), 2))
         self._info_keys = {r: self._keys(r) for r in self.possible_agents}
+        self._n_flag_keys = 3 if scenario.blocked_regions else 2
+        self._info_rows = {}
+        for r in self.possible_agents:
+            rows = [row for _, row in self.core._term_layout[r]]
+            assert rows == list(range(rows[0], rows[0] + len(rows)))
+            self._info_rows[r] = (self.core.role_index[r], rows[0], rows[0] + len(rows))
         if info_layout == "flat":
             self._info_keys = {r: [f"tsc/{k}" for k in ks] for r, ks in self._info_keys.items()}
         self._done = True
@@ -1006,16 +1258,16 @@ class TscParallelEnv(_parallel_base()):
     def _infos(self) -> dict[str, dict]:
         core = self.core
         m = core.monitors
-        charts = np.stack([m.status[0], m.holds[0], m.can_hold[0]], axis=1).astype(int).ravel().tolist()
-        flags = [core.collision[0], core.offroad[0]] + ([core.blocked[0]] if self.scenario.blocked_regions else [])
-        flags = np.stack(flags).astype(int).tolist()
-        oob, t = int(core.out_of_bounds[0]), float(core.t[0])
+        charts = m.info_table[m.global_states()[0]].ravel().tolist()
+        flags = core._S.F[: self._n_flag_keys, 0].T.astype(np.int64).tolist()  # per vehicle
+        tail = [int(core.out_of_bounds[0]), float(core.t[0])]
+        terms = core._term_values[:, 0].tolist()
+        flat = self.info_layout == "flat"
         out = {}
         for r in self.agents:
-            i = core.role_index[r]
-            vals = [float(v[0]) for v in core.terms[r].values()] + charts + [f[i] for f in flags] + [oob, t]
-            d = dict(zip(self._info_keys[r], vals))
-            out[r] = d if self.info_layout == "flat" else {"tsc": d}
+            i, lo, hi = self._info_rows[r]
+            d = dict(zip(self._info_keys[r], terms[lo:hi] + charts + flags[i] + tail))
+            out[r] = d if flat else {"tsc": d}
         return out
 
     def controller_info(self, role: str) -> dict:
@@ -1056,7 +1308,8 @@ class TscParallelEnv(_parallel_base()):
         term, trunc = bool(res.terminated[0]), bool(res.truncated[0])
         agents = self.agents
         obs = {r: res.obs[r][0] for r in agents}
-        rew = {r: float(res.reward[r][0]) for r in agents}
+        rewards = self.core._reward_values[:, 0].tolist()
+        rew = {r: rewards[self.core.role_index[r]] for r in agents}
         infos = self._infos()
         terms = dict.fromkeys(agents, term)
         truncs = dict.fromkeys(agents, trunc)

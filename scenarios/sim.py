@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tsc_core.geometry import footprint_corners, footprints_collide, overlap_margin
+from tsc_core.geometry import box_overlap_margin, footprint_corners, rects_collide
 
 __all__ = [
     "DEFAULT_LIMITS",
@@ -226,7 +226,9 @@ def step(
     rate, disp = out._buffers()
     x, y, heading, v = state.x, state.y, state.heading, state.v
     # Order matters when out is state: read x, y, heading, v before overwriting them.
-    np.clip(steer, -limits.delta_max, limits.delta_max, out=rate)
+    # np.maximum / np.minimum with out= equal np.clip bit for bit (and skip its Python wrapper)
+    np.maximum(steer, -limits.delta_max, out=rate)
+    np.minimum(rate, limits.delta_max, out=rate)
     np.tan(rate, out=rate)
     rate *= v
     rate /= state.wheelbase
@@ -240,10 +242,12 @@ def step(
     disp *= dt
     np.add(y, disp, out=out.y)
     np.add(heading, rate, out=out.heading)
-    np.clip(accel, limits.a_min, limits.a_max, out=disp)
+    np.maximum(accel, limits.a_min, out=disp)
+    np.minimum(disp, limits.a_max, out=disp)
     disp *= dt
     np.add(v, disp, out=out.v)
-    np.clip(out.v, limits.v_min, limits.v_max, out=out.v)
+    np.maximum(out.v, limits.v_min, out=out.v)
+    np.minimum(out.v, limits.v_max, out=out.v)
     return out
 
 
@@ -268,7 +272,7 @@ def pairwise_collisions(state: BatchState) -> BoolArray:
 
     Each unordered pair is tested once: a bounding-circle broad phase (centre distance
     below the sum of half-diagonals) selects candidates, which are then tested
-    exactly with :func:`tsc_core.geometry.footprints_collide` (touching footprints
+    exactly with :func:`tsc_core.geometry.rects_collide` (equal to ``footprints_collide``; touching footprints
     do not collide).
     """
     B, N = state.shape
@@ -282,7 +286,7 @@ def pairwise_collisions(state: BatchState) -> BoolArray:
     near = gap < radius[:, i] + radius[:, j]
     b, p = np.nonzero(near)
     pair = np.zeros(near.shape, dtype=bool)
-    pair[b, p] = footprints_collide(corners[b, i[p]], corners[b, j[p]])
+    pair[b, p] = rects_collide(corners[b, i[p]], corners[b, j[p]])
     hit = np.zeros((B, N, N), dtype=bool)
     hit[:, i, j] = pair
     hit[:, j, i] = pair
@@ -304,5 +308,4 @@ def in_box(state: BatchState, box: tuple[float, float, float, float]) -> BoolArr
     x_min, x_max, y_min, y_max = (float(b) for b in box)
     if not (x_min < x_max and y_min < y_max):
         raise ValueError(f"box must have x_min < x_max and y_min < y_max, got {box}")
-    poly = np.array([[x_min, y_min], [x_max, y_min], [x_max, y_max], [x_min, y_max]])
-    return overlap_margin(state.footprints(), poly)[0]
+    return box_overlap_margin(state.footprints(), x_min, x_max, y_min, y_max)[0]

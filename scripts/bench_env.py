@@ -1,18 +1,27 @@
 """Environment throughput: PettingZoo steps/s and batched vehicle-steps/s, with a highway-env ratio.
 
 Run: ``python scripts/bench_env.py [--seconds 2]``. Monitors and rewards are included in every
-number (they run inside each step). highway-env is optional: :func:`bench_highway_env` measures it
-when ``highway_env`` imports and returns None otherwise.
+number (they run inside each step). The anchor is ``scripts/anchors.py: bench_highway_env``
+(highway-env's ``highway-v0`` set up like overtaking_v0: 2 lanes, one controlled and one other
+vehicle, continuous actions, 50 Hz simulation and policy); it is optional (None when highway-env is
+not installed). Ratios: PettingZoo steps/s over highway-env steps/s (target >= 100x), batched
+vehicle-steps/s over highway-env's vehicle-steps/s (2 vehicles per step); target at B = 4096:
+>= 2e6 vehicle-steps/s.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 import scenarios
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from anchors import bench_highway_env  # noqa: E402
 
 
 def bench_pettingzoo(sid: str, seconds: float) -> float:
@@ -48,41 +57,26 @@ def bench_batched(sid: str, batch: int, seconds: float) -> float:
     return n * batch * len(cls.roles) / (time.perf_counter() - t0)
 
 
-def bench_highway_env(seconds: float) -> float | None:
-    """highway-env ``highway-fast-v0`` env steps/s, or None if highway-env is not installed."""
-    try:
-        import gymnasium
-        import highway_env  # noqa: F401
-    except ImportError:
-        return None
-    env = gymnasium.make("highway-fast-v0")
-    env.reset(seed=0)
-    n, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        _, _, term, trunc, _ = env.step(env.action_space.sample())
-        n += 1
-        if term or trunc:
-            env.reset()
-    return n / (time.perf_counter() - t0)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=2.0, help="measuring time per case [s]")
     ap.add_argument("--batches", type=int, nargs="*", default=[1, 64, 1024, 4096])
+    ap.add_argument("--no-anchor", action="store_true", help="skip highway-env")
     args = ap.parse_args()
-    hw = bench_highway_env(args.seconds)
+    res = None if args.no_anchor else bench_highway_env(args.seconds)
+    hw = res["steps_per_s"] if res else None
     if hw is None:
-        print("highway-env not installed: pip install highway-env")
+        print("highway-env: not measured (pip install -r scripts/requirements-bench.txt)")
     else:
-        print(f"highway-env highway-fast-v0: {hw:10.0f} steps/s")
+        print(f"highway-env highway-v0 (anchors.bench_highway_env): {hw:10.0f} steps/s = {2 * hw:10.0f} vehicle-steps/s")
     for sid in sorted(scenarios.REGISTRY):
         pz = bench_pettingzoo(sid, args.seconds)
         ratio = f"  ({pz / hw:.1f}x highway-env)" if hw else ""
         print(f"{sid:14s} PettingZoo: {pz:10.0f} steps/s{ratio}")
         for b in args.batches:
             vs = bench_batched(sid, b, args.seconds)
-            print(f"{sid:14s} batched B={b:<5d} {vs:12.0f} vehicle-steps/s")
+            ratio = f"  ({vs / (2 * hw):.0f}x highway-env)" if hw else ""
+            print(f"{sid:14s} batched B={b:<5d} {vs:12.0f} vehicle-steps/s{ratio}")
 
 
 if __name__ == "__main__":

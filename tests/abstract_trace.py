@@ -6,7 +6,7 @@ controls truth and margins directly, consistently with the views semantics.
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 

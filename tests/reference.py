@@ -21,9 +21,9 @@ not = minus, premise-consequence = -max_m min(rob(H,[0,m)), rob(F,[m,n)), -rob(C
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from itertools import combinations
-from typing import Mapping, Sequence
 
 from tsc_core.charts import Choice, Concurrent, Node, Not, PremiseConsequence, Seq, TrueChart
 

@@ -11,6 +11,8 @@ from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
 from tsc_core.geometry import (
+    axis_aligned_box,
+    box_overlap_margin,
     convex_polygon,
     footprint_corners,
     footprints_collide,
@@ -18,6 +20,8 @@ from tsc_core.geometry import (
     overlap_margin,
     point_signed_distance,
     polygon_distance,
+    rect_overlap_margin,
+    rects_collide,
 )
 
 TOL = 1e-9
@@ -246,3 +250,90 @@ def test_batched_equals_elementwise() -> None:
         assert hit[idx] == (
             Polygon(ca[idx]).intersection(Polygon(cb[idx])).area > 1e-12
         )
+
+
+# --- fast special cases: rectangle vs box, rectangle vs rectangle ------------------------------
+
+
+@st.composite
+def boxes(draw: st.DrawFn) -> tuple[float, float, float, float]:
+    x0, y0 = draw(coord), draw(coord)
+    return x0, x0 + draw(size), y0, y0 + draw(size)
+
+
+def _box_poly(b):
+    x_min, x_max, y_min, y_max = b
+    return np.array([[x_min, y_min], [x_max, y_min], [x_max, y_max], [x_min, y_max]])
+
+
+@fast
+@given(rectangles(), boxes())
+def test_box_overlap_equals_general_and_shapely(rect: np.ndarray, box) -> None:
+    hit, margin = box_overlap_margin(rect, *box)
+    hit_g, margin_g = overlap_margin(rect, _box_poly(box))
+    assert bool(hit) == bool(hit_g)  # exactly, also at the boundary
+    assert float(margin) == pytest.approx(float(margin_g), abs=1e-9)
+    ra, pb = Polygon(rect), Polygon(_box_poly(box))
+    if abs(float(margin)) > 1e-7:
+        assert bool(hit) == (ra.intersects(pb) and ra.intersection(pb).area > 1e-12)
+
+
+@fast
+@given(rectangles(), rectangles())
+def test_rect_overlap_equals_general_and_shapely(a: np.ndarray, b: np.ndarray) -> None:
+    hit, margin = rect_overlap_margin(a, b)
+    hit_g, margin_g = overlap_margin(a, b)
+    assert bool(hit) == bool(hit_g)
+    assert float(margin) == pytest.approx(float(margin_g), abs=1e-9)
+    assert bool(rects_collide(a, b)) == bool(footprints_collide(a, b))
+    ra, rb = Polygon(a), Polygon(b)
+    if abs(float(margin)) > 1e-7:
+        assert bool(hit) == (ra.intersects(rb) and ra.intersection(rb).area > 1e-12)
+
+
+@fast
+@given(rectangles(), st.sampled_from([0.0, 1.0, -1.0, 2.5]), st.integers(0, 3))
+def test_fast_paths_exact_at_touching(rect: np.ndarray, gap: float, side: int) -> None:
+    """Boxes and rectangles placed exactly touching (or overlapping / apart by ``gap``)."""
+    xs, ys = rect[:, 0], rect[:, 1]
+    w = 3.0
+    box = [
+        (xs.max() - gap, xs.max() - gap + w, -5.0, 5.0),
+        (xs.min() + gap - w, xs.min() + gap, -5.0, 5.0),
+        (-30.0, 30.0, ys.max() - gap, ys.max() - gap + w),
+        (-30.0, 30.0, ys.min() + gap - w, ys.min() + gap),
+    ][side]
+    assert bool(box_overlap_margin(rect, *box)[0]) == bool(overlap_margin(rect, _box_poly(box))[0])
+    other = rect + [[xs.max() - xs.min() - gap, 0.0]]
+    assert bool(rect_overlap_margin(rect, other)[0]) == bool(overlap_margin(rect, other)[0])
+
+
+def test_fast_paths_batched_and_broadcasting() -> None:
+    rng = np.random.default_rng(3)
+    shape = (64, 3)
+    ca = footprint_corners(*(rng.uniform(-6, 6, size=shape) for _ in range(3)), 4.5, 1.8)
+    cb = footprint_corners(*(rng.uniform(-6, 6, size=shape) for _ in range(3)), 4.5, 1.8)
+    hit, m = rect_overlap_margin(ca, cb)
+    hit_g, m_g = overlap_margin(ca, cb)
+    np.testing.assert_array_equal(hit, hit_g)
+    np.testing.assert_allclose(m, m_g, atol=1e-12)
+    hit, m = rect_overlap_margin(ca, cb[:1, :1])  # broadcasting
+    np.testing.assert_array_equal(hit, overlap_margin(ca, cb[:1, :1])[0])
+    box = (-1.0, 2.0, -0.5, 3.0)
+    hit, m = box_overlap_margin(ca, *box)
+    hit_g, m_g = overlap_margin(ca, _box_poly(box))
+    assert hit.shape == shape
+    np.testing.assert_array_equal(hit, hit_g)
+    np.testing.assert_allclose(m, m_g, atol=1e-12)
+    for idx in np.ndindex(*shape):  # batched equals elementwise, bit for bit
+        assert box_overlap_margin(ca[idx], *box)[1] == m[idx]
+
+
+def test_axis_aligned_box_detection() -> None:
+    sq = _box_poly((0.0, 2.0, -1.0, 1.0))
+    assert axis_aligned_box(sq) == (0.0, 2.0, -1.0, 1.0)
+    assert axis_aligned_box(sq[::-1]) == (0.0, 2.0, -1.0, 1.0)
+    assert axis_aligned_box(sq[[0, 2, 1, 3]]) is None  # not a cycle of edges
+    assert axis_aligned_box(convex_polygon([[0, 0], [2, 0], [2, 1], [0, 2]])) is None
+    assert axis_aligned_box(convex_polygon([[1, 0], [2, 1], [1, 2], [0, 1]])) is None
+    assert axis_aligned_box(convex_polygon([[0, 0], [1, 0], [0, 1]])) is None

@@ -18,11 +18,12 @@ from collections import deque
 
 import numpy as np
 import pytest
+import reference as ref
 from abstract_trace import BOARD, NAMES, anode, letters_of, signals_of, truth_of, truth_of_letters
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, given, reject, settings
 from hypothesis import strategies as st
 
-import reference as ref
+from tsc_core.automata import TooLargeError
 from tsc_core.charts import (
     TRUE,
     Choice,
@@ -37,10 +38,10 @@ from tsc_core.charts import (
 )
 from tsc_core.monitor import (
     OnlineMonitor,
-    final_states,
     Status,
     check_trace,
     compile_chart,
+    final_states,
     robustness,
     verdict_of_state,
     verdicts_batch,
@@ -200,14 +201,22 @@ def segment_parses(chart, b, e, segs, i, truth, dt) -> set[int]:
 
 
 def compiled_for(chart, dt):
-    return compile_chart(chart, BOARD, dt)
+    """Compile, or reject the example if the table monitor refuses the chart as too large.
+
+    A refusal is an explicit TooLargeError, never a wrong answer; it is rare for generated charts
+    (nested negations of duration-bounded sequences) and is not what this file tests.
+    """
+    try:
+        return compile_chart(chart, BOARD, dt)
+    except TooLargeError:
+        reject()
 
 
 # ---------------------------------------------------------------------------------------------
 # Offline: verdicts, robustness, witnesses, switching points
 
 
-@settings(max_examples=250, **SETTINGS)
+@settings(max_examples=700, **SETTINGS)
 @given(cases())
 def test_offline_against_reference(case):
     chart, n, margins, dt = case
@@ -280,10 +289,12 @@ def test_offline_against_reference(case):
         assert res.first_violation == pytest.approx(i * dt)
         assert res.cause is not None
     else:
-        assert res.first_violation is None and res.cause is None
+        assert res.first_violation is None
+        # a cause is given exactly when the whole trace is violated (here: ended while pending)
+        assert (res.cause is not None) == (want == "violated")
 
 
-@settings(max_examples=150, **SETTINGS)
+@settings(max_examples=400, **SETTINGS)
 @given(cases(max_names=2, max_leaves=5, bounds=(True, True, False), dts=[0.25, 0.5]))
 def test_durations_against_reference(case):
     """Duration-heavy charts: overlapping, adjacent and separated count ranges of one node."""
@@ -313,7 +324,7 @@ def test_separated_count_ranges():
 # Online: every prefix
 
 
-@settings(max_examples=200, **SETTINGS)
+@settings(max_examples=600, **SETTINGS)
 @given(cases())
 def test_online_prefixes_against_reference(case):
     chart, n, margins, dt = case
@@ -365,7 +376,7 @@ def batch_cases(draw):
     return chart, dt, np.asarray(letters, dtype=np.int64), reset_at, np.asarray(reset_mask)
 
 
-@settings(max_examples=120, **SETTINGS)
+@settings(max_examples=250, **SETTINGS)
 @given(batch_cases())
 def test_batched_equals_single(case):
     chart, dt, letters, reset_at, reset_mask = case
@@ -444,7 +455,7 @@ def bound_for(k: int) -> int:
     return {0: 4, 1: 4, 2: 3, 3: 2, 4: 1}[k]
 
 
-@settings(max_examples=120, **SETTINGS)
+@settings(max_examples=400, **SETTINGS)
 @given(cases(max_names=3, max_leaves=5, max_n=6))
 def test_can_hold_and_distance_against_continuations(case):
     chart, n, margins, dt = case

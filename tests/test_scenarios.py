@@ -275,3 +275,31 @@ def test_gymnasium_view_passes_check_env(sid):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         check_env(TscGymEnv(sid), skip_render_check=True)
+
+
+@pytest.mark.parametrize("sid", IDS)
+def test_masked_reset_equals_full_sample(sid):
+    """A masked reset evaluates only the reset worlds; the result equals a full evaluation."""
+    from scenarios.base import _Scratch
+
+    cls = scenarios.REGISTRY[sid]
+    B = 16
+    core = scenarios.make_batched(sid, B)
+    core.reset(seed=3)
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        r = core.step(rng.uniform(-1, 1, size=(B, len(cls.agent_roles), 2)) * np.array([2.0, 0.05]))
+    kept = {a: v.copy() for a, v in r.obs.items()}
+    mask = np.zeros(B, dtype=bool)
+    mask[[1, 5, 6, 15]] = True
+    obs = core.reset(mask=mask)
+    for a in kept:  # the arrays returned by step are not overwritten by the reset
+        assert np.array_equal(r.obs[a], kept[a])
+        assert np.array_equal(obs[a][~mask], kept[a][~mask])
+    S = _Scratch(B, len(cls.roles), core.margins.shape[1], core._obs_arr.shape[1])
+    vv, letters, full_obs = core._compute(core._buf, S)
+    assert np.array_equal(letters, core.letters) and np.array_equal(vv, core.view_values)
+    assert np.array_equal(full_obs, core._obs_arr)
+    assert np.array_equal(S.F, core._S.F) and np.array_equal(S.M, core._S.M)
+    assert np.array_equal(S.oob, core.out_of_bounds)
+    assert (core.monitors.samples[mask] == 1).all() and (core.monitors.samples[~mask] == 31).all()

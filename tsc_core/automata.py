@@ -22,8 +22,8 @@ letters that differ on the bits the state's terms actually read, then broadcast.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np

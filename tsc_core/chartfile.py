@@ -264,7 +264,7 @@ class _Loader:
         for ename, etype in ents.items():
             if not isinstance(ename, str) or not ename.isidentifier():
                 raise self.fail(("entities",), f"entity name {ename!r} must be an identifier")
-            if etype not in ENTITY_TYPES:
+            if not isinstance(etype, str) or etype not in ENTITY_TYPES:
                 raise self.fail(
                     ("entities", ename), f"unknown entity type {etype!r} (known: {', '.join(ENTITY_TYPES)})"
                 )
@@ -275,6 +275,9 @@ class _Loader:
                 raise self.fail(("regions",), f"region name {rname!r} must be an identifier")
             if rname in ents:
                 raise self.fail(("regions", rname), f"{rname!r} is both an entity and a region")
+            if isinstance(spec, Mapping) and not all(isinstance(k, str) for k in spec):
+                bad = next(k for k in spec if not isinstance(k, str))
+                raise self.fail(("regions", rname), f"region keys must be names such as y_min, got {bad!r}")
             try:
                 regions[rname] = Region.from_spec(rname, spec)
             except RegionError as exc:

@@ -17,6 +17,13 @@ Sign conventions (robustness margins):
 - :func:`overlap_margin`: separating-axis margin, positive = minimal overlap depth
   over the edge normals of both polygons, negative = minus the largest gap.
 - :func:`polygon_distance`: exact Euclidean distance between two polygons.
+
+Fast special cases (hot paths): :func:`box_overlap_margin` (a rectangle against an axis-aligned
+box) and :func:`rect_overlap_margin` / :func:`rects_collide` (rectangle against rectangle) are
+closed forms of :func:`overlap_margin` for rectangles: four separating axes instead of eight and
+no matrix products. Their boolean ``overlap`` equals :func:`overlap_margin`'s exactly: where the
+closed-form margin lies within a relative 1e-9 of 0 (or is not finite) those entries are recomputed
+with :func:`overlap_margin`; elsewhere the margin agrees with it up to rounding.
 """
 
 from __future__ import annotations
@@ -25,6 +32,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "axis_aligned_box",
+    "box_overlap_margin",
     "convex_polygon",
     "footprint_corners",
     "footprints_collide",
@@ -32,6 +41,8 @@ __all__ = [
     "overlap_margin",
     "point_signed_distance",
     "polygon_distance",
+    "rect_overlap_margin",
+    "rects_collide",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -269,3 +280,120 @@ def polygon_distance(corners_a: ArrayLike, poly_b: ArrayLike) -> FloatArray:
 def footprints_collide(corners_a: ArrayLike, corners_b: ArrayLike) -> BoolArray:
     """Do two footprints' interiors overlap? ``[..., 4, 2]`` each, broadcasting; returns ``[...]``."""
     return overlap_margin(corners_a, corners_b)[0]
+
+
+# --- fast special cases for rectangles -----------------------------------------------------------
+
+_REFINE_REL = 1e-9  # closed-form margins this close to 0 (relative to the coordinates) are redone
+
+
+def axis_aligned_box(poly: ArrayLike) -> tuple[float, float, float, float] | None:
+    """``(x_min, x_max, y_min, y_max)`` [m] if ``poly`` ([m, 2]) is a finite axis-aligned
+    rectangle with exactly four vertices, else None."""
+    p = np.asarray(poly, dtype=np.float64)
+    if p.shape != (4, 2) or not np.all(np.isfinite(p)):
+        return None
+    xs, ys = np.unique(p[:, 0]), np.unique(p[:, 1])
+    if len(xs) != 2 or len(ys) != 2:
+        return None
+    corners = {(float(a), float(b)) for a, b in p}
+    if corners != {(float(a), float(b)) for a in xs for b in ys}:
+        return None
+    step = p - np.roll(p, 1, axis=0)
+    if not np.all((step[:, 0] == 0.0) != (step[:, 1] == 0.0)):  # a cycle of axis-parallel edges
+        return None
+    return float(xs[0]), float(xs[1]), float(ys[0]), float(ys[1])
+
+
+def _box_poly(x_min: float, x_max: float, y_min: float, y_max: float) -> FloatArray:
+    return np.array([[x_min, y_min], [x_max, y_min], [x_max, y_max], [x_min, y_max]], dtype=np.float64)
+
+
+def _rect_axes(c: FloatArray) -> tuple[FloatArray, ...]:
+    """Centre, unit normals of the first two edges and half extents along them, ``[...]`` each."""
+    e0x = c[..., 1, 0] - c[..., 0, 0]
+    e0y = c[..., 1, 1] - c[..., 0, 1]
+    e1x = c[..., 2, 0] - c[..., 1, 0]
+    e1y = c[..., 2, 1] - c[..., 1, 1]
+    n0 = np.sqrt(e0x * e0x + e0y * e0y)
+    n1 = np.sqrt(e1x * e1x + e1y * e1y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u0x, u0y = e0y / n0, -e0x / n0  # normal of edge 0 (along edge 1)
+        u1x, u1y = e1y / n1, -e1x / n1  # normal of edge 1 (along edge 0)
+    mx = 0.5 * (c[..., 0, 0] + c[..., 2, 0])
+    my = 0.5 * (c[..., 0, 1] + c[..., 2, 1])
+    return mx, my, u0x, u0y, u1x, u1y, 0.5 * n1, 0.5 * n0
+
+
+def _refine(margin: FloatArray, scale: float, pa: FloatArray, pb: FloatArray) -> FloatArray:
+    """Recompute with :func:`overlap_margin` where ``margin`` is within rounding of 0."""
+    need = ~(np.abs(margin) >= _REFINE_REL * (1.0 + scale))
+    if need.any():
+        pa_b, pb_b = _broadcast_pair(pa, pb)
+        margin[need] = overlap_margin(pa_b[need], pb_b[need])[1]
+    return margin
+
+
+def box_overlap_margin(
+    corners: ArrayLike, x_min: float, x_max: float, y_min: float, y_max: float
+) -> tuple[BoolArray, FloatArray]:
+    """:func:`overlap_margin` of rectangles against one axis-aligned box, in closed form.
+
+    Args:
+        corners: ``[..., 4, 2]`` rectangles [m], consecutive corners (e.g. footprints from
+            :func:`footprint_corners`); other quadrilaterals are not supported.
+        x_min, x_max, y_min, y_max: the box [m], finite, ``x_min < x_max``, ``y_min < y_max``.
+
+    Returns:
+        ``(overlap, margin)``, both ``[...]``, as :func:`overlap_margin` (``overlap`` equal to it
+        exactly, ``margin`` up to rounding): the separating-axis margin over the box axes and the
+        rectangle's two edge normals [m].
+    """
+    c = np.asarray(corners, dtype=np.float64)
+    cx, cy = c[..., 0], c[..., 1]
+    margin = np.array(np.minimum(cx.max(axis=-1) - x_min, x_max - cx.min(axis=-1)), dtype=np.float64)
+    np.minimum(margin, cy.max(axis=-1) - y_min, out=margin)
+    np.minimum(margin, y_max - cy.min(axis=-1), out=margin)
+    mx, my, u0x, u0y, u1x, u1y, h0, h1 = _rect_axes(c)
+    bx, by = 0.5 * (x_min + x_max), 0.5 * (y_min + y_max)
+    hx, hy = 0.5 * (x_max - x_min), 0.5 * (y_max - y_min)
+    dx, dy = mx - bx, my - by
+    for ux, uy, h in ((u0x, u0y, h0), (u1x, u1y, h1)):
+        o = h + hx * np.abs(ux) + hy * np.abs(uy) - np.abs(dx * ux + dy * uy)
+        np.minimum(margin, o, out=margin)
+    scale = max(abs(x_min), abs(x_max), abs(y_min), abs(y_max))
+    margin = _refine(margin, scale, c, _box_poly(x_min, x_max, y_min, y_max))
+    return margin > 0.0, margin
+
+
+def rect_overlap_margin(corners_a: ArrayLike, corners_b: ArrayLike) -> tuple[BoolArray, FloatArray]:
+    """:func:`overlap_margin` of two rectangles ``[..., 4, 2]`` (broadcasting), in closed form.
+
+    The rectangles' corners must be consecutive (e.g. footprints). Returns ``(overlap, margin)``,
+    ``[...]``: ``overlap`` equal to :func:`overlap_margin`'s exactly, ``margin`` [m] up to rounding.
+    """
+    pa = np.asarray(corners_a, dtype=np.float64)
+    pb = np.asarray(corners_b, dtype=np.float64)
+    amx, amy, a0x, a0y, a1x, a1y, ah0, ah1 = _rect_axes(pa)
+    bmx, bmy, b0x, b0y, b1x, b1y, bh0, bh1 = _rect_axes(pb)
+    dx, dy = amx - bmx, amy - bmy
+    margin = None
+    for ux, uy, h_own, ex0, ey0, ex1, ey1, h0, h1 in (
+        (a0x, a0y, ah0, b0x, b0y, b1x, b1y, bh0, bh1),
+        (a1x, a1y, ah1, b0x, b0y, b1x, b1y, bh0, bh1),
+        (b0x, b0y, bh0, a0x, a0y, a1x, a1y, ah0, ah1),
+        (b1x, b1y, bh1, a0x, a0y, a1x, a1y, ah0, ah1),
+    ):
+        # the other rectangle's half extent along u: its half sides times |cos| to u
+        other = h0 * np.abs(ex0 * ux + ey0 * uy) + h1 * np.abs(ex1 * ux + ey1 * uy)
+        o = h_own + other - np.abs(dx * ux + dy * uy)
+        margin = o if margin is None else np.minimum(margin, o)
+    margin = np.array(margin, dtype=np.float64)
+    scale = float(np.max(np.abs(pa), initial=0.0)) + float(np.max(np.abs(pb), initial=0.0))
+    margin = _refine(margin, scale, pa, pb)
+    return margin > 0.0, margin
+
+
+def rects_collide(corners_a: ArrayLike, corners_b: ArrayLike) -> BoolArray:
+    """:func:`footprints_collide` for rectangles (footprints), in closed form; equal to it exactly."""
+    return rect_overlap_margin(corners_a, corners_b)[0]

@@ -635,6 +635,13 @@ def check_trace(
                 parts.append(f"{name} ({'holds' if values[j][i] else 'fails'}: {compiled.views[j].text})")
         expected = "; ".join(parts) if parts else "no node in progress"
         cause = f"at t={tt[i]:.3f} s no continuation can satisfy {compiled.name}; in progress: {expected}"
+    elif verdict == "violated":  # never violated for good: the trace ended while still pending
+        front = int(compiled.dfa.front[final])
+        names = [n for j, n in enumerate(compiled.node_names) if front >> j & 1]
+        cause = (
+            f"the trace ends at t={tt[n]:.3f} s before {compiled.name} is complete (still pending);"
+            f" in progress: {', '.join(names) if names else 'none'}"
+        )
 
     w = _Witness(compiled, letters)
     segments: list[Segment] = []

@@ -199,7 +199,10 @@ class _Parser:
         if isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
                 raise ViewError(f"expected a number, got {node.value!r}", _col(node))
-            return Num(float(node.value))
+            try:
+                return Num(float(node.value))
+            except OverflowError:
+                raise ViewError(f"the number {str(node.value)[:20]}... is too large", _col(node)) from None
         if isinstance(node, ast.Attribute):
             owner, is_region = self.entity_or_region(node.value, allow_region=True)
             if is_region:
@@ -248,12 +251,25 @@ def parse_view(text: str, board: BulletinBoard) -> View:
     """Parse and validate a view against a bulletin board; raises :class:`ViewError`."""
     if not isinstance(text, str) or not text.strip():
         raise ViewError("a view must be a non-empty string")
+    body = text.strip()
+    lead = len(text) - len(text.lstrip())  # columns count in the text as written
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        tree = ast.parse(body, mode="eval")
     except SyntaxError as exc:
-        col = exc.offset if exc.offset is not None else None
-        raise ViewError(f"syntax error: {exc.msg}", col) from None
-    expr = _Parser(board).boolean(tree.body)
+        col = exc.offset or None  # Python reports offset 0 for an unexpected end of input
+        if col is None and "\n" not in body:
+            col = len(body) + 1
+        raise ViewError(f"syntax error: {exc.msg}", None if col is None else col + lead) from None
+    except (ValueError, RecursionError, MemoryError) as exc:  # e.g. null bytes, absurd nesting
+        raise ViewError(f"cannot parse the view: {exc}") from None
+    try:
+        expr = _Parser(board).boolean(tree.body)
+    except ViewError as exc:
+        if exc.col is not None and lead:
+            raise ViewError(exc.message, exc.col + lead) from None
+        raise
+    except RecursionError:
+        raise ViewError("the view is nested too deeply") from None
     return View(text, expr, board)
 
 

@@ -140,7 +140,7 @@ class Region:
             kind = "polygon"
         else:
             known = "{y_min, y_max} (lane), {x_min, x_max, y_min, y_max} (box) or {polygon: [[x, y], ...]}"
-            raise RegionError(f"unknown region keys {sorted(keys)}; expected {known}")
+            raise RegionError(f"unknown region keys {sorted(map(str, keys))}; expected {known}")
         geom = shapely.normalize(geom)
         ring = np.asarray(shapely.geometry.polygon.orient(geom, 1.0).exterior.coords)[:-1]
         return Region(name, kind, MappingProxyType(dict(spec)), geom, ring)

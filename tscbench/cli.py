@@ -82,6 +82,7 @@ def resolve_chart_path(arg: str) -> str:
 
 def cmd_check(args: argparse.Namespace) -> int:
     from tsc_core import ChartFileError, TraceError, check, load, read_csv
+    from tsc_core.automata import TooLargeError
 
     try:
         chart = load(resolve_chart_path(args.chart))
@@ -96,6 +97,9 @@ def cmd_check(args: argparse.Namespace) -> int:
             res = check(chart, trace)
         except TraceError as exc:
             print(f"tscbench check: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        except TooLargeError as exc:
+            print(f"tscbench check: {chart.path}: chart {chart.name!r} is too large to monitor: {exc}", file=sys.stderr)
             return EXIT_USAGE
         results.append((path, res))
         if args.json:

@@ -1,0 +1,121 @@
+"""Training smoke tests (native env and PettingZooWrapper), checkpoints, policies, evaluation."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("torchrl")
+
+from agents.policy import CheckpointMeta, NumpyPolicy, save_checkpoint, to_vehicle_action  # noqa: E402
+from agents.sac import SACConfig, make_actor  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_zero_centred_action_map():
+    low, high = np.array([-6.0, -0.5]), np.array([3.0, 0.5])
+    np.testing.assert_array_equal(to_vehicle_action(np.zeros(2), low, high), [0.0, 0.0])
+    np.testing.assert_array_equal(to_vehicle_action(np.ones(2), low, high), high)
+    np.testing.assert_array_equal(to_vehicle_action(-np.ones(2), low, high), low)
+    np.testing.assert_allclose(to_vehicle_action(np.array([0.5, -0.5]), low, high), [1.5, -0.25])
+
+
+def test_numpy_policy_matches_the_deterministic_torch_actor(tmp_path):
+    from tensordict import TensorDict
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    torch.manual_seed(0)
+    actor, net = make_actor("ego", 8, -torch.ones(2), torch.ones(2), (32, 32))
+    obs = torch.randn(16, 8)
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        u = actor(TensorDict({("ego", "observation"): obs}, batch_size=[16]))["ego", "action"].numpy()
+    meta = CheckpointMeta("overtaking_v0", "ego", [f"o{i}" for i in range(8)], [-6.0, -0.5], [3.0, 0.5], [32, 32],
+                          obs_scale=[1.0] * 8)
+    save_checkpoint(tmp_path / "ego", {k: v for k, v in net.state_dict().items()}, meta)
+    pol = NumpyPolicy.load(tmp_path / "ego")
+    expected = to_vehicle_action(u.astype(np.float64), np.array([-6.0, -0.5]), np.array([3.0, 0.5]))
+    np.testing.assert_allclose(pol.act(obs.numpy()), expected, rtol=1e-5, atol=1e-6)
+    assert json.loads((tmp_path / "ego" / "meta.json").read_text())["role"] == "ego"
+
+
+def test_core_env_passes_check_env_specs():
+    from torchrl.envs.utils import check_env_specs
+
+    from agents.torchrl_env import CoreEnv
+
+    env = CoreEnv("zipper_v0", 4, ["a", "c"], drivers={"b": "compliant"}, params={"action_repeat": 5},
+                  progress_delta=True)
+    check_env_specs(env)
+    td = env.rollout(20, break_when_any_done=False)
+    assert td["next", "a", "reward"].shape == (4, 20, 1)
+
+
+def test_train_command_writes_a_checkpoint_that_reloads(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "tscbench", "train", "overtaking_v0", "--steps", "4000", "--eval-every", "4000",
+           "--eval-episodes", "4", "--final-episodes", "4", "--num-envs", "4", "--updates-per-batch", "4",
+           "--out", str(out)]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    for name in ("log.csv", "log.jsonl", "curve.png", "eval.json", "ego/policy.pt", "ego/meta.json"):
+        assert (out / name).exists(), name
+    meta = json.loads((out / "ego" / "meta.json").read_text())
+    assert meta["scenario"] == "overtaking_v0" and meta["evaluation"]["final_episodes"] == 4
+    assert 3000 <= meta["training"]["env_steps"] <= 4000  # whole collections of 4 envs x 16 decisions x 5 steps
+    pol = NumpyPolicy.load(out / "ego")
+    act = pol.act(np.zeros((3, len(meta["observation_names"]))))
+    assert act.shape == (3, 2) and np.all(act[:, 0] >= -6.0) and np.all(act[:, 0] <= 3.0)
+    header = (out / "log.csv").read_text().splitlines()[0].split(",")
+    assert "eval/success_rate" in header
+
+
+def test_pettingzoo_wrapper_path_trains_a_few_hundred_frames():
+    """SAC through TorchRL's PettingZooWrapper over the PettingZoo env, end to end."""
+    from tensordict.nn import TensorDictSequential
+    from torchrl.collectors import Collector
+    from torchrl.data import LazyTensorStorage, ReplayBuffer
+    from torchrl.envs.libs.pettingzoo import PettingZooWrapper
+
+    import scenarios
+    from agents.sac import Learner
+
+    env = PettingZooWrapper(scenarios.make("overtaking_v0", info_layout="flat", action_repeat=5), use_mask=False)
+    group = next(iter(env.group_map))
+    n_obs = env.observation_spec[group, "observation"].shape[-1]
+    spec = env.full_action_spec_unbatched[group, "action"]
+    cfg = SACConfig(total_steps=1000, batch_size=32)
+    learner = Learner.build(group, n_obs, spec.space.low.numpy(), spec.space.high.numpy(), cfg, spec)
+    learner.loss.set_keys(done=(group, "done"), terminated=(group, "terminated"))
+    collector = Collector(env, TensorDictSequential(learner.actor), frames_per_batch=100, total_frames=300,
+                          auto_register_policy_transforms=False)
+    buffer = ReplayBuffer(storage=LazyTensorStorage(1000), batch_size=32)
+    frames = 0
+    for batch in collector:
+        buffer.extend(batch.reshape(-1))
+        frames += batch.numel()
+        stats = learner.update(buffer.sample())
+        assert np.isfinite(stats["loss_qvalue"])
+    collector.shutdown()
+    assert frames >= 300
+
+
+def test_evaluate_scripted_drivers_are_judged_by_the_monitor():
+    from agents.evaluate import evaluate
+    from scenarios.drivers import DRIVERS
+
+    good = DRIVERS["overtaking_v0"]["ego"]["compliant"]
+    bad = DRIVERS["overtaking_v0"]["ego"]["never_rejoins"]
+
+    res_ok = evaluate("overtaking_v0", {}, {"ego": good}, {"action_repeat": 5}, episodes=8)
+    res_bad = evaluate("overtaking_v0", {}, {"ego": bad}, {"action_repeat": 5}, episodes=8)
+    assert res_ok.summary(("overtaking",))["success_rate"] == 1.0
+    assert res_bad.summary(("overtaking",))["success_rate"] == 0.0
+    # never rejoining: Eq. 3 pays 0.75 (D) but never 1, and the monitor never completes
+    assert res_bad.summary(("overtaking",))["overtaking/paper_pays_rejected"] == 0

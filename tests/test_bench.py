@@ -1,0 +1,100 @@
+"""The bench: compliant B passes, violators fail on the intended chart, faults are exit 3, reports
+are reproducible and do not depend on where episodes ran."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from agents.bench import BenchConfig, run_bench
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "zipper_b_controller.py"
+FAULTY = ROOT / "examples" / "faulty_controllers.py"
+# short episodes keep the suite fast; the queue forms well before 30 s with the scripted a and c
+FAST = {"episode_time": 30.0}
+
+
+def bench(tmp_path: Path, controller: str, episodes: int = 2, **kw) -> tuple[int, dict, dict]:
+    cfg = BenchConfig(scenario="zipper_v0", controller=controller, role="b", episodes=episodes, seed=3,
+                      params=kw.pop("params", FAST), agents=kw.pop("agents", "builtin"), **kw)
+    out = tmp_path / "report"
+    status, summary = run_bench(cfg, out, quiet=True)
+    doc = json.loads((out / "report.json").read_text())
+    return status, summary, doc
+
+
+def deterministic(doc: dict) -> dict:
+    return {k: v for k, v in doc.items() if k not in ("created", "run")}
+
+
+def test_compliant_b_passes_with_a_clean_report(tmp_path):
+    status, summary, doc = bench(tmp_path, "builtin:compliant")
+    assert status == 0
+    assert summary["compliance"]["k"] == 2 and summary["faults"] == 0
+    for ep in doc["episodes"]:
+        assert ep["charts"]["zipper_rule"]["verdict"] == "satisfied"
+        assert ep["faults"] == [] and ep["events"] == []
+    assert (tmp_path / "report" / "report.html").exists()
+
+
+@pytest.mark.parametrize("violator", ["late", "never", "cut_in"])
+def test_each_scripted_violator_fails_the_rule_with_time_and_cause(tmp_path, violator):
+    status, summary, doc = bench(tmp_path, f"builtin:{violator}", episodes=1)
+    assert status == 1
+    rule = doc["episodes"][0]["charts"]["zipper_rule"]
+    assert rule["verdict"] == "violated"
+    assert rule["cause"]  # names the chart and the nodes in progress
+    if violator in ("late", "never"):  # drives into the works: NW fails at a definite time
+        assert rule["first_violation"] is not None
+        assert "NW" in rule["failed_nodes"]
+
+
+def test_exec_example_controller_complies(tmp_path):
+    status, summary, doc = bench(tmp_path, f"exec:{sys.executable} {EXAMPLE}")
+    assert status == 0, [e["charts"]["zipper_rule"]["cause"] for e in doc["episodes"]]
+
+
+@pytest.mark.parametrize("mode", ["crash", "hang", "garbage"])
+def test_faulty_controllers_get_exit_3_and_every_episode_is_reported(tmp_path, mode):
+    status, summary, doc = bench(tmp_path, f"exec:{sys.executable} {FAULTY} {mode}", episodes=2, step_timeout=0.3)
+    assert status == 3
+    assert [e["episode"] for e in doc["episodes"]] == [0, 1]
+    first, second = doc["episodes"]
+    assert first["faults"] and first["terminated_reason"] == "fault"  # the example misbehaves in episode 0 only
+    assert second["faults"] == [] and second["terminated_reason"] != "fault"  # restarted, runs on
+
+
+def test_same_seed_same_report_and_workers_do_not_change_it(tmp_path):
+    _, _, one = bench(tmp_path / "a", "builtin:compliant", episodes=3)
+    _, _, again = bench(tmp_path / "b", "builtin:compliant", episodes=3)
+    _, _, two = bench(tmp_path / "c", "builtin:compliant", episodes=3, workers=2)
+    assert deterministic(one) == deterministic(again)
+    assert deterministic(one) == deterministic(two)
+
+
+def test_ray_gives_the_same_report(tmp_path):
+    pytest.importorskip("ray")
+    _, _, one = bench(tmp_path / "a", "builtin:compliant", episodes=2)
+    _, _, ray = bench(tmp_path / "b", "builtin:compliant", episodes=2, ray="")
+    assert deterministic(one) == deterministic(ray)
+
+
+def test_cli_usage_errors_exit_2(tmp_path):
+    def run(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "tscbench", *args], cwd=ROOT, capture_output=True, text=True,
+                              timeout=120)
+
+    for args in (
+        ("run", "nope_v0", "--controller", "builtin:compliant"),
+        ("run", "zipper_v0", "--controller", "builtin:nope", "--agents", "builtin"),
+        ("run", "zipper_v0", "--controller", "missing_file.py:X", "--agents", "builtin"),
+        ("run", "zipper_v0", "--controller", "builtin:compliant", "--param", "bogus=1", "--agents", "builtin"),
+    ):
+        proc = run(*args, "--out", str(tmp_path / "r"))
+        assert proc.returncode == 2, (args, proc.stderr)
+        assert "Traceback" not in proc.stderr
