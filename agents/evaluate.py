@@ -13,7 +13,9 @@ ended once (termination or the 40 s truncation). Per world it records, at the wo
   paper's memoryless reward pays 1 whenever the last node's view holds, so ``paper_max == 1``
   with ``completed == False`` counts traces the paper's reward pays for but the monitor rejects.
 
-Evaluation seeds start at ``EVAL_SEED`` (training uses seeds below it), so they are held out.
+Seeds: training worlds use small seeds; evaluations during training (and the choice of the best
+policy) use ``EVAL_SEED + k``; the final, reported evaluation uses ``TEST_SEED + k``, never seen
+before.
 """
 
 from __future__ import annotations
@@ -28,7 +30,8 @@ import scenarios
 from tsc_core.monitor import Status
 from tsc_core.rewards import RewardError, paper_reward, paper_stage_values
 
-EVAL_SEED = 1_000_000
+EVAL_SEED = 1_000_000  #: validation seeds (evaluations during training, model selection)
+TEST_SEED = 2_000_000  #: held-out test seeds (the final evaluation and the reported numbers)
 
 
 @dataclass

@@ -15,6 +15,7 @@ and one update per 4 collected decisions, so 200,000 simulation steps cost 10,00
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import math
@@ -136,6 +137,9 @@ class TrainResult:
     wall_s: float = 0.0
     env_steps: int = 0
     updates: int = 0
+    best_score: float = -1.0
+    best_step: int | None = None
+    best_state: dict | None = None
 
 
 def train(
@@ -146,8 +150,12 @@ def train(
     evaluate: Callable[[dict[str, nn.Module], int], dict] | None = None,
     progress: Callable[[int, dict], None] | None = None,
     log_path: Path | None = None,
+    keep_best: bool = True,
 ) -> tuple[dict[str, Learner], TrainResult]:
     """Train one SAC learner per role on ``make_env(num_envs, seed)``.
+
+    With ``keep_best`` the returned actors are those of the evaluation with the highest
+    ``success_rate`` (validation seeds; the final evaluation uses other, held-out seeds).
 
     ``roles``: role -> (number of observations, action low, action high). ``evaluate`` gets the
     actor MLPs and the step count and returns metrics (monitor verdict rates).
@@ -204,6 +212,10 @@ def train(
                 metrics = evaluate({r: lr.actor_net for r, lr in learners.items()}, result.env_steps)
                 metrics = {"env_steps": result.env_steps, "wall_s": row["wall_s"], **metrics}
                 result.evaluations.append(metrics)
+                score = metrics.get("success_rate", -1.0)
+                if score >= result.best_score:  # keep the best policy on the validation seeds
+                    result.best_score, result.best_step = score, result.env_steps
+                    result.best_state = {r: copy.deepcopy(lr.actor_net.state_dict()) for r, lr in learners.items()}
                 row.update({f"eval/{k}": v for k, v in metrics.items() if isinstance(v, (int, float))})
             result.log.append(row)
             if stream is not None:  # streamed as it happens; the CSV is written at the end
@@ -218,6 +230,9 @@ def train(
         if log_path is not None:
             write_log_csv(log_path, result.log)
     result.wall_s = time.perf_counter() - t0
+    if keep_best and result.best_state is not None:
+        for r, lr in learners.items():
+            lr.actor_net.load_state_dict(result.best_state[r])
     return learners, result
 
 

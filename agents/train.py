@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
 
     import scenarios
 
-    from .evaluate import evaluate
+    from .evaluate import EVAL_SEED, TEST_SEED, evaluate
     from .policy import CheckpointMeta, save_checkpoint
     from .sac import SACConfig, steps_to_reach, to_config_dict, train
     from .torchrl_env import CoreEnv, observation_scale
@@ -109,9 +109,9 @@ def run(args: argparse.Namespace) -> int:
         return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed, progress_delta=delta,
                        robustness_shaping=args.robustness_shaping if delta else 0.0)
 
-    def do_eval(nets: dict, steps: int, episodes: int | None = None) -> dict:
+    def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
-        res = evaluate(args.scenario, pols, drivers, eval_params, episodes or cfg.eval_episodes)
+        res = evaluate(args.scenario, pols, drivers, eval_params, episodes or cfg.eval_episodes, seed=seed)
         return res.summary(rule)
 
     bar = _progress(cfg.total_steps, f"train {args.scenario} {'+'.join(roles)}")
@@ -133,18 +133,20 @@ def run(args: argparse.Namespace) -> int:
     )
     bar.close()
     train_wall = time.perf_counter() - t0
-    final = do_eval({r: lr.actor_net for r, lr in learners.items()}, result.env_steps, args.final_episodes)
+    final = do_eval({r: lr.actor_net for r, lr in learners.items()}, result.env_steps, args.final_episodes, TEST_SEED)
     transfer = {}
     for item in args.transfer or []:
         k, _, v = item.partition("=")
         tp = {**eval_params, k: _parse_value(v)}
         pols = {r: torch_policy(learners[r].actor_net, low, high, scales[r]) for r in roles}
-        transfer[item] = evaluate(args.scenario, pols, drivers, tp, args.final_episodes).summary(rule)
+        transfer[item] = evaluate(args.scenario, pols, drivers, tp, args.final_episodes, seed=TEST_SEED).summary(rule)
     reach90 = steps_to_reach(result.evaluations, "success_rate", 0.9)
     evaluation = {
         "final": final,
         "final_episodes": args.final_episodes,
         "steps_to_90": reach90,
+        "selected_at_step": result.best_step,
+        "selected_validation_success": result.best_score,
         "transfer": transfer,
         "during_training": result.evaluations,
     }

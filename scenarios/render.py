@@ -44,13 +44,14 @@ from typing import Any
 
 import numpy as np
 
+from tsc_core.drawing import PALETTE
 from tsc_core.geometry import footprint_corners
 from tsc_core.world import Region
 
 __all__ = ["ROLE_COLORS", "TopDownRenderer", "render_topdown", "save_animation"]
 
 #: Colours given to vehicles without a ``color``, in the order they appear in ``vehicles``.
-ROLE_COLORS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
+ROLE_COLORS = PALETTE  # the chart drawings' entity colours, so plots and drawings agree
 
 _BACKGROUND = "#d9e3d0"  # verge
 _ASPHALT = "#8a8d91"

@@ -55,7 +55,8 @@ __all__ = ["ViewLayout", "analyse_view", "draw_chart", "save_drawing"]
 
 FONT = "DejaVu Sans, Verdana, Arial, sans-serif"
 MONO = "DejaVu Sans Mono, Menlo, Consolas, monospace"
-PALETTE = ("#1f5fbf", "#d0342c", "#e08a00", "#7b3fb5", "#1a9a8a", "#8c564b", "#c2388f", "#4d4d4d")
+#: Entity colours in bulletin-board order; scenarios.render uses the same palette for roles.
+PALETTE = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
 SOMEWHERE = "#2e9e44"  # dashed green border of somewhere boxes (paper, sec. 2.1)
 ROAD = "#d9d9d9"
 AREA = "#f2a33a"
