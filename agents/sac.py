@@ -207,7 +207,8 @@ def train(
                     result.updates += 1
                 row.update({k: float(np.mean(v)) for k, v in stats.items()})
             row["updates"] = result.updates
-            if evaluate is not None and (result.env_steps >= next_eval or result.env_steps >= cfg.total_steps):
+            last = result.env_steps >= total_frames * steps_per_decision
+            if evaluate is not None and (result.env_steps >= next_eval or last):
                 next_eval += cfg.eval_every
                 metrics = evaluate({r: lr.actor_net for r, lr in learners.items()}, result.env_steps)
                 metrics = {"env_steps": result.env_steps, "wall_s": row["wall_s"], **metrics}

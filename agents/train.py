@@ -84,6 +84,10 @@ def run(args: argparse.Namespace) -> int:
     for item in args.driver or []:
         r, _, spec = item.partition("=")
         drivers[r] = parse_driver(args.scenario, r, spec)
+    eval_drivers = dict(drivers)
+    for item in args.eval_driver or []:
+        r, _, spec = item.partition("=")
+        eval_drivers[r] = parse_driver(args.scenario, r, spec)
     cfg = SACConfig(
         total_steps=args.steps,
         seed=args.seed,
@@ -111,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
-        res = evaluate(args.scenario, pols, drivers, eval_params, episodes or cfg.eval_episodes, seed=seed)
+        res = evaluate(args.scenario, pols, eval_drivers, eval_params, episodes or cfg.eval_episodes, seed=seed)
         return res.summary(rule)
 
     bar = _progress(cfg.total_steps, f"train {args.scenario} {'+'.join(roles)}")
@@ -139,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
         k, _, v = item.partition("=")
         tp = {**eval_params, k: _parse_value(v)}
         pols = {r: torch_policy(learners[r].actor_net, low, high, scales[r]) for r in roles}
-        transfer[item] = evaluate(args.scenario, pols, drivers, tp, args.final_episodes, seed=TEST_SEED).summary(rule)
+        transfer[item] = evaluate(args.scenario, pols, eval_drivers, tp, args.final_episodes, seed=TEST_SEED).summary(rule)
     reach90 = steps_to_reach(result.evaluations, "success_rate", 0.9)
     evaluation = {
         "final": final,
@@ -164,7 +168,8 @@ def run(args: argparse.Namespace) -> int:
                 "progress_shaping": args.shaping if args.reward == "progress" else None,
                 "robustness_shaping": args.robustness_shaping if delta else None,
                 "scenario_params": params,
-                "drivers": {k: v for k, v in (_driver_specs(args.driver))},
+                "drivers": dict(_driver_specs(args.driver)),
+                "eval_drivers": dict(_driver_specs(args.eval_driver)),
                 "trained_roles": list(roles),
                 "command": args.command_line,
             },
@@ -263,6 +268,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="runs/latest", help="output folder [runs/latest]")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="scenario parameter (repeatable)")
     p.add_argument("--driver", action="append", metavar="ROLE=SPEC", help="driver of another role: NAME, checkpoint:PATH or mix:A+B[@sa,ss]")
+    p.add_argument("--eval-driver", action="append", metavar="ROLE=SPEC",
+                   help="driver of another role during evaluations (default: as in training)")
     p.add_argument("--transfer", action="append", metavar="NAME=VALUE", help="also evaluate with this scenario parameter changed")
     p.add_argument("--num-envs", type=int, default=0, help="parallel worlds [16]")
     p.add_argument("--eval-every", type=int, default=20_000, help="evaluate every N env steps [20000]")

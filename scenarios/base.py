@@ -1334,7 +1334,31 @@ class TscParallelEnv(_parallel_base()):
         st = self.core.world_state(0)
         vehicles = [dict(st[r], name=r) for r in self.core.roles]
         title = f"{self.scenario.id}  t = {self.core.t[0]:.2f} s"
-        return self._renderer.render(self.core.regions, vehicles, title=title)
+        return self._renderer.render(self.core.regions, vehicles, labels=self.current_nodes(), title=title)
+
+    def current_nodes(self) -> dict[str, str]:
+        """Per role, the node(s) of its first reward chart in progress whose view holds now (``A2``,
+        ``B1``; all nodes in progress if none holds), ``done`` once the chart holds and ``violated``
+        once it cannot hold any more."""
+        core, out = self.core, {}
+        for r in core.roles:
+            charts = self.scenario.reward_charts.get(r, ())
+            if not charts:
+                continue
+            name = charts[0]
+            comp, c = core.compiled[name], core.chart_index[name]
+            state = int(core.monitors.state[0, c])
+            if not comp.can_hold[state]:
+                out[r] = f"{name}: violated"
+            elif comp.holds[state]:
+                out[r] = f"{name}: done"
+            else:
+                front = int(comp.dfa.front[state])
+                values, _ = comp.view_values({k: v[:1] for k, v in core.signals.items()})
+                nodes = [n for j, n in enumerate(comp.node_names) if front >> j & 1]
+                holding = [n for j, n in enumerate(comp.node_names) if front >> j & 1 and bool(values[j][0])]
+                out[r] = "|".join(holding or nodes) or name
+        return out
 
     def close(self) -> None:
         if self._renderer is not None:

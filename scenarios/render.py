@@ -377,9 +377,43 @@ def save_animation(frames: Sequence[np.ndarray], path: str | os.PathLike[str], f
             with iio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, macro_block_size=1) as writer:
                 for frame in checked:
                     writer.append_data(frame)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
     return path
+
+
+def record_episode(
+    env: Any,
+    path: str | os.PathLike[str] | None = None,
+    *,
+    seed: int = 0,
+    actions: Any = None,
+    every: int = 5,
+    fps: float = 25,
+    max_steps: int | None = None,
+) -> list[np.ndarray]:
+    """Run one episode of a PettingZoo env made with ``render_mode="rgb_array"`` and keep a frame
+    every ``every`` steps (and the last); write them to ``path`` (.gif or .mp4) when given.
+
+    ``actions(agent, observation) -> action`` drives the env's agents (default: zero actions,
+    i.e. keep speed and lane heading); roles attached to controllers drive themselves.
+    """
+    obs, _ = env.reset(seed=seed)
+    frames = [env.render()]
+    steps = 0
+    while env.agents:
+        act = {a: (np.zeros(2, dtype=np.float32) if actions is None else actions(a, obs[a])) for a in env.agents}
+        obs, _, term, trunc, _ = env.step(act)
+        steps += 1
+        done = not env.agents or all(term.get(a, False) or trunc.get(a, False) for a in act)
+        if steps % every == 0 or done:
+            frames.append(env.render())
+        if done or (max_steps is not None and steps >= max_steps):
+            break
+    if path is not None:
+        save_animation(frames, path, fps=fps)
+    return frames

@@ -91,7 +91,8 @@ def test_pettingzoo_wrapper_path_trains_a_few_hundred_frames():
     n_obs = env.observation_spec[group, "observation"].shape[-1]
     spec = env.full_action_spec_unbatched[group, "action"]
     cfg = SACConfig(total_steps=1000, batch_size=32)
-    learner = Learner.build(group, n_obs, spec.space.low.numpy(), spec.space.high.numpy(), cfg, spec)
+    low, high = spec.space.low.numpy().reshape(-1, 2)[0], spec.space.high.numpy().reshape(-1, 2)[0]
+    learner = Learner.build(group, n_obs, low, high, cfg, spec)
     learner.loss.set_keys(done=(group, "done"), terminated=(group, "terminated"))
     collector = Collector(env, TensorDictSequential(learner.actor), frames_per_batch=100, total_frames=300,
                           auto_register_policy_transforms=False)

@@ -1,0 +1,39 @@
+"""Shipped checkpoints: where they are and how their figures are re-measured.
+
+``agents/checkpoints/<scenario>/<role>/`` holds ``policy.pt`` and ``meta.json``. Roles trained
+together (``config.trained_roles``) are evaluated together, each partner from its sibling folder;
+the other roles use the drivers of the final evaluation (``config.eval_drivers``, else
+``config.drivers``). ``smoke_check`` runs the first ``episodes`` held-out test seeds and returns
+the success rate, which the metadata stores and ``tests/test_checkpoints.py`` re-measures.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+CHECKPOINTS = Path(__file__).resolve().parent / "checkpoints"
+
+
+def shipped() -> list[Path]:
+    """Every shipped checkpoint folder."""
+    return sorted(p.parent for p in CHECKPOINTS.glob("*/*/policy.pt"))
+
+
+def smoke_check(folder: str | Path, episodes: int = 10) -> dict:
+    import scenarios
+
+    from .evaluate import TEST_SEED, evaluate
+    from .policy import NumpyPolicy, read_meta
+    from .train import parse_driver
+
+    folder = Path(folder)
+    meta = read_meta(folder)
+    cfg = meta.config
+    roles = cfg.get("trained_roles") or [meta.role]
+    policies = {r: NumpyPolicy.load(folder.parent / r).act for r in roles}
+    specs = {**cfg.get("drivers", {}), **cfg.get("eval_drivers", {})}
+    drivers = {r: parse_driver(meta.scenario, r, s) for r, s in specs.items() if r not in roles}
+    sc = scenarios.get(meta.scenario)
+    res = evaluate(meta.scenario, policies, drivers, cfg.get("scenario_params", {}), episodes, seed=TEST_SEED)
+    return {"episodes": episodes, "seed": TEST_SEED, "success_rate": float(res.success(tuple(sc.rule_charts)).mean()),
+            "collision_rate": float(res.collision.mean())}

@@ -1,0 +1,47 @@
+"""Copy trained role checkpoints into ``agents/checkpoints/<scenario>/<role>/`` for shipping.
+
+Adds to each checkpoint's metadata a ``smoke`` figure: the success rate on the first
+``--smoke-episodes`` held-out test seeds with the drivers used in its final evaluation, which
+``tests/test_checkpoints.py`` re-measures bit for bit.
+
+    .venv/bin/python scripts/ship_checkpoints.py runs/ot-paper/ego [runs/zipper-ac/a ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from agents.bench import CHECKPOINTS  # noqa: E402
+from agents.policy import read_meta  # noqa: E402
+from agents.shipped import smoke_check  # noqa: E402
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+", help="checkpoint folders (<run>/<role>)")
+    ap.add_argument("--smoke-episodes", type=int, default=10)
+    args = ap.parse_args()
+    for src in map(Path, args.runs):
+        meta = read_meta(src)
+        dst = CHECKPOINTS / meta.scenario / meta.role
+        dst.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src / "policy.pt", dst / "policy.pt")
+        data = json.loads((src / "meta.json").read_text())
+        data["evaluation"].pop("during_training", None)  # kept in the run's log, not in the shipped file
+        data["evaluation"]["smoke"] = None
+        (dst / "meta.json").write_text(json.dumps(data, indent=2) + "\n")
+        smoke = smoke_check(dst, args.smoke_episodes)
+        data["evaluation"]["smoke"] = smoke
+        (dst / "meta.json").write_text(json.dumps(data, indent=2) + "\n")
+        print(f"{src} -> {dst}: smoke {smoke}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

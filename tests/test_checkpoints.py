@@ -1,0 +1,31 @@
+"""Every shipped checkpoint loads with torch.load(weights_only=True) and reproduces its figures."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("torch")
+
+from agents.policy import NumpyPolicy, read_meta  # noqa: E402
+from agents.shipped import shipped, smoke_check  # noqa: E402
+
+CHECKPOINTS = shipped()
+
+
+def test_the_overtaking_and_zipper_agents_are_shipped():
+    names = {(p.parent.name, p.name) for p in CHECKPOINTS}
+    assert ("overtaking_v0", "ego") in names
+    assert {("zipper_v0", "a"), ("zipper_v0", "c")} <= names
+
+
+@pytest.mark.parametrize("folder", CHECKPOINTS, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_checkpoint_reproduces_its_smoke_figure(folder):
+    meta = read_meta(folder)
+    assert (folder / "policy.pt").stat().st_size < 1_000_000  # small enough to live in the repo
+    NumpyPolicy.load(folder)
+    smoke = meta.evaluation["smoke"]
+    again = smoke_check(folder, smoke["episodes"])
+    assert again == smoke
+    final = meta.evaluation["final"]["success_rate"]
+    # the first few test seeds are a subsample of the 200 of the final figure
+    assert abs(again["success_rate"] - final) <= 0.35
