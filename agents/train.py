@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
 
     def make_env(n: int, seed: int):
         return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed, progress_delta=delta,
-                       robustness_shaping=args.robustness_shaping if delta else 0.0)
+                       robustness_shaping=args.robustness_shaping if delta else 0.0, shaping_scale=args.shaping_scale)
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
@@ -167,6 +167,7 @@ def run(args: argparse.Namespace) -> int:
                 "sac": to_config_dict(cfg),
                 "progress_shaping": args.shaping if args.reward == "progress" else None,
                 "robustness_shaping": args.robustness_shaping if delta else None,
+                "shaping_scale": args.shaping_scale if delta else None,
                 "scenario_params": params,
                 "drivers": dict(_driver_specs(args.driver)),
                 "eval_drivers": dict(_driver_specs(args.eval_driver)),
@@ -263,6 +264,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="progress reward paid as its change per step (delta) or as its level [delta]")
     p.add_argument("--robustness-shaping", type=float, default=0.5,
                    help="weight of the robustness term in the progress potential (delta shaping only) [0.5]")
+    p.add_argument("--shaping-scale", type=float, default=30.0, help="margin scale of the robustness term [m] [30]")
     p.add_argument("--gamma", type=float, default=0.99, help="discount per decision (0.1 s) [0.99]")
     p.add_argument("--updates-per-batch", type=int, default=64, help="SAC updates per 256 collected decisions [64]")
     p.add_argument("--out", default="runs/latest", help="output folder [runs/latest]")
