@@ -503,9 +503,12 @@ def cmd_demo(args) -> int:
         seed=args.seed,
         workers=max(1, args.workers),
     )
-    print(f"tscbench demo: zipper_v0, vehicle b driven by {example.name} through exec:, "
-          f"a and c by the shipped agents; {cfg.episodes} episodes")
     try:
+        sc, role = scenario_role(cfg)
+        _, described = other_drivers(cfg, sc, role)
+        others = ", ".join(f"{r} by {d}" for r, d in described.items())
+        print(f"tscbench demo: zipper_v0, vehicle b driven by {example.name} through exec:, {others};"
+              f" {cfg.episodes} episodes")
         status, _ = run_bench(cfg, args.out)
     except BenchError as exc:
         print(f"tscbench demo: {exc}", file=sys.stderr)

@@ -100,6 +100,7 @@ def save_checkpoint(path: str | Path, state_dict: dict, meta: CheckpointMeta) ->
                 fh.write(meta.to_json().encode())
             else:
                 writer(fh)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, out / name)
 
 
