@@ -244,7 +244,7 @@ def _plot_curve(path: Path, log: list[dict], title: str) -> None:
     ax2 = ax.twinx()
     ax2.plot([r["env_steps"] for r in ev], [r["eval/success_rate"] for r in ev], "o-", color="C3", label="success (monitor)")
     ax2.set_ylim(-0.02, 1.02)
-    ax2.set_ylabel("success rate (held-out)")
+    ax2.set_ylabel("success rate (validation seeds)")
     lines = ax.get_legend_handles_labels()
     lines2 = ax2.get_legend_handles_labels()
     ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="lower right", fontsize=8)
