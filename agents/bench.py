@@ -237,6 +237,7 @@ class EpisodeRunner:
                 reason = "fault"
                 break
             res = core.step(action)
+            obs = res.obs
             hist[n] = core._buf[0, :4]
             times[n] = core.t[0]
             n += 1

@@ -98,3 +98,17 @@ def test_cli_usage_errors_exit_2(tmp_path):
         proc = run(*args, "--out", str(tmp_path / "r"))
         assert proc.returncode == 2, (args, proc.stderr)
         assert "Traceback" not in proc.stderr
+
+
+def test_overtaking_bench_with_the_shipped_agent_as_controller(tmp_path):
+    """Any scenario runs on the bench; checkpoint:PATH drives the role under test."""
+    ckpt = ROOT / "agents" / "checkpoints" / "overtaking_v0" / "ego"
+    if not (ckpt / "policy.pt").exists():
+        pytest.skip("no shipped overtaking agent")
+    cfg = BenchConfig(scenario="overtaking_v0", controller=f"checkpoint:{ckpt}", episodes=2, seed=0,
+                      params={"action_repeat": 5, "other_speed": 10.0})
+    status, summary = run_bench(cfg, tmp_path / "r", quiet=True)
+    assert status == 0, summary
+    doc = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert doc["episodes"][0]["policies"] == {"other": "builtin:compliant"}
+    assert doc["episodes"][0]["charts"]["overtaking"]["verdict"] == "satisfied"
