@@ -19,7 +19,6 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -289,5 +288,3 @@ def main(args: argparse.Namespace) -> int:
         print(f"tscbench train: {exc}", file=sys.stderr)
         return 2
 
-
-_ = replace  # dataclasses.replace is re-exported for callers tweaking SACConfig

@@ -27,6 +27,7 @@ from .charts import (
     TrueChart,
     choice,
     concurrent,
+    has_durations,
     neg,
     node,
     premise_consequence,
@@ -52,8 +53,6 @@ def shipped_chart(name: str) -> Path:
 
 def check(chart: ChartFile, trace: Trace) -> CheckResult:
     """Check a recorded trace against a chart file: verdict, robustness, witness, timeline."""
-    from .charts import has_durations, iter_nodes  # noqa: F401
-
     keys = {f"{e}.{a}" for v in chart.views.values() for e, a in v.attributes()}
     needed = {k for k in keys if chart.board.entities[k.split(".")[0]].attributes.get(k.split(".")[1]) is None}
     trace.require(needed, durations=has_durations(chart.chart))

@@ -34,7 +34,6 @@ import yaml
 
 from .charts import (
     TRUE,
-    BasicChart,
     Chart,
     ChartError,
     Choice,
@@ -339,7 +338,3 @@ def from_chart(
         data["description"] = description
     data["chart"] = chart_to_dict(chart)
     return _Loader("<dsl>", "", False).document(data)
-
-
-def _unused(_: BasicChart) -> None:  # pragma: no cover - keeps the import list honest for type checkers
-    return None

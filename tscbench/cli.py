@@ -73,21 +73,27 @@ def resolve_chart_path(arg: str) -> str:
         return arg
     from tsc_core import CHARTS_DIR
 
-    for d in (CHARTS_DIR,):
-        p = d / f"{arg}.yaml"
-        if p.exists():
-            return str(p)
-    return arg
+    p = CHARTS_DIR / f"{arg}.yaml"
+    return str(p) if p.exists() else arg
+
+
+def load_chart_or_exit(arg: str, command: str):
+    """The chart file named by ``arg`` (path or shipped name), or None after printing why not."""
+    from tsc_core import ChartFileError, load
+
+    try:
+        return load(resolve_chart_path(arg))
+    except ChartFileError as exc:
+        print(f"tscbench {command}: {exc}", file=sys.stderr)
+        return None
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from tsc_core import ChartFileError, TraceError, check, load, read_csv
+    from tsc_core import TraceError, check, read_csv
     from tsc_core.automata import TooLargeError
 
-    try:
-        chart = load(resolve_chart_path(args.chart))
-    except ChartFileError as exc:
-        print(f"tscbench check: {exc}", file=sys.stderr)
+    chart = load_chart_or_exit(args.chart, "check")
+    if chart is None:
         return EXIT_USAGE
     needed = {f"{e}.{a}" for v in chart.views.values() for e, a in v.attributes()}
     results = []

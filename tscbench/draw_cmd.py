@@ -12,15 +12,12 @@ EXIT_OK, EXIT_USAGE = 0, 2
 
 
 def cmd_draw(args: argparse.Namespace) -> int:
-    from tsc_core import ChartFileError, load
     from tsc_core.drawing import draw_chart, save_drawing
 
-    from .cli import resolve_chart_path
+    from .cli import load_chart_or_exit
 
-    try:
-        chart = load(resolve_chart_path(args.chart))
-    except ChartFileError as exc:
-        print(f"tscbench draw: {exc}", file=sys.stderr)
+    chart = load_chart_or_exit(args.chart, "draw")
+    if chart is None:
         return EXIT_USAGE
     highlight = set(getattr(args, "highlight", None) or ())
     unknown = sorted(highlight - set(chart.views))
