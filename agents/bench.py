@@ -243,7 +243,8 @@ class EpisodeRunner:
             n += 1
             events.extend(self._events(core))
             if res.terminated[0]:
-                reason = next((e["kind"] for e in events if e["t"] == float(core.t[0])), "terminated")
+                now = round(float(core.t[0]), 6)
+                reason = next((e["kind"] for e in events if e["t"] == now), "terminated")
                 if core.out_of_bounds[0] and reason == "terminated":
                     reason = "out_of_bounds"
                 break
