@@ -327,40 +327,51 @@ def _ray_chunk(cfg: BenchConfig, ks: list[int]):
         runner.close()
 
 
-def run_episodes(cfg: BenchConfig, progress: Callable[[int], None] | None = None) -> list:
-    """All episodes of ``cfg``, in episode order, wherever they ran."""
+def run_episodes(
+    cfg: BenchConfig,
+    progress: Callable[[int], None] | None = None,
+    on_records: Callable[[list], None] | None = None,
+) -> list:
+    """All episodes of ``cfg``, in episode order, wherever they ran.
+
+    ``on_records`` gets the finished episodes (in episode order) after each one, so that the
+    caller can keep a partial report.
+    """
     ks = list(range(cfg.episodes))
+    done: dict[int, Any] = {}
+
+    def finished(rec) -> None:
+        done[rec.episode] = rec
+        if progress:
+            progress(1)
+        if on_records:
+            on_records([done[k] for k in sorted(done)])
+
     if cfg.ray is not None:
-        return _run_ray(cfg, ks, progress)
+        return _run_ray(cfg, ks, finished)
     if cfg.workers > 1:
         import concurrent.futures as cf
         import multiprocessing as mp
 
         EpisodeRunner(cfg).close()  # validate the configuration here, where errors reach the user
-        records = {}
         with cf.ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
                                     initargs=(cfg,)) as pool:
-            futures = {pool.submit(_run_in_worker, k): k for k in ks}
+            futures = [pool.submit(_run_in_worker, k) for k in ks]
             for fut in cf.as_completed(futures):
-                records[futures[fut]] = fut.result()
-                if progress:
-                    progress(1)
+                finished(fut.result())
             for _ in range(cfg.workers):
                 pool.submit(_close_worker)
-        return [records[k] for k in ks]
+        return [done[k] for k in ks]
     runner = EpisodeRunner(cfg)
-    out = []
     try:
         for k in ks:
-            out.append(runner.run(k))
-            if progress:
-                progress(1)
+            finished(runner.run(k))
     finally:
         runner.close()
-    return out
+    return [done[k] for k in ks]
 
 
-def _run_ray(cfg: BenchConfig, ks: list[int], progress) -> list:
+def _run_ray(cfg: BenchConfig, ks: list[int], finished: Callable[[Any], None]) -> list:
     try:
         import ray
     except ImportError:
@@ -376,12 +387,11 @@ def _run_ray(cfg: BenchConfig, ks: list[int], progress) -> list:
         pending = {remote.remote(cfg, c): c for c in chunks}
         records = {}
         while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            for ref in done:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
                 for rec in ray.get(ref):
                     records[rec.episode] = rec
-                    if progress:
-                        progress(1)
+                    finished(rec)
                 pending.pop(ref)
         return [records[k] for k in ks]
     finally:
@@ -399,33 +409,49 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False) -> 
 
     if cfg.episodes < 1:
         raise BenchError("--episodes must be at least 1")
+
+    from .report import episode_to_json, write_partial_json
+
+    sc, _ = scenario_role(cfg)
+    regions = {k: v for cf in sc.chart_files().values() for k, v in cf.regions.items()}
     bar = _bar(cfg.episodes, f"{cfg.scenario} {cfg.controller}", quiet)
     t0 = time.perf_counter()
+    as_json: dict[int, dict] = {}
+
+    def keep_partial(finished: list) -> None:  # after every episode: a crash loses no finished one
+        for rec in finished:
+            if rec.episode not in as_json:
+                rec.regions = rec.regions or dict(regions)
+                as_json[rec.episode] = episode_to_json(rec)
+        if len(finished) < cfg.episodes:
+            write_partial_json(out, [as_json[k] for k in sorted(as_json)], _meta(cfg, finished, time.perf_counter() - t0))
+
     try:
-        records = run_episodes(cfg, bar.update)
+        records = run_episodes(cfg, bar.update, keep_partial)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
-    import scenarios
-
-    sc = scenarios.get(cfg.scenario)
-    meta = {
-        "scenario": cfg.scenario,
-        "params": dict(cfg.params),
-        "controller": cfg.controller,
-        "role": records[0].role_under_test if records else cfg.role,
-        "seed": cfg.seed,
-        "episodes": cfg.episodes,
-        "agents": cfg.agents or "shipped",
-        "step_timeout_s": cfg.step_timeout,
-        "run": {"wall_s": round(wall, 3), "workers": cfg.workers, "ray": cfg.ray},
-    }
+    meta = _meta(cfg, records, wall)
     paths = write_report(out, records, meta, chart_files=sc.chart_files())
     summary = summarize(records)
     if not quiet:
         print(format_summary_table(summary, records))
         print(f"report: {paths.json} and {paths.html}")
     return exit_status(summary), summary
+
+
+def _meta(cfg: BenchConfig, records: list, wall: float) -> dict:
+    return {
+        "scenario": cfg.scenario,
+        "params": dict(cfg.params),
+        "controller": cfg.controller,
+        "role": records[0].role_under_test if records else cfg.role,
+        "seed": cfg.seed,
+        "episodes": cfg.episodes,
+        "agents": cfg.agents or "default (shipped checkpoints, else scripted drivers)",
+        "step_timeout_s": cfg.step_timeout,
+        "run": {"wall_s": round(wall, 3), "workers": cfg.workers, "ray": cfg.ray},
+    }
 
 
 class _NoBar:

@@ -619,6 +619,30 @@ def write_report(
     return ReportPaths(pj, ph)
 
 
+def write_partial_json(
+    out_dir: str | os.PathLike[str],
+    episodes: Sequence[Mapping[str, Any]],
+    meta: Mapping[str, Any],
+) -> Path:
+    """Write ``report.json`` for the episodes finished so far (``episode_to_json`` dicts), atomically,
+    with ``run.partial = true``.
+
+    The bench calls it after every episode, so an interrupted run keeps every finished episode;
+    the final :func:`write_report` replaces it.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = dict(meta)
+    created = meta.pop("created", None) or _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    run = {**dict(meta.pop("run", None) or {}), "partial": True, "episodes_done": len(episodes)}
+    meta.setdefault("tool_version", _tool_version())
+    doc = {"schema": SCHEMA, "created": str(created), "meta": _clean(meta), "summary": summarize(list(episodes)),
+           "episodes": list(episodes), "run": _clean(run)}
+    path = out / "report.json"
+    _atomic_write(path, dumps_report(doc).encode("utf-8"))
+    return path
+
+
 def rebuild_html(report_json: str | os.PathLike[str], out_html: str | os.PathLike[str] | None = None,
                  chart_files: Mapping[str, Any] | None = None) -> Path:
     """Re-render ``report.html`` from a ``report.json`` alone (plots from the decimated trajectory)."""

@@ -112,3 +112,23 @@ def test_overtaking_bench_with_the_shipped_agent_as_controller(tmp_path):
     doc = json.loads((tmp_path / "r" / "report.json").read_text())
     assert doc["episodes"][0]["policies"] == {"other": "builtin:compliant"}
     assert doc["episodes"][0]["charts"]["overtaking"]["verdict"] == "satisfied"
+
+
+def test_an_interrupted_run_keeps_every_finished_episode(tmp_path, monkeypatch):
+    from agents import bench as bench_mod
+
+    real_run = bench_mod.EpisodeRunner.run
+
+    def run(self, k):
+        if k == 2:
+            raise KeyboardInterrupt  # the user stops the run during episode 2
+        return real_run(self, k)
+
+    monkeypatch.setattr(bench_mod.EpisodeRunner, "run", run)
+    cfg = BenchConfig(scenario="zipper_v0", controller="builtin:compliant", episodes=4, params=FAST, agents="builtin")
+    with pytest.raises(KeyboardInterrupt):
+        run_bench(cfg, tmp_path / "r", quiet=True)
+    doc = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert doc["run"]["partial"] is True
+    assert [e["episode"] for e in doc["episodes"]] == [0, 1]
+    assert doc["summary"]["episodes"] == 2
