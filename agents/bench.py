@@ -305,8 +305,11 @@ _WORKER: EpisodeRunner | None = None
 
 
 def _init_worker(cfg: BenchConfig) -> None:
+    import atexit
+
     global _WORKER
     _WORKER = EpisodeRunner(cfg)
+    atexit.register(_close_worker)
 
 
 def _run_in_worker(k: int):
@@ -359,8 +362,6 @@ def run_episodes(
             futures = [pool.submit(_run_in_worker, k) for k in ks]
             for fut in cf.as_completed(futures):
                 finished(fut.result())
-            for _ in range(cfg.workers):
-                pool.submit(_close_worker)
         return [done[k] for k in ks]
     runner = EpisodeRunner(cfg)
     try:
@@ -413,7 +414,6 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False) -> 
     from .report import episode_to_json, write_partial_json
 
     sc, _ = scenario_role(cfg)
-    regions = {k: v for cf in sc.chart_files().values() for k, v in cf.regions.items()}
     bar = _bar(cfg.episodes, f"{cfg.scenario} {cfg.controller}", quiet)
     t0 = time.perf_counter()
     as_json: dict[int, dict] = {}
@@ -421,7 +421,6 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False) -> 
     def keep_partial(finished: list) -> None:  # after every episode: a crash loses no finished one
         for rec in finished:
             if rec.episode not in as_json:
-                rec.regions = rec.regions or dict(regions)
                 as_json[rec.episode] = episode_to_json(rec)
         if len(finished) < cfg.episodes:
             write_partial_json(out, [as_json[k] for k in sorted(as_json)], _meta(cfg, finished, time.perf_counter() - t0))

@@ -93,13 +93,11 @@ def save_checkpoint(path: str | Path, state_dict: dict, meta: CheckpointMeta) ->
 
     out = Path(path)
     out.mkdir(parents=True, exist_ok=True)
-    for name, writer in (("policy.pt", lambda f: torch.save(state_dict, f)), ("meta.json", None)):
+    writers = {"policy.pt": lambda fh: torch.save(state_dict, fh), "meta.json": lambda fh: fh.write(meta.to_json().encode())}
+    for name, write in writers.items():
         fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.")
         with os.fdopen(fd, "wb") as fh:
-            if writer is None:
-                fh.write(meta.to_json().encode())
-            else:
-                writer(fh)
+            write(fh)
         os.chmod(tmp, 0o644)
         os.replace(tmp, out / name)
 

@@ -33,7 +33,6 @@ from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import RandomSampler
 from torchrl.envs import EnvBase
-from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
 
@@ -249,12 +248,6 @@ def write_log_csv(path: Path, log: list[dict]) -> None:
 
 def _col_order(k: str) -> tuple:
     return (0 if k == "env_steps" else 1 if k == "wall_s" else 2 if not k.startswith("eval/") else 3, k)
-
-
-@torch.no_grad()
-def deterministic_action(actor: ProbabilisticActor, td: TensorDict) -> TensorDict:
-    with set_exploration_type(ExplorationType.DETERMINISTIC):
-        return actor(td)
 
 
 def to_config_dict(cfg: SACConfig) -> dict:

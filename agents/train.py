@@ -104,7 +104,6 @@ def run(args: argparse.Namespace) -> int:
     obs_names = {r: list(probe.observation_names(r)) for r in roles}
     scales = {r: observation_scale(obs_names[r]) for r in roles}
     rule = tuple(sc.rule_charts)
-    eval_params = {**params, "reward_mode": args.reward}
 
     delta = args.reward == "progress" and args.shaping == "delta"
 
@@ -114,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
-        res = evaluate(args.scenario, pols, eval_drivers, eval_params, episodes or cfg.eval_episodes, seed=seed)
+        res = evaluate(args.scenario, pols, eval_drivers, params, episodes or cfg.eval_episodes, seed=seed)
         return res.summary(rule)
 
     bar = _progress(cfg.total_steps, f"train {args.scenario} {'+'.join(roles)}")
@@ -140,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
     transfer = {}
     for item in args.transfer or []:
         k, _, v = item.partition("=")
-        tp = {**eval_params, k: _parse_value(v)}
+        tp = {**params, k: _parse_value(v)}
         pols = {r: torch_policy(learners[r].actor_net, low, high, scales[r]) for r in roles}
         transfer[item] = evaluate(args.scenario, pols, eval_drivers, tp, args.final_episodes, seed=TEST_SEED).summary(rule)
     reach90 = steps_to_reach(result.evaluations, "success_rate", 0.9)
