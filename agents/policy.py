@@ -60,6 +60,12 @@ def to_vehicle_action(u: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.nd
     return np.where(u >= 0.0, u * high, -u * low)
 
 
+def from_vehicle_action(a: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`to_vehicle_action`: [accel, steer] (clipped to the bounds) to [-1, 1]."""
+    a = np.clip(np.asarray(a, dtype=np.float64), low, high)
+    return np.where(a >= 0.0, a / high, -a / low)
+
+
 def read_meta(path: str | Path) -> CheckpointMeta:
     p = Path(path) / "meta.json"
     try:

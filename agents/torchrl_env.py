@@ -22,6 +22,15 @@ costs the whole progress at once. With ``robustness_shaping = w > 0`` the potent
 of the views the next progress needs: a dense signal for approaching the next node (e.g. how far
 Ego still is behind Other while on the left lane), bounded below one progress stage.
 
+Chart reward terms per role (``chart_rewards``, ``tscbench train --chart-reward``): a role's chart
+terms can be replaced by :class:`ChartReward` terms on any of the scenario's charts, e.g. for the
+zipper a's own branch ``zipper_a`` with a robustness bonus at a 100 m scale (a dense signal for
+approaching the works, 200 m ahead) plus the whole script ``zipper_script`` (violated for good as
+soon as the order c < b < a breaks), each paid as its level; the safety terms stay.
+``violated`` sets what a term pays once its chart is violated for good: with -1 (the progress
+reward's value) and long episodes, leaving the road (one penalty, then nothing) pays more than
+driving on at -1 per decision, and agents learn to do exactly that; 0 removes the incentive.
+
 Worlds that end are reset individually (``td["_reset"]``); each world's generator keeps running,
 so a run is reproducible from its seed.
 """
@@ -29,6 +38,7 @@ so a run is reproducible from its seed.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -39,7 +49,45 @@ from torchrl.envs import EnvBase
 
 import scenarios
 
-from .policy import to_vehicle_action
+from .policy import from_vehicle_action, to_vehicle_action
+
+
+@dataclass(frozen=True)
+class ChartReward:
+    """A training reward term of one role: the monitor's progress on ``chart`` (any of the scenario's
+    charts), with the robustness bonus ``shaping`` at margin scale ``scale`` [m], times ``weight``,
+    paid as its level every decision or (``delta``) as its change since the last decision.
+
+    ``parse("zipper_a@1,100")`` -> chart zipper_a, shaping 1, scale 100; ``"zipper_script"`` -> no
+    bonus; a trailing ``:delta`` pays the change; ``*K`` (after the chart name) sets the weight.
+    """
+
+    chart: str
+    shaping: float = 0.0
+    scale: float = 30.0
+    weight: float = 1.0
+    delta: bool = False
+    violated: float = -1.0  #: value once the chart is violated for good (``progress``: -1)
+
+    @classmethod
+    def parse(cls, text: str) -> ChartReward:
+        body, _, pay = text.partition(":")
+        if pay not in ("", "level", "delta"):
+            raise ValueError(f"chart reward {text!r}: pay mode must be level or delta, got {pay!r}")
+        head, _, bonus = body.partition("@")
+        name, _, weight = head.partition("*")
+        try:
+            w = float(weight) if weight else 1.0
+            nums = [float(x) for x in bonus.split(",")] if bonus else []
+        except ValueError:
+            raise ValueError(f"chart reward {text!r}: weight and bonus must be numbers (CHART[*K][@W[,SCALE]][:level|delta])") from None
+        if len(nums) > 2 or not name:
+            raise ValueError(f"chart reward {text!r}: expected CHART[*K][@W[,SCALE]][:level|delta]")
+        shaping = nums[0] if nums else 0.0
+        scale = nums[1] if len(nums) > 1 else 30.0
+        if scale <= 0:
+            raise ValueError(f"chart reward {text!r}: scale must be > 0")
+        return cls(name, shaping, scale, w, pay == "delta")
 
 
 def observation_scale(names: Sequence[str]) -> np.ndarray:
@@ -71,6 +119,10 @@ class CoreEnv(EnvBase):
         progress_delta: bool = False,
         robustness_shaping: float = 0.0,
         shaping_scale: float = 10.0,
+        chart_rewards: Mapping[str, Sequence[ChartReward]] | None = None,
+        guide: Mapping[str, Any] | None = None,
+        guide_decisions: int = 0,
+        guide_noise: tuple[float, float] = (0.1, 0.1),
     ) -> None:
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         cls = scenarios.get(scenario_id)
@@ -110,18 +162,53 @@ class CoreEnv(EnvBase):
         )
         self._seed = seed
         self._seeded = False
-        self._delta: dict[str, list[tuple[str, int, Any]]] = {r: [] for r in self.roles}
-        if progress_delta:
-            from tsc_core.rewards import progress_table
+        from tsc_core.rewards import progress_table
 
-            mode = self.core.params.reward_mode
-            for r in self.roles:
-                for name in self.core.scenario.reward_charts.get(r, ()):
-                    comp = self.core.compiled[name]
-                    if mode == "progress" or comp.is_pc:
-                        self._delta[r].append((name, self.core.chart_index[name], progress_table(comp)))
-        self._level: dict[tuple[str, str], np.ndarray] = {}
-        self._shaping = (float(robustness_shaping), float(shaping_scale))
+        # per role: the core's chart terms it drops, and the chart terms computed here instead
+        self._dropped: dict[str, list[str]] = {r: [] for r in self.roles}
+        self._items: dict[str, list[tuple[str, ChartReward, Any]]] = {r: [] for r in self.roles}
+        chart_rewards = dict(chart_rewards or {})
+        mode = self.core.params.reward_mode
+        for r in self.roles:
+            core_charts = list(self.core.scenario.reward_charts.get(r, ()))
+            if r in chart_rewards:
+                self._dropped[r] = core_charts
+                specs = list(chart_rewards[r])
+            elif progress_delta:
+                specs = [ChartReward(n, shaping=robustness_shaping, scale=shaping_scale, delta=True)
+                         for n in core_charts if mode == "progress" or self.core.compiled[n].is_pc]
+                self._dropped[r] = [s.chart for s in specs]
+            else:
+                specs = []
+            for spec in specs:
+                if spec.chart not in self.core.compiled:
+                    raise ValueError(f"{scenario_id} has no chart {spec.chart!r} (charts: {', '.join(self.core.compiled)})")
+                self._items[r].append((spec.chart, spec, progress_table(self.core.compiled[spec.chart])))
+        self._level: dict[tuple[str, int], np.ndarray] = {}
+        # guided exploration: a scripted driver acts for a trained role in a share of the worlds
+        self.guide = {}
+        for r, d in dict(guide or {}).items():
+            if r not in self.roles:
+                raise ValueError(f"guide for {r!r}: not a trained role ({', '.join(self.roles)})")
+            if isinstance(d, str):
+                from scenarios.drivers import DRIVERS
+
+                known = DRIVERS.get(scenario_id, {}).get(r, {})
+                if d not in known:
+                    raise ValueError(f"no driver {d!r} for {scenario_id} role {r!r} (known: {', '.join(known)})")
+                d = known[d]
+            self.guide[r] = d
+        self.guide_decisions = int(guide_decisions)
+        self.guide_noise = np.asarray(guide_noise, dtype=np.float64)
+        self._decisions = 0
+        self._guided = np.zeros(num_envs, dtype=bool)
+        self._guide_rng = np.random.default_rng([seed, 7])
+
+    def guide_share(self) -> float:
+        """Share of the worlds (re)started now that a guide drives: 1 -> 0 linearly over ``guide_decisions``."""
+        if not self.guide or self.guide_decisions <= 0:
+            return 0.0
+        return max(0.0, 1.0 - self._decisions / self.guide_decisions)
 
     def _obs_td(self) -> dict:
         out = {}
@@ -140,6 +227,9 @@ class CoreEnv(EnvBase):
         else:
             self.core.reset(mask=mask)
         self._update_levels(mask)
+        if self.guide:
+            fresh = np.ones(self.batch_size[0], dtype=bool) if mask is None else mask
+            self._guided = np.where(fresh, self._guide_rng.random(len(fresh)) < self.guide_share(), self._guided)
         B = self.batch_size[0]
         done = torch.zeros(B, 1, dtype=torch.bool)
         return TensorDict(
@@ -149,43 +239,59 @@ class CoreEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         u = np.stack([tensordict[r, "action"].numpy() for r in self.roles], axis=1).astype(np.float64)
+        self._decisions += self.batch_size[0]
+        if self.guide and self._guided.any():
+            for k, r in enumerate(self.roles):
+                if r in self.guide:
+                    g = from_vehicle_action(self.guide[r].act_batch(self.core, r), self.vehicle_low, self.vehicle_high)
+                    g = np.clip(g + self._guide_rng.normal(size=g.shape) * self.guide_noise, -1.0, 1.0)
+                    u[:, k] = np.where(self._guided[:, None], g, u[:, k])
+                    # the replay buffer keeps the action that was applied (off-policy data)
+                    tensordict[r, "action"].copy_(torch.as_tensor(u[:, k], dtype=torch.float32))
         res = self.core.step(to_vehicle_action(u, self.vehicle_low, self.vehicle_high))
         term = torch.as_tensor(res.terminated).reshape(-1, 1)
         trunc = torch.as_tensor(res.truncated).reshape(-1, 1)
         out = self._obs_td()
         before = dict(self._level)
-        if before:
+        if self._level:
             self._update_levels(None)
+        paid = self.core.steps % self.core.params.reward_period == 0  # the core's payment rule for levels
         for r in self.roles:
             reward = res.reward[r]
-            if self._delta[r]:
+            if self._items[r]:
                 reward = reward.copy()
-                for name, _, _ in self._delta[r]:
-                    reward += (self._level[r, name] - before[r, name]) - res.terms[r][name]
+                for name in self._dropped[r]:
+                    reward -= res.terms[r][name]
+                for k, (_, spec, _) in enumerate(self._items[r]):
+                    level = self._level[r, k]
+                    reward += spec.weight * (level - before[r, k] if spec.delta else level * paid)
             out[r]["reward"] = torch.as_tensor(reward, dtype=torch.float32).reshape(-1, 1)
         return TensorDict(
             {**out, "done": term | trunc, "terminated": term, "truncated": trunc}, batch_size=self.batch_size
         )
 
     def _update_levels(self, mask: np.ndarray | None) -> None:
-        """Progress value of every delta-shaped chart from the monitors' current states."""
+        """Progress value (with its robustness bonus) of every chart term from the monitors' states."""
         from tsc_core.rewards import progress_reward
 
         state = self.core.monitors.state
-        weight, scale = self._shaping
         margins: dict[str, list] = {}
-        for r, items in self._delta.items():
-            for name, c, table in items:
-                if weight:
+        for r, items in self._items.items():
+            for k, (name, spec, table) in enumerate(items):
+                c = self.core.chart_index[name]
+                if spec.shaping:
                     if name not in margins:
                         margins[name] = self.core.compiled[name].view_values(self.core.signals)[1]
-                    level = progress_reward(self.core.compiled[name], table, state[:, c], margins[name], weight, scale)
+                    level = progress_reward(self.core.compiled[name], table, state[:, c], margins[name],
+                                            spec.shaping, spec.scale)
                 else:
                     level = table.value[state[:, c]]
-                if mask is None or (r, name) not in self._level:
-                    self._level[r, name] = level
+                if spec.violated != -1.0:
+                    level = np.where(table.value[state[:, c]] < 0, spec.violated, level)
+                if mask is None or (r, k) not in self._level:
+                    self._level[r, k] = level
                 else:
-                    self._level[r, name] = np.where(mask, level, self._level[r, name])
+                    self._level[r, k] = np.where(mask, level, self._level[r, k])
 
     def _set_seed(self, seed: int | None) -> None:
         self._seed = 0 if seed is None else int(seed)

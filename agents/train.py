@@ -15,6 +15,7 @@ simulation steps of dt = 0.02 s, as in the paper (500,000 there).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import time
@@ -70,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     from .evaluate import EVAL_SEED, TEST_SEED, evaluate
     from .policy import CheckpointMeta, save_checkpoint
     from .sac import SACConfig, steps_to_reach, to_config_dict, train
-    from .torchrl_env import CoreEnv, observation_scale
+    from .torchrl_env import ChartReward, CoreEnv, observation_scale
 
     sc = scenarios.get(args.scenario)
     roles = tuple(args.role or sc.agent_roles)
@@ -106,15 +107,75 @@ def run(args: argparse.Namespace) -> int:
     rule = tuple(sc.rule_charts)
 
     delta = args.reward == "progress" and args.shaping == "delta"
+    chart_rewards: dict[str, list] = {}
+    for item in args.chart_reward or []:
+        r, sep, spec = item.partition("=")
+        if not sep or r not in roles:
+            raise ValueError(f"--chart-reward {item!r}: expected ROLE=CHART[...] with ROLE one of the trained roles ({', '.join(roles)})")
+        chart_rewards.setdefault(r, []).append(dataclasses.replace(ChartReward.parse(spec), violated=args.violated_reward))
+    for r, specs in chart_rewards.items():
+        for spec in specs:
+            if spec.chart not in probe.compiled:
+                raise ValueError(f"--chart-reward {r}={spec.chart}: {args.scenario} has no chart {spec.chart!r}"
+                                 f" (charts: {', '.join(probe.compiled)})")
+
+    guide = {}
+    for item in args.guide or []:
+        r, sep, spec = item.partition("=")
+        if not sep or r not in roles:
+            raise ValueError(f"--guide {item!r}: expected ROLE=DRIVER with ROLE one of the trained roles ({', '.join(roles)})")
+        guide[r] = parse_driver(args.scenario, r, spec)
+    guide_noise = tuple(float(x) for x in args.guide_noise.split(","))
+    if len(guide_noise) != 2:
+        raise ValueError(f"--guide-noise {args.guide_noise!r}: expected two numbers SA,SS")
 
     def make_env(n: int, seed: int):
         return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed, progress_delta=delta,
-                       robustness_shaping=args.robustness_shaping if delta else 0.0, shaping_scale=args.shaping_scale)
+                       robustness_shaping=args.robustness_shaping if delta else 0.0, shaping_scale=args.shaping_scale,
+                       chart_rewards=chart_rewards, guide=guide,
+                       guide_decisions=args.guide_steps // params["action_repeat"], guide_noise=guide_noise)
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
         res = evaluate(args.scenario, pols, eval_drivers, params, episodes or cfg.eval_episodes, seed=seed)
         return res.summary(rule)
+
+    def save_role(folder: Path, r: str, net, evaluation: dict, training: dict) -> None:
+        meta = CheckpointMeta(
+            scenario=args.scenario,
+            role=r,
+            observation_names=obs_names[r],
+            action_low=low.tolist(),
+            action_high=high.tolist(),
+            hidden=list(cfg.hidden),
+            obs_scale=scales[r].tolist(),
+            config={
+                "sac": to_config_dict(cfg),
+                "progress_shaping": args.shaping if args.reward == "progress" else None,
+                "robustness_shaping": args.robustness_shaping if delta else None,
+                "shaping_scale": args.shaping_scale if delta else None,
+                "chart_rewards": {k: [vars(x) for x in v] for k, v in chart_rewards.items()} or None,
+                "guide": ({"drivers": dict(_driver_specs(args.guide)), "steps": args.guide_steps,
+                           "noise": list(guide_noise)} if guide else None),
+                "scenario_params": params,
+                "drivers": dict(_driver_specs(args.driver)),
+                "eval_drivers": dict(_driver_specs(args.eval_driver)),
+                "trained_roles": list(roles),
+                "command": args.command_line,
+            },
+            evaluation=evaluation,
+            training={**training, "torch": torch.__version__},
+        )
+        save_checkpoint(folder, {k: v.detach().cpu() for k, v in net.state_dict().items()}, meta)
+
+    t_start = time.perf_counter()
+
+    def snapshot(nets: dict, steps: int, metrics: dict) -> dict:
+        """Keep every evaluated policy under snapshots/<env steps>/<role> (inspect or roll out any of them)."""
+        for r, net in nets.items():
+            save_role(out / "snapshots" / str(steps) / r, r, net, {"validation": metrics, "at_step": steps},
+                      {"env_steps": steps, "wall_s": round(time.perf_counter() - t_start, 1)})
+        return metrics
 
     bar = _progress(cfg.total_steps, f"train {args.scenario} {'+'.join(roles)}")
 
@@ -129,7 +190,7 @@ def run(args: argparse.Namespace) -> int:
         {r: (len(obs_names[r]), -np.ones(2), np.ones(2)) for r in roles},
         params["action_repeat"],
         cfg,
-        evaluate=lambda nets, steps: do_eval(nets, steps),
+        evaluate=lambda nets, steps: snapshot(nets, steps, do_eval(nets, steps)),
         progress=progress,
         log_path=out / "log.csv",
     )
@@ -153,34 +214,8 @@ def run(args: argparse.Namespace) -> int:
         "during_training": result.evaluations,
     }
     for r, lr in learners.items():
-        meta = CheckpointMeta(
-            scenario=args.scenario,
-            role=r,
-            observation_names=obs_names[r],
-            action_low=low.tolist(),
-            action_high=high.tolist(),
-            hidden=list(cfg.hidden),
-            obs_scale=scales[r].tolist(),
-            config={
-                "sac": to_config_dict(cfg),
-                "progress_shaping": args.shaping if args.reward == "progress" else None,
-                "robustness_shaping": args.robustness_shaping if delta else None,
-                "shaping_scale": args.shaping_scale if delta else None,
-                "scenario_params": params,
-                "drivers": dict(_driver_specs(args.driver)),
-                "eval_drivers": dict(_driver_specs(args.eval_driver)),
-                "trained_roles": list(roles),
-                "command": args.command_line,
-            },
-            evaluation=evaluation,
-            training={
-                "env_steps": result.env_steps,
-                "updates": result.updates,
-                "wall_s": round(train_wall, 1),
-                "torch": torch.__version__,
-            },
-        )
-        save_checkpoint(out / r, {k: v.detach().cpu() for k, v in lr.actor_net.state_dict().items()}, meta)
+        save_role(out / r, r, lr.actor_net, evaluation,
+                  {"env_steps": result.env_steps, "updates": result.updates, "wall_s": round(train_wall, 1)})
     (out / "eval.json").write_text(json.dumps(evaluation, indent=2) + "\n")
     _plot_curve(out / "curve.png", result.log, f"{args.scenario} {'+'.join(roles)} ({args.reward})")
     print(
@@ -263,6 +298,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robustness-shaping", type=float, default=0.5,
                    help="weight of the robustness term in the progress potential (delta shaping only) [0.5]")
     p.add_argument("--shaping-scale", type=float, default=30.0, help="margin scale of the robustness term [m] [30]")
+    p.add_argument("--chart-reward", action="append", metavar="ROLE=CHART[*K][@W[,SCALE]][:level|delta]",
+                   help="replace ROLE's chart reward terms by the monitor's progress on CHART (repeatable: terms add),"
+                        " times K, with a robustness bonus of weight W at margin scale SCALE [m], paid as its level"
+                        " (default) or its change; the safety terms stay")
+    p.add_argument("--violated-reward", type=float, default=-1.0,
+                   help="value of a --chart-reward term once its chart is violated for good [-1]; with a value"
+                        " below the safety penalties' per-step equivalent, ending the episode (off the road)"
+                        " can pay more than driving on, so 0 is the safe choice for long episodes")
+    p.add_argument("--guide", action="append", metavar="ROLE=DRIVER",
+                   help="guided exploration: in a share of the worlds, falling linearly from 1 to 0 over --guide-steps,"
+                        " this driver (scripted NAME or checkpoint:PATH) acts for the trained ROLE; the replay buffer"
+                        " stores its actions (SAC is off-policy), evaluations always run the learned policy")
+    p.add_argument("--guide-steps", type=int, default=200_000, help="env steps over which the guided share falls to 0 [200000]")
+    p.add_argument("--guide-noise", default="0.1,0.1", metavar="SA,SS",
+                   help="Gaussian noise on the guide's normalised actions (accel, steer) [0.1,0.1]")
     p.add_argument("--gamma", type=float, default=0.99, help="discount per decision (0.1 s) [0.99]")
     p.add_argument("--updates-per-batch", type=int, default=64, help="SAC updates per 256 collected decisions [64]")
     p.add_argument("--out", default="runs/latest", help="output folder [runs/latest]")

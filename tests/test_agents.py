@@ -120,3 +120,94 @@ def test_evaluate_scripted_drivers_are_judged_by_the_monitor():
     assert res_bad.summary(("overtaking",))["success_rate"] == 0.0
     # never rejoining: Eq. 3 pays 0.75 (D) but never 1, and the monitor never completes
     assert res_bad.summary(("overtaking",))["overtaking/paper_pays_rejected"] == 0
+
+
+def test_chart_reward_parse_and_errors():
+    from agents.torchrl_env import ChartReward
+
+    assert ChartReward.parse("zipper_a@1,100") == ChartReward("zipper_a", 1.0, 100.0, 1.0, False)
+    assert ChartReward.parse("zipper_script*2:delta") == ChartReward("zipper_script", 0.0, 30.0, 2.0, True)
+    for bad in ("zipper_a:often", "zipper_a@x", "zipper_a@1,2,3", "@1", "zipper_a@1,0"):
+        with pytest.raises(ValueError, match="chart reward"):
+            ChartReward.parse(bad)
+
+
+def test_chart_rewards_replace_the_core_terms_exactly():
+    """Chart terms equal to the core's own (progress, no bonus) reproduce its reward; others add up."""
+    from agents.torchrl_env import ChartReward, CoreEnv
+
+    params = {"action_repeat": 5, "reward_mode": "progress"}
+    same = {"a": [ChartReward("zipper_a"), ChartReward("zipper_rule")]}
+    plain = CoreEnv("zipper_v0", 4, ["a", "c"], drivers={"b": "compliant"}, params=params, seed=3)
+    mine = CoreEnv("zipper_v0", 4, ["a", "c"], drivers={"b": "compliant"}, params=params, seed=3, chart_rewards=same)
+    torch.manual_seed(0)
+    t1 = plain.rollout(30, break_when_any_done=False)
+    torch.manual_seed(0)
+    t2 = mine.rollout(30, break_when_any_done=False)
+    torch.testing.assert_close(t2["next", "a", "reward"], t1["next", "a", "reward"], rtol=0, atol=1e-6)
+    # the script chart instead: safety terms stay, chart terms are the script's progress value
+    other = {"a": [ChartReward("zipper_script", weight=2.0)]}
+    env = CoreEnv("zipper_v0", 2, ["a", "c"], drivers={"b": "compliant"}, params={**params, "reward_period": 1}, seed=3,
+                  chart_rewards=other)
+    env.reset()
+    from tsc_core.rewards import progress_table
+
+    table = progress_table(env.core.compiled["zipper_script"])
+    c = env.core.chart_index["zipper_script"]
+    zero = {"a": {"action": torch.zeros(2, 2)}, "c": {"action": torch.zeros(2, 2)}}
+    from tensordict import TensorDict
+
+    out = env.step(TensorDict(zero, batch_size=[2]))
+    safety = sum(env.core.terms["a"][k] for k in ("collision", "offroad", "blocked_area"))
+    paid = env.core.steps % env.core.params.reward_period == 0
+    expected = 2.0 * table.value[env.core.monitors.state[:, c]] * paid + safety
+    np.testing.assert_allclose(out["next", "a", "reward"].numpy()[:, 0], expected, rtol=1e-6)
+    with pytest.raises(ValueError, match="no chart"):
+        CoreEnv("zipper_v0", 2, ["a"], drivers={"b": "compliant", "c": "compliant"}, params=params,
+                chart_rewards={"a": [ChartReward("nope")]})
+
+
+def test_from_vehicle_action_inverts_the_map():
+    from agents.policy import from_vehicle_action
+
+    low, high = np.array([-6.0, -0.5]), np.array([3.0, 0.5])
+    u = np.random.default_rng(0).uniform(-1, 1, size=(50, 2))
+    np.testing.assert_allclose(from_vehicle_action(to_vehicle_action(u, low, high), low, high), u, atol=1e-12)
+
+
+def test_guided_worlds_store_the_guides_actions_and_the_share_decays():
+    from tensordict.nn import TensorDictModule
+    from torchrl.collectors import Collector
+
+    from agents.policy import from_vehicle_action
+    from agents.torchrl_env import CoreEnv
+    from scenarios.drivers import DRIVERS
+
+    env = CoreEnv("zipper_v0", 4, ["a", "c"], drivers={"b": "compliant"}, params={"action_repeat": 5}, seed=1,
+                  guide={"a": "compliant"}, guide_decisions=10**9, guide_noise=(0.0, 0.0))
+
+    class Constant(torch.nn.Module):
+        def forward(self, oa, oc):
+            return torch.full((oa.shape[0], 2), 0.9), torch.full((oc.shape[0], 2), 0.9)
+
+    seen = []
+    driver = DRIVERS["zipper_v0"]["a"]["compliant"]
+    real_step = env._step
+
+    def spy(td):  # the guide's action for a, computed from the state the policy saw
+        seen.append(from_vehicle_action(driver.act_batch(env.core, "a"), env.vehicle_low, env.vehicle_high))
+        return real_step(td)
+
+    env._step = spy
+    pol = TensorDictModule(Constant(), in_keys=[("a", "observation"), ("c", "observation")],
+                           out_keys=[("a", "action"), ("c", "action")])
+    col = Collector(env, pol, frames_per_batch=32, total_frames=32, auto_register_policy_transforms=False)
+    batch = next(iter(col))
+    col.shutdown()
+    assert env._guided.all()  # share 1 at the start: every world guided
+    np.testing.assert_allclose(batch["a", "action"].numpy(), np.stack(seen, axis=1), atol=1e-6)
+    assert torch.all(batch["c", "action"] == 0.9)  # c has no guide: the policy's action
+    env._decisions = 5 * 10**8
+    assert env.guide_share() == 0.5
+    with pytest.raises(ValueError, match="not a trained role"):
+        CoreEnv("zipper_v0", 2, ["a", "c"], drivers={"b": "compliant"}, guide={"b": "compliant"})
