@@ -53,6 +53,7 @@ class SACConfig:
     gamma: float = 0.98  #: discount per decision (action repeat of 5 => 0.1 s)
     tau: float = 0.005  #: soft target update rate
     alpha_init: float = 0.2
+    bc_steps: int = 0  #: first simulation steps: the actor learns by behaviour cloning of the stored actions
     eval_every: int = 20_000  #: evaluate every this many simulation steps
     eval_episodes: int = 50  #: deterministic evaluation episodes on held-out seeds
     seed: int = 0
@@ -119,9 +120,18 @@ class Learner:
         optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
         return Learner(role, actor, net, loss, optim, SoftUpdate(loss, tau=cfg.tau))
 
-    def update(self, batch: TensorDict) -> dict[str, float]:
+    def update(self, batch: TensorDict, clone: bool = False) -> dict[str, float]:
+        """One SAC update; with ``clone`` the actor instead maximises the likelihood of the stored
+        actions (behaviour cloning of the guide that produced them) while the critics learn as usual."""
         out = self.loss(batch)
-        total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
+        if clone:
+            dist = self.actor.get_dist(batch.select(*self.actor.in_keys).clone())
+            target = batch[self.role, "action"].clamp(-0.999, 0.999)
+            bc = -dist.log_prob(target).mean()
+            total = bc + out["loss_qvalue"]
+            out["loss_actor"] = bc.detach()
+        else:
+            total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
         self.optim.zero_grad(set_to_none=True)
         total.backward()
         self.optim.step()
@@ -198,10 +208,11 @@ def train(
                 row[f"{r}/reward"] = float(flat["next", r, "reward"].mean())
             if result.env_steps >= cfg.init_random_steps and len(buffer) >= cfg.batch_size:
                 stats: dict[str, list[float]] = {}
+                clone = result.env_steps <= cfg.bc_steps
                 for _ in range(cfg.updates_per_batch):
                     sample = buffer.sample()
                     for r, lr in learners.items():
-                        for k, v in lr.update(sample).items():
+                        for k, v in lr.update(sample, clone=clone).items():
                             stats.setdefault(f"{r}/{k}", []).append(v)
                     result.updates += 1
                 row.update({k: float(np.mean(v)) for k, v in stats.items()})

@@ -4,7 +4,7 @@
 together (``config.trained_roles``) are evaluated together, each partner from its sibling folder;
 the other roles use the drivers of the final evaluation (``config.eval_drivers``, else
 ``config.drivers``). ``smoke_check`` runs the first ``episodes`` held-out test seeds and returns
-the success rate, which the metadata stores and ``tests/test_checkpoints.py`` re-measures.
+the success rate (the charts of ``config.success_charts``, else the scenario's rule charts), which the metadata stores and ``tests/test_checkpoints.py`` re-measures.
 """
 
 from __future__ import annotations
@@ -35,5 +35,6 @@ def smoke_check(folder: str | Path, episodes: int = 10) -> dict:
     drivers = {r: parse_driver(meta.scenario, r, s) for r, s in specs.items() if r not in roles}
     sc = scenarios.get(meta.scenario)
     res = evaluate(meta.scenario, policies, drivers, cfg.get("scenario_params", {}), episodes, seed=TEST_SEED)
-    return {"episodes": episodes, "seed": TEST_SEED, "success_rate": float(res.success(tuple(sc.rule_charts)).mean()),
+    charts = tuple(cfg.get("success_charts") or sc.rule_charts)
+    return {"episodes": episodes, "seed": TEST_SEED, "success_rate": float(res.success(charts).mean()),
             "collision_rate": float(res.collision.mean())}

@@ -123,6 +123,8 @@ class CoreEnv(EnvBase):
         guide: Mapping[str, Any] | None = None,
         guide_decisions: int = 0,
         guide_noise: tuple[float, float] = (0.1, 0.1),
+        max_steer: float | None = None,
+        guide_phase: bool = False,
     ) -> None:
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         cls = scenarios.get(scenario_id)
@@ -132,8 +134,11 @@ class CoreEnv(EnvBase):
         self.roles = tuple(roles)
         self.scales = {r: observation_scale(self.core.observation_names(r)) for r in self.roles}
         lim = self.core.limits
-        self.vehicle_low = np.array([lim.a_min, -lim.delta_max])
-        self.vehicle_high = np.array([lim.a_max, lim.delta_max])
+        steer = lim.delta_max if max_steer is None else float(max_steer)
+        if not 0 < steer <= lim.delta_max:
+            raise ValueError(f"max_steer must be in (0, {lim.delta_max}] rad, got {max_steer!r}")
+        self.vehicle_low = np.array([lim.a_min, -steer])  # the trained policies' bounds (within the vehicle's)
+        self.vehicle_high = np.array([lim.a_max, steer])
         low = -torch.ones(2)
         high = torch.ones(2)
         B = num_envs
@@ -199,15 +204,20 @@ class CoreEnv(EnvBase):
                 d = known[d]
             self.guide[r] = d
         self.guide_decisions = int(guide_decisions)
+        self.guide_phase = bool(guide_phase)
         self.guide_noise = np.asarray(guide_noise, dtype=np.float64)
         self._decisions = 0
         self._guided = np.zeros(num_envs, dtype=bool)
         self._guide_rng = np.random.default_rng([seed, 7])
 
     def guide_share(self) -> float:
-        """Share of the worlds (re)started now that a guide drives: 1 -> 0 linearly over ``guide_decisions``."""
+        """Share of the worlds (re)started now that a guide drives: 1 -> 0 linearly over ``guide_decisions``
+        (``guide_phase``: 1 during the first ``guide_decisions``, then 0; worlds guided at a reset stay
+        guided until their episode ends)."""
         if not self.guide or self.guide_decisions <= 0:
             return 0.0
+        if self.guide_phase:  # every world guided during the phase, none after
+            return 1.0 if self._decisions < self.guide_decisions else 0.0
         return max(0.0, 1.0 - self._decisions / self.guide_decisions)
 
     def _obs_td(self) -> dict:

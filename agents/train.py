@@ -7,6 +7,14 @@ losses, and evaluation columns ``eval/...`` every ``--eval-every`` steps), ``cur
 rate and reward against env steps), ``eval.json`` (the final evaluation on ``--final-episodes``
 held-out seeds) and one checkpoint folder per trained role (``<role>/policy.pt`` + ``meta.json``).
 
+Reward and exploration options for multi-role scenarios (the zipper rows of ``docs/results.md``):
+``--chart-reward ROLE=CHART[*K][@W[,SCALE]][:level|delta]`` replaces a role's chart terms by
+monitor-progress terms on any of the scenario's charts (robustness bonus W at margin scale SCALE),
+``--violated-reward`` sets what such a term pays once its chart is violated for good,
+``--success-chart`` adds charts to what counts as a success (evaluations, model selection),
+``--max-steer`` bounds the policies' steering, ``--guide ROLE=DRIVER`` lets a scripted driver act
+for a trained role in a decaying share of the worlds (off-policy data for the replay buffer).
+
 Training setup (documented in ``docs/results.md``): action repeat 5 (one decision per 0.1 s, the
 paper's reward period), the chart reward paid every decision, 40 s episodes; "env steps" count
 simulation steps of dt = 0.02 s, as in the paper (500,000 there).
@@ -95,16 +103,23 @@ def run(args: argparse.Namespace) -> int:
         eval_episodes=args.eval_episodes,
         gamma=args.gamma,
         updates_per_batch=args.updates_per_batch,
+        bc_steps=args.guide_steps if (args.bc and args.guide) else 0,
         **({"num_envs": args.num_envs} if args.num_envs else {}),
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     probe = scenarios.ScenarioCore(sc, 1, sc.params_cls.from_kwargs(**params), drivers=drivers, external=roles)
     lim = probe.limits
-    low, high = np.array([lim.a_min, -lim.delta_max]), np.array([lim.a_max, lim.delta_max])
+    steer = lim.delta_max if args.max_steer is None else args.max_steer
+    if not 0 < steer <= lim.delta_max:
+        raise ValueError(f"--max-steer must be in (0, {lim.delta_max}] rad, got {args.max_steer}")
+    low, high = np.array([lim.a_min, -steer]), np.array([lim.a_max, steer])
     obs_names = {r: list(probe.observation_names(r)) for r in roles}
     scales = {r: observation_scale(obs_names[r]) for r in roles}
-    rule = tuple(sc.rule_charts)
+    rule = tuple(sc.rule_charts) + tuple(c for c in args.success_chart or [] if c not in sc.rule_charts)
+    for c in rule:
+        if c not in probe.compiled:
+            raise ValueError(f"--success-chart {c}: {args.scenario} has no chart {c!r} (charts: {', '.join(probe.compiled)})")
 
     delta = args.reward == "progress" and args.shaping == "delta"
     chart_rewards: dict[str, list] = {}
@@ -133,7 +148,8 @@ def run(args: argparse.Namespace) -> int:
         return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed, progress_delta=delta,
                        robustness_shaping=args.robustness_shaping if delta else 0.0, shaping_scale=args.shaping_scale,
                        chart_rewards=chart_rewards, guide=guide,
-                       guide_decisions=args.guide_steps // params["action_repeat"], guide_noise=guide_noise)
+                       guide_decisions=args.guide_steps // params["action_repeat"], guide_noise=guide_noise,
+                       max_steer=steer, guide_phase=args.bc)
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
@@ -156,11 +172,12 @@ def run(args: argparse.Namespace) -> int:
                 "shaping_scale": args.shaping_scale if delta else None,
                 "chart_rewards": {k: [vars(x) for x in v] for k, v in chart_rewards.items()} or None,
                 "guide": ({"drivers": dict(_driver_specs(args.guide)), "steps": args.guide_steps,
-                           "noise": list(guide_noise)} if guide else None),
+                           "noise": list(guide_noise), "behaviour_cloning": bool(args.bc)} if guide else None),
                 "scenario_params": params,
                 "drivers": dict(_driver_specs(args.driver)),
                 "eval_drivers": dict(_driver_specs(args.eval_driver)),
                 "trained_roles": list(roles),
+                "success_charts": list(rule),
                 "command": args.command_line,
             },
             evaluation=evaluation,
@@ -310,9 +327,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="guided exploration: in a share of the worlds, falling linearly from 1 to 0 over --guide-steps,"
                         " this driver (scripted NAME or checkpoint:PATH) acts for the trained ROLE; the replay buffer"
                         " stores its actions (SAC is off-policy), evaluations always run the learned policy")
+    p.add_argument("--bc", action="store_true",
+                   help="with --guide: the guides drive every world for the first --guide-steps and the actors learn"
+                        " them by behaviour cloning (critics learn as usual); SAC proper from then on")
     p.add_argument("--guide-steps", type=int, default=200_000, help="env steps over which the guided share falls to 0 [200000]")
     p.add_argument("--guide-noise", default="0.1,0.1", metavar="SA,SS",
                    help="Gaussian noise on the guide's normalised actions (accel, steer) [0.1,0.1]")
+    p.add_argument("--max-steer", type=float, default=None, metavar="RAD",
+                   help="steering bound of the trained policies [rad] (default: the vehicle's, 0.5); a smaller bound"
+                        " gives finer lane keeping for the same exploration noise; stored in the checkpoint")
+    p.add_argument("--success-chart", action="append", metavar="CHART",
+                   help="a chart that must also be completed for an episode to count as a success (repeatable;"
+                        " the scenario's rule charts always count), e.g. zipper_script: everybody past the works")
     p.add_argument("--gamma", type=float, default=0.99, help="discount per decision (0.1 s) [0.99]")
     p.add_argument("--updates-per-batch", type=int, default=64, help="SAC updates per 256 collected decisions [64]")
     p.add_argument("--out", default="runs/latest", help="output folder [runs/latest]")

@@ -40,6 +40,9 @@ def main() -> int:
         r, _, spec = item.partition("=")
         drivers[r] = parse_driver(args.scenario, r, spec)
         policies.pop(r, None)
+    for r in sc.roles:  # the rest: their scripted compliant driver
+        if r not in policies and r not in drivers:
+            drivers[r] = parse_driver(args.scenario, r, "compliant")
     params = dict(TRAIN_PARAMS)
     for item in args.param:
         k, _, v = item.partition("=")

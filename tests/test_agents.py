@@ -211,3 +211,48 @@ def test_guided_worlds_store_the_guides_actions_and_the_share_decays():
     assert env.guide_share() == 0.5
     with pytest.raises(ValueError, match="not a trained role"):
         CoreEnv("zipper_v0", 2, ["a", "c"], drivers={"b": "compliant"}, guide={"b": "compliant"})
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--chart-reward", "b=zipper_b"], "one of the trained roles"),
+    (["--chart-reward", "a=nope"], "has no chart 'nope'"),
+    (["--success-chart", "nope"], "has no chart 'nope'"),
+    (["--guide", "a=reckless"], "no driver 'reckless'"),
+    (["--max-steer", "0.9"], "--max-steer must be in"),
+])
+def test_train_option_errors_exit_2(tmp_path, extra, message):
+    cmd = [sys.executable, "-m", "tscbench", "train", "zipper_v0", "--role", "a", "--driver", "b=compliant",
+           "--driver", "c=compliant", "--steps", "100", "--out", str(tmp_path / "run"), *extra]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert message in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_behaviour_cloning_update_moves_the_actor_to_the_stored_actions():
+    from tensordict import TensorDict
+    from torchrl.data import Bounded
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from agents.sac import Learner
+
+    torch.manual_seed(0)
+    cfg = SACConfig(hidden=(32, 32))
+    spec = Bounded(-torch.ones(2), torch.ones(2), (2,), dtype=torch.float32)
+    lr = Learner.build("a", 3, -np.ones(2), np.ones(2), cfg, spec)
+    n = 64
+    obs = torch.randn(n, 3)
+    target = torch.stack([0.5 * torch.tanh(obs[:, 0]), -0.3 * torch.ones(n)], dim=1)
+    batch = TensorDict({
+        ("a", "observation"): obs, ("a", "action"): target,
+        ("next", "a", "observation"): obs, ("next", "a", "reward"): torch.zeros(n, 1),
+        ("next", "done"): torch.zeros(n, 1, dtype=torch.bool), ("next", "terminated"): torch.zeros(n, 1, dtype=torch.bool),
+    }, batch_size=[n])
+
+    def error():
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            return float((lr.actor(batch.select(("a", "observation")).clone())["a", "action"] - target).abs().mean())
+
+    before = error()
+    for _ in range(300):
+        lr.update(batch, clone=True)
+    assert error() < 0.05 < before
