@@ -54,6 +54,7 @@ class SACConfig:
     tau: float = 0.005  #: soft target update rate
     alpha_init: float = 0.2
     bc_steps: int = 0  #: first simulation steps: the actor learns by behaviour cloning of the stored actions
+    bc_weight: float = 0.0  #: afterwards: weight of the cloning term on guided transitions in the actor loss
     eval_every: int = 20_000  #: evaluate every this many simulation steps
     eval_episodes: int = 50  #: deterministic evaluation episodes on held-out seeds
     seed: int = 0
@@ -120,18 +121,25 @@ class Learner:
         optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
         return Learner(role, actor, net, loss, optim, SoftUpdate(loss, tau=cfg.tau))
 
-    def update(self, batch: TensorDict, clone: bool = False) -> dict[str, float]:
-        """One SAC update; with ``clone`` the actor instead maximises the likelihood of the stored
-        actions (behaviour cloning of the guide that produced them) while the critics learn as usual."""
+    def update(self, batch: TensorDict, clone: bool = False, bc_weight: float = 0.0) -> dict[str, float]:
+        """One SAC update. ``clone``: the actor instead maximises the likelihood of the stored actions
+        (behaviour cloning of the guide that produced them) while the critics learn as usual;
+        ``bc_weight > 0``: the SAC actor loss plus that weight times the cloning loss on the transitions
+        a guide chose (``(role, "guided")``), which keeps the actor near the guide where the critics
+        have seen little else."""
         out = self.loss(batch)
-        if clone:
+        if clone or bc_weight > 0:
             dist = self.actor.get_dist(batch.select(*self.actor.in_keys).clone())
-            target = batch[self.role, "action"].clamp(-0.999, 0.999)
-            bc = -dist.log_prob(target).mean()
+            nll = -dist.log_prob(batch[self.role, "action"].clamp(-0.999, 0.999))
+        if clone:
+            bc = nll.mean()
             total = bc + out["loss_qvalue"]
             out["loss_actor"] = bc.detach()
         else:
             total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
+            if bc_weight > 0 and (self.role, "guided") in batch.keys(include_nested=True):
+                mask = batch[self.role, "guided"].reshape(nll.shape).float()
+                total = total + bc_weight * (nll * mask).sum() / mask.sum().clamp(min=1.0)
         self.optim.zero_grad(set_to_none=True)
         total.backward()
         self.optim.step()
@@ -212,7 +220,7 @@ def train(
                 for _ in range(cfg.updates_per_batch):
                     sample = buffer.sample()
                     for r, lr in learners.items():
-                        for k, v in lr.update(sample, clone=clone).items():
+                        for k, v in lr.update(sample, clone=clone, bc_weight=cfg.bc_weight).items():
                             stats.setdefault(f"{r}/{k}", []).append(v)
                     result.updates += 1
                 row.update({k: float(np.mean(v)) for k, v in stats.items()})

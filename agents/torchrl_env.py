@@ -8,7 +8,7 @@ normalised to [-1, 1]^2 and mapped to [accel, steer] by :func:`agents.policy.to_
 are driven inside the core by batched drivers (scripted drivers or frozen policies).
 
 Observations are divided by a fixed per-feature scale (:func:`observation_scale`: 20 m for
-longitudinal margins, 2 m for lateral ones, 1 rad for heading, 10 m/s for speed) so the networks
+longitudinal margins, 2 m for lateral ones, 0.05 rad for heading, 10 m/s for speed) so the networks
 see values of order one; the scale is stored in each checkpoint's metadata.
 
 Reward shaping for training (``progress_delta=True``, used with ``reward_mode="progress"``): each
@@ -90,12 +90,15 @@ class ChartReward:
         return cls(name, shaping, scale, w, pay == "delta")
 
 
+HEADING_SCALE = 0.05  #: [rad]: lane keeping needs headings of a few hundredths of a radian to be seen
+
+
 def observation_scale(names: Sequence[str]) -> np.ndarray:
     """A fixed scale per observation feature, from its name."""
     out = []
     for n in names:
         if n.endswith(".heading"):
-            out.append(1.0)
+            out.append(HEADING_SCALE)
         elif n.endswith(".v"):
             out.append(10.0)
         elif ".x" in n or "distance" in n:
@@ -142,10 +145,16 @@ class CoreEnv(EnvBase):
         low = -torch.ones(2)
         high = torch.ones(2)
         B = num_envs
+        guided_roles = set(guide or {})
         self.observation_spec = Composite(
             {
                 r: Composite(
-                    {"observation": Unbounded((B, len(self.scales[r])), dtype=torch.float32)}, shape=(B,)
+                    {
+                        "observation": Unbounded((B, len(self.scales[r])), dtype=torch.float32),
+                        # whether a guide chooses this role's next action (kept with each transition)
+                        **({"guided": Categorical(2, (B, 1), dtype=torch.bool)} if r in guided_roles else {}),
+                    },
+                    shape=(B,),
                 )
                 for r in self.roles
             },
@@ -212,12 +221,12 @@ class CoreEnv(EnvBase):
 
     def guide_share(self) -> float:
         """Share of the worlds (re)started now that a guide drives: 1 -> 0 linearly over ``guide_decisions``
-        (``guide_phase``: 1 during the first ``guide_decisions``, then 0; worlds guided at a reset stay
-        guided until their episode ends)."""
+        (``guide_phase``: 1 during the first ``guide_decisions``, then falling linearly to 0 over twice
+        as many; worlds guided at a reset stay guided until their episode ends)."""
         if not self.guide or self.guide_decisions <= 0:
             return 0.0
-        if self.guide_phase:  # every world guided during the phase, none after
-            return 1.0 if self._decisions < self.guide_decisions else 0.0
+        if self.guide_phase:  # every world guided during the phase, then 1 -> 0 over twice its length
+            return min(1.0, max(0.0, 1.5 - 0.5 * self._decisions / self.guide_decisions))
         return max(0.0, 1.0 - self._decisions / self.guide_decisions)
 
     def _obs_td(self) -> dict:
@@ -225,6 +234,8 @@ class CoreEnv(EnvBase):
         for r in self.roles:
             o = self.core.obs[r] / self.scales[r]
             out[r] = {"observation": torch.as_tensor(o, dtype=torch.float32)}
+            if r in self.guide:
+                out[r]["guided"] = torch.as_tensor(self._guided.copy()).reshape(-1, 1)
         return out
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:

@@ -104,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
         gamma=args.gamma,
         updates_per_batch=args.updates_per_batch,
         bc_steps=args.guide_steps if (args.bc and args.guide) else 0,
+        bc_weight=args.bc_weight if args.guide else 0.0,
         **({"num_envs": args.num_envs} if args.num_envs else {}),
     )
     out = Path(args.out)
@@ -172,7 +173,8 @@ def run(args: argparse.Namespace) -> int:
                 "shaping_scale": args.shaping_scale if delta else None,
                 "chart_rewards": {k: [vars(x) for x in v] for k, v in chart_rewards.items()} or None,
                 "guide": ({"drivers": dict(_driver_specs(args.guide)), "steps": args.guide_steps,
-                           "noise": list(guide_noise), "behaviour_cloning": bool(args.bc)} if guide else None),
+                           "noise": list(guide_noise), "behaviour_cloning": bool(args.bc),
+                           "bc_weight": args.bc_weight} if guide else None),
                 "scenario_params": params,
                 "drivers": dict(_driver_specs(args.driver)),
                 "eval_drivers": dict(_driver_specs(args.eval_driver)),
@@ -329,7 +331,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         " stores its actions (SAC is off-policy), evaluations always run the learned policy")
     p.add_argument("--bc", action="store_true",
                    help="with --guide: the guides drive every world for the first --guide-steps and the actors learn"
-                        " them by behaviour cloning (critics learn as usual); SAC proper from then on")
+                        " them by behaviour cloning (critics learn as usual); then SAC, with the guided share falling"
+                        " to 0 over twice as many steps")
+    p.add_argument("--bc-weight", type=float, default=0.0,
+                   help="with --guide: weight of the cloning loss on guided transitions added to the SAC actor loss [0]")
     p.add_argument("--guide-steps", type=int, default=200_000, help="env steps over which the guided share falls to 0 [200000]")
     p.add_argument("--guide-noise", default="0.1,0.1", metavar="SA,SS",
                    help="Gaussian noise on the guide's normalised actions (accel, steer) [0.1,0.1]")
