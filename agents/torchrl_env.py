@@ -68,26 +68,33 @@ class ChartReward:
     weight: float = 1.0
     delta: bool = False
     violated: float = -1.0  #: value once the chart is violated for good (``progress``: -1)
+    hold: float = 0.0  #: weight of the robustness of the node whose view holds now (sequence charts)
+    hold_scale: float = 1.0  #: margin scale of the hold bonus [m]
 
     @classmethod
     def parse(cls, text: str) -> ChartReward:
+        form = "CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta]"
         body, _, pay = text.partition(":")
         if pay not in ("", "level", "delta"):
             raise ValueError(f"chart reward {text!r}: pay mode must be level or delta, got {pay!r}")
+        body, _, hold = body.partition("~")
         head, _, bonus = body.partition("@")
         name, _, weight = head.partition("*")
         try:
             w = float(weight) if weight else 1.0
             nums = [float(x) for x in bonus.split(",")] if bonus else []
+            hnums = [float(x) for x in hold.split(",")] if hold else []
         except ValueError:
-            raise ValueError(f"chart reward {text!r}: weight and bonus must be numbers (CHART[*K][@W[,SCALE]][:level|delta])") from None
-        if len(nums) > 2 or not name:
-            raise ValueError(f"chart reward {text!r}: expected CHART[*K][@W[,SCALE]][:level|delta]")
+            raise ValueError(f"chart reward {text!r}: weights and scales must be numbers ({form})") from None
+        if len(nums) > 2 or len(hnums) > 2 or not name:
+            raise ValueError(f"chart reward {text!r}: expected {form}")
         shaping = nums[0] if nums else 0.0
         scale = nums[1] if len(nums) > 1 else 30.0
-        if scale <= 0:
-            raise ValueError(f"chart reward {text!r}: scale must be > 0")
-        return cls(name, shaping, scale, w, pay == "delta")
+        h = hnums[0] if hnums else 0.0
+        h_scale = hnums[1] if len(hnums) > 1 else 1.0
+        if scale <= 0 or h_scale <= 0:
+            raise ValueError(f"chart reward {text!r}: scales must be > 0")
+        return cls(name, shaping, scale, w, pay == "delta", hold=h, hold_scale=h_scale)
 
 
 HEADING_SCALE = 0.05  #: [rad]: lane keeping needs headings of a few hundredths of a radian to be seen
@@ -197,6 +204,10 @@ class CoreEnv(EnvBase):
             for spec in specs:
                 if spec.chart not in self.core.compiled:
                     raise ValueError(f"{scenario_id} has no chart {spec.chart!r} (charts: {', '.join(self.core.compiled)})")
+                if spec.hold:
+                    from tsc_core.rewards import paper_stage_values
+
+                    paper_stage_values(self.core.compiled[spec.chart])  # raises unless a sequence of nodes
                 self._items[r].append((spec.chart, spec, progress_table(self.core.compiled[spec.chart])))
         self._level: dict[tuple[str, int], np.ndarray] = {}
         # guided exploration: a scripted driver acts for a trained role in a share of the worlds
@@ -297,6 +308,7 @@ class CoreEnv(EnvBase):
 
         state = self.core.monitors.state
         margins: dict[str, list] = {}
+        views: dict[str, tuple] = {}
         for r, items in self._items.items():
             for k, (name, spec, table) in enumerate(items):
                 c = self.core.chart_index[name]
@@ -307,6 +319,17 @@ class CoreEnv(EnvBase):
                                             spec.shaping, spec.scale)
                 else:
                     level = table.value[state[:, c]]
+                if spec.hold:  # how robustly the latest node whose view holds now holds
+                    from tsc_core.rewards import paper_stage_values
+
+                    if name not in views:
+                        views[name] = self.core.compiled[name].view_values(self.core.signals)
+                    vals, mars = views[name]
+                    rho = np.full(level.shape, np.nan)
+                    for bit in paper_stage_values(self.core.compiled[name])[0]:
+                        rho = np.where(vals[bit], mars[bit], rho)
+                    ok = (table.value[state[:, c]] >= 0) & np.isfinite(rho)
+                    level = level + np.where(ok, spec.hold * np.tanh(np.nan_to_num(rho) / spec.hold_scale), 0.0)
                 if spec.violated != -1.0:
                     level = np.where(table.value[state[:, c]] < 0, spec.violated, level)
                 if mask is None or (r, k) not in self._level:

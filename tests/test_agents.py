@@ -127,6 +127,7 @@ def test_chart_reward_parse_and_errors():
 
     assert ChartReward.parse("zipper_a@1,100") == ChartReward("zipper_a", 1.0, 100.0, 1.0, False)
     assert ChartReward.parse("zipper_script*2:delta") == ChartReward("zipper_script", 0.0, 30.0, 2.0, True)
+    assert ChartReward.parse("zipper_a@2,300~0.5,1").hold == 0.5
     for bad in ("zipper_a:often", "zipper_a@x", "zipper_a@1,2,3", "@1", "zipper_a@1,0"):
         with pytest.raises(ValueError, match="chart reward"):
             ChartReward.parse(bad)
