@@ -100,12 +100,12 @@ class ChartReward:
 HEADING_SCALE = 0.05  #: [rad]: lane keeping needs headings of a few hundredths of a radian to be seen
 
 
-def observation_scale(names: Sequence[str]) -> np.ndarray:
+def observation_scale(names: Sequence[str], heading_scale: float = HEADING_SCALE) -> np.ndarray:
     """A fixed scale per observation feature, from its name."""
     out = []
     for n in names:
         if n.endswith(".heading"):
-            out.append(HEADING_SCALE)
+            out.append(heading_scale)
         elif n.endswith(".v"):
             out.append(10.0)
         elif ".x" in n or "distance" in n:
@@ -135,6 +135,8 @@ class CoreEnv(EnvBase):
         guide_noise: tuple[float, float] = (0.1, 0.1),
         max_steer: float | None = None,
         guide_phase: bool = False,
+        heading_scale: float = HEADING_SCALE,
+        guide_floor: float = 0.0,
     ) -> None:
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         cls = scenarios.get(scenario_id)
@@ -142,7 +144,7 @@ class CoreEnv(EnvBase):
             cls, num_envs, cls.params_cls.from_kwargs(**dict(params or {})), drivers=drivers, external=tuple(roles)
         )
         self.roles = tuple(roles)
-        self.scales = {r: observation_scale(self.core.observation_names(r)) for r in self.roles}
+        self.scales = {r: observation_scale(self.core.observation_names(r), heading_scale) for r in self.roles}
         lim = self.core.limits
         steer = lim.delta_max if max_steer is None else float(max_steer)
         if not 0 < steer <= lim.delta_max:
@@ -225,6 +227,9 @@ class CoreEnv(EnvBase):
             self.guide[r] = d
         self.guide_decisions = int(guide_decisions)
         self.guide_phase = bool(guide_phase)
+        if not 0.0 <= guide_floor <= 1.0:
+            raise ValueError(f"guide_floor must be in [0, 1], got {guide_floor!r}")
+        self.guide_floor = float(guide_floor)
         self.guide_noise = np.asarray(guide_noise, dtype=np.float64)
         self._decisions = 0
         self._guided = np.zeros(num_envs, dtype=bool)
@@ -233,12 +238,15 @@ class CoreEnv(EnvBase):
     def guide_share(self) -> float:
         """Share of the worlds (re)started now that a guide drives: 1 -> 0 linearly over ``guide_decisions``
         (``guide_phase``: 1 during the first ``guide_decisions``, then falling linearly to 0 over twice
-        as many; worlds guided at a reset stay guided until their episode ends)."""
+        as many; never below ``guide_floor``; worlds guided at a reset stay guided until their episode
+        ends)."""
         if not self.guide or self.guide_decisions <= 0:
             return 0.0
         if self.guide_phase:  # every world guided during the phase, then 1 -> 0 over twice its length
-            return min(1.0, max(0.0, 1.5 - 0.5 * self._decisions / self.guide_decisions))
-        return max(0.0, 1.0 - self._decisions / self.guide_decisions)
+            share = min(1.0, max(0.0, 1.5 - 0.5 * self._decisions / self.guide_decisions))
+        else:
+            share = max(0.0, 1.0 - self._decisions / self.guide_decisions)
+        return max(share, self.guide_floor)
 
     def _obs_td(self) -> dict:
         out = {}

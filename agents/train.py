@@ -116,7 +116,9 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--max-steer must be in (0, {lim.delta_max}] rad, got {args.max_steer}")
     low, high = np.array([lim.a_min, -steer]), np.array([lim.a_max, steer])
     obs_names = {r: list(probe.observation_names(r)) for r in roles}
-    scales = {r: observation_scale(obs_names[r]) for r in roles}
+    if not args.heading_scale > 0:
+        raise ValueError(f"--heading-scale must be > 0, got {args.heading_scale}")
+    scales = {r: observation_scale(obs_names[r], args.heading_scale) for r in roles}
     rule = tuple(sc.rule_charts) + tuple(c for c in args.success_chart or [] if c not in sc.rule_charts)
     for c in rule:
         if c not in probe.compiled:
@@ -150,7 +152,8 @@ def run(args: argparse.Namespace) -> int:
                        robustness_shaping=args.robustness_shaping if delta else 0.0, shaping_scale=args.shaping_scale,
                        chart_rewards=chart_rewards, guide=guide,
                        guide_decisions=args.guide_steps // params["action_repeat"], guide_noise=guide_noise,
-                       max_steer=steer, guide_phase=args.bc)
+                       max_steer=steer, guide_phase=args.bc, heading_scale=args.heading_scale,
+                       guide_floor=args.guide_floor)
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
@@ -174,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
                 "chart_rewards": {k: [vars(x) for x in v] for k, v in chart_rewards.items()} or None,
                 "guide": ({"drivers": dict(_driver_specs(args.guide)), "steps": args.guide_steps,
                            "noise": list(guide_noise), "behaviour_cloning": bool(args.bc),
-                           "bc_weight": args.bc_weight} if guide else None),
+                           "bc_weight": args.bc_weight, "floor": args.guide_floor} if guide else None),
                 "scenario_params": params,
                 "drivers": dict(_driver_specs(args.driver)),
                 "eval_drivers": dict(_driver_specs(args.eval_driver)),
@@ -336,6 +339,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--bc-weight", type=float, default=0.0,
                    help="with --guide: weight of the cloning loss on guided transitions added to the SAC actor loss [0]")
     p.add_argument("--guide-steps", type=int, default=200_000, help="env steps over which the guided share falls to 0 [200000]")
+    p.add_argument("--guide-floor", type=float, default=0.0,
+                   help="the guided share never falls below this (keeps guided data and the cloning term coming) [0]")
     p.add_argument("--guide-noise", default="0.1,0.1", metavar="SA,SS",
                    help="Gaussian noise on the guide's normalised actions (accel, steer) [0.1,0.1]")
     p.add_argument("--max-steer", type=float, default=None, metavar="RAD",
@@ -344,6 +349,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--success-chart", action="append", metavar="CHART",
                    help="a chart that must also be completed for an episode to count as a success (repeatable;"
                         " the scenario's rule charts always count), e.g. zipper_script: everybody past the works")
+    p.add_argument("--heading-scale", type=float, default=0.05, metavar="RAD",
+                   help="observation scale of headings [rad] [0.05]; the shipped overtaking agent was trained with 1")
     p.add_argument("--gamma", type=float, default=0.99, help="discount per decision (0.1 s) [0.99]")
     p.add_argument("--updates-per-batch", type=int, default=64, help="SAC updates per 256 collected decisions [64]")
     p.add_argument("--out", default="runs/latest", help="output folder [runs/latest]")

@@ -1,7 +1,7 @@
 """Evaluate trained agents on held-out test seeds, judged by the monitors (the rows of docs/results.md).
 
     .venv/bin/python scripts/eval_agents.py overtaking_v0 --agents agents/checkpoints/overtaking_v0 --param other_speed=10
-    .venv/bin/python scripts/eval_agents.py zipper_v0 --agents agents/checkpoints/zipper_v0 --driver b=late
+    .venv/bin/python scripts/eval_agents.py zipper_v0 --agents runs/zac-f1 --driver b=late --success-chart zipper_script
 
 Every role with a checkpoint under ``--agents`` is driven by it (deterministic policy); the other
 roles by ``--driver ROLE=SPEC`` (default: their scripted compliant driver). Prints one JSON line
@@ -31,6 +31,8 @@ def main() -> int:
     ap.add_argument("--driver", action="append", default=[], metavar="ROLE=SPEC")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--success-chart", action="append", default=[], metavar="CHART",
+                    help="a chart that must also be completed for a success (the rule charts always count)")
     args = ap.parse_args()
     sc = scenarios.get(args.scenario)
     base = Path(args.agents)
@@ -48,8 +50,9 @@ def main() -> int:
         k, _, v = item.partition("=")
         params[k] = _parse_value(v)
     res = evaluate(args.scenario, policies, drivers, params, args.episodes, seed=TEST_SEED)
+    charts = tuple(sc.rule_charts) + tuple(c for c in args.success_chart if c not in sc.rule_charts)
     out = {"scenario": args.scenario, "agents": sorted(policies), "drivers": args.driver, "params": args.param,
-           **res.summary(tuple(sc.rule_charts))}
+           "success_charts": list(charts), **res.summary(charts)}
     print(json.dumps(out))
     return 0
 

@@ -257,3 +257,11 @@ def test_behaviour_cloning_update_moves_the_actor_to_the_stored_actions():
     for _ in range(300):
         lr.update(batch, clone=True)
     assert error() < 0.05 < before
+
+
+def test_observation_scale_by_feature_name():
+    from agents.torchrl_env import HEADING_SCALE, observation_scale
+
+    names = ["margin[a.x < b.x]", "margin[a.y < lane.y_max]", "a.heading", "a.v"]
+    np.testing.assert_array_equal(observation_scale(names), [20.0, 2.0, HEADING_SCALE, 10.0])
+    assert observation_scale(names, heading_scale=1.0)[2] == 1.0

@@ -15,7 +15,7 @@ CHECKPOINTS = shipped()
 def test_the_overtaking_agent_is_shipped():
     names = {(p.parent.name, p.name) for p in CHECKPOINTS}
     assert ("overtaking_v0", "ego") in names
-    # zipper_v0 a and c: not shipped yet (no training run reached the targets, see docs/results.md);
+    # zipper_v0 a and c: not shipped yet (the best run: 64 % success, target 95 %, see docs/results.md);
     # the bench then drives them with the scripted reactive drivers and says so in the report
 
 
