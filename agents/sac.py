@@ -55,6 +55,7 @@ class SACConfig:
     alpha_init: float = 0.2
     bc_steps: int = 0  #: first simulation steps: the actor learns by behaviour cloning of the stored actions
     bc_weight: float = 0.0  #: afterwards: weight of the cloning term on guided transitions in the actor loss
+    actor_lr: float | None = None  #: actor learning rate once the cloning phase is over (None: ``lr``)
     eval_every: int = 20_000  #: evaluate every this many simulation steps
     eval_episodes: int = 50  #: deterministic evaluation episodes on held-out seeds
     seed: int = 0
@@ -118,7 +119,12 @@ class Learner:
             terminated="terminated",
         )
         loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
-        optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
+        actor_ids = {id(p) for p in net.parameters()}  # the loss shares the actor's parameter tensors
+        params = list(loss.parameters())
+        optim = torch.optim.Adam(
+            [{"params": [p for p in params if id(p) in actor_ids], "lr": cfg.lr},
+             {"params": [p for p in params if id(p) not in actor_ids], "lr": cfg.lr}]
+        )
         return Learner(role, actor, net, loss, optim, SoftUpdate(loss, tau=cfg.tau))
 
     def update(self, batch: TensorDict, clone: bool = False, bc_weight: float = 0.0) -> dict[str, float]:
@@ -217,6 +223,9 @@ def train(
             if result.env_steps >= cfg.init_random_steps and len(buffer) >= cfg.batch_size:
                 stats: dict[str, list[float]] = {}
                 clone = result.env_steps <= cfg.bc_steps
+                if not clone and cfg.actor_lr is not None:
+                    for lr in learners.values():
+                        lr.optim.param_groups[0]["lr"] = cfg.actor_lr
                 for _ in range(cfg.updates_per_batch):
                     sample = buffer.sample()
                     for r, lr in learners.items():

@@ -105,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
         updates_per_batch=args.updates_per_batch,
         bc_steps=args.guide_steps if (args.bc and args.guide) else 0,
         bc_weight=args.bc_weight if args.guide else 0.0,
+        actor_lr=args.actor_lr,
         **({"num_envs": args.num_envs} if args.num_envs else {}),
     )
     out = Path(args.out)
@@ -351,6 +352,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         " the scenario's rule charts always count), e.g. zipper_script: everybody past the works")
     p.add_argument("--heading-scale", type=float, default=0.05, metavar="RAD",
                    help="observation scale of headings [rad] [0.05]; the shipped overtaking agent was trained with 1")
+    p.add_argument("--actor-lr", type=float, default=None,
+                   help="actor learning rate after the cloning phase (--bc) or from the start [the critic's, 3e-4]")
     p.add_argument("--gamma", type=float, default=0.99, help="discount per decision (0.1 s) [0.99]")
     p.add_argument("--updates-per-batch", type=int, default=64, help="SAC updates per 256 collected decisions [64]")
     p.add_argument("--out", default="runs/latest", help="output folder [runs/latest]")
