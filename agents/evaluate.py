@@ -20,7 +20,7 @@ before.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,6 +32,12 @@ from tsc_core.rewards import RewardError, paper_reward, paper_stage_values
 
 EVAL_SEED = 1_000_000  #: validation seeds (evaluations during training, model selection)
 TEST_SEED = 2_000_000  #: held-out test seeds (the final evaluation and the reported numbers)
+
+
+def success_charts(scenario: type, extra: Sequence[str] = ()) -> tuple[str, ...]:
+    """The charts a success must complete: the scenario's rule charts, then ``extra`` (no repeats)."""
+    rules = tuple(scenario.rule_charts)
+    return rules + tuple(dict.fromkeys(c for c in extra if c not in rules))
 
 
 @dataclass

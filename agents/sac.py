@@ -210,6 +210,7 @@ def train(
     result = TrainResult()
     t0 = time.perf_counter()
     next_eval = cfg.eval_every
+    actor_lr_set = False  # the actor's learning rate switches to cfg.actor_lr once, after cloning
     stream = open(log_path.with_suffix(".jsonl"), "w") if log_path is not None else None
     try:
         for batch in collector:
@@ -223,9 +224,10 @@ def train(
             if result.env_steps >= cfg.init_random_steps and len(buffer) >= cfg.batch_size:
                 stats: dict[str, list[float]] = {}
                 clone = result.env_steps <= cfg.bc_steps
-                if not clone and cfg.actor_lr is not None:
+                if not clone and cfg.actor_lr is not None and not actor_lr_set:
                     for lr in learners.values():
                         lr.optim.param_groups[0]["lr"] = cfg.actor_lr
+                    actor_lr_set = True
                 for _ in range(cfg.updates_per_batch):
                     sample = buffer.sample()
                     for r, lr in learners.items():

@@ -22,7 +22,7 @@ def shipped() -> list[Path]:
 def smoke_check(folder: str | Path, episodes: int = 10) -> dict:
     import scenarios
 
-    from .evaluate import TEST_SEED, evaluate
+    from .evaluate import TEST_SEED, evaluate, success_charts
     from .policy import NumpyPolicy, read_meta
     from .train import parse_driver
 
@@ -35,6 +35,6 @@ def smoke_check(folder: str | Path, episodes: int = 10) -> dict:
     drivers = {r: parse_driver(meta.scenario, r, s) for r, s in specs.items() if r not in roles}
     sc = scenarios.get(meta.scenario)
     res = evaluate(meta.scenario, policies, drivers, cfg.get("scenario_params", {}), episodes, seed=TEST_SEED)
-    charts = tuple(cfg.get("success_charts") or sc.rule_charts)
+    charts = success_charts(sc, cfg.get("success_charts") or ())
     return {"episodes": episodes, "seed": TEST_SEED, "success_rate": float(res.success(charts).mean()),
             "collision_rate": float(res.collision.mean())}

@@ -24,8 +24,9 @@ Ego still is behind Other while on the left lane), bounded below one progress st
 
 Chart reward terms per role (``chart_rewards``, ``tscbench train --chart-reward``): a role's chart
 terms can be replaced by :class:`ChartReward` terms on any of the scenario's charts, e.g. for the
-zipper a's own branch ``zipper_a`` with a robustness bonus at a 100 m scale (a dense signal for
-approaching the works, 200 m ahead) plus the whole script ``zipper_script`` (violated for good as
+zipper a's own branch ``zipper_a`` with a robustness bonus at a 300 m scale (a dense signal for
+approaching the works, 200-280 m ahead) and a hold bonus (staying inside the current node's view),
+plus the whole script ``zipper_script`` (violated for good as
 soon as the order c < b < a breaks), each paid as its level; the safety terms stay.
 ``violated`` sets what a term pays once its chart is violated for good: with -1 (the progress
 reward's value) and long episodes, leaving the road (one penalty, then nothing) pays more than
@@ -48,6 +49,8 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 import scenarios
+from scenarios.drivers import lookup
+from tsc_core.rewards import ProgressTable, paper_stage_values, progress_reward, progress_table
 
 from .policy import from_vehicle_action, to_vehicle_action
 
@@ -59,7 +62,9 @@ class ChartReward:
     paid as its level every decision or (``delta``) as its change since the last decision.
 
     ``parse("zipper_a@1,100")`` -> chart zipper_a, shaping 1, scale 100; ``"zipper_script"`` -> no
-    bonus; a trailing ``:delta`` pays the change; ``*K`` (after the chart name) sets the weight.
+    bonus; a trailing ``:delta`` pays the change; ``*K`` (after the chart name) sets the weight;
+    ``~H[,HSCALE]`` adds the hold bonus (``H * tanh(rho / HSCALE)``, rho the margin of the latest node
+    whose view holds now; sequence charts only).
     """
 
     chart: str
@@ -95,6 +100,16 @@ class ChartReward:
         if scale <= 0 or h_scale <= 0:
             raise ValueError(f"chart reward {text!r}: scales must be > 0")
         return cls(name, shaping, scale, w, pay == "delta", hold=h, hold_scale=h_scale)
+
+
+@dataclass(frozen=True)
+class _Term:
+    """A chart term as the env computes it: its spec, monitor column, progress table, hold bits."""
+
+    spec: ChartReward
+    column: int
+    table: ProgressTable
+    hold_bits: tuple[int, ...]
 
 
 HEADING_SCALE = 0.05  #: [rad]: lane keeping needs headings of a few hundredths of a radian to be seen
@@ -185,11 +200,9 @@ class CoreEnv(EnvBase):
         )
         self._seed = seed
         self._seeded = False
-        from tsc_core.rewards import progress_table
-
         # per role: the core's chart terms it drops, and the chart terms computed here instead
         self._dropped: dict[str, list[str]] = {r: [] for r in self.roles}
-        self._items: dict[str, list[tuple[str, ChartReward, Any]]] = {r: [] for r in self.roles}
+        self._items: dict[str, list[_Term]] = {r: [] for r in self.roles}
         chart_rewards = dict(chart_rewards or {})
         mode = self.core.params.reward_mode
         for r in self.roles:
@@ -206,25 +219,17 @@ class CoreEnv(EnvBase):
             for spec in specs:
                 if spec.chart not in self.core.compiled:
                     raise ValueError(f"{scenario_id} has no chart {spec.chart!r} (charts: {', '.join(self.core.compiled)})")
-                if spec.hold:
-                    from tsc_core.rewards import paper_stage_values
-
-                    paper_stage_values(self.core.compiled[spec.chart])  # raises unless a sequence of nodes
-                self._items[r].append((spec.chart, spec, progress_table(self.core.compiled[spec.chart])))
+                comp = self.core.compiled[spec.chart]
+                # the hold bonus needs a sequence of nodes (raises otherwise): their view bits in order
+                bits = tuple(int(b) for b in paper_stage_values(comp)[0]) if spec.hold else ()
+                self._items[r].append(_Term(spec, self.core.chart_index[spec.chart], progress_table(comp), bits))
         self._level: dict[tuple[str, int], np.ndarray] = {}
         # guided exploration: a scripted driver acts for a trained role in a share of the worlds
         self.guide = {}
         for r, d in dict(guide or {}).items():
             if r not in self.roles:
                 raise ValueError(f"guide for {r!r}: not a trained role ({', '.join(self.roles)})")
-            if isinstance(d, str):
-                from scenarios.drivers import DRIVERS
-
-                known = DRIVERS.get(scenario_id, {}).get(r, {})
-                if d not in known:
-                    raise ValueError(f"no driver {d!r} for {scenario_id} role {r!r} (known: {', '.join(known)})")
-                d = known[d]
-            self.guide[r] = d
+            self.guide[r] = lookup(scenario_id, r, d) if isinstance(d, str) else d
         self.guide_decisions = int(guide_decisions)
         self.guide_phase = bool(guide_phase)
         if not 0.0 <= guide_floor <= 1.0:
@@ -302,44 +307,42 @@ class CoreEnv(EnvBase):
                 reward = reward.copy()
                 for name in self._dropped[r]:
                     reward -= res.terms[r][name]
-                for k, (_, spec, _) in enumerate(self._items[r]):
+                for k, item in enumerate(self._items[r]):
                     level = self._level[r, k]
-                    reward += spec.weight * (level - before[r, k] if spec.delta else level * paid)
+                    reward += item.spec.weight * (level - before[r, k] if item.spec.delta else level * paid)
             out[r]["reward"] = torch.as_tensor(reward, dtype=torch.float32).reshape(-1, 1)
         return TensorDict(
             {**out, "done": term | trunc, "terminated": term, "truncated": trunc}, batch_size=self.batch_size
         )
 
     def _update_levels(self, mask: np.ndarray | None) -> None:
-        """Progress value (with its robustness bonus) of every chart term from the monitors' states."""
-        from tsc_core.rewards import progress_reward
-
+        """Value of every chart term (progress, bonuses, violated value) from the monitors' states."""
         state = self.core.monitors.state
-        margins: dict[str, list] = {}
-        views: dict[str, tuple] = {}
+        views: dict[str, tuple[list, list]] = {}  # chart -> view values and margins, once per step
+
+        def view_values(name: str) -> tuple[list, list]:
+            if name not in views:
+                views[name] = self.core.compiled[name].view_values(self.core.signals)
+            return views[name]
+
         for r, items in self._items.items():
-            for k, (name, spec, table) in enumerate(items):
-                c = self.core.chart_index[name]
+            for k, term in enumerate(items):
+                spec, st = term.spec, state[:, term.column]
+                value = term.table.value[st]
                 if spec.shaping:
-                    if name not in margins:
-                        margins[name] = self.core.compiled[name].view_values(self.core.signals)[1]
-                    level = progress_reward(self.core.compiled[name], table, state[:, c], margins[name],
+                    level = progress_reward(self.core.compiled[spec.chart], term.table, st, view_values(spec.chart)[1],
                                             spec.shaping, spec.scale)
                 else:
-                    level = table.value[state[:, c]]
+                    level = value
                 if spec.hold:  # how robustly the latest node whose view holds now holds
-                    from tsc_core.rewards import paper_stage_values
-
-                    if name not in views:
-                        views[name] = self.core.compiled[name].view_values(self.core.signals)
-                    vals, mars = views[name]
+                    vals, mars = view_values(spec.chart)
                     rho = np.full(level.shape, np.nan)
-                    for bit in paper_stage_values(self.core.compiled[name])[0]:
+                    for bit in term.hold_bits:
                         rho = np.where(vals[bit], mars[bit], rho)
-                    ok = (table.value[state[:, c]] >= 0) & np.isfinite(rho)
+                    ok = (value >= 0) & np.isfinite(rho)
                     level = level + np.where(ok, spec.hold * np.tanh(np.nan_to_num(rho) / spec.hold_scale), 0.0)
                 if spec.violated != -1.0:
-                    level = np.where(table.value[state[:, c]] < 0, spec.violated, level)
+                    level = np.where(value < 0, spec.violated, level)
                 if mask is None or (r, k) not in self._level:
                     self._level[r, k] = level
                 else:

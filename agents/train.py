@@ -8,12 +8,15 @@ rate and reward against env steps), ``eval.json`` (the final evaluation on ``--f
 held-out seeds) and one checkpoint folder per trained role (``<role>/policy.pt`` + ``meta.json``).
 
 Reward and exploration options for multi-role scenarios (the zipper rows of ``docs/results.md``):
-``--chart-reward ROLE=CHART[*K][@W[,SCALE]][:level|delta]`` replaces a role's chart terms by
-monitor-progress terms on any of the scenario's charts (robustness bonus W at margin scale SCALE),
+``--chart-reward ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta]`` replaces a role's chart
+terms by monitor-progress terms on any of the scenario's charts (robustness bonus W towards the next
+node at margin scale SCALE, hold bonus H for the node that holds now),
 ``--violated-reward`` sets what such a term pays once its chart is violated for good,
 ``--success-chart`` adds charts to what counts as a success (evaluations, model selection),
-``--max-steer`` bounds the policies' steering, ``--guide ROLE=DRIVER`` lets a scripted driver act
-for a trained role in a decaying share of the worlds (off-policy data for the replay buffer).
+``--max-steer`` bounds the policies' steering, ``--heading-scale`` sets the headings' observation
+scale, ``--guide ROLE=DRIVER`` lets a scripted driver act for a trained role in a decaying share of
+the worlds (off-policy data for the replay buffer), cloned with ``--bc`` / ``--bc-weight``, and
+``--actor-lr`` sets the actor's learning rate after cloning.
 
 Training setup (documented in ``docs/results.md``): action repeat 5 (one decision per 0.1 s, the
 paper's reward period), the chart reward paid every decision, 40 s episodes; "env steps" count
@@ -38,7 +41,7 @@ TRAIN_PARAMS = {"action_repeat": 5, "reward_period": 1}
 
 def parse_driver(scenario_id: str, role: str, spec: str) -> Any:
     """``builtin:NAME`` / ``NAME`` (scripted driver), ``checkpoint:PATH``, or ``mix:SPEC+SPEC[@noise]``."""
-    from scenarios.drivers import DRIVERS
+    from scenarios.drivers import lookup
 
     from .drivers import MixDriver, PolicyDriver
     from .policy import NumpyPolicy
@@ -50,11 +53,7 @@ def parse_driver(scenario_id: str, role: str, spec: str) -> Any:
         return MixDriver(parts, noise=sigma)
     if spec.startswith("checkpoint:"):
         return PolicyDriver(NumpyPolicy.load(spec.split(":", 1)[1]), spec)
-    name = spec.split(":", 1)[1] if spec.startswith("builtin:") else spec
-    known = DRIVERS.get(scenario_id, {}).get(role, {})
-    if name not in known:
-        raise ValueError(f"no driver {name!r} for {scenario_id} role {role!r} (known: {', '.join(known)})")
-    return known[name]
+    return lookup(scenario_id, role, spec.split(":", 1)[1] if spec.startswith("builtin:") else spec)
 
 
 def torch_policy(net, low: np.ndarray, high: np.ndarray, scale: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
@@ -76,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
 
     import scenarios
 
-    from .evaluate import EVAL_SEED, TEST_SEED, evaluate
+    from .evaluate import EVAL_SEED, TEST_SEED, evaluate, success_charts
     from .policy import CheckpointMeta, save_checkpoint
     from .sac import SACConfig, steps_to_reach, to_config_dict, train
     from .torchrl_env import ChartReward, CoreEnv, observation_scale
@@ -120,8 +119,8 @@ def run(args: argparse.Namespace) -> int:
     if not args.heading_scale > 0:
         raise ValueError(f"--heading-scale must be > 0, got {args.heading_scale}")
     scales = {r: observation_scale(obs_names[r], args.heading_scale) for r in roles}
-    rule = tuple(sc.rule_charts) + tuple(c for c in args.success_chart or [] if c not in sc.rule_charts)
-    for c in rule:
+    success = success_charts(sc, args.success_chart or [])
+    for c in success:
         if c not in probe.compiled:
             raise ValueError(f"--success-chart {c}: {args.scenario} has no chart {c!r} (charts: {', '.join(probe.compiled)})")
 
@@ -159,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
         res = evaluate(args.scenario, pols, eval_drivers, params, episodes or cfg.eval_episodes, seed=seed)
-        return res.summary(rule)
+        return res.summary(success)
 
     def save_role(folder: Path, r: str, net, evaluation: dict, training: dict) -> None:
         meta = CheckpointMeta(
@@ -183,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
                 "drivers": dict(_driver_specs(args.driver)),
                 "eval_drivers": dict(_driver_specs(args.eval_driver)),
                 "trained_roles": list(roles),
-                "success_charts": list(rule),
+                "success_charts": list(success),
                 "command": args.command_line,
             },
             evaluation=evaluation,
@@ -225,7 +224,7 @@ def run(args: argparse.Namespace) -> int:
         k, _, v = item.partition("=")
         tp = {**params, k: _parse_value(v)}
         pols = {r: torch_policy(learners[r].actor_net, low, high, scales[r]) for r in roles}
-        transfer[item] = evaluate(args.scenario, pols, eval_drivers, tp, args.final_episodes, seed=TEST_SEED).summary(rule)
+        transfer[item] = evaluate(args.scenario, pols, eval_drivers, tp, args.final_episodes, seed=TEST_SEED).summary(success)
     reach90 = steps_to_reach(result.evaluations, "success_rate", 0.9)
     evaluation = {
         "final": final,
@@ -321,10 +320,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robustness-shaping", type=float, default=0.5,
                    help="weight of the robustness term in the progress potential (delta shaping only) [0.5]")
     p.add_argument("--shaping-scale", type=float, default=30.0, help="margin scale of the robustness term [m] [30]")
-    p.add_argument("--chart-reward", action="append", metavar="ROLE=CHART[*K][@W[,SCALE]][:level|delta]",
+    p.add_argument("--chart-reward", action="append", metavar="ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta]",
                    help="replace ROLE's chart reward terms by the monitor's progress on CHART (repeatable: terms add),"
-                        " times K, with a robustness bonus of weight W at margin scale SCALE [m], paid as its level"
-                        " (default) or its change; the safety terms stay")
+                        " times K, with a robustness bonus of weight W at margin scale SCALE [m] and a hold bonus H at"
+                        " scale HSCALE [m], paid as its level (default) or its change; the safety terms stay")
     p.add_argument("--violated-reward", type=float, default=-1.0,
                    help="value of a --chart-reward term once its chart is violated for good [-1]; with a value"
                         " below the safety penalties' per-step equivalent, ending the episode (off the road)"

@@ -717,7 +717,7 @@ class ScenarioCore:
         external: Sequence[str] | None = None,
         limits: VehicleLimits = DEFAULT_LIMITS,
     ) -> None:
-        from .drivers import DRIVERS
+        from .drivers import lookup
 
         if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
             raise ValueError(f"batch_size must be a positive int, got {batch_size!r}")
@@ -748,10 +748,7 @@ class ScenarioCore:
             if r in self.external:
                 raise ValueError(f"role {r!r} is both external and driven")
             if isinstance(d, str):
-                known = DRIVERS.get(scenario.id, {}).get(r, {})
-                if d not in known:
-                    raise ValueError(f"no driver {d!r} for {scenario.id} role {r!r} (known: {', '.join(known)})")
-                d = known[d]
+                d = lookup(scenario.id, r, d)
             if not hasattr(d, "act_batch"):
                 raise TypeError(f"driver for {r!r} must have act_batch(core, role)")
             self.drivers[r] = d

@@ -41,7 +41,7 @@ import numpy as np
 
 from .controllers import WorldView, world_from_info
 
-__all__ = ["DRIVERS", "Driver", "idm", "lane_steer"]
+__all__ = ["DRIVERS", "Driver", "idm", "lane_steer", "lookup"]
 
 RIGHT, LEFT = -2.0, 2.0  # lane centres [m]
 
@@ -253,3 +253,11 @@ DRIVERS: dict[str, dict[str, dict[str, Driver]]] = {
     },
 }
 """``DRIVERS[scenario_id][role][name]`` (see the module docstring)."""
+
+
+def lookup(scenario_id: str, role: str, name: str) -> Driver:
+    """The scripted driver ``name`` of ``role`` in ``scenario_id``; ValueError naming the known ones."""
+    known = DRIVERS.get(scenario_id, {}).get(role, {})
+    if name not in known:
+        raise ValueError(f"no driver {name!r} for {scenario_id} role {role!r} (known: {', '.join(known)})")
+    return known[name]

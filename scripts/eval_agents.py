@@ -19,7 +19,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import scenarios  # noqa: E402
-from agents.evaluate import TEST_SEED, evaluate  # noqa: E402
+from agents.evaluate import TEST_SEED, evaluate, success_charts  # noqa: E402
 from agents.policy import NumpyPolicy  # noqa: E402
 from agents.train import TRAIN_PARAMS, _parse_value, parse_driver  # noqa: E402
 
@@ -50,7 +50,7 @@ def main() -> int:
         k, _, v = item.partition("=")
         params[k] = _parse_value(v)
     res = evaluate(args.scenario, policies, drivers, params, args.episodes, seed=TEST_SEED)
-    charts = tuple(sc.rule_charts) + tuple(c for c in args.success_chart if c not in sc.rule_charts)
+    charts = success_charts(sc, args.success_chart)
     out = {"scenario": args.scenario, "agents": sorted(policies), "drivers": args.driver, "params": args.param,
            "success_charts": list(charts), **res.summary(charts)}
     print(json.dumps(out))

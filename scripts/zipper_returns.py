@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -39,8 +40,8 @@ def main() -> int:
     ap.add_argument("--a", default="zipper_a@2,300~0.5,1", help="A's own chart term (see --chart-reward)")
     ap.add_argument("--c", default="zipper_c@2,300~0.5,1", help="C's own chart term")
     args = ap.parse_args()
-    terms = {r: [ChartReward.parse(spec), ChartReward("zipper_script")] for r, spec in (("a", args.a), ("c", args.c))}
-    terms = {r: [ChartReward(**{**vars(t), "violated": 0.0}) for t in ts] for r, ts in terms.items()}
+    terms = {r: [replace(ChartReward.parse(spec), violated=0.0), ChartReward("zipper_script", violated=0.0)]
+             for r, spec in (("a", args.a), ("c", args.c))}
     params = {**TRAIN_PARAMS, "reward_mode": "progress", "collision_penalty": 3, "offroad_penalty": 3,
               "blocked_penalty": 3, "terminate_on_blocked": False}
     scripted = {r: DRIVERS["zipper_v0"][r]["compliant"] for r in "ac"}
