@@ -132,18 +132,24 @@ class Learner:
         (behaviour cloning of the guide that produced them) while the critics learn as usual;
         ``bc_weight > 0``: the SAC actor loss plus that weight times the cloning loss on the transitions
         a guide chose (``(role, "guided")``), which keeps the actor near the guide where the critics
-        have seen little else."""
+        have seen little else. With ``(role, "expert")`` in the batch (DAgger relabelling: the guide's
+        action in every stored state, the agent's own included) both clone that label on every
+        transition instead."""
         out = self.loss(batch)
+        relabelled = (self.role, "expert") in batch.keys(include_nested=True)
         if clone or bc_weight > 0:
             dist = self.actor.get_dist(batch.select(*self.actor.in_keys).clone())
-            nll = -dist.log_prob(batch[self.role, "action"].clamp(-0.999, 0.999))
+            target = batch[self.role, "expert" if relabelled else "action"]
+            nll = -dist.log_prob(target.clamp(-0.999, 0.999))
         if clone:
             bc = nll.mean()
             total = bc + out["loss_qvalue"]
             out["loss_actor"] = bc.detach()
         else:
             total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
-            if bc_weight > 0 and (self.role, "guided") in batch.keys(include_nested=True):
+            if bc_weight > 0 and relabelled:
+                total = total + bc_weight * nll.mean()
+            elif bc_weight > 0 and (self.role, "guided") in batch.keys(include_nested=True):
                 mask = batch[self.role, "guided"].reshape(nll.shape).float()
                 total = total + bc_weight * (nll * mask).sum() / mask.sum().clamp(min=1.0)
         self.optim.zero_grad(set_to_none=True)

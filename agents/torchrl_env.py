@@ -152,6 +152,7 @@ class CoreEnv(EnvBase):
         guide_phase: bool = False,
         heading_scale: float = HEADING_SCALE,
         guide_floor: float = 0.0,
+        relabel: bool = False,
     ) -> None:
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         cls = scenarios.get(scenario_id)
@@ -177,6 +178,9 @@ class CoreEnv(EnvBase):
                         "observation": Unbounded((B, len(self.scales[r])), dtype=torch.float32),
                         # whether a guide chooses this role's next action (kept with each transition)
                         **({"guided": Categorical(2, (B, 1), dtype=torch.bool)} if r in guided_roles else {}),
+                        # relabel: the guide's (noise-free) action in this state, whoever acts (DAgger labels)
+                        **({"expert": Bounded(low.expand(B, 2), high.expand(B, 2), (B, 2), dtype=torch.float32)}
+                           if relabel and r in guided_roles else {}),
                     },
                     shape=(B,),
                 )
@@ -236,6 +240,10 @@ class CoreEnv(EnvBase):
             raise ValueError(f"guide_floor must be in [0, 1], got {guide_floor!r}")
         self.guide_floor = float(guide_floor)
         self.guide_noise = np.asarray(guide_noise, dtype=np.float64)
+        if relabel and not self.guide:
+            raise ValueError("relabel needs a guide (the driver that labels the states)")
+        self.relabel = bool(relabel)
+        self._expert: dict[str, np.ndarray] = {}  # relabel: the guides' actions in the current state
         self._decisions = 0
         self._guided = np.zeros(num_envs, dtype=bool)
         self._guide_rng = np.random.default_rng([seed, 7])
@@ -260,7 +268,15 @@ class CoreEnv(EnvBase):
             out[r] = {"observation": torch.as_tensor(o, dtype=torch.float32)}
             if r in self.guide:
                 out[r]["guided"] = torch.as_tensor(self._guided.copy()).reshape(-1, 1)
+                if self.relabel:
+                    self._expert[r] = self._guide_action(r)
+                    out[r]["expert"] = torch.as_tensor(self._expert[r], dtype=torch.float32)
         return out
+
+    def _guide_action(self, r: str) -> np.ndarray:
+        """The guide's normalised action for role ``r`` in the current state of every world."""
+        return np.clip(from_vehicle_action(self.guide[r].act_batch(self.core, r), self.vehicle_low, self.vehicle_high),
+                       -1.0, 1.0)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = None
@@ -288,7 +304,10 @@ class CoreEnv(EnvBase):
         if self.guide and self._guided.any():
             for k, r in enumerate(self.roles):
                 if r in self.guide:
-                    g = from_vehicle_action(self.guide[r].act_batch(self.core, r), self.vehicle_low, self.vehicle_high)
+                    if self.relabel:  # computed with the observation of this very state
+                        g = self._expert[r]
+                    else:
+                        g = from_vehicle_action(self.guide[r].act_batch(self.core, r), self.vehicle_low, self.vehicle_high)
                     g = np.clip(g + self._guide_rng.normal(size=g.shape) * self.guide_noise, -1.0, 1.0)
                     u[:, k] = np.where(self._guided[:, None], g, u[:, k])
                     # the replay buffer keeps the action that was applied (off-policy data)

@@ -15,8 +15,11 @@ node at margin scale SCALE, hold bonus H for the node that holds now),
 ``--success-chart`` adds charts to what counts as a success (evaluations, model selection),
 ``--max-steer`` bounds the policies' steering, ``--heading-scale`` sets the headings' observation
 scale, ``--guide ROLE=DRIVER`` lets a scripted driver act for a trained role in a decaying share of
-the worlds (off-policy data for the replay buffer), cloned with ``--bc`` / ``--bc-weight``, and
-``--actor-lr`` sets the actor's learning rate after cloning.
+the worlds (off-policy data for the replay buffer), cloned with ``--bc`` / ``--bc-weight``,
+``--relabel`` has the guide label every stored state with its own action (DAgger-style: the cloning
+term then also covers the states the learned policy drives into), ``--clone-only`` (ablation)
+keeps the actor on the cloning loss for the whole run, and ``--actor-lr`` sets the actor's
+learning rate after cloning.
 
 Training setup (documented in ``docs/results.md``): action repeat 5 (one decision per 0.1 s, the
 paper's reward period), the chart reward paid every decision, 40 s episodes; "env steps" count
@@ -102,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
         eval_episodes=args.eval_episodes,
         gamma=args.gamma,
         updates_per_batch=args.updates_per_batch,
-        bc_steps=args.guide_steps if (args.bc and args.guide) else 0,
+        bc_steps=(args.steps if args.clone_only else args.guide_steps) if (args.bc and args.guide) else 0,
         bc_weight=args.bc_weight if args.guide else 0.0,
         actor_lr=args.actor_lr,
         **({"num_envs": args.num_envs} if args.num_envs else {}),
@@ -143,6 +146,10 @@ def run(args: argparse.Namespace) -> int:
         if not sep or r not in roles:
             raise ValueError(f"--guide {item!r}: expected ROLE=DRIVER with ROLE one of the trained roles ({', '.join(roles)})")
         guide[r] = parse_driver(args.scenario, r, spec)
+    if args.clone_only and not (args.bc and guide):
+        raise ValueError("--clone-only needs --guide ROLE=DRIVER and --bc (it extends the cloning phase to the whole run)")
+    if args.relabel and not guide:
+        raise ValueError("--relabel needs --guide ROLE=DRIVER (the driver whose actions label the states)")
     guide_noise = tuple(float(x) for x in args.guide_noise.split(","))
     if len(guide_noise) != 2:
         raise ValueError(f"--guide-noise {args.guide_noise!r}: expected two numbers SA,SS")
@@ -153,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
                        chart_rewards=chart_rewards, guide=guide,
                        guide_decisions=args.guide_steps // params["action_repeat"], guide_noise=guide_noise,
                        max_steer=steer, guide_phase=args.bc, heading_scale=args.heading_scale,
-                       guide_floor=args.guide_floor)
+                       guide_floor=args.guide_floor, relabel=args.relabel)
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
@@ -177,7 +184,8 @@ def run(args: argparse.Namespace) -> int:
                 "chart_rewards": {k: [vars(x) for x in v] for k, v in chart_rewards.items()} or None,
                 "guide": ({"drivers": dict(_driver_specs(args.guide)), "steps": args.guide_steps,
                            "noise": list(guide_noise), "behaviour_cloning": bool(args.bc),
-                           "bc_weight": args.bc_weight, "floor": args.guide_floor} if guide else None),
+                           "bc_weight": args.bc_weight, "floor": args.guide_floor,
+                           "relabel": bool(args.relabel), "clone_only": bool(args.clone_only)} if guide else None),
                 "scenario_params": params,
                 "drivers": dict(_driver_specs(args.driver)),
                 "eval_drivers": dict(_driver_specs(args.eval_driver)),
@@ -338,6 +346,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         " to 0 over twice as many steps")
     p.add_argument("--bc-weight", type=float, default=0.0,
                    help="with --guide: weight of the cloning loss on guided transitions added to the SAC actor loss [0]")
+    p.add_argument("--relabel", action="store_true",
+                   help="with --guide: the guide labels every stored state with its own action (DAgger), and the"
+                        " cloning terms (--bc, --bc-weight) use that label on every transition, the agent's own"
+                        " included, so they also cover the states the learned policy drifts into")
+    p.add_argument("--clone-only", action="store_true",
+                   help="with --bc: the actors learn by cloning for the whole run, never by the SAC actor loss, while"
+                        " the guided share still falls as with --bc (an ablation: with --relabel this is DAgger)")
     p.add_argument("--guide-steps", type=int, default=200_000, help="env steps over which the guided share falls to 0 [200000]")
     p.add_argument("--guide-floor", type=float, default=0.0,
                    help="the guided share never falls below this (keeps guided data and the cloning term coming) [0]")
@@ -350,7 +365,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="a chart that must also be completed for an episode to count as a success (repeatable;"
                         " the scenario's rule charts always count), e.g. zipper_script: everybody past the works")
     p.add_argument("--heading-scale", type=float, default=0.05, metavar="RAD",
-                   help="observation scale of headings [rad] [0.05]; the shipped overtaking agent was trained with 1")
+                   help="observation scale of headings [rad] [0.05]; the SAC-alone overtaking rows of docs/results.md used 1")
     p.add_argument("--actor-lr", type=float, default=None,
                    help="actor learning rate after the cloning phase (--bc) or from the start [the critic's, 3e-4]")
     p.add_argument("--gamma", type=float, default=0.99, help="discount per decision (0.1 s) [0.99]")

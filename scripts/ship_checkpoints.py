@@ -4,7 +4,7 @@ Adds to each checkpoint's metadata a ``smoke`` figure: the success rate on the f
 ``--smoke-episodes`` held-out test seeds with the drivers used in its final evaluation, which
 ``tests/test_checkpoints.py`` re-measures bit for bit.
 
-    .venv/bin/python scripts/ship_checkpoints.py runs/ot-paper/ego [runs/zipper-ac/a ...]
+    .venv/bin/python scripts/ship_checkpoints.py runs/ot-bc5/ego runs/zac-d2/a runs/zac-d2/c runs/zb-d2/b
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ def main() -> int:
     ap.add_argument("runs", nargs="+", help="checkpoint folders (<run>/<role>)")
     ap.add_argument("--smoke-episodes", type=int, default=10)
     args = ap.parse_args()
-    for src in map(Path, args.runs):
+    copied = []
+    for src in map(Path, args.runs):  # copy everything first: roles trained together are checked together
         meta = read_meta(src)
         dst = CHECKPOINTS / meta.scenario / meta.role
         dst.mkdir(parents=True, exist_ok=True)
@@ -36,6 +37,8 @@ def main() -> int:
         data["evaluation"].pop("during_training", None)  # kept in the run's log, not in the shipped file
         data["evaluation"]["smoke"] = None
         (dst / "meta.json").write_text(json.dumps(data, indent=2) + "\n")
+        copied.append((src, dst, data))
+    for src, dst, data in copied:
         smoke = smoke_check(dst, args.smoke_episodes)
         data["evaluation"]["smoke"] = smoke
         (dst / "meta.json").write_text(json.dumps(data, indent=2) + "\n")

@@ -214,12 +214,91 @@ def test_guided_worlds_store_the_guides_actions_and_the_share_decays():
         CoreEnv("zipper_v0", 2, ["a", "c"], drivers={"b": "compliant"}, guide={"b": "compliant"})
 
 
+def test_relabelled_worlds_carry_the_guides_action_in_every_state():
+    """DAgger labels: (role, "expert") is the guide's noise-free action in the state of each stored
+    transition, in the worlds the policy drives too; guided worlds apply that label plus noise."""
+    from tensordict.nn import TensorDictModule
+    from torchrl.collectors import Collector
+
+    from agents.policy import from_vehicle_action
+    from agents.torchrl_env import CoreEnv
+    from scenarios.drivers import DRIVERS
+
+    env = CoreEnv("zipper_v0", 4, ["a", "c"], drivers={"b": "compliant"}, params={"action_repeat": 5}, seed=1,
+                  guide={"a": "compliant"}, guide_decisions=10**9, guide_noise=(0.0, 0.0), relabel=True)
+    env._guide_rng = np.random.default_rng(0)
+
+    class Constant(torch.nn.Module):
+        def forward(self, oa, oc):
+            return torch.full((oa.shape[0], 2), 0.9), torch.full((oc.shape[0], 2), 0.9)
+
+    seen = []
+    driver = DRIVERS["zipper_v0"]["a"]["compliant"]
+    real_step = env._step
+
+    def spy(td):
+        seen.append(np.clip(from_vehicle_action(driver.act_batch(env.core, "a"), env.vehicle_low, env.vehicle_high), -1, 1))
+        return real_step(td)
+
+    env._step = spy
+    env._decisions = 5 * 10**8  # half of the worlds guided at reset (the rest run the policy)
+    pol = TensorDictModule(Constant(), in_keys=[("a", "observation"), ("c", "observation")],
+                           out_keys=[("a", "action"), ("c", "action")])
+    col = Collector(env, pol, frames_per_batch=40, total_frames=40, auto_register_policy_transforms=False)
+    batch = next(iter(col))
+    col.shutdown()
+    guided = batch["a", "guided"].reshape(4, -1)
+    assert guided.any() and not guided.all()
+    expert = batch["a", "expert"].numpy()
+    np.testing.assert_allclose(expert, np.stack(seen, axis=1), atol=1e-6)  # labels in every world
+    applied = batch["a", "action"].numpy()
+    g = guided.numpy()  # per transition (a world redraws its guide when its episode restarts)
+    np.testing.assert_allclose(applied[g], expert[g], atol=1e-6)
+    assert np.all(applied[~g] == np.float32(0.9))
+    assert ("c", "expert") not in batch.keys(include_nested=True)  # c has no guide
+    with pytest.raises(ValueError, match="relabel needs a guide"):
+        CoreEnv("zipper_v0", 2, ["a", "c"], drivers={"b": "compliant"}, relabel=True)
+
+
+def test_relabelled_cloning_term_pulls_every_transition_to_the_label():
+    from tensordict import TensorDict
+    from torchrl.data import Bounded
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from agents.sac import Learner
+
+    torch.manual_seed(0)
+    cfg = SACConfig(hidden=(32, 32))
+    spec = Bounded(-torch.ones(2), torch.ones(2), (2,), dtype=torch.float32)
+    lr = Learner.build("a", 3, -np.ones(2), np.ones(2), cfg, spec)
+    n = 64
+    obs = torch.randn(n, 3)
+    label = torch.stack([0.5 * torch.tanh(obs[:, 0]), -0.3 * torch.ones(n)], dim=1)
+    batch = TensorDict({
+        ("a", "observation"): obs, ("a", "action"): torch.rand(n, 2) * 2 - 1, ("a", "expert"): label,
+        ("a", "guided"): torch.zeros(n, 1, dtype=torch.bool),  # nobody guided: only the labels can teach
+        ("next", "a", "observation"): obs, ("next", "a", "reward"): torch.zeros(n, 1),
+        ("next", "done"): torch.zeros(n, 1, dtype=torch.bool), ("next", "terminated"): torch.zeros(n, 1, dtype=torch.bool),
+    }, batch_size=[n])
+
+    def error():
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            return float((lr.actor(batch.select(("a", "observation")).clone())["a", "action"] - label).abs().mean())
+
+    before = error()
+    for _ in range(300):
+        lr.update(batch, bc_weight=10.0)
+    assert error() < 0.1 < before
+
+
 @pytest.mark.parametrize("extra, message", [
     (["--chart-reward", "b=zipper_b"], "one of the trained roles"),
     (["--chart-reward", "a=nope"], "has no chart 'nope'"),
     (["--success-chart", "nope"], "has no chart 'nope'"),
     (["--guide", "a=reckless"], "no driver 'reckless'"),
     (["--max-steer", "0.9"], "--max-steer must be in"),
+    (["--relabel"], "--relabel needs --guide"),
+    (["--clone-only"], "--clone-only needs"),
 ])
 def test_train_option_errors_exit_2(tmp_path, extra, message):
     cmd = [sys.executable, "-m", "tscbench", "train", "zipper_v0", "--role", "a", "--driver", "b=compliant",
