@@ -54,6 +54,22 @@ def test_each_scripted_violator_fails_the_rule_with_time_and_cause(tmp_path, vio
         assert "NW" in rule["failed_nodes"]
 
 
+@pytest.mark.parametrize("controller, status", [
+    ("builtin:compliant", 0), ("builtin:late", 1), ("builtin:cut_in", 1),
+    (f"checkpoint:{ROOT / 'agents' / 'checkpoints' / 'zipper_v0' / 'b'}", 0),  # the shipped reference B
+])
+def test_shipped_trained_a_and_c_drive_by_default(tmp_path, controller, status):
+    """Without --agents the shipped checkpoints drive a and c (40 s episodes, as trained): a compliant
+    B (scripted or the trained reference B) passes, a violator fails the rule, and nobody collides."""
+    got, summary, doc = bench(tmp_path, controller, episodes=2, params={}, agents=None)
+    assert got == status
+    for ep in doc["episodes"]:
+        assert set(ep["policies"]) == {"a", "c"}
+        assert all(p.startswith("checkpoint:") for p in ep["policies"].values())
+        assert not [e for e in ep["events"] if e["kind"] == "collision"]
+        assert ep["charts"]["zipper_rule"]["verdict"] == ("satisfied" if status == 0 else "violated")
+
+
 def test_exec_example_controller_complies(tmp_path):
     status, summary, doc = bench(tmp_path, f"exec:{sys.executable} {EXAMPLE}")
     assert status == 0, [e["charts"]["zipper_rule"]["cause"] for e in doc["episodes"]]

@@ -12,11 +12,12 @@ from agents.shipped import shipped, smoke_check  # noqa: E402
 CHECKPOINTS = shipped()
 
 
-def test_the_overtaking_agent_is_shipped():
+def test_the_overtaking_agent_and_the_zipper_trio_are_shipped():
     names = {(p.parent.name, p.name) for p in CHECKPOINTS}
-    assert ("overtaking_v0", "ego") in names
-    # zipper_v0 a and c: not shipped yet (the best run: 64 % success, target 95 %, see docs/results.md);
-    # the bench then drives them with the scripted reactive drivers and says so in the report
+    assert {("overtaking_v0", "ego"), ("zipper_v0", "a"), ("zipper_v0", "b"), ("zipper_v0", "c")} <= names
+    for folder in CHECKPOINTS:  # every shipped figure is a measured one: 200 held-out test episodes
+        final = read_meta(folder).evaluation["final"]
+        assert final["episodes"] == 200 and 0.0 <= final["success_rate"] <= 1.0
 
 
 @pytest.mark.parametrize("folder", CHECKPOINTS, ids=lambda p: f"{p.parent.name}/{p.name}")
