@@ -118,3 +118,17 @@ def test_mp4_without_ffmpeg_says_what_to_install(tmp_path):
     with pytest.raises(RuntimeError, match="imageio-ffmpeg"):
         save_animation([np.zeros((16, 16, 3), np.uint8)], tmp_path / "x.mp4")
     assert not list(tmp_path.iterdir())
+
+
+def test_render_script_with_the_shipped_agents(tmp_path):
+    """scripts/render_episode.py drives every role from a checkpoint folder and prints the verdicts."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "trio.gif"
+    proc = subprocess.run([sys.executable, str(root / "scripts" / "render_episode.py"), "zipper_v0", str(out), "--seed", "3",
+                           "--agents", str(root / "agents" / "checkpoints" / "zipper_v0"), "--every", "500"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "checkpoint:" in proc.stdout and "'zipper_rule': 'satisfied'" in proc.stdout
+    assert out.stat().st_size > 0
