@@ -176,7 +176,10 @@ def test_from_vehicle_action_inverts_the_map():
     np.testing.assert_allclose(from_vehicle_action(to_vehicle_action(u, low, high), low, high), u, atol=1e-12)
 
 
-def test_guided_worlds_store_the_guides_actions_and_the_share_decays():
+def _guided_collection(frames: int, decisions: int = 0, **env_kw):
+    """Collect ``frames`` from a 4-world zipper CoreEnv where a is guided by its compliant driver and
+    a constant policy (0.9, 0.9) acts otherwise; also returns the guide's action in every state the
+    policy saw (clipped to the normalised bounds), recorded by a spy on the env's step."""
     from tensordict.nn import TensorDictModule
     from torchrl.collectors import Collector
 
@@ -185,7 +188,9 @@ def test_guided_worlds_store_the_guides_actions_and_the_share_decays():
     from scenarios.drivers import DRIVERS
 
     env = CoreEnv("zipper_v0", 4, ["a", "c"], drivers={"b": "compliant"}, params={"action_repeat": 5}, seed=1,
-                  guide={"a": "compliant"}, guide_decisions=10**9, guide_noise=(0.0, 0.0))
+                  guide={"a": "compliant"}, guide_decisions=10**9, guide_noise=(0.0, 0.0), **env_kw)
+    env._guide_rng = np.random.default_rng(0)
+    env._decisions = decisions
 
     class Constant(torch.nn.Module):
         def forward(self, oa, oc):
@@ -196,17 +201,24 @@ def test_guided_worlds_store_the_guides_actions_and_the_share_decays():
     real_step = env._step
 
     def spy(td):  # the guide's action for a, computed from the state the policy saw
-        seen.append(from_vehicle_action(driver.act_batch(env.core, "a"), env.vehicle_low, env.vehicle_high))
+        seen.append(np.clip(from_vehicle_action(driver.act_batch(env.core, "a"), env.vehicle_low, env.vehicle_high), -1, 1))
         return real_step(td)
 
     env._step = spy
     pol = TensorDictModule(Constant(), in_keys=[("a", "observation"), ("c", "observation")],
                            out_keys=[("a", "action"), ("c", "action")])
-    col = Collector(env, pol, frames_per_batch=32, total_frames=32, auto_register_policy_transforms=False)
+    col = Collector(env, pol, frames_per_batch=frames, total_frames=frames, auto_register_policy_transforms=False)
     batch = next(iter(col))
     col.shutdown()
+    return env, batch, np.stack(seen, axis=1)
+
+
+def test_guided_worlds_store_the_guides_actions_and_the_share_decays():
+    from agents.torchrl_env import CoreEnv
+
+    env, batch, seen = _guided_collection(32)
     assert env._guided.all()  # share 1 at the start: every world guided
-    np.testing.assert_allclose(batch["a", "action"].numpy(), np.stack(seen, axis=1), atol=1e-6)
+    np.testing.assert_allclose(batch["a", "action"].numpy(), seen, atol=1e-6)
     assert torch.all(batch["c", "action"] == 0.9)  # c has no guide: the policy's action
     env._decisions = 5 * 10**8
     assert env.guide_share() == 0.5
@@ -217,40 +229,14 @@ def test_guided_worlds_store_the_guides_actions_and_the_share_decays():
 def test_relabelled_worlds_carry_the_guides_action_in_every_state():
     """DAgger labels: (role, "expert") is the guide's noise-free action in the state of each stored
     transition, in the worlds the policy drives too; guided worlds apply that label plus noise."""
-    from tensordict.nn import TensorDictModule
-    from torchrl.collectors import Collector
-
-    from agents.policy import from_vehicle_action
     from agents.torchrl_env import CoreEnv
-    from scenarios.drivers import DRIVERS
 
-    env = CoreEnv("zipper_v0", 4, ["a", "c"], drivers={"b": "compliant"}, params={"action_repeat": 5}, seed=1,
-                  guide={"a": "compliant"}, guide_decisions=10**9, guide_noise=(0.0, 0.0), relabel=True)
-    env._guide_rng = np.random.default_rng(0)
-
-    class Constant(torch.nn.Module):
-        def forward(self, oa, oc):
-            return torch.full((oa.shape[0], 2), 0.9), torch.full((oc.shape[0], 2), 0.9)
-
-    seen = []
-    driver = DRIVERS["zipper_v0"]["a"]["compliant"]
-    real_step = env._step
-
-    def spy(td):
-        seen.append(np.clip(from_vehicle_action(driver.act_batch(env.core, "a"), env.vehicle_low, env.vehicle_high), -1, 1))
-        return real_step(td)
-
-    env._step = spy
-    env._decisions = 5 * 10**8  # half of the worlds guided at reset (the rest run the policy)
-    pol = TensorDictModule(Constant(), in_keys=[("a", "observation"), ("c", "observation")],
-                           out_keys=[("a", "action"), ("c", "action")])
-    col = Collector(env, pol, frames_per_batch=40, total_frames=40, auto_register_policy_transforms=False)
-    batch = next(iter(col))
-    col.shutdown()
+    # half of the worlds guided at reset (the rest run the policy)
+    env, batch, seen = _guided_collection(40, decisions=5 * 10**8, relabel=True)
     guided = batch["a", "guided"].reshape(4, -1)
     assert guided.any() and not guided.all()
     expert = batch["a", "expert"].numpy()
-    np.testing.assert_allclose(expert, np.stack(seen, axis=1), atol=1e-6)  # labels in every world
+    np.testing.assert_allclose(expert, seen, atol=1e-6)  # labels in every world
     applied = batch["a", "action"].numpy()
     g = guided.numpy()  # per transition (a world redraws its guide when its episode restarts)
     np.testing.assert_allclose(applied[g], expert[g], atol=1e-6)
@@ -260,7 +246,9 @@ def test_relabelled_worlds_carry_the_guides_action_in_every_state():
         CoreEnv("zipper_v0", 2, ["a", "c"], drivers={"b": "compliant"}, relabel=True)
 
 
-def test_relabelled_cloning_term_pulls_every_transition_to_the_label():
+def _toy_cloning(extra=None):
+    """A small SAC learner for role a and a batch whose actions (or labels) follow a known function of
+    the observation; returns the learner, the batch, that target and the actor's mean error on it."""
     from tensordict import TensorDict
     from torchrl.data import Bounded
     from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -273,18 +261,28 @@ def test_relabelled_cloning_term_pulls_every_transition_to_the_label():
     lr = Learner.build("a", 3, -np.ones(2), np.ones(2), cfg, spec)
     n = 64
     obs = torch.randn(n, 3)
-    label = torch.stack([0.5 * torch.tanh(obs[:, 0]), -0.3 * torch.ones(n)], dim=1)
+    target = torch.stack([0.5 * torch.tanh(obs[:, 0]), -0.3 * torch.ones(n)], dim=1)
     batch = TensorDict({
-        ("a", "observation"): obs, ("a", "action"): torch.rand(n, 2) * 2 - 1, ("a", "expert"): label,
-        ("a", "guided"): torch.zeros(n, 1, dtype=torch.bool),  # nobody guided: only the labels can teach
+        ("a", "observation"): obs, ("a", "action"): target,
         ("next", "a", "observation"): obs, ("next", "a", "reward"): torch.zeros(n, 1),
         ("next", "done"): torch.zeros(n, 1, dtype=torch.bool), ("next", "terminated"): torch.zeros(n, 1, dtype=torch.bool),
     }, batch_size=[n])
+    for key, value in (extra or {}).items():
+        batch[key] = value(target)
 
     def error():
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-            return float((lr.actor(batch.select(("a", "observation")).clone())["a", "action"] - label).abs().mean())
+            return float((lr.actor(batch.select(("a", "observation")).clone())["a", "action"] - target).abs().mean())
 
+    return lr, batch, error
+
+
+def test_relabelled_cloning_term_pulls_every_transition_to_the_label():
+    lr, batch, error = _toy_cloning({
+        ("a", "expert"): lambda t: t,  # the label; the stored actions are noise
+        ("a", "action"): lambda t: torch.rand(t.shape) * 2 - 1,
+        ("a", "guided"): lambda t: torch.zeros(t.shape[0], 1, dtype=torch.bool),  # nobody guided: only labels teach
+    })
     before = error()
     for _ in range(300):
         lr.update(batch, bc_weight=10.0)
@@ -309,29 +307,7 @@ def test_train_option_errors_exit_2(tmp_path, extra, message):
 
 
 def test_behaviour_cloning_update_moves_the_actor_to_the_stored_actions():
-    from tensordict import TensorDict
-    from torchrl.data import Bounded
-    from torchrl.envs.utils import ExplorationType, set_exploration_type
-
-    from agents.sac import Learner
-
-    torch.manual_seed(0)
-    cfg = SACConfig(hidden=(32, 32))
-    spec = Bounded(-torch.ones(2), torch.ones(2), (2,), dtype=torch.float32)
-    lr = Learner.build("a", 3, -np.ones(2), np.ones(2), cfg, spec)
-    n = 64
-    obs = torch.randn(n, 3)
-    target = torch.stack([0.5 * torch.tanh(obs[:, 0]), -0.3 * torch.ones(n)], dim=1)
-    batch = TensorDict({
-        ("a", "observation"): obs, ("a", "action"): target,
-        ("next", "a", "observation"): obs, ("next", "a", "reward"): torch.zeros(n, 1),
-        ("next", "done"): torch.zeros(n, 1, dtype=torch.bool), ("next", "terminated"): torch.zeros(n, 1, dtype=torch.bool),
-    }, batch_size=[n])
-
-    def error():
-        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-            return float((lr.actor(batch.select(("a", "observation")).clone())["a", "action"] - target).abs().mean())
-
+    lr, batch, error = _toy_cloning()
     before = error()
     for _ in range(300):
         lr.update(batch, clone=True)
