@@ -150,6 +150,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--clone-only needs --guide ROLE=DRIVER and --bc (it extends the cloning phase to the whole run)")
     if args.relabel and not guide:
         raise ValueError("--relabel needs --guide ROLE=DRIVER (the driver whose actions label the states)")
+    if args.relabel and not (args.bc or args.bc_weight > 0):
+        raise ValueError("--relabel needs --bc or --bc-weight W > 0 (the labels only feed the cloning terms)")
     guide_noise = tuple(float(x) for x in args.guide_noise.split(","))
     if len(guide_noise) != 2:
         raise ValueError(f"--guide-noise {args.guide_noise!r}: expected two numbers SA,SS")

@@ -296,6 +296,7 @@ def test_relabelled_cloning_term_pulls_every_transition_to_the_label():
     (["--guide", "a=reckless"], "no driver 'reckless'"),
     (["--max-steer", "0.9"], "--max-steer must be in"),
     (["--relabel"], "--relabel needs --guide"),
+    (["--relabel", "--guide", "a=compliant"], "--relabel needs --bc or --bc-weight"),
     (["--clone-only"], "--clone-only needs"),
 ])
 def test_train_option_errors_exit_2(tmp_path, extra, message):
