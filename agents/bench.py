@@ -351,7 +351,8 @@ def run_episodes(
             on_records([done[k] for k in sorted(done)])
 
     if cfg.ray is not None:
-        return _run_ray(cfg, ks, finished)
+        _run_ray(cfg, ks, finished)
+        return [done[k] for k in ks]
     if cfg.workers > 1:
         import concurrent.futures as cf
         import multiprocessing as mp
@@ -372,7 +373,7 @@ def run_episodes(
     return [done[k] for k in ks]
 
 
-def _run_ray(cfg: BenchConfig, ks: list[int], finished: Callable[[Any], None]) -> list:
+def _run_ray(cfg: BenchConfig, ks: list[int], finished: Callable[[Any], None]) -> None:
     try:
         import ray
     except ImportError:
@@ -386,15 +387,12 @@ def _run_ray(cfg: BenchConfig, ks: list[int], finished: Callable[[Any], None]) -
         size = max(1, len(ks) // (4 * max(1, int(ray.available_resources().get("CPU", 1)))))
         chunks = [ks[i : i + size] for i in range(0, len(ks), size)]
         pending = {remote.remote(cfg, c): c for c in chunks}
-        records = {}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
                 for rec in ray.get(ref):
-                    records[rec.episode] = rec
                     finished(rec)
                 pending.pop(ref)
-        return [records[k] for k in ks]
     finally:
         if started:
             ray.shutdown()

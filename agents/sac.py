@@ -54,7 +54,7 @@ class SACConfig:
     tau: float = 0.005  #: soft target update rate
     alpha_init: float = 0.2
     bc_steps: int = 0  #: first simulation steps: the actor learns by behaviour cloning of the stored actions
-    bc_weight: float = 0.0  #: afterwards: weight of the cloning term on guided transitions in the actor loss
+    bc_weight: float = 0.0  #: afterwards: weight of the cloning term in the actor loss (guided or relabelled transitions)
     actor_lr: float | None = None  #: actor learning rate once the cloning phase is over (None: ``lr``)
     eval_every: int = 20_000  #: evaluate every this many simulation steps
     eval_episodes: int = 50  #: deterministic evaluation episodes on held-out seeds

@@ -4,7 +4,8 @@
 together (``config.trained_roles``) are evaluated together, each partner from its sibling folder;
 the other roles use the drivers of the final evaluation (``config.eval_drivers``, else
 ``config.drivers``). ``smoke_check`` runs the first ``episodes`` held-out test seeds and returns
-the success rate (the charts of ``config.success_charts``, else the scenario's rule charts), which the metadata stores and ``tests/test_checkpoints.py`` re-measures.
+the success rate (the charts of ``config.success_charts``, else the scenario's rule charts), which
+the metadata stores and ``tests/test_checkpoints.py`` re-measures.
 """
 
 from __future__ import annotations

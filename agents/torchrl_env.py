@@ -274,9 +274,9 @@ class CoreEnv(EnvBase):
         return out
 
     def _guide_action(self, r: str) -> np.ndarray:
-        """The guide's normalised action for role ``r`` in the current state of every world."""
-        return np.clip(from_vehicle_action(self.guide[r].act_batch(self.core, r), self.vehicle_low, self.vehicle_high),
-                       -1.0, 1.0)
+        """The guide's normalised action for role ``r`` in the current state of every world (in [-1, 1]:
+        :func:`from_vehicle_action` clips to the policies' bounds first)."""
+        return from_vehicle_action(self.guide[r].act_batch(self.core, r), self.vehicle_low, self.vehicle_high)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = None
@@ -304,10 +304,8 @@ class CoreEnv(EnvBase):
         if self.guide and self._guided.any():
             for k, r in enumerate(self.roles):
                 if r in self.guide:
-                    if self.relabel:  # computed with the observation of this very state
-                        g = self._expert[r]
-                    else:
-                        g = from_vehicle_action(self.guide[r].act_batch(self.core, r), self.vehicle_low, self.vehicle_high)
+                    # relabel: already computed with the observation of this very state
+                    g = self._expert[r] if self.relabel else self._guide_action(r)
                     g = np.clip(g + self._guide_rng.normal(size=g.shape) * self.guide_noise, -1.0, 1.0)
                     u[:, k] = np.where(self._guided[:, None], g, u[:, k])
                     # the replay buffer keeps the action that was applied (off-policy data)

@@ -1,7 +1,7 @@
 """Evaluate trained agents on held-out test seeds, judged by the monitors (the rows of docs/results.md).
 
     .venv/bin/python scripts/eval_agents.py overtaking_v0 --agents agents/checkpoints/overtaking_v0 --param other_speed=10
-    .venv/bin/python scripts/eval_agents.py zipper_v0 --agents runs/zac-f1 --driver b=late --success-chart zipper_script
+    .venv/bin/python scripts/eval_agents.py zipper_v0 --agents agents/checkpoints/zipper_v0 --driver b=late --success-chart zipper_script
 
 Every role with a checkpoint under ``--agents`` is driven by it (deterministic policy); the other
 roles by ``--driver ROLE=SPEC`` (default: their scripted compliant driver). Prints one JSON line

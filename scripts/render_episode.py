@@ -19,23 +19,19 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import scenarios  # noqa: E402
-from scenarios.drivers import DRIVERS  # noqa: E402
+from scenarios.controllers import CallableController, as_controller  # noqa: E402
+from scenarios.drivers import lookup  # noqa: E402
 from scenarios.render import record_episode  # noqa: E402
 
 
-class _PolicyController:
-    """A checkpoint as a per-episode controller (deterministic numpy forward pass)."""
-
-    def __init__(self, path: str) -> None:
+def _controller(spec: str):
+    """``checkpoint:PATH`` as a per-episode controller; a scripted driver name stays a name (driven
+    inside the core)."""
+    if spec.startswith("checkpoint:"):
         from agents.policy import NumpyPolicy
 
-        self.policy = NumpyPolicy.load(path)
-
-    def reset(self, info: dict) -> None:
-        return None
-
-    def act(self, observation, info: dict):
-        return self.policy.act(observation)
+        return CallableController(NumpyPolicy.load(spec[len("checkpoint:"):]).act, pass_info=False)
+    return spec
 
 
 def main() -> int:
@@ -54,12 +50,11 @@ def main() -> int:
         names.update({r: f"checkpoint:{Path(args.agents) / r}" for r in sc.roles
                       if (Path(args.agents) / r / "policy.pt").exists()})
     names.update(dict(item.split("=", 1) for item in args.driver))
-    drivers = {r: _PolicyController(n[len("checkpoint:"):]) if n.startswith("checkpoint:") else n
-               for r, n in names.items()}
+    drivers = {r: _controller(n) for r, n in names.items()}
     lead = sc.agent_roles[0]  # stays an agent (PettingZoo needs one), driven by its driver here
     env = scenarios.make(args.scenario, render_mode="rgb_array",
                          controllers={r: d for r, d in drivers.items() if r != lead})
-    ctrl = drivers[lead] if not isinstance(drivers[lead], str) else DRIVERS[args.scenario][lead][drivers[lead]].as_controller()
+    ctrl = as_controller(lookup(args.scenario, lead, drivers[lead]) if isinstance(drivers[lead], str) else drivers[lead])
     print("drivers:", names)
     record_episode(env, args.out, seed=args.seed, every=args.every, fps=args.fps,
                    actions=lambda agent, obs: ctrl.act(obs, env.controller_info(agent)))
