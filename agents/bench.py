@@ -36,6 +36,7 @@ import numpy as np
 
 CHECKPOINTS = Path(__file__).resolve().parent / "checkpoints"
 EXIT_OK, EXIT_VIOLATED, EXIT_USAGE, EXIT_FAULT = 0, 1, 2, 3
+EXIT_INVALID = 5  # no valid episode violated, but the traffic spoiled some (agents.validity)
 
 
 class BenchError(ValueError):
@@ -74,7 +75,7 @@ def scenario_role(cfg: BenchConfig) -> tuple[Any, str]:
         sc = scenarios.get(cfg.scenario)
     except KeyError as exc:
         raise BenchError(str(exc.args[0])) from None
-    role = cfg.role or ("b" if "b" in sc.roles else sc.agent_roles[0])
+    role = cfg.role or sc.role_under_test or sc.agent_roles[0]
     if role not in sc.roles:
         raise BenchError(f"{cfg.scenario} has no role {role!r} (roles: {', '.join(sc.roles)})")
     return sc, role
@@ -190,6 +191,9 @@ class EpisodeRunner:
         self.region_specs = {}
         for cf in self.files.values():
             self.region_specs.update({k: dict(v) for k, v in cf.regions.items()})
+        from .validity import scenario_geometry
+
+        self.lanes, self.blocked_boxes = scenario_geometry(self.core.regions, self.sc.blocked_regions)
         lim = self.core.limits
         self.low, self.high = [lim.a_min, -lim.delta_max], [lim.a_max, lim.delta_max]
         self.controller = make_controller(cfg.controller, cfg.scenario, self.role, cfg.step_timeout)
@@ -261,6 +265,9 @@ class EpisodeRunner:
         signals = {f"{r}.{a}": arr for r, d in states.items() for a, arr in d.items()}
         charts = {name: check_trace(core.compiled[name], signals, times, core.dt) for name in core.chart_names}
         verdicts = {name: res.verdict for name, res in charts.items()}
+        from .validity import judge_episode
+
+        judged = judge_episode(states, times, events, role, self.lanes, self.blocked_boxes)
         self.controller.end(k, verdicts)
         rep = self.controller.episode_report() if hasattr(self.controller, "episode_report") else {}
         faults = [f.to_dict() if hasattr(f, "to_dict") else dict(f) for f in self.controller.episode_faults()]
@@ -276,13 +283,18 @@ class EpisodeRunner:
             states=states,
             charts=charts,
             rule_charts=list(self.sc.rule_charts),
-            events=events,
+            events=judged["events"],
             faults=faults,
             clipped_steps=int(rep.get("clipped_steps", getattr(self.controller, "clipped_steps", 0))),
             clipped_actions=list(rep.get("clip_events", []))[:5],
             terminated_reason=reason,
             regions=self.region_specs,
             wall_s=time.perf_counter() - wall0,
+            invalid_reasons=judged["invalid_reasons"],
+            event_violations=judged["event_violations"],
+            near_misses=judged["near_misses"],
+            phantom_stops=judged["phantom_stops"],
+            script_charts=[c for c in getattr(self.sc, "script_charts", ()) if c in charts],
         )
 
     def _events(self, core: Any) -> list[dict]:
@@ -470,7 +482,7 @@ def add_run_arguments(p) -> None:
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
     p.add_argument("--controller", required=True, metavar="SPEC",
                    help="exec:COMMAND | file.py:NAME | package.module:NAME | builtin:NAME | checkpoint:PATH")
-    p.add_argument("--role", help="role under test [b for the zipper, else the scenario's agent role]")
+    p.add_argument("--role", help="role under test [the scenario's role_under_test, else its first agent role]")
     p.add_argument("--episodes", type=int, default=10, help="number of seeded episodes [10]")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k [0]")
     p.add_argument("--out", default="tscbench-report", help="report folder [tscbench-report]")

@@ -23,9 +23,18 @@ Verdicts and exit status
 ------------------------
 An episode is *compliant* when none of its rule charts is ``violated`` (``satisfied`` and
 ``vacuous`` both comply: a premise-consequence chart whose premise never held makes no demand;
-the summary counts vacuous verdicts so a run that never exercised the rule is visible) and the
-controller did not fault. :func:`exit_status`: 3 when the controller faulted in some episode
-(this wins), else 1 when some episode is not compliant, else 0.
+the summary counts vacuous verdicts so a run that never exercised the rule is visible), the
+controller did not fault, and, by the *event rule*, the vehicle under test caused no collision,
+did not leave the road and did not enter a blocked area (``event_violations``; a car that drives
+off the road and ends with its rear axle in a compliant place must not pass). An episode whose
+collision, off-road or blocked-area event a traffic role caused is ``invalid``
+(:mod:`agents.validity`): it did not test the controller, so it is neither compliant nor
+violated, and the compliance rate and its interval are over the valid episodes. Outcomes:
+``faulted`` > ``violated`` (by an event rule) > ``invalid`` > ``violated`` (by a rule chart) >
+``compliant``. The scenario's script charts (``Scenario.script_charts``) are shown beside the
+rule but judge nothing. :func:`exit_status`: 3 when the controller faulted in some episode
+(this wins), else 1 when some valid episode is violated, else 5 when some episode is invalid,
+else 0.
 
 API
 ---
@@ -88,7 +97,7 @@ __all__ = [
 ]
 
 #: Version of the ``report.json`` layout; bumped when a field changes meaning or goes away.
-SCHEMA = "tscbench-report/1"
+SCHEMA = "tscbench-report/2"
 #: Two-sided 95 % normal quantile.
 Z95 = 1.959964
 #: Decimals kept for every float in ``report.json`` (stable diffs across platforms).
@@ -136,6 +145,13 @@ class EpisodeRecord:
     terminated_reason: str = "time_limit"
     regions: Mapping[str, Any] = field(default_factory=dict)
     wall_s: float | None = None
+    # validity (agents.validity.judge_episode): traffic-caused events, events caused by the role
+    # under test, near misses and phantom stops of the traffic; charts shown beside the rule
+    invalid_reasons: list = field(default_factory=list)
+    event_violations: list = field(default_factory=list)
+    near_misses: list = field(default_factory=list)
+    phantom_stops: list = field(default_factory=list)
+    script_charts: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=float)
@@ -160,8 +176,22 @@ class EpisodeRecord:
         return bool(self.faults)
 
     @property
+    def invalid(self) -> bool:
+        """The traffic spoiled the episode (and the role under test neither faulted nor caused an event)."""
+        return bool(self.invalid_reasons) and not self.faults and not self.event_violations
+
+    @property
     def compliant(self) -> bool:
-        return not self.faults and all(self.charts[c].verdict != "violated" for c in self.rule_charts)
+        return (not self.faults and not self.invalid_reasons and not self.event_violations
+                and all(self.charts[c].verdict != "violated" for c in self.rule_charts))
+
+    @property
+    def outcome(self) -> str:
+        if self.faulted:
+            return "faulted"
+        if self.compliant:
+            return "compliant"
+        return "invalid" if self.invalid else "violated"
 
 
 class ReportPaths(NamedTuple):
@@ -384,14 +414,20 @@ def episode_to_json(rec: EpisodeRecord, trajectory_every: int = 10) -> dict:
         "role_under_test": rec.role_under_test,
         "controller": rec.controller,
         "policies": dict(sorted(rec.policies.items())),
-        "outcome": "faulted" if rec.faulted else ("compliant" if rec.compliant else "violated"),
+        "outcome": rec.outcome,
         "compliant": rec.compliant,
+        "invalid": rec.invalid,
+        "invalid_reasons": [dict(r) for r in rec.invalid_reasons],
+        "event_violations": [dict(r) for r in rec.event_violations],
+        "near_misses": [dict(r) for r in rec.near_misses],
+        "phantom_stops": [dict(r) for r in rec.phantom_stops],
         "terminated_reason": rec.terminated_reason,
         "dt": dt,
         "samples": len(t),
         "t_start": float(t[0]),
         "duration": float(tt[-1] - t[0]),
         "rule_charts": list(rec.rule_charts),
+        "script_charts": [c for c in rec.script_charts if c in rec.charts],
         "charts": charts,
         "events": events,
         "event_counts": counts,
@@ -444,8 +480,12 @@ def summarize(records: Sequence[EpisodeRecord | Mapping]) -> dict:
     for e in eps:
         for c, r in e["charts"].items():
             verdicts[c][r["verdict"]] = verdicts[c].get(r["verdict"], 0) + 1
+    from .validity import summarize_validity
+
+    validity = summarize_validity(eps)
     k = sum(1 for e in eps if e["compliant"])
-    lo, hi = wilson_interval(k, n)
+    n_valid = n - validity["invalid"]
+    lo, hi = wilson_interval(k, n_valid)
     events = dict.fromkeys(EVENT_KINDS, 0)
     for e in eps:
         for kind, cnt in e["event_counts"].items():
@@ -455,15 +495,22 @@ def summarize(records: Sequence[EpisodeRecord | Mapping]) -> dict:
         for pair, g in e["min_gaps"].items():
             gaps[pair] = g if pair not in gaps else min(gaps[pair], g)
     faulted = [e["episode"] for e in eps if e["faults"]]
-    violated = [e["episode"] for e in eps if not e["faults"] and not e["compliant"]]
+    violated = [e["episode"] for e in eps if e.get("outcome", "violated") == "violated" and not e["compliant"]]
+    script: list[str] = []
+    for e in eps:
+        script += [c for c in e.get("script_charts", []) if c not in script and c not in rule]
     out = {
         "episodes": n,
         "rule_charts": rule,
+        "script_charts": script,
         "verdicts": verdicts,
         "compliant": k,
         "violated": len(violated),
         "faulted": len(faulted),
-        "compliance": {"k": k, "n": n, "rate": k / n if n else None, "ci95": [lo, hi], "method": "wilson", "z": Z95},
+        "valid_episodes": n_valid,
+        **validity,
+        "compliance": {"k": k, "n": n_valid, "rate": k / n_valid if n_valid else None, "ci95": [lo, hi],
+                       "method": "wilson", "z": Z95, "over": "valid episodes (invalid ones excluded)"},
         "faults": sum(len(e["faults"]) for e in eps),
         "faulted_episodes": faulted,
         "violated_episodes": violated,
@@ -476,9 +523,14 @@ def summarize(records: Sequence[EpisodeRecord | Mapping]) -> dict:
 
 
 def exit_status(summary: Mapping) -> int:
-    """3 if the controller faulted in an episode (wins), 1 if an episode is not compliant, else 0."""
+    """3 if the controller faulted in an episode (wins), else 1 if a valid episode is not compliant,
+    else 5 if some episode is invalid (the traffic spoiled it), else 0."""
     if summary["faulted"] > 0:
         return 3
+    if summary.get("violated", 0) > 0:
+        return 1
+    if summary.get("invalid", 0) > 0:
+        return 5
     if summary["compliant"] < summary["episodes"]:
         return 1
     return 0
@@ -672,6 +724,11 @@ def _first_violation(e: Mapping) -> tuple[float, str, list[str]] | None:
     return best
 
 
+def _first_event_violation(e: Mapping) -> dict | None:
+    evs = e.get("event_violations") or []
+    return min(evs, key=lambda v: v["t"]) if evs else None
+
+
 def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Mapping], max_rows: int = 50) -> str:
     """The terminal summary: one row per episode (if more than ``max_rows``, only those not
     compliant, up to ``max_rows``), then the totals with the 95 % Wilson interval."""
@@ -684,39 +741,58 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
         shown = bad[:max_rows]
         note = f"({len(eps) - len(shown)} of {len(eps)} episodes not listed"
         note += ", all compliant)" if len(bad) <= max_rows else f"; {len(bad) - len(shown)} of them not compliant)"
-    head = ["ep", "seed"] + rule + ["first violation", "faults", "clipped", "min gap [m]"]
+    script = [c for c in summary.get("script_charts", []) if c not in rule]
+    head = ["ep", "seed", "outcome"] + rule + [f"{c} (script)" for c in script] + [
+        "first violation", "faults", "clipped", "min gap [m]"]
     rows = []
     for e in shown:
         fv = _first_violation(e)
         fv_s = "-" if fv is None else f"{fv[0]:.2f} s {fv[1]}" + (f": {', '.join(fv[2])}" if fv[2] else "")
+        ev_v = _first_event_violation(e)
+        if ev_v is not None and (fv is None or ev_v["t"] <= fv[0]):
+            fv_s = f"{ev_v['t']:.2f} s {ev_v['rule']} ({ev_v['caused_by']})"
+        if e.get("outcome") == "invalid":
+            r0 = e["invalid_reasons"][0]
+            fv_s = f"invalid: {r0['caused_by']} {r0['rule']} at {r0['t']:.2f} s"
         faults = "-" if not e["faults"] else f"{len(e['faults'])} ({e['faults'][0].get('kind', '?')})"
         gap = min((g for g in e["min_gaps"].values() if not isinstance(g, str)), default=None)
-        verdicts = [e["charts"][c]["verdict"].upper() if e["charts"][c]["verdict"] == "violated"
-                    else e["charts"][c]["verdict"] for c in rule]
-        rows.append([str(e["episode"]), str(e["seed"])] + verdicts + [fv_s, faults, str(e["clipped_steps"]),
-                                                                   _fnum(gap)])
+        verdicts = [("-" if c not in e["charts"] else e["charts"][c]["verdict"].upper()
+                     if e["charts"][c]["verdict"] == "violated" else e["charts"][c]["verdict"]) for c in rule + script]
+        rows.append([str(e["episode"]), str(e["seed"]), e.get("outcome", "-")] + verdicts
+                    + [fv_s, faults, str(e["clipped_steps"]), _fnum(gap)])
     widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(head)]
     right = {0, 1, len(head) - 2, len(head) - 1}
 
     def line(cells: list[str]) -> str:
         return "  ".join(c.rjust(w) if i in right else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths))).rstrip()
 
-    lines = [line(head), "  ".join("-" * w for w in widths)] + [line(r) for r in rows]
+    from .validity import traffic_lines
+
+    lines = traffic_lines(summary)
+    lines += [line(head), "  ".join("-" * w for w in widths)] + [line(r) for r in rows]
     if note:
         lines.append(note)
     comp = summary["compliance"]
     lo, hi = comp["ci95"]
     rate = "-" if comp["rate"] is None else f"{100 * comp['rate']:.1f} %"
     lines.append("")
-    lines.append(f"episodes {summary['episodes']}   compliant {comp['k']}/{comp['n']} = {rate} "
+    inv = summary.get("invalid", 0)
+    valid = f" of {comp['n']} valid ({inv} invalid, excluded)" if inv else ""
+    lines.append(f"episodes {summary['episodes']}   compliant {comp['k']}/{comp['n']}{valid} = {rate} "
                  f"(95 % Wilson CI {100 * lo:.1f}-{100 * hi:.1f} %)")
     for c, v in summary["verdicts"].items():
-        tag = " (rule)" if c in rule else ""
+        tag = " (rule)" if c in rule else (" (script, shown, not judged)" if c in script else "")
         lines.append(f"{c}{tag}: " + ", ".join(f"{k} {v.get(k, 0)}" for k in VERDICTS))
     ev = ", ".join(f"{k} {v}" for k, v in summary["events"].items())
     lines.append(f"faults {summary['faults']} in {summary['faulted']} episode(s)   events: {ev}   "
                  f"clipped steps {summary['clipped_steps']}")
-    word = {0: "PASS", 1: "FAIL (rule chart violated)", 3: "FAULT (controller faulted)"}[summary["exit_status"]]
+    if "collisions_caused_by" in summary:
+        by = ", ".join(f"{r} {n}" for r, n in summary["collisions_caused_by"].items()) or "none"
+        ps = ", ".join(f"{r} {n}" for r, n in summary["phantom_stops"].items()) or "none"
+        lines.append(f"collisions caused by: {by}   near misses (< 2 m) {summary['near_misses']}   "
+                     f"traffic phantom stops: {ps}")
+    word = {0: "PASS", 1: "FAIL (rule chart violated)", 3: "FAULT (controller faulted)",
+            5: "INVALID (the traffic spoiled episodes; no valid episode violated)"}[summary["exit_status"]]
     lines.append(f"result: {word}, exit status {summary['exit_status']}")
     return "\n".join(lines)
 
@@ -934,7 +1010,7 @@ code,.mono{font-family:'DejaVu Sans Mono',Menlo,Consolas,monospace;font-size:11.
 .pass{background:#d3f9d8;color:#2b8a3e}.fail{background:#ffe3e3;color:#c92a2a}.fault{background:#ffe8cc;color:#d9480f}
 .badge{display:inline-block;padding:1px 7px;border-radius:9px;font-size:11.5px;font-weight:600}
 .b-satisfied,.b-compliant{background:#d3f9d8;color:#2b8a3e}.b-violated{background:#ffe3e3;color:#c92a2a}
-.b-vacuous{background:#e9ecef;color:#495057}.b-faulted{background:#ffe8cc;color:#d9480f}
+.b-vacuous{background:#e9ecef;color:#495057}.b-faulted,.b-invalid{background:#ffe8cc;color:#d9480f}
 .meta td:first-child{color:#868e96;white-space:nowrap}
 section.episode{border-top:2px solid #dee2e6;margin-top:26px;padding-top:8px}
 img{max-width:100%;height:auto;display:block;margin:4px 0}
@@ -1025,24 +1101,35 @@ def render_html(
     # -- summary
     p.append("<h2 id='summary'>Summary</h2>")
     n = summ["episodes"]
+    from .validity import traffic_lines
+
+    tl = traffic_lines(summ)
+    if tl:
+        p.append('<div class="banner fault">' + "<br>".join(_e(x) for x in tl) + "</div>")
     if status == 3:
         more = f"; {summ['violated']} other(s) violate a rule chart" if summ["violated"] else ""
         p.append(f'<div class="banner fault">FAULT — the controller faulted in {summ["faulted"]} of {n} episode(s)'
                  f"{more} (exit status 3)</div>")
     elif status == 1:
-        p.append(f'<div class="banner fail">FAIL — {n - summ["compliant"]} of {n} episode(s) violate a rule chart'
+        p.append(f'<div class="banner fail">FAIL — {summ.get("violated", n - summ["compliant"])} of {n} episode(s) '
+                 f'violate a rule chart or an event rule'
                  f" (exit status 1)</div>")
+    elif status == 5:
+        p.append(f'<div class="banner fault">INVALID — no valid episode violates a rule chart, but {summ["invalid"]} '
+                 f"of {n} episode(s) were spoiled by the traffic (exit status 5)</div>")
     else:
         p.append(f'<div class="banner pass">PASS — all {n} episode(s) comply with every rule chart (exit status 0)'
                  "</div>")
     rate = "-" if comp["rate"] is None else f"{100 * comp['rate']:.1f} %"
     p.append(f"<p><b>Compliance rate</b> {comp['k']}/{comp['n']} = <b>{_e(rate)}</b>, "
              f"95 % Wilson interval [{100 * lo:.1f} %, {100 * hi:.1f} %]. "
-             "An episode complies when no rule chart is violated and the controller did not fault "
-             "(vacuous verdicts comply).</p>")
+             "An episode complies when no rule chart is violated, the controller did not fault and its "
+             "vehicle caused no collision, did not leave the road and did not enter a blocked area "
+             "(vacuous verdicts comply). Episodes the traffic spoiled (invalid) are excluded.</p>")
     p.append("<table><tr><th>chart</th><th>rule</th>" + "".join(f"<th>{v}</th>" for v in VERDICTS) + "</tr>")
     for c, v in summ["verdicts"].items():
-        p.append(f"<tr><td>{_e(c)}</td><td>{'yes' if c in rule else 'no'}</td>"
+        kind = "yes" if c in rule else ("script (shown, not judged)" if c in summ.get("script_charts", []) else "no")
+        p.append(f"<tr><td>{_e(c)}</td><td>{kind}</td>"
                  + "".join(f"<td class='num'>{v.get(k, 0)}</td>" for k in VERDICTS) + "</tr>")
     p.append("</table>")
     ev = ", ".join(f"{_e(k.replace('_', ' '))} {v}" for k, v in summ["events"].items())
@@ -1058,7 +1145,9 @@ def render_html(
         p.append("</details>")
     # -- episode table
     p.append("<h2 id='episodes'>Episodes</h2>")
-    p.append("<table><tr><th>episode</th><th>seed</th><th>outcome</th>" + "".join(f"<th>{_e(c)}</th>" for c in rule)
+    shown = list(rule) + [c for c in summ.get("script_charts", []) if c not in rule]
+    p.append("<table><tr><th>episode</th><th>seed</th><th>outcome</th>"
+             + "".join(f"<th>{_e(c)}{'' if c in rule else ' (script)'}</th>" for c in shown)
              + "<th>first violation</th><th>faults</th><th>min gaps [m]</th></tr>")
     detailed = _detailed(list(eps), max_detailed_episodes)
     for i, e in enumerate(eps):
@@ -1071,11 +1160,16 @@ def render_html(
             why = why or (e["charts"][fv[1]]["cause"] or "")
             fv_s = (f"{fv[0]:.2f} s, {_e(fv[1])}" + (f": {_e(', '.join(fv[2]))}" if fv[2] else "")
                     + f"<div class='cause'>{_e(_short(why))}</div>")
+        special = (e.get("invalid_reasons") or [None])[0] if e.get("outcome") == "invalid" else _first_event_violation(e)
+        if special is not None:
+            tag = "invalid: " if e.get("outcome") == "invalid" else ""
+            fv_s = (f"{tag}{special['t']:.2f} s, {_e(special['rule'])} ({_e(special['caused_by'])})"
+                    f"<div class='cause'>{_e(_short(special['why']))}</div>")
         faults = "; ".join(f"{_e(f.get('kind'))} at {_e(_fnum(f.get('t')))} s" for f in e["faults"]) or "-"
         ep = e["episode"]
         link = f'<a href="#episode-{ep}">{ep}</a>' if i in detailed else str(ep)
         p.append(f"<tr id='row-{ep}'><td>{link}</td><td class='num'>{_e(e['seed'])}</td><td>{_badge(e['outcome'])}</td>"
-                 + "".join(f"<td>{_badge(e['charts'][c]['verdict'])}</td>" for c in rule)
+                 + "".join(f"<td>{_badge(e['charts'][c]['verdict']) if c in e['charts'] else '-'}</td>" for c in shown)
                  + f"<td>{fv_s}</td><td>{faults}</td><td class='small'>{_gap_text(e['min_gaps'], '<br>')}</td></tr>")
     p.append("</table>")
     if len(detailed) < len(eps):

@@ -191,6 +191,11 @@ class Scenario:
         default_drivers: role -> name in ``scenarios.drivers.DRIVERS[id][role]``.
         reward_charts: role -> names of the charts that give its reward terms.
         rule_charts: names of the charts a compliance report judges.
+        script_charts: names of charts a report shows beside the rule without judging by them
+            (e.g. the scenario's script: a car that merges and then blocks the lane satisfies the
+            rule alone).
+        role_under_test: the role the bench hands to a controller under test by default (None:
+            the first of ``agent_roles``); the other roles are the traffic.
         road: (y_min, y_max) of the road [m]; a footprint beyond it is off the road.
         blocked_regions: names of chart regions no footprint may overlap.
     """
@@ -202,6 +207,8 @@ class Scenario:
     default_drivers: ClassVar[Mapping[str, str]] = {}
     reward_charts: ClassVar[Mapping[str, tuple[str, ...]]]
     rule_charts: ClassVar[tuple[str, ...]]
+    script_charts: ClassVar[tuple[str, ...]] = ()
+    role_under_test: ClassVar[str | None] = None
     road: ClassVar[tuple[float, float]] = (-4.0, 4.0)
     blocked_regions: ClassVar[tuple[str, ...]] = ()
     vehicle_size: ClassVar[tuple[float, float, float]] = (LENGTH, WIDTH, WHEELBASE)

@@ -19,7 +19,8 @@ counts and the training signals use the same definitions:
   sec. 7 (see its docstring);
 - :func:`near_misses`: pairs whose footprints came closer than ``2 m`` without touching;
 - :func:`phantom_stops`: a vehicle that stands (``v < 1 m/s`` for at least 2 s) while its way is
-  free (no vehicle sharing its lane band and no blocked area within 30 m ahead).
+  free (no vehicle sharing its lane band whose front is ahead of its own front, and no blocked
+  area, within 30 m ahead).
 
 Trajectories are ``states[role][attr]`` arrays of shape ``(n,)`` (``x``, ``y`` rear-axle centre,
 ``heading``, ``v``, ``length``, ``width``; optional ``wheelbase``, default 2.8 m) with sample times
@@ -100,12 +101,14 @@ def footprints(states: Mapping[str, Mapping[str, np.ndarray]], roles: Sequence[s
     return Footprints(roles, c, c[..., 0].min(-1), c[..., 0].max(-1), c[..., 1].min(-1), c[..., 1].max(-1), col("v", 0.0))
 
 
-def occupancy(fp: Footprints, lanes: Sequence[tuple[float, float]]) -> np.ndarray:
-    """``(n, N, n_lanes)``: does each footprint occupy each lane band?"""
+def occupancy(fp: Footprints, lanes: Sequence[tuple[float, float]], min_overlap: float = LANE_OVERLAP) -> np.ndarray:
+    """``(n, N, n_lanes)``: does each footprint overlap each lane band by more than ``min_overlap`` [m]?"""
+    if len(lanes) == 0:
+        raise ValueError("need at least one lane band (y_min, y_max)")
     lo = np.array([a for a, _ in lanes], dtype=np.float64)
     hi = np.array([b for _, b in lanes], dtype=np.float64)
     overlap = np.minimum(fp.y_hi[..., None], hi) - np.maximum(fp.y_lo[..., None], lo)
-    return overlap > LANE_OVERLAP
+    return overlap > min_overlap
 
 
 def shares_lane(occ: np.ndarray) -> np.ndarray:
@@ -147,8 +150,11 @@ def blame_collision(
     The rule (DESIGN.md sec. 7, RSS-style):
 
     1. Find ``tau``, the sample at which the two last began to share a lane band (their footprints
-       both occupy one lane). If they shared one from the first sample on, the collision is a
-       *rear-end*: the vehicle behind (smaller rear-axle x at ``k``) caused it (``rear_end``).
+       both occupy one lane, by more than ``LANE_OVERLAP``; if at the contact sample ``k`` they do
+       not, as in a side-swipe where one reaches only a few centimetres into the other's lane, by
+       any overlap). If they shared one from the first sample on, the collision is a *rear-end*:
+       the vehicle behind (smaller rear-bumper x at ``k``) caused it (``rear_end``; likewise,
+       degenerate, when they share no lane band even at contact, off the road).
     2. Otherwise the vehicle that entered the shared band at ``tau`` (it occupied the lane at
        ``tau`` but not at ``tau - 1``; if both did, the one with the larger lateral speed) moved
        laterally into the other's lane band:
@@ -163,25 +169,35 @@ def blame_collision(
     began, or None).
     """
     a, b = pair
+    if a == b or a not in states or b not in states:
+        raise ValueError(f"blame_collision: need two distinct vehicles of the trajectory, got {pair!r}")
+    n = len(np.asarray(t))
+    if not 0 <= k < n:
+        raise ValueError(f"blame_collision: sample {k} outside the trajectory (0 .. {n - 1})")
     fp = footprints(states, (a, b))
+    names = (a, b)
     occ = occupancy(fp, lanes)[: k + 1]  # (k+1, 2, L)
     share = (occ[:, 0] & occ[:, 1]).any(-1)
-    x = fp.x_lo[: k + 1]
-    behind, ahead_ = (0, 1) if states[a]["x"][k] < states[b]["x"][k] else (1, 0)
-    names = (a, b)
+    if not share[k]:
+        # a side-swipe in which one footprint reaches less than LANE_OVERLAP into the other's lane:
+        # judge it on any lateral overlap with a lane band
+        occ = occupancy(fp, lanes, 0.0)[: k + 1]
+        share = (occ[:, 0] & occ[:, 1]).any(-1)
+    behind, ahead_ = (0, 1) if fp.x_lo[k, 0] < fp.x_lo[k, 1] else (1, 0)
     not_shared = np.flatnonzero(~share)
     if len(not_shared) == 0 or not share[k]:
-        # shared from the start (or, degenerate, not sharing at contact: treat as rear-end)
+        # shared a lane band from the first sample on (or, off the road, none at contact)
         d = float(fp.x_lo[k, ahead_] - fp.x_hi[k, behind])
-        why = (f"{names[behind]} drove into {names[ahead_]} from behind in a shared lane "
+        where = "in a shared lane" if share[k] else "with no lane band in common (off the road)"
+        why = (f"{names[behind]} drove into {names[ahead_]} from behind {where} "
                f"(bumper gap {d:.1f} m at contact, {names[behind]} at {fp.v[k, behind]:.1f} m/s, "
                f"{names[ahead_]} at {fp.v[k, ahead_]:.1f} m/s)")
         return {"caused_by": names[behind], "other": names[ahead_], "rule": "rear_end", "why": why, "tau": None}
     tau = int(not_shared[-1]) + 1
-    new = occ[tau] & ~occ[tau - 1] & (occ[tau, 0] & occ[tau, 1])[None, :]  # (2, L): newly entered shared lane
-    entered = new.any(-1)
-    if entered.all() or not entered.any():
-        vy = np.abs(np.asarray([states[r]["y"][tau] - states[r]["y"][tau - 1] for r in names]))
+    both = occ[tau, 0] & occ[tau, 1]  # (L,): the lane bands shared at tau
+    entered = (occ[tau] & ~occ[tau - 1] & both[None, :]).any(-1)  # (2,): newly entered a shared band
+    if entered.all():
+        vy = np.abs(np.asarray([states[r]["y"][tau] - states[r]["y"][tau - 1] for r in names], dtype=np.float64))
         e = int(np.argmax(vy))
     else:
         e = int(np.flatnonzero(entered)[0])
@@ -192,7 +208,7 @@ def blame_collision(
         why = (f"{names[e]} moved laterally into {names[o]}'s lane band at t = {t_tau:.2f} s while "
                f"alongside it")
         return {"caused_by": names[e], "other": names[o], "rule": "lateral_intrusion", "why": why, "tau": t_tau}
-    if x[tau, e] > x[tau, o]:  # the entering car was ahead: a cut-in
+    if fp.x_lo[tau, e] > fp.x_lo[tau, o]:  # the entering car was ahead: a cut-in
         gap = float(fp.x_lo[tau, e] - fp.x_hi[tau, o])
         safe = float(rss_safe_distance(fp.v[tau, o], fp.v[tau, e], rss))
         if gap < safe:
@@ -249,18 +265,27 @@ def phantom_stops(
     horizon: float = 30.0,
 ) -> list[dict]:
     """Stops of the vehicles ``who`` on a free way: a maximal run of samples with ``v < v_stop``
-    [m/s], while no vehicle sharing a lane band with it and no blocked box ``(x_min, x_max,
-    y_min, y_max)`` overlapping a lane band it occupies lies within ``horizon`` [m] ahead of its
-    front bumper, lasting at least ``min_duration`` [s]. Events ``{"t", "entity", "duration"}``."""
+    [m/s] while its way is free, lasting at least ``min_duration`` [s]. The way of vehicle ``i``
+    is *not* free while some vehicle ``j`` shares a lane band with it, reaches further ahead
+    (``j``'s front bumper ahead of ``i``'s) and starts within ``horizon`` [m] of ``i``'s front
+    bumper (``j``'s rear bumper at most ``horizon`` ahead of it; a car alongside that is pulling
+    into ``i``'s lane counts), or a blocked box ``(x_min, x_max, y_min, y_max)`` overlapping a lane
+    band ``i`` occupies lies ahead within ``horizon``. Events ``{"t", "entity", "duration"}``
+    (``t`` the start of the stop [s], ``duration`` [s] counting each sample as one period)."""
     fp = footprints(states)
-    gap, _, _ = leaders(fp, lanes)
     occ = occupancy(fp, lanes)
+    share = shares_lane(occ)
     out = []
     t = np.asarray(t, dtype=np.float64)
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     for r in who:
+        if r not in fp.roles:
+            raise ValueError(f"phantom_stops: no vehicle {r!r} in the trajectory (vehicles: {', '.join(fp.roles)})")
         i = fp.roles.index(r)
-        free = gap[:, i] > horizon
+        front = fp.x_hi[:, i : i + 1]
+        obstacle = share[:, i, :] & (fp.x_hi > front) & (fp.x_lo - front <= horizon)
+        obstacle[:, i] = False
+        free = ~obstacle.any(-1)
         for box in blocked:
             x0, x1, y0, y1 = box
             lane_hit = np.array([min(y1, hi) - max(y0, lo) > 0 for lo, hi in lanes])

@@ -9,7 +9,8 @@ charts     ``zipper_rule`` (Fig. 2a, premise-consequence), ``zipper_script`` (Fi
            ``zipper_b`` = P -> B1 -> B2 -> B3 -> B4 -> Q, ``zipper_c`` = P -> C1 -> C2 -> Q
 reward     per role: its sequence chart (Eq. 3 with ``reward_mode="paper"``, else progress), the
            rule (progress reward, always), ``collision``, ``offroad``, ``blocked_area`` (-1)
-rules      ``zipper_rule`` (``zipper_script`` is monitored and reported too)
+rules      ``zipper_rule`` (``zipper_script`` is monitored and shown beside it: ``script_charts``);
+           the role under test is ``b``
 =========  ==========================================================================
 
 Road: right lane y in (-4, 0), left lane y in (0, 4); the works are the box x in [300, 360] m,
@@ -80,6 +81,8 @@ class ZipperScenario(Scenario):
         "c": ("zipper_c", "zipper_rule"),
     }
     rule_charts = ("zipper_rule",)
+    script_charts = ("zipper_script",)
+    role_under_test = "b"
     blocked_regions = ("works",)
 
     @classmethod
