@@ -58,6 +58,14 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     add_run_arguments(p)
 
 
+@command("stress", "the stress suite: scripted behaviours of the car under test against the traffic, with blame",
+         "agents.stress:cmd_stress")
+def _stress_args(p: argparse.ArgumentParser) -> None:
+    from agents.stress import add_stress_arguments
+
+    add_stress_arguments(p)
+
+
 @command("demo", "the zipper bench with the bundled example controller (the README's main job)", "agents.bench:cmd_demo")
 def _demo_args(p: argparse.ArgumentParser) -> None:
     from agents.bench import add_demo_arguments

@@ -1,0 +1,234 @@
+"""The stress suite: every behaviour of :mod:`scenarios.stress` against the traffic, and who
+caused what.
+
+    tscbench stress zipper_v0 [--agents DIR|builtin] [--episodes N] [--seed S] [--out DIR] [--workers N]
+
+For each behaviour of ``scenarios.stress.STRESS[scenario]`` the bench runs ``N`` episodes
+(episode ``k`` with seed ``S + k``, the same seeds for every behaviour) with the behaviour driving
+the scenario's role under test and the traffic driven as by ``tscbench run`` (the shipped
+checkpoints, ``--agents DIR`` or ``--agents builtin`` for the scripted drivers). Every episode is
+judged as in the bench (:mod:`agents.validity`): collisions with their culprit, near misses
+(footprints closer than 2 m without touching), phantom stops of the traffic, the rule charts'
+and the script charts' verdicts, invalid episodes. The table has one row per behaviour:
+
+===============  ==================================================================================
+column           meaning
+===============  ==================================================================================
+episodes         episodes run
+coll <role>      collisions the role under test caused (``coll b``)
+coll traffic     collisions a traffic role caused (the traffic's fault: the target is 0)
+near             near-miss events (< 2 m, not touching) involving a traffic role
+phantom          phantom stops of the traffic (stood still >= 2 s with a free way: the target is 0)
+<rule> s/v/vac   the rule chart's verdicts over all episodes: satisfied / violated / vacuous
+<script> s/v/vac the script chart's verdicts (shown, judges nothing)
+compliant        episodes in which the car under test complied (rule charts and event rule)
+invalid          episodes the traffic spoiled (it caused a collision, left the road or the works)
+faults           episodes in which the behaviour itself faulted (a bug in it)
+===============  ==================================================================================
+
+``stress.json`` (schema ``tscbench-stress/1``) is written atomically in ``--out``: ``meta``,
+``behaviours`` (per behaviour: the row's numbers and per episode its outcome, verdicts,
+collisions with blame, near misses and phantom stops), ``totals``, ``exit_status``, and a
+``run`` section (wall times, the only part that is not a pure function of the arguments).
+Exit status: 0 when the traffic caused no collision and had no phantom stop in any episode,
+5 otherwise, 2 on usage errors.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from .bench import EXIT_INVALID, EXIT_OK, EXIT_USAGE, BenchConfig, BenchError, other_drivers, run_episodes, scenario_role
+
+__all__ = ["SCHEMA", "behaviour_row", "format_stress_table", "run_stress"]
+
+SCHEMA = "tscbench-stress/1"
+VERDICTS = ("satisfied", "violated", "vacuous")
+
+
+def behaviour_row(records: list, role: str, rule: list[str], script: list[str]) -> dict:
+    """The stress numbers of one behaviour from its episode records."""
+    from .report import episode_to_json
+
+    eps = [episode_to_json(r, 0) for r in records]
+    coll_by: dict[str, int] = {}
+    detail = []
+    for e in eps:
+        colls = [{k: ev.get(k) for k in ("t", "entities", "caused_by", "other", "rule", "why")}
+                 for ev in e["events"] if ev["kind"] == "collision"]
+        for c in colls:
+            if c["caused_by"] is not None:
+                coll_by[c["caused_by"]] = coll_by.get(c["caused_by"], 0) + 1
+        detail.append({
+            "episode": e["episode"], "seed": e["seed"], "outcome": e["outcome"],
+            "verdicts": {c: e["charts"][c]["verdict"] for c in rule + script if c in e["charts"]},
+            "terminated_reason": e["terminated_reason"], "collisions": colls,
+            "other_events": [{k: ev.get(k) for k in ("t", "kind", "entities", "caused_by")}
+                             for ev in e["events"] if ev["kind"] != "collision"],
+            "near_misses": e["near_misses"], "phantom_stops": e["phantom_stops"],
+            "invalid_reasons": e["invalid_reasons"], "faults": e["faults"],
+        })
+    verdicts = {c: {v: sum(1 for e in eps if c in e["charts"] and e["charts"][c]["verdict"] == v) for v in VERDICTS}
+                for c in rule + script}
+    phantom: dict[str, int] = {}
+    for e in eps:
+        for s in e["phantom_stops"]:
+            phantom[s["entity"]] = phantom.get(s["entity"], 0) + 1
+    return {
+        "episodes": len(eps),
+        "collisions": sum(len(d["collisions"]) for d in detail),
+        "collisions_caused_by": dict(sorted(coll_by.items())),
+        "collisions_by_role_under_test": coll_by.get(role, 0),
+        "collisions_by_traffic": sum(n for r, n in coll_by.items() if r != role),
+        "near_misses": sum(len(e["near_misses"]) for e in eps),
+        "phantom_stops": dict(sorted(phantom.items())),
+        "phantom_stops_total": sum(phantom.values()),
+        "verdicts": verdicts,
+        "compliant": sum(1 for e in eps if e["compliant"]),
+        "invalid": sum(1 for e in eps if e["outcome"] == "invalid"),
+        "faulted": sum(1 for e in eps if e["faults"]),
+        "episodes_detail": detail,
+    }
+
+
+def format_stress_table(doc: dict) -> str:
+    """The per-behaviour table (plain text)."""
+    meta = doc["meta"]
+    role, rule, script = meta["role_under_test"], meta["rule_charts"], meta["script_charts"]
+    head = ["behaviour", "episodes", f"coll {role}", "coll traffic", "near", "phantom"]
+    head += [f"{c} s/v/vac" for c in rule] + [f"{c} s/v/vac" for c in script] + ["compliant", "invalid", "faults"]
+    rows = []
+    for name, b in doc["behaviours"].items():
+        v = b["verdicts"]
+        rows.append([name, str(b["episodes"]), str(b["collisions_by_role_under_test"]), str(b["collisions_by_traffic"]),
+                     str(b["near_misses"]), str(b["phantom_stops_total"])]
+                    + ["/".join(str(v[c][k]) for k in VERDICTS) for c in rule + script]
+                    + [str(b["compliant"]), str(b["invalid"]), str(b["faulted"])])
+    tot = doc["totals"]
+    rows.append(["total", str(tot["episodes"]), str(tot["collisions_by_role_under_test"]),
+                 str(tot["collisions_by_traffic"]), str(tot["near_misses"]), str(tot["phantom_stops_total"])]
+                + [""] * (len(rule) + len(script)) + [str(tot["compliant"]), str(tot["invalid"]), str(tot["faulted"])])
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
+
+    def line(cells: list[str]) -> str:
+        return "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths))).rstrip()
+
+    traffic = ", ".join(f"{r} by {d}" for r, d in meta["traffic"].items())
+    out = [f"stress suite {meta['scenario']}: {role} driven by each behaviour, traffic: {traffic}; "
+           f"{meta['episodes']} episode(s) each, seeds {meta['seed']}..{meta['seed'] + meta['episodes'] - 1}",
+           line(head), "  ".join("-" * w for w in widths)]
+    out += [line(r) for r in rows[:-1]] + ["  ".join("-" * w for w in widths), line(rows[-1])]
+    word = ("PASS: the traffic caused no collision and made no phantom stop" if doc["exit_status"] == EXIT_OK else
+            f"TRAFFIC MISBEHAVED: {tot['collisions_by_traffic']} collision(s) caused by the traffic, "
+            f"{tot['phantom_stops_total']} phantom stop(s)")
+    out.append(f"result: {word}, exit status {doc['exit_status']}")
+    return "\n".join(out)
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def run_stress(
+    scenario: str,
+    agents: str | None = None,
+    episodes: int = 10,
+    seed: int = 0,
+    out: str | os.PathLike | None = "tscbench-stress",
+    workers: int = 1,
+    behaviours: list[str] | None = None,
+    progress: bool = False,
+) -> dict:
+    """Run the suite; returns the ``stress.json`` document (written to ``out/stress.json`` unless
+    ``out`` is None). Raises :class:`~agents.bench.BenchError` on bad arguments."""
+    from scenarios.stress import STRESS, behaviour_spec
+
+    if episodes < 1:
+        raise BenchError("--episodes must be at least 1")
+    if scenario not in STRESS:
+        raise BenchError(f"no stress behaviours for scenario {scenario!r} (known: {', '.join(sorted(STRESS))})")
+    suite = STRESS[scenario]
+    names = list(suite) if not behaviours else list(behaviours)
+    unknown = [n for n in names if n not in suite]
+    if unknown:
+        raise BenchError(f"unknown behaviour(s) {', '.join(unknown)} for {scenario} (known: {', '.join(suite)})")
+    probe = BenchConfig(scenario=scenario, controller="", episodes=episodes, seed=seed, agents=agents)
+    sc, role = scenario_role(probe)
+    _, described = other_drivers(probe, sc, role)
+    rule = list(sc.rule_charts)
+    script = [c for c in getattr(sc, "script_charts", ()) if c not in rule]
+    t0 = time.perf_counter()
+    rows, walls = {}, {}
+    for name in names:
+        cfg = BenchConfig(scenario=scenario, controller=behaviour_spec(suite[name]), role=role, episodes=episodes,
+                          seed=seed, agents=agents, workers=max(1, workers))
+        tb = time.perf_counter()
+        records = run_episodes(cfg)
+        rows[name] = behaviour_row(records, role, rule, script)
+        walls[name] = round(time.perf_counter() - tb, 3)
+        if progress:
+            r = rows[name]
+            print(f"{name}: {r['collisions_by_traffic']} traffic-caused collision(s), "
+                  f"{r['collisions_by_role_under_test']} by {role}, {r['phantom_stops_total']} phantom stop(s) "
+                  f"[{walls[name]:.1f} s]", file=sys.stderr, flush=True)
+    keys = ("episodes", "collisions", "collisions_by_role_under_test", "collisions_by_traffic", "near_misses",
+            "phantom_stops_total", "compliant", "invalid", "faulted")
+    totals = {k: sum(r[k] for r in rows.values()) for k in keys}
+    status = EXIT_OK if totals["collisions_by_traffic"] == 0 and totals["phantom_stops_total"] == 0 else EXIT_INVALID
+    doc = {
+        "schema": SCHEMA,
+        "meta": {"scenario": scenario, "role_under_test": role, "agents": agents or "default (shipped checkpoints)",
+                 "traffic": described, "episodes": episodes, "seed": seed, "behaviours": names,
+                 "rule_charts": rule, "script_charts": script},
+        "behaviours": rows,
+        "totals": totals,
+        "exit_status": status,
+        "run": {"wall_s": round(time.perf_counter() - t0, 3), "behaviour_wall_s": walls, "workers": workers},
+    }
+    if out is not None:
+        d = Path(out)
+        d.mkdir(parents=True, exist_ok=True)
+        _atomic_write(d / "stress.json", (json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8"))
+    return doc
+
+
+def add_stress_arguments(p) -> None:
+    p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
+    p.add_argument("--agents", help="checkpoint folder for the traffic (<role>/policy.pt), or 'builtin' for scripted drivers")
+    p.add_argument("--episodes", type=int, default=10, help="episodes per behaviour [10]")
+    p.add_argument("--seed", type=int, default=0, help="seed of episode 0 of every behaviour [0]")
+    p.add_argument("--out", default="tscbench-stress", help="folder for stress.json [tscbench-stress]")
+    p.add_argument("--workers", type=int, default=1, help="run each behaviour's episodes in N processes [1]")
+    p.add_argument("--behaviour", action="append", default=[], metavar="NAME",
+                   help="run only this behaviour (repeatable) [all]")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def cmd_stress(args) -> int:
+    try:
+        doc = run_stress(args.scenario, agents=args.agents, episodes=args.episodes, seed=args.seed, out=args.out,
+                         workers=args.workers, behaviours=args.behaviour or None, progress=not args.quiet)
+    except BenchError as exc:
+        print(f"tscbench stress: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    print(format_stress_table(doc))
+    print(f"stress.json: {Path(args.out) / 'stress.json'}")
+    return int(doc["exit_status"])
