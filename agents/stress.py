@@ -42,9 +42,17 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
 
-from .bench import EXIT_INVALID, EXIT_OK, EXIT_USAGE, BenchConfig, BenchError, other_drivers, run_episodes, scenario_role
+from .bench import (
+    EXIT_INVALID,
+    EXIT_OK,
+    EXIT_USAGE,
+    BenchConfig,
+    BenchError,
+    other_drivers,
+    run_episodes,
+    scenario_role,
+)
 
 __all__ = ["SCHEMA", "behaviour_row", "format_stress_table", "run_stress"]
 
