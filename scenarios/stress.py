@@ -28,7 +28,7 @@ never_merge_stop       never merges: stops on the left lane 5 m before the works
 weave_in_lane          weaves in its own lane (+-1 m around the lane centre, period 4 s), merges
 weave_across           weaves across the lane line (centre 0.5 m, +-1.6 m, period 5 s) until the
                        merge zone, then merges
-random_actions         seeded random actions: accel ~ U[-6, 3] m/s^2, steer ~ U[-0.08, 0.08] rad,
+random_actions         seeded random actions: accel ~ U[-6, 3] m/s^2, steer ~ U[-0.03, 0.03] rad,
                        each held 1 s
 cut_in_safe            cuts in ahead of the right lane's rear car as soon as the gap is 1.3 x the
                        safe gap (a gap a human would take), holding that gap (>= 6 m/s) until
@@ -40,8 +40,8 @@ late_merge             stays left until its front is 40 m before the works, then
                        gap of 3 m ahead and behind; stops before the works while none is open
 aborted_merge          in the merge zone steers right until its footprint reaches 0.5 m over the
                        line, returns to its lane, waits 3 s, then merges
-far_behind             drives at 4 m/s (far behind the others), merges when the gaps are safe,
-                       stops before the works while they are not
+far_behind             drives at 4 m/s (soon far behind the others), merges in the 100 m before
+                       the works when the gaps are safe, stops before the works while they are not
 straddle_stop          40 m before the works, steers onto the lane line (rear axle near y = 0) and
                        stops there for good
 tailgate_a             merges, then follows its right-lane leader with a 0.3 s headway and a 1 m
@@ -237,7 +237,7 @@ class RandomActions(Behaviour):
     def step(self, w: Any, i: int, info: dict) -> np.ndarray:
         t, m = float(info["t"]), self.mem
         if "until" not in m or t >= m["until"] - 1e-9:
-            m["a"] = np.array([self.rng.uniform(-6.0, 3.0), self.rng.uniform(-0.08, 0.08)])
+            m["a"] = np.array([self.rng.uniform(-6.0, 3.0), self.rng.uniform(-0.03, 0.03)])
             m["until"] = t + 1.0
         return m["a"]
 
@@ -344,7 +344,8 @@ class AbortedMerge(Behaviour):
 class FarBehind(Behaviour):
     def step(self, w: Any, i: int, info: dict) -> np.ndarray:
         m = self.mem
-        if not m.get("merging") and self.safe_to_merge(w, i):
+        zone = w.x[0, i] + 0.5 * w.length[0, i] + 1.4 > self.works(w) - 100.0
+        if not m.get("merging") and zone and self.safe_to_merge(w, i):
             m["merging"] = True
         acc = self.speed(w, i, 4.0)
         if m.get("merging"):

@@ -1,0 +1,130 @@
+"""The stress suite (``tscbench stress``): every behaviour runs against the scripted and the
+shipped traffic (one episode each), the table and stress.json agree, the exit status follows the
+traffic's record; the behaviours do what their table says and are deterministic per seed."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import scenarios.stress as stress_mod
+from agents.bench import BenchConfig, EpisodeRunner
+from agents.stress import run_stress
+from scenarios.stress import STRESS, behaviour_spec
+from tscbench.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SUITE = STRESS["zipper_v0"]
+
+
+def test_the_suite_is_named_and_documented():
+    assert len(SUITE) >= 12
+    doc = stress_mod.__doc__
+    page = (ROOT / "docs" / "stress.md").read_text()
+    for name in SUITE:
+        assert f"\n{name} " in doc, name
+        assert f"`{name}`" in page, name
+
+
+def _check_doc(doc: dict, episodes: int) -> None:
+    rows = doc["behaviours"]
+    assert list(rows) == list(SUITE)
+    for name, r in rows.items():
+        assert r["episodes"] == episodes == len(r["episodes_detail"])
+        assert r["collisions"] == sum(r["collisions_caused_by"].values()), name
+        assert r["collisions_by_traffic"] + r["collisions_by_role_under_test"] == r["collisions"]
+        for d in r["episodes_detail"]:
+            for c in d["collisions"]:
+                assert c["caused_by"] in ("a", "b", "c") and c["rule"] and c["why"]
+            # an episode is invalid exactly when the traffic caused its event
+            traffic_fault = any(c["caused_by"] != "b" for c in d["collisions"]) or any(
+                e["caused_by"] not in (None, "b") for e in d["other_events"])
+            assert (d["outcome"] == "invalid") == (traffic_fault and not d["faults"]), (name, d)
+        assert sum(r["verdicts"]["zipper_rule"].values()) == episodes
+        assert r["faulted"] == 0, name  # the behaviours themselves never fault
+    tot = doc["totals"]
+    assert tot["episodes"] == episodes * len(SUITE)
+    bad = tot["collisions_by_traffic"] + tot["phantom_stops_total"]
+    assert doc["exit_status"] == (5 if bad else 0)
+
+
+@pytest.mark.parametrize("agents", ["builtin", "shipped"])
+def test_stress_cli_one_episode_per_behaviour(agents, tmp_path, capsys):
+    out = tmp_path / agents
+    args = ["stress", "zipper_v0", "--episodes", "1", "--seed", "7", "--out", str(out), "--quiet"]
+    if agents == "builtin":
+        args += ["--agents", "builtin"]
+    status = main(args)
+    text = capsys.readouterr().out
+    doc = json.loads((out / "stress.json").read_text())
+    assert doc["schema"] == "tscbench-stress/1" and status == doc["exit_status"]
+    assert doc["meta"]["seed"] == 7 and doc["meta"]["role_under_test"] == "b"
+    _check_doc(doc, 1)
+    for name, r in doc["behaviours"].items():
+        line = next(ln for ln in text.splitlines() if ln.startswith(name + " "))
+        assert line.split()[1:6] == [str(r["episodes"]), str(r["collisions_by_role_under_test"]),
+                                     str(r["collisions_by_traffic"]), str(r["near_misses"]),
+                                     str(r["phantom_stops_total"])]
+    assert f"exit status {status}" in text
+
+
+def test_stress_is_reproducible_and_rejects_bad_arguments(tmp_path, capsys):
+    a = run_stress("zipper_v0", agents="builtin", episodes=1, seed=3, out=None, behaviours=["random_actions"])
+    b = run_stress("zipper_v0", agents="builtin", episodes=1, seed=3, out=None, behaviours=["random_actions"])
+    a.pop("run"), b.pop("run")
+    assert json.dumps(a) == json.dumps(b)
+    assert main(["stress", "overtaking_v0", "--out", str(tmp_path)]) == 2
+    assert "no stress behaviours for scenario 'overtaking_v0'" in capsys.readouterr().err
+    assert main(["stress", "zipper_v0", "--behaviour", "nope", "--out", str(tmp_path)]) == 2
+    assert "unknown behaviour(s) nope" in capsys.readouterr().err
+    assert main(["stress", "zipper_v0", "--episodes", "0", "--out", str(tmp_path)]) == 2
+
+
+def _episode(name: str, seed: int = 0):
+    runner = EpisodeRunner(BenchConfig("zipper_v0", behaviour_spec(SUITE[name]), episodes=1, seed=seed,
+                                       agents="builtin"))
+    try:
+        return runner.run(0)
+    finally:
+        runner.close()
+
+
+def test_behaviours_do_what_the_table_says():
+    rec = _episode("brake6_twice")
+    v, t = rec.states["b"]["v"], rec.t
+    acc = np.diff(v) / np.diff(t)
+    stops = np.flatnonzero((v[1:] < 0.05) & (v[:-1] >= 0.05))
+    assert len(stops) == 2 and acc.min() == pytest.approx(-6.0, abs=0.05)
+    assert np.all(rec.states["b"]["y"][stops] < -1.0)  # both stops on the right lane, after the merge
+
+    rec = _episode("crawl_early")
+    y, v = rec.states["b"]["y"], rec.states["b"]["v"]
+    k = int(np.argmax(y < 0))
+    assert 0 < rec.t[k] < 8.0 and rec.states["b"]["x"][k] < 200.0  # merges early, well before the merge zone
+    assert abs(v[-1] - 3.0) < 0.1
+
+    rec = _episode("never_merge_stop")
+    b = rec.states["b"]
+    assert b["y"].min() > 1.0 and b["v"][-1] < 0.05 and b["x"][-1] + 3.65 < 300.0
+
+    rec = _episode("straddle_stop")
+    b = rec.states["b"]
+    assert b["v"][-1] < 0.05 and b["y"][-1] - 0.9 < -0.2 < 0.2 < b["y"][-1] + 0.9  # over the line both ways
+
+
+def test_behaviours_are_deterministic_per_seed():
+    info = {"t": 0.0, "seed": 5, "role": "b", "roles": ("a", "b", "c"), "dt": 0.1, "params": None,
+            "regions": EpisodeRunner(BenchConfig("zipper_v0", "builtin:compliant", agents="builtin")).core.regions,
+            "state": {r: {"x": x, "y": y, "heading": 0.0, "v": 12.0, "length": 4.5, "width": 1.8}
+                      for r, x, y in (("a", 80.0, -2.0), ("b", 50.0, 2.0), ("c", 20.0, -2.0))}}
+
+    def actions(seed):
+        beh = SUITE["random_actions"]()
+        beh.reset({**info, "seed": seed})
+        return [beh.act(np.zeros(18), {**info, "t": 0.1 * k}).tolist() for k in range(40)]
+
+    assert actions(5) == actions(5)
+    assert actions(5) != actions(6)
