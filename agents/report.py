@@ -5,7 +5,7 @@ One bench run plays N episodes of a scenario with the controller under test in o
 :class:`EpisodeRecord` (its trajectory, the :class:`~tsc_core.monitor.CheckResult` of every chart,
 events, faults); this module turns a list of them into
 
-- ``report.json``: schema ``tscbench-report/1``, documented field by field in
+- ``report.json``: schema ``tscbench-report/2``, documented field by field in
   ``docs/report-schema.md``. Everything except the top-level ``created`` timestamp and the ``run``
   section (wall-clock times) is a pure function of the records and ``meta``: same seed and same
   controller give byte-identical ``meta``, ``summary`` and ``episodes``.
@@ -1223,9 +1223,19 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
     if e["events"]:
         p.append("<p><b>Events</b></p><ul class='verdicts'>")
         p += [f"<li>t = {_e(_fnum(v.get('t')))} s · {_e(v.get('kind'))} · {_e(', '.join(map(str, v.get('entities', []))))}"
-              + (f" at x {v['x']:.1f} m, y {v['y']:.1f} m" if "x" in v and "y" in v else "") + "</li>"
+              + (f" at x {v['x']:.1f} m, y {v['y']:.1f} m" if "x" in v and "y" in v else "")
+              + (f" · caused by <b>{_e(v['caused_by'])}</b> ({_e(v.get('rule', ''))})"
+                 f"<div class='cause'>{_e(v.get('why', ''))}</div>" if v.get("caused_by") else "") + "</li>"
               for v in e["events"]]
         p.append("</ul>")
+    extra = [("Near misses (< 2 m)", [f"t = {_fnum(m['t'])} s · {', '.join(m['entities'])} · {_fnum(m['min_distance'])} m"
+                                      for m in e.get("near_misses", [])]),
+             ("Phantom stops of the traffic", [f"t = {_fnum(m['t'])} s · {m['entity']} stood {_fnum(m['duration'])} s "
+                                               "with its way free" for m in e.get("phantom_stops", [])])]
+    for title, items in extra:
+        if items:
+            p.append(f"<p><b>{_e(title)}</b></p><ul class='verdicts'>" + "".join(f"<li>{_e(x)}</li>" for x in items)
+                     + "</ul>")
     for c, r in e["charts"].items():
         if r["verdict"] != "violated":
             continue

@@ -106,6 +106,7 @@ def test_invalid_episodes_are_excluded_from_compliance_and_exit_5(records):
     page = render_html(doc)
     banner = page[page.index("<h2 id='summary'>"):][:2000]
     assert "TRAFFIC MISBEHAVED" in banner and "c caused the collision" in banner and "exit status 5" in banner
+    assert "caused by <b>c</b> (rear_end_after_safe_cut_in)" in page  # the episode's own section
 
 
 def test_the_script_chart_is_shown_beside_the_rule(records):
