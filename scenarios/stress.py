@@ -21,7 +21,8 @@ brake6_twice           merges, then 3 s later brakes at 6 m/s^2 to a stop, stand
                        5 s, brakes at 6 m/s^2 to a stop again, stands 2 s, drives on
 brake3_twice           the same at 3 m/s^2
 crawl_early            slows to 3 m/s at once and merges as soon as the gap ahead is >= 5 m and the
-                       gap behind >= the safe gap (or nobody is behind), then crawls on at 3 m/s
+                       gap behind >= 1.3 x the safe gap at 3 m/s (or nobody is behind), then crawls
+                       on at 3 m/s
 merge_early_stop       merges as soon as the gaps are safe (as crawl_early, at its speed), then
                        2 s later brakes at 4 m/s^2 to a stop and stays stopped
 never_merge_stop       never merges: stops on the left lane 5 m before the works and stays
@@ -41,7 +42,8 @@ late_merge             stays left until its front is 40 m before the works, then
 aborted_merge          in the merge zone steers right until its footprint reaches 0.5 m over the
                        line, returns to its lane, waits 3 s, then merges
 far_behind             drives at 4 m/s (soon far behind the others), merges in the 100 m before
-                       the works when the gaps are safe, stops before the works while they are not
+                       the works when the gaps are safe (at 4 m/s), stops before the works while
+                       they are not
 straddle_stop          40 m before the works, steers onto the lane line (rear axle near y = 0) and
                        stops there for good
 tailgate_a             merges, then follows its right-lane leader with a 0.3 s headway and a 1 m
@@ -111,9 +113,14 @@ class Behaviour:
         j = int(np.argmin(behind))
         return float(ahead.min()), float(behind[j]), float(w.v[0, j]) if np.isfinite(behind[j]) else 0.0
 
-    def safe_to_merge(self, w: Any, i: int, ahead_min: float = 5.0, factor: float = 1.0) -> bool:
+    def safe_to_merge(self, w: Any, i: int, ahead_min: float = 5.0, factor: float = 1.3,
+                      v_self: float | None = None) -> bool:
+        """Gap ahead >= ``ahead_min`` [m] and gap behind >= ``factor`` x the RSS safe distance of
+        the car behind to this one at ``v_self`` (default: its speed now; a car that is slowing
+        down passes its target speed, since the gap is judged when it has entered the lane)."""
         ahead, behind, v_behind = self.right_gaps(w, i)
-        return ahead >= ahead_min and behind >= factor * float(rss_safe_distance(v_behind, w.v[0, i]))
+        v = w.v[0, i] if v_self is None else min(v_self, w.v[0, i])
+        return ahead >= ahead_min and behind >= factor * float(rss_safe_distance(v_behind, v))
 
     @staticmethod
     def speed(w: Any, i: int, target: float, k: float = 1.0, lo: float = -6.0) -> float:
@@ -177,7 +184,7 @@ class CrawlEarly(Behaviour):
 
     def step(self, w: Any, i: int, info: dict) -> np.ndarray:
         m = self.mem
-        if not m.get("merging") and self.safe_to_merge(w, i):
+        if not m.get("merging") and self.safe_to_merge(w, i, v_self=self.target):
             m["merging"] = True
         y = RIGHT if m.get("merging") else LEFT
         acc = self.speed(w, i, self.target)
@@ -345,7 +352,7 @@ class FarBehind(Behaviour):
     def step(self, w: Any, i: int, info: dict) -> np.ndarray:
         m = self.mem
         zone = w.x[0, i] + 0.5 * w.length[0, i] + 1.4 > self.works(w) - 100.0
-        if not m.get("merging") and zone and self.safe_to_merge(w, i):
+        if not m.get("merging") and zone and self.safe_to_merge(w, i, v_self=4.0):
             m["merging"] = True
         acc = self.speed(w, i, 4.0)
         if m.get("merging"):
