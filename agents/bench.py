@@ -54,12 +54,14 @@ class BenchConfig:
     step_timeout: float = 1.0
     workers: int = 1
     ray: str | None = None  # None: no Ray; "" local instance; else an address
+    cell: int | None = None  # sweeps: the cell's index; its episodes are numbered from episode_offset
+    episode_offset: int = 0
 
     def as_meta(self) -> dict:
         d = asdict(self)
         d["params"] = dict(self.params)
-        d.pop("workers")
-        d.pop("ray")
+        for k in ("workers", "ray", "cell", "episode_offset"):
+            d.pop(k)
         return d
 
 
@@ -208,6 +210,7 @@ class EpisodeRunner:
         self.controller.close()
 
     def run(self, k: int):
+        from tsc_core.explain import explain
         from tsc_core.monitor import check_trace
 
         from .report import EpisodeRecord
@@ -218,6 +221,7 @@ class EpisodeRunner:
             self.controller.start(self.hello)
             self.started = True
         seed = cfg.seed + k
+        k = cfg.episode_offset + k  # the episode's number in the run (sweeps: across the cells)
         obs = core.reset(seed=seed)
         info_base = {"episode": k, "seed": seed, "role": role, "dt": core.dt, "roles": core.roles,
                      "regions": core.regions, "params": self.params}
@@ -261,6 +265,7 @@ class EpisodeRunner:
         signals = {f"{r}.{a}": arr for r, d in states.items() for a, arr in d.items()}
         charts = {name: check_trace(core.compiled[name], signals, times, core.dt) for name in core.chart_names}
         verdicts = {name: res.verdict for name, res in charts.items()}
+        why = {name: explain(core.compiled[name], signals, times, res, core.dt).as_dict() for name, res in charts.items()}
         self.controller.end(k, verdicts)
         rep = self.controller.episode_report() if hasattr(self.controller, "episode_report") else {}
         faults = [f.to_dict() if hasattr(f, "to_dict") else dict(f) for f in self.controller.episode_faults()]
@@ -283,6 +288,9 @@ class EpisodeRunner:
             terminated_reason=reason,
             regions=self.region_specs,
             wall_s=time.perf_counter() - wall0,
+            explanations=why,
+            cell=cfg.cell,
+            cell_params=dict(cfg.params) if cfg.cell is not None else None,
         )
 
     def _events(self, core: Any) -> list[dict]:
@@ -350,8 +358,10 @@ def run_episodes(
         if on_records:
             on_records([done[k] for k in sorted(done)])
 
+    ks_run = ks
+    ks = [cfg.episode_offset + k for k in ks]  # the records' episode numbers
     if cfg.ray is not None:
-        _run_ray(cfg, ks, finished)
+        _run_ray(cfg, ks_run, finished)
         return [done[k] for k in ks]
     if cfg.workers > 1:
         import concurrent.futures as cf
@@ -360,13 +370,13 @@ def run_episodes(
         EpisodeRunner(cfg).close()  # validate the configuration here, where errors reach the user
         with cf.ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
                                     initargs=(cfg,)) as pool:
-            futures = [pool.submit(_run_in_worker, k) for k in ks]
+            futures = [pool.submit(_run_in_worker, k) for k in ks_run]
             for fut in cf.as_completed(futures):
                 finished(fut.result())
         return [done[k] for k in ks]
     runner = EpisodeRunner(cfg)
     try:
-        for k in ks:
+        for k in ks_run:
             finished(runner.run(k))
     finally:
         runner.close()
@@ -402,9 +412,16 @@ def _run_ray(cfg: BenchConfig, ks: list[int], finished: Callable[[Any], None]) -
 # The command
 
 
-def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False) -> tuple[int, dict]:
-    """Run the bench, write the report, print the summary; returns (exit status, summary)."""
+def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, traces: bool = False,
+              sweep: Mapping[str, Sequence[Any]] | None = None) -> tuple[int, dict]:
+    """Run the bench, write the report, print the summary; returns (exit status, summary).
+
+    ``traces``: also write each episode's full-rate trace as ``traces/episode-NNN.csv``;
+    ``sweep``: parameter name -> values, run as the cells of their cartesian product
+    (:mod:`agents.sweep`). ``quiet``: print only the result line and the report's path.
+    """
     from .report import exit_status, format_summary_table, summarize, write_report
+    from .sweep import cell_configs, format_cell_table, write_trace
 
     if cfg.episodes < 1:
         raise BenchError("--episodes must be at least 1")
@@ -412,33 +429,47 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False) -> 
     from .report import episode_to_json, write_partial_json
 
     sc, _ = scenario_role(cfg)
-    bar = _bar(cfg.episodes, f"{cfg.scenario} {cfg.controller}", quiet)
+    cells = cell_configs(cfg, sweep or {})
+    total = cfg.episodes * len(cells)
+    bar = _bar(total, f"{cfg.scenario} {cfg.controller}", quiet)
     t0 = time.perf_counter()
     as_json: dict[int, dict] = {}
+    records: list = []
 
     def keep_partial(finished: list) -> None:  # after every episode: a crash loses no finished one
         for rec in finished:
             if rec.episode not in as_json:
                 as_json[rec.episode] = episode_to_json(rec)
-        if len(finished) < cfg.episodes:
-            write_partial_json(out, [as_json[k] for k in sorted(as_json)], _meta(cfg, finished, time.perf_counter() - t0))
+                if traces:
+                    write_trace(out, rec)
+        if len(records) + len(finished) < total:
+            write_partial_json(out, [as_json[k] for k in sorted(as_json)],
+                               _meta(cfg, records + finished, time.perf_counter() - t0, sweep))
 
     try:
-        records = run_episodes(cfg, bar.update, keep_partial)
+        for cell in cells:
+            records += run_episodes(cell, bar.update, keep_partial)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
-    meta = _meta(cfg, records, wall)
+    meta = _meta(cfg, records, wall, sweep)
     paths = write_report(out, records, meta, chart_files=sc.chart_files())
     summary = summarize(records)
-    if not quiet:
-        print(format_summary_table(summary, records))
-        print(f"report: {paths.json} and {paths.html}")
+    table = format_summary_table(summary, records)
+    if quiet:
+        print(table.splitlines()[-1])
+    else:
+        print(table)
+        if sweep:
+            print(format_cell_table(summary.get("cells", [])))
+        if traces:
+            print(f"traces: {Path(out) / 'traces'}/episode-NNN.csv ({len(records)} files)")
+    print(f"report: {paths.json} and {paths.html}")
     return exit_status(summary), summary
 
 
-def _meta(cfg: BenchConfig, records: list, wall: float) -> dict:
-    return {
+def _meta(cfg: BenchConfig, records: list, wall: float, sweep: Mapping[str, Sequence[Any]] | None = None) -> dict:
+    out = {
         "scenario": cfg.scenario,
         "params": dict(cfg.params),
         "controller": cfg.controller,
@@ -449,6 +480,9 @@ def _meta(cfg: BenchConfig, records: list, wall: float) -> dict:
         "step_timeout_s": cfg.step_timeout,
         "run": {"wall_s": round(wall, 3), "workers": cfg.workers, "ray": cfg.ray},
     }
+    if sweep:
+        out["sweep"] = {k: list(v) for k, v in sweep.items()}
+    return out
 
 
 class _NoBar:
@@ -475,36 +509,49 @@ def add_run_arguments(p) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k [0]")
     p.add_argument("--out", default="tscbench-report", help="report folder [tscbench-report]")
     p.add_argument("--agents", help="checkpoint folder for the other roles (<role>/policy.pt), or 'builtin' for scripted drivers")
-    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="scenario parameter (repeatable)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="scenario parameter (repeatable); NAME=V1,V2,... or NAME=LO:HI:STEP sweeps it:"
+                        " the cartesian product of the swept values runs as cells, each with --episodes episodes")
+    p.add_argument("--traces", action="store_true",
+                   help="also write each episode's full-rate trace as OUT/traces/episode-NNN.csv (tscbench check reads it)")
     p.add_argument("--step-timeout", type=float, default=1.0, help="seconds an exec: controller may take per step [1]")
     p.add_argument("--workers", type=int, default=1, help="run episodes in N processes [1]")
     p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                    help="run episodes as Ray tasks (a local instance when no address is given)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar or table")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or table: only the result line and the report path")
 
 
-def _parse_params(items: Sequence[str]) -> dict:
-    from .train import _parse_value
+def _parse_params(items: Sequence[str]) -> tuple[dict, dict]:
+    from .sweep import SweepError, parse_params
 
-    out = {}
-    for item in items:
-        k, sep, v = item.partition("=")
-        if not sep or not k:
-            raise BenchError(f"--param needs NAME=VALUE, got {item!r}")
-        out[k] = _parse_value(v)
-    return out
+    try:
+        return parse_params(items)
+    except SweepError as exc:
+        raise BenchError(str(exc)) from None
 
 
 def cmd_run(args) -> int:
     import sys
 
     try:
+        fixed, swept = _parse_params(args.param)
         cfg = BenchConfig(
             scenario=args.scenario, controller=args.controller, role=args.role, episodes=args.episodes,
-            seed=args.seed, params=_parse_params(args.param), agents=args.agents, step_timeout=args.step_timeout,
+            seed=args.seed, params=fixed, agents=args.agents, step_timeout=args.step_timeout,
             workers=max(1, args.workers), ray=args.ray,
         )
-        status, _ = run_bench(cfg, args.out, quiet=args.quiet)
+        if swept:  # every cell's parameters must be valid before the first episode runs
+            import scenarios
+
+            from .sweep import cell_configs
+
+            sc, _ = scenario_role(cfg)
+            for cell in cell_configs(cfg, swept):
+                try:
+                    sc.params_cls.from_kwargs(**dict(cell.params))
+                except (scenarios.ParamsError, TypeError) as exc:
+                    raise BenchError(f"--param cell {cell.cell} ({cell.params}): {exc}") from None
+        status, _ = run_bench(cfg, args.out, quiet=args.quiet, traces=args.traces, sweep=swept)
         return status
     except BenchError as exc:
         print(f"tscbench run: {exc}", file=sys.stderr)

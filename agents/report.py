@@ -5,7 +5,7 @@ One bench run plays N episodes of a scenario with the controller under test in o
 :class:`EpisodeRecord` (its trajectory, the :class:`~tsc_core.monitor.CheckResult` of every chart,
 events, faults); this module turns a list of them into
 
-- ``report.json``: schema ``tscbench-report/1``, documented field by field in
+- ``report.json``: schema ``tscbench-report/2``, documented field by field in
   ``docs/report-schema.md``. Everything except the top-level ``created`` timestamp and the ``run``
   section (wall-clock times) is a pure function of the records and ``meta``: same seed and same
   controller give byte-identical ``meta``, ``summary`` and ``episodes``.
@@ -79,6 +79,7 @@ __all__ = [
     "exit_status",
     "failed_nodes",
     "format_summary_table",
+    "load",
     "min_gaps",
     "rebuild_html",
     "render_html",
@@ -88,7 +89,7 @@ __all__ = [
 ]
 
 #: Version of the ``report.json`` layout; bumped when a field changes meaning or goes away.
-SCHEMA = "tscbench-report/1"
+SCHEMA = "tscbench-report/2"
 #: Two-sided 95 % normal quantile.
 Z95 = 1.959964
 #: Decimals kept for every float in ``report.json`` (stable diffs across platforms).
@@ -115,7 +116,9 @@ class EpisodeRecord:
     "entities", "x", "y"}``; ``faults``: ``{"t", "kind", "message"}`` of the controller under test.
     ``regions``: region name -> chart-file spec (or :class:`~tsc_core.world.Region`) for the plot;
     left empty, :func:`write_report` takes them from the chart files. ``wall_s`` [s] goes only
-    into the report's non-deterministic ``run`` section.
+    into the report's non-deterministic ``run`` section. ``explanations``: chart name ->
+    :meth:`tsc_core.explain.Explanation.as_dict` (why the verdict: the node, atom, margin and time);
+    ``cell``/``cell_params``: the sweep cell the episode belongs to (:mod:`agents.sweep`).
     """
 
     episode: int
@@ -136,6 +139,9 @@ class EpisodeRecord:
     terminated_reason: str = "time_limit"
     regions: Mapping[str, Any] = field(default_factory=dict)
     wall_s: float | None = None
+    explanations: dict[str, dict] = field(default_factory=dict)  # chart -> tsc_core.explain Explanation.as_dict()
+    cell: int | None = None  # sweeps: the cell's index (agents.sweep)
+    cell_params: dict | None = None  # sweeps: the cell's scenario parameters
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=float)
@@ -322,6 +328,28 @@ def _violation_at(rec: EpisodeRecord, tv: float) -> dict:
     return {"entity": entity, "x": x, "y": y}
 
 
+def _explained_at(rec: EpisodeRecord, ex: Mapping | None, tv: float | None) -> dict | None:
+    """Where and when a violated chart's verdict was decided: the first violation, or for a chart
+    still pending at the end the last sample; the entity is the one the deciding atom reads (the
+    role under test when it is among them)."""
+    if tv is None and not (ex and ex.get("kind") == "pending"):
+        return None
+    if tv is None:
+        tv = float(ex["t"])
+    ents: list[str] = []
+    for nd in (ex or {}).get("nodes", []):
+        for f in nd.get("atoms", []):
+            if f.get("holds") != f.get("wanted"):
+                ents += [k.split(".")[0] for k in f.get("values", {}) if k.split(".")[0] in rec.states]
+    if ents:
+        entity = rec.role_under_test if rec.role_under_test in ents else ents[0]
+        x, y = _position(rec, entity, tv)
+        out = {"entity": entity, "x": x, "y": y}
+    else:
+        out = _violation_at(rec, tv)
+    return {"t": tv, "kind": (ex or {}).get("kind") or "violated", **out}
+
+
 def _trajectory(rec: EpisodeRecord, every: int) -> dict | None:
     if every <= 0:
         return None
@@ -353,14 +381,16 @@ def episode_to_json(rec: EpisodeRecord, trajectory_every: int = 10) -> dict:
         r = rec.charts[name]
         d = r.as_dict()
         tv = r.first_violation
+        ex = rec.explanations.get(name)
         charts[name] = {
             "rule": name in rec.rule_charts,
             "verdict": r.verdict,
             "robustness": d["robustness"],
             "first_violation": tv,
             "cause": r.cause,
-            "failed_nodes": failed_nodes(r, t),
-            "violation_at": _violation_at(rec, tv) if tv is not None else None,
+            "explanation": ex,
+            "failed_nodes": [nd["node"] for nd in ex["nodes"]] if ex and ex.get("kind") else failed_nodes(r, t),
+            "violation_at": _explained_at(rec, ex, tv) if r.verdict == "violated" else None,
             "switching_points": d["switching_points"],
             "segments": d["segments"],
             "timeline": d["timeline"],
@@ -403,6 +433,9 @@ def episode_to_json(rec: EpisodeRecord, trajectory_every: int = 10) -> dict:
         "regions": {k: _region_spec(v) for k, v in rec.regions.items()},
         "trajectory": _trajectory(rec, trajectory_every),
     }
+    if rec.cell is not None:
+        out["cell"] = rec.cell
+        out["cell_params"] = dict(rec.cell_params or {})
     return _clean(out)
 
 
@@ -471,6 +504,10 @@ def summarize(records: Sequence[EpisodeRecord | Mapping]) -> dict:
         "clipped_steps": sum(int(e["clipped_steps"]) for e in eps),
         "min_gaps": gaps,
     }
+    if any(e.get("cell") is not None for e in eps):
+        from .sweep import cell_rows
+
+        out["cells"] = cell_rows(eps)
     out["exit_status"] = exit_status(out)
     return _clean(out)
 
@@ -664,12 +701,26 @@ def _fnum(x: Any, fmt: str = "{:.2f}") -> str:
 
 
 def _first_violation(e: Mapping) -> tuple[float, str, list[str]] | None:
+    """(time, chart, failed nodes) of the earliest decided rule-chart violation: violated for good,
+    or (schema 2) still pending when the trace ended, at its last sample."""
     best = None
     for c in e["rule_charts"]:
         r = e["charts"][c]
-        if r["first_violation"] is not None and (best is None or r["first_violation"] < best[0]):
-            best = (r["first_violation"], c, r["failed_nodes"])
+        tv = r["first_violation"]
+        if tv is None and r["verdict"] == "violated" and r.get("violation_at"):
+            tv = r["violation_at"].get("t")
+        if tv is not None and (best is None or tv < best[0]):
+            best = (tv, c, r["failed_nodes"])
     return best
+
+
+def _why(e: Mapping, chart: str) -> str:
+    """The explanation line of a rule chart's verdict (schema 2), else its cause."""
+    r = e["charts"][chart]
+    ex = r.get("explanation")
+    if ex and ex.get("kind"):
+        return str(ex.get("summary", ""))
+    return str(r.get("cause") or "")
 
 
 def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Mapping], max_rows: int = 50) -> str:
@@ -689,6 +740,8 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
     for e in shown:
         fv = _first_violation(e)
         fv_s = "-" if fv is None else f"{fv[0]:.2f} s {fv[1]}" + (f": {', '.join(fv[2])}" if fv[2] else "")
+        if fv is not None and e["charts"][fv[1]]["first_violation"] is None:
+            fv_s += " (at the end)"
         faults = "-" if not e["faults"] else f"{len(e['faults'])} ({e['faults'][0].get('kind', '?')})"
         gap = min((g for g in e["min_gaps"].values() if not isinstance(g, str)), default=None)
         verdicts = [e["charts"][c]["verdict"].upper() if e["charts"][c]["verdict"] == "violated"
@@ -704,6 +757,11 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
     lines = [line(head), "  ".join("-" * w for w in widths)] + [line(r) for r in rows]
     if note:
         lines.append(note)
+    whys = [(e["episode"], c, _why(e, c)) for e in shown for c in rule if e["charts"][c]["verdict"] == "violated"]
+    if whys:
+        lines.append("")
+        lines.append("why:")
+        lines += [f"  ep {ep} {c}: {_short(w, 220)}" for ep, c, w in whys if w]
     comp = summary["compliance"]
     lo, hi = comp["ci95"]
     rate = "-" if comp["rate"] is None else f"{100 * comp['rate']:.1f} %"
@@ -837,17 +895,22 @@ def trajectory_png(e: Mapping, rec: EpisodeRecord | None = None, width_px: int =
                 ax.scatter([states[rut]["x"][k]], [states[rut]["y"][k]], marker="D", s=70, color="#f76707",
                            edgecolor="#000", lw=0.8, zorder=10, label="controller fault" if j == 0 else None)
     first = True
-    for cname, c in e["charts"].items():
-        va = c.get("violation_at")
+    for k, (cname, c) in enumerate((c, r) for c, r in e["charts"].items() if r.get("rule", True)):
+        va = c.get("violation_at")  # only the rule charts: the script charts' marks would bury them
         if c["verdict"] != "violated" or not va:
             continue
         ax.scatter([va["x"]], [va["y"]], marker="X", s=170, color="#e03131", edgecolor="#000", lw=1.0, zorder=10,
-                   label="first violation" if first else None)
+                   label="rule chart violated" if first else None)
         first = False
-        ax.annotate(f"{cname} violated, t={c['first_violation']:.1f} s", (va["x"], va["y"]),
-                    textcoords="offset points", xytext=(-10, -16), ha="right", fontsize=7.5, color="#c92a2a", fontweight="bold",
-                    zorder=11, bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "edgecolor": "#e03131",
-                                     "alpha": 0.9})
+        tv = c["first_violation"] if c["first_violation"] is not None else va.get("t")
+        nodes = ", ".join(c.get("failed_nodes") or [])
+        text = f"{cname}{': ' + nodes if nodes else ''} " + (f"broken t={tv:.1f} s" if c["first_violation"] is not None
+                                                              else f"not reached by t={tv:.1f} s")
+        right_half = va["x"] > 0.5 * (x0 + x1)  # keep the label inside the axes
+        ax.annotate(text, (va["x"], va["y"]), textcoords="offset points",
+                    xytext=(-10 if right_half else 10, -16 - 14 * k), ha="right" if right_half else "left",
+                    fontsize=7.5, color="#c92a2a", fontweight="bold", zorder=11, annotation_clip=False,
+                    bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "edgecolor": "#e03131", "alpha": 0.9})
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.tick_params(labelsize=7)
@@ -882,6 +945,14 @@ def timeline_png(e: Mapping, width_px: int = 900) -> str:
                                edgecolor="none")
                 if b - a > 0.06 * dur:
                     ax.text((a + b) / 2, y, st.lower(), ha="center", va="center", fontsize=6.5, color="#333")
+            va = c.get("violation_at") or {}
+            if c["verdict"] == "violated" and c["first_violation"] is None and va.get("t") is not None:
+                end = t0 + dur  # pending at the end = violated: the verdict turns red at the last sample
+                a = min(float(va["t"]), end - 0.015 * dur)
+                ax.broken_barh([(a, end - a)], (y - 0.38, 0.76), facecolors=_STATUS_COLORS["VIOLATED"],
+                               edgecolor="#e03131", lw=0.8, zorder=3)
+                ax.text(a, y, "violated at the end ", ha="right", va="center", fontsize=6.5, color="#c92a2a",
+                        fontweight="bold", zorder=4)
         else:
             ivs = [(a, b - a) for a, b in c["timeline"][nd]]
             ax.broken_barh(ivs, (y - 0.3, 0.6), facecolors="#a5d8ff", edgecolor="none")
@@ -893,6 +964,9 @@ def timeline_png(e: Mapping, width_px: int = 900) -> str:
                            lw=0.6, zorder=5)
         if c["first_violation"] is not None:
             ax.plot([c["first_violation"]] * 2, [y - 0.5, y + 0.5], color="#e03131", lw=1.6, zorder=4)
+        elif c["verdict"] == "violated" and nd is not None and nd in c.get("failed_nodes", []):
+            ax.scatter([t0 + dur], [y], marker="X", s=60, color="#e03131", edgecolor="#000", lw=0.6, zorder=5,
+                       clip_on=False)
     for f in e.get("faults", []):
         if isinstance(f.get("t"), (int, float)):
             ax.axvline(f["t"], color="#f76707", lw=1.6, ls=(0, (4, 2)), zorder=4)
@@ -941,6 +1015,8 @@ img{max-width:100%;height:auto;display:block;margin:4px 0}
 svg.tsc-chart{max-width:100%;height:auto}
 ul.verdicts{margin:4px 0;padding-left:18px;font-size:13px}ul.verdicts li{margin:3px 0}
 .cause{color:#495057;font-size:12px}
+.why{color:#862e9c;font-size:12.5px;font-weight:600;margin:2px 0}ul.atoms{margin:2px 0 4px;font-size:12px}
+img.anim{border:1px solid #dee2e6}
 details{margin:6px 0}summary{cursor:pointer;font-size:13px;color:#1864ab}
 .small{font-size:12px;color:#495057}
 """
@@ -1066,11 +1142,13 @@ def render_html(
         if fv is None:
             fv_s = "-"
         else:
-            views = {nd: v for nd, _, v in _cause_nodes(e["charts"][fv[1]]["cause"])}
-            why = "; ".join(f"{nd} fails: {views[nd]}" for nd in fv[2] if nd in views)
-            why = why or (e["charts"][fv[1]]["cause"] or "")
-            fv_s = (f"{fv[0]:.2f} s, {_e(fv[1])}" + (f": {_e(', '.join(fv[2]))}" if fv[2] else "")
-                    + f"<div class='cause'>{_e(_short(why))}</div>")
+            why = _why(e, fv[1])
+            if not why:
+                views = {nd: v for nd, _, v in _cause_nodes(e["charts"][fv[1]]["cause"])}
+                why = "; ".join(f"{nd} fails: {views[nd]}" for nd in fv[2] if nd in views)
+            end = " (at the end)" if e["charts"][fv[1]]["first_violation"] is None else ""
+            fv_s = (f"{fv[0]:.2f} s{end}, {_e(fv[1])}" + (f": {_e(', '.join(fv[2]))}" if fv[2] else "")
+                    + f"<div class='why'>{_e(_short(why, 240))}</div>")
         faults = "; ".join(f"{_e(f.get('kind'))} at {_e(_fnum(f.get('t')))} s" for f in e["faults"]) or "-"
         ep = e["episode"]
         link = f'<a href="#episode-{ep}">{ep}</a>' if i in detailed else str(ep)
@@ -1103,24 +1181,31 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
              f"<code>{_e(e['controller'])}</code> · others: {pol} · duration {e['duration']:.2f} s "
              f"({e['samples']} samples, dt {e['dt']} s) · ended: {_e(e['terminated_reason'])} · "
              f"clipped steps {e['clipped_steps']} · min gaps [m]: {_gap_text(e['min_gaps'])}</p>")
+    from .report_html import animation_gif, signals_png, verdict_lines_html
+
+    p += verdict_lines_html(e)
     try:
-        p.append(f"<img alt='top-down trajectories of episode {ep}' src='{trajectory_png(e, rec)}'>")
-        p.append(f"<img alt='chart timeline of episode {ep}' src='{timeline_png(e)}'>")
+        p.append(f"<img class='plot-trajectory' alt='top-down trajectories of episode {ep}' src='{trajectory_png(e, rec)}'>")
+        sig = signals_png(e, rec, chart_files)
+        if sig:
+            p.append(f"<img class='plot-signals' alt='speed, gaps and atom margins of episode {ep}' src='{sig}'>")
+        p.append(f"<img class='plot-timeline' alt='chart timeline of episode {ep}' src='{timeline_png(e)}'>")
     except ImportError as exc:  # matplotlib missing: the text still tells the story
         p.append(f"<p class='small'>(no plots: {_e(exc)})</p>")
-    p.append("<ul class='verdicts'>")
-    for c, r in e["charts"].items():
-        tag = "rule chart" if r["rule"] else "chart"
-        line = (f"<li><b>{_e(c)}</b> ({tag}) {_badge(r['verdict'])} robustness {_e(_fnum(r['robustness'], '{:.3f}'))}"
-                f" · switching points: {_e(_sp_text(r['switching_points']))}")
-        if r["first_violation"] is not None:
-            va = r.get("violation_at") or {}
-            where = f" at {_e(va.get('entity'))} (x {va['x']:.1f} m, y {va['y']:.1f} m)" if va else ""
-            nodes = ", ".join(r["failed_nodes"]) or "?"
-            line += (f"<br>first violation at <b>t = {r['first_violation']:.2f} s</b>{where}, failed node(s): "
-                     f"<b>{_e(nodes)}</b><div class='cause'>{_e(r['cause'])}</div>")
-        p.append(line + "</li>")
-    p.append("</ul>")
+    if not e["compliant"] and not e["faults"]:
+        try:
+            gif = animation_gif(e, rec)
+        except (ImportError, RuntimeError, ValueError) as exc:  # no imageio/Pillow: say so, go on
+            gif, why = None, exc
+        if gif:
+            p.append(f"<p class='small'>The last 10 s of episode {ep} (a frame every 0.2 s):</p>"
+                     f"<img class='anim' alt='animation of the last 10 s of episode {ep}' src='{gif}'>")
+        else:
+            p.append(f"<p class='small'>(no animation: {_e(why) if gif is None and 'why' in dir() else 'too short'})</p>")
+    sps = "; ".join(f"{_e(c)}: {_e(_sp_text(r['switching_points']))}" for c, r in e["charts"].items()
+                    if r["switching_points"])
+    if sps:
+        p.append(f"<p class='small'>Switching points (premise-consequence charts): {sps}</p>")
     if e["faults"]:
         p.append("<p><b>Faults</b></p><ul class='verdicts'>")
         p += [f"<li>t = {_e(_fnum(f.get('t')))} s · <b>{_e(f.get('kind'))}</b> · {_e(f.get('message', ''))}</li>"
@@ -1141,3 +1226,10 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
                      f"{_e(', '.join(r['failed_nodes']) or '-')} highlighted</summary>{svg}</details>")
     p.append("</section>")
     return p
+
+
+def load(path: str | os.PathLike[str]):
+    """Read a written report into typed records: see :func:`agents.report_api.load`."""
+    from .report_api import load as _load
+
+    return _load(path)

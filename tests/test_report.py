@@ -106,7 +106,7 @@ def test_report_json_schema_and_determinism(tmp_path):
     t1, t2 = p1.json.read_text(), p2.json.read_text()
     doc = json.loads(t1)
     assert list(doc) == ["schema", "created", "meta", "summary", "episodes", "run"]
-    assert doc["schema"] == SCHEMA == "tscbench-report/1"
+    assert doc["schema"] == SCHEMA == "tscbench-report/2"
     assert re.match(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d", doc["created"])
     # apart from created and run, the two files are the same bytes
     no_vol = re.compile(r'\n  "created": [^\n]*|\n  "run": \{.*?\n  \}', re.S)
@@ -195,7 +195,8 @@ def test_html_self_contained(tmp_path):
     assert 'id="episode-0"' in page.replace("'", '"') and 'id="episode-1"' in page.replace("'", '"')
     assert 'href="#episode-1"' in page
     assert "&lt;ok &amp; &quot;fine&quot;&gt;" in page and '<ok & "fine">' not in page  # escaped controller spec
-    assert page.count("data:image/png;base64,") == 4  # trajectory + timeline per episode
+    assert page.count("data:image/png;base64,") == 6  # trajectory + signals + timeline per episode
+    assert page.count("data:image/gif;base64,") == 1  # the animation of the violated episode
     assert not re.search(r"https?://", page)  # no external reference (nor SVG namespace URL)
     assert re.search(r"<link|<script|src=['\"](?!data:)", page) is None
     assert "FAIL" in page and "Wilson" in page
@@ -207,11 +208,11 @@ def test_html_self_contained(tmp_path):
 def test_html_without_records_and_limited_detail(tmp_path):
     doc = build_report(RECORDS, META)
     page = render_html(doc, None, None, max_detailed_episodes=1)
-    assert page.count("data:image/png;base64,") == 2 and "episode-1" in page  # the violating one first
+    assert page.count("data:image/png;base64,") == 3 and "episode-1" in page  # the violating one first
     assert "<section class='episode' id='episode-0'>" not in page
     paths = write_report(tmp_path, RECORDS, META)
     out = rebuild_html(paths.json, tmp_path / "again.html")
-    assert out.read_text().count("data:image/png;base64,") == 4
+    assert out.read_text().count("data:image/png;base64,") == 6
 
 
 def test_atomic_write_leaves_no_temp_files(tmp_path):

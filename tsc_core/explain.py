@@ -552,3 +552,18 @@ def _robustness_atom(compiled, rob: float, cache: dict, ev: Evaluator, times: np
     if atom is None:
         return None
     return _fact(compiled.node_names[j], atom, sign > 0, ev, cache, k, times)
+
+
+def check_explained(chart, trace) -> tuple[CheckResult, Explanation]:
+    """:func:`tsc_core.check` (a chart file against a recorded trace) plus its :class:`Explanation`,
+    compiling the chart once."""
+    from .charts import has_durations
+    from .monitor import check_trace
+
+    keys = {f"{e}.{a}" for v in chart.views.values() for e, a in v.attributes()}
+    needed = {k for k in keys if chart.board.entities[k.split(".")[0]].attributes.get(k.split(".")[1]) is None}
+    trace.require(needed, durations=has_durations(chart.chart))
+    dt = trace.dt
+    compiled = chart.compile(dt)
+    res = check_trace(compiled, trace.signals, trace.t, dt)
+    return res, explain(compiled, trace.signals, trace.t, res, dt)

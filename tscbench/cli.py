@@ -89,8 +89,9 @@ def load_chart_or_exit(arg: str, command: str):
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from tsc_core import TraceError, check, read_csv
+    from tsc_core import TraceError, read_csv
     from tsc_core.automata import TooLargeError
+    from tsc_core.explain import check_explained
 
     chart = load_chart_or_exit(args.chart, "check")
     if chart is None:
@@ -100,24 +101,24 @@ def cmd_check(args: argparse.Namespace) -> int:
     for path in args.traces:
         try:
             trace = read_csv(path, needed)
-            res = check(chart, trace)
+            res, why = check_explained(chart, trace)
         except TraceError as exc:
             print(f"tscbench check: {exc}", file=sys.stderr)
             return EXIT_USAGE
         except TooLargeError as exc:
             print(f"tscbench check: {chart.path}: chart {chart.name!r} is too large to monitor: {exc}", file=sys.stderr)
             return EXIT_USAGE
-        results.append((path, res))
+        results.append((path, res, why))
         if args.json:
-            print(json.dumps({"trace": path, **res.as_dict()}), flush=True)
+            print(json.dumps({"trace": path, **res.as_dict(), "explanation": why.as_dict()}), flush=True)
     if not args.json:
         _print_check_table(chart.name, results)
-    return EXIT_OK if all(r.verdict != "violated" for _, r in results) else EXIT_VIOLATED
+    return EXIT_OK if all(r.verdict != "violated" for _, r, _ in results) else EXIT_VIOLATED
 
 
 def _print_check_table(chart_name: str, results: list) -> None:
     rows = [("trace", "verdict", "robustness", "first violation", "segments")]
-    for path, r in results:
+    for path, r, _ in results:
         segs = " ".join(f"{s['node']}[{s['start']:g},{s['end']:g})" for s in r.segments)
         fv = "-" if r.first_violation is None else f"{r.first_violation:g} s"
         rows.append((path, r.verdict, f"{r.robustness:.4g}", fv, segs or "-"))
@@ -127,7 +128,9 @@ def _print_check_table(chart_name: str, results: list) -> None:
         print("  ".join(c.ljust(w) for c, w in zip(row[:4], widths)) + "  " + row[4])
         if k == 0:
             print("  ".join("-" * w for w in widths) + "  " + "-" * 8)
-    for path, r in results:
+    for path, r, why in results:
+        if r.verdict == "violated":
+            print(f"{path}: {why.summary}")
         if r.cause:
             print(f"{path}: {r.cause}")
 
