@@ -56,11 +56,12 @@ class BenchConfig:
     ray: str | None = None  # None: no Ray; "" local instance; else an address
     cell: int | None = None  # sweeps: the cell's index; its episodes are numbered from episode_offset
     episode_offset: int = 0
+    cell_params: Mapping[str, Any] = field(default_factory=dict)  # sweeps: the swept parameters' values
 
     def as_meta(self) -> dict:
         d = asdict(self)
         d["params"] = dict(self.params)
-        for k in ("workers", "ray", "cell", "episode_offset"):
+        for k in ("workers", "ray", "cell", "episode_offset", "cell_params"):
             d.pop(k)
         return d
 
@@ -290,7 +291,7 @@ class EpisodeRunner:
             wall_s=time.perf_counter() - wall0,
             explanations=why,
             cell=cfg.cell,
-            cell_params=dict(cfg.params) if cfg.cell is not None else None,
+            cell_params=dict(cfg.cell_params) if cfg.cell is not None else None,
         )
 
     def _events(self, core: Any) -> list[dict]:

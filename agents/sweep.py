@@ -91,8 +91,9 @@ def cell_configs(cfg, swept: Mapping[str, Sequence[Any]]) -> list:
     names = list(swept)
     out = []
     for c, combo in enumerate(itertools.product(*(swept[k] for k in names))):
-        params = {**dict(cfg.params), **dict(zip(names, combo))}
-        out.append(replace(cfg, params=params, cell=c, episode_offset=c * cfg.episodes))
+        values = dict(zip(names, combo))
+        out.append(replace(cfg, params={**dict(cfg.params), **values}, cell=c, episode_offset=c * cfg.episodes,
+                           cell_params=values))
     return out
 
 
