@@ -946,13 +946,18 @@ def timeline_png(e: Mapping, width_px: int = 900) -> str:
                 if b - a > 0.06 * dur:
                     ax.text((a + b) / 2, y, st.lower(), ha="center", va="center", fontsize=6.5, color="#333")
             va = c.get("violation_at") or {}
-            if c["verdict"] == "violated" and c["first_violation"] is None and va.get("t") is not None:
-                end = t0 + dur  # pending at the end = violated: the verdict turns red at the last sample
-                a = min(float(va["t"]), end - 0.015 * dur)
+            tv = c["first_violation"] if c["first_violation"] is not None else va.get("t")
+            if c["verdict"] == "violated" and tv is not None:
+                # red from the violation on (a chart still pending at the end: from its last sample),
+                # at least 1.5 % wide so that a violation in the last sample stays visible
+                end = t0 + dur
+                a = min(float(tv), end - 0.015 * dur)
                 ax.broken_barh([(a, end - a)], (y - 0.38, 0.76), facecolors=_STATUS_COLORS["VIOLATED"],
                                edgecolor="#e03131", lw=0.8, zorder=3)
-                ax.text(a, y, "violated at the end ", ha="right", va="center", fontsize=6.5, color="#c92a2a",
-                        fontweight="bold", zorder=4)
+                word = f"violated t={float(tv):.2f} s " if c["first_violation"] is not None else "violated at the end "
+                ax.text(a, y, word, ha="right", va="center", fontsize=6.5, color="#c92a2a", fontweight="bold",
+                        zorder=4, bbox={"boxstyle": "round,pad=0.1", "facecolor": "white", "edgecolor": "none",
+                                        "alpha": 0.8})
         else:
             ivs = [(a, b - a) for a, b in c["timeline"][nd]]
             ax.broken_barh(ivs, (y - 0.3, 0.6), facecolors="#a5d8ff", edgecolor="none")

@@ -1158,6 +1158,10 @@ class ScenarioCore:
 # PettingZoo ParallelEnv: the core with B = 1
 
 
+#: Status member per integer code, for the info dicts.
+_STATUS_BY_CODE = {int(st): st for st in Status}
+
+
 def _parallel_base():
     from pettingzoo import ParallelEnv
 
@@ -1170,7 +1174,8 @@ class TscParallelEnv(_parallel_base()):
     ``controllers``: role -> a driver name (driven inside the core, fast), a Controller
     (``reset(info)``/``act(observation, info)``), a batched driver or a plain callable. Those roles
     leave ``agents``. ``infos[agent]["tsc"]`` is a flat dict with keys fixed from reset on:
-    ``reward/<term>``, ``<chart>/status`` (Status int), ``<chart>/holds`` and ``<chart>/can_hold``
+    ``reward/<term>``, ``<chart>/status`` (a :class:`tsc_core.Status` member, e.g. ``Status.ACTIVE``;
+    an IntEnum, so it equals its code; the flat layout keeps the plain int), ``<chart>/holds`` and ``<chart>/can_hold``
     (0/1) for every chart of the scenario, ``collision``, ``offroad``, [``blocked_area``],
     ``out_of_bounds`` (0/1, the agent's own vehicle; out of bounds for the world) and ``t`` [s].
     ``info_layout="flat"`` puts the same values at the top level as ``infos[agent]["tsc/<key>"]``:
@@ -1256,6 +1261,8 @@ class TscParallelEnv(_parallel_base()):
         core = self.core
         m = core.monitors
         charts = m.info_table[m.global_states()[0]].ravel().tolist()
+        if self.info_layout != "flat":  # named statuses (Status is an IntEnum: still == the int)
+            charts[0::3] = [_STATUS_BY_CODE[c] for c in charts[0::3]]
         flags = core._S.F[: self._n_flag_keys, 0].T.astype(np.int64).tolist()  # per vehicle
         tail = [int(core.out_of_bounds[0]), float(core.t[0])]
         terms = core._term_values[:, 0].tolist()

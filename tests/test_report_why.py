@@ -174,3 +174,18 @@ def test_typed_reader(into_works, tmp_path):
     bad.write_text("{not json")
     with pytest.raises(ReportError, match="not a JSON report"):
         load(bad)
+
+
+def test_infos_carry_named_statuses():
+    import scenarios
+    from tsc_core import Status
+
+    env = scenarios.make("zipper_v0", controllers={"a": "compliant", "c": "compliant"})
+    _, infos = env.reset(seed=0)
+    st = infos["b"]["tsc"]["zipper_rule/status"]
+    assert isinstance(st, Status) and st.name in {s.name for s in Status} and st == int(st)
+    _, _, _, _, infos = env.step({"b": np.zeros(2, dtype=np.float32)})
+    assert all(isinstance(v, Status) for k, v in infos["b"]["tsc"].items() if k.endswith("/status"))
+    flat = scenarios.make("zipper_v0", controllers={"a": "compliant", "c": "compliant"}, info_layout="flat")
+    _, infos = flat.reset(seed=0)
+    assert type(infos["b"]["tsc/zipper_rule/status"]) is int  # TorchRL's wrapper wants plain numbers
