@@ -97,6 +97,9 @@ DECIMALS = 6
 #: Colours per vehicle, in ``states`` order (the same palette as ``scenarios.render.ROLE_COLORS``).
 ROLE_COLORS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
 EVENT_KINDS = ("collision", "offroad", "blocked_area")
+#: Violated episodes (the first ones in the page's order) that get an animation of their last 10 s
+#: (each takes seconds to draw and some 300 KiB).
+MAX_ANIMATIONS = 5
 VERDICTS = ("satisfied", "violated", "vacuous")
 
 
@@ -1142,6 +1145,7 @@ def render_html(
     p.append("<table><tr><th>episode</th><th>seed</th><th>outcome</th>" + "".join(f"<th>{_e(c)}</th>" for c in rule)
              + "<th>first violation</th><th>faults</th><th>min gaps [m]</th></tr>")
     detailed = _detailed(list(eps), max_detailed_episodes)
+    animated: list[int] = []
     for i, e in enumerate(eps):
         fv = _first_violation(e)
         if fv is None:
@@ -1164,11 +1168,18 @@ def render_html(
     if len(detailed) < len(eps):
         p.append(f"<p class='small'>Details below for {len(detailed)} of {len(eps)} episodes (those that do not comply "
                  "first); the others are in the table and in report.json.</p>")
+    n_bad = sum(1 for e in eps if not e["compliant"] and not e["faults"])
+    if n_bad > MAX_ANIMATIONS:
+        p.append(f"<p class='small'>Animations of the last 10 s for the first {MAX_ANIMATIONS} of the {n_bad} violated "
+                 "episodes.</p>")
     # -- per episode
     for i, e in enumerate(eps):
         if i not in detailed:
             continue
-        p += _episode_html(e, by_ep.get(e["episode"]), chart_files)
+        animate = not e["compliant"] and not e["faults"] and len(animated) < MAX_ANIMATIONS
+        if animate:
+            animated.append(e["episode"])
+        p += _episode_html(e, by_ep.get(e["episode"]), chart_files, animate)
     p.append("</main></body></html>\n")
     return "\n".join(p)
 
@@ -1177,7 +1188,8 @@ def _short(cause: str, limit: int = 160) -> str:
     return cause if len(cause) <= limit else cause[: limit - 1] + "…"
 
 
-def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[str, Any] | None) -> list[str]:
+def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[str, Any] | None,
+                  animate: bool = False) -> list[str]:
     ep = e["episode"]
     p = [f"<section class='episode' id='episode-{ep}'>",
          f"<h3>Episode {ep} {_badge(e['outcome'])} <a class='small' href='#row-{ep}'>↑ table</a></h3>"]
@@ -1197,7 +1209,8 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
         p.append(f"<img class='plot-timeline' alt='chart timeline of episode {ep}' src='{timeline_png(e)}'>")
     except ImportError as exc:  # matplotlib missing: the text still tells the story
         p.append(f"<p class='small'>(no plots: {_e(exc)})</p>")
-    if not e["compliant"] and not e["faults"]:
+    if animate:
+        why: Any = "the trajectory is too short"
         try:
             gif = animation_gif(e, rec)
         except (ImportError, RuntimeError, ValueError) as exc:  # no imageio/Pillow: say so, go on
@@ -1206,7 +1219,7 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
             p.append(f"<p class='small'>The last 10 s of episode {ep} (a frame every 0.2 s):</p>"
                      f"<img class='anim' alt='animation of the last 10 s of episode {ep}' src='{gif}'>")
         else:
-            p.append(f"<p class='small'>(no animation: {_e(why) if gif is None and 'why' in dir() else 'too short'})</p>")
+            p.append(f"<p class='small'>(no animation: {_e(why)})</p>")
     sps = "; ".join(f"{_e(c)}: {_e(_sp_text(r['switching_points']))}" for c, r in e["charts"].items()
                     if r["switching_points"])
     if sps:

@@ -94,17 +94,17 @@ def test_bench_traces_recheck_with_the_rule_and_a_new_chart(into_works, tmp_path
     assert got["verdict"] == rule["verdict"] and got["first_violation"] == pytest.approx(rule["first_violation"])
     assert got["robustness"] == pytest.approx(rule["robustness"], abs=1e-6)
     assert got["explanation"]["nodes"][0]["node"] == "NW"
-    mine = tmp_path / "slow_zone.yaml"  # a chart of my own: b stays under 12 m/s once past x = 150
-    mine.write_text("name: slow_zone\nentities: {b: vehicle}\nchart:\n"
-                    "  node: SLOW\n  view: \"b.x < 150 or b.v < 12\"\n")
-    status = main(["check", str(mine), str(trace)])
-    text = capsys.readouterr().out
     bv, bx = tr.signals["b.v"], tr.signals["b.x"]
-    expect_bad = bool(np.any((bx >= 150) & (bv >= 12)))
-    assert status == (1 if expect_bad else 0)
-    if expect_bad:
-        k = int(np.flatnonzero((bx >= 150) & (bv >= 12))[0])
-        assert f"SLOW broken at t = {tr.t[k]:.2f} s" in text and "b.v < 12 fails by" in text
+    limit = round(float(bv[bx >= 150].min()) - 0.5, 1)  # b drives faster than this past x = 150
+    mine = tmp_path / "slow_zone.yaml"  # a chart of my own: b stays under the limit once past x = 150
+    mine.write_text("name: slow_zone\nentities: {b: vehicle}\nchart:\n"
+                    f"  node: SLOW\n  view: \"b.x < 150 or b.v < {limit}\"\n")
+    assert main(["check", str(mine), str(trace), str(trace)]) == 1
+    text = capsys.readouterr().out
+    k = int(np.flatnonzero((bx >= 150) & (bv >= limit))[0])
+    fails_by = float(bv[k]) - limit
+    assert text.count(f"SLOW broken at t = {tr.t[k]:.2f} s") == 2 and f"b.v < {limit} fails by {fails_by:.3g} m/s" in text
+    assert "b.x < 150 fails by" in text  # an or: both parts fail, both are named
 
 
 def test_sweep_one_row_per_cell_and_the_cell_of_each_episode(tmp_path, capsys):
