@@ -958,7 +958,9 @@ def timeline_png(e: Mapping, width_px: int = 900) -> str:
                 ax.broken_barh([(a, end - a)], (y - 0.38, 0.76), facecolors=_STATUS_COLORS["VIOLATED"],
                                edgecolor="#e03131", lw=0.8, zorder=3)
                 word = f"violated t={float(tv):.2f} s " if c["first_violation"] is not None else "violated at the end "
-                ax.text(a, y, word, ha="right", va="center", fontsize=6.5, color="#c92a2a", fontweight="bold",
+                early = a < t0 + 0.25 * dur  # no room on the left: write it inside the red bar
+                ax.text(a + (0.005 * dur if early else 0.0), y, word.strip() if early else word,
+                        ha="left" if early else "right", va="center", fontsize=6.5, color="#c92a2a", fontweight="bold",
                         zorder=4, bbox={"boxstyle": "round,pad=0.1", "facecolor": "white", "edgecolor": "none",
                                         "alpha": 0.8})
         else:
