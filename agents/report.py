@@ -14,7 +14,13 @@ events, faults); this module turns a list of them into
   with the compliance rate and its 95 % Wilson interval, a table of the episodes, then per episode
   a top-down trajectory plot, a timeline of the chart nodes and the verdicts, with the violations
   marked where and when they happened.
-- :func:`format_summary_table`: the same summary as plain text for the terminal.
+- :func:`format_summary_table`: the same summary as plain text for the terminal, with a "why:"
+  line per violated rule chart (the explanation of :mod:`tsc_core.explain`).
+
+Schema 2 added the explanations (``charts[name].explanation``, ``violation_at`` for charts still
+pending at the end) and sweep cells. Other modules own the newer parts: :mod:`agents.report_html`
+(verdict lines, signal plots, the animation), :mod:`agents.sweep` (sweeps, ``--traces``),
+:mod:`agents.report_api` (reading a report back: :func:`load`).
 
 Both files are written atomically (temporary file in the same folder, ``fsync``, ``os.replace``):
 a reader sees the old report or the new one, never half of one.

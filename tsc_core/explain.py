@@ -142,6 +142,8 @@ class Explanation:
     nodes: tuple[NodeReason, ...]
     robustness: float
     robustness_atom: AtomFact | None
+    robustness_sign: int = 1  # -1: the atom's margin enters negated (a premise's node, or under a not)
+    premise_chart: bool = False  # a premise-consequence chart
 
     @property
     def failed_nodes(self) -> list[str]:
@@ -163,8 +165,12 @@ class Explanation:
         rob = _g(self.robustness) if np.isfinite(self.robustness) else ("∞" if self.robustness > 0 else "-∞")
         if ra is None:
             return f"robustness {rob}"
-        return f"robustness {rob}: {ra.atom} in {ra.node} at t = {ra.t:.2f} s (margin {_g(ra.margin)}" + (
-            f" {ra.unit})" if ra.unit else ")")
+        u = f" {ra.unit}" if ra.unit else ""
+        text = f"robustness {rob}: {ra.atom} in {ra.node} at t = {ra.t:.2f} s (margin {_g(ra.margin)}{u})"
+        if self.robustness_sign < 0:
+            text += (f"; {ra.node} is in the premise, so |robustness| is bounded by how firmly the premise held"
+                     if self.premise_chart else f"; {ra.node} occurs under a not: its margin counts negated")
+        return text
 
     def as_dict(self) -> dict:
         return {
@@ -174,6 +180,7 @@ class Explanation:
             "nodes": [r.as_dict() for r in self.nodes],
             "robustness": _jf(self.robustness),
             "robustness_atom": None if self.robustness_atom is None else self.robustness_atom.as_dict(),
+            "robustness_sign": self.robustness_sign,
             "robustness_text": self.robustness_text(),
         }
 
@@ -499,8 +506,9 @@ def explain(
         nodes.append(NodeReason(compiled.node_names[j], view.text.strip(), float(times[i]) if kind == "pending"
                                 else float(tt[i]), i, held, "broken" if kind == "violated" else "not reached",
                                 tuple(facts)))
-    rob_atom = _robustness_atom(compiled, result.robustness, cache, ev, times, chosen, i)
-    return Explanation(compiled.name, result.verdict, kind, t_dec, tuple(nodes), float(result.robustness), rob_atom)
+    rob_atom, rob_sign = _robustness_atom(compiled, result.robustness, cache, ev, times, chosen, i)
+    return Explanation(compiled.name, result.verdict, kind, t_dec, tuple(nodes), float(result.robustness), rob_atom,
+                       rob_sign, isinstance(compiled.chart, PremiseConsequence))
 
 
 def _fact(node: str, atom, wanted: bool, ev: Evaluator, cache: dict, i: int, times: np.ndarray) -> AtomFact:
@@ -526,9 +534,9 @@ def _polarities(chart, pol: int, out: dict) -> None:
 
 
 def _robustness_atom(compiled, rob: float, cache: dict, ev: Evaluator, times: np.ndarray, prefer: list[int],
-                     near: int) -> AtomFact | None:
+                     near: int) -> tuple[AtomFact | None, int]:
     if not np.isfinite(rob) or not compiled.views:
-        return None
+        return None, 1
     n = len(times)
     tol = 1e-9 * max(1.0, abs(rob))
     pols: dict = {}
@@ -544,14 +552,14 @@ def _robustness_atom(compiled, rob: float, cache: dict, ev: Evaluator, times: np
             k = int(hits[np.argmin(np.abs(hits - near))])
             key = (j not in prefer, abs(k - near), j)
             if best is None or key < best[0]:
-                best = (key, j, k)
+                best = (key, j, k, sign)
     if best is None:
-        return None
-    _, j, k = best
+        return None, 1
+    _, j, k, node_sign = best
     atom, sign = _margin_atom(compiled.views[j].expr, cache, k)
     if atom is None:
-        return None
-    return _fact(compiled.node_names[j], atom, sign > 0, ev, cache, k, times)
+        return None, 1
+    return _fact(compiled.node_names[j], atom, sign > 0, ev, cache, k, times), node_sign
 
 
 def check_explained(chart, trace) -> tuple[CheckResult, Explanation]:
