@@ -153,3 +153,24 @@ def test_generated_traces_every_fact_rederived(seed):
                 a = letters[i] ^ (1 << j) if i == nr.index else letters[i]
                 mon.step_letters(np.array([a]))
             assert not mon.violated[0]
+
+
+def test_tscbench_check_prints_and_emits_the_explanation(tmp_path, capsys):
+    import json
+
+    from tsc_core import write_csv
+    from tscbench.cli import main
+
+    t = np.arange(8) * 0.5
+    proper = {"ego.x": np.array([0, 30, 60, 90, 110, 140, 160, 180], float),
+              "ego.y": np.array([-2, -2, 1, 2, 2, 1, -2, -2], float), "other.x": np.full(8, 100.0)}
+    right, short = tmp_path / "right.csv", tmp_path / "short.csv"
+    write_csv(right, t, {**proper, "ego.y": np.full(8, -2.0)})  # passes on the right lane
+    write_csv(short, t[:4], {k: v[:4] for k, v in proper.items()})  # stops while still beside other
+    assert main(["check", "overtaking", str(right), str(short)]) == 1
+    out = capsys.readouterr().out
+    assert f"{right}: B broken at t = 2.00 s: other.x - ego.x > 0 fails by 10.0 m (other is 10.0 m behind ego)" in out
+    assert f"{short}: D not reached (t = 1.50 s, the last sample): other.x - ego.x < 0 fails by 10.0 m" in out
+    assert main(["check", "overtaking", str(right), "--json"]) == 1
+    d = json.loads(capsys.readouterr().out)
+    assert d["explanation"]["kind"] == "violated" and d["explanation"]["nodes"][0]["node"] == "B"
