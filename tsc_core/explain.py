@@ -316,6 +316,12 @@ def _facts_context(atom, ev: Evaluator, i: int) -> tuple[dict[str, float], str]:
     elif len(values) <= 3:
         ctx = ", ".join(f"{k} = {v:.2f}" + (f" {UNITS[k.split('.')[1]]}" if k.split(".")[1] in UNITS else "")
                         for k, v in values.items())
+        lanes = [r for r in ev.board.regions.values() if getattr(r, "kind", "") == "lane"]
+        for key, v in values.items():  # a lateral position: name the lane it is in
+            ent, attr = key.split(".")
+            if attr == "y" and lanes:
+                inside = [r.name for r in lanes if r.attribute("y_min") < v < r.attribute("y_max")]
+                ctx += f", {ent} in {' and '.join(inside)}" if inside else f", {ent} on no lane"
     return values, ctx
 
 
