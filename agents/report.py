@@ -1137,6 +1137,9 @@ def render_html(
         p.append(f"<tr><td>{_e(c)}</td><td>{'yes' if c in rule else 'no'}</td>"
                  + "".join(f"<td class='num'>{v.get(k, 0)}</td>" for k in VERDICTS) + "</tr>")
     p.append("</table>")
+    from .report_html import cells_table_html
+
+    p += cells_table_html(summ)
     ev = ", ".join(f"{_e(k.replace('_', ' '))} {v}" for k, v in summ["events"].items())
     fe = ", ".join(f'<a href="#episode-{i}">{i}</a>' for i in summ["faulted_episodes"]) or "none"
     p.append(f"<p class='small'>Faults: {summ['faults']} (episodes: {fe}). Events: {ev}. "

@@ -8,6 +8,7 @@
 - :func:`signals_png`: time series of every vehicle's speed, the gaps (footprint distance [m])
   from the vehicle under test to each neighbour, and the margins of the failing node's atoms
   (the rule chart's explanation), with the violation time marked by a red line.
+- :func:`cells_table_html`: for sweeps, one row per cell with its compliance and Wilson interval.
 - :func:`animation_gif`: a small GIF of the last ``seconds`` of a violated episode (frames drawn
   with :func:`scenarios.render.render_topdown`, written with :func:`scenarios.render.save_animation`),
   embedded as a data URI.
@@ -28,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["animation_gif", "atom_margin_series", "signals_png", "verdict_lines_html"]
+__all__ = ["animation_gif", "atom_margin_series", "cells_table_html", "signals_png", "verdict_lines_html"]
 
 _RED = "#e03131"
 
@@ -253,3 +254,23 @@ def animation_gif(e: Mapping, rec: Any = None, seconds: float = 10.0, frame_dt: 
     finally:
         os.unlink(tmp)
     return "data:image/gif;base64," + base64.b64encode(data).decode("ascii")
+
+
+def cells_table_html(summary: Mapping) -> list[str]:
+    """Sweeps: one table row per cell (the swept values, compliance k/n, rate, 95 % Wilson interval)."""
+    cells = summary.get("cells") or []
+    if not cells:
+        return []
+    names = list(cells[0].get("params", {}))
+    out = ["<h3 id='cells'>Sweep: one row per cell</h3>",
+           "<table class='cells'><tr><th>cell</th>" + "".join(f"<th>{_e(k)}</th>" for k in names)
+           + "<th>episodes</th><th>compliant</th><th>rate</th><th>95 % Wilson interval</th></tr>"]
+    for c in cells:
+        lo, hi = c["ci95"]
+        rate = "-" if c.get("rate") is None else f"{100 * c['rate']:.1f} %"
+        out.append(f"<tr><td class='num'>{c['cell']}</td>" + "".join(f"<td class='num'>{_e(c['params'].get(k))}</td>"
+                                                               for k in names)
+                   + f"<td class='num'>{c['episodes']}</td><td class='num'>{c['compliant']}/{c['episodes']}</td>"
+                   f"<td class='num'>{rate}</td><td class='num'>[{100 * lo:.1f} %, {100 * hi:.1f} %]</td></tr>")
+    out.append("</table>")
+    return out

@@ -123,6 +123,8 @@ def test_sweep_one_row_per_cell_and_the_cell_of_each_episode(tmp_path, capsys):
     assert [c["params"]["episode_time"] for c in cells] == [6, 10] and all(c["episodes"] == 2 for c in cells)
     assert all(len(c["ci95"]) == 2 for c in cells) and doc["meta"]["sweep"] == {"episode_time": [6, 10]}
     assert "sweep: one row per cell" in text
+    page = (tmp_path / "r" / "report.html").read_text()
+    assert "Sweep: one row per cell" in page and page.count("<tr><td class='num'>") >= 2
     rows = [ln for ln in text.splitlines()[text.splitlines().index("sweep: one row per cell") + 3:] if ln.strip()]
     assert len(rows) >= 2 and rows[0].split()[:2] == ["0", "6"] and rows[1].split()[:2] == ["1", "10"]
 
