@@ -174,3 +174,17 @@ def test_tscbench_check_prints_and_emits_the_explanation(tmp_path, capsys):
     assert main(["check", "overtaking", str(right), "--json"]) == 1
     d = json.loads(capsys.readouterr().out)
     assert d["explanation"]["kind"] == "violated" and d["explanation"]["nodes"][0]["node"] == "B"
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_public_monitor_fallback_gives_the_same_explanation(seed, monkeypatch):
+    import tsc_core.explain as X
+
+    rng = np.random.default_rng(100 + seed)
+    n = int(rng.integers(5, 40))
+    t, sig = _zip_signals(n, 30 + np.cumsum(rng.uniform(0, 6, n)), np.where(rng.random(n) < 0.5, -2.0, 2.0),
+                          40 + np.cumsum(rng.uniform(0, 5, n)))
+    comp, res, fast = _run(ZIP, t, sig)
+    monkeypatch.setattr(X, "_tables", lambda compiled: None)  # as if the compiled chart hid its tables
+    slow = X.explain(comp, sig, t, res, comp.dt)
+    assert slow.as_dict() == fast.as_dict()

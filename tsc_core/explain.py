@@ -43,7 +43,7 @@ import numpy as np
 from .charts import Node as ChartNode
 from .charts import Not as ChartNot
 from .charts import PremiseConsequence
-from .monitor import CheckResult, CompiledChart, OnlineMonitor, Status, end_times, pack_letters
+from .monitor import CheckResult, CompiledChart, OnlineMonitor, Status, end_times, pack_letters, run_states
 from .views import And, Attr, BinOp, BoolConst, Compare, Evaluator, Func, Geo, Neg, Not, Num
 
 __all__ = ["AtomFact", "Explanation", "NodeReason", "explain", "format_atom_text"]
@@ -389,7 +389,18 @@ def _margin_atom(expr, cache: dict, i: int, sign: int = 1):
 # Which nodes matter
 
 
+def _tables(compiled: CompiledChart):
+    """(transition table as lists, status per state, holds per state) when the compiled chart
+    exposes them (scalar stepping, ~50x faster than a batch-of-one monitor); else None, and the
+    public OnlineMonitor does the stepping."""
+    tl, st, ho = (getattr(compiled, k, None) for k in ("table_list", "status", "holds"))
+    return None if tl is None or st is None or ho is None else (tl, st, ho)
+
+
 def _states_after(compiled: CompiledChart, letters: np.ndarray) -> np.ndarray:
+    fast = _tables(compiled)
+    if fast is not None:
+        return np.asarray(run_states(fast[0], letters.tolist()), dtype=np.int64)
     mon = OnlineMonitor(compiled, 1)
     out = np.empty(len(letters), dtype=np.int64)
     for i, a in enumerate(letters.tolist()):
@@ -398,13 +409,24 @@ def _states_after(compiled: CompiledChart, letters: np.ndarray) -> np.ndarray:
     return out
 
 
-def _run_from(compiled: CompiledChart, start_state: int, letters: np.ndarray) -> OnlineMonitor:
-    """A monitor over a batch of letter rows (B, w), started in one saved state."""
+def _run_from(compiled: CompiledChart, start_state: int, letters: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(status, holds) after each of a batch of letter rows (B, w), all started in one saved state."""
+    fast = _tables(compiled)
+    if fast is not None:
+        tl, st, ho = fast
+        final = []
+        for row in letters.tolist():
+            s = start_state
+            for a in row:
+                s = tl[s][a]
+            final.append(s)
+        idx = np.asarray(final, dtype=np.int64)
+        return np.asarray(st)[idx], np.asarray(ho)[idx]
     mon = OnlineMonitor(compiled, letters.shape[0])
     mon.set_state({"state": np.full(letters.shape[0], start_state, dtype=np.int32)})
     for i in range(letters.shape[1]):
         mon.step_letters(letters[:, i])
-    return mon
+    return mon.status, mon.holds
 
 
 def _letters(values: list[np.ndarray], n: int) -> np.ndarray:
@@ -421,8 +443,8 @@ def _mattering_at_violation(compiled, letters, states, i) -> list[int]:
     rows = np.repeat(letters[i:i + 1][None, :], k, axis=0).astype(np.int64)
     for j in range(k):
         rows[j, 0] ^= 1 << j
-    mon = _run_from(compiled, start, rows.astype(letters.dtype))
-    saved = mon.status != Status.VIOLATED
+    status, _ = _run_from(compiled, start, rows.astype(letters.dtype))
+    saved = status != Status.VIOLATED
     return [j for j in range(k) if saved[j]]
 
 
@@ -451,8 +473,8 @@ def _mattering_at_end(compiled, letters, states, n, candidates: list[int]) -> li
         rows = np.repeat(letters[n - w:][None, :], k, axis=0).astype(np.int64)
         for j in range(k):
             rows[j] |= 1 << j
-        mon = _run_from(compiled, start, rows.astype(letters.dtype))
-        ok = [j for j in range(k) if bool(mon.holds[j]) and j in candidates]
+        _, holds = _run_from(compiled, start, rows[candidates].astype(letters.dtype))
+        ok = [j for j, h in zip(candidates, holds) if bool(h)]
         if ok:
             return ok
     return []
