@@ -9,7 +9,7 @@ Controller specs (``--controller``):
 - ``exec:COMMAND``: any program speaking ``docs/protocol.md`` on stdin/stdout;
 - ``path/to/file.py:NAME`` or ``package.module:NAME``: a Python object with ``act(observation,
   info)`` (optionally ``reset(info)``), a class (instantiated) or a plain callable;
-- ``builtin:NAME``: a scripted driver of the role (``scenarios.drivers.DRIVERS``);
+- ``builtin:NAME``: a scripted driver of the role (the scenario's declared ``drivers``);
 - ``checkpoint:PATH``: a trained policy folder (``policy.pt`` + ``meta.json``).
 
 The other roles are driven by the shipped checkpoints in ``agents/checkpoints/<scenario>/<role>``
@@ -74,7 +74,7 @@ def scenario_role(cfg: BenchConfig) -> tuple[Any, str]:
         sc = scenarios.get(cfg.scenario)
     except KeyError as exc:
         raise BenchError(str(exc.args[0])) from None
-    role = cfg.role or ("b" if "b" in sc.roles else sc.agent_roles[0])
+    role = cfg.role or sc.role_under_test  # the scenario declares it (scenarios.registry checks it)
     if role not in sc.roles:
         raise BenchError(f"{cfg.scenario} has no role {role!r} (roles: {', '.join(sc.roles)})")
     return sc, role
@@ -470,7 +470,7 @@ def add_run_arguments(p) -> None:
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
     p.add_argument("--controller", required=True, metavar="SPEC",
                    help="exec:COMMAND | file.py:NAME | package.module:NAME | builtin:NAME | checkpoint:PATH")
-    p.add_argument("--role", help="role under test [b for the zipper, else the scenario's agent role]")
+    p.add_argument("--role", help="role under test [the scenario's role_under_test: b for zipper_v0, ego for overtaking]")
     p.add_argument("--episodes", type=int, default=10, help="number of seeded episodes [10]")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k [0]")
     p.add_argument("--out", default="tscbench-report", help="report folder [tscbench-report]")

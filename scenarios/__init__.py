@@ -6,8 +6,10 @@
 >>> core = scenarios.make_batched("zipper_v0", 1024, drivers={"b": "late"})  # for training
 
 Scenario ids carry a version (bumped when dynamics, charts or rewards change): see
-:data:`REGISTRY`. Each scenario module's docstring is its documentation page
-(:mod:`scenarios.overtaking`, :mod:`scenarios.zipper`); the shared machinery is
+:func:`ids` and :mod:`scenarios.registry` (``register(cls)``, plugins through the entry-point group
+``tscbench.scenarios``, ``docs/scenarios.md``). Each scenario module's docstring is its documentation
+page (:mod:`scenarios.overtaking`, :mod:`scenarios.overtaking_oncoming`, :mod:`scenarios.zipper`); the
+shared machinery is
 :mod:`scenarios.base`, scripted drivers :mod:`scenarios.drivers`, the controller protocol
 :mod:`scenarios.controllers`, the Gymnasium view :mod:`scenarios.gym_env`. No torch here.
 """
@@ -19,24 +21,15 @@ from typing import Any
 
 from .base import Params, ParamsError, Scenario, ScenarioCore, TscParallelEnv
 from .overtaking import OvertakingScenario
+from .overtaking_oncoming import OvertakingOncomingScenario
+from .registry import REGISTRY, ScenarioPluginError, UnknownScenario, get, ids, register
 from .zipper import ZipperScenario
 
-__all__ = ["REGISTRY", "Params", "ParamsError", "Scenario", "ScenarioCore", "TscParallelEnv", "get", "make",
-           "make_batched"]
+__all__ = ["REGISTRY", "Params", "ParamsError", "Scenario", "ScenarioCore", "ScenarioPluginError", "TscParallelEnv",
+           "UnknownScenario", "get", "ids", "make", "make_batched", "register"]
 
-#: Scenario id -> Scenario class.
-REGISTRY: dict[str, type[Scenario]] = {
-    OvertakingScenario.id: OvertakingScenario,
-    ZipperScenario.id: ZipperScenario,
-}
-
-
-def get(scenario_id: str) -> type[Scenario]:
-    """The Scenario class of an id; a helpful KeyError for unknown ids."""
-    try:
-        return REGISTRY[scenario_id]
-    except KeyError:
-        raise KeyError(f"unknown scenario {scenario_id!r} (known: {', '.join(sorted(REGISTRY))})") from None
+for _cls in (OvertakingScenario, OvertakingOncomingScenario, ZipperScenario):
+    register(_cls)
 
 
 def make(

@@ -188,9 +188,14 @@ class Scenario:
         params_cls: the frozen Params subclass.
         roles: vehicle names (chart entities), in state-column order.
         agent_roles: roles that act through ``step`` by default (the others use ``default_drivers``).
-        default_drivers: role -> name in ``scenarios.drivers.DRIVERS[id][role]``.
+        drivers: role -> {name: scripted driver} (objects with ``act_batch(world, role)``, see
+            :mod:`scenarios.drivers`): what ``builtin:NAME``, ``--guide ROLE=NAME`` and
+            ``scenarios.drivers.lookup`` find; every role ships ``"compliant"``, the role under
+            test also at least one violator.
+        default_drivers: role -> name in ``drivers[role]`` for the roles that are not agents.
+        role_under_test: the role the bench hands to the controller under test by default.
         reward_charts: role -> names of the charts that give its reward terms.
-        rule_charts: names of the charts a compliance report judges.
+        rule_charts: names of the charts a compliance report judges (the role under test's rules).
         road: (y_min, y_max) of the road [m]; a footprint beyond it is off the road.
         blocked_regions: names of chart regions no footprint may overlap.
     """
@@ -199,7 +204,9 @@ class Scenario:
     params_cls: ClassVar[type[Params]] = Params
     roles: ClassVar[tuple[str, ...]]
     agent_roles: ClassVar[tuple[str, ...]]
+    drivers: ClassVar[Mapping[str, Mapping[str, Any]]] = {}
     default_drivers: ClassVar[Mapping[str, str]] = {}
+    role_under_test: ClassVar[str | None] = None
     reward_charts: ClassVar[Mapping[str, tuple[str, ...]]]
     rule_charts: ClassVar[tuple[str, ...]]
     road: ClassVar[tuple[float, float]] = (-4.0, 4.0)
@@ -694,7 +701,7 @@ class ScenarioCore:
         scenario: the Scenario subclass.
         batch_size: ``B``.
         params: its Params (default: the defaults).
-        drivers: role -> scripted batched driver (a name in ``DRIVERS[id][role]`` or an object with
+        drivers: role -> scripted batched driver (a name in ``scenario.drivers[role]`` or an object with
             ``act_batch(core, role) -> (B, 2)``); roles not in ``agent_roles`` get their default.
         external: roles whose actions ``step`` receives, in order (default: the agent roles
             without a driver).
@@ -748,7 +755,7 @@ class ScenarioCore:
             if r in self.external:
                 raise ValueError(f"role {r!r} is both external and driven")
             if isinstance(d, str):
-                d = lookup(scenario.id, r, d)
+                d = lookup(scenario, r, d)
             if not hasattr(d, "act_batch"):
                 raise TypeError(f"driver for {r!r} must have act_batch(core, role)")
             self.drivers[r] = d

@@ -10,7 +10,8 @@ and a P controller on the heading error turned into a steering angle through the
 and :func:`idm` (the Intelligent Driver Model; the leader is the nearest vehicle ahead among
 the candidates a driver chooses, gaps are bumper to bumper [m]).
 
-Registry ``DRIVERS[scenario_id][role][name]``:
+Each scenario declares which drivers it offers (``Scenario.drivers``, role -> name -> driver);
+``DRIVERS[scenario_id][role][name]`` and :func:`lookup` read those declarations. The built-in ones:
 
 =============  ====  ===============  ==========================================================
 scenario       role  name             behaviour
@@ -31,17 +32,21 @@ zipper_v0      c     compliant        keeps the right lane and yields: follows b
                                       ahead of it (opens the gap for b)
 zipper_v0      c     closes_gap       ignores b, closes up behind a (T = 0.5 s, towards 20 m/s)
 =============  ====  ===============  ==========================================================
+
+(``overtaking_oncoming_v0`` keeps its drivers in :mod:`scenarios.overtaking_oncoming`.)
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from .controllers import WorldView, world_from_info
 
-__all__ = ["DRIVERS", "Driver", "idm", "lane_steer", "lookup"]
+__all__ = ["DRIVERS", "Driver", "IDMParams", "LaneKeeper", "Overtaker", "ZipperA", "ZipperB", "ZipperC", "idm",
+           "lane_steer", "lookup"]
 
 RIGHT, LEFT = -2.0, 2.0  # lane centres [m]
 
@@ -238,26 +243,42 @@ class ZipperB(Driver):
         return _out(accel, lane_steer(world, i, np.where(want, RIGHT, LEFT)))
 
 
-DRIVERS: dict[str, dict[str, dict[str, Driver]]] = {
-    "overtaking_v0": {
-        "ego": {"compliant": Overtaker(), "never_rejoins": Overtaker(rejoin=None)},
-        "other": {"compliant": LaneKeeper()},
-    },
-    "zipper_v0": {
-        "a": {"compliant": ZipperA()},
-        "b": {m: ZipperB(m) for m in ("compliant", "late", "never", "cut_in")},
-        "c": {
-            "compliant": ZipperC(),
-            "closes_gap": ZipperC(yields=False, p=IDMParams(v0=20.0, T=0.5)),
-        },
-    },
-}
-"""``DRIVERS[scenario_id][role][name]`` (see the module docstring)."""
+class _DriverTable(Mapping):
+    """``DRIVERS[scenario_id][role][name]``: a read-only view of the scenarios' declarations."""
+
+    def __getitem__(self, scenario_id: str) -> Mapping[str, Mapping[str, Driver]]:
+        from .registry import get
+
+        return get(scenario_id).drivers
+
+    def __iter__(self) -> Iterator[str]:
+        from .registry import ids
+
+        return iter(ids())
+
+    def __len__(self) -> int:
+        from .registry import ids
+
+        return len(ids())
 
 
-def lookup(scenario_id: str, role: str, name: str) -> Driver:
-    """The scripted driver ``name`` of ``role`` in ``scenario_id``; ValueError naming the known ones."""
-    known = DRIVERS.get(scenario_id, {}).get(role, {})
+DRIVERS: Mapping[str, Mapping[str, Mapping[str, Driver]]] = _DriverTable()
+"""``DRIVERS[scenario_id][role][name]``: each scenario's declared ``drivers`` (``Scenario.drivers``)."""
+
+
+def lookup(scenario: str | type, role: str, name: str) -> Driver:
+    """The scripted driver ``name`` of ``role`` in a scenario (its id or its class).
+
+    ValueError naming the known ones (or the unknown scenario).
+    """
+    if isinstance(scenario, str):
+        from .registry import get
+
+        try:
+            scenario = get(scenario)
+        except KeyError as exc:
+            raise ValueError(str(exc)) from None
+    known = scenario.drivers.get(role, {})
     if name not in known:
-        raise ValueError(f"no driver {name!r} for {scenario_id} role {role!r} (known: {', '.join(known)})")
+        raise ValueError(f"no driver {name!r} for {scenario.id} role {role!r} (known: {', '.join(known)})")
     return known[name]

@@ -42,6 +42,7 @@ import numpy as np
 from tsc_core import ChartFile, load, shipped_chart
 
 from .base import Params, Scenario
+from .drivers import LaneKeeper, Overtaker
 
 __all__ = ["OvertakingParams", "OvertakingScenario"]
 
@@ -67,7 +68,12 @@ class OvertakingScenario(Scenario):
     params_cls = OvertakingParams
     roles = ("ego", "other")
     agent_roles = ("ego",)
+    drivers = {
+        "ego": {"compliant": Overtaker(), "never_rejoins": Overtaker(rejoin=None)},
+        "other": {"compliant": LaneKeeper()},
+    }
     default_drivers = {"other": "compliant"}
+    role_under_test = "ego"
     reward_charts = {"ego": ("overtaking",)}
     rule_charts = ("overtaking",)
 

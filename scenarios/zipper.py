@@ -40,6 +40,7 @@ from tsc_core import ChartFile, from_chart, load, shipped_chart
 from tsc_core.charts import Concurrent, Seq, seq
 
 from .base import Params, Scenario
+from .drivers import IDMParams, ZipperA, ZipperB, ZipperC
 
 __all__ = ["ZipperParams", "ZipperScenario", "role_charts"]
 
@@ -74,6 +75,15 @@ class ZipperScenario(Scenario):
     params_cls = ZipperParams
     roles = ("a", "b", "c")
     agent_roles = ("a", "b", "c")
+    role_under_test = "b"
+    drivers = {
+        "a": {"compliant": ZipperA()},
+        "b": {m: ZipperB(m) for m in ("compliant", "late", "never", "cut_in")},
+        "c": {
+            "compliant": ZipperC(),
+            "closes_gap": ZipperC(yields=False, p=IDMParams(v0=20.0, T=0.5)),
+        },
+    }
     reward_charts = {
         "a": ("zipper_a", "zipper_rule"),
         "b": ("zipper_b", "zipper_rule"),

@@ -231,8 +231,13 @@ def test_summary_table():
 
 
 def test_no_torch_import():
-    assert "torch" not in sys.modules or True  # the suite may have loaded torch elsewhere
+    """agents.report loads neither torch nor matplotlib (checked in a fresh interpreter, since this
+    test process may have imported torch elsewhere); the probe itself is shown to detect torch."""
     import subprocess
 
-    code = "import sys, agents.report; assert 'torch' not in sys.modules and 'matplotlib' not in sys.modules"
-    subprocess.run([sys.executable, "-c", code], check=True)
+    probe = "import sys, agents.report; bad = [m for m in ('torch', 'matplotlib') if m in sys.modules]; print(bad)"
+    clean = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert clean.stdout.strip() == "[]", clean.stdout
+    control = subprocess.run([sys.executable, "-c", "import torch; " + probe], capture_output=True, text=True,
+                             check=True)
+    assert control.stdout.strip() == "['torch']", control.stdout

@@ -12,7 +12,7 @@ from scenarios.base import ParamsError
 from scenarios.drivers import DRIVERS
 from tsc_core import OnlineMonitor
 
-IDS = sorted(scenarios.REGISTRY)
+IDS = scenarios.ids()  # every registered scenario (installed plugins included)
 
 
 def policy(rng: np.random.Generator, env) -> dict:
@@ -61,12 +61,22 @@ def test_multi_step_determinism(sid):
     assert not np.array_equal(a[0][0][agent], c[0][0][agent])  # the seed matters
 
 
+def controller_roles(cls) -> tuple[str, str | None]:
+    """A role to hand to a per-episode Controller (a scripted one if there is one, else the last
+    agent), and an agent role to give an in-core scripted driver while another agent remains."""
+    scripted = [r for r in cls.roles if r not in cls.agent_roles and "compliant" in cls.drivers.get(r, {})]
+    role = scripted[-1] if scripted else cls.agent_roles[-1]
+    rest = [r for r in cls.agent_roles if r != role]
+    in_core = rest[0] if len(rest) >= 2 and "compliant" in cls.drivers.get(rest[0], {}) else None
+    return role, in_core
+
+
 @pytest.mark.parametrize("sid", IDS)
 def test_determinism_with_controllers(sid):
-    role = scenarios.REGISTRY[sid].agent_roles[-1] if sid == "zipper_v0" else "other"
+    role, in_core = controller_roles(scenarios.get(sid))
     ctrl = {role: DRIVERS[sid][role]["compliant"].as_controller()}
-    if sid == "zipper_v0":
-        ctrl["a"] = "compliant"  # in-core scripted driver
+    if in_core is not None:
+        ctrl[in_core] = "compliant"  # in-core scripted driver
     a = rollout(scenarios.make(sid, controllers=ctrl), 3)
     b = rollout(scenarios.make(sid, controllers=ctrl), 3)
     assert_same(a, b)
@@ -105,7 +115,7 @@ def test_torchrl_check_env_specs(sid):
 @pytest.mark.parametrize("sid", IDS)
 def test_batched_equals_separate_runs(sid):
     B, steps = 4, 120
-    cls = scenarios.REGISTRY[sid]
+    cls = scenarios.get(sid)
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, size=(steps, B, len(cls.agent_roles), 2)) * np.array([2.0, 0.05])
     big = scenarios.make_batched(sid, B)
@@ -131,7 +141,7 @@ def test_batched_equals_separate_runs(sid):
 
 @pytest.mark.parametrize("sid", IDS)
 def test_fast_letters_match_reference_and_monitors(sid):
-    cls = scenarios.REGISTRY[sid]
+    cls = scenarios.get(sid)
     B = 32
     core = scenarios.make_batched(sid, B)
     core.reset(seed=5)
@@ -166,7 +176,7 @@ def test_collision_and_offroad_match_sim(sid):
 
 
 def cls_road(sid):
-    return scenarios.REGISTRY[sid].road
+    return scenarios.get(sid).road
 
 
 @pytest.mark.parametrize("sid", IDS)
@@ -282,7 +292,7 @@ def test_masked_reset_equals_full_sample(sid):
     """A masked reset evaluates only the reset worlds; the result equals a full evaluation."""
     from scenarios.base import _Scratch
 
-    cls = scenarios.REGISTRY[sid]
+    cls = scenarios.get(sid)
     B = 16
     core = scenarios.make_batched(sid, B)
     core.reset(seed=3)
@@ -303,3 +313,32 @@ def test_masked_reset_equals_full_sample(sid):
     assert np.array_equal(S.F, core._S.F) and np.array_equal(S.M, core._S.M)
     assert np.array_equal(S.oob, core.out_of_bounds)
     assert (core.monitors.samples[mask] == 1).all() and (core.monitors.samples[~mask] == 31).all()
+
+
+@pytest.mark.parametrize("sid", IDS)
+def test_declaration_is_consistent(sid):
+    cls = scenarios.get(sid)
+    scenarios.registry.check_declaration(cls)
+    files = cls.chart_files()
+    assert set(cls.rule_charts) <= set(files)
+    assert all(set(c) <= set(files) for c in cls.reward_charts.values())
+    assert "compliant" in cls.drivers[cls.role_under_test] and len(cls.drivers[cls.role_under_test]) >= 2
+
+
+@pytest.mark.parametrize("sid", IDS)
+def test_rule_charts_tell_the_declared_drivers_apart(sid):
+    """Every role but the one under test drives its compliant driver; the role under test's
+    ``compliant`` driver completes every rule chart in every world, and each of its other drivers
+    (the declared violators) fails some rule chart in some world (style rule 7)."""
+    from agents.evaluate import evaluate
+
+    cls = scenarios.get(sid)
+    rut = cls.role_under_test
+    traffic = {r: cls.drivers[r]["compliant"] for r in cls.roles if r != rut}
+    for name, driver in cls.drivers[rut].items():
+        res = evaluate(sid, {}, drivers={**traffic, rut: driver}, episodes=24, seed=77)
+        kept = np.logical_and.reduce([res.completed[c] for c in cls.rule_charts])
+        if name == "compliant":
+            assert kept.all() and not (res.collision | res.offroad | res.blocked).any(), name
+        else:
+            assert not kept.all(), f"{sid}: the rule charts do not catch {rut}/{name}"

@@ -11,21 +11,17 @@ Eq. 3 paid its full reward (1) at some sample although the chart never held:
   straddling the centre line) and drive past Other: B, D, E hold in turn, C never does;
 - the trained agents in ``--checkpoint`` folders, if given.
 
-    .venv/bin/python scripts/paper_reward_gap.py [--episodes 500] [--checkpoint agents/checkpoints/overtaking_v0/ego]
+    .venv/bin/python experiments/paper_reward_gap.py [--episodes 500] [--checkpoint agents/checkpoints/overtaking_v0/ego]
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from agents.evaluate import TEST_SEED, evaluate  # noqa: E402
-from agents.policy import to_vehicle_action  # noqa: E402
+from agents.evaluate import TEST_SEED, evaluate
+from agents.policy import to_vehicle_action
 
 LOW, HIGH = np.array([-6.0, -0.5]), np.array([3.0, 0.5])
 PARAMS = {"action_repeat": 5, "reward_period": 1}

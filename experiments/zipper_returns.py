@@ -10,26 +10,22 @@ terms of the zipper rows in docs/results.md) with three fixed behaviours, for ea
 
 It prints the mean discounted return (gamma per decision) of A and C over the worlds.
 
-    .venv/bin/python scripts/zipper_returns.py --worlds 16
+    .venv/bin/python experiments/zipper_returns.py --worlds 16
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from dataclasses import replace
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import numpy as np
+import torch
+from tensordict import TensorDict
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from tensordict import TensorDict  # noqa: E402
-
-from agents.policy import from_vehicle_action  # noqa: E402
-from agents.torchrl_env import ChartReward, CoreEnv  # noqa: E402
-from agents.train import TRAIN_PARAMS, parse_driver  # noqa: E402
-from scenarios.drivers import DRIVERS  # noqa: E402
+from agents.policy import from_vehicle_action
+from agents.torchrl_env import ChartReward, CoreEnv
+from agents.train import TRAIN_PARAMS, parse_driver
+from scenarios.drivers import DRIVERS
 
 
 def main() -> int:

@@ -1,0 +1,70 @@
+"""``example_road_v0``: a scenario plugin for tscbench (the walk-through of docs/scenarios.md).
+
+One car (``car``) on a two-lane road drives from x ~ U[0, 20] m past a goal line at x = 200 m
+on the right lane (chart ``example_road``: DRIVE -> ARRIVED). Scripted drivers: ``compliant``
+(keeps the right lane centre at 15 m/s) and ``drifts`` (steers onto the left lane: violates).
+Registered through the entry point ``example_road_v0`` of the group ``tscbench.scenarios``
+(pyproject.toml), so after ``pip install`` it runs with ``tscbench run example_road_v0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from scenarios import Params, Scenario
+from scenarios.drivers import Driver, lane_steer
+from tsc_core import ChartFile, load
+
+__all__ = ["ExampleRoadParams", "ExampleRoadScenario"]
+
+
+@dataclass(frozen=True)
+class ExampleRoadParams(Params):
+    """``speed`` [m/s] in [1, 30]: the car's start speed and the drivers' target."""
+
+    speed: float = 15.0
+    episode_time: float = 20.0
+
+    def validate(self) -> None:
+        super().validate()
+        self._range("speed", 1.0, 30.0)
+
+
+class KeepLane(Driver):
+    """Keeps the lane centre ``y`` [m] at ``params.speed``."""
+
+    def __init__(self, y: float) -> None:
+        self.y = y
+
+    def act_batch(self, world, role: str) -> np.ndarray:
+        i = world.role_index[role]
+        accel = np.clip(world.params.speed - world.v[:, i], -3.0, 2.0)
+        return np.stack([accel, lane_steer(world, i, self.y)], axis=-1)
+
+
+_FILES: dict[str, ChartFile] = {}
+
+
+class ExampleRoadScenario(Scenario):
+    id = "example_road_v0"
+    params_cls = ExampleRoadParams
+    roles = ("car",)
+    agent_roles = ("car",)
+    role_under_test = "car"
+    drivers = {"car": {"compliant": KeepLane(-2.0), "drifts": KeepLane(2.0)}}
+    reward_charts = {"car": ("example_road",)}
+    rule_charts = ("example_road",)
+
+    @classmethod
+    def chart_files(cls) -> dict[str, ChartFile]:
+        if not _FILES:  # built once per process
+            _FILES["example_road"] = load(Path(__file__).with_name("example_road.yaml"))
+        return dict(_FILES)
+
+    @classmethod
+    def spawn(cls, rng: np.random.Generator, params: ExampleRoadParams) -> np.ndarray:
+        u = rng.uniform(size=2)
+        return np.array([[20.0 * u[0], -2.5 + u[1], 0.0, params.speed]])
