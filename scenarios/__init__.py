@@ -5,13 +5,14 @@
 >>> obs, infos = env.reset(seed=0)
 >>> core = scenarios.make_batched("zipper_v0", 1024, drivers={"b": "late"})  # for training
 
-Scenario ids carry a version (bumped when dynamics, charts or rewards change): see
-:func:`ids` and :mod:`scenarios.registry` (``register(cls)``, plugins through the entry-point group
-``tscbench.scenarios``, ``docs/scenarios.md``). Each scenario module's docstring is its documentation
-page (:mod:`scenarios.overtaking`, :mod:`scenarios.overtaking_oncoming`, :mod:`scenarios.zipper`); the
-shared machinery is
-:mod:`scenarios.base`, scripted drivers :mod:`scenarios.drivers`, the controller protocol
-:mod:`scenarios.controllers`, the Gymnasium view :mod:`scenarios.gym_env`. No torch here.
+Scenario ids carry a version (bumped when dynamics, charts or rewards change). The registry
+(:mod:`scenarios.registry`: :func:`get`, :func:`ids`, :func:`register`, plugins through the
+entry-point group ``tscbench.scenarios``; ``docs/scenarios.md`` walks through adding one) holds the
+built-in scenarios, registered below. Each scenario module's docstring is its documentation page
+(:mod:`scenarios.overtaking`, :mod:`scenarios.overtaking_oncoming`, :mod:`scenarios.zipper`); the
+shared machinery is :mod:`scenarios.base`, scripted drivers :mod:`scenarios.drivers`, the
+controller protocol :mod:`scenarios.controllers`, the Gymnasium view :mod:`scenarios.gym_env`.
+No torch here.
 """
 
 from __future__ import annotations
