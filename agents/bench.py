@@ -10,7 +10,14 @@ Controller specs (``--controller``):
 - ``path/to/file.py:NAME`` or ``package.module:NAME``: a Python object with ``act(observation,
   info)`` (optionally ``reset(info)``), a class (instantiated) or a plain callable;
 - ``builtin:NAME``: a scripted driver of the role (``scenarios.drivers.DRIVERS``);
-- ``checkpoint:PATH``: a trained policy folder (``policy.pt`` + ``meta.json``).
+- ``checkpoint:PATH``: a trained policy folder (``policy.pt`` + ``meta.json``), or its ``policy.pt``.
+
+``python:`` in front of a file or module spec is accepted too (``python:file.py:NAME``). Roles
+are matched case-insensitively (``--role B``). Arguments, the episode's size and ``--out`` are
+checked before the first episode (:mod:`agents.preflight`); an in-process controller runs under
+the same fault model as an ``exec:`` one (any exception, ``SystemExit`` included, is a fault).
+SIGTERM and SIGHUP end a run like Ctrl-C: the controllers' process groups are killed, the
+finished episodes are kept in ``report.json`` (``run.partial``), exit status 143 / 129.
 
 The other roles are driven by the shipped checkpoints in ``agents/checkpoints/<scenario>/<role>``
 (or ``--agents DIR`` with the same layout; ``--agents builtin`` uses the scripted compliant
@@ -34,8 +41,11 @@ from typing import Any
 
 import numpy as np
 
+from tsc_core.exitstatus import EXIT_FAULT, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED  # noqa: F401 - re-exported
+
+from .preflight import PreflightError, check_episode_size, check_run_arguments, prepare_out_dir
+
 CHECKPOINTS = Path(__file__).resolve().parent / "checkpoints"
-EXIT_OK, EXIT_VIOLATED, EXIT_USAGE, EXIT_FAULT = 0, 1, 2, 3
 
 
 class BenchError(ValueError):
@@ -75,6 +85,7 @@ def scenario_role(cfg: BenchConfig) -> tuple[Any, str]:
     except KeyError as exc:
         raise BenchError(str(exc.args[0])) from None
     role = cfg.role or ("b" if "b" in sc.roles else sc.agent_roles[0])
+    role = next((r for r in sc.roles if r.lower() == str(role).lower()), role)  # --role B is b
     if role not in sc.roles:
         raise BenchError(f"{cfg.scenario} has no role {role!r} (roles: {', '.join(sc.roles)})")
     return sc, role
@@ -144,7 +155,10 @@ def make_controller(spec: str, scenario_id: str, role: str, step_timeout: float)
         cmd = spec[5:].strip()
         if not cmd:
             raise BenchError("exec: needs a command, e.g. exec:python my_controller.py")
-        return ExecController(cmd, step_timeout=step_timeout)
+        try:
+            return ExecController(cmd, step_timeout=step_timeout)
+        except ControllerSpecError as exc:
+            raise BenchError(f"--controller {spec}: {exc}") from None
     if spec.startswith("builtin:"):
         from scenarios.drivers import DRIVERS
 
@@ -156,13 +170,16 @@ def make_controller(spec: str, scenario_id: str, role: str, step_timeout: float)
     if spec.startswith("checkpoint:"):
         from .policy import CheckpointError, NumpyPolicy
 
+        ckpt = Path(spec[11:])
+        if ckpt.name == "policy.pt" and ckpt.is_file():  # the file itself: its folder
+            ckpt = ckpt.parent
         try:
-            pol = NumpyPolicy.load(spec[11:])
+            pol = NumpyPolicy.load(ckpt)
         except CheckpointError as exc:
             raise BenchError(str(exc)) from None
         return PythonController(lambda obs, info: pol.act(obs), name=spec)
     try:
-        return load_python_spec(spec)
+        return load_python_spec(spec.removeprefix("python:"))
     except ControllerSpecError as exc:
         raise BenchError(str(exc)) from None
 
@@ -183,6 +200,10 @@ class EpisodeRunner:
         try:
             self.params = self.sc.params_cls.from_kwargs(**dict(cfg.params))
         except (scenarios.ParamsError, TypeError) as exc:
+            raise BenchError(str(exc)) from None
+        try:
+            check_episode_size(self.params)
+        except PreflightError as exc:
             raise BenchError(str(exc)) from None
         self.drivers, self.policies = other_drivers(cfg, self.sc, self.role)
         self.core = scenarios.ScenarioCore(self.sc, 1, self.params, drivers=self.drivers, external=(self.role,))
@@ -306,10 +327,43 @@ _WORKER: EpisodeRunner | None = None
 
 def _init_worker(cfg: BenchConfig) -> None:
     import atexit
+    import signal
 
     global _WORKER
+    # the main process owns Ctrl-C; it stops a worker with SIGTERM, which kills its controller's group
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _worker_terminated)
     _WORKER = EpisodeRunner(cfg)
     atexit.register(_close_worker)
+
+
+def _worker_terminated(signum: int, frame: Any) -> None:
+    kill = getattr(getattr(_WORKER, "controller", None), "kill_group_now", None)
+    if kill is not None:
+        kill()
+    os._exit(128 + signum)
+
+
+def _stop_pool(pool: Any) -> None:
+    """Cancel what has not started and stop the workers now (SIGTERM, then SIGKILL)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        with _suppress_os():
+            p.terminate()
+    deadline = time.monotonic() + 3.0
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            with _suppress_os():
+                p.kill()
+            p.join(1.0)
+
+
+def _suppress_os():
+    import contextlib
+
+    return contextlib.suppress(OSError, ValueError, AttributeError)
 
 
 def _run_in_worker(k: int):
@@ -358,11 +412,16 @@ def run_episodes(
         import multiprocessing as mp
 
         EpisodeRunner(cfg).close()  # validate the configuration here, where errors reach the user
-        with cf.ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
-                                    initargs=(cfg,)) as pool:
+        pool = cf.ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                                      initargs=(cfg,))
+        try:
             futures = [pool.submit(_run_in_worker, k) for k in ks]
             for fut in cf.as_completed(futures):
                 finished(fut.result())
+        except BaseException:  # Ctrl-C, SIGTERM, a failed write: do not wait for the queued episodes
+            _stop_pool(pool)
+            raise
+        pool.shutdown()
         return [done[k] for k in ks]
     runner = EpisodeRunner(cfg)
     try:
@@ -404,13 +463,13 @@ def _run_ray(cfg: BenchConfig, ks: list[int], finished: Callable[[Any], None]) -
 
 def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False) -> tuple[int, dict]:
     """Run the bench, write the report, print the summary; returns (exit status, summary)."""
-    from .report import exit_status, format_summary_table, summarize, write_report
+    from .report import episode_to_json, exit_status, format_summary_table, summarize, write_partial_json, write_report
 
-    if cfg.episodes < 1:
-        raise BenchError("--episodes must be at least 1")
-
-    from .report import episode_to_json, write_partial_json
-
+    try:
+        check_run_arguments(episodes=cfg.episodes, seed=cfg.seed, step_timeout=cfg.step_timeout, workers=cfg.workers)
+        out = prepare_out_dir(out)  # before the first episode: a bad --out loses nothing
+    except PreflightError as exc:
+        raise BenchError(str(exc)) from None
     sc, _ = scenario_role(cfg)
     bar = _bar(cfg.episodes, f"{cfg.scenario} {cfg.controller}", quiet)
     t0 = time.perf_counter()
@@ -421,7 +480,11 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False) -> 
             if rec.episode not in as_json:
                 as_json[rec.episode] = episode_to_json(rec)
         if len(finished) < cfg.episodes:
-            write_partial_json(out, [as_json[k] for k in sorted(as_json)], _meta(cfg, finished, time.perf_counter() - t0))
+            try:
+                write_partial_json(out, [as_json[k] for k in sorted(as_json)],
+                                   _meta(cfg, finished, time.perf_counter() - t0))
+            except OSError as exc:
+                raise BenchError(f"cannot write the partial report in {out}: {exc.strerror or exc}") from None
 
     try:
         records = run_episodes(cfg, bar.update, keep_partial)
@@ -429,11 +492,16 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False) -> 
         bar.close()
     wall = time.perf_counter() - t0
     meta = _meta(cfg, records, wall)
-    paths = write_report(out, records, meta, chart_files=sc.chart_files())
+    try:
+        paths = write_report(out, records, meta, chart_files=sc.chart_files())
+    except OSError as exc:
+        raise BenchError(f"cannot write the report in {out}: {exc.strerror or exc}"
+                         " (report.json there has the episodes finished before the last one)") from None
     summary = summarize(records)
-    if not quiet:
-        print(format_summary_table(summary, records))
-        print(f"report: {paths.json} and {paths.html}")
+    table = format_summary_table(summary, records)
+    # --quiet: no progress bar and no table, but still the result line and where the report is
+    print(table if not quiet else table.rstrip().splitlines()[-1])
+    print(f"report: {paths.json} and {paths.html}")
     return exit_status(summary), summary
 
 
@@ -502,7 +570,7 @@ def cmd_run(args) -> int:
         cfg = BenchConfig(
             scenario=args.scenario, controller=args.controller, role=args.role, episodes=args.episodes,
             seed=args.seed, params=_parse_params(args.param), agents=args.agents, step_timeout=args.step_timeout,
-            workers=max(1, args.workers), ray=args.ray,
+            workers=args.workers, ray=args.ray,
         )
         status, _ = run_bench(cfg, args.out, quiet=args.quiet)
         return status
@@ -526,7 +594,7 @@ def cmd_demo(args) -> int:
         role="b",
         episodes=args.episodes,
         seed=args.seed,
-        workers=max(1, args.workers),
+        workers=args.workers,
     )
     try:
         sc, role = scenario_role(cfg)

@@ -21,7 +21,10 @@ The controller under test is untrusted. The bench never uses a shell, never bloc
 than a timeout (hello: ``hello_timeout``, default 10 s; each step: ``step_timeout``,
 default 1 s), never reads a line longer than ``max_line_bytes`` (default 64 KiB), drains the
 child's stderr continuously into a bounded buffer (last 8 KiB, quoted in fault messages),
-and kills the child's whole process group when it misbehaves.
+and kills the child's whole process group (:mod:`scenarios.process`) when it misbehaves, at every
+restart and at :meth:`ExecController.close`, whether or not the program itself is still alive:
+a grandchild left holding the pipes is killed with it, and the program's exit is noticed even
+while such a grandchild keeps the pipes open (a non-zero exit is then a ``crash``).
 
 Faults
 ------
@@ -39,7 +42,8 @@ Each misbehaviour is a :class:`Fault` ``(t, kind, message)``; ``kind`` is one of
                     the exit status and the last lines of its stderr)
 ``early_exit``      the process exited with status 0 (or closed stdout) before ``close``
 ``start_failed``    the command cannot be run, or no ``ready`` within the hello timeout
-``exception``       an in-process Python controller raised
+``exception``       an in-process Python controller raised (any ``BaseException``, e.g.
+                    ``SystemExit`` or ``GeneratorExit``; ``KeyboardInterrupt`` is the user's)
 ==================  =====================================================================
 
 At the first fault of an episode the controller is marked :attr:`faulted`, the process is
@@ -86,6 +90,8 @@ from typing import Any
 
 import numpy as np
 
+from .process import kill_group
+
 __all__ = [
     "FAULT_KINDS",
     "PROTOCOL_VERSION",
@@ -121,6 +127,9 @@ MAX_CLIP_EVENTS = 20
 """How many clipped actions are kept per episode in ``clip_events`` (all are counted)."""
 CLOSE_GRACE_S = 1.0
 """How long :meth:`ExecController.close` waits for the program to exit after ``close`` [s]."""
+EXIT_POLL_S = 0.05
+"""While waiting for an answer, how often the bench checks whether the program has exited [s]
+(a program can exit while a grandchild still holds its stdout open, so no end of file comes)."""
 
 
 @dataclass(frozen=True)
@@ -559,6 +568,12 @@ class ExecController(_Recorder):
             with contextlib.suppress(Exception):
                 self._kill()
 
+    def kill_group_now(self) -> None:
+        """SIGKILL the program's process group, nothing else (safe in a signal handler)."""
+        proc = self._proc
+        if proc is not None:
+            kill_group(proc.pid)
+
     def __enter__(self) -> ExecController:
         return self
 
@@ -619,15 +634,13 @@ class ExecController(_Recorder):
         proc, self._proc = self._proc, None
         if proc is None:
             return
+        # the whole group (own session: pgid == pid), also when the leader already exited and only
+        # grandchildren are left in it
+        if os.name == "posix":
+            kill_group(proc.pid)
         if proc.poll() is None:
-            try:
-                if os.name == "posix":
-                    os.killpg(proc.pid, signal.SIGKILL)
-                else:
-                    proc.kill()
-            except (ProcessLookupError, PermissionError, OSError):
-                with contextlib.suppress(OSError):
-                    proc.kill()
+            with contextlib.suppress(OSError):
+                proc.kill()
         with contextlib.suppress(Exception):
             proc.wait(1.0)
         for stream in (proc.stdin, proc.stdout):
@@ -700,16 +713,25 @@ class ExecController(_Recorder):
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     raise _Late
-                sel.select(remaining)
+                if not sel.select(min(remaining, EXIT_POLL_S)) and self._proc.poll() is not None:
+                    raise _Gone  # exited; a grandchild holds stdin open and does not read
 
     def _fill(self, timeout: float) -> None:
         """Read what is available on stdout into the buffer, waiting at most ``timeout``."""
         assert self._proc is not None and self._proc.stdout is not None
-        fd = self._proc.stdout.fileno()
+        proc = self._proc
+        fd = proc.stdout.fileno()
+        end = time.monotonic() + max(timeout, 0.0)
         with selectors.DefaultSelector() as sel:
             sel.register(fd, selectors.EVENT_READ)
-            if not sel.select(max(timeout, 0.0)):
-                raise _Late
+            while True:
+                remaining = end - time.monotonic()
+                if sel.select(min(max(remaining, 0.0), EXIT_POLL_S)):
+                    break
+                if proc.poll() is not None:  # exited, while a grandchild may hold stdout open
+                    raise _Gone
+                if remaining <= 0:
+                    raise _Late
             while True:
                 try:
                     chunk = os.read(fd, 65536)
@@ -765,7 +787,9 @@ class PythonController(_Recorder):
     """An in-process controller: an object with ``act(observation, info)`` or a callable.
 
     Optional methods on the object: ``start(hello)``, ``reset(info)``, ``end(episode,
-    verdicts)``, ``close()``. An exception in any of them is an ``exception`` fault; a bad
+    verdicts)``, ``close()``. Any ``BaseException`` in any of them (``SystemExit``,
+    ``GeneratorExit``, ...; ``KeyboardInterrupt`` aside, which is the user's Ctrl-C and ends the
+    run) is an ``exception`` fault (``start_failed`` when creating the object); a bad
     action is recorded as for :class:`ExecController` and the fallback action is used for the
     rest of the episode. With a ``factory`` (a class loaded by :func:`load_python_spec`), a
     faulted controller is re-created at the next reset (the in-process "restart").
@@ -774,10 +798,16 @@ class PythonController(_Recorder):
     untrusted code as ``exec:python file.py`` instead.
     """
 
-    def __init__(self, target: Any = None, *, factory: Callable[[], Any] | None = None, name: str = "") -> None:
+    def __init__(
+        self, target: Any = None, *, factory: Callable[[], Any] | None = None, name: str = "",
+        broken: str | None = None,
+    ) -> None:
         super().__init__()
-        if target is None and factory is None:
+        if target is None and factory is None and broken is None:
             raise ValueError("PythonController needs a target or a factory")
+        self.broken = broken
+        """Why the controller cannot be made at all (its module failed to import): every
+        episode then has a ``start_failed`` fault with this message."""
         self.factory = factory
         self.name = name or repr(target if target is not None else factory)
         self.target = target
@@ -785,12 +815,17 @@ class PythonController(_Recorder):
         self._need_restart = False
 
     def _make(self, t: float) -> bool:
+        if self.broken is not None:
+            self._record(t, "start_failed", self.broken)
+            return False
         if self.factory is None:
             return True
         try:
             self.target = self.factory()
             return True
-        except Exception as exc:  # noqa: BLE001 - any error in user code is a fault
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # noqa: BLE001 - anything user code raises is a fault
             self.target = None
             self._record(t, "start_failed", f"{self.name}: {_exc_text(exc)}")
             return False
@@ -804,7 +839,9 @@ class PythonController(_Recorder):
                 return True, None
         try:
             return True, fn(*args)
-        except Exception as exc:  # noqa: BLE001 - any error in user code is a fault
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # noqa: BLE001 - anything user code raises is a fault
             self._record(t, "exception", f"{self.name}.{method}: {_exc_text(exc)}")
             self._need_restart = True
             return False, None
@@ -821,6 +858,12 @@ class PythonController(_Recorder):
     def reset(self, info: Mapping[str, Any]) -> None:
         restart = self._need_restart or self.faulted or self.target is None
         self._begin_episode(info)
+        if self.target is None and not self.faulted and (self.broken is not None or self.factory is not None):
+            if not self._make(0.0):  # a failed import or constructor: a fault of this episode
+                return
+            if self._hello is not None and not self._call("start", self._hello)[0]:
+                return
+            restart = False
         self._need_restart = False
         if self.faulted:
             return
@@ -856,8 +899,12 @@ class PythonController(_Recorder):
         self._in_episode = False
         fn = getattr(self.target, "close", None)
         if fn is not None:
-            with contextlib.suppress(Exception):
+            try:
                 fn()
+            except KeyboardInterrupt:
+                raise
+            except BaseException:  # noqa: BLE001, S110 - close never raises
+                pass
 
 
 def _exc_text(exc: BaseException) -> str:
@@ -872,7 +919,12 @@ def load_python_spec(spec: str) -> PythonController:
     ``NAME`` may be a class (instantiated with no arguments, and re-instantiated to restart
     after a fault), an object with ``act(observation, info)``, or a plain function
     ``f(observation, info) -> action``. Raises :class:`ControllerSpecError` naming the spec
-    when the file, module or attribute cannot be found or loaded.
+    when the file, module or attribute cannot be found (a usage error).
+
+    Importing the module runs the controller's code, so what that raises (any ``BaseException``
+    but ``KeyboardInterrupt``: ``SystemExit``, a ``SyntaxError``, ...) is the controller's fault,
+    not a usage error: the controller returned is then :attr:`~PythonController.broken` and
+    every episode records a ``start_failed`` fault. So is a class whose constructor raises.
     """
     source, sep, name = spec.rpartition(":")
     if not sep or not source or not name:
@@ -889,16 +941,23 @@ def load_python_spec(spec: str) -> PythonController:
         sys.modules[mod_name] = module
         try:
             file_spec.loader.exec_module(module)
-        except Exception as exc:
+        except KeyboardInterrupt:
             sys.modules.pop(mod_name, None)
-            raise ControllerSpecError(f"controller spec {spec!r}: importing {str(path)!r} failed: {_exc_text(exc)}") from exc
+            raise
+        except BaseException as exc:  # noqa: BLE001 - the controller's own code failed
+            sys.modules.pop(mod_name, None)
+            return PythonController(name=spec, broken=f"{spec}: importing {str(path)!r} failed: {_exc_text(exc)}")
     else:
         try:
             module = importlib.import_module(source)
+        except KeyboardInterrupt:
+            raise
         except ImportError as exc:
-            raise ControllerSpecError(f"controller spec {spec!r}: cannot import module {source!r}: {exc}") from exc
-        except Exception as exc:
-            raise ControllerSpecError(f"controller spec {spec!r}: importing {source!r} failed: {_exc_text(exc)}") from exc
+            if exc.name is not None and (source == exc.name or source.startswith(exc.name + ".")):
+                raise ControllerSpecError(f"controller spec {spec!r}: cannot import module {source!r}: {exc}") from exc
+            return PythonController(name=spec, broken=f"{spec}: importing {source!r} failed: {_exc_text(exc)}")
+        except BaseException as exc:  # noqa: BLE001 - the controller's own code failed
+            return PythonController(name=spec, broken=f"{spec}: importing {source!r} failed: {_exc_text(exc)}")
     try:
         obj = getattr(module, name)
     except AttributeError:
@@ -906,8 +965,10 @@ def load_python_spec(spec: str) -> PythonController:
     if isinstance(obj, type):
         try:
             instance = obj()
-        except Exception as exc:
-            raise ControllerSpecError(f"controller spec {spec!r}: {name}() failed: {_exc_text(exc)}") from exc
+        except KeyboardInterrupt:
+            raise
+        except BaseException:  # noqa: BLE001 - recorded as start_failed when the bench starts it
+            instance = None
         return PythonController(instance, factory=obj, name=spec)
     if not (callable(obj) or callable(getattr(obj, "act", None))):
         raise ControllerSpecError(f"controller spec {spec!r}: {name!r} is neither callable nor has act(observation, info)")

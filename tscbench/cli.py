@@ -3,8 +3,10 @@
 Subcommands import only what they need: ``check`` and ``draw`` load numpy, shapely and yaml
 (never torch); ``train`` and ``run`` load the simulation and learning stacks when they run.
 
-Exit status: 0 success (every trace/episode satisfies every chart), 1 a chart was violated,
-2 usage or input error, 3 the controller under test faulted (``run``).
+Exit status (``tsc_core.exitstatus``, ``docs/exit-status.md``): 0 success (every trace/episode
+satisfies every chart), 1 a chart was violated, 2 usage or input error, 3 the controller under
+test faulted (``run``), 4 an internal error (a bug; the traceback goes to a log file named in
+the one line printed), 5 invalid episodes (``run``), 130/143/129 SIGINT/SIGTERM/SIGHUP.
 """
 
 from __future__ import annotations
@@ -14,7 +16,9 @@ import json
 import sys
 from collections.abc import Callable, Sequence
 
-EXIT_OK, EXIT_VIOLATED, EXIT_USAGE, EXIT_FAULT = 0, 1, 2, 3
+from tsc_core.exitstatus import EXIT_FAULT, EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
+
+__all__ = ["EXIT_FAULT", "EXIT_INTERNAL", "EXIT_OK", "EXIT_USAGE", "EXIT_VIOLATED", "build_parser", "main"]
 
 _COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], str]] = {}
 
@@ -89,30 +93,36 @@ def load_chart_or_exit(arg: str, command: str):
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    """Each trace is judged on its own: a bad trace prints an error line (status 2 overall) and
+    does not discard the verdicts of the good ones."""
     from tsc_core import TraceError, check, read_csv
     from tsc_core.automata import TooLargeError
+    from tsc_core.exitstatus import combine
 
     chart = load_chart_or_exit(args.chart, "check")
     if chart is None:
         return EXIT_USAGE
     needed = {f"{e}.{a}" for v in chart.views.values() for e, a in v.attributes()}
     results = []
+    statuses = []
     for path in args.traces:
         try:
             trace = read_csv(path, needed)
             res = check(chart, trace)
         except TraceError as exc:
-            print(f"tscbench check: {exc}", file=sys.stderr)
-            return EXIT_USAGE
+            print(f"tscbench check: {exc}", file=sys.stderr, flush=True)
+            statuses.append(EXIT_USAGE)
+            continue
         except TooLargeError as exc:
             print(f"tscbench check: {chart.path}: chart {chart.name!r} is too large to monitor: {exc}", file=sys.stderr)
             return EXIT_USAGE
         results.append((path, res))
+        statuses.append(EXIT_VIOLATED if res.verdict == "violated" else EXIT_OK)
         if args.json:
             print(json.dumps({"trace": path, **res.as_dict()}), flush=True)
-    if not args.json:
+    if not args.json and results:
         _print_check_table(chart.name, results)
-    return EXIT_OK if all(r.verdict != "violated" for _, r in results) else EXIT_VIOLATED
+    return combine(*statuses)
 
 
 def _print_check_table(chart_name: str, results: list) -> None:
@@ -140,20 +150,83 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_CONTAINED = ("run", "demo")
+"""Commands that start controller programs: as the program (not a library call), ``tscbench``
+becomes their child subreaper and kills what they leave behind (``scenarios.process``)."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """The ``tscbench`` program. ``argv=None`` (the real command line) also contains controller
+    processes that escape their process group (:data:`_CONTAINED`); a call with an explicit
+    ``argv`` (tests, scripts) leaves the calling process's children alone."""
+    from tsc_core.exitstatus import Interrupted, install_signal_handlers, restore_signal_handlers
+
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse exits 2 on usage errors, 0 for --help
-        return int(exc.code or 0)
+        return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
     module, func = _COMMANDS[args.command][2].split(":")
     import importlib
+    import threading
 
+    handlers = install_signal_handlers() if threading.current_thread() is threading.main_thread() else {}
+    contain = argv is None and args.command in _CONTAINED
+    if contain:
+        from scenarios.process import become_subreaper
+
+        become_subreaper()
     try:
-        return int(getattr(importlib.import_module(module), func)(args))
+        status = getattr(importlib.import_module(module), func)(args)
+        if not isinstance(status, int) or isinstance(status, bool):
+            raise TypeError(f"command {args.command!r} returned {status!r}, not an exit status")
+        return status
+    except Interrupted as exc:
+        print(f"tscbench: {exc.signame}: stopped", file=sys.stderr)
+        return exc.status
     except KeyboardInterrupt:
         print("tscbench: interrupted", file=sys.stderr)
         return 130
+    except BaseException as exc:  # noqa: BLE001 - anything else is a bug: one line, log, exit 4
+        return internal_error(exc, args.command)
+    finally:
+        if contain:
+            _sweep_orphans()
+        restore_signal_handlers(handlers)
+
+
+def _sweep_orphans() -> None:
+    try:
+        from scenarios.process import kill_orphans
+
+        kill_orphans()
+    except Exception:  # noqa: BLE001, S110 - best effort at exit
+        pass
+
+
+def internal_error(exc: BaseException, command: str) -> int:
+    """Write the traceback to a log file and print one line naming it; returns exit status 4.
+
+    The log goes to ``$TSCBENCH_LOG_DIR`` (default: the system's temporary folder)."""
+    import os
+    import tempfile
+    import time
+    import traceback
+
+    text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    log_dir = os.environ.get("TSCBENCH_LOG_DIR") or tempfile.gettempdir()
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+    where = "(no log could be written)"
+    try:
+        os.makedirs(log_dir, exist_ok=True)
+        fd, where = tempfile.mkstemp(prefix=f"tscbench-{command}-{stamp}-", suffix=".log", dir=log_dir)
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(f"tscbench {command}: internal error\nargv: {sys.argv!r}\n\n{text}")
+    except OSError:
+        sys.stderr.write(text)
+    what = " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
+    print(f"tscbench: internal error (a bug, please report it): {what}; traceback in {where}", file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-EXIT_OK, EXIT_USAGE = 0, 2
+from tsc_core.exitstatus import EXIT_OK, EXIT_USAGE
 
 
 def cmd_draw(args: argparse.Namespace) -> int:
