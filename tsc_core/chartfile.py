@@ -19,6 +19,13 @@ Schema (version 1)::
 No other keys are accepted. A wrong file raises :class:`ChartFileError`, whose message names
 the file, the line and column where the YAML parser can tell them, the place in the document
 (``chart.seq[2].view``) and the problem.
+
+Limits (:mod:`tsc_core.inputs`): a chart file is a regular file of at most 4 MiB
+(``TSCBENCH_MAX_CHART_BYTES``), nested at most 100 levels, at most 200,000 nodes once YAML aliases
+are expanded (checked before expansion), with no duplicate key (an error naming both lines); a
+view is at most :data:`~tsc_core.views.MAX_VIEW_CHARS` characters and nested at most
+:data:`~tsc_core.views.MAX_VIEW_DEPTH` levels; durations are at most :data:`MAX_DURATION_S`.
+``1e3`` is a number (YAML 1.2 and JSON read it so; YAML 1.1 would read a string).
 """
 
 from __future__ import annotations
@@ -45,10 +52,13 @@ from .charts import (
     TrueChart,
     iter_nodes,
 )
+from .inputs import InputError, chart_byte_limit, load_json, load_yaml, read_bounded
 from .views import View, ViewError, parse_view
 from .world import ENTITY_TYPES, BulletinBoard, Region, RegionError
 
 SCHEMA_VERSION = 1
+MAX_DURATION_S = 1e6
+"""The longest ``min_duration`` / ``max_duration`` accepted [s] (about 11.6 days)."""
 
 
 class ChartFileError(ValueError):
@@ -125,11 +135,8 @@ def chart_to_dict(c: Chart) -> dict:
 class _Locator:
     """Maps document places to (line, col) using the YAML node tree (safe composer)."""
 
-    def __init__(self, text: str) -> None:
-        try:
-            self.root = yaml.compose(text, Loader=yaml.SafeLoader)
-        except yaml.YAMLError:
-            self.root = None
+    def __init__(self, root: Any) -> None:
+        self.root = root
 
     def find(self, path: tuple) -> tuple[int | None, int | None, Any]:
         node = self.root
@@ -159,9 +166,9 @@ def _place(path: tuple) -> str:
 
 
 class _Loader:
-    def __init__(self, path: str, text: str, is_yaml: bool) -> None:
+    def __init__(self, path: str, root: Any = None) -> None:
         self.path = path
-        self.loc = _Locator(text) if is_yaml else None
+        self.loc = _Locator(root) if root is not None else None
 
     def fail(self, path: tuple, message: str, view_col: int | None = None) -> ChartFileError:
         line = col = None
@@ -212,6 +219,8 @@ class _Loader:
                 d = value.get(key)
                 if d is not None and (isinstance(d, bool) or not isinstance(d, (int, float)) or not d >= 0 or math.isinf(d)):
                     raise self.fail(path + (key,), f"{key} must be a finite number of seconds >= 0, got {d!r}")
+                if d is not None and d > MAX_DURATION_S:
+                    raise self.fail(path + (key,), f"{key} {d:g} s is more than the limit of {MAX_DURATION_S:g} s")
                 durations[key] = None if d is None else float(d)
             try:
                 view = parse_view(text, board)
@@ -300,8 +309,16 @@ def _kind(value: Any) -> str:
 def loads(text: str, path: str = "<string>", fmt: str | None = None) -> ChartFile:
     """Parse chart-file text (YAML unless ``fmt='json'`` or the path ends in .json)."""
     is_json = fmt == "json" or (fmt is None and str(path).endswith(".json"))
+    root = None
     try:
-        data = json.loads(text) if is_json else yaml.safe_load(text)
+        if is_json:
+            data = load_json(text)
+        else:
+            data, root = load_yaml(text)
+    except InputError as exc:
+        raise ChartFileError(path, "", exc.message, exc.line, exc.col) from None
+    except RecursionError:  # the nesting check comes first, so this is a defence in depth
+        raise ChartFileError(path, "", "nested too deeply") from None
     except json.JSONDecodeError as exc:
         raise ChartFileError(path, "", f"invalid JSON: {exc.msg}", exc.lineno, exc.colno) from None
     except yaml.YAMLError as exc:
@@ -310,16 +327,20 @@ def loads(text: str, path: str = "<string>", fmt: str | None = None) -> ChartFil
         col = mark.column + 1 if mark else None
         problem = getattr(exc, "problem", None) or str(exc)
         raise ChartFileError(path, "", f"invalid YAML: {problem}", line, col) from None
-    return _Loader(path, text, not is_json).document(data)
+    return _Loader(path, root).document(data)
 
 
-def load(path: str | Path) -> ChartFile:
-    """Load a chart file; raises :class:`ChartFileError` (also for unreadable files)."""
+def load(path: str | Path, max_bytes: int | None = None) -> ChartFile:
+    """Load a chart file; raises :class:`ChartFileError` (also for unreadable files).
+
+    The file must be a regular file of at most ``max_bytes`` (default
+    :func:`tsc_core.inputs.chart_byte_limit`); a UTF-8 byte-order mark is allowed."""
     p = str(path)
     try:
-        text = Path(p).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ChartFileError(p, "", f"cannot read the file: {exc.strerror or exc}") from None
+        data = read_bounded(p, chart_byte_limit() if max_bytes is None else max_bytes)
+        text = data.decode("utf-8-sig")
+    except InputError as exc:
+        raise ChartFileError(p, "", exc.message) from None
     except UnicodeDecodeError as exc:
         raise ChartFileError(p, "", f"not UTF-8 text: {exc.reason}") from None
     return loads(text, p)
@@ -337,4 +358,4 @@ def from_chart(
     if description is not None:
         data["description"] = description
     data["chart"] = chart_to_dict(chart)
-    return _Loader("<dsl>", "", False).document(data)
+    return _Loader("<dsl>").document(data)

@@ -160,9 +160,7 @@ class CompiledChart:
         per-sample and/or of the views: ``atom_offsets[s * 2**k + a]`` is the next state's row
         offset for atom letter ``a``.
         """
-        atoms: list = []
-        for v in self.views:
-            atoms.extend(a for a in v.atoms if a not in atoms)
+        atoms: list = list(dict.fromkeys(a for v in self.views for a in v.atoms))  # linear, first-seen order
         if len(atoms) > max_atoms:
             return tuple(atoms), None
         patterns = np.arange(1 << len(atoms), dtype=np.int64)

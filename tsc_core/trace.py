@@ -4,6 +4,9 @@ Only the attributes a chart reads need a column; attributes with a world-model d
 (``length``, ``width``, ``wheelbase`` of a vehicle) may be omitted. Times must be finite and
 strictly increasing; a chart with duration bounds also needs uniform sampling (within 1e-6
 relative), because a segment of k samples lasts ``k * dt``.
+
+A trace file must be a regular file of at most 512 MiB (``TSCBENCH_MAX_TRACE_BYTES``, or the
+``max_bytes`` argument; see :mod:`tsc_core.inputs`); a UTF-8 byte-order mark is skipped.
 """
 
 from __future__ import annotations
@@ -15,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .inputs import InputError, open_regular, trace_byte_limit
 
 
 class TraceError(ValueError):
@@ -56,15 +61,30 @@ class Trace:
             raise TraceError(self.path, "the chart has duration bounds, so the trace must be uniformly sampled")
 
 
-def read_csv(path: str | Path, needed: Iterable[str] | None = None) -> Trace:
-    """Read a trace CSV; only the ``needed`` columns (and ``t``) are parsed when given."""
+def _bounded_lines(fh, limit: int, path: str):
+    total = 0
+    for line in fh:
+        total += len(line)
+        if total > limit:
+            raise TraceError(path, f"the file grew past the limit of {limit:,} bytes while being read"
+                                   " (set TSCBENCH_MAX_TRACE_BYTES)")
+        yield line
+
+
+def read_csv(path: str | Path, needed: Iterable[str] | None = None, max_bytes: int | None = None) -> Trace:
+    """Read a trace CSV; only the ``needed`` columns (and ``t``) are parsed when given.
+
+    The file must be a regular file of at most ``max_bytes`` (default
+    :func:`tsc_core.inputs.trace_byte_limit`)."""
     p = str(path)
+    limit = trace_byte_limit() if max_bytes is None else max_bytes
     try:
-        fh = open(p, newline="", encoding="utf-8")
-    except OSError as exc:
-        raise TraceError(p, f"cannot read the file: {exc.strerror or exc}") from None
+        fd, _ = open_regular(p, limit, "TSCBENCH_MAX_TRACE_BYTES")
+    except InputError as exc:
+        raise TraceError(p, exc.message) from None
+    fh = open(fd, newline="", encoding="utf-8-sig")  # noqa: SIM115 - closed by the with below
     with fh:
-        reader = csv.reader(fh)
+        reader = csv.reader(_bounded_lines(fh, limit, p))
         try:
             header = next(reader)
         except StopIteration:
@@ -79,8 +99,10 @@ def read_csv(path: str | Path, needed: Iterable[str] | None = None) -> Trace:
             if h in seen:
                 raise TraceError(p, "duplicate column", 1, h)
             seen.add(h)
-        wanted = ["t"] + [h for h in header if h != "t" and (needed is None or h in set(needed))]
-        cols = {h: header.index(h) for h in wanted}
+        needed_set = None if needed is None else set(needed)
+        wanted = ["t"] + [h for h in header if h != "t" and (needed_set is None or h in needed_set)]
+        index = {h: i for i, h in enumerate(header)}
+        cols = {h: index[h] for h in wanted}
         data: dict[str, list[float]] = {h: [] for h in wanted}
         try:
             for rowno, row in enumerate(reader, start=2):

@@ -28,7 +28,8 @@ boolean is false and the margin 0).
 from __future__ import annotations
 
 import ast
-from collections.abc import Callable, Mapping
+import functools
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +38,11 @@ from . import geometry
 from .world import FOOTPRINT_ATTRIBUTES, REGION_ATTRIBUTES, BulletinBoard
 
 Signals = Mapping[str, np.ndarray]
+
+MAX_VIEW_CHARS = 262_144
+"""The longest view text accepted [characters]; parsing is linear in the length."""
+MAX_VIEW_DEPTH = 200
+"""The deepest nesting of a view's expression tree (``a + b + ...`` nests once per ``+``)."""
 
 
 class ViewError(ValueError):
@@ -251,6 +257,8 @@ def parse_view(text: str, board: BulletinBoard) -> View:
     """Parse and validate a view against a bulletin board; raises :class:`ViewError`."""
     if not isinstance(text, str) or not text.strip():
         raise ViewError("a view must be a non-empty string")
+    if len(text) > MAX_VIEW_CHARS:
+        raise ViewError(f"the view has {len(text):,} characters, more than the limit of {MAX_VIEW_CHARS:,}")
     body = text.strip()
     lead = len(text) - len(text.lstrip())  # columns count in the text as written
     try:
@@ -262,6 +270,9 @@ def parse_view(text: str, board: BulletinBoard) -> View:
         raise ViewError(f"syntax error: {exc.msg}", None if col is None else col + lead) from None
     except (ValueError, RecursionError, MemoryError) as exc:  # e.g. null bytes, absurd nesting
         raise ViewError(f"cannot parse the view: {exc}") from None
+    deep = _too_deep(tree.body, MAX_VIEW_DEPTH)
+    if deep is not None:
+        raise ViewError(f"the view is nested more than {MAX_VIEW_DEPTH} levels deep", _col(deep) + lead)
     try:
         expr = _Parser(board).boolean(tree.body)
     except ViewError as exc:
@@ -273,19 +284,50 @@ def parse_view(text: str, board: BulletinBoard) -> View:
     return View(text, expr, board)
 
 
+def _too_deep(root: ast.AST, limit: int) -> ast.AST | None:
+    """The first node deeper than ``limit`` (iterative, linear), or None."""
+    stack = [(root, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > limit:
+            return node
+        if isinstance(node, ast.BoolOp):
+            kids: Sequence[ast.AST] = node.values
+        elif isinstance(node, ast.BinOp):
+            kids = (node.left, node.right)
+        elif isinstance(node, ast.UnaryOp):
+            kids = (node.operand,)
+        elif isinstance(node, ast.Compare):
+            kids = [node.left, *node.comparators]
+        elif isinstance(node, ast.Call):
+            kids = node.args
+        elif isinstance(node, ast.Attribute):
+            kids = (node.value,)
+        else:  # a leaf, or a construct the parser refuses before looking inside
+            continue
+        depth += 1
+        stack.extend((k, depth) for k in kids)
+    return None
+
+
 # ---------------------------------------------------------------------------------------------
 # Evaluation
 
 
-def _atoms(expr: BoolExpr, out: list) -> None:
-    if isinstance(expr, (Compare, Geo)):
-        if expr not in out:
-            out.append(expr)
-    elif isinstance(expr, (And, Or)):
-        for a in expr.args:
-            _atoms(a, out)
-    elif isinstance(expr, Not):
-        _atoms(expr.arg, out)
+def _atoms(expr: BoolExpr, out: list, seen: set | None = None) -> None:
+    """The distinct atoms of ``expr`` in first-seen order (linear: a set, not list membership)."""
+    seen = set(out) if seen is None else seen
+    stack = [expr]
+    while stack:
+        e = stack.pop()
+        if isinstance(e, (Compare, Geo)):
+            if e not in seen:
+                seen.add(e)
+                out.append(e)
+        elif isinstance(e, (And, Or)):
+            stack.extend(reversed(e.args))
+        elif isinstance(e, Not):
+            stack.append(e.arg)
 
 
 def _num_attrs(expr: NumExpr, out: set) -> None:
@@ -441,7 +483,7 @@ class View:
     expr: BoolExpr
     board: BulletinBoard
 
-    @property
+    @functools.cached_property
     def atoms(self) -> tuple[Atom, ...]:
         out: list = []
         _atoms(self.expr, out)
