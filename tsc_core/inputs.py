@@ -106,8 +106,8 @@ def open_regular(path: str, limit: int, env_name: str) -> tuple[int, int]:
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
-            kind = next((k for test, k in _KINDS if test(st.st_mode)), "not a regular file")
-            raise InputError(f"not a regular file ({kind}): only regular files are read")
+            kind = next((k for test, k in _KINDS if test(st.st_mode)), "a special file")
+            raise InputError(f"not a regular file but {kind}: only regular files are read")
         if st.st_size > limit:
             raise InputError(f"the file has {st.st_size:,} bytes, more than the limit of {limit:,} (set {env_name})")
         if hasattr(os, "set_blocking"):

@@ -268,7 +268,9 @@ def parse_view(text: str, board: BulletinBoard) -> View:
         if col is None and "\n" not in body:
             col = len(body) + 1
         raise ViewError(f"syntax error: {exc.msg}", None if col is None else col + lead) from None
-    except (ValueError, RecursionError, MemoryError) as exc:  # e.g. null bytes, absurd nesting
+    except (RecursionError, MemoryError):  # Python's own parser gave up on the nesting
+        raise ViewError(f"the view is nested too deeply to parse (at most {MAX_VIEW_DEPTH} levels)") from None
+    except ValueError as exc:  # e.g. null bytes
         raise ViewError(f"cannot parse the view: {exc}") from None
     deep = _too_deep(tree.body, MAX_VIEW_DEPTH)
     if deep is not None:
