@@ -60,7 +60,7 @@ def become_subreaper() -> bool:
 
 
 def _stat_fields(pid: int) -> tuple[int, int] | None:
-    """(ppid, pgid) of ``pid`` from /proc, or None."""
+    """(ppid, pgid) of the live (not zombie) process ``pid`` from /proc, or None."""
     try:
         with open(f"/proc/{pid}/stat", "rb") as fh:
             data = fh.read()
@@ -68,6 +68,8 @@ def _stat_fields(pid: int) -> tuple[int, int] | None:
         return None
     rest = data[data.rfind(b")") + 2 :].split()
     try:
+        if rest[0] == b"Z":
+            return None
         return int(rest[1]), int(rest[2])
     except (IndexError, ValueError):
         return None
@@ -92,7 +94,7 @@ def children_of(pid: int | None = None) -> list[int]:
 
 
 def group_members(pgid: int) -> list[int]:
-    """Live (not zombie-reaped) processes whose process group is ``pgid`` (Linux; else [])."""
+    """Live (not zombie) processes whose process group is ``pgid`` (Linux; else [])."""
     out = []
     for p in _pids():
         f = _stat_fields(p)
@@ -112,12 +114,12 @@ def kill_orphans(keep: Iterable[int] = ()) -> list[int]:
     for pid in children_of():
         if pid in keep:
             continue
+        f = _stat_fields(pid)
+        if f is not None and f[1] == pid:  # a group leader (an escapee that called setsid): its group too
+            kill_group(pid)
         with contextlib.suppress(OSError):
             os.kill(pid, signal.SIGKILL)
             killed.append(pid)
-        f = _stat_fields(pid)
-        if f is not None and f[1] == pid:
-            kill_group(pid)
     for pid in killed:
         with contextlib.suppress(ChildProcessError, OSError):
             os.waitpid(pid, 0)
