@@ -91,6 +91,18 @@ def scenario_role(cfg: BenchConfig) -> tuple[Any, str]:
     return sc, role
 
 
+def scenario_params(cfg: BenchConfig, sc: Any) -> Any:
+    """The scenario's Params from ``--param``, checked (ranges, and the episode's size) before use."""
+    import scenarios
+
+    try:
+        params = sc.params_cls.from_kwargs(**dict(cfg.params))
+        check_episode_size(params)
+    except (scenarios.ParamsError, PreflightError, TypeError) as exc:
+        raise BenchError(str(exc)) from None
+    return params
+
+
 def agents_dir(cfg: BenchConfig) -> Path | None:
     if cfg.agents == "builtin":
         return None
@@ -197,14 +209,7 @@ class EpisodeRunner:
 
         self.cfg = cfg
         self.sc, self.role = scenario_role(cfg)
-        try:
-            self.params = self.sc.params_cls.from_kwargs(**dict(cfg.params))
-        except (scenarios.ParamsError, TypeError) as exc:
-            raise BenchError(str(exc)) from None
-        try:
-            check_episode_size(self.params)
-        except PreflightError as exc:
-            raise BenchError(str(exc)) from None
+        self.params = scenario_params(cfg, self.sc)
         self.drivers, self.policies = other_drivers(cfg, self.sc, self.role)
         self.core = scenarios.ScenarioCore(self.sc, 1, self.params, drivers=self.drivers, external=(self.role,))
         self.files = self.sc.chart_files()
@@ -471,6 +476,7 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False) -> 
     except PreflightError as exc:
         raise BenchError(str(exc)) from None
     sc, _ = scenario_role(cfg)
+    scenario_params(cfg, sc)  # parameter errors before the progress bar appears
     bar = _bar(cfg.episodes, f"{cfg.scenario} {cfg.controller}", quiet)
     t0 = time.perf_counter()
     as_json: dict[int, dict] = {}
