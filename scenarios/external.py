@@ -881,9 +881,15 @@ class PythonController(_Recorder):
         ok, raw = self._call("act", observation, info, t=t, required=True)
         if not ok:
             return self.fallback
-        if isinstance(raw, Mapping):
-            raw = raw.get("action")
-        action = self._check_action(raw, t)
+        try:  # the returned object is user code too (a __iter__, a get() that raises ...)
+            if isinstance(raw, Mapping):
+                raw = raw.get("action")
+            action = self._check_action(raw, t)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # noqa: BLE001 - anything user code raises is a fault
+            self._record(t, "malformed", f"{self.name}.act returned an unusable action: {_exc_text(exc)}")
+            action = None
         if action is None:
             self._need_restart = True
             return self.fallback

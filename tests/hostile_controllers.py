@@ -142,6 +142,15 @@ class BaseExceptionInEnd:
         raise self.Weird("close")
 
 
+class _Poisoned(list):
+    def __iter__(self):
+        raise SystemExit("iterating my action")
+
+
+def returns_poisoned_list(observation, info):
+    return _Poisoned([0.0, 0.0])
+
+
 def returns_garbage(observation, info):
     return {"action": "fast"}
 

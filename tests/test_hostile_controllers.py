@@ -99,6 +99,7 @@ def tscbench(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
         ("SystemExitInInit", [["start_failed"], ["start_failed"]]),
         ("returns_garbage", [["malformed"], ["malformed"]]),
         ("returns_huge_int", [["non_finite"], ["non_finite"]]),
+        ("returns_poisoned_list", [["malformed"], ["malformed"]]),
     ],
 )
 def test_in_process_base_exceptions_are_faults_and_the_run_goes_on(tmp_path, capsys, name, expect):
