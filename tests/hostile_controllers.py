@@ -11,6 +11,8 @@ Modes:
   slow                answers each step after 0.2 s (for signal tests: a run that takes a while)
   ignore_term         ignores SIGTERM and closes nothing: only a SIGKILL of the group ends it
   fork_bomb_lite      starts 5 grandchildren in its group, then stops answering (a timeout)
+  stop_self           sends itself SIGSTOP at step 2 (a timeout; a stopped group is still killed)
+  exit0_child_holds   at step 2 starts a grandchild holding the pipes and exits 0 (early_exit)
 
 In-process controllers (``tests/hostile_controllers.py:NAME``) are the classes below.
 """
@@ -81,6 +83,12 @@ def program(mode: str, pidfile: str) -> int:
                 os._exit(1)
             if mode == "fork_bomb_lite" and steps == 2:
                 time.sleep(300)
+            if mode == "stop_self" and steps == 2:
+                os.kill(os.getpid(), signal.SIGSTOP)
+            if mode == "exit0_child_holds" and steps == 2:
+                _sleeper(pidfile, hold_pipes=True)
+                _wait_for_pids(pidfile, 2)
+                os._exit(0)
             if mode == "slow":
                 time.sleep(0.2)
             print(json.dumps({"action": [0.0, 0.0]}), flush=True)

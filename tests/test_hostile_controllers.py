@@ -160,6 +160,8 @@ def test_keyboard_interrupt_is_not_a_fault():
         ("grandchild_close0", 1, [[], []], 2),
         ("crash_holding", 3, [["crash"], ["crash"]], 3),
         ("fork_bomb_lite", 3, [["timeout"], ["timeout"]], 12),
+        ("stop_self", 3, [["timeout"], ["timeout"]], 2),
+        ("exit0_child_holds", 3, [["early_exit"], ["early_exit"]], 4),
     ],
 )
 def test_no_process_of_the_group_outlives_the_run_in_process(tmp_path, capsys, mode, status, kinds, n_pids):

@@ -283,3 +283,27 @@ def test_mutated_chart_files_load_or_raise_chart_file_error(mutations, as_json):
         loads(text, "m.json" if as_json else "m.yaml")
     except ChartFileError as exc:
         assert str(exc).startswith("m.")
+
+
+@pytest.mark.parametrize(
+    "content, needle",
+    [
+        (b"t,ego.x\n0,1\n0.1,\x002\n", "is not a number"),
+        (b"t,ego.x\n0," + b"9" * 200_000 + b"\n", "field larger than field limit"),
+        (b"t,ego.x\n", "no samples"),
+        (b"", "empty"),
+        (b"t,ego.x\n0,1\n0.1,\xff\xfe\n", "not a readable CSV file"),
+        (b"t,ego.x\n0,1\n0.1\n", "expected 2 fields, found 1"),
+        (b"t,ego.x\n0,1\n0,2\n", "strictly increasing"),
+        (b"t,ego.x\n0,1\nnan,2\n", "not a finite number"),
+        (b"t,t\n0,1\n", "duplicate column"),
+        (b"\xef\xbb\xbf\xef\xbb\xbft,ego.x\n0,1\n", "no column 't'"),  # two BOMs: the second is text
+    ],
+)
+def test_hostile_traces_are_located_errors(tmp_path, capsys, content, needle):
+    good = write(tmp_path, "g.yaml", "name: x\nentities: {ego: vehicle}\nchart: {node: n, view: 'ego.x > 0'}\n")
+    tr = tmp_path / "t.csv"
+    tr.write_bytes(content)
+    assert main(["check", good, str(tr)]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and str(tr) in err and "Traceback" not in err, err
