@@ -95,9 +95,10 @@ def load_chart_or_exit(arg: str, command: str):
 def cmd_check(args: argparse.Namespace) -> int:
     """Each trace is judged on its own: a bad trace prints an error line (status 2 overall) and
     does not discard the verdicts of the good ones."""
-    from tsc_core import TraceError, check, read_csv
+    from tsc_core import TraceError, read_csv
     from tsc_core.automata import TooLargeError
     from tsc_core.exitstatus import combine
+    from tsc_core.explain import check_explained
 
     chart = load_chart_or_exit(args.chart, "check")
     if chart is None:
@@ -108,7 +109,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     for path in args.traces:
         try:
             trace = read_csv(path, needed)
-            res = check(chart, trace)
+            res, why = check_explained(chart, trace)
         except TraceError as exc:
             print(f"tscbench check: {exc}", file=sys.stderr, flush=True)
             statuses.append(EXIT_USAGE)
@@ -116,10 +117,10 @@ def cmd_check(args: argparse.Namespace) -> int:
         except TooLargeError as exc:
             print(f"tscbench check: {chart.path}: chart {chart.name!r} is too large to monitor: {exc}", file=sys.stderr)
             return EXIT_USAGE
-        results.append((path, res))
+        results.append((path, res, why))
         statuses.append(EXIT_VIOLATED if res.verdict == "violated" else EXIT_OK)
         if args.json:
-            print(json.dumps({"trace": path, **res.as_dict()}), flush=True)
+            print(json.dumps({"trace": path, **res.as_dict(), "explanation": why.as_dict()}), flush=True)
     if not args.json and results:
         _print_check_table(chart.name, results)
     return combine(*statuses)
@@ -127,7 +128,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def _print_check_table(chart_name: str, results: list) -> None:
     rows = [("trace", "verdict", "robustness", "first violation", "segments")]
-    for path, r in results:
+    for path, r, _ in results:
         segs = " ".join(f"{s['node']}[{s['start']:g},{s['end']:g})" for s in r.segments)
         fv = "-" if r.first_violation is None else f"{r.first_violation:g} s"
         rows.append((path, r.verdict, f"{r.robustness:.4g}", fv, segs or "-"))
@@ -137,7 +138,9 @@ def _print_check_table(chart_name: str, results: list) -> None:
         print("  ".join(c.ljust(w) for c, w in zip(row[:4], widths)) + "  " + row[4])
         if k == 0:
             print("  ".join("-" * w for w in widths) + "  " + "-" * 8)
-    for path, r in results:
+    for path, r, why in results:
+        if r.verdict == "violated":
+            print(f"{path}: {why.summary}")
         if r.cause:
             print(f"{path}: {r.cause}")
 
