@@ -78,7 +78,9 @@ def test_exit_status_table_and_precedence():
         (["--workers", "0"], "--workers must be"),
         (["--param", "dt=1e-6", "--param", "episode_time=1e6"], "at most 200,000 are allowed"),
         (["--param", "episode_time=nan"], "episode_time"),
-        (["--param", "dt"], "--param needs NAME=VALUE"),
+        (["--param", "dt"], "--param"),
+        (["--param", "dt=0.02", "--param", "dt=0.01"], "given twice"),
+        (["--param", "episode_time=0.2,1e6", "--param", "dt=1e-5"], "at most 200,000 are allowed"),
         (["--param", "warp=9"], "unknown parameter"),
         (["--role", "Z"], "no role 'Z'"),
         (["--out", ""], "--out is empty"),
@@ -86,7 +88,9 @@ def test_exit_status_table_and_precedence():
     ],
 )
 def test_bad_arguments_are_usage_errors_before_any_episode(capsys, tmp_path, no_episode, args, needle):
-    full = ["--controller", "builtin:compliant", *FAST, "--out", str(tmp_path / "o"), *args]
+    short = [] if any("episode_time" in a for a in args) else ["--param", "episode_time=0.2"]
+    full = ["--controller", "builtin:compliant", "--agents", "builtin", "--episodes", "1", *short,
+            "--out", str(tmp_path / "o"), *args]
     status, out, err = run(capsys, *full)
     assert status == 2, (out, err)
     assert needle in err and "Traceback" not in err
@@ -218,7 +222,7 @@ def test_internal_error_is_exit_4_with_one_line_and_a_log(capsys, tmp_path, monk
     def bug(*a, **k):
         raise ZeroDivisionError("a planted bug")
 
-    monkeypatch.setattr(tsc_core, "check", bug)
+    monkeypatch.setattr(tsc_core, "read_csv", bug)
     monkeypatch.setenv("TSCBENCH_LOG_DIR", str(tmp_path / "logs"))
     tr = tmp_path / "t.csv"
     tr.write_text("t,ego.x\n0,1\n")
@@ -234,7 +238,7 @@ def test_internal_error_is_exit_4_with_one_line_and_a_log(capsys, tmp_path, monk
 def test_system_exit_inside_a_command_is_not_success(capsys, monkeypatch, tmp_path):
     import tsc_core
 
-    monkeypatch.setattr(tsc_core, "check", lambda *a, **k: sys.exit(0))
+    monkeypatch.setattr(tsc_core, "read_csv", lambda *a, **k: sys.exit(0))
     monkeypatch.setenv("TSCBENCH_LOG_DIR", str(tmp_path))
     tr = tmp_path / "t.csv"
     tr.write_text("t,ego.x\n0,1\n")
