@@ -152,11 +152,18 @@ def test_huge_durations_are_clear_errors(text):
     assert "limit" in err.message or "finite" in err.message
 
 
-@pytest.mark.parametrize("view", ["ego.x > 1e308 * 10", "ego.x > 1e999", "ego.x < -1e999 / 1e-300"])
-def test_huge_constants_in_views_do_not_crash(tmp_path, view):
+@pytest.mark.parametrize(
+    "view, status",
+    [("ego.x > 1e308 * 10", 1), ("ego.x > -1e308 * 10", 0), ("ego.x > 1e999", 2), ("ego.x < -1e999 / 1e-300", 2),
+     ("ego.x > 1" + "0" * 400, 2)],
+)
+def test_huge_constants_in_views_are_numbers_or_clear_errors(tmp_path, capsys, view, status):
     cf = write(tmp_path, "c.yaml", f"name: x\nentities: {{ego: vehicle}}\nchart: {{node: n, view: '{view}'}}\n")
     tr = write(tmp_path, "t.csv", "t,ego.x\n0,1\n0.1,2\n")
-    assert main(["check", cf, tr]) in (0, 1, 2)
+    assert main(["check", cf, tr]) == status
+    err = capsys.readouterr().err
+    if status == 2:
+        assert "c.yaml:3:" in err and "chart.view" in err and ("finite" in err or "too large" in err), err
 
 
 # ----------------------------------------------------------------------------- views

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import ast
 import functools
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -206,9 +207,12 @@ class _Parser:
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
                 raise ViewError(f"expected a number, got {node.value!r}", _col(node))
             try:
-                return Num(float(node.value))
+                value = float(node.value)
             except OverflowError:
                 raise ViewError(f"the number {str(node.value)[:20]}... is too large", _col(node)) from None
+            if not math.isfinite(value):  # 1e999 reads as inf
+                raise ViewError("a number in a view must be finite (1e999 is too large for a double)", _col(node))
+            return Num(value)
         if isinstance(node, ast.Attribute):
             owner, is_region = self.entity_or_region(node.value, allow_region=True)
             if is_region:
