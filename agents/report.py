@@ -571,15 +571,14 @@ def summarize(records: Sequence[EpisodeRecord | Mapping]) -> dict:
 def exit_status(summary: Mapping) -> int:
     """3 if the controller faulted in an episode (wins), else 1 if a valid episode is not compliant,
     else 5 if some episode is invalid (the traffic spoiled it), else 0."""
-    if summary["faulted"] > 0:
-        return 3
-    if summary.get("violated", 0) > 0:
-        return 1
-    if summary.get("invalid", 0) > 0:
-        return 5
-    if summary["compliant"] < summary["episodes"]:
-        return 1
-    return 0
+    from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_VIOLATED, combine
+
+    return combine(
+        EXIT_FAULT if summary["faulted"] > 0 else EXIT_OK,
+        EXIT_VIOLATED if summary.get("violated", 0) > 0 else EXIT_OK,
+        EXIT_INVALID if summary.get("invalid", 0) > 0 else EXIT_OK,
+        EXIT_VIOLATED if summary["compliant"] + summary.get("invalid", 0) < summary["episodes"] else EXIT_OK,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
