@@ -92,6 +92,7 @@ def other_drivers(cfg: BenchConfig, sc: Any, role: str) -> tuple[dict[str, Any],
 
     from .drivers import PolicyDriver
     from .policy import CheckpointError, NumpyPolicy
+    from .shield import deploy, shield_of
 
     base = agents_dir(cfg)
     drivers: dict[str, Any] = {}
@@ -107,8 +108,12 @@ def other_drivers(cfg: BenchConfig, sc: Any, role: str) -> tuple[dict[str, Any],
                 raise BenchError(str(exc)) from None
             if pol.meta.scenario != cfg.scenario or pol.meta.role != r:
                 raise BenchError(f"{ckpt}: checkpoint is for {pol.meta.scenario} role {pol.meta.role}, not {cfg.scenario} {r}")
-            drivers[r] = PolicyDriver(pol, f"checkpoint:{ckpt}")
-            described[r] = f"checkpoint:{_rel(ckpt)}@{_digest(ckpt / 'policy.pt')}"
+            try:
+                drivers[r] = deploy(PolicyDriver(pol, f"checkpoint:{ckpt}"), pol.meta)
+            except ValueError as exc:
+                raise BenchError(f"{ckpt}: {exc}") from None
+            shield = "+shield:rss" if shield_of(pol.meta) else ""
+            described[r] = f"checkpoint:{_rel(ckpt)}@{_digest(ckpt / 'policy.pt')}{shield}"
         elif ckpt is not None and cfg.agents:
             raise BenchError(f"--agents {cfg.agents}: no checkpoint for role {r!r} ({ckpt}/policy.pt missing)")
         else:

@@ -5,7 +5,9 @@ together (``config.trained_roles``) are evaluated together, each partner from it
 the other roles use the drivers of the final evaluation (``config.eval_drivers``, else
 ``config.drivers``). ``smoke_check`` runs the first ``episodes`` held-out test seeds and returns
 the success rate (the charts of ``config.success_charts``, else the scenario's rule charts), which
-the metadata stores and ``tests/test_checkpoints.py`` re-measures.
+the metadata stores and ``tests/test_checkpoints.py`` re-measures. A checkpoint whose metadata
+declares a shield (``config.deployment.shield``, :mod:`agents.shield`) is evaluated with it, as the
+bench deploys it.
 """
 
 from __future__ import annotations
@@ -23,17 +25,24 @@ def shipped() -> list[Path]:
 def smoke_check(folder: str | Path, episodes: int = 10) -> dict:
     import scenarios
 
+    from .drivers import PolicyDriver
     from .evaluate import TEST_SEED, evaluate, success_charts
     from .policy import NumpyPolicy, read_meta
+    from .shield import deploy, shield_of
     from .train import parse_driver
 
     folder = Path(folder)
     meta = read_meta(folder)
     cfg = meta.config
     roles = cfg.get("trained_roles") or [meta.role]
-    policies = {r: NumpyPolicy.load(folder.parent / r).act for r in roles}
+    loaded = {r: NumpyPolicy.load(folder.parent / r) for r in roles}
     specs = {**cfg.get("drivers", {}), **cfg.get("eval_drivers", {})}
     drivers = {r: parse_driver(meta.scenario, r, s) for r, s in specs.items() if r not in roles}
+    if any(shield_of(p.meta) for p in loaded.values()):  # deployed with a shield: driven as in the bench
+        drivers.update({r: deploy(PolicyDriver(p, str(folder.parent / r)), p.meta) for r, p in loaded.items()})
+        policies = {}
+    else:
+        policies = {r: p.act for r, p in loaded.items()}
     sc = scenarios.get(meta.scenario)
     res = evaluate(meta.scenario, policies, drivers, cfg.get("scenario_params", {}), episodes, seed=TEST_SEED)
     charts = success_charts(sc, cfg.get("success_charts") or ())

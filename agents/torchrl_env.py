@@ -50,7 +50,7 @@ from torchrl.envs import EnvBase
 
 import scenarios
 from scenarios.drivers import lookup
-from tsc_core.rewards import ProgressTable, paper_stage_values, progress_reward, progress_table
+from tsc_core.rewards import ProgressTable, paper_reward, paper_stage_values, progress_reward, progress_table
 
 from .policy import from_vehicle_action, to_vehicle_action
 
@@ -64,7 +64,10 @@ class ChartReward:
     ``parse("zipper_a@1,100")`` -> chart zipper_a, shaping 1, scale 100; ``"zipper_script"`` -> no
     bonus; a trailing ``:delta`` pays the change; ``*K`` (after the chart name) sets the weight;
     ``~H[,HSCALE]`` adds the hold bonus (``H * tanh(rho / HSCALE)``, rho the margin of the latest node
-    whose view holds now; sequence charts only).
+    whose view holds now; sequence charts only). ``:paper`` pays the seed paper's Eq. 3 of the current
+    sample instead (memoryless: for a one-node chart such as ``zipper_safe_c``, 1 at every sample
+    whose view holds, else -1), so a safe-distance chart pays for every sample the distance is kept,
+    also after an earlier violation (not the chart's fault-free history, which the monitor judges).
     """
 
     chart: str
@@ -75,13 +78,14 @@ class ChartReward:
     violated: float = -1.0  #: value once the chart is violated for good (``progress``: -1)
     hold: float = 0.0  #: weight of the robustness of the node whose view holds now (sequence charts)
     hold_scale: float = 1.0  #: margin scale of the hold bonus [m]
+    paper: bool = False  #: pay Eq. 3 of the current sample instead (memoryless; sequence charts)
 
     @classmethod
     def parse(cls, text: str) -> ChartReward:
         form = "CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta]"
         body, _, pay = text.partition(":")
-        if pay not in ("", "level", "delta"):
-            raise ValueError(f"chart reward {text!r}: pay mode must be level or delta, got {pay!r}")
+        if pay not in ("", "level", "delta", "paper"):
+            raise ValueError(f"chart reward {text!r}: pay mode must be level, delta or paper, got {pay!r}")
         body, _, hold = body.partition("~")
         head, _, bonus = body.partition("@")
         name, _, weight = head.partition("*")
@@ -99,7 +103,9 @@ class ChartReward:
         h_scale = hnums[1] if len(hnums) > 1 else 1.0
         if scale <= 0 or h_scale <= 0:
             raise ValueError(f"chart reward {text!r}: scales must be > 0")
-        return cls(name, shaping, scale, w, pay == "delta", hold=h, hold_scale=h_scale)
+        if pay == "paper" and (shaping or h):
+            raise ValueError(f"chart reward {text!r}: the paper pay mode takes no bonus (@, ~)")
+        return cls(name, shaping, scale, w, pay == "delta", hold=h, hold_scale=h_scale, paper=pay == "paper")
 
 
 @dataclass(frozen=True)
@@ -123,8 +129,10 @@ def observation_scale(names: Sequence[str], heading_scale: float = HEADING_SCALE
             out.append(heading_scale)
         elif n.endswith(".v"):
             out.append(10.0)
-        elif ".x" in n or "distance" in n:
+        elif ".x" in n or "distance" in n or n.endswith("_gap"):
             out.append(20.0)
+        elif n.endswith("_closing"):
+            out.append(5.0)
         else:
             out.append(2.0)
     return np.asarray(out, dtype=np.float64)
@@ -345,6 +353,18 @@ class CoreEnv(EnvBase):
         for r, items in self._items.items():
             for k, term in enumerate(items):
                 spec, st = term.spec, state[:, term.column]
+                if spec.paper:  # Eq. 3 of this sample, memoryless
+                    vals, _ = view_values(spec.chart)
+                    B = len(st)
+                    if len(vals) == 1:  # one node (Eq. 3 needs two): 1 while it holds, else -1
+                        level = np.where(np.broadcast_to(vals[0], (B,)), 1.0, -1.0)
+                    else:
+                        level = paper_reward(self.core.compiled[spec.chart], [np.broadcast_to(v, (B,)) for v in vals])
+                    if mask is None or (r, k) not in self._level:
+                        self._level[r, k] = np.asarray(level, dtype=np.float64)
+                    else:
+                        self._level[r, k] = np.where(mask, level, self._level[r, k])
+                    continue
                 value = term.table.value[st]
                 if spec.shaping:
                     level = progress_reward(self.core.compiled[spec.chart], term.table, st, view_values(spec.chart)[1],

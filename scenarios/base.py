@@ -24,7 +24,8 @@ steps. Safety terms are paid on the step the event happens (and that step ends t
 has blocked areas ``blocked_area`` (``-blocked_penalty``).
 
 Observation per role (seed sec. 4.4): the margin of every distinct comparison or geometric atom of
-the role's reward charts, then the role's own heading [rad] and speed [m/s], as float32. With
+the role's reward charts, then the role's own heading [rad] and speed [m/s] (and, for the roles in
+``Scenario.followers``, the follower features of :mod:`scenarios.follower`), as float32. With
 ``obs_dedupe = "atoms"`` atoms whose margins are equal or opposite (``ego.y < 0`` and ``0 < ego.y``)
 appear once; with ``"quantities"`` atoms that measure the same linear quantity up to a constant
 and sign appear once (``other.x - ego.x > 50`` and ``other.x - ego.x < -50``). Names come from
@@ -65,9 +66,10 @@ from tsc_core.geometry import (
     rects_collide,
 )
 from tsc_core.rewards import paper_stage_values, progress_table
-from tsc_core.views import And, BinOp, BoolConst, Compare, Evaluator, Geo, Neg, Not, Num, Or, format_atom
+from tsc_core.views import And, BinOp, BoolConst, Compare, Evaluator, Func, Geo, Neg, Not, Num, Or, format_atom
 from tsc_core.views import Attr as _Attr
 
+from .follower import FEATURE_BOX, FEATURES, follower_features
 from .sim import DEFAULT_LIMITS, LENGTH, WHEELBASE, WIDTH, BatchState, VehicleLimits, step_inplace
 
 __all__ = ["MonitorBank", "Params", "ParamsError", "Scenario", "ScenarioCore", "TscParallelEnv"]
@@ -193,6 +195,10 @@ class Scenario:
         rule_charts: names of the charts a compliance report judges.
         road: (y_min, y_max) of the road [m]; a footprint beyond it is off the road.
         blocked_regions: names of chart regions no footprint may overlap.
+        lanes: the lane bands ``(y_min, y_max)`` [m] (for the follower observations).
+        followers: roles whose observation ends with the follower features of
+            :mod:`scenarios.follower` (gaps and closing speeds to the leaders in the own and the
+            adjacent lane band, the lateral state of a merging car), after heading and speed.
     """
 
     id: ClassVar[str]
@@ -204,6 +210,8 @@ class Scenario:
     rule_charts: ClassVar[tuple[str, ...]]
     road: ClassVar[tuple[float, float]] = (-4.0, 4.0)
     blocked_regions: ClassVar[tuple[str, ...]] = ()
+    lanes: ClassVar[tuple[tuple[float, float], ...]] = ()
+    followers: ClassVar[tuple[str, ...]] = ()
     vehicle_size: ClassVar[tuple[float, float, float]] = (LENGTH, WIDTH, WHEELBASE)
 
     @classmethod
@@ -269,6 +277,52 @@ def _truth(expr: Any, value: Mapping[Any, bool]) -> bool:
         return all(_truth(a, value) for a in expr.args)
     assert isinstance(expr, Or)
     return any(_truth(a, value) for a in expr.args)
+
+
+def _num_closure(expr: Any, board, col_of):
+    """``flat (B, 7N) -> value`` for a numeric expression of state columns, region attributes,
+    constants, + - * /, abs, min, max (None for anything else); the Evaluator's operations."""
+    if isinstance(expr, Num):
+        v = expr.value
+        return lambda flat: v
+    if isinstance(expr, _Attr):
+        if expr.is_region:
+            v = board.regions[expr.owner].attribute(expr.attr)
+            return lambda flat: v
+        if expr.attr not in _FIELD:
+            return None
+        c = col_of(expr.owner, expr.attr)
+        return lambda flat: flat[:, c]
+    if isinstance(expr, Neg):
+        f = _num_closure(expr.arg, board, col_of)
+        return None if f is None else (lambda flat: -f(flat))
+    if isinstance(expr, BinOp):
+        fa, fb = _num_closure(expr.left, board, col_of), _num_closure(expr.right, board, col_of)
+        if fa is None or fb is None:
+            return None
+        op = {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide}[expr.op]
+
+        def binop(flat):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                return op(fa(flat), fb(flat))
+
+        return binop
+    if isinstance(expr, Func) and expr.name in ("abs", "min", "max"):
+        fs = [_num_closure(a, board, col_of) for a in expr.args]
+        if any(f is None for f in fs):
+            return None
+        if expr.name == "abs":
+            return lambda flat: np.abs(fs[0](flat))
+        red = np.minimum if expr.name == "min" else np.maximum
+
+        def reduce(flat):
+            out = fs[0](flat)
+            for f in fs[1:]:
+                out = red(out, f(flat))
+            return out
+
+        return reduce
+    return None
 
 
 class _Letters:
@@ -351,6 +405,20 @@ class _Letters:
             ents = np.array([ridx[a.entity] for a in members])
             self._geo.append((fn, tgt, is_region, ents, cols, (pred, target) if is_region else None))
         self._slow = [(self.atom_index[a], a, atom_board[a]) for a in slow_atoms]
+        # non-linear comparisons (products, quotients, abs/min/max of state columns, e.g. the RSS
+        # distance of the safe-distance charts) compiled into closures over the flat buffer: the
+        # same numpy operations in the same order as the Evaluator, without its per-call tree walk
+        self._compiled_slow = []
+        for j, a, board in self._slow:
+            if isinstance(a, Compare):
+                fl, fr = _num_closure(a.left, board, col_of), _num_closure(a.right, board, col_of)
+                if fl is not None and fr is not None:
+                    self._compiled_slow.append((j, a.op, fl, fr))
+        done = {j for j, *_ in self._compiled_slow}
+        self._slow = [t for t in self._slow if t[0] not in done]
+        # the slow atoms read their signals from the buffer they are given (a masked reset passes a
+        # subset of the worlds): signal name -> flat column
+        self._sig_cols = [(f"{r}.{f}", _FIELD[f] * n + i) for i, r in enumerate(roles) for f in _FIELDS]
         # views: truth tables over their atoms
         n_atoms = len(self.atoms)
         self.views = tuple(views)
@@ -423,8 +491,18 @@ class _Letters:
                 val, marg = fn(corners[:, ents], tgt if is_region else corners[:, tgt, None])
             values[:, cols] = val
             margins[:, cols] = marg
+        for j, op, fl, fr in self._compiled_slow:
+            left, right = fl(flat), fr(flat)
+            with np.errstate(invalid="ignore"):
+                if op in ("<", "<="):
+                    margins[:, j] = np.subtract(right, left)
+                    values[:, j] = np.less(left, right) if op == "<" else np.less_equal(left, right)
+                else:
+                    margins[:, j] = np.subtract(left, right)
+                    values[:, j] = np.greater(left, right) if op == ">" else np.greater_equal(left, right)
         if self._slow:
             ev = None
+            signals = {name: flat[:, col] for name, col in self._sig_cols}
             for j, atom, board in self._slow:
                 ev = Evaluator(board, signals) if ev is None or ev.board is not board else ev
                 val, marg = ev.atom(atom)
@@ -620,7 +698,7 @@ _U1 = np.array([-1.0, -1.0, 1.0, 1.0])  # and y (tsc_core.geometry._UNIT_CORNERS
 class _Scratch:
     """Work buffers of one sample evaluation for ``b`` worlds (reused every step for the full batch)."""
 
-    def __init__(self, b: int, n: int, n_atoms: int, n_obs: int) -> None:
+    def __init__(self, b: int, n: int, n_atoms: int, n_obs: int, n_extra: int = 0) -> None:
         self.c, self.s, self.h, self.lo = (np.empty((b, n)) for _ in range(4))
         self.bt = np.empty((b, n), dtype=bool)
         self.A, self.ly, self.t1 = (np.empty((b, n, 4)) for _ in range(3))
@@ -632,7 +710,7 @@ class _Scratch:
         else:
             self.dd = self.dd2 = self.near = None
         self.F = np.zeros((3, b, n), dtype=bool)  # collision, offroad, blocked
-        self.M = np.zeros((b, n_atoms + 7 * n))  # atom margins, then the flat state
+        self.M = np.zeros((b, n_atoms + 7 * n + n_extra))  # atom margins, the flat state, follower features
         self.values = np.empty((b, n_atoms), dtype=bool)
         self.raw, self.clip = np.empty((b, n_obs)), np.empty((b, n_obs))
         self.ob1, self.ob2 = np.empty((b, n_obs), dtype=bool), np.empty((b, n_obs), dtype=bool)
@@ -795,7 +873,7 @@ class ScenarioCore:
 
         self._build_rewards()
         self._build_observations()
-        self._S = _Scratch(B, N, len(b.letters.atoms), len(self._obs_all))
+        self._S = _Scratch(B, N, len(b.letters.atoms), len(self._obs_all), self._n_extra)
         F = self._S.F  # (3, B, N) live flags
         self.collision, self.offroad, self.blocked = F[0], F[1], F[2]
         self.out_of_bounds = self._S.oob
@@ -866,6 +944,14 @@ class ScenarioCore:
         N = len(self.roles)
         self._obs_cols: dict[str, np.ndarray] = {}
         self._obs_names: dict[str, tuple[str, ...]] = {}
+        followers = tuple(self.scenario.followers)
+        for r in followers:
+            if r not in self.role_index:
+                raise ValueError(f"{self.scenario.id}: follower {r!r} is not a role")
+        if followers and not self.scenario.lanes:
+            raise ValueError(f"{self.scenario.id}: followers need the scenario's lanes")
+        self._followers = np.array([self.role_index[r] for r in followers], dtype=np.intp)
+        self._n_extra = len(FEATURES) * len(followers)
         lo, hi, cols_all, slices = [], [], [], {}
         for r in self.roles:
             seen, cols, names = set(), [], []
@@ -885,6 +971,12 @@ class ScenarioCore:
             names += [f"{r}.heading", f"{r}.v"]
             lo += [-p.obs_range] * k + [-math.pi, self.limits.v_min]
             hi += [p.obs_range] * k + [math.pi, self.limits.v_max]
+            if r in followers:
+                f0 = n_atoms + len(_FIELDS) * N + len(FEATURES) * followers.index(r)
+                cols += list(range(f0, f0 + len(FEATURES)))
+                names += [f"{r}.{f}" for f in FEATURES]
+                lo += [FEATURE_BOX[f][0] for f in FEATURES]
+                hi += [FEATURE_BOX[f][1] for f in FEATURES]
             slices[r] = slice(len(cols_all), len(cols_all) + len(cols))
             cols_all += cols
             self._obs_names[r] = tuple(names)
@@ -1027,7 +1119,7 @@ class ScenarioCore:
             idx = np.flatnonzero(mask)
             if not len(idx):
                 return
-            sub = _Scratch(len(idx), len(self.roles), self.margins.shape[1], self._obs_arr.shape[1])
+            sub = _Scratch(len(idx), len(self.roles), self.margins.shape[1], self._obs_arr.shape[1], self._n_extra)
             view_values, letters, obs_sub = self._compute(self._buf[idx], sub)
             S = self._S
             S.F[:, idx] = sub.F
@@ -1096,8 +1188,11 @@ class ScenarioCore:
         na = len(lt.atoms)
         flat = buf.reshape(buf.shape[0], -1)
         _, _, view_values, letters = lt.evaluate(flat, corners, self.signals, known, S.M[:, :na], S.values)
-        # observations: margins and state columns, clipped into the box
-        S.M[:, na:] = flat
+        # observations: margins and state columns (and follower features), clipped into the box
+        S.M[:, na : na + flat.shape[1]] = flat
+        if self._n_extra:
+            feats = follower_features(cx, cy, y, buf[:, 2], buf[:, 3], self._followers, self.scenario.lanes)
+            S.M[:, na + flat.shape[1] :] = feats.reshape(feats.shape[0], -1)
         raw = S.M.take(self._obs_all, axis=1, out=S.raw)
         np.less(raw, self._obs_lo, out=S.ob1)
         np.greater(raw, self._obs_hi, out=S.ob2)

@@ -30,6 +30,10 @@ zipper_v0      b     cut_in           speeds up (IDM towards 28 m/s) and merges 
 zipper_v0      c     compliant        keeps the right lane and yields: follows b while b is
                                       ahead of it (opens the gap for b)
 zipper_v0      c     closes_gap       ignores b, closes up behind a (T = 0.5 s, towards 20 m/s)
+zipper_v0      a, c  reactive         careful traffic (:mod:`scenarios.reactive`): IDM behind whoever
+                                      occupies its lane band ahead, RSS braking, c yields to a moving b
+zipper_v0      b     wide             a random B program per world plus random braking, for training
+                                      the traffic (:mod:`scenarios.training_b`)
 =============  ====  ===============  ==========================================================
 """
 
@@ -253,6 +257,14 @@ DRIVERS: dict[str, dict[str, dict[str, Driver]]] = {
     },
 }
 """``DRIVERS[scenario_id][role][name]`` (see the module docstring)."""
+
+# the reactive traffic and the wide training b live in their own modules (they build on this one)
+from .reactive import ReactiveFollower  # noqa: E402
+from .training_b import WideB  # noqa: E402
+
+DRIVERS["zipper_v0"]["a"]["reactive"] = ReactiveFollower()
+DRIVERS["zipper_v0"]["c"]["reactive"] = ReactiveFollower(yield_to="b")
+DRIVERS["zipper_v0"]["b"]["wide"] = WideB()
 
 
 def lookup(scenario_id: str, role: str, name: str) -> Driver:

@@ -7,8 +7,11 @@ action     Box float32 ``[accel, steer]``: accel in [-6, 3] m/s^2, steer in [-0.
 charts     ``zipper_rule`` (Fig. 2a, premise-consequence), ``zipper_script`` (Fig. 2b), and one
            sequence chart per role built from the script: ``zipper_a`` = P -> A1 -> A2 -> Q,
            ``zipper_b`` = P -> B1 -> B2 -> B3 -> B4 -> Q, ``zipper_c`` = P -> C1 -> C2 -> Q
+           and a safe-distance chart per traffic role: ``zipper_safe_a``, ``zipper_safe_c`` (StVO
+           sec. 4, the RSS safe distance to a car ahead in the lane band, at every sample)
 reward     per role: its sequence chart (Eq. 3 with ``reward_mode="paper"``, else progress), the
-           rule (progress reward, always), ``collision``, ``offroad``, ``blocked_area`` (-1)
+           rule (progress reward, always), for a and c their safe-distance chart (Eq. 3 with
+           ``reward_mode="paper"``, else progress), ``collision``, ``offroad``, ``blocked_area`` (-1)
 rules      ``zipper_rule`` (``zipper_script`` is monitored and reported too)
 =========  ==========================================================================
 
@@ -18,16 +21,27 @@ with ``terminate_on_blocked``). Positions are rear-axle centres.
 
 Spawn (per world): a at x ~ U[70, 90] m and c at x ~ U[15, 35] m on the right lane, b at
 x ~ U[45, 60] m on the left lane (so c.x < b.x < a.x, node P holds); y ~ lane centre + U[-0.3, 0.3]
-m, heading ~ U[-0.02, 0.02] rad, speeds ~ U[10, 15] m/s independently.
+m, heading ~ U[-0.02, 0.02] rad, speeds ~ U[10, 15] m/s independently. Domain randomisation
+(``spawn_spread = s > 0``, for training): the x ranges widen by ``s`` times their width on both
+sides, kept in the order c < b < a with at least 6 m between rear axles (b clipped into
+``(c + 6, a - 6)``), and speeds ~ U[10 - 5 s, 15 + 5 s] clipped to [2, 25] m/s.
 
-Observation of a role: the margins of the distinct atoms of its sequence chart and of the rule
-(with ``obs_dedupe="atoms"``: 16 margins for each role), then its heading and speed (18 floats); names via
-``ScenarioCore.observation_names(role)``. Bound: |margin| <= obs_range = 1000 m.
+Observation of a role: the margins of the distinct atoms of its sequence chart, of the rule and
+(a and c) of its safe-distance chart (with ``obs_dedupe="atoms"``: 16 margins for b, 26 for a and c),
+then its heading and speed, and for the followers a and c the six follower features of
+:mod:`scenarios.follower` (``lead_gap``, ``lead_closing``: bumper gap and closing speed to the
+nearest car ahead in the own lane band; ``adj_gap``, ``adj_closing``: the same in the other lane
+band; ``merge_dy``, ``merge_vy``: lateral distance and lateral speed towards the follower of that
+car): 18 floats for b, 34 for a and c; names via ``ScenarioCore.observation_names(role)``. Bound:
+|margin| <= obs_range = 1000 m; the follower features are clipped into their boxes.
 
 Termination: collision, off the road, in the works, an observation outside its box; truncation
 after 40 s. Params: :class:`ZipperParams` (the shared ones, ``obs_range`` defaults to 1000 m).
 
-Version history: v0 — first version.
+Version history: v0 — first version. v0 (issue 11) — a and c observe the follower features and
+the margins of their safe-distance charts ``zipper_safe_a`` / ``zipper_safe_c`` (new reward charts);
+b's observation and every chart of the first version are unchanged; ``spawn_spread`` added (default
+0: the first version's spawn).
 """
 
 from __future__ import annotations
@@ -49,6 +63,11 @@ class ZipperParams(Params):
     """Shared params; ``obs_range`` [m] defaults to 1000 (positions relative to the works)."""
 
     obs_range: float = 1000.0
+    spawn_spread: float = 0.0  #: domain randomisation of the spawn (0: off; see the module docstring)
+
+    def validate(self) -> None:
+        super().validate()
+        self._range("spawn_spread", 0.0, 2.0)
 
 
 def role_charts(script: ChartFile) -> dict[str, ChartFile]:
@@ -75,10 +94,12 @@ class ZipperScenario(Scenario):
     roles = ("a", "b", "c")
     agent_roles = ("a", "b", "c")
     reward_charts = {
-        "a": ("zipper_a", "zipper_rule"),
+        "a": ("zipper_a", "zipper_rule", "zipper_safe_a"),
         "b": ("zipper_b", "zipper_rule"),
-        "c": ("zipper_c", "zipper_rule"),
+        "c": ("zipper_c", "zipper_rule", "zipper_safe_c"),
     }
+    lanes = ((-4.0, 0.0), (0.0, 4.0))
+    followers = ("a", "c")
     rule_charts = ("zipper_rule",)
     blocked_regions = ("works",)
 
@@ -89,6 +110,8 @@ class ZipperScenario(Scenario):
             _FILES["zipper_rule"] = load(shipped_chart("zipper_rule"))
             _FILES["zipper_script"] = script
             _FILES.update(role_charts(script))
+            for r in ("a", "c"):
+                _FILES[f"zipper_safe_{r}"] = load(shipped_chart(f"zipper_safe_{r}"))
         return dict(_FILES)
 
     @classmethod
@@ -98,4 +121,11 @@ class ZipperScenario(Scenario):
         y = np.array([-2.0, 2.0, -2.0]) - 0.3 + 0.6 * u[:, 1]
         heading = -0.02 + 0.04 * u[:, 2]
         v = 10.0 + 5.0 * u[:, 3]
+        s = params.spawn_spread
+        if s > 0:  # domain randomisation (draws after the first version's, which stay as they were)
+            w = rng.uniform(size=(3, 2))
+            x = np.array([70.0, 45.0, 15.0]) - 20.0 * s + np.array([20.0, 15.0, 20.0]) * (1 + 2 * s) * w[:, 0]
+            x[0] = max(x[0], x[2] + 12.0)
+            x[1] = min(max(x[1], x[2] + 6.0), x[0] - 6.0)
+            v = np.clip(10.0 - 5.0 * s + 5.0 * (1 + 2 * s) * w[:, 1], 2.0, 25.0)
         return np.stack([x, y, heading, v], axis=1)

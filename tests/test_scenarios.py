@@ -10,6 +10,7 @@ import pytest
 import scenarios
 from scenarios.base import ParamsError
 from scenarios.drivers import DRIVERS
+from scenarios.follower import FEATURES
 from tsc_core import OnlineMonitor
 
 IDS = sorted(scenarios.REGISTRY)
@@ -177,7 +178,8 @@ def test_observation_names_match_dims(sid):
         names = env.observation_names(a)
         assert len(names) == env.observation_space(a).shape[0] == obs[a].shape[0]
         assert len(set(names)) == len(names)
-        assert names[-2:] == (f"{a}.heading", f"{a}.v")
+        extra = len(FEATURES) if a in scenarios.get(sid).followers else 0  # follower features come last
+        assert names[len(names) - extra - 2 : len(names) - extra] == (f"{a}.heading", f"{a}.v")
         assert obs[a].dtype == np.float32 and env.observation_space(a).contains(obs[a])
 
 
@@ -296,7 +298,7 @@ def test_masked_reset_equals_full_sample(sid):
     for a in kept:  # the arrays returned by step are not overwritten by the reset
         assert np.array_equal(r.obs[a], kept[a])
         assert np.array_equal(obs[a][~mask], kept[a][~mask])
-    S = _Scratch(B, len(cls.roles), core.margins.shape[1], core._obs_arr.shape[1])
+    S = _Scratch(B, len(cls.roles), core.margins.shape[1], core._obs_arr.shape[1], core._n_extra)
     vv, letters, full_obs = core._compute(core._buf, S)
     assert np.array_equal(letters, core.letters) and np.array_equal(vv, core.view_values)
     assert np.array_equal(full_obs, core._obs_arr)

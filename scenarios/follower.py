@@ -1,0 +1,128 @@
+"""What a follower sees of the cars around it, and the RSS braking response (numpy, batched).
+
+Owns the *follower observations* of the traffic roles (``Scenario.followers``, for the zipper
+``a`` and ``c``) and the RSS braking rule shared by the scripted reactive drivers
+(:mod:`scenarios.reactive`) and the deployed safety layer (``agents.shield``). Everything is
+computed from footprints with the definitions of :mod:`scenarios.safety` (lane bands occupied by
+more than ``LANE_OVERLAP``, bumper gaps along x, "ahead" = the other's rear bumper at or beyond
+one's own front bumper), so that a follower observes exactly the leader the blame rule and the
+stress suite judge it by.
+
+Features of a follower ``i`` (names ``f"{role}.{feature}"``, in this order):
+
+==============  ======================================================================  ==========
+feature         meaning                                                                 box
+==============  ======================================================================  ==========
+``lead_gap``    bumper gap [m] to the nearest vehicle ahead occupying ``i``'s own lane  [0, 100]
+                band (the lane of its rear axle); 100 when there is none (or farther)
+``lead_closing`` ``v_i - v_leader`` [m/s] (> 0: closing in); 0 when there is none       [-40, 40]
+``adj_gap``     the same for the nearest vehicle ahead occupying another lane band      [0, 100]
+``adj_closing`` its closing speed [m/s]                                                 [-40, 40]
+``merge_dy``    lateral distance [m] between that vehicle's rear axle and ``i``'s;       [0, 8]
+                8 when there is none
+``merge_vy``    its lateral speed towards ``i``'s lane [m/s] (``v sin(heading)``,       [-10, 10]
+                positive = moving towards ``i``); 0 when there is none
+==============  ======================================================================  ==========
+
+A vehicle that occupies both bands (a car in the middle of its lane change) is both the own-lane
+and the adjacent-lane leader. Where ``i`` occupies only its own lane band, ``lead_gap`` equals
+``scenarios.safety.leaders``'s gap (when below the cap); the tests check it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .safety import DEFAULT_RSS, LANE_OVERLAP, RSS, rss_safe_distance
+
+__all__ = ["FEATURES", "FEATURE_BOX", "GAP_CAP", "follower_features", "lane_leaders", "rss_brake"]
+
+GAP_CAP = 100.0  #: [m] gaps beyond it (or no vehicle) read as this
+FEATURES = ("lead_gap", "lead_closing", "adj_gap", "adj_closing", "merge_dy", "merge_vy")
+FEATURE_BOX = {
+    "lead_gap": (0.0, GAP_CAP),
+    "lead_closing": (-40.0, 40.0),
+    "adj_gap": (0.0, GAP_CAP),
+    "adj_closing": (-40.0, 40.0),
+    "merge_dy": (0.0, 8.0),
+    "merge_vy": (-10.0, 10.0),
+}
+_LO = np.array([FEATURE_BOX[f][0] for f in FEATURES])
+_HI = np.array([FEATURE_BOX[f][1] for f in FEATURES])
+
+
+def _own_lane(y: np.ndarray, lanes: np.ndarray) -> np.ndarray:
+    """Index of the lane whose centre is nearest each rear axle ``y`` (b, R)."""
+    centre = 0.5 * (lanes[:, 0] + lanes[:, 1])
+    return np.argmin(np.abs(y[..., None] - centre), axis=-1)
+
+
+def lane_leaders(cx: np.ndarray, cy: np.ndarray, y: np.ndarray, rows: Sequence[int],
+                 lanes: Sequence[tuple[float, float]]):
+    """Own-lane and adjacent-lane leaders of the vehicles ``rows``.
+
+    ``cx``, ``cy``: footprint corners (b, N, 4); ``y``: rear-axle y (b, N). Returns
+    ``(own_gap, own_j, adj_gap, adj_j)``, each (b, R): bumper gaps [m] (``inf`` where none) and
+    vehicle indices (``-1`` where none)."""
+    lanes = np.asarray(lanes, dtype=np.float64)
+    rows = np.asarray(rows, dtype=np.intp)
+    x_lo, x_hi = cx.min(-1), cx.max(-1)
+    y_lo, y_hi = cy.min(-1), cy.max(-1)
+    overlap = np.minimum(y_hi[..., None], lanes[:, 1]) - np.maximum(y_lo[..., None], lanes[:, 0])
+    occ = overlap > LANE_OVERLAP  # (b, N, L)
+    own = _own_lane(y[:, rows], lanes)  # (b, R)
+    gap = x_lo[:, None, :] - x_hi[:, rows, None]  # (b, R, N): j's rear minus i's front
+    ahead = gap > -1e-9
+    ahead[:, np.arange(len(rows)), rows] = False
+    lane_ids = np.arange(len(lanes))
+    in_own = (occ[:, None, :, :] & (lane_ids == own[..., None, None])).any(-1)  # (b, R, N)
+    in_adj = (occ[:, None, :, :] & (lane_ids != own[..., None, None])).any(-1)
+    out = []
+    for mask in (ahead & in_own, ahead & in_adj):
+        g = np.where(mask, gap, np.inf)
+        j = np.argmin(g, axis=-1)
+        best = np.take_along_axis(g, j[..., None], axis=-1)[..., 0]
+        out += [best, np.where(np.isfinite(best), j, -1)]
+    return tuple(out)
+
+
+def follower_features(cx: np.ndarray, cy: np.ndarray, y: np.ndarray, heading: np.ndarray, v: np.ndarray,
+                      rows: Sequence[int], lanes: Sequence[tuple[float, float]]) -> np.ndarray:
+    """The :data:`FEATURES` of the vehicles ``rows``: (b, R, 6), clipped into :data:`FEATURE_BOX`."""
+    rows = np.asarray(rows, dtype=np.intp)
+    own_gap, own_j, adj_gap, adj_j = lane_leaders(cx, cy, y, rows, lanes)
+    v_i = v[:, rows]
+    b = np.arange(v.shape[0])[:, None]
+    out = np.empty(own_gap.shape + (len(FEATURES),))
+    for k, (g, j) in enumerate(((own_gap, own_j), (adj_gap, adj_j))):
+        has = j >= 0
+        jj = np.maximum(j, 0)
+        out[..., 2 * k] = np.where(has, g, GAP_CAP)
+        out[..., 2 * k + 1] = np.where(has, v_i - v[b, jj], 0.0)
+    has = adj_j >= 0
+    jj = np.maximum(adj_j, 0)
+    dy = y[b, jj] - y[:, rows]
+    out[..., 4] = np.where(has, np.abs(dy), 8.0)
+    toward = -np.sign(dy)  # a vehicle above (dy > 0) moves towards i when its y decreases
+    out[..., 5] = np.where(has, toward * v[b, jj] * np.sin(heading[b, jj]), 0.0)
+    np.clip(out, _LO, _HI, out=out)
+    return out
+
+
+def rss_brake(gap: np.ndarray, v: np.ndarray, v_lead: np.ndarray, accel: np.ndarray,
+              p: RSS = DEFAULT_RSS, a_min: float = -6.0) -> tuple[np.ndarray, np.ndarray]:
+    """The RSS proper response: where the bumper ``gap`` [m] to the leader is below the RSS safe
+    distance for ``(v, v_lead)``, the acceleration becomes ``min(accel, -b_min)``, and
+    ``a_min`` (full braking) where the gap is also below what braking at ``|a_min|`` from now on
+    needs (``v^2 / (2 |a_min|) - v_lead^2 / (2 b_max)`` plus 1 m); elsewhere ``accel`` is kept.
+    ``gap = inf`` means no leader. Returns ``(accel, intervened)``."""
+    gap = np.asarray(gap, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    vl = np.where(np.isfinite(gap), np.asarray(v_lead, dtype=np.float64), 0.0)
+    unsafe = gap < rss_safe_distance(v, vl, p)
+    need_full = gap < v * v / (2.0 * abs(a_min)) - vl * vl / (2.0 * p.b_max) + 1.0
+    out = np.where(unsafe, np.minimum(accel, -p.b_min), accel)
+    out = np.where(unsafe & need_full, a_min, out)
+    return out, unsafe
