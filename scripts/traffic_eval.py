@@ -36,10 +36,10 @@ LANES = ((-4.0, 0.0), (0.0, 4.0))
 WORKS = (300.0, 360.0, 0.0, 4.0)
 
 
-def traffic_drivers(spec: str, use_shield: bool) -> dict:
+def traffic_drivers(spec: str, use_shield: bool, force_shield: bool = False) -> dict:
     from agents.drivers import PolicyDriver
     from agents.policy import NumpyPolicy
-    from agents.shield import deploy
+    from agents.shield import ShieldedDriver, deploy
 
     if spec in ("builtin", "reactive"):
         name = "compliant" if spec == "builtin" else "reactive"
@@ -47,7 +47,8 @@ def traffic_drivers(spec: str, use_shield: bool) -> dict:
     out = {}
     for r in "ac":
         pol = NumpyPolicy.load(Path(spec) / r)
-        out[r] = deploy(PolicyDriver(pol, f"checkpoint:{spec}/{r}"), pol.meta, use_shield)
+        drv = PolicyDriver(pol, f"checkpoint:{spec}/{r}")
+        out[r] = ShieldedDriver(drv) if force_shield else deploy(drv, pol.meta, use_shield)
     return out
 
 
@@ -129,13 +130,14 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--agents", default="agents/checkpoints/zipper_v0", help="checkpoint folder | builtin | reactive")
     ap.add_argument("--no-shield", action="store_true", help="run a shielded checkpoint without its shield")
+    ap.add_argument("--shield", action="store_true", help="run any checkpoint with the RSS shield")
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--seed", type=int, default=SEED)
     ap.add_argument("--reference", default="agents/checkpoints/zipper_v0/b")
     ap.add_argument("--only", action="append", help="behaviour name(s) to run")
     ap.add_argument("--json", help="write the rows here")
     args = ap.parse_args()
-    traffic = traffic_drivers(args.agents, not args.no_shield)
+    traffic = traffic_drivers(args.agents, not args.no_shield, args.shield)
     rows = {}
     t0 = time.perf_counter()
     tot = {"collisions": 0, "caused_by_a": 0, "caused_by_c": 0, "phantom_stops": 0}
@@ -151,7 +153,7 @@ def main() -> int:
               f"{extra} {r['rules'] or ''}", flush=True)
     print(f"total: {tot} ({time.perf_counter() - t0:.0f} s)")
     if args.json:
-        Path(args.json).write_text(json.dumps({"agents": args.agents, "shield": not args.no_shield, "rows": rows}, indent=1))
+        Path(args.json).write_text(json.dumps({"agents": args.agents, "shield": args.shield or not args.no_shield, "rows": rows}, indent=1))
     return 0
 
 
