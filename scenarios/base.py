@@ -302,11 +302,7 @@ def _num_closure(expr: Any, board, col_of):
             return None
         op = {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide}[expr.op]
 
-        def binop(flat):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                return op(fa(flat), fb(flat))
-
-        return binop
+        return lambda flat: op(fa(flat), fb(flat))  # called under errstate(divide, invalid ignored)
     if isinstance(expr, Func) and expr.name in ("abs", "min", "max"):
         fs = [_num_closure(a, board, col_of) for a in expr.args]
         if any(f is None for f in fs):
@@ -491,15 +487,16 @@ class _Letters:
                 val, marg = fn(corners[:, ents], tgt if is_region else corners[:, tgt, None])
             values[:, cols] = val
             margins[:, cols] = marg
-        for j, op, fl, fr in self._compiled_slow:
-            left, right = fl(flat), fr(flat)
-            with np.errstate(invalid="ignore"):
-                if op in ("<", "<="):
-                    margins[:, j] = np.subtract(right, left)
-                    values[:, j] = np.less(left, right) if op == "<" else np.less_equal(left, right)
-                else:
-                    margins[:, j] = np.subtract(left, right)
-                    values[:, j] = np.greater(left, right) if op == ">" else np.greater_equal(left, right)
+        if self._compiled_slow:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                for j, op, fl, fr in self._compiled_slow:
+                    left, right = fl(flat), fr(flat)
+                    if op in ("<", "<="):
+                        margins[:, j] = np.subtract(right, left)
+                        values[:, j] = np.less(left, right) if op == "<" else np.less_equal(left, right)
+                    else:
+                        margins[:, j] = np.subtract(left, right)
+                        values[:, j] = np.greater(left, right) if op == ">" else np.greater_equal(left, right)
         if self._slow:
             ev = None
             signals = {name: flat[:, col] for name, col in self._sig_cols}

@@ -68,17 +68,22 @@ def lane_leaders(cx: np.ndarray, cy: np.ndarray, y: np.ndarray, rows: Sequence[i
     vehicle indices (``-1`` where none)."""
     lanes = np.asarray(lanes, dtype=np.float64)
     rows = np.asarray(rows, dtype=np.intp)
-    x_lo, x_hi = cx.min(-1), cx.max(-1)
-    y_lo, y_hi = cy.min(-1), cy.max(-1)
+    # elementwise over the 4 corners (numpy reduces a short last axis slowly)
+    x_lo = np.minimum(np.minimum(cx[..., 0], cx[..., 1]), np.minimum(cx[..., 2], cx[..., 3]))
+    x_hi = np.maximum(np.maximum(cx[..., 0], cx[..., 1]), np.maximum(cx[..., 2], cx[..., 3]))
+    y_lo = np.minimum(np.minimum(cy[..., 0], cy[..., 1]), np.minimum(cy[..., 2], cy[..., 3]))
+    y_hi = np.maximum(np.maximum(cy[..., 0], cy[..., 1]), np.maximum(cy[..., 2], cy[..., 3]))
     overlap = np.minimum(y_hi[..., None], lanes[:, 1]) - np.maximum(y_lo[..., None], lanes[:, 0])
     occ = overlap > LANE_OVERLAP  # (b, N, L)
     own = _own_lane(y[:, rows], lanes)  # (b, R)
     gap = x_lo[:, None, :] - x_hi[:, rows, None]  # (b, R, N): j's rear minus i's front
     ahead = gap > -1e-9
     ahead[:, np.arange(len(rows)), rows] = False
-    lane_ids = np.arange(len(lanes))
-    in_own = (occ[:, None, :, :] & (lane_ids == own[..., None, None])).any(-1)  # (b, R, N)
-    in_adj = (occ[:, None, :, :] & (lane_ids != own[..., None, None])).any(-1)
+    # does j occupy i's own lane, another lane? (b, R, N)
+    in_own = np.zeros(gap.shape, dtype=bool)
+    for lane in range(len(lanes)):
+        in_own |= (own == lane)[:, :, None] & occ[:, None, :, lane]
+    in_adj = (occ.sum(-1)[:, None, :] - in_own) > 0
     out = []
     for mask in (ahead & in_own, ahead & in_adj):
         g = np.where(mask, gap, np.inf)
