@@ -138,7 +138,7 @@ def test_chart_rewards_replace_the_core_terms_exactly():
     from agents.torchrl_env import ChartReward, CoreEnv
 
     params = {"action_repeat": 5, "reward_mode": "progress"}
-    same = {"a": [ChartReward("zipper_a"), ChartReward("zipper_rule")]}
+    same = {"a": [ChartReward("zipper_a"), ChartReward("zipper_rule"), ChartReward("zipper_safe_a")]}
     plain = CoreEnv("zipper_v0", 4, ["a", "c"], drivers={"b": "compliant"}, params=params, seed=3)
     mine = CoreEnv("zipper_v0", 4, ["a", "c"], drivers={"b": "compliant"}, params=params, seed=3, chart_rewards=same)
     torch.manual_seed(0)

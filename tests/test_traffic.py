@@ -277,3 +277,18 @@ def test_compiled_nonlinear_atoms_equal_the_evaluator_bit_for_bit():
         assert np.array_equal(core._S.values[:, j], val)
         flips += int(val.any() and not val.all())
     assert flips >= 4
+
+
+def test_the_shipped_traffic_is_deployed_with_its_shield_in_the_bench():
+    from agents.bench import BenchConfig, other_drivers
+    from agents.policy import read_meta
+    from agents.shield import ShieldedDriver, shield_of
+    from agents.shipped import CHECKPOINTS
+
+    for r in "ac":
+        meta = read_meta(CHECKPOINTS / "zipper_v0" / r)
+        assert shield_of(meta) == "rss"
+        assert meta.observation_names[-6:] == [f"{r}.{f}" for f in FEATURES]
+    drivers, described = other_drivers(BenchConfig("zipper_v0", "builtin:compliant", role="b"), Z, "b")
+    assert isinstance(drivers["a"], ShieldedDriver) and isinstance(drivers["c"], ShieldedDriver)
+    assert described["a"].endswith("+shield:rss") and described["c"].endswith("+shield:rss")
