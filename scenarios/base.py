@@ -190,9 +190,14 @@ class Scenario:
         params_cls: the frozen Params subclass.
         roles: vehicle names (chart entities), in state-column order.
         agent_roles: roles that act through ``step`` by default (the others use ``default_drivers``).
-        default_drivers: role -> name in ``scenarios.drivers.DRIVERS[id][role]``.
+        drivers: role -> {name: scripted driver} (objects with ``act_batch(world, role)``, see
+            :mod:`scenarios.drivers`): what ``builtin:NAME``, ``--guide ROLE=NAME`` and
+            ``scenarios.drivers.lookup`` find; every role ships ``"compliant"``, the role under
+            test also at least one violator.
+        default_drivers: role -> name in ``drivers[role]`` for the roles that are not agents.
+        role_under_test: the role the bench hands to the controller under test by default.
         reward_charts: role -> names of the charts that give its reward terms.
-        rule_charts: names of the charts a compliance report judges.
+        rule_charts: names of the charts a compliance report judges (the role under test's rules).
         road: (y_min, y_max) of the road [m]; a footprint beyond it is off the road.
         blocked_regions: names of chart regions no footprint may overlap.
         lanes: the lane bands ``(y_min, y_max)`` [m] (for the follower observations).
@@ -205,7 +210,9 @@ class Scenario:
     params_cls: ClassVar[type[Params]] = Params
     roles: ClassVar[tuple[str, ...]]
     agent_roles: ClassVar[tuple[str, ...]]
+    drivers: ClassVar[Mapping[str, Mapping[str, Any]]] = {}
     default_drivers: ClassVar[Mapping[str, str]] = {}
+    role_under_test: ClassVar[str | None] = None
     reward_charts: ClassVar[Mapping[str, tuple[str, ...]]]
     rule_charts: ClassVar[tuple[str, ...]]
     road: ClassVar[tuple[float, float]] = (-4.0, 4.0)
@@ -769,7 +776,7 @@ class ScenarioCore:
         scenario: the Scenario subclass.
         batch_size: ``B``.
         params: its Params (default: the defaults).
-        drivers: role -> scripted batched driver (a name in ``DRIVERS[id][role]`` or an object with
+        drivers: role -> scripted batched driver (a name in ``scenario.drivers[role]`` or an object with
             ``act_batch(core, role) -> (B, 2)``); roles not in ``agent_roles`` get their default.
         external: roles whose actions ``step`` receives, in order (default: the agent roles
             without a driver).
@@ -823,7 +830,7 @@ class ScenarioCore:
             if r in self.external:
                 raise ValueError(f"role {r!r} is both external and driven")
             if isinstance(d, str):
-                d = lookup(scenario.id, r, d)
+                d = lookup(scenario, r, d)
             if not hasattr(d, "act_batch"):
                 raise TypeError(f"driver for {r!r} must have act_batch(core, role)")
             self.drivers[r] = d
@@ -1250,6 +1257,10 @@ class ScenarioCore:
 # PettingZoo ParallelEnv: the core with B = 1
 
 
+#: Status member per integer code, for the info dicts.
+_STATUS_BY_CODE = {int(st): st for st in Status}
+
+
 def _parallel_base():
     from pettingzoo import ParallelEnv
 
@@ -1262,7 +1273,8 @@ class TscParallelEnv(_parallel_base()):
     ``controllers``: role -> a driver name (driven inside the core, fast), a Controller
     (``reset(info)``/``act(observation, info)``), a batched driver or a plain callable. Those roles
     leave ``agents``. ``infos[agent]["tsc"]`` is a flat dict with keys fixed from reset on:
-    ``reward/<term>``, ``<chart>/status`` (Status int), ``<chart>/holds`` and ``<chart>/can_hold``
+    ``reward/<term>``, ``<chart>/status`` (a :class:`tsc_core.Status` member, e.g. ``Status.ACTIVE``;
+    an IntEnum, so it equals its code; the flat layout keeps the plain int), ``<chart>/holds`` and ``<chart>/can_hold``
     (0/1) for every chart of the scenario, ``collision``, ``offroad``, [``blocked_area``],
     ``out_of_bounds`` (0/1, the agent's own vehicle; out of bounds for the world) and ``t`` [s].
     ``info_layout="flat"`` puts the same values at the top level as ``infos[agent]["tsc/<key>"]``:
@@ -1348,6 +1360,8 @@ class TscParallelEnv(_parallel_base()):
         core = self.core
         m = core.monitors
         charts = m.info_table[m.global_states()[0]].ravel().tolist()
+        if self.info_layout != "flat":  # named statuses (Status is an IntEnum: still == the int)
+            charts[0::3] = [_STATUS_BY_CODE[c] for c in charts[0::3]]
         flags = core._S.F[: self._n_flag_keys, 0].T.astype(np.int64).tolist()  # per vehicle
         tail = [int(core.out_of_bounds[0]), float(core.t[0])]
         terms = core._term_values[:, 0].tolist()

@@ -54,6 +54,9 @@ from tsc_core import ChartFile, from_chart, load, shipped_chart
 from tsc_core.charts import Concurrent, Seq, seq
 
 from .base import Params, Scenario
+from .drivers import IDMParams, ZipperA, ZipperB, ZipperC
+from .reactive import ReactiveFollower
+from .training_b import WideB
 
 __all__ = ["ZipperParams", "ZipperScenario", "role_charts"]
 
@@ -93,6 +96,16 @@ class ZipperScenario(Scenario):
     params_cls = ZipperParams
     roles = ("a", "b", "c")
     agent_roles = ("a", "b", "c")
+    role_under_test = "b"
+    drivers = {
+        "a": {"compliant": ZipperA(), "reactive": ReactiveFollower()},
+        "b": {**{m: ZipperB(m) for m in ("compliant", "late", "never", "cut_in")}, "wide": WideB()},
+        "c": {
+            "compliant": ZipperC(),
+            "closes_gap": ZipperC(yields=False, p=IDMParams(v0=20.0, T=0.5)),
+            "reactive": ReactiveFollower(yield_to="b"),
+        },
+    }
     reward_charts = {
         "a": ("zipper_a", "zipper_rule", "zipper_safe_a"),
         "b": ("zipper_b", "zipper_rule"),
