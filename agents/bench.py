@@ -226,7 +226,7 @@ class EpisodeRunner:
             self.region_specs.update({k: dict(v) for k, v in cf.regions.items()})
         from .validity import scenario_geometry
 
-        self.lanes, self.blocked_boxes = scenario_geometry(self.core.regions, self.sc.blocked_regions)
+        self.lanes, self.blocked_boxes = scenario_geometry(self.core.regions, self.sc.blocked_regions, self.sc.lanes)
         lim = self.core.limits
         self.low, self.high = [lim.a_min, -lim.delta_max], [lim.a_max, lim.delta_max]
         self.controller = make_controller(cfg.controller, cfg.scenario, self.role, cfg.step_timeout)

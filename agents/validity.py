@@ -46,11 +46,17 @@ EVENT_RULES = {"offroad": "left_road", "blocked_area": "entered_blocked_area"}
 NEAR_MISS_M = 2.0
 
 
-def scenario_geometry(regions: Mapping[str, Any], blocked_regions: Sequence[str]) -> tuple[list, list]:
-    """``(lanes, blocked)``: lane bands ``(y_min, y_max)`` of the regions of kind ``lane`` (sorted)
-    and the boxes ``(x_min, x_max, y_min, y_max)`` of the blocked regions, from ``tsc_core`` Regions."""
-    lanes = sorted((float(r.attribute("y_min")), float(r.attribute("y_max")))
-                   for r in regions.values() if getattr(r, "kind", None) == "lane")
+def scenario_geometry(regions: Mapping[str, Any], blocked_regions: Sequence[str],
+                      declared_lanes: Sequence[tuple[float, float]] = ()) -> tuple[list, list]:
+    """``(lanes, blocked)``: the lane bands ``(y_min, y_max)`` (sorted) — the scenario's declared
+    ``Scenario.lanes`` where it has them (charts may add helper bands of kind ``lane``), else the
+    regions of kind ``lane`` — and the boxes ``(x_min, x_max, y_min, y_max)`` of the blocked regions,
+    from ``tsc_core`` Regions."""
+    if declared_lanes:
+        lanes = sorted((float(a), float(b)) for a, b in declared_lanes)
+    else:
+        lanes = sorted(set((float(r.attribute("y_min")), float(r.attribute("y_max")))
+                           for r in regions.values() if getattr(r, "kind", None) == "lane"))
     blocked = []
     for name in blocked_regions:
         r = regions[name]

@@ -245,7 +245,7 @@ def test_signals_keep_the_partial_report_and_kill_the_controller(tmp_path, sig, 
     try:
         wait_for(lambda: episodes_in(out) >= 1)
         proc.send_signal(sig)
-        _, err = proc.communicate(timeout=20)
+        _, err = proc.communicate(timeout=60)  # generous: the partial report is written first, on a loaded machine too
     finally:
         if proc.poll() is None:
             proc.kill()

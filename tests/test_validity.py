@@ -144,5 +144,10 @@ def test_judge_episode_splits_events_by_culprit():
 
 def test_scenario_geometry_reads_lanes_and_blocked_boxes():
     core = scenarios.make_batched("zipper_v0", 1)
-    lanes, blocked = scenario_geometry(core.regions, scenarios.get("zipper_v0").blocked_regions)
+    sc = scenarios.get("zipper_v0")
+    lanes, blocked = scenario_geometry(core.regions, sc.blocked_regions, sc.lanes)
     assert lanes == [(-4.0, 0.0), (0.0, 4.0)] and blocked == [(300.0, 360.0, 0.0, 4.0)]
+    # a scenario that declares no lanes: the chart regions of kind lane, each band once
+    ot = scenarios.make_batched("overtaking_v0", 1)
+    lanes, blocked = scenario_geometry(ot.regions, scenarios.get("overtaking_v0").blocked_regions)
+    assert lanes == [(-4.0, 0.0), (0.0, 4.0)] and blocked == []
