@@ -490,22 +490,31 @@ class MonitorBank:
     def __init__(self, charts: Sequence[CompiledChart], batch_size: int) -> None:
         self.charts = tuple(charts)
         self.batch_size = batch_size
-        sizes = [c.dfa.n_states for c in charts]
+        # charts too large for a full table are stepped on their lazy automaton (a one-state dummy
+        # region in the flat table keeps the fast path branch-free); their info lives after the tables
+        self._lazy = [c for c, ch in enumerate(charts) if not ch.uses_table]
+        tables = [ch.dfa if ch.uses_table else None for ch in charts]
+        sizes = [1 if t is None else t.n_states for t in tables]
         self._off = np.cumsum([0] + sizes[:-1]).astype(np.int64)
-        width = max([1] + [c.dfa.table.shape[1] for c in charts])
+        width = max([1] + [t.table.shape[1] for t in tables if t is not None])
         table = np.zeros((sum(sizes) or 1, width), dtype=np.int32)
-        for c, o in zip(charts, self._off):
-            t = c.dfa.table
-            table[o : o + t.shape[0], : t.shape[1]] = t
+        for t, o in zip(tables, self._off):
+            if t is not None:
+                table[o : o + t.table.shape[0], : t.table.shape[1]] = t.table
         self._tab = table
-        self._status = np.concatenate([c.status for c in charts] or [np.zeros(1)]).astype(np.int64)
-        self._holds = np.concatenate([c.holds for c in charts] or [np.zeros(1, bool)])
-        self._can_hold = np.concatenate([c.can_hold for c in charts] or [np.zeros(1, bool)])
+
+        def arr(name: str, dummy) -> list:
+            return [getattr(ch, name) if ch.uses_table else np.array([dummy]) for ch in charts]
+
+        self._status = np.concatenate(arr("status", Status.PENDING) or [np.zeros(1)]).astype(np.int64)
+        self._holds = np.concatenate(arr("holds", False) or [np.zeros(1, bool)])
+        self._can_hold = np.concatenate(arr("can_hold", True) or [np.zeros(1, bool)])
         self._width = width
         self._flat_tab = table.ravel()
         self._violated = self._status == Status.VIOLATED
         # (global state, 3): status, holds, can_hold as ints (one gather for an info dict)
-        self.info_table = np.stack([self._status, self._holds, self._can_hold], axis=1).astype(np.int64)
+        self._info = np.stack([self._status, self._holds, self._can_hold], axis=1).astype(np.int64)
+        self._info_lazy: tuple = ()
         self.state = np.zeros((batch_size, len(charts)), dtype=np.int32)
         self.first_violation = np.full((batch_size, len(charts)), -1, dtype=np.int64)
         self.samples = np.zeros(batch_size, dtype=np.int64)
@@ -518,6 +527,8 @@ class MonitorBank:
 
     def step(self, letters: np.ndarray, mask: np.ndarray | None = None) -> None:
         """Advance every chart of every world (or of the worlds in ``mask``) by one sample."""
+        if self._lazy:
+            return self._step_lazy(letters, mask)
         g = self.state + self._off
         g *= self._width
         g += letters
@@ -538,22 +549,73 @@ class MonitorBank:
         else:
             self.samples[mask] += 1
 
+    def _step_lazy(self, letters: np.ndarray, mask: np.ndarray | None) -> None:
+        """:meth:`step` with some charts on their lazy automaton (vectorised lookup of seen cells)."""
+        lz = self._lazy
+        old = self.state[:, lz].copy()
+        self.state[:, lz] = 0
+        g = self.state + self._off
+        g *= self._width
+        g += letters
+        nxt = self._flat_tab[g]
+        for k, c in enumerate(lz):
+            nxt[:, c] = self.charts[c].lazy_table.step(old[:, k], letters[:, c])
+        self.state[:, lz] = old
+        if mask is None:
+            self.state[...] = nxt
+        else:
+            self.state[mask] = nxt[mask]
+        newly = self.status == Status.VIOLATED
+        newly &= self.first_violation < 0
+        if mask is not None:
+            newly &= mask[:, None]
+        if newly.any():
+            self.first_violation[newly] = np.broadcast_to(self.samples[:, None], newly.shape)[newly]
+        if mask is None:
+            self.samples += 1
+        else:
+            self.samples[mask] += 1
+
+    def _lazy_info(self) -> tuple[np.ndarray, np.ndarray]:
+        """Info rows of the lazy charts' states seen so far, after the tables, and their offsets."""
+        sizes = tuple(self.charts[c].auto.n_states for c in self._lazy)
+        if not self._info_lazy or self._info_lazy[0] != sizes:
+            rows, offs, at = [self._info], [], len(self._info)
+            for c, n in zip(self._lazy, sizes):
+                ch, states = self.charts[c], np.arange(n)
+                rows.append(np.stack([ch.status_of(states), ch.holds_of(states), ch.can_hold_of(states)], axis=1))
+                offs.append(at)
+                at += n
+            self._info_lazy = (sizes, np.concatenate(rows).astype(np.int64), np.array(offs, dtype=np.int64))
+        return self._info_lazy[1], self._info_lazy[2]
+
+    @property
+    def info_table(self) -> np.ndarray:
+        """``(global state, 3)``: status, holds, can_hold as ints (index with :meth:`global_states`)."""
+        return self._lazy_info()[0] if self._lazy else self._info
+
     def global_states(self) -> np.ndarray:
-        """``(B, C)`` index of each chart's current state in the concatenated tables."""
-        return self.state + self._off
+        """``(B, C)`` index of each chart's current state in :attr:`info_table`."""
+        g = self.state + self._off
+        if self._lazy:
+            g[:, self._lazy] = self.state[:, self._lazy] + self._lazy_info()[1]
+        return g
+
+    def _column(self, k: int) -> np.ndarray:
+        return self.info_table[self.global_states(), k]
 
     @property
     def status(self) -> np.ndarray:
         """``(B, C)`` Status codes."""
-        return self._status[self.state + self._off]
+        return self._column(0) if self._lazy else self._status[self.state + self._off]
 
     @property
     def holds(self) -> np.ndarray:
-        return self._holds[self.state + self._off]
+        return self._column(1).astype(bool) if self._lazy else self._holds[self.state + self._off]
 
     @property
     def can_hold(self) -> np.ndarray:
-        return self._can_hold[self.state + self._off]
+        return self._column(2).astype(bool) if self._lazy else self._can_hold[self.state + self._off]
 
     def monitor(self, c: int) -> OnlineMonitor:
         """A standalone OnlineMonitor for chart ``c`` holding the current state (a copy)."""
@@ -603,7 +665,7 @@ def _bundle(scenario: type[Scenario], sample_dt: float) -> _Bundle:
             compiled,
             _Letters(scenario.roles, compiled),
             tuple(paper_ok),
-            tuple(progress_table(c) for c in compiled),
+            tuple(progress_table(c) if c.uses_table else None for c in compiled),  # None: no full table
             regions,
         )
         _BUNDLES[key] = hit
@@ -847,6 +909,8 @@ class ScenarioCore:
         self._role_rows = segments
         self._chart_terms = []
         for (c, mode), rows in chart_rows.items():
+            if mode != "paper" and b.progress[c] is None:
+                raise ValueError(f"reward chart {b.names[c]!r} has no full table: too large for a batched reward")
             tab = _paper_table(b.compiled[c]) if mode == "paper" else b.progress[c].value
             self._chart_terms.append((c, mode == "paper", np.asarray(tab, dtype=np.float64), rows))
         self._saf_rows = np.array(saf_rows, dtype=np.intp)
@@ -1140,7 +1204,7 @@ class ScenarioCore:
         out = {}
         for c, name in enumerate(self.chart_names):
             comp = self.compiled[name]
-            acc = comp.dfa.accept[self.monitors.state[:, c]]
+            acc = comp.accept_of(self.monitors.state[:, c])
             if comp.is_pc:
                 v = np.where(acc[:, 1], "violated", np.where(acc[:, 0], "satisfied", "vacuous"))
             else:
@@ -1345,12 +1409,12 @@ class TscParallelEnv(_parallel_base()):
             name = charts[0]
             comp, c = core.compiled[name], core.chart_index[name]
             state = int(core.monitors.state[0, c])
-            if not comp.can_hold[state]:
+            if not comp.can_hold_of(state):
                 out[r] = f"{name}: violated"
-            elif comp.holds[state]:
+            elif comp.holds_of(state):
                 out[r] = f"{name}: done"
             else:
-                front = int(comp.dfa.front[state])
+                front = comp.front_of(state)
                 values, _ = comp.view_values({k: v[:1] for k, v in core.signals.items()})
                 nodes = [n for j, n in enumerate(comp.node_names) if front >> j & 1]
                 holding = [n for j, n in enumerate(comp.node_names) if front >> j & 1 and bool(values[j][0])]

@@ -52,14 +52,14 @@ class ZipperParams(Params):
 
 
 def role_charts(script: ChartFile) -> dict[str, ChartFile]:
-    """Per-role sequence charts seq(P, <the role's branch>, Q) from the script chart file."""
+    """Per-role sequence charts seq(P, <the role's branch>, Q) from the script chart file, which
+    states Fig. 2b literally: seq(P, concurrent(SA, SB, SC), Q)."""
     top = script.chart
-    assert isinstance(top, Seq) and isinstance(top.parts[0], Concurrent), "unexpected zipper_script form"
-    conc, q = top.parts
-    p_part, *branches = conc.parts
-    p_node = p_part.parts[0]
+    if not (isinstance(top, Seq) and len(top.parts) == 3 and isinstance(top.parts[1], Concurrent)):
+        raise ValueError(f"{script.path}: zipper_script must read seq(P, concurrent(SA, SB, SC), Q)")
+    p_node, conc, q = top.parts
     out = {}
-    for role, branch in zip("abc", branches):
+    for role, branch in zip("abc", conc.parts):
         chart = seq(p_node, *branch.parts, q)
         desc = f"Role {role}'s branch of zipper_script: seq(P, {', '.join(n.name for n in branch.parts)}, Q)."
         out[f"zipper_{role}"] = from_chart(f"zipper_{role}", script.entities, script.regions, chart, desc)

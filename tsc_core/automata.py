@@ -16,8 +16,9 @@ Terms are interned (one object per distinct term) and normalised by smart constr
 (associativity of concatenation; associativity, commutativity and idempotence of union and
 intersection; double complement), which is what makes the set of derivatives finite. The DFA
 states are *tuples* of terms, so several languages (e.g. the parts of a premise-consequence
-chart) are tracked by one integer state. A transition table row is computed only for the
-letters that differ on the bits the state's terms actually read, then broadcast.
+chart) are tracked by one integer state. :func:`compile_dfa` builds the full table (small charts:
+a row is computed only for the letters that differ on the bits the state's terms read, then
+broadcast); :mod:`tsc_core.lazy` explores the same automaton on the fly, one letter at a time.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ EMPTY, EPS, ALL, DOT, LEAF, CAT, OR, AND, NOT = range(9)
 class Term:
     """An interned regular-expression term. Identity is equality."""
 
-    __slots__ = ("kind", "args", "nullable", "mask", "_hash", "__weakref__")
+    __slots__ = ("kind", "args", "nullable", "mask", "front", "pos", "neg", "_hash", "__weakref__")
 
     def __init__(self, kind: int, args: tuple, nullable: bool, mask: int) -> None:
         self.kind = kind
@@ -42,6 +43,28 @@ class Term:
         self.nullable = nullable
         self.mask = mask  # bits of the letter this term reads
         self._hash = hash((kind, args))
+        # front: the bits the next letter's derivative depends on (derive(t, a) == derive(t, a & front));
+        # pos / neg: bits with a leaf under an even / odd number of complements. The language is
+        # upward closed in every bit of pos & ~neg and downward closed in every bit of neg & ~pos.
+        if kind == LEAF:
+            self.front = self.pos = mask
+            self.neg = 0
+        elif kind == CAT:
+            a, b = args
+            self.front = a.front | (b.front if a.nullable else 0)
+            self.pos, self.neg = a.pos | b.pos, a.neg | b.neg
+        elif kind in (OR, AND):
+            f = p = n = 0
+            for x in args[0]:
+                f |= x.front
+                p |= x.pos
+                n |= x.neg
+            self.front, self.pos, self.neg = f, p, n
+        elif kind == NOT:
+            a = args[0]
+            self.front, self.pos, self.neg = a.front, a.neg, a.pos
+        else:
+            self.front = self.pos = self.neg = 0
 
     def __hash__(self) -> int:
         return self._hash
@@ -188,8 +211,8 @@ PLUS = cat(E_DOT, E_ALL)  # any nonempty word
 
 
 def derive(t: Term, letter: int, memo: dict) -> Term:
-    """Brzozowski derivative of ``t`` by one letter."""
-    letter &= t.mask
+    """Brzozowski derivative of ``t`` by one letter (it depends only on ``letter & t.front``)."""
+    letter &= t.front
     key = (t, letter)
     hit = memo.get(key)
     if hit is not None:
@@ -224,20 +247,7 @@ def derive(t: Term, letter: int, memo: dict) -> Term:
 
 def front_bits(t: Term) -> int:
     """Bits of the leaves that the next letter can advance (the nodes 'in progress')."""
-    k = t.kind
-    if k == LEAF:
-        return t.mask
-    if k == CAT:
-        a, b = t.args
-        return front_bits(a) | (front_bits(b) if a.nullable else 0)
-    if k in (OR, AND):
-        out = 0
-        for x in t.args[0]:
-            out |= front_bits(x)
-        return out
-    if k == NOT:
-        return front_bits(t.args[0])
-    return 0
+    return t.front
 
 
 def show(t: Term) -> str:
@@ -303,10 +313,18 @@ class DFA:
             dist = nxt
 
 
-def compile_dfa(terms: Sequence[Term], n_bits: int, max_states: int = 20000) -> DFA:
-    """Explore the derivatives of a tuple of terms breadth first into a DFA."""
-    if n_bits > 20:
-        raise TooLargeError(f"{n_bits} distinct views: at most 20 are supported by the table monitor")
+def compile_dfa(
+    terms: Sequence[Term], n_bits: int, max_states: int = 20000, max_cells: int | None = None, max_bits: int = 20
+) -> DFA:
+    """Explore the derivatives of a tuple of terms breadth first into a full DFA table.
+
+    The table has ``2**n_bits`` columns, so this is for small charts only; ``max_cells`` bounds the
+    number of derivatives computed (the sum over states of ``2**(bits the state reads)``).
+    :mod:`tsc_core.lazy` builds the same automaton on the fly for any size.
+    """
+    if n_bits > max_bits:
+        raise TooLargeError(f"{n_bits} distinct views: at most {max_bits} for a full table")
+    cells = 0
     n_letters = 1 << n_bits
     letters = np.arange(n_letters, dtype=np.int64)
     start = tuple(terms)
@@ -330,6 +348,9 @@ def compile_dfa(terms: Sequence[Term], n_bits: int, max_states: int = 20000) -> 
             spread = (bits, idx)
             spread_cache[mask] = spread
         bits, idx = spread
+        cells += 1 << len(bits)
+        if max_cells is not None and cells > max_cells:
+            raise TooLargeError(f"the full table needs more than {max_cells} derivatives")
         targets = np.empty(1 << len(bits), dtype=np.int32)
         for a in range(1 << len(bits)):
             letter = 0
@@ -358,49 +379,3 @@ def _front_of(state: tuple) -> int:
     for t in state:
         out |= front_bits(t)
     return out
-
-
-class LazyDFA:
-    """The same automaton as :func:`compile_dfa`, explored on demand: only the states that the
-    input actually reaches are built. For offline use where the full table would be too large
-    (e.g. the polarity-split robustness automaton of a premise-consequence chart with durations).
-    """
-
-    def __init__(self, terms: Sequence[Term], n_bits: int) -> None:
-        self.n_bits = n_bits
-        self._memo: dict = {}
-        self._index: dict[tuple, int] = {}
-        self._terms: list[tuple] = []
-        self._rows: list[dict[int, int]] = []
-        self.accept: list[tuple[bool, ...]] = []
-        self._state(tuple(terms))
-
-    @property
-    def n_states(self) -> int:
-        return len(self._terms)
-
-    def _state(self, terms: tuple) -> int:
-        k = self._index.get(terms)
-        if k is None:
-            k = len(self._terms)
-            self._index[terms] = k
-            self._terms.append(terms)
-            self._rows.append({})
-            self.accept.append(tuple(t.nullable for t in terms))
-        return k
-
-    def step(self, state: int, letter: int) -> int:
-        row = self._rows[state]
-        nxt = row.get(letter)
-        if nxt is None:
-            nxt = self._state(tuple(derive(t, letter, self._memo) for t in self._terms[state]))
-            row[letter] = nxt
-        return nxt
-
-    def run(self, letters: Iterable[int], start: int = 0) -> int:
-        """The state after reading ``letters`` from ``start``."""
-        s = start
-        for a in letters:
-            s = self.step(s, int(a))
-        return s
-

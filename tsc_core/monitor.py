@@ -30,265 +30,30 @@ margins and their negations) finds the largest such ``r``.
 
 from __future__ import annotations
 
-import enum
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import automata as A
-from .charts import (
-    BasicChart,
-    Chart,
-    Choice,
-    Concurrent,
-    Node,
-    Not,
-    PremiseConsequence,
-    Seq,
-    TrueChart,
-    duration_samples,
-    label,
-    node_views,
-)
-from .views import Evaluator, View, parse_view
-from .world import BulletinBoard
+from .charts import BasicChart, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, TrueChart, label
+from .compiled import CompiledChart, compile_chart, pack_letters
+from .lazy import Status
+from .views import Evaluator
 
-
-class Status(enum.IntEnum):
-    """Per-trace monitor status after a sample."""
-
-    VIOLATED = 0  #: no continuation can satisfy the chart any more (violated for good)
-    PENDING = 1  #: basic chart: does not hold on [0, now], some continuation can make it hold
-    HOLDS = 2  #: basic chart: holds on [0, now]
-    VACUOUS = 3  #: premise-consequence: the history has not been seen (no obligation yet)
-    ACTIVE = 4  #: premise-consequence: history seen, the consequence is still open
-    SATISFIED = 5  #: premise-consequence: premise holds on [0, now] and so does the consequence
-
-
-def _to_term(c: BasicChart, bit_of: Callable[[str, int], int], pol: int, rev: bool, dt: float | None) -> A.Term:
-    if isinstance(c, Node):
-        lo, hi = duration_samples(c, dt)
-        return A.leaf(bit_of(c.name, pol), lo, hi)
-    if isinstance(c, TrueChart):
-        return A.PLUS
-    if isinstance(c, Not):
-        return A.inter((A.compl(_to_term(c.part, bit_of, -pol, rev, dt)), A.PLUS))
-    parts = [_to_term(p, bit_of, pol, rev, dt) for p in c.parts]
-    if isinstance(c, Choice):
-        return A.alt(parts)
-    if isinstance(c, Concurrent):
-        return A.inter(parts)
-    if rev:
-        parts = parts[::-1]
-    out = parts[-1]
-    for p in reversed(parts[:-1]):
-        out = A.cat(p, out)
-    return out
-
-
-def _pc_terms(c: PremiseConsequence, bit_of, rev: bool, dt) -> tuple[A.Term, A.Term, A.Term]:
-    h = _to_term(c.history, bit_of, 1, rev, dt)
-    f = _to_term(c.future, bit_of, 1, rev, dt)
-    cc = _to_term(c.consequence, bit_of, 1, rev, dt)
-    fv = A.inter((f, A.compl(cc), A.PLUS))
-    if rev:
-        return A.cat(f, h), A.cat(fv, h), A.cat(A.E_ALL, h)
-    return A.cat(h, f), A.cat(h, fv), A.cat(h, A.E_ALL)
-
-
-#: Beyond this many states the robustness automaton is explored lazily, per trace.
-ROB_MAX_STATES = 4096
-
-
-@dataclass(eq=False)
-class CompiledChart:
-    """A chart bound to its bulletin board and compiled for a sample period ``dt`` [s].
-
-    Build with :func:`compile_chart`. Holds only immutable tables; monitor state lives in
-    :class:`OnlineMonitor` (or is a local of the offline functions).
-    """
-
-    name: str
-    chart: Chart
-    board: BulletinBoard
-    dt: float | None
-    node_names: tuple[str, ...]  # bit j of a letter is the view of node_names[j]
-    views: tuple[View, ...]
-    dfa: A.DFA
-    is_pc: bool
-    holds: np.ndarray = field(init=False)  # (S,) holds on [0, now] (PC: not violated)
-    can_hold: np.ndarray = field(init=False)  # (S,) co-reachable from holds
-    status: np.ndarray = field(init=False)  # (S,) Status codes
-    target: np.ndarray = field(init=False)  # (S,) the progress target (basic: holds; PC: satisfied)
-    distance: np.ndarray = field(init=False)  # (S,) fewest further samples to reach target
-    table_list: list = field(init=False, repr=False)  # the table as Python lists (scalar stepping)
-    atoms: tuple = field(init=False, repr=False)  # distinct atoms of all views
-    atom_offsets: np.ndarray | None = field(init=False, repr=False)  # DFA over atom letters
-    row_offsets: np.ndarray = field(init=False, repr=False)  # flattened table * n_letters
-    _sub: dict = field(default_factory=dict, init=False, repr=False)
-    _rob: A.DFA | A.LazyDFA | None = field(default=None, init=False, repr=False)
-    _rob_term: A.Term | None = field(default=None, init=False, repr=False)
-    _rob_bits: list = field(default_factory=list, init=False, repr=False)
-    _rob_table_list: list | None = field(default=None, init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        acc = self.dfa.accept
-        if self.is_pc:
-            premise, violated, history = acc[:, 0], acc[:, 1], acc[:, 2]
-            self.holds = ~violated
-            self.can_hold = self.dfa.coreachable(self.holds)
-            satisfied = premise & ~violated
-            status = np.where(history, Status.ACTIVE, Status.VACUOUS)
-            status = np.where(satisfied, Status.SATISFIED, status)
-            self.target = satisfied
-        else:
-            self.holds = acc[:, 0].copy()
-            self.can_hold = self.dfa.coreachable(self.holds)
-            status = np.where(self.holds, Status.HOLDS, Status.PENDING)
-            self.target = self.holds
-        self.status = np.where(self.can_hold, status, Status.VIOLATED).astype(np.int8)
-        self.distance = self.dfa.distance(self.target)
-        self.table_list = self.dfa.table.tolist()
-        self.row_offsets = (self.dfa.table.astype(np.int64) * self.dfa.table.shape[1]).ravel()
-        self.atoms, self.atom_offsets = self._atom_alphabet()
-
-    def _atom_alphabet(self, max_atoms: int = 10) -> tuple[tuple, np.ndarray | None]:
-        """The same DFA over *atom* valuations (each view is a boolean function of its atoms).
-
-        With few distinct atoms, a batch is checked by packing atom values directly, skipping the
-        per-sample and/or of the views: ``atom_offsets[s * 2**k + a]`` is the next state's row
-        offset for atom letter ``a``.
-        """
-        atoms: list = []
-        for v in self.views:
-            atoms.extend(a for a in v.atoms if a not in atoms)
-        if len(atoms) > max_atoms:
-            return tuple(atoms), None
-        patterns = np.arange(1 << len(atoms), dtype=np.int64)
-        cache = {a: (patterns >> k & 1).astype(bool) for k, a in enumerate(atoms)}
-        lut = pack_letters([v.values({}, None, cache) for v in self.views]).astype(np.int64)
-        lut = np.broadcast_to(lut, patterns.shape)
-        table = self.dfa.table[:, lut].astype(np.int64)
-        return tuple(atoms), (table * len(patterns)).ravel()
-
-    # -- letters -------------------------------------------------------------------------------
-
-    def view_values(self, signals: Mapping[str, np.ndarray]) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """Per node view (bit order): boolean value and margin arrays."""
-        ev = Evaluator(self.board, signals)
-        cache: dict = {}
-        values, margins = [], []
-        for v in self.views:
-            b, m = v.evaluate(signals, ev, cache)
-            values.append(b)
-            margins.append(m)
-        return values, margins
-
-    def letters(self, signals: Mapping[str, np.ndarray]) -> np.ndarray:
-        """The letter (view valuation bits) of every sample, same shape as the signals."""
-        ev = Evaluator(self.board, signals)
-        cache: dict = {}
-        return pack_letters([v.values(signals, ev, cache) for v in self.views])
-
-    # -- sub-automata (witnesses, switching points) --------------------------------------------
-
-    def bit_of(self, name: str, pol: int = 1) -> int:
-        return self.node_names.index(name)
-
-    def sub_dfa(self, c: BasicChart, reverse: bool) -> tuple[list[list[int]], list[bool]]:
-        """Forward (or reversed) DFA of a sub-chart, as Python lists for scalar stepping."""
-        key = (c, reverse)
-        hit = self._sub.get(key)
-        if hit is None:
-            d = A.compile_dfa((_to_term(c, self.bit_of, 1, reverse, self.dt),), self.dfa.n_bits)
-            hit = (d.table.tolist(), d.accept[:, 0].tolist())
-            self._sub[key] = hit
-        return hit[0], hit[1]
-
-    def robustness_term(self) -> tuple[A.Term, list[tuple[int, int]]]:
-        """The robustness language over polarity-split bits; bits[j] = (view index, polarity)."""
-        if self._rob_term is None:
-            bits: list[tuple[int, int]] = []
-
-            def bit_of(name: str, pol: int) -> int:
-                key = (self.node_names.index(name), pol)
-                if key not in bits:
-                    bits.append(key)
-                return bits.index(key)
-
-            if self.is_pc:
-                c = self.chart
-                h = _to_term(c.history, bit_of, -1, False, self.dt)
-                f = _to_term(c.future, bit_of, -1, False, self.dt)
-                cc = _to_term(c.consequence, bit_of, 1, False, self.dt)
-                term = A.compl(A.cat(h, A.inter((f, A.compl(cc), A.PLUS))))
-            else:
-                term = _to_term(self.chart, bit_of, 1, False, self.dt)
-            self._rob_term = term
-            self._rob_bits = bits
-        return self._rob_term, self._rob_bits
-
-    def robustness_dfa(self) -> tuple[A.DFA | A.LazyDFA, list[tuple[int, int]]]:
-        """DFA over polarity-split bits; bits[j] = (view index, polarity).
-
-        The full table when it has at most ``ROB_MAX_STATES`` states, else a :class:`A.LazyDFA`
-        (the polarity split can make the table much larger than the chart's own DFA).
-        """
-        if self._rob is None:
-            term, bits = self.robustness_term()
-            try:
-                self._rob = A.compile_dfa((term,), len(bits), max_states=ROB_MAX_STATES)
-            except A.TooLargeError:
-                self._rob = A.LazyDFA((term,), len(bits))
-        return self._rob, self._rob_bits
-
-
-def compile_chart(
-    chart: Chart,
-    board: BulletinBoard,
-    dt: float | None = None,
-    name: str = "chart",
-    views: Mapping[str, View] | None = None,
-) -> CompiledChart:
-    """Bind a chart to a bulletin board and compile it (``dt`` needed for duration bounds)."""
-    texts = node_views(chart)
-    names = tuple(texts)
-    parsed = tuple((views or {}).get(n) or parse_view(texts[n], board) for n in names)
-    bit = {n: i for i, n in enumerate(names)}
-
-    def bit_of(n: str, pol: int) -> int:
-        return bit[n]
-
-    if isinstance(chart, PremiseConsequence):
-        terms = _pc_terms(chart, bit_of, False, dt)
-    else:
-        terms = (_to_term(chart, bit_of, 1, False, dt),)
-    dfa = A.compile_dfa(terms, len(names))
-    return CompiledChart(name, chart, board, dt, names, parsed, dfa, isinstance(chart, PremiseConsequence))
-
-
-def pack_letters(values: list[np.ndarray]) -> np.ndarray:
-    """Pack per-view boolean arrays into integer letters (bit j = values[j]).
-
-    The dtype is the smallest unsigned type that holds the bits (uint8 up to 8 views).
-    """
-    dtype = np.uint8 if len(values) <= 8 else (np.uint16 if len(values) <= 16 else np.uint32)
-    if not values:
-        return np.zeros((), dtype=dtype)
-    shape = np.broadcast_shapes(*(np.shape(v) for v in values))
-    out = np.zeros(shape, dtype=dtype)
-    tmp = np.empty(shape, dtype=np.uint8)
-    for j, v in enumerate(values):
-        bits = np.asarray(v, dtype=bool).view(np.uint8)  # 0/1 bytes, no copy
-        if j == 0:
-            out |= bits
-        elif j < 8:
-            np.left_shift(bits, j, out=tmp)
-            out |= tmp
-        else:
-            out |= bits.astype(dtype) << j
-    return out
+__all__ = [
+    "CheckResult",
+    "CompiledChart",
+    "OnlineMonitor",
+    "Segment",
+    "Status",
+    "check_trace",
+    "compile_chart",
+    "final_states",
+    "pack_letters",
+    "robustness",
+    "verdict_of_state",
+    "verdicts_batch",
+]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -306,8 +71,10 @@ class OnlineMonitor:
     def __init__(self, compiled: CompiledChart, batch_size: int = 1) -> None:
         self.compiled = compiled
         self.batch_size = batch_size
-        self._table = compiled.dfa.table
-        self._history = compiled.dfa.accept[:, 2] if compiled.is_pc else None
+        table = compiled.table
+        self._table = None if table is None else table.table  # small chart: the full table
+        self._lazy = compiled.lazy_table if table is None else None  # else: seen cells, built on demand
+        self._history = table.accept[:, 2] if compiled.is_pc and table is not None else None
         self.state = np.zeros(batch_size, dtype=np.int32)
         self.samples = np.zeros(batch_size, dtype=np.int64)
         self.first_violation = np.full(batch_size, -1, dtype=np.int64)
@@ -330,14 +97,19 @@ class OnlineMonitor:
 
     def step_letters(self, letters: np.ndarray) -> np.ndarray:
         """Advance every trace by one sample given its letter; returns the new Status codes."""
-        self.state = self._table[self.state, letters]
         c = self.compiled
-        status = c.status[self.state]
+        if self._table is not None:
+            self.state = self._table[self.state, letters]
+            status = c.status[self.state]
+        else:
+            self.state = self._lazy.step(self.state, np.broadcast_to(letters, self.state.shape))
+            status = c.states.status_array(self.state)
         idx = self.samples
         newly = (status == Status.VIOLATED) & (self.first_violation < 0)
         self.first_violation[newly] = idx[newly]
-        if self._history is not None:
-            seen = self._history[self.state] & (self.first_switch < 0)
+        if c.is_pc:
+            history = self._history[self.state] if self._history is not None else c.accept_of(self.state)[:, 2]
+            seen = history & (self.first_switch < 0)
             self.first_switch[seen] = idx[seen] + 1
         self.samples = idx + 1
         return status
@@ -349,20 +121,25 @@ class OnlineMonitor:
     @property
     def holds(self) -> np.ndarray:
         """Holds on [0, now] (premise-consequence: not violated on [0, now])."""
-        return self.compiled.holds[self.state]
+        return self.compiled.holds_of(self.state)
 
     @property
     def can_hold(self) -> np.ndarray:
-        return self.compiled.can_hold[self.state]
+        return self.compiled.can_hold_of(self.state)
 
     @property
     def violated(self) -> np.ndarray:
         """Violated for good: no continuation can satisfy the chart."""
-        return ~self.compiled.can_hold[self.state]
+        return ~self.compiled.can_hold_of(self.state)
 
     @property
     def status(self) -> np.ndarray:
-        return self.compiled.status[self.state]
+        return self.compiled.status_of(self.state)
+
+    @property
+    def distance(self) -> np.ndarray:
+        """Fewest further samples to the progress target (see :mod:`tsc_core.rewards`)."""
+        return self.compiled.distance_of(self.state)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -381,8 +158,17 @@ def run_states(table: list[list[int]], letters: list[int], start: int = 0) -> li
 def verdicts_batch(compiled: CompiledChart, letters: np.ndarray) -> np.ndarray:
     """Final DFA state per trace for letters of shape (B, n): one table lookup per sample.
 
-    Steps all traces at once along time on the flattened table, in place.
+    Steps all traces at once along time on the flattened table, in place (a chart without a full
+    table: on the lazy automaton, in its numbering).
     """
+    if not compiled.uses_table:
+        letters = np.asarray(letters, dtype=np.int64)
+        if letters.shape[0] <= 4:
+            return np.array([compiled.auto.run(row.tolist()) for row in letters], dtype=np.int32)
+        lazy, state = compiled.lazy_table, np.zeros(letters.shape[0], dtype=np.int32)
+        for i in range(letters.shape[1]):
+            state = lazy.step(state, letters[:, i])
+        return state
     n_letters = compiled.dfa.table.shape[1]
     if letters.shape[0] <= 4:  # a few traces: scalar stepping on Python lists is faster
         table = compiled.table_list
@@ -409,6 +195,14 @@ def final_states(compiled: CompiledChart, signals: Mapping[str, np.ndarray], chu
         raise ValueError(f"signals must have shape (batch, samples), got {shape}")
     batch, n = shape
     arrays = {k: np.broadcast_to(a, shape) for k, a in arrays.items()}
+    if not compiled.uses_table:
+        lazy, state = compiled.lazy_table, np.zeros(batch, dtype=np.int32)
+        for start in range(0, n, chunk):
+            part = {k: a[:, start : start + chunk] for k, a in arrays.items()}
+            packed = np.broadcast_to(compiled.letters(part), (batch, min(chunk, n - start)))
+            for i in range(packed.shape[1]):
+                state = lazy.step(state, packed[:, i])
+        return state
     use_atoms = compiled.atom_offsets is not None
     n_letters = (1 << len(compiled.atoms)) if use_atoms else compiled.dfa.table.shape[1]
     flat = compiled.atom_offsets if use_atoms else compiled.row_offsets
@@ -430,8 +224,12 @@ def final_states(compiled: CompiledChart, signals: Mapping[str, np.ndarray], chu
 
 
 def verdict_of_state(compiled: CompiledChart, state: int) -> str:
-    acc = compiled.dfa.accept[state]
-    if compiled.is_pc:
+    """The verdict of a trace that ended in ``state`` (numbered as ``compiled.uses_table`` says)."""
+    return _verdict(compiled.is_pc, compiled.accept_of(state))
+
+
+def _verdict(is_pc: bool, acc) -> str:
+    if is_pc:
         if acc[1]:
             return "violated"
         return "satisfied" if acc[0] else "vacuous"
@@ -443,18 +241,13 @@ def robustness(compiled: CompiledChart, margins: list[np.ndarray]) -> float | np
 
     ``margins[j]`` has shape ``(n,)`` or ``(B, n)``; returns a float or an array of shape (B,).
     """
-    dfa, bits = compiled.robustness_dfa()
+    _, bits = compiled.robustness_term()
+    auto = compiled.rob_auto
     marg = np.stack([np.asarray(m, dtype=float) for m in margins], axis=-2)  # (..., k, n)
     single = marg.ndim == 2
     if single:
         marg = marg[None]
     B, _, n = marg.shape
-    lazy = isinstance(dfa, A.LazyDFA)
-    if not lazy:
-        table = dfa.table
-        accept = dfa.accept[:, 0]
-        table_list = compiled._rob_table_list or table.tolist()
-        compiled._rob_table_list = table_list
     if bits:
         rho = np.stack([marg[:, v, :] * (1 if pol > 0 else -1) for v, pol in bits], axis=1)  # (B, kb, n)
         cand = np.concatenate([rho.reshape(B, -1), np.full((B, 2), -np.inf), np.full((B, 2), np.inf)], axis=1)
@@ -471,15 +264,12 @@ def robustness(compiled: CompiledChart, margins: list[np.ndarray]) -> float | np
             rr = r[:, None, None]
             truth = np.where(pols > 0, raw >= rr, raw > -rr)
             letters = (truth.astype(np.int64) << np.arange(len(bits))[None, :, None]).sum(axis=1)
-        if lazy:  # the full table is too large: explore only the states these traces reach
-            return np.array([dfa.accept[dfa.run(row)][0] for row in letters.tolist()], dtype=bool)
-        if B <= 4:  # scalar stepping on Python lists is faster for a few traces
-            final = [run_states(table_list, row)[-1] for row in letters.tolist()]
-            return accept[np.asarray(final, dtype=np.int64)]
-        state = np.zeros(B, dtype=np.int32)
+        if B <= 4 or len(bits) > 32:  # a few traces: scalar stepping on the lazy automaton's rows
+            return np.array([auto.accept[auto.run(row)][0] for row in letters.tolist()], dtype=bool)
+        lazy, state = compiled.rob_table, np.zeros(B, dtype=np.int32)
         for i in range(n):
-            state = table[state, letters[:, i]]
-        return accept[state]
+            state = lazy.step(state, letters[:, i])
+        return np.array(auto.accept, dtype=bool)[state, 0]
 
     lo = np.zeros(B, dtype=np.int64)  # invariant: answer index in [lo, hi]; -1 means none
     hi = np.full(B, cand.shape[1] - 1, dtype=np.int64)
@@ -526,14 +316,15 @@ class _Witness:
 
     def holds_from(self, sub: BasicChart, b: int, e_max: int) -> list[bool]:
         """out[k] = sub holds on [b, b + k + 1) for k < e_max - b."""
-        table, acc = self.c.sub_dfa(sub, reverse=False)
-        return [acc[s] for s in run_states(table, self.letters[b:e_max])]
+        auto = self.c.sub_auto(sub, reverse=False)
+        acc = auto.accept
+        return [acc[s][0] for s in auto.run_states(self.letters[b:e_max])]
 
     def holds_to(self, sub: BasicChart, e: int) -> list[bool]:
         """out[b] = sub holds on [b, e) for b < e."""
-        table, acc = self.c.sub_dfa(sub, reverse=True)
-        states = run_states(table, self.letters[:e][::-1])
-        return [acc[s] for s in states][::-1]
+        auto = self.c.sub_auto(sub, reverse=True)
+        acc = auto.accept
+        return [acc[s][0] for s in auto.run_states(self.letters[:e][::-1])][::-1]
 
     def holds(self, sub: BasicChart, b: int, e: int) -> bool:
         return self.holds_from(sub, b, e)[-1]
@@ -615,12 +406,13 @@ def check_trace(
     values = [np.broadcast_to(np.asarray(v, dtype=bool), (n,)) for v in values]
     margins = [np.broadcast_to(np.asarray(m, dtype=float), (n,)) for m in margins]
     letters = pack_letters(values).tolist() if values else [0] * n
-    states = run_states(compiled.table_list, letters)
+    auto, info = compiled.auto, compiled.states  # the lazy automaton, whatever the chart's size
+    states = auto.run_states(letters)
     tt = end_times(times, dt if dt is not None else compiled.dt)
-    status = compiled.status[np.asarray(states)]
+    status = info.status_array(np.asarray(states))
     final = states[-1]
-    verdict = verdict_of_state(compiled, final)
-    rob = robustness(compiled, margins) if margins else (np.inf if compiled.holds[final] else -np.inf)
+    verdict = _verdict(compiled.is_pc, auto.accept[final])
+    rob = robustness(compiled, margins) if margins else (np.inf if info.holds(final) else -np.inf)
 
     first_violation, cause = None, None
     bad = np.flatnonzero(status == Status.VIOLATED)
@@ -628,7 +420,7 @@ def check_trace(
         i = int(bad[0])
         first_violation = float(tt[i])
         prev = states[i - 1] if i > 0 else 0
-        front = int(compiled.dfa.front[prev])
+        front = auto.front[prev]
         parts = []
         for j, name in enumerate(compiled.node_names):
             if front >> j & 1:
@@ -636,7 +428,7 @@ def check_trace(
         expected = "; ".join(parts) if parts else "no node in progress"
         cause = f"at t={tt[i]:.3f} s no continuation can satisfy {compiled.name}; in progress: {expected}"
     elif verdict == "violated":  # never violated for good: the trace ended while still pending
-        front = int(compiled.dfa.front[final])
+        front = auto.front[final]
         names = [n for j, n in enumerate(compiled.node_names) if front >> j & 1]
         cause = (
             f"the trace ends at t={tt[n]:.3f} s before {compiled.name} is complete (still pending);"

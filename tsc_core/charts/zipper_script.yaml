@@ -8,13 +8,11 @@ description: >-
   (B3: the lane change is finished before the area), then past the start (B4). C: c before (C1),
   then past the works start (C2). "Passed the start" is the front (x + 4) at or beyond works.x_min,
   so each "before" node ends exactly where its "passed" node begins.
-  Form: Fig. 2b reads seq(P, concurrent(SA, SB, SC), Q). Written literally that automaton exceeds
-  tsc_core's 20000-state limit (the monitor's DFA ranges over all 2^10 view valuations, and the
-  free switching point from P into the concurrency multiplies the states). This file states the
-  equivalent seq(concurrent(seq(P, true), SA, SB, SC), Q) (274 states): P implies A1, B1 and C1
-  at every sample and excludes A2, B2 and C2, so the first segments of SA, SB and SC can always
-  be stretched back over P, and conversely. The two forms differ only on traces where a car jumps
-  from P (20 m before the works) past the works start in one sample, which no vehicle can do.
+  Form: Fig. 2b literally, seq(P, concurrent(SA, SB, SC), Q). (Until the monitors explored the
+  automaton lazily, this file stated the equivalent seq(concurrent(seq(P, true), SA, SB, SC), Q):
+  P implies A1, B1 and C1 and excludes A2, B2 and C2, so the first segments of SA, SB and SC can be
+  stretched back over P; the two differ only on traces where a car jumps from P, 20 m before the
+  works, past the works start in one sample. tests/test_lazy_monitor.py checks that they agree.)
 entities: {a: vehicle, b: vehicle, c: vehicle}
 regions:
   right_lane: {y_min: -4.0, y_max: 0.0}
@@ -22,13 +20,11 @@ regions:
   works: {x_min: 300.0, x_max: 360.0, y_min: 0.0, y_max: 4.0}
 chart:
   seq:
+    - node: P
+      view: >-
+        right_lane.y_min < a.y < right_lane.y_max and right_lane.y_min < c.y < right_lane.y_max
+        and left_lane.y_min < b.y < left_lane.y_max and c.x < b.x < a.x and a.x < works.x_min - 20
     - concurrent:
-        - seq:
-            - node: P
-              view: >-
-                right_lane.y_min < a.y < right_lane.y_max and right_lane.y_min < c.y < right_lane.y_max
-                and left_lane.y_min < b.y < left_lane.y_max and c.x < b.x < a.x and a.x < works.x_min - 20
-            - {true: {}}
         - seq:
             - node: A1
               view: "right_lane.y_min < a.y < right_lane.y_max and a.x + 4 < works.x_min"
