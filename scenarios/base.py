@@ -552,15 +552,13 @@ class MonitorBank:
     def _step_lazy(self, letters: np.ndarray, mask: np.ndarray | None) -> None:
         """:meth:`step` with some charts on their lazy automaton (vectorised lookup of seen cells)."""
         lz = self._lazy
-        old = self.state[:, lz].copy()
-        self.state[:, lz] = 0
         g = self.state + self._off
         g *= self._width
         g += letters
+        g[:, lz] = self._off[lz] * self._width  # the lazy charts' dummy rows
         nxt = self._flat_tab[g]
-        for k, c in enumerate(lz):
-            nxt[:, c] = self.charts[c].lazy_table.step(old[:, k], letters[:, c])
-        self.state[:, lz] = old
+        for c in lz:
+            nxt[:, c] = self.charts[c].lazy_table.step(self.state[:, c], letters[:, c])
         if mask is None:
             self.state[...] = nxt
         else:

@@ -109,7 +109,26 @@ def cat(a: Term, b: Term) -> Term:
         return a
     if a.kind == CAT:
         return cat(a.args[0], cat(a.args[1], b))
+    if a.kind == LEAF and a.args[2] != a.args[1] and _absorbs(b):
+        return cat(leaf(a.args[0], a.args[1], a.args[1]), b)  # p{lo,hi}·.*Y = p{lo}·.*Y (and .+)
     return _mk(CAT, (a, b), a.nullable and b.nullable, a.mask | b.mask)
+
+
+def _absorbs(b: Term) -> bool:
+    """Does ``b`` start with ``.*`` or ``.+``? Then ``p{lo,hi}·b = p{lo}·b``: the letters a longer
+    ``p`` segment would read can be read by ``.*`` instead. This is what keeps a duration
+    obligation followed by ``true`` (``seq(K for >= 2 s, true)``) one counter, not one per start."""
+    if b is E_ALL or (b.kind == CAT and b.args[0] is E_ALL):
+        return True
+    return b.kind == CAT and b.args[0] is E_DOT and (b.args[1] is E_ALL or (b.args[1].kind == CAT and b.args[1].args[0] is E_ALL))
+
+
+def _split_leaf(t: Term) -> tuple[Term, Term] | None:
+    if t.kind == LEAF:
+        return t, E_EPS
+    if t.kind == CAT and t.args[0].kind == LEAF:
+        return t.args[0], t.args[1]
+    return None
 
 
 def _merge_counts(s: set[Term]) -> set[Term] | None:
@@ -118,12 +137,10 @@ def _merge_counts(s: set[Term]) -> set[Term] | None:
     accumulate unions of many shifted counters. Returns None when nothing merges."""
     groups: dict[tuple, list[tuple[int, float]]] = {}
     for t in s:
-        if t.kind == LEAF:
-            leaf_t, rest = t, E_EPS
-        elif t.kind == CAT and t.args[0].kind == LEAF:
-            leaf_t, rest = t.args
-        else:
+        split = _split_leaf(t)
+        if split is None:
             continue
+        leaf_t, rest = split
         bit, lo, hi = leaf_t.args
         groups.setdefault((bit, rest), []).append((t, lo, math.inf if hi is None else hi))
     if all(len(g) < 2 for g in groups.values()):
@@ -135,8 +152,9 @@ def _merge_counts(s: set[Term]) -> set[Term] | None:
             continue
         members.sort(key=lambda m: (m[1], m[2]))
         merged: list[list] = []
+        absorbs = _absorbs(rest)  # p{a}·R includes p{c}·R for a >= c: the union is the smallest count
         for t, lo, hi in members:
-            if merged and lo <= merged[-1][1] + 1:
+            if merged and (absorbs or lo <= merged[-1][1] + 1):
                 merged[-1][1] = max(merged[-1][1], hi)
                 merged[-1][2].append(t)
             else:
@@ -148,6 +166,30 @@ def _merge_counts(s: set[Term]) -> set[Term] | None:
             out.difference_update(ts)
             out.add(cat(leaf(bit, lo, None if hi == math.inf else int(hi)), rest))
     return out if changed else None
+
+
+def _intersect_counts(s: set[Term]) -> set[Term] | None:
+    """Intersection of ``p{a,b}·X`` and ``p{c,d}·X`` (same bit and rest) where that is one counter:
+    ``X = ε`` gives ``p{max(a,c),min(b,d)}``, ``X`` starting with ``.*`` / ``.+`` gives ``p{max(a,c)}·X``.
+    Returns None when nothing merges."""
+    groups: dict[tuple, list[Term]] = {}
+    for t in s:
+        split = _split_leaf(t)
+        if split is not None and (split[1] is E_EPS or _absorbs(split[1])):
+            groups.setdefault((split[0].args[0], split[1]), []).append(t)
+    if all(len(g) < 2 for g in groups.values()):
+        return None
+    out = set(s)
+    for (bit, rest), ts in groups.items():
+        if len(ts) < 2:
+            continue
+        leaves_ = [_split_leaf(t)[0].args for t in ts]
+        lo = max(a[1] for a in leaves_)
+        his = [a[2] for a in leaves_ if a[2] is not None]
+        hi = min(his) if his else None
+        out.difference_update(ts)
+        out.add(cat(leaf(bit, lo, lo if rest is not E_EPS else hi), rest))
+    return out
 
 
 def alt(items: Iterable[Term]) -> Term:
@@ -163,6 +205,9 @@ def alt(items: Iterable[Term]) -> Term:
         merged = _merge_counts(s)
         if merged is not None:
             return alt(merged)
+        negs = [t for t in s if t.kind == NOT]
+        if len(negs) > 1:  # !a | !b = !(a & b): complemented obligations collapse inside
+            return alt([t for t in s if t.kind != NOT] + [compl(inter(t.args[0] for t in negs))])
     if not s:
         return E_EMPTY
     if len(s) == 1:
@@ -187,6 +232,13 @@ def inter(items: Iterable[Term]) -> Term:
         return E_ALL
     if E_EPS in s:
         return E_EPS if all(t.nullable for t in s) else E_EMPTY
+    if len(s) > 1:
+        negs = [t for t in s if t.kind == NOT]
+        if len(negs) > 1:  # !a & !b = !(a | b)
+            return inter([t for t in s if t.kind != NOT] + [compl(alt(t.args[0] for t in negs))])
+        tight = _intersect_counts(s)
+        if tight is not None:
+            return inter(tight)
     if len(s) == 1:
         return next(iter(s))
     fs = frozenset(s)

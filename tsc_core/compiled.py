@@ -50,7 +50,7 @@ from .views import Evaluator, View, parse_view
 from .world import BulletinBoard
 
 #: The full table is built only for charts with at most this many views ...
-TABLE_MAX_BITS = 12
+TABLE_MAX_BITS = 10
 #: ... and at most this many states ...
 TABLE_MAX_STATES = 20000
 #: ... and at most this many derivatives to compute (sum over states of 2**bits read).

@@ -182,6 +182,10 @@ class Search:
 
     def successors(self, u: A.Term) -> set[A.Term]:
         """Derivatives of ``u`` by the letters that can be best: only the mixed bits branch."""
+        return set(self.moves(u).values())
+
+    def moves(self, u: A.Term) -> dict[int, A.Term]:
+        """Letter -> derivative for the letters that can be best (see :meth:`successors`)."""
         f = u.front
         base = f & u.pos & ~u.neg
         mixed = bits_of(f & u.pos & u.neg)
@@ -190,13 +194,29 @@ class Search:
                 f"{len(mixed)} views occur both negated and not at one state (at most {self.max_mixed},"
                 f" the budget max_mixed): {self.blame([u])}"
             )
-        out = set()
+        out = {}
         for m in range(1 << len(mixed)):
             letter = base
             for j, b in enumerate(mixed):
                 if m >> j & 1:
                     letter |= 1 << b
-            out.add(A.derive(u, letter, self.memo))
+            out[letter] = A.derive(u, letter, self.memo)
+        return out
+
+    def word(self, g: A.Term) -> list[int] | None:
+        """A shortest continuation (letters) after which ``g`` is nullable, or None."""
+        d = self.distance(g)
+        if d == INF:
+            return None
+        out, u = [], g
+        while not u.nullable:
+            for letter, v in self.moves(u).items():
+                if self.distance(v) == d - 1:
+                    out.append(letter)
+                    u, d = v, d - 1
+                    break
+            else:  # pragma: no cover - the distances are exact
+                raise AssertionError("no successor one step closer")
         return out
 
     def distance(self, g: A.Term) -> float:
@@ -281,16 +301,24 @@ class ChartStates:
         acc = self.auto.accept[s]
         return not acc[1] if self.is_pc else acc[0]
 
-    def can_hold(self, s: int) -> bool:
+    def hold_goal(self, s: int) -> A.Term:
+        """The term nullable after exactly the continuations that make the chart hold."""
         t = self.auto.terms[s]
-        return self.search.distance(A.compl(t[1]) if self.is_pc else t[0]) < INF
+        return A.compl(t[1]) if self.is_pc else t[0]
+
+    def target_goal(self, s: int) -> A.Term:
+        """The term nullable after exactly the continuations that reach the progress target."""
+        t = self.auto.terms[s]
+        return A.inter((t[0], A.compl(t[1]))) if self.is_pc else t[0]
+
+    def can_hold(self, s: int) -> bool:
+        return self.search.distance(self.hold_goal(s)) < INF
 
     def distance(self, s: int) -> float:
         """Fewest further samples to reach the progress target (``inf``: unreachable)."""
         d = self._dist.ensure(self.auto.n_states)
         if np.isnan(d[s]):
-            t = self.auto.terms[s]
-            d[s] = self.search.distance(A.inter((t[0], A.compl(t[1]))) if self.is_pc else t[0])
+            d[s] = self.search.distance(self.target_goal(s))
         return float(d[s])
 
     def status(self, s: int) -> int:
