@@ -663,7 +663,7 @@ def _bundle(scenario: type[Scenario], sample_dt: float) -> _Bundle:
             compiled,
             _Letters(scenario.roles, compiled),
             tuple(paper_ok),
-            tuple(progress_table(c) if c.uses_table else None for c in compiled),  # None: no full table
+            tuple(progress_table(c) if c.uses_table else None for c in compiled),  # None: built when asked
             regions,
         )
         _BUNDLES[key] = hit
@@ -907,10 +907,11 @@ class ScenarioCore:
         self._role_rows = segments
         self._chart_terms = []
         for (c, mode), rows in chart_rows.items():
-            if mode != "paper" and b.progress[c] is None:
-                raise ValueError(f"reward chart {b.names[c]!r} has no full table: too large for a batched reward")
-            tab = _paper_table(b.compiled[c]) if mode == "paper" else b.progress[c].value
-            self._chart_terms.append((c, mode == "paper", np.asarray(tab, dtype=np.float64), rows))
+            if mode == "paper":
+                tab = np.asarray(_paper_table(b.compiled[c]), dtype=np.float64)
+            else:  # a chart without a full table: per-state values on demand (indexable like an array)
+                tab = b.progress[c].value if b.progress[c] is not None else progress_table(b.compiled[c]).value
+            self._chart_terms.append((c, mode == "paper", tab, rows))
         self._saf_rows = np.array(saf_rows, dtype=np.intp)
         self._saf_s = np.array([a for a, _ in saf_src], dtype=np.intp)
         self._saf_i = np.array([i for _, i in saf_src], dtype=np.intp)

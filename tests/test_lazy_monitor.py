@@ -38,7 +38,15 @@ from test_monitor_reference import (
 from tsc_core import automata as A
 from tsc_core import load, shipped_chart
 from tsc_core.charts import TRUE, Choice, Concurrent, Node, PremiseConsequence, Seq, iter_nodes, seq
-from tsc_core.monitor import OnlineMonitor, Status, check_trace, compile_chart, final_states, verdict_of_state, verdicts_batch
+from tsc_core.monitor import (
+    OnlineMonitor,
+    Status,
+    check_trace,
+    compile_chart,
+    final_states,
+    verdict_of_state,
+    verdicts_batch,
+)
 from tsc_core.world import VEHICLE, BulletinBoard
 
 BIG = 40
@@ -318,3 +326,29 @@ def test_more_than_32_views():
     for a in letters.tolist():
         status = mon.step_letters(np.array([a, a, 0], dtype=np.uint64).astype(np.int64))
     assert status.tolist() == [Status.HOLDS, Status.HOLDS, Status.VIOLATED]
+
+
+def test_progress_values_on_the_lazy_path_equal_the_table():
+    from tsc_core.rewards import progress_table, progress_values
+
+    for chart in (
+        seq(big_node(0), big_node(1, 1.0), big_node(2)),
+        PremiseConsequence(big_node(0), seq(big_node(1), TRUE), seq(TRUE, big_node(2))),
+    ):
+        table = compile_chart(chart, BIG_BOARD, 0.5)
+        lazy = compile_chart(chart, BIG_BOARD, 0.5)
+        lazy.table = None
+        mt, ml = OnlineMonitor(table, 16), OnlineMonitor(lazy, 16)
+        tab = progress_table(table).value
+        rng = np.random.default_rng(3)
+        for _ in range(12):
+            letters = rng.integers(0, 8, size=16)
+            mt.step_letters(letters)
+            ml.step_letters(letters)
+            assert (progress_values(lazy, ml.state) == tab[mt.state]).all()
+            assert (progress_values(table, mt.state) == tab[mt.state]).all()
+        lt, tt = progress_table(lazy), progress_table(table)
+        assert lt.stage == tt.stage
+        for s_l, s_t in zip(ml.state.tolist(), mt.state.tolist()):
+            assert lt.value[s_l] == tt.value[s_t]
+            assert lt.needed[s_l] == tt.needed[s_t]

@@ -67,12 +67,66 @@ def paper_reward(compiled: CompiledChart, view_values: list[np.ndarray]) -> np.n
 class ProgressTable:
     """Per-DFA-state progress values and the views needed to progress."""
 
-    value: np.ndarray  # (S,) in {-1} U [0, 1]
+    value: np.ndarray  # (S,) in {-1} U [0, 1]  (indexable by states; on demand without a full table)
     needed: np.ndarray  # (S,) bit mask of views every progress-making letter has true
     stage: float  # 1 / d(s_0)
 
 
+def progress_values(compiled: CompiledChart, states: np.ndarray) -> np.ndarray:
+    """The progress reward (no shaping) for monitor states, on either path: on the lazy one the
+    distances come from the memoised shortest-continuation search (:mod:`tsc_core.lazy`), so no
+    table of all letters is built. Equals ``progress_table(compiled).value[states]`` on small charts."""
+    d0 = float(compiled.distance_of(np.zeros(1, dtype=np.int64))[0])
+    d0 = d0 if np.isfinite(d0) and d0 > 0 else 1.0
+    d = compiled.distance_of(np.asarray(states))
+    can = compiled.can_hold_of(np.asarray(states))
+    value = np.where(can, np.clip(1.0 - d / d0, 0.0, 1.0), -1.0)
+    return np.where(np.isfinite(d) | ~can, value, 0.0)
+
+
+class _OnDemand:
+    """``values[states]`` computed per state when first asked for (charts without a full table)."""
+
+    def __init__(self, fn, dtype) -> None:
+        self.fn, self.dtype, self.memo = fn, dtype, {}
+
+    def __getitem__(self, states) -> np.ndarray:
+        states = np.asarray(states)
+        flat = states.ravel().tolist()
+        for s in set(flat) - self.memo.keys():
+            self.memo[s] = self.fn(s)
+        return np.array([self.memo[s] for s in flat], dtype=self.dtype).reshape(states.shape)
+
+
+MAX_NEEDED_BITS = 12
+
+
+def _lazy_needed(compiled: CompiledChart, s: int) -> int:
+    """Bits every letter that brings state ``s`` closer to the target has true (lazy path)."""
+    auto, info = compiled.auto, compiled.states
+    front = [b for b in range(len(compiled.node_names)) if auto.front[s] >> b & 1]
+    if len(front) > MAX_NEEDED_BITS:
+        raise RewardError(
+            f"{compiled.name}: robustness shaping needs the letters of {len(front)} nodes in progress at once"
+            f" (at most {MAX_NEEDED_BITS}); use the progress reward without shaping"
+        )
+    d, out, any_ = info.distance(s), -1, False
+    for m in range(1 << len(front)):
+        letter = sum(1 << b for j, b in enumerate(front) if m >> j & 1)
+        if info.distance(auto.step(s, letter)) < d:
+            out &= letter
+            any_ = True
+    return out & ((1 << len(compiled.node_names)) - 1) if any_ else 0
+
+
 def progress_table(compiled: CompiledChart) -> ProgressTable:
+    """Per-state progress values: arrays over the full table for small charts, else values computed
+    per state on demand from the lazy automaton's searches (same numbers, see :func:`progress_values`)."""
+    if not compiled.uses_table:
+        d0 = compiled.states.distance(0)
+        d0 = d0 if np.isfinite(d0) and d0 > 0 else 1.0
+        value = _OnDemand(lambda s: float(progress_values(compiled, np.array([s]))[0]), np.float64)
+        return ProgressTable(value, _OnDemand(lambda s: _lazy_needed(compiled, s), np.int64), 1.0 / d0)
     d = compiled.distance
     d0 = d[0] if np.isfinite(d[0]) and d[0] > 0 else 1.0
     value = np.where(compiled.can_hold, np.clip(1.0 - d / d0, 0.0, 1.0), -1.0)
