@@ -5,18 +5,20 @@ verdict is whether it holds on ``[0, n)``; a premise-consequence chart (H, F, C)
 iff some switching point ``m`` has H on ``[0, m)``, F on ``[m, n)`` and C not on ``[m, n)``,
 *vacuous* iff ``seq(H, F)`` does not hold on ``[0, n)``, and *satisfied* otherwise.
 
-A compiled chart is one DFA over letters (view valuations) whose state tracks, for a basic chart,
-the chart's language, and for a premise-consequence chart the three languages
+A compiled chart (:mod:`tsc_core.compiled`) is one DFA over letters (view valuations) whose state
+tracks, for a basic chart, the chart's language, and for a premise-consequence chart the three
+languages
 
 - ``premise`` = H·F (the premise holds on ``[0, now]``),
 - ``violated`` = H·(F ∩ ¬C) (the rule is violated on ``[0, now]``),
 - ``history`` = H·Σ* (the history has held on some prefix: the premise is active).
 
-The online monitor keeps one ``int32`` state per trace and steps a whole batch with one table
-lookup. After each sample it knows whether the chart holds on ``[0, now]``, whether some
-continuation can still make it hold (pending) or none can (violated for good); the latter is
-co-reachability in the DFA over *all* letters, i.e. it does not assume which view valuations
-are physically possible.
+The DFA is explored lazily (:mod:`tsc_core.lazy`): offline checks build transitions only for the
+letters a trace shows; small charts also get the full table, which the online monitor steps with
+one lookup per sample (larger ones: a vectorised lookup of the cells seen so far). After each
+sample it knows whether the chart holds on ``[0, now]``, whether some continuation can still make
+it hold (pending) or none can (violated for good); the latter is over *all* letters, i.e. it does
+not assume which view valuations are physically possible (a memoised search, not a table sweep).
 
 Robustness: a node's robustness on ``[b, e)`` is the minimum over its samples of the view's
 margin (``-inf`` if its duration bound fails), ``seq`` takes the max over switching points of the
