@@ -607,7 +607,12 @@ class MonitorBank:
         return g
 
     def _column(self, k: int) -> np.ndarray:
-        return self.info_table[self.global_states(), k]
+        """Column k (status, holds, can_hold) per world and chart, table charts and lazy ones."""
+        out = (self._status, self._holds, self._can_hold)[k][self.state + self._off]
+        for c in self._lazy:
+            ch = self.charts[c]
+            out[:, c] = (ch.status_of, ch.holds_of, ch.can_hold_of)[k](self.state[:, c])
+        return out
 
     @property
     def status(self) -> np.ndarray:
@@ -616,11 +621,11 @@ class MonitorBank:
 
     @property
     def holds(self) -> np.ndarray:
-        return self._column(1).astype(bool) if self._lazy else self._holds[self.state + self._off]
+        return self._column(1) if self._lazy else self._holds[self.state + self._off]
 
     @property
     def can_hold(self) -> np.ndarray:
-        return self._column(2).astype(bool) if self._lazy else self._can_hold[self.state + self._off]
+        return self._column(2) if self._lazy else self._can_hold[self.state + self._off]
 
     def monitor(self, c: int) -> OnlineMonitor:
         """A standalone OnlineMonitor for chart ``c`` holding the current state (a copy)."""

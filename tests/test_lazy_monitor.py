@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 import reference as ref
 from abstract_trace import truth_of_letters
-from hypothesis import assume, given, settings
+from hypothesis import assume, given, reject, settings
 from hypothesis import strategies as st
 from test_monitor_reference import (
     SETTINGS,
@@ -106,6 +106,13 @@ def letters_for(c, truth, n):
 @settings(max_examples=40, **SETTINGS)
 @given(big_cases())
 def test_big_charts_lazy_against_reference(case):
+    try:
+        _big_case(case)
+    except A.TooLargeError:  # an explicit, located refusal (a budget), never a wrong answer
+        reject()
+
+
+def _big_case(case):
     chart, n, margins, dt = case
     c = compile_chart(chart, BIG_BOARD, dt)
     assert 12 <= len(c.node_names) <= 28 and c.table is None

@@ -59,6 +59,12 @@ TABLE_MAX_CELLS = 1 << 16
 MAX_VIEWS = 62
 
 
+class NoTableError(A.TooLargeError, AttributeError):
+    """The chart has no full table (too large): its table-valued attributes do not exist.
+
+    An AttributeError too, so ``getattr(compiled, "table_list", None)`` reads as "not available"."""
+
+
 def _to_term(c: BasicChart, bit_of: Callable[[str, int], int], pol: int, rev: bool, dt: float | None) -> A.Term:
     if isinstance(c, Node):
         lo, hi = duration_samples(c, dt)
@@ -145,7 +151,7 @@ class CompiledChart:
     def dfa(self) -> A.DFA:
         """The full table; raises TooLargeError for a chart that has none (use the ``*_of`` accessors)."""
         if self.table is None:
-            raise A.TooLargeError(
+            raise NoTableError(
                 f"chart {self.name!r} ({len(self.node_names)} views) has no full table (at most {TABLE_MAX_BITS}"
                 f" views and {TABLE_MAX_CELLS} derivatives); it is monitored on the lazy automaton"
             )

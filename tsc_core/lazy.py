@@ -347,8 +347,10 @@ class ChartStates:
 
     def accept_array(self, states: np.ndarray) -> np.ndarray:
         """``(..., m)`` bool: the languages the words read so far are in."""
-        acc = np.asarray(self.auto.accept, dtype=bool)
-        return acc[states]
+        if getattr(self, "_acc_n", -1) != self.auto.n_states:
+            self._acc = np.asarray(self.auto.accept, dtype=bool).reshape(self.auto.n_states, -1)
+            self._acc_n = self.auto.n_states
+        return self._acc[states]
 
     def holds_array(self, states: np.ndarray) -> np.ndarray:
         acc = self.accept_array(states)
@@ -407,7 +409,7 @@ class LazyTable:
                         self._tab = grown
                     self._tab[s, a] = t
                 nxt = self._tab[states, letters]
-            return nxt.astype(np.int32)
+            return nxt
         if not self.keyed:  # more than 32 views: one dictionary lookup per trace
             return np.array([auto.step(s, a) for s, a in zip(states.tolist(), letters.tolist())], dtype=np.int32)
         key = (states << self.n_bits) | (letters & self._fronts()[states])
