@@ -128,7 +128,7 @@ class CompiledChart:
         self.blame = L.duration_blame(self.node_names, nodes, self.dt)
         what = f"chart {self.name!r}: the automaton"
         self.auto = L.Automaton(self.terms, len(self.node_names), self.memo, self.max_states, self.blame, what)
-        self.search = L.Search(self.memo, blame=self.blame)
+        self.search = L.Search(self.memo, blame=self.blame, names=self.node_names)
         self.states = L.ChartStates(self.auto, self.is_pc, self.search)
 
     # -- the full table (small charts) ---------------------------------------------------------

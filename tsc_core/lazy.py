@@ -173,7 +173,8 @@ class Search:
     """Fewest further letters after which a term is nullable, memoised per term (see module doc)."""
 
     def __init__(self, memo: dict, max_nodes: int = MAX_SEARCH, max_mixed: int = MAX_MIXED_BITS,
-                 blame: Blame = no_blame) -> None:
+                 blame: Blame = no_blame, names: Sequence[str] = ()) -> None:
+        self.names = tuple(names)
         self.memo = memo
         self.max_nodes = max_nodes
         self.max_mixed = max_mixed
@@ -192,7 +193,7 @@ class Search:
         if len(mixed) > self.max_mixed:
             raise A.TooLargeError(
                 f"{len(mixed)} views occur both negated and not at one state (at most {self.max_mixed},"
-                f" the budget max_mixed): {self.blame([u])}"
+                f" the budget max_mixed): nodes {', '.join(repr(self.names[b]) if b < len(self.names) else str(b) for b in mixed)}"
             )
         out = {}
         for m in range(1 << len(mixed)):
