@@ -608,7 +608,9 @@ class MonitorBank:
 
     def _column(self, k: int) -> np.ndarray:
         """Column k (status, holds, can_hold) per world and chart, table charts and lazy ones."""
-        out = (self._status, self._holds, self._can_hold)[k][self.state + self._off]
+        g = self.state + self._off
+        g[:, self._lazy] = self._off[self._lazy]  # their dummy rows; overwritten below
+        out = (self._status, self._holds, self._can_hold)[k][g]
         for c in self._lazy:
             ch = self.charts[c]
             out[:, c] = (ch.status_of, ch.holds_of, ch.can_hold_of)[k](self.state[:, c])
