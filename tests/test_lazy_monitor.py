@@ -114,7 +114,8 @@ def test_big_charts_lazy_against_reference(case):
 
 def _big_case(case):
     chart, n, margins, dt = case
-    c = compile_chart(chart, BIG_BOARD, dt)
+    c = compile_chart(chart, BIG_BOARD, dt, max_states=5000)
+    c.search.max_nodes = 5000  # small budgets keep the rare explosive nested negations quick refusals
     assert 12 <= len(c.node_names) <= 28 and c.table is None
     truth = {k: [x > 0 for x in v] for k, v in margins.items()}
     res = check_trace(c, signals(margins), np.arange(n) * dt)
