@@ -225,6 +225,14 @@ def wait_for(cond, timeout: float = 60.0) -> None:
         time.sleep(0.05)
 
 
+def default_signals() -> None:
+    """In the child: the dispositions of an interactive terminal. tscbench keeps a signal that its
+    parent ignores ignored (as under nohup), and a test runner started in the background (``cmd &``,
+    ``nohup``) passes SIGINT / SIGHUP down ignored, so the run under test must get them back."""
+    for s in (signal.SIGINT, signal.SIGHUP, signal.SIGTERM):
+        signal.signal(s, signal.SIG_DFL)
+
+
 def episodes_in(out: Path) -> int:
     try:
         return len(report(out)["episodes"])
@@ -240,7 +248,7 @@ def test_signals_keep_the_partial_report_and_kill_the_controller(tmp_path, sig, 
     proc = subprocess.Popen(
         [sys.executable, "-m", "tscbench", "run", "zipper_v0", "--controller", exec_spec("slow", pidfile),
          "--episodes", "50", "--out", str(out), *FAST], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True,
+        text=True, preexec_fn=default_signals,
     )
     try:
         wait_for(lambda: episodes_in(out) >= 1)
@@ -263,7 +271,7 @@ def test_sigterm_with_workers_kills_every_controller(tmp_path):
     proc = subprocess.Popen(
         [sys.executable, "-m", "tscbench", "run", "zipper_v0", "--controller", exec_spec("ignore_term", pidfile),
          "--episodes", "50", "--workers", "2", "--out", str(out), *FAST], cwd=ROOT, stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True,
+        stderr=subprocess.PIPE, text=True, preexec_fn=default_signals,
     )
     try:
         wait_for(lambda: len(pids_in(pidfile)) >= 2, timeout=120)  # one controller per worker
