@@ -61,6 +61,7 @@ class BenchConfig:
     seed: int = 0
     params: Mapping[str, Any] = field(default_factory=dict)
     agents: str | None = None  # folder of checkpoints (<role>/policy.pt) or "builtin"
+    shield: str = "declared"  # checkpoint traffic: its declared shield, "off" or "rss" (agents.shield)
     step_timeout: float = 1.0
     workers: int = 1
     ray: str | None = None  # None: no Ray; "" local instance; else an address
@@ -118,8 +119,12 @@ def other_drivers(cfg: BenchConfig, sc: Any, role: str) -> tuple[dict[str, Any],
 
     from .drivers import PolicyDriver
     from .policy import CheckpointError, NumpyPolicy
-    from .shield import deploy, shield_of
+    from .shield import SHIELD_MODES, deployed
 
+    if cfg.shield not in SHIELD_MODES:
+        raise BenchError(f"shield mode {cfg.shield!r} unknown (known: {', '.join(SHIELD_MODES)})")
+    if cfg.shield != "declared" and cfg.agents == "builtin":
+        raise BenchError("--shield / --no-shield apply to checkpoint traffic; --agents builtin has none")
     base = agents_dir(cfg)
     drivers: dict[str, Any] = {}
     described: dict[str, str] = {}
@@ -135,11 +140,10 @@ def other_drivers(cfg: BenchConfig, sc: Any, role: str) -> tuple[dict[str, Any],
             if pol.meta.scenario != cfg.scenario or pol.meta.role != r:
                 raise BenchError(f"{ckpt}: checkpoint is for {pol.meta.scenario} role {pol.meta.role}, not {cfg.scenario} {r}")
             try:
-                drivers[r] = deploy(PolicyDriver(pol, f"checkpoint:{ckpt}"), pol.meta)
+                drivers[r], shield = deployed(PolicyDriver(pol, f"checkpoint:{ckpt}"), pol.meta, cfg.shield)
             except ValueError as exc:
                 raise BenchError(f"{ckpt}: {exc}") from None
-            shield = "+shield:rss" if shield_of(pol.meta) else ""
-            described[r] = f"checkpoint:{_rel(ckpt)}@{_digest(ckpt / 'policy.pt')}{shield}"
+            described[r] = f"checkpoint:{_rel(ckpt)}@{_digest(ckpt / 'policy.pt')}{'+shield:' + shield if shield else ''}"
         elif ckpt is not None and cfg.agents:
             raise BenchError(f"--agents {cfg.agents}: no checkpoint for role {r!r} ({ckpt}/policy.pt missing)")
         else:
@@ -568,6 +572,7 @@ def _meta(cfg: BenchConfig, records: list, wall: float, sweep: Mapping[str, Sequ
         "seed": cfg.seed,
         "episodes": cfg.episodes,
         "agents": cfg.agents or "default (shipped checkpoints, else scripted drivers)",
+        "shield": cfg.shield,
         "step_timeout_s": cfg.step_timeout,
         "run": {"wall_s": round(wall, 3), "workers": cfg.workers, "ray": cfg.ray},
     }
@@ -592,6 +597,8 @@ def _bar(total: int, desc: str, quiet: bool):
 
 
 def add_run_arguments(p) -> None:
+    from .shield import add_shield_arguments
+
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
     p.add_argument("--controller", required=True, metavar="SPEC",
                    help="exec:COMMAND | file.py:NAME | package.module:NAME | builtin:NAME | checkpoint:PATH")
@@ -600,6 +607,7 @@ def add_run_arguments(p) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k [0]")
     p.add_argument("--out", default="tscbench-report", help="report folder [tscbench-report]")
     p.add_argument("--agents", help="checkpoint folder for the other roles (<role>/policy.pt), or 'builtin' for scripted drivers")
+    add_shield_arguments(p)
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="scenario parameter (repeatable); NAME=V1,V2,... or NAME=LO:HI:STEP sweeps it:"
                         " the cartesian product of the swept values runs as cells, each with --episodes episodes")
@@ -628,7 +636,7 @@ def cmd_run(args) -> int:
         fixed, swept = _parse_params(args.param)
         cfg = BenchConfig(
             scenario=args.scenario, controller=args.controller, role=args.role, episodes=args.episodes,
-            seed=args.seed, params=fixed, agents=args.agents, step_timeout=args.step_timeout,
+            seed=args.seed, params=fixed, agents=args.agents, shield=args.shield, step_timeout=args.step_timeout,
             workers=args.workers, ray=args.ray,
         )
         if swept:  # every cell's parameters must be valid before the first episode runs

@@ -10,7 +10,11 @@ from the same rule as the safe-distance charts ``zipper_safe_a`` / ``zipper_safe
 
 A checkpoint declares it in ``meta.json`` as ``config.deployment = {"shield": "rss"}``;
 :func:`deploy` wraps a :class:`agents.drivers.PolicyDriver` accordingly (the bench, the
-evaluations of :mod:`agents.shipped` and ``scripts/traffic_eval.py`` use it).
+evaluations of :mod:`agents.shipped` and ``scripts/traffic_eval.py`` use it). A run may override
+the declaration (:func:`deployed`, ``mode``; ``tscbench run`` / ``tscbench stress`` ``--no-shield``
+and ``--shield``, :func:`add_shield_arguments`): ``declared`` (the default) as the checkpoint says,
+``off`` the learned policy alone, ``rss`` the RSS shield on every checkpoint (ablations, whose
+checkpoints declare none).
 """
 
 from __future__ import annotations
@@ -22,9 +26,10 @@ import numpy as np
 from scenarios.follower import lane_leaders, rss_brake
 from tsc_core.geometry import footprint_corners
 
-__all__ = ["ShieldedDriver", "deploy", "shield_of"]
+__all__ = ["SHIELD_MODES", "ShieldedDriver", "add_shield_arguments", "deploy", "deployed", "shield_of"]
 
 SHIELDS = ("rss",)
+SHIELD_MODES = ("declared", "off", "rss")  # how a run deploys checkpoints: as declared, never, always
 
 
 class ShieldedDriver:
@@ -68,6 +73,25 @@ def shield_of(meta: Any) -> str | None:
 
 def deploy(driver: Any, meta: Any, use_shield: bool = True) -> Any:
     """The driver as the checkpoint declares it deployed (wrapped in its shield, if any)."""
-    if use_shield and shield_of(meta) == "rss":
-        return ShieldedDriver(driver)
-    return driver
+    return deployed(driver, meta, "declared" if use_shield else "off")[0]
+
+
+def deployed(driver: Any, meta: Any, mode: str = "declared") -> tuple[Any, str | None]:
+    """``(driver, shield)``: the driver deployed under ``mode`` (one of :data:`SHIELD_MODES`) and the
+    name of the shield it now runs with (None: the learned policy alone). The checkpoint's
+    declaration is validated in every mode. Raises ValueError on an unknown mode or shield."""
+    if mode not in SHIELD_MODES:
+        raise ValueError(f"unknown shield mode {mode!r} (known: {', '.join(SHIELD_MODES)})")
+    declared = shield_of(meta)
+    if mode == "off" or (mode == "declared" and declared is None):
+        return driver, None
+    return ShieldedDriver(driver), "rss"
+
+
+def add_shield_arguments(p: Any) -> None:
+    """``--no-shield`` / ``--shield`` (exclusive) on an argparse parser; the mode lands in ``shield``."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--no-shield", dest="shield", action="store_const", const="off", default="declared",
+                   help="run checkpoint traffic without the shield its meta.json declares (the learned policy alone)")
+    g.add_argument("--shield", dest="shield", action="store_const", const="rss",
+                   help="run every checkpoint of the traffic with the RSS shield (agents.shield), declared or not")

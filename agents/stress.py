@@ -1,12 +1,14 @@
 """The stress suite: every behaviour of :mod:`scenarios.stress` against the traffic, and who
 caused what.
 
-    tscbench stress zipper_v0 [--agents DIR|builtin] [--episodes N] [--seed S] [--out DIR] [--workers N]
+    tscbench stress zipper_v0 [--agents DIR|builtin] [--no-shield|--shield] [--episodes N] [--seed S] [--out DIR] [--workers N]
 
 For each behaviour of ``scenarios.stress.STRESS[scenario]`` the bench runs ``N`` episodes
 (episode ``k`` with seed ``S + k``, the same seeds for every behaviour) with the behaviour driving
 the scenario's role under test and the traffic driven as by ``tscbench run`` (the shipped
-checkpoints, ``--agents DIR`` or ``--agents builtin`` for the scripted drivers). Every episode is
+checkpoints, ``--agents DIR`` or ``--agents builtin`` for the scripted drivers; checkpoints with
+the shield their ``meta.json`` declares, none with ``--no-shield``, the RSS shield with ``--shield``:
+:mod:`agents.shield`). Every episode is
 judged as in the bench (:mod:`agents.validity`): collisions with their culprit, near misses
 (footprints closer than 2 m without touching), phantom stops of the traffic, the rule charts'
 and the script charts' verdicts, invalid episodes. The table has one row per behaviour:
@@ -164,6 +166,7 @@ def run_stress(
     workers: int = 1,
     behaviours: list[str] | None = None,
     progress: bool = False,
+    shield: str = "declared",
 ) -> dict:
     """Run the suite; returns the ``stress.json`` document (written to ``out/stress.json`` unless
     ``out`` is None). Raises :class:`~agents.bench.BenchError` on bad arguments."""
@@ -178,7 +181,7 @@ def run_stress(
     unknown = [n for n in names if n not in suite]
     if unknown:
         raise BenchError(f"unknown behaviour(s) {', '.join(unknown)} for {scenario} (known: {', '.join(suite)})")
-    probe = BenchConfig(scenario=scenario, controller="", episodes=episodes, seed=seed, agents=agents)
+    probe = BenchConfig(scenario=scenario, controller="", episodes=episodes, seed=seed, agents=agents, shield=shield)
     sc, role = scenario_role(probe)
     _, described = other_drivers(probe, sc, role)
     rule = list(sc.rule_charts)
@@ -187,7 +190,7 @@ def run_stress(
     rows, walls = {}, {}
     for name in names:
         cfg = BenchConfig(scenario=scenario, controller=behaviour_spec(suite[name]), role=role, episodes=episodes,
-                          seed=seed, agents=agents, workers=max(1, workers))
+                          seed=seed, agents=agents, shield=shield, workers=max(1, workers))
         tb = time.perf_counter()
         records = run_episodes(cfg)
         rows[name] = behaviour_row(records, role, rule, script)
@@ -204,7 +207,7 @@ def run_stress(
     doc = {
         "schema": SCHEMA,
         "meta": {"scenario": scenario, "role_under_test": role, "agents": agents or "default (shipped checkpoints)",
-                 "traffic": described, "episodes": episodes, "seed": seed, "behaviours": names,
+                 "shield": shield, "traffic": described, "episodes": episodes, "seed": seed, "behaviours": names,
                  "rule_charts": rule, "script_charts": script},
         "behaviours": rows,
         "totals": totals,
@@ -220,7 +223,10 @@ def run_stress(
 
 def add_stress_arguments(p) -> None:
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
+    from .shield import add_shield_arguments
+
     p.add_argument("--agents", help="checkpoint folder for the traffic (<role>/policy.pt), or 'builtin' for scripted drivers")
+    add_shield_arguments(p)
     p.add_argument("--episodes", type=int, default=10, help="episodes per behaviour [10]")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0 of every behaviour [0]")
     p.add_argument("--out", default="tscbench-stress", help="folder for stress.json [tscbench-stress]")
@@ -233,7 +239,8 @@ def add_stress_arguments(p) -> None:
 def cmd_stress(args) -> int:
     try:
         doc = run_stress(args.scenario, agents=args.agents, episodes=args.episodes, seed=args.seed, out=args.out,
-                         workers=args.workers, behaviours=args.behaviour or None, progress=not args.quiet)
+                         workers=args.workers, behaviours=args.behaviour or None, progress=not args.quiet,
+                         shield=args.shield)
     except BenchError as exc:
         print(f"tscbench stress: {exc}", file=sys.stderr)
         return EXIT_USAGE

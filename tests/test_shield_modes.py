@@ -1,0 +1,85 @@
+"""How a run deploys checkpoint traffic's shield: as ``meta.json`` declares it (default), never
+(``--no-shield``) or always (``--shield``), in :func:`agents.shield.deployed`, the bench's
+``EpisodeRunner``, ``tscbench stress`` and ``tscbench run``."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from agents.bench import BenchConfig, BenchError, EpisodeRunner
+from agents.drivers import PolicyDriver
+from agents.policy import NumpyPolicy
+from agents.shield import ShieldedDriver, deployed
+from tscbench.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "agents" / "checkpoints" / "zipper_v0"
+
+
+def _undeclared(tmp_path: Path) -> Path:
+    """The shipped A and C, with the shield's declaration removed (as a training run writes them)."""
+    out = tmp_path / "undeclared"
+    for r in ("a", "c"):
+        shutil.copytree(SHIPPED / r, out / r)
+        meta = json.loads((out / r / "meta.json").read_text())
+        meta["config"].pop("deployment", None)
+        (out / r / "meta.json").write_text(json.dumps(meta))
+    return out
+
+
+def test_deployed_follows_the_mode(tmp_path):
+    declared = NumpyPolicy.load(SHIPPED / "c")
+    plain = NumpyPolicy.load(_undeclared(tmp_path) / "c")
+    for pol, mode, shielded in ((declared, "declared", True), (declared, "off", False), (declared, "rss", True),
+                                (plain, "declared", False), (plain, "off", False), (plain, "rss", True)):
+        drv, name = deployed(PolicyDriver(pol, "p"), pol.meta, mode)
+        assert isinstance(drv, ShieldedDriver) is shielded, (mode, shielded)
+        assert name == ("rss" if shielded else None)
+        if shielded:
+            assert isinstance(drv.driver, PolicyDriver)
+    with pytest.raises(ValueError, match="unknown shield mode 'on'"):
+        deployed(PolicyDriver(plain, "p"), plain.meta, "on")
+
+
+def test_the_runner_deploys_the_traffic_by_mode(tmp_path):
+    undeclared = str(_undeclared(tmp_path))
+    for agents, mode, shielded in ((None, "declared", True), (None, "off", False),
+                                   (undeclared, "declared", False), (undeclared, "rss", True)):
+        runner = EpisodeRunner(BenchConfig("zipper_v0", "builtin:compliant", episodes=1, agents=agents, shield=mode))
+        try:
+            for r in ("a", "c"):
+                assert isinstance(runner.drivers[r], ShieldedDriver) is shielded, (agents, mode, r)
+        finally:
+            runner.close()
+    with pytest.raises(BenchError, match="unknown"):
+        EpisodeRunner(BenchConfig("zipper_v0", "builtin:compliant", shield="sometimes"))
+    with pytest.raises(BenchError, match="apply to checkpoint traffic"):
+        EpisodeRunner(BenchConfig("zipper_v0", "builtin:compliant", agents="builtin", shield="off"))
+
+
+def test_stress_and_run_cli_take_the_shield_flags(tmp_path, capsys):
+    base = ["stress", "zipper_v0", "--episodes", "1", "--seed", "11", "--behaviour", "brake3_twice", "--quiet"]
+    docs = {}
+    for flag in ("", "--no-shield"):
+        out = tmp_path / (flag or "declared")
+        main(base + ["--out", str(out)] + ([flag] if flag else []))
+        docs[flag] = json.loads((out / "stress.json").read_text())
+    assert docs[""]["meta"]["shield"] == "declared" and docs["--no-shield"]["meta"]["shield"] == "off"
+    for r in ("a", "c"):
+        assert docs[""]["meta"]["traffic"][r].endswith("+shield:rss")
+        assert "shield" not in docs["--no-shield"]["meta"]["traffic"][r]
+    capsys.readouterr()
+    assert main(base + ["--out", str(tmp_path / "x"), "--shield", "--no-shield"]) == 2  # they exclude each other
+    assert "not allowed with argument" in capsys.readouterr().err
+    assert main(base + ["--out", str(tmp_path / "y"), "--agents", "builtin", "--shield"]) == 2
+    assert "apply to checkpoint traffic" in capsys.readouterr().err
+
+    out = tmp_path / "run"
+    main(["run", "zipper_v0", "--controller", "builtin:compliant", "--episodes", "1", "--seed", "11",
+          "--agents", str(_undeclared(tmp_path)), "--shield", "--out", str(out), "--quiet"])
+    report = json.loads((out / "report.json").read_text())
+    assert report["meta"]["shield"] == "rss"
