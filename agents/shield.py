@@ -8,7 +8,9 @@ acceleration becomes the RSS proper response (:func:`scenarios.follower.rss_brak
 from the same rule as the safe-distance charts ``zipper_safe_a`` / ``zipper_safe_c``.
 ``interventions`` counts, per world batch, the decisions it changed (``reset_counts`` clears).
 
-A checkpoint declares it in ``meta.json`` as ``config.deployment = {"shield": "rss"}``;
+A checkpoint declares it in ``meta.json`` as ``config.deployment = {"shield": "rss"}``, optionally
+with ``"standstill_gap": G`` (metres added to the RSS distance, so that a follower also keeps G m
+to a car standing ahead of it, where RSS alone asks for 0.375 m; default 0);
 :func:`deploy` wraps a :class:`agents.drivers.PolicyDriver` accordingly (the bench, the
 evaluations of :mod:`agents.shipped` and ``scripts/traffic_eval.py`` use it). A run may override
 the declaration (:func:`deployed`, ``mode``; ``tscbench run`` / ``tscbench stress`` ``--no-shield``
@@ -26,7 +28,7 @@ import numpy as np
 from scenarios.follower import lane_leaders, rss_brake
 from tsc_core.geometry import footprint_corners
 
-__all__ = ["SHIELD_MODES", "ShieldedDriver", "add_shield_arguments", "deploy", "deployed", "shield_of"]
+__all__ = ["SHIELD_MODES", "ShieldedDriver", "add_shield_arguments", "deploy", "deployed", "shield_of", "standstill_gap_of"]
 
 SHIELDS = ("rss",)
 SHIELD_MODES = ("declared", "off", "rss")  # how a run deploys checkpoints: as declared, never, always
@@ -35,9 +37,13 @@ SHIELD_MODES = ("declared", "off", "rss")  # how a run deploys checkpoints: as d
 class ShieldedDriver:
     """``driver`` with the RSS shield on its acceleration (see the module docstring)."""
 
-    def __init__(self, driver: Any, lanes: tuple[tuple[float, float], ...] = ((-4.0, 0.0), (0.0, 4.0))) -> None:
-        self.driver, self.lanes = driver, lanes
-        self.name = f"shield:rss({getattr(driver, 'name', type(driver).__name__)})"
+    def __init__(self, driver: Any, lanes: tuple[tuple[float, float], ...] = ((-4.0, 0.0), (0.0, 4.0)),
+                 standstill_gap: float = 0.0) -> None:
+        if not (isinstance(standstill_gap, (int, float)) and 0.0 <= standstill_gap < float("inf")):
+            raise ValueError(f"standstill_gap must be a finite number >= 0, got {standstill_gap!r}")
+        self.driver, self.lanes, self.standstill_gap = driver, lanes, float(standstill_gap)
+        gap = f", gap {self.standstill_gap:g} m" if self.standstill_gap else ""
+        self.name = f"shield:rss({getattr(driver, 'name', type(driver).__name__)}{gap})"
         self.interventions = 0
         self.decisions = 0
 
@@ -55,7 +61,7 @@ class ShieldedDriver:
         gap, j, _, _ = lane_leaders(c[..., 0], c[..., 1], core.y, [i], self.lanes)
         gap, j = gap[:, 0], j[:, 0]
         vl = core.v[np.arange(len(j)), np.maximum(j, 0)]
-        accel, hit = rss_brake(gap, core.v[:, i], vl, act[:, 0])
+        accel, hit = rss_brake(gap, core.v[:, i], vl, act[:, 0], standstill_gap=self.standstill_gap)
         self.interventions += int(np.count_nonzero(hit & (accel < act[:, 0])))  # the action was replaced
         self.decisions += len(hit)
         act[:, 0] = accel
@@ -64,11 +70,30 @@ class ShieldedDriver:
 
 def shield_of(meta: Any) -> str | None:
     """The shield a checkpoint's metadata declares (``config.deployment.shield``), or None."""
+    return _declaration(meta)[0]
+
+
+def standstill_gap_of(meta: Any) -> float:
+    """The shield's declared ``config.deployment.standstill_gap`` [m] (0 when none is declared)."""
+    return _declaration(meta)[1]
+
+
+def _declaration(meta: Any) -> tuple[str | None, float]:
     dep = (getattr(meta, "config", None) or {}).get("deployment") or {}
     name = dep.get("shield")
     if name is not None and name not in SHIELDS:
         raise ValueError(f"checkpoint for {meta.role}: unknown shield {name!r} in config.deployment (known: rss)")
-    return name
+    unknown = sorted(set(dep) - {"shield", "standstill_gap"})
+    if unknown:
+        raise ValueError(f"checkpoint for {meta.role}: unknown key(s) {', '.join(unknown)} in config.deployment"
+                         " (known: shield, standstill_gap)")
+    gap = dep.get("standstill_gap", 0.0)
+    if isinstance(gap, bool) or not isinstance(gap, (int, float)) or not 0.0 <= gap < float("inf"):
+        raise ValueError(f"checkpoint for {meta.role}: config.deployment.standstill_gap must be a finite number"
+                         f" >= 0 (metres), got {gap!r}")
+    if gap and name is None:
+        raise ValueError(f"checkpoint for {meta.role}: config.deployment.standstill_gap without a shield")
+    return name, float(gap)
 
 
 def deploy(driver: Any, meta: Any, use_shield: bool = True) -> Any:
@@ -82,10 +107,10 @@ def deployed(driver: Any, meta: Any, mode: str = "declared") -> tuple[Any, str |
     declaration is validated in every mode. Raises ValueError on an unknown mode or shield."""
     if mode not in SHIELD_MODES:
         raise ValueError(f"unknown shield mode {mode!r} (known: {', '.join(SHIELD_MODES)})")
-    declared = shield_of(meta)
+    declared, gap = _declaration(meta)
     if mode == "off" or (mode == "declared" and declared is None):
         return driver, None
-    return ShieldedDriver(driver), "rss"
+    return ShieldedDriver(driver, standstill_gap=gap), "rss" + (f"(gap {gap:g} m)" if gap else "")
 
 
 def add_shield_arguments(p: Any) -> None:

@@ -117,16 +117,17 @@ def follower_features(cx: np.ndarray, cy: np.ndarray, y: np.ndarray, heading: np
 
 
 def rss_brake(gap: np.ndarray, v: np.ndarray, v_lead: np.ndarray, accel: np.ndarray,
-              p: RSS = DEFAULT_RSS, a_min: float = -6.0) -> tuple[np.ndarray, np.ndarray]:
+              p: RSS = DEFAULT_RSS, a_min: float = -6.0, standstill_gap: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """The RSS proper response: where the bumper ``gap`` [m] to the leader is below the RSS safe
-    distance for ``(v, v_lead)``, the acceleration becomes ``min(accel, -b_min)``, and
+    distance for ``(v, v_lead)`` plus ``standstill_gap`` [m] (0: RSS alone, which at a stand is
+    0.375 m), the acceleration becomes ``min(accel, -b_min)``, and
     ``a_min`` (full braking) where the gap is also below what braking at ``|a_min|`` from now on
     needs (``v^2 / (2 |a_min|) - v_lead^2 / (2 b_max)`` plus 1 m); elsewhere ``accel`` is kept.
     ``gap = inf`` means no leader. Returns ``(accel, intervened)``."""
     gap = np.asarray(gap, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     vl = np.where(np.isfinite(gap), np.asarray(v_lead, dtype=np.float64), 0.0)
-    unsafe = gap < rss_safe_distance(v, vl, p)
+    unsafe = gap < rss_safe_distance(v, vl, p) + standstill_gap
     need_full = gap < v * v / (2.0 * abs(a_min)) - vl * vl / (2.0 * p.b_max) + 1.0
     out = np.where(unsafe, np.minimum(accel, -p.b_min), accel)
     out = np.where(unsafe & need_full, a_min, out)

@@ -83,3 +83,57 @@ def test_stress_and_run_cli_take_the_shield_flags(tmp_path, capsys):
           "--agents", str(_undeclared(tmp_path)), "--shield", "--out", str(out), "--quiet"])
     report = json.loads((out / "report.json").read_text())
     assert report["meta"]["shield"] == "rss"
+
+
+def test_standstill_gap_keeps_a_follower_off_a_standing_car():
+    import numpy as np
+
+    import scenarios
+    from scenarios.follower import rss_brake
+
+    gap, v, vl = np.array([1.0, 2.2, 2.5, 30.0]), np.zeros(4), np.zeros(4)
+    acc, hit = rss_brake(gap, v, vl, np.full(4, 1.0))
+    assert hit.tolist() == [False] * 4 and acc.tolist() == [1.0] * 4  # RSS alone: 0.375 m at a stand
+    acc, hit = rss_brake(gap, v, vl, np.full(4, 1.0), standstill_gap=2.0)
+    assert hit.tolist() == [True, True, False, False] and acc.tolist() == [-4.0, -4.0, 1.0, 1.0]
+
+    class Gas:
+        def act_batch(self, world, role):
+            return np.tile([1.0, 0.0], (len(world.t), 1))
+
+    sc = scenarios.get("zipper_v0")
+    core = scenarios.ScenarioCore(sc, 2, sc.params_cls(), external=("a", "b"), drivers={"c": "compliant"})
+    core.reset(seed=0)
+    core._buf[:, :4, core.role_index["b"]] = [[55.7, -2.0, 0.0, 0.0], [57.5, -2.0, 0.0, 0.0]]  # gaps 1.2, 3.0 m
+    core._buf[:, :4, core.role_index["c"]] = [[50.0, -2.0, 0.0, 0.0], [50.0, -2.0, 0.0, 0.0]]
+    assert ShieldedDriver(Gas()).act_batch(core, "c")[:, 0].tolist() == [1.0, 1.0]
+    sh = ShieldedDriver(Gas(), standstill_gap=2.0)
+    assert sh.act_batch(core, "c")[:, 0].tolist() == [-4.0, 1.0] and sh.interventions == 1
+    with pytest.raises(ValueError, match="finite number >= 0"):
+        ShieldedDriver(Gas(), standstill_gap=-1.0)
+
+
+def test_the_standstill_gap_is_declared_in_the_checkpoint(tmp_path):
+    from agents.shield import standstill_gap_of
+
+    ck = _undeclared(tmp_path)
+    path = ck / "c" / "meta.json"
+    meta = json.loads(path.read_text())
+    for dep, gap, err in (({"shield": "rss", "standstill_gap": 2.0}, 2.0, None),
+                          ({"shield": "rss"}, 0.0, None),
+                          ({"shield": "rss", "standstill_gap": -1}, None, "finite number >= 0"),
+                          ({"shield": "rss", "standstill_gap": "2"}, None, "finite number >= 0"),
+                          ({"standstill_gap": 2.0}, None, "without a shield"),
+                          ({"shield": "rss", "gap": 2.0}, None, "unknown key")):
+        meta["config"]["deployment"] = dep
+        path.write_text(json.dumps(meta))
+        pol = NumpyPolicy.load(ck / "c")
+        if err:
+            with pytest.raises(ValueError, match=err):
+                deployed(PolicyDriver(pol, "p"), pol.meta)
+            continue
+        drv, name = deployed(PolicyDriver(pol, "p"), pol.meta)
+        assert standstill_gap_of(pol.meta) == gap == drv.standstill_gap
+        assert name == ("rss(gap 2 m)" if gap else "rss")
+        drv, _ = deployed(PolicyDriver(pol, "p"), pol.meta, "rss")  # forced: the declared gap too
+        assert drv.standstill_gap == gap
