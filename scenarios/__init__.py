@@ -10,7 +10,8 @@ Scenario ids carry a version (bumped when dynamics, charts or rewards change). T
 entry-point group ``tscbench.scenarios``; ``docs/scenarios.md`` walks through adding one) holds the
 built-in scenarios, registered below. Each scenario module's docstring is its documentation page
 (:mod:`scenarios.overtaking`, :mod:`scenarios.overtaking_oncoming`, :mod:`scenarios.zipper`); the
-shared machinery is :mod:`scenarios.base`, scripted drivers :mod:`scenarios.drivers`, the
+declarations are :mod:`scenarios.declaration`, the batched core :mod:`scenarios.base`, the
+PettingZoo env :mod:`scenarios.parallel_env`, scripted drivers :mod:`scenarios.drivers`, the
 controller protocol :mod:`scenarios.controllers`, the Gymnasium view :mod:`scenarios.gym_env`.
 No torch here.
 """
@@ -18,9 +19,10 @@ No torch here.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from .base import Params, ParamsError, Scenario, ScenarioCore, TscParallelEnv
+from .base import ScenarioCore
+from .declaration import Params, ParamsError, Scenario
 from .overtaking import OvertakingScenario
 from .overtaking_oncoming import OvertakingOncomingScenario
 from .registry import REGISTRY, ScenarioPluginError, UnknownScenario, get, ids, register
@@ -28,6 +30,19 @@ from .zipper import ZipperScenario
 
 __all__ = ["REGISTRY", "Params", "ParamsError", "Scenario", "ScenarioCore", "ScenarioPluginError", "TscParallelEnv",
            "UnknownScenario", "get", "ids", "make", "make_batched", "register"]
+
+if TYPE_CHECKING:
+    from .parallel_env import TscParallelEnv
+
+
+def __getattr__(name: str) -> Any:
+    """``scenarios.TscParallelEnv``, imported on first use (``import scenarios`` does not load pettingzoo)."""
+    if name == "TscParallelEnv":
+        from .parallel_env import TscParallelEnv
+
+        return TscParallelEnv
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 for _cls in (OvertakingScenario, OvertakingOncomingScenario, ZipperScenario):
     register(_cls)
@@ -44,6 +59,8 @@ def make(
 
     ``info_layout="flat"`` for TorchRL (``infos[agent]["tsc/<key>"]`` instead of ``infos[agent]["tsc"][key]``).
     """
+    from .parallel_env import TscParallelEnv
+
     return TscParallelEnv(
         get(scenario_id), render_mode=render_mode, controllers=controllers, info_layout=info_layout, **params
     )

@@ -20,7 +20,7 @@ import gymnasium
 import numpy as np
 
 from . import get
-from .base import TscParallelEnv
+from .parallel_env import TscParallelEnv
 
 __all__ = ["TscGymEnv"]
 

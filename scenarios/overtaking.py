@@ -26,7 +26,7 @@ each), heading, speed. See ``ScenarioCore.observation_names("ego")``.
 Termination: collision, off the road, an observation outside its box (|margins| <= obs_range =
 250 m, |heading| <= pi); truncation after 40 s (2000 steps of 0.02 s).
 
-Params (:class:`OvertakingParams`, plus the shared :class:`scenarios.base.Params`):
+Params (:class:`OvertakingParams`, plus the shared :class:`scenarios.declaration.Params`):
 ``other_speed`` [m/s] in [0, 30] (0 = parked, the paper's training case; 10 = its transfer case),
 ``x_other`` [m] in [60, 500].
 
@@ -41,7 +41,7 @@ import numpy as np
 
 from tsc_core import ChartFile, load, shipped_chart
 
-from .base import Params, Scenario
+from .declaration import Params, Scenario
 from .drivers import LaneKeeper, Overtaker
 
 __all__ = ["OvertakingParams", "OvertakingScenario"]

@@ -40,7 +40,7 @@ Termination: collision, off the road, an observation outside its box; truncation
 
 Params (:class:`OvertakingOncomingParams`): ``other_speed`` [m/s] in [0, 30], ``x_other`` [m] in
 [60, 500], ``oncoming_speed`` [m/s] in [0, 30], ``oncoming_x_min`` <= ``oncoming_x_max`` [m] in
-[0, 1500], ``no_oncoming`` (probability) in [0, 1], plus the shared :class:`scenarios.base.Params`.
+[0, 1500], ``no_oncoming`` (probability) in [0, 1], plus the shared :class:`scenarios.declaration.Params`.
 
 Scripted drivers (``OvertakingOncomingScenario.drivers``):
 
@@ -70,8 +70,8 @@ import numpy as np
 
 from tsc_core import ChartFile, load, shipped_chart
 
-from .base import Params, ParamsError, Scenario
 from .controllers import WorldView
+from .declaration import Params, ParamsError, Scenario
 from .drivers import LEFT, RIGHT, Driver, IDMParams, LaneKeeper, Overtaker, idm, lane_steer
 
 __all__ = ["OncomingCar", "OvertakingOncomingParams", "OvertakingOncomingScenario", "PatientOvertaker"]

@@ -30,7 +30,7 @@ from collections.abc import Iterator
 from importlib import metadata
 from typing import Any
 
-from .base import Scenario
+from .declaration import Scenario
 
 __all__ = [
     "ENTRY_POINT_GROUP",

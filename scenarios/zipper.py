@@ -54,7 +54,7 @@ import numpy as np
 from tsc_core import ChartFile, from_chart, load, shipped_chart
 from tsc_core.charts import Concurrent, Seq, seq
 
-from .base import Params, Scenario
+from .declaration import Params, Scenario
 from .drivers import IDMParams, ZipperA, ZipperB, ZipperC
 from .reactive import ReactiveFollower
 from .training_b import WideB

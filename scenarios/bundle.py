@@ -1,0 +1,79 @@
+"""Compiled scenario bundles: a scenario's charts compiled once per process and sample period.
+
+Owns the per-(scenario, sample period) cache :func:`bundle`: the chart files, their compiled
+charts, the fast letters (:class:`tsc_core.letters.Letters`), which charts are sequences of nodes
+(Eq. 3 of the seed paper applies), their progress tables, the regions of their boards, and
+:func:`paper_table` (Eq. 3 per letter).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tsc_core import ChartFile, CompiledChart
+from tsc_core.letters import Letters
+from tsc_core.rewards import paper_stage_values, progress_table
+
+from .declaration import Scenario
+
+__all__ = ["Bundle", "bundle", "paper_table"]
+
+
+@dataclass(eq=False)
+class Bundle:
+    """Everything compiled for one scenario and sample period (immutable after construction)."""
+
+    names: tuple[str, ...]
+    files: dict[str, ChartFile]
+    compiled: tuple[CompiledChart, ...]
+    letters: Letters
+    paper_ok: tuple[bool, ...]
+    progress: tuple[Any, ...]
+    regions: dict[str, Any]
+
+
+_BUNDLES: dict[tuple[str, float], Bundle] = {}
+
+
+def bundle(scenario: type[Scenario], sample_dt: float) -> Bundle:
+    """The compiled bundle of ``scenario`` at sample period ``sample_dt`` [s] (cached per process)."""
+    key = (scenario.id, round(sample_dt, 12))
+    hit = _BUNDLES.get(key)
+    if hit is None:
+        files = scenario.chart_files()
+        names = tuple(files)
+        compiled = tuple(files[n].compile(sample_dt) for n in names)
+        paper_ok = []
+        for c in compiled:
+            try:
+                paper_stage_values(c)
+                paper_ok.append(True)
+            except ValueError:
+                paper_ok.append(False)
+        regions: dict[str, Any] = {}
+        for f in files.values():
+            regions.update(f.board.regions)
+        hit = Bundle(
+            names,
+            files,
+            compiled,
+            Letters(scenario.roles, compiled),
+            tuple(paper_ok),
+            tuple(progress_table(c) if c.uses_table else None for c in compiled),  # None: built when asked
+            regions,
+        )
+        _BUNDLES[key] = hit
+    return hit
+
+
+def paper_table(compiled: CompiledChart) -> np.ndarray:
+    """Eq. 3 per letter of a sequence-of-nodes chart: ``tab[letter] == paper_reward(views of letter)``."""
+    bits, stage = paper_stage_values(compiled)
+    letters = np.arange(1 << len(compiled.views), dtype=np.int64)
+    out = np.full(len(letters), -1.0)
+    for b, value in zip(bits, stage):  # later nodes overwrite earlier ones, as paper_reward
+        out = np.where(letters >> b & 1, value, out)
+    return out

@@ -1,0 +1,181 @@
+"""Scenario declarations: the shared :class:`Params` (frozen, validated) and the :class:`Scenario` base.
+
+Owns what a scenario module declares: its parameters (a frozen :class:`Params` subclass with
+units and range checks; an unknown, mistyped or out-of-range value raises :class:`ParamsError`)
+and its :class:`Scenario` subclass (roles, chart files, reward and rule charts, drivers, road,
+lanes, spawn distribution). No state, no loop: :mod:`scenarios.base` runs a declaration.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from tsc_core import ChartFile
+
+from .sim import LENGTH, WHEELBASE, WIDTH
+
+__all__ = ["Params", "ParamsError", "Scenario"]
+
+
+# ---------------------------------------------------------------------------------------------
+# Params
+
+
+class ParamsError(ValueError):
+    """An unknown, mistyped or out-of-range scenario parameter."""
+
+
+@dataclass(frozen=True)
+class Params:
+    """Parameters shared by every scenario (subclasses add their own, with units).
+
+    Attributes:
+        dt: simulation step [s], in (0, 0.5].
+        action_repeat: simulation steps per env step, >= 1.
+        episode_time: truncation time [s], > 0 (40 s in the paper).
+        reward_period: chart reward terms are paid every this many env steps (paper: 5), >= 1.
+        reward_mode: "paper" (Eq. 3 for charts that are sequences of nodes) or "progress".
+        collision_penalty, offroad_penalty, blocked_penalty: size of the safety terms, >= 0.
+        obs_range: observation box half-width for margins [m], > 0; beyond it the episode ends.
+        obs_dedupe: "atoms" or "quantities" (see the module docstring).
+        end_when_decided: end an episode once every agent's reward chart is decided.
+        terminate_on_blocked: a footprint in a blocked area ends the episode.
+    """
+
+    dt: float = 0.02
+    action_repeat: int = 1
+    episode_time: float = 40.0
+    reward_period: int = 5
+    reward_mode: str = "paper"
+    collision_penalty: float = 1.0
+    offroad_penalty: float = 1.0
+    blocked_penalty: float = 1.0
+    obs_range: float = 250.0
+    obs_dedupe: str = "atoms"
+    end_when_decided: bool = False
+    terminate_on_blocked: bool = True
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            default = f.default
+            if isinstance(default, bool):
+                ok = isinstance(value, (bool, np.bool_))
+            elif isinstance(default, int):
+                ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+            elif isinstance(default, float):
+                ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+                ok = ok and math.isfinite(value)
+            else:
+                ok = isinstance(value, type(default))
+            if not ok:
+                raise ParamsError(f"{type(self).__name__}.{f.name} must be a {type(default).__name__}, got {value!r}")
+        self.validate()
+
+    def validate(self) -> None:
+        """Range checks; subclasses extend it (call ``super().validate()``)."""
+        self._range("dt", 0.0, 0.5, lo_open=True)
+        self._range("action_repeat", 1, 1000)
+        self._range("episode_time", 0.0, 1e6, lo_open=True)
+        self._range("reward_period", 1, 10**6)
+        self._choice("reward_mode", ("paper", "progress"))
+        self._choice("obs_dedupe", ("atoms", "quantities"))
+        for name in ("collision_penalty", "offroad_penalty", "blocked_penalty"):
+            self._range(name, 0.0, 1e6)
+        self._range("obs_range", 0.0, 1e6, lo_open=True)
+        if self.max_steps < 1:
+            raise ParamsError("episode_time must last at least one env step (dt * action_repeat)")
+
+    def _range(self, name: str, lo: float, hi: float, lo_open: bool = False) -> None:
+        v = getattr(self, name)
+        if v < lo or v > hi or (lo_open and v == lo):
+            left = "(" if lo_open else "["
+            raise ParamsError(f"{type(self).__name__}.{name} = {v!r} is outside {left}{lo}, {hi}]")
+
+    def _choice(self, name: str, allowed: tuple[str, ...]) -> None:
+        v = getattr(self, name)
+        if v not in allowed:
+            raise ParamsError(f"{type(self).__name__}.{name} = {v!r}: expected one of {', '.join(allowed)}")
+
+    @property
+    def step_dt(self) -> float:
+        """Env step [s] = dt * action_repeat (the charts' sample period)."""
+        return self.dt * self.action_repeat
+
+    @property
+    def max_steps(self) -> int:
+        """Env steps until truncation."""
+        return int(round(self.episode_time / self.step_dt))
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> Params:
+        """Build from keyword arguments; an unknown name raises ParamsError listing the known ones."""
+        known = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(kwargs) - set(known))
+        if unknown:
+            raise ParamsError(f"unknown parameter(s) {', '.join(unknown)} for {cls.__name__} (known: {', '.join(known)})")
+        return cls(**kwargs)
+
+
+# ---------------------------------------------------------------------------------------------
+# Scenario declaration
+
+
+class Scenario:
+    """A scenario declaration (subclass it; no state, no loop).
+
+    Class attributes:
+        id: registry id with version, e.g. ``"zipper_v0"``.
+        params_cls: the frozen Params subclass.
+        roles: vehicle names (chart entities), in state-column order.
+        agent_roles: roles that act through ``step`` by default (the others use ``default_drivers``).
+        drivers: role -> {name: scripted driver} (objects with ``act_batch(world, role)``, see
+            :mod:`scenarios.drivers`): what ``builtin:NAME``, ``--guide ROLE=NAME`` and
+            ``scenarios.drivers.lookup`` find; every role ships ``"compliant"``, the role under
+            test also at least one violator.
+        default_drivers: role -> name in ``drivers[role]`` for the roles that are not agents.
+        role_under_test: the role the bench hands to the controller under test by default.
+        reward_charts: role -> names of the charts that give its reward terms.
+        rule_charts: names of the charts a compliance report judges (the role under test's rules).
+        script_charts: names of charts a report shows beside the rule without judging by them
+            (e.g. the scenario's script: a car that merges and then blocks the lane satisfies the
+            rule alone).
+        road: (y_min, y_max) of the road [m]; a footprint beyond it is off the road.
+        blocked_regions: names of chart regions no footprint may overlap.
+        lanes: the lane bands ``(y_min, y_max)`` [m] (for the follower observations).
+        followers: roles whose observation ends with the follower features of
+            :mod:`scenarios.follower` (gaps and closing speeds to the leaders in the own and the
+            adjacent lane band, the lateral state of a merging car), after heading and speed.
+    """
+
+    id: ClassVar[str]
+    params_cls: ClassVar[type[Params]] = Params
+    roles: ClassVar[tuple[str, ...]]
+    agent_roles: ClassVar[tuple[str, ...]]
+    drivers: ClassVar[Mapping[str, Mapping[str, Any]]] = {}
+    default_drivers: ClassVar[Mapping[str, str]] = {}
+    role_under_test: ClassVar[str | None] = None
+    reward_charts: ClassVar[Mapping[str, tuple[str, ...]]]
+    rule_charts: ClassVar[tuple[str, ...]]
+    script_charts: ClassVar[tuple[str, ...]] = ()
+    road: ClassVar[tuple[float, float]] = (-4.0, 4.0)
+    blocked_regions: ClassVar[tuple[str, ...]] = ()
+    lanes: ClassVar[tuple[tuple[float, float], ...]] = ()
+    followers: ClassVar[tuple[str, ...]] = ()
+    vehicle_size: ClassVar[tuple[float, float, float]] = (LENGTH, WIDTH, WHEELBASE)
+
+    @classmethod
+    def chart_files(cls) -> dict[str, ChartFile]:
+        """Every monitored chart by name (built once per process)."""
+        raise NotImplementedError
+
+    @classmethod
+    def spawn(cls, rng: np.random.Generator, params: Params) -> np.ndarray:
+        """Initial ``(N, 4)`` array ``[x, y, heading, v]`` per role for one world."""
+        raise NotImplementedError

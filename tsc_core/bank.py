@@ -1,0 +1,173 @@
+"""MonitorBank: one exact online monitor per chart, stepped together for a batch of worlds.
+
+Owns the batched online monitoring of several compiled charts over ``B`` worlds: charts with a
+full transition table share one flat table (one gather per sample for all charts); charts too
+large for a table are stepped on their lazy automaton (``CompiledChart.lazy_table``). Status,
+holds and can_hold per (world, chart), the sample at which a chart became violated for good, and
+an info table for one-gather info dicts. Equivalent to one :class:`tsc_core.monitor.OnlineMonitor`
+per chart (tested).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .compiled import CompiledChart
+from .monitor import OnlineMonitor, Status
+
+__all__ = ["MonitorBank"]
+
+
+class MonitorBank:
+    """One exact online monitor per chart, stepped together (one table lookup per sample).
+
+    Equivalent to one :class:`tsc_core.monitor.OnlineMonitor` per chart (same DFA states, same
+    Status codes; :meth:`monitor` returns one with the current state of a chart). ``state`` is
+    ``(B, C)`` int32 (DFA state of chart ``c`` in world ``b``), ``first_violation`` ``(B, C)`` the
+    sample index at which the chart became violated for good (-1: not yet), ``samples`` ``(B,)``.
+    """
+
+    def __init__(self, charts: Sequence[CompiledChart], batch_size: int) -> None:
+        self.charts = tuple(charts)
+        self.batch_size = batch_size
+        # charts too large for a full table are stepped on their lazy automaton (a one-state dummy
+        # region in the flat table keeps the fast path branch-free); their info lives after the tables
+        self._lazy = [c for c, ch in enumerate(charts) if not ch.uses_table]
+        tables = [ch.dfa if ch.uses_table else None for ch in charts]
+        sizes = [1 if t is None else t.n_states for t in tables]
+        self._off = np.cumsum([0] + sizes[:-1]).astype(np.int64)
+        width = max([1] + [t.table.shape[1] for t in tables if t is not None])
+        table = np.zeros((sum(sizes) or 1, width), dtype=np.int32)
+        for t, o in zip(tables, self._off):
+            if t is not None:
+                table[o : o + t.table.shape[0], : t.table.shape[1]] = t.table
+        self._tab = table
+
+        def arr(name: str, dummy) -> list:
+            return [getattr(ch, name) if ch.uses_table else np.array([dummy]) for ch in charts]
+
+        self._status = np.concatenate(arr("status", Status.PENDING) or [np.zeros(1)]).astype(np.int64)
+        self._holds = np.concatenate(arr("holds", False) or [np.zeros(1, bool)])
+        self._can_hold = np.concatenate(arr("can_hold", True) or [np.zeros(1, bool)])
+        self._width = width
+        self._flat_tab = table.ravel()
+        self._violated = self._status == Status.VIOLATED
+        # (global state, 3): status, holds, can_hold as ints (one gather for an info dict)
+        self._info = np.stack([self._status, self._holds, self._can_hold], axis=1).astype(np.int64)
+        self._info_lazy: tuple = ()
+        self.state = np.zeros((batch_size, len(charts)), dtype=np.int32)
+        self.first_violation = np.full((batch_size, len(charts)), -1, dtype=np.int64)
+        self.samples = np.zeros(batch_size, dtype=np.int64)
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        sel = slice(None) if mask is None else mask
+        self.state[sel] = 0
+        self.first_violation[sel] = -1
+        self.samples[sel] = 0
+
+    def step(self, letters: np.ndarray, mask: np.ndarray | None = None) -> None:
+        """Advance every chart of every world (or of the worlds in ``mask``) by one sample."""
+        if self._lazy:
+            return self._step_lazy(letters, mask)
+        g = self.state + self._off
+        g *= self._width
+        g += letters
+        nxt = self._flat_tab[g]
+        if mask is None:
+            self.state[...] = nxt
+        else:
+            self.state[mask] = nxt[mask]
+        np.add(self.state, self._off, out=g)
+        newly = self._violated[g]
+        newly &= self.first_violation < 0
+        if mask is not None:
+            newly &= mask[:, None]
+        if newly.any():
+            self.first_violation[newly] = np.broadcast_to(self.samples[:, None], newly.shape)[newly]
+        if mask is None:
+            self.samples += 1
+        else:
+            self.samples[mask] += 1
+
+    def _step_lazy(self, letters: np.ndarray, mask: np.ndarray | None) -> None:
+        """:meth:`step` with some charts on their lazy automaton (vectorised lookup of seen cells)."""
+        lz = self._lazy
+        g = self.state + self._off
+        g *= self._width
+        g += letters
+        g[:, lz] = self._off[lz] * self._width  # the lazy charts' dummy rows
+        nxt = self._flat_tab[g]
+        for c in lz:
+            nxt[:, c] = self.charts[c].lazy_table.step(self.state[:, c], letters[:, c])
+        if mask is None:
+            self.state[...] = nxt
+        else:
+            self.state[mask] = nxt[mask]
+        newly = self.status == Status.VIOLATED
+        newly &= self.first_violation < 0
+        if mask is not None:
+            newly &= mask[:, None]
+        if newly.any():
+            self.first_violation[newly] = np.broadcast_to(self.samples[:, None], newly.shape)[newly]
+        if mask is None:
+            self.samples += 1
+        else:
+            self.samples[mask] += 1
+
+    def _lazy_info(self) -> tuple[np.ndarray, np.ndarray]:
+        """Info rows of the lazy charts' states seen so far, after the tables, and their offsets."""
+        sizes = tuple(self.charts[c].auto.n_states for c in self._lazy)
+        if not self._info_lazy or self._info_lazy[0] != sizes:
+            rows, offs, at = [self._info], [], len(self._info)
+            for c, n in zip(self._lazy, sizes):
+                ch, states = self.charts[c], np.arange(n)
+                rows.append(np.stack([ch.status_of(states), ch.holds_of(states), ch.can_hold_of(states)], axis=1))
+                offs.append(at)
+                at += n
+            self._info_lazy = (sizes, np.concatenate(rows).astype(np.int64), np.array(offs, dtype=np.int64))
+        return self._info_lazy[1], self._info_lazy[2]
+
+    @property
+    def info_table(self) -> np.ndarray:
+        """``(global state, 3)``: status, holds, can_hold as ints (index with :meth:`global_states`)."""
+        return self._lazy_info()[0] if self._lazy else self._info
+
+    def global_states(self) -> np.ndarray:
+        """``(B, C)`` index of each chart's current state in :attr:`info_table`."""
+        g = self.state + self._off
+        if self._lazy:
+            g[:, self._lazy] = self.state[:, self._lazy] + self._lazy_info()[1]
+        return g
+
+    def _column(self, k: int) -> np.ndarray:
+        """Column k (status, holds, can_hold) per world and chart, table charts and lazy ones."""
+        g = self.state + self._off
+        g[:, self._lazy] = self._off[self._lazy]  # their dummy rows; overwritten below
+        out = (self._status, self._holds, self._can_hold)[k][g]
+        for c in self._lazy:
+            ch = self.charts[c]
+            out[:, c] = (ch.status_of, ch.holds_of, ch.can_hold_of)[k](self.state[:, c])
+        return out
+
+    @property
+    def status(self) -> np.ndarray:
+        """``(B, C)`` Status codes."""
+        return self._column(0) if self._lazy else self._status[self.state + self._off]
+
+    @property
+    def holds(self) -> np.ndarray:
+        return self._column(1) if self._lazy else self._holds[self.state + self._off]
+
+    @property
+    def can_hold(self) -> np.ndarray:
+        return self._column(2) if self._lazy else self._can_hold[self.state + self._off]
+
+    def monitor(self, c: int) -> OnlineMonitor:
+        """A standalone OnlineMonitor for chart ``c`` holding the current state (a copy)."""
+        m = OnlineMonitor(self.charts[c], self.batch_size)
+        m.state[...] = self.state[:, c]
+        m.samples[...] = self.samples
+        m.first_violation[...] = self.first_violation[:, c]
+        return m
