@@ -69,6 +69,7 @@ from .bundle import bundle as _bundle
 from .bundle import paper_table
 from .declaration import Params, ParamsError, Scenario
 from .follower import FEATURE_BOX, FEATURES
+from .lean import LeanStep
 from .sample import PolyOverlap as _PolyOverlap
 from .sample import Scratch as _Scratch
 from .sample import compute as _compute_sample
@@ -119,6 +120,8 @@ class ScenarioCore:
             ``act_batch(core, role) -> (B, 2)``); roles not in ``agent_roles`` get their default.
         external: roles whose actions ``step`` receives, in order (default: the agent roles
             without a driver).
+        lean: step a single world on the lean path (:mod:`scenarios.lean`; equal results, fewer
+            numpy calls); None: when ``batch_size == 1``.
 
     Attributes (arrays are views of live buffers; copy what you keep):
         roles, external, drivers, params, batch_size, dt (env step [s]), max_steps
@@ -137,6 +140,7 @@ class ScenarioCore:
         drivers: Mapping[str, Any] | None = None,
         external: Sequence[str] | None = None,
         limits: VehicleLimits = DEFAULT_LIMITS,
+        lean: bool | None = None,
     ) -> None:
         from .drivers import lookup
 
@@ -183,7 +187,7 @@ class ScenarioCore:
         self.chart_index = {n: i for i, n in enumerate(b.names)}
         self.compiled = dict(zip(b.names, b.compiled))
         self.regions = b.regions
-        self.monitors = MonitorBank(b.compiled, B)
+        self.monitors = MonitorBank(b.compiled, B, b.tabulated)
 
         # state buffer (B, 7, N): BatchState fields are views into it
         self._buf = np.zeros((B, len(_FIELDS), N))
@@ -217,6 +221,9 @@ class ScenarioCore:
         self._build_rewards()
         self._build_observations()
         self._S = _Scratch(B, N, len(b.letters.atoms), len(self._obs_all), self._n_extra)
+        if lean and B != 1:
+            raise ValueError(f"the lean path steps one world, got batch_size={B}")
+        self._lean = LeanStep(self) if (B == 1 if lean is None else lean) else None
         F = self._S.F  # (3, B, N) live flags
         self.collision, self.offroad, self.blocked = F[0], F[1], F[2]
         self.out_of_bounds = self._S.oob
@@ -454,7 +461,8 @@ class ScenarioCore:
         for r, i, d in self._driver_list:
             act[:, i] = d.act_batch(self, r)
         p = self.params
-        for _ in range(p.action_repeat):
+        done = self._lean.simulate() if self._lean is not None else 0
+        for _ in range(p.action_repeat - done):
             step_inplace(self.state, self._accel, self._steer, p.dt, self.limits)
         self.steps += 1
         np.multiply(self.steps, self.dt, out=self.t)
@@ -502,6 +510,10 @@ class ScenarioCore:
 
     def _compute(self, buf: np.ndarray, S: _Scratch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:func:`scenarios.sample.compute` of the worlds in ``buf`` ``(b, 7, N)`` into ``S``."""
+        if self._lean is not None and buf is self._buf:
+            out = self._lean.compute(S)
+            if out is not None:
+                return out
         return _compute_sample(self, buf, S)
 
     def _rewards(self) -> None:

@@ -2,8 +2,9 @@
 
 Owns the per-(scenario, sample period) cache :func:`bundle`: the chart files, their compiled
 charts, the fast letters (:class:`tsc_core.letters.Letters`), which charts are sequences of nodes
-(Eq. 3 of the seed paper applies), their progress tables, the regions of their boards, and
-:func:`paper_table` (Eq. 3 per letter).
+(Eq. 3 of the seed paper applies), their progress tables, the regions of their boards, the
+tables of the charts without a full table over the letters the state can produce
+(:mod:`tsc_core.tabulate`), and :func:`paper_table` (Eq. 3 per letter).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 from tsc_core import ChartFile, CompiledChart
 from tsc_core.letters import Letters
 from tsc_core.rewards import paper_stage_values, progress_table
+from tsc_core.tabulate import Tabulated, feasible_letters, tabulate
 
 from .declaration import Scenario
 
@@ -33,6 +35,7 @@ class Bundle:
     paper_ok: tuple[bool, ...]
     progress: tuple[Any, ...]
     regions: dict[str, Any]
+    tabulated: dict[int, Tabulated]  # chart index -> its table over the feasible letters (no full table)
 
 
 _BUNDLES: dict[tuple[str, float], Bundle] = {}
@@ -56,14 +59,23 @@ def bundle(scenario: type[Scenario], sample_dt: float) -> Bundle:
         regions: dict[str, Any] = {}
         for f in files.values():
             regions.update(f.board.regions)
+        letters = Letters(scenario.roles, compiled)
+        tabulated = {}
+        for c, ch in enumerate(compiled):
+            if not ch.uses_table:
+                feasible = feasible_letters(letters, c)
+                tab = None if feasible is None else tabulate(ch, feasible)
+                if tab is not None:
+                    tabulated[c] = tab
         hit = Bundle(
             names,
             files,
             compiled,
-            Letters(scenario.roles, compiled),
+            letters,
             tuple(paper_ok),
             tuple(progress_table(c) if c.uses_table else None for c in compiled),  # None: built when asked
             regions,
+            tabulated,
         )
         _BUNDLES[key] = hit
     return hit

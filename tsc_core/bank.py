@@ -10,12 +10,13 @@ per chart (tested).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from .compiled import CompiledChart
 from .monitor import OnlineMonitor, Status
+from .tabulate import Tabulated
 
 __all__ = ["MonitorBank"]
 
@@ -29,31 +30,48 @@ class MonitorBank:
     sample index at which the chart became violated for good (-1: not yet), ``samples`` ``(B,)``.
     """
 
-    def __init__(self, charts: Sequence[CompiledChart], batch_size: int) -> None:
+    def __init__(self, charts: Sequence[CompiledChart], batch_size: int,
+                 tabulated: Mapping[int, Tabulated] | None = None) -> None:
         self.charts = tuple(charts)
         self.batch_size = batch_size
+        tabulated = dict(tabulated or {})
         # charts too large for a full table are stepped on their lazy automaton (a one-state dummy
-        # region in the flat table keeps the fast path branch-free); their info lives after the tables
-        self._lazy = [c for c, ch in enumerate(charts) if not ch.uses_table]
-        tables = [ch.dfa if ch.uses_table else None for ch in charts]
-        sizes = [1 if t is None else t.n_states for t in tables]
+        # region in the flat table keeps the fast path branch-free); their info lives after the
+        # tables. A chart with a tabulation (tsc_core.tabulate) is stepped on it like a table chart,
+        # its states in the lazy numbering; its -1 cells are derived on the lazy automaton when met.
+        self._lazy = [c for c, ch in enumerate(charts) if not ch.uses_table and c not in tabulated]
+        self._tabulated = {c: t for c, t in tabulated.items() if not charts[c].uses_table}
+        rows = []  # per chart: (table, status, holds, can_hold) or None
+        for c, ch in enumerate(charts):
+            if ch.uses_table:
+                rows.append((ch.dfa.table, ch.status, ch.holds, ch.can_hold))
+            elif c in self._tabulated:
+                t = self._tabulated[c]
+                rows.append((t.table, t.status, t.holds, t.can_hold))
+            else:
+                rows.append(None)
+        sizes = [1 if r is None else r[0].shape[0] for r in rows]
         self._off = np.cumsum([0] + sizes[:-1]).astype(np.int64)
-        width = max([1] + [t.table.shape[1] for t in tables if t is not None])
+        width = max([1] + [r[0].shape[1] for r in rows if r is not None])
         table = np.zeros((sum(sizes) or 1, width), dtype=np.int32)
-        for t, o in zip(tables, self._off):
-            if t is not None:
-                table[o : o + t.table.shape[0], : t.table.shape[1]] = t.table
+        for r, o in zip(rows, self._off):
+            if r is not None:
+                table[o : o + r[0].shape[0], : r[0].shape[1]] = r[0]
         self._tab = table
+        self._holes = bool(self._tabulated)  # cells of -1 may be met
+        self._n_tab = {c: t.n_states for c, t in self._tabulated.items()}
 
-        def arr(name: str, dummy) -> list:
-            return [getattr(ch, name) if ch.uses_table else np.array([dummy]) for ch in charts]
+        def arr(k: int, dummy) -> list:
+            return [np.array([dummy]) if r is None else np.asarray(r[k]) for r in rows]
 
-        self._status = np.concatenate(arr("status", Status.PENDING) or [np.zeros(1)]).astype(np.int64)
-        self._holds = np.concatenate(arr("holds", False) or [np.zeros(1, bool)])
-        self._can_hold = np.concatenate(arr("can_hold", True) or [np.zeros(1, bool)])
+        self._status = np.concatenate(arr(1, Status.PENDING) or [np.zeros(1)]).astype(np.int64)
+        self._holds = np.concatenate(arr(2, False) or [np.zeros(1, bool)]).astype(bool)
+        self._can_hold = np.concatenate(arr(3, True) or [np.zeros(1, bool)]).astype(bool)
         self._width = width
         self._flat_tab = table.ravel()
         self._violated = self._status == Status.VIOLATED
+        self._violated_item = self._violated.item
+        self._off_list = self._off.tolist()
         # (global state, 3): status, holds, can_hold as ints (one gather for an info dict)
         self._info = np.stack([self._status, self._holds, self._can_hold], axis=1).astype(np.int64)
         self._info_lazy: tuple = ()
@@ -69,12 +87,16 @@ class MonitorBank:
 
     def step(self, letters: np.ndarray, mask: np.ndarray | None = None) -> None:
         """Advance every chart of every world (or of the worlds in ``mask``) by one sample."""
+        if self.batch_size == 1 and mask is None and not self._lazy:
+            return self._step_one(letters)
         if self._lazy:
             return self._step_lazy(letters, mask)
         g = self.state + self._off
         g *= self._width
         g += letters
         nxt = self._flat_tab[g]
+        if self._holes and (nxt < 0).any() and not self._fill(nxt, letters, mask):
+            return self._step_lazy(letters, mask)
         if mask is None:
             self.state[...] = nxt
         else:
@@ -91,6 +113,47 @@ class MonitorBank:
         else:
             self.samples[mask] += 1
 
+    def _step_one(self, letters: np.ndarray) -> None:
+        """:meth:`step` of a single world with table charts only, on Python ints (same result)."""
+        item, w = self._flat_tab.item, self._width
+        g = [(s + o) * w + lt for s, o, lt in zip(self.state[0].tolist(), self._off_list, letters[0].tolist())]
+        nxt = [item(k) for k in g]
+        if self._holes and min(nxt) < 0:
+            arr = np.array([nxt], dtype=np.int32)
+            if not self._fill(arr, letters, None):
+                return self._step_lazy(letters, None)
+            nxt = arr[0].tolist()
+        self.state[0] = nxt
+        sample = int(self.samples[0])
+        fv = self.first_violation[0]
+        for c, (s, o) in enumerate(zip(nxt, self._off_list)):
+            if self._violated_item(s + o) and fv[c] < 0:
+                fv[c] = sample
+        self.samples[0] = sample + 1
+
+    def _fill(self, nxt: np.ndarray, letters: np.ndarray, mask: np.ndarray | None) -> bool:
+        """Derive the -1 cells of ``nxt`` (tabulated charts) on the lazy automaton, in place, and
+        write them into the table; False (and the charts concerned switched to lazy stepping) if
+        one leads to a state beyond the table."""
+        bad = nxt < 0
+        if mask is not None:
+            bad &= mask[:, None]
+            nxt[~mask[:, None] & (nxt < 0)] = 0  # worlds that do not step: any valid row
+        ok = True
+        for b, c in zip(*np.nonzero(bad)):
+            if c in self._lazy:
+                continue
+            s, a = int(self.state[b, c]), int(letters[b, c])
+            n = self.charts[c].auto.step(s, a)
+            nxt[b, c] = n
+            if n < self._n_tab[c]:
+                self._tab[self._off[c] + s, a] = n
+            elif c not in self._lazy:
+                self._lazy = sorted(self._lazy + [c])
+                self._info_lazy = ()
+                ok = False
+        return ok
+
     def _step_lazy(self, letters: np.ndarray, mask: np.ndarray | None) -> None:
         """:meth:`step` with some charts on their lazy automaton (vectorised lookup of seen cells)."""
         lz = self._lazy
@@ -99,6 +162,8 @@ class MonitorBank:
         g += letters
         g[:, lz] = self._off[lz] * self._width  # the lazy charts' dummy rows
         nxt = self._flat_tab[g]
+        if self._holes and (nxt < 0).any() and not self._fill(nxt, letters, mask):
+            return self._step_lazy(letters, mask)
         for c in lz:
             nxt[:, c] = self.charts[c].lazy_table.step(self.state[:, c], letters[:, c])
         if mask is None:

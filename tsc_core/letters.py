@@ -26,12 +26,20 @@ from typing import Any
 import numpy as np
 
 from .compiled import CompiledChart
-from .geometry import axis_aligned_box, box_overlap_margin, inside_margin, overlap_margin, rect_overlap_margin
+from .geometry import (
+    _REFINE_REL,
+    axis_aligned_box,
+    box_overlap_margin,
+    inside_margin,
+    overlap_margin,
+    rect_overlap_margin,
+)
+from .scalar_geometry import box_consts, box_margin_pre, mn, mx
 from .views import And, BinOp, BoolConst, Compare, Evaluator, Func, Geo, Neg, Not, Num, Or
 from .views import Attr as _Attr
 
 __all__ = ["FIELD_INDEX", "STATE_FIELDS", "BitProduct", "BoxOverlap", "Letters", "linear_terms", "num_closure",
-           "region_consts", "truth"]
+           "num_closure_scalar", "region_consts", "truth"]
 
 #: Per-entity fields of the state buffer ``(B, 7, N)``, in row order.
 STATE_FIELDS = ("x", "y", "heading", "v", "length", "width", "wheelbase")
@@ -130,6 +138,54 @@ def num_closure(expr: Any, board, col_of):
     return None
 
 
+def num_closure_scalar(expr: Any, board, col_of):
+    """:func:`num_closure` over one world: ``flat list (7N floats) -> float`` with the same IEEE
+    operations in the same order (``min`` / ``max`` as ``np.minimum`` / ``np.maximum``), or None.
+    A division by zero raises ``ZeroDivisionError`` (numpy gives inf / nan): the caller falls back."""
+    if isinstance(expr, Num):
+        v = expr.value
+        return lambda f: v
+    if isinstance(expr, _Attr):
+        if expr.is_region:
+            v = board.regions[expr.owner].attribute(expr.attr)
+            return lambda f: v
+        if expr.attr not in FIELD_INDEX:
+            return None
+        c = col_of(expr.owner, expr.attr)
+        return lambda f: f[c]
+    if isinstance(expr, Neg):
+        g = num_closure_scalar(expr.arg, board, col_of)
+        return None if g is None else (lambda f: -g(f))
+    if isinstance(expr, BinOp):
+        fa, fb = num_closure_scalar(expr.left, board, col_of), num_closure_scalar(expr.right, board, col_of)
+        if fa is None or fb is None:
+            return None
+        if expr.op == "+":
+            return lambda f: fa(f) + fb(f)
+        if expr.op == "-":
+            return lambda f: fa(f) - fb(f)
+        if expr.op == "*":
+            return lambda f: fa(f) * fb(f)
+        return lambda f: fa(f) / fb(f)
+    if isinstance(expr, Func) and expr.name in ("abs", "min", "max"):
+        fs = [num_closure_scalar(a, board, col_of) for a in expr.args]
+        if any(g is None for g in fs):
+            return None
+        if expr.name == "abs":
+            g0 = fs[0]
+            return lambda f: abs(g0(f))
+        pick = mn if expr.name == "min" else mx
+
+        def reduce(f):
+            out = fs[0](f)
+            for g in fs[1:]:
+                out = pick(out, g(f))
+            return out
+
+        return reduce
+    return None
+
+
 class Letters:
     """Vectorized atoms -> views -> letters of several charts over one state buffer ``(B, 7, N)``."""
 
@@ -210,6 +266,12 @@ class Letters:
             ents = np.array([ridx[a.entity] for a in members])
             self._geo.append((fn, tgt, is_region, ents, cols, (pred, target) if is_region else None))
         self._slow = [(self.atom_index[a], a, atom_board[a]) for a in slow_atoms]
+        # the B = 1 path: box groups in scalar form, the rest through their numpy function
+        self._geo_one = []
+        for fn, tgt, is_region, ents, _cols, key in self._geo:
+            box = box_consts(fn.box) if isinstance(fn, BoxOverlap) else None
+            self._geo_one.append((box, fn, tgt, is_region, ents, ents.tolist(), key))
+        self._geo_cols = np.array([c for g in self._geo for c in g[4]], dtype=np.intp)
         # non-linear comparisons (products, quotients, abs/min/max of state columns, e.g. the RSS
         # distance of the safe-distance charts) compiled into closures over the flat buffer: the
         # same numpy operations in the same order as the Evaluator, without its per-call tree walk
@@ -219,6 +281,15 @@ class Letters:
                 fl, fr = num_closure(a.left, board, col_of), num_closure(a.right, board, col_of)
                 if fl is not None and fr is not None:
                     self._compiled_slow.append((j, a.op, fl, fr))
+        self._scalar_slow = []  # the same atoms as scalar closures over one world's flat list (B = 1 path)
+        for j, a, board in self._slow:
+            if isinstance(a, Compare) and any(t[0] == j for t in self._compiled_slow):
+                fl = num_closure_scalar(a.left, board, col_of)
+                fr = num_closure_scalar(a.right, board, col_of)
+                if fl is not None and fr is not None:
+                    self._scalar_slow.append((j, a.op, fl, fr))
+        if len(self._scalar_slow) != len(self._compiled_slow):
+            self._scalar_slow = None
         done = {j for j, *_ in self._compiled_slow}
         self._slow = [t for t in self._slow if t[0] not in done]
         # the slow atoms read their signals from the buffer they are given (a masked reset passes a
@@ -276,6 +347,89 @@ class Letters:
             margins = np.empty((B, n_atoms))
         if values is None:
             values = np.empty((B, n_atoms), dtype=bool)
+        self.eval_cmp(flat, margins, values)
+        for fn, tgt, is_region, ents, cols, key in self._geo:
+            if known and key in known:
+                val, marg = known[key][0][:, ents], known[key][1][:, ents]
+            else:
+                val, marg = fn(corners[:, ents], tgt if is_region else corners[:, tgt, None])
+            values[:, cols] = val
+            margins[:, cols] = marg
+        if self._compiled_slow:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                for j, op, fl, fr in self._compiled_slow:
+                    self._put_compare(j, op, fl(flat), fr(flat), margins, values)
+        self.eval_slow(flat, margins, values)
+        view_values, letters = self.views_letters(values)
+        return margins, values, view_values, letters
+
+    def evaluate_one(self, flat: np.ndarray, f: list, ext: list, axes: list, corners, known: Mapping,
+                     margins: np.ndarray, values: np.ndarray):
+        """:meth:`evaluate` of one world (``B = 1``), equal to it bit for bit, in fewer numpy calls.
+
+        ``flat`` ``(1, 7N)`` and its list ``f``; ``ext`` / ``axes``: per entity its footprint's
+        :func:`tsc_core.scalar_geometry.extents` and ``rect_axes``; ``corners``: a callable
+        returning the ``(1, N, 4, 2)`` corner array (built only for groups without a scalar form
+        and for margins within rounding of 0); ``known``: ``{("overlaps", region): (values,
+        margins)}`` per entity (lists). Returns ``(view values, letters)``. The caller guarantees
+        a finite state (the scalar forms agree with numpy there).
+        """
+        self.eval_cmp(flat, margins, values)
+        if self._geo:
+            gm, gv = [], []
+            for box, fn, tgt, is_region, ents, ent_list, key in self._geo_one:
+                if known and key in known:
+                    kv, km = known[key]
+                    gv += [kv[e] for e in ent_list]
+                    gm += [km[e] for e in ent_list]
+                elif box is not None:
+                    thr = _REFINE_REL * (1.0 + box[8])
+                    for e in ent_list:
+                        m = box_margin_pre(ext[e], axes[e], box)
+                        if not abs(m) >= thr:
+                            m = float(fn(corners()[:, [e]])[1][0, 0])
+                        gm.append(m)
+                        gv.append(m > 0.0)
+                else:
+                    c = corners()
+                    val, marg = fn(c[:, ents], tgt if is_region else c[:, tgt, None])
+                    gv += val[0].tolist()
+                    gm += marg[0].tolist()
+            margins[0, self._geo_cols] = gm
+            values[0, self._geo_cols] = gv
+        if self._compiled_slow:
+            if self._scalar_slow is None:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    for j, op, fl, fr in self._compiled_slow:
+                        self._put_compare(j, op, fl(flat), fr(flat), margins, values)
+            else:
+                for (j, op, fl, fr), (_, _, gl, gr) in zip(self._scalar_slow, self._compiled_slow):
+                    try:
+                        left, right = fl(f), fr(f)
+                    except ZeroDivisionError:
+                        with np.errstate(divide="ignore", invalid="ignore"):
+                            self._put_compare(j, op, gl(flat), gr(flat), margins, values)
+                        continue
+                    if op in ("<", "<="):
+                        margins[0, j] = right - left
+                        values[0, j] = left < right if op == "<" else left <= right
+                    else:
+                        margins[0, j] = left - right
+                        values[0, j] = left > right if op == ">" else left >= right
+        self.eval_slow(flat, margins, values)
+        return self.views_letters(values)
+
+    @staticmethod
+    def _put_compare(j: int, op: str, left, right, margins: np.ndarray, values: np.ndarray) -> None:
+        if op in ("<", "<="):
+            margins[:, j] = np.subtract(right, left)
+            values[:, j] = np.less(left, right) if op == "<" else np.less_equal(left, right)
+        else:
+            margins[:, j] = np.subtract(left, right)
+            values[:, j] = np.greater(left, right) if op == ">" else np.greater_equal(left, right)
+
+    def eval_cmp(self, flat: np.ndarray, margins: np.ndarray, values: np.ndarray) -> None:
+        """The linear comparison atoms (the first :attr:`n_cmp` columns) of ``flat`` ``(B, 7N)``."""
         nc = self.n_cmp
         if nc:
             g = flat[:, self._side_idx]  # (B, 2 n_cmp, K)
@@ -289,23 +443,9 @@ class Letters:
                 np.less(lo, hi, out=values[:, :nc])
             else:
                 values[:, :nc] = np.where(self._strict, lo < hi, lo <= hi)
-        for fn, tgt, is_region, ents, cols, key in self._geo:
-            if known and key in known:
-                val, marg = known[key][0][:, ents], known[key][1][:, ents]
-            else:
-                val, marg = fn(corners[:, ents], tgt if is_region else corners[:, tgt, None])
-            values[:, cols] = val
-            margins[:, cols] = marg
-        if self._compiled_slow:
-            with np.errstate(divide="ignore", invalid="ignore"):
-                for j, op, fl, fr in self._compiled_slow:
-                    left, right = fl(flat), fr(flat)
-                    if op in ("<", "<="):
-                        margins[:, j] = np.subtract(right, left)
-                        values[:, j] = np.less(left, right) if op == "<" else np.less_equal(left, right)
-                    else:
-                        margins[:, j] = np.subtract(left, right)
-                        values[:, j] = np.greater(left, right) if op == ">" else np.greater_equal(left, right)
+
+    def eval_slow(self, flat: np.ndarray, margins: np.ndarray, values: np.ndarray) -> None:
+        """The atoms left to the Evaluator's tree walk (neither linear, geometric nor compiled)."""
         if self._slow:
             ev = None
             signals = {name: flat[:, col] for name, col in self._sig_cols}
@@ -314,10 +454,11 @@ class Letters:
                 val, marg = ev.atom(atom)
                 values[:, j] = val
                 margins[:, j] = marg
-        view_values = self._table[self._view_idx(values)]
-        letters = self._letter_idx(view_values)
-        return margins, values, view_values, letters
 
+    def views_letters(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """View values ``(B, n_views)`` and letters ``(B, C)`` from atom values ``(B, n_atoms)``."""
+        view_values = self._table[self._view_idx(values)]
+        return view_values, self._letter_idx(view_values)
 
 class BoxOverlap:
     """``overlaps(entity, box region)`` in closed form (:func:`tsc_core.geometry.box_overlap_margin`)."""
