@@ -37,27 +37,25 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from tsc_core.drawing import PALETTE
+from tsc_core.atomic import atomic_path
 from tsc_core.geometry import footprint_corners
+from tsc_core.palette import AREA_EDGE, AREA_FACE, AREA_TEXT, PALETTE
 from tsc_core.world import Region
 
 __all__ = ["ROLE_COLORS", "TopDownRenderer", "render_topdown", "save_animation"]
 
 #: Colours given to vehicles without a ``color``, in the order they appear in ``vehicles``.
-ROLE_COLORS = PALETTE  # the chart drawings' entity colours, so plots and drawings agree
+ROLE_COLORS = PALETTE  # the one palette (tsc_core.palette): plots, renders and drawings agree
 
 _BACKGROUND = "#d9e3d0"  # verge
 _ASPHALT = "#8a8d91"
 _MARKING = "#ffffff"
-_AREA_FACE = "#ffd8a8"
-_AREA_EDGE = "#e8590c"
 _DASH, _GAP = 3.0, 6.0  # lane-marking dash and gap [m]
 _MARGIN_X = 8.0  # room left and right of the outermost vehicles [m]
 _MARGIN_Y = 1.5  # verge shown above and below the road [m]
@@ -159,7 +157,7 @@ class TopDownRenderer:
                             color="#eeeeee", va="top", ha="left", zorder=3)
                 )
                 continue
-            patch = PolygonPatch(region.vertices, closed=True, facecolor=_AREA_FACE, edgecolor=_AREA_EDGE,
+            patch = PolygonPatch(region.vertices, closed=True, facecolor=AREA_FACE, edgecolor=AREA_EDGE,
                                  hatch="///", linewidth=1.4, alpha=0.95, zorder=4)
             ax.add_patch(patch)
             self._static.append(patch)
@@ -240,8 +238,8 @@ class TopDownRenderer:
                 continue
             self._dynamic.append(
                 ax.text(0.5 * (ax_lo + ax_hi), float(verts[:, 1].mean()), name, fontsize=8, fontweight="bold",
-                        color="#a33a00", ha="center", va="center", zorder=5, clip_on=True,
-                        bbox={"boxstyle": "round,pad=0.15", "facecolor": _AREA_FACE, "edgecolor": "none"})
+                        color=AREA_TEXT, ha="center", va="center", zorder=5, clip_on=True,
+                        bbox={"boxstyle": "round,pad=0.15", "facecolor": AREA_FACE, "edgecolor": "none"})
             )
 
         if vehicles:
@@ -368,21 +366,13 @@ def save_animation(frames: Sequence[np.ndarray], path: str | os.PathLike[str], f
     import imageio.v2 as iio
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=suffix, dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=suffix) as tmp:
         if suffix == ".gif":
-            iio.mimwrite(tmp, checked, format="GIF", duration=1000.0 / fps, loop=0)
+            iio.mimwrite(str(tmp), checked, format="GIF", duration=1000.0 / fps, loop=0)
         else:
-            with iio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, macro_block_size=1) as writer:
+            with iio.get_writer(str(tmp), format="FFMPEG", mode="I", fps=fps, macro_block_size=1) as writer:
                 for frame in checked:
                     writer.append_data(frame)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 

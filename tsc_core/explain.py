@@ -44,7 +44,7 @@ from .charts import Node as ChartNode
 from .charts import Not as ChartNot
 from .charts import PremiseConsequence
 from .monitor import CheckResult, CompiledChart, OnlineMonitor, Status, end_times, pack_letters, run_states
-from .views import And, Attr, BinOp, BoolConst, Compare, Evaluator, Func, Geo, Neg, Not, Num
+from .views import And, Attr, BinOp, BoolConst, Compare, Evaluator, Func, Geo, Neg, Not, Num, attr_refs
 
 __all__ = ["AtomFact", "Explanation", "NodeReason", "explain", "format_atom_text"]
 
@@ -233,17 +233,10 @@ def format_atom_text(atom) -> str:
 
 
 def _attrs(e, out: list) -> None:
-    if isinstance(e, Attr):
-        if e not in out:
-            out.append(e)
-    elif isinstance(e, Neg):
-        _attrs(e.arg, out)
-    elif isinstance(e, BinOp):
-        _attrs(e.left, out)
-        _attrs(e.right, out)
-    elif isinstance(e, Func):
-        for a in e.args:
-            _attrs(a, out)
+    """Append the attribute references of ``e`` not yet in ``out`` (first-seen order)."""
+    for a in attr_refs(e):
+        if a not in out:
+            out.append(a)
 
 
 def _has_product(e) -> bool:

@@ -30,7 +30,7 @@ from __future__ import annotations
 import ast
 import functools
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -336,23 +336,35 @@ def _atoms(expr: BoolExpr, out: list, seen: set | None = None) -> None:
             stack.append(e.arg)
 
 
+def attr_refs(expr: NumExpr) -> Iterator[Attr]:
+    """Every attribute reference of a numeric expression in reading order (left to right, repeats
+    included). ``distance(p, q)`` contributes its two arguments as references with ``attr == ""``.
+
+    The one walker over numeric expressions: :meth:`View.attributes` (what a view reads) and
+    :mod:`tsc_core.explain` (units and values of an atom) both read the tree through it.
+    """
+    stack: list = [expr]
+    while stack:
+        e = stack.pop()
+        if isinstance(e, Attr):
+            yield e
+        elif isinstance(e, Neg):
+            stack.append(e.arg)
+        elif isinstance(e, BinOp):
+            stack += (e.right, e.left)
+        elif isinstance(e, Func):
+            stack.extend(reversed(e.args))
+
+
 def _num_attrs(expr: NumExpr, out: set) -> None:
-    if isinstance(expr, Attr):
-        if not expr.is_region:
-            out.add((expr.owner, expr.attr))
-    elif isinstance(expr, Neg):
-        _num_attrs(expr.arg, out)
-    elif isinstance(expr, BinOp):
-        _num_attrs(expr.left, out)
-        _num_attrs(expr.right, out)
-    elif isinstance(expr, Func):
-        if expr.name == "distance":
-            for a in expr.args:
-                if not a.is_region:
-                    out.update((a.owner, f) for f in FOOTPRINT_ATTRIBUTES)
-        else:
-            for a in expr.args:
-                _num_attrs(a, out)
+    """Add the (entity, attribute) pairs ``expr`` reads to ``out``; ``distance`` reads footprints."""
+    for a in attr_refs(expr):
+        if a.is_region:
+            continue
+        if a.attr:
+            out.add((a.owner, a.attr))
+        else:  # an argument of distance(p, q): the whole footprint
+            out.update((a.owner, f) for f in FOOTPRINT_ATTRIBUTES)
 
 
 def _format_num(expr: NumExpr) -> str:
