@@ -92,20 +92,16 @@ def load_state_dict(path: str | Path) -> dict[str, np.ndarray]:
 
 def save_checkpoint(path: str | Path, state_dict: dict, meta: CheckpointMeta) -> None:
     """Write ``policy.pt`` and ``meta.json`` (each atomically)."""
-    import os
-    import tempfile
-
     import torch
+
+    from tsc_core.atomic import atomic_path
 
     out = Path(path)
     out.mkdir(parents=True, exist_ok=True)
     writers = {"policy.pt": lambda fh: torch.save(state_dict, fh), "meta.json": lambda fh: fh.write(meta.to_json().encode())}
     for name, write in writers.items():
-        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.")
-        with os.fdopen(fd, "wb") as fh:
+        with atomic_path(out / name) as tmp, open(tmp, "wb") as fh:
             write(fh)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, out / name)
 
 
 class NumpyPolicy:

@@ -1,6 +1,6 @@
 """The parts of ``report.html`` that say *why*: verdict lines, signal plots and the animation.
 
-:mod:`agents.report` builds the page; this module owns the pieces added with schema 2:
+:mod:`agents.report_page` builds the page; this module owns the pieces added with schema 2:
 
 - :func:`verdict_lines_html`: per episode one line per chart (rule charts first) with its
   verdict and the explanation of :mod:`tsc_core.explain` (the node that matters, the atom, by
@@ -21,7 +21,6 @@ matplotlib (Agg) and the scenarios renderer are imported only when called. No to
 from __future__ import annotations
 
 import base64
-import html
 import os
 import tempfile
 from collections.abc import Mapping
@@ -29,19 +28,15 @@ from typing import Any
 
 import numpy as np
 
+from tsc_core.palette import VIOLATION, VIOLATION_TEXT
+
+from .report_episode import footprint
+from .report_page import _badge, _e
+from .report_plots import _traj_arrays
+from .report_text import _fnum
+
 __all__ = ["animation_gif", "atom_margin_series", "cells_table_html", "signals_png", "verdict_lines_html"]
 
-_RED = "#e03131"
-
-
-def _e(x: Any) -> str:
-    return html.escape(str(x), quote=True)
-
-
-def _fnum(x: Any, fmt: str = "{:.3f}") -> str:
-    if isinstance(x, str):
-        return {"inf": "∞", "-inf": "-∞"}.get(x, x)
-    return "-" if x is None else fmt.format(x)
 
 
 def _when(r: Mapping) -> float | None:
@@ -51,8 +46,6 @@ def _when(r: Mapping) -> float | None:
 
 def verdict_lines_html(e: Mapping) -> list[str]:
     """``<ul>`` with one line per chart: verdict, explanation (schema 2) or cause, robustness atom."""
-    from .report import _badge
-
     out = ["<ul class='verdicts'>"]
     for c, r in e["charts"].items():
         tag = "rule chart" if r.get("rule") else "chart"
@@ -76,7 +69,7 @@ def verdict_lines_html(e: Mapping) -> list[str]:
                         f"{_e(_fnum(f['margin'], '{:.3f}'))} {_e(f.get('unit', ''))} at t = {f['t']:.2f} s"
                         + (f" · {_e(f['context'])}" if f.get("context") else "") + "</li>"
                         for f in facts[:6]) + "</ul>"
-        rob = ex.get("robustness_text") or f"robustness {_fnum(r.get('robustness'))}"
+        rob = ex.get("robustness_text") or f"robustness {_fnum(r.get('robustness'), '{:.3f}')}"
         line += f"<div class='small'>{_e(rob)}</div></li>"
         out.append(line)
     out.append("</ul>")
@@ -87,24 +80,12 @@ def verdict_lines_html(e: Mapping) -> list[str]:
 # Signals
 
 
-def _arrays(e: Mapping, rec: Any) -> tuple[np.ndarray, dict[str, dict[str, np.ndarray]]]:
-    from .report import _traj_arrays
-
-    return _traj_arrays(e, rec)
-
-
 def _gaps(states: Mapping[str, Mapping[str, np.ndarray]], me: str, t: np.ndarray) -> dict[str, np.ndarray]:
-    from tsc_core.geometry import footprint_corners, polygon_distance
+    from tsc_core.geometry import polygon_distance
 
     n = len(t)
-
-    def corners(s):
-        g = lambda k, d: np.broadcast_to(np.asarray(s.get(k, d), dtype=float), (n,))  # noqa: E731
-        return footprint_corners(g("x", 0.0), g("y", 0.0), g("heading", 0.0), g("length", 4.5), g("width", 1.8),
-                                 g("wheelbase", 2.8))
-
-    mine = corners(states[me])
-    return {o: polygon_distance(mine, corners(s)) for o, s in states.items() if o != me}
+    mine = footprint(states[me], n)
+    return {o: polygon_distance(mine, footprint(s, n)) for o, s in states.items() if o != me}
 
 
 def atom_margin_series(e: Mapping, rec: Any, chart_files: Mapping[str, Any] | None,
@@ -113,7 +94,7 @@ def atom_margin_series(e: Mapping, rec: Any, chart_files: Mapping[str, Any] | No
     from tsc_core.explain import format_atom_text
     from tsc_core.views import Evaluator
 
-    t, states = _arrays(e, rec)
+    t, states = _traj_arrays(e, rec)
     rule = [c for c in e.get("rule_charts", []) if e["charts"][c]["verdict"] == "violated"]
     if not rule or not chart_files or not len(t):
         return t, []
@@ -149,9 +130,9 @@ def atom_margin_series(e: Mapping, rec: Any, chart_files: Mapping[str, Any] | No
 def signals_png(e: Mapping, rec: Any = None, chart_files: Mapping[str, Any] | None = None,
                 width_px: int = 900) -> str | None:
     """Speed, gaps to the neighbours and the failing atoms' margins over time, as a PNG data URI."""
-    from .report import ROLE_COLORS, _figure, _png
+    from .report_plots import ROLE_COLORS, _figure, _png
 
-    t, states = _arrays(e, rec)
+    t, states = _traj_arrays(e, rec)
     if not len(t) or not states:
         return None
     rut = e.get("role_under_test")
@@ -194,11 +175,11 @@ def signals_png(e: Mapping, rec: Any = None, chart_files: Mapping[str, Any] | No
         ax.tick_params(labelsize=7)
         ax.grid(color="#e9ecef", lw=0.6)
         if tv is not None:
-            ax.axvline(tv, color=_RED, lw=1.6, zorder=5)
+            ax.axvline(tv, color=VIOLATION, lw=1.6, zorder=5)
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
     if tv is not None:
         axes[0].annotate(f"{rule[0]} t = {tv:.2f} s", (tv, 1.0), xycoords=("data", "axes fraction"),
-                         xytext=(-4, -10), textcoords="offset points", ha="right", fontsize=7.5, color="#c92a2a",
+                         xytext=(-4, -10), textcoords="offset points", ha="right", fontsize=7.5, color=VIOLATION_TEXT,
                          fontweight="bold")
     axes[-1].set_xlabel("t [s]", fontsize=8)
     return _png(fig)
@@ -219,7 +200,7 @@ def animation_gif(e: Mapping, rec: Any = None, seconds: float = 10.0, frame_dt: 
     from scenarios.render import render_topdown, save_animation
     from tsc_core.world import Region
 
-    t, states = _arrays(e, rec)
+    t, states = _traj_arrays(e, rec)
     if len(t) < 2 or not states:
         return None
     regions = {k: Region.from_spec(k, v) for k, v in e.get("regions", {}).items()}

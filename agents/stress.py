@@ -39,9 +39,10 @@ from __future__ import annotations
 import json
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
+
+from tsc_core.atomic import atomic_write
 
 from .bench import (
     EXIT_INVALID,
@@ -139,22 +140,6 @@ def format_stress_table(doc: dict) -> str:
     return "\n".join(out)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
 def run_stress(
     scenario: str,
     agents: str | None = None,
@@ -214,7 +199,7 @@ def run_stress(
     if out is not None:
         d = Path(out)
         d.mkdir(parents=True, exist_ok=True)
-        _atomic_write(d / "stress.json", (json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8"))
+        atomic_write(d / "stress.json", (json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8"))
     return doc
 
 

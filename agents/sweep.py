@@ -105,6 +105,7 @@ def write_trace(out_dir: str | os.PathLike, rec) -> Path:
     """Write ``rec``'s full-rate trajectory (every entity attribute) as traces/episode-NNN.csv, atomically."""
     import numpy as np
 
+    from tsc_core.atomic import atomic_path
     from tsc_core.trace import write_csv
 
     path = trace_path(out_dir, rec.episode)
@@ -112,9 +113,8 @@ def write_trace(out_dir: str | os.PathLike, rec) -> Path:
     n = len(rec.t)
     signals = {f"{e}.{a}": np.broadcast_to(np.asarray(v, dtype=float), (n,))
                for e, attrs in rec.states.items() for a, v in attrs.items()}
-    tmp = path.with_name(f".{path.name}.tmp")
-    write_csv(tmp, rec.t, signals)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        write_csv(tmp, rec.t, signals)
     return path
 
 

@@ -387,10 +387,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     import sys
 
+    from tsc_core.exitstatus import EXIT_USAGE
+
     args.command_line = "tscbench train " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else ""
     try:
         return run(args)
     except (ValueError, KeyError) as exc:
         print(f"tscbench train: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
 

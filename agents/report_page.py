@@ -1,0 +1,308 @@
+"""``report.html``: one self-contained page (inline CSS, PNG plots as data URIs, chart drawings
+as inline SVG; no external reference) that a reviewer reads without the tool.
+
+:func:`render_html` lays out the run (schema, created, meta, params), the summary (a banner with
+the result and its exit status, the compliance rate and its 95 % Wilson interval, the verdict
+counts per chart, sweep cells, faults, events, minimum gaps, the rule charts drawn), a table of
+the episodes, then per episode (:func:`_episode_html`, the first ``max_detailed_episodes``, those
+that do not comply first) the verdict lines, the trajectory, signal and timeline plots, an
+animation of the last 10 s for the first :data:`MAX_ANIMATIONS` violated episodes, switching
+points, faults, events, near misses, phantom stops and each violated chart drawn with its failed
+nodes highlighted.
+
+It builds the page from the ``report.json`` document alone (plots from the decimated
+trajectory) or, given the records, from the full-rate trajectories. The plots are
+:mod:`agents.report_plots`, the explaining parts :mod:`agents.report_html`; the drawings come
+from :mod:`tsc_core.drawing` only if it is importable. Re-exported by :mod:`agents.report`.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_VIOLATED
+
+from .report_episode import VERDICTS, EpisodeRecord, _cause_nodes
+from .report_plots import timeline_png, trajectory_png
+from .report_text import _first_event_violation, _first_violation, _fnum, _short, _why
+
+__all__ = ["MAX_ANIMATIONS", "render_html"]
+
+#: Violated episodes (the first ones in the page's order) that get an animation of their last 10 s
+#: (each takes seconds to draw and some 300 KiB).
+MAX_ANIMATIONS = 5
+# HTML
+
+_CSS = """
+body{font-family:-apple-system,'Segoe UI',Helvetica,Arial,sans-serif;color:#212529;margin:0;background:#f1f3f5}
+main{max-width:1000px;margin:0 auto;padding:18px 24px 48px;background:#fff}
+h1{font-size:22px;margin:6px 0 4px}h2{font-size:17px;margin:26px 0 8px;border-bottom:1px solid #dee2e6;padding-bottom:4px}
+h3{font-size:15px;margin:4px 0 6px}
+table{border-collapse:collapse;font-size:12.5px;margin:6px 0}
+th,td{border-bottom:1px solid #e9ecef;padding:3px 8px;text-align:left;vertical-align:top}
+th{background:#f8f9fa;font-weight:600}
+td.num{text-align:right;font-variant-numeric:tabular-nums}
+code,.mono{font-family:'DejaVu Sans Mono',Menlo,Consolas,monospace;font-size:11.5px}
+.banner{padding:10px 14px;border-radius:6px;font-size:16px;font-weight:600;margin:10px 0}
+.pass{background:#d3f9d8;color:#2b8a3e}.fail{background:#ffe3e3;color:#c92a2a}.fault{background:#ffe8cc;color:#d9480f}
+.badge{display:inline-block;padding:1px 7px;border-radius:9px;font-size:11.5px;font-weight:600}
+.b-satisfied,.b-compliant{background:#d3f9d8;color:#2b8a3e}.b-violated{background:#ffe3e3;color:#c92a2a}
+.b-vacuous{background:#e9ecef;color:#495057}.b-faulted,.b-invalid{background:#ffe8cc;color:#d9480f}
+.meta td:first-child{color:#868e96;white-space:nowrap}
+section.episode{border-top:2px solid #dee2e6;margin-top:26px;padding-top:8px}
+img{max-width:100%;height:auto;display:block;margin:4px 0}
+svg.tsc-chart{max-width:100%;height:auto}
+ul.verdicts{margin:4px 0;padding-left:18px;font-size:13px}ul.verdicts li{margin:3px 0}
+.cause{color:#495057;font-size:12px}
+.why{color:#862e9c;font-size:12.5px;font-weight:600;margin:2px 0}ul.atoms{margin:2px 0 4px;font-size:12px}
+img.anim{border:1px solid #dee2e6}
+details{margin:6px 0}summary{cursor:pointer;font-size:13px;color:#1864ab}
+.small{font-size:12px;color:#495057}
+"""
+
+
+def _e(x: Any) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def _badge(verdict: str) -> str:
+    return f'<span class="badge b-{_e(verdict)}">{_e(verdict)}</span>'
+
+
+def _svg_inline(svg: str) -> str:
+    svg = re.sub(r"^\s*<\?xml[^>]*\?>\s*", "", svg)
+    return re.sub(r'\s+xmlns(:\w+)?="[^"]*"', "", svg, count=2)  # HTML5 needs no namespace URL
+
+
+def _draw(chart_files: Mapping[str, Any] | None, name: str, highlight: Iterable[str] = ()) -> str | None:
+    if not chart_files or name not in chart_files:
+        return None
+    try:
+        from tsc_core.drawing import draw_chart
+    except Exception:  # drawing module missing or broken: the report goes on without drawings
+        return None
+    try:
+        return _svg_inline(draw_chart(chart_files[name], highlight=set(highlight)))
+    except Exception as exc:
+        return f'<p class="small">(no drawing of {_e(name)}: {_e(exc)})</p>'
+
+
+def _gap_text(gaps: Mapping, sep: str = ", ") -> str:
+    return sep.join(f"{_e(k)} {_e(_fnum(v))}" for k, v in gaps.items()) or "-"
+
+
+def _sp_text(sp: list) -> str:
+    if not sp:
+        return "none"
+    if len(sp) == 1:
+        return f"{sp[0]:.2f} s"
+    return f"{len(sp)}, from {sp[0]:.2f} s to {sp[-1]:.2f} s"
+
+
+def _detailed(eps: list[dict], k: int) -> set[int]:
+    order = [i for i, e in enumerate(eps) if not e["compliant"]] + [i for i, e in enumerate(eps) if e["compliant"]]
+    return set(order[: max(0, k)])
+
+
+def render_html(
+    doc: Mapping,
+    records: Sequence[EpisodeRecord] | None = None,
+    chart_files: Mapping[str, Any] | None = None,
+    *,
+    max_detailed_episodes: int = 50,
+) -> str:
+    """The self-contained ``report.html`` page for a :func:`build_report` document."""
+    meta, summ, eps = doc.get("meta", {}), doc["summary"], doc["episodes"]
+    by_ep = {r.episode: r for r in records} if records else {}
+    status = summ["exit_status"]
+    comp = summ["compliance"]
+    lo, hi = comp["ci95"]
+    rule = summ["rule_charts"]
+    title = f"tscbench report — {meta.get('scenario', '?')} — {meta.get('controller', '?')}"
+    p: list[str] = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        '<meta name="viewport" content="width=device-width, initial-scale=1">',
+        f"<title>{_e(title)}</title><style>{_CSS}</style></head><body><main>",
+        f"<h1>{_e(title)}</h1>",
+    ]
+    # -- run
+    p.append('<table class="meta">')
+    rows = [("schema", doc.get("schema")), ("created", doc.get("created"))]
+    rows += [(k, v) for k, v in meta.items() if k != "params"]
+    for k, v in rows:
+        p.append(f"<tr><td>{_e(k)}</td><td class='mono'>{_e(v if isinstance(v, str) else json.dumps(v))}</td></tr>")
+    if "params" in meta:
+        params = meta["params"] if isinstance(meta["params"], Mapping) else {"": meta["params"]}
+        text = ", ".join(f"{k}={v if isinstance(v, str) else json.dumps(v)}" for k, v in params.items())
+        p.append(f"<tr><td>params</td><td class='mono'>{_e(text) or '-'}</td></tr>")
+    p.append("</table>")
+    # -- summary
+    p.append("<h2 id='summary'>Summary</h2>")
+    n = summ["episodes"]
+    from .validity import traffic_lines
+
+    tl = traffic_lines(summ)
+    if tl:
+        p.append('<div class="banner fault">' + "<br>".join(_e(x) for x in tl) + "</div>")
+    if status == EXIT_FAULT:
+        more = f"; {summ['violated']} other(s) violate a rule chart" if summ["violated"] else ""
+        p.append(f'<div class="banner fault">FAULT — the controller faulted in {summ["faulted"]} of {n} episode(s)'
+                 f"{more} (exit status {status})</div>")
+    elif status == EXIT_VIOLATED:
+        p.append(f'<div class="banner fail">FAIL — {summ.get("violated", n - summ["compliant"])} of {n} episode(s) '
+                 f'violate a rule chart or an event rule'
+                 f" (exit status {status})</div>")
+    elif status == EXIT_INVALID:
+        p.append(f'<div class="banner fault">INVALID — no valid episode violates a rule chart, but {summ["invalid"]} '
+                 f"of {n} episode(s) were spoiled by the traffic (exit status {status})</div>")
+    else:
+        p.append(f'<div class="banner pass">PASS — all {n} episode(s) comply with every rule chart (exit status '
+                 f"{status})</div>")
+    rate = "-" if comp["rate"] is None else f"{100 * comp['rate']:.1f} %"
+    p.append(f"<p><b>Compliance rate</b> {comp['k']}/{comp['n']} = <b>{_e(rate)}</b>, "
+             f"95 % Wilson interval [{100 * lo:.1f} %, {100 * hi:.1f} %]. "
+             "An episode complies when no rule chart is violated, the controller did not fault and its "
+             "vehicle caused no collision, did not leave the road and did not enter a blocked area "
+             "(vacuous verdicts comply). Episodes the traffic spoiled (invalid) are excluded.</p>")
+    p.append("<table><tr><th>chart</th><th>rule</th>" + "".join(f"<th>{v}</th>" for v in VERDICTS) + "</tr>")
+    for c, v in summ["verdicts"].items():
+        kind = "yes" if c in rule else ("script (shown, not judged)" if c in summ.get("script_charts", []) else "no")
+        p.append(f"<tr><td>{_e(c)}</td><td>{kind}</td>"
+                 + "".join(f"<td class='num'>{v.get(k, 0)}</td>" for k in VERDICTS) + "</tr>")
+    p.append("</table>")
+    from .report_html import cells_table_html
+
+    p += cells_table_html(summ)
+    ev = ", ".join(f"{_e(k.replace('_', ' '))} {v}" for k, v in summ["events"].items())
+    fe = ", ".join(f'<a href="#episode-{i}">{i}</a>' for i in summ["faulted_episodes"]) or "none"
+    p.append(f"<p class='small'>Faults: {summ['faults']} (episodes: {fe}). Events: {ev}. "
+             f"Clipped steps: {summ['clipped_steps']}. Minimum gaps over all episodes [m]: "
+             f"{_gap_text(summ['min_gaps'])}.</p>")
+    drawings = [(c, _draw(chart_files, c)) for c in rule]
+    drawings = [(c, s) for c, s in drawings if s]
+    if drawings:
+        p.append("<details><summary>The rule charts</summary>")
+        p += [s for _, s in drawings]
+        p.append("</details>")
+    # -- episode table
+    p.append("<h2 id='episodes'>Episodes</h2>")
+    shown = list(rule) + [c for c in summ.get("script_charts", []) if c not in rule]
+    p.append("<table><tr><th>episode</th><th>seed</th><th>outcome</th>"
+             + "".join(f"<th>{_e(c)}{'' if c in rule else ' (script)'}</th>" for c in shown)
+             + "<th>first violation</th><th>faults</th><th>min gaps [m]</th></tr>")
+    detailed = _detailed(list(eps), max_detailed_episodes)
+    animated: list[int] = []
+    for i, e in enumerate(eps):
+        fv = _first_violation(e)
+        if fv is None:
+            fv_s = "-"
+        else:
+            why = _why(e, fv[1])
+            if not why:
+                views = {nd: v for nd, _, v in _cause_nodes(e["charts"][fv[1]]["cause"])}
+                why = "; ".join(f"{nd} fails: {views[nd]}" for nd in fv[2] if nd in views)
+            end = " (at the end)" if e["charts"][fv[1]]["first_violation"] is None else ""
+            fv_s = (f"{fv[0]:.2f} s{end}, {_e(fv[1])}" + (f": {_e(', '.join(fv[2]))}" if fv[2] else "")
+                    + f"<div class='why'>{_e(_short(why, 240))}</div>")
+        special = (e.get("invalid_reasons") or [None])[0] if e.get("outcome") == "invalid" else _first_event_violation(e)
+        if special is not None:
+            tag = "invalid: " if e.get("outcome") == "invalid" else ""
+            fv_s = (f"{tag}{special['t']:.2f} s, {_e(special['rule'])} ({_e(special['caused_by'])})"
+                    f"<div class='cause'>{_e(_short(special['why']))}</div>")
+        faults = "; ".join(f"{_e(f.get('kind'))} at {_e(_fnum(f.get('t')))} s" for f in e["faults"]) or "-"
+        ep = e["episode"]
+        link = f'<a href="#episode-{ep}">{ep}</a>' if i in detailed else str(ep)
+        p.append(f"<tr id='row-{ep}'><td>{link}</td><td class='num'>{_e(e['seed'])}</td><td>{_badge(e['outcome'])}</td>"
+                 + "".join(f"<td>{_badge(e['charts'][c]['verdict']) if c in e['charts'] else '-'}</td>" for c in shown)
+                 + f"<td>{fv_s}</td><td>{faults}</td><td class='small'>{_gap_text(e['min_gaps'], '<br>')}</td></tr>")
+    p.append("</table>")
+    if len(detailed) < len(eps):
+        p.append(f"<p class='small'>Details below for {len(detailed)} of {len(eps)} episodes (those that do not comply "
+                 "first); the others are in the table and in report.json.</p>")
+    n_bad = sum(1 for e in eps if not e["compliant"] and not e["faults"])
+    if n_bad > MAX_ANIMATIONS:
+        p.append(f"<p class='small'>Animations of the last 10 s for the first {MAX_ANIMATIONS} of the {n_bad} violated "
+                 "episodes.</p>")
+    # -- per episode
+    for i, e in enumerate(eps):
+        if i not in detailed:
+            continue
+        animate = not e["compliant"] and not e["faults"] and len(animated) < MAX_ANIMATIONS
+        if animate:
+            animated.append(e["episode"])
+        p += _episode_html(e, by_ep.get(e["episode"]), chart_files, animate)
+    p.append("</main></body></html>\n")
+    return "\n".join(p)
+
+
+def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[str, Any] | None,
+                  animate: bool = False) -> list[str]:
+    ep = e["episode"]
+    p = [f"<section class='episode' id='episode-{ep}'>",
+         f"<h3>Episode {ep} {_badge(e['outcome'])} <a class='small' href='#row-{ep}'>↑ table</a></h3>"]
+    pol = ", ".join(f"{_e(k)}: <code>{_e(v)}</code>" for k, v in e["policies"].items()) or "-"
+    p.append(f"<p class='small'>seed {_e(e['seed'])} · {_e(e['role_under_test'])} driven by "
+             f"<code>{_e(e['controller'])}</code> · others: {pol} · duration {e['duration']:.2f} s "
+             f"({e['samples']} samples, dt {e['dt']} s) · ended: {_e(e['terminated_reason'])} · "
+             f"clipped steps {e['clipped_steps']} · min gaps [m]: {_gap_text(e['min_gaps'])}</p>")
+    from .report_html import animation_gif, signals_png, verdict_lines_html
+
+    p += verdict_lines_html(e)
+    try:
+        p.append(f"<img class='plot-trajectory' alt='top-down trajectories of episode {ep}' src='{trajectory_png(e, rec)}'>")
+        sig = signals_png(e, rec, chart_files)
+        if sig:
+            p.append(f"<img class='plot-signals' alt='speed, gaps and atom margins of episode {ep}' src='{sig}'>")
+        p.append(f"<img class='plot-timeline' alt='chart timeline of episode {ep}' src='{timeline_png(e)}'>")
+    except ImportError as exc:  # matplotlib missing: the text still tells the story
+        p.append(f"<p class='small'>(no plots: {_e(exc)})</p>")
+    if animate:
+        why: Any = "the trajectory is too short"
+        try:
+            gif = animation_gif(e, rec)
+        except (ImportError, RuntimeError, ValueError) as exc:  # no imageio/Pillow: say so, go on
+            gif, why = None, exc
+        if gif:
+            p.append(f"<p class='small'>The last 10 s of episode {ep} (a frame every 0.2 s):</p>"
+                     f"<img class='anim' alt='animation of the last 10 s of episode {ep}' src='{gif}'>")
+        else:
+            p.append(f"<p class='small'>(no animation: {_e(why)})</p>")
+    sps = "; ".join(f"{_e(c)}: {_e(_sp_text(r['switching_points']))}" for c, r in e["charts"].items()
+                    if r["switching_points"])
+    if sps:
+        p.append(f"<p class='small'>Switching points (premise-consequence charts): {sps}</p>")
+    if e["faults"]:
+        p.append("<p><b>Faults</b></p><ul class='verdicts'>")
+        p += [f"<li>t = {_e(_fnum(f.get('t')))} s · <b>{_e(f.get('kind'))}</b> · {_e(f.get('message', ''))}</li>"
+              for f in e["faults"]]
+        p.append("</ul>")
+    if e["events"]:
+        p.append("<p><b>Events</b></p><ul class='verdicts'>")
+        p += [f"<li>t = {_e(_fnum(v.get('t')))} s · {_e(v.get('kind'))} · {_e(', '.join(map(str, v.get('entities', []))))}"
+              + (f" at x {v['x']:.1f} m, y {v['y']:.1f} m" if "x" in v and "y" in v else "")
+              + (f" · caused by <b>{_e(v['caused_by'])}</b> ({_e(v.get('rule', ''))})"
+                 f"<div class='cause'>{_e(v.get('why', ''))}</div>" if v.get("caused_by") else "") + "</li>"
+              for v in e["events"]]
+        p.append("</ul>")
+    extra = [("Near misses (< 2 m)", [f"t = {_fnum(m['t'])} s · {', '.join(m['entities'])} · {_fnum(m['min_distance'])} m"
+                                      for m in e.get("near_misses", [])]),
+             ("Phantom stops of the traffic", [f"t = {_fnum(m['t'])} s · {m['entity']} stood {_fnum(m['duration'])} s "
+                                               "with its way free" for m in e.get("phantom_stops", [])])]
+    for title, items in extra:
+        if items:
+            p.append(f"<p><b>{_e(title)}</b></p><ul class='verdicts'>" + "".join(f"<li>{_e(x)}</li>" for x in items)
+                     + "</ul>")
+    for c, r in e["charts"].items():
+        if r["verdict"] != "violated":
+            continue
+        svg = _draw(chart_files, c, r["failed_nodes"])
+        if svg:
+            p.append(f"<details open><summary>{_e(c)} with the failed node(s) "
+                     f"{_e(', '.join(r['failed_nodes']) or '-')} highlighted</summary>{svg}</details>")
+    p.append("</section>")
+    return p
