@@ -35,7 +35,6 @@ __all__ = ["MAX_ANIMATIONS", "render_html"]
 #: Violated episodes (the first ones in the page's order) that get an animation of their last 10 s
 #: (each takes seconds to draw and some 300 KiB).
 MAX_ANIMATIONS = 5
-# HTML
 
 _CSS = """
 body{font-family:-apple-system,'Segoe UI',Helvetica,Arial,sans-serif;color:#212529;margin:0;background:#f1f3f5}
