@@ -181,8 +181,11 @@ def _strict(lt, atom) -> bool:
 
 def tabulate(compiled: CompiledChart, letters: np.ndarray) -> Tabulated | None:
     """Explore ``compiled``'s lazy automaton over ``letters`` from every state it has; None when
-    the closure exceeds :data:`MAX_STATES` states or :data:`MAX_CELLS` derived cells."""
+    the closure exceeds :data:`MAX_STATES` states or :data:`MAX_CELLS` derived cells, or when the
+    automaton keeps clocks (durations on clocks, :mod:`tsc_core.clocks`)."""
     auto = compiled.auto
+    if getattr(auto, "clocked", False) or not hasattr(auto, "rows"):
+        return None  # durations on clocks: a state is not a finite row of letters
     k = len(compiled.views)
     todo = deque(range(auto.n_states))
     seen = set(todo)
