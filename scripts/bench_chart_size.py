@@ -15,7 +15,7 @@ closest STL formula over the same trace (parse excluded). Shapes:
 Targets: every shape at k = 16 within 0.5 s, at k = 24 within 2 s, at least as fast as rtamt at
 k = 16; the 100 Hz duration case within 2x of the 10 Hz one.
 
-    .venv/bin/python scripts/bench_chart_size.py [--ks 2,4,...,24] [--no-rtamt]
+    .venv/bin/python scripts/bench_chart_size.py [--ks 2,4,...,24] [--no-rtamt] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -132,20 +132,26 @@ def rtamt_seconds(formula: str, margins: np.ndarray, dt: float) -> float | None:
     return time.perf_counter() - t0
 
 
-def ours(chart, k: int, margins: np.ndarray, dt: float) -> tuple[float, str, int]:
+def states_of(auto) -> int:
+    """Automaton states: the symbolic states of a clocked automaton (durations), else all states."""
+    return auto.n_symbolic
+
+
+def ours(chart, k: int, margins: np.ndarray, dt: float) -> tuple[float, str, int, int]:
     signals = {f"e{i}.v": margins[i] for i in range(margins.shape[0])}
     times = np.arange(margins.shape[1]) * dt
     t0 = time.perf_counter()
     c = compile_chart(chart, board(k), dt, name="bench")
     res = check_trace(c, signals, times, dt)
     sec = time.perf_counter() - t0
-    return sec, res.verdict, c.auto.n_states
+    return sec, res.verdict, states_of(c.auto), c.auto.n_states
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--ks", default=",".join(str(k) for k in range(2, 25, 2)))
     ap.add_argument("--no-rtamt", action="store_true")
+    ap.add_argument("--repeat", type=int, default=3, help="duration case: best of this many fresh runs")
     args = ap.parse_args()
     ks = [int(x) for x in args.ks.split(",")]
     rng = np.random.default_rng(0)
@@ -158,24 +164,30 @@ def main() -> int:
                 continue
             chart, truth = make(k, rng)
             margins = margins_from(truth, rng)
-            sec, verdict, states = ours(chart, truth.shape[0], margins, 0.1)
+            sec, verdict, states, _ = ours(chart, truth.shape[0], margins, 0.1)
             rt = None if args.no_rtamt else rtamt_seconds(stl_for(name, truth.shape[0]), margins, 0.1)
             ratio = f"{rt / sec:9.1f}x" if rt else "-"
             rts = f"{rt:8.3f}" if rt else "-"
             print(f"{name:9s} {truth.shape[0]:3d} {verdict:>10s} {states:7d} {sec:8.3f} {rts:>8s} {ratio:>10s}", flush=True)
     print("\npremise-consequence 'after overtaking (O), keep 20 m (K) for 2 s', min_duration 2.0 s")
-    print(f"{'rate':>6s} {'2 s =':>8s} {'verdict':>10s} {'states':>7s} {'ours':>8s} {'rtamt':>8s} {'vs 10 Hz':>9s}")
+    print("(states: symbolic states of the clocked automaton; configs: symbolic state + clock values seen)")
+    print(f"{'rate':>6s} {'2 s =':>8s} {'verdict':>10s} {'states':>7s} {'configs':>7s} {'ours':>8s} {'rtamt':>8s} {'vs 10 Hz':>9s}")
     base = None
+    secs = {}
     for hz in (10.0, 50.0, 100.0):
         chart, truth, dt = shape_pc_dur(hz, rng)
         margins = margins_from(truth, rng)
-        sec, verdict, states = ours(chart, 2, margins, dt)
+        sec = min(ours(chart, 2, margins, dt)[0] for _ in range(args.repeat))  # best of, each a fresh compile
+        _, verdict, states, configs = ours(chart, 2, margins, dt)
+        secs[hz] = sec
         base = base or sec
         rt = None
         if not args.no_rtamt:  # always (O -> next always[0, 2 s - dt] K), bounds in seconds
             rt = rtamt_seconds(f"always((v0 > 0) -> (next (always[0:{2.0 - dt:.2f}] (v1 > 0))))", margins, dt)
         rts = f"{rt:8.3f}" if rt else "-"
-        print(f"{hz:4.0f} Hz {round(2.0 / dt):4d} smp {verdict:>10s} {states:7d} {sec:8.3f} {rts:>8s} {sec / base:8.2f}x", flush=True)
+        print(f"{hz:4.0f} Hz {round(2.0 / dt):4d} smp {verdict:>10s} {states:7d} {configs:7d} {sec:8.3f} {rts:>8s}"
+              f" {sec / base:8.2f}x", flush=True)
+    print(f"100 Hz / 10 Hz: {secs[100.0] / secs[10.0]:.2f}x (target: within 2x)")
     return 0
 
 

@@ -26,16 +26,17 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from functools import cmp_to_key
 
 import numpy as np
 
-EMPTY, EPS, ALL, DOT, LEAF, CAT, OR, AND, NOT = range(9)
+EMPTY, EPS, ALL, DOT, LEAF, CAT, OR, AND, NOT, CLK = range(10)
 
 
 class Term:
     """An interned regular-expression term. Identity is equality."""
 
-    __slots__ = ("kind", "args", "nullable", "mask", "front", "pos", "neg", "_hash", "__weakref__")
+    __slots__ = ("kind", "args", "nullable", "mask", "front", "pos", "neg", "timed", "regs", "_hash", "__weakref__")
 
     def __init__(self, kind: int, args: tuple, nullable: bool, mask: int) -> None:
         self.kind = kind
@@ -46,23 +47,37 @@ class Term:
         # front: the bits the next letter's derivative depends on (derive(t, a) == derive(t, a & front));
         # pos / neg: bits with a leaf under an even / odd number of complements. The language is
         # upward closed in every bit of pos & ~neg and downward closed in every bit of neg & ~pos.
+        # timed: a duration leaf (counts other than p+ / p*) or a clock leaf occurs; regs: bit mask
+        # of the clock registers the term reads (see :mod:`tsc_core.clocks`)
+        self.timed, self.regs = False, 0
         if kind == LEAF:
             self.front = self.pos = mask
             self.neg = 0
+            self.timed = not (args[2] is None and args[1] <= 1)
+        elif kind == CLK:
+            self.front = self.pos = mask
+            self.neg = 0
+            self.timed = True
+            self.regs = (1 << args[2] if args[2] >= 0 else 0) | (1 << args[4] if args[4] >= 0 else 0)
         elif kind == CAT:
             a, b = args
             self.front = a.front | (b.front if a.nullable else 0)
             self.pos, self.neg = a.pos | b.pos, a.neg | b.neg
+            self.timed, self.regs = a.timed or b.timed, a.regs | b.regs
         elif kind in (OR, AND):
-            f = p = n = 0
+            f = p = n = r = 0
+            tm = False
             for x in args[0]:
                 f |= x.front
                 p |= x.pos
                 n |= x.neg
-            self.front, self.pos, self.neg = f, p, n
+                r |= x.regs
+                tm = tm or x.timed
+            self.front, self.pos, self.neg, self.timed, self.regs = f, p, n, tm, r
         elif kind == NOT:
             a = args[0]
             self.front, self.pos, self.neg = a.front, a.neg, a.pos
+            self.timed, self.regs = a.timed, a.regs
         else:
             self.front = self.pos = self.neg = 0
 
@@ -111,6 +126,9 @@ def cat(a: Term, b: Term) -> Term:
         return cat(a.args[0], cat(a.args[1], b))
     if a.kind == LEAF and a.args[2] != a.args[1] and _absorbs(b):
         return cat(leaf(a.args[0], a.args[1], a.args[1]), b)  # p{lo,hi}·.*Y = p{lo}·.*Y (and .+)
+    if a.kind == CLK and a.args[3:] != a.args[1:3] and _absorbs(b):  # the same with a clock leaf
+        bit, cl, rl = a.args[:3]
+        return b if rl < 0 else cat(clk(bit, cl, rl, cl, rl), b)
     return _mk(CAT, (a, b), a.nullable and b.nullable, a.mask | b.mask)
 
 
@@ -192,6 +210,156 @@ def _intersect_counts(s: set[Term]) -> set[Term] | None:
     return out
 
 
+# -- clock leaves (see tsc_core.clocks) ---------------------------------------------------------
+#
+# ``CLK(bit, cl, rl, ch, rh)`` is an entered duration leaf whose counts live outside the term, in
+# clock registers: it reads ``lo..hi`` more letters with ``bit`` set, ``lo = cl - x[rl]`` (0 when
+# ``rl < 0``) and ``hi = ch - x[rh]`` (unbounded when ``rh < 0``), ``x[r]`` being the samples
+# register ``r`` has counted since it was reset. The term does not change while the clocks run,
+# so a duration obligation is one term whatever the sample rate.
+
+#: The running clocked derivative's context (None outside one); set by tsc_core.clocks.
+CLOCK: list = [None]
+
+
+class ClockContext:
+    """Register values after the step being derived, and every comparison made on them.
+
+    A quantity is a pair ``(c, r)``: ``c - x[r]``, or ``c`` when ``r < 0``. ``guards`` maps each
+    comparison ``q1 <= q2 + k`` made to its outcome: a derivative computed under one context is
+    valid for every register valuation with the same outcomes."""
+
+    __slots__ = ("x", "guards")
+
+    def __init__(self, x: Sequence[int]) -> None:
+        self.x = x
+        self.guards: dict[tuple, bool] = {}
+
+    def value(self, q: tuple) -> float:
+        c, r = q
+        return c if r < 0 else c - self.x[r]
+
+    def le(self, q1: tuple, q2: tuple, k: int = 0) -> bool:
+        out = self.value(q1) <= self.value(q2) + k
+        self.guards[(q1, q2, k)] = out
+        return out
+
+
+def guards_hold(guards: Iterable[tuple], x: Sequence[int]) -> bool:
+    """Do the recorded comparisons ``((q1, q2, k), outcome)`` come out the same for values ``x``?"""
+    for (q1, q2, k), out in guards:
+        c1, r1 = q1
+        c2, r2 = q2
+        v1 = c1 if r1 < 0 else c1 - x[r1]
+        v2 = c2 if r2 < 0 else c2 - x[r2]
+        if (v1 <= v2 + k) != out:
+            return False
+    return True
+
+
+def clk(bit: int, cl: int, rl: int, ch: float, rh: int) -> Term:
+    """The clock leaf ``p{cl - x[rl], ch - x[rh]}`` (``rl < 0``: lo = 0; ``rh < 0``: unbounded)."""
+    if rl < 0:
+        cl = 0
+    if rh < 0:
+        ch = math.inf
+        if rl < 0:
+            return leaf(bit, 0, None)
+    return _mk(CLK, (bit, cl, rl, ch, rh), rl < 0, 1 << bit)
+
+
+def _split_clk(t: Term) -> tuple[Term, Term] | None:
+    if t.kind == CLK:
+        return t, E_EPS
+    if t.kind == CAT and t.args[0].kind == CLK:
+        return t.args[0], t.args[1]
+    return None
+
+
+def _lo(c: Term) -> tuple:
+    return c.args[1], c.args[2]
+
+
+def _hi(c: Term) -> tuple:
+    return c.args[3], c.args[4]
+
+
+def _merge_clocks(s: set[Term], ctx: ClockContext) -> set[Term] | None:
+    """:func:`_merge_counts` for clock leaves: the counts are compared under the context, and the
+    merged leaf takes its ``lo`` register from the copy with the smallest ``lo`` and its ``hi``
+    register from the one with the largest ``hi`` (a union of overlapping count intervals)."""
+    groups: dict[tuple, list[tuple[Term, Term]]] = {}
+    for t in s:
+        split = _split_clk(t)
+        if split is not None:
+            groups.setdefault((split[0].args[0], split[1]), []).append((t, split[0]))
+    if all(len(g) < 2 for g in groups.values()):
+        return None
+    out = set(s)
+    changed = False
+    for (bit, rest), members in groups.items():
+        if len(members) < 2:
+            continue
+
+        def order(m1, m2):
+            a, b = m1[1], m2[1]
+            if not ctx.le(_lo(a), _lo(b)):
+                return 1
+            if not ctx.le(_lo(b), _lo(a)):
+                return -1
+            if not ctx.le(_hi(a), _hi(b)):
+                return 1
+            return 0 if ctx.le(_hi(b), _hi(a)) else -1
+
+        members.sort(key=cmp_to_key(order))
+        absorbs = _absorbs(rest)
+        merged: list[list] = []
+        for t, c in members:
+            if merged and (absorbs or ctx.le(_lo(c), merged[-1][1], 1)):
+                if not ctx.le(_hi(c), merged[-1][1]):
+                    merged[-1][1] = _hi(c)
+                merged[-1][2].append(t)
+            else:
+                merged.append([_lo(c), _hi(c), [t]])
+        for lq, hq, ts in merged:
+            if len(ts) < 2:
+                continue
+            changed = True
+            out.difference_update(ts)
+            out.add(cat(clk(bit, lq[0], lq[1], hq[0], hq[1]), rest))
+    return out if changed else None
+
+
+def _intersect_clocks(s: set[Term], ctx: ClockContext) -> set[Term] | None:
+    """:func:`_intersect_counts` for clock leaves (largest ``lo``, smallest ``hi``, compared under
+    the context)."""
+    groups: dict[tuple, list[tuple[Term, Term]]] = {}
+    for t in s:
+        split = _split_clk(t)
+        if split is not None and (split[1] is E_EPS or _absorbs(split[1])):
+            groups.setdefault((split[0].args[0], split[1]), []).append((t, split[0]))
+    if all(len(g) < 2 for g in groups.values()):
+        return None
+    out = set(s)
+    for (bit, rest), members in groups.items():
+        if len(members) < 2:
+            continue
+        lq, hq = _lo(members[0][1]), _hi(members[0][1])
+        for _, c in members[1:]:
+            if not ctx.le(_lo(c), lq):
+                lq = _lo(c)
+            if not ctx.le(hq, _hi(c)):
+                hq = _hi(c)
+        out.difference_update(t for t, _ in members)
+        if rest is not E_EPS:
+            out.add(rest if lq[1] < 0 else cat(clk(bit, lq[0], lq[1], lq[0], lq[1]), rest))
+        elif not ctx.le(lq, hq):
+            out.add(E_EMPTY)
+        else:
+            out.add(clk(bit, lq[0], lq[1], hq[0], hq[1]))
+    return out
+
+
 def alt(items: Iterable[Term]) -> Term:
     s: set[Term] = set()
     for t in items:
@@ -203,6 +371,8 @@ def alt(items: Iterable[Term]) -> Term:
             s.add(t)
     if len(s) > 1:
         merged = _merge_counts(s)
+        if merged is None and CLOCK[0] is not None:
+            merged = _merge_clocks(s, CLOCK[0])
         if merged is not None:
             return alt(merged)
         negs = [t for t in s if t.kind == NOT]
@@ -237,6 +407,8 @@ def inter(items: Iterable[Term]) -> Term:
         if len(negs) > 1:  # !a & !b = !(a | b)
             return inter([t for t in s if t.kind != NOT] + [compl(alt(t.args[0] for t in negs))])
         tight = _intersect_counts(s)
+        if tight is None and CLOCK[0] is not None:
+            tight = _intersect_clocks(s, CLOCK[0])
         if tight is not None:
             return inter(tight)
     if len(s) == 1:
@@ -276,6 +448,8 @@ def derive(t: Term, letter: int, memo: dict) -> Term:
         r = E_ALL
     elif k == DOT:
         r = E_EPS
+    elif k == CLK:
+        raise AssertionError("clock leaves are derived by tsc_core.clocks, not here")
     elif k == LEAF:
         bit, lo, hi = t.args
         if letter >> bit & 1:
@@ -315,6 +489,10 @@ def show(t: Term) -> str:
     if k == LEAF:
         bit, lo, hi = t.args
         return f"p{bit}{{{lo},{'' if hi is None else hi}}}"
+    if k == CLK:
+        bit, cl, rl, ch, rh = t.args
+        lo = "0" if rl < 0 else f"{cl}-x{rl}"
+        return f"p{bit}{{{lo},{'' if rh < 0 else f'{ch}-x{rh}'}}}"
     if k == CAT:
         return f"({show(t.args[0])} {show(t.args[1])})"
     if k in (OR, AND):

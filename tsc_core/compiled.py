@@ -31,20 +31,9 @@ from functools import cached_property
 import numpy as np
 
 from . import automata as A
+from . import charts as C
+from . import clocks as K
 from . import lazy as L
-from .charts import (
-    BasicChart,
-    Chart,
-    Choice,
-    Concurrent,
-    Node,
-    Not,
-    PremiseConsequence,
-    TrueChart,
-    duration_samples,
-    iter_nodes,
-    node_views,
-)
 from .lazy import Status
 from .views import Evaluator, View, parse_view
 from .world import BulletinBoard
@@ -65,18 +54,18 @@ class NoTableError(A.TooLargeError, AttributeError):
     An AttributeError too, so ``getattr(compiled, "table_list", None)`` reads as "not available"."""
 
 
-def _to_term(c: BasicChart, bit_of: Callable[[str, int], int], pol: int, rev: bool, dt: float | None) -> A.Term:
-    if isinstance(c, Node):
-        lo, hi = duration_samples(c, dt)
+def _to_term(c: C.BasicChart, bit_of: Callable[[str, int], int], pol: int, rev: bool, dt: float | None) -> A.Term:
+    if isinstance(c, C.Node):
+        lo, hi = C.duration_samples(c, dt)
         return A.leaf(bit_of(c.name, pol), lo, hi)
-    if isinstance(c, TrueChart):
+    if isinstance(c, C.TrueChart):
         return A.PLUS
-    if isinstance(c, Not):
+    if isinstance(c, C.Not):
         return A.inter((A.compl(_to_term(c.part, bit_of, -pol, rev, dt)), A.PLUS))
     parts = [_to_term(p, bit_of, pol, rev, dt) for p in c.parts]
-    if isinstance(c, Choice):
+    if isinstance(c, C.Choice):
         return A.alt(parts)
-    if isinstance(c, Concurrent):
+    if isinstance(c, C.Concurrent):
         return A.inter(parts)
     if rev:
         parts = parts[::-1]
@@ -86,7 +75,7 @@ def _to_term(c: BasicChart, bit_of: Callable[[str, int], int], pol: int, rev: bo
     return out
 
 
-def _pc_terms(c: PremiseConsequence, bit_of, rev: bool, dt) -> tuple[A.Term, A.Term, A.Term]:
+def _pc_terms(c: C.PremiseConsequence, bit_of, rev: bool, dt) -> tuple[A.Term, A.Term, A.Term]:
     h = _to_term(c.history, bit_of, 1, rev, dt)
     f = _to_term(c.future, bit_of, 1, rev, dt)
     cc = _to_term(c.consequence, bit_of, 1, rev, dt)
@@ -96,9 +85,9 @@ def _pc_terms(c: PremiseConsequence, bit_of, rev: bool, dt) -> tuple[A.Term, A.T
     return A.cat(h, f), A.cat(h, fv), A.cat(h, A.E_ALL)
 
 
-def chart_terms(chart: Chart, bit_of: Callable[[str, int], int], dt: float | None) -> tuple[A.Term, ...]:
+def chart_terms(chart: C.Chart, bit_of: Callable[[str, int], int], dt: float | None) -> tuple[A.Term, ...]:
     """The tracked languages: ``(chart,)`` or ``(premise, violated, history)``."""
-    if isinstance(chart, PremiseConsequence):
+    if isinstance(chart, C.PremiseConsequence):
         return _pc_terms(chart, bit_of, False, dt)
     return (_to_term(chart, bit_of, 1, False, dt),)
 
@@ -112,7 +101,7 @@ class CompiledChart:
     """
 
     name: str
-    chart: Chart
+    chart: C.Chart
     board: BulletinBoard
     dt: float | None
     node_names: tuple[str, ...]  # bit j of a letter is the view of node_names[j]
@@ -124,10 +113,10 @@ class CompiledChart:
     _sub: dict = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        nodes = {n.name: n for n in iter_nodes(self.chart)}
+        nodes = {n.name: n for n in C.iter_nodes(self.chart)}
         self.blame = L.duration_blame(self.node_names, nodes, self.dt)
         what = f"chart {self.name!r}: the automaton"
-        self.auto = L.Automaton(self.terms, len(self.node_names), self.memo, self.max_states, self.blame, what)
+        self.auto = K.automaton(self.terms, len(self.node_names), self.memo, self.max_states, self.blame, what)
         self.search = L.Search(self.memo, blame=self.blame, names=self.node_names)
         self.states = L.ChartStates(self.auto, self.is_pc, self.search)
 
@@ -268,14 +257,14 @@ class CompiledChart:
     def bit_of(self, name: str, pol: int = 1) -> int:
         return self.node_names.index(name)
 
-    def sub_auto(self, c: BasicChart, reverse: bool) -> L.Automaton:
+    def sub_auto(self, c: C.BasicChart, reverse: bool) -> L.Automaton:
         """The lazy automaton of a sub-chart read forward (or reversed), kept for later checks."""
         key = (c, reverse)
         hit = self._sub.get(key)
         if hit is None:
             term = _to_term(c, self.bit_of, 1, reverse, self.dt)
             what = f"chart {self.name!r}: a sub-chart automaton"
-            hit = L.Automaton((term,), len(self.node_names), self.memo, self.max_states, self.blame, what)
+            hit = K.automaton((term,), len(self.node_names), self.memo, self.max_states, self.blame, what)
             self._sub[key] = hit
         return hit
 
@@ -308,9 +297,9 @@ class CompiledChart:
         """The lazy automaton of :meth:`robustness_term`."""
         term, bits = self._robustness
         names = [self.node_names[v] for v, _ in bits]
-        nodes = {n.name: n for n in iter_nodes(self.chart)}
+        nodes = {n.name: n for n in C.iter_nodes(self.chart)}
         what = f"chart {self.name!r}: the robustness automaton"
-        return L.Automaton((term,), len(bits), self.memo, self.max_states, L.duration_blame(names, nodes, self.dt), what)
+        return K.automaton((term,), len(bits), self.memo, self.max_states, L.duration_blame(names, nodes, self.dt), what)
 
     @cached_property
     def rob_table(self) -> L.LazyTable:
@@ -318,7 +307,7 @@ class CompiledChart:
 
 
 def compile_chart(
-    chart: Chart,
+    chart: C.Chart,
     board: BulletinBoard,
     dt: float | None = None,
     name: str = "chart",
@@ -330,7 +319,7 @@ def compile_chart(
     Cheap for any size: only the terms and the initial state are built; states are explored as
     traces need them, up to ``max_states`` per automaton (default :data:`tsc_core.lazy.MAX_STATES`).
     """
-    texts = node_views(chart)
+    texts = C.node_views(chart)
     names = tuple(texts)
     if len(names) > MAX_VIEWS:
         raise A.TooLargeError(f"chart {name!r} has {len(names)} distinct views: at most {MAX_VIEWS} are supported")
@@ -338,7 +327,7 @@ def compile_chart(
     bit = {n: i for i, n in enumerate(names)}
     terms = chart_terms(chart, lambda n, pol: bit[n], dt)
     return CompiledChart(
-        name, chart, board, dt, names, parsed, terms, isinstance(chart, PremiseConsequence),
+        name, chart, board, dt, names, parsed, terms, isinstance(chart, C.PremiseConsequence),
         L.MAX_STATES if max_states is None else max_states,
     )
 

@@ -83,7 +83,7 @@ def leaves(terms: Iterable[A.Term], limit: int = 100_000) -> list[A.Term]:
         if id(t) in seen:
             continue
         seen.add(id(t))
-        if t.kind == A.LEAF:
+        if t.kind in (A.LEAF, A.CLK):
             out.append(t)
         elif t.kind == A.CAT:
             stack.extend(t.args)
@@ -117,8 +117,15 @@ class Automaton:
         self.front: list[int] = []
         self.state(tuple(terms))
 
+    clocked = False  #: durations on clocks (tsc_core.clocks.ClockedAutomaton) or not
+
     @property
     def n_states(self) -> int:
+        return len(self.terms)
+
+    @property
+    def n_symbolic(self) -> int:
+        """States up to clock values: here every state (no clocks)."""
         return len(self.terms)
 
     def state(self, terms: tuple) -> int:
@@ -344,6 +351,34 @@ class ChartStates:
             for s in np.unique(states[out < 0]).tolist():
                 self.status(s)
             out = self._status.a[states]
+        return out
+
+    def status_run(self, states: Sequence[int]) -> np.ndarray:
+        """The Status after each sample of one run (``states[i]`` after sample ``i``).
+
+        Equals ``status_array(states)``. On a clocked automaton (durations) almost every sample is a
+        new configuration, so "can it still hold" is not searched per state: it is absorbing (no
+        continuation of a prefix that has none), so it is searched at the last state and, if that
+        one is violated for good, the first such sample is found by bisection."""
+        states = np.asarray(states, dtype=np.int64)
+        if not self.auto.clocked or len(states) == 0:
+            return self.status_array(states)
+        acc = self.accept_array(states)
+        if self.is_pc:
+            out = np.where(acc[:, 2], Status.ACTIVE, Status.VACUOUS)
+            out = np.where(acc[:, 0] & ~acc[:, 1], Status.SATISFIED, out)
+        else:
+            out = np.where(acc[:, 0], Status.HOLDS, Status.PENDING)
+        out = out.astype(np.int8)
+        if not self.can_hold(int(states[-1])):
+            lo, hi = 0, len(states) - 1  # the first violated index lies in [lo, hi]
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if self.can_hold(int(states[mid])):
+                    lo = mid + 1
+                else:
+                    hi = mid
+            out[lo:] = Status.VIOLATED
         return out
 
     def accept_array(self, states: np.ndarray) -> np.ndarray:

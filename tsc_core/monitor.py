@@ -411,7 +411,7 @@ def check_trace(
     auto, info = compiled.auto, compiled.states  # the lazy automaton, whatever the chart's size
     states = auto.run_states(letters)
     tt = end_times(times, dt if dt is not None else compiled.dt)
-    status = info.status_array(np.asarray(states))
+    status = info.status_run(states)
     final = states[-1]
     verdict = _verdict(compiled.is_pc, auto.accept[final])
     rob = robustness(compiled, margins) if margins else (np.inf if info.holds(final) else -np.inf)
