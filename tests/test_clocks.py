@@ -320,3 +320,41 @@ def test_budgets_name_the_duration_node():
     c.auto.max_configs = 40
     with pytest.raises(A.TooLargeError, match=r"chart 'keep'.*40 clock configurations.*node 'p1' \(min_duration 2.0 s"):
         check_trace(c, sig, t)
+
+
+def _explosive_chart() -> PremiseConsequence:
+    """A generated chart (hypothesis, big_cases) whose progress search used to run for 25-100 s
+    before its budget: nested negations put 13 views under both polarities."""
+
+    def n(k, lo=None, hi=None):
+        return Node(f"p{k}", f"e{k}.v > 0", lo, hi)
+
+    history = Seq((
+        TRUE, Concurrent((TRUE, Not(n(1, 0.0, 3.0)))), TRUE,
+        Not(Choice((Concurrent((n(8, 0.5), n(11, 1.5))), n(11, 0.5), Concurrent((n(9), TRUE, n(8)))))),
+    ))
+    future = Seq((
+        Concurrent((Not(n(13)), Not(Choice((n(15), n(12), n(12, None, 0.0)))))),
+        Not(Concurrent((n(19, 2.0, 3.0), TRUE))),
+        Concurrent((Seq((Concurrent((TRUE, n(21, 0.5, 3.0), n(21, 0.0))), n(20))), n(20), n(21))),
+        Not(Choice((Seq((n(27), n(26, 1.0, 1.5), n(27, 1.0, 2.0))), Seq((TRUE, n(26, 2.0))), n(24)))),
+    ))
+    return PremiseConsequence(history, future, TRUE)
+
+
+def test_explosive_searches_are_refused_within_their_work_budget():
+    names = sorted({nd.name for nd in iter_nodes(_explosive_chart())}, key=lambda s: int(s[1:]))
+    board = BulletinBoard({f"e{nm[1:]}": VEHICLE for nm in names}, {})
+    c = compile_chart(_explosive_chart(), board, 0.5)
+    c.table = None
+    c.search.max_nodes = 20_000
+    mon = OnlineMonitor(c, 1)
+    rng = np.random.default_rng(0)
+    with pytest.raises(A.TooLargeError, match=r"exceeds 20000 units of work.*nodes 'p\d+'.*both negated and not"):
+        for _ in range(5):
+            mon.step_letters(rng.integers(0, 1 << len(names), size=1))
+            before = A.WORK[0]
+            try:
+                _ = mon.distance
+            finally:  # the work is checked before each expansion: at most one expansion beyond the budget
+                assert A.WORK[0] - before <= 2 * c.search.max_nodes

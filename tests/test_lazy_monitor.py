@@ -9,7 +9,7 @@
   distance and first violation / switch after every prefix, and the same batched verdicts.
 - The literal Fig. 2b chart (zipper_script.yaml) and its rewritten form agree on generated
   kinematic traces; the per-role charts come out as before.
-- Budgets raise a located error; one compiled chart serves repeated checks with no recompiles;
+- One compiled chart serves repeated checks with no recompiles (budgets: tests/test_clocks.py);
   a MonitorBank mixing table and lazy charts equals one OnlineMonitor per chart; > 32 views work.
 """
 
@@ -256,17 +256,6 @@ def test_zipper_script_is_the_literal_form_and_the_role_charts_are_unchanged():
 
 
 # -- budgets, sharing, batches -------------------------------------------------------------------
-
-
-def test_budget_error_names_the_duration_node():
-    chart = PremiseConsequence(seq(TRUE, big_node(0)), TRUE, seq(big_node(1, 2.0), TRUE))
-    n = 400
-    t = np.arange(n) * 0.01
-    sig = {"e0.v": np.where(t < 0.5, 1.0, -1.0), "e1.v": np.ones(n)}
-    assert check_trace(compile_chart(chart, BIG_BOARD, 0.01), sig, t).verdict == "satisfied"
-    c = compile_chart(chart, BIG_BOARD, 0.01, name="keep", max_states=50)
-    with pytest.raises(A.TooLargeError, match=r"chart 'keep'.*50 states.*node 'p1' \(min_duration 2.0 s = 200 samples"):
-        check_trace(c, sig, t)
 
 
 def test_one_compiled_chart_serves_repeated_checks(monkeypatch):

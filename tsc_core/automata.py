@@ -218,6 +218,10 @@ def _intersect_counts(s: set[Term]) -> set[Term] | None:
 # register ``r`` has counted since it was reset. The term does not change while the clocks run,
 # so a duration obligation is one term whatever the sample rate.
 
+#: Terms combined by :func:`alt` and :func:`inter` so far (what a derivative costs; searches read it
+#: to bound their work deterministically).
+WORK: list = [0]
+
 #: The running clocked derivative's context (None outside one); set by tsc_core.clocks.
 CLOCK: list = [None]
 
@@ -369,6 +373,7 @@ def alt(items: Iterable[Term]) -> Term:
             return E_ALL
         elif t is not E_EMPTY:
             s.add(t)
+    WORK[0] += len(s)
     if len(s) > 1:
         merged = _merge_counts(s)
         if merged is None and CLOCK[0] is not None:
@@ -398,6 +403,7 @@ def inter(items: Iterable[Term]) -> Term:
             return E_EMPTY
         elif t is not E_ALL:
             s.add(t)
+    WORK[0] += len(s)
     if not s:
         return E_ALL
     if E_EPS in s:

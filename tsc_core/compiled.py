@@ -10,12 +10,17 @@ Two ways to step it, the same states up to numbering:
 
 - the **lazy automaton** (:class:`tsc_core.lazy.Automaton`, always available): transitions built
   for the letters a trace shows, Status and progress distances by a memoised search; this is what
-  :func:`tsc_core.monitor.check_trace` uses, for every chart size;
+  :func:`tsc_core.monitor.check_trace` uses, for every chart size. A chart with duration bounds
+  gets a :class:`tsc_core.clocks.ClockedAutomaton` instead (same interface, states are clock
+  configurations, symbolic states independent of the sample rate);
 - the **full table** (:attr:`CompiledChart.table`): all ``2**k`` letters per state, built on first
   use when the chart is small (at most :data:`TABLE_MAX_BITS` views and :data:`TABLE_MAX_CELLS`
   derivatives); the batched online monitor and the training env use it where it exists because a
   flat table lookup is the fastest step there is. Its per-state arrays (``holds``, ``can_hold``,
-  ``status``, ``target``, ``distance``) are computed over the table.
+  ``status``, ``target``, ``distance``) are computed over the table. A clock configuration cannot
+  be tabulated (its values are unbounded data), so the table of a chart with durations unrolls the
+  bounds into sample counts as before; it exists only while that stays small (low rates, short
+  bounds), and otherwise the batch is stepped on the clocked lazy automaton.
 
 :attr:`CompiledChart.uses_table` says which numbering the state-valued functions
 (:class:`tsc_core.monitor.OnlineMonitor`, ``verdicts_batch``, ``final_states``) use; the

@@ -20,9 +20,14 @@ and their derivatives, :mod:`tsc_core.monitor` the chart semantics on top.
   on demand for few views, a sorted array of seen ``(state, letter & front)`` keys with one
   ``searchsorted`` per step otherwise.
 
+Charts with duration bounds are explored on clocks instead (:class:`tsc_core.clocks.ClockedAutomaton`,
+the same interface), so their state count does not grow with the sample rate.
+
 Budgets (:data:`MAX_STATES`, :data:`MAX_SEARCH`, :data:`MAX_MIXED_BITS`) are the only limits; when
 one is exceeded a :class:`tsc_core.automata.TooLargeError` names the node (and its duration
-bound) responsible.
+bound) responsible, or for a search the views it branched on. A search's work is counted in terms
+its derivatives combine (deterministic, proportional to its time) and checked before each
+expansion, so an explosive search (nested negations) is refused in about a second.
 """
 
 from __future__ import annotations
@@ -37,8 +42,8 @@ from . import automata as A
 
 #: Most automaton states one chart may create (main, robustness and sub-chart automata each).
 MAX_STATES = 200_000
-#: Most terms one "can it still hold / how far to the target" search may expand.
-MAX_SEARCH = 200_000
+#: Most work one "can it still hold / how far to the target" search may do (see :meth:`Search.cost`).
+MAX_SEARCH = 100_000
 #: Most views occurring under both polarities that a search branches on at one state.
 MAX_MIXED_BITS = 12
 #: Up to this many views a batch is stepped on a dense table of seen (state, letter) cells.
@@ -187,10 +192,36 @@ class Search:
         self.max_mixed = max_mixed
         self.blame = blame
         self.dist: dict[A.Term, float] = {A.E_EMPTY: INF}
+        self._branched: dict[int, int] = {}  # mixed-bit masks branched on -> how often (for the blame)
 
     def successors(self, u: A.Term) -> set[A.Term]:
         """Derivatives of ``u`` by the letters that can be best: only the mixed bits branch."""
         return set(self.moves(u).values())
+
+    def cost(self, u: A.Term) -> int:
+        """A lower bound of the work of expanding ``u``: the derivatives :meth:`moves` computes (2 to
+        the number of mixed bits; raises beyond ``max_mixed``). The search's work is the number of
+        terms its derivatives combine (:data:`tsc_core.automata.WORK`), so the budget bounds time."""
+        mixed = u.front & u.pos & u.neg
+        m = mixed.bit_count()
+        if m > self.max_mixed:
+            self.moves(u)
+        if mixed:
+            self._branched[mixed] = self._branched.get(mixed, 0) + 1
+        return 1 << m
+
+    def _search_blame(self, g: A.Term) -> str:
+        """The nodes the search branched on most (views occurring both negated and not), else the
+        chart's blame."""
+        if not self._branched:
+            return self.blame([g])
+        count: dict[int, int] = {}
+        for mask, k in self._branched.items():
+            for b in bits_of(mask):
+                count[b] = count.get(b, 0) + k
+        top = sorted(count, key=lambda b: (-count[b], b))[:6]
+        names = ", ".join(repr(self.names[b]) if b < len(self.names) else str(b) for b in top)
+        return f"nodes {names} (they occur both negated and not, so the search branches on their values)"
 
     def moves(self, u: A.Term) -> dict[int, A.Term]:
         """Letter -> derivative for the letters that can be best (see :meth:`successors`)."""
@@ -233,7 +264,7 @@ class Search:
             return hit
         dist = self.dist
         parent: dict[A.Term, A.Term | None] = {g: None}
-        frontier, depth, best, best_node, expanded = [g], 0, INF, None, 0
+        frontier, depth, best, best_node, work0 = [g], 0, INF, None, A.WORK[0]
         while frontier and depth < best:
             nxt: list[A.Term] = []
             for u in frontier:
@@ -246,11 +277,12 @@ class Search:
                     best, best_node = depth, u
                     dist[u] = 0.0
                     break
-                expanded += 1
+                expanded = A.WORK[0] - work0 + self.cost(u)  # what was done, and what u will cost
                 if expanded > self.max_nodes:
                     raise A.TooLargeError(
-                        f"the search for a satisfying continuation exceeds {self.max_nodes} terms (the budget"
-                        f" max_search); responsible: {self.blame([g])}"
+                        f"the search for a satisfying continuation exceeds {self.max_nodes} units of work (the"
+                        f" budget max_search: terms combined by its derivatives); responsible:"
+                        f" {self._search_blame(g)}"
                     )
                 for v in self.successors(u):
                     if v not in parent:
