@@ -1,6 +1,6 @@
 """The lazy automaton (tsc_core.lazy) against the reference and against the full table.
 
-- Generated charts with 12-30 views and duration bounds (premise-consequence included), short
+- Generated charts with 12-28 views and duration bounds at 1 to 10 Hz (premise-consequence included), short
   abstract traces: ``check_trace`` (verdict, robustness, witness, switching points) and the online
   monitor on the lazy path after every prefix (holds, Status); "can hold" and the progress
   distance are backed by a shortest continuation from the search, re-verified by the reference,
@@ -92,7 +92,7 @@ def big_cases(draw):
     for name in names:
         truth = draw(st.lists(st.booleans(), min_size=n, max_size=n))
         margins[name] = [draw(POS) if t else draw(NONPOS) for t in truth]
-    return chart, n, margins, draw(st.sampled_from([0.5, 1.0]))
+    return chart, n, margins, draw(st.sampled_from([0.5, 1.0, 0.25, 0.1]))  # bounds of up to 30 samples
 
 
 def signals(margins):
