@@ -9,10 +9,11 @@ Controller specs (``--controller``):
 - ``exec:COMMAND``: any program speaking ``docs/protocol.md`` on stdin/stdout;
 - ``path/to/file.py:NAME`` or ``package.module:NAME``: a Python object with ``act(observation,
   info)`` (optionally ``reset(info)``), a class (instantiated) or a plain callable;
-- ``builtin:NAME``: a scripted driver of the role (the scenario's declared ``drivers``);
+- ``builtin:NAME`` (or a bare ``NAME``): a scripted driver of the role (the scenario's declared ``drivers``);
 - ``checkpoint:PATH``: a trained policy folder (``policy.pt`` + ``meta.json``), or its ``policy.pt``.
 
-``python:`` in front of a file or module spec is accepted too (``python:file.py:NAME``). Roles
+``python:`` in front of a file or module spec is accepted too (``python:file.py:NAME``); one parser
+reads them all (:mod:`scenarios.controller_spec`, the same for ``tscbench train --driver``). Roles
 are matched case-insensitively (``--role B``). Arguments, the episode's size and ``--out`` are
 checked before the first episode (:mod:`agents.preflight`); an in-process controller runs under
 the same fault model as an ``exec:`` one (any exception, ``SystemExit`` included, is a fault).
@@ -114,10 +115,8 @@ def agents_dir(cfg: BenchConfig) -> Path | None:
 
 def other_drivers(cfg: BenchConfig, sc: Any, role: str) -> tuple[dict[str, Any], dict[str, str]]:
     """Drivers of the roles not under test, and a description of each for the report."""
-    from scenarios.drivers import DRIVERS
-
-    from .drivers import PolicyDriver
     from .policy import CheckpointError, NumpyPolicy
+    from .policy_drivers import PolicyDriver
     from .shield import deploy, shield_of
 
     base = agents_dir(cfg)
@@ -144,9 +143,9 @@ def other_drivers(cfg: BenchConfig, sc: Any, role: str) -> tuple[dict[str, Any],
             raise BenchError(f"--agents {cfg.agents}: no checkpoint for role {r!r} ({ckpt}/policy.pt missing)")
         else:
             name = "compliant"
-            if name not in DRIVERS.get(cfg.scenario, {}).get(r, {}):
+            if name not in sc.drivers.get(r, {}):
                 raise BenchError(f"no shipped agent and no scripted driver for {cfg.scenario} role {r!r}")
-            drivers[r] = DRIVERS[cfg.scenario][r][name]
+            drivers[r] = sc.drivers[r][name]
             described[r] = f"builtin:{name}"
     return drivers, described
 
@@ -167,41 +166,30 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
 
 
-def make_controller(spec: str, scenario_id: str, role: str, step_timeout: float) -> Any:
-    """A controller object with start/reset/act/end/close and fault bookkeeping."""
-    from scenarios.external import ControllerSpecError, ExecController, PythonController, load_python_spec
+def check_controller_spec(spec: str) -> None:
+    """The spec's syntax, checked before the first episode (BenchError naming it)."""
+    from scenarios.controller_spec import ControllerSpecError, parse_spec
 
-    if spec.startswith("exec:"):
-        cmd = spec[5:].strip()
-        if not cmd:
-            raise BenchError("exec: needs a command, e.g. exec:python my_controller.py")
-        try:
-            return ExecController(cmd, step_timeout=step_timeout)
-        except ControllerSpecError as exc:
-            raise BenchError(f"--controller {spec}: {exc}") from None
-    if spec.startswith("builtin:"):
-        from scenarios.drivers import DRIVERS
+    from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
 
-        name = spec[8:]
-        known = DRIVERS.get(scenario_id, {}).get(role, {})
-        if name not in known:
-            raise BenchError(f"no builtin driver {name!r} for {scenario_id} role {role!r} (known: {', '.join(known)})")
-        return PythonController(known[name].as_controller(), name=spec)
-    if spec.startswith("checkpoint:"):
-        from .policy import CheckpointError, NumpyPolicy
-
-        ckpt = Path(spec[11:])
-        if ckpt.name == "policy.pt" and ckpt.is_file():  # the file itself: its folder
-            ckpt = ckpt.parent
-        try:
-            pol = NumpyPolicy.load(ckpt)
-        except CheckpointError as exc:
-            raise BenchError(str(exc)) from None
-        return PythonController(lambda obs, info: pol.act(obs), name=spec)
     try:
-        return load_python_spec(spec.removeprefix("python:"))
+        parse_spec(spec, "controller")
     except ControllerSpecError as exc:
-        raise BenchError(str(exc)) from None
+        raise BenchError(f"--controller: {exc}") from None
+
+
+def make_controller(spec: str, scenario_id: str, role: str, step_timeout: float) -> Any:
+    """The controller under test: any spec of :mod:`scenarios.controller_spec` (``exec:``,
+    ``builtin:``/NAME, ``file.py:NAME``, ``module:NAME``, ``checkpoint:``), made for ``role``."""
+    from scenarios.controller_spec import ControllerSpecError
+    from scenarios.controller_spec import make_controller as make
+
+    from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
+
+    try:
+        return make(spec, scenario_id, role, step_timeout=step_timeout)
+    except ControllerSpecError as exc:
+        raise BenchError(f"--controller: {exc}") from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -511,6 +499,7 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     except PreflightError as exc:
         raise BenchError(str(exc)) from None
     sc, _ = scenario_role(cfg)
+    check_controller_spec(cfg.controller)
     cells = cell_configs(cfg, sweep or {})
     for cell in cells:
         scenario_params(cell, sc)  # parameter errors (every cell's) before the progress bar appears
@@ -661,7 +650,6 @@ def cmd_demo(args) -> int:
     cfg = BenchConfig(
         scenario="zipper_v0",
         controller=f"exec:{shlex.quote(sys.executable)} {shlex.quote(str(example))}",
-        role="b",
         episodes=args.episodes,
         seed=args.seed,
         workers=args.workers,
@@ -670,7 +658,7 @@ def cmd_demo(args) -> int:
         sc, role = scenario_role(cfg)
         _, described = other_drivers(cfg, sc, role)
         others = ", ".join(f"{r} by {d}" for r, d in described.items())
-        print(f"tscbench demo: zipper_v0, vehicle b driven by {example.name} through exec:, {others};"
+        print(f"tscbench demo: zipper_v0, vehicle {role} driven by {example.name} through exec:, {others};"
               f" {cfg.episodes} episodes")
         status, _ = run_bench(cfg, args.out)
     except BenchError as exc:

@@ -9,7 +9,7 @@ from the same rule as the safe-distance charts ``zipper_safe_a`` / ``zipper_safe
 ``interventions`` counts, per world batch, the decisions it changed (``reset_counts`` clears).
 
 A checkpoint declares it in ``meta.json`` as ``config.deployment = {"shield": "rss"}``;
-:func:`deploy` wraps a :class:`agents.drivers.PolicyDriver` accordingly (the bench, the
+:func:`deploy` wraps a :class:`agents.policy_drivers.PolicyDriver` accordingly (the bench, the
 evaluations of :mod:`agents.shipped` and ``scripts/traffic_eval.py`` use it).
 """
 

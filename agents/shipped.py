@@ -25,9 +25,9 @@ def shipped() -> list[Path]:
 def smoke_check(folder: str | Path, episodes: int = 10) -> dict:
     import scenarios
 
-    from .drivers import PolicyDriver
     from .evaluate import TEST_SEED, evaluate, success_charts
     from .policy import NumpyPolicy, read_meta
+    from .policy_drivers import PolicyDriver
     from .shield import deploy, shield_of
     from .train import parse_driver
 

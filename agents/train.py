@@ -43,20 +43,25 @@ TRAIN_PARAMS = {"action_repeat": 5, "reward_period": 1}
 
 
 def parse_driver(scenario_id: str, role: str, spec: str) -> Any:
-    """``builtin:NAME`` / ``NAME`` (scripted driver), ``checkpoint:PATH``, or ``mix:SPEC+SPEC[@noise]``."""
-    from scenarios.drivers import lookup
+    """The batched driver of a spec (:func:`scenarios.controller_spec.make_driver`): ``builtin:NAME`` /
+    ``NAME`` (scripted), ``checkpoint:PATH``, ``mix:SPEC+SPEC[@SA,SS]``, ``file.py:NAME`` with
+    ``act_batch``. A bad spec is a :class:`~scenarios.controller_spec.ControllerSpecError` (ValueError)."""
+    from scenarios.controller_spec import make_driver
 
-    from .drivers import MixDriver, PolicyDriver
-    from .policy import NumpyPolicy
+    from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
 
-    if spec.startswith("mix:"):
-        body, _, noise = spec[4:].partition("@")
-        parts = [parse_driver(scenario_id, role, s) for s in body.split("+")]
-        sigma = tuple(float(x) for x in noise.split(",")) if noise else (0.0, 0.0)
-        return MixDriver(parts, noise=sigma)
-    if spec.startswith("checkpoint:"):
-        return PolicyDriver(NumpyPolicy.load(spec.split(":", 1)[1]), spec)
-    return lookup(scenario_id, role, spec.split(":", 1)[1] if spec.startswith("builtin:") else spec)
+    return make_driver(spec, scenario_id, role)
+
+
+def role_drivers(scenario_id: str, items: list[str] | None, option: str, roles: tuple[str, ...]) -> dict[str, Any]:
+    """``ROLE=SPEC`` items of ``option`` -> role -> batched driver, ROLE one of ``roles``."""
+    from scenarios.controller_spec import parse_role_spec
+
+    out = {}
+    for item in items or []:
+        r, spec = parse_role_spec(item, option, roles)
+        out[r] = parse_driver(scenario_id, r, spec)
+    return out
 
 
 def torch_policy(net, low: np.ndarray, high: np.ndarray, scale: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
@@ -90,14 +95,9 @@ def run(args: argparse.Namespace) -> int:
     for item in args.param or []:
         k, _, v = item.partition("=")
         params[k] = _parse_value(v)
-    drivers = {}
-    for item in args.driver or []:
-        r, _, spec = item.partition("=")
-        drivers[r] = parse_driver(args.scenario, r, spec)
-    eval_drivers = dict(drivers)
-    for item in args.eval_driver or []:
-        r, _, spec = item.partition("=")
-        eval_drivers[r] = parse_driver(args.scenario, r, spec)
+    others = tuple(r for r in sc.roles if r not in roles)
+    drivers = role_drivers(args.scenario, args.driver, "--driver", others)
+    eval_drivers = {**drivers, **role_drivers(args.scenario, args.eval_driver, "--eval-driver", others)}
     cfg = SACConfig(
         total_steps=args.steps,
         seed=args.seed,
@@ -140,12 +140,7 @@ def run(args: argparse.Namespace) -> int:
                 raise ValueError(f"--chart-reward {r}={spec.chart}: {args.scenario} has no chart {spec.chart!r}"
                                  f" (charts: {', '.join(probe.compiled)})")
 
-    guide = {}
-    for item in args.guide or []:
-        r, sep, spec = item.partition("=")
-        if not sep or r not in roles:
-            raise ValueError(f"--guide {item!r}: expected ROLE=DRIVER with ROLE one of the trained roles ({', '.join(roles)})")
-        guide[r] = parse_driver(args.scenario, r, spec)
+    guide = role_drivers(args.scenario, args.guide, "--guide", roles)
     if args.clone_only and not (args.bc and guide):
         raise ValueError("--clone-only needs --guide ROLE=DRIVER and --bc (it extends the cloning phase to the whole run)")
     if args.relabel and not guide:

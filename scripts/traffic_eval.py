@@ -37,8 +37,8 @@ WORKS = (300.0, 360.0, 0.0, 4.0)
 
 
 def traffic_drivers(spec: str, use_shield: bool, force_shield: bool = False) -> dict:
-    from agents.drivers import PolicyDriver
     from agents.policy import NumpyPolicy
+    from agents.policy_drivers import PolicyDriver
     from agents.shield import ShieldedDriver, deploy
 
     if spec in ("builtin", "reactive"):
@@ -53,8 +53,8 @@ def traffic_drivers(spec: str, use_shield: bool, force_shield: bool = False) -> 
 
 
 def b_behaviours(reference: str) -> dict:
-    from agents.drivers import PolicyDriver
     from agents.policy import NumpyPolicy
+    from agents.policy_drivers import PolicyDriver
 
     out = {"compliant": DRIVERS["zipper_v0"]["b"]["compliant"],
            "reference": PolicyDriver(NumpyPolicy.load(reference), "reference")}

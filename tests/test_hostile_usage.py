@@ -108,7 +108,15 @@ def test_bad_arguments_are_usage_errors_before_any_episode(capsys, tmp_path, no_
         ("python:/nonexistent.py:X", "no such file"),
         ("json:NoSuchName", "has no attribute"),
         ("no_such_module_xyz:X", "cannot import module"),
-        ("nonsense", "expected path/to/file.py:NAME"),
+        ("nonsense", "no builtin driver 'nonsense' for zipper_v0 role 'b'"),
+        ("python:nonsense", "expected path/to/file.py:NAME or package.module:NAME"),
+        ("my_controller.py", "'my_controller.py' is not a driver name"),
+        ("my_controller.py:1x", "'1x' is not a Python name"),
+        ("mix:compliant+late", "not a controller under test"),
+        ("checkpoint:", "checkpoint: needs a folder"),
+        (f"checkpoint:{ROOT / 'agents' / 'checkpoints' / 'zipper_v0' / 'a'}", "is for role 'a' of zipper_v0, not role 'b'"),
+        (f"checkpoint:{ROOT / 'agents' / 'checkpoints' / 'overtaking_v0' / 'ego'}", "is for overtaking_v0 role 'ego'"),
+        ("", "empty"),
     ],
 )
 def test_bad_controller_specs_are_usage_errors(capsys, tmp_path, no_episode, spec, needle):

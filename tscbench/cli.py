@@ -1,7 +1,9 @@
-"""``tscbench``: check recorded traces, draw charts, train agents, run the bench.
+"""tscbench: check recorded traces, draw charts, train and evaluate agents, run the bench.
 
 Subcommands import only what they need: ``check`` and ``draw`` load numpy, shapely and yaml
-(never torch); ``train`` and ``run`` load the simulation and learning stacks when they run.
+(never torch); ``train``, ``eval`` and ``run`` load the simulation and learning stacks when they
+run. Every option's help shows its default (:class:`HelpFormatter`); words: a *decision* is one
+policy action (held for ``action_repeat`` sim steps), a *sim step* is one step of ``dt`` (0.02 s).
 
 Exit status (``tsc_core.exitstatus``, ``docs/exit-status.md``): 0 success (every trace/episode
 satisfies every chart), 1 a chart was violated, 2 usage or input error, 3 the controller under
@@ -18,7 +20,7 @@ from collections.abc import Callable, Sequence
 
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
 
-__all__ = ["EXIT_FAULT", "EXIT_INTERNAL", "EXIT_OK", "EXIT_USAGE", "EXIT_VIOLATED", "build_parser", "main"]
+__all__ = ["EXIT_FAULT", "EXIT_INTERNAL", "EXIT_OK", "EXIT_USAGE", "EXIT_VIOLATED", "HelpFormatter", "build_parser", "main"]
 
 _COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], str]] = {}
 
@@ -53,6 +55,14 @@ def _train_args(p: argparse.ArgumentParser) -> None:
     from agents.train import add_arguments
 
     add_arguments(p)
+
+
+@command("eval", "evaluate trained agents on held-out test seeds, judged by the monitors (one JSON line)",
+         "agents.eval_cmd:cmd_eval")
+def _eval_args(p: argparse.ArgumentParser) -> None:
+    from agents.eval_cmd import add_eval_arguments
+
+    add_eval_arguments(p)
 
 
 @command("run", "run the bench: a controller under test in a scenario, judged by its rule charts", "agents.bench:cmd_run")
@@ -153,11 +163,32 @@ def _print_check_table(chart_name: str, results: list) -> None:
             print(f"{path}: {r.cause}")
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Every option's help ends with its default: ``(default: VALUE)`` from the parser (so it
+    cannot disagree with what runs), ``off`` for a flag, ``none`` for an empty repeatable option;
+    an option whose default is ``None`` must say in words what it means (``(default: ...)``)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if not action.option_strings or action.default is argparse.SUPPRESS or "(default:" in text:
+            return text
+        if action.required:
+            return text if "required" in text else f"{text} (required)"
+        if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
+            return f"{text} (default: {'on' if action.default else 'off'})"
+        if action.default is None:
+            return text  # tests/test_help.py requires a hand-written (default: ...) here
+        if action.default == []:
+            return f"{text} (default: none)"
+        return f"{text} (default: %(default)s)"
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="tscbench", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="tscbench", description=__doc__.split("\n\n")[0],
+                                     formatter_class=HelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (help_text, add_args, _) in _COMMANDS.items():
-        add_args(sub.add_parser(name, help=help_text, description=help_text))
+        add_args(sub.add_parser(name, help=help_text, description=help_text, formatter_class=HelpFormatter))
     return parser
 
 

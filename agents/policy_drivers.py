@@ -1,6 +1,8 @@
-"""Batched drivers for the scenario core backed by agents: trained policies and mixtures.
+"""Batched drivers backed by agents: a trained policy (:class:`PolicyDriver`) and a mixture
+(:class:`MixDriver`, the ``mix:`` spec of :mod:`agents.controller_specs`).
 
-A driver has ``act_batch(core, role) -> (B, 2)`` (and optionally ``reset_batch(core, role,
+The scripted drivers live in :mod:`scenarios.drivers` (no torch, declared by each scenario); these
+are the ones that need a checkpoint. A driver has ``act_batch(core, role) -> (B, 2)`` (and optionally ``reset_batch(core, role,
 mask)``), the interface of :mod:`scenarios.drivers`, so a checkpoint can drive A and C in the
 bench or be a frozen partner while another role trains.
 """

@@ -1,0 +1,481 @@
+"""``exec:COMMAND``: a controller program run as a child process, spoken to over pipes.
+
+:class:`ExecController` runs any program speaking protocol version
+:data:`~scenarios.protocol.PROTOCOL_VERSION` (:mod:`scenarios.protocol`, ``docs/protocol.md``) and
+records its misbehaviour as faults (:mod:`scenarios.faults`).
+
+Safe by default
+---------------
+The controller under test is untrusted. The bench never uses a shell, never blocks longer
+than a timeout (hello: ``hello_timeout``, default 10 s; each step: ``step_timeout``,
+default 1 s), never reads a line longer than ``max_line_bytes`` (default 64 KiB), drains the
+child's stderr continuously into a bounded buffer (last 8 KiB, quoted in fault messages),
+and kills the child's whole process group (:mod:`scenarios.process`) when it misbehaves, at every
+restart and at :meth:`ExecController.close`, whether or not the program itself is still alive:
+a grandchild left holding the pipes is killed with it, and the program's exit is noticed even
+while such a grandchild keeps the pipes open (a non-zero exit is then a ``crash``).
+
+Standard library and numpy only (no torch).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import selectors
+import shlex
+import signal
+import subprocess
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from .controller_spec import ControllerSpecError
+from .faults import FaultRecorder, _short
+from .process import kill_group
+from .protocol import PROTOCOL_VERSION, encode_message
+
+__all__ = ["CLOSE_GRACE_S", "EXIT_POLL_S", "STDERR_TAIL_BYTES", "ExecController"]
+
+STDERR_TAIL_BYTES = 8192
+"""How much of a child's stderr is kept (the most recent bytes)."""
+CLOSE_GRACE_S = 1.0
+"""How long :meth:`ExecController.close` waits for the program to exit after ``close`` [s]."""
+EXIT_POLL_S = 0.05
+"""While waiting for an answer, how often the bench checks whether the program has exited [s]
+(a program can exit while a grandchild still holds its stdout open, so no end of file comes)."""
+
+class _StderrTail:
+    """Drains a pipe in a daemon thread, keeping only the last ``limit`` bytes.
+
+    The thread owns the stream and closes it at end of file (when every process holding the
+    pipe's write end has exited): nobody else closes it, so its descriptor number cannot be
+    reused under a blocked read.
+    """
+
+    def __init__(self, stream: Any, limit: int = STDERR_TAIL_BYTES) -> None:
+        self._buf = bytearray()
+        self._limit = limit
+        self._lock = threading.Lock()
+        self._stream = stream
+        self._thread = threading.Thread(target=self._run, name="controller-stderr", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        fd = self._stream.fileno()
+        try:
+            while True:
+                chunk = os.read(fd, 4096)
+                if not chunk:
+                    return
+                with self._lock:
+                    self._buf += chunk
+                    if len(self._buf) > self._limit:
+                        del self._buf[: len(self._buf) - self._limit]
+        except OSError:
+            return
+        finally:
+            with contextlib.suppress(Exception):
+                self._stream.close()
+
+    def join(self, timeout: float) -> None:
+        self._thread.join(timeout)
+
+    def text(self) -> str:
+        with self._lock:
+            return self._buf.decode("utf-8", "replace")
+
+    def last_lines(self, n: int = 10) -> str:
+        lines = self.text().rstrip("\n").splitlines()
+        return "\n".join(lines[-n:])
+
+
+class _Gone(Exception):
+    """The child closed stdout / stdin (exited, or is exiting)."""
+
+
+class _Late(Exception):
+    """The deadline passed."""
+
+
+class _TooLong(Exception):
+    """A line longer than the limit."""
+
+
+class ExecController(FaultRecorder):
+    """A program speaking the ``exec:`` protocol on stdin/stdout (``docs/protocol.md``).
+
+    Args:
+        command: the program and its arguments, a string split with :func:`shlex.split`
+            (never given to a shell) or a list.
+        step_timeout: how long the bench waits for each step's answer [s].
+        hello_timeout: how long the bench waits for ``ready`` after ``hello`` [s].
+        max_line_bytes: the longest accepted answer line, newline excluded [bytes].
+        cwd: working directory of the program (default: the bench's).
+        env: environment of the program (default: the bench's, plus ``PYTHONUNBUFFERED=1``).
+
+    See the module docstring for the fault semantics and the fallback action.
+    """
+
+    def __init__(
+        self,
+        command: str | Sequence[str],
+        *,
+        step_timeout: float = 1.0,
+        hello_timeout: float = 10.0,
+        max_line_bytes: int = 65536,
+        cwd: str | os.PathLike[str] | None = None,
+        env: Mapping[str, str] | None = None,
+    ) -> None:
+        super().__init__()
+        if isinstance(command, str):
+            try:
+                argv = shlex.split(command)
+            except ValueError as exc:
+                raise ControllerSpecError(f"cannot split command {command!r}: {exc}") from None
+        else:
+            argv = [str(a) for a in command]
+        if not argv:
+            raise ControllerSpecError("empty controller command")
+        if not (step_timeout > 0 and hello_timeout > 0 and max_line_bytes > 0):
+            raise ValueError("step_timeout, hello_timeout and max_line_bytes must be positive")
+        self.argv: list[str] = argv
+        self.step_timeout = float(step_timeout)
+        self.hello_timeout = float(hello_timeout)
+        self.max_line_bytes = int(max_line_bytes)
+        self.cwd = cwd
+        if env is None:
+            env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.env = dict(env)
+        self.restarts: int = 0
+        """How many times the program was started after the first start."""
+        self._hello: dict[str, Any] | None = None
+        self._proc: subprocess.Popen[bytes] | None = None
+        self._stderr: _StderrTail | None = None
+        self._outbuf = bytearray()
+        self._t = 0.0
+
+    # -- public -------------------------------------------------------------------------
+    @property
+    def alive(self) -> bool:
+        """Is the program running?"""
+        return self._proc is not None and self._proc.poll() is None
+
+    def stderr_tail(self) -> str:
+        """The last (at most 8 KiB of) stderr of the current or last program."""
+        return "" if self._stderr is None else self._stderr.text()
+
+    def start(self, hello: Mapping[str, Any]) -> bool:
+        """Spawn the program, send ``hello`` and wait for ``ready``; True when it is ready.
+
+        ``hello`` is the message of :func:`make_hello` (``type`` and ``protocol`` are filled
+        in when missing). A failure is a ``start_failed`` fault of the next episode.
+        """
+        msg = {"type": "hello", "protocol": PROTOCOL_VERSION, **hello}
+        self._hello = msg
+        self._set_bounds(msg)
+        return self._spawn(t=0.0)
+
+    def reset(self, info: Mapping[str, Any]) -> None:
+        """Begin an episode (``info``: ``episode``, ``seed``): restart if needed, send ``reset``."""
+        if self._hello is None:
+            raise RuntimeError("ExecController.reset() before start()")
+        was_faulted = self.faulted  # the previous episode's
+        if self._proc is not None and not was_faulted and self._proc.poll() is not None:
+            # the program exited between episodes: say so in the new episode
+            self._in_episode = False
+            self._record(0.0, *self._exit_fault("between episodes"))
+        self._begin_episode(info)
+        self._t = 0.0
+        if self.faulted:  # a failed start or an exit between episodes: fallback for this episode
+            self._kill()
+            return
+        if was_faulted or not self.alive:
+            self.restarts += 1
+            if not self._spawn(t=0.0):
+                return
+        msg = {"type": "reset", "episode": info.get("episode"), "seed": info.get("seed")}
+        self._send(msg, time.monotonic() + self.step_timeout)
+
+    def act(self, observation: Any, info: Mapping[str, Any]) -> np.ndarray:
+        """Send ``step`` and return the program's action (clipped), or the fallback after a fault."""
+        t = float(info.get("t", self._t))
+        self._t = t
+        if self.faulted or not self._in_episode or self._proc is None:
+            return self.fallback
+        deadline = time.monotonic() + self.step_timeout
+        try:
+            self._fill(0.0)  # anything already waiting on stdout was not asked for
+        except (_Gone, _Late, _TooLong):
+            pass
+        if b"\n" in self._outbuf:
+            line = bytes(self._outbuf.split(b"\n", 1)[0])
+            self._fault(t, "malformed", f"unsolicited line on stdout: {_short(line)}")
+            return self.fallback
+        msg = {
+            "type": "step",
+            "episode": info.get("episode", self.episode),
+            "t": t,
+            "observation": observation,
+            "state": info.get("state", {}),
+        }
+        if not self._send(msg, deadline):
+            return self.fallback
+        line = self._read_line(deadline, t, "step")
+        if line is None:
+            return self.fallback
+        try:
+            answer = json.loads(line)
+        except (ValueError, RecursionError) as exc:  # UnicodeDecodeError is a ValueError
+            self._fault(t, "malformed", f"not JSON ({exc}): {_short(line)}")
+            return self.fallback
+        if not isinstance(answer, dict):
+            self._fault(t, "malformed", f"not a JSON object: {_short(line)}")
+            return self.fallback
+        action = self._check_action(answer.get("action"), t)
+        if action is None:
+            self._kill()
+            return self.fallback
+        return action
+
+    def end(self, episode: int, verdicts: Mapping[str, Any]) -> None:
+        """Send ``end`` (best effort; a program that died is noticed at the next reset)."""
+        if self._in_episode and not self.faulted and self.alive:
+            self._send({"type": "end", "episode": episode, "verdicts": verdicts},
+                       time.monotonic() + self.step_timeout, quiet=True)
+        self._in_episode = False
+
+    def close(self) -> None:
+        """Send ``close``, wait up to 1 s for the program to exit, then kill it; never raises."""
+        try:
+            self._in_episode = False
+            proc = self._proc
+            if proc is None:
+                return
+            if proc.poll() is None:
+                self._send({"type": "close"}, time.monotonic() + CLOSE_GRACE_S, quiet=True)
+                with contextlib.suppress(OSError):
+                    proc.stdin.close()  # type: ignore[union-attr]
+                try:
+                    proc.wait(CLOSE_GRACE_S)
+                except subprocess.TimeoutExpired:
+                    pass
+            self._kill()
+        except Exception:  # noqa: BLE001 - close must never raise
+            with contextlib.suppress(Exception):
+                self._kill()
+
+    def kill_group_now(self) -> None:
+        """SIGKILL the program's process group, nothing else (safe in a signal handler)."""
+        proc = self._proc
+        if proc is not None:
+            kill_group(proc.pid)
+
+    def __enter__(self) -> ExecController:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        with contextlib.suppress(Exception):
+            self._kill()
+
+    # -- process --------------------------------------------------------------------------
+    def _spawn(self, t: float) -> bool:
+        self._kill()
+        self._outbuf = bytearray()
+        try:
+            self._proc = subprocess.Popen(
+                self.argv,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                bufsize=0,
+                cwd=self.cwd,
+                env=self.env,
+                start_new_session=(os.name == "posix"),  # its own process group, killed as one
+            )
+        except (OSError, ValueError) as exc:
+            self._proc = None
+            self._record(t, "start_failed", f"cannot run {self.argv!r}: {exc}")
+            return False
+        self._stderr = _StderrTail(self._proc.stderr)
+        os.set_blocking(self._proc.stdout.fileno(), False)  # type: ignore[union-attr]
+        os.set_blocking(self._proc.stdin.fileno(), False)  # type: ignore[union-attr]
+        deadline = time.monotonic() + self.hello_timeout
+        assert self._hello is not None
+        problem = None
+        try:
+            self._write(encode_message(self._hello), deadline)
+            line = self._readline_raw(deadline)
+            try:
+                answer = json.loads(line)
+            except (ValueError, RecursionError):
+                answer = None
+            if not (isinstance(answer, dict) and answer.get("type") == "ready"):
+                problem = f"expected {{\"type\": \"ready\"}} after hello, got {_short(line)}"
+        except _Late:
+            problem = f"no ready within the hello timeout ({self.hello_timeout:g} s)"
+        except _TooLong:
+            problem = f"answer to hello longer than {self.max_line_bytes} bytes"
+        except _Gone:
+            problem = self._exit_fault("during hello")[1]
+        if problem is None:
+            return True
+        self._kill()
+        self._record(t, "start_failed", f"{self.argv!r}: {problem}")
+        return False
+
+    def _kill(self) -> None:
+        proc, self._proc = self._proc, None
+        if proc is None:
+            return
+        # the whole group (own session: pgid == pid), also when the leader already exited and only
+        # grandchildren are left in it
+        if os.name == "posix":
+            kill_group(proc.pid)
+        if proc.poll() is None:
+            with contextlib.suppress(OSError):
+                proc.kill()
+        with contextlib.suppress(Exception):
+            proc.wait(1.0)
+        for stream in (proc.stdin, proc.stdout):
+            with contextlib.suppress(Exception):
+                stream.close()  # type: ignore[union-attr]
+        if self._stderr is not None:
+            self._stderr.join(0.2)  # stderr is closed by its reader thread at end of file
+
+    def _fault(self, t: float, kind: str, message: str) -> None:
+        self._record(t, kind, message)
+        self._kill()
+
+    def _exit_fault(self, when: str) -> tuple[str, str]:
+        """(kind, message) for a program that closed its pipes or exited ``when``."""
+        proc = self._proc
+        code = None
+        if proc is not None:
+            try:
+                code = proc.wait(0.5)
+            except subprocess.TimeoutExpired:
+                code = None
+        if self._stderr is not None:
+            self._stderr.join(0.2)
+        tail = "" if self._stderr is None else self._stderr.last_lines()
+        tail_msg = f"; stderr:\n{tail}" if tail else ""
+        if code is None:
+            return "early_exit", f"closed its pipes {when} (still running){tail_msg}"
+        if code == 0:
+            return "early_exit", f"exited with status 0 {when}, before close{tail_msg}"
+        if code < 0:
+            try:
+                name = signal.Signals(-code).name
+            except ValueError:
+                name = str(-code)
+            return "crash", f"killed by signal {name} ({code}) {when}{tail_msg}"
+        return "crash", f"exited with status {code} {when}{tail_msg}"
+
+    # -- I/O ---------------------------------------------------------------------------------
+    def _send(self, msg: Mapping[str, Any], deadline: float, quiet: bool = False) -> bool:
+        """Write one message; on failure record a fault (unless ``quiet``) and return False."""
+        if self._proc is None:
+            return False
+        try:
+            self._write(encode_message(msg), deadline)
+            return True
+        except _Gone:
+            if not quiet:
+                kind, message = self._exit_fault(f"at t={self._t:g} s")
+                self._fault(self._t, kind, message)
+        except _Late:
+            if not quiet:
+                self._fault(self._t, "timeout", f"stdin not writable within {self.step_timeout:g} s")
+        return False
+
+    def _write(self, data: bytes, deadline: float) -> None:
+        assert self._proc is not None and self._proc.stdin is not None
+        fd = self._proc.stdin.fileno()
+        view = memoryview(data)
+        with selectors.DefaultSelector() as sel:
+            sel.register(fd, selectors.EVENT_WRITE)
+            while view:
+                try:
+                    n = os.write(fd, view)
+                    view = view[n:]
+                    continue
+                except BlockingIOError:
+                    pass
+                except (OSError, ValueError) as exc:  # BrokenPipeError: the program is gone
+                    raise _Gone from exc
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise _Late
+                if not sel.select(min(remaining, EXIT_POLL_S)) and self._proc.poll() is not None:
+                    raise _Gone  # exited; a grandchild holds stdin open and does not read
+
+    def _fill(self, timeout: float) -> None:
+        """Read what is available on stdout into the buffer, waiting at most ``timeout``."""
+        assert self._proc is not None and self._proc.stdout is not None
+        proc = self._proc
+        fd = proc.stdout.fileno()
+        end = time.monotonic() + max(timeout, 0.0)
+        with selectors.DefaultSelector() as sel:
+            sel.register(fd, selectors.EVENT_READ)
+            while True:
+                remaining = end - time.monotonic()
+                if sel.select(min(max(remaining, 0.0), EXIT_POLL_S)):
+                    break
+                if proc.poll() is not None:  # exited, while a grandchild may hold stdout open
+                    raise _Gone
+                if remaining <= 0:
+                    raise _Late
+            while True:
+                try:
+                    chunk = os.read(fd, 65536)
+                except BlockingIOError:
+                    return
+                except OSError as exc:
+                    raise _Gone from exc
+                if not chunk:
+                    raise _Gone
+                self._outbuf += chunk
+                if b"\n" in chunk:  # a line is complete: stop (a flooding child cannot keep us here)
+                    return
+                if len(self._outbuf) > self.max_line_bytes:
+                    raise _TooLong
+
+    def _readline_raw(self, deadline: float) -> bytes:
+        """One line from stdout (without the newline) before ``deadline``; raises on failure."""
+        while True:
+            i = self._outbuf.find(b"\n")
+            if i >= 0:
+                if i > self.max_line_bytes:
+                    raise _TooLong
+                line = bytes(self._outbuf[:i])
+                del self._outbuf[: i + 1]
+                return line.rstrip(b"\r")
+            if len(self._outbuf) > self.max_line_bytes:
+                raise _TooLong
+            try:
+                self._fill(deadline - time.monotonic())
+            except _Gone:
+                if b"\n" in self._outbuf:
+                    continue
+                raise
+
+    def _read_line(self, deadline: float, t: float, what: str) -> bytes | None:
+        """:meth:`_readline_raw` with faults recorded; None after a fault."""
+        try:
+            return self._readline_raw(deadline)
+        except _Late:
+            self._fault(t, "timeout", f"no answer to {what} within {self.step_timeout:g} s")
+        except _TooLong:
+            self._fault(t, "malformed", f"answer line longer than {self.max_line_bytes} bytes")
+        except _Gone:
+            kind, message = self._exit_fault(f"at t={t:g} s")
+            self._fault(t, kind, message)
+        return None
