@@ -583,21 +583,22 @@ def _bar(total: int, desc: str, quiet: bool):
 def add_run_arguments(p) -> None:
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
     p.add_argument("--controller", required=True, metavar="SPEC",
-                   help="exec:COMMAND | file.py:NAME | package.module:NAME | builtin:NAME | checkpoint:PATH")
-    p.add_argument("--role", help="role under test [the scenario's role_under_test: b for zipper_v0, ego for overtaking]")
-    p.add_argument("--episodes", type=int, default=10, help="number of seeded episodes [10]")
-    p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k [0]")
-    p.add_argument("--out", default="tscbench-report", help="report folder [tscbench-report]")
-    p.add_argument("--agents", help="checkpoint folder for the other roles (<role>/policy.pt), or 'builtin' for scripted drivers")
+                   help="who drives the role under test: exec:COMMAND | file.py:NAME | package.module:NAME | builtin:NAME or NAME"
+                        " | checkpoint:PATH (scenarios.controller_spec; required)")
+    p.add_argument("--role", help="role under test, any case (default: the scenario's role_under_test, e.g. b for zipper_v0, ego for overtaking_v0)")
+    p.add_argument("--episodes", type=int, default=10, help="number of seeded episodes")
+    p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k")
+    p.add_argument("--out", default="tscbench-report", help="report folder")
+    p.add_argument("--agents", help="checkpoint folder for the other roles (<role>/policy.pt), or 'builtin' for their scripted compliant drivers (default: agents/checkpoints/<scenario>, the shipped agents)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="scenario parameter (repeatable); NAME=V1,V2,... or NAME=LO:HI:STEP sweeps it:"
                         " the cartesian product of the swept values runs as cells, each with --episodes episodes")
     p.add_argument("--traces", action="store_true",
                    help="also write each episode's full-rate trace as OUT/traces/episode-NNN.csv (tscbench check reads it)")
-    p.add_argument("--step-timeout", type=float, default=1.0, help="seconds an exec: controller may take per step [1]")
-    p.add_argument("--workers", type=int, default=1, help="run episodes in N processes [1]")
+    p.add_argument("--step-timeout", type=float, default=1.0, help="seconds an exec: controller may take to answer each step [s]")
+    p.add_argument("--workers", type=int, default=1, help="run episodes in N processes")
     p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
-                   help="run episodes as Ray tasks (a local instance when no address is given)")
+                   help="run episodes as Ray tasks (a local instance when no address is given) (default: no Ray)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or table: only the result line and the report path")
 
 
@@ -668,8 +669,8 @@ def cmd_demo(args) -> int:
 
 
 def add_demo_arguments(p) -> None:
-    p.add_argument("--episodes", type=int, default=20, help="episodes [20]")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="tscbench-report", help="report folder [./tscbench-report]")
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--episodes", type=int, default=20, help="number of seeded episodes")
+    p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k")
+    p.add_argument("--out", default="tscbench-report", help="report folder")
+    p.add_argument("--workers", type=int, default=1, help="run episodes in N processes")
 

@@ -39,7 +39,8 @@ from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
 
 @dataclass(frozen=True)
 class SACConfig:
-    """Training configuration. Step counts are simulation steps of ``dt`` (the paper's unit)."""
+    """Training configuration. Step counts are sim steps of ``dt`` (the paper's unit); a decision is one
+    policy action, held for ``action_repeat`` sim steps. ``tscbench train`` has the same defaults."""
 
     total_steps: int = 200_000  #: simulation steps over all parallel envs [steps of dt]
     num_envs: int = 16  #: parallel worlds in the batched env
@@ -50,7 +51,7 @@ class SACConfig:
     buffer_size: int = 200_000  #: replay capacity [decisions]
     init_random_steps: int = 10_000  #: uniform-random actions first [simulation steps]
     lr: float = 3e-4
-    gamma: float = 0.98  #: discount per decision (action repeat of 5 => 0.1 s)
+    gamma: float = 0.99  #: discount per decision (action repeat of 5 => 0.1 s); tscbench train --gamma, the shipped agents
     tau: float = 0.005  #: soft target update rate
     alpha_init: float = 0.2
     bc_steps: int = 0  #: first simulation steps: the actor learns by behaviour cloning of the stored actions

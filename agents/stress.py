@@ -220,13 +220,13 @@ def run_stress(
 
 def add_stress_arguments(p) -> None:
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
-    p.add_argument("--agents", help="checkpoint folder for the traffic (<role>/policy.pt), or 'builtin' for scripted drivers")
-    p.add_argument("--episodes", type=int, default=10, help="episodes per behaviour [10]")
-    p.add_argument("--seed", type=int, default=0, help="seed of episode 0 of every behaviour [0]")
-    p.add_argument("--out", default="tscbench-stress", help="folder for stress.json [tscbench-stress]")
-    p.add_argument("--workers", type=int, default=1, help="run each behaviour's episodes in N processes [1]")
+    p.add_argument("--agents", help="checkpoint folder for the traffic (<role>/policy.pt), or 'builtin' for its scripted compliant drivers (default: agents/checkpoints/<scenario>, the shipped agents)")
+    p.add_argument("--episodes", type=int, default=10, help="episodes per behaviour")
+    p.add_argument("--seed", type=int, default=0, help="seed of episode 0 of every behaviour")
+    p.add_argument("--out", default="tscbench-stress", help="folder for stress.json")
+    p.add_argument("--workers", type=int, default=1, help="run each behaviour's episodes in N processes")
     p.add_argument("--behaviour", action="append", default=[], metavar="NAME",
-                   help="run only this behaviour (repeatable) [all]")
+                   help="run only this behaviour (repeatable) (default: all of the scenario's)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 

@@ -2,9 +2,9 @@
 
     tscbench train overtaking_v0 --role ego --steps 200000 --seed 0 --reward paper --out runs/ot-paper
 
-writes to ``--out``: ``log.csv`` (one row per collection: env steps, wall time, mean reward,
-losses, and evaluation columns ``eval/...`` every ``--eval-every`` steps), ``curve.png`` (success
-rate and reward against env steps), ``eval.json`` (the final evaluation on ``--final-episodes``
+writes to ``--out``: ``log.csv`` (one row per collection: ``env_steps`` = sim steps so far, wall
+time, mean reward, losses, and evaluation columns ``eval/...`` every ``--eval-every`` sim steps),
+``curve.png`` (success rate and reward against sim steps), ``eval.json`` (the final evaluation on ``--final-episodes``
 held-out seeds) and one checkpoint folder per trained role (``<role>/policy.pt`` + ``meta.json``).
 
 Reward and exploration options for multi-role scenarios (the zipper rows of ``docs/results.md``):
@@ -21,9 +21,12 @@ term then also covers the states the learned policy drives into), ``--clone-only
 keeps the actor on the cloning loss for the whole run, and ``--actor-lr`` sets the actor's
 learning rate after cloning.
 
-Training setup (documented in ``docs/results.md``): action repeat 5 (one decision per 0.1 s, the
-paper's reward period), the chart reward paid every decision, 40 s episodes; "env steps" count
-simulation steps of dt = 0.02 s, as in the paper (500,000 there).
+Words: a *decision* is one policy action, held for ``action_repeat`` *sim steps* of ``dt`` =
+0.02 s each. Training setup (documented in ``docs/results.md``): action repeat 5 (one decision per
+0.1 s, the paper's reward period), the chart reward paid every decision, the discount ``--gamma``
+per decision, 40 s episodes; every step count (``--steps``, ``--guide-steps``, ``--eval-every``, the
+``env_steps`` column and the checkpoints' ``env_steps``) counts sim steps, as in the paper (500,000
+there).
 """
 
 from __future__ import annotations
@@ -108,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
         bc_steps=(args.steps if args.clone_only else args.guide_steps) if (args.bc and args.guide) else 0,
         bc_weight=args.bc_weight if args.guide else 0.0,
         actor_lr=args.actor_lr,
-        **({"num_envs": args.num_envs} if args.num_envs else {}),
+        num_envs=args.num_envs,
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -198,7 +201,7 @@ def run(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
 
     def snapshot(nets: dict, steps: int, metrics: dict) -> dict:
-        """Keep every evaluated policy under snapshots/<env steps>/<role> (inspect or roll out any of them)."""
+        """Keep every evaluated policy under snapshots/<sim steps>/<role> (inspect or roll out any of them)."""
         for r, net in nets.items():
             save_role(out / "snapshots" / str(steps) / r, r, net, {"validation": metrics, "at_step": steps},
                       {"env_steps": steps, "wall_s": round(time.perf_counter() - t_start, 1)})
@@ -246,7 +249,7 @@ def run(args: argparse.Namespace) -> int:
     (out / "eval.json").write_text(json.dumps(evaluation, indent=2) + "\n")
     _plot_curve(out / "curve.png", result.log, f"{args.scenario} {'+'.join(roles)} ({args.reward})")
     print(
-        f"done in {train_wall:.0f} s: {result.env_steps} env steps, {result.updates} updates;"
+        f"done in {train_wall:.0f} s: {result.env_steps} sim steps, {result.updates} updates;"
         f" final success {final['success_rate']:.3f} over {args.final_episodes} held-out episodes,"
         f" collisions {final['collision_rate']:.3f}; 90% reached at {reach90} steps"
     )
@@ -298,7 +301,7 @@ def _plot_curve(path: Path, log: list[dict], title: str) -> None:
     reward_keys = [k for k in log[-1] if k.endswith("/reward") and not k.startswith("eval/")]
     for k in reward_keys:
         ax.plot(steps, [r.get(k, math.nan) for r in log], lw=0.8, alpha=0.6, label=f"mean reward ({k.split('/')[0]})")
-    ax.set_xlabel("env steps (dt = 0.02 s)")
+    ax.set_xlabel("sim steps (dt = 0.02 s)")
     ax.set_ylabel("reward per decision")
     ev = [r for r in log if "eval/success_rate" in r]
     ax2 = ax.twinx()
@@ -316,33 +319,33 @@ def _plot_curve(path: Path, log: list[dict], title: str) -> None:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario id, e.g. overtaking_v0 or zipper_v0")
-    p.add_argument("--role", action="append", help="role to train (repeat to train several at once); default: the scenario's agent roles")
-    p.add_argument("--steps", type=int, default=200_000, help="simulation steps (dt = 0.02 s) over all envs [200000]")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--reward", choices=("paper", "progress"), default="paper", help="chart reward mode [paper]")
+    p.add_argument("--role", action="append", help="role to train (repeat to train several at once) (default: the scenario's agent roles)")
+    p.add_argument("--steps", type=int, default=200_000, help="training length in sim steps (dt = 0.02 s each), summed over the parallel worlds")
+    p.add_argument("--seed", type=int, default=0, help="seed of the training worlds, the networks and the exploration")
+    p.add_argument("--reward", choices=("paper", "progress"), default="paper", help="chart reward mode")
     p.add_argument("--shaping", choices=("delta", "level"), default="delta",
-                   help="progress reward paid as its change per step (delta) or as its level [delta]")
+                   help="progress reward paid as its change per decision (delta) or as its level")
     p.add_argument("--robustness-shaping", type=float, default=0.5,
-                   help="weight of the robustness term in the progress potential (delta shaping only) [0.5]")
-    p.add_argument("--shaping-scale", type=float, default=30.0, help="margin scale of the robustness term [m] [30]")
+                   help="weight of the robustness term in the progress potential (delta shaping only)")
+    p.add_argument("--shaping-scale", type=float, default=30.0, help="margin scale of the robustness term [m]")
     p.add_argument("--chart-reward", action="append", metavar="ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta]",
                    help="replace ROLE's chart reward terms by the monitor's progress on CHART (repeatable: terms add),"
                         " times K, with a robustness bonus of weight W at margin scale SCALE [m] and a hold bonus H at"
-                        " scale HSCALE [m], paid as its level (default) or its change; the safety terms stay")
+                        " scale HSCALE [m], paid as its level (the default) or its change; the safety terms stay (default: none)")
     p.add_argument("--violated-reward", type=float, default=-1.0,
-                   help="value of a --chart-reward term once its chart is violated for good [-1]; with a value"
+                   help="value of a --chart-reward term once its chart is violated for good; with a value"
                         " below the safety penalties' per-step equivalent, ending the episode (off the road)"
                         " can pay more than driving on, so 0 is the safe choice for long episodes")
     p.add_argument("--guide", action="append", metavar="ROLE=DRIVER",
                    help="guided exploration: in a share of the worlds, falling linearly from 1 to 0 over --guide-steps,"
-                        " this driver (scripted NAME or checkpoint:PATH) acts for the trained ROLE; the replay buffer"
-                        " stores its actions (SAC is off-policy), evaluations always run the learned policy")
+                        " this driver (any spec of --driver) acts for the trained ROLE; the replay buffer stores its"
+                        " actions (SAC is off-policy), evaluations always run the learned policy (default: none)")
     p.add_argument("--bc", action="store_true",
                    help="with --guide: the guides drive every world for the first --guide-steps and the actors learn"
                         " them by behaviour cloning (critics learn as usual); then SAC, with the guided share falling"
                         " to 0 over twice as many steps")
     p.add_argument("--bc-weight", type=float, default=0.0,
-                   help="with --guide: weight of the cloning loss on guided transitions added to the SAC actor loss [0]")
+                   help="with --guide: weight of the cloning loss on guided transitions added to the SAC actor loss")
     p.add_argument("--relabel", action="store_true",
                    help="with --guide: the guide labels every stored state with its own action (DAgger), and the"
                         " cloning terms (--bc, --bc-weight) use that label on every transition, the agent's own"
@@ -350,33 +353,33 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--clone-only", action="store_true",
                    help="with --bc: the actors learn by cloning for the whole run, never by the SAC actor loss, while"
                         " the guided share still falls as with --bc (an ablation: with --relabel this is DAgger)")
-    p.add_argument("--guide-steps", type=int, default=200_000, help="env steps over which the guided share falls to 0 [200000]")
+    p.add_argument("--guide-steps", type=int, default=200_000, help="sim steps over which the guided share falls to 0")
     p.add_argument("--guide-floor", type=float, default=0.0,
-                   help="the guided share never falls below this (keeps guided data and the cloning term coming) [0]")
+                   help="the guided share never falls below this (keeps guided data and the cloning term coming)")
     p.add_argument("--guide-noise", default="0.1,0.1", metavar="SA,SS",
-                   help="Gaussian noise on the guide's normalised actions (accel, steer) [0.1,0.1]")
+                   help="Gaussian noise on the guide's normalised actions (accel, steer)")
     p.add_argument("--max-steer", type=float, default=None, metavar="RAD",
                    help="steering bound of the trained policies [rad] (default: the vehicle's, 0.5); a smaller bound"
                         " gives finer lane keeping for the same exploration noise; stored in the checkpoint")
     p.add_argument("--success-chart", action="append", metavar="CHART",
                    help="a chart that must also be completed for an episode to count as a success (repeatable;"
-                        " the scenario's rule charts always count), e.g. zipper_script: everybody past the works")
+                        " the scenario's rule charts always count), e.g. zipper_script: everybody past the works (default: none)")
     p.add_argument("--heading-scale", type=float, default=0.05, metavar="RAD",
-                   help="observation scale of headings [rad] [0.05]; the SAC-alone overtaking rows of docs/results.md used 1")
+                   help="observation scale of headings [rad]; the SAC-alone overtaking rows of docs/results.md used 1")
     p.add_argument("--actor-lr", type=float, default=None,
-                   help="actor learning rate after the cloning phase (--bc) or from the start [the critic's, 3e-4]")
-    p.add_argument("--gamma", type=float, default=0.99, help="discount per decision (0.1 s) [0.99]")
-    p.add_argument("--updates-per-batch", type=int, default=64, help="SAC updates per 256 collected decisions [64]")
-    p.add_argument("--out", default="runs/latest", help="output folder [runs/latest]")
-    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="scenario parameter (repeatable)")
-    p.add_argument("--driver", action="append", metavar="ROLE=SPEC", help="driver of another role: NAME, checkpoint:PATH or mix:A+B[@sa,ss]")
+                   help="actor learning rate after the cloning phase (--bc) or from the start (default: the critic's, 3e-4)")
+    p.add_argument("--gamma", type=float, default=0.99, help="discount per decision (one decision = action_repeat 5 sim steps = 0.1 s)")
+    p.add_argument("--updates-per-batch", type=int, default=64, help="SAC updates per 256 collected decisions")
+    p.add_argument("--out", default="runs/latest", help="output folder")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="scenario parameter on top of the training setup (action_repeat=5, reward_period=1) (repeatable) (default: none)")
+    p.add_argument("--driver", action="append", metavar="ROLE=SPEC", help="driver of a role not trained: NAME or builtin:NAME (scripted), checkpoint:PATH, mix:S1+S2[@SA,SS] or file.py:NAME with act_batch (repeatable) (default: the scenario's default drivers)")
     p.add_argument("--eval-driver", action="append", metavar="ROLE=SPEC",
-                   help="driver of another role during evaluations (default: as in training)")
-    p.add_argument("--transfer", action="append", metavar="NAME=VALUE", help="also evaluate with this scenario parameter changed")
-    p.add_argument("--num-envs", type=int, default=0, help="parallel worlds [16]")
-    p.add_argument("--eval-every", type=int, default=20_000, help="evaluate every N env steps [20000]")
-    p.add_argument("--eval-episodes", type=int, default=50, help="episodes per evaluation during training [50]")
-    p.add_argument("--final-episodes", type=int, default=200, help="held-out episodes of the final evaluation [200]")
+                   help="driver of a role not trained during evaluations, any spec of --driver (repeatable) (default: as in training)")
+    p.add_argument("--transfer", action="append", metavar="NAME=VALUE", help="also evaluate with this scenario parameter changed (repeatable) (default: none)")
+    p.add_argument("--num-envs", type=int, default=16, help="parallel worlds of the batched env")
+    p.add_argument("--eval-every", type=int, default=20_000, help="evaluate every N sim steps")
+    p.add_argument("--eval-episodes", type=int, default=50, help="episodes per evaluation during training")
+    p.add_argument("--final-episodes", type=int, default=200, help="held-out episodes of the final evaluation")
 
 
 def main(args: argparse.Namespace) -> int:

@@ -45,7 +45,7 @@ def _check_args(p: argparse.ArgumentParser) -> None:
 @command("draw", "draw a chart file as a TSC diagram (SVG or PNG)", "tscbench.draw_cmd:cmd_draw")
 def _draw_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("chart", help="chart file (YAML or JSON), or the name of a shipped chart (e.g. overtaking)")
-    p.add_argument("--out", "-o", metavar="FILE", help="FILE.svg or FILE.png (PNG needs cairosvg); default: SVG on stdout")
+    p.add_argument("--out", "-o", metavar="FILE", help="FILE.svg or FILE.png (PNG needs cairosvg) (default: SVG on stdout)")
     p.add_argument("--highlight", metavar="NODE", action="append", default=[], help="mark this node (repeatable)")
     p.add_argument("--title", help="title above the drawing (default: the chart's name)")
 
