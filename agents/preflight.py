@@ -7,7 +7,7 @@ any controller is started.
 
 - :func:`check_run_arguments`: ``--episodes`` >= 1, ``--seed`` >= 0, ``--step-timeout`` a finite
   number of seconds in ``(0, MAX_STEP_TIMEOUT_S]``, ``--workers`` >= 1.
-- :func:`check_episode_size`: an episode has at most :data:`MAX_EPISODE_STEPS` env steps
+- :func:`check_episode_size`: an episode has at most :data:`MAX_EPISODE_STEPS` decisions
   (``episode_time / (dt * action_repeat)``), since its trajectory is kept in memory.
 - :func:`prepare_out_dir`: ``--out`` is not empty, resolves (no symlink loop), is a folder or
   can be created as one, is writable (a probe file is created and removed there), and
@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 MAX_EPISODE_STEPS = 200_000
-"""The most env steps one episode may have (100 times the zipper's 2000)."""
+"""The most decisions (samples of the trace) one episode may have (100 times the zipper's 2000)."""
 MAX_STEP_TIMEOUT_S = 3600.0
 """The longest accepted ``--step-timeout`` [s]."""
 MAX_EPISODES = 10_000_000
@@ -50,12 +50,12 @@ def check_run_arguments(*, episodes: int, seed: int, step_timeout: float, worker
 
 
 def check_episode_size(params: Any) -> None:
-    """Refuse an episode longer than :data:`MAX_EPISODE_STEPS` env steps (before any allocation)."""
+    """Refuse an episode longer than :data:`MAX_EPISODE_STEPS` decisions (before any allocation)."""
     steps = int(params.max_steps)
     if steps > MAX_EPISODE_STEPS:
         raise PreflightError(
             f"an episode of episode_time {params.episode_time:g} s at dt {params.dt:g} s x action_repeat "
-            f"{params.action_repeat} has {steps:,} steps; at most {MAX_EPISODE_STEPS:,} are allowed "
+            f"{params.action_repeat} has {steps:,} decisions; at most {MAX_EPISODE_STEPS:,} are allowed "
             "(raise dt or lower episode_time)"
         )
 

@@ -11,17 +11,18 @@ core with ``B = 1``) is :class:`scenarios.parallel_env.TscParallelEnv`; the comp
 scenario and sample period are cached by :mod:`scenarios.bundle`. Importing this module does not
 load pettingzoo (``scenarios.base.TscParallelEnv`` still resolves, lazily).
 
-Time. The simulation steps by ``dt`` [s]; an env step applies its action for ``action_repeat``
-simulation steps. Charts are sampled once per env step (the trace's sample period is
+Time. The simulation steps by ``dt`` [s] (a *sim step*); a *decision* (one step of the core or
+env, one policy action) applies its action for ``action_repeat`` sim steps. Charts are sampled
+once per decision (the trace's sample period is
 ``dt * action_repeat``), at reset (sample 0) and after every step; collisions, leaving the road
 and blocked areas are checked at the same samples. An episode is truncated after
-``round(episode_time / (dt * action_repeat))`` env steps (2000 at the paper's 40 s, 0.02 s).
+``round(episode_time / (dt * action_repeat))`` decisions (2000 at the paper's 40 s, 0.02 s).
 
 Rewards per role: one named term per reward chart of the role, plus safety terms, summed
 explicitly. A chart term is Eq. 3 of the seed paper (``tsc_core.rewards.paper_reward``, memoryless)
 for a chart that is a sequence of nodes when ``reward_mode == "paper"``, and otherwise the monitor's
 progress reward (``tsc_core.rewards.progress_reward``; always for premise-consequence charts). Chart
-terms are paid on every ``reward_period``-th env step (the paper: every 5th) and are 0 on the other
+terms are paid on every ``reward_period``-th decision (the paper: every 5th) and are 0 on the other
 steps. Safety terms are paid on the step the event happens (and that step ends the episode):
 ``collision`` (``-collision_penalty``), ``offroad`` (``-offroad_penalty``), and where the scenario
 has blocked areas ``blocked_area`` (``-blocked_penalty``).
@@ -121,9 +122,9 @@ class ScenarioCore:
             without a driver).
 
     Attributes (arrays are views of live buffers; copy what you keep):
-        roles, external, drivers, params, batch_size, dt (env step [s]), max_steps
+        roles, external, drivers, params, batch_size, dt (one decision [s]: params.dt * action_repeat), max_steps (decisions)
         state: BatchState (B, N); x, y, heading, v, length, width: (B, N) [m, rad, m/s]
-        t: (B,) time [s]; steps: (B,) env steps since reset
+        t: (B,) time [s]; steps: (B,) decisions since reset
         collision, offroad, blocked: (B, N) bool at the last sample; out_of_bounds (B,)
         chart_names; monitors: MonitorBank (status (B, C) etc.); margins (B, n_atoms); view_values
         obs, reward, terms, terminated, truncated: the last step's outputs
@@ -441,7 +442,7 @@ class ScenarioCore:
         return self.obs
 
     def step(self, actions: np.ndarray | None = None) -> StepResult:
-        """Advance every world by one env step. ``actions``: (B, len(external), 2) [m/s^2, rad]."""
+        """Advance every world by one decision (action_repeat sim steps). ``actions``: (B, len(external), 2) [m/s^2, rad]."""
         act = self._act
         if self._ext_idx.size:
             a = np.asarray(actions, dtype=np.float64)

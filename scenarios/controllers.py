@@ -9,7 +9,7 @@ Per-episode protocol (attach with ``scenarios.make(..., controllers={"b": ctrl})
         def reset(self, info: dict) -> None: ...
         def act(self, observation: np.ndarray, info: dict) -> np.ndarray: ...   # [accel m/s^2, steer rad]
 
-``info`` holds at least ``"t"`` [s], ``"role"``, ``"dt"`` [s] (the env step), ``"roles"`` (all
+``info`` holds at least ``"t"`` [s], ``"role"``, ``"dt"`` [s] (one decision: ``action_repeat`` sim steps), ``"roles"`` (all
 vehicle names in order), ``"state"`` = ``{entity: {"x", "y", "heading", "v", "length", "width"}}``
 (floats, SI units), ``"regions"`` = ``{name: tsc_core.world.Region}`` and ``"params"`` (the
 scenario's frozen Params). ``observation`` is the role's observation (see

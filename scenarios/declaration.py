@@ -37,9 +37,9 @@ class Params:
 
     Attributes:
         dt: simulation step [s], in (0, 0.5].
-        action_repeat: simulation steps per env step, >= 1.
+        action_repeat: sim steps per decision (one policy action), >= 1.
         episode_time: truncation time [s], > 0 (40 s in the paper).
-        reward_period: chart reward terms are paid every this many env steps (paper: 5), >= 1.
+        reward_period: chart reward terms are paid every this many decisions (paper: 5), >= 1.
         reward_mode: "paper" (Eq. 3 for charts that are sequences of nodes) or "progress".
         collision_penalty, offroad_penalty, blocked_penalty: size of the safety terms, >= 0.
         obs_range: observation box half-width for margins [m], > 0; beyond it the episode ends.
@@ -90,7 +90,7 @@ class Params:
             self._range(name, 0.0, 1e6)
         self._range("obs_range", 0.0, 1e6, lo_open=True)
         if self.max_steps < 1:
-            raise ParamsError("episode_time must last at least one env step (dt * action_repeat)")
+            raise ParamsError("episode_time must last at least one decision (dt * action_repeat)")
 
     def _range(self, name: str, lo: float, hi: float, lo_open: bool = False) -> None:
         v = getattr(self, name)

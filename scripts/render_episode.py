@@ -4,10 +4,12 @@
     .venv/bin/python scripts/render_episode.py zipper_v0 late.gif --driver b=late
     .venv/bin/python scripts/render_episode.py zipper_v0 docs/img/zipper_trained.gif --seed 3 --agents agents/checkpoints/zipper_v0
 
-Every role is driven by its scripted ``compliant`` driver unless ``--driver ROLE=NAME`` (a
-scripted driver) or ``--driver ROLE=checkpoint:PATH`` says otherwise; ``--agents DIR`` puts the
-checkpoint ``DIR/<role>`` in charge of every role that has one. Each frame shows the current node
-of every role's chart; the verdicts of all charts are printed at the end.
+Every role is driven by its scripted ``compliant`` driver unless ``--driver ROLE=SPEC`` says
+otherwise: any controller spec of :mod:`scenarios.controller_spec` that drives one vehicle
+(``NAME`` / ``builtin:NAME``, ``checkpoint:PATH``, ``file.py:NAME``, ``package.module:NAME``,
+``exec:COMMAND``); ``--agents DIR`` puts the checkpoint ``DIR/<role>`` in charge of every role that
+has one. Each frame shows the current node of every role's chart; the verdicts of all charts are
+printed at the end. Exit status 2 (with the reason) for a bad argument.
 """
 
 from __future__ import annotations
@@ -16,48 +18,70 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import scenarios  # noqa: E402
-from scenarios.controllers import CallableController, as_controller  # noqa: E402
-from scenarios.drivers import lookup  # noqa: E402
-from scenarios.render import record_episode  # noqa: E402
-
-
-def _controller(spec: str):
-    """``checkpoint:PATH`` as a per-episode controller; a scripted driver name stays a name (driven
-    inside the core)."""
-    if spec.startswith("checkpoint:"):
-        from agents.policy import NumpyPolicy
-
-        return CallableController(NumpyPolicy.load(spec[len("checkpoint:"):]).act, pass_info=False)
-    return spec
+import agents.controller_specs  # noqa: F401 - registers checkpoint: and mix:
+import scenarios
+from scenarios.controller_spec import ControllerSpecError, make_controller, parse_role_spec, parse_spec
+from scenarios.controllers import CallableController, as_controller
+from scenarios.drivers import lookup
+from scenarios.protocol import make_hello
+from scenarios.render import record_episode
+from tscbench.cli import HelpFormatter
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("scenario")
-    ap.add_argument("out")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--driver", action="append", default=[], metavar="ROLE=NAME|checkpoint:PATH")
-    ap.add_argument("--agents", help="folder of checkpoints (<role>/policy.pt): they drive the roles they cover")
-    ap.add_argument("--every", type=int, default=25, help="keep a frame every N env steps [25]")
-    ap.add_argument("--fps", type=float, default=10)
-    args = ap.parse_args()
-    sc = scenarios.get(args.scenario)
-    names = {r: "compliant" for r in sc.roles}
-    if args.agents:
-        names.update({r: f"checkpoint:{Path(args.agents) / r}" for r in sc.roles
-                      if (Path(args.agents) / r / "policy.pt").exists()})
-    names.update(dict(item.split("=", 1) for item in args.driver))
-    drivers = {r: _controller(n) for r, n in names.items()}
+def _controller(text: str, scenario: str, role: str):
+    """A scripted driver stays its name (driven inside the core); ``checkpoint:`` becomes a
+    per-episode controller; any other spec a started controller under test."""
+    spec = parse_spec(text, "controller")
+    if spec.form == "builtin":
+        lookup(scenario, role, spec.body)  # a clear error now for an unknown name
+        return spec.body
+    if spec.form == "checkpoint":
+        return CallableController(agents.controller_specs.load_checkpoint(spec, scenario, role).act, pass_info=False)
+    return make_controller(spec, scenario, role)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
+    ap.add_argument("scenario", help="scenario id, e.g. zipper_v0")
+    ap.add_argument("out", help="FILE.gif or FILE.mp4 (MP4 needs imageio-ffmpeg)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the episode")
+    ap.add_argument("--driver", action="append", default=[], metavar="ROLE=SPEC",
+                    help="who drives ROLE: NAME, checkpoint:PATH, file.py:NAME, module:NAME or exec:COMMAND (repeatable)")
+    ap.add_argument("--agents", metavar="DIR",
+                    help="folder of checkpoints (<role>/policy.pt): they drive the roles they cover (default: none)")
+    ap.add_argument("--every", type=int, default=25, help="keep a frame every N decisions")
+    ap.add_argument("--fps", type=float, default=10, help="frames per second of the animation")
+    args = ap.parse_args(argv)
+    try:
+        sc = scenarios.get(args.scenario)
+        names = {r: "compliant" for r in sc.roles}
+        if args.agents:
+            names.update({r: f"checkpoint:{Path(args.agents) / r}" for r in sc.roles
+                          if (Path(args.agents) / r / "policy.pt").exists()})
+        names.update(dict((r, s.text) for r, s in (parse_role_spec(i, "--driver", sc.roles) for i in args.driver)))
+        drivers = {r: _controller(n, args.scenario, r) for r, n in names.items()}
+    except (ControllerSpecError, ValueError, KeyError) as exc:
+        print(f"render_episode: {exc}", file=sys.stderr)
+        return 2
     lead = sc.agent_roles[0]  # stays an agent (PettingZoo needs one), driven by its driver here
     env = scenarios.make(args.scenario, render_mode="rgb_array",
                          controllers={r: d for r, d in drivers.items() if r != lead})
     ctrl = as_controller(lookup(args.scenario, lead, drivers[lead]) if isinstance(drivers[lead], str) else drivers[lead])
+    started = [c for c in drivers.values() if callable(getattr(c, "start", None))]
+    for r, c in drivers.items():  # controllers under test get the bench's hello (bounds, observation names)
+        if c in started:
+            lim = env.core.limits
+            c.start(make_hello(scenario=args.scenario, role=r, dt=env.core.dt,
+                               observation_names=list(env.core.observation_names(r)),
+                               action_low=[lim.a_min, -lim.delta_max], action_high=[lim.a_max, lim.delta_max],
+                               regions={k: dict(v) for cf in sc.chart_files().values() for k, v in cf.regions.items()}))
     print("drivers:", names)
-    record_episode(env, args.out, seed=args.seed, every=args.every, fps=args.fps,
-                   actions=lambda agent, obs: ctrl.act(obs, env.controller_info(agent)))
+    try:
+        record_episode(env, args.out, seed=args.seed, every=args.every, fps=args.fps,
+                       actions=lambda agent, obs: ctrl.act(obs, env.controller_info(agent)))
+    finally:
+        for c in started:
+            c.close()
     print({k: str(v[0]) for k, v in env.core.verdicts().items()})
     print(f"wrote {args.out}")
     return 0
