@@ -584,7 +584,7 @@ def add_run_arguments(p) -> None:
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
     p.add_argument("--controller", required=True, metavar="SPEC",
                    help="who drives the role under test: exec:COMMAND | file.py:NAME | package.module:NAME | builtin:NAME or NAME"
-                        " | checkpoint:PATH (scenarios.controller_spec; required)")
+                        " | checkpoint:PATH, see docs/exit-status.md (required)")
     p.add_argument("--role", help="role under test, any case (default: the scenario's role_under_test, e.g. b for zipper_v0, ego for overtaking_v0)")
     p.add_argument("--episodes", type=int, default=10, help="number of seeded episodes")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k")

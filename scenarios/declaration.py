@@ -105,12 +105,12 @@ class Params:
 
     @property
     def step_dt(self) -> float:
-        """Env step [s] = dt * action_repeat (the charts' sample period)."""
+        """One decision [s] = dt * action_repeat (the charts' sample period)."""
         return self.dt * self.action_repeat
 
     @property
     def max_steps(self) -> int:
-        """Env steps until truncation."""
+        """Decisions until truncation."""
         return int(round(self.episode_time / self.step_dt))
 
     @classmethod

@@ -46,7 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("out", help="FILE.gif or FILE.mp4 (MP4 needs imageio-ffmpeg)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the episode")
     ap.add_argument("--driver", action="append", default=[], metavar="ROLE=SPEC",
-                    help="who drives ROLE: NAME, checkpoint:PATH, file.py:NAME, module:NAME or exec:COMMAND (repeatable)")
+                    help="who drives ROLE: NAME, checkpoint:PATH, file.py:NAME, module:NAME or exec:COMMAND (repeatable)"
+                         " (default: each role's compliant driver)")
     ap.add_argument("--agents", metavar="DIR",
                     help="folder of checkpoints (<role>/policy.pt): they drive the roles they cover (default: none)")
     ap.add_argument("--every", type=int, default=25, help="keep a frame every N decisions")
