@@ -595,7 +595,7 @@ def add_run_arguments(p) -> None:
                         " the cartesian product of the swept values runs as cells, each with --episodes episodes")
     p.add_argument("--traces", action="store_true",
                    help="also write each episode's full-rate trace as OUT/traces/episode-NNN.csv (tscbench check reads it)")
-    p.add_argument("--step-timeout", type=float, default=1.0, help="seconds an exec: controller may take to answer each step [s]")
+    p.add_argument("--step-timeout", type=float, default=1.0, help="how long an exec: controller may take to answer each step [s]")
     p.add_argument("--workers", type=int, default=1, help="run episodes in N processes")
     p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                    help="run episodes as Ray tasks (a local instance when no address is given) (default: no Ray)")

@@ -22,7 +22,15 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from scenarios.controller_spec import ControllerSpec, SpecForm, make_driver, register_form, split_mix
+from scenarios.controller_spec import (
+    ControllerSpec,
+    ControllerSpecError,
+    SpecForm,
+    make_driver,
+    register_form,
+    split_mix,
+    strip_spec,
+)
 
 __all__ = ["CHECKPOINT", "MIX", "load_checkpoint"]
 
@@ -75,7 +83,13 @@ def _mix_driver(spec: ControllerSpec, scenario: str, role: str) -> Any:
     from .policy_drivers import MixDriver
 
     parts, noise = split_mix(spec)
-    return MixDriver([make_driver(p, scenario, role) for p in parts], noise=noise)
+    drivers = []
+    for p in parts:
+        try:
+            drivers.append(make_driver(p, scenario, role))
+        except ControllerSpecError as exc:
+            raise spec.error(f"part {p.text!r}: {strip_spec(str(exc))}") from None
+    return MixDriver(drivers, noise=noise)
 
 
 CHECKPOINT = register_form(SpecForm(

@@ -71,6 +71,8 @@ __all__ = [
     "parse_role_spec",
     "parse_spec",
     "register_form",
+    "split_mix",
+    "strip_spec",
 ]
 
 ENTRY_POINT_GROUP = "tscbench.controllers"
@@ -324,7 +326,7 @@ def _python_controller(spec: ControllerSpec, scenario: str | None, role: str | N
     try:
         return load_python_spec(_python_body(spec))
     except ControllerSpecError as exc:
-        raise spec.error(_strip_prefix(str(exc))) from None
+        raise spec.error(strip_spec(str(exc))) from None
 
 
 def _python_driver(spec: ControllerSpec, scenario: str | None, role: str | None) -> Any:
@@ -333,7 +335,7 @@ def _python_driver(spec: ControllerSpec, scenario: str | None, role: str | None)
     try:
         ctrl = load_python_spec(_python_body(spec))
     except ControllerSpecError as exc:
-        raise spec.error(_strip_prefix(str(exc))) from None
+        raise spec.error(strip_spec(str(exc))) from None
     if ctrl.broken is not None:  # a training partner is trusted code: its failure is the user's to fix
         raise spec.error(ctrl.broken)
     obj = ctrl.target
@@ -348,7 +350,7 @@ def _python_driver(spec: ControllerSpec, scenario: str | None, role: str | None)
     return obj
 
 
-def _strip_prefix(message: str) -> str:
+def strip_spec(message: str) -> str:
     """``controller spec 'X': what`` -> ``what`` (the outer error names the spec as given)."""
     if message.startswith("controller spec "):
         _, sep, rest = message.partition("': ")
@@ -397,7 +399,7 @@ def split_mix(spec: ControllerSpec) -> tuple[list[ControllerSpec], tuple[float, 
         try:
             part = parse_spec(t)
         except ControllerSpecError as exc:
-            raise spec.error(f"part {t!r}: {_strip_prefix(str(exc))}") from None
+            raise spec.error(f"part {t!r}: {strip_spec(str(exc))}") from None
         parts.append(part)
     sigma = _check_mix_noise(spec, noise) if at else (0.0, 0.0)
     return parts, sigma

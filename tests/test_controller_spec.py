@@ -117,8 +117,10 @@ def test_uses_each_form_cannot_have():
         parse_spec("mix:late+never", "controller")
     with pytest.raises(ControllerSpecError, match="only be the controller under test"):
         parse_spec("exec:python x.py", "driver")
-    with pytest.raises(ControllerSpecError, match="only be the controller under test"):
+    with pytest.raises(ControllerSpecError, match=re.escape("'mix:late+exec:python x.py': part 'exec:python x.py'")):
         make_driver("mix:late+exec:python x.py", "zipper_v0", "b")
+    with pytest.raises(ControllerSpecError, match=re.escape("'mix:late+nope': part 'nope': no builtin driver 'nope'")):
+        make_driver("mix:late+nope", "zipper_v0", "b")
 
 
 def test_builtin_drivers_and_controllers_for_every_scenario():
