@@ -323,3 +323,31 @@ def test_every_documented_spec_works(where, option, line, text, scenario, role, 
         made.close()
     else:
         assert callable(getattr(made, "act_batch", None))
+
+
+@pytest.mark.parametrize("path", ["scenarios/controller_spec.py", "scenarios/protocol.py", "scenarios/faults.py",
+                                  "scenarios/exec_controller.py", "scenarios/python_controller.py",
+                                  "scenarios/external.py", "agents/controller_specs.py", "agents/eval_cmd.py",
+                                  "agents/policy_drivers.py"])
+def test_split_modules_are_small_and_say_what_they_own(path):
+    import ast
+
+    text = (ROOT / path).read_text()
+    assert len(text.splitlines()) <= 600, path
+    doc = ast.get_docstring(ast.parse(text))
+    assert doc and len(doc.splitlines()[0]) > 20, path
+
+
+def test_old_external_names_are_the_new_objects():
+    import scenarios.exec_controller as ex
+    import scenarios.external as old
+    import scenarios.faults as fa
+    import scenarios.protocol as pr
+    import scenarios.python_controller as py
+
+    assert old.ExecController is ex.ExecController and old.PythonController is py.PythonController
+    assert old.Fault is fa.Fault and old.FAULT_KINDS is fa.FAULT_KINDS and old._Recorder is fa.FaultRecorder
+    assert old.encode_message is pr.encode_message and old.make_hello is pr.make_hello
+    assert old.load_python_spec is py.load_python_spec and old.ControllerSpecError is ControllerSpecError
+    assert (old.PROTOCOL_VERSION, old.STDERR_TAIL_BYTES, old.MAX_CLIP_EVENTS) == (1, 8192, 20)
+    assert isinstance(old.controller_from_spec("exec:true"), ExecController)
