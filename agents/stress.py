@@ -39,9 +39,10 @@ from __future__ import annotations
 import json
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
+
+from tsc_core.atomic import atomic_write
 
 from .bench import (
     EXIT_INVALID,
@@ -139,22 +140,6 @@ def format_stress_table(doc: dict) -> str:
     return "\n".join(out)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
 def run_stress(
     scenario: str,
     agents: str | None = None,
@@ -214,19 +199,19 @@ def run_stress(
     if out is not None:
         d = Path(out)
         d.mkdir(parents=True, exist_ok=True)
-        _atomic_write(d / "stress.json", (json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8"))
+        atomic_write(d / "stress.json", (json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8"))
     return doc
 
 
 def add_stress_arguments(p) -> None:
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
-    p.add_argument("--agents", help="checkpoint folder for the traffic (<role>/policy.pt), or 'builtin' for scripted drivers")
-    p.add_argument("--episodes", type=int, default=10, help="episodes per behaviour [10]")
-    p.add_argument("--seed", type=int, default=0, help="seed of episode 0 of every behaviour [0]")
-    p.add_argument("--out", default="tscbench-stress", help="folder for stress.json [tscbench-stress]")
-    p.add_argument("--workers", type=int, default=1, help="run each behaviour's episodes in N processes [1]")
+    p.add_argument("--agents", help="checkpoint folder for the traffic (<role>/policy.pt), or 'builtin' for its scripted compliant drivers (default: agents/checkpoints/<scenario>, the shipped agents)")
+    p.add_argument("--episodes", type=int, default=10, help="episodes per behaviour")
+    p.add_argument("--seed", type=int, default=0, help="seed of episode 0 of every behaviour")
+    p.add_argument("--out", default="tscbench-stress", help="folder for stress.json")
+    p.add_argument("--workers", type=int, default=1, help="run each behaviour's episodes in N processes")
     p.add_argument("--behaviour", action="append", default=[], metavar="NAME",
-                   help="run only this behaviour (repeatable) [all]")
+                   help="run only this behaviour (repeatable) (default: all of the scenario's)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
