@@ -358,3 +358,31 @@ def test_explosive_searches_are_refused_within_their_work_budget():
                 _ = mon.distance
             finally:  # the work is checked before each expansion: at most one expansion beyond the budget
                 assert A.WORK[0] - before <= 2 * c.search.max_nodes
+
+
+def test_monitor_bank_steps_a_clocked_chart_like_online_monitors():
+    from tsc_core.bank import MonitorBank
+
+    keep = compile_chart(keep_chart(min_duration=0.5, max_duration=1.5), BOARD, 0.05)  # 10..30 samples
+    small = compile_chart(seq(anode("p0"), anode("p1")), BOARD, 0.05)
+    keep.table = None  # the clocked lazy automaton (at this rate its unrolled table would be large)
+    charts = [small, keep]
+    B = 8
+    bank = MonitorBank(charts, B)
+    singles = [OnlineMonitor(c, B) for c in charts]
+    rng = np.random.default_rng(2)
+    hold = rng.integers(0, 2, size=B).astype(bool)
+    for i in range(200):
+        o = (rng.uniform(size=B) < 0.05).astype(np.int64)
+        k = ((rng.uniform(size=B) < 0.9) | hold).astype(np.int64)
+        letters = np.stack([o | k << 1, o | k << 1], axis=1)
+        if i == 120:
+            bank.reset(hold)
+            for m in singles:
+                m.reset(hold)
+        bank.step(letters)
+        for j, m in enumerate(singles):
+            m.step_letters(letters[:, j])
+        assert (bank.status == np.stack([m.status for m in singles], axis=1)).all()
+        assert (bank.can_hold == np.stack([m.can_hold for m in singles], axis=1)).all()
+    assert keep.auto.clocked and keep.auto.n_symbolic <= 20 < keep.auto.n_states
