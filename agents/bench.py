@@ -245,8 +245,7 @@ class EpisodeRunner:
         self.controller.close()
 
     def run(self, k: int):
-        from tsc_core.explain import explain
-        from tsc_core.monitor import check_trace
+        from tsc_core.recorded import check_recorded, explain_recorded
 
         from .report import EpisodeRecord
 
@@ -265,6 +264,8 @@ class EpisodeRunner:
         cap = core.max_steps + 1
         hist = np.zeros((cap, 4, N))
         hist[0] = core._buf[0, :4]
+        rec = self._record(cap)
+        rec.add(*_sample_columns(core))
         times = np.zeros(cap)
         events: list[dict] = []
         n = 1
@@ -278,6 +279,7 @@ class EpisodeRunner:
             res = core.step(action)
             obs = res.obs
             hist[n] = core._buf[0, :4]
+            rec.add(*_sample_columns(core))
             times[n] = core.t[0]
             n += 1
             events.extend(self._events(core))
@@ -298,12 +300,17 @@ class EpisodeRunner:
             for i, r in enumerate(core.roles)
         }
         signals = {f"{r}.{a}": arr for r, d in states.items() for a, arr in d.items()}
-        charts = {name: check_trace(core.compiled[name], signals, times, core.dt) for name in core.chart_names}
+        # the offline checks reuse the atoms' values and margins and the letters the core computed at
+        # every sample of the episode (tsc_core.recorded): no view is evaluated again
+        atoms = rec.atom_cache()
+        charts = {name: check_recorded(core.compiled[name], atoms, times, core.dt, letters=rec.letters[:n, c])
+                  for c, name in enumerate(core.chart_names)}
         verdicts = {name: res.verdict for name, res in charts.items()}
         from .validity import judge_episode
 
         judged = judge_episode(states, times, events, role, self.lanes, self.blocked_boxes)
-        why = {name: explain(core.compiled[name], signals, times, res, core.dt).as_dict() for name, res in charts.items()}
+        why = {name: explain_recorded(core.compiled[name], atoms, signals, times, res, core.dt).as_dict()
+               for name, res in charts.items()}
         self.controller.end(k, verdicts)
         rep = self.controller.episode_report() if hasattr(self.controller, "episode_report") else {}
         faults = [f.to_dict() if hasattr(f, "to_dict") else dict(f) for f in self.controller.episode_faults()]
@@ -336,6 +343,17 @@ class EpisodeRunner:
             cell_params=dict(cfg.cell_params) if cfg.cell is not None else None,
         )
 
+    def _record(self, cap: int):
+        """The episode's record of atom values, margins and letters (reused across episodes)."""
+        from tsc_core.recorded import AtomRecord
+
+        rec = getattr(self, "_rec", None)
+        if rec is None or len(rec.values) < cap:
+            atoms = _sample_columns.atoms(self.core)
+            rec = self._rec = AtomRecord(atoms, len(self.core.chart_names), cap)
+        rec.clear()
+        return rec
+
     def _events(self, core: Any) -> list[dict]:
         out = []
         t = float(core.t[0])
@@ -346,6 +364,20 @@ class EpisodeRunner:
                 out.append({"t": round(t, 6), "kind": kind, "entities": ents,
                             "x": float(core.x[0, i]), "y": float(core.y[0, i])})
         return out
+
+
+class _SampleColumns:
+    """What the core computed at its latest sample of world 0: atom values, atom margins, letters."""
+
+    @staticmethod
+    def atoms(core: Any) -> tuple:
+        return core._bundle.letters.atoms
+
+    def __call__(self, core: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return core._S.values[0], core.margins[0], core.letters[0]
+
+
+_sample_columns = _SampleColumns()
 
 
 # ---------------------------------------------------------------------------------------------

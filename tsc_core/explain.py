@@ -490,13 +490,18 @@ def explain(
     times: np.ndarray,
     result: CheckResult,
     dt: float | None = None,
+    atoms: Mapping | None = None,
 ) -> Explanation:
-    """Explain ``result`` (from :func:`~tsc_core.monitor.check_trace` on the same signals and times)."""
+    """Explain ``result`` (from :func:`~tsc_core.monitor.check_trace` on the same signals and times).
+
+    ``atoms``: atom -> (values, margins) per sample, already computed (an online run's, see
+    :mod:`tsc_core.recorded`); the views are then combined from them instead of evaluated again
+    (``signals`` still give the attribute values quoted in the facts)."""
     times = np.asarray(times, dtype=float)
     n = len(times)
     tt = end_times(times, dt if dt is not None else compiled.dt)
     ev = Evaluator(compiled.board, signals)
-    cache: dict = {}
+    cache: dict = dict(atoms or {})
     values = []
     for v in compiled.views:
         b, _ = v.evaluate(signals, ev, cache)

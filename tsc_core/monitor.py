@@ -49,6 +49,7 @@ __all__ = [
     "Segment",
     "Status",
     "check_trace",
+    "check_views",
     "compile_chart",
     "final_states",
     "pack_letters",
@@ -404,10 +405,27 @@ def check_trace(
 ) -> CheckResult:
     """Check one recorded trace (signals of shape (n,)) against a compiled chart."""
     values, margins = compiled.view_values(signals)
+    return check_views(compiled, values, margins, times, dt)
+
+
+def check_views(
+    compiled: CompiledChart,
+    values: list[np.ndarray],
+    margins: list[np.ndarray],
+    times: np.ndarray,
+    dt: float | None = None,
+    letters: np.ndarray | None = None,
+) -> CheckResult:
+    """:func:`check_trace` from the views' values and margins per sample (bit order, each of shape
+    (n,) or a scalar), e.g. those an online run already computed (:mod:`tsc_core.recorded`);
+    ``letters`` (n,): the packed view values when already known (they must agree with ``values``)."""
     n = len(times)
     values = [np.broadcast_to(np.asarray(v, dtype=bool), (n,)) for v in values]
     margins = [np.broadcast_to(np.asarray(m, dtype=float), (n,)) for m in margins]
-    letters = pack_letters(values).tolist() if values else [0] * n
+    if letters is not None:
+        letters = np.asarray(letters).reshape(n).tolist()
+    else:
+        letters = pack_letters(values).tolist() if values else [0] * n
     auto, info = compiled.auto, compiled.states  # the lazy automaton, whatever the chart's size
     states = auto.run_states(letters)
     tt = end_times(times, dt if dt is not None else compiled.dt)
