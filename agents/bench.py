@@ -265,7 +265,7 @@ class EpisodeRunner:
         hist = np.zeros((cap, 4, N))
         hist[0] = core._buf[0, :4]
         rec = self._record(cap)
-        rec.add(*_sample_columns(core))
+        rec.add(core.atom_values[0], core.margins[0], core.letters[0])
         times = np.zeros(cap)
         events: list[dict] = []
         n = 1
@@ -279,7 +279,7 @@ class EpisodeRunner:
             res = core.step(action)
             obs = res.obs
             hist[n] = core._buf[0, :4]
-            rec.add(*_sample_columns(core))
+            rec.add(core.atom_values[0], core.margins[0], core.letters[0])
             times[n] = core.t[0]
             n += 1
             events.extend(self._events(core))
@@ -349,8 +349,7 @@ class EpisodeRunner:
 
         rec = getattr(self, "_rec", None)
         if rec is None or len(rec.values) < cap:
-            atoms = _sample_columns.atoms(self.core)
-            rec = self._rec = AtomRecord(atoms, len(self.core.chart_names), cap)
+            rec = self._rec = AtomRecord(self.core.atoms, len(self.core.chart_names), cap)
         rec.clear()
         return rec
 
@@ -364,20 +363,6 @@ class EpisodeRunner:
                 out.append({"t": round(t, 6), "kind": kind, "entities": ents,
                             "x": float(core.x[0, i]), "y": float(core.y[0, i])})
         return out
-
-
-class _SampleColumns:
-    """What the core computed at its latest sample of world 0: atom values, atom margins, letters."""
-
-    @staticmethod
-    def atoms(core: Any) -> tuple:
-        return core._bundle.letters.atoms
-
-    def __call__(self, core: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return core._S.values[0], core.margins[0], core.letters[0]
-
-
-_sample_columns = _SampleColumns()
 
 
 # ---------------------------------------------------------------------------------------------

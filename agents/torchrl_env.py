@@ -11,26 +11,24 @@ Observations are divided by a fixed per-feature scale (:func:`observation_scale`
 longitudinal margins, 2 m for lateral ones, 0.05 rad for heading, 10 m/s for speed) so the networks
 see values of order one; the scale is stored in each checkpoint's metadata.
 
-Reward shaping for training (``progress_delta=True``, used with ``reward_mode="progress"``): each
-progress chart term is replaced by the *change* of the monitor's progress value since the last
-step (a potential-based shaping whose sum over an episode telescopes to final minus initial
-progress, see ``tsc_core.rewards``). The level reward pays as long as the monitor stays in a
-state, so standing still in an intermediate node earns forever (the failure the seed paper reports
-in sec. 4.3); the change pays only for progress the monitor accepts, and a fall to violated-for-good
-costs the whole progress at once. With ``robustness_shaping = w > 0`` the potential also carries
-``w / d(s_0) * tanh(rho / scale)`` (``tsc_core.rewards.progress_reward``), where ``rho`` is the margin
-of the views the next progress needs: a dense signal for approaching the next node (e.g. how far
-Ego still is behind Other while on the left lane), bounded below one progress stage.
-
-Chart reward terms per role (``chart_rewards``, ``tscbench train --chart-reward``): a role's chart
-terms can be replaced by :class:`ChartReward` terms on any of the scenario's charts, e.g. for the
-zipper a's own branch ``zipper_a`` with a robustness bonus at a 300 m scale (a dense signal for
-approaching the works, 200-280 m ahead) and a hold bonus (staying inside the current node's view),
-plus the whole script ``zipper_script`` (violated for good as
-soon as the order c < b < a breaks), each paid as its level; the safety terms stay.
-``violated`` sets what a term pays once its chart is violated for good: with -1 (the progress
-reward's value) and long episodes, leaving the road (one penalty, then nothing) pays more than
-driving on at -1 per decision, and agents learn to do exactly that; 0 removes the incentive.
+Rewards: the core's (one engine, :mod:`scenarios.reward_terms`), selected by one
+:class:`scenarios.reward_spec.RewardSpec` (``reward=``: a spec or its text). ``(role, "reward")``
+is the role's sum of its named terms and ``(role, "reward_terms")`` (float32, in
+:meth:`CoreEnv.term_names` order) the terms themselves, the same values the PettingZoo env puts into
+``infos[agent]["tsc"]``; training does not change them. The older keyword forms map to a spec:
+``progress_delta=True`` (with ``reward_mode="progress"``) pays each progress chart term as the
+*change* of the monitor's progress since the last step (a potential-based shaping whose sum over an
+episode telescopes to final minus initial progress, see ``tsc_core.rewards``), with
+``robustness_shaping = w > 0`` adding ``w / d(s_0) * tanh(rho / shaping_scale)`` to the potential
+(``rho``: the margin of the views the next progress needs); the level reward pays as long as the
+monitor stays in a state, so standing still in an intermediate node earns forever (the failure the
+seed paper reports in sec. 4.3). ``chart_rewards`` (role -> :class:`ChartReward` terms, i.e.
+:class:`scenarios.reward_spec.ChartTerm`, ``tscbench train --chart-reward``) replaces a role's chart
+terms by terms on any of the scenario's charts, e.g. for the zipper a's own branch ``zipper_a`` with
+a robustness bonus at a 300 m scale and a hold bonus, plus the whole script ``zipper_script``; the
+safety terms stay. ``violated`` sets what a term pays once its chart is violated for good: with -1
+(the progress reward's value) and long episodes, leaving the road (one penalty, then nothing) pays
+more than driving on at -1 per decision, and agents learn to do exactly that; 0 removes the incentive.
 
 Worlds that end are reset individually (``td["_reset"]``); each world's generator keeps running,
 so a run is reproducible from its seed.
@@ -39,7 +37,6 @@ so a run is reproducible from its seed.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -50,72 +47,12 @@ from torchrl.envs import EnvBase
 
 import scenarios
 from scenarios.drivers import lookup
-from tsc_core.rewards import ProgressTable, paper_reward, paper_stage_values, progress_reward, progress_table
+from scenarios.reward_spec import ChartTerm, RewardSpec
 
 from .policy import from_vehicle_action, to_vehicle_action
 
-
-@dataclass(frozen=True)
-class ChartReward:
-    """A training reward term of one role: the monitor's progress on ``chart`` (any of the scenario's
-    charts), with the robustness bonus ``shaping`` at margin scale ``scale`` [m], times ``weight``,
-    paid as its level every decision or (``delta``) as its change since the last decision.
-
-    ``parse("zipper_a@1,100")`` -> chart zipper_a, shaping 1, scale 100; ``"zipper_script"`` -> no
-    bonus; a trailing ``:delta`` pays the change; ``*K`` (after the chart name) sets the weight;
-    ``~H[,HSCALE]`` adds the hold bonus (``H * tanh(rho / HSCALE)``, rho the margin of the latest node
-    whose view holds now; sequence charts only). ``:paper`` pays the seed paper's Eq. 3 of the current
-    sample instead (memoryless: for a one-node chart such as ``zipper_safe_c``, 1 at every sample
-    whose view holds, else -1), so a safe-distance chart pays for every sample the distance is kept,
-    also after an earlier violation (not the chart's fault-free history, which the monitor judges).
-    """
-
-    chart: str
-    shaping: float = 0.0
-    scale: float = 30.0
-    weight: float = 1.0
-    delta: bool = False
-    violated: float = -1.0  #: value once the chart is violated for good (``progress``: -1)
-    hold: float = 0.0  #: weight of the robustness of the node whose view holds now (sequence charts)
-    hold_scale: float = 1.0  #: margin scale of the hold bonus [m]
-    paper: bool = False  #: pay Eq. 3 of the current sample instead (memoryless; sequence charts)
-
-    @classmethod
-    def parse(cls, text: str) -> ChartReward:
-        form = "CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta]"
-        body, _, pay = text.partition(":")
-        if pay not in ("", "level", "delta", "paper"):
-            raise ValueError(f"chart reward {text!r}: pay mode must be level, delta or paper, got {pay!r}")
-        body, _, hold = body.partition("~")
-        head, _, bonus = body.partition("@")
-        name, _, weight = head.partition("*")
-        try:
-            w = float(weight) if weight else 1.0
-            nums = [float(x) for x in bonus.split(",")] if bonus else []
-            hnums = [float(x) for x in hold.split(",")] if hold else []
-        except ValueError:
-            raise ValueError(f"chart reward {text!r}: weights and scales must be numbers ({form})") from None
-        if len(nums) > 2 or len(hnums) > 2 or not name:
-            raise ValueError(f"chart reward {text!r}: expected {form}")
-        shaping = nums[0] if nums else 0.0
-        scale = nums[1] if len(nums) > 1 else 30.0
-        h = hnums[0] if hnums else 0.0
-        h_scale = hnums[1] if len(hnums) > 1 else 1.0
-        if scale <= 0 or h_scale <= 0:
-            raise ValueError(f"chart reward {text!r}: scales must be > 0")
-        if pay == "paper" and (shaping or h):
-            raise ValueError(f"chart reward {text!r}: the paper pay mode takes no bonus (@, ~)")
-        return cls(name, shaping, scale, w, pay == "delta", hold=h, hold_scale=h_scale, paper=pay == "paper")
-
-
-@dataclass(frozen=True)
-class _Term:
-    """A chart term as the env computes it: its spec, monitor column, progress table, hold bits."""
-
-    spec: ChartReward
-    column: int
-    table: ProgressTable
-    hold_bits: tuple[int, ...]
+#: A training reward term (the reward spec's :class:`scenarios.reward_spec.ChartTerm`; the old name).
+ChartReward = ChartTerm
 
 
 HEADING_SCALE = 0.05  #: [rad]: lane keeping needs headings of a few hundredths of a radian to be seen
@@ -153,6 +90,7 @@ class CoreEnv(EnvBase):
         robustness_shaping: float = 0.0,
         shaping_scale: float = 10.0,
         chart_rewards: Mapping[str, Sequence[ChartReward]] | None = None,
+        reward: RewardSpec | str | None = None,
         guide: Mapping[str, Any] | None = None,
         guide_decisions: int = 0,
         guide_noise: tuple[float, float] = (0.1, 0.1),
@@ -164,9 +102,17 @@ class CoreEnv(EnvBase):
     ) -> None:
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         cls = scenarios.get(scenario_id)
+        if reward is None:
+            reward = RewardSpec(tuple((r, tuple(ts)) for r, ts in dict(chart_rewards or {}).items()), bool(progress_delta),
+                                float(robustness_shaping) if progress_delta else 0.0,
+                                float(shaping_scale) if progress_delta else 30.0)
+        elif progress_delta or robustness_shaping or chart_rewards:
+            raise ValueError("give the reward either as reward=SPEC or by progress_delta/robustness_shaping/chart_rewards")
         self.core = scenarios.ScenarioCore(
-            cls, num_envs, cls.params_cls.from_kwargs(**dict(params or {})), drivers=drivers, external=tuple(roles)
+            cls, num_envs, cls.params_cls.from_kwargs(**dict(params or {})), drivers=drivers, external=tuple(roles),
+            reward=reward,
         )
+        self.reward = self.core.reward_spec
         self.roles = tuple(roles)
         self.scales = {r: observation_scale(self.core.observation_names(r), heading_scale) for r in self.roles}
         lim = self.core.limits
@@ -184,6 +130,8 @@ class CoreEnv(EnvBase):
                 r: Composite(
                     {
                         "observation": Unbounded((B, len(self.scales[r])), dtype=torch.float32),
+                        # the role's named reward terms (term_names order), as the PettingZoo infos
+                        "reward_terms": Unbounded((B, len(self.core.term_names(r))), dtype=torch.float32),
                         # whether a guide chooses this role's next action (kept with each transition)
                         **({"guided": Categorical(2, (B, 1), dtype=torch.bool)} if r in guided_roles else {}),
                         # relabel: the guide's (noise-free) action in this state, whoever acts (DAgger labels)
@@ -212,30 +160,7 @@ class CoreEnv(EnvBase):
         )
         self._seed = seed
         self._seeded = False
-        # per role: the core's chart terms it drops, and the chart terms computed here instead
-        self._dropped: dict[str, list[str]] = {r: [] for r in self.roles}
-        self._items: dict[str, list[_Term]] = {r: [] for r in self.roles}
-        chart_rewards = dict(chart_rewards or {})
-        mode = self.core.params.reward_mode
-        for r in self.roles:
-            core_charts = list(self.core.scenario.reward_charts.get(r, ()))
-            if r in chart_rewards:
-                self._dropped[r] = core_charts
-                specs = list(chart_rewards[r])
-            elif progress_delta:
-                specs = [ChartReward(n, shaping=robustness_shaping, scale=shaping_scale, delta=True)
-                         for n in core_charts if mode == "progress" or self.core.compiled[n].is_pc]
-                self._dropped[r] = [s.chart for s in specs]
-            else:
-                specs = []
-            for spec in specs:
-                if spec.chart not in self.core.compiled:
-                    raise ValueError(f"{scenario_id} has no chart {spec.chart!r} (charts: {', '.join(self.core.compiled)})")
-                comp = self.core.compiled[spec.chart]
-                # the hold bonus needs a sequence of nodes (raises otherwise): their view bits in order
-                bits = tuple(int(b) for b in paper_stage_values(comp)[0]) if spec.hold else ()
-                self._items[r].append(_Term(spec, self.core.chart_index[spec.chart], progress_table(comp), bits))
-        self._level: dict[tuple[str, int], np.ndarray] = {}
+        self._term_rows = {r: self.core.term_rows(r) for r in self.roles}
         # guided exploration: a scripted driver acts for a trained role in a share of the worlds
         self.guide = {}
         for r, d in dict(guide or {}).items():
@@ -269,11 +194,17 @@ class CoreEnv(EnvBase):
             share = max(0.0, 1.0 - self._decisions / self.guide_decisions)
         return max(share, self.guide_floor)
 
+    def term_names(self, role: str) -> tuple[str, ...]:
+        """Names of ``(role, "reward_terms")``'s columns (the core's reward terms of the role)."""
+        return self.core.term_names(role)
+
     def _obs_td(self) -> dict:
         out = {}
+        terms = self.core.term_values
         for r in self.roles:
             o = self.core.obs[r] / self.scales[r]
-            out[r] = {"observation": torch.as_tensor(o, dtype=torch.float32)}
+            out[r] = {"observation": torch.as_tensor(o, dtype=torch.float32),
+                      "reward_terms": torch.as_tensor(terms[self._term_rows[r]].T, dtype=torch.float32)}
             if r in self.guide:
                 out[r]["guided"] = torch.as_tensor(self._guided.copy()).reshape(-1, 1)
                 if self.relabel:
@@ -295,7 +226,6 @@ class CoreEnv(EnvBase):
             self._seeded = True
         else:
             self.core.reset(mask=mask)
-        self._update_levels(mask)
         if self.guide:
             fresh = np.ones(self.batch_size[0], dtype=bool) if mask is None else mask
             self._guided = np.where(fresh, self._guide_rng.random(len(fresh)) < self.guide_share(), self._guided)
@@ -322,68 +252,11 @@ class CoreEnv(EnvBase):
         term = torch.as_tensor(res.terminated).reshape(-1, 1)
         trunc = torch.as_tensor(res.truncated).reshape(-1, 1)
         out = self._obs_td()
-        before = dict(self._level)
-        if self._level:
-            self._update_levels(None)
-        paid = self.core.steps % self.core.params.reward_period == 0  # the core's payment rule for levels
-        for r in self.roles:
-            reward = res.reward[r]
-            if self._items[r]:
-                reward = reward.copy()
-                for name in self._dropped[r]:
-                    reward -= res.terms[r][name]
-                for k, item in enumerate(self._items[r]):
-                    level = self._level[r, k]
-                    reward += item.spec.weight * (level - before[r, k] if item.spec.delta else level * paid)
-            out[r]["reward"] = torch.as_tensor(reward, dtype=torch.float32).reshape(-1, 1)
+        for r in self.roles:  # the core's reward: the sum of the role's named terms
+            out[r]["reward"] = torch.as_tensor(res.reward[r], dtype=torch.float32).reshape(-1, 1)
         return TensorDict(
             {**out, "done": term | trunc, "terminated": term, "truncated": trunc}, batch_size=self.batch_size
         )
-
-    def _update_levels(self, mask: np.ndarray | None) -> None:
-        """Value of every chart term (progress, bonuses, violated value) from the monitors' states."""
-        state = self.core.monitors.state
-        views: dict[str, tuple[list, list]] = {}  # chart -> view values and margins, once per step
-
-        def view_values(name: str) -> tuple[list, list]:
-            if name not in views:
-                views[name] = self.core.compiled[name].view_values(self.core.signals)
-            return views[name]
-
-        for r, items in self._items.items():
-            for k, term in enumerate(items):
-                spec, st = term.spec, state[:, term.column]
-                if spec.paper:  # Eq. 3 of this sample, memoryless
-                    vals, _ = view_values(spec.chart)
-                    B = len(st)
-                    if len(vals) == 1:  # one node (Eq. 3 needs two): 1 while it holds, else -1
-                        level = np.where(np.broadcast_to(vals[0], (B,)), 1.0, -1.0)
-                    else:
-                        level = paper_reward(self.core.compiled[spec.chart], [np.broadcast_to(v, (B,)) for v in vals])
-                    if mask is None or (r, k) not in self._level:
-                        self._level[r, k] = np.asarray(level, dtype=np.float64)
-                    else:
-                        self._level[r, k] = np.where(mask, level, self._level[r, k])
-                    continue
-                value = term.table.value[st]
-                if spec.shaping:
-                    level = progress_reward(self.core.compiled[spec.chart], term.table, st, view_values(spec.chart)[1],
-                                            spec.shaping, spec.scale)
-                else:
-                    level = value
-                if spec.hold:  # how robustly the latest node whose view holds now holds
-                    vals, mars = view_values(spec.chart)
-                    rho = np.full(level.shape, np.nan)
-                    for bit in term.hold_bits:
-                        rho = np.where(vals[bit], mars[bit], rho)
-                    ok = (value >= 0) & np.isfinite(rho)
-                    level = level + np.where(ok, spec.hold * np.tanh(np.nan_to_num(rho) / spec.hold_scale), 0.0)
-                if spec.violated != -1.0:
-                    level = np.where(value < 0, spec.violated, level)
-                if mask is None or (r, k) not in self._level:
-                    self._level[r, k] = level
-                else:
-                    self._level[r, k] = np.where(mask, level, self._level[r, k])
 
     def _set_seed(self, seed: int | None) -> None:
         self._seed = 0 if seed is None else int(seed)

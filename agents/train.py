@@ -77,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     import scenarios
+    from scenarios.reward_spec import RewardSpec
 
     from .evaluate import EVAL_SEED, TEST_SEED, evaluate, success_charts
     from .policy import CheckpointMeta, save_checkpoint
@@ -139,6 +140,11 @@ def run(args: argparse.Namespace) -> int:
             if spec.chart not in probe.compiled:
                 raise ValueError(f"--chart-reward {r}={spec.chart}: {args.scenario} has no chart {spec.chart!r}"
                                  f" (charts: {', '.join(probe.compiled)})")
+    # the one reward spec of the env, the evaluations and the checkpoints (scenarios.reward_spec)
+    reward = RewardSpec.from_options(args.reward, args.shaping, args.robustness_shaping, args.shaping_scale,
+                                     chart_rewards)
+    # a term the core cannot compute (a hold bonus on a chart that is no sequence ...) fails here, before training
+    scenarios.ScenarioCore(sc, 1, sc.params_cls.from_kwargs(**params), drivers=drivers, external=roles, reward=reward)
 
     guide = {}
     for item in args.guide or []:
@@ -157,9 +163,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--guide-noise {args.guide_noise!r}: expected two numbers SA,SS")
 
     def make_env(n: int, seed: int):
-        return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed, progress_delta=delta,
-                       robustness_shaping=args.robustness_shaping if delta else 0.0, shaping_scale=args.shaping_scale,
-                       chart_rewards=chart_rewards, guide=guide,
+        return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed, reward=reward, guide=guide,
                        guide_decisions=args.guide_steps // params["action_repeat"], guide_noise=guide_noise,
                        max_steer=steer, guide_phase=args.bc, heading_scale=args.heading_scale,
                        guide_floor=args.guide_floor, relabel=args.relabel)
@@ -184,6 +188,7 @@ def run(args: argparse.Namespace) -> int:
                 "robustness_shaping": args.robustness_shaping if delta else None,
                 "shaping_scale": args.shaping_scale if delta else None,
                 "chart_rewards": {k: [vars(x) for x in v] for k, v in chart_rewards.items()} or None,
+                "reward": reward.to_dict(),  # scenarios.reward_spec.RewardSpec (the entries above: older readers)
                 "guide": ({"drivers": dict(_driver_specs(args.guide)), "steps": args.guide_steps,
                            "noise": list(guide_noise), "behaviour_cloning": bool(args.bc),
                            "bc_weight": args.bc_weight, "floor": args.guide_floor,

@@ -26,9 +26,10 @@ from .declaration import Params, ParamsError, Scenario
 from .overtaking import OvertakingScenario
 from .overtaking_oncoming import OvertakingOncomingScenario
 from .registry import REGISTRY, ScenarioPluginError, UnknownScenario, get, ids, register
+from .reward_spec import ChartTerm, RewardSpec, RewardSpecError
 from .zipper import ZipperScenario
 
-__all__ = ["REGISTRY", "Params", "ParamsError", "Scenario", "ScenarioCore", "ScenarioPluginError", "TscParallelEnv",
+__all__ = ["REGISTRY", "ChartTerm", "Params", "ParamsError", "RewardSpec", "RewardSpecError", "Scenario", "ScenarioCore", "ScenarioPluginError", "TscParallelEnv",
            "UnknownScenario", "get", "ids", "make", "make_batched", "register"]
 
 if TYPE_CHECKING:
@@ -53,22 +54,28 @@ def make(
     render_mode: str | None = None,
     controllers: Mapping[str, Any] | None = None,
     info_layout: str = "nested",
+    reward: Any = None,
     **params: Any,
 ) -> TscParallelEnv:
     """A PettingZoo ParallelEnv; ``controllers`` maps roles to drivers/Controllers (they leave ``agents``).
+
+    ``reward``: a :class:`scenarios.reward_spec.RewardSpec` or its text, e.g.
+    ``"a=zipper_a@2,300~0.5,1!0; a=zipper_script!0"`` (default: the scenario's chart terms).
 
     ``info_layout="flat"`` for TorchRL (``infos[agent]["tsc/<key>"]`` instead of ``infos[agent]["tsc"][key]``).
     """
     from .parallel_env import TscParallelEnv
 
     return TscParallelEnv(
-        get(scenario_id), render_mode=render_mode, controllers=controllers, info_layout=info_layout, **params
+        get(scenario_id), render_mode=render_mode, controllers=controllers, info_layout=info_layout, reward=reward,
+        **params,
     )
 
 
 def make_batched(
-    scenario_id: str, batch_size: int, drivers: Mapping[str, Any] | None = None, **params: Any
+    scenario_id: str, batch_size: int, drivers: Mapping[str, Any] | None = None, reward: Any = None, **params: Any
 ) -> ScenarioCore:
-    """The batched core (``batch_size`` worlds); ``drivers`` maps roles to scripted drivers."""
+    """The batched core (``batch_size`` worlds); ``drivers`` maps roles to scripted drivers; ``reward``
+    a :class:`scenarios.reward_spec.RewardSpec` or its text."""
     cls = get(scenario_id)
-    return ScenarioCore(cls, batch_size, cls.params_cls.from_kwargs(**params), drivers=drivers)
+    return ScenarioCore(cls, batch_size, cls.params_cls.from_kwargs(**params), drivers=drivers, reward=reward)

@@ -62,13 +62,13 @@ from tsc_core.letters import linear_terms as _linear  # noqa: F401
 from tsc_core.letters import num_closure as _num_closure  # noqa: F401
 from tsc_core.letters import region_consts as _region_consts  # noqa: F401
 from tsc_core.letters import truth as _truth  # noqa: F401
-from tsc_core.rewards import progress_table
 from tsc_core.views import format_atom
 
 from .bundle import bundle as _bundle
-from .bundle import paper_table
 from .declaration import Params, ParamsError, Scenario
 from .follower import FEATURE_BOX, FEATURES
+from .reward_spec import ChartTerm, RewardSpec
+from .reward_terms import RewardTerms
 from .sample import PolyOverlap as _PolyOverlap
 from .sample import Scratch as _Scratch
 from .sample import compute as _compute_sample
@@ -137,6 +137,7 @@ class ScenarioCore:
         drivers: Mapping[str, Any] | None = None,
         external: Sequence[str] | None = None,
         limits: VehicleLimits = DEFAULT_LIMITS,
+        reward: RewardSpec | str | None = None,
     ) -> None:
         from .drivers import lookup
 
@@ -214,7 +215,7 @@ class ScenarioCore:
         self._ext_slice = slice(0, n_ext) if list(self._ext_idx) == list(range(n_ext)) else None
         self._driver_list = [(r, self.role_index[r], d) for r, d in self.drivers.items()]
 
-        self._build_rewards()
+        self._build_rewards(reward)
         self._build_observations()
         self._S = _Scratch(B, N, len(b.letters.atoms), len(self._obs_all), self._n_extra)
         F = self._S.F  # (3, B, N) live flags
@@ -233,55 +234,26 @@ class ScenarioCore:
 
     # -- declaration-derived tables ---------------------------------------------------------------
 
-    def _build_rewards(self) -> None:
-        sc, p, b = self.scenario, self.params, self._bundle
-        self._reward_spec: dict[str, list[tuple[str, int, str]]] = {}
-        for r in self.roles:
-            spec = []
-            for name in sc.reward_charts.get(r, ()):
-                c = self.chart_index[name]
-                mode = "paper" if (p.reward_mode == "paper" and b.paper_ok[c]) else "progress"
-                spec.append((name, c, mode))
-            self._reward_spec[r] = spec
-        self._safety = [("collision", p.collision_penalty), ("offroad", p.offroad_penalty)]
-        if sc.blocked_regions:
-            self._safety.append(("blocked_area", p.blocked_penalty))
-        # vectorized layout: one row per (role, term), role-major, in term_names order
-        layout, chart_rows, saf_rows, saf_src, saf_pen, segments = {}, {}, [], [], [], []
-        row = 0
-        for r in self.roles:
-            names, start = [], row
-            for name, c, mode in self._reward_spec[r]:
-                chart_rows.setdefault((c, mode), []).append(row)
-                names.append((name, row))
-                row += 1
-            for s_i, (name, penalty) in enumerate(self._safety):
-                saf_rows.append(row)
-                saf_src.append((s_i, self.role_index[r]))
-                saf_pen.append(-penalty)
-                names.append((name, row))
-                row += 1
-            layout[r] = names
-            segments.append(list(range(start, row)))
-        self._n_terms = row
-        self._term_layout = layout
-        self._role_rows = segments
-        self._chart_terms = []
-        for (c, mode), rows in chart_rows.items():
-            if mode == "paper":
-                tab = np.asarray(paper_table(b.compiled[c]), dtype=np.float64)
-            else:  # a chart without a full table: per-state values on demand (indexable like an array)
-                tab = b.progress[c].value if b.progress[c] is not None else progress_table(b.compiled[c]).value
-            self._chart_terms.append((c, mode == "paper", tab, rows))
-        self._saf_rows = np.array(saf_rows, dtype=np.intp)
-        self._saf_s = np.array([a for a, _ in saf_src], dtype=np.intp)
-        self._saf_i = np.array([i for _, i in saf_src], dtype=np.intp)
-        self._saf_pen = np.array(saf_pen, dtype=np.float64)[:, None]
-        self._n_flags = 3 if p.terminate_on_blocked else 2
+    def _build_rewards(self, reward: RewardSpec | str | None) -> None:
+        self._rt = RewardTerms(self, reward)  # scenarios.reward_terms: layout and values of every term
+        self._term_layout = self._rt.layout
+        self._n_terms = self._rt.n_terms
+        self._n_flags = 3 if self.params.terminate_on_blocked else 2
+        self._decide_cols = {r: [self.chart_index[n] for n in self.scenario.reward_charts.get(r, ())] for r in self.roles}
+
+    @property
+    def reward_spec(self) -> RewardSpec:
+        """The :class:`~scenarios.reward_spec.RewardSpec` that selects the chart reward terms."""
+        return self._rt.spec
+
+    def chart_terms(self, role: str) -> tuple[ChartTerm, ...]:
+        """The chart reward terms of ``role`` as computed (its spec's, or the defaults), in order."""
+        return self._rt.chart_terms[role]
 
     def term_names(self, role: str) -> tuple[str, ...]:
-        """Reward term names of a role: its reward charts, then the safety terms."""
-        return tuple(n for n, _, _ in self._reward_spec[role]) + tuple(n for n, _ in self._safety)
+        """Reward term names of a role: its chart terms (named by chart; a chart's second term
+        ``chart#2``), then the safety terms."""
+        return self._rt.term_names(role)
 
     def _build_observations(self) -> None:
         lt = self._bundle.letters
@@ -370,6 +342,16 @@ class ScenarioCore:
         return self._reward_values
 
     @property
+    def atoms(self) -> tuple:
+        """The atoms of all charts, in the column order of :attr:`margins` and :attr:`atom_values`."""
+        return self._bundle.letters.atoms
+
+    @property
+    def atom_values(self) -> np.ndarray:
+        """``(B, n_atoms)`` bool: every atom's value at the last sample (a live buffer; columns: :attr:`atoms`)."""
+        return self._S.values
+
+    @property
     def flags(self) -> np.ndarray:
         """``(3, B, N)`` bool at the last sample: collision, offroad, blocked (a live buffer)."""
         return self._S.F
@@ -431,6 +413,7 @@ class ScenarioCore:
                 d.reset_batch(self, r, sel)
         self.monitors.reset(sel)
         self._sample(None if mask is None else sel)
+        self._rt.reset(self, None if mask is None else sel)
         zero = np.zeros(B)
         self.terms = {r: dict.fromkeys(self.term_names(r), zero) for r in self.roles}
         self.reward = dict.fromkeys(self.roles, zero)
@@ -492,6 +475,7 @@ class ScenarioCore:
             S.F[:, idx] = sub.F
             S.oob[idx] = sub.oob
             S.M[idx] = sub.M
+            S.values[idx] = sub.values
             self.view_values[idx] = view_values
             self.letters[idx] = letters
             obs = self._obs_arr.copy()  # the arrays returned before stay as they were
@@ -505,26 +489,13 @@ class ScenarioCore:
         return _compute_sample(self, buf, S)
 
     def _rewards(self) -> None:
-        paid = self.steps % self.params.reward_period == 0
-        T = np.empty((self._n_terms, self.batch_size))
-        state = self.monitors.state
-        for c, is_paper, tab, rows in self._chart_terms:
-            v = tab[(self.letters if is_paper else state)[:, c]]
-            for row in rows:
-                np.multiply(v, paid, out=T[row])
-        if len(self._saf_rows):
-            T[self._saf_rows] = self._S.F[self._saf_s, :, self._saf_i] * self._saf_pen
-        R = np.empty((len(self.roles), self.batch_size))
-        for k, rows in enumerate(self._role_rows):
-            np.add(T[rows[0]], 0.0, out=R[k])  # 0.0 + first term, then left to right
-            for row in rows[1:]:
-                np.add(R[k], T[row], out=R[k])
+        T, R = self._rt.compute(self)
         self._term_values, self._reward_values = T, R
         self.terms = {r: {name: T[row] for name, row in names} for r, names in self._term_layout.items()}
         self.reward = {r: R[k] for k, r in enumerate(self.roles)}
 
     def _decided(self) -> np.ndarray:
-        cols = sorted({c for r in self.external for _, c, _ in self._reward_spec[r]})
+        cols = sorted({c for r in self.external for c in self._decide_cols[r]})
         if not cols:
             return np.zeros(self.batch_size, dtype=bool)
         st = self.monitors.status[:, cols]

@@ -40,6 +40,8 @@ class TscParallelEnv(ParallelEnv):
     ``out_of_bounds`` (0/1, the agent's own vehicle; out of bounds for the world) and ``t`` [s].
     ``info_layout="flat"`` puts the same values at the top level as ``infos[agent]["tsc/<key>"]``:
     TorchRL's PettingZooWrapper needs every info value to be a number (a nested dict fails).
+    ``reward``: a :class:`scenarios.reward_spec.RewardSpec` or its text (default: the scenario's
+    chart terms); every term it selects, bonuses included, is a ``reward/<term>`` entry.
     """
 
     metadata = {"render_modes": ["rgb_array"], "is_parallelizable": True, "render_fps": 25}
@@ -50,6 +52,7 @@ class TscParallelEnv(ParallelEnv):
         render_mode: str | None = None,
         controllers: Mapping[str, Any] | None = None,
         info_layout: str = "nested",
+        reward: Any = None,
         **params: Any,
     ) -> None:
         from gymnasium import spaces
@@ -73,7 +76,7 @@ class TscParallelEnv(ParallelEnv):
         self._controllers = {r: as_controller(c) for r, c in controllers.items() if not isinstance(c, str)}
         self.possible_agents = [r for r in scenario.agent_roles if r not in controllers]
         external = self.possible_agents + list(self._controllers)
-        self.core = ScenarioCore(scenario, 1, self.params, drivers=core_drivers, external=external)
+        self.core = ScenarioCore(scenario, 1, self.params, drivers=core_drivers, external=external, reward=reward)
         self.agents: list[str] = []
         lim = self.core.limits
         act_space = spaces.Box(

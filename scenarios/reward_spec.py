@@ -1,0 +1,312 @@
+"""The reward spec: which named reward terms each role gets, as one frozen value (no torch).
+
+One :class:`RewardSpec` selects every chart reward term of every role of a scenario core
+(:mod:`scenarios.reward_terms` computes them); the PettingZoo env (``scenarios.make(...,
+reward=SPEC)``), the TorchRL env (``agents.torchrl_env.CoreEnv(reward=SPEC)``), training
+(``tscbench train``, whose ``--reward``, ``--shaping``, ``--robustness-shaping``,
+``--shaping-scale``, ``--chart-reward`` and ``--violated-reward`` map to it) and the bench share
+it; a checkpoint's ``meta.json`` records it (and :meth:`RewardSpec.from_checkpoint_config` reads
+the older records too). The safety terms (``collision``, ``offroad``, ``blocked_area``) and the
+payment period are the scenario's :class:`~scenarios.declaration.Params` (``collision_penalty``,
+``reward_period``, ``reward_mode`` ...), not part of the spec.
+
+A role's chart terms are, by default, one per reward chart of the role (``Scenario.reward_charts``):
+Eq. 3 of the seed paper for a sequence of nodes when ``reward_mode == "paper"``, else the monitor's
+progress, paid as its level every ``reward_period``-th step. A spec can
+
+- pay the defaults' progress terms (all of them in ``progress`` mode, the premise-consequence ones
+  in ``paper`` mode) as their change since the last step, with a robustness bonus towards the next
+  node (``delta@W,SCALE``; a potential-based shaping, see ``tsc_core.rewards``), and
+- replace a role's chart terms by explicit :class:`ChartTerm` s on any of the scenario's charts
+  (``ROLE=CHART...``; the role's defaults are then dropped, the safety terms stay).
+
+Text form (``RewardSpec.parse``; items separated by ``;``, the empty text is the defaults)::
+
+    delta[@W[,SCALE]]                                         the defaults paid as change
+    ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta|paper][!V]   one explicit term of ROLE
+
+e.g. ``a=zipper_a@2,300~0.5,1!0; a=zipper_script!0; a=zipper_safe_a:paper`` (the shipped zipper a).
+``*K`` weight, ``@W,SCALE`` robustness bonus ``W / d(s_0) * tanh(rho / SCALE)`` (SCALE [m],
+default 30), ``~H,HSCALE`` hold bonus ``H * tanh(rho / HSCALE)`` of the latest node whose view
+holds now (sequence charts, HSCALE [m], default 1), ``:delta`` pays the change since the last
+step, ``:paper`` Eq. 3 of the current sample (memoryless; for a one-view chart 1 while its view
+holds, else -1), ``!V`` the value once the chart is violated for good (default -1).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any
+
+__all__ = ["ChartTerm", "RewardSpec", "RewardSpecError"]
+
+TERM_FORM = "ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta|paper][!V]"
+
+
+class RewardSpecError(ValueError):
+    """A reward spec text or record that cannot be read (the message names it and what is wrong)."""
+
+
+def _num(text: str, what: str, where: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise RewardSpecError(f"chart reward {where!r}: {what} must be a number, got {text!r}") from None
+    if not math.isfinite(x):
+        raise RewardSpecError(f"chart reward {where!r}: {what} must be finite, got {text!r}")
+    return x
+
+
+@dataclass(frozen=True)
+class ChartTerm:
+    """One chart reward term: the monitor's progress on ``chart`` (or, ``paper``, Eq. 3 of the
+    current sample), with a robustness bonus ``shaping`` at margin scale ``scale`` [m] and a hold
+    bonus ``hold`` at ``hold_scale`` [m], ``violated`` once the chart is violated for good, times
+    ``weight``, paid as its level every ``reward_period``-th step or (``delta``) as its change
+    since the last step. The fields are those of the checkpoints' ``chart_rewards`` records."""
+
+    chart: str
+    shaping: float = 0.0
+    scale: float = 30.0
+    weight: float = 1.0
+    delta: bool = False
+    violated: float = -1.0
+    hold: float = 0.0
+    hold_scale: float = 1.0
+    paper: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.chart, str) or not self.chart:
+            raise RewardSpecError(f"chart term: chart must be a non-empty name, got {self.chart!r}")
+        for f in ("shaping", "scale", "weight", "violated", "hold", "hold_scale"):
+            v = getattr(self, f)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise RewardSpecError(f"chart term {self.chart!r}: {f} must be a finite number, got {v!r}")
+            object.__setattr__(self, f, float(v))
+        for f in ("delta", "paper"):
+            if not isinstance(getattr(self, f), bool):
+                raise RewardSpecError(f"chart term {self.chart!r}: {f} must be true or false, got {getattr(self, f)!r}")
+        if self.scale <= 0 or self.hold_scale <= 0:
+            raise RewardSpecError(f"chart term {self.chart!r}: scales must be > 0 (scale {self.scale}, hold scale"
+                                  f" {self.hold_scale})")
+        if self.paper and (self.shaping or self.hold):
+            raise RewardSpecError(f"chart term {self.chart!r}: the paper pay mode takes no bonus (@, ~)")
+
+    @property
+    def plain(self) -> bool:
+        """A level with no bonus and the default violated value (one table lookup per step)."""
+        return not (self.delta or self.shaping or self.hold) and (self.paper or self.violated == -1.0)
+
+    @classmethod
+    def parse(cls, text: str) -> ChartTerm:
+        """``CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta|paper][!V]`` (see the module docstring)."""
+        form = TERM_FORM.split("=", 1)[1]
+        body, bang, violated = text.strip().partition("!")
+        body, _, pay = body.partition(":")
+        if pay not in ("", "level", "delta", "paper"):
+            raise RewardSpecError(f"chart reward {text!r}: pay mode must be level, delta or paper, got {pay!r}")
+        body, _, hold = body.partition("~")
+        head, _, bonus = body.partition("@")
+        name, _, weight = head.partition("*")
+        nums = [_num(x, "the robustness bonus and scale", text) for x in bonus.split(",")] if bonus else []
+        hnums = [_num(x, "the hold bonus and scale", text) for x in hold.split(",")] if hold else []
+        if len(nums) > 2 or len(hnums) > 2 or not name.strip():
+            raise RewardSpecError(f"chart reward {text!r}: expected {form}")
+        try:
+            return cls(
+                name.strip(),
+                shaping=nums[0] if nums else 0.0,
+                scale=nums[1] if len(nums) > 1 else 30.0,
+                weight=_num(weight, "the weight", text) if weight else 1.0,
+                delta=pay == "delta",
+                violated=_num(violated, "the violated value", text) if bang else -1.0,
+                hold=hnums[0] if hnums else 0.0,
+                hold_scale=hnums[1] if len(hnums) > 1 else 1.0,
+                paper=pay == "paper",
+            )
+        except RewardSpecError as exc:
+            raise RewardSpecError(f"chart reward {text!r}: {str(exc).split(': ', 1)[-1]}") from None
+
+    def to_text(self) -> str:
+        """The text form (``ChartTerm.parse(t.to_text()) == t``)."""
+        out = self.chart
+        if self.weight != 1.0:
+            out += f"*{self.weight!r}"
+        if self.shaping:
+            out += f"@{self.shaping!r},{self.scale!r}"
+        if self.hold:
+            out += f"~{self.hold!r},{self.hold_scale!r}"
+        if self.delta:
+            out += ":delta"
+        elif self.paper:
+            out += ":paper"
+        if self.violated != -1.0:
+            out += f"!{self.violated!r}"
+        return out
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], where: str = "chart term") -> ChartTerm:
+        known = {f.name for f in fields(cls)}
+        extra = set(d) - known
+        if extra or "chart" not in d:
+            raise RewardSpecError(f"{where}: expected the keys {sorted(known)}, got {sorted(d)}")
+        try:
+            return cls(**dict(d))
+        except TypeError as exc:
+            raise RewardSpecError(f"{where}: {exc}") from None
+
+
+@dataclass(frozen=True)
+class RewardSpec:
+    """Which chart terms every role gets (see the module docstring).
+
+    ``terms``: (role, its explicit chart terms) pairs, replacing that role's defaults;
+    ``delta``: the other roles' default progress terms are paid as change, with the robustness
+    bonus ``shaping`` at margin scale ``scale`` [m].
+    """
+
+    terms: tuple[tuple[str, tuple[ChartTerm, ...]], ...] = ()
+    delta: bool = False
+    shaping: float = 0.0
+    scale: float = 30.0
+    _by_role: dict = field(default=None, init=False, repr=False, compare=False, hash=False)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        terms = tuple((str(r), tuple(ts)) for r, ts in (self.terms.items() if isinstance(self.terms, Mapping)
+                                                         else self.terms))
+        roles = [r for r, _ in terms]
+        if len(set(roles)) != len(roles):
+            raise RewardSpecError(f"reward spec: role listed twice in terms ({', '.join(roles)})")
+        for r, ts in terms:
+            if not ts or not all(isinstance(t, ChartTerm) for t in ts):
+                raise RewardSpecError(f"reward spec: role {r!r} needs one or more ChartTerm, got {ts!r}")
+        object.__setattr__(self, "terms", terms)
+        for f in ("shaping", "scale"):
+            v = getattr(self, f)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise RewardSpecError(f"reward spec: {f} must be a finite number, got {v!r}")
+            object.__setattr__(self, f, float(v))
+        if self.scale <= 0:
+            raise RewardSpecError(f"reward spec: the shaping scale must be > 0, got {self.scale}")
+        if (self.shaping and not self.delta) or not isinstance(self.delta, bool):
+            raise RewardSpecError("reward spec: a robustness bonus for the default terms needs delta (delta@W,SCALE)")
+        object.__setattr__(self, "_by_role", dict(terms))
+
+    # -- reading ----------------------------------------------------------------------------------
+
+    def role_terms(self, role: str) -> tuple[ChartTerm, ...] | None:
+        """The explicit chart terms of ``role``, or None (it gets the defaults)."""
+        return self._by_role.get(role)
+
+    def default_term(self, chart: str, paper: bool, is_pc: bool, mode: str) -> ChartTerm:
+        """The term a default reward chart gets: ``paper`` if Eq. 3 applies to it in ``mode``."""
+        if self.delta and (mode == "progress" or is_pc):
+            return ChartTerm(chart, shaping=self.shaping, scale=self.scale, delta=True)
+        return ChartTerm(chart, paper=paper)
+
+    # -- text and records -------------------------------------------------------------------------
+
+    @classmethod
+    def parse(cls, text: str | RewardSpec | None) -> RewardSpec:
+        """The spec of a text (see the module docstring); a spec or None passes through (None: defaults)."""
+        if text is None:
+            return cls()
+        if isinstance(text, RewardSpec):
+            return text
+        if not isinstance(text, str):
+            raise RewardSpecError(f"reward spec must be a text, got {type(text).__name__}")
+        delta, shaping, scale = False, 0.0, 30.0
+        terms: dict[str, list[ChartTerm]] = {}
+        for item in (s.strip() for s in text.split(";")):
+            if not item:
+                continue
+            if item == "delta" or item.startswith("delta@"):
+                nums = [_num(x, "the robustness bonus and scale", item) for x in item[6:].split(",")] if "@" in item else []
+                if len(nums) > 2:
+                    raise RewardSpecError(f"reward spec item {item!r}: expected delta[@W[,SCALE]]")
+                delta, shaping = True, nums[0] if nums else 0.0
+                scale = nums[1] if len(nums) > 1 else 30.0
+                continue
+            role, sep, term = item.partition("=")
+            if not sep or not role.strip():
+                raise RewardSpecError(f"reward spec item {item!r}: expected delta[@W[,SCALE]] or {TERM_FORM}")
+            terms.setdefault(role.strip(), []).append(ChartTerm.parse(term))
+        return cls(tuple((r, tuple(ts)) for r, ts in terms.items()), delta, shaping, scale)
+
+    def to_text(self) -> str:
+        """The text form (``RewardSpec.parse(s.to_text()) == s``; "" for the defaults)."""
+        items = []
+        if self.delta:
+            items.append(f"delta@{self.shaping!r},{self.scale!r}" if self.shaping else "delta")
+        items += [f"{r}={t.to_text()}" for r, ts in self.terms for t in ts]
+        return "; ".join(items)
+
+    def __str__(self) -> str:
+        return self.to_text() or "default"
+
+    def to_dict(self) -> dict:
+        """A JSON-able record (``RewardSpec.from_dict(s.to_dict()) == s``)."""
+        return {"text": self.to_text(), "delta": self.delta, "shaping": self.shaping, "scale": self.scale,
+                "terms": {r: [asdict(t) for t in ts] for r, ts in self.terms}}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], where: str = "reward spec") -> RewardSpec:
+        if not isinstance(d, Mapping):
+            raise RewardSpecError(f"{where}: expected a mapping, got {type(d).__name__}")
+        terms = d.get("terms") or {}
+        if not isinstance(terms, Mapping):
+            raise RewardSpecError(f"{where}: terms must map roles to lists of chart terms")
+        return cls(
+            tuple((r, tuple(ChartTerm.from_dict(t, f"{where}: terms of {r}") for t in ts)) for r, ts in terms.items()),
+            bool(d.get("delta", False)), d.get("shaping", 0.0), d.get("scale", 30.0),
+        )
+
+    @classmethod
+    def from_options(
+        cls,
+        reward_mode: str = "paper",
+        shaping: str = "delta",
+        robustness_shaping: float = 0.0,
+        shaping_scale: float = 30.0,
+        chart_rewards: Iterable[str] | Mapping[str, Sequence[ChartTerm]] = (),
+        violated: float | None = None,
+    ) -> RewardSpec:
+        """The spec of ``tscbench train``'s options: ``--reward progress --shaping delta`` pays the
+        defaults as change with the robustness bonus ``--robustness-shaping`` at
+        ``--shaping-scale``; each ``--chart-reward ROLE=TERM`` adds an explicit term of ROLE (all
+        with ``--violated-reward``, when given)."""
+        delta = reward_mode == "progress" and shaping == "delta"
+        terms: dict[str, list[ChartTerm]] = {}
+        items = chart_rewards.items() if isinstance(chart_rewards, Mapping) else None
+        if items is not None:
+            for r, ts in items:
+                terms[r] = list(ts)
+        else:
+            for item in chart_rewards:
+                role, sep, term = item.partition("=")
+                if not sep or not role:
+                    raise RewardSpecError(f"--chart-reward {item!r}: expected {TERM_FORM}")
+                terms.setdefault(role, []).append(ChartTerm.parse(term))
+        if violated is not None:
+            terms = {r: [replace(t, violated=float(violated)) for t in ts] for r, ts in terms.items()}
+        return cls(tuple((r, tuple(ts)) for r, ts in terms.items()), delta,
+                   float(robustness_shaping) if delta else 0.0, float(shaping_scale) if delta else 30.0)
+
+    @classmethod
+    def from_checkpoint_config(cls, config: Mapping[str, Any], where: str = "meta.json") -> RewardSpec:
+        """The spec a checkpoint was trained with: its ``config["reward"]`` record, or (older
+        checkpoints) its ``chart_rewards``, ``progress_shaping``, ``robustness_shaping`` and
+        ``shaping_scale`` entries."""
+        if config.get("reward") is not None:
+            return cls.from_dict(config["reward"], f"{where}: config.reward")
+        delta = config.get("progress_shaping") == "delta"
+        charts = config.get("chart_rewards") or {}
+        if not isinstance(charts, Mapping):
+            raise RewardSpecError(f"{where}: config.chart_rewards must map roles to lists of chart terms")
+        terms = tuple((r, tuple(ChartTerm.from_dict(t, f"{where}: chart_rewards of {r}") for t in ts))
+                      for r, ts in charts.items())
+        shaping = config.get("robustness_shaping") if delta else 0.0
+        scale = config.get("shaping_scale") if delta else 30.0
+        return cls(terms, delta, 0.0 if shaping is None else shaping, 30.0 if scale is None else scale)

@@ -1,0 +1,227 @@
+"""The reward engine of the scenario core: every role's named reward terms, computed from the sample.
+
+:class:`RewardTerms` is built once per core from its :class:`~scenarios.reward_spec.RewardSpec`
+and owns the terms' layout (one row per (role, term), role-major: the role's chart terms in spec
+order, then the safety terms ``collision``, ``offroad`` [, ``blocked_area``]) and their values.
+After every sample the core calls :meth:`RewardTerms.compute`, which reads only what the core
+already computed (the monitors' DFA states, the letters, the atoms' values and margins) and
+returns the ``(n_terms, B)`` term values and the ``(roles, B)`` rewards, each role's the sum of
+its terms left to right.
+
+A chart term's *level* is, for a :class:`~scenarios.reward_spec.ChartTerm`:
+
+- ``paper``: Eq. 3 of the current letter (:func:`scenarios.bundle.paper_table`; a one-view chart:
+  1 while its view holds, else -1);
+- otherwise the monitor's progress (``tsc_core.rewards.progress_table``; -1 once violated for
+  good), plus the robustness bonus ``tsc_core.rewards.progress_reward(..., shaping, scale)`` with
+  the views' margins combined from the atoms' (:func:`tsc_core.recorded.view_columns`), plus the
+  hold bonus ``hold * tanh(rho / hold_scale)`` (rho: the margin of the latest node, in sequence
+  order, whose view holds now; only while the chart can still hold), and ``violated`` in place of
+  the level once the chart is violated for good.
+
+It is paid as ``weight * level`` on every ``reward_period``-th step (0 on the others) or, with
+``delta``, as ``weight * (level - level at the previous sample)`` on every step (the level is
+kept per world from its reset on). Plain terms (no bonus, no delta, the default violated value)
+are one table lookup per step, grouped per (chart, kind) as before the spec existed. numpy only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tsc_core.recorded import view_columns
+from tsc_core.rewards import ProgressTable, RewardError, paper_stage_values, progress_reward, progress_table
+
+from .bundle import paper_table
+from .reward_spec import ChartTerm, RewardSpec, RewardSpecError
+
+__all__ = ["RewardTerms"]
+
+
+@dataclass(frozen=True, eq=False)
+class _Term:
+    """A chart term as computed: its spec, row, chart column and tables."""
+
+    term: ChartTerm
+    row: int
+    column: int
+    compiled: Any
+    table: Any  # paper: (letters,) float table; else a ProgressTable
+    hold_bits: tuple[int, ...]
+    atoms: tuple  # the chart's atoms (their columns in the core's margins), for bonuses
+    cols: np.ndarray
+
+
+def _paper_tab(compiled, where: str = "") -> np.ndarray:
+    if len(compiled.views) == 1:  # one view (Eq. 3 needs two nodes): 1 while it holds, else -1
+        return np.array([-1.0, 1.0])
+    try:
+        return np.asarray(paper_table(compiled), dtype=np.float64)
+    except RewardError as exc:
+        raise RewardSpecError(f"{where}{exc}") from None
+
+
+class RewardTerms:
+    """Named reward terms of every role of a :class:`~scenarios.base.ScenarioCore` (see module doc)."""
+
+    def __init__(self, core: Any, spec: RewardSpec | str | None = None) -> None:
+        self.spec = spec = RewardSpec.parse(spec)
+        sc, p, b = core.scenario, core.params, core._bundle
+        self.roles = core.roles
+        for r, _ in spec.terms:
+            if r not in core.role_index:
+                raise RewardSpecError(f"reward spec: {sc.id} has no role {r!r} (roles: {', '.join(core.roles)})")
+        self.chart_terms: dict[str, tuple[ChartTerm, ...]] = {}
+        for r in self.roles:
+            explicit = spec.role_terms(r)
+            if explicit is None:
+                terms = []
+                for name in sc.reward_charts.get(r, ()):
+                    c = core.chart_index[name]
+                    paper = p.reward_mode == "paper" and b.paper_ok[c]
+                    terms.append(spec.default_term(name, paper, core.compiled[name].is_pc, p.reward_mode))
+                explicit = tuple(terms)
+            for t in explicit:
+                if t.chart not in core.chart_index:
+                    raise RewardSpecError(f"chart reward {t.to_text()!r} of {r}: {sc.id} has no chart {t.chart!r}"
+                                          f" (charts: {', '.join(core.chart_names)})")
+            self.chart_terms[r] = explicit
+        self.safety = [("collision", p.collision_penalty), ("offroad", p.offroad_penalty)]
+        if sc.blocked_regions:
+            self.safety.append(("blocked_area", p.blocked_penalty))
+        # layout: one row per (role, term), role-major; names unique per role (chart, chart#2, ...)
+        layout, segments, saf_rows, saf_src, saf_pen = {}, [], [], [], []
+        plain: dict[tuple[int, bool], list[int]] = {}
+        self._general: list[_Term] = []
+        self._weighted: list[tuple[int, float]] = []  # plain terms with a weight != 1: (row, weight)
+        lt = b.letters
+        row = 0
+        for r in self.roles:
+            names, start, seen = [], row, {}
+            for t in self.chart_terms[r]:
+                seen[t.chart] = seen.get(t.chart, 0) + 1
+                names.append((t.chart if seen[t.chart] == 1 else f"{t.chart}#{seen[t.chart]}", row))
+                c = core.chart_index[t.chart]
+                comp = core.compiled[t.chart]
+                if t.plain:
+                    if t.paper and (c, True) not in plain:
+                        _paper_tab(comp, f"chart reward {t.to_text()!r} of {r}: ")  # Eq. 3 applies to the chart
+                    plain.setdefault((c, t.paper), []).append(row)
+                    if t.weight != 1.0:
+                        self._weighted.append((row, t.weight))
+                else:
+                    table = _paper_tab(comp, f"chart reward {t.to_text()!r} of {r}: ") if t.paper else (b.progress[c] if b.progress[c] is not None
+                                                              else progress_table(comp))
+                    bits: tuple[int, ...] = ()
+                    if t.hold:
+                        try:
+                            bits = tuple(int(x) for x in paper_stage_values(comp)[0])
+                        except RewardError as exc:
+                            raise RewardSpecError(f"chart reward {t.to_text()!r} of {r}: the hold bonus (~) needs"
+                                                  f" a sequence of nodes: {exc}") from None
+                    atoms = tuple(dict.fromkeys(a for v in comp.views for a in v.atoms))
+                    cols = np.array([lt.atom_index[a] for a in atoms], dtype=np.intp)
+                    self._general.append(_Term(t, row, c, comp, table, bits, atoms, cols))
+                row += 1
+            for s_i, (name, penalty) in enumerate(self.safety):
+                saf_rows.append(row)
+                saf_src.append((s_i, core.role_index[r]))
+                saf_pen.append(-penalty)
+                names.append((name, row))
+                row += 1
+            layout[r] = names
+            segments.append(list(range(start, row)))
+        self.n_terms = row
+        self.layout: dict[str, list[tuple[str, int]]] = layout
+        self.role_rows = segments
+        self._plain = []
+        for (c, is_paper), rows in plain.items():
+            if is_paper:
+                tab = _paper_tab(b.compiled[c], f"chart reward {b.names[c]}:paper: ")
+            else:  # a chart without a full table: per-state values on demand (indexable like an array)
+                tab = b.progress[c].value if b.progress[c] is not None else progress_table(b.compiled[c]).value
+            self._plain.append((c, is_paper, tab, rows))
+        self._saf_rows = np.array(saf_rows, dtype=np.intp)
+        self._saf_s = np.array([a for a, _ in saf_src], dtype=np.intp)
+        self._saf_i = np.array([i for _, i in saf_src], dtype=np.intp)
+        self._saf_pen = np.array(saf_pen, dtype=np.float64)[:, None]
+        self._delta = [g for g in self._general if g.term.delta]
+        self._level = np.zeros((len(self._general), core.batch_size))  # the latest sample's level per term
+
+    def term_names(self, role: str) -> tuple[str, ...]:
+        return tuple(n for n, _ in self.layout[role])
+
+    # -- levels -----------------------------------------------------------------------------------
+
+    def _levels(self, core: Any) -> np.ndarray:
+        """``(n_general, B)`` the level of every general term at the current sample."""
+        out = np.empty((len(self._general), core.batch_size))
+        state, letters = core.monitors.state, core.letters
+        views: dict[int, tuple[list, list]] = {}  # chart column -> view values and margins, once per sample
+        for k, g in enumerate(self._general):
+            t = g.term
+            if t.paper:
+                out[k] = g.table[letters[:, g.column]]
+                continue
+            st = state[:, g.column]
+            table: ProgressTable = g.table
+            value = np.asarray(table.value[st], dtype=np.float64)
+            level = value
+            if t.shaping or t.hold:
+                if g.column not in views:
+                    vals, mars = core.atom_values, core.margins
+                    cache = {a: (vals[:, j], mars[:, j]) for a, j in zip(g.atoms, g.cols)}
+                    views[g.column] = view_columns(g.compiled, cache)
+                vv, vm = views[g.column]
+                if t.shaping:
+                    level = progress_reward(g.compiled, table, st, vm, t.shaping, t.scale)
+                if t.hold:  # how robustly the latest node whose view holds now holds
+                    rho = np.full(level.shape, np.nan)
+                    for bit in g.hold_bits:
+                        rho = np.where(vv[bit], vm[bit], rho)
+                    ok = (value >= 0) & np.isfinite(rho)
+                    level = level + np.where(ok, t.hold * np.tanh(np.nan_to_num(rho) / t.hold_scale), 0.0)
+            if t.violated != -1.0:
+                level = np.where(value < 0, t.violated, level)
+            out[k] = level
+        return out
+
+    def reset(self, core: Any, mask: np.ndarray | None) -> None:
+        """After a reset sample: the delta terms' levels of the reset worlds start from it."""
+        if not self._general:
+            return
+        level = self._levels(core)
+        if mask is None:
+            self._level = level
+        else:
+            self._level = np.where(np.asarray(mask, dtype=bool)[None, :], level, self._level)
+
+    def compute(self, core: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``(term values (n_terms, B), rewards (roles, B))`` of the sample just taken after a step."""
+        B = core.batch_size
+        paid = core.steps % core.params.reward_period == 0
+        T = np.empty((self.n_terms, B))
+        state, letters = core.monitors.state, core.letters
+        for c, is_paper, tab, rows in self._plain:
+            v = tab[(letters if is_paper else state)[:, c]]
+            for row in rows:
+                np.multiply(v, paid, out=T[row])
+        for row, w in self._weighted:
+            T[row] = w * T[row]
+        if self._general:
+            before, level = self._level, self._levels(core)
+            for k, g in enumerate(self._general):
+                w = g.term.weight
+                T[g.row] = w * (level[k] - before[k]) if g.term.delta else w * (level[k] * paid)
+            self._level = level
+        if len(self._saf_rows):
+            T[self._saf_rows] = core.flags[self._saf_s, :, self._saf_i] * self._saf_pen
+        R = np.empty((len(self.roles), B))
+        for k, rows in enumerate(self.role_rows):
+            np.add(T[rows[0]], 0.0, out=R[k])  # 0.0 + first term, then left to right
+            for row in rows[1:]:
+                np.add(R[k], T[row], out=R[k])
+        return T, R

@@ -1,0 +1,243 @@
+"""One reward engine (scenarios.reward_terms, selected by scenarios.reward_spec.RewardSpec): the
+core's named terms give the same per-step rewards as the TorchRL env's old reward path
+(tests/legacy_torchrl_env.py) for the shipped training commands, the terms are visible in the
+PettingZoo infos and the TorchRL env, and the spec's text and records round-trip."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import scenarios
+from scenarios.reward_spec import ChartTerm, RewardSpec, RewardSpecError
+
+CHECKPOINTS = Path(__file__).resolve().parents[1] / "agents" / "checkpoints"
+
+
+def _meta(scenario: str, role: str) -> dict:
+    return json.loads((CHECKPOINTS / scenario / role / "meta.json").read_text())["config"]
+
+
+def _legacy_kwargs(config: dict) -> dict:
+    """The old CoreEnv's reward keywords of a checkpoint's training config (as agents/train.py passed them)."""
+    from legacy_torchrl_env import ChartReward
+
+    delta = config.get("progress_shaping") == "delta"
+    charts = {r: [ChartReward(**t) for t in ts] for r, ts in (config.get("chart_rewards") or {}).items()}
+    return {"progress_delta": delta, "robustness_shaping": config.get("robustness_shaping") or 0.0 if delta else 0.0,
+            "shaping_scale": config.get("shaping_scale") or 30.0, "chart_rewards": charts}
+
+
+def _drive(config: dict, scenario: str, worlds: int = 6, decisions: int = 420, seed: int = 11) -> tuple[float, int]:
+    """Both envs through the same seeded episodes (a noisy scripted driver's actions, auto-reset on
+    done); returns (largest |new - old| of the per-step float64 rewards, number of nonzero rewards)."""
+    import torch
+    from legacy_torchrl_env import CoreEnv as OldEnv
+    from torchrl.envs.utils import step_mdp
+
+    from agents.policy import from_vehicle_action
+    from agents.torchrl_env import CoreEnv
+    from agents.train import parse_driver
+
+    roles = config["trained_roles"]
+    drivers = {r: parse_driver(scenario, r, d) for r, d in config["drivers"].items()}
+    params = dict(config["scenario_params"])
+    steer = 0.1 if "--max-steer 0.1" in config["command"] else None
+    spec = RewardSpec.from_checkpoint_config(config)
+    new = CoreEnv(scenario, worlds, roles, drivers=drivers, params=params, seed=seed, reward=spec, max_steer=steer)
+    old = OldEnv(scenario, worlds, roles, drivers=drivers, params=params, seed=seed, max_steer=steer,
+                 **_legacy_kwargs(config))
+    guides = {r: parse_driver(scenario, r, "compliant") for r in roles}
+    rng = np.random.default_rng(seed)
+    td_new, td_old = new.reset(), old.reset()
+    worst, paid = 0.0, 0
+    for _ in range(decisions):
+        for r in roles:
+            g = from_vehicle_action(guides[r].act_batch(new.core, r), new.vehicle_low, new.vehicle_high)
+            u = torch.as_tensor(np.clip(g + rng.normal(0, 0.3, g.shape), -1, 1), dtype=torch.float32)
+            td_new[r, "action"] = u
+            td_old[r, "action"] = u.clone()
+        out_new, out_old = new.step(td_new), old.step(td_old)
+        assert np.array_equal(new.core.x, old.core.x)  # the same worlds
+        rewards = new.core.reward_values.copy()  # float64, before a reset of the worlds that ended
+        td_new, td_old = new.maybe_reset(step_mdp(out_new)), old.maybe_reset(step_mdp(out_old))
+        for r in roles:
+            a = rewards[new.core.role_index[r]]
+            b = old.last_reward64[r]
+            worst = max(worst, float(np.max(np.abs(a - b))))
+            paid += int(np.count_nonzero(a))
+            terms = out_new["next", r, "reward_terms"].numpy().astype(np.float64)
+            assert np.allclose(terms.sum(axis=1), a, atol=1e-5)  # float32 terms add up to the reward
+    return worst, paid
+
+
+SHIPPED = [("overtaking_v0", "ego"), ("zipper_v0", "a"), ("zipper_v0", "b"), ("overtaking_oncoming_v0", "ego")]
+
+
+@pytest.mark.parametrize("scenario,role", SHIPPED)
+def test_core_rewards_equal_the_old_torchrl_rewards_for_the_shipped_commands(scenario, role):
+    """Bit for bit where the old path kept the core's reward (no chart_rewards: overtaking, oncoming);
+    to 1e-12 where it replaced chart terms (zipper a/c and b): it subtracted the core's chart terms
+    from their sum and added its own, so (s + t) - t rounds differently from summing the new terms."""
+    config = _meta(scenario, role)
+    worst, paid = _drive(config, scenario)
+    assert paid > 100  # rewards were actually paid (chart terms every decision, reward_period 1)
+    if config.get("chart_rewards"):
+        assert worst <= 1e-12
+    else:
+        assert worst == 0.0
+
+
+def test_core_rewards_equal_the_old_progress_delta_shaping():
+    """``tscbench train --reward progress`` (delta shaping with a robustness bonus, the CLI default)."""
+    config = {"trained_roles": ["ego"], "drivers": {}, "command": "",
+              "scenario_params": {"action_repeat": 5, "reward_period": 1, "reward_mode": "progress"},
+              "progress_shaping": "delta", "robustness_shaping": 0.5, "shaping_scale": 30.0, "chart_rewards": None}
+    worst, paid = _drive(config, "overtaking_v0", decisions=300)
+    assert paid > 50 and worst <= 1e-12
+
+
+def test_shipped_checkpoints_load_the_reward_they_were_trained_with():
+    specs = {f"{s}/{r}": RewardSpec.from_checkpoint_config(_meta(s, r), f"{s}/{r}") for s, r in
+             [("overtaking_v0", "ego"), ("zipper_v0", "a"), ("zipper_v0", "b"), ("zipper_v0", "c"),
+              ("overtaking_oncoming_v0", "ego")]}
+    assert specs["overtaking_v0/ego"] == RewardSpec() and specs["overtaking_oncoming_v0/ego"] == RewardSpec()
+    assert specs["zipper_v0/a"] == specs["zipper_v0/c"] == RewardSpec.parse(
+        "a=zipper_a@2,300~0.5,1!0; a=zipper_script!0; a=zipper_safe_a:paper!0;"
+        " c=zipper_c@2,300~0.5,1!0; c=zipper_script!0; c=zipper_safe_c:paper!0")
+    assert specs["zipper_v0/b"] == RewardSpec.parse("b=zipper_b@2,300~0.5,1!0; b=zipper_script!0")
+    # the options of the shipped a/c command map to the same spec
+    cmd = _meta("zipper_v0", "a")["command"].split()
+    items = [cmd[i + 1] for i, w in enumerate(cmd) if w == "--chart-reward"]
+    assert RewardSpec.from_options("progress", "level", 0.5, 30.0, items, violated=0.0) == specs["zipper_v0/a"]
+    # a record written now reads back the same
+    for spec in specs.values():
+        assert RewardSpec.from_checkpoint_config({"reward": spec.to_dict()}) == spec
+
+
+def test_every_term_is_in_the_pettingzoo_infos():
+    spec = "b=zipper_b@2,300~0.5,1!0; b=zipper_script*2:delta; b=zipper_script; b=zipper_safe_a:paper"
+    env = scenarios.make("zipper_v0", reward=spec, reward_period=1, action_repeat=5,
+                         controllers={"a": "compliant", "c": "compliant"})
+    from scenarios.drivers import lookup
+
+    driver = lookup("zipper_v0", "b", "compliant")
+    obs, infos = env.reset(seed=4)
+    names = env.core.term_names("b")
+    assert names == ("zipper_b", "zipper_script", "zipper_script#2", "zipper_safe_a", "collision", "offroad",
+                     "blocked_area")
+    assert [k for k in infos["b"]["tsc"] if k.startswith("reward/")] == [f"reward/{n}" for n in names]
+    rng = np.random.default_rng(0)
+    seen = {n: set() for n in names}
+    for _ in range(400):
+        u = driver.act_batch(env.core, "b")[0] + [rng.normal(0, 0.5), 0.0]
+        act = {"b": np.asarray(u, dtype=np.float32)}
+        obs, rew, term, trunc, infos = env.step(act)
+        terms = [infos["b"]["tsc"][f"reward/{n}"] for n in names]
+        total = 0.0
+        for v in terms:
+            total += v
+        assert rew["b"] == total
+        for n, v in zip(names, terms):
+            seen[n].add(round(v, 9))
+        if term["b"] or trunc["b"]:
+            break
+    assert all(len(seen[n]) > 1 for n in names[:3])  # the shaped and delta terms move
+
+
+def test_default_spec_keeps_the_core_terms():
+    core = scenarios.make_batched("zipper_v0", 2, drivers={"b": "compliant"})
+    plain = scenarios.make_batched("zipper_v0", 2, drivers={"b": "compliant"}, reward="")
+    assert core.reward_spec == plain.reward_spec == RewardSpec()
+    for r in core.roles:
+        assert core.term_names(r) == tuple(core.scenario.reward_charts.get(r, ())) + (
+            "collision", "offroad", "blocked_area")
+        assert all(t.plain for t in core.chart_terms(r))
+
+
+def test_masked_reset_restarts_the_delta_level():
+    """A world reset alone pays its first delta from its own new initial level: the same terms as a
+    one-world core that spawns the same world (the reset world's generator state, copied)."""
+    import copy
+
+    spec = "a=zipper_a@2,300~0.5,1:delta; c=zipper_c:delta; c=zipper_script!0"
+    core = scenarios.make_batched("zipper_v0", 3, drivers={"b": "compliant"}, reward=spec, reward_period=1)
+    core.reset(seed=1)
+    act = np.zeros((3, 2, 2))
+    act[..., 0] = 1.0
+    for _ in range(40):
+        core.step(act)
+    rng = copy.deepcopy(core._rngs[1])
+    core.reset(mask=np.array([False, True, False]))
+    one = scenarios.make_batched("zipper_v0", 1, drivers={"b": "compliant"}, reward=spec, reward_period=1)
+    one._rngs[0] = rng
+    one.reset()
+    assert np.array_equal(one._buf[0], core._buf[1])
+    for _ in range(3):
+        core.step(act)
+        one.step(act[:1])
+        for r in ("a", "c"):
+            for n in core.term_names(r):
+                assert core.terms[r][n][1] == one.terms[r][n][0], (r, n)
+    assert core.terms["a"]["zipper_a"][1] != 0.0  # the shaped delta moved
+
+
+@pytest.mark.parametrize("text", [
+    "", "delta", "delta@0.5,30", "a=zipper_a", "a=zipper_a*2@1,100~0.5,2:delta!0; c=zipper_c:paper",
+    "b=zipper_script!-0.5; delta@1,10",
+])
+def test_spec_text_round_trips(text):
+    spec = RewardSpec.parse(text)
+    assert RewardSpec.parse(spec.to_text()) == spec
+    assert RewardSpec.from_dict(json.loads(json.dumps(spec.to_dict()))) == spec
+
+
+def test_generated_terms_round_trip():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        t = ChartTerm(
+            str(rng.choice(["zipper_a", "zipper_script", "overtaking"])),
+            shaping=float(rng.choice([0.0, 0.5, 2.0, 1e-3])) if rng.random() < 0.7 else 0.0,
+            scale=float(rng.uniform(0.1, 500)), weight=float(rng.choice([1.0, -2.0, 0.25])),
+            delta=bool(rng.random() < 0.4), violated=float(rng.choice([-1.0, 0.0, -3.5])),
+            hold=float(rng.choice([0.0, 0.5])), hold_scale=float(rng.uniform(0.1, 5)),
+        )
+        back = ChartTerm.parse(t.to_text())
+        assert back.chart == t.chart and back.weight == t.weight and back.delta == t.delta
+        assert back.violated == t.violated and back.shaping == t.shaping and back.hold == t.hold
+        if t.shaping:
+            assert back.scale == t.scale
+        if t.hold:
+            assert back.hold_scale == t.hold_scale
+
+
+@pytest.mark.parametrize("text,match", [
+    ("a=zipper_a:often", "pay mode must be level, delta or paper"),
+    ("a=zipper_a@x", "must be a number"),
+    ("a=zipper_a@1,2,3", "expected"),
+    ("a=@1", "expected"),
+    ("a=zipper_a@1,0", "scales must be > 0"),
+    ("a=zipper_a!nan", "must be finite"),
+    ("a=zipper_a@1:paper", "paper pay mode takes no bonus"),
+    ("zipper_a", "expected delta"),
+    ("delta@1,2,3", "expected delta"),
+])
+def test_bad_spec_texts_are_clear_errors(text, match):
+    with pytest.raises(RewardSpecError, match=match):
+        RewardSpec.parse(text)
+
+
+def test_spec_errors_name_the_scenario_chart_or_role():
+    with pytest.raises(RewardSpecError, match="zipper_v0 has no chart 'nope'"):
+        scenarios.make_batched("zipper_v0", 1, drivers={"b": "compliant"}, reward="a=nope")
+    with pytest.raises(RewardSpecError, match="zipper_v0 has no role 'z'"):
+        scenarios.make_batched("zipper_v0", 1, drivers={"b": "compliant"}, reward="z=zipper_a")
+    with pytest.raises(RewardSpecError, match="hold bonus .* needs a sequence of nodes"):
+        scenarios.make_batched("zipper_v0", 1, drivers={"b": "compliant"}, reward="a=zipper_rule~1")
+    with pytest.raises(RewardSpecError, match="'zipper_script:paper' of a: zipper_script: the paper's reward"):
+        scenarios.make_batched("zipper_v0", 1, drivers={"b": "compliant"}, reward="a=zipper_script:paper")
+    with pytest.raises(RewardSpecError, match="meta.json: chart_rewards of a"):
+        RewardSpec.from_checkpoint_config({"chart_rewards": {"a": [{"chart": "x", "colour": 1}]}})
