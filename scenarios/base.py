@@ -17,8 +17,11 @@ simulation steps. Charts are sampled once per env step (the trace's sample perio
 and blocked areas are checked at the same samples. An episode is truncated after
 ``round(episode_time / (dt * action_repeat))`` env steps (2000 at the paper's 40 s, 0.02 s).
 
-Rewards per role: one named term per reward chart of the role, plus safety terms, summed
-explicitly. A chart term is Eq. 3 of the seed paper (``tsc_core.rewards.paper_reward``, memoryless)
+Rewards per role (:mod:`scenarios.reward_terms`, selected by the core's ``reward``
+:class:`~scenarios.reward_spec.RewardSpec`; the defaults described here): one named term per reward
+chart of the role, plus safety terms, summed explicitly. A spec can pay progress terms as their
+change with a robustness bonus, or replace a role's chart terms by terms on any chart (bonuses,
+weights, Eq. 3 pay); every term is in ``terms`` and the infos. A default chart term is Eq. 3 of the seed paper (``tsc_core.rewards.paper_reward``, memoryless)
 for a chart that is a sequence of nodes when ``reward_mode == "paper"``, and otherwise the monitor's
 progress reward (``tsc_core.rewards.progress_reward``; always for premise-consequence charts). Chart
 terms are paid on every ``reward_period``-th env step (the paper: every 5th) and are 0 on the other
@@ -119,6 +122,8 @@ class ScenarioCore:
             ``act_batch(core, role) -> (B, 2)``); roles not in ``agent_roles`` get their default.
         external: roles whose actions ``step`` receives, in order (default: the agent roles
             without a driver).
+        reward: a :class:`~scenarios.reward_spec.RewardSpec` or its text (default: the scenario's
+            chart terms per ``params.reward_mode``).
 
     Attributes (arrays are views of live buffers; copy what you keep):
         roles, external, drivers, params, batch_size, dt (env step [s]), max_steps
