@@ -9,10 +9,11 @@ Controller specs (``--controller``):
 - ``exec:COMMAND``: any program speaking ``docs/protocol.md`` on stdin/stdout;
 - ``path/to/file.py:NAME`` or ``package.module:NAME``: a Python object with ``act(observation,
   info)`` (optionally ``reset(info)``), a class (instantiated) or a plain callable;
-- ``builtin:NAME``: a scripted driver of the role (the scenario's declared ``drivers``);
+- ``builtin:NAME`` (or a bare ``NAME``): a scripted driver of the role (the scenario's declared ``drivers``);
 - ``checkpoint:PATH``: a trained policy folder (``policy.pt`` + ``meta.json``), or its ``policy.pt``.
 
-``python:`` in front of a file or module spec is accepted too (``python:file.py:NAME``). Roles
+``python:`` in front of a file or module spec is accepted too (``python:file.py:NAME``); one parser
+reads them all (:mod:`scenarios.controller_spec`, the same for ``tscbench train --driver``). Roles
 are matched case-insensitively (``--role B``). Arguments, the episode's size and ``--out`` are
 checked before the first episode (:mod:`agents.preflight`); an in-process controller runs under
 the same fault model as an ``exec:`` one (any exception, ``SystemExit`` included, is a fault).
@@ -115,10 +116,8 @@ def agents_dir(cfg: BenchConfig) -> Path | None:
 
 def other_drivers(cfg: BenchConfig, sc: Any, role: str) -> tuple[dict[str, Any], dict[str, str]]:
     """Drivers of the roles not under test, and a description of each for the report."""
-    from scenarios.drivers import DRIVERS
-
-    from .drivers import PolicyDriver
     from .policy import CheckpointError, NumpyPolicy
+    from .policy_drivers import PolicyDriver
     from .shield import SHIELD_MODES, deployed
 
     if cfg.shield not in SHIELD_MODES:
@@ -148,9 +147,9 @@ def other_drivers(cfg: BenchConfig, sc: Any, role: str) -> tuple[dict[str, Any],
             raise BenchError(f"--agents {cfg.agents}: no checkpoint for role {r!r} ({ckpt}/policy.pt missing)")
         else:
             name = "compliant"
-            if name not in DRIVERS.get(cfg.scenario, {}).get(r, {}):
+            if name not in sc.drivers.get(r, {}):
                 raise BenchError(f"no shipped agent and no scripted driver for {cfg.scenario} role {r!r}")
-            drivers[r] = DRIVERS[cfg.scenario][r][name]
+            drivers[r] = sc.drivers[r][name]
             described[r] = f"builtin:{name}"
     return drivers, described
 
@@ -171,41 +170,30 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
 
 
-def make_controller(spec: str, scenario_id: str, role: str, step_timeout: float) -> Any:
-    """A controller object with start/reset/act/end/close and fault bookkeeping."""
-    from scenarios.external import ControllerSpecError, ExecController, PythonController, load_python_spec
+def check_controller_spec(spec: str) -> None:
+    """The spec's syntax, checked before the first episode (BenchError naming it)."""
+    from scenarios.controller_spec import ControllerSpecError, parse_spec
 
-    if spec.startswith("exec:"):
-        cmd = spec[5:].strip()
-        if not cmd:
-            raise BenchError("exec: needs a command, e.g. exec:python my_controller.py")
-        try:
-            return ExecController(cmd, step_timeout=step_timeout)
-        except ControllerSpecError as exc:
-            raise BenchError(f"--controller {spec}: {exc}") from None
-    if spec.startswith("builtin:"):
-        from scenarios.drivers import DRIVERS
+    from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
 
-        name = spec[8:]
-        known = DRIVERS.get(scenario_id, {}).get(role, {})
-        if name not in known:
-            raise BenchError(f"no builtin driver {name!r} for {scenario_id} role {role!r} (known: {', '.join(known)})")
-        return PythonController(known[name].as_controller(), name=spec)
-    if spec.startswith("checkpoint:"):
-        from .policy import CheckpointError, NumpyPolicy
-
-        ckpt = Path(spec[11:])
-        if ckpt.name == "policy.pt" and ckpt.is_file():  # the file itself: its folder
-            ckpt = ckpt.parent
-        try:
-            pol = NumpyPolicy.load(ckpt)
-        except CheckpointError as exc:
-            raise BenchError(str(exc)) from None
-        return PythonController(lambda obs, info: pol.act(obs), name=spec)
     try:
-        return load_python_spec(spec.removeprefix("python:"))
+        parse_spec(spec, "controller")
     except ControllerSpecError as exc:
-        raise BenchError(str(exc)) from None
+        raise BenchError(f"--controller: {exc}") from None
+
+
+def make_controller(spec: str, scenario_id: str, role: str, step_timeout: float) -> Any:
+    """The controller under test: any spec of :mod:`scenarios.controller_spec` (``exec:``,
+    ``builtin:``/NAME, ``file.py:NAME``, ``module:NAME``, ``checkpoint:``), made for ``role``."""
+    from scenarios.controller_spec import ControllerSpecError
+    from scenarios.controller_spec import make_controller as make
+
+    from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
+
+    try:
+        return make(spec, scenario_id, role, step_timeout=step_timeout)
+    except ControllerSpecError as exc:
+        raise BenchError(f"--controller: {exc}") from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -249,8 +237,7 @@ class EpisodeRunner:
         self.controller.close()
 
     def run(self, k: int):
-        from tsc_core.explain import explain
-        from tsc_core.monitor import check_trace
+        from tsc_core.recorded import check_recorded, explain_recorded
 
         from .report import EpisodeRecord
 
@@ -269,6 +256,8 @@ class EpisodeRunner:
         cap = core.max_steps + 1
         hist = np.zeros((cap, 4, N))
         hist[0] = core._buf[0, :4]
+        rec = self._record(cap)
+        rec.add(core.atom_values[0], core.margins[0], core.letters[0])
         times = np.zeros(cap)
         events: list[dict] = []
         n = 1
@@ -282,6 +271,7 @@ class EpisodeRunner:
             res = core.step(action)
             obs = res.obs
             hist[n] = core._buf[0, :4]
+            rec.add(core.atom_values[0], core.margins[0], core.letters[0])
             times[n] = core.t[0]
             n += 1
             events.extend(self._events(core))
@@ -302,12 +292,17 @@ class EpisodeRunner:
             for i, r in enumerate(core.roles)
         }
         signals = {f"{r}.{a}": arr for r, d in states.items() for a, arr in d.items()}
-        charts = {name: check_trace(core.compiled[name], signals, times, core.dt) for name in core.chart_names}
+        # the offline checks reuse the atoms' values and margins and the letters the core computed at
+        # every sample of the episode (tsc_core.recorded): no view is evaluated again
+        atoms = rec.atom_cache()
+        charts = {name: check_recorded(core.compiled[name], atoms, times, core.dt, letters=rec.letters[:n, c])
+                  for c, name in enumerate(core.chart_names)}
         verdicts = {name: res.verdict for name, res in charts.items()}
         from .validity import judge_episode
 
         judged = judge_episode(states, times, events, role, self.lanes, self.blocked_boxes)
-        why = {name: explain(core.compiled[name], signals, times, res, core.dt).as_dict() for name, res in charts.items()}
+        why = {name: explain_recorded(core.compiled[name], atoms, signals, times, res, core.dt).as_dict()
+               for name, res in charts.items()}
         self.controller.end(k, verdicts)
         rep = self.controller.episode_report() if hasattr(self.controller, "episode_report") else {}
         faults = [f.to_dict() if hasattr(f, "to_dict") else dict(f) for f in self.controller.episode_faults()]
@@ -339,6 +334,16 @@ class EpisodeRunner:
             cell=cfg.cell,
             cell_params=dict(cfg.cell_params) if cfg.cell is not None else None,
         )
+
+    def _record(self, cap: int):
+        """The episode's record of atom values, margins and letters (reused across episodes)."""
+        from tsc_core.recorded import AtomRecord
+
+        rec = getattr(self, "_rec", None)
+        if rec is None or len(rec.values) < cap:
+            rec = self._rec = AtomRecord(self.core.atoms, len(self.core.chart_names), cap)
+        rec.clear()
+        return rec
 
     def _events(self, core: Any) -> list[dict]:
         out = []
@@ -515,6 +520,7 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     except PreflightError as exc:
         raise BenchError(str(exc)) from None
     sc, _ = scenario_role(cfg)
+    check_controller_spec(cfg.controller)
     cells = cell_configs(cfg, sweep or {})
     for cell in cells:
         scenario_params(cell, sc)  # parameter errors (every cell's) before the progress bar appears
@@ -601,22 +607,23 @@ def add_run_arguments(p) -> None:
 
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
     p.add_argument("--controller", required=True, metavar="SPEC",
-                   help="exec:COMMAND | file.py:NAME | package.module:NAME | builtin:NAME | checkpoint:PATH")
-    p.add_argument("--role", help="role under test [the scenario's role_under_test: b for zipper_v0, ego for overtaking]")
-    p.add_argument("--episodes", type=int, default=10, help="number of seeded episodes [10]")
-    p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k [0]")
-    p.add_argument("--out", default="tscbench-report", help="report folder [tscbench-report]")
-    p.add_argument("--agents", help="checkpoint folder for the other roles (<role>/policy.pt), or 'builtin' for scripted drivers")
+                   help="who drives the role under test: exec:COMMAND | file.py:NAME | package.module:NAME | builtin:NAME or NAME"
+                        " | checkpoint:PATH, see docs/exit-status.md (required)")
+    p.add_argument("--role", help="role under test, any case (default: the scenario's role_under_test, e.g. b for zipper_v0, ego for overtaking_v0)")
+    p.add_argument("--episodes", type=int, default=10, help="number of seeded episodes")
+    p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k")
+    p.add_argument("--out", default="tscbench-report", help="report folder")
+    p.add_argument("--agents", help="checkpoint folder for the other roles (<role>/policy.pt), or 'builtin' for their scripted compliant drivers (default: agents/checkpoints/<scenario>, the shipped agents)")
     add_shield_arguments(p)
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="scenario parameter (repeatable); NAME=V1,V2,... or NAME=LO:HI:STEP sweeps it:"
                         " the cartesian product of the swept values runs as cells, each with --episodes episodes")
     p.add_argument("--traces", action="store_true",
                    help="also write each episode's full-rate trace as OUT/traces/episode-NNN.csv (tscbench check reads it)")
-    p.add_argument("--step-timeout", type=float, default=1.0, help="seconds an exec: controller may take per step [1]")
-    p.add_argument("--workers", type=int, default=1, help="run episodes in N processes [1]")
+    p.add_argument("--step-timeout", type=float, default=1.0, help="how long an exec: controller may take to answer each step [s]")
+    p.add_argument("--workers", type=int, default=1, help="run episodes in N processes")
     p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
-                   help="run episodes as Ray tasks (a local instance when no address is given)")
+                   help="run episodes as Ray tasks (a local instance when no address is given) (default: no Ray)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or table: only the result line and the report path")
 
 
@@ -669,7 +676,6 @@ def cmd_demo(args) -> int:
     cfg = BenchConfig(
         scenario="zipper_v0",
         controller=f"exec:{shlex.quote(sys.executable)} {shlex.quote(str(example))}",
-        role="b",
         episodes=args.episodes,
         seed=args.seed,
         workers=args.workers,
@@ -678,7 +684,7 @@ def cmd_demo(args) -> int:
         sc, role = scenario_role(cfg)
         _, described = other_drivers(cfg, sc, role)
         others = ", ".join(f"{r} by {d}" for r, d in described.items())
-        print(f"tscbench demo: zipper_v0, vehicle b driven by {example.name} through exec:, {others};"
+        print(f"tscbench demo: zipper_v0, vehicle {role} driven by {example.name} through exec:, {others};"
               f" {cfg.episodes} episodes")
         status, _ = run_bench(cfg, args.out)
     except BenchError as exc:
@@ -688,8 +694,8 @@ def cmd_demo(args) -> int:
 
 
 def add_demo_arguments(p) -> None:
-    p.add_argument("--episodes", type=int, default=20, help="episodes [20]")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="tscbench-report", help="report folder [./tscbench-report]")
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--episodes", type=int, default=20, help="number of seeded episodes")
+    p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k")
+    p.add_argument("--out", default="tscbench-report", help="report folder")
+    p.add_argument("--workers", type=int, default=1, help="run episodes in N processes")
 

@@ -11,7 +11,7 @@ from the same rule as the safe-distance charts ``zipper_safe_a`` / ``zipper_safe
 A checkpoint declares it in ``meta.json`` as ``config.deployment = {"shield": "rss"}``, optionally
 with ``"standstill_gap": G`` (metres added to the RSS distance, so that a follower also keeps G m
 to a car standing ahead of it, where RSS alone asks for 0.375 m; default 0);
-:func:`deploy` wraps a :class:`agents.drivers.PolicyDriver` accordingly (the bench, the
+:func:`deploy` wraps a :class:`agents.policy_drivers.PolicyDriver` accordingly (the bench, the
 evaluations of :mod:`agents.shipped` and ``scripts/traffic_eval.py`` use it). A run may override
 the declaration (:func:`deployed`, ``mode``; ``tscbench run`` / ``tscbench stress`` ``--no-shield``
 and ``--shield``, :func:`add_shield_arguments`): ``declared`` (the default) as the checkpoint says,
@@ -117,6 +117,8 @@ def add_shield_arguments(p: Any) -> None:
     """``--no-shield`` / ``--shield`` (exclusive) on an argparse parser; the mode lands in ``shield``."""
     g = p.add_mutually_exclusive_group()
     g.add_argument("--no-shield", dest="shield", action="store_const", const="off", default="declared",
-                   help="run checkpoint traffic without the shield its meta.json declares (the learned policy alone)")
-    g.add_argument("--shield", dest="shield", action="store_const", const="rss",
-                   help="run every checkpoint of the traffic with the RSS shield (agents.shield), declared or not")
+                   help="run checkpoint traffic without the shield its meta.json declares, i.e. the learned policy"
+                        " alone (default: the declared shield)")
+    g.add_argument("--shield", dest="shield", action="store_const", const="rss", default="declared",
+                   help="run every checkpoint of the traffic with the RSS shield of agents/shield.py, declared or not"
+                        " (default: the declared shield)")

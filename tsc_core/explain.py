@@ -44,7 +44,7 @@ from .charts import Node as ChartNode
 from .charts import Not as ChartNot
 from .charts import PremiseConsequence
 from .monitor import CheckResult, CompiledChart, OnlineMonitor, Status, end_times, pack_letters, run_states
-from .views import And, Attr, BinOp, BoolConst, Compare, Evaluator, Func, Geo, Neg, Not, Num
+from .views import And, Attr, BinOp, BoolConst, Compare, Evaluator, Func, Geo, Neg, Not, Num, attr_refs
 
 __all__ = ["AtomFact", "Explanation", "NodeReason", "explain", "format_atom_text"]
 
@@ -233,17 +233,10 @@ def format_atom_text(atom) -> str:
 
 
 def _attrs(e, out: list) -> None:
-    if isinstance(e, Attr):
-        if e not in out:
-            out.append(e)
-    elif isinstance(e, Neg):
-        _attrs(e.arg, out)
-    elif isinstance(e, BinOp):
-        _attrs(e.left, out)
-        _attrs(e.right, out)
-    elif isinstance(e, Func):
-        for a in e.args:
-            _attrs(a, out)
+    """Append the attribute references of ``e`` not yet in ``out`` (first-seen order)."""
+    for a in attr_refs(e):
+        if a not in out:
+            out.append(a)
 
 
 def _has_product(e) -> bool:
@@ -490,13 +483,18 @@ def explain(
     times: np.ndarray,
     result: CheckResult,
     dt: float | None = None,
+    atoms: Mapping | None = None,
 ) -> Explanation:
-    """Explain ``result`` (from :func:`~tsc_core.monitor.check_trace` on the same signals and times)."""
+    """Explain ``result`` (from :func:`~tsc_core.monitor.check_trace` on the same signals and times).
+
+    ``atoms``: atom -> (values, margins) per sample, already computed (an online run's, see
+    :mod:`tsc_core.recorded`); the views are then combined from them instead of evaluated again
+    (``signals`` still give the attribute values quoted in the facts)."""
     times = np.asarray(times, dtype=float)
     n = len(times)
     tt = end_times(times, dt if dt is not None else compiled.dt)
     ev = Evaluator(compiled.board, signals)
-    cache: dict = {}
+    cache: dict = dict(atoms or {})
     values = []
     for v in compiled.views:
         b, _ = v.evaluate(signals, ev, cache)
