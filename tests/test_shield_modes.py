@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from agents.bench import BenchConfig, BenchError, EpisodeRunner
-from agents.policy_drivers import PolicyDriver
 from agents.policy import NumpyPolicy
+from agents.policy_drivers import PolicyDriver
 from agents.shield import ShieldedDriver, deployed
 from tscbench.cli import main
 
