@@ -102,16 +102,7 @@ class MonitorBank:
         else:
             self.state[mask] = nxt[mask]
         np.add(self.state, self._off, out=g)
-        newly = self._violated[g]
-        newly &= self.first_violation < 0
-        if mask is not None:
-            newly &= mask[:, None]
-        if newly.any():
-            self.first_violation[newly] = np.broadcast_to(self.samples[:, None], newly.shape)[newly]
-        if mask is None:
-            self.samples += 1
-        else:
-            self.samples[mask] += 1
+        self._count_sample(self._violated[g], mask)
 
     def _step_one(self, letters: np.ndarray) -> None:
         """:meth:`step` of a single world with table charts only, on Python ints (same result)."""
@@ -170,7 +161,13 @@ class MonitorBank:
             self.state[...] = nxt
         else:
             self.state[mask] = nxt[mask]
-        newly = self.status == Status.VIOLATED
+        self._count_sample(self.status == Status.VIOLATED, mask)
+
+    def _count_sample(self, newly: np.ndarray, mask: np.ndarray | None) -> None:
+        """After a step: the first violation of each (world, chart) violated now, one more sample.
+
+        ``newly`` (B, C) bool, violated after this sample; consumed (modified in place).
+        """
         newly &= self.first_violation < 0
         if mask is not None:
             newly &= mask[:, None]

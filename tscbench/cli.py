@@ -65,9 +65,9 @@ def _eval_args(p: argparse.ArgumentParser) -> None:
     add_eval_arguments(p)
 
 
-@command("run", "run the bench: a controller under test in a scenario, judged by its rule charts", "agents.bench:cmd_run")
+@command("run", "run the bench: a controller under test in a scenario, judged by its rule charts", "agents.bench_cli:cmd_run")
 def _run_args(p: argparse.ArgumentParser) -> None:
-    from agents.bench import add_run_arguments
+    from agents.bench_cli import add_run_arguments
 
     add_run_arguments(p)
 
@@ -80,9 +80,9 @@ def _stress_args(p: argparse.ArgumentParser) -> None:
     add_stress_arguments(p)
 
 
-@command("demo", "the zipper bench with the bundled example controller (the README's main job)", "agents.bench:cmd_demo")
+@command("demo", "the zipper bench with the bundled example controller (the README's main job)", "agents.bench_cli:cmd_demo")
 def _demo_args(p: argparse.ArgumentParser) -> None:
-    from agents.bench import add_demo_arguments
+    from agents.bench_cli import add_demo_arguments
 
     add_demo_arguments(p)
 

@@ -1,0 +1,114 @@
+"""``tscbench run`` and ``tscbench demo``: their arguments and what they do with them.
+
+Thin: parse the arguments into a :class:`agents.bench.BenchConfig`, check parameter sweeps
+before the first episode, call :func:`agents.bench.run_bench`, and turn a
+:class:`agents.bench.BenchError` into one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from tsc_core.exitstatus import EXIT_USAGE
+
+from .bench import BenchConfig, BenchError, other_drivers, run_bench, scenario_role
+
+
+def add_run_arguments(p) -> None:
+    from .shield import add_shield_arguments
+
+    p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
+    p.add_argument("--controller", required=True, metavar="SPEC",
+                   help="who drives the role under test: exec:COMMAND | file.py:NAME | package.module:NAME | builtin:NAME or NAME"
+                        " | checkpoint:PATH, see docs/exit-status.md (required)")
+    p.add_argument("--role", help="role under test, any case (default: the scenario's role_under_test, e.g. b for zipper_v0, ego for overtaking_v0)")
+    p.add_argument("--episodes", type=int, default=10, help="number of seeded episodes")
+    p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k")
+    p.add_argument("--out", default="tscbench-report", help="report folder")
+    p.add_argument("--agents", help="checkpoint folder for the other roles (<role>/policy.pt), or 'builtin' for their scripted compliant drivers (default: agents/checkpoints/<scenario>, the shipped agents)")
+    add_shield_arguments(p)
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="scenario parameter (repeatable); NAME=V1,V2,... or NAME=LO:HI:STEP sweeps it:"
+                        " the cartesian product of the swept values runs as cells, each with --episodes episodes")
+    p.add_argument("--traces", action="store_true",
+                   help="also write each episode's full-rate trace as OUT/traces/episode-NNN.csv (tscbench check reads it)")
+    p.add_argument("--step-timeout", type=float, default=1.0, help="how long an exec: controller may take to answer each step [s]")
+    p.add_argument("--workers", type=int, default=1, help="run episodes in N processes")
+    p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                   help="run episodes as Ray tasks (a local instance when no address is given) (default: no Ray)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or table: only the result line and the report path")
+
+
+def _parse_params(items: Sequence[str]) -> tuple[dict, dict]:
+    from .sweep import SweepError, parse_params
+
+    try:
+        return parse_params(items)
+    except SweepError as exc:
+        raise BenchError(str(exc)) from None
+
+
+def cmd_run(args) -> int:
+    import sys
+
+    try:
+        fixed, swept = _parse_params(args.param)
+        cfg = BenchConfig(
+            scenario=args.scenario, controller=args.controller, role=args.role, episodes=args.episodes,
+            seed=args.seed, params=fixed, agents=args.agents, shield=args.shield, step_timeout=args.step_timeout,
+            workers=args.workers, ray=args.ray,
+        )
+        if swept:  # every cell's parameters must be valid before the first episode runs
+            import scenarios
+
+            from .sweep import cell_configs
+
+            sc, _ = scenario_role(cfg)
+            for cell in cell_configs(cfg, swept):
+                try:
+                    sc.params_cls.from_kwargs(**dict(cell.params))
+                except (scenarios.ParamsError, TypeError) as exc:
+                    raise BenchError(f"--param cell {cell.cell} ({cell.params}): {exc}") from None
+        status, _ = run_bench(cfg, args.out, quiet=args.quiet, traces=args.traces, sweep=swept)
+        return status
+    except BenchError as exc:
+        print(f"tscbench run: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def cmd_demo(args) -> int:
+    """The README's main job: the zipper bench on the shipped agents with the bundled example."""
+    import shlex
+    import sys
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "zipper_b_controller.py"
+    if not example.exists():
+        print(f"tscbench demo: the bundled example {example} is missing", file=sys.stderr)
+        return EXIT_USAGE
+    cfg = BenchConfig(
+        scenario="zipper_v0",
+        controller=f"exec:{shlex.quote(sys.executable)} {shlex.quote(str(example))}",
+        episodes=args.episodes,
+        seed=args.seed,
+        workers=args.workers,
+    )
+    try:
+        sc, role = scenario_role(cfg)
+        _, described = other_drivers(cfg, sc, role)
+        others = ", ".join(f"{r} by {d}" for r, d in described.items())
+        print(f"tscbench demo: zipper_v0, vehicle {role} driven by {example.name} through exec:, {others};"
+              f" {cfg.episodes} episodes")
+        status, _ = run_bench(cfg, args.out)
+    except BenchError as exc:
+        print(f"tscbench demo: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    return status
+
+
+def add_demo_arguments(p) -> None:
+    p.add_argument("--episodes", type=int, default=20, help="number of seeded episodes")
+    p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k")
+    p.add_argument("--out", default="tscbench-report", help="report folder")
+    p.add_argument("--workers", type=int, default=1, help="run episodes in N processes")
+
