@@ -149,7 +149,7 @@ class ScenarioCore:
         lean: bool | None = None,
         reward: RewardSpec | str | None = None,
     ) -> None:
-        from .drivers import lookup
+        from .drivers import lookup, single_world_path
 
         if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
             raise ValueError(f"batch_size must be a positive int, got {batch_size!r}")
@@ -224,6 +224,7 @@ class ScenarioCore:
         self._act_shape = (B, n_ext, 2)
         self._ext_slice = slice(0, n_ext) if list(self._ext_idx) == list(range(n_ext)) else None
         self._driver_list = [(r, self.role_index[r], d) for r, d in self.drivers.items()]
+        self._driver_one = [(r, i, d, single_world_path(d)) for r, i, d in self._driver_list]
 
         self._build_rewards(reward)
         self._build_observations()
@@ -231,6 +232,7 @@ class ScenarioCore:
         if lean and B != 1:
             raise ValueError(f"the lean path steps one world, got batch_size={B}")
         self._lean = LeanStep(self) if (B == 1 if lean is None else lean) else None
+        self._lists: tuple[list, list] | None = None  # its term values and rewards of world 0
         F = self._S.F  # (3, B, N) live flags
         self.collision, self.offroad, self.blocked = F[0], F[1], F[2]
         self.out_of_bounds = self._S.oob
@@ -432,12 +434,15 @@ class ScenarioCore:
         self.reward = dict.fromkeys(self.roles, zero)
         self._term_values = np.zeros((self._n_terms, B))
         self._reward_values = np.zeros((len(self.roles), B))
+        self._lists = None
         self.terminated = np.zeros(B, dtype=bool)
         self.truncated = np.zeros(B, dtype=bool)
         return self.obs
 
     def step(self, actions: np.ndarray | None = None) -> StepResult:
         """Advance every world by one decision (action_repeat sim steps). ``actions``: (B, len(external), 2) [m/s^2, rad]."""
+        if self._lean is not None:  # a single world (set to None, the batched code runs)
+            return self._step_one(actions)
         act = self._act
         if self._ext_idx.size:
             a = np.asarray(actions, dtype=np.float64)
@@ -468,6 +473,55 @@ class ScenarioCore:
         trunc &= ~done
         self.truncated = trunc
         return StepResult(self.obs, self.reward, self.terms, done, trunc)
+
+    def _step_one(self, actions: np.ndarray | None) -> StepResult:
+        """:meth:`step` of a single world (the lean path), its glue on Python floats: the drivers'
+        ``act_one``, :meth:`RewardTerms.compute_one <scenarios.reward_terms.RewardTerms.compute_one>`,
+        time, termination. Same results bit for bit (``tests/test_single_world.py``)."""
+        act = self._act
+        if self._ext_idx.size:
+            a = np.asarray(actions, dtype=np.float64)
+            if a.shape != self._act_shape:
+                raise ValueError(f"actions must have shape {self._act_shape}, got {a.shape}")
+            if self._ext_slice is not None:
+                act[:, self._ext_slice] = a
+            else:
+                act[:, self._ext_idx] = a
+        if self._driver_one:
+            state = self._buf[0, :4].tolist()
+            for r, i, d, one in self._driver_one:
+                out = None if one is None else one(self, r, state)
+                if out is None:
+                    act[:, i] = d.act_batch(self, r)
+                else:
+                    act[0, i] = out
+        p = self.params
+        done = self._lean.simulate()
+        for _ in range(p.action_repeat - done):
+            step_inplace(self.state, self._accel, self._steer, p.dt, self.limits)
+        k = self.steps.item() + 1
+        self.steps[0] = k
+        self.t[0] = k * self.dt  # as np.multiply(steps, dt): the int converted, then one product
+        self._sample(None)
+        flags = self._S.F[:, 0].tolist()
+        T, R = self._lists = self._rt.compute_one(self, flags)
+        self._term_values = tv = np.array(T)[:, None]
+        self._reward_values = rv = np.array(R)[:, None]
+        self.terms = {r: {name: tv[row] for name, row in names} for r, names in self._term_layout.items()}
+        self.reward = {r: rv[j] for j, r in enumerate(self.roles)}
+        end = self._S.oob.item() or any(any(f) for f in flags[: self._n_flags])
+        if p.end_when_decided and not end:
+            end = bool(self._decided()[0])
+        self.terminated = done = np.array([end])
+        self.truncated = trunc = np.array([not end and k >= self.max_steps])
+        return StepResult(self.obs, self.reward, self.terms, done, trunc)
+
+    def world_values(self) -> tuple[list[float], list[float]]:
+        """World 0's last reward terms and rewards as lists of floats (rows of :attr:`term_values`
+        and :attr:`reward_values`; fresh lists, the caller may keep them)."""
+        if self._lists is not None:
+            return list(self._lists[0]), list(self._lists[1])
+        return self._term_values[:, 0].tolist(), self._reward_values[:, 0].tolist()
 
     def _sample(self, mask: np.ndarray | None) -> None:
         """Evaluate the current sample: safety flags, atoms, letters, monitors, observations.
@@ -509,6 +563,7 @@ class ScenarioCore:
     def _rewards(self) -> None:
         T, R = self._rt.compute(self)
         self._term_values, self._reward_values = T, R
+        self._lists = None
         self.terms = {r: {name: T[row] for name, row in names} for r, names in self._term_layout.items()}
         self.reward = {r: R[k] for k, r in enumerate(self.roles)}
 

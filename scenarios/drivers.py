@@ -38,6 +38,16 @@ zipper_v0      b     wide             a random B program per world plus random b
 =============  ====  ===============  ==========================================================
 
 (``overtaking_oncoming_v0`` keeps its drivers in :mod:`scenarios.overtaking_oncoming`.)
+
+Single-world path: a driver may also define ``act_one(world, role, state) -> (accel, steer) | None``,
+the same action of world 0 on Python floats (``state``: the ``x, y, heading, v`` lists of world 0,
+one entry per vehicle), with the same floating-point operations in the same order as
+:meth:`act_batch` (transcendental functions stay numpy calls); None where it cannot be exact (a
+non-finite input, a branch it does not cover), and the core then calls ``act_batch``. The core
+uses it at ``B = 1`` only when the class defining ``act_one`` is the one defining ``act_batch`` or
+a subclass of it (:func:`single_world_path`), so a subclass that overrides ``act_batch`` alone
+keeps the batched path. :class:`LaneKeeper` and :class:`Overtaker` have one
+(``tests/test_single_world.py`` compares them with ``act_batch`` bit for bit).
 """
 
 from __future__ import annotations
@@ -50,7 +60,7 @@ import numpy as np
 from .controllers import WorldView, world_from_info
 
 __all__ = ["DRIVERS", "Driver", "IDMParams", "LaneKeeper", "Overtaker", "ZipperA", "ZipperB", "ZipperC", "idm",
-           "lane_steer", "lookup"]
+           "lane_steer", "lane_steer_one", "lookup", "single_world_path"]
 
 RIGHT, LEFT = -2.0, 2.0  # lane centres [m]
 
@@ -60,6 +70,36 @@ def lane_steer(world: WorldView, i: int, y_target, k_y: float = 0.12, max_headin
     heading_cmd = np.clip(-k_y * (world.y[:, i] - y_target), -max_heading, max_heading)
     rate = k_h * (heading_cmd - world.heading[:, i])  # desired yaw rate [rad/s]
     return np.arctan(2.8 * rate / np.maximum(world.v[:, i], 1.0))
+
+
+def clip_one(a: float, lo: float, hi: float) -> float:
+    """``np.clip(a, lo, hi)`` of a finite float with ``lo < hi`` both non-zero (equal on ties)."""
+    return lo if a < lo else (hi if a > hi else a)
+
+
+def lane_steer_one(y: float, heading: float, v: float, y_target: float, k_y: float = 0.12, max_heading: float = 0.15,
+                   k_h: float = 3.0) -> float:
+    """:func:`lane_steer` of one vehicle on finite Python floats (same operations, same order)."""
+    heading_cmd = clip_one(-k_y * (y - y_target), -max_heading, max_heading)
+    rate = k_h * (heading_cmd - heading)
+    return float(np.arctan(2.8 * rate / (v if v > 1.0 else 1.0)))
+
+
+def finite(*vals: float) -> bool:
+    """Every value finite (and not huge enough for a sum to overflow)."""
+    tot = 0.0
+    for a in vals:
+        tot += abs(a)
+    return tot < 1e300
+
+
+def single_world_path(driver):
+    """``driver.act_one`` where the core may use it (see the module docstring), else None."""
+    cls = type(driver)
+    if getattr(cls, "act_one", None) is None:
+        return None
+    owner = {name: next(k for k in cls.__mro__ if name in k.__dict__) for name in ("act_batch", "act_one")}
+    return driver.act_one if issubclass(owner["act_one"], owner["act_batch"]) else None
 
 
 @dataclass(frozen=True)
@@ -137,6 +177,14 @@ class LaneKeeper(Driver):
         accel = np.clip(2.0 * (target - world.v[:, i]), -6.0, 3.0)
         return _out(accel, lane_steer(world, i, RIGHT))
 
+    def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
+        i = world.role_index[role]
+        target = float(getattr(world.params, "other_speed", 0.0))
+        y, h, v = state[1][i], state[2][i], state[3][i]
+        if not finite(target, y, h, v):
+            return None
+        return clip_one(2.0 * (target - v), -6.0, 3.0), lane_steer_one(y, h, v, RIGHT)
+
 
 class Overtaker(Driver):
     """Ego: pull out ``pull_out`` m behind Other, rejoin ``rejoin`` m ahead (never if ``rejoin`` is None).
@@ -157,6 +205,20 @@ class Overtaker(Driver):
         v_target = np.maximum(12.0, world.v[:, o] + 8.0)
         accel = np.clip(1.0 * (v_target - world.v[:, i]), -3.0, 2.0)
         return _out(accel, lane_steer(world, i, y_target))
+
+    def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
+        i, o = world.role_index[role], world.role_index["other"]
+        x, y, h, v = state
+        if not finite(x[o], x[i], y[i], h[i], v[i], v[o]):
+            return None
+        ahead = x[o] - x[i]
+        passing = ahead < self.pull_out
+        if self.rejoin is not None:
+            passing = passing and -ahead < self.rejoin
+        v_o = v[o] + 8.0
+        v_target = v_o if v_o > 12.0 else 12.0
+        accel = clip_one(1.0 * (v_target - v[i]), -3.0, 2.0)
+        return accel, lane_steer_one(y[i], h[i], v[i], LEFT if passing else RIGHT)
 
 
 # -- zipper ----------------------------------------------------------------------------------------

@@ -72,7 +72,19 @@ from tsc_core import ChartFile, load, shipped_chart
 
 from .controllers import WorldView
 from .declaration import Params, ParamsError, Scenario
-from .drivers import LEFT, RIGHT, Driver, IDMParams, LaneKeeper, Overtaker, idm, lane_steer
+from .drivers import (
+    LEFT,
+    RIGHT,
+    Driver,
+    IDMParams,
+    LaneKeeper,
+    Overtaker,
+    clip_one,
+    finite,
+    idm,
+    lane_steer,
+    lane_steer_one,
+)
 
 __all__ = ["OncomingCar", "OvertakingOncomingParams", "OvertakingOncomingScenario", "PatientOvertaker"]
 
@@ -114,6 +126,9 @@ class OncomingCar(Driver):
     def act_batch(self, world: WorldView, role: str) -> np.ndarray:
         return np.zeros((len(world.x), 2))
 
+    def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float]:
+        return 0.0, 0.0
+
 
 class PatientOvertaker(Driver):
     """Ego: the ``overtaking_v0`` overtaker that waits for the oncoming car (see the module docstring).
@@ -152,6 +167,34 @@ class PatientOvertaker(Driver):
         stop = idm(v, p.v0, ahead - self.pull_out, v - v_other, p)
         accel = np.where(wait, np.minimum(accel, stop), accel)
         return np.stack([accel, lane_steer(world, i, np.where(passing, LEFT, RIGHT))], axis=-1)
+
+    def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
+        """:meth:`act_batch` of world 0 on floats; None while it waits (the IDM stop stays batched)."""
+        idx = world.role_index
+        i, o, c = idx[role], idx["other"], idx["oncoming"]
+        X, Y, H, V = state
+        x, v, y = X[i], V[i], Y[i]
+        v_other, v_on = V[o], V[c]
+        if not finite(x, v, y, H[i], X[o], X[c], v_other, v_on):
+            return None
+        ahead = X[o] - x
+        d = X[c] - x
+        v_t = v_other + 8.0
+        v_t = v_t if v_t > 12.0 else 12.0
+        back = (60.0 if self.rejoin is None else self.rejoin) + 15.0
+        rel = v_t - v_other
+        lag = v_t - v
+        t_end = (ahead + back) / (rel if rel > 1.0 else 1.0) + (lag if lag > 0.0 else 0.0) / 2.0 + 1.0
+        travel = ahead + back + v_other * t_end
+        d_end = d - travel - v_on * t_end
+        far = d_end > 25.0 + 3.0 * (v_t + v_on) + self.reserve
+        go = d < -5.0 or far or y > -1.2
+        if not go and ahead > 0:
+            return None
+        passing = go and ahead < self.pull_out
+        if self.rejoin is not None:
+            passing = passing and -ahead < self.rejoin
+        return clip_one(1.0 * (v_t - v), -3.0, 2.0), lane_steer_one(y, H[i], v, LEFT if passing else RIGHT)
 
 
 _FILES: dict[str, ChartFile] = {}

@@ -26,6 +26,8 @@ __all__ = ["TscParallelEnv"]
 
 #: Status member per integer code, for the info dicts.
 _STATUS_BY_CODE = {int(st): st for st in Status}
+#: Most chart-state tuples whose info entries an env keeps (then it starts afresh).
+_CHART_CACHE = 4096
 
 
 class TscParallelEnv(ParallelEnv):
@@ -98,6 +100,7 @@ class TscParallelEnv(ParallelEnv):
             self._info_rows[r] = (self.core.role_index[r], rows.start, rows.stop)
         if info_layout == "flat":
             self._info_keys = {r: [f"tsc/{k}" for k in ks] for r, ks in self._info_keys.items()}
+        self._chart_cache: dict[tuple, list] = {}
         self._done = True
         self._renderer = None
 
@@ -119,20 +122,32 @@ class TscParallelEnv(ParallelEnv):
         keys += ["collision", "offroad"] + (["blocked_area"] if self.scenario.blocked_regions else [])
         return keys + ["out_of_bounds", "t"]
 
+    def _chart_infos(self) -> list:
+        """Status, holds, can_hold of every chart (flat), cached per tuple of the charts' states
+        (a pure function of it; the list is only read, each info dict gets its own copy)."""
+        m = self.core.monitors
+        key = tuple(m.state[0].tolist())
+        charts = self._chart_cache.get(key)
+        if charts is None:
+            charts = m.info_table[m.global_states()[0]].ravel().tolist()
+            if self.info_layout != "flat":  # named statuses (Status is an IntEnum: still == the int)
+                charts[0::3] = [_STATUS_BY_CODE[c] for c in charts[0::3]]
+            if len(self._chart_cache) >= _CHART_CACHE:
+                self._chart_cache.clear()
+            self._chart_cache[key] = charts
+        return charts
+
     def _infos(self) -> dict[str, dict]:
         core = self.core
-        m = core.monitors
-        charts = m.info_table[m.global_states()[0]].ravel().tolist()
-        if self.info_layout != "flat":  # named statuses (Status is an IntEnum: still == the int)
-            charts[0::3] = [_STATUS_BY_CODE[c] for c in charts[0::3]]
-        flags = core.flags[: self._n_flag_keys, 0].T.astype(np.int64).tolist()  # per vehicle
-        tail = [int(core.out_of_bounds[0]), float(core.t[0])]
-        terms = core.term_values[:, 0].tolist()
+        charts = self._chart_infos()
+        flags = core.flags[: self._n_flag_keys, 0].tolist()  # per flag, per vehicle
+        tail = [int(core.out_of_bounds.item()), float(core.t.item())]
+        terms = core.world_values()[0]
         flat = self.info_layout == "flat"
         out = {}
         for r in self.agents:
             i, lo, hi = self._info_rows[r]
-            d = dict(zip(self._info_keys[r], terms[lo:hi] + charts + flags[i] + tail))
+            d = dict(zip(self._info_keys[r], terms[lo:hi] + charts + [int(f[i]) for f in flags] + tail))
             out[r] = d if flat else {"tsc": d}
         return out
 
@@ -174,8 +189,9 @@ class TscParallelEnv(ParallelEnv):
         term, trunc = bool(res.terminated[0]), bool(res.truncated[0])
         agents = self.agents
         obs = {r: res.obs[r][0] for r in agents}
-        rewards = self.core.reward_values[:, 0].tolist()
-        rew = {r: rewards[self.core.role_index[r]] for r in agents}
+        rewards = self.core.world_values()[1]
+        idx = self.core.role_index
+        rew = {r: rewards[idx[r]] for r in agents}
         infos = self._infos()
         terms = dict.fromkeys(agents, term)
         truncs = dict.fromkeys(agents, trunc)

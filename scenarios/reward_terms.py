@@ -23,6 +23,11 @@ It is paid as ``weight * level`` on every ``reward_period``-th step (0 on the ot
 ``delta``, as ``weight * (level - level at the previous sample)`` on every step (the level is
 kept per world from its reset on). Plain terms (no bonus, no delta, the default violated value)
 are one table lookup per step, grouped per (chart, kind) as before the spec existed. numpy only.
+
+Single world: :meth:`RewardTerms.compute_one` is :meth:`RewardTerms.compute` of world 0 of a
+``B = 1`` core on Python floats (the same operations in the same order; the general terms' levels
+stay the batched numpy code), returning lists; ``tests/test_single_world.py`` compares both paths
+bit for bit.
 """
 
 from __future__ import annotations
@@ -150,6 +155,11 @@ class RewardTerms:
         self._saf_pen = np.array(saf_pen, dtype=np.float64)[:, None]
         self._delta = [g for g in self._general if g.term.delta]
         self._level = np.zeros((len(self._general), core.batch_size))  # the latest sample's level per term
+        # the single-world path: float tables as lists, safety terms as (row, flag, vehicle, -penalty)
+        self._plain_one = [(c, is_paper, _as_list(tab), rows) for c, is_paper, tab, rows in self._plain]
+        self._saf_one = [(row, int(s_), int(i), float(pen))
+                         for row, s_, i, pen in zip(saf_rows, self._saf_s, self._saf_i, self._saf_pen[:, 0].tolist())]
+        self._period = int(p.reward_period)
 
     def term_names(self, role: str) -> tuple[str, ...]:
         return tuple(n for n, _ in self.layout[role])
@@ -225,3 +235,47 @@ class RewardTerms:
             for row in rows[1:]:
                 np.add(R[k], T[row], out=R[k])
         return T, R
+
+    def compute_one(self, core: Any, flags: list) -> tuple[list[float], list[float]]:
+        """:meth:`compute` of world 0 of a ``B = 1`` core as lists (term values, rewards per role).
+
+        ``flags``: ``core.flags[:, 0].tolist()`` (per flag, per vehicle). Same floating-point
+        operations in the same order as :meth:`compute`: a table value times the paid flag (1.0
+        or 0.0, as numpy casts the bool), the weight times that, a flag (1.0 or 0.0) times the
+        negated penalty, and each role's sum ``0.0 + first + second + ...``.
+        """
+        steps = core.steps.item()
+        pay = 1.0 if steps % self._period == 0 else 0.0
+        T = [0.0] * self.n_terms
+        state, letters = core.monitors.state[0].tolist(), core.letters[0].tolist()
+        for c, is_paper, tab, rows in self._plain_one:
+            k = (letters if is_paper else state)[c]
+            v = tab[k] if type(tab) is list else float(tab[np.array([k])][0])
+            v = v * pay
+            for row in rows:
+                T[row] = v
+        for row, w in self._weighted:
+            T[row] = w * T[row]
+        if self._general:  # the bonuses' levels: the batched code on the one world
+            paid = np.array([pay != 0.0])
+            before, level = self._level, self._levels(core)
+            for k, g in enumerate(self._general):
+                w = g.term.weight
+                T[g.row] = float((w * (level[k] - before[k]) if g.term.delta else w * (level[k] * paid))[0])
+            self._level = level
+        for row, s_, i, pen in self._saf_one:
+            T[row] = (1.0 if flags[s_][i] else 0.0) * pen
+        R = []
+        for rows in self.role_rows:
+            r = T[rows[0]] + 0.0
+            for row in rows[1:]:
+                r = r + T[row]
+            R.append(r)
+        return T, R
+
+
+def _as_list(tab: Any) -> Any:
+    """A float64 table as a list of floats (indexed by an int per step); other tables as they are."""
+    if isinstance(tab, np.ndarray) and tab.dtype == np.float64 and tab.ndim == 1:
+        return tab.tolist()
+    return tab
