@@ -241,9 +241,10 @@ class ScenarioCore:
         self.view_values = np.zeros((B, len(b.letters.views)), dtype=bool)
         self._obs_arr = np.zeros((B, len(self._obs_all)), dtype=np.float32)
         self._sampled = False
+        self._pending = False  # the single-world step's outputs not built yet (_outputs)
         self.terminated = np.zeros(B, dtype=bool)
         self.truncated = np.zeros(B, dtype=bool)
-        self.obs: dict[str, np.ndarray] = {}
+        self._obs: dict[str, np.ndarray] | None = {}
         self.reward: dict[str, np.ndarray] = {}
         self.terms: dict[str, dict[str, np.ndarray]] = {}
 
@@ -349,12 +350,81 @@ class ScenarioCore:
     @property
     def term_values(self) -> np.ndarray:
         """``(n_terms, B)`` the last step's reward terms of every role (rows: :meth:`term_rows`)."""
+        if self._pending:
+            self._outputs()
         return self._term_values
 
     @property
     def reward_values(self) -> np.ndarray:
         """``(len(roles), B)`` the last step's reward of every role (row: ``role_index[role]``)."""
+        if self._pending:
+            self._outputs()
         return self._reward_values
+
+    # The last step's outputs. A single-world step (step_world) leaves them as Python values and
+    # builds these arrays and dicts on first read (fresh ones each step: results kept stay valid).
+
+    @property
+    def obs(self) -> dict[str, np.ndarray]:
+        """role -> ``(B, d)`` float32 observations of the last sample (views of its fresh array)."""
+        o = self._obs
+        if o is None:
+            obs = self._obs_arr
+            o = self._obs = {r: obs[:, sl] for r, sl in self._obs_slices.items()}
+        return o
+
+    @obs.setter
+    def obs(self, value: dict[str, np.ndarray]) -> None:
+        self._obs = value
+
+    def observation(self, role: str, b: int = 0) -> np.ndarray:
+        """World ``b``'s last observation of ``role``, ``(d,)`` float32 (a view of that sample's fresh
+        array, which later samples do not change)."""
+        return self._obs_arr[b, self._obs_slices[role]]
+
+    @property
+    def terms(self) -> dict[str, dict[str, np.ndarray]]:
+        """role -> term name -> ``(B,)`` the last step's reward terms."""
+        if self._pending:
+            self._outputs()
+        return self._terms
+
+    @terms.setter
+    def terms(self, value: dict[str, dict[str, np.ndarray]]) -> None:
+        self._terms = value
+
+    @property
+    def reward(self) -> dict[str, np.ndarray]:
+        """role -> ``(B,)`` the last step's reward."""
+        if self._pending:
+            self._outputs()
+        return self._reward
+
+    @reward.setter
+    def reward(self, value: dict[str, np.ndarray]) -> None:
+        self._reward = value
+
+    @property
+    def terminated(self) -> np.ndarray:
+        """``(B,)`` bool: the last step ended the episode (every role)."""
+        if self._pending:
+            self._outputs()
+        return self._terminated
+
+    @terminated.setter
+    def terminated(self, value: np.ndarray) -> None:
+        self._terminated = value
+
+    @property
+    def truncated(self) -> np.ndarray:
+        """``(B,)`` bool: the last step reached ``max_steps`` without ending the episode."""
+        if self._pending:
+            self._outputs()
+        return self._truncated
+
+    @truncated.setter
+    def truncated(self, value: np.ndarray) -> None:
+        self._truncated = value
 
     @property
     def atoms(self) -> tuple:
@@ -407,6 +477,7 @@ class ScenarioCore:
         each world's generator running.
         """
         B = self.batch_size
+        self._pending = False
         sel = np.ones(B, dtype=bool) if mask is None else np.asarray(mask, dtype=bool).reshape(B)
         worlds = np.flatnonzero(sel)
         if seed is not None:
@@ -442,7 +513,9 @@ class ScenarioCore:
     def step(self, actions: np.ndarray | None = None) -> StepResult:
         """Advance every world by one decision (action_repeat sim steps). ``actions``: (B, len(external), 2) [m/s^2, rad]."""
         if self._lean is not None:  # a single world (set to None, the batched code runs)
-            return self._step_one(actions)
+            self._step_one(actions)
+            return StepResult(self.obs, self.reward, self.terms, self.terminated, self.truncated)
+        self._pending = False
         act = self._act
         if self._ext_idx.size:
             a = np.asarray(actions, dtype=np.float64)
@@ -474,10 +547,24 @@ class ScenarioCore:
         self.truncated = trunc
         return StepResult(self.obs, self.reward, self.terms, done, trunc)
 
-    def _step_one(self, actions: np.ndarray | None) -> StepResult:
+    def step_world(self, actions: np.ndarray | None = None) -> tuple[bool, bool]:
+        """:meth:`step` of a single-world core (``B = 1``), returning world 0's (terminated,
+        truncated) as bools; the outputs (:attr:`obs`, :attr:`reward`, :attr:`terms`,
+        :attr:`term_values` ...) are read from the core (built on first read, equal to
+        :meth:`step`'s). The PettingZoo env steps this way."""
+        if self.batch_size != 1:
+            raise ValueError(f"step_world steps a single world, got batch_size={self.batch_size}")
+        if self._lean is None:
+            res = self.step(actions)
+            return bool(res.terminated[0]), bool(res.truncated[0])
+        return self._step_one(actions)
+
+    def _step_one(self, actions: np.ndarray | None) -> tuple[bool, bool]:
         """:meth:`step` of a single world (the lean path), its glue on Python floats: the drivers'
         ``act_one``, :meth:`RewardTerms.compute_one <scenarios.reward_terms.RewardTerms.compute_one>`,
-        time, termination. Same results bit for bit (``tests/test_single_world.py``)."""
+        time, termination; the output arrays are left to :meth:`_outputs`. Same results bit for bit
+        (``tests/test_single_world.py``)."""
+        self._pending = False
         act = self._act
         if self._ext_idx.size:
             a = np.asarray(actions, dtype=np.float64)
@@ -504,17 +591,24 @@ class ScenarioCore:
         self.t[0] = k * self.dt  # as np.multiply(steps, dt): the int converted, then one product
         self._sample(None)
         flags = self._S.F[:, 0].tolist()
-        T, R = self._lists = self._rt.compute_one(self, flags)
-        self._term_values = tv = np.array(T)[:, None]
-        self._reward_values = rv = np.array(R)[:, None]
-        self.terms = {r: {name: tv[row] for name, row in names} for r, names in self._term_layout.items()}
-        self.reward = {r: rv[j] for j, r in enumerate(self.roles)}
+        self._lists = self._rt.compute_one(self, flags)
         end = self._S.oob.item() or any(any(f) for f in flags[: self._n_flags])
         if p.end_when_decided and not end:
             end = bool(self._decided()[0])
-        self.terminated = done = np.array([end])
-        self.truncated = trunc = np.array([not end and k >= self.max_steps])
-        return StepResult(self.obs, self.reward, self.terms, done, trunc)
+        self._ends = ends = (end, not end and k >= self.max_steps)
+        self._pending = True
+        return ends
+
+    def _outputs(self) -> None:
+        """The arrays and dicts of the last single-world step (from its Python values)."""
+        T, R = self._lists
+        self._term_values = tv = np.array(T)[:, None]
+        self._reward_values = rv = np.array(R)[:, None]
+        self._terms = {r: {name: tv[row] for name, row in names} for r, names in self._term_layout.items()}
+        self._reward = {r: rv[j] for j, r in enumerate(self.roles)}
+        self._terminated = np.array([self._ends[0]])
+        self._truncated = np.array([self._ends[1]])
+        self._pending = False
 
     def world_values(self) -> tuple[list[float], list[float]]:
         """World 0's last reward terms and rewards as lists of floats (rows of :attr:`term_values`
@@ -549,7 +643,7 @@ class ScenarioCore:
             obs = self._obs_arr.copy()  # the arrays returned before stay as they were
             obs[idx] = obs_sub
         self._obs_arr = obs
-        self.obs = {r: obs[:, sl] for r, sl in self._obs_slices.items()}
+        self._obs = None  # self.obs: built on first read
         self.monitors.step(self.letters, mask)
 
     def _compute(self, buf: np.ndarray, S: _Scratch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -26,8 +26,8 @@ __all__ = ["TscParallelEnv"]
 
 #: Status member per integer code, for the info dicts.
 _STATUS_BY_CODE = {int(st): st for st in Status}
-#: Most chart-state tuples whose info entries an env keeps (then it starts afresh).
-_CHART_CACHE = 4096
+#: Most (chart states, flags) whose info templates an env keeps (then it starts afresh).
+_INFO_CACHE = 4096
 
 
 class TscParallelEnv(ParallelEnv):
@@ -100,7 +100,8 @@ class TscParallelEnv(ParallelEnv):
             self._info_rows[r] = (self.core.role_index[r], rows.start, rows.stop)
         if info_layout == "flat":
             self._info_keys = {r: [f"tsc/{k}" for k in ks] for r, ks in self._info_keys.items()}
-        self._chart_cache: dict[tuple, list] = {}
+        self._info_cache: dict[tuple, dict] = {}
+        self._t_key = "tsc/t" if info_layout == "flat" else "t"
         self._done = True
         self._renderer = None
 
@@ -122,32 +123,44 @@ class TscParallelEnv(ParallelEnv):
         keys += ["collision", "offroad"] + (["blocked_area"] if self.scenario.blocked_regions else [])
         return keys + ["out_of_bounds", "t"]
 
-    def _chart_infos(self) -> list:
-        """Status, holds, can_hold of every chart (flat), cached per tuple of the charts' states
-        (a pure function of it; the list is only read, each info dict gets its own copy)."""
-        m = self.core.monitors
-        key = tuple(m.state[0].tolist())
-        charts = self._chart_cache.get(key)
-        if charts is None:
+    def _templates(self) -> dict[str, dict]:
+        """Per agent, an info dict with this sample's chart, flag and out-of-bounds entries (its
+        reward terms and time are set per step), cached per (chart states, flags, out of bounds):
+        those entries are a pure function of them. The templates are only copied, never handed out."""
+        core = self.core
+        m, F = core.monitors, core.flags[: self._n_flag_keys, 0]
+        key = (m.state.tobytes(), F.tobytes(), core.out_of_bounds.item())
+        tmpl = self._info_cache.get(key)
+        if tmpl is None:
             charts = m.info_table[m.global_states()[0]].ravel().tolist()
             if self.info_layout != "flat":  # named statuses (Status is an IntEnum: still == the int)
                 charts[0::3] = [_STATUS_BY_CODE[c] for c in charts[0::3]]
-            if len(self._chart_cache) >= _CHART_CACHE:
-                self._chart_cache.clear()
-            self._chart_cache[key] = charts
-        return charts
+            flags = F.tolist()  # per flag, per vehicle
+            oob = int(key[2])
+            tmpl = {}
+            for r in self.possible_agents:
+                i, lo, hi = self._info_rows[r]
+                tmpl[r] = dict(zip(self._info_keys[r], [0.0] * (hi - lo) + charts + [int(f[i]) for f in flags] + [oob, 0.0]))
+            if len(self._info_cache) >= _INFO_CACHE:
+                self._info_cache.clear()
+            self._info_cache[key] = tmpl
+        return tmpl
 
-    def _infos(self) -> dict[str, dict]:
+    def _infos(self, terms: list[float] | None = None) -> dict[str, dict]:
+        """The infos of the current sample (``terms``: the core's :meth:`world_values` terms)."""
         core = self.core
-        charts = self._chart_infos()
-        flags = core.flags[: self._n_flag_keys, 0].tolist()  # per flag, per vehicle
-        tail = [int(core.out_of_bounds.item()), float(core.t.item())]
-        terms = core.world_values()[0]
+        tmpl = self._templates()
+        if terms is None:
+            terms = core.world_values()[0]
+        t = float(core.t.item())
+        t_key = self._t_key
         flat = self.info_layout == "flat"
         out = {}
         for r in self.agents:
-            i, lo, hi = self._info_rows[r]
-            d = dict(zip(self._info_keys[r], terms[lo:hi] + charts + [int(f[i]) for f in flags] + tail))
+            _, lo, hi = self._info_rows[r]
+            d = tmpl[r].copy()
+            d.update(zip(self._info_keys[r][: hi - lo], terms[lo:hi]))
+            d[t_key] = t
             out[r] = d if flat else {"tsc": d}
         return out
 
@@ -182,17 +195,17 @@ class TscParallelEnv(ParallelEnv):
             if r not in actions:
                 raise KeyError(f"missing action for agent {r!r}")
             buf[0, k] = actions[r]
+        core = self.core
         n = len(self.possible_agents)
         for k, (r, c) in enumerate(self._controllers.items()):
-            buf[0, n + k] = c.act(self.core.obs[r][0], self.controller_info(r))
-        res = self.core.step(buf)
-        term, trunc = bool(res.terminated[0]), bool(res.truncated[0])
+            buf[0, n + k] = c.act(core.observation(r), self.controller_info(r))
+        term, trunc = core.step_world(buf)
         agents = self.agents
-        obs = {r: res.obs[r][0] for r in agents}
-        rewards = self.core.world_values()[1]
-        idx = self.core.role_index
+        obs = {r: core.observation(r) for r in agents}
+        terms, rewards = core.world_values()
+        idx = core.role_index
         rew = {r: rewards[idx[r]] for r in agents}
-        infos = self._infos()
+        infos = self._infos(terms)
         terms = dict.fromkeys(agents, term)
         truncs = dict.fromkeys(agents, trunc)
         if term or trunc:
