@@ -6,7 +6,9 @@ subclass). :class:`ScenarioCore` owns the loop for ``B`` worlds at once (a leadi
 every array, no Python loop over worlds or vehicles in a step): dynamics (:mod:`scenarios.sim`),
 collisions, leaving the road, blocked areas, one exact DFA monitor per chart
 (:class:`tsc_core.bank.MonitorBank`, letters from :class:`tsc_core.letters.Letters`), named
-reward terms per role, observations per role, termination and truncation. The PettingZoo env (the
+reward terms per role, observations per role, termination and truncation. A single world
+(``B = 1``) steps through :class:`scenarios.one_world.OneWorld` (the glue on Python floats, the
+outputs built on first read) and :mod:`scenarios.lean`. The PettingZoo env (the
 core with ``B = 1``) is :class:`scenarios.parallel_env.TscParallelEnv`; the compiled charts per
 scenario and sample period are cached by :mod:`scenarios.bundle`. Importing this module does not
 load pettingzoo (``scenarios.base.TscParallelEnv`` still resolves, lazily).
@@ -72,6 +74,7 @@ from .bundle import bundle as _bundle
 from .declaration import Params, ParamsError, Scenario
 from .follower import FEATURE_BOX, FEATURES
 from .lean import LeanStep
+from .one_world import OneWorld
 from .reward_spec import ChartTerm, RewardSpec
 from .reward_terms import RewardTerms
 from .sample import PolyOverlap as _PolyOverlap
@@ -113,8 +116,8 @@ class StepResult:
     truncated: np.ndarray
 
 
-class ScenarioCore:
-    """``B`` worlds of one scenario, stepped together.
+class ScenarioCore(OneWorld):
+    """``B`` worlds of one scenario, stepped together (a single world: :class:`scenarios.one_world.OneWorld`).
 
     Args:
         scenario: the Scenario subclass.
@@ -348,85 +351,6 @@ class ScenarioCore:
         return slice(rows[0], rows[0] + len(rows))
 
     @property
-    def term_values(self) -> np.ndarray:
-        """``(n_terms, B)`` the last step's reward terms of every role (rows: :meth:`term_rows`)."""
-        if self._pending:
-            self._outputs()
-        return self._term_values
-
-    @property
-    def reward_values(self) -> np.ndarray:
-        """``(len(roles), B)`` the last step's reward of every role (row: ``role_index[role]``)."""
-        if self._pending:
-            self._outputs()
-        return self._reward_values
-
-    # The last step's outputs. A single-world step (step_world) leaves them as Python values and
-    # builds these arrays and dicts on first read (fresh ones each step: results kept stay valid).
-
-    @property
-    def obs(self) -> dict[str, np.ndarray]:
-        """role -> ``(B, d)`` float32 observations of the last sample (views of its fresh array)."""
-        o = self._obs
-        if o is None:
-            obs = self._obs_arr
-            o = self._obs = {r: obs[:, sl] for r, sl in self._obs_slices.items()}
-        return o
-
-    @obs.setter
-    def obs(self, value: dict[str, np.ndarray]) -> None:
-        self._obs = value
-
-    def observation(self, role: str, b: int = 0) -> np.ndarray:
-        """World ``b``'s last observation of ``role``, ``(d,)`` float32 (a view of that sample's fresh
-        array, which later samples do not change)."""
-        return self._obs_arr[b, self._obs_slices[role]]
-
-    @property
-    def terms(self) -> dict[str, dict[str, np.ndarray]]:
-        """role -> term name -> ``(B,)`` the last step's reward terms."""
-        if self._pending:
-            self._outputs()
-        return self._terms
-
-    @terms.setter
-    def terms(self, value: dict[str, dict[str, np.ndarray]]) -> None:
-        self._terms = value
-
-    @property
-    def reward(self) -> dict[str, np.ndarray]:
-        """role -> ``(B,)`` the last step's reward."""
-        if self._pending:
-            self._outputs()
-        return self._reward
-
-    @reward.setter
-    def reward(self, value: dict[str, np.ndarray]) -> None:
-        self._reward = value
-
-    @property
-    def terminated(self) -> np.ndarray:
-        """``(B,)`` bool: the last step ended the episode (every role)."""
-        if self._pending:
-            self._outputs()
-        return self._terminated
-
-    @terminated.setter
-    def terminated(self, value: np.ndarray) -> None:
-        self._terminated = value
-
-    @property
-    def truncated(self) -> np.ndarray:
-        """``(B,)`` bool: the last step reached ``max_steps`` without ending the episode."""
-        if self._pending:
-            self._outputs()
-        return self._truncated
-
-    @truncated.setter
-    def truncated(self, value: np.ndarray) -> None:
-        self._truncated = value
-
-    @property
     def atoms(self) -> tuple:
         """The atoms of all charts, in the column order of :attr:`margins` and :attr:`atom_values`."""
         return self._bundle.letters.atoms
@@ -546,76 +470,6 @@ class ScenarioCore:
         trunc &= ~done
         self.truncated = trunc
         return StepResult(self.obs, self.reward, self.terms, done, trunc)
-
-    def step_world(self, actions: np.ndarray | None = None) -> tuple[bool, bool]:
-        """:meth:`step` of a single-world core (``B = 1``), returning world 0's (terminated,
-        truncated) as bools; the outputs (:attr:`obs`, :attr:`reward`, :attr:`terms`,
-        :attr:`term_values` ...) are read from the core (built on first read, equal to
-        :meth:`step`'s). The PettingZoo env steps this way."""
-        if self.batch_size != 1:
-            raise ValueError(f"step_world steps a single world, got batch_size={self.batch_size}")
-        if self._lean is None:
-            res = self.step(actions)
-            return bool(res.terminated[0]), bool(res.truncated[0])
-        return self._step_one(actions)
-
-    def _step_one(self, actions: np.ndarray | None) -> tuple[bool, bool]:
-        """:meth:`step` of a single world (the lean path), its glue on Python floats: the drivers'
-        ``act_one``, :meth:`RewardTerms.compute_one <scenarios.reward_terms.RewardTerms.compute_one>`,
-        time, termination; the output arrays are left to :meth:`_outputs`. Same results bit for bit
-        (``tests/test_single_world.py``)."""
-        self._pending = False
-        act = self._act
-        if self._ext_idx.size:
-            a = np.asarray(actions, dtype=np.float64)
-            if a.shape != self._act_shape:
-                raise ValueError(f"actions must have shape {self._act_shape}, got {a.shape}")
-            if self._ext_slice is not None:
-                act[:, self._ext_slice] = a
-            else:
-                act[:, self._ext_idx] = a
-        if self._driver_one:
-            state = self._buf[0, :4].tolist()
-            for r, i, d, one in self._driver_one:
-                out = None if one is None else one(self, r, state)
-                if out is None:
-                    act[:, i] = d.act_batch(self, r)
-                else:
-                    act[0, i] = out
-        p = self.params
-        done = self._lean.simulate()
-        for _ in range(p.action_repeat - done):
-            step_inplace(self.state, self._accel, self._steer, p.dt, self.limits)
-        k = self.steps.item() + 1
-        self.steps[0] = k
-        self.t[0] = k * self.dt  # as np.multiply(steps, dt): the int converted, then one product
-        self._sample(None)
-        flags = self._S.F[:, 0].tolist()
-        self._lists = self._rt.compute_one(self, flags)
-        end = self._S.oob.item() or any(any(f) for f in flags[: self._n_flags])
-        if p.end_when_decided and not end:
-            end = bool(self._decided()[0])
-        self._ends = ends = (end, not end and k >= self.max_steps)
-        self._pending = True
-        return ends
-
-    def _outputs(self) -> None:
-        """The arrays and dicts of the last single-world step (from its Python values)."""
-        T, R = self._lists
-        self._term_values = tv = np.array(T)[:, None]
-        self._reward_values = rv = np.array(R)[:, None]
-        self._terms = {r: {name: tv[row] for name, row in names} for r, names in self._term_layout.items()}
-        self._reward = {r: rv[j] for j, r in enumerate(self.roles)}
-        self._terminated = np.array([self._ends[0]])
-        self._truncated = np.array([self._ends[1]])
-        self._pending = False
-
-    def world_values(self) -> tuple[list[float], list[float]]:
-        """World 0's last reward terms and rewards as lists of floats (rows of :attr:`term_values`
-        and :attr:`reward_values`; fresh lists, the caller may keep them)."""
-        if self._lists is not None:
-            return list(self._lists[0]), list(self._lists[1])
-        return self._term_values[:, 0].tolist(), self._reward_values[:, 0].tolist()
 
     def _sample(self, mask: np.ndarray | None) -> None:
         """Evaluate the current sample: safety flags, atoms, letters, monitors, observations.

@@ -7,11 +7,18 @@ vehicle, continuous actions, 50 Hz simulation and policy); it is optional (None 
 not installed). Ratios: PettingZoo steps/s over highway-env steps/s (target >= 100x), batched
 vehicle-steps/s over highway-env's vehicle-steps/s (2 vehicles per step); target at B = 4096:
 >= 2e6 vehicle-steps/s.
+
+Side by side: the PettingZoo rows take ``--rounds`` rounds, each measuring highway-env and then
+every scenario for ``--seconds``, so each ratio pairs two numbers taken under the same load (the
+machine may be shared); a row gives the median steps/s and the median of the per-round ratios, with
+their range. The load average is printed before and after.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -57,26 +64,51 @@ def bench_batched(sid: str, batch: int, seconds: float) -> float:
     return n * batch * len(cls.roles) / (time.perf_counter() - t0)
 
 
+def _load() -> str:
+    return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def _span(values: list[float], fmt: str) -> str:
+    return f"{format(statistics.median(values), fmt)} [{format(min(values), fmt)}-{format(max(values), fmt)}]"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=2.0, help="measuring time per case [s]")
-    ap.add_argument("--batches", type=int, nargs="*", default=[1, 64, 1024, 4096])
+    ap.add_argument("--seconds", type=float, default=2.0, help="measuring time per case [s] (default: 2)")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="rounds of highway-env + every PettingZoo env, alternating (default: 3)")
+    ap.add_argument("--batches", type=int, nargs="*", default=[1, 64, 1024, 4096],
+                    help="batch sizes of the batched rows (default: 1 64 1024 4096; none: skip them)")
     ap.add_argument("--no-anchor", action="store_true", help="skip highway-env")
     args = ap.parse_args()
-    res = None if args.no_anchor else bench_highway_env(args.seconds)
-    hw = res["steps_per_s"] if res else None
+    if args.rounds < 1 or args.seconds <= 0:
+        ap.error("--rounds must be >= 1 and --seconds > 0")
+    print(_load())
+    sids = sorted(scenarios.REGISTRY)
+    hws: list[float] = []
+    pzs: dict[str, list[float]] = {sid: [] for sid in sids}
+    for _ in range(args.rounds):
+        res = None if args.no_anchor else bench_highway_env(args.seconds)
+        if res:
+            hws.append(res["steps_per_s"])
+        for sid in sids:
+            pzs[sid].append(bench_pettingzoo(sid, args.seconds))
+    hw = statistics.median(hws) if hws else None
     if hw is None:
         print("highway-env: not measured (pip install -r scripts/requirements-bench.txt)")
     else:
-        print(f"highway-env highway-v0 (anchors.bench_highway_env): {hw:10.0f} steps/s = {2 * hw:10.0f} vehicle-steps/s")
-    for sid in sorted(scenarios.REGISTRY):
-        pz = bench_pettingzoo(sid, args.seconds)
-        ratio = f"  ({pz / hw:.1f}x highway-env)" if hw else ""
-        print(f"{sid:14s} PettingZoo: {pz:10.0f} steps/s{ratio}")
+        print(f"highway-env highway-v0 (anchors.bench_highway_env): {_span(hws, '.0f')} steps/s"
+              f" = {2 * hw:.0f} vehicle-steps/s (median [range] of {len(hws)} rounds)")
+    for sid in sids:
+        pz = pzs[sid]
+        ratio = f"  ({_span([p / h for p, h in zip(pz, hws)], '.1f')}x highway-env, same rounds)" if hws else ""
+        print(f"{sid:14s} PettingZoo: {_span(pz, '.0f')} steps/s{ratio}")
+    for sid in sids:
         for b in args.batches:
             vs = bench_batched(sid, b, args.seconds)
             ratio = f"  ({vs / (2 * hw):.0f}x highway-env)" if hw else ""
             print(f"{sid:14s} batched B={b:<5d} {vs:12.0f} vehicle-steps/s{ratio}")
+    print(_load())
 
 
 if __name__ == "__main__":
