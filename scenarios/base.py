@@ -7,7 +7,7 @@ every array, no Python loop over worlds or vehicles in a step): dynamics (:mod:`
 collisions, leaving the road, blocked areas, one exact DFA monitor per chart
 (:class:`tsc_core.bank.MonitorBank`, letters from :class:`tsc_core.letters.Letters`), named
 reward terms per role, observations per role, termination and truncation. A single world
-(``B = 1``) steps through :class:`scenarios.one_world.OneWorld` (the glue on Python floats, the
+(``B = 1``) steps through :class:`scenarios.single_world.SingleWorld` (the glue on Python floats, the
 outputs built on first read) and :mod:`scenarios.lean`. The PettingZoo env (the
 core with ``B = 1``) is :class:`scenarios.parallel_env.TscParallelEnv`; the compiled charts per
 scenario and sample period are cached by :mod:`scenarios.bundle`. Importing this module does not
@@ -74,7 +74,6 @@ from .bundle import bundle as _bundle
 from .declaration import Params, ParamsError, Scenario
 from .follower import FEATURE_BOX, FEATURES
 from .lean import LeanStep
-from .one_world import OneWorld
 from .reward_spec import ChartTerm, RewardSpec
 from .reward_terms import RewardTerms
 from .sample import PolyOverlap as _PolyOverlap
@@ -82,6 +81,7 @@ from .sample import Scratch as _Scratch
 from .sample import compute as _compute_sample
 from .sample import reduce_last as _reduce_last
 from .sim import DEFAULT_LIMITS, WHEELBASE, BatchState, VehicleLimits, step_inplace
+from .single_world import SingleWorld
 
 __all__ = ["MonitorBank", "Params", "ParamsError", "Scenario", "ScenarioCore", "StepResult"]  # + TscParallelEnv, lazily
 
@@ -116,8 +116,8 @@ class StepResult:
     truncated: np.ndarray
 
 
-class ScenarioCore(OneWorld):
-    """``B`` worlds of one scenario, stepped together (a single world: :class:`scenarios.one_world.OneWorld`).
+class ScenarioCore(SingleWorld):
+    """``B`` worlds of one scenario, stepped together (a single world: :class:`scenarios.single_world.SingleWorld`).
 
     Args:
         scenario: the Scenario subclass.

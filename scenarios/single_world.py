@@ -1,8 +1,8 @@
-"""The single-world step of the scenario core and its outputs (:class:`OneWorld`, a base of
+"""The single-world step of the scenario core and its outputs (:class:`SingleWorld`, a base of
 :class:`scenarios.base.ScenarioCore`).
 
 Owns what a ``B = 1`` core (the PettingZoo env) does around the lean sample
-(:mod:`scenarios.lean`): :meth:`OneWorld.step_world` writes the actions, runs the scripted
+(:mod:`scenarios.lean`): :meth:`SingleWorld.step_world` writes the actions, runs the scripted
 drivers' single-world path (``act_one``, :mod:`scenarios.drivers`), the dynamics, the sample, the
 reward terms on Python floats (:meth:`scenarios.reward_terms.RewardTerms.compute_one`), time and
 termination, and returns world 0's (terminated, truncated) as bools. The step's output arrays and
@@ -20,10 +20,10 @@ import numpy as np
 
 from .sim import step_inplace
 
-__all__ = ["OneWorld"]
+__all__ = ["SingleWorld"]
 
 
-class OneWorld:
+class SingleWorld:
     """The single-world step and the lazily built outputs of :class:`~scenarios.base.ScenarioCore`
     (a base class: it uses the core's buffers, drivers, reward terms and lean path)."""
 
