@@ -102,6 +102,8 @@ class TscParallelEnv(ParallelEnv):
             self._info_keys = {r: [f"tsc/{k}" for k in ks] for r, ks in self._info_keys.items()}
         self._info_cache: dict[tuple, dict] = {}
         self._t_key = "tsc/t" if info_layout == "flat" else "t"
+        self._term_keys = {r: self._info_keys[r][: hi - lo] for r, (_, lo, hi) in self._info_rows.items()}
+        self._slots = list(enumerate(self.possible_agents))
         self._done = True
         self._renderer = None
 
@@ -128,10 +130,11 @@ class TscParallelEnv(ParallelEnv):
         reward terms and time are set per step), cached per (chart states, flags, out of bounds):
         those entries are a pure function of them. The templates are only copied, never handed out."""
         core = self.core
-        m, F = core.monitors, core.flags[: self._n_flag_keys, 0]
+        m, F = core.monitors, core.flags
         key = (m.state.tobytes(), F.tobytes(), core.out_of_bounds.item())
         tmpl = self._info_cache.get(key)
         if tmpl is None:
+            F = F[: self._n_flag_keys, 0]
             charts = m.info_table[m.global_states()[0]].ravel().tolist()
             if self.info_layout != "flat":  # named statuses (Status is an IntEnum: still == the int)
                 charts[0::3] = [_STATUS_BY_CODE[c] for c in charts[0::3]]
@@ -159,7 +162,7 @@ class TscParallelEnv(ParallelEnv):
         for r in self.agents:
             _, lo, hi = self._info_rows[r]
             d = tmpl[r].copy()
-            d.update(zip(self._info_keys[r][: hi - lo], terms[lo:hi]))
+            d.update(zip(self._term_keys[r], terms[lo:hi]))
             d[t_key] = t
             out[r] = d if flat else {"tsc": d}
         return out
@@ -191,18 +194,19 @@ class TscParallelEnv(ParallelEnv):
         if self._done:
             raise RuntimeError("the episode has ended: call reset()")
         buf = self._actions
-        for k, r in enumerate(self.possible_agents):
+        for k, r in self._slots:
             if r not in actions:
                 raise KeyError(f"missing action for agent {r!r}")
             buf[0, k] = actions[r]
         core = self.core
-        n = len(self.possible_agents)
-        for k, (r, c) in enumerate(self._controllers.items()):
-            buf[0, n + k] = c.act(core.observation(r), self.controller_info(r))
+        if self._controllers:
+            n = len(self.possible_agents)
+            for k, (r, c) in enumerate(self._controllers.items()):
+                buf[0, n + k] = c.act(core.observation(r), self.controller_info(r))
         term, trunc = core.step_world(buf)
         agents = self.agents
-        obs = {r: core.observation(r) for r in agents}
-        terms, rewards = core.world_values()
+        obs = core.observations(agents)
+        terms, rewards = core.world_values(copy=False)  # read here only
         idx = core.role_index
         rew = {r: rewards[idx[r]] for r in agents}
         infos = self._infos(terms)

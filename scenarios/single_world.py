@@ -62,6 +62,11 @@ class SingleWorld:
         array, which later samples do not change)."""
         return self._obs_arr[b, self._obs_slices[role]]
 
+    def observations(self, roles, b: int = 0) -> dict[str, np.ndarray]:
+        """``{role: observation(role, b)}`` for ``roles``, in that order."""
+        row, sl = self._obs_arr[b], self._obs_slices
+        return {r: row[sl[r]] for r in roles}
+
     @property
     def terms(self) -> dict[str, dict[str, np.ndarray]]:
         """role -> term name -> ``(B,)`` the last step's reward terms."""
@@ -171,9 +176,10 @@ class SingleWorld:
         self._truncated = np.array([self._ends[1]])
         self._pending = False
 
-    def world_values(self) -> tuple[list[float], list[float]]:
+    def world_values(self, copy: bool = True) -> tuple[list[float], list[float]]:
         """World 0's last reward terms and rewards as lists of floats (rows of :attr:`term_values`
-        and :attr:`reward_values`; fresh lists, the caller may keep them)."""
+        and :attr:`reward_values`); fresh lists the caller may keep, or with ``copy=False``
+        possibly the core's own, to read before the next step and not to modify."""
         if self._lists is not None:
-            return list(self._lists[0]), list(self._lists[1])
+            return (list(self._lists[0]), list(self._lists[1])) if copy else self._lists
         return self._term_values[:, 0].tolist(), self._reward_values[:, 0].tolist()
