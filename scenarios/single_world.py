@@ -115,7 +115,7 @@ class SingleWorld:
         """:meth:`step` of a single-world core (``B = 1``), returning world 0's (terminated,
         truncated) as bools; the outputs (:attr:`obs`, :attr:`reward`, :attr:`terms`,
         :attr:`term_values` ...) are read from the core (built on first read, equal to
-        :meth:`step`'s). The PettingZoo env steps this way."""
+        :meth:`step`'s). The PettingZoo env advances its world this way."""
         if self.batch_size != 1:
             raise ValueError(f"step_world steps a single world, got batch_size={self.batch_size}")
         if self._lean is None:
