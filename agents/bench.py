@@ -69,6 +69,7 @@ class BenchConfig:
     cell: int | None = None  # sweeps: the cell's index; its episodes are numbered from episode_offset
     episode_offset: int = 0
     cell_params: Mapping[str, Any] = field(default_factory=dict)  # sweeps: the swept parameters' values
+    reward_spec: str | None = None  # --reward-spec text; None: each role's checkpoint's, else the scenario's (agents.bench_reward)
 
     def as_meta(self) -> dict:
         d = asdict(self)
@@ -211,7 +212,12 @@ class EpisodeRunner:
         self.sc, self.role = scenario_role(cfg)
         self.params = scenario_params(cfg, self.sc)
         self.drivers, self.policies = other_drivers(cfg, self.sc, self.role)
-        self.core = scenarios.ScenarioCore(self.sc, 1, self.params, drivers=self.drivers, external=(self.role,))
+        from .bench_reward import EpisodeReturns, resolve_reward
+
+        self.reward = resolve_reward(cfg, self.sc, self.role)
+        self.core = scenarios.ScenarioCore(self.sc, 1, self.params, drivers=self.drivers, external=(self.role,),
+                                           reward=self.reward.spec)
+        self.returns = EpisodeReturns(self.core)
         self.files = self.sc.chart_files()
         self.region_specs = {}
         for cf in self.files.values():
@@ -259,6 +265,8 @@ class EpisodeRunner:
         rec = self._record(cap)
         rec.add(core.atom_values[0], core.margins[0], core.letters[0])
         times = np.zeros(cap)
+        returns = self.returns
+        returns.reset()
         events: list[dict] = []
         n = 1
         reason = "time_limit"
@@ -269,6 +277,7 @@ class EpisodeRunner:
                 reason = "fault"
                 break
             res = core.step(action)
+            returns.add(core)  # the core's named reward terms (the infos' reward/<term>), summed per episode
             obs = res.obs
             hist[n] = core._buf[0, :4]
             rec.add(core.atom_values[0], core.margins[0], core.letters[0])
@@ -333,6 +342,7 @@ class EpisodeRunner:
             explanations=why,
             cell=cfg.cell,
             cell_params=dict(cfg.cell_params) if cfg.cell is not None else None,
+            returns=returns.as_dict(),
         )
 
     def _record(self, cap: int):
@@ -519,11 +529,12 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
         out = prepare_out_dir(out)  # before the first episode: a bad --out loses nothing
     except PreflightError as exc:
         raise BenchError(str(exc)) from None
-    sc, _ = scenario_role(cfg)
+    sc, role = scenario_role(cfg)
     check_controller_spec(cfg.controller)
     cells = cell_configs(cfg, sweep or {})
     for cell in cells:
         scenario_params(cell, sc)  # parameter errors (every cell's) before the progress bar appears
+    reward = reward_meta(cfg, sc, role)  # a bad --reward-spec, too
     total = cfg.episodes * len(cells)
     bar = _bar(total, f"{cfg.scenario} {cfg.controller}", quiet)
     t0 = time.perf_counter()
@@ -539,7 +550,7 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
                         write_trace(out, rec)
             if len(records) + len(finished) < total:
                 write_partial_json(out, [as_json[k] for k in sorted(as_json)],
-                                   _meta(cfg, records + finished, time.perf_counter() - t0, sweep))
+                                   _meta(cfg, records + finished, time.perf_counter() - t0, sweep, reward))
         except OSError as exc:  # a full disk, a folder removed under us: what was written stays
             raise BenchError(f"cannot write the report in {out}: {exc.strerror or exc}") from None
 
@@ -549,7 +560,7 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     finally:
         bar.close()
     wall = time.perf_counter() - t0
-    meta = _meta(cfg, records, wall, sweep)
+    meta = _meta(cfg, records, wall, sweep, reward)
     try:
         paths = write_report(out, records, meta, chart_files=sc.chart_files())
     except OSError as exc:
@@ -569,7 +580,23 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     return exit_status(summary), summary
 
 
-def _meta(cfg: BenchConfig, records: list, wall: float, sweep: Mapping[str, Sequence[Any]] | None = None) -> dict:
+def reward_meta(cfg: BenchConfig, sc: Any, role: str) -> dict:
+    """``meta.reward_spec``: the run's reward spec and where each role's terms come from."""
+    import scenarios
+
+    from .bench_reward import resolve_reward
+
+    params = scenario_params(cfg, sc)
+    reward = resolve_reward(cfg, sc, role, scenarios.ScenarioCore(sc, 1, params))
+    try:
+        core = scenarios.ScenarioCore(sc, 1, params, reward=reward.spec)
+    except ValueError as exc:  # a checkpoint's terms this scenario version cannot compute
+        raise BenchError(f"reward spec {reward.spec.to_text()!r}: {exc}") from None
+    return reward.as_meta(core)
+
+
+def _meta(cfg: BenchConfig, records: list, wall: float, sweep: Mapping[str, Sequence[Any]] | None = None,
+          reward: Mapping[str, Any] | None = None) -> dict:
     out = {
         "scenario": cfg.scenario,
         "params": dict(cfg.params),
@@ -580,6 +607,7 @@ def _meta(cfg: BenchConfig, records: list, wall: float, sweep: Mapping[str, Sequ
         "agents": cfg.agents or "default (shipped checkpoints, else scripted drivers)",
         "shield": cfg.shield,
         "step_timeout_s": cfg.step_timeout,
+        **({"reward_spec": dict(reward)} if reward is not None else {}),
         "run": {"wall_s": round(wall, 3), "workers": cfg.workers, "ray": cfg.ray},
     }
     if sweep:

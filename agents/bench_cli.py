@@ -38,6 +38,18 @@ def add_run_arguments(p) -> None:
     p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                    help="run episodes as Ray tasks (a local instance when no address is given) (default: no Ray)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or table: only the result line and the report path")
+    add_reward_argument(p)
+
+
+def add_reward_argument(p) -> None:
+    """``--reward-spec`` of run, demo and stress: the reward whose per-term returns the report gives."""
+    from .reward_option import REWARD_SPEC_HELP
+
+    p.add_argument("--reward-spec", metavar="SPEC",
+                   help="the reward spec whose returns per term the report gives for every role (nothing else"
+                        " changes: it judges nothing): " + REWARD_SPEC_HELP.replace("%", "%%")
+                        + " (default: each role's checkpoint's spec, from its meta.json, and the scenario's default"
+                          " terms for scripted, builtin and exec roles; report.json's meta.reward_spec says which)")
 
 
 def _parse_params(items: Sequence[str]) -> tuple[dict, dict]:
@@ -57,7 +69,7 @@ def cmd_run(args) -> int:
         cfg = BenchConfig(
             scenario=args.scenario, controller=args.controller, role=args.role, episodes=args.episodes,
             seed=args.seed, params=fixed, agents=args.agents, shield=args.shield, step_timeout=args.step_timeout,
-            workers=args.workers, ray=args.ray,
+            workers=args.workers, ray=args.ray, reward_spec=args.reward_spec,
         )
         if swept:  # every cell's parameters must be valid before the first episode runs
             import scenarios
@@ -92,6 +104,7 @@ def cmd_demo(args) -> int:
         episodes=args.episodes,
         seed=args.seed,
         workers=args.workers,
+        reward_spec=args.reward_spec,
     )
     try:
         sc, role = scenario_role(cfg)
@@ -111,4 +124,4 @@ def add_demo_arguments(p) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k")
     p.add_argument("--out", default="tscbench-report", help="report folder")
     p.add_argument("--workers", type=int, default=1, help="run episodes in N processes")
-
+    add_reward_argument(p)

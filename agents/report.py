@@ -5,7 +5,7 @@ One bench run plays N episodes of a scenario with the controller under test in o
 :class:`EpisodeRecord` (its trajectory, the :class:`~tsc_core.monitor.CheckResult` of every chart,
 events, faults); this module turns a list of them into
 
-- ``report.json``: schema ``tscbench-report/3``, documented field by field in
+- ``report.json``: schema ``tscbench-report/4``, documented field by field in
   ``docs/report-schema.md``. Everything except the top-level ``created`` timestamp and the ``run``
   section (wall-clock times) is a pure function of the records and ``meta``: same seed and same
   controller give byte-identical ``meta``, ``summary`` and ``episodes``.
@@ -126,7 +126,7 @@ __all__ = [
 ]
 
 #: Version of the ``report.json`` layout; bumped when a field changes meaning or goes away.
-SCHEMA = "tscbench-report/3"
+SCHEMA = "tscbench-report/4"
 
 
 # ---------------------------------------------------------------------------------------------

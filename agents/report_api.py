@@ -9,7 +9,7 @@
         print(ep.episode, ep.cell_params, rule.when, rule.why)
     df = rep.to_pandas("charts")             # one row per (episode, chart); needs pandas
 
-:func:`load` accepts schema ``tscbench-report/1``, ``/2`` and ``/3`` (version 1 has no explanations and
+:func:`load` accepts schema ``tscbench-report/1``, ``/2``, ``/3`` and ``/4`` (version 1 has no explanations and
 no sweep cells: those fields are None). Every record keeps its JSON dict as ``raw`` for anything
 not lifted into a field. ``to_pandas`` imports pandas only when called (it is not a dependency
 of tscbench) and raises an ImportError that says so when it is missing. Standard library only.
@@ -27,7 +27,7 @@ from typing import Any
 
 __all__ = ["ChartResult", "Episode", "Event", "Fault", "Report", "ReportError", "Summary", "load"]
 
-SCHEMAS = ("tscbench-report/1", "tscbench-report/2", "tscbench-report/3")
+SCHEMAS = ("tscbench-report/1", "tscbench-report/2", "tscbench-report/3", "tscbench-report/4")
 
 
 class ReportError(ValueError):

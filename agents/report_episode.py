@@ -55,7 +55,9 @@ class EpisodeRecord:
     left empty, :func:`write_report` takes them from the chart files. ``wall_s`` [s] goes only
     into the report's non-deterministic ``run`` section. ``explanations``: chart name ->
     :meth:`tsc_core.explain.Explanation.as_dict` (why the verdict: the node, atom, margin and time);
-    ``cell``/``cell_params``: the sweep cell the episode belongs to (:mod:`agents.sweep`).
+    ``cell``/``cell_params``: the sweep cell the episode belongs to (:mod:`agents.sweep`);
+    ``returns``: role -> ``{"return", "terms": {name: value}}``, the episode's sums of the core's
+    reward terms (:mod:`agents.bench_reward`).
     """
 
     episode: int
@@ -86,6 +88,9 @@ class EpisodeRecord:
     explanations: dict[str, dict] = field(default_factory=dict)  # chart -> tsc_core.explain Explanation.as_dict()
     cell: int | None = None  # sweeps: the cell's index (agents.sweep)
     cell_params: dict | None = None  # sweeps: the cell's scenario parameters
+    # role -> {"return": float, "terms": {term: float}}: the episode's sum of the core's reward terms
+    # (agents.bench_reward); None when the runner gave none
+    returns: dict | None = None
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=float)
@@ -400,6 +405,8 @@ def episode_to_json(rec: EpisodeRecord, trajectory_every: int = 10) -> dict:
         "regions": {k: _region_spec(v) for k, v in rec.regions.items()},
         "trajectory": _trajectory(rec, trajectory_every),
     }
+    if rec.returns is not None:
+        out["returns"] = {r: {"return": d["return"], "terms": dict(d["terms"])} for r, d in rec.returns.items()}
     if rec.cell is not None:
         out["cell"] = rec.cell
         out["cell_params"] = dict(rec.cell_params or {})

@@ -3,7 +3,7 @@ as inline SVG; no external reference) that a reviewer reads without the tool.
 
 :func:`render_html` lays out the run (schema, created, meta, params), the summary (a banner with
 the result and its exit status, the compliance rate and its 95 % Wilson interval, the verdict
-counts per chart, sweep cells, faults, events, minimum gaps, the rule charts drawn), a table of
+counts per chart, sweep cells, the returns per reward term, faults, events, minimum gaps, the rule charts drawn), a table of
 the episodes, then per episode (:func:`_episode_html`, the first ``max_detailed_episodes``, those
 that do not comply first) the verdict lines, the trajectory, signal and timeline plots, an
 animation of the last 10 s for the first :data:`MAX_ANIMATIONS` violated episodes, switching
@@ -102,6 +102,11 @@ def _sp_text(sp: list) -> str:
     return f"{len(sp)}, from {sp[0]:.2f} s to {sp[-1]:.2f} s"
 
 
+def _ret(e: Mapping, role: str | None) -> str:
+    d = (e.get("returns") or {}).get(role)
+    return "-" if d is None else f"{d['return']:.3f}"
+
+
 def _detailed(eps: list[dict], k: int) -> set[int]:
     order = [i for i, e in enumerate(eps) if not e["compliant"]] + [i for i, e in enumerate(eps) if e["compliant"]]
     return set(order[: max(0, k)])
@@ -175,8 +180,11 @@ def render_html(
                  + "".join(f"<td class='num'>{v.get(k, 0)}</td>" for k in VERDICTS) + "</tr>")
     p.append("</table>")
     from .report_html import cells_table_html
+    from .report_returns import returns_html
 
     p += cells_table_html(summ)
+    role = next((e.get("role_under_test") for e in eps), meta.get("role"))
+    p += returns_html(summ, meta, role)
     ev = ", ".join(f"{_e(k.replace('_', ' '))} {v}" for k, v in summ["events"].items())
     fe = ", ".join(f'<a href="#episode-{i}">{i}</a>' for i in summ["faulted_episodes"]) or "none"
     p.append(f"<p class='small'>Faults: {summ['faults']} (episodes: {fe}). Events: {ev}. "
@@ -191,9 +199,11 @@ def render_html(
     # -- episode table
     p.append("<h2 id='episodes'>Episodes</h2>")
     shown = list(rule) + [c for c in summ.get("script_charts", []) if c not in rule]
+    has_returns = bool((summ.get("returns") or {}).get(role))
     p.append("<table><tr><th>episode</th><th>seed</th><th>outcome</th>"
              + "".join(f"<th>{_e(c)}{'' if c in rule else ' (script)'}</th>" for c in shown)
-             + "<th>first violation</th><th>faults</th><th>min gaps [m]</th></tr>")
+             + "<th>first violation</th><th>faults</th><th>min gaps [m]</th>"
+             + (f"<th>return of {_e(role)}</th>" if has_returns else "") + "</tr>")
     detailed = _detailed(list(eps), max_detailed_episodes)
     animated: list[int] = []
     for i, e in enumerate(eps):
@@ -218,7 +228,8 @@ def render_html(
         link = f'<a href="#episode-{ep}">{ep}</a>' if i in detailed else str(ep)
         p.append(f"<tr id='row-{ep}'><td>{link}</td><td class='num'>{_e(e['seed'])}</td><td>{_badge(e['outcome'])}</td>"
                  + "".join(f"<td>{_badge(e['charts'][c]['verdict']) if c in e['charts'] else '-'}</td>" for c in shown)
-                 + f"<td>{fv_s}</td><td>{faults}</td><td class='small'>{_gap_text(e['min_gaps'], '<br>')}</td></tr>")
+                 + f"<td>{fv_s}</td><td>{faults}</td><td class='small'>{_gap_text(e['min_gaps'], '<br>')}</td>"
+                 + (f"<td class='num'>{_e(_ret(e, role))}</td>" if has_returns else "") + "</tr>")
     p.append("</table>")
     if len(detailed) < len(eps):
         p.append(f"<p class='small'>Details below for {len(detailed)} of {len(eps)} episodes (those that do not comply "

@@ -4,7 +4,8 @@
 verdict, compliant / violated / faulted / invalid episodes (:mod:`agents.validity`), the
 compliance rate over the *valid* episodes with its 95 % Wilson score interval
 (:func:`wilson_interval`), events, clipped steps, the minimum gap per pair, sweep cells
-(:mod:`agents.sweep`) and the run's :func:`exit_status` (from :mod:`tsc_core.exitstatus`, the
+(:mod:`agents.sweep`), the returns per reward term (:mod:`agents.report_returns`) and the run's
+:func:`exit_status` (from :mod:`tsc_core.exitstatus`, the
 one table of exit codes). It accepts :class:`~agents.report_episode.EpisodeRecord` objects or
 their JSON dicts, so a partial report and a rebuilt one summarize alike.
 
@@ -97,6 +98,10 @@ def summarize(records: Sequence[EpisodeRecord | Mapping]) -> dict:
         "clipped_steps": sum(int(e["clipped_steps"]) for e in eps),
         "min_gaps": gaps,
     }
+    if any(e.get("returns") for e in eps):
+        from .report_returns import summarize_returns
+
+        out["returns"] = summarize_returns(eps)
     if any(e.get("cell") is not None for e in eps):
         from .sweep import cell_rows
 

@@ -5,7 +5,8 @@ table of the episodes (only those not compliant when there are more than ``max_r
 rule chart's verdict, the first violation (time, chart, failed nodes; an event rule or the
 invalidating event when that came first), faults, clipped steps and the minimum gap; then a
 "why:" line per violated rule chart (the explanation of :mod:`tsc_core.explain`), the compliance
-rate with its 95 % Wilson interval, the verdict counts, events, and the result with its exit
+rate with its 95 % Wilson interval, the verdict counts, events, the role under test's returns
+per reward term (:mod:`agents.report_returns`), and the result with its exit
 status. The helpers that pick the first violation and its explanation are shared with the HTML
 page (:mod:`agents.report_page`).
 
@@ -136,6 +137,10 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
         ps = ", ".join(f"{r} {n}" for r, n in summary["phantom_stops"].items()) or "none"
         lines.append(f"collisions caused by: {by}   near misses (< 2 m) {summary['near_misses']}   "
                      f"traffic phantom stops: {ps}")
+    from .report_returns import returns_lines
+
+    role = next((e.get("role_under_test") for e in eps), None)
+    lines += returns_lines(summary, role)
     word = RESULT_WORDS[summary["exit_status"]]
     lines.append(f"result: {word}, exit status {summary['exit_status']}")
     return "\n".join(lines)

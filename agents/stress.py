@@ -53,6 +53,7 @@ from .bench import (
     BenchConfig,
     BenchError,
     other_drivers,
+    reward_meta,
     run_episodes,
     scenario_role,
 )
@@ -84,6 +85,7 @@ def behaviour_row(records: list, role: str, rule: list[str], script: list[str]) 
                              for ev in e["events"] if ev["kind"] != "collision"],
             "near_misses": e["near_misses"], "phantom_stops": e["phantom_stops"],
             "invalid_reasons": e["invalid_reasons"], "faults": e["faults"],
+            **({"returns": e["returns"][role]} if role in (e.get("returns") or {}) else {}),
         })
     verdicts = {c: {v: sum(1 for e in eps if c in e["charts"] and e["charts"][c]["verdict"] == v) for v in VERDICTS}
                 for c in rule + script}
@@ -152,6 +154,7 @@ def run_stress(
     behaviours: list[str] | None = None,
     progress: bool = False,
     shield: str = "declared",
+    reward_spec: str | None = None,
 ) -> dict:
     """Run the suite; returns the ``stress.json`` document (written to ``out/stress.json`` unless
     ``out`` is None). Raises :class:`~agents.bench.BenchError` on bad arguments."""
@@ -166,16 +169,18 @@ def run_stress(
     unknown = [n for n in names if n not in suite]
     if unknown:
         raise BenchError(f"unknown behaviour(s) {', '.join(unknown)} for {scenario} (known: {', '.join(suite)})")
-    probe = BenchConfig(scenario=scenario, controller="", episodes=episodes, seed=seed, agents=agents, shield=shield)
+    probe = BenchConfig(scenario=scenario, controller="", episodes=episodes, seed=seed, agents=agents, shield=shield,
+                        reward_spec=reward_spec)
     sc, role = scenario_role(probe)
     _, described = other_drivers(probe, sc, role)
+    reward = reward_meta(probe, sc, role)  # a bad --reward-spec before the first episode
     rule = list(sc.rule_charts)
     script = [c for c in getattr(sc, "script_charts", ()) if c not in rule]
     t0 = time.perf_counter()
     rows, walls = {}, {}
     for name in names:
         cfg = BenchConfig(scenario=scenario, controller=behaviour_spec(suite[name]), role=role, episodes=episodes,
-                          seed=seed, agents=agents, shield=shield, workers=max(1, workers))
+                          seed=seed, agents=agents, shield=shield, workers=max(1, workers), reward_spec=reward_spec)
         tb = time.perf_counter()
         records = run_episodes(cfg)
         rows[name] = behaviour_row(records, role, rule, script)
@@ -193,7 +198,7 @@ def run_stress(
         "schema": SCHEMA,
         "meta": {"scenario": scenario, "role_under_test": role, "agents": agents or "default (shipped checkpoints)",
                  "shield": shield, "traffic": described, "episodes": episodes, "seed": seed, "behaviours": names,
-                 "rule_charts": rule, "script_charts": script},
+                 "rule_charts": rule, "script_charts": script, "reward_spec": reward},
         "behaviours": rows,
         "totals": totals,
         "exit_status": status,
@@ -219,13 +224,16 @@ def add_stress_arguments(p) -> None:
     p.add_argument("--behaviour", action="append", default=[], metavar="NAME",
                    help="run only this behaviour (repeatable) (default: all of the scenario's)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    from .bench_cli import add_reward_argument
+
+    add_reward_argument(p)
 
 
 def cmd_stress(args) -> int:
     try:
         doc = run_stress(args.scenario, agents=args.agents, episodes=args.episodes, seed=args.seed, out=args.out,
                          workers=args.workers, behaviours=args.behaviour or None, progress=not args.quiet,
-                         shield=args.shield)
+                         shield=args.shield, reward_spec=args.reward_spec)
     except BenchError as exc:
         print(f"tscbench stress: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -7,11 +7,16 @@ time, mean reward, losses, and evaluation columns ``eval/...`` every ``--eval-ev
 ``curve.png`` (success rate and reward against sim steps), ``eval.json`` (the final evaluation on ``--final-episodes``
 held-out seeds) and one checkpoint folder per trained role (``<role>/policy.pt`` + ``meta.json``).
 
-Reward and exploration options for multi-role scenarios (the zipper rows of ``docs/results.md``):
-``--chart-reward ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta]`` replaces a role's chart
-terms by monitor-progress terms on any of the scenario's charts (robustness bonus W towards the next
-node at margin scale SCALE, hold bonus H for the node that holds now),
-``--violated-reward`` sets what such a term pays once its chart is violated for good,
+The reward: ``--reward-spec SPEC`` (:mod:`agents.reward_option`, the text form of
+:class:`scenarios.reward_spec.RewardSpec`, e.g. ``'delta@0.5,30'`` or
+``'a=zipper_a@2,300~0.5,1!0; a=zipper_script!0'``) is the one way to choose it; the older
+options ``--shaping``, ``--robustness-shaping``, ``--shaping-scale``, ``--chart-reward
+ROLE=CHART[...]`` and ``--violated-reward`` still work and map to the same spec
+(:func:`reward_spec_from_args`), but not together with it. ``--reward`` is the scenario's
+``reward_mode`` (what the default chart terms pay). Every checkpoint's ``meta.json`` records the
+spec (``config.reward``, read back by ``RewardSpec.from_checkpoint_config``).
+
+Exploration options for multi-role scenarios (the zipper rows of ``docs/results.md``):
 ``--success-chart`` adds charts to what counts as a success (evaluations, model selection),
 ``--max-steer`` bounds the policies' steering, ``--heading-scale`` sets the headings' observation
 scale, ``--guide ROLE=DRIVER`` lets a scripted driver act for a trained role in a decaying share of
@@ -32,7 +37,6 @@ there).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 import time
@@ -67,6 +71,69 @@ def role_drivers(scenario_id: str, items: list[str] | None, option: str, roles: 
     return out
 
 
+#: The older reward options, which --reward-spec replaces (their defaults, when --reward-spec is not given).
+OLD_REWARD_OPTIONS = {"shaping": "delta", "robustness_shaping": 0.5, "shaping_scale": 30.0, "chart_reward": None,
+                      "violated_reward": -1.0}
+
+
+def reward_spec_from_args(args: argparse.Namespace, roles: tuple[str, ...], probe: Any) -> Any:
+    """The :class:`~scenarios.reward_spec.RewardSpec` of ``tscbench train``'s options, checked on
+    ``probe`` (a core of the scenario): ``--reward-spec`` as given, or the older options
+    (``--shaping``, ``--robustness-shaping``, ``--shaping-scale``, ``--chart-reward``,
+    ``--violated-reward``, with ``--reward``) mapped by :meth:`RewardSpec.from_options`. Both
+    together are a usage error naming the options (ValueError)."""
+    from scenarios.reward_spec import ChartTerm, RewardSpec, RewardSpecError
+
+    from .reward_option import check_reward_spec, parse_reward_option
+
+    given = [f"--{k.replace('_', '-')}" for k in OLD_REWARD_OPTIONS if getattr(args, k, None) is not None]
+    text = getattr(args, "reward_spec", None)
+    if text is not None:
+        if given:
+            raise ValueError(f"--reward-spec replaces {', '.join(given)}: give the reward as one spec"
+                             f" (e.g. --reward-spec 'delta@0.5,30; ROLE=CHART!0'), not both")
+        spec = parse_reward_option(text)
+        check_reward_spec(spec, probe)
+        return spec
+    opt = {k: getattr(args, k, None) for k in OLD_REWARD_OPTIONS}
+    opt = {k: v if v is not None else OLD_REWARD_OPTIONS[k] for k, v in opt.items()}
+    chart_rewards: dict[str, list] = {}
+    for item in opt["chart_reward"] or []:
+        r, sep, text = item.partition("=")
+        if not sep or r not in roles:
+            raise ValueError(f"--chart-reward {item!r}: expected ROLE=CHART[...] with ROLE one of the trained roles ({', '.join(roles)})")
+        try:
+            chart_rewards.setdefault(r, []).append(ChartTerm.parse(text))
+        except RewardSpecError as exc:
+            if exc.position is None:
+                raise ValueError(f"--chart-reward {item!r}: {exc}") from None
+            err = RewardSpecError.at(item, exc.position + len(r) + 1, exc.fragment or "", exc.what or str(exc))
+            raise ValueError(err.for_option("--chart-reward")) from None
+    for r, terms in chart_rewards.items():
+        for t in terms:
+            if t.chart not in probe.chart_names:
+                raise ValueError(f"--chart-reward {r}={t.chart}: {args.scenario} has no chart {t.chart!r}"
+                                 f" (charts: {', '.join(probe.chart_names)})")
+    spec = RewardSpec.from_options(args.reward, opt["shaping"], opt["robustness_shaping"], opt["shaping_scale"],
+                                   chart_rewards, violated=opt["violated_reward"])
+    check_reward_spec(spec, probe, "the reward options")
+    return spec
+
+
+def legacy_reward_config(spec: Any, reward_mode: str) -> dict:
+    """The checkpoint config entries older readers take the reward from (``progress_shaping``,
+    ``robustness_shaping``, ``shaping_scale``, ``chart_rewards``), derived from the spec."""
+    from dataclasses import asdict
+
+    progress = reward_mode == "progress"
+    return {
+        "progress_shaping": "delta" if spec.delta else ("level" if progress else None),
+        "robustness_shaping": spec.shaping if spec.delta else None,
+        "shaping_scale": spec.scale if spec.delta else None,
+        "chart_rewards": {r: [asdict(t) for t in ts] for r, ts in spec.terms} or None,
+    }
+
+
 def torch_policy(net, low: np.ndarray, high: np.ndarray, scale: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     """Deterministic vehicle action of an actor MLP (the TanhNormal's mode), as a numpy function."""
     import torch
@@ -85,12 +152,11 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     import scenarios
-    from scenarios.reward_spec import RewardSpec
 
     from .evaluate import EVAL_SEED, TEST_SEED, evaluate, success_charts
     from .policy import CheckpointMeta, save_checkpoint
     from .sac import SACConfig, steps_to_reach, to_config_dict, train
-    from .torchrl_env import ChartReward, CoreEnv, observation_scale
+    from .torchrl_env import CoreEnv, observation_scale
 
     sc = scenarios.get(args.scenario)
     roles = tuple(args.role or sc.agent_roles)
@@ -115,7 +181,6 @@ def run(args: argparse.Namespace) -> int:
         num_envs=args.num_envs,
     )
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     probe = scenarios.ScenarioCore(sc, 1, sc.params_cls.from_kwargs(**params), drivers=drivers, external=roles)
     lim = probe.limits
     steer = lim.delta_max if args.max_steer is None else args.max_steer
@@ -131,21 +196,8 @@ def run(args: argparse.Namespace) -> int:
         if c not in probe.compiled:
             raise ValueError(f"--success-chart {c}: {args.scenario} has no chart {c!r} (charts: {', '.join(probe.compiled)})")
 
-    delta = args.reward == "progress" and args.shaping == "delta"
-    chart_rewards: dict[str, list] = {}
-    for item in args.chart_reward or []:
-        r, sep, spec = item.partition("=")
-        if not sep or r not in roles:
-            raise ValueError(f"--chart-reward {item!r}: expected ROLE=CHART[...] with ROLE one of the trained roles ({', '.join(roles)})")
-        chart_rewards.setdefault(r, []).append(dataclasses.replace(ChartReward.parse(spec), violated=args.violated_reward))
-    for r, specs in chart_rewards.items():
-        for spec in specs:
-            if spec.chart not in probe.compiled:
-                raise ValueError(f"--chart-reward {r}={spec.chart}: {args.scenario} has no chart {spec.chart!r}"
-                                 f" (charts: {', '.join(probe.compiled)})")
     # the one reward spec of the env, the evaluations and the checkpoints (scenarios.reward_spec)
-    reward = RewardSpec.from_options(args.reward, args.shaping, args.robustness_shaping, args.shaping_scale,
-                                     chart_rewards)
+    reward = reward_spec_from_args(args, roles, probe)
     # a term the core cannot compute (a hold bonus on a chart that is no sequence ...) fails here, before training
     scenarios.ScenarioCore(sc, 1, sc.params_cls.from_kwargs(**params), drivers=drivers, external=roles, reward=reward)
 
@@ -159,6 +211,7 @@ def run(args: argparse.Namespace) -> int:
     guide_noise = tuple(float(x) for x in args.guide_noise.split(","))
     if len(guide_noise) != 2:
         raise ValueError(f"--guide-noise {args.guide_noise!r}: expected two numbers SA,SS")
+    out.mkdir(parents=True, exist_ok=True)  # every option is checked: a bad one leaves no folder behind
 
     def make_env(n: int, seed: int):
         return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed, reward=reward, guide=guide,
@@ -182,11 +235,8 @@ def run(args: argparse.Namespace) -> int:
             obs_scale=scales[r].tolist(),
             config={
                 "sac": to_config_dict(cfg),
-                "progress_shaping": args.shaping if args.reward == "progress" else None,
-                "robustness_shaping": args.robustness_shaping if delta else None,
-                "shaping_scale": args.shaping_scale if delta else None,
-                "chart_rewards": {k: [vars(x) for x in v] for k, v in chart_rewards.items()} or None,
-                "reward": reward.to_dict(),  # scenarios.reward_spec.RewardSpec (the entries above: older readers)
+                **legacy_reward_config(reward, params["reward_mode"]),  # what older readers look for
+                "reward": reward.to_dict(),  # scenarios.reward_spec.RewardSpec: what the checkpoint was trained on
                 "guide": ({"drivers": dict(_driver_specs(args.guide)), "steps": args.guide_steps,
                            "noise": list(guide_noise), "behaviour_cloning": bool(args.bc),
                            "bc_weight": args.bc_weight, "floor": args.guide_floor,
@@ -327,20 +377,34 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--role", action="append", help="role to train (repeat to train several at once) (default: the scenario's agent roles)")
     p.add_argument("--steps", type=int, default=200_000, help="training length in sim steps (dt = 0.02 s each), summed over the parallel worlds")
     p.add_argument("--seed", type=int, default=0, help="seed of the training worlds, the networks and the exploration")
-    p.add_argument("--reward", choices=("paper", "progress"), default="paper", help="chart reward mode")
-    p.add_argument("--shaping", choices=("delta", "level"), default="delta",
-                   help="progress reward paid as its change per decision (delta) or as its level")
-    p.add_argument("--robustness-shaping", type=float, default=0.5,
-                   help="weight of the robustness term in the progress potential (delta shaping only)")
-    p.add_argument("--shaping-scale", type=float, default=30.0, help="margin scale of the robustness term [m]")
-    p.add_argument("--chart-reward", action="append", metavar="ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta]",
+    from .reward_option import REWARD_SPEC_HELP
+
+    p.add_argument("--reward", choices=("paper", "progress"), default="paper",
+                   help="the scenario's reward_mode: its default chart terms pay Eq. 3 of the seed paper (paper) or the"
+                        " monitor's progress (progress)")
+    p.add_argument("--reward-spec", metavar="SPEC",
+                   help="the reward, as one spec (the way to choose it; it lands in each checkpoint's meta.json): "
+                        + REWARD_SPEC_HELP.replace("%", "%%")
+                        + " (default: not given: the older options below map to a spec; with their defaults that is"
+                          " '' for --reward paper and 'delta@0.5,30' for --reward progress)")
+    old = " (older form of --reward-spec, which cannot be combined with it)"
+    p.add_argument("--shaping", choices=("delta", "level"),
+                   help="--reward progress: the default terms paid as their change per decision (delta) or as their level"
+                        + old + " (default: delta)")
+    p.add_argument("--robustness-shaping", type=float,
+                   help="weight of the robustness term in the progress potential (delta shaping only)" + old
+                        + " (default: 0.5)")
+    p.add_argument("--shaping-scale", type=float, help="margin scale of the robustness term [m]" + old + " (default: 30)")
+    p.add_argument("--chart-reward", action="append", metavar="ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta|paper]",
                    help="replace ROLE's chart reward terms by the monitor's progress on CHART (repeatable: terms add),"
                         " times K, with a robustness bonus of weight W at margin scale SCALE [m] and a hold bonus H at"
-                        " scale HSCALE [m], paid as its level (the default) or its change; the safety terms stay (default: none)")
-    p.add_argument("--violated-reward", type=float, default=-1.0,
+                        " scale HSCALE [m], paid as its level (the default), its change or Eq. 3; the safety terms stay"
+                        + old + " (default: none)")
+    p.add_argument("--violated-reward", type=float,
                    help="value of a --chart-reward term once its chart is violated for good; with a value"
                         " below the safety penalties' per-step equivalent, ending the episode (off the road)"
-                        " can pay more than driving on, so 0 is the safe choice for long episodes")
+                        " can pay more than driving on, so 0 is the safe choice for long episodes" + old
+                        + " (default: -1)")
     p.add_argument("--guide", action="append", metavar="ROLE=DRIVER",
                    help="guided exploration: in a share of the worlds, falling linearly from 1 to 0 over --guide-steps,"
                         " this driver (any spec of --driver) acts for the trained ROLE; the replay buffer stores its"

@@ -36,6 +36,7 @@ holds, else -1), ``!V`` the value once the chart is violated for good (default -
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
@@ -46,17 +47,92 @@ TERM_FORM = "ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta|paper][!V]"
 
 
 class RewardSpecError(ValueError):
-    """A reward spec text or record that cannot be read (the message names it and what is wrong)."""
+    """A reward spec text or record that cannot be read (the message names it and what is wrong).
+
+    For a text, ``position`` is the 0-based index in ``text`` where the fault is, ``fragment``
+    the piece found there and ``what`` the fault alone; the message reads ``reward spec TEXT: at
+    character N (FRAGMENT): WHAT`` (N 1-based), and :meth:`for_option` words it for a command
+    line option."""
+
+    def __init__(self, message: str, position: int | None = None, fragment: str | None = None,
+                 text: str | None = None, what: str | None = None, kind: str = "reward spec") -> None:
+        super().__init__(message)
+        self.position, self.fragment, self.text, self.what, self.kind = position, fragment, text, what, kind
+
+    @classmethod
+    def at(cls, text: str, position: int, fragment: str, what: str, kind: str = "reward spec") -> RewardSpecError:
+        """The error of ``text`` at ``position`` (0-based) where ``fragment`` is: ``what`` is wrong."""
+        return cls(f"{kind} {text!r}: {_located(position, fragment)}: {what}", position, fragment, text, what, kind)
+
+    def for_option(self, option: str) -> str:
+        """The message with ``option`` (e.g. ``--reward-spec``) in place of "reward spec"."""
+        if self.position is None or self.text is None:
+            return f"{option}: {self}"
+        return f"{option} {self.text!r}: {_located(self.position, self.fragment or '')}: {self.what}"
 
 
-def _num(text: str, what: str, where: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise RewardSpecError(f"chart reward {where!r}: {what} must be a number, got {text!r}") from None
-    if not math.isfinite(x):
-        raise RewardSpecError(f"chart reward {where!r}: {what} must be finite, got {text!r}")
-    return x
+def _located(position: int, fragment: str) -> str:
+    return f"at character {position + 1} ({fragment!r})" if fragment else f"at character {position + 1}"
+
+
+#: A number of the text form: ASCII digits, optional sign, fraction and exponent (no ``_``, no
+#: ``inf``/``nan``, no other scripts' digits, which ``float`` would take).
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
+#: What a role or chart name may not contain (the text form's separators, spaces, control characters).
+_BAD_NAME = re.compile(r"[\s=*@~:!,;]|[^\x20-\x7e]")
+
+
+class _Text:
+    """A text being parsed: raises :class:`RewardSpecError` at a position of it."""
+
+    def __init__(self, text: str, kind: str, base: int = 0, full: str | None = None) -> None:
+        self.text, self.kind, self.base, self.full = text, kind, base, text if full is None else full
+
+    def fail(self, i: int, fragment: str, what: str) -> RewardSpecError:
+        return RewardSpecError.at(self.full, self.base + i, fragment, what, self.kind)
+
+    def piece(self, i: int, j: int) -> tuple[int, str]:
+        """The stripped text of ``[i, j)`` and where it starts."""
+        raw = self.text[i:j]
+        return i + (len(raw) - len(raw.lstrip())), raw.strip()
+
+    def number(self, i: int, j: int, what: str) -> float:
+        at, x = self.piece(i, j)
+        if not _NUMBER.fullmatch(x):
+            try:
+                odd = not math.isfinite(float(x))  # inf, nan, infinity
+            except ValueError:
+                odd = False
+            raise self.fail(at, x, f"{what} must be {'finite' if odd else 'a number'}, got {x!r}")
+        v = float(x)
+        if not math.isfinite(v):
+            raise self.fail(at, x, f"{what} must be finite, got {x!r}")
+        return v
+
+    def numbers(self, i: int, j: int, what: tuple[str, str], form: str) -> list[tuple[int, str, float]]:
+        """The comma-separated numbers in ``[i, j)`` (at most two): (position, text, value)."""
+        out, k = [], i
+        while True:
+            c = self.text.find(",", k, j)
+            end = j if c < 0 else c
+            if len(out) == 2:
+                at, x = self.piece(k, j)
+                raise self.fail(at, x, f"expected {form}: at most two numbers")
+            at, x = self.piece(k, end)
+            out.append((at, x, self.number(k, end, what[len(out)])))
+            if c < 0:
+                return out
+            k = c + 1
+
+    def name(self, i: int, j: int, what: str, form: str) -> tuple[int, str]:
+        at, x = self.piece(i, j)
+        if not x:
+            raise self.fail(at, self.text[i:j], f"expected {form}: {what} is missing")
+        bad = _BAD_NAME.search(x)
+        if bad:
+            raise self.fail(at + bad.start(), x, f"{what} {x!r} has {bad.group()!r} in it (a name has no spaces,"
+                            f" no control characters and none of = * @ ~ : ! , ;)")
+        return at, x
 
 
 @dataclass(frozen=True)
@@ -100,34 +176,55 @@ class ChartTerm:
         return not (self.delta or self.shaping or self.hold) and (self.paper or self.violated == -1.0)
 
     @classmethod
-    def parse(cls, text: str) -> ChartTerm:
-        """``CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta|paper][!V]`` (see the module docstring)."""
+    def parse(cls, text: str, _at: _Text | None = None) -> ChartTerm:
+        """``CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta|paper][!V]`` (see the module docstring).
+
+        A fault is a :class:`RewardSpecError` naming the position in ``text`` and what is wrong."""
         form = TERM_FORM.split("=", 1)[1]
-        body, bang, violated = text.strip().partition("!")
-        body, _, pay = body.partition(":")
-        if pay not in ("", "level", "delta", "paper"):
-            raise RewardSpecError(f"chart reward {text!r}: pay mode must be level, delta or paper, got {pay!r}")
-        body, _, hold = body.partition("~")
-        head, _, bonus = body.partition("@")
-        name, _, weight = head.partition("*")
-        nums = [_num(x, "the robustness bonus and scale", text) for x in bonus.split(",")] if bonus else []
-        hnums = [_num(x, "the hold bonus and scale", text) for x in hold.split(",")] if hold else []
-        if len(nums) > 2 or len(hnums) > 2 or not name.strip():
-            raise RewardSpecError(f"chart reward {text!r}: expected {form}")
+        if not isinstance(text, str):
+            raise RewardSpecError(f"chart reward must be a text, got {type(text).__name__}")
+        tx = _at or _Text(text, "chart reward")
+        n = len(text)
+        bang = text.find("!")
+        end = n if bang < 0 else bang
+        colon = text.find(":", 0, end)
+        end_b = end if colon < 0 else colon
+        tilde = text.find("~", 0, end_b)
+        end_h = end_b if tilde < 0 else tilde
+        at_ = text.find("@", 0, end_h)
+        end_w = end_h if at_ < 0 else at_
+        star = text.find("*", 0, end_w)
+        _, name = tx.name(0, end_w if star < 0 else star, "the chart name", form)
+        weight = tx.number(star + 1, end_w, "the weight") if star >= 0 else 1.0
+        nums = tx.numbers(at_ + 1, end_h, ("the robustness bonus", "its margin scale"), form) if at_ >= 0 else []
+        hnums = tx.numbers(tilde + 1, end_b, ("the hold bonus", "its margin scale"), form) if tilde >= 0 else []
+        pay = ""
+        if colon >= 0:
+            p_at, pay = tx.piece(colon + 1, end)
+            if pay not in ("level", "delta", "paper"):
+                raise tx.fail(p_at, pay, f"pay mode must be level, delta or paper, got {pay!r}")
+        violated = tx.number(bang + 1, n, "the violated value") if bang >= 0 else -1.0
+        for group in (nums[1:], hnums[1:]):
+            for p_at, x, v in group:
+                if v <= 0:
+                    raise tx.fail(p_at, x, f"scales must be > 0, got {x!r}")
+        if pay == "paper" and (nums or hnums):
+            k = at_ if nums else tilde
+            raise tx.fail(k, text[k:end_h if nums else end_b], "the paper pay mode takes no bonus (@, ~)")
         try:
             return cls(
-                name.strip(),
-                shaping=nums[0] if nums else 0.0,
-                scale=nums[1] if len(nums) > 1 else 30.0,
-                weight=_num(weight, "the weight", text) if weight else 1.0,
+                name,
+                shaping=nums[0][2] if nums else 0.0,
+                scale=nums[1][2] if len(nums) > 1 else 30.0,
+                weight=weight,
                 delta=pay == "delta",
-                violated=_num(violated, "the violated value", text) if bang else -1.0,
-                hold=hnums[0] if hnums else 0.0,
-                hold_scale=hnums[1] if len(hnums) > 1 else 1.0,
+                violated=violated,
+                hold=hnums[0][2] if hnums else 0.0,
+                hold_scale=hnums[1][2] if len(hnums) > 1 else 1.0,
                 paper=pay == "paper",
             )
-        except RewardSpecError as exc:
-            raise RewardSpecError(f"chart reward {text!r}: {str(exc).split(': ', 1)[-1]}") from None
+        except RewardSpecError as exc:  # what the checks above let through
+            raise tx.fail(0, text.strip(), str(exc).split(": ", 1)[-1]) from None
 
     def to_text(self) -> str:
         """The text form (``ChartTerm.parse(t.to_text()) == t``)."""
@@ -172,6 +269,8 @@ class RewardSpec:
     shaping: float = 0.0
     scale: float = 30.0
     _by_role: dict = field(default=None, init=False, repr=False, compare=False, hash=False)  # type: ignore[assignment]
+    _where: dict = field(default=None, init=False, repr=False, compare=False, hash=False)  # type: ignore[assignment]
+    _text: str = field(default=None, init=False, repr=False, compare=False, hash=False)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         terms = tuple((str(r), tuple(ts)) for r, ts in (self.terms.items() if isinstance(self.terms, Mapping)
@@ -217,23 +316,72 @@ class RewardSpec:
             return text
         if not isinstance(text, str):
             raise RewardSpecError(f"reward spec must be a text, got {type(text).__name__}")
-        delta, shaping, scale = False, 0.0, 30.0
+        delta, shaping, scale, delta_at = False, 0.0, 30.0, None
         terms: dict[str, list[ChartTerm]] = {}
-        for item in (s.strip() for s in text.split(";")):
-            if not item:
-                continue
-            if item == "delta" or item.startswith("delta@"):
-                nums = [_num(x, "the robustness bonus and scale", item) for x in item[6:].split(",")] if "@" in item else []
-                if len(nums) > 2:
-                    raise RewardSpecError(f"reward spec item {item!r}: expected delta[@W[,SCALE]]")
-                delta, shaping = True, nums[0] if nums else 0.0
-                scale = nums[1] if len(nums) > 1 else 30.0
-                continue
-            role, sep, term = item.partition("=")
-            if not sep or not role.strip():
-                raise RewardSpecError(f"reward spec item {item!r}: expected delta[@W[,SCALE]] or {TERM_FORM}")
-            terms.setdefault(role.strip(), []).append(ChartTerm.parse(term))
-        return cls(tuple((r, tuple(ts)) for r, ts in terms.items()), delta, shaping, scale)
+        where: dict[tuple[str, int], tuple[int, int]] = {}
+        start = 0
+        for end in [i for i, ch in enumerate(text) if ch == ";"] + [len(text)]:
+            item = _Text(text[start:end], "reward spec", start, text)
+            at, body = item.piece(0, len(item.text))
+            i0 = at  # where the item starts in item.text
+            if body == "delta" or body.startswith("delta@"):
+                if delta_at is not None:
+                    raise item.fail(i0, body, f"delta given twice (first at character {delta_at + 1})")
+                delta, delta_at = True, start + i0
+                if "@" in body:
+                    nums = item.numbers(i0 + 6, i0 + len(body), ("the robustness bonus", "its margin scale"),
+                                        "delta[@W[,SCALE]]")
+                    shaping = nums[0][2]
+                    if len(nums) > 1:
+                        if nums[1][2] <= 0:
+                            raise item.fail(nums[1][0], nums[1][1], f"scales must be > 0, got {nums[1][1]!r}")
+                        scale = nums[1][2]
+            elif body:
+                eq = item.text.find("=")
+                if eq < 0:
+                    raise item.fail(i0, body, f"expected delta[@W[,SCALE]] or {TERM_FORM}")
+                r_at, role = item.name(0, eq, "the role", TERM_FORM)
+                sub = _Text(item.text[eq + 1:], "reward spec", start + eq + 1, text)
+                term = ChartTerm.parse(sub.text, sub)
+                c_at, _ = sub.piece(0, len(sub.text))
+                where[(role, len(terms.get(role, [])))] = (start + r_at, start + eq + 1 + c_at)
+                terms.setdefault(role, []).append(term)
+            start = end + 1
+        try:
+            spec = cls(tuple((r, tuple(ts)) for r, ts in terms.items()), delta, shaping, scale)
+        except RewardSpecError as exc:
+            raise RewardSpecError.at(text, 0, "", str(exc).split(": ", 1)[-1]) from None
+        object.__setattr__(spec, "_where", where)
+        object.__setattr__(spec, "_text", text)
+        return spec
+
+    def check_names(self, scenario: str, roles: Sequence[str], charts: Sequence[str]) -> None:
+        """Every role and chart the spec names is one of ``roles`` / ``charts`` of ``scenario``;
+        else a :class:`RewardSpecError` at the name's position (when the spec came from a text)."""
+        text = self.to_text() if self._where is None else None
+        for r, ts in self.terms:
+            for k, t in enumerate(ts):
+                at = self.position(r, k)
+                if r not in roles:
+                    what = f"{scenario} has no role {r!r} (roles: {', '.join(roles)})"
+                    if at is None:
+                        raise RewardSpecError(f"reward spec {text!r}: {what}")
+                    raise RewardSpecError.at(self.source_text, at[0], r, what)
+                if t.chart not in charts:
+                    what = f"{scenario} has no chart {t.chart!r} (charts: {', '.join(charts)})"
+                    if at is None:
+                        raise RewardSpecError(f"reward spec {text!r}: {what}")
+                    raise RewardSpecError.at(self.source_text, at[1], t.chart, what)
+
+    @property
+    def source_text(self) -> str | None:
+        """The text :meth:`parse` read this spec from (None for one built otherwise)."""
+        return self._text
+
+    def position(self, role: str, k: int = 0) -> tuple[int, int] | None:
+        """Where (0-based, in the text :meth:`parse` read) the ``k``-th term of ``role`` has its
+        role and its chart name; None for a spec that was not parsed from a text."""
+        return (self._where or {}).get((role, k))
 
     def to_text(self) -> str:
         """The text form (``RewardSpec.parse(s.to_text()) == s``; "" for the defaults)."""

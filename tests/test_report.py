@@ -106,7 +106,7 @@ def test_report_json_schema_and_determinism(tmp_path):
     t1, t2 = p1.json.read_text(), p2.json.read_text()
     doc = json.loads(t1)
     assert list(doc) == ["schema", "created", "meta", "summary", "episodes", "run"]
-    assert doc["schema"] == SCHEMA == "tscbench-report/3"
+    assert doc["schema"] == SCHEMA == "tscbench-report/4"
     assert re.match(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d", doc["created"])
     # apart from created and run, the two files are the same bytes
     no_vol = re.compile(r'\n  "created": [^\n]*|\n  "run": \{.*?\n  \}', re.S)
