@@ -78,8 +78,8 @@ def _located(position: int, fragment: str) -> str:
 #: A number of the text form: ASCII digits, optional sign, fraction and exponent (no ``_``, no
 #: ``inf``/``nan``, no other scripts' digits, which ``float`` would take).
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
-#: What a role or chart name may not contain (the text form's separators, spaces, control characters).
-_BAD_NAME = re.compile(r"[\s=*@~:!,;]|[^\x20-\x7e]")
+#: The text form's separators, which a role or chart name may not contain (nor spaces or control characters).
+_SEPARATORS = frozenset("=*@~:!,;")
 
 
 class _Text:
@@ -128,9 +128,9 @@ class _Text:
         at, x = self.piece(i, j)
         if not x:
             raise self.fail(at, self.text[i:j], f"expected {form}: {what} is missing")
-        bad = _BAD_NAME.search(x)
-        if bad:
-            raise self.fail(at + bad.start(), x, f"{what} {x!r} has {bad.group()!r} in it (a name has no spaces,"
+        bad = next((k for k, ch in enumerate(x) if ch in _SEPARATORS or ch.isspace() or not ch.isprintable()), None)
+        if bad is not None:
+            raise self.fail(at + bad, x, f"{what} {x!r} has {x[bad]!r} in it (a name has no spaces,"
                             f" no control characters and none of = * @ ~ : ! , ;)")
         return at, x
 
@@ -202,7 +202,8 @@ class ChartTerm:
         if colon >= 0:
             p_at, pay = tx.piece(colon + 1, end)
             if pay not in ("level", "delta", "paper"):
-                raise tx.fail(p_at, pay, f"pay mode must be level, delta or paper, got {pay!r}")
+                hint = " (the parts come in the order CHART*K@W,SCALE~H,HSCALE:PAY!V)" if set(pay) & set("*@~,") else ""
+                raise tx.fail(p_at, pay, f"pay mode must be level, delta or paper, got {pay!r}{hint}")
         violated = tx.number(bang + 1, n, "the violated value") if bang >= 0 else -1.0
         for group in (nums[1:], hnums[1:]):
             for p_at, x, v in group:
