@@ -68,7 +68,7 @@ def test_returns_are_the_core_terms_summed_and_sum_to_the_return(scenario, seed,
     paid = [v for d in rec.returns.values() for v in d["terms"].values() if v != 0.0]
     assert len(paid) >= 2  # something was actually paid
     js = episode_to_json(rec)["returns"]
-    for r, d in js.items():  # the JSON rounds to 6 decimals: sums agree to that
+    for d in js.values():  # the JSON rounds to 6 decimals: sums agree to that
         assert abs(sum(d["terms"].values()) - d["return"]) <= 1e-5 * len(d["terms"])
 
 
