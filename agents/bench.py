@@ -25,6 +25,10 @@ The other roles are driven by the shipped checkpoints in ``agents/checkpoints/<s
 drivers). Episode ``k`` uses seed ``seed + k``; episodes are independent, so ``--workers N``
 (processes) and ``--ray`` (tasks on a Ray cluster) give the same ``report.json`` as one process.
 
+The report gives every role's return per reward term per episode (:mod:`agents.bench_reward`):
+the scenario core's named terms under ``--reward-spec SPEC``, by default each checkpoint's own
+spec (its ``meta.json``) and the scenario's default terms for the other roles; it judges nothing.
+
 Each episode ends at the time limit, at a collision, off-road or blocked-area event, or at the
 controller's first fault (the fault is recorded; the controller is restarted for the next
 episode). The recorded trajectory is then checked offline against every chart of the scenario

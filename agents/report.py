@@ -18,7 +18,8 @@ events, faults); this module turns a list of them into
   line per violated rule chart (the explanation of :mod:`tsc_core.explain`).
 
 Schema 2 added the explanations (``charts[name].explanation``, ``violation_at`` for charts still
-pending at the end) and sweep cells.
+pending at the end) and sweep cells; schema 4 the returns per reward term (``meta.reward_spec``,
+``summary.returns``, ``episodes[i].returns``: :mod:`agents.bench_reward`, :mod:`agents.report_returns`).
 
 Where each part lives
 ---------------------

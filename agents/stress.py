@@ -2,6 +2,7 @@
 caused what.
 
     tscbench stress zipper_v0 [--agents DIR|builtin] [--no-shield|--shield] [--episodes N] [--seed S] [--out DIR] [--workers N]
+                              [--reward-spec SPEC]
 
 For each behaviour of ``scenarios.stress.STRESS[scenario]`` the bench runs ``N`` episodes
 (episode ``k`` with seed ``S + k``, the same seeds for every behaviour) with the behaviour driving
@@ -28,7 +29,9 @@ invalid          episodes the traffic spoiled (it caused a collision, left the r
 faults           episodes in which the behaviour itself faulted (a bug in it)
 ===============  ==================================================================================
 
-``stress.json`` (schema ``tscbench-stress/1``) is written atomically in ``--out``: ``meta``,
+``stress.json`` (schema ``tscbench-stress/1``) is written atomically in ``--out``: ``meta`` (with
+``reward_spec``: the reward whose ``returns`` each episode's detail gives for the role under test,
+:mod:`agents.bench_reward`),
 ``behaviours`` (per behaviour: the row's numbers and per episode its outcome, verdicts,
 collisions with blame, near misses and phantom stops), ``totals``, ``exit_status``, and a
 ``run`` section (wall times, the only part that is not a pure function of the arguments).
