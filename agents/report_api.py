@@ -10,7 +10,7 @@
     df = rep.to_pandas("charts")             # one row per (episode, chart); needs pandas
 
 :func:`load` accepts schema ``tscbench-report/1``, ``/2``, ``/3`` and ``/4`` (version 1 has no explanations and
-no sweep cells: those fields are None). Every record keeps its JSON dict as ``raw`` for anything
+no sweep cells: those fields are None; before version 4 ``Episode.returns`` is empty). Every record keeps its JSON dict as ``raw`` for anything
 not lifted into a field. ``to_pandas`` imports pandas only when called (it is not a dependency
 of tscbench) and raises an ImportError that says so when it is missing. Standard library only.
 """
@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ChartResult", "Episode", "Event", "Fault", "Report", "ReportError", "Summary", "load"]
+__all__ = ["ChartResult", "Episode", "Event", "Fault", "Report", "ReportError", "Returns", "Summary", "load"]
 
 SCHEMAS = ("tscbench-report/1", "tscbench-report/2", "tscbench-report/3", "tscbench-report/4")
 
@@ -95,6 +95,18 @@ class Episode:
     faults: list[Fault]
     min_gaps: dict[str, float]
     raw: dict = field(repr=False, default_factory=dict)
+    # schema 4: role -> Returns (the episode's sums of the core's reward terms); empty before
+    returns: dict[str, Returns] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Returns:
+    """One role's return in one episode and its reward terms' sums (schema 4, ``episodes[i].returns``)."""
+
+    episode: int
+    role: str
+    total: float
+    terms: dict[str, float]
 
 
 @dataclass(frozen=True)
@@ -129,19 +141,27 @@ class Report:
     def faults(self) -> list[Fault]:
         return [f for e in self.episodes for f in e.faults]
 
+    def returns(self, role: str | None = None) -> list[Returns]:
+        """Every episode's returns (schema 4), of ``role`` only when given."""
+        return [r for e in self.episodes for k, r in e.returns.items() if role is None or k == role]
+
     def rows(self, table: str = "episodes") -> list[dict]:
-        """Flat rows (no ``raw``) of ``episodes`` | ``charts`` | ``events`` | ``faults`` | ``cells``."""
+        """Flat rows (no ``raw``) of ``episodes`` | ``charts`` | ``events`` | ``faults`` | ``cells`` |
+        ``returns`` (one row per episode and role: ``episode``, ``role``, ``return``, ``term.<name>``...)."""
         if table == "cells":
             return [dict(r) for r in self.summary.cells]
+        if table == "returns":
+            return [{"episode": r.episode, "role": r.role, "return": r.total,
+                     **{f"term.{k}": v for k, v in r.terms.items()}} for r in self.returns()]
         items: Sequence[Any] = {"episodes": self.episodes, "charts": self.charts(), "events": self.events(),
                                 "faults": self.faults()}.get(table)  # type: ignore[assignment]
         if items is None:
-            raise ValueError(f"unknown table {table!r}: episodes, charts, events, faults or cells")
+            raise ValueError(f"unknown table {table!r}: episodes, charts, events, faults, cells or returns")
         out = []
         for it in items:
             row = {}
             for f in fields(it):
-                if f.name in ("raw", "charts", "events", "faults"):
+                if f.name in ("raw", "charts", "events", "faults", "returns"):
                     continue
                 row[f.name] = getattr(it, f.name)
             if table == "episodes":
@@ -182,6 +202,8 @@ def _episode(d: Mapping) -> Episode:
         [Fault(ep, _f(f.get("t")), str(f.get("kind")), str(f.get("message", "")), dict(f)) for f in d.get("faults", [])],
         {k: _f(v) for k, v in d.get("min_gaps", {}).items()},
         dict(d),
+        {r: Returns(ep, r, _f(v["return"]), {k: _f(x) for k, x in v["terms"].items()})
+         for r, v in (d.get("returns") or {}).items()},
     )
 
 

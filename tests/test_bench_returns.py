@@ -105,6 +105,13 @@ def test_default_spec_is_each_checkpoints_and_the_report_says_so(tmp_path):
     assert list(ep["returns"]["b"]["terms"]) == meta["roles"]["b"]["terms"]
     s = doc["summary"]["returns"]["b"]
     assert s["episodes"] == 1 and s["return"]["mean"] == ep["returns"]["b"]["return"]
+    from agents.report_api import load
+
+    rep = load(tmp_path / "rep")
+    (rb,) = rep.returns("b")
+    assert rb.total == ep["returns"]["b"]["return"] and rb.terms == ep["returns"]["b"]["terms"]
+    rows = rep.rows("returns")
+    assert [r["role"] for r in rows] == ["a", "b", "c"] and rows[1]["term.zipper_b"] == rb.terms["zipper_b"]
     html = (tmp_path / "rep" / "report.html").read_text()
     assert "Returns per reward term" in html and "checkpoint:agents/checkpoints/zipper_v0/a" in html
 
