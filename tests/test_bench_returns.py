@@ -181,3 +181,31 @@ def test_stress_and_demo_take_the_option_and_refuse_a_bad_one(tmp_path, capsys):
     assert doc["meta"]["reward_spec"]["text"] == "b=zipper_b*2.0"
     ep = doc["behaviours"]["late_merge"]["episodes_detail"][0]
     assert set(ep["returns"]["terms"]) == {"zipper_b", "collision", "offroad", "blocked_area"}
+
+
+def _fake_checkpoint(folder: Path, config: dict) -> Path:
+    folder.mkdir(parents=True)
+    meta = {"scenario": "overtaking_v0", "role": "ego", "observation_names": [], "action_low": [-6, -0.5],
+            "action_high": [3, 0.5], "hidden": [8], "config": config}
+    (folder / "meta.json").write_text(json.dumps(meta))
+    return folder
+
+
+def test_checkpoint_terms_resolve_the_training_reward_mode_and_refuse_a_bad_record(tmp_path):
+    from agents.bench import BenchError
+    from agents.bench_reward import checkpoint_terms
+    from scenarios.reward_spec import ChartTerm
+
+    sc = scenarios.get("overtaking_v0")
+    old = _fake_checkpoint(tmp_path / "old", {"scenario_params": {"reward_mode": "progress"},
+                                               "progress_shaping": "delta", "robustness_shaping": 0.7,
+                                               "shaping_scale": 12.0})
+    assert checkpoint_terms(sc, "ego", old) == (ChartTerm("overtaking", shaping=0.7, scale=12.0, delta=True),)
+    paper = _fake_checkpoint(tmp_path / "paper", {"scenario_params": {"reward_mode": "paper"}})
+    assert checkpoint_terms(sc, "ego", paper) == (ChartTerm("overtaking", paper=True),)
+    bad = _fake_checkpoint(tmp_path / "bad", {"reward": {"terms": {"ego": [{"chart": "nope"}]}}})
+    with pytest.raises(BenchError, match=r"bad/meta.json: the reward it was trained on cannot be read: .*no chart 'nope'"):
+        checkpoint_terms(sc, "ego", bad)
+    worse = _fake_checkpoint(tmp_path / "worse", {"reward": {"terms": {"ego": [{"chart": "overtaking", "weight": "x"}]}}})
+    with pytest.raises(BenchError, match="worse/meta.json.*weight must be a finite number"):
+        checkpoint_terms(sc, "ego", worse)
