@@ -94,6 +94,12 @@ def reward_spec_from_args(args: argparse.Namespace, roles: tuple[str, ...], prob
                              f" (e.g. --reward-spec 'delta@0.5,30; ROLE=CHART!0'), not both")
         spec = parse_reward_option(text)
         check_reward_spec(spec, probe)
+        for r, _ in spec.terms:
+            if r not in roles:  # its terms would pay a role nobody learns from
+                at = spec.position(r)
+                what = f"role {r!r} is not trained here (trained roles: {', '.join(roles)})"
+                raise ValueError(RewardSpecError.at(text, at[0], r, what).for_option("--reward-spec") if at
+                                 else f"--reward-spec {text!r}: {what}")
         return spec
     opt = {k: getattr(args, k, None) for k in OLD_REWARD_OPTIONS}
     opt = {k: v if v is not None else OLD_REWARD_OPTIONS[k] for k, v in opt.items()}

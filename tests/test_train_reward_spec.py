@@ -105,6 +105,8 @@ def test_spec_and_old_options_together_exit_2_naming_them(tmp_path, capsys, extr
     ("c=zipper_c; a=nope!0", "--reward-spec 'c=zipper_c; a=nope!0': at character 15 ('nope'): zipper_v0 has no chart"),
     ("delta@-inf", "--reward-spec 'delta@-inf': at character 7 ('-inf'): the robustness bonus must be finite"),
     ("a=zipper_script~1,0.5:delta*2", "at character 23 ('delta*2'): pay mode must be level, delta or paper"),
+    ("a=zipper_a; b=zipper_b", "--reward-spec 'a=zipper_a; b=zipper_b': at character 13 ('b'): role 'b' is not trained"
+                               " here (trained roles: a, c)"),
 ])
 def test_bad_specs_exit_2_naming_the_place(tmp_path, capsys, spec, message):
     status = main(["train", *ZIP, "--steps", "100", "--out", str(tmp_path / "run"), "--reward-spec", spec])
