@@ -34,6 +34,7 @@ from .geometry import (
     overlap_margin,
     rect_overlap_margin,
 )
+from .linform import linear_terms  # the one linear-form walk (shared with the drawing)
 from .scalar_geometry import box_consts, box_margin_pre, mn, mx
 from .views import And, BinOp, BoolConst, Compare, Evaluator, Func, Geo, Neg, Not, Num, Or
 from .views import Attr as _Attr
@@ -44,32 +45,6 @@ __all__ = ["FIELD_INDEX", "STATE_FIELDS", "BitProduct", "BoxOverlap", "Letters",
 #: Per-entity fields of the state buffer ``(B, 7, N)``, in row order.
 STATE_FIELDS = ("x", "y", "heading", "v", "length", "width", "wheelbase")
 FIELD_INDEX = {f: i for i, f in enumerate(STATE_FIELDS)}
-
-
-def linear_terms(expr: Any, col_of) -> tuple[list[tuple[int, float]], float] | None:
-    """(terms in tree order, constant) of a linear numeric expression, or None."""
-    if isinstance(expr, Num):
-        return [], expr.value
-    if isinstance(expr, _Attr):
-        if expr.is_region:
-            return None
-        return [(col_of(expr.owner, expr.attr), 1.0)], 0.0
-    if isinstance(expr, Neg):
-        inner = linear_terms(expr.arg, col_of)
-        return None if inner is None else ([(c, -k) for c, k in inner[0]], -inner[1])
-    if isinstance(expr, BinOp):
-        a, b = linear_terms(expr.left, col_of), linear_terms(expr.right, col_of)
-        if a is None or b is None:
-            return None
-        if expr.op in "+-":
-            s = 1.0 if expr.op == "+" else -1.0
-            return a[0] + [(c, s * k) for c, k in b[0]], a[1] + s * b[1]
-        if expr.op == "*" and (not a[0] or not b[0]):
-            (terms, const), f = (b, a[1]) if not a[0] else (a, b[1])
-            return [(c, f * k) for c, k in terms], f * const
-        if expr.op == "/" and not b[0] and b[1] != 0:
-            return [(c, k / b[1]) for c, k in a[0]], a[1] / b[1]
-    return None
 
 
 def region_consts(expr: Any, board) -> Any:
