@@ -12,7 +12,7 @@ A checkpoint declares it in ``meta.json`` as ``config.deployment = {"shield": "r
 with ``"standstill_gap": G`` (metres added to the RSS distance, so that a follower also keeps G m
 to a car standing ahead of it, where RSS alone asks for 0.375 m; default 0);
 :func:`deploy` wraps a :class:`agents.policy_drivers.PolicyDriver` accordingly (the bench, the
-evaluations of :mod:`agents.shipped` and ``scripts/traffic_eval.py`` use it). A run may override
+evaluations of :mod:`agents.shipped` and ``experiments/traffic_eval.py`` use it). A run may override
 the declaration (:func:`deployed`, ``mode``; ``tscbench run`` / ``tscbench stress`` ``--no-shield``
 and ``--shield``, :func:`add_shield_arguments`): ``declared`` (the default) as the checkpoint says,
 ``off`` the learned policy alone, ``rss`` the RSS shield on every checkpoint (ablations, whose

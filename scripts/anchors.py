@@ -12,11 +12,14 @@ no library module imports this file.
   to the overtaking chart A -> B -> C -> D -> E, timed over a given trace.
 
 Run ``python scripts/anchors.py`` to print both as JSON (with a synthetic compliant overtaking
-trace of 2000 samples at 50 Hz for rtamt).
+trace of 2000 samples at 50 Hz for rtamt). scripts/ is not a package: the benchmarks import this
+file as ``from anchors import ...``, which works because ``python scripts/NAME.py`` puts the
+script's own folder first on ``sys.path`` (from any working directory, no path set-up).
 """
 
 from __future__ import annotations
 
+import argparse
 import importlib.util
 import json
 import time
@@ -182,5 +185,7 @@ def synthetic_overtaking(n: int = 2000, dt: float = 0.02) -> dict[str, np.ndarra
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description="Print both anchors as JSON (highway-env's step rate; rtamt on a synthetic"
+                            " compliant overtaking trace of 2000 samples at 50 Hz).").parse_args()
     out = {"highway_env": bench_highway_env(), "rtamt": bench_rtamt_overtaking(synthetic_overtaking(), 0.02)}
     print(json.dumps(out, indent=2))

@@ -22,17 +22,13 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from tsc_core.charts import TRUE, Node, PremiseConsequence, concurrent, seq  # noqa: E402
-from tsc_core.monitor import check_trace, compile_chart  # noqa: E402
-from tsc_core.world import VEHICLE, BulletinBoard  # noqa: E402
+from tsc_core.charts import TRUE, Node, PremiseConsequence, concurrent, seq
+from tsc_core.monitor import check_trace, compile_chart
+from tsc_core.world import VEHICLE, BulletinBoard
 
 N = 2000
 

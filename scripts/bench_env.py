@@ -12,16 +12,14 @@ vehicle-steps/s over highway-env's vehicle-steps/s (2 vehicles per step); target
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-import scenarios
+# the sibling helper: `python scripts/bench_env.py` puts scripts/ first on sys.path
+from anchors import bench_highway_env
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from anchors import bench_highway_env  # noqa: E402
+import scenarios
 
 
 def bench_pettingzoo(sid: str, seconds: float) -> float:

@@ -13,11 +13,7 @@ the public-OnlineMonitor fallback (what explain uses when a compiled chart hides
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def main() -> None:

@@ -15,17 +15,13 @@ Prints, in one run on one machine:
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from tsc_core import ChartFileError, check, loads  # noqa: E402
-from tsc_core.trace import Trace  # noqa: E402
-from tsc_core.views import And, Compare, Geo, Not, Or  # noqa: E402
+from tsc_core import ChartFileError, check, loads
+from tsc_core.trace import Trace
+from tsc_core.views import And, Compare, Geo, Not, Or
 
 
 def chart_text(n: int) -> str:

@@ -17,17 +17,12 @@ Goals (issue 2): at least 100x faster than rtamt per sample; within 3x of the fl
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from tsc_core import load, shipped_chart  # noqa: E402
-from tsc_core.monitor import check_trace, final_states, verdict_of_state, verdicts_batch  # noqa: E402
+from tsc_core import load, shipped_chart
+from tsc_core.monitor import check_trace, final_states, verdict_of_state, verdicts_batch
 
 DT = 0.02
 N = 2000

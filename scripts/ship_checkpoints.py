@@ -18,14 +18,11 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from agents.bench import CHECKPOINTS  # noqa: E402
-from agents.policy import read_meta  # noqa: E402
-from agents.shipped import smoke_check  # noqa: E402
+from agents.bench import CHECKPOINTS
+from agents.policy import read_meta
+from agents.shipped import smoke_check
 
 
 def main() -> int:

@@ -1,8 +1,8 @@
 """How careful is the zipper traffic (a and c) around many kinds of b? The traffic engineer's harness.
 
-    python scripts/traffic_eval.py --agents agents/checkpoints/zipper_v0 [--no-shield] [--episodes 20]
-    python scripts/traffic_eval.py --agents reactive      # the scripted reactive a and c
-    python scripts/traffic_eval.py --agents builtin       # the first version's scripted a and c
+    python experiments/traffic_eval.py --agents agents/checkpoints/zipper_v0 [--no-shield] [--episodes 20]
+    python experiments/traffic_eval.py --agents reactive      # the scripted reactive a and c
+    python experiments/traffic_eval.py --agents builtin       # the first version's scripted a and c
 
 For each b behaviour (the compliant and the reference b, and each program of the *training*
 distribution ``scenarios.training_b`` alone, with seeds the training never used; not the bench's
@@ -17,19 +17,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import scenarios  # noqa: E402
-from scenarios import safety  # noqa: E402
-from scenarios.drivers import DRIVERS  # noqa: E402
-from scenarios.training_b import PROGRAMS, WideB  # noqa: E402
-from tsc_core.geometry import footprint_corners, rects_collide  # noqa: E402
+import scenarios
+from scenarios import safety
+from scenarios.drivers import DRIVERS
+from scenarios.training_b import PROGRAMS, WideB
+from tsc_core.geometry import footprint_corners, rects_collide
 
 SEED = 3_000_000  #: this harness's seeds (neither training, validation nor the test seeds)
 LANES = ((-4.0, 0.0), (0.0, 4.0))
