@@ -245,7 +245,7 @@ def test_drawing_form_differs_from_the_old_one_only_by_rounding_of_repeated_attr
             assert new.get(None, 0.0) == old.get(None, 0.0)  # the constant (up to the sign of a zero)
             assert set(new) - {None} == set(old) - {None}
             count: dict = {}
-            for k, c in exact[0]:
+            for k, _ in exact[0]:
                 count[k] = count.get(k, 0) + 1
             for k in count:
                 if count[k] == 1:
