@@ -13,7 +13,9 @@ closest STL formula over the same trace (parse excluded). Shapes:
   (an event every 10 s: O for 0.5 s, then K for 3 s), so the duration is 20 / 100 / 200 samples.
 
 Targets: every shape at k = 16 within 0.5 s, at k = 24 within 2 s, at least as fast as rtamt at
-k = 16; the 100 Hz duration case within 2x of the 10 Hz one.
+k = 16; the 100 Hz duration case within 2x of the 10 Hz one. Last, the small timed chart whose
+progress search exceeded the lazy path's work budget: the lazy online monitor with the search
+alone (refused, as before issue 15) and with the full table answering a refused search.
 
     .venv/bin/python scripts/bench_chart_size.py [--ks 2,4,...,24] [--no-rtamt] [--repeat 3]
 """
@@ -26,8 +28,9 @@ import time
 
 import numpy as np
 
-from tsc_core.charts import TRUE, Node, PremiseConsequence, concurrent, seq
-from tsc_core.monitor import check_trace, compile_chart
+from tsc_core import automata as A
+from tsc_core.charts import TRUE, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, concurrent, seq
+from tsc_core.monitor import OnlineMonitor, check_trace, compile_chart
 from tsc_core.world import VEHICLE, BulletinBoard
 
 N = 2000
@@ -143,6 +146,33 @@ def ours(chart, k: int, margins: np.ndarray, dt: float) -> tuple[float, str, int
     return sec, res.verdict, states_of(c.auto), c.auto.n_states
 
 
+def found_chart() -> PremiseConsequence:
+    """The small timed chart clean-ci found (3 views, 2,304 table states at dt = 1/3 s) whose
+    progress-distance search exceeds the lazy path's work budget (tests/test_search_fallback.py)."""
+    side = Concurrent((Choice((Not(node(2, min_duration=1.0)), node(1))), Not(Seq((TRUE, node(0, max_duration=1.0))))))
+    then = Seq((Seq((Concurrent((node(0, min_duration=0.5), node(0))), node(1, min_duration=0.5))),
+                node(0, min_duration=2.0, max_duration=3.0)))
+    return PremiseConsequence(side, side, then)
+
+
+def lazy_online(table_answer: bool, letters: np.ndarray) -> tuple[str, float]:
+    """Fresh compile + the lazy online monitor (table switched off) reading ``letters`` (B, n) with
+    its progress distance after every sample; the table's answer on a search refusal or not."""
+    t0 = time.perf_counter()
+    c = compile_chart(found_chart(), board(3), 1 / 3)
+    c.table = None
+    if not table_answer:
+        c.states.table_answer = None
+    mon = OnlineMonitor(c, letters.shape[0])
+    try:
+        for i in range(letters.shape[1]):
+            mon.step_letters(letters[:, i])
+            _ = mon.distance
+    except A.TooLargeError:
+        return "refused", time.perf_counter() - t0
+    return "answered", time.perf_counter() - t0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--ks", default=",".join(str(k) for k in range(2, 25, 2)))
@@ -184,6 +214,12 @@ def main() -> int:
         print(f"{hz:4.0f} Hz {round(2.0 / dt):4d} smp {verdict:>10s} {states:7d} {configs:7d} {sec:8.3f} {rts:>8s}"
               f" {sec / base:8.2f}x", flush=True)
     print(f"100 Hz / 10 Hz: {secs[100.0] / secs[10.0]:.2f}x (target: within 2x)")
+    letters = np.random.default_rng(0).integers(0, 8, size=(6, 13))
+    print("\nsearch-heavy small chart (clean-ci's, 3 views, 2,304 table states): lazy online monitor, 6 traces x 13"
+          " samples, progress distance after each (fresh compile each)")
+    for label, on in (("search only (before)", False), ("table answer on refusal", True)):
+        outcome, sec = lazy_online(on, letters)
+        print(f"  {label:24s} {outcome:>9s} {sec:8.3f} s", flush=True)
     return 0
 
 

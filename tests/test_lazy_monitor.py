@@ -176,14 +176,12 @@ def test_lazy_path_equals_table_path(case):
     letters = np.asarray(letters_for(table, truth, n), dtype=np.int64)
     mt, ml = OnlineMonitor(table, 2), OnlineMonitor(lazy, 2)
     flipped = letters ^ ((1 << len(table.node_names)) - 1)  # a second, different trace
-    try:
-        for i in range(n):
-            step = np.array([letters[i], flipped[i]])
-            assert (mt.step_letters(step) == ml.step_letters(step)).all()
-            for k in ("holds", "can_hold", "violated", "status", "distance", "first_violation", "first_switch", "samples"):
-                assert (np.asarray(getattr(mt, k)) == np.asarray(getattr(ml, k))).all(), k
-    except A.TooLargeError:  # the lazy search's budget: an explicit, located refusal, never a wrong answer
-        reject()
+    # no budget refusal here: where the lazy search's work budget is exceeded, the table answers it
+    for i in range(n):
+        step = np.array([letters[i], flipped[i]])
+        assert (mt.step_letters(step) == ml.step_letters(step)).all()
+        for k in ("holds", "can_hold", "violated", "status", "distance", "first_violation", "first_switch", "samples"):
+            assert (np.asarray(getattr(mt, k)) == np.asarray(getattr(ml, k))).all(), k
     both = np.stack([letters, flipped])
     many = np.repeat(both, 4, axis=0)
     for c in (table, lazy):

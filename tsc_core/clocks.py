@@ -22,9 +22,10 @@ and an open obligation is one term whatever the rate.
   for every valuation with the same outcomes.
 - A **configuration** is a symbolic state plus its register values (samples, exact integers).
   :class:`ClockedAutomaton` numbers configurations with plain integers and offers the interface
-  of :class:`tsc_core.lazy.Automaton` (``step``, ``run``, ``run_states``, ``accept``, ``front``,
-  ``terms``), so the online monitor, :class:`tsc_core.lazy.LazyTable`, the batched MonitorBank and
-  the offline checks use it unchanged. A new configuration costs a dictionary lookup and some
+  of :class:`tsc_core.lazy.Automaton` (``step``, ``accept``, ``front``, ``terms``; ``run`` and
+  ``run_states`` are the loops of :class:`tsc_core.lazy.Explored` that both share), so the online
+  monitor, :class:`tsc_core.lazy.LazyTable`, the batched MonitorBank and the offline checks use it
+  unchanged. A new configuration costs a dictionary lookup and some
   integer comparisons, not a derivative; ``n_symbolic`` (the symbolic states) does not grow with
   the sample rate.
 - ``terms[s]`` is the configuration written back with concrete counts (built on demand): the
@@ -41,7 +42,7 @@ import math
 from collections.abc import Sequence
 
 from . import automata as A
-from .lazy import MAX_STATES, Automaton, Blame, no_blame
+from .lazy import MAX_STATES, Automaton, Blame, Explored, no_blame
 
 #: Most configurations (symbolic state + register values) one clocked automaton may create.
 MAX_CONFIGS = 2_000_000
@@ -172,7 +173,7 @@ class _Concrete:
         return hit
 
 
-class ClockedAutomaton:
+class ClockedAutomaton(Explored):
     """The automaton of a tuple of terms with duration bounds, on clocks (see the module doc).
 
     States are configurations (a symbolic state and its register values), numbered from 0 (the
@@ -286,20 +287,3 @@ class ClockedAutomaton:
             nxt = self._config(sym, tuple(x[r] for r in regmap))
             row[key] = nxt
         return nxt
-
-    def run_states(self, letters, start: int = 0) -> list[int]:
-        """The state after each letter."""
-        rows, front, out, s = self.rows, self.front, [], start
-        for a in letters:
-            nxt = rows[s].get(a & front[s])
-            s = self.step(s, a) if nxt is None else nxt
-            out.append(s)
-        return out
-
-    def run(self, letters, start: int = 0) -> int:
-        """The state after reading ``letters`` from ``start``."""
-        rows, front, s = self.rows, self.front, start
-        for a in letters:
-            nxt = rows[s].get(a & front[s])
-            s = self.step(s, a) if nxt is None else nxt
-        return s

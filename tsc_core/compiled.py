@@ -97,6 +97,30 @@ def chart_terms(chart: C.Chart, bit_of: Callable[[str, int], int], dt: float | N
     return (_to_term(chart, bit_of, 1, False, dt),)
 
 
+def _table_arrays(dfa: A.DFA, is_pc: bool) -> dict[str, np.ndarray]:
+    """Per table state: holds, can hold, Status, progress target and distance (see CompiledChart)."""
+    acc = dfa.accept
+    if is_pc:
+        premise, violated, history = acc[:, 0], acc[:, 1], acc[:, 2]
+        holds = ~violated
+        can_hold = dfa.coreachable(holds)
+        target = premise & ~violated
+        status = np.where(history, Status.ACTIVE, Status.VACUOUS)
+        status = np.where(target, Status.SATISFIED, status)
+    else:
+        holds = acc[:, 0].copy()
+        can_hold = dfa.coreachable(holds)
+        status = np.where(holds, Status.HOLDS, Status.PENDING)
+        target = holds
+    return {
+        "holds": holds,
+        "can_hold": can_hold,
+        "status": np.where(can_hold, status, Status.VIOLATED).astype(np.int8),
+        "target": target,
+        "distance": dfa.distance(target),
+    }
+
+
 @dataclass(eq=False)
 class CompiledChart:
     """A chart bound to its bulletin board and compiled for a sample period ``dt`` [s].
@@ -123,19 +147,51 @@ class CompiledChart:
         what = f"chart {self.name!r}: the automaton"
         self.auto = K.automaton(self.terms, len(self.node_names), self.memo, self.max_states, self.blame, what)
         self.search = L.Search(self.memo, blame=self.blame, names=self.node_names)
-        self.states = L.ChartStates(self.auto, self.is_pc, self.search)
+        self.states = L.ChartStates(self.auto, self.is_pc, self.search, self.table_answer)
 
     # -- the full table (small charts) ---------------------------------------------------------
 
     @cached_property
-    def table(self) -> A.DFA | None:
-        """The full DFA table, or None when the chart is too large for one (see module doc)."""
+    def full_table(self) -> A.DFA | None:
+        """The chart's full DFA table, or None when the chart is too large for one (see module doc).
+
+        :attr:`table` is the one the monitors step (``table = None`` switches them to the lazy
+        automaton); the lazy path reads this one only where its search refuses
+        (:meth:`table_answer`)."""
         try:
             return A.compile_dfa(
                 self.terms, len(self.node_names), TABLE_MAX_STATES, max_cells=TABLE_MAX_CELLS, max_bits=TABLE_MAX_BITS
             )
         except A.TooLargeError:
             return None
+
+    @cached_property
+    def table(self) -> A.DFA | None:
+        """The full DFA table the monitors step, or None when the chart is too large for one."""
+        return self.full_table
+
+    @cached_property
+    def _table_index(self) -> dict[tuple, int]:
+        return {terms: k for k, terms in enumerate(self.full_table.terms)}
+
+    @cached_property
+    def _full_arrays(self) -> dict[str, np.ndarray]:
+        return self._arrays if self.table is self.full_table else _table_arrays(self.full_table, self.is_pc)
+
+    def table_answer(self, terms: tuple) -> tuple[bool, float] | None:
+        """(can hold, progress distance) of the lazy state with these terms, read off the full
+        table: None for a chart without one, or if no table state has exactly these terms.
+
+        The lazy automaton's states are the table's (the same derivatives; a clock configuration
+        written with concrete counts is the unrolled state), so where the lazy search's work
+        budget refuses a small chart, the table answers it exactly (tsc_core.lazy.ChartStates)."""
+        if self.full_table is None:
+            return None
+        k = self._table_index.get(terms)
+        if k is None:
+            return None
+        arrays = self._full_arrays
+        return bool(arrays["can_hold"][k]), float(arrays["distance"][k])
 
     @property
     def uses_table(self) -> bool:
@@ -153,27 +209,7 @@ class CompiledChart:
 
     @cached_property
     def _arrays(self) -> dict[str, np.ndarray]:
-        dfa = self.dfa
-        acc = dfa.accept
-        if self.is_pc:
-            premise, violated, history = acc[:, 0], acc[:, 1], acc[:, 2]
-            holds = ~violated
-            can_hold = dfa.coreachable(holds)
-            target = premise & ~violated
-            status = np.where(history, Status.ACTIVE, Status.VACUOUS)
-            status = np.where(target, Status.SATISFIED, status)
-        else:
-            holds = acc[:, 0].copy()
-            can_hold = dfa.coreachable(holds)
-            status = np.where(holds, Status.HOLDS, Status.PENDING)
-            target = holds
-        return {
-            "holds": holds,
-            "can_hold": can_hold,
-            "status": np.where(can_hold, status, Status.VIOLATED).astype(np.int8),
-            "target": target,
-            "distance": dfa.distance(target),
-        }
+        return _table_arrays(self.dfa, self.is_pc)
 
     holds = property(lambda self: self._arrays["holds"], doc="(S,) holds on [0, now] (PC: not violated); table")
     can_hold = property(lambda self: self._arrays["can_hold"], doc="(S,) some continuation holds; table")

@@ -3,7 +3,8 @@
 This module owns how a chart's automaton is *explored*; :mod:`tsc_core.automata` owns the terms
 and their derivatives, :mod:`tsc_core.monitor` the chart semantics on top.
 
-- :class:`Automaton`: the DFA of a tuple of terms built on the fly. A state's transitions are
+- :class:`Automaton`: the DFA of a tuple of terms built on the fly (its word-reading loops,
+  :class:`Explored`, are shared with the clocked automaton). A state's transitions are
   computed only for the letters that occur, and a row is keyed by ``letter & front`` (the bits the
   state's derivative depends on), so letters that differ only on bits the state does not read
   share one entry. Reading a trace of ``n`` samples creates at most ``n`` new states, whatever the
@@ -25,7 +26,10 @@ the same interface), so their state count does not grow with the sample rate.
 
 Budgets (:data:`MAX_STATES`, :data:`MAX_SEARCH`, :data:`MAX_MIXED_BITS`) are the only limits; when
 one is exceeded a :class:`tsc_core.automata.TooLargeError` names the node (and its duration
-bound) responsible, or for a search the views it branched on. A search's work is counted in terms
+bound) responsible, or for a search the views it branched on. A search refused on a chart that
+has a full table is answered by the table instead (:class:`ChartStates`, ``table_answer``: the
+table state with the lazy state's terms, the same answer); it stays refused only if the chart has
+no table or the table has no state with exactly those terms (none found on generated charts). A search's work is counted in terms
 its derivatives combine (deterministic, proportional to its time) and checked before each
 expansion, so an explosive search (nested negations) is refused in about a second.
 """
@@ -64,6 +68,9 @@ class Status(enum.IntEnum):
 
 
 Blame = Callable[[Iterable[A.Term]], str]
+#: (can hold, progress distance) of the state with these terms from a chart's full table, or None
+#: (see :meth:`tsc_core.compiled.CompiledChart.table_answer`).
+TableAnswer = Callable[[tuple], "tuple[bool, float] | None"]
 
 
 def no_blame(terms: Iterable[A.Term]) -> str:
@@ -99,7 +106,34 @@ def leaves(terms: Iterable[A.Term], limit: int = 100_000) -> list[A.Term]:
     return out
 
 
-class Automaton:
+class Explored:
+    """Reading words on an automaton explored on demand: the loops :class:`Automaton` and
+    :class:`tsc_core.clocks.ClockedAutomaton` share. A subclass keeps ``rows[s]`` (``letter &
+    front[s]`` -> next state, the transitions built so far) and ``front[s]``, and builds a missing
+    transition in ``step(s, letter)``."""
+
+    rows: list[dict[int, int]]
+    front: list[int]
+
+    def run_states(self, letters: Iterable[int], start: int = 0) -> list[int]:
+        """The state after each letter."""
+        rows, front, out, s = self.rows, self.front, [], start
+        for a in letters:
+            nxt = rows[s].get(a & front[s])
+            s = self.step(s, a) if nxt is None else nxt
+            out.append(s)
+        return out
+
+    def run(self, letters: Iterable[int], start: int = 0) -> int:
+        """The state after reading ``letters`` from ``start``."""
+        rows, front, s = self.rows, self.front, start
+        for a in letters:
+            nxt = rows[s].get(a & front[s])
+            s = self.step(s, a) if nxt is None else nxt
+        return s
+
+
+class Automaton(Explored):
     """The DFA of a tuple of terms, explored on demand; state 0 is the initial state.
 
     ``terms[s]`` is state ``s``'s tuple of terms, ``accept[s][j]`` whether the word read so far is
@@ -162,23 +196,6 @@ class Automaton:
             nxt = self.state(tuple(A.derive(t, key, memo) for t in self.terms[s]))
             row[key] = nxt
         return nxt
-
-    def run_states(self, letters: Iterable[int], start: int = 0) -> list[int]:
-        """The state after each letter."""
-        rows, front, out, s = self.rows, self.front, [], start
-        for a in letters:
-            nxt = rows[s].get(a & front[s])
-            s = self.step(s, a) if nxt is None else nxt
-            out.append(s)
-        return out
-
-    def run(self, letters: Iterable[int], start: int = 0) -> int:
-        """The state after reading ``letters`` from ``start``."""
-        rows, front, s = self.rows, self.front, start
-        for a in letters:
-            nxt = rows[s].get(a & front[s])
-            s = self.step(s, a) if nxt is None else nxt
-        return s
 
 
 class Search:
@@ -330,10 +347,12 @@ class ChartStates:
     finite. The progress target is "holds" (basic) or "premise holds and not violated".
     """
 
-    def __init__(self, auto: Automaton, is_pc: bool, search: Search) -> None:
+    def __init__(self, auto: Automaton, is_pc: bool, search: Search, table_answer: TableAnswer | None = None) -> None:
         self.auto = auto
         self.is_pc = is_pc
         self.search = search
+        self.table_answer = table_answer
+        self._table_first = False
         self._status = _Grow(np.int8, -1)
         self._dist = _Grow(np.float64, np.nan)
 
@@ -351,14 +370,33 @@ class ChartStates:
         t = self.auto.terms[s]
         return A.inter((t[0], A.compl(t[1]))) if self.is_pc else t[0]
 
+    def _searched(self, s: int, goal: A.Term, which: int) -> float:
+        """The search distance of ``goal`` (a goal of state ``s``); where the search's work budget
+        refuses, the full table's answer (``which``: 0 can hold, 1 distance) if the chart has one.
+        Once the table has answered a refusal it is asked first (the same answers, a lookup)."""
+        answer = None
+        if self._table_first:
+            answer = self.table_answer(tuple(self.auto.terms[s]))
+        if answer is None:
+            try:
+                return self.search.distance(goal)
+            except A.TooLargeError:
+                answer = None if self.table_answer is None else self.table_answer(tuple(self.auto.terms[s]))
+                if answer is None:
+                    raise
+                self._table_first = True
+        if which == 0:
+            return 0.0 if answer[0] else INF  # only finiteness is read
+        return answer[1]
+
     def can_hold(self, s: int) -> bool:
-        return self.search.distance(self.hold_goal(s)) < INF
+        return self._searched(s, self.hold_goal(s), 0) < INF
 
     def distance(self, s: int) -> float:
         """Fewest further samples to reach the progress target (``inf``: unreachable)."""
         d = self._dist.ensure(self.auto.n_states)
         if np.isnan(d[s]):
-            d[s] = self.search.distance(self.target_goal(s))
+            d[s] = self._searched(s, self.target_goal(s), 1)
         return float(d[s])
 
     def status(self, s: int) -> int:
