@@ -26,12 +26,13 @@ the same interface), so their state count does not grow with the sample rate.
 
 Budgets (:data:`MAX_STATES`, :data:`MAX_SEARCH`, :data:`MAX_MIXED_BITS`) are the only limits; when
 one is exceeded a :class:`tsc_core.automata.TooLargeError` names the node (and its duration
-bound) responsible, or for a search the views it branched on. A search refused on a chart that
-has a full table is answered by the table instead (:class:`ChartStates`, ``table_answer``: the
-table state with the lazy state's terms, the same answer); it stays refused only if the chart has
-no table or the table has no state with exactly those terms (none found on generated charts). A search's work is counted in terms
+bound) responsible, or for a search the views it branched on. A search's work is counted in terms
 its derivatives combine (deterministic, proportional to its time) and checked before each
-expansion, so an explosive search (nested negations) is refused in about a second.
+expansion, so an explosive search (nested negations) is refused in about a second. A search
+refused on a chart that has a full table is answered by the table instead (:class:`ChartStates`,
+``table_answer``: the table state with the lazy state's terms, the same answer); it stays refused
+only if the chart has no table or no table state has exactly those terms (never seen on the
+generated charts of tests/test_search_fallback.py).
 """
 
 from __future__ import annotations
