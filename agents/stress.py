@@ -2,6 +2,7 @@
 caused what.
 
     tscbench stress zipper_v0 [--agents DIR|builtin] [--no-shield|--shield] [--episodes N] [--seed S] [--out DIR] [--workers N]
+                              [--reward-spec SPEC]
 
 For each behaviour of ``scenarios.stress.STRESS[scenario]`` the bench runs ``N`` episodes
 (episode ``k`` with seed ``S + k``, the same seeds for every behaviour) with the behaviour driving
@@ -28,7 +29,9 @@ invalid          episodes the traffic spoiled (it caused a collision, left the r
 faults           episodes in which the behaviour itself faulted (a bug in it)
 ===============  ==================================================================================
 
-``stress.json`` (schema ``tscbench-stress/1``) is written atomically in ``--out``: ``meta``,
+``stress.json`` (schema ``tscbench-stress/1``) is written atomically in ``--out``: ``meta`` (with
+``reward_spec``: the reward whose ``returns`` each episode's detail gives for the role under test,
+:mod:`agents.bench_reward`),
 ``behaviours`` (per behaviour: the row's numbers and per episode its outcome, verdicts,
 collisions with blame, near misses and phantom stops), ``totals``, ``exit_status``, and a
 ``run`` section (wall times, the only part that is not a pure function of the arguments).
@@ -53,6 +56,7 @@ from .bench import (
     BenchConfig,
     BenchError,
     other_drivers,
+    reward_meta,
     run_episodes,
     scenario_role,
 )
@@ -84,6 +88,7 @@ def behaviour_row(records: list, role: str, rule: list[str], script: list[str]) 
                              for ev in e["events"] if ev["kind"] != "collision"],
             "near_misses": e["near_misses"], "phantom_stops": e["phantom_stops"],
             "invalid_reasons": e["invalid_reasons"], "faults": e["faults"],
+            **({"returns": e["returns"][role]} if role in (e.get("returns") or {}) else {}),
         })
     verdicts = {c: {v: sum(1 for e in eps if c in e["charts"] and e["charts"][c]["verdict"] == v) for v in VERDICTS}
                 for c in rule + script}
@@ -152,6 +157,7 @@ def run_stress(
     behaviours: list[str] | None = None,
     progress: bool = False,
     shield: str = "declared",
+    reward_spec: str | None = None,
 ) -> dict:
     """Run the suite; returns the ``stress.json`` document (written to ``out/stress.json`` unless
     ``out`` is None). Raises :class:`~agents.bench.BenchError` on bad arguments."""
@@ -166,16 +172,18 @@ def run_stress(
     unknown = [n for n in names if n not in suite]
     if unknown:
         raise BenchError(f"unknown behaviour(s) {', '.join(unknown)} for {scenario} (known: {', '.join(suite)})")
-    probe = BenchConfig(scenario=scenario, controller="", episodes=episodes, seed=seed, agents=agents, shield=shield)
+    probe = BenchConfig(scenario=scenario, controller="", episodes=episodes, seed=seed, agents=agents, shield=shield,
+                        reward_spec=reward_spec)
     sc, role = scenario_role(probe)
     _, described = other_drivers(probe, sc, role)
+    reward = reward_meta(probe, sc, role)  # a bad --reward-spec before the first episode
     rule = list(sc.rule_charts)
     script = [c for c in getattr(sc, "script_charts", ()) if c not in rule]
     t0 = time.perf_counter()
     rows, walls = {}, {}
     for name in names:
         cfg = BenchConfig(scenario=scenario, controller=behaviour_spec(suite[name]), role=role, episodes=episodes,
-                          seed=seed, agents=agents, shield=shield, workers=max(1, workers))
+                          seed=seed, agents=agents, shield=shield, workers=max(1, workers), reward_spec=reward_spec)
         tb = time.perf_counter()
         records = run_episodes(cfg)
         rows[name] = behaviour_row(records, role, rule, script)
@@ -193,7 +201,7 @@ def run_stress(
         "schema": SCHEMA,
         "meta": {"scenario": scenario, "role_under_test": role, "agents": agents or "default (shipped checkpoints)",
                  "shield": shield, "traffic": described, "episodes": episodes, "seed": seed, "behaviours": names,
-                 "rule_charts": rule, "script_charts": script},
+                 "rule_charts": rule, "script_charts": script, "reward_spec": reward},
         "behaviours": rows,
         "totals": totals,
         "exit_status": status,
@@ -219,13 +227,16 @@ def add_stress_arguments(p) -> None:
     p.add_argument("--behaviour", action="append", default=[], metavar="NAME",
                    help="run only this behaviour (repeatable) (default: all of the scenario's)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    from .bench_cli import add_reward_argument
+
+    add_reward_argument(p)
 
 
 def cmd_stress(args) -> int:
     try:
         doc = run_stress(args.scenario, agents=args.agents, episodes=args.episodes, seed=args.seed, out=args.out,
                          workers=args.workers, behaviours=args.behaviour or None, progress=not args.quiet,
-                         shield=args.shield)
+                         shield=args.shield, reward_spec=args.reward_spec)
     except BenchError as exc:
         print(f"tscbench stress: {exc}", file=sys.stderr)
         return EXIT_USAGE
