@@ -92,7 +92,9 @@ def main() -> None:
         for sid in sids:
             pzs[sid].append(bench_pettingzoo(sid, args.seconds))
     hw = statistics.median(hws) if hws else None
-    if hw is None:
+    if args.no_anchor:
+        print("highway-env: skipped (--no-anchor)")
+    elif hw is None:
         print("highway-env: not measured (pip install -r scripts/requirements-bench.txt)")
     else:
         print(f"highway-env highway-v0 (anchors.bench_highway_env): {_span(hws, '.0f')} steps/s"
