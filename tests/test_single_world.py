@@ -296,3 +296,28 @@ def test_env_infos_equal_batched_and_are_kept(sid, layout):
                 break
     for infos, snapshot, rew, rew_snapshot in kept:
         assert infos == snapshot and rew == rew_snapshot
+
+
+def test_compute_one_with_tables_computed_on_demand():
+    """A chart without a full table gives per-state values on demand (``tsc_core.rewards._OnDemand``,
+    not a list): compute_one reads it as compute does, float32 values included."""
+    from tsc_core.rewards import _OnDemand
+
+    cls = scenarios.REGISTRY["zipper_v0"]
+    rng = np.random.default_rng(4)
+    for dtype in (np.float64, np.float32):
+        core = ScenarioCore(cls, 1, cls.params_cls.from_kwargs(reward_period=1), lean=False)
+        rt = core._rt
+        demand = []
+        for c, is_paper, tab, rows in rt._plain:
+            values = np.asarray(tab, dtype=np.float64) * 0.3 + 0.1  # values a product with 0/1 keeps exact
+            demand.append((c, is_paper, _OnDemand(lambda s, v=values: v[s], dtype), rows))
+        rt._plain = demand
+        rt._plain_one = list(demand)
+        core.reset(seed=2)
+        for _ in range(60):
+            core.step(rng.uniform(-2, 2, size=(1, len(core.external), 2)))
+            T, R = rt.compute(core)
+            t1, r1 = rt.compute_one(core, core.flags[:, 0].tolist())
+            _same(np.array(t1), T[:, 0], "terms")
+            _same(np.array(r1), R[:, 0], "rewards")
