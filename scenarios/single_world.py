@@ -127,8 +127,8 @@ class SingleWorld:
         """:meth:`step` of a single world (the lean path), its glue on Python floats: the drivers'
         ``act_one``, :meth:`RewardTerms.compute_one <scenarios.reward_terms.RewardTerms.compute_one>`,
         time, termination; the output arrays are left to :meth:`_outputs`. Same results bit for bit
-        (``tests/test_single_world.py``)."""
-        self._pending = False
+        (``tests/test_single_world.py``). Until the step's values are all in, the previous step's
+        outputs stay readable (pending or built), as after an exception in the step."""
         act = self._act
         if self._ext_idx.size:
             a = np.asarray(actions, dtype=np.float64)
@@ -155,15 +155,15 @@ class SingleWorld:
         self.t[0] = k * self.dt  # as np.multiply(steps, dt): the int converted, then one product
         self._sample(None)
         flags = self._S.F[:, 0].tolist()
-        self._lists = self._rt.compute_one(self, flags)
+        lists = self._rt.compute_one(self, flags)
         end = self._S.oob.item()
         for f in flags[: self._n_flags]:
             end = end or True in f
         if p.end_when_decided and not end:
             end = bool(self._decided()[0])
-        self._ends = ends = (end, not end and k >= self.max_steps)
+        self._lists, self._ends = lists, (end, not end and k >= self.max_steps)
         self._pending = True
-        return ends
+        return self._ends
 
     def _outputs(self) -> None:
         """The arrays and dicts of the last single-world step (from its Python values)."""

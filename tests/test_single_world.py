@@ -321,3 +321,23 @@ def test_compute_one_with_tables_computed_on_demand():
             t1, r1 = rt.compute_one(core, core.flags[:, 0].tolist())
             _same(np.array(t1), T[:, 0], "terms")
             _same(np.array(r1), R[:, 0], "rewards")
+
+
+def test_a_refused_step_leaves_the_last_outputs():
+    """Actions of the wrong shape are refused before anything changes: the last step's outputs
+    (built or not yet built) still read as that step's."""
+    for build in (False, True):
+        core = ScenarioCore(scenarios.REGISTRY["overtaking_v0"], 1)
+        ref = ScenarioCore(scenarios.REGISTRY["overtaking_v0"], 1, lean=False)
+        core.reset(seed=9)
+        ref.reset(seed=9)
+        a = np.full((1, 1, 2), 0.4)
+        for _ in range(7):
+            r2 = ref.step(a)
+            core.step_world(a)
+        if build:
+            core.terms  # noqa: B018  (built now)
+        with pytest.raises(ValueError, match="actions must have shape"):
+            core.step_world(np.zeros((1, 2, 2)))
+        r1 = type(r2)(core.obs, core.reward, core.terms, core.terminated, core.truncated)
+        _compare(core, ref, r1, r2, f"after a refused step (built={build})")
