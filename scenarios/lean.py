@@ -19,17 +19,17 @@ footprint, a margin within rounding of 0) the step falls back to the batched cod
 from __future__ import annotations
 
 import math
+from math import sqrt
 from typing import Any
 
 import numpy as np
 
 from tsc_core.geometry import _REFINE_REL, rects_collide
 from tsc_core.letters import BoxOverlap
-from tsc_core.scalar_geometry import box_consts, box_margin_pre, extents, mn, mx, needs_refine, rect_axes, rect_margin
+from tsc_core.scalar_geometry import box_consts, box_margins, mn, mx, needs_refine, rect_margin
 
 from .follower import FEATURE_BOX, FEATURES, GAP_CAP
 from .safety import LANE_OVERLAP
-from .sample import reduce_last
 
 __all__ = ["LeanStep"]
 
@@ -50,10 +50,21 @@ class LeanStep:
         self._repeat = int(core.params.action_repeat)
         self._road = tuple(float(v) for v in core.scenario.road)
         self._ng = float(core._near_gap)
-        self._blocked = [box_consts(fn.box) if isinstance(fn, BoxOverlap) else None for fn in core._blocked_fns]
+        self._blocked = []  # (region, box constants or None, refinement threshold, numpy function)
+        for name, fn in zip(core.scenario.blocked_regions, core._blocked_fns):
+            box = box_consts(fn.box) if isinstance(fn, BoxOverlap) else None
+            self._blocked.append((name, box, None if box is None else _REFINE_REL * (1.0 + box[8]), fn))
+        # observation box lo <= hi: then a finite value is outside it exactly where clipping changes it
+        self._ordered_box = bool((np.asarray(core._obs_lo) <= np.asarray(core._obs_hi)).all())
         self._lanes = [(float(a), float(b)) for a, b in core.scenario.lanes]
         self._centres = [0.5 * (a + b) for a, b in self._lanes]
         self._followers = [int(i) for i in core._followers]
+        self._pairs = [(i, j) for i in range(self.n) for j in range(i + 1, self.n)]
+        self._all = list(range(self.n))
+        self._others = [(i, [j for j in range(self.n) if j != i]) for i in self._followers]
+        self._f_lo, self._f_hi = _F_LO * len(self._followers), _F_HI * len(self._followers)
+        self._one = core._bundle.letters.one
+        self._trig = None  # (headings' bytes, cos, sin) of the last sample, for the next step
 
     # -- dynamics -------------------------------------------------------------------------------
 
@@ -62,7 +73,7 @@ class LeanStep:
         were done (the caller runs the rest on the batched path: a non-finite or huge state)."""
         core = self.core
         buf = core._buf
-        x, y, h, v = buf[0, :4].tolist()
+        x, y, h, v, _, _, wb = buf[0].tolist()
         acts = core._act[0].tolist()
         if not self._finite(x, y, h, v, *acts):
             return 0
@@ -72,10 +83,13 @@ class LeanStep:
         rate = [mn(mx(a[1], -d_max), d_max) for a in acts]
         acc = [mn(mx(a[0], a_min), a_max) * dt for a in acts]
         tan = np.tan(np.array([rate])).tolist()[0]  # a (1, N) array, as the batched buffer
-        wb = buf[0, 6].tolist()
         head = buf[:, 2]
+        trig = self._trig
         for rep in range(self._repeat):
-            cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]
+            if rep == 0 and trig is not None and trig[0] == head.tobytes():
+                cos, sin = trig[1], trig[2]  # the last sample's cos / sin of these headings
+            else:
+                cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]
             for i in range(n):
                 vi = v[i]
                 r = tan[i] * vi / wb[i] * dt
@@ -106,21 +120,48 @@ class LeanStep:
         flat = core._flat
         f = flat[0].tolist()
         n = self.n
-        if not self._finite(f):
+        if not sum(map(abs, f)) < _HUGE:  # False for nan and inf too
             return None
-        x, y, h, v, ln, wd, wb = (f[k * n : (k + 1) * n] for k in range(7))
-        np.cos(buf[:, 2], out=S.c)
-        np.sin(buf[:, 2], out=S.s)
+        x, y, _, v, ln, wd, wb = buf[0].tolist()
+        head = buf[:, 2]
+        np.cos(head, out=S.c)
+        np.sin(head, out=S.s)
         cos, sin = S.c[0].tolist(), S.s[0].tolist()
-        CX, CY = [], []
+        self._trig = (head.tobytes(), cos, sin)
+        # footprints (sample.compute's operations), their rect_axes and extents
+        CX, CY, axes, ext = [], [], [], []
+        y_min, y_max = self._road
+        off = []
         for i in range(n):
             a0 = wb[i] * 0.5
             hl = ln[i] * 0.5
             hw = wd[i] * 0.5
             am, ap, lm = a0 + -hl, a0 + hl, -hw
             ci, si, xi, yi = cos[i], sin[i], x[i], y[i]
-            CX.append([xi + ci * am - si * lm, xi + ci * ap - si * lm, xi + ci * ap - si * hw, xi + ci * am - si * hw])
-            CY.append([yi + si * am + ci * lm, yi + si * ap + ci * lm, yi + si * ap + ci * hw, yi + si * am + ci * hw])
+            c0, c1, c2, c3 = xi + ci * am - si * lm, xi + ci * ap - si * lm, xi + ci * ap - si * hw, xi + ci * am - si * hw
+            d0, d1, d2, d3 = yi + si * am + ci * lm, yi + si * ap + ci * lm, yi + si * ap + ci * hw, yi + si * am + ci * hw
+            CX.append((c0, c1, c2, c3))
+            CY.append((d0, d1, d2, d3))
+            e0x, e0y, e1x, e1y = c1 - c0, d1 - d0, c2 - c1, d2 - d1
+            n0 = sqrt(e0x * e0x + e0y * e0y)
+            n1 = sqrt(e1x * e1x + e1y * e1y)
+            if n0 == 0.0 or n1 == 0.0:
+                return None  # a degenerate footprint (numpy gives nan there)
+            axes.append((0.5 * (c0 + c2), 0.5 * (d0 + d2), e0y / n0, -e0x / n0, e1y / n1, -e1x / n1, 0.5 * n1, 0.5 * n0))
+            hi = c0 if c0 > c1 else c1
+            hi = hi if hi > c2 else c2
+            hi = hi if hi > c3 else c3
+            lo = c0 if c0 < c1 else c1
+            lo = lo if lo < c2 else c2
+            lo = lo if lo < c3 else c3
+            yhi = d0 if d0 > d1 else d1
+            yhi = yhi if yhi > d2 else d2
+            yhi = yhi if yhi > d3 else d3
+            ylo = d0 if d0 < d1 else d1
+            ylo = ylo if ylo < d2 else d2
+            ylo = ylo if ylo < d3 else d3
+            ext.append((lo, hi, ylo, yhi))
+            off.append(ylo < y_min or yhi > y_max)
         arr = []
 
         def corners():
@@ -130,15 +171,10 @@ class LeanStep:
                 arr.append(S.corners)
             return arr[0]
 
-        try:
-            axes = [rect_axes(CX[i], CY[i]) for i in range(n)]
-        except ZeroDivisionError:
-            return None
-        ext = [extents(CX[i], CY[i]) for i in range(n)]
         # collisions: the batched broad phase (rear axles), the exact test on candidates
         col = [False] * n
         ng = self._ng
-        cand = [(i, j) for i in range(n) for j in range(i + 1, n) if math.hypot(x[i] - x[j], y[i] - y[j]) < ng]
+        cand = [(i, j) for i, j in self._pairs if math.hypot(x[i] - x[j], y[i] - y[j]) < ng]
         if cand:
             margins = [rect_margin(axes[i], axes[j]) for i, j in cand]
             scale = max(max(map(abs, CX[i] + CY[i])) for i, _ in cand) + max(max(map(abs, CX[j] + CY[j])) for _, j in cand)
@@ -152,83 +188,108 @@ class LeanStep:
             for (i, j), hit in zip(cand, hits):
                 if hit:
                     col[i] = col[j] = True
-        y_min, y_max = self._road
-        off = [e[2] < y_min or e[3] > y_max for e in ext]
         known = {}
         flags = [col, off]
         if self._blocked:
             blk = [False] * n
-            for name, box, fn in zip(core.scenario.blocked_regions, self._blocked, core._blocked_fns):
+            for name, box, thr, fn in self._blocked:
                 if box is None:
                     val, marg = fn(corners())
                     vals, margs = val[0].tolist(), marg[0].tolist()
                 else:
-                    thr = _REFINE_REL * (1.0 + box[8])
-                    margs = []
-                    for i in range(n):
-                        m = box_margin_pre(ext[i], axes[i], box)
-                        if not abs(m) >= thr:
-                            m = float(fn(corners()[:, [i]])[1][0, 0])
-                        margs.append(m)
+                    margs, refine = box_margins(ext, axes, self._all, box, thr)
+                    if refine:  # within rounding of 0: the exact margin, as geometry._refine
+                        margs = [m if abs(m) >= thr else float(fn(corners()[:, [i]])[1][0, 0]) for i, m in enumerate(margs)]
                     vals = [m > 0.0 for m in margs]
                 known[("overlaps", name)] = (vals, margs)
                 blk = [a or b for a, b in zip(blk, vals)]
             flags.append(blk)
         S.F[: len(flags), 0] = flags
-        lt = core._bundle.letters
-        na = len(lt.atoms)
-        view_values, letters = lt.evaluate_one(flat, f, ext, axes, corners, known, S.M[:, :na], S.values)
-        S.M[:, na : na + flat.shape[1]] = flat
+        one = self._one
+        M, V = one.atoms(flat, f, ext, axes, corners, known)
+        S.values[0] = V
+        view_values, letters = one.letters(V)
+        t = sum(M)
+        clean = self._ordered_box and t - t == 0.0  # margins finite: the bounds check below is exact
+        M += f
         if core._n_extra:
-            S.M[0, na + flat.shape[1] :] = self._features(CX, CY, y, v, sin)
+            M += self._features(CX, CY, ext, y, v, sin)
+        S.M[0] = M
         raw = S.M.take(core._obs_all, axis=1, out=S.raw)
-        np.less(raw, core._obs_lo, out=S.ob1)
-        np.greater(raw, core._obs_hi, out=S.ob2)
-        S.ob1 |= S.ob2
-        reduce_last(np.logical_or, S.ob1, S.oob)
-        np.maximum(raw, core._obs_lo, out=S.clip)
-        np.minimum(S.clip, core._obs_hi, out=S.clip)
-        return view_values, letters, S.clip.astype(np.float32)
+        clip = S.clip
+        np.maximum(raw, core._obs_lo, out=clip)
+        np.minimum(clip, core._obs_hi, out=clip)
+        if clean:  # finite values: outside the box exactly where clipping changed them
+            np.not_equal(clip, raw, out=S.ob1)
+        else:
+            np.less(raw, core._obs_lo, out=S.ob1)
+            np.greater(raw, core._obs_hi, out=S.ob2)
+            S.ob1 |= S.ob2
+        np.logical_or.reduce(S.ob1, axis=1, out=S.oob)
+        return view_values, letters, clip.astype(np.float32)
 
-    def _features(self, CX, CY, y, v, sin) -> list[float]:
-        """:func:`scenarios.follower.follower_features` of the followers, flattened (R * 6)."""
+    def _features(self, CX, CY, ext, y, v, sin) -> list[float]:
+        """:func:`scenarios.follower.follower_features` of the followers, flattened (R * 6).
+
+        The corners' extents there are minima / maxima of pairs of pairs; ``ext`` (sequential) has
+        the same values, and the same bits unless the value is a zero (whose sign may depend on the
+        order on ties): those are redone in the pairwise order."""
         n = self.n
         lanes = self._lanes
         x_lo, x_hi, occ = [], [], []
         for j in range(n):
-            c0, c1, c2, c3 = CX[j]
-            x_lo.append(mn(mn(c0, c1), mn(c2, c3)))
-            x_hi.append(mx(mx(c0, c1), mx(c2, c3)))
-            c0, c1, c2, c3 = CY[j]
-            ylo, yhi = mn(mn(c0, c1), mn(c2, c3)), mx(mx(c0, c1), mx(c2, c3))
-            occ.append([mn(yhi, hi) - mx(ylo, lo) > LANE_OVERLAP for lo, hi in lanes])
+            xl, xh, ylo, yhi = ext[j]
+            if xl == 0.0 or xh == 0.0:
+                c0, c1, c2, c3 = CX[j]
+                a = c0 if c0 < c1 else c1
+                b = c2 if c2 < c3 else c3
+                xl = a if a < b else b
+                a = c0 if c0 > c1 else c1
+                b = c2 if c2 > c3 else c3
+                xh = a if a > b else b
+            if ylo == 0.0 or yhi == 0.0:
+                c0, c1, c2, c3 = CY[j]
+                a = c0 if c0 < c1 else c1
+                b = c2 if c2 < c3 else c3
+                ylo = a if a < b else b
+                a = c0 if c0 > c1 else c1
+                b = c2 if c2 > c3 else c3
+                yhi = a if a > b else b
+            x_lo.append(xl)
+            x_hi.append(xh)
+            occ.append([(yhi if yhi < hi else hi) - (ylo if ylo > lo else lo) > LANE_OVERLAP for lo, hi in lanes])
         n_occ = [sum(o) for o in occ]
         out = []
-        for i in self._followers:
-            d = [abs(y[i] - c) for c in self._centres]
-            own = min(range(len(d)), key=d.__getitem__)  # the first minimum, as argmin
-            best = [(math.inf, -1), (math.inf, -1)]
-            for j in range(n):
-                if j == i:
-                    continue
-                g = x_lo[j] - x_hi[i]
+        centres = self._centres
+        for i, others in self._others:
+            yi = y[i]
+            if len(centres) == 2:  # argmin: the first minimum
+                own = 1 if abs(yi - centres[1]) < abs(yi - centres[0]) else 0
+            else:
+                d = [abs(yi - c) for c in centres]
+                own = min(range(len(d)), key=d.__getitem__)
+            g_own = g_adj = math.inf
+            j_own = j_adj = -1
+            xh = x_hi[i]
+            for j in others:
+                g = x_lo[j] - xh
                 if not g > -1e-9:
                     continue
                 in_own = occ[j][own]
-                for k, hit in ((0, in_own), (1, n_occ[j] - in_own > 0)):
-                    if hit and g < best[k][0]:
-                        best[k] = (g, j)
+                if in_own and g < g_own:
+                    g_own, j_own = g, j
+                if n_occ[j] - in_own > 0 and g < g_adj:
+                    g_adj, j_adj = g, j
             vi = v[i]
-            for g, j in best:
-                out += [g, vi - v[j]] if j >= 0 else [GAP_CAP, 0.0]
-            j = best[1][1]
-            if j >= 0:
-                dy = y[j] - y[i]
+            out += [g_own, vi - v[j_own]] if j_own >= 0 else [GAP_CAP, 0.0]
+            if j_adj >= 0:
+                dy = y[j_adj] - yi
                 toward = -1.0 if dy > 0 else (1.0 if dy < 0 else -0.0)
-                out += [abs(dy), toward * v[j] * sin[j]]
+                out += [g_adj, vi - v[j_adj], abs(dy), toward * v[j_adj] * sin[j_adj]]
             else:
-                out += [8.0, 0.0]
-        R = len(self._followers)
-        lo, hi = _F_LO * R, _F_HI * R
-        return [mn(mx(a, b), c) for a, b, c in zip(out, lo, hi)]
-
+                out += [GAP_CAP, 0.0, 8.0, 0.0]
+        res = []
+        for a, lo, hi in zip(out, self._f_lo, self._f_hi):
+            a = a if a > lo else lo  # np.clip: maximum, then minimum
+            res.append(a if a < hi else hi)
+        return res

@@ -10,10 +10,12 @@ truth table over its atoms; all letters of all charts then cost a handful of num
 (:class:`BitProduct` packs bools and gathers per-byte weighted sums). Values agree with the
 reference evaluator (:class:`tsc_core.views.Evaluator`; exactly for the atom forms used by the
 shipped charts; in general up to rounding of re-associated sums within an ulp of an atom's
-boundary); the tests compare them.
+boundary); the tests compare them. A single world (``B = 1``) takes :meth:`Letters.evaluate_one`:
+the same results in one flat pass on Python floats (:mod:`tsc_core.letters_one`).
 
 Helpers: :func:`linear_terms` (a numeric expression as linear terms over buffer columns),
-:func:`region_consts`, :func:`truth` (a view's truth under atom values), :func:`num_closure`.
+:func:`region_consts`, :func:`truth` (a view's truth under atom values), :func:`num_closure` (a
+numeric expression as a closure of numpy operations).
 numpy/shapely and tsc_core only.
 """
 
@@ -27,19 +29,19 @@ import numpy as np
 
 from .compiled import CompiledChart
 from .geometry import (
-    _REFINE_REL,
     axis_aligned_box,
     box_overlap_margin,
     inside_margin,
     overlap_margin,
     rect_overlap_margin,
 )
-from .scalar_geometry import box_consts, box_margin_pre, mn, mx
+from .letters_one import OneWorld
+from .scalar_geometry import box_consts
 from .views import And, BinOp, BoolConst, Compare, Evaluator, Func, Geo, Neg, Not, Num, Or
 from .views import Attr as _Attr
 
 __all__ = ["FIELD_INDEX", "STATE_FIELDS", "BitProduct", "BoxOverlap", "Letters", "linear_terms", "num_closure",
-           "num_closure_scalar", "region_consts", "truth"]
+           "region_consts", "truth"]
 
 #: Per-entity fields of the state buffer ``(B, 7, N)``, in row order.
 STATE_FIELDS = ("x", "y", "heading", "v", "length", "width", "wheelbase")
@@ -132,54 +134,6 @@ def num_closure(expr: Any, board, col_of):
             out = fs[0](flat)
             for f in fs[1:]:
                 out = red(out, f(flat))
-            return out
-
-        return reduce
-    return None
-
-
-def num_closure_scalar(expr: Any, board, col_of):
-    """:func:`num_closure` over one world: ``flat list (7N floats) -> float`` with the same IEEE
-    operations in the same order (``min`` / ``max`` as ``np.minimum`` / ``np.maximum``), or None.
-    A division by zero raises ``ZeroDivisionError`` (numpy gives inf / nan): the caller falls back."""
-    if isinstance(expr, Num):
-        v = expr.value
-        return lambda f: v
-    if isinstance(expr, _Attr):
-        if expr.is_region:
-            v = board.regions[expr.owner].attribute(expr.attr)
-            return lambda f: v
-        if expr.attr not in FIELD_INDEX:
-            return None
-        c = col_of(expr.owner, expr.attr)
-        return lambda f: f[c]
-    if isinstance(expr, Neg):
-        g = num_closure_scalar(expr.arg, board, col_of)
-        return None if g is None else (lambda f: -g(f))
-    if isinstance(expr, BinOp):
-        fa, fb = num_closure_scalar(expr.left, board, col_of), num_closure_scalar(expr.right, board, col_of)
-        if fa is None or fb is None:
-            return None
-        if expr.op == "+":
-            return lambda f: fa(f) + fb(f)
-        if expr.op == "-":
-            return lambda f: fa(f) - fb(f)
-        if expr.op == "*":
-            return lambda f: fa(f) * fb(f)
-        return lambda f: fa(f) / fb(f)
-    if isinstance(expr, Func) and expr.name in ("abs", "min", "max"):
-        fs = [num_closure_scalar(a, board, col_of) for a in expr.args]
-        if any(g is None for g in fs):
-            return None
-        if expr.name == "abs":
-            g0 = fs[0]
-            return lambda f: abs(g0(f))
-        pick = mn if expr.name == "min" else mx
-
-        def reduce(f):
-            out = fs[0](f)
-            for g in fs[1:]:
-                out = pick(out, g(f))
             return out
 
         return reduce
@@ -281,15 +235,6 @@ class Letters:
                 fl, fr = num_closure(a.left, board, col_of), num_closure(a.right, board, col_of)
                 if fl is not None and fr is not None:
                     self._compiled_slow.append((j, a.op, fl, fr))
-        self._scalar_slow = []  # the same atoms as scalar closures over one world's flat list (B = 1 path)
-        for j, a, board in self._slow:
-            if isinstance(a, Compare) and any(t[0] == j for t in self._compiled_slow):
-                fl = num_closure_scalar(a.left, board, col_of)
-                fr = num_closure_scalar(a.right, board, col_of)
-                if fl is not None and fr is not None:
-                    self._scalar_slow.append((j, a.op, fl, fr))
-        if len(self._scalar_slow) != len(self._compiled_slow):
-            self._scalar_slow = None
         done = {j for j, *_ in self._compiled_slow}
         self._slow = [t for t in self._slow if t[0] not in done]
         # the slow atoms read their signals from the buffer they are given (a masked reset passes a
@@ -326,6 +271,10 @@ class Letters:
                 self._lw[j, ci] += 1 << bit
         self._letter_idx = BitProduct(self._lw, np.zeros(len(charts), dtype=np.int64))
         self._all_strict = bool(self._strict.all())
+        # the B = 1 path: all of it as one flat pass on Python floats (tsc_core.letters_one.OneWorld)
+        compiled = {j for j, *_ in self._compiled_slow}
+        self.one = OneWorld(self, [(j, a, atom_board[a]) for a in slow_atoms if (j := self.atom_index[a]) in compiled],
+                             7 * n, col_of, FIELD_INDEX)
 
     def evaluate(
         self,
@@ -374,50 +323,7 @@ class Letters:
         margins)}`` per entity (lists). Returns ``(view values, letters)``. The caller guarantees
         a finite state (the scalar forms agree with numpy there).
         """
-        self.eval_cmp(flat, margins, values)
-        if self._geo:
-            gm, gv = [], []
-            for box, fn, tgt, is_region, ents, ent_list, key in self._geo_one:
-                if known and key in known:
-                    kv, km = known[key]
-                    gv += [kv[e] for e in ent_list]
-                    gm += [km[e] for e in ent_list]
-                elif box is not None:
-                    thr = _REFINE_REL * (1.0 + box[8])
-                    for e in ent_list:
-                        m = box_margin_pre(ext[e], axes[e], box)
-                        if not abs(m) >= thr:
-                            m = float(fn(corners()[:, [e]])[1][0, 0])
-                        gm.append(m)
-                        gv.append(m > 0.0)
-                else:
-                    c = corners()
-                    val, marg = fn(c[:, ents], tgt if is_region else c[:, tgt, None])
-                    gv += val[0].tolist()
-                    gm += marg[0].tolist()
-            margins[0, self._geo_cols] = gm
-            values[0, self._geo_cols] = gv
-        if self._compiled_slow:
-            if self._scalar_slow is None:
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    for j, op, fl, fr in self._compiled_slow:
-                        self._put_compare(j, op, fl(flat), fr(flat), margins, values)
-            else:
-                for (j, op, fl, fr), (_, _, gl, gr) in zip(self._scalar_slow, self._compiled_slow):
-                    try:
-                        left, right = fl(f), fr(f)
-                    except ZeroDivisionError:
-                        with np.errstate(divide="ignore", invalid="ignore"):
-                            self._put_compare(j, op, gl(flat), gr(flat), margins, values)
-                        continue
-                    if op in ("<", "<="):
-                        margins[0, j] = right - left
-                        values[0, j] = left < right if op == "<" else left <= right
-                    else:
-                        margins[0, j] = left - right
-                        values[0, j] = left > right if op == ">" else left >= right
-        self.eval_slow(flat, margins, values)
-        return self.views_letters(values)
+        return self.one.run(flat, f, ext, axes, corners, known, margins, values)
 
     @staticmethod
     def _put_compare(j: int, op: str, left, right, margins: np.ndarray, values: np.ndarray) -> None:

@@ -3,7 +3,7 @@
 Owns the per-rectangle Python-float kernels of the ``B = 1`` fast path: :func:`rect_axes`,
 :func:`box_margin` (:func:`tsc_core.geometry.box_overlap_margin` of one rectangle) and
 :func:`rect_margin` (:func:`tsc_core.geometry.rect_overlap_margin` of one pair, before the
-refinement). Each performs the same IEEE operations in the same order as the numpy version, and
+refinement), and :func:`box_margins` (one box against several rectangles in one call, the hot loop). Each performs the same IEEE operations in the same order as the numpy version, and
 :func:`mn` / :func:`mx` pick the operand ``np.minimum`` / ``np.maximum`` pick (the second one on
 ties, so even the sign of a zero agrees), so for finite inputs the results are bit for bit equal.
 Margins within rounding of 0 (:func:`needs_refine`) must be redone by the caller with the exact
@@ -17,7 +17,8 @@ from math import sqrt
 
 from .geometry import _REFINE_REL
 
-__all__ = ["box_consts", "box_margin", "box_margin_pre", "extents", "mn", "mx", "needs_refine", "rect_axes", "rect_margin"]
+__all__ = ["box_consts", "box_margin", "box_margin_pre", "box_margins", "extents", "mn", "mx", "needs_refine", "rect_axes",
+           "rect_margin"]
 
 
 def mn(a: float, b: float) -> float:
@@ -130,3 +131,31 @@ def box_margin_pre(ext: tuple[float, ...], axes: tuple[float, ...], k: tuple[flo
     m = m if m < b else b
     b = h1 + hx * abs(u1x) + hy * abs(u1y) - abs(dx * u1x + dy * u1y)
     return m if m < b else b
+
+
+def box_margins(ext: list, axes: list, ents: list[int], k: tuple[float, ...],
+                thr: float) -> tuple[list[float], bool]:
+    """:func:`box_margin_pre` of the rectangles ``ents`` (indices into ``ext`` / ``axes``) against
+    one box ``k`` (:func:`box_consts`), in one call; and whether one of them is within ``thr`` of 0
+    (``not abs(m) >= thr``: the caller redoes those exactly, as ``geometry._refine`` does)."""
+    x_min, x_max, y_min, y_max, bx, by, hx, hy, _ = k
+    out = []
+    refine = False
+    for e in ents:
+        lo, hi, ylo, yhi = ext[e]
+        a, b = hi - x_min, x_max - lo
+        m = a if a < b else b
+        b = yhi - y_min
+        m = m if m < b else b
+        b = y_max - ylo
+        m = m if m < b else b
+        mx_, my_, u0x, u0y, u1x, u1y, h0, h1 = axes[e]
+        dx, dy = mx_ - bx, my_ - by
+        b = h0 + hx * abs(u0x) + hy * abs(u0y) - abs(dx * u0x + dy * u0y)
+        m = m if m < b else b
+        b = h1 + hx * abs(u1x) + hy * abs(u1y) - abs(dx * u1x + dy * u1y)
+        m = m if m < b else b
+        if not abs(m) >= thr:
+            refine = True
+        out.append(m)
+    return out, refine

@@ -1,0 +1,314 @@
+"""One world's atoms, views and letters as one flat pass on Python floats (the ``B = 1`` letters path).
+
+Owns :class:`OneWorld`, built by :class:`tsc_core.letters.Letters` for its
+:meth:`~tsc_core.letters.Letters.evaluate_one`. At ``B = 1`` every numpy call of the batched
+:meth:`~tsc_core.letters.Letters.evaluate` costs about a microsecond for two or three numbers, and
+the view tree as closures costs a Python call per node. Here, compiled once per chart set:
+
+- the linear sides of the comparison atoms are coefficient tuples over the flat state list, each
+  distinct side computed once, with the batched path's padded terms and its order of operations
+  (``((x0 * c0 + x1 * c1) + ...) + const``), so margins and values are equal bit for bit;
+- geometric atoms against axis-aligned boxes use the scalar kernel of
+  :mod:`tsc_core.scalar_geometry` inline (margins within rounding of 0 are redone by the numpy
+  function, as the batched path redoes them); other geometric groups call their numpy function;
+- the non-linear comparisons (the RSS distances of the safe-distance charts) are one register
+  program: each distinct subexpression ``(op, operand, operand)`` is one instruction, computed once,
+  with the Evaluator's operations in its order. A division by zero or a non-finite register makes
+  the step evaluate those atoms with the numpy closures instead (numpy gives inf / nan there, and
+  ``min`` / ``max`` differ from numpy on nan);
+- views and letters are a function of the atom values only: they are looked up in a memo keyed by
+  the tuple of atom values, filled on a miss by the batched :meth:`Letters.views_letters` (so
+  they cannot differ from it), and emptied when it reaches :attr:`OneWorld.MEMO_MAX` entries.
+
+Nothing is generated as source text and nothing is passed to eval: the program is tuples of
+indices and operator functions. numpy and tsc_core only.
+"""
+
+from __future__ import annotations
+
+import operator
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from .geometry import _REFINE_REL
+from .scalar_geometry import box_margins, mn, mx
+from .views import Attr as _Attr
+from .views import BinOp, Func, Neg, Num
+
+__all__ = ["OneWorld", "register_program"]
+
+
+def _neg(a: float, _b: float) -> float:
+    return -a
+
+
+def _abs(a: float, _b: float) -> float:
+    return abs(a)
+
+
+_BINARY = {"+": operator.add, "-": operator.sub, "*": operator.mul, "/": operator.truediv}
+
+
+class _Program:
+    """Instructions ``(fn, a, b)`` over symbolic operands: ``("f", column)`` of the flat state,
+    ``("c", k)`` a constant, ``("r", k)`` the result of instruction ``k``; each distinct
+    instruction once (the same operation on the same operands gives the same float)."""
+
+    def __init__(self) -> None:
+        self.consts: list[float] = []
+        self._const_of: dict = {}
+        self.code: list[tuple] = []
+        self._cse: dict = {}
+
+    def const(self, v: float) -> tuple[str, int]:
+        key = np.float64(v).tobytes()  # by the bits: 0.0 and -0.0 are different constants
+        if key not in self._const_of:
+            self._const_of[key] = len(self.consts)
+            self.consts.append(float(v))
+        return ("c", self._const_of[key])
+
+    def emit(self, fn, a, b) -> tuple[str, int]:
+        key = (fn, a, b)
+        if key not in self._cse:
+            self._cse[key] = ("r", len(self.code))
+            self.code.append(key)
+        return self._cse[key]
+
+
+def _compile_num(expr: Any, board, col_of, prog: _Program, fields):
+    """An operand for a numeric expression (the operations of
+    :func:`tsc_core.letters.num_closure_scalar`, in its order), or None if unsupported."""
+    if isinstance(expr, Num):
+        return prog.const(expr.value)
+    if isinstance(expr, _Attr):
+        if expr.is_region:
+            return prog.const(board.regions[expr.owner].attribute(expr.attr))
+        if expr.attr not in fields:
+            return None
+        return ("f", col_of(expr.owner, expr.attr))
+    if isinstance(expr, Neg):
+        a = _compile_num(expr.arg, board, col_of, prog, fields)
+        return None if a is None else prog.emit(_neg, a, a)
+    if isinstance(expr, BinOp):
+        a = _compile_num(expr.left, board, col_of, prog, fields)
+        b = _compile_num(expr.right, board, col_of, prog, fields)
+        if a is None or b is None:
+            return None
+        return prog.emit(_BINARY[expr.op], a, b)
+    if isinstance(expr, Func) and expr.name in ("abs", "min", "max"):
+        args = [_compile_num(a, board, col_of, prog, fields) for a in expr.args]
+        if any(a is None for a in args):
+            return None
+        if expr.name == "abs":
+            return prog.emit(_abs, args[0], args[0])
+        pick = mn if expr.name == "min" else mx
+        out = args[0]
+        for a in args[1:]:
+            out = prog.emit(pick, out, a)
+        return out
+    return None
+
+
+def register_program(atoms, n_inputs: int, col_of, fields) -> tuple[list[float], list[tuple], list[tuple]]:
+    """Compile comparison atoms ``(column, Compare, board)`` into one register program.
+
+    Returns ``(consts, code, outs)``: the registers are the ``n_inputs`` flat state values, then
+    ``consts``, then one per instruction ``(fn, a, b)`` of ``code``, in order; ``outs`` lists per
+    compiled atom ``(column, op, left register, right register)``. ``col_of(owner, attr)``: the
+    flat column of a state attribute; ``fields``: the state attributes (others are unsupported).
+    Atoms with a part outside the supported operations are left out (the caller evaluates them
+    another way).
+    """
+    prog = _Program()
+    pending = []
+    for j, a, board in atoms:
+        left = _compile_num(a.left, board, col_of, prog, fields)
+        right = _compile_num(a.right, board, col_of, prog, fields)
+        if left is not None and right is not None:
+            pending.append((j, a.op, left, right))
+    base = n_inputs + len(prog.consts)
+
+    def reg(o: tuple[str, int]) -> int:
+        kind, k = o
+        return k if kind == "f" else (n_inputs + k if kind == "c" else base + k)
+
+    code = [(fn, reg(a), reg(b)) for fn, a, b in prog.code]
+    outs = [(j, op, reg(lo), reg(hi)) for j, op, lo, hi in pending]
+    return prog.consts, code, outs
+
+
+class OneWorld:
+    """The atoms, views and letters of one :class:`~tsc_core.letters.Letters` for a single world."""
+
+    #: views-and-letters memo entries kept at most (distinct atom valuations met)
+    MEMO_MAX = 1 << 14
+
+    def __init__(self, lt: Any, slow_atoms: list[tuple[int, Any, Any]], n_flat: int, col_of, fields) -> None:
+        self.lt = lt
+        n_atoms = len(lt.atoms)
+        nc = lt.n_cmp
+        # linear sides: distinct (columns, coefficients, constant) with the batched padding
+        K = lt._side_idx.shape[1]
+        sides, pos = [], {}
+        side_pos = []
+        for s in range(lt._side_idx.shape[0] if nc else 0):
+            key = (tuple(lt._side_idx[s].tolist()), tuple(np.float64(c).tobytes() for c in lt._side_coef[s]),
+                   np.float64(lt._side_const[s]).tobytes())
+            if key not in pos:
+                pos[key] = len(sides)
+                sides.append((*(x for t in zip(lt._side_idx[s].tolist(), lt._side_coef[s].tolist()) for x in t),
+                              float(lt._side_const[s])))
+            side_pos.append(pos[key])
+        self._K = K
+        self._sides = sides
+        strict = lt._strict.tolist()
+        self._pairs = [(side_pos[k], side_pos[nc + k]) for k in range(nc)]
+        self._strict = strict
+        self._strict_mode = 1 if all(strict) else (0 if not any(strict) else -1)
+        # geometric groups: (box consts or None, refinement threshold, numpy fn, target, is_region,
+        # entity array, entity list, known key), in the order of Letters._geo_cols
+        self._geo = []
+        for box, fn, tgt, is_region, ents, ent_list, key in lt._geo_one:
+            thr = None if box is None else _REFINE_REL * (1.0 + box[8])
+            self._geo.append((box, thr, fn, tgt, is_region, ents, ent_list, key))
+        geo_cols = lt._geo_cols.tolist()
+        self._geo_perm = None if geo_cols == sorted(geo_cols) else [geo_cols.index(j) for j in sorted(geo_cols)]
+        # the compiled non-linear comparisons as one register program (numpy closures as fallback)
+        self._np_slow = list(lt._compiled_slow)
+        self._consts, self._code, self._outs = register_program(slow_atoms, n_flat, col_of, fields)
+        done = {j for j, *_ in self._outs}
+        self._np_only = [t for t in self._np_slow if t[0] not in done]
+        self._np_compiled = [t for t in self._np_slow if t[0] in done]  # the program's fallback
+        self._evaluator_cols = [j for j, *_ in lt._slow]
+        # program order of the atoms -> atom order (None: already in order)
+        order = list(range(nc)) + sorted(geo_cols) + [j for j, *_ in self._outs]
+        order += [j for j, *_ in self._np_only] + self._evaluator_cols
+        assert sorted(order) == list(range(n_atoms)), "every atom is evaluated exactly once"
+        inv = [0] * n_atoms
+        for p, j in enumerate(order):
+            inv[j] = p
+        self._perm = None if inv == list(range(n_atoms)) else inv
+        self._memo: dict = {}
+        self._scratch = (np.zeros((1, n_atoms)), np.zeros((1, n_atoms), dtype=bool))
+
+    def _side_values(self, f: list) -> list[float]:
+        K = self._K
+        if K == 2:
+            return [f[a] * b + f[c] * d + e for a, b, c, d, e in self._sides]
+        if K == 1:
+            return [f[a] * b + e for a, b, e in self._sides]
+        if K == 3:
+            return [f[a] * b + f[c] * d + f[g] * h + e for a, b, c, d, g, h, e in self._sides]
+        out = []
+        for t in self._sides:
+            s = f[t[0]] * t[1]
+            for k in range(2, 2 * K, 2):
+                s += f[t[k]] * t[k + 1]
+            out.append(s + t[-1])
+        return out
+
+    def run(self, flat: np.ndarray, f: list, ext: list, axes: list, corners, known: Mapping,
+            margins: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`tsc_core.letters.Letters.evaluate_one` (same arguments, same results)."""
+        M, V = self.atoms(flat, f, ext, axes, corners, known)
+        margins[0] = M
+        values[0] = V
+        return self.letters(V)
+
+    def atoms(self, flat: np.ndarray, f: list, ext: list, axes: list, corners,
+              known: Mapping) -> tuple[list[float], list[bool]]:
+        """Margins and values of all atoms (atom order, Python lists); the arguments as
+        :meth:`tsc_core.letters.Letters.evaluate_one`'s."""
+        s = self._side_values(f)
+        pairs = self._pairs
+        M = [s[h] - s[lo] for lo, h in pairs]
+        mode = self._strict_mode
+        if mode == 1:
+            V = [s[lo] < s[h] for lo, h in pairs]
+        elif mode == 0:
+            V = [s[lo] <= s[h] for lo, h in pairs]
+        else:
+            V = [s[lo] < s[h] if st else s[lo] <= s[h] for (lo, h), st in zip(pairs, self._strict)]
+        if self._geo:
+            gm: list = []
+            gv: list = []
+            for box, thr, fn, tgt, is_region, ents, ent_list, key in self._geo:
+                if known and key in known:
+                    kv, km = known[key]
+                    gm += [km[e] for e in ent_list]
+                    gv += [kv[e] for e in ent_list]
+                elif box is not None:
+                    ms, refine = box_margins(ext, axes, ent_list, box, thr)
+                    if refine:  # within rounding of 0: the exact margin, as geometry._refine
+                        ms = [m if abs(m) >= thr else float(fn(corners()[:, [e]])[1][0, 0]) for m, e in zip(ms, ent_list)]
+                    gm += ms
+                    gv += [m > 0.0 for m in ms]
+                else:
+                    c = corners()
+                    val, marg = fn(c[:, ents], tgt if is_region else c[:, tgt, None])
+                    gv += val[0].tolist()
+                    gm += marg[0].tolist()
+            perm = self._geo_perm
+            if perm is not None:
+                gm = [gm[p] for p in perm]
+                gv = [gv[p] for p in perm]
+            M += gm
+            V += gv
+        if self._outs:
+            ok = True
+            r = f + self._consts
+            try:
+                for fn, a, b in self._code:
+                    r.append(fn(r[a], r[b]))
+            except ZeroDivisionError:
+                ok = False
+            if ok:
+                t = sum(r)
+                ok = t - t == 0.0  # every register finite (nan and inf make it nan)
+            if ok:
+                for _j, op, a, b in self._outs:
+                    left, right = r[a], r[b]
+                    if op == "<" or op == "<=":
+                        M.append(right - left)
+                        V.append(left < right if op == "<" else left <= right)
+                    else:
+                        M.append(left - right)
+                        V.append(left > right if op == ">" else left >= right)
+            else:
+                self._numpy_atoms(flat, self._np_compiled, M, V)
+        if self._np_only:
+            self._numpy_atoms(flat, self._np_only, M, V)
+        if self._evaluator_cols:
+            margins, values = self._scratch
+            self.lt.eval_slow(flat, margins, values)
+            cols = self._evaluator_cols
+            M += margins[0, cols].tolist()
+            V += values[0, cols].tolist()
+        perm = self._perm
+        if perm is not None:
+            M = [M[p] for p in perm]
+            V = [V[p] for p in perm]
+        return M, V
+
+    def letters(self, V: list[bool]) -> tuple[np.ndarray, np.ndarray]:
+        """View values ``(1, n_views)`` and letters ``(1, C)`` (new arrays) from the atom values,
+        as :meth:`tsc_core.letters.Letters.views_letters` gives them (a memo of its results)."""
+        key = tuple(V)
+        hit = self._memo.get(key)
+        if hit is None:
+            if len(self._memo) >= self.MEMO_MAX:
+                self._memo.clear()
+            hit = self._memo[key] = self.lt.views_letters(np.array([V], dtype=bool))
+        return hit[0].copy(), hit[1].copy()
+
+    def _numpy_atoms(self, flat: np.ndarray, items: list, M: list, V: list) -> None:
+        """Compiled comparisons through their numpy closures (the batched path's operations)."""
+        m, v = self._scratch
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for j, op, fl, fr in items:
+                self.lt._put_compare(j, op, fl(flat), fr(flat), m, v)
+        for j, *_ in items:
+            M.append(float(m[0, j]))
+            V.append(bool(v[0, j]))
