@@ -75,7 +75,7 @@ class LeanStep:
         buf = core._buf
         x, y, h, v, _, _, wb = buf[0].tolist()
         acts = core._act[0].tolist()
-        if not self._finite(x, y, h, v, *acts):
+        if not self._finite(x, y, h, v, *acts) or 0.0 in wb:  # (a zero wheelbase: numpy gives inf / nan)
             return 0
         d_max, a_min, a_max, v_min, v_max = self._lim
         dt = self._dt

@@ -152,3 +152,175 @@ def test_bank_single_world_equals_batched(sid):
         _same(one.samples, many.samples[:1], "samples")
         _same(one.status, many.status[:1], "status")
     assert (many.first_violation >= 0).any()
+
+
+# -- generated cases: random params, random whole states, random expressions, random rectangles ----
+
+
+def _random_params(cls, rng):
+    """Scenario params off the defaults: action repeat, a small observation box (observations
+    leave it: the out-of-bounds check), the other observation layout, and the scenario's own knobs."""
+    import dataclasses
+
+    names = {f.name for f in dataclasses.fields(cls.params_cls)}
+    kw = {"action_repeat": int(rng.integers(1, 4)), "obs_range": float(rng.choice([15.0, 60.0, 1000.0])),
+          "obs_dedupe": str(rng.choice(["atoms", "quantities"]))}
+    if "spawn_spread" in names:
+        kw["spawn_spread"] = float(rng.uniform(0.0, 2.0))
+    if "other_speed" in names:
+        kw["other_speed"] = float(rng.uniform(0.0, 10.0))
+    if "no_oncoming" in names:
+        kw["no_oncoming"] = float(rng.choice([0.0, 1.0]))
+    return cls.params_cls(**kw)
+
+
+def _random_state(rng, core, boxes):
+    """x, y, heading, v of every vehicle: clustered (collisions), on lane / box edges, signed zeros."""
+    n = len(core.roles)
+    st = core._buf[0, :4].copy()
+    base_x = float(rng.uniform(-50, 400))
+    for i in range(n):
+        kind = rng.integers(5)
+        if kind == 0:  # a cluster: overlapping / touching footprints
+            st[0, i] = base_x + rng.choice([0.0, 4.5, -4.5, 2.0, rng.uniform(-6, 6)])
+            st[1, i] = rng.choice([0.0, 1.8, -1.8, rng.uniform(-3, 3)])
+        elif kind == 1 and boxes:  # a footprint edge on a box edge
+            x0, x1, y0, y1 = boxes[int(rng.integers(len(boxes)))]
+            st[0, i] = rng.choice([x0, x1, x0 - 4.5, x1 - 4.5, x0 + 0.5]) + rng.choice([0.0, 1e-12, -1e-12])
+            st[1, i] = rng.choice([y0, y1, y0 - 0.9, y1 + 0.9, y0 + 0.9])
+        elif kind == 2:  # signed zeros
+            st[0, i] = rng.choice([0.0, -0.0])
+            st[1, i] = rng.choice([0.0, -0.0, -4.0 + 0.9])
+        else:
+            st[0, i] = rng.uniform(-100, 700)
+            st[1, i] = rng.uniform(-5, 5)
+        st[2, i] = rng.choice([0.0, -0.0, rng.normal(0, 0.3), np.pi / 2, -np.pi, 1e-17])
+        st[3, i] = rng.choice([0.0, -0.0, rng.uniform(0, 35), 1e3])
+    return st
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the batched path's nan of degenerate footprints
+@pytest.mark.parametrize("sid", sorted(scenarios.REGISTRY))
+def test_lean_equals_batched_generated(sid):
+    """Random params, random whole states (set directly, then sampled and stepped), memo clearing."""
+    cls = scenarios.REGISTRY[sid]
+    rng = np.random.default_rng(1000 + sum(map(ord, sid)))
+    for trial in range(3):
+        params = _random_params(cls, rng)
+        lean = ScenarioCore(cls, 1, params=params, lean=True)
+        ref = ScenarioCore(cls, 1, params=params, lean=False)
+        lt = lean._bundle.letters
+        boxes = [fn.box for fn in [g[0] for g in lt._geo] + list(lean._blocked_fns) if hasattr(fn, "box")]
+        memo_max = lt.one.MEMO_MAX
+        lt.one.MEMO_MAX = 4 if trial == 1 else memo_max  # the memo emptied every few letters
+        try:
+            n_ext = len(lean.external)
+            for k in range(40):
+                lean.reset(seed=trial * 100 + k)
+                ref.reset(seed=trial * 100 + k)
+                st = _random_state(rng, lean, boxes)
+                if rng.random() < 0.05:  # a degenerate footprint: the batched path
+                    i = int(rng.integers(len(lean.roles)))
+                    for c in (lean, ref):
+                        c._buf[0, 4, i] = c._buf[0, 6, i] = 0.0
+                for c in (lean, ref):
+                    c._buf[0, :4] = st
+                    c._sample(None)
+                _compare(lean, ref, f"{sid} trial {trial} state {k}")
+                for t in range(5):
+                    a = rng.uniform(-1, 1, (1, n_ext, 2)) * np.array([6.0, 0.5])
+                    lean.step(a)
+                    ref.step(a)
+                    _compare(lean, ref, f"{sid} trial {trial} state {k} step {t}")
+        finally:
+            lt.one.MEMO_MAX = memo_max
+
+
+def _random_expr(rng, depth, owners):
+    from tsc_core.views import Attr, BinOp, Func, Neg, Num
+
+    if depth == 0 or rng.random() < 0.25:
+        if rng.random() < 0.3:
+            return Num(float(rng.choice([0.0, -0.0, 0.5, 1.0, 3.0, -2.25, 8.0, 1e-3])))
+        return Attr(str(rng.choice(owners)), str(rng.choice(["x", "y", "v", "heading", "length"])), False)
+    k = rng.integers(6)
+    if k == 0:
+        return Neg(_random_expr(rng, depth - 1, owners))
+    if k == 1:
+        return Func(str(rng.choice(["abs", "min", "max"])) if rng.random() < 0.7 else "abs",
+                    tuple(_random_expr(rng, depth - 1, owners) for _ in range(int(rng.integers(1, 4)))))
+    return BinOp(str(rng.choice(list("+-*/"))), _random_expr(rng, depth - 1, owners), _random_expr(rng, depth - 1, owners))
+
+
+def test_register_program_equals_numpy_closures():
+    """Generated numeric expressions: the register program (shared subexpressions, Python floats)
+    gives num_closure's numpy results bit for bit wherever it runs (finite registers)."""
+    from tsc_core.letters import FIELD_INDEX, num_closure
+    from tsc_core.letters_one import register_program
+    from tsc_core.views import Compare, Func
+
+    rng = np.random.default_rng(11)
+    owners = ["a", "b", "c"]
+    n = len(owners)
+
+    def col_of(owner, attr):
+        return FIELD_INDEX[attr] * n + owners.index(owner)
+
+    checked = 0
+    for trial in range(300):
+        atoms = []
+        for j in range(int(rng.integers(1, 5))):
+            left, right = _random_expr(rng, 3, owners), _random_expr(rng, 3, owners)
+            if isinstance(left, Func) and left.name in ("min", "max") and len(left.args) == 1:
+                left = Func("abs", left.args)
+            atoms.append((j, Compare(str(rng.choice(["<", "<=", ">", ">="])), left, right), None))
+        consts, code, outs = register_program(atoms, 7 * n, col_of, FIELD_INDEX)
+        assert [o[0] for o in outs] == [j for j, *_ in atoms]
+        for _ in range(5):
+            f = rng.choice([0.0, -0.0, 1.0, -1.0, 2.5], size=7 * n) if rng.random() < 0.3 else rng.normal(0, 10, 7 * n)
+            flat = np.asarray(f, dtype=float)[None]
+            r = flat[0].tolist() + consts
+            try:
+                for fn, a, b in code:
+                    r.append(fn(r[a], r[b]))
+            except ZeroDivisionError:
+                continue
+            if not np.isfinite(r).all():
+                continue
+            for (j, atom, _), (_, op, lr, rr) in zip(atoms, outs):
+                with np.errstate(all="ignore"):
+                    want_l = np.asarray(num_closure(atom.left, None, col_of)(flat), dtype=float)
+                    want_r = np.asarray(num_closure(atom.right, None, col_of)(flat), dtype=float)
+                assert op == atom.op
+                assert np.float64(r[lr]).tobytes() == np.broadcast_to(want_l, (1,))[0].tobytes(), (atom.left, f)
+                assert np.float64(r[rr]).tobytes() == np.broadcast_to(want_r, (1,))[0].tobytes(), (atom.right, f)
+                checked += 1
+    assert checked > 500
+
+
+def test_box_margins_equal_numpy():
+    """scalar_geometry.box_margins equals geometry.box_overlap_margin on random rectangles (where
+    no refinement is due; the callers redo those with the numpy function)."""
+    from tsc_core.geometry import box_overlap_margin, footprint_corners
+    from tsc_core.scalar_geometry import box_consts, box_margins, extents, rect_axes
+
+    rng = np.random.default_rng(5)
+    m = 400
+    x = rng.choice([0.0, -0.0, 300.0, 360.0], m) + rng.choice([0.0, 1.0], m) * rng.normal(300, 40, m)
+    y = rng.choice([0.0, -0.0, 4.0, rng.uniform(-4, 4)], m)
+    h = rng.choice([0.0, -0.0, np.pi / 2, rng.normal(0, 1)], m)
+    c = footprint_corners(x, y, h, np.full(m, 4.5), np.full(m, 1.8), np.full(m, 2.8))
+    cl = c.tolist()
+    ext = [extents([p[0] for p in r], [p[1] for p in r]) for r in cl]
+    axes = [rect_axes([p[0] for p in r], [p[1] for p in r]) for r in cl]
+    n_same = 0
+    for box in ((300.0, 360.0, 0.0, 4.0), (-1e3, 1e3, -4.0, 0.0), (-0.5, 0.5, -0.25, 0.25)):
+        k = box_consts(box)
+        thr = 1e-9 * (1.0 + k[8])
+        got, _ = box_margins(ext, axes, list(range(m)), k, thr)
+        _, want = box_overlap_margin(c, *box)
+        for g, w in zip(got, want.tolist()):
+            if abs(g) >= thr:
+                assert np.float64(g).tobytes() == np.float64(w).tobytes()
+                n_same += 1
+    assert n_same > 1000

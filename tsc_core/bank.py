@@ -70,7 +70,8 @@ class MonitorBank:
         self._width = width
         self._flat_tab = table.ravel()
         self._violated = self._status == Status.VIOLATED
-        self._violated_item = self._violated.item
+        self._violated_list = self._violated.tolist()
+        self._charts_idx = list(range(len(charts)))
         self._off_list = self._off.tolist()
         # (global state, 3): status, holds, can_hold as ints (one gather for an info dict)
         self._info = np.stack([self._status, self._holds, self._can_hold], axis=1).astype(np.int64)
@@ -106,21 +107,23 @@ class MonitorBank:
 
     def _step_one(self, letters: np.ndarray) -> None:
         """:meth:`step` of a single world with table charts only, on Python ints (same result)."""
-        item, w = self._flat_tab.item, self._width
-        g = [(s + o) * w + lt for s, o, lt in zip(self.state[0].tolist(), self._off_list, letters[0].tolist())]
-        nxt = [item(k) for k in g]
+        item, w, off = self._flat_tab.item, self._width, self._off_list
+        nxt = [item((s + o) * w + lt) for s, o, lt in zip(self.state[0].tolist(), off, letters[0].tolist())]
         if self._holes and min(nxt) < 0:
             arr = np.array([nxt], dtype=np.int32)
             if not self._fill(arr, letters, None):
                 return self._step_lazy(letters, None)
             nxt = arr[0].tolist()
         self.state[0] = nxt
-        sample = int(self.samples[0])
-        fv = self.first_violation[0]
-        for c, (s, o) in enumerate(zip(nxt, self._off_list)):
-            if self._violated_item(s + o) and fv[c] < 0:
-                fv[c] = sample
-        self.samples[0] = sample + 1
+        violated = self._violated_list
+        newly = [c for c, s, o in zip(self._charts_idx, nxt, off) if violated[s + o]]
+        if newly:
+            fv = self.first_violation[0]
+            sample = int(self.samples[0])
+            for c in newly:
+                if fv[c] < 0:
+                    fv[c] = sample
+        self.samples += 1
 
     def _fill(self, nxt: np.ndarray, letters: np.ndarray, mask: np.ndarray | None) -> bool:
         """Derive the -1 cells of ``nxt`` (tabulated charts) on the lazy automaton, in place, and
