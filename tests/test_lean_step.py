@@ -267,7 +267,7 @@ def test_register_program_equals_numpy_closures():
         return FIELD_INDEX[attr] * n + owners.index(owner)
 
     checked = 0
-    for trial in range(300):
+    for _trial in range(300):
         atoms = []
         for j in range(int(rng.integers(1, 5))):
             left, right = _random_expr(rng, 3, owners), _random_expr(rng, 3, owners)
@@ -287,7 +287,7 @@ def test_register_program_equals_numpy_closures():
                 continue
             if not np.isfinite(r).all():
                 continue
-            for (j, atom, _), (_, op, lr, rr) in zip(atoms, outs):
+            for (_j, atom, _), (_, op, lr, rr) in zip(atoms, outs):
                 with np.errstate(all="ignore"):
                     want_l = np.asarray(num_closure(atom.left, None, col_of)(flat), dtype=float)
                     want_r = np.asarray(num_closure(atom.right, None, col_of)(flat), dtype=float)
