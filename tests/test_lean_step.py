@@ -324,3 +324,69 @@ def test_box_margins_equal_numpy():
                 assert np.float64(g).tobytes() == np.float64(w).tobytes()
                 n_same += 1
     assert n_same > 1000
+
+
+_SYNTHETIC = """
+name: synthetic
+description: every kind of atom the letters compiler knows, for the single-world path
+entities: {a: vehicle, b: vehicle, c: vehicle}
+regions:
+  works: {x_min: 10.0, x_max: 30.0, y_min: 0.0, y_max: 4.0}
+  tri: {polygon: [[0.0, -4.0], [40.0, -4.0], [20.0, 2.0]]}
+  lane: {y_min: -4.0, y_max: 0.0}
+chart:
+  seq:
+    - node: P
+      view: "a.x - b.x > 3 and a.y <= 1.5 or 2 * a.v + b.x / 4 - c.y >= c.x - 10"
+    - node: Q
+      view: "overlaps(a, works) and not overlaps(b, tri) or overlaps(a, b)"
+    - node: R
+      view: "inside(c, lane) and a.v * a.v / 2 > b.x - a.x"
+    - node: S
+      view: "abs(a.y - b.y) < 1 or max(a.v, b.v, c.v) > 20 or min(a.x, b.x) - 3 < -a.x"
+    - node: T
+      view: "distance(a, b) > 5 and -(c.v - a.v) <= lane.y_max + 2 and works.x_max - c.x >= 0"
+"""
+
+
+def test_one_world_equals_evaluate_every_atom_kind():
+    """OneWorld on a synthetic chart with every atom kind (mixed strictness, a three-term linear
+    side, box / polygon / lane / entity-entity overlaps, non-linear atoms, an Evaluator atom, a
+    known group) equals Letters.evaluate bit for bit on random states."""
+    from tsc_core.chartfile import loads
+    from tsc_core.geometry import box_overlap_margin, footprint_corners
+    from tsc_core.letters import Letters
+    from tsc_core.scalar_geometry import extents, rect_axes
+
+    roles = ("a", "b", "c")
+    lt = Letters(roles, [loads(_SYNTHETIC).compile(0.1)])
+    one = lt.one
+    assert lt._slow and one._outs and not one._all_box and one._K == 3 and one._strict_mode == -1  # every path
+    seen = set()
+    rng = np.random.default_rng(21)
+    n_atoms = len(lt.atoms)
+    for k in range(400):
+        st = np.empty((1, 7, 3))
+        st[0, 0] = rng.choice([0.0, -0.0, 10.0, 30.0, 5.5, rng.uniform(-10, 45)], 3)
+        st[0, 1] = rng.choice([0.0, -0.0, 1.5, -4.0 + 0.9, 2.0, rng.uniform(-5, 5)], 3)
+        st[0, 2] = rng.choice([0.0, -0.0, np.pi / 2, rng.normal(0, 0.5)], 3)
+        st[0, 3] = rng.choice([0.0, 20.0, rng.uniform(0, 30)], 3)
+        st[0, 4], st[0, 5], st[0, 6] = 4.5, 1.8, 2.8
+        flat = st.reshape(1, -1)
+        corners = footprint_corners(st[:, 0], st[:, 1], st[:, 2], st[:, 4], st[:, 5], st[:, 6])
+        known = {}
+        if k % 2:
+            known[("overlaps", "works")] = box_overlap_margin(corners, 10.0, 30.0, 0.0, 4.0)
+        m_ref, v_ref, vv_ref, lt_ref = lt.evaluate(flat, corners, {}, known)
+        cl = corners[0].tolist()
+        ext = [extents([p[0] for p in r], [p[1] for p in r]) for r in cl]
+        axes = [rect_axes([p[0] for p in r], [p[1] for p in r]) for r in cl]
+        kn = {key: (v[0].tolist(), m[0].tolist()) for key, (v, m) in known.items()}
+        margins, values = np.empty((1, n_atoms)), np.empty((1, n_atoms), dtype=bool)
+        vv, letters = lt.evaluate_one(flat, flat[0].tolist(), ext, axes, lambda c=corners: c, kn, margins, values)
+        _same(margins, m_ref, f"margins at {k}")
+        _same(values, v_ref, f"values at {k}")
+        _same(vv, vv_ref, f"view values at {k}")
+        _same(letters, lt_ref, f"letters at {k}")
+        seen.add(letters.tobytes())
+    assert len(seen) > 8

@@ -108,7 +108,7 @@ class MonitorBank:
     def _step_one(self, letters: np.ndarray) -> None:
         """:meth:`step` of a single world with table charts only, on Python ints (same result)."""
         item, w, off = self._flat_tab.item, self._width, self._off_list
-        nxt = [item((s + o) * w + lt) for s, o, lt in zip(self.state[0].tolist(), off, letters[0].tolist())]
+        nxt = [item((s + o) * w + lt) for s, o, lt in zip(self.state.tolist()[0], off, letters.tolist()[0])]
         if self._holes and min(nxt) < 0:
             arr = np.array([nxt], dtype=np.int32)
             if not self._fill(arr, letters, None):
@@ -117,13 +117,14 @@ class MonitorBank:
         self.state[0] = nxt
         violated = self._violated_list
         newly = [c for c, s, o in zip(self._charts_idx, nxt, off) if violated[s + o]]
+        samples = self.samples
+        sample = samples.item(0)
         if newly:
-            fv = self.first_violation[0]
-            sample = int(self.samples[0])
+            fv = self.first_violation
             for c in newly:
-                if fv[c] < 0:
-                    fv[c] = sample
-        self.samples += 1
+                if fv.item(0, c) < 0:
+                    fv[0, c] = sample
+        samples[0] = sample + 1
 
     def _fill(self, nxt: np.ndarray, letters: np.ndarray, mask: np.ndarray | None) -> bool:
         """Derive the -1 cells of ``nxt`` (tabulated charts) on the lazy automaton, in place, and

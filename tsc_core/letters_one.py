@@ -9,8 +9,10 @@ the view tree as closures costs a Python call per node. Here, compiled once per 
   distinct side computed once, with the batched path's padded terms and its order of operations
   (``((x0 * c0 + x1 * c1) + ...) + const``), so margins and values are equal bit for bit;
 - geometric atoms against axis-aligned boxes use the scalar kernel of
-  :mod:`tsc_core.scalar_geometry` inline (margins within rounding of 0 are redone by the numpy
-  function, as the batched path redoes them); other geometric groups call their numpy function;
+  :mod:`tsc_core.scalar_geometry` (``box_margin_pre``) inline, one slot per atom in column order
+  (margins within rounding of 0 are redone by the numpy function, as the batched path redoes
+  them); known margins (the blocked areas the caller computed) are read; other geometric groups
+  call their numpy function once;
 - the non-linear comparisons (the RSS distances of the safe-distance charts) are one register
   program: each distinct subexpression ``(op, operand, operand)`` is one instruction, computed once,
   with the Evaluator's operations in its order. A division by zero or a non-finite register makes
@@ -33,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from .geometry import _REFINE_REL
-from .scalar_geometry import box_margins, mn, mx
+from .scalar_geometry import mn, mx
 from .views import Attr as _Attr
 from .views import BinOp, Func, Neg, Num
 
@@ -167,14 +169,20 @@ class OneWorld:
         self._pairs = [(side_pos[k], side_pos[nc + k]) for k in range(nc)]
         self._strict = strict
         self._strict_mode = 1 if all(strict) else (0 if not any(strict) else -1)
-        # geometric groups: (box consts or None, refinement threshold, numpy fn, target, is_region,
-        # entity array, entity list, known key), in the order of Letters._geo_cols
-        self._geo = []
-        for box, fn, tgt, is_region, ents, ent_list, key in lt._geo_one:
+        # geometric atoms, one slot each in column order: (group, entity, box constants or None,
+        # refinement threshold); per group (numpy fn, target, is_region, entity array, known key)
+        self._groups = []
+        slots = []
+        for g, (box, fn, tgt, is_region, ents, ent_list, key) in enumerate(lt._geo_one):
+            self._groups.append((fn, tgt, is_region, ents, key, box is not None))
             thr = None if box is None else _REFINE_REL * (1.0 + box[8])
-            self._geo.append((box, thr, fn, tgt, is_region, ents, ent_list, key))
-        geo_cols = lt._geo_cols.tolist()
-        self._geo_perm = None if geo_cols == sorted(geo_cols) else [geo_cols.index(j) for j in sorted(geo_cols)]
+            cols = lt._geo[g][4].tolist()
+            slots += [(col, g, e, pos, box, thr) for pos, (col, e) in enumerate(zip(cols, ent_list))]
+        slots.sort()
+        self._slots = [t[1:] for t in slots]
+        self._group_keys = [grp[4] for grp in self._groups]
+        self._all_box = all(grp[5] for grp in self._groups)
+        geo_cols = [t[0] for t in slots]
         # the compiled non-linear comparisons as one register program (numpy closures as fallback)
         self._np_slow = list(lt._compiled_slow)
         self._consts, self._code, self._outs = register_program(slow_atoms, n_flat, col_of, fields)
@@ -183,7 +191,7 @@ class OneWorld:
         self._np_compiled = [t for t in self._np_slow if t[0] in done]  # the program's fallback
         self._evaluator_cols = [j for j, *_ in lt._slow]
         # program order of the atoms -> atom order (None: already in order)
-        order = list(range(nc)) + sorted(geo_cols) + [j for j, *_ in self._outs]
+        order = list(range(nc)) + geo_cols + [j for j, *_ in self._outs]
         order += [j for j, *_ in self._np_only] + self._evaluator_cols
         assert sorted(order) == list(range(n_atoms)), "every atom is evaluated exactly once"
         inv = [0] * n_atoms
@@ -231,31 +239,50 @@ class OneWorld:
             V = [s[lo] <= s[h] for lo, h in pairs]
         else:
             V = [s[lo] < s[h] if st else s[lo] <= s[h] for (lo, h), st in zip(pairs, self._strict)]
-        if self._geo:
-            gm: list = []
-            gv: list = []
-            for box, thr, fn, tgt, is_region, ents, ent_list, key in self._geo:
-                if known and key in known:
-                    kv, km = known[key]
-                    gm += [km[e] for e in ent_list]
-                    gv += [kv[e] for e in ent_list]
-                elif box is not None:
-                    ms, refine = box_margins(ext, axes, ent_list, box, thr)
-                    if refine:  # within rounding of 0: the exact margin, as geometry._refine
-                        ms = [m if abs(m) >= thr else float(fn(corners()[:, [e]])[1][0, 0]) for m, e in zip(ms, ent_list)]
-                    gm += ms
-                    gv += [m > 0.0 for m in ms]
-                else:
+        if self._slots:
+            if known:
+                ks = [known.get(key) for key in self._group_keys]
+                ks_any = any(k is not None for k in ks)
+            else:
+                ks_any = False
+            if not self._all_box:  # groups without a scalar form: their numpy function, once
+                res = []
+                for g, (fn, tgt, is_region, ents, _key, is_box) in enumerate(self._groups):
+                    if is_box or (ks_any and ks[g] is not None):
+                        res.append(None)
+                        continue
                     c = corners()
                     val, marg = fn(c[:, ents], tgt if is_region else c[:, tgt, None])
-                    gv += val[0].tolist()
-                    gm += marg[0].tolist()
-            perm = self._geo_perm
-            if perm is not None:
-                gm = [gm[p] for p in perm]
-                gv = [gv[p] for p in perm]
-            M += gm
-            V += gv
+                    res.append((val[0].tolist(), marg[0].tolist()))
+            for g, e, pos, box, thr in self._slots:
+                if ks_any and ks[g] is not None:
+                    kv, km = ks[g]
+                    M.append(km[e])
+                    V.append(kv[e])
+                    continue
+                if box is None:
+                    M.append(res[g][1][pos])
+                    V.append(res[g][0][pos])
+                    continue
+                # scalar_geometry.box_margin_pre, inline
+                x_min, x_max, y_min, y_max, bx, by, hx, hy, _ = box
+                lo, hi, ylo, yhi = ext[e]
+                a, b = hi - x_min, x_max - lo
+                m = a if a < b else b
+                b = yhi - y_min
+                m = m if m < b else b
+                b = y_max - ylo
+                m = m if m < b else b
+                mx_, my_, u0x, u0y, u1x, u1y, h0, h1 = axes[e]
+                dx, dy = mx_ - bx, my_ - by
+                b = h0 + hx * abs(u0x) + hy * abs(u0y) - abs(dx * u0x + dy * u0y)
+                m = m if m < b else b
+                b = h1 + hx * abs(u1x) + hy * abs(u1y) - abs(dx * u1x + dy * u1y)
+                m = m if m < b else b
+                if not abs(m) >= thr:  # within rounding of 0: the exact margin, as geometry._refine
+                    m = float(self._groups[g][0](corners()[:, [e]])[1][0, 0])
+                M.append(m)
+                V.append(m > 0.0)
         if self._outs:
             ok = True
             r = f + self._consts
