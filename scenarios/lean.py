@@ -65,6 +65,8 @@ class LeanStep:
         self._f_lo, self._f_hi = _F_LO * len(self._followers), _F_HI * len(self._followers)
         self._one = core._bundle.letters.one
         self._trig = None  # (headings' bytes, cos, sin) of the last sample, for the next step
+        self._state4 = core._buf[0, :4].reshape(-1)  # x, y, heading, v of world 0, flat (a view)
+        assert np.shares_memory(self._state4, core._buf)
 
     # -- dynamics -------------------------------------------------------------------------------
 
@@ -98,7 +100,7 @@ class LeanStep:
                 h[i] = h[i] + r
                 vi = vi + acc[i]
                 v[i] = mn(mx(vi, v_min), v_max)
-            buf[0, :4] = (x, y, h, v)
+            self._state4[:] = x + y + h + v
             if rep + 1 < self._repeat and not self._finite(x, y, h, v):
                 return rep + 1
         return self._repeat
@@ -191,7 +193,7 @@ class LeanStep:
         known = {}
         flags = [col, off]
         if self._blocked:
-            blk = [False] * n
+            blk = None
             for name, box, thr, fn in self._blocked:
                 if box is None:
                     val, marg = fn(corners())
@@ -202,7 +204,7 @@ class LeanStep:
                         margs = [m if abs(m) >= thr else float(fn(corners()[:, [i]])[1][0, 0]) for i, m in enumerate(margs)]
                     vals = [m > 0.0 for m in margs]
                 known[("overlaps", name)] = (vals, margs)
-                blk = [a or b for a, b in zip(blk, vals)]
+                blk = vals if blk is None else [a or b for a, b in zip(blk, vals)]
             flags.append(blk)
         S.F[: len(flags), 0] = flags
         one = self._one
@@ -236,7 +238,10 @@ class LeanStep:
         order on ties): those are redone in the pairwise order."""
         n = self.n
         lanes = self._lanes
-        x_lo, x_hi, occ = [], [], []
+        two = len(lanes) == 2
+        if two:
+            (lo0, hi0), (lo1, hi1) = lanes
+        x_lo, x_hi, occ, n_occ = [], [], [], []
         for j in range(n):
             xl, xh, ylo, yhi = ext[j]
             if xl == 0.0 or xh == 0.0:
@@ -257,13 +262,20 @@ class LeanStep:
                 yhi = a if a > b else b
             x_lo.append(xl)
             x_hi.append(xh)
-            occ.append([(yhi if yhi < hi else hi) - (ylo if ylo > lo else lo) > LANE_OVERLAP for lo, hi in lanes])
-        n_occ = [sum(o) for o in occ]
+            if two:
+                o0 = (yhi if yhi < hi0 else hi0) - (ylo if ylo > lo0 else lo0) > LANE_OVERLAP
+                o1 = (yhi if yhi < hi1 else hi1) - (ylo if ylo > lo1 else lo1) > LANE_OVERLAP
+                occ.append((o0, o1))
+                n_occ.append(o0 + o1)
+            else:
+                o = [(yhi if yhi < hi else hi) - (ylo if ylo > lo else lo) > LANE_OVERLAP for lo, hi in lanes]
+                occ.append(o)
+                n_occ.append(sum(o))
         out = []
         centres = self._centres
         for i, others in self._others:
             yi = y[i]
-            if len(centres) == 2:  # argmin: the first minimum
+            if two:  # argmin: the first minimum
                 own = 1 if abs(yi - centres[1]) < abs(yi - centres[0]) else 0
             else:
                 d = [abs(yi - c) for c in centres]
