@@ -186,6 +186,7 @@ class OneWorld:
         # the compiled non-linear comparisons as one register program (numpy closures as fallback)
         self._np_slow = list(lt._compiled_slow)
         self._consts, self._code, self._outs = register_program(slow_atoms, n_flat, col_of, fields)
+        self._out_code = [(a, b, op in ("<", "<="), op in ("<", ">")) for _j, op, a, b in self._outs]
         done = {j for j, *_ in self._outs}
         self._np_only = [t for t in self._np_slow if t[0] not in done]
         self._np_compiled = [t for t in self._np_slow if t[0] in done]  # the program's fallback
@@ -295,14 +296,14 @@ class OneWorld:
                 t = sum(r)
                 ok = t - t == 0.0  # every register finite (nan and inf make it nan)
             if ok:
-                for _j, op, a, b in self._outs:
+                for a, b, less, strict in self._out_code:
                     left, right = r[a], r[b]
-                    if op == "<" or op == "<=":
+                    if less:
                         M.append(right - left)
-                        V.append(left < right if op == "<" else left <= right)
+                        V.append(left < right if strict else left <= right)
                     else:
                         M.append(left - right)
-                        V.append(left > right if op == ">" else left >= right)
+                        V.append(left > right if strict else left >= right)
             else:
                 self._numpy_atoms(flat, self._np_compiled, M, V)
         if self._np_only:
