@@ -3,17 +3,20 @@
 Owns :class:`LeanStep`, which :class:`scenarios.base.ScenarioCore` uses when it steps a single
 world (the PettingZoo env): at ``B = 1`` a step of the batched path is about a hundred numpy
 calls on arrays of two or three elements, so their fixed cost dominates. Here the kinematic
-bicycle step, the footprint corners, collisions, leaving the road, blocked areas, the geometric
-and the compiled non-linear atoms (:meth:`tsc_core.letters.Letters.evaluate_one`) and the
-follower features are computed on Python floats with the same IEEE operations in the same order
-as the numpy code (``np.minimum`` / ``np.maximum`` as :func:`tsc_core.scalar_geometry.mn` /
-``mx``; square roots by ``math.sqrt``, correctly rounded as ``np.sqrt``); the transcendental
-functions (cos, sin, tan) stay numpy calls on the same arrays as the batched path, and the linear
-atoms, views, letters and observations keep their few vectorised numpy calls. Results are equal
-to the batched path bit for bit (``tests/test_lean_step.py`` compares observations, rewards,
-terms, flags, margins, letters, monitor states and verdicts over seeded episodes of every
+bicycle step, the footprint corners with their axes and extents (one loop per vehicle),
+collisions, leaving the road, blocked areas, every atom, view and letter
+(:class:`tsc_core.letters_one.OneWorld`, one flat pass) and the follower features are computed on
+Python floats with the same IEEE operations in the same order as the numpy code (``np.minimum`` /
+``np.maximum`` as :func:`tsc_core.scalar_geometry.mn` / ``mx``; square roots by ``math.sqrt``,
+correctly rounded as ``np.sqrt``); the transcendental functions (cos, sin, tan) stay numpy calls
+on the same arrays as the batched path (the sample's cos / sin of the headings are reused by the
+next step's first simulation step when the headings' bytes are unchanged), and the observations
+keep a few vectorised numpy calls. Results are equal to the batched path bit for bit
+(``tests/test_lean_step.py`` compares observations, rewards, terms, flags, margins, letters,
+monitor states and verdicts over seeded episodes and generated states and params of every
 registered scenario); where they could differ (a non-finite or huge state, a degenerate
-footprint, a margin within rounding of 0) the step falls back to the batched code.
+footprint or zero wheelbase, a margin within rounding of 0) the step falls back to the batched
+code. ``scripts/bench_lean.py`` times both paths side by side.
 """
 
 from __future__ import annotations

@@ -169,15 +169,16 @@ class OneWorld:
         self._pairs = [(side_pos[k], side_pos[nc + k]) for k in range(nc)]
         self._strict = strict
         self._strict_mode = 1 if all(strict) else (0 if not any(strict) else -1)
-        # geometric atoms, one slot each in column order: (group, entity, box constants or None,
-        # refinement threshold); per group (numpy fn, target, is_region, entity array, known key)
+        # geometric atoms, one slot each in column order: (group, entity, position in the group, box
+        # constants or None, refinement threshold); per group (numpy fn, target, is_region, entity
+        # array, known key, has a box)
         self._groups = []
         slots = []
         for g, (box, fn, tgt, is_region, ents, ent_list, key) in enumerate(lt._geo_one):
             self._groups.append((fn, tgt, is_region, ents, key, box is not None))
             thr = None if box is None else _REFINE_REL * (1.0 + box[8])
             cols = lt._geo[g][4].tolist()
-            slots += [(col, g, e, pos, box, thr) for pos, (col, e) in enumerate(zip(cols, ent_list))]
+            slots += [(col, g, e, k, box, thr) for k, (col, e) in enumerate(zip(cols, ent_list))]
         slots.sort()
         self._slots = [t[1:] for t in slots]
         self._group_keys = [grp[4] for grp in self._groups]
