@@ -29,7 +29,7 @@ import numpy as np
 
 from tsc_core.geometry import _REFINE_REL, rects_collide
 from tsc_core.letters import BoxOverlap
-from tsc_core.scalar_geometry import box_consts, box_margins, mn, mx, needs_refine, rect_margin
+from tsc_core.scalar_geometry import box_consts, box_margins, needs_refine, rect_margin
 
 from .follower import FEATURE_BOX, FEATURES, GAP_CAP
 from .safety import LANE_OVERLAP
@@ -70,6 +70,9 @@ class LeanStep:
         self._trig = None  # (headings' bytes, cos, sin) of the last sample, for the next step
         self._state4 = core._buf[0, :4].reshape(-1)  # x, y, heading, v of world 0, flat (a view)
         assert np.shares_memory(self._state4, core._buf)
+        self._S = core._S
+        self._F0 = core._S.F[:, 0].reshape(-1)  # the flags of world 0, flat (a view)
+        assert np.shares_memory(self._F0, core._S.F)
 
     # -- dynamics -------------------------------------------------------------------------------
 
@@ -80,13 +83,17 @@ class LeanStep:
         buf = core._buf
         x, y, h, v, _, _, wb = buf[0].tolist()
         acts = core._act[0].tolist()
-        if not self._finite(x, y, h, v, *acts) or 0.0 in wb:  # (a zero wheelbase: numpy gives inf / nan)
+        if not self._finite(x, y, h, v, wb, *acts) or 0.0 in wb:  # (a zero wheelbase: numpy gives inf / nan)
             return 0
         d_max, a_min, a_max, v_min, v_max = self._lim
         dt = self._dt
         n = self.n
-        rate = [mn(mx(a[1], -d_max), d_max) for a in acts]
-        acc = [mn(mx(a[0], a_min), a_max) * dt for a in acts]
+        rate, acc = [], []
+        for a0, a1 in acts:  # np.clip as mn(mx(.)), inline
+            r = a1 if a1 > -d_max else -d_max
+            rate.append(r if r < d_max else d_max)
+            r = a0 if a0 > a_min else a_min
+            acc.append((r if r < a_max else a_max) * dt)
         tan = np.tan(np.array([rate])).tolist()[0]  # a (1, N) array, as the batched buffer
         head = buf[:, 2]
         trig = self._trig
@@ -102,7 +109,8 @@ class LeanStep:
                 y[i] = y[i] + sin[i] * vi * dt
                 h[i] = h[i] + r
                 vi = vi + acc[i]
-                v[i] = mn(mx(vi, v_min), v_max)
+                vi = vi if vi > v_min else v_min
+                v[i] = vi if vi < v_max else v_max
             self._state4[:] = x + y + h + v
             if rep + 1 < self._repeat and not self._finite(x, y, h, v):
                 return rep + 1
@@ -209,7 +217,10 @@ class LeanStep:
                 known[("overlaps", name)] = (vals, margs)
                 blk = vals if blk is None else [a or b for a, b in zip(blk, vals)]
             flags.append(blk)
-        S.F[: len(flags), 0] = flags
+        if S is self._S:
+            self._F0[: len(flags) * n] = col + off + blk if self._blocked else col + off
+        else:
+            S.F[: len(flags), 0] = flags
         one = self._one
         M, V = one.atoms(flat, f, ext, axes, corners, known)
         S.values[0] = V
