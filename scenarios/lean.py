@@ -37,6 +37,7 @@ from .safety import LANE_OVERLAP
 __all__ = ["LeanStep"]
 
 _HUGE = 1e100  # states beyond it (or non-finite) take the batched path
+_SHORT_OBS = 40  # observations up to this many values are clipped on Python floats
 _F_LO = [FEATURE_BOX[f][0] for f in FEATURES]
 _F_HI = [FEATURE_BOX[f][1] for f in FEATURES]
 
@@ -58,7 +59,11 @@ class LeanStep:
             box = box_consts(fn.box) if isinstance(fn, BoxOverlap) else None
             self._blocked.append((name, box, None if box is None else _REFINE_REL * (1.0 + box[8]), fn))
         # observation box lo <= hi: then a finite value is outside it exactly where clipping changes it
-        self._ordered_box = bool((np.asarray(core._obs_lo) <= np.asarray(core._obs_hi)).all())
+        n_obs = len(core._obs_all)
+        lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (n_obs,)).tolist() for b in (core._obs_lo, core._obs_hi))
+        self._ordered_box = all(a <= b for a, b in zip(lo, hi))
+        # a short observation is clipped on Python floats (cheaper than five numpy calls)
+        self._obs_spec = list(zip(np.asarray(core._obs_all).tolist(), lo, hi)) if n_obs <= _SHORT_OBS else None
         self._lanes = [(float(a), float(b)) for a, b in core.scenario.lanes]
         self._centres = [0.5 * (a + b) for a, b in self._lanes]
         self._followers = [int(i) for i in core._followers]
@@ -226,11 +231,23 @@ class LeanStep:
         S.values[0] = V
         view_values, letters = one.letters(V)
         t = sum(M)
-        clean = self._ordered_box and t - t == 0.0  # margins finite: the bounds check below is exact
+        finite = t - t == 0.0  # the margins (and so every observed value) finite
         M += f
         if core._n_extra:
             M += self._features(CX, CY, ext, y, v, sin)
         S.M[0] = M
+        if finite and self._obs_spec is not None:  # a short observation: clipped on floats
+            out = []
+            bad = False
+            for k, lo, hi in self._obs_spec:
+                a = M[k]
+                if a < lo or a > hi:
+                    bad = True
+                a = a if a > lo else lo  # np.maximum, then np.minimum (the second operand on ties)
+                out.append(a if a < hi else hi)
+            S.oob[0] = bad
+            return view_values, letters, np.array([out], dtype=np.float32)
+        clean = finite and self._ordered_box  # then the bounds check below is exact
         raw = S.M.take(core._obs_all, axis=1, out=S.raw)
         clip = S.clip
         np.maximum(raw, core._obs_lo, out=clip)
