@@ -3,37 +3,41 @@
 Owns :class:`LeanStep`, which :class:`scenarios.base.ScenarioCore` uses when it steps a single
 world (the PettingZoo env): at ``B = 1`` a step of the batched path is about a hundred numpy
 calls on arrays of two or three elements, so their fixed cost dominates. Here the kinematic
-bicycle step, the footprint corners, collisions, leaving the road, blocked areas, the geometric
-and the compiled non-linear atoms (:meth:`tsc_core.letters.Letters.evaluate_one`) and the
-follower features are computed on Python floats with the same IEEE operations in the same order
-as the numpy code (``np.minimum`` / ``np.maximum`` as :func:`tsc_core.scalar_geometry.mn` /
-``mx``; square roots by ``math.sqrt``, correctly rounded as ``np.sqrt``); the transcendental
-functions (cos, sin, tan) stay numpy calls on the same arrays as the batched path, and the linear
-atoms, views, letters and observations keep their few vectorised numpy calls. Results are equal
-to the batched path bit for bit (``tests/test_lean_step.py`` compares observations, rewards,
-terms, flags, margins, letters, monitor states and verdicts over seeded episodes of every
+bicycle step, the footprint corners with their axes and extents (one loop per vehicle),
+collisions, leaving the road, blocked areas, every atom, view and letter
+(:class:`tsc_core.letters_one.OneWorld`, one flat pass) and the follower features are computed on
+Python floats with the same IEEE operations in the same order as the numpy code (``np.minimum`` /
+``np.maximum`` as :func:`tsc_core.scalar_geometry.mn` / ``mx``; square roots by ``math.sqrt``,
+correctly rounded as ``np.sqrt``); the transcendental functions (cos, sin, tan) stay numpy calls
+on the same arrays as the batched path (the sample's cos / sin of the headings are reused by the
+next step's first simulation step when the headings' bytes are unchanged), and the observations
+keep a few vectorised numpy calls. Results are equal to the batched path bit for bit
+(``tests/test_lean_step.py`` compares observations, rewards, terms, flags, margins, letters,
+monitor states and verdicts over seeded episodes and generated states and params of every
 registered scenario); where they could differ (a non-finite or huge state, a degenerate
-footprint, a margin within rounding of 0) the step falls back to the batched code.
+footprint or zero wheelbase, a margin within rounding of 0) the step falls back to the batched
+code. ``scripts/bench_lean.py`` times both paths side by side.
 """
 
 from __future__ import annotations
 
 import math
+from math import sqrt
 from typing import Any
 
 import numpy as np
 
 from tsc_core.geometry import _REFINE_REL, rects_collide
 from tsc_core.letters import BoxOverlap
-from tsc_core.scalar_geometry import box_consts, box_margin_pre, extents, mn, mx, needs_refine, rect_axes, rect_margin
+from tsc_core.scalar_geometry import box_consts, box_margins, needs_refine, rect_margin
 
 from .follower import FEATURE_BOX, FEATURES, GAP_CAP
 from .safety import LANE_OVERLAP
-from .sample import reduce_last
 
 __all__ = ["LeanStep"]
 
 _HUGE = 1e100  # states beyond it (or non-finite) take the batched path
+_SHORT_OBS = 40  # observations up to this many values are clipped on Python floats
 _F_LO = [FEATURE_BOX[f][0] for f in FEATURES]
 _F_HI = [FEATURE_BOX[f][1] for f in FEATURES]
 
@@ -50,10 +54,30 @@ class LeanStep:
         self._repeat = int(core.params.action_repeat)
         self._road = tuple(float(v) for v in core.scenario.road)
         self._ng = float(core._near_gap)
-        self._blocked = [box_consts(fn.box) if isinstance(fn, BoxOverlap) else None for fn in core._blocked_fns]
+        self._blocked = []  # (region, box constants or None, refinement threshold, numpy function)
+        for name, fn in zip(core.scenario.blocked_regions, core._blocked_fns):
+            box = box_consts(fn.box) if isinstance(fn, BoxOverlap) else None
+            self._blocked.append((name, box, None if box is None else _REFINE_REL * (1.0 + box[8]), fn))
+        # observation box lo <= hi: then a finite value is outside it exactly where clipping changes it
+        n_obs = len(core._obs_all)
+        lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (n_obs,)).tolist() for b in (core._obs_lo, core._obs_hi))
+        self._ordered_box = all(a <= b for a, b in zip(lo, hi))
+        # a short observation is clipped on Python floats (cheaper than five numpy calls)
+        self._obs_spec = list(zip(np.asarray(core._obs_all).tolist(), lo, hi)) if n_obs <= _SHORT_OBS else None
         self._lanes = [(float(a), float(b)) for a, b in core.scenario.lanes]
         self._centres = [0.5 * (a + b) for a, b in self._lanes]
         self._followers = [int(i) for i in core._followers]
+        self._pairs = [(i, j) for i in range(self.n) for j in range(i + 1, self.n)]
+        self._all = list(range(self.n))
+        self._others = [(i, [j for j in range(self.n) if j != i]) for i in self._followers]
+        self._f_lo, self._f_hi = _F_LO * len(self._followers), _F_HI * len(self._followers)
+        self._one = core._bundle.letters.one
+        self._trig = None  # (headings' bytes, cos, sin) of the last sample, for the next step
+        self._state4 = core._buf[0, :4].reshape(-1)  # x, y, heading, v of world 0, flat (a view)
+        assert np.shares_memory(self._state4, core._buf)
+        self._S = core._S
+        self._F0 = core._S.F[:, 0].reshape(-1)  # the flags of world 0, flat (a view)
+        assert np.shares_memory(self._F0, core._S.F)
 
     # -- dynamics -------------------------------------------------------------------------------
 
@@ -62,20 +86,27 @@ class LeanStep:
         were done (the caller runs the rest on the batched path: a non-finite or huge state)."""
         core = self.core
         buf = core._buf
-        x, y, h, v = buf[0, :4].tolist()
+        x, y, h, v, _, _, wb = buf[0].tolist()
         acts = core._act[0].tolist()
-        if not self._finite(x, y, h, v, *acts):
+        if not self._finite(x, y, h, v, wb, *acts) or 0.0 in wb:  # (a zero wheelbase: numpy gives inf / nan)
             return 0
         d_max, a_min, a_max, v_min, v_max = self._lim
         dt = self._dt
         n = self.n
-        rate = [mn(mx(a[1], -d_max), d_max) for a in acts]
-        acc = [mn(mx(a[0], a_min), a_max) * dt for a in acts]
+        rate, acc = [], []
+        for a0, a1 in acts:  # np.clip as mn(mx(.)), inline
+            r = a1 if a1 > -d_max else -d_max
+            rate.append(r if r < d_max else d_max)
+            r = a0 if a0 > a_min else a_min
+            acc.append((r if r < a_max else a_max) * dt)
         tan = np.tan(np.array([rate])).tolist()[0]  # a (1, N) array, as the batched buffer
-        wb = buf[0, 6].tolist()
         head = buf[:, 2]
+        trig = self._trig
         for rep in range(self._repeat):
-            cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]
+            if rep == 0 and trig is not None and trig[0] == head.tobytes():
+                cos, sin = trig[1], trig[2]  # the last sample's cos / sin of these headings
+            else:
+                cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]
             for i in range(n):
                 vi = v[i]
                 r = tan[i] * vi / wb[i] * dt
@@ -83,8 +114,9 @@ class LeanStep:
                 y[i] = y[i] + sin[i] * vi * dt
                 h[i] = h[i] + r
                 vi = vi + acc[i]
-                v[i] = mn(mx(vi, v_min), v_max)
-            buf[0, :4] = (x, y, h, v)
+                vi = vi if vi > v_min else v_min
+                v[i] = vi if vi < v_max else v_max
+            self._state4[:] = x + y + h + v
             if rep + 1 < self._repeat and not self._finite(x, y, h, v):
                 return rep + 1
         return self._repeat
@@ -106,21 +138,48 @@ class LeanStep:
         flat = core._flat
         f = flat[0].tolist()
         n = self.n
-        if not self._finite(f):
+        if not sum(map(abs, f)) < _HUGE:  # False for nan and inf too
             return None
-        x, y, h, v, ln, wd, wb = (f[k * n : (k + 1) * n] for k in range(7))
-        np.cos(buf[:, 2], out=S.c)
-        np.sin(buf[:, 2], out=S.s)
+        x, y, _, v, ln, wd, wb = buf[0].tolist()
+        head = buf[:, 2]
+        np.cos(head, out=S.c)
+        np.sin(head, out=S.s)
         cos, sin = S.c[0].tolist(), S.s[0].tolist()
-        CX, CY = [], []
+        self._trig = (head.tobytes(), cos, sin)
+        # footprints (sample.compute's operations), their rect_axes and extents
+        CX, CY, axes, ext = [], [], [], []
+        y_min, y_max = self._road
+        off = []
         for i in range(n):
             a0 = wb[i] * 0.5
             hl = ln[i] * 0.5
             hw = wd[i] * 0.5
             am, ap, lm = a0 + -hl, a0 + hl, -hw
             ci, si, xi, yi = cos[i], sin[i], x[i], y[i]
-            CX.append([xi + ci * am - si * lm, xi + ci * ap - si * lm, xi + ci * ap - si * hw, xi + ci * am - si * hw])
-            CY.append([yi + si * am + ci * lm, yi + si * ap + ci * lm, yi + si * ap + ci * hw, yi + si * am + ci * hw])
+            c0, c1, c2, c3 = xi + ci * am - si * lm, xi + ci * ap - si * lm, xi + ci * ap - si * hw, xi + ci * am - si * hw
+            d0, d1, d2, d3 = yi + si * am + ci * lm, yi + si * ap + ci * lm, yi + si * ap + ci * hw, yi + si * am + ci * hw
+            CX.append((c0, c1, c2, c3))
+            CY.append((d0, d1, d2, d3))
+            e0x, e0y, e1x, e1y = c1 - c0, d1 - d0, c2 - c1, d2 - d1
+            n0 = sqrt(e0x * e0x + e0y * e0y)
+            n1 = sqrt(e1x * e1x + e1y * e1y)
+            if n0 == 0.0 or n1 == 0.0:
+                return None  # a degenerate footprint (numpy gives nan there)
+            axes.append((0.5 * (c0 + c2), 0.5 * (d0 + d2), e0y / n0, -e0x / n0, e1y / n1, -e1x / n1, 0.5 * n1, 0.5 * n0))
+            hi = c0 if c0 > c1 else c1
+            hi = hi if hi > c2 else c2
+            hi = hi if hi > c3 else c3
+            lo = c0 if c0 < c1 else c1
+            lo = lo if lo < c2 else c2
+            lo = lo if lo < c3 else c3
+            yhi = d0 if d0 > d1 else d1
+            yhi = yhi if yhi > d2 else d2
+            yhi = yhi if yhi > d3 else d3
+            ylo = d0 if d0 < d1 else d1
+            ylo = ylo if ylo < d2 else d2
+            ylo = ylo if ylo < d3 else d3
+            ext.append((lo, hi, ylo, yhi))
+            off.append(ylo < y_min or yhi > y_max)
         arr = []
 
         def corners():
@@ -130,15 +189,10 @@ class LeanStep:
                 arr.append(S.corners)
             return arr[0]
 
-        try:
-            axes = [rect_axes(CX[i], CY[i]) for i in range(n)]
-        except ZeroDivisionError:
-            return None
-        ext = [extents(CX[i], CY[i]) for i in range(n)]
         # collisions: the batched broad phase (rear axles), the exact test on candidates
         col = [False] * n
         ng = self._ng
-        cand = [(i, j) for i in range(n) for j in range(i + 1, n) if math.hypot(x[i] - x[j], y[i] - y[j]) < ng]
+        cand = [(i, j) for i, j in self._pairs if math.hypot(x[i] - x[j], y[i] - y[j]) < ng]
         if cand:
             margins = [rect_margin(axes[i], axes[j]) for i, j in cand]
             scale = max(max(map(abs, CX[i] + CY[i])) for i, _ in cand) + max(max(map(abs, CX[j] + CY[j])) for _, j in cand)
@@ -152,83 +206,133 @@ class LeanStep:
             for (i, j), hit in zip(cand, hits):
                 if hit:
                     col[i] = col[j] = True
-        y_min, y_max = self._road
-        off = [e[2] < y_min or e[3] > y_max for e in ext]
         known = {}
         flags = [col, off]
         if self._blocked:
-            blk = [False] * n
-            for name, box, fn in zip(core.scenario.blocked_regions, self._blocked, core._blocked_fns):
+            blk = None
+            for name, box, thr, fn in self._blocked:
                 if box is None:
                     val, marg = fn(corners())
                     vals, margs = val[0].tolist(), marg[0].tolist()
                 else:
-                    thr = _REFINE_REL * (1.0 + box[8])
-                    margs = []
-                    for i in range(n):
-                        m = box_margin_pre(ext[i], axes[i], box)
-                        if not abs(m) >= thr:
-                            m = float(fn(corners()[:, [i]])[1][0, 0])
-                        margs.append(m)
+                    margs, refine = box_margins(ext, axes, self._all, box, thr)
+                    if refine:  # within rounding of 0: the exact margin, as geometry._refine
+                        margs = [m if abs(m) >= thr else float(fn(corners()[:, [i]])[1][0, 0]) for i, m in enumerate(margs)]
                     vals = [m > 0.0 for m in margs]
                 known[("overlaps", name)] = (vals, margs)
-                blk = [a or b for a, b in zip(blk, vals)]
+                blk = vals if blk is None else [a or b for a, b in zip(blk, vals)]
             flags.append(blk)
-        S.F[: len(flags), 0] = flags
-        lt = core._bundle.letters
-        na = len(lt.atoms)
-        view_values, letters = lt.evaluate_one(flat, f, ext, axes, corners, known, S.M[:, :na], S.values)
-        S.M[:, na : na + flat.shape[1]] = flat
+        if S is self._S:
+            self._F0[: len(flags) * n] = col + off + blk if self._blocked else col + off
+        else:
+            S.F[: len(flags), 0] = flags
+        one = self._one
+        M, V = one.atoms(flat, f, ext, axes, corners, known)
+        S.values[0] = V
+        view_values, letters = one.letters(V)
+        t = sum(M)
+        finite = t - t == 0.0  # the margins (and so every observed value) finite
+        M += f
         if core._n_extra:
-            S.M[0, na + flat.shape[1] :] = self._features(CX, CY, y, v, sin)
+            M += self._features(CX, CY, ext, y, v, sin)
+        S.M[0] = M
+        if finite and self._obs_spec is not None:  # a short observation: clipped on floats
+            out = []
+            bad = False
+            for k, lo, hi in self._obs_spec:
+                a = M[k]
+                if a < lo or a > hi:
+                    bad = True
+                a = a if a > lo else lo  # np.maximum, then np.minimum (the second operand on ties)
+                out.append(a if a < hi else hi)
+            S.oob[0] = bad
+            return view_values, letters, np.array([out], dtype=np.float32)
+        clean = finite and self._ordered_box  # then the bounds check below is exact
         raw = S.M.take(core._obs_all, axis=1, out=S.raw)
-        np.less(raw, core._obs_lo, out=S.ob1)
-        np.greater(raw, core._obs_hi, out=S.ob2)
-        S.ob1 |= S.ob2
-        reduce_last(np.logical_or, S.ob1, S.oob)
-        np.maximum(raw, core._obs_lo, out=S.clip)
-        np.minimum(S.clip, core._obs_hi, out=S.clip)
-        return view_values, letters, S.clip.astype(np.float32)
+        clip = S.clip
+        np.maximum(raw, core._obs_lo, out=clip)
+        np.minimum(clip, core._obs_hi, out=clip)
+        if clean:  # finite values: outside the box exactly where clipping changed them
+            np.not_equal(clip, raw, out=S.ob1)
+        else:
+            np.less(raw, core._obs_lo, out=S.ob1)
+            np.greater(raw, core._obs_hi, out=S.ob2)
+            S.ob1 |= S.ob2
+        np.logical_or.reduce(S.ob1, axis=1, out=S.oob)
+        return view_values, letters, clip.astype(np.float32)
 
-    def _features(self, CX, CY, y, v, sin) -> list[float]:
-        """:func:`scenarios.follower.follower_features` of the followers, flattened (R * 6)."""
+    def _features(self, CX, CY, ext, y, v, sin) -> list[float]:
+        """:func:`scenarios.follower.follower_features` of the followers, flattened (R * 6).
+
+        The corners' extents there are minima / maxima of pairs of pairs; ``ext`` (sequential) has
+        the same values, and the same bits unless the value is a zero (whose sign may depend on the
+        order on ties): those are redone in the pairwise order."""
         n = self.n
         lanes = self._lanes
-        x_lo, x_hi, occ = [], [], []
+        two = len(lanes) == 2
+        if two:
+            (lo0, hi0), (lo1, hi1) = lanes
+        x_lo, x_hi, occ, n_occ = [], [], [], []
         for j in range(n):
-            c0, c1, c2, c3 = CX[j]
-            x_lo.append(mn(mn(c0, c1), mn(c2, c3)))
-            x_hi.append(mx(mx(c0, c1), mx(c2, c3)))
-            c0, c1, c2, c3 = CY[j]
-            ylo, yhi = mn(mn(c0, c1), mn(c2, c3)), mx(mx(c0, c1), mx(c2, c3))
-            occ.append([mn(yhi, hi) - mx(ylo, lo) > LANE_OVERLAP for lo, hi in lanes])
-        n_occ = [sum(o) for o in occ]
+            xl, xh, ylo, yhi = ext[j]
+            if xl == 0.0 or xh == 0.0:
+                c0, c1, c2, c3 = CX[j]
+                a = c0 if c0 < c1 else c1
+                b = c2 if c2 < c3 else c3
+                xl = a if a < b else b
+                a = c0 if c0 > c1 else c1
+                b = c2 if c2 > c3 else c3
+                xh = a if a > b else b
+            if ylo == 0.0 or yhi == 0.0:
+                c0, c1, c2, c3 = CY[j]
+                a = c0 if c0 < c1 else c1
+                b = c2 if c2 < c3 else c3
+                ylo = a if a < b else b
+                a = c0 if c0 > c1 else c1
+                b = c2 if c2 > c3 else c3
+                yhi = a if a > b else b
+            x_lo.append(xl)
+            x_hi.append(xh)
+            if two:
+                o0 = (yhi if yhi < hi0 else hi0) - (ylo if ylo > lo0 else lo0) > LANE_OVERLAP
+                o1 = (yhi if yhi < hi1 else hi1) - (ylo if ylo > lo1 else lo1) > LANE_OVERLAP
+                occ.append((o0, o1))
+                n_occ.append(o0 + o1)
+            else:
+                o = [(yhi if yhi < hi else hi) - (ylo if ylo > lo else lo) > LANE_OVERLAP for lo, hi in lanes]
+                occ.append(o)
+                n_occ.append(sum(o))
         out = []
-        for i in self._followers:
-            d = [abs(y[i] - c) for c in self._centres]
-            own = min(range(len(d)), key=d.__getitem__)  # the first minimum, as argmin
-            best = [(math.inf, -1), (math.inf, -1)]
-            for j in range(n):
-                if j == i:
-                    continue
-                g = x_lo[j] - x_hi[i]
+        centres = self._centres
+        for i, others in self._others:
+            yi = y[i]
+            if two:  # argmin: the first minimum
+                own = 1 if abs(yi - centres[1]) < abs(yi - centres[0]) else 0
+            else:
+                d = [abs(yi - c) for c in centres]
+                own = min(range(len(d)), key=d.__getitem__)
+            g_own = g_adj = math.inf
+            j_own = j_adj = -1
+            xh = x_hi[i]
+            for j in others:
+                g = x_lo[j] - xh
                 if not g > -1e-9:
                     continue
                 in_own = occ[j][own]
-                for k, hit in ((0, in_own), (1, n_occ[j] - in_own > 0)):
-                    if hit and g < best[k][0]:
-                        best[k] = (g, j)
+                if in_own and g < g_own:
+                    g_own, j_own = g, j
+                if n_occ[j] - in_own > 0 and g < g_adj:
+                    g_adj, j_adj = g, j
             vi = v[i]
-            for g, j in best:
-                out += [g, vi - v[j]] if j >= 0 else [GAP_CAP, 0.0]
-            j = best[1][1]
-            if j >= 0:
-                dy = y[j] - y[i]
+            out += [g_own, vi - v[j_own]] if j_own >= 0 else [GAP_CAP, 0.0]
+            if j_adj >= 0:
+                dy = y[j_adj] - yi
                 toward = -1.0 if dy > 0 else (1.0 if dy < 0 else -0.0)
-                out += [abs(dy), toward * v[j] * sin[j]]
+                out += [g_adj, vi - v[j_adj], abs(dy), toward * v[j_adj] * sin[j_adj]]
             else:
-                out += [8.0, 0.0]
-        R = len(self._followers)
-        lo, hi = _F_LO * R, _F_HI * R
-        return [mn(mx(a, b), c) for a, b, c in zip(out, lo, hi)]
-
+                out += [GAP_CAP, 0.0, 8.0, 0.0]
+        res = []
+        for a, lo, hi in zip(out, self._f_lo, self._f_hi):
+            a = a if a > lo else lo  # np.clip: maximum, then minimum
+            res.append(a if a < hi else hi)
+        return res
