@@ -226,8 +226,10 @@ class ScenarioCore(SingleWorld):
         n_ext = len(self.external)
         self._act_shape = (B, n_ext, 2)
         self._ext_slice = slice(0, n_ext) if list(self._ext_idx) == list(range(n_ext)) else None
+        self._ext_view = self._act[:, self._ext_slice] if self._ext_slice is not None else None
         self._driver_list = [(r, self.role_index[r], d) for r, d in self.drivers.items()]
         self._driver_one = [(r, i, d, single_world_path(d)) for r, i, d in self._driver_list]
+        self._state_view = self._buf[0, :4]
 
         self._build_rewards(reward)
         self._build_observations()

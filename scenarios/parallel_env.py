@@ -91,7 +91,8 @@ class TscParallelEnv(ParallelEnv):
         for r in self.possible_agents:
             lo, hi = self.core.observation_bounds(r)
             self.observation_spaces[r] = spaces.Box(lo, hi, dtype=np.float32)
-        self._actions = np.zeros((1, len(external), 2))
+        own = self.core.action_buffer()  # the core's action rows, written in place
+        self._actions = own if own is not None else np.zeros((1, len(external), 2))
         self._info_keys = {r: self._keys(r) for r in self.possible_agents}
         self._n_flag_keys = 3 if scenario.blocked_regions else 2
         self._info_rows = {}

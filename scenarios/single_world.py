@@ -62,6 +62,14 @@ class SingleWorld:
         array, which later samples do not change)."""
         return self._obs_arr[b, self._obs_slices[role]]
 
+    def action_buffer(self) -> np.ndarray | None:
+        """A ``(1, len(external), 2)`` view of the core's own action buffer, or None (a batch, or
+        external roles that are not the leading roles): actions written into it and passed to
+        :meth:`step_world` as this same array are used in place, without a copy."""
+        if self.batch_size != 1 or self._ext_slice is None:
+            return None
+        return self._ext_view
+
     def observations(self, roles, b: int = 0) -> dict[str, np.ndarray]:
         """``{role: observation(role, b)}`` for ``roles``, in that order."""
         row, sl = self._obs_arr[b], self._obs_slices
@@ -130,7 +138,7 @@ class SingleWorld:
         (``tests/test_single_world.py``). Until the step's values are all in, the previous step's
         outputs stay readable (pending or built), as after an exception in the step."""
         act = self._act
-        if self._ext_idx.size:
+        if self._ext_idx.size and actions is not self._ext_view:  # (written in place: no copy)
             a = np.asarray(actions, dtype=np.float64)
             if a.shape != self._act_shape:
                 raise ValueError(f"actions must have shape {self._act_shape}, got {a.shape}")
@@ -139,7 +147,7 @@ class SingleWorld:
             else:
                 act[:, self._ext_idx] = a
         if self._driver_one:
-            state = self._buf[0, :4].tolist()
+            state = self._state_view.tolist()  # x, y, heading, v of world 0
             for r, i, d, one in self._driver_one:
                 out = None if one is None else one(self, r, state)
                 if out is None:

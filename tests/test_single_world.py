@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import scenarios
-from scenarios.base import ScenarioCore
+from scenarios.base import ScenarioCore, StepResult
 from scenarios.drivers import Driver, LaneKeeper, Overtaker, single_world_path
 from scenarios.reward_spec import RewardSpecError
 
@@ -339,5 +339,32 @@ def test_a_refused_step_leaves_the_last_outputs():
             core.terms  # noqa: B018  (built now)
         with pytest.raises(ValueError, match="actions must have shape"):
             core.step_world(np.zeros((1, 2, 2)))
-        r1 = type(r2)(core.obs, core.reward, core.terms, core.terminated, core.truncated)
+        r1 = StepResult(core.obs, core.reward, core.terms, core.terminated, core.truncated)
         _compare(core, ref, r1, r2, f"after a refused step (built={build})")
+
+
+def test_action_buffer_in_place_equals_a_copy():
+    cls = scenarios.REGISTRY["overtaking_oncoming_v0"]
+    assert ScenarioCore(cls, 2).action_buffer() is None
+    assert ScenarioCore(cls, 1, external=("other", "ego"), drivers={"oncoming": "compliant"}).action_buffer() is None
+    one = ScenarioCore(cls, 1)
+    ref = ScenarioCore(cls, 1, lean=False)
+    buf = one.action_buffer()
+    assert buf.shape == (1, len(one.external), 2) and np.shares_memory(buf, one._act)
+    rng = np.random.default_rng(8)
+    one.reset(seed=5)
+    ref.reset(seed=5)
+    for k in range(200):
+        a = _actions(rng, len(one.external))
+        if k % 2:
+            buf[...] = a  # in place
+            one.step_world(buf)
+        else:
+            one.step(a)  # copied
+        ref.step(a)
+        outputs = [(c.obs, c.reward, c.terms, c.terminated, c.truncated) for c in (one, ref)]
+        r1, r2 = (StepResult(*o) for o in outputs)
+        _compare(one, ref, r1, r2, f"step {k}")
+        if r1.terminated[0] or r1.truncated[0]:
+            one.reset(seed=k)
+            ref.reset(seed=k)
