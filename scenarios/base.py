@@ -6,7 +6,9 @@ subclass). :class:`ScenarioCore` owns the loop for ``B`` worlds at once (a leadi
 every array, no Python loop over worlds or vehicles in a step): dynamics (:mod:`scenarios.sim`),
 collisions, leaving the road, blocked areas, one exact DFA monitor per chart
 (:class:`tsc_core.bank.MonitorBank`, letters from :class:`tsc_core.letters.Letters`), named
-reward terms per role, observations per role, termination and truncation. The PettingZoo env (the
+reward terms per role, observations per role, termination and truncation. A single world
+(``B = 1``) steps through :class:`scenarios.single_world.SingleWorld` (the glue on Python floats, the
+outputs built on first read) and :mod:`scenarios.lean`. The PettingZoo env (the
 core with ``B = 1``) is :class:`scenarios.parallel_env.TscParallelEnv`; the compiled charts per
 scenario and sample period are cached by :mod:`scenarios.bundle`. Importing this module does not
 load pettingzoo (``scenarios.base.TscParallelEnv`` still resolves, lazily).
@@ -79,6 +81,7 @@ from .sample import Scratch as _Scratch
 from .sample import compute as _compute_sample
 from .sample import reduce_last as _reduce_last
 from .sim import DEFAULT_LIMITS, WHEELBASE, BatchState, VehicleLimits, step_inplace
+from .single_world import SingleWorld
 
 __all__ = ["MonitorBank", "Params", "ParamsError", "Scenario", "ScenarioCore", "StepResult"]  # + TscParallelEnv, lazily
 
@@ -113,8 +116,8 @@ class StepResult:
     truncated: np.ndarray
 
 
-class ScenarioCore:
-    """``B`` worlds of one scenario, stepped together.
+class ScenarioCore(SingleWorld):
+    """``B`` worlds of one scenario, stepped together (a single world: :class:`scenarios.single_world.SingleWorld`).
 
     Args:
         scenario: the Scenario subclass.
@@ -149,7 +152,7 @@ class ScenarioCore:
         lean: bool | None = None,
         reward: RewardSpec | str | None = None,
     ) -> None:
-        from .drivers import lookup
+        from .drivers import lookup, single_world_path
 
         if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
             raise ValueError(f"batch_size must be a positive int, got {batch_size!r}")
@@ -223,7 +226,10 @@ class ScenarioCore:
         n_ext = len(self.external)
         self._act_shape = (B, n_ext, 2)
         self._ext_slice = slice(0, n_ext) if list(self._ext_idx) == list(range(n_ext)) else None
+        self._ext_view = self._act[:, self._ext_slice] if self._ext_slice is not None else None
         self._driver_list = [(r, self.role_index[r], d) for r, d in self.drivers.items()]
+        self._driver_one = [(r, i, d, single_world_path(d)) for r, i, d in self._driver_list]
+        self._state_view = self._buf[0, :4]
 
         self._build_rewards(reward)
         self._build_observations()
@@ -231,6 +237,7 @@ class ScenarioCore:
         if lean and B != 1:
             raise ValueError(f"the lean path steps one world, got batch_size={B}")
         self._lean = LeanStep(self) if (B == 1 if lean is None else lean) else None
+        self._lists: tuple[list, list] | None = None  # its term values and rewards of world 0
         F = self._S.F  # (3, B, N) live flags
         self.collision, self.offroad, self.blocked = F[0], F[1], F[2]
         self.out_of_bounds = self._S.oob
@@ -239,9 +246,10 @@ class ScenarioCore:
         self.view_values = np.zeros((B, len(b.letters.views)), dtype=bool)
         self._obs_arr = np.zeros((B, len(self._obs_all)), dtype=np.float32)
         self._sampled = False
+        self._pending = False  # the single-world step's outputs not built yet (_outputs)
         self.terminated = np.zeros(B, dtype=bool)
         self.truncated = np.zeros(B, dtype=bool)
-        self.obs: dict[str, np.ndarray] = {}
+        self._obs: dict[str, np.ndarray] | None = {}
         self.reward: dict[str, np.ndarray] = {}
         self.terms: dict[str, dict[str, np.ndarray]] = {}
 
@@ -345,16 +353,6 @@ class ScenarioCore:
         return slice(rows[0], rows[0] + len(rows))
 
     @property
-    def term_values(self) -> np.ndarray:
-        """``(n_terms, B)`` the last step's reward terms of every role (rows: :meth:`term_rows`)."""
-        return self._term_values
-
-    @property
-    def reward_values(self) -> np.ndarray:
-        """``(len(roles), B)`` the last step's reward of every role (row: ``role_index[role]``)."""
-        return self._reward_values
-
-    @property
     def atoms(self) -> tuple:
         """The atoms of all charts, in the column order of :attr:`margins` and :attr:`atom_values`."""
         return self._bundle.letters.atoms
@@ -405,6 +403,7 @@ class ScenarioCore:
         each world's generator running.
         """
         B = self.batch_size
+        self._pending = False
         sel = np.ones(B, dtype=bool) if mask is None else np.asarray(mask, dtype=bool).reshape(B)
         worlds = np.flatnonzero(sel)
         if seed is not None:
@@ -432,12 +431,17 @@ class ScenarioCore:
         self.reward = dict.fromkeys(self.roles, zero)
         self._term_values = np.zeros((self._n_terms, B))
         self._reward_values = np.zeros((len(self.roles), B))
+        self._lists = None
         self.terminated = np.zeros(B, dtype=bool)
         self.truncated = np.zeros(B, dtype=bool)
         return self.obs
 
     def step(self, actions: np.ndarray | None = None) -> StepResult:
         """Advance every world by one decision (action_repeat sim steps). ``actions``: (B, len(external), 2) [m/s^2, rad]."""
+        if self._lean is not None:  # a single world (set to None, the batched code runs)
+            self._step_one(actions)
+            return StepResult(self.obs, self.reward, self.terms, self.terminated, self.truncated)
+        self._pending = False
         act = self._act
         if self._ext_idx.size:
             a = np.asarray(actions, dtype=np.float64)
@@ -495,7 +499,7 @@ class ScenarioCore:
             obs = self._obs_arr.copy()  # the arrays returned before stay as they were
             obs[idx] = obs_sub
         self._obs_arr = obs
-        self.obs = {r: obs[:, sl] for r, sl in self._obs_slices.items()}
+        self._obs = None  # self.obs: built on first read
         self.monitors.step(self.letters, mask)
 
     def _compute(self, buf: np.ndarray, S: _Scratch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -509,6 +513,7 @@ class ScenarioCore:
     def _rewards(self) -> None:
         T, R = self._rt.compute(self)
         self._term_values, self._reward_values = T, R
+        self._lists = None
         self.terms = {r: {name: T[row] for name, row in names} for r, names in self._term_layout.items()}
         self.reward = {r: R[k] for k, r in enumerate(self.roles)}
 

@@ -26,6 +26,8 @@ __all__ = ["TscParallelEnv"]
 
 #: Status member per integer code, for the info dicts.
 _STATUS_BY_CODE = {int(st): st for st in Status}
+#: Most (chart states, flags) whose info templates an env keeps (then it starts afresh).
+_INFO_CACHE = 4096
 
 
 class TscParallelEnv(ParallelEnv):
@@ -89,7 +91,8 @@ class TscParallelEnv(ParallelEnv):
         for r in self.possible_agents:
             lo, hi = self.core.observation_bounds(r)
             self.observation_spaces[r] = spaces.Box(lo, hi, dtype=np.float32)
-        self._actions = np.zeros((1, len(external), 2))
+        own = self.core.action_buffer()  # the core's action rows, written in place
+        self._actions = own if own is not None else np.zeros((1, len(external), 2))
         self._info_keys = {r: self._keys(r) for r in self.possible_agents}
         self._n_flag_keys = 3 if scenario.blocked_regions else 2
         self._info_rows = {}
@@ -98,6 +101,10 @@ class TscParallelEnv(ParallelEnv):
             self._info_rows[r] = (self.core.role_index[r], rows.start, rows.stop)
         if info_layout == "flat":
             self._info_keys = {r: [f"tsc/{k}" for k in ks] for r, ks in self._info_keys.items()}
+        self._info_cache: dict[tuple, dict] = {}
+        self._t_key = "tsc/t" if info_layout == "flat" else "t"
+        self._term_keys = {r: self._info_keys[r][: hi - lo] for r, (_, lo, hi) in self._info_rows.items()}
+        self._slots = list(enumerate(self.possible_agents))
         self._done = True
         self._renderer = None
 
@@ -119,20 +126,45 @@ class TscParallelEnv(ParallelEnv):
         keys += ["collision", "offroad"] + (["blocked_area"] if self.scenario.blocked_regions else [])
         return keys + ["out_of_bounds", "t"]
 
-    def _infos(self) -> dict[str, dict]:
+    def _templates(self) -> dict[str, dict]:
+        """Per agent, an info dict with this sample's chart, flag and out-of-bounds entries (its
+        reward terms and time are set per step), cached per (chart states, flags, out of bounds):
+        those entries are a pure function of them. The templates are only copied, never handed out."""
         core = self.core
-        m = core.monitors
-        charts = m.info_table[m.global_states()[0]].ravel().tolist()
-        if self.info_layout != "flat":  # named statuses (Status is an IntEnum: still == the int)
-            charts[0::3] = [_STATUS_BY_CODE[c] for c in charts[0::3]]
-        flags = core.flags[: self._n_flag_keys, 0].T.astype(np.int64).tolist()  # per vehicle
-        tail = [int(core.out_of_bounds[0]), float(core.t[0])]
-        terms = core.term_values[:, 0].tolist()
+        m, F = core.monitors, core.flags
+        key = (m.state.tobytes(), F.tobytes(), core.out_of_bounds.item())
+        tmpl = self._info_cache.get(key)
+        if tmpl is None:
+            F = F[: self._n_flag_keys, 0]
+            charts = m.info_table[m.global_states()[0]].ravel().tolist()
+            if self.info_layout != "flat":  # named statuses (Status is an IntEnum: still == the int)
+                charts[0::3] = [_STATUS_BY_CODE[c] for c in charts[0::3]]
+            flags = F.tolist()  # per flag, per vehicle
+            oob = int(key[2])
+            tmpl = {}
+            for r in self.possible_agents:
+                i, lo, hi = self._info_rows[r]
+                tmpl[r] = dict(zip(self._info_keys[r], [0.0] * (hi - lo) + charts + [int(f[i]) for f in flags] + [oob, 0.0]))
+            if len(self._info_cache) >= _INFO_CACHE:
+                self._info_cache.clear()
+            self._info_cache[key] = tmpl
+        return tmpl
+
+    def _infos(self, terms: list[float] | None = None) -> dict[str, dict]:
+        """The infos of the current sample (``terms``: the core's :meth:`world_values` terms)."""
+        core = self.core
+        tmpl = self._templates()
+        if terms is None:
+            terms = core.world_values()[0]
+        t = float(core.t.item())
+        t_key = self._t_key
         flat = self.info_layout == "flat"
         out = {}
         for r in self.agents:
-            i, lo, hi = self._info_rows[r]
-            d = dict(zip(self._info_keys[r], terms[lo:hi] + charts + flags[i] + tail))
+            _, lo, hi = self._info_rows[r]
+            d = tmpl[r].copy()
+            d.update(zip(self._term_keys[r], terms[lo:hi]))
+            d[t_key] = t
             out[r] = d if flat else {"tsc": d}
         return out
 
@@ -163,20 +195,22 @@ class TscParallelEnv(ParallelEnv):
         if self._done:
             raise RuntimeError("the episode has ended: call reset()")
         buf = self._actions
-        for k, r in enumerate(self.possible_agents):
+        for k, r in self._slots:
             if r not in actions:
                 raise KeyError(f"missing action for agent {r!r}")
             buf[0, k] = actions[r]
-        n = len(self.possible_agents)
-        for k, (r, c) in enumerate(self._controllers.items()):
-            buf[0, n + k] = c.act(self.core.obs[r][0], self.controller_info(r))
-        res = self.core.step(buf)
-        term, trunc = bool(res.terminated[0]), bool(res.truncated[0])
+        core = self.core
+        if self._controllers:
+            n = len(self.possible_agents)
+            for k, (r, c) in enumerate(self._controllers.items()):
+                buf[0, n + k] = c.act(core.observation(r), self.controller_info(r))
+        term, trunc = core.step_world(buf)
         agents = self.agents
-        obs = {r: res.obs[r][0] for r in agents}
-        rewards = self.core.reward_values[:, 0].tolist()
-        rew = {r: rewards[self.core.role_index[r]] for r in agents}
-        infos = self._infos()
+        obs = core.observations(agents)
+        terms, rewards = core.world_values(copy=False)  # read here only
+        idx = core.role_index
+        rew = {r: rewards[idx[r]] for r in agents}
+        infos = self._infos(terms)
         terms = dict.fromkeys(agents, term)
         truncs = dict.fromkeys(agents, trunc)
         if term or trunc:
