@@ -74,7 +74,11 @@ class LeanStep:
         self._one = core._bundle.letters.one
         self._trig = None  # (headings' bytes, cos, sin) of the last sample, for the next step
         self._state4 = core._buf[0, :4].reshape(-1)  # x, y, heading, v of world 0, flat (a view)
-        assert np.shares_memory(self._state4, core._buf)
+        self._flat0 = core._flat[0]  # world 0's whole row (a view)
+        self._act0 = core._act[0].reshape(-1)  # world 0's actions, flat (a view)
+        self._head = core._buf[:, 2]  # the headings, (1, N) (a view)
+        assert all(np.shares_memory(a, b) for a, b in ((self._state4, core._buf), (self._flat0, core._buf), (self._head, core._buf), (self._act0, core._act)))
+        self.next_row: list[float] | None = None  # world 0's row after simulate (for compute)
         self._S = core._S
         self._F0 = core._S.F[:, 0].reshape(-1)  # the flags of world 0, flat (a view)
         assert np.shares_memory(self._F0, core._S.F)
@@ -83,24 +87,32 @@ class LeanStep:
 
     def simulate(self) -> int:
         """Up to ``action_repeat`` steps of :func:`scenarios.sim.step` in place; returns how many
-        were done (the caller runs the rest on the batched path: a non-finite or huge state)."""
-        core = self.core
-        buf = core._buf
-        x, y, h, v, _, _, wb = buf[0].tolist()
-        acts = core._act[0].tolist()
-        if not self._finite(x, y, h, v, wb, *acts) or 0.0 in wb:  # (a zero wheelbase: numpy gives inf / nan)
+        were done (the caller runs the rest on the batched path: a non-finite or huge state).
+
+        After all of them, the world's new row (:attr:`next_row`, ``core._flat[0]`` as a list) is
+        kept for the next :meth:`compute`, which takes it; the caller clears it where anything
+        else could run in between (an exception: :meth:`SingleWorld._step_one`)."""
+        f = self._flat0.tolist()  # x, y, heading, v, length, width, wheelbase of world 0, flat
+        acts = self._act0.tolist()  # (accel, steer) per vehicle, flat
+        n = self.n
+        n4 = 4 * n
+        wb = f[6 * n :]
+        # one check of every value (a zero wheelbase: numpy gives inf / nan)
+        if not sum(map(abs, f + acts)) < _HUGE or 0.0 in wb:  # False for nan and inf too
             return 0
+        x, y, h, v = f[:n], f[n : 2 * n], f[2 * n : 3 * n], f[3 * n : n4]
         d_max, a_min, a_max, v_min, v_max = self._lim
         dt = self._dt
-        n = self.n
         rate, acc = [], []
-        for a0, a1 in acts:  # np.clip as mn(mx(.)), inline
-            r = a1 if a1 > -d_max else -d_max
+        for k in range(0, 2 * n, 2):  # np.clip as mn(mx(.)), inline
+            r = acts[k + 1]
+            r = r if r > -d_max else -d_max
             rate.append(r if r < d_max else d_max)
-            r = a0 if a0 > a_min else a_min
+            r = acts[k]
+            r = r if r > a_min else a_min
             acc.append((r if r < a_max else a_max) * dt)
         tan = np.tan(np.array([rate])).tolist()[0]  # a (1, N) array, as the batched buffer
-        head = buf[:, 2]
+        head = self._head
         trig = self._trig
         for rep in range(self._repeat):
             if rep == 0 and trig is not None and trig[0] == head.tobytes():
@@ -116,17 +128,16 @@ class LeanStep:
                 vi = vi + acc[i]
                 vi = vi if vi > v_min else v_min
                 v[i] = vi if vi < v_max else v_max
-            self._state4[:] = x + y + h + v
-            if rep + 1 < self._repeat and not self._finite(x, y, h, v):
+            s4 = x + y + h + v
+            self._state4[:] = s4
+            if rep + 1 < self._repeat and not self._finite(s4):
                 return rep + 1
+        self.next_row = s4 + f[n4:]  # the floats just written: equal to the buffer's row
         return self._repeat
 
     @staticmethod
-    def _finite(*rows) -> bool:
-        tot = 0.0
-        for row in rows:
-            tot += sum(map(abs, row))
-        return tot < _HUGE  # False for nan and inf too
+    def _finite(row) -> bool:
+        return sum(map(abs, row)) < _HUGE  # False for nan and inf too
 
     # -- one sample -----------------------------------------------------------------------------
 
@@ -134,14 +145,17 @@ class LeanStep:
         """:func:`scenarios.sample.compute` of the single world into ``S``; None where the batched
         code must run instead."""
         core = self.core
-        buf = core._buf
         flat = core._flat
-        f = flat[0].tolist()
+        f = self.next_row
+        if f is None:
+            f = self._flat0.tolist()
+        else:
+            self.next_row = None
         n = self.n
         if not sum(map(abs, f)) < _HUGE:  # False for nan and inf too
             return None
-        x, y, _, v, ln, wd, wb = buf[0].tolist()
-        head = buf[:, 2]
+        x, y, v, ln, wd, wb = f[:n], f[n : 2 * n], f[3 * n : 4 * n], f[4 * n : 5 * n], f[5 * n : 6 * n], f[6 * n :]
+        head = self._head
         np.cos(head, out=S.c)
         np.sin(head, out=S.s)
         cos, sin = S.c[0].tolist(), S.s[0].tolist()

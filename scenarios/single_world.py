@@ -155,13 +155,17 @@ class SingleWorld:
                 else:
                     act[0, i] = out
         p = self.params
-        done = self._lean.simulate()
-        for _ in range(p.action_repeat - done):
-            step_inplace(self.state, self._accel, self._steer, p.dt, self.limits)
-        k = self.steps.item() + 1
-        self.steps[0] = k
-        self.t[0] = k * self.dt  # as np.multiply(steps, dt): the int converted, then one product
-        self._sample(None)
+        lean = self._lean
+        try:
+            done = lean.simulate()  # (after all repeats it keeps the new row for the sample)
+            for _ in range(p.action_repeat - done):
+                step_inplace(self.state, self._accel, self._steer, p.dt, self.limits)
+            k = self.steps.item() + 1
+            self.steps[0] = k
+            self.t[0] = k * self.dt  # as np.multiply(steps, dt): the int converted, then one product
+            self._sample(None)
+        finally:
+            lean.next_row = None  # only this sample may take it
         flags = self._S.F[:, 0].tolist()
         lists = self._rt.compute_one(self, flags)
         end = self._S.oob.item()
