@@ -78,6 +78,7 @@ class LeanStep:
         self._act0 = core._act[0].reshape(-1)  # world 0's actions, flat (a view)
         self._head = core._buf[:, 2]  # the headings, (1, N) (a view)
         assert all(np.shares_memory(a, b) for a, b in ((self._state4, core._buf), (self._flat0, core._buf), (self._head, core._buf), (self._act0, core._act)))
+        self._rate = np.zeros((1, self.n))  # the steering rates, (1, N), for np.tan
         self.next_row: list[float] | None = None  # world 0's row after simulate (for compute)
         self._S = core._S
         self._F0 = core._S.F[:, 0].reshape(-1)  # the flags of world 0, flat (a view)
@@ -111,7 +112,9 @@ class LeanStep:
             r = acts[k]
             r = r if r > a_min else a_min
             acc.append((r if r < a_max else a_max) * dt)
-        tan = np.tan(np.array([rate])).tolist()[0]  # a (1, N) array, as the batched buffer
+        rb = self._rate
+        rb[0] = rate
+        tan = np.tan(rb).tolist()[0]  # a (1, N) array, as the batched buffer
         head = self._head
         trig = self._trig
         for rep in range(self._repeat):
@@ -156,9 +159,7 @@ class LeanStep:
             return None
         x, y, v, ln, wd, wb = f[:n], f[n : 2 * n], f[3 * n : 4 * n], f[4 * n : 5 * n], f[5 * n : 6 * n], f[6 * n :]
         head = self._head
-        np.cos(head, out=S.c)
-        np.sin(head, out=S.s)
-        cos, sin = S.c[0].tolist(), S.s[0].tolist()
+        cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]  # (S.c, S.s: the batched code's)
         self._trig = (head.tobytes(), cos, sin)
         # footprints (sample.compute's operations), their rect_axes and extents
         CX, CY, axes, ext = [], [], [], []

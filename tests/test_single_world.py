@@ -368,3 +368,32 @@ def test_action_buffer_in_place_equals_a_copy():
         if r1.terminated[0] or r1.truncated[0]:
             one.reset(seed=k)
             ref.reset(seed=k)
+
+
+@pytest.mark.parametrize("sid", SIDS)
+def test_a_step_interrupted_after_simulate_leaves_no_row_for_the_next_sample(sid):
+    """simulate keeps the new row for the step's own sample only: a step interrupted between the
+    two (here the sample raises) leaves nothing that the next reset's sample could take."""
+    core = ScenarioCore(scenarios.REGISTRY[sid], 1)
+    ref = ScenarioCore(scenarios.REGISTRY[sid], 1, lean=False)
+    a = np.full((1, len(core.external), 2), 0.3)
+    core.reset(seed=4)
+    for _ in range(3):
+        core.step_world(a)
+
+    def fail(mask):
+        raise KeyboardInterrupt
+
+    core._sample = fail
+    with pytest.raises(KeyboardInterrupt):
+        core.step_world(a)
+    del core._sample
+    assert core._lean.next_row is None
+    r1, r2 = core.reset(seed=5), ref.reset(seed=5)
+    for r in r1:
+        _same(r1[r], r2[r], f"{sid}: obs[{r}] after the interrupted step's reset")
+    for _ in range(3):
+        core.step_world(a)
+        ref.step(a)
+    for r in core.obs:
+        _same(core.obs[r], ref.obs[r], f"{sid}: obs[{r}] three steps on")
