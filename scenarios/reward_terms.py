@@ -25,13 +25,17 @@ kept per world from its reset on). Plain terms (no bonus, no delta, the default 
 are one table lookup per step, grouped per (chart, kind) as before the spec existed. numpy only.
 
 Single world: :meth:`RewardTerms.compute_one` is :meth:`RewardTerms.compute` of world 0 of a
-``B = 1`` core on Python floats (the same operations in the same order; the general terms' levels
-stay the batched numpy code), returning lists; ``tests/test_single_world.py`` compares both paths
-bit for bit.
+``B = 1`` core on Python floats (the same operations in the same order), returning lists. The
+general terms' levels there come from :meth:`RewardTerms._levels_one`: the views' values and
+margins combined from the atoms' on floats (:func:`_view_one`, ``np.minimum`` / ``np.maximum``
+semantics kept: the first nan wins, the second operand on ties), ``progress_reward`` and the hold
+bonus on floats (``np.tanh`` on the float); ``tests/test_single_world.py`` and
+``tests/test_reward_levels_one.py`` compare both paths bit for bit.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -39,6 +43,7 @@ import numpy as np
 
 from tsc_core.recorded import view_columns
 from tsc_core.rewards import ProgressTable, RewardError, paper_stage_values, progress_reward, progress_table
+from tsc_core.views import And, BoolConst, Not, Or
 
 from .bundle import paper_table
 from .reward_spec import ChartTerm, RewardSpec, RewardSpecError
@@ -160,6 +165,7 @@ class RewardTerms:
         self._saf_one = [(row, int(s_), int(i), float(pen))
                          for row, s_, i, pen in zip(saf_rows, self._saf_s, self._saf_i, self._saf_pen[:, 0].tolist())]
         self._period = int(p.reward_period)
+        self._init_one()
 
     def term_names(self, role: str) -> tuple[str, ...]:
         return tuple(n for n, _ in self.layout[role])
@@ -197,6 +203,80 @@ class RewardTerms:
             if t.violated != -1.0:
                 level = np.where(value < 0, t.violated, level)
             out[k] = level
+        return out
+
+    def _init_one(self) -> None:
+        """The general terms' plans for :meth:`_levels_one`: per term (kind, tables as lists where
+        float64 arrays, the views as trees over positions in the atoms read per sample)."""
+        cols: dict[int, int] = {}  # atom column -> position in the per-sample lists
+        views: dict[int, int] = {}  # chart column -> position in the per-sample view list
+        self._view_trees: list[tuple] = []
+        plans = []
+        for g in self._general:
+            t = g.term
+            if t.paper:
+                plans.append((0, _as_list(g.table), g.column, None, None, t, -1, ()))
+                continue
+            table: ProgressTable = g.table
+            v = -1
+            if t.shaping or t.hold:
+                if g.column not in views:
+                    for j in g.cols.tolist():
+                        cols.setdefault(j, len(cols))
+                    pos = {a: cols[j] for a, j in zip(g.atoms, g.cols.tolist())}
+                    views[g.column] = len(self._view_trees)
+                    self._view_trees.append(tuple(_view_tree(vw.expr, pos) for vw in g.compiled.views))
+                v = views[g.column]
+            plans.append((1, _as_list(table.value), g.column, _as_list(table.needed) if t.shaping else None,
+                          float(table.stage), t, v, g.hold_bits))
+        self._plans_one = plans
+        self._one_cols = np.array(list(cols), dtype=np.intp)
+
+    def _levels_one(self, core: Any) -> list[float]:
+        """:meth:`_levels` of world 0 of a ``B = 1`` core as a list of floats (same operations in
+        the same order)."""
+        state, letters = core.monitors.state[0], core.letters[0]
+        vv_all = vm_all = None
+        if len(self._one_cols):
+            vals = core.atom_values[0].take(self._one_cols).tolist()
+            mars = core.margins[0].take(self._one_cols).tolist()
+            vv_all, vm_all = [], []
+            for trees in self._view_trees:
+                vv, vm = [], []
+                for tree in trees:
+                    b, m = _view_one(tree, vals, mars)
+                    vv.append(b)
+                    vm.append(m)
+                vv_all.append(vv)
+                vm_all.append(vm)
+        out = []
+        for kind, tab, column, needed, stage, t, v, hold_bits in self._plans_one:
+            if kind == 0:
+                out.append(_at(tab, int(letters[column])))
+                continue
+            st = int(state[column])
+            value = _at(tab, st)
+            level = value
+            if v >= 0:
+                vv, vm = vv_all[v], vm_all[v]
+                if t.shaping:  # tsc_core.rewards.progress_reward on floats
+                    need = int(needed[st]) if type(needed) is list else int(needed[np.array([st])][0])
+                    rho = math.inf
+                    for j, m in enumerate(vm):
+                        if need >> j & 1:
+                            rho = rho if (rho < m or rho != rho) else m  # np.minimum(rho, m)
+                    bonus = float(np.tanh(rho / t.scale)) if math.isfinite(rho) else 0.0
+                    level = value + t.shaping * stage * bonus if value >= 0 else value
+                if t.hold:
+                    rho = math.nan
+                    for bit in hold_bits:
+                        if vv[bit]:
+                            rho = vm[bit]
+                    ok = value >= 0 and math.isfinite(rho)
+                    level = level + (t.hold * float(np.tanh(rho / t.hold_scale)) if ok else 0.0)
+            if t.violated != -1.0 and value < 0:
+                level = float(t.violated)
+            out.append(level)
         return out
 
     def reset(self, core: Any, mask: np.ndarray | None) -> None:
@@ -256,13 +336,12 @@ class RewardTerms:
                 T[row] = v
         for row, w in self._weighted:
             T[row] = w * T[row]
-        if self._general:  # the bonuses' levels: the batched code on the one world
-            paid = np.array([pay != 0.0])
-            before, level = self._level, self._levels(core)
+        if self._general:  # the bonuses' levels on floats
+            before, level = self._level[:, 0].tolist(), self._levels_one(core)
             for k, g in enumerate(self._general):
                 w = g.term.weight
-                T[g.row] = float((w * (level[k] - before[k]) if g.term.delta else w * (level[k] * paid))[0])
-            self._level = level
+                T[g.row] = w * (level[k] - before[k]) if g.term.delta else w * (level[k] * pay)
+            self._level = np.array(level)[:, None]
         for row, s_, i, pen in self._saf_one:
             T[row] = (1.0 if flags[s_][i] else 0.0) * pen
         R = []
@@ -272,6 +351,54 @@ class RewardTerms:
                 r = r + T[row]
             R.append(r)
         return T, R
+
+
+def _at(tab: Any, k: int) -> float:
+    """``tab[k]`` as a float64 (a list, or a table indexed by an array, as the batched path reads it)."""
+    if type(tab) is list:
+        return tab[k]
+    return float(np.asarray(tab[np.array([k])], dtype=np.float64)[0])
+
+
+def _view_tree(expr: Any, pos: dict) -> tuple:
+    """A view's expression as a tree over positions in the atom lists: ``(0, position)`` an atom,
+    ``(1, value, margin)`` a constant, ``(2, child)`` a negation, ``(3, children)`` a conjunction,
+    ``(4, children)`` a disjunction."""
+    if isinstance(expr, BoolConst):
+        return (1, bool(expr.value), math.inf if expr.value else -math.inf)
+    if isinstance(expr, Not):
+        return (2, _view_tree(expr.arg, pos))
+    if isinstance(expr, (And, Or)):
+        return (3 if isinstance(expr, And) else 4, tuple(_view_tree(a, pos) for a in expr.args))
+    return (0, pos[expr])
+
+
+def _view_one(tree: tuple, vals: list, mars: list) -> tuple[bool, float]:
+    """Value and margin of a view tree (:func:`_view_tree`) for one world, as ``View.evaluate``
+    combines them: and / or of the values, ``np.minimum`` / ``np.maximum`` of the margins left to
+    right (the first operand if it is nan or strictly wins, else the second), negation."""
+    kind = tree[0]
+    if kind == 0:
+        j = tree[1]
+        return vals[j], mars[j]
+    if kind == 1:
+        return tree[1], tree[2]
+    if kind == 2:
+        b, m = _view_one(tree[1], vals, mars)
+        return not b, -m
+    parts = tree[1]
+    v, m = _view_one(parts[0], vals, mars)
+    if kind == 3:
+        for p in parts[1:]:
+            pv, pm = _view_one(p, vals, mars)
+            v = v and pv
+            m = m if (m < pm or m != m) else pm
+    else:
+        for p in parts[1:]:
+            pv, pm = _view_one(p, vals, mars)
+            v = v or pv
+            m = m if (m > pm or m != m) else pm
+    return v, m
 
 
 def _as_list(tab: Any) -> Any:
