@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from tsc_core.recorded import view_columns
-from tsc_core.rewards import ProgressTable, RewardError, paper_stage_values, progress_reward, progress_table
+from tsc_core.rewards import ProgressTable, RewardError, _OnDemand, paper_stage_values, progress_reward, progress_table
 from tsc_core.views import And, BoolConst, Not, Or
 
 from .bundle import paper_table
@@ -260,7 +260,7 @@ class RewardTerms:
             if v >= 0:
                 vv, vm = vv_all[v], vm_all[v]
                 if t.shaping:  # tsc_core.rewards.progress_reward on floats
-                    need = int(needed[st]) if type(needed) is list else int(needed[np.array([st])][0])
+                    need = _at_int(needed, st)
                     rho = math.inf
                     for j, m in enumerate(vm):
                         if need >> j & 1:
@@ -354,21 +354,40 @@ class RewardTerms:
 
 
 def _at(tab: Any, k: int) -> float:
-    """``tab[k]`` as a float64 (a list, or a table indexed by an array, as the batched path reads it)."""
+    """``tab[k]`` as a float64 (a list, or a table indexed by an array, as the batched path reads it;
+    a float64 on-demand table's value already computed is read from its memo: the same float)."""
     if type(tab) is list:
         return tab[k]
+    if type(tab) is _OnDemand and tab.dtype is np.float64:
+        v = tab.memo.get(k)
+        if type(v) is float:
+            return v
     return float(np.asarray(tab[np.array([k])], dtype=np.float64)[0])
+
+
+def _at_int(tab: Any, k: int) -> int:
+    """``tab[k]`` as an int (an int64 table; an on-demand one's value already computed from its memo)."""
+    if type(tab) is list:
+        return tab[k]
+    if type(tab) is _OnDemand and tab.dtype is np.int64:
+        v = tab.memo.get(k)
+        if type(v) is int and -(1 << 63) <= v < 1 << 63:
+            return v
+    return int(tab[np.array([k])][0])
 
 
 def _view_tree(expr: Any, pos: dict) -> tuple:
     """A view's expression as a tree over positions in the atom lists: ``(0, position)`` an atom,
     ``(1, value, margin)`` a constant, ``(2, child)`` a negation, ``(3, children)`` a conjunction,
-    ``(4, children)`` a disjunction."""
+    ``(4, children)`` a disjunction, ``(5, positions)`` / ``(6, positions)`` a conjunction /
+    disjunction of atoms only."""
     if isinstance(expr, BoolConst):
         return (1, bool(expr.value), math.inf if expr.value else -math.inf)
     if isinstance(expr, Not):
         return (2, _view_tree(expr.arg, pos))
     if isinstance(expr, (And, Or)):
+        if all(not isinstance(a, (BoolConst, Not, And, Or)) for a in expr.args):  # of atoms only
+            return (5 if isinstance(expr, And) else 6, tuple(pos[a] for a in expr.args))
         return (3 if isinstance(expr, And) else 4, tuple(_view_tree(a, pos) for a in expr.args))
     return (0, pos[expr])
 
@@ -381,6 +400,20 @@ def _view_one(tree: tuple, vals: list, mars: list) -> tuple[bool, float]:
     if kind == 0:
         j = tree[1]
         return vals[j], mars[j]
+    if kind >= 5:
+        first, *rest = tree[1]
+        v, m = vals[first], mars[first]
+        if kind == 5:
+            for j in rest:
+                pm = mars[j]
+                v = v and vals[j]
+                m = m if (m < pm or m != m) else pm
+        else:
+            for j in rest:
+                pm = mars[j]
+                v = v or vals[j]
+                m = m if (m > pm or m != m) else pm
+        return v, m
     if kind == 1:
         return tree[1], tree[2]
     if kind == 2:
