@@ -444,13 +444,7 @@ class ScenarioCore(SingleWorld):
         self._pending = False
         act = self._act
         if self._ext_idx.size:
-            a = np.asarray(actions, dtype=np.float64)
-            if a.shape != self._act_shape:
-                raise ValueError(f"actions must have shape {self._act_shape}, got {a.shape}")
-            if self._ext_slice is not None:
-                act[:, self._ext_slice] = a
-            else:
-                act[:, self._ext_idx] = a
+            self._write_actions(actions)
         for r, i, d in self._driver_list:
             act[:, i] = d.act_batch(self, r)
         p = self.params

@@ -119,6 +119,16 @@ class SingleWorld:
     def truncated(self, value: np.ndarray) -> None:
         self._truncated = value
 
+    def _write_actions(self, actions: object) -> None:
+        """Check the external roles' actions' shape and write them into the core's action rows."""
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != self._act_shape:
+            raise ValueError(f"actions must have shape {self._act_shape}, got {a.shape}")
+        if self._ext_slice is not None:
+            self._act[:, self._ext_slice] = a
+        else:
+            self._act[:, self._ext_idx] = a
+
     def step_world(self, actions: np.ndarray | None = None) -> tuple[bool, bool]:
         """:meth:`step` of a single-world core (``B = 1``), returning world 0's (terminated,
         truncated) as bools; the outputs (:attr:`obs`, :attr:`reward`, :attr:`terms`,
@@ -139,13 +149,7 @@ class SingleWorld:
         outputs stay readable (pending or built), as after an exception in the step."""
         act = self._act
         if self._ext_idx.size and actions is not self._ext_view:  # (written in place: no copy)
-            a = np.asarray(actions, dtype=np.float64)
-            if a.shape != self._act_shape:
-                raise ValueError(f"actions must have shape {self._act_shape}, got {a.shape}")
-            if self._ext_slice is not None:
-                act[:, self._ext_slice] = a
-            else:
-                act[:, self._ext_idx] = a
+            self._write_actions(actions)
         if self._driver_one:
             state = self._state_view.tolist()  # x, y, heading, v of world 0
             for r, i, d, one in self._driver_one:
