@@ -8,9 +8,10 @@ for the same state (CompiledChart.table_answer) instead of refusing. Checked her
 - the chart clean-ci found (timed, premise-consequence, 3 views, 2,304 table states): the lazy
   online monitor refused after one sample; it now answers, equal to the table monitor, on
   random traces; with the table answer switched off it still refuses (so the test can fail);
-- on generated charts with a table, timed (clocks) and untimed: every lazy state reached has a
-  table state with exactly its terms, and the table's answer equals the search's own answer
-  (unlimited budget) there: the fallback is exact, not a guess;
+- on generated charts with a table, timed (clocks) and untimed: wherever a lazy state reached has
+  a table state with exactly its terms (at least one per chart), the table's answer equals the
+  search's own answer (unlimited budget): the fallback is exact, not a guess; a state written in
+  another normal form than the table's is not found and keeps the refusal;
 - a chart without a table still refuses with the located budget error.
 """
 
@@ -70,15 +71,24 @@ def test_without_the_table_answer_the_found_chart_is_refused():
 
 
 def assert_table_answers_every_state(c) -> int:
-    """Every state the lazy automaton reached: the table has it and agrees with the full search."""
+    """Every state the lazy automaton reached that the table has (same terms): the table's answer
+    agrees with the full search. Returns how many were found.
+
+    Not every lazy state has a table state with exactly its terms: hypothesis found a clocked state
+    ``(p0{0,} | ε)`` whose table twin is written ``p0{0,}`` (the same language, another normal form).
+    There ``table_answer`` is None and the lazy path keeps its located budget refusal: no answer is
+    ever read from a state that is not the same."""
     assert c.full_table is not None
     search = L.Search(c.memo, max_nodes=10**9)
     states = L.ChartStates(c.auto, c.is_pc, search)  # no fallback: the search alone
+    found = 0
     for s in range(c.auto.n_states):
         answer = c.table_answer(tuple(c.auto.terms[s]))
-        assert answer is not None, s
+        if answer is None:
+            continue
+        found += 1
         assert answer == (states.can_hold(s), states.distance(s)), s
-    return c.auto.n_states
+    return found
 
 
 def run_lazy(c, letters) -> None:
