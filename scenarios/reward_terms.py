@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from tsc_core.recorded import view_columns
-from tsc_core.rewards import ProgressTable, RewardError, _OnDemand, paper_stage_values, progress_reward, progress_table
+from tsc_core.rewards import ProgressTable, RewardError, paper_stage_values, progress_reward, progress_table
 from tsc_core.views import And, BoolConst, Not, Or
 
 from .bundle import paper_table
@@ -354,25 +354,21 @@ class RewardTerms:
 
 
 def _at(tab: Any, k: int) -> float:
-    """``tab[k]`` as a float64 (a list, or a table indexed by an array, as the batched path reads it;
-    a float64 on-demand table's value already computed is read from its memo: the same float)."""
+    """``tab[k]`` as a float64 (a list, an on-demand table's ``at``, or a table indexed by an array,
+    as the batched path reads it: the same float)."""
     if type(tab) is list:
         return tab[k]
-    if type(tab) is _OnDemand and tab.dtype is np.float64:
-        v = tab.memo.get(k)
-        if type(v) is float:
-            return v
+    if getattr(tab, "dtype", None) is np.float64 and hasattr(tab, "at"):  # tsc_core.rewards' on-demand values
+        return tab.at(k)
     return float(np.asarray(tab[np.array([k])], dtype=np.float64)[0])
 
 
 def _at_int(tab: Any, k: int) -> int:
-    """``tab[k]`` as an int (an int64 table; an on-demand one's value already computed from its memo)."""
+    """``tab[k]`` as an int (a list, an int64 on-demand table's ``at``, or an int64 array)."""
     if type(tab) is list:
         return tab[k]
-    if type(tab) is _OnDemand and tab.dtype is np.int64:
-        v = tab.memo.get(k)
-        if type(v) is int and -(1 << 63) <= v < 1 << 63:
-            return v
+    if getattr(tab, "dtype", None) is np.int64 and hasattr(tab, "at"):  # tsc_core.rewards' on-demand values
+        return tab.at(k)
     return int(tab[np.array([k])][0])
 
 

@@ -42,7 +42,7 @@ import math
 from collections.abc import Sequence
 
 from . import automata as A
-from .lazy import MAX_STATES, Automaton, Blame, Explored, no_blame
+from .lazy import MAX_STATES, Automaton, Blame, Explored, no_blame, term_facts
 
 #: Most configurations (symbolic state + register values) one clocked automaton may create.
 MAX_CONFIGS = 2_000_000
@@ -226,11 +226,9 @@ class ClockedAutomaton(Explored):
                 )
             self._sym_index[terms] = k
             self.symbolic.append(terms)
-            self._sym_accept.append(tuple(t.nullable for t in terms))
-            f = 0
-            for t in terms:
-                f |= t.front
-            self._sym_front.append(f)
+            accept, front = term_facts(terms)
+            self._sym_accept.append(accept)
+            self._sym_front.append(front)
         return k
 
     def _config(self, sym: int, values: tuple[int, ...]) -> int:

@@ -57,6 +57,15 @@ DENSE_MAX_BITS = 10
 INF = math.inf
 
 
+
+def term_facts(terms: tuple) -> tuple[tuple[bool, ...], int]:
+    """A new state's facts from its terms: which terms accept (are nullable) and the bits any of
+    them reads (the OR of their fronts). Shared by this module's and tsc_core.clocks' automata."""
+    front = 0
+    for t in terms:
+        front |= t.front
+    return tuple(t.nullable for t in terms), front
+
 class Status(enum.IntEnum):
     """Per-trace monitor status after a sample."""
 
@@ -181,11 +190,9 @@ class Automaton(Explored):
             self._index[terms] = k
             self.terms.append(terms)
             self.rows.append({})
-            self.accept.append(tuple(t.nullable for t in terms))
-            f = 0
-            for t in terms:
-                f |= t.front
-            self.front.append(f)
+            accept, front = term_facts(terms)
+            self.accept.append(accept)
+            self.front.append(front)
         return k
 
     def step(self, s: int, letter: int) -> int:

@@ -97,6 +97,13 @@ class _OnDemand:
             self.memo[s] = self.fn(s)
         return np.array([self.memo[s] for s in flat], dtype=self.dtype).reshape(states.shape)
 
+    def at(self, s: int):
+        """``values[s]`` of one state as a Python scalar (the same value ``self[[s]][0]`` gives)."""
+        v = self.memo.get(s)
+        if v is None:
+            v = self.memo[s] = self.fn(s)
+        return self.dtype(v).item()
+
 
 MAX_NEEDED_BITS = 12
 
