@@ -30,6 +30,7 @@ import numpy as np
 from tsc_core.geometry import _REFINE_REL, rects_collide
 from tsc_core.letters import BoxOverlap
 from tsc_core.scalar_geometry import box_consts, box_margins, needs_refine, rect_margin
+from tsc_core.scalar_geometry import rect_axes as _rect_axes
 
 from .follower import FEATURE_BOX, FEATURES, GAP_CAP
 from .safety import LANE_OVERLAP
@@ -37,6 +38,7 @@ from .safety import LANE_OVERLAP
 __all__ = ["LeanStep"]
 
 _HUGE = 1e100  # states beyond it (or non-finite) take the batched path
+_SAFE = 1e9  # below it (and with footprints >= 1 mm) no footprint is degenerate
 _SHORT_OBS = 40  # observations up to this many values are clipped on Python floats
 _F_LO = [FEATURE_BOX[f][0] for f in FEATURES]
 _F_HI = [FEATURE_BOX[f][1] for f in FEATURES]
@@ -81,6 +83,12 @@ class LeanStep:
         self._rate = np.zeros((1, self.n))  # the steering rates, (1, N), for np.tan
         self.next_row: list[float] | None = None  # world 0's row after simulate (for compute)
         self._S = core._S
+        self._dims_key: list[float] | None = None  # the dimensions _half was computed for
+        self._half: list[tuple[float, float, float]] = []
+        self._dims_safe = False
+        # axes of every footprint (box atoms, blocked areas), extents (those and the features)
+        self._need_axes = bool(self._blocked) or bool(self._one._slots)
+        self._need_ext = self._need_axes or bool(self._followers)
         self._F0 = core._S.F[:, 0].reshape(-1)  # the flags of world 0, flat (a view)
         assert np.shares_memory(self._F0, core._S.F)
 
@@ -144,6 +152,24 @@ class LeanStep:
 
     # -- one sample -----------------------------------------------------------------------------
 
+    def _set_dims(self, dims: list[float]) -> None:
+        """The per-vehicle constants of the footprints (``sample.compute``'s ``wb / 2 - l / 2``,
+        ``wb / 2 + l / 2``, ``w / 2``) for the dimensions ``dims`` (length, width, wheelbase rows),
+        kept while they do not change (an episode). Dimensions with a zero (whose sign the
+        products keep) are not kept."""
+        n = self.n
+        ln, wd, wb = dims[:n], dims[n : 2 * n], dims[2 * n :]
+        half = []
+        for i in range(n):
+            a0 = wb[i] * 0.5
+            hl = ln[i] * 0.5
+            half.append((a0 + -hl, a0 + hl, wd[i] * 0.5))
+        self._half = half
+        self._dims_key = None if 0.0 in dims else dims
+        # footprints at least 1 mm long and wide, all values below _SAFE: never degenerate (the
+        # edges' lengths are within ~1e-5 of length and width, the rounding of numbers < 3e9)
+        self._dims_safe = all(d >= 1e-3 for d in ln + wd)
+
     def compute(self, S) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """:func:`scenarios.sample.compute` of the single world into ``S``; None where the batched
         code must run instead."""
@@ -155,46 +181,61 @@ class LeanStep:
         else:
             self.next_row = None
         n = self.n
-        if not sum(map(abs, f)) < _HUGE:  # False for nan and inf too
+        tot = sum(map(abs, f))
+        if not tot < _HUGE:  # False for nan and inf too
             return None
-        x, y, v, ln, wd, wb = f[:n], f[n : 2 * n], f[3 * n : 4 * n], f[4 * n : 5 * n], f[5 * n : 6 * n], f[6 * n :]
+        dims = f[4 * n :]
+        if dims != self._dims_key:
+            self._set_dims(dims)
+        # lazy: footprints that cannot be degenerate; their axes and extents only where used
+        lazy = self._dims_safe and tot < _SAFE
+        all_axes = not lazy or self._need_axes
+        all_ext = not lazy or self._need_ext
+        x, y, v = f[:n], f[n : 2 * n], f[3 * n : 4 * n]
         head = self._head
         cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]  # (S.c, S.s: the batched code's)
         self._trig = (head.tobytes(), cos, sin)
-        # footprints (sample.compute's operations), their rect_axes and extents
+        # footprints (sample.compute's operations, each product once), their rect_axes and extents
         CX, CY, axes, ext = [], [], [], []
         y_min, y_max = self._road
         off = []
-        for i in range(n):
-            a0 = wb[i] * 0.5
-            hl = ln[i] * 0.5
-            hw = wd[i] * 0.5
-            am, ap, lm = a0 + -hl, a0 + hl, -hw
+        for i, (am, ap, hw) in enumerate(self._half):
             ci, si, xi, yi = cos[i], sin[i], x[i], y[i]
-            c0, c1, c2, c3 = xi + ci * am - si * lm, xi + ci * ap - si * lm, xi + ci * ap - si * hw, xi + ci * am - si * hw
-            d0, d1, d2, d3 = yi + si * am + ci * lm, yi + si * ap + ci * lm, yi + si * ap + ci * hw, yi + si * am + ci * hw
+            # c0 = xi + ci * am - si * lm with lm = -hw: si * lm is -(si * hw) exactly, and
+            # a - (-b) is a + b; likewise d0 = yi + si * am + ci * lm = (yi + si * am) - ci * hw
+            ca, cp, sw, sa, sp, cw = ci * am, ci * ap, si * hw, si * am, si * ap, ci * hw
+            ta, tp, ua, up = xi + ca, xi + cp, yi + sa, yi + sp
+            c0, c1, c2, c3 = ta + sw, tp + sw, tp - sw, ta - sw
+            d0, d1, d2, d3 = ua - cw, up - cw, up + cw, ua + cw
             CX.append((c0, c1, c2, c3))
             CY.append((d0, d1, d2, d3))
-            e0x, e0y, e1x, e1y = c1 - c0, d1 - d0, c2 - c1, d2 - d1
-            n0 = sqrt(e0x * e0x + e0y * e0y)
-            n1 = sqrt(e1x * e1x + e1y * e1y)
-            if n0 == 0.0 or n1 == 0.0:
-                return None  # a degenerate footprint (numpy gives nan there)
-            axes.append((0.5 * (c0 + c2), 0.5 * (d0 + d2), e0y / n0, -e0x / n0, e1y / n1, -e1x / n1, 0.5 * n1, 0.5 * n0))
-            hi = c0 if c0 > c1 else c1
-            hi = hi if hi > c2 else c2
-            hi = hi if hi > c3 else c3
-            lo = c0 if c0 < c1 else c1
-            lo = lo if lo < c2 else c2
-            lo = lo if lo < c3 else c3
-            yhi = d0 if d0 > d1 else d1
-            yhi = yhi if yhi > d2 else d2
-            yhi = yhi if yhi > d3 else d3
-            ylo = d0 if d0 < d1 else d1
-            ylo = ylo if ylo < d2 else d2
-            ylo = ylo if ylo < d3 else d3
-            ext.append((lo, hi, ylo, yhi))
-            off.append(ylo < y_min or yhi > y_max)
+            # leaving the road: min / max of the corners' y beyond it; rounding is monotonic, so
+            # with cw >= 0 the lowest corner is d0 or d1 and the highest d2 or d3 (else reversed)
+            if cw >= 0.0:
+                off.append(d0 < y_min or d1 < y_min or d2 > y_max or d3 > y_max)
+            else:
+                off.append(d3 < y_min or d2 < y_min or d0 > y_max or d1 > y_max)
+            if all_axes:
+                e0x, e0y, e1x, e1y = c1 - c0, d1 - d0, c2 - c1, d2 - d1
+                n0 = sqrt(e0x * e0x + e0y * e0y)
+                n1 = sqrt(e1x * e1x + e1y * e1y)
+                if n0 == 0.0 or n1 == 0.0:
+                    return None  # a degenerate footprint (numpy gives nan there)
+                axes.append((0.5 * (c0 + c2), 0.5 * (d0 + d2), e0y / n0, -e0x / n0, e1y / n1, -e1x / n1, 0.5 * n1, 0.5 * n0))
+            if all_ext:  # numpy's min / max over the corners (the last extreme one on ties)
+                hi = c0 if c0 > c1 else c1
+                hi = hi if hi > c2 else c2
+                hi = hi if hi > c3 else c3
+                lo = c0 if c0 < c1 else c1
+                lo = lo if lo < c2 else c2
+                lo = lo if lo < c3 else c3
+                yhi = d0 if d0 > d1 else d1
+                yhi = yhi if yhi > d2 else d2
+                yhi = yhi if yhi > d3 else d3
+                ylo = d0 if d0 < d1 else d1
+                ylo = ylo if ylo < d2 else d2
+                ylo = ylo if ylo < d3 else d3
+                ext.append((lo, hi, ylo, yhi))
         arr = []
 
         def corners():
@@ -209,7 +250,11 @@ class LeanStep:
         ng = self._ng
         cand = [(i, j) for i, j in self._pairs if math.hypot(x[i] - x[j], y[i] - y[j]) < ng]
         if cand:
-            margins = [rect_margin(axes[i], axes[j]) for i, j in cand]
+            if not all_axes:  # (lazy: not degenerate)
+                ax = {i: _rect_axes(CX[i], CY[i]) for pair in cand for i in pair}
+                margins = [rect_margin(ax[i], ax[j]) for i, j in cand]
+            else:
+                margins = [rect_margin(axes[i], axes[j]) for i, j in cand]
             scale = max(max(map(abs, CX[i] + CY[i])) for i, _ in cand) + max(max(map(abs, CX[j] + CY[j])) for _, j in cand)
             if any(needs_refine(m, scale) for m in margins):
                 c = corners()
