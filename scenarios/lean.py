@@ -40,8 +40,22 @@ __all__ = ["LeanStep"]
 _HUGE = 1e100  # states beyond it (or non-finite) take the batched path
 _SAFE = 1e9  # below it (and with footprints >= 1 mm) no footprint is degenerate
 _SHORT_OBS = 40  # observations up to this many values are clipped on Python floats
-_F_LO = [FEATURE_BOX[f][0] for f in FEATURES]
-_F_HI = [FEATURE_BOX[f][1] for f in FEATURES]
+_F_BOX = [(float(FEATURE_BOX[f][0]), float(FEATURE_BOX[f][1])) for f in FEATURES]
+assert FEATURES == ("lead_gap", "lead_closing", "adj_gap", "adj_closing", "merge_dy", "merge_vy")
+
+
+def _clip(values: list[float], box: list[tuple[float, float]]) -> list[float]:
+    """np.clip on floats: maximum, then minimum (the bound on ties)."""
+    out = []
+    for a, (lo, hi) in zip(values, box):
+        a = a if a > lo else lo
+        out.append(a if a < hi else hi)
+    return out
+
+
+# the features of a follower without an own-lane / adjacent-lane leader, clipped
+_NO_LEAD = _clip([GAP_CAP, 0.0], _F_BOX[:2])
+_NO_ADJ = _clip([GAP_CAP, 0.0, 8.0, 0.0], _F_BOX[2:])
 
 
 class LeanStep:
@@ -72,7 +86,6 @@ class LeanStep:
         self._pairs = [(i, j) for i in range(self.n) for j in range(i + 1, self.n)]
         self._all = list(range(self.n))
         self._others = [(i, [j for j in range(self.n) if j != i]) for i in self._followers]
-        self._f_lo, self._f_hi = _F_LO * len(self._followers), _F_HI * len(self._followers)
         self._one = core._bundle.letters.one
         self._trig = None  # (headings' bytes, cos, sin) of the last sample, for the next step
         self._state4 = core._buf[0, :4].reshape(-1)  # x, y, heading, v of world 0, flat (a view)
@@ -362,7 +375,9 @@ class LeanStep:
                 o = [(yhi if yhi < hi else hi) - (ylo if ylo > lo else lo) > LANE_OVERLAP for lo, hi in lanes]
                 occ.append(o)
                 n_occ.append(sum(o))
-        out = []
+        res = []
+        (lb0, ub0), (lb1, ub1), (lb2, ub2), (lb3, ub3), (lb4, ub4), (lb5, ub5) = _F_BOX  # (lower, upper) bounds
+        no_lead, no_adj = _NO_LEAD, _NO_ADJ
         centres = self._centres
         for i, others in self._others:
             yi = y[i]
@@ -383,16 +398,26 @@ class LeanStep:
                     g_own, j_own = g, j
                 if n_occ[j] - in_own > 0 and g < g_adj:
                     g_adj, j_adj = g, j
+            # the six features (FEATURES order), each clipped as np.clip: maximum, then minimum
             vi = v[i]
-            out += [g_own, vi - v[j_own]] if j_own >= 0 else [GAP_CAP, 0.0]
+            if j_own >= 0:
+                a = g_own if g_own > lb0 else lb0
+                b = vi - v[j_own]
+                b = b if b > lb1 else lb1
+                res += [a if a < ub0 else ub0, b if b < ub1 else ub1]
+            else:
+                res += no_lead
             if j_adj >= 0:
                 dy = y[j_adj] - yi
                 toward = -1.0 if dy > 0 else (1.0 if dy < 0 else -0.0)
-                out += [g_adj, vi - v[j_adj], abs(dy), toward * v[j_adj] * sin[j_adj]]
+                a = g_adj if g_adj > lb2 else lb2
+                b = vi - v[j_adj]
+                b = b if b > lb3 else lb3
+                c = abs(dy)
+                c = c if c > lb4 else lb4
+                d = toward * v[j_adj] * sin[j_adj]
+                d = d if d > lb5 else lb5
+                res += [a if a < ub2 else ub2, b if b < ub3 else ub3, c if c < ub4 else ub4, d if d < ub5 else ub5]
             else:
-                out += [GAP_CAP, 0.0, 8.0, 0.0]
-        res = []
-        for a, lo, hi in zip(out, self._f_lo, self._f_hi):
-            a = a if a > lo else lo  # np.clip: maximum, then minimum
-            res.append(a if a < hi else hi)
+                res += no_adj
         return res

@@ -169,6 +169,7 @@ class OneWorld:
         self._pairs = [(side_pos[k], side_pos[nc + k]) for k in range(nc)]
         self._strict = strict
         self._strict_mode = 1 if all(strict) else (0 if not any(strict) else -1)
+        self._triples = [(lo, h, st) for (lo, h), st in zip(self._pairs, strict)]  # (no zip per step)
         # geometric atoms, one slot each in column order: (group, entity, position in the group, box
         # constants or None, refinement threshold); per group (numpy fn, target, is_region, entity
         # array, known key, has a box)
@@ -240,11 +241,11 @@ class OneWorld:
         elif mode == 0:
             V = [s[lo] <= s[h] for lo, h in pairs]
         else:
-            V = [s[lo] < s[h] if st else s[lo] <= s[h] for (lo, h), st in zip(pairs, self._strict)]
+            V = [s[lo] < s[h] if st else s[lo] <= s[h] for lo, h, st in self._triples]
         if self._slots:
             if known:
-                ks = [known.get(key) for key in self._group_keys]
-                ks_any = any(k is not None for k in ks)
+                ks = list(map(known.get, self._group_keys))
+                ks_any = ks.count(None) < len(ks)
             else:
                 ks_any = False
             if not self._all_box:  # groups without a scalar form: their numpy function, once
