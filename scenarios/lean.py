@@ -325,13 +325,16 @@ class LeanStep:
         clip = S.clip
         np.maximum(raw, core._obs_lo, out=clip)
         np.minimum(clip, core._obs_hi, out=clip)
-        if clean:  # finite values: outside the box exactly where clipping changed them
-            np.not_equal(clip, raw, out=S.ob1)
+        if clean and clip.tobytes() == raw.tobytes():  # finite values, none changed: none outside
+            S.oob[0] = False
         else:
-            np.less(raw, core._obs_lo, out=S.ob1)
-            np.greater(raw, core._obs_hi, out=S.ob2)
-            S.ob1 |= S.ob2
-        np.logical_or.reduce(S.ob1, axis=1, out=S.oob)
+            if clean:  # finite values: outside the box exactly where clipping changed them
+                np.not_equal(clip, raw, out=S.ob1)
+            else:
+                np.less(raw, core._obs_lo, out=S.ob1)
+                np.greater(raw, core._obs_hi, out=S.ob2)
+                S.ob1 |= S.ob2
+            np.logical_or.reduce(S.ob1, axis=1, out=S.oob)
         return view_values, letters, clip.astype(np.float32)
 
     def _features(self, CX, CY, ext, y, v, sin) -> list[float]:
