@@ -102,6 +102,11 @@ class LeanStep:
         # axes of every footprint (box atoms, blocked areas), extents (those and the features)
         self._need_axes = bool(self._blocked) or bool(self._one._slots)
         self._need_ext = self._need_axes or bool(self._followers)
+        # atom values derived from their margins (OneWorld.margins; blocked areas: box margins)
+        self._derive = self._one.derive and all(box is not None for _, box, _, _ in self._blocked)
+        self._n_atoms = core._S.values.shape[1]
+        self._atom_margins = core._S.M[:, : self._n_atoms]  # (a view)
+        assert np.shares_memory(self._atom_margins, core._S.M)
         self._F0 = core._S.F[:, 0].reshape(-1)  # the flags of world 0, flat (a view)
         assert np.shares_memory(self._F0, core._S.F)
 
@@ -300,15 +305,26 @@ class LeanStep:
         else:
             S.F[: len(flags), 0] = flags
         one = self._one
-        M, V = one.atoms(flat, f, ext, axes, corners, known)
-        S.values[0] = V
-        view_values, letters = one.letters(V)
-        t = sum(M)
-        finite = t - t == 0.0  # the margins (and so every observed value) finite
+        # the margins alone where the values follow from them (finite margins), else both
+        M = one.margins(flat, f, ext, axes, corners, known) if self._derive else None
+        if M is not None:
+            t = sum(M)
+            derived = finite = t - t == 0.0  # the margins (and so every observed value) finite
+        if M is None or not derived:
+            M, V = one.atoms(flat, f, ext, axes, corners, known)
+            S.values[0] = V
+            view_values, letters = one.letters(V)
+            t = sum(M)
+            finite = t - t == 0.0
+            derived = False
         M += f
         if core._n_extra:
             M += self._features(CX, CY, ext, y, v, sin)
         S.M[0] = M
+        if derived:
+            values = S.values
+            one.values_into(self._atom_margins if S is self._S else S.M[:, : self._n_atoms], values)
+            view_values, letters = one.letters_of(values)
         if finite and self._obs_spec is not None:  # a short observation: clipped on floats
             out = []
             bad = False

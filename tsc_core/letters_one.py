@@ -203,6 +203,16 @@ class OneWorld:
         self._perm = None if inv == list(range(n_atoms)) else inv
         self._memo: dict = {}
         self._scratch = (np.zeros((1, n_atoms)), np.zeros((1, n_atoms), dtype=bool))
+        # values from margins (:meth:`margins`, :meth:`values_into`): every atom a comparison whose
+        # value is "margin > 0" (strict) or "margin >= 0", the margin being the exact difference
+        # of its two sides (linear, register program) or a box margin (value: margin > 0)
+        strict_of = strict + [True] * len(geo_cols) + [st for _a, _b, _less, st in self._out_code]
+        self.derive = bool(self._all_box and not self._np_only and not self._evaluator_cols)
+        strict_of = [strict_of[p] for p in inv] if self.derive else []
+        self._derive_mode = 1 if all(strict_of) else (0 if not any(strict_of) else -1)
+        self._sign = np.array([[1.0 if st else -1.0 for st in strict_of]])  # non-strict: -margin > 0 is "< 0"
+        self._non_strict = np.array([[not st for st in strict_of]])
+        self._wscratch = np.zeros((1, n_atoms))
 
     def _side_values(self, f: list) -> list[float]:
         K = self._K
@@ -321,6 +331,88 @@ class OneWorld:
             M = [M[p] for p in perm]
             V = [V[p] for p in perm]
         return M, V
+
+    def margins(self, flat: np.ndarray, f: list, ext: list, axes: list, corners,
+                known: Mapping) -> list[float] | None:
+        """The margins of :meth:`atoms` alone, where :attr:`derive` holds; None where the register
+        program cannot run (its numpy fallback gives the values too: call :meth:`atoms`).
+
+        Where all of them are finite, :meth:`values_into` gives the values from them exactly: for
+        finite ``a``, ``b`` the rounded ``b - a`` has the sign of the exact difference and is 0 only
+        where ``a == b``, so ``a < b`` is ``b - a > 0`` and ``a <= b`` is ``b - a >= 0``; a box
+        atom's value is its margin > 0. (Known groups: the caller's margins and values agree so:
+        the box margins of its blocked areas.)"""
+        s = self._side_values(f)
+        M = [s[h] - s[lo] for lo, h in self._pairs]
+        if self._slots:
+            if known:
+                ks = list(map(known.get, self._group_keys))
+                ks_any = ks.count(None) < len(ks)
+            else:
+                ks_any = False
+            for g, e, _pos, box, thr in self._slots:
+                if ks_any and ks[g] is not None:
+                    M.append(ks[g][1][e])
+                    continue
+                # scalar_geometry.box_margin_pre, inline (as in atoms)
+                x_min, x_max, y_min, y_max, bx, by, hx, hy, _ = box
+                lo, hi, ylo, yhi = ext[e]
+                a, b = hi - x_min, x_max - lo
+                m = a if a < b else b
+                b = yhi - y_min
+                m = m if m < b else b
+                b = y_max - ylo
+                m = m if m < b else b
+                mx_, my_, u0x, u0y, u1x, u1y, h0, h1 = axes[e]
+                dx, dy = mx_ - bx, my_ - by
+                b = h0 + hx * abs(u0x) + hy * abs(u0y) - abs(dx * u0x + dy * u0y)
+                m = m if m < b else b
+                b = h1 + hx * abs(u1x) + hy * abs(u1y) - abs(dx * u1x + dy * u1y)
+                m = m if m < b else b
+                if not abs(m) >= thr:  # within rounding of 0: the exact margin, as geometry._refine
+                    m = float(self._groups[g][0](corners()[:, [e]])[1][0, 0])
+                M.append(m)
+        if self._outs:
+            r = f + self._consts
+            try:
+                for fn, a, b in self._code:
+                    r.append(fn(r[a], r[b]))
+            except ZeroDivisionError:
+                return None
+            t = sum(r)
+            if not t - t == 0.0:  # a register not finite (nan and inf make it nan)
+                return None
+            for a, b, less, _strict in self._out_code:
+                M.append(r[b] - r[a] if less else r[a] - r[b])
+        perm = self._perm
+        if perm is not None:
+            M = [M[p] for p in perm]
+        return M
+
+    def values_into(self, margins: np.ndarray, out: np.ndarray) -> None:
+        """The atom values ``out`` ``(1, n_atoms)`` from finite :meth:`margins` ``(1, n_atoms)``
+        (see there): ``margin > 0`` for strict comparisons and box atoms, ``margin >= 0`` (as
+        ``not -margin > 0``) for the others."""
+        mode = self._derive_mode
+        if mode == 1:
+            np.greater(margins, 0.0, out=out)
+        elif mode == 0:
+            np.greater_equal(margins, 0.0, out=out)
+        else:
+            w = np.multiply(margins, self._sign, out=self._wscratch)
+            np.greater(w, 0.0, out=out)
+            np.not_equal(out, self._non_strict, out=out)
+
+    def letters_of(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`letters` of the atom values ``values`` ``(1, n_atoms)`` (a bool array; the memo
+        keyed by its bytes)."""
+        key = values.tobytes()
+        hit = self._memo.get(key)
+        if hit is None:
+            if len(self._memo) >= self.MEMO_MAX:
+                self._memo.clear()
+            hit = self._memo[key] = self.lt.views_letters(values.copy())
+        return hit[0].copy(), hit[1].copy()
 
     def letters(self, V: list[bool]) -> tuple[np.ndarray, np.ndarray]:
         """View values ``(1, n_views)`` and letters ``(1, C)`` (new arrays) from the atom values,
