@@ -239,7 +239,9 @@ class LeanStep:
                 n1 = sqrt(e1x * e1x + e1y * e1y)
                 if n0 == 0.0 or n1 == 0.0:
                     return None  # a degenerate footprint (numpy gives nan there)
-                axes.append((0.5 * (c0 + c2), 0.5 * (d0 + d2), e0y / n0, -e0x / n0, e1y / n1, -e1x / n1, 0.5 * n1, 0.5 * n0))
+                u0x, u0y, u1x, u1y = e0y / n0, -e0x / n0, e1y / n1, -e1x / n1
+                axes.append((0.5 * (c0 + c2), 0.5 * (d0 + d2), u0x, u0y, u1x, u1y, 0.5 * n1, 0.5 * n0,
+                             abs(u0x), abs(u0y), abs(u1x), abs(u1y)))
             if all_ext:  # numpy's min / max over the corners (the last extreme one on ties)
                 hi = c0 if c0 > c1 else c1
                 hi = hi if hi > c2 else c2

@@ -32,15 +32,18 @@ def mx(a: float, b: float) -> float:
 
 
 def rect_axes(cx: list[float], cy: list[float]) -> tuple[float, ...]:
-    """Centre, unit normals of the first two edges and half extents (``geometry._rect_axes``)."""
+    """Centre, unit normals of the first two edges and half extents (``geometry._rect_axes``),
+    then the normals' absolute values (which every box margin reads):
+    ``(mx, my, u0x, u0y, u1x, u1y, h0, h1, |u0x|, |u0y|, |u1x|, |u1y|)``."""
     e0x = cx[1] - cx[0]
     e0y = cy[1] - cy[0]
     e1x = cx[2] - cx[1]
     e1y = cy[2] - cy[1]
     n0 = sqrt(e0x * e0x + e0y * e0y)
     n1 = sqrt(e1x * e1x + e1y * e1y)
-    return (0.5 * (cx[0] + cx[2]), 0.5 * (cy[0] + cy[2]), e0y / n0, -e0x / n0, e1y / n1, -e1x / n1,
-            0.5 * n1, 0.5 * n0)
+    u0x, u0y, u1x, u1y = e0y / n0, -e0x / n0, e1y / n1, -e1x / n1
+    return (0.5 * (cx[0] + cx[2]), 0.5 * (cy[0] + cy[2]), u0x, u0y, u1x, u1y, 0.5 * n1, 0.5 * n0,
+            abs(u0x), abs(u0y), abs(u1x), abs(u1y))
 
 
 def box_margin(cx: list[float], cy: list[float], box: tuple[float, float, float, float]) -> float:
@@ -56,18 +59,18 @@ def box_margin(cx: list[float], cy: list[float], box: tuple[float, float, float,
     lo = mn(mn(mn(c0, c1), c2), c3)
     margin = mn(margin, hi - y_min)
     margin = mn(margin, y_max - lo)
-    mx_, my_, u0x, u0y, u1x, u1y, h0, h1 = rect_axes(cx, cy)
+    mx_, my_, u0x, u0y, u1x, u1y, h0, h1, a0x, a0y, a1x, a1y = rect_axes(cx, cy)
     dx, dy = mx_ - 0.5 * (x_min + x_max), my_ - 0.5 * (y_min + y_max)
     hx, hy = 0.5 * (x_max - x_min), 0.5 * (y_max - y_min)
-    margin = mn(margin, h0 + hx * abs(u0x) + hy * abs(u0y) - abs(dx * u0x + dy * u0y))
-    return mn(margin, h1 + hx * abs(u1x) + hy * abs(u1y) - abs(dx * u1x + dy * u1y))
+    margin = mn(margin, h0 + hx * a0x + hy * a0y - abs(dx * u0x + dy * u0y))
+    return mn(margin, h1 + hx * a1x + hy * a1y - abs(dx * u1x + dy * u1y))
 
 
 def rect_margin(ax: tuple[float, ...], bx: tuple[float, ...]) -> float:
     """Closed-form overlap margin [m] of two rectangles given by their :func:`rect_axes`, as
     :func:`tsc_core.geometry.rect_overlap_margin` before refinement."""
-    amx, amy, a0x, a0y, a1x, a1y, ah0, ah1 = ax
-    bmx, bmy, b0x, b0y, b1x, b1y, bh0, bh1 = bx
+    amx, amy, a0x, a0y, a1x, a1y, ah0, ah1, _, _, _, _ = ax
+    bmx, bmy, b0x, b0y, b1x, b1y, bh0, bh1, _, _, _, _ = bx
     dx, dy = amx - bmx, amy - bmy
     margin = 0.0
     for k, (ux, uy, h_own, ex0, ey0, ex1, ey1, h0, h1) in enumerate((
@@ -125,11 +128,11 @@ def box_margin_pre(ext: tuple[float, ...], axes: tuple[float, ...], k: tuple[flo
     m = m if m < b else b
     b = y_max - ylo
     m = m if m < b else b
-    mx_, my_, u0x, u0y, u1x, u1y, h0, h1 = axes
+    mx_, my_, u0x, u0y, u1x, u1y, h0, h1, a0x, a0y, a1x, a1y = axes
     dx, dy = mx_ - bx, my_ - by
-    b = h0 + hx * abs(u0x) + hy * abs(u0y) - abs(dx * u0x + dy * u0y)
+    b = h0 + hx * a0x + hy * a0y - abs(dx * u0x + dy * u0y)
     m = m if m < b else b
-    b = h1 + hx * abs(u1x) + hy * abs(u1y) - abs(dx * u1x + dy * u1y)
+    b = h1 + hx * a1x + hy * a1y - abs(dx * u1x + dy * u1y)
     return m if m < b else b
 
 
@@ -149,11 +152,11 @@ def box_margins(ext: list, axes: list, ents: list[int], k: tuple[float, ...],
         m = m if m < b else b
         b = y_max - ylo
         m = m if m < b else b
-        mx_, my_, u0x, u0y, u1x, u1y, h0, h1 = axes[e]
+        mx_, my_, u0x, u0y, u1x, u1y, h0, h1, a0x, a0y, a1x, a1y = axes[e]
         dx, dy = mx_ - bx, my_ - by
-        b = h0 + hx * abs(u0x) + hy * abs(u0y) - abs(dx * u0x + dy * u0y)
+        b = h0 + hx * a0x + hy * a0y - abs(dx * u0x + dy * u0y)
         m = m if m < b else b
-        b = h1 + hx * abs(u1x) + hy * abs(u1y) - abs(dx * u1x + dy * u1y)
+        b = h1 + hx * a1x + hy * a1y - abs(dx * u1x + dy * u1y)
         m = m if m < b else b
         if not abs(m) >= thr:
             refine = True
