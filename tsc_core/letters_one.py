@@ -28,6 +28,7 @@ indices and operator functions. numpy and tsc_core only.
 
 from __future__ import annotations
 
+import math
 import operator
 from collections.abc import Mapping
 from typing import Any
@@ -163,6 +164,16 @@ class OneWorld:
                 sides.append((*(x for t in zip(lt._side_idx[s].tolist(), lt._side_coef[s].tolist()) for x in t),
                               float(lt._side_const[s])))
             side_pos.append(pos[key])
+        # constant sides (every coefficient zero, the constant finite and not -0.0): for a finite
+        # state their terms are zeros, and ((+-0 + +-0) + c) is c (c != 0) or +0.0 (c = +0.0),
+        # i.e. c: computed once, kept after the others (the pairs index the list s + consts)
+        const = [i for i, t in enumerate(sides) if not any(t[1:-1:2]) and math.isfinite(t[-1])
+                 and math.copysign(1.0, t[-1]) > 0.0]
+        rest = [i for i in range(len(sides)) if i not in const]
+        new_pos = {old: k for k, old in enumerate(rest + const)}
+        side_pos = [new_pos[p] for p in side_pos]
+        self._const_sides = [sides[i][-1] for i in const]
+        sides = [sides[i] for i in rest]
         self._K = K
         self._sides = sides
         strict = lt._strict.tolist()
@@ -215,20 +226,21 @@ class OneWorld:
         self._wscratch = np.zeros((1, n_atoms))
 
     def _side_values(self, f: list) -> list[float]:
+        """The distinct linear sides' values: the non-constant ones, then the constants."""
         K = self._K
         if K == 2:
-            return [f[a] * b + f[c] * d + e for a, b, c, d, e in self._sides]
+            return [f[a] * b + f[c] * d + e for a, b, c, d, e in self._sides] + self._const_sides
         if K == 1:
-            return [f[a] * b + e for a, b, e in self._sides]
+            return [f[a] * b + e for a, b, e in self._sides] + self._const_sides
         if K == 3:
-            return [f[a] * b + f[c] * d + f[g] * h + e for a, b, c, d, g, h, e in self._sides]
+            return [f[a] * b + f[c] * d + f[g] * h + e for a, b, c, d, g, h, e in self._sides] + self._const_sides
         out = []
         for t in self._sides:
             s = f[t[0]] * t[1]
             for k in range(2, 2 * K, 2):
                 s += f[t[k]] * t[k + 1]
             out.append(s + t[-1])
-        return out
+        return out + self._const_sides
 
     def run(self, flat: np.ndarray, f: list, ext: list, axes: list, corners, known: Mapping,
             margins: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
