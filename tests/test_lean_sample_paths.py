@@ -182,3 +182,29 @@ def test_lean_footprint_paths(sid):
             ref.step(a)
             _compare(lean, ref, f"{sid} state {k} kind {kind} step {t}")
     assert {(0, True), (1, False), (2, False), (3, True), (5, False)} <= kinds, kinds
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # 1e300 * 1e10 overflows on both paths
+def test_linear_sides_equal_batched_sides():
+    """OneWorld's linear sides (constant sides folded, the rest with the padded terms) equal the
+    batched sides of Letters.eval_cmp bit for bit, signed zeros included (a constant -0.0 is not
+    folded: the zero terms' signs show through it)."""
+    from test_lean_step import _SYNTHETIC
+
+    from tsc_core.chartfile import loads
+    from tsc_core.letters import Letters
+
+    rng = np.random.default_rng(41)
+    for text in (_BOXES, _SYNTHETIC, _BOXES.replace("a.y >= -0.0", "c.v * 0 + -0.0 >= a.y - 0.0")):
+        lt = Letters(("a", "b", "c"), [loads(text).compile(0.1)])
+        one, nc = lt.one, lt.n_cmp
+        for _ in range(300):
+            flat = rng.choice([0.0, -0.0, 1.0, -2.5, 1e10, rng.normal(0, 30)], (1, 21))
+            g = flat[:, lt._side_idx]  # eval_cmp's sides
+            side = g[:, :, 0] * lt._side_coef[:, 0]
+            for k in range(1, g.shape[2]):
+                side += g[:, :, k] * lt._side_coef[:, k]
+            side += lt._side_const
+            s = one._side_values(flat[0].tolist())
+            got = [s[lo] for lo, _ in one._pairs] + [s[h] for _, h in one._pairs]
+            _same(np.array([got]), side[:, : 2 * nc], "linear sides")
