@@ -8,7 +8,8 @@
 - footprints: the lazy path (axes and extents only where used) and the eager one (positions
   beyond 1e9, footprints under 1 mm, zero dimensions: the batched path), dimensions changing
   between samples (the per-episode constants), headings with cos < 0 (the road test's other
-  pair of corners), vehicles within the broad phase at huge positions.
+  pair of corners), vehicles within the broad phase at huge positions, a state written between
+  a sample and the next step (the step re-reads it: its checked copy is kept by bytes).
 """
 
 from __future__ import annotations
@@ -178,6 +179,11 @@ def test_lean_footprint_paths(sid):
         _compare(lean, ref, f"{sid} state {k} kind {kind}")
         for t in range(4):
             a = rng.uniform(-1, 1, (1, n_ext, 2)) * np.array([6.0, 0.5])
+            if t == 1:  # the state written after the last sample: the next step must read it
+                dv = float(rng.choice([1.0, -0.0, 1e120, np.nan]))
+                for c in (lean, ref):
+                    c._buf[0, 3, k % n] += dv
+                    c._buf[0, 4, (k + 1) % n] += 0.5
             lean.step(a)
             ref.step(a)
             _compare(lean, ref, f"{sid} state {k} kind {kind} step {t}")
