@@ -22,7 +22,7 @@ code. ``scripts/bench_lean.py`` times both paths side by side.
 from __future__ import annotations
 
 import math
-from math import sqrt
+from math import hypot, sqrt
 from typing import Any
 
 import numpy as np
@@ -268,7 +268,7 @@ class LeanStep:
         # collisions: the batched broad phase (rear axles), the exact test on candidates
         col = [False] * n
         ng = self._ng
-        cand = [(i, j) for i, j in self._pairs if math.hypot(x[i] - x[j], y[i] - y[j]) < ng]
+        cand = [(i, j) for i, j in self._pairs if hypot(x[i] - x[j], y[i] - y[j]) < ng]
         if cand:
             if not all_axes:  # (lazy: not degenerate)
                 ax = {i: _rect_axes(CX[i], CY[i]) for pair in cand for i in pair}
@@ -325,7 +325,7 @@ class LeanStep:
         S.M[0] = M
         if derived:
             values = S.values
-            one.values_into(self._atom_margins if S is self._S else S.M[:, : self._n_atoms], values)
+            one.values_into(self._atom_margins if S is self._S else S.M[:, : self._n_atoms], values, M)
             view_values, letters = one.letters_of(values)
         if finite and self._obs_spec is not None:  # a short observation: clipped on floats
             out = []

@@ -82,7 +82,7 @@ def test_values_from_margins_equal_evaluate():
             continue
         seen["derived"] += 1
         margins, values = np.array([M]), np.empty((1, n_atoms), dtype=bool)
-        one.values_into(margins, values)
+        one.values_into(margins, values, M)
         vv, letters = one.letters_of(values)
         _same(margins, m_ref, f"margins at {k}")
         _same(values, v_ref, f"values at {k}")

@@ -221,9 +221,9 @@ class OneWorld:
         self.derive = bool(self._all_box and not self._np_only and not self._evaluator_cols)
         strict_of = [strict_of[p] for p in inv] if self.derive else []
         self._derive_mode = 1 if all(strict_of) else (0 if not any(strict_of) else -1)
-        self._sign = np.array([[1.0 if st else -1.0 for st in strict_of]])  # non-strict: -margin > 0 is "< 0"
-        self._non_strict = np.array([[not st for st in strict_of]])
-        self._wscratch = np.zeros((1, n_atoms))
+        ns = [j for j, st in enumerate(strict_of) if not st]
+        self._ns_idx = ns
+        self._ns_get = operator.itemgetter(*ns) if len(ns) > 1 else (lambda M, j=ns[0]: (M[j],)) if ns else None
 
     def _side_values(self, f: list) -> list[float]:
         """The distinct linear sides' values: the non-constant ones, then the constants."""
@@ -401,19 +401,19 @@ class OneWorld:
             M = [M[p] for p in perm]
         return M
 
-    def values_into(self, margins: np.ndarray, out: np.ndarray) -> None:
-        """The atom values ``out`` ``(1, n_atoms)`` from finite :meth:`margins` ``(1, n_atoms)``
-        (see there): ``margin > 0`` for strict comparisons and box atoms, ``margin >= 0`` (as
-        ``not -margin > 0``) for the others."""
-        mode = self._derive_mode
-        if mode == 1:
-            np.greater(margins, 0.0, out=out)
-        elif mode == 0:
+    def values_into(self, margins: np.ndarray, out: np.ndarray, M: list[float]) -> None:
+        """The atom values ``out`` ``(1, n_atoms)`` from finite :meth:`margins`, as the array
+        ``margins`` ``(1, n_atoms)`` and the list ``M`` (see there): ``margin > 0`` for strict
+        comparisons and box atoms, ``margin >= 0`` for the others (which differs from ``> 0``
+        only at a margin of +-0: those few are set true)."""
+        if self._derive_mode == 0:
             np.greater_equal(margins, 0.0, out=out)
-        else:
-            w = np.multiply(margins, self._sign, out=self._wscratch)
-            np.greater(w, 0.0, out=out)
-            np.not_equal(out, self._non_strict, out=out)
+            return
+        np.greater(margins, 0.0, out=out)
+        if self._derive_mode == -1 and 0.0 in self._ns_get(M):  # (== : -0.0 too)
+            for j in self._ns_idx:
+                if M[j] == 0.0:
+                    out[0, j] = True
 
     def letters_of(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`letters` of the atom values ``values`` ``(1, n_atoms)`` (a bool array; the memo
