@@ -237,8 +237,12 @@ class ScenarioCore(SingleWorld):
         if lean and B != 1:
             raise ValueError(f"the lean path steps one world, got batch_size={B}")
         self._lean = LeanStep(self) if (B == 1 if lean is None else lean) else None
-        self._lists: tuple[list, list] | None = None  # its term values and rewards of world 0
+        self._lists: tuple | None = None  # its term values and rewards of world 0
+        self._memo: dict[tuple, tuple] = {}  # the single-world step's (SingleWorld._sample_one)
+        self._world_key: tuple | None = None
         F = self._S.F  # (3, B, N) live flags
+        self._F0 = F[:, 0].reshape(-1) if B == 1 else None  # world 0's, flat (a view)
+        assert self._F0 is None or np.shares_memory(self._F0, F)
         self.collision, self.offroad, self.blocked = F[0], F[1], F[2]
         self.out_of_bounds = self._S.oob
         self.margins = self._S.M[:, : len(b.letters.atoms)]
@@ -431,7 +435,7 @@ class ScenarioCore(SingleWorld):
         self.reward = dict.fromkeys(self.roles, zero)
         self._term_values = np.zeros((self._n_terms, B))
         self._reward_values = np.zeros((len(self.roles), B))
-        self._lists = None
+        self._lists = self._world_key = None
         self.terminated = np.zeros(B, dtype=bool)
         self.truncated = np.zeros(B, dtype=bool)
         return self.obs
@@ -507,7 +511,7 @@ class ScenarioCore(SingleWorld):
     def _rewards(self) -> None:
         T, R = self._rt.compute(self)
         self._term_values, self._reward_values = T, R
-        self._lists = None
+        self._lists = self._world_key = None
         self.terms = {r: {name: T[row] for name, row in names} for r, names in self._term_layout.items()}
         self.reward = {r: R[k] for k, r in enumerate(self.roles)}
 

@@ -10,7 +10,7 @@ accessors (:meth:`scenarios.base.ScenarioCore.term_rows`, ``term_values``, ``rew
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -102,6 +102,7 @@ class TscParallelEnv(ParallelEnv):
         if info_layout == "flat":
             self._info_keys = {r: [f"tsc/{k}" for k in ks] for r, ks in self._info_keys.items()}
         self._info_cache: dict[tuple, dict] = {}
+        self._step_infos: dict[tuple, dict] = {}  # the core's world_key -> per agent, the filled dict
         self._t_key = "tsc/t" if info_layout == "flat" else "t"
         self._term_keys = {r: self._info_keys[r][: hi - lo] for r, (_, lo, hi) in self._info_rows.items()}
         self._slots = list(enumerate(self.possible_agents))
@@ -150,16 +151,32 @@ class TscParallelEnv(ParallelEnv):
             self._info_cache[key] = tmpl
         return tmpl
 
-    def _infos(self, terms: list[float] | None = None) -> dict[str, dict]:
-        """The infos of the current sample (``terms``: the core's :meth:`world_values` terms)."""
+    def _infos(self, terms: Sequence[float] | None = None) -> dict[str, dict]:
+        """The infos of the current sample (``terms``: the core's :meth:`world_values` terms).
+
+        After a step whose :meth:`~scenarios.single_world.SingleWorld.world_key` is not None every
+        entry but the time is a function of that key: per key the agents' dicts are kept (at most
+        ``_INFO_CACHE`` keys) and only copied, with the time set."""
         core = self.core
-        tmpl = self._templates()
-        if terms is None:
-            terms = core.world_values()[0]
+        key = None if terms is None else core.world_key()
         t = float(core.t.item())
         t_key = self._t_key
         flat = self.info_layout == "flat"
         out = {}
+        if key is not None:
+            full = self._step_infos.get(key)
+            if full is None:
+                if len(self._step_infos) >= _INFO_CACHE:
+                    self._step_infos.clear()
+                full = self._step_infos[key] = self._filled(terms)
+            for r in self.agents:
+                d = full[r].copy()
+                d[t_key] = t
+                out[r] = d if flat else {"tsc": d}
+            return out
+        tmpl = self._templates()
+        if terms is None:
+            terms = core.world_values()[0]
         for r in self.agents:
             _, lo, hi = self._info_rows[r]
             d = tmpl[r].copy()
@@ -167,6 +184,16 @@ class TscParallelEnv(ParallelEnv):
             d[t_key] = t
             out[r] = d if flat else {"tsc": d}
         return out
+
+    def _filled(self, terms: Sequence[float]) -> dict[str, dict]:
+        """Per agent, the current sample's info dict with its reward terms (the time left at 0.0)."""
+        tmpl = self._templates()
+        full = {}
+        for r in self.possible_agents:
+            _, lo, hi = self._info_rows[r]
+            d = full[r] = tmpl[r].copy()
+            d.update(zip(self._term_keys[r], terms[lo:hi]))
+        return full
 
     def controller_info(self, role: str) -> dict:
         """The info dict a Controller of ``role`` receives (see scenarios.controllers)."""

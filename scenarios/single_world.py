@@ -16,6 +16,8 @@ the same floating-point operations in the same order (``tests/test_single_world.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from .sim import step_inplace
@@ -26,6 +28,9 @@ __all__ = ["SingleWorld"]
 class SingleWorld:
     """The single-world step and the lazily built outputs of :class:`~scenarios.base.ScenarioCore`
     (a base class: it uses the core's buffers, drivers, reward terms and lean path)."""
+
+    #: Most keys the single-world step's memo keeps (then it starts afresh); see :meth:`_sample_one`.
+    MEMO_MAX = 4096
 
     @property
     def term_values(self) -> np.ndarray:
@@ -143,10 +148,10 @@ class SingleWorld:
 
     def _step_one(self, actions: np.ndarray | None) -> tuple[bool, bool]:
         """:meth:`step` of a single world (the lean path), its glue on Python floats: the drivers'
-        ``act_one``, :meth:`RewardTerms.compute_one <scenarios.reward_terms.RewardTerms.compute_one>`,
-        time, termination; the output arrays are left to :meth:`_outputs`. Same results bit for bit
-        (``tests/test_single_world.py``). Until the step's values are all in, the previous step's
-        outputs stay readable (pending or built), as after an exception in the step."""
+        ``act_one``, the sample (:meth:`_sample_one`), time, termination; the output arrays are left
+        to :meth:`_outputs`. Same results bit for bit (``tests/test_single_world.py``). Until the
+        step's values are all in, the previous step's outputs stay readable (pending or built), as
+        after an exception in the step."""
         act = self._act
         if self._ext_idx.size and actions is not self._ext_view:  # (written in place: no copy)
             self._write_actions(actions)
@@ -167,19 +172,66 @@ class SingleWorld:
             k = self.steps.item() + 1
             self.steps[0] = k
             self.t[0] = k * self.dt  # as np.multiply(steps, dt): the int converted, then one product
-            self._sample(None)
+            lists, end, key = self._sample_one(k)
         finally:
             lean.next_row = None  # only this sample may take it
-        flags = self._S.F[:, 0].tolist()
-        lists = self._rt.compute_one(self, flags)
-        end = self._S.oob.item()
-        for f in flags[: self._n_flags]:
-            end = end or True in f
-        if p.end_when_decided and not end:
-            end = bool(self._decided()[0])
-        self._lists, self._ends = lists, (end, not end and k >= self.max_steps)
+        self._lists, self._ends, self._world_key = lists, (end, not end and k >= self.max_steps), key
         self._pending = True
         return self._ends
+
+    def _sample_one(self, k: int) -> tuple[tuple, bool, tuple | None]:
+        """The sample after single-world step ``k``: :meth:`_compute` (the lean sample), then the
+        monitors, the reward terms and the end of the episode by the flags (and ``end_when_decided``).
+
+        Those three are a function of the sample's discrete outcome, the *key*: the monitors' states
+        before the step, the letters, the safety flags, out of bounds and whether step ``k`` pays the
+        chart terms. They are memoised per key (:attr:`_memo`, at most :data:`MEMO_MAX` entries,
+        then emptied): a known key replays the monitor transition (:meth:`MonitorBank.advance_one
+        <tsc_core.bank.MonitorBank.advance_one>`) and returns the memoised terms and rewards; an
+        unknown one runs :meth:`MonitorBank.step <tsc_core.bank.MonitorBank.step>` and
+        :meth:`RewardTerms.compute_one <scenarios.reward_terms.RewardTerms.compute_one>` and keeps
+        their results. Not memoised: the terms where the spec has general terms (margins and levels
+        enter them: computed every step), anything while a chart is stepped on its lazy automaton.
+        Returns (term values and rewards, end by the flags, the key where it determines the terms)."""
+        S = self._S
+        view_values, letters, obs = self._compute(self._buf, S)
+        self.view_values, self.letters = view_values, letters
+        self._sampled = True
+        self._obs_arr = obs
+        self._obs = None  # self.obs: built on first read
+        m = self.monitors
+        key = (m.state.tobytes(), letters.tobytes(), self._F0.tobytes(), S.oob.item(), k % self._rt._period == 0)
+        memo = self._memo
+        hit = None if m._lazy else memo.get(key)
+        if hit is not None:
+            row, violated, lists, end = hit
+            m.advance_one(row, violated)
+            if lists is not None:
+                return lists, end, key
+            return self._rt.compute_one(self, S.F[:, 0].tolist()), end, None
+        m.step(letters)
+        flags = S.F[:, 0].tolist()
+        T, R = self._rt.compute_one(self, flags)
+        end = key[3]
+        for f in flags[: self._n_flags]:
+            end = end or True in f
+        if self.params.end_when_decided and not end:
+            end = bool(self._decided()[0])
+        if m._lazy:  # (also where this step took a chart beyond its table)
+            return (T, R), end, None
+        lists = None if self._rt._general else (tuple(T), tuple(R))
+        new = m.state.tobytes()
+        if len(memo) >= self.MEMO_MAX:
+            memo.clear()
+        memo[key] = (None if new == key[0] else m.state.copy(), m.violated_one(), lists, end)
+        return (T, R) if lists is None else lists, end, None if lists is None else key
+
+    def world_key(self) -> tuple | None:
+        """A hashable key of the last single-world step's outcome that determines its monitor
+        states, safety flags, out of bounds, reward terms and rewards (equal keys: equal values),
+        or None (after a reset, a batched step, general reward terms, lazily stepped charts). The
+        PettingZoo env keys its info dicts by it."""
+        return self._world_key
 
     def _outputs(self) -> None:
         """The arrays and dicts of the last single-world step (from its Python values)."""
@@ -192,10 +244,11 @@ class SingleWorld:
         self._truncated = np.array([self._ends[1]])
         self._pending = False
 
-    def world_values(self, copy: bool = True) -> tuple[list[float], list[float]]:
+    def world_values(self, copy: bool = True) -> tuple[Sequence[float], Sequence[float]]:
         """World 0's last reward terms and rewards as lists of floats (rows of :attr:`term_values`
         and :attr:`reward_values`); fresh lists the caller may keep, or with ``copy=False``
-        possibly the core's own, to read before the next step and not to modify."""
+        possibly the core's own sequences (lists or the memo's tuples), to read before the next
+        step and not to modify."""
         if self._lists is not None:
             return (list(self._lists[0]), list(self._lists[1])) if copy else self._lists
         return self._term_values[:, 0].tolist(), self._reward_values[:, 0].tolist()

@@ -381,13 +381,13 @@ def test_a_step_interrupted_after_simulate_leaves_no_row_for_the_next_sample(sid
     for _ in range(3):
         core.step_world(a)
 
-    def fail(mask):
+    def fail(*args):
         raise KeyboardInterrupt
 
-    core._sample = fail
+    core._sample_one = fail  # the step's sample (SingleWorld._sample_one)
     with pytest.raises(KeyboardInterrupt):
         core.step_world(a)
-    del core._sample
+    del core._sample_one
     assert core._lean.next_row is None
     r1, r2 = core.reset(seed=5), ref.reset(seed=5)
     for r in r1:

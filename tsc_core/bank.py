@@ -126,6 +126,29 @@ class MonitorBank:
                     fv[0, c] = sample
         samples[0] = sample + 1
 
+    def violated_one(self) -> tuple[int, ...]:
+        """The charts of world 0 whose current state is violated for good (table and tabulated
+        charts; for :meth:`advance_one`)."""
+        violated = self._violated_list
+        return tuple(c for c, s, o in zip(self._charts_idx, self.state.tolist()[0], self._off_list) if violated[s + o])
+
+    def advance_one(self, row: np.ndarray | None, violated: tuple[int, ...]) -> None:
+        """:meth:`step` of a single world (no chart on its lazy automaton) to a successor that is
+        already known: ``row`` the ``(1, C)`` states an earlier :meth:`step` from the current states
+        with the same letters reached (None: the states stay), ``violated`` :meth:`violated_one`
+        of those states. The same state, first violations and sample count as that :meth:`step`
+        (the transition is a function of the states and the letters)."""
+        if row is not None:
+            self.state[...] = row
+        samples = self.samples
+        sample = samples.item(0)
+        if violated:
+            fv = self.first_violation
+            for c in violated:
+                if fv.item(0, c) < 0:
+                    fv[0, c] = sample
+        samples[0] = sample + 1
+
     def _fill(self, nxt: np.ndarray, letters: np.ndarray, mask: np.ndarray | None) -> bool:
         """Derive the -1 cells of ``nxt`` (tabulated charts) on the lazy automaton, in place, and
         write them into the table; False (and the charts concerned switched to lazy stepping) if
