@@ -228,6 +228,7 @@ class ScenarioCore(SingleWorld):
         self._ext_slice = slice(0, n_ext) if list(self._ext_idx) == list(range(n_ext)) else None
         self._ext_view = self._act[:, self._ext_slice] if self._ext_slice is not None else None
         self._driver_list = [(r, self.role_index[r], d) for r, d in self.drivers.items()]
+        self._reset_drivers = [(r, d) for r, d in self.drivers.items() if hasattr(d, "reset_batch")]
         self._driver_one = [(r, i, d, single_world_path(d)) for r, i, d in self._driver_list]
         self._state_view = self._buf[0, :4]
 
@@ -262,6 +263,7 @@ class ScenarioCore(SingleWorld):
     def _build_rewards(self, reward: RewardSpec | str | None) -> None:
         self._rt = RewardTerms(self, reward)  # scenarios.reward_terms: layout and values of every term
         self._term_layout = self._rt.layout
+        self._names_by_role = [(r, self._rt.term_names(r)) for r in self.roles]
         self._n_terms = self._rt.n_terms
         self._n_flags = 3 if self.params.terminate_on_blocked else 2
         self._decide_cols = {r: [self.chart_index[n] for n in self.scenario.reward_charts.get(r, ())] for r in self.roles}
@@ -408,8 +410,11 @@ class ScenarioCore(SingleWorld):
         """
         B = self.batch_size
         self._pending = False
-        sel = np.ones(B, dtype=bool) if mask is None else np.asarray(mask, dtype=bool).reshape(B)
-        worlds = np.flatnonzero(sel)
+        if mask is None:
+            sel, worlds, every = None, range(B), slice(None)
+        else:
+            sel = np.asarray(mask, dtype=bool).reshape(B)
+            worlds = every = np.flatnonzero(sel)
         if seed is not None:
             if isinstance(seed, (int, np.integer)):
                 seeds = [int(seed) + int(w) for w in worlds]
@@ -422,16 +427,17 @@ class ScenarioCore(SingleWorld):
         for w in worlds:
             init = np.asarray(self.scenario.spawn(self._rngs[w], self.params), dtype=float)
             self._buf[w, :4, :] = init.T
-        self.t[sel] = 0.0
-        self.steps[sel] = 0
-        for r, d in self.drivers.items():
-            if hasattr(d, "reset_batch"):
-                d.reset_batch(self, r, sel)
+        self.t[every] = 0.0
+        self.steps[every] = 0
+        if self._reset_drivers:
+            mask_all = np.ones(B, dtype=bool) if sel is None else sel
+            for r, d in self._reset_drivers:
+                d.reset_batch(self, r, mask_all)
         self.monitors.reset(sel)
-        self._sample(None if mask is None else sel)
-        self._rt.reset(self, None if mask is None else sel)
+        self._sample(sel)
+        self._rt.reset(self, sel)
         zero = np.zeros(B)
-        self.terms = {r: dict.fromkeys(self.term_names(r), zero) for r in self.roles}
+        self.terms = {r: dict.fromkeys(names, zero) for r, names in self._names_by_role}
         self.reward = dict.fromkeys(self.roles, zero)
         self._term_values = np.zeros((self._n_terms, B))
         self._reward_values = np.zeros((len(self.roles), B))

@@ -85,12 +85,15 @@ def lane_steer_one(y: float, heading: float, v: float, y_target: float, k_y: flo
     return float(np.arctan(2.8 * rate / (v if v > 1.0 else 1.0)))
 
 
+_HUGE_SUM = 1e300  # finite(): a sum of absolute values below it
+
+
 def finite(*vals: float) -> bool:
     """Every value finite (and not huge enough for a sum to overflow)."""
     tot = 0.0
     for a in vals:
         tot += abs(a)
-    return tot < 1e300
+    return tot < _HUGE_SUM
 
 
 def single_world_path(driver):
@@ -178,12 +181,17 @@ class LaneKeeper(Driver):
         return _out(accel, lane_steer(world, i, RIGHT))
 
     def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
+        # finite(), clip_one() and lane_steer_one(y, h, v, RIGHT) inline (the same operations)
         i = world.role_index[role]
         target = float(getattr(world.params, "other_speed", 0.0))
         y, h, v = state[1][i], state[2][i], state[3][i]
-        if not finite(target, y, h, v):
+        if not abs(target) + abs(y) + abs(h) + abs(v) < _HUGE_SUM:
             return None
-        return clip_one(2.0 * (target - v), -6.0, 3.0), lane_steer_one(y, h, v, RIGHT)
+        a = 2.0 * (target - v)
+        a = -6.0 if a < -6.0 else (3.0 if a > 3.0 else a)
+        hc = -0.12 * (y - RIGHT)
+        hc = -0.15 if hc < -0.15 else (0.15 if hc > 0.15 else hc)
+        return a, float(np.arctan(2.8 * (3.0 * (hc - h)) / (v if v > 1.0 else 1.0)))
 
 
 class Overtaker(Driver):
@@ -207,18 +215,23 @@ class Overtaker(Driver):
         return _out(accel, lane_steer(world, i, y_target))
 
     def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
+        # finite(), clip_one() and lane_steer_one() inline (the same operations)
         i, o = world.role_index[role], world.role_index["other"]
         x, y, h, v = state
-        if not finite(x[o], x[i], y[i], h[i], v[i], v[o]):
+        xo, xi, yi, hi, vi, vo = x[o], x[i], y[i], h[i], v[i], v[o]
+        if not abs(xo) + abs(xi) + abs(yi) + abs(hi) + abs(vi) + abs(vo) < _HUGE_SUM:
             return None
-        ahead = x[o] - x[i]
+        ahead = xo - xi
         passing = ahead < self.pull_out
         if self.rejoin is not None:
             passing = passing and -ahead < self.rejoin
-        v_o = v[o] + 8.0
+        v_o = vo + 8.0
         v_target = v_o if v_o > 12.0 else 12.0
-        accel = clip_one(1.0 * (v_target - v[i]), -3.0, 2.0)
-        return accel, lane_steer_one(y[i], h[i], v[i], LEFT if passing else RIGHT)
+        a = 1.0 * (v_target - vi)
+        a = -3.0 if a < -3.0 else (2.0 if a > 2.0 else a)
+        hc = -0.12 * (yi - (LEFT if passing else RIGHT))
+        hc = -0.15 if hc < -0.15 else (0.15 if hc > 0.15 else hc)
+        return a, float(np.arctan(2.8 * (3.0 * (hc - hi)) / (vi if vi > 1.0 else 1.0)))
 
 
 # -- zipper ----------------------------------------------------------------------------------------
