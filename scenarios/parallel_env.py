@@ -93,6 +93,7 @@ class TscParallelEnv(ParallelEnv):
             self.observation_spaces[r] = spaces.Box(lo, hi, dtype=np.float32)
         own = self.core.action_buffer()  # the core's action rows, written in place
         self._actions = own if own is not None else np.zeros((1, len(external), 2))
+        self._action_row = self._actions[0]  # (a view)
         self._info_keys = {r: self._keys(r) for r in self.possible_agents}
         self._n_flag_keys = 3 if scenario.blocked_regions else 2
         self._info_rows = {}
@@ -106,6 +107,8 @@ class TscParallelEnv(ParallelEnv):
         self._t_key = "tsc/t" if info_layout == "flat" else "t"
         self._term_keys = {r: self._info_keys[r][: hi - lo] for r, (_, lo, hi) in self._info_rows.items()}
         self._slots = list(enumerate(self.possible_agents))
+        self._reward_rows = [(r, self.core.role_index[r]) for r in self.possible_agents]
+        self._false = dict.fromkeys(self.possible_agents, False)  # (only copied)
         self._done = True
         self._renderer = None
 
@@ -221,25 +224,32 @@ class TscParallelEnv(ParallelEnv):
     def step(self, actions: Mapping[str, np.ndarray]):
         if self._done:
             raise RuntimeError("the episode has ended: call reset()")
-        buf = self._actions
-        for k, r in self._slots:
-            if r not in actions:
-                raise KeyError(f"missing action for agent {r!r}")
-            buf[0, k] = actions[r]
+        row = self._action_row
+        try:
+            for k, r in self._slots:
+                row[k] = actions[r]
+        except KeyError:
+            missing = next(r for _, r in self._slots if r not in actions)
+            raise KeyError(f"missing action for agent {missing!r}") from None
         core = self.core
         if self._controllers:
             n = len(self.possible_agents)
             for k, (r, c) in enumerate(self._controllers.items()):
-                buf[0, n + k] = c.act(core.observation(r), self.controller_info(r))
-        term, trunc = core.step_world(buf)
+                row[n + k] = c.act(core.observation(r), self.controller_info(r))
+        term, trunc = core.step_world(self._actions)
         agents = self.agents
         obs = core.observations(agents)
         terms, rewards = core.world_values(copy=False)  # read here only
-        idx = core.role_index
-        rew = {r: rewards[idx[r]] for r in agents}
         infos = self._infos(terms)
-        terms = dict.fromkeys(agents, term)
-        truncs = dict.fromkeys(agents, trunc)
+        if agents == self.possible_agents:  # (every agent: the dicts from templates)
+            rew = {r: rewards[i] for r, i in self._reward_rows}
+            terms = self._false.copy() if not term else dict.fromkeys(agents, True)
+            truncs = self._false.copy() if not trunc else dict.fromkeys(agents, True)
+        else:
+            idx = core.role_index
+            rew = {r: rewards[idx[r]] for r in agents}
+            terms = dict.fromkeys(agents, term)
+            truncs = dict.fromkeys(agents, trunc)
         if term or trunc:
             self.agents = []
             self._done = True
