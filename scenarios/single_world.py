@@ -4,8 +4,12 @@
 Owns what a ``B = 1`` core (the PettingZoo env) does around the lean sample
 (:mod:`scenarios.lean`): :meth:`SingleWorld.step_world` writes the actions, runs the scripted
 drivers' single-world path (``act_one``, :mod:`scenarios.drivers`), the dynamics, the sample, the
-reward terms on Python floats (:meth:`scenarios.reward_terms.RewardTerms.compute_one`), time and
-termination, and returns world 0's (terminated, truncated) as bools. The step's output arrays and
+monitors, the reward terms on Python floats (:meth:`scenarios.reward_terms.RewardTerms.compute_one`),
+time and termination, and returns world 0's (terminated, truncated) as bools. The monitors' step,
+the terms and the end by the safety flags are a function of the sample's discrete outcome (monitor
+states, letters, flags, whether the step pays): they are memoised per outcome
+(:meth:`SingleWorld._sample_one`; :meth:`SingleWorld.world_key` names it, and the PettingZoo env
+keeps its info dicts per key). The step's output arrays and
 dicts (``obs``, ``reward``, ``terms``, ``term_values``, ``reward_values``, ``terminated``,
 ``truncated``; the properties here) are built on first read, fresh each step, so results a caller
 keeps never alias later steps; :meth:`ScenarioCore.step <scenarios.base.ScenarioCore.step>` at
@@ -183,12 +187,12 @@ class SingleWorld:
         """The sample after single-world step ``k``: :meth:`_compute` (the lean sample), then the
         monitors, the reward terms and the end of the episode by the flags (and ``end_when_decided``).
 
-        Those three are a function of the sample's discrete outcome, the *key*: the monitors' states
-        before the step, the letters, the safety flags, out of bounds and whether step ``k`` pays the
-        chart terms. They are memoised per key (:attr:`_memo`, at most :data:`MEMO_MAX` entries,
-        then emptied): a known key replays the monitor transition (:meth:`MonitorBank.advance_one
-        <tsc_core.bank.MonitorBank.advance_one>`) and returns the memoised terms and rewards; an
-        unknown one runs :meth:`MonitorBank.step <tsc_core.bank.MonitorBank.step>` and
+        Those three are a function of the sample's discrete outcome, the *key*: the monitor bank and
+        its states before the step, the letters, the safety flags, out of bounds and whether step
+        ``k`` pays the chart terms. They are memoised per key (``_memo``, at most :attr:`MEMO_MAX`
+        entries, then emptied): a known key replays the monitor transition
+        (:meth:`MonitorBank.advance_one <tsc_core.bank.MonitorBank.advance_one>`) and returns the
+        memoised terms and rewards (tuples: shared by the steps of that key); an unknown one runs :meth:`MonitorBank.step <tsc_core.bank.MonitorBank.step>` and
         :meth:`RewardTerms.compute_one <scenarios.reward_terms.RewardTerms.compute_one>` and keeps
         their results. Not memoised: the terms where the spec has general terms (margins and levels
         enter them: computed every step), anything while a chart is stepped on its lazy automaton.
@@ -200,7 +204,7 @@ class SingleWorld:
         self._obs_arr = obs
         self._obs = None  # self.obs: built on first read
         m = self.monitors
-        key = (m.state.tobytes(), letters.tobytes(), self._F0.tobytes(), S.oob.item(), k % self._rt._period == 0)
+        key = (m, m.state.tobytes(), letters.tobytes(), self._F0.tobytes(), S.oob.item(), k % self._rt._period == 0)
         memo = self._memo
         hit = None if m._lazy else memo.get(key)
         if hit is not None:
@@ -212,7 +216,7 @@ class SingleWorld:
         m.step(letters)
         flags = S.F[:, 0].tolist()
         T, R = self._rt.compute_one(self, flags)
-        end = key[3]
+        end = key[4]
         for f in flags[: self._n_flags]:
             end = end or True in f
         if self.params.end_when_decided and not end:
@@ -223,7 +227,7 @@ class SingleWorld:
         new = m.state.tobytes()
         if len(memo) >= self.MEMO_MAX:
             memo.clear()
-        memo[key] = (None if new == key[0] else m.state.copy(), m.violated_one(), lists, end)
+        memo[key] = (None if new == key[1] else m.state.copy(), m.violated_one(), lists, end)
         return (T, R) if lists is None else lists, end, None if lists is None else key
 
     def world_key(self) -> tuple | None:
