@@ -217,3 +217,74 @@ def test_env_infos_by_key_are_fresh_and_equal_batched(sid):
             snapshot[r]["tsc"]["t"] = -1.0
             snapshot[r]["tsc"]["collision"] = 7
         assert infos == snapshot
+
+
+def test_step_infos_start_afresh_when_full(monkeypatch):
+    """The env's per-key info dicts are bounded (emptied when full) and stay equal to the batched env's."""
+    import scenarios.parallel_env as pe
+
+    monkeypatch.setattr(pe, "_INFO_CACHE", 2)
+    env_a = scenarios.make("zipper_v0", info_layout="flat")
+    env_b = scenarios.make("zipper_v0", info_layout="flat")
+    env_b.core._lean = None
+    rng = np.random.default_rng(3)
+    sizes = set()
+    for seed in range(4):
+        assert env_a.reset(seed=seed)[1] == env_b.reset(seed=seed)[1]
+        while env_a.agents:
+            acts = {a: rng.uniform(-1, 1, 2).astype(np.float32) * np.float32(3.0) for a in env_a.agents}
+            ra, rb = env_a.step(acts), env_b.step(acts)
+            assert ra[1:] == rb[1:]
+            sizes.add(len(env_a._step_infos))
+    assert max(sizes) <= 2 and 1 in sizes
+
+
+@pytest.mark.parametrize("sid", SIDS)
+def test_env_step_refuses_missing_actions_and_serves_edited_agents(sid):
+    """A missing agent's action is a KeyError naming it; with ``agents`` edited by the caller the
+    step's dicts have the remaining agents' keys, as the batched env's."""
+    env_a = scenarios.make(sid)
+    env_b = scenarios.make(sid)
+    env_b.core._lean = None
+    env_a.reset(seed=1)
+    env_b.reset(seed=1)
+    acts = {a: np.zeros(2, np.float32) for a in env_a.agents}
+    missing = env_a.agents[-1]
+    with pytest.raises(KeyError, match=f"missing action for agent '{missing}'"):
+        env_a.step({a: v for a, v in acts.items() if a != missing})
+    for env in (env_a, env_b):
+        env.reset(seed=1)
+        env.agents = env.agents[:-1] if len(env.agents) > 1 else list(env.agents)
+    for _ in range(30):
+        ra, rb = env_a.step(acts), env_b.step(acts)
+        for k in range(5):
+            assert list(ra[k]) == list(rb[k]) == (env_b.agents or list(rb[k]))
+        assert ra[1:] == rb[1:]
+        if not env_a.agents:
+            break
+
+
+def test_reset_gives_reset_batch_drivers_their_mask():
+    """Drivers with reset_batch get a (B,) bool mask: all True on a full reset, the mask otherwise."""
+    cls = scenarios.REGISTRY["overtaking_v0"]
+    seen = []
+
+    class Recording:
+        def act_batch(self, world, role):
+            return np.zeros((len(world.x), 2))
+
+        def reset_batch(self, world, role, mask):
+            seen.append((role, np.array(mask)))
+
+    for B in (1, 3):
+        seen.clear()
+        core = ScenarioCore(cls, B, drivers={"other": Recording()})
+        core.reset(seed=0)
+        core.step(np.zeros((B, 1, 2)))
+        mask = np.arange(B) == B - 1
+        core.reset(mask=mask)
+        assert [r for r, _ in seen] == ["other", "other"]
+        _same(seen[0][1], np.ones(B, dtype=bool), "full reset mask")
+        _same(seen[1][1], mask, "masked reset")
+        _same(core.steps, (~mask).astype(np.int64), "steps after the masked reset")
+        _same(core.t, np.where(mask, 0.0, core.dt), "t after the masked reset")
