@@ -10,7 +10,8 @@ PettingZoo env puts into ``infos[agent]["tsc"]["reward/<term>"]`` and the TorchR
   chart terms its ``meta.json`` says it was trained on, resolved as explicit terms (so the
   checkpoint's ``reward_mode`` and ``delta`` apply to it alone); every other role (scripted,
   ``builtin:``, ``exec:``, ...) gets the scenario's default terms. :class:`BenchReward` says which
-  for every role (``report.json``'s ``meta.reward_spec``).
+  for every role (``report.json``'s ``meta.reward_spec``). :func:`reward_of` is the same rule
+  for a caller that knows which checkpoint drives which role (``tscbench eval``).
 - :class:`EpisodeReturns`: the sum over an episode's decisions of every role's reward and of
   each of its terms (``episodes[i].returns``). The terms are summed one by one in float64, in
   step order, so the same seed gives the same bits; a role's terms sum to its return up to
@@ -23,13 +24,14 @@ No torch.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["BenchReward", "EpisodeReturns", "resolve_reward"]
+__all__ = ["BenchReward", "EpisodeReturns", "checkpoint_folder", "resolve_reward", "reward_of"]
 
 DEFAULT = "scenario default"
 
@@ -52,21 +54,29 @@ class BenchReward:
         }
 
 
+def checkpoint_folder(spec: Any) -> Path | None:
+    """The checkpoint folder of a ``checkpoint:PATH`` controller or driver spec (its text or its
+    :class:`~scenarios.controller_spec.ControllerSpec`): PATH or, for ``.../policy.pt``, its
+    folder; None for any other form or a text that does not parse."""
+    from scenarios.controller_spec import ControllerSpec, ControllerSpecError, parse_spec
+
+    if not isinstance(spec, ControllerSpec):
+        try:
+            spec = parse_spec(spec)
+        except ControllerSpecError:
+            return None
+    if spec.form != "checkpoint":
+        return None
+    path = Path(spec.body)
+    return path.parent if path.name == "policy.pt" else path
+
+
 def _checkpoint_of(cfg: Any, sc: Any, role: str, r: str) -> Path | None:
     """The checkpoint folder that drives role ``r`` in this run, if one does."""
     from .bench import agents_dir
 
     if r == role:
-        from scenarios.controller_spec import ControllerSpecError, parse_spec
-
-        try:
-            spec = parse_spec(cfg.controller)
-        except ControllerSpecError:
-            return None
-        if spec.form != "checkpoint":
-            return None
-        path = Path(spec.body)
-        return path.parent if path.name == "policy.pt" else path
+        return checkpoint_folder(cfg.controller)
     base = agents_dir(cfg)
     if base is not None and (base / r / "policy.pt").exists():
         return base / r
@@ -96,24 +106,38 @@ def checkpoint_terms(sc: Any, role: str, folder: Path) -> tuple:
 def resolve_reward(cfg: Any, sc: Any, role: str, core: Any | None = None) -> BenchReward:
     """The reward spec of a bench run (see the module docstring); ``core``: a core of the
     scenario to check a given spec on (made when None). A bad spec is a BenchError."""
+    folders = {}
+    if cfg.reward_spec is None:
+        for r in sc.roles:
+            folder = _checkpoint_of(cfg, sc, role, r)
+            if folder is not None:
+                folders[r] = folder
+    return reward_of(sc, cfg.reward_spec, folders, core)
+
+
+def reward_of(sc: Any, given: str | None, folders: Mapping[str, Path], core: Any | None = None) -> BenchReward:
+    """The reward spec of a run of scenario ``sc``: ``given`` (the ``--reward-spec`` text, checked
+    on ``core``, made when None), or when None: each role in ``folders`` (role -> the checkpoint
+    folder that drives it) its checkpoint's terms, every other role the scenario's defaults.
+    A bad spec or checkpoint record is a BenchError (a ValueError)."""
     import scenarios
     from scenarios.reward_spec import RewardSpec
 
     from .bench import BenchError, _rel
     from .reward_option import RewardOptionError, check_reward_spec, parse_reward_option
 
-    if cfg.reward_spec is not None:
+    if given is not None:
         try:
-            spec = parse_reward_option(cfg.reward_spec)
+            spec = parse_reward_option(given)
             check_reward_spec(spec, core if core is not None else scenarios.ScenarioCore(sc, 1))
         except RewardOptionError as exc:
             raise BenchError(str(exc)) from None
         sources = {r: "--reward-spec" if spec.role_terms(r) is not None else f"--reward-spec ({DEFAULT} terms)"
                    for r in sc.roles}
-        return BenchReward(spec, sources, cfg.reward_spec)
+        return BenchReward(spec, sources, given)
     terms, sources = [], {}
     for r in sc.roles:
-        folder = _checkpoint_of(cfg, sc, role, r)
+        folder = folders.get(r)
         if folder is None:
             sources[r] = DEFAULT
             continue

@@ -15,8 +15,28 @@ the training setup (:data:`agents.train.TRAIN_PARAMS`: action repeat 5) and ``--
 Prints one JSON line: ``scenario``, ``agents`` (the roles driven by checkpoints), ``drivers`` and
 ``params`` (as given), ``success_charts``, then the summary: success rate (every rule chart and
 every ``--success-chart`` completed, no collision / off-road / blocked area), collision rate,
-verdict counts and mean episode time. Exit status 0, or 2 for a usage error (named on stderr).
-It measures; it judges no controller under test, so a violated chart does not change the status.
+verdict counts and mean episode time; then the returns per reward term, so reward designs can be
+compared on the held-out seeds:
+
+- ``reward_spec``: ``text`` (the spec the returns are paid under), ``given`` (``--reward-spec``
+  as given, or null) and per role ``source`` (where its chart terms come from), ``terms`` (its
+  term names) and ``spec`` (its chart terms as a spec text, resolved; ``""``: none);
+- ``returns``: per role ``episodes``, and the ``mean``, ``min`` and ``max`` over the episodes of
+  its ``return`` and of each of its ``terms`` (the shape of ``report.json``'s
+  ``summary.returns``); with ``--episode-returns`` also ``episode_returns``, per episode its
+  ``seed`` and role -> ``{"return", "terms"}``.
+
+``--reward-spec SPEC`` is the option of ``tscbench run`` / ``stress`` (same grammar, same errors,
+:mod:`agents.reward_option`); by default each role driven by a checkpoint (from ``--agents``, or
+a ``--driver ROLE=checkpoint:PATH``) is paid the terms its ``meta.json`` says it was trained on
+and every other role the scenario's default terms, as the bench does
+(:func:`agents.bench_reward.reward_of`). The returns are the sums of the scenario core's named
+reward terms (``term_values``, what training pays) over each episode's decisions; the reward
+judges nothing, so every other key of the line is the same under any spec. Safety terms and
+the payment period are scenario parameters (``--param``).
+
+Exit status 0, or 2 for a usage error (named on stderr). It measures; it judges no controller
+under test, so a violated chart does not change the status.
 
 Replaces ``scripts/eval_agents.py`` (now a thin wrapper of this command).
 """
@@ -47,15 +67,28 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--success-chart", action="append", default=[], metavar="CHART",
                    help="a chart that must also be completed for a success (repeatable; the rule charts always"
                         " count) (default: none)")
+    from .reward_option import REWARD_SPEC_HELP
+
+    p.add_argument("--reward-spec", metavar="SPEC",
+                   help="the reward spec whose returns per term the line gives for every role (nothing else"
+                        " changes: it judges nothing): " + REWARD_SPEC_HELP.replace("%", "%%")
+                        + " (default: each checkpoint-driven role its checkpoint's spec, from its meta.json, and"
+                          " the scenario's default terms for every other role; the line's reward_spec says which)")
+    p.add_argument("--episode-returns", action="store_true",
+                   help="also give every episode's returns per role and term (key episode_returns)"
+                        " (default: only their mean, min and max)")
 
 
 def run_eval(args: argparse.Namespace) -> dict:
     """The JSON line's object; raises ValueError (a usage error) naming the bad input."""
     import scenarios
     from scenarios.controller_spec import parse_role_spec
+    from scenarios.reward_spec import RewardSpec
 
+    from .bench_reward import checkpoint_folder, reward_of
     from .evaluate import TEST_SEED, evaluate, success_charts
     from .policy import CheckpointError, NumpyPolicy
+    from .report_returns import summarize_returns
     from .train import TRAIN_PARAMS, _parse_value, parse_driver
 
     sc = scenarios.get(args.scenario)
@@ -75,7 +108,7 @@ def run_eval(args: argparse.Namespace) -> dict:
         if c not in probe.compiled:
             raise ValueError(f"--success-chart {c}: {args.scenario} has no chart {c!r} (charts: {', '.join(probe.compiled)})")
     base = Path(args.agents)
-    policies = {}
+    policies, folders = {}, {}
     for r in sc.roles:
         if (base / r / "policy.pt").exists():
             try:
@@ -86,21 +119,39 @@ def run_eval(args: argparse.Namespace) -> dict:
                 raise ValueError(f"--agents {args.agents}: {base / r} is a checkpoint for {pol.meta.scenario}"
                                  f" role {pol.meta.role!r}, not {args.scenario} role {r!r}")
             policies[r] = pol.act
+            folders[r] = base / r
     drivers = {}
     for item in args.driver:
         r, spec = parse_role_spec(item, "--driver", sc.roles)
         drivers[r] = parse_driver(args.scenario, r, spec)
         policies.pop(r, None)
-    if not policies:
-        print(f"tscbench eval: note: no checkpoint drives a role (no <role>/policy.pt in {args.agents}"
-              f" for {', '.join(sc.roles)}); every role is scripted", file=sys.stderr)
+        folders.pop(r, None)
+        if (folder := checkpoint_folder(spec)) is not None:
+            folders[r] = folder
     for r in sc.roles:  # the rest: their scripted compliant driver
         if r not in policies and r not in drivers:
             drivers[r] = parse_driver(args.scenario, r, "compliant")
-    res = evaluate(args.scenario, policies, drivers, params, args.episodes, seed=TEST_SEED)
+    reward = reward_of(sc, args.reward_spec, folders, probe)  # a BenchError (ValueError) names the fault
+    try:
+        paid = scenarios.ScenarioCore(sc, 1, probe.params, reward=reward.spec)
+    except ValueError as exc:  # a checkpoint's terms this scenario version cannot compute
+        raise ValueError(f"reward spec {reward.spec.to_text()!r}: {exc}") from None
+    if not policies:
+        print(f"tscbench eval: note: no checkpoint drives a role (no <role>/policy.pt in {args.agents}"
+              f" for {', '.join(sc.roles)}); every role is scripted", file=sys.stderr)
+    res = evaluate(args.scenario, policies, drivers, params, args.episodes, seed=TEST_SEED, reward=reward.spec)
     charts = success_charts(sc, args.success_chart)
-    return {"scenario": args.scenario, "agents": sorted(policies), "drivers": args.driver, "params": args.param,
-            "success_charts": list(charts), **res.summary(charts)}
+    meta = reward.as_meta(paid)
+    for r, d in meta["roles"].items():
+        ts = paid.chart_terms(r)
+        d["spec"] = RewardSpec(((r, ts),)).to_text() if ts else ""
+    eps = res.episode_returns()
+    out = {"scenario": args.scenario, "agents": sorted(policies), "drivers": args.driver, "params": args.param,
+           "success_charts": list(charts), **res.summary(charts), "reward_spec": meta,
+           "returns": summarize_returns([{"returns": e} for e in eps])}
+    if args.episode_returns:
+        out["episode_returns"] = [{"seed": TEST_SEED + k, "returns": e} for k, e in enumerate(eps)]
+    return out
 
 
 def cmd_eval(args: argparse.Namespace) -> int:

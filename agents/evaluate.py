@@ -11,7 +11,14 @@ ended once (termination or the 40 s truncation). Per world it records, at the wo
 - collision, off-road, blocked-area flags, end time;
 - ``paper_max``: the largest Eq. 3 value seen (for a chart that is a sequence of nodes) — the
   paper's memoryless reward pays 1 whenever the last node's view holds, so ``paper_max == 1``
-  with ``completed == False`` counts traces the paper's reward pays for but the monitor rejects.
+  with ``completed == False`` counts traces the paper's reward pays for but the monitor rejects;
+- the returns: the sums over the world's decisions, up to and including the one that ended it,
+  of every role's reward and of each of its named reward terms, read from the core's term
+  values (``term_values``, the rows training and the bench read) under ``reward`` (a
+  :class:`~scenarios.reward_spec.RewardSpec` or its text; default: the scenario's terms). Summed
+  one decision at a time in float64, so the same seed gives the same bits
+  (:meth:`EvalResult.episode_returns`). The reward judges nothing: the trajectories, and so
+  every other number, do not depend on it.
 
 Seeds: training worlds use small seeds; evaluations during training (and the choice of the best
 policy) use ``EVAL_SEED + k``; the final, reported evaluation uses ``TEST_SEED + k``, never seen
@@ -50,6 +57,9 @@ class EvalResult:
     blocked: np.ndarray
     end_time: np.ndarray
     paper_max: dict[str, np.ndarray] = field(default_factory=dict)
+    term_names: dict[str, tuple[str, ...]] = field(default_factory=dict)  #: role -> its term names
+    term_sums: dict[str, np.ndarray] = field(default_factory=dict)  #: role -> (n_terms, B) per-world sums
+    return_sums: dict[str, np.ndarray] = field(default_factory=dict)  #: role -> (B,) per-world returns
 
     def success(self, charts: tuple[str, ...]) -> np.ndarray:
         """Completed every chart in ``charts`` with no collision, off-road or blocked-area event."""
@@ -76,6 +86,13 @@ class EvalResult:
             out[f"{c}/paper_pays_rejected"] = int(np.count_nonzero((pm >= 1.0) & ~self.completed[c]))
         return out
 
+    def episode_returns(self) -> list[dict[str, dict]]:
+        """Per world (in seed order): role -> ``{"return", "terms": {name: value}}`` (the shape of
+        ``report.json``'s ``episodes[i].returns``, unrounded)."""
+        return [{r: {"return": float(self.return_sums[r][b]),
+                     "terms": {n: float(v) for n, v in zip(names, self.term_sums[r][:, b])}}
+                 for r, names in self.term_names.items()} for b in range(self.episodes)]
+
 
 def evaluate(
     scenario_id: str,
@@ -84,12 +101,15 @@ def evaluate(
     params: Mapping[str, Any] | None = None,
     episodes: int = 200,
     seed: int = EVAL_SEED,
+    reward: Any = None,
 ) -> EvalResult:
-    """Roll out ``episodes`` seeded worlds; ``policies`` map role -> (obs (B, d) -> actions (B, 2))."""
+    """Roll out ``episodes`` seeded worlds; ``policies`` map role -> (obs (B, d) -> actions (B, 2));
+    ``reward``: the reward spec whose returns are summed (default: the scenario's terms)."""
     cls = scenarios.get(scenario_id)
     roles = tuple(policies)
     core = scenarios.ScenarioCore(
-        cls, episodes, cls.params_cls.from_kwargs(**dict(params or {})), drivers=drivers, external=roles
+        cls, episodes, cls.params_cls.from_kwargs(**dict(params or {})), drivers=drivers, external=roles,
+        reward=reward,
     )
     core.reset(seed=seed)
     B = episodes
@@ -110,6 +130,8 @@ def evaluate(
     offroad = np.zeros(B, dtype=bool)
     blocked = np.zeros(B, dtype=bool)
     end_time = np.zeros(B)
+    term_sums = np.zeros_like(core.term_values)
+    return_sums = np.zeros_like(core.reward_values)
 
     def observe() -> None:
         status = core.monitors.status
@@ -124,6 +146,8 @@ def evaluate(
     while alive.any():
         acts = np.stack([np.asarray(policies[r](core.obs[r]), dtype=np.float64) for r in roles], axis=1) if roles else None
         res = core.step(acts)
+        np.add(term_sums, core.term_values, out=term_sums, where=alive)  # worlds that ended stay as they were
+        np.add(return_sums, core.reward_values, out=return_sums, where=alive)
         observe()
         ended = alive & (res.terminated | res.truncated)
         if ended.any():
@@ -139,4 +163,7 @@ def evaluate(
     for c in names:
         comp = core.compiled[c]
         completed[c] = (final[c] == "satisfied") if comp.is_pc else ever[c]
-    return EvalResult(B, completed, {c: final[c].astype(str) for c in names}, collision, offroad, blocked, end_time, paper)
+    term_names = {r: core.term_names(r) for r in core.roles}
+    return EvalResult(B, completed, {c: final[c].astype(str) for c in names}, collision, offroad, blocked, end_time, paper,
+                      term_names, {r: term_sums[core.term_rows(r)] for r in core.roles},
+                      {r: return_sums[core.role_index[r]] for r in core.roles})

@@ -39,7 +39,8 @@ def test_eval_is_evaluate_on_the_test_seeds(capsys):
     charts = success_charts(sc, ["zipper_script"])
     expected = {"scenario": "zipper_v0", "agents": ["a", "c"], "drivers": ["b=late"],
                 "params": ["terminate_on_blocked=false"], "success_charts": list(charts), **res.summary(charts)}
-    assert line == json.loads(json.dumps(expected))
+    assert {k: line[k] for k in expected} == json.loads(json.dumps(expected))
+    assert list(line) == [*expected, "reward_spec", "returns"]  # --reward-spec only adds keys (test_eval_reward_spec)
 
 
 def test_the_script_is_a_thin_wrapper_with_the_same_line(capsys):
