@@ -33,7 +33,11 @@ and every other role the scenario's default terms, as the bench does
 (:func:`agents.bench_reward.reward_of`). The returns are the sums of the scenario core's named
 reward terms (``term_values``, what training pays) over each episode's decisions; the reward
 judges nothing, so every other key of the line is the same under any spec. Safety terms and
-the payment period are scenario parameters (``--param``).
+the payment period are scenario parameters (``--param``). A ``mix:`` driver's role gets the
+scenario's default terms. All episodes run as one batch, and a policy's actions for a batch can
+differ in the last bits from its actions one world at a time (the matrix products), so an episode
+with a checkpoint-driven role need not equal the bench's (one world) bit for bit; same arguments,
+same line, bit for bit.
 
 Exit status 0, or 2 for a usage error (named on stderr). It measures; it judges no controller
 under test, so a violated chart does not change the status.

@@ -253,3 +253,17 @@ def test_help_names_the_options_and_their_defaults(capsys):
                    "(default: each checkpoint-driven role its checkpoint's spec, from its meta.json",
                    "(default: only their mean, min and max)"):
         assert "".join(needle.split()) in text, needle
+
+
+def test_a_checkpoint_whose_reward_record_is_unreadable_exits_2_naming_its_meta_json(tmp_path, capsys):
+    import shutil
+
+    shutil.copytree(ZIP / "a", tmp_path / "a")
+    meta = json.loads((tmp_path / "a" / "meta.json").read_text())
+    meta["config"]["reward"] = {"terms": {"a": [{"chart": "zipper_a", "weight": "heavy"}]}}
+    (tmp_path / "a" / "meta.json").write_text(json.dumps(meta))
+    status, out, err = run(capsys, "zipper_v0", "--agents", str(tmp_path), "--episodes", "1")
+    assert status == 2 and out == "" and len(err.strip().splitlines()) == 1, err
+    assert f"{tmp_path / 'a'}/meta.json: the reward it was trained on cannot be read" in err, err
+    line = line_of(capsys, "zipper_v0", "--agents", str(tmp_path), "--episodes", "1", "--reward-spec", "")
+    assert line["agents"] == ["a"] and line["reward_spec"]["roles"]["a"]["source"] == "--reward-spec (scenario default terms)"
