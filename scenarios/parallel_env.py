@@ -4,7 +4,7 @@ Owns the PettingZoo API of one world (:class:`TscParallelEnv`): agents, observat
 spaces, controllers for roles that leave ``agents``, the ``infos[agent]["tsc"]`` dicts (reward
 terms, chart statuses, safety flags), rendering. Reads the core only through its public
 accessors (:meth:`scenarios.base.ScenarioCore.term_rows`, ``term_values``, ``reward_values``,
-``flags``, ``monitors``). Importing this module loads pettingzoo and gymnasium;
+``flags``, ``monitors``, ``world_key``: the info dicts of a step are kept per key and copied). Importing this module loads pettingzoo and gymnasium;
 :mod:`scenarios.base` and :mod:`scenarios.sim` do not.
 """
 
