@@ -4,8 +4,9 @@ Owns the PettingZoo API of one world (:class:`TscParallelEnv`): agents, observat
 spaces, controllers for roles that leave ``agents``, the ``infos[agent]["tsc"]`` dicts (reward
 terms, chart statuses, safety flags), rendering. Reads the core only through its public
 accessors (:meth:`scenarios.base.ScenarioCore.term_rows`, ``term_values``, ``reward_values``,
-``flags``, ``monitors``, ``world_key``: the info dicts of a step are kept per key and copied). Importing this module loads pettingzoo and gymnasium;
-:mod:`scenarios.base` and :mod:`scenarios.sim` do not.
+``flags``, ``monitors``, ``world_key``: the info dicts of a step are kept per key and copied).
+Importing this module loads pettingzoo and gymnasium; :mod:`scenarios.base` and
+:mod:`scenarios.sim` do not.
 """
 
 from __future__ import annotations
@@ -229,7 +230,9 @@ class TscParallelEnv(ParallelEnv):
             for k, r in self._slots:
                 row[k] = actions[r]
         except KeyError:
-            missing = next(r for _, r in self._slots if r not in actions)
+            missing = next((r for _, r in self._slots if r not in actions), None)
+            if missing is None:
+                raise
             raise KeyError(f"missing action for agent {missing!r}") from None
         core = self.core
         if self._controllers:
