@@ -11,10 +11,14 @@ Python floats with the same IEEE operations in the same order as the numpy code 
 correctly rounded as ``np.sqrt``); the transcendental functions (cos, sin, tan) stay numpy calls
 on the same arrays as the batched path (the sample's cos / sin of the headings are reused by the
 next step's first simulation step when the headings' bytes are unchanged), and the observations
-keep a few vectorised numpy calls. Results are equal to the batched path bit for bit
-(``tests/test_lean_step.py`` compares observations, rewards, terms, flags, margins, letters,
-monitor states and verdicts over seeded episodes and generated states and params of every
-registered scenario); where they could differ (a non-finite or huge state, a degenerate
+keep a few vectorised numpy calls. Work done once: the footprints' half-dimensions per vehicle
+dimensions (an episode); work done only where used: a footprint's axes and extents, where no
+footprint can be degenerate (positions below 1e9, footprints of at least 1 mm) and no box atom
+or follower reads them; the atom values, from the margins where those are finite
+(:meth:`tsc_core.letters_one.OneWorld.margins`). Results are equal to the batched path bit for
+bit (``tests/test_lean_step.py`` and ``tests/test_lean_sample_paths.py`` compare observations,
+rewards, terms, flags, margins, letters, monitor states and verdicts over seeded episodes and
+generated states and params of every registered scenario); where they could differ (a non-finite or huge state, a degenerate
 footprint or zero wheelbase, a margin within rounding of 0) the step falls back to the batched
 code. ``scripts/bench_lean.py`` times both paths side by side.
 """

@@ -7,7 +7,8 @@ the view tree as closures costs a Python call per node. Here, compiled once per 
 
 - the linear sides of the comparison atoms are coefficient tuples over the flat state list, each
   distinct side computed once, with the batched path's padded terms and its order of operations
-  (``((x0 * c0 + x1 * c1) + ...) + const``), so margins and values are equal bit for bit;
+  (``((x0 * c0 + x1 * c1) + ...) + const``), so margins and values are equal bit for bit; a side
+  without a non-zero coefficient whose constant is not ``-0.0`` is that constant, kept;
 - geometric atoms against axis-aligned boxes use the scalar kernel of
   :mod:`tsc_core.scalar_geometry` (``box_margin_pre``) inline, one slot per atom in column order
   (margins within rounding of 0 are redone by the numpy function, as the batched path redoes
@@ -18,9 +19,14 @@ the view tree as closures costs a Python call per node. Here, compiled once per 
   with the Evaluator's operations in its order. A division by zero or a non-finite register makes
   the step evaluate those atoms with the numpy closures instead (numpy gives inf / nan there, and
   ``min`` / ``max`` differ from numpy on nan);
+- where every atom is such a comparison or a box atom (:attr:`OneWorld.derive`), the caller may
+  take the margins alone (:meth:`OneWorld.margins`) and, where they are finite, the values from
+  them in one numpy call (:meth:`OneWorld.values_into`: ``a < b`` is ``b - a > 0`` exactly for
+  finite sides, a box atom is "margin > 0");
 - views and letters are a function of the atom values only: they are looked up in a memo keyed by
-  the tuple of atom values, filled on a miss by the batched :meth:`Letters.views_letters` (so
-  they cannot differ from it), and emptied when it reaches :attr:`OneWorld.MEMO_MAX` entries.
+  the tuple of atom values (or the bytes of the values array), filled on a miss by the batched
+  :meth:`Letters.views_letters` (so they cannot differ from it), and emptied when it reaches
+  :attr:`OneWorld.MEMO_MAX` entries.
 
 Nothing is generated as source text and nothing is passed to eval: the program is tuples of
 indices and operator functions. numpy and tsc_core only.
