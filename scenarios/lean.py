@@ -104,8 +104,11 @@ class LeanStep:
         self._half: list[tuple[float, float, float]] = []
         self._dims_safe = False
         # axes of every footprint (box atoms, blocked areas), extents (those and the features)
-        self._need_axes = bool(self._blocked) or bool(self._one._slots)
-        self._need_ext = self._need_axes or bool(self._followers)
+        # per vehicle (lazy footprints): axes for box atoms and blocked areas, extents for those
+        # and the follower features (every vehicle's)
+        slot_ents = {t[1] for t in self._one._slots}
+        self._axes_of = [bool(self._blocked) or i in slot_ents for i in range(self.n)]
+        self._ext_of = [a or bool(self._followers) for a in self._axes_of]
         # atom values derived from their margins (OneWorld.margins; blocked areas: box margins)
         self._derive = self._one.derive and all(box is not None for _, box, _, _ in self._blocked)
         self._n_atoms = core._S.values.shape[1]
@@ -211,8 +214,8 @@ class LeanStep:
             self._set_dims(dims)
         # lazy: footprints that cannot be degenerate; their axes and extents only where used
         lazy = self._dims_safe and tot < _SAFE
-        all_axes = not lazy or self._need_axes
-        all_ext = not lazy or self._need_ext
+        all_axes = not lazy  # else those of _axes_of / _ext_of
+        axes_of, ext_of = self._axes_of, self._ext_of
         x, y, v = f[:n], f[n : 2 * n], f[3 * n : 4 * n]
         head = self._head
         cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]  # (S.c, S.s: the batched code's)
@@ -237,7 +240,7 @@ class LeanStep:
                 off.append(d0 < y_min or d1 < y_min or d2 > y_max or d3 > y_max)
             else:
                 off.append(d3 < y_min or d2 < y_min or d0 > y_max or d1 > y_max)
-            if all_axes:
+            if all_axes or axes_of[i]:
                 e0x, e0y, e1x, e1y = c1 - c0, d1 - d0, c2 - c1, d2 - d1
                 n0 = sqrt(e0x * e0x + e0y * e0y)
                 n1 = sqrt(e1x * e1x + e1y * e1y)
@@ -246,7 +249,9 @@ class LeanStep:
                 u0x, u0y, u1x, u1y = e0y / n0, -e0x / n0, e1y / n1, -e1x / n1
                 axes.append((0.5 * (c0 + c2), 0.5 * (d0 + d2), u0x, u0y, u1x, u1y, 0.5 * n1, 0.5 * n0,
                              abs(u0x), abs(u0y), abs(u1x), abs(u1y)))
-            if all_ext:  # numpy's min / max over the corners (the last extreme one on ties)
+            else:
+                axes.append(None)  # (not read)
+            if all_axes or ext_of[i]:  # numpy's min / max over the corners (the last extreme one on ties)
                 hi = c0 if c0 > c1 else c1
                 hi = hi if hi > c2 else c2
                 hi = hi if hi > c3 else c3
@@ -260,6 +265,8 @@ class LeanStep:
                 ylo = ylo if ylo < d2 else d2
                 ylo = ylo if ylo < d3 else d3
                 ext.append((lo, hi, ylo, yhi))
+            else:
+                ext.append(None)  # (not read)
         arr = []
 
         def corners():
