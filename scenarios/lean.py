@@ -11,10 +11,14 @@ Python floats with the same IEEE operations in the same order as the numpy code 
 correctly rounded as ``np.sqrt``); the transcendental functions (cos, sin, tan) stay numpy calls
 on the same arrays as the batched path (the sample's cos / sin of the headings are reused by the
 next step's first simulation step when the headings' bytes are unchanged), and the observations
-keep a few vectorised numpy calls. Results are equal to the batched path bit for bit
-(``tests/test_lean_step.py`` compares observations, rewards, terms, flags, margins, letters,
-monitor states and verdicts over seeded episodes and generated states and params of every
-registered scenario); where they could differ (a non-finite or huge state, a degenerate
+keep a few vectorised numpy calls. Work done once: the footprints' half-dimensions per vehicle
+dimensions (an episode); work done only where used: a footprint's axes and extents, where no
+footprint can be degenerate (positions below 1e9, footprints of at least 1 mm) and no box atom
+or follower reads them; the atom values, from the margins where those are finite
+(:meth:`tsc_core.letters_one.OneWorld.margins`). Results are equal to the batched path bit for
+bit (``tests/test_lean_step.py`` and ``tests/test_lean_sample_paths.py`` compare observations,
+rewards, terms, flags, margins, letters, monitor states and verdicts over seeded episodes and
+generated states and params of every registered scenario); where they could differ (a non-finite or huge state, a degenerate
 footprint or zero wheelbase, a margin within rounding of 0) the step falls back to the batched
 code. ``scripts/bench_lean.py`` times both paths side by side.
 """
@@ -22,7 +26,7 @@ code. ``scripts/bench_lean.py`` times both paths side by side.
 from __future__ import annotations
 
 import math
-from math import sqrt
+from math import hypot, sqrt
 from typing import Any
 
 import numpy as np
@@ -30,6 +34,7 @@ import numpy as np
 from tsc_core.geometry import _REFINE_REL, rects_collide
 from tsc_core.letters import BoxOverlap
 from tsc_core.scalar_geometry import box_consts, box_margins, needs_refine, rect_margin
+from tsc_core.scalar_geometry import rect_axes as _rect_axes
 
 from .follower import FEATURE_BOX, FEATURES, GAP_CAP
 from .safety import LANE_OVERLAP
@@ -37,9 +42,24 @@ from .safety import LANE_OVERLAP
 __all__ = ["LeanStep"]
 
 _HUGE = 1e100  # states beyond it (or non-finite) take the batched path
+_SAFE = 1e9  # below it (and with footprints >= 1 mm) no footprint is degenerate
 _SHORT_OBS = 40  # observations up to this many values are clipped on Python floats
-_F_LO = [FEATURE_BOX[f][0] for f in FEATURES]
-_F_HI = [FEATURE_BOX[f][1] for f in FEATURES]
+_F_BOX = [(float(FEATURE_BOX[f][0]), float(FEATURE_BOX[f][1])) for f in FEATURES]
+assert FEATURES == ("lead_gap", "lead_closing", "adj_gap", "adj_closing", "merge_dy", "merge_vy")
+
+
+def _clip(values: list[float], box: list[tuple[float, float]]) -> list[float]:
+    """np.clip on floats: maximum, then minimum (the bound on ties)."""
+    out = []
+    for a, (lo, hi) in zip(values, box):
+        a = a if a > lo else lo
+        out.append(a if a < hi else hi)
+    return out
+
+
+# the features of a follower without an own-lane / adjacent-lane leader, clipped
+_NO_LEAD = _clip([GAP_CAP, 0.0], _F_BOX[:2])
+_NO_ADJ = _clip([GAP_CAP, 0.0, 8.0, 0.0], _F_BOX[2:])
 
 
 class LeanStep:
@@ -70,7 +90,6 @@ class LeanStep:
         self._pairs = [(i, j) for i in range(self.n) for j in range(i + 1, self.n)]
         self._all = list(range(self.n))
         self._others = [(i, [j for j in range(self.n) if j != i]) for i in self._followers]
-        self._f_lo, self._f_hi = _F_LO * len(self._followers), _F_HI * len(self._followers)
         self._one = core._bundle.letters.one
         self._trig = None  # (headings' bytes, cos, sin) of the last sample, for the next step
         self._state4 = core._buf[0, :4].reshape(-1)  # x, y, heading, v of world 0, flat (a view)
@@ -81,6 +100,20 @@ class LeanStep:
         self._rate = np.zeros((1, self.n))  # the steering rates, (1, N), for np.tan
         self.next_row: list[float] | None = None  # world 0's row after simulate (for compute)
         self._S = core._S
+        self._dims_key: list[float] | None = None  # the dimensions _half was computed for
+        self._half: list[tuple[float, float, float]] = []
+        self._dims_safe = False
+        # axes of every footprint (box atoms, blocked areas), extents (those and the features)
+        # per vehicle (lazy footprints): axes for box atoms and blocked areas, extents for those
+        # and the follower features (every vehicle's)
+        slot_ents = {t[1] for t in self._one._slots}
+        self._axes_of = [bool(self._blocked) or i in slot_ents for i in range(self.n)]
+        self._ext_of = [a or bool(self._followers) for a in self._axes_of]
+        # atom values derived from their margins (OneWorld.margins; blocked areas: box margins)
+        self._derive = self._one.derive and all(box is not None for _, box, _, _ in self._blocked)
+        self._n_atoms = core._S.values.shape[1]
+        self._atom_margins = core._S.M[:, : self._n_atoms]  # (a view)
+        assert np.shares_memory(self._atom_margins, core._S.M)
         self._F0 = core._S.F[:, 0].reshape(-1)  # the flags of world 0, flat (a view)
         assert np.shares_memory(self._F0, core._S.F)
 
@@ -144,6 +177,24 @@ class LeanStep:
 
     # -- one sample -----------------------------------------------------------------------------
 
+    def _set_dims(self, dims: list[float]) -> None:
+        """The per-vehicle constants of the footprints (``sample.compute``'s ``wb / 2 - l / 2``,
+        ``wb / 2 + l / 2``, ``w / 2``) for the dimensions ``dims`` (length, width, wheelbase rows),
+        kept while they do not change (an episode). Dimensions with a zero (whose sign the
+        products keep) are not kept."""
+        n = self.n
+        ln, wd, wb = dims[:n], dims[n : 2 * n], dims[2 * n :]
+        half = []
+        for i in range(n):
+            a0 = wb[i] * 0.5
+            hl = ln[i] * 0.5
+            half.append((a0 + -hl, a0 + hl, wd[i] * 0.5))
+        self._half = half
+        self._dims_key = None if 0.0 in dims else dims
+        # footprints at least 1 mm long and wide, all values below _SAFE: never degenerate (the
+        # edges' lengths are within ~1e-5 of length and width, the rounding of numbers < 3e9)
+        self._dims_safe = all(d >= 1e-3 for d in ln + wd)
+
     def compute(self, S) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """:func:`scenarios.sample.compute` of the single world into ``S``; None where the batched
         code must run instead."""
@@ -155,46 +206,67 @@ class LeanStep:
         else:
             self.next_row = None
         n = self.n
-        if not sum(map(abs, f)) < _HUGE:  # False for nan and inf too
+        tot = sum(map(abs, f))
+        if not tot < _HUGE:  # False for nan and inf too
             return None
-        x, y, v, ln, wd, wb = f[:n], f[n : 2 * n], f[3 * n : 4 * n], f[4 * n : 5 * n], f[5 * n : 6 * n], f[6 * n :]
+        dims = f[4 * n :]
+        if dims != self._dims_key:
+            self._set_dims(dims)
+        # lazy: footprints that cannot be degenerate; their axes and extents only where used
+        lazy = self._dims_safe and tot < _SAFE
+        all_axes = not lazy  # else those of _axes_of / _ext_of
+        axes_of, ext_of = self._axes_of, self._ext_of
+        x, y, v = f[:n], f[n : 2 * n], f[3 * n : 4 * n]
         head = self._head
         cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]  # (S.c, S.s: the batched code's)
         self._trig = (head.tobytes(), cos, sin)
-        # footprints (sample.compute's operations), their rect_axes and extents
+        # footprints (sample.compute's operations, each product once), their rect_axes and extents
         CX, CY, axes, ext = [], [], [], []
         y_min, y_max = self._road
         off = []
-        for i in range(n):
-            a0 = wb[i] * 0.5
-            hl = ln[i] * 0.5
-            hw = wd[i] * 0.5
-            am, ap, lm = a0 + -hl, a0 + hl, -hw
+        for i, (am, ap, hw) in enumerate(self._half):
             ci, si, xi, yi = cos[i], sin[i], x[i], y[i]
-            c0, c1, c2, c3 = xi + ci * am - si * lm, xi + ci * ap - si * lm, xi + ci * ap - si * hw, xi + ci * am - si * hw
-            d0, d1, d2, d3 = yi + si * am + ci * lm, yi + si * ap + ci * lm, yi + si * ap + ci * hw, yi + si * am + ci * hw
+            # c0 = xi + ci * am - si * lm with lm = -hw: si * lm is -(si * hw) exactly, and
+            # a - (-b) is a + b; likewise d0 = yi + si * am + ci * lm = (yi + si * am) - ci * hw
+            ca, cp, sw, sa, sp, cw = ci * am, ci * ap, si * hw, si * am, si * ap, ci * hw
+            ta, tp, ua, up = xi + ca, xi + cp, yi + sa, yi + sp
+            c0, c1, c2, c3 = ta + sw, tp + sw, tp - sw, ta - sw
+            d0, d1, d2, d3 = ua - cw, up - cw, up + cw, ua + cw
             CX.append((c0, c1, c2, c3))
             CY.append((d0, d1, d2, d3))
-            e0x, e0y, e1x, e1y = c1 - c0, d1 - d0, c2 - c1, d2 - d1
-            n0 = sqrt(e0x * e0x + e0y * e0y)
-            n1 = sqrt(e1x * e1x + e1y * e1y)
-            if n0 == 0.0 or n1 == 0.0:
-                return None  # a degenerate footprint (numpy gives nan there)
-            axes.append((0.5 * (c0 + c2), 0.5 * (d0 + d2), e0y / n0, -e0x / n0, e1y / n1, -e1x / n1, 0.5 * n1, 0.5 * n0))
-            hi = c0 if c0 > c1 else c1
-            hi = hi if hi > c2 else c2
-            hi = hi if hi > c3 else c3
-            lo = c0 if c0 < c1 else c1
-            lo = lo if lo < c2 else c2
-            lo = lo if lo < c3 else c3
-            yhi = d0 if d0 > d1 else d1
-            yhi = yhi if yhi > d2 else d2
-            yhi = yhi if yhi > d3 else d3
-            ylo = d0 if d0 < d1 else d1
-            ylo = ylo if ylo < d2 else d2
-            ylo = ylo if ylo < d3 else d3
-            ext.append((lo, hi, ylo, yhi))
-            off.append(ylo < y_min or yhi > y_max)
+            # leaving the road: min / max of the corners' y beyond it; rounding is monotonic, so
+            # with cw >= 0 the lowest corner is d0 or d1 and the highest d2 or d3 (else reversed)
+            if cw >= 0.0:
+                off.append(d0 < y_min or d1 < y_min or d2 > y_max or d3 > y_max)
+            else:
+                off.append(d3 < y_min or d2 < y_min or d0 > y_max or d1 > y_max)
+            if all_axes or axes_of[i]:
+                e0x, e0y, e1x, e1y = c1 - c0, d1 - d0, c2 - c1, d2 - d1
+                n0 = sqrt(e0x * e0x + e0y * e0y)
+                n1 = sqrt(e1x * e1x + e1y * e1y)
+                if n0 == 0.0 or n1 == 0.0:
+                    return None  # a degenerate footprint (numpy gives nan there)
+                u0x, u0y, u1x, u1y = e0y / n0, -e0x / n0, e1y / n1, -e1x / n1
+                axes.append((0.5 * (c0 + c2), 0.5 * (d0 + d2), u0x, u0y, u1x, u1y, 0.5 * n1, 0.5 * n0,
+                             abs(u0x), abs(u0y), abs(u1x), abs(u1y)))
+            else:
+                axes.append(None)  # (not read)
+            if all_axes or ext_of[i]:  # numpy's min / max over the corners (the last extreme one on ties)
+                hi = c0 if c0 > c1 else c1
+                hi = hi if hi > c2 else c2
+                hi = hi if hi > c3 else c3
+                lo = c0 if c0 < c1 else c1
+                lo = lo if lo < c2 else c2
+                lo = lo if lo < c3 else c3
+                yhi = d0 if d0 > d1 else d1
+                yhi = yhi if yhi > d2 else d2
+                yhi = yhi if yhi > d3 else d3
+                ylo = d0 if d0 < d1 else d1
+                ylo = ylo if ylo < d2 else d2
+                ylo = ylo if ylo < d3 else d3
+                ext.append((lo, hi, ylo, yhi))
+            else:
+                ext.append(None)  # (not read)
         arr = []
 
         def corners():
@@ -207,9 +279,13 @@ class LeanStep:
         # collisions: the batched broad phase (rear axles), the exact test on candidates
         col = [False] * n
         ng = self._ng
-        cand = [(i, j) for i, j in self._pairs if math.hypot(x[i] - x[j], y[i] - y[j]) < ng]
+        cand = [(i, j) for i, j in self._pairs if hypot(x[i] - x[j], y[i] - y[j]) < ng]
         if cand:
-            margins = [rect_margin(axes[i], axes[j]) for i, j in cand]
+            if not all_axes:  # (lazy: not degenerate)
+                ax = {i: _rect_axes(CX[i], CY[i]) for pair in cand for i in pair}
+                margins = [rect_margin(ax[i], ax[j]) for i, j in cand]
+            else:
+                margins = [rect_margin(axes[i], axes[j]) for i, j in cand]
             scale = max(max(map(abs, CX[i] + CY[i])) for i, _ in cand) + max(max(map(abs, CX[j] + CY[j])) for _, j in cand)
             if any(needs_refine(m, scale) for m in margins):
                 c = corners()
@@ -242,15 +318,26 @@ class LeanStep:
         else:
             S.F[: len(flags), 0] = flags
         one = self._one
-        M, V = one.atoms(flat, f, ext, axes, corners, known)
-        S.values[0] = V
-        view_values, letters = one.letters(V)
-        t = sum(M)
-        finite = t - t == 0.0  # the margins (and so every observed value) finite
+        # the margins alone where the values follow from them (finite margins), else both
+        M = one.margins(flat, f, ext, axes, corners, known) if self._derive else None
+        if M is not None:
+            t = sum(M)
+            derived = finite = t - t == 0.0  # the margins (and so every observed value) finite
+        if M is None or not derived:
+            M, V = one.atoms(flat, f, ext, axes, corners, known)
+            S.values[0] = V
+            view_values, letters = one.letters(V)
+            t = sum(M)
+            finite = t - t == 0.0
+            derived = False
         M += f
         if core._n_extra:
             M += self._features(CX, CY, ext, y, v, sin)
         S.M[0] = M
+        if derived:
+            values = S.values
+            one.values_into(self._atom_margins if S is self._S else S.M[:, : self._n_atoms], values, M)
+            view_values, letters = one.letters_of(values)
         if finite and self._obs_spec is not None:  # a short observation: clipped on floats
             out = []
             bad = False
@@ -267,13 +354,16 @@ class LeanStep:
         clip = S.clip
         np.maximum(raw, core._obs_lo, out=clip)
         np.minimum(clip, core._obs_hi, out=clip)
-        if clean:  # finite values: outside the box exactly where clipping changed them
-            np.not_equal(clip, raw, out=S.ob1)
+        if clean and clip.tobytes() == raw.tobytes():  # finite values, none changed: none outside
+            S.oob[0] = False
         else:
-            np.less(raw, core._obs_lo, out=S.ob1)
-            np.greater(raw, core._obs_hi, out=S.ob2)
-            S.ob1 |= S.ob2
-        np.logical_or.reduce(S.ob1, axis=1, out=S.oob)
+            if clean:  # finite values: outside the box exactly where clipping changed them
+                np.not_equal(clip, raw, out=S.ob1)
+            else:
+                np.less(raw, core._obs_lo, out=S.ob1)
+                np.greater(raw, core._obs_hi, out=S.ob2)
+                S.ob1 |= S.ob2
+            np.logical_or.reduce(S.ob1, axis=1, out=S.oob)
         return view_values, letters, clip.astype(np.float32)
 
     def _features(self, CX, CY, ext, y, v, sin) -> list[float]:
@@ -317,7 +407,9 @@ class LeanStep:
                 o = [(yhi if yhi < hi else hi) - (ylo if ylo > lo else lo) > LANE_OVERLAP for lo, hi in lanes]
                 occ.append(o)
                 n_occ.append(sum(o))
-        out = []
+        res = []
+        (lb0, ub0), (lb1, ub1), (lb2, ub2), (lb3, ub3), (lb4, ub4), (lb5, ub5) = _F_BOX  # (lower, upper) bounds
+        no_lead, no_adj = _NO_LEAD, _NO_ADJ
         centres = self._centres
         for i, others in self._others:
             yi = y[i]
@@ -338,16 +430,26 @@ class LeanStep:
                     g_own, j_own = g, j
                 if n_occ[j] - in_own > 0 and g < g_adj:
                     g_adj, j_adj = g, j
+            # the six features (FEATURES order), each clipped as np.clip: maximum, then minimum
             vi = v[i]
-            out += [g_own, vi - v[j_own]] if j_own >= 0 else [GAP_CAP, 0.0]
+            if j_own >= 0:
+                a = g_own if g_own > lb0 else lb0
+                b = vi - v[j_own]
+                b = b if b > lb1 else lb1
+                res += [a if a < ub0 else ub0, b if b < ub1 else ub1]
+            else:
+                res += no_lead
             if j_adj >= 0:
                 dy = y[j_adj] - yi
                 toward = -1.0 if dy > 0 else (1.0 if dy < 0 else -0.0)
-                out += [g_adj, vi - v[j_adj], abs(dy), toward * v[j_adj] * sin[j_adj]]
+                a = g_adj if g_adj > lb2 else lb2
+                b = vi - v[j_adj]
+                b = b if b > lb3 else lb3
+                c = abs(dy)
+                c = c if c > lb4 else lb4
+                d = toward * v[j_adj] * sin[j_adj]
+                d = d if d > lb5 else lb5
+                res += [a if a < ub2 else ub2, b if b < ub3 else ub3, c if c < ub4 else ub4, d if d < ub5 else ub5]
             else:
-                out += [GAP_CAP, 0.0, 8.0, 0.0]
-        res = []
-        for a, lo, hi in zip(out, self._f_lo, self._f_hi):
-            a = a if a > lo else lo  # np.clip: maximum, then minimum
-            res.append(a if a < hi else hi)
+                res += no_adj
         return res

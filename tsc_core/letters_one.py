@@ -7,7 +7,8 @@ the view tree as closures costs a Python call per node. Here, compiled once per 
 
 - the linear sides of the comparison atoms are coefficient tuples over the flat state list, each
   distinct side computed once, with the batched path's padded terms and its order of operations
-  (``((x0 * c0 + x1 * c1) + ...) + const``), so margins and values are equal bit for bit;
+  (``((x0 * c0 + x1 * c1) + ...) + const``), so margins and values are equal bit for bit; a side
+  without a non-zero coefficient whose constant is not ``-0.0`` is that constant, kept;
 - geometric atoms against axis-aligned boxes use the scalar kernel of
   :mod:`tsc_core.scalar_geometry` (``box_margin_pre``) inline, one slot per atom in column order
   (margins within rounding of 0 are redone by the numpy function, as the batched path redoes
@@ -18,9 +19,14 @@ the view tree as closures costs a Python call per node. Here, compiled once per 
   with the Evaluator's operations in its order. A division by zero or a non-finite register makes
   the step evaluate those atoms with the numpy closures instead (numpy gives inf / nan there, and
   ``min`` / ``max`` differ from numpy on nan);
+- where every atom is such a comparison or a box atom (:attr:`OneWorld.derive`), the caller may
+  take the margins alone (:meth:`OneWorld.margins`) and, where they are finite, the values from
+  them in one numpy call (:meth:`OneWorld.values_into`: ``a < b`` is ``b - a > 0`` exactly for
+  finite sides, a box atom is "margin > 0");
 - views and letters are a function of the atom values only: they are looked up in a memo keyed by
-  the tuple of atom values, filled on a miss by the batched :meth:`Letters.views_letters` (so
-  they cannot differ from it), and emptied when it reaches :attr:`OneWorld.MEMO_MAX` entries.
+  the tuple of atom values (or the bytes of the values array), filled on a miss by the batched
+  :meth:`Letters.views_letters` (so they cannot differ from it), and emptied when it reaches
+  :attr:`OneWorld.MEMO_MAX` entries.
 
 Nothing is generated as source text and nothing is passed to eval: the program is tuples of
 indices and operator functions. numpy and tsc_core only.
@@ -28,6 +34,7 @@ indices and operator functions. numpy and tsc_core only.
 
 from __future__ import annotations
 
+import math
 import operator
 from collections.abc import Mapping
 from typing import Any
@@ -163,12 +170,23 @@ class OneWorld:
                 sides.append((*(x for t in zip(lt._side_idx[s].tolist(), lt._side_coef[s].tolist()) for x in t),
                               float(lt._side_const[s])))
             side_pos.append(pos[key])
+        # constant sides (every coefficient zero, the constant finite and not -0.0): for a finite
+        # state their terms are zeros, and ((+-0 + +-0) + c) is c (c != 0) or +0.0 (c = +0.0),
+        # i.e. c: computed once, kept after the others (the pairs index the list s + consts)
+        const = [i for i, t in enumerate(sides) if not any(t[1:-1:2]) and math.isfinite(t[-1])
+                 and math.copysign(1.0, t[-1]) > 0.0]
+        rest = [i for i in range(len(sides)) if i not in const]
+        new_pos = {old: k for k, old in enumerate(rest + const)}
+        side_pos = [new_pos[p] for p in side_pos]
+        self._const_sides = [sides[i][-1] for i in const]
+        sides = [sides[i] for i in rest]
         self._K = K
         self._sides = sides
         strict = lt._strict.tolist()
         self._pairs = [(side_pos[k], side_pos[nc + k]) for k in range(nc)]
         self._strict = strict
         self._strict_mode = 1 if all(strict) else (0 if not any(strict) else -1)
+        self._triples = [(lo, h, st) for (lo, h), st in zip(self._pairs, strict)]  # (no zip per step)
         # geometric atoms, one slot each in column order: (group, entity, position in the group, box
         # constants or None, refinement threshold); per group (numpy fn, target, is_region, entity
         # array, known key, has a box)
@@ -202,22 +220,33 @@ class OneWorld:
         self._perm = None if inv == list(range(n_atoms)) else inv
         self._memo: dict = {}
         self._scratch = (np.zeros((1, n_atoms)), np.zeros((1, n_atoms), dtype=bool))
+        # values from margins (:meth:`margins`, :meth:`values_into`): every atom a comparison whose
+        # value is "margin > 0" (strict) or "margin >= 0", the margin being the exact difference
+        # of its two sides (linear, register program) or a box margin (value: margin > 0)
+        strict_of = strict + [True] * len(geo_cols) + [st for _a, _b, _less, st in self._out_code]
+        self.derive = bool(self._all_box and not self._np_only and not self._evaluator_cols)
+        strict_of = [strict_of[p] for p in inv] if self.derive else []
+        self._derive_mode = 1 if all(strict_of) else (0 if not any(strict_of) else -1)
+        ns = [j for j, st in enumerate(strict_of) if not st]
+        self._ns_idx = ns
+        self._ns_get = operator.itemgetter(*ns) if len(ns) > 1 else (lambda M, j=ns[0]: (M[j],)) if ns else None
 
     def _side_values(self, f: list) -> list[float]:
+        """The distinct linear sides' values: the non-constant ones, then the constants."""
         K = self._K
         if K == 2:
-            return [f[a] * b + f[c] * d + e for a, b, c, d, e in self._sides]
+            return [f[a] * b + f[c] * d + e for a, b, c, d, e in self._sides] + self._const_sides
         if K == 1:
-            return [f[a] * b + e for a, b, e in self._sides]
+            return [f[a] * b + e for a, b, e in self._sides] + self._const_sides
         if K == 3:
-            return [f[a] * b + f[c] * d + f[g] * h + e for a, b, c, d, g, h, e in self._sides]
+            return [f[a] * b + f[c] * d + f[g] * h + e for a, b, c, d, g, h, e in self._sides] + self._const_sides
         out = []
         for t in self._sides:
             s = f[t[0]] * t[1]
             for k in range(2, 2 * K, 2):
                 s += f[t[k]] * t[k + 1]
             out.append(s + t[-1])
-        return out
+        return out + self._const_sides
 
     def run(self, flat: np.ndarray, f: list, ext: list, axes: list, corners, known: Mapping,
             margins: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -240,11 +269,11 @@ class OneWorld:
         elif mode == 0:
             V = [s[lo] <= s[h] for lo, h in pairs]
         else:
-            V = [s[lo] < s[h] if st else s[lo] <= s[h] for (lo, h), st in zip(pairs, self._strict)]
+            V = [s[lo] < s[h] if st else s[lo] <= s[h] for lo, h, st in self._triples]
         if self._slots:
             if known:
-                ks = [known.get(key) for key in self._group_keys]
-                ks_any = any(k is not None for k in ks)
+                ks = list(map(known.get, self._group_keys))
+                ks_any = ks.count(None) < len(ks)
             else:
                 ks_any = False
             if not self._all_box:  # groups without a scalar form: their numpy function, once
@@ -275,11 +304,11 @@ class OneWorld:
                 m = m if m < b else b
                 b = y_max - ylo
                 m = m if m < b else b
-                mx_, my_, u0x, u0y, u1x, u1y, h0, h1 = axes[e]
+                mx_, my_, u0x, u0y, u1x, u1y, h0, h1, a0x, a0y, a1x, a1y = axes[e]
                 dx, dy = mx_ - bx, my_ - by
-                b = h0 + hx * abs(u0x) + hy * abs(u0y) - abs(dx * u0x + dy * u0y)
+                b = h0 + hx * a0x + hy * a0y - abs(dx * u0x + dy * u0y)
                 m = m if m < b else b
-                b = h1 + hx * abs(u1x) + hy * abs(u1y) - abs(dx * u1x + dy * u1y)
+                b = h1 + hx * a1x + hy * a1y - abs(dx * u1x + dy * u1y)
                 m = m if m < b else b
                 if not abs(m) >= thr:  # within rounding of 0: the exact margin, as geometry._refine
                     m = float(self._groups[g][0](corners()[:, [e]])[1][0, 0])
@@ -320,6 +349,88 @@ class OneWorld:
             M = [M[p] for p in perm]
             V = [V[p] for p in perm]
         return M, V
+
+    def margins(self, flat: np.ndarray, f: list, ext: list, axes: list, corners,
+                known: Mapping) -> list[float] | None:
+        """The margins of :meth:`atoms` alone, where :attr:`derive` holds; None where the register
+        program cannot run (its numpy fallback gives the values too: call :meth:`atoms`).
+
+        Where all of them are finite, :meth:`values_into` gives the values from them exactly: for
+        finite ``a``, ``b`` the rounded ``b - a`` has the sign of the exact difference and is 0 only
+        where ``a == b``, so ``a < b`` is ``b - a > 0`` and ``a <= b`` is ``b - a >= 0``; a box
+        atom's value is its margin > 0. (Known groups: the caller's margins and values agree so:
+        the box margins of its blocked areas.)"""
+        s = self._side_values(f)
+        M = [s[h] - s[lo] for lo, h in self._pairs]
+        if self._slots:
+            if known:
+                ks = list(map(known.get, self._group_keys))
+                ks_any = ks.count(None) < len(ks)
+            else:
+                ks_any = False
+            for g, e, _pos, box, thr in self._slots:
+                if ks_any and ks[g] is not None:
+                    M.append(ks[g][1][e])
+                    continue
+                # scalar_geometry.box_margin_pre, inline (as in atoms)
+                x_min, x_max, y_min, y_max, bx, by, hx, hy, _ = box
+                lo, hi, ylo, yhi = ext[e]
+                a, b = hi - x_min, x_max - lo
+                m = a if a < b else b
+                b = yhi - y_min
+                m = m if m < b else b
+                b = y_max - ylo
+                m = m if m < b else b
+                mx_, my_, u0x, u0y, u1x, u1y, h0, h1, a0x, a0y, a1x, a1y = axes[e]
+                dx, dy = mx_ - bx, my_ - by
+                b = h0 + hx * a0x + hy * a0y - abs(dx * u0x + dy * u0y)
+                m = m if m < b else b
+                b = h1 + hx * a1x + hy * a1y - abs(dx * u1x + dy * u1y)
+                m = m if m < b else b
+                if not abs(m) >= thr:  # within rounding of 0: the exact margin, as geometry._refine
+                    m = float(self._groups[g][0](corners()[:, [e]])[1][0, 0])
+                M.append(m)
+        if self._outs:
+            r = f + self._consts
+            try:
+                for fn, a, b in self._code:
+                    r.append(fn(r[a], r[b]))
+            except ZeroDivisionError:
+                return None
+            t = sum(r)
+            if not t - t == 0.0:  # a register not finite (nan and inf make it nan)
+                return None
+            for a, b, less, _strict in self._out_code:
+                M.append(r[b] - r[a] if less else r[a] - r[b])
+        perm = self._perm
+        if perm is not None:
+            M = [M[p] for p in perm]
+        return M
+
+    def values_into(self, margins: np.ndarray, out: np.ndarray, M: list[float]) -> None:
+        """The atom values ``out`` ``(1, n_atoms)`` from finite :meth:`margins`, as the array
+        ``margins`` ``(1, n_atoms)`` and the list ``M`` (see there): ``margin > 0`` for strict
+        comparisons and box atoms, ``margin >= 0`` for the others (which differs from ``> 0``
+        only at a margin of +-0: those few are set true)."""
+        if self._derive_mode == 0:
+            np.greater_equal(margins, 0.0, out=out)
+            return
+        np.greater(margins, 0.0, out=out)
+        if self._derive_mode == -1 and 0.0 in self._ns_get(M):  # (== : -0.0 too)
+            for j in self._ns_idx:
+                if M[j] == 0.0:
+                    out[0, j] = True
+
+    def letters_of(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`letters` of the atom values ``values`` ``(1, n_atoms)`` (a bool array; the memo
+        keyed by its bytes)."""
+        key = values.tobytes()
+        hit = self._memo.get(key)
+        if hit is None:
+            if len(self._memo) >= self.MEMO_MAX:
+                self._memo.clear()
+            hit = self._memo[key] = self.lt.views_letters(values.copy())
+        return hit[0].copy(), hit[1].copy()
 
     def letters(self, V: list[bool]) -> tuple[np.ndarray, np.ndarray]:
         """View values ``(1, n_views)`` and letters ``(1, C)`` (new arrays) from the atom values,
