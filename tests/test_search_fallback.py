@@ -8,10 +8,13 @@ for the same state (CompiledChart.table_answer) instead of refusing. Checked her
 - the chart clean-ci found (timed, premise-consequence, 3 views, 2,304 table states): the lazy
   online monitor refused after one sample; it now answers, equal to the table monitor, on
   random traces; with the table answer switched off it still refuses (so the test can fail);
-- on generated charts with a table, timed (clocks) and untimed: wherever a lazy state reached has
-  a table state with exactly its terms (at least one per chart), the table's answer equals the
-  search's own answer (unlimited budget): the fallback is exact, not a guess; a state written in
-  another normal form than the table's is not found and keeps the refusal;
+- on generated charts with a table, timed (clocks) and untimed: every lazy state reached (by the
+  traces, and breadth first by every letter) has the table state reached by the same word as its
+  twin, with exactly its terms, so ``table_answer`` finds it, and the table's answer equals the
+  search's own answer (unlimited budget): the fallback is exact, not a guess. This needs one normal
+  form on both paths (tsc_core.automata: merges of entered and not-entered copies of one obligation,
+  and unions absorbing ``X`` into ``p{0,h}·X`` and ``ε`` into a nullable member); the charts on which
+  hypothesis found two forms of one state are explicit regression cases below;
 - a chart without a table still refuses with the located budget error.
 """
 
@@ -20,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from abstract_trace import BOARD, letters_of, truth_of
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from test_clocks import _explosive_chart, timed_cases
 from test_monitor_reference import SETTINGS, cases, compiled_for
 
@@ -70,25 +73,48 @@ def test_without_the_table_answer_the_found_chart_is_refused():
         _ = mon.distance
 
 
-def assert_table_answers_every_state(c) -> int:
-    """Every state the lazy automaton reached that the table has (same terms): the table's answer
-    agrees with the full search. Returns how many were found.
-
-    Not every lazy state has a table state with exactly its terms: hypothesis found a clocked state
-    ``(p0{0,} | ε)`` whose table twin is written ``p0{0,}`` (the same language, another normal form).
-    There ``table_answer`` is None and the lazy path keeps its located budget refusal: no answer is
-    ever read from a state that is not the same."""
+def table_twins(c, words) -> int:
+    """Every state the lazy automaton reaches by ``words`` has the table state reached by the same
+    word as its twin: exactly the same terms (so ``table_answer`` finds it), and the table's answer
+    equals the full search's. Returns how many lazy states were checked."""
     assert c.full_table is not None
+    table = c.full_table
     search = L.Search(c.memo, max_nodes=10**9)
     states = L.ChartStates(c.auto, c.is_pc, search)  # no fallback: the search alone
-    found = 0
-    for s in range(c.auto.n_states):
-        answer = c.table_answer(tuple(c.auto.terms[s]))
-        if answer is None:
-            continue
-        found += 1
-        assert answer == (states.can_hold(s), states.distance(s)), s
-    return found
+    checked: dict[int, int] = {}
+    for word in words:
+        s = k = 0
+        for a in word:
+            s, k = c.auto.step(s, int(a)), int(table.table[k, a])
+            if checked.setdefault(s, k) != k:  # one lazy state, two table states: not a twin
+                raise AssertionError(f"lazy state {s} is table states {checked[s]} and {k}")
+    for s, k in checked.items():
+        assert tuple(c.auto.terms[s]) == table.terms[k], (c.auto.terms[s], table.terms[k])
+        assert c.table_answer(tuple(c.auto.terms[s])) == (states.can_hold(s), states.distance(s)), s
+    return len(checked)
+
+
+def all_words(c, cap: int = 300) -> list[list[int]]:
+    """A word to each lazy state reachable by any letters, breadth first, up to ``cap`` states."""
+    words, seen, queue = [], {0: []}, [0]
+    for s in queue:
+        for a in range(1 << len(c.node_names)):
+            t = c.auto.step(s, a)
+            if t not in seen and len(seen) < cap:
+                seen[t] = seen[s] + [a]
+                words.append(seen[t])
+                queue.append(t)
+    return words
+
+
+def assert_lazy_states_are_table_states(c, letters) -> None:
+    words = [letters, letters ^ ((1 << len(c.node_names)) - 1)]
+    run_lazy(c, np.stack(words))
+    try:
+        words += all_words(c)
+    except A.TooLargeError:  # a budget refusal is located elsewhere; the twins are checked as far as it got
+        pass
+    assert table_twins(c, words) >= 1
 
 
 def run_lazy(c, letters) -> None:
@@ -98,16 +124,32 @@ def run_lazy(c, letters) -> None:
         mon.step_letters(letters[:, i])
 
 
+def _two_forms_timed():
+    """choice(concurrent(p0, true), p0 for at most 1 s) at dt 0.5: the clocked automaton reached
+    ``(p0{0,} | ε)`` where the table writes ``p0{0,}`` (the two copies of p0 merge in the table,
+    in the clocked automaton only once an entered leaf could merge with a plain one)."""
+    return Choice((Concurrent((n(0), TRUE)), n(0, None, 1.0))), 4, {"p0": [1.0] * 4}, 0.5
+
+
+def _two_forms_rest():
+    """not(seq(choice(p1, p0 for 0.5..1 s), seq(p1, p0 for 0.5..1 s), seq(p0 for 0.5..1 s, p1))) at
+    dt 0.5, p1 for two samples, then p0: ``!((p1{0,1} p0{1,}) | p0{1,})`` (the copy of p1 that ended
+    left its rest ``p0{1,}`` beside the one still running) against the table's ``!(p1{0,1} p0{1,})``."""
+    p0 = n(0, 0.5, 1.0)
+    chart = Not(Seq((Choice((n(1), p0)), Seq((n(1), p0)), Seq((p0, n(1))))))
+    return chart, 5, {"p0": [-1.0, -1.0, 1.0, 1.0, 1.0], "p1": [1.0, 1.0, -1.0, -1.0, -1.0]}, 0.5
+
+
 @settings(max_examples=150, **SETTINGS)
 @given(timed_cases())
+@example(_two_forms_timed())
+@example(_two_forms_rest())
 def test_timed_lazy_states_are_table_states_with_the_same_answers(case):
     chart, n_samples, margins, dt = case
     c = compile_chart(chart, BOARD, dt)
     if c.full_table is None:
         return
-    letters = np.asarray(letters_of(c, truth_of(margins), n_samples), dtype=np.int64)
-    run_lazy(c, np.stack([letters, letters ^ ((1 << len(c.node_names)) - 1)]))
-    assert assert_table_answers_every_state(c) >= 1
+    assert_lazy_states_are_table_states(c, np.asarray(letters_of(c, truth_of(margins), n_samples), dtype=np.int64))
 
 
 @settings(max_examples=150, **SETTINGS)
@@ -118,9 +160,7 @@ def test_untimed_lazy_states_are_table_states_with_the_same_answers(case):
     if c.full_table is None:
         return
     truth = {k: [x > 0 for x in v] for k, v in margins.items()}
-    letters = np.asarray(letters_of(c, truth, n_samples), dtype=np.int64)
-    run_lazy(c, np.stack([letters, letters ^ ((1 << len(c.node_names)) - 1)]))
-    assert assert_table_answers_every_state(c) >= 1
+    assert_lazy_states_are_table_states(c, np.asarray(letters_of(c, truth, n_samples), dtype=np.int64))
 
 
 def test_a_chart_without_a_table_is_still_refused():

@@ -128,7 +128,7 @@ def cat(a: Term, b: Term) -> Term:
         return cat(leaf(a.args[0], a.args[1], a.args[1]), b)  # p{lo,hi}·.*Y = p{lo}·.*Y (and .+)
     if a.kind == CLK and a.args[3:] != a.args[1:3] and _absorbs(b):  # the same with a clock leaf
         bit, cl, rl = a.args[:3]
-        return b if rl < 0 else cat(clk(bit, cl, rl, cl, rl), b)
+        return cat(clk(bit, cl, rl, cl, rl), b)
     return _mk(CAT, (a, b), a.nullable and b.nullable, a.mask | b.mask)
 
 
@@ -212,11 +212,14 @@ def _intersect_counts(s: set[Term]) -> set[Term] | None:
 
 # -- clock leaves (see tsc_core.clocks) ---------------------------------------------------------
 #
-# ``CLK(bit, cl, rl, ch, rh)`` is an entered duration leaf whose counts live outside the term, in
-# clock registers: it reads ``lo..hi`` more letters with ``bit`` set, ``lo = cl - x[rl]`` (0 when
-# ``rl < 0``) and ``hi = ch - x[rh]`` (unbounded when ``rh < 0``), ``x[r]`` being the samples
-# register ``r`` has counted since it was reset. The term does not change while the clocks run,
-# so a duration obligation is one term whatever the sample rate.
+# ``CLK(bit, cl, rl, ch, rh)`` is a duration leaf whose counts live outside the term, in clock
+# registers: it reads ``lo..hi`` more letters with ``bit`` set, ``lo = cl - x[rl]`` (``cl`` when
+# ``rl < 0``: a count that has not started) and ``hi = ch - x[rh]`` (``ch`` when ``rh < 0``, ``inf``:
+# unbounded), ``x[r]`` being the samples register ``r`` has counted since it was reset. The term does
+# not change while the clocks run, so a duration obligation is one term whatever the sample rate.
+# A quantity ``(c, r)`` is ``c - x[r]`` or the constant ``c`` (``r < 0``); a plain leaf ``p{lo,hi}``
+# is the clock leaf with two constants (:func:`clk` writes it so), which is how the merge rules below
+# combine an entered copy of an obligation with one not entered yet, as the unrolled counts do.
 
 #: Terms combined by :func:`alt` and :func:`inter` so far (what a derivative costs; searches read it
 #: to bound their work deterministically).
@@ -245,7 +248,8 @@ class ClockContext:
 
     def le(self, q1: tuple, q2: tuple, k: int = 0) -> bool:
         out = self.value(q1) <= self.value(q2) + k
-        self.guards[(q1, q2, k)] = out
+        if q1[1] >= 0 or q2[1] >= 0:  # two constants compare the same under every valuation
+            self.guards[(q1, q2, k)] = out
         return out
 
 
@@ -262,69 +266,75 @@ def guards_hold(guards: Iterable[tuple], x: Sequence[int]) -> bool:
 
 
 def clk(bit: int, cl: int, rl: int, ch: float, rh: int) -> Term:
-    """The clock leaf ``p{cl - x[rl], ch - x[rh]}`` (``rl < 0``: lo = 0; ``rh < 0``: unbounded)."""
-    if rl < 0:
-        cl = 0
-    if rh < 0:
-        ch = math.inf
-        if rl < 0:
-            return leaf(bit, 0, None)
-    return _mk(CLK, (bit, cl, rl, ch, rh), rl < 0, 1 << bit)
+    """The clock leaf ``p{cl - x[rl], ch - x[rh]}`` (``rl < 0``: lo = ``cl``; ``rh < 0``: hi = ``ch``,
+    ``inf`` unbounded); the plain leaf when both counts are constants."""
+    if rl < 0 and rh < 0:
+        return leaf(bit, cl, None if ch == math.inf else int(ch))
+    return _mk(CLK, (bit, cl, rl, ch, rh), rl < 0 and cl <= 0, 1 << bit)
 
 
-def _split_clk(t: Term) -> tuple[Term, Term] | None:
-    if t.kind == CLK:
+def counts(t: Term) -> tuple[tuple, tuple]:
+    """The ``lo`` and ``hi`` quantities of a plain or clock leaf (see above)."""
+    if t.kind == LEAF:
+        _, lo, hi = t.args
+        return (lo, -1), (math.inf if hi is None else hi, -1)
+    return (t.args[1], t.args[2]), (t.args[3], t.args[4])
+
+
+def _split_counted(t: Term) -> tuple[Term, Term] | None:
+    """``(leaf, rest)`` for a plain or clock leaf, alone (rest ε) or at the head of a concatenation."""
+    if t.kind == LEAF or t.kind == CLK:
         return t, E_EPS
-    if t.kind == CAT and t.args[0].kind == CLK:
+    if t.kind == CAT and (t.args[0].kind == LEAF or t.args[0].kind == CLK):
         return t.args[0], t.args[1]
     return None
 
 
-def _lo(c: Term) -> tuple:
-    return c.args[1], c.args[2]
-
-
-def _hi(c: Term) -> tuple:
-    return c.args[3], c.args[4]
+def _clock_groups(s: set[Term], intersect: bool) -> dict[tuple, list[tuple[Term, Term]]]:
+    """Members ``p{..}·X`` of ``s`` grouped by ``(bit, X)``: the groups of two or more with a clock
+    leaf among them (groups of plain leaves alone are :func:`_merge_counts`' /
+    :func:`_intersect_counts`'). ``intersect``: only rests an intersection merges (ε, ``.*``/``.+``)."""
+    groups: dict[tuple, list[tuple[Term, Term]]] = {}
+    for t in s:
+        split = _split_counted(t)
+        if split is not None and (not intersect or split[1] is E_EPS or _absorbs(split[1])):
+            groups.setdefault((split[0].args[0], split[1]), []).append((t, split[0]))
+    return {k: g for k, g in groups.items() if len(g) > 1 and any(c.kind == CLK for _, c in g)}
 
 
 def _merge_clocks(s: set[Term], ctx: ClockContext) -> set[Term] | None:
-    """:func:`_merge_counts` for clock leaves: the counts are compared under the context, and the
-    merged leaf takes its ``lo`` register from the copy with the smallest ``lo`` and its ``hi``
-    register from the one with the largest ``hi`` (a union of overlapping count intervals)."""
-    groups: dict[tuple, list[tuple[Term, Term]]] = {}
-    for t in s:
-        split = _split_clk(t)
-        if split is not None:
-            groups.setdefault((split[0].args[0], split[1]), []).append((t, split[0]))
-    if all(len(g) < 2 for g in groups.values()):
+    """:func:`_merge_counts` for groups with clock leaves (plain leaves in them have constant
+    counts): the counts are compared under the context, and the merged leaf takes its ``lo``
+    from the copy with the smallest ``lo`` and its ``hi`` from the one with the largest ``hi``
+    (a union of overlapping count intervals), as the unrolled counts merge."""
+    groups = _clock_groups(s, False)
+    if not groups:
         return None
     out = set(s)
     changed = False
     for (bit, rest), members in groups.items():
-        if len(members) < 2:
-            continue
 
         def order(m1, m2):
-            a, b = m1[1], m2[1]
-            if not ctx.le(_lo(a), _lo(b)):
+            (la, ha), (lb, hb) = counts(m1[1]), counts(m2[1])
+            if not ctx.le(la, lb):
                 return 1
-            if not ctx.le(_lo(b), _lo(a)):
+            if not ctx.le(lb, la):
                 return -1
-            if not ctx.le(_hi(a), _hi(b)):
+            if not ctx.le(ha, hb):
                 return 1
-            return 0 if ctx.le(_hi(b), _hi(a)) else -1
+            return 0 if ctx.le(hb, ha) else -1
 
         members.sort(key=cmp_to_key(order))
         absorbs = _absorbs(rest)
         merged: list[list] = []
         for t, c in members:
-            if merged and (absorbs or ctx.le(_lo(c), merged[-1][1], 1)):
-                if not ctx.le(_hi(c), merged[-1][1]):
-                    merged[-1][1] = _hi(c)
+            lo, hi = counts(c)
+            if merged and (absorbs or ctx.le(lo, merged[-1][1], 1)):
+                if not ctx.le(hi, merged[-1][1]):
+                    merged[-1][1] = hi
                 merged[-1][2].append(t)
             else:
-                merged.append([_lo(c), _hi(c), [t]])
+                merged.append([lo, hi, [t]])
         for lq, hq, ts in merged:
             if len(ts) < 2:
                 continue
@@ -335,32 +345,42 @@ def _merge_clocks(s: set[Term], ctx: ClockContext) -> set[Term] | None:
 
 
 def _intersect_clocks(s: set[Term], ctx: ClockContext) -> set[Term] | None:
-    """:func:`_intersect_counts` for clock leaves (largest ``lo``, smallest ``hi``, compared under
-    the context)."""
-    groups: dict[tuple, list[tuple[Term, Term]]] = {}
-    for t in s:
-        split = _split_clk(t)
-        if split is not None and (split[1] is E_EPS or _absorbs(split[1])):
-            groups.setdefault((split[0].args[0], split[1]), []).append((t, split[0]))
-    if all(len(g) < 2 for g in groups.values()):
+    """:func:`_intersect_counts` for groups with clock leaves (largest ``lo``, smallest ``hi``,
+    compared under the context)."""
+    groups = _clock_groups(s, True)
+    if not groups:
         return None
     out = set(s)
     for (bit, rest), members in groups.items():
-        if len(members) < 2:
-            continue
-        lq, hq = _lo(members[0][1]), _hi(members[0][1])
+        lq, hq = counts(members[0][1])
         for _, c in members[1:]:
-            if not ctx.le(_lo(c), lq):
-                lq = _lo(c)
-            if not ctx.le(hq, _hi(c)):
-                hq = _hi(c)
+            lo, hi = counts(c)
+            if not ctx.le(lo, lq):
+                lq = lo
+            if not ctx.le(hq, hi):
+                hq = hi
         out.difference_update(t for t, _ in members)
         if rest is not E_EPS:
-            out.add(rest if lq[1] < 0 else cat(clk(bit, lq[0], lq[1], lq[0], lq[1]), rest))
+            out.add(cat(clk(bit, lq[0], lq[1], lq[0], lq[1]), rest))
         elif not ctx.le(lq, hq):
             out.add(E_EMPTY)
         else:
             out.add(clk(bit, lq[0], lq[1], hq[0], hq[1]))
+    return out
+
+
+def _absorbed(s: set[Term]) -> set[Term]:
+    """Members of a union that another member contains, by two rules: ``X`` when ``p{0,h}·X`` is a
+    member (a nullable plain or clock leaf before it), and ``ε`` when another member is nullable.
+    The table and the clocked automaton reach such unions differently (copies of one obligation
+    merged before or after one of them ends), so dropping them is what gives both one normal form."""
+    out = set()
+    for t in s:
+        split = _split_counted(t)
+        if split is not None and split[0].nullable and split[1] in s:
+            out.add(split[1])
+    if E_EPS in s and E_EPS not in out and any(t.nullable for t in s if t is not E_EPS):
+        out.add(E_EPS)
     return out
 
 
@@ -383,6 +403,9 @@ def alt(items: Iterable[Term]) -> Term:
         negs = [t for t in s if t.kind == NOT]
         if len(negs) > 1:  # !a | !b = !(a & b): complemented obligations collapse inside
             return alt([t for t in s if t.kind != NOT] + [compl(inter(t.args[0] for t in negs))])
+        absorbed = _absorbed(s)
+        if absorbed:
+            return alt(s - absorbed)
     if not s:
         return E_EMPTY
     if len(s) == 1:
@@ -497,8 +520,9 @@ def show(t: Term) -> str:
         return f"p{bit}{{{lo},{'' if hi is None else hi}}}"
     if k == CLK:
         bit, cl, rl, ch, rh = t.args
-        lo = "0" if rl < 0 else f"{cl}-x{rl}"
-        return f"p{bit}{{{lo},{'' if rh < 0 else f'{ch}-x{rh}'}}}"
+        lo = f"{cl}" if rl < 0 else f"{cl}-x{rl}"
+        hi = ("" if ch == math.inf else f"{ch}") if rh < 0 else f"{ch}-x{rh}"
+        return f"p{bit}{{{lo},{hi}}}"
     if k == CAT:
         return f"({show(t.args[0])} {show(t.args[1])})"
     if k in (OR, AND):

@@ -12,7 +12,9 @@ clock register ``r`` that counts the samples since the leaf was entered, and the
 does not change while the clock runs. Copies of one obligation entered at different samples
 are merged (the union of overlapping count intervals takes the oldest clock for ``lo`` and the
 youngest for ``hi``), so a state holds a set of possible elapsed times as a union of intervals
-and an open obligation is one term whatever the rate.
+and an open obligation is one term whatever the rate. A copy not entered yet (a plain leaf, its
+counts constants) merges with entered ones the same way, so the terms written with concrete counts
+(``terms[s]``) are exactly the table's state for the same word, in the same normal form.
 
 - A **symbolic state** is a tuple of such terms, registers numbered by age (0 the oldest). Its
   transition by a letter depends on the letter's bits it reads and on comparisons of register
@@ -78,14 +80,13 @@ def _derive(t: A.Term, letter: int, new: int, ctx: A.ClockContext, memo: dict, l
         if not letter >> bit & 1:
             r = A.E_EMPTY
         else:
-            if k == A.LEAF:  # entering: the counts start on the new register (x[new] = 1)
-                _, lo, hi = t.args
-                cl, rl = lo, new
-                ch, rh = (math.inf, -1) if hi is None else (hi, new)
-            else:
-                _, cl, rl, ch, rh = t.args
+            (cl, rl), (ch, rh) = A.counts(t)
+            if rl < 0 and cl > 0:  # a count that had not started starts on the new register (x[new] = 1)
+                rl = new
+            if rh < 0 and ch != math.inf:
+                rh = new
             if rl >= 0 and ctx.le((cl, rl), (0, -1)):
-                rl = -1  # lo reached: nullable from now on
+                cl, rl = 0, -1  # lo reached: nullable from now on
             if rh >= 0 and ctx.le((ch, rh), (0, -1)):
                 r = A.E_EPS  # hi reached: no further letter
             else:
@@ -139,7 +140,7 @@ def concrete(t: A.Term, x: Sequence[int], memo: dict) -> A.Term:
     k = t.kind
     if k == A.CLK:
         bit, cl, rl, ch, rh = t.args
-        r = A.leaf(bit, cl - x[rl] if rl >= 0 else 0, None if rh < 0 else ch - x[rh])
+        r = A.leaf(bit, cl - x[rl] if rl >= 0 else cl, (None if ch == math.inf else ch) if rh < 0 else ch - x[rh])
     elif k == A.CAT:
         r = A.cat(concrete(t.args[0], x, memo), concrete(t.args[1], x, memo))
     elif k == A.OR:

@@ -182,11 +182,12 @@ class CompiledChart:
         """(can hold, progress distance) of the lazy state with these terms, read off the full
         table: None for a chart without one, or if no table state has exactly these terms.
 
-        The lazy automaton mostly builds the table's states (the same derivatives; a clock
-        configuration written with concrete counts is the unrolled state), so where the lazy
-        search's work budget refuses a small chart the table answers it (ChartStates). A state in
-        another normal form (``(p0{0,} | ε)`` vs ``p0{0,}``) is not found: None, and the lazy path
-        keeps its refusal (tests/test_search_fallback.py)."""
+        The lazy automaton builds the table's states (the same derivatives in the same normal
+        form; a clock configuration written with concrete counts is the unrolled state, see
+        tsc_core.automata), so where the lazy search's work budget refuses a small chart the table
+        answers it (ChartStates). Should a state ever be written in another normal form it is not
+        found: None, and the lazy path keeps its refusal, never an answer of another state
+        (tests/test_search_fallback.py checks that every lazy state reached has its twin)."""
         if self.full_table is None:
             return None
         k = self._table_index.get(terms)

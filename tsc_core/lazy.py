@@ -31,8 +31,10 @@ its derivatives combine (deterministic, proportional to its time) and checked be
 expansion, so an explosive search (nested negations) is refused in about a second. A search
 refused on a chart that has a full table is answered by the table instead (:class:`ChartStates`,
 ``table_answer``: the table state with the lazy state's terms, the same answer); it stays refused
-only if the chart has no table or no table state has exactly those terms (never seen on the
-generated charts of tests/test_search_fallback.py).
+only if the chart has no table. The lazy and clocked automata write every state they reach in the
+table's normal form (tsc_core.automata: the same merge and absorption rules, for clock leaves
+too), so the table state reached by the same word has exactly the lazy state's terms; the
+property tests of tests/test_search_fallback.py check that on generated charts.
 """
 
 from __future__ import annotations
