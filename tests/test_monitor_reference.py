@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import reference as ref
 from abstract_trace import BOARD, NAMES, anode, letters_of, signals_of, truth_of, truth_of_letters
-from hypothesis import HealthCheck, given, reject, settings
+from hypothesis import HealthCheck, example, given, reject, settings
 from hypothesis import strategies as st
 
 from tsc_core.automata import TooLargeError
@@ -451,12 +451,32 @@ def bfs(c, start: int, target: np.ndarray) -> list[int] | None:
     return None
 
 
+def witnesses(c, s: int) -> tuple[list[int] | None, float, list[int] | None]:
+    """From state ``s``: a shortest word after which the chart holds, the progress distance and a
+    shortest word to the progress target; the table's own BFS where the chart has a table, else
+    the lazy path's search (the online monitor then steps the lazy automaton)."""
+    if c.uses_table:
+        return bfs(c, s, c.holds), c.distance[s], bfs(c, s, c.target)
+    try:
+        return c.search.word(c.states.hold_goal(s)), c.states.distance(s), c.search.word(c.states.target_goal(s))
+    except TooLargeError:  # a located budget refusal, not what this test checks
+        reject()
+
+
+def _no_table_chart():
+    """Hypothesis found (10x examples): 3 views, a 3 s bound at dt 0.3 make 12,818 table states, over
+    the table budget; the test read the table anyway (NoTableError). It is checked on the lazy path."""
+    consequence = Seq((Seq((Seq((TRUE, anode("p2"))),)), anode("p0"), anode("p1", 3.0)))
+    return PremiseConsequence(anode("p0"), anode("p1"), consequence), 1, {"p0": [0.0], "p1": [0.0], "p2": [0.0]}, 0.3
+
+
 def bound_for(k: int) -> int:
     return {0: 4, 1: 4, 2: 3, 3: 2, 4: 1}[k]
 
 
 @settings(max_examples=400, **SETTINGS)
 @given(cases(max_names=3, max_leaves=5, max_n=6))
+@example(_no_table_chart())
 def test_can_hold_and_distance_against_continuations(case):
     chart, n, margins, dt = case
     truth = truth_of(margins)
@@ -485,7 +505,7 @@ def test_can_hold_and_distance_against_continuations(case):
         if shortest_hold is not None:
             assert can, (i, shortest_hold)
         # can_hold True: the DFA knows a continuation; the reference must accept it
-        word = bfs(c, s, c.holds)
+        word, d, target_word = witnesses(c, s)
         assert (word is not None) == can
         if word is not None:
             ext = truth_of_letters(c, prefix + word)
@@ -495,8 +515,7 @@ def test_can_hold_and_distance_against_continuations(case):
             else:
                 assert len(word) > bound
         # distance to the progress target: exact within the bound, and realised by a real continuation
-        d = c.distance[s]
-        word = bfs(c, s, c.target)
+        word = target_word
         if word is None:
             assert d == np.inf
             assert shortest_target is None
