@@ -4,13 +4,14 @@ Owns the PettingZoo API of one world (:class:`TscParallelEnv`): agents, observat
 spaces, controllers for roles that leave ``agents``, the ``infos[agent]["tsc"]`` dicts (reward
 terms, chart statuses, safety flags), rendering. Reads the core only through its public
 accessors (:meth:`scenarios.base.ScenarioCore.term_rows`, ``term_values``, ``reward_values``,
-``flags``, ``monitors``). Importing this module loads pettingzoo and gymnasium;
-:mod:`scenarios.base` and :mod:`scenarios.sim` do not.
+``flags``, ``monitors``, ``world_key``: the info dicts of a step are kept per key and copied).
+Importing this module loads pettingzoo and gymnasium; :mod:`scenarios.base` and
+:mod:`scenarios.sim` do not.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -93,6 +94,7 @@ class TscParallelEnv(ParallelEnv):
             self.observation_spaces[r] = spaces.Box(lo, hi, dtype=np.float32)
         own = self.core.action_buffer()  # the core's action rows, written in place
         self._actions = own if own is not None else np.zeros((1, len(external), 2))
+        self._action_row = self._actions[0]  # (a view)
         self._info_keys = {r: self._keys(r) for r in self.possible_agents}
         self._n_flag_keys = 3 if scenario.blocked_regions else 2
         self._info_rows = {}
@@ -102,9 +104,12 @@ class TscParallelEnv(ParallelEnv):
         if info_layout == "flat":
             self._info_keys = {r: [f"tsc/{k}" for k in ks] for r, ks in self._info_keys.items()}
         self._info_cache: dict[tuple, dict] = {}
+        self._step_infos: dict[tuple, dict] = {}  # the core's world_key -> per agent, the filled dict
         self._t_key = "tsc/t" if info_layout == "flat" else "t"
         self._term_keys = {r: self._info_keys[r][: hi - lo] for r, (_, lo, hi) in self._info_rows.items()}
         self._slots = list(enumerate(self.possible_agents))
+        self._reward_rows = [(r, self.core.role_index[r]) for r in self.possible_agents]
+        self._false = dict.fromkeys(self.possible_agents, False)  # (only copied)
         self._done = True
         self._renderer = None
 
@@ -150,16 +155,32 @@ class TscParallelEnv(ParallelEnv):
             self._info_cache[key] = tmpl
         return tmpl
 
-    def _infos(self, terms: list[float] | None = None) -> dict[str, dict]:
-        """The infos of the current sample (``terms``: the core's :meth:`world_values` terms)."""
+    def _infos(self, terms: Sequence[float] | None = None) -> dict[str, dict]:
+        """The infos of the current sample (``terms``: the core's :meth:`world_values` terms).
+
+        After a step whose :meth:`~scenarios.single_world.SingleWorld.world_key` is not None every
+        entry but the time is a function of that key: per key the agents' dicts are kept (at most
+        ``_INFO_CACHE`` keys) and only copied, with the time set."""
         core = self.core
-        tmpl = self._templates()
-        if terms is None:
-            terms = core.world_values()[0]
+        key = None if terms is None else core.world_key()
         t = float(core.t.item())
         t_key = self._t_key
         flat = self.info_layout == "flat"
         out = {}
+        if key is not None:
+            full = self._step_infos.get(key)
+            if full is None:
+                if len(self._step_infos) >= _INFO_CACHE:
+                    self._step_infos.clear()
+                full = self._step_infos[key] = self._filled(terms)
+            for r in self.agents:
+                d = full[r].copy()
+                d[t_key] = t
+                out[r] = d if flat else {"tsc": d}
+            return out
+        tmpl = self._templates()
+        if terms is None:
+            terms = core.world_values()[0]
         for r in self.agents:
             _, lo, hi = self._info_rows[r]
             d = tmpl[r].copy()
@@ -167,6 +188,16 @@ class TscParallelEnv(ParallelEnv):
             d[t_key] = t
             out[r] = d if flat else {"tsc": d}
         return out
+
+    def _filled(self, terms: Sequence[float]) -> dict[str, dict]:
+        """Per agent, the current sample's info dict with its reward terms (the time left at 0.0)."""
+        tmpl = self._templates()
+        full = {}
+        for r in self.possible_agents:
+            _, lo, hi = self._info_rows[r]
+            d = full[r] = tmpl[r].copy()
+            d.update(zip(self._term_keys[r], terms[lo:hi]))
+        return full
 
     def controller_info(self, role: str) -> dict:
         """The info dict a Controller of ``role`` receives (see scenarios.controllers)."""
@@ -194,25 +225,34 @@ class TscParallelEnv(ParallelEnv):
     def step(self, actions: Mapping[str, np.ndarray]):
         if self._done:
             raise RuntimeError("the episode has ended: call reset()")
-        buf = self._actions
-        for k, r in self._slots:
-            if r not in actions:
-                raise KeyError(f"missing action for agent {r!r}")
-            buf[0, k] = actions[r]
+        row = self._action_row
+        try:
+            for k, r in self._slots:
+                row[k] = actions[r]
+        except KeyError:
+            missing = next((r for _, r in self._slots if r not in actions), None)
+            if missing is None:
+                raise
+            raise KeyError(f"missing action for agent {missing!r}") from None
         core = self.core
         if self._controllers:
             n = len(self.possible_agents)
             for k, (r, c) in enumerate(self._controllers.items()):
-                buf[0, n + k] = c.act(core.observation(r), self.controller_info(r))
-        term, trunc = core.step_world(buf)
+                row[n + k] = c.act(core.observation(r), self.controller_info(r))
+        term, trunc = core.step_world(self._actions)
         agents = self.agents
         obs = core.observations(agents)
         terms, rewards = core.world_values(copy=False)  # read here only
-        idx = core.role_index
-        rew = {r: rewards[idx[r]] for r in agents}
         infos = self._infos(terms)
-        terms = dict.fromkeys(agents, term)
-        truncs = dict.fromkeys(agents, trunc)
+        if agents == self.possible_agents:  # (every agent: the dicts from templates)
+            rew = {r: rewards[i] for r, i in self._reward_rows}
+            terms = self._false.copy() if not term else dict.fromkeys(agents, True)
+            truncs = self._false.copy() if not trunc else dict.fromkeys(agents, True)
+        else:
+            idx = core.role_index
+            rew = {r: rewards[idx[r]] for r in agents}
+            terms = dict.fromkeys(agents, term)
+            truncs = dict.fromkeys(agents, trunc)
         if term or trunc:
             self.agents = []
             self._done = True
