@@ -116,15 +116,7 @@ class MonitorBank:
             nxt = arr[0].tolist()
         self.state[0] = nxt
         violated = self._violated_list
-        newly = [c for c, s, o in zip(self._charts_idx, nxt, off) if violated[s + o]]
-        samples = self.samples
-        sample = samples.item(0)
-        if newly:
-            fv = self.first_violation
-            for c in newly:
-                if fv.item(0, c) < 0:
-                    fv[0, c] = sample
-        samples[0] = sample + 1
+        self.advance_one(None, [c for c, s, o in zip(self._charts_idx, nxt, off) if violated[s + o]])
 
     def violated_one(self) -> tuple[int, ...]:
         """The charts of world 0 whose current state is violated for good (table and tabulated
@@ -132,7 +124,7 @@ class MonitorBank:
         violated = self._violated_list
         return tuple(c for c, s, o in zip(self._charts_idx, self.state.tolist()[0], self._off_list) if violated[s + o])
 
-    def advance_one(self, row: np.ndarray | None, violated: tuple[int, ...]) -> None:
+    def advance_one(self, row: np.ndarray | None, violated: Sequence[int]) -> None:
         """:meth:`step` of a single world (no chart on its lazy automaton) to a successor that is
         already known: ``row`` the ``(1, C)`` states an earlier :meth:`step` from the current states
         with the same letters reached (None: the states stay), ``violated`` :meth:`violated_one`

@@ -285,35 +285,17 @@ class OneWorld:
                     c = corners()
                     val, marg = fn(c[:, ents], tgt if is_region else c[:, tgt, None])
                     res.append((val[0].tolist(), marg[0].tolist()))
-            for g, e, pos, box, thr in self._slots:
+            else:
+                res = None
+            start = len(M)
+            self._slot_margins(M, ext, axes, corners, ks if ks_any else None, res)
+            for (g, e, pos, box, _thr), m in zip(self._slots, M[start:]):
                 if ks_any and ks[g] is not None:
-                    kv, km = ks[g]
-                    M.append(km[e])
-                    V.append(kv[e])
-                    continue
-                if box is None:
-                    M.append(res[g][1][pos])
+                    V.append(ks[g][0][e])
+                elif box is None:
                     V.append(res[g][0][pos])
-                    continue
-                # scalar_geometry.box_margin_pre, inline
-                x_min, x_max, y_min, y_max, bx, by, hx, hy, _ = box
-                lo, hi, ylo, yhi = ext[e]
-                a, b = hi - x_min, x_max - lo
-                m = a if a < b else b
-                b = yhi - y_min
-                m = m if m < b else b
-                b = y_max - ylo
-                m = m if m < b else b
-                mx_, my_, u0x, u0y, u1x, u1y, h0, h1, a0x, a0y, a1x, a1y = axes[e]
-                dx, dy = mx_ - bx, my_ - by
-                b = h0 + hx * a0x + hy * a0y - abs(dx * u0x + dy * u0y)
-                m = m if m < b else b
-                b = h1 + hx * a1x + hy * a1y - abs(dx * u1x + dy * u1y)
-                m = m if m < b else b
-                if not abs(m) >= thr:  # within rounding of 0: the exact margin, as geometry._refine
-                    m = float(self._groups[g][0](corners()[:, [e]])[1][0, 0])
-                M.append(m)
-                V.append(m > 0.0)
+                else:
+                    V.append(m > 0.0)
         if self._outs:
             ok = True
             r = f + self._consts
@@ -350,6 +332,38 @@ class OneWorld:
             V = [V[p] for p in perm]
         return M, V
 
+    def _slot_margins(self, M: list, ext: list, axes: list, corners, ks: list | None, res: list | None) -> None:
+        """Append the geometric atoms' margins to ``M``, one per slot in column order: a known
+        group's (``ks[g]``: the caller's (values, margins), ``ks`` None where none is known), a
+        group without a box form from its numpy result ``res[g]``, a box atom by the scalar kernel
+        (:func:`tsc_core.scalar_geometry.box_margin_pre`, inline; within rounding of 0 the exact
+        margin, as ``geometry._refine``). One call per sample, shared by :meth:`atoms` and
+        :meth:`margins`."""
+        for g, e, pos, box, thr in self._slots:
+            if ks is not None and ks[g] is not None:
+                M.append(ks[g][1][e])
+                continue
+            if box is None:
+                M.append(res[g][1][pos])
+                continue
+            x_min, x_max, y_min, y_max, bx, by, hx, hy, _ = box
+            lo, hi, ylo, yhi = ext[e]
+            a, b = hi - x_min, x_max - lo
+            m = a if a < b else b
+            b = yhi - y_min
+            m = m if m < b else b
+            b = y_max - ylo
+            m = m if m < b else b
+            mx_, my_, u0x, u0y, u1x, u1y, h0, h1, a0x, a0y, a1x, a1y = axes[e]
+            dx, dy = mx_ - bx, my_ - by
+            b = h0 + hx * a0x + hy * a0y - abs(dx * u0x + dy * u0y)
+            m = m if m < b else b
+            b = h1 + hx * a1x + hy * a1y - abs(dx * u1x + dy * u1y)
+            m = m if m < b else b
+            if not abs(m) >= thr:
+                m = float(self._groups[g][0](corners()[:, [e]])[1][0, 0])
+            M.append(m)
+
     def margins(self, flat: np.ndarray, f: list, ext: list, axes: list, corners,
                 known: Mapping) -> list[float] | None:
         """The margins of :meth:`atoms` alone, where :attr:`derive` holds; None where the register
@@ -368,28 +382,7 @@ class OneWorld:
                 ks_any = ks.count(None) < len(ks)
             else:
                 ks_any = False
-            for g, e, _pos, box, thr in self._slots:
-                if ks_any and ks[g] is not None:
-                    M.append(ks[g][1][e])
-                    continue
-                # scalar_geometry.box_margin_pre, inline (as in atoms)
-                x_min, x_max, y_min, y_max, bx, by, hx, hy, _ = box
-                lo, hi, ylo, yhi = ext[e]
-                a, b = hi - x_min, x_max - lo
-                m = a if a < b else b
-                b = yhi - y_min
-                m = m if m < b else b
-                b = y_max - ylo
-                m = m if m < b else b
-                mx_, my_, u0x, u0y, u1x, u1y, h0, h1, a0x, a0y, a1x, a1y = axes[e]
-                dx, dy = mx_ - bx, my_ - by
-                b = h0 + hx * a0x + hy * a0y - abs(dx * u0x + dy * u0y)
-                m = m if m < b else b
-                b = h1 + hx * a1x + hy * a1y - abs(dx * u1x + dy * u1y)
-                m = m if m < b else b
-                if not abs(m) >= thr:  # within rounding of 0: the exact margin, as geometry._refine
-                    m = float(self._groups[g][0](corners()[:, [e]])[1][0, 0])
-                M.append(m)
+            self._slot_margins(M, ext, axes, corners, ks if ks_any else None, None)
         if self._outs:
             r = f + self._consts
             try:
