@@ -26,7 +26,7 @@ code. ``scripts/bench_lean.py`` times both paths side by side.
 from __future__ import annotations
 
 import math
-from math import hypot, sqrt
+from math import hypot
 from typing import Any
 
 import numpy as np
@@ -34,6 +34,7 @@ import numpy as np
 from tsc_core.geometry import _REFINE_REL, rects_collide
 from tsc_core.letters import BoxOverlap
 from tsc_core.scalar_geometry import box_consts, box_margins, needs_refine, rect_margin
+from tsc_core.scalar_geometry import extents as _extents
 from tsc_core.scalar_geometry import rect_axes as _rect_axes
 
 from .follower import FEATURE_BOX, FEATURES, GAP_CAP
@@ -60,6 +61,18 @@ def _clip(values: list[float], box: list[tuple[float, float]]) -> list[float]:
 # the features of a follower without an own-lane / adjacent-lane leader, clipped
 _NO_LEAD = _clip([GAP_CAP, 0.0], _F_BOX[:2])
 _NO_ADJ = _clip([GAP_CAP, 0.0, 8.0, 0.0], _F_BOX[2:])
+
+
+def _pairwise_min_max(c: tuple[float, float, float, float]) -> tuple[float, float]:
+    """Min and max of four corners in pairs of pairs (``follower_features``' order, which decides
+    the sign of a zero on ties), each pick as ``np.minimum`` / ``np.maximum`` makes it."""
+    c0, c1, c2, c3 = c
+    a = c0 if c0 < c1 else c1
+    b = c2 if c2 < c3 else c3
+    lo = a if a < b else b
+    a = c0 if c0 > c1 else c1
+    b = c2 if c2 > c3 else c3
+    return lo, (a if a > b else b)
 
 
 class LeanStep:
@@ -241,32 +254,14 @@ class LeanStep:
             else:
                 off.append(d3 < y_min or d2 < y_min or d0 > y_max or d1 > y_max)
             if all_axes or axes_of[i]:
-                e0x, e0y, e1x, e1y = c1 - c0, d1 - d0, c2 - c1, d2 - d1
-                n0 = sqrt(e0x * e0x + e0y * e0y)
-                n1 = sqrt(e1x * e1x + e1y * e1y)
-                if n0 == 0.0 or n1 == 0.0:
+                try:
+                    axes.append(_rect_axes(CX[i], CY[i]))
+                except ZeroDivisionError:
                     return None  # a degenerate footprint (numpy gives nan there)
-                u0x, u0y, u1x, u1y = e0y / n0, -e0x / n0, e1y / n1, -e1x / n1
-                axes.append((0.5 * (c0 + c2), 0.5 * (d0 + d2), u0x, u0y, u1x, u1y, 0.5 * n1, 0.5 * n0,
-                             abs(u0x), abs(u0y), abs(u1x), abs(u1y)))
             else:
                 axes.append(None)  # (not read)
-            if all_axes or ext_of[i]:  # numpy's min / max over the corners (the last extreme one on ties)
-                hi = c0 if c0 > c1 else c1
-                hi = hi if hi > c2 else c2
-                hi = hi if hi > c3 else c3
-                lo = c0 if c0 < c1 else c1
-                lo = lo if lo < c2 else c2
-                lo = lo if lo < c3 else c3
-                yhi = d0 if d0 > d1 else d1
-                yhi = yhi if yhi > d2 else d2
-                yhi = yhi if yhi > d3 else d3
-                ylo = d0 if d0 < d1 else d1
-                ylo = ylo if ylo < d2 else d2
-                ylo = ylo if ylo < d3 else d3
-                ext.append((lo, hi, ylo, yhi))
-            else:
-                ext.append(None)  # (not read)
+            # numpy's min / max over the corners (the last extreme one on ties)
+            ext.append(_extents(CX[i], CY[i]) if all_axes or ext_of[i] else None)  # (None: not read)
         arr = []
 
         def corners():
@@ -281,11 +276,9 @@ class LeanStep:
         ng = self._ng
         cand = [(i, j) for i, j in self._pairs if hypot(x[i] - x[j], y[i] - y[j]) < ng]
         if cand:
-            if not all_axes:  # (lazy: not degenerate)
-                ax = {i: _rect_axes(CX[i], CY[i]) for pair in cand for i in pair}
-                margins = [rect_margin(ax[i], ax[j]) for i, j in cand]
-            else:
-                margins = [rect_margin(axes[i], axes[j]) for i, j in cand]
+            # (lazy footprints: axes not computed above are made here; they cannot be degenerate)
+            ax = {i: axes[i] or _rect_axes(CX[i], CY[i]) for pair in cand for i in pair}
+            margins = [rect_margin(ax[i], ax[j]) for i, j in cand]
             scale = max(max(map(abs, CX[i] + CY[i])) for i, _ in cand) + max(max(map(abs, CX[j] + CY[j])) for _, j in cand)
             if any(needs_refine(m, scale) for m in margins):
                 c = corners()
@@ -381,21 +374,9 @@ class LeanStep:
         for j in range(n):
             xl, xh, ylo, yhi = ext[j]
             if xl == 0.0 or xh == 0.0:
-                c0, c1, c2, c3 = CX[j]
-                a = c0 if c0 < c1 else c1
-                b = c2 if c2 < c3 else c3
-                xl = a if a < b else b
-                a = c0 if c0 > c1 else c1
-                b = c2 if c2 > c3 else c3
-                xh = a if a > b else b
+                xl, xh = _pairwise_min_max(CX[j])
             if ylo == 0.0 or yhi == 0.0:
-                c0, c1, c2, c3 = CY[j]
-                a = c0 if c0 < c1 else c1
-                b = c2 if c2 < c3 else c3
-                ylo = a if a < b else b
-                a = c0 if c0 > c1 else c1
-                b = c2 if c2 > c3 else c3
-                yhi = a if a > b else b
+                ylo, yhi = _pairwise_min_max(CY[j])
             x_lo.append(xl)
             x_hi.append(xh)
             if two:

@@ -166,25 +166,19 @@ class TscParallelEnv(ParallelEnv):
         t = float(core.t.item())
         t_key = self._t_key
         flat = self.info_layout == "flat"
-        out = {}
-        if key is not None:
+        if key is not None:  # kept per key: copied
             full = self._step_infos.get(key)
             if full is None:
                 if len(self._step_infos) >= _INFO_CACHE:
                     self._step_infos.clear()
                 full = self._step_infos[key] = self._filled(terms)
-            for r in self.agents:
-                d = full[r].copy()
-                d[t_key] = t
-                out[r] = d if flat else {"tsc": d}
-            return out
-        tmpl = self._templates()
-        if terms is None:
-            terms = core.world_values()[0]
+            fresh = False
+        else:  # made for this sample only
+            full = self._filled(core.world_values()[0] if terms is None else terms)
+            fresh = True
+        out = {}
         for r in self.agents:
-            _, lo, hi = self._info_rows[r]
-            d = tmpl[r].copy()
-            d.update(zip(self._term_keys[r], terms[lo:hi]))
+            d = full[r] if fresh else full[r].copy()
             d[t_key] = t
             out[r] = d if flat else {"tsc": d}
         return out

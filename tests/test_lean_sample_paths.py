@@ -214,3 +214,21 @@ def test_linear_sides_equal_batched_sides():
             s = one._side_values(flat[0].tolist())
             got = [s[lo] for lo, _ in one._pairs] + [s[h] for _, h in one._pairs]
             _same(np.array([got]), side[:, : 2 * nc], "linear sides")
+
+
+def test_pairwise_min_max_picks_numpys_operand_on_signed_zero_ties():
+    """lean._pairwise_min_max equals follower_features' np.minimum / np.maximum of pairs of pairs
+    bit for bit, signed zeros included (a tie of +0.0 and -0.0 keeps numpy's pick). A break that
+    picks the other operand on ties (``<=`` for ``<``) fails here; whole episodes rarely meet it."""
+    import itertools
+
+    from scenarios.lean import _pairwise_min_max
+
+    vals = [0.0, -0.0, 1.5, -1.5]
+    for c in itertools.product(vals, repeat=4):
+        a = np.array(c, dtype=np.float64)
+        lo = np.minimum(np.minimum(a[0], a[1]), np.minimum(a[2], a[3]))
+        hi = np.maximum(np.maximum(a[0], a[1]), np.maximum(a[2], a[3]))
+        got = _pairwise_min_max(c)
+        assert np.float64(got[0]).tobytes() == lo.tobytes(), (c, got, lo)
+        assert np.float64(got[1]).tobytes() == hi.tobytes(), (c, got, hi)

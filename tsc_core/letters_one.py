@@ -10,7 +10,7 @@ the view tree as closures costs a Python call per node. Here, compiled once per 
   (``((x0 * c0 + x1 * c1) + ...) + const``), so margins and values are equal bit for bit; a side
   without a non-zero coefficient whose constant is not ``-0.0`` is that constant, kept;
 - geometric atoms against axis-aligned boxes use the scalar kernel of
-  :mod:`tsc_core.scalar_geometry` (``box_margin_pre``) inline, one slot per atom in column order
+  :mod:`tsc_core.scalar_geometry` (``box_margins``) inline, one slot per atom in column order
   (margins within rounding of 0 are redone by the numpy function, as the batched path redoes
   them); known margins (the blocked areas the caller computed) are read; other geometric groups
   call their numpy function once;
@@ -336,7 +336,7 @@ class OneWorld:
         """Append the geometric atoms' margins to ``M``, one per slot in column order: a known
         group's (``ks[g]``: the caller's (values, margins), ``ks`` None where none is known), a
         group without a box form from its numpy result ``res[g]``, a box atom by the scalar kernel
-        (:func:`tsc_core.scalar_geometry.box_margin_pre`, inline; within rounding of 0 the exact
+        (:func:`tsc_core.scalar_geometry.box_margins`, inline: no call per slot on the hot path; within rounding of 0 the exact
         margin, as ``geometry._refine``). One call per sample, shared by :meth:`atoms` and
         :meth:`margins`."""
         for g, e, pos, box, thr in self._slots:

@@ -17,7 +17,7 @@ from math import sqrt
 
 from .geometry import _REFINE_REL
 
-__all__ = ["box_consts", "box_margin", "box_margin_pre", "box_margins", "extents", "mn", "mx", "needs_refine", "rect_axes",
+__all__ = ["box_consts", "box_margin", "box_margins", "extents", "mn", "mx", "needs_refine", "rect_axes",
            "rect_margin"]
 
 
@@ -92,7 +92,7 @@ def needs_refine(margin: float, scale: float) -> bool:
 
 def box_consts(box: tuple[float, float, float, float]) -> tuple[float, ...]:
     """``(x_min, x_max, y_min, y_max, centre x, centre y, half width, half height, scale)`` of a box
-    for :func:`box_margin_pre` (the constants :func:`tsc_core.geometry.box_overlap_margin` derives)."""
+    for :func:`box_margins` (the constants :func:`tsc_core.geometry.box_overlap_margin` derives)."""
     x_min, x_max, y_min, y_max = box
     return (x_min, x_max, y_min, y_max, 0.5 * (x_min + x_max), 0.5 * (y_min + y_max), 0.5 * (x_max - x_min),
             0.5 * (y_max - y_min), max(abs(x_min), abs(x_max), abs(y_min), abs(y_max)))
@@ -117,29 +117,11 @@ def extents(cx: list[float], cy: list[float]) -> tuple[float, float, float, floa
     return lo, hi, ylo, yhi
 
 
-def box_margin_pre(ext: tuple[float, ...], axes: tuple[float, ...], k: tuple[float, ...]) -> float:
-    """:func:`box_margin` from the rectangle's :func:`extents` and :func:`rect_axes` and the box's
-    :func:`box_consts` (the same operations; the per-rectangle parts computed once)."""
-    lo, hi, ylo, yhi = ext
-    x_min, x_max, y_min, y_max, bx, by, hx, hy, _ = k
-    a, b = hi - x_min, x_max - lo
-    m = a if a < b else b
-    b = yhi - y_min
-    m = m if m < b else b
-    b = y_max - ylo
-    m = m if m < b else b
-    mx_, my_, u0x, u0y, u1x, u1y, h0, h1, a0x, a0y, a1x, a1y = axes
-    dx, dy = mx_ - bx, my_ - by
-    b = h0 + hx * a0x + hy * a0y - abs(dx * u0x + dy * u0y)
-    m = m if m < b else b
-    b = h1 + hx * a1x + hy * a1y - abs(dx * u1x + dy * u1y)
-    return m if m < b else b
-
-
 def box_margins(ext: list, axes: list, ents: list[int], k: tuple[float, ...],
                 thr: float) -> tuple[list[float], bool]:
-    """:func:`box_margin_pre` of the rectangles ``ents`` (indices into ``ext`` / ``axes``) against
-    one box ``k`` (:func:`box_consts`), in one call; and whether one of them is within ``thr`` of 0
+    """:func:`box_margin` of the rectangles ``ents`` (indices into ``ext`` / ``axes``: their
+    :func:`extents` and :func:`rect_axes`) against one box ``k`` (:func:`box_consts`), in one call
+    (the same operations; the per-rectangle and per-box parts computed once); and whether one of them is within ``thr`` of 0
     (``not abs(m) >= thr``: the caller redoes those exactly, as ``geometry._refine`` does)."""
     x_min, x_max, y_min, y_max, bx, by, hx, hy, _ = k
     out = []
