@@ -15,7 +15,7 @@ counts and the training signals use the same definitions:
   lane's band ``(y_min, y_max)`` by more than ``LANE_OVERLAP`` (0.2 m);
 - :func:`leaders`: per vehicle and sample, the nearest vehicle ahead (bumper to bumper, along x)
   that shares a lane band with it, its gap and its speed;
-- :func:`blame_collision`: who caused a vehicle-vehicle collision, by the rule of DESIGN.md
+- :func:`blame_collision`: who caused a vehicle-vehicle collision, by the rule of docs/design.md
   sec. 7 (see its docstring);
 - :func:`near_misses`: pairs whose footprints came closer than ``2 m`` without touching;
 - :func:`phantom_stops`: a vehicle that stands (``v < 1 m/s`` for at least 2 s) while its way is
@@ -147,7 +147,7 @@ def blame_collision(
 ) -> dict:
     """Who caused the collision of ``pair`` at sample ``k``, and why (a dict for the report).
 
-    The rule (DESIGN.md sec. 7, RSS-style):
+    The rule (docs/design.md sec. 7, RSS-style):
 
     1. Find ``tau``, the sample at which the two last began to share a lane band (their footprints
        both occupy one lane, by more than ``LANE_OVERLAP``; if at the contact sample ``k`` they do

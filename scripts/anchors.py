@@ -48,7 +48,7 @@ def overtaking_stl() -> str:
 
     rtamt's discrete-time ``p until q`` holds at sample i iff q holds at some j >= i and p at every
     sample of [i, j) (non-strict: j = i allowed, p need not hold at j). Against the TSC semantics
-    of DESIGN.md sec. 2 this differs in three ways:
+    of docs/design.md sec. 2 this differs in three ways:
 
     - Segments may overlap by one sample: with j = i the formula accepts ``B and C`` at a single
       sample as the whole B phase, so a trace may skip B (or C, D) when the neighbouring

@@ -1,4 +1,4 @@
-"""A plain, slow, obviously-correct reference of the chart semantics (DESIGN.md sec. 2).
+"""A plain, slow, obviously-correct reference of the chart semantics (docs/design.md sec. 2).
 
 It enumerates switching points. It works on *abstract* traces: per node name a boolean truth
 tuple and (for robustness) a float margin tuple, so tests control them directly. Nothing here

@@ -1,6 +1,6 @@
 """Exact monitors: online (batched), offline with witnesses, and robustness.
 
-Semantics (the contract, ``DESIGN.md`` sec. 2): a trace is samples ``0..n-1``; a basic chart's
+Semantics (the contract, ``docs/design.md`` sec. 2): a trace is samples ``0..n-1``; a basic chart's
 verdict is whether it holds on ``[0, n)``; a premise-consequence chart (H, F, C) is *violated*
 iff some switching point ``m`` has H on ``[0, m)``, F on ``[m, n)`` and C not on ``[m, n)``,
 *vacuous* iff ``seq(H, F)`` does not hold on ``[0, n)``, and *satisfied* otherwise.
