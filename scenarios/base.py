@@ -68,6 +68,7 @@ from tsc_core.letters import linear_terms as _linear  # noqa: F401
 from tsc_core.letters import num_closure as _num_closure  # noqa: F401
 from tsc_core.letters import region_consts as _region_consts  # noqa: F401
 from tsc_core.letters import truth as _truth  # noqa: F401
+from tsc_core.letters_one import Fallbacks
 from tsc_core.views import format_atom
 
 from .bundle import bundle as _bundle
@@ -237,6 +238,9 @@ class ScenarioCore(SingleWorld):
         self._S = _Scratch(B, N, len(b.letters.atoms), len(self._obs_all), self._n_extra)
         if lean and B != 1:
             raise ValueError(f"the lean path steps one world, got batch_size={B}")
+        #: times the B = 1 scalar mirror handed work to the batched code, by reason (always empty
+        #: on the batched path; see :class:`tsc_core.letters_one.Fallbacks`)
+        self.fallbacks = Fallbacks()
         self._lean = LeanStep(self) if (B == 1 if lean is None else lean) else None
         self._lists: tuple | None = None  # its term values and rewards of world 0
         self._memo: dict[tuple, tuple] = {}  # the single-world step's (SingleWorld._sample_one)
@@ -458,8 +462,7 @@ class ScenarioCore(SingleWorld):
         for r, i, d in self._driver_list:
             act[:, i] = d.act_batch(self, r)
         p = self.params
-        done = self._lean.simulate() if self._lean is not None else 0
-        for _ in range(p.action_repeat - done):
+        for _ in range(p.action_repeat):
             step_inplace(self.state, self._accel, self._steer, p.dt, self.limits)
         self.steps += 1
         np.multiply(self.steps, self.dt, out=self.t)

@@ -20,7 +20,9 @@ bit (``tests/test_lean_step.py`` and ``tests/test_lean_sample_paths.py`` compare
 rewards, terms, flags, margins, letters, monitor states and verdicts over seeded episodes and
 generated states and params of every registered scenario); where they could differ (a non-finite or huge state, a degenerate
 footprint or zero wheelbase, a margin within rounding of 0) the step falls back to the batched
-code. ``scripts/bench_lean.py`` times both paths side by side.
+code, and counts it in the core's :class:`~tsc_core.letters_one.Fallbacks` (``core.fallbacks``;
+``tests/test_fallbacks.py`` holds it at 0 on seeded episodes). ``scripts/bench_lean.py`` times
+both paths side by side.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import numpy as np
 
 from tsc_core.geometry import _REFINE_REL, rects_collide
 from tsc_core.letters import BoxOverlap
+from tsc_core.letters_one import Fallbacks
 from tsc_core.scalar_geometry import box_consts, box_margins, needs_refine, rect_margin
 from tsc_core.scalar_geometry import extents as _extents
 from tsc_core.scalar_geometry import rect_axes as _rect_axes
@@ -80,6 +83,7 @@ class LeanStep:
 
     def __init__(self, core: Any) -> None:
         self.core = core
+        self.fallbacks: Fallbacks = core.fallbacks  # the core's (counted here, read there)
         self.n = len(core.roles)
         lim = core.limits
         self._lim = (float(lim.delta_max), float(lim.a_min), float(lim.a_max), float(lim.v_min), float(lim.v_max))
@@ -146,6 +150,7 @@ class LeanStep:
         wb = f[6 * n :]
         # one check of every value (a zero wheelbase: numpy gives inf / nan)
         if not sum(map(abs, f + acts)) < _HUGE or 0.0 in wb:  # False for nan and inf too
+            self.fallbacks["dynamics"] += 1
             return 0
         x, y, h, v = f[:n], f[n : 2 * n], f[2 * n : 3 * n], f[3 * n : n4]
         d_max, a_min, a_max, v_min, v_max = self._lim
@@ -180,6 +185,7 @@ class LeanStep:
             s4 = x + y + h + v
             self._state4[:] = s4
             if rep + 1 < self._repeat and not self._finite(s4):
+                self.fallbacks["dynamics"] += 1
                 return rep + 1
         self.next_row = s4 + f[n4:]  # the floats just written: equal to the buffer's row
         return self._repeat
@@ -221,6 +227,7 @@ class LeanStep:
         n = self.n
         tot = sum(map(abs, f))
         if not tot < _HUGE:  # False for nan and inf too
+            self.fallbacks["sample"] += 1
             return None
         dims = f[4 * n :]
         if dims != self._dims_key:
@@ -257,6 +264,7 @@ class LeanStep:
                 try:
                     axes.append(_rect_axes(CX[i], CY[i]))
                 except ZeroDivisionError:
+                    self.fallbacks["sample"] += 1
                     return None  # a degenerate footprint (numpy gives nan there)
             else:
                 axes.append(None)  # (not read)
@@ -281,6 +289,7 @@ class LeanStep:
             margins = [rect_margin(ax[i], ax[j]) for i, j in cand]
             scale = max(max(map(abs, CX[i] + CY[i])) for i, _ in cand) + max(max(map(abs, CX[j] + CY[j])) for _, j in cand)
             if any(needs_refine(m, scale) for m in margins):
+                self.fallbacks["collision"] += 1
                 c = corners()
                 ii = np.array([i for i, _ in cand])
                 jj = np.array([j for _, j in cand])
@@ -301,6 +310,7 @@ class LeanStep:
                 else:
                     margs, refine = box_margins(ext, axes, self._all, box, thr)
                     if refine:  # within rounding of 0: the exact margin, as geometry._refine
+                        self.fallbacks["blocked"] += sum(not abs(m) >= thr for m in margs)
                         margs = [m if abs(m) >= thr else float(fn(corners()[:, [i]])[1][0, 0]) for i, m in enumerate(margs)]
                     vals = [m > 0.0 for m in margs]
                 known[("overlaps", name)] = (vals, margs)
@@ -312,12 +322,13 @@ class LeanStep:
             S.F[: len(flags), 0] = flags
         one = self._one
         # the margins alone where the values follow from them (finite margins), else both
-        M = one.margins(flat, f, ext, axes, corners, known) if self._derive else None
+        tally = self.fallbacks
+        M = one.margins(flat, f, ext, axes, corners, known, tally) if self._derive else None
         if M is not None:
             t = sum(M)
             derived = finite = t - t == 0.0  # the margins (and so every observed value) finite
         if M is None or not derived:
-            M, V = one.atoms(flat, f, ext, axes, corners, known)
+            M, V = one.atoms(flat, f, ext, axes, corners, known, tally)
             S.values[0] = V
             view_values, letters = one.letters(V)
             t = sum(M)

@@ -164,6 +164,7 @@ class SingleWorld:
             for r, i, d, one in self._driver_one:
                 out = None if one is None else one(self, r, state)
                 if out is None:
+                    self.fallbacks["driver"] += 1
                     act[:, i] = d.act_batch(self, r)
                 else:
                     act[0, i] = out

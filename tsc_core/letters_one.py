@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import operator
+from collections import Counter
 from collections.abc import Mapping
 from typing import Any
 
@@ -46,7 +47,49 @@ from .scalar_geometry import mn, mx
 from .views import Attr as _Attr
 from .views import BinOp, Func, Neg, Num
 
-__all__ = ["OneWorld", "register_program"]
+__all__ = ["Fallbacks", "OneWorld", "register_program"]
+
+
+class Fallbacks(Counter):
+    """How often a ``B = 1`` scalar mirror handed work to the batched numpy code, by reason.
+
+    A plain :class:`collections.Counter` (``fallbacks["sample"]``, ``fallbacks.total()``, 0 for a
+    reason never seen) with :meth:`reset`. The results are the same either way (the mirror falls
+    back exactly where its floats could differ from numpy's); a count that grows on ordinary
+    episodes is a silent slowdown, which ``tests/test_fallbacks.py`` turns into a failure (the
+    :attr:`PATH` reasons must stay 0, the :attr:`REFINE` ones rare). Every
+    scenario core has one (``ScenarioCore.fallbacks``, one per core, never shared); the reasons:
+
+    ==================  ==========================================================================
+    reason              counted once each time ...
+    ==================  ==========================================================================
+    ``dynamics``        a decision's simulation steps (some of them) run on the batched step: a
+                        non-finite or huge state or action, or a zero wheelbase
+    ``sample``          a sample is evaluated by the batched code (a huge or non-finite state, a
+                        degenerate footprint)
+    ``collision``       a sample's collision candidates are decided by the numpy test (a margin
+                        within rounding of 0)
+    ``blocked``         a blocked-area margin is redone by its numpy function (within rounding of 0)
+    ``box``             a box atom's margin is redone by its numpy function (within rounding of 0)
+    ``program``         the non-linear comparisons run on their numpy closures (a division by
+                        zero or a non-finite register in the register program)
+    ``driver``          a scripted driver is called through the batched ``act_batch`` (a driver
+                        without a single-world path, or whose ``act_one`` declined)
+    ==================  ==========================================================================
+    """
+
+    #: a stage the mirror gave up on: on ordinary inputs these stay 0
+    PATH = ("dynamics", "sample", "program", "driver")
+    #: one margin within rounding of 0 redone exactly (the batched path redoes it the same way)
+    REFINE = ("collision", "blocked", "box")
+
+    def reset(self) -> None:
+        """Set every count back to 0."""
+        self.clear()
+
+    def path(self) -> int:
+        """How many stages the mirror gave up on (the :attr:`PATH` reasons)."""
+        return sum(self[k] for k in self.PATH)
 
 
 def _neg(a: float, _b: float) -> float:
@@ -257,9 +300,12 @@ class OneWorld:
         return self.letters(V)
 
     def atoms(self, flat: np.ndarray, f: list, ext: list, axes: list, corners,
-              known: Mapping) -> tuple[list[float], list[bool]]:
-        """Margins and values of all atoms (atom order, Python lists); the arguments as
-        :meth:`tsc_core.letters.Letters.evaluate_one`'s."""
+              known: Mapping, tally: Fallbacks | None = None) -> tuple[list[float], list[bool]]:
+        """Margins and values of all atoms (atom order, Python lists) of the flat state ``flat``
+        ``(1, 7 N)`` (``f`` as a list), the footprints' extents ``ext`` and axes ``axes`` (None
+        where not made), ``corners()`` the ``(1, N, 4, 2)`` corners on demand and ``known`` the
+        caller's (values, margins) of some geometric groups. ``tally``: the caller's
+        :class:`Fallbacks`, counting the numpy redos (``box``, ``program``)."""
         s = self._side_values(f)
         pairs = self._pairs
         M = [s[h] - s[lo] for lo, h in pairs]
@@ -288,7 +334,7 @@ class OneWorld:
             else:
                 res = None
             start = len(M)
-            self._slot_margins(M, ext, axes, corners, ks if ks_any else None, res)
+            self._slot_margins(M, ext, axes, corners, ks if ks_any else None, res, tally)
             for (g, e, pos, box, _thr), m in zip(self._slots, M[start:]):
                 if ks_any and ks[g] is not None:
                     V.append(ks[g][0][e])
@@ -317,6 +363,8 @@ class OneWorld:
                         M.append(left - right)
                         V.append(left > right if strict else left >= right)
             else:
+                if tally is not None:
+                    tally["program"] += 1
                 self._numpy_atoms(flat, self._np_compiled, M, V)
         if self._np_only:
             self._numpy_atoms(flat, self._np_only, M, V)
@@ -332,7 +380,8 @@ class OneWorld:
             V = [V[p] for p in perm]
         return M, V
 
-    def _slot_margins(self, M: list, ext: list, axes: list, corners, ks: list | None, res: list | None) -> None:
+    def _slot_margins(self, M: list, ext: list, axes: list, corners, ks: list | None, res: list | None,
+                      tally: Fallbacks | None = None) -> None:
         """Append the geometric atoms' margins to ``M``, one per slot in column order: a known
         group's (``ks[g]``: the caller's (values, margins), ``ks`` None where none is known), a
         group without a box form from its numpy result ``res[g]``, a box atom by the scalar kernel
@@ -361,11 +410,13 @@ class OneWorld:
             b = h1 + hx * a1x + hy * a1y - abs(dx * u1x + dy * u1y)
             m = m if m < b else b
             if not abs(m) >= thr:
+                if tally is not None:
+                    tally["box"] += 1
                 m = float(self._groups[g][0](corners()[:, [e]])[1][0, 0])
             M.append(m)
 
     def margins(self, flat: np.ndarray, f: list, ext: list, axes: list, corners,
-                known: Mapping) -> list[float] | None:
+                known: Mapping, tally: Fallbacks | None = None) -> list[float] | None:
         """The margins of :meth:`atoms` alone, where :attr:`derive` holds; None where the register
         program cannot run (its numpy fallback gives the values too: call :meth:`atoms`).
 
@@ -382,7 +433,7 @@ class OneWorld:
                 ks_any = ks.count(None) < len(ks)
             else:
                 ks_any = False
-            self._slot_margins(M, ext, axes, corners, ks if ks_any else None, None)
+            self._slot_margins(M, ext, axes, corners, ks if ks_any else None, None, tally)
         if self._outs:
             r = f + self._consts
             try:
