@@ -26,7 +26,6 @@ roles, the role under test, the default and declared drivers, the reward and rul
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator
 from importlib import metadata
 from typing import Any
 
@@ -162,9 +161,3 @@ def get(scenario_id: str) -> type[Scenario]:
 def ids() -> list[str]:
     """Every known id, sorted: registered ones and installed plugins (not imported by this call)."""
     return sorted(set(REGISTRY) | {ep.name for ep in _entry_points()})
-
-
-def iter_scenarios() -> Iterator[type[Scenario]]:
-    """Every scenario class, installed plugins loaded (a broken one raises ScenarioPluginError)."""
-    for sid in ids():
-        yield get(sid)

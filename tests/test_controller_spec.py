@@ -325,19 +325,6 @@ def test_every_documented_spec_works(where, option, line, text, scenario, role, 
         assert callable(getattr(made, "act_batch", None))
 
 
-@pytest.mark.parametrize("path", ["scenarios/controller_spec.py", "scenarios/protocol.py", "scenarios/faults.py",
-                                  "scenarios/exec_controller.py", "scenarios/python_controller.py",
-                                  "scenarios/external.py", "agents/controller_specs.py", "agents/eval_cmd.py",
-                                  "agents/policy_drivers.py"])
-def test_split_modules_are_small_and_say_what_they_own(path):
-    import ast
-
-    text = (ROOT / path).read_text()
-    assert len(text.splitlines()) <= 600, path
-    doc = ast.get_docstring(ast.parse(text))
-    assert doc and len(doc.splitlines()[0]) > 20, path
-
-
 def test_old_external_names_are_the_new_objects():
     import scenarios.exec_controller as ex
     import scenarios.external as old

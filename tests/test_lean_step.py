@@ -364,7 +364,6 @@ def test_one_world_equals_evaluate_every_atom_kind():
     assert lt._slow and one._outs and not one._all_box and one._K == 3 and one._strict_mode == -1  # every path
     seen = set()
     rng = np.random.default_rng(21)
-    n_atoms = len(lt.atoms)
     for k in range(400):
         st = np.empty((1, 7, 3))
         st[0, 0] = rng.choice([0.0, -0.0, 10.0, 30.0, 5.5, rng.uniform(-10, 45)], 3)
@@ -382,8 +381,9 @@ def test_one_world_equals_evaluate_every_atom_kind():
         ext = [extents([p[0] for p in r], [p[1] for p in r]) for r in cl]
         axes = [rect_axes([p[0] for p in r], [p[1] for p in r]) for r in cl]
         kn = {key: (v[0].tolist(), m[0].tolist()) for key, (v, m) in known.items()}
-        margins, values = np.empty((1, n_atoms)), np.empty((1, n_atoms), dtype=bool)
-        vv, letters = lt.evaluate_one(flat, flat[0].tolist(), ext, axes, lambda c=corners: c, kn, margins, values)
+        M, V = one.atoms(flat, flat[0].tolist(), ext, axes, lambda c=corners: c, kn)
+        margins, values = np.array([M]), np.array([V], dtype=bool)
+        vv, letters = one.letters(V)
         _same(margins, m_ref, f"margins at {k}")
         _same(values, v_ref, f"values at {k}")
         _same(vv, vv_ref, f"view values at {k}")

@@ -7,7 +7,6 @@ Walker and linear form are checked against plain recursive references on generat
 
 from __future__ import annotations
 
-import ast
 import importlib
 import os
 import random
@@ -231,19 +230,7 @@ def test_the_report_names_every_exit_status_a_bench_run_ends_with():
 
 
 # ----------------------------------------------------------------------------- the split modules
-
-SPLIT = ["agents/report.py", "agents/report_episode.py", "agents/report_summary.py", "agents/report_text.py",
-         "agents/report_plots.py", "agents/report_page.py", "agents/report_html.py", "tsc_core/drawing.py",
-         "tsc_core/drawing_views.py", "tsc_core/drawing_svg.py", "tsc_core/drawing_spatial.py",
-         "tsc_core/drawing_layout.py", "tsc_core/linform.py", "tsc_core/palette.py", "tsc_core/atomic.py"]
-
-
-@pytest.mark.parametrize("path", SPLIT)
-def test_split_modules_are_small_and_say_what_they_own(path):
-    text = (ROOT / path).read_text(encoding="utf-8")
-    assert len(text.splitlines()) <= 600, path
-    doc = ast.get_docstring(ast.parse(text))
-    assert doc and len(doc) > 150, f"{path}: no opening docstring that says what it owns"
+# (their size and opening docstrings: tests/test_module_size.py, over the whole tree)
 
 
 def test_old_names_are_still_importable():

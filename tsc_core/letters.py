@@ -10,8 +10,8 @@ truth table over its atoms; all letters of all charts then cost a handful of num
 (:class:`BitProduct` packs bools and gathers per-byte weighted sums). Values agree with the
 reference evaluator (:class:`tsc_core.views.Evaluator`; exactly for the atom forms used by the
 shipped charts; in general up to rounding of re-associated sums within an ulp of an atom's
-boundary); the tests compare them. A single world (``B = 1``) takes :meth:`Letters.evaluate_one`:
-the same results in one flat pass on Python floats (:mod:`tsc_core.letters_one`).
+boundary); the tests compare them. A single world (``B = 1``) takes :attr:`Letters.one`
+(:class:`tsc_core.letters_one.OneWorld`): the same results in one flat pass on Python floats.
 
 Helpers: :func:`linear_terms` (a numeric expression as linear terms over buffer columns),
 :func:`region_consts`, :func:`truth` (a view's truth under atom values), :func:`num_closure` (a
@@ -286,19 +286,6 @@ class Letters:
         self.eval_slow(flat, margins, values)
         view_values, letters = self.views_letters(values)
         return margins, values, view_values, letters
-
-    def evaluate_one(self, flat: np.ndarray, f: list, ext: list, axes: list, corners, known: Mapping,
-                     margins: np.ndarray, values: np.ndarray):
-        """:meth:`evaluate` of one world (``B = 1``), equal to it bit for bit, in fewer numpy calls.
-
-        ``flat`` ``(1, 7N)`` and its list ``f``; ``ext`` / ``axes``: per entity its footprint's
-        :func:`tsc_core.scalar_geometry.extents` and ``rect_axes``; ``corners``: a callable
-        returning the ``(1, N, 4, 2)`` corner array (built only for groups without a scalar form
-        and for margins within rounding of 0); ``known``: ``{("overlaps", region): (values,
-        margins)}`` per entity (lists). Returns ``(view values, letters)``. The caller guarantees
-        a finite state (the scalar forms agree with numpy there).
-        """
-        return self.one.run(flat, f, ext, axes, corners, known, margins, values)
 
     @staticmethod
     def _put_compare(j: int, op: str, left, right, margins: np.ndarray, values: np.ndarray) -> None:

@@ -1,7 +1,7 @@
 """One world's atoms, views and letters as one flat pass on Python floats (the ``B = 1`` letters path).
 
-Owns :class:`OneWorld`, built by :class:`tsc_core.letters.Letters` for its
-:meth:`~tsc_core.letters.Letters.evaluate_one`. At ``B = 1`` every numpy call of the batched
+Owns :class:`OneWorld`, built by :class:`tsc_core.letters.Letters` as its ``one`` (the lean step,
+:mod:`scenarios.lean`, calls it). At ``B = 1`` every numpy call of the batched
 :meth:`~tsc_core.letters.Letters.evaluate` costs about a microsecond for two or three numbers, and
 the view tree as closures costs a Python call per node. Here, compiled once per chart set:
 
@@ -290,14 +290,6 @@ class OneWorld:
                 s += f[t[k]] * t[k + 1]
             out.append(s + t[-1])
         return out + self._const_sides
-
-    def run(self, flat: np.ndarray, f: list, ext: list, axes: list, corners, known: Mapping,
-            margins: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`tsc_core.letters.Letters.evaluate_one` (same arguments, same results)."""
-        M, V = self.atoms(flat, f, ext, axes, corners, known)
-        margins[0] = M
-        values[0] = V
-        return self.letters(V)
 
     def atoms(self, flat: np.ndarray, f: list, ext: list, axes: list, corners,
               known: Mapping, tally: Fallbacks | None = None) -> tuple[list[float], list[bool]]:

@@ -1,9 +1,9 @@
 """Scalar twins of the closed-form rectangle margins in :mod:`tsc_core.geometry`, for one world.
 
 Owns the per-rectangle Python-float kernels of the ``B = 1`` fast path: :func:`rect_axes`,
-:func:`box_margin` (:func:`tsc_core.geometry.box_overlap_margin` of one rectangle) and
 :func:`rect_margin` (:func:`tsc_core.geometry.rect_overlap_margin` of one pair, before the
-refinement), and :func:`box_margins` (one box against several rectangles in one call, the hot loop). Each performs the same IEEE operations in the same order as the numpy version, and
+refinement), and :func:`box_margins` (:func:`tsc_core.geometry.box_overlap_margin` of one box
+against several rectangles in one call, the hot loop). Each performs the same IEEE operations in the same order as the numpy version, and
 :func:`mn` / :func:`mx` pick the operand ``np.minimum`` / ``np.maximum`` pick (the second one on
 ties, so even the sign of a zero agrees), so for finite inputs the results are bit for bit equal.
 Margins within rounding of 0 (:func:`needs_refine`) must be redone by the caller with the exact
@@ -17,7 +17,7 @@ from math import sqrt
 
 from .geometry import _REFINE_REL
 
-__all__ = ["box_consts", "box_margin", "box_margins", "extents", "mn", "mx", "needs_refine", "rect_axes",
+__all__ = ["box_consts", "box_margins", "extents", "mn", "mx", "needs_refine", "rect_axes",
            "rect_margin"]
 
 
@@ -44,26 +44,6 @@ def rect_axes(cx: list[float], cy: list[float]) -> tuple[float, ...]:
     u0x, u0y, u1x, u1y = e0y / n0, -e0x / n0, e1y / n1, -e1x / n1
     return (0.5 * (cx[0] + cx[2]), 0.5 * (cy[0] + cy[2]), u0x, u0y, u1x, u1y, 0.5 * n1, 0.5 * n0,
             abs(u0x), abs(u0y), abs(u1x), abs(u1y))
-
-
-def box_margin(cx: list[float], cy: list[float], box: tuple[float, float, float, float]) -> float:
-    """Closed-form overlap margin [m] of one rectangle (corners ``cx``, ``cy``) and an axis-aligned
-    box ``(x_min, x_max, y_min, y_max)``, as :func:`tsc_core.geometry.box_overlap_margin`."""
-    x_min, x_max, y_min, y_max = box
-    c0, c1, c2, c3 = cx
-    hi = mx(mx(mx(c0, c1), c2), c3)
-    lo = mn(mn(mn(c0, c1), c2), c3)
-    margin = mn(hi - x_min, x_max - lo)
-    c0, c1, c2, c3 = cy
-    hi = mx(mx(mx(c0, c1), c2), c3)
-    lo = mn(mn(mn(c0, c1), c2), c3)
-    margin = mn(margin, hi - y_min)
-    margin = mn(margin, y_max - lo)
-    mx_, my_, u0x, u0y, u1x, u1y, h0, h1, a0x, a0y, a1x, a1y = rect_axes(cx, cy)
-    dx, dy = mx_ - 0.5 * (x_min + x_max), my_ - 0.5 * (y_min + y_max)
-    hx, hy = 0.5 * (x_max - x_min), 0.5 * (y_max - y_min)
-    margin = mn(margin, h0 + hx * a0x + hy * a0y - abs(dx * u0x + dy * u0y))
-    return mn(margin, h1 + hx * a1x + hy * a1y - abs(dx * u1x + dy * u1y))
 
 
 def rect_margin(ax: tuple[float, ...], bx: tuple[float, ...]) -> float:
@@ -119,7 +99,7 @@ def extents(cx: list[float], cy: list[float]) -> tuple[float, float, float, floa
 
 def box_margins(ext: list, axes: list, ents: list[int], k: tuple[float, ...],
                 thr: float) -> tuple[list[float], bool]:
-    """:func:`box_margin` of the rectangles ``ents`` (indices into ``ext`` / ``axes``: their
+    """Closed-form overlap margins [m] (:func:`tsc_core.geometry.box_overlap_margin`) of the rectangles ``ents`` (indices into ``ext`` / ``axes``: their
     :func:`extents` and :func:`rect_axes`) against one box ``k`` (:func:`box_consts`), in one call
     (the same operations; the per-rectangle and per-box parts computed once); and whether one of them is within ``thr`` of 0
     (``not abs(m) >= thr``: the caller redoes those exactly, as ``geometry._refine`` does)."""
