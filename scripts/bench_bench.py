@@ -1,0 +1,111 @@
+"""Bench throughput: simulated seconds per wall-clock second of ``tscbench run``, next to the env's own.
+
+Run: ``python scripts/bench_bench.py [--episodes 2] [--tree DIR ...]``. Each case is one
+``tscbench run zipper_v0 --workers 1 --quiet`` in a fresh process, timed from process start to the
+written report (the wall clock of the whole command, start-up and report included); its simulated
+time is the sum of the episodes' ``duration`` in the written ``report.json``. Next to it, in the
+same run, the PettingZoo env's own steps/s (``scripts/bench_env.py``'s zero-action loop) turned into
+simulated seconds per wall second (steps/s times the decision period ``dt``): the ratio says which
+share of the env's speed the bench keeps around it (1.0 = the bench costs nothing beyond the env
+itself, including the controller under test and the traffic).
+
+Cases: the controller under test ``builtin:compliant`` (in process) and the bundled
+``exec:python examples/zipper_b_controller.py`` (a separate process over the line protocol), each
+with scripted traffic (``--agents builtin``) and the shipped checkpoint traffic with its declared
+shield. ``--tree DIR`` runs the same cases with another checkout's code (its ``.venv``, e.g.
+``--tree /work/main`` for the tree before a change), alternating with this one, so before and after
+are measured under the same load. "Per core": ``--workers 1``, one bench process; the CPU seconds of
+the bench and its controller processes are printed too (sim-s per CPU-s), since an ``exec:``
+controller runs on a second core while the bench waits for it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+CONTROLLERS = {
+    "builtin": "builtin:compliant",
+    "exec": "exec:python examples/zipper_b_controller.py",
+}
+TRAFFIC = {"scripted": ["--agents", "builtin"], "checkpoint": []}
+
+
+def env_sim_rate(seconds: float) -> tuple[float, float]:
+    """(steps/s, sim-s per wall-s) of the zipper_v0 PettingZoo env in this process."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    sys.path.insert(0, str(ROOT))
+    from bench_env import bench_pettingzoo
+
+    import scenarios
+
+    dt = float(scenarios.make_batched("zipper_v0", 1).dt)  # one decision [s]
+    sps = bench_pettingzoo("zipper_v0", seconds)
+    return sps, sps * dt
+
+
+def run_case(tree: Path, controller: str, traffic: list[str], episodes: int, extra: list[str]) -> dict:
+    """One ``tscbench run`` in a fresh process of ``tree``: wall, CPU and simulated seconds."""
+    out = Path(tempfile.mkdtemp(prefix="bench_bench_"))
+    py = tree / ".venv" / "bin" / "python"
+    cmd = [str(py), "-m", "tscbench", "run", "zipper_v0", "--controller", controller, *traffic,
+           "--workers", "1", "--episodes", str(episodes), "--out", str(out / "r"), "--quiet", *extra]
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    try:
+        if proc.returncode not in (0, 1):
+            raise RuntimeError(f"{' '.join(cmd)} exited {proc.returncode}: {proc.stderr[-2000:]}")
+        doc = json.loads((out / "r" / "report.json").read_text())
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    sim = sum(e["duration"] for e in doc["episodes"])
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"wall": wall, "cpu": cpu, "sim": sim, "episodes_wall": doc["run"].get("wall_s")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=2, help="episodes per case (default: 2; 40 s each)")
+    ap.add_argument("--seconds", type=float, default=2.0, help="measuring time of the env reference [s] (default: 2)")
+    ap.add_argument("--tree", action="append", default=[], metavar="DIR",
+                    help="also run the cases with this checkout's code (its .venv), alternating (e.g. /work/main)")
+    ap.add_argument("--controller", action="append", choices=sorted(CONTROLLERS), help="only these controllers")
+    ap.add_argument("--traffic", action="append", choices=sorted(TRAFFIC), help="only this traffic")
+    ap.add_argument("--extra", default="", help="extra arguments for every run of this tree, e.g. '--plots all'")
+    args = ap.parse_args()
+    if args.episodes < 1 or args.seconds <= 0:
+        ap.error("--episodes must be >= 1 and --seconds > 0")
+    trees = [("this tree", ROOT, args.extra.split())] + [(str(t), Path(t).resolve(), []) for t in args.tree]
+    print("load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+    sps, env_rate = env_sim_rate(args.seconds)
+    print(f"env zipper_v0 PettingZoo: {sps:.0f} steps/s = {env_rate:.1f} sim-s per wall-s (zero actions, this process)")
+    print(f"{'tree':12s} {'controller':8s} {'traffic':10s} {'wall s':>7s} {'sim s':>6s} {'sim-s/wall-s':>12s}"
+          f" {'sim-s/CPU-s':>11s} {'x env':>6s}")
+    for c in args.controller or list(CONTROLLERS):
+        for tr in args.traffic or list(TRAFFIC):
+            for name, tree, extra in trees:
+                r = run_case(tree, CONTROLLERS[c], TRAFFIC[tr], args.episodes, extra)
+                rate = r["sim"] / r["wall"]
+                print(f"{name[-12:]:12s} {c:8s} {tr:10s} {r['wall']:7.2f} {r['sim']:6.0f} {rate:12.1f}"
+                      f" {r['sim'] / r['cpu']:11.1f} {rate / env_rate:6.3f}", flush=True)
+    sps2, env_rate2 = env_sim_rate(args.seconds)
+    print(f"env zipper_v0 PettingZoo again: {sps2:.0f} steps/s = {env_rate2:.1f} sim-s per wall-s")
+    print("load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+
+
+if __name__ == "__main__":
+    main()
