@@ -232,6 +232,7 @@ class EpisodeRunner:
         lim = self.core.limits
         self.low, self.high = [lim.a_min, -lim.delta_max], [lim.a_max, lim.delta_max]
         self.controller = make_controller(cfg.controller, cfg.scenario, self.role, cfg.step_timeout)
+        _bind_world(self.controller, self.core)
         self.hello = make_hello(
             scenario=cfg.scenario,
             role=self.role,
@@ -369,6 +370,16 @@ class EpisodeRunner:
                 out.append({"t": round(t, 6), "kind": kind, "entities": ents,
                             "x": float(core.x[0, i]), "y": float(core.y[0, i])})
         return out
+
+
+def _bind_world(controller: Any, core: Any) -> None:
+    """A built-in controller (a scripted driver) reads the core itself instead of the step's info
+    dict (:class:`scenarios.drivers.DriverController`: the same values, the same action)."""
+    from scenarios.drivers import DriverController
+
+    target = getattr(controller, "target", None)
+    if isinstance(target, DriverController) and target.world is None:
+        target.world = core
 
 
 # ---------------------------------------------------------------------------------------------
@@ -517,12 +528,13 @@ def _run_ray(cfg: BenchConfig, ks: list[int], finished: Callable[[Any], None]) -
 
 
 def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, traces: bool = False,
-              sweep: Mapping[str, Sequence[Any]] | None = None) -> tuple[int, dict]:
+              sweep: Mapping[str, Sequence[Any]] | None = None, plots: str = "failing") -> tuple[int, dict]:
     """Run the bench, write the report, print the summary; returns (exit status, summary).
 
     ``traces``: also write each episode's full-rate trace as ``traces/episode-NNN.csv``;
     ``sweep``: parameter name -> values, run as the cells of their cartesian product
-    (:mod:`agents.sweep`). ``quiet``: print only the result line and the report's path.
+    (:mod:`agents.sweep`). ``quiet``: print only the result line and the report's path. ``plots``:
+    which episodes of ``report.html`` get plots (``failing``, ``all``, ``none``; :func:`agents.report.write_report`).
     Arguments and ``--out`` are checked before the first episode (:mod:`agents.preflight`).
     """
     from .report import episode_to_json, exit_status, format_summary_table, summarize, write_partial_json, write_report
@@ -566,7 +578,7 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     wall = time.perf_counter() - t0
     meta = _meta(cfg, records, wall, sweep, reward)
     try:
-        paths = write_report(out, records, meta, chart_files=sc.chart_files())
+        paths = write_report(out, records, meta, chart_files=sc.chart_files(), plots=plots)
     except OSError as exc:
         raise BenchError(f"cannot write the report in {out}: {exc.strerror or exc}"
                          " (report.json there has the episodes finished before the last one)") from None

@@ -38,7 +38,19 @@ def add_run_arguments(p) -> None:
     p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                    help="run episodes as Ray tasks (a local instance when no address is given) (default: no Ray)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or table: only the result line and the report path")
+    add_plots_argument(p)
     add_reward_argument(p)
+
+
+PLOTS = ("failing", "all", "none")  # agents.report_page.PLOTS (not imported here: the parser stays light)
+
+
+def add_plots_argument(p) -> None:
+    """``--plots`` of run and demo: which episodes of report.html get the matplotlib plots."""
+    p.add_argument("--plots", choices=PLOTS, default=PLOTS[0],
+                   help="which detailed episodes of report.html get the trajectory, signal and timeline plots:"
+                        " failing (those that do not comply: violated, invalid or faulted), all, or none"
+                        " (default: failing; a compliant episode then costs no drawing)")
 
 
 def add_reward_argument(p) -> None:
@@ -82,7 +94,7 @@ def cmd_run(args) -> int:
                     sc.params_cls.from_kwargs(**dict(cell.params))
                 except (scenarios.ParamsError, TypeError) as exc:
                     raise BenchError(f"--param cell {cell.cell} ({cell.params}): {exc}") from None
-        status, _ = run_bench(cfg, args.out, quiet=args.quiet, traces=args.traces, sweep=swept)
+        status, _ = run_bench(cfg, args.out, quiet=args.quiet, traces=args.traces, sweep=swept, plots=args.plots)
         return status
     except BenchError as exc:
         print(f"tscbench run: {exc}", file=sys.stderr)
@@ -112,7 +124,7 @@ def cmd_demo(args) -> int:
         others = ", ".join(f"{r} by {d}" for r, d in described.items())
         print(f"tscbench demo: zipper_v0, vehicle {role} driven by {example.name} through exec:, {others};"
               f" {cfg.episodes} episodes")
-        status, _ = run_bench(cfg, args.out)
+        status, _ = run_bench(cfg, args.out, plots=args.plots)
     except BenchError as exc:
         print(f"tscbench demo: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -124,4 +136,5 @@ def add_demo_arguments(p) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k")
     p.add_argument("--out", default="tscbench-report", help="report folder")
     p.add_argument("--workers", type=int, default=1, help="run episodes in N processes")
+    add_plots_argument(p)
     add_reward_argument(p)

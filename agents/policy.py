@@ -116,6 +116,9 @@ class NumpyPolicy:
         self.inv_scale = 1.0 / np.asarray(meta.obs_scale or [1.0] * n, dtype=np.float64)
         self.high = np.asarray(meta.action_high, dtype=np.float64)
         n_obs = len(meta.observation_names)
+        self._in_shape = (1, n_obs)
+        self._bufs: list[np.ndarray] | None = None  # act_one's buffers, one per layer (made on first use)
+        self._bounds = (self.low.tolist(), self.high.tolist())
         if self.layers[0][0].shape[0] != n_obs:
             raise CheckpointError(
                 f"checkpoint for {meta.role}: network takes {self.layers[0][0].shape[0]} inputs,"
@@ -139,6 +142,35 @@ class NumpyPolicy:
         return self.low + (np.tanh(loc) + 1.0) * 0.5 * (self.high - self.low)
 
     __call__ = act
+
+    def act_one(self, obs: np.ndarray) -> tuple[float, float] | None:
+        """:meth:`act` of one ``(1, n_obs)`` observation as ``(accel, steer)`` floats, bit for bit
+        (the same numpy calls on the same shapes, into one preallocated buffer per layer; the
+        action map on floats); None for another shape or action map (use :meth:`act`)."""
+        if obs.shape != self._in_shape or self.meta.action_map != "zero_centred" or len(self.low) != 2:
+            return None
+        bufs = self._bufs
+        if bufs is None:
+            bufs = self._bufs = [np.empty((1, w.shape[1])) for w, _ in self.layers]
+            self._h0 = np.empty(self._in_shape)
+        h = np.multiply(obs, self.inv_scale, out=self._h0)  # (obs as float64) * inv_scale
+        last = len(self.layers) - 1
+        for i, (w, b) in enumerate(self.layers):
+            out = bufs[i]
+            np.matmul(h, w, out=out)
+            np.add(out, b, out=out)
+            if i < last:
+                np.maximum(out, 0.0, out=out)
+            h = out
+        u0, u1 = np.tanh(h[..., :2]).tolist()[0]
+        (lo0, lo1), (hi0, hi1) = self._bounds
+        u0 = u0 if u0 > -1.0 else -1.0  # np.clip: maximum, then minimum
+        u0 = u0 if u0 < 1.0 else 1.0
+        u1 = u1 if u1 > -1.0 else -1.0
+        u1 = u1 if u1 < 1.0 else 1.0
+        if not (u0 - u0 == 0.0 and u1 - u1 == 0.0):  # nan: np.clip keeps it, the floats would not
+            return None
+        return (u0 * hi0 if u0 >= 0.0 else -u0 * lo0), (u1 * hi1 if u1 >= 0.0 else -u1 * lo1)
 
 
 def _layer_order(key: str) -> tuple:

@@ -27,6 +27,12 @@ class PolicyDriver:
     def act_batch(self, core: Any, role: str) -> np.ndarray:
         return self.policy.act(core.obs[role])
 
+    def act_one(self, core: Any, role: str, state: list) -> tuple[float, float] | None:
+        """World 0's :meth:`act_batch` (``B = 1``) as floats: :meth:`NumpyPolicy.act_one` on the
+        ``(1, n_obs)`` observation, bit for bit :meth:`NumpyPolicy.act`'s; None where the policy has
+        no single-world path (then the core calls :meth:`act_batch`)."""
+        return self.policy.act_one(core.obs[role])
+
 
 class MixDriver:
     """Per world, one of several drivers picked at each reset, plus optional action noise.

@@ -219,6 +219,7 @@ def write_report(
     chart_files: Mapping[str, Any] | None = None,
     max_detailed_episodes: int = 50,
     trajectory_every: int = 10,
+    plots: str = "failing",
 ) -> ReportPaths:
     """Write ``report.json`` and ``report.html`` atomically under ``out_dir`` (created if needed).
 
@@ -226,12 +227,14 @@ def write_report(
     are filled in when missing; a ``run`` mapping goes into the non-deterministic ``run`` section).
     ``chart_files``: chart name -> :class:`~tsc_core.chartfile.ChartFile`, for the drawings and
     the road geometry. Only the first ``max_detailed_episodes`` episodes (those that are not
-    compliant first) get plots; all of them are in the table and the JSON.
+    compliant first) get details; all of them are in the table and the JSON. ``plots``: which of
+    those get the matplotlib plots (``failing``: those that do not comply, ``all``, ``none``;
+    :func:`agents.report_page.render_html`).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     doc = build_report(records, meta, chart_files, trajectory_every)
-    page = render_html(doc, records, chart_files, max_detailed_episodes=max_detailed_episodes)
+    page = render_html(doc, records, chart_files, max_detailed_episodes=max_detailed_episodes, plots=plots)
     pj, ph = out / "report.json", out / "report.html"
     _atomic_write(pj, dumps_report(doc).encode("utf-8"))
     _atomic_write(ph, page.encode("utf-8"))
@@ -263,12 +266,13 @@ def write_partial_json(
 
 
 def rebuild_html(report_json: str | os.PathLike[str], out_html: str | os.PathLike[str] | None = None,
-                 chart_files: Mapping[str, Any] | None = None) -> Path:
-    """Re-render ``report.html`` from a ``report.json`` alone (plots from the decimated trajectory)."""
+                 chart_files: Mapping[str, Any] | None = None, plots: str = "failing") -> Path:
+    """Re-render ``report.html`` from a ``report.json`` alone (plots from the decimated trajectory;
+    ``plots`` as in :func:`write_report`)."""
     pj = Path(report_json)
     doc = json.loads(pj.read_text(encoding="utf-8"))
     ph = Path(out_html) if out_html is not None else pj.with_name("report.html")
-    _atomic_write(ph, render_html(doc, None, chart_files).encode("utf-8"))
+    _atomic_write(ph, render_html(doc, None, chart_files, plots=plots).encode("utf-8"))
     return ph
 
 

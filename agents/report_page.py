@@ -5,7 +5,8 @@ as inline SVG; no external reference) that a reviewer reads without the tool.
 the result and its exit status, the compliance rate and its 95 % Wilson interval, the verdict
 counts per chart, sweep cells, the returns per reward term, faults, events, minimum gaps, the rule charts drawn), a table of
 the episodes, then per episode (:func:`_episode_html`, the first ``max_detailed_episodes``, those
-that do not comply first) the verdict lines, the trajectory, signal and timeline plots, an
+that do not comply first) the verdict lines, the trajectory, signal and timeline plots (by default
+only for the episodes that do not comply: ``plots``), an
 animation of the last 10 s for the first :data:`MAX_ANIMATIONS` violated episodes, switching
 points, faults, events, near misses, phantom stops and each violated chart drawn with its failed
 nodes highlighted.
@@ -30,11 +31,13 @@ from .report_episode import VERDICTS, EpisodeRecord, _cause_nodes
 from .report_plots import timeline_png, trajectory_png
 from .report_text import _first_event_violation, _first_violation, _fnum, _short, _why
 
-__all__ = ["MAX_ANIMATIONS", "render_html"]
+__all__ = ["MAX_ANIMATIONS", "PLOTS", "render_html"]
 
 #: Violated episodes (the first ones in the page's order) that get an animation of their last 10 s
 #: (each takes seconds to draw and some 300 KiB).
 MAX_ANIMATIONS = 5
+#: ``--plots``: which detailed episodes get plots (:func:`render_html`); the first is the default.
+PLOTS = ("failing", "all", "none")
 
 _CSS = """
 body{font-family:-apple-system,'Segoe UI',Helvetica,Arial,sans-serif;color:#212529;margin:0;background:#f1f3f5}
@@ -118,8 +121,16 @@ def render_html(
     chart_files: Mapping[str, Any] | None = None,
     *,
     max_detailed_episodes: int = 50,
+    plots: str = "failing",
 ) -> str:
-    """The self-contained ``report.html`` page for a :func:`build_report` document."""
+    """The self-contained ``report.html`` page for a :func:`build_report` document.
+
+    ``plots`` (one of :data:`PLOTS`): which detailed episodes get the matplotlib plots (trajectory,
+    signals, timeline): ``failing`` those that do not comply (violated, invalid or faulted; the
+    default: a compliant episode costs no drawing), ``all`` every one, ``none`` no episode. The
+    animation of violated episodes, the verdict lines and the chart drawings do not depend on it."""
+    if plots not in PLOTS:
+        raise ValueError(f"plots must be one of {', '.join(PLOTS)}, got {plots!r}")
     meta, summ, eps = doc.get("meta", {}), doc["summary"], doc["episodes"]
     by_ep = {r.episode: r for r in records} if records else {}
     status = summ["exit_status"]
@@ -245,13 +256,14 @@ def render_html(
         animate = not e["compliant"] and not e["faults"] and len(animated) < MAX_ANIMATIONS
         if animate:
             animated.append(e["episode"])
-        p += _episode_html(e, by_ep.get(e["episode"]), chart_files, animate)
+        p += _episode_html(e, by_ep.get(e["episode"]), chart_files, animate,
+                           plots == "all" or (plots == "failing" and e.get("outcome") != "compliant"))
     p.append("</main></body></html>\n")
     return "\n".join(p)
 
 
 def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[str, Any] | None,
-                  animate: bool = False) -> list[str]:
+                  animate: bool = False, draw: bool = True) -> list[str]:
     ep = e["episode"]
     p = [f"<section class='episode' id='episode-{ep}'>",
          f"<h3>Episode {ep} {_badge(e['outcome'])} <a class='small' href='#row-{ep}'>↑ table</a></h3>"]
@@ -263,14 +275,17 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
     from .report_html import animation_gif, signals_png, verdict_lines_html
 
     p += verdict_lines_html(e)
-    try:
-        p.append(f"<img class='plot-trajectory' alt='top-down trajectories of episode {ep}' src='{trajectory_png(e, rec)}'>")
-        sig = signals_png(e, rec, chart_files)
-        if sig:
-            p.append(f"<img class='plot-signals' alt='speed, gaps and atom margins of episode {ep}' src='{sig}'>")
-        p.append(f"<img class='plot-timeline' alt='chart timeline of episode {ep}' src='{timeline_png(e)}'>")
-    except ImportError as exc:  # matplotlib missing: the text still tells the story
-        p.append(f"<p class='small'>(no plots: {_e(exc)})</p>")
+    if not draw:
+        p.append("<p class='small'>(no plots for a compliant episode: <code>--plots all</code> draws them)</p>")
+    else:
+        try:
+            p.append(f"<img class='plot-trajectory' alt='top-down trajectories of episode {ep}' src='{trajectory_png(e, rec)}'>")
+            sig = signals_png(e, rec, chart_files)
+            if sig:
+                p.append(f"<img class='plot-signals' alt='speed, gaps and atom margins of episode {ep}' src='{sig}'>")
+            p.append(f"<img class='plot-timeline' alt='chart timeline of episode {ep}' src='{timeline_png(e)}'>")
+        except ImportError as exc:  # matplotlib missing: the text still tells the story
+            p.append(f"<p class='small'>(no plots: {_e(exc)})</p>")
     if animate:
         why: Any = "the trajectory is too short"
         try:

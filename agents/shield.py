@@ -8,6 +8,14 @@ acceleration becomes the RSS proper response (:func:`scenarios.follower.rss_brak
 from the same rule as the safe-distance charts ``zipper_safe_a`` / ``zipper_safe_c``.
 ``interventions`` counts, per world batch, the decisions it changed (``reset_counts`` clears).
 
+Single-world path (:meth:`ShieldedDriver.act_one`, which a ``B = 1`` core calls, see
+:mod:`scenarios.drivers`): the wrapped driver's ``act_one`` (or its ``act_batch``), then the leader
+search and the RSS response on Python floats (:func:`scenarios.follower.lane_leader_one`,
+:func:`scenarios.follower.rss_brake_one`): the same operations in the same order as
+:meth:`ShieldedDriver.act_batch`, so bit for bit the same action (``tests/test_shield_one.py``).
+Where floats cannot be exact (a non-finite or huge value) the numpy shield runs on the same action;
+``fallbacks`` counts those steps.
+
 A checkpoint declares it in ``meta.json`` as ``config.deployment = {"shield": "rss"}``, optionally
 with ``"standstill_gap": G`` (metres added to the RSS distance, so that a follower also keeps G m
 to a car standing ahead of it, where RSS alone asks for 0.375 m; default 0);
@@ -25,7 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from scenarios.follower import lane_leaders, rss_brake
+from scenarios.drivers import single_world_path
+from scenarios.follower import lane_leader_one, lane_leaders, rss_brake, rss_brake_one
 from tsc_core.geometry import footprint_corners
 
 __all__ = ["SHIELD_MODES", "ShieldedDriver", "add_shield_arguments", "deploy", "deployed", "shield_of", "standstill_gap_of"]
@@ -46,16 +55,22 @@ class ShieldedDriver:
         self.name = f"shield:rss({getattr(driver, 'name', type(driver).__name__)}{gap})"
         self.interventions = 0
         self.decisions = 0
+        self.fallbacks = 0  # single-world steps that act_one left to act_batch
+        self._inner_one = single_world_path(driver)
+        self._lane_list = [(float(a), float(b)) for a, b in lanes]
 
     def reset_batch(self, core: Any, role: str, mask: np.ndarray) -> None:
         if hasattr(self.driver, "reset_batch"):
             self.driver.reset_batch(core, role, mask)
 
     def reset_counts(self) -> None:
-        self.interventions = self.decisions = 0
+        self.interventions = self.decisions = self.fallbacks = 0
 
     def act_batch(self, core: Any, role: str) -> np.ndarray:
-        act = np.array(self.driver.act_batch(core, role), dtype=np.float64)
+        return self._shielded(core, role, np.array(self.driver.act_batch(core, role), dtype=np.float64))
+
+    def _shielded(self, core: Any, role: str, act: np.ndarray) -> np.ndarray:
+        """The shield on the driver's actions ``act`` (B, 2), in place (numpy, batched)."""
         i = core.role_index[role]
         c = footprint_corners(core.x, core.y, core.heading, core.length, core.width, 2.8)
         gap, j, _, _ = lane_leaders(c[..., 0], c[..., 1], core.y, [i], self.lanes)
@@ -66,6 +81,31 @@ class ShieldedDriver:
         self.decisions += len(hit)
         act[:, 0] = accel
         return act
+
+
+    def act_one(self, world: Any, role: str, state: list) -> tuple[float, float] | None:
+        """World 0's :meth:`act_batch` on Python floats (``state``: the x, y, heading, v lists of
+        world 0); where floats could differ from numpy (a non-finite or huge value) the numpy shield
+        on the same action (counted in ``fallbacks``). Never None: the driver is asked once."""
+        inner = self._inner_one
+        act = None if inner is None else inner(world, role, state)
+        if act is None:
+            act = self.driver.act_batch(world, role)[0].tolist()
+        accel, steer = float(act[0]), float(act[1])
+        x, y, h, v = state
+        length, width = world.length[0].tolist(), world.width[0].tolist()
+        if not sum(map(abs, x + y + h + v + length + width)) + abs(accel) < 1e100:  # False for nan, inf
+            self.fallbacks += 1  # the numpy shield on this action (the driver is not asked again)
+            return tuple(self._shielded(world, role, np.array([[accel, steer]]))[0].tolist())
+        head = world.heading  # cos / sin as footprint_corners takes them: of the (1, N) headings
+        cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]
+        i = world.role_index[role]
+        gap, j = lane_leader_one(x, y, cos, sin, length, width, i, self._lane_list)
+        out, hit = rss_brake_one(gap, v[i], v[j if j > 0 else 0], accel, standstill_gap=self.standstill_gap)
+        if hit and out < accel:  # the action was replaced
+            self.interventions += 1
+        self.decisions += 1
+        return out, steer
 
 
 def shield_of(meta: Any) -> str | None:

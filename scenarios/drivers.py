@@ -152,16 +152,31 @@ class Driver:
 
 
 class DriverController:
-    """A batched driver as a per-episode Controller (``B = 1`` world built from ``info``)."""
+    """A batched driver as a per-episode Controller (``B = 1`` world built from ``info``).
 
-    def __init__(self, driver: Driver) -> None:
+    ``world``: a ``B = 1`` :class:`WorldView` whose values are those ``info`` describes at every
+    call (the bench binds its :class:`scenarios.base.ScenarioCore`): then the driver reads it
+    directly (its ``act_one`` where it has one, :func:`single_world_path`), without the
+    dict -> array round trip of :func:`world_from_info`; the same action bit for bit."""
+
+    def __init__(self, driver: Driver, world: WorldView | None = None) -> None:
         self.driver = driver
+        self.world = world
+        self._one = single_world_path(driver)
 
     def reset(self, info: dict) -> None:
         return None
 
     def act(self, observation: np.ndarray, info: dict) -> np.ndarray:
-        return self.driver.act_batch(world_from_info(info), info["role"])[0]
+        w = self.world
+        if w is None:
+            return self.driver.act_batch(world_from_info(info), info["role"])[0]
+        if self._one is not None:
+            state = [w.x[0].tolist(), w.y[0].tolist(), w.heading[0].tolist(), w.v[0].tolist()]
+            out = self._one(w, info["role"], state)
+            if out is not None:
+                return np.array(out, dtype=np.float64)
+        return self.driver.act_batch(w, info["role"])[0]
 
 
 def _out(accel, steer) -> np.ndarray:

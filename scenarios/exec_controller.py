@@ -37,7 +37,7 @@ import numpy as np
 from .controller_spec import ControllerSpecError
 from .faults import FaultRecorder, _short
 from .process import kill_group
-from .protocol import PROTOCOL_VERSION, encode_message
+from .protocol import PROTOCOL_VERSION, encode_message, encode_plain
 
 __all__ = ["CLOSE_GRACE_S", "EXIT_POLL_S", "STDERR_TAIL_BYTES", "ExecController"]
 
@@ -220,10 +220,10 @@ class ExecController(FaultRecorder):
             "type": "step",
             "episode": info.get("episode", self.episode),
             "t": t,
-            "observation": observation,
+            "observation": observation.tolist() if isinstance(observation, np.ndarray) else observation,
             "state": info.get("state", {}),
         }
-        if not self._send(msg, deadline):
+        if not self._send(encode_plain(msg), deadline):  # (the bench's keys are str: encode_message's bytes)
             return self.fallback
         line = self._read_line(deadline, t, "step")
         if line is None:
@@ -380,12 +380,13 @@ class ExecController(FaultRecorder):
         return "crash", f"exited with status {code} {when}{tail_msg}"
 
     # -- I/O ---------------------------------------------------------------------------------
-    def _send(self, msg: Mapping[str, Any], deadline: float, quiet: bool = False) -> bool:
-        """Write one message; on failure record a fault (unless ``quiet``) and return False."""
+    def _send(self, msg: Mapping[str, Any] | bytes, deadline: float, quiet: bool = False) -> bool:
+        """Write one message (or its encoded line); on failure record a fault (unless ``quiet``) and
+        return False."""
         if self._proc is None:
             return False
         try:
-            self._write(encode_message(msg), deadline)
+            self._write(msg if isinstance(msg, bytes) else encode_message(msg), deadline)
             return True
         except _Gone:
             if not quiet:

@@ -31,13 +31,15 @@ and the adjacent-lane leader. Where ``i`` occupies only its own lane band, ``lea
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
-from .safety import DEFAULT_RSS, LANE_OVERLAP, RSS, rss_safe_distance
+from .safety import DEFAULT_RSS, LANE_OVERLAP, RSS, rss_safe_distance, rss_safe_distance_one
 
-__all__ = ["FEATURES", "FEATURE_BOX", "GAP_CAP", "follower_features", "lane_leaders", "rss_brake"]
+__all__ = ["FEATURES", "FEATURE_BOX", "GAP_CAP", "follower_features", "lane_leader_one", "lane_leaders", "rss_brake",
+           "rss_brake_one"]
 
 GAP_CAP = 100.0  #: [m] gaps beyond it (or no vehicle) read as this
 FEATURES = ("lead_gap", "lead_closing", "adj_gap", "adj_closing", "merge_dy", "merge_vy")
@@ -93,6 +95,53 @@ def lane_leaders(cx: np.ndarray, cy: np.ndarray, y: np.ndarray, rows: Sequence[i
     return tuple(out)
 
 
+def lane_leader_one(x: Sequence[float], y: Sequence[float], cos: Sequence[float], sin: Sequence[float],
+                    length: Sequence[float], width: Sequence[float], i: int, lanes: Sequence[tuple[float, float]],
+                    wheelbase: float = 2.8) -> tuple[float, int]:
+    """The own-lane leader of vehicle ``i`` of one world on Python floats: ``(gap, j)`` equal to
+    ``lane_leaders(c[..., 0], c[..., 1], y, [i], lanes)``'s own-lane part (gap ``inf`` and ``j = -1``
+    where none) for the footprints ``c = tsc_core.geometry.footprint_corners(x, y, heading, length,
+    width, wheelbase)`` with ``cos`` / ``sin`` of the headings (numpy's, of the same array).
+
+    The same IEEE operations in the same order as the numpy code (corners, then minima / maxima in
+    pairs of pairs, lane overlaps, bumper gaps, the first minimum), for finite inputs; the caller
+    checks finiteness (a non-finite value: use the numpy path)."""
+    hwb = 0.5 * wheelbase
+    x_lo, x_hi, occ = [], [], []
+    for k in range(len(x)):
+        xk, yk, c, s = x[k], y[k], cos[k], sin[k]
+        hl, hw = 0.5 * length[k], 0.5 * width[k]
+        am, ap = hwb + hl * -1.0, hwb + hl * 1.0  # half_wb + lx, lx = (0.5 * length) * unit x
+        lm, lp = hw * -1.0, hw * 1.0  # ly = (0.5 * width) * unit y
+        # corners rear-right, front-right, front-left, rear-left (units (-1,-1), (1,-1), (1,1), (-1,1))
+        c0, c1, c2, c3 = xk + c * am - s * lm, xk + c * ap - s * lm, xk + c * ap - s * lp, xk + c * am - s * lp
+        d0, d1, d2, d3 = yk + s * am + c * lm, yk + s * ap + c * lm, yk + s * ap + c * lp, yk + s * am + c * lp
+        a, b = (c0 if c0 < c1 else c1), (c2 if c2 < c3 else c3)  # np.minimum / np.maximum (second on ties)
+        x_lo.append(a if a < b else b)
+        a, b = (c0 if c0 > c1 else c1), (c2 if c2 > c3 else c3)
+        x_hi.append(a if a > b else b)
+        a, b = (d0 if d0 < d1 else d1), (d2 if d2 < d3 else d3)
+        ylo = a if a < b else b
+        a, b = (d0 if d0 > d1 else d1), (d2 if d2 > d3 else d3)
+        yhi = a if a > b else b
+        occ.append([(yhi if yhi < hi else hi) - (ylo if ylo > lo else lo) > LANE_OVERLAP for lo, hi in lanes])
+    yi = y[i]
+    own, best_d = 0, math.inf
+    for lane, (lo, hi) in enumerate(lanes):  # argmin: the first minimum
+        d = abs(yi - 0.5 * (lo + hi))
+        if lane == 0 or d < best_d:
+            own, best_d = lane, d
+    gap, j_best = math.inf, -1
+    xh = x_hi[i]
+    for j in range(len(x)):
+        if j == i or not occ[j][own]:
+            continue
+        g = x_lo[j] - xh
+        if g > -1e-9 and g < gap:
+            gap, j_best = g, j
+    return gap, j_best
+
+
 def follower_features(cx: np.ndarray, cy: np.ndarray, y: np.ndarray, heading: np.ndarray, v: np.ndarray,
                       rows: Sequence[int], lanes: Sequence[tuple[float, float]]) -> np.ndarray:
     """The :data:`FEATURES` of the vehicles ``rows``: (b, R, 6), clipped into :data:`FEATURE_BOX`."""
@@ -114,6 +163,20 @@ def follower_features(cx: np.ndarray, cy: np.ndarray, y: np.ndarray, heading: np
     out[..., 5] = np.where(has, toward * v[b, jj] * np.sin(heading[b, jj]), 0.0)
     np.clip(out, _LO, _HI, out=out)
     return out
+
+
+def rss_brake_one(gap: float, v: float, v_lead: float, accel: float, p: RSS = DEFAULT_RSS, a_min: float = -6.0,
+                  standstill_gap: float = 0.0) -> tuple[float, bool]:
+    """:func:`rss_brake` of one follower on finite Python floats (``gap`` may be ``inf``: no leader);
+    the same operations in the same order. Returns ``(accel, intervened)``."""
+    vl = v_lead if gap < math.inf else 0.0
+    unsafe = gap < rss_safe_distance_one(v, vl, p) + standstill_gap
+    if not unsafe:
+        return accel, False
+    if gap < v * v / (2.0 * abs(a_min)) - vl * vl / (2.0 * p.b_max) + 1.0:
+        return a_min, True
+    b = -p.b_min
+    return (accel if accel < b else b), True
 
 
 def rss_brake(gap: np.ndarray, v: np.ndarray, v_lead: np.ndarray, accel: np.ndarray,

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["PROTOCOL_VERSION", "encode_message", "make_hello"]
+__all__ = ["PROTOCOL_VERSION", "encode_message", "encode_plain", "make_hello"]
 
 PROTOCOL_VERSION: int = 1
 """Version of the ``exec:`` line protocol (``docs/protocol.md``)."""
@@ -58,6 +58,18 @@ def encode_message(msg: Mapping[str, Any]) -> bytes:
     result depends only on the values, so the same message always gives the same bytes.
     """
     text = json.dumps(_jsonable(msg), separators=(",", ":"), ensure_ascii=True, allow_nan=False)
+    return text.encode("ascii") + b"\n"
+
+
+def encode_plain(msg: Mapping[str, Any]) -> bytes:
+    """:func:`encode_message` of a message whose keys are all ``str``, faster where its values are
+    plain JSON values already (dicts, lists, str, int, float, bool, None: then the encoding is
+    theirs, the same bytes); anything else (numpy values, non-finite floats) goes through
+    :func:`encode_message`."""
+    try:
+        text = json.dumps(msg, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
+    except (TypeError, ValueError):  # a numpy value, a non-finite float: the general path
+        return encode_message(msg)
     return text.encode("ascii") + b"\n"
 
 

@@ -46,6 +46,7 @@ __all__ = [
     "near_misses",
     "phantom_stops",
     "rss_safe_distance",
+    "rss_safe_distance_one",
 ]
 
 LANE_OVERLAP = 0.2  # [m] lateral overlap with a lane band that counts as occupying it
@@ -73,6 +74,14 @@ def rss_safe_distance(v_rear, v_front, p: RSS = DEFAULT_RSS) -> np.ndarray:
     v_resp = v_r + p.rho * p.a_accel
     d = v_r * p.rho + 0.5 * p.a_accel * p.rho**2 + v_resp**2 / (2.0 * p.b_min) - v_f**2 / (2.0 * p.b_max)
     return np.maximum(d, 0.0)
+
+
+def rss_safe_distance_one(v_rear: float, v_front: float, p: RSS = DEFAULT_RSS) -> float:
+    """:func:`rss_safe_distance` of Python floats: the same operations in the same order (numpy's
+    ``a ** 2`` of an array is ``a * a``; ``np.maximum(d, 0.0)`` picks 0.0 on ties)."""
+    v_resp = v_rear + p.rho * p.a_accel
+    d = v_rear * p.rho + 0.5 * p.a_accel * p.rho**2 + v_resp * v_resp / (2.0 * p.b_min) - v_front * v_front / (2.0 * p.b_max)
+    return d if d > 0.0 else 0.0
 
 
 @dataclass(frozen=True)

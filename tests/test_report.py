@@ -195,8 +195,9 @@ def test_html_self_contained(tmp_path):
     assert 'id="episode-0"' in page.replace("'", '"') and 'id="episode-1"' in page.replace("'", '"')
     assert 'href="#episode-1"' in page
     assert "&lt;ok &amp; &quot;fine&quot;&gt;" in page and '<ok & "fine">' not in page  # escaped controller spec
-    assert page.count("data:image/png;base64,") == 6  # trajectory + signals + timeline per episode
+    assert page.count("data:image/png;base64,") == 3  # trajectory + signals + timeline of the violated episode
     assert page.count("data:image/gif;base64,") == 1  # the animation of the violated episode
+    assert "<code>--plots all</code> draws them" in page  # the compliant one: no plots, and why
     assert not re.search(r"https?://", page)  # no external reference (nor SVG namespace URL)
     assert re.search(r"<link|<script|src=['\"](?!data:)", page) is None
     assert "FAIL" in page and "Wilson" in page
@@ -212,7 +213,23 @@ def test_html_without_records_and_limited_detail(tmp_path):
     assert "<section class='episode' id='episode-0'>" not in page
     paths = write_report(tmp_path, RECORDS, META)
     out = rebuild_html(paths.json, tmp_path / "again.html")
-    assert out.read_text().count("data:image/png;base64,") == 6
+    assert out.read_text().count("data:image/png;base64,") == 3  # the violated episode's (plots="failing")
+    out = rebuild_html(paths.json, tmp_path / "again.html", plots="all")
+    assert out.read_text().count("data:image/png;base64,") == 6  # trajectory + signals + timeline per episode
+
+
+def test_plots_option_chooses_the_episodes_with_plots(tmp_path):
+    from agents.bench_cli import PLOTS as CLI_PLOTS
+    from agents.report_page import PLOTS
+
+    assert CLI_PLOTS == PLOTS and PLOTS[0] == "failing"
+    doc = build_report(RECORDS, META)
+    pages = {k: render_html(doc, RECORDS, None, plots=k) for k in PLOTS}
+    assert [pages[k].count("data:image/png;base64,") for k in PLOTS] == [3, 6, 0]
+    for k in PLOTS:  # the animation of the violated episode and the verdict lines do not depend on it
+        assert pages[k].count("data:image/gif;base64,") == 1 and "NW" in pages[k]
+    with pytest.raises(ValueError, match="plots must be one of"):
+        render_html(doc, None, None, plots="some")
 
 
 def test_atomic_write_leaves_no_temp_files(tmp_path):
