@@ -15,7 +15,9 @@ zero-centred map matters for exploration: with the plain affine map onto [-6, 3]
 untrained policy and uniform random actions brake on average, and the car learns to stand still.
 :class:`NumpyPolicy` evaluates the same network in numpy: one call costs microseconds instead
 of the ~0.5 ms of a torch module call, which is what the bench and the scripted rollouts use.
-Loading needs torch only (not torchrl).
+Loading needs torch only (not torchrl), and not even that where the checkpoint carries
+``policy.npz``, the numpy twin of its ``policy.pt`` (:func:`write_numpy_twin`, written by
+:func:`save_checkpoint`; used only while it names the sha256 of the ``policy.pt`` beside it).
 """
 
 from __future__ import annotations
@@ -78,8 +80,15 @@ def read_meta(path: str | Path) -> CheckpointMeta:
         raise CheckpointError(f"{p}: malformed checkpoint metadata: {exc}") from None
 
 
+NPZ_DIGEST = "__policy_pt_sha256__"  #: the key of ``policy.npz`` naming the ``policy.pt`` it was made from
+
+
 def load_state_dict(path: str | Path) -> dict[str, np.ndarray]:
-    """The actor weights as numpy arrays (``torch.load(weights_only=True)``)."""
+    """The actor weights as numpy arrays: from ``policy.npz`` where it is the numpy twin of this
+    ``policy.pt`` (:func:`write_numpy_twin`; no torch import), else ``torch.load(weights_only=True)``."""
+    twin = _numpy_twin(Path(path))
+    if twin is not None:
+        return twin
     import torch
 
     p = Path(path) / "policy.pt"
@@ -90,8 +99,46 @@ def load_state_dict(path: str | Path) -> dict[str, np.ndarray]:
     return {k: v.detach().cpu().numpy().astype(np.float64) for k, v in sd.items()}
 
 
+def _pt_digest(folder: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256((folder / "policy.pt").read_bytes()).hexdigest()
+
+
+def _numpy_twin(folder: Path) -> dict[str, np.ndarray] | None:
+    """``policy.npz``'s weights (as float64) where it names this ``policy.pt``'s sha256, else None
+    (missing, unreadable or stale: the caller loads ``policy.pt``)."""
+    f = folder / "policy.npz"
+    if not f.is_file():
+        return None
+    try:
+        with np.load(f, allow_pickle=False) as z:
+            if str(z[NPZ_DIGEST]) != _pt_digest(folder):
+                return None
+            return {k: z[k].astype(np.float64) for k in z.files if k != NPZ_DIGEST}
+    except Exception:  # noqa: BLE001 - any unreadable twin: fall back to policy.pt
+        return None
+
+
+def write_numpy_twin(path: str | Path) -> Path:
+    """Write ``policy.npz`` beside ``policy.pt``: its tensors as numpy arrays (their own dtype, so
+    the float64 weights :func:`load_state_dict` returns are the same bit for bit) and the sha256
+    of the ``policy.pt`` they came from. Loading a checkpoint then needs no torch."""
+    import torch
+
+    from tsc_core.atomic import atomic_path
+
+    folder = Path(path)
+    sd = torch.load(folder / "policy.pt", map_location="cpu", weights_only=True)
+    arrays = {k: v.detach().cpu().numpy() for k, v in sd.items()}
+    arrays[NPZ_DIGEST] = np.array(_pt_digest(folder))
+    with atomic_path(folder / "policy.npz") as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
+    return folder / "policy.npz"
+
+
 def save_checkpoint(path: str | Path, state_dict: dict, meta: CheckpointMeta) -> None:
-    """Write ``policy.pt`` and ``meta.json`` (each atomically)."""
+    """Write ``policy.pt``, its numpy twin ``policy.npz`` and ``meta.json`` (each atomically)."""
     import torch
 
     from tsc_core.atomic import atomic_path
@@ -102,6 +149,7 @@ def save_checkpoint(path: str | Path, state_dict: dict, meta: CheckpointMeta) ->
     for name, write in writers.items():
         with atomic_path(out / name) as tmp, open(tmp, "wb") as fh:
             write(fh)
+    write_numpy_twin(out)
 
 
 class NumpyPolicy:

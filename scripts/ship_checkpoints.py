@@ -21,7 +21,7 @@ import shutil
 from pathlib import Path
 
 from agents.bench import CHECKPOINTS
-from agents.policy import read_meta
+from agents.policy import read_meta, write_numpy_twin
 from agents.shipped import smoke_check
 
 
@@ -38,6 +38,7 @@ def main() -> int:
         dst = CHECKPOINTS / meta.scenario / meta.role
         dst.mkdir(parents=True, exist_ok=True)
         shutil.copy2(src / "policy.pt", dst / "policy.pt")
+        write_numpy_twin(dst)  # policy.npz: the bench loads the weights without torch
         data = json.loads((src / "meta.json").read_text())
         data["evaluation"].pop("during_training", None)  # kept in the run's log, not in the shipped file
         data["evaluation"]["smoke"] = None
