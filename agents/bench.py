@@ -275,27 +275,28 @@ class EpisodeRunner:
         events: list[dict] = []
         n = 1
         reason = "time_limit"
+        ob = obs[role][0]
         while True:
             info = {**info_base, "t": float(core.t[0]), "state": core.world_state(0)}
-            action = np.asarray(self.controller.act(obs[role][0], info), dtype=np.float64).reshape(1, 1, 2)
+            action = np.asarray(self.controller.act(ob, info), dtype=np.float64).reshape(1, 1, 2)
             if getattr(self.controller, "faulted", False):
                 reason = "fault"
                 break
-            res = core.step(action)
+            terminated, truncated = core.step_world(action)  # (core.step's results, without its dicts)
             returns.add(core)  # the core's named reward terms (the infos' reward/<term>), summed per episode
-            obs = res.obs
+            ob = core.observation(role)
             hist[n] = core._buf[0, :4]
             rec.add(core.atom_values[0], core.margins[0], core.letters[0])
             times[n] = core.t[0]
             n += 1
             events.extend(self._events(core))
-            if res.terminated[0]:
+            if terminated:
                 now = round(float(core.t[0]), 6)
                 reason = next((e["kind"] for e in events if e["t"] == now), "terminated")
                 if core.out_of_bounds[0] and reason == "terminated":
                     reason = "out_of_bounds"
                 break
-            if res.truncated[0]:
+            if truncated:
                 break
         hist, times = hist[:n], times[:n]
         states = {

@@ -157,6 +157,7 @@ class EpisodeReturns:
         self.names = {r: core.term_names(r) for r in self.roles}
         self.rows = {r: core.term_rows(r) for r in self.roles}
         self.index = np.array([core.role_index[r] for r in self.roles], dtype=np.intp)
+        self._index = self.index.tolist()
         self.terms = np.zeros(max((s.stop for s in self.rows.values()), default=0))
         self.returns = np.zeros(len(self.roles))
 
@@ -166,6 +167,11 @@ class EpisodeReturns:
 
     def add(self, core: Any) -> None:
         """The step just taken (world 0): every term and every role's reward."""
+        if core.batch_size == 1:  # the single-world step's floats (the same values as the arrays)
+            T, R = core.world_values(copy=False)
+            self.terms += T
+            self.returns += [R[i] for i in self._index]
+            return
         self.terms += core.term_values[:, 0]
         self.returns += core.reward_values[self.index, 0]
 

@@ -158,6 +158,7 @@ class ExecController(FaultRecorder):
         self._stderr: _StderrTail | None = None
         self._outbuf = bytearray()
         self._t = 0.0
+        self._rsel: tuple[int, selectors.BaseSelector] | None = None  # (stdout fd, its read selector)
 
     # -- public -------------------------------------------------------------------------
     @property
@@ -333,6 +334,10 @@ class ExecController(FaultRecorder):
 
     def _kill(self) -> None:
         proc, self._proc = self._proc, None
+        rsel, self._rsel = self._rsel, None
+        if rsel is not None:
+            with contextlib.suppress(Exception):
+                rsel[1].close()
         if proc is None:
             return
         # the whole group (own session: pgid == pid), also when the leader already exited and only
@@ -400,7 +405,15 @@ class ExecController(FaultRecorder):
     def _write(self, data: bytes, deadline: float) -> None:
         assert self._proc is not None and self._proc.stdin is not None
         fd = self._proc.stdin.fileno()
-        view = memoryview(data)
+        try:  # mostly the pipe has room for the whole line: no selector needed
+            n = os.write(fd, data)
+        except BlockingIOError:
+            n = 0
+        except (OSError, ValueError) as exc:  # BrokenPipeError: the program is gone
+            raise _Gone from exc
+        if n == len(data):
+            return
+        view = memoryview(data)[n:]
         with selectors.DefaultSelector() as sel:
             sel.register(fd, selectors.EVENT_WRITE)
             while view:
@@ -423,31 +436,59 @@ class ExecController(FaultRecorder):
         assert self._proc is not None and self._proc.stdout is not None
         proc = self._proc
         fd = proc.stdout.fileno()
-        end = time.monotonic() + max(timeout, 0.0)
-        with selectors.DefaultSelector() as sel:
-            sel.register(fd, selectors.EVENT_READ)
-            while True:
-                remaining = end - time.monotonic()
-                if sel.select(min(max(remaining, 0.0), EXIT_POLL_S)):
-                    break
+        if timeout <= 0.0:  # a look only: read what is there without a selector
+            try:
+                chunk = os.read(fd, 65536)
+            except BlockingIOError:
                 if proc.poll() is not None:  # exited, while a grandchild may hold stdout open
-                    raise _Gone
-                if remaining <= 0:
-                    raise _Late
-            while True:
-                try:
-                    chunk = os.read(fd, 65536)
-                except BlockingIOError:
-                    return
-                except OSError as exc:
-                    raise _Gone from exc
-                if not chunk:
-                    raise _Gone
-                self._outbuf += chunk
-                if b"\n" in chunk:  # a line is complete: stop (a flooding child cannot keep us here)
-                    return
-                if len(self._outbuf) > self.max_line_bytes:
-                    raise _TooLong
+                    raise _Gone from None
+                raise _Late from None
+            except OSError as exc:
+                raise _Gone from exc
+            self._take(chunk, fd)
+            return
+        end = time.monotonic() + timeout
+        rsel = self._rsel
+        if rsel is None or rsel[0] != fd:  # one read selector per program (closed by _kill)
+            if rsel is not None:
+                rsel[1].close()
+            sel = selectors.DefaultSelector()
+            sel.register(fd, selectors.EVENT_READ)
+            rsel = self._rsel = (fd, sel)
+        sel = rsel[1]
+        while True:
+            remaining = end - time.monotonic()
+            if sel.select(min(max(remaining, 0.0), EXIT_POLL_S)):
+                break
+            if proc.poll() is not None:  # exited, while a grandchild may hold stdout open
+                raise _Gone
+            if remaining <= 0:
+                raise _Late
+        try:
+            chunk = os.read(fd, 65536)
+        except BlockingIOError:
+            return
+        except OSError as exc:
+            raise _Gone from exc
+        self._take(chunk, fd)
+
+    def _take(self, chunk: bytes, fd: int) -> None:
+        """Keep ``chunk`` (read from ``fd``: end of file when empty) and what else is there, up to a
+        complete line (a flooding child cannot keep us here)."""
+        while True:
+            if not chunk:
+                raise _Gone
+            self._outbuf += chunk
+            if b"\n" in chunk:
+                return
+            if len(self._outbuf) > self.max_line_bytes:
+                raise _TooLong
+            try:
+                chunk = os.read(fd, 65536)
+            except BlockingIOError:
+                return
+            except OSError as exc:
+                raise _Gone from exc
 
     def _readline_raw(self, deadline: float) -> bytes:
         """One line from stdout (without the newline) before ``deadline``; raises on failure."""

@@ -187,6 +187,17 @@ class FaultRecorder:
                     values.append(float(v))
                 except OverflowError:  # an integer too large for a float
                     values.append(math.inf)
+        low, high = self._low, self._high
+        if low is not None and high is not None and len(values) == low.size:
+            # the usual case on floats: finite and inside the bounds, returned as given (np.clip
+            # would change nothing); anything else takes the numpy checks below
+            inside = True
+            for v, lo, hi in zip(values, low.tolist(), high.tolist()):
+                if not (lo <= v <= hi and v - v == 0.0):  # False for nan and inf too
+                    inside = False
+                    break
+            if inside:
+                return np.array(values, dtype=np.float64)
         a = np.asarray(values, dtype=np.float64)
         n = None if self._low is None else self._low.size
         if n is not None and a.size != n:

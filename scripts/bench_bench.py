@@ -16,7 +16,9 @@ shield. ``--tree DIR`` runs the same cases with another checkout's code (its ``.
 ``--tree /work/main`` for the tree before a change), alternating with this one, so before and after
 are measured under the same load. "Per core": ``--workers 1``, one bench process; the CPU seconds of
 the bench and its controller processes are printed too (sim-s per CPU-s), since an ``exec:``
-controller runs on a second core while the bench waits for it.
+controller runs on a second core while the bench waits for it. Last, the time from starting
+``tscbench run`` to the start of its first episode (``--startup N`` runs, median), with scripted
+and with checkpoint traffic.
 """
 
 from __future__ import annotations
@@ -77,6 +79,34 @@ def run_case(tree: Path, controller: str, traffic: list[str], episodes: int, ext
     return {"wall": wall, "cpu": cpu, "sim": sim, "episodes_wall": doc["run"].get("wall_s")}
 
 
+_FIRST = """import os, sys, time
+import agents.bench as bench
+def first(self, k):
+    print("FIRST", time.time(), flush=True)
+    os._exit(0)
+bench.EpisodeRunner.run = first
+from tscbench.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def time_to_first_episode(tree: Path, traffic: list[str]) -> float:
+    """Seconds from starting ``tscbench run`` (builtin:compliant) to its first episode's start."""
+    out = Path(tempfile.mkdtemp(prefix="bench_first_"))
+    try:
+        (out / "first.py").write_text(_FIRST)
+        cmd = [str(tree / ".venv" / "bin" / "python"), str(out / "first.py"), "run", "zipper_v0", "--controller",
+               "builtin:compliant", *traffic, "--episodes", "1", "--out", str(out / "r"), "--quiet"]
+        t0 = time.time()
+        proc = subprocess.run(cmd, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)}, capture_output=True, text=True)
+        line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("FIRST ")), None)
+        if line is None:
+            raise RuntimeError(f"no first episode: {proc.stderr[-2000:]}")
+        return float(line.split()[1]) - t0
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=2, help="episodes per case (default: 2; 40 s each)")
@@ -85,6 +115,8 @@ def main() -> None:
                     help="also run the cases with this checkout's code (its .venv), alternating (e.g. /work/main)")
     ap.add_argument("--controller", action="append", choices=sorted(CONTROLLERS), help="only these controllers")
     ap.add_argument("--traffic", action="append", choices=sorted(TRAFFIC), help="only this traffic")
+    ap.add_argument("--startup", type=int, default=3, metavar="N",
+                    help="time to the first episode, N runs per tree and traffic (default: 3; 0: skip)")
     ap.add_argument("--extra", default="", help="extra arguments for every run of this tree, e.g. '--plots all'")
     args = ap.parse_args()
     if args.episodes < 1 or args.seconds <= 0:
@@ -102,6 +134,11 @@ def main() -> None:
                 rate = r["sim"] / r["wall"]
                 print(f"{name[-12:]:12s} {c:8s} {tr:10s} {r['wall']:7.2f} {r['sim']:6.0f} {rate:12.1f}"
                       f" {r['sim'] / r['cpu']:11.1f} {rate / env_rate:6.3f}", flush=True)
+    for tr in (args.traffic or list(TRAFFIC)) if args.startup else ():
+        for name, tree, _ in trees:
+            ts = sorted(time_to_first_episode(tree, TRAFFIC[tr]) for _ in range(args.startup))
+            print(f"{name[-12:]:12s} time to the first episode, {tr} traffic: median {ts[len(ts) // 2]:.2f} s"
+                  f" [{ts[0]:.2f}-{ts[-1]:.2f}] of {len(ts)}", flush=True)
     sps2, env_rate2 = env_sim_rate(args.seconds)
     print(f"env zipper_v0 PettingZoo again: {sps2:.0f} steps/s = {env_rate2:.1f} sim-s per wall-s")
     print("load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
