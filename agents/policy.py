@@ -15,7 +15,9 @@ zero-centred map matters for exploration: with the plain affine map onto [-6, 3]
 untrained policy and uniform random actions brake on average, and the car learns to stand still.
 :class:`NumpyPolicy` evaluates the same network in numpy: one call costs microseconds instead
 of the ~0.5 ms of a torch module call, which is what the bench and the scripted rollouts use.
-Loading needs torch only (not torchrl).
+Loading needs torch only (not torchrl), and not even that where the checkpoint carries
+``policy.npz``, the numpy twin of its ``policy.pt`` (:func:`write_numpy_twin`, written by
+:func:`save_checkpoint`; used only while it names the sha256 of the ``policy.pt`` beside it).
 """
 
 from __future__ import annotations
@@ -78,8 +80,15 @@ def read_meta(path: str | Path) -> CheckpointMeta:
         raise CheckpointError(f"{p}: malformed checkpoint metadata: {exc}") from None
 
 
+NPZ_DIGEST = "__policy_pt_sha256__"  #: the key of ``policy.npz`` naming the ``policy.pt`` it was made from
+
+
 def load_state_dict(path: str | Path) -> dict[str, np.ndarray]:
-    """The actor weights as numpy arrays (``torch.load(weights_only=True)``)."""
+    """The actor weights as numpy arrays: from ``policy.npz`` where it is the numpy twin of this
+    ``policy.pt`` (:func:`write_numpy_twin`; no torch import), else ``torch.load(weights_only=True)``."""
+    twin = _numpy_twin(Path(path))
+    if twin is not None:
+        return twin
     import torch
 
     p = Path(path) / "policy.pt"
@@ -90,8 +99,46 @@ def load_state_dict(path: str | Path) -> dict[str, np.ndarray]:
     return {k: v.detach().cpu().numpy().astype(np.float64) for k, v in sd.items()}
 
 
+def _pt_digest(folder: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256((folder / "policy.pt").read_bytes()).hexdigest()
+
+
+def _numpy_twin(folder: Path) -> dict[str, np.ndarray] | None:
+    """``policy.npz``'s weights (as float64) where it names this ``policy.pt``'s sha256, else None
+    (missing, unreadable or stale: the caller loads ``policy.pt``)."""
+    f = folder / "policy.npz"
+    if not f.is_file():
+        return None
+    try:
+        with np.load(f, allow_pickle=False) as z:
+            if str(z[NPZ_DIGEST]) != _pt_digest(folder):
+                return None
+            return {k: z[k].astype(np.float64) for k in z.files if k != NPZ_DIGEST}
+    except Exception:  # noqa: BLE001 - any unreadable twin: fall back to policy.pt
+        return None
+
+
+def write_numpy_twin(path: str | Path) -> Path:
+    """Write ``policy.npz`` beside ``policy.pt``: its tensors as numpy arrays (their own dtype, so
+    the float64 weights :func:`load_state_dict` returns are the same bit for bit) and the sha256
+    of the ``policy.pt`` they came from. Loading a checkpoint then needs no torch."""
+    import torch
+
+    from tsc_core.atomic import atomic_path
+
+    folder = Path(path)
+    sd = torch.load(folder / "policy.pt", map_location="cpu", weights_only=True)
+    arrays = {k: v.detach().cpu().numpy() for k, v in sd.items()}
+    arrays[NPZ_DIGEST] = np.array(_pt_digest(folder))
+    with atomic_path(folder / "policy.npz") as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
+    return folder / "policy.npz"
+
+
 def save_checkpoint(path: str | Path, state_dict: dict, meta: CheckpointMeta) -> None:
-    """Write ``policy.pt`` and ``meta.json`` (each atomically)."""
+    """Write ``policy.pt``, its numpy twin ``policy.npz`` and ``meta.json`` (each atomically)."""
     import torch
 
     from tsc_core.atomic import atomic_path
@@ -102,6 +149,7 @@ def save_checkpoint(path: str | Path, state_dict: dict, meta: CheckpointMeta) ->
     for name, write in writers.items():
         with atomic_path(out / name) as tmp, open(tmp, "wb") as fh:
             write(fh)
+    write_numpy_twin(out)
 
 
 class NumpyPolicy:
@@ -116,6 +164,9 @@ class NumpyPolicy:
         self.inv_scale = 1.0 / np.asarray(meta.obs_scale or [1.0] * n, dtype=np.float64)
         self.high = np.asarray(meta.action_high, dtype=np.float64)
         n_obs = len(meta.observation_names)
+        self._in_shape = (1, n_obs)
+        self._bufs: list[np.ndarray] | None = None  # act_one's buffers, one per layer (made on first use)
+        self._bounds = (self.low.tolist(), self.high.tolist())
         if self.layers[0][0].shape[0] != n_obs:
             raise CheckpointError(
                 f"checkpoint for {meta.role}: network takes {self.layers[0][0].shape[0]} inputs,"
@@ -139,6 +190,35 @@ class NumpyPolicy:
         return self.low + (np.tanh(loc) + 1.0) * 0.5 * (self.high - self.low)
 
     __call__ = act
+
+    def act_one(self, obs: np.ndarray) -> tuple[float, float] | None:
+        """:meth:`act` of one ``(1, n_obs)`` observation as ``(accel, steer)`` floats, bit for bit
+        (the same numpy calls on the same shapes, into one preallocated buffer per layer; the
+        action map on floats); None for another shape or action map (use :meth:`act`)."""
+        if obs.shape != self._in_shape or self.meta.action_map != "zero_centred" or len(self.low) != 2:
+            return None
+        bufs = self._bufs
+        if bufs is None:
+            bufs = self._bufs = [np.empty((1, w.shape[1])) for w, _ in self.layers]
+            self._h0 = np.empty(self._in_shape)
+        h = np.multiply(obs, self.inv_scale, out=self._h0)  # (obs as float64) * inv_scale
+        last = len(self.layers) - 1
+        for i, (w, b) in enumerate(self.layers):
+            out = bufs[i]
+            np.matmul(h, w, out=out)
+            np.add(out, b, out=out)
+            if i < last:
+                np.maximum(out, 0.0, out=out)
+            h = out
+        u0, u1 = np.tanh(h[..., :2]).tolist()[0]
+        (lo0, lo1), (hi0, hi1) = self._bounds
+        u0 = u0 if u0 > -1.0 else -1.0  # np.clip: maximum, then minimum
+        u0 = u0 if u0 < 1.0 else 1.0
+        u1 = u1 if u1 > -1.0 else -1.0
+        u1 = u1 if u1 < 1.0 else 1.0
+        if not (u0 - u0 == 0.0 and u1 - u1 == 0.0):  # nan: np.clip keeps it, the floats would not
+            return None
+        return (u0 * hi0 if u0 >= 0.0 else -u0 * lo0), (u1 * hi1 if u1 >= 0.0 else -u1 * lo1)
 
 
 def _layer_order(key: str) -> tuple:
