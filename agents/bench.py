@@ -441,11 +441,13 @@ def run_episodes(
     cfg: BenchConfig,
     progress: Callable[[int], None] | None = None,
     on_records: Callable[[list], None] | None = None,
+    on_record: Callable[[Any], None] | None = None,
 ) -> list:
     """All episodes of ``cfg``, in episode order, wherever they ran.
 
     ``on_records`` gets the finished episodes (in episode order) after each one, so that the
-    caller can keep a partial report.
+    caller can keep a partial report (O(n) per call: prefer ``on_record``, which gets the one
+    record that just finished).
     """
     ks = list(range(cfg.episodes))
     done: dict[int, Any] = {}
@@ -454,6 +456,8 @@ def run_episodes(
         done[rec.episode] = rec
         if progress:
             progress(1)
+        if on_record:
+            on_record(rec)
         if on_records:
             on_records([done[k] for k in sorted(done)])
 
@@ -525,12 +529,12 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     (:mod:`agents.sweep`). ``quiet``: print only the result line and the report's path.
     Arguments and ``--out`` are checked before the first episode (:mod:`agents.preflight`).
     """
-    from .report import episode_to_json, exit_status, format_summary_table, summarize, write_partial_json, write_report
-    from .sweep import cell_configs, format_cell_table, write_trace
+    from .argcheck import OutLock
+    from .sweep import cell_configs
 
     try:
         check_run_arguments(episodes=cfg.episodes, seed=cfg.seed, step_timeout=cfg.step_timeout, workers=cfg.workers)
-        out = prepare_out_dir(out)  # before the first episode: a bad --out loses nothing
+        out = prepare_out_dir(out, traces=traces)  # before the first episode: a bad --out loses nothing
     except PreflightError as exc:
         raise BenchError(str(exc)) from None
     sc, role = scenario_role(cfg)
@@ -539,37 +543,68 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     for cell in cells:
         scenario_params(cell, sc)  # parameter errors (every cell's) before the progress bar appears
     reward = reward_meta(cfg, sc, role)  # a bad --reward-spec, too
-    total = cfg.episodes * len(cells)
+    try:
+        lock = OutLock(out, "run").acquire()  # another live run writing here: refused, naming its PID
+    except PreflightError as exc:
+        raise BenchError(str(exc)) from None
+    try:
+        return _run_locked(cfg, out, sc, cells, reward, total=cfg.episodes * len(cells), quiet=quiet, traces=traces,
+                           sweep=sweep)
+    finally:
+        lock.release()
+
+
+def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict, *, total: int, quiet: bool,
+                traces: bool, sweep: Mapping[str, Sequence[Any]] | None) -> tuple[int, dict]:
+    from .report import episode_to_json, exit_status, format_summary_table, summarize, write_partial_json, write_report
+    from .report_stream import EpisodeJournal
+    from .sweep import format_cell_table, write_trace
+
     bar = _bar(total, f"{cfg.scenario} {cfg.controller}", quiet)
     t0 = time.perf_counter()
-    as_json: dict[int, dict] = {}
     records: list = []
+    role_seen: list = []
 
-    def keep_partial(finished: list) -> None:  # after every episode: a crash loses no finished one
-        try:
-            for rec in finished:
-                if rec.episode not in as_json:
-                    as_json[rec.episode] = episode_to_json(rec)
-                    if traces:
-                        write_trace(out, rec)
-            if len(records) + len(finished) < total:
-                write_partial_json(out, [as_json[k] for k in sorted(as_json)],
-                                   _meta(cfg, records + finished, time.perf_counter() - t0, sweep, reward))
-        except OSError as exc:  # a full disk, a folder removed under us: what was written stays
-            raise BenchError(f"cannot write the report in {out}: {exc.strerror or exc}") from None
+    def write_error(exc: OSError) -> BenchError:
+        return BenchError(f"cannot write the report in {out}: {exc.strerror or exc}")
 
     try:
+        journal = EpisodeJournal(out, lambda eps, meta: write_partial_json(out, eps, meta),
+                                 lambda: _meta(cfg, role_seen, time.perf_counter() - t0, sweep, reward))
+    except OSError as exc:
+        raise write_error(exc) from None
+
+    def keep(rec) -> None:  # after every episode, O(1): a crash loses no finished one (agents.report_stream)
+        try:
+            if not role_seen:
+                role_seen.append(rec)
+            if traces:
+                write_trace(out, rec)
+            journal.add(episode_to_json(rec), rewrite=len(journal.episodes) + 1 < total)
+        except OSError as exc:  # a full disk, a folder removed under us: what was written stays
+            raise write_error(exc) from None
+
+    finished = False
+    try:
         for cell in cells:
-            records += run_episodes(cell, bar.update, keep_partial)
+            records += run_episodes(cell, bar.update, on_record=keep)
+        finished = True
     finally:
         bar.close()
+        if not finished:  # a signal, an error: the partial report.json gets every finished episode
+            try:
+                journal.flush()
+            except OSError:
+                pass
+        journal.close()
     wall = time.perf_counter() - t0
     meta = _meta(cfg, records, wall, sweep, reward)
     try:
         paths = write_report(out, records, meta, chart_files=sc.chart_files())
     except OSError as exc:
         raise BenchError(f"cannot write the report in {out}: {exc.strerror or exc}"
-                         " (report.json there has the episodes finished before the last one)") from None
+                         f" (report.json or {journal.path.name} there has the episodes finished before the last one)") from None
+    journal.close(remove=True)
     summary = summarize(records)
     table = format_summary_table(summary, records)
     if quiet:  # no progress bar and no table, but still the result line and where the report is

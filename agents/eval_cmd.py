@@ -48,7 +48,6 @@ Replaces ``scripts/eval_agents.py`` (now a thin wrapper of this command).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -89,6 +88,7 @@ def run_eval(args: argparse.Namespace) -> dict:
     from scenarios.controller_spec import parse_role_spec
     from scenarios.reward_spec import RewardSpec
 
+    from .argcheck import MAX_EVAL_EPISODES, check_episode_size, check_int
     from .bench_reward import checkpoint_folder, reward_of
     from .evaluate import TEST_SEED, evaluate, success_charts
     from .policy import CheckpointError, NumpyPolicy
@@ -96,8 +96,7 @@ def run_eval(args: argparse.Namespace) -> dict:
     from .train import TRAIN_PARAMS, _parse_value, parse_driver
 
     sc = scenarios.get(args.scenario)
-    if args.episodes < 1:
-        raise ValueError(f"--episodes {args.episodes}: expected at least 1")
+    check_int("--episodes", args.episodes, 1, MAX_EVAL_EPISODES, " (they run as one batch of worlds in memory)")
     params = dict(TRAIN_PARAMS)
     for item in args.param:
         k, sep, v = item.partition("=")
@@ -105,7 +104,9 @@ def run_eval(args: argparse.Namespace) -> dict:
             raise ValueError(f"--param {item!r}: expected NAME=VALUE")
         params[k] = _parse_value(v)
     try:
-        probe = scenarios.ScenarioCore(sc, 1, sc.params_cls.from_kwargs(**params), external=sc.roles)
+        checked = sc.params_cls.from_kwargs(**params)
+        check_episode_size(checked)  # as tscbench run: the trajectories are kept in memory
+        probe = scenarios.ScenarioCore(sc, 1, checked, external=sc.roles)
     except TypeError as exc:
         raise ValueError(f"--param: {exc}") from None
     for c in args.success_chart:
@@ -166,5 +167,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     except (ValueError, scenarios.UnknownScenario, scenarios.ScenarioPluginError, scenarios.ParamsError) as exc:
         print(f"tscbench eval: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    print(json.dumps(out))
+    from tsc_core.strictjson import dumps_strict
+
+    print(dumps_strict(out))
     return EXIT_OK

@@ -51,7 +51,9 @@ class CheckpointMeta:
     version: int = META_VERSION
 
     def to_json(self) -> str:
-        return json.dumps(asdict(self), indent=2, sort_keys=False) + "\n"
+        from tsc_core.strictjson import dumps_strict
+
+        return dumps_strict(asdict(self), indent=2, sort_keys=False) + "\n"
 
 
 def to_vehicle_action(u: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
@@ -86,8 +88,24 @@ def load_state_dict(path: str | Path) -> dict[str, np.ndarray]:
     try:
         sd = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - any unreadable file is a checkpoint error
-        raise CheckpointError(f"{p}: cannot load weights: {exc}") from None
+        raise CheckpointError(f"{p}: cannot load weights: {_torch_why(exc)}") from None
+    if not isinstance(sd, dict) or not all(isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in sd.items()):
+        raise CheckpointError(f"{p}: cannot load weights: not a state dict (names -> tensors), got {type(sd).__name__}")
     return {k: v.detach().cpu().numpy().astype(np.float64) for k, v in sd.items()}
+
+
+def _torch_why(exc: BaseException) -> str:
+    """torch.load's many-line advice as one line of ours (the file is never unpickled)."""
+    text = str(exc)
+    if "Weights only load failed" in text and ("Unsupported global" in text or "GLOBAL" in text):
+        return ("it holds pickled Python objects, not only tensors; tscbench loads weights only"
+                " (torch.load(weights_only=True)) and never runs a pickle: save the state dict of tensors")
+    if isinstance(exc, OSError):
+        return getattr(exc, "strerror", None) or text.splitlines()[0][:200]
+    if "Weights only load failed" in text:  # torch's advice is about trusting pickles: not what is wrong here
+        return "not a readable torch file (corrupt, truncated or not written by torch.save)"
+    first = " ".join(text.split())[:160] if text else type(exc).__name__
+    return f"not a readable torch file (corrupt or truncated: {type(exc).__name__}: {first})"
 
 
 def save_checkpoint(path: str | Path, state_dict: dict, meta: CheckpointMeta) -> None:

@@ -16,85 +16,45 @@ any controller is started.
 
 from __future__ import annotations
 
-import math
 import os
-import tempfile
 from pathlib import Path
-from typing import Any
 
-MAX_EPISODE_STEPS = 200_000
-"""The most decisions (samples of the trace) one episode may have (100 times the zipper's 2000)."""
+from .argcheck import (
+    MAX_EPISODE_STEPS,
+    MAX_EPISODES,
+    MAX_SEED,
+    ArgError,
+    check_int,
+    check_number,
+    check_out_dir,
+    check_seed,
+)
+from .argcheck import check_episode_size as _check_episode_size
+
+__all__ = ["MAX_EPISODES", "MAX_EPISODE_STEPS", "MAX_SEED", "MAX_STEP_TIMEOUT_S", "REPORT_FILES", "PreflightError",
+           "check_episode_size", "check_run_arguments", "prepare_out_dir"]
+
 MAX_STEP_TIMEOUT_S = 3600.0
 """The longest accepted ``--step-timeout`` [s]."""
-MAX_EPISODES = 10_000_000
-MAX_SEED = 2**63 - 1
-REPORT_FILES = ("report.json", "report.html")
+REPORT_FILES = ("report.json", "report.html", "episodes.jsonl")
 
-
-class PreflightError(ValueError):
-    """A run argument or output place that cannot work (a usage error, exit status 2)."""
+PreflightError = ArgError
+"""A run argument or output place that cannot work (a usage error, exit status 2): :class:`agents.argcheck.ArgError`."""
 
 
 def check_run_arguments(*, episodes: int, seed: int, step_timeout: float, workers: int) -> None:
-    if not 1 <= episodes <= MAX_EPISODES:
-        raise PreflightError(f"--episodes must be between 1 and {MAX_EPISODES}, got {episodes}")
-    if not 0 <= seed <= MAX_SEED - episodes:
-        raise PreflightError(f"--seed must be an integer >= 0 (episode k uses seed + k), got {seed}")
-    if not (isinstance(step_timeout, (int, float)) and math.isfinite(step_timeout)
-            and 0 < step_timeout <= MAX_STEP_TIMEOUT_S):
-        raise PreflightError(
-            f"--step-timeout must be a number of seconds > 0 and <= {MAX_STEP_TIMEOUT_S:g}, got {step_timeout!r}"
-        )
-    if workers < 1:
-        raise PreflightError(f"--workers must be at least 1, got {workers}")
+    check_int("--episodes", episodes, 1, MAX_EPISODES)
+    check_seed("--seed", seed, episodes)
+    check_number("--step-timeout", step_timeout, 0.0, MAX_STEP_TIMEOUT_S, lo_open=True, why=" (seconds)")
+    check_int("--workers", workers, 1, 1024)
 
 
-def check_episode_size(params: Any) -> None:
+def check_episode_size(params) -> None:
     """Refuse an episode longer than :data:`MAX_EPISODE_STEPS` decisions (before any allocation)."""
-    steps = int(params.max_steps)
-    if steps > MAX_EPISODE_STEPS:
-        raise PreflightError(
-            f"an episode of episode_time {params.episode_time:g} s at dt {params.dt:g} s x action_repeat "
-            f"{params.action_repeat} has {steps:,} decisions; at most {MAX_EPISODE_STEPS:,} are allowed "
-            "(raise dt or lower episode_time)"
-        )
+    _check_episode_size(params)
 
 
-def prepare_out_dir(out: str | os.PathLike[str]) -> Path:
-    """The report folder ``out``, created if needed and checked writable; raises PreflightError."""
-    text = os.fspath(out)
-    if not text.strip():
-        raise PreflightError("--out is empty: name a report folder (e.g. --out tscbench-report)")
-    path = Path(text)
-    try:
-        path.resolve(strict=False)
-    except (OSError, RuntimeError) as exc:  # a symlink loop: RuntimeError before 3.13, OSError after
-        raise PreflightError(f"--out {text}: cannot resolve the path: {_why(exc)}") from None
-    if path.exists() and not path.is_dir():
-        raise PreflightError(f"--out {text}: exists and is not a folder")
-    if path.is_symlink() and not path.exists():
-        raise PreflightError(f"--out {text}: a dangling symbolic link")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except FileExistsError:
-        raise PreflightError(f"--out {text}: a part of the path exists and is not a folder") from None
-    except OSError as exc:
-        raise PreflightError(f"--out {text}: cannot create the folder: {_why(exc)}") from None
-    for name in REPORT_FILES:
-        f = path / name
-        if (f.exists() or f.is_symlink()) and not f.is_file():
-            raise PreflightError(f"--out {text}: {f} exists and is not a regular file")
-    try:
-        fd, probe = tempfile.mkstemp(prefix=".tscbench-probe-", dir=path)
-        try:
-            os.write(fd, b"probe\n")
-        finally:
-            os.close(fd)
-            os.unlink(probe)
-    except OSError as exc:
-        raise PreflightError(f"--out {text}: cannot write in the folder: {_why(exc)}") from None
-    return path
-
-
-def _why(exc: BaseException) -> str:
-    return getattr(exc, "strerror", None) or str(exc)
+def prepare_out_dir(out: str | os.PathLike[str], traces: bool = False) -> Path:
+    """The report folder ``out``, created if needed and checked writable (and ``traces/`` in it,
+    with ``traces``); raises PreflightError."""
+    return check_out_dir(out, "--out", files=REPORT_FILES, folders=("traces",) if traces else ())

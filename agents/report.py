@@ -205,9 +205,16 @@ def _dump(obj: Any, indent: int, out: list[str]) -> None:
 
 
 def dumps_report(doc: Mapping) -> str:
-    """The document as JSON text: indented, lists of numbers on one line, strict (no NaN)."""
+    """The document as JSON text: indented, lists of numbers on one line, strict (no NaN: a
+    non-finite number is null with the reason alongside, :mod:`tsc_core.strictjson`)."""
     out: list[str] = []
-    _dump(dict(doc), 0, out)
+    try:
+        _dump(dict(doc), 0, out)
+    except ValueError:
+        from tsc_core.strictjson import sanitize
+
+        out = []
+        _dump(sanitize(dict(doc)), 0, out)
     return "".join(out) + "\n"
 
 

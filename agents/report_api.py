@@ -181,53 +181,193 @@ class Report:
         return pd.DataFrame(self.rows(table))
 
 
-def _chart(ep: int, name: str, d: Mapping) -> ChartResult:
-    ex = d.get("explanation") or {}
-    va = d.get("violation_at") or {}
-    tv = _f(d.get("first_violation"))
-    when = tv if tv is not None else (_f(va.get("t")) if d.get("verdict") == "violated" else None)
-    why = ex.get("summary") if ex.get("kind") else None
-    return ChartResult(ep, name, bool(d.get("rule")), str(d.get("verdict")), _f(d.get("robustness")), tv, when,
-                       list(d.get("failed_nodes") or []), why or d.get("cause"), d.get("cause"), dict(d))
+MAX_NESTING = 64
+"""The deepest nesting of lists and objects a report may have (the reports tscbench writes have about 8)."""
 
 
-def _episode(d: Mapping) -> Episode:
-    ep = int(d["episode"])
+class _Bad(Exception):
+    """A field that is not what the schema says: (where, what)."""
+
+    def __init__(self, where: str, what: str) -> None:
+        super().__init__(where, what)
+        self.where, self.what = where, what
+
+
+def _type_name(x: Any) -> str:
+    return "null" if x is None else {dict: "an object", list: "a list", str: "a string", bool: "a boolean",
+                                     int: "a number", float: "a number"}.get(type(x), type(x).__name__)
+
+
+def _get(d: Mapping, key: str, where: str, kind: type | tuple, default: Any = ..., none: bool = False) -> Any:
+    """``d[key]`` of the JSON type(s) ``kind`` (None allowed with ``none``); ``default`` when missing."""
+    if key not in d:
+        if default is ...:
+            raise _Bad(f"{where}.{key}", "is missing")
+        return default
+    v = d[key]
+    if v is None and none:
+        return None
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    ok = isinstance(v, kinds) and not (isinstance(v, bool) and bool not in kinds)
+    if not ok:
+        want = " or ".join(dict.fromkeys(_type_name(k()) for k in kinds))
+        raise _Bad(f"{where}.{key}", f"must be {want}{' or null' if none else ''}, got {_type_name(v)}")
+    return v
+
+
+def _num(d: Mapping, key: str, where: str, default: Any = ..., none: bool = True) -> float | None:
+    """A number (or the strings inf / -inf / nan older reports use), None where allowed."""
+    v = _get(d, key, where, (int, float, str), default, none=none)
+    if isinstance(v, str):
+        if v not in ("inf", "-inf", "nan"):
+            raise _Bad(f"{where}.{key}", f"must be a number, got the string {v[:40]!r}")
+        return _f(v)
+    return None if v is None else float(v)
+
+
+def _int(d: Mapping, key: str, where: str, default: Any = ...) -> int:
+    return int(_get(d, key, where, int, default))
+
+
+def _chart(ep: int, name: str, d: Any, where: str) -> ChartResult:
+    if not isinstance(d, dict):
+        raise _Bad(where, f"must be an object, got {_type_name(d)}")
+    ex = _get(d, "explanation", where, dict, {}, none=True) or {}
+    va = _get(d, "violation_at", where, dict, {}, none=True) or {}
+    tv = _num(d, "first_violation", where, None)
+    verdict = _get(d, "verdict", where, str)
+    when = tv if tv is not None else (_num(va, "t", f"{where}.violation_at", None) if verdict == "violated" else None)
+    why = _get(ex, "summary", f"{where}.explanation", str, None, none=True) if ex.get("kind") else None
+    nodes = _get(d, "failed_nodes", where, list, [], none=True) or []
+    if not all(isinstance(n, str) for n in nodes):
+        raise _Bad(f"{where}.failed_nodes", "must be a list of node names")
+    cause = _get(d, "cause", where, str, None, none=True)
+    return ChartResult(ep, name, bool(_get(d, "rule", where, bool, False)), verdict,
+                       _num(d, "robustness", where, None), tv, when, list(nodes), why or cause, cause, dict(d))
+
+
+def _items(d: Mapping, key: str, where: str) -> list[tuple[str, dict]]:
+    """The records of a list of objects, each with its place."""
+    out = []
+    for j, v in enumerate(_get(d, key, where, list, [])):
+        if not isinstance(v, dict):
+            raise _Bad(f"{where}.{key}[{j}]", f"must be an object, got {_type_name(v)}")
+        out.append((f"{where}.{key}[{j}]", v))
+    return out
+
+
+def _episode(d: Any, where: str) -> Episode:
+    if not isinstance(d, dict):
+        raise _Bad(where, f"must be an object, got {_type_name(d)}")
+    ep = _int(d, "episode", where)
+    charts = {}
+    for c, r in _get(d, "charts", where, dict).items():
+        charts[c] = _chart(ep, c, r, f"{where}.charts.{c}")
+    events = []
+    for w, v in _items(d, "events", where):
+        ents = _get(v, "entities", w, list, [])
+        events.append(Event(ep, _num(v, "t", w, none=False), str(_get(v, "kind", w, str, "")), list(ents),
+                            _num(v, "x", w, None), _num(v, "y", w, None), dict(v)))
+    faults = [Fault(ep, _num(f, "t", w, None), str(_get(f, "kind", w, str, "")), str(_get(f, "message", w, str, "")),
+                    dict(f)) for w, f in _items(d, "faults", where)]
+    gaps = {k: _num(g, k, f"{where}.min_gaps") for g in [_get(d, "min_gaps", where, dict, {})] for k in g}
+    returns = {}
+    for r, v in (_get(d, "returns", where, dict, {}, none=True) or {}).items():
+        w = f"{where}.returns.{r}"
+        if not isinstance(v, dict):
+            raise _Bad(w, f"must be an object, got {_type_name(v)}")
+        terms = _get(v, "terms", w, dict)
+        returns[r] = Returns(ep, r, _num(v, "return", w, none=False),
+                             {k: _num(terms, k, f"{w}.terms", none=False) for k in terms})
+    cell = _get(d, "cell", where, int, None, none=True)
+    cell_params = _get(d, "cell_params", where, dict, None, none=True)
     return Episode(
-        ep, int(d["seed"]), str(d["outcome"]), bool(d["compliant"]), str(d.get("terminated_reason", "")),
-        float(d.get("duration", 0.0)), d.get("cell"), d.get("cell_params"),
-        {c: _chart(ep, c, r) for c, r in d["charts"].items()},
-        [Event(ep, float(v["t"]), str(v.get("kind")), list(v.get("entities", [])), _f(v.get("x")), _f(v.get("y")),
-               dict(v)) for v in d.get("events", [])],
-        [Fault(ep, _f(f.get("t")), str(f.get("kind")), str(f.get("message", "")), dict(f)) for f in d.get("faults", [])],
-        {k: _f(v) for k, v in d.get("min_gaps", {}).items()},
-        dict(d),
-        {r: Returns(ep, r, _f(v["return"]), {k: _f(x) for k, x in v["terms"].items()})
-         for r, v in (d.get("returns") or {}).items()},
+        ep, _int(d, "seed", where), _get(d, "outcome", where, str), _get(d, "compliant", where, bool),
+        str(_get(d, "terminated_reason", where, str, "")), _num(d, "duration", where, 0.0, none=False),
+        cell, cell_params, charts, events, faults, gaps, dict(d), returns,
     )
 
 
+def _read_regular(p: Path) -> str:
+    """The text of ``p`` if it is a regular file (a FIFO, a device or a folder is refused, not waited on)."""
+    import stat
+
+    try:
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    except OSError as exc:
+        raise ReportError(f"{p}: cannot read the report: {exc.strerror or exc}") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise ReportError(f"{p}: not a regular file (a FIFO, a device or a socket is not read)")
+        chunks = []
+        while True:
+            b = os.read(fd, 1 << 20)
+            if not b:
+                break
+            chunks.append(b)
+    except OSError as exc:
+        raise ReportError(f"{p}: cannot read the report: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
+    try:
+        return b"".join(chunks).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ReportError(f"{p}: not a JSON report: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+
+
+def _check_nesting(p: Path, text: str) -> None:
+    import re
+
+    depth = 0
+    for m in re.finditer(r'"(?:[^"\\]|\\.)*"|[\[\]{}]', text):
+        tok = m.group()
+        if tok in "[{":
+            depth += 1
+            if depth > MAX_NESTING:
+                line = text.count("\n", 0, m.start()) + 1
+                raise ReportError(f"{p}: not a report: nested more than {MAX_NESTING} levels deep (line {line})")
+        elif tok in "]}":
+            depth -= 1
+
+
+def _refuse_constant(token: str) -> Any:
+    raise ValueError(f"{token} is not JSON (a report has only finite numbers)")
+
+
 def load(path: str | os.PathLike[str]) -> Report:
-    """Read ``report.json`` (or the folder that holds it) into a :class:`Report`."""
+    """Read ``report.json`` (or the folder that holds it) into a :class:`Report`.
+
+    Every fault is a :class:`ReportError` naming the file and the field (``episodes[3].charts.x.verdict:
+    must be a string, got a number``); only a regular file is read; nesting is bounded
+    (:data:`MAX_NESTING`)."""
     p = Path(path)
     if p.is_dir():
         p = p / "report.json"
+    text = _read_regular(p)
+    _check_nesting(p, text)
     try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ReportError(f"{p}: cannot read the report: {exc.strerror or exc}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        doc = json.loads(text, parse_constant=_refuse_constant)
+    except (json.JSONDecodeError, ValueError, RecursionError) as exc:
         raise ReportError(f"{p}: not a JSON report: {exc}") from None
     if not isinstance(doc, dict) or doc.get("schema") not in SCHEMAS:
         got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
-        raise ReportError(f"{p}: schema {got!r} is not one this reader knows ({', '.join(SCHEMAS)})")
+        raise ReportError(f"{p}: schema {str(got)[:60]!r} is not one this reader knows ({', '.join(SCHEMAS)})")
     try:
-        s = doc["summary"]
-        comp = s["compliance"]
-        summary = Summary(int(s["episodes"]), int(s["compliant"]), _f(comp.get("rate")),
-                          (float(comp["ci95"][0]), float(comp["ci95"][1])), int(s["exit_status"]),
-                          list(s.get("cells", [])), dict(s))
-        episodes = [_episode(e) for e in doc["episodes"]]
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
-        raise ReportError(f"{p}: malformed report ({type(exc).__name__}: {exc})") from None
-    return Report(p, str(doc["schema"]), str(doc.get("created", "")), dict(doc.get("meta", {})), summary, episodes)
+        s = _get(doc, "summary", "report", dict)
+        comp = _get(s, "compliance", "summary", dict)
+        ci = _get(comp, "ci95", "summary.compliance", list)
+        if len(ci) != 2:
+            raise _Bad("summary.compliance.ci95", f"must be two numbers, got {len(ci)}")
+        lo, hi = (_num({"v": x}, "v", f"summary.compliance.ci95[{i}]", none=False) for i, x in enumerate(ci))
+        cells = [c for _, c in _items(s, "cells", "summary")]
+        summary = Summary(_int(s, "episodes", "summary"), _int(s, "compliant", "summary"),
+                          _num(comp, "rate", "summary.compliance", None), (lo, hi), _int(s, "exit_status", "summary"),
+                          cells, dict(s))
+        episodes = [_episode(e, f"episodes[{i}]") for i, e in enumerate(_get(doc, "episodes", "report", list))]
+        meta = _get(doc, "meta", "report", dict, {})
+        created = _get(doc, "created", "report", str, "")
+    except _Bad as exc:
+        where = exc.where.removeprefix("report.")
+        raise ReportError(f"{p}: malformed report: {where}: {exc.what}") from None
+    return Report(p, str(doc["schema"]), created, dict(meta), summary, episodes)

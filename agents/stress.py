@@ -41,13 +41,13 @@ Exit status: 0 when the traffic caused no collision and had no phantom stop in a
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import time
 from pathlib import Path
 
 from tsc_core.atomic import atomic_write
+from tsc_core.strictjson import dumps_strict
 
 from .bench import (
     EXIT_INVALID,
@@ -161,10 +161,16 @@ def run_stress(
 ) -> dict:
     """Run the suite; returns the ``stress.json`` document (written to ``out/stress.json`` unless
     ``out`` is None). Raises :class:`~agents.bench.BenchError` on bad arguments."""
-    from scenarios.stress import STRESS, behaviour_spec
+    from scenarios.stress import STRESS
 
-    if episodes < 1:
-        raise BenchError("--episodes must be at least 1")
+    from .argcheck import MAX_EPISODES, ArgError, OutLock, check_int, check_out_dir, check_seed
+
+    try:
+        check_int("--episodes", episodes, 1, MAX_EPISODES)
+        check_seed("--seed", seed, episodes)
+        check_int("--workers", workers, 1, 1024)
+    except ArgError as exc:
+        raise BenchError(str(exc)) from None
     if scenario not in STRESS:
         raise BenchError(f"no stress behaviours for scenario {scenario!r} (known: {', '.join(sorted(STRESS))})")
     suite = STRESS[scenario]
@@ -177,40 +183,82 @@ def run_stress(
     sc, role = scenario_role(probe)
     _, described = other_drivers(probe, sc, role)
     reward = reward_meta(probe, sc, role)  # a bad --reward-spec before the first episode
+    lock = None
+    if out is not None:  # checked before the first episode: a bad --out loses nothing
+        try:
+            out = check_out_dir(out, "--out", files=("stress.json",))
+            lock = OutLock(out, "stress").acquire()
+        except ArgError as exc:
+            raise BenchError(str(exc)) from None
+    try:
+        return _run_suite(scenario, suite, names, sc, role, described, reward, agents=agents, episodes=episodes,
+                          seed=seed, out=out, workers=workers, progress=progress, shield=shield,
+                          reward_spec=reward_spec)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+def _run_suite(scenario, suite, names, sc, role, described, reward, *, agents, episodes, seed, out, workers,
+               progress, shield, reward_spec) -> dict:
+    """The suite's behaviours one after another; ``out/stress.json`` is rewritten as each finishes
+    (``run.partial: true`` and ``run.behaviours_done`` until the last), and once more when the run
+    stops early (a signal, an error), so what is done is kept."""
+    from scenarios.stress import behaviour_spec
+
     rule = list(sc.rule_charts)
     script = [c for c in getattr(sc, "script_charts", ()) if c not in rule]
     t0 = time.perf_counter()
     rows, walls = {}, {}
-    for name in names:
-        cfg = BenchConfig(scenario=scenario, controller=behaviour_spec(suite[name]), role=role, episodes=episodes,
-                          seed=seed, agents=agents, shield=shield, workers=max(1, workers), reward_spec=reward_spec)
-        tb = time.perf_counter()
-        records = run_episodes(cfg)
-        rows[name] = behaviour_row(records, role, rule, script)
-        walls[name] = round(time.perf_counter() - tb, 3)
-        if progress:
-            r = rows[name]
-            print(f"{name}: {r['collisions_by_traffic']} traffic-caused collision(s), "
-                  f"{r['collisions_by_role_under_test']} by {role}, {r['phantom_stops_total']} phantom stop(s) "
-                  f"[{walls[name]:.1f} s]", file=sys.stderr, flush=True)
-    keys = ("episodes", "collisions", "collisions_by_role_under_test", "collisions_by_traffic", "near_misses",
-            "phantom_stops_total", "compliant", "invalid", "faulted")
-    totals = {k: sum(r[k] for r in rows.values()) for k in keys}
-    status = EXIT_OK if totals["collisions_by_traffic"] == 0 and totals["phantom_stops_total"] == 0 else EXIT_INVALID
-    doc = {
-        "schema": SCHEMA,
-        "meta": {"scenario": scenario, "role_under_test": role, "agents": agents or "default (shipped checkpoints)",
-                 "shield": shield, "traffic": described, "episodes": episodes, "seed": seed, "behaviours": names,
-                 "rule_charts": rule, "script_charts": script, "reward_spec": reward},
-        "behaviours": rows,
-        "totals": totals,
-        "exit_status": status,
-        "run": {"wall_s": round(time.perf_counter() - t0, 3), "behaviour_wall_s": walls, "workers": workers},
-    }
-    if out is not None:
-        d = Path(out)
-        d.mkdir(parents=True, exist_ok=True)
-        atomic_write(d / "stress.json", (json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8"))
+    meta = {"scenario": scenario, "role_under_test": role, "agents": agents or "default (shipped checkpoints)",
+            "shield": shield, "traffic": described, "episodes": episodes, "seed": seed, "behaviours": names,
+            "rule_charts": rule, "script_charts": script, "reward_spec": reward}
+
+    def document(partial: bool) -> dict:
+        keys = ("episodes", "collisions", "collisions_by_role_under_test", "collisions_by_traffic", "near_misses",
+                "phantom_stops_total", "compliant", "invalid", "faulted")
+        totals = {k: sum(r[k] for r in rows.values()) for k in keys}
+        status = EXIT_OK if totals["collisions_by_traffic"] == 0 and totals["phantom_stops_total"] == 0 else EXIT_INVALID
+        run = {"wall_s": round(time.perf_counter() - t0, 3), "behaviour_wall_s": dict(walls), "workers": workers}
+        if partial:
+            run.update(partial=True, behaviours_done=list(rows))
+        return {"schema": SCHEMA, "meta": meta, "behaviours": dict(rows), "totals": totals, "exit_status": status,
+                "run": run}
+
+    def write(doc: dict) -> None:
+        if out is None:
+            return
+        try:
+            atomic_write(Path(out) / "stress.json", (dumps_strict(doc, indent=1) + "\n").encode("utf-8"))
+        except OSError as exc:
+            raise BenchError(f"cannot write {Path(out) / 'stress.json'}: {exc.strerror or exc}") from None
+
+    done = False
+    try:
+        for i, name in enumerate(names):
+            cfg = BenchConfig(scenario=scenario, controller=behaviour_spec(suite[name]), role=role, episodes=episodes,
+                              seed=seed, agents=agents, shield=shield, workers=max(1, workers),
+                              reward_spec=reward_spec)
+            tb = time.perf_counter()
+            records = run_episodes(cfg)
+            rows[name] = behaviour_row(records, role, rule, script)
+            walls[name] = round(time.perf_counter() - tb, 3)
+            if i + 1 < len(names):
+                write(document(partial=True))
+            if progress:
+                r = rows[name]
+                print(f"{name}: {r['collisions_by_traffic']} traffic-caused collision(s), "
+                      f"{r['collisions_by_role_under_test']} by {role}, {r['phantom_stops_total']} phantom stop(s) "
+                      f"[{walls[name]:.1f} s]", file=sys.stderr, flush=True)
+        done = True
+    finally:
+        if not done and rows:  # stopped early: keep the behaviours that finished
+            try:
+                write(document(partial=True))
+            except BenchError:
+                pass
+    doc = document(partial=False)
+    write(doc)
     return doc
 
 

@@ -48,10 +48,14 @@ def _range(name: str, text: str) -> list[Any]:
         raise SweepError(f"--param {name}={text}: LO:HI:STEP needs three numbers") from None
     if not all(math.isfinite(x) for x in (lo, hi, step)) or step <= 0 or hi < lo:
         raise SweepError(f"--param {name}={text}: need finite LO <= HI and STEP > 0")
-    count = int(math.floor((hi - lo) / step + 1e-9)) + 1
-    if count > MAX_CELLS:
-        raise SweepError(f"--param {name}={text}: {count} values (at most {MAX_CELLS})")
+    span = (hi - lo) / step  # may overflow to inf (0:1e308:1e-308): checked as a float, before int()
+    if not math.isfinite(hi - lo) or not span + 1 <= MAX_CELLS:
+        what = "more than 10**308" if not math.isfinite(span) else f"{math.floor(span + 1e-9) + 1:,}"
+        raise SweepError(f"--param {name}={text}: {what} values (at most {MAX_CELLS:,} cells)")
+    count = int(math.floor(span + 1e-9)) + 1
     vals = [lo + i * step for i in range(count)]
+    if len(set(vals)) < count:  # a STEP below the precision of LO: the values would repeat
+        raise SweepError(f"--param {name}={text}: STEP {step:g} is too small to change LO {lo:g} (values repeat)")
     vals = [round(v, 12) for v in vals]
     if all(float(p).is_integer() for p in parts):
         return [int(v) for v in vals]

@@ -37,7 +37,6 @@ there).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from collections.abc import Callable
@@ -165,12 +164,16 @@ def run(args: argparse.Namespace) -> int:
     from .torchrl_env import CoreEnv, observation_scale
 
     sc = scenarios.get(args.scenario)
+    check_train_arguments(args)  # agents.argcheck: every number named by its option, before any work
     roles = tuple(args.role or sc.agent_roles)
     params = dict(TRAIN_PARAMS)
     params["reward_mode"] = args.reward
     for item in args.param or []:
-        k, _, v = item.partition("=")
+        k, sep, v = item.partition("=")
+        if not sep or not k.strip():
+            raise ValueError(f"--param {item!r}: expected NAME=VALUE")
         params[k] = _parse_value(v)
+    check_train_params(sc, params, args.transfer)
     others = tuple(r for r in sc.roles if r not in roles)
     drivers = role_drivers(args.scenario, args.driver, "--driver", others)
     eval_drivers = {**drivers, **role_drivers(args.scenario, args.eval_driver, "--eval-driver", others)}
@@ -217,7 +220,11 @@ def run(args: argparse.Namespace) -> int:
     guide_noise = tuple(float(x) for x in args.guide_noise.split(","))
     if len(guide_noise) != 2:
         raise ValueError(f"--guide-noise {args.guide_noise!r}: expected two numbers SA,SS")
-    out.mkdir(parents=True, exist_ok=True)  # every option is checked: a bad one leaves no folder behind
+    # every option is checked: a bad one leaves no folder behind; then --out (and the folders in it)
+    from .argcheck import OutLock, check_out_dir
+
+    check_out_dir(out, "--out", files=("log.csv", "eval.json", "curve.png"), folders=(*roles, "snapshots"))
+    args._out_lock = OutLock(out, "train").acquire()  # released by main()
 
     def make_env(n: int, seed: int):
         return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed, reward=reward, guide=guide,
@@ -307,7 +314,10 @@ def run(args: argparse.Namespace) -> int:
     for r, lr in learners.items():
         save_role(out / r, r, lr.actor_net, evaluation,
                   {"env_steps": result.env_steps, "updates": result.updates, "wall_s": round(train_wall, 1)})
-    (out / "eval.json").write_text(json.dumps(evaluation, indent=2) + "\n")
+    from tsc_core.atomic import atomic_write
+    from tsc_core.strictjson import dumps_strict
+
+    atomic_write(out / "eval.json", (dumps_strict(evaluation, indent=2) + "\n").encode("utf-8"))
     _plot_curve(out / "curve.png", result.log, f"{args.scenario} {'+'.join(roles)} ({args.reward})")
     print(
         f"done in {train_wall:.0f} s: {result.env_steps} sim steps, {result.updates} updates;"
@@ -318,6 +328,68 @@ def run(args: argparse.Namespace) -> int:
         print(f"transfer {k}: success {v['success_rate']:.3f}, collisions {v['collision_rate']:.3f}")
     print(f"wrote {out}/ (log.csv, curve.png, eval.json, {', '.join(roles)}/)")
     return 0
+
+
+MAX_TRAIN_STEPS = 10**10
+"""The longest accepted ``--steps`` / ``--guide-steps`` / ``--eval-every`` [sim steps]."""
+MAX_NUM_ENVS = 10_000
+
+
+def check_train_arguments(args: argparse.Namespace) -> None:
+    """``tscbench train``'s numbers, each named by its option (:mod:`agents.argcheck`; ArgError is a ValueError)."""
+    from scenarios.reward_spec import MAX_NUMBER
+
+    from .argcheck import MAX_EVAL_EPISODES, check_int, check_number, check_seed
+
+    check_int("--steps", args.steps, 1, MAX_TRAIN_STEPS, " (sim steps)")
+    check_seed("--seed", args.seed)
+    check_int("--num-envs", args.num_envs, 1, MAX_NUM_ENVS)
+    check_int("--eval-every", args.eval_every, 1, MAX_TRAIN_STEPS, " (sim steps)")
+    check_int("--eval-episodes", args.eval_episodes, 1, MAX_EVAL_EPISODES)
+    check_int("--final-episodes", args.final_episodes, 1, MAX_EVAL_EPISODES)
+    check_int("--updates-per-batch", args.updates_per_batch, 1, 100_000)
+    check_int("--guide-steps", args.guide_steps, 0, MAX_TRAIN_STEPS, " (sim steps)")
+    check_number("--gamma", args.gamma, 0.0, 1.0, lo_open=True, hi_open=True)
+    check_number("--guide-floor", args.guide_floor, 0.0, 1.0)
+    check_number("--bc-weight", args.bc_weight, 0.0, MAX_NUMBER)
+    check_number("--heading-scale", args.heading_scale, 0.0, None, lo_open=True, why=" (rad)")
+    if args.max_steer is not None:
+        check_number("--max-steer", args.max_steer, 0.0, None, lo_open=True, why=" (rad)")
+    if args.actor_lr is not None:
+        check_number("--actor-lr", args.actor_lr, 0.0, 1.0, lo_open=True)
+    parts = str(args.guide_noise).split(",")
+    try:
+        noise = [float(x) for x in parts]
+    except ValueError:
+        noise = []
+    if len(noise) != 2 or not all(math.isfinite(x) and 0 <= x <= 10 for x in noise):
+        raise ValueError(f"--guide-noise must be two finite numbers SA,SS from 0 to 10, got {args.guide_noise!r}")
+    if getattr(args, "robustness_shaping", None) is not None:
+        check_number("--robustness-shaping", args.robustness_shaping, -MAX_NUMBER, MAX_NUMBER)
+    if getattr(args, "shaping_scale", None) is not None:
+        check_number("--shaping-scale", args.shaping_scale, 0.0, MAX_NUMBER, lo_open=True, why=" (m)")
+    if getattr(args, "violated_reward", None) is not None:
+        check_number("--violated-reward", args.violated_reward, -MAX_NUMBER, MAX_NUMBER)
+
+
+def check_train_params(sc: Any, params: dict, transfer: list[str] | None) -> None:
+    """The scenario parameters of training and of every ``--transfer`` evaluation, before training."""
+    import scenarios
+
+    from .argcheck import check_episode_size
+
+    try:
+        check_episode_size(sc.params_cls.from_kwargs(**params))
+    except (scenarios.ParamsError, TypeError) as exc:
+        raise ValueError(f"--param: {exc}") from None
+    for item in transfer or []:
+        k, sep, v = item.partition("=")
+        if not sep or not k.strip():
+            raise ValueError(f"--transfer {item!r}: expected NAME=VALUE")
+        try:
+            check_episode_size(sc.params_cls.from_kwargs(**{**params, k: _parse_value(v)}), "--transfer")
+        except (scenarios.ParamsError, TypeError) as exc:
+            raise ValueError(f"--transfer {item}: {exc}") from None
 
 
 def _driver_specs(items: list[str] | None):
@@ -462,10 +534,19 @@ def main(args: argparse.Namespace) -> int:
 
     from tsc_core.exitstatus import EXIT_USAGE
 
+    from .policy import CheckpointError
+
     args.command_line = "tscbench train " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else ""
     try:
         return run(args)
-    except (ValueError, KeyError) as exc:
+    except (ValueError, KeyError, CheckpointError) as exc:
         print(f"tscbench train: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as exc:  # writing --out failed mid-run (a full disk, a folder removed)
+        print(f"tscbench train: cannot write in --out {args.out}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
+    finally:
+        lock = getattr(args, "_out_lock", None)
+        if lock is not None:
+            lock.release()
 

@@ -342,7 +342,9 @@ def _python_driver(spec: ControllerSpec, scenario: str | None, role: str | None)
     if obj is None and ctrl.factory is not None:
         try:
             obj = ctrl.factory()
-        except Exception as exc:  # noqa: BLE001 - report the constructor's failure as a usage error
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # noqa: BLE001 - report the constructor's failure (sys.exit too) as a usage error
             raise spec.error(f"constructing {ctrl.factory.__name__} failed: {type(exc).__name__}: {exc}") from None
     if not callable(getattr(obj, "act_batch", None)):
         raise spec.error("is not a batched driver (it has no act_batch(world, role) -> (B, 2)); a role the core"

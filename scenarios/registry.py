@@ -131,9 +131,10 @@ def _describe(ep: metadata.EntryPoint) -> str:
 def _load_plugin(ep: metadata.EntryPoint) -> type[Scenario]:
     try:
         cls = ep.load()
-    except Exception as exc:  # any import-time failure of third-party code
-        raise ScenarioPluginError(f"scenario plugin {ep.name!r} failed to load: {_describe(ep)}: "
-                                  f"{type(exc).__name__}: {exc}") from exc
+    except BaseException as exc:  # noqa: BLE001 - anything third-party code raises at import, sys.exit()
+        # and a KeyboardInterrupt it raises itself included, is the plugin's fault (a usage error, exit 2)
+        what = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        raise ScenarioPluginError(f"scenario plugin {ep.name!r} failed to load: {_describe(ep)}: {what}") from None
     try:
         check_declaration(cls)
     except (TypeError, ValueError) as exc:

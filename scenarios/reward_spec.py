@@ -80,6 +80,9 @@ def _located(position: int, fragment: str) -> str:
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
 #: The text form's separators, which a role or chart name may not contain (nor spaces or control characters).
 _SEPARATORS = frozenset("=*@~:!,;")
+#: The largest magnitude of any number of a spec (weights, bonuses, violated values, scales): every
+#: term's value per step is then at most about 3 * MAX_NUMBER**2 and no episode's sum can overflow.
+MAX_NUMBER = 1e6
 
 
 class _Text:
@@ -107,6 +110,9 @@ class _Text:
         v = float(x)
         if not math.isfinite(v):
             raise self.fail(at, x, f"{what} must be finite, got {x!r}")
+        if abs(v) > MAX_NUMBER:
+            raise self.fail(at, x, f"{what} must be at most {MAX_NUMBER:g} in magnitude (so that no sum of rewards"
+                                   f" can overflow), got {x!r}")
         return v
 
     def numbers(self, i: int, j: int, what: tuple[str, str], form: str) -> list[tuple[int, str, float]]:

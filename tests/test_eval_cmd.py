@@ -65,7 +65,7 @@ def test_the_script_is_a_thin_wrapper_with_the_same_line(capsys):
         (["--success-chart", "nope"], "zipper_v0 has no chart 'nope'"),
         (["--param", "nope=1"], "unknown parameter(s) nope"),
         (["--param", "novalue"], "--param 'novalue': expected NAME=VALUE"),
-        (["--episodes", "0"], "--episodes 0: expected at least 1"),
+        (["--episodes", "0"], "--episodes must be an integer between 1 and"),
     ],
 )
 def test_usage_errors_exit_2_with_one_line(capsys, args, needle):

@@ -160,8 +160,8 @@ ChartLoader.add_implicit_resolver(
 def _check_events(text: str) -> None:
     """Depth, alias expansion and recursive aliases, from the event stream (nothing expanded)."""
     sizes: dict[str, int] = {}
-    stack: list[list] = []  # [anchor, count]
-    total = 0
+    stack: list[list] = []  # [anchor, nodes in it so far, itself included]
+    total = 0  # every node of the expanded document, counted once (linear in the events)
     try:
         for ev in yaml.parse(text, Loader=ChartLoader):
             if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
@@ -169,15 +169,20 @@ def _check_events(text: str) -> None:
                     m = ev.start_mark
                     raise InputError(f"nested more than {MAX_NESTING} levels deep", m.line + 1, m.column + 1)
                 stack.append([ev.anchor, 1])
-                continue
-            if isinstance(ev, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
-                anchor, n = stack.pop()
+                n = 1  # the container itself; its children are counted as they come
+            elif isinstance(ev, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+                anchor, size = stack.pop()
                 if anchor is not None:
-                    sizes[anchor] = n
+                    sizes[anchor] = size
+                if stack:
+                    stack[-1][1] += size  # the parent's size (an alias of it expands to all of it)
+                continue  # its nodes are already in total
             elif isinstance(ev, yaml.ScalarEvent):
                 n = 1
                 if ev.anchor is not None:
                     sizes[ev.anchor] = 1
+                if stack:
+                    stack[-1][1] += 1
             elif isinstance(ev, yaml.AliasEvent):
                 m = ev.start_mark
                 if ev.anchor not in sizes:
@@ -185,12 +190,12 @@ def _check_events(text: str) -> None:
                     why = "a recursive alias" if ev.anchor in open_anchors else "an undefined alias"
                     raise InputError(f"{why} *{ev.anchor}", m.line + 1, m.column + 1)
                 n = sizes[ev.anchor]
+                if stack:
+                    stack[-1][1] += n
             else:
                 continue
-            if stack:
-                stack[-1][1] += n
             total += n
-            if total > MAX_YAML_NODES or (stack and stack[-1][1] > MAX_YAML_NODES):
+            if total > MAX_YAML_NODES:
                 m = ev.start_mark
                 raise InputError(
                     f"the document expands to more than {MAX_YAML_NODES:,} nodes (aliases are expanded)",
