@@ -58,6 +58,29 @@ from .world import ENTITY_TYPES, BulletinBoard, Region, RegionError
 
 SCHEMA_VERSION = 1
 MAX_DURATION_S = 1e6
+MAX_DURATION_SAMPLES = 5_000
+"""The most samples (``bound / dt``) a ``min_duration`` / ``max_duration`` may span at the sample
+period it is monitored with (:meth:`ChartFile.compile`): the monitor's and the explanation's work
+grows with that count (quadratically for the explanation's tables; 5,000 samples took about 6 s
+here), so a longer bound is refused up front with the reason instead of running for minutes."""
+
+
+def check_duration_samples(chart: Any, dt: float | None, name: str = "chart") -> None:
+    """Refuse a duration bound of more than :data:`MAX_DURATION_SAMPLES` samples at ``dt``."""
+    from .automata import TooLargeError
+    from .charts import iter_nodes
+
+    if not dt or not math.isfinite(dt) or dt <= 0:
+        return
+    for n in iter_nodes(chart):
+        for key in ("min_duration", "max_duration"):
+            d = getattr(n, key, None)
+            if d is not None and d / dt > MAX_DURATION_SAMPLES:
+                raise TooLargeError(
+                    f"node {n.name!r}: {key} {d:g} s is {d / dt:,.0f} samples at the trace's dt {dt:g} s; at most"
+                    f" {MAX_DURATION_SAMPLES:,} samples are monitored (the work grows with them): shorten the bound"
+                    f" or sample the trace more coarsely"
+                )
 """The longest ``min_duration`` / ``max_duration`` accepted [s] (about 11.6 days)."""
 
 
@@ -105,9 +128,14 @@ class ChartFile:
         p.write_text(self.dumps("json" if p.suffix == ".json" else "yaml"), encoding="utf-8")
 
     def compile(self, dt: float | None = None):
-        """Compile for monitoring with sample period ``dt`` [s] (needed for duration bounds)."""
+        """Compile for monitoring with sample period ``dt`` [s] (needed for duration bounds).
+
+        A duration bound of more than :data:`MAX_DURATION_SAMPLES` samples at ``dt`` is refused
+        here (:class:`~tsc_core.automata.TooLargeError` naming the node), before any work: the
+        explanation's tables grow with the bound's samples, not with the trace."""
         from .monitor import compile_chart
 
+        check_duration_samples(self.chart, dt, self.name)
         return compile_chart(self.chart, self.board, dt, self.name, self.views)
 
 

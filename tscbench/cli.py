@@ -14,7 +14,6 @@ the one line printed), 5 invalid episodes (``run``), 130/143/129 SIGINT/SIGTERM/
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Callable, Sequence
 
@@ -117,6 +116,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     from tsc_core.automata import TooLargeError
     from tsc_core.exitstatus import combine
     from tsc_core.explain import check_explained
+    from tsc_core.strictjson import dumps_strict
 
     chart = load_chart_or_exit(args.chart, "check")
     if chart is None:
@@ -138,7 +138,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         results.append((path, res, why))
         statuses.append(EXIT_VIOLATED if res.verdict == "violated" else EXIT_OK)
         if args.json:
-            print(json.dumps({"trace": path, **res.as_dict(), "explanation": why.as_dict()}), flush=True)
+            print(dumps_strict({"trace": path, **res.as_dict(), "explanation": why.as_dict()}), flush=True)
     if not args.json and results:
         _print_check_table(chart.name, results)
     return combine(*statuses)
