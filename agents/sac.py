@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import copy
 import csv
-import json
 import math
 import time
 from collections.abc import Callable
@@ -35,6 +34,8 @@ from torchrl.data.replay_buffers.samplers import RandomSampler
 from torchrl.envs import EnvBase
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
+
+from tsc_core.strictjson import dumps_strict
 
 
 @dataclass(frozen=True)
@@ -256,7 +257,7 @@ def train(
                 row.update({f"eval/{k}": v for k, v in metrics.items() if isinstance(v, (int, float))})
             result.log.append(row)
             if stream is not None:  # streamed as it happens; the CSV is written at the end
-                stream.write(json.dumps(row) + "\n")
+                stream.write(dumps_strict(row) + "\n")  # a diverged loss is null with the reason, not NaN
                 stream.flush()
             if progress is not None:
                 progress(frames * steps_per_decision, row)
