@@ -216,12 +216,15 @@ class OutLock:
             try:
                 fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
             except FileExistsError:
+                if self.path.is_symlink() or not self.path.is_file():
+                    raise ArgError(f"{self.option} {self.out}: the lock {self.path} exists and is not a regular file"
+                                   " (remove it if no run is writing there)") from None
                 pid = self._read()
                 if pid is not None and pid != me and _pid_alive(pid):
                     raise ArgError(f"{self.option} {self.out}: in use by another live run (PID {pid}, lock file"
                                    f" {self.path}); wait for it or choose another folder") from None
-                if pid == me:
-                    self.held = True
+                if pid == me:  # this process holds it already (a command calling another): the outer one releases
+                    self.held = False
                     return self
                 print(f"tscbench {self.command}: warning: {self.option} {self.out}: taking over a stale lock"
                       f" ({self.path}: {'PID ' + str(pid) + ' is gone' if pid is not None else 'unreadable'})",

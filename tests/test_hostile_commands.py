@@ -246,6 +246,25 @@ def test_an_out_in_use_by_a_live_run_is_refused_naming_its_pid(capsys, tmp_path,
     assert (out / ".tscbench.lock").read_text().split()[0] == str(os.getppid())  # not taken
 
 
+def test_a_lock_that_cannot_be_read_or_removed(capsys, tmp_path, no_episode):
+    out = tmp_path / "o"
+    (out / ".tscbench.lock").mkdir(parents=True)  # a folder where the lock goes: not ours to remove
+    usage(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--out", str(out),
+          needle="exists and is not a regular file")
+    from agents.argcheck import OutLock
+
+    out2 = tmp_path / "o2"
+    out2.mkdir()
+    (out2 / ".tscbench.lock").write_text("garbage\n")
+    with OutLock(out2, "test") as lock:
+        assert lock.held and (out2 / ".tscbench.lock").read_text().split()[0] == str(os.getpid())
+        with OutLock(out2, "test"):  # the same process again (a command calling another): allowed
+            pass
+        assert (out2 / ".tscbench.lock").exists()  # still held by the outer one
+    assert not (out2 / ".tscbench.lock").exists()
+    assert "unreadable" in capsys.readouterr().err
+
+
 def test_a_stale_lock_is_taken_over_with_a_warning(capsys, tmp_path):
     import subprocess
 
