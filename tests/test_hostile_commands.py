@@ -303,12 +303,15 @@ def test_run_keeps_every_finished_episode_when_stopped(capsys, tmp_path, monkeyp
 
 
 def test_stress_writes_each_behaviour_as_it_finishes_and_keeps_it_on_sigterm(capsys, tmp_path, monkeypatch):
+    from dataclasses import replace
+
     import agents.stress as stress
     from tsc_core.exitstatus import Interrupted
 
     real, calls = stress.run_episodes, []
 
     def second_is_killed(cfg, *a, **k):
+        cfg = replace(cfg, params={"episode_time": 0.5})  # short episodes (stress has no --param)
         calls.append(cfg.controller)
         if len(calls) == 2:
             doc = loads_strict((tmp_path / "o" / "stress.json").read_text())  # written after the first behaviour
@@ -579,26 +582,29 @@ def polygon_chart(n: int) -> dict:
 def test_a_15000_vertex_polygon_counts_45000_nodes_in_yaml_and_json(tmp_path):
     import yaml
 
-    from tsc_core import inputs, load
+    from tsc_core import load
 
     doc = polygon_chart(15_000)
     (tmp_path / "c.json").write_text(json.dumps(doc))
     (tmp_path / "c.yaml").write_text(yaml.safe_dump(doc, default_flow_style=None))
     for name in ("c.json", "c.yaml"):
         assert load(str(tmp_path / name)).name == "big"
-    inputs._check_events(yaml.safe_dump({"a": [[1, 2]] * 66_000}))  # 198,003 nodes: accepted
-    with pytest.raises(inputs.InputError, match="more than 200,000 nodes"):
-        inputs._check_events(yaml.safe_dump({"a": [[1, 2]] * 67_000}))  # 201,003 nodes
 
 
-def test_yaml_node_count_is_exact_with_aliases():
+
+def test_yaml_node_count_is_exact(monkeypatch):
+    import yaml
+
     from tsc_core import inputs
 
-    base = "a: &a [" + ", ".join(["x"] * 999) + "]\n"  # 1,000 nodes
-    ok = base + "b: [" + ", ".join(["*a"] * 198) + "]\n"  # 1 + 2 + 1000 + 1 + 198 * 1000 + ... < 200,000
-    inputs._check_events(ok)
-    with pytest.raises(inputs.InputError, match="more than 200,000 nodes"):
-        inputs._check_events(base + "b: [" + ", ".join(["*a"] * 200) + "]\n")
+    monkeypatch.setattr(inputs, "MAX_YAML_NODES", 2_000)
+    inputs._check_events(yaml.safe_dump({"a": [[k, k] for k in range(665)]}))  # mapping, key, list + 665 * 3 = 1,998
+    with pytest.raises(inputs.InputError, match="more than 2,000 nodes"):
+        inputs._check_events(yaml.safe_dump({"a": [[k, k] for k in range(667)]}))  # 2,004 nodes
+    base = "a: &a [" + ", ".join(["x"] * 99) + "]\n"  # the list and its 99 items: 100 nodes, + the key
+    inputs._check_events(base + "b: [" + ", ".join(["*a"] * 18) + "]\n")  # 1 + 101 + 1 + 1 + 1,800 = 1,904
+    with pytest.raises(inputs.InputError, match="more than 2,000 nodes"):
+        inputs._check_events(base + "b: [" + ", ".join(["*a"] * 19) + "]\n")  # 2,004
 
 
 def test_a_duration_bound_longer_than_the_monitor_can_follow_is_refused_up_front(capsys, tmp_path):
