@@ -74,12 +74,17 @@ class BenchConfig:
     episode_offset: int = 0
     cell_params: Mapping[str, Any] = field(default_factory=dict)  # sweeps: the swept parameters' values
     reward_spec: str | None = None  # --reward-spec text; None: each role's checkpoint's, else the scenario's (agents.bench_reward)
+    at: Mapping[str, Any] = field(default_factory=dict)  # --at: values of the declared space every episode uses (scenarios.space)
 
     def as_meta(self) -> dict:
         d = asdict(self)
         d["params"] = dict(self.params)
         for k in ("workers", "ray", "cell", "episode_offset", "cell_params"):
             d.pop(k)
+        if self.at:
+            d["at"] = dict(self.at)
+        else:
+            d.pop("at")
         return d
 
 
@@ -246,7 +251,9 @@ class EpisodeRunner:
     def close(self) -> None:
         self.controller.close()
 
-    def run(self, k: int):
+    def run(self, k: int, at: Mapping[str, Any] | None = None):
+        """Episode ``k`` (seed ``cfg.seed + k``); ``at``: values of the declared space that replace
+        the drawn ones (default: ``cfg.at``)."""
         from tsc_core.recorded import check_recorded, explain_recorded
 
         from .report import EpisodeRecord
@@ -258,7 +265,8 @@ class EpisodeRunner:
             self.started = True
         seed = cfg.seed + k
         k = cfg.episode_offset + k  # the episode's number in the run (sweeps: across the cells)
-        obs = core.reset(seed=seed)
+        obs = core.reset(seed=seed, at=dict(cfg.at if at is None else at) or None)
+        point = {**core.points[0], "episode_time": float(self.params.episode_time)}
         info_base = {"episode": k, "seed": seed, "role": role, "dt": core.dt, "roles": core.roles,
                      "regions": core.regions, "params": self.params}
         self.controller.reset({**info_base, "t": 0.0, "state": core.world_state(0)})
@@ -347,6 +355,7 @@ class EpisodeRunner:
             cell=cfg.cell,
             cell_params=dict(cfg.cell_params) if cfg.cell is not None else None,
             returns=returns.as_dict(),
+            point=point,
         )
 
     def _record(self, cap: int):
@@ -616,6 +625,8 @@ def _meta(cfg: BenchConfig, records: list, wall: float, sweep: Mapping[str, Sequ
     }
     if sweep:
         out["sweep"] = {k: list(v) for k, v in sweep.items()}
+    if cfg.at:
+        out["at"] = dict(cfg.at)
     return out
 
 

@@ -31,6 +31,10 @@ def add_run_arguments(p) -> None:
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="scenario parameter (repeatable); NAME=V1,V2,... or NAME=LO:HI:STEP sweeps it:"
                         " the cartesian product of the swept values runs as cells, each with --episodes episodes")
+    p.add_argument("--at", action="append", default=[], metavar="NAME=V,NAME=V",
+                   help="values of the scenario's declared parameter space (tscbench params SCENARIO) that every episode"
+                        " uses instead of the drawn ones (repeatable; the rest still come from the seed; episode_time"
+                        " is a --param); report.json's episodes[i].point, given in full, replays an episode bit for bit")
     p.add_argument("--traces", action="store_true",
                    help="also write each episode's full-rate trace as OUT/traces/episode-NNN.csv (tscbench check reads it)")
     p.add_argument("--step-timeout", type=float, default=1.0, help="how long an exec: controller may take to answer each step [s]")
@@ -66,10 +70,17 @@ def cmd_run(args) -> int:
 
     try:
         fixed, swept = _parse_params(args.param)
+        at = at_values(args.scenario, fixed, getattr(args, "at", []))
+        for k, v in at.pop("params").items():
+            if k in fixed and fixed[k] != v:
+                raise BenchError(f"--at {k}={v!r} disagrees with --param {k}={fixed[k]!r}")
+            if k in swept:
+                raise BenchError(f"--at {k} is swept by --param")
+            fixed[k] = v
         cfg = BenchConfig(
             scenario=args.scenario, controller=args.controller, role=args.role, episodes=args.episodes,
             seed=args.seed, params=fixed, agents=args.agents, shield=args.shield, step_timeout=args.step_timeout,
-            workers=args.workers, ray=args.ray, reward_spec=args.reward_spec,
+            workers=args.workers, ray=args.ray, reward_spec=args.reward_spec, at=at["point"],
         )
         if swept:  # every cell's parameters must be valid before the first episode runs
             import scenarios
@@ -87,6 +98,30 @@ def cmd_run(args) -> int:
     except BenchError as exc:
         print(f"tscbench run: {exc}", file=sys.stderr)
         return EXIT_USAGE
+
+
+def at_values(scenario: str, params: dict, items: Sequence[str]) -> dict:
+    """``--at`` checked against the scenario's declared space: ``{"params": {...}, "point": {...}}``
+    (``episode_time`` and other Params fields go to ``params``)."""
+    if not items:
+        return {"params": {}, "point": {}}
+    import scenarios
+    from scenarios.space import SpaceError, parse_point, space_of, split_values
+
+    try:
+        sc = scenarios.get(scenario)
+    except KeyError as exc:
+        raise BenchError(str(exc.args[0])) from None
+    try:
+        values = parse_point(items)
+        try:
+            prm = sc.params_cls.from_kwargs(**{k: v for k, v in params.items()})
+        except (scenarios.ParamsError, TypeError):
+            prm = sc.params_cls()  # the --param error is reported where it always was
+        pp, point = split_values(space_of(sc, prm), values)
+    except SpaceError as exc:
+        raise BenchError(str(exc)) from None
+    return {"params": pp, "point": point}
 
 
 def cmd_demo(args) -> int:

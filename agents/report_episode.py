@@ -91,6 +91,8 @@ class EpisodeRecord:
     # role -> {"return": float, "terms": {term: float}}: the episode's sum of the core's reward terms
     # (agents.bench_reward); None when the runner gave none
     returns: dict | None = None
+    # the episode's point of the scenario's declared parameter space (scenarios.space): name -> value
+    point: dict | None = None
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=float)
@@ -410,4 +412,7 @@ def episode_to_json(rec: EpisodeRecord, trajectory_every: int = 10) -> dict:
     if rec.cell is not None:
         out["cell"] = rec.cell
         out["cell_params"] = dict(rec.cell_params or {})
-    return _clean(out)
+    out = _clean(out)
+    if rec.point is not None:  # exact floats (not rounded): `tscbench run --at` replays the point from them
+        out["point"] = {str(k): float(v) for k, v in rec.point.items()}
+    return out

@@ -212,6 +212,11 @@ class ScenarioCore(SingleWorld):
         self.t = np.zeros(B)
         self.steps = np.zeros(B, dtype=np.int64)
         self._rngs = [np.random.default_rng() for _ in range(B)]
+        self.points: list[dict] = [{} for _ in range(B)]  # each world's point of the declared space (reset)
+        from .space import space_of
+
+        self._behaviour_names = [q.name for q in space_of(scenario, self.params).of_kind("behaviour")]
+        self.behaviour: dict[str, np.ndarray] = {}  # "ROLE.v0" -> (B,) behaviour parameters set in some world (NaN: not set)
         self._blocked_polys = [b.regions[n].vertices for n in scenario.blocked_regions]
         self._blocked_fns = []
         for poly in self._blocked_polys:
@@ -401,12 +406,16 @@ class ScenarioCore(SingleWorld):
 
     # -- reset / step -----------------------------------------------------------------------------
 
-    def reset(self, seed: int | Sequence[int] | None = None, mask: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    def reset(self, seed: int | Sequence[int] | None = None, mask: np.ndarray | None = None,
+              at: Mapping[str, Any] | None = None) -> dict[str, np.ndarray]:
         """Respawn all worlds (or those in ``mask``); returns the observations of all worlds.
 
         ``seed``: an int seeds world ``b`` with ``seed + b`` (so world 0 of a batch equals a
         ``B = 1`` run with the same seed); a sequence gives one seed per reset world; None keeps
-        each world's generator running.
+        each world's generator running. ``at``: values of the scenario's declared parameter space
+        (:mod:`scenarios.space`) that replace the drawn ones in every reset world (the draws still
+        happen). Each world's point is in :attr:`points` (``behaviour`` parameters also in
+        :attr:`behaviour`, which the scripted IDM drivers read).
         """
         B = self.batch_size
         self._pending = False
@@ -424,9 +433,12 @@ class ScenarioCore(SingleWorld):
                     raise ValueError(f"got {len(seeds)} seeds for {len(worlds)} worlds")
             for w, s in zip(worlds, seeds):
                 self._rngs[w] = np.random.default_rng(s)
+        from .space import spawn_point
+
         for w in worlds:
-            init = np.asarray(self.scenario.spawn(self._rngs[w], self.params), dtype=float)
+            self.points[w], init = spawn_point(self.scenario, self._rngs[w], self.params, at)
             self._buf[w, :4, :] = init.T
+        self._set_behaviour()
         self.t[every] = 0.0
         self.steps[every] = 0
         if self._reset_drivers:
@@ -445,6 +457,11 @@ class ScenarioCore(SingleWorld):
         self.terminated = np.zeros(B, dtype=bool)
         self.truncated = np.zeros(B, dtype=bool)
         return self.obs
+
+    def _set_behaviour(self) -> None:
+        """:attr:`behaviour` from the worlds' points (empty when no world sets one: drivers keep their own)."""
+        names = [k for k in self._behaviour_names if any(k in pt for pt in self.points)]
+        self.behaviour = {k: np.array([float(pt.get(k, np.nan)) for pt in self.points]) for k in names}
 
     def step(self, actions: np.ndarray | None = None) -> StepResult:
         """Advance every world by one decision (action_repeat sim steps). ``actions``: (B, len(external), 2) [m/s^2, rad]."""

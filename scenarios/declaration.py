@@ -175,7 +175,24 @@ class Scenario:
         """Every monitored chart by name (built once per process)."""
         raise NotImplementedError
 
+    #: ``space(params) -> scenarios.space.ParameterSpace``: the declared logical parameter space (a
+    #: classmethod in the subclass); None: the scenario declares only ``spawn`` (its spawn array is the point)
+    space: ClassVar[Any] = None
+
+    @classmethod
+    def draw_point(cls, rng: np.random.Generator, params: Params, overrides: Mapping[str, Any] | None = None) -> dict:
+        """One world's point of the declared space (:meth:`scenarios.space.ParameterSpace.draw`)."""
+        return cls.space(params).draw(rng, overrides)
+
+    @classmethod
+    def spawn_at(cls, point: Mapping[str, Any], params: Params) -> np.ndarray:
+        """The spawn ``(N, 4)`` of a point: ``ROLE.x, ROLE.y, ROLE.heading, ROLE.v`` per role."""
+        return np.array([[point[f"{r}.{f}"] for f in ("x", "y", "heading", "v")] for r in cls.roles], dtype=float)
+
     @classmethod
     def spawn(cls, rng: np.random.Generator, params: Params) -> np.ndarray:
-        """Initial ``(N, 4)`` array ``[x, y, heading, v]`` per role for one world."""
-        raise NotImplementedError
+        """Initial ``(N, 4)`` array ``[x, y, heading, v]`` per role for one world (a declared
+        space's draw, :meth:`spawn_at` of :meth:`draw_point`; a scenario without one overrides this)."""
+        if cls.space is None:
+            raise NotImplementedError
+        return cls.spawn_at(cls.draw_point(rng, params), params)

@@ -116,6 +116,20 @@ class IDMParams:
     b: float = 2.0
 
 
+def idm_for(world: WorldView, role: str, p: IDMParams) -> IDMParams:
+    """``p`` with the desired speed ``v0`` and time gap ``T`` that the worlds' points set for ``role``
+    (``world.behaviour["ROLE.v0"]``, ``["ROLE.T"]``: (B,) values, NaN where a world keeps ``p``'s;
+    :mod:`scenarios.space`); ``p`` itself when none is set (the same operations as before)."""
+    beh = getattr(world, "behaviour", None)
+    if not beh:
+        return p
+    v0, T = beh.get(f"{role}.v0"), beh.get(f"{role}.T")
+    if v0 is None and T is None:
+        return p
+    return IDMParams(v0=p.v0 if v0 is None else np.where(np.isnan(v0), p.v0, v0),
+                     T=p.T if T is None else np.where(np.isnan(T), p.T, T), s0=p.s0, a=p.a, b=p.b)
+
+
 def idm(v, v0, gap, dv, p: IDMParams) -> np.ndarray:
     """IDM acceleration (B,); ``gap`` bumper gap to the leader [m] (inf: none), ``dv`` = v - v_leader."""
     s_star = p.s0 + np.maximum(0.0, v * p.T + v * dv / (2.0 * np.sqrt(p.a * p.b)))
@@ -250,7 +264,8 @@ class ZipperA(Driver):
     def act_batch(self, world: WorldView, role: str) -> np.ndarray:
         i = world.role_index[role]
         gap, vl = leader(world, i, same_lane(world, i))
-        accel = idm(world.v[:, i], self.p.v0, gap, world.v[:, i] - vl, self.p)
+        p = idm_for(world, role, self.p)
+        accel = idm(world.v[:, i], p.v0, gap, world.v[:, i] - vl, p)
         return _out(accel, lane_steer(world, i, RIGHT))
 
 
@@ -266,7 +281,8 @@ class ZipperC(Driver):
         if self.yields:
             cand[:, world.role_index["b"]] = True
         gap, vl = leader(world, i, cand)
-        accel = idm(world.v[:, i], self.p.v0, gap, world.v[:, i] - vl, self.p)
+        p = idm_for(world, role, self.p)
+        accel = idm(world.v[:, i], p.v0, gap, world.v[:, i] - vl, p)
         return _out(accel, lane_steer(world, i, RIGHT))
 
 

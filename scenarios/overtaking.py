@@ -37,12 +37,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from tsc_core import ChartFile, load, shipped_chart
 
 from .declaration import Params, Scenario
 from .drivers import LaneKeeper, Overtaker
+from .space import Param, ParameterSpace
 
 __all__ = ["OvertakingParams", "OvertakingScenario"]
 
@@ -84,8 +83,17 @@ class OvertakingScenario(Scenario):
         return dict(_FILES)
 
     @classmethod
-    def spawn(cls, rng: np.random.Generator, params: OvertakingParams) -> np.ndarray:
-        u = rng.uniform(size=4)
-        ego = [20.0 * u[0], -2.5 + u[1], -0.05 + 0.1 * u[2], 5.0 + 10.0 * u[3]]
-        other = [params.x_other, -2.0, 0.0, params.other_speed]
-        return np.array([ego, other])
+    def space(cls, params: OvertakingParams) -> ParameterSpace:
+        """Ego's initial state (four draws, the first version's order); Other's is fixed by the params."""
+        return ParameterSpace(cls.id, (
+            Param.uniform("ego.x", "m", 0.0, 20.0, doc="Ego's initial x (rear axle)"),
+            Param.uniform("ego.y", "m", -2.5, 1.0, doc="Ego's initial y (right lane centre +- 0.5)"),
+            Param.uniform("ego.heading", "rad", -0.05, 0.1, doc="Ego's initial heading"),
+            Param.uniform("ego.v", "m/s", 5.0, 10.0, doc="Ego's initial speed"),
+            Param.fixed("other.x", "m", params.x_other, doc="Other's initial x (= --param x_other)"),
+            Param.fixed("other.y", "m", -2.0, doc="Other's initial y (right lane centre)"),
+            Param.fixed("other.heading", "rad", 0.0, doc="Other's initial heading"),
+            Param.fixed("other.v", "m/s", params.other_speed,
+                        doc="Other's initial speed (= --param other_speed, which its driver keeps)"),
+            Param.fixed("episode_time", "s", params.episode_time, kind="param", doc="truncation time (a Params field)"),
+        ))

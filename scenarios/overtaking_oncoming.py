@@ -85,6 +85,7 @@ from .drivers import (
     lane_steer,
     lane_steer_one,
 )
+from .space import Param, ParameterSpace
 
 __all__ = ["OncomingCar", "OvertakingOncomingParams", "OvertakingOncomingScenario", "PatientOvertaker"]
 
@@ -227,13 +228,34 @@ class OvertakingOncomingScenario(Scenario):
         return dict(_FILES)
 
     @classmethod
-    def spawn(cls, rng: np.random.Generator, params: OvertakingOncomingParams) -> np.ndarray:
-        u = rng.uniform(size=7)
-        ego = [20.0 * u[0], -2.5 + u[1], -0.05 + 0.1 * u[2], 5.0 + 10.0 * u[3]]
-        other = [params.x_other, -2.0, 0.0, params.other_speed]
-        if u[4] < params.no_oncoming:
-            oncoming = [ABSENT_X, ABSENT_Y, np.pi, 0.0]
+    def space(cls, params: OvertakingOncomingParams) -> ParameterSpace:
+        """Seven draws in the first version's order: Ego's four, whether the oncoming car is there,
+        its x and its y (drawn even when it is absent, so worlds stay aligned)."""
+        p = params
+        return ParameterSpace(cls.id, (
+            Param.uniform("ego.x", "m", 0.0, 20.0, doc="Ego's initial x (rear axle)"),
+            Param.uniform("ego.y", "m", -2.5, 1.0, doc="Ego's initial y (right lane centre +- 0.5)"),
+            Param.uniform("ego.heading", "rad", -0.05, 0.1, doc="Ego's initial heading"),
+            Param.uniform("ego.v", "m/s", 5.0, 10.0, doc="Ego's initial speed"),
+            Param.fixed("other.x", "m", p.x_other, doc="Other's initial x (= --param x_other)"),
+            Param.fixed("other.y", "m", -2.0, doc="Other's initial y (right lane centre)"),
+            Param.fixed("other.heading", "rad", 0.0, doc="Other's initial heading"),
+            Param.fixed("other.v", "m/s", p.other_speed, doc="Other's initial speed (= --param other_speed, which its driver keeps)"),
+            Param.choice("oncoming.present", "", (0, 1), (p.no_oncoming, 1.0 - p.no_oncoming),
+                         doc=f"1: an oncoming car; 0: none (parked at x = {ABSENT_X:g} m, behind Ego)"),
+            Param.uniform("oncoming.x", "m", p.oncoming_x_min, p.oncoming_x_max - p.oncoming_x_min,
+                          doc="the oncoming car's initial x"),
+            Param.uniform("oncoming.y", "m", LEFT - 0.3, 0.6, doc="the oncoming car's initial y (left lane centre +- 0.3)"),
+            Param.fixed("oncoming.heading", "rad", float(np.pi), doc="the oncoming car's heading (towards -x)"),
+            Param.fixed("oncoming.v", "m/s", p.oncoming_speed, doc="the oncoming car's speed (= --param oncoming_speed)"),
+            Param.fixed("episode_time", "s", p.episode_time, kind="param", doc="truncation time (a Params field)"),
+        ))
+
+    @classmethod
+    def spawn_at(cls, point, params: OvertakingOncomingParams) -> np.ndarray:
+        rows = [[point[f"{r}.{f}"] for f in ("x", "y", "heading", "v")] for r in ("ego", "other")]
+        if point["oncoming.present"] == 0:
+            rows.append([ABSENT_X, ABSENT_Y, np.pi, 0.0])
         else:
-            span = params.oncoming_x_max - params.oncoming_x_min
-            oncoming = [params.oncoming_x_min + span * u[5], LEFT - 0.3 + 0.6 * u[6], np.pi, params.oncoming_speed]
-        return np.array([ego, other, oncoming])
+            rows.append([point[f"oncoming.{f}"] for f in ("x", "y", "heading", "v")])
+        return np.array(rows, dtype=float)

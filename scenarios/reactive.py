@@ -26,7 +26,7 @@ import numpy as np
 
 from tsc_core.geometry import footprint_corners
 
-from .drivers import RIGHT, Driver, IDMParams, _out, idm, lane_steer
+from .drivers import RIGHT, Driver, IDMParams, _out, idm, idm_for, lane_steer
 from .follower import rss_brake
 from .safety import DEFAULT_RSS, LANE_OVERLAP, RSS
 
@@ -64,7 +64,8 @@ class ReactiveFollower(Driver):
         i = world.role_index[role]
         v = world.v[:, i]
         gap, vl = band_leader(world, i)
-        accel = idm(v, self.p.v0, gap, v - vl, self.p)
+        p = idm_for(world, role, self.p)
+        accel = idm(v, p.v0, gap, v - vl, p)
         if self.yield_to is not None:
             k = world.role_index[self.yield_to]
             dx = world.x[:, k] - world.x[:, i]
@@ -72,7 +73,7 @@ class ReactiveFollower(Driver):
             vk = world.v[:, k]
             yields = (dx > 0) & (vk > self.yield_min_v) & ~in_band
             vgap = dx - 0.5 * (world.length[:, k] + world.length[:, i]) - (self.yield_gap - self.p.s0)
-            ya = idm(v, self.p.v0, np.where(yields, vgap, np.inf), v - vk, self.p)
+            ya = idm(v, p.v0, np.where(yields, vgap, np.inf), v - vk, p)
             accel = np.minimum(accel, ya)
         accel, _ = rss_brake(gap, v, vl, accel, self.rss)
         return _out(accel, lane_steer(world, i, RIGHT))

@@ -57,6 +57,7 @@ from tsc_core.charts import Concurrent, Seq, seq
 from .declaration import Params, Scenario
 from .drivers import IDMParams, ZipperA, ZipperB, ZipperC
 from .reactive import ReactiveFollower
+from .space import Param, ParameterSpace
 from .training_b import WideB
 
 __all__ = ["ZipperParams", "ZipperScenario", "role_charts"]
@@ -130,12 +131,40 @@ class ZipperScenario(Scenario):
         return dict(_FILES)
 
     @classmethod
-    def spawn(cls, rng: np.random.Generator, params: ZipperParams) -> np.ndarray:
-        u = rng.uniform(size=(3, 4))
-        x = np.array([70.0, 45.0, 15.0]) + np.array([20.0, 15.0, 20.0]) * u[:, 0]
-        y = np.array([-2.0, 2.0, -2.0]) - 0.3 + 0.6 * u[:, 1]
-        heading = -0.02 + 0.04 * u[:, 2]
-        v = 10.0 + 5.0 * u[:, 3]
+    def space(cls, params: ZipperParams) -> ParameterSpace:
+        """The declared space (module docstring, "Spawn"); with ``spawn_spread = s > 0`` the x and v
+        ranges are the widened ones (then ordered and clipped, see the notes)."""
+        s = params.spawn_spread
+        ps: list[Param] = []
+        for r, x0, xw, y0 in (("a", 70.0, 20.0, -2.0), ("b", 45.0, 15.0, 2.0), ("c", 15.0, 20.0, -2.0)):
+            lane = "right" if y0 < 0 else "left"
+            if s > 0:
+                ps.append(Param.uniform(f"{r}.x", "m", x0 - 20.0 * s, xw * (1 + 2 * s), doc=f"{r}'s initial x (rear axle)"))
+            else:
+                ps.append(Param.uniform(f"{r}.x", "m", x0, xw, doc=f"{r}'s initial x (rear axle)"))
+            ps.append(Param.uniform(f"{r}.y", "m", y0 - 0.3, 0.6, doc=f"{r}'s initial y ({lane} lane centre +- 0.3)"))
+            ps.append(Param.uniform(f"{r}.heading", "rad", -0.02, 0.04, doc=f"{r}'s initial heading"))
+            if s > 0:
+                ps.append(Param.uniform(f"{r}.v", "m/s", 10.0 - 5.0 * s, 5.0 * (1 + 2 * s), doc=f"{r}'s initial speed"))
+            else:
+                ps.append(Param.uniform(f"{r}.v", "m/s", 10.0, 5.0, doc=f"{r}'s initial speed"))
+        for r in ("a", "c"):
+            ps.append(Param.fixed(f"{r}.v0", "m/s", None, kind="behaviour",
+                                  doc=f"{r}'s IDM desired speed (scripted IDM traffic; default: the driver's own, 15)"))
+            ps.append(Param.fixed(f"{r}.T", "s", None, kind="behaviour",
+                                  doc=f"{r}'s IDM time gap (scripted IDM traffic; default: the driver's own, 1.5)"))
+        ps.append(Param.fixed("episode_time", "s", params.episode_time, kind="param", doc="truncation time (a Params field)"))
+        ps.append(Param.fixed("works.x_min", "m", 300.0, kind="constant",
+                              doc="start of the works (a region of the zipper charts; v0 cannot move it)"))
+        notes = ["draws: a, b, c in turn, each x, y, heading, v (one uniform draw each, the first version's order)"]
+        if s > 0:
+            notes.append(f"spawn_spread = {s:g}: six more draws (x, v per car) replace x and v; then a.x >= c.x + 12, "
+                         "b.x clipped into [c.x + 6, a.x - 6], v clipped to [2, 25] m/s")
+        return ParameterSpace(cls.id, tuple(ps), tuple(notes))
+
+    @classmethod
+    def draw_point(cls, rng: np.random.Generator, params: ZipperParams, overrides=None) -> dict:
+        point = cls.space(ZipperParams()).draw(rng)  # the first version's twelve draws
         s = params.spawn_spread
         if s > 0:  # domain randomisation (draws after the first version's, which stay as they were)
             w = rng.uniform(size=(3, 2))
@@ -143,4 +172,9 @@ class ZipperScenario(Scenario):
             x[0] = max(x[0], x[2] + 12.0)
             x[1] = min(max(x[1], x[2] + 6.0), x[0] - 6.0)
             v = np.clip(10.0 - 5.0 * s + 5.0 * (1 + 2 * s) * w[:, 1], 2.0, 25.0)
-        return np.stack([x, y, heading, v], axis=1)
+            for i, r in enumerate("abc"):
+                point[f"{r}.x"], point[f"{r}.v"] = float(x[i]), float(v[i])
+        if overrides:
+            space = cls.space(params)
+            point.update({k: v for k, v in overrides.items() if space[k].kind in ("spawn", "behaviour")})
+        return point

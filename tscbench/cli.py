@@ -80,6 +80,22 @@ def _stress_args(p: argparse.ArgumentParser) -> None:
     add_stress_arguments(p)
 
 
+@command("params", "list a scenario's declared parameter space (names, units, ranges, distributions)",
+         "tscbench.params_cmd:cmd_params")
+def _params_args(p: argparse.ArgumentParser) -> None:
+    from tscbench.params_cmd import add_params_arguments
+
+    add_params_arguments(p)
+
+
+@command("falsify", "search the parameter space for situations where the controller under test breaks its rule",
+         "agents.falsify:cmd_falsify")
+def _falsify_args(p: argparse.ArgumentParser) -> None:
+    from agents.falsify import add_falsify_arguments
+
+    add_falsify_arguments(p)
+
+
 @command("demo", "the zipper bench with the bundled example controller (the README's main job)", "agents.bench_cli:cmd_demo")
 def _demo_args(p: argparse.ArgumentParser) -> None:
     from agents.bench_cli import add_demo_arguments
@@ -192,7 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_CONTAINED = ("run", "demo")
+_CONTAINED = ("run", "demo", "falsify")
 """Commands that start controller programs: as the program (not a library call), ``tscbench``
 becomes their child subreaper and kills what they leave behind (``scenarios.process``)."""
 

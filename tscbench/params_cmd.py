@@ -1,0 +1,42 @@
+"""``tscbench params SCENARIO``: the scenario's declared logical parameter space (numpy only, no torch)."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from tsc_core.exitstatus import EXIT_OK, EXIT_USAGE
+
+
+def add_params_arguments(p) -> None:
+    p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="scenario parameter (repeatable) the space depends on (e.g. spawn_spread, x_other)")
+    p.add_argument("--json", action="store_true", help="the space as one JSON object")
+
+
+def cmd_params(args) -> int:
+    import scenarios
+    from scenarios.space import space_of
+
+    try:
+        sc = scenarios.get(args.scenario)
+    except KeyError as exc:
+        print(f"tscbench params: {exc.args[0]}", file=sys.stderr)
+        return EXIT_USAGE
+    from agents.sweep import SweepError, parse_params
+
+    try:
+        fixed, swept = parse_params(args.param)
+        if swept:
+            raise SweepError("--param: one value per parameter here (no sweeps)")
+        params = sc.params_cls.from_kwargs(**fixed)
+    except (SweepError, scenarios.ParamsError, TypeError) as exc:
+        print(f"tscbench params: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    space = space_of(sc, params)
+    if args.json:
+        print(json.dumps(space.as_dict(), indent=1))
+    else:
+        print(space.table())
+    return EXIT_OK
