@@ -17,9 +17,10 @@ in ``--workers`` processes. (``--ray`` is not offered: use ``--workers``.)
   :data:`PENALTY`, which steers the search away from it.
 - A *counterexample* is a valid episode in which a selected rule chart is violated or the role
   under test caused an event (collision, off the road, in a blocked area).
-- Counterexamples are clustered: one joins a cluster when it fails the same way (the charts it
-  violates and their failed nodes) and lies within ``--cluster-radius`` (max norm, in units of
-  the searched ranges) of the cluster's best point. Each cluster gets its trace CSV, the
+- Counterexamples are clustered (single linkage, :func:`cluster`): two are one when they fail the
+  same way (the charts they violate and their failed nodes, and the literal closest to breaking)
+  and a chain of counterexamples links them in steps of at most ``--cluster-radius`` (max norm,
+  in units of the searched ranges). Each cluster gets its trace CSV, the
   explanation and a ``tscbench run ... --at ...`` command that replays it bit for bit.
 
 Outputs in ``--out`` (each written atomically): ``falsify.json`` (every evaluation), the
@@ -99,7 +100,7 @@ class FalsifyConfig:
     step_timeout: float = 1.0
     popsize: int | None = None
     sigma0: float = 0.3
-    cluster_radius: float = 0.1
+    cluster_radius: float = 0.2
     stop_at_first: bool = False
 
 
@@ -134,8 +135,9 @@ def add_falsify_arguments(p) -> None:
     p.add_argument("--step-timeout", type=float, default=1.0, help="how long an exec: controller may take per step [s]")
     p.add_argument("--popsize", type=int, help="batch size (default: CMA-ES's 4 + 3 ln(dimensions))")
     p.add_argument("--sigma0", type=float, default=0.3, help="CMA-ES initial step size, in units of the searched ranges")
-    p.add_argument("--cluster-radius", type=float, default=0.1,
-                   help="counterexamples within this max-norm distance (units of the searched ranges) that fail the same way are one")
+    p.add_argument("--cluster-radius", type=float, default=0.2,
+                   help="counterexamples that fail the same way and are linked by steps of at most this max-norm distance"
+                        " (units of the searched ranges) are one")
     p.add_argument("--stop-at-first", action="store_true", help="stop after the batch that found the first counterexample")
     p.add_argument("--out", default="tscbench-falsify", help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar: only the result lines")
@@ -475,20 +477,36 @@ def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False)
 
 
 def cluster(evals: Sequence[dict], dims: Sequence[Dim], radius: float) -> list[dict]:
-    """Counterexamples grouped: same signature and within ``radius`` (max norm, unit coordinates)
-    of a cluster's best (lowest objective) point; best first."""
+    """Counterexamples grouped by single linkage: two are in one cluster when they fail the same
+    way (same signature: the violated charts' failed nodes, the events; and the same objective
+    term, the literal closest to breaking) and a chain of counterexamples joins them with steps of
+    at most ``radius`` (max norm, unit coordinates of the searched ranges). Each cluster is
+    represented by its lowest objective; best cluster first."""
     cxs = sorted((r for r in evals if r["counterexample"]), key=lambda r: (r["objective"], r["index"]))
-    out: list[dict] = []
-    for r in cxs:
-        u = np.array(r["unit"])
-        for c in out:
-            if c["signature"] == r["signature"] and float(np.max(np.abs(u - c["_unit"]))) <= radius + 1e-12:
-                c["members"].append(r["index"])
-                break
-        else:
-            out.append({"signature": r["signature"], "best": r["index"], "members": [r["index"]], "_unit": u})
-    for k, c in enumerate(out):
-        c["id"] = f"cx-{k:03d}"
+    parent = list(range(len(cxs)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    units = [np.array(r["unit"]) for r in cxs]
+    for i in range(len(cxs)):
+        for j in range(i):
+            same = (cxs[i]["signature"] == cxs[j]["signature"]
+                    and cxs[i].get("objective_term") == cxs[j].get("objective_term"))
+            if same and float(np.max(np.abs(units[i] - units[j]))) <= radius + 1e-12:
+                a, b = root(i), root(j)
+                parent[max(a, b)] = min(a, b)
+    groups: dict[int, list[int]] = {}
+    for i in range(len(cxs)):
+        groups.setdefault(root(i), []).append(i)
+    out = []
+    for k, (first, members) in enumerate(sorted(groups.items())):
+        r = cxs[first]  # the lowest objective (cxs is sorted)
+        out.append({"id": f"cx-{k:03d}", "signature": r["signature"], "best": r["index"],
+                    "members": sorted(cxs[i]["index"] for i in members)})
     return out
 
 
@@ -717,7 +735,8 @@ def _write_html(out: Path, doc: dict, dims: Sequence[Dim]) -> None:
         ax.set_yscale("symlog", linthresh=1.0)
     ax.set_xlabel("evaluation")
     ax.set_ylabel("objective J")
-    ax.legend(fontsize=7)
+    if J:
+        ax.legend(fontsize=7)
     fig.tight_layout()
     _savefig(fig, out / "progress.png")
     plt.close(fig)
