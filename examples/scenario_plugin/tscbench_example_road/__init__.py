@@ -16,6 +16,7 @@ import numpy as np
 
 from scenarios import Params, Scenario
 from scenarios.drivers import Driver, lane_steer
+from scenarios.space import Param, ParameterSpace
 from tsc_core import ChartFile, load
 
 __all__ = ["ExampleRoadParams", "ExampleRoadScenario"]
@@ -65,6 +66,13 @@ class ExampleRoadScenario(Scenario):
         return dict(_FILES)
 
     @classmethod
-    def spawn(cls, rng: np.random.Generator, params: ExampleRoadParams) -> np.ndarray:
-        u = rng.uniform(size=2)
-        return np.array([[20.0 * u[0], -2.5 + u[1], 0.0, params.speed]])
+    def space(cls, params: ExampleRoadParams) -> ParameterSpace:
+        """The declared parameter space (``tscbench params example_road_v0``); the spawn is its draw:
+        x ~ U[0, 20] m, y ~ U[-2.5, -1.5] m (two draws, in this order), heading 0, speed ``params.speed``."""
+        return ParameterSpace(cls.id, (
+            Param.uniform("car.x", "m", 0.0, 20.0, doc="the car's initial x (rear axle)"),
+            Param.uniform("car.y", "m", -2.5, 1.0, doc="the car's initial y (right lane centre +- 0.5)"),
+            Param.fixed("car.heading", "rad", 0.0, doc="the car's initial heading"),
+            Param.fixed("car.v", "m/s", params.speed, doc="the car's initial speed (= --param speed)"),
+            Param.fixed("episode_time", "s", params.episode_time, kind="param", doc="truncation time"),
+        ))
