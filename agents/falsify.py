@@ -452,13 +452,24 @@ def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False)
             bar.set_postfix_str(f"best J={best:.4g}" if best is not None else "best J=-")
             if cfg.stop_at_first and first_cx is not None:
                 break
-    finally:
+    except BaseException:  # Ctrl-C, SIGTERM: keep the finished batches (falsify.json "partial": true)
         bar.close()
         evaluator.close()
+        done = [r for r in evals if "objective" in r]
+        if done:
+            with _suppress_os():
+                clusters = cluster(done, dims, cfg.cluster_radius)
+                doc = _document(cfg, sc, space, dims, fix, params, charts, done, clusters, scales or {},
+                                time.perf_counter() - t0, first_cx)
+                doc["popsize"], doc["partial"] = search.popsize, True
+                write_outputs(out, cfg, doc, done, clusters, dims)
+        raise
+    bar.close()
+    evaluator.close()
     wall = time.perf_counter() - t0
     clusters = cluster(evals, dims, cfg.cluster_radius)
     doc = _document(cfg, sc, space, dims, fix, params, charts, evals, clusters, scales or {}, wall, first_cx)
-    doc["popsize"] = search.popsize
+    doc["popsize"], doc["partial"] = search.popsize, False
     try:
         write_outputs(out, cfg, doc, evals, clusters, dims)
     except OSError as exc:
@@ -474,6 +485,12 @@ def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False)
         status = EXIT_FAULT
     doc["exit_status"] = status
     return status, doc
+
+
+def _suppress_os():
+    import contextlib
+
+    return contextlib.suppress(OSError, ValueError, KeyError)
 
 
 def cluster(evals: Sequence[dict], dims: Sequence[Dim], radius: float) -> list[dict]:
