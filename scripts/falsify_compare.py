@@ -24,6 +24,8 @@ import time
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--seed-start", type=int, default=0, help="first seed (seeds seed-start .. seed-start + seeds - 1)")
+    ap.add_argument("--seed-list", help="explicit seeds, comma-separated (instead of --seeds / --seed-start)")
     ap.add_argument("--budget", type=int, default=50)
     ap.add_argument("--controllers", default="CornerB,RuggedB")
     ap.add_argument("--configs", default="cmaes:atoms,random:atoms,cmaes:robustness",
@@ -39,7 +41,9 @@ def main() -> None:
         for conf in args.configs.split(","):
             method, objective = conf.split(":")
             firsts, found, evals, wall = [], 0, 0, 0.0
-            for seed in range(args.seeds):
+            seeds = ([int(x) for x in args.seed_list.split(",")] if args.seed_list
+                     else list(range(args.seed_start, args.seed_start + args.seeds)))
+            for seed in seeds:
                 cfg = FalsifyConfig(
                     scenario="zipper_v0", controller=f"tests/falsify_controllers.py:{ctrl}", budget=args.budget,
                     method=method, objective=objective, seed=seed, agents="builtin", workers=args.workers,
@@ -62,7 +66,7 @@ def main() -> None:
                       f" ({doc['evaluations']} evaluations, best J {doc['best']['objective'] if doc['best'] else None})",
                       flush=True)
             med = statistics.median(firsts) if firsts else None
-            rows.append((ctrl, method, objective, found, args.seeds, med, sorted(firsts), evals, wall))
+            rows.append((ctrl, method, objective, found, len(seeds), med, sorted(firsts), evals, wall))
     print()
     print("| controller | method | objective | seeds with a counterexample | evaluations to the first (median; found ones) |"
           " all firsts | episodes run | wall [s] |")
@@ -70,7 +74,7 @@ def main() -> None:
     for ctrl, method, objective, found, n, med, firsts, evals, wall in rows:
         print(f"| {ctrl} | {method} | {objective} | {found}/{n} ({100 * found / n:.0f} %) | "
               f"{'-' if med is None else f'{med:g}'} | {', '.join(map(str, firsts)) or '-'} | {evals} | {wall:.0f} |")
-    print(f"\nbudget {args.budget} episodes per seed, seeds 0..{args.seeds - 1}, zipper_v0 --agents builtin, "
+    print(f"\nbudget {args.budget} episodes per seed, seeds {args.seed_list or f'{args.seed_start}..{args.seed_start + args.seeds - 1}'}, zipper_v0 --agents builtin, "
           f"episode_time {args.episode_time:g} s, action_repeat 2")
 
 
