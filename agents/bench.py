@@ -571,13 +571,13 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
         raise BenchError(str(exc)) from None
     try:
         return _run_locked(cfg, out, sc, cells, reward, total=cfg.episodes * len(cells), quiet=quiet, traces=traces,
-                           sweep=sweep)
+                           sweep=sweep, plots=plots)
     finally:
         lock.release()
 
 
 def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict, *, total: int, quiet: bool,
-                traces: bool, sweep: Mapping[str, Sequence[Any]] | None) -> tuple[int, dict]:
+                traces: bool, sweep: Mapping[str, Sequence[Any]] | None, plots: str) -> tuple[int, dict]:
     from .report import episode_to_json, exit_status, format_summary_table, summarize, write_partial_json, write_report
     from .report_stream import EpisodeJournal
     from .sweep import format_cell_table, write_trace
