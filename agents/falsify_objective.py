@@ -51,6 +51,8 @@ from tsc_core.monitor import robustness
 from tsc_core.recorded import view_columns
 from tsc_core.views import And, BoolConst, Compare, Geo, Not, Or
 
+PENALTY = 1e6  #: the objective told to the optimiser for an invalid or faulted episode (steers the search away)
+
 __all__ = ["SCALE_FLOOR", "atom_robustness", "literals", "node_polarities", "objective_value", "scales_from"]
 
 SCALE_FLOOR = 1e-3
