@@ -396,68 +396,6 @@ def _bind_world(controller: Any, core: Any) -> None:
 # Many episodes: one process, a process pool, or Ray
 
 
-_WORKER: EpisodeRunner | None = None
-
-
-def _init_worker(cfg: BenchConfig) -> None:
-    import atexit
-    import signal
-
-    global _WORKER
-    # the main process owns Ctrl-C; it stops a worker with SIGTERM, which kills its controller's group
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, _worker_terminated)
-    _WORKER = EpisodeRunner(cfg)
-    atexit.register(_close_worker)
-
-
-def _worker_terminated(signum: int, frame: Any) -> None:
-    kill = getattr(getattr(_WORKER, "controller", None), "kill_group_now", None)
-    if kill is not None:
-        kill()
-    os._exit(128 + signum)
-
-
-def _stop_pool(pool: Any) -> None:
-    """Cancel what has not started and stop the workers now (SIGTERM, then SIGKILL)."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        with _suppress_os():
-            p.terminate()
-    deadline = time.monotonic() + 3.0
-    for p in procs:
-        p.join(max(0.0, deadline - time.monotonic()))
-        if p.is_alive():
-            with _suppress_os():
-                p.kill()
-            p.join(1.0)
-
-
-def _suppress_os():
-    import contextlib
-
-    return contextlib.suppress(OSError, ValueError, AttributeError)
-
-
-def _run_in_worker(k: int):
-    assert _WORKER is not None
-    return _WORKER.run(k)
-
-
-def _close_worker() -> None:
-    if _WORKER is not None:
-        _WORKER.close()
-
-
-def _ray_chunk(cfg: BenchConfig, ks: list[int]):
-    runner = EpisodeRunner(cfg)
-    try:
-        return [runner.run(k) for k in ks]
-    finally:
-        runner.close()
-
-
 def run_episodes(
     cfg: BenchConfig,
     progress: Callable[[int], None] | None = None,
@@ -484,24 +422,19 @@ def run_episodes(
 
     ks_run = ks
     ks = [cfg.episode_offset + k for k in ks]  # the records' episode numbers
-    if cfg.ray is not None:
-        _run_ray(cfg, ks_run, finished)
-        return [done[k] for k in ks]
-    if cfg.workers > 1:
-        import concurrent.futures as cf
-        import multiprocessing as mp
+    if cfg.ray is not None or cfg.workers > 1:
+        from .bench_pool import run_pool, run_ray
 
         EpisodeRunner(cfg).close()  # validate the configuration here, where errors reach the user
-        pool = cf.ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
-                                      initargs=(cfg,))
-        try:
-            futures = [pool.submit(_run_in_worker, k) for k in ks_run]
-            for fut in cf.as_completed(futures):
-                finished(fut.result())
-        except BaseException:  # Ctrl-C, SIGTERM, a failed write: do not wait for the queued episodes
-            _stop_pool(pool)
-            raise
-        pool.shutdown()
+        if cfg.ray is not None:
+            try:
+                run_ray(EpisodeRunner, cfg, ks_run, finished, cfg.ray)
+            except ModuleNotFoundError as exc:
+                if exc.name != "ray":
+                    raise
+                raise BenchError("--ray needs Ray: pip install 'tscbench[ray]'") from None
+        else:
+            run_pool(EpisodeRunner, cfg, ks_run, finished, cfg.workers)
         return [done[k] for k in ks]
     runner = EpisodeRunner(cfg)
     try:
@@ -510,31 +443,6 @@ def run_episodes(
     finally:
         runner.close()
     return [done[k] for k in ks]
-
-
-def _run_ray(cfg: BenchConfig, ks: list[int], finished: Callable[[Any], None]) -> None:
-    try:
-        import ray
-    except ImportError:
-        raise BenchError("--ray needs Ray: pip install 'tscbench[ray]'") from None
-    EpisodeRunner(cfg).close()
-    started = not ray.is_initialized()
-    if started:
-        ray.init(address=cfg.ray or None, include_dashboard=False, log_to_driver=False)
-    try:
-        remote = ray.remote(_ray_chunk)
-        size = max(1, len(ks) // (4 * max(1, int(ray.available_resources().get("CPU", 1)))))
-        chunks = [ks[i : i + size] for i in range(0, len(ks), size)]
-        pending = {remote.remote(cfg, c): c for c in chunks}
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            for ref in ready:
-                for rec in ray.get(ref):
-                    finished(rec)
-                pending.pop(ref)
-    finally:
-        if started:
-            ray.shutdown()
 
 
 # ---------------------------------------------------------------------------------------------

@@ -364,9 +364,9 @@ class Evaluator:
         if self.runner is not None:
             self.runner.close()
         if self.pool is not None:
-            from .bench import _stop_pool
+            from .bench_pool import stop_pool
 
-            _stop_pool(self.pool)
+            stop_pool(self.pool)
 
 
 # ---------------------------------------------------------------------------------------------
