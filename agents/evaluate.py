@@ -60,6 +60,8 @@ class EvalResult:
     term_names: dict[str, tuple[str, ...]] = field(default_factory=dict)  #: role -> its term names
     term_sums: dict[str, np.ndarray] = field(default_factory=dict)  #: role -> (n_terms, B) per-world sums
     return_sums: dict[str, np.ndarray] = field(default_factory=dict)  #: role -> (B,) per-world returns
+    discounted_term_sums: dict[str, np.ndarray] = field(default_factory=dict)  #: as term_sums, discounted (``discount``)
+    discounted_return_sums: dict[str, np.ndarray] = field(default_factory=dict)  #: as return_sums, discounted
 
     def success(self, charts: tuple[str, ...]) -> np.ndarray:
         """Completed every chart in ``charts`` with no collision, off-road or blocked-area event."""
@@ -100,11 +102,17 @@ def evaluate(
     drivers: Mapping[str, Any] | None = None,
     params: Mapping[str, Any] | None = None,
     episodes: int = 200,
-    seed: int = EVAL_SEED,
+    seed: int | Sequence[int] = EVAL_SEED,
     reward: Any = None,
+    discount: float | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> EvalResult:
     """Roll out ``episodes`` seeded worlds; ``policies`` map role -> (obs (B, d) -> actions (B, 2));
-    ``reward``: the reward spec whose returns are summed (default: the scenario's terms)."""
+    ``reward``: the reward spec whose returns are summed (default: the scenario's terms);
+    ``seed``: world ``b`` gets ``seed + b``, or a sequence gives one seed per world;
+    ``discount``: also sum the discounted returns, decision ``k`` (from 0) weighed by
+    ``discount ** k`` (:attr:`EvalResult.discounted_term_sums` and ``discounted_return_sums``);
+    ``progress``: called with 1 after every decision of the batch."""
     cls = scenarios.get(scenario_id)
     roles = tuple(policies)
     core = scenarios.ScenarioCore(
@@ -132,6 +140,9 @@ def evaluate(
     end_time = np.zeros(B)
     term_sums = np.zeros_like(core.term_values)
     return_sums = np.zeros_like(core.reward_values)
+    disc_terms = np.zeros_like(term_sums)
+    disc_returns = np.zeros_like(return_sums)
+    weight = 1.0  # discount ** decisions so far
 
     def observe() -> None:
         status = core.monitors.status
@@ -148,6 +159,12 @@ def evaluate(
         res = core.step(acts)
         np.add(term_sums, core.term_values, out=term_sums, where=alive)  # worlds that ended stay as they were
         np.add(return_sums, core.reward_values, out=return_sums, where=alive)
+        if discount is not None:
+            np.add(disc_terms, weight * core.term_values, out=disc_terms, where=alive)
+            np.add(disc_returns, weight * core.reward_values, out=disc_returns, where=alive)
+            weight *= discount
+        if progress is not None:
+            progress(1)
         observe()
         ended = alive & (res.terminated | res.truncated)
         if ended.any():
@@ -164,6 +181,9 @@ def evaluate(
         comp = core.compiled[c]
         completed[c] = (final[c] == "satisfied") if comp.is_pc else ever[c]
     term_names = {r: core.term_names(r) for r in core.roles}
+    disc = {} if discount is None else {
+        "discounted_term_sums": {r: disc_terms[core.term_rows(r)] for r in core.roles},
+        "discounted_return_sums": {r: disc_returns[core.role_index[r]] for r in core.roles}}
     return EvalResult(B, completed, {c: final[c].astype(str) for c in names}, collision, offroad, blocked, end_time, paper,
                       term_names, {r: term_sums[core.term_rows(r)] for r in core.roles},
-                      {r: return_sums[core.role_index[r]] for r in core.roles})
+                      {r: return_sums[core.role_index[r]] for r in core.roles}, **disc)

@@ -286,7 +286,12 @@ def _builtin_driver(spec: ControllerSpec, scenario: str | None, role: str | None
     except KeyError as exc:
         raise spec.error(str(exc)) from None
     if spec.body not in known:
-        raise spec.error(f"no builtin driver {spec.body!r} for {scenario} role {role!r} (known: {', '.join(known)});"
+        from .degenerate import GENERIC  # the degenerate behaviours every role has (stand, crawl, ...)
+
+        if spec.body in GENERIC:
+            return GENERIC[spec.body]
+        raise spec.error(f"no builtin driver {spec.body!r} for {scenario} role {role!r} (known: {', '.join(known)};"
+                         f" degenerate, for every role: {', '.join(GENERIC)});"
                          f" a spec without a prefix is a driver name; other forms: {_syntaxes()}")
     return known[spec.body]
 

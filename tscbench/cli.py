@@ -65,6 +65,14 @@ def _eval_args(p: argparse.ArgumentParser) -> None:
     add_eval_arguments(p)
 
 
+@command("reward-check", "does a reward spec pay doing the job more than idling? scripted and degenerate behaviours"
+         " ranked by discounted return", "agents.reward_check:cmd_reward_check")
+def _reward_check_args(p: argparse.ArgumentParser) -> None:
+    from agents.reward_check import add_reward_check_arguments
+
+    add_reward_check_arguments(p)
+
+
 @command("run", "run the bench: a controller under test in a scenario, judged by its rule charts", "agents.bench_cli:cmd_run")
 def _run_args(p: argparse.ArgumentParser) -> None:
     from agents.bench_cli import add_run_arguments
