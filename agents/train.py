@@ -217,6 +217,10 @@ def run(args: argparse.Namespace) -> int:
     guide_noise = tuple(float(x) for x in args.guide_noise.split(","))
     if len(guide_noise) != 2:
         raise ValueError(f"--guide-noise {args.guide_noise!r}: expected two numbers SA,SS")
+    # the reward check (agents.reward_check): its table first; --reward-check strict refuses a flagged spec
+    from .reward_check import train_hook
+
+    train_hook(getattr(args, "reward_check", "off"), args.scenario, roles, params, reward, args.gamma, success)
     out.mkdir(parents=True, exist_ok=True)  # every option is checked: a bad one leaves no folder behind
 
     def make_env(n: int, seed: int):
@@ -446,6 +450,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gamma", type=float, default=0.99, help="discount per decision (one decision = action_repeat 5 sim steps = 0.1 s)")
     p.add_argument("--updates-per-batch", type=int, default=64, help="SAC updates per 256 collected decisions")
     p.add_argument("--out", default="runs/latest", help="output folder")
+    p.add_argument("--reward-check", choices=("off", "warn", "strict"), default="warn",
+                   help="before training, print tscbench reward-check's table for the trained roles under this reward"
+                        " spec and these parameters (warn), also refuse to train (exit 2) when it flags the spec"
+                        " (strict), or skip it (off)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="scenario parameter on top of the training setup (action_repeat=5, reward_period=1) (repeatable) (default: none)")
     p.add_argument("--driver", action="append", metavar="ROLE=SPEC", help="driver of a role not trained: NAME or builtin:NAME (scripted), checkpoint:PATH, mix:S1+S2[@SA,SS] or file.py:NAME with act_batch (repeatable) (default: the scenario's default drivers)")
     p.add_argument("--eval-driver", action="append", metavar="ROLE=SPEC",
