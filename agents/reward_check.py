@@ -342,6 +342,8 @@ class _Blocks:
     def act_batch(self, world: Any, role: str) -> np.ndarray:
         out = np.zeros((world.batch_size, 2))
         for d, blocks in self.parts:
+            if not self.own and len(self.parts) == 1:  # one driver for every block
+                return np.asarray(d.act_batch(world, role), dtype=np.float64)
             acts = np.asarray(d.act_batch(world, role), dtype=np.float64)
             for j in blocks:
                 out[self._rows(j)] = acts[self._rows(j)]

@@ -125,6 +125,28 @@ def test_gamma_is_the_training_default():
     assert training_gamma() == SACConfig().gamma
 
 
+def test_each_block_runs_as_a_batch_of_its_own():
+    """Behaviours share one batch, yet a stateful partner (here seeded random actions) acts in each
+    block as in a batch of its own: the comparison between behaviours is paired, world by world."""
+    from agents.evaluate import evaluate
+    from agents.reward_check import _Blocks
+
+    params = {"action_repeat": 5, "reward_period": 1, "episode_time": 4.0}
+    n, seeds = 3, [11, 12, 13]
+    spec = "ego=overtaking@0.5,20"  # a robustness bonus: what each car pays depends on where it drives
+    alone = evaluate("overtaking_v0", {}, {"ego": Stand(), "other": UniformRandom(5)}, params, n, seed=seeds,
+                     reward=spec, discount=0.9)
+    stand, crawl, partner = Stand(), Crawl(), UniformRandom(5)
+    together = evaluate("overtaking_v0", {}, {"ego": _Blocks([crawl, stand, stand], n),
+                                              "other": _Blocks([partner] * 3, n)}, params, 3 * n, seed=seeds * 3,
+                        reward=spec, discount=0.9)
+    for r in ("ego", "other"):
+        for k in (1, 2):
+            assert np.array_equal(together.discounted_return_sums[r][k * n:(k + 1) * n], alone.discounted_return_sums[r])
+            assert np.array_equal(together.term_sums[r][:, k * n:(k + 1) * n], alone.term_sums[r])
+    assert not np.array_equal(together.return_sums["ego"][:n], alone.return_sums["ego"])  # crawl differs from stand
+
+
 # -- the flag rule ------------------------------------------------------------------------------------------
 
 
@@ -274,12 +296,25 @@ def test_train_hook_modes(capsys):
 SHIPPED_FLAGGED = True
 
 
+def _shipped_roles() -> dict[str, list[str]]:
+    from agents.shipped import shipped
+
+    out: dict[str, list[str]] = {}
+    for folder in shipped():  # agents/checkpoints/<scenario>/<role>
+        out.setdefault(folder.parent.name, []).append(folder.name)
+    return out
+
+
+def test_there_are_shipped_checkpoints_to_check():
+    assert {"zipper_v0", "overtaking_v0", "overtaking_oncoming_v0"} <= set(_shipped_roles())
+
+
 @pytest.mark.slow
 @pytest.mark.xfail(SHIPPED_FLAGGED, strict=False,
                    reason="issue 21: the shipped specs pay standing still >= half of the compliant return")
-@pytest.mark.parametrize("scenario,role", [("zipper_v0", "a"), ("zipper_v0", "b"), ("zipper_v0", "c"),
-                                           ("overtaking_v0", "ego"), ("overtaking_oncoming_v0", "ego")])
-def test_reward_check_passes_on_every_shipped_checkpoint(scenario, role, capsys):
-    status = main(["reward-check", scenario, "--role", role, "--no-progress"])
+@pytest.mark.parametrize("scenario,roles", sorted(_shipped_roles().items()))
+def test_reward_check_passes_on_every_shipped_checkpoint(scenario, roles, capsys):
+    """Every shipped checkpoint's role, under its own spec and parameters (roles of one scenario in one call)."""
+    status = main(["reward-check", scenario, *[a for r in roles for a in ("--role", r)], "--no-progress"])
     out = capsys.readouterr().out
     assert status == 0, out[-3000:]
