@@ -9,7 +9,8 @@ form                       from        what drives the role
 ``exec:COMMAND``           scenarios   a program speaking ``docs/protocol.md`` on stdin/stdout (split like
                                        a shell, never run by one); a controller under test only
 ``builtin:NAME``, ``NAME`` scenarios   a scripted driver the scenario declares for the role
-                                       (``Scenario.drivers``; a spec without ``:`` is one)
+                                       (``Scenario.drivers``; a spec without ``:`` is one), else a
+                                       degenerate one every role has (:mod:`scenarios.degenerate`)
 ``path/to/file.py:NAME``   scenarios   a Python object with ``act(observation, info)``, a class (made with no
                                        arguments) or a function, from a file; as a batched driver an object
                                        or class with ``act_batch(world, role)``
