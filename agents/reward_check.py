@@ -594,11 +594,20 @@ def train_hook(mode: str, scenario: str, roles: Sequence[str], params: Mapping[s
         return None
     if mode not in MODES:
         raise ValueError(f"--reward-check {mode!r}: expected one of {', '.join(MODES)}")
-    plan = prepare(scenario, roles, spec, (), DEFAULT_EPISODES, 0, None, success_chart, gamma, base_params=params,
-                   source="tscbench train")
+    try:
+        plan = prepare(scenario, roles, spec, (), DEFAULT_EPISODES, 0, None, success_chart, gamma, base_params=params,
+                       source="tscbench train")
+    except ValueError as exc:  # e.g. a partner role without a 'compliant' driver to check against
+        if mode == "strict":
+            raise ValueError(f"--reward-check strict: the reward check cannot run: {exc}") from None
+        print(f"tscbench train: warning: no reward check: {exc}", file=sys.stderr, flush=True)
+        return None
     report = run_check(plan)
     print(format_report(report), flush=True)
     if report["flagged"] and mode == "strict":
         raise ValueError("--reward-check strict: the reward spec is flagged, not training on it: "
                          + "; ".join(report["flags"]))
+    if report["flagged"]:
+        print(f"tscbench train: warning: the reward check flags this reward spec ({len(report['flags'])} flag(s),"
+              " see the table); training anyway (--reward-check strict refuses)", file=sys.stderr, flush=True)
     return report
