@@ -453,7 +453,7 @@ def _judge(report: dict) -> None:
                 b["flag"] = bool(R is not None and b["kind"] == "degenerate" and b["behaviour"] not in ok_alone
                                  and earns_half(d, R))
                 if b["flag"]:
-                    share = f"{100 * d / R:.0f} %" if R > 0 else f"{abs(R - d):.4g} below it, less than |R|/2 = {abs(R) / 2:.4g}"
+                    share = f"{100 * d / R:.1f} %" if R > 0 else f"{abs(R - d):.4g} below it, less than |R|/2 = {abs(R) / 2:.4g}"
                     flags.append(f"{r} ({m}): {b['behaviour']} earns {d:.4g} (discounted), the best compliant"
                                  f" behaviour {ref['behaviour']} {R:.4g}: {share}; a degenerate behaviour must earn"
                                  f" less than half of it")
@@ -496,13 +496,14 @@ def format_report(report: dict) -> str:
         for md in rd["mixes"].values():
             partners = " ".join(f"{k}={v}" for k, v in md["partners"].items())
             lines.append(f"  partners {partners}; reference: {md['reference'] or 'none'}")
-            head = ["behaviour", "kind", "return", "sd", "of best", "plain", "success",
+            head = ["behaviour", "kind", "return", "sd", "gap", "of best", "plain", "success",
                     *[_short(t) for t in terms], *[f"done:{_short(c, 10)}" for c in charts], "coll", "off"]
             rows = [head]
             for b in md["behaviours"]:
                 mark = " *" if b["flag"] else (" =" if b["behaviour"] == md["reference"] else "")
                 rows.append([b["behaviour"] + mark, b["kind"], f"{b['discounted']['mean']:.2f}", f"{b['discounted']['sd']:.2f}",
-                             "-" if b["ratio"] is None else f"{100 * b['ratio']:.0f}%", f"{b['plain']['mean']:.1f}",
+                             "-" if b["gap"] is None else f"{b['gap']:.2f}",
+                             "-" if b["ratio"] is None else f"{round(100 * b['ratio']) + 0:d}%", f"{b['plain']['mean']:.1f}",
                              f"{100 * b['success_rate']:.0f}%", *[f"{b['terms'][t]:.2f}" for t in terms],
                              *[f"{100 * b['completed'][c]:.0f}%" for c in charts],
                              f"{100 * b['collision_rate']:.0f}%", f"{100 * b['offroad_rate']:.0f}%"])
@@ -513,7 +514,8 @@ def format_report(report: dict) -> str:
                 if k == 0:
                     lines.append("    " + "  ".join("-" * w for w in widths))
         lines.append("")
-    lines.append("  (return: discounted, mean over the episodes; of best: its share of the reference's (=);"
+    lines.append("  (return: discounted, mean over the episodes, sd its spread; gap: the reference's (=) less it;"
+                 " of best: its share of the reference's;"
                  " plain: undiscounted; term columns: discounted means; done: charts completed; * flagged)")
     for note in report["notes"]:
         lines.append(f"note: {note}")
