@@ -9,7 +9,8 @@ form                       from        what drives the role
 ``exec:COMMAND``           scenarios   a program speaking ``docs/protocol.md`` on stdin/stdout (split like
                                        a shell, never run by one); a controller under test only
 ``builtin:NAME``, ``NAME`` scenarios   a scripted driver the scenario declares for the role
-                                       (``Scenario.drivers``; a spec without ``:`` is one)
+                                       (``Scenario.drivers``; a spec without ``:`` is one), else a
+                                       degenerate one every role has (:mod:`scenarios.degenerate`)
 ``path/to/file.py:NAME``   scenarios   a Python object with ``act(observation, info)``, a class (made with no
                                        arguments) or a function, from a file; as a batched driver an object
                                        or class with ``act_batch(world, role)``
@@ -286,7 +287,12 @@ def _builtin_driver(spec: ControllerSpec, scenario: str | None, role: str | None
     except KeyError as exc:
         raise spec.error(str(exc)) from None
     if spec.body not in known:
-        raise spec.error(f"no builtin driver {spec.body!r} for {scenario} role {role!r} (known: {', '.join(known)});"
+        from .degenerate import GENERIC  # the degenerate behaviours every role has (stand, crawl, ...)
+
+        if spec.body in GENERIC:
+            return GENERIC[spec.body]
+        raise spec.error(f"no builtin driver {spec.body!r} for {scenario} role {role!r} (known: {', '.join(known)};"
+                         f" degenerate, for every role: {', '.join(GENERIC)});"
                          f" a spec without a prefix is a driver name; other forms: {_syntaxes()}")
     return known[spec.body]
 
