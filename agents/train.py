@@ -129,14 +129,12 @@ def reward_spec_from_args(args: argparse.Namespace, roles: tuple[str, ...], prob
 def legacy_reward_config(spec: Any, reward_mode: str) -> dict:
     """The checkpoint config entries older readers take the reward from (``progress_shaping``,
     ``robustness_shaping``, ``shaping_scale``, ``chart_rewards``), derived from the spec."""
-    from dataclasses import asdict
-
     progress = reward_mode == "progress"
     return {
         "progress_shaping": "delta" if spec.delta else ("level" if progress else None),
         "robustness_shaping": spec.shaping if spec.delta else None,
         "shaping_scale": spec.scale if spec.delta else None,
-        "chart_rewards": {r: [asdict(t) for t in ts] for r, ts in spec.terms} or None,
+        "chart_rewards": {r: [t.record() for t in ts] for r, ts in spec.terms} or None,
     }
 
 

@@ -23,7 +23,7 @@ progress, paid as its level every ``reward_period``-th step. A spec can
 Text form (``RewardSpec.parse``; items separated by ``;``, the empty text is the defaults)::
 
     delta[@W[,SCALE]]                                         the defaults paid as change
-    ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta|paper][!V]   one explicit term of ROLE
+    ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta[^G]|paper|cost][!V]   one explicit term of ROLE
 
 e.g. ``a=zipper_a@2,300~0.5,1!0; a=zipper_script!0; a=zipper_safe_a:paper`` (the shipped zipper a).
 ``*K`` weight, ``@W,SCALE`` robustness bonus ``W / d(s_0) * tanh(rho / SCALE)`` (SCALE [m],
@@ -31,6 +31,18 @@ default 30), ``~H,HSCALE`` hold bonus ``H * tanh(rho / HSCALE)`` of the latest n
 holds now (sequence charts, HSCALE [m], default 1), ``:delta`` pays the change since the last
 step, ``:paper`` Eq. 3 of the current sample (memoryless; for a one-view chart 1 while its view
 holds, else -1), ``!V`` the value once the chart is violated for good (default -1).
+
+Two pay modes for chart-taught traffic (issue 21; the texts above keep their meaning):
+
+- ``:delta^G`` (``0 < G <= 1``) pays ``G * level - level at the previous sample``: potential-based
+  shaping with the level as the potential, discounted by ``G`` per decision (``:delta`` is
+  ``G = 1``). Over an episode of decisions ``0..T`` the discounted sum of the payments is
+  ``G^T * level_T - level_0`` (the identity of Ng, Harada and Russell 1999), so with ``G`` equal to
+  the training discount it does not change which policy is best; a decision spent idling at
+  level ``L`` is taxed ``(1 - G) * L``.
+- ``:cost`` pays Eq. 3 of the current sample clipped to at most 0: for a one-view chart (the
+  safe-distance charts) 0 while its view holds and -1 while it does not, i.e. a constraint that
+  costs when broken instead of a per-sample bonus that standing still also earns.
 """
 
 from __future__ import annotations
@@ -43,7 +55,7 @@ from typing import Any
 
 __all__ = ["ChartTerm", "RewardSpec", "RewardSpecError"]
 
-TERM_FORM = "ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta|paper][!V]"
+TERM_FORM = "ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta[^G]|paper|cost][!V]"
 
 
 class RewardSpecError(ValueError):
@@ -152,16 +164,18 @@ class ChartTerm:
     hold: float = 0.0
     hold_scale: float = 1.0
     paper: bool = False
+    cost: bool = False  #: Eq. 3 clipped to <= 0 (``:cost``; issue 21)
+    discount: float = 1.0  #: ``delta`` pays ``discount * level - previous level`` (``:delta^G``; issue 21)
 
     def __post_init__(self) -> None:
         if not isinstance(self.chart, str) or not self.chart:
             raise RewardSpecError(f"chart term: chart must be a non-empty name, got {self.chart!r}")
-        for f in ("shaping", "scale", "weight", "violated", "hold", "hold_scale"):
+        for f in ("shaping", "scale", "weight", "violated", "hold", "hold_scale", "discount"):
             v = getattr(self, f)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise RewardSpecError(f"chart term {self.chart!r}: {f} must be a finite number, got {v!r}")
             object.__setattr__(self, f, float(v))
-        for f in ("delta", "paper"):
+        for f in ("delta", "paper", "cost"):
             if not isinstance(getattr(self, f), bool):
                 raise RewardSpecError(f"chart term {self.chart!r}: {f} must be true or false, got {getattr(self, f)!r}")
         if self.scale <= 0 or self.hold_scale <= 0:
@@ -169,15 +183,27 @@ class ChartTerm:
                                   f" {self.hold_scale})")
         if self.paper and (self.shaping or self.hold):
             raise RewardSpecError(f"chart term {self.chart!r}: the paper pay mode takes no bonus (@, ~)")
+        if self.cost and (self.shaping or self.hold or self.paper or self.delta):
+            raise RewardSpecError(f"chart term {self.chart!r}: the cost pay mode takes no bonus (@, ~) and is"
+                                  f" neither paper nor delta")
+        if not 0.0 < self.discount <= 1.0:
+            raise RewardSpecError(f"chart term {self.chart!r}: the discount must be in (0, 1], got {self.discount}")
+        if self.discount != 1.0 and not self.delta:
+            raise RewardSpecError(f"chart term {self.chart!r}: a discount (^G) needs the delta pay mode")
 
     @property
     def plain(self) -> bool:
         """A level with no bonus and the default violated value (one table lookup per step)."""
-        return not (self.delta or self.shaping or self.hold) and (self.paper or self.violated == -1.0)
+        return not (self.delta or self.shaping or self.hold or self.cost) and (self.paper or self.violated == -1.0)
+
+    @property
+    def eq3(self) -> bool:
+        """Paid from Eq. 3 of the current sample (``paper`` or ``cost``)."""
+        return self.paper or self.cost
 
     @classmethod
     def parse(cls, text: str, _at: _Text | None = None) -> ChartTerm:
-        """``CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta|paper][!V]`` (see the module docstring).
+        """``CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta[^G]|paper|cost][!V]`` (see the module docstring).
 
         A fault is a :class:`RewardSpecError` naming the position in ``text`` and what is wrong."""
         form = TERM_FORM.split("=", 1)[1]
@@ -198,20 +224,29 @@ class ChartTerm:
         weight = tx.number(star + 1, end_w, "the weight") if star >= 0 else 1.0
         nums = tx.numbers(at_ + 1, end_h, ("the robustness bonus", "its margin scale"), form) if at_ >= 0 else []
         hnums = tx.numbers(tilde + 1, end_b, ("the hold bonus", "its margin scale"), form) if tilde >= 0 else []
-        pay = ""
+        pay, discount = "", 1.0
         if colon >= 0:
             p_at, pay = tx.piece(colon + 1, end)
-            if pay not in ("level", "delta", "paper"):
+            caret = text.find("^", colon + 1, end)
+            if caret >= 0:
+                p_at, pay = tx.piece(colon + 1, caret)
+                if pay != "delta":
+                    raise tx.fail(p_at, pay, f"a discount (^G) needs the delta pay mode, got {pay!r}")
+                g_at, g_x = tx.piece(caret + 1, end)
+                discount = tx.number(caret + 1, end, "the discount")
+                if not 0.0 < discount <= 1.0:
+                    raise tx.fail(g_at, g_x, f"the discount must be in (0, 1], got {g_x!r}")
+            if pay not in ("level", "delta", "paper", "cost"):
                 hint = " (the parts come in the order CHART*K@W,SCALE~H,HSCALE:PAY!V)" if set(pay) & set("*@~,") else ""
-                raise tx.fail(p_at, pay, f"pay mode must be level, delta or paper, got {pay!r}{hint}")
+                raise tx.fail(p_at, pay, f"pay mode must be level, delta, paper or cost, got {pay!r}{hint}")
         violated = tx.number(bang + 1, n, "the violated value") if bang >= 0 else -1.0
         for group in (nums[1:], hnums[1:]):
             for p_at, x, v in group:
                 if v <= 0:
                     raise tx.fail(p_at, x, f"scales must be > 0, got {x!r}")
-        if pay == "paper" and (nums or hnums):
+        if pay in ("paper", "cost") and (nums or hnums):
             k = at_ if nums else tilde
-            raise tx.fail(k, text[k:end_h if nums else end_b], "the paper pay mode takes no bonus (@, ~)")
+            raise tx.fail(k, text[k:end_h if nums else end_b], f"the {pay} pay mode takes no bonus (@, ~)")
         try:
             return cls(
                 name,
@@ -223,9 +258,22 @@ class ChartTerm:
                 hold=hnums[0][2] if hnums else 0.0,
                 hold_scale=hnums[1][2] if len(hnums) > 1 else 1.0,
                 paper=pay == "paper",
+                cost=pay == "cost",
+                discount=discount,
             )
         except RewardSpecError as exc:  # what the checks above let through
             raise tx.fail(0, text.strip(), str(exc).split(": ", 1)[-1]) from None
+
+    def record(self) -> dict:
+        """The term's record (``ChartTerm.from_dict(t.record()) == t``): its fields, without the
+        issue-21 ones (``cost``, ``discount``) at their defaults, so that the records of the terms
+        that existed before them stay as they were."""
+        d = asdict(self)
+        if not d["cost"]:
+            del d["cost"]
+        if d["discount"] == 1.0:
+            del d["discount"]
+        return d
 
     def to_text(self) -> str:
         """The text form (``ChartTerm.parse(t.to_text()) == t``)."""
@@ -237,9 +285,11 @@ class ChartTerm:
         if self.hold:
             out += f"~{self.hold!r},{self.hold_scale!r}"
         if self.delta:
-            out += ":delta"
+            out += ":delta" if self.discount == 1.0 else f":delta^{self.discount!r}"
         elif self.paper:
             out += ":paper"
+        elif self.cost:
+            out += ":cost"
         if self.violated != -1.0:
             out += f"!{self.violated!r}"
         return out
@@ -398,7 +448,7 @@ class RewardSpec:
     def to_dict(self) -> dict:
         """A JSON-able record (``RewardSpec.from_dict(s.to_dict()) == s``)."""
         return {"text": self.to_text(), "delta": self.delta, "shaping": self.shaping, "scale": self.scale,
-                "terms": {r: [asdict(t) for t in ts] for r, ts in self.terms}}
+                "terms": {r: [t.record() for t in ts] for r, ts in self.terms}}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], where: str = "reward spec") -> RewardSpec:

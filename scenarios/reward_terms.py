@@ -11,7 +11,8 @@ its terms left to right.
 A chart term's *level* is, for a :class:`~scenarios.reward_spec.ChartTerm`:
 
 - ``paper``: Eq. 3 of the current letter (:func:`scenarios.bundle.paper_table`; a one-view chart:
-  1 while its view holds, else -1);
+  1 while its view holds, else -1); ``cost``: the same clipped to at most 0 (a one-view chart: 0
+  while its view holds, else -1);
 - otherwise the monitor's progress (``tsc_core.rewards.progress_table``; -1 once violated for
   good), plus the robustness bonus ``tsc_core.rewards.progress_reward(..., shaping, scale)`` with
   the views' margins combined from the atoms' (:func:`tsc_core.recorded.view_columns`), plus the
@@ -20,7 +21,8 @@ A chart term's *level* is, for a :class:`~scenarios.reward_spec.ChartTerm`:
   the level once the chart is violated for good.
 
 It is paid as ``weight * level`` on every ``reward_period``-th step (0 on the others) or, with
-``delta``, as ``weight * (level - level at the previous sample)`` on every step (the level is
+``delta``, as ``weight * (discount * level - level at the previous sample)`` on every step
+(``discount`` 1 unless ``:delta^G``) (the level is
 kept per world from its reset on). Plain terms (no bonus, no delta, the default violated value)
 are one table lookup per step, grouped per (chart, kind) as before the spec existed. numpy only.
 
@@ -123,8 +125,12 @@ class RewardTerms:
                     if t.weight != 1.0:
                         self._weighted.append((row, t.weight))
                 else:
-                    table = _paper_tab(comp, f"chart reward {t.to_text()!r} of {r}: ") if t.paper else (b.progress[c] if b.progress[c] is not None
-                                                              else progress_table(comp))
+                    if t.eq3:
+                        table = _paper_tab(comp, f"chart reward {t.to_text()!r} of {r}: ")
+                        if t.cost:
+                            table = np.minimum(table, 0.0)
+                    else:
+                        table = b.progress[c] if b.progress[c] is not None else progress_table(comp)
                     bits: tuple[int, ...] = ()
                     if t.hold:
                         try:
@@ -179,7 +185,7 @@ class RewardTerms:
         views: dict[int, tuple[list, list]] = {}  # chart column -> view values and margins, once per sample
         for k, g in enumerate(self._general):
             t = g.term
-            if t.paper:
+            if t.eq3:
                 out[k] = g.table[letters[:, g.column]]
                 continue
             st = state[:, g.column]
@@ -214,7 +220,7 @@ class RewardTerms:
         plans = []
         for g in self._general:
             t = g.term
-            if t.paper:
+            if t.eq3:
                 plans.append((0, _as_list(g.table), g.column, None, None, t, -1, ()))
                 continue
             table: ProgressTable = g.table
@@ -305,7 +311,7 @@ class RewardTerms:
             before, level = self._level, self._levels(core)
             for k, g in enumerate(self._general):
                 w = g.term.weight
-                T[g.row] = w * (level[k] - before[k]) if g.term.delta else w * (level[k] * paid)
+                T[g.row] = w * (g.term.discount * level[k] - before[k]) if g.term.delta else w * (level[k] * paid)
             self._level = level
         if len(self._saf_rows):
             T[self._saf_rows] = core.flags[self._saf_s, :, self._saf_i] * self._saf_pen
@@ -340,7 +346,7 @@ class RewardTerms:
             before, level = self._level[:, 0].tolist(), self._levels_one(core)
             for k, g in enumerate(self._general):
                 w = g.term.weight
-                T[g.row] = w * (level[k] - before[k]) if g.term.delta else w * (level[k] * pay)
+                T[g.row] = w * (g.term.discount * level[k] - before[k]) if g.term.delta else w * (level[k] * pay)
             self._level = np.array(level)[:, None]
         for row, s_, i, pen in self._saf_one:
             T[row] = (1.0 if flags[s_][i] else 0.0) * pen
