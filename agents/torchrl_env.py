@@ -95,6 +95,7 @@ class CoreEnv(EnvBase):
         guide_decisions: int = 0,
         guide_noise: tuple[float, float] = (0.1, 0.1),
         max_steer: float | None = None,
+        max_brake: float | None = None,
         guide_phase: bool = False,
         heading_scale: float = HEADING_SCALE,
         guide_floor: float = 0.0,
@@ -119,7 +120,10 @@ class CoreEnv(EnvBase):
         steer = lim.delta_max if max_steer is None else float(max_steer)
         if not 0 < steer <= lim.delta_max:
             raise ValueError(f"max_steer must be in (0, {lim.delta_max}] rad, got {max_steer!r}")
-        self.vehicle_low = np.array([lim.a_min, -steer])  # the trained policies' bounds (within the vehicle's)
+        brake = -lim.a_min if max_brake is None else float(max_brake)
+        if not 0 < brake <= -lim.a_min:
+            raise ValueError(f"max_brake must be in (0, {-lim.a_min}] m/s^2, got {max_brake!r}")
+        self.vehicle_low = np.array([-brake, -steer])  # the trained policies' bounds (within the vehicle's)
         self.vehicle_high = np.array([lim.a_max, steer])
         low = -torch.ones(2)
         high = torch.ones(2)

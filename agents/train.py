@@ -190,7 +190,10 @@ def run(args: argparse.Namespace) -> int:
     steer = lim.delta_max if args.max_steer is None else args.max_steer
     if not 0 < steer <= lim.delta_max:
         raise ValueError(f"--max-steer must be in (0, {lim.delta_max}] rad, got {args.max_steer}")
-    low, high = np.array([lim.a_min, -steer]), np.array([lim.a_max, steer])
+    brake = -lim.a_min if args.max_brake is None else args.max_brake
+    if not 0 < brake <= -lim.a_min:
+        raise ValueError(f"--max-brake must be in (0, {-lim.a_min}] m/s^2, got {args.max_brake}")
+    low, high = np.array([-brake, -steer]), np.array([lim.a_max, steer])
     obs_names = {r: list(probe.observation_names(r)) for r in roles}
     if not args.heading_scale > 0:
         raise ValueError(f"--heading-scale must be > 0, got {args.heading_scale}")
@@ -220,7 +223,7 @@ def run(args: argparse.Namespace) -> int:
     def make_env(n: int, seed: int):
         return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed, reward=reward, guide=guide,
                        guide_decisions=args.guide_steps // params["action_repeat"], guide_noise=guide_noise,
-                       max_steer=steer, guide_phase=args.bc, heading_scale=args.heading_scale,
+                       max_steer=steer, max_brake=brake, guide_phase=args.bc, heading_scale=args.heading_scale,
                        guide_floor=args.guide_floor, relabel=args.relabel)
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
@@ -434,6 +437,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-steer", type=float, default=None, metavar="RAD",
                    help="steering bound of the trained policies [rad] (default: the vehicle's, 0.5); a smaller bound"
                         " gives finer lane keeping for the same exploration noise; stored in the checkpoint")
+    p.add_argument("--max-brake", type=float, default=None, metavar="M",
+                   help="braking bound of the trained policies [m/s^2] (default: the vehicle's, 6); the normalised"
+                        " action maps [-1, 0] to [-M, 0] and [0, 1] to [0, a_max], so M = a_max (3) makes uniform"
+                        " exploration keep speed on average instead of braking; stored in the checkpoint")
     p.add_argument("--success-chart", action="append", metavar="CHART",
                    help="a chart that must also be completed for an episode to count as a success (repeatable;"
                         " the scenario's rule charts always count), e.g. zipper_script: everybody past the works (default: none)")

@@ -238,7 +238,7 @@ class ChartTerm:
                     raise tx.fail(g_at, g_x, f"the discount must be in (0, 1], got {g_x!r}")
             if pay not in ("level", "delta", "paper", "cost"):
                 hint = " (the parts come in the order CHART*K@W,SCALE~H,HSCALE:PAY!V)" if set(pay) & set("*@~,") else ""
-                raise tx.fail(p_at, pay, f"pay mode must be level, delta, paper or cost, got {pay!r}{hint}")
+                raise tx.fail(p_at, pay, f"pay mode must be level, delta or paper (or cost), got {pay!r}{hint}")
         violated = tx.number(bang + 1, n, "the violated value") if bang >= 0 else -1.0
         for group in (nums[1:], hnums[1:]):
             for p_at, x, v in group:

@@ -106,3 +106,14 @@ def test_new_pay_modes_round_trip(text):
 def test_bad_new_pay_modes_are_clear_errors(text, match):
     with pytest.raises(RewardSpecError, match=match):
         RewardSpec.parse(text)
+
+
+def test_max_brake_bounds_the_trained_policies_braking():
+    """``--max-brake M`` (CoreEnv ``max_brake``): the normalised action -1 brakes at M, not the vehicle's 6."""
+    from agents.torchrl_env import CoreEnv
+
+    env = CoreEnv("zipper_v0", 1, ["a", "c"], drivers={"b": "compliant"}, max_brake=3.0)
+    assert env.vehicle_low[0] == -3.0 and env.vehicle_high[0] == env.core.limits.a_max
+    assert CoreEnv("zipper_v0", 1, ["a", "c"], drivers={"b": "compliant"}).vehicle_low[0] == env.core.limits.a_min
+    with pytest.raises(ValueError, match="max_brake"):
+        CoreEnv("zipper_v0", 1, ["a", "c"], drivers={"b": "compliant"}, max_brake=7.0)
