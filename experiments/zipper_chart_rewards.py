@@ -14,7 +14,7 @@ script. Behaviours (A and C do the same thing):
 - ``random``: seeded uniform normalised actions (0 = keep speed, straight on).
 - ``leave``: full right steering, keep speed.
 
-    PYTHONPATH=$PWD .venv/bin/python experiments/zipper_chart_rewards.py --worlds 32 --spec "$SPEC"
+    .venv/bin/python experiments/zipper_chart_rewards.py --worlds 32 --spec "$SPEC"
 
 A row is flagged ``<-- >= half`` when a degenerate behaviour earns at least half of the reactive
 return (or, for a negative reactive return, is not at least |R| / 2 below it).
