@@ -34,7 +34,7 @@ from agents.train import TRAIN_PARAMS, parse_driver
 from scenarios.drivers import DRIVERS
 
 BEHAVIOURS = ("reactive", "stand", "crawl", "throttle", "random", "leave")
-#: The chart-taught runs' reward spec (docs/results.md, "Chart-taught A and C (issue 21)").
+#: Run ct1's reward spec (docs/results.md, "Chart-taught A and C (issue 21)"; ct2 and ct3: @10,300).
 SPEC = ("a=zipper_a@2,300~0.5,1:delta!0; a=zipper_script:delta!0; a=zipper_safe_a:cost; "
         "c=zipper_c@2,300~0.5,1:delta!0; c=zipper_script:delta!0; c=zipper_safe_c:cost")
 PARAMS = {"reward_mode": "progress", "collision_penalty": 10, "offroad_penalty": 10, "blocked_penalty": 10,
