@@ -254,6 +254,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("tscbench: interrupted", file=sys.stderr)
         return 130
     except BaseException as exc:  # noqa: BLE001 - anything else is a bug: one line, log, exit 4
+        signal_exc = signal_in_chain(exc)
+        if signal_exc is not None:  # a signal that third-party cleanup (torch, tensordict) turned into another error
+            print(f"tscbench: {getattr(signal_exc, 'signame', 'interrupted')}: stopped", file=sys.stderr)
+            return getattr(signal_exc, "status", 130)
         return internal_error(exc, args.command)
     finally:
         if contain:
@@ -268,6 +272,21 @@ def _sweep_orphans() -> None:
         kill_orphans()
     except Exception:  # noqa: BLE001, S110 - best effort at exit
         pass
+
+
+def signal_in_chain(exc: BaseException) -> BaseException | None:
+    """The ``KeyboardInterrupt`` (an :class:`Interrupted` for SIGTERM / SIGHUP) that ``exc`` was
+    raised while handling, if any: a signal that arrives inside library code can surface as that
+    library's own error (tensordict raises a RuntimeError while unwinding a vmap), and the run was
+    still stopped by the signal, not by a bug. None when no signal is in the chain."""
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        seen.add(id(cur))
+        if isinstance(cur, KeyboardInterrupt):
+            return cur
+        cur = cur.__cause__ or cur.__context__
+    return None
 
 
 def internal_error(exc: BaseException, command: str) -> int:
