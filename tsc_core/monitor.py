@@ -40,6 +40,7 @@ import numpy as np
 from .charts import BasicChart, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, TrueChart, label
 from .compiled import CompiledChart, compile_chart, pack_letters
 from .lazy import Status
+from .robust import robustness_value
 from .views import Evaluator
 
 __all__ = [
@@ -432,7 +433,7 @@ def check_views(
     status = info.status_run(states)
     final = states[-1]
     verdict = _verdict(compiled.is_pc, auto.accept[final])
-    rob = robustness(compiled, margins) if margins else (np.inf if info.holds(final) else -np.inf)
+    rob = robustness_value(compiled, margins) if margins else (np.inf if info.holds(final) else -np.inf)
 
     first_violation, cause = None, None
     bad = np.flatnonzero(status == Status.VIOLATED)

@@ -1,0 +1,447 @@
+"""Robustness in one pass over the trace: dynamic programming over the chart's structure.
+
+What the value is (the contract, unchanged; ``DESIGN.md`` sec. 2-3)
+-------------------------------------------------------------------
+
+``rob(X, [b, e))`` for a basic chart ``X`` on a nonempty interval of samples, from the node views'
+margins ``m_p[i]`` (one float per view and sample, bit order of the compiled chart):
+
+- node ``p`` (duration bounds ``lo..hi`` samples, :func:`tsc_core.charts.duration_samples` with the
+  compiled ``dt``): ``min(m_p[b:e])`` if ``lo <= e - b <= hi``, else ``-inf``;
+- ``true``: ``+inf``; ``not X``: ``-rob(X)``; ``choice``: max; ``concurrent``: min;
+- ``seq(X1..Xk)``: the max over switching points ``b = m0 < ... < mk = e`` of the min of the parts;
+- a basic chart's robustness is ``rob(X, [0, n))``;
+- premise-consequence ``(H, F, C)``: ``-max_m min(rob(H,[0,m)), rob(F,[m,n)), -rob(C,[m,n)))`` over
+  ``m = 1..n-1``; with no ``m`` (``n = 1``) the max is ``-inf``, so the value is ``+inf``. Vacuity
+  is not a special case: a trace whose premise fails everywhere gets a positive value bounded by
+  how firmly the premise failed.
+
+This is what :func:`tsc_core.monitor.robustness` (the bisection, kept as the reference) computes:
+it finds the largest candidate value ``r`` (the margins, their negations, ``+-inf``) at which the
+thresholded chart holds, where a node that occurs under an even number of negations (a
+consequence's node) counts as true where ``m >= r`` and one under an odd number (a premise's node,
+or under a ``not``) where ``m > -r``. That split makes ``rob >= r`` exactly "the thresholded chart
+holds", so both give the same value. Every step of either is a min, a max or a negation of the
+input floats (no arithmetic), so the result is always one of the input margins, a negated one, or
+``+-inf``, and the two agree exactly: ``==`` on floats, i.e. bit for bit except that the sign of a
+zero result (``0.0`` against ``-0.0``: a margin of exactly zero entering negated) is not defined
+by either (the bisection returns whichever zero its sort puts last). Ties need no rule: equal
+values are the same value. NaN margins are outside the contract (views on finite signals give
+none). The sample times play no part: duration bounds count samples (``k`` samples last ``k *
+dt``), so on irregular sample times the value is that of the same samples at the compiled ``dt``.
+
+How it is computed
+------------------
+
+Each part ``X`` is a transfer ``out[e] = max_{b < e} min(w[b], rob(X, [b, e)))`` from a weight per
+start ``w`` (what the chart before it earned by ending at ``b``) to a value per end, on whole
+arrays (numpy). A sequence chains transfers; a choice is the max of its parts'. A node is
+``min(max(y, w[k]), m[k])`` per sample, a clamp; clamps compose into clamps, so prefix values are
+a scan and a duration bound ``lo..hi`` is a window of ``hi - lo + 1`` clamps (van Herk / Gil-Werman
+blocks: a prefix and a suffix composition per block, two compositions per sample whatever the
+window length) followed by a sliding minimum over the last ``lo - 1`` samples. The work per sample
+does not depend on the sample rate.
+
+A concurrency or negation needs one start point for all its parts. From a single start (the
+trace's first sample forward, or its last sample backward on the reversed trace) they combine
+directly (min, minus), so they are handled wherever their start is fixed: the first part of a
+sequence, the whole chart, the premise's history (forward) and the future and consequence of a
+premise-consequence chart (backward, which gives ``rob(F, [m, n))`` for every ``m`` at once). A
+concurrency of nodes and ``true`` is one node (min of the margins, the intersection of the
+bounds) anywhere. What is left is a concurrency of sequences or a negation in a later part of a
+sequence, with both ends free (e.g. ``seq(P, concurrent(seq(A1, A2), ...), Q)``): there
+:func:`robustness_value` falls back to the bisection (:func:`plan` says which charts).
+
+:func:`robustness_result` adds, in the same pass over the views, per-atom margins: at the sample
+that decided the value, and each atom's closest approach to its threshold over the trace
+(:class:`RobustnessResult`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import charts as C
+
+__all__ = [
+    "AtomMargin",
+    "DecisiveSample",
+    "RobustnessResult",
+    "plan",
+    "robustness_result",
+    "robustness_value",
+    "supported",
+]
+
+INF = np.inf
+#: Block length of the prefix scans (the number of passes per block is its log2).
+SCAN_BLOCK = 64
+
+
+# ---------------------------------------------------------------------------------------------
+# The clamp monoid: f(y) = min(max(y, l), h) with l <= h
+
+
+def _after(l1, h1, l2, h2):
+    """(l, h) of ``f2 after f1`` (apply f1 first)."""
+    return np.minimum(np.maximum(l1, l2), h2), np.minimum(np.maximum(h1, l2), h2)
+
+
+def _scan_rows(L: np.ndarray, H: np.ndarray, reverse: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Inclusive compositions along axis 1 of 2-D arrays (Hillis-Steele): forward, entry j is
+    f_j after ... after f_0; reverse, entry j is f_last after ... after f_j."""
+    L, H = L.copy(), H.copy()
+    k = L.shape[1]
+    d = 1
+    while d < k:
+        if reverse:  # entry j = (its own suffix of length d) then (the suffix from j + d)
+            l2, h2 = _after(L[:, :-d], H[:, :-d], L[:, d:], H[:, d:])
+            L[:, :-d], H[:, :-d] = l2, h2
+        else:
+            l2, h2 = _after(L[:, :-d], H[:, :-d], L[:, d:], H[:, d:])
+            L[:, d:], H[:, d:] = l2, h2
+        d *= 2
+    return L, H
+
+
+def prefix_scan(L: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inclusive prefix compositions of a 1-D clamp sequence, in blocks of :data:`SCAN_BLOCK`
+    (log2 of the block passes per block, then one carry per block, scanned the same way)."""
+    n = len(L)
+    if n <= SCAN_BLOCK:
+        a, b = _scan_rows(L[None], H[None])
+        return a[0], b[0]
+    K = SCAN_BLOCK
+    pad = (-n) % K
+    Lp = np.concatenate([L, np.full(pad, -INF)])
+    Hp = np.concatenate([H, np.full(pad, INF)])
+    a, b = _scan_rows(Lp.reshape(-1, K), Hp.reshape(-1, K))
+    cl, ch = prefix_scan(a[:, -1], b[:, -1])  # totals of blocks 0..j
+    cl = np.concatenate([[-INF], cl[:-1]])  # carry into block j: blocks before it
+    ch = np.concatenate([[INF], ch[:-1]])
+    a, b = _after(cl[:, None], ch[:, None], a, b)
+    return a.ravel()[:n], b.ravel()[:n]
+
+
+def window_scan(L: np.ndarray, H: np.ndarray, D: int) -> tuple[np.ndarray, np.ndarray]:
+    """Compositions of the windows ``f_{x-D} .. f_{x-1}`` for ``x = 1..n`` (clamps before 0 are the
+    identity), by van Herk / Gil-Werman blocks of length ``D``: result index ``x - 1``."""
+    n = len(L)
+    # padded sequence: D identities, then the clamps, then identities to a multiple of D
+    total = D + n
+    pad = (-total) % D
+    Lp = np.concatenate([np.full(D, -INF), L, np.full(pad, -INF)])
+    Hp = np.concatenate([np.full(D, INF), H, np.full(pad, INF)])
+    rows = len(Lp) // D
+    pl, ph = _scan_rows(Lp.reshape(rows, D), Hp.reshape(rows, D))  # prefix within each block
+    sl, sh = _scan_rows(Lp.reshape(rows, D), Hp.reshape(rows, D), reverse=True)  # suffix within each block
+    pl, ph, sl, sh = pl.ravel(), ph.ravel(), sl.ravel(), sh.ravel()
+    # window over padded indices [a, a + D) for a = x - 1 + 1 ... : x in 1..n -> a = x (padded start x - D + D)
+    a = np.arange(1, n + 1)
+    last = a + D - 1
+    aligned = a % D == 0
+    wl, wh = _after(sl[a], sh[a], pl[last], ph[last])
+    wl = np.where(aligned, sl[a], wl)
+    wh = np.where(aligned, sh[a], wh)
+    return wl, wh
+
+
+def sliding_min(m: np.ndarray, k: int) -> np.ndarray:
+    """out[e] = min(m[e - k: e]) for e = 0..n (``+inf`` for k = 0; windows cut at 0)."""
+    n = len(m)
+    if k <= 0:
+        return np.full(n + 1, INF)
+    total = k + n
+    pad = (-total) % k
+    mp = np.concatenate([np.full(k, INF), m, np.full(pad, INF)]).reshape(-1, k)
+    pre = np.minimum.accumulate(mp, axis=1).ravel()
+    suf = np.minimum.accumulate(mp[:, ::-1], axis=1)[:, ::-1].ravel()
+    a = np.arange(0, n + 1)  # window of padded indices [a, a + k) = samples [a - k + ... ]
+    last = a + k - 1
+    out = np.minimum(suf[a], pre[last])
+    return np.where(a % k == 0, suf[a], out)
+
+
+# ---------------------------------------------------------------------------------------------
+# Which charts the pass covers
+
+
+def reverse(x: C.BasicChart) -> C.BasicChart:
+    """The chart read backwards (sequences reversed at every level)."""
+    if isinstance(x, C.Seq):
+        return C.Seq(tuple(reverse(p) for p in reversed(x.parts)))
+    if isinstance(x, (C.Choice, C.Concurrent)):
+        return type(x)(tuple(reverse(p) for p in x.parts))
+    if isinstance(x, C.Not):
+        return C.Not(reverse(x.part))
+    return x
+
+
+def _window_like(x) -> bool:
+    return isinstance(x, (C.Node, C.TrueChart)) or isinstance(x, C.Concurrent) and all(_window_like(p) for p in x.parts)
+
+
+def supported(x: C.BasicChart, point: bool = True) -> bool:
+    """Can the pass compute ``x`` from a single start (``point``) or from any weights per start?"""
+    if isinstance(x, (C.Node, C.TrueChart)):
+        return True
+    if isinstance(x, C.Choice):
+        return all(supported(p, point) for p in x.parts)
+    if isinstance(x, C.Concurrent):
+        return all(supported(p, True) for p in x.parts) if point else _window_like(x)
+    if isinstance(x, C.Not):
+        return point and supported(x.part, True)
+    assert isinstance(x, C.Seq)
+    return supported(x.parts[0], point) and all(supported(p, False) for p in x.parts[1:])
+
+
+def plan(chart: C.Chart) -> str | None:
+    """How the pass reads the chart: ``"forward"``, ``"backward"`` (a basic chart on the reversed
+    trace), ``"pc"`` (history forward, future and consequence backward), or None (bisection)."""
+    if isinstance(chart, C.PremiseConsequence):
+        ok = supported(chart.history) and supported(reverse(chart.future)) and supported(reverse(chart.consequence))
+        return "pc" if ok else None
+    if supported(chart):
+        return "forward"
+    if supported(reverse(chart)):
+        return "backward"
+    return None
+
+
+# ---------------------------------------------------------------------------------------------
+# Transfers on arrays: w (n,) weight per start (None: the single start 0), out (n + 1,) per end
+
+
+class _Pass:
+    def __init__(self, margins: Mapping[str, np.ndarray], dt: float | None, n: int) -> None:
+        self.margins = margins
+        self.dt = dt
+        self.n = n
+        self._bounds: dict = {}
+
+    def bounds(self, x: C.Node) -> tuple[int, int | None]:
+        key = (x.min_duration, x.max_duration)
+        hit = self._bounds.get(key)
+        if hit is None:
+            hit = self._bounds[key] = C.duration_samples(x, self.dt)
+        return hit
+
+    def window(self, x) -> tuple[np.ndarray | None, int, int | None]:
+        """A concurrency of nodes and true as one node: (margins or None for true, lo, hi)."""
+        if isinstance(x, C.TrueChart):
+            return None, 1, None
+        if isinstance(x, C.Node):
+            lo, hi = self.bounds(x)
+            return self.margins[x.name], lo, hi
+        m, lo, hi = None, 1, None
+        for p in x.parts:
+            pm, plo, phi = self.window(p)
+            if pm is not None:
+                m = pm if m is None else np.minimum(m, pm)
+            lo = max(lo, plo)
+            hi = phi if hi is None else (hi if phi is None else min(hi, phi))
+        return m, lo, hi
+
+    def node(self, m: np.ndarray | None, lo: int, hi: int | None, w: np.ndarray | None) -> np.ndarray:
+        n = self.n
+        out = np.full(n + 1, -INF)
+        if hi is not None and hi < lo:
+            return out
+        if m is None:
+            m = np.full(n, INF)
+        if w is None:  # single start 0: the running minimum, within the bounds
+            run = np.minimum.accumulate(m)
+            ends = np.arange(1, n + 1)
+            ok = (ends >= lo) & (True if hi is None else ends <= hi)
+            out[1:] = np.where(ok, run, -INF)
+            return out
+        cl = np.minimum(w, m)
+        if hi is None:
+            gl, _ = prefix_scan(cl, m)  # G[x] = gl[x - 1]: starts b < x, clamped through x - 1
+        else:
+            gl, _ = window_scan(cl, m, hi - lo + 1)  # starts b in [x - D, x - 1]
+        if lo > n:
+            return out
+        tail = sliding_min(m, lo - 1)  # min m[e - lo + 1: e]
+        e = np.arange(lo, n + 1)
+        out[lo:] = np.minimum(gl[e - lo], tail[e])
+        return out
+
+    def run(self, x: C.BasicChart, w: np.ndarray | None) -> np.ndarray:
+        """out[e] = max_b min(w[b], rob(x, [b, e))) for e = 0..n (out[0] = -inf)."""
+        if isinstance(x, C.TrueChart):
+            out = np.full(self.n + 1, -INF)
+            out[1:] = INF if w is None else np.maximum.accumulate(w)
+            return out
+        if isinstance(x, C.Node):
+            lo, hi = self.bounds(x)
+            return self.node(self.margins[x.name], lo, hi, w)
+        if isinstance(x, C.Choice):
+            return np.maximum.reduce([self.run(p, w) for p in x.parts]) if len(x.parts) > 1 else self.run(x.parts[0], w)
+        if isinstance(x, C.Concurrent):
+            if w is not None:
+                return self.node(*self.window(x), w)
+            outs = [self.run(p, None) for p in x.parts]
+            return np.minimum.reduce(outs) if len(outs) > 1 else outs[0]
+        if isinstance(x, C.Not):
+            assert w is None
+            out = -self.run(x.part, None)
+            out[0] = -INF
+            return out
+        assert isinstance(x, C.Seq)
+        out = self.run(x.parts[0], w)
+        for p in x.parts[1:]:
+            out = self.run(p, out[:-1])
+        return out
+
+
+def _value_one(chart: C.Chart, how: str, names: tuple[str, ...], marg: np.ndarray, dt: float | None) -> float:
+    n = marg.shape[-1]
+    fwd = {name: marg[j] for j, name in enumerate(names)}
+    if how == "forward":
+        return float(_Pass(fwd, dt, n).run(chart, None)[n])
+    bwd = {name: marg[j, ::-1] for j, name in enumerate(names)}
+    if how == "backward":
+        return float(_Pass(bwd, dt, n).run(reverse(chart), None)[n])
+    assert how == "pc"
+    if n < 2:
+        return INF
+    h = _Pass(fwd, dt, n).run(chart.history, None)  # h[m] = rob(H, [0, m))
+    back = _Pass(bwd, dt, n)
+    f = back.run(reverse(chart.future), None)  # f[n - m] = rob(F, [m, n))
+    c = back.run(reverse(chart.consequence), None)
+    m = np.arange(1, n)
+    worst = np.minimum(np.minimum(h[m], f[n - m]), -c[n - m])
+    return float(-worst.max())
+
+
+def robustness_value(compiled, margins: list[np.ndarray]) -> float | np.ndarray:
+    """The robustness of the whole trace(s) from per-view margins (bit order), in one pass.
+
+    Same signature and the same value as :func:`tsc_core.monitor.robustness` (the bisection, which
+    this falls back to for charts :func:`plan` does not cover): ``margins[j]`` of shape ``(n,)`` or
+    ``(B, n)``; returns a float, or an array of shape ``(B,)``.
+    """
+    how = plan(compiled.chart)
+    if how is None or not margins:
+        from .monitor import robustness
+
+        return robustness(compiled, margins)
+    marg = np.stack([np.asarray(m, dtype=float) for m in margins], axis=-2)  # (..., k, n)
+    if marg.ndim == 2:
+        return _value_one(compiled.chart, how, compiled.node_names, marg, compiled.dt)
+    return np.array([_value_one(compiled.chart, how, compiled.node_names, row, compiled.dt) for row in marg])
+
+
+# ---------------------------------------------------------------------------------------------
+# The result with per-atom margins
+
+
+@dataclass(frozen=True)
+class DecisiveSample:
+    """A (node, sample) whose margin, with the sign it enters the chart with, is the robustness."""
+
+    node: str
+    index: int
+    margin: float  # the view's margin there
+    sign: int  # +1, or -1 where it enters negated (a premise's node, or under a not)
+
+
+@dataclass(frozen=True)
+class AtomMargin:
+    """One atom (comparison or geometric predicate) of one node's view.
+
+    ``decisive_margin``: its margin at the decisive sample (None if no sample decided, e.g. an
+    infinite robustness); ``closest_margin`` / ``closest_index``: its margin where ``|margin|`` is
+    smallest over the trace (the closest approach to flipping; the earliest such sample)."""
+
+    node: str
+    atom: str
+    decisive_margin: float | None
+    closest_margin: float
+    closest_index: int
+
+
+@dataclass(frozen=True)
+class RobustnessResult:
+    """The chart's robustness of one trace, with what decided it.
+
+    ``value``: as :func:`robustness_value`; ``method``: ``"pass"`` (the single pass) or
+    ``"bisection"``; ``decisive``: every (node, sample) whose signed margin equals the value (the
+    earliest sample per node and sign; empty for ``+-inf``), the first one the deciding sample;
+    ``node_closest``: per node, (sample, margin) where its view's ``|margin|`` is smallest;
+    ``atoms``: per atom of every node.
+    """
+
+    value: float
+    method: str
+    decisive: tuple[DecisiveSample, ...]
+    node_closest: dict[str, tuple[int, float]]
+    atoms: tuple[AtomMargin, ...]
+
+    @property
+    def deciding(self) -> DecisiveSample | None:
+        return self.decisive[0] if self.decisive else None
+
+
+def _signs(chart, pol: int, out: dict) -> None:
+    if isinstance(chart, C.Node):
+        out.setdefault(chart.name, set()).add(pol)
+    elif isinstance(chart, C.Not):
+        _signs(chart.part, -pol, out)
+    elif isinstance(chart, C.PremiseConsequence):
+        _signs(chart.history, -pol, out)
+        _signs(chart.future, -pol, out)
+        _signs(chart.consequence, pol, out)
+    else:
+        for p in C.children(chart):
+            _signs(p, pol, out)
+
+
+def robustness_result(compiled, signals: Mapping[str, np.ndarray]) -> RobustnessResult:
+    """Robustness of one trace (signals of shape (n,)) with per-node and per-atom margins."""
+    from .explain import format_atom_text
+    from .views import Evaluator
+
+    ev = Evaluator(compiled.board, signals)
+    cache: dict = {}
+    n = int(np.broadcast_shapes(*(np.shape(v) for v in signals.values()))[-1]) if signals else 1
+    margins = []
+    for v in compiled.views:
+        _, m = v.evaluate(signals, ev, cache)
+        margins.append(np.broadcast_to(np.asarray(m, dtype=float), (n,)))
+    method = "pass" if plan(compiled.chart) is not None and margins else "bisection"
+    value = float(robustness_value(compiled, margins)) if margins else _no_view_value(compiled, n)
+    signs: dict = {}
+    _signs(compiled.chart, 1, signs)
+    decisive = []
+    if np.isfinite(value):
+        for j, name in enumerate(compiled.node_names):
+            for s in sorted(signs.get(name, ()), reverse=True):
+                hits = np.flatnonzero(s * margins[j] == value)
+                if len(hits):
+                    k = int(hits[0])
+                    decisive.append(DecisiveSample(name, k, float(margins[j][k]), s))
+        decisive.sort(key=lambda d: (d.index, compiled.node_names.index(d.node), -d.sign))
+    node_closest = {}
+    for j, name in enumerate(compiled.node_names):
+        k = int(np.argmin(np.abs(margins[j]))) if n else 0
+        node_closest[name] = (k, float(margins[j][k]))
+    at = decisive[0].index if decisive else None
+    atoms = []
+    for j, name in enumerate(compiled.node_names):
+        for a in compiled.views[j].atoms:
+            _, m = cache[a] if a in cache else ev.atom(a)
+            m = np.broadcast_to(np.asarray(m, dtype=float), (n,))
+            k = int(np.argmin(np.abs(m)))
+            atoms.append(AtomMargin(name, format_atom_text(a), None if at is None else float(m[at]), float(m[k]), k))
+    return RobustnessResult(value, method, tuple(decisive), node_closest, tuple(atoms))
+
+
+def _no_view_value(compiled, n: int) -> float:
+    """A chart without views (only ``true``): +inf where it holds, else -inf."""
+    state = compiled.auto.run([0] * n)
+    return INF if compiled.states.holds(state) else -INF
