@@ -59,6 +59,7 @@ that decided the value, and each atom's closest approach to its threshold over t
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -69,6 +70,7 @@ from . import charts as C
 __all__ = [
     "AtomMargin",
     "DecisiveSample",
+    "OnlineRobustness",
     "RobustnessResult",
     "plan",
     "robustness_result",
@@ -445,3 +447,177 @@ def _no_view_value(compiled, n: int) -> float:
     """A chart without views (only ``true``): +inf where it holds, else -inf."""
     state = compiled.auto.run([0] * n)
     return INF if compiled.states.holds(state) else -INF
+
+
+# ---------------------------------------------------------------------------------------------
+# Online: the same transfers, one sample at a time (basic charts the forward pass covers)
+
+
+def _clamp(y: float, lh: tuple[float, float]) -> float:
+    lo, hi = lh
+    return lo if y < lo else hi if y > hi else y
+
+
+def _then(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    """``b after a`` for scalar clamps."""
+    return _clamp(a[0], b), _clamp(a[1], b)
+
+
+class _Window:
+    """Composition of the last ``D`` clamps pushed (two stacks: amortised O(1) per push)."""
+
+    def __init__(self, D: int) -> None:
+        self.D = D
+        self.front: list[tuple[float, float]] = []  # suffix compositions, the oldest last
+        self.back = (-INF, INF)
+        self.back_items: list[tuple[float, float]] = []
+
+    def push(self, f: tuple[float, float]) -> None:
+        self.back_items.append(f)
+        self.back = _then(self.back, f)
+        if len(self.front) + len(self.back_items) > self.D:
+            if not self.front:
+                acc = (-INF, INF)
+                for g in reversed(self.back_items):
+                    acc = _then(g, acc)
+                    self.front.append(acc)
+                self.back_items, self.back = [], (-INF, INF)
+            self.front.pop()
+
+    def value(self) -> float:
+        f = self.front[-1] if self.front else (-INF, INF)
+        return _then(f, self.back)[0]
+
+
+class _NodeStream:
+    """out[e] = max over starts b (within the bounds) of min(w[b], min m[b:e]), per sample."""
+
+    def __init__(self, lo: int, hi: int | None, point: bool) -> None:
+        self.lo, self.hi, self.point = lo, hi, point
+        self.e = 0
+        self.run = INF  # point mode: the running minimum
+        self.delay: deque = deque()  # general mode: the clamps of the last lo samples
+        self.mins: deque = deque()  # (index, margin), margins increasing: the last lo - 1 samples' minimum first
+        self.y = -INF
+        self.window = _Window(hi - lo + 1) if hi is not None and hi >= lo else None
+
+    def step(self, w: float, m: float) -> float:
+        self.e += 1
+        e, lo, hi = self.e, self.lo, self.hi
+        if hi is not None and hi < lo:
+            return -INF
+        if self.point:
+            self.run = m if m < self.run else self.run
+            return self.run if e >= lo and (hi is None or e <= hi) else -INF
+        self.delay.append((min(w, m), m))
+        mins = self.mins
+        while mins and mins[-1][1] >= m:
+            mins.pop()
+        mins.append((e - 1, m))
+        if len(self.delay) < lo:
+            return -INF
+        f = self.delay.popleft()  # f_{e - lo}: the newest clamp of the starts' window
+        while mins and mins[0][0] <= e - lo:
+            mins.popleft()
+        if self.window is None:
+            self.y = _clamp(self.y, f)
+            h = self.y
+        else:
+            self.window.push(f)
+            h = self.window.value()
+        tail = mins[0][1] if mins else INF
+        return h if h < tail else tail
+
+
+class OnlineRobustness:
+    """The running robustness of one trace, ``rob(chart, [0, now])``, one sample at a time.
+
+    For basic charts that :func:`plan` reads forward (a premise-consequence chart needs its
+    future and consequence read backwards from the end, which does not exist yet online: not
+    covered; nor charts the offline pass leaves to the bisection). The value after each sample
+    equals :func:`robustness_value` of the prefix. Work per sample: a few float comparisons per
+    node, amortised (a duration bound is a window of clamps on two stacks, a sliding minimum on a
+    monotone queue), independent of the sample rate. State: plain Python lists and floats,
+    copyable with :func:`copy.deepcopy`.
+    """
+
+    def __init__(self, compiled) -> None:
+        if plan(compiled.chart) != "forward":
+            raise NotImplementedError(
+                f"chart {compiled.name!r}: online robustness covers basic charts read forward"
+                f" (tsc_core.robust.plan gives {plan(compiled.chart)!r})"
+            )
+        self.compiled = compiled
+        self.index = {name: j for j, name in enumerate(compiled.node_names)}
+        self.reset()
+
+    def reset(self) -> None:
+        self._root = self._build(self.compiled.chart, True)
+        self.value = -INF
+
+    def _build(self, x, point: bool):
+        dt = self.compiled.dt
+        if isinstance(x, C.TrueChart):
+            if point:
+                return lambda w, m: INF
+            acc = [-INF]
+
+            def true_step(w, m):
+                acc[0] = w if w > acc[0] else acc[0]
+                return acc[0]
+
+            return true_step
+        if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and not point:
+            if isinstance(x, C.Node):
+                lo, hi = C.duration_samples(x, dt)
+                js = [self.index[x.name]]
+            else:
+                lo, hi, js = self._window(x)
+            s = _NodeStream(lo, hi, point)
+            if not js:
+                return lambda w, m: s.step(w, INF)
+            if len(js) == 1:
+                j = js[0]
+                return lambda w, m: s.step(w, m[j])
+            return lambda w, m: s.step(w, min(m[j] for j in js))
+        if isinstance(x, C.Choice):
+            parts = [self._build(p, point) for p in x.parts]
+            return lambda w, m: max(p(w, m) for p in parts)
+        if isinstance(x, C.Concurrent):
+            parts = [self._build(p, True) for p in x.parts]
+            return lambda w, m: min(p(w, m) for p in parts)
+        if isinstance(x, C.Not):
+            part = self._build(x.part, True)
+            return lambda w, m: -part(w, m)
+        assert isinstance(x, C.Seq)
+        parts = [self._build(p, point if i == 0 else False) for i, p in enumerate(x.parts)]
+        prev = [-INF] * len(parts)  # out of each part at the previous end: the next part's weight
+
+        def seq_step(w, m):
+            v = w
+            for i, p in enumerate(parts):
+                out = p(v, m)
+                v, prev[i] = prev[i], out
+            return out
+
+        return seq_step
+
+    def _window(self, x) -> tuple[int, int | None, list[int]]:
+        lo, hi, js = 1, None, []
+        for p in x.parts:
+            if isinstance(p, C.TrueChart):
+                continue
+            if isinstance(p, C.Node):
+                plo, phi = C.duration_samples(p, self.compiled.dt)
+                pjs = [self.index[p.name]]
+            else:
+                plo, phi, pjs = self._window(p)
+            lo = max(lo, plo)
+            hi = phi if hi is None else (hi if phi is None else min(hi, phi))
+            js += pjs
+        return lo, hi, js
+
+    def step(self, margins) -> float:
+        """Advance by one sample given each view's margin (bit order); returns the running value."""
+        self.value = float(self._root(INF, margins))
+        return self.value

@@ -1,0 +1,135 @@
+"""Benchmark: robustness per sample at 10 to 1,000 Hz, single pass against bisection (issue 26).
+
+For each chart and rate it builds one 60 s trace (smooth margins: sinusoids plus noise, the same
+signal at every rate), compiles the chart once, and times in this process, best of ``--repeat``:
+
+- ``verdict``: the verdict alone from the views' values (letters packed, the lazy automaton run);
+- ``pass``: :func:`tsc_core.robust.robustness_value` from the views' margins (the single pass);
+- ``bisect``: :func:`tsc_core.monitor.robustness` (the bisection over thresholds, the reference);
+- ``rtamt``: rtamt 0.4.10's offline discrete-time STL monitor of the closest formula, evaluate only
+  (when rtamt is installed: ``pip install -r scripts/requirements-bench.txt``).
+
+Each warm-up run is excluded (the automata explore their states on the first trace). The two
+robustness values must be equal (the script stops otherwise). Charts:
+
+- ``seq-dur``: seq(A for 1-3 s, B for 2-4 s, C);
+- ``pc-dur``: the issue's rule: premise seq(true, A for 2-4 s), future true, consequence
+  seq(B for 2-4 s, true);
+- ``conc-dur``: concurrent(seq(A for 1-3 s, B), seq(C, D for at least 2 s)).
+
+    .venv/bin/python scripts/bench_robustness.py [--rates 10,50,100,200,1000] [--repeat 3] [--no-rtamt]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import time
+
+import numpy as np
+
+from tsc_core.charts import TRUE, Node, PremiseConsequence, concurrent, seq
+from tsc_core.monitor import compile_chart, pack_letters, robustness
+from tsc_core.robust import plan, robustness_value
+from tsc_core.world import VEHICLE, BulletinBoard
+
+SECONDS = 60.0
+BOARD = BulletinBoard({f"e{i}": VEHICLE for i in range(4)}, {})
+
+
+def nd(i: int, lo: float | None = None, hi: float | None = None) -> Node:
+    return Node(f"p{i}", f"e{i}.v > 0", lo, hi)
+
+
+CHARTS = {
+    "seq-dur": seq(nd(0, 1.0, 3.0), nd(1, 2.0, 4.0), nd(2)),
+    "pc-dur": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), TRUE, seq(nd(1, 2.0, 4.0), TRUE)),
+    "conc-dur": concurrent(seq(nd(0, 1.0, 3.0), nd(1)), seq(nd(2), nd(3, 2.0))),
+}
+
+#: STL for rtamt (bounds in seconds): the closest formula, not the same semantics.
+STL = {
+    "seq-dur": "(always[0:1] (v0 > 0)) and (eventually[1:3] ((always[0:2] (v1 > 0)) and eventually[2:4] (always (v2 > 0))))",
+    "pc-dur": "always (((always[0:2] (v0 > 0))) -> (always[0:2] (v1 > 0)))",
+    "conc-dur": "((v0 > 0) until (v1 > 0)) and ((v2 > 0) until (always[0:2] (v3 > 0)))",
+}
+
+
+def margins(k: int, hz: float, seed: int = 0) -> np.ndarray:
+    """k smooth margin signals over SECONDS at ``hz`` (the same curves at every rate)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(SECONDS * hz)) / hz
+    freq = rng.uniform(0.05, 0.4, (k, 1))
+    phase = rng.uniform(0, 2 * np.pi, (k, 1))
+    return np.sin(2 * np.pi * freq * t + phase) + 0.3 + 0.05 * rng.standard_normal((k, len(t)))
+
+
+def best(fn, repeat: int) -> tuple[float, object]:
+    out, secs = None, []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        secs.append(time.perf_counter() - t0)
+    return min(secs), out
+
+
+def rtamt_seconds(formula: str, marg: np.ndarray, hz: float) -> float | None:
+    import rtamt
+
+    spec = rtamt.StlDiscreteTimeOfflineSpecification()
+    for i in range(marg.shape[0]):
+        spec.declare_var(f"v{i}", "float")
+    spec.spec = formula
+    spec.parse()
+    ms = 1000.0 / hz
+    spec.set_sampling_period(ms, "ms", 0.1)
+    data = {"time": (np.arange(marg.shape[1]) * ms / 1000.0).tolist()}
+    data.update({f"v{i}": marg[i].tolist() for i in range(marg.shape[0])})
+    t0 = time.perf_counter()
+    spec.evaluate(data)
+    return time.perf_counter() - t0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rates", default="10,50,100,200,1000")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--no-rtamt", action="store_true")
+    args = ap.parse_args()
+    rates = [float(x) for x in args.rates.split(",")]
+    use_rtamt = not args.no_rtamt and importlib.util.find_spec("rtamt") is not None
+    print(f"60 s traces, cost per sample [us] (best of {args.repeat}, warm); rtamt: {'yes' if use_rtamt else 'not installed'}")
+    print(f"{'chart':9s} {'rate':>7s} {'samples':>8s} {'verdict':>8s} {'pass':>8s} {'bisect':>8s} {'bisect/pass':>11s}"
+          f" {'pass/verdict':>12s} {'pass vs 10 Hz':>13s} {'rtamt':>8s}")
+    for name, chart in CHARTS.items():
+        base = None
+        for hz in rates:
+            c = compile_chart(chart, BOARD, 1.0 / hz, name=name)
+            k = len(c.node_names)
+            marg = margins(k, hz)
+            rows = [marg[j] for j in range(k)]
+            values = [m > 0 for m in rows]
+            n = marg.shape[1]
+
+            def verdict():
+                return c.auto.run(pack_letters(values).tolist())
+
+            verdict()
+            robustness_value(c, rows)
+            old0 = robustness(c, rows)
+            tv, _ = best(verdict, args.repeat)
+            tp, new = best(lambda: robustness_value(c, rows), args.repeat)
+            tb, old = best(lambda: robustness(c, rows), args.repeat)
+            if not (new == old == old0):
+                raise SystemExit(f"{name} at {hz} Hz: pass {new!r} != bisection {old!r}")
+            per = 1e6 / n
+            base = base or tp * per
+            rt = rtamt_seconds(STL[name], marg, hz) if use_rtamt else None
+            rts = f"{rt * per:8.2f}" if rt is not None else "-"
+            print(f"{name:9s} {hz:5.0f}Hz {n:8d} {tv * per:8.3f} {tp * per:8.3f} {tb * per:8.2f} {tb / tp:10.1f}x"
+                  f" {tp / tv:11.2f}x {tp * per / base:12.2f}x {rts:>8s}  [{plan(chart)}; rob {new:.4g}]", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

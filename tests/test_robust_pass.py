@@ -1,0 +1,228 @@
+"""The single-pass robustness (tsc_core.robust) against the bisection and the plain reference.
+
+Equality is ``==`` on floats: bit for bit, except that the sign of a zero result is defined by
+neither path (see the tsc_core.robust module doc). Three generators:
+
+- short traces (n <= 10) on generated charts, larger than the shipped ones (up to 16 leaves,
+  nesting depth 6), against ``tests/reference.py`` and the bisection;
+- long traces at 1 to 1,000 Hz with duration bounds in seconds (so up to hundreds of samples per
+  bound), smooth random-walk margins with exact zeros and ties, against the bisection; once more
+  with a tiny scan block so the blocked scans recurse;
+- irregular sample times: the value does not read the times (bounds count samples).
+
+``TSC_ROBUST_EXAMPLES=10`` multiplies the examples, ``TSC_ROBUST_MAX_N=3000`` lengthens the long
+traces (300 samples by default: the bisection reference is slow on them), for a harder run.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+import reference as ref
+from abstract_trace import BOARD, NAMES, anode, signals_of
+from hypothesis import HealthCheck, given, reject, settings
+from hypothesis import strategies as st
+from test_monitor_reference import basic_charts
+
+from tsc_core import robust as R
+from tsc_core.automata import TooLargeError
+from tsc_core.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq, iter_nodes
+from tsc_core.monitor import check_trace, compile_chart, robustness
+
+SCALE = int(os.environ.get("TSC_ROBUST_EXAMPLES", "1"))
+SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+
+
+def compiled(chart, dt):
+    try:
+        return compile_chart(chart, BOARD, dt)
+    except TooLargeError:
+        reject()
+
+
+@st.composite
+def big_charts(draw, bounds=(False, False, True)):
+    names = NAMES[: draw(st.sampled_from([1, 2, 3, 4]))]
+    if draw(st.booleans()):
+        part = basic_charts(names, 6, 4, bounds)
+        return PremiseConsequence(draw(part), draw(part), draw(part))
+    return draw(basic_charts(names, 16, 6, bounds))
+
+
+MARGIN = st.sampled_from([0.0, 0.0, 1.0, -1.0, 0.5, -0.5, 2.0]) | st.floats(-5.0, 5.0)
+
+
+@settings(max_examples=120 * SCALE, **SETTINGS)
+@given(big_charts(), st.integers(1, 9), st.sampled_from([0.5, 1.0, 0.3]), st.data())
+def test_pass_equals_reference_and_bisection(chart, n, dt, data):
+    c = compiled(chart, dt)
+    names = sorted({nd.name for nd in iter_nodes(chart)})
+    margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
+    want = ref.robustness(chart, margins, n, dt)
+    marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
+    if not marg:
+        return
+    got = R.robustness_value(c, marg)
+    assert got == want, (got, want)
+    assert robustness(c, marg) == want
+    res = check_trace(c, signals_of(margins), np.arange(n) * dt)
+    assert res.robustness == want
+
+
+DURS = [None, None, 0.0, 0.01, 0.05, 0.2, 0.5, 1.0, 2.0]
+RATES = [1.0, 10.0, 50.0, 200.0, 1000.0]
+MAX_N = int(os.environ.get("TSC_ROBUST_MAX_N", "300"))
+
+
+@st.composite
+def timed_node(draw, names):
+    name = draw(st.sampled_from(names))
+    lo = draw(st.sampled_from(DURS))
+    hi = draw(st.sampled_from([d for d in DURS if d is None or lo is None or d >= lo]))
+    return anode(name, lo, hi)
+
+
+@st.composite
+def timed_charts(draw):
+    """Charts in the pass's fragment and outside it, with bounds in seconds."""
+    names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
+    leaf = timed_node(names) | st.just(TRUE)
+    part = st.recursive(
+        leaf,
+        lambda inner: st.builds(lambda xs: Seq(tuple(xs)), st.lists(inner, min_size=2, max_size=3))
+        | st.builds(lambda xs: Choice(tuple(xs)), st.lists(inner, min_size=2, max_size=2))
+        | st.builds(lambda xs: Concurrent(tuple(xs)), st.lists(inner, min_size=2, max_size=2))
+        | st.builds(Not, inner),
+        max_leaves=6,
+    )
+    if draw(st.booleans()):
+        return PremiseConsequence(draw(part), draw(part), draw(part))
+    return draw(part)
+
+
+@st.composite
+def walks(draw, k: int, n: int):
+    """Smooth margins (random walks), rounded so that exact zeros and ties occur."""
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    step = draw(st.sampled_from([0.05, 0.2, 1.0]))
+    m = np.cumsum(rng.normal(0, step, (k, n)), axis=1) + rng.normal(0, 1, (k, 1))
+    return np.round(m, draw(st.sampled_from([1, 2, 6])))
+
+
+def _long_case(chart, hz, seconds, data):
+    dt = 1.0 / hz
+    n = max(1, min(MAX_N, int(round(seconds * hz))))  # the bisection is slow on long timed traces
+    c = compiled(chart, dt)
+    if not c.node_names:
+        return None
+    marg = data.draw(walks(len(c.node_names), n))
+    return c, [marg[j] for j in range(len(c.node_names))]
+
+
+@settings(max_examples=60 * SCALE, **SETTINGS)
+@given(timed_charts(), st.sampled_from(RATES), st.sampled_from([0.5, 1.0, 3.0]), st.data())
+def test_pass_equals_bisection_at_rates(chart, hz, seconds, data):
+    case = _long_case(chart, hz, seconds, data)
+    if case is None:
+        return
+    c, marg = case
+    try:
+        want = robustness(c, marg)
+    except TooLargeError:
+        reject()
+    assert R.robustness_value(c, marg) == want
+
+
+@settings(max_examples=25 * SCALE, **SETTINGS)
+@given(timed_charts(), st.sampled_from([50.0, 200.0]), st.data())
+def test_pass_with_tiny_scan_blocks(chart, hz, data):
+    case = _long_case(chart, hz, 1.0, data)
+    if case is None:
+        return
+    c, marg = case
+    try:
+        want = robustness(c, marg)
+    except TooLargeError:
+        reject()
+    old = R.SCAN_BLOCK
+    R.SCAN_BLOCK = 4  # the blocked prefix scans recurse three levels deep
+    try:
+        assert R.robustness_value(c, marg) == want
+    finally:
+        R.SCAN_BLOCK = old
+
+
+def test_batched_rows_and_irregular_times():
+    """(B, n) margins give one value per row; irregular sample times change nothing."""
+    chart = PremiseConsequence(Seq((TRUE, anode("p0", 0.2, 0.5))), TRUE, Seq((anode("p1", 0.3), TRUE)))
+    c = compile_chart(chart, BOARD, 0.1)
+    rng = np.random.default_rng(3)
+    m = np.round(np.cumsum(rng.normal(0, 0.3, (2, 3, 80)), axis=2), 2)
+    both = R.robustness_value(c, [m[0], m[1]])
+    assert both.shape == (3,)
+    for r in range(3):
+        assert both[r] == robustness(c, [m[0, r], m[1, r]])
+    sig = {"e0.v": m[0, 0], "e1.v": m[1, 0]}
+    regular = check_trace(c, sig, np.arange(80) * 0.1, 0.1)
+    times = np.cumsum(rng.uniform(0.02, 0.2, 80))
+    irregular = check_trace(c, sig, times, 0.1)
+    assert irregular.robustness == regular.robustness == both[0]
+
+
+def test_plan_covers_the_shipped_shapes():
+    a, b, q = anode("p0"), anode("p1"), anode("p2")
+    assert R.plan(Seq((a, Concurrent((Seq((a, b)), Seq((b, a)))), q))) is None  # both ends free: bisection
+    assert R.plan(Seq((a, Concurrent((a, b)), q))) == "forward"  # a concurrency of nodes is one node
+    assert R.plan(Seq((a, Not(b)))) == "backward"
+    zipper = PremiseConsequence(a, TRUE, Concurrent((Seq((TRUE, q)), b)))
+    assert R.plan(zipper) == "pc"
+
+
+def test_result_decisive_and_atoms():
+    """The decisive sample's signed margin is the value; atoms report the closest approach."""
+    chart = PremiseConsequence(anode("p0"), TRUE, Seq((TRUE, anode("p1", 0.3))))
+    c = compile_chart(chart, BOARD, 0.1)
+    rng = np.random.default_rng(5)
+    sig = {"e0.v": np.round(rng.normal(1, 1, 50), 3), "e1.v": np.round(rng.normal(0, 1, 50), 3)}
+    res = R.robustness_result(c, sig)
+    assert res.method == "pass"
+    assert res.value == check_trace(c, sig, np.arange(50) * 0.1).robustness
+    d = res.deciding
+    assert d is not None and d.sign * d.margin == res.value
+    j = c.node_names.index(d.node)
+    assert sig[f"e{j}.v"][d.index] == d.margin
+    assert {a.node for a in res.atoms} == set(c.node_names)
+    for a in res.atoms:
+        m = sig[f"e{a.node[1:]}.v"]
+        assert a.closest_margin == m[np.argmin(np.abs(m))]
+        assert a.decisive_margin == m[d.index]
+    assert res.node_closest["p1"][1] == sig["e1.v"][np.argmin(np.abs(sig["e1.v"]))]
+
+
+@settings(max_examples=60 * SCALE, **SETTINGS)
+@given(timed_charts(), st.sampled_from([1.0, 10.0, 50.0, 200.0]), st.integers(1, 60), st.data())
+def test_online_running_robustness_equals_prefixes(chart, hz, n, data):
+    """OnlineRobustness after every sample = the offline pass (and the bisection) of that prefix."""
+    if R.plan(chart) != "forward":
+        return
+    c = compiled(chart, 1.0 / hz)
+    if not c.node_names:
+        return
+    m = data.draw(walks(len(c.node_names), n))
+    on = R.OnlineRobustness(c)
+    k = len(c.node_names)
+    for i in range(n):
+        v = on.step([m[j, i] for j in range(k)])
+        assert v == R.robustness_value(c, [m[j, : i + 1] for j in range(k)])
+    assert v == robustness(c, [m[j] for j in range(k)])
+    on.reset()
+    assert on.step([m[j, 0] for j in range(k)]) == R.robustness_value(c, [m[j, :1] for j in range(k)])
+
+
+def test_online_refuses_premise_consequence():
+    c = compile_chart(PremiseConsequence(anode("p0"), TRUE, anode("p1")), BOARD, 0.1)
+    with pytest.raises(NotImplementedError, match="online robustness covers basic charts"):
+        R.OnlineRobustness(c)
