@@ -3,7 +3,9 @@
 For each chart and rate it builds one 60 s trace (smooth margins: sinusoids plus noise, the same
 signal at every rate), compiles the chart once, and times in this process, best of ``--repeat``:
 
-- ``verdict``: the verdict alone from the views' values (letters packed, the lazy automaton run);
+- ``run``: the bare verdict from the views' values (letters packed, the lazy automaton run);
+- ``check0``: the offline check without robustness (``check_views`` with no margins: verdict,
+  per-sample status, first violation, witness, switching points, timeline);
 - ``pass``: :func:`tsc_core.robust.robustness_value` from the views' margins (the single pass);
 - ``bisect``: :func:`tsc_core.monitor.robustness` (the bisection over thresholds, the reference);
 - ``rtamt``: rtamt 0.4.10's offline discrete-time STL monitor of the closest formula, evaluate only
@@ -29,7 +31,7 @@ import time
 import numpy as np
 
 from tsc_core.charts import TRUE, Node, PremiseConsequence, concurrent, seq
-from tsc_core.monitor import compile_chart, pack_letters, robustness
+from tsc_core.monitor import check_views, compile_chart, pack_letters, robustness
 from tsc_core.robust import plan, robustness_value
 from tsc_core.world import VEHICLE, BulletinBoard
 
@@ -64,13 +66,17 @@ def margins(k: int, hz: float, seed: int = 0) -> np.ndarray:
     return np.sin(2 * np.pi * freq * t + phase) + 0.3 + 0.05 * rng.standard_normal((k, len(t)))
 
 
-def best(fn, repeat: int) -> tuple[float, object]:
-    out, secs = None, []
+def rounds(fns: dict, repeat: int) -> tuple[dict, dict]:
+    """The best of ``repeat`` interleaved rounds per function (the machine is shared: the minimum is
+    the least disturbed run), and each one's last result."""
+    secs = {k: [] for k in fns}
+    out = {}
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        secs.append(time.perf_counter() - t0)
-    return min(secs), out
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            out[k] = fn()
+            secs[k].append(time.perf_counter() - t0)
+    return {k: min(v) for k, v in secs.items()}, out
 
 
 def rtamt_seconds(formula: str, marg: np.ndarray, hz: float) -> float | None:
@@ -93,41 +99,44 @@ def rtamt_seconds(formula: str, marg: np.ndarray, hz: float) -> float | None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rates", default="10,50,100,200,1000")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--no-rtamt", action="store_true")
     args = ap.parse_args()
     rates = [float(x) for x in args.rates.split(",")]
     use_rtamt = not args.no_rtamt and importlib.util.find_spec("rtamt") is not None
-    print(f"60 s traces, cost per sample [us] (best of {args.repeat}, warm); rtamt: {'yes' if use_rtamt else 'not installed'}")
-    print(f"{'chart':9s} {'rate':>7s} {'samples':>8s} {'verdict':>8s} {'pass':>8s} {'bisect':>8s} {'bisect/pass':>11s}"
-          f" {'pass/verdict':>12s} {'pass vs 10 Hz':>13s} {'rtamt':>8s}")
+    print(f"60 s traces, cost per sample [us] (best of {args.repeat} interleaved rounds, warm);"
+          f" rtamt: {'yes' if use_rtamt else 'not installed'}")
+    print(f"{'chart':9s} {'rate':>7s} {'samples':>7s} {'run':>6s} {'check0':>7s} {'pass':>6s} {'bisect':>7s}"
+          f" {'bisect/pass':>10s} {'pass/run':>8s} {'pass/check0':>9s} {'vs 10 Hz':>9s} {'rtamt':>8s}")
     for name, chart in CHARTS.items():
         base = None
         for hz in rates:
-            c = compile_chart(chart, BOARD, 1.0 / hz, name=name)
+            dt = 1.0 / hz
+            c = compile_chart(chart, BOARD, dt, name=name)
             k = len(c.node_names)
             marg = margins(k, hz)
-            rows = [marg[j] for j in range(k)]
-            values = [m > 0 for m in rows]
             n = marg.shape[1]
-
-            def verdict():
-                return c.auto.run(pack_letters(values).tolist())
-
-            verdict()
-            robustness_value(c, rows)
-            old0 = robustness(c, rows)
-            tv, _ = best(verdict, args.repeat)
-            tp, new = best(lambda: robustness_value(c, rows), args.repeat)
-            tb, old = best(lambda: robustness(c, rows), args.repeat)
-            if not (new == old == old0):
-                raise SystemExit(f"{name} at {hz} Hz: pass {new!r} != bisection {old!r}")
+            times = np.arange(n) * dt
+            values, rows = c.view_values({f"e{j}.v": marg[j] for j in range(k)})
+            fns = {
+                "run": lambda c=c, values=values: c.auto.run(pack_letters(values).tolist()),
+                "check0": lambda c=c, values=values, times=times, dt=dt: check_views(c, values, [], times, dt),
+                "pass": lambda c=c, rows=rows: robustness_value(c, rows),
+                "bisect": lambda c=c, rows=rows: robustness(c, rows),
+            }
+            for fn in fns.values():  # warm-up: the automata explore their states on the first trace
+                fn()
+            t, out = rounds(fns, args.repeat)
+            if not out["pass"] == out["bisect"]:
+                raise SystemExit(f"{name} at {hz} Hz: pass {out['pass']!r} != bisection {out['bisect']!r}")
             per = 1e6 / n
-            base = base or tp * per
+            base = base or t["pass"] * per
             rt = rtamt_seconds(STL[name], marg, hz) if use_rtamt else None
             rts = f"{rt * per:8.2f}" if rt is not None else "-"
-            print(f"{name:9s} {hz:5.0f}Hz {n:8d} {tv * per:8.3f} {tp * per:8.3f} {tb * per:8.2f} {tb / tp:10.1f}x"
-                  f" {tp / tv:11.2f}x {tp * per / base:12.2f}x {rts:>8s}  [{plan(chart)}; rob {new:.4g}]", flush=True)
+            print(f"{name:9s} {hz:5.0f}Hz {n:7d} {t['run'] * per:6.3f} {t['check0'] * per:7.3f} {t['pass'] * per:6.3f}"
+                  f" {t['bisect'] * per:7.2f} {t['bisect'] / t['pass']:9.1f}x {t['pass'] / t['run']:7.2f}x"
+                  f" {t['pass'] / t['check0']:8.2f}x {t['pass'] * per / base:9.2f}x {rts:>8s}"
+                  f"  [{plan(chart)}; rob {out['pass']:.4g}]", flush=True)
     return 0
 
 

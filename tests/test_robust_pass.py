@@ -226,3 +226,28 @@ def test_online_refuses_premise_consequence():
     c = compile_chart(PremiseConsequence(anode("p0"), TRUE, anode("p1")), BOARD, 0.1)
     with pytest.raises(NotImplementedError, match="online robustness covers basic charts"):
         R.OnlineRobustness(c)
+
+
+def test_online_monitor_tracks_robustness():
+    """OnlineMonitor(..., robustness=True): per trace of a batch, the prefix values; reset and
+    get_state / set_state carry the streams."""
+    from tsc_core.monitor import OnlineMonitor
+
+    chart = Seq((anode("p0", 0.2, 0.6), Concurrent((anode("p1"), anode("p0"))), anode("p2", 0.3)))
+    c = compile_chart(chart, BOARD, 0.1)
+    rng = np.random.default_rng(7)
+    m = np.round(np.cumsum(rng.normal(0, 0.4, (3, 2, 40)), axis=2), 1)  # view, trace, sample
+    mon = OnlineMonitor(c, 2, robustness=True)
+    saved = None
+    for i in range(40):
+        mon.step({f"e{j}.v": m[j, :, i] for j in range(3)})
+        for b in range(2):
+            assert mon.robustness[b] == robustness(c, [m[j, b, : i + 1] for j in range(3)])
+        if i == 19:
+            saved = mon.get_state()
+    mon.set_state(saved)
+    assert mon.robustness[0] == robustness(c, [m[j, 0, :20] for j in range(3)])
+    mon.reset(np.array([True, False]))
+    assert mon.robustness[0] == -np.inf and mon.robustness[1] == robustness(c, [m[j, 1, :20] for j in range(3)])
+    with pytest.raises(ValueError, match="robustness=True"):
+        _ = OnlineMonitor(c, 1).robustness

@@ -32,6 +32,7 @@ margins and their negations) finds the largest such ``r``.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -40,7 +41,7 @@ import numpy as np
 from .charts import BasicChart, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, TrueChart, label
 from .compiled import CompiledChart, compile_chart, pack_letters
 from .lazy import Status
-from .robust import robustness_value
+from .robust import OnlineRobustness, robustness_value
 from .views import Evaluator
 
 __all__ = [
@@ -72,9 +73,11 @@ class OnlineMonitor:
     :meth:`get_state` / :meth:`set_state`, resettable per trace with :meth:`reset`.
     """
 
-    def __init__(self, compiled: CompiledChart, batch_size: int = 1) -> None:
+    def __init__(self, compiled: CompiledChart, batch_size: int = 1, robustness: bool = False) -> None:
         self.compiled = compiled
         self.batch_size = batch_size
+        # running robustness per trace (tsc_core.robust.OnlineRobustness; basic charts read forward)
+        self._robust = [OnlineRobustness(compiled) for _ in range(batch_size)] if robustness else None
         table = compiled.table
         self._table = None if table is None else table.table  # small chart: the full table
         self._lazy = compiled.lazy_table if table is None else None  # else: seen cells, built on demand
@@ -91,13 +94,22 @@ class OnlineMonitor:
         self.samples[sel] = 0
         self.first_violation[sel] = -1
         self.first_switch[sel] = -1
+        if self._robust is not None:
+            for b in np.flatnonzero(np.broadcast_to(True if mask is None else mask, (self.batch_size,))):
+                self._robust[b].reset()
 
     def get_state(self) -> dict[str, np.ndarray]:
-        return {k: getattr(self, k).copy() for k in ("state", "samples", "first_violation", "first_switch")}
+        out = {k: getattr(self, k).copy() for k in ("state", "samples", "first_violation", "first_switch")}
+        if self._robust is not None:
+            out["robust"] = copy.deepcopy(self._robust)
+        return out
 
     def set_state(self, saved: Mapping[str, np.ndarray]) -> None:
         for k, v in saved.items():
-            getattr(self, k)[...] = v
+            if k == "robust":
+                self._robust = copy.deepcopy(v)
+            else:
+                getattr(self, k)[...] = v
 
     def step_letters(self, letters: np.ndarray) -> np.ndarray:
         """Advance every trace by one sample given its letter; returns the new Status codes."""
@@ -119,8 +131,25 @@ class OnlineMonitor:
         return status
 
     def step(self, signals: Mapping[str, np.ndarray]) -> np.ndarray:
-        """Advance by one sample given the signals (arrays of shape ``(batch,)``)."""
-        return self.step_letters(self.compiled.letters(signals))
+        """Advance by one sample given the signals (arrays of shape ``(batch,)``); with
+        ``robustness=True`` the running robustness too (from the same evaluation of the views)."""
+        if self._robust is None:
+            return self.step_letters(self.compiled.letters(signals))
+        values, margins = self.compiled.view_values(signals)
+        rows = np.stack([np.broadcast_to(np.asarray(m, dtype=float), (self.batch_size,)) for m in margins], axis=1) \
+            if margins else np.zeros((self.batch_size, 0))
+        for b, r in enumerate(self._robust):
+            r.step(rows[b].tolist())
+        letters = pack_letters(values) if values else np.zeros((), dtype=np.uint8)
+        return self.step_letters(np.broadcast_to(letters, (self.batch_size,)))
+
+    @property
+    def robustness(self) -> np.ndarray:
+        """(batch,) running robustness of [0, now] (``-inf`` before the first sample); needs
+        ``OnlineMonitor(..., robustness=True)``. Equal to the offline value of each prefix."""
+        if self._robust is None:
+            raise ValueError("this OnlineMonitor does not track robustness: create it with robustness=True")
+        return np.array([r.value for r in self._robust])
 
     @property
     def holds(self) -> np.ndarray:

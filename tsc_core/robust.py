@@ -59,6 +59,7 @@ that decided the value, and each atom's closest approach to its threshold over t
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -80,7 +81,7 @@ __all__ = [
 
 INF = np.inf
 #: Block length of the prefix scans (the number of passes per block is its log2).
-SCAN_BLOCK = 64
+SCAN_BLOCK = 32
 
 
 # ---------------------------------------------------------------------------------------------
@@ -92,63 +93,75 @@ def _after(l1, h1, l2, h2):
     return np.minimum(np.maximum(l1, l2), h2), np.minimum(np.maximum(h1, l2), h2)
 
 
-def _scan_rows(L: np.ndarray, H: np.ndarray, reverse: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Inclusive compositions along axis 1 of 2-D arrays (Hillis-Steele): forward, entry j is
-    f_j after ... after f_0; reverse, entry j is f_last after ... after f_j."""
+def _hs(L: np.ndarray, H: np.ndarray, flipped: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Inclusive scan along axis 1 (Hillis-Steele, log2 of the row length passes). Entry j is
+    the composition of entries 0..j; ``flipped``: entry 0 is applied last (the rows are a
+    reversed sequence), else first."""
     L, H = L.copy(), H.copy()
     k = L.shape[1]
+    tl, th = np.empty_like(L), np.empty_like(H)
     d = 1
     while d < k:
-        if reverse:  # entry j = (its own suffix of length d) then (the suffix from j + d)
-            l2, h2 = _after(L[:, :-d], H[:, :-d], L[:, d:], H[:, d:])
-            L[:, :-d], H[:, :-d] = l2, h2
-        else:
-            l2, h2 = _after(L[:, :-d], H[:, :-d], L[:, d:], H[:, d:])
-            L[:, d:], H[:, d:] = l2, h2
+        if flipped:  # new[j] = old[j] first, then old[j - d]
+            l1, h1, l2, h2 = L[:, d:], H[:, d:], L[:, :-d], H[:, :-d]
+        else:  # new[j] = old[j - d] first, then old[j]
+            l1, h1, l2, h2 = L[:, :-d], H[:, :-d], L[:, d:], H[:, d:]
+        a, b = tl[:, d:], th[:, d:]
+        np.maximum(l1, l2, out=a)
+        np.minimum(a, h2, out=a)
+        np.maximum(h1, l2, out=b)
+        np.minimum(b, h2, out=b)
+        L[:, d:] = a
+        H[:, d:] = b
         d *= 2
     return L, H
 
 
-def prefix_scan(L: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Inclusive prefix compositions of a 1-D clamp sequence, in blocks of :data:`SCAN_BLOCK`
-    (log2 of the block passes per block, then one carry per block, scanned the same way)."""
-    n = len(L)
-    if n <= SCAN_BLOCK:
-        a, b = _scan_rows(L[None], H[None])
-        return a[0], b[0]
+def _scan(L: np.ndarray, H: np.ndarray, flipped: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Inclusive scan along axis 1 of 2-D clamp arrays, in blocks of :data:`SCAN_BLOCK` (a fixed
+    number of passes per block, then one carry per block, scanned the same way): O(1) work per
+    element at any row length."""
+    rows, k = L.shape
     K = SCAN_BLOCK
-    pad = (-n) % K
-    Lp = np.concatenate([L, np.full(pad, -INF)])
-    Hp = np.concatenate([H, np.full(pad, INF)])
-    a, b = _scan_rows(Lp.reshape(-1, K), Hp.reshape(-1, K))
-    cl, ch = prefix_scan(a[:, -1], b[:, -1])  # totals of blocks 0..j
-    cl = np.concatenate([[-INF], cl[:-1]])  # carry into block j: blocks before it
-    ch = np.concatenate([[INF], ch[:-1]])
-    a, b = _after(cl[:, None], ch[:, None], a, b)
-    return a.ravel()[:n], b.ravel()[:n]
+    if k <= K:
+        return _hs(L, H, flipped)
+    pad = (-k) % K
+    if pad:
+        L = np.concatenate([L, np.full((rows, pad), -INF)], axis=1)
+        H = np.concatenate([H, np.full((rows, pad), INF)], axis=1)
+    nb = (k + pad) // K
+    a, b = _hs(L.reshape(rows * nb, K), H.reshape(rows * nb, K), flipped)
+    a, b = a.reshape(rows, nb, K), b.reshape(rows, nb, K)
+    cl, ch = _scan(a[:, :, -1], b[:, :, -1], flipped)  # the totals of blocks 0..j
+    cl = np.concatenate([np.full((rows, 1), -INF), cl[:, :-1]], axis=1)[:, :, None]  # carry into block j
+    ch = np.concatenate([np.full((rows, 1), INF), ch[:, :-1]], axis=1)[:, :, None]
+    a, b = _after(a, b, cl, ch) if flipped else _after(cl, ch, a, b)
+    return a.reshape(rows, -1)[:, :k], b.reshape(rows, -1)[:, :k]
+
+
+def prefix_scan(L: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inclusive prefix compositions of a 1-D clamp sequence (entry j: f_j after ... after f_0)."""
+    a, b = _scan(L[None], H[None])
+    return a[0], b[0]
 
 
 def window_scan(L: np.ndarray, H: np.ndarray, D: int) -> tuple[np.ndarray, np.ndarray]:
     """Compositions of the windows ``f_{x-D} .. f_{x-1}`` for ``x = 1..n`` (clamps before 0 are the
-    identity), by van Herk / Gil-Werman blocks of length ``D``: result index ``x - 1``."""
+    identity), by van Herk / Gil-Werman blocks of length ``D``: result index ``x - 1``.
+
+    The window starting at padded index ``a`` is the suffix of its block from ``a`` followed by
+    the part of the next block before ``a + D`` (the identity when ``a`` starts a block)."""
     n = len(L)
-    # padded sequence: D identities, then the clamps, then identities to a multiple of D
-    total = D + n
+    total = D + n + 1
     pad = (-total) % D
-    Lp = np.concatenate([np.full(D, -INF), L, np.full(pad, -INF)])
-    Hp = np.concatenate([np.full(D, INF), H, np.full(pad, INF)])
-    rows = len(Lp) // D
-    pl, ph = _scan_rows(Lp.reshape(rows, D), Hp.reshape(rows, D))  # prefix within each block
-    sl, sh = _scan_rows(Lp.reshape(rows, D), Hp.reshape(rows, D), reverse=True)  # suffix within each block
-    pl, ph, sl, sh = pl.ravel(), ph.ravel(), sl.ravel(), sh.ravel()
-    # window over padded indices [a, a + D) for a = x - 1 + 1 ... : x in 1..n -> a = x (padded start x - D + D)
-    a = np.arange(1, n + 1)
-    last = a + D - 1
-    aligned = a % D == 0
-    wl, wh = _after(sl[a], sh[a], pl[last], ph[last])
-    wl = np.where(aligned, sl[a], wl)
-    wh = np.where(aligned, sh[a], wh)
-    return wl, wh
+    Lp = np.concatenate([np.full(D, -INF), L, np.full(pad + 1, -INF)]).reshape(-1, D)
+    Hp = np.concatenate([np.full(D, INF), H, np.full(pad + 1, INF)]).reshape(-1, D)
+    pl, ph = _scan(Lp, Hp)  # prefix within each block
+    sl, sh = _scan(Lp[:, ::-1], Hp[:, ::-1], flipped=True)  # suffix within each block, reversed
+    sl, sh = sl[:, ::-1].ravel(), sh[:, ::-1].ravel()
+    el = np.concatenate([np.full((len(pl), 1), -INF), pl[:, :-1]], axis=1).ravel()  # exclusive prefix
+    eh = np.concatenate([np.full((len(ph), 1), INF), ph[:, :-1]], axis=1).ravel()
+    return _after(sl[1 : n + 1], sh[1 : n + 1], el[D + 1 : D + 1 + n], eh[D + 1 : D + 1 + n])
 
 
 def sliding_min(m: np.ndarray, k: int) -> np.ndarray:
@@ -156,15 +169,13 @@ def sliding_min(m: np.ndarray, k: int) -> np.ndarray:
     n = len(m)
     if k <= 0:
         return np.full(n + 1, INF)
-    total = k + n
+    total = k + n + 1
     pad = (-total) % k
-    mp = np.concatenate([np.full(k, INF), m, np.full(pad, INF)]).reshape(-1, k)
-    pre = np.minimum.accumulate(mp, axis=1).ravel()
+    mp = np.concatenate([np.full(k, INF), m, np.full(pad + 1, INF)]).reshape(-1, k)
     suf = np.minimum.accumulate(mp[:, ::-1], axis=1)[:, ::-1].ravel()
-    a = np.arange(0, n + 1)  # window of padded indices [a, a + k) = samples [a - k + ... ]
-    last = a + k - 1
-    out = np.minimum(suf[a], pre[last])
-    return np.where(a % k == 0, suf[a], out)
+    pre = np.minimum.accumulate(mp, axis=1)
+    exc = np.concatenate([np.full((len(pre), 1), INF), pre[:, :-1]], axis=1).ravel()
+    return np.minimum(suf[: n + 1], exc[k : k + n + 1])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -259,6 +270,10 @@ class _Pass:
             ends = np.arange(1, n + 1)
             ok = (ends >= lo) & (True if hi is None else ends <= hi)
             out[1:] = np.where(ok, run, -INF)
+            return out
+        if n > 1 and w[0] == -INF and (w[1:] == w[1]).all():  # after true: every start but 0 weighs the same
+            if lo + 1 <= n:  # the latest start b = e - lo >= 1 has the largest minimum
+                out[lo + 1 :] = np.minimum(w[1], sliding_min(m, lo)[lo + 1 :])
             return out
         cl = np.minimum(w, m)
         if hi is None:
@@ -529,6 +544,53 @@ class _NodeStream:
         return h if h < tail else tail
 
 
+class _TrueStream:
+    def __init__(self, point: bool) -> None:
+        self.point, self.acc = point, -INF
+
+    def step(self, w: float, m) -> float:
+        if self.point:
+            return INF
+        self.acc = w if w > self.acc else self.acc
+        return self.acc
+
+
+class _ViewStream:
+    """A node (or a concurrency of nodes and true): its margin is the min over ``js``."""
+
+    def __init__(self, stream: _NodeStream, js: list[int]) -> None:
+        self.stream, self.js = stream, js
+
+    def step(self, w: float, m) -> float:
+        js = self.js
+        v = INF if not js else m[js[0]] if len(js) == 1 else min(m[j] for j in js)
+        return self.stream.step(w, v)
+
+
+class _Combine:
+    def __init__(self, kind: str, parts: list) -> None:
+        self.kind, self.parts = kind, parts
+
+    def step(self, w: float, m) -> float:
+        if self.kind == "not":
+            return -self.parts[0].step(w, m)
+        outs = [p.step(w, m) for p in self.parts]
+        return max(outs) if self.kind == "max" else min(outs)
+
+
+class _SeqStream:
+    def __init__(self, parts: list) -> None:
+        self.parts = parts
+        self.prev = [-INF] * len(parts)  # each part's value at the previous end: the next part's weight
+
+    def step(self, w: float, m) -> float:
+        v, prev = w, self.prev
+        for i, p in enumerate(self.parts):
+            out = p.step(v, m)
+            v, prev[i] = prev[i], out
+        return out
+
+
 class OnlineRobustness:
     """The running robustness of one trace, ``rob(chart, [0, now])``, one sample at a time.
 
@@ -537,8 +599,8 @@ class OnlineRobustness:
     covered; nor charts the offline pass leaves to the bisection). The value after each sample
     equals :func:`robustness_value` of the prefix. Work per sample: a few float comparisons per
     node, amortised (a duration bound is a window of clamps on two stacks, a sliding minimum on a
-    monotone queue), independent of the sample rate. State: plain Python lists and floats,
-    copyable with :func:`copy.deepcopy`.
+    monotone queue), independent of the sample rate. State: plain Python objects of lists, deques
+    and floats; :func:`copy.deepcopy` copies them and shares the compiled chart.
     """
 
     def __init__(self, compiled) -> None:
@@ -555,52 +617,31 @@ class OnlineRobustness:
         self._root = self._build(self.compiled.chart, True)
         self.value = -INF
 
+    def __deepcopy__(self, memo: dict) -> OnlineRobustness:
+        """A copy of the state (the streams); the compiled chart is shared."""
+        out = OnlineRobustness.__new__(OnlineRobustness)
+        out.compiled, out.index, out.value = self.compiled, self.index, self.value
+        out._root = copy.deepcopy(self._root, memo)
+        return out
+
     def _build(self, x, point: bool):
         dt = self.compiled.dt
         if isinstance(x, C.TrueChart):
-            if point:
-                return lambda w, m: INF
-            acc = [-INF]
-
-            def true_step(w, m):
-                acc[0] = w if w > acc[0] else acc[0]
-                return acc[0]
-
-            return true_step
+            return _TrueStream(point)
         if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and not point:
             if isinstance(x, C.Node):
                 lo, hi = C.duration_samples(x, dt)
                 js = [self.index[x.name]]
             else:
                 lo, hi, js = self._window(x)
-            s = _NodeStream(lo, hi, point)
-            if not js:
-                return lambda w, m: s.step(w, INF)
-            if len(js) == 1:
-                j = js[0]
-                return lambda w, m: s.step(w, m[j])
-            return lambda w, m: s.step(w, min(m[j] for j in js))
-        if isinstance(x, C.Choice):
-            parts = [self._build(p, point) for p in x.parts]
-            return lambda w, m: max(p(w, m) for p in parts)
-        if isinstance(x, C.Concurrent):
-            parts = [self._build(p, True) for p in x.parts]
-            return lambda w, m: min(p(w, m) for p in parts)
+            return _ViewStream(_NodeStream(lo, hi, point), js)
         if isinstance(x, C.Not):
-            part = self._build(x.part, True)
-            return lambda w, m: -part(w, m)
+            return _Combine("not", [self._build(x.part, True)])
+        if isinstance(x, (C.Choice, C.Concurrent)):
+            kind = "max" if isinstance(x, C.Choice) else "min"
+            return _Combine(kind, [self._build(p, point if kind == "max" else True) for p in x.parts])
         assert isinstance(x, C.Seq)
-        parts = [self._build(p, point if i == 0 else False) for i, p in enumerate(x.parts)]
-        prev = [-INF] * len(parts)  # out of each part at the previous end: the next part's weight
-
-        def seq_step(w, m):
-            v = w
-            for i, p in enumerate(parts):
-                out = p(v, m)
-                v, prev[i] = prev[i], out
-            return out
-
-        return seq_step
+        return _SeqStream([self._build(p, point if i == 0 else False) for i, p in enumerate(x.parts)])
 
     def _window(self, x) -> tuple[int, int | None, list[int]]:
         lo, hi, js = 1, None, []
@@ -619,5 +660,5 @@ class OnlineRobustness:
 
     def step(self, margins) -> float:
         """Advance by one sample given each view's margin (bit order); returns the running value."""
-        self.value = float(self._root(INF, margins))
+        self.value = float(self._root.step(INF, margins))
         return self.value
