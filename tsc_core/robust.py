@@ -315,14 +315,47 @@ class _Pass:
         return out
 
 
+    def final(self, x: C.BasicChart, w: np.ndarray | None) -> float:
+        """``run(x, w)[n]`` alone: the last part of a chain needs no value per end, only one max
+        over its starts (of ``min(w[b], min m[b:n])``, a reversed running minimum)."""
+        n = self.n
+        if isinstance(x, C.TrueChart):
+            return INF if w is None else float(w.max())
+        if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and w is not None:
+            m, lo, hi = self.window(x) if isinstance(x, C.Concurrent) else (self.margins[x.name], *self.bounds(x))
+            if hi is not None and hi < lo or lo > n:
+                return -INF
+            if m is None:
+                m = np.full(n, INF)
+            if w is None:
+                return float(m.min()) if hi is None or n <= hi else -INF
+            first = 0 if hi is None else max(0, n - hi)  # starts b in [n - hi, n - lo]
+            suf = np.minimum.accumulate(m[first : n - lo + 1][::-1])[::-1]
+            tail = m[n - lo + 1 :].min() if lo > 1 else INF
+            return float(min(np.minimum(w[first : n - lo + 1], suf).max(), tail))
+        if isinstance(x, C.Choice):
+            return max(self.final(p, w) for p in x.parts)
+        if isinstance(x, C.Concurrent):
+            return min(self.final(p, None) for p in x.parts)
+        if isinstance(x, C.Not):
+            return -self.final(x.part, None)
+        assert isinstance(x, C.Seq)
+        if len(x.parts) == 1:
+            return self.final(x.parts[0], w)
+        out = self.run(x.parts[0], w)
+        for p in x.parts[1:-1]:
+            out = self.run(p, out[:-1])
+        return self.final(x.parts[-1], out[:-1])
+
+
 def _value_one(chart: C.Chart, how: str, names: tuple[str, ...], marg: np.ndarray, dt: float | None) -> float:
     n = marg.shape[-1]
     fwd = {name: marg[j] for j, name in enumerate(names)}
     if how == "forward":
-        return float(_Pass(fwd, dt, n).run(chart, None)[n])
+        return float(_Pass(fwd, dt, n).final(chart, None))
     bwd = {name: marg[j, ::-1] for j, name in enumerate(names)}
     if how == "backward":
-        return float(_Pass(bwd, dt, n).run(reverse(chart), None)[n])
+        return float(_Pass(bwd, dt, n).final(reverse(chart), None))
     assert how == "pc"
     if n < 2:
         return INF
