@@ -11,7 +11,9 @@ signal at every rate), compiles the chart once, and times in this process, best 
 - ``rtamt``: rtamt 0.4.10's offline discrete-time STL monitor of the closest formula, evaluate only
   (when rtamt is installed: ``pip install -r scripts/requirements-bench.txt``).
 
-Each warm-up run is excluded (the automata explore their states on the first trace). The two
+Times are CPU time of this process (``time.process_time``), not wall time: on a shared machine a
+run longer than a scheduler slice is preempted, which inflated the wall time of the longer traces
+(the per-sample cost then seemed to grow with the number of samples). Each warm-up run is excluded (the automata explore their states on the first trace). The two
 robustness values must be equal (the script stops otherwise). Charts:
 
 - ``seq-dur``: seq(A for 1-3 s, B for 2-4 s, C);
@@ -19,7 +21,10 @@ robustness values must be equal (the script stops otherwise). Charts:
   seq(B for 2-4 s, true);
 - ``conc-dur``: concurrent(seq(A for 1-3 s, B), seq(C, D for at least 2 s)).
 
-    .venv/bin/python scripts/bench_robustness.py [--rates 10,50,100,200,1000] [--repeat 3] [--no-rtamt]
+Last, online (basic charts): :class:`tsc_core.robust.OnlineRobustness` stepped sample by sample
+next to the online monitor of one trace, over the first 20 s.
+
+    .venv/bin/python scripts/bench_robustness.py [--rates 10,50,100,200,1000] [--repeat 7] [--no-rtamt] [--online-only]
 """
 
 from __future__ import annotations
@@ -31,8 +36,8 @@ import time
 import numpy as np
 
 from tsc_core.charts import TRUE, Node, PremiseConsequence, concurrent, seq
-from tsc_core.monitor import check_views, compile_chart, pack_letters, robustness
-from tsc_core.robust import plan, robustness_value
+from tsc_core.monitor import OnlineMonitor, check_views, compile_chart, pack_letters, robustness
+from tsc_core.robust import OnlineRobustness, plan, robustness_value
 from tsc_core.world import VEHICLE, BulletinBoard
 
 SECONDS = 60.0
@@ -73,9 +78,9 @@ def rounds(fns: dict, repeat: int) -> tuple[dict, dict]:
     out = {}
     for _ in range(repeat):
         for k, fn in fns.items():
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             out[k] = fn()
-            secs[k].append(time.perf_counter() - t0)
+            secs[k].append(time.process_time() - t0)
     return {k: min(v) for k, v in secs.items()}, out
 
 
@@ -91,9 +96,9 @@ def rtamt_seconds(formula: str, marg: np.ndarray, hz: float) -> float | None:
     spec.set_sampling_period(ms, "ms", 0.1)
     data = {"time": (np.arange(marg.shape[1]) * ms / 1000.0).tolist()}
     data.update({f"v{i}": marg[i].tolist() for i in range(marg.shape[0])})
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     spec.evaluate(data)
-    return time.perf_counter() - t0
+    return time.process_time() - t0
 
 
 def main() -> int:
@@ -101,14 +106,15 @@ def main() -> int:
     ap.add_argument("--rates", default="10,50,100,200,1000")
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--no-rtamt", action="store_true")
+    ap.add_argument("--online-only", action="store_true", help="only the online table")
     args = ap.parse_args()
     rates = [float(x) for x in args.rates.split(",")]
     use_rtamt = not args.no_rtamt and importlib.util.find_spec("rtamt") is not None
-    print(f"60 s traces, cost per sample [us] (best of {args.repeat} interleaved rounds, warm);"
+    print(f"60 s traces, CPU time per sample [us] (best of {args.repeat} interleaved rounds, warm);"
           f" rtamt: {'yes' if use_rtamt else 'not installed'}")
     print(f"{'chart':9s} {'rate':>7s} {'samples':>7s} {'run':>6s} {'check0':>7s} {'pass':>6s} {'bisect':>7s}"
           f" {'bisect/pass':>10s} {'pass/run':>8s} {'pass/check0':>9s} {'vs 10 Hz':>9s} {'rtamt':>8s}")
-    for name, chart in CHARTS.items():
+    for name, chart in CHARTS.items() if not args.online_only else ():
         base = None
         for hz in rates:
             dt = 1.0 / hz
@@ -137,6 +143,42 @@ def main() -> int:
                   f" {t['bisect'] * per:7.2f} {t['bisect'] / t['pass']:9.1f}x {t['pass'] / t['run']:7.2f}x"
                   f" {t['pass'] / t['check0']:8.2f}x {t['pass'] * per / base:9.2f}x {rts:>8s}"
                   f"  [{plan(chart)}; rob {out['pass']:.4g}]", flush=True)
+    print("\nonline, one trace: cost per sample [us] of OnlineRobustness.step (running robustness) and of"
+          " OnlineMonitor.step_letters (B = 1, verdict and status), first 20 s, best of --repeat")
+    print(f"{'chart':9s} {'rate':>7s} {'robust':>8s} {'monitor':>8s} {'ratio':>6s} {'vs 10 Hz':>9s}")
+    for name, chart in CHARTS.items():
+        if plan(chart) != "forward":
+            continue
+        base = None
+        for hz in rates:
+            c = compile_chart(chart, BOARD, 1.0 / hz, name=name)
+            k = len(c.node_names)
+            marg = margins(k, hz)[:, : int(20 * hz)]
+            n = marg.shape[1]
+            values, rows = c.view_values({f"e{j}.v": marg[j] for j in range(k)})
+            per_sample = np.stack(rows, axis=1).tolist()
+            letters = np.asarray(pack_letters(values), dtype=np.int64).reshape(n, 1)
+
+            def online_rob(c=c, per_sample=per_sample):
+                on = OnlineRobustness(c)
+                for m in per_sample:
+                    on.step(m)
+                return on.value
+
+            def online_mon(c=c, letters=letters):
+                mon = OnlineMonitor(c, 1)
+                for a in letters:
+                    mon.step_letters(a)
+                return mon.holds[0]
+
+            online_mon()
+            t, out = rounds({"rob": online_rob, "mon": online_mon}, args.repeat)
+            if out["rob"] != robustness_value(c, rows):
+                raise SystemExit(f"{name} at {hz} Hz: online {out['rob']!r} != offline")
+            per = 1e6 / n
+            base = base or t["rob"] * per
+            print(f"{name:9s} {hz:5.0f}Hz {t['rob'] * per:8.2f} {t['mon'] * per:8.2f} {t['rob'] / t['mon']:5.2f}x"
+                  f" {t['rob'] * per / base:8.2f}x", flush=True)
     return 0
 
 

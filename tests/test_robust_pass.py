@@ -51,7 +51,7 @@ def big_charts(draw, bounds=(False, False, True)):
     return draw(basic_charts(names, 16, 6, bounds))
 
 
-MARGIN = st.sampled_from([0.0, 0.0, 1.0, -1.0, 0.5, -0.5, 2.0]) | st.floats(-5.0, 5.0)
+MARGIN = st.sampled_from([0.0, 0.0, 1.0, -1.0, 0.5, -0.5, 2.0, np.inf, -np.inf]) | st.floats(-5.0, 5.0)
 
 
 @settings(max_examples=120 * SCALE, **SETTINGS)
@@ -251,3 +251,13 @@ def test_online_monitor_tracks_robustness():
     assert mon.robustness[0] == -np.inf and mon.robustness[1] == robustness(c, [m[j, 1, :20] for j in range(3)])
     with pytest.raises(ValueError, match="robustness=True"):
         _ = OnlineMonitor(c, 1).robustness
+
+
+def test_shipped_charts_plans():
+    """Every shipped chart but the literal Fig. 2b script (a concurrency of sequences between two
+    nodes) is read by the single pass."""
+    from tsc_core import CHARTS_DIR, load_chart
+
+    plans = {p.stem: R.plan(load_chart(p).chart) for p in sorted(CHARTS_DIR.glob("*.yaml"))}
+    assert plans["zipper_script"] is None
+    assert all(v is not None for k, v in plans.items() if k != "zipper_script"), plans

@@ -27,7 +27,10 @@ has ``-max_m min(rob(H,[0,m)), rob(F,[m,n)), -rob(C,[m,n)))``. It is computed ex
 enumerating switching points: ``rob >= r`` iff the chart holds on the trace whose positively
 occurring nodes are true where their margin is ``>= r`` and whose negatively occurring nodes are
 true where their margin is ``> -r``; a bisection over the finitely many candidate values (the
-margins and their negations) finds the largest such ``r``.
+margins and their negations) finds the largest such ``r``. :func:`robustness` is that bisection, kept
+as the reference and the fallback; the offline checks compute the same value in one pass over the
+trace (:mod:`tsc_core.robust`, whose module doc states exactly what the value is and what equality
+with the bisection means), and ``OnlineMonitor(..., robustness=True)`` keeps it running.
 """
 
 from __future__ import annotations
@@ -270,7 +273,8 @@ def _verdict(is_pc: bool, acc) -> str:
 
 
 def robustness(compiled: CompiledChart, margins: list[np.ndarray]) -> float | np.ndarray:
-    """Exact robustness of the whole trace(s) ``[0, n)`` from per-view margins (bit order).
+    """Exact robustness of the whole trace(s) ``[0, n)`` from per-view margins (bit order), by
+    bisection over thresholds: the reference for :func:`tsc_core.robust.robustness_value`.
 
     ``margins[j]`` has shape ``(n,)`` or ``(B, n)``; returns a float or an array of shape (B,).
     """
