@@ -37,10 +37,13 @@ Each part ``X`` is a transfer ``out[e] = max_{b < e} min(w[b], rob(X, [b, e)))``
 start ``w`` (what the chart before it earned by ending at ``b``) to a value per end, on whole
 arrays (numpy). A sequence chains transfers; a choice is the max of its parts'. A node is
 ``min(max(y, w[k]), m[k])`` per sample, a clamp; clamps compose into clamps, so prefix values are
-a scan and a duration bound ``lo..hi`` is a window of ``hi - lo + 1`` clamps (van Herk / Gil-Werman
-blocks: a prefix and a suffix composition per block, two compositions per sample whatever the
-window length) followed by a sliding minimum over the last ``lo - 1`` samples. The work per sample
-does not depend on the sample rate.
+a scan (blocked: a fixed number of vectorised passes per block of :data:`SCAN_BLOCK`, then one
+carry per block) and a duration bound ``lo..hi`` is a window of ``hi - lo + 1`` clamps (van Herk /
+Gil-Werman blocks: a prefix and a suffix composition per block, two compositions per sample
+whatever the window length) followed by a sliding minimum over the last ``lo - 1`` samples. Two
+shortcuts: after ``true`` every start weighs the same, so a node there is a sliding minimum; and
+the last part of a chain needs only its value at the trace's end, one max over its starts. The
+work per sample does not depend on the sample rate.
 
 A concurrency or negation needs one start point for all its parts. From a single start (the
 trace's first sample forward, or its last sample backward on the reversed trace) they combine
