@@ -1,0 +1,186 @@
+"""Benchmark: robustness per sample at 10 to 1,000 Hz, single pass against bisection (issue 26).
+
+For each chart and rate it builds one 60 s trace (smooth margins: sinusoids plus noise, the same
+signal at every rate), compiles the chart once, and times in this process, best of ``--repeat``:
+
+- ``run``: the bare verdict from the views' values (letters packed, the lazy automaton run);
+- ``check0``: the offline check without robustness (``check_views`` with no margins: verdict,
+  per-sample status, first violation, witness, switching points, timeline);
+- ``pass``: :func:`tsc_core.robust.robustness_value` from the views' margins (the single pass);
+- ``bisect``: :func:`tsc_core.monitor.robustness` (the bisection over thresholds, the reference);
+- ``rtamt``: rtamt 0.4.10's offline discrete-time STL monitor of the closest formula, evaluate only
+  (when rtamt is installed: ``pip install -r scripts/requirements-bench.txt``).
+
+Times are CPU time of this process (``time.process_time``), not wall time: on a shared machine a
+run longer than a scheduler slice is preempted, which inflated the wall time of the longer traces
+(the per-sample cost then seemed to grow with the number of samples). Each warm-up run is excluded (the automata explore their states on the first trace). The two
+robustness values must be equal (the script stops otherwise). Charts:
+
+- ``seq-dur``: seq(A for 1-3 s, B for 2-4 s, C);
+- ``pc-dur``: the issue's rule: premise seq(true, A for 2-4 s), future true, consequence
+  seq(B for 2-4 s, true);
+- ``conc-dur``: concurrent(seq(A for 1-3 s, B), seq(C, D for at least 2 s)).
+
+Last, online (basic charts): :class:`tsc_core.robust.OnlineRobustness` stepped sample by sample
+next to the online monitor of one trace, over the first 20 s.
+
+    .venv/bin/python scripts/bench_robustness.py [--rates 10,50,100,200,1000] [--repeat 7] [--no-rtamt] [--online-only]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import time
+
+import numpy as np
+
+from tsc_core.charts import TRUE, Node, PremiseConsequence, concurrent, seq
+from tsc_core.monitor import OnlineMonitor, check_views, compile_chart, pack_letters, robustness
+from tsc_core.robust import OnlineRobustness, plan, robustness_value
+from tsc_core.world import VEHICLE, BulletinBoard
+
+SECONDS = 60.0
+BOARD = BulletinBoard({f"e{i}": VEHICLE for i in range(4)}, {})
+
+
+def nd(i: int, lo: float | None = None, hi: float | None = None) -> Node:
+    return Node(f"p{i}", f"e{i}.v > 0", lo, hi)
+
+
+CHARTS = {
+    "seq-dur": seq(nd(0, 1.0, 3.0), nd(1, 2.0, 4.0), nd(2)),
+    "pc-dur": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), TRUE, seq(nd(1, 2.0, 4.0), TRUE)),
+    "conc-dur": concurrent(seq(nd(0, 1.0, 3.0), nd(1)), seq(nd(2), nd(3, 2.0))),
+}
+
+#: STL for rtamt (bounds in seconds): the closest formula, not the same semantics.
+STL = {
+    "seq-dur": "(always[0:1] (v0 > 0)) and (eventually[1:3] ((always[0:2] (v1 > 0)) and eventually[2:4] (always (v2 > 0))))",
+    "pc-dur": "always (((always[0:2] (v0 > 0))) -> (always[0:2] (v1 > 0)))",
+    "conc-dur": "((v0 > 0) until (v1 > 0)) and ((v2 > 0) until (always[0:2] (v3 > 0)))",
+}
+
+
+def margins(k: int, hz: float, seed: int = 0) -> np.ndarray:
+    """k smooth margin signals over SECONDS at ``hz`` (the same curves at every rate)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(SECONDS * hz)) / hz
+    freq = rng.uniform(0.05, 0.4, (k, 1))
+    phase = rng.uniform(0, 2 * np.pi, (k, 1))
+    return np.sin(2 * np.pi * freq * t + phase) + 0.3 + 0.05 * rng.standard_normal((k, len(t)))
+
+
+def rounds(fns: dict, repeat: int) -> tuple[dict, dict]:
+    """The best of ``repeat`` interleaved rounds per function (the machine is shared: the minimum is
+    the least disturbed run), and each one's last result."""
+    secs = {k: [] for k in fns}
+    out = {}
+    for _ in range(repeat):
+        for k, fn in fns.items():
+            t0 = time.process_time()
+            out[k] = fn()
+            secs[k].append(time.process_time() - t0)
+    return {k: min(v) for k, v in secs.items()}, out
+
+
+def rtamt_seconds(formula: str, marg: np.ndarray, hz: float) -> float | None:
+    import rtamt
+
+    spec = rtamt.StlDiscreteTimeOfflineSpecification()
+    for i in range(marg.shape[0]):
+        spec.declare_var(f"v{i}", "float")
+    spec.spec = formula
+    spec.parse()
+    ms = 1000.0 / hz
+    spec.set_sampling_period(ms, "ms", 0.1)
+    data = {"time": (np.arange(marg.shape[1]) * ms / 1000.0).tolist()}
+    data.update({f"v{i}": marg[i].tolist() for i in range(marg.shape[0])})
+    t0 = time.process_time()
+    spec.evaluate(data)
+    return time.process_time() - t0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rates", default="10,50,100,200,1000")
+    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--no-rtamt", action="store_true")
+    ap.add_argument("--online-only", action="store_true", help="only the online table")
+    args = ap.parse_args()
+    rates = [float(x) for x in args.rates.split(",")]
+    use_rtamt = not args.no_rtamt and importlib.util.find_spec("rtamt") is not None
+    print(f"60 s traces, CPU time per sample [us] (best of {args.repeat} interleaved rounds, warm);"
+          f" rtamt: {'yes' if use_rtamt else 'not installed'}")
+    print(f"{'chart':9s} {'rate':>7s} {'samples':>7s} {'run':>6s} {'check0':>7s} {'pass':>6s} {'bisect':>7s}"
+          f" {'bisect/pass':>10s} {'pass/run':>8s} {'pass/check0':>9s} {'vs 10 Hz':>9s} {'rtamt':>8s}")
+    for name, chart in CHARTS.items() if not args.online_only else ():
+        base = None
+        for hz in rates:
+            dt = 1.0 / hz
+            c = compile_chart(chart, BOARD, dt, name=name)
+            k = len(c.node_names)
+            marg = margins(k, hz)
+            n = marg.shape[1]
+            times = np.arange(n) * dt
+            values, rows = c.view_values({f"e{j}.v": marg[j] for j in range(k)})
+            fns = {
+                "run": lambda c=c, values=values: c.auto.run(pack_letters(values).tolist()),
+                "check0": lambda c=c, values=values, times=times, dt=dt: check_views(c, values, [], times, dt),
+                "pass": lambda c=c, rows=rows: robustness_value(c, rows),
+                "bisect": lambda c=c, rows=rows: robustness(c, rows),
+            }
+            for fn in fns.values():  # warm-up: the automata explore their states on the first trace
+                fn()
+            t, out = rounds(fns, args.repeat)
+            if not out["pass"] == out["bisect"]:
+                raise SystemExit(f"{name} at {hz} Hz: pass {out['pass']!r} != bisection {out['bisect']!r}")
+            per = 1e6 / n
+            base = base or t["pass"] * per
+            rt = rtamt_seconds(STL[name], marg, hz) if use_rtamt else None
+            rts = f"{rt * per:8.2f}" if rt is not None else "-"
+            print(f"{name:9s} {hz:5.0f}Hz {n:7d} {t['run'] * per:6.3f} {t['check0'] * per:7.3f} {t['pass'] * per:6.3f}"
+                  f" {t['bisect'] * per:7.2f} {t['bisect'] / t['pass']:9.1f}x {t['pass'] / t['run']:7.2f}x"
+                  f" {t['pass'] / t['check0']:8.2f}x {t['pass'] * per / base:9.2f}x {rts:>8s}"
+                  f"  [{plan(chart)}; rob {out['pass']:.4g}]", flush=True)
+    print("\nonline, one trace: cost per sample [us] of OnlineRobustness.step (running robustness) and of"
+          " OnlineMonitor.step_letters (B = 1, verdict and status), first 20 s, best of --repeat")
+    print(f"{'chart':9s} {'rate':>7s} {'robust':>8s} {'monitor':>8s} {'ratio':>6s} {'vs 10 Hz':>9s}")
+    for name, chart in CHARTS.items():
+        if plan(chart) != "forward":
+            continue
+        base = None
+        for hz in rates:
+            c = compile_chart(chart, BOARD, 1.0 / hz, name=name)
+            k = len(c.node_names)
+            marg = margins(k, hz)[:, : int(20 * hz)]
+            n = marg.shape[1]
+            values, rows = c.view_values({f"e{j}.v": marg[j] for j in range(k)})
+            per_sample = np.stack(rows, axis=1).tolist()
+            letters = np.asarray(pack_letters(values), dtype=np.int64).reshape(n, 1)
+
+            def online_rob(c=c, per_sample=per_sample):
+                on = OnlineRobustness(c)
+                for m in per_sample:
+                    on.step(m)
+                return on.value
+
+            def online_mon(c=c, letters=letters):
+                mon = OnlineMonitor(c, 1)
+                for a in letters:
+                    mon.step_letters(a)
+                return mon.holds[0]
+
+            online_mon()
+            t, out = rounds({"rob": online_rob, "mon": online_mon}, args.repeat)
+            if out["rob"] != robustness_value(c, rows):
+                raise SystemExit(f"{name} at {hz} Hz: online {out['rob']!r} != offline")
+            per = 1e6 / n
+            base = base or t["rob"] * per
+            print(f"{name:9s} {hz:5.0f}Hz {t['rob'] * per:8.2f} {t['mon'] * per:8.2f} {t['rob'] / t['mon']:5.2f}x"
+                  f" {t['rob'] * per / base:8.2f}x", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

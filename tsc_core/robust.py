@@ -1,0 +1,700 @@
+"""Robustness in one pass over the trace: dynamic programming over the chart's structure.
+
+What the value is (the contract, unchanged; ``DESIGN.md`` sec. 2-3)
+-------------------------------------------------------------------
+
+``rob(X, [b, e))`` for a basic chart ``X`` on a nonempty interval of samples, from the node views'
+margins ``m_p[i]`` (one float per view and sample, bit order of the compiled chart):
+
+- node ``p`` (duration bounds ``lo..hi`` samples, :func:`tsc_core.charts.duration_samples` with the
+  compiled ``dt``): ``min(m_p[b:e])`` if ``lo <= e - b <= hi``, else ``-inf``;
+- ``true``: ``+inf``; ``not X``: ``-rob(X)``; ``choice``: max; ``concurrent``: min;
+- ``seq(X1..Xk)``: the max over switching points ``b = m0 < ... < mk = e`` of the min of the parts;
+- a basic chart's robustness is ``rob(X, [0, n))``;
+- premise-consequence ``(H, F, C)``: ``-max_m min(rob(H,[0,m)), rob(F,[m,n)), -rob(C,[m,n)))`` over
+  ``m = 1..n-1``; with no ``m`` (``n = 1``) the max is ``-inf``, so the value is ``+inf``. Vacuity
+  is not a special case: a trace whose premise fails everywhere gets a positive value bounded by
+  how firmly the premise failed.
+
+This is what :func:`tsc_core.monitor.robustness` (the bisection, kept as the reference) computes:
+it finds the largest candidate value ``r`` (the margins, their negations, ``+-inf``) at which the
+thresholded chart holds, where a node that occurs under an even number of negations (a
+consequence's node) counts as true where ``m >= r`` and one under an odd number (a premise's node,
+or under a ``not``) where ``m > -r``. That split makes ``rob >= r`` exactly "the thresholded chart
+holds", so both give the same value. Every step of either is a min, a max or a negation of the
+input floats (no arithmetic), so the result is always one of the input margins, a negated one, or
+``+-inf``, and the two agree exactly: ``==`` on floats, i.e. bit for bit except that the sign of a
+zero result (``0.0`` against ``-0.0``: a margin of exactly zero entering negated) is not defined
+by either (the bisection returns whichever zero its sort puts last). Ties need no rule: equal
+values are the same value. NaN margins are outside the contract (views on finite signals give
+none). The sample times play no part: duration bounds count samples (``k`` samples last ``k *
+dt``), so on irregular sample times the value is that of the same samples at the compiled ``dt``.
+
+How it is computed
+------------------
+
+Each part ``X`` is a transfer ``out[e] = max_{b < e} min(w[b], rob(X, [b, e)))`` from a weight per
+start ``w`` (what the chart before it earned by ending at ``b``) to a value per end, on whole
+arrays (numpy). A sequence chains transfers; a choice is the max of its parts'. A node is
+``min(max(y, w[k]), m[k])`` per sample, a clamp; clamps compose into clamps, so prefix values are
+a scan (blocked: a fixed number of vectorised passes per block of :data:`SCAN_BLOCK`, then one
+carry per block) and a duration bound ``lo..hi`` is a window of ``hi - lo + 1`` clamps (van Herk /
+Gil-Werman blocks: a prefix and a suffix composition per block, two compositions per sample
+whatever the window length) followed by a sliding minimum over the last ``lo - 1`` samples. Two
+shortcuts: after ``true`` every start weighs the same, so a node there is a sliding minimum; and
+the last part of a chain needs only its value at the trace's end, one max over its starts. The
+work per sample does not depend on the sample rate.
+
+A concurrency or negation needs one start point for all its parts. From a single start (the
+trace's first sample forward, or its last sample backward on the reversed trace) they combine
+directly (min, minus), so they are handled wherever their start is fixed: the first part of a
+sequence, the whole chart, the premise's history (forward) and the future and consequence of a
+premise-consequence chart (backward, which gives ``rob(F, [m, n))`` for every ``m`` at once). A
+concurrency of nodes and ``true`` is one node (min of the margins, the intersection of the
+bounds) anywhere. What is left is a concurrency of sequences or a negation in a later part of a
+sequence, with both ends free (e.g. ``seq(P, concurrent(seq(A1, A2), ...), Q)``): there
+:func:`robustness_value` falls back to the bisection (:func:`plan` says which charts).
+
+:func:`robustness_result` adds, in the same pass over the views, per-atom margins: at the sample
+that decided the value, and each atom's closest approach to its threshold over the trace
+(:class:`RobustnessResult`).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import charts as C
+
+__all__ = [
+    "AtomMargin",
+    "DecisiveSample",
+    "OnlineRobustness",
+    "RobustnessResult",
+    "plan",
+    "robustness_result",
+    "robustness_value",
+    "supported",
+]
+
+INF = np.inf
+#: Block length of the prefix scans (the number of passes per block is its log2).
+SCAN_BLOCK = 32
+
+
+# ---------------------------------------------------------------------------------------------
+# The clamp monoid: f(y) = min(max(y, l), h) with l <= h
+
+
+def _after(l1, h1, l2, h2):
+    """(l, h) of ``f2 after f1`` (apply f1 first)."""
+    return np.minimum(np.maximum(l1, l2), h2), np.minimum(np.maximum(h1, l2), h2)
+
+
+def _hs(L: np.ndarray, H: np.ndarray, flipped: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Inclusive scan along axis 1 (Hillis-Steele, log2 of the row length passes). Entry j is
+    the composition of entries 0..j; ``flipped``: entry 0 is applied last (the rows are a
+    reversed sequence), else first."""
+    L, H = L.copy(), H.copy()
+    k = L.shape[1]
+    tl, th = np.empty_like(L), np.empty_like(H)
+    d = 1
+    while d < k:
+        if flipped:  # new[j] = old[j] first, then old[j - d]
+            l1, h1, l2, h2 = L[:, d:], H[:, d:], L[:, :-d], H[:, :-d]
+        else:  # new[j] = old[j - d] first, then old[j]
+            l1, h1, l2, h2 = L[:, :-d], H[:, :-d], L[:, d:], H[:, d:]
+        a, b = tl[:, d:], th[:, d:]
+        np.maximum(l1, l2, out=a)
+        np.minimum(a, h2, out=a)
+        np.maximum(h1, l2, out=b)
+        np.minimum(b, h2, out=b)
+        L[:, d:] = a
+        H[:, d:] = b
+        d *= 2
+    return L, H
+
+
+def _scan(L: np.ndarray, H: np.ndarray, flipped: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Inclusive scan along axis 1 of 2-D clamp arrays, in blocks of :data:`SCAN_BLOCK` (a fixed
+    number of passes per block, then one carry per block, scanned the same way): O(1) work per
+    element at any row length."""
+    rows, k = L.shape
+    K = SCAN_BLOCK
+    if k <= K:
+        return _hs(L, H, flipped)
+    pad = (-k) % K
+    if pad:
+        L = np.concatenate([L, np.full((rows, pad), -INF)], axis=1)
+        H = np.concatenate([H, np.full((rows, pad), INF)], axis=1)
+    nb = (k + pad) // K
+    a, b = _hs(L.reshape(rows * nb, K), H.reshape(rows * nb, K), flipped)
+    a, b = a.reshape(rows, nb, K), b.reshape(rows, nb, K)
+    cl, ch = _scan(a[:, :, -1], b[:, :, -1], flipped)  # the totals of blocks 0..j
+    cl = np.concatenate([np.full((rows, 1), -INF), cl[:, :-1]], axis=1)[:, :, None]  # carry into block j
+    ch = np.concatenate([np.full((rows, 1), INF), ch[:, :-1]], axis=1)[:, :, None]
+    a, b = _after(a, b, cl, ch) if flipped else _after(cl, ch, a, b)
+    return a.reshape(rows, -1)[:, :k], b.reshape(rows, -1)[:, :k]
+
+
+def prefix_scan(L: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inclusive prefix compositions of a 1-D clamp sequence (entry j: f_j after ... after f_0)."""
+    a, b = _scan(L[None], H[None])
+    return a[0], b[0]
+
+
+def window_scan(L: np.ndarray, H: np.ndarray, D: int) -> tuple[np.ndarray, np.ndarray]:
+    """Compositions of the windows ``f_{x-D} .. f_{x-1}`` for ``x = 1..n`` (clamps before 0 are the
+    identity), by van Herk / Gil-Werman blocks of length ``D``: result index ``x - 1``.
+
+    The window starting at padded index ``a`` is the suffix of its block from ``a`` followed by
+    the part of the next block before ``a + D`` (the identity when ``a`` starts a block)."""
+    n = len(L)
+    total = D + n + 1
+    pad = (-total) % D
+    Lp = np.concatenate([np.full(D, -INF), L, np.full(pad + 1, -INF)]).reshape(-1, D)
+    Hp = np.concatenate([np.full(D, INF), H, np.full(pad + 1, INF)]).reshape(-1, D)
+    pl, ph = _scan(Lp, Hp)  # prefix within each block
+    sl, sh = _scan(Lp[:, ::-1], Hp[:, ::-1], flipped=True)  # suffix within each block, reversed
+    sl, sh = sl[:, ::-1].ravel(), sh[:, ::-1].ravel()
+    el = np.concatenate([np.full((len(pl), 1), -INF), pl[:, :-1]], axis=1).ravel()  # exclusive prefix
+    eh = np.concatenate([np.full((len(ph), 1), INF), ph[:, :-1]], axis=1).ravel()
+    return _after(sl[1 : n + 1], sh[1 : n + 1], el[D + 1 : D + 1 + n], eh[D + 1 : D + 1 + n])
+
+
+def sliding_min(m: np.ndarray, k: int) -> np.ndarray:
+    """out[e] = min(m[e - k: e]) for e = 0..n (``+inf`` for k = 0; windows cut at 0)."""
+    n = len(m)
+    if k <= 0:
+        return np.full(n + 1, INF)
+    total = k + n + 1
+    pad = (-total) % k
+    mp = np.concatenate([np.full(k, INF), m, np.full(pad + 1, INF)]).reshape(-1, k)
+    suf = np.minimum.accumulate(mp[:, ::-1], axis=1)[:, ::-1].ravel()
+    pre = np.minimum.accumulate(mp, axis=1)
+    exc = np.concatenate([np.full((len(pre), 1), INF), pre[:, :-1]], axis=1).ravel()
+    return np.minimum(suf[: n + 1], exc[k : k + n + 1])
+
+
+# ---------------------------------------------------------------------------------------------
+# Which charts the pass covers
+
+
+def reverse(x: C.BasicChart) -> C.BasicChart:
+    """The chart read backwards (sequences reversed at every level)."""
+    if isinstance(x, C.Seq):
+        return C.Seq(tuple(reverse(p) for p in reversed(x.parts)))
+    if isinstance(x, (C.Choice, C.Concurrent)):
+        return type(x)(tuple(reverse(p) for p in x.parts))
+    if isinstance(x, C.Not):
+        return C.Not(reverse(x.part))
+    return x
+
+
+def _window_like(x) -> bool:
+    return isinstance(x, (C.Node, C.TrueChart)) or isinstance(x, C.Concurrent) and all(_window_like(p) for p in x.parts)
+
+
+def supported(x: C.BasicChart, point: bool = True) -> bool:
+    """Can the pass compute ``x`` from a single start (``point``) or from any weights per start?"""
+    if isinstance(x, (C.Node, C.TrueChart)):
+        return True
+    if isinstance(x, C.Choice):
+        return all(supported(p, point) for p in x.parts)
+    if isinstance(x, C.Concurrent):
+        return all(supported(p, True) for p in x.parts) if point else _window_like(x)
+    if isinstance(x, C.Not):
+        return point and supported(x.part, True)
+    assert isinstance(x, C.Seq)
+    return supported(x.parts[0], point) and all(supported(p, False) for p in x.parts[1:])
+
+
+def plan(chart: C.Chart) -> str | None:
+    """How the pass reads the chart: ``"forward"``, ``"backward"`` (a basic chart on the reversed
+    trace), ``"pc"`` (history forward, future and consequence backward), or None (bisection)."""
+    if isinstance(chart, C.PremiseConsequence):
+        ok = supported(chart.history) and supported(reverse(chart.future)) and supported(reverse(chart.consequence))
+        return "pc" if ok else None
+    if supported(chart):
+        return "forward"
+    if supported(reverse(chart)):
+        return "backward"
+    return None
+
+
+# ---------------------------------------------------------------------------------------------
+# Transfers on arrays: w (n,) weight per start (None: the single start 0), out (n + 1,) per end
+
+
+class _Pass:
+    def __init__(self, margins: Mapping[str, np.ndarray], dt: float | None, n: int) -> None:
+        self.margins = margins
+        self.dt = dt
+        self.n = n
+        self._bounds: dict = {}
+
+    def bounds(self, x: C.Node) -> tuple[int, int | None]:
+        key = (x.min_duration, x.max_duration)
+        hit = self._bounds.get(key)
+        if hit is None:
+            hit = self._bounds[key] = C.duration_samples(x, self.dt)
+        return hit
+
+    def window(self, x) -> tuple[np.ndarray | None, int, int | None]:
+        """A concurrency of nodes and true as one node: (margins or None for true, lo, hi)."""
+        if isinstance(x, C.TrueChart):
+            return None, 1, None
+        if isinstance(x, C.Node):
+            lo, hi = self.bounds(x)
+            return self.margins[x.name], lo, hi
+        m, lo, hi = None, 1, None
+        for p in x.parts:
+            pm, plo, phi = self.window(p)
+            if pm is not None:
+                m = pm if m is None else np.minimum(m, pm)
+            lo = max(lo, plo)
+            hi = phi if hi is None else (hi if phi is None else min(hi, phi))
+        return m, lo, hi
+
+    def node(self, m: np.ndarray | None, lo: int, hi: int | None, w: np.ndarray | None) -> np.ndarray:
+        n = self.n
+        out = np.full(n + 1, -INF)
+        if hi is not None and hi < lo:
+            return out
+        if m is None:
+            m = np.full(n, INF)
+        if w is None:  # single start 0: the running minimum, within the bounds
+            run = np.minimum.accumulate(m)
+            ends = np.arange(1, n + 1)
+            ok = (ends >= lo) & (True if hi is None else ends <= hi)
+            out[1:] = np.where(ok, run, -INF)
+            return out
+        if n > 1 and w[0] == -INF and (w[1:] == w[1]).all():  # after true: every start but 0 weighs the same
+            if lo + 1 <= n:  # the latest start b = e - lo >= 1 has the largest minimum
+                out[lo + 1 :] = np.minimum(w[1], sliding_min(m, lo)[lo + 1 :])
+            return out
+        cl = np.minimum(w, m)
+        if hi is None:
+            gl, _ = prefix_scan(cl, m)  # G[x] = gl[x - 1]: starts b < x, clamped through x - 1
+        else:
+            gl, _ = window_scan(cl, m, hi - lo + 1)  # starts b in [x - D, x - 1]
+        if lo > n:
+            return out
+        tail = sliding_min(m, lo - 1)  # min m[e - lo + 1: e]
+        e = np.arange(lo, n + 1)
+        out[lo:] = np.minimum(gl[e - lo], tail[e])
+        return out
+
+    def run(self, x: C.BasicChart, w: np.ndarray | None) -> np.ndarray:
+        """out[e] = max_b min(w[b], rob(x, [b, e))) for e = 0..n (out[0] = -inf)."""
+        if isinstance(x, C.TrueChart):
+            out = np.full(self.n + 1, -INF)
+            out[1:] = INF if w is None else np.maximum.accumulate(w)
+            return out
+        if isinstance(x, C.Node):
+            lo, hi = self.bounds(x)
+            return self.node(self.margins[x.name], lo, hi, w)
+        if isinstance(x, C.Choice):
+            return np.maximum.reduce([self.run(p, w) for p in x.parts]) if len(x.parts) > 1 else self.run(x.parts[0], w)
+        if isinstance(x, C.Concurrent):
+            if w is not None:
+                return self.node(*self.window(x), w)
+            outs = [self.run(p, None) for p in x.parts]
+            return np.minimum.reduce(outs) if len(outs) > 1 else outs[0]
+        if isinstance(x, C.Not):
+            assert w is None
+            out = -self.run(x.part, None)
+            out[0] = -INF
+            return out
+        assert isinstance(x, C.Seq)
+        out = self.run(x.parts[0], w)
+        for p in x.parts[1:]:
+            out = self.run(p, out[:-1])
+        return out
+
+
+    def final(self, x: C.BasicChart, w: np.ndarray | None) -> float:
+        """``run(x, w)[n]`` alone: the last part of a chain needs no value per end, only one max
+        over its starts (of ``min(w[b], min m[b:n])``, a reversed running minimum)."""
+        n = self.n
+        if isinstance(x, C.TrueChart):
+            return INF if w is None else float(w.max())
+        if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and w is not None:
+            m, lo, hi = self.window(x) if isinstance(x, C.Concurrent) else (self.margins[x.name], *self.bounds(x))
+            if hi is not None and hi < lo or lo > n:
+                return -INF
+            if m is None:
+                m = np.full(n, INF)
+            if w is None:
+                return float(m.min()) if hi is None or n <= hi else -INF
+            first = 0 if hi is None else max(0, n - hi)  # starts b in [n - hi, n - lo]
+            suf = np.minimum.accumulate(m[first : n - lo + 1][::-1])[::-1]
+            tail = m[n - lo + 1 :].min() if lo > 1 else INF
+            return float(min(np.minimum(w[first : n - lo + 1], suf).max(), tail))
+        if isinstance(x, C.Choice):
+            return max(self.final(p, w) for p in x.parts)
+        if isinstance(x, C.Concurrent):
+            return min(self.final(p, None) for p in x.parts)
+        if isinstance(x, C.Not):
+            return -self.final(x.part, None)
+        assert isinstance(x, C.Seq)
+        if len(x.parts) == 1:
+            return self.final(x.parts[0], w)
+        out = self.run(x.parts[0], w)
+        for p in x.parts[1:-1]:
+            out = self.run(p, out[:-1])
+        return self.final(x.parts[-1], out[:-1])
+
+
+def _value_one(chart: C.Chart, how: str, names: tuple[str, ...], marg: np.ndarray, dt: float | None) -> float:
+    n = marg.shape[-1]
+    fwd = {name: marg[j] for j, name in enumerate(names)}
+    if how == "forward":
+        return float(_Pass(fwd, dt, n).final(chart, None))
+    bwd = {name: marg[j, ::-1] for j, name in enumerate(names)}
+    if how == "backward":
+        return float(_Pass(bwd, dt, n).final(reverse(chart), None))
+    assert how == "pc"
+    if n < 2:
+        return INF
+    h = _Pass(fwd, dt, n).run(chart.history, None)  # h[m] = rob(H, [0, m))
+    back = _Pass(bwd, dt, n)
+    f = back.run(reverse(chart.future), None)  # f[n - m] = rob(F, [m, n))
+    c = back.run(reverse(chart.consequence), None)
+    m = np.arange(1, n)
+    worst = np.minimum(np.minimum(h[m], f[n - m]), -c[n - m])
+    return float(-worst.max())
+
+
+def robustness_value(compiled, margins: list[np.ndarray]) -> float | np.ndarray:
+    """The robustness of the whole trace(s) from per-view margins (bit order), in one pass.
+
+    Same signature and the same value as :func:`tsc_core.monitor.robustness` (the bisection, which
+    this falls back to for charts :func:`plan` does not cover): ``margins[j]`` of shape ``(n,)`` or
+    ``(B, n)``; returns a float, or an array of shape ``(B,)``.
+    """
+    how = plan(compiled.chart)
+    if how is None or not margins:
+        from .monitor import robustness
+
+        return robustness(compiled, margins)
+    marg = np.stack([np.asarray(m, dtype=float) for m in margins], axis=-2)  # (..., k, n)
+    if marg.ndim == 2:
+        return _value_one(compiled.chart, how, compiled.node_names, marg, compiled.dt)
+    return np.array([_value_one(compiled.chart, how, compiled.node_names, row, compiled.dt) for row in marg])
+
+
+# ---------------------------------------------------------------------------------------------
+# The result with per-atom margins
+
+
+@dataclass(frozen=True)
+class DecisiveSample:
+    """A (node, sample) whose margin, with the sign it enters the chart with, is the robustness."""
+
+    node: str
+    index: int
+    margin: float  # the view's margin there
+    sign: int  # +1, or -1 where it enters negated (a premise's node, or under a not)
+
+
+@dataclass(frozen=True)
+class AtomMargin:
+    """One atom (comparison or geometric predicate) of one node's view.
+
+    ``decisive_margin``: its margin at the decisive sample (None if no sample decided, e.g. an
+    infinite robustness); ``closest_margin`` / ``closest_index``: its margin where ``|margin|`` is
+    smallest over the trace (the closest approach to flipping; the earliest such sample)."""
+
+    node: str
+    atom: str
+    decisive_margin: float | None
+    closest_margin: float
+    closest_index: int
+
+
+@dataclass(frozen=True)
+class RobustnessResult:
+    """The chart's robustness of one trace, with what decided it.
+
+    ``value``: as :func:`robustness_value`; ``method``: ``"pass"`` (the single pass) or
+    ``"bisection"``; ``decisive``: every (node, sample) whose signed margin equals the value (the
+    earliest sample per node and sign; empty for ``+-inf``), the first one the deciding sample;
+    ``node_closest``: per node, (sample, margin) where its view's ``|margin|`` is smallest;
+    ``atoms``: per atom of every node.
+    """
+
+    value: float
+    method: str
+    decisive: tuple[DecisiveSample, ...]
+    node_closest: dict[str, tuple[int, float]]
+    atoms: tuple[AtomMargin, ...]
+
+    @property
+    def deciding(self) -> DecisiveSample | None:
+        return self.decisive[0] if self.decisive else None
+
+
+def _signs(chart, pol: int, out: dict) -> None:
+    if isinstance(chart, C.Node):
+        out.setdefault(chart.name, set()).add(pol)
+    elif isinstance(chart, C.Not):
+        _signs(chart.part, -pol, out)
+    elif isinstance(chart, C.PremiseConsequence):
+        _signs(chart.history, -pol, out)
+        _signs(chart.future, -pol, out)
+        _signs(chart.consequence, pol, out)
+    else:
+        for p in C.children(chart):
+            _signs(p, pol, out)
+
+
+def robustness_result(compiled, signals: Mapping[str, np.ndarray]) -> RobustnessResult:
+    """Robustness of one trace (signals of shape (n,)) with per-node and per-atom margins."""
+    from .explain import format_atom_text
+    from .views import Evaluator
+
+    ev = Evaluator(compiled.board, signals)
+    cache: dict = {}
+    n = int(np.broadcast_shapes(*(np.shape(v) for v in signals.values()))[-1]) if signals else 1
+    margins = []
+    for v in compiled.views:
+        _, m = v.evaluate(signals, ev, cache)
+        margins.append(np.broadcast_to(np.asarray(m, dtype=float), (n,)))
+    method = "pass" if plan(compiled.chart) is not None and margins else "bisection"
+    value = float(robustness_value(compiled, margins)) if margins else _no_view_value(compiled, n)
+    signs: dict = {}
+    _signs(compiled.chart, 1, signs)
+    decisive = []
+    if np.isfinite(value):
+        for j, name in enumerate(compiled.node_names):
+            for s in sorted(signs.get(name, ()), reverse=True):
+                hits = np.flatnonzero(s * margins[j] == value)
+                if len(hits):
+                    k = int(hits[0])
+                    decisive.append(DecisiveSample(name, k, float(margins[j][k]), s))
+        decisive.sort(key=lambda d: (d.index, compiled.node_names.index(d.node), -d.sign))
+    node_closest = {}
+    for j, name in enumerate(compiled.node_names):
+        k = int(np.argmin(np.abs(margins[j]))) if n else 0
+        node_closest[name] = (k, float(margins[j][k]))
+    at = decisive[0].index if decisive else None
+    atoms = []
+    for j, name in enumerate(compiled.node_names):
+        for a in compiled.views[j].atoms:
+            _, m = cache[a] if a in cache else ev.atom(a)
+            m = np.broadcast_to(np.asarray(m, dtype=float), (n,))
+            k = int(np.argmin(np.abs(m)))
+            atoms.append(AtomMargin(name, format_atom_text(a), None if at is None else float(m[at]), float(m[k]), k))
+    return RobustnessResult(value, method, tuple(decisive), node_closest, tuple(atoms))
+
+
+def _no_view_value(compiled, n: int) -> float:
+    """A chart without views (only ``true``): +inf where it holds, else -inf."""
+    state = compiled.auto.run([0] * n)
+    return INF if compiled.states.holds(state) else -INF
+
+
+# ---------------------------------------------------------------------------------------------
+# Online: the same transfers, one sample at a time (basic charts the forward pass covers)
+
+
+def _clamp(y: float, lh: tuple[float, float]) -> float:
+    lo, hi = lh
+    return lo if y < lo else hi if y > hi else y
+
+
+def _then(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    """``b after a`` for scalar clamps."""
+    return _clamp(a[0], b), _clamp(a[1], b)
+
+
+class _Window:
+    """Composition of the last ``D`` clamps pushed (two stacks: amortised O(1) per push)."""
+
+    def __init__(self, D: int) -> None:
+        self.D = D
+        self.front: list[tuple[float, float]] = []  # suffix compositions, the oldest last
+        self.back = (-INF, INF)
+        self.back_items: list[tuple[float, float]] = []
+
+    def push(self, f: tuple[float, float]) -> None:
+        self.back_items.append(f)
+        self.back = _then(self.back, f)
+        if len(self.front) + len(self.back_items) > self.D:
+            if not self.front:
+                acc = (-INF, INF)
+                for g in reversed(self.back_items):
+                    acc = _then(g, acc)
+                    self.front.append(acc)
+                self.back_items, self.back = [], (-INF, INF)
+            self.front.pop()
+
+    def value(self) -> float:
+        f = self.front[-1] if self.front else (-INF, INF)
+        return _then(f, self.back)[0]
+
+
+class _NodeStream:
+    """out[e] = max over starts b (within the bounds) of min(w[b], min m[b:e]), per sample."""
+
+    def __init__(self, lo: int, hi: int | None, point: bool) -> None:
+        self.lo, self.hi, self.point = lo, hi, point
+        self.e = 0
+        self.run = INF  # point mode: the running minimum
+        self.delay: deque = deque()  # general mode: the clamps of the last lo samples
+        self.mins: deque = deque()  # (index, margin), margins increasing: the last lo - 1 samples' minimum first
+        self.y = -INF
+        self.window = _Window(hi - lo + 1) if hi is not None and hi >= lo else None
+
+    def step(self, w: float, m: float) -> float:
+        self.e += 1
+        e, lo, hi = self.e, self.lo, self.hi
+        if hi is not None and hi < lo:
+            return -INF
+        if self.point:
+            self.run = m if m < self.run else self.run
+            return self.run if e >= lo and (hi is None or e <= hi) else -INF
+        self.delay.append((min(w, m), m))
+        mins = self.mins
+        while mins and mins[-1][1] >= m:
+            mins.pop()
+        mins.append((e - 1, m))
+        if len(self.delay) < lo:
+            return -INF
+        f = self.delay.popleft()  # f_{e - lo}: the newest clamp of the starts' window
+        while mins and mins[0][0] <= e - lo:
+            mins.popleft()
+        if self.window is None:
+            self.y = _clamp(self.y, f)
+            h = self.y
+        else:
+            self.window.push(f)
+            h = self.window.value()
+        tail = mins[0][1] if mins else INF
+        return h if h < tail else tail
+
+
+class _TrueStream:
+    def __init__(self, point: bool) -> None:
+        self.point, self.acc = point, -INF
+
+    def step(self, w: float, m) -> float:
+        if self.point:
+            return INF
+        self.acc = w if w > self.acc else self.acc
+        return self.acc
+
+
+class _ViewStream:
+    """A node (or a concurrency of nodes and true): its margin is the min over ``js``."""
+
+    def __init__(self, stream: _NodeStream, js: list[int]) -> None:
+        self.stream, self.js = stream, js
+
+    def step(self, w: float, m) -> float:
+        js = self.js
+        v = INF if not js else m[js[0]] if len(js) == 1 else min(m[j] for j in js)
+        return self.stream.step(w, v)
+
+
+class _Combine:
+    def __init__(self, kind: str, parts: list) -> None:
+        self.kind, self.parts = kind, parts
+
+    def step(self, w: float, m) -> float:
+        if self.kind == "not":
+            return -self.parts[0].step(w, m)
+        outs = [p.step(w, m) for p in self.parts]
+        return max(outs) if self.kind == "max" else min(outs)
+
+
+class _SeqStream:
+    def __init__(self, parts: list) -> None:
+        self.parts = parts
+        self.prev = [-INF] * len(parts)  # each part's value at the previous end: the next part's weight
+
+    def step(self, w: float, m) -> float:
+        v, prev = w, self.prev
+        for i, p in enumerate(self.parts):
+            out = p.step(v, m)
+            v, prev[i] = prev[i], out
+        return out
+
+
+class OnlineRobustness:
+    """The running robustness of one trace, ``rob(chart, [0, now])``, one sample at a time.
+
+    For basic charts that :func:`plan` reads forward (a premise-consequence chart needs its
+    future and consequence read backwards from the end, which does not exist yet online: not
+    covered; nor charts the offline pass leaves to the bisection). The value after each sample
+    equals :func:`robustness_value` of the prefix. Work per sample: a few float comparisons per
+    node, amortised (a duration bound is a window of clamps on two stacks, a sliding minimum on a
+    monotone queue), independent of the sample rate. State: plain Python objects of lists, deques
+    and floats; :func:`copy.deepcopy` copies them and shares the compiled chart.
+    """
+
+    def __init__(self, compiled) -> None:
+        if plan(compiled.chart) != "forward":
+            raise NotImplementedError(
+                f"chart {compiled.name!r}: online robustness covers basic charts read forward"
+                f" (tsc_core.robust.plan gives {plan(compiled.chart)!r})"
+            )
+        self.compiled = compiled
+        self.index = {name: j for j, name in enumerate(compiled.node_names)}
+        self.reset()
+
+    def reset(self) -> None:
+        self._root = self._build(self.compiled.chart, True)
+        self.value = -INF
+
+    def __deepcopy__(self, memo: dict) -> OnlineRobustness:
+        """A copy of the state (the streams); the compiled chart is shared."""
+        out = OnlineRobustness.__new__(OnlineRobustness)
+        out.compiled, out.index, out.value = self.compiled, self.index, self.value
+        out._root = copy.deepcopy(self._root, memo)
+        return out
+
+    def _build(self, x, point: bool):
+        dt = self.compiled.dt
+        if isinstance(x, C.TrueChart):
+            return _TrueStream(point)
+        if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and not point:
+            if isinstance(x, C.Node):
+                lo, hi = C.duration_samples(x, dt)
+                js = [self.index[x.name]]
+            else:
+                lo, hi, js = self._window(x)
+            return _ViewStream(_NodeStream(lo, hi, point), js)
+        if isinstance(x, C.Not):
+            return _Combine("not", [self._build(x.part, True)])
+        if isinstance(x, (C.Choice, C.Concurrent)):
+            kind = "max" if isinstance(x, C.Choice) else "min"
+            return _Combine(kind, [self._build(p, point if kind == "max" else True) for p in x.parts])
+        assert isinstance(x, C.Seq)
+        return _SeqStream([self._build(p, point if i == 0 else False) for i, p in enumerate(x.parts)])
+
+    def _window(self, x) -> tuple[int, int | None, list[int]]:
+        lo, hi, js = 1, None, []
+        for p in x.parts:
+            if isinstance(p, C.TrueChart):
+                continue
+            if isinstance(p, C.Node):
+                plo, phi = C.duration_samples(p, self.compiled.dt)
+                pjs = [self.index[p.name]]
+            else:
+                plo, phi, pjs = self._window(p)
+            lo = max(lo, plo)
+            hi = phi if hi is None else (hi if phi is None else min(hi, phi))
+            js += pjs
+        return lo, hi, js
+
+    def step(self, margins) -> float:
+        """Advance by one sample given each view's margin (bit order); returns the running value."""
+        self.value = float(self._root.step(INF, margins))
+        return self.value
