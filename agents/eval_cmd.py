@@ -9,7 +9,7 @@ Every role with a checkpoint under ``--agents`` (``DIR/<role>/policy.pt``) is dr
 :mod:`scenarios.controller_spec`: ``NAME``, ``checkpoint:PATH``, ``mix:...``; default: the role's
 scripted ``compliant`` driver). A ``--driver`` for a role that has a checkpoint replaces it. A
 folder without checkpoints (or none at all) leaves every role scripted. The scenario runs with
-the training setup (:data:`agents.train.TRAIN_PARAMS`: action repeat 5) and ``--param`` on top,
+the training setup (:data:`agents.run_options.TRAIN_PARAMS`: action repeat 5) and ``--param`` on top,
 ``--episodes`` worlds with seeds ``TEST_SEED + k`` (:mod:`agents.evaluate`).
 
 Prints one JSON line: ``scenario``, ``agents`` (the roles driven by checkpoints), ``drivers`` and
@@ -93,7 +93,8 @@ def run_eval(args: argparse.Namespace) -> dict:
     from .evaluate import TEST_SEED, evaluate, success_charts
     from .policy import CheckpointError, NumpyPolicy
     from .report_returns import summarize_returns
-    from .train import TRAIN_PARAMS, _parse_value, parse_driver
+    from .run_options import TRAIN_PARAMS, parse_driver
+    from .run_options import parse_value as _parse_value
 
     sc = scenarios.get(args.scenario)
     check_int("--episodes", args.episodes, 1, MAX_EVAL_EPISODES, " (they run as one batch of worlds in memory)")

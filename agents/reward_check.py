@@ -30,7 +30,7 @@ definition), the completion rate of every chart and the ratio to the reference.
 The reward spec: ``--reward-spec SPEC`` (one parser: :mod:`agents.reward_option`), or by default
 each checked role's shipped checkpoint's spec (``agents/checkpoints/<scenario>/<role>/meta.json``,
 :func:`agents.bench_reward.reward_of`) and, for a role without one, the scenario's default terms.
-The scenario parameters: the training setup (:data:`agents.train.TRAIN_PARAMS`), then that
+The scenario parameters: the training setup (:data:`agents.run_options.TRAIN_PARAMS`), then that
 checkpoint's ``scenario_params`` when its spec is used (its safety penalties, reward mode and
 spawn), then ``--param``. The success charts: the rule charts, then ``--success-chart`` or the
 checkpoint's ``success_charts``.
@@ -78,13 +78,12 @@ MODES = ("off", "warn", "strict")  #: ``tscbench train --reward-check``
 
 
 def training_gamma() -> float:
-    """The discount per decision ``tscbench train`` uses by default (its ``--gamma``; the same as
-    :class:`agents.sac.SACConfig`'s, which ``tests/test_help.py`` holds it to)."""
-    from .train import add_arguments
+    """The discount per decision ``tscbench train`` uses by default (its ``--gamma``,
+    :data:`agents.run_options.TRAIN_GAMMA`; the same as :class:`agents.sac.SACConfig`'s, which the
+    tests hold it to)."""
+    from .run_options import TRAIN_GAMMA
 
-    p = argparse.ArgumentParser()
-    add_arguments(p)
-    return float(p.get_default("gamma"))
+    return float(TRAIN_GAMMA)
 
 
 def discounted_return(rewards: Sequence[float], gamma: float) -> float:
@@ -154,7 +153,7 @@ def default_roles(sc: type) -> tuple[str, ...]:
 
 
 def _partner_mixes(sid: str, sc: type, role: str) -> tuple[dict, dict]:
-    from .train import parse_driver
+    from .run_options import parse_driver
 
     others = [r for r in sc.roles if r != role]
     specs = {"compliant": {r: "compliant" for r in others}}
@@ -201,8 +200,8 @@ def prepare(scenario: str, roles: Sequence[str] | None = None, reward_spec: Any 
     from .bench_reward import BenchReward, reward_of
     from .evaluate import TEST_SEED, success_charts
     from .policy import CheckpointError, read_meta
+    from .run_options import TRAIN_PARAMS, parse_driver
     from .shipped import CHECKPOINTS
-    from .train import TRAIN_PARAMS, parse_driver
 
     sc = scenarios.get(scenario)
     if episodes < 1:
@@ -368,7 +367,7 @@ def run_check(plan: Plan, progress: bool = True) -> dict:
     import scenarios
 
     from .evaluate import evaluate
-    from .train import _progress
+    from .run_options import progress as _progress
 
     sc = scenarios.get(plan.scenario)
     t0 = time.perf_counter()
@@ -557,7 +556,7 @@ def add_reward_check_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _parse_params(items: Sequence[str]) -> dict:
-    from .train import _parse_value
+    from .run_options import parse_value as _parse_value
 
     out = {}
     for item in items:

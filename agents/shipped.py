@@ -28,8 +28,8 @@ def smoke_check(folder: str | Path, episodes: int = 10) -> dict:
     from .evaluate import TEST_SEED, evaluate, success_charts
     from .policy import NumpyPolicy, read_meta
     from .policy_drivers import PolicyDriver
+    from .run_options import parse_driver
     from .shield import deploy, shield_of
-    from .train import parse_driver
 
     folder = Path(folder)
     meta = read_meta(folder)

@@ -35,7 +35,7 @@ class SweepError(ValueError):
 
 
 def _value(v: str) -> Any:
-    from .train import _parse_value
+    from .run_options import parse_value as _parse_value
 
     return _parse_value(v.strip())
 

@@ -37,6 +37,7 @@ there).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import time
 from collections.abc import Callable
@@ -45,18 +46,11 @@ from typing import Any
 
 import numpy as np
 
-TRAIN_PARAMS = {"action_repeat": 5, "reward_period": 1}
+from .run_options import TRAIN_GAMMA, TRAIN_PARAMS, parse_driver
+from .run_options import parse_value as _parse_value
+from .run_options import progress as _progress
 
-
-def parse_driver(scenario_id: str, role: str, spec: str) -> Any:
-    """The batched driver of a spec (:func:`scenarios.controller_spec.make_driver`): ``builtin:NAME`` /
-    ``NAME`` (scripted), ``checkpoint:PATH``, ``mix:SPEC+SPEC[@SA,SS]``, ``file.py:NAME`` with
-    ``act_batch``. A bad spec is a :class:`~scenarios.controller_spec.ControllerSpecError` (ValueError)."""
-    from scenarios.controller_spec import make_driver
-
-    from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
-
-    return make_driver(spec, scenario_id, role)
+__all__ = ["TRAIN_PARAMS", "add_arguments", "main", "parse_driver", "run"]
 
 
 def role_drivers(scenario_id: str, items: list[str] | None, option: str, roles: tuple[str, ...]) -> dict[str, Any]:
@@ -224,12 +218,20 @@ def run(args: argparse.Namespace) -> int:
     # every option is checked: a bad one leaves no folder behind; then --out (and the folders in it)
     from .argcheck import OutLock, check_out_dir
 
+    made = [p for p in (*(out / f for f in (*roles, "snapshots")), out) if not p.exists()]  # subfolders first
     check_out_dir(out, "--out", files=("log.csv", "eval.json", "curve.png"), folders=(*roles, "snapshots"))
     args._out_lock = OutLock(out, "train").acquire()  # released by main()
     # the reward check (agents.reward_check): its table first; --reward-check strict refuses a flagged spec
     from .reward_check import train_hook
 
-    train_hook(getattr(args, "reward_check", "off"), args.scenario, roles, params, reward, args.gamma, success)
+    try:
+        train_hook(getattr(args, "reward_check", "off"), args.scenario, roles, params, reward, args.gamma, success)
+    except BaseException:  # refused (or stopped) before training: leave no folder this run made
+        args._out_lock.release()
+        for p in made:
+            with contextlib.suppress(OSError):
+                p.rmdir()  # only while empty
+        raise
 
     def make_env(n: int, seed: int):
         return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed, reward=reward, guide=guide,
@@ -403,31 +405,6 @@ def _driver_specs(items: list[str] | None):
         yield r, spec
 
 
-def _parse_value(v: str) -> Any:
-    for cast in (int, float):
-        try:
-            return cast(v)
-        except ValueError:
-            pass
-    if v.lower() in ("true", "false"):
-        return v.lower() == "true"
-    return v
-
-
-class _NoBar:
-    def update(self, n: int) -> None: ...
-    def set_postfix(self, **kw: Any) -> None: ...
-    def close(self) -> None: ...
-
-
-def _progress(total: int, desc: str):
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return _NoBar()
-    return tqdm(total=total, desc=desc, unit="step", unit_scale=True, dynamic_ncols=True)
-
-
 def _plot_curve(path: Path, log: list[dict], title: str) -> None:
     import matplotlib
 
@@ -524,7 +501,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="observation scale of headings [rad]; the SAC-alone overtaking rows of docs/results.md used 1")
     p.add_argument("--actor-lr", type=float, default=None,
                    help="actor learning rate after the cloning phase (--bc) or from the start (default: the critic's, 3e-4)")
-    p.add_argument("--gamma", type=float, default=0.99, help="discount per decision (one decision = action_repeat 5 sim steps = 0.1 s)")
+    p.add_argument("--gamma", type=float, default=TRAIN_GAMMA, help="discount per decision (one decision = action_repeat 5 sim steps = 0.1 s)")
     p.add_argument("--updates-per-batch", type=int, default=64, help="SAC updates per 256 collected decisions")
     p.add_argument("--out", default="runs/latest", help="output folder")
     p.add_argument("--reward-check", choices=("off", "warn", "strict"), default="warn",

@@ -21,7 +21,7 @@ robustness values must be equal (the script stops otherwise). Charts:
   seq(B for 2-4 s, true);
 - ``conc-dur``: concurrent(seq(A for 1-3 s, B), seq(C, D for at least 2 s)).
 
-Last, online (basic charts): :class:`tsc_core.robust.OnlineRobustness` stepped sample by sample
+Last, online (basic charts): :class:`tsc_core.robust_online.OnlineRobustness` stepped sample by sample
 next to the online monitor of one trace, over the first 20 s.
 
     .venv/bin/python scripts/bench_robustness.py [--rates 10,50,100,200,1000] [--repeat 7] [--no-rtamt] [--online-only]
@@ -37,7 +37,9 @@ import numpy as np
 
 from tsc_core.charts import TRUE, Node, PremiseConsequence, concurrent, seq
 from tsc_core.monitor import OnlineMonitor, check_views, compile_chart, pack_letters, robustness
-from tsc_core.robust import OnlineRobustness, plan, robustness_value
+from tsc_core.monitor import robustness as bisection
+from tsc_core.robust import plan, robustness_value
+from tsc_core.robust_online import OnlineRobustness
 from tsc_core.world import VEHICLE, BulletinBoard
 
 SECONDS = 60.0
@@ -127,7 +129,7 @@ def main() -> int:
             fns = {
                 "run": lambda c=c, values=values: c.auto.run(pack_letters(values).tolist()),
                 "check0": lambda c=c, values=values, times=times, dt=dt: check_views(c, values, [], times, dt),
-                "pass": lambda c=c, rows=rows: robustness_value(c, rows),
+                "pass": lambda c=c, rows=rows: robustness_value(c, rows, bisection),
                 "bisect": lambda c=c, rows=rows: robustness(c, rows),
             }
             for fn in fns.values():  # warm-up: the automata explore their states on the first trace
@@ -173,7 +175,7 @@ def main() -> int:
 
             online_mon()
             t, out = rounds({"rob": online_rob, "mon": online_mon}, args.repeat)
-            if out["rob"] != robustness_value(c, rows):
+            if out["rob"] != robustness_value(c, rows, bisection):
                 raise SystemExit(f"{name} at {hz} Hz: online {out['rob']!r} != offline")
             per = 1e6 / n
             base = base or t["rob"] * per

@@ -27,6 +27,7 @@ from hypothesis import strategies as st
 from test_monitor_reference import basic_charts
 
 from tsc_core import robust as R
+from tsc_core import robust_online as RO
 from tsc_core.automata import TooLargeError
 from tsc_core.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq, iter_nodes
 from tsc_core.monitor import check_trace, compile_chart, robustness
@@ -64,7 +65,7 @@ def test_pass_equals_reference_and_bisection(chart, n, dt, data):
     marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
     if not marg:
         return
-    got = R.robustness_value(c, marg)
+    got = R.robustness_value(c, marg, robustness)
     assert got == want, (got, want)
     assert robustness(c, marg) == want
     res = check_trace(c, signals_of(margins), np.arange(n) * dt)
@@ -133,7 +134,7 @@ def test_pass_equals_bisection_at_rates(chart, hz, seconds, data):
         want = robustness(c, marg)
     except TooLargeError:
         reject()
-    assert R.robustness_value(c, marg) == want
+    assert R.robustness_value(c, marg, robustness) == want
 
 
 @settings(max_examples=25 * SCALE, **SETTINGS)
@@ -150,7 +151,7 @@ def test_pass_with_tiny_scan_blocks(chart, hz, data):
     old = R.SCAN_BLOCK
     R.SCAN_BLOCK = 4  # the blocked prefix scans recurse three levels deep
     try:
-        assert R.robustness_value(c, marg) == want
+        assert R.robustness_value(c, marg, robustness) == want
     finally:
         R.SCAN_BLOCK = old
 
@@ -161,7 +162,7 @@ def test_batched_rows_and_irregular_times():
     c = compile_chart(chart, BOARD, 0.1)
     rng = np.random.default_rng(3)
     m = np.round(np.cumsum(rng.normal(0, 0.3, (2, 3, 80)), axis=2), 2)
-    both = R.robustness_value(c, [m[0], m[1]])
+    both = R.robustness_value(c, [m[0], m[1]], robustness)
     assert both.shape == (3,)
     for r in range(3):
         assert both[r] == robustness(c, [m[0, r], m[1, r]])
@@ -187,7 +188,7 @@ def test_result_decisive_and_atoms():
     c = compile_chart(chart, BOARD, 0.1)
     rng = np.random.default_rng(5)
     sig = {"e0.v": np.round(rng.normal(1, 1, 50), 3), "e1.v": np.round(rng.normal(0, 1, 50), 3)}
-    res = R.robustness_result(c, sig)
+    res = R.robustness_result(c, sig, robustness)
     assert res.method == "pass"
     assert res.value == check_trace(c, sig, np.arange(50) * 0.1).robustness
     d = res.deciding
@@ -212,20 +213,20 @@ def test_online_running_robustness_equals_prefixes(chart, hz, n, data):
     if not c.node_names:
         return
     m = data.draw(walks(len(c.node_names), n))
-    on = R.OnlineRobustness(c)
+    on = RO.OnlineRobustness(c)
     k = len(c.node_names)
     for i in range(n):
         v = on.step([m[j, i] for j in range(k)])
-        assert v == R.robustness_value(c, [m[j, : i + 1] for j in range(k)])
+        assert v == R.robustness_value(c, [m[j, : i + 1] for j in range(k)], robustness)
     assert v == robustness(c, [m[j] for j in range(k)])
     on.reset()
-    assert on.step([m[j, 0] for j in range(k)]) == R.robustness_value(c, [m[j, :1] for j in range(k)])
+    assert on.step([m[j, 0] for j in range(k)]) == R.robustness_value(c, [m[j, :1] for j in range(k)], robustness)
 
 
 def test_online_refuses_premise_consequence():
     c = compile_chart(PremiseConsequence(anode("p0"), TRUE, anode("p1")), BOARD, 0.1)
     with pytest.raises(NotImplementedError, match="online robustness covers basic charts"):
-        R.OnlineRobustness(c)
+        RO.OnlineRobustness(c)
 
 
 def test_online_monitor_tracks_robustness():

@@ -44,7 +44,21 @@ from .charts import Node as ChartNode
 from .charts import Not as ChartNot
 from .charts import PremiseConsequence
 from .monitor import CheckResult, CompiledChart, OnlineMonitor, Status, end_times, pack_letters, run_states
-from .views import And, Attr, BinOp, BoolConst, Compare, Evaluator, Func, Geo, Neg, Not, Num, attr_refs
+from .views import (
+    And,
+    Attr,
+    BinOp,
+    BoolConst,
+    Compare,
+    Evaluator,
+    Func,
+    Geo,
+    Neg,
+    Not,
+    Num,
+    attr_refs,
+    format_atom_text,
+)
 
 __all__ = ["AtomFact", "Explanation", "NodeReason", "explain", "format_atom_text"]
 
@@ -206,31 +220,6 @@ def _jf(x: float) -> float | str:
 
 # ---------------------------------------------------------------------------------------------
 # Atom text, units and context
-
-_PREC = {"+": 1, "-": 1, "*": 2, "/": 2}
-
-
-def _num_text(e, parent: int = 0, right: bool = False) -> str:
-    if isinstance(e, Num):
-        v = e.value
-        return str(int(v)) if v == int(v) and abs(v) < 1e15 else repr(v)
-    if isinstance(e, Attr):
-        return f"{e.owner}.{e.attr}" if e.attr else e.owner
-    if isinstance(e, Neg):
-        return f"-{_num_text(e.arg, 3)}"
-    if isinstance(e, BinOp):
-        p = _PREC[e.op]
-        s = f"{_num_text(e.left, p)} {e.op} {_num_text(e.right, p, True)}"
-        return f"({s})" if p < parent or (right and p == parent) else s
-    return f"{e.name}({', '.join(_num_text(a) for a in e.args)})"
-
-
-def format_atom_text(atom) -> str:
-    """An atom as a person writes it: ``b.x < a.x - 5``, ``overlaps(b, works)``."""
-    if isinstance(atom, Compare):
-        return f"{_num_text(atom.left)} {atom.op} {_num_text(atom.right)}"
-    return f"{atom.pred}({atom.entity}, {atom.target})"
-
 
 def _attrs(e, out: list) -> None:
     """Append the attribute references of ``e`` not yet in ``out`` (first-seen order)."""

@@ -44,7 +44,8 @@ import numpy as np
 from .charts import BasicChart, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, TrueChart, label
 from .compiled import CompiledChart, compile_chart, pack_letters
 from .lazy import Status
-from .robust import OnlineRobustness, robustness_value
+from .robust import robustness_value
+from .robust_online import OnlineRobustness
 from .views import Evaluator
 
 __all__ = [
@@ -466,7 +467,7 @@ def check_views(
     status = info.status_run(states)
     final = states[-1]
     verdict = _verdict(compiled.is_pc, auto.accept[final])
-    rob = robustness_value(compiled, margins) if margins else (np.inf if info.holds(final) else -np.inf)
+    rob = robustness_value(compiled, margins, robustness) if margins else (np.inf if info.holds(final) else -np.inf)
 
     first_violation, cause = None, None
     bad = np.flatnonzero(status == Status.VIOLATED)

@@ -577,3 +577,31 @@ def _eval_bool(expr: BoolExpr, ev: Evaluator, cache: dict) -> tuple[np.ndarray, 
         v = combine_v(v, pv)
         m = combine_m(m, pm)
     return v, m
+
+
+# ---------------------------------------------------------------------------------------------
+# Atom text (as a person writes it; the explanation, the report and the robustness result use it)
+
+_PREC = {"+": 1, "-": 1, "*": 2, "/": 2}
+
+
+def _num_text(e, parent: int = 0, right: bool = False) -> str:
+    if isinstance(e, Num):
+        v = e.value
+        return str(int(v)) if v == int(v) and abs(v) < 1e15 else repr(v)
+    if isinstance(e, Attr):
+        return f"{e.owner}.{e.attr}" if e.attr else e.owner
+    if isinstance(e, Neg):
+        return f"-{_num_text(e.arg, 3)}"
+    if isinstance(e, BinOp):
+        p = _PREC[e.op]
+        s = f"{_num_text(e.left, p)} {e.op} {_num_text(e.right, p, True)}"
+        return f"({s})" if p < parent or (right and p == parent) else s
+    return f"{e.name}({', '.join(_num_text(a) for a in e.args)})"
+
+
+def format_atom_text(atom) -> str:
+    """An atom as a person writes it: ``b.x < a.x - 5``, ``overlaps(b, works)``."""
+    if isinstance(atom, Compare):
+        return f"{_num_text(atom.left)} {atom.op} {_num_text(atom.right)}"
+    return f"{atom.pred}({atom.entity}, {atom.target})"
