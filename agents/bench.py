@@ -586,19 +586,10 @@ def _meta(cfg: BenchConfig, records: list, wall: float, sweep: Mapping[str, Sequ
     return out
 
 
-class _NoBar:
-    def update(self, n: int = 1) -> None: ...
-    def close(self) -> None: ...
-
-
 def _bar(total: int, desc: str, quiet: bool):
-    if quiet:
-        return _NoBar()
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return _NoBar()
-    return tqdm(total=total, desc=desc[:60], unit="episode", dynamic_ncols=True)
+    from .run_options import progress
+
+    return progress(total, desc[:60], unit="episode", unit_scale=False, quiet=quiet)
 
 
 def __getattr__(name: str) -> Any:

@@ -491,17 +491,7 @@ def _suppress_os():
     return contextlib.suppress(OSError, ValueError, KeyError)
 
 
-class _NoBar:
-    def update(self, n: int = 1) -> None: ...
-    def set_postfix_str(self, s: str) -> None: ...
-    def close(self) -> None: ...
-
-
 def _bar(total: int, desc: str, quiet: bool):
-    if quiet:
-        return _NoBar()
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return _NoBar()
-    return tqdm(total=total, desc=desc[:50], unit="episode", dynamic_ncols=True)
+    from .run_options import progress
+
+    return progress(total, desc[:50], unit="episode", unit_scale=False, quiet=quiet)

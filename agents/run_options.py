@@ -41,15 +41,19 @@ def parse_value(v: str) -> Any:
 
 
 class _NoBar:
-    def update(self, n: int) -> None: ...
+    def update(self, n: int = 1) -> None: ...
     def set_postfix(self, **kw: Any) -> None: ...
+    def set_postfix_str(self, s: str) -> None: ...
     def close(self) -> None: ...
 
 
-def progress(total: int, desc: str):
-    """A tqdm bar counting steps (a silent stand-in where tqdm is missing)."""
+def progress(total: int, desc: str, unit: str = "step", unit_scale: bool = True, quiet: bool = False):
+    """A tqdm bar on stderr (a silent stand-in when ``quiet`` or where tqdm is missing): steps by
+    default, ``unit="episode", unit_scale=False`` for the bench and the falsifier."""
+    if quiet:
+        return _NoBar()
     try:
         from tqdm import tqdm
     except ImportError:
         return _NoBar()
-    return tqdm(total=total, desc=desc, unit="step", unit_scale=True, dynamic_ncols=True)
+    return tqdm(total=total, desc=desc, unit=unit, unit_scale=unit_scale, dynamic_ncols=True)
