@@ -29,7 +29,6 @@ import os
 import resource
 import shutil
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -45,9 +44,7 @@ TRAFFIC = {"scripted": ["--agents", "builtin"], "checkpoint": []}
 
 def env_sim_rate(seconds: float) -> tuple[float, float]:
     """(steps/s, sim-s per wall-s) of the zipper_v0 PettingZoo env in this process."""
-    sys.path.insert(0, str(ROOT / "scripts"))
-    sys.path.insert(0, str(ROOT))
-    from bench_env import bench_pettingzoo
+    from bench_env import bench_pettingzoo  # scripts/ is on the path: this file's folder
 
     import scenarios
 
@@ -62,10 +59,9 @@ def run_case(tree: Path, controller: str, traffic: list[str], episodes: int, ext
     py = tree / ".venv" / "bin" / "python"
     cmd = [str(py), "-m", "tscbench", "run", "zipper_v0", "--controller", controller, *traffic,
            "--workers", "1", "--episodes", str(episodes), "--out", str(out / "r"), "--quiet", *extra]
-    env = {**os.environ, "PYTHONPATH": str(tree)}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
+    proc = subprocess.run(cmd, cwd=tree, capture_output=True, text=True)  # -m: the tree's own packages come first
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     try:
@@ -94,11 +90,11 @@ def time_to_first_episode(tree: Path, traffic: list[str]) -> float:
     """Seconds from starting ``tscbench run`` (builtin:compliant) to its first episode's start."""
     out = Path(tempfile.mkdtemp(prefix="bench_first_"))
     try:
-        (out / "first.py").write_text(_FIRST)
-        cmd = [str(tree / ".venv" / "bin" / "python"), str(out / "first.py"), "run", "zipper_v0", "--controller",
+        # -c: the working folder (the tree) comes first on the path, so its own packages are imported
+        cmd = [str(tree / ".venv" / "bin" / "python"), "-c", _FIRST, "run", "zipper_v0", "--controller",
                "builtin:compliant", *traffic, "--episodes", "1", "--out", str(out / "r"), "--quiet"]
         t0 = time.time()
-        proc = subprocess.run(cmd, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)}, capture_output=True, text=True)
+        proc = subprocess.run(cmd, cwd=tree, capture_output=True, text=True)
         line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("FIRST ")), None)
         if line is None:
             raise RuntimeError(f"no first episode: {proc.stderr[-2000:]}")

@@ -2,7 +2,7 @@
 equal budgets over many seeds, on the test controllers of ``tests/falsify_controllers.py`` (a B
 whose failure corner is 0.53 % of the space: smooth ``CornerB``, rugged ``RuggedB``).
 
-    PYTHONPATH=$PWD .venv/bin/python scripts/falsify_compare.py --seeds 10 --budget 50
+    .venv/bin/python scripts/falsify_compare.py --seeds 10 --budget 50
 
 Per (controller, method, objective): the share of seeds that found a counterexample within the
 budget and the evaluations until the first one (median over the seeds that found one; a seed
