@@ -43,9 +43,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from tsc_core.charts import Node as ChartNode
-from tsc_core.charts import Not as ChartNot
-from tsc_core.charts import PremiseConsequence
+from tsc_core.charts import node_polarities
 from tsc_core.explain import format_atom_text
 from tsc_core.monitor import robustness
 from tsc_core.recorded import view_columns
@@ -58,23 +56,6 @@ __all__ = ["SCALE_FLOOR", "atom_robustness", "literals", "node_polarities", "obj
 SCALE_FLOOR = 1e-3
 PREMISE_MARGIN = 1e6
 _UNITS = {"x": "m", "y": "m", "v": "m/s", "heading": "rad"}
-
-
-def node_polarities(chart, pol: int = 1, out: dict | None = None) -> dict[str, set]:
-    """Node name -> the signs with which its margin enters the chart's robustness."""
-    out = {} if out is None else out
-    if isinstance(chart, ChartNode):
-        out.setdefault(chart.name, set()).add(pol)
-    elif isinstance(chart, ChartNot):
-        node_polarities(chart.part, -pol, out)
-    elif isinstance(chart, PremiseConsequence):
-        node_polarities(chart.history, -pol, out)
-        node_polarities(chart.future, -pol, out)
-        node_polarities(chart.consequence, pol, out)
-    elif hasattr(chart, "parts"):
-        for p in chart.parts:
-            node_polarities(p, pol, out)
-    return out
 
 
 def literals(expr, sign: int = 1) -> list[tuple[object, int]] | None:

@@ -206,3 +206,21 @@ def duration_samples(n: Node, dt: float | None) -> tuple[int, int | None]:
     if n.max_duration is not None:
         hi = math.floor(n.max_duration / dt + eps)
     return lo, hi
+
+
+def node_polarities(chart: Chart, pol: int = 1, out: dict[str, set[int]] | None = None) -> dict[str, set[int]]:
+    """Node name -> the signs (+1, -1) with which its margin enters the chart's robustness: negated
+    under ``not`` and in a premise (history, future), kept in a consequence and everywhere else."""
+    out = {} if out is None else out
+    if isinstance(chart, Node):
+        out.setdefault(chart.name, set()).add(pol)
+    elif isinstance(chart, Not):
+        node_polarities(chart.part, -pol, out)
+    elif isinstance(chart, PremiseConsequence):
+        node_polarities(chart.history, -pol, out)
+        node_polarities(chart.future, -pol, out)
+        node_polarities(chart.consequence, pol, out)
+    else:
+        for p in children(chart):
+            node_polarities(p, pol, out)
+    return out

@@ -40,9 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .charts import Node as ChartNode
-from .charts import Not as ChartNot
-from .charts import PremiseConsequence
+from .charts import PremiseConsequence, node_polarities
 from .monitor import CheckResult, CompiledChart, OnlineMonitor, Status, end_times, pack_letters, run_states
 from .views import (
     And,
@@ -533,29 +531,13 @@ def _fact(node: str, atom, wanted: bool, ev: Evaluator, cache: dict, i: int, tim
     return AtomFact(node, format_atom_text(atom), float(times[i]), i, holds, wanted, _at(m, i), _unit(atom), vals, ctx)
 
 
-def _polarities(chart, pol: int, out: dict) -> None:
-    """Node name -> the set of signs with which its margin enters the chart's robustness."""
-    if isinstance(chart, ChartNode):
-        out.setdefault(chart.name, set()).add(pol)
-    elif isinstance(chart, ChartNot):
-        _polarities(chart.part, -pol, out)
-    elif isinstance(chart, PremiseConsequence):
-        _polarities(chart.history, -pol, out)
-        _polarities(chart.future, -pol, out)
-        _polarities(chart.consequence, pol, out)
-    elif hasattr(chart, "parts"):
-        for p in chart.parts:
-            _polarities(p, pol, out)
-
-
 def _robustness_atom(compiled, rob: float, cache: dict, ev: Evaluator, times: np.ndarray, prefer: list[int],
                      near: int) -> tuple[AtomFact | None, int]:
     if not np.isfinite(rob) or not compiled.views:
         return None, 1
     n = len(times)
     tol = 1e-9 * max(1.0, abs(rob))
-    pols: dict = {}
-    _polarities(compiled.chart, 1, pols)
+    pols = node_polarities(compiled.chart)
     best = None
     for j, view in enumerate(compiled.views):
         _, m = view.evaluate({}, ev, cache)

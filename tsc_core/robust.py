@@ -440,20 +440,6 @@ class RobustnessResult:
         return self.decisive[0] if self.decisive else None
 
 
-def _signs(chart, pol: int, out: dict) -> None:
-    if isinstance(chart, C.Node):
-        out.setdefault(chart.name, set()).add(pol)
-    elif isinstance(chart, C.Not):
-        _signs(chart.part, -pol, out)
-    elif isinstance(chart, C.PremiseConsequence):
-        _signs(chart.history, -pol, out)
-        _signs(chart.future, -pol, out)
-        _signs(chart.consequence, pol, out)
-    else:
-        for p in C.children(chart):
-            _signs(p, pol, out)
-
-
 def robustness_result(compiled, signals: Mapping[str, np.ndarray], fallback: Callable | None = None) -> RobustnessResult:
     """Robustness of one trace (signals of shape (n,)) with per-node and per-atom margins
     (``fallback``: as for :func:`robustness_value`)."""
@@ -468,8 +454,7 @@ def robustness_result(compiled, signals: Mapping[str, np.ndarray], fallback: Cal
         margins.append(np.broadcast_to(np.asarray(m, dtype=float), (n,)))
     method = "pass" if plan(compiled.chart) is not None and margins else "bisection"
     value = float(robustness_value(compiled, margins, fallback)) if margins else _no_view_value(compiled, n)
-    signs: dict = {}
-    _signs(compiled.chart, 1, signs)
+    signs = C.node_polarities(compiled.chart)
     decisive = []
     if np.isfinite(value):
         for j, name in enumerate(compiled.node_names):
