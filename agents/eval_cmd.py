@@ -114,7 +114,7 @@ def run_eval(args: argparse.Namespace) -> dict:
         if c not in probe.compiled:
             raise ValueError(f"--success-chart {c}: {args.scenario} has no chart {c!r} (charts: {', '.join(probe.compiled)})")
     base = Path(args.agents)
-    policies, folders = {}, {}
+    policies, folders, lane_roles = {}, {}, []
     for r in sc.roles:
         if (base / r / "policy.pt").exists():
             try:
@@ -126,12 +126,16 @@ def run_eval(args: argparse.Namespace) -> dict:
                                  f" role {pol.meta.role!r}, not {args.scenario} role {r!r}")
             policies[r] = pol.act
             folders[r] = base / r
+            if pol.meta.action_map == "lane_offset":  # [accel, offset]: evaluate steers (scenarios.lateral)
+                lane_roles.append(r)
     drivers = {}
     for item in args.driver:
         r, spec = parse_role_spec(item, "--driver", sc.roles)
         drivers[r] = parse_driver(args.scenario, r, spec)
         policies.pop(r, None)
         folders.pop(r, None)
+        if r in lane_roles:
+            lane_roles.remove(r)
         if (folder := checkpoint_folder(spec)) is not None:
             folders[r] = folder
     for r in sc.roles:  # the rest: their scripted compliant driver
@@ -145,7 +149,8 @@ def run_eval(args: argparse.Namespace) -> dict:
     if not policies:
         print(f"tscbench eval: note: no checkpoint drives a role (no <role>/policy.pt in {args.agents}"
               f" for {', '.join(sc.roles)}); every role is scripted", file=sys.stderr)
-    res = evaluate(args.scenario, policies, drivers, params, args.episodes, seed=TEST_SEED, reward=reward.spec)
+    res = evaluate(args.scenario, policies, drivers, params, args.episodes, seed=TEST_SEED, reward=reward.spec,
+                   lane_offset=lane_roles)
     charts = success_charts(sc, args.success_chart)
     meta = reward.as_meta(paid)
     for r, d in meta["roles"].items():

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 import scenarios
+from scenarios.lateral import lane_centres, offset_steer
 from tsc_core.monitor import Status
 from tsc_core.rewards import RewardError, paper_reward, paper_stage_values
 
@@ -106,13 +107,16 @@ def evaluate(
     reward: Any = None,
     discount: float | None = None,
     progress: Callable[[int], None] | None = None,
+    lane_offset: Sequence[str] = (),
 ) -> EvalResult:
     """Roll out ``episodes`` seeded worlds; ``policies`` map role -> (obs (B, d) -> actions (B, 2));
     ``reward``: the reward spec whose returns are summed (default: the scenario's terms);
     ``seed``: world ``b`` gets ``seed + b``, or a sequence gives one seed per world;
     ``discount``: also sum the discounted returns, decision ``k`` (from 0) weighed by
     ``discount ** k`` (:attr:`EvalResult.discounted_term_sums` and ``discounted_return_sums``);
-    ``progress``: called with 1 after every decision of the batch."""
+    ``progress``: called with 1 after every decision of the batch; ``lane_offset``: the roles whose
+    policies output ``[accel, offset]`` (the lane-offset action, :mod:`scenarios.lateral`), steered
+    here by its tracking law."""
     cls = scenarios.get(scenario_id)
     roles = tuple(policies)
     core = scenarios.ScenarioCore(
@@ -120,6 +124,8 @@ def evaluate(
         reward=reward,
     )
     core.reset(seed=seed)
+    lane_rows = [roles.index(r) for r in lane_offset]
+    centres = lane_centres(cls.lanes, scenario_id) if lane_rows else None
     B = episodes
     names = core.chart_names
     ever = {c: np.zeros(B, dtype=bool) for c in names}
@@ -156,6 +162,8 @@ def evaluate(
     observe()
     while alive.any():
         acts = np.stack([np.asarray(policies[r](core.obs[r]), dtype=np.float64) for r in roles], axis=1) if roles else None
+        for k in lane_rows:
+            acts[:, k, 1] = offset_steer(core, core.role_index[roles[k]], acts[:, k, 1], centres)
         res = core.step(acts)
         np.add(term_sums, core.term_values, out=term_sums, where=alive)  # worlds that ended stay as they were
         np.add(return_sums, core.reward_values, out=return_sums, where=alive)

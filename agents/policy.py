@@ -30,6 +30,9 @@ from typing import Any
 import numpy as np
 
 META_VERSION = 1
+#: The action maps whose normalised action ``u`` maps zero-centred onto the bounds: ``zero_centred``
+#: ([accel, steer]) and ``lane_offset`` ([accel, offset from the lane centre], :mod:`scenarios.lateral`).
+ZERO_CENTRED = ("zero_centred", "lane_offset")
 
 
 class CheckpointError(ValueError):
@@ -203,7 +206,7 @@ class NumpyPolicy:
             if i < len(self.layers) - 1:
                 h = np.maximum(h, 0.0)
         loc = h[..., : len(self.low)]
-        if self.meta.action_map == "zero_centred":
+        if self.meta.action_map in ZERO_CENTRED:  # lane_offset: [accel, offset] (agents.policy_drivers steers)
             return to_vehicle_action(np.tanh(loc), self.low, self.high)
         return self.low + (np.tanh(loc) + 1.0) * 0.5 * (self.high - self.low)
 
@@ -213,7 +216,7 @@ class NumpyPolicy:
         """:meth:`act` of one ``(1, n_obs)`` observation as ``(accel, steer)`` floats, bit for bit
         (the same numpy calls on the same shapes, into one preallocated buffer per layer; the
         action map on floats); None for another shape or action map (use :meth:`act`)."""
-        if obs.shape != self._in_shape or self.meta.action_map != "zero_centred" or len(self.low) != 2:
+        if obs.shape != self._in_shape or self.meta.action_map not in ZERO_CENTRED or len(self.low) != 2:
             return None
         bufs = self._bufs
         if bufs is None:

@@ -14,24 +14,47 @@ from typing import Any
 
 import numpy as np
 
+from scenarios.lateral import LANE_OFFSET, lane_centres, offset_steer, offset_steer_one
+
 from .policy import NumpyPolicy
 
 
 class PolicyDriver:
-    """A deterministic trained policy as a batched driver (numpy forward pass)."""
+    """A deterministic trained policy as a batched driver (numpy forward pass).
+
+    A checkpoint with the lane-offset action (``action_map == "lane_offset"``, :mod:`scenarios.lateral`)
+    outputs ``[accel, offset]``; the driver turns the offset into steering by the tracking law on the
+    car's own state, so the core always gets ``[accel, steer]``."""
 
     def __init__(self, policy: NumpyPolicy, name: str = "policy") -> None:
         self.policy = policy
         self.name = name
+        self.lane_offset = policy.meta.action_map == LANE_OFFSET
+        self._centres: np.ndarray | None = None
+
+    def _lanes(self, core: Any) -> np.ndarray:
+        if self._centres is None:
+            self._centres = lane_centres(core.scenario.lanes, core.scenario.id)
+            self._centre_list = self._centres.tolist()
+        return self._centres
 
     def act_batch(self, core: Any, role: str) -> np.ndarray:
-        return self.policy.act(core.obs[role])
+        act = self.policy.act(core.obs[role])
+        if self.lane_offset:
+            act[:, 1] = offset_steer(core, core.role_index[role], act[:, 1], self._lanes(core))
+        return act
 
     def act_one(self, core: Any, role: str, state: list) -> tuple[float, float] | None:
         """World 0's :meth:`act_batch` (``B = 1``) as floats: :meth:`NumpyPolicy.act_one` on the
         ``(1, n_obs)`` observation, bit for bit :meth:`NumpyPolicy.act`'s; None where the policy has
         no single-world path (then the core calls :meth:`act_batch`)."""
-        return self.policy.act_one(core.obs[role])
+        act = self.policy.act_one(core.obs[role])
+        if act is None or not self.lane_offset:
+            return act
+        self._lanes(core)
+        i = core.role_index[role]
+        _, y, heading, v = state
+        return act[0], offset_steer_one(y[i], heading[i], v[i], act[1], self._centre_list)
 
 
 class MixDriver:

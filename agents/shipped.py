@@ -44,7 +44,9 @@ def smoke_check(folder: str | Path, episodes: int = 10) -> dict:
     else:
         policies = {r: p.act for r, p in loaded.items()}
     sc = scenarios.get(meta.scenario)
-    res = evaluate(meta.scenario, policies, drivers, cfg.get("scenario_params", {}), episodes, seed=TEST_SEED)
+    lane = [r for r in policies if loaded[r].meta.action_map == "lane_offset"]  # evaluate steers them
+    res = evaluate(meta.scenario, policies, drivers, cfg.get("scenario_params", {}), episodes, seed=TEST_SEED,
+                   lane_offset=lane)
     charts = success_charts(sc, cfg.get("success_charts") or ())
     return {"episodes": episodes, "seed": TEST_SEED, "success_rate": float(res.success(charts).mean()),
             "collision_rate": float(res.collision.mean())}

@@ -47,6 +47,7 @@ from torchrl.envs import EnvBase
 
 import scenarios
 from scenarios.drivers import lookup
+from scenarios.lateral import MAX_OFFSET, lane_centres, offset_steer
 from scenarios.reward_spec import ChartTerm, RewardSpec
 
 from .policy import from_vehicle_action, to_vehicle_action
@@ -100,6 +101,8 @@ class CoreEnv(EnvBase):
         heading_scale: float = HEADING_SCALE,
         guide_floor: float = 0.0,
         relabel: bool = False,
+        lateral: str = "steer",
+        max_offset: float | None = None,
     ) -> None:
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         cls = scenarios.get(scenario_id)
@@ -123,6 +126,18 @@ class CoreEnv(EnvBase):
         brake = -lim.a_min if max_brake is None else float(max_brake)
         if not 0 < brake <= -lim.a_min:
             raise ValueError(f"max_brake must be in (0, {-lim.a_min}] m/s^2, got {max_brake!r}")
+        if lateral not in ("steer", "lane"):
+            raise ValueError(f"lateral must be 'steer' or 'lane', got {lateral!r}")
+        self.lateral = lateral
+        self.centres = None
+        if lateral == "lane":  # [accel, offset from the lane centre] (scenarios.lateral)
+            if guide:
+                raise ValueError("the lane-offset action (lateral='lane') cannot be combined with a guide")
+            off = MAX_OFFSET if max_offset is None else float(max_offset)
+            if not 0 < off <= 2.0:
+                raise ValueError(f"max_offset must be in (0, 2] m, got {max_offset!r}")
+            self.centres = lane_centres(cls.lanes, scenario_id)
+            steer = off
         self.vehicle_low = np.array([-brake, -steer])  # the trained policies' bounds (within the vehicle's)
         self.vehicle_high = np.array([lim.a_max, steer])
         low = -torch.ones(2)
@@ -252,7 +267,11 @@ class CoreEnv(EnvBase):
                     u[:, k] = np.where(self._guided[:, None], g, u[:, k])
                     # the replay buffer keeps the action that was applied (off-policy data)
                     tensordict[r, "action"].copy_(torch.as_tensor(u[:, k], dtype=torch.float32))
-        res = self.core.step(to_vehicle_action(u, self.vehicle_low, self.vehicle_high))
+        act = to_vehicle_action(u, self.vehicle_low, self.vehicle_high)
+        if self.centres is not None:  # the offsets [m] to steering by the tracking law
+            for k, r in enumerate(self.roles):
+                act[:, k, 1] = offset_steer(self.core, self.core.role_index[r], act[:, k, 1], self.centres)
+        res = self.core.step(act)
         term = torch.as_tensor(res.terminated).reshape(-1, 1)
         trunc = torch.as_tensor(res.truncated).reshape(-1, 1)
         out = self._obs_td()

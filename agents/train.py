@@ -149,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     import scenarios
+    from scenarios.lateral import LANE_OFFSET, MAX_OFFSET, lane_centres
 
     from .evaluate import EVAL_SEED, TEST_SEED, evaluate, success_charts
     from .policy import CheckpointMeta, save_checkpoint
@@ -190,7 +191,18 @@ def run(args: argparse.Namespace) -> int:
     brake = -lim.a_min if args.max_brake is None else args.max_brake
     if not 0 < brake <= -lim.a_min:
         raise ValueError(f"--max-brake must be in (0, {-lim.a_min}] m/s^2, got {args.max_brake}")
+    lane = args.lateral == "lane"  # the lane-offset action [accel, offset] (scenarios.lateral)
+    if lane:
+        if guide_given := (args.guide or []):
+            raise ValueError(f"--lateral lane cannot be combined with --guide ({guide_given[0]}): a guide's actions are steering")
+        lane_centres(sc.lanes, args.scenario)  # a clear error where the scenario declares no lanes
+        steer = MAX_OFFSET if args.max_offset is None else args.max_offset
+        if not 0 < steer <= 2.0:
+            raise ValueError(f"--max-offset must be in (0, 2] m, got {args.max_offset}")
+    elif args.max_offset is not None:
+        raise ValueError("--max-offset needs --lateral lane")
     low, high = np.array([-brake, -steer]), np.array([lim.a_max, steer])
+    lane_roles = roles if lane else ()
     obs_names = {r: list(probe.observation_names(r)) for r in roles}
     if not args.heading_scale > 0:
         raise ValueError(f"--heading-scale must be > 0, got {args.heading_scale}")
@@ -236,12 +248,14 @@ def run(args: argparse.Namespace) -> int:
     def make_env(n: int, seed: int):
         return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed, reward=reward, guide=guide,
                        guide_decisions=args.guide_steps // params["action_repeat"], guide_noise=guide_noise,
-                       max_steer=steer, max_brake=brake, guide_phase=args.bc, heading_scale=args.heading_scale,
-                       guide_floor=args.guide_floor, relabel=args.relabel)
+                       max_steer=None if lane else steer, max_brake=brake, guide_phase=args.bc, heading_scale=args.heading_scale,
+                       guide_floor=args.guide_floor, relabel=args.relabel, lateral=args.lateral,
+                       max_offset=steer if lane else None)
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
-        res = evaluate(args.scenario, pols, eval_drivers, params, episodes or cfg.eval_episodes, seed=seed)
+        res = evaluate(args.scenario, pols, eval_drivers, params, episodes or cfg.eval_episodes, seed=seed,
+                       lane_offset=lane_roles)
         return res.summary(success)
 
     def save_role(folder: Path, r: str, net, evaluation: dict, training: dict) -> None:
@@ -253,6 +267,7 @@ def run(args: argparse.Namespace) -> int:
             action_high=high.tolist(),
             hidden=list(cfg.hidden),
             obs_scale=scales[r].tolist(),
+            action_map=LANE_OFFSET if lane else "zero_centred",
             config={
                 "sac": to_config_dict(cfg),
                 **legacy_reward_config(reward, params["reward_mode"]),  # what older readers look for
@@ -307,7 +322,8 @@ def run(args: argparse.Namespace) -> int:
         k, _, v = item.partition("=")
         tp = {**params, k: _parse_value(v)}
         pols = {r: torch_policy(learners[r].actor_net, low, high, scales[r]) for r in roles}
-        transfer[item] = evaluate(args.scenario, pols, eval_drivers, tp, args.final_episodes, seed=TEST_SEED).summary(success)
+        transfer[item] = evaluate(args.scenario, pols, eval_drivers, tp, args.final_episodes, seed=TEST_SEED,
+                                  lane_offset=lane_roles).summary(success)
     reach90 = steps_to_reach(result.evaluations, "success_rate", 0.9)
     evaluation = {
         "final": final,
@@ -494,6 +510,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="braking bound of the trained policies [m/s^2] (default: the vehicle's, 6); the normalised"
                         " action maps [-1, 0] to [-M, 0] and [0, 1] to [0, a_max], so M = a_max (3) makes uniform"
                         " exploration keep speed on average instead of braking; stored in the checkpoint")
+    p.add_argument("--lateral", choices=("steer", "lane"), default="steer",
+                   help="the trained policies' lateral action: the steering angle (steer), or a target offset from"
+                        " the own lane's centre (lane: [accel, offset], a fixed tracking law steers; an action space"
+                        " for roles that keep their lane, scenarios.lateral); stored in the checkpoint")
+    p.add_argument("--max-offset", type=float, default=None, metavar="M",
+                   help="--lateral lane: the offset's bound [m] (default: 0.8: a 1.8 m car inside a 4 m lane with 0.3 m to spare)")
     p.add_argument("--success-chart", action="append", metavar="CHART",
                    help="a chart that must also be completed for an episode to count as a success (repeatable;"
                         " the scenario's rule charts always count), e.g. zipper_script: everybody past the works (default: none)")
