@@ -8,7 +8,10 @@ charts     ``zipper_rule`` (Fig. 2a, premise-consequence), ``zipper_script`` (Fi
            sequence chart per role built from the script: ``zipper_a`` = P -> A1 -> A2 -> Q,
            ``zipper_b`` = P -> B1 -> B2 -> B3 -> B4 -> Q, ``zipper_c`` = P -> C1 -> C2 -> Q
            and a safe-distance chart per traffic role: ``zipper_safe_a``, ``zipper_safe_c`` (StVO
-           sec. 4, the RSS safe distance to a car ahead in the lane band, at every sample)
+           sec. 4, the RSS safe distance to a car ahead in the lane band, at every sample); a
+           no-stop-on-a-free-way chart per traffic role: ``zipper_flow_a``, ``zipper_flow_c`` (StVO
+           sec. 3 (2), the bench's phantom-stop rule at every sample; a reward spec can pay it,
+           ``a=zipper_flow_a:cost``; not among the default reward terms or the observations)
 reward     per role: its sequence chart (Eq. 3 with ``reward_mode="paper"``, else progress), the
            rule (progress reward, always), for a and c their safe-distance chart (Eq. 3 with
            ``reward_mode="paper"``, else progress), ``collision``, ``offroad``, ``blocked_area`` (-1)
@@ -128,6 +131,8 @@ class ZipperScenario(Scenario):
             _FILES.update(role_charts(script))
             for r in ("a", "c"):
                 _FILES[f"zipper_safe_{r}"] = load(shipped_chart(f"zipper_safe_{r}"))
+            for r in ("a", "c"):  # monitored and payable by a reward spec; not in the default terms
+                _FILES[f"zipper_flow_{r}"] = load(shipped_chart(f"zipper_flow_{r}"))
         return dict(_FILES)
 
     @classmethod
