@@ -45,7 +45,8 @@ after 40 s. Params: :class:`ZipperParams` (the shared ones, ``obs_range`` defaul
 Version history: v0 — first version. v0 (issue 11) — a and c observe the follower features and
 the margins of their safe-distance charts ``zipper_safe_a`` / ``zipper_safe_c`` (new reward charts);
 b's observation and every chart of the first version are unchanged; ``spawn_spread`` added (default
-0: the first version's spawn).
+0: the first version's spawn). v0 (issue 21) — the monitored charts ``zipper_flow_a`` /
+``zipper_flow_c`` added (every existing chart, default reward term and observation unchanged).
 """
 
 from __future__ import annotations
