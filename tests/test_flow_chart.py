@@ -1,0 +1,45 @@
+"""The no-stop-on-a-free-way charts ``zipper_flow_a`` / ``zipper_flow_c`` against the bench's
+phantom-stop rule (:func:`scenarios.safety.phantom_stops`): at every sample of generated states
+with the cars at heading 0, the chart's view fails exactly where the rule sees the car stopped
+(v < 1 m/s) on a free way."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import scenarios
+from scenarios import safety
+
+Z = scenarios.get("zipper_v0")
+WORKS = (300.0, 360.0, 0.0, 4.0)
+
+
+@pytest.mark.parametrize("role", ["a", "c"])
+def test_flow_chart_is_the_phantom_stop_rule_sample_by_sample(role):
+    n = 4000
+    rng = np.random.default_rng(11 if role == "a" else 12)
+    core = scenarios.ScenarioCore(Z, n, Z.params_cls(), external=("a", "b", "c"))
+    core.reset(seed=0)
+    x0 = rng.uniform(200.0, 380.0, n)
+    states = {}
+    for r in "abc":
+        if r == role:
+            x = x0
+        else:  # close ahead or behind, so that the 30 m horizon matters
+            x = x0 + rng.uniform(-40.0, 60.0, n) * (rng.uniform(size=n) < 0.8) + 500.0 * (rng.uniform(size=n) >= 0.8)
+        y = rng.choice([-2.0, 2.0, -0.5, 0.5, -3.5, 3.5, 0.0], n) + rng.uniform(-0.3, 0.3, n)
+        v = np.where(rng.uniform(size=n) < 0.6, rng.uniform(0.0, 1.5, n), rng.uniform(1.0, 20.0, n))
+        states[r] = {"x": x, "y": y, "heading": np.zeros(n), "v": v}
+        i = core.role_index[r]
+        core._buf[:, :4, i] = np.stack([x, y, np.zeros(n), v], axis=1)
+    vals, _ = core.compiled[f"zipper_flow_{role}"].view_values(core.signals)
+    holds = np.broadcast_to(np.asarray(vals[0]).reshape(-1), (n,))
+    # the rule per sample: each sample its own one-sample "trace" (min_duration 0 counts every stop)
+    t = np.arange(n) * 1e-9  # one trace of n samples would join runs; judge each sample alone instead
+    stopped_free = np.zeros(n, dtype=bool)
+    for k in range(n):
+        one = {r: {a: s[a][k:k + 1] for a in s} for r, s in states.items()}
+        stopped_free[k] = bool(safety.phantom_stops(one, t[k:k + 1], [role], Z.lanes, [WORKS], min_duration=0.0))
+    assert np.array_equal(holds, ~stopped_free)
+    assert 200 < stopped_free.sum() < n - 200  # both outcomes are well represented
