@@ -45,7 +45,7 @@ import numpy as np
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
 
 from .falsify_objective import PENALTY
-from .falsify_outputs import build_document, cluster, print_result, write_outputs
+from .falsify_outputs import build_document, cluster, failure_mode, print_result, write_outputs
 
 __all__ = ["PENALTY", "FalsifyConfig", "FalsifyError", "add_falsify_arguments", "cmd_falsify", "run_falsify"]
 
@@ -142,34 +142,13 @@ def add_falsify_arguments(p) -> None:
 
 
 def _pairs(items: Sequence[str], what: str, ranges: bool = False) -> dict:
-    out: dict = {}
-    for item in items:
-        for part in str(item).split(","):
-            part = part.strip()
-            if not part:
-                continue
-            name, sep, val = part.partition("=")
-            name = name.strip()
-            if not sep or not name:
-                raise FalsifyError(f"{what}: {part!r} is not NAME={'LO:HI' if ranges else 'V'}")
-            try:
-                if ranges:
-                    lo, sep2, hi = val.partition(":")
-                    if not sep2:
-                        raise ValueError
-                    v = (float(lo), float(hi))
-                    if not all(math.isfinite(x) for x in v) or v[0] > v[1]:
-                        raise FalsifyError(f"{what}: {name} = {val.strip()}: need finite LO <= HI")
-                else:
-                    v = float(val)
-                    if not math.isfinite(v):
-                        raise ValueError
-            except ValueError:
-                raise FalsifyError(f"{what}: {name} = {val.strip()!r} is not {'LO:HI' if ranges else 'a finite number'}") from None
-            if name in out:
-                raise FalsifyError(f"{what}: {name} given twice")
-            out[name] = v
-    return out
+    """``NAME=V`` (or, with ``ranges``, ``NAME=LO:HI``) items: :func:`scenarios.space.parse_point`."""
+    from scenarios.space import SpaceError, parse_point
+
+    try:
+        return parse_point(items, what, ranges=ranges)
+    except SpaceError as exc:
+        raise FalsifyError(str(exc)) from None
 
 
 def cmd_falsify(args) -> int:
@@ -321,6 +300,7 @@ def evaluate(runner, at: Mapping[str, Any], charts: Sequence[str], keep_record: 
         "violated": violated,
         "signature": sorted([f"{c}:{','.join(nd.get('node', '') for nd in failed[c].get('nodes', []))}" for c in violated]
                             + [f"event:{e.get('kind')}" for e in rec.event_violations]),
+        "mode": failure_mode(failed, rec.event_violations),
         "invalid_reasons": [dict(r) for r in rec.invalid_reasons],
         "event_violations": [dict(r) for r in rec.event_violations],
         "faults": [dict(f) for f in rec.faults],
@@ -401,15 +381,25 @@ class Search:
 
 def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False) -> tuple[int, dict]:
     """Run the search, write the outputs, print the result; returns (exit status, falsify.json's document)."""
-    from .bench import BenchConfig
-    from .falsify_objective import objective_value, scales_from, terms_of
+    from .argcheck import OutLock
     from .preflight import PreflightError, prepare_out_dir
 
     sc, space, dims, fix, params, charts = search_setup(cfg)
     try:
         out = prepare_out_dir(out)
+        lock = OutLock(out, "falsify").acquire()  # another live run writing here: refused, naming its PID
     except PreflightError as exc:
         raise FalsifyError(str(exc)) from None
+    try:
+        return _search(cfg, out, quiet, sc, space, dims, fix, params, charts)
+    finally:
+        lock.release()
+
+
+def _search(cfg: FalsifyConfig, out, quiet: bool, sc, space, dims, fix, params, charts) -> tuple[int, dict]:
+    from .bench import BenchConfig
+    from .falsify_objective import objective_value, scales_from, terms_of
+
     bcfg = BenchConfig(scenario=cfg.scenario, controller=cfg.controller, role=cfg.role, episodes=1, seed=cfg.seed,
                        params=params, agents=cfg.agents, step_timeout=cfg.step_timeout)
     search = Search(cfg.method, len(dims), cfg.seed, cfg.popsize, cfg.sigma0)

@@ -19,15 +19,43 @@ from .falsify_objective import PENALTY
 
 SCHEMA = "tscbench-falsify/1"
 
-__all__ = ["SCHEMA", "build_document", "cluster", "print_result", "replay_command", "write_outputs"]
+__all__ = ["SCHEMA", "build_document", "cluster", "failure_mode", "print_result", "replay_command", "write_outputs"]
+
+
+def failure_mode(failed: Mapping[str, Mapping], events: Sequence[Mapping]) -> list[str]:
+    """How an episode fails, for :func:`cluster`: for each violated chart (its explanation in
+    ``failed``) ``"CHART:NODE: ATOM"`` for every atom the explanation names in a failing node (the
+    node alone when it names none), and ``"event:KIND by ROLE"`` for each event the role under test
+    caused; sorted, without repeats."""
+    out: set[str] = set()
+    for chart, ex in failed.items():
+        nodes = (ex or {}).get("nodes") or []
+        if not nodes:
+            out.add(f"{chart}:?")
+        for nd in nodes:
+            atoms = [a.get("atom", "") for a in nd.get("atoms") or []]
+            for a in atoms or [""]:
+                out.add(f"{chart}:{nd.get('node', '')}" + (f": {a}" if a else ""))
+    for e in events:
+        out.add(f"event:{e.get('kind')}" + (f" by {e['caused_by']}" if e.get("caused_by") else ""))
+    return sorted(out)
 
 
 def cluster(evals: Sequence[dict], dims: Sequence[Any], radius: float) -> list[dict]:
-    """Counterexamples grouped by single linkage: two are in one cluster when they fail the same
-    way (same signature: the violated charts' failed nodes, the events; and the same objective
-    term, the literal closest to breaking) and a chain of counterexamples joins them with steps of
-    at most ``radius`` (max norm, unit coordinates of the searched ranges). Each cluster is
-    represented by its lowest objective; best cluster first."""
+    """Counterexamples grouped by failure mode first, then by where they lie.
+
+    - *Failure mode* (``mode``, :func:`failure_mode`): the violated charts with the nodes and atoms
+      that failed, and the events with the role that caused them. Counterexamples of different modes
+      are never one cluster.
+    - Within one mode, two counterexamples are *linked* when nothing separates them: no valid
+      evaluation that does not fail this way (a compliant one, or a counterexample of another mode)
+      lies strictly inside the ball that has the two as the ends of a diameter (Euclidean, unit
+      coordinates of the searched ranges: the Gabriel-graph test), or when they are at most
+      ``radius`` apart (max norm). A cluster is a chain of links (single linkage). So a failure
+      found all over the space is one cluster, and two corners of one mode are two only when the
+      search saw the rule kept between them.
+
+    Each cluster is represented by its lowest objective; best cluster first."""
     cxs = sorted((r for r in evals if r["counterexample"]), key=lambda r: (r["objective"], r["index"]))
     parent = list(range(len(cxs)))
 
@@ -37,21 +65,35 @@ def cluster(evals: Sequence[dict], dims: Sequence[Any], radius: float) -> list[d
             i = parent[i]
         return i
 
-    units = [np.array(r["unit"]) for r in cxs]
-    for i in range(len(cxs)):
-        for j in range(i):
-            same = (cxs[i]["signature"] == cxs[j]["signature"]
-                    and cxs[i].get("objective_term") == cxs[j].get("objective_term"))
-            if same and float(np.max(np.abs(units[i] - units[j]))) <= radius + 1e-12:
-                a, b = root(i), root(j)
-                parent[max(a, b)] = min(a, b)
+    def mode(r: Mapping) -> tuple:
+        return tuple(r.get("mode") or r["signature"])
+
+    by_mode: dict[tuple, list[int]] = {}
+    for i, r in enumerate(cxs):
+        by_mode.setdefault(mode(r), []).append(i)
+    d = len(dims) or (len(cxs[0]["unit"]) if cxs else 0)
+    for key, members in by_mode.items():
+        U = np.array([cxs[i]["unit"] for i in members], dtype=float).reshape(len(members), d)
+        sep = [r["unit"] for r in evals if r.get("valid", True) and not (r["counterexample"] and mode(r) == key)]
+        K = np.array(sep, dtype=float).reshape(len(sep), d)
+        P, kk = U @ K.T, np.einsum("kd,kd->k", K, K)  # (k - u_a).(k - u_b) = |k|^2 - k.u_a - k.u_b + u_a.u_b
+        for a in range(1, len(members)):
+            near = np.max(np.abs(U[:a] - U[a]), axis=1) <= radius + 1e-12
+            if len(K):  # a negative product: k strictly inside the ball on the diameter u_a u_b
+                dots = (kk - P[a])[None, :] - P[:a] + (U[:a] @ U[a])[:, None]
+                free = ~np.any(dots < -1e-12, axis=1)
+            else:
+                free = np.ones(a, dtype=bool)
+            for b in np.nonzero(near | free)[0]:
+                ra, rb = root(members[a]), root(members[int(b)])
+                parent[max(ra, rb)] = min(ra, rb)
     groups: dict[int, list[int]] = {}
     for i in range(len(cxs)):
         groups.setdefault(root(i), []).append(i)
     out = []
     for k, (first, members) in enumerate(sorted(groups.items())):
         r = cxs[first]  # the lowest objective (cxs is sorted)
-        out.append({"id": f"cx-{k:03d}", "signature": r["signature"], "best": r["index"],
+        out.append({"id": f"cx-{k:03d}", "signature": r["signature"], "mode": list(mode(r)), "best": r["index"],
                     "members": sorted(cxs[i]["index"] for i in members)})
     return out
 
@@ -147,7 +189,7 @@ def build_document(cfg, sc, space, dims, fix, params, charts, evals, clusters, s
         r = evals[c["best"]]
         doc["clusters"].append({
             "id": c["id"], "size": len(c["members"]), "best": c["best"], "members": c["members"],
-            "signature": c["signature"], "objective": r["objective"], "robustness": r["robustness"],
+            "signature": c["signature"], "mode": c["mode"], "objective": r["objective"], "robustness": r["robustness"],
             "point": r["point"], "replay": replay_command(cfg, params, r["point"]),
             "trace": f"counterexamples/{c['id']}/trace.csv",
             "explanation": {ch: _summary(r, ch) for ch in r["violated"]},
@@ -156,6 +198,7 @@ def build_document(cfg, sc, space, dims, fix, params, charts, evals, clusters, s
     for r in evals:
         doc["evaluations_list"].append({
             "index": r["index"], "point": r["point"], "unit": r["unit"], "outcome": r["outcome"],
+            "mode": r.get("mode", []) if r["counterexample"] else [],
             "objective": r["objective"], "objective_term": r["objective_term"], "verdicts": r["verdicts"],
             "robustness": r["robustness"], "atoms": r["atoms"], "invalid_reasons": r["invalid_reasons"],
             "event_violations": r["event_violations"], "faults": r["faults"], "wall_s": round(r["wall_s"], 4),
@@ -254,7 +297,7 @@ def _plot_cx(path: Path, rec, entry: Mapping) -> None:
     ax.set_ylabel("y [m]")
     ax.set_ylim(-4.5, 4.5)
     ax.legend(fontsize=7, loc="upper left")
-    ax.set_title(f"{entry['id']}: {'; '.join(entry['signature'])}", fontsize=8)
+    ax.set_title(f"{entry['id']}: {'; '.join(entry['mode'])}", fontsize=8)
     fig.tight_layout()
     _savefig(fig, path)
     plt.close(fig)
@@ -315,7 +358,7 @@ def _write_html(out: Path, doc: dict, dims: Sequence[Any]) -> None:
     esc = html.escape
     best = doc["best"]
     rows = "".join(
-        f"<tr><td>{esc(c['id'])}</td><td>{c['size']}</td><td>{esc('; '.join(c['signature']))}</td>"
+        f"<tr><td>{esc(c['id'])}</td><td>{c['size']}</td><td>{esc('; '.join(c['mode']))}</td>"
         f"<td>{c['objective']:.4g}</td><td><code>{esc(c['replay'])}</code></td></tr>" for c in doc["clusters"])
     plots = "".join(f"<h3>{esc(c['id'])}</h3><p>{esc(' '.join(c['explanation'].values()))}</p>"
                     + (f"<img src='{esc(c['plot'])}'>" if c.get("plot") else "") for c in doc["clusters"])
@@ -347,7 +390,7 @@ def print_result(doc: dict, out: Path) -> None:
         print(f"falsify: {len(doc['clusters'])} distinct counterexample(s) ({doc['counterexample_evaluations']} violating"
               f" evaluations of {doc['evaluations']}; first at evaluation {doc['first_counterexample']})")
         for c in doc["clusters"][:10]:
-            print(f"  {c['id']} (found {c['size']}x): {'; '.join(c['signature'])}")
+            print(f"  {c['id']} (found {c['size']}x): {'; '.join(c['mode'])}")
             for s in c["explanation"].values():
                 if s:
                     print(f"    {s}")

@@ -233,10 +233,13 @@ class ParameterSpace:
         return "\n".join(lines)
 
 
-def parse_point(items: Sequence[str], what: str = "--at") -> dict[str, float]:
+def parse_point(items: Sequence[str], what: str = "--at", ranges: bool = False) -> dict[str, Any]:
     """``["a.x=80,b.v=12.5", "c.x=20"]`` -> ``{"a.x": 80.0, ...}`` (values as Python floats; the
-    repr of a float reads back to the same float, so a printed point replays exactly)."""
-    out: dict[str, float] = {}
+    repr of a float reads back to the same float, so a printed point replays exactly). With
+    ``ranges``, each value is ``LO:HI`` (finite, ``LO <= HI``) and becomes ``(LO, HI)``. A name
+    given twice must have the same value both times."""
+    want = "LO:HI" if ranges else "VALUE"
+    out: dict[str, Any] = {}
     for item in items:
         for part in str(item).split(","):
             part = part.strip()
@@ -245,17 +248,30 @@ def parse_point(items: Sequence[str], what: str = "--at") -> dict[str, float]:
             name, sep, val = part.partition("=")
             name = name.strip()
             if not sep or not name:
-                raise SpaceError(f"{what}: {part!r} is not NAME=VALUE")
-            try:
-                x = float(val)
-            except ValueError:
-                raise SpaceError(f"{what}: {name} = {val.strip()!r} is not a number") from None
-            if not math.isfinite(x):
-                raise SpaceError(f"{what}: {name} = {val.strip()!r} is not a finite number")
+                raise SpaceError(f"{what}: {part!r} is not NAME={want}")
+            if ranges:
+                lo, sep2, hi = val.partition(":")
+                if not sep2:
+                    raise SpaceError(f"{what}: {name} = {val.strip()!r} is not LO:HI")
+                x: Any = (_number(lo, name, what), _number(hi, name, what))
+                if x[0] > x[1]:
+                    raise SpaceError(f"{what}: {name} = {val.strip()}: need LO <= HI")
+            else:
+                x = _number(val, name, what)
             if name in out and out[name] != x:
                 raise SpaceError(f"{what}: {name} given twice ({_g(out[name])} and {_g(x)})")
             out[name] = x
     return out
+
+
+def _number(text: str, name: str, what: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise SpaceError(f"{what}: {name} = {text.strip()!r} is not a number") from None
+    if not math.isfinite(x):
+        raise SpaceError(f"{what}: {name} = {text.strip()!r} is not a finite number")
+    return x
 
 
 def split_values(space: ParameterSpace, values: Mapping[str, Any], what: str = "--at") -> tuple[dict, dict]:

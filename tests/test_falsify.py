@@ -157,10 +157,70 @@ def test_clusters_count_a_corner_once():
     ev.append({"index": 30, "counterexample": True, "objective": -0.5, "signature": ["r:Q"], "unit": [0.1, 0.1]})
     ev.append({"index": 31, "counterexample": True, "objective": -0.5, "signature": ["r:NW"], "unit": [0.9, 0.95]})
     ev.append({"index": 32, "counterexample": False, "objective": 3.0, "signature": [], "unit": [0.5, 0.5]})
-    cl = cluster(ev, dims, 0.01)  # a chain of steps of 0.002: one cluster
-    assert sorted(len(c["members"]) for c in cl) == [1, 1, 30]
-    assert cl[0]["best"] == 29  # the lowest objective represents its cluster
-    assert len(cluster(ev, dims, 0.001)) == 32
+    for radius in (0.01, 0.001, 0.0):  # nothing separates the 30 (no compliant evaluation between them): one cluster
+        cl = cluster(ev, dims, radius)
+        assert sorted(len(c["members"]) for c in cl) == [1, 1, 30]
+        assert cl[0]["best"] == 29  # the lowest objective represents its cluster
+    ev[32]["unit"] = [0.0, 1.0]  # no longer between the corner at (0.1, 0.1) and the chain: one failure region
+    assert sorted(len(c["members"]) for c in cluster(ev, dims, 0.0)) == [1, 31]
+    ev[32]["valid"] = False  # an invalid episode separates nothing either
+    ev[32]["unit"] = [0.5, 0.5]
+    assert sorted(len(c["members"]) for c in cluster(ev, dims, 0.0)) == [1, 31]
+
+
+def test_clusters_split_by_failure_mode_then_by_the_compliant_evaluations_between():
+    """Failure mode first (the atoms that failed, who caused the event), then the point: counterexamples
+    of one mode spread over the space are one cluster unless compliant evaluations lie between them."""
+    from agents.falsify import Dim, cluster, failure_mode
+
+    nw = {"zipper_rule": {"nodes": [{"node": "NW", "atoms": [{"atom": "overlaps(b, works)"}]}]}}
+    q = {"zipper_rule": {"nodes": [{"node": "Q", "atoms": [{"atom": "b.x < a.x - 5"}]}]}}
+    ev_b = [{"kind": "blocked_area", "caused_by": "b"}]
+    assert failure_mode(nw, ev_b) == ["event:blocked_area by b", "zipper_rule:NW: overlaps(b, works)"]
+    assert failure_mode(q, []) == ["zipper_rule:Q: b.x < a.x - 5"]
+    dims = [Dim(f"x{k}", "m", 0, 1) for k in range(3)]
+    rng = np.random.default_rng(0)
+    ev = [{"index": k, "counterexample": True, "valid": True, "objective": -1.0 - 0.01 * k, "signature": ["zipper_rule:NW"],
+           "mode": failure_mode(nw, ev_b), "unit": list(rng.random(3))} for k in range(8)]  # spread, no compliant one
+    cl = cluster(ev, dims, 0.2)
+    assert len(cl) == 1 and len(cl[0]["members"]) == 8 and cl[0]["mode"] == failure_mode(nw, ev_b)
+    # two corners of the Q mode with the rule kept in between: two clusters; the NW failures stay one
+    ev += [{"index": 8 + k, "counterexample": True, "valid": True, "objective": -0.1, "signature": ["zipper_rule:Q"],
+            "mode": failure_mode(q, []), "unit": u} for k, u in enumerate(([0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [1.0, 1.0, 1.0]))]
+    ev.append({"index": 11, "counterexample": False, "valid": True, "objective": 2.0, "signature": [], "mode": [],
+               "unit": [0.5, 0.5, 0.5]})
+    cl = cluster(ev, dims, 0.0)
+    sizes = sorted((c["mode"][0], len(c["members"])) for c in cl)
+    assert sizes[0][0] == "event:blocked_area by b"
+    assert [n for m, n in sizes[1:]] == [1, 2] and all(m.startswith("zipper_rule:Q") for m, _ in sizes[1:])
+
+
+def test_a_scripted_b_that_fails_everywhere_is_one_counterexample(tmp_path, capsys):
+    """builtin:late drives into the works wherever it starts: every evaluation fails the same way,
+    spread over the space, and the search reports one distinct counterexample (found N times)."""
+    out = tmp_path / "f"
+    status = main(["falsify", "zipper_v0", "--controller", "builtin:late", "--agents", "builtin", "--budget", "5",
+                   "--popsize", "5", "--fix", "episode_time=20", "--param", "action_repeat=2", "--range", "b.x=57:60",
+                   "--range", "b.v=14:15", "--seed", "3", "--out", str(out), "--quiet"])
+    assert status == 1
+    doc = json.loads((out / "falsify.json").read_text())
+    assert doc["counterexample_evaluations"] == 5 and len(doc["clusters"]) == 1
+    c = doc["clusters"][0]
+    assert c["size"] == 5 and "event:blocked_area by b" in c["mode"] and "zipper_rule:NW: overlaps(b, works)" in c["mode"]
+    assert not (out / ".tscbench.lock").exists()  # released
+    capsys.readouterr()
+
+
+def test_falsify_refuses_an_out_in_use_by_a_live_run(tmp_path, capsys):
+    import os
+
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / ".tscbench.lock").write_text(f"{os.getppid()}\ntscbench run\n")
+    assert main(["falsify", "zipper_v0", "--controller", "builtin:late", "--agents", "builtin", "--budget", "2",
+                 "--out", str(out), "--quiet"]) == 2
+    assert f"PID {os.getppid()}" in capsys.readouterr().err
+    assert not (out / "falsify.json").exists() and (out / ".tscbench.lock").read_text().split()[0] == str(os.getppid())
 
 
 def test_falsify_end_to_end_finds_the_corner_and_the_replay_matches_bit_for_bit(tmp_path, capsys):
