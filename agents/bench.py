@@ -227,7 +227,12 @@ class EpisodeRunner:
         self.core = scenarios.ScenarioCore(self.sc, 1, self.params, drivers=self.drivers, external=(self.role,),
                                            reward=self.reward.spec)
         self.returns = EpisodeReturns(self.core)
-        self.files = self.sc.chart_files()
+        self.files = self.core._bundle.files  # the scenario's chart files, regions moved by the params (works_x)
+        from scenarios.space import space_of
+
+        #: the point's Params fields (episode_time, the zipper's works_x): the same in every episode of this config
+        self.param_point = {q.name: float(getattr(self.params, q.name)) for q in space_of(self.sc, self.params).of_kind("param")
+                            if hasattr(self.params, q.name)}
         self.region_specs = {}
         for cf in self.files.values():
             self.region_specs.update({k: dict(v) for k, v in cf.regions.items()})
@@ -267,7 +272,7 @@ class EpisodeRunner:
         seed = cfg.seed + k
         k = cfg.episode_offset + k  # the episode's number in the run (sweeps: across the cells)
         obs = core.reset(seed=seed, at=dict(cfg.at if at is None else at) or None)
-        point = {**core.points[0], "episode_time": float(self.params.episode_time)}
+        point = {**core.points[0], "episode_time": float(self.params.episode_time), **self.param_point}
         info_base = {"episode": k, "seed": seed, "role": role, "dt": core.dt, "roles": core.roles,
                      "regions": core.regions, "params": self.params}
         self.controller.reset({**info_base, "t": 0.0, "state": core.world_state(0)})

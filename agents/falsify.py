@@ -51,6 +51,7 @@ __all__ = ["PENALTY", "FalsifyConfig", "FalsifyError", "add_falsify_arguments", 
 
 """The objective told to the optimiser for an invalid or faulted evaluation (above every valid one)."""
 METHODS = ("cmaes", "random")
+SEARCHED = ("spawn", "behaviour", "param")  # the kinds of parameter a search can vary ("param": with --range)
 OBJECTIVES = ("atoms", "robustness")
 
 
@@ -67,6 +68,7 @@ class Dim:
     lo: float
     hi: float
     values: tuple = ()
+    kind: str = "spawn"  #: "param": a Params field (episode_time, works_x), one runner per value
 
     def value(self, u: float) -> float:
         u = min(max(float(u), 0.0), 1.0)
@@ -123,7 +125,8 @@ def add_falsify_arguments(p) -> None:
                         " fields are scenario parameters (default: none)")
     p.add_argument("--range", action="append", default=[], metavar="NAME=LO:HI",
                    help="search NAME uniformly over [LO, HI] instead of its declared range (repeatable; opens a"
-                        " fixed parameter such as a.v0 too) (default: none)")
+                        " fixed parameter such as a.v0, or a Params field such as episode_time or works_x:"
+                        " then each evaluation restarts the runner) (default: none)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="scenario parameter (repeatable), as in tscbench run (default: none)")
     p.add_argument("--seed", type=int, default=0, help="seed of the optimiser and of every episode")
@@ -225,19 +228,26 @@ def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, t
             p = space[k]
         except SpaceError as exc:
             raise FalsifyError(str(exc).replace("has no", "--range: has no")) from None
-        if p.kind not in ("spawn", "behaviour"):
-            raise FalsifyError(f"--range {k}: a {p.kind} parameter cannot be searched"
-                               + (" (set it with --fix or --param)" if p.kind == "param" else ""))
+        if p.kind not in SEARCHED or (p.kind == "param" and not isinstance(p.value, (int, float))):
+            raise FalsifyError(f"--range {k}: a {p.kind} parameter cannot be searched")
         if k in fix:
             raise FalsifyError(f"--range {k}: also given with --fix")
+        if p.kind == "param" and k in params:
+            raise FalsifyError(f"--range {k}: also given with --param")
         if p.dist == "choice":
             raise FalsifyError(f"--range {k}: a choice parameter ({p.describe()}); fix it with --fix or leave it")
+        if p.kind == "param":  # a Params field: both ends must be valid params (checked before any episode)
+            for end in cfg.ranges[k]:
+                try:
+                    scenario_params(BenchConfig(**{**bcfg.__dict__, "params": {**params, k: end}}), sc)
+                except BenchError as exc:
+                    raise FalsifyError(f"--range {k}={end:g}: {exc}") from None
     for p in space.params:
-        if p.kind not in ("spawn", "behaviour") or p.name in fix:
+        if p.kind not in SEARCHED or p.name in fix or (p.kind == "param" and p.name not in cfg.ranges):
             continue
         if p.name in cfg.ranges:
             lo, hi = cfg.ranges[p.name]
-            dims.append(Dim(p.name, p.unit, lo, hi))
+            dims.append(Dim(p.name, p.unit, lo, hi, kind=p.kind))
         elif p.varies:
             if p.dist == "choice":
                 dims.append(Dim(p.name, p.unit, p.low, p.hi, tuple(v for v, q in zip(p.values, p.probs) if q > 0)))
@@ -261,19 +271,52 @@ def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, t
 # One evaluation (in this process or a worker)
 
 
-_RUNNER = None
+class Runners:
+    """The episode runner of a bench configuration for a point's ``param`` values (Params fields
+    such as ``episode_time`` or the zipper's ``works_x``): one :class:`agents.bench.EpisodeRunner`,
+    rebuilt (its controller restarted) when a point asks for other params."""
+
+    def __init__(self, bcfg, param_names: Sequence[str]) -> None:
+        self.bcfg, self.names = bcfg, frozenset(param_names)
+        self.key: tuple | None = None
+        self.runner = None
+        self.get({})  # validates the configuration here, where errors reach the user
+
+    def split(self, point: Mapping[str, Any]) -> tuple[dict, dict]:
+        return ({k: v for k, v in point.items() if k in self.names},
+                {k: v for k, v in point.items() if k not in self.names})
+
+    def get(self, pp: Mapping[str, Any]):
+        from .bench import BenchConfig, EpisodeRunner
+
+        key = tuple(sorted(pp.items()))
+        if self.runner is None or key != self.key:
+            self.close()
+            cfg = self.bcfg if not pp else BenchConfig(**{**self.bcfg.__dict__, "params": {**self.bcfg.params, **pp}})
+            self.runner, self.key = EpisodeRunner(cfg), key
+        return self.runner
+
+    def evaluate(self, point: Mapping[str, Any], charts: Sequence[str]) -> dict:
+        pp, at = self.split(point)
+        return evaluate(self.get(pp), at, charts)
+
+    def close(self) -> None:
+        if self.runner is not None:
+            self.runner.close()
+            self.runner = None
 
 
-def _init_worker(bcfg) -> None:
+_RUNNERS: Runners | None = None
+
+
+def _init_worker(bcfg, param_names) -> None:
     import atexit
     import signal
 
-    from .bench import EpisodeRunner
-
-    global _RUNNER
+    global _RUNNERS
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _RUNNER = EpisodeRunner(bcfg)
-    atexit.register(_RUNNER.close)
+    _RUNNERS = Runners(bcfg, param_names)
+    atexit.register(_RUNNERS.close)
 
 
 def evaluate(runner, at: Mapping[str, Any], charts: Sequence[str], keep_record: bool = True) -> dict:
@@ -313,36 +356,35 @@ def evaluate(runner, at: Mapping[str, Any], charts: Sequence[str], keep_record: 
 
 
 def _eval_in_worker(at: Mapping[str, Any], charts: Sequence[str]) -> dict:
-    return evaluate(_RUNNER, at, charts)
+    return _RUNNERS.evaluate(at, charts)
 
 
 class Evaluator:
-    """Evaluates batches of points, in this process or in ``workers`` processes."""
+    """Evaluates batches of points, in this process or in ``workers`` processes; ``param_names``:
+    the searched Params fields (each point's values of them pick the runner, :class:`Runners`)."""
 
-    def __init__(self, bcfg, charts: Sequence[str], workers: int) -> None:
-        from .bench import EpisodeRunner
-
+    def __init__(self, bcfg, charts: Sequence[str], workers: int, param_names: Sequence[str] = ()) -> None:
         self.charts = tuple(charts)
         self.pool = None
-        self.runner = EpisodeRunner(bcfg)  # also validates the configuration here, where errors reach the user
+        self.runners: Runners | None = Runners(bcfg, param_names)
         if workers > 1:
             import concurrent.futures as cf
             import multiprocessing as mp
 
-            self.runner.close()
-            self.runner = None
+            self.runners.close()
+            self.runners = None
             self.pool = cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
-                                               initargs=(bcfg,))
+                                               initargs=(bcfg, tuple(param_names)))
 
     def __call__(self, points: Sequence[Mapping[str, Any]]) -> list[dict]:
         if self.pool is None:
-            return [evaluate(self.runner, p, self.charts) for p in points]
+            return [self.runners.evaluate(p, self.charts) for p in points]
         futures = [self.pool.submit(_eval_in_worker, p, self.charts) for p in points]
         return [f.result() for f in futures]
 
     def close(self) -> None:
-        if self.runner is not None:
-            self.runner.close()
+        if self.runners is not None:
+            self.runners.close()
         if self.pool is not None:
             from .bench_pool import stop_pool
 
@@ -407,7 +449,7 @@ def _search(cfg: FalsifyConfig, out, quiet: bool, sc, space, dims, fix, params, 
     scales: dict[str, float] | None = None
     bar = _bar(cfg.budget, f"falsify {cfg.scenario} {cfg.method}", quiet)
     t0 = time.perf_counter()
-    evaluator = Evaluator(bcfg, charts, cfg.workers)
+    evaluator = Evaluator(bcfg, charts, cfg.workers, [d.name for d in dims if d.kind == "param"])
     first_cx = None
     try:
         while len(evals) < cfg.budget:

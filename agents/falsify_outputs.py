@@ -109,7 +109,7 @@ def replay_command(cfg: Any, params: Mapping[str, Any], point: Mapping[str, Any]
     if cfg.step_timeout != 1.0:
         parts += ["--step-timeout", repr(float(cfg.step_timeout))]
     for k, v in params.items():
-        if k != "episode_time":
+        if k != "episode_time" and k not in point:  # the point's Params fields go with --at
             parts += ["--param", f"{k}={v!r}" if isinstance(v, float) else f"{k}={v}"]
     parts += ["--at", format_point(point)]
     return " ".join(shlex.quote(p) for p in parts)
@@ -157,7 +157,8 @@ def build_document(cfg, sc, space, dims, fix, params, charts, evals, clusters, s
         "charts": list(charts),
         "params": dict(params),
         "fixed": dict(fix),
-        "search": [{"name": d.name, "unit": d.unit, "low": d.lo, "high": d.hi, **({"values": list(d.values)} if d.values else {}),
+        "search": [{"name": d.name, "unit": d.unit, "kind": d.kind, "low": d.lo, "high": d.hi,
+                    **({"values": list(d.values)} if d.values else {}),
                     "influence": round(i, 4)} for d, i in zip(dims, influence)],
         "objective": {
             "kind": cfg.objective,

@@ -193,7 +193,7 @@ class ScenarioCore(SingleWorld):
         p = self.params
         self.dt = p.step_dt
         self.max_steps = p.max_steps
-        b = self._bundle = _bundle(scenario, p.step_dt)
+        b = self._bundle = _bundle(scenario, p.step_dt, p)
         self.chart_names = b.names
         self.chart_index = {n: i for i, n in enumerate(b.names)}
         self.compiled = dict(zip(b.names, b.compiled))

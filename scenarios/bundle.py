@@ -38,15 +38,19 @@ class Bundle:
     tabulated: dict[int, Tabulated]  # chart index -> its table over the feasible letters (no full table)
 
 
-_BUNDLES: dict[tuple[str, float], Bundle] = {}
+_BUNDLES: dict[tuple, Bundle] = {}
+_MOVED_KEPT = 4  # bundles of moved regions kept (each its own compiled charts)
 
 
-def bundle(scenario: type[Scenario], sample_dt: float) -> Bundle:
-    """The compiled bundle of ``scenario`` at sample period ``sample_dt`` [s] (cached per process)."""
-    key = (scenario.id, round(sample_dt, 12))
+def bundle(scenario: type[Scenario], sample_dt: float, params: Any = None) -> Bundle:
+    """The compiled bundle of ``scenario`` at sample period ``sample_dt`` [s] (cached per process);
+    ``params``: the scenario's params where they move a chart region (``Scenario.charts_key``, for
+    example the zipper's ``works_x``)."""
+    ck = scenario.charts_key(params) if params is not None else ()
+    key = (scenario.id, round(sample_dt, 12), *ck)
     hit = _BUNDLES.get(key)
     if hit is None:
-        files = scenario.chart_files()
+        files = scenario.chart_files_for(params) if ck else scenario.chart_files()
         names = tuple(files)
         compiled = tuple(files[n].compile(sample_dt) for n in names)
         paper_ok = []
@@ -77,6 +81,9 @@ def bundle(scenario: type[Scenario], sample_dt: float) -> Bundle:
             regions,
             tabulated,
         )
+        moved = [k for k in _BUNDLES if len(k) > 2]
+        if ck and len(moved) >= _MOVED_KEPT:  # a search over a region's place: keep only the last few
+            del _BUNDLES[moved[0]]
         _BUNDLES[key] = hit
     return hit
 

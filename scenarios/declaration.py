@@ -175,6 +175,17 @@ class Scenario:
         """Every monitored chart by name (built once per process)."""
         raise NotImplementedError
 
+    @classmethod
+    def charts_key(cls, params: Params) -> tuple:
+        """What of ``params`` changes the chart files (their regions); ``()``: nothing (the default)."""
+        return ()
+
+    @classmethod
+    def chart_files_for(cls, params: Params) -> dict[str, ChartFile]:
+        """The chart files of an episode with ``params`` (:meth:`chart_files` unless
+        :meth:`charts_key` says the params move a region)."""
+        return cls.chart_files()
+
     #: ``space(params) -> scenarios.space.ParameterSpace``: the declared logical parameter space (a
     #: classmethod in the subclass); None: the scenario declares only ``spawn`` (its spawn array is the point)
     space: ClassVar[Any] = None

@@ -60,7 +60,9 @@ from .reactive import ReactiveFollower
 from .space import Param, ParameterSpace
 from .training_b import WideB
 
-__all__ = ["ZipperParams", "ZipperScenario", "role_charts"]
+__all__ = ["ZipperParams", "ZipperScenario", "moved_works", "role_charts"]
+
+WORKS_X, WORKS_LENGTH = 300.0, 60.0  # the works of the chart files: x in [300, 360] m
 
 
 @dataclass(frozen=True)
@@ -69,10 +71,12 @@ class ZipperParams(Params):
 
     obs_range: float = 1000.0
     spawn_spread: float = 0.0  #: domain randomisation of the spawn (0: off; see the module docstring)
+    works_x: float = WORKS_X  #: start of the works [m] (the region ``works`` of every zipper chart moves with it)
 
     def validate(self) -> None:
         super().validate()
         self._range("spawn_spread", 0.0, 2.0)
+        self._range("works_x", 150.0, 900.0)
 
 
 def role_charts(script: ChartFile) -> dict[str, ChartFile]:
@@ -91,6 +95,18 @@ def role_charts(script: ChartFile) -> dict[str, ChartFile]:
 
 
 _FILES: dict[str, ChartFile] = {}
+
+
+def moved_works(files: dict[str, ChartFile], x_min: float) -> dict[str, ChartFile]:
+    """The chart files with the region ``works`` starting at ``x_min`` (its length and lateral
+    extent kept); every other part of each file is the same."""
+    out = {}
+    for name, cf in files.items():
+        regions = {k: dict(v) for k, v in cf.regions.items()}
+        if "works" in regions:
+            regions["works"].update(x_min=float(x_min), x_max=float(x_min) + WORKS_LENGTH)
+        out[name] = from_chart(cf.name, cf.entities, regions, cf.chart, cf.description)
+    return out
 
 
 class ZipperScenario(Scenario):
@@ -131,6 +147,15 @@ class ZipperScenario(Scenario):
         return dict(_FILES)
 
     @classmethod
+    def charts_key(cls, params: ZipperParams) -> tuple:
+        return () if params.works_x == WORKS_X else (("works_x", float(params.works_x)),)
+
+    @classmethod
+    def chart_files_for(cls, params: ZipperParams) -> dict[str, ChartFile]:
+        files = cls.chart_files()
+        return files if params.works_x == WORKS_X else moved_works(files, params.works_x)
+
+    @classmethod
     def space(cls, params: ZipperParams) -> ParameterSpace:
         """The declared space (module docstring, "Spawn"); with ``spawn_spread = s > 0`` the x and v
         ranges are the widened ones (then ordered and clipped, see the notes)."""
@@ -154,8 +179,8 @@ class ZipperScenario(Scenario):
             ps.append(Param.fixed(f"{r}.T", "s", None, kind="behaviour",
                                   doc=f"{r}'s IDM time gap (scripted IDM traffic; default: the driver's own, 1.5)"))
         ps.append(Param.fixed("episode_time", "s", params.episode_time, kind="param", doc="truncation time (a Params field)"))
-        ps.append(Param.fixed("works.x_min", "m", 300.0, kind="constant",
-                              doc="start of the works (a region of the zipper charts; v0 cannot move it)"))
+        ps.append(Param.fixed("works_x", "m", params.works_x, kind="param",
+                              doc="start of the works (a Params field: the charts' region works = [works_x, works_x + 60] m)"))
         notes = ["draws: a, b, c in turn, each x, y, heading, v (one uniform draw each, the first version's order)"]
         if s > 0:
             notes.append(f"spawn_spread = {s:g}: six more draws (x, v per car) replace x and v; then a.x >= c.x + 12, "

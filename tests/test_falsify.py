@@ -91,7 +91,7 @@ def test_draws_lie_in_the_declared_ranges_and_params_lists_them(capsys):
     doc = json.loads(capsys.readouterr().out)
     by = {p["name"]: p for p in doc["parameters"]}
     assert by["b.x"]["distribution"] == "uniform" and (by["b.x"]["low"], by["b.x"]["high"]) == (45.0, 60.0)
-    assert by["a.v0"]["kind"] == "behaviour" and by["works.x_min"]["kind"] == "constant"
+    assert by["a.v0"]["kind"] == "behaviour" and by["works_x"]["kind"] == "param" and by["works_x"]["value"] == 300.0
     assert main(["params", "nope_v0"]) == 2
 
 
@@ -270,12 +270,14 @@ def test_an_invalid_episode_is_never_a_counterexample(tmp_path, capsys):
 def test_falsify_usage_errors(tmp_path, capsys):
     base = ["falsify", "zipper_v0", "--controller", f"{CTRL}:CornerB", "--out", str(tmp_path / "o")]
     assert main(base + ["--budget", "0"]) == 2
-    assert main(base + ["--budget", "2", "--range", "works.x_min=300:310"]) == 2
-    assert main(base + ["--budget", "2", "--range", "episode_time=5:10"]) == 2
+    assert main(base + ["--budget", "2", "--range", "works_x=100:310"]) == 2  # outside the Params' range
+    assert main(base + ["--budget", "2", "--range", "episode_time=0:10"]) == 2
+    assert main(base + ["--budget", "2", "--range", "works_x=200:300", "--param", "works_x=250"]) == 2
     assert main(base + ["--budget", "2", "--fix", "b.q=1"]) == 2
     assert main(base + ["--budget", "2", "--chart", "zipper_script"]) == 2
     err = capsys.readouterr().err
-    assert "works.x_min" in err and "episode_time" in err and "b.q" in err and "zipper_script" in err
+    assert "works_x=100" in err and "episode_time=0" in err and "b.q" in err and "zipper_script" in err
+    assert "also given with --param" in err
     assert not (tmp_path / "o" / "falsify.json").exists()
     assert main(["run", "zipper_v0", "--controller", "builtin:compliant", "--at", "b.x=abc",
                  "--out", str(tmp_path / "r")]) == 2
@@ -292,4 +294,53 @@ def test_run_records_the_point_and_at_replays(tmp_path, capsys):
     main(args + ["--seed", "99", "--at", format_point(pt), "--out", str(b)])
     assert (a / "traces" / "episode-000.csv").read_bytes() == (b / "traces" / "episode-000.csv").read_bytes()
     assert Path(b / "report.json").exists()
+    capsys.readouterr()
+
+
+def test_the_works_position_moves_the_charts_region_and_the_scripted_traffic_follows():
+    sc = scenarios.get("zipper_v0")
+    drivers = {"a": "compliant", "b": "compliant", "c": "compliant"}
+    base = scenarios.ScenarioCore(sc, 1, drivers=drivers, external=())
+    moved = scenarios.ScenarioCore(sc, 1, sc.params_cls(works_x=240.0), drivers=drivers, external=())
+    assert base._bundle is scenarios.ScenarioCore(sc, 1, sc.params_cls(works_x=300.0), drivers=drivers)._bundle
+    assert float(base.regions["works"].attribute("x_min")) == 300.0
+    assert float(moved.regions["works"].attribute("x_min")) == 240.0
+    assert float(moved.regions["works"].attribute("x_max")) == 300.0
+    for name, cf in moved._bundle.files.items():  # the same charts; only the works region moved
+        ref = base._bundle.files[name]
+        assert cf.chart == ref.chart and cf.entities == ref.entities
+        assert {k: v for k, v in cf.regions.items() if k != "works"} == {k: v for k, v in ref.regions.items() if k != "works"}
+    merged_at = {}
+    for core in (base, moved):
+        core.reset(seed=5)
+        while core.state.y[0, 1] > -1.0:  # b on the left lane
+            core.step_world(np.zeros((1, 0, 2)))
+        merged_at[float(core.regions["works"].attribute("x_min"))] = float(core.state.x[0, 1])
+    for works, x in merged_at.items():  # the compliant b merges in the 100 m before its works, wherever they are
+        assert works - 100.0 < x < works, (works, x)
+
+
+def test_falsify_searches_the_works_position_and_the_episode_time_and_replays_them(tmp_path, capsys):
+    out = tmp_path / "f"
+    status = main(["falsify", "zipper_v0", "--controller", "builtin:late", "--agents", "builtin", "--budget", "2",
+                   "--popsize", "2", "--param", "action_repeat=2", "--range", "works_x=180:200",
+                   "--range", "episode_time=11:13", "--range", "b.x=58:60", "--range", "b.v=14.5:15",
+                   "--seed", "2", "--out", str(out), "--quiet"])
+    assert status == 1
+    doc = json.loads((out / "falsify.json").read_text())
+    kinds = {d["name"]: d["kind"] for d in doc["search"]}
+    assert kinds["works_x"] == kinds["episode_time"] == "param"
+    pts = [e["point"] for e in doc["evaluations_list"]]
+    assert all(180 <= p["works_x"] <= 200 and 11 <= p["episode_time"] <= 13 for p in pts)
+    assert pts[0]["works_x"] != pts[1]["works_x"]
+    first = doc["clusters"][0]
+    assert "zipper_rule:NW: overlaps(b, works)" in first["mode"]
+    replay = shlex.split(first["replay"])
+    at = replay[replay.index("--at") + 1]
+    assert "works_x=" in at and "episode_time=" in at and not any("works_x" in a for a in replay[:replay.index("--at")])
+    rout = tmp_path / "r"
+    assert main(replay[1:] + ["--traces", "--out", str(rout), "--quiet"]) == 1
+    assert (rout / "traces" / "episode-000.csv").read_bytes() == (out / first["trace"]).read_bytes()
+    rep = json.loads((rout / "report.json").read_text())
+    assert rep["episodes"][0]["point"] == first["point"]
     capsys.readouterr()
