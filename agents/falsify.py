@@ -250,9 +250,10 @@ def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, t
             dims.append(Dim(p.name, p.unit, lo, hi, kind=p.kind))
         elif p.varies:
             if p.dist == "choice":
-                dims.append(Dim(p.name, p.unit, p.low, p.hi, tuple(v for v, q in zip(p.values, p.probs) if q > 0)))
+                dims.append(Dim(p.name, p.unit, p.low, p.hi, tuple(v for v, q in zip(p.values, p.probs) if q > 0), kind=p.kind))
             else:
-                dims.append(Dim(p.name, p.unit, p.low, p.hi))
+                dims.append(Dim(p.name, p.unit, p.low, p.hi, kind=p.kind))
+    _check_behaviour(bcfg, sc, dims, fix)
     if not dims:
         raise FalsifyError("nothing to search: every parameter is fixed (see tscbench params "
                            f"{cfg.scenario}; open one with --range)")
@@ -265,6 +266,25 @@ def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, t
     except BenchError as exc:
         raise FalsifyError(str(exc)) from None
     return sc, space, dims, fix, params, charts
+
+
+def _check_behaviour(bcfg, sc, dims: Sequence[Dim], fix: Mapping[str, Any]) -> None:
+    """A behaviour parameter (``ROLE.v0``, ``ROLE.T``) reaches only a scripted driver: searching or
+    fixing one of a role that a checkpoint drives would change nothing, so it is refused."""
+    from scenarios.space import space_of
+
+    from .bench import other_drivers, scenario_params, scenario_role
+
+    space = space_of(sc, scenario_params(bcfg, sc))
+    names = [d.name for d in dims if d.kind == "behaviour"] + [k for k in fix if space[k].kind == "behaviour"]
+    if not names:
+        return
+    _, described = other_drivers(bcfg, sc, scenario_role(bcfg)[1])
+    for k in names:
+        who = described.get(k.split(".")[0], "")
+        if not who.startswith("builtin:"):
+            raise FalsifyError(f"{'--range' if k not in fix else '--fix'} {k}: {k.split('.')[0]} is driven by {who or 'the controller under test'},"
+                               " which has no such setting (behaviour parameters reach the scripted drivers: --agents builtin)")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -278,6 +278,8 @@ def test_falsify_usage_errors(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "works_x=100" in err and "episode_time=0" in err and "b.q" in err and "zipper_script" in err
     assert "also given with --param" in err
+    assert main(base + ["--budget", "2", "--range", "a.v0=10:20"]) == 2  # a is the shipped checkpoint: no desired speed
+    assert "a.v0: a is driven by checkpoint:" in capsys.readouterr().err
     assert not (tmp_path / "o" / "falsify.json").exists()
     assert main(["run", "zipper_v0", "--controller", "builtin:compliant", "--at", "b.x=abc",
                  "--out", str(tmp_path / "r")]) == 2
