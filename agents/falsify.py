@@ -17,11 +17,14 @@ in ``--workers`` processes. (``--ray`` is not offered: use ``--workers``.)
   :data:`PENALTY`, which steers the search away from it.
 - A *counterexample* is a valid episode in which a selected rule chart is violated or the role
   under test caused an event (collision, off the road, in a blocked area).
-- Counterexamples are clustered (single linkage, :func:`cluster`): two are one when they fail the
-  same way (the charts they violate and their failed nodes, and the literal closest to breaking)
-  and a chain of counterexamples links them in steps of at most ``--cluster-radius`` (max norm,
-  in units of the searched ranges). Each cluster gets its trace CSV, the
-  explanation and a ``tscbench run ... --at ...`` command that replays it bit for bit.
+- Counterexamples are clustered (:func:`agents.falsify_outputs.cluster`): by failure mode first
+  (the failed nodes and atoms of each violated chart, the events and who caused them), then within
+  a mode by single linkage: two are linked unless a valid evaluation that does not fail this way
+  lies between them (in the ball on the two as a diameter), or when they are within
+  ``--cluster-radius`` (max norm, units of the searched ranges). Each cluster gets its trace CSV,
+  the explanation and a ``tscbench run ... --at ...`` command that replays it bit for bit.
+- ``--range`` also opens a Params field (``episode_time``, the zipper's ``works_x``): each
+  evaluation then gets a runner for its values (:class:`Runners`).
 
 Outputs in ``--out`` (each written atomically): ``falsify.json`` (every evaluation), the
 clusters under ``counterexamples/cx-NNN/`` (``trace.csv``, ``explanation.json``, ``replay.txt``,
@@ -137,8 +140,8 @@ def add_falsify_arguments(p) -> None:
     p.add_argument("--popsize", type=int, help="batch size (default: CMA-ES's 4 + 3 ln(dimensions))")
     p.add_argument("--sigma0", type=float, default=0.3, help="CMA-ES initial step size, in units of the searched ranges")
     p.add_argument("--cluster-radius", type=float, default=0.2,
-                   help="counterexamples that fail the same way and are linked by steps of at most this max-norm distance"
-                        " (units of the searched ranges) are one")
+                   help="counterexamples of one failure mode are one cluster when no compliant evaluation lies between"
+                        " them, or when they are at most this max-norm distance apart (units of the searched ranges)")
     p.add_argument("--stop-at-first", action="store_true", help="stop after the batch that found the first counterexample")
     p.add_argument("--out", default="tscbench-falsify", help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar: only the result lines")

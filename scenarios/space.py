@@ -17,8 +17,9 @@ Parameters of kind ``spawn`` are a vehicle's initial state (``ROLE.x`` [m], ``RO
 ``ROLE.heading`` [rad], ``ROLE.v`` [m/s], rear-axle centres), kind ``behaviour`` a scripted
 driver's setting (``ROLE.v0`` [m/s], ``ROLE.T`` [s]: the IDM desired speed and time gap; read by
 the scripted IDM traffic, ignored by checkpoint traffic), kind ``param`` a field of the scenario's
-:class:`~scenarios.declaration.Params` (``episode_time``), kind ``constant`` a part of the
-situation that the charts fix (the works' position is a chart region: listed, not settable).
+:class:`~scenarios.declaration.Params` (``episode_time``; the zipper's ``works_x``, which moves the
+charts' works region), kind ``constant`` a part of the situation that the charts fix (listed, not
+settable).
 
 A *point* is a dict name -> value. :meth:`ParameterSpace.draw` draws one from a generator in the
 declared order (the draws of the first versions, so a seeded episode's spawn is unchanged);

@@ -37,12 +37,15 @@ car): 18 floats for b, 34 for a and c; names via ``ScenarioCore.observation_name
 |margin| <= obs_range = 1000 m; the follower features are clipped into their boxes.
 
 Termination: collision, off the road, in the works, an observation outside its box; truncation
-after 40 s. Params: :class:`ZipperParams` (the shared ones, ``obs_range`` defaults to 1000 m).
+after 40 s. Params: :class:`ZipperParams` (the shared ones, ``obs_range`` defaults to 1000 m;
+``works_x``, the start of the works, default 300 m: every chart's region ``works`` becomes
+``[works_x, works_x + 60]`` and the drivers, observations and blocked-area check follow it).
 
 Version history: v0 — first version. v0 (issue 11) — a and c observe the follower features and
 the margins of their safe-distance charts ``zipper_safe_a`` / ``zipper_safe_c`` (new reward charts);
 b's observation and every chart of the first version are unchanged; ``spawn_spread`` added (default
-0: the first version's spawn).
+0: the first version's spawn). v0 (issue 22) — ``works_x`` added (default 300: the chart files as
+they were, so every episode is unchanged).
 """
 
 from __future__ import annotations
