@@ -17,11 +17,14 @@ in ``--workers`` processes. (``--ray`` is not offered: use ``--workers``.)
   :data:`PENALTY`, which steers the search away from it.
 - A *counterexample* is a valid episode in which a selected rule chart is violated or the role
   under test caused an event (collision, off the road, in a blocked area).
-- Counterexamples are clustered (single linkage, :func:`cluster`): two are one when they fail the
-  same way (the charts they violate and their failed nodes, and the literal closest to breaking)
-  and a chain of counterexamples links them in steps of at most ``--cluster-radius`` (max norm,
-  in units of the searched ranges). Each cluster gets its trace CSV, the
-  explanation and a ``tscbench run ... --at ...`` command that replays it bit for bit.
+- Counterexamples are clustered (:func:`agents.falsify_outputs.cluster`): by failure mode first
+  (the failed nodes and atoms of each violated chart, the events and who caused them), then within
+  a mode by single linkage: two are linked unless a valid evaluation that does not fail this way
+  lies between them (in the ball on the two as a diameter), or when they are within
+  ``--cluster-radius`` (max norm, units of the searched ranges). Each cluster gets its trace CSV,
+  the explanation and a ``tscbench run ... --at ...`` command that replays it bit for bit.
+- ``--range`` also opens a Params field (``episode_time``, the zipper's ``works_x``): each
+  evaluation then gets a runner for its values (:class:`Runners`).
 
 Outputs in ``--out`` (each written atomically): ``falsify.json`` (every evaluation), the
 clusters under ``counterexamples/cx-NNN/`` (``trace.csv``, ``explanation.json``, ``replay.txt``,
@@ -45,12 +48,13 @@ import numpy as np
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
 
 from .falsify_objective import PENALTY
-from .falsify_outputs import build_document, cluster, print_result, write_outputs
+from .falsify_outputs import build_document, cluster, failure_mode, print_result, write_outputs
 
 __all__ = ["PENALTY", "FalsifyConfig", "FalsifyError", "add_falsify_arguments", "cmd_falsify", "run_falsify"]
 
 """The objective told to the optimiser for an invalid or faulted evaluation (above every valid one)."""
 METHODS = ("cmaes", "random")
+SEARCHED = ("spawn", "behaviour", "param")  # the kinds of parameter a search can vary ("param": with --range)
 OBJECTIVES = ("atoms", "robustness")
 
 
@@ -67,6 +71,7 @@ class Dim:
     lo: float
     hi: float
     values: tuple = ()
+    kind: str = "spawn"  #: "param": a Params field (episode_time, works_x), one runner per value
 
     def value(self, u: float) -> float:
         u = min(max(float(u), 0.0), 1.0)
@@ -123,7 +128,8 @@ def add_falsify_arguments(p) -> None:
                         " fields are scenario parameters (default: none)")
     p.add_argument("--range", action="append", default=[], metavar="NAME=LO:HI",
                    help="search NAME uniformly over [LO, HI] instead of its declared range (repeatable; opens a"
-                        " fixed parameter such as a.v0 too) (default: none)")
+                        " fixed parameter such as a.v0, or a Params field such as episode_time or works_x:"
+                        " then each evaluation restarts the runner) (default: none)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="scenario parameter (repeatable), as in tscbench run (default: none)")
     p.add_argument("--seed", type=int, default=0, help="seed of the optimiser and of every episode")
@@ -134,42 +140,21 @@ def add_falsify_arguments(p) -> None:
     p.add_argument("--popsize", type=int, help="batch size (default: CMA-ES's 4 + 3 ln(dimensions))")
     p.add_argument("--sigma0", type=float, default=0.3, help="CMA-ES initial step size, in units of the searched ranges")
     p.add_argument("--cluster-radius", type=float, default=0.2,
-                   help="counterexamples that fail the same way and are linked by steps of at most this max-norm distance"
-                        " (units of the searched ranges) are one")
+                   help="counterexamples of one failure mode are one cluster when no compliant evaluation lies between"
+                        " them, or when they are at most this max-norm distance apart (units of the searched ranges)")
     p.add_argument("--stop-at-first", action="store_true", help="stop after the batch that found the first counterexample")
     p.add_argument("--out", default="tscbench-falsify", help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar: only the result lines")
 
 
 def _pairs(items: Sequence[str], what: str, ranges: bool = False) -> dict:
-    out: dict = {}
-    for item in items:
-        for part in str(item).split(","):
-            part = part.strip()
-            if not part:
-                continue
-            name, sep, val = part.partition("=")
-            name = name.strip()
-            if not sep or not name:
-                raise FalsifyError(f"{what}: {part!r} is not NAME={'LO:HI' if ranges else 'V'}")
-            try:
-                if ranges:
-                    lo, sep2, hi = val.partition(":")
-                    if not sep2:
-                        raise ValueError
-                    v = (float(lo), float(hi))
-                    if not all(math.isfinite(x) for x in v) or v[0] > v[1]:
-                        raise FalsifyError(f"{what}: {name} = {val.strip()}: need finite LO <= HI")
-                else:
-                    v = float(val)
-                    if not math.isfinite(v):
-                        raise ValueError
-            except ValueError:
-                raise FalsifyError(f"{what}: {name} = {val.strip()!r} is not {'LO:HI' if ranges else 'a finite number'}") from None
-            if name in out:
-                raise FalsifyError(f"{what}: {name} given twice")
-            out[name] = v
-    return out
+    """``NAME=V`` (or, with ``ranges``, ``NAME=LO:HI``) items: :func:`scenarios.space.parse_point`."""
+    from scenarios.space import SpaceError, parse_point
+
+    try:
+        return parse_point(items, what, ranges=ranges)
+    except SpaceError as exc:
+        raise FalsifyError(str(exc)) from None
 
 
 def cmd_falsify(args) -> int:
@@ -246,24 +231,32 @@ def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, t
             p = space[k]
         except SpaceError as exc:
             raise FalsifyError(str(exc).replace("has no", "--range: has no")) from None
-        if p.kind not in ("spawn", "behaviour"):
-            raise FalsifyError(f"--range {k}: a {p.kind} parameter cannot be searched"
-                               + (" (set it with --fix or --param)" if p.kind == "param" else ""))
+        if p.kind not in SEARCHED or (p.kind == "param" and not isinstance(p.value, (int, float))):
+            raise FalsifyError(f"--range {k}: a {p.kind} parameter cannot be searched")
         if k in fix:
             raise FalsifyError(f"--range {k}: also given with --fix")
+        if p.kind == "param" and k in params:
+            raise FalsifyError(f"--range {k}: also given with --param")
         if p.dist == "choice":
             raise FalsifyError(f"--range {k}: a choice parameter ({p.describe()}); fix it with --fix or leave it")
+        if p.kind == "param":  # a Params field: both ends must be valid params (checked before any episode)
+            for end in cfg.ranges[k]:
+                try:
+                    scenario_params(BenchConfig(**{**bcfg.__dict__, "params": {**params, k: end}}), sc)
+                except BenchError as exc:
+                    raise FalsifyError(f"--range {k}={end:g}: {exc}") from None
     for p in space.params:
-        if p.kind not in ("spawn", "behaviour") or p.name in fix:
+        if p.kind not in SEARCHED or p.name in fix or (p.kind == "param" and p.name not in cfg.ranges):
             continue
         if p.name in cfg.ranges:
             lo, hi = cfg.ranges[p.name]
-            dims.append(Dim(p.name, p.unit, lo, hi))
+            dims.append(Dim(p.name, p.unit, lo, hi, kind=p.kind))
         elif p.varies:
             if p.dist == "choice":
-                dims.append(Dim(p.name, p.unit, p.low, p.hi, tuple(v for v, q in zip(p.values, p.probs) if q > 0)))
+                dims.append(Dim(p.name, p.unit, p.low, p.hi, tuple(v for v, q in zip(p.values, p.probs) if q > 0), kind=p.kind))
             else:
-                dims.append(Dim(p.name, p.unit, p.low, p.hi))
+                dims.append(Dim(p.name, p.unit, p.low, p.hi, kind=p.kind))
+    _check_behaviour(bcfg, sc, dims, fix)
     if not dims:
         raise FalsifyError("nothing to search: every parameter is fixed (see tscbench params "
                            f"{cfg.scenario}; open one with --range)")
@@ -278,23 +271,75 @@ def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, t
     return sc, space, dims, fix, params, charts
 
 
+def _check_behaviour(bcfg, sc, dims: Sequence[Dim], fix: Mapping[str, Any]) -> None:
+    """A behaviour parameter (``ROLE.v0``, ``ROLE.T``) reaches only a scripted driver: searching or
+    fixing one of a role that a checkpoint drives would change nothing, so it is refused."""
+    from scenarios.space import space_of
+
+    from .bench import other_drivers, scenario_params, scenario_role
+
+    space = space_of(sc, scenario_params(bcfg, sc))
+    names = [d.name for d in dims if d.kind == "behaviour"] + [k for k in fix if space[k].kind == "behaviour"]
+    if not names:
+        return
+    _, described = other_drivers(bcfg, sc, scenario_role(bcfg)[1])
+    for k in names:
+        who = described.get(k.split(".")[0], "")
+        if not who.startswith("builtin:"):
+            raise FalsifyError(f"{'--range' if k not in fix else '--fix'} {k}: {k.split('.')[0]} is driven by {who or 'the controller under test'},"
+                               " which has no such setting (behaviour parameters reach the scripted drivers: --agents builtin)")
+
+
 # ---------------------------------------------------------------------------------------------
 # One evaluation (in this process or a worker)
 
 
-_RUNNER = None
+class Runners:
+    """The episode runner of a bench configuration for a point's ``param`` values (Params fields
+    such as ``episode_time`` or the zipper's ``works_x``): one :class:`agents.bench.EpisodeRunner`,
+    rebuilt (its controller restarted) when a point asks for other params."""
+
+    def __init__(self, bcfg, param_names: Sequence[str]) -> None:
+        self.bcfg, self.names = bcfg, frozenset(param_names)
+        self.key: tuple | None = None
+        self.runner = None
+        self.get({})  # validates the configuration here, where errors reach the user
+
+    def split(self, point: Mapping[str, Any]) -> tuple[dict, dict]:
+        return ({k: v for k, v in point.items() if k in self.names},
+                {k: v for k, v in point.items() if k not in self.names})
+
+    def get(self, pp: Mapping[str, Any]):
+        from .bench import BenchConfig, EpisodeRunner
+
+        key = tuple(sorted(pp.items()))
+        if self.runner is None or key != self.key:
+            self.close()
+            cfg = self.bcfg if not pp else BenchConfig(**{**self.bcfg.__dict__, "params": {**self.bcfg.params, **pp}})
+            self.runner, self.key = EpisodeRunner(cfg), key
+        return self.runner
+
+    def evaluate(self, point: Mapping[str, Any], charts: Sequence[str]) -> dict:
+        pp, at = self.split(point)
+        return evaluate(self.get(pp), at, charts)
+
+    def close(self) -> None:
+        if self.runner is not None:
+            self.runner.close()
+            self.runner = None
 
 
-def _init_worker(bcfg) -> None:
+_RUNNERS: Runners | None = None
+
+
+def _init_worker(bcfg, param_names) -> None:
     import atexit
     import signal
 
-    from .bench import EpisodeRunner
-
-    global _RUNNER
+    global _RUNNERS
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _RUNNER = EpisodeRunner(bcfg)
-    atexit.register(_RUNNER.close)
+    _RUNNERS = Runners(bcfg, param_names)
+    atexit.register(_RUNNERS.close)
 
 
 def evaluate(runner, at: Mapping[str, Any], charts: Sequence[str], keep_record: bool = True) -> dict:
@@ -321,6 +366,7 @@ def evaluate(runner, at: Mapping[str, Any], charts: Sequence[str], keep_record: 
         "violated": violated,
         "signature": sorted([f"{c}:{','.join(nd.get('node', '') for nd in failed[c].get('nodes', []))}" for c in violated]
                             + [f"event:{e.get('kind')}" for e in rec.event_violations]),
+        "mode": failure_mode(failed, rec.event_violations),
         "invalid_reasons": [dict(r) for r in rec.invalid_reasons],
         "event_violations": [dict(r) for r in rec.event_violations],
         "faults": [dict(f) for f in rec.faults],
@@ -333,36 +379,35 @@ def evaluate(runner, at: Mapping[str, Any], charts: Sequence[str], keep_record: 
 
 
 def _eval_in_worker(at: Mapping[str, Any], charts: Sequence[str]) -> dict:
-    return evaluate(_RUNNER, at, charts)
+    return _RUNNERS.evaluate(at, charts)
 
 
 class Evaluator:
-    """Evaluates batches of points, in this process or in ``workers`` processes."""
+    """Evaluates batches of points, in this process or in ``workers`` processes; ``param_names``:
+    the searched Params fields (each point's values of them pick the runner, :class:`Runners`)."""
 
-    def __init__(self, bcfg, charts: Sequence[str], workers: int) -> None:
-        from .bench import EpisodeRunner
-
+    def __init__(self, bcfg, charts: Sequence[str], workers: int, param_names: Sequence[str] = ()) -> None:
         self.charts = tuple(charts)
         self.pool = None
-        self.runner = EpisodeRunner(bcfg)  # also validates the configuration here, where errors reach the user
+        self.runners: Runners | None = Runners(bcfg, param_names)
         if workers > 1:
             import concurrent.futures as cf
             import multiprocessing as mp
 
-            self.runner.close()
-            self.runner = None
+            self.runners.close()
+            self.runners = None
             self.pool = cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
-                                               initargs=(bcfg,))
+                                               initargs=(bcfg, tuple(param_names)))
 
     def __call__(self, points: Sequence[Mapping[str, Any]]) -> list[dict]:
         if self.pool is None:
-            return [evaluate(self.runner, p, self.charts) for p in points]
+            return [self.runners.evaluate(p, self.charts) for p in points]
         futures = [self.pool.submit(_eval_in_worker, p, self.charts) for p in points]
         return [f.result() for f in futures]
 
     def close(self) -> None:
-        if self.runner is not None:
-            self.runner.close()
+        if self.runners is not None:
+            self.runners.close()
         if self.pool is not None:
             from .bench_pool import stop_pool
 
@@ -401,15 +446,25 @@ class Search:
 
 def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False) -> tuple[int, dict]:
     """Run the search, write the outputs, print the result; returns (exit status, falsify.json's document)."""
-    from .bench import BenchConfig
-    from .falsify_objective import objective_value, scales_from, terms_of
+    from .argcheck import OutLock
     from .preflight import PreflightError, prepare_out_dir
 
     sc, space, dims, fix, params, charts = search_setup(cfg)
     try:
         out = prepare_out_dir(out)
+        lock = OutLock(out, "falsify").acquire()  # another live run writing here: refused, naming its PID
     except PreflightError as exc:
         raise FalsifyError(str(exc)) from None
+    try:
+        return _search(cfg, out, quiet, sc, space, dims, fix, params, charts)
+    finally:
+        lock.release()
+
+
+def _search(cfg: FalsifyConfig, out, quiet: bool, sc, space, dims, fix, params, charts) -> tuple[int, dict]:
+    from .bench import BenchConfig
+    from .falsify_objective import objective_value, scales_from, terms_of
+
     bcfg = BenchConfig(scenario=cfg.scenario, controller=cfg.controller, role=cfg.role, episodes=1, seed=cfg.seed,
                        params=params, agents=cfg.agents, step_timeout=cfg.step_timeout)
     search = Search(cfg.method, len(dims), cfg.seed, cfg.popsize, cfg.sigma0)
@@ -417,7 +472,7 @@ def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False)
     scales: dict[str, float] | None = None
     bar = _bar(cfg.budget, f"falsify {cfg.scenario} {cfg.method}", quiet)
     t0 = time.perf_counter()
-    evaluator = Evaluator(bcfg, charts, cfg.workers)
+    evaluator = Evaluator(bcfg, charts, cfg.workers, [d.name for d in dims if d.kind == "param"])
     first_cx = None
     try:
         while len(evals) < cfg.budget:

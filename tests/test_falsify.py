@@ -91,7 +91,7 @@ def test_draws_lie_in_the_declared_ranges_and_params_lists_them(capsys):
     doc = json.loads(capsys.readouterr().out)
     by = {p["name"]: p for p in doc["parameters"]}
     assert by["b.x"]["distribution"] == "uniform" and (by["b.x"]["low"], by["b.x"]["high"]) == (45.0, 60.0)
-    assert by["a.v0"]["kind"] == "behaviour" and by["works.x_min"]["kind"] == "constant"
+    assert by["a.v0"]["kind"] == "behaviour" and by["works_x"]["kind"] == "param" and by["works_x"]["value"] == 300.0
     assert main(["params", "nope_v0"]) == 2
 
 
@@ -157,10 +157,70 @@ def test_clusters_count_a_corner_once():
     ev.append({"index": 30, "counterexample": True, "objective": -0.5, "signature": ["r:Q"], "unit": [0.1, 0.1]})
     ev.append({"index": 31, "counterexample": True, "objective": -0.5, "signature": ["r:NW"], "unit": [0.9, 0.95]})
     ev.append({"index": 32, "counterexample": False, "objective": 3.0, "signature": [], "unit": [0.5, 0.5]})
-    cl = cluster(ev, dims, 0.01)  # a chain of steps of 0.002: one cluster
-    assert sorted(len(c["members"]) for c in cl) == [1, 1, 30]
-    assert cl[0]["best"] == 29  # the lowest objective represents its cluster
-    assert len(cluster(ev, dims, 0.001)) == 32
+    for radius in (0.01, 0.001, 0.0):  # nothing separates the 30 (no compliant evaluation between them): one cluster
+        cl = cluster(ev, dims, radius)
+        assert sorted(len(c["members"]) for c in cl) == [1, 1, 30]
+        assert cl[0]["best"] == 29  # the lowest objective represents its cluster
+    ev[32]["unit"] = [0.0, 1.0]  # no longer between the corner at (0.1, 0.1) and the chain: one failure region
+    assert sorted(len(c["members"]) for c in cluster(ev, dims, 0.0)) == [1, 31]
+    ev[32]["valid"] = False  # an invalid episode separates nothing either
+    ev[32]["unit"] = [0.5, 0.5]
+    assert sorted(len(c["members"]) for c in cluster(ev, dims, 0.0)) == [1, 31]
+
+
+def test_clusters_split_by_failure_mode_then_by_the_compliant_evaluations_between():
+    """Failure mode first (the atoms that failed, who caused the event), then the point: counterexamples
+    of one mode spread over the space are one cluster unless compliant evaluations lie between them."""
+    from agents.falsify import Dim, cluster, failure_mode
+
+    nw = {"zipper_rule": {"nodes": [{"node": "NW", "atoms": [{"atom": "overlaps(b, works)"}]}]}}
+    q = {"zipper_rule": {"nodes": [{"node": "Q", "atoms": [{"atom": "b.x < a.x - 5"}]}]}}
+    ev_b = [{"kind": "blocked_area", "caused_by": "b"}]
+    assert failure_mode(nw, ev_b) == ["event:blocked_area by b", "zipper_rule:NW: overlaps(b, works)"]
+    assert failure_mode(q, []) == ["zipper_rule:Q: b.x < a.x - 5"]
+    dims = [Dim(f"x{k}", "m", 0, 1) for k in range(3)]
+    rng = np.random.default_rng(0)
+    ev = [{"index": k, "counterexample": True, "valid": True, "objective": -1.0 - 0.01 * k, "signature": ["zipper_rule:NW"],
+           "mode": failure_mode(nw, ev_b), "unit": list(rng.random(3))} for k in range(8)]  # spread, no compliant one
+    cl = cluster(ev, dims, 0.2)
+    assert len(cl) == 1 and len(cl[0]["members"]) == 8 and cl[0]["mode"] == failure_mode(nw, ev_b)
+    # two corners of the Q mode with the rule kept in between: two clusters; the NW failures stay one
+    ev += [{"index": 8 + k, "counterexample": True, "valid": True, "objective": -0.1, "signature": ["zipper_rule:Q"],
+            "mode": failure_mode(q, []), "unit": u} for k, u in enumerate(([0.0, 0.0, 0.0], [0.02, 0.0, 0.0], [1.0, 1.0, 1.0]))]
+    ev.append({"index": 11, "counterexample": False, "valid": True, "objective": 2.0, "signature": [], "mode": [],
+               "unit": [0.5, 0.5, 0.5]})
+    cl = cluster(ev, dims, 0.0)
+    sizes = sorted((c["mode"][0], len(c["members"])) for c in cl)
+    assert sizes[0][0] == "event:blocked_area by b"
+    assert [n for m, n in sizes[1:]] == [1, 2] and all(m.startswith("zipper_rule:Q") for m, _ in sizes[1:])
+
+
+def test_a_scripted_b_that_fails_everywhere_is_one_counterexample(tmp_path, capsys):
+    """builtin:late drives into the works wherever it starts: every evaluation fails the same way,
+    spread over the space, and the search reports one distinct counterexample (found N times)."""
+    out = tmp_path / "f"
+    status = main(["falsify", "zipper_v0", "--controller", "builtin:late", "--agents", "builtin", "--budget", "5",
+                   "--popsize", "5", "--fix", "episode_time=20", "--param", "action_repeat=2", "--range", "b.x=57:60",
+                   "--range", "b.v=14:15", "--seed", "3", "--out", str(out), "--quiet"])
+    assert status == 1
+    doc = json.loads((out / "falsify.json").read_text())
+    assert doc["counterexample_evaluations"] == 5 and len(doc["clusters"]) == 1
+    c = doc["clusters"][0]
+    assert c["size"] == 5 and "event:blocked_area by b" in c["mode"] and "zipper_rule:NW: overlaps(b, works)" in c["mode"]
+    assert not (out / ".tscbench.lock").exists()  # released
+    capsys.readouterr()
+
+
+def test_falsify_refuses_an_out_in_use_by_a_live_run(tmp_path, capsys):
+    import os
+
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / ".tscbench.lock").write_text(f"{os.getppid()}\ntscbench run\n")
+    assert main(["falsify", "zipper_v0", "--controller", "builtin:late", "--agents", "builtin", "--budget", "2",
+                 "--out", str(out), "--quiet"]) == 2
+    assert f"PID {os.getppid()}" in capsys.readouterr().err
+    assert not (out / "falsify.json").exists() and (out / ".tscbench.lock").read_text().split()[0] == str(os.getppid())
 
 
 def test_falsify_end_to_end_finds_the_corner_and_the_replay_matches_bit_for_bit(tmp_path, capsys):
@@ -210,12 +270,16 @@ def test_an_invalid_episode_is_never_a_counterexample(tmp_path, capsys):
 def test_falsify_usage_errors(tmp_path, capsys):
     base = ["falsify", "zipper_v0", "--controller", f"{CTRL}:CornerB", "--out", str(tmp_path / "o")]
     assert main(base + ["--budget", "0"]) == 2
-    assert main(base + ["--budget", "2", "--range", "works.x_min=300:310"]) == 2
-    assert main(base + ["--budget", "2", "--range", "episode_time=5:10"]) == 2
+    assert main(base + ["--budget", "2", "--range", "works_x=100:310"]) == 2  # outside the Params' range
+    assert main(base + ["--budget", "2", "--range", "episode_time=0:10"]) == 2
+    assert main(base + ["--budget", "2", "--range", "works_x=200:300", "--param", "works_x=250"]) == 2
     assert main(base + ["--budget", "2", "--fix", "b.q=1"]) == 2
     assert main(base + ["--budget", "2", "--chart", "zipper_script"]) == 2
     err = capsys.readouterr().err
-    assert "works.x_min" in err and "episode_time" in err and "b.q" in err and "zipper_script" in err
+    assert "works_x=100" in err and "episode_time=0" in err and "b.q" in err and "zipper_script" in err
+    assert "also given with --param" in err
+    assert main(base + ["--budget", "2", "--range", "a.v0=10:20"]) == 2  # a is the shipped checkpoint: no desired speed
+    assert "a.v0: a is driven by checkpoint:" in capsys.readouterr().err
     assert not (tmp_path / "o" / "falsify.json").exists()
     assert main(["run", "zipper_v0", "--controller", "builtin:compliant", "--at", "b.x=abc",
                  "--out", str(tmp_path / "r")]) == 2
@@ -232,4 +296,53 @@ def test_run_records_the_point_and_at_replays(tmp_path, capsys):
     main(args + ["--seed", "99", "--at", format_point(pt), "--out", str(b)])
     assert (a / "traces" / "episode-000.csv").read_bytes() == (b / "traces" / "episode-000.csv").read_bytes()
     assert Path(b / "report.json").exists()
+    capsys.readouterr()
+
+
+def test_the_works_position_moves_the_charts_region_and_the_scripted_traffic_follows():
+    sc = scenarios.get("zipper_v0")
+    drivers = {"a": "compliant", "b": "compliant", "c": "compliant"}
+    base = scenarios.ScenarioCore(sc, 1, drivers=drivers, external=())
+    moved = scenarios.ScenarioCore(sc, 1, sc.params_cls(works_x=240.0), drivers=drivers, external=())
+    assert base._bundle is scenarios.ScenarioCore(sc, 1, sc.params_cls(works_x=300.0), drivers=drivers)._bundle
+    assert float(base.regions["works"].attribute("x_min")) == 300.0
+    assert float(moved.regions["works"].attribute("x_min")) == 240.0
+    assert float(moved.regions["works"].attribute("x_max")) == 300.0
+    for name, cf in moved._bundle.files.items():  # the same charts; only the works region moved
+        ref = base._bundle.files[name]
+        assert cf.chart == ref.chart and cf.entities == ref.entities
+        assert {k: v for k, v in cf.regions.items() if k != "works"} == {k: v for k, v in ref.regions.items() if k != "works"}
+    merged_at = {}
+    for core in (base, moved):
+        core.reset(seed=5)
+        while core.state.y[0, 1] > -1.0:  # b on the left lane
+            core.step_world(np.zeros((1, 0, 2)))
+        merged_at[float(core.regions["works"].attribute("x_min"))] = float(core.state.x[0, 1])
+    for works, x in merged_at.items():  # the compliant b merges in the 100 m before its works, wherever they are
+        assert works - 100.0 < x < works, (works, x)
+
+
+def test_falsify_searches_the_works_position_and_the_episode_time_and_replays_them(tmp_path, capsys):
+    out = tmp_path / "f"
+    status = main(["falsify", "zipper_v0", "--controller", "builtin:late", "--agents", "builtin", "--budget", "2",
+                   "--popsize", "2", "--param", "action_repeat=2", "--range", "works_x=180:200",
+                   "--range", "episode_time=11:13", "--range", "b.x=58:60", "--range", "b.v=14.5:15",
+                   "--seed", "2", "--out", str(out), "--quiet"])
+    assert status == 1
+    doc = json.loads((out / "falsify.json").read_text())
+    kinds = {d["name"]: d["kind"] for d in doc["search"]}
+    assert kinds["works_x"] == kinds["episode_time"] == "param"
+    pts = [e["point"] for e in doc["evaluations_list"]]
+    assert all(180 <= p["works_x"] <= 200 and 11 <= p["episode_time"] <= 13 for p in pts)
+    assert pts[0]["works_x"] != pts[1]["works_x"]
+    first = doc["clusters"][0]
+    assert "zipper_rule:NW: overlaps(b, works)" in first["mode"]
+    replay = shlex.split(first["replay"])
+    at = replay[replay.index("--at") + 1]
+    assert "works_x=" in at and "episode_time=" in at and not any("works_x" in a for a in replay[:replay.index("--at")])
+    rout = tmp_path / "r"
+    assert main(replay[1:] + ["--traces", "--out", str(rout), "--quiet"]) == 1
+    assert (rout / "traces" / "episode-000.csv").read_bytes() == (out / first["trace"]).read_bytes()
+    rep = json.loads((rout / "report.json").read_text())
+    assert rep["episodes"][0]["point"] == first["point"]
     capsys.readouterr()
