@@ -19,10 +19,20 @@ robustness values must be equal (the script stops otherwise). Charts:
 - ``seq-dur``: seq(A for 1-3 s, B for 2-4 s, C);
 - ``pc-dur``: the issue's rule: premise seq(true, A for 2-4 s), future true, consequence
   seq(B for 2-4 s, true);
-- ``conc-dur``: concurrent(seq(A for 1-3 s, B), seq(C, D for at least 2 s)).
+- ``conc-dur``: concurrent(seq(A for 1-3 s, B), seq(C, D for at least 2 s));
+- ``seq-open``: seq(A, B for 2-4 s, C): as ``seq-dur`` but A has no bound, so every start of B
+  carries a weight (the pass cannot skip the starts that weigh ``-inf``, as it does after a
+  bounded first part).
 
-Last, online (basic charts): :class:`tsc_core.robust_online.OnlineRobustness` stepped sample by sample
-next to the online monitor of one trace, over the first 20 s.
+``vs 10 Hz`` divides a row's cost per sample by the chart's first row's; ``check0 vs 10 Hz`` the
+same for the check without robustness.
+
+Then the verdict-only online monitor (:meth:`tsc_core.monitor.OnlineMonitor.step_letters`, B = 1,
+the first 20 s) of every chart at every rate, with the path it steps (``table``: the full table,
+whose states unroll the duration bounds, so it exists only while they are few; ``lazy``: the clocked
+automaton's configurations, explored on demand) and its cost per sample against 10 Hz. Last,
+online robustness (basic charts): :class:`tsc_core.robust_online.OnlineRobustness` stepped sample by
+sample next to the online monitor of one trace, over the first 20 s.
 
     .venv/bin/python scripts/bench_robustness.py [--rates 10,50,100,200,1000] [--repeat 7] [--no-rtamt] [--online-only]
 """
@@ -54,6 +64,7 @@ CHARTS = {
     "seq-dur": seq(nd(0, 1.0, 3.0), nd(1, 2.0, 4.0), nd(2)),
     "pc-dur": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), TRUE, seq(nd(1, 2.0, 4.0), TRUE)),
     "conc-dur": concurrent(seq(nd(0, 1.0, 3.0), nd(1)), seq(nd(2), nd(3, 2.0))),
+    "seq-open": seq(nd(0), nd(1, 2.0, 4.0), nd(2)),
 }
 
 #: STL for rtamt (bounds in seconds): the closest formula, not the same semantics.
@@ -61,6 +72,7 @@ STL = {
     "seq-dur": "(always[0:1] (v0 > 0)) and (eventually[1:3] ((always[0:2] (v1 > 0)) and eventually[2:4] (always (v2 > 0))))",
     "pc-dur": "always (((always[0:2] (v0 > 0))) -> (always[0:2] (v1 > 0)))",
     "conc-dur": "((v0 > 0) until (v1 > 0)) and ((v2 > 0) until (always[0:2] (v3 > 0)))",
+    "seq-open": "(v0 > 0) until ((always[0:2] (v1 > 0)) and eventually[2:4] (always (v2 > 0)))",
 }
 
 
@@ -115,9 +127,10 @@ def main() -> int:
     print(f"60 s traces, CPU time per sample [us] (best of {args.repeat} interleaved rounds, warm);"
           f" rtamt: {'yes' if use_rtamt else 'not installed'}")
     print(f"{'chart':9s} {'rate':>7s} {'samples':>7s} {'run':>6s} {'check0':>7s} {'pass':>6s} {'bisect':>7s}"
-          f" {'bisect/pass':>10s} {'pass/run':>8s} {'pass/check0':>9s} {'vs 10 Hz':>9s} {'rtamt':>8s}")
+          f" {'bisect/pass':>10s} {'pass/run':>8s} {'pass/check0':>9s} {'vs 10 Hz':>9s} {'check0 vs 10 Hz':>15s}"
+          f" {'rtamt':>8s}")
     for name, chart in CHARTS.items() if not args.online_only else ():
-        base = None
+        base = base0 = None
         for hz in rates:
             dt = 1.0 / hz
             c = compile_chart(chart, BOARD, dt, name=name)
@@ -139,12 +152,38 @@ def main() -> int:
                 raise SystemExit(f"{name} at {hz} Hz: pass {out['pass']!r} != bisection {out['bisect']!r}")
             per = 1e6 / n
             base = base or t["pass"] * per
+            base0 = base0 or t["check0"] * per
             rt = rtamt_seconds(STL[name], marg, hz) if use_rtamt else None
             rts = f"{rt * per:8.2f}" if rt is not None else "-"
             print(f"{name:9s} {hz:5.0f}Hz {n:7d} {t['run'] * per:6.3f} {t['check0'] * per:7.3f} {t['pass'] * per:6.3f}"
                   f" {t['bisect'] * per:7.2f} {t['bisect'] / t['pass']:9.1f}x {t['pass'] / t['run']:7.2f}x"
-                  f" {t['pass'] / t['check0']:8.2f}x {t['pass'] * per / base:9.2f}x {rts:>8s}"
+                  f" {t['pass'] / t['check0']:8.2f}x {t['pass'] * per / base:9.2f}x"
+                  f" {t['check0'] * per / base0:14.2f}x {rts:>8s}"
                   f"  [{plan(chart)}; rob {out['pass']:.4g}]", flush=True)
+    print("\nverdict only, online, one trace: cost per sample [us] of OnlineMonitor.step_letters (B = 1),"
+          " first 20 s, best of --repeat")
+    print(f"{'chart':9s} {'rate':>7s} {'path':>5s} {'monitor':>8s} {'vs 10 Hz':>9s}")
+    for name, chart in CHARTS.items():
+        base = None
+        for hz in rates:
+            c = compile_chart(chart, BOARD, 1.0 / hz, name=name)
+            k = len(c.node_names)
+            marg = margins(k, hz)[:, : int(20 * hz)]
+            values, _ = c.view_values({f"e{j}.v": marg[j] for j in range(k)})
+            letters = np.asarray(pack_letters(values), dtype=np.int64).reshape(marg.shape[1], 1)
+
+            def verdict(c=c, letters=letters):
+                mon = OnlineMonitor(c, 1)
+                for a in letters:
+                    mon.step_letters(a)
+                return int(mon.state[0])
+
+            verdict()
+            t, _ = rounds({"mon": verdict}, args.repeat)
+            per = 1e6 / marg.shape[1]
+            base = base or t["mon"] * per
+            print(f"{name:9s} {hz:5.0f}Hz {'table' if c.uses_table else 'lazy':>5s} {t['mon'] * per:8.2f}"
+                  f" {t['mon'] * per / base:8.2f}x", flush=True)
     print("\nonline, one trace: cost per sample [us] of OnlineRobustness.step (running robustness) and of"
           " OnlineMonitor.step_letters (B = 1, verdict and status), first 20 s, best of --repeat")
     print(f"{'chart':9s} {'rate':>7s} {'robust':>8s} {'monitor':>8s} {'ratio':>6s} {'vs 10 Hz':>9s}")

@@ -427,7 +427,7 @@ class ChartStates:
     def status_array(self, states: np.ndarray) -> np.ndarray:
         arr = self._status.ensure(self.auto.n_states)
         out = arr[states]
-        if (out < 0).any():
+        if out.min(initial=0) < 0:
             for s in np.unique(states[out < 0]).tolist():
                 self.status(s)
             out = self._status.a[states]
@@ -466,7 +466,14 @@ class ChartStates:
         if getattr(self, "_acc_n", -1) != self.auto.n_states:
             self._acc = np.asarray(self.auto.accept, dtype=bool).reshape(self.auto.n_states, -1)
             self._acc_n = self.auto.n_states
+            self._hist = self._acc[:, 2] if self.is_pc else None
         return self._acc[states]
+
+    def history_array(self, states: np.ndarray) -> np.ndarray:
+        """Premise-consequence: whether the history has been seen (``accept_array(states)[..., 2]``)."""
+        if getattr(self, "_acc_n", -1) != self.auto.n_states:
+            self.accept_array(states[:0])
+        return self._hist[states]
 
     def holds_array(self, states: np.ndarray) -> np.ndarray:
         acc = self.accept_array(states)
@@ -509,13 +516,12 @@ class LazyTable:
         return a
 
     def step(self, states: np.ndarray, letters: np.ndarray) -> np.ndarray:
-        states = np.asarray(states, dtype=np.int64)
-        letters = np.asarray(letters).astype(np.int64)
         auto = self.auto
-        if self.dense:
+        if self.dense:  # the indices need no conversion (any integer type indexes the table)
             nxt = self._tab[states, letters]
-            miss = nxt < 0
-            if miss.any():
+            if nxt.min(initial=0) < 0:
+                states, letters = np.asarray(states, dtype=np.int64), np.asarray(letters, dtype=np.int64)
+                miss = nxt < 0
                 pairs = set(zip(states[miss].tolist(), letters[miss].tolist()))
                 for s, a in pairs:
                     t = auto.step(s, a)
@@ -526,6 +532,8 @@ class LazyTable:
                     self._tab[s, a] = t
                 nxt = self._tab[states, letters]
             return nxt
+        states = np.asarray(states, dtype=np.int64)
+        letters = np.asarray(letters).astype(np.int64)
         if not self.keyed:  # more than 32 views: one dictionary lookup per trace
             return np.array([auto.step(s, a) for s, a in zip(states.tolist(), letters.tolist())], dtype=np.int32)
         key = (states << self.n_bits) | (letters & self._fronts()[states])

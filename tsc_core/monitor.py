@@ -48,6 +48,8 @@ from .robust import robustness_value
 from .robust_online import OnlineRobustness
 from .views import Evaluator
 
+_VIOLATED = int(Status.VIOLATED)  # a plain int: an enum member's attribute lookup costs per sample
+
 __all__ = [
     "CheckResult",
     "CompiledChart",
@@ -122,13 +124,15 @@ class OnlineMonitor:
             self.state = self._table[self.state, letters]
             status = c.status[self.state]
         else:
-            self.state = self._lazy.step(self.state, np.broadcast_to(letters, self.state.shape))
+            if np.shape(letters) != self.state.shape:
+                letters = np.broadcast_to(letters, self.state.shape)
+            self.state = self._lazy.step(self.state, letters)
             status = c.states.status_array(self.state)
         idx = self.samples
-        newly = (status == Status.VIOLATED) & (self.first_violation < 0)
+        newly = (status == _VIOLATED) & (self.first_violation < 0)
         self.first_violation[newly] = idx[newly]
         if c.is_pc:
-            history = self._history[self.state] if self._history is not None else c.accept_of(self.state)[:, 2]
+            history = self._history[self.state] if self._history is not None else c.states.history_array(self.state)
             seen = history & (self.first_switch < 0)
             self.first_switch[seen] = idx[seen] + 1
         self.samples = idx + 1

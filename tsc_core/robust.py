@@ -145,25 +145,6 @@ def prefix_scan(L: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return a[0], b[0]
 
 
-def window_scan(L: np.ndarray, H: np.ndarray, D: int) -> tuple[np.ndarray, np.ndarray]:
-    """Compositions of the windows ``f_{x-D} .. f_{x-1}`` for ``x = 1..n`` (clamps before 0 are the
-    identity), by van Herk / Gil-Werman blocks of length ``D``: result index ``x - 1``.
-
-    The window starting at padded index ``a`` is the suffix of its block from ``a`` followed by
-    the part of the next block before ``a + D`` (the identity when ``a`` starts a block)."""
-    n = len(L)
-    total = D + n + 1
-    pad = (-total) % D
-    Lp = np.concatenate([np.full(D, -INF), L, np.full(pad + 1, -INF)]).reshape(-1, D)
-    Hp = np.concatenate([np.full(D, INF), H, np.full(pad + 1, INF)]).reshape(-1, D)
-    pl, ph = _scan(Lp, Hp)  # prefix within each block
-    sl, sh = _scan(Lp[:, ::-1], Hp[:, ::-1], flipped=True)  # suffix within each block, reversed
-    sl, sh = sl[:, ::-1].ravel(), sh[:, ::-1].ravel()
-    el = np.concatenate([np.full((len(pl), 1), -INF), pl[:, :-1]], axis=1).ravel()  # exclusive prefix
-    eh = np.concatenate([np.full((len(ph), 1), INF), ph[:, :-1]], axis=1).ravel()
-    return _after(sl[1 : n + 1], sh[1 : n + 1], el[D + 1 : D + 1 + n], eh[D + 1 : D + 1 + n])
-
-
 def sliding_min(m: np.ndarray, k: int) -> np.ndarray:
     """out[e] = min(m[e - k: e]) for e = 0..n (``+inf`` for k = 0; windows cut at 0)."""
     n = len(m)
@@ -176,6 +157,50 @@ def sliding_min(m: np.ndarray, k: int) -> np.ndarray:
     pre = np.minimum.accumulate(mp, axis=1)
     exc = np.concatenate([np.full((len(pre), 1), INF), pre[:, :-1]], axis=1).ravel()
     return np.minimum(suf[: n + 1], exc[k : k + n + 1])
+
+
+def window_transfer(cl: np.ndarray, m: np.ndarray, D: int) -> np.ndarray:
+    """``q[x - 1] = max(min(cl[b], min m[b + 1: x]))`` over the starts ``b`` in ``[x - D, x)``
+    (``b >= 0``), for ``x = 1..k``: the node transfer over a window of ``D`` starts, with
+    ``cl = min(w, m)``.
+
+    Van Herk / Gil-Werman on blocks of ``D`` starts: the window of ``x`` is the part of the
+    block holding ``x - 1`` before ``x`` (the clamps' prefix composition, one scan) and, before
+    it, the rest of the previous block, whose best start reaches the block's end with
+    ``max(min(cl[b], min m[b: end]))``: a reversed running minimum and a reversed running maximum,
+    then the running minimum of ``m`` from the block's start to ``x - 1``."""
+    k = len(m)
+    pad = (-k) % D
+    L = np.concatenate([cl, np.full(pad, -INF)]).reshape(-1, D) if pad else cl.reshape(-1, D)
+    H = np.concatenate([m, np.full(pad, INF)]).reshape(-1, D) if pad else m.reshape(-1, D)
+    right, _ = _scan(L, H)  # starts from the block's start up to x - 1
+    right = right.ravel()[:k]
+    if k <= D:
+        return right
+    suf = np.minimum.accumulate(H[:, ::-1], axis=1)  # min m[b: block end], reversed
+    reach = np.maximum.accumulate(np.minimum(L[:, ::-1], suf), axis=1)[:, ::-1].ravel()
+    pre = np.minimum.accumulate(H, axis=1).ravel()  # min m[block start: x]
+    left = np.minimum(reach[1 : k - D + 1], pre[D:k])  # x = D + 1 .. k: the start x - D
+    right[D:] = np.maximum(right[D:], left)
+    return right
+
+
+def window_node(w: np.ndarray, m: np.ndarray, lo: int, hi: int | None) -> np.ndarray:
+    """``out[e] = max_b min(w[b], min m[b: e])`` over the starts with ``lo <= e - b <= hi``, for
+    ``e = 0..k`` (``-inf`` where there is none)."""
+    k = len(m)
+    out = np.full(k + 1, -INF)
+    if lo > k:
+        return out
+    cl = np.minimum(w, m)
+    if hi is None:
+        g, _ = prefix_scan(cl, m)  # G[x] = g[x - 1]: starts b < x, clamped through x - 1
+    else:
+        g = window_transfer(cl, m, hi - lo + 1)  # starts b in [x - D, x - 1]
+    tail = sliding_min(m, lo - 1)  # min m[e - lo + 1: e]
+    e = np.arange(lo, k + 1)
+    out[lo:] = np.minimum(g[e - lo], tail[e])
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -271,20 +296,18 @@ class _Pass:
             ok = (ends >= lo) & (True if hi is None else ends <= hi)
             out[1:] = np.where(ok, run, -INF)
             return out
-        if n > 1 and w[0] == -INF and (w[1:] == w[1]).all():  # after true: every start but 0 weighs the same
+        live = np.flatnonzero(w > -INF)
+        if not len(live):
+            return out
+        b0, b1 = int(live[0]), int(live[-1])
+        if b0 == 1 and (w[1:] == w[1]).all():  # after true: every start but 0 weighs the same
             if lo + 1 <= n:  # the latest start b = e - lo >= 1 has the largest minimum
                 out[lo + 1 :] = np.minimum(w[1], sliding_min(m, lo)[lo + 1 :])
             return out
-        cl = np.minimum(w, m)
-        if hi is None:
-            gl, _ = prefix_scan(cl, m)  # G[x] = gl[x - 1]: starts b < x, clamped through x - 1
-        else:
-            gl, _ = window_scan(cl, m, hi - lo + 1)  # starts b in [x - D, x - 1]
-        if lo > n:
-            return out
-        tail = sliding_min(m, lo - 1)  # min m[e - lo + 1: e]
-        e = np.arange(lo, n + 1)
-        out[lo:] = np.minimum(gl[e - lo], tail[e])
+        # starts before b0 and after b1 weigh -inf, so only the samples b0 .. end - 1 matter
+        end = n if hi is None else min(n, b1 + hi)
+        if b0 + lo <= end:
+            out[b0 : end + 1] = window_node(w[b0:end], m[b0:end], lo, hi)
         return out
 
     def run(self, x: C.BasicChart, w: np.ndarray | None) -> np.ndarray:
