@@ -223,10 +223,75 @@ def test_online_running_robustness_equals_prefixes(chart, hz, n, data):
     assert on.step([m[j, 0] for j in range(k)]) == R.robustness_value(c, [m[j, :1] for j in range(k)], robustness)
 
 
-def test_online_refuses_premise_consequence():
-    c = compile_chart(PremiseConsequence(anode("p0"), TRUE, anode("p1")), BOARD, 0.1)
-    with pytest.raises(NotImplementedError, match="online robustness covers basic charts"):
-        RO.OnlineRobustness(c)
+def test_online_refuses_premise_consequence_outside_its_fragment():
+    for chart in (PremiseConsequence(anode("p0"), TRUE, Seq((anode("p0"), anode("p1")))),
+                  PremiseConsequence(anode("p0"), anode("p1"), anode("p1"))):
+        assert not RO.online_pc_supported(chart)
+        c = compile_chart(chart, BOARD, 0.1)
+        with pytest.raises(NotImplementedError, match="online robustness covers basic charts"):
+            RO.OnlineRobustness(c)
+
+
+@st.composite
+def online_pc_charts(draw, names=None):
+    """Premise-consequence charts in :func:`online_pc_supported`'s fragment: a history the forward
+    pass reads, the future true, a consequence of windows, seq(true, W), seq(W, true), not X and
+    concurrency (nested), bounds in seconds."""
+    names = names or NAMES[: draw(st.sampled_from([1, 2, 3]))]
+    node = timed_node(names)
+    window = node | st.just(TRUE) | st.builds(lambda a, b: Concurrent((a, b)), node, node | st.just(TRUE))
+    positive = _basic_timed(names)
+    leaf = (window | st.builds(lambda w: Seq((TRUE, w)), window) | st.builds(lambda w: Seq((w, TRUE)), window)
+            | st.builds(Not, positive.filter(lambda p: R.supported(p, False))))
+    cons = st.recursive(leaf, lambda inner: st.builds(lambda xs: Concurrent(tuple(xs)), st.lists(inner, min_size=2,
+                                                                                                   max_size=3)),
+                        max_leaves=5)
+    history = draw(_basic_timed(names).filter(R.supported))
+    chart = PremiseConsequence(history, TRUE, draw(cons))
+    assert RO.online_pc_supported(chart)
+    return chart
+
+
+def _basic_timed(names):
+    leaf = timed_node(names) | st.just(TRUE)
+    return st.recursive(
+        leaf,
+        lambda inner: st.builds(lambda xs: Seq(tuple(xs)), st.lists(inner, min_size=2, max_size=3))
+        | st.builds(lambda xs: Choice(tuple(xs)), st.lists(inner, min_size=2, max_size=2))
+        | st.builds(lambda xs: Concurrent(tuple(xs)), st.lists(inner, min_size=2, max_size=2))
+        | st.builds(Not, inner),
+        max_leaves=5,
+    )
+
+
+@settings(max_examples=80 * SCALE, **SETTINGS)
+@given(online_pc_charts(), st.sampled_from([0.1, 0.25, 0.5]), st.integers(1, 9), st.data())
+def test_online_pc_equals_reference_on_every_prefix(chart, dt, n, data):
+    """Premise-consequence online: after every sample, tests/reference.py's value of the prefix."""
+    c = compiled(chart, dt)
+    names = sorted({nd.name for nd in iter_nodes(chart)})
+    margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
+    on = RO.OnlineRobustness(c)
+    rows = [[margins[k][i] for k in c.node_names] for i in range(n)]
+    for i in range(n):
+        v = on.step(rows[i])
+        want = ref.robustness(chart, {k: margins[k][: i + 1] for k in names}, i + 1, dt)
+        assert v == want, (i, v, want)
+
+
+@settings(max_examples=40 * SCALE, **SETTINGS)
+@given(online_pc_charts(), st.sampled_from([10.0, 50.0, 200.0, 1000.0]), st.integers(1, 120), st.data())
+def test_online_pc_equals_offline_pass_at_rates(chart, hz, n, data):
+    """Long windows (bounds of up to hundreds of samples): after every sample, the offline pass
+    of the prefix (itself held to the reference and the bisection above)."""
+    c = compiled(chart, 1.0 / hz)
+    k = len(c.node_names)
+    m = data.draw(walks(k, n))
+    on = RO.OnlineRobustness(c)
+    for i in range(n):
+        v = on.step([m[j, i] for j in range(k)])
+        assert v == R.robustness_value(c, [m[j, : i + 1] for j in range(k)], robustness), i
+    assert v == robustness(c, [m[j] for j in range(k)])
 
 
 def test_online_monitor_tracks_robustness():
@@ -262,3 +327,21 @@ def test_shipped_charts_plans():
     plans = {p.stem: R.plan(load_chart(p).chart) for p in sorted(CHARTS_DIR.glob("*.yaml"))}
     assert plans["zipper_script"] is None
     assert all(v is not None for k, v in plans.items() if k != "zipper_script"), plans
+
+
+@settings(max_examples=200 * SCALE, **SETTINGS)
+@given(st.integers(1, 70), st.integers(1, 12), st.one_of(st.none(), st.integers(0, 40)), st.data())
+def test_window_node_against_every_start(k, lo, extra, data):
+    """The node transfer on weights per start (trimmed to the weights that are not -inf, blocks of
+    the window for a maximum duration) against the max over every admissible start."""
+    hi = None if extra is None else lo + extra
+    vals = st.sampled_from([-np.inf, np.inf, 0.0, 1.0, -1.0]) | st.floats(-3, 3)
+    w = np.array(data.draw(st.lists(vals, min_size=k, max_size=k)))
+    m = np.array(data.draw(st.lists(vals, min_size=k, max_size=k)))
+    want = np.full(k + 1, -np.inf)
+    for e in range(1, k + 1):
+        for b in range(e):
+            if lo <= e - b and (hi is None or e - b <= hi):
+                want[e] = max(want[e], min(w[b], m[b:e].min()))
+    assert np.array_equal(R.window_node(w, m, lo, hi), want)
+    assert np.array_equal(R._Pass({}, None, k).node(m, lo, hi, w), want)

@@ -1,6 +1,7 @@
-"""The running robustness of a basic chart read forward (:class:`OnlineRobustness`): after each
-sample, the offline value (:func:`tsc_core.robust.robustness_value`) of the prefix seen so far, at
-a cost per sample that does not grow with the sample rate. The offline pass and the contract it
+"""The running robustness of a basic chart read forward, or of a premise-consequence chart with a
+future ``true`` and a consequence of windows (:class:`OnlineRobustness`): after each sample, the
+offline value (:func:`tsc_core.robust.robustness_value`) of the prefix seen so far, at a cost per
+sample that does not grow with the sample rate. The offline pass and the contract it
 keeps are in :mod:`tsc_core.robust`; this module is its online twin.
 """
 
@@ -10,9 +11,9 @@ import copy
 from collections import deque
 
 from . import charts as C
-from .robust import INF, plan
+from .robust import INF, _window_like, plan, supported
 
-__all__ = ["OnlineRobustness"]
+__all__ = ["OnlineRobustness", "online_pc_supported"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -142,23 +143,199 @@ class _SeqStream:
         return out
 
 
+# ---------------------------------------------------------------------------------------------
+# Premise-consequence online: the negated consequence as a transfer from weighted starts
+
+
+def _seg(a: tuple, b: tuple) -> tuple:
+    """Two adjacent segments of samples, ``a`` before ``b``, each ``(max w, max q, best)`` where
+    ``best`` is the max over pairs ``b <= i`` inside it of ``min(w[b], q[i])``: the segment of both."""
+    return (a[0] if a[0] > b[0] else b[0], a[1] if a[1] > b[1] else b[1],
+            max(a[2], b[2], a[0] if a[0] < b[1] else b[1]))
+
+
+_NONE = (-INF, -INF, -INF)
+
+
+class _SegQueue:
+    """The last ``cap`` samples (``w``, ``q``) as one :func:`_seg` aggregate (two stacks: amortised
+    O(1) per push); :meth:`push` returns the sample that fell out, if any."""
+
+    def __init__(self, cap: int | None) -> None:
+        self.cap = cap
+        self.front: list[tuple] = []  # suffix aggregates of the older items, the oldest last
+        self.front_items: list[tuple] = []
+        self.back_items: list[tuple] = []
+        self.back = _NONE
+
+    def __len__(self) -> int:
+        return len(self.front_items) + len(self.back_items)
+
+    def push(self, w: float, q: float) -> tuple | None:
+        item = (w, q, w if w < q else q)
+        self.back_items.append(item)
+        self.back = _seg(self.back, item)
+        if self.cap is None or len(self) <= self.cap:
+            return None
+        if not self.front_items:
+            acc = _NONE
+            for it in reversed(self.back_items):
+                acc = _seg(it, acc)
+                self.front.append(acc)
+            self.front_items = self.back_items[::-1]
+            self.back_items, self.back = [], _NONE
+        self.front.pop()
+        return self.front_items.pop()
+
+    def agg(self) -> tuple:
+        return _seg(self.front[-1], self.back) if self.front else self.back
+
+
+class _CoWindow:
+    """``out[e] = max_b min(w[b], -rob(X, [b, e)))`` for a window ``X`` (a node, or a concurrency
+    of nodes and true: margin ``v``, bounds ``lo..hi``): starts younger than ``lo`` or older than
+    ``hi`` give ``w[b]`` (the bound fails, so ``-rob = +inf``), the others the largest
+    ``min(w[b], -v[i])`` over their samples ``i`` (two :class:`_SegQueue`: the last ``lo - 1``
+    samples, and before them the ``hi - lo + 1`` starts within the bounds)."""
+
+    def __init__(self, lo: int, hi: int | None, js: list[int]) -> None:
+        self.js, self.empty = js, hi is not None and hi < lo
+        self.young = _SegQueue(lo - 1)
+        self.within = _SegQueue(None if hi is None else hi - lo + 1)
+        self.old = -INF  # the starts older than hi
+
+    def step(self, w: float, m) -> float:
+        js = self.js
+        v = INF if not js else m[js[0]] if len(js) == 1 else min(m[j] for j in js)
+        if self.empty:  # X never holds: every start gives its weight
+            self.old = w if w > self.old else self.old
+            return self.old
+        out = self.young.push(w, -v)
+        if out is not None or self.young.cap == 0:
+            gone = self.within.push(*(out[:2] if out is not None else (w, -v)))
+            if gone is not None and gone[0] > self.old:
+                self.old = gone[0]
+        yw, yq, _ = self.young.agg()
+        ww, _, best = self.within.agg()
+        return max(yw, self.old, best, ww if ww < yq else yq)
+
+
+class _CoTrueThen:
+    """Negated ``seq(true, X)``, ``X`` a window: on ``[b, e)`` it is ``-min v[e - lo: e]`` where
+    ``b < e - lo`` (the shortest ``X`` at the end is the best cut), else ``+inf``."""
+
+    def __init__(self, lo: int, hi: int | None, js: list[int]) -> None:
+        self.js, self.empty = js, hi is not None and hi < lo
+        self.last = _SegQueue(lo)  # starts e - lo .. e - 1 (their weights) and the last lo samples
+        self.old = -INF
+
+    def step(self, w: float, m) -> float:
+        js = self.js
+        v = INF if not js else m[js[0]] if len(js) == 1 else min(m[j] for j in js)
+        gone = self.last.push(w, -v)
+        if self.empty:
+            self.old = w if w > self.old else self.old
+            return self.old
+        if gone is not None and gone[0] > self.old:
+            self.old = gone[0]
+        yw, yq, _ = self.last.agg()
+        return max(yw, self.old if self.old < yq else yq)
+
+
+class _CoThenTrue:
+    """Negated ``seq(X, true)``, ``X`` a window: on ``[b, e)`` it is ``-min v[b: b + lo]`` where
+    ``b < e - lo`` (the shortest ``X`` at the start is the best cut), else ``+inf``."""
+
+    def __init__(self, lo: int, hi: int | None, js: list[int]) -> None:
+        self.js, self.empty = js, hi is not None and hi < lo
+        self.last = _SegQueue(lo)
+        self.old = -INF
+
+    def step(self, w: float, m) -> float:
+        js = self.js
+        v = INF if not js else m[js[0]] if len(js) == 1 else min(m[j] for j in js)
+        if self.empty:
+            self.old = w if w > self.old else self.old
+            return self.old
+        if len(self.last) == self.last.cap:  # the oldest start b: its lo samples are all here
+            b = self.last.front_items[-1] if self.last.front_items else self.last.back_items[0]
+            worst = self.last.agg()[1]
+            c = b[0] if b[0] < worst else worst
+            self.old = c if c > self.old else self.old
+        self.last.push(w, -v)
+        return max(self.last.agg()[0], self.old)
+
+
+class _CoFalse:
+    def step(self, w: float, m) -> float:  # not true: never
+        return -INF
+
+
+def _co_ok(x) -> bool:
+    """Can :class:`OnlineRobustness` stream ``-rob(x, [b, e))`` from weighted starts?"""
+    if isinstance(x, (C.Seq, C.Choice)) and len(x.parts) == 1:
+        return _co_ok(x.parts[0])
+    if _window_like(x):
+        return True
+    if isinstance(x, C.Concurrent):
+        return all(_co_ok(p) for p in x.parts)
+    if isinstance(x, C.Not):
+        return supported(x.part, False)
+    if isinstance(x, C.Seq) and len(x.parts) == 2:
+        a, b = x.parts
+        return isinstance(a, C.TrueChart) and _window_like(b) or _window_like(a) and isinstance(b, C.TrueChart)
+    return False
+
+
+def online_pc_supported(chart) -> bool:
+    """A premise-consequence chart whose running robustness :class:`OnlineRobustness` streams: a
+    history read forward (:func:`tsc_core.robust.supported`), the future ``true``, and a
+    consequence built from windows (a node, or a concurrency of nodes and true), ``seq(true, W)``,
+    ``seq(W, true)`` (``W`` a window), ``not X`` (``X`` any chart the forward pass reads from
+    weighted starts) and concurrency of those. Every shipped premise-consequence chart is one."""
+    return (isinstance(chart, C.PremiseConsequence) and isinstance(chart.future, C.TrueChart)
+            and supported(chart.history) and _co_ok(chart.consequence))
+
+
+class _PCStream:
+    """``-max_m min(rob(H, [0, m)), -rob(C, [m, now]))``: the history's running value is the weight
+    of the start at the next sample of the negated consequence's transfer."""
+
+    def __init__(self, history, co) -> None:
+        self.history, self.co, self.h = history, co, -INF
+
+    def step(self, w: float, m) -> float:
+        g = self.co.step(self.h, m)
+        self.h = self.history.step(INF, m)
+        return -g
+
+
 class OnlineRobustness:
     """The running robustness of one trace, ``rob(chart, [0, now])``, one sample at a time.
 
-    For basic charts that :func:`plan` reads forward (a premise-consequence chart needs its
-    future and consequence read backwards from the end, which does not exist yet online: not
-    covered; nor charts the offline pass leaves to the bisection). The value after each sample
-    equals :func:`robustness_value` of the prefix. Work per sample: a few float comparisons per
-    node, amortised (a duration bound is a window of clamps on two stacks, a sliding minimum on a
-    monotone queue), independent of the sample rate. State: plain Python objects of lists, deques
-    and floats; :func:`copy.deepcopy` copies them and shares the compiled chart.
+    For basic charts that :func:`plan` reads forward, and premise-consequence charts that
+    :func:`online_pc_supported` accepts: there the value of the prefix ``[0, now]`` is
+    ``-max_m min(rob(H, [0, m)), -rob(C, [m, now]))`` (the future is true), the history read
+    forward and its running value the weight of each switching point ``m`` in a transfer of the
+    negated consequence (``-rob`` of a window over ``[m, e)`` is ``+inf`` outside its bounds, else
+    the largest ``-v`` over its samples: the largest ``min(w[m], -v[i])`` over pairs ``m <= i``,
+    kept per window of starts as a segment aggregate on two stacks). Not covered: other futures
+    and consequences (a sequence of two windows, say: the negation of a sequence needs every cut
+    of every start at once), and charts the offline pass leaves to the bisection. The value after
+    each sample equals :func:`robustness_value` of the prefix (``-inf`` before the first sample).
+    Work per sample: a few float comparisons per node, amortised (a duration bound is a window of
+    clamps or segments on two stacks, a sliding minimum on a monotone queue), independent of the
+    sample rate. State: plain Python objects of lists, deques and floats; :func:`copy.deepcopy`
+    copies them and shares the compiled chart.
     """
 
     def __init__(self, compiled) -> None:
-        if plan(compiled.chart) != "forward":
+        if plan(compiled.chart) != "forward" and not online_pc_supported(compiled.chart):
             raise NotImplementedError(
                 f"chart {compiled.name!r}: online robustness covers basic charts read forward"
-                f" (tsc_core.robust.plan gives {plan(compiled.chart)!r})"
+                f" (tsc_core.robust.plan gives {plan(compiled.chart)!r}) and the premise-consequence charts"
+                " of tsc_core.robust_online.online_pc_supported (future true; consequence of windows,"
+                " seq(true, W), seq(W, true), not and concurrency)"
             )
         self.compiled = compiled
         self.index = {name: j for j, name in enumerate(compiled.node_names)}
@@ -175,8 +352,32 @@ class OnlineRobustness:
         out._root = copy.deepcopy(self._root, memo)
         return out
 
+    def _co(self, x):
+        """The stream of ``max_b min(w[b], -rob(x, [b, e)))`` (``x`` as :func:`_co_ok` allows)."""
+        if isinstance(x, (C.Seq, C.Choice)) and len(x.parts) == 1:
+            return self._co(x.parts[0])
+        if _window_like(x):
+            if isinstance(x, C.TrueChart):
+                return _CoFalse()
+            return _CoWindow(*self._bounds_js(x))
+        if isinstance(x, C.Concurrent):
+            return _Combine("max", [self._co(p) for p in x.parts])
+        if isinstance(x, C.Not):
+            return self._build(x.part, False)
+        a, b = x.parts
+        return _CoTrueThen(*self._bounds_js(b)) if isinstance(a, C.TrueChart) else _CoThenTrue(*self._bounds_js(a))
+
+    def _bounds_js(self, x) -> tuple[int, int | None, list[int]]:
+        if isinstance(x, C.TrueChart):
+            return 1, None, []
+        if isinstance(x, C.Node):
+            return (*C.duration_samples(x, self.compiled.dt), [self.index[x.name]])
+        return self._window(x)
+
     def _build(self, x, point: bool):
         dt = self.compiled.dt
+        if isinstance(x, C.PremiseConsequence):
+            return _PCStream(self._build(x.history, True), self._co(x.consequence))
         if isinstance(x, C.TrueChart):
             return _TrueStream(point)
         if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and not point:
