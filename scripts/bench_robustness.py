@@ -11,7 +11,8 @@ signal at every rate), compiles the chart once, and times in this process, best 
 - ``rtamt``: rtamt 0.4.10's offline discrete-time STL monitor of the closest formula, evaluate only
   (when rtamt is installed: ``pip install -r scripts/requirements-bench.txt``).
 
-Times are CPU time of this process (``time.process_time``), not wall time: on a shared machine a
+Times are CPU time of this process (``time.process_time``) per call, a round of a trace under
+12,000 samples making several calls (at 10 Hz 20), not wall time: on a shared machine a
 run longer than a scheduler slice is preempted, which inflated the wall time of the longer traces
 (the per-sample cost then seemed to grow with the number of samples). Each warm-up run is excluded (the automata explore their states on the first trace). The two
 robustness values must be equal (the script stops otherwise). Charts:
@@ -31,10 +32,10 @@ Then the verdict-only online monitor (:meth:`tsc_core.monitor.OnlineMonitor.step
 the first 20 s) of every chart at every rate, with the path it steps (``table``: the full table,
 whose states unroll the duration bounds, so it exists only while they are few; ``lazy``: the clocked
 automaton's configurations, explored on demand) and its cost per sample against 10 Hz. Last,
-online robustness (basic charts): :class:`tsc_core.robust_online.OnlineRobustness` stepped sample by
-sample next to the online monitor of one trace, over the first 20 s.
+online robustness: :class:`tsc_core.robust_online.OnlineRobustness` stepped sample by sample next to
+the online monitor of one trace, over the first 20 s (every chart it covers: all four here).
 
-    .venv/bin/python scripts/bench_robustness.py [--rates 10,50,100,200,1000] [--repeat 7] [--no-rtamt] [--online-only]
+    .venv/bin/python scripts/bench_robustness.py [--rates 10,50,100,200,1000] [--repeat 7] [--no-rtamt] [--online-only | --offline-only]
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ from tsc_core.charts import TRUE, Node, PremiseConsequence, concurrent, seq
 from tsc_core.monitor import OnlineMonitor, check_views, compile_chart, pack_letters, robustness
 from tsc_core.monitor import robustness as bisection
 from tsc_core.robust import plan, robustness_value
-from tsc_core.robust_online import OnlineRobustness
+from tsc_core.robust_online import OnlineRobustness, online_pc_supported
 from tsc_core.world import VEHICLE, BulletinBoard
 
 SECONDS = 60.0
@@ -85,16 +86,18 @@ def margins(k: int, hz: float, seed: int = 0) -> np.ndarray:
     return np.sin(2 * np.pi * freq * t + phase) + 0.3 + 0.05 * rng.standard_normal((k, len(t)))
 
 
-def rounds(fns: dict, repeat: int) -> tuple[dict, dict]:
+def rounds(fns: dict, repeat: int, inner: int = 1) -> tuple[dict, dict]:
     """The best of ``repeat`` interleaved rounds per function (the machine is shared: the minimum is
-    the least disturbed run), and each one's last result."""
+    the least disturbed run), each round ``inner`` calls (seconds per call), and each one's last
+    result."""
     secs = {k: [] for k in fns}
     out = {}
     for _ in range(repeat):
         for k, fn in fns.items():
             t0 = time.process_time()
-            out[k] = fn()
-            secs[k].append(time.process_time() - t0)
+            for _ in range(inner):
+                out[k] = fn()
+            secs[k].append((time.process_time() - t0) / inner)
     return {k: min(v) for k, v in secs.items()}, out
 
 
@@ -120,7 +123,8 @@ def main() -> int:
     ap.add_argument("--rates", default="10,50,100,200,1000")
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--no-rtamt", action="store_true")
-    ap.add_argument("--online-only", action="store_true", help="only the online table")
+    ap.add_argument("--online-only", action="store_true", help="only the online tables")
+    ap.add_argument("--offline-only", action="store_true", help="only the offline table")
     args = ap.parse_args()
     rates = [float(x) for x in args.rates.split(",")]
     use_rtamt = not args.no_rtamt and importlib.util.find_spec("rtamt") is not None
@@ -147,7 +151,7 @@ def main() -> int:
             }
             for fn in fns.values():  # warm-up: the automata explore their states on the first trace
                 fn()
-            t, out = rounds(fns, args.repeat)
+            t, out = rounds(fns, args.repeat, max(1, 12000 // n))  # short traces: several calls per round
             if not out["pass"] == out["bisect"]:
                 raise SystemExit(f"{name} at {hz} Hz: pass {out['pass']!r} != bisection {out['bisect']!r}")
             per = 1e6 / n
@@ -160,6 +164,8 @@ def main() -> int:
                   f" {t['pass'] / t['check0']:8.2f}x {t['pass'] * per / base:9.2f}x"
                   f" {t['check0'] * per / base0:14.2f}x {rts:>8s}"
                   f"  [{plan(chart)}; rob {out['pass']:.4g}]", flush=True)
+    if args.offline_only:
+        return 0
     print("\nverdict only, online, one trace: cost per sample [us] of OnlineMonitor.step_letters (B = 1),"
           " first 20 s, best of --repeat")
     print(f"{'chart':9s} {'rate':>7s} {'path':>5s} {'monitor':>8s} {'vs 10 Hz':>9s}")
@@ -188,7 +194,7 @@ def main() -> int:
           " OnlineMonitor.step_letters (B = 1, verdict and status), first 20 s, best of --repeat")
     print(f"{'chart':9s} {'rate':>7s} {'robust':>8s} {'monitor':>8s} {'ratio':>6s} {'vs 10 Hz':>9s}")
     for name, chart in CHARTS.items():
-        if plan(chart) != "forward":
+        if plan(chart) != "forward" and not online_pc_supported(chart):
             continue
         base = None
         for hz in rates:

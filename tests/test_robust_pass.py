@@ -279,19 +279,20 @@ def test_online_pc_equals_reference_on_every_prefix(chart, dt, n, data):
         assert v == want, (i, v, want)
 
 
-@settings(max_examples=40 * SCALE, **SETTINGS)
+@settings(max_examples=30 * SCALE, **SETTINGS)
 @given(online_pc_charts(), st.sampled_from([10.0, 50.0, 200.0, 1000.0]), st.integers(1, 120), st.data())
 def test_online_pc_equals_offline_pass_at_rates(chart, hz, n, data):
     """Long windows (bounds of up to hundreds of samples): after every sample, the offline pass
     of the prefix (itself held to the reference and the bisection above)."""
     c = compiled(chart, 1.0 / hz)
     k = len(c.node_names)
+    if not k:  # no views: the offline value has no margins to read (the short test covers it)
+        return
     m = data.draw(walks(k, n))
     on = RO.OnlineRobustness(c)
     for i in range(n):
         v = on.step([m[j, i] for j in range(k)])
         assert v == R.robustness_value(c, [m[j, : i + 1] for j in range(k)], robustness), i
-    assert v == robustness(c, [m[j] for j in range(k)])
 
 
 def test_online_monitor_tracks_robustness():

@@ -82,7 +82,8 @@ class OnlineMonitor:
     def __init__(self, compiled: CompiledChart, batch_size: int = 1, robustness: bool = False) -> None:
         self.compiled = compiled
         self.batch_size = batch_size
-        # running robustness per trace (tsc_core.robust.OnlineRobustness; basic charts read forward)
+        # running robustness per trace (tsc_core.robust_online.OnlineRobustness: basic charts read forward,
+        # premise-consequence charts of robust_online.online_pc_supported)
         self._robust = [OnlineRobustness(compiled) for _ in range(batch_size)] if robustness else None
         table = compiled.table
         self._table = None if table is None else table.table  # small chart: the full table
