@@ -37,6 +37,8 @@ from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
 
 from tsc_core.strictjson import dumps_strict
 
+from . import train_state
+
 
 @dataclass(frozen=True)
 class SACConfig:
@@ -182,6 +184,9 @@ def train(
     progress: Callable[[int, dict], None] | None = None,
     log_path: Path | None = None,
     keep_best: bool = True,
+    save: Callable[[dict], None] | None = None,
+    save_every: int = 0,
+    resume: dict | None = None,
 ) -> tuple[dict[str, Learner], TrainResult]:
     """Train one SAC learner per role on ``make_env(num_envs, seed)``.
 
@@ -190,7 +195,13 @@ def train(
 
     ``roles``: role -> (number of observations, action low, action high). ``evaluate`` gets the
     actor MLPs and the step count and returns metrics (monitor verdict rates).
+
+    ``save``: called with the run's state (:mod:`agents.train_state`) after the first collection at
+    or past every ``save_every`` sim steps and after the last one; ``resume``: such a state, from
+    which the run continues (the environment and the replay buffer rebuilt by replaying the saved
+    actions), giving the same networks and log as the run that was never stopped.
     """
+
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     torch.set_num_threads(1)
@@ -199,7 +210,8 @@ def train(
         r: Learner.build(r, n_obs, lo, hi, cfg, env.full_action_spec_unbatched[r, "action"])
         for r, (n_obs, lo, hi) in roles.items()
     }
-    policy = TensorDictSequential(*[lr.actor for lr in learners.values()])
+    # the actors, or the saved run's actions while a resumed run replays them
+    policy = train_state.ReplayPolicy(TensorDictSequential(*[lr.actor for lr in learners.values()]))
     frames_per_batch = cfg.num_envs * cfg.decisions_per_batch
     total_frames = max(frames_per_batch, cfg.total_steps // steps_per_decision)
     total_frames -= total_frames % frames_per_batch
@@ -216,12 +228,31 @@ def train(
         storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler(), batch_size=cfg.batch_size
     )
     result = TrainResult()
-    t0 = time.perf_counter()
     next_eval = cfg.eval_every
     actor_lr_set = False  # the actor's learning rate switches to cfg.actor_lr once, after cloning
+    collections, next_save, wall0 = 0, save_every, 0.0
+    batches = iter(collector)
+    t_resume = time.perf_counter()
+    if resume is not None:
+        train_state.check_config(resume["config"], to_config_dict(cfg))
+        train_state.restore_learners(learners, resume)
+        train_state.replay(collector, batches, policy, buffer, resume)
+        train_state.restore_result(result, resume)
+        c = resume["counters"]
+        collections, next_eval, next_save, actor_lr_set, wall0 = (
+            c["collections"], c["next_eval"], c["next_save"], c["actor_lr_set"], c["wall_s"])
+        train_state.set_rng_state(resume["rng"])
+    t0 = t_resume - wall0  # a resumed run's clock goes on from the saved run's (its replay included)
     stream = open(log_path.with_suffix(".jsonl"), "w") if log_path is not None else None
+    if stream is not None:
+        for row in result.log:  # a resumed run's rows so far
+            stream.write(dumps_strict(row) + "\n")
+        stream.flush()
     try:
-        for batch in collector:
+        for batch in batches:
+            collections += 1
+            if save is not None:
+                policy.record(batch)
             flat = batch.reshape(-1)
             buffer.extend(flat)
             frames = flat.numel()
@@ -259,6 +290,12 @@ def train(
             if stream is not None:  # streamed as it happens; the CSV is written at the end
                 stream.write(dumps_strict(row) + "\n")  # a diverged loss is null with the reason, not NaN
                 stream.flush()
+            if save is not None and save_every > 0 and (result.env_steps >= next_save or last):
+                while next_save <= result.env_steps:
+                    next_save += save_every
+                counters = {"collections": collections, "next_eval": next_eval, "next_save": next_save,
+                            "actor_lr_set": actor_lr_set, "wall_s": time.perf_counter() - t0}
+                save(train_state.capture(learners, result, counters, policy, batch, to_config_dict(cfg)))
             if progress is not None:
                 progress(frames * steps_per_decision, row)
     finally:

@@ -157,6 +157,7 @@ def run(args: argparse.Namespace) -> int:
 
     sc = scenarios.get(args.scenario)
     check_train_arguments(args)  # agents.argcheck: every number named by its option, before any work
+    resume = resume_state(args)  # --resume DIR: the saved state, its options checked against these
     roles = tuple(args.role or sc.agent_roles)
     params = dict(TRAIN_PARAMS)
     params["reward_mode"] = args.reward
@@ -225,7 +226,8 @@ def run(args: argparse.Namespace) -> int:
     from .reward_check import train_hook
 
     try:
-        train_hook(getattr(args, "reward_check", "off"), args.scenario, roles, params, reward, args.gamma, success)
+        if resume is None:  # a resumed run had its check when it started
+            train_hook(getattr(args, "reward_check", "off"), args.scenario, roles, params, reward, args.gamma, success)
     except BaseException:  # refused (or stopped) before training: leave no folder this run made
         args._out_lock.release()
         for p in made:
@@ -283,6 +285,18 @@ def run(args: argparse.Namespace) -> int:
         return metrics
 
     bar = _progress(cfg.total_steps, f"train {args.scenario} {'+'.join(roles)}")
+    from .train_state import run_options, save_state
+
+    options = run_options(args, train_dests())
+
+    def save(state: dict) -> None:  # DIR/state/state.pt (agents.train_state), what --resume DIR continues from
+        save_state(out, {**state, "options": options})
+
+    if resume is not None:
+        done = resume["result"]
+        print(f"resuming {out}: {done['env_steps']} sim steps and {done['updates']} updates done; replaying"
+              f" {resume['counters']['collections']} collections to rebuild the worlds and the replay buffer")
+        bar.update(done["env_steps"])
 
     def progress(n: int, row: dict) -> None:
         bar.update(n)
@@ -298,9 +312,12 @@ def run(args: argparse.Namespace) -> int:
         evaluate=lambda nets, steps: snapshot(nets, steps, do_eval(nets, steps)),
         progress=progress,
         log_path=out / "log.csv",
+        save=save,
+        save_every=args.eval_every if args.state_every is None else args.state_every,
+        resume=resume,
     )
     bar.close()
-    train_wall = time.perf_counter() - t0
+    train_wall = time.perf_counter() - t0 if resume is None else result.wall_s  # a resumed run: summed over its processes
     final = do_eval({r: lr.actor_net for r, lr in learners.items()}, result.env_steps, args.final_episodes, TEST_SEED)
     transfer = {}
     for item in args.transfer or []:
@@ -337,6 +354,32 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def train_dests() -> list[str]:
+    """The ``dest`` of every ``tscbench train`` option (what a saved run records of its command)."""
+    p = argparse.ArgumentParser(add_help=False)
+    add_arguments(p)
+    return [a.dest for a in p._actions]
+
+
+def resume_state(args: argparse.Namespace) -> dict | None:
+    """``--resume DIR``: the saved state of the run in DIR (:mod:`agents.train_state`), refused (ValueError,
+    naming the option and the file) when DIR has none or when this command's options differ from the
+    saved run's; ``--out`` becomes DIR. Without ``--resume``: None, and ``--out`` defaults to runs/latest."""
+    if args.resume is None:
+        if args.out is None:
+            args.out = "runs/latest"
+        return None
+    from .train_state import check_options, load_state, run_options, state_path
+
+    if args.out is not None and Path(args.out).resolve() != Path(args.resume).resolve():
+        raise ValueError(f"--out {args.out} with --resume {args.resume}: a resumed run writes into the folder of"
+                         f" the run it continues (leave --out out, or give the same folder)")
+    args.out = args.resume
+    state = load_state(args.resume)
+    check_options(state.get("options") or {}, run_options(args, train_dests()), state_path(args.resume))
+    return state
+
+
 MAX_TRAIN_STEPS = 10**10
 """The longest accepted ``--steps`` / ``--guide-steps`` / ``--eval-every`` [sim steps]."""
 MAX_NUM_ENVS = 10_000
@@ -353,6 +396,8 @@ def check_train_arguments(args: argparse.Namespace) -> None:
     check_int("--num-envs", args.num_envs, 1, MAX_NUM_ENVS)
     check_int("--eval-every", args.eval_every, 1, MAX_TRAIN_STEPS, " (sim steps)")
     check_int("--eval-episodes", args.eval_episodes, 1, MAX_EVAL_EPISODES)
+    if args.state_every is not None:
+        check_int("--state-every", args.state_every, 0, MAX_TRAIN_STEPS, " (sim steps)")
     check_int("--final-episodes", args.final_episodes, 1, MAX_EVAL_EPISODES)
     check_int("--updates-per-batch", args.updates_per_batch, 1, 100_000)
     check_int("--guide-steps", args.guide_steps, 0, MAX_TRAIN_STEPS, " (sim steps)")
@@ -503,7 +548,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="actor learning rate after the cloning phase (--bc) or from the start (default: the critic's, 3e-4)")
     p.add_argument("--gamma", type=float, default=TRAIN_GAMMA, help="discount per decision (one decision = action_repeat 5 sim steps = 0.1 s)")
     p.add_argument("--updates-per-batch", type=int, default=64, help="SAC updates per 256 collected decisions")
-    p.add_argument("--out", default="runs/latest", help="output folder")
+    p.add_argument("--out", default=None, help="output folder (default: runs/latest; with --resume: DIR)")
+    p.add_argument("--resume", metavar="DIR",
+                   help="continue the run whose --out folder is DIR from its last saved state (DIR/state/state.pt):"
+                        " give the same options as that run (else exit 2, naming the option); the networks,"
+                        " optimisers, entropy coefficients, generators, counters, log and keep-best record are"
+                        " loaded, the worlds and the replay buffer rebuilt by replaying the saved actions, and the"
+                        " run ends as if it had never stopped (docs/results.md) (default: a new run)")
+    p.add_argument("--state-every", type=int, default=None, metavar="N",
+                   help="save the run's state into OUT/state/ (what --resume continues from) after the first"
+                        " collection at or past every N sim steps and at the end; 0: never (default: --eval-every)")
     p.add_argument("--reward-check", choices=("off", "warn", "strict"), default="warn",
                    help="before training, print tscbench reward-check's table for the trained roles under this reward"
                         " spec and these parameters (warn), also refuse to train (exit 2) when it flags the spec"

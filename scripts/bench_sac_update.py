@@ -1,0 +1,201 @@
+"""SAC update throughput: the project's update loop against a plain-PyTorch SAC update of the same networks.
+
+Run: ``python scripts/bench_sac_update.py [--updates 200] [--rounds 5] [--hidden 128,128] [--batch 256]``.
+
+The project's side is what :func:`agents.sac.train` does per update: ``buffer.sample()`` from the
+``LazyTensorStorage`` replay buffer, then :meth:`agents.sac.Learner.update` (TorchRL's ``SACLoss``
+with two critics, one Adam over actor, critics and entropy coefficient, ``SoftUpdate`` of the
+target critics). The baseline is the same algorithm written directly in PyTorch: the same MLP
+sizes and activations (ReLU), a tanh-squashed Gaussian actor (scale by a biased softplus, as
+TensorDict's ``NormalParamExtractor``), two critics and their target copies, the entropy
+coefficient learned against the target entropy ``-action_dim``, the same smooth-L1 critic loss,
+TD(0) targets, one Adam, and Polyak target updates (``torch._foreach_lerp_``), sampling its batch
+by ``torch.randint`` from plain tensors. Both run in this process on the same data (random
+observations with the shapes of a role of ``--scenario``), one thread (as training runs),
+alternating in ``--rounds`` rounds so that each ratio pairs two numbers taken under the same load;
+the rows give medians with the range. The load average is printed before and after: on a shared
+machine the absolute numbers move, the ratio much less.
+
+The issue's target (21, item 3): the project's loop within 1.25x of the plain one (ratio = plain
+updates/s over project updates/s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import time
+
+
+def project_update(n_obs: int, hidden: tuple[int, ...], batch: int, seed: int):
+    """The project's update step (a closure doing one ``buffer.sample()`` + ``Learner.update``)."""
+    import torch
+    from tensordict import TensorDict
+    from torchrl.data import Bounded, LazyTensorStorage, ReplayBuffer
+    from torchrl.data.replay_buffers.samplers import RandomSampler
+
+    from agents.sac import Learner, SACConfig
+
+    torch.manual_seed(seed)
+    cfg = SACConfig(hidden=hidden, batch_size=batch)
+    role = "r"
+    spec = Bounded(-torch.ones(2), torch.ones(2), (2,), dtype=torch.float32)
+    lr = Learner.build(role, n_obs, -torch.ones(2).numpy(), torch.ones(2).numpy(), cfg, spec)
+    n = 20_000
+    data = TensorDict({
+        (role, "observation"): torch.randn(n, n_obs), (role, "action"): torch.rand(n, 2) * 2 - 1,
+        "done": torch.zeros(n, 1, dtype=torch.bool), "terminated": torch.zeros(n, 1, dtype=torch.bool),
+        ("next", role, "observation"): torch.randn(n, n_obs), ("next", role, "reward"): torch.randn(n, 1),
+        ("next", "done"): torch.rand(n, 1) < 0.01, ("next", "terminated"): torch.rand(n, 1) < 0.01,
+    }, batch_size=[n])
+    buffer = ReplayBuffer(storage=LazyTensorStorage(200_000), sampler=RandomSampler(), batch_size=batch)
+    buffer.extend(data)
+
+    def step() -> None:
+        lr.update(buffer.sample())
+
+    return step
+
+
+class PlainSAC:
+    """SAC in plain PyTorch: the networks of :func:`agents.sac.make_actor` / ``make_qvalue`` and the losses of
+    TorchRL's ``SACLoss`` (v2: no state-value network), written out."""
+
+    def __init__(self, n_obs: int, n_act: int, hidden: tuple[int, ...], gamma: float = 0.99, tau: float = 0.005,
+                 lr: float = 3e-4, alpha_init: float = 0.2) -> None:
+        import copy
+
+        import torch
+        from torch import nn
+
+        def mlp(i: int, o: int) -> nn.Sequential:
+            layers, last = [], i
+            for h in hidden:
+                layers += [nn.Linear(last, h), nn.ReLU()]
+                last = h
+            return nn.Sequential(*layers, nn.Linear(last, o))
+
+        self.torch, self.n_act, self.gamma, self.tau = torch, n_act, gamma, tau
+        self.actor = mlp(n_obs, 2 * n_act)
+        self.q = nn.ModuleList([mlp(n_obs + n_act, 1) for _ in range(2)])
+        self.q_target = copy.deepcopy(self.q).requires_grad_(False)
+        self.log_alpha = nn.Parameter(torch.tensor(math.log(alpha_init)))
+        self.target_entropy = -float(n_act)
+        self.optim = torch.optim.Adam([*self.actor.parameters(), *self.q.parameters(), self.log_alpha], lr=lr)
+        self.q_params = list(self.q.parameters())
+        self.target_params = list(self.q_target.parameters())
+        self.soft_bias = math.log(math.expm1(1.0))  # scale = softplus(x + bias): 1 at x = 0
+
+    def sample(self, obs):
+        torch = self.torch
+        loc, pre = self.actor(obs).chunk(2, -1)
+        scale = torch.nn.functional.softplus(pre + self.soft_bias).clamp_min(1e-4)
+        u = loc + scale * torch.randn_like(loc)
+        a = torch.tanh(u)
+        logp = (-0.5 * ((u - loc) / scale) ** 2 - scale.log() - 0.5 * math.log(2 * math.pi)).sum(-1)
+        logp = logp - (2.0 * (math.log(2.0) - u - torch.nn.functional.softplus(-2.0 * u))).sum(-1)
+        return a, logp
+
+    def update(self, obs, act, rew, next_obs, term) -> None:
+        torch = self.torch
+        alpha = self.log_alpha.exp()
+        with torch.no_grad():
+            a2, logp2 = self.sample(next_obs)
+            x2 = torch.cat([next_obs, a2], -1)
+            q2 = torch.min(self.q_target[0](x2), self.q_target[1](x2)).squeeze(-1) - alpha * logp2
+            y = rew.squeeze(-1) + self.gamma * (~term).squeeze(-1).float() * q2
+        x = torch.cat([obs, act], -1)
+        loss_q = sum(torch.nn.functional.smooth_l1_loss(q(x).squeeze(-1), y) for q in self.q)
+        a, logp = self.sample(obs)
+        xa = torch.cat([obs, a], -1)
+        for p in self.q_params:  # the actor's loss does not move the critics
+            p.requires_grad_(False)
+        qa = torch.min(self.q[0](xa), self.q[1](xa)).squeeze(-1)
+        for p in self.q_params:
+            p.requires_grad_(True)
+        loss_actor = (alpha.detach() * logp - qa).mean()
+        loss_alpha = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
+        self.optim.zero_grad(set_to_none=True)
+        (loss_q + loss_actor + loss_alpha).backward()
+        self.optim.step()
+        with torch.no_grad():
+            torch._foreach_lerp_(self.target_params, self.q_params, self.tau)
+
+
+def plain_update(n_obs: int, hidden: tuple[int, ...], batch: int, seed: int):
+    import torch
+
+    torch.manual_seed(seed)
+    sac = PlainSAC(n_obs, 2, hidden)
+    n = 20_000
+    obs, act, rew = torch.randn(n, n_obs), torch.rand(n, 2) * 2 - 1, torch.randn(n, 1)
+    nxt, term = torch.randn(n, n_obs), torch.rand(n, 1) < 0.01
+
+    def step() -> None:
+        i = torch.randint(n, (batch,))
+        sac.update(obs[i], act[i], rew[i], nxt[i], term[i])
+
+    return step
+
+
+def rate(step, updates: int) -> float:
+    t0 = time.perf_counter()
+    for _ in range(updates):
+        step()
+    return updates / (time.perf_counter() - t0)
+
+
+def n_observations(scenario: str, role: str | None) -> tuple[str, int]:
+    import scenarios
+
+    sc = scenarios.get(scenario)
+    role = role or sc.agent_roles[0]
+    core = scenarios.ScenarioCore(sc, 1, external=tuple(sc.agent_roles))
+    return role, len(core.observation_names(role))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    ap.add_argument("--updates", type=int, default=200, help="updates per measurement (default: 200)")
+    ap.add_argument("--rounds", type=int, default=5, help="alternating rounds (default: 5)")
+    ap.add_argument("--hidden", default="128,128", help="MLP widths, as training's default (default: 128,128)")
+    ap.add_argument("--batch", type=int, default=256, help="replay samples per update (default: 256)")
+    ap.add_argument("--scenario", default="zipper_v0", help="whose observation size to use (default: zipper_v0)")
+    ap.add_argument("--role", default=None, help="the role (default: the scenario's first agent role)")
+    ap.add_argument("--threads", type=int, default=1, help="torch threads; training uses 1 (default: 1)")
+    args = ap.parse_args()
+
+    import torch
+
+    torch.set_num_threads(args.threads)
+    hidden = tuple(int(h) for h in args.hidden.split(","))
+    role, n_obs = n_observations(args.scenario, args.role)
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
+    print(f"torch {torch.__version__}, {args.threads} thread(s); {args.scenario} {role}: {n_obs} observations,"
+          f" 2 actions; hidden {hidden}; batch {args.batch}; {args.updates} updates x {args.rounds} rounds")
+    proj, plain = project_update(n_obs, hidden, args.batch, 0), plain_update(n_obs, hidden, args.batch, 0)
+    for step in (proj, plain):  # warm up (allocator, lazy initialisation)
+        rate(step, 20)
+    rows: dict[str, list[float]] = {"project": [], "plain": []}
+    ratios = []
+    for k in range(args.rounds):
+        if k % 2 == 0:  # alternate which goes first
+            a = rate(proj, args.updates)
+            b = rate(plain, args.updates)
+        else:
+            b = rate(plain, args.updates)
+            a = rate(proj, args.updates)
+        rows["project"].append(a)
+        rows["plain"].append(b)
+        ratios.append(b / a)
+    for name, v in rows.items():
+        print(f"{name:8s} {statistics.median(v):8.1f} updates/s  (range {min(v):.1f} - {max(v):.1f})")
+    print(f"ratio plain / project: {statistics.median(ratios):.2f}  (range {min(ratios):.2f} - {max(ratios):.2f};"
+          f" target <= 1.25)")
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+
+
+if __name__ == "__main__":
+    main()
