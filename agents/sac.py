@@ -105,6 +105,22 @@ class Learner:
     optim: torch.optim.Optimizer
     target: SoftUpdate
 
+    _pairs: tuple[list[torch.Tensor], list[torch.Tensor]] | None = None
+
+    def soft_update(self) -> None:
+        """``self.target.step()`` (TorchRL's SoftUpdate: ``target.lerp_(source, 1 - eps)`` per tensor) as one
+        multi-tensor lerp over the same tensors: the same numbers, without the per-tensor Python loop."""
+        if self._pairs is None:
+            sources, targets = [], []
+            for key, src in self.target._sources.items():
+                tgt = self.target._targets.get(f"target_{key}")
+                for k, v in src.items(True, True):
+                    sources.append(v.data)
+                    targets.append(tgt.get(k).data)
+            self._pairs = (targets, sources)
+        with torch.no_grad():
+            torch._foreach_lerp_(self._pairs[0], self._pairs[1], 1 - self.target.eps)
+
     @staticmethod
     def build(role: str, n_obs: int, low: np.ndarray, high: np.ndarray, cfg: SACConfig, action_spec) -> Learner:
         lo, hi = torch.as_tensor(low, dtype=torch.float32), torch.as_tensor(high, dtype=torch.float32)
@@ -125,9 +141,11 @@ class Learner:
         loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
         actor_ids = {id(p) for p in net.parameters()}  # the loss shares the actor's parameter tensors
         params = list(loss.parameters())
+        # foreach: one multi-tensor step instead of a Python loop over the tensors (the same numbers
+        # bit for bit on CPU, scripts/bench_sac_update.py checks it; fused=True would change them)
         optim = torch.optim.Adam(
             [{"params": [p for p in params if id(p) in actor_ids], "lr": cfg.lr},
-             {"params": [p for p in params if id(p) not in actor_ids], "lr": cfg.lr}]
+             {"params": [p for p in params if id(p) not in actor_ids], "lr": cfg.lr}], foreach=True
         )
         return Learner(role, actor, net, loss, optim, SoftUpdate(loss, tau=cfg.tau))
 
@@ -159,7 +177,7 @@ class Learner:
         self.optim.zero_grad(set_to_none=True)
         total.backward()
         self.optim.step()
-        self.target.step()
+        self.soft_update()
         return {k: float(out[k].detach()) for k in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha")}
 
 

@@ -26,6 +26,15 @@ term then also covers the states the learned policy drives into), ``--clone-only
 keeps the actor on the cloning loss for the whole run, and ``--actor-lr`` sets the actor's
 learning rate after cloning.
 
+Resuming: every run saves its state into ``OUT/state/state.pt`` (:mod:`agents.train_state`)
+after the first collection at or past every ``--state-every`` sim steps (default: ``--eval-every``)
+and at the end. ``tscbench train ... --resume OUT`` with the same options continues from the last
+save: networks, optimisers, entropy coefficients, target networks, generators, counters, log and
+keep-best record are loaded; the worlds and the replay buffer are rebuilt by replaying the saved
+actions in a fresh, identically seeded environment. The resumed run ends with the same networks,
+log and evaluations as a run never stopped (``tests/test_train_resume.py``). Other options, or a
+folder without a saved state, exit 2 naming the option and the file.
+
 Words: a *decision* is one policy action, held for ``action_repeat`` *sim steps* of ``dt`` =
 0.02 s each. Training setup (documented in ``docs/results.md``): action repeat 5 (one decision per
 0.1 s, the paper's reward period), the chart reward paid every decision, the discount ``--gamma``

@@ -22,8 +22,8 @@ the very state they had (mid-episode) and the buffer holds the very transitions 
 slots). The environment is deterministic given its seed and its actions; the replay checks that
 (the last batch and the collector's counters must come out equal, bit for bit) and refuses to go
 on otherwise. The replay costs the simulation of the run so far, without the policy or the
-updates (a few per cent of the run's wall time); the state file stays small (the networks and the
-actions: 4 bytes per number, about 24 bytes per decision and role).
+updates; the state file stays small (the networks, their optimiser states and the actions: the
+action, the Gaussian's loc and scale, 24 bytes per decision and role).
 
 ``DIR/state/state.json`` repeats the counters and the options for people to read; ``state.pt`` is
 what resuming trusts.
