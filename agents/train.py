@@ -322,7 +322,7 @@ def run(args: argparse.Namespace) -> int:
         progress=progress,
         log_path=out / "log.csv",
         save=save,
-        save_every=args.eval_every if args.state_every is None else args.state_every,
+        save_every=args.eval_every if getattr(args, "state_every", None) is None else args.state_every,
         resume=resume,
     )
     bar.close()
@@ -374,7 +374,7 @@ def resume_state(args: argparse.Namespace) -> dict | None:
     """``--resume DIR``: the saved state of the run in DIR (:mod:`agents.train_state`), refused (ValueError,
     naming the option and the file) when DIR has none or when this command's options differ from the
     saved run's; ``--out`` becomes DIR. Without ``--resume``: None, and ``--out`` defaults to runs/latest."""
-    if args.resume is None:
+    if getattr(args, "resume", None) is None:
         if args.out is None:
             args.out = "runs/latest"
         return None
@@ -405,7 +405,7 @@ def check_train_arguments(args: argparse.Namespace) -> None:
     check_int("--num-envs", args.num_envs, 1, MAX_NUM_ENVS)
     check_int("--eval-every", args.eval_every, 1, MAX_TRAIN_STEPS, " (sim steps)")
     check_int("--eval-episodes", args.eval_episodes, 1, MAX_EVAL_EPISODES)
-    if args.state_every is not None:
+    if getattr(args, "state_every", None) is not None:
         check_int("--state-every", args.state_every, 0, MAX_TRAIN_STEPS, " (sim steps)")
     check_int("--final-episodes", args.final_episodes, 1, MAX_EVAL_EPISODES)
     check_int("--updates-per-batch", args.updates_per_batch, 1, 100_000)
