@@ -195,9 +195,11 @@ def test_eval_verdicts_add_up(walk):
     assert n == int(SHORT["eval"]["--episodes"]) and ev["agents"] == ["car"] and ev["drivers"] == []
     sat, vio, vac = (ev[f"lane_change/final_{k}"] for k in ("satisfied", "violated", "vacuous"))
     assert sat + vio + vac == n and vac == 0  # a basic chart: held or not on the whole trace
-    assert ev["success_rate"] <= sat / n + 1e-12  # a success completes the chart ...
+    done_rate = ev["lane_change/completed_rate"]  # the chart held on [0, t] at some sample t
+    assert abs(done_rate * n - round(done_rate * n)) < 1e-9
+    assert sat / n <= done_rate + 1e-12  # satisfied at the end: held on [0, end]
+    assert ev["success_rate"] <= done_rate + 1e-12  # a success completes the chart ...
     assert ev["success_rate"] <= 1 - max(ev["offroad_rate"], ev["collision_rate"]) + 1e-12  # ... on the road
-    assert abs(ev["lane_change/completed_rate"] * n - round(ev["lane_change/completed_rate"] * n)) < 1e-9
     assert set(ev["returns"]["car"]["terms"]) == {"lane_change", "collision", "offroad"}
 
 
