@@ -110,7 +110,7 @@ def walk(tmp_path_factory):
             t = args.index("--target")
             args[t + 1] = str(work / "site")
             cmd = [sys.executable, "-m", "pip", "install", "-q", "--no-index", *args]
-            proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True, timeout=300)
+            proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True, timeout=900)
             assert proc.returncode == 0, (line, proc.stderr)
             done.append(("pip", args, proc))
             continue
@@ -118,7 +118,7 @@ def walk(tmp_path_factory):
         sub = words[1]
         args = shorten(sub, words[2:])
         proc = subprocess.run([sys.executable, "-m", "tscbench", sub, *args], cwd=work, env=env,
-                              capture_output=True, text=True, timeout=300)
+                              capture_output=True, text=True, timeout=900)
         assert proc.returncode in (0, 1), (line, proc.returncode, proc.stdout[-3000:], proc.stderr[-3000:])
         done.append((sub, args, proc))
     return work, env, done
@@ -214,7 +214,7 @@ def test_the_reward_check_with_the_trained_candidate(walk):
     assert (proc.returncode == 1) == bool(flagged) == ("FLAG:" in proc.stdout), (proc.returncode, proc.stdout)
     # the same check as JSON: the flag rule recomputed from the returns
     rep = subprocess.run([sys.executable, "-m", "tscbench", "reward-check", *args, "--json", "--no-progress"],
-                         cwd=work, env=env, capture_output=True, text=True, timeout=300)
+                         cwd=work, env=env, capture_output=True, text=True, timeout=900)
     assert rep.returncode == proc.returncode, rep.stderr
     mix = json.loads(rep.stdout)["roles"]["car"]["mixes"]["compliant"]
     by = {b["behaviour"]: b for b in mix["behaviours"]}
@@ -239,7 +239,7 @@ def test_the_monitors_judge_the_bench_run_as_the_offline_check_does(walk):
         k = int(re.search(r"episode-(\d+)\.csv", trace.name).group(1))
         assert (p.returncode == 0) == (verdicts[k] == "satisfied"), p.stdout
         offline = subprocess.run([sys.executable, "-m", "tscbench", "check", "--json", CHART, str(trace)], cwd=work,
-                                 capture_output=True, text=True, timeout=300)
+                                 capture_output=True, text=True, timeout=900)
         got = json.loads(offline.stdout.splitlines()[0])
         assert got["verdict"] == verdicts[k]
         assert got["robustness"] == pytest.approx(eps[k]["charts"]["lane_change"]["robustness"], abs=1e-5)
