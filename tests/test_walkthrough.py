@@ -148,11 +148,16 @@ def test_the_plugin_declares_no_driver(walk):
     assert proc.returncode == 0 and "car.y" in proc.stdout, proc.stderr
     import importlib.util
 
+    name = "_walkthrough_lane_change"
     spec = importlib.util.spec_from_file_location(
-        "tscbench_lane_change", ROOT / "examples" / "lane_change_plugin" / "tscbench_lane_change" / "__init__.py")
+        name, ROOT / "examples" / "lane_change_plugin" / "tscbench_lane_change" / "__init__.py")
     mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    assert mod.LaneChangeScenario.drivers == {}
+    sys.modules[name] = mod  # dataclasses look their module up there
+    try:
+        spec.loader.exec_module(mod)
+        assert mod.LaneChangeScenario.drivers == {} and mod.LaneChangeScenario.default_drivers == {}
+    finally:
+        del sys.modules[name]
 
 
 def test_the_reward_check_before_training_has_no_reference(walk):
