@@ -181,13 +181,17 @@ def _digest(path: Path) -> str:
 
 
 def check_controller_spec(spec: str) -> None:
-    """The spec's syntax, checked before the first episode (BenchError naming it)."""
-    from scenarios.controller_spec import ControllerSpecError, parse_spec
+    """The spec's syntax, checked before the first episode (BenchError naming it); a Python
+    controller (``file.py:NAME``, ``module:NAME``) is also imported once here: a module whose
+    import raises (``sys.exit()``, a ``SyntaxError``, any ``BaseException``) is bad input, exit 2."""
+    from scenarios.controller_spec import ControllerSpecError, make_controller, parse_spec
 
     from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
 
     try:
-        parse_spec(spec, "controller")
+        parsed = parse_spec(spec, "controller")
+        if parsed.form == "python":
+            make_controller(parsed, None, None).close()
     except ControllerSpecError as exc:
         raise BenchError(f"--controller: {exc}") from None
 

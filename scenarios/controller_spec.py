@@ -330,9 +330,13 @@ def _python_controller(spec: ControllerSpec, scenario: str | None, role: str | N
     from .python_controller import load_python_spec
 
     try:
-        return load_python_spec(_python_body(spec))
+        ctrl = load_python_spec(_python_body(spec))
     except ControllerSpecError as exc:
         raise spec.error(strip_spec(str(exc))) from None
+    if ctrl.broken is not None:  # its import raised (sys.exit(), a SyntaxError, ...): bad input, exit 2
+        body = _python_body(spec)
+        raise spec.error(ctrl.broken[len(body) + 2:] if ctrl.broken.startswith(body + ": ") else ctrl.broken)
+    return ctrl
 
 
 def _python_driver(spec: ControllerSpec, scenario: str | None, role: str | None) -> Any:

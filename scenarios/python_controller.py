@@ -158,7 +158,52 @@ class PythonController(FaultRecorder):
 def _exc_text(exc: BaseException) -> str:
     frames = traceback.extract_tb(exc.__traceback__)
     where = f" (at {frames[-1].filename}:{frames[-1].lineno})" if frames else ""
+    if isinstance(exc, SyntaxError):  # its text names the file and line; the frames are the importer's
+        where = f" (at {exc.filename}:{exc.lineno})" if exc.filename else ""
     return f"{type(exc).__name__}: {exc}{where}"
+
+
+class _SigintWatch:
+    """Tells a user's Ctrl-C from a ``KeyboardInterrupt`` that imported code raises itself.
+
+    While active (in the main thread), a SIGINT sets :attr:`seen` and then does what the old
+    handler did. :meth:`reraise_signal` re-raises ``exc`` when it is the user's signal (a SIGINT
+    seen here, or SIGTERM / SIGHUP as :class:`tsc_core.exitstatus.Interrupted`)."""
+
+    def __init__(self) -> None:
+        self.seen = False
+        self._old: Any = None
+
+    def __enter__(self) -> _SigintWatch:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            old = signal.getsignal(signal.SIGINT)
+
+            def handler(signum: int, frame: Any) -> None:
+                self.seen = True
+                if callable(old):
+                    old(signum, frame)
+                elif old != signal.SIG_IGN:
+                    raise KeyboardInterrupt
+
+            self._old = old
+            signal.signal(signal.SIGINT, handler)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._old is not None:
+            import signal
+
+            signal.signal(signal.SIGINT, self._old)
+            self._old = None
+
+    def reraise_signal(self, exc: BaseException) -> None:
+        from tsc_core.exitstatus import Interrupted
+
+        if isinstance(exc, Interrupted) or (isinstance(exc, KeyboardInterrupt) and self.seen):
+            raise exc
 
 
 def load_python_spec(spec: str) -> PythonController:
@@ -169,10 +214,13 @@ def load_python_spec(spec: str) -> PythonController:
     ``f(observation, info) -> action``. Raises :class:`ControllerSpecError` naming the spec
     when the file, module or attribute cannot be found (a usage error).
 
-    Importing the module runs the controller's code, so what that raises (any ``BaseException``
-    but ``KeyboardInterrupt``: ``SystemExit``, a ``SyntaxError``, ...) is the controller's fault,
-    not a usage error: the controller returned is then :attr:`~PythonController.broken` and
-    every episode records a ``start_failed`` fault. So is a class whose constructor raises.
+    Importing the module runs the controller's code. What that raises (any ``BaseException``:
+    ``SystemExit``, a ``SyntaxError``, a ``KeyboardInterrupt`` the module raises itself) makes
+    the controller returned :attr:`~PythonController.broken`: :func:`scenarios.controller_spec.make_controller`
+    refuses it as a usage error naming the spec (exit 2 before any episode, docs/exit-status.md);
+    used directly, it records a ``start_failed`` fault in every episode. A real Ctrl-C (a SIGINT
+    that arrives during the import) and SIGTERM / SIGHUP still end the run. A class whose
+    constructor raises is a ``start_failed`` fault of the episodes (the run goes on, exit 3).
     """
     source, sep, name = spec.rpartition(":")
     if not sep or not source or not name:
@@ -187,24 +235,25 @@ def load_python_spec(spec: str) -> PythonController:
             raise ControllerSpecError(f"controller spec {spec!r}: cannot import {str(path)!r}")
         module = importlib.util.module_from_spec(file_spec)
         sys.modules[mod_name] = module
+        watch = _SigintWatch()
         try:
-            file_spec.loader.exec_module(module)
-        except KeyboardInterrupt:
-            sys.modules.pop(mod_name, None)
-            raise
+            with watch:
+                file_spec.loader.exec_module(module)
         except BaseException as exc:  # noqa: BLE001 - the controller's own code failed
             sys.modules.pop(mod_name, None)
+            watch.reraise_signal(exc)
             return PythonController(name=spec, broken=f"{spec}: importing {str(path)!r} failed: {_exc_text(exc)}")
     else:
+        watch = _SigintWatch()
         try:
-            module = importlib.import_module(source)
-        except KeyboardInterrupt:
-            raise
+            with watch:
+                module = importlib.import_module(source)
         except ImportError as exc:
             if exc.name is not None and (source == exc.name or source.startswith(exc.name + ".")):
                 raise ControllerSpecError(f"controller spec {spec!r}: cannot import module {source!r}: {exc}") from exc
             return PythonController(name=spec, broken=f"{spec}: importing {source!r} failed: {_exc_text(exc)}")
         except BaseException as exc:  # noqa: BLE001 - the controller's own code failed
+            watch.reraise_signal(exc)
             return PythonController(name=spec, broken=f"{spec}: importing {source!r} failed: {_exc_text(exc)}")
     try:
         obj = getattr(module, name)

@@ -115,19 +115,40 @@ def test_in_process_base_exceptions_are_faults_and_the_run_goes_on(tmp_path, cap
         assert rep["episodes"][0]["faults"][0]["t"] > 0
 
 
-def test_module_that_exits_on_import_is_a_fault_in_every_episode(tmp_path, capsys):
-    mod = tmp_path / "exits.py"
-    mod.write_text("import sys\nsys.exit(0)\n")
-    syntax = tmp_path / "syntax.py"
-    syntax.write_text("def broken(:\n")
-    for path, needle in [(mod, "SystemExit: 0"), (syntax, "SyntaxError")]:
-        out = tmp_path / f"out-{path.stem}"
-        assert main(["run", "zipper_v0", "--controller", f"python:{path}:Anything", "--episodes", "3",
-                     "--out", str(out), *FAST]) == 3
-        rep = assert_complete(out, 3)
-        assert faults(rep) == [["start_failed"]] * 3
-        assert all(needle in e["faults"][0]["message"] for e in rep["episodes"])
-    assert "exit status 3" in capsys.readouterr().out
+@pytest.mark.parametrize(
+    "body, needle",
+    [
+        ("import sys\nsys.exit(0)\n", "SystemExit: 0"),
+        ("def broken(:\n", "SyntaxError"),
+        ("raise KeyboardInterrupt\n", "KeyboardInterrupt"),
+        ("class X(BaseException):\n    pass\nraise X('odd')\n", "X: odd"),
+    ],
+)
+def test_module_that_fails_at_import_is_a_usage_error_before_any_episode(tmp_path, capsys, body, needle):
+    """Issue 25 item 4: whatever a Python controller's import raises (sys.exit(), a SyntaxError,
+    a KeyboardInterrupt of its own) is bad input: exit 2, one line naming the spec and the file,
+    before any episode, and the report already in --out is kept."""
+    mod = tmp_path / "ctrl.py"
+    mod.write_text(body)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "report.json").write_text('{"old": true}')
+    status = main(["run", "zipper_v0", "--controller", f"python:{mod}:Anything", "--episodes", "3",
+                   "--out", str(out), *FAST])
+    captured = capsys.readouterr()
+    assert status == 2, captured.err
+    err = captured.err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert f"python:{mod}:Anything" in err and needle in err and f"{mod}:" in err, err
+    assert (out / "report.json").read_text() == '{"old": true}'
+    assert not (out / "report.episodes.jsonl").exists() and not (out / ".tscbench.lock").exists()
+
+
+def test_a_real_ctrl_c_during_the_import_still_interrupts(tmp_path, capsys):
+    mod = tmp_path / "slow.py"
+    mod.write_text("import os, signal\nos.kill(os.getpid(), signal.SIGINT)\n")
+    status = main(["run", "zipper_v0", "--controller", f"python:{mod}:Anything", "--out", str(tmp_path / "o"), *FAST])
+    assert status == 130 and "interrupted" in capsys.readouterr().err
 
 
 def test_base_exception_in_end_and_close_is_contained():
