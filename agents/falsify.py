@@ -142,6 +142,8 @@ def add_falsify_arguments(p) -> None:
 
 
 def _pairs(items: Sequence[str], what: str, ranges: bool = False) -> dict:
+    from scenarios.space import MAX_VALUE
+
     out: dict = {}
     for item in items:
         for part in str(item).split(","):
@@ -158,14 +160,16 @@ def _pairs(items: Sequence[str], what: str, ranges: bool = False) -> dict:
                     if not sep2:
                         raise ValueError
                     v = (float(lo), float(hi))
-                    if not all(math.isfinite(x) for x in v) or v[0] > v[1]:
-                        raise FalsifyError(f"{what}: {name} = {val.strip()}: need finite LO <= HI")
                 else:
                     v = float(val)
                     if not math.isfinite(v):
                         raise ValueError
             except ValueError:
                 raise FalsifyError(f"{what}: {name} = {val.strip()!r} is not {'LO:HI' if ranges else 'a finite number'}") from None
+            if ranges and (not all(math.isfinite(x) for x in v) or v[0] > v[1]):  # outside the try: its own message
+                raise FalsifyError(f"{what}: {name} = {val.strip()}: need finite LO <= HI")
+            if ranges and max(abs(v[0]), abs(v[1])) > MAX_VALUE:
+                raise FalsifyError(f"{what}: {name} = {val.strip()}: LO and HI must be at most {MAX_VALUE:g} in magnitude")
             if name in out:
                 raise FalsifyError(f"{what}: {name} given twice")
             out[name] = v
@@ -173,6 +177,7 @@ def _pairs(items: Sequence[str], what: str, ranges: bool = False) -> dict:
 
 
 def cmd_falsify(args) -> int:
+    from .argcheck import ArgError
     from .bench import BenchError
     from .sweep import SweepError, parse_params
 
@@ -189,13 +194,49 @@ def cmd_falsify(args) -> int:
         )
         status, _ = run_falsify(cfg, args.out, quiet=args.quiet)
         return status
-    except (FalsifyError, BenchError, SweepError) as exc:
+    except (FalsifyError, BenchError, SweepError, ArgError) as exc:
         print(f"tscbench falsify: {exc}", file=sys.stderr)
         return EXIT_USAGE
 
 
 # ---------------------------------------------------------------------------------------------
-# Setting up: the search box, the bench configuration
+# Setting up: the arguments, the search box, the bench configuration
+
+MAX_BUDGET = 10**6
+"""The most evaluations (episodes) one ``falsify`` call may ask for."""
+MAX_POPSIZE = 10_000
+"""The largest ``--popsize``: a batch's points are asked for at once."""
+MAX_SIGMA0 = 10.0
+"""The largest ``--sigma0`` (units of the searched ranges, which span 1): larger steps only overflow CMA-ES."""
+
+
+def check_falsify_arguments(cfg: FalsifyConfig) -> None:
+    """``tscbench falsify``'s numbers, each named by its option (:mod:`agents.argcheck`: the
+    limits of ``tscbench run`` where they mean the same; ArgError is a usage error, exit 2)."""
+    from .argcheck import check_int, check_number, check_seed
+    from .preflight import MAX_STEP_TIMEOUT_S
+
+    check_int("--budget", cfg.budget, 1, MAX_BUDGET, " (episodes)")
+    if cfg.method not in METHODS:
+        raise FalsifyError(f"--method {cfg.method!r}: expected one of {', '.join(METHODS)}")
+    if cfg.objective not in OBJECTIVES:
+        raise FalsifyError(f"--objective {cfg.objective!r}: expected one of {', '.join(OBJECTIVES)}")
+    check_int("--workers", cfg.workers, 1, 1024)
+    check_seed("--seed", cfg.seed)
+    if cfg.popsize is not None:  # CMA-ES's weights divide by zero below 4 (one parent)
+        low = 4 if cfg.method == "cmaes" else 2
+        check_int("--popsize", cfg.popsize, low, MAX_POPSIZE, " (CMA-ES needs 4)" if low == 4 else "")
+    check_number("--sigma0", cfg.sigma0, 0.0, MAX_SIGMA0, lo_open=True, why=" (units of the searched ranges)")
+    check_number("--cluster-radius", cfg.cluster_radius, 0.0, why=" (units of the searched ranges)")
+    check_number("--step-timeout", cfg.step_timeout, 0.0, MAX_STEP_TIMEOUT_S, lo_open=True, why=" (seconds)")
+
+
+def optimiser_seed(seed: int) -> int:
+    """The CMA-ES seed of ``--seed``: itself below 2**32 (numpy's legacy generator takes no
+    more), else 32 bits derived from it by numpy's SeedSequence (any seed up to 2**63 - 1 works)."""
+    if seed < 2**32:
+        return seed
+    return int(np.random.SeedSequence(seed).generate_state(1, np.uint32)[0])
 
 
 def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, tuple[str, ...]]:
@@ -204,22 +245,7 @@ def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, t
 
     from .bench import BenchConfig, BenchError, check_controller_spec, scenario_params, scenario_role
 
-    if not isinstance(cfg.budget, int) or cfg.budget < 1 or cfg.budget > 10**6:
-        raise FalsifyError(f"--budget {cfg.budget}: need 1 to 10^6 episodes")
-    if cfg.method not in METHODS:
-        raise FalsifyError(f"--method {cfg.method!r}: expected one of {', '.join(METHODS)}")
-    if cfg.objective not in OBJECTIVES:
-        raise FalsifyError(f"--objective {cfg.objective!r}: expected one of {', '.join(OBJECTIVES)}")
-    if cfg.workers < 1:
-        raise FalsifyError(f"--workers {cfg.workers}: need at least 1")
-    if cfg.seed < 0:
-        raise FalsifyError(f"--seed {cfg.seed}: need an integer >= 0")
-    if cfg.popsize is not None and cfg.popsize < 2:
-        raise FalsifyError(f"--popsize {cfg.popsize}: need at least 2")
-    if not (cfg.sigma0 > 0 and math.isfinite(cfg.sigma0)):
-        raise FalsifyError(f"--sigma0 {cfg.sigma0}: need a positive number")
-    if not (cfg.cluster_radius >= 0 and math.isfinite(cfg.cluster_radius)):
-        raise FalsifyError(f"--cluster-radius {cfg.cluster_radius}: need a number >= 0")
+    check_falsify_arguments(cfg)
     bcfg = BenchConfig(scenario=cfg.scenario, controller=cfg.controller, role=cfg.role, episodes=1, seed=cfg.seed,
                        params=dict(cfg.params), agents=cfg.agents, step_timeout=cfg.step_timeout)
     sc, _ = scenario_role(bcfg)
@@ -381,7 +407,7 @@ class Search:
         if method == "cmaes":
             from cmaes import CMA
 
-            self.opt = CMA(mean=np.full(d, 0.5), sigma=sigma0, bounds=np.array([[0.0, 1.0]] * d), seed=seed,
+            self.opt = CMA(mean=np.full(d, 0.5), sigma=sigma0, bounds=np.array([[0.0, 1.0]] * d), seed=optimiser_seed(seed),
                            population_size=popsize)
             self.popsize = self.opt.population_size
         else:
@@ -401,15 +427,29 @@ class Search:
 
 def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False) -> tuple[int, dict]:
     """Run the search, write the outputs, print the result; returns (exit status, falsify.json's document)."""
-    from .bench import BenchConfig
-    from .falsify_objective import objective_value, scales_from, terms_of
-    from .preflight import PreflightError, prepare_out_dir
+    from .argcheck import ArgError, OutLock, check_out_dir
 
     sc, space, dims, fix, params, charts = search_setup(cfg)
     try:
-        out = prepare_out_dir(out)
-    except PreflightError as exc:
+        out = check_out_dir(out, "--out", files=OUT_FILES, folders=("counterexamples",))
+        lock = OutLock(out, "falsify").acquire()  # another live run writing here: refused, naming its PID
+    except ArgError as exc:
         raise FalsifyError(str(exc)) from None
+    try:
+        return _run_locked(cfg, out, quiet, sc, space, dims, fix, params, charts)
+    finally:
+        lock.release()
+
+
+OUT_FILES = ("falsify.json", "falsify.html", "falsify.evaluations.jsonl")
+"""The files ``falsify`` replaces in ``--out`` (checked to be regular files before any work)."""
+
+
+def _run_locked(cfg: FalsifyConfig, out: Any, quiet: bool, sc: Any, space: Any, dims: list, fix: dict, params: dict,
+                charts: tuple) -> tuple[int, dict]:
+    from .bench import BenchConfig
+    from .falsify_objective import objective_value, scales_from, terms_of
+
     bcfg = BenchConfig(scenario=cfg.scenario, controller=cfg.controller, role=cfg.role, episodes=1, seed=cfg.seed,
                        params=params, agents=cfg.agents, step_timeout=cfg.step_timeout)
     search = Search(cfg.method, len(dims), cfg.seed, cfg.popsize, cfg.sigma0)
@@ -418,6 +458,7 @@ def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False)
     bar = _bar(cfg.budget, f"falsify {cfg.scenario} {cfg.method}", quiet)
     t0 = time.perf_counter()
     evaluator = Evaluator(bcfg, charts, cfg.workers)
+    journal = open(out / JOURNAL, "w", encoding="utf-8")  # each batch's evaluations as they finish (O(1) each)
     first_cx = None
     try:
         while len(evals) < cfg.budget:
@@ -445,6 +486,7 @@ def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False)
                 if r["counterexample"] and first_cx is None:
                     first_cx = r["index"]
             search.tell(xs, values)
+            _journal(journal, evals[-len(results):])
             best = min((r["objective"] for r in evals if r["objective"] is not None), default=None)
             bar.update(len(results))
             bar.set_postfix_str(f"best J={best:.4g}" if best is not None else "best J=-")
@@ -453,6 +495,7 @@ def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False)
     except BaseException:  # Ctrl-C, SIGTERM: keep the finished batches (falsify.json "partial": true)
         bar.close()
         evaluator.close()
+        journal.close()
         done = [r for r in evals if "objective" in r]
         if done:
             with _suppress_os():
@@ -464,6 +507,7 @@ def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False)
         raise
     bar.close()
     evaluator.close()
+    journal.close()
     wall = time.perf_counter() - t0
     clusters = cluster(evals, dims, cfg.cluster_radius)
     doc = build_document(cfg, sc, space, dims, fix, params, charts, evals, clusters, scales or {}, wall, first_cx)
@@ -471,7 +515,10 @@ def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False)
     try:
         write_outputs(out, cfg, doc, evals, clusters, dims)
     except OSError as exc:
-        raise FalsifyError(f"cannot write the outputs in {out}: {exc.strerror or exc}") from None
+        raise FalsifyError(f"cannot write the outputs in {out}: {exc.strerror or exc}"
+                           f" ({JOURNAL} there has every finished evaluation)") from None
+    with _suppress_os():
+        (out / JOURNAL).unlink()  # falsify.json has all of it
     print_result(doc, out)
     n_valid = sum(r["valid"] for r in evals)
     status = EXIT_OK
@@ -483,6 +530,22 @@ def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False)
         status = EXIT_FAULT
     doc["exit_status"] = status
     return status, doc
+
+
+JOURNAL = "falsify.evaluations.jsonl"
+"""Every finished evaluation, one strict JSON line each, appended per batch: a run killed even with
+SIGKILL keeps them; removed once ``falsify.json`` is written."""
+
+
+def _journal(fh, results: Sequence[dict]) -> None:
+    from tsc_core.strictjson import dumps_strict
+
+    from .falsify_outputs import _json_safe
+
+    for r in results:
+        fh.write(dumps_strict(_json_safe({k: v for k, v in r.items() if k != "record"})) + "\n")
+    fh.flush()
+    os.fsync(fh.fileno())
 
 
 def _suppress_os():

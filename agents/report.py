@@ -99,6 +99,7 @@ from .report_episode import (
     min_gaps,
 )
 from .report_page import MAX_ANIMATIONS as MAX_ANIMATIONS
+from .report_page import MAX_FIGURE_BYTES as MAX_FIGURE_BYTES
 from .report_page import render_html
 from .report_plots import ROLE_COLORS as ROLE_COLORS
 from .report_plots import timeline_png as timeline_png
@@ -227,6 +228,7 @@ def write_report(
     max_detailed_episodes: int = 50,
     trajectory_every: int = 10,
     plots: str = "failing",
+    max_figure_bytes: int | None = MAX_FIGURE_BYTES,
 ) -> ReportPaths:
     """Write ``report.json`` and ``report.html`` atomically under ``out_dir`` (created if needed).
 
@@ -236,12 +238,14 @@ def write_report(
     the road geometry. Only the first ``max_detailed_episodes`` episodes (those that are not
     compliant first) get details; all of them are in the table and the JSON. ``plots``: which of
     those get the matplotlib plots (``failing``: those that do not comply, ``all``, ``none``;
-    :func:`agents.report_page.render_html`).
+    :func:`agents.report_page.render_html`). ``max_figure_bytes``: the page's budget for figures
+    (:data:`agents.report_page.MAX_FIGURE_BYTES`; None: no limit).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     doc = build_report(records, meta, chart_files, trajectory_every)
-    page = render_html(doc, records, chart_files, max_detailed_episodes=max_detailed_episodes, plots=plots)
+    page = render_html(doc, records, chart_files, max_detailed_episodes=max_detailed_episodes, plots=plots,
+                       max_figure_bytes=max_figure_bytes)
     pj, ph = out / "report.json", out / "report.html"
     _atomic_write(pj, dumps_report(doc).encode("utf-8"))
     _atomic_write(ph, page.encode("utf-8"))

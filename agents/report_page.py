@@ -31,13 +31,17 @@ from .report_episode import VERDICTS, EpisodeRecord, _cause_nodes
 from .report_plots import timeline_png, trajectory_png
 from .report_text import _first_event_violation, _first_violation, _fnum, _short, _why
 
-__all__ = ["MAX_ANIMATIONS", "PLOTS", "render_html"]
+__all__ = ["MAX_ANIMATIONS", "MAX_FIGURE_BYTES", "PLOTS", "render_html"]
 
 #: Violated episodes (the first ones in the page's order) that get an animation of their last 10 s
 #: (each takes seconds to draw and some 300 KiB).
 MAX_ANIMATIONS = 5
 #: ``--plots``: which detailed episodes get plots (:func:`render_html`); the first is the default.
 PLOTS = ("failing", "all", "none")
+#: The most bytes of per-episode figures (plots and animations, as data URIs) one page holds: the
+#: episodes after the one that spends it get their text but no figures, so a sweep of many
+#: failing cells gives a page of bounded size (issue 25: a 100-cell page was 14 MB).
+MAX_FIGURE_BYTES = 3 * 2**20
 
 _CSS = """
 body{font-family:-apple-system,'Segoe UI',Helvetica,Arial,sans-serif;color:#212529;margin:0;background:#f1f3f5}
@@ -122,13 +126,17 @@ def render_html(
     *,
     max_detailed_episodes: int = 50,
     plots: str = "failing",
+    max_figure_bytes: int | None = MAX_FIGURE_BYTES,
 ) -> str:
     """The self-contained ``report.html`` page for a :func:`build_report` document.
 
     ``plots`` (one of :data:`PLOTS`): which detailed episodes get the matplotlib plots (trajectory,
     signals, timeline): ``failing`` those that do not comply (violated, invalid or faulted; the
     default: a compliant episode costs no drawing), ``all`` every one, ``none`` no episode. The
-    animation of violated episodes, the verdict lines and the chart drawings do not depend on it."""
+    animation of violated episodes, the verdict lines and the chart drawings do not depend on it.
+    ``max_figure_bytes``: once the page's figures (plots, animations) reach it, the later detailed
+    episodes get no figures (None: no limit); a chart drawn with the same failed nodes highlighted
+    is drawn once and linked from the later episodes."""
     if plots not in PLOTS:
         raise ValueError(f"plots must be one of {', '.join(PLOTS)}, got {plots!r}")
     meta, summ, eps = doc.get("meta", {}), doc["summary"], doc["episodes"]
@@ -250,20 +258,53 @@ def render_html(
         p.append(f"<p class='small'>Animations of the last 10 s for the first {MAX_ANIMATIONS} of the {n_bad} violated "
                  "episodes.</p>")
     # -- per episode
+    shared = _Shared(max_figure_bytes)
     for i, e in enumerate(eps):
         if i not in detailed:
             continue
-        animate = not e["compliant"] and not e["faults"] and len(animated) < MAX_ANIMATIONS
+        animate = not e["compliant"] and not e["faults"] and len(animated) < MAX_ANIMATIONS and shared.left()
         if animate:
             animated.append(e["episode"])
-        p += _episode_html(e, by_ep.get(e["episode"]), chart_files, animate,
-                           plots == "all" or (plots == "failing" and e.get("outcome") != "compliant"))
+        draw = plots == "all" or (plots == "failing" and e.get("outcome") != "compliant")
+        p += _episode_html(e, by_ep.get(e["episode"]), chart_files, animate, draw, shared)
+    if shared.skipped:
+        p.append(f"<p class='small'>Figures for the first detailed episodes only: the page's figure budget"
+                 f" ({shared.budget / 2**20:g} MiB) was spent before episode(s) {_e(_ranges(shared.skipped))}.</p>")
     p.append("</main></body></html>\n")
     return "\n".join(p)
 
 
+class _Shared:
+    """What the episodes of one page share: the figure budget and the chart drawings made."""
+
+    def __init__(self, budget: int | None) -> None:
+        self.budget = budget
+        self.used = 0
+        self.skipped: list[int] = []
+        self.drawn: dict[tuple, int] = {}
+
+    def left(self) -> bool:
+        return self.budget is None or self.used < self.budget
+
+    def spend(self, uri: str) -> str:
+        self.used += len(uri)
+        return uri
+
+
+def _ranges(eps: Sequence[int]) -> str:
+    """``[1, 2, 3, 7]`` -> ``1-3, 7``."""
+    runs: list[list[int]] = []
+    for k in eps:
+        if runs and k == runs[-1][1] + 1:
+            runs[-1][1] = k
+        else:
+            runs.append([k, k])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
+
+
 def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[str, Any] | None,
-                  animate: bool = False, draw: bool = True) -> list[str]:
+                  animate: bool = False, draw: bool = True, shared: _Shared | None = None) -> list[str]:
+    shared = shared if shared is not None else _Shared(None)
     ep = e["episode"]
     p = [f"<section class='episode' id='episode-{ep}'>",
          f"<h3>Episode {ep} {_badge(e['outcome'])} <a class='small' href='#row-{ep}'>↑ table</a></h3>"]
@@ -277,13 +318,20 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
     p += verdict_lines_html(e)
     if not draw:
         p.append("<p class='small'>(no plots for a compliant episode: <code>--plots all</code> draws them)</p>")
+    elif not shared.left():
+        shared.skipped.append(ep)
+        p.append("<p class='small'>(no plots: the page's figure budget is spent on the episodes above; the numbers"
+                 " are in report.json, and a run of this episode alone (its seed, <code>--episodes 1</code>) draws"
+                 " them)</p>")
     else:
         try:
-            p.append(f"<img class='plot-trajectory' alt='top-down trajectories of episode {ep}' src='{trajectory_png(e, rec)}'>")
+            traj = shared.spend(trajectory_png(e, rec))
+            p.append(f"<img class='plot-trajectory' alt='top-down trajectories of episode {ep}' src='{traj}'>")
             sig = signals_png(e, rec, chart_files)
             if sig:
-                p.append(f"<img class='plot-signals' alt='speed, gaps and atom margins of episode {ep}' src='{sig}'>")
-            p.append(f"<img class='plot-timeline' alt='chart timeline of episode {ep}' src='{timeline_png(e)}'>")
+                p.append(f"<img class='plot-signals' alt='speed, gaps and atom margins of episode {ep}'"
+                         f" src='{shared.spend(sig)}'>")
+            p.append(f"<img class='plot-timeline' alt='chart timeline of episode {ep}' src='{shared.spend(timeline_png(e))}'>")
         except ImportError as exc:  # matplotlib missing: the text still tells the story
             p.append(f"<p class='small'>(no plots: {_e(exc)})</p>")
     if animate:
@@ -294,7 +342,7 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
             gif, why = None, exc
         if gif:
             p.append(f"<p class='small'>The last 10 s of episode {ep} (a frame every 0.2 s):</p>"
-                     f"<img class='anim' alt='animation of the last 10 s of episode {ep}' src='{gif}'>")
+                     f"<img class='anim' alt='animation of the last 10 s of episode {ep}' src='{shared.spend(gif)}'>")
         else:
             p.append(f"<p class='small'>(no animation: {_e(why)})</p>")
     sps = "; ".join(f"{_e(c)}: {_e(_sp_text(r['switching_points']))}" for c, r in e["charts"].items()
@@ -325,8 +373,14 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
     for c, r in e["charts"].items():
         if r["verdict"] != "violated":
             continue
+        key = (c, tuple(r["failed_nodes"]))
+        if key in shared.drawn:  # the same drawing: once per page, linked
+            p.append(f"<p class='small'>{_e(c)} with the failed node(s) {_e(', '.join(r['failed_nodes']) or '-')}"
+                     f" highlighted: drawn in <a href='#episode-{shared.drawn[key]}'>episode {shared.drawn[key]}</a></p>")
+            continue
         svg = _draw(chart_files, c, r["failed_nodes"])
         if svg:
+            shared.drawn[key] = ep
             p.append(f"<details open><summary>{_e(c)} with the failed node(s) "
                      f"{_e(', '.join(r['failed_nodes']) or '-')} highlighted</summary>{svg}</details>")
     p.append("</section>")

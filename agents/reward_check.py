@@ -197,6 +197,7 @@ def prepare(scenario: str, roles: Sequence[str] | None = None, reward_spec: Any 
     from scenarios.reward_spec import RewardSpec
 
     from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
+    from .argcheck import MAX_EVAL_EPISODES, MAX_SEED, ArgError, check_episode_size, check_int
     from .bench_reward import BenchReward, reward_of
     from .evaluate import TEST_SEED, success_charts
     from .policy import CheckpointError, read_meta
@@ -204,10 +205,9 @@ def prepare(scenario: str, roles: Sequence[str] | None = None, reward_spec: Any 
     from .shipped import CHECKPOINTS
 
     sc = scenarios.get(scenario)
-    if episodes < 1:
-        raise ValueError(f"--episodes {episodes}: expected at least 1")
-    if seed < 0:
-        raise ValueError(f"--seed {seed}: expected a seed >= 0")
+    check_int("--episodes", episodes, 1, MAX_EVAL_EPISODES)
+    check_int("--seed", seed, 0, MAX_SEED - TEST_SEED - episodes + 1,
+              f" (episode k runs on the test seed {TEST_SEED:,} + SEED + k, at most 2**63 - 1)")
     roles = list(dict.fromkeys(roles or default_roles(sc)))
     for r in roles:
         if r not in sc.roles:
@@ -233,7 +233,9 @@ def prepare(scenario: str, roles: Sequence[str] | None = None, reward_spec: Any 
             p_source = f"checkpoint:{_rel(folder)}"
         p.update(params or {})
         try:
-            probe = scenarios.ScenarioCore(sc, 1, sc.params_cls.from_kwargs(**p), external=sc.roles)
+            prm = sc.params_cls.from_kwargs(**p)
+            check_episode_size(prm)  # before the probe allocates an episode's buffers
+            probe = scenarios.ScenarioCore(sc, 1, prm, external=sc.roles)
         except TypeError as exc:
             raise ValueError(f"--param: {exc}") from None
         for c in charts:
@@ -253,6 +255,10 @@ def prepare(scenario: str, roles: Sequence[str] | None = None, reward_spec: Any 
 
         beh += [Behaviour(n, "degenerate", d) for n, d in generic(seed).items()]
         g.roles.append(RoleCheck(r, beh, mixes, mix_specs, p_source))
+        worlds = episodes * sum(len(rc.mixes) * len(rc.behaviours) for rc in g.roles)
+        if worlds > MAX_EVAL_EPISODES:  # one batch of worlds in memory, as tscbench eval
+            raise ArgError(f"--episodes {episodes}: {worlds:,} worlds in one batch (episodes x behaviours x partner"
+                           f" mixes); at most {MAX_EVAL_EPISODES:,} (lower --episodes or check fewer roles)")
     for g in groups.values():
         probe = g.probe
         if isinstance(reward_spec, RewardSpec):
@@ -578,7 +584,9 @@ def cmd_reward_check(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     report = run_check(plan, progress=not args.no_progress)
     if args.json:
-        print(json.dumps(report, allow_nan=False))
+        from tsc_core.strictjson import dumps_strict
+
+        print(dumps_strict(report))
         for f in report["flags"]:
             print(f"tscbench reward-check: FLAG: {f}", file=sys.stderr)
     else:

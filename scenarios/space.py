@@ -36,9 +36,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["KINDS", "Param", "ParameterSpace", "SpaceError", "parse_point"]
+__all__ = ["KINDS", "MAX_VALUE", "Param", "ParameterSpace", "SpaceError", "parse_point"]
 
 KINDS = ("spawn", "behaviour", "param", "constant")
+
+
+MAX_VALUE = 1e6
+"""The largest magnitude a point's value may have (``--at``, ``--fix``, ``--range``): metres,
+m/s, radians and seconds of a road scene; larger ones only overflow the dynamics and the margins."""
 
 
 class SpaceError(ValueError):
@@ -211,6 +216,8 @@ class ParameterSpace:
                 raise SpaceError(f"{what}: {k} is fixed by the scenario's charts ({p.doc or p.describe()}); it cannot be set")
             if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
                 raise SpaceError(f"{what}: {k} = {v!r} is not a finite number")
+            if abs(v) > MAX_VALUE:
+                raise SpaceError(f"{what}: {k} = {v!r}: at most {MAX_VALUE:g} in magnitude ({p.unit or 'no unit'})")
             if p.dist == "choice" and v not in p.values:
                 raise SpaceError(f"{what}: {k} = {v!r}: expected one of {', '.join(_g(x) for x in p.values)}")
             out[k] = float(v) if p.dist != "choice" else type(p.values[0])(v)

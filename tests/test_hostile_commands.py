@@ -141,6 +141,149 @@ def test_the_layer_is_public_and_names_option_and_limit():
         ac.check_number("--x", 2**2000)  # an int too large for a float is not finite
 
 
+# ----------------------------------------------------------------------------- falsify, reward-check, params
+
+
+FALS = ["falsify", "zipper_v0", "--controller", "compliant", "--agents", "builtin", "--budget", "2", "--quiet"]
+RCHK = ["reward-check", "zipper_v0", "--role", "b", "--episodes", "1", "--no-progress", "--param", "episode_time=0.2"]
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--budget", "0"], "--budget must be an integer between 1 and 1,000,000 (episodes), got 0"),
+        (["--budget", HUGE], ("--budget must be", "2**70")),
+        (["--seed", "-1"], "--seed must be an integer from 0 to 9223372036854775807"),
+        (["--seed", HUGE], ("--seed must be an integer from 0", "got 2**70")),
+        (["--workers", "0"], "--workers must be an integer between 1 and 1,024"),
+        (["--workers", "100000"], "--workers must be an integer between 1 and 1,024"),
+        (["--step-timeout", "nan"], "--step-timeout must be a finite number > 0 and <= 3600"),
+        (["--step-timeout", "0"], "--step-timeout must be"),
+        (["--popsize", "3"], "--popsize must be an integer between 4 and 10,000 (CMA-ES needs 4)"),
+        (["--popsize", "1", "--method", "random"], "--popsize must be an integer between 2 and 10,000, got 1"),
+        (["--popsize", "100000000"], "--popsize must be an integer between 4 and 10,000"),
+        (["--sigma0", "1e300"], "--sigma0 must be a finite number > 0 and <= 10"),
+        (["--sigma0", "nan"], "--sigma0 must be"),
+        (["--cluster-radius", "-1"], "--cluster-radius must be a finite number >= 0"),
+        (["--cluster-radius", "inf"], "--cluster-radius must be"),
+        (["--range", "a.x=-1e308:1e308"], ("--range", "a.x", "at most 1e+06 in magnitude")),
+        (["--range", "a.x=0:inf"], ("--range", "a.x", "need finite LO <= HI")),
+        (["--range", "a.x=5:1"], "need finite LO <= HI"),
+        (["--fix", "a.v0=1e300"], ("--fix", "a.v0", "at most 1e+06 in magnitude")),
+        (["--fix", "a.x=nan"], ("--fix", "a.x")),
+        (["--param", "dt=1e-6", "--param", "episode_time=1e6"], "at most 200,000 are allowed"),
+    ],
+)
+def test_falsify_arguments_are_checked_by_the_layer_before_any_work(capsys, tmp_path, no_episode, args, needle):
+    usage(capsys, *FALS, *args, "--out", str(tmp_path / "o"), needle=needle)
+
+
+def test_falsify_out_places_and_lock_are_checked_before_work(capsys, tmp_path, no_episode):
+    places = out_places(tmp_path)
+    (tmp_path / "fclash" / "falsify.json").mkdir(parents=True)
+    (tmp_path / "cxfile").mkdir()
+    (tmp_path / "cxfile" / "counterexamples").write_text("a file where the folder goes")
+    places = [(o, n) for o, n in places if "stress.json" not in n]
+    places += [(str(tmp_path / "fclash"), "falsify.json exists and is not a regular file"),
+               (str(tmp_path / "cxfile"), "counterexamples/: exists and is not a folder")]
+    for out, needle in places:
+        usage(capsys, *FALS, "--out", out, needle=needle)
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / ".tscbench.lock").write_text(f"{os.getppid()}\ntscbench falsify\n")
+    usage(capsys, *FALS, "--out", str(busy), needle=f"in use by another live run (PID {os.getppid()}")
+    assert not (busy / "falsify.json").exists()
+
+
+def test_falsify_controller_that_exits_at_import_is_a_usage_error(capsys, tmp_path, no_episode):
+    mod = tmp_path / "bye.py"
+    mod.write_text("raise SystemExit(7)\n")
+    spec = f"python:{mod}:Ctrl"
+    args = [a if a != "compliant" else spec for a in FALS]
+    usage(capsys, *args, "--out", str(tmp_path / "o"), needle=(spec, "SystemExit: 7"))
+    assert not (tmp_path / "o" / "falsify.json").exists()
+
+
+def test_falsify_optimiser_seed_takes_every_seed():
+    from agents.falsify import optimiser_seed
+
+    assert [optimiser_seed(s) for s in (0, 1, 2**32 - 1)] == [0, 1, 2**32 - 1]  # unchanged: old runs replay
+    big = {optimiser_seed(s) for s in (2**32, 2**40, 2**63 - 1)}
+    assert len(big) == 3 and all(0 <= s < 2**32 for s in big)
+
+
+def test_falsify_keeps_every_finished_evaluation_and_writes_strict_json(capsys, tmp_path, monkeypatch):
+    """Each batch's evaluations go to falsify.evaluations.jsonl as they finish (O(1) each, kept by a
+    crash or SIGKILL); the journal is removed once falsify.json is written; both parse strictly."""
+    import agents.falsify as falsify
+
+    out = tmp_path / "ok"
+    status, _, err = cli(capsys, *FALS, "--param", "episode_time=0.2", "--out", str(out))
+    assert status in (0, 1), err
+    doc = loads_strict((out / "falsify.json").read_text())
+    assert doc["evaluations"] == 2 and not (out / "falsify.evaluations.jsonl").exists()
+    calls = []
+    real = falsify.Evaluator.__call__
+
+    def crash_on_second_batch(self, points):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("a bug in the second batch")
+        return real(self, points)
+
+    monkeypatch.setattr(falsify.Evaluator, "__call__", crash_on_second_batch)
+    out = tmp_path / "crash"
+    status, _, err = cli(capsys, *[a if a != "2" else "4" for a in FALS], "--method", "random", "--popsize", "2", "--param", "episode_time=0.2",
+                         "--out", str(out))
+    assert status == 4 and "a bug in the second batch" in err
+    lines = (out / "falsify.evaluations.jsonl").read_text().splitlines()
+    assert [loads_strict(ln)["index"] for ln in lines] == [0, 1]
+    assert loads_strict((out / "falsify.json").read_text())["partial"] is True
+
+
+def test_reward_check_json_is_strict(capsys):
+    status, out, err = cli(capsys, *RCHK, "--json")
+    assert status in (0, 1), err
+    assert loads_strict(out)["scenario"] == "zipper_v0"
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--episodes", "0"], "--episodes must be an integer between 1 and 100,000, got 0"),
+        (["--episodes", "100000000"], "--episodes must be an integer between 1 and 100,000"),
+        (["--episodes", "50000"], ("--episodes 50000", "worlds in one batch", "at most 100,000")),
+        (["--seed", "-1"], "--seed must be an integer between 0 and"),
+        (["--seed", HUGE], ("--seed must be an integer between 0 and", "test seed", "got 2**70")),
+        (["--param", "dt=1e-6", "--param", "episode_time=1e6"], "at most 200,000 are allowed"),
+        (["--param", "episode_time=nan"], "episode_time"),
+        (["--reward-spec", "b=zipper_b*1e308"], ("--reward-spec", "at most 1e+06")),
+        (["--role", "zz"], "--role zz"),
+    ],
+)
+def test_reward_check_arguments_are_checked_before_any_episode(capsys, no_episode, args, needle):
+    usage(capsys, *RCHK, *args, needle=needle)
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--param", "dt=1e-6", "--param", "episode_time=1e6"], "at most 200,000 are allowed"),
+        (["--param", "episode_time=nan"], "episode_time"),
+        (["--param", "collision_penalty=0:1:0.5"], "no sweeps"),
+        (["--param", "x"], "--param needs NAME=VALUE"),
+        (["--param", "nosuch=1"], "nosuch"),
+    ],
+)
+def test_params_arguments_are_checked_by_the_same_layer(capsys, args, needle):
+    usage(capsys, "params", "zipper_v0", *args, needle=needle)
+
+
+def test_params_json_is_strict(capsys):
+    status, out, _ = cli(capsys, "params", "zipper_v0", "--json")
+    assert status == 0 and loads_strict(out)["scenario"] == "zipper_v0"
+
+
 # ----------------------------------------------------------------------------- train
 
 

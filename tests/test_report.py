@@ -259,3 +259,35 @@ def test_no_torch_import():
     control = subprocess.run([sys.executable, "-c", "import torch; " + probe], capture_output=True, text=True,
                              check=True)
     assert control.stdout.strip() == "['torch']", control.stdout
+
+
+def test_the_page_has_a_figure_budget_and_draws_each_failed_chart_once(monkeypatch):
+    """Issue 25: a sweep of many failing cells made a 14 MB page. Figures stop at the page's budget
+    (the later detailed episodes keep their text), and a chart drawn with the same failed nodes is
+    drawn once and linked. Figures here are fakes of a fixed size (no matplotlib)."""
+    import agents.report_html as report_html
+    import agents.report_page as report_page
+
+    fake = "data:image/png;base64," + "A" * 200_000
+    for mod, name in ((report_page, "trajectory_png"), (report_page, "timeline_png"), (report_html, "signals_png"),
+                      (report_html, "animation_gif")):
+        monkeypatch.setattr(mod, name, lambda *a, **k: fake)
+    records = [make_record(k, False) for k in range(12)]
+    doc = build_report(records, META, CHARTS)
+    unlimited = render_html(doc, records, CHARTS, max_figure_bytes=None)
+    page = render_html(doc, records, CHARTS)
+    assert unlimited.count("class='plot-trajectory'") == 12
+    per_episode = 3 * len(fake)
+    with_plots = page.count("class='plot-trajectory'")
+    used = expect = 0
+    while used < report_page.MAX_FIGURE_BYTES:  # each episode's plots, and an animation for the first five
+        used += per_episode + (len(fake) if expect < report_page.MAX_ANIMATIONS else 0)
+        expect += 1
+    assert with_plots == expect
+    assert page.count(fake) * len(fake) < report_page.MAX_FIGURE_BYTES + per_episode + len(fake)
+    assert f"before episode(s) {with_plots}-11" in page and "figure budget is spent" in page
+    assert len(page) < len(unlimited) / 2
+    assert all(f"id='episode-{k}'" in page for k in range(12))  # every detailed episode keeps its section
+    if "<svg" in page:  # tsc_core.drawing available: NW highlighted once, then linked
+        assert page.count("<svg") == 2  # the rule chart in the summary, and NW highlighted in episode 0
+        assert page.count("highlighted: drawn in <a href='#episode-0'>episode 0</a>") == 11

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import json
 import sys
 
 from tsc_core.exitstatus import EXIT_OK, EXIT_USAGE
+from tsc_core.strictjson import dumps_strict
 
 
 def add_params_arguments(p) -> None:
@@ -24,6 +24,7 @@ def cmd_params(args) -> int:
     except KeyError as exc:
         print(f"tscbench params: {exc.args[0]}", file=sys.stderr)
         return EXIT_USAGE
+    from agents.argcheck import ArgError, check_episode_size
     from agents.sweep import SweepError, parse_params
 
     try:
@@ -31,12 +32,13 @@ def cmd_params(args) -> int:
         if swept:
             raise SweepError("--param: one value per parameter here (no sweeps)")
         params = sc.params_cls.from_kwargs(**fixed)
-    except (SweepError, scenarios.ParamsError, TypeError) as exc:
+        check_episode_size(params)  # the limits of tscbench run: a space for episodes that cannot run is refused
+    except (SweepError, scenarios.ParamsError, TypeError, ArgError) as exc:
         print(f"tscbench params: {exc}", file=sys.stderr)
         return EXIT_USAGE
     space = space_of(sc, params)
     if args.json:
-        print(json.dumps(space.as_dict(), indent=1))
+        print(dumps_strict(space.as_dict(), indent=1))
     else:
         print(space.table())
     return EXIT_OK
