@@ -477,6 +477,7 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     for cell in cells:
         scenario_params(cell, sc)  # parameter errors (every cell's) before the progress bar appears
     reward = reward_meta(cfg, sc, role)  # a bad --reward-spec, too
+    other_drivers(cfg, sc, role)  # and a bad --agents folder or checkpoint, before --out is touched
     try:
         lock = OutLock(out, "run").acquire()  # another live run writing here: refused, naming its PID
     except PreflightError as exc:

@@ -455,9 +455,9 @@ def _run_locked(cfg: FalsifyConfig, out: Any, quiet: bool, sc: Any, space: Any, 
     search = Search(cfg.method, len(dims), cfg.seed, cfg.popsize, cfg.sigma0)
     evals: list[dict] = []
     scales: dict[str, float] | None = None
+    evaluator = Evaluator(bcfg, charts, cfg.workers)  # a bad --agents or controller: exit 2 before the bar
     bar = _bar(cfg.budget, f"falsify {cfg.scenario} {cfg.method}", quiet)
     t0 = time.perf_counter()
-    evaluator = Evaluator(bcfg, charts, cfg.workers)
     journal = open(out / JOURNAL, "w", encoding="utf-8")  # each batch's evaluations as they finish (O(1) each)
     first_cx = None
     try:
