@@ -22,7 +22,6 @@ Loading needs torch only (not torchrl), and not even that where the checkpoint c
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -71,11 +70,15 @@ def from_vehicle_action(a: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.
 
 
 def read_meta(path: str | Path) -> CheckpointMeta:
+    """``meta.json`` of a checkpoint folder, read and checked by :func:`agents.meta_file.read_meta_dict`
+    (a hostile file is a :class:`CheckpointError` naming the file and the field)."""
+    from .meta_file import MetaFileError, read_meta_dict
+
     p = Path(path) / "meta.json"
     try:
-        data = json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise CheckpointError(f"{p}: cannot read checkpoint metadata: {exc}") from None
+        data = read_meta_dict(p)
+    except MetaFileError as exc:
+        raise CheckpointError(str(exc)) from None
     try:
         return CheckpointMeta(**data)
     except TypeError as exc:

@@ -102,6 +102,9 @@ HUGE = str(2**70)
           "--reward-spec", "b=zipper_b*1e308;b=zipper_b@1e308,1"], ("--reward-spec", "at most 1e+06")),
         (["run", "zipper_v0", "--controller", "compliant", *FAST, "--reward-spec", "delta@1e300,1"], "at most 1e+06"),
         (["run", "zipper_v0", "--controller", "compliant", *FAST, "--reward-spec", "b=zipper_b!-1e9"], "violated value"),
+        (["demo", "--episodes", "1", "--seed", HUGE], ("--seed", "2**70")),
+        (["demo", "--episodes", "0"], "--episodes must be an integer between 1"),
+        (["demo", "--episodes", "1", "--workers", "0"], "--workers must be"),
     ],
 )
 def test_arguments_are_checked_by_one_layer_before_any_work(capsys, tmp_path, no_episode, args, needle):
@@ -613,6 +616,43 @@ def test_a_bad_checkpoint_is_one_line_of_ours(capsys, tmp_path, no_episode, kind
                  "--quiet", "--out", str(tmp_path / "o")], ["eval", "zipper_v0", "--agents", str(agents), "--episodes", "1"]):
         err = usage(capsys, *cmd, needle=(str(pt), "cannot load weights"))
         assert "weights_only=False" not in err and "trust" not in err and len(err) < 400, err
+
+
+@pytest.mark.parametrize("kind, needle", [
+    ("deep", "nested more than"),
+    ("fifo", "not a regular file"),
+    ("huge_int", "4300 digits"),
+    ("nan", "not strict JSON: NaN"),
+    ("latin1", "UnicodeDecodeError"),
+    ("list", "expected a JSON object, got list"),
+    ("config_str", "field 'config' must be an object, got str"),
+    ("hidden_bool", "field 'version' must be an integer, got bool"),
+    ("dup", "duplicate key 'role'"),
+])
+def test_a_hostile_checkpoint_meta_json_is_one_line_of_ours(capsys, tmp_path, no_episode, kind, needle):
+    """Found by this suite: a meta.json nested 100,000 deep or holding a 5,000-digit number was an
+    internal error, and a FIFO in its place blocked run and eval for ever."""
+    import shutil
+
+    agents = tmp_path / "agents"
+    for r in ("a", "b", "c"):
+        shutil.copytree(ZIP / r, agents / r)
+    meta = agents / "a" / "meta.json"
+    good = json.loads(meta.read_text())
+    meta.unlink()
+    body = {"deep": "[" * 100_000 + "]" * 100_000, "huge_int": '{"version": 1' + "0" * 5000 + "}",
+            "nan": json.dumps({**good, "version": math.nan}), "list": "[]",
+            "config_str": json.dumps({**good, "config": "x"}), "hidden_bool": json.dumps({**good, "version": True}),
+            "dup": '{"role": "a", "role": "b"}'}.get(kind)
+    if kind == "fifo":
+        os.mkfifo(meta)
+    elif kind == "latin1":
+        meta.write_bytes(json.dumps(good).encode()[:-1] + b', "note": "caf\xe9"}')  # Latin-1, not UTF-8
+    else:
+        meta.write_text(body)
+    for cmd in (["run", "zipper_v0", "--controller", "compliant", "--agents", str(agents), "--episodes", "1",
+                 "--quiet", "--out", str(tmp_path / "o")], ["eval", "zipper_v0", "--agents", str(agents), "--episodes", "1"]):
+        usage(capsys, *cmd, needle=(str(meta), needle))
 
 
 # ----------------------------------------------------------------------------- report_api
