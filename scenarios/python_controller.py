@@ -188,6 +188,8 @@ class _SigintWatch:
                 elif old != signal.SIG_IGN:
                     raise KeyboardInterrupt
 
+            if old is None:  # installed from outside Python: nothing to put back, so leave it alone
+                return self
             self._old = old
             signal.signal(signal.SIGINT, handler)
         return self
