@@ -233,7 +233,7 @@ def test_the_same_seed_gives_the_same_report(capsys):
 
 @pytest.mark.parametrize("extra,message", [
     (["--role", "nope"], "--role nope: overtaking_v0 has no role 'nope'"),
-    (["--episodes", "0"], "--episodes 0: expected at least 1"),
+    (["--episodes", "0"], "--episodes must be an integer between 1 and 100,000, got 0"),
     (["--reward-spec", "ego=nope"], "--reward-spec 'ego=nope'"),
     (["--candidate", "nope"], "no builtin driver 'nope' for overtaking_v0 role 'ego'"),
     (["--param", "no_such=1"], "unknown parameter(s) no_such"),
