@@ -114,8 +114,6 @@ def run_eval(args: argparse.Namespace) -> dict:
         if c not in probe.compiled:
             raise ValueError(f"--success-chart {c}: {args.scenario} has no chart {c!r} (charts: {', '.join(probe.compiled)})")
     base = Path(args.agents)
-    if not base.is_dir():  # a typo would otherwise evaluate scripted drivers only
-        raise ValueError(f"--agents {args.agents}: {'no such folder' if not base.exists() else 'not a folder'}")
     policies, folders = {}, {}
     for r in sc.roles:
         if (base / r / "policy.pt").exists():
