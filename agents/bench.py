@@ -181,13 +181,17 @@ def _digest(path: Path) -> str:
 
 
 def check_controller_spec(spec: str) -> None:
-    """The spec's syntax, checked before the first episode (BenchError naming it)."""
-    from scenarios.controller_spec import ControllerSpecError, parse_spec
+    """The spec's syntax, checked before the first episode (BenchError naming it); a Python
+    controller (``file.py:NAME``, ``module:NAME``) is also imported once here: a module whose
+    import raises (``sys.exit()``, a ``SyntaxError``, any ``BaseException``) is bad input, exit 2."""
+    from scenarios.controller_spec import ControllerSpecError, make_controller, parse_spec
 
     from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
 
     try:
-        parse_spec(spec, "controller")
+        parsed = parse_spec(spec, "controller")
+        if parsed.form == "python":
+            make_controller(parsed, None, None).close()
     except ControllerSpecError as exc:
         raise BenchError(f"--controller: {exc}") from None
 
@@ -478,6 +482,7 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     for cell in cells:
         scenario_params(cell, sc)  # parameter errors (every cell's) before the progress bar appears
     reward = reward_meta(cfg, sc, role)  # a bad --reward-spec, too
+    other_drivers(cfg, sc, role)  # and a bad --agents folder or checkpoint, before --out is touched
     try:
         lock = OutLock(out, "run").acquire()  # another live run writing here: refused, naming its PID
     except PreflightError as exc:
