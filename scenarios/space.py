@@ -261,9 +261,14 @@ def parse_point(items: Sequence[str], what: str = "--at", ranges: bool = False) 
                 lo, sep2, hi = val.partition(":")
                 if not sep2:
                     raise SpaceError(f"{what}: {name} = {val.strip()!r} is not LO:HI")
-                x: Any = (_number(lo, name, what), _number(hi, name, what))
-                if x[0] > x[1]:
-                    raise SpaceError(f"{what}: {name} = {val.strip()}: need LO <= HI")
+                try:
+                    x: Any = (float(lo), float(hi))
+                except ValueError:
+                    raise SpaceError(f"{what}: {name} = {val.strip()!r} is not LO:HI") from None
+                if not (math.isfinite(x[0]) and math.isfinite(x[1])) or x[0] > x[1]:
+                    raise SpaceError(f"{what}: {name} = {val.strip()}: need finite LO <= HI")
+                if max(abs(x[0]), abs(x[1])) > MAX_VALUE:
+                    raise SpaceError(f"{what}: {name} = {val.strip()}: LO and HI must be at most {MAX_VALUE:g} in magnitude")
             else:
                 x = _number(val, name, what)
             if name in out and out[name] != x:
@@ -279,8 +284,6 @@ def _number(text: str, name: str, what: str) -> float:
         raise SpaceError(f"{what}: {name} = {text.strip()!r} is not a number") from None
     if not math.isfinite(x):
         raise SpaceError(f"{what}: {name} = {text.strip()!r} is not a finite number")
-    if abs(x) > MAX_VALUE:
-        raise SpaceError(f"{what}: {name} = {text.strip()}: must be at most {MAX_VALUE:g} in magnitude")
     return x
 
 

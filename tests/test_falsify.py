@@ -325,7 +325,7 @@ def test_the_works_position_moves_the_charts_region_and_the_scripted_traffic_fol
 def test_falsify_searches_the_works_position_and_the_episode_time_and_replays_them(tmp_path, capsys):
     out = tmp_path / "f"
     status = main(["falsify", "zipper_v0", "--controller", "builtin:late", "--agents", "builtin", "--budget", "2",
-                   "--popsize", "2", "--param", "action_repeat=2", "--range", "works_x=180:200",
+                   "--popsize", "4", "--param", "action_repeat=2", "--range", "works_x=180:200",
                    "--range", "episode_time=11:13", "--range", "b.x=58:60", "--range", "b.v=14.5:15",
                    "--seed", "2", "--out", str(out), "--quiet"])
     assert status == 1
