@@ -145,9 +145,18 @@ def test_module_that_fails_at_import_is_a_usage_error_before_any_episode(tmp_pat
 
 
 def test_a_real_ctrl_c_during_the_import_still_interrupts(tmp_path, capsys):
+    import signal
+
     mod = tmp_path / "slow.py"
     mod.write_text("import os, signal\nos.kill(os.getpid(), signal.SIGINT)\n")
-    status = main(["run", "zipper_v0", "--controller", f"python:{mod}:Anything", "--out", str(tmp_path / "o"), *FAST])
+    # Python turns SIGINT into KeyboardInterrupt only where its parent did not ignore it (a CI job
+    # started in the background of a non-interactive shell inherits SIG_IGN): install the default
+    # handler for this test, as an interactive terminal has it
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        status = main(["run", "zipper_v0", "--controller", f"python:{mod}:Anything", "--out", str(tmp_path / "o"), *FAST])
+    finally:
+        signal.signal(signal.SIGINT, old)
     assert status == 130 and "interrupted" in capsys.readouterr().err
 
 
