@@ -86,6 +86,7 @@ def run_eval(args: argparse.Namespace) -> dict:
     """The JSON line's object; raises ValueError (a usage error) naming the bad input."""
     import scenarios
     from scenarios.controller_spec import parse_role_spec
+    from scenarios.lateral import LANE_OFFSET
     from scenarios.reward_spec import RewardSpec
 
     from .argcheck import MAX_EVAL_EPISODES, check_episode_size, check_int
@@ -126,7 +127,7 @@ def run_eval(args: argparse.Namespace) -> dict:
                                  f" role {pol.meta.role!r}, not {args.scenario} role {r!r}")
             policies[r] = pol.act
             folders[r] = base / r
-            if pol.meta.action_map == "lane_offset":  # [accel, offset]: evaluate steers (scenarios.lateral)
+            if pol.meta.action_map == LANE_OFFSET:  # [accel, offset]: evaluate steers (scenarios.lateral)
                 lane_roles.append(r)
     drivers = {}
     for item in args.driver:

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 import scenarios
-from scenarios.lateral import lane_centres, offset_steer
+from scenarios.lateral import lane_centres, steer_offsets
 from tsc_core.monitor import Status
 from tsc_core.rewards import RewardError, paper_reward, paper_stage_values
 
@@ -162,8 +162,8 @@ def evaluate(
     observe()
     while alive.any():
         acts = np.stack([np.asarray(policies[r](core.obs[r]), dtype=np.float64) for r in roles], axis=1) if roles else None
-        for k in lane_rows:
-            acts[:, k, 1] = offset_steer(core, core.role_index[roles[k]], acts[:, k, 1], centres)
+        if lane_rows:
+            steer_offsets(core, acts, roles, lane_rows, centres)
         res = core.step(acts)
         np.add(term_sums, core.term_values, out=term_sums, where=alive)  # worlds that ended stay as they were
         np.add(return_sums, core.reward_values, out=return_sums, where=alive)

@@ -24,6 +24,7 @@ def shipped() -> list[Path]:
 
 def smoke_check(folder: str | Path, episodes: int = 10) -> dict:
     import scenarios
+    from scenarios.lateral import LANE_OFFSET
 
     from .evaluate import TEST_SEED, evaluate, success_charts
     from .policy import NumpyPolicy, read_meta
@@ -44,7 +45,7 @@ def smoke_check(folder: str | Path, episodes: int = 10) -> dict:
     else:
         policies = {r: p.act for r, p in loaded.items()}
     sc = scenarios.get(meta.scenario)
-    lane = [r for r in policies if loaded[r].meta.action_map == "lane_offset"]  # evaluate steers them
+    lane = [r for r in policies if loaded[r].meta.action_map == LANE_OFFSET]  # evaluate steers them
     res = evaluate(meta.scenario, policies, drivers, cfg.get("scenario_params", {}), episodes, seed=TEST_SEED,
                    lane_offset=lane)
     charts = success_charts(sc, cfg.get("success_charts") or ())

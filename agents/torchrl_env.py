@@ -47,7 +47,7 @@ from torchrl.envs import EnvBase
 
 import scenarios
 from scenarios.drivers import lookup
-from scenarios.lateral import MAX_OFFSET, lane_centres, offset_steer
+from scenarios.lateral import MAX_OFFSET, lane_centres, steer_offsets
 from scenarios.reward_spec import ChartTerm, RewardSpec
 
 from .policy import from_vehicle_action, to_vehicle_action
@@ -269,8 +269,7 @@ class CoreEnv(EnvBase):
                     tensordict[r, "action"].copy_(torch.as_tensor(u[:, k], dtype=torch.float32))
         act = to_vehicle_action(u, self.vehicle_low, self.vehicle_high)
         if self.centres is not None:  # the offsets [m] to steering by the tracking law
-            for k, r in enumerate(self.roles):
-                act[:, k, 1] = offset_steer(self.core, self.core.role_index[r], act[:, k, 1], self.centres)
+            steer_offsets(self.core, act, self.roles, range(len(self.roles)), self.centres)
         res = self.core.step(act)
         term = torch.as_tensor(res.terminated).reshape(-1, 1)
         trunc = torch.as_tensor(res.truncated).reshape(-1, 1)

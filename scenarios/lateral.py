@@ -23,7 +23,7 @@ import numpy as np
 
 from .drivers import lane_steer, lane_steer_one
 
-__all__ = ["LANE_OFFSET", "MAX_OFFSET", "lane_centres", "offset_steer", "offset_steer_one"]
+__all__ = ["LANE_OFFSET", "MAX_OFFSET", "lane_centres", "offset_steer", "offset_steer_one", "steer_offsets"]
 
 LANE_OFFSET = "lane_offset"  #: the checkpoint's ``action_map`` of the lane-offset action
 MAX_OFFSET = 0.8  #: [m] the default bound of the offset (a 1.8 m car in a 4 m lane keeps 0.3 m, overshoot included)
@@ -43,6 +43,13 @@ def _nearest(y, centres: np.ndarray):
 def offset_steer(world, i: int, offset: np.ndarray, centres: np.ndarray) -> np.ndarray:
     """Steering [rad] (B,) that brings vehicle ``i`` to ``offset`` [m] from its lane's centre."""
     return lane_steer(world, i, _nearest(world.y[:, i], centres) + offset)
+
+
+def steer_offsets(world, actions: np.ndarray, roles: Sequence[str], columns: Sequence[int], centres: np.ndarray) -> None:
+    """In place: the offsets [m] in ``actions[:, k, 1]`` of the columns ``k`` (role ``roles[k]``) turned
+    into steering by :func:`offset_steer` (the batched ``(B, n_roles, 2)`` actions of a core step)."""
+    for k in columns:
+        actions[:, k, 1] = offset_steer(world, world.role_index[roles[k]], actions[:, k, 1], centres)
 
 
 def offset_steer_one(y: float, heading: float, v: float, offset: float, centres: Sequence[float]) -> float:
