@@ -86,7 +86,7 @@ def run_eval(args: argparse.Namespace) -> dict:
     """The JSON line's object; raises ValueError (a usage error) naming the bad input."""
     import scenarios
     from scenarios.controller_spec import parse_role_spec
-    from scenarios.lateral import LANE_OFFSET
+    from scenarios.lateral import LANE_OFFSET, ROAD_POSITION
     from scenarios.reward_spec import RewardSpec
 
     from .argcheck import MAX_EVAL_EPISODES, check_episode_size, check_int
@@ -115,7 +115,8 @@ def run_eval(args: argparse.Namespace) -> dict:
         if c not in probe.compiled:
             raise ValueError(f"--success-chart {c}: {args.scenario} has no chart {c!r} (charts: {', '.join(probe.compiled)})")
     base = Path(args.agents)
-    policies, folders, lane_roles = {}, {}, []
+    policies, folders = {}, {}
+    lateral: dict[str, list[str]] = {LANE_OFFSET: [], ROAD_POSITION: []}  # the roles whose policies output [accel, offset]
     for r in sc.roles:
         if (base / r / "policy.pt").exists():
             try:
@@ -127,16 +128,17 @@ def run_eval(args: argparse.Namespace) -> dict:
                                  f" role {pol.meta.role!r}, not {args.scenario} role {r!r}")
             policies[r] = pol.act
             folders[r] = base / r
-            if pol.meta.action_map == LANE_OFFSET:  # [accel, offset]: evaluate steers (scenarios.lateral)
-                lane_roles.append(r)
+            if pol.meta.action_map in (LANE_OFFSET, ROAD_POSITION):  # [accel, offset]: evaluate steers
+                lateral[pol.meta.action_map].append(r)
     drivers = {}
     for item in args.driver:
         r, spec = parse_role_spec(item, "--driver", sc.roles)
         drivers[r] = parse_driver(args.scenario, r, spec)
         policies.pop(r, None)
         folders.pop(r, None)
-        if r in lane_roles:
-            lane_roles.remove(r)
+        for group in lateral.values():
+            if r in group:
+                group.remove(r)
         if (folder := checkpoint_folder(spec)) is not None:
             folders[r] = folder
     for r in sc.roles:  # the rest: their scripted compliant driver
@@ -151,7 +153,7 @@ def run_eval(args: argparse.Namespace) -> dict:
         print(f"tscbench eval: note: no checkpoint drives a role (no <role>/policy.pt in {args.agents}"
               f" for {', '.join(sc.roles)}); every role is scripted", file=sys.stderr)
     res = evaluate(args.scenario, policies, drivers, params, args.episodes, seed=TEST_SEED, reward=reward.spec,
-                   lane_offset=lane_roles)
+                   lane_offset=lateral[LANE_OFFSET], road_position=lateral[ROAD_POSITION])
     charts = success_charts(sc, args.success_chart)
     meta = reward.as_meta(paid)
     for r, d in meta["roles"].items():

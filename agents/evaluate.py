@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 import scenarios
-from scenarios.lateral import lane_centres, steer_offsets
+from scenarios.lateral import LANE_OFFSET, ROAD_POSITION, action_centres, steer_offsets
 from tsc_core.monitor import Status
 from tsc_core.rewards import RewardError, paper_reward, paper_stage_values
 
@@ -108,6 +108,7 @@ def evaluate(
     discount: float | None = None,
     progress: Callable[[int], None] | None = None,
     lane_offset: Sequence[str] = (),
+    road_position: Sequence[str] = (),
 ) -> EvalResult:
     """Roll out ``episodes`` seeded worlds; ``policies`` map role -> (obs (B, d) -> actions (B, 2));
     ``reward``: the reward spec whose returns are summed (default: the scenario's terms);
@@ -116,7 +117,7 @@ def evaluate(
     ``discount ** k`` (:attr:`EvalResult.discounted_term_sums` and ``discounted_return_sums``);
     ``progress``: called with 1 after every decision of the batch; ``lane_offset``: the roles whose
     policies output ``[accel, offset]`` (the lane-offset action, :mod:`scenarios.lateral`), steered
-    here by its tracking law."""
+    here by its tracking law; ``road_position``: the same for the road-position action."""
     cls = scenarios.get(scenario_id)
     roles = tuple(policies)
     core = scenarios.ScenarioCore(
@@ -124,8 +125,9 @@ def evaluate(
         reward=reward,
     )
     core.reset(seed=seed)
-    lane_rows = [roles.index(r) for r in lane_offset]
-    centres = lane_centres(cls.lanes, scenario_id) if lane_rows else None
+    lateral = [(rows, action_centres(cls, amap, scenario_id)) for amap, rows in
+               ((LANE_OFFSET, [roles.index(r) for r in lane_offset]), (ROAD_POSITION, [roles.index(r) for r in road_position]))
+               if rows]
     B = episodes
     names = core.chart_names
     ever = {c: np.zeros(B, dtype=bool) for c in names}
@@ -162,8 +164,8 @@ def evaluate(
     observe()
     while alive.any():
         acts = np.stack([np.asarray(policies[r](core.obs[r]), dtype=np.float64) for r in roles], axis=1) if roles else None
-        if lane_rows:
-            steer_offsets(core, acts, roles, lane_rows, centres)
+        for rows, centres in lateral:
+            steer_offsets(core, acts, roles, rows, centres)
         res = core.step(acts)
         np.add(term_sums, core.term_values, out=term_sums, where=alive)  # worlds that ended stay as they were
         np.add(return_sums, core.reward_values, out=return_sums, where=alive)

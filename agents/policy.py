@@ -30,8 +30,9 @@ import numpy as np
 
 META_VERSION = 1
 #: The action maps whose normalised action ``u`` maps zero-centred onto the bounds: ``zero_centred``
-#: ([accel, steer]) and ``lane_offset`` ([accel, offset from the lane centre], :mod:`scenarios.lateral`).
-ZERO_CENTRED = ("zero_centred", "lane_offset")
+#: ([accel, steer]), ``lane_offset`` ([accel, offset from the lane centre]) and ``road_position``
+#: ([accel, offset from the road's middle]) (:mod:`scenarios.lateral`).
+ZERO_CENTRED = ("zero_centred", "lane_offset", "road_position")
 
 
 class CheckpointError(ValueError):

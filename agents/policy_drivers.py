@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from scenarios.lateral import LANE_OFFSET, lane_centres, offset_steer, offset_steer_one
+from scenarios.lateral import LATERAL_MAPS, action_centres, offset_steer, offset_steer_one
 
 from .policy import NumpyPolicy
 
@@ -23,18 +23,18 @@ class PolicyDriver:
     """A deterministic trained policy as a batched driver (numpy forward pass).
 
     A checkpoint with the lane-offset action (``action_map == "lane_offset"``, :mod:`scenarios.lateral`)
-    outputs ``[accel, offset]``; the driver turns the offset into steering by the tracking law on the
+    (or the road-position action, ``"road_position"``) outputs ``[accel, offset]``; the driver turns the offset into steering by the tracking law on the
     car's own state, so the core always gets ``[accel, steer]``."""
 
     def __init__(self, policy: NumpyPolicy, name: str = "policy") -> None:
         self.policy = policy
         self.name = name
-        self.lane_offset = policy.meta.action_map == LANE_OFFSET
+        self.lane_offset = policy.meta.action_map in LATERAL_MAPS.values()
         self._centres: np.ndarray | None = None
 
     def _lanes(self, core: Any) -> np.ndarray:
         if self._centres is None:
-            self._centres = lane_centres(core.scenario.lanes, core.scenario.id)
+            self._centres = action_centres(core.scenario, self.policy.meta.action_map, core.scenario.id)
             self._centre_list = self._centres.tolist()
         return self._centres
 

@@ -24,7 +24,7 @@ def shipped() -> list[Path]:
 
 def smoke_check(folder: str | Path, episodes: int = 10) -> dict:
     import scenarios
-    from scenarios.lateral import LANE_OFFSET
+    from scenarios.lateral import LANE_OFFSET, ROAD_POSITION
 
     from .evaluate import TEST_SEED, evaluate, success_charts
     from .policy import NumpyPolicy, read_meta
@@ -46,8 +46,9 @@ def smoke_check(folder: str | Path, episodes: int = 10) -> dict:
         policies = {r: p.act for r, p in loaded.items()}
     sc = scenarios.get(meta.scenario)
     lane = [r for r in policies if loaded[r].meta.action_map == LANE_OFFSET]  # evaluate steers them
+    road = [r for r in policies if loaded[r].meta.action_map == ROAD_POSITION]
     res = evaluate(meta.scenario, policies, drivers, cfg.get("scenario_params", {}), episodes, seed=TEST_SEED,
-                   lane_offset=lane)
+                   lane_offset=lane, road_position=road)
     charts = success_charts(sc, cfg.get("success_charts") or ())
     return {"episodes": episodes, "seed": TEST_SEED, "success_rate": float(res.success(charts).mean()),
             "collision_rate": float(res.collision.mean())}

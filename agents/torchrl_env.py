@@ -47,7 +47,7 @@ from torchrl.envs import EnvBase
 
 import scenarios
 from scenarios.drivers import lookup
-from scenarios.lateral import MAX_OFFSET, lane_centres, steer_offsets
+from scenarios.lateral import LATERAL_MAPS, action_centres, offset_bound, steer_offsets
 from scenarios.reward_spec import ChartTerm, RewardSpec
 
 from .policy import from_vehicle_action, to_vehicle_action
@@ -126,18 +126,16 @@ class CoreEnv(EnvBase):
         brake = -lim.a_min if max_brake is None else float(max_brake)
         if not 0 < brake <= -lim.a_min:
             raise ValueError(f"max_brake must be in (0, {-lim.a_min}] m/s^2, got {max_brake!r}")
-        if lateral not in ("steer", "lane"):
-            raise ValueError(f"lateral must be 'steer' or 'lane', got {lateral!r}")
+        if lateral not in ("steer", *LATERAL_MAPS):
+            raise ValueError(f"lateral must be 'steer', 'lane' or 'road', got {lateral!r}")
         self.lateral = lateral
         self.centres = None
-        if lateral == "lane":  # [accel, offset from the lane centre] (scenarios.lateral)
+        if lateral in LATERAL_MAPS:  # [accel, offset from the lane centre / the road's middle] (scenarios.lateral)
             if guide:
-                raise ValueError("the lane-offset action (lateral='lane') cannot be combined with a guide")
-            off = MAX_OFFSET if max_offset is None else float(max_offset)
-            if not 0 < off <= 2.0:
-                raise ValueError(f"max_offset must be in (0, 2] m, got {max_offset!r}")
-            self.centres = lane_centres(cls.lanes, scenario_id)
-            steer = off
+                raise ValueError(f"the {LATERAL_MAPS[lateral]} action (lateral={lateral!r}) cannot be combined with a guide")
+            steer = offset_bound(cls, LATERAL_MAPS[lateral], None if max_offset is None else float(max_offset),
+                                 "max_offset", scenario_id)
+            self.centres = action_centres(cls, LATERAL_MAPS[lateral], scenario_id)
         self.vehicle_low = np.array([-brake, -steer])  # the trained policies' bounds (within the vehicle's)
         self.vehicle_high = np.array([lim.a_max, steer])
         low = -torch.ones(2)

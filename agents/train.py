@@ -158,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     import scenarios
-    from scenarios.lateral import LANE_OFFSET, MAX_OFFSET, lane_centres
+    from scenarios.lateral import LATERAL_MAPS, offset_bound
 
     from .evaluate import EVAL_SEED, TEST_SEED, evaluate, success_charts
     from .policy import CheckpointMeta, save_checkpoint
@@ -201,18 +201,16 @@ def run(args: argparse.Namespace) -> int:
     brake = -lim.a_min if args.max_brake is None else args.max_brake
     if not 0 < brake <= -lim.a_min:
         raise ValueError(f"--max-brake must be in (0, {-lim.a_min}] m/s^2, got {args.max_brake}")
-    lane = args.lateral == "lane"  # the lane-offset action [accel, offset] (scenarios.lateral)
+    lane = args.lateral in LATERAL_MAPS  # [accel, offset]: the lane-offset / road-position action (scenarios.lateral)
     if lane:
         if guide_given := (args.guide or []):
-            raise ValueError(f"--lateral lane cannot be combined with --guide ({guide_given[0]}): a guide's actions are steering")
-        lane_centres(sc.lanes, args.scenario)  # a clear error where the scenario declares no lanes
-        steer = MAX_OFFSET if args.max_offset is None else args.max_offset
-        if not 0 < steer <= 2.0:
-            raise ValueError(f"--max-offset must be in (0, 2] m, got {args.max_offset}")
+            raise ValueError(f"--lateral {args.lateral} cannot be combined with --guide ({guide_given[0]}): a guide's actions are steering")
+        steer = offset_bound(sc, LATERAL_MAPS[args.lateral], args.max_offset, "--max-offset", args.scenario)
     elif args.max_offset is not None:
-        raise ValueError("--max-offset needs --lateral lane")
+        raise ValueError("--max-offset needs --lateral lane or --lateral road")
     low, high = np.array([-brake, -steer]), np.array([lim.a_max, steer])
     lane_roles = roles if lane else ()
+    lateral_roles = {"lane_offset" if args.lateral == "lane" else "road_position": lane_roles}
     obs_names = {r: list(probe.observation_names(r)) for r in roles}
     if not args.heading_scale > 0:
         raise ValueError(f"--heading-scale must be > 0, got {args.heading_scale}")
@@ -266,7 +264,7 @@ def run(args: argparse.Namespace) -> int:
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
         res = evaluate(args.scenario, pols, eval_drivers, params, episodes or cfg.eval_episodes, seed=seed,
-                       lane_offset=lane_roles)
+                       **lateral_roles)
         return res.summary(success)
 
     def save_role(folder: Path, r: str, net, evaluation: dict, training: dict) -> None:
@@ -278,7 +276,7 @@ def run(args: argparse.Namespace) -> int:
             action_high=high.tolist(),
             hidden=list(cfg.hidden),
             obs_scale=scales[r].tolist(),
-            action_map=LANE_OFFSET if lane else "zero_centred",
+            action_map=LATERAL_MAPS[args.lateral] if lane else "zero_centred",
             config={
                 "sac": to_config_dict(cfg),
                 **legacy_reward_config(reward, params["reward_mode"]),  # what older readers look for
@@ -349,7 +347,7 @@ def run(args: argparse.Namespace) -> int:
         tp = {**params, k: _parse_value(v)}
         pols = {r: torch_policy(learners[r].actor_net, low, high, scales[r]) for r in roles}
         transfer[item] = evaluate(args.scenario, pols, eval_drivers, tp, args.final_episodes, seed=TEST_SEED,
-                                  lane_offset=lane_roles).summary(success)
+                                  **lateral_roles).summary(success)
     reach90 = steps_to_reach(result.evaluations, "success_rate", 0.9)
     evaluation = {
         "final": final,
@@ -564,12 +562,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="braking bound of the trained policies [m/s^2] (default: the vehicle's, 6); the normalised"
                         " action maps [-1, 0] to [-M, 0] and [0, 1] to [0, a_max], so M = a_max (3) makes uniform"
                         " exploration keep speed on average instead of braking; stored in the checkpoint")
-    p.add_argument("--lateral", choices=("steer", "lane"), default="steer",
+    p.add_argument("--lateral", choices=("steer", "lane", "road"), default="steer",
                    help="the trained policies' lateral action: the steering angle (steer), or a target offset from"
                         " the own lane's centre (lane: [accel, offset], a fixed tracking law steers; an action space"
-                        " for roles that keep their lane, scenarios.lateral); stored in the checkpoint")
+                        " for roles that keep their lane), or from the road's middle (road: for roles that change lanes;"
+                        " scenarios.lateral); stored in the checkpoint")
     p.add_argument("--max-offset", type=float, default=None, metavar="M",
-                   help="--lateral lane: the offset's bound [m] (default: 0.8: a 1.8 m car inside a 4 m lane with 0.3 m to spare)")
+                   help="--lateral lane/road: the offset's bound [m] (default: lane 0.8, a 1.8 m car inside a 4 m lane with"
+                        " 0.3 m to spare; road: the road's half width less 1.2 m)")
     p.add_argument("--success-chart", action="append", metavar="CHART",
                    help="a chart that must also be completed for an episode to count as a success (repeatable;"
                         " the scenario's rule charts always count), e.g. zipper_script: everybody past the works (default: none)")

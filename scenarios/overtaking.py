@@ -4,7 +4,9 @@
 agents     ``ego`` (Other is driven by a scripted lane keeper, or by ``controllers``)
 vehicles   ``ego``, ``other`` (kinematic bicycle, L = 2.8 m, 4.5 m x 1.8 m)
 action     Box float32 ``[accel, steer]``: accel in [-6, 3] m/s^2, steer in [-0.5, 0.5] rad
-chart      ``tsc_core/charts/overtaking.yaml`` (A -> B -> C -> D -> E, Eq. 2)
+chart      ``tsc_core/charts/overtaking.yaml`` (A -> B -> C -> D -> E, Eq. 2); monitored beside it
+           ``overtaking_lanes`` (the same sequence with the lanes read from Ego's footprint:
+           ``inside(ego, right_lane)``; a reward spec can pay it, ``ego=overtaking_lanes:paper``)
 reward     ``overtaking``: Eq. 3 (``reward_mode="paper"``) or the progress reward; ``collision``,
            ``offroad``: -1 on the step it happens; chart term paid every 5th step
 rule       ``overtaking`` (the report judges Fig. 1)
@@ -30,7 +32,9 @@ Params (:class:`OvertakingParams`, plus the shared :class:`scenarios.declaration
 ``other_speed`` [m/s] in [0, 30] (0 = parked, the paper's training case; 10 = its transfer case),
 ``x_other`` [m] in [60, 500].
 
-Version history: v0 — first version (paper defaults).
+Version history: v0 — first version (paper defaults). v0 (issue 21) — the monitored chart
+``overtaking_lanes`` added (the chart ``overtaking``, the default reward terms and the
+observation unchanged).
 """
 
 from __future__ import annotations
@@ -80,6 +84,8 @@ class OvertakingScenario(Scenario):
     def chart_files(cls) -> dict[str, ChartFile]:
         if not _FILES:
             _FILES["overtaking"] = load(shipped_chart("overtaking"))
+            # monitored and payable by a reward spec; not in the default terms or the observation
+            _FILES["overtaking_lanes"] = load(shipped_chart("overtaking_lanes"))
         return dict(_FILES)
 
     @classmethod

@@ -23,12 +23,15 @@ progress, paid as its level every ``reward_period``-th step. A spec can
 Text form (``RewardSpec.parse``; items separated by ``;``, the empty text is the defaults)::
 
     delta[@W[,SCALE]]                                         the defaults paid as change
-    ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta[^G]|paper|cost][!V]   one explicit term of ROLE
+    ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][$B][:level|delta[^G]|paper|cost][!V]   one explicit term of ROLE
 
 e.g. ``a=zipper_a@2,300~0.5,1!0; a=zipper_script!0; a=zipper_safe_a:paper`` (the shipped zipper a).
 ``*K`` weight, ``@W,SCALE`` robustness bonus ``W / d(s_0) * tanh(rho / SCALE)`` (SCALE [m],
 default 30), ``~H,HSCALE`` hold bonus ``H * tanh(rho / HSCALE)`` of the latest node whose view
-holds now (sequence charts, HSCALE [m], default 1), ``:delta`` pays the change since the last
+holds now (sequence charts, HSCALE [m], default 1), ``$B`` the acceptance bonus: ``B`` added to
+the level while the chart holds on the trace so far (its monitor accepts: progress 1), so that a
+``:delta`` term pays ``B`` once when the chart completes (and takes it back if it stops holding),
+``:delta`` pays the change since the last
 step, ``:paper`` Eq. 3 of the current sample (memoryless; for a one-view chart 1 while its view
 holds, else -1), ``!V`` the value once the chart is violated for good (default -1).
 
@@ -55,7 +58,7 @@ from typing import Any
 
 __all__ = ["ChartTerm", "RewardSpec", "RewardSpecError"]
 
-TERM_FORM = "ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta[^G]|paper|cost][!V]"
+TERM_FORM = "ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][$B][:level|delta[^G]|paper|cost][!V]"
 
 
 class RewardSpecError(ValueError):
@@ -91,7 +94,7 @@ def _located(position: int, fragment: str) -> str:
 #: ``inf``/``nan``, no other scripts' digits, which ``float`` would take).
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
 #: The text form's separators, which a role or chart name may not contain (nor spaces or control characters).
-_SEPARATORS = frozenset("=*@~:!,;")
+_SEPARATORS = frozenset("=*@~$:!,;")
 #: The largest magnitude of any number of a spec (weights, bonuses, violated values, scales): every
 #: term's value per step is then at most about 3 * MAX_NUMBER**2 and no episode's sum can overflow.
 MAX_NUMBER = 1e6
@@ -149,7 +152,7 @@ class _Text:
         bad = next((k for k, ch in enumerate(x) if ch in _SEPARATORS or ch.isspace() or not ch.isprintable()), None)
         if bad is not None:
             raise self.fail(at + bad, x, f"{what} {x!r} has {x[bad]!r} in it (a name has no spaces,"
-                            f" no control characters and none of = * @ ~ : ! , ;)")
+                            f" no control characters and none of = * @ ~ $ : ! , ;)")
         return at, x
 
 
@@ -172,11 +175,12 @@ class ChartTerm:
     paper: bool = False
     cost: bool = False  #: Eq. 3 clipped to <= 0 (``:cost``; issue 21)
     discount: float = 1.0  #: ``delta`` pays ``discount * level - previous level`` (``:delta^G``; issue 21)
+    accept: float = 0.0  #: added to the level while the monitor accepts (``$B``; issue 21)
 
     def __post_init__(self) -> None:
         if not isinstance(self.chart, str) or not self.chart:
             raise RewardSpecError(f"chart term: chart must be a non-empty name, got {self.chart!r}")
-        for f in ("shaping", "scale", "weight", "violated", "hold", "hold_scale", "discount"):
+        for f in ("shaping", "scale", "weight", "violated", "hold", "hold_scale", "discount", "accept"):
             v = getattr(self, f)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise RewardSpecError(f"chart term {self.chart!r}: {f} must be a finite number, got {v!r}")
@@ -187,10 +191,10 @@ class ChartTerm:
         if self.scale <= 0 or self.hold_scale <= 0:
             raise RewardSpecError(f"chart term {self.chart!r}: scales must be > 0 (scale {self.scale}, hold scale"
                                   f" {self.hold_scale})")
-        if self.paper and (self.shaping or self.hold):
-            raise RewardSpecError(f"chart term {self.chart!r}: the paper pay mode takes no bonus (@, ~)")
-        if self.cost and (self.shaping or self.hold or self.paper or self.delta):
-            raise RewardSpecError(f"chart term {self.chart!r}: the cost pay mode takes no bonus (@, ~) and is"
+        if self.paper and (self.shaping or self.hold or self.accept):
+            raise RewardSpecError(f"chart term {self.chart!r}: the paper pay mode takes no bonus (@, ~, $)")
+        if self.cost and (self.shaping or self.hold or self.accept or self.paper or self.delta):
+            raise RewardSpecError(f"chart term {self.chart!r}: the cost pay mode takes no bonus (@, ~, $) and is"
                                   f" neither paper nor delta")
         if not 0.0 < self.discount <= 1.0:
             raise RewardSpecError(f"chart term {self.chart!r}: the discount must be in (0, 1], got {self.discount}")
@@ -200,7 +204,8 @@ class ChartTerm:
     @property
     def plain(self) -> bool:
         """A level with no bonus and the default violated value (one table lookup per step)."""
-        return not (self.delta or self.shaping or self.hold or self.cost) and (self.paper or self.violated == -1.0)
+        return not (self.delta or self.shaping or self.hold or self.cost or self.accept) and (
+            self.paper or self.violated == -1.0)
 
     @property
     def eq3(self) -> bool:
@@ -209,7 +214,7 @@ class ChartTerm:
 
     @classmethod
     def parse(cls, text: str, _at: _Text | None = None) -> ChartTerm:
-        """``CHART[*K][@W[,SCALE]][~H[,HSCALE]][:level|delta[^G]|paper|cost][!V]`` (see the module docstring).
+        """``CHART[*K][@W[,SCALE]][~H[,HSCALE]][$B][:level|delta[^G]|paper|cost][!V]`` (see the module docstring).
 
         A fault is a :class:`RewardSpecError` naming the position in ``text`` and what is wrong."""
         form = TERM_FORM.split("=", 1)[1]
@@ -220,7 +225,9 @@ class ChartTerm:
         bang = text.find("!")
         end = n if bang < 0 else bang
         colon = text.find(":", 0, end)
-        end_b = end if colon < 0 else colon
+        end_d = end if colon < 0 else colon
+        dollar = text.find("$", 0, end_d)
+        end_b = end_d if dollar < 0 else dollar
         tilde = text.find("~", 0, end_b)
         end_h = end_b if tilde < 0 else tilde
         at_ = text.find("@", 0, end_h)
@@ -230,6 +237,7 @@ class ChartTerm:
         weight = tx.number(star + 1, end_w, "the weight") if star >= 0 else 1.0
         nums = tx.numbers(at_ + 1, end_h, ("the robustness bonus", "its margin scale"), form) if at_ >= 0 else []
         hnums = tx.numbers(tilde + 1, end_b, ("the hold bonus", "its margin scale"), form) if tilde >= 0 else []
+        accept = tx.number(dollar + 1, end_d, "the acceptance bonus") if dollar >= 0 else 0.0
         pay, discount = "", 1.0
         if colon >= 0:
             p_at, pay = tx.piece(colon + 1, end)
@@ -250,9 +258,10 @@ class ChartTerm:
             for p_at, x, v in group:
                 if v <= 0:
                     raise tx.fail(p_at, x, f"scales must be > 0, got {x!r}")
-        if pay in ("paper", "cost") and (nums or hnums):
-            k = at_ if nums else tilde
-            raise tx.fail(k, text[k:end_h if nums else end_b], f"the {pay} pay mode takes no bonus (@, ~)")
+        if pay in ("paper", "cost") and (nums or hnums or dollar >= 0):
+            k = at_ if nums else (tilde if hnums else dollar)
+            raise tx.fail(k, text[k:end_h if nums else (end_b if hnums else end_d)],
+                          f"the {pay} pay mode takes no bonus (@, ~, $)")
         try:
             return cls(
                 name,
@@ -266,19 +275,22 @@ class ChartTerm:
                 paper=pay == "paper",
                 cost=pay == "cost",
                 discount=discount,
+                accept=accept,
             )
         except RewardSpecError as exc:  # what the checks above let through
             raise tx.fail(0, text.strip(), str(exc).split(": ", 1)[-1]) from None
 
     def record(self) -> dict:
         """The term's record (``ChartTerm.from_dict(t.record()) == t``): its fields, without the
-        issue-21 ones (``cost``, ``discount``) at their defaults, so that the records of the terms
+        issue-21 ones (``cost``, ``discount``, ``accept``) at their defaults, so that the records of the terms
         that existed before them stay as they were."""
         d = asdict(self)
         if not d["cost"]:
             del d["cost"]
         if d["discount"] == 1.0:
             del d["discount"]
+        if not d["accept"]:
+            del d["accept"]
         return d
 
     def to_text(self) -> str:
@@ -290,6 +302,8 @@ class ChartTerm:
             out += f"@{self.shaping!r},{self.scale!r}"
         if self.hold:
             out += f"~{self.hold!r},{self.hold_scale!r}"
+        if self.accept:
+            out += f"${self.accept!r}"
         if self.delta:
             out += ":delta" if self.discount == 1.0 else f":delta^{self.discount!r}"
         elif self.paper:

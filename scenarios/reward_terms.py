@@ -206,6 +206,8 @@ class RewardTerms:
                         rho = np.where(vv[bit], vm[bit], rho)
                     ok = (value >= 0) & np.isfinite(rho)
                     level = level + np.where(ok, t.hold * np.tanh(np.nan_to_num(rho) / t.hold_scale), 0.0)
+            if t.accept:  # the monitor accepts now (progress 1: no letter left to need)
+                level = level + np.where(value >= 1.0, t.accept, 0.0)
             if t.violated != -1.0:
                 level = np.where(value < 0, t.violated, level)
             out[k] = level
@@ -280,6 +282,8 @@ class RewardTerms:
                             rho = vm[bit]
                     ok = value >= 0 and math.isfinite(rho)
                     level = level + (t.hold * float(np.tanh(rho / t.hold_scale)) if ok else 0.0)
+            if t.accept:
+                level = level + (t.accept if value >= 1.0 else 0.0)
             if t.violated != -1.0 and value < 0:
                 level = float(t.violated)
             out.append(level)

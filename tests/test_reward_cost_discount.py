@@ -89,7 +89,8 @@ def test_existing_spec_strings_keep_their_terms_and_records():
     assert ChartTerm.parse("zipper_a:delta^1").to_text() == "zipper_a:delta"
 
 
-@pytest.mark.parametrize("text", ["a=zipper_safe_a:cost", "a=zipper_a@2,300:delta^0.99!0; c=zipper_safe_c*2:cost"])
+@pytest.mark.parametrize("text", ["a=zipper_safe_a:cost", "a=zipper_a@2,300:delta^0.99!0; c=zipper_safe_c*2:cost",
+                                  "a=zipper_a*10@2,300~0.5,1$5:delta!0", "ego=overtaking_lanes*10$10:delta", "a=x$-1e2"])
 def test_new_pay_modes_round_trip(text):
     spec = RewardSpec.parse(text)
     assert RewardSpec.parse(spec.to_text()) == spec
@@ -102,6 +103,11 @@ def test_new_pay_modes_round_trip(text):
     ("a=zipper_a:delta^1.5", r"in \(0, 1\]"),
     ("a=zipper_a:delta^x", "the discount must be a number"),
     ("a=zipper_safe_a@2:cost", "cost pay mode takes no bonus"),
+    ("a=zipper_safe_a$2:cost", "cost pay mode takes no bonus"),
+    ("a=zipper_a$1:paper", "paper pay mode takes no bonus"),
+    ("a=zipper_a$:delta", "the acceptance bonus must be a number"),
+    ("a=zipper_a$inf", "the acceptance bonus must be finite"),
+    ("a=zip$per", "the acceptance bonus must be a number"),
 ])
 def test_bad_new_pay_modes_are_clear_errors(text, match):
     with pytest.raises(RewardSpecError, match=match):
@@ -117,3 +123,29 @@ def test_max_brake_bounds_the_trained_policies_braking():
     assert CoreEnv("zipper_v0", 1, ["a", "c"], drivers={"b": "compliant"}).vehicle_low[0] == env.core.limits.a_min
     with pytest.raises(ValueError, match="max_brake"):
         CoreEnv("zipper_v0", 1, ["a", "c"], drivers={"b": "compliant"}, max_brake=7.0)
+
+
+def test_acceptance_bonus_is_paid_once_when_the_chart_completes():
+    """``$B`` with ``:delta``: the scripted overtaker's footprint chart pays ``B`` (times the weight)
+    once, at the sample its monitor first accepts; a car that never rejoins never gets it."""
+    import scenarios
+
+    cls = scenarios.get("overtaking_v0")
+    for driver, bonus in (("compliant", 7.0), ("never_rejoins", 0.0)):
+        sums = {}
+        for text in ("ego=overtaking_lanes*2:delta", "ego=overtaking_lanes*2$3.5:delta"):
+            core = scenarios.ScenarioCore(cls, 3, cls.params_cls.from_kwargs(reward_mode="progress"),
+                                          drivers={"ego": driver}, reward=text)
+            core.reset(seed=5)
+            k = core.term_names("ego").index("overtaking_lanes")  # ego is the first role: its rows come first
+            total = np.zeros(3)
+            alive = np.ones(3, dtype=bool)
+            for _ in range(2000):
+                res = core.step(None)
+                total += np.where(alive, core.term_values[k], 0.0)
+                alive &= ~(res.terminated | res.truncated)
+                if not alive.any():
+                    break
+            sums[text] = total
+        diff = sums["ego=overtaking_lanes*2$3.5:delta"] - sums["ego=overtaking_lanes*2:delta"]
+        assert np.allclose(diff, bonus), (driver, diff)

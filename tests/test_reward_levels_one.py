@@ -71,6 +71,7 @@ def _generated(sid, rng, n):
                     hold=0.0 if paper or rng.random() < 0.3 else float(rng.choice([0.5, rng.uniform(0, 2)])),
                     hold_scale=float(rng.choice([1.0, 1e-3, rng.uniform(0.1, 50)])),
                     paper=paper,
+                    accept=0.0 if paper or rng.random() < 0.5 else float(rng.choice([1.0, rng.uniform(-3, 10)])),
                 ))
             terms.append((r, tuple(ts)))
         spec = RewardSpec(tuple(terms))
