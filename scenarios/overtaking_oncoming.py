@@ -10,7 +10,8 @@ vehicles   ``ego``, ``other``, ``oncoming`` (kinematic bicycles, L = 2.8 m, 4.5 
 action     Box float32 ``[accel, steer]``: accel in [-6, 3] m/s^2, steer in [-0.5, 0.5] rad
 charts     ``overtaking`` (Fig. 1, the script: A -> B -> C -> D -> E) and
            ``overtaking_oncoming_rule`` (premise-consequence: whenever Ego's footprint is on the
-           left lane, the oncoming car is more than 25 m + 3 s x the closing speed ahead, or past)
+           left lane, the oncoming car is more than 25 m + 3 s x the closing speed ahead, or past);
+           monitored beside them ``overtaking_lanes`` (Fig. 1 with the lanes of Ego's footprint)
 reward     ``overtaking`` (Eq. 3 with ``reward_mode="paper"``, else progress), the rule
            (progress reward: 1 while kept, -1 once broken), ``collision``, ``offroad``
 rules      ``overtaking`` and ``overtaking_oncoming_rule`` (a success completes both)
@@ -59,7 +60,9 @@ oncoming   compliant        drives straight on at its spawn speed (no reaction: 
                             oncoming car is the rule's violation, not its problem)
 =========  ===============  ===============================================================
 
-Version history: v0 — first version.
+Version history: v0 — first version. v0 (issue 21) — the monitored chart ``overtaking_lanes``
+(``overtaking_v0``'s Fig. 1 with the lanes read from Ego's footprint) added; the charts above, the
+default reward terms and the observation unchanged.
 """
 
 from __future__ import annotations
@@ -225,6 +228,8 @@ class OvertakingOncomingScenario(Scenario):
         if not _FILES:
             _FILES["overtaking"] = load(shipped_chart("overtaking"))
             _FILES["overtaking_oncoming_rule"] = load(shipped_chart("overtaking_oncoming_rule"))
+            # monitored and payable by a reward spec; not in the default terms or the observation
+            _FILES["overtaking_lanes"] = load(shipped_chart("overtaking_lanes"))
         return dict(_FILES)
 
     @classmethod

@@ -11,7 +11,10 @@ charts     ``zipper_rule`` (Fig. 2a, premise-consequence), ``zipper_script`` (Fi
            sec. 4, the RSS safe distance to a car ahead in the lane band, at every sample); a
            no-stop-on-a-free-way chart per traffic role: ``zipper_flow_a``, ``zipper_flow_c`` (StVO
            sec. 3 (2), the bench's phantom-stop rule at every sample; a reward spec can pay it,
-           ``a=zipper_flow_a:cost``; not among the default reward terms or the observations)
+           ``a=zipper_flow_a:cost``; not among the default reward terms or the observations); a's
+           and c's own parts of the script, ``zipper_a_own`` = P -> A1 -> A2 and ``zipper_c_own`` =
+           P -> C1 -> C2 (no final queue Q: they complete by the role's own driving; monitored and
+           payable, not default terms)
 reward     per role: its sequence chart (Eq. 3 with ``reward_mode="paper"``, else progress), the
            rule (progress reward, always), for a and c their safe-distance chart (Eq. 3 with
            ``reward_mode="paper"``, else progress), ``collision``, ``offroad``, ``blocked_area`` (-1)
@@ -49,7 +52,8 @@ the margins of their safe-distance charts ``zipper_safe_a`` / ``zipper_safe_c`` 
 b's observation and every chart of the first version are unchanged; ``spawn_spread`` added (default
 0: the first version's spawn). v0 (issue 21) — the monitored charts ``zipper_flow_a`` /
 ``zipper_flow_c`` added (every existing chart, default reward term and observation unchanged).
-v0 (issue 22) — ``works_x`` added (default 300: the chart files as they were, so every episode
+v0 (issue 21) — the monitored charts ``zipper_a_own`` / ``zipper_c_own`` (a's and c's parts of
+the script without the final queue) added. v0 (issue 22) — ``works_x`` added (default 300: the chart files as they were, so every episode
 is unchanged).
 """
 
@@ -68,7 +72,7 @@ from .reactive import ReactiveFollower
 from .space import Param, ParameterSpace
 from .training_b import WideB
 
-__all__ = ["ZipperParams", "ZipperScenario", "moved_works", "role_charts"]
+__all__ = ["ZipperParams", "ZipperScenario", "moved_works", "own_charts", "role_charts"]
 
 WORKS_X, WORKS_LENGTH = 300.0, 60.0  # the works of the chart files: x in [300, 360] m
 
@@ -99,6 +103,24 @@ def role_charts(script: ChartFile) -> dict[str, ChartFile]:
         chart = seq(p_node, *branch.parts, q)
         desc = f"Role {role}'s branch of zipper_script: seq(P, {', '.join(n.name for n in branch.parts)}, Q)."
         out[f"zipper_{role}"] = from_chart(f"zipper_{role}", script.entities, script.regions, chart, desc)
+    return out
+
+
+def own_charts(script: ChartFile) -> dict[str, ChartFile]:
+    """The traffic roles' own parts of the script, without the final queue Q: ``zipper_a_own`` =
+    seq(P, A1, A2), ``zipper_c_own`` = seq(P, C1, C2). Unlike ``zipper_a`` / ``zipper_c`` (which end
+    in Q, the queue a, b, c, and so complete only once b has merged) they complete by the role's own
+    driving: a reward on them does not pay a car for what another car does."""
+    p_node, conc, _ = script.chart.parts
+    out = {}
+    for role, branch in zip("abc", conc.parts):
+        if role == "b":
+            continue
+        names = ", ".join(n.name for n in branch.parts)
+        desc = (f"Role {role}'s own part of zipper_script: seq(P, {names}) (no final queue Q: it completes"
+                f" by {role}'s driving alone).")
+        out[f"zipper_{role}_own"] = from_chart(f"zipper_{role}_own", script.entities, script.regions,
+                                               seq(p_node, *branch.parts), desc)
     return out
 
 
@@ -154,6 +176,7 @@ class ZipperScenario(Scenario):
                 _FILES[f"zipper_safe_{r}"] = load(shipped_chart(f"zipper_safe_{r}"))
             for r in ("a", "c"):  # monitored and payable by a reward spec; not in the default terms
                 _FILES[f"zipper_flow_{r}"] = load(shipped_chart(f"zipper_flow_{r}"))
+            _FILES.update(own_charts(script))  # the same (issue 21)
         return dict(_FILES)
 
     @classmethod
