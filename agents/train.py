@@ -244,7 +244,7 @@ def run(args: argparse.Namespace) -> int:
     check_out_dir(out, "--out", files=("log.csv", "eval.json", "curve.png"), folders=(*roles, "snapshots"))
     args._out_lock = OutLock(out, "train").acquire()  # released by main()
     # the reward check (agents.reward_check): its table first; --reward-check strict refuses a flagged spec
-    from .reward_check import train_hook
+    from bench.reward_check import train_hook
 
     try:
         if resume is None:  # a resumed run had its check when it started

@@ -76,7 +76,7 @@ def run_case(tree: Path, controller: str, traffic: list[str], episodes: int, ext
 
 
 _FIRST = """import os, sys, time
-import agents.bench as bench
+import bench.run as bench
 def first(self, k):
     print("FIRST", time.time(), flush=True)
     os._exit(0)

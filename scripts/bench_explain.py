@@ -22,7 +22,7 @@ def main() -> None:
     args = ap.parse_args()
 
     import tsc_core.explain as X
-    from agents.bench import BenchConfig, EpisodeRunner
+    from bench.run import BenchConfig, EpisodeRunner
     from tsc_core.monitor import check_trace
 
     cases = []

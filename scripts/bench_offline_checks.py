@@ -1,5 +1,5 @@
 """Benchmark: the bench's offline checks per episode, from the core's recorded atoms and letters
-(:mod:`tsc_core.recorded`, what ``agents.bench`` does now) against evaluating every view again from
+(:mod:`tsc_core.recorded`, what ``bench.run`` does now) against evaluating every view again from
 the recorded signals (``check_trace`` + ``explain``, what it did before), in the same run.
 
 For each scenario, ``--episodes`` seeded bench episodes of the role under test driven by its
@@ -60,7 +60,7 @@ def recorded(core, atoms: dict, letters: np.ndarray, signals: dict, t: np.ndarra
 
 def main(argv: list[str] | None = None) -> int:
     import scenarios
-    from agents.bench import BenchConfig, EpisodeRunner
+    from bench.run import BenchConfig, EpisodeRunner
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=3, help="episodes per scenario [3]")

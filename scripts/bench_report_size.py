@@ -7,7 +7,7 @@ Runs ``tscbench run zipper_v0 --controller never --agents builtin --param collis
 records and the same report document two ways, in the same process:
 
 - *before*: no figure budget and every chart drawing inline in every episode (the page as it was
-  before the budget, :data:`agents.report_page.MAX_FIGURE_BYTES`, and the shared drawings);
+  before the budget, :data:`bench.report.page.MAX_FIGURE_BYTES`, and the shared drawings);
 - *after*: the page ``tscbench run`` writes now.
 
 Prints each page's size, the bytes of its figures and drawings, the number of episodes with
@@ -34,8 +34,8 @@ from pathlib import Path
 
 def run_sweep(cells: int, episode_time: float, out: Path) -> tuple[list, dict, dict]:
     """The records, the meta and the chart files of the sweep (its own report written with no figures)."""
-    import agents.report as report_mod
-    from agents.bench import BenchConfig, run_bench
+    import bench.report.document as report_mod
+    from bench.run import BenchConfig, run_bench
 
     captured: dict = {}
     real = report_mod.write_report
@@ -63,8 +63,8 @@ class _NeverSeen(dict):
 
 
 def render(records: list, meta: dict, chart_files: dict, before: bool) -> tuple[str, float]:
-    import agents.report_page as page
-    from agents.report import build_report
+    import bench.report.page as page
+    from bench.report.document import build_report
 
     doc = build_report(records, meta, chart_files, 10)
     real = page._Shared

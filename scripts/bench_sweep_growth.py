@@ -28,10 +28,10 @@ from pathlib import Path
 
 
 def sweep(cells: int, out: Path, legacy: bool, figures: bool) -> tuple[list[float], list[float], float]:
-    import agents.bench as bench
-    import agents.report as report_mod
-    from agents.bench import BenchConfig, run_bench
-    from agents.report_stream import EpisodeJournal
+    import bench.report.document as report_mod
+    import bench.run as bench
+    from bench.report.stream import EpisodeJournal
+    from bench.run import BenchConfig, run_bench
 
     stamps: list[float] = []
     cpu: list[float] = []

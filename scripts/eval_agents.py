@@ -1,5 +1,5 @@
 """Evaluate trained agents on held-out test seeds: a thin wrapper of ``tscbench eval`` (same
-options, same JSON line; see :mod:`agents.eval_cmd`).
+options, same JSON line; see :mod:`bench.eval`).
 
     .venv/bin/tscbench eval zipper_v0 --agents agents/checkpoints/zipper_v0 --driver b=late --success-chart zipper_script
 """

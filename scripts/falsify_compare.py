@@ -34,7 +34,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=1)
     args = ap.parse_args()
 
-    from agents.falsify import FalsifyConfig, run_falsify
+    from bench.falsify.search import FalsifyConfig, run_falsify
 
     rows = []
     for ctrl in args.controllers.split(","):

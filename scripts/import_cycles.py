@@ -1,7 +1,7 @@
 """Import circles: the static import graph of the repository's packages and its strongly connected
 components.
 
-Reads every module of ``tsc_core``, ``scenarios``, ``agents`` and ``tscbench`` with :mod:`ast`
+Reads every module of ``tsc_core``, ``scenarios``, ``agents``, ``bench`` and ``tscbench`` with :mod:`ast`
 (nothing is imported or run) and draws an edge ``a -> b`` for every ``import b`` /
 ``from b import ...`` in ``a`` that names a module of these packages, wherever it stands: at module
 level, inside a function (a lazy import), in a module ``__getattr__`` or under
@@ -29,7 +29,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("tsc_core", "scenarios", "agents", "tscbench")
+PACKAGES = ("tsc_core", "scenarios", "agents", "bench", "tscbench")
 
 __all__ = ["components", "import_graph", "module_names"]
 

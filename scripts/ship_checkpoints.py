@@ -20,9 +20,9 @@ import json
 import shutil
 from pathlib import Path
 
-from agents.bench import CHECKPOINTS
 from agents.policy import read_meta, write_numpy_twin
 from agents.shipped import smoke_check
+from bench.run import CHECKPOINTS
 
 
 def main() -> int:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from agents.bench import BenchConfig, run_bench
+from bench.run import BenchConfig, run_bench
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "zipper_b_controller.py"

@@ -1,4 +1,4 @@
-"""The bench's returns per reward term (agents.bench_reward, agents.report_returns): the same
+"""The bench's returns per reward term (bench.reward, bench.report.returns): the same
 numbers as the scenario core's named terms summed over an independent rollout, summing to each
 role's return, bit-for-bit reproducible, judging nothing, with each role's default spec taken
 from its checkpoint; and ``--reward-spec`` errors that name the option, the place and the fault."""
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import scenarios
-from agents.bench import BenchConfig, EpisodeRunner, run_bench
-from agents.report import episode_to_json, format_summary_table, summarize
+from bench.report.document import episode_to_json, format_summary_table, summarize
+from bench.run import BenchConfig, EpisodeRunner, run_bench
 from scenarios.reward_spec import RewardSpec
 from tscbench.cli import main
 
@@ -105,7 +105,7 @@ def test_default_spec_is_each_checkpoints_and_the_report_says_so(tmp_path):
     assert list(ep["returns"]["b"]["terms"]) == meta["roles"]["b"]["terms"]
     s = doc["summary"]["returns"]["b"]
     assert s["episodes"] == 1 and s["return"]["mean"] == ep["returns"]["b"]["return"]
-    from agents.report_api import load
+    from bench.report.api import load
 
     rep = load(tmp_path / "rep")
     (rb,) = rep.returns("b")
@@ -174,7 +174,7 @@ def test_stress_and_demo_take_the_option_and_refuse_a_bad_one(tmp_path, capsys):
     assert "--reward-spec 'b=zipper_b*nan': at character 12 ('nan'): the weight must be finite" in capsys.readouterr().err
     assert main(["demo", "--episodes", "1", "--out", str(tmp_path / "demo"), "--reward-spec", "q=zipper_b"]) == 2
     assert "--reward-spec 'q=zipper_b': at character 1 ('q'): zipper_v0 has no role 'q'" in capsys.readouterr().err
-    from agents.stress import run_stress
+    from bench.stress import run_stress
 
     doc = run_stress("zipper_v0", agents="builtin", episodes=1, out=None, behaviours=["late_merge"],
                      reward_spec="b=zipper_b*2")
@@ -192,8 +192,8 @@ def _fake_checkpoint(folder: Path, config: dict) -> Path:
 
 
 def test_checkpoint_terms_resolve_the_training_reward_mode_and_refuse_a_bad_record(tmp_path):
-    from agents.bench import BenchError
-    from agents.bench_reward import checkpoint_terms
+    from bench.reward import checkpoint_terms
+    from bench.run import BenchError
     from scenarios.reward_spec import ChartTerm
 
     sc = scenarios.get("overtaking_v0")

@@ -17,8 +17,8 @@ import pytest
 
 import scenarios
 from agents.evaluate import TEST_SEED
-from agents.report_returns import summarize_returns
 from agents.train import TRAIN_PARAMS
+from bench.report.returns import summarize_returns
 from scenarios.reward_spec import RewardSpec
 from tscbench.cli import main
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import scenarios
-from agents.falsify_objective import atom_robustness, literals, objective_value, scales_from
+from bench.falsify.objective import atom_robustness, literals, objective_value, scales_from
 from scenarios.space import SpaceError, format_point, parse_point, space_of
 from tscbench.cli import main
 
@@ -122,7 +122,7 @@ def test_behaviour_parameters_reach_the_scripted_traffic_and_default_changes_not
 
 
 def test_per_atom_robustness_bounds_and_literals():
-    from agents.bench import BenchConfig, EpisodeRunner
+    from bench.run import BenchConfig, EpisodeRunner
 
     cfg = BenchConfig(scenario="zipper_v0", controller=f"{CTRL}:CornerB", agents="builtin",
                       params={"episode_time": 10.0, "action_repeat": 2})
@@ -147,7 +147,7 @@ def test_per_atom_robustness_bounds_and_literals():
 
 
 def test_clusters_count_a_corner_once():
-    from agents.falsify import Dim, cluster
+    from bench.falsify.search import Dim, cluster
 
     dims = [Dim("x", "m", 0, 1), Dim("y", "m", 0, 1)]
     ev = []
@@ -171,7 +171,7 @@ def test_clusters_count_a_corner_once():
 def test_clusters_split_by_failure_mode_then_by_the_compliant_evaluations_between():
     """Failure mode first (the atoms that failed, who caused the event), then the point: counterexamples
     of one mode spread over the space are one cluster unless compliant evaluations lie between them."""
-    from agents.falsify import Dim, cluster, failure_mode
+    from bench.falsify.search import Dim, cluster, failure_mode
 
     nw = {"zipper_rule": {"nodes": [{"node": "NW", "atoms": [{"atom": "overlaps(b, works)"}]}]}}
     q = {"zipper_rule": {"nodes": [{"node": "Q", "atoms": [{"atom": "b.x < a.x - 5"}]}]}}

@@ -1,5 +1,5 @@
 """Hostile input to the newer commands and APIs (issue 25): ``stress``, ``eval``, ``train``, sweeps,
-``agents.report_api``, scenario plugins, checkpoints, chart limits and every JSON output.
+``bench.report.api``, scenario plugins, checkpoints, chart limits and every JSON output.
 
 Each bad input is a usage error (exit 2) found before any work, with one line that names the
 option or file and the limit; outputs are checked before the first episode and kept as work
@@ -32,7 +32,7 @@ ROOT_USER = os.geteuid() == 0
 @pytest.fixture(autouse=True)
 def _plain_html(monkeypatch):
     """report.html without per-episode figures (matplotlib is slow; these tests judge statuses and files)."""
-    import agents.report as report_mod
+    import bench.report.document as report_mod
 
     monkeypatch.setattr(report_mod, "write_report", functools.partial(report_mod.write_report, max_detailed_episodes=0))
 
@@ -40,8 +40,8 @@ def _plain_html(monkeypatch):
 @pytest.fixture
 def no_episode(monkeypatch):
     """Fails the test if an episode starts (run, stress) or an evaluation batch runs (eval, train)."""
-    import agents.bench as bench
     import agents.evaluate as evaluate
+    import bench.run as bench
 
     def boom(*a, **k):
         raise AssertionError("work started before the usage error was found")
@@ -225,7 +225,7 @@ def test_a_point_value_is_bounded(capsys, tmp_path, no_episode):
 
 
 def test_falsify_optimiser_seed_takes_every_seed():
-    from agents.falsify import optimiser_seed
+    from bench.falsify.search import optimiser_seed
 
     assert [optimiser_seed(s) for s in (0, 1, 2**32 - 1)] == [0, 1, 2**32 - 1]  # unchanged: old runs replay
     big = {optimiser_seed(s) for s in (2**32, 2**40, 2**63 - 1)}
@@ -235,7 +235,7 @@ def test_falsify_optimiser_seed_takes_every_seed():
 def test_falsify_keeps_every_finished_evaluation_and_writes_strict_json(capsys, tmp_path, monkeypatch):
     """Each batch's evaluations go to falsify.evaluations.jsonl as they finish (O(1) each, kept by a
     crash or SIGKILL); the journal is removed once falsify.json is written; both parse strictly."""
-    import agents.falsify as falsify
+    import bench.falsify.search as falsify
 
     out = tmp_path / "ok"
     status, _, err = cli(capsys, *FALS, "--param", "episode_time=0.2", "--out", str(out))
@@ -443,7 +443,7 @@ def test_a_stale_lock_is_taken_over_with_a_warning(capsys, tmp_path):
 
 
 def test_run_keeps_every_finished_episode_when_stopped(capsys, tmp_path, monkeypatch):
-    import agents.bench as bench
+    import bench.run as bench
     from tsc_core.exitstatus import Interrupted
 
     real = bench.EpisodeRunner.run
@@ -468,7 +468,7 @@ def test_run_keeps_every_finished_episode_when_stopped(capsys, tmp_path, monkeyp
 def test_stress_writes_each_behaviour_as_it_finishes_and_keeps_it_on_sigterm(capsys, tmp_path, monkeypatch):
     from dataclasses import replace
 
-    import agents.stress as stress
+    import bench.stress as stress
     from tsc_core.exitstatus import Interrupted
 
     real, calls = stress.run_episodes, []
@@ -511,7 +511,7 @@ def test_the_strict_writer_turns_non_finite_numbers_into_null_with_the_reason():
 
 def test_report_and_checkpoint_meta_never_hold_non_finite_numbers(tmp_path):
     from agents.policy import CheckpointMeta
-    from agents.report import dumps_report
+    from bench.report.document import dumps_report
 
     text = dumps_report({"schema": "s", "meta": {"w": math.inf}, "episodes": [{"r": [1.0, math.nan]}]})
     assert loads_strict(text)["meta"] == {"w": None, "w_nonfinite": "inf"}
@@ -659,7 +659,7 @@ def test_a_hostile_checkpoint_meta_json_is_one_line_of_ours(capsys, tmp_path, no
 @pytest.fixture(scope="module")
 def good_report(tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("rep")
-    import agents.report as report_mod
+    import bench.report.document as report_mod
 
     real = report_mod.write_report
     report_mod.write_report = functools.partial(real, max_detailed_episodes=0)
@@ -721,7 +721,7 @@ CORRUPT = [
 
 @pytest.mark.parametrize("path, value, needle", CORRUPT)
 def test_report_api_names_the_file_and_field_of_every_fault(tmp_path, good_report, path, value, needle):
-    from agents.report_api import ReportError, load
+    from bench.report.api import ReportError, load
 
     p = tmp_path / "report.json"
     p.write_text(json.dumps(_set(good_report, path, value)))
@@ -731,7 +731,7 @@ def test_report_api_names_the_file_and_field_of_every_fault(tmp_path, good_repor
 
 
 def test_report_api_reads_the_good_report_and_refuses_other_files(tmp_path, good_report):
-    from agents.report_api import ReportError, load
+    from bench.report.api import ReportError, load
 
     p = tmp_path / "report.json"
     p.write_text(json.dumps(good_report))
@@ -755,7 +755,7 @@ def test_report_api_reads_the_good_report_and_refuses_other_files(tmp_path, good
 
 
 def test_report_api_refuses_a_fifo_without_blocking(tmp_path):
-    from agents.report_api import ReportError, load
+    from bench.report.api import ReportError, load
 
     fifo = tmp_path / "report.json"
     os.mkfifo(fifo)

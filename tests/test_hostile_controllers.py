@@ -32,7 +32,7 @@ def _plain_html(monkeypatch):
     episode, and these tests judge report.json); subprocess runs write the full report."""
     import functools
 
-    import agents.report as report_mod
+    import bench.report.document as report_mod
 
     monkeypatch.setattr(report_mod, "write_report", functools.partial(report_mod.write_report, max_detailed_episodes=0))
 

@@ -24,7 +24,7 @@ FAST = ["--agents", "builtin", "--param", "episode_time=0.2", "--episodes", "1"]
 @pytest.fixture(autouse=True)
 def _plain_html(monkeypatch):
     """report.html without per-episode figures (matplotlib is slow; these tests judge the statuses)."""
-    import agents.report as report_mod
+    import bench.report.document as report_mod
 
     monkeypatch.setattr(report_mod, "write_report", functools.partial(report_mod.write_report, max_detailed_episodes=0))
 
@@ -38,7 +38,7 @@ def run(capsys, *args: str) -> tuple[int, str, str]:
 @pytest.fixture
 def no_episode(monkeypatch):
     """Fails the test if an episode starts: the error must come first."""
-    import agents.bench as bench
+    import bench.run as bench
 
     def boom(self, k):
         raise AssertionError("an episode ran before the usage error was found")
@@ -165,7 +165,7 @@ def test_unwritable_out(capsys, tmp_path, no_episode):
 
 
 def test_full_disk_mid_run_keeps_the_finished_episodes(capsys, tmp_path, monkeypatch):
-    import agents.report as report_mod
+    import bench.report.document as report_mod
 
     real = report_mod._atomic_write
     calls = {"n": 0}

@@ -20,9 +20,9 @@ _spec.loader.exec_module(ic)
 
 #: the circles of 71b63c1 (debt of issue 23: only to shrink, never to grow)
 KNOWN = [
-    {"agents.report", "agents.report_html", "agents.report_page", "agents.report_summary", "agents.report_text",
-     "agents.sweep"},
-    {"agents.bench", "agents.bench_cli", "agents.bench_reward"},
+    {"bench.report.document", "bench.report.html", "bench.report.page", "bench.report.summary", "bench.report.text",
+     "bench.sweep"},
+    {"bench.run", "bench.run_cli", "bench.reward"},
     {"scenarios.controller_spec", "scenarios.exec_controller", "scenarios.python_controller"},
     {"scenarios.base", "scenarios.parallel_env"},
 ]
@@ -30,7 +30,7 @@ KNOWN = [
 
 def test_no_new_import_circle():
     mods = ic.module_names()
-    assert {"tsc_core.monitor", "scenarios.base", "agents.bench", "tscbench.cli"} <= set(mods)
+    assert {"tsc_core.monitor", "scenarios.base", "bench.run", "tscbench.cli"} <= set(mods)
     found = ic.components(ic.import_graph(mods))
     new = [c for c in found if not any(set(c) <= k for k in KNOWN)]
     assert not new, f"new import circle(s): {new} (scripts/import_cycles.py prints their edges)"

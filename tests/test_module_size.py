@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-TREE = ("tsc_core", "scenarios", "agents", "tscbench", "scripts")
+TREE = ("tsc_core", "scenarios", "agents", "bench", "tscbench", "scripts")
 MAX_LINES = 650
 
 

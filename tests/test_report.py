@@ -1,4 +1,4 @@
-"""The bench report (agents.report): JSON schema and determinism, Wilson interval, exit status, HTML."""
+"""The bench report (bench.report.document): JSON schema and determinism, Wilson interval, exit status, HTML."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from agents.report import (
+from bench.report.document import (
     SCHEMA,
     EpisodeRecord,
     build_report,
@@ -219,8 +219,8 @@ def test_html_without_records_and_limited_detail(tmp_path):
 
 
 def test_plots_option_chooses_the_episodes_with_plots(tmp_path):
-    from agents.bench_cli import PLOTS as CLI_PLOTS
-    from agents.report_page import PLOTS
+    from bench.report.page import PLOTS
+    from bench.run_cli import PLOTS as CLI_PLOTS
 
     assert CLI_PLOTS == PLOTS and PLOTS[0] == "failing"
     doc = build_report(RECORDS, META)
@@ -249,11 +249,11 @@ def test_summary_table():
 
 
 def test_no_torch_import():
-    """agents.report loads neither torch nor matplotlib (checked in a fresh interpreter, since this
+    """bench.report.document loads neither torch nor matplotlib (checked in a fresh interpreter, since this
     test process may have imported torch elsewhere); the probe itself is shown to detect torch."""
     import subprocess
 
-    probe = "import sys, agents.report; bad = [m for m in ('torch', 'matplotlib') if m in sys.modules]; print(bad)"
+    probe = "import sys, bench.report.document; bad = [m for m in ('torch', 'matplotlib') if m in sys.modules]; print(bad)"
     clean = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert clean.stdout.strip() == "[]", clean.stdout
     control = subprocess.run([sys.executable, "-c", "import torch; " + probe], capture_output=True, text=True,
@@ -265,8 +265,8 @@ def test_the_page_has_a_figure_budget_and_draws_each_failed_chart_once(monkeypat
     """Issue 25: a sweep of many failing cells made a 14 MB page. Figures stop at the page's budget
     (the later detailed episodes keep their text), and a chart drawn with the same failed nodes is
     drawn once and linked. Figures here are fakes of a fixed size (no matplotlib)."""
-    import agents.report_html as report_html
-    import agents.report_page as report_page
+    import bench.report.html as report_html
+    import bench.report.page as report_page
 
     fake = "data:image/png;base64," + "A" * 200_000
     for mod, name in ((report_page, "trajectory_png"), (report_page, "timeline_png"), (report_html, "signals_png"),

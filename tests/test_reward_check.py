@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import scenarios
-from agents.reward_check import _judge, discounted_return, earns_half, train_hook, training_gamma
+from bench.reward_check import _judge, discounted_return, earns_half, train_hook, training_gamma
 from scenarios.controller_spec import ControllerSpecError, make_driver
 from scenarios.degenerate import CRAWL_SPEED, GENERIC, Crawl, Offroad, Stand, Throttle, UniformRandom
 from scenarios.sim import DEFAULT_LIMITS
@@ -129,7 +129,7 @@ def test_each_block_runs_as_a_batch_of_its_own():
     """Behaviours share one batch, yet a stateful partner (here seeded random actions) acts in each
     block as in a batch of its own: the comparison between behaviours is paired, world by world."""
     from agents.evaluate import evaluate
-    from agents.reward_check import _Blocks
+    from bench.reward_check import _Blocks
 
     params = {"action_repeat": 5, "reward_period": 1, "episode_time": 4.0}
     n, seeds = 3, [11, 12, 13]

@@ -62,11 +62,11 @@ def test_atomic_path_error_in_the_writer_removes_the_temporary_file(tmp_path):
 
 
 def test_report_and_stress_write_through_the_one_function():
-    import agents.report as report
-    import agents.stress as stress
+    import bench.report.document as report
+    import bench.stress as stress
 
     assert report._atomic_write is atomic_write and stress.atomic_write is atomic_write
-    for mod in ("agents/stress.py", "agents/report.py", "agents/policy.py", "agents/sweep.py", "scenarios/render.py"):
+    for mod in ("bench/stress.py", "bench/report/document.py", "agents/policy.py", "bench/sweep.py", "scenarios/render.py"):
         text = (ROOT / mod).read_text(encoding="utf-8")
         assert "os.replace(" not in text and "mkstemp(" not in text, mod
 
@@ -210,7 +210,7 @@ def test_no_linear_form_for_what_is_not_linear(text):
 
 
 def test_one_palette_everywhere():
-    import agents.report as report
+    import bench.report.document as report
     import scenarios.render as render
     import tsc_core.drawing as drawing
     from tsc_core.palette import PALETTE
@@ -223,7 +223,7 @@ def test_one_palette_everywhere():
 
 
 def test_the_report_names_every_exit_status_a_bench_run_ends_with():
-    from agents.report_text import RESULT_WORDS
+    from bench.report.text import RESULT_WORDS
     from tsc_core import exitstatus as X
 
     assert set(RESULT_WORDS) == {X.EXIT_OK, X.EXIT_VIOLATED, X.EXIT_FAULT, X.EXIT_INVALID}
@@ -234,7 +234,7 @@ def test_the_report_names_every_exit_status_a_bench_run_ends_with():
 
 
 def test_old_names_are_still_importable():
-    report = importlib.import_module("agents.report")
+    report = importlib.import_module("bench.report.document")
     for name in report.__all__ + ["ROLE_COLORS", "VERDICTS", "EVENT_KINDS", "DECIMALS", "Z95", "MAX_ANIMATIONS",
                                   "write_partial_json", "trajectory_png", "timeline_png", "_atomic_write"]:
         assert hasattr(report, name), name

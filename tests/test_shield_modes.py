@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from agents.bench import BenchConfig, BenchError, EpisodeRunner
 from agents.policy import NumpyPolicy
 from agents.policy_drivers import PolicyDriver
 from agents.shield import ShieldedDriver, deployed
+from bench.run import BenchConfig, BenchError, EpisodeRunner
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import scenarios.stress as stress_mod
-from agents.bench import BenchConfig, EpisodeRunner
-from agents.stress import run_stress
+from bench.run import BenchConfig, EpisodeRunner
+from bench.stress import run_stress
 from scenarios.stress import STRESS, behaviour_spec
 from tscbench.cli import main
 

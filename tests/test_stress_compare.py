@@ -6,7 +6,7 @@ import importlib.util
 import json
 from pathlib import Path
 
-from agents.stress import run_stress
+from bench.stress import run_stress
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("stress_compare", ROOT / "scripts" / "stress_compare.py")

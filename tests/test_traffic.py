@@ -280,10 +280,10 @@ def test_compiled_nonlinear_atoms_equal_the_evaluator_bit_for_bit():
 
 
 def test_the_shipped_traffic_is_deployed_with_its_shield_in_the_bench():
-    from agents.bench import BenchConfig, other_drivers
     from agents.policy import read_meta
     from agents.shield import ShieldedDriver, shield_of
     from agents.shipped import CHECKPOINTS
+    from bench.run import BenchConfig, other_drivers
 
     for r in "ac":
         meta = read_meta(CHECKPOINTS / "zipper_v0" / r)

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import scenarios
-from agents.bench import BenchConfig, EpisodeRunner
-from agents.report import episode_to_json, exit_status, format_summary_table, render_html, summarize
-from agents.validity import judge_episode, scenario_geometry
+from bench.report.document import episode_to_json, exit_status, format_summary_table, render_html, summarize
+from bench.run import BenchConfig, EpisodeRunner
+from bench.validity import judge_episode, scenario_geometry
 from scenarios.drivers import Driver, lane_steer
 from scenarios.stress import STRESS, Behaviour, behaviour_spec
 

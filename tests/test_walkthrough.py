@@ -26,7 +26,7 @@ from pathlib import Path
 
 import pytest
 
-from agents.reward_check import DEGENERATE, earns_half
+from bench.reward_check import DEGENERATE, earns_half
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "new-scenario.md"

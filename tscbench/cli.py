@@ -57,32 +57,32 @@ def _train_args(p: argparse.ArgumentParser) -> None:
 
 
 @command("eval", "evaluate trained agents on held-out test seeds, judged by the monitors (one JSON line)",
-         "agents.eval_cmd:cmd_eval")
+         "bench.eval:cmd_eval")
 def _eval_args(p: argparse.ArgumentParser) -> None:
-    from agents.eval_cmd import add_eval_arguments
+    from bench.eval import add_eval_arguments
 
     add_eval_arguments(p)
 
 
 @command("reward-check", "does a reward spec pay doing the job more than idling? scripted and degenerate behaviours"
-         " ranked by discounted return", "agents.reward_check:cmd_reward_check")
+         " ranked by discounted return", "bench.reward_check:cmd_reward_check")
 def _reward_check_args(p: argparse.ArgumentParser) -> None:
-    from agents.reward_check import add_reward_check_arguments
+    from bench.reward_check import add_reward_check_arguments
 
     add_reward_check_arguments(p)
 
 
-@command("run", "run the bench: a controller under test in a scenario, judged by its rule charts", "agents.bench_cli:cmd_run")
+@command("run", "run the bench: a controller under test in a scenario, judged by its rule charts", "bench.run_cli:cmd_run")
 def _run_args(p: argparse.ArgumentParser) -> None:
-    from agents.bench_cli import add_run_arguments
+    from bench.run_cli import add_run_arguments
 
     add_run_arguments(p)
 
 
 @command("stress", "the stress suite: scripted behaviours of the car under test against the traffic, with blame",
-         "agents.stress:cmd_stress")
+         "bench.stress:cmd_stress")
 def _stress_args(p: argparse.ArgumentParser) -> None:
-    from agents.stress import add_stress_arguments
+    from bench.stress import add_stress_arguments
 
     add_stress_arguments(p)
 
@@ -96,16 +96,16 @@ def _params_args(p: argparse.ArgumentParser) -> None:
 
 
 @command("falsify", "search the parameter space for situations where the controller under test breaks its rule",
-         "agents.falsify:cmd_falsify")
+         "bench.falsify.search:cmd_falsify")
 def _falsify_args(p: argparse.ArgumentParser) -> None:
-    from agents.falsify import add_falsify_arguments
+    from bench.falsify.search import add_falsify_arguments
 
     add_falsify_arguments(p)
 
 
-@command("demo", "the zipper bench with the bundled example controller (the README's main job)", "agents.bench_cli:cmd_demo")
+@command("demo", "the zipper bench with the bundled example controller (the README's main job)", "bench.run_cli:cmd_demo")
 def _demo_args(p: argparse.ArgumentParser) -> None:
-    from agents.bench_cli import add_demo_arguments
+    from bench.run_cli import add_demo_arguments
 
     add_demo_arguments(p)
 

@@ -25,7 +25,7 @@ def cmd_params(args) -> int:
         print(f"tscbench params: {exc.args[0]}", file=sys.stderr)
         return EXIT_USAGE
     from agents.argcheck import ArgError, check_episode_size
-    from agents.sweep import SweepError, parse_params
+    from bench.sweep import SweepError, parse_params
 
     try:
         fixed, swept = parse_params(args.param)

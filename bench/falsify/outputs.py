@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .falsify_objective import PENALTY
+from bench.falsify.objective import PENALTY
 
 SCHEMA = "tscbench-falsify/1"
 
@@ -138,7 +138,7 @@ def _influence(evals: Sequence[dict], dims: Sequence[Any]) -> list[float]:
 
 
 def build_document(cfg, sc, space, dims, fix, params, charts, evals, clusters, scales, wall, first_cx) -> dict:
-    from .falsify_objective import SCALE_FLOOR
+    from bench.falsify.objective import SCALE_FLOOR
 
     valid = [r for r in evals if r["objective"] is not None]
     best = min(valid, key=lambda r: (r["objective"], r["index"])) if valid else None

@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .argcheck import (
+from agents.argcheck import (
     MAX_EPISODE_STEPS,
     MAX_EPISODES,
     MAX_SEED,
@@ -29,7 +29,7 @@ from .argcheck import (
     check_out_dir,
     check_seed,
 )
-from .argcheck import check_episode_size as _check_episode_size
+from agents.argcheck import check_episode_size as _check_episode_size
 
 __all__ = ["MAX_EPISODES", "MAX_EPISODE_STEPS", "MAX_SEED", "MAX_STEP_TIMEOUT_S", "REPORT_FILES", "PreflightError",
            "check_episode_size", "check_run_arguments", "prepare_out_dir"]

@@ -70,7 +70,7 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--success-chart", action="append", default=[], metavar="CHART",
                    help="a chart that must also be completed for a success (repeatable; the rule charts always"
                         " count) (default: none)")
-    from .reward_option import REWARD_SPEC_HELP
+    from agents.reward_option import REWARD_SPEC_HELP
 
     p.add_argument("--reward-spec", metavar="SPEC",
                    help="the reward spec whose returns per term the line gives for every role (nothing else"
@@ -85,17 +85,16 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
 def run_eval(args: argparse.Namespace) -> dict:
     """The JSON line's object; raises ValueError (a usage error) naming the bad input."""
     import scenarios
+    from agents.argcheck import MAX_EVAL_EPISODES, check_episode_size, check_int
+    from agents.evaluate import TEST_SEED, evaluate, success_charts
+    from agents.policy import CheckpointError, NumpyPolicy
+    from agents.run_options import TRAIN_PARAMS, parse_driver
+    from agents.run_options import parse_value as _parse_value
+    from bench.report.returns import summarize_returns
+    from bench.reward import checkpoint_folder, reward_of
     from scenarios.controller_spec import parse_role_spec
     from scenarios.lateral import LANE_OFFSET
     from scenarios.reward_spec import RewardSpec
-
-    from .argcheck import MAX_EVAL_EPISODES, check_episode_size, check_int
-    from .bench_reward import checkpoint_folder, reward_of
-    from .evaluate import TEST_SEED, evaluate, success_charts
-    from .policy import CheckpointError, NumpyPolicy
-    from .report_returns import summarize_returns
-    from .run_options import TRAIN_PARAMS, parse_driver
-    from .run_options import parse_value as _parse_value
 
     sc = scenarios.get(args.scenario)
     check_int("--episodes", args.episodes, 1, MAX_EVAL_EPISODES, " (they run as one batch of worlds in memory)")

@@ -46,10 +46,7 @@ import sys
 import time
 from pathlib import Path
 
-from tsc_core.atomic import atomic_write
-from tsc_core.strictjson import dumps_strict
-
-from .bench import (
+from bench.run import (
     EXIT_INVALID,
     EXIT_OK,
     EXIT_USAGE,
@@ -60,6 +57,8 @@ from .bench import (
     run_episodes,
     scenario_role,
 )
+from tsc_core.atomic import atomic_write
+from tsc_core.strictjson import dumps_strict
 
 __all__ = ["SCHEMA", "behaviour_row", "format_stress_table", "run_stress"]
 
@@ -69,7 +68,7 @@ VERDICTS = ("satisfied", "violated", "vacuous")
 
 def behaviour_row(records: list, role: str, rule: list[str], script: list[str]) -> dict:
     """The stress numbers of one behaviour from its episode records."""
-    from .report import episode_to_json
+    from bench.report.document import episode_to_json
 
     eps = [episode_to_json(r, 0) for r in records]
     coll_by: dict[str, int] = {}
@@ -161,9 +160,8 @@ def run_stress(
 ) -> dict:
     """Run the suite; returns the ``stress.json`` document (written to ``out/stress.json`` unless
     ``out`` is None). Raises :class:`~agents.bench.BenchError` on bad arguments."""
+    from agents.argcheck import MAX_EPISODES, ArgError, OutLock, check_int, check_out_dir, check_seed
     from scenarios.stress import STRESS
-
-    from .argcheck import MAX_EPISODES, ArgError, OutLock, check_int, check_out_dir, check_seed
 
     try:
         check_int("--episodes", episodes, 1, MAX_EPISODES)
@@ -264,7 +262,7 @@ def _run_suite(scenario, suite, names, sc, role, described, reward, *, agents, e
 
 def add_stress_arguments(p) -> None:
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
-    from .shield import add_shield_arguments
+    from agents.shield import add_shield_arguments
 
     p.add_argument("--agents", help="checkpoint folder for the traffic (<role>/policy.pt), or 'builtin' for its scripted compliant drivers (default: agents/checkpoints/<scenario>, the shipped agents)")
     add_shield_arguments(p)
@@ -275,7 +273,7 @@ def add_stress_arguments(p) -> None:
     p.add_argument("--behaviour", action="append", default=[], metavar="NAME",
                    help="run only this behaviour (repeatable) (default: all of the scenario's)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
-    from .bench_cli import add_reward_argument
+    from bench.run_cli import add_reward_argument
 
     add_reward_argument(p)
 

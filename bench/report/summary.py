@@ -18,7 +18,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from .report_episode import EVENT_KINDS, VERDICTS, EpisodeRecord, _clean, episode_to_json
+from bench.report.episode import EVENT_KINDS, VERDICTS, EpisodeRecord, _clean, episode_to_json
 
 __all__ = ["Z95", "exit_status", "summarize", "wilson_interval"]
 
@@ -60,7 +60,7 @@ def summarize(records: Sequence[EpisodeRecord | Mapping]) -> dict:
     for e in eps:
         for c, r in e["charts"].items():
             verdicts[c][r["verdict"]] = verdicts[c].get(r["verdict"], 0) + 1
-    from .validity import summarize_validity
+    from bench.validity import summarize_validity
 
     validity = summarize_validity(eps)
     k = sum(1 for e in eps if e["compliant"])
@@ -99,11 +99,11 @@ def summarize(records: Sequence[EpisodeRecord | Mapping]) -> dict:
         "min_gaps": gaps,
     }
     if any(e.get("returns") for e in eps):
-        from .report_returns import summarize_returns
+        from bench.report.returns import summarize_returns
 
         out["returns"] = summarize_returns(eps)
     if any(e.get("cell") is not None for e in eps):
-        from .sweep import cell_rows
+        from bench.sweep import cell_rows
 
         out["cells"] = cell_rows(eps)
     out["exit_status"] = exit_status(out)

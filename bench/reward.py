@@ -73,7 +73,7 @@ def checkpoint_folder(spec: Any) -> Path | None:
 
 def _checkpoint_of(cfg: Any, sc: Any, role: str, r: str) -> Path | None:
     """The checkpoint folder that drives role ``r`` in this run, if one does."""
-    from .bench import agents_dir
+    from bench.run import agents_dir
 
     if r == role:
         return checkpoint_folder(cfg.controller)
@@ -87,10 +87,9 @@ def checkpoint_terms(sc: Any, role: str, folder: Path) -> tuple:
     """The chart terms ``role`` was trained on, as recorded in ``folder/meta.json`` (its reward
     spec under its training ``reward_mode``), as explicit :class:`~scenarios.reward_spec.ChartTerm` s."""
     import scenarios
+    from agents.policy import CheckpointError, read_meta
+    from bench.run import BenchError
     from scenarios.reward_spec import RewardSpec, RewardSpecError
-
-    from .bench import BenchError
-    from .policy import CheckpointError, read_meta
 
     where = f"{folder}/meta.json"
     try:
@@ -121,10 +120,9 @@ def reward_of(sc: Any, given: str | None, folders: Mapping[str, Path], core: Any
     folder that drives it) its checkpoint's terms, every other role the scenario's defaults.
     A bad spec or checkpoint record is a BenchError (a ValueError)."""
     import scenarios
+    from agents.reward_option import RewardOptionError, check_reward_spec, parse_reward_option
+    from bench.run import BenchError, _rel
     from scenarios.reward_spec import RewardSpec
-
-    from .bench import BenchError, _rel
-    from .reward_option import RewardOptionError, check_reward_spec, parse_reward_option
 
     if given is not None:
         try:

@@ -21,11 +21,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from bench.report.episode import EpisodeRecord
 from tsc_core.geometry import footprint_corners
 from tsc_core.palette import AREA_EDGE, AREA_FACE, AREA_TEXT, FAULT, PALETTE, VIOLATION, VIOLATION_TEXT
 from tsc_core.world import Region
-
-from .report_episode import EpisodeRecord
 
 __all__ = ["ROLE_COLORS", "timeline_png", "trajectory_png"]
 

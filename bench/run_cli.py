@@ -10,13 +10,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from bench.run import BenchConfig, BenchError, other_drivers, run_bench, scenario_role
 from tsc_core.exitstatus import EXIT_USAGE
-
-from .bench import BenchConfig, BenchError, other_drivers, run_bench, scenario_role
 
 
 def add_run_arguments(p) -> None:
-    from .shield import add_shield_arguments
+    from agents.shield import add_shield_arguments
 
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
     p.add_argument("--controller", required=True, metavar="SPEC",
@@ -59,7 +58,7 @@ def add_plots_argument(p) -> None:
 
 def add_reward_argument(p) -> None:
     """``--reward-spec`` of run, demo and stress: the reward whose per-term returns the report gives."""
-    from .reward_option import REWARD_SPEC_HELP
+    from agents.reward_option import REWARD_SPEC_HELP
 
     p.add_argument("--reward-spec", metavar="SPEC",
                    help="the reward spec whose returns per term the report gives for every role (nothing else"
@@ -69,7 +68,7 @@ def add_reward_argument(p) -> None:
 
 
 def _parse_params(items: Sequence[str]) -> tuple[dict, dict]:
-    from .sweep import SweepError, parse_params
+    from bench.sweep import SweepError, parse_params
 
     try:
         return parse_params(items)
@@ -96,8 +95,7 @@ def cmd_run(args) -> int:
         )
         if swept:  # every cell's parameters must be valid before the first episode runs
             import scenarios
-
-            from .sweep import cell_configs
+            from bench.sweep import cell_configs
 
             sc, _ = scenario_role(cfg)
             for cell in cell_configs(cfg, swept):

@@ -35,7 +35,7 @@ class SweepError(ValueError):
 
 
 def _value(v: str) -> Any:
-    from .run_options import parse_value as _parse_value
+    from agents.run_options import parse_value as _parse_value
 
     return _parse_value(v.strip())
 
@@ -124,7 +124,7 @@ def write_trace(out_dir: str | os.PathLike, rec) -> Path:
 
 def cell_rows(episodes: Sequence[Mapping]) -> list[dict]:
     """One row per sweep cell (episode dicts with ``cell``/``cell_params``): params and compliance."""
-    from .report import wilson_interval
+    from bench.report.document import wilson_interval
 
     rows: dict[int, dict] = {}
     for e in episodes:

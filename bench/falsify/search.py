@@ -45,10 +45,9 @@ from typing import Any
 
 import numpy as np
 
+from bench.falsify.objective import PENALTY
+from bench.falsify.outputs import build_document, cluster, failure_mode, print_result, write_outputs
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
-
-from .falsify_objective import PENALTY
-from .falsify_outputs import build_document, cluster, failure_mode, print_result, write_outputs
 
 __all__ = ["PENALTY", "FalsifyConfig", "FalsifyError", "add_falsify_arguments", "cmd_falsify", "run_falsify"]
 
@@ -158,9 +157,9 @@ def _pairs(items: Sequence[str], what: str, ranges: bool = False) -> dict:
 
 
 def cmd_falsify(args) -> int:
-    from .argcheck import ArgError
-    from .bench import BenchError
-    from .sweep import SweepError, parse_params
+    from agents.argcheck import ArgError
+    from bench.run import BenchError
+    from bench.sweep import SweepError, parse_params
 
     try:
         fixed, swept = parse_params(args.param)
@@ -194,8 +193,8 @@ MAX_SIGMA0 = 10.0
 def check_falsify_arguments(cfg: FalsifyConfig) -> None:
     """``tscbench falsify``'s numbers, each named by its option (:mod:`agents.argcheck`: the
     limits of ``tscbench run`` where they mean the same; ArgError is a usage error, exit 2)."""
-    from .argcheck import check_int, check_number, check_seed
-    from .preflight import MAX_STEP_TIMEOUT_S
+    from agents.argcheck import check_int, check_number, check_seed
+    from bench.preflight import MAX_STEP_TIMEOUT_S
 
     check_int("--budget", cfg.budget, 1, MAX_BUDGET, " (episodes)")
     if cfg.method not in METHODS:
@@ -222,9 +221,8 @@ def optimiser_seed(seed: int) -> int:
 
 def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, tuple[str, ...]]:
     """``(scenario, space, dims, fixed point values, scenario params, charts)``, checked."""
+    from bench.run import BenchConfig, BenchError, check_controller_spec, scenario_params, scenario_role
     from scenarios.space import SpaceError, space_of
-
-    from .bench import BenchConfig, BenchError, check_controller_spec, scenario_params, scenario_role
 
     check_falsify_arguments(cfg)
     bcfg = BenchConfig(scenario=cfg.scenario, controller=cfg.controller, role=cfg.role, episodes=1, seed=cfg.seed,
@@ -296,9 +294,8 @@ def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, t
 def _check_behaviour(bcfg, sc, dims: Sequence[Dim], fix: Mapping[str, Any]) -> None:
     """A behaviour parameter (``ROLE.v0``, ``ROLE.T``) reaches only a scripted driver: searching or
     fixing one of a role that a checkpoint drives would change nothing, so it is refused."""
+    from bench.run import other_drivers, scenario_params, scenario_role
     from scenarios.space import space_of
-
-    from .bench import other_drivers, scenario_params, scenario_role
 
     space = space_of(sc, scenario_params(bcfg, sc))
     names = [d.name for d in dims if d.kind == "behaviour"] + [k for k in fix if space[k].kind == "behaviour"]
@@ -332,7 +329,7 @@ class Runners:
                 {k: v for k, v in point.items() if k not in self.names})
 
     def get(self, pp: Mapping[str, Any]):
-        from .bench import BenchConfig, EpisodeRunner
+        from bench.run import BenchConfig, EpisodeRunner
 
         key = tuple(sorted(pp.items()))
         if self.runner is None or key != self.key:
@@ -367,7 +364,7 @@ def _init_worker(bcfg, param_names) -> None:
 def evaluate(runner, at: Mapping[str, Any], charts: Sequence[str], keep_record: bool = True) -> dict:
     """One episode at ``at``: outcome, verdicts, robustness, per-atom robustness (the selected
     charts'), wall time, and the record when it is a counterexample."""
-    from .falsify_objective import atom_robustness
+    from bench.falsify.objective import atom_robustness
 
     t0 = time.perf_counter()
     rec = runner.run(0, at=at)
@@ -431,7 +428,7 @@ class Evaluator:
         if self.runners is not None:
             self.runners.close()
         if self.pool is not None:
-            from .bench_pool import stop_pool
+            from bench.pool import stop_pool
 
             stop_pool(self.pool)
 
@@ -468,7 +465,7 @@ class Search:
 
 def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False) -> tuple[int, dict]:
     """Run the search, write the outputs, print the result; returns (exit status, falsify.json's document)."""
-    from .argcheck import ArgError, OutLock, check_out_dir
+    from agents.argcheck import ArgError, OutLock, check_out_dir
 
     sc, space, dims, fix, params, charts = search_setup(cfg)
     try:
@@ -488,8 +485,8 @@ OUT_FILES = ("falsify.json", "falsify.html", "falsify.evaluations.jsonl")
 
 def _run_locked(cfg: FalsifyConfig, out: Any, quiet: bool, sc: Any, space: Any, dims: list, fix: dict, params: dict,
                 charts: tuple) -> tuple[int, dict]:
-    from .bench import BenchConfig
-    from .falsify_objective import objective_value, scales_from, terms_of
+    from bench.falsify.objective import objective_value, scales_from, terms_of
+    from bench.run import BenchConfig
 
     bcfg = BenchConfig(scenario=cfg.scenario, controller=cfg.controller, role=cfg.role, episodes=1, seed=cfg.seed,
                        params=params, agents=cfg.agents, step_timeout=cfg.step_timeout)
@@ -580,9 +577,8 @@ SIGKILL keeps them; removed once ``falsify.json`` is written."""
 
 
 def _journal(fh, results: Sequence[dict]) -> None:
+    from bench.falsify.outputs import _json_safe
     from tsc_core.strictjson import dumps_strict
-
-    from .falsify_outputs import _json_safe
 
     for r in results:
         fh.write(dumps_strict(_json_safe({k: v for k, v in r.items() if k != "record"})) + "\n")
@@ -597,6 +593,6 @@ def _suppress_os():
 
 
 def _bar(total: int, desc: str, quiet: bool):
-    from .run_options import progress
+    from agents.run_options import progress
 
     return progress(total, desc[:50], unit="episode", unit_scale=False, quiet=quiet)

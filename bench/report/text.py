@@ -18,10 +18,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from bench.report.episode import VERDICTS, EpisodeRecord
+from bench.report.summary import _as_json_episodes
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_VIOLATED
-
-from .report_episode import VERDICTS, EpisodeRecord
-from .report_summary import _as_json_episodes
 
 __all__ = ["RESULT_WORDS", "format_summary_table"]
 
@@ -107,7 +106,7 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
     def line(cells: list[str]) -> str:
         return "  ".join(c.rjust(w) if i in right else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths))).rstrip()
 
-    from .validity import traffic_lines
+    from bench.validity import traffic_lines
 
     lines = traffic_lines(summary)
     lines += [line(head), "  ".join("-" * w for w in widths)] + [line(r) for r in rows]
@@ -137,7 +136,7 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
         ps = ", ".join(f"{r} {n}" for r, n in summary["phantom_stops"].items()) or "none"
         lines.append(f"collisions caused by: {by}   near misses (< 2 m) {summary['near_misses']}   "
                      f"traffic phantom stops: {ps}")
-    from .report_returns import returns_lines
+    from bench.report.returns import returns_lines
 
     role = next((e.get("role_under_test") for e in eps), None)
     lines += returns_lines(summary, role)

@@ -85,12 +85,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from tsc_core.atomic import atomic_write as _atomic_write
-
-from .report_episode import DECIMALS as DECIMALS
-from .report_episode import EVENT_KINDS as EVENT_KINDS
-from .report_episode import VERDICTS as VERDICTS
-from .report_episode import (
+from bench.report.episode import DECIMALS as DECIMALS
+from bench.report.episode import EVENT_KINDS as EVENT_KINDS
+from bench.report.episode import VERDICTS as VERDICTS
+from bench.report.episode import (
     EpisodeRecord,
     ReportPaths,
     _clean,
@@ -98,15 +96,16 @@ from .report_episode import (
     failed_nodes,
     min_gaps,
 )
-from .report_page import MAX_ANIMATIONS as MAX_ANIMATIONS
-from .report_page import MAX_FIGURE_BYTES as MAX_FIGURE_BYTES
-from .report_page import render_html
-from .report_plots import ROLE_COLORS as ROLE_COLORS
-from .report_plots import timeline_png as timeline_png
-from .report_plots import trajectory_png as trajectory_png
-from .report_summary import Z95 as Z95
-from .report_summary import exit_status, summarize, wilson_interval
-from .report_text import format_summary_table
+from bench.report.page import MAX_ANIMATIONS as MAX_ANIMATIONS
+from bench.report.page import MAX_FIGURE_BYTES as MAX_FIGURE_BYTES
+from bench.report.page import render_html
+from bench.report.plots import ROLE_COLORS as ROLE_COLORS
+from bench.report.plots import timeline_png as timeline_png
+from bench.report.plots import trajectory_png as trajectory_png
+from bench.report.summary import Z95 as Z95
+from bench.report.summary import exit_status, summarize, wilson_interval
+from bench.report.text import format_summary_table
+from tsc_core.atomic import atomic_write as _atomic_write
 
 __all__ = [
     "SCHEMA",
@@ -289,6 +288,6 @@ def rebuild_html(report_json: str | os.PathLike[str], out_html: str | os.PathLik
 
 def load(path: str | os.PathLike[str]):
     """Read a written report into typed records: see :func:`agents.report_api.load`."""
-    from .report_api import load as _load
+    from bench.report.api import load as _load
 
     return _load(path)

@@ -28,12 +28,11 @@ from typing import Any
 
 import numpy as np
 
+from bench.report.episode import footprint
+from bench.report.page import _badge, _e
+from bench.report.plots import _traj_arrays
+from bench.report.text import _fnum
 from tsc_core.palette import VIOLATION, VIOLATION_TEXT
-
-from .report_episode import footprint
-from .report_page import _badge, _e
-from .report_plots import _traj_arrays
-from .report_text import _fnum
 
 __all__ = ["animation_gif", "atom_margin_series", "cells_table_html", "signals_png", "verdict_lines_html"]
 
@@ -130,7 +129,7 @@ def atom_margin_series(e: Mapping, rec: Any, chart_files: Mapping[str, Any] | No
 def signals_png(e: Mapping, rec: Any = None, chart_files: Mapping[str, Any] | None = None,
                 width_px: int = 900) -> str | None:
     """Speed, gaps to the neighbours and the failing atoms' margins over time, as a PNG data URI."""
-    from .report_plots import ROLE_COLORS, _figure, _png
+    from bench.report.plots import ROLE_COLORS, _figure, _png
 
     t, states = _traj_arrays(e, rec)
     if not len(t) or not states:

@@ -25,11 +25,10 @@ import re
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
+from bench.report.episode import VERDICTS, EpisodeRecord, _cause_nodes
+from bench.report.plots import timeline_png, trajectory_png
+from bench.report.text import _first_event_violation, _first_violation, _fnum, _short, _why
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_VIOLATED
-
-from .report_episode import VERDICTS, EpisodeRecord, _cause_nodes
-from .report_plots import timeline_png, trajectory_png
-from .report_text import _first_event_violation, _first_violation, _fnum, _short, _why
 
 __all__ = ["MAX_ANIMATIONS", "MAX_FIGURE_BYTES", "PLOTS", "render_html"]
 
@@ -167,7 +166,7 @@ def render_html(
     # -- summary
     p.append("<h2 id='summary'>Summary</h2>")
     n = summ["episodes"]
-    from .validity import traffic_lines
+    from bench.validity import traffic_lines
 
     tl = traffic_lines(summ)
     if tl:
@@ -198,8 +197,8 @@ def render_html(
         p.append(f"<tr><td>{_e(c)}</td><td>{kind}</td>"
                  + "".join(f"<td class='num'>{v.get(k, 0)}</td>" for k in VERDICTS) + "</tr>")
     p.append("</table>")
-    from .report_html import cells_table_html
-    from .report_returns import returns_html
+    from bench.report.html import cells_table_html
+    from bench.report.returns import returns_html
 
     p += cells_table_html(summ)
     role = next((e.get("role_under_test") for e in eps), meta.get("role"))
@@ -313,7 +312,7 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
              f"<code>{_e(e['controller'])}</code> · others: {pol} · duration {e['duration']:.2f} s "
              f"({e['samples']} samples, dt {e['dt']} s) · ended: {_e(e['terminated_reason'])} · "
              f"clipped steps {e['clipped_steps']} · min gaps [m]: {_gap_text(e['min_gaps'])}</p>")
-    from .report_html import animation_gif, signals_png, verdict_lines_html
+    from bench.report.html import animation_gif, signals_png, verdict_lines_html
 
     p += verdict_lines_html(e)
     if not draw:

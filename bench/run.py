@@ -46,11 +46,9 @@ from typing import Any
 
 import numpy as np
 
+from agents.shipped import CHECKPOINTS  # noqa: E402 - the shipped checkpoints
+from bench.preflight import PreflightError, check_episode_size, check_run_arguments, prepare_out_dir
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED  # noqa: F401 - re-exported
-
-from .preflight import PreflightError, check_episode_size, check_run_arguments, prepare_out_dir
-
-CHECKPOINTS = Path(__file__).resolve().parent / "checkpoints"
 
 
 class BenchError(ValueError):
@@ -126,9 +124,9 @@ def agents_dir(cfg: BenchConfig) -> Path | None:
 
 def other_drivers(cfg: BenchConfig, sc: Any, role: str) -> tuple[dict[str, Any], dict[str, str]]:
     """Drivers of the roles not under test, and a description of each for the report."""
-    from .policy import CheckpointError, NumpyPolicy
-    from .policy_drivers import PolicyDriver
-    from .shield import SHIELD_MODES, deployed
+    from agents.policy import CheckpointError, NumpyPolicy
+    from agents.policy_drivers import PolicyDriver
+    from agents.shield import SHIELD_MODES, deployed
 
     if cfg.shield not in SHIELD_MODES:
         raise BenchError(f"shield mode {cfg.shield!r} unknown (known: {', '.join(SHIELD_MODES)})")
@@ -184,9 +182,8 @@ def check_controller_spec(spec: str) -> None:
     """The spec's syntax, checked before the first episode (BenchError naming it); a Python
     controller (``file.py:NAME``, ``module:NAME``) is also imported once here: a module whose
     import raises (``sys.exit()``, a ``SyntaxError``, any ``BaseException``) is bad input, exit 2."""
+    from agents import controller_specs  # noqa: F401 - registers checkpoint: and mix:
     from scenarios.controller_spec import ControllerSpecError, make_controller, parse_spec
-
-    from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
 
     try:
         parsed = parse_spec(spec, "controller")
@@ -199,10 +196,9 @@ def check_controller_spec(spec: str) -> None:
 def make_controller(spec: str, scenario_id: str, role: str, step_timeout: float) -> Any:
     """The controller under test: any spec of :mod:`scenarios.controller_spec` (``exec:``,
     ``builtin:``/NAME, ``file.py:NAME``, ``module:NAME``, ``checkpoint:``), made for ``role``."""
+    from agents import controller_specs  # noqa: F401 - registers checkpoint: and mix:
     from scenarios.controller_spec import ControllerSpecError
     from scenarios.controller_spec import make_controller as make
-
-    from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
 
     try:
         return make(spec, scenario_id, role, step_timeout=step_timeout)
@@ -225,7 +221,7 @@ class EpisodeRunner:
         self.sc, self.role = scenario_role(cfg)
         self.params = scenario_params(cfg, self.sc)
         self.drivers, self.policies = other_drivers(cfg, self.sc, self.role)
-        from .bench_reward import EpisodeReturns, resolve_reward
+        from bench.reward import EpisodeReturns, resolve_reward
 
         self.reward = resolve_reward(cfg, self.sc, self.role)
         self.core = scenarios.ScenarioCore(self.sc, 1, self.params, drivers=self.drivers, external=(self.role,),
@@ -240,7 +236,7 @@ class EpisodeRunner:
         self.region_specs = {}
         for cf in self.files.values():
             self.region_specs.update({k: dict(v) for k, v in cf.regions.items()})
-        from .validity import scenario_geometry
+        from bench.validity import scenario_geometry
 
         self.lanes, self.blocked_boxes = scenario_geometry(self.core.regions, self.sc.blocked_regions, self.sc.lanes)
         lim = self.core.limits
@@ -264,9 +260,8 @@ class EpisodeRunner:
     def run(self, k: int, at: Mapping[str, Any] | None = None):
         """Episode ``k`` (seed ``cfg.seed + k``); ``at``: values of the declared space that replace
         the drawn ones (default: ``cfg.at``)."""
+        from bench.report.document import EpisodeRecord
         from tsc_core.recorded import check_recorded, explain_recorded
-
-        from .report import EpisodeRecord
 
         cfg, core, role = self.cfg, self.core, self.role
         wall0 = time.perf_counter()
@@ -330,7 +325,7 @@ class EpisodeRunner:
         charts = {name: check_recorded(core.compiled[name], atoms, times, core.dt, letters=rec.letters[:n, c])
                   for c, name in enumerate(core.chart_names)}
         verdicts = {name: res.verdict for name, res in charts.items()}
-        from .validity import judge_episode
+        from bench.validity import judge_episode
 
         judged = judge_episode(states, times, events, role, self.lanes, self.blocked_boxes)
         why = {name: explain_recorded(core.compiled[name], atoms, signals, times, res, core.dt).as_dict()
@@ -432,7 +427,7 @@ def run_episodes(
     ks_run = ks
     ks = [cfg.episode_offset + k for k in ks]  # the records' episode numbers
     if cfg.ray is not None or cfg.workers > 1:
-        from .bench_pool import run_pool, run_ray
+        from bench.pool import run_pool, run_ray
 
         EpisodeRunner(cfg).close()  # validate the configuration here, where errors reach the user
         if cfg.ray is not None:
@@ -468,8 +463,8 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     which episodes of ``report.html`` get plots (``failing``, ``all``, ``none``; :func:`agents.report.write_report`).
     Arguments and ``--out`` are checked before the first episode (:mod:`agents.preflight`).
     """
-    from .argcheck import OutLock
-    from .sweep import cell_configs
+    from agents.argcheck import OutLock
+    from bench.sweep import cell_configs
 
     try:
         check_run_arguments(episodes=cfg.episodes, seed=cfg.seed, step_timeout=cfg.step_timeout, workers=cfg.workers)
@@ -496,9 +491,16 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
 
 def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict, *, total: int, quiet: bool,
                 traces: bool, sweep: Mapping[str, Sequence[Any]] | None, plots: str) -> tuple[int, dict]:
-    from .report import episode_to_json, exit_status, format_summary_table, summarize, write_partial_json, write_report
-    from .report_stream import EpisodeJournal
-    from .sweep import format_cell_table, write_trace
+    from bench.report.document import (
+        episode_to_json,
+        exit_status,
+        format_summary_table,
+        summarize,
+        write_partial_json,
+        write_report,
+    )
+    from bench.report.stream import EpisodeJournal
+    from bench.sweep import format_cell_table, write_trace
 
     bar = _bar(total, f"{cfg.scenario} {cfg.controller}", quiet)
     t0 = time.perf_counter()
@@ -562,8 +564,7 @@ def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict,
 def reward_meta(cfg: BenchConfig, sc: Any, role: str) -> dict:
     """``meta.reward_spec``: the run's reward spec and where each role's terms come from."""
     import scenarios
-
-    from .bench_reward import resolve_reward
+    from bench.reward import resolve_reward
 
     params = scenario_params(cfg, sc)
     reward = resolve_reward(cfg, sc, role, scenarios.ScenarioCore(sc, 1, params))
@@ -597,7 +598,7 @@ def _meta(cfg: BenchConfig, records: list, wall: float, sweep: Mapping[str, Sequ
 
 
 def _bar(total: int, desc: str, quiet: bool):
-    from .run_options import progress
+    from agents.run_options import progress
 
     return progress(total, desc[:60], unit="episode", unit_scale=False, quiet=quiet)
 
@@ -605,7 +606,7 @@ def _bar(total: int, desc: str, quiet: bool):
 def __getattr__(name: str) -> Any:
     """The command-line parts moved to :mod:`agents.bench_cli`; their old names still resolve here."""
     if name in ("add_run_arguments", "add_demo_arguments", "cmd_run", "cmd_demo", "_parse_params"):
-        from . import bench_cli
+        from bench import run_cli as bench_cli
 
         return getattr(bench_cli, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

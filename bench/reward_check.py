@@ -81,7 +81,7 @@ def training_gamma() -> float:
     """The discount per decision ``tscbench train`` uses by default (its ``--gamma``,
     :data:`agents.run_options.TRAIN_GAMMA`; the same as :class:`agents.sac.SACConfig`'s, which the
     tests hold it to)."""
-    from .run_options import TRAIN_GAMMA
+    from agents.run_options import TRAIN_GAMMA
 
     return float(TRAIN_GAMMA)
 
@@ -153,7 +153,7 @@ def default_roles(sc: type) -> tuple[str, ...]:
 
 
 def _partner_mixes(sid: str, sc: type, role: str) -> tuple[dict, dict]:
-    from .run_options import parse_driver
+    from agents.run_options import parse_driver
 
     others = [r for r in sc.roles if r != role]
     specs = {"compliant": {r: "compliant" for r in others}}
@@ -194,15 +194,14 @@ def prepare(scenario: str, roles: Sequence[str] | None = None, reward_spec: Any 
     (``tscbench train``'s, then ``base_params`` are the training parameters and ``source`` says
     where the spec comes from), or None (the shipped checkpoints' specs)."""
     import scenarios
+    from agents import controller_specs  # noqa: F401 - registers checkpoint: and mix:
+    from agents.argcheck import MAX_EVAL_EPISODES, MAX_SEED, ArgError, check_episode_size, check_int
+    from agents.evaluate import TEST_SEED, success_charts
+    from agents.policy import CheckpointError, read_meta
+    from agents.run_options import TRAIN_PARAMS, parse_driver
+    from agents.shipped import CHECKPOINTS
+    from bench.reward import BenchReward, reward_of
     from scenarios.reward_spec import RewardSpec
-
-    from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
-    from .argcheck import MAX_EVAL_EPISODES, MAX_SEED, ArgError, check_episode_size, check_int
-    from .bench_reward import BenchReward, reward_of
-    from .evaluate import TEST_SEED, success_charts
-    from .policy import CheckpointError, read_meta
-    from .run_options import TRAIN_PARAMS, parse_driver
-    from .shipped import CHECKPOINTS
 
     sc = scenarios.get(scenario)
     check_int("--episodes", episodes, 1, MAX_EVAL_EPISODES)
@@ -371,9 +370,8 @@ def _max_steps(sc: type, params: Mapping[str, Any]) -> int:
 def run_check(plan: Plan, progress: bool = True) -> dict:
     """Roll out the plan (one batch per group) and return the report (see the module docstring)."""
     import scenarios
-
-    from .evaluate import evaluate
-    from .run_options import progress as _progress
+    from agents.evaluate import evaluate
+    from agents.run_options import progress as _progress
 
     sc = scenarios.get(plan.scenario)
     t0 = time.perf_counter()
@@ -535,7 +533,7 @@ def format_report(report: dict) -> str:
 
 
 def add_reward_check_arguments(p: argparse.ArgumentParser) -> None:
-    from .reward_option import REWARD_SPEC_HELP
+    from agents.reward_option import REWARD_SPEC_HELP
 
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
     p.add_argument("--role", action="append", default=[], metavar="ROLE",
@@ -562,7 +560,7 @@ def add_reward_check_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _parse_params(items: Sequence[str]) -> dict:
-    from .run_options import parse_value as _parse_value
+    from agents.run_options import parse_value as _parse_value
 
     out = {}
     for item in items:
