@@ -20,9 +20,7 @@ import os
 from pathlib import Path
 
 from agents.argcheck import (
-    MAX_EPISODE_STEPS,
     MAX_EPISODES,
-    MAX_SEED,
     ArgError,
     check_int,
     check_number,
@@ -31,8 +29,8 @@ from agents.argcheck import (
 )
 from agents.argcheck import check_episode_size as _check_episode_size
 
-__all__ = ["MAX_EPISODES", "MAX_EPISODE_STEPS", "MAX_SEED", "MAX_STEP_TIMEOUT_S", "REPORT_FILES", "PreflightError",
-           "check_episode_size", "check_run_arguments", "prepare_out_dir"]
+__all__ = ["MAX_STEP_TIMEOUT_S", "REPORT_FILES", "PreflightError", "check_episode_size", "check_run_arguments",
+           "prepare_out_dir"]
 
 MAX_STEP_TIMEOUT_S = 3600.0
 """The longest accepted ``--step-timeout`` [s]."""

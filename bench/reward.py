@@ -73,7 +73,7 @@ def checkpoint_folder(spec: Any) -> Path | None:
 
 def _checkpoint_of(cfg: Any, sc: Any, role: str, r: str) -> Path | None:
     """The checkpoint folder that drives role ``r`` in this run, if one does."""
-    from bench.run import agents_dir
+    from bench.config import agents_dir
 
     if r == role:
         return checkpoint_folder(cfg.controller)
@@ -88,7 +88,7 @@ def checkpoint_terms(sc: Any, role: str, folder: Path) -> tuple:
     spec under its training ``reward_mode``), as explicit :class:`~scenarios.reward_spec.ChartTerm` s."""
     import scenarios
     from agents.policy import CheckpointError, read_meta
-    from bench.run import BenchError
+    from bench.config import BenchError
     from scenarios.reward_spec import RewardSpec, RewardSpecError
 
     where = f"{folder}/meta.json"
@@ -121,7 +121,7 @@ def reward_of(sc: Any, given: str | None, folders: Mapping[str, Path], core: Any
     A bad spec or checkpoint record is a BenchError (a ValueError)."""
     import scenarios
     from agents.reward_option import RewardOptionError, check_reward_spec, parse_reward_option
-    from bench.run import BenchError, _rel
+    from bench.config import BenchError, rel_path
     from scenarios.reward_spec import RewardSpec
 
     if given is not None:
@@ -140,7 +140,7 @@ def reward_of(sc: Any, given: str | None, folders: Mapping[str, Path], core: Any
             sources[r] = DEFAULT
             continue
         ts = checkpoint_terms(sc, r, folder)
-        sources[r] = f"checkpoint:{_rel(folder)}"
+        sources[r] = f"checkpoint:{rel_path(folder)}"
         if ts:  # a role with no chart terms at all keeps the (equally empty) defaults
             terms.append((r, tuple(ts)))
     return BenchReward(RewardSpec(tuple(terms)), sources, None)

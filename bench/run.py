@@ -40,170 +40,23 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from agents.shipped import CHECKPOINTS  # noqa: E402 - the shipped checkpoints
-from bench.preflight import PreflightError, check_episode_size, check_run_arguments, prepare_out_dir
-from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED  # noqa: F401 - re-exported
+from bench.config import (
+    BenchConfig,
+    BenchError,
+    check_controller_spec,
+    make_controller,
+    other_drivers,
+    scenario_params,
+    scenario_role,
+)
+from bench.preflight import PreflightError, check_run_arguments, prepare_out_dir
 
-
-class BenchError(ValueError):
-    """A usage or input error of the bench (exit status 2)."""
-
-
-@dataclass(frozen=True)
-class BenchConfig:
-    scenario: str
-    controller: str
-    role: str | None = None
-    episodes: int = 10
-    seed: int = 0
-    params: Mapping[str, Any] = field(default_factory=dict)
-    agents: str | None = None  # folder of checkpoints (<role>/policy.pt) or "builtin"
-    shield: str = "declared"  # checkpoint traffic: its declared shield, "off" or "rss" (agents.shield)
-    step_timeout: float = 1.0
-    workers: int = 1
-    ray: str | None = None  # None: no Ray; "" local instance; else an address
-    cell: int | None = None  # sweeps: the cell's index; its episodes are numbered from episode_offset
-    episode_offset: int = 0
-    cell_params: Mapping[str, Any] = field(default_factory=dict)  # sweeps: the swept parameters' values
-    reward_spec: str | None = None  # --reward-spec text; None: each role's checkpoint's, else the scenario's (agents.bench_reward)
-    at: Mapping[str, Any] = field(default_factory=dict)  # --at: values of the declared space every episode uses (scenarios.space)
-
-    def as_meta(self) -> dict:
-        d = asdict(self)
-        d["params"] = dict(self.params)
-        for k in ("workers", "ray", "cell", "episode_offset", "cell_params"):
-            d.pop(k)
-        if self.at:
-            d["at"] = dict(self.at)
-        else:
-            d.pop("at")
-        return d
-
-
-# ---------------------------------------------------------------------------------------------
-# Setting up an episode's actors
-
-
-def scenario_role(cfg: BenchConfig) -> tuple[Any, str]:
-    import scenarios
-
-    try:
-        sc = scenarios.get(cfg.scenario)
-    except KeyError as exc:
-        raise BenchError(str(exc.args[0])) from None
-    role = cfg.role or sc.role_under_test  # the scenario declares it (scenarios.registry checks it)
-    role = next((r for r in sc.roles if r.lower() == str(role).lower()), role)  # --role B is b
-    if role not in sc.roles:
-        raise BenchError(f"{cfg.scenario} has no role {role!r} (roles: {', '.join(sc.roles)})")
-    return sc, role
-
-
-def scenario_params(cfg: BenchConfig, sc: Any) -> Any:
-    """The scenario's Params from ``--param``, checked (ranges, and the episode's size) before use."""
-    import scenarios
-
-    try:
-        params = sc.params_cls.from_kwargs(**dict(cfg.params))
-        check_episode_size(params)
-    except (scenarios.ParamsError, PreflightError, TypeError) as exc:
-        raise BenchError(str(exc)) from None
-    return params
-
-
-def agents_dir(cfg: BenchConfig) -> Path | None:
-    if cfg.agents == "builtin":
-        return None
-    return Path(cfg.agents) if cfg.agents else CHECKPOINTS / cfg.scenario
-
-
-def other_drivers(cfg: BenchConfig, sc: Any, role: str) -> tuple[dict[str, Any], dict[str, str]]:
-    """Drivers of the roles not under test, and a description of each for the report."""
-    from agents.policy import CheckpointError, NumpyPolicy
-    from agents.policy_drivers import PolicyDriver
-    from agents.shield import SHIELD_MODES, deployed
-
-    if cfg.shield not in SHIELD_MODES:
-        raise BenchError(f"shield mode {cfg.shield!r} unknown (known: {', '.join(SHIELD_MODES)})")
-    if cfg.shield != "declared" and cfg.agents == "builtin":
-        raise BenchError("--shield / --no-shield apply to checkpoint traffic; --agents builtin has none")
-    base = agents_dir(cfg)
-    drivers: dict[str, Any] = {}
-    described: dict[str, str] = {}
-    for r in sc.roles:
-        if r == role:
-            continue
-        ckpt = base / r if base is not None else None
-        if ckpt is not None and (ckpt / "policy.pt").exists():
-            try:
-                pol = NumpyPolicy.load(ckpt)
-            except CheckpointError as exc:
-                raise BenchError(str(exc)) from None
-            if pol.meta.scenario != cfg.scenario or pol.meta.role != r:
-                raise BenchError(f"{ckpt}: checkpoint is for {pol.meta.scenario} role {pol.meta.role}, not {cfg.scenario} {r}")
-            try:
-                drivers[r], shield = deployed(PolicyDriver(pol, f"checkpoint:{ckpt}"), pol.meta, cfg.shield)
-            except ValueError as exc:
-                raise BenchError(f"{ckpt}: {exc}") from None
-            described[r] = f"checkpoint:{_rel(ckpt)}@{_digest(ckpt / 'policy.pt')}{'+shield:' + shield if shield else ''}"
-        elif ckpt is not None and cfg.agents:
-            raise BenchError(f"--agents {cfg.agents}: no checkpoint for role {r!r} ({ckpt}/policy.pt missing)")
-        else:
-            name = "compliant"
-            if name not in sc.drivers.get(r, {}):
-                raise BenchError(f"no shipped agent and no scripted driver for {cfg.scenario} role {r!r}")
-            drivers[r] = sc.drivers[r][name]
-            described[r] = f"builtin:{name}"
-    return drivers, described
-
-
-def _rel(p: Path) -> str:
-    try:
-        return str(p.resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        try:
-            return str(p.resolve().relative_to(CHECKPOINTS.parent.parent))
-        except ValueError:
-            return str(p)
-
-
-def _digest(path: Path) -> str:
-    import hashlib
-
-    return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
-
-
-def check_controller_spec(spec: str) -> None:
-    """The spec's syntax, checked before the first episode (BenchError naming it); a Python
-    controller (``file.py:NAME``, ``module:NAME``) is also imported once here: a module whose
-    import raises (``sys.exit()``, a ``SyntaxError``, any ``BaseException``) is bad input, exit 2."""
-    from agents import controller_specs  # noqa: F401 - registers checkpoint: and mix:
-    from scenarios.controller_spec import ControllerSpecError, make_controller, parse_spec
-
-    try:
-        parsed = parse_spec(spec, "controller")
-        if parsed.form == "python":
-            make_controller(parsed, None, None).close()
-    except ControllerSpecError as exc:
-        raise BenchError(f"--controller: {exc}") from None
-
-
-def make_controller(spec: str, scenario_id: str, role: str, step_timeout: float) -> Any:
-    """The controller under test: any spec of :mod:`scenarios.controller_spec` (``exec:``,
-    ``builtin:``/NAME, ``file.py:NAME``, ``module:NAME``, ``checkpoint:``), made for ``role``."""
-    from agents import controller_specs  # noqa: F401 - registers checkpoint: and mix:
-    from scenarios.controller_spec import ControllerSpecError
-    from scenarios.controller_spec import make_controller as make
-
-    try:
-        return make(spec, scenario_id, role, step_timeout=step_timeout)
-    except ControllerSpecError as exc:
-        raise BenchError(f"--controller: {exc}") from None
+__all__ = ["EpisodeRunner", "reward_meta", "run_bench", "run_episodes"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -260,7 +113,7 @@ class EpisodeRunner:
     def run(self, k: int, at: Mapping[str, Any] | None = None):
         """Episode ``k`` (seed ``cfg.seed + k``); ``at``: values of the declared space that replace
         the drawn ones (default: ``cfg.at``)."""
-        from bench.report.document import EpisodeRecord
+        from bench.report.episode import EpisodeRecord
         from tsc_core.recorded import check_recorded, explain_recorded
 
         cfg, core, role = self.cfg, self.core, self.role
@@ -491,16 +344,12 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
 
 def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict, *, total: int, quiet: bool,
                 traces: bool, sweep: Mapping[str, Sequence[Any]] | None, plots: str) -> tuple[int, dict]:
-    from bench.report.document import (
-        episode_to_json,
-        exit_status,
-        format_summary_table,
-        summarize,
-        write_partial_json,
-        write_report,
-    )
+    from bench.report.document import write_partial_json, write_report
+    from bench.report.episode import episode_to_json
     from bench.report.stream import EpisodeJournal
-    from bench.sweep import format_cell_table, write_trace
+    from bench.report.summary import exit_status, summarize
+    from bench.report.text import format_cell_table, format_summary_table
+    from bench.sweep import write_trace
 
     bar = _bar(total, f"{cfg.scenario} {cfg.controller}", quiet)
     t0 = time.perf_counter()
@@ -601,12 +450,3 @@ def _bar(total: int, desc: str, quiet: bool):
     from agents.run_options import progress
 
     return progress(total, desc[:60], unit="episode", unit_scale=False, quiet=quiet)
-
-
-def __getattr__(name: str) -> Any:
-    """The command-line parts moved to :mod:`agents.bench_cli`; their old names still resolve here."""
-    if name in ("add_run_arguments", "add_demo_arguments", "cmd_run", "cmd_demo", "_parse_params"):
-        from bench import run_cli as bench_cli
-
-        return getattr(bench_cli, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

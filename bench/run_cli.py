@@ -10,7 +10,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from bench.run import BenchConfig, BenchError, other_drivers, run_bench, scenario_role
+from bench.config import BenchConfig, BenchError, other_drivers, scenario_role
+from bench.run import run_bench
 from tsc_core.exitstatus import EXIT_USAGE
 
 

@@ -46,18 +46,10 @@ import sys
 import time
 from pathlib import Path
 
-from bench.run import (
-    EXIT_INVALID,
-    EXIT_OK,
-    EXIT_USAGE,
-    BenchConfig,
-    BenchError,
-    other_drivers,
-    reward_meta,
-    run_episodes,
-    scenario_role,
-)
+from bench.config import BenchConfig, BenchError, other_drivers, scenario_role
+from bench.run import reward_meta, run_episodes
 from tsc_core.atomic import atomic_write
+from tsc_core.exitstatus import EXIT_INVALID, EXIT_OK, EXIT_USAGE
 from tsc_core.strictjson import dumps_strict
 
 __all__ = ["SCHEMA", "behaviour_row", "format_stress_table", "run_stress"]
@@ -68,7 +60,7 @@ VERDICTS = ("satisfied", "violated", "vacuous")
 
 def behaviour_row(records: list, role: str, rule: list[str], script: list[str]) -> dict:
     """The stress numbers of one behaviour from its episode records."""
-    from bench.report.document import episode_to_json
+    from bench.report.episode import episode_to_json
 
     eps = [episode_to_json(r, 0) for r in records]
     coll_by: dict[str, int] = {}

@@ -6,7 +6,7 @@ cartesian product of all swept parameters, in the order given, as *cells*. Every
 same ``--episodes`` seeds (``seed .. seed + episodes - 1``: common random numbers, so cells
 differ only by their parameters); episodes are numbered across the run (cell ``c`` holds
 ``c * episodes .. (c + 1) * episodes - 1``) and each records its cell in ``report.json``.
-:func:`cell_rows` gives one summary row per cell: compliance ``k/n`` with its 95 % Wilson interval.
+:func:`bench.report.summary.cell_rows` gives one summary row per cell: compliance ``k/n`` with its 95 % Wilson interval.
 
 Traces: :func:`write_trace` writes an episode's full-rate trajectory as
 ``traces/episode-NNN.csv`` in the format ``tscbench check`` reads (:func:`tsc_core.read_csv`: a
@@ -24,7 +24,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-__all__ = ["cell_configs", "cell_rows", "format_cell_table", "parse_params", "trace_path", "write_trace"]
+__all__ = ["cell_configs", "parse_params", "trace_path", "write_trace"]
 
 #: Most cells one run may have (a typo such as 0:1000:0.001 should not start a million runs).
 MAX_CELLS = 10_000
@@ -120,49 +120,3 @@ def write_trace(out_dir: str | os.PathLike, rec) -> Path:
     with atomic_path(path) as tmp:
         write_csv(tmp, rec.t, signals)
     return path
-
-
-def cell_rows(episodes: Sequence[Mapping]) -> list[dict]:
-    """One row per sweep cell (episode dicts with ``cell``/``cell_params``): params and compliance."""
-    from bench.report.document import wilson_interval
-
-    rows: dict[int, dict] = {}
-    for e in episodes:
-        c = e.get("cell")
-        if c is None:
-            continue
-        row = rows.setdefault(int(c), {"cell": int(c), "params": dict(e.get("cell_params") or {}), "episodes": 0,
-                                       "compliant": 0, "violated": 0, "faulted": 0, "invalid": 0})
-        row["episodes"] += 1
-        row["compliant"] += bool(e["compliant"])
-        row["faulted"] += bool(e["faults"])
-        invalid = e.get("outcome") == "invalid"  # the traffic spoiled it (agents.validity)
-        row["invalid"] += invalid
-        row["violated"] += bool(not e["faults"] and not e["compliant"] and not invalid)
-    out = []
-    for c in sorted(rows):
-        r = rows[c]
-        n_valid = r["episodes"] - r["invalid"]  # compliance is over the valid episodes
-        lo, hi = wilson_interval(r["compliant"], n_valid)
-        r["rate"] = r["compliant"] / n_valid if n_valid else None
-        r["ci95"] = [lo, hi]
-        out.append(r)
-    return out
-
-
-def format_cell_table(rows: Sequence[Mapping]) -> str:
-    """The sweep as text: one row per cell (its parameters, compliance k/n, rate, 95 % Wilson CI)."""
-    if not rows:
-        return ""
-    names = list(rows[0]["params"])
-    head = ["cell"] + names + ["episodes", "compliant", "rate", "95 % Wilson CI"]
-    body = []
-    for r in rows:
-        rate = "-" if r["rate"] is None else f"{100 * r['rate']:.1f} %"
-        lo, hi = r["ci95"]
-        body.append([str(r["cell"])] + [str(r["params"].get(k)) for k in names]
-                    + [str(r["episodes"]), f"{r['compliant']}/{r['episodes']}", rate, f"{100 * lo:.1f}-{100 * hi:.1f} %"])
-    widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
-    lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in [head] + body]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "sweep: one row per cell\n" + "\n".join(lines)

@@ -22,7 +22,8 @@ def main() -> None:
     args = ap.parse_args()
 
     import tsc_core.explain as X
-    from bench.run import BenchConfig, EpisodeRunner
+    from bench.config import BenchConfig
+    from bench.run import EpisodeRunner
     from tsc_core.monitor import check_trace
 
     cases = []

@@ -60,7 +60,8 @@ def recorded(core, atoms: dict, letters: np.ndarray, signals: dict, t: np.ndarra
 
 def main(argv: list[str] | None = None) -> int:
     import scenarios
-    from bench.run import BenchConfig, EpisodeRunner
+    from bench.config import BenchConfig
+    from bench.run import EpisodeRunner
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=3, help="episodes per scenario [3]")

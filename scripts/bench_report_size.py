@@ -35,7 +35,8 @@ from pathlib import Path
 def run_sweep(cells: int, episode_time: float, out: Path) -> tuple[list, dict, dict]:
     """The records, the meta and the chart files of the sweep (its own report written with no figures)."""
     import bench.report.document as report_mod
-    from bench.run import BenchConfig, run_bench
+    from bench.config import BenchConfig
+    from bench.run import run_bench
 
     captured: dict = {}
     real = report_mod.write_report

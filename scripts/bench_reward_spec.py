@@ -20,8 +20,9 @@ import time
 
 def main(argv: list[str] | None = None) -> int:
     import scenarios
+    from bench.config import BenchConfig
     from bench.reward import EpisodeReturns
-    from bench.run import BenchConfig, EpisodeRunner
+    from bench.run import EpisodeRunner
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=3, help="episodes per scenario and spec [3]")

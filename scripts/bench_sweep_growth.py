@@ -30,8 +30,9 @@ from pathlib import Path
 def sweep(cells: int, out: Path, legacy: bool, figures: bool) -> tuple[list[float], list[float], float]:
     import bench.report.document as report_mod
     import bench.run as bench
+    from bench.config import BenchConfig
     from bench.report.stream import EpisodeJournal
-    from bench.run import BenchConfig, run_bench
+    from bench.run import run_bench
 
     stamps: list[float] = []
     cpu: list[float] = []

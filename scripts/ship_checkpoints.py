@@ -21,8 +21,7 @@ import shutil
 from pathlib import Path
 
 from agents.policy import read_meta, write_numpy_twin
-from agents.shipped import smoke_check
-from bench.run import CHECKPOINTS
+from agents.shipped import CHECKPOINTS, smoke_check
 
 
 def main() -> int:

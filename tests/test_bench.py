@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from bench.run import BenchConfig, run_bench
+from bench.config import BenchConfig
+from bench.run import run_bench
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "zipper_b_controller.py"

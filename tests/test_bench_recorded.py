@@ -43,7 +43,7 @@ def assert_same(a, b, where: str = "") -> None:
 
 def _compare(runner, k: int) -> list[str]:
     """Run episode k through the bench, recompute its checks the old way, compare the report JSON."""
-    from bench.report.document import episode_to_json
+    from bench.report.episode import episode_to_json
 
     rec = runner.run(k)
     core = runner.core
@@ -58,7 +58,8 @@ def _compare(runner, k: int) -> list[str]:
 
 
 def _runner(scenario: str, controller: str):
-    from bench.run import BenchConfig, EpisodeRunner
+    from bench.config import BenchConfig
+    from bench.run import EpisodeRunner
 
     return EpisodeRunner(BenchConfig(scenario=scenario, controller=controller, episodes=1))
 

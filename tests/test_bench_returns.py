@@ -12,8 +12,11 @@ import numpy as np
 import pytest
 
 import scenarios
-from bench.report.document import episode_to_json, format_summary_table, summarize
-from bench.run import BenchConfig, EpisodeRunner, run_bench
+from bench.config import BenchConfig
+from bench.report.episode import episode_to_json
+from bench.report.summary import summarize
+from bench.report.text import format_summary_table
+from bench.run import EpisodeRunner, run_bench
 from scenarios.reward_spec import RewardSpec
 from tscbench.cli import main
 
@@ -192,8 +195,8 @@ def _fake_checkpoint(folder: Path, config: dict) -> Path:
 
 
 def test_checkpoint_terms_resolve_the_training_reward_mode_and_refuse_a_bad_record(tmp_path):
+    from bench.config import BenchError
     from bench.reward import checkpoint_terms
-    from bench.run import BenchError
     from scenarios.reward_spec import ChartTerm
 
     sc = scenarios.get("overtaking_v0")

@@ -122,7 +122,8 @@ def test_behaviour_parameters_reach_the_scripted_traffic_and_default_changes_not
 
 
 def test_per_atom_robustness_bounds_and_literals():
-    from bench.run import BenchConfig, EpisodeRunner
+    from bench.config import BenchConfig
+    from bench.run import EpisodeRunner
 
     cfg = BenchConfig(scenario="zipper_v0", controller=f"{CTRL}:CornerB", agents="builtin",
                       params={"episode_time": 10.0, "action_repeat": 2})

@@ -1,10 +1,11 @@
 """No new import circle among the repository's modules (scripts/import_cycles.py, issue 23).
 
-The static import graph (every import, lazy ones and ``TYPE_CHECKING`` ones included) has four
-circles today, all of them shims and private helpers left behind by the last split. They are
-listed in ``KNOWN`` as debt, to be removed by the layout move of issue 23 (``bench/`` apart from
-``agents/``, the report in its own package, the controller specs' registry, the PettingZoo env
-out of ``scenarios.base``'s lazy names); then this list becomes empty. A circle that is not within
+The static import graph (every import, lazy ones and ``TYPE_CHECKING`` ones included) had four
+circles at 71b63c1, all of them shims and private helpers left behind by the last split. The
+bench's two went with ``bench/`` apart from ``agents/`` and the report in its own package; the
+others are listed in ``KNOWN`` as debt, to be removed by the rest of the layout move of issue 23
+(the controller specs' registry, the PettingZoo env out of ``scenarios.base``'s lazy names); then
+this list becomes empty. A circle that is not within
 one of them fails, and so does a circle among the imports that run at import time.
 """
 
@@ -18,11 +19,10 @@ _spec = importlib.util.spec_from_file_location("import_cycles", ROOT / "scripts"
 ic = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(ic)
 
-#: the circles of 71b63c1 (debt of issue 23: only to shrink, never to grow)
+#: the circles left (debt of issue 23: only to shrink, never to grow); the bench's two went with
+#: the move to ``bench/`` (bench.config under the runner and the reward, the report's shared
+#: helpers in bench.report.format, the sweep cells' rows in bench.report.summary)
 KNOWN = [
-    {"bench.report.document", "bench.report.html", "bench.report.page", "bench.report.summary", "bench.report.text",
-     "bench.sweep"},
-    {"bench.run", "bench.run_cli", "bench.reward"},
     {"scenarios.controller_spec", "scenarios.exec_controller", "scenarios.python_controller"},
     {"scenarios.base", "scenarios.parallel_env"},
 ]

@@ -9,22 +9,11 @@ import sys
 import numpy as np
 import pytest
 
-from bench.report.document import (
-    SCHEMA,
-    EpisodeRecord,
-    build_report,
-    dumps_report,
-    episode_to_json,
-    exit_status,
-    failed_nodes,
-    format_summary_table,
-    min_gaps,
-    rebuild_html,
-    render_html,
-    summarize,
-    wilson_interval,
-    write_report,
-)
+from bench.report.document import SCHEMA, build_report, dumps_report, rebuild_html, write_report
+from bench.report.episode import EpisodeRecord, episode_to_json, failed_nodes, min_gaps
+from bench.report.page import render_html
+from bench.report.summary import exit_status, summarize, wilson_interval
+from bench.report.text import format_summary_table
 from tsc_core import chartfile, shipped_chart
 from tsc_core.monitor import check_trace
 

@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench.config import BenchConfig
 from bench.report.api import ReportError, load
-from bench.run import BenchConfig, run_bench
+from bench.run import run_bench
 from bench.sweep import SweepError, parse_params
 from tsc_core import read_csv
 from tscbench.cli import main

@@ -82,7 +82,7 @@ def test_drivers_table_reads_the_declarations():
 
 
 def test_bench_role_under_test_comes_from_the_declaration(clean_registry):
-    from bench.run import BenchConfig, scenario_role
+    from bench.config import BenchConfig, scenario_role
 
     assert scenario_role(BenchConfig("overtaking_oncoming_v0", "builtin:compliant"))[1] == "ego"
     assert scenario_role(BenchConfig("zipper_v0", "builtin:compliant"))[1] == "b"

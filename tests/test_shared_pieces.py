@@ -210,14 +210,14 @@ def test_no_linear_form_for_what_is_not_linear(text):
 
 
 def test_one_palette_everywhere():
-    import bench.report.document as report
+    import bench.report.plots as plots
     import scenarios.render as render
     import tsc_core.drawing as drawing
     from tsc_core.palette import PALETTE
 
-    assert drawing.PALETTE is PALETTE and render.ROLE_COLORS is PALETTE and report.ROLE_COLORS is PALETTE
+    assert drawing.PALETTE is PALETTE and render.ROLE_COLORS is PALETTE and plots.ROLE_COLORS is PALETTE
     first_two = f'"{PALETTE[0]}", "{PALETTE[1]}"'
-    holders = [str(p.relative_to(ROOT)) for d in ("agents", "scenarios", "tsc_core", "tscbench")
+    holders = [str(p.relative_to(ROOT)) for d in ("agents", "bench", "scenarios", "tsc_core", "tscbench")
                for p in (ROOT / d).rglob("*.py") if first_two in p.read_text(encoding="utf-8")]
     assert holders == ["tsc_core/palette.py"]
 
@@ -233,11 +233,7 @@ def test_the_report_names_every_exit_status_a_bench_run_ends_with():
 # (their size and opening docstrings: tests/test_module_size.py, over the whole tree)
 
 
-def test_old_names_are_still_importable():
-    report = importlib.import_module("bench.report.document")
-    for name in report.__all__ + ["ROLE_COLORS", "VERDICTS", "EVENT_KINDS", "DECIMALS", "Z95", "MAX_ANIMATIONS",
-                                  "write_partial_json", "trajectory_png", "timeline_png", "_atomic_write"]:
-        assert hasattr(report, name), name
+def test_the_drawing_names_are_importable():
     drawing = importlib.import_module("tsc_core.drawing")
     for name in drawing.__all__:
         assert hasattr(drawing, name), name

@@ -13,7 +13,8 @@ import pytest
 from agents.policy import NumpyPolicy
 from agents.policy_drivers import PolicyDriver
 from agents.shield import ShieldedDriver, deployed
-from bench.run import BenchConfig, BenchError, EpisodeRunner
+from bench.config import BenchConfig, BenchError
+from bench.run import EpisodeRunner
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -124,7 +124,8 @@ def test_policy_act_one_equals_act(seed, n_obs):
 def test_seeded_bench_episodes_single_world_equal_batched_and_no_fallback(controller):
     """The shipped checkpoint traffic with its shield: the single-world drivers' episodes equal the
     batched drivers' bit for bit, and the shield never falls back to numpy."""
-    from bench.run import BenchConfig, EpisodeRunner
+    from bench.config import BenchConfig
+    from bench.run import EpisodeRunner
 
     cfg = BenchConfig(scenario="zipper_v0", controller=controller, episodes=2, params={"episode_time": 16.0})
     fast, slow = EpisodeRunner(cfg), EpisodeRunner(cfg)

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 import scenarios.stress as stress_mod
-from bench.run import BenchConfig, EpisodeRunner
+from bench.config import BenchConfig
+from bench.run import EpisodeRunner
 from bench.stress import run_stress
 from scenarios.stress import STRESS, behaviour_spec
 from tscbench.cli import main

@@ -283,7 +283,7 @@ def test_the_shipped_traffic_is_deployed_with_its_shield_in_the_bench():
     from agents.policy import read_meta
     from agents.shield import ShieldedDriver, shield_of
     from agents.shipped import CHECKPOINTS
-    from bench.run import BenchConfig, other_drivers
+    from bench.config import BenchConfig, other_drivers
 
     for r in "ac":
         meta = read_meta(CHECKPOINTS / "zipper_v0" / r)

@@ -122,7 +122,8 @@ def test_old_chart_reward_errors_name_the_option_and_place(tmp_path, capsys):
 
 
 def test_the_checkpoint_records_the_spec_and_the_bench_pays_it_by_default(tmp_path):
-    from bench.run import BenchConfig, run_bench
+    from bench.config import BenchConfig
+    from bench.run import run_bench
 
     spec = "ego=overtaking@0.5,20:delta; ego=overtaking*0.1!0"
     out = tmp_path / "run"

@@ -10,8 +10,12 @@ import numpy as np
 import pytest
 
 import scenarios
-from bench.report.document import episode_to_json, exit_status, format_summary_table, render_html, summarize
-from bench.run import BenchConfig, EpisodeRunner
+from bench.config import BenchConfig
+from bench.report.episode import episode_to_json
+from bench.report.page import render_html
+from bench.report.summary import exit_status, summarize
+from bench.report.text import format_summary_table
+from bench.run import EpisodeRunner
 from bench.validity import judge_episode, scenario_geometry
 from scenarios.drivers import Driver, lane_steer
 from scenarios.stress import STRESS, Behaviour, behaviour_spec

@@ -158,7 +158,7 @@ def _pairs(items: Sequence[str], what: str, ranges: bool = False) -> dict:
 
 def cmd_falsify(args) -> int:
     from agents.argcheck import ArgError
-    from bench.run import BenchError
+    from bench.config import BenchError
     from bench.sweep import SweepError, parse_params
 
     try:
@@ -221,7 +221,7 @@ def optimiser_seed(seed: int) -> int:
 
 def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, tuple[str, ...]]:
     """``(scenario, space, dims, fixed point values, scenario params, charts)``, checked."""
-    from bench.run import BenchConfig, BenchError, check_controller_spec, scenario_params, scenario_role
+    from bench.config import BenchConfig, BenchError, check_controller_spec, scenario_params, scenario_role
     from scenarios.space import SpaceError, space_of
 
     check_falsify_arguments(cfg)
@@ -294,7 +294,7 @@ def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, t
 def _check_behaviour(bcfg, sc, dims: Sequence[Dim], fix: Mapping[str, Any]) -> None:
     """A behaviour parameter (``ROLE.v0``, ``ROLE.T``) reaches only a scripted driver: searching or
     fixing one of a role that a checkpoint drives would change nothing, so it is refused."""
-    from bench.run import other_drivers, scenario_params, scenario_role
+    from bench.config import other_drivers, scenario_params, scenario_role
     from scenarios.space import space_of
 
     space = space_of(sc, scenario_params(bcfg, sc))
@@ -329,7 +329,8 @@ class Runners:
                 {k: v for k, v in point.items() if k not in self.names})
 
     def get(self, pp: Mapping[str, Any]):
-        from bench.run import BenchConfig, EpisodeRunner
+        from bench.config import BenchConfig
+        from bench.run import EpisodeRunner
 
         key = tuple(sorted(pp.items()))
         if self.runner is None or key != self.key:
@@ -485,8 +486,8 @@ OUT_FILES = ("falsify.json", "falsify.html", "falsify.evaluations.jsonl")
 
 def _run_locked(cfg: FalsifyConfig, out: Any, quiet: bool, sc: Any, space: Any, dims: list, fix: dict, params: dict,
                 charts: tuple) -> tuple[int, dict]:
+    from bench.config import BenchConfig
     from bench.falsify.objective import objective_value, scales_from, terms_of
-    from bench.run import BenchConfig
 
     bcfg = BenchConfig(scenario=cfg.scenario, controller=cfg.controller, role=cfg.role, episodes=1, seed=cfg.seed,
                        params=params, agents=cfg.agents, step_timeout=cfg.step_timeout)

@@ -85,46 +85,12 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from bench.report.episode import DECIMALS as DECIMALS
-from bench.report.episode import EVENT_KINDS as EVENT_KINDS
-from bench.report.episode import VERDICTS as VERDICTS
-from bench.report.episode import (
-    EpisodeRecord,
-    ReportPaths,
-    _clean,
-    episode_to_json,
-    failed_nodes,
-    min_gaps,
-)
-from bench.report.page import MAX_ANIMATIONS as MAX_ANIMATIONS
-from bench.report.page import MAX_FIGURE_BYTES as MAX_FIGURE_BYTES
-from bench.report.page import render_html
-from bench.report.plots import ROLE_COLORS as ROLE_COLORS
-from bench.report.plots import timeline_png as timeline_png
-from bench.report.plots import trajectory_png as trajectory_png
-from bench.report.summary import Z95 as Z95
-from bench.report.summary import exit_status, summarize, wilson_interval
-from bench.report.text import format_summary_table
+from bench.report.episode import EpisodeRecord, ReportPaths, _clean, episode_to_json
+from bench.report.page import MAX_FIGURE_BYTES, render_html
+from bench.report.summary import summarize
 from tsc_core.atomic import atomic_write as _atomic_write
 
-__all__ = [
-    "SCHEMA",
-    "EpisodeRecord",
-    "ReportPaths",
-    "build_report",
-    "dumps_report",
-    "episode_to_json",
-    "exit_status",
-    "failed_nodes",
-    "format_summary_table",
-    "load",
-    "min_gaps",
-    "rebuild_html",
-    "render_html",
-    "summarize",
-    "wilson_interval",
-    "write_report",
-]
+__all__ = ["SCHEMA", "build_report", "dumps_report", "rebuild_html", "write_partial_json", "write_report"]
 
 #: Version of the ``report.json`` layout; bumped when a field changes meaning or goes away.
 SCHEMA = "tscbench-report/4"
@@ -284,10 +250,3 @@ def rebuild_html(report_json: str | os.PathLike[str], out_html: str | os.PathLik
     ph = Path(out_html) if out_html is not None else pj.with_name("report.html")
     _atomic_write(ph, render_html(doc, None, chart_files, plots=plots).encode("utf-8"))
     return ph
-
-
-def load(path: str | os.PathLike[str]):
-    """Read a written report into typed records: see :func:`agents.report_api.load`."""
-    from bench.report.api import load as _load
-
-    return _load(path)

@@ -20,7 +20,7 @@ from typing import Any
 
 from bench.report.episode import EVENT_KINDS, VERDICTS, EpisodeRecord, _clean, episode_to_json
 
-__all__ = ["Z95", "exit_status", "summarize", "wilson_interval"]
+__all__ = ["Z95", "cell_rows", "exit_status", "summarize", "wilson_interval"]
 
 #: Two-sided 95 % normal quantile.
 Z95 = 1.959964
@@ -103,8 +103,6 @@ def summarize(records: Sequence[EpisodeRecord | Mapping]) -> dict:
 
         out["returns"] = summarize_returns(eps)
     if any(e.get("cell") is not None for e in eps):
-        from bench.sweep import cell_rows
-
         out["cells"] = cell_rows(eps)
     out["exit_status"] = exit_status(out)
     return _clean(out)
@@ -121,3 +119,29 @@ def exit_status(summary: Mapping) -> int:
         EXIT_INVALID if summary.get("invalid", 0) > 0 else EXIT_OK,
         EXIT_VIOLATED if summary["compliant"] + summary.get("invalid", 0) < summary["episodes"] else EXIT_OK,
     )
+
+
+def cell_rows(episodes: Sequence[Mapping]) -> list[dict]:
+    """One row per sweep cell (episode dicts with ``cell``/``cell_params``): params and compliance."""
+    rows: dict[int, dict] = {}
+    for e in episodes:
+        c = e.get("cell")
+        if c is None:
+            continue
+        row = rows.setdefault(int(c), {"cell": int(c), "params": dict(e.get("cell_params") or {}), "episodes": 0,
+                                       "compliant": 0, "violated": 0, "faulted": 0, "invalid": 0})
+        row["episodes"] += 1
+        row["compliant"] += bool(e["compliant"])
+        row["faulted"] += bool(e["faults"])
+        invalid = e.get("outcome") == "invalid"  # the traffic spoiled it (agents.validity)
+        row["invalid"] += invalid
+        row["violated"] += bool(not e["faults"] and not e["compliant"] and not invalid)
+    out = []
+    for c in sorted(rows):
+        r = rows[c]
+        n_valid = r["episodes"] - r["invalid"]  # compliance is over the valid episodes
+        lo, hi = wilson_interval(r["compliant"], n_valid)
+        r["rate"] = r["compliant"] / n_valid if n_valid else None
+        r["ci95"] = [lo, hi]
+        out.append(r)
+    return out

@@ -16,13 +16,13 @@ Standard library only. Re-exported by :mod:`agents.report`.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 from bench.report.episode import VERDICTS, EpisodeRecord
+from bench.report.format import first_event_violation, first_violation, fnum, short, why_line
 from bench.report.summary import _as_json_episodes
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_VIOLATED
 
-__all__ = ["RESULT_WORDS", "format_summary_table"]
+__all__ = ["RESULT_WORDS", "format_cell_table", "format_summary_table"]
 
 #: The result line's word for each exit status a bench run can end with (:mod:`tsc_core.exitstatus`).
 RESULT_WORDS = {
@@ -31,40 +31,6 @@ RESULT_WORDS = {
     EXIT_FAULT: "FAULT (controller faulted)",
     EXIT_INVALID: "INVALID (the traffic spoiled episodes; no valid episode violated)",
 }
-
-
-def _fnum(x: Any, fmt: str = "{:.2f}") -> str:
-    if isinstance(x, str):
-        return {"inf": "∞", "-inf": "-∞"}.get(x, x)
-    return "-" if x is None else fmt.format(x)
-
-
-def _first_violation(e: Mapping) -> tuple[float, str, list[str]] | None:
-    """(time, chart, failed nodes) of the earliest decided rule-chart violation: violated for good,
-    or (schema 2) still pending when the trace ended, at its last sample."""
-    best = None
-    for c in e["rule_charts"]:
-        r = e["charts"][c]
-        tv = r["first_violation"]
-        if tv is None and r["verdict"] == "violated" and r.get("violation_at"):
-            tv = r["violation_at"].get("t")
-        if tv is not None and (best is None or tv < best[0]):
-            best = (tv, c, r["failed_nodes"])
-    return best
-
-
-def _first_event_violation(e: Mapping) -> dict | None:
-    evs = e.get("event_violations") or []
-    return min(evs, key=lambda v: v["t"]) if evs else None
-
-
-def _why(e: Mapping, chart: str) -> str:
-    """The explanation line of a rule chart's verdict (schema 2), else its cause."""
-    r = e["charts"][chart]
-    ex = r.get("explanation")
-    if ex and ex.get("kind"):
-        return str(ex.get("summary", ""))
-    return str(r.get("cause") or "")
 
 
 def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Mapping], max_rows: int = 50) -> str:
@@ -84,11 +50,11 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
         "first violation", "faults", "clipped", "min gap [m]"]
     rows = []
     for e in shown:
-        fv = _first_violation(e)
+        fv = first_violation(e)
         fv_s = "-" if fv is None else f"{fv[0]:.2f} s {fv[1]}" + (f": {', '.join(fv[2])}" if fv[2] else "")
         if fv is not None and e["charts"][fv[1]]["first_violation"] is None:
             fv_s += " (at the end)"
-        ev_v = _first_event_violation(e)
+        ev_v = first_event_violation(e)
         if ev_v is not None and (fv is None or ev_v["t"] <= fv[0]):
             fv_s = f"{ev_v['t']:.2f} s {ev_v['rule']} ({ev_v['caused_by']})"
         if e.get("outcome") == "invalid":
@@ -99,7 +65,7 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
         verdicts = [("-" if c not in e["charts"] else e["charts"][c]["verdict"].upper()
                      if e["charts"][c]["verdict"] == "violated" else e["charts"][c]["verdict"]) for c in rule + script]
         rows.append([str(e["episode"]), str(e["seed"]), e.get("outcome", "-")] + verdicts
-                    + [fv_s, faults, str(e["clipped_steps"]), _fnum(gap)])
+                    + [fv_s, faults, str(e["clipped_steps"]), fnum(gap)])
     widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(head)]
     right = {0, 1, len(head) - 2, len(head) - 1}
 
@@ -112,11 +78,11 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
     lines += [line(head), "  ".join("-" * w for w in widths)] + [line(r) for r in rows]
     if note:
         lines.append(note)
-    whys = [(e["episode"], c, _why(e, c)) for e in shown for c in rule if e["charts"][c]["verdict"] == "violated"]
+    whys = [(e["episode"], c, why_line(e, c)) for e in shown for c in rule if e["charts"][c]["verdict"] == "violated"]
     if whys:
         lines.append("")
         lines.append("why:")
-        lines += [f"  ep {ep} {c}: {_short(w, 220)}" for ep, c, w in whys if w]
+        lines += [f"  ep {ep} {c}: {short(w, 220)}" for ep, c, w in whys if w]
     comp = summary["compliance"]
     lo, hi = comp["ci95"]
     rate = "-" if comp["rate"] is None else f"{100 * comp['rate']:.1f} %"
@@ -145,5 +111,19 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
     return "\n".join(lines)
 
 
-def _short(cause: str, limit: int = 160) -> str:
-    return cause if len(cause) <= limit else cause[: limit - 1] + "…"
+def format_cell_table(rows: Sequence[Mapping]) -> str:
+    """The sweep as text: one row per cell (its parameters, compliance k/n, rate, 95 % Wilson CI)."""
+    if not rows:
+        return ""
+    names = list(rows[0]["params"])
+    head = ["cell"] + names + ["episodes", "compliant", "rate", "95 % Wilson CI"]
+    body = []
+    for r in rows:
+        rate = "-" if r["rate"] is None else f"{100 * r['rate']:.1f} %"
+        lo, hi = r["ci95"]
+        body.append([str(r["cell"])] + [str(r["params"].get(k)) for k in names]
+                    + [str(r["episodes"]), f"{r['compliant']}/{r['episodes']}", rate, f"{100 * lo:.1f}-{100 * hi:.1f} %"])
+    widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in [head] + body]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "sweep: one row per cell\n" + "\n".join(lines)
