@@ -88,8 +88,7 @@ def run_eval(args: argparse.Namespace) -> dict:
     from agents.argcheck import MAX_EVAL_EPISODES, check_episode_size, check_int
     from agents.evaluate import TEST_SEED, evaluate, success_charts
     from agents.policy import CheckpointError, NumpyPolicy
-    from agents.run_options import TRAIN_PARAMS, parse_driver
-    from agents.run_options import parse_value as _parse_value
+    from agents.run_options import TRAIN_PARAMS, param_values, parse_driver
     from bench.report.returns import summarize_returns
     from bench.reward import checkpoint_folder, reward_of
     from scenarios.controller_spec import parse_role_spec
@@ -98,12 +97,7 @@ def run_eval(args: argparse.Namespace) -> dict:
 
     sc = scenarios.get(args.scenario)
     check_int("--episodes", args.episodes, 1, MAX_EVAL_EPISODES, " (they run as one batch of worlds in memory)")
-    params = dict(TRAIN_PARAMS)
-    for item in args.param:
-        k, sep, v = item.partition("=")
-        if not sep or not k:
-            raise ValueError(f"--param {item!r}: expected NAME=VALUE")
-        params[k] = _parse_value(v)
+    params = {**TRAIN_PARAMS, **param_values(args.param)}
     try:
         checked = sc.params_cls.from_kwargs(**params)
         check_episode_size(checked)  # as tscbench run: the trajectories are kept in memory

@@ -559,24 +559,13 @@ def add_reward_check_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
-def _parse_params(items: Sequence[str]) -> dict:
-    from agents.run_options import parse_value as _parse_value
-
-    out = {}
-    for item in items:
-        k, sep, v = item.partition("=")
-        if not sep or not k:
-            raise ValueError(f"--param {item!r}: expected NAME=VALUE")
-        out[k] = _parse_value(v)
-    return out
-
-
 def cmd_reward_check(args: argparse.Namespace) -> int:
     import scenarios
+    from agents.run_options import param_values
 
     try:
         plan = prepare(args.scenario, args.role, args.reward_spec, args.candidate, args.episodes, args.seed,
-                       _parse_params(args.param), args.success_chart)
+                       param_values(args.param), args.success_chart)
     except (ValueError, scenarios.UnknownScenario, scenarios.ScenarioPluginError, scenarios.ParamsError) as exc:
         print(f"tscbench reward-check: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -69,11 +69,11 @@ def add_reward_argument(p) -> None:
 
 
 def _parse_params(items: Sequence[str]) -> tuple[dict, dict]:
-    from bench.sweep import SweepError, parse_params
+    from agents.run_options import ParamError, parse_params
 
     try:
         return parse_params(items)
-    except SweepError as exc:
+    except ParamError as exc:
         raise BenchError(str(exc)) from None
 
 

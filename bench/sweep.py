@@ -1,6 +1,7 @@
 """Parameter sweeps and full-rate traces for the bench (``tscbench run --param ... --traces``).
 
-Sweeps: ``--param NAME=V1,V2,...`` (a comma list) or ``--param NAME=LO:HI:STEP`` (LO, LO+STEP, ...
+Sweeps (the ``--param`` grammar is :func:`agents.run_options.parse_params`, the one parser of every
+command): ``--param NAME=V1,V2,...`` (a comma list) or ``--param NAME=LO:HI:STEP`` (LO, LO+STEP, ...
 up to and including HI) give several values for one scenario parameter; the bench runs the
 cartesian product of all swept parameters, in the order given, as *cells*. Every cell plays the
 same ``--episodes`` seeds (``seed .. seed + episodes - 1``: common random numbers, so cells
@@ -17,76 +18,13 @@ so a finished run can be re-checked against any chart: ``tscbench check my.yaml 
 from __future__ import annotations
 
 import itertools
-import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-__all__ = ["cell_configs", "parse_params", "trace_path", "write_trace"]
-
-#: Most cells one run may have (a typo such as 0:1000:0.001 should not start a million runs).
-MAX_CELLS = 10_000
-
-
-class SweepError(ValueError):
-    """A malformed --param value (the bench turns it into exit status 2)."""
-
-
-def _value(v: str) -> Any:
-    from agents.run_options import parse_value as _parse_value
-
-    return _parse_value(v.strip())
-
-
-def _range(name: str, text: str) -> list[Any]:
-    parts = text.split(":")
-    try:
-        lo, hi, step = (float(p) for p in parts)
-    except ValueError:
-        raise SweepError(f"--param {name}={text}: LO:HI:STEP needs three numbers") from None
-    if not all(math.isfinite(x) for x in (lo, hi, step)) or step <= 0 or hi < lo:
-        raise SweepError(f"--param {name}={text}: need finite LO <= HI and STEP > 0")
-    span = (hi - lo) / step  # may overflow to inf (0:1e308:1e-308): checked as a float, before int()
-    if not math.isfinite(hi - lo) or not span + 1 <= MAX_CELLS:
-        what = "more than 10**308" if not math.isfinite(span) else f"{math.floor(span + 1e-9) + 1:,}"
-        raise SweepError(f"--param {name}={text}: {what} values (at most {MAX_CELLS:,} cells)")
-    count = int(math.floor(span + 1e-9)) + 1
-    vals = [lo + i * step for i in range(count)]
-    if len(set(vals)) < count:  # a STEP below the precision of LO: the values would repeat
-        raise SweepError(f"--param {name}={text}: STEP {step:g} is too small to change LO {lo:g} (values repeat)")
-    vals = [round(v, 12) for v in vals]
-    if all(float(p).is_integer() for p in parts):
-        return [int(v) for v in vals]
-    return vals
-
-
-def parse_params(items: Sequence[str]) -> tuple[dict[str, Any], dict[str, list[Any]]]:
-    """``--param`` items -> (fixed values, swept values) (see the module docstring)."""
-    fixed: dict[str, Any] = {}
-    swept: dict[str, list[Any]] = {}
-    for item in items:
-        k, sep, v = item.partition("=")
-        k = k.strip()
-        if not sep or not k:
-            raise SweepError(f"--param needs NAME=VALUE, NAME=V1,V2,... or NAME=LO:HI:STEP, got {item!r}")
-        if k in fixed or k in swept:
-            raise SweepError(f"--param {k} is given twice")
-        if "," in v:
-            vals = [p for p in v.split(",")]
-            if any(not p.strip() for p in vals):
-                raise SweepError(f"--param {item}: an empty value in the comma list")
-            swept[k] = [_value(p) for p in vals]
-        elif v.count(":") == 2:
-            swept[k] = _range(k, v)
-        else:
-            fixed[k] = _value(v)
-    n = math.prod(len(vs) for vs in swept.values()) if swept else 1
-    if n > MAX_CELLS:
-        raise SweepError(f"the sweep has {n} cells (at most {MAX_CELLS})")
-    return fixed, swept
-
+__all__ = ["cell_configs", "trace_path", "write_trace"]
 
 def cell_configs(cfg, swept: Mapping[str, Sequence[Any]]) -> list:
     """One BenchConfig per cell of the cartesian product (just ``cfg`` when nothing is swept)."""

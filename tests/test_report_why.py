@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from agents.run_options import ParamError, parse_params
 from bench.config import BenchConfig
 from bench.report.api import ReportError, load
 from bench.run import run_bench
-from bench.sweep import SweepError, parse_params
 from tsc_core import read_csv
 from tscbench.cli import main
 
@@ -132,7 +132,7 @@ def test_sweep_one_row_per_cell_and_the_cell_of_each_episode(tmp_path, capsys):
 
 @pytest.mark.parametrize("bad", ["x=1,,2", "x=1:0:1", "x=0:1:0", "x=a:b:c", "=3", "x=0:1e9:1"])
 def test_bad_sweeps_are_usage_errors(bad):
-    with pytest.raises(SweepError):
+    with pytest.raises(ParamError):
         parse_params([bad])
 
 

@@ -25,15 +25,15 @@ def cmd_params(args) -> int:
         print(f"tscbench params: {exc.args[0]}", file=sys.stderr)
         return EXIT_USAGE
     from agents.argcheck import ArgError, check_episode_size
-    from bench.sweep import SweepError, parse_params
+    from agents.run_options import ParamError, parse_params
 
     try:
         fixed, swept = parse_params(args.param)
         if swept:
-            raise SweepError("--param: one value per parameter here (no sweeps)")
+            raise ParamError("--param: one value per parameter here (no sweeps)")
         params = sc.params_cls.from_kwargs(**fixed)
         check_episode_size(params)  # the limits of tscbench run: a space for episodes that cannot run is refused
-    except (SweepError, scenarios.ParamsError, TypeError, ArgError) as exc:
+    except (ParamError, scenarios.ParamsError, TypeError, ArgError) as exc:
         print(f"tscbench params: {exc}", file=sys.stderr)
         return EXIT_USAGE
     space = space_of(sc, params)

@@ -158,8 +158,8 @@ def _pairs(items: Sequence[str], what: str, ranges: bool = False) -> dict:
 
 def cmd_falsify(args) -> int:
     from agents.argcheck import ArgError
+    from agents.run_options import ParamError, parse_params
     from bench.config import BenchError
-    from bench.sweep import SweepError, parse_params
 
     try:
         fixed, swept = parse_params(args.param)
@@ -174,7 +174,7 @@ def cmd_falsify(args) -> int:
         )
         status, _ = run_falsify(cfg, args.out, quiet=args.quiet)
         return status
-    except (FalsifyError, BenchError, SweepError, ArgError) as exc:
+    except (FalsifyError, BenchError, ParamError, ArgError) as exc:
         print(f"tscbench falsify: {exc}", file=sys.stderr)
         return EXIT_USAGE
 
