@@ -50,7 +50,7 @@ class BenchConfig:
     cell: int | None = None  # sweeps: the cell's index; its episodes are numbered from episode_offset
     episode_offset: int = 0
     cell_params: Mapping[str, Any] = field(default_factory=dict)  # sweeps: the swept parameters' values
-    reward_spec: str | None = None  # --reward-spec text; None: each role's checkpoint's, else the scenario's (agents.bench_reward)
+    reward_spec: str | None = None  # --reward-spec text; None: each role's checkpoint's, else the scenario's (bench.reward)
     at: Mapping[str, Any] = field(default_factory=dict)  # --at: values of the declared space every episode uses (scenarios.space)
 
     def as_meta(self) -> dict:

@@ -30,7 +30,7 @@ compared on the held-out seeds:
 :mod:`agents.reward_option`); by default each role driven by a checkpoint (from ``--agents``, or
 a ``--driver ROLE=checkpoint:PATH``) is paid the terms its ``meta.json`` says it was trained on
 and every other role the scenario's default terms, as the bench does
-(:func:`agents.bench_reward.reward_of`). The returns are the sums of the scenario core's named
+(:func:`bench.reward.reward_of`). The returns are the sums of the scenario core's named
 reward terms (``term_values``, what training pays) over each episode's decisions; the reward
 judges nothing, so every other key of the line is the same under any spec. Safety terms and
 the payment period are scenario parameters (``--param``). A ``mix:`` driver's role gets the

@@ -1,7 +1,7 @@
 """Many bench episodes at once: a pool of spawned worker processes, or Ray tasks.
 
-:func:`agents.bench.run_episodes` decides where episodes run and hands them here with the runner
-class (:class:`agents.bench.EpisodeRunner`, passed in, so this module imports nothing from the
+:func:`bench.run.run_episodes` decides where episodes run and hands them here with the runner
+class (:class:`bench.run.EpisodeRunner`, passed in, so this module imports nothing from the
 bench). Each worker builds one runner at start and runs episodes by number; the caller's
 ``finished`` gets every record as it arrives. Ctrl-C belongs to the main process: it stops the
 workers with SIGTERM, which kills a worker's controller process group (:func:`stop_pool`).

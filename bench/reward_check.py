@@ -29,7 +29,7 @@ definition), the completion rate of every chart and the ratio to the reference.
 
 The reward spec: ``--reward-spec SPEC`` (one parser: :mod:`agents.reward_option`), or by default
 each checked role's shipped checkpoint's spec (``agents/checkpoints/<scenario>/<role>/meta.json``,
-:func:`agents.bench_reward.reward_of`) and, for a role without one, the scenario's default terms.
+:func:`bench.reward.reward_of`) and, for a role without one, the scenario's default terms.
 The scenario parameters: the training setup (:data:`agents.run_options.TRAIN_PARAMS`), then that
 checkpoint's ``scenario_params`` when its spec is used (its safety penalties, reward mode and
 spawn), then ``--param``. The success charts: the rule charts, then ``--success-chart`` or the
@@ -129,7 +129,7 @@ class Group:
     """Roles checked in one batch: the same scenario parameters and reward spec."""
 
     params: dict
-    reward: Any  # agents.bench_reward.BenchReward
+    reward: Any  # bench.reward.BenchReward
     success: tuple[str, ...]
     roles: list[RoleCheck] = field(default_factory=list)
     folders: dict[str, Path] = field(default_factory=dict)  #: role -> the checkpoint whose spec it is paid

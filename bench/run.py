@@ -15,7 +15,7 @@ Controller specs (``--controller``):
 ``python:`` in front of a file or module spec is accepted too (``python:file.py:NAME``); one parser
 reads them all (:mod:`scenarios.controller_spec`, the same for ``tscbench train --driver``). Roles
 are matched case-insensitively (``--role B``). Arguments, the episode's size and ``--out`` are
-checked before the first episode (:mod:`agents.preflight`); an in-process controller runs under
+checked before the first episode (:mod:`bench.preflight`); an in-process controller runs under
 the same fault model as an ``exec:`` one (any exception, ``SystemExit`` included, is a fault).
 SIGTERM and SIGHUP end a run like Ctrl-C: the controllers' process groups are killed, the
 finished episodes are kept in ``report.json`` (``run.partial``), exit status 143 / 129.
@@ -25,7 +25,7 @@ The other roles are driven by the shipped checkpoints in ``agents/checkpoints/<s
 drivers). Episode ``k`` uses seed ``seed + k``; episodes are independent, so ``--workers N``
 (processes) and ``--ray`` (tasks on a Ray cluster) give the same ``report.json`` as one process.
 
-The report gives every role's return per reward term per episode (:mod:`agents.bench_reward`):
+The report gives every role's return per reward term per episode (:mod:`bench.reward`):
 the scenario core's named terms under ``--reward-spec SPEC``, by default each checkpoint's own
 spec (its ``meta.json``) and the scenario's default terms for the other roles; it judges nothing.
 
@@ -312,9 +312,9 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
 
     ``traces``: also write each episode's full-rate trace as ``traces/episode-NNN.csv``;
     ``sweep``: parameter name -> values, run as the cells of their cartesian product
-    (:mod:`agents.sweep`). ``quiet``: print only the result line and the report's path. ``plots``:
-    which episodes of ``report.html`` get plots (``failing``, ``all``, ``none``; :func:`agents.report.write_report`).
-    Arguments and ``--out`` are checked before the first episode (:mod:`agents.preflight`).
+    (:mod:`bench.sweep`). ``quiet``: print only the result line and the report's path. ``plots``:
+    which episodes of ``report.html`` get plots (``failing``, ``all``, ``none``; :func:`bench.report.document.write_report`).
+    Arguments and ``--out`` are checked before the first episode (:mod:`bench.preflight`).
     """
     from agents.argcheck import OutLock
     from bench.sweep import cell_configs
@@ -365,7 +365,7 @@ def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict,
     except OSError as exc:
         raise write_error(exc) from None
 
-    def keep(rec) -> None:  # after every episode, O(1): a crash loses no finished one (agents.report_stream)
+    def keep(rec) -> None:  # after every episode, O(1): a crash loses no finished one (bench.report.stream)
         try:
             if not role_seen:
                 role_seen.append(rec)

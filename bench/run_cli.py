@@ -1,8 +1,8 @@
 """``tscbench run`` and ``tscbench demo``: their arguments and what they do with them.
 
-Thin: parse the arguments into a :class:`agents.bench.BenchConfig`, check parameter sweeps
-before the first episode, call :func:`agents.bench.run_bench`, and turn a
-:class:`agents.bench.BenchError` into one line on stderr and exit status 2.
+Thin: parse the arguments into a :class:`bench.config.BenchConfig`, check parameter sweeps
+before the first episode, call :func:`bench.run.run_bench`, and turn a
+:class:`bench.config.BenchError` into one line on stderr and exit status 2.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def add_run_arguments(p) -> None:
     add_reward_argument(p)
 
 
-PLOTS = ("failing", "all", "none")  # agents.report_page.PLOTS (not imported here: the parser stays light)
+PLOTS = ("failing", "all", "none")  # bench.report.page.PLOTS (not imported here: the parser stays light)
 
 
 def add_plots_argument(p) -> None:

@@ -10,7 +10,7 @@ the scenario's role under test and the traffic driven as by ``tscbench run`` (th
 checkpoints, ``--agents DIR`` or ``--agents builtin`` for the scripted drivers; checkpoints with
 the shield their ``meta.json`` declares, none with ``--no-shield``, the RSS shield with ``--shield``:
 :mod:`agents.shield`). Every episode is
-judged as in the bench (:mod:`agents.validity`): collisions with their culprit, near misses
+judged as in the bench (:mod:`bench.validity`): collisions with their culprit, near misses
 (footprints closer than 2 m without touching), phantom stops of the traffic, the rule charts'
 and the script charts' verdicts, invalid episodes. The table has one row per behaviour:
 
@@ -31,7 +31,7 @@ faults           episodes in which the behaviour itself faulted (a bug in it)
 
 ``stress.json`` (schema ``tscbench-stress/1``) is written atomically in ``--out``: ``meta`` (with
 ``reward_spec``: the reward whose ``returns`` each episode's detail gives for the role under test,
-:mod:`agents.bench_reward`),
+:mod:`bench.reward`),
 ``behaviours`` (per behaviour: the row's numbers and per episode its outcome, verdicts,
 collisions with blame, near misses and phantom stops), ``totals``, ``exit_status``, and a
 ``run`` section (wall times, the only part that is not a pure function of the arguments).
@@ -151,7 +151,7 @@ def run_stress(
     reward_spec: str | None = None,
 ) -> dict:
     """Run the suite; returns the ``stress.json`` document (written to ``out/stress.json`` unless
-    ``out`` is None). Raises :class:`~agents.bench.BenchError` on bad arguments."""
+    ``out`` is None). Raises :class:`~bench.config.BenchError` on bad arguments."""
     from agents.argcheck import MAX_EPISODES, ArgError, OutLock, check_int, check_out_dir, check_seed
     from scenarios.stress import STRESS
 

@@ -1,4 +1,4 @@
-"""``tscbench eval`` (agents/eval_cmd.py), which replaced scripts/eval_agents.py (issue 15): the
+"""``tscbench eval`` (bench/eval.py), which replaced scripts/eval_agents.py (issue 15): the
 same JSON line as calling agents.evaluate directly, the script as a thin wrapper, usage errors."""
 
 from __future__ import annotations

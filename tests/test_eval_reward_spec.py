@@ -1,4 +1,4 @@
-"""``tscbench eval --reward-spec`` (agents/eval_cmd.py, agents/evaluate.py): the returns per reward
+"""``tscbench eval --reward-spec`` (bench/eval.py, agents/evaluate.py): the returns per reward
 term per role on the held-out seeds are the scenario core's named terms summed over an
 independent rollout (bit for bit), sum to each role's return, are reproducible, change with the
 spec while nothing else does; each checkpoint-driven role gets its checkpoint's spec by default

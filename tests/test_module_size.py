@@ -2,7 +2,7 @@
 
 One check over all ``*.py`` under the packages and ``scripts/`` (it replaces two hand-picked
 lists of split modules). ``MAX_LINES`` is the limit that holds today. Issue 23's target is 500;
-above it today (lines, at 71b63c1): ``agents/bench.py`` 643, ``tsc_core/automata.py`` 641,
+above it today (lines, at 71b63c1): ``bench/run.py`` 643, ``tsc_core/automata.py`` 641,
 ``tsc_core/explain.py`` 603, ``tsc_core/lazy.py`` 580, ``tsc_core/views.py`` 579,
 ``scenarios/base.py`` 552. They wait for the layout move, which splits them along their seams and
 then lowers ``MAX_LINES`` to 500.

@@ -1,6 +1,6 @@
-"""The outputs of ``tscbench falsify`` (:mod:`agents.falsify`): the clusters of counterexamples, the
+"""The outputs of ``tscbench falsify`` (:mod:`bench.falsify.search`): the clusters of counterexamples, the
 falsify.json document, each counterexample's trace, explanation, replay command and plot, the HTML
-page and the printed result. The search itself is in :mod:`agents.falsify`; this module imports
+page and the printed result. The search itself is in :mod:`bench.falsify.search`; this module imports
 nothing from it (the search hands its config, dimensions and evaluations in).
 """
 

@@ -3,21 +3,21 @@ controller under test breaks its rule (docs/falsify.md).
 
     tscbench falsify zipper_v0 --controller "exec:python examples/zipper_b_controller.py" --budget 200
 
-Every evaluation is one bench episode (:class:`agents.bench.EpisodeRunner`, the same code as
+Every evaluation is one bench episode (:class:`bench.run.EpisodeRunner`, the same code as
 ``tscbench run``) at a point of the space (:mod:`scenarios.space`): the searched parameters come
 from the optimiser, ``--fix`` ones are fixed, the rest are the space's constants. The optimiser
-minimises the objective of :mod:`agents.falsify_objective` (normalised per-atom robustness by
+minimises the objective of :mod:`bench.falsify.objective` (normalised per-atom robustness by
 default) in ask/tell batches, CMA-ES from the ``cmaes`` package (``--method cmaes``) or uniform
 random sampling of the search box (``--method random``, the baseline). Episodes of one batch run
 in ``--workers`` processes. (``--ray`` is not offered: use ``--workers``.)
 
 - An *invalid* episode (the traffic caused a collision, left the road or entered a blocked area,
-  :mod:`agents.validity`) and a *faulted* one (the controller under test faulted) is never a
+  :mod:`bench.validity`) and a *faulted* one (the controller under test faulted) is never a
   counterexample: it is recorded as such and told to the optimiser with the penalty
   :data:`PENALTY`, which steers the search away from it.
 - A *counterexample* is a valid episode in which a selected rule chart is violated or the role
   under test caused an event (collision, off the road, in a blocked area).
-- Counterexamples are clustered (:func:`agents.falsify_outputs.cluster`): by failure mode first
+- Counterexamples are clustered (:func:`bench.falsify.outputs.cluster`): by failure mode first
   (the failed nodes and atoms of each violated chart, the events and who caused them), then within
   a mode by single linkage: two are linked unless a valid evaluation that does not fail this way
   lies between them (in the ball on the two as a diameter), or when they are within
@@ -315,7 +315,7 @@ def _check_behaviour(bcfg, sc, dims: Sequence[Dim], fix: Mapping[str, Any]) -> N
 
 class Runners:
     """The episode runner of a bench configuration for a point's ``param`` values (Params fields
-    such as ``episode_time`` or the zipper's ``works_x``): one :class:`agents.bench.EpisodeRunner`,
+    such as ``episode_time`` or the zipper's ``works_x``): one :class:`bench.run.EpisodeRunner`,
     rebuilt (its controller restarted) when a point asks for other params."""
 
     def __init__(self, bcfg, param_names: Sequence[str]) -> None:

@@ -1,6 +1,6 @@
 """Read a bench report from Python: typed records of its episodes, charts, events and faults.
 
-    from agents.report_api import load
+    from bench.report.api import load
 
     rep = load("tscbench-report")            # the folder or its report.json
     print(rep.summary.compliance, rep.summary.ci95)

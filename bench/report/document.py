@@ -19,7 +19,7 @@ events, faults); this module turns a list of them into
 
 Schema 2 added the explanations (``charts[name].explanation``, ``violation_at`` for charts still
 pending at the end) and sweep cells; schema 4 the returns per reward term (``meta.reward_spec``,
-``summary.returns``, ``episodes[i].returns``: :mod:`agents.bench_reward`, :mod:`agents.report_returns`).
+``summary.returns``, ``episodes[i].returns``: :mod:`bench.reward`, :mod:`bench.report.returns`).
 
 Where each part lives
 ---------------------
@@ -27,18 +27,21 @@ This module owns the document: :func:`build_report` (``schema``, ``created``, ``
 ``summary``, ``episodes``, ``run``), :func:`dumps_report` (the JSON text), :func:`write_report`,
 :func:`write_partial_json` and :func:`rebuild_html`. Both files are written atomically
 (:func:`tsc_core.atomic.atomic_write`: temporary file in the same folder, ``fsync``,
-``os.replace``): a reader sees the old report or the new one, never half of one. The other parts,
-re-exported here so ``from agents.report import ...`` keeps working:
+``os.replace``): a reader sees the old report or the new one, never half of one. The other parts
+live in their own modules of :mod:`bench.report` (import a name from its owner; nothing is
+re-exported here):
 
-- :mod:`agents.report_episode`: :class:`EpisodeRecord`, :func:`episode_to_json` (one episode as
+- :mod:`bench.report.episode`: :class:`EpisodeRecord`, :func:`episode_to_json` (one episode as
   JSON), :func:`min_gaps`, :func:`failed_nodes`;
-- :mod:`agents.report_summary`: :func:`summarize`, :func:`wilson_interval`, :func:`exit_status`;
-- :mod:`agents.report_text`: :func:`format_summary_table` (the terminal);
-- :mod:`agents.report_plots`: the trajectory and timeline PNGs;
-- :mod:`agents.report_page`: :func:`render_html` (the page);
-- :mod:`agents.report_html`: the parts of the page that say why (verdict lines, signal plots,
-  the animation, sweep cells); :mod:`agents.sweep`: sweeps and ``--traces``;
-  :mod:`agents.report_api`: reading a report back (:func:`load`).
+- :mod:`bench.report.summary`: :func:`summarize`, :func:`wilson_interval`, :func:`exit_status`,
+  the sweep cells' rows;
+- :mod:`bench.report.text`: :func:`format_summary_table` and the sweep's cell table (the terminal);
+- :mod:`bench.report.format`: the helpers the text and the page share;
+- :mod:`bench.report.plots`: the trajectory and timeline PNGs;
+- :mod:`bench.report.page`: :func:`render_html` (the page);
+- :mod:`bench.report.html`: the parts of the page that say why (verdict lines, signal plots,
+  the animation, sweep cells); :mod:`bench.sweep`: sweeps and ``--traces``;
+  :mod:`bench.report.api`: reading a report back (:func:`load`).
 
 Verdicts and exit status
 ------------------------
@@ -49,7 +52,7 @@ controller did not fault, and, by the *event rule*, the vehicle under test cause
 did not leave the road and did not enter a blocked area (``event_violations``; a car that drives
 off the road and ends with its rear axle in a compliant place must not pass). An episode whose
 collision, off-road or blocked-area event a traffic role caused is ``invalid``
-(:mod:`agents.validity`): it did not test the controller, so it is neither compliant nor
+(:mod:`bench.validity`): it did not test the controller, so it is neither compliant nor
 violated, and the compliance rate and its interval are over the valid episodes. Outcomes:
 ``faulted`` > ``violated`` (by an event rule) > ``invalid`` > ``violated`` (by a rule chart) >
 ``compliant``. The scenario's script charts (``Scenario.script_charts``) are shown beside the
@@ -59,6 +62,9 @@ else 0.
 
 API
 ---
+(:class:`EpisodeRecord` from :mod:`bench.report.episode`, :func:`summarize` from
+:mod:`bench.report.summary`, :func:`format_summary_table` from :mod:`bench.report.text`)
+
 >>> rec = EpisodeRecord(episode=0, seed=1, scenario="zipper_v0", role_under_test="b",
 ...                     controller="external:./my_ctrl", policies={"a": "...", "c": "..."},
 ...                     dt=0.1, t=t, states=states, charts={"zipper_rule": result},
@@ -203,8 +209,8 @@ def write_report(
     the road geometry. Only the first ``max_detailed_episodes`` episodes (those that are not
     compliant first) get details; all of them are in the table and the JSON. ``plots``: which of
     those get the matplotlib plots (``failing``: those that do not comply, ``all``, ``none``;
-    :func:`agents.report_page.render_html`). ``max_figure_bytes``: the page's budget for figures
-    (:data:`agents.report_page.MAX_FIGURE_BYTES`; None: no limit).
+    :func:`bench.report.page.render_html`). ``max_figure_bytes``: the page's budget for figures
+    (:data:`bench.report.page.MAX_FIGURE_BYTES`; None: no limit).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

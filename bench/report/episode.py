@@ -9,7 +9,7 @@ quantities it computes live here too: :func:`min_gaps` (footprint distances betw
 :func:`failed_nodes` (the nodes whose failure made a chart violated), where to mark a violation
 in the plot, the run-length encoded monitor status and the decimated trajectory.
 
-numpy and :mod:`tsc_core` only. Re-exported by :mod:`agents.report`.
+numpy and :mod:`tsc_core` only.
 """
 
 from __future__ import annotations
@@ -55,9 +55,9 @@ class EpisodeRecord:
     left empty, :func:`write_report` takes them from the chart files. ``wall_s`` [s] goes only
     into the report's non-deterministic ``run`` section. ``explanations``: chart name ->
     :meth:`tsc_core.explain.Explanation.as_dict` (why the verdict: the node, atom, margin and time);
-    ``cell``/``cell_params``: the sweep cell the episode belongs to (:mod:`agents.sweep`);
+    ``cell``/``cell_params``: the sweep cell the episode belongs to (:mod:`bench.sweep`);
     ``returns``: role -> ``{"return", "terms": {name: value}}``, the episode's sums of the core's
-    reward terms (:mod:`agents.bench_reward`).
+    reward terms (:mod:`bench.reward`).
     """
 
     episode: int
@@ -78,7 +78,7 @@ class EpisodeRecord:
     terminated_reason: str = "time_limit"
     regions: Mapping[str, Any] = field(default_factory=dict)
     wall_s: float | None = None
-    # validity (agents.validity.judge_episode): traffic-caused events, events caused by the role
+    # validity (bench.validity.judge_episode): traffic-caused events, events caused by the role
     # under test, near misses and phantom stops of the traffic; charts shown beside the rule
     invalid_reasons: list = field(default_factory=list)
     event_violations: list = field(default_factory=list)
@@ -86,10 +86,10 @@ class EpisodeRecord:
     phantom_stops: list = field(default_factory=list)
     script_charts: list = field(default_factory=list)
     explanations: dict[str, dict] = field(default_factory=dict)  # chart -> tsc_core.explain Explanation.as_dict()
-    cell: int | None = None  # sweeps: the cell's index (agents.sweep)
+    cell: int | None = None  # sweeps: the cell's index (bench.sweep)
     cell_params: dict | None = None  # sweeps: the cell's scenario parameters
     # role -> {"return": float, "terms": {term: float}}: the episode's sum of the core's reward terms
-    # (agents.bench_reward); None when the runner gave none
+    # (bench.reward); None when the runner gave none
     returns: dict | None = None
     # the episode's point of the scenario's declared parameter space (scenarios.space): name -> value
     point: dict | None = None

@@ -1,6 +1,6 @@
 """The parts of ``report.html`` that say *why*: verdict lines, signal plots and the animation.
 
-:mod:`agents.report_page` builds the page; this module owns the pieces added with schema 2:
+:mod:`bench.report.page` builds the page; this module owns the pieces added with schema 2:
 
 - :func:`verdict_lines_html`: per episode one line per chart (rule charts first) with its
   verdict and the explanation of :mod:`tsc_core.explain` (the node that matters, the atom, by
@@ -14,7 +14,7 @@
   embedded as a data URI.
 
 Each works from the full-rate record when given, else from the decimated trajectory stored in
-``report.json`` (so :func:`agents.report.rebuild_html` draws the same plots, at 0.2 s).
+``report.json`` (so :func:`bench.report.document.rebuild_html` draws the same plots, at 0.2 s).
 matplotlib (Agg) and the scenarios renderer are imported only when called. No torch.
 """
 

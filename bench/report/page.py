@@ -13,8 +13,8 @@ nodes highlighted.
 
 It builds the page from the ``report.json`` document alone (plots from the decimated
 trajectory) or, given the records, from the full-rate trajectories. The plots are
-:mod:`agents.report_plots`, the explaining parts :mod:`agents.report_html`; the drawings come
-from :mod:`tsc_core.drawing` only if it is importable. Re-exported by :mod:`agents.report`.
+:mod:`bench.report.plots`, the explaining parts :mod:`bench.report.html`; the drawings come
+from :mod:`tsc_core.drawing` only if it is importable.
 """
 
 from __future__ import annotations

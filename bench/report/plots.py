@@ -7,9 +7,9 @@
 - :func:`timeline_png`: one row per chart node (bars where its view held, witness segments
   outlined) and a status row per chart (the monitor's status over time, red from the violation).
 
-Each works from the full-rate :class:`~agents.report_episode.EpisodeRecord` when given, else
+Each works from the full-rate :class:`~bench.report.episode.EpisodeRecord` when given, else
 from the decimated trajectory in ``report.json``. :func:`_figure` and :func:`_png` are shared
-with :mod:`agents.report_html`. Colours from :mod:`tsc_core.palette`. matplotlib is imported
+with :mod:`bench.report.html`. Colours from :mod:`tsc_core.palette`. matplotlib is imported
 only when a plot is drawn.
 """
 

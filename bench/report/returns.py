@@ -2,7 +2,7 @@
 
 Each episode of ``report.json`` has ``returns`` (role -> ``{"return", "terms": {name: value}}``,
 the episode's sums of the scenario core's reward terms under the run's reward spec,
-:mod:`agents.bench_reward`). This module owns what is made of them:
+:mod:`bench.reward`). This module owns what is made of them:
 
 - :func:`summarize_returns`: ``summary.returns``, per role the mean, min and max over the
   episodes of its return and of each term;

@@ -1,15 +1,15 @@
 """Totals over a bench run's episodes: verdict counts, compliance with its Wilson interval, exit status.
 
 :func:`summarize` is the ``summary`` section of ``report.json``: per chart the count of each
-verdict, compliant / violated / faulted / invalid episodes (:mod:`agents.validity`), the
+verdict, compliant / violated / faulted / invalid episodes (:mod:`bench.validity`), the
 compliance rate over the *valid* episodes with its 95 % Wilson score interval
 (:func:`wilson_interval`), events, clipped steps, the minimum gap per pair, sweep cells
-(:mod:`agents.sweep`), the returns per reward term (:mod:`agents.report_returns`) and the run's
+(:mod:`bench.sweep`), the returns per reward term (:mod:`bench.report.returns`) and the run's
 :func:`exit_status` (from :mod:`tsc_core.exitstatus`, the
-one table of exit codes). It accepts :class:`~agents.report_episode.EpisodeRecord` objects or
+one table of exit codes). It accepts :class:`~bench.report.episode.EpisodeRecord` objects or
 their JSON dicts, so a partial report and a rebuilt one summarize alike.
 
-Standard library, numpy and :mod:`tsc_core` only. Re-exported by :mod:`agents.report`.
+Standard library, numpy and :mod:`tsc_core` only.
 """
 
 from __future__ import annotations
@@ -133,7 +133,7 @@ def cell_rows(episodes: Sequence[Mapping]) -> list[dict]:
         row["episodes"] += 1
         row["compliant"] += bool(e["compliant"])
         row["faulted"] += bool(e["faults"])
-        invalid = e.get("outcome") == "invalid"  # the traffic spoiled it (agents.validity)
+        invalid = e.get("outcome") == "invalid"  # the traffic spoiled it (bench.validity)
         row["invalid"] += invalid
         row["violated"] += bool(not e["faults"] and not e["compliant"] and not invalid)
     out = []

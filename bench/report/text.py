@@ -1,16 +1,16 @@
 """The bench report as plain text for the terminal: one row per episode, the totals, the result line.
 
-:func:`format_summary_table` prints (after the traffic warnings of :mod:`agents.validity`) a
+:func:`format_summary_table` prints (after the traffic warnings of :mod:`bench.validity`) a
 table of the episodes (only those not compliant when there are more than ``max_rows``) with each
 rule chart's verdict, the first violation (time, chart, failed nodes; an event rule or the
 invalidating event when that came first), faults, clipped steps and the minimum gap; then a
 "why:" line per violated rule chart (the explanation of :mod:`tsc_core.explain`), the compliance
 rate with its 95 % Wilson interval, the verdict counts, events, the role under test's returns
-per reward term (:mod:`agents.report_returns`), and the result with its exit
+per reward term (:mod:`bench.report.returns`), and the result with its exit
 status. The helpers that pick the first violation and its explanation are shared with the HTML
-page (:mod:`agents.report_page`).
+page (:mod:`bench.report.page`).
 
-Standard library only. Re-exported by :mod:`agents.report`.
+Standard library only.
 """
 
 from __future__ import annotations
