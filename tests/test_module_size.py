@@ -2,7 +2,8 @@
 
 One check over all ``*.py`` under the packages and ``scripts/`` (it replaces two hand-picked
 lists of split modules). ``MAX_LINES`` is the limit that holds today. Issue 23's target is 500;
-above it today (lines, at 71b63c1): ``bench/run.py`` 643, ``tsc_core/automata.py`` 641,
+above it at 71b63c1 (lines): ``agents/bench.py`` 643 (now ``bench/config.py`` and ``bench/run.py``,
+452; ``bench/falsify/search.py`` 599 and ``bench/reward_check.py`` 609 remain), ``tsc_core/automata.py`` 641,
 ``tsc_core/explain.py`` 603, ``tsc_core/lazy.py`` 580, ``tsc_core/views.py`` 579,
 ``scenarios/base.py`` 552. They wait for the layout move, which splits them along their seams and
 then lowers ``MAX_LINES`` to 500.
