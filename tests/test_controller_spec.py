@@ -265,7 +265,7 @@ _SCENARIO = re.compile(r"\b(?:tscbench|scripts/\w+\.py)\s+(?:run|train|eval|stre
 def documented_specs() -> list[tuple[str, str, int, str, str | None, str]]:
     """(file, option, line, text, scenario or None, role or '') for every spec the docs show."""
     files = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "examples").glob("*.md")),
-             *sorted((ROOT / "scripts").glob("*.py")), ROOT / "agents" / "bench.py", ROOT / "agents" / "eval_cmd.py"]
+             *sorted((ROOT / "scripts").glob("*.py")), ROOT / "bench" / "run.py", ROOT / "bench" / "eval.py"]
     found = []
     for path in files:
         scenario, continued = None, False
