@@ -29,7 +29,9 @@ from typing import Any
 import numpy as np
 
 from bench.report.episode import footprint
-from bench.report.format import badge, esc, fnum
+from bench.report.format import badge as _badge
+from bench.report.format import esc as _e
+from bench.report.format import fnum as _fnum
 from bench.report.plots import _traj_arrays
 from tsc_core.palette import VIOLATION, VIOLATION_TEXT
 
@@ -48,27 +50,27 @@ def verdict_lines_html(e: Mapping) -> list[str]:
     for c, r in e["charts"].items():
         tag = "rule chart" if r.get("rule") else "chart"
         ex = r.get("explanation") or {}
-        line = f"<li class='verdict-line'><b>{esc(c)}</b> ({tag}) {badge(r['verdict'])} "
+        line = f"<li class='verdict-line'><b>{_e(c)}</b> ({tag}) {_badge(r['verdict'])} "
         if r["verdict"] == "violated":
             tv = _when(r)
             va = r.get("violation_at") or {}
-            where = f" at {esc(va.get('entity'))} (x {va['x']:.1f} m, y {va['y']:.1f} m)" if "x" in va else ""
+            where = f" at {_e(va.get('entity'))} (x {va['x']:.1f} m, y {va['y']:.1f} m)" if "x" in va else ""
             if r.get("first_violation") is not None:
                 line += f"violated for good at <b>t = {tv:.2f} s</b>{where}"
             elif tv is not None:
                 line += f"still pending when the trace ended (<b>t = {tv:.2f} s</b>){where}"
             summary = ex.get("summary") or r.get("cause") or ""
-            line += f"<div class='why'>{esc(summary)}</div>"
+            line += f"<div class='why'>{_e(summary)}</div>"
             if r.get("rule") and ex.get("nodes"):
                 facts = [f for nd in ex["nodes"] for f in nd.get("atoms", []) if f.get("holds") != f.get("wanted")]
                 if facts:
                     line += "<ul class='atoms'>" + "".join(
-                        f"<li><b>{esc(f['node'])}</b>: <code>{esc(f['atom'])}</code> margin "
-                        f"{esc(fnum(f['margin'], '{:.3f}'))} {esc(f.get('unit', ''))} at t = {f['t']:.2f} s"
-                        + (f" · {esc(f['context'])}" if f.get("context") else "") + "</li>"
+                        f"<li><b>{_e(f['node'])}</b>: <code>{_e(f['atom'])}</code> margin "
+                        f"{_e(_fnum(f['margin'], '{:.3f}'))} {_e(f.get('unit', ''))} at t = {f['t']:.2f} s"
+                        + (f" · {_e(f['context'])}" if f.get("context") else "") + "</li>"
                         for f in facts[:6]) + "</ul>"
-        rob = ex.get("robustness_text") or f"robustness {fnum(r.get('robustness'), '{:.3f}')}"
-        line += f"<div class='small'>{esc(rob)}</div></li>"
+        rob = ex.get("robustness_text") or f"robustness {_fnum(r.get('robustness'), '{:.3f}')}"
+        line += f"<div class='small'>{_e(rob)}</div></li>"
         out.append(line)
     out.append("</ul>")
     return out
@@ -242,12 +244,12 @@ def cells_table_html(summary: Mapping) -> list[str]:
         return []
     names = list(cells[0].get("params", {}))
     out = ["<h3 id='cells'>Sweep: one row per cell</h3>",
-           "<table class='cells'><tr><th>cell</th>" + "".join(f"<th>{esc(k)}</th>" for k in names)
+           "<table class='cells'><tr><th>cell</th>" + "".join(f"<th>{_e(k)}</th>" for k in names)
            + "<th>episodes</th><th>compliant</th><th>rate</th><th>95 % Wilson interval</th></tr>"]
     for c in cells:
         lo, hi = c["ci95"]
         rate = "-" if c.get("rate") is None else f"{100 * c['rate']:.1f} %"
-        out.append(f"<tr><td class='num'>{c['cell']}</td>" + "".join(f"<td class='num'>{esc(c['params'].get(k))}</td>"
+        out.append(f"<tr><td class='num'>{c['cell']}</td>" + "".join(f"<td class='num'>{_e(c['params'].get(k))}</td>"
                                                                for k in names)
                    + f"<td class='num'>{c['episodes']}</td><td class='num'>{c['compliant']}/{c['episodes']}</td>"
                    f"<td class='num'>{rate}</td><td class='num'>[{100 * lo:.1f} %, {100 * hi:.1f} %]</td></tr>")

@@ -25,7 +25,13 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from bench.report.episode import VERDICTS, EpisodeRecord, _cause_nodes
-from bench.report.format import badge, esc, first_event_violation, first_violation, fnum, short, why_line
+from bench.report.format import badge as _badge
+from bench.report.format import esc as _e
+from bench.report.format import first_event_violation as _first_event_violation
+from bench.report.format import first_violation as _first_violation
+from bench.report.format import fnum as _fnum
+from bench.report.format import short as _short
+from bench.report.format import why_line as _why
 from bench.report.plots import timeline_png, trajectory_png
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_VIOLATED
 
@@ -84,11 +90,11 @@ def _draw(chart_files: Mapping[str, Any] | None, name: str, highlight: Iterable[
     try:
         return _svg_inline(draw_chart(chart_files[name], highlight=set(highlight)))
     except Exception as exc:
-        return f'<p class="small">(no drawing of {esc(name)}: {esc(exc)})</p>'
+        return f'<p class="small">(no drawing of {_e(name)}: {_e(exc)})</p>'
 
 
 def _gap_text(gaps: Mapping, sep: str = ", ") -> str:
-    return sep.join(f"{esc(k)} {esc(fnum(v))}" for k, v in gaps.items()) or "-"
+    return sep.join(f"{_e(k)} {_e(_fnum(v))}" for k, v in gaps.items()) or "-"
 
 
 def _sp_text(sp: list) -> str:
@@ -140,19 +146,19 @@ def render_html(
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
         '<meta name="viewport" content="width=device-width, initial-scale=1">',
-        f"<title>{esc(title)}</title><style>{_CSS}</style></head><body><main>",
-        f"<h1>{esc(title)}</h1>",
+        f"<title>{_e(title)}</title><style>{_CSS}</style></head><body><main>",
+        f"<h1>{_e(title)}</h1>",
     ]
     # -- run
     p.append('<table class="meta">')
     rows = [("schema", doc.get("schema")), ("created", doc.get("created"))]
     rows += [(k, v) for k, v in meta.items() if k != "params"]
     for k, v in rows:
-        p.append(f"<tr><td>{esc(k)}</td><td class='mono'>{esc(v if isinstance(v, str) else json.dumps(v))}</td></tr>")
+        p.append(f"<tr><td>{_e(k)}</td><td class='mono'>{_e(v if isinstance(v, str) else json.dumps(v))}</td></tr>")
     if "params" in meta:
         params = meta["params"] if isinstance(meta["params"], Mapping) else {"": meta["params"]}
         text = ", ".join(f"{k}={v if isinstance(v, str) else json.dumps(v)}" for k, v in params.items())
-        p.append(f"<tr><td>params</td><td class='mono'>{esc(text) or '-'}</td></tr>")
+        p.append(f"<tr><td>params</td><td class='mono'>{_e(text) or '-'}</td></tr>")
     p.append("</table>")
     # -- summary
     p.append("<h2 id='summary'>Summary</h2>")
@@ -161,7 +167,7 @@ def render_html(
 
     tl = traffic_lines(summ)
     if tl:
-        p.append('<div class="banner fault">' + "<br>".join(esc(x) for x in tl) + "</div>")
+        p.append('<div class="banner fault">' + "<br>".join(_e(x) for x in tl) + "</div>")
     if status == EXIT_FAULT:
         more = f"; {summ['violated']} other(s) violate a rule chart" if summ["violated"] else ""
         p.append(f'<div class="banner fault">FAULT — the controller faulted in {summ["faulted"]} of {n} episode(s)'
@@ -177,7 +183,7 @@ def render_html(
         p.append(f'<div class="banner pass">PASS — all {n} episode(s) comply with every rule chart (exit status '
                  f"{status})</div>")
     rate = "-" if comp["rate"] is None else f"{100 * comp['rate']:.1f} %"
-    p.append(f"<p><b>Compliance rate</b> {comp['k']}/{comp['n']} = <b>{esc(rate)}</b>, "
+    p.append(f"<p><b>Compliance rate</b> {comp['k']}/{comp['n']} = <b>{_e(rate)}</b>, "
              f"95 % Wilson interval [{100 * lo:.1f} %, {100 * hi:.1f} %]. "
              "An episode complies when no rule chart is violated, the controller did not fault and its "
              "vehicle caused no collision, did not leave the road and did not enter a blocked area "
@@ -185,7 +191,7 @@ def render_html(
     p.append("<table><tr><th>chart</th><th>rule</th>" + "".join(f"<th>{v}</th>" for v in VERDICTS) + "</tr>")
     for c, v in summ["verdicts"].items():
         kind = "yes" if c in rule else ("script (shown, not judged)" if c in summ.get("script_charts", []) else "no")
-        p.append(f"<tr><td>{esc(c)}</td><td>{kind}</td>"
+        p.append(f"<tr><td>{_e(c)}</td><td>{kind}</td>"
                  + "".join(f"<td class='num'>{v.get(k, 0)}</td>" for k in VERDICTS) + "</tr>")
     p.append("</table>")
     from bench.report.html import cells_table_html
@@ -194,7 +200,7 @@ def render_html(
     p += cells_table_html(summ)
     role = next((e.get("role_under_test") for e in eps), meta.get("role"))
     p += returns_html(summ, meta, role)
-    ev = ", ".join(f"{esc(k.replace('_', ' '))} {v}" for k, v in summ["events"].items())
+    ev = ", ".join(f"{_e(k.replace('_', ' '))} {v}" for k, v in summ["events"].items())
     fe = ", ".join(f'<a href="#episode-{i}">{i}</a>' for i in summ["faulted_episodes"]) or "none"
     p.append(f"<p class='small'>Faults: {summ['faults']} (episodes: {fe}). Events: {ev}. "
              f"Clipped steps: {summ['clipped_steps']}. Minimum gaps over all episodes [m]: "
@@ -210,35 +216,35 @@ def render_html(
     shown = list(rule) + [c for c in summ.get("script_charts", []) if c not in rule]
     has_returns = bool((summ.get("returns") or {}).get(role))
     p.append("<table><tr><th>episode</th><th>seed</th><th>outcome</th>"
-             + "".join(f"<th>{esc(c)}{'' if c in rule else ' (script)'}</th>" for c in shown)
+             + "".join(f"<th>{_e(c)}{'' if c in rule else ' (script)'}</th>" for c in shown)
              + "<th>first violation</th><th>faults</th><th>min gaps [m]</th>"
-             + (f"<th>return of {esc(role)}</th>" if has_returns else "") + "</tr>")
+             + (f"<th>return of {_e(role)}</th>" if has_returns else "") + "</tr>")
     detailed = _detailed(list(eps), max_detailed_episodes)
     animated: list[int] = []
     for i, e in enumerate(eps):
-        fv = first_violation(e)
+        fv = _first_violation(e)
         if fv is None:
             fv_s = "-"
         else:
-            why = why_line(e, fv[1])
+            why = _why(e, fv[1])
             if not why:
                 views = {nd: v for nd, _, v in _cause_nodes(e["charts"][fv[1]]["cause"])}
                 why = "; ".join(f"{nd} fails: {views[nd]}" for nd in fv[2] if nd in views)
             end = " (at the end)" if e["charts"][fv[1]]["first_violation"] is None else ""
-            fv_s = (f"{fv[0]:.2f} s{end}, {esc(fv[1])}" + (f": {esc(', '.join(fv[2]))}" if fv[2] else "")
-                    + f"<div class='why'>{esc(short(why, 240))}</div>")
-        special = (e.get("invalid_reasons") or [None])[0] if e.get("outcome") == "invalid" else first_event_violation(e)
+            fv_s = (f"{fv[0]:.2f} s{end}, {_e(fv[1])}" + (f": {_e(', '.join(fv[2]))}" if fv[2] else "")
+                    + f"<div class='why'>{_e(_short(why, 240))}</div>")
+        special = (e.get("invalid_reasons") or [None])[0] if e.get("outcome") == "invalid" else _first_event_violation(e)
         if special is not None:
             tag = "invalid: " if e.get("outcome") == "invalid" else ""
-            fv_s = (f"{tag}{special['t']:.2f} s, {esc(special['rule'])} ({esc(special['caused_by'])})"
-                    f"<div class='cause'>{esc(short(special['why']))}</div>")
-        faults = "; ".join(f"{esc(f.get('kind'))} at {esc(fnum(f.get('t')))} s" for f in e["faults"]) or "-"
+            fv_s = (f"{tag}{special['t']:.2f} s, {_e(special['rule'])} ({_e(special['caused_by'])})"
+                    f"<div class='cause'>{_e(_short(special['why']))}</div>")
+        faults = "; ".join(f"{_e(f.get('kind'))} at {_e(_fnum(f.get('t')))} s" for f in e["faults"]) or "-"
         ep = e["episode"]
         link = f'<a href="#episode-{ep}">{ep}</a>' if i in detailed else str(ep)
-        p.append(f"<tr id='row-{ep}'><td>{link}</td><td class='num'>{esc(e['seed'])}</td><td>{badge(e['outcome'])}</td>"
-                 + "".join(f"<td>{badge(e['charts'][c]['verdict']) if c in e['charts'] else '-'}</td>" for c in shown)
+        p.append(f"<tr id='row-{ep}'><td>{link}</td><td class='num'>{_e(e['seed'])}</td><td>{_badge(e['outcome'])}</td>"
+                 + "".join(f"<td>{_badge(e['charts'][c]['verdict']) if c in e['charts'] else '-'}</td>" for c in shown)
                  + f"<td>{fv_s}</td><td>{faults}</td><td class='small'>{_gap_text(e['min_gaps'], '<br>')}</td>"
-                 + (f"<td class='num'>{esc(_ret(e, role))}</td>" if has_returns else "") + "</tr>")
+                 + (f"<td class='num'>{_e(_ret(e, role))}</td>" if has_returns else "") + "</tr>")
     p.append("</table>")
     if len(detailed) < len(eps):
         p.append(f"<p class='small'>Details below for {len(detailed)} of {len(eps)} episodes (those that do not comply "
@@ -259,7 +265,7 @@ def render_html(
         p += _episode_html(e, by_ep.get(e["episode"]), chart_files, animate, draw, shared)
     if shared.skipped:
         p.append(f"<p class='small'>Figures for the first detailed episodes only: the page's figure budget"
-                 f" ({shared.budget / 2**20:g} MiB) was spent before episode(s) {esc(_ranges(shared.skipped))}.</p>")
+                 f" ({shared.budget / 2**20:g} MiB) was spent before episode(s) {_e(_ranges(shared.skipped))}.</p>")
     p.append("</main></body></html>\n")
     return "\n".join(p)
 
@@ -297,11 +303,11 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
     shared = shared if shared is not None else _Shared(None)
     ep = e["episode"]
     p = [f"<section class='episode' id='episode-{ep}'>",
-         f"<h3>Episode {ep} {badge(e['outcome'])} <a class='small' href='#row-{ep}'>↑ table</a></h3>"]
-    pol = ", ".join(f"{esc(k)}: <code>{esc(v)}</code>" for k, v in e["policies"].items()) or "-"
-    p.append(f"<p class='small'>seed {esc(e['seed'])} · {esc(e['role_under_test'])} driven by "
-             f"<code>{esc(e['controller'])}</code> · others: {pol} · duration {e['duration']:.2f} s "
-             f"({e['samples']} samples, dt {e['dt']} s) · ended: {esc(e['terminated_reason'])} · "
+         f"<h3>Episode {ep} {_badge(e['outcome'])} <a class='small' href='#row-{ep}'>↑ table</a></h3>"]
+    pol = ", ".join(f"{_e(k)}: <code>{_e(v)}</code>" for k, v in e["policies"].items()) or "-"
+    p.append(f"<p class='small'>seed {_e(e['seed'])} · {_e(e['role_under_test'])} driven by "
+             f"<code>{_e(e['controller'])}</code> · others: {pol} · duration {e['duration']:.2f} s "
+             f"({e['samples']} samples, dt {e['dt']} s) · ended: {_e(e['terminated_reason'])} · "
              f"clipped steps {e['clipped_steps']} · min gaps [m]: {_gap_text(e['min_gaps'])}</p>")
     from bench.report.html import animation_gif, signals_png, verdict_lines_html
 
@@ -323,7 +329,7 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
                          f" src='{shared.spend(sig)}'>")
             p.append(f"<img class='plot-timeline' alt='chart timeline of episode {ep}' src='{shared.spend(timeline_png(e))}'>")
         except ImportError as exc:  # matplotlib missing: the text still tells the story
-            p.append(f"<p class='small'>(no plots: {esc(exc)})</p>")
+            p.append(f"<p class='small'>(no plots: {_e(exc)})</p>")
     if animate:
         why: Any = "the trajectory is too short"
         try:
@@ -334,44 +340,44 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
             p.append(f"<p class='small'>The last 10 s of episode {ep} (a frame every 0.2 s):</p>"
                      f"<img class='anim' alt='animation of the last 10 s of episode {ep}' src='{shared.spend(gif)}'>")
         else:
-            p.append(f"<p class='small'>(no animation: {esc(why)})</p>")
-    sps = "; ".join(f"{esc(c)}: {esc(_sp_text(r['switching_points']))}" for c, r in e["charts"].items()
+            p.append(f"<p class='small'>(no animation: {_e(why)})</p>")
+    sps = "; ".join(f"{_e(c)}: {_e(_sp_text(r['switching_points']))}" for c, r in e["charts"].items()
                     if r["switching_points"])
     if sps:
         p.append(f"<p class='small'>Switching points (premise-consequence charts): {sps}</p>")
     if e["faults"]:
         p.append("<p><b>Faults</b></p><ul class='verdicts'>")
-        p += [f"<li>t = {esc(fnum(f.get('t')))} s · <b>{esc(f.get('kind'))}</b> · {esc(f.get('message', ''))}</li>"
+        p += [f"<li>t = {_e(_fnum(f.get('t')))} s · <b>{_e(f.get('kind'))}</b> · {_e(f.get('message', ''))}</li>"
               for f in e["faults"]]
         p.append("</ul>")
     if e["events"]:
         p.append("<p><b>Events</b></p><ul class='verdicts'>")
-        p += [f"<li>t = {esc(fnum(v.get('t')))} s · {esc(v.get('kind'))} · {esc(', '.join(map(str, v.get('entities', []))))}"
+        p += [f"<li>t = {_e(_fnum(v.get('t')))} s · {_e(v.get('kind'))} · {_e(', '.join(map(str, v.get('entities', []))))}"
               + (f" at x {v['x']:.1f} m, y {v['y']:.1f} m" if "x" in v and "y" in v else "")
-              + (f" · caused by <b>{esc(v['caused_by'])}</b> ({esc(v.get('rule', ''))})"
-                 f"<div class='cause'>{esc(v.get('why', ''))}</div>" if v.get("caused_by") else "") + "</li>"
+              + (f" · caused by <b>{_e(v['caused_by'])}</b> ({_e(v.get('rule', ''))})"
+                 f"<div class='cause'>{_e(v.get('why', ''))}</div>" if v.get("caused_by") else "") + "</li>"
               for v in e["events"]]
         p.append("</ul>")
-    extra = [("Near misses (< 2 m)", [f"t = {fnum(m['t'])} s · {', '.join(m['entities'])} · {fnum(m['min_distance'])} m"
+    extra = [("Near misses (< 2 m)", [f"t = {_fnum(m['t'])} s · {', '.join(m['entities'])} · {_fnum(m['min_distance'])} m"
                                       for m in e.get("near_misses", [])]),
-             ("Phantom stops of the traffic", [f"t = {fnum(m['t'])} s · {m['entity']} stood {fnum(m['duration'])} s "
+             ("Phantom stops of the traffic", [f"t = {_fnum(m['t'])} s · {m['entity']} stood {_fnum(m['duration'])} s "
                                                "with its way free" for m in e.get("phantom_stops", [])])]
     for title, items in extra:
         if items:
-            p.append(f"<p><b>{esc(title)}</b></p><ul class='verdicts'>" + "".join(f"<li>{esc(x)}</li>" for x in items)
+            p.append(f"<p><b>{_e(title)}</b></p><ul class='verdicts'>" + "".join(f"<li>{_e(x)}</li>" for x in items)
                      + "</ul>")
     for c, r in e["charts"].items():
         if r["verdict"] != "violated":
             continue
         key = (c, tuple(r["failed_nodes"]))
         if key in shared.drawn:  # the same drawing: once per page, linked
-            p.append(f"<p class='small'>{esc(c)} with the failed node(s) {esc(', '.join(r['failed_nodes']) or '-')}"
+            p.append(f"<p class='small'>{_e(c)} with the failed node(s) {_e(', '.join(r['failed_nodes']) or '-')}"
                      f" highlighted: drawn in <a href='#episode-{shared.drawn[key]}'>episode {shared.drawn[key]}</a></p>")
             continue
         svg = _draw(chart_files, c, r["failed_nodes"])
         if svg:
             shared.drawn[key] = ep
-            p.append(f"<details open><summary>{esc(c)} with the failed node(s) "
-                     f"{esc(', '.join(r['failed_nodes']) or '-')} highlighted</summary>{svg}</details>")
+            p.append(f"<details open><summary>{_e(c)} with the failed node(s) "
+                     f"{_e(', '.join(r['failed_nodes']) or '-')} highlighted</summary>{svg}</details>")
     p.append("</section>")
     return p

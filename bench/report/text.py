@@ -18,7 +18,11 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 from bench.report.episode import VERDICTS, EpisodeRecord
-from bench.report.format import first_event_violation, first_violation, fnum, short, why_line
+from bench.report.format import first_event_violation as _first_event_violation
+from bench.report.format import first_violation as _first_violation
+from bench.report.format import fnum as _fnum
+from bench.report.format import short as _short
+from bench.report.format import why_line as _why
 from bench.report.summary import _as_json_episodes
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_VIOLATED
 
@@ -50,11 +54,11 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
         "first violation", "faults", "clipped", "min gap [m]"]
     rows = []
     for e in shown:
-        fv = first_violation(e)
+        fv = _first_violation(e)
         fv_s = "-" if fv is None else f"{fv[0]:.2f} s {fv[1]}" + (f": {', '.join(fv[2])}" if fv[2] else "")
         if fv is not None and e["charts"][fv[1]]["first_violation"] is None:
             fv_s += " (at the end)"
-        ev_v = first_event_violation(e)
+        ev_v = _first_event_violation(e)
         if ev_v is not None and (fv is None or ev_v["t"] <= fv[0]):
             fv_s = f"{ev_v['t']:.2f} s {ev_v['rule']} ({ev_v['caused_by']})"
         if e.get("outcome") == "invalid":
@@ -65,7 +69,7 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
         verdicts = [("-" if c not in e["charts"] else e["charts"][c]["verdict"].upper()
                      if e["charts"][c]["verdict"] == "violated" else e["charts"][c]["verdict"]) for c in rule + script]
         rows.append([str(e["episode"]), str(e["seed"]), e.get("outcome", "-")] + verdicts
-                    + [fv_s, faults, str(e["clipped_steps"]), fnum(gap)])
+                    + [fv_s, faults, str(e["clipped_steps"]), _fnum(gap)])
     widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(head)]
     right = {0, 1, len(head) - 2, len(head) - 1}
 
@@ -78,11 +82,11 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
     lines += [line(head), "  ".join("-" * w for w in widths)] + [line(r) for r in rows]
     if note:
         lines.append(note)
-    whys = [(e["episode"], c, why_line(e, c)) for e in shown for c in rule if e["charts"][c]["verdict"] == "violated"]
+    whys = [(e["episode"], c, _why(e, c)) for e in shown for c in rule if e["charts"][c]["verdict"] == "violated"]
     if whys:
         lines.append("")
         lines.append("why:")
-        lines += [f"  ep {ep} {c}: {short(w, 220)}" for ep, c, w in whys if w]
+        lines += [f"  ep {ep} {c}: {_short(w, 220)}" for ep, c, w in whys if w]
     comp = summary["compliance"]
     lo, hi = comp["ci95"]
     rate = "-" if comp["rate"] is None else f"{100 * comp['rate']:.1f} %"
