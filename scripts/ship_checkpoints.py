@@ -20,9 +20,8 @@ import json
 import shutil
 from pathlib import Path
 
-from agents.bench import CHECKPOINTS
 from agents.policy import read_meta, write_numpy_twin
-from agents.shipped import smoke_check
+from agents.shipped import CHECKPOINTS, smoke_check
 
 
 def main() -> int:

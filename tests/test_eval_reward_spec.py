@@ -1,4 +1,4 @@
-"""``tscbench eval --reward-spec`` (agents/eval_cmd.py, agents/evaluate.py): the returns per reward
+"""``tscbench eval --reward-spec`` (bench/eval.py, agents/evaluate.py): the returns per reward
 term per role on the held-out seeds are the scenario core's named terms summed over an
 independent rollout (bit for bit), sum to each role's return, are reproducible, change with the
 spec while nothing else does; each checkpoint-driven role gets its checkpoint's spec by default
@@ -17,8 +17,8 @@ import pytest
 
 import scenarios
 from agents.evaluate import TEST_SEED
-from agents.report_returns import summarize_returns
 from agents.train import TRAIN_PARAMS
+from bench.report.returns import summarize_returns
 from scenarios.reward_spec import RewardSpec
 from tscbench.cli import main
 

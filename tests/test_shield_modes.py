@@ -10,10 +10,11 @@ from pathlib import Path
 
 import pytest
 
-from agents.bench import BenchConfig, BenchError, EpisodeRunner
 from agents.policy import NumpyPolicy
 from agents.policy_drivers import PolicyDriver
 from agents.shield import ShieldedDriver, deployed
+from bench.config import BenchConfig, BenchError
+from bench.run import EpisodeRunner
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -10,9 +10,13 @@ import numpy as np
 import pytest
 
 import scenarios
-from agents.bench import BenchConfig, EpisodeRunner
-from agents.report import episode_to_json, exit_status, format_summary_table, render_html, summarize
-from agents.validity import judge_episode, scenario_geometry
+from bench.config import BenchConfig
+from bench.report.episode import episode_to_json
+from bench.report.page import render_html
+from bench.report.summary import exit_status, summarize
+from bench.report.text import format_summary_table
+from bench.run import EpisodeRunner
+from bench.validity import judge_episode, scenario_geometry
 from scenarios.drivers import Driver, lane_steer
 from scenarios.stress import STRESS, Behaviour, behaviour_spec
 

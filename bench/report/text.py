@@ -1,29 +1,32 @@
 """The bench report as plain text for the terminal: one row per episode, the totals, the result line.
 
-:func:`format_summary_table` prints (after the traffic warnings of :mod:`agents.validity`) a
+:func:`format_summary_table` prints (after the traffic warnings of :mod:`bench.validity`) a
 table of the episodes (only those not compliant when there are more than ``max_rows``) with each
 rule chart's verdict, the first violation (time, chart, failed nodes; an event rule or the
 invalidating event when that came first), faults, clipped steps and the minimum gap; then a
 "why:" line per violated rule chart (the explanation of :mod:`tsc_core.explain`), the compliance
 rate with its 95 % Wilson interval, the verdict counts, events, the role under test's returns
-per reward term (:mod:`agents.report_returns`), and the result with its exit
+per reward term (:mod:`bench.report.returns`), and the result with its exit
 status. The helpers that pick the first violation and its explanation are shared with the HTML
-page (:mod:`agents.report_page`).
+page (:mod:`bench.report.page`).
 
-Standard library only. Re-exported by :mod:`agents.report`.
+Standard library only.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
 
+from bench.report.episode import VERDICTS, EpisodeRecord
+from bench.report.format import first_event_violation as _first_event_violation
+from bench.report.format import first_violation as _first_violation
+from bench.report.format import fnum as _fnum
+from bench.report.format import short as _short
+from bench.report.format import why_line as _why
+from bench.report.summary import _as_json_episodes
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_VIOLATED
 
-from .report_episode import VERDICTS, EpisodeRecord
-from .report_summary import _as_json_episodes
-
-__all__ = ["RESULT_WORDS", "format_summary_table"]
+__all__ = ["RESULT_WORDS", "format_cell_table", "format_summary_table"]
 
 #: The result line's word for each exit status a bench run can end with (:mod:`tsc_core.exitstatus`).
 RESULT_WORDS = {
@@ -32,40 +35,6 @@ RESULT_WORDS = {
     EXIT_FAULT: "FAULT (controller faulted)",
     EXIT_INVALID: "INVALID (the traffic spoiled episodes; no valid episode violated)",
 }
-
-
-def _fnum(x: Any, fmt: str = "{:.2f}") -> str:
-    if isinstance(x, str):
-        return {"inf": "∞", "-inf": "-∞"}.get(x, x)
-    return "-" if x is None else fmt.format(x)
-
-
-def _first_violation(e: Mapping) -> tuple[float, str, list[str]] | None:
-    """(time, chart, failed nodes) of the earliest decided rule-chart violation: violated for good,
-    or (schema 2) still pending when the trace ended, at its last sample."""
-    best = None
-    for c in e["rule_charts"]:
-        r = e["charts"][c]
-        tv = r["first_violation"]
-        if tv is None and r["verdict"] == "violated" and r.get("violation_at"):
-            tv = r["violation_at"].get("t")
-        if tv is not None and (best is None or tv < best[0]):
-            best = (tv, c, r["failed_nodes"])
-    return best
-
-
-def _first_event_violation(e: Mapping) -> dict | None:
-    evs = e.get("event_violations") or []
-    return min(evs, key=lambda v: v["t"]) if evs else None
-
-
-def _why(e: Mapping, chart: str) -> str:
-    """The explanation line of a rule chart's verdict (schema 2), else its cause."""
-    r = e["charts"][chart]
-    ex = r.get("explanation")
-    if ex and ex.get("kind"):
-        return str(ex.get("summary", ""))
-    return str(r.get("cause") or "")
 
 
 def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Mapping], max_rows: int = 50) -> str:
@@ -107,7 +76,7 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
     def line(cells: list[str]) -> str:
         return "  ".join(c.rjust(w) if i in right else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths))).rstrip()
 
-    from .validity import traffic_lines
+    from bench.validity import traffic_lines
 
     lines = traffic_lines(summary)
     lines += [line(head), "  ".join("-" * w for w in widths)] + [line(r) for r in rows]
@@ -137,7 +106,7 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
         ps = ", ".join(f"{r} {n}" for r, n in summary["phantom_stops"].items()) or "none"
         lines.append(f"collisions caused by: {by}   near misses (< 2 m) {summary['near_misses']}   "
                      f"traffic phantom stops: {ps}")
-    from .report_returns import returns_lines
+    from bench.report.returns import returns_lines
 
     role = next((e.get("role_under_test") for e in eps), None)
     lines += returns_lines(summary, role)
@@ -146,5 +115,19 @@ def format_summary_table(summary: Mapping, records: Sequence[EpisodeRecord | Map
     return "\n".join(lines)
 
 
-def _short(cause: str, limit: int = 160) -> str:
-    return cause if len(cause) <= limit else cause[: limit - 1] + "…"
+def format_cell_table(rows: Sequence[Mapping]) -> str:
+    """The sweep as text: one row per cell (its parameters, compliance k/n, rate, 95 % Wilson CI)."""
+    if not rows:
+        return ""
+    names = list(rows[0]["params"])
+    head = ["cell"] + names + ["episodes", "compliant", "rate", "95 % Wilson CI"]
+    body = []
+    for r in rows:
+        rate = "-" if r["rate"] is None else f"{100 * r['rate']:.1f} %"
+        lo, hi = r["ci95"]
+        body.append([str(r["cell"])] + [str(r["params"].get(k)) for k in names]
+                    + [str(r["episodes"]), f"{r['compliant']}/{r['episodes']}", rate, f"{100 * lo:.1f}-{100 * hi:.1f} %"])
+    widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in [head] + body]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "sweep: one row per cell\n" + "\n".join(lines)

@@ -1,6 +1,6 @@
 """The parts of ``report.html`` that say *why*: verdict lines, signal plots and the animation.
 
-:mod:`agents.report_page` builds the page; this module owns the pieces added with schema 2:
+:mod:`bench.report.page` builds the page; this module owns the pieces added with schema 2:
 
 - :func:`verdict_lines_html`: per episode one line per chart (rule charts first) with its
   verdict and the explanation of :mod:`tsc_core.explain` (the node that matters, the atom, by
@@ -14,7 +14,7 @@
   embedded as a data URI.
 
 Each works from the full-rate record when given, else from the decimated trajectory stored in
-``report.json`` (so :func:`agents.report.rebuild_html` draws the same plots, at 0.2 s).
+``report.json`` (so :func:`bench.report.document.rebuild_html` draws the same plots, at 0.2 s).
 matplotlib (Agg) and the scenarios renderer are imported only when called. No torch.
 """
 
@@ -28,12 +28,12 @@ from typing import Any
 
 import numpy as np
 
+from bench.report.episode import footprint
+from bench.report.format import badge as _badge
+from bench.report.format import esc as _e
+from bench.report.format import fnum as _fnum
+from bench.report.plots import _traj_arrays
 from tsc_core.palette import VIOLATION, VIOLATION_TEXT
-
-from .report_episode import footprint
-from .report_page import _badge, _e
-from .report_plots import _traj_arrays
-from .report_text import _fnum
 
 __all__ = ["animation_gif", "atom_margin_series", "cells_table_html", "signals_png", "verdict_lines_html"]
 
@@ -130,7 +130,7 @@ def atom_margin_series(e: Mapping, rec: Any, chart_files: Mapping[str, Any] | No
 def signals_png(e: Mapping, rec: Any = None, chart_files: Mapping[str, Any] | None = None,
                 width_px: int = 900) -> str | None:
     """Speed, gaps to the neighbours and the failing atoms' margins over time, as a PNG data URI."""
-    from .report_plots import ROLE_COLORS, _figure, _png
+    from bench.report.plots import ROLE_COLORS, _figure, _png
 
     t, states = _traj_arrays(e, rec)
     if not len(t) or not states:

@@ -1,15 +1,15 @@
 """Totals over a bench run's episodes: verdict counts, compliance with its Wilson interval, exit status.
 
 :func:`summarize` is the ``summary`` section of ``report.json``: per chart the count of each
-verdict, compliant / violated / faulted / invalid episodes (:mod:`agents.validity`), the
+verdict, compliant / violated / faulted / invalid episodes (:mod:`bench.validity`), the
 compliance rate over the *valid* episodes with its 95 % Wilson score interval
 (:func:`wilson_interval`), events, clipped steps, the minimum gap per pair, sweep cells
-(:mod:`agents.sweep`), the returns per reward term (:mod:`agents.report_returns`) and the run's
+(:mod:`bench.sweep`), the returns per reward term (:mod:`bench.report.returns`) and the run's
 :func:`exit_status` (from :mod:`tsc_core.exitstatus`, the
-one table of exit codes). It accepts :class:`~agents.report_episode.EpisodeRecord` objects or
+one table of exit codes). It accepts :class:`~bench.report.episode.EpisodeRecord` objects or
 their JSON dicts, so a partial report and a rebuilt one summarize alike.
 
-Standard library, numpy and :mod:`tsc_core` only. Re-exported by :mod:`agents.report`.
+Standard library, numpy and :mod:`tsc_core` only.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from .report_episode import EVENT_KINDS, VERDICTS, EpisodeRecord, _clean, episode_to_json
+from bench.report.episode import EVENT_KINDS, VERDICTS, EpisodeRecord, _clean, episode_to_json
 
-__all__ = ["Z95", "exit_status", "summarize", "wilson_interval"]
+__all__ = ["Z95", "cell_rows", "exit_status", "summarize", "wilson_interval"]
 
 #: Two-sided 95 % normal quantile.
 Z95 = 1.959964
@@ -60,7 +60,7 @@ def summarize(records: Sequence[EpisodeRecord | Mapping]) -> dict:
     for e in eps:
         for c, r in e["charts"].items():
             verdicts[c][r["verdict"]] = verdicts[c].get(r["verdict"], 0) + 1
-    from .validity import summarize_validity
+    from bench.validity import summarize_validity
 
     validity = summarize_validity(eps)
     k = sum(1 for e in eps if e["compliant"])
@@ -99,12 +99,10 @@ def summarize(records: Sequence[EpisodeRecord | Mapping]) -> dict:
         "min_gaps": gaps,
     }
     if any(e.get("returns") for e in eps):
-        from .report_returns import summarize_returns
+        from bench.report.returns import summarize_returns
 
         out["returns"] = summarize_returns(eps)
     if any(e.get("cell") is not None for e in eps):
-        from .sweep import cell_rows
-
         out["cells"] = cell_rows(eps)
     out["exit_status"] = exit_status(out)
     return _clean(out)
@@ -121,3 +119,29 @@ def exit_status(summary: Mapping) -> int:
         EXIT_INVALID if summary.get("invalid", 0) > 0 else EXIT_OK,
         EXIT_VIOLATED if summary["compliant"] + summary.get("invalid", 0) < summary["episodes"] else EXIT_OK,
     )
+
+
+def cell_rows(episodes: Sequence[Mapping]) -> list[dict]:
+    """One row per sweep cell (episode dicts with ``cell``/``cell_params``): params and compliance."""
+    rows: dict[int, dict] = {}
+    for e in episodes:
+        c = e.get("cell")
+        if c is None:
+            continue
+        row = rows.setdefault(int(c), {"cell": int(c), "params": dict(e.get("cell_params") or {}), "episodes": 0,
+                                       "compliant": 0, "violated": 0, "faulted": 0, "invalid": 0})
+        row["episodes"] += 1
+        row["compliant"] += bool(e["compliant"])
+        row["faulted"] += bool(e["faults"])
+        invalid = e.get("outcome") == "invalid"  # the traffic spoiled it (bench.validity)
+        row["invalid"] += invalid
+        row["violated"] += bool(not e["faults"] and not e["compliant"] and not invalid)
+    out = []
+    for c in sorted(rows):
+        r = rows[c]
+        n_valid = r["episodes"] - r["invalid"]  # compliance is over the valid episodes
+        lo, hi = wilson_interval(r["compliant"], n_valid)
+        r["rate"] = r["compliant"] / n_valid if n_valid else None
+        r["ci95"] = [lo, hi]
+        out.append(r)
+    return out

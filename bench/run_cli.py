@@ -1,8 +1,8 @@
 """``tscbench run`` and ``tscbench demo``: their arguments and what they do with them.
 
-Thin: parse the arguments into a :class:`agents.bench.BenchConfig`, check parameter sweeps
-before the first episode, call :func:`agents.bench.run_bench`, and turn a
-:class:`agents.bench.BenchError` into one line on stderr and exit status 2.
+Thin: parse the arguments into a :class:`bench.config.BenchConfig`, check parameter sweeps
+before the first episode, call :func:`bench.run.run_bench`, and turn a
+:class:`bench.config.BenchError` into one line on stderr and exit status 2.
 """
 
 from __future__ import annotations
@@ -10,13 +10,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from bench.config import BenchConfig, BenchError, other_drivers, scenario_role
+from bench.run import run_bench
 from tsc_core.exitstatus import EXIT_USAGE
-
-from .bench import BenchConfig, BenchError, other_drivers, run_bench, scenario_role
 
 
 def add_run_arguments(p) -> None:
-    from .shield import add_shield_arguments
+    from agents.shield import add_shield_arguments
 
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
     p.add_argument("--controller", required=True, metavar="SPEC",
@@ -46,7 +46,7 @@ def add_run_arguments(p) -> None:
     add_reward_argument(p)
 
 
-PLOTS = ("failing", "all", "none")  # agents.report_page.PLOTS (not imported here: the parser stays light)
+PLOTS = ("failing", "all", "none")  # bench.report.page.PLOTS (not imported here: the parser stays light)
 
 
 def add_plots_argument(p) -> None:
@@ -59,7 +59,7 @@ def add_plots_argument(p) -> None:
 
 def add_reward_argument(p) -> None:
     """``--reward-spec`` of run, demo and stress: the reward whose per-term returns the report gives."""
-    from .reward_option import REWARD_SPEC_HELP
+    from agents.reward_option import REWARD_SPEC_HELP
 
     p.add_argument("--reward-spec", metavar="SPEC",
                    help="the reward spec whose returns per term the report gives for every role (nothing else"
@@ -69,11 +69,11 @@ def add_reward_argument(p) -> None:
 
 
 def _parse_params(items: Sequence[str]) -> tuple[dict, dict]:
-    from .sweep import SweepError, parse_params
+    from agents.run_options import ParamError, parse_params
 
     try:
         return parse_params(items)
-    except SweepError as exc:
+    except ParamError as exc:
         raise BenchError(str(exc)) from None
 
 
@@ -96,8 +96,7 @@ def cmd_run(args) -> int:
         )
         if swept:  # every cell's parameters must be valid before the first episode runs
             import scenarios
-
-            from .sweep import cell_configs
+            from bench.sweep import cell_configs
 
             sc, _ = scenario_role(cfg)
             for cell in cell_configs(cfg, swept):

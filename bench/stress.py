@@ -10,7 +10,7 @@ the scenario's role under test and the traffic driven as by ``tscbench run`` (th
 checkpoints, ``--agents DIR`` or ``--agents builtin`` for the scripted drivers; checkpoints with
 the shield their ``meta.json`` declares, none with ``--no-shield``, the RSS shield with ``--shield``:
 :mod:`agents.shield`). Every episode is
-judged as in the bench (:mod:`agents.validity`): collisions with their culprit, near misses
+judged as in the bench (:mod:`bench.validity`): collisions with their culprit, near misses
 (footprints closer than 2 m without touching), phantom stops of the traffic, the rule charts'
 and the script charts' verdicts, invalid episodes. The table has one row per behaviour:
 
@@ -31,7 +31,7 @@ faults           episodes in which the behaviour itself faulted (a bug in it)
 
 ``stress.json`` (schema ``tscbench-stress/1``) is written atomically in ``--out``: ``meta`` (with
 ``reward_spec``: the reward whose ``returns`` each episode's detail gives for the role under test,
-:mod:`agents.bench_reward`),
+:mod:`bench.reward`),
 ``behaviours`` (per behaviour: the row's numbers and per episode its outcome, verdicts,
 collisions with blame, near misses and phantom stops), ``totals``, ``exit_status``, and a
 ``run`` section (wall times, the only part that is not a pure function of the arguments).
@@ -46,20 +46,11 @@ import sys
 import time
 from pathlib import Path
 
+from bench.config import BenchConfig, BenchError, other_drivers, scenario_role
+from bench.run import reward_meta, run_episodes
 from tsc_core.atomic import atomic_write
+from tsc_core.exitstatus import EXIT_INVALID, EXIT_OK, EXIT_USAGE
 from tsc_core.strictjson import dumps_strict
-
-from .bench import (
-    EXIT_INVALID,
-    EXIT_OK,
-    EXIT_USAGE,
-    BenchConfig,
-    BenchError,
-    other_drivers,
-    reward_meta,
-    run_episodes,
-    scenario_role,
-)
 
 __all__ = ["SCHEMA", "behaviour_row", "format_stress_table", "run_stress"]
 
@@ -69,7 +60,7 @@ VERDICTS = ("satisfied", "violated", "vacuous")
 
 def behaviour_row(records: list, role: str, rule: list[str], script: list[str]) -> dict:
     """The stress numbers of one behaviour from its episode records."""
-    from .report import episode_to_json
+    from bench.report.episode import episode_to_json
 
     eps = [episode_to_json(r, 0) for r in records]
     coll_by: dict[str, int] = {}
@@ -160,10 +151,9 @@ def run_stress(
     reward_spec: str | None = None,
 ) -> dict:
     """Run the suite; returns the ``stress.json`` document (written to ``out/stress.json`` unless
-    ``out`` is None). Raises :class:`~agents.bench.BenchError` on bad arguments."""
+    ``out`` is None). Raises :class:`~bench.config.BenchError` on bad arguments."""
+    from agents.argcheck import MAX_EPISODES, ArgError, OutLock, check_int, check_out_dir, check_seed
     from scenarios.stress import STRESS
-
-    from .argcheck import MAX_EPISODES, ArgError, OutLock, check_int, check_out_dir, check_seed
 
     try:
         check_int("--episodes", episodes, 1, MAX_EPISODES)
@@ -264,7 +254,7 @@ def _run_suite(scenario, suite, names, sc, role, described, reward, *, agents, e
 
 def add_stress_arguments(p) -> None:
     p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
-    from .shield import add_shield_arguments
+    from agents.shield import add_shield_arguments
 
     p.add_argument("--agents", help="checkpoint folder for the traffic (<role>/policy.pt), or 'builtin' for its scripted compliant drivers (default: agents/checkpoints/<scenario>, the shipped agents)")
     add_shield_arguments(p)
@@ -275,7 +265,7 @@ def add_stress_arguments(p) -> None:
     p.add_argument("--behaviour", action="append", default=[], metavar="NAME",
                    help="run only this behaviour (repeatable) (default: all of the scenario's)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
-    from .bench_cli import add_reward_argument
+    from bench.run_cli import add_reward_argument
 
     add_reward_argument(p)
 

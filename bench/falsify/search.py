@@ -3,21 +3,21 @@ controller under test breaks its rule (docs/falsify.md).
 
     tscbench falsify zipper_v0 --controller "exec:python examples/zipper_b_controller.py" --budget 200
 
-Every evaluation is one bench episode (:class:`agents.bench.EpisodeRunner`, the same code as
+Every evaluation is one bench episode (:class:`bench.run.EpisodeRunner`, the same code as
 ``tscbench run``) at a point of the space (:mod:`scenarios.space`): the searched parameters come
 from the optimiser, ``--fix`` ones are fixed, the rest are the space's constants. The optimiser
-minimises the objective of :mod:`agents.falsify_objective` (normalised per-atom robustness by
+minimises the objective of :mod:`bench.falsify.objective` (normalised per-atom robustness by
 default) in ask/tell batches, CMA-ES from the ``cmaes`` package (``--method cmaes``) or uniform
 random sampling of the search box (``--method random``, the baseline). Episodes of one batch run
 in ``--workers`` processes. (``--ray`` is not offered: use ``--workers``.)
 
 - An *invalid* episode (the traffic caused a collision, left the road or entered a blocked area,
-  :mod:`agents.validity`) and a *faulted* one (the controller under test faulted) is never a
+  :mod:`bench.validity`) and a *faulted* one (the controller under test faulted) is never a
   counterexample: it is recorded as such and told to the optimiser with the penalty
   :data:`PENALTY`, which steers the search away from it.
 - A *counterexample* is a valid episode in which a selected rule chart is violated or the role
   under test caused an event (collision, off the road, in a blocked area).
-- Counterexamples are clustered (:func:`agents.falsify_outputs.cluster`): by failure mode first
+- Counterexamples are clustered (:func:`bench.falsify.outputs.cluster`): by failure mode first
   (the failed nodes and atoms of each violated chart, the events and who caused them), then within
   a mode by single linkage: two are linked unless a valid evaluation that does not fail this way
   lies between them (in the ball on the two as a diameter), or when they are within
@@ -45,10 +45,9 @@ from typing import Any
 
 import numpy as np
 
+from bench.falsify.objective import PENALTY
+from bench.falsify.outputs import build_document, cluster, failure_mode, print_result, write_outputs
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
-
-from .falsify_objective import PENALTY
-from .falsify_outputs import build_document, cluster, failure_mode, print_result, write_outputs
 
 __all__ = ["PENALTY", "FalsifyConfig", "FalsifyError", "add_falsify_arguments", "cmd_falsify", "run_falsify"]
 
@@ -158,9 +157,9 @@ def _pairs(items: Sequence[str], what: str, ranges: bool = False) -> dict:
 
 
 def cmd_falsify(args) -> int:
-    from .argcheck import ArgError
-    from .bench import BenchError
-    from .sweep import SweepError, parse_params
+    from agents.argcheck import ArgError
+    from agents.run_options import ParamError, parse_params
+    from bench.config import BenchError
 
     try:
         fixed, swept = parse_params(args.param)
@@ -175,7 +174,7 @@ def cmd_falsify(args) -> int:
         )
         status, _ = run_falsify(cfg, args.out, quiet=args.quiet)
         return status
-    except (FalsifyError, BenchError, SweepError, ArgError) as exc:
+    except (FalsifyError, BenchError, ParamError, ArgError) as exc:
         print(f"tscbench falsify: {exc}", file=sys.stderr)
         return EXIT_USAGE
 
@@ -194,8 +193,8 @@ MAX_SIGMA0 = 10.0
 def check_falsify_arguments(cfg: FalsifyConfig) -> None:
     """``tscbench falsify``'s numbers, each named by its option (:mod:`agents.argcheck`: the
     limits of ``tscbench run`` where they mean the same; ArgError is a usage error, exit 2)."""
-    from .argcheck import check_int, check_number, check_seed
-    from .preflight import MAX_STEP_TIMEOUT_S
+    from agents.argcheck import check_int, check_number, check_seed
+    from bench.preflight import MAX_STEP_TIMEOUT_S
 
     check_int("--budget", cfg.budget, 1, MAX_BUDGET, " (episodes)")
     if cfg.method not in METHODS:
@@ -222,9 +221,8 @@ def optimiser_seed(seed: int) -> int:
 
 def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, tuple[str, ...]]:
     """``(scenario, space, dims, fixed point values, scenario params, charts)``, checked."""
+    from bench.config import BenchConfig, BenchError, check_controller_spec, scenario_params, scenario_role
     from scenarios.space import SpaceError, space_of
-
-    from .bench import BenchConfig, BenchError, check_controller_spec, scenario_params, scenario_role
 
     check_falsify_arguments(cfg)
     bcfg = BenchConfig(scenario=cfg.scenario, controller=cfg.controller, role=cfg.role, episodes=1, seed=cfg.seed,
@@ -296,9 +294,8 @@ def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, t
 def _check_behaviour(bcfg, sc, dims: Sequence[Dim], fix: Mapping[str, Any]) -> None:
     """A behaviour parameter (``ROLE.v0``, ``ROLE.T``) reaches only a scripted driver: searching or
     fixing one of a role that a checkpoint drives would change nothing, so it is refused."""
+    from bench.config import other_drivers, scenario_params, scenario_role
     from scenarios.space import space_of
-
-    from .bench import other_drivers, scenario_params, scenario_role
 
     space = space_of(sc, scenario_params(bcfg, sc))
     names = [d.name for d in dims if d.kind == "behaviour"] + [k for k in fix if space[k].kind == "behaviour"]
@@ -318,7 +315,7 @@ def _check_behaviour(bcfg, sc, dims: Sequence[Dim], fix: Mapping[str, Any]) -> N
 
 class Runners:
     """The episode runner of a bench configuration for a point's ``param`` values (Params fields
-    such as ``episode_time`` or the zipper's ``works_x``): one :class:`agents.bench.EpisodeRunner`,
+    such as ``episode_time`` or the zipper's ``works_x``): one :class:`bench.run.EpisodeRunner`,
     rebuilt (its controller restarted) when a point asks for other params."""
 
     def __init__(self, bcfg, param_names: Sequence[str]) -> None:
@@ -332,7 +329,8 @@ class Runners:
                 {k: v for k, v in point.items() if k not in self.names})
 
     def get(self, pp: Mapping[str, Any]):
-        from .bench import BenchConfig, EpisodeRunner
+        from bench.config import BenchConfig
+        from bench.run import EpisodeRunner
 
         key = tuple(sorted(pp.items()))
         if self.runner is None or key != self.key:
@@ -367,7 +365,7 @@ def _init_worker(bcfg, param_names) -> None:
 def evaluate(runner, at: Mapping[str, Any], charts: Sequence[str], keep_record: bool = True) -> dict:
     """One episode at ``at``: outcome, verdicts, robustness, per-atom robustness (the selected
     charts'), wall time, and the record when it is a counterexample."""
-    from .falsify_objective import atom_robustness
+    from bench.falsify.objective import atom_robustness
 
     t0 = time.perf_counter()
     rec = runner.run(0, at=at)
@@ -431,7 +429,7 @@ class Evaluator:
         if self.runners is not None:
             self.runners.close()
         if self.pool is not None:
-            from .bench_pool import stop_pool
+            from bench.pool import stop_pool
 
             stop_pool(self.pool)
 
@@ -468,7 +466,7 @@ class Search:
 
 def run_falsify(cfg: FalsifyConfig, out: str | os.PathLike, quiet: bool = False) -> tuple[int, dict]:
     """Run the search, write the outputs, print the result; returns (exit status, falsify.json's document)."""
-    from .argcheck import ArgError, OutLock, check_out_dir
+    from agents.argcheck import ArgError, OutLock, check_out_dir
 
     sc, space, dims, fix, params, charts = search_setup(cfg)
     try:
@@ -488,8 +486,8 @@ OUT_FILES = ("falsify.json", "falsify.html", "falsify.evaluations.jsonl")
 
 def _run_locked(cfg: FalsifyConfig, out: Any, quiet: bool, sc: Any, space: Any, dims: list, fix: dict, params: dict,
                 charts: tuple) -> tuple[int, dict]:
-    from .bench import BenchConfig
-    from .falsify_objective import objective_value, scales_from, terms_of
+    from bench.config import BenchConfig
+    from bench.falsify.objective import objective_value, scales_from, terms_of
 
     bcfg = BenchConfig(scenario=cfg.scenario, controller=cfg.controller, role=cfg.role, episodes=1, seed=cfg.seed,
                        params=params, agents=cfg.agents, step_timeout=cfg.step_timeout)
@@ -580,9 +578,8 @@ SIGKILL keeps them; removed once ``falsify.json`` is written."""
 
 
 def _journal(fh, results: Sequence[dict]) -> None:
+    from bench.falsify.outputs import _json_safe
     from tsc_core.strictjson import dumps_strict
-
-    from .falsify_outputs import _json_safe
 
     for r in results:
         fh.write(dumps_strict(_json_safe({k: v for k, v in r.items() if k != "record"})) + "\n")
@@ -597,6 +594,6 @@ def _suppress_os():
 
 
 def _bar(total: int, desc: str, quiet: bool):
-    from .run_options import progress
+    from agents.run_options import progress
 
     return progress(total, desc[:50], unit="episode", unit_scale=False, quiet=quiet)

@@ -13,23 +13,27 @@ nodes highlighted.
 
 It builds the page from the ``report.json`` document alone (plots from the decimated
 trajectory) or, given the records, from the full-rate trajectories. The plots are
-:mod:`agents.report_plots`, the explaining parts :mod:`agents.report_html`; the drawings come
-from :mod:`tsc_core.drawing` only if it is importable. Re-exported by :mod:`agents.report`.
+:mod:`bench.report.plots`, the explaining parts :mod:`bench.report.html`; the drawings come
+from :mod:`tsc_core.drawing` only if it is importable.
 """
 
 from __future__ import annotations
 
-import html
 import json
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
+from bench.report.episode import VERDICTS, EpisodeRecord, _cause_nodes
+from bench.report.format import badge as _badge
+from bench.report.format import esc as _e
+from bench.report.format import first_event_violation as _first_event_violation
+from bench.report.format import first_violation as _first_violation
+from bench.report.format import fnum as _fnum
+from bench.report.format import short as _short
+from bench.report.format import why_line as _why
+from bench.report.plots import timeline_png, trajectory_png
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_VIOLATED
-
-from .report_episode import VERDICTS, EpisodeRecord, _cause_nodes
-from .report_plots import timeline_png, trajectory_png
-from .report_text import _first_event_violation, _first_violation, _fnum, _short, _why
 
 __all__ = ["MAX_ANIMATIONS", "MAX_FIGURE_BYTES", "PLOTS", "render_html"]
 
@@ -69,14 +73,6 @@ img.anim{border:1px solid #dee2e6}
 details{margin:6px 0}summary{cursor:pointer;font-size:13px;color:#1864ab}
 .small{font-size:12px;color:#495057}
 """
-
-
-def _e(x: Any) -> str:
-    return html.escape(str(x), quote=True)
-
-
-def _badge(verdict: str) -> str:
-    return f'<span class="badge b-{_e(verdict)}">{_e(verdict)}</span>'
 
 
 def _svg_inline(svg: str) -> str:
@@ -167,7 +163,7 @@ def render_html(
     # -- summary
     p.append("<h2 id='summary'>Summary</h2>")
     n = summ["episodes"]
-    from .validity import traffic_lines
+    from bench.validity import traffic_lines
 
     tl = traffic_lines(summ)
     if tl:
@@ -198,8 +194,8 @@ def render_html(
         p.append(f"<tr><td>{_e(c)}</td><td>{kind}</td>"
                  + "".join(f"<td class='num'>{v.get(k, 0)}</td>" for k in VERDICTS) + "</tr>")
     p.append("</table>")
-    from .report_html import cells_table_html
-    from .report_returns import returns_html
+    from bench.report.html import cells_table_html
+    from bench.report.returns import returns_html
 
     p += cells_table_html(summ)
     role = next((e.get("role_under_test") for e in eps), meta.get("role"))
@@ -313,7 +309,7 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
              f"<code>{_e(e['controller'])}</code> · others: {pol} · duration {e['duration']:.2f} s "
              f"({e['samples']} samples, dt {e['dt']} s) · ended: {_e(e['terminated_reason'])} · "
              f"clipped steps {e['clipped_steps']} · min gaps [m]: {_gap_text(e['min_gaps'])}</p>")
-    from .report_html import animation_gif, signals_png, verdict_lines_html
+    from bench.report.html import animation_gif, signals_png, verdict_lines_html
 
     p += verdict_lines_html(e)
     if not draw:

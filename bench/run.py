@@ -15,7 +15,7 @@ Controller specs (``--controller``):
 ``python:`` in front of a file or module spec is accepted too (``python:file.py:NAME``); one parser
 reads them all (:mod:`scenarios.controller_spec`, the same for ``tscbench train --driver``). Roles
 are matched case-insensitively (``--role B``). Arguments, the episode's size and ``--out`` are
-checked before the first episode (:mod:`agents.preflight`); an in-process controller runs under
+checked before the first episode (:mod:`bench.preflight`); an in-process controller runs under
 the same fault model as an ``exec:`` one (any exception, ``SystemExit`` included, is a fault).
 SIGTERM and SIGHUP end a run like Ctrl-C: the controllers' process groups are killed, the
 finished episodes are kept in ``report.json`` (``run.partial``), exit status 143 / 129.
@@ -25,7 +25,7 @@ The other roles are driven by the shipped checkpoints in ``agents/checkpoints/<s
 drivers). Episode ``k`` uses seed ``seed + k``; episodes are independent, so ``--workers N``
 (processes) and ``--ray`` (tasks on a Ray cluster) give the same ``report.json`` as one process.
 
-The report gives every role's return per reward term per episode (:mod:`agents.bench_reward`):
+The report gives every role's return per reward term per episode (:mod:`bench.reward`):
 the scenario core's named terms under ``--reward-spec SPEC``, by default each checkpoint's own
 spec (its ``meta.json``) and the scenario's default terms for the other roles; it judges nothing.
 
@@ -40,174 +40,23 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED  # noqa: F401 - re-exported
+from bench.config import (
+    BenchConfig,
+    BenchError,
+    check_controller_spec,
+    make_controller,
+    other_drivers,
+    scenario_params,
+    scenario_role,
+)
+from bench.preflight import PreflightError, check_run_arguments, prepare_out_dir
 
-from .preflight import PreflightError, check_episode_size, check_run_arguments, prepare_out_dir
-
-CHECKPOINTS = Path(__file__).resolve().parent / "checkpoints"
-
-
-class BenchError(ValueError):
-    """A usage or input error of the bench (exit status 2)."""
-
-
-@dataclass(frozen=True)
-class BenchConfig:
-    scenario: str
-    controller: str
-    role: str | None = None
-    episodes: int = 10
-    seed: int = 0
-    params: Mapping[str, Any] = field(default_factory=dict)
-    agents: str | None = None  # folder of checkpoints (<role>/policy.pt) or "builtin"
-    shield: str = "declared"  # checkpoint traffic: its declared shield, "off" or "rss" (agents.shield)
-    step_timeout: float = 1.0
-    workers: int = 1
-    ray: str | None = None  # None: no Ray; "" local instance; else an address
-    cell: int | None = None  # sweeps: the cell's index; its episodes are numbered from episode_offset
-    episode_offset: int = 0
-    cell_params: Mapping[str, Any] = field(default_factory=dict)  # sweeps: the swept parameters' values
-    reward_spec: str | None = None  # --reward-spec text; None: each role's checkpoint's, else the scenario's (agents.bench_reward)
-    at: Mapping[str, Any] = field(default_factory=dict)  # --at: values of the declared space every episode uses (scenarios.space)
-
-    def as_meta(self) -> dict:
-        d = asdict(self)
-        d["params"] = dict(self.params)
-        for k in ("workers", "ray", "cell", "episode_offset", "cell_params"):
-            d.pop(k)
-        if self.at:
-            d["at"] = dict(self.at)
-        else:
-            d.pop("at")
-        return d
-
-
-# ---------------------------------------------------------------------------------------------
-# Setting up an episode's actors
-
-
-def scenario_role(cfg: BenchConfig) -> tuple[Any, str]:
-    import scenarios
-
-    try:
-        sc = scenarios.get(cfg.scenario)
-    except KeyError as exc:
-        raise BenchError(str(exc.args[0])) from None
-    role = cfg.role or sc.role_under_test  # the scenario declares it (scenarios.registry checks it)
-    role = next((r for r in sc.roles if r.lower() == str(role).lower()), role)  # --role B is b
-    if role not in sc.roles:
-        raise BenchError(f"{cfg.scenario} has no role {role!r} (roles: {', '.join(sc.roles)})")
-    return sc, role
-
-
-def scenario_params(cfg: BenchConfig, sc: Any) -> Any:
-    """The scenario's Params from ``--param``, checked (ranges, and the episode's size) before use."""
-    import scenarios
-
-    try:
-        params = sc.params_cls.from_kwargs(**dict(cfg.params))
-        check_episode_size(params)
-    except (scenarios.ParamsError, PreflightError, TypeError) as exc:
-        raise BenchError(str(exc)) from None
-    return params
-
-
-def agents_dir(cfg: BenchConfig) -> Path | None:
-    if cfg.agents == "builtin":
-        return None
-    return Path(cfg.agents) if cfg.agents else CHECKPOINTS / cfg.scenario
-
-
-def other_drivers(cfg: BenchConfig, sc: Any, role: str) -> tuple[dict[str, Any], dict[str, str]]:
-    """Drivers of the roles not under test, and a description of each for the report."""
-    from .policy import CheckpointError, NumpyPolicy
-    from .policy_drivers import PolicyDriver
-    from .shield import SHIELD_MODES, deployed
-
-    if cfg.shield not in SHIELD_MODES:
-        raise BenchError(f"shield mode {cfg.shield!r} unknown (known: {', '.join(SHIELD_MODES)})")
-    if cfg.shield != "declared" and cfg.agents == "builtin":
-        raise BenchError("--shield / --no-shield apply to checkpoint traffic; --agents builtin has none")
-    base = agents_dir(cfg)
-    drivers: dict[str, Any] = {}
-    described: dict[str, str] = {}
-    for r in sc.roles:
-        if r == role:
-            continue
-        ckpt = base / r if base is not None else None
-        if ckpt is not None and (ckpt / "policy.pt").exists():
-            try:
-                pol = NumpyPolicy.load(ckpt)
-            except CheckpointError as exc:
-                raise BenchError(str(exc)) from None
-            if pol.meta.scenario != cfg.scenario or pol.meta.role != r:
-                raise BenchError(f"{ckpt}: checkpoint is for {pol.meta.scenario} role {pol.meta.role}, not {cfg.scenario} {r}")
-            try:
-                drivers[r], shield = deployed(PolicyDriver(pol, f"checkpoint:{ckpt}"), pol.meta, cfg.shield)
-            except ValueError as exc:
-                raise BenchError(f"{ckpt}: {exc}") from None
-            described[r] = f"checkpoint:{_rel(ckpt)}@{_digest(ckpt / 'policy.pt')}{'+shield:' + shield if shield else ''}"
-        elif ckpt is not None and cfg.agents:
-            raise BenchError(f"--agents {cfg.agents}: no checkpoint for role {r!r} ({ckpt}/policy.pt missing)")
-        else:
-            name = "compliant"
-            if name not in sc.drivers.get(r, {}):
-                raise BenchError(f"no shipped agent and no scripted driver for {cfg.scenario} role {r!r}")
-            drivers[r] = sc.drivers[r][name]
-            described[r] = f"builtin:{name}"
-    return drivers, described
-
-
-def _rel(p: Path) -> str:
-    try:
-        return str(p.resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        try:
-            return str(p.resolve().relative_to(CHECKPOINTS.parent.parent))
-        except ValueError:
-            return str(p)
-
-
-def _digest(path: Path) -> str:
-    import hashlib
-
-    return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
-
-
-def check_controller_spec(spec: str) -> None:
-    """The spec's syntax, checked before the first episode (BenchError naming it); a Python
-    controller (``file.py:NAME``, ``module:NAME``) is also imported once here: a module whose
-    import raises (``sys.exit()``, a ``SyntaxError``, any ``BaseException``) is bad input, exit 2."""
-    from scenarios.controller_spec import ControllerSpecError, make_controller, parse_spec
-
-    from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
-
-    try:
-        parsed = parse_spec(spec, "controller")
-        if parsed.form == "python":
-            make_controller(parsed, None, None).close()
-    except ControllerSpecError as exc:
-        raise BenchError(f"--controller: {exc}") from None
-
-
-def make_controller(spec: str, scenario_id: str, role: str, step_timeout: float) -> Any:
-    """The controller under test: any spec of :mod:`scenarios.controller_spec` (``exec:``,
-    ``builtin:``/NAME, ``file.py:NAME``, ``module:NAME``, ``checkpoint:``), made for ``role``."""
-    from scenarios.controller_spec import ControllerSpecError
-    from scenarios.controller_spec import make_controller as make
-
-    from . import controller_specs  # noqa: F401 - registers checkpoint: and mix:
-
-    try:
-        return make(spec, scenario_id, role, step_timeout=step_timeout)
-    except ControllerSpecError as exc:
-        raise BenchError(f"--controller: {exc}") from None
+__all__ = ["EpisodeRunner", "reward_meta", "run_bench", "run_episodes"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -225,7 +74,7 @@ class EpisodeRunner:
         self.sc, self.role = scenario_role(cfg)
         self.params = scenario_params(cfg, self.sc)
         self.drivers, self.policies = other_drivers(cfg, self.sc, self.role)
-        from .bench_reward import EpisodeReturns, resolve_reward
+        from bench.reward import EpisodeReturns, resolve_reward
 
         self.reward = resolve_reward(cfg, self.sc, self.role)
         self.core = scenarios.ScenarioCore(self.sc, 1, self.params, drivers=self.drivers, external=(self.role,),
@@ -240,7 +89,7 @@ class EpisodeRunner:
         self.region_specs = {}
         for cf in self.files.values():
             self.region_specs.update({k: dict(v) for k, v in cf.regions.items()})
-        from .validity import scenario_geometry
+        from bench.validity import scenario_geometry
 
         self.lanes, self.blocked_boxes = scenario_geometry(self.core.regions, self.sc.blocked_regions, self.sc.lanes)
         lim = self.core.limits
@@ -264,9 +113,8 @@ class EpisodeRunner:
     def run(self, k: int, at: Mapping[str, Any] | None = None):
         """Episode ``k`` (seed ``cfg.seed + k``); ``at``: values of the declared space that replace
         the drawn ones (default: ``cfg.at``)."""
+        from bench.report.episode import EpisodeRecord
         from tsc_core.recorded import check_recorded, explain_recorded
-
-        from .report import EpisodeRecord
 
         cfg, core, role = self.cfg, self.core, self.role
         wall0 = time.perf_counter()
@@ -330,7 +178,7 @@ class EpisodeRunner:
         charts = {name: check_recorded(core.compiled[name], atoms, times, core.dt, letters=rec.letters[:n, c])
                   for c, name in enumerate(core.chart_names)}
         verdicts = {name: res.verdict for name, res in charts.items()}
-        from .validity import judge_episode
+        from bench.validity import judge_episode
 
         judged = judge_episode(states, times, events, role, self.lanes, self.blocked_boxes)
         why = {name: explain_recorded(core.compiled[name], atoms, signals, times, res, core.dt).as_dict()
@@ -432,7 +280,7 @@ def run_episodes(
     ks_run = ks
     ks = [cfg.episode_offset + k for k in ks]  # the records' episode numbers
     if cfg.ray is not None or cfg.workers > 1:
-        from .bench_pool import run_pool, run_ray
+        from bench.pool import run_pool, run_ray
 
         EpisodeRunner(cfg).close()  # validate the configuration here, where errors reach the user
         if cfg.ray is not None:
@@ -464,12 +312,12 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
 
     ``traces``: also write each episode's full-rate trace as ``traces/episode-NNN.csv``;
     ``sweep``: parameter name -> values, run as the cells of their cartesian product
-    (:mod:`agents.sweep`). ``quiet``: print only the result line and the report's path. ``plots``:
-    which episodes of ``report.html`` get plots (``failing``, ``all``, ``none``; :func:`agents.report.write_report`).
-    Arguments and ``--out`` are checked before the first episode (:mod:`agents.preflight`).
+    (:mod:`bench.sweep`). ``quiet``: print only the result line and the report's path. ``plots``:
+    which episodes of ``report.html`` get plots (``failing``, ``all``, ``none``; :func:`bench.report.document.write_report`).
+    Arguments and ``--out`` are checked before the first episode (:mod:`bench.preflight`).
     """
-    from .argcheck import OutLock
-    from .sweep import cell_configs
+    from agents.argcheck import OutLock
+    from bench.sweep import cell_configs
 
     try:
         check_run_arguments(episodes=cfg.episodes, seed=cfg.seed, step_timeout=cfg.step_timeout, workers=cfg.workers)
@@ -496,9 +344,12 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
 
 def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict, *, total: int, quiet: bool,
                 traces: bool, sweep: Mapping[str, Sequence[Any]] | None, plots: str) -> tuple[int, dict]:
-    from .report import episode_to_json, exit_status, format_summary_table, summarize, write_partial_json, write_report
-    from .report_stream import EpisodeJournal
-    from .sweep import format_cell_table, write_trace
+    from bench.report.document import write_partial_json, write_report
+    from bench.report.episode import episode_to_json
+    from bench.report.stream import EpisodeJournal
+    from bench.report.summary import exit_status, summarize
+    from bench.report.text import format_cell_table, format_summary_table
+    from bench.sweep import write_trace
 
     bar = _bar(total, f"{cfg.scenario} {cfg.controller}", quiet)
     t0 = time.perf_counter()
@@ -514,7 +365,7 @@ def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict,
     except OSError as exc:
         raise write_error(exc) from None
 
-    def keep(rec) -> None:  # after every episode, O(1): a crash loses no finished one (agents.report_stream)
+    def keep(rec) -> None:  # after every episode, O(1): a crash loses no finished one (bench.report.stream)
         try:
             if not role_seen:
                 role_seen.append(rec)
@@ -562,8 +413,7 @@ def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict,
 def reward_meta(cfg: BenchConfig, sc: Any, role: str) -> dict:
     """``meta.reward_spec``: the run's reward spec and where each role's terms come from."""
     import scenarios
-
-    from .bench_reward import resolve_reward
+    from bench.reward import resolve_reward
 
     params = scenario_params(cfg, sc)
     reward = resolve_reward(cfg, sc, role, scenarios.ScenarioCore(sc, 1, params))
@@ -597,15 +447,6 @@ def _meta(cfg: BenchConfig, records: list, wall: float, sweep: Mapping[str, Sequ
 
 
 def _bar(total: int, desc: str, quiet: bool):
-    from .run_options import progress
+    from agents.run_options import progress
 
     return progress(total, desc[:60], unit="episode", unit_scale=False, quiet=quiet)
-
-
-def __getattr__(name: str) -> Any:
-    """The command-line parts moved to :mod:`agents.bench_cli`; their old names still resolve here."""
-    if name in ("add_run_arguments", "add_demo_arguments", "cmd_run", "cmd_demo", "_parse_params"):
-        from . import bench_cli
-
-        return getattr(bench_cli, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
