@@ -123,17 +123,22 @@ def main() -> int:
     ap.add_argument("--rates", default="10,50,100,200,1000")
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--no-rtamt", action="store_true")
+    ap.add_argument("--charts", default=",".join(CHARTS), help="comma-separated subset of " + ", ".join(CHARTS))
     ap.add_argument("--online-only", action="store_true", help="only the online tables")
     ap.add_argument("--offline-only", action="store_true", help="only the offline table")
     args = ap.parse_args()
     rates = [float(x) for x in args.rates.split(",")]
+    wanted = args.charts.split(",")
+    if not set(wanted) <= set(CHARTS):
+        ap.error(f"--charts: unknown {sorted(set(wanted) - set(CHARTS))}; known: {', '.join(CHARTS)}")
+    charts = {k: v for k, v in CHARTS.items() if k in wanted}
     use_rtamt = not args.no_rtamt and importlib.util.find_spec("rtamt") is not None
     print(f"60 s traces, CPU time per sample [us] (best of {args.repeat} interleaved rounds, warm);"
           f" rtamt: {'yes' if use_rtamt else 'not installed'}")
     print(f"{'chart':9s} {'rate':>7s} {'samples':>7s} {'run':>6s} {'check0':>7s} {'pass':>6s} {'bisect':>7s}"
           f" {'bisect/pass':>10s} {'pass/run':>8s} {'pass/check0':>9s} {'vs 10 Hz':>9s} {'check0 vs 10 Hz':>15s}"
           f" {'rtamt':>8s}")
-    for name, chart in CHARTS.items() if not args.online_only else ():
+    for name, chart in charts.items() if not args.online_only else ():
         base = base0 = None
         for hz in rates:
             dt = 1.0 / hz
@@ -169,7 +174,7 @@ def main() -> int:
     print("\nverdict only, online, one trace: cost per sample [us] of OnlineMonitor.step_letters (B = 1),"
           " first 20 s, best of --repeat")
     print(f"{'chart':9s} {'rate':>7s} {'path':>5s} {'monitor':>8s} {'vs 10 Hz':>9s}")
-    for name, chart in CHARTS.items():
+    for name, chart in charts.items():
         base = None
         for hz in rates:
             c = compile_chart(chart, BOARD, 1.0 / hz, name=name)
@@ -193,7 +198,7 @@ def main() -> int:
     print("\nonline, one trace: cost per sample [us] of OnlineRobustness.step (running robustness) and of"
           " OnlineMonitor.step_letters (B = 1, verdict and status), first 20 s, best of --repeat")
     print(f"{'chart':9s} {'rate':>7s} {'robust':>8s} {'monitor':>8s} {'ratio':>6s} {'vs 10 Hz':>9s}")
-    for name, chart in CHARTS.items():
+    for name, chart in charts.items():
         if plan(chart) != "forward" and not online_pc_supported(chart):
             continue
         base = None

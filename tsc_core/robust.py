@@ -88,55 +88,59 @@ SCAN_BLOCK = 32
 # The clamp monoid: f(y) = min(max(y, l), h) with l <= h
 
 
-def _after(l1, h1, l2, h2):
-    """(l, h) of ``f2 after f1`` (apply f1 first)."""
-    return np.minimum(np.maximum(l1, l2), h2), np.minimum(np.maximum(h1, l2), h2)
+def _after(l1, h1, l2, h2, need_h: bool = True):
+    """(l, h) of ``f2 after f1`` (apply f1 first); ``need_h=False``: h is None."""
+    return _clip(l1, l2, h2), (_clip(h1, l2, h2) if need_h else None)
 
 
-def _hs(L: np.ndarray, H: np.ndarray, flipped: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Inclusive scan along axis 1 (Hillis-Steele, log2 of the row length passes). Entry j is
-    the composition of entries 0..j; ``flipped``: entry 0 is applied last (the rows are a
-    reversed sequence), else first."""
+def _clip_fallback(a, lo, hi, out=None):
+    out = np.maximum(a, lo, out=out)
+    return np.minimum(out, hi, out=out)
+
+
+#: ``min(max(a, lo), hi)`` in one ufunc call (numpy's clip ufunc; the two-call fallback elsewhere).
+_clip = getattr(getattr(getattr(np, "_core", None), "umath", None), "clip", None) or _clip_fallback
+
+
+def _hs(L: np.ndarray, H: np.ndarray, need_h: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Inclusive scan along axis 1 (Hillis-Steele, log2 of the row length passes): entry j is
+    the composition of entries 0..j, entry 0 applied first. ``need_h=False``: only the low ends
+    are wanted (the value at ``-inf``), so the last pass skips the high ends."""
     L, H = L.copy(), H.copy()
     k = L.shape[1]
-    tl, th = np.empty_like(L), np.empty_like(H)
     d = 1
     while d < k:
-        if flipped:  # new[j] = old[j] first, then old[j - d]
-            l1, h1, l2, h2 = L[:, d:], H[:, d:], L[:, :-d], H[:, :-d]
-        else:  # new[j] = old[j - d] first, then old[j]
-            l1, h1, l2, h2 = L[:, :-d], H[:, :-d], L[:, d:], H[:, d:]
-        a, b = tl[:, d:], th[:, d:]
-        np.maximum(l1, l2, out=a)
-        np.minimum(a, h2, out=a)
-        np.maximum(h1, l2, out=b)
-        np.minimum(b, h2, out=b)
+        l1, h1, l2, h2 = L[:, :-d], H[:, :-d], L[:, d:], H[:, d:]  # new[j] = old[j - d] first, then old[j]
+        a = _clip(l1, l2, h2)
+        if need_h or 2 * d < k:  # in place: numpy buffers the overlapping operands
+            _clip(h1, l2, h2, out=h2)
         L[:, d:] = a
-        H[:, d:] = b
         d *= 2
     return L, H
 
 
-def _scan(L: np.ndarray, H: np.ndarray, flipped: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def _scan(L: np.ndarray, H: np.ndarray, need_h: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """Inclusive scan along axis 1 of 2-D clamp arrays, in blocks of :data:`SCAN_BLOCK` (a fixed
     number of passes per block, then one carry per block, scanned the same way): O(1) work per
-    element at any row length."""
+    element at any row length. ``need_h=False``: the high ends are not returned (None)."""
     rows, k = L.shape
     K = SCAN_BLOCK
     if k <= K:
-        return _hs(L, H, flipped)
+        lo, hi = _hs(L, H, need_h)
+        return lo, (hi if need_h else None)
     pad = (-k) % K
     if pad:
         L = np.concatenate([L, np.full((rows, pad), -INF)], axis=1)
         H = np.concatenate([H, np.full((rows, pad), INF)], axis=1)
     nb = (k + pad) // K
-    a, b = _hs(L.reshape(rows * nb, K), H.reshape(rows * nb, K), flipped)
+    a, b = _hs(L.reshape(rows * nb, K), H.reshape(rows * nb, K))
     a, b = a.reshape(rows, nb, K), b.reshape(rows, nb, K)
-    cl, ch = _scan(a[:, :, -1], b[:, :, -1], flipped)  # the totals of blocks 0..j
+    cl, ch = _scan(a[:, :, -1], b[:, :, -1], need_h)  # the totals of blocks 0..j
     cl = np.concatenate([np.full((rows, 1), -INF), cl[:, :-1]], axis=1)[:, :, None]  # carry into block j
-    ch = np.concatenate([np.full((rows, 1), INF), ch[:, :-1]], axis=1)[:, :, None]
-    a, b = _after(a, b, cl, ch) if flipped else _after(cl, ch, a, b)
-    return a.reshape(rows, -1)[:, :k], b.reshape(rows, -1)[:, :k]
+    if need_h:
+        ch = np.concatenate([np.full((rows, 1), INF), ch[:, :-1]], axis=1)[:, :, None]
+    a, b = _after(cl, ch, a, b, need_h)
+    return a.reshape(rows, -1)[:, :k], (b.reshape(rows, -1)[:, :k] if need_h else None)
 
 
 def prefix_scan(L: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -145,18 +149,38 @@ def prefix_scan(L: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return a[0], b[0]
 
 
+def prefix_low(L: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """The low ends of :func:`prefix_scan` alone (each prefix composition applied to ``-inf``)."""
+    return _scan(L[None], H[None], False)[0][0]
+
+
 def sliding_min(m: np.ndarray, k: int) -> np.ndarray:
-    """out[e] = min(m[e - k: e]) for e = 0..n (``+inf`` for k = 0; windows cut at 0)."""
+    """out[e] = min(m[e - k: e]) for e = 0..n (``+inf`` for k = 0; windows cut at 0).
+
+    Van Herk / Gil-Werman: on the trace padded with ``k`` leading ``+inf`` and cut in blocks of
+    ``k``, the window of ``e`` starts at position ``e`` and ends at ``e + k - 1``, in the same
+    block or the next: the suffix minimum of its first block and the prefix minimum of its last."""
     n = len(m)
     if k <= 0:
         return np.full(n + 1, INF)
     total = k + n + 1
-    pad = (-total) % k
-    mp = np.concatenate([np.full(k, INF), m, np.full(pad + 1, INF)]).reshape(-1, k)
+    mp = np.concatenate([np.full(k, INF), m, np.full((-total) % k + 1, INF)]).reshape(-1, k)
     suf = np.minimum.accumulate(mp[:, ::-1], axis=1)[:, ::-1].ravel()
-    pre = np.minimum.accumulate(mp, axis=1)
-    exc = np.concatenate([np.full((len(pre), 1), INF), pre[:, :-1]], axis=1).ravel()
-    return np.minimum(suf[: n + 1], exc[k : k + n + 1])
+    pre = np.minimum.accumulate(mp, axis=1).ravel()
+    return np.minimum(suf[: n + 1], pre[k - 1 : k + n])
+
+
+def _block_low(L: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """Per row, the low ends of the prefix compositions (each applied to ``-inf``). With many rows
+    (or short ones), one clamp per column across all rows (``D`` calls, each on every row: the
+    calls per sample are ``1 / rows``); else the blocked Hillis-Steele scan."""
+    rows, D = L.shape
+    if D > 32 and rows < 8:
+        return _scan(L, H, False)[0]
+    y, h = L.T.copy(), H.T  # a contiguous row per column
+    for j in range(1, D):
+        _clip(y[j - 1], y[j], h[j], out=y[j])
+    return y.T
 
 
 def window_transfer(cl: np.ndarray, m: np.ndarray, D: int) -> np.ndarray:
@@ -173,15 +197,14 @@ def window_transfer(cl: np.ndarray, m: np.ndarray, D: int) -> np.ndarray:
     pad = (-k) % D
     L = np.concatenate([cl, np.full(pad, -INF)]).reshape(-1, D) if pad else cl.reshape(-1, D)
     H = np.concatenate([m, np.full(pad, INF)]).reshape(-1, D) if pad else m.reshape(-1, D)
-    right, _ = _scan(L, H)  # starts from the block's start up to x - 1
-    right = right.ravel()[:k]
+    right = _block_low(L, H).ravel()[:k]  # starts from the block's start up to x - 1
     if k <= D:
         return right
     suf = np.minimum.accumulate(H[:, ::-1], axis=1)  # min m[b: block end], reversed
     reach = np.maximum.accumulate(np.minimum(L[:, ::-1], suf), axis=1)[:, ::-1].ravel()
     pre = np.minimum.accumulate(H, axis=1).ravel()  # min m[block start: x]
     left = np.minimum(reach[1 : k - D + 1], pre[D:k])  # x = D + 1 .. k: the start x - D
-    right[D:] = np.maximum(right[D:], left)
+    np.maximum(right[D:], left, out=right[D:])  # right is a fresh array
     return right
 
 
@@ -194,12 +217,11 @@ def window_node(w: np.ndarray, m: np.ndarray, lo: int, hi: int | None) -> np.nda
         return out
     cl = np.minimum(w, m)
     if hi is None:
-        g, _ = prefix_scan(cl, m)  # G[x] = g[x - 1]: starts b < x, clamped through x - 1
+        g = prefix_low(cl, m)  # G[x] = g[x - 1]: starts b < x, clamped through x - 1
     else:
         g = window_transfer(cl, m, hi - lo + 1)  # starts b in [x - D, x - 1]
     tail = sliding_min(m, lo - 1)  # min m[e - lo + 1: e]
-    e = np.arange(lo, k + 1)
-    out[lo:] = np.minimum(g[e - lo], tail[e])
+    np.minimum(g[: k - lo + 1], tail[lo:], out=out[lo:])  # e = lo .. k
     return out
 
 
@@ -290,11 +312,12 @@ class _Pass:
             return out
         if m is None:
             m = np.full(n, INF)
-        if w is None:  # single start 0: the running minimum, within the bounds
-            run = np.minimum.accumulate(m)
-            ends = np.arange(1, n + 1)
-            ok = (ends >= lo) & (True if hi is None else ends <= hi)
-            out[1:] = np.where(ok, run, -INF)
+        if w is None:  # single start 0: the running minimum, within the bounds (ends lo .. hi)
+            if lo <= n:
+                top = n if hi is None else min(n, hi)
+                np.minimum.accumulate(m[lo - 1 : top], out=out[lo : top + 1])
+                if lo > 1:
+                    np.minimum(out[lo : top + 1], m[: lo - 1].min(), out=out[lo : top + 1])
             return out
         live = np.flatnonzero(w > -INF)
         if not len(live):
@@ -371,12 +394,13 @@ class _Pass:
         return self.final(x.parts[-1], out[:-1])
 
 
-def _value_one(chart: C.Chart, how: str, names: tuple[str, ...], marg: np.ndarray, dt: float | None) -> float:
-    n = marg.shape[-1]
+def _value_one(chart: C.Chart, how: str, names: tuple[str, ...], marg, dt: float | None) -> float:
+    """One trace's value; ``marg[j]``: view ``j``'s margins (a (k, n) array or k arrays of n)."""
+    n = len(marg[0])
     fwd = {name: marg[j] for j, name in enumerate(names)}
     if how == "forward":
         return float(_Pass(fwd, dt, n).final(chart, None))
-    bwd = {name: marg[j, ::-1] for j, name in enumerate(names)}
+    bwd = {name: marg[j][::-1] for j, name in enumerate(names)}
     if how == "backward":
         return float(_Pass(bwd, dt, n).final(reverse(chart), None))
     assert how == "pc"
@@ -384,10 +408,10 @@ def _value_one(chart: C.Chart, how: str, names: tuple[str, ...], marg: np.ndarra
         return INF
     h = _Pass(fwd, dt, n).run(chart.history, None)  # h[m] = rob(H, [0, m))
     back = _Pass(bwd, dt, n)
-    f = back.run(reverse(chart.future), None)  # f[n - m] = rob(F, [m, n))
-    c = back.run(reverse(chart.consequence), None)
-    m = np.arange(1, n)
-    worst = np.minimum(np.minimum(h[m], f[n - m]), -c[n - m])
+    c = back.run(reverse(chart.consequence), None)  # c[n - m] = rob(C, [m, n))
+    worst = np.minimum(h[1:n], -c[n - 1 : 0 : -1])  # m = 1 .. n - 1
+    if not isinstance(chart.future, C.TrueChart):  # a true future is +inf on every [m, n)
+        np.minimum(worst, back.run(reverse(chart.future), None)[n - 1 : 0 : -1], out=worst)
     return float(-worst.max())
 
 
@@ -406,7 +430,10 @@ def robustness_value(compiled, margins: list[np.ndarray], fallback: Callable | N
             raise ValueError(f"chart {getattr(compiled.chart, 'name', '') or compiled.chart!r}: the single pass does not"
                              " cover it (tsc_core.robust.plan gives None); pass fallback=tsc_core.monitor.robustness")
         return fallback(compiled, margins)
-    marg = np.stack([np.asarray(m, dtype=float) for m in margins], axis=-2)  # (..., k, n)
+    rows = [np.asarray(m, dtype=float) for m in margins]
+    if all(r.ndim == 1 for r in rows) and len({len(r) for r in rows}) == 1:  # one trace: no copy
+        return _value_one(compiled.chart, how, compiled.node_names, rows, compiled.dt)
+    marg = np.stack(rows, axis=-2)  # (..., k, n)
     if marg.ndim == 2:
         return _value_one(compiled.chart, how, compiled.node_names, marg, compiled.dt)
     return np.array([_value_one(compiled.chart, how, compiled.node_names, row, compiled.dt) for row in marg])
