@@ -35,7 +35,7 @@ automaton's configurations, explored on demand) and its cost per sample against 
 online robustness: :class:`tsc_core.robust_online.OnlineRobustness` stepped sample by sample next to
 the online monitor of one trace, over the first 20 s (every chart it covers: all four here).
 
-    .venv/bin/python scripts/bench_robustness.py [--rates 10,50,100,200,1000] [--repeat 7] [--no-rtamt] [--online-only | --offline-only]
+    .venv/bin/python scripts/bench_robustness.py [--rates 10,50,100,200,1000] [--repeat 7] [--no-rtamt] [--rtamt-max-hz 200] [--charts seq-dur,...] [--online-only | --offline-only]
 """
 
 from __future__ import annotations
@@ -123,6 +123,9 @@ def main() -> int:
     ap.add_argument("--rates", default="10,50,100,200,1000")
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--no-rtamt", action="store_true")
+    ap.add_argument("--rtamt-max-hz", type=float, default=200.0,
+                    help="rtamt only up to this rate (its offline bounded operators cost O(window) per sample:"
+                         " minutes per 60 s trace at 1 kHz)")
     ap.add_argument("--charts", default=",".join(CHARTS), help="comma-separated subset of " + ", ".join(CHARTS))
     ap.add_argument("--online-only", action="store_true", help="only the online tables")
     ap.add_argument("--offline-only", action="store_true", help="only the offline table")
@@ -162,7 +165,7 @@ def main() -> int:
             per = 1e6 / n
             base = base or t["pass"] * per
             base0 = base0 or t["check0"] * per
-            rt = rtamt_seconds(STL[name], marg, hz) if use_rtamt else None
+            rt = rtamt_seconds(STL[name], marg, hz) if use_rtamt and hz <= args.rtamt_max_hz else None
             rts = f"{rt * per:8.2f}" if rt is not None else "-"
             print(f"{name:9s} {hz:5.0f}Hz {n:7d} {t['run'] * per:6.3f} {t['check0'] * per:7.3f} {t['pass'] * per:6.3f}"
                   f" {t['bisect'] * per:7.2f} {t['bisect'] / t['pass']:9.1f}x {t['pass'] / t['run']:7.2f}x"

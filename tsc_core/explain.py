@@ -40,8 +40,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .charts import PremiseConsequence, node_polarities
+from .charts import PremiseConsequence
 from .monitor import CheckResult, CompiledChart, OnlineMonitor, Status, end_times, pack_letters, run_states
+from .robust import RobustnessResult, robustness_result
 from .views import (
     And,
     Attr,
@@ -156,6 +157,8 @@ class Explanation:
     robustness_atom: AtomFact | None
     robustness_sign: int = 1  # -1: the atom's margin enters negated (a premise's node, or under a not)
     premise_chart: bool = False  # a premise-consequence chart
+    #: the robustness with per-node and per-atom margins (tsc_core.robust.robustness_result), read once
+    robust: RobustnessResult | None = field(default=None, repr=False, compare=False)
 
     @property
     def failed_nodes(self) -> list[str]:
@@ -519,9 +522,10 @@ def explain(
         nodes.append(NodeReason(compiled.node_names[j], view.text.strip(), float(times[i]) if kind == "pending"
                                 else float(tt[i]), i, held, "broken" if kind == "violated" else "not reached",
                                 tuple(facts)))
-    rob_atom, rob_sign = _robustness_atom(compiled, result.robustness, cache, ev, times, chosen, i)
+    robust = robustness_result(compiled, signals, evaluator=ev, cache=cache, value=result.robustness)
+    rob_atom, rob_sign = _robustness_atom(compiled, robust, cache, ev, times, chosen, i)
     return Explanation(compiled.name, result.verdict, kind, t_dec, tuple(nodes), float(result.robustness), rob_atom,
-                       rob_sign, isinstance(compiled.chart, PremiseConsequence))
+                       rob_sign, isinstance(compiled.chart, PremiseConsequence), robust)
 
 
 def _fact(node: str, atom, wanted: bool, ev: Evaluator, cache: dict, i: int, times: np.ndarray) -> AtomFact:
@@ -531,25 +535,18 @@ def _fact(node: str, atom, wanted: bool, ev: Evaluator, cache: dict, i: int, tim
     return AtomFact(node, format_atom_text(atom), float(times[i]), i, holds, wanted, _at(m, i), _unit(atom), vals, ctx)
 
 
-def _robustness_atom(compiled, rob: float, cache: dict, ev: Evaluator, times: np.ndarray, prefer: list[int],
-                     near: int) -> tuple[AtomFact | None, int]:
-    if not np.isfinite(rob) or not compiled.views:
-        return None, 1
-    n = len(times)
-    tol = 1e-9 * max(1.0, abs(rob))
-    pols = node_polarities(compiled.chart)
+def _robustness_atom(compiled, robust: RobustnessResult, cache: dict, ev: Evaluator, times: np.ndarray,
+                     prefer: list[int], near: int) -> tuple[AtomFact | None, int]:
+    """The atom whose margin is the robustness: among the samples where a node's signed margin
+    equals the value (``robust.hits``, from the same reading of the margins), a node that matters
+    first, then the sample nearest ``near``."""
     best = None
-    for j, view in enumerate(compiled.views):
-        _, m = view.evaluate({}, ev, cache)
-        m = np.broadcast_to(np.asarray(m, dtype=float), (n,))
-        for sign in sorted(pols.get(compiled.node_names[j], {1, -1}), reverse=True):
-            hits = np.flatnonzero(np.abs(sign * m - rob) <= tol)
-            if not len(hits):
-                continue
-            k = int(hits[np.argmin(np.abs(hits - near))])
-            key = (j not in prefer, abs(k - near), j)
-            if best is None or key < best[0]:
-                best = (key, j, k, sign)
+    for (name, sign), hits in robust.hits.items():  # node order, then sign +1 before -1
+        j = compiled.node_names.index(name)
+        k = int(hits[np.argmin(np.abs(hits - near))])
+        key = (j not in prefer, abs(k - near), j)
+        if best is None or key < best[0]:
+            best = (key, j, k, sign)
     if best is None:
         return None, 1
     _, j, k, node_sign = best

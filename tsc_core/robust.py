@@ -40,7 +40,9 @@ arrays (numpy). A sequence chains transfers; a choice is the max of its parts'. 
 a scan (blocked: a fixed number of vectorised passes per block of :data:`SCAN_BLOCK`, then one
 carry per block) and a duration bound ``lo..hi`` is a window of ``hi - lo + 1`` clamps (van Herk /
 Gil-Werman blocks: a prefix and a suffix composition per block, two compositions per sample
-whatever the window length) followed by a sliding minimum over the last ``lo - 1`` samples. Two
+whatever the window length; the prefix one column at a time across all blocks, ``D`` vectorised
+clamps for a trace of ``n / D`` blocks of ``D``, or the blocked scan when the blocks are few)
+followed by a sliding minimum over the last ``lo - 1`` samples. Two
 shortcuts: after ``true`` every start weighs the same, so a node there is a sliding minimum; and
 the last part of a chain needs only its value at the trace's end, one max over its starts. The
 work per sample does not depend on the sample rate.
@@ -63,7 +65,7 @@ that decided the value, and each atom's closest approach to its threshold over t
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -472,11 +474,12 @@ class AtomMargin:
 class RobustnessResult:
     """The chart's robustness of one trace, with what decided it.
 
-    ``value``: as :func:`robustness_value`; ``method``: ``"pass"`` (the single pass) or
-    ``"bisection"``; ``decisive``: every (node, sample) whose signed margin equals the value (the
-    earliest sample per node and sign; empty for ``+-inf``), the first one the deciding sample;
-    ``node_closest``: per node, (sample, margin) where its view's ``|margin|`` is smallest;
-    ``atoms``: per atom of every node.
+    ``value``: as :func:`robustness_value`; ``method``: ``"pass"`` (the single pass),
+    ``"bisection"``, or ``"given"`` (the caller's value, from its own check of the same trace);
+    ``decisive``: every (node, sign) whose signed margin equals the value somewhere, at its
+    earliest such sample (empty for ``+-inf``), the first one the deciding sample; ``hits``: per
+    (node, sign) of ``decisive``, every such sample (increasing); ``node_closest``: per node,
+    (sample, margin) where its view's ``|margin|`` is smallest; ``atoms``: per atom of every node.
     """
 
     value: float
@@ -484,35 +487,46 @@ class RobustnessResult:
     decisive: tuple[DecisiveSample, ...]
     node_closest: dict[str, tuple[int, float]]
     atoms: tuple[AtomMargin, ...]
+    hits: dict[tuple[str, int], np.ndarray] = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def deciding(self) -> DecisiveSample | None:
         return self.decisive[0] if self.decisive else None
 
 
-def robustness_result(compiled, signals: Mapping[str, np.ndarray], fallback: Callable | None = None) -> RobustnessResult:
+def robustness_result(compiled, signals: Mapping[str, np.ndarray], fallback: Callable | None = None, *,
+                      evaluator=None, cache: dict | None = None, value: float | None = None) -> RobustnessResult:
     """Robustness of one trace (signals of shape (n,)) with per-node and per-atom margins
-    (``fallback``: as for :func:`robustness_value`)."""
+    (``fallback``: as for :func:`robustness_value`).
+
+    ``evaluator`` / ``cache``: a :class:`tsc_core.views.Evaluator` of the same signals and its atom
+    cache, to reuse what the caller evaluated (the cache is filled in); ``value``: the robustness
+    when the caller already has it (a check of the same trace), so that only the margins are read.
+    """
     from .views import Evaluator, format_atom_text
 
-    ev = Evaluator(compiled.board, signals)
-    cache: dict = {}
+    ev = Evaluator(compiled.board, signals) if evaluator is None else evaluator
+    cache = {} if cache is None else cache
     n = int(np.broadcast_shapes(*(np.shape(v) for v in signals.values()))[-1]) if signals else 1
     margins = []
     for v in compiled.views:
         _, m = v.evaluate(signals, ev, cache)
         margins.append(np.broadcast_to(np.asarray(m, dtype=float), (n,)))
-    method = "pass" if plan(compiled.chart) is not None and margins else "bisection"
-    value = float(robustness_value(compiled, margins, fallback)) if margins else _no_view_value(compiled, n)
+    if value is not None:
+        method = "given"
+    else:
+        method = "pass" if plan(compiled.chart) is not None and margins else "bisection"
+        value = float(robustness_value(compiled, margins, fallback)) if margins else _no_view_value(compiled, n)
+    value = float(value)
     signs = C.node_polarities(compiled.chart)
-    decisive = []
+    decisive, hits = [], {}
     if np.isfinite(value):
         for j, name in enumerate(compiled.node_names):
             for s in sorted(signs.get(name, ()), reverse=True):
-                hits = np.flatnonzero(s * margins[j] == value)
-                if len(hits):
-                    k = int(hits[0])
-                    decisive.append(DecisiveSample(name, k, float(margins[j][k]), s))
+                at = np.flatnonzero(s * margins[j] == value)
+                if len(at):
+                    hits[(name, s)] = at
+                    decisive.append(DecisiveSample(name, int(at[0]), float(margins[j][at[0]]), s))
         decisive.sort(key=lambda d: (d.index, compiled.node_names.index(d.node), -d.sign))
     node_closest = {}
     for j, name in enumerate(compiled.node_names):
@@ -526,7 +540,7 @@ def robustness_result(compiled, signals: Mapping[str, np.ndarray], fallback: Cal
             m = np.broadcast_to(np.asarray(m, dtype=float), (n,))
             k = int(np.argmin(np.abs(m)))
             atoms.append(AtomMargin(name, format_atom_text(a), None if at is None else float(m[at]), float(m[k]), k))
-    return RobustnessResult(value, method, tuple(decisive), node_closest, tuple(atoms))
+    return RobustnessResult(value, method, tuple(decisive), node_closest, tuple(atoms), hits)
 
 
 def _no_view_value(compiled, n: int) -> float:

@@ -292,7 +292,22 @@ def online_pc_supported(chart) -> bool:
     history read forward (:func:`tsc_core.robust.supported`), the future ``true``, and a
     consequence built from windows (a node, or a concurrency of nodes and true), ``seq(true, W)``,
     ``seq(W, true)`` (``W`` a window), ``not X`` (``X`` any chart the forward pass reads from
-    weighted starts) and concurrency of those. Every shipped premise-consequence chart is one."""
+    weighted starts) and concurrency of those. Every shipped premise-consequence chart is one.
+
+    What remains outside, and why (the running value is ``-max_m min(h[m], rob(F, [m, now)),
+    -rob(C, [m, now)))``, one transfer from the weights ``h[m]`` of every switching point):
+
+    - a future other than ``true``: F and the negated C then read the same interval ``[m, now)``
+      from every weighted start at once, a concurrency with both ends free (what the offline pass
+      also leaves to the bisection in a later part of a sequence);
+    - a choice of two or more parts in the consequence: ``-rob(choice)`` is the min of the parts'
+      negations, which does not split into one transfer per part (the max over ``m`` of a min);
+      a concurrency does (the max of the parts' transfers);
+    - a sequence in the consequence other than ``seq(true, W)`` and ``seq(W, true)`` (two
+      windows, a nested sequence, ``seq(true, W, true)``): its negation is a min over the cuts
+      inside the max over the starts, so every cut of every start would be kept;
+    - a history the forward pass does not read (:func:`tsc_core.robust.supported`).
+    """
     return (isinstance(chart, C.PremiseConsequence) and isinstance(chart.future, C.TrueChart)
             and supported(chart.history) and _co_ok(chart.consequence))
 
