@@ -137,7 +137,7 @@ def main() -> int:
     charts = {k: v for k, v in CHARTS.items() if k in wanted}
     use_rtamt = not args.no_rtamt and importlib.util.find_spec("rtamt") is not None
     print(f"60 s traces, CPU time per sample [us] (best of {args.repeat} interleaved rounds, warm);"
-          f" rtamt: {'yes' if use_rtamt else 'not installed'}")
+          f" rtamt: {'yes' if use_rtamt else 'off (--no-rtamt)' if args.no_rtamt else 'not installed'}")
     print(f"{'chart':9s} {'rate':>7s} {'samples':>7s} {'run':>6s} {'check0':>7s} {'pass':>6s} {'bisect':>7s}"
           f" {'bisect/pass':>10s} {'pass/run':>8s} {'pass/check0':>9s} {'vs 10 Hz':>9s} {'check0 vs 10 Hz':>15s}"
           f" {'rtamt':>8s}")
