@@ -425,9 +425,11 @@ class ChartStates:
         return v
 
     def status_array(self, states: np.ndarray) -> np.ndarray:
-        arr = self._status.ensure(self.auto.n_states)
+        arr = self._status.a
+        if len(arr) < self.auto.n_states:
+            arr = self._status.ensure(self.auto.n_states)
         out = arr[states]
-        if out.min(initial=0) < 0:
+        if (out.item() < 0) if out.size == 1 else (out.min(initial=0) < 0):
             for s in np.unique(states[out < 0]).tolist():
                 self.status(s)
             out = self._status.a[states]
@@ -519,7 +521,7 @@ class LazyTable:
         auto = self.auto
         if self.dense:  # the indices need no conversion (any integer type indexes the table)
             nxt = self._tab[states, letters]
-            if nxt.min(initial=0) < 0:
+            if (nxt.item() < 0) if nxt.size == 1 else (nxt.min(initial=0) < 0):  # one trace: no reduction call
                 states, letters = np.asarray(states, dtype=np.int64), np.asarray(letters, dtype=np.int64)
                 miss = nxt < 0
                 pairs = set(zip(states[miss].tolist(), letters[miss].tolist()))
