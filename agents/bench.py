@@ -48,7 +48,7 @@ import numpy as np
 
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED  # noqa: F401 - re-exported
 
-from .preflight import PreflightError, check_episode_size, check_run_arguments, prepare_out_dir
+from .preflight import PreflightError, check_episode_size, check_lockstep, check_run_arguments, prepare_out_dir
 
 CHECKPOINTS = Path(__file__).resolve().parent / "checkpoints"
 
@@ -75,11 +75,12 @@ class BenchConfig:
     cell_params: Mapping[str, Any] = field(default_factory=dict)  # sweeps: the swept parameters' values
     reward_spec: str | None = None  # --reward-spec text; None: each role's checkpoint's, else the scenario's (agents.bench_reward)
     at: Mapping[str, Any] = field(default_factory=dict)  # --at: values of the declared space every episode uses (scenarios.space)
+    lockstep: int = 1  # --lockstep K: K episodes at once in one batched core (agents.lockstep; --workers 1 only)
 
     def as_meta(self) -> dict:
         d = asdict(self)
         d["params"] = dict(self.params)
-        for k in ("workers", "ray", "cell", "episode_offset", "cell_params"):
+        for k in ("workers", "ray", "cell", "episode_offset", "cell_params", "lockstep"):
             d.pop(k)
         if self.at:
             d["at"] = dict(self.at)
@@ -264,10 +265,6 @@ class EpisodeRunner:
     def run(self, k: int, at: Mapping[str, Any] | None = None):
         """Episode ``k`` (seed ``cfg.seed + k``); ``at``: values of the declared space that replace
         the drawn ones (default: ``cfg.at``)."""
-        from tsc_core.recorded import check_recorded, explain_recorded
-
-        from .report import EpisodeRecord
-
         cfg, core, role = self.cfg, self.core, self.role
         wall0 = time.perf_counter()
         if not self.started:
@@ -315,11 +312,24 @@ class EpisodeRunner:
                 break
             if truncated:
                 break
+        return self.finish(k, seed, point, hist, times, n, rec, returns, events, reason, wall0)
+
+    def finish(self, k: int, seed: int, point: dict, hist: np.ndarray, times: np.ndarray, n: int, rec: Any, returns: Any,
+               events: list, reason: str, wall0: float, controller: Any = None, b: int = 0):
+        """The record of an episode that ended after ``n`` samples: the offline checks, the verdicts, the
+        controller's ``end`` and faults (``controller``: default this runner's; ``b``: the core's world,
+        :mod:`agents.lockstep` runs several)."""
+        from tsc_core.recorded import check_recorded, explain_recorded
+
+        from .report import EpisodeRecord
+
+        cfg, core, role = self.cfg, self.core, self.role
+        controller = self.controller if controller is None else controller
         hist, times = hist[:n], times[:n]
         states = {
             r: {
                 "x": hist[:, 0, i].copy(), "y": hist[:, 1, i].copy(), "heading": hist[:, 2, i].copy(),
-                "v": hist[:, 3, i].copy(), "length": np.full(n, core.length[0, i]), "width": np.full(n, core.width[0, i]),
+                "v": hist[:, 3, i].copy(), "length": np.full(n, core.length[b, i]), "width": np.full(n, core.width[b, i]),
             }
             for i, r in enumerate(core.roles)
         }
@@ -335,9 +345,9 @@ class EpisodeRunner:
         judged = judge_episode(states, times, events, role, self.lanes, self.blocked_boxes)
         why = {name: explain_recorded(core.compiled[name], atoms, signals, times, res, core.dt).as_dict()
                for name, res in charts.items()}
-        self.controller.end(k, verdicts)
-        rep = self.controller.episode_report() if hasattr(self.controller, "episode_report") else {}
-        faults = [f.to_dict() if hasattr(f, "to_dict") else dict(f) for f in self.controller.episode_faults()]
+        controller.end(k, verdicts)
+        rep = controller.episode_report() if hasattr(controller, "episode_report") else {}
+        faults = [f.to_dict() if hasattr(f, "to_dict") else dict(f) for f in controller.episode_faults()]
         return EpisodeRecord(
             episode=k,
             seed=seed,
@@ -352,7 +362,7 @@ class EpisodeRunner:
             rule_charts=list(self.sc.rule_charts),
             events=judged["events"],
             faults=faults,
-            clipped_steps=int(rep.get("clipped_steps", getattr(self.controller, "clipped_steps", 0))),
+            clipped_steps=int(rep.get("clipped_steps", getattr(controller, "clipped_steps", 0))),
             clipped_actions=list(rep.get("clip_events", []))[:5],
             terminated_reason=reason,
             regions=self.region_specs,
@@ -379,15 +389,15 @@ class EpisodeRunner:
         rec.clear()
         return rec
 
-    def _events(self, core: Any) -> list[dict]:
+    def _events(self, core: Any, b: int = 0) -> list[dict]:
         out = []
-        t = float(core.t[0])
-        for kind, flags in (("collision", core.collision[0]), ("offroad", core.offroad[0]), ("blocked_area", core.blocked[0])):
+        t = float(core.t[b])
+        for kind, flags in (("collision", core.collision[b]), ("offroad", core.offroad[b]), ("blocked_area", core.blocked[b])):
             if flags.any():
                 ents = [r for r, f in zip(core.roles, flags) if f]
                 i = core.role_index[ents[0]]
                 out.append({"t": round(t, 6), "kind": kind, "entities": ents,
-                            "x": float(core.x[0, i]), "y": float(core.y[0, i])})
+                            "x": float(core.x[b, i]), "y": float(core.y[b, i])})
         return out
 
 
@@ -445,6 +455,11 @@ def run_episodes(
         else:
             run_pool(EpisodeRunner, cfg, ks_run, finished, cfg.workers)
         return [done[k] for k in ks]
+    if cfg.lockstep > 1 and len(ks_run) > 1:  # K episodes at a time in one batched core: the same records
+        from .lockstep import run_lockstep
+
+        run_lockstep(cfg, ks_run, finished)
+        return [done[k] for k in ks]
     runner = EpisodeRunner(cfg)
     try:
         for k in ks_run:
@@ -473,6 +488,7 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
 
     try:
         check_run_arguments(episodes=cfg.episodes, seed=cfg.seed, step_timeout=cfg.step_timeout, workers=cfg.workers)
+        check_lockstep(cfg.lockstep)
         out = prepare_out_dir(out, traces=traces)  # before the first episode: a bad --out loses nothing
     except PreflightError as exc:
         raise BenchError(str(exc)) from None

@@ -39,11 +39,22 @@ def add_run_arguments(p) -> None:
                    help="also write each episode's full-rate trace as OUT/traces/episode-NNN.csv (tscbench check reads it)")
     p.add_argument("--step-timeout", type=float, default=1.0, help="how long an exec: controller may take to answer each step [s]")
     p.add_argument("--workers", type=int, default=1, help="run episodes in N processes")
+    add_lockstep_argument(p)
     p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                    help="run episodes as Ray tasks (a local instance when no address is given) (default: no Ray)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or table: only the result line and the report path")
     add_plots_argument(p)
     add_reward_argument(p)
+
+
+def add_lockstep_argument(p) -> None:
+    """``--lockstep K`` of run (:mod:`agents.lockstep`; its default is measured, docs/results.md)."""
+    from .lockstep import DEFAULT_LOCKSTEP
+
+    p.add_argument("--lockstep", type=int, default=DEFAULT_LOCKSTEP, metavar="K",
+                   help="run K episodes at once in one batched core, each with its own controller instance (exec: programs"
+                        " are sent their steps together); the same report.json as one at a time, for controllers that"
+                        f" answer each episode from its own messages; with --workers 1 (default: {DEFAULT_LOCKSTEP})")
 
 
 PLOTS = ("failing", "all", "none")  # agents.report_page.PLOTS (not imported here: the parser stays light)
@@ -93,6 +104,7 @@ def cmd_run(args) -> int:
             scenario=args.scenario, controller=args.controller, role=args.role, episodes=args.episodes,
             seed=args.seed, params=fixed, agents=args.agents, shield=args.shield, step_timeout=args.step_timeout,
             workers=args.workers, ray=args.ray, reward_spec=args.reward_spec, at=at["point"],
+            lockstep=getattr(args, "lockstep", 1),
         )
         if swept:  # every cell's parameters must be valid before the first episode runs
             import scenarios

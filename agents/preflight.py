@@ -49,6 +49,15 @@ def check_run_arguments(*, episodes: int, seed: int, step_timeout: float, worker
     check_int("--workers", workers, 1, 1024)
 
 
+def check_lockstep(k: int) -> None:
+    """``--lockstep K``: how many episodes run at once in one batched core (:mod:`agents.lockstep`)."""
+    check_int("--lockstep", k, 1, MAX_LOCKSTEP)
+
+
+MAX_LOCKSTEP = 256
+"""The most episodes ``--lockstep`` runs at once (each has its own controller instance or program)."""
+
+
 def check_episode_size(params) -> None:
     """Refuse an episode longer than :data:`MAX_EPISODE_STEPS` decisions (before any allocation)."""
     _check_episode_size(params)

@@ -159,6 +159,7 @@ class ExecController(FaultRecorder):
         self._outbuf = bytearray()
         self._t = 0.0
         self._rsel: tuple[int, selectors.BaseSelector] | None = None  # (stdout fd, its read selector)
+        self._asked = (0.0, 0.0)  # the deadline and time of the step send_step wrote
 
     # -- public -------------------------------------------------------------------------
     @property
@@ -204,10 +205,16 @@ class ExecController(FaultRecorder):
 
     def act(self, observation: Any, info: Mapping[str, Any]) -> np.ndarray:
         """Send ``step`` and return the program's action (clipped), or the fallback after a fault."""
+        return self.read_step() if self.send_step(observation, info) else self.fallback
+
+    def send_step(self, observation: Any, info: Mapping[str, Any]) -> bool:
+        """The first half of :meth:`act`: write the ``step`` message; True when an answer is to be
+        read (:meth:`read_step`), False when the fallback action applies (a fault, now or before).
+        :mod:`agents.lockstep` writes every program's step before it reads any answer."""
         t = float(info.get("t", self._t))
         self._t = t
         if self.faulted or not self._in_episode or self._proc is None:
-            return self.fallback
+            return False
         deadline = time.monotonic() + self.step_timeout
         try:
             self._fill(0.0)  # anything already waiting on stdout was not asked for
@@ -216,7 +223,7 @@ class ExecController(FaultRecorder):
         if b"\n" in self._outbuf:
             line = bytes(self._outbuf.split(b"\n", 1)[0])
             self._fault(t, "malformed", f"unsolicited line on stdout: {_short(line)}")
-            return self.fallback
+            return False
         msg = {
             "type": "step",
             "episode": info.get("episode", self.episode),
@@ -225,7 +232,14 @@ class ExecController(FaultRecorder):
             "state": info.get("state", {}),
         }
         if not self._send(encode_plain(msg), deadline):  # (the bench's keys are str: encode_message's bytes)
-            return self.fallback
+            return False
+        self._asked = (deadline, t)
+        return True
+
+    def read_step(self) -> np.ndarray:
+        """The second half of :meth:`act`: the answer to the step :meth:`send_step` wrote (before its
+        deadline), clipped, or the fallback after a fault."""
+        deadline, t = self._asked
         line = self._read_line(deadline, t, "step")
         if line is None:
             return self.fallback

@@ -1,0 +1,106 @@
+"""``--lockstep K`` (agents.lockstep): K episodes in one batched core give the records of K
+sequential episodes bit for bit (report.json apart from times): builtin, in-process Python and
+exec controllers, scripted and checkpoint traffic (with its shield), episodes that end early
+(a collision, a crash, a timeout, an exception) and cells of different lengths."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.bench import BenchConfig, BenchError, run_bench
+
+ROOT = Path(__file__).resolve().parents[1]
+FAULTY = ROOT / "examples" / "faulty_controllers.py"
+SHORT = {"episode_time": 3.0}
+
+PY_CONTROLLER = """
+class Jerky:
+    def reset(self, info):
+        self.episode, self.n = info["episode"], 0
+
+    def act(self, observation, info):
+        self.n += 1
+        if self.episode == 1 and self.n == 20:
+            raise RuntimeError("episode 1 fails at its 20th step")
+        v = info["state"]["b"]["v"]
+        return [3.0 if (self.n + self.episode) % 9 < 4 else -2.0, 0.02 * (v - 10.0) * (self.episode % 2)]
+"""
+
+
+def _strip(o):
+    if isinstance(o, dict):
+        return {k: _strip(v) for k, v in o.items() if k not in ("wall_s", "created", "run")}
+    if isinstance(o, list):
+        return [_strip(v) for v in o]
+    return o
+
+
+def report(tmp_path: Path, name: str, lockstep: int, controller: str, episodes: int = 4, sweep=None, **kw) -> dict:
+    cfg = BenchConfig(scenario=kw.pop("scenario", "zipper_v0"), controller=controller, episodes=episodes, seed=11,
+                      params=kw.pop("params", SHORT), agents=kw.pop("agents", "builtin"), lockstep=lockstep, **kw)
+    out = tmp_path / name
+    run_bench(cfg, out, quiet=True, sweep=sweep, plots="none")
+    return json.loads((out / "report.json").read_text())
+
+
+def same(tmp_path: Path, controller: str, ks=(1, 3), **kw) -> dict:
+    docs = [report(tmp_path, f"k{k}", k, controller, **kw) for k in ks]
+    first = _strip(docs[0])
+    for k, doc in zip(ks[1:], docs[1:]):
+        assert _strip(doc) == first, f"--lockstep {k} differs from --lockstep {ks[0]}"
+    return docs[0]
+
+
+def test_builtin_controller_and_scripted_traffic(tmp_path):
+    doc = same(tmp_path, "builtin:cut_in", ks=(1, 3), episodes=5)
+    assert [e["episode"] for e in doc["episodes"]] == list(range(5))
+
+
+def test_python_controller_exception_ends_its_episode_and_the_others_go_on(tmp_path):
+    path = tmp_path / "jerky.py"
+    path.write_text(PY_CONTROLLER)
+    doc = same(tmp_path, f"{path}:Jerky", ks=(1, 3), episodes=4)
+    reasons = [e["terminated_reason"] for e in doc["episodes"]]
+    assert reasons[1] == "fault" and reasons.count("fault") == 1, reasons
+    samples = [e["samples"] for e in doc["episodes"]]
+    assert samples[1] == 20 and samples[0] == samples[2] == samples[3] > 20, samples  # the lengths differ
+
+
+@pytest.mark.parametrize("mode", ["crash", "hang"])
+def test_exec_controller_crash_or_timeout_is_recorded_and_the_others_go_on(tmp_path, mode):
+    doc = same(tmp_path, f"exec:{sys.executable} {FAULTY} {mode}", ks=(1, 3), episodes=3, step_timeout=0.3)
+    first, *rest = doc["episodes"]
+    assert first["terminated_reason"] == "fault" and first["faults"][0]["kind"] == ("crash" if mode == "crash" else "timeout")
+    assert all(e["faults"] == [] and e["terminated_reason"] != "fault" for e in rest)
+
+
+def test_checkpoint_traffic_with_its_shield(tmp_path):
+    # the shipped A and C (numpy forward pass, declared RSS shield): the batched forward pass is stacked per row
+    same(tmp_path, "builtin:compliant", ks=(1, 4), episodes=4, agents=None)
+
+
+def test_sweep_cells_of_different_lengths(tmp_path):
+    doc = same(tmp_path, "builtin:compliant", ks=(1, 2), episodes=3, params={}, sweep={"episode_time": [2.0, 3.0]})
+    assert len(doc["episodes"]) == 6
+
+
+def test_stacked_forward_pass_equals_single_rows():
+    from agents.lockstep import stacked_act
+    from agents.policy import NumpyPolicy
+
+    pol = NumpyPolicy.load(ROOT / "agents" / "checkpoints" / "zipper_v0" / "a")
+    rng = np.random.default_rng(0)
+    obs = (rng.normal(size=(7, len(pol.meta.observation_names))) * 20).astype(np.float32)
+    rows = np.array([pol.act(obs[b:b + 1])[0] for b in range(7)])
+    assert np.array_equal(stacked_act(pol, obs), rows)
+    assert np.array_equal(rows, np.array([pol.act_one(obs[b:b + 1]) for b in range(7)]))
+
+
+def test_lockstep_out_of_range_is_a_usage_error(tmp_path):
+    with pytest.raises(BenchError, match="--lockstep"):
+        report(tmp_path, "bad", 0, "builtin:compliant")
