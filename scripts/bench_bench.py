@@ -16,7 +16,9 @@ shield. ``--tree DIR`` runs the same cases with another checkout's code (its ``.
 ``--tree /work/main`` for the tree before a change), alternating with this one, so before and after
 are measured under the same load. "Per core": ``--workers 1``, one bench process; the CPU seconds of
 the bench and its controller processes are printed too (sim-s per CPU-s), since an ``exec:``
-controller runs on a second core while the bench waits for it. Last, the time from starting
+controller runs on a second core while the bench waits for it; "x env CPU" compares the rates per
+CPU second, which a loaded machine changes less than the wall rates. ``--lockstep K`` (repeatable)
+runs this tree's cases with ``tscbench run --lockstep K`` (default: K = 1 and K = 8 or the default). Last, the time from starting
 ``tscbench run`` to the start of its first episode (``--startup N`` runs, median), with scripted
 and with checkpoint traffic.
 """
@@ -26,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import resource
 import shutil
 import subprocess
@@ -34,6 +37,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+# agents.lockstep.DEFAULT_LOCKSTEP, read from the file (this script imports no bench code)
+DEFAULT_LOCKSTEP = int(re.search(r"^DEFAULT_LOCKSTEP = (\d+)", (ROOT / "agents" / "lockstep.py").read_text(), re.M).group(1))
 
 CONTROLLERS = {
     "builtin": "builtin:compliant",
@@ -42,15 +47,17 @@ CONTROLLERS = {
 TRAFFIC = {"scripted": ["--agents", "builtin"], "checkpoint": []}
 
 
-def env_sim_rate(seconds: float) -> tuple[float, float]:
-    """(steps/s, sim-s per wall-s) of the zipper_v0 PettingZoo env in this process."""
+def env_sim_rate(seconds: float) -> tuple[float, float, float]:
+    """(steps/s, sim-s per wall-s, sim-s per CPU-s) of the zipper_v0 PettingZoo env in this process."""
     from bench_env import bench_pettingzoo  # scripts/ is on the path: this file's folder
 
     import scenarios
 
     dt = float(scenarios.make_batched("zipper_v0", 1).dt)  # one decision [s]
+    c0, w0 = time.process_time(), time.perf_counter()
     sps = bench_pettingzoo("zipper_v0", seconds)
-    return sps, sps * dt
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    return sps, sps * dt, sps * dt * wall / max(cpu, 1e-9)
 
 
 def run_case(tree: Path, controller: str, traffic: list[str], episodes: int, extra: list[str]) -> dict:
@@ -113,30 +120,36 @@ def main() -> None:
     ap.add_argument("--traffic", action="append", choices=sorted(TRAFFIC), help="only this traffic")
     ap.add_argument("--startup", type=int, default=3, metavar="N",
                     help="time to the first episode, N runs per tree and traffic (default: 3; 0: skip)")
+    ap.add_argument("--lockstep", action="append", type=int, metavar="K",
+                    help="run this tree's cases with --lockstep K (repeatable; default: 1 and max(the default K, 8))")
     ap.add_argument("--extra", default="", help="extra arguments for every run of this tree, e.g. '--plots all'")
     args = ap.parse_args()
     if args.episodes < 1 or args.seconds <= 0:
         ap.error("--episodes must be >= 1 and --seconds > 0")
     trees = [("this tree", ROOT, args.extra.split())] + [(str(t), Path(t).resolve(), []) for t in args.tree]
     print("load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
-    sps, env_rate = env_sim_rate(args.seconds)
-    print(f"env zipper_v0 PettingZoo: {sps:.0f} steps/s = {env_rate:.1f} sim-s per wall-s (zero actions, this process)")
-    print(f"{'tree':12s} {'controller':8s} {'traffic':10s} {'wall s':>7s} {'sim s':>6s} {'sim-s/wall-s':>12s}"
-          f" {'sim-s/CPU-s':>11s} {'x env':>6s}")
+    sps, env_rate, env_cpu = env_sim_rate(args.seconds)
+    print(f"env zipper_v0 PettingZoo: {sps:.0f} steps/s = {env_rate:.1f} sim-s per wall-s, {env_cpu:.1f} per CPU-s"
+          " (zero actions, this process)")
+    print(f"{'tree':12s} {'controller':8s} {'traffic':10s} {'K':>3s} {'wall s':>7s} {'CPU s':>6s} {'sim s':>6s}"
+          f" {'sim-s/wall-s':>12s} {'sim-s/CPU-s':>11s} {'x env wall':>10s} {'x env CPU':>9s}")
+    ks = args.lockstep or [1, max(DEFAULT_LOCKSTEP, 8)]
     for c in args.controller or list(CONTROLLERS):
         for tr in args.traffic or list(TRAFFIC):
             for name, tree, extra in trees:
-                r = run_case(tree, CONTROLLERS[c], TRAFFIC[tr], args.episodes, extra)
-                rate = r["sim"] / r["wall"]
-                print(f"{name[-12:]:12s} {c:8s} {tr:10s} {r['wall']:7.2f} {r['sim']:6.0f} {rate:12.1f}"
-                      f" {r['sim'] / r['cpu']:11.1f} {rate / env_rate:6.3f}", flush=True)
+                for k in ks if tree == ROOT else [1]:  # another tree may not know --lockstep
+                    lock = ["--lockstep", str(k)] if tree == ROOT else []
+                    r = run_case(tree, CONTROLLERS[c], TRAFFIC[tr], args.episodes, extra + lock)
+                    rate, per_cpu = r["sim"] / r["wall"], r["sim"] / r["cpu"]
+                    print(f"{name[-12:]:12s} {c:8s} {tr:10s} {k:3d} {r['wall']:7.2f} {r['cpu']:6.2f} {r['sim']:6.0f}"
+                          f" {rate:12.1f} {per_cpu:11.1f} {rate / env_rate:10.3f} {per_cpu / env_cpu:9.3f}", flush=True)
     for tr in (args.traffic or list(TRAFFIC)) if args.startup else ():
         for name, tree, _ in trees:
             ts = sorted(time_to_first_episode(tree, TRAFFIC[tr]) for _ in range(args.startup))
             print(f"{name[-12:]:12s} time to the first episode, {tr} traffic: median {ts[len(ts) // 2]:.2f} s"
                   f" [{ts[0]:.2f}-{ts[-1]:.2f}] of {len(ts)}", flush=True)
-    sps2, env_rate2 = env_sim_rate(args.seconds)
-    print(f"env zipper_v0 PettingZoo again: {sps2:.0f} steps/s = {env_rate2:.1f} sim-s per wall-s")
+    sps2, env_rate2, env_cpu2 = env_sim_rate(args.seconds)
+    print(f"env zipper_v0 PettingZoo again: {sps2:.0f} steps/s = {env_rate2:.1f} sim-s per wall-s, {env_cpu2:.1f} per CPU-s")
     print("load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
 
 

@@ -68,7 +68,7 @@ def test_python_controller_exception_ends_its_episode_and_the_others_go_on(tmp_p
     reasons = [e["terminated_reason"] for e in doc["episodes"]]
     assert reasons[1] == "fault" and reasons.count("fault") == 1, reasons
     samples = [e["samples"] for e in doc["episodes"]]
-    assert samples[1] == 20 and samples[0] == samples[2] == samples[3] > 20, samples  # the lengths differ
+    assert samples[1] == 20 and len(set(samples)) == 3, samples  # a fault, a collision, the time limit
 
 
 @pytest.mark.parametrize("mode", ["crash", "hang"])

@@ -73,6 +73,34 @@ def truth(expr: Any, value: Mapping[Any, bool]) -> bool:
     return any(truth(a, value) for a in expr.args)
 
 
+def truth_table(expr: Any, atoms: Sequence[Any]) -> np.ndarray:
+    """``[truth(expr, atom p = bit p of bits) for bits in range(2 ** len(atoms))]`` as a bool array,
+    evaluated once over all rows (numpy's not / and / or on the atoms' bit columns: the same
+    booleans, without a dict and a tree walk per row)."""
+    bits = np.arange(1 << len(atoms))
+    cols = {a: (bits >> p & 1).astype(bool) for p, a in enumerate(atoms)}
+    return np.array(_truth_rows(expr, cols, len(bits)), dtype=bool)
+
+
+def _truth_rows(expr: Any, cols: Mapping[Any, np.ndarray], n: int) -> np.ndarray:
+    if isinstance(expr, (Compare, Geo)):
+        return cols[expr]
+    if isinstance(expr, BoolConst):
+        return np.full(n, bool(expr.value))
+    if isinstance(expr, Not):
+        return ~_truth_rows(expr.arg, cols, n)
+    if isinstance(expr, And):
+        out = np.ones(n, dtype=bool)
+        for a in expr.args:
+            out &= _truth_rows(a, cols, n)
+        return out
+    assert isinstance(expr, Or)
+    out = np.zeros(n, dtype=bool)
+    for a in expr.args:
+        out |= _truth_rows(a, cols, n)
+    return out
+
+
 def num_closure(expr: Any, board, col_of):
     """``flat (B, 7N) -> value`` for a numeric expression of state columns, region attributes,
     constants, + - * /, abs, min, max (None for anything else); the Evaluator's operations."""
@@ -227,9 +255,7 @@ class Letters:
                 raise ValueError(f"view {v.text!r} has {len(va)} atoms; the table path supports {self.MAX_VIEW_ATOMS}")
             for pos, a in enumerate(va):
                 self._w[self.atom_index[a], j] += 1 << pos
-            tab = np.array(
-                [truth(v.expr, {a: bool(bits >> p & 1) for p, a in enumerate(va)}) for bits in range(1 << len(va))]
-            )
+            tab = truth_table(v.expr, va)
             tables.append(tab)
             offsets.append(off)
             off += len(tab)
