@@ -458,7 +458,7 @@ def run_episodes(
     if cfg.lockstep > 1 and len(ks_run) > 1:  # K episodes at a time in one batched core: the same records
         from .lockstep import run_lockstep
 
-        run_lockstep(cfg, ks_run, finished)
+        run_lockstep(cfg, ks_run, finished, EpisodeRunner, make_controller)
         return [done[k] for k in ks]
     runner = EpisodeRunner(cfg)
     try:

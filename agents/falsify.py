@@ -105,6 +105,7 @@ class FalsifyConfig:
     sigma0: float = 0.3
     cluster_radius: float = 0.2
     stop_at_first: bool = False
+    lockstep: int = 1  # --lockstep K: a batch's points K at a time in one batched core (agents.lockstep)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -134,6 +135,9 @@ def add_falsify_arguments(p) -> None:
                    help="scenario parameter (repeatable), as in tscbench run (default: none)")
     p.add_argument("--seed", type=int, default=0, help="seed of the optimiser and of every episode")
     p.add_argument("--workers", type=int, default=1, help="evaluate each batch in N processes")
+    from .bench_cli import add_lockstep_argument
+
+    add_lockstep_argument(p)
     p.add_argument("--role", help="role under test (default: the scenario's role_under_test)")
     p.add_argument("--agents", help="the traffic, as in tscbench run: a checkpoint folder or 'builtin' (default: the shipped agents)")
     p.add_argument("--step-timeout", type=float, default=1.0, help="how long an exec: controller may take per step [s]")
@@ -172,6 +176,7 @@ def cmd_falsify(args) -> int:
             ranges=_pairs(args.range, "--range", ranges=True), seed=args.seed, workers=args.workers,
             role=args.role, agents=args.agents, params=fixed, step_timeout=args.step_timeout, popsize=args.popsize,
             sigma0=args.sigma0, cluster_radius=args.cluster_radius, stop_at_first=args.stop_at_first,
+            lockstep=getattr(args, "lockstep", 1),
         )
         status, _ = run_falsify(cfg, args.out, quiet=args.quiet)
         return status
@@ -203,6 +208,9 @@ def check_falsify_arguments(cfg: FalsifyConfig) -> None:
     if cfg.objective not in OBJECTIVES:
         raise FalsifyError(f"--objective {cfg.objective!r}: expected one of {', '.join(OBJECTIVES)}")
     check_int("--workers", cfg.workers, 1, 1024)
+    from .preflight import check_lockstep
+
+    check_lockstep(cfg.lockstep)
     check_seed("--seed", cfg.seed)
     if cfg.popsize is not None:  # CMA-ES's weights divide by zero below 4 (one parent)
         low = 4 if cfg.method == "cmaes" else 2
@@ -349,6 +357,10 @@ class Runners:
         if self.runner is not None:
             self.runner.close()
             self.runner = None
+        held = getattr(self, "lockstep", None)  # agents.lockstep.evaluate_lockstep's runner
+        if held is not None:
+            self.lockstep = None
+            held[1].close()
 
 
 _RUNNERS: Runners | None = None
@@ -367,12 +379,16 @@ def _init_worker(bcfg, param_names) -> None:
 def evaluate(runner, at: Mapping[str, Any], charts: Sequence[str], keep_record: bool = True) -> dict:
     """One episode at ``at``: outcome, verdicts, robustness, per-atom robustness (the selected
     charts'), wall time, and the record when it is a counterexample."""
-    from .falsify_objective import atom_robustness
-
     t0 = time.perf_counter()
     rec = runner.run(0, at=at)
-    cache = runner._rec.atom_cache()
-    atoms = {c: atom_robustness(runner.core.compiled[c], cache) for c in charts}
+    return outcome(rec, runner._rec.atom_cache(), runner.core.compiled, charts, t0, keep_record)
+
+
+def outcome(rec, cache: Mapping, compiled: Mapping, charts: Sequence[str], t0: float, keep_record: bool = True) -> dict:
+    """:func:`evaluate`'s result from the episode's record and atom cache (``t0``: when it started)."""
+    from .falsify_objective import atom_robustness
+
+    atoms = {c: atom_robustness(compiled[c], cache) for c in charts}
     violated = [c for c in charts if rec.charts[c].verdict == "violated"]
     valid = not rec.faults and not rec.invalid
     cx = valid and (bool(violated) or bool(rec.event_violations))
@@ -422,6 +438,11 @@ class Evaluator:
                                                initargs=(bcfg, tuple(param_names)))
 
     def __call__(self, points: Sequence[Mapping[str, Any]]) -> list[dict]:
+        if self.pool is None and self.runners.bcfg.lockstep > 1 and len(points) > 1:
+            from .bench import EpisodeRunner, make_controller
+            from .lockstep import evaluate_lockstep
+
+            return evaluate_lockstep(self.runners, points, self.charts, outcome, EpisodeRunner, make_controller)
         if self.pool is None:
             return [self.runners.evaluate(p, self.charts) for p in points]
         futures = [self.pool.submit(_eval_in_worker, p, self.charts) for p in points]
@@ -492,7 +513,7 @@ def _run_locked(cfg: FalsifyConfig, out: Any, quiet: bool, sc: Any, space: Any, 
     from .falsify_objective import objective_value, scales_from, terms_of
 
     bcfg = BenchConfig(scenario=cfg.scenario, controller=cfg.controller, role=cfg.role, episodes=1, seed=cfg.seed,
-                       params=params, agents=cfg.agents, step_timeout=cfg.step_timeout)
+                       params=params, agents=cfg.agents, step_timeout=cfg.step_timeout, lockstep=cfg.lockstep)
     search = Search(cfg.method, len(dims), cfg.seed, cfg.popsize, cfg.sigma0)
     evals: list[dict] = []
     scales: dict[str, float] | None = None

@@ -29,7 +29,9 @@ sequential run does.
 
 Used by :func:`agents.bench.run_episodes` when ``BenchConfig.lockstep > 1`` and the episodes run
 in this process (``--workers 1``, no Ray): ``tscbench run``, the cells of a sweep (each cell on its
-own core: Params are one per core).
+own core: Params are one per core, so cells that differ in a Params value cannot share one), and
+``tscbench falsify --lockstep K`` (:func:`evaluate_lockstep`: a batch's points that share their
+Params values; a searched Params field such as ``works_x`` makes most points a group of one).
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DEFAULT_LOCKSTEP", "LockstepRunner", "StackedPolicyDriver", "run_lockstep", "stacked_act"]
+__all__ = ["DEFAULT_LOCKSTEP", "LockstepRunner", "StackedPolicyDriver", "evaluate_lockstep", "run_lockstep", "stacked_act"]
 
 DEFAULT_LOCKSTEP = 1
 """``--lockstep``'s default (chosen by measurement: ``scripts/bench_bench.py``, docs/results.md)."""
@@ -142,26 +144,26 @@ class _Slot:
 
 class LockstepRunner:
     """Runs episodes of one bench configuration ``K`` at a time in one batched core (``K``
-    controller instances); :meth:`run_many` gives each record as it finishes."""
+    controller instances); :meth:`run_many` gives each record as it finishes. ``factory``:
+    :class:`agents.bench.EpisodeRunner`, ``make``: :func:`agents.bench.make_controller` (passed in,
+    as to :mod:`agents.bench_pool`: this module imports nothing from the bench)."""
 
-    def __init__(self, cfg: Any, K: int) -> None:
+    def __init__(self, cfg: Any, K: int, factory: Callable[[Any], Any], make: Callable[..., Any]) -> None:
         import scenarios
         from tsc_core.recorded import AtomRecord
-
-        from .bench import EpisodeRunner, make_controller
-        from .bench_reward import EpisodeReturns
 
         if int(K) < 1:
             raise ValueError(f"lockstep K must be >= 1, got {K!r}")
         self.K = K = int(K)
-        base = self.base = EpisodeRunner(cfg)  # the configuration's tables; its controller is slot 0's
+        base = self.base = factory(cfg)  # an EpisodeRunner: the configuration's tables; its controller is slot 0's
+        EpisodeReturns = type(base.returns)  # (passed in, like the runner: this module imports nothing of the bench)
         self.cfg, self.role, self.params = cfg, base.role, base.params
         drivers = {r: row_exact(d) for r, d in base.drivers.items()}
         self.core = core = scenarios.ScenarioCore(base.sc, K, base.params, drivers=drivers, external=(base.role,),
                                                   reward=base.reward.spec)
         base.core = core  # EpisodeRunner.finish reads the charts and sizes from it (world b)
         N, cap = len(core.roles), core.max_steps + 1
-        controllers = [base.controller] + [make_controller(cfg.controller, cfg.scenario, base.role, cfg.step_timeout)
+        controllers = [base.controller] + [make(cfg.controller, cfg.scenario, base.role, cfg.step_timeout)
                                            for _ in range(K - 1)]
         self.rows = self._bind_rows(controllers)
         self.slots = [_Slot(b, c, AtomRecord(core.atoms, len(core.chart_names), cap), _WorldReturns(EpisodeReturns(core)),
@@ -220,21 +222,31 @@ class LockstepRunner:
         slot.k = None
         return rec
 
-    def run_many(self, items: Iterable[tuple[int, Mapping[str, Any] | None]], finished: Callable[[Any], None]) -> None:
+    def run_many(self, items: Iterable[tuple], finished: Callable[..., None], tagged: bool = False) -> None:
         """Episodes ``(k, at)`` (episode ``k``: seed ``cfg.seed + k``; ``at`` as in
         :meth:`agents.bench.EpisodeRunner.run`, None: ``cfg.at``); ``finished(record)`` for each,
-        in the order they end."""
-        queue = deque(items)
+        in the order they end. ``tagged``: items ``(k, at, tag)``, and ``finished(record, tag,
+        atom_record)`` (the episode's :class:`tsc_core.recorded.AtomRecord`, valid during the call)."""
+        queue = deque(tuple(it) + (None,) * (3 - len(it)) for it in items)
         core, role = self.core, self.role
         first = [queue.popleft() for _ in range(min(self.K, len(queue)))]
         if not first:
             return
         cfg = self.cfg
-        seeds = [cfg.seed + k for k, _ in first] + [cfg.seed] * (self.K - len(first))  # idle worlds: any valid spawn
+        seeds = [cfg.seed + k for k, _, _ in first] + [cfg.seed] * (self.K - len(first))  # idle worlds: any valid spawn
         at0 = first[0][1]
         core.reset(seed=seeds, at=dict(cfg.at if at0 is None else at0) or None)
-        for slot, (k, at) in zip(self.slots, first):
+        for slot, (k, at, tag) in zip(self.slots, first):
+            slot.tag = tag
             self._begin(slot, k, at, reset=at != at0)
+
+        def done(s: _Slot) -> None:
+            rec = self._finish(s)
+            if tagged:
+                finished(rec, s.tag, s.rec)
+            else:
+                finished(rec)
+
         actions = self._actions
         while True:
             active = [s for s in self.slots if s.k is not None]
@@ -259,7 +271,7 @@ class LockstepRunner:
             for s in active:
                 if getattr(s.controller, "faulted", False):
                     s.reason = "fault"
-                    finished(self._finish(s))
+                    done(s)
                     ended.append(s)
                 else:
                     actions[s.b] = np.asarray(s.action, dtype=np.float64).reshape(1, 2)
@@ -282,11 +294,11 @@ class LockstepRunner:
                         s.reason = "out_of_bounds"
                 elif not res.truncated[b]:
                     continue
-                finished(self._finish(s))
+                done(s)
                 ended.append(s)
             for s in ended:
                 if queue:
-                    k, at = queue.popleft()
+                    k, at, s.tag = queue.popleft()
                     self._begin(s, k, at, reset=True)
                 else:
                     actions[s.b] = 0.0  # an idle world keeps stepping (its results are not read)
@@ -310,12 +322,45 @@ class _WorldReturns:
         return self.inner.as_dict()
 
 
-def run_lockstep(cfg: Any, ks: list[int], finished: Callable[[Any], None], K: int | None = None) -> None:
+def run_lockstep(cfg: Any, ks: list[int], finished: Callable[[Any], None], factory: Callable[[Any], Any],
+                 make: Callable[..., Any], K: int | None = None) -> None:
     """Episodes ``ks`` of ``cfg`` in lockstep (``K``: default ``cfg.lockstep``); ``finished`` gets each
-    record as it ends (not in episode order)."""
+    record as it ends (not in episode order); ``factory``, ``make``: as for :class:`LockstepRunner`."""
     K = min(int(K or cfg.lockstep), len(ks)) or 1
-    runner = LockstepRunner(cfg, K)
+    runner = LockstepRunner(cfg, K, factory, make)
     try:
         runner.run_many([(k, None) for k in ks], finished)
     finally:
         runner.close()
+
+
+def evaluate_lockstep(runners: Any, points: list, charts: tuple, outcome: Callable[..., dict], factory: Callable[[Any], Any],
+                      make: Callable[..., Any]) -> list[dict]:
+    """``tscbench falsify``'s batch of ``points`` in lockstep, in the order of ``points``: the points that
+    share their Params values (``runners``: :class:`agents.falsify.Runners`) run in one batched core,
+    kept between batches; ``outcome``: :func:`agents.falsify.outcome` (each episode's result, the same
+    as :func:`agents.falsify.evaluate` gives one at a time)."""
+    from dataclasses import replace
+
+    groups: dict[tuple, list] = {}
+    for i, p in enumerate(points):
+        pp, at = runners.split(p)
+        groups.setdefault(tuple(sorted(pp.items())), []).append((i, pp, at))
+    out: list[dict | None] = [None] * len(points)
+    for key, items in groups.items():
+        K = min(int(runners.bcfg.lockstep), len(items))
+        held = getattr(runners, "lockstep", None)
+        if held is None or held[0] != (key, K):
+            if held is not None:
+                runners.lockstep = None
+                held[1].close()
+            pp = items[0][1]
+            cfg = runners.bcfg if not pp else replace(runners.bcfg, params={**runners.bcfg.params, **pp})
+            held = runners.lockstep = ((key, K), LockstepRunner(cfg, K, factory, make))
+        lr = held[1]
+
+        def done(rec: Any, tag: int, atom_rec: Any, lr: LockstepRunner = lr) -> None:
+            out[tag] = outcome(rec, atom_rec.atom_cache(), lr.core.compiled, charts, time.perf_counter() - rec.wall_s)
+
+        lr.run_many([(0, at, i) for i, _, at in items], done, tagged=True)
+    return out  # type: ignore[return-value]

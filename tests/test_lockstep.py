@@ -104,3 +104,15 @@ def test_stacked_forward_pass_equals_single_rows():
 def test_lockstep_out_of_range_is_a_usage_error(tmp_path):
     with pytest.raises(BenchError, match="--lockstep"):
         report(tmp_path, "bad", 0, "builtin:compliant")
+
+
+def test_falsify_batches_in_lockstep_give_the_same_search(tmp_path, capsys):
+    from tscbench.cli import main
+
+    docs = []
+    for k in (1, 4):
+        out = tmp_path / f"f{k}"
+        main(["falsify", "zipper_v0", "--controller", "builtin:cut_in", "--agents", "builtin", "--param", "episode_time=3",
+              "--budget", "8", "--popsize", "4", "--seed", "2", "--lockstep", str(k), "--out", str(out), "--quiet"])
+        docs.append(_strip(json.loads((out / "falsify.json").read_text())))
+    assert docs[0]["evaluations"] == 8 and docs[0] == docs[1]
