@@ -73,7 +73,9 @@ def test_python_controller_exception_ends_its_episode_and_the_others_go_on(tmp_p
 
 @pytest.mark.parametrize("mode", ["crash", "hang"])
 def test_exec_controller_crash_or_timeout_is_recorded_and_the_others_go_on(tmp_path, mode):
-    doc = same(tmp_path, f"exec:{sys.executable} {FAULTY} {mode}", ks=(1, 3), episodes=3, step_timeout=0.3)
+    # generous timeouts: on a loaded machine a late answer of a sound step would be a timeout in one run only
+    timeout = 5.0 if mode == "crash" else 1.0
+    doc = same(tmp_path, f"exec:{sys.executable} {FAULTY} {mode}", ks=(1, 3), episodes=3, step_timeout=timeout)
     first, *rest = doc["episodes"]
     assert first["terminated_reason"] == "fault" and first["faults"][0]["kind"] == ("crash" if mode == "crash" else "timeout")
     assert all(e["faults"] == [] and e["terminated_reason"] != "fault" for e in rest)
