@@ -54,7 +54,7 @@ from bench.config import (
     scenario_params,
     scenario_role,
 )
-from bench.preflight import PreflightError, check_run_arguments, prepare_out_dir
+from bench.preflight import PreflightError, check_lockstep, check_run_arguments, prepare_out_dir
 
 __all__ = ["EpisodeRunner", "reward_meta", "run_bench", "run_episodes"]
 
@@ -113,9 +113,6 @@ class EpisodeRunner:
     def run(self, k: int, at: Mapping[str, Any] | None = None):
         """Episode ``k`` (seed ``cfg.seed + k``); ``at``: values of the declared space that replace
         the drawn ones (default: ``cfg.at``)."""
-        from bench.report.episode import EpisodeRecord
-        from tsc_core.recorded import check_recorded, explain_recorded
-
         cfg, core, role = self.cfg, self.core, self.role
         wall0 = time.perf_counter()
         if not self.started:
@@ -163,11 +160,23 @@ class EpisodeRunner:
                 break
             if truncated:
                 break
+        return self.finish(k, seed, point, hist, times, n, rec, returns, events, reason, wall0)
+
+    def finish(self, k: int, seed: int, point: dict, hist: np.ndarray, times: np.ndarray, n: int, rec: Any, returns: Any,
+               events: list, reason: str, wall0: float, controller: Any = None, b: int = 0):
+        """The record of an episode that ended after ``n`` samples: the offline checks, the verdicts, the
+        controller's ``end`` and faults (``controller``: default this runner's; ``b``: the core's world,
+        :mod:`bench.lockstep` runs several)."""
+        from bench.report.episode import EpisodeRecord
+        from tsc_core.recorded import check_recorded, explain_recorded
+
+        cfg, core, role = self.cfg, self.core, self.role
+        controller = self.controller if controller is None else controller
         hist, times = hist[:n], times[:n]
         states = {
             r: {
                 "x": hist[:, 0, i].copy(), "y": hist[:, 1, i].copy(), "heading": hist[:, 2, i].copy(),
-                "v": hist[:, 3, i].copy(), "length": np.full(n, core.length[0, i]), "width": np.full(n, core.width[0, i]),
+                "v": hist[:, 3, i].copy(), "length": np.full(n, core.length[b, i]), "width": np.full(n, core.width[b, i]),
             }
             for i, r in enumerate(core.roles)
         }
@@ -183,9 +192,9 @@ class EpisodeRunner:
         judged = judge_episode(states, times, events, role, self.lanes, self.blocked_boxes)
         why = {name: explain_recorded(core.compiled[name], atoms, signals, times, res, core.dt).as_dict()
                for name, res in charts.items()}
-        self.controller.end(k, verdicts)
-        rep = self.controller.episode_report() if hasattr(self.controller, "episode_report") else {}
-        faults = [f.to_dict() if hasattr(f, "to_dict") else dict(f) for f in self.controller.episode_faults()]
+        controller.end(k, verdicts)
+        rep = controller.episode_report() if hasattr(controller, "episode_report") else {}
+        faults = [f.to_dict() if hasattr(f, "to_dict") else dict(f) for f in controller.episode_faults()]
         return EpisodeRecord(
             episode=k,
             seed=seed,
@@ -200,7 +209,7 @@ class EpisodeRunner:
             rule_charts=list(self.sc.rule_charts),
             events=judged["events"],
             faults=faults,
-            clipped_steps=int(rep.get("clipped_steps", getattr(self.controller, "clipped_steps", 0))),
+            clipped_steps=int(rep.get("clipped_steps", getattr(controller, "clipped_steps", 0))),
             clipped_actions=list(rep.get("clip_events", []))[:5],
             terminated_reason=reason,
             regions=self.region_specs,
@@ -227,15 +236,15 @@ class EpisodeRunner:
         rec.clear()
         return rec
 
-    def _events(self, core: Any) -> list[dict]:
+    def _events(self, core: Any, b: int = 0) -> list[dict]:
         out = []
-        t = float(core.t[0])
-        for kind, flags in (("collision", core.collision[0]), ("offroad", core.offroad[0]), ("blocked_area", core.blocked[0])):
+        t = float(core.t[b])
+        for kind, flags in (("collision", core.collision[b]), ("offroad", core.offroad[b]), ("blocked_area", core.blocked[b])):
             if flags.any():
                 ents = [r for r, f in zip(core.roles, flags) if f]
                 i = core.role_index[ents[0]]
                 out.append({"t": round(t, 6), "kind": kind, "entities": ents,
-                            "x": float(core.x[0, i]), "y": float(core.y[0, i])})
+                            "x": float(core.x[b, i]), "y": float(core.y[b, i])})
         return out
 
 
@@ -293,6 +302,11 @@ def run_episodes(
         else:
             run_pool(EpisodeRunner, cfg, ks_run, finished, cfg.workers)
         return [done[k] for k in ks]
+    if cfg.lockstep > 1 and len(ks_run) > 1:  # K episodes at a time in one batched core: the same records
+        from bench.lockstep import run_lockstep
+
+        run_lockstep(cfg, ks_run, finished, EpisodeRunner, make_controller)
+        return [done[k] for k in ks]
     runner = EpisodeRunner(cfg)
     try:
         for k in ks_run:
@@ -321,6 +335,7 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
 
     try:
         check_run_arguments(episodes=cfg.episodes, seed=cfg.seed, step_timeout=cfg.step_timeout, workers=cfg.workers)
+        check_lockstep(cfg.lockstep)
         out = prepare_out_dir(out, traces=traces)  # before the first episode: a bad --out loses nothing
     except PreflightError as exc:
         raise BenchError(str(exc)) from None
