@@ -134,7 +134,7 @@ def add_falsify_arguments(p) -> None:
                    help="scenario parameter (repeatable), as in tscbench run (default: none)")
     p.add_argument("--seed", type=int, default=0, help="seed of the optimiser and of every episode")
     p.add_argument("--workers", type=int, default=1, help="evaluate each batch in N processes")
-    from .bench_cli import add_lockstep_argument
+    from bench.run_cli import add_lockstep_argument
 
     add_lockstep_argument(p)
     p.add_argument("--role", help="role under test (default: the scenario's role_under_test)")
@@ -437,9 +437,9 @@ class Evaluator:
 
     def __call__(self, points: Sequence[Mapping[str, Any]]) -> list[dict]:
         if self.pool is None and self.runners.bcfg.lockstep > 1 and len(points) > 1:
+            from bench.config import make_controller
             from bench.lockstep import evaluate_lockstep
-
-            from .bench import EpisodeRunner, make_controller
+            from bench.run import EpisodeRunner
 
             return evaluate_lockstep(self.runners, points, self.charts, outcome, EpisodeRunner, make_controller)
         if self.pool is None:
