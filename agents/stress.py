@@ -1,10 +1,10 @@
-"""The stress suite: every behaviour of :mod:`scenarios.stress` against the traffic, and who
+"""The stress suite: every behaviour of :mod:`scenarios.zipper.stress` against the traffic, and who
 caused what.
 
     tscbench stress zipper_v0 [--agents DIR|builtin] [--no-shield|--shield] [--episodes N] [--seed S] [--out DIR] [--workers N]
                               [--reward-spec SPEC]
 
-For each behaviour of ``scenarios.stress.STRESS[scenario]`` the bench runs ``N`` episodes
+For each behaviour of ``scenarios.zipper.stress.STRESS[scenario]`` the bench runs ``N`` episodes
 (episode ``k`` with seed ``S + k``, the same seeds for every behaviour) with the behaviour driving
 the scenario's role under test and the traffic driven as by ``tscbench run`` (the shipped
 checkpoints, ``--agents DIR`` or ``--agents builtin`` for the scripted drivers; checkpoints with
@@ -161,7 +161,7 @@ def run_stress(
 ) -> dict:
     """Run the suite; returns the ``stress.json`` document (written to ``out/stress.json`` unless
     ``out`` is None). Raises :class:`~agents.bench.BenchError` on bad arguments."""
-    from scenarios.stress import STRESS
+    from scenarios.zipper.stress import STRESS
 
     from .argcheck import MAX_EPISODES, ArgError, OutLock, check_int, check_out_dir, check_seed
 
@@ -204,7 +204,7 @@ def _run_suite(scenario, suite, names, sc, role, described, reward, *, agents, e
     """The suite's behaviours one after another; ``out/stress.json`` is rewritten as each finishes
     (``run.partial: true`` and ``run.behaviours_done`` until the last), and once more when the run
     stops early (a signal, an error), so what is done is kept."""
-    from scenarios.stress import behaviour_spec
+    from scenarios.zipper.stress import behaviour_spec
 
     rule = list(sc.rule_charts)
     script = [c for c in getattr(sc, "script_charts", ()) if c not in rule]

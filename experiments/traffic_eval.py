@@ -5,7 +5,7 @@
     python experiments/traffic_eval.py --agents builtin       # the first version's scripted a and c
 
 For each b behaviour (the compliant and the reference b, and each program of the *training*
-distribution ``scenarios.training_b`` alone, with seeds the training never used; not the bench's
+distribution ``scenarios.zipper.training`` alone, with seeds the training never used; not the bench's
 held-out stress suite) it runs ``--episodes`` seeded episodes (terminate_on_blocked=false) and
 prints: collisions and those caused by a or c (``scenarios.safety.blame_collision``), phantom stops
 of a and c (``scenarios.safety.phantom_stops``), near misses (< 2 m), rule + script satisfied, and
@@ -25,7 +25,7 @@ import numpy as np
 import scenarios
 from scenarios import safety
 from scenarios.drivers import DRIVERS
-from scenarios.training_b import PROGRAMS, WideB
+from scenarios.zipper.training import PROGRAMS, WideB
 from tsc_core.geometry import footprint_corners, rects_collide
 
 SEED = 3_000_000  #: this harness's seeds (neither training, validation nor the test seeds)

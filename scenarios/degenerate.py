@@ -25,7 +25,7 @@ heading: an oncoming car keeps coming), so they stay in their lane. Every one of
 driver spec too (``a=stand``, ``b=offroad`` ...: :func:`scenarios.controller_spec.make_driver`
 falls back on :data:`GENERIC` for a name the scenario does not declare for the role).
 Stateless except ``random``, which keeps its generator per world batch like
-:class:`scenarios.training_b.WideB`.
+:class:`scenarios.zipper.training.WideB`.
 """
 
 from __future__ import annotations

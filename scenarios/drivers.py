@@ -31,10 +31,10 @@ zipper_v0      b     cut_in           speeds up (IDM towards 28 m/s) and merges 
 zipper_v0      c     compliant        keeps the right lane and yields: follows b while b is
                                       ahead of it (opens the gap for b)
 zipper_v0      c     closes_gap       ignores b, closes up behind a (T = 0.5 s, towards 20 m/s)
-zipper_v0      a, c  reactive         careful traffic (:mod:`scenarios.reactive`): IDM behind whoever
+zipper_v0      a, c  reactive         careful traffic (:mod:`scenarios.zipper.reactive`): IDM behind whoever
                                       occupies its lane band ahead, RSS braking, c yields to a moving b
 zipper_v0      b     wide             a random B program per world plus random braking, for training
-                                      the traffic (:mod:`scenarios.training_b`)
+                                      the traffic (:mod:`scenarios.zipper.training`)
 =============  ====  ===============  ==========================================================
 
 (``overtaking_oncoming_v0`` keeps its drivers in :mod:`scenarios.overtaking_oncoming`.)

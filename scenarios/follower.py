@@ -2,7 +2,7 @@
 
 Owns the *follower observations* of the traffic roles (``Scenario.followers``, for the zipper
 ``a`` and ``c``) and the RSS braking rule shared by the scripted reactive drivers
-(:mod:`scenarios.reactive`) and the deployed safety layer (``agents.shield``). Everything is
+(:mod:`scenarios.zipper.reactive`) and the deployed safety layer (``agents.shield``). Everything is
 computed from footprints with the definitions of :mod:`scenarios.safety` (lane bands occupied by
 more than ``LANE_OVERLAP``, bumper gaps along x, "ahead" = the other's rear bumper at or beyond
 one's own front bumper), so that a follower observes exactly the leader the blame rule and the

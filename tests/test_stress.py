@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scenarios.stress as stress_mod
+import scenarios.zipper.stress as stress_mod
 from agents.bench import BenchConfig, EpisodeRunner
 from agents.stress import run_stress
-from scenarios.stress import STRESS, behaviour_spec
+from scenarios.zipper.stress import STRESS, behaviour_spec
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -10,7 +10,7 @@ import scenarios
 from scenarios import safety
 from scenarios.drivers import DRIVERS, Driver, _out, lane_steer
 from scenarios.follower import FEATURE_BOX, FEATURES, GAP_CAP, follower_features, lane_leaders, rss_brake
-from scenarios.training_b import PROGRAMS, WideB
+from scenarios.zipper.training import PROGRAMS, WideB
 from tsc_core.geometry import footprint_corners
 
 LANES = ((-4.0, 0.0), (0.0, 4.0))

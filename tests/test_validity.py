@@ -14,7 +14,7 @@ from agents.bench import BenchConfig, EpisodeRunner
 from agents.report import episode_to_json, exit_status, format_summary_table, render_html, summarize
 from agents.validity import judge_episode, scenario_geometry
 from scenarios.drivers import Driver, lane_steer
-from scenarios.stress import STRESS, Behaviour, behaviour_spec
+from scenarios.zipper.stress import STRESS, Behaviour, behaviour_spec
 
 LANES = [(-4.0, 0.0), (0.0, 4.0)]
 

@@ -62,11 +62,11 @@ import numpy as np
 from tsc_core import ChartFile, from_chart, load, shipped_chart
 from tsc_core.charts import Concurrent, Seq, seq
 
-from .declaration import Params, Scenario
-from .drivers import IDMParams, ZipperA, ZipperB, ZipperC
+from ..declaration import Params, Scenario
+from ..drivers import IDMParams, ZipperA, ZipperB, ZipperC
+from ..space import Param, ParameterSpace
 from .reactive import ReactiveFollower
-from .space import Param, ParameterSpace
-from .training_b import WideB
+from .training import WideB
 
 __all__ = ["ZipperParams", "ZipperScenario", "moved_works", "role_charts"]
 

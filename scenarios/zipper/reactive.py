@@ -26,9 +26,9 @@ import numpy as np
 
 from tsc_core.geometry import footprint_corners
 
-from .drivers import RIGHT, Driver, IDMParams, _out, idm, idm_for, lane_steer
-from .follower import rss_brake
-from .safety import DEFAULT_RSS, LANE_OVERLAP, RSS
+from ..drivers import RIGHT, Driver, IDMParams, _out, idm, idm_for, lane_steer
+from ..follower import rss_brake
+from ..safety import DEFAULT_RSS, LANE_OVERLAP, RSS
 
 __all__ = ["ReactiveFollower", "band_leader"]
 

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .drivers import LEFT, RIGHT, Driver, ZipperB, _out, lane_steer
+from ..drivers import LEFT, RIGHT, Driver, ZipperB, _out, lane_steer
 
 __all__ = ["PROGRAMS", "WideB"]
 

@@ -70,9 +70,9 @@ import numpy as np
 
 from tsc_core import ChartFile, load, shipped_chart
 
-from .controllers import WorldView
-from .declaration import Params, ParamsError, Scenario
-from .drivers import (
+from ..controllers import WorldView
+from ..declaration import Params, ParamsError, Scenario
+from ..drivers import (
     LEFT,
     RIGHT,
     Driver,
@@ -85,7 +85,7 @@ from .drivers import (
     lane_steer,
     lane_steer_one,
 )
-from .space import Param, ParameterSpace
+from ..space import Param, ParameterSpace
 
 __all__ = ["OncomingCar", "OvertakingOncomingParams", "OvertakingOncomingScenario", "PatientOvertaker"]
 

@@ -39,9 +39,9 @@ from dataclasses import dataclass
 
 from tsc_core import ChartFile, load, shipped_chart
 
-from .declaration import Params, Scenario
-from .drivers import LaneKeeper, Overtaker
-from .space import Param, ParameterSpace
+from ..declaration import Params, Scenario
+from ..drivers import LaneKeeper, Overtaker
+from ..space import Param, ParameterSpace
 
 __all__ = ["OvertakingParams", "OvertakingScenario"]
 

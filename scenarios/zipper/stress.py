@@ -7,7 +7,7 @@ use this module. Each behaviour is a Controller (``reset(info)`` / ``act(observa
 :mod:`scenarios.controllers`) that reads only ``info`` (``"t"``, ``"seed"``, ``"role"``,
 ``"state"``, ``"regions"``), keeps its per-episode state in ``reset``, and is deterministic per
 seed. Registry ``STRESS[scenario_id][name]`` -> the class (its controller spec is
-``scenarios.stress:<ClassName>``).
+``scenarios.zipper.stress:<ClassName>``).
 
 zipper_v0 (the car under test is ``b`` on the left lane, the works block it at x = 300 m;
 "merges" means the scripted compliant merge into a gap between the right-lane cars in the 100 m
@@ -59,9 +59,9 @@ from typing import Any
 
 import numpy as np
 
-from .controllers import world_from_info
-from .drivers import IDMParams, ZipperB, idm, lane_steer
-from .safety import rss_safe_distance
+from ..controllers import world_from_info
+from ..drivers import IDMParams, ZipperB, idm, lane_steer
+from ..safety import rss_safe_distance
 
 __all__ = ["STRESS", "Behaviour", "behaviour_spec"]
 
@@ -421,5 +421,5 @@ STRESS: dict[str, dict[str, type[Behaviour]]] = {
 
 
 def behaviour_spec(cls: type[Behaviour]) -> str:
-    """The bench controller spec of a behaviour class (``scenarios.stress:<ClassName>``)."""
+    """The bench controller spec of a behaviour class (``scenarios.zipper.stress:<ClassName>``)."""
     return f"{cls.__module__}:{cls.__name__}"
