@@ -11,33 +11,10 @@ and :func:`idm` (the Intelligent Driver Model; the leader is the nearest vehicle
 the candidates a driver chooses, gaps are bumper to bumper [m]).
 
 Each scenario declares which drivers it offers (``Scenario.drivers``, role -> name -> driver);
-``DRIVERS[scenario_id][role][name]`` and :func:`lookup` read those declarations. The built-in ones:
-
-=============  ====  ===============  ==========================================================
-scenario       role  name             behaviour
-=============  ====  ===============  ==========================================================
-overtaking_v0  ego   compliant        pull out 45 m behind Other, pass on the left lane, rejoin
-                                      the right lane 60 m ahead (satisfies Fig. 1)
-overtaking_v0  ego   never_rejoins    pulls out and passes but stays on the left lane (violates)
-overtaking_v0  other compliant        keeps the right lane centre at ``params.other_speed``
-zipper_v0      a     compliant        keeps the right lane, IDM towards 15 m/s
-zipper_v0      b     compliant        keeps behind a on the left lane, merges into the gap
-                                      between a and c in the 100 m before the works, stops before
-                                      the works while no gap is open
-zipper_v0      b     late             merges only once its rear axle is past the works start
-                                      (drives into the works: NW violated)
-zipper_v0      b     never            stays on the left lane (drives into the works)
-zipper_v0      b     cut_in           speeds up (IDM towards 28 m/s) and merges ahead of a (order violated)
-zipper_v0      c     compliant        keeps the right lane and yields: follows b while b is
-                                      ahead of it (opens the gap for b)
-zipper_v0      c     closes_gap       ignores b, closes up behind a (T = 0.5 s, towards 20 m/s)
-zipper_v0      a, c  reactive         careful traffic (:mod:`scenarios.zipper.reactive`): IDM behind whoever
-                                      occupies its lane band ahead, RSS braking, c yields to a moving b
-zipper_v0      b     wide             a random B program per world plus random braking, for training
-                                      the traffic (:mod:`scenarios.zipper.training`)
-=============  ====  ===============  ==========================================================
-
-(``overtaking_oncoming_v0`` keeps its drivers in :mod:`scenarios.overtaking_oncoming`.)
+``DRIVERS[scenario_id][role][name]`` and :func:`lookup` read those declarations. A scenario keeps
+its own drivers in its package (``scenarios/<name>/drivers.py``: :mod:`scenarios.overtaking.drivers`,
+:mod:`scenarios.overtaking_oncoming.drivers`, :mod:`scenarios.zipper.drivers`), with a table of them
+in its doc page; this module holds what every scenario shares.
 
 Single-world path: a driver may also define ``act_one(world, role, state) -> (accel, steer) | None``,
 the same action of world 0 on Python floats (``state``: the ``x, y, heading, v`` lists of world 0,
@@ -46,7 +23,7 @@ one entry per vehicle), with the same floating-point operations in the same orde
 non-finite input, a branch it does not cover), and the core then calls ``act_batch``. The core
 uses it at ``B = 1`` only when the class defining ``act_one`` is the one defining ``act_batch`` or
 a subclass of it (:func:`single_world_path`), so a subclass that overrides ``act_batch`` alone
-keeps the batched path. :class:`LaneKeeper` and :class:`Overtaker` have one
+keeps the batched path. The overtaking drivers have one
 (``tests/test_single_world.py`` compares them with ``act_batch`` bit for bit).
 """
 
@@ -59,8 +36,7 @@ import numpy as np
 
 from .controllers import WorldView, world_from_info
 
-__all__ = ["DRIVERS", "Driver", "IDMParams", "LaneKeeper", "Overtaker", "ZipperA", "ZipperB", "ZipperC", "idm",
-           "lane_steer", "lane_steer_one", "lookup", "single_world_path"]
+__all__ = ["DRIVERS", "Driver", "IDMParams", "idm", "lane_steer", "lane_steer_one", "lookup", "single_world_path"]
 
 RIGHT, LEFT = -2.0, 2.0  # lane centres [m]
 
@@ -195,162 +171,6 @@ class DriverController:
 
 def _out(accel, steer) -> np.ndarray:
     return np.stack([accel, steer], axis=-1)
-
-
-# -- overtaking ------------------------------------------------------------------------------------
-
-
-class LaneKeeper(Driver):
-    """Keeps the right lane centre at ``params.other_speed`` [m/s] (a P controller on speed)."""
-
-    def act_batch(self, world: WorldView, role: str) -> np.ndarray:
-        i = world.role_index[role]
-        target = float(getattr(world.params, "other_speed", 0.0))
-        accel = np.clip(2.0 * (target - world.v[:, i]), -6.0, 3.0)
-        return _out(accel, lane_steer(world, i, RIGHT))
-
-    def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
-        # finite(), clip_one() and lane_steer_one(y, h, v, RIGHT) inline (the same operations)
-        i = world.role_index[role]
-        target = float(getattr(world.params, "other_speed", 0.0))
-        y, h, v = state[1][i], state[2][i], state[3][i]
-        if not abs(target) + abs(y) + abs(h) + abs(v) < _HUGE_SUM:
-            return None
-        a = 2.0 * (target - v)
-        a = -6.0 if a < -6.0 else (3.0 if a > 3.0 else a)
-        hc = -0.12 * (y - RIGHT)
-        hc = -0.15 if hc < -0.15 else (0.15 if hc > 0.15 else hc)
-        return a, float(np.arctan(2.8 * (3.0 * (hc - h)) / (v if v > 1.0 else 1.0)))
-
-
-class Overtaker(Driver):
-    """Ego: pull out ``pull_out`` m behind Other, rejoin ``rejoin`` m ahead (never if ``rejoin`` is None).
-
-    Speed target ``max(12, other.v + 8)`` [m/s].
-    """
-
-    def __init__(self, pull_out: float = 45.0, rejoin: float | None = 60.0) -> None:
-        self.pull_out, self.rejoin = pull_out, rejoin
-
-    def act_batch(self, world: WorldView, role: str) -> np.ndarray:
-        i, o = world.role_index[role], world.role_index["other"]
-        ahead = world.x[:, o] - world.x[:, i]  # Other's lead [m]
-        passing = ahead < self.pull_out
-        if self.rejoin is not None:
-            passing &= -ahead < self.rejoin
-        y_target = np.where(passing, LEFT, RIGHT)
-        v_target = np.maximum(12.0, world.v[:, o] + 8.0)
-        accel = np.clip(1.0 * (v_target - world.v[:, i]), -3.0, 2.0)
-        return _out(accel, lane_steer(world, i, y_target))
-
-    def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
-        # finite(), clip_one() and lane_steer_one() inline (the same operations)
-        i, o = world.role_index[role], world.role_index["other"]
-        x, y, h, v = state
-        xo, xi, yi, hi, vi, vo = x[o], x[i], y[i], h[i], v[i], v[o]
-        if not abs(xo) + abs(xi) + abs(yi) + abs(hi) + abs(vi) + abs(vo) < _HUGE_SUM:
-            return None
-        ahead = xo - xi
-        passing = ahead < self.pull_out
-        if self.rejoin is not None:
-            passing = passing and -ahead < self.rejoin
-        v_o = vo + 8.0
-        v_target = v_o if v_o > 12.0 else 12.0
-        a = 1.0 * (v_target - vi)
-        a = -3.0 if a < -3.0 else (2.0 if a > 2.0 else a)
-        hc = -0.12 * (yi - (LEFT if passing else RIGHT))
-        hc = -0.15 if hc < -0.15 else (0.15 if hc > 0.15 else hc)
-        return a, float(np.arctan(2.8 * (3.0 * (hc - hi)) / (vi if vi > 1.0 else 1.0)))
-
-
-# -- zipper ----------------------------------------------------------------------------------------
-
-
-def _works(world: WorldView) -> float:
-    return float(world.regions["works"].attribute("x_min"))
-
-
-class ZipperA(Driver):
-    """a: keeps the right lane, IDM behind its lane leader towards ``v0``."""
-
-    def __init__(self, p: IDMParams = IDMParams()) -> None:
-        self.p = p
-
-    def act_batch(self, world: WorldView, role: str) -> np.ndarray:
-        i = world.role_index[role]
-        gap, vl = leader(world, i, same_lane(world, i))
-        p = idm_for(world, role, self.p)
-        accel = idm(world.v[:, i], p.v0, gap, world.v[:, i] - vl, p)
-        return _out(accel, lane_steer(world, i, RIGHT))
-
-
-class ZipperC(Driver):
-    """c: keeps the right lane; ``yields``: b counts as a leader while it is ahead of c."""
-
-    def __init__(self, yields: bool = True, p: IDMParams = IDMParams()) -> None:
-        self.yields, self.p = yields, p
-
-    def act_batch(self, world: WorldView, role: str) -> np.ndarray:
-        i = world.role_index[role]
-        cand = same_lane(world, i)
-        if self.yields:
-            cand[:, world.role_index["b"]] = True
-        gap, vl = leader(world, i, cand)
-        p = idm_for(world, role, self.p)
-        accel = idm(world.v[:, i], p.v0, gap, world.v[:, i] - vl, p)
-        return _out(accel, lane_steer(world, i, RIGHT))
-
-
-class ZipperB(Driver):
-    """b on the left lane. ``mode``: "compliant" | "late" | "never" | "cut_in".
-
-    compliant: follows a (IDM, a counts as leader in either lane); in the last ``merge_zone`` m
-    before the works it merges once the right-lane gaps to the vehicles ahead and behind exceed
-    ``5 + 0.3 v`` m; while no gap is open it stops before a line ``stop_before`` m ahead of the works.
-    Once its rear axle is right of the centre line it stays on the right lane.
-    """
-
-    def __init__(self, mode: str = "compliant", merge_zone: float = 100.0, stop_before: float = 25.0) -> None:
-        self.mode, self.merge_zone, self.stop_before = mode, merge_zone, stop_before
-        self.p = IDMParams(v0=28.0, a=3.0) if mode == "cut_in" else IDMParams()
-
-    def act_batch(self, world: WorldView, role: str) -> np.ndarray:
-        i, a = world.role_index[role], world.role_index["a"]
-        x, v = world.x[:, i], world.v[:, i]
-        works = _works(world)
-        right = world.y < 0
-        merged = world.y[:, i] < 0
-        if self.mode == "never":
-            want = np.zeros_like(merged)
-        elif self.mode == "late":
-            want = merged | (x > works)
-        elif self.mode == "cut_in":
-            gap_a = x - world.x[:, a] - 0.5 * (world.length[:, i] + world.length[:, a])
-            want = merged | (gap_a > 6.0)
-        else:
-            dx = world.x - x[:, None]
-            half = 0.5 * (world.length + world.length[:, i : i + 1])
-            others = right.copy()
-            others[:, i] = False
-            ahead = np.where(others & (dx > 0), dx - half, np.inf).min(axis=1)
-            behind = np.where(others & (dx <= 0), -dx - half, np.inf).min(axis=1)
-            need = 5.0 + 0.3 * v
-            want = merged | ((x > works - self.merge_zone) & (ahead > need) & (behind > need))
-        # longitudinal
-        if self.mode == "cut_in":
-            cand = np.where(merged[:, None], right, False)
-        elif self.mode == "never":
-            cand = np.zeros_like(right)
-        else:
-            cand = np.where(merged[:, None], right, False)
-            cand[:, a] = True
-        gap, vl = leader(world, i, cand)
-        accel = idm(v, self.p.v0, gap, v - vl, self.p)
-        if self.mode == "compliant":
-            stop_gap = works - self.stop_before - (x + 0.5 * world.length[:, i] + 1.4)
-            stop = idm(v, self.p.v0, np.where(want, np.inf, stop_gap), v, self.p)
-            accel = np.minimum(accel, stop)
-        return _out(accel, lane_steer(world, i, np.where(want, RIGHT, LEFT)))
 
 
 class _DriverTable(Mapping):

@@ -19,7 +19,8 @@ import pytest
 
 import scenarios
 from scenarios.base import ScenarioCore, StepResult
-from scenarios.drivers import Driver, LaneKeeper, Overtaker, single_world_path
+from scenarios.drivers import Driver, single_world_path
+from scenarios.overtaking.drivers import LaneKeeper, Overtaker
 from scenarios.reward_spec import RewardSpecError
 
 SIDS = sorted(scenarios.REGISTRY)

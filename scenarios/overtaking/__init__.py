@@ -30,6 +30,17 @@ Params (:class:`OvertakingParams`, plus the shared :class:`scenarios.declaration
 ``other_speed`` [m/s] in [0, 30] (0 = parked, the paper's training case; 10 = its transfer case),
 ``x_other`` [m] in [60, 500].
 
+Scripted drivers (``OvertakingScenario.drivers``, :mod:`scenarios.overtaking.drivers`):
+
+=====  ===============  ===============================================================
+role   name             behaviour
+=====  ===============  ===============================================================
+ego    compliant        pull out 45 m behind Other, pass on the left lane, rejoin the
+                        right lane 60 m ahead (satisfies Fig. 1)
+ego    never_rejoins    pulls out and passes but stays on the left lane (violates)
+other  compliant        keeps the right lane centre at ``params.other_speed``
+=====  ===============  ===============================================================
+
 Version history: v0 — first version (paper defaults).
 """
 
@@ -40,8 +51,8 @@ from dataclasses import dataclass
 from tsc_core import ChartFile, load, shipped_chart
 
 from ..declaration import Params, Scenario
-from ..drivers import LaneKeeper, Overtaker
 from ..space import Param, ParameterSpace
+from .drivers import LaneKeeper, Overtaker
 
 __all__ = ["OvertakingParams", "OvertakingScenario"]
 

@@ -44,6 +44,31 @@ after 40 s. Params: :class:`ZipperParams` (the shared ones, ``obs_range`` defaul
 ``works_x``, the start of the works, default 300 m: every chart's region ``works`` becomes
 ``[works_x, works_x + 60]`` and the drivers, observations and blocked-area check follow it).
 
+Scripted drivers (``ZipperScenario.drivers``; :mod:`scenarios.zipper.drivers` unless said):
+
+====  ===============  ==================================================================
+role  name             behaviour
+====  ===============  ==================================================================
+a     compliant        keeps the right lane, IDM towards 15 m/s
+b     compliant        keeps behind a on the left lane, merges into the gap between a and
+                       c in the 100 m before the works, stops before the works while no
+                       gap is open
+b     late             merges only once its rear axle is past the works start (drives
+                       into the works: NW violated)
+b     never            stays on the left lane (drives into the works)
+b     cut_in           speeds up (IDM towards 28 m/s) and merges ahead of a (order violated)
+c     compliant        keeps the right lane and yields: follows b while b is ahead of it
+                       (opens the gap for b)
+c     closes_gap       ignores b, closes up behind a (T = 0.5 s, towards 20 m/s)
+a, c  reactive         careful traffic (:mod:`scenarios.zipper.reactive`): IDM behind
+                       whoever occupies its lane band ahead, RSS braking, c yields to a
+                       moving b
+b     wide             a random B program per world plus random braking, for training the
+                       traffic (:mod:`scenarios.zipper.training`, the training mix)
+====  ===============  ==================================================================
+
+The stress suite's held-out behaviours of b are in :mod:`scenarios.zipper.stress`.
+
 Version history: v0 — first version. v0 (issue 11) — a and c observe the follower features and
 the margins of their safe-distance charts ``zipper_safe_a`` / ``zipper_safe_c`` (new reward charts);
 b's observation and every chart of the first version are unchanged; ``spawn_spread`` added (default
@@ -63,8 +88,9 @@ from tsc_core import ChartFile, from_chart, load, shipped_chart
 from tsc_core.charts import Concurrent, Seq, seq
 
 from ..declaration import Params, Scenario
-from ..drivers import IDMParams, ZipperA, ZipperB, ZipperC
+from ..drivers import IDMParams
 from ..space import Param, ParameterSpace
+from .drivers import ZipperA, ZipperB, ZipperC
 from .reactive import ReactiveFollower
 from .training import WideB
 

@@ -60,8 +60,9 @@ from typing import Any
 import numpy as np
 
 from ..controllers import world_from_info
-from ..drivers import IDMParams, ZipperB, idm, lane_steer
+from ..drivers import IDMParams, idm, lane_steer
 from ..safety import rss_safe_distance
+from .drivers import ZipperB
 
 __all__ = ["STRESS", "Behaviour", "behaviour_spec"]
 

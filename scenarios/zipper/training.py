@@ -32,7 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..drivers import LEFT, RIGHT, Driver, ZipperB, _out, lane_steer
+from ..drivers import LEFT, RIGHT, Driver, _out, lane_steer
+from .drivers import ZipperB
 
 __all__ = ["PROGRAMS", "WideB"]
 
