@@ -15,7 +15,7 @@ but the role under test, or the agent roles where that leaves none: ``a`` and ``
   offroad; ``random`` seeded by ``--seed``), kind ``degenerate``;
 
 against each *partner mix*: every other role on its scripted ``compliant`` driver, and for each
-other role that declares a ``wide`` driver (the zipper's B training mix) the same with that role
+other role that declares a training mix (``Scenario.training_mixes``: the zipper's B ``wide``) the same with that role
 on it. Every (behaviour, mix) runs ``--episodes`` worlds on the held-out test seeds
 ``TEST_SEED + seed + k`` (:mod:`agents.evaluate`; the same worlds for every behaviour, and a
 stateful partner restarts per behaviour, so the comparison is paired), all in one batch.
@@ -158,8 +158,8 @@ def _partner_mixes(sid: str, sc: type, role: str) -> tuple[dict, dict]:
     others = [r for r in sc.roles if r != role]
     specs = {"compliant": {r: "compliant" for r in others}}
     for r in others:
-        if "wide" in sc.drivers.get(r, {}):
-            specs[f"{r}=wide"] = {**specs["compliant"], r: "wide"}
+        for name in getattr(sc, "training_mixes", {}).get(r, ()):  # the role's declared training distributions
+            specs[f"{r}={name}"] = {**specs["compliant"], r: name}
     for r in others:
         if "compliant" not in sc.drivers.get(r, {}):
             raise ValueError(f"{sid} role {r!r} declares no 'compliant' driver to partner the checked role {role!r}"

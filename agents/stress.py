@@ -1,10 +1,10 @@
-"""The stress suite: every behaviour of :mod:`scenarios.zipper.stress` against the traffic, and who
+"""The stress suite: every stress behaviour a scenario declares against the traffic, and who
 caused what.
 
     tscbench stress zipper_v0 [--agents DIR|builtin] [--no-shield|--shield] [--episodes N] [--seed S] [--out DIR] [--workers N]
                               [--reward-spec SPEC]
 
-For each behaviour of ``scenarios.zipper.stress.STRESS[scenario]`` the bench runs ``N`` episodes
+For each behaviour of ``Scenario.stress_behaviours`` (the zipper's: :mod:`scenarios.zipper.stress`) the bench runs ``N`` episodes
 (episode ``k`` with seed ``S + k``, the same seeds for every behaviour) with the behaviour driving
 the scenario's role under test and the traffic driven as by ``tscbench run`` (the shipped
 checkpoints, ``--agents DIR`` or ``--agents builtin`` for the scripted drivers; checkpoints with
@@ -161,7 +161,7 @@ def run_stress(
 ) -> dict:
     """Run the suite; returns the ``stress.json`` document (written to ``out/stress.json`` unless
     ``out`` is None). Raises :class:`~agents.bench.BenchError` on bad arguments."""
-    from scenarios.zipper.stress import STRESS
+    import scenarios
 
     from .argcheck import MAX_EPISODES, ArgError, OutLock, check_int, check_out_dir, check_seed
 
@@ -171,9 +171,15 @@ def run_stress(
         check_int("--workers", workers, 1, 1024)
     except ArgError as exc:
         raise BenchError(str(exc)) from None
-    if scenario not in STRESS:
-        raise BenchError(f"no stress behaviours for scenario {scenario!r} (known: {', '.join(sorted(STRESS))})")
-    suite = STRESS[scenario]
+    try:  # the scenario declares its suite (Scenario.stress_behaviours: name -> controller spec)
+        suite = dict(scenarios.get(scenario).stress_behaviours)
+    except scenarios.UnknownScenario:
+        suite = {}
+    except KeyError as exc:  # an installed plugin that fails to load
+        raise BenchError(str(exc.args[0])) from None
+    if not suite:
+        known = sorted(s for s, c in scenarios.REGISTRY.items() if c.stress_behaviours)
+        raise BenchError(f"no stress behaviours for scenario {scenario!r} (known: {', '.join(known)})")
     names = list(suite) if not behaviours else list(behaviours)
     unknown = [n for n in names if n not in suite]
     if unknown:
@@ -204,8 +210,6 @@ def _run_suite(scenario, suite, names, sc, role, described, reward, *, agents, e
     """The suite's behaviours one after another; ``out/stress.json`` is rewritten as each finishes
     (``run.partial: true`` and ``run.behaviours_done`` until the last), and once more when the run
     stops early (a signal, an error), so what is done is kept."""
-    from scenarios.zipper.stress import behaviour_spec
-
     rule = list(sc.rule_charts)
     script = [c for c in getattr(sc, "script_charts", ()) if c not in rule]
     t0 = time.perf_counter()
@@ -236,7 +240,7 @@ def _run_suite(scenario, suite, names, sc, role, described, reward, *, agents, e
     done = False
     try:
         for i, name in enumerate(names):
-            cfg = BenchConfig(scenario=scenario, controller=behaviour_spec(suite[name]), role=role, episodes=episodes,
+            cfg = BenchConfig(scenario=scenario, controller=suite[name], role=role, episodes=episodes,
                               seed=seed, agents=agents, shield=shield, workers=max(1, workers),
                               reward_spec=reward_spec)
             tb = time.perf_counter()

@@ -152,6 +152,13 @@ class Scenario:
         followers: roles whose observation ends with the follower features of
             :mod:`scenarios.follower` (gaps and closing speeds to the leaders in the own and the
             adjacent lane band, the lateral state of a merging car), after heading and speed.
+        stress_behaviours: name -> bench controller spec (``package.module:Class``) of the stress
+            suite's behaviours of the role under test (``tscbench stress``): the held-out test set
+            for trained traffic, named by spec so that declaring them imports nothing (no training
+            code loads them); empty: the scenario has no stress suite.
+        training_mixes: role -> names in ``drivers[role]`` of the wide training distributions of
+            that role (the other roles are trained against them; ``tscbench reward-check`` checks
+            each one as a partner mix).
     """
 
     id: ClassVar[str]
@@ -169,6 +176,8 @@ class Scenario:
     lanes: ClassVar[tuple[tuple[float, float], ...]] = ()
     followers: ClassVar[tuple[str, ...]] = ()
     vehicle_size: ClassVar[tuple[float, float, float]] = (LENGTH, WIDTH, WHEELBASE)
+    stress_behaviours: ClassVar[Mapping[str, str]] = {}
+    training_mixes: ClassVar[Mapping[str, tuple[str, ...]]] = {}
 
     @classmethod
     def chart_files(cls) -> dict[str, ChartFile]:

@@ -19,8 +19,9 @@ plugin that fails to import, is not a Scenario class, or declares a different id
 :class:`ScenarioPluginError` naming the entry point, its distribution and the cause.
 
 :func:`register` checks the declaration (:func:`check_declaration`): the id form ``name_vN``, the
-roles, the role under test, the default and declared drivers, the reward and rule chart names
-(charts are loaded only when a core is built, so this stays cheap).
+roles, the role under test, the default and declared drivers, the reward and rule chart names,
+the training mixes and the stress behaviours' specs (charts are loaded only when a core is built,
+behaviours only when run, so this stays cheap).
 """
 
 from __future__ import annotations
@@ -44,6 +45,8 @@ __all__ = [
 
 ENTRY_POINT_GROUP = "tscbench.scenarios"
 ID_PATTERN = re.compile(r"^[a-z][a-z0-9_]*_v[0-9]+$")
+ID_NAME = re.compile(r"^[a-z][a-z0-9_]*$")  # a stress behaviour's name
+SPEC_FORM = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")  # package.module:Class
 
 #: Scenario id -> Scenario class (built-ins, then whatever :func:`register` or a plugin added).
 REGISTRY: dict[str, type[Scenario]] = {}
@@ -102,6 +105,12 @@ def check_declaration(cls: Any) -> None:
     for role in getattr(cls, "reward_charts", {}):
         if role not in roles:
             raise ValueError(f"{where}: reward_charts names unknown role {role!r}")
+    for role, names in cls.training_mixes.items():
+        if not isinstance(names, tuple) or any(n not in drivers.get(role, {}) for n in names):
+            raise ValueError(f"{where}: training_mixes[{role!r}] must be a tuple of {role!r}'s drivers, got {names!r}")
+    for bname, spec in cls.stress_behaviours.items():
+        if not (isinstance(bname, str) and isinstance(spec, str) and ID_NAME.match(bname) and SPEC_FORM.match(spec)):
+            raise ValueError(f"{where}: stress_behaviours[{bname!r}] must be a 'package.module:Class' spec, got {spec!r}")
 
 
 def register(cls: type[Scenario], replace: bool = False) -> type[Scenario]:

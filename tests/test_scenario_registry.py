@@ -117,6 +117,10 @@ def test_register_checks_the_declaration(clean_registry):
         ({"rule_charts": ()}, "rule_charts"),
         ({"roles": ("ego", "ego")}, "repeat"),
         ({"agent_roles": ("pilot",)}, "agent_roles"),
+        ({"training_mixes": {"ego": ("wide",)}}, r"training_mixes\['ego'\]"),
+        ({"training_mixes": {"ego": "compliant"}}, "must be a tuple"),
+        ({"stress_behaviours": {"brake": "not a spec"}}, "package.module:Class"),
+        ({"stress_behaviours": {"Brake Hard": "pkg.mod:Brake"}}, r"stress_behaviours\['Brake Hard'\]"),
     ]:
         with pytest.raises(ValueError, match=match):
             scenarios.register(variant(**{"id": "variant2_v0", **attrs}))

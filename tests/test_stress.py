@@ -13,15 +13,19 @@ import pytest
 import scenarios.zipper.stress as stress_mod
 from agents.bench import BenchConfig, EpisodeRunner
 from agents.stress import run_stress
-from scenarios.zipper.stress import STRESS, behaviour_spec
+from scenarios.zipper import ZipperScenario
+from scenarios.zipper.stress import BEHAVIOURS
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-SUITE = STRESS["zipper_v0"]
+SUITE = BEHAVIOURS
+SPECS = ZipperScenario.stress_behaviours  # what the declaration lists: name -> controller spec
 
 
 def test_the_suite_is_named_and_documented():
     assert len(SUITE) >= 12
+    assert list(SPECS) == list(SUITE)  # the declaration lists the module's behaviours, in its order
+    assert SPECS == {n: f"scenarios.zipper.stress:{cls.__name__}" for n, cls in SUITE.items()}
     doc = stress_mod.__doc__
     page = (ROOT / "docs" / "stress.md").read_text()
     for name in SUITE:
@@ -84,7 +88,7 @@ def test_stress_is_reproducible_and_rejects_bad_arguments(tmp_path, capsys):
 
 
 def _episode(name: str, seed: int = 0):
-    runner = EpisodeRunner(BenchConfig("zipper_v0", behaviour_spec(SUITE[name]), episodes=1, seed=seed,
+    runner = EpisodeRunner(BenchConfig("zipper_v0", SPECS[name], episodes=1, seed=seed,
                                        agents="builtin"))
     try:
         return runner.run(0)

@@ -14,7 +14,8 @@ from agents.bench import BenchConfig, EpisodeRunner
 from agents.report import episode_to_json, exit_status, format_summary_table, render_html, summarize
 from agents.validity import judge_episode, scenario_geometry
 from scenarios.drivers import Driver, lane_steer
-from scenarios.zipper.stress import STRESS, Behaviour, behaviour_spec
+from scenarios.zipper import ZipperScenario
+from scenarios.zipper.stress import Behaviour
 
 LANES = [(-4.0, 0.0), (0.0, 4.0)]
 
@@ -54,7 +55,7 @@ def run_one(controller: str, seed: int, traffic: dict | None = None):
 def records():
     return {
         "offroad": run_one(f"{Path(__file__)}:OffRoad", 0),
-        "invalid": run_one(behaviour_spec(STRESS["zipper_v0"]["cut_in_safe"]), 0, {"c": BlindC()}),
+        "invalid": run_one(ZipperScenario.stress_behaviours["cut_in_safe"], 0, {"c": BlindC()}),
         "compliant": run_one("builtin:compliant", 0),
     }
 

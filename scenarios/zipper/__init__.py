@@ -168,6 +168,16 @@ class ZipperScenario(Scenario):
     rule_charts = ("zipper_rule",)
     script_charts = ("zipper_script",)
     blocked_regions = ("works",)
+    training_mixes = {"b": ("wide",)}
+    #: the stress suite of b (held out from training: named by spec, imported only when run)
+    stress_behaviours = {name: f"{__name__}.stress:{cls}" for name, cls in (
+        ("brake6_twice", "Brake6Twice"), ("brake3_twice", "Brake3Twice"), ("crawl_early", "CrawlEarly"),
+        ("merge_early_stop", "MergeEarlyStop"), ("never_merge_stop", "NeverMergeStop"),
+        ("weave_in_lane", "WeaveInLane"), ("weave_across", "WeaveAcross"), ("random_actions", "RandomActions"),
+        ("cut_in_safe", "CutInSafe"), ("cut_in_unsafe", "CutInUnsafe"), ("late_merge", "LateMerge"),
+        ("aborted_merge", "AbortedMerge"), ("far_behind", "FarBehind"), ("straddle_stop", "StraddleStop"),
+        ("tailgate_a", "TailgateA"), ("hard_brake_left", "HardBrakeLeft"),
+    )}
 
     @classmethod
     def chart_files(cls) -> dict[str, ChartFile]:

@@ -6,8 +6,8 @@ of them against the traffic and counts who caused what (:mod:`agents.stress`). T
 use this module. Each behaviour is a Controller (``reset(info)`` / ``act(observation, info)``,
 :mod:`scenarios.controllers`) that reads only ``info`` (``"t"``, ``"seed"``, ``"role"``,
 ``"state"``, ``"regions"``), keeps its per-episode state in ``reset``, and is deterministic per
-seed. Registry ``STRESS[scenario_id][name]`` -> the class (its controller spec is
-``scenarios.zipper.stress:<ClassName>``).
+seed. ``ZipperScenario.stress_behaviours`` declares the suite, name -> controller spec
+(``scenarios.zipper.stress:<ClassName>``); :data:`BEHAVIOURS` maps the same names to the classes.
 
 zipper_v0 (the car under test is ``b`` on the left lane, the works block it at x = 300 m;
 "merges" means the scripted compliant merge into a gap between the right-lane cars in the 100 m
@@ -64,7 +64,7 @@ from ..drivers import IDMParams, idm, lane_steer
 from ..safety import rss_safe_distance
 from .drivers import ZipperB
 
-__all__ = ["STRESS", "Behaviour", "behaviour_spec"]
+__all__ = ["BEHAVIOURS", "Behaviour"]
 
 RIGHT, LEFT = -2.0, 2.0  # zipper lane centres [m]
 _COMPLIANT = ZipperB("compliant")
@@ -398,29 +398,23 @@ class HardBrakeLeft(Behaviour):
         return base
 
 
-STRESS: dict[str, dict[str, type[Behaviour]]] = {
-    "zipper_v0": {
-        "brake6_twice": Brake6Twice,
-        "brake3_twice": Brake3Twice,
-        "crawl_early": CrawlEarly,
-        "merge_early_stop": MergeEarlyStop,
-        "never_merge_stop": NeverMergeStop,
-        "weave_in_lane": WeaveInLane,
-        "weave_across": WeaveAcross,
-        "random_actions": RandomActions,
-        "cut_in_safe": CutInSafe,
-        "cut_in_unsafe": CutInUnsafe,
-        "late_merge": LateMerge,
-        "aborted_merge": AbortedMerge,
-        "far_behind": FarBehind,
-        "straddle_stop": StraddleStop,
-        "tailgate_a": TailgateA,
-        "hard_brake_left": HardBrakeLeft,
-    },
+BEHAVIOURS: dict[str, type[Behaviour]] = {
+    "brake6_twice": Brake6Twice,
+    "brake3_twice": Brake3Twice,
+    "crawl_early": CrawlEarly,
+    "merge_early_stop": MergeEarlyStop,
+    "never_merge_stop": NeverMergeStop,
+    "weave_in_lane": WeaveInLane,
+    "weave_across": WeaveAcross,
+    "random_actions": RandomActions,
+    "cut_in_safe": CutInSafe,
+    "cut_in_unsafe": CutInUnsafe,
+    "late_merge": LateMerge,
+    "aborted_merge": AbortedMerge,
+    "far_behind": FarBehind,
+    "straddle_stop": StraddleStop,
+    "tailgate_a": TailgateA,
+    "hard_brake_left": HardBrakeLeft,
 }
-"""``STRESS[scenario_id][name]`` -> the behaviour's class (see the module docstring)."""
-
-
-def behaviour_spec(cls: type[Behaviour]) -> str:
-    """The bench controller spec of a behaviour class (``scenarios.zipper.stress:<ClassName>``)."""
-    return f"{cls.__module__}:{cls.__name__}"
+"""name -> the behaviour's class, in the suite's order (``ZipperScenario.stress_behaviours`` names
+each by its controller spec; ``tests/test_stress.py`` checks that the two agree)."""
