@@ -1,6 +1,7 @@
 """Compiled scenario bundles: a scenario's charts compiled once per process and sample period.
 
-Owns the per-(scenario, sample period) cache :func:`bundle`: the chart files, their compiled
+Owns the per-(scenario class, sample period) cache :func:`bundle` (keyed by the class, not its
+id, so a class registered with ``replace=True`` compiles its own charts): the chart files, their compiled
 charts, the fast letters (:class:`tsc_core.letters.Letters`), which charts are sequences of nodes
 (Eq. 3 of the seed paper applies), their progress tables, the regions of their boards, the
 tables of the charts without a full table over the letters the state can produce
@@ -47,7 +48,7 @@ def bundle(scenario: type[Scenario], sample_dt: float, params: Any = None) -> Bu
     ``params``: the scenario's params where they move a chart region (``Scenario.charts_key``, for
     example the zipper's ``works_x``)."""
     ck = scenario.charts_key(params) if params is not None else ()
-    key = (scenario.id, round(sample_dt, 12), *ck)
+    key = (scenario, round(sample_dt, 12), *ck)  # the class, not its id: a replaced class has its own charts
     hit = _BUNDLES.get(key)
     if hit is None:
         files = scenario.chart_files_for(params) if ck else scenario.chart_files()

@@ -10,13 +10,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
-from tsc_core import ChartFile
+from tsc_core import ChartFile, load, shipped_chart
 
 from .sim import LENGTH, WHEELBASE, WIDTH
 
@@ -126,6 +128,19 @@ class Params:
 # ---------------------------------------------------------------------------------------------
 # Scenario declaration
 
+_CHART_FILES: dict[type, dict[str, ChartFile]] = {}  # Scenario class -> its chart files (Scenario.chart_files)
+
+
+def _chart_path(cls: type, name: str, path: str) -> Path:
+    """Where the chart ``name`` of ``cls.chart_paths`` is: a shipped stem or a file beside the module."""
+    if not isinstance(path, str) or not path:
+        raise ValueError(f"{cls.__qualname__}.chart_paths[{name!r}] must be a chart stem or a .yaml path, got {path!r}")
+    if not path.endswith((".yaml", ".yml")):
+        return shipped_chart(path)
+    module = sys.modules.get(cls.__module__)
+    where = getattr(module, "__file__", None)
+    return Path(where).parent / path if where else Path(path)
+
 
 class Scenario:
     """A scenario declaration (subclass it; no state, no loop).
@@ -179,10 +194,26 @@ class Scenario:
     stress_behaviours: ClassVar[Mapping[str, str]] = {}
     training_mixes: ClassVar[Mapping[str, tuple[str, ...]]] = {}
 
+    #: chart name -> its file, in the monitors' order: the stem of a chart shipped with tsc_core
+    #: (``"zipper_rule"``: ``tsc_core/charts/zipper_rule.yaml``) or a path ending in ``.yaml`` / ``.yml``,
+    #: relative to the folder of the module that declares the scenario (a plugin's own charts)
+    chart_paths: ClassVar[Mapping[str, str]] = {}
+
     @classmethod
     def chart_files(cls) -> dict[str, ChartFile]:
-        """Every monitored chart by name (built once per process)."""
-        raise NotImplementedError
+        """Every monitored chart by name: :attr:`chart_paths` loaded, then :meth:`derive_charts`
+        (built once per process and class: a class registered under the same id with
+        ``replace=True`` gets its own)."""
+        hit = _CHART_FILES.get(cls)
+        if hit is None:
+            hit = _CHART_FILES[cls] = cls.derive_charts({n: load(_chart_path(cls, n, p)) for n, p in cls.chart_paths.items()})
+        return dict(hit)
+
+    @classmethod
+    def derive_charts(cls, files: dict[str, ChartFile]) -> dict[str, ChartFile]:
+        """The chart files made from the loaded ones (:attr:`chart_paths`), in order: ``files``
+        itself unless the scenario builds charts from others (the zipper's per-role sequences)."""
+        return files
 
     @classmethod
     def charts_key(cls, params: Params) -> tuple:

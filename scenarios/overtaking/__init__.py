@@ -48,8 +48,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from tsc_core import ChartFile, load, shipped_chart
-
 from ..declaration import Params, Scenario
 from ..space import Param, ParameterSpace
 from .drivers import LaneKeeper, Overtaker
@@ -70,9 +68,6 @@ class OvertakingParams(Params):
         self._range("x_other", 60.0, 500.0)
 
 
-_FILES: dict[str, ChartFile] = {}
-
-
 class OvertakingScenario(Scenario):
     id = "overtaking_v0"
     params_cls = OvertakingParams
@@ -86,12 +81,7 @@ class OvertakingScenario(Scenario):
     role_under_test = "ego"
     reward_charts = {"ego": ("overtaking",)}
     rule_charts = ("overtaking",)
-
-    @classmethod
-    def chart_files(cls) -> dict[str, ChartFile]:
-        if not _FILES:
-            _FILES["overtaking"] = load(shipped_chart("overtaking"))
-        return dict(_FILES)
+    chart_paths = {"overtaking": "overtaking"}  # tsc_core/charts/overtaking.yaml
 
     @classmethod
     def space(cls, params: OvertakingParams) -> ParameterSpace:

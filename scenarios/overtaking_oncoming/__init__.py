@@ -69,8 +69,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tsc_core import ChartFile, load, shipped_chart
-
 from ..declaration import Params, ParamsError, Scenario
 from ..drivers import LEFT
 from ..overtaking.drivers import LaneKeeper, Overtaker
@@ -111,9 +109,6 @@ class OvertakingOncomingParams(Params):
             )
 
 
-_FILES: dict[str, ChartFile] = {}
-
-
 class OvertakingOncomingScenario(Scenario):
     id = "overtaking_oncoming_v0"
     params_cls = OvertakingOncomingParams
@@ -133,12 +128,7 @@ class OvertakingOncomingScenario(Scenario):
     reward_charts = {"ego": ("overtaking", "overtaking_oncoming_rule")}
     rule_charts = ("overtaking", "overtaking_oncoming_rule")
 
-    @classmethod
-    def chart_files(cls) -> dict[str, ChartFile]:
-        if not _FILES:
-            _FILES["overtaking"] = load(shipped_chart("overtaking"))
-            _FILES["overtaking_oncoming_rule"] = load(shipped_chart("overtaking_oncoming_rule"))
-        return dict(_FILES)
+    chart_paths = {"overtaking": "overtaking", "overtaking_oncoming_rule": "overtaking_oncoming_rule"}  # tsc_core/charts/
 
     @classmethod
     def space(cls, params: OvertakingOncomingParams) -> ParameterSpace:

@@ -84,7 +84,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tsc_core import ChartFile, from_chart, load, shipped_chart
+from tsc_core import ChartFile, from_chart
 from tsc_core.charts import Concurrent, Seq, seq
 
 from ..declaration import Params, Scenario
@@ -126,9 +126,6 @@ def role_charts(script: ChartFile) -> dict[str, ChartFile]:
         desc = f"Role {role}'s branch of zipper_script: seq(P, {', '.join(n.name for n in branch.parts)}, Q)."
         out[f"zipper_{role}"] = from_chart(f"zipper_{role}", script.entities, script.regions, chart, desc)
     return out
-
-
-_FILES: dict[str, ChartFile] = {}
 
 
 def moved_works(files: dict[str, ChartFile], x_min: float) -> dict[str, ChartFile]:
@@ -179,18 +176,18 @@ class ZipperScenario(Scenario):
         ("tailgate_a", "TailgateA"), ("hard_brake_left", "HardBrakeLeft"),
     )}
 
+    #: the shipped charts (tsc_core/charts/NAME.yaml); zipper_flow_a / _c are monitored and payable by a
+    #: reward spec, not in the default terms; the per-role sequences come from the script (derive_charts)
+    chart_paths = {n: n for n in ("zipper_rule", "zipper_script", "zipper_safe_a", "zipper_safe_c", "zipper_flow_a",
+                                  "zipper_flow_c")}
+
     @classmethod
-    def chart_files(cls) -> dict[str, ChartFile]:
-        if not _FILES:
-            script = load(shipped_chart("zipper_script"))
-            _FILES["zipper_rule"] = load(shipped_chart("zipper_rule"))
-            _FILES["zipper_script"] = script
-            _FILES.update(role_charts(script))
-            for r in ("a", "c"):
-                _FILES[f"zipper_safe_{r}"] = load(shipped_chart(f"zipper_safe_{r}"))
-            for r in ("a", "c"):  # monitored and payable by a reward spec; not in the default terms
-                _FILES[f"zipper_flow_{r}"] = load(shipped_chart(f"zipper_flow_{r}"))
-        return dict(_FILES)
+    def derive_charts(cls, files: dict[str, ChartFile]) -> dict[str, ChartFile]:
+        """The rule, the script, its per-role sequences (:func:`role_charts`), then the others."""
+        out = {n: files[n] for n in ("zipper_rule", "zipper_script")}
+        out.update(role_charts(files["zipper_script"]))
+        out.update((n, f) for n, f in files.items() if n not in out)
+        return out
 
     @classmethod
     def charts_key(cls, params: ZipperParams) -> tuple:

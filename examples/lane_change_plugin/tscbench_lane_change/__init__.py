@@ -17,11 +17,9 @@ heading and speed; the chart's reward terms and the safety terms; off the road e
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 from scenarios import Params, Scenario
 from scenarios.space import Param, ParameterSpace
-from tsc_core import ChartFile, load
 
 __all__ = ["LaneChangeParams", "LaneChangeScenario"]
 
@@ -38,9 +36,6 @@ class LaneChangeParams(Params):
         self._range("speed", 1.0, 30.0)
 
 
-_FILES: dict[str, ChartFile] = {}
-
-
 class LaneChangeScenario(Scenario):
     id = "lane_change_v0"
     params_cls = LaneChangeParams
@@ -51,11 +46,7 @@ class LaneChangeScenario(Scenario):
     reward_charts = {"car": ("lane_change",)}
     rule_charts = ("lane_change",)
 
-    @classmethod
-    def chart_files(cls) -> dict[str, ChartFile]:
-        if not _FILES:  # built once per process
-            _FILES["lane_change"] = load(Path(__file__).with_name("lane_change.yaml"))
-        return dict(_FILES)
+    chart_paths = {"lane_change": "lane_change.yaml"}  # beside this module
 
     @classmethod
     def space(cls, params: LaneChangeParams) -> ParameterSpace:

@@ -10,14 +10,12 @@ Registered through the entry point ``example_road_v0`` of the group ``tscbench.s
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from scenarios import Params, Scenario
 from scenarios.drivers import Driver, lane_steer
 from scenarios.space import Param, ParameterSpace
-from tsc_core import ChartFile, load
 
 __all__ = ["ExampleRoadParams", "ExampleRoadScenario"]
 
@@ -46,9 +44,6 @@ class KeepLane(Driver):
         return np.stack([accel, lane_steer(world, i, self.y)], axis=-1)
 
 
-_FILES: dict[str, ChartFile] = {}
-
-
 class ExampleRoadScenario(Scenario):
     id = "example_road_v0"
     params_cls = ExampleRoadParams
@@ -59,11 +54,7 @@ class ExampleRoadScenario(Scenario):
     reward_charts = {"car": ("example_road",)}
     rule_charts = ("example_road",)
 
-    @classmethod
-    def chart_files(cls) -> dict[str, ChartFile]:
-        if not _FILES:  # built once per process
-            _FILES["example_road"] = load(Path(__file__).with_name("example_road.yaml"))
-        return dict(_FILES)
+    chart_paths = {"example_road": "example_road.yaml"}  # beside this module
 
     @classmethod
     def space(cls, params: ExampleRoadParams) -> ParameterSpace:
