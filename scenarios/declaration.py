@@ -206,8 +206,13 @@ class Scenario:
         ``replace=True`` gets its own)."""
         hit = _CHART_FILES.get(cls)
         if hit is None:
-            hit = _CHART_FILES[cls] = cls.derive_charts({n: load(_chart_path(cls, n, p)) for n, p in cls.chart_paths.items()})
+            hit = _CHART_FILES[cls] = cls.derive_charts({n: load(p) for n, p in cls.chart_file_paths().items()})
         return dict(hit)
+
+    @classmethod
+    def chart_file_paths(cls) -> dict[str, Path]:
+        """Where each chart of :attr:`chart_paths` is, by name (ValueError for a bad entry)."""
+        return {n: _chart_path(cls, n, p) for n, p in cls.chart_paths.items()}
 
     @classmethod
     def derive_charts(cls, files: dict[str, ChartFile]) -> dict[str, ChartFile]:

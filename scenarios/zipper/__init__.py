@@ -75,7 +75,12 @@ b's observation and every chart of the first version are unchanged; ``spawn_spre
 0: the first version's spawn). v0 (issue 21) — the monitored charts ``zipper_flow_a`` /
 ``zipper_flow_c`` added (every existing chart, default reward term and observation unchanged).
 v0 (issue 22) — ``works_x`` added (default 300: the chart files as they were, so every episode
-is unchanged).
+is unchanged). v0 (issue 23) — pinned, nothing changed: the layout move kept every observation,
+reward term, chart and episode as it was; ``tests/test_scenario_pins.py`` now holds each role's
+observation and reward term names and a digest of each chart file, so the next change of any of
+them under this id fails (it needs ``zipper_v1``). The id was not bumped for the two earlier
+changes: the shipped checkpoints (``agents/checkpoints/zipper_v0``) and every report record
+``zipper_v0`` and observe the names of today's version, which the pins fix.
 """
 
 from __future__ import annotations
