@@ -451,6 +451,13 @@ class RewardSpec:
     def __str__(self) -> str:
         return self.to_text() or "default"
 
+    def explain(self, core: Any) -> str:
+        """Each role's terms, weights and pay rules in one table (:func:`scenarios.reward_explain.explain`;
+        ``core`` built with this spec, e.g. ``scenarios.make_batched(id, 1, reward=spec)``)."""
+        from .reward_explain import explain
+
+        return explain(self, core)
+
     def to_dict(self) -> dict:
         """A JSON-able record (``RewardSpec.from_dict(s.to_dict()) == s``)."""
         return {"text": self.to_text(), "delta": self.delta, "shaping": self.shaping, "scale": self.scale,

@@ -95,6 +95,14 @@ def _params_args(p: argparse.ArgumentParser) -> None:
     add_params_arguments(p)
 
 
+@command("reward-spec", "each role's reward terms, weights and pay rules in one table (a reward spec on a scenario)",
+         "tscbench.reward_spec_cmd:cmd_reward_spec")
+def _reward_spec_args(p: argparse.ArgumentParser) -> None:
+    from tscbench.reward_spec_cmd import add_reward_spec_arguments
+
+    add_reward_spec_arguments(p)
+
+
 @command("falsify", "search the parameter space for situations where the controller under test breaks its rule",
          "agents.falsify:cmd_falsify")
 def _falsify_args(p: argparse.ArgumentParser) -> None:
