@@ -10,8 +10,8 @@ reward terms per role, observations per role, termination and truncation. A sing
 (``B = 1``) steps through :class:`scenarios.single_world.SingleWorld` (the glue on Python floats, the
 outputs built on first read) and :mod:`scenarios.lean`. The PettingZoo env (the
 core with ``B = 1``) is :class:`scenarios.parallel_env.TscParallelEnv`; the compiled charts per
-scenario and sample period are cached by :mod:`scenarios.bundle`. Importing this module does not
-load pettingzoo (``scenarios.base.TscParallelEnv`` still resolves, lazily).
+scenario class and sample period are cached by :mod:`scenarios.bundle`. Importing this module does
+not load pettingzoo (and this module does not name the env: the env imports the core, not back).
 
 Time. The simulation steps by ``dt`` [s] (a *sim step*); a *decision* (one step of the core or
 env, one policy action) applies its action for ``action_repeat`` sim steps. Charts are sampled
@@ -84,19 +84,10 @@ from .sample import reduce_last as _reduce_last
 from .sim import DEFAULT_LIMITS, WHEELBASE, BatchState, VehicleLimits, step_inplace
 from .single_world import SingleWorld
 
-__all__ = ["MonitorBank", "Params", "ParamsError", "Scenario", "ScenarioCore", "StepResult"]  # + TscParallelEnv, lazily
+__all__ = ["MonitorBank", "Params", "ParamsError", "Scenario", "ScenarioCore", "StepResult"]
 
 _FIELDS = ("x", "y", "heading", "v", "length", "width", "wheelbase")
 _FIELD = {f: i for i, f in enumerate(_FIELDS)}
-
-
-def __getattr__(name: str) -> Any:
-    """``scenarios.base.TscParallelEnv`` (moved to :mod:`scenarios.parallel_env`), imported on first use."""
-    if name == "TscParallelEnv":
-        from .parallel_env import TscParallelEnv
-
-        return TscParallelEnv
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # ---------------------------------------------------------------------------------------------

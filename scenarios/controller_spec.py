@@ -61,6 +61,8 @@ from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
 
+from .controllers import ControllerSpecError
+
 __all__ = [
     "ENTRY_POINT_GROUP",
     "ControllerSpec",
@@ -79,10 +81,6 @@ __all__ = [
 ENTRY_POINT_GROUP = "tscbench.controllers"
 _PREFIX = re.compile(r"^[a-z][a-z0-9_]*$")
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-
-
-class ControllerSpecError(ValueError):
-    """A controller spec cannot be used: the message names the spec and what is wrong."""
 
 
 @dataclass(frozen=True)

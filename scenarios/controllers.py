@@ -29,7 +29,13 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["CallableController", "Controller", "WorldView", "as_controller", "world_from_info"]
+
+class ControllerSpecError(ValueError):
+    """A controller spec cannot be used: the message names the spec and what is wrong (raised by
+    :mod:`scenarios.controller_spec` and the controllers it builds, :mod:`scenarios.exec_controller`
+    and :mod:`scenarios.python_controller`)."""
+
+__all__ = ["CallableController", "Controller", "ControllerSpecError", "WorldView", "as_controller", "world_from_info"]
 
 
 @runtime_checkable

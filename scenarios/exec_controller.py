@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .controller_spec import ControllerSpecError
+from .controllers import ControllerSpecError
 from .faults import FaultRecorder, _short
 from .process import kill_group
 from .protocol import PROTOCOL_VERSION, encode_message, encode_plain

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .controller_spec import ControllerSpecError
+from .controllers import ControllerSpecError
 from .faults import FaultRecorder
 from .protocol import PROTOCOL_VERSION
 

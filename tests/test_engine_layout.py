@@ -37,7 +37,8 @@ def test_old_import_names_resolve():
     from tsc_core.bank import MonitorBank
     from tsc_core.letters import BitProduct, Letters, linear_terms
 
-    assert base.TscParallelEnv is TscParallelEnv and scenarios.TscParallelEnv is TscParallelEnv
+    assert scenarios.TscParallelEnv is TscParallelEnv
+    assert not hasattr(base, "TscParallelEnv")  # the env imports the core, the core not the env (no circle)
     assert base.MonitorBank is MonitorBank and base._Letters is Letters and base._BitProduct is BitProduct
     assert base._linear is linear_terms
     assert base.Params is scenarios.Params and base.Scenario is scenarios.Scenario

@@ -1,7 +1,8 @@
 """No new import circle among the repository's modules (scripts/import_cycles.py, issue 23).
 
-The static import graph (every import, lazy ones and ``TYPE_CHECKING`` ones included) has four
-circles today, all of them shims and private helpers left behind by the last split. They are
+The static import graph (every import, lazy ones and ``TYPE_CHECKING`` ones included) had four
+circles at 71b63c1, all of them shims and private helpers left behind by the last split; the two in
+``scenarios`` are gone. The others are
 listed in ``KNOWN`` as debt, to be removed by the layout move of issue 23 (``bench/`` apart from
 ``agents/``, the report in its own package, the controller specs' registry, the PettingZoo env
 out of ``scenarios.base``'s lazy names); then this list becomes empty. A circle that is not within
@@ -23,9 +24,8 @@ KNOWN = [
     {"agents.report", "agents.report_html", "agents.report_page", "agents.report_summary", "agents.report_text",
      "agents.sweep"},
     {"agents.bench", "agents.bench_cli", "agents.bench_reward"},
-    {"scenarios.controller_spec", "scenarios.exec_controller", "scenarios.python_controller"},
-    {"scenarios.base", "scenarios.parallel_env"},
-]
+]  # gone: {scenarios.controller_spec, exec_controller, python_controller} (ControllerSpecError lives in
+#    scenarios.controllers) and {scenarios.base, scenarios.parallel_env} (base no longer names the env)
 
 
 def test_no_new_import_circle():
