@@ -8,11 +8,13 @@
 Scenario ids carry a version (bumped when dynamics, charts or rewards change). The registry
 (:mod:`scenarios.registry`: :func:`get`, :func:`ids`, :func:`register`, plugins through the
 entry-point group ``tscbench.scenarios``; ``docs/scenarios.md`` walks through adding one) holds the
-built-in scenarios, registered below. Each scenario module's docstring is its documentation page
-(:mod:`scenarios.overtaking`, :mod:`scenarios.overtaking_oncoming`, :mod:`scenarios.zipper`); the
-declarations are :mod:`scenarios.declaration`, the batched core :mod:`scenarios.base`, the
-PettingZoo env :mod:`scenarios.parallel_env`, scripted drivers :mod:`scenarios.drivers`, the
-controller protocol :mod:`scenarios.controllers`, the Gymnasium view :mod:`scenarios.gym_env`.
+built-in scenarios, registered below. Each scenario is one package whose docstring is its
+documentation page and which holds its own drivers (:mod:`scenarios.overtaking`,
+:mod:`scenarios.overtaking_oncoming`, :mod:`scenarios.zipper`, with the zipper's reactive traffic,
+training mix and stress behaviours); the generic pieces stay here: the declaration base
+:mod:`scenarios.declaration`, the batched core :mod:`scenarios.base`, the PettingZoo env
+:mod:`scenarios.parallel_env`, the driver building blocks :mod:`scenarios.drivers`, the controller
+protocol :mod:`scenarios.controllers`, the Gymnasium view :mod:`scenarios.gym_env`.
 No torch here.
 """
 

@@ -69,3 +69,9 @@ def test_cli_bad_input_is_a_usage_error(args, msg, capsys):
     assert main(["reward-spec", *args]) == 2
     err = capsys.readouterr().err
     assert err.startswith("tscbench reward-spec: ") and msg in err
+
+
+def test_cli_training_setup(capsys):
+    assert main(["reward-spec", "overtaking_v0", "--training", "--param", "reward_mode=progress"]) == 0
+    head = capsys.readouterr().out.splitlines()[0]
+    assert "reward_mode progress, one decision = 0.1 s, reward_period 1" in head  # action_repeat 5 of 0.02 s

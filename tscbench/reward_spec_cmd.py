@@ -2,8 +2,9 @@
 
 The table is :meth:`scenarios.reward_spec.RewardSpec.explain` of a one-world core built with the
 spec (default: the scenario's reward charts) and the ``--param`` values (``reward_mode``,
-``reward_period`` and the penalties change what is paid): what a training run or the bench with
-``--reward-spec SPEC`` would pay. numpy only, no torch. A bad scenario, spec or parameter is a
+``reward_period`` and the penalties change what is paid): what the bench with ``--reward-spec SPEC``
+would pay, or with ``--training`` (the training setup, ``agents.run_options.TRAIN_PARAMS``, under
+the ``--param`` values) what ``tscbench train`` would. numpy only, no torch. A bad scenario, spec or parameter is a
 usage error (exit 2) before anything is built.
 """
 
@@ -21,6 +22,9 @@ def add_reward_spec_arguments(p) -> None:
                         " scenario's reward charts)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="scenario parameter (repeatable), e.g. reward_mode=progress, reward_period=1")
+    p.add_argument("--training", action="store_true",
+                   help="start from the training setup of tscbench train, eval and reward-check (action_repeat=5,"
+                        " reward_period=1), --param on top (default: the scenario's Params, as tscbench run)")
 
 
 def cmd_reward_spec(args) -> int:
@@ -43,6 +47,10 @@ def cmd_reward_spec(args) -> int:
         fixed, swept = parse_params(args.param)
         if swept:
             raise SweepError("--param: one value per parameter here (no sweeps)")
+        if args.training:
+            from agents.run_options import TRAIN_PARAMS
+
+            fixed = {**TRAIN_PARAMS, **fixed}
         params = sc.params_cls.from_kwargs(**fixed)
         core = scenarios.ScenarioCore(sc, 1, params, reward=spec)
     except (SweepError, scenarios.ParamsError, RewardSpecError, TypeError) as exc:
