@@ -27,6 +27,7 @@ behaviours only when run, so this stays cheap).
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from importlib import metadata
 from typing import Any
 
@@ -105,6 +106,17 @@ def check_declaration(cls: Any) -> None:
     for role in getattr(cls, "reward_charts", {}):
         if role not in roles:
             raise ValueError(f"{where}: reward_charts names unknown role {role!r}")
+    paths = cls.chart_paths
+    if not isinstance(paths, Mapping) or not all(isinstance(k, str) and isinstance(v, str) and v for k, v in paths.items()):
+        raise ValueError(f"{where}: chart_paths must map chart names to shipped chart stems or .yaml paths, got {paths!r}")
+    if cls.chart_files.__func__ is Scenario.chart_files.__func__:  # charts from the mapping alone
+        if not paths:
+            raise ValueError(f"{where}: no chart files: declare chart_paths (chart name -> shipped stem or .yaml path)")
+        if cls.derive_charts.__func__ is Scenario.derive_charts.__func__:
+            named = list(rules) + [c for cs in getattr(cls, "reward_charts", {}).values() for c in cs]
+            missing = sorted({c for c in named if c not in paths})
+            if missing:
+                raise ValueError(f"{where}: rule/reward chart(s) {', '.join(missing)} not in chart_paths ({', '.join(paths)})")
     for role, names in cls.training_mixes.items():
         if not isinstance(names, tuple) or any(n not in drivers.get(role, {}) for n in names):
             raise ValueError(f"{where}: training_mixes[{role!r}] must be a tuple of {role!r}'s drivers, got {names!r}")
