@@ -241,7 +241,7 @@ def run(args: argparse.Namespace) -> int:
     made = [p for p in (*(out / f for f in (*roles, "snapshots")), out) if not p.exists()]  # subfolders first
     check_out_dir(out, "--out", files=("log.csv", "eval.json", "curve.png"), folders=(*roles, "snapshots"))
     args._out_lock = OutLock(out, "train").acquire()  # released by main()
-    # the reward check (agents.reward_check): its table first; --reward-check strict refuses a flagged spec
+    # the reward check (bench.reward_check): its table first; --reward-check strict refuses a flagged spec
     from bench.reward_check import train_hook
 
     try:

@@ -1,6 +1,6 @@
 """Degenerate behaviours: scripted drivers that do not do the job, for any scenario and role.
 
-``tscbench reward-check`` (:mod:`agents.reward_check`) asks what a reward spec pays for these,
+``tscbench reward-check`` (:mod:`bench.reward_check`) asks what a reward spec pays for these,
 next to what it pays for the scenario's compliant drivers: a reward that pays standing still
 (nearly) as well as driving teaches standing still. They act through the vehicle action every
 driver gives (``[accel m/s^2, steer rad]``) within the vehicle limits (``world.limits`` on a
@@ -25,7 +25,7 @@ heading: an oncoming car keeps coming), so they stay in their lane. Every one of
 driver spec too (``a=stand``, ``b=offroad`` ...: :func:`scenarios.controller_spec.make_driver`
 falls back on :data:`GENERIC` for a name the scenario does not declare for the role).
 Stateless except ``random``, which keeps its generator per world batch like
-:class:`scenarios.training_b.WideB`.
+:class:`scenarios.zipper.training.WideB`.
 """
 
 from __future__ import annotations

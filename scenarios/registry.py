@@ -19,13 +19,15 @@ plugin that fails to import, is not a Scenario class, or declares a different id
 :class:`ScenarioPluginError` naming the entry point, its distribution and the cause.
 
 :func:`register` checks the declaration (:func:`check_declaration`): the id form ``name_vN``, the
-roles, the role under test, the default and declared drivers, the reward and rule chart names
-(charts are loaded only when a core is built, so this stays cheap).
+roles, the role under test, the default and declared drivers, the reward and rule chart names,
+the training mixes and the stress behaviours' specs (charts are loaded only when a core is built,
+behaviours only when run, so this stays cheap).
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from importlib import metadata
 from typing import Any
 
@@ -44,6 +46,8 @@ __all__ = [
 
 ENTRY_POINT_GROUP = "tscbench.scenarios"
 ID_PATTERN = re.compile(r"^[a-z][a-z0-9_]*_v[0-9]+$")
+ID_NAME = re.compile(r"^[a-z][a-z0-9_]*$")  # a stress behaviour's name
+SPEC_FORM = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")  # package.module:Class
 
 #: Scenario id -> Scenario class (built-ins, then whatever :func:`register` or a plugin added).
 REGISTRY: dict[str, type[Scenario]] = {}
@@ -102,6 +106,23 @@ def check_declaration(cls: Any) -> None:
     for role in getattr(cls, "reward_charts", {}):
         if role not in roles:
             raise ValueError(f"{where}: reward_charts names unknown role {role!r}")
+    paths = cls.chart_paths
+    if not isinstance(paths, Mapping) or not all(isinstance(k, str) and isinstance(v, str) and v for k, v in paths.items()):
+        raise ValueError(f"{where}: chart_paths must map chart names to shipped chart stems or .yaml paths, got {paths!r}")
+    if cls.chart_files.__func__ is Scenario.chart_files.__func__:  # charts from the mapping alone
+        if not paths:
+            raise ValueError(f"{where}: no chart files: declare chart_paths (chart name -> shipped stem or .yaml path)")
+        if cls.derive_charts.__func__ is Scenario.derive_charts.__func__:
+            named = list(rules) + [c for cs in getattr(cls, "reward_charts", {}).values() for c in cs]
+            missing = sorted({c for c in named if c not in paths})
+            if missing:
+                raise ValueError(f"{where}: rule/reward chart(s) {', '.join(missing)} not in chart_paths ({', '.join(paths)})")
+    for role, names in cls.training_mixes.items():
+        if not isinstance(names, tuple) or any(n not in drivers.get(role, {}) for n in names):
+            raise ValueError(f"{where}: training_mixes[{role!r}] must be a tuple of {role!r}'s drivers, got {names!r}")
+    for bname, spec in cls.stress_behaviours.items():
+        if not (isinstance(bname, str) and isinstance(spec, str) and ID_NAME.match(bname) and SPEC_FORM.match(spec)):
+            raise ValueError(f"{where}: stress_behaviours[{bname!r}] must be a 'package.module:Class' spec, got {spec!r}")
 
 
 def register(cls: type[Scenario], replace: bool = False) -> type[Scenario]:

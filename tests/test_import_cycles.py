@@ -2,10 +2,9 @@
 
 The static import graph (every import, lazy ones and ``TYPE_CHECKING`` ones included) had four
 circles at 71b63c1, all of them shims and private helpers left behind by the last split. The
-bench's two went with ``bench/`` apart from ``agents/`` and the report in its own package; the
-others are listed in ``KNOWN`` as debt, to be removed by the rest of the layout move of issue 23
-(the controller specs' registry, the PettingZoo env out of ``scenarios.base``'s lazy names); then
-this list becomes empty. A circle that is not within
+bench's two went with ``bench/`` apart from ``agents/`` and the report in its own package; the two
+in ``scenarios`` with ``ControllerSpecError`` in ``scenarios.controllers`` and the PettingZoo env
+out of ``scenarios.base``'s lazy names. ``KNOWN`` is empty: a circle that is not within
 one of them fails, and so does a circle among the imports that run at import time.
 """
 
@@ -23,9 +22,7 @@ _spec.loader.exec_module(ic)
 #: the move to ``bench/`` (bench.config under the runner and the reward, the report's shared
 #: helpers in bench.report.format, the sweep cells' rows in bench.report.summary)
 KNOWN = [
-    {"scenarios.controller_spec", "scenarios.exec_controller", "scenarios.python_controller"},
-    {"scenarios.base", "scenarios.parallel_env"},
-]
+]  # none left
 
 
 def test_no_new_import_circle():

@@ -18,7 +18,8 @@ from bench.report.text import format_summary_table
 from bench.run import EpisodeRunner
 from bench.validity import judge_episode, scenario_geometry
 from scenarios.drivers import Driver, lane_steer
-from scenarios.stress import STRESS, Behaviour, behaviour_spec
+from scenarios.zipper import ZipperScenario
+from scenarios.zipper.stress import Behaviour
 
 LANES = [(-4.0, 0.0), (0.0, 4.0)]
 
@@ -58,7 +59,7 @@ def run_one(controller: str, seed: int, traffic: dict | None = None):
 def records():
     return {
         "offroad": run_one(f"{Path(__file__)}:OffRoad", 0),
-        "invalid": run_one(behaviour_spec(STRESS["zipper_v0"]["cut_in_safe"]), 0, {"c": BlindC()}),
+        "invalid": run_one(ZipperScenario.stress_behaviours["cut_in_safe"], 0, {"c": BlindC()}),
         "compliant": run_one("builtin:compliant", 0),
     }
 

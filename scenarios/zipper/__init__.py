@@ -47,6 +47,31 @@ after 40 s. Params: :class:`ZipperParams` (the shared ones, ``obs_range`` defaul
 ``works_x``, the start of the works, default 300 m: every chart's region ``works`` becomes
 ``[works_x, works_x + 60]`` and the drivers, observations and blocked-area check follow it).
 
+Scripted drivers (``ZipperScenario.drivers``; :mod:`scenarios.zipper.drivers` unless said):
+
+====  ===============  ==================================================================
+role  name             behaviour
+====  ===============  ==================================================================
+a     compliant        keeps the right lane, IDM towards 15 m/s
+b     compliant        keeps behind a on the left lane, merges into the gap between a and
+                       c in the 100 m before the works, stops before the works while no
+                       gap is open
+b     late             merges only once its rear axle is past the works start (drives
+                       into the works: NW violated)
+b     never            stays on the left lane (drives into the works)
+b     cut_in           speeds up (IDM towards 28 m/s) and merges ahead of a (order violated)
+c     compliant        keeps the right lane and yields: follows b while b is ahead of it
+                       (opens the gap for b)
+c     closes_gap       ignores b, closes up behind a (T = 0.5 s, towards 20 m/s)
+a, c  reactive         careful traffic (:mod:`scenarios.zipper.reactive`): IDM behind
+                       whoever occupies its lane band ahead, RSS braking, c yields to a
+                       moving b
+b     wide             a random B program per world plus random braking, for training the
+                       traffic (:mod:`scenarios.zipper.training`, the training mix)
+====  ===============  ==================================================================
+
+The stress suite's held-out behaviours of b are in :mod:`scenarios.zipper.stress`.
+
 Version history: v0 — first version. v0 (issue 11) — a and c observe the follower features and
 the margins of their safe-distance charts ``zipper_safe_a`` / ``zipper_safe_c`` (new reward charts);
 b's observation and every chart of the first version are unchanged; ``spawn_spread`` added (default
@@ -54,7 +79,12 @@ b's observation and every chart of the first version are unchanged; ``spawn_spre
 ``zipper_flow_c`` added (every existing chart, default reward term and observation unchanged).
 v0 (issue 21) — the monitored charts ``zipper_a_own`` / ``zipper_c_own`` (a's and c's parts of
 the script without the final queue) added. v0 (issue 22) — ``works_x`` added (default 300: the chart files as they were, so every episode
-is unchanged).
+is unchanged). v0 (issue 23) — pinned, nothing changed: the layout move kept every observation,
+reward term, chart and episode as it was; ``tests/test_scenario_pins.py`` now holds each role's
+observation and reward term names and a digest of each chart file, so the next change of any of
+them under this id fails (it needs ``zipper_v1``). The id was not bumped for the two earlier
+changes: the shipped checkpoints (``agents/checkpoints/zipper_v0``) and every report record
+``zipper_v0`` and observe the names of today's version, which the pins fix.
 """
 
 from __future__ import annotations
@@ -63,14 +93,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tsc_core import ChartFile, from_chart, load, shipped_chart
+from tsc_core import ChartFile, from_chart
 from tsc_core.charts import Concurrent, Seq, seq
 
-from .declaration import Params, Scenario
-from .drivers import IDMParams, ZipperA, ZipperB, ZipperC
+from ..declaration import Params, Scenario
+from ..drivers import IDMParams
+from ..space import Param, ParameterSpace
+from .drivers import ZipperA, ZipperB, ZipperC
 from .reactive import ReactiveFollower
-from .space import Param, ParameterSpace
-from .training_b import WideB
+from .training import WideB
 
 __all__ = ["ZipperParams", "ZipperScenario", "moved_works", "own_charts", "role_charts"]
 
@@ -123,10 +154,6 @@ def own_charts(script: ChartFile) -> dict[str, ChartFile]:
                                                seq(p_node, *branch.parts), desc)
     return out
 
-
-_FILES: dict[str, ChartFile] = {}
-
-
 def moved_works(files: dict[str, ChartFile], x_min: float) -> dict[str, ChartFile]:
     """The chart files with the region ``works`` starting at ``x_min`` (its length and lateral
     extent kept); every other part of each file is the same."""
@@ -164,20 +191,31 @@ class ZipperScenario(Scenario):
     rule_charts = ("zipper_rule",)
     script_charts = ("zipper_script",)
     blocked_regions = ("works",)
+    training_mixes = {"b": ("wide",)}
+    #: the stress suite of b (held out from training: named by spec, imported only when run)
+    stress_behaviours = {name: f"{__name__}.stress:{cls}" for name, cls in (
+        ("brake6_twice", "Brake6Twice"), ("brake3_twice", "Brake3Twice"), ("crawl_early", "CrawlEarly"),
+        ("merge_early_stop", "MergeEarlyStop"), ("never_merge_stop", "NeverMergeStop"),
+        ("weave_in_lane", "WeaveInLane"), ("weave_across", "WeaveAcross"), ("random_actions", "RandomActions"),
+        ("cut_in_safe", "CutInSafe"), ("cut_in_unsafe", "CutInUnsafe"), ("late_merge", "LateMerge"),
+        ("aborted_merge", "AbortedMerge"), ("far_behind", "FarBehind"), ("straddle_stop", "StraddleStop"),
+        ("tailgate_a", "TailgateA"), ("hard_brake_left", "HardBrakeLeft"),
+    )}
+
+    #: the shipped charts (tsc_core/charts/NAME.yaml); zipper_flow_a / _c are monitored and payable by a
+    #: reward spec, not in the default terms; the per-role sequences come from the script (derive_charts)
+    chart_paths = {n: n for n in ("zipper_rule", "zipper_script", "zipper_safe_a", "zipper_safe_c", "zipper_flow_a",
+                                  "zipper_flow_c")}
 
     @classmethod
-    def chart_files(cls) -> dict[str, ChartFile]:
-        if not _FILES:
-            script = load(shipped_chart("zipper_script"))
-            _FILES["zipper_rule"] = load(shipped_chart("zipper_rule"))
-            _FILES["zipper_script"] = script
-            _FILES.update(role_charts(script))
-            for r in ("a", "c"):
-                _FILES[f"zipper_safe_{r}"] = load(shipped_chart(f"zipper_safe_{r}"))
-            for r in ("a", "c"):  # monitored and payable by a reward spec; not in the default terms
-                _FILES[f"zipper_flow_{r}"] = load(shipped_chart(f"zipper_flow_{r}"))
-            _FILES.update(own_charts(script))  # the same (issue 21)
-        return dict(_FILES)
+    def derive_charts(cls, files: dict[str, ChartFile]) -> dict[str, ChartFile]:
+        """The rule, the script, its per-role sequences (:func:`role_charts`), then the others, then
+        a's and c's own parts of the script (:func:`own_charts`; monitored and payable, issue 21)."""
+        out = {n: files[n] for n in ("zipper_rule", "zipper_script")}
+        out.update(role_charts(files["zipper_script"]))
+        out.update((n, f) for n, f in files.items() if n not in out)
+        out.update(own_charts(files["zipper_script"]))
+        return out
 
     @classmethod
     def charts_key(cls, params: ZipperParams) -> tuple:

@@ -32,6 +32,17 @@ Params (:class:`OvertakingParams`, plus the shared :class:`scenarios.declaration
 ``other_speed`` [m/s] in [0, 30] (0 = parked, the paper's training case; 10 = its transfer case),
 ``x_other`` [m] in [60, 500].
 
+Scripted drivers (``OvertakingScenario.drivers``, :mod:`scenarios.overtaking.drivers`):
+
+=====  ===============  ===============================================================
+role   name             behaviour
+=====  ===============  ===============================================================
+ego    compliant        pull out 45 m behind Other, pass on the left lane, rejoin the
+                        right lane 60 m ahead (satisfies Fig. 1)
+ego    never_rejoins    pulls out and passes but stays on the left lane (violates)
+other  compliant        keeps the right lane centre at ``params.other_speed``
+=====  ===============  ===============================================================
+
 Version history: v0 — first version (paper defaults). v0 (issue 21) — the monitored chart
 ``overtaking_lanes`` added (the chart ``overtaking``, the default reward terms and the
 observation unchanged).
@@ -41,11 +52,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from tsc_core import ChartFile, load, shipped_chart
-
-from .declaration import Params, Scenario
+from ..declaration import Params, Scenario
+from ..space import Param, ParameterSpace
 from .drivers import LaneKeeper, Overtaker
-from .space import Param, ParameterSpace
 
 __all__ = ["OvertakingParams", "OvertakingScenario"]
 
@@ -63,9 +72,6 @@ class OvertakingParams(Params):
         self._range("x_other", 60.0, 500.0)
 
 
-_FILES: dict[str, ChartFile] = {}
-
-
 class OvertakingScenario(Scenario):
     id = "overtaking_v0"
     params_cls = OvertakingParams
@@ -79,14 +85,8 @@ class OvertakingScenario(Scenario):
     role_under_test = "ego"
     reward_charts = {"ego": ("overtaking",)}
     rule_charts = ("overtaking",)
-
-    @classmethod
-    def chart_files(cls) -> dict[str, ChartFile]:
-        if not _FILES:
-            _FILES["overtaking"] = load(shipped_chart("overtaking"))
-            # monitored and payable by a reward spec; not in the default terms or the observation
-            _FILES["overtaking_lanes"] = load(shipped_chart("overtaking_lanes"))
-        return dict(_FILES)
+    # overtaking_lanes: monitored and payable by a reward spec; not in the default terms or the observation
+    chart_paths = {"overtaking": "overtaking", "overtaking_lanes": "overtaking_lanes"}  # tsc_core/charts/
 
     @classmethod
     def space(cls, params: OvertakingParams) -> ParameterSpace:
