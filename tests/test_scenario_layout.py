@@ -48,7 +48,8 @@ def test_chart_files_come_from_the_declared_mapping():
         assert files is not sc.chart_files() and files == sc.chart_files()  # a copy of one cached load
     z = scenarios.get("zipper_v0")
     assert list(z.chart_files()) == ["zipper_rule", "zipper_script", "zipper_a", "zipper_b", "zipper_c",
-                                     "zipper_safe_a", "zipper_safe_c", "zipper_flow_a", "zipper_flow_c"]
+                                     "zipper_safe_a", "zipper_safe_c", "zipper_flow_a", "zipper_flow_c",
+                                     "zipper_a_own", "zipper_c_own"]
     with pytest.raises(ValueError, match=r"chart_paths\['x'\]"):
         type("Bad", (z,), {"chart_paths": {"x": ""}}).chart_files()
 

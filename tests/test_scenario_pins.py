@@ -6,12 +6,15 @@ records the observation names) and every report name it. ``zipper_v0`` changed i
 and its reward charts twice under the same id (the version history in :mod:`scenarios.zipper`);
 from here on such a change fails this test. To change a scenario on purpose: give it a new id
 (``name_vN+1``), say in its doc page's version history what changed, and pin the new id here
-(keep the old id's pin while the old id is still served).
+(keep the old id's pin while the old id is still served). A chart that is only monitored (not a
+rule, not a default reward term, not observed) may be added under the same id, with a line in the
+version history: every pinned chart, observation and term stays as it was.
 """
 
 from __future__ import annotations
 
 import hashlib
+import sys
 
 import pytest
 
@@ -214,7 +217,14 @@ def test_observation_and_reward_term_names_are_pinned(sid):
 def test_chart_files_are_pinned(sid):
     sc = scenarios.get(sid)
     got = {n: hashlib.sha256(p.read_bytes()).hexdigest()[:16] for n, p in sc.chart_file_paths().items()}
-    assert got == CHART_DIGESTS[sid], f"{sid}: chart files {BUMP}"
+    assert {n: got.get(n) for n in CHART_DIGESTS[sid]} == CHART_DIGESTS[sid], f"{sid}: chart files {BUMP}"
+    # a chart added under the same id is only monitored (no default term, no observation: the test
+    # above) and is named in the doc page's version history, so that a report's reader can tell
+    history = (sc.__doc__ or sys.modules[sc.__module__].__doc__ or "").split("Version history", 1)[-1]
+    for name in sorted(set(got) - set(CHART_DIGESTS[sid])):
+        assert f"``{name}``" in history, f"{sid}: chart {name!r} added without a line in the version history"
+        assert name not in sc.rule_charts and all(name not in cs for cs in sc.reward_charts.values()), (
+            f"{sid}: the added chart {name!r} is a rule or default reward chart: {BUMP}")
 
 
 def test_every_builtin_id_is_pinned():
