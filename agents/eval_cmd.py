@@ -77,6 +77,9 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
                         " changes: it judges nothing): " + REWARD_SPEC_HELP.replace("%", "%%")
                         + " (default: each checkpoint-driven role its checkpoint's spec, from its meta.json, and"
                           " the scenario's default terms for every other role; the line's reward_spec says which)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar on stderr (default: a bar over the batch's decisions when stderr is a"
+                        " terminal, none otherwise)")
     p.add_argument("--episode-returns", action="store_true",
                    help="also give every episode's returns per role and term (key episode_returns)"
                         " (default: only their mean, min and max)")
@@ -150,8 +153,15 @@ def run_eval(args: argparse.Namespace) -> dict:
     if not policies:
         print(f"tscbench eval: note: no checkpoint drives a role (no <role>/policy.pt in {args.agents}"
               f" for {', '.join(sc.roles)}); every role is scripted", file=sys.stderr)
-    res = evaluate(args.scenario, policies, drivers, params, args.episodes, seed=TEST_SEED, reward=reward.spec,
-                   lane_offset=lane_roles)
+    from .run_options import progress as _progress
+
+    bar = _progress(checked.max_steps, f"eval {args.scenario} ({args.episodes} episodes)", unit="decision",
+                    quiet=getattr(args, "quiet", False), tty_only=True)
+    try:
+        res = evaluate(args.scenario, policies, drivers, params, args.episodes, seed=TEST_SEED, reward=reward.spec,
+                       lane_offset=lane_roles, progress=bar.update)
+    finally:
+        bar.close()
     charts = success_charts(sc, args.success_chart)
     meta = reward.as_meta(paid)
     for r, d in meta["roles"].items():

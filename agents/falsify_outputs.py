@@ -6,8 +6,6 @@ nothing from it (the search hands its config, dimensions and evaluations in).
 
 from __future__ import annotations
 
-import json
-import math
 import shlex
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -227,8 +225,10 @@ def _cmaes_version() -> str:
 
 
 def _json_safe(obj: Any) -> Any:
+    """Plain Python values (numpy scalars unwrapped, str keys). A non-finite float stays a float:
+    :func:`tsc_core.strictjson.dumps_strict` writes it as ``null`` with the reason alongside."""
     if isinstance(obj, float):
-        return obj if math.isfinite(obj) else ("inf" if obj > 0 else "-inf" if obj < 0 else "nan")
+        return obj
     if isinstance(obj, Mapping):
         return {str(k): _json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -245,6 +245,7 @@ def _json_safe(obj: Any) -> Any:
 def write_outputs(out: Path, cfg: Any, doc: dict, evals: Sequence[dict], clusters: Sequence[dict],
                   dims: Sequence[Any]) -> None:
     from tsc_core.atomic import atomic_path, atomic_write
+    from tsc_core.strictjson import dumps_strict
     from tsc_core.trace import write_csv
 
     for c, entry in zip(clusters, doc["clusters"]):
@@ -258,14 +259,14 @@ def write_outputs(out: Path, cfg: Any, doc: dict, evals: Sequence[dict], cluster
         with atomic_path(folder / "trace.csv") as tmp:
             write_csv(tmp, rec.t, signals)
         atomic_write(folder / "explanation.json",
-                     (json.dumps(_json_safe({ch: rec.explanations.get(ch) for ch in rec.explanations}), indent=1) + "\n").encode())
+                     (dumps_strict(_json_safe({ch: rec.explanations.get(ch) for ch in rec.explanations}), indent=1) + "\n").encode())
         atomic_write(folder / "replay.txt", (entry["replay"] + "\n").encode())
         try:
             _plot_cx(folder / "plot.png", rec, entry)
             entry["plot"] = f"counterexamples/{c['id']}/plot.png"
         except ImportError:
             pass
-    atomic_write(out / "falsify.json", (json.dumps(_json_safe(doc), indent=1, allow_nan=False) + "\n").encode())
+    atomic_write(out / "falsify.json", (dumps_strict(_json_safe(doc), indent=1) + "\n").encode())
     try:
         _write_html(out, doc, dims)
     except ImportError:

@@ -97,6 +97,32 @@ def _draw(chart_files: Mapping[str, Any] | None, name: str, highlight: Iterable[
         return f'<p class="small">(no drawing of {_e(name)}: {_e(exc)})</p>'
 
 
+def _files_for(chart_files: Mapping[str, Any] | None, regions: Any, cache: dict | None = None) -> Mapping[str, Any] | None:
+    """The chart files with the regions an episode recorded (``e["regions"]``: where its
+    parameters put them, e.g. the zipper's works at ``works_x``) in place of the files' own, so
+    that a drawing shows the geometry the episode ran in. Files whose regions agree are kept."""
+    if not chart_files or not isinstance(regions, Mapping) or not regions:
+        return chart_files
+    import json
+
+    key = json.dumps(regions, sort_keys=True, default=str)
+    if cache is not None and key in cache:
+        return cache[key]
+    from tsc_core.chartfile import from_chart
+
+    out = {}
+    for name, cf in chart_files.items():
+        try:
+            own = {k: dict(v) for k, v in cf.regions.items()}
+            moved = {k: dict(regions[k]) for k in own if isinstance(regions.get(k), Mapping) and dict(regions[k]) != own[k]}
+            out[name] = from_chart(cf.name, cf.entities, {**own, **moved}, cf.chart, cf.description) if moved else cf
+        except Exception:  # noqa: BLE001 - a region the file format refuses: draw the file as it is
+            out[name] = cf
+    if cache is not None:
+        cache[key] = out
+    return out
+
+
 def _gap_text(gaps: Mapping, sep: str = ", ") -> str:
     return sep.join(f"{_e(k)} {_e(_fnum(v))}" for k, v in gaps.items()) or "-"
 
@@ -209,10 +235,17 @@ def render_html(
     p.append(f"<p class='small'>Faults: {summ['faults']} (episodes: {fe}). Events: {ev}. "
              f"Clipped steps: {summ['clipped_steps']}. Minimum gaps over all episodes [m]: "
              f"{_gap_text(summ['min_gaps'])}.</p>")
-    drawings = [(c, _draw(chart_files, c)) for c in rule]
+    shared = _Shared(max_figure_bytes)
+    regions = [e.get("regions") for e in eps]
+    same = all(r == regions[0] for r in regions)
+    page_files = _files_for(chart_files, regions[0] if regions and same else None, shared.files)
+    drawings = [(c, _draw(page_files, c)) for c in rule]
     drawings = [(c, s) for c, s in drawings if s]
     if drawings:
         p.append("<details><summary>The rule charts</summary>")
+        if not same:
+            p.append("<p class='small'>(drawn with the charts' own regions; the episodes ran with other regions"
+                     " (their parameters differ): each detailed episode's drawing shows its own)</p>")
         p += [s for _, s in drawings]
         p.append("</details>")
     # -- episode table
@@ -258,7 +291,6 @@ def render_html(
         p.append(f"<p class='small'>Animations of the last 10 s for the first {MAX_ANIMATIONS} of the {n_bad} violated "
                  "episodes.</p>")
     # -- per episode
-    shared = _Shared(max_figure_bytes)
     for i, e in enumerate(eps):
         if i not in detailed:
             continue
@@ -266,7 +298,8 @@ def render_html(
         if animate:
             animated.append(e["episode"])
         draw = plots == "all" or (plots == "failing" and e.get("outcome") != "compliant")
-        p += _episode_html(e, by_ep.get(e["episode"]), chart_files, animate, draw, shared)
+        p += _episode_html(e, by_ep.get(e["episode"]), _files_for(chart_files, e.get("regions"), shared.files),
+                           animate, draw, shared)
     if shared.skipped:
         p.append(f"<p class='small'>Figures for the first detailed episodes only: the page's figure budget"
                  f" ({shared.budget / 2**20:g} MiB) was spent before episode(s) {_e(_ranges(shared.skipped))}.</p>")
@@ -282,6 +315,7 @@ class _Shared:
         self.used = 0
         self.skipped: list[int] = []
         self.drawn: dict[tuple, int] = {}
+        self.files: dict[str, Any] = {}  # regions (as JSON) -> the chart files with them (_files_for)
 
     def left(self) -> bool:
         return self.budget is None or self.used < self.budget
@@ -373,7 +407,7 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
     for c, r in e["charts"].items():
         if r["verdict"] != "violated":
             continue
-        key = (c, tuple(r["failed_nodes"]))
+        key = (c, tuple(r["failed_nodes"]), id(chart_files.get(c)) if chart_files else None)
         if key in shared.drawn:  # the same drawing: once per page, linked
             p.append(f"<p class='small'>{_e(c)} with the failed node(s) {_e(', '.join(r['failed_nodes']) or '-')}"
                      f" highlighted: drawn in <a href='#episode-{shared.drawn[key]}'>episode {shared.drawn[key]}</a></p>")

@@ -380,7 +380,7 @@ def run_check(plan: Plan, progress: bool = True) -> dict:
     n = plan.episodes
     seeds = [plan.first_seed + k for k in range(n)]
     total = sum(_max_steps(sc, g.params) for g in plan.groups)
-    bar = _progress(total, f"reward-check {plan.scenario}") if progress else None
+    bar = _progress(total, f"reward-check {plan.scenario}", tty_only=True) if progress else None
     roles_out: dict[str, dict] = {}
     for g in plan.groups:
         blocks = [(rc, m, b) for rc in g.roles for m in rc.mixes for b in rc.behaviours]
@@ -558,7 +558,8 @@ def add_reward_check_arguments(p: argparse.ArgumentParser) -> None:
                    help="a chart a success must also complete (repeatable; the rule charts always count) (default:"
                         " the checkpoint's success charts, else none)")
     p.add_argument("--json", action="store_true", help="one strict JSON object on stdout instead of the table")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--no-progress", "--quiet", dest="no_progress", action="store_true",
+                   help="no progress bar on stderr (default: a bar when stderr is a terminal, none otherwise)")
 
 
 def _parse_params(items: Sequence[str]) -> dict:

@@ -40,6 +40,15 @@ def parse_value(v: str) -> Any:
     return v
 
 
+def _stderr_is_tty() -> bool:
+    import sys
+
+    try:
+        return bool(sys.stderr.isatty())
+    except (AttributeError, ValueError):  # replaced or closed stderr
+        return False
+
+
 class _NoBar:
     def update(self, n: int = 1) -> None: ...
     def set_postfix(self, **kw: Any) -> None: ...
@@ -47,10 +56,12 @@ class _NoBar:
     def close(self) -> None: ...
 
 
-def progress(total: int, desc: str, unit: str = "step", unit_scale: bool = True, quiet: bool = False):
+def progress(total: int, desc: str, unit: str = "step", unit_scale: bool = True, quiet: bool = False,
+             tty_only: bool = False):
     """A tqdm bar on stderr (a silent stand-in when ``quiet`` or where tqdm is missing): steps by
-    default, ``unit="episode", unit_scale=False`` for the bench and the falsifier."""
-    if quiet:
+    default, ``unit="episode", unit_scale=False`` for the bench and the falsifier. ``tty_only``:
+    silent too when stderr is not a terminal (eval, reward-check: their output is read by programs)."""
+    if quiet or (tty_only and not _stderr_is_tty()):
         return _NoBar()
     try:
         from tqdm import tqdm

@@ -32,7 +32,6 @@ what resuming trusts.
 from __future__ import annotations
 
 import argparse
-import json
 import random
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -44,6 +43,7 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from tsc_core.atomic import atomic_path, atomic_write
+from tsc_core.strictjson import dumps_strict
 
 FORMAT = 1  #: version of the state file's layout
 STATE_DIR = "state"
@@ -122,7 +122,7 @@ def save_state(folder: str | Path, state: dict[str, Any]) -> Path:
         torch.save(state, tmp)
     summary = {"format": FORMAT, "counters": state["counters"], "options": state.get("options"),
                "config": state["config"], "evaluations": len(state["result"]["evaluations"])}
-    atomic_write(path.parent / SUMMARY_FILE, (json.dumps(summary, indent=2, default=str) + "\n").encode("utf-8"))
+    atomic_write(path.parent / SUMMARY_FILE, (dumps_strict(summary, indent=2, default=str) + "\n").encode("utf-8"))
     return path
 
 

@@ -1,0 +1,168 @@
+"""Every JSON output of every command parses with a strict parser (issue 25, item 3).
+
+Python's ``json.loads`` reads ``NaN``, ``Infinity`` and ``-Infinity``; no other JSON reader does.
+Each test here runs one command small, then reads every ``*.json`` file and every line of every
+``*.jsonl`` file it wrote (and its JSON on stdout) with :func:`tsc_core.strictjson.loads_strict`,
+which refuses those tokens. Where a command can meet a non-finite number (a falsify evaluation, a
+training summary), the number is forced in and must come out as ``null`` with the reason beside
+it (``KEY_nonfinite``), never as a string such as ``"inf"``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from pathlib import Path
+
+import pytest
+
+from tsc_core.strictjson import loads_strict
+from tscbench.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+ZIP = ROOT / "agents" / "checkpoints" / "zipper_v0"
+FAST = ["--agents", "builtin", "--param", "episode_time=0.2", "--episodes", "1", "--quiet"]
+
+
+@pytest.fixture(autouse=True)
+def _plain_html(monkeypatch):
+    import agents.report as report_mod
+
+    monkeypatch.setattr(report_mod, "write_report", functools.partial(report_mod.write_report, max_detailed_episodes=0))
+
+
+def cli(capsys, *args: str) -> tuple[int, str, str]:
+    status = main(list(args))
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def strict_tree(folder: Path) -> list[str]:
+    """Parse every JSON file and JSON-lines line under ``folder`` strictly; the files read."""
+    seen = []
+    for p in sorted(folder.rglob("*")):
+        if p.suffix == ".json":
+            loads_strict(p.read_text())
+        elif p.suffix == ".jsonl":
+            for ln in p.read_text().splitlines():
+                loads_strict(ln)
+        else:
+            continue
+        seen.append(p.relative_to(folder).as_posix())
+    return seen
+
+
+def no_nonfinite_strings(obj, where: str = "") -> None:
+    """No value is a stand-in string for a non-finite number (the old ``"inf"`` encoding)."""
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if not str(k).endswith("_nonfinite"):
+                no_nonfinite_strings(v, f"{where}.{k}")
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            no_nonfinite_strings(v, f"{where}[{i}]")
+    else:
+        assert obj not in ("inf", "-inf", "nan", "Infinity", "-Infinity", "NaN"), where
+
+
+def test_run_and_sweep_outputs_are_strict(capsys, tmp_path):
+    status, _, err = cli(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--traces",
+                         "--param", "collision_penalty=1,2", "--out", str(tmp_path / "sw"))
+    assert status in (0, 1), err
+    assert strict_tree(tmp_path / "sw") == ["report.json"]  # the journal is removed at the end
+    doc = loads_strict((tmp_path / "sw" / "report.json").read_text())
+    assert len(doc["episodes"]) == 2 and {e["cell"] for e in doc["episodes"]} == {0, 1}
+
+
+def test_stress_eval_reward_check_params_and_check_outputs_are_strict(capsys, tmp_path):
+    status, _, err = cli(capsys, "stress", "zipper_v0", "--agents", "builtin", "--episodes", "1", "--quiet",
+                         "--behaviour", "random_actions", "--param", "episode_time=0.2", "--out", str(tmp_path / "st"))
+    assert status in (0, 1, 3), err
+    assert "stress.json" in strict_tree(tmp_path / "st")
+    status, line, err = cli(capsys, "eval", "zipper_v0", "--agents", str(ZIP), "--episodes", "1", "--quiet",
+                            "--param", "episode_time=0.3", "--episode-returns")
+    assert status == 0, err
+    assert loads_strict(line)["scenario"] == "zipper_v0" and len(line.strip().splitlines()) == 1
+    status, text, err = cli(capsys, "reward-check", "zipper_v0", "--role", "b", "--episodes", "1", "--quiet",
+                            "--param", "episode_time=0.2", "--json")
+    assert status in (0, 1), err
+    loads_strict(text)
+    status, text, err = cli(capsys, "params", "zipper_v0", "--json")
+    assert status == 0, err
+    loads_strict(text)
+    cli(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--traces", "--out", str(tmp_path / "tr"))
+    chart = ROOT / "tsc_core" / "charts" / "zipper_rule.yaml"
+    status, lines, err = cli(capsys, "check", str(chart), str(tmp_path / "tr" / "traces" / "episode-000.csv"), "--json")
+    assert lines.strip(), err
+    for ln in lines.splitlines():
+        loads_strict(ln)
+
+
+def test_falsify_writes_null_with_the_reason_for_non_finite_numbers(capsys, tmp_path, monkeypatch):
+    """A falsify evaluation with an infinite robustness (a premise never met) and a NaN wall time:
+    falsify.json, the journal a crash keeps and explanation.json hold null + reason, no "inf"."""
+    import agents.falsify as falsify
+
+    real = falsify.Evaluator.__call__
+    calls = []
+
+    def with_non_finite(self, points):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("stop after the first batch")
+        results = real(self, points)
+        for r in results:
+            r["robustness"] = {c: math.inf for c in r["robustness"]}
+            r["wall_s"] = math.nan
+        return results
+
+    monkeypatch.setattr(falsify.Evaluator, "__call__", with_non_finite)
+    args = ["falsify", "zipper_v0", "--controller", "compliant", "--agents", "builtin", "--budget", "4", "--quiet",
+            "--method", "random", "--popsize", "2", "--param", "episode_time=0.2"]
+    status, _, err = cli(capsys, *args, "--out", str(tmp_path / "crash"))
+    assert status == 4, err
+    seen = strict_tree(tmp_path / "crash")
+    assert "falsify.json" in seen and "falsify.evaluations.jsonl" in seen
+    for ln in (tmp_path / "crash" / "falsify.evaluations.jsonl").read_text().splitlines():
+        rec = loads_strict(ln)
+        assert rec["robustness"] == {"zipper_rule": None, "zipper_rule_nonfinite": "inf"}, rec["robustness"]
+        assert rec["wall_s"] is None and rec["wall_s_nonfinite"] == "nan"
+        no_nonfinite_strings(rec)
+    doc = loads_strict((tmp_path / "crash" / "falsify.json").read_text())
+    assert doc["partial"] is True
+    no_nonfinite_strings(doc)
+    calls.clear()
+    status, _, err = cli(capsys, *[a if a != "4" else "2" for a in args], "--out", str(tmp_path / "ok"))
+    assert status in (0, 1), err
+    seen = strict_tree(tmp_path / "ok")
+    assert "falsify.json" in seen and "falsify.evaluations.jsonl" not in seen
+    doc = loads_strict((tmp_path / "ok" / "falsify.json").read_text())
+    no_nonfinite_strings(doc)
+    for p in (tmp_path / "ok").rglob("explanation.json"):
+        no_nonfinite_strings(loads_strict(p.read_text()))
+
+
+def test_train_outputs_are_strict(capsys, tmp_path, monkeypatch):
+    """Every file of a tiny training run (meta.json of the checkpoint and its snapshot, log.jsonl,
+    eval.json, the saved state's summary), with a NaN forced into the summary's config."""
+    import agents.train_state as train_state
+
+    real = train_state.save_state
+
+    def nan_in_config(folder, state):
+        state = dict(state)
+        state["config"] = {**state["config"], "forced_nan": math.nan}
+        return real(folder, state)
+
+    monkeypatch.setattr(train_state, "save_state", nan_in_config)
+    out = tmp_path / "run"
+    status, _, err = cli(capsys, "train", "overtaking_v0", "--steps", "640", "--eval-every", "640", "--eval-episodes", "1",
+                         "--final-episodes", "1", "--num-envs", "4", "--updates-per-batch", "1", "--state-every", "640",
+                         "--reward-check", "off", "--out", str(out))
+    assert status == 0, err
+    seen = strict_tree(out)
+    for f in ("ego/meta.json", "eval.json", "log.jsonl"):
+        assert f in seen, seen
+    if (out / "state" / "state.json").exists():
+        summary = loads_strict((out / "state" / "state.json").read_text())
+        assert summary["config"]["forced_nan"] is None and summary["config"]["forced_nan_nonfinite"] == "nan"
