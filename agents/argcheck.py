@@ -142,7 +142,11 @@ def check_out_dir(out: str | os.PathLike[str], option: str = "--out", files: Ite
     _check_folder(path, f"{option} {text}")
     for name in files:
         f = path / name
-        if (f.exists() or f.is_symlink()) and not f.is_file():
+        try:
+            odd = (f.exists() or f.is_symlink()) and not f.is_file()
+        except OSError as exc:
+            raise ArgError(f"{option} {text}: cannot look at {f}: {_why(exc)}") from None
+        if odd:
             raise ArgError(f"{option} {text}: {f} exists and is not a regular file")
     for name in folders:
         _check_folder(path / name, f"{option} {text}: {name}/")
@@ -154,10 +158,15 @@ def _check_folder(path: Path, what: str) -> None:
         path.resolve(strict=False)
     except (OSError, RuntimeError) as exc:  # a symlink loop: RuntimeError before 3.13, OSError after
         raise ArgError(f"{what}: cannot resolve the path: {_why(exc)}") from None
-    if path.is_symlink() and not path.exists():
-        raise ArgError(f"{what}: a dangling symbolic link")
-    if path.exists() and not path.is_dir():
-        raise ArgError(f"{what}: exists and is not a folder")
+    except ValueError as exc:  # a NUL byte in the name (possible through the Python API)
+        raise ArgError(f"{what}: not a usable path: {exc}") from None
+    try:
+        if path.is_symlink() and not path.exists():
+            raise ArgError(f"{what}: a dangling symbolic link")
+        if path.exists() and not path.is_dir():
+            raise ArgError(f"{what}: exists and is not a folder")
+    except OSError as exc:  # a name longer than the file system allows (ENAMETOOLONG), a path it cannot look at
+        raise ArgError(f"{what}: cannot use the path: {_why(exc)}") from None
     try:
         path.mkdir(parents=True, exist_ok=True)
     except FileExistsError:

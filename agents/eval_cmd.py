@@ -118,6 +118,12 @@ def run_eval(args: argparse.Namespace) -> dict:
         if c not in probe.compiled:
             raise ValueError(f"--success-chart {c}: {args.scenario} has no chart {c!r} (charts: {', '.join(probe.compiled)})")
     base = Path(args.agents)
+    try:
+        not_folder = base.exists() and not base.is_dir()
+    except OSError as exc:  # a name too long, a path the file system refuses
+        raise ValueError(f"--agents {args.agents}: cannot use the path: {exc.strerror or exc}") from None
+    if not_folder:  # a file, /dev/null: not "a folder without checkpoints"
+        raise ValueError(f"--agents {args.agents}: exists and is not a folder (name a folder with <role>/policy.pt)")
     policies, folders, lane_roles = {}, {}, []
     for r in sc.roles:
         if (base / r / "policy.pt").exists():

@@ -68,6 +68,9 @@ def role_drivers(scenario_id: str, items: list[str] | None, option: str, roles: 
 
     out = {}
     for item in items or []:
+        if not roles:  # every role is trained: "no role 'b' here (roles: )" said nothing
+            raise ValueError(f"{option} {item!r}: every role of {scenario_id} is trained in this run, so no role"
+                             f" takes a {option}; name the roles to train with --role")
         r, spec = parse_role_spec(item, option, roles)
         out[r] = parse_driver(scenario_id, r, spec)
     return out
@@ -192,6 +195,8 @@ def run(args: argparse.Namespace) -> int:
         actor_lr=args.actor_lr,
         num_envs=args.num_envs,
     )
+    if not str(args.out).strip():  # Path("") is ".": training would write into the working folder
+        raise ValueError("--out is empty: name a folder")
     out = Path(args.out)
     probe = scenarios.ScenarioCore(sc, 1, sc.params_cls.from_kwargs(**params), drivers=drivers, external=roles)
     lim = probe.limits

@@ -75,7 +75,8 @@ class Params:
             else:
                 ok = isinstance(value, type(default))
             if not ok:
-                raise ParamsError(f"{type(self).__name__}.{f.name} must be a {type(default).__name__}, got {value!r}")
+                kind = "finite float" if isinstance(default, float) and not isinstance(default, bool) else type(default).__name__
+                raise ParamsError(f"{type(self).__name__}.{f.name} must be a {kind}, got {value!r}")
         self.validate()
 
     def validate(self) -> None:

@@ -166,3 +166,43 @@ def test_train_outputs_are_strict(capsys, tmp_path, monkeypatch):
     if (out / "state" / "state.json").exists():
         summary = loads_strict((out / "state" / "state.json").read_text())
         assert summary["config"]["forced_nan"] is None and summary["config"]["forced_nan_nonfinite"] == "nan"
+
+
+# ----------------------------------------------------------------------------- drawings follow the params
+
+
+def test_report_drawings_follow_the_episodes_works_x(capsys, tmp_path):
+    """Issue 22: ZipperParams.works_x moves the works; report.html's chart drawings showed them at
+    300 m whatever the episode ran with. The page's drawings now use the episode's own regions."""
+    status, _, err = cli(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--param", "works_x=200",
+                         "--out", str(tmp_path / "moved"))
+    assert status in (0, 1), err
+    page = (tmp_path / "moved" / "report.html").read_text()
+    assert "works : area, x ∈ [200, 260]" in page and "x ∈ [300, 360]" not in page
+    status, _, err = cli(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--param", "works_x=200,250",
+                         "--out", str(tmp_path / "sweep"))
+    page = (tmp_path / "sweep" / "report.html").read_text()
+    assert "the episodes ran with other regions" in page and "x ∈ [300, 360]" in page
+
+
+def test_each_detailed_episode_draws_its_own_works():
+    from agents.report_page import _episode_html, _files_for, _Shared
+    from scenarios.zipper import ZipperScenario
+
+    files = ZipperScenario.chart_files()
+    moved = {"works": {"x_min": 420.0, "x_max": 480.0, "y_min": 0.0, "y_max": 4.0}}
+    cache: dict = {}
+    got = _files_for(files, moved, cache)
+    assert got["zipper_rule"].regions["works"]["x_min"] == 420.0 and files["zipper_rule"].regions["works"]["x_min"] == 300.0
+    assert _files_for(files, moved, cache) is got  # one rebuild per distinct geometry
+    assert _files_for(files, {"works": dict(files["zipper_rule"].regions["works"])})["zipper_rule"] is files["zipper_rule"]
+    assert _files_for(files, {"works": "garbage"})["zipper_rule"] is files["zipper_rule"]
+    ep = {"episode": 3, "outcome": "violated", "policies": {}, "seed": 0, "role_under_test": "b", "controller": "x",
+          "duration": 1.0, "samples": 10, "dt": 0.1, "terminated_reason": "time", "clipped_steps": 0, "min_gaps": {},
+          "charts": {"zipper_rule": {"verdict": "violated", "failed_nodes": ["Q"], "switching_points": [],
+                                     "first_violation": 0.5, "cause": None}},
+          "faults": [], "events": [], "regions": moved}
+    shared = _Shared(None)
+    html_moved = "\n".join(_episode_html(ep, None, got, draw=False, shared=shared))
+    html_own = "\n".join(_episode_html({**ep, "episode": 4}, None, files, draw=False, shared=shared))
+    assert "x ∈ [420, 480]" in html_moved and "x ∈ [300, 360]" in html_own  # not linked to each other's drawing
