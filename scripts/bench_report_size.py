@@ -16,6 +16,11 @@ same for both (the budget only changes report.html).
 
     .venv/bin/python scripts/bench_report_size.py [--cells 100] [--episode-time 30] [--out DIR]
 
+``--repeat K`` renders the page for the sweep's records repeated K times (renumbered as episodes
+and cells ``0 .. cells * K - 1``): the page of a ``cells * K``-cell sweep of failing episodes at
+the cost of ``cells`` episodes (``--cells 50 --repeat 20``: 1,000 cells). ``--after-only`` skips
+the *before* render.
+
 With ``--cells`` 10, 100 and 1000 the *after* size is bounded: above the budget (about 3 MiB of
 figures) it grows only by each episode's table row and its text details (at most 50 detailed
 episodes), while *before* grows with every detailed episode's figures.
@@ -99,6 +104,8 @@ def main() -> None:
     ap.add_argument("--cells", type=int, default=100)
     ap.add_argument("--episode-time", type=float, default=30.0, help="seconds per episode (the violation comes by ~20 s)")
     ap.add_argument("--out", help="folder for the sweep's report (default: a temporary one)")
+    ap.add_argument("--repeat", type=int, default=1, help="render the records repeated this many times")
+    ap.add_argument("--after-only", action="store_true", help="render only the page tscbench run writes now")
     args = ap.parse_args()
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="tscbench-report-size-"))
     t0 = time.perf_counter()
@@ -106,9 +113,15 @@ def main() -> None:
     failing = sum(1 for r in records if not r.compliant)
     print(f"{args.cells} cells, {failing} failing; the sweep took {time.perf_counter() - t0:.1f} s;"
           f" report.json {(out / 'report.json').stat().st_size / 1e6:.2f} MB")
-    old = describe("before (no budget, drawings per episode)", *render(records, meta, charts, True))
+    if args.repeat > 1:
+        from dataclasses import replace
+
+        records = [replace(r, episode=i, cell=i) for i, r in enumerate(records * args.repeat)]
+        print(f"rendering {len(records)} episodes: the {args.cells} records repeated {args.repeat} times")
     new = describe("after (this branch)", *render(records, meta, charts, False))
-    print(f"ratio before / after: {old / new:.2f}")
+    if not args.after_only:
+        old = describe("before (no budget, drawings per episode)", *render(records, meta, charts, True))
+        print(f"ratio before / after: {old / new:.2f}")
 
 
 if __name__ == "__main__":

@@ -194,3 +194,81 @@ def test_a_plugin_raising_at_import_is_a_usage_error_in_every_command(capsys, tm
         registry.REGISTRY.clear()
         registry.REGISTRY.update(saved)
         sys.modules.pop(f"hostile_edge_{sid}", None)
+
+
+# ----------------------------------------------------------------------------- SIGTERM keeps what is done
+
+
+def test_sigterm_in_falsify_keeps_the_finished_batches(capsys, tmp_path, monkeypatch):
+    import signal
+
+    import agents.falsify as falsify
+    from tsc_core.exitstatus import Interrupted
+    from tsc_core.strictjson import loads_strict
+
+    real, calls = falsify.Evaluator.__call__, []
+
+    def term_in_second_batch(self, points):
+        calls.append(1)
+        if len(calls) == 2:
+            raise Interrupted(signal.SIGTERM)
+        return real(self, points)
+
+    monkeypatch.setattr(falsify.Evaluator, "__call__", term_in_second_batch)
+    out = tmp_path / "f"
+    status = main(["falsify", "zipper_v0", "--controller", "compliant", "--agents", "builtin", "--budget", "6",
+                   "--method", "random", "--popsize", "2", "--param", "episode_time=0.2", "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 143 and "SIGTERM" in err and "Traceback" not in err
+    doc = loads_strict((out / "falsify.json").read_text())
+    assert doc["partial"] is True and doc["evaluations"] == 2
+    assert [loads_strict(x)["index"] for x in (out / "falsify.evaluations.jsonl").read_text().splitlines()] == [0, 1]
+    assert not (out / ".tscbench.lock").exists()
+
+
+def test_sigterm_in_train_keeps_the_saved_state_and_the_log(capsys, tmp_path, monkeypatch):
+    import signal
+
+    import agents.train_state as train_state
+    from tsc_core.exitstatus import Interrupted
+    from tsc_core.strictjson import loads_strict
+
+    real = train_state.save_state
+
+    def term_after_the_save(folder, state):
+        real(folder, state)
+        raise Interrupted(signal.SIGTERM)
+
+    monkeypatch.setattr(train_state, "save_state", term_after_the_save)
+    out = tmp_path / "t"
+    status = main(["train", "overtaking_v0", "--steps", "1280", "--num-envs", "4", "--eval-every", "640",
+                   "--eval-episodes", "1", "--updates-per-batch", "1", "--state-every", "640", "--reward-check", "off",
+                   "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 143 and "SIGTERM" in err and "Traceback" not in err
+    assert (out / "state" / "state.pt").is_file()
+    assert loads_strict((out / "state" / "state.json").read_text())["counters"]
+    for ln in (out / "log.jsonl").read_text().splitlines():
+        loads_strict(ln)
+    assert not (out / ".tscbench.lock").exists() and not (out / "eval.json").exists()
+
+
+@pytest.mark.parametrize("cmd", [
+    ["eval", "zipper_v0", "--agents", str(ZIP), "--episodes", "1"],
+    ["reward-check", "zipper_v0", "--role", "b", "--episodes", "1", "--json"],
+])
+def test_sigterm_in_eval_and_reward_check_prints_no_half_line(capsys, monkeypatch, cmd):
+    """These two print one result at the end (a batch of worlds): stopped, they print nothing on
+    stdout (no half JSON line a reader could take for a result) and exit 143."""
+    import signal
+
+    import agents.evaluate as evaluate
+    from tsc_core.exitstatus import Interrupted
+
+    def term(*a, **k):
+        raise Interrupted(signal.SIGTERM)
+
+    monkeypatch.setattr(evaluate, "evaluate", term)
+    status = main(cmd)
+    out, err = capsys.readouterr()
+    assert status == 143 and out == "" and "SIGTERM" in err and "Traceback" not in err

@@ -76,7 +76,7 @@ def test_run_and_sweep_outputs_are_strict(capsys, tmp_path):
 
 def test_stress_eval_reward_check_params_and_check_outputs_are_strict(capsys, tmp_path):
     status, _, err = cli(capsys, "stress", "zipper_v0", "--agents", "builtin", "--episodes", "1", "--quiet",
-                         "--behaviour", "random_actions", "--param", "episode_time=0.2", "--out", str(tmp_path / "st"))
+                         "--behaviour", "random_actions", "--out", str(tmp_path / "st"))
     assert status in (0, 1, 3), err
     assert "stress.json" in strict_tree(tmp_path / "st")
     status, line, err = cli(capsys, "eval", "zipper_v0", "--agents", str(ZIP), "--episodes", "1", "--quiet",
