@@ -272,3 +272,26 @@ def test_sigterm_in_eval_and_reward_check_prints_no_half_line(capsys, monkeypatc
     status = main(cmd)
     out, err = capsys.readouterr()
     assert status == 143 and out == "" and "SIGTERM" in err and "Traceback" not in err
+
+
+# ----------------------------------------------------------------------------- progress of eval, reward-check
+
+
+def test_eval_and_reward_check_show_progress_on_a_terminal_only(capsys, monkeypatch):
+    """eval printed nothing until its one line at the end; now a bar over the batch's decisions on
+    stderr, when stderr is a terminal and not --quiet (reward-check's bar likewise: TTY only)."""
+    import agents.run_options as run_options
+
+    ev = ["eval", "zipper_v0", "--agents", str(ZIP), "--episodes", "1", "--param", "episode_time=0.3"]
+    rc = ["reward-check", "zipper_v0", "--role", "b", "--episodes", "1", "--param", "episode_time=0.2", "--json"]
+    for cmd, bar in ((ev, "eval zipper_v0"), (rc, "reward-check zipper_v0")):
+        assert main(cmd) in (0, 1)
+        out, err = capsys.readouterr()
+        assert "%|" not in err  # not a terminal (pytest's capture): no bar
+        monkeypatch.setattr(run_options, "_stderr_is_tty", lambda: True)
+        assert main(cmd) in (0, 1)
+        out_tty, err = capsys.readouterr()
+        assert f"{bar}" in err and "%|" in err and out_tty.strip() and "%|" not in out_tty  # the bar goes to stderr
+        assert main([*cmd, "--quiet"]) in (0, 1)
+        assert "%|" not in capsys.readouterr().err
+        monkeypatch.setattr(run_options, "_stderr_is_tty", lambda: False)
