@@ -77,6 +77,9 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
                         " changes: it judges nothing): " + REWARD_SPEC_HELP.replace("%", "%%")
                         + " (default: each checkpoint-driven role its checkpoint's spec, from its meta.json, and"
                           " the scenario's default terms for every other role; the line's reward_spec says which)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar on stderr (default: a bar over the batch's decisions when stderr is a"
+                        " terminal, none otherwise)")
     p.add_argument("--episode-returns", action="store_true",
                    help="also give every episode's returns per role and term (key episode_returns)"
                         " (default: only their mean, min and max)")
@@ -108,6 +111,12 @@ def run_eval(args: argparse.Namespace) -> dict:
         if c not in probe.compiled:
             raise ValueError(f"--success-chart {c}: {args.scenario} has no chart {c!r} (charts: {', '.join(probe.compiled)})")
     base = Path(args.agents)
+    try:
+        not_folder = base.exists() and not base.is_dir()
+    except OSError as exc:  # a name too long, a path the file system refuses
+        raise ValueError(f"--agents {args.agents}: cannot use the path: {exc.strerror or exc}") from None
+    if not_folder:  # a file, /dev/null: not "a folder without checkpoints"
+        raise ValueError(f"--agents {args.agents}: exists and is not a folder (name a folder with <role>/policy.pt)")
     policies, folders = {}, {}
     lateral: dict[str, list[str]] = {LANE_OFFSET: [], ROAD_POSITION: []}  # the roles whose policies output [accel, offset]
     for r in sc.roles:
@@ -145,8 +154,15 @@ def run_eval(args: argparse.Namespace) -> dict:
     if not policies:
         print(f"tscbench eval: note: no checkpoint drives a role (no <role>/policy.pt in {args.agents}"
               f" for {', '.join(sc.roles)}); every role is scripted", file=sys.stderr)
-    res = evaluate(args.scenario, policies, drivers, params, args.episodes, seed=TEST_SEED, reward=reward.spec,
-                   lane_offset=lateral[LANE_OFFSET], road_position=lateral[ROAD_POSITION])
+    from agents.run_options import progress as _progress
+
+    bar = _progress(checked.max_steps, f"eval {args.scenario} ({args.episodes} episodes)", unit="decision",
+                    quiet=getattr(args, "quiet", False), tty_only=True)
+    try:
+        res = evaluate(args.scenario, policies, drivers, params, args.episodes, seed=TEST_SEED, reward=reward.spec,
+                       lane_offset=lateral[LANE_OFFSET], road_position=lateral[ROAD_POSITION], progress=bar.update)
+    finally:
+        bar.close()
     charts = success_charts(sc, args.success_chart)
     meta = reward.as_meta(paid)
     for r, d in meta["roles"].items():
