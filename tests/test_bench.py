@@ -132,7 +132,7 @@ def test_overtaking_bench_with_the_shipped_agent_as_controller(tmp_path):
 
 
 def test_an_interrupted_run_keeps_every_finished_episode(tmp_path, monkeypatch):
-    from agents import bench as bench_mod
+    import bench.run as bench_mod
 
     real_run = bench_mod.EpisodeRunner.run
 
