@@ -11,7 +11,8 @@ entities: {ego: vehicle, other: vehicle}
 regions:
   right_lane: {y_min: -4.0, y_max: 0.0}
   left_lane: {y_min: 0.0, y_max: 4.0}
-  road: {y_min: -4.0, y_max: 4.0}
+  # a box, not a lane band (the bench reads a scenario's lane bands from its charts' lane regions)
+  road: {x_min: -100000.0, x_max: 100000.0, y_min: -4.0, y_max: 4.0}
 chart:
   seq:
     - node: A
