@@ -83,7 +83,11 @@ def offset_bound(scenario, action_map: str, given: float | None, option: str = "
     across the road; a ValueError naming ``option`` otherwise."""
     if given is None:
         return default_bound(scenario, action_map, where)
-    top = 2.0 if action_map == LANE_OFFSET else 0.5 * (_road(scenario, where)[1] - _road(scenario, where)[0])
+    if action_map == LANE_OFFSET:
+        top = 2.0
+    else:
+        lo, hi = _road(scenario, where)
+        top = 0.5 * (hi - lo)
     if not 0 < given <= top:
         raise ValueError(f"{option} must be in (0, {top:g}] m, got {given!r}")
     return float(given)
