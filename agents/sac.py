@@ -57,6 +57,7 @@ class SACConfig:
     gamma: float = 0.99  #: discount per decision (action repeat of 5 => 0.1 s); tscbench train --gamma, the shipped agents
     tau: float = 0.005  #: soft target update rate
     alpha_init: float = 0.2
+    alpha_min: float | None = None  #: entropy floor: the learned entropy coefficient never falls below it (None: no floor)
     bc_steps: int = 0  #: first simulation steps: the actor learns by behaviour cloning of the stored actions
     bc_weight: float = 0.0  #: afterwards: weight of the cloning term in the actor loss (guided or relabelled transitions)
     actor_lr: float | None = None  #: actor learning rate once the cloning phase is over (None: ``lr``)
@@ -70,6 +71,8 @@ class SACConfig:
                 raise ValueError(f"SACConfig.{name} must be positive")
         if not 0 < self.gamma < 1 or not 0 < self.tau <= 1:
             raise ValueError("SACConfig: gamma must be in (0, 1) and tau in (0, 1]")
+        if self.alpha_min is not None and not 0 < self.alpha_min <= self.alpha_init:
+            raise ValueError(f"SACConfig.alpha_min must be in (0, alpha_init = {self.alpha_init}], got {self.alpha_min}")
 
 
 def make_actor(role: str, n_obs: int, low: torch.Tensor, high: torch.Tensor, hidden: tuple[int, ...]):
@@ -130,7 +133,8 @@ class Learner:
         td = TensorDict({(role, "observation"): torch.zeros(1, n_obs)}, batch_size=[1])
         actor(td)
         qvalue(td)
-        loss = SACLoss(actor, qvalue, num_qvalue_nets=2, action_spec=action_spec, alpha_init=cfg.alpha_init)
+        loss = SACLoss(actor, qvalue, num_qvalue_nets=2, action_spec=action_spec, alpha_init=cfg.alpha_init,
+                       min_alpha=cfg.alpha_min)
         loss.set_keys(
             action=(role, "action"),
             state_action_value=(role, "state_action_value"),

@@ -193,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
         bc_steps=(args.steps if args.clone_only else args.guide_steps) if (args.bc and args.guide) else 0,
         bc_weight=args.bc_weight if args.guide else 0.0,
         actor_lr=args.actor_lr,
+        alpha_min=args.alpha_min,
         num_envs=args.num_envs,
     )
     if not str(args.out).strip():  # Path("") is ".": training would write into the working folder
@@ -437,6 +438,8 @@ def check_train_arguments(args: argparse.Namespace) -> None:
         check_number("--max-steer", args.max_steer, 0.0, None, lo_open=True, why=" (rad)")
     if args.actor_lr is not None:
         check_number("--actor-lr", args.actor_lr, 0.0, 1.0, lo_open=True)
+    if args.alpha_min is not None:
+        check_number("--alpha-min", args.alpha_min, 0.0, 0.2, lo_open=True, why=" (the initial entropy coefficient is 0.2)")
     parts = str(args.guide_noise).split(",")
     try:
         noise = [float(x) for x in parts]
@@ -582,6 +585,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="observation scale of headings [rad]; the SAC-alone overtaking rows of docs/results.md used 1")
     p.add_argument("--actor-lr", type=float, default=None,
                    help="actor learning rate after the cloning phase (--bc) or from the start (default: the critic's, 3e-4)")
+    p.add_argument("--alpha-min", type=float, default=None, metavar="A",
+                   help="entropy floor: SAC's learned entropy coefficient never falls below A (at most the initial 0.2);"
+                        " the chart-taught zipper rows of docs/results.md use it (default: no floor)")
     p.add_argument("--gamma", type=float, default=TRAIN_GAMMA, help="discount per decision (one decision = action_repeat 5 sim steps = 0.1 s)")
     p.add_argument("--updates-per-batch", type=int, default=64, help="SAC updates per 256 collected decisions")
     p.add_argument("--out", default=None, help="output folder (default: runs/latest; with --resume: DIR)")
