@@ -8,6 +8,9 @@ ended once (termination or the 40 s truncation). Per world it records, at the wo
   completed within the horizon); for a premise-consequence chart: its final verdict is
   ``satisfied`` (non-vacuously);
 - ``final[chart]``: the verdict of the whole trace (``satisfied`` / ``violated`` / ``vacuous``);
+  ``success_rate`` counts the worlds that completed every success chart with no event,
+  ``final_success_rate`` those whose success charts are all ``satisfied`` on the whole trace (what
+  the bench judges; a chart completed and broken afterwards counts only in the first);
 - collision, off-road, blocked-area flags, end time;
 - ``paper_max``: the largest Eq. 3 value seen (for a chart that is a sequence of nodes) — the
   paper's memoryless reward pays 1 whenever the last node's view holds, so ``paper_max == 1``
@@ -64,11 +67,13 @@ class EvalResult:
     discounted_term_sums: dict[str, np.ndarray] = field(default_factory=dict)  #: as term_sums, discounted (``discount``)
     discounted_return_sums: dict[str, np.ndarray] = field(default_factory=dict)  #: as return_sums, discounted
 
-    def success(self, charts: tuple[str, ...]) -> np.ndarray:
-        """Completed every chart in ``charts`` with no collision, off-road or blocked-area event."""
+    def success(self, charts: tuple[str, ...], final: bool = False) -> np.ndarray:
+        """Completed every chart in ``charts`` with no collision, off-road or blocked-area event;
+        ``final``: every chart's verdict on the whole trace is ``satisfied`` instead (a basic chart
+        completed once and broken afterwards does not count)."""
         ok = ~(self.collision | self.offroad | self.blocked)
         for c in charts:
-            ok &= self.completed[c]
+            ok &= (self.final[c] == "satisfied") if final else self.completed[c]
         return ok
 
     def summary(self, charts: tuple[str, ...]) -> dict[str, Any]:
@@ -76,6 +81,7 @@ class EvalResult:
         out: dict[str, Any] = {
             "episodes": n,
             "success_rate": float(self.success(charts).mean()),
+            "final_success_rate": float(self.success(charts, final=True).mean()),
             "collision_rate": float(self.collision.mean()),
             "offroad_rate": float(self.offroad.mean()),
             "blocked_rate": float(self.blocked.mean()),

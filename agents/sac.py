@@ -61,6 +61,7 @@ class SACConfig:
     bc_steps: int = 0  #: first simulation steps: the actor learns by behaviour cloning of the stored actions
     bc_weight: float = 0.0  #: afterwards: weight of the cloning term in the actor loss (guided or relabelled transitions)
     actor_lr: float | None = None  #: actor learning rate once the cloning phase is over (None: ``lr``)
+    keep_best_by: str = "success_rate"  #: the validation metric the kept policy maximises (``final_success_rate``: by final verdicts)
     eval_every: int = 20_000  #: evaluate every this many simulation steps
     eval_episodes: int = 50  #: deterministic evaluation episodes on held-out seeds
     seed: int = 0
@@ -71,6 +72,8 @@ class SACConfig:
                 raise ValueError(f"SACConfig.{name} must be positive")
         if not 0 < self.gamma < 1 or not 0 < self.tau <= 1:
             raise ValueError("SACConfig: gamma must be in (0, 1) and tau in (0, 1]")
+        if self.keep_best_by not in ("success_rate", "final_success_rate"):
+            raise ValueError(f"SACConfig.keep_best_by must be success_rate or final_success_rate, got {self.keep_best_by!r}")
         if self.alpha_min is not None and not 0 < self.alpha_min <= self.alpha_init:
             raise ValueError(f"SACConfig.alpha_min must be in (0, alpha_init = {self.alpha_init}], got {self.alpha_min}")
 
@@ -213,7 +216,8 @@ def train(
     """Train one SAC learner per role on ``make_env(num_envs, seed)``.
 
     With ``keep_best`` the returned actors are those of the evaluation with the highest
-    ``success_rate`` (validation seeds; the final evaluation uses other, held-out seeds).
+    ``cfg.keep_best_by`` (``success_rate`` by default; validation seeds; the final evaluation uses
+    other, held-out seeds).
 
     ``roles``: role -> (number of observations, action low, action high). ``evaluate`` gets the
     actor MLPs and the step count and returns metrics (monitor verdict rates).
@@ -303,7 +307,7 @@ def train(
                 metrics = evaluate({r: lr.actor_net for r, lr in learners.items()}, result.env_steps)
                 metrics = {"env_steps": result.env_steps, "wall_s": row["wall_s"], **metrics}
                 result.evaluations.append(metrics)
-                score = metrics.get("success_rate", -1.0)
+                score = metrics.get(cfg.keep_best_by, -1.0)
                 if score >= result.best_score:  # keep the best policy on the validation seeds
                     result.best_score, result.best_step = score, result.env_steps
                     result.best_state = {r: copy.deepcopy(lr.actor_net.state_dict()) for r, lr in learners.items()}

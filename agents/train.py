@@ -194,6 +194,7 @@ def run(args: argparse.Namespace) -> int:
         bc_weight=args.bc_weight if args.guide else 0.0,
         actor_lr=args.actor_lr,
         alpha_min=args.alpha_min,
+        keep_best_by="final_success_rate" if args.success_by == "final" else "success_rate",
         num_envs=args.num_envs,
     )
     if not str(args.out).strip():  # Path("") is ".": training would write into the working folder
@@ -374,7 +375,8 @@ def run(args: argparse.Namespace) -> int:
     _plot_curve(out / "curve.png", result.log, f"{args.scenario} {'+'.join(roles)} ({args.reward})")
     print(
         f"done in {train_wall:.0f} s: {result.env_steps} sim steps, {result.updates} updates;"
-        f" final success {final['success_rate']:.3f} over {args.final_episodes} held-out episodes,"
+        f" final success {final['success_rate']:.3f} (by final verdicts {final['final_success_rate']:.3f})"
+        f" over {args.final_episodes} held-out episodes,"
         f" collisions {final['collision_rate']:.3f}; 90% reached at {reach90} steps"
     )
     for k, v in transfer.items():
@@ -581,6 +583,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--success-chart", action="append", metavar="CHART",
                    help="a chart that must also be completed for an episode to count as a success (repeatable;"
                         " the scenario's rule charts always count), e.g. zipper_script: everybody past the works (default: none)")
+    p.add_argument("--success-by", choices=("completed", "final"), default="completed",
+                   help="what counts as a success for the kept (best) policy: every success chart completed at some"
+                        " time (completed), or satisfied on the whole trace, as the bench judges (final; a chart"
+                        " completed and broken afterwards fails); both rates are logged (default: completed)")
     p.add_argument("--heading-scale", type=float, default=0.05, metavar="RAD",
                    help="observation scale of headings [rad]; the SAC-alone overtaking rows of docs/results.md used 1")
     p.add_argument("--actor-lr", type=float, default=None,

@@ -326,3 +326,52 @@ def test_observation_scale_by_feature_name():
     names = ["margin[a.x < b.x]", "margin[a.y < lane.y_max]", "a.heading", "a.v"]
     np.testing.assert_array_equal(observation_scale(names), [20.0, 2.0, HEADING_SCALE, 10.0])
     assert observation_scale(names, heading_scale=1.0)[2] == 1.0
+
+
+def _toy_learner(**cfg_kw):
+    from tensordict import TensorDict
+    from torchrl.data import Bounded
+
+    from agents.sac import Learner
+
+    torch.manual_seed(0)
+    cfg = SACConfig(hidden=(16, 16), **cfg_kw)
+    spec = Bounded(-torch.ones(2), torch.ones(2), (2,), dtype=torch.float32)
+    lr = Learner.build("a", 3, -np.ones(2), np.ones(2), cfg, spec)
+    n = 64
+    obs = torch.randn(n, 3)
+    batch = TensorDict({
+        ("a", "observation"): obs, ("a", "action"): torch.rand(n, 2) * 2 - 1,
+        ("next", "a", "observation"): obs, ("next", "a", "reward"): torch.zeros(n, 1),
+        ("next", "done"): torch.zeros(n, 1, dtype=torch.bool), ("next", "terminated"): torch.zeros(n, 1, dtype=torch.bool),
+    }, batch_size=[n])
+    return lr, batch
+
+
+def test_entropy_floor_holds_alpha_and_only_where_asked():
+    """--alpha-min: with a wide initial policy the learned coefficient falls (entropy above the
+    target); with the floor it stops at it, without it goes below."""
+    free, batch = _toy_learner()
+    floored, _ = _toy_learner(alpha_min=0.15)
+    for lr in (free, floored):
+        lr.optim.param_groups[1]["lr"] = 0.05  # fast alpha (and critics) so that 60 updates move it far
+        for _ in range(60):
+            out = lr.update(batch)
+    assert float(free.loss._alpha) < 0.15
+    assert out["alpha"] == pytest.approx(0.15, rel=1e-5) and float(floored.loss._alpha) >= 0.15 * (1 - 1e-6)
+    with pytest.raises(ValueError, match="alpha_min"):
+        SACConfig(alpha_min=0.5)
+    with pytest.raises(ValueError, match="keep_best_by"):
+        SACConfig(keep_best_by="return")
+
+
+def test_final_success_counts_only_charts_that_hold_on_the_whole_trace():
+    from agents.evaluate import EvalResult
+
+    z = np.zeros(3, dtype=bool)
+    res = EvalResult(3, {"c": np.array([True, True, False])}, {"c": np.array(["satisfied", "violated", "violated"])},
+                     z, z, z, np.full(3, 20.0))
+    assert res.success(("c",)).tolist() == [True, True, False]
+    assert res.success(("c",), final=True).tolist() == [True, False, False]
+    s = res.summary(("c",))
+    assert s["success_rate"] == pytest.approx(2 / 3) and s["final_success_rate"] == pytest.approx(1 / 3)
