@@ -212,6 +212,21 @@ def test_spawn_spread_keeps_the_order_and_widens_the_ranges():
     assert np.array_equal(Z.spawn(r1, Z.params_cls()), Z.spawn(r2, Z.params_cls(spawn_spread=0.0)))
 
 
+def test_spawn_standing_stops_a_and_c_only_and_adds_draws_only_when_on():
+    p = Z.params_cls(spawn_standing=0.3)
+    rng = np.random.default_rng(0)
+    v = np.stack([Z.spawn(rng, p) for _ in range(2000)])[:, :, 3]
+    stood = (v == 0).mean(axis=0)
+    assert 0.25 < stood[0] < 0.35 and stood[1] == 0 and 0.25 < stood[2] < 0.35
+    assert ((v == 0) | (v >= 10)).all()
+    with pytest.raises(ValueError):
+        Z.params_cls(spawn_standing=1.5)
+    r1, r2 = np.random.default_rng(4), np.random.default_rng(4)  # off: the same draws as before it existed
+    assert np.array_equal(Z.spawn(r1, Z.params_cls()), Z.spawn(r2, Z.params_cls(spawn_standing=0.0)))
+    pt = Z.draw_point(np.random.default_rng(5), Z.params_cls(spawn_standing=1.0))
+    assert pt["a.v"] == 0.0 == pt["c.v"] and pt["b.v"] > 0
+
+
 def test_rss_brake_only_where_the_distance_is_violated():
     v = np.array([15.0, 15.0, 15.0, 15.0])
     vl = np.array([15.0, 15.0, 0.0, 0.0])

@@ -31,7 +31,9 @@ x ~ U[45, 60] m on the left lane (so c.x < b.x < a.x, node P holds); y ~ lane ce
 m, heading ~ U[-0.02, 0.02] rad, speeds ~ U[10, 15] m/s independently. Domain randomisation
 (``spawn_spread = s > 0``, for training): the x ranges widen by ``s`` times their width on both
 sides, kept in the order c < b < a with at least 6 m between rear axles (b clipped into
-``(c + 6, a - 6)``), and speeds ~ U[10 - 5 s, 15 + 5 s] clipped to [2, 25] m/s.
+``(c + 6, a - 6)``), and speeds ~ U[10 - 5 s, 15 + 5 s] clipped to [2, 25] m/s. Standing starts
+(``spawn_standing = p > 0``, for training): a and c each start at v = 0 with probability ``p``
+(two more draws, after all others), so that the traffic learns to drive off from a standstill.
 
 Observation of a role: the margins of the distinct atoms of its sequence chart, of the rule and
 (a and c) of its safe-distance chart (with ``obs_dedupe="atoms"``: 16 margins for b, 26 for a and c),
@@ -84,7 +86,8 @@ reward term, chart and episode as it was; ``tests/test_scenario_pins.py`` now ho
 observation and reward term names and a digest of each chart file, so the next change of any of
 them under this id fails (it needs ``zipper_v1``). The id was not bumped for the two earlier
 changes: the shipped checkpoints (``agents/checkpoints/zipper_v0``) and every report record
-``zipper_v0`` and observe the names of today's version, which the pins fix.
+``zipper_v0`` and observe the names of today's version, which the pins fix. v0 (issue 21) —
+``spawn_standing`` added (default 0: no draw, so every episode, observation and term is unchanged).
 """
 
 from __future__ import annotations
@@ -115,10 +118,12 @@ class ZipperParams(Params):
     obs_range: float = 1000.0
     spawn_spread: float = 0.0  #: domain randomisation of the spawn (0: off; see the module docstring)
     works_x: float = WORKS_X  #: start of the works [m] (the region ``works`` of every zipper chart moves with it)
+    spawn_standing: float = 0.0  #: probability that a, and independently c, start at v = 0 [1] (0: off; for training)
 
     def validate(self) -> None:
         super().validate()
         self._range("spawn_spread", 0.0, 2.0)
+        self._range("spawn_standing", 0.0, 1.0)
         self._range("works_x", 150.0, 900.0)
 
 
@@ -256,6 +261,9 @@ class ZipperScenario(Scenario):
         if s > 0:
             notes.append(f"spawn_spread = {s:g}: six more draws (x, v per car) replace x and v; then a.x >= c.x + 12, "
                          "b.x clipped into [c.x + 6, a.x - 6], v clipped to [2, 25] m/s")
+        if params.spawn_standing > 0:
+            notes.append(f"spawn_standing = {params.spawn_standing:g}: two more draws (a, then c): a car whose draw is"
+                         " below it starts at v = 0")
         return ParameterSpace(cls.id, tuple(ps), tuple(notes))
 
     @classmethod
@@ -270,6 +278,10 @@ class ZipperScenario(Scenario):
             v = np.clip(10.0 - 5.0 * s + 5.0 * (1 + 2 * s) * w[:, 1], 2.0, 25.0)
             for i, r in enumerate("abc"):
                 point[f"{r}.x"], point[f"{r}.v"] = float(x[i]), float(v[i])
+        if params.spawn_standing > 0:  # standing starts (two draws after every other)
+            for r, u in zip("ac", rng.uniform(size=2)):
+                if u < params.spawn_standing:
+                    point[f"{r}.v"] = 0.0
         if overrides:
             space = cls.space(params)
             point.update({k: v for k, v in overrides.items() if space[k].kind in ("spawn", "behaviour")})
