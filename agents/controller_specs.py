@@ -66,7 +66,25 @@ def _checkpoint_controller(spec: ControllerSpec, scenario: str | None, role: str
     from scenarios.python_controller import PythonController
 
     pol = load_checkpoint(spec, scenario, role)
-    return PythonController(lambda obs, info: pol.act(obs), name=spec.text)
+    from scenarios.lateral import LATERAL_MAPS
+
+    if pol.meta.action_map not in LATERAL_MAPS.values():
+        return PythonController(lambda obs, info: pol.act(obs), name=spec.text)
+    # [accel, offset] (lane-offset or road-position action): the offset becomes steering by the
+    # tracking law on the car's own state, as PolicyDriver does for traffic (scenarios.lateral)
+    import numpy as np
+
+    import scenarios
+    from scenarios.lateral import action_centres, offset_steer_one
+
+    centres = action_centres(scenarios.get(pol.meta.scenario), pol.meta.action_map, pol.meta.scenario).tolist()
+
+    def act(obs, info):
+        a = pol.act(obs)
+        me = info["state"][info["role"]]
+        return np.array([a[0], offset_steer_one(me["y"], me["heading"], me["v"], float(a[1]), centres)])
+
+    return PythonController(act, name=spec.text)
 
 
 def _checkpoint_driver(spec: ControllerSpec, scenario: str, role: str) -> Any:

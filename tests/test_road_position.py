@@ -107,3 +107,39 @@ def test_scripted_overtaker_completes_the_footprint_chart():
     assert res.success(["overtaking_lanes"]).mean() == 1.0
     res = evaluate("overtaking_v0", {}, {"ego": "never_rejoins"}, episodes=20, seed=11)
     assert res.success(["overtaking_lanes"]).mean() == 0.0
+
+
+def test_a_road_position_checkpoint_under_test_steers_by_the_tracking_law(tmp_path):
+    """``--controller checkpoint:PATH`` of a road-position checkpoint: the bench turns the offset
+    into steering as the traffic's PolicyDriver does (it used to apply the offset as a steering
+    angle and leave the road), so the bench's trace is the batched core's run, sample for sample."""
+    import csv
+
+    import torch
+
+    from agents.policy import save_checkpoint
+    from bench.config import BenchConfig
+    from bench.run import run_bench
+
+    probe = scenarios.ScenarioCore(OT, 1, OT.params_cls())
+    pol = _policy(probe, 0.4, seed=3)
+    state = {}
+    for i, (w, b) in enumerate(pol.layers):  # NumpyPolicy keeps (in, out) matrices; torch (out, in)
+        state[f"{2 * i}.weight"], state[f"{2 * i}.bias"] = torch.as_tensor(w.T.copy()), torch.as_tensor(b)
+    save_checkpoint(tmp_path / "ego", state, pol.meta)
+    cfg = BenchConfig(scenario="overtaking_v0", controller=f"checkpoint:{tmp_path / 'ego'}", episodes=1, seed=7,
+                      agents="builtin")
+    run_bench(cfg, tmp_path / "r", quiet=True, traces=True)
+    with open(tmp_path / "r" / "traces" / "episode-000.csv") as f:
+        rows = [(float(r["ego.x"]), float(r["ego.y"])) for r in csv.DictReader(f)]
+    core = scenarios.ScenarioCore(OT, 1, OT.params_cls(), drivers={"ego": PolicyDriver(pol)})
+    core.reset(seed=7)
+    ego = core.role_index["ego"]
+    ref = [(float(core.x[0, ego]), float(core.y[0, ego]))]
+    while True:
+        res = core.step(None)
+        ref.append((float(core.x[0, ego]), float(core.y[0, ego])))
+        if res.terminated[0] or res.truncated[0]:
+            break
+    assert len(rows) == len(ref) > 500  # the same episode, as long (the old path left the road within 1 s)
+    assert max(abs(a[0] - b[0]) + abs(a[1] - b[1]) for a, b in zip(rows, ref)) < 1e-9
