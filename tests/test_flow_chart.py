@@ -43,3 +43,13 @@ def test_flow_chart_is_the_phantom_stop_rule_sample_by_sample(role):
         stopped_free[k] = bool(safety.phantom_stops(one, t[k:k + 1], [role], Z.lanes, [WORKS], min_duration=0.0))
     assert np.array_equal(holds, ~stopped_free)
     assert 200 < stopped_free.sum() < n - 200  # both outcomes are well represented
+
+
+@pytest.mark.parametrize("role", ["a", "c"])
+def test_speed_chart_holds_exactly_at_or_below_60_kmh_for_its_own_role(role):
+    core = scenarios.ScenarioCore(Z, 5, Z.params_cls(), external=("a", "b", "c"))
+    core.reset(seed=0)
+    for r in "abc":
+        core._buf[:, 3, core.role_index[r]] = [0.0, 16.0, 16.67, 16.68, 30.0] if r == role else 30.0
+    vals, _ = core.compiled[f"zipper_speed_{role}"].view_values(core.signals)
+    assert np.broadcast_to(np.asarray(vals[0]).reshape(-1), (5,)).tolist() == [True, True, True, False, False]
