@@ -180,7 +180,7 @@ def build_document(cfg, sc, space, dims, fix, params, charts, evals, clusters, s
                                            "term": best["objective_term"], "point": best["point"]},
         "best_robustness": best_rob,
         "clusters": [],
-        "run": {"wall_s": round(wall, 3), "workers": cfg.workers,
+        "run": {"wall_s": round(wall, 3), "workers": cfg.workers, "ray": getattr(cfg, "ray", None),
                 "episodes_per_minute": round(60.0 * len(evals) / wall, 2) if wall > 0 else None},
         "evaluations_list": [],
     }

@@ -9,7 +9,8 @@ from the optimiser, ``--fix`` ones are fixed, the rest are the space's constants
 minimises the objective of :mod:`bench.falsify.objective` (normalised per-atom robustness by
 default) in ask/tell batches, CMA-ES from the ``cmaes`` package (``--method cmaes``) or uniform
 random sampling of the search box (``--method random``, the baseline). Episodes of one batch run
-in ``--workers`` processes. (``--ray`` is not offered: use ``--workers``.)
+in ``--workers`` processes, or on Ray actors with ``--ray [ADDRESS]`` (:mod:`bench.falsify.ray_eval`),
+with the same results as one process.
 
 - An *invalid* episode (the traffic caused a collision, left the road or entered a blocked area,
   :mod:`bench.validity`) and a *faulted* one (the controller under test faulted) is never a
@@ -105,6 +106,7 @@ class FalsifyConfig:
     cluster_radius: float = 0.2
     stop_at_first: bool = False
     lockstep: int = 1  # --lockstep K: a batch's points K at a time in one batched core (bench.lockstep)
+    ray: str | None = None  # --ray: None no Ray, "" a local instance, else an address (bench.falsify.ray_eval)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -134,6 +136,9 @@ def add_falsify_arguments(p) -> None:
                    help="scenario parameter (repeatable), as in tscbench run (default: none)")
     p.add_argument("--seed", type=int, default=0, help="seed of the optimiser and of every episode")
     p.add_argument("--workers", type=int, default=1, help="evaluate each batch in N processes")
+    p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                   help="evaluate each batch on Ray actors (a local instance when no address is given; HOST:PORT,"
+                        " ray://HOST:PORT or auto for a running cluster); not with --workers or --lockstep (default: no Ray)")
     from bench.run_cli import add_lockstep_argument
 
     add_lockstep_argument(p)
@@ -164,6 +169,7 @@ def cmd_falsify(args) -> int:
     from agents.argcheck import ArgError
     from agents.run_options import ParamError, parse_params
     from bench.config import BenchError
+    from bench.falsify.ray_eval import RayAddressError
 
     try:
         fixed, swept = parse_params(args.param)
@@ -175,11 +181,11 @@ def cmd_falsify(args) -> int:
             ranges=_pairs(args.range, "--range", ranges=True), seed=args.seed, workers=args.workers,
             role=args.role, agents=args.agents, params=fixed, step_timeout=args.step_timeout, popsize=args.popsize,
             sigma0=args.sigma0, cluster_radius=args.cluster_radius, stop_at_first=args.stop_at_first,
-            lockstep=getattr(args, "lockstep", 1),
+            lockstep=getattr(args, "lockstep", 1), ray=getattr(args, "ray", None),
         )
         status, _ = run_falsify(cfg, args.out, quiet=args.quiet)
         return status
-    except (FalsifyError, BenchError, ParamError, ArgError) as exc:
+    except (FalsifyError, BenchError, ParamError, ArgError, RayAddressError) as exc:
         print(f"tscbench falsify: {exc}", file=sys.stderr)
         return EXIT_USAGE
 
@@ -210,6 +216,11 @@ def check_falsify_arguments(cfg: FalsifyConfig) -> None:
     from bench.preflight import check_lockstep
 
     check_lockstep(cfg.lockstep)
+    if cfg.ray is not None and cfg.workers > 1:
+        raise FalsifyError(f"--ray with --workers {cfg.workers}: Ray places the evaluations on the cluster's CPUs; give one")
+    if cfg.lockstep > 1 and (cfg.ray is not None or cfg.workers > 1):
+        raise FalsifyError(f"--lockstep {cfg.lockstep} with {'--ray' if cfg.ray is not None else f'--workers {cfg.workers}'}:"
+                           " lockstep batches a batch's points in one process (--workers 1, no --ray)")
     check_seed("--seed", cfg.seed)
     if cfg.popsize is not None:  # CMA-ES's weights divide by zero below 4 (one parent)
         low = 4 if cfg.method == "cmaes" else 2
@@ -233,6 +244,10 @@ def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, t
     from scenarios.space import SpaceError, space_of
 
     check_falsify_arguments(cfg)
+    if cfg.ray is not None:  # a malformed address, or one where nothing answers: exit 2 before any work
+        from bench.falsify.ray_eval import check_address
+
+        check_address(cfg.ray)
     bcfg = BenchConfig(scenario=cfg.scenario, controller=cfg.controller, role=cfg.role, episodes=1, seed=cfg.seed,
                        params=dict(cfg.params), agents=cfg.agents, step_timeout=cfg.step_timeout)
     sc, _ = scenario_role(bcfg)
@@ -419,14 +434,22 @@ def _eval_in_worker(at: Mapping[str, Any], charts: Sequence[str]) -> dict:
 
 
 class Evaluator:
-    """Evaluates batches of points, in this process or in ``workers`` processes; ``param_names``:
-    the searched Params fields (each point's values of them pick the runner, :class:`Runners`)."""
+    """Evaluates batches of points, in this process, in ``workers`` processes or on Ray (``ray``: an
+    address as for ``--ray``, :mod:`bench.falsify.ray_eval`); ``param_names``: the searched Params
+    fields (each point's values of them pick the runner, :class:`Runners`)."""
 
-    def __init__(self, bcfg, charts: Sequence[str], workers: int, param_names: Sequence[str] = ()) -> None:
+    def __init__(self, bcfg, charts: Sequence[str], workers: int, param_names: Sequence[str] = (),
+                 ray: str | None = None) -> None:
         self.charts = tuple(charts)
         self.pool = None
         self.runners: Runners | None = Runners(bcfg, param_names)
-        if workers > 1:
+        if ray is not None:
+            self.runners.close()
+            self.runners = None
+            from bench.falsify.ray_eval import RayEvaluator
+
+            self.pool = RayEvaluator(Runners, bcfg, charts, ray, param_names)  # RayAddressError: exit 2
+        elif workers > 1:
             import concurrent.futures as cf
             import multiprocessing as mp
 
@@ -444,6 +467,8 @@ class Evaluator:
             return evaluate_lockstep(self.runners, points, self.charts, outcome, EpisodeRunner, make_controller)
         if self.pool is None:
             return [self.runners.evaluate(p, self.charts) for p in points]
+        if not hasattr(self.pool, "submit"):  # bench.falsify.ray_eval.RayEvaluator
+            return self.pool(points)
         futures = [self.pool.submit(_eval_in_worker, p, self.charts) for p in points]
         return [f.result() for f in futures]
 
@@ -453,7 +478,7 @@ class Evaluator:
         if self.pool is not None:
             from bench.pool import stop_pool
 
-            stop_pool(self.pool)
+            self.pool.close() if not hasattr(self.pool, "submit") else stop_pool(self.pool)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -517,7 +542,7 @@ def _run_locked(cfg: FalsifyConfig, out: Any, quiet: bool, sc: Any, space: Any, 
     evals: list[dict] = []
     scales: dict[str, float] | None = None
     # a bad --agents or controller: exit 2 before the bar
-    evaluator = Evaluator(bcfg, charts, cfg.workers, [d.name for d in dims if d.kind == "param"])
+    evaluator = Evaluator(bcfg, charts, cfg.workers, [d.name for d in dims if d.kind == "param"], ray=cfg.ray)
     bar = _bar(cfg.budget, f"falsify {cfg.scenario} {cfg.method}", quiet)
     t0 = time.perf_counter()
     journal = open(out / JOURNAL, "w", encoding="utf-8")  # each batch's evaluations as they finish (O(1) each)
