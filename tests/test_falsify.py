@@ -347,3 +347,25 @@ def test_falsify_searches_the_works_position_and_the_episode_time_and_replays_th
     rep = json.loads((rout / "report.json").read_text())
     assert rep["episodes"][0]["point"] == first["point"]
     capsys.readouterr()
+
+
+def test_infinite_robustness_is_null_with_the_marker_and_the_reason():
+    """falsify's JSON: an infinite robustness, per-atom term or objective is null, with the strict
+    writer's KEY_nonfinite and falsify's KEY_note (docs/falsify.md); finite values are untouched."""
+    import math
+
+    from bench.falsify.outputs import NOTES, _json_safe
+    from tsc_core.strictjson import dumps_strict, loads_strict
+
+    r = {"robustness": {"zipper_rule": math.inf, "other": 1.5}, "atoms": {"zipper_rule": {"Q: b.y < 3": -math.inf}},
+         "terms": {"zipper_rule": math.inf, "zipper_rule | Q: b.y < 3": -math.inf}, "objective": math.inf,
+         "best_robustness": {"zipper_rule": -math.inf}, "wall_s": 0.25}
+    back = loads_strict(dumps_strict(_json_safe(r)))
+    assert back["robustness"] == {"zipper_rule": None, "zipper_rule_nonfinite": "inf",
+                                  "zipper_rule_note": NOTES["robustness"]["inf"], "other": 1.5}
+    assert back["atoms"]["zipper_rule"]["Q: b.y < 3_note"] == NOTES["atoms"]["-inf"]
+    assert back["terms"]["zipper_rule_note"] == NOTES["robustness"]["inf"]
+    assert back["terms"]["zipper_rule | Q: b.y < 3_note"] == NOTES["atoms"]["-inf"]
+    assert back["objective"] is None and back["objective_note"] == NOTES["objective"]["inf"]
+    assert back["best_robustness"]["zipper_rule_nonfinite"] == "-inf" and back["wall_s"] == 0.25
+    assert all(n.startswith(("+inf: ", "-inf: ")) for kind in NOTES.values() for n in kind.values())

@@ -102,6 +102,7 @@ def test_falsify_writes_null_with_the_reason_for_non_finite_numbers(capsys, tmp_
     """A falsify evaluation with an infinite robustness (a premise never met) and a NaN wall time:
     falsify.json, the journal a crash keeps and explanation.json hold null + reason, no "inf"."""
     import bench.falsify.search as falsify
+    from bench.falsify.outputs import NOTES
 
     real = falsify.Evaluator.__call__
     calls = []
@@ -125,11 +126,15 @@ def test_falsify_writes_null_with_the_reason_for_non_finite_numbers(capsys, tmp_
     assert "falsify.json" in seen and "falsify.evaluations.jsonl" in seen
     for ln in (tmp_path / "crash" / "falsify.evaluations.jsonl").read_text().splitlines():
         rec = loads_strict(ln)
-        assert rec["robustness"] == {"zipper_rule": None, "zipper_rule_nonfinite": "inf"}, rec["robustness"]
+        assert rec["robustness"] == {"zipper_rule": None, "zipper_rule_nonfinite": "inf",
+                                     "zipper_rule_note": NOTES["robustness"]["inf"]}, rec["robustness"]
         assert rec["wall_s"] is None and rec["wall_s_nonfinite"] == "nan"
         no_nonfinite_strings(rec)
     doc = loads_strict((tmp_path / "crash" / "falsify.json").read_text())
     assert doc["partial"] is True
+    for e in doc["evaluations_list"]:  # null, the strict writer's marker, and the reason in words
+        assert e["robustness"]["zipper_rule"] is None and e["robustness"]["zipper_rule_note"].startswith("+inf: ")
+    assert doc["best_robustness"]["zipper_rule_note"] == NOTES["robustness"]["inf"]
     no_nonfinite_strings(doc)
     calls.clear()
     status, _, err = cli(capsys, *[a if a != "4" else "2" for a in args], "--out", str(tmp_path / "ok"))

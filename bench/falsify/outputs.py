@@ -224,17 +224,63 @@ def _cmaes_version() -> str:
 # Outputs
 
 
+NOTES = {
+    "robustness": {"inf": "+inf: the chart holds at every robustness threshold: no margin of this episode bounds it",
+                   "-inf": "-inf: the chart fails at every robustness threshold: no margin could make it hold (e.g. a"
+                           " duration bound fails, or the episode ends first)"},
+    "atoms": {"inf": "+inf: the chart weakened to this literal holds at every threshold: no margin of this episode"
+                     " bounds the term (the literal decides nothing here)",
+              "-inf": "-inf: the chart weakened to this literal fails at every threshold (e.g. a duration bound fails,"
+                      " or the episode ends first)"},
+    "objective": {"inf": "+inf: every term of the objective is +inf (see robustness and atoms)",
+                  "-inf": "-inf: a term of the objective is -inf (see robustness and atoms)"},
+}
+"""The reason written beside an infinite robustness value in falsify's JSON (``KEY_note``, next to
+the strict writer's ``null`` and ``KEY_nonfinite``), by the kind of value: a chart's robustness
+(``robustness``, ``best_robustness``), a per-atom term (``atoms``, ``terms``), the objective."""
+_NOTED = {"robustness": "robustness", "best_robustness": "robustness", "atoms": "atoms", "terms": "terms"}
+
+
 def _json_safe(obj: Any) -> Any:
-    """Plain Python values (numpy scalars unwrapped, str keys). A non-finite float stays a float:
-    :func:`tsc_core.strictjson.dumps_strict` writes it as ``null`` with the reason alongside."""
+    """Plain Python values (numpy scalars unwrapped, str keys), each infinite robustness value with
+    its reason (:data:`NOTES`). A non-finite float stays a float:
+    :func:`tsc_core.strictjson.dumps_strict` writes it as ``null`` with ``KEY_nonfinite`` alongside."""
+    return _plain(obj)
+
+
+def _inf_word(v: Any) -> str | None:
+    return ("inf" if v > 0 else "-inf") if isinstance(v, float) and np.isinf(v) else None
+
+
+def _noted(d: Mapping, key: str) -> dict:
+    """``d`` (the value of ``key``: chart -> robustness, chart -> {literal: term}, or the terms,
+    where a key with " | " is a per-atom term) with ``KEY_note`` after each infinite value."""
+    out: dict = {}
+    for k, v in d.items():
+        out[k] = _noted(v, "atom") if key == "atoms" and isinstance(v, Mapping) else v
+        word = _inf_word(v)
+        if word is not None:
+            atom = key == "atom" or (key == "terms" and " | " in k)
+            out[f"{k}_note"] = NOTES["atoms" if atom else "robustness"][word]
+    return out
+
+
+def _plain(obj: Any) -> Any:
     if isinstance(obj, float):
         return obj
     if isinstance(obj, Mapping):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
+        out: dict = {}
+        for k, v in obj.items():
+            k, v = str(k), _plain(v)
+            out[k] = _noted(v, _NOTED[k]) if k in _NOTED and isinstance(v, Mapping) else v
+            word = _inf_word(v)
+            if k == "objective" and word is not None:
+                out[f"{k}_note"] = NOTES["objective"][word]
+        return out
     if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
+        return [_plain(v) for v in obj]
     if isinstance(obj, (np.floating,)):
-        return _json_safe(float(obj))
+        return _plain(float(obj))
     if isinstance(obj, (np.integer,)):
         return int(obj)
     if isinstance(obj, np.bool_):
