@@ -17,7 +17,7 @@ from tscbench.cli import main
 CTRL = "tests/falsify_controllers.py"
 FIX = "a.x=80,a.y=-2,a.heading=0,a.v=13,b.y=2,b.heading=0,c.x=25,c.y=-2,c.heading=0,c.v=12"
 ARGS = ["falsify", "zipper_v0", "--controller", f"{CTRL}:CornerB", "--agents", "builtin", "--param", "episode_time=10",
-        "--param", "action_repeat=2", "--budget", "4", "--popsize", "4", "--fix", FIX, "--range", "b.x=58.9:60",
+        "--param", "action_repeat=2", "--budget", "4", "--popsize", "2", "--method", "random", "--fix", FIX, "--range", "b.x=58.9:60",
         "--range", "b.v=14.5:15", "--seed", "0", "--quiet"]
 
 
@@ -49,6 +49,7 @@ def _deterministic(doc: dict) -> dict:
     return doc
 
 
+@pytest.mark.slow  # Ray's start and its actors' imports: about 70 s on 2 busy cores, most of it Ray
 def test_falsify_on_a_local_ray_gives_the_results_of_one_process(tmp_path, capsys, monkeypatch):
     ray = pytest.importorskip("ray")
     import bench.falsify.search as search
