@@ -53,3 +53,31 @@ def test_speed_chart_holds_exactly_at_or_below_60_kmh_for_its_own_role(role):
         core._buf[:, 3, core.role_index[r]] = [0.0, 16.0, 16.67, 16.68, 30.0] if r == role else 30.0
     vals, _ = core.compiled[f"zipper_speed_{role}"].view_values(core.signals)
     assert np.broadcast_to(np.asarray(vals[0]).reshape(-1), (5,)).tolist() == [True, True, True, False, False]
+
+
+@pytest.mark.parametrize("role", ["a", "c"])
+def test_resume_chart_asks_for_8_ms_past_the_works_start_on_a_free_way_only(role):
+    """Before the works anything goes; past their start (front bumper at x >= 300) the car drives
+    at least 8 m/s unless a car ahead in its lane band is within 30 m (the flow chart's exemption)."""
+    other = "b" if role != "b" else "a"
+    cases = [  # (x of the role's rear axle, its v, the other's x in the same lane band)
+        (200.0, 0.0, 900.0, True),  # before the works: a stop is the flow chart's business
+        (296.0, 7.0, 900.0, True),  # front at 299.65: not yet past the start
+        (296.5, 7.0, 900.0, False),  # front at 300.15, free way, too slow
+        (320.0, 8.0, 900.0, True),
+        (320.0, 2.0, 340.0, True),  # a car 20 m ahead: the way is not free
+        (320.0, 2.0, 360.0, False),  # 40 m ahead: free
+    ]
+    n = len(cases)
+    core = scenarios.ScenarioCore(Z, n, Z.params_cls(), external=("a", "b", "c"))
+    core.reset(seed=0)
+    for r in "abc":
+        i = core.role_index[r]
+        if r == role:
+            core._buf[:, :4, i] = [[x, -2.0, 0.0, v] for x, v, _, _ in cases]
+        elif r == other:
+            core._buf[:, :4, i] = [[xo, -2.0, 0.0, 0.0] for _, _, xo, _ in cases]
+        else:
+            core._buf[:, :4, i] = [[900.0, 2.0, 0.0, 10.0]] * n  # far ahead, other lane
+    vals, _ = core.compiled[f"zipper_resume_{role}"].view_values(core.signals)
+    assert np.broadcast_to(np.asarray(vals[0]).reshape(-1), (n,)).tolist() == [c[3] for c in cases]

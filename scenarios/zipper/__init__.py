@@ -16,7 +16,9 @@ charts     ``zipper_rule`` (Fig. 2a, premise-consequence), ``zipper_script`` (Fi
            P -> C1 -> C2 (no final queue Q: they complete by the role's own driving; monitored and
            payable, not default terms); a speed limit per traffic role, ``zipper_speed_a``,
            ``zipper_speed_c`` (60 km/h at the works, at every sample; monitored and payable as a
-           cost, not default terms, not observed)
+           cost, not default terms, not observed); drive on past the works, ``zipper_resume_a``,
+           ``zipper_resume_c`` (front at or past the works start: at least 8 m/s unless the way is
+           not free as in the flow charts; monitored and payable as a cost, not default terms)
 reward     per role: its sequence chart (Eq. 3 with ``reward_mode="paper"``, else progress), the
            rule (progress reward, always), for a and c their safe-distance chart (Eq. 3 with
            ``reward_mode="paper"``, else progress), ``collision``, ``offroad``, ``blocked_area`` (-1)
@@ -90,8 +92,8 @@ them under this id fails (it needs ``zipper_v1``). The id was not bumped for the
 changes: the shipped checkpoints (``agents/checkpoints/zipper_v0``) and every report record
 ``zipper_v0`` and observe the names of today's version, which the pins fix. v0 (issue 21) —
 ``spawn_standing`` added (default 0: no draw, so every episode, observation and term is unchanged).
-v0 (issue 21) — the monitored charts ``zipper_speed_a`` / ``zipper_speed_c`` added (every existing
-chart, default reward term and observation unchanged).
+v0 (issue 21) — the monitored charts ``zipper_speed_a`` / ``zipper_speed_c`` and ``zipper_resume_a``
+/ ``zipper_resume_c`` added (every existing chart, default reward term and observation unchanged).
 """
 
 from __future__ import annotations
@@ -214,7 +216,8 @@ class ZipperScenario(Scenario):
     #: the shipped charts (tsc_core/charts/NAME.yaml); zipper_flow_* and zipper_speed_* are monitored and payable by a
     #: reward spec, not in the default terms; the per-role sequences come from the script (derive_charts)
     chart_paths = {n: n for n in ("zipper_rule", "zipper_script", "zipper_safe_a", "zipper_safe_c", "zipper_flow_a",
-                                  "zipper_flow_c", "zipper_speed_a", "zipper_speed_c")}
+                                  "zipper_flow_c", "zipper_speed_a", "zipper_speed_c", "zipper_resume_a",
+                                  "zipper_resume_c")}
 
     @classmethod
     def derive_charts(cls, files: dict[str, ChartFile]) -> dict[str, ChartFile]:
