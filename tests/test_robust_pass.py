@@ -175,7 +175,10 @@ def test_batched_rows_and_irregular_times():
 
 def test_plan_covers_the_shipped_shapes():
     a, b, q = anode("p0"), anode("p1"), anode("p2")
-    assert R.plan(Seq((a, Concurrent((Seq((a, b)), Seq((b, a)))), q))) is None  # both ends free: bisection
+    # both ends free: a max-min automaton without duration bounds (tsc_core.robust_nfa), else bisection
+    assert R.plan(Seq((a, Concurrent((Seq((a, b)), Seq((b, a)))), q))) == "forward"
+    assert R.plan(Seq((a, Concurrent((Seq((anode("p0", 0.2), b)), Seq((b, a)))), q))) is None
+    assert R.plan(Seq((a, Not(Seq((a, b))), q))) is None
     assert R.plan(Seq((a, Concurrent((a, b)), q))) == "forward"  # a concurrency of nodes is one node
     assert R.plan(Seq((a, Not(b)))) == "backward"
     zipper = PremiseConsequence(a, TRUE, Concurrent((Seq((TRUE, q)), b)))
@@ -225,7 +228,8 @@ def test_online_running_robustness_equals_prefixes(chart, hz, n, data):
 
 def test_online_refuses_premise_consequence_outside_its_fragment():
     for chart in (PremiseConsequence(anode("p0"), TRUE, Seq((anode("p0"), anode("p1")))),
-                  PremiseConsequence(anode("p0"), anode("p1"), anode("p1"))):
+                  PremiseConsequence(anode("p0"), anode("p1", 0.2), anode("p1")),
+                  PremiseConsequence(anode("p0"), TRUE, Choice((anode("p1", 0.2), anode("p2"))))):
         assert not RO.online_pc_supported(chart)
         c = compile_chart(chart, BOARD, 0.1)
         with pytest.raises(NotImplementedError, match="online robustness covers basic charts"):
@@ -321,13 +325,13 @@ def test_online_monitor_tracks_robustness():
 
 
 def test_shipped_charts_plans():
-    """Every shipped chart but the literal Fig. 2b script (a concurrency of sequences between two
-    nodes) is read by the single pass."""
+    """Every shipped chart is read by the single pass, the literal Fig. 2b script (a concurrency of
+    sequences between two nodes, no duration bounds) through a max-min automaton."""
     from tsc_core import CHARTS_DIR, load_chart
 
     plans = {p.stem: R.plan(load_chart(p).chart) for p in sorted(CHARTS_DIR.glob("*.yaml"))}
-    assert plans["zipper_script"] is None
-    assert all(v is not None for k, v in plans.items() if k != "zipper_script"), plans
+    assert plans["zipper_script"] == "forward"
+    assert all(v is not None for v in plans.values()), plans
 
 
 @settings(max_examples=200 * SCALE, **SETTINGS)

@@ -70,6 +70,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import charts as C
+from .robust_nfa import nfa_ok, nfa_transfer
 
 __all__ = [
     "AtomMargin",
@@ -253,7 +254,7 @@ def supported(x: C.BasicChart, point: bool = True) -> bool:
     if isinstance(x, C.Choice):
         return all(supported(p, point) for p in x.parts)
     if isinstance(x, C.Concurrent):
-        return all(supported(p, True) for p in x.parts) if point else _window_like(x)
+        return all(supported(p, True) for p in x.parts) if point else _window_like(x) or nfa_ok(x)
     if isinstance(x, C.Not):
         return point and supported(x.part, True)
     assert isinstance(x, C.Seq)
@@ -347,6 +348,8 @@ class _Pass:
         if isinstance(x, C.Choice):
             return np.maximum.reduce([self.run(p, w) for p in x.parts]) if len(x.parts) > 1 else self.run(x.parts[0], w)
         if isinstance(x, C.Concurrent):
+            if w is not None and not _window_like(x):  # both ends free, no duration bounds
+                return nfa_transfer(x, self.margins, w)
             if w is not None:
                 return self.node(*self.window(x), w)
             outs = [self.run(p, None) for p in x.parts]
@@ -369,6 +372,8 @@ class _Pass:
         n = self.n
         if isinstance(x, C.TrueChart):
             return INF if w is None else float(w.max())
+        if isinstance(x, C.Concurrent) and w is not None and not _window_like(x):
+            return float(nfa_transfer(x, self.margins, w)[n])
         if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and w is not None:
             m, lo, hi = self.window(x) if isinstance(x, C.Concurrent) else (self.margins[x.name], *self.bounds(x))
             if hi is not None and hi < lo or lo > n:

@@ -12,6 +12,7 @@ from collections import deque
 
 from . import charts as C
 from .robust import INF, _window_like, plan, supported
+from .robust_nfa import NfaStream, TrackedPC, nfa_ok, unbounded
 
 __all__ = ["OnlineRobustness", "online_pc_supported"]
 
@@ -308,8 +309,49 @@ def online_pc_supported(chart) -> bool:
       inside the max over the starts, so every cut of every start would be kept;
     - a history the forward pass does not read (:func:`tsc_core.robust.supported`).
     """
-    return (isinstance(chart, C.PremiseConsequence) and isinstance(chart.future, C.TrueChart)
-            and supported(chart.history) and _co_ok(chart.consequence))
+    if not isinstance(chart, C.PremiseConsequence) or not supported(chart.history):
+        return False
+    if isinstance(chart.future, C.TrueChart) and _co_ok(chart.consequence):
+        return True
+    return _tracked_ok(chart)
+
+
+def _tracked_ok(chart) -> bool:
+    return nfa_ok(chart.future) and neg_clauses(chart.consequence) is not None
+
+
+#: The most clauses, and nodes per clause, of :func:`neg_clauses` the tracked stream keeps.
+MAX_CLAUSES, MAX_CLAUSE = 16, 4
+
+
+def neg_clauses(x) -> list[frozenset[str]] | None:
+    """``-rob(x, [m, n))`` as a max over clauses of a min over nodes of ``max(-margin[m:n])``,
+    for ``x`` built from nodes without duration bounds and ``true`` by choice (the min of the
+    parts' negations: clauses crossed) and concurrency (the max: clauses joined); ``[]`` is
+    ``-inf`` (``x`` holds wherever ``true`` does). None outside that fragment or past
+    :data:`MAX_CLAUSES` / :data:`MAX_CLAUSE`."""
+    if isinstance(x, C.TrueChart):
+        return []
+    if isinstance(x, C.Node):
+        return [frozenset([x.name])] if unbounded(x) else None
+    if isinstance(x, C.Seq):
+        return neg_clauses(x.parts[0]) if len(x.parts) == 1 else None
+    if not isinstance(x, (C.Choice, C.Concurrent)):
+        return None
+    parts = [neg_clauses(p) for p in x.parts]
+    if any(p is None for p in parts):
+        return None
+    if isinstance(x, C.Concurrent):
+        out = [c for p in parts for c in p]
+    else:
+        out = [frozenset()]
+        for p in parts:
+            out = [a | b for a in out for b in p]
+    out = [c for c in set(out) if not any(d < c for d in out)]  # a clause with more nodes is no larger
+    out.sort(key=lambda c: (len(c), sorted(c)))
+    if len(out) > MAX_CLAUSES or any(len(c) > MAX_CLAUSE for c in out):
+        return None
+    return out
 
 
 class _PCStream:
@@ -392,9 +434,13 @@ class OnlineRobustness:
     def _build(self, x, point: bool):
         dt = self.compiled.dt
         if isinstance(x, C.PremiseConsequence):
-            return _PCStream(self._build(x.history, True), self._co(x.consequence))
+            if isinstance(x.future, C.TrueChart) and _co_ok(x.consequence):
+                return _PCStream(self._build(x.history, True), self._co(x.consequence))
+            return TrackedPC(self._build(x.history, True), x.future, neg_clauses(x.consequence), self.index)
         if isinstance(x, C.TrueChart):
             return _TrueStream(point)
+        if isinstance(x, C.Concurrent) and not point and not _window_like(x):  # both ends free
+            return NfaStream(x, self.index)
         if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and not point:
             if isinstance(x, C.Node):
                 lo, hi = C.duration_samples(x, dt)

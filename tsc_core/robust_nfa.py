@@ -1,0 +1,252 @@
+"""Max-min automata: the robustness of a part without duration bounds from weighted starts.
+
+The single pass (:mod:`tsc_core.robust`) handles a concurrency or a negation only where its start
+is fixed. A concurrency of sequences in a later part of a sequence (the literal Fig. 2b script,
+``seq(P, concurrent(seq(A1, A2), seq(B1, .., B4), seq(C1, C2)), Q)``) has both ends free. When
+every node inside it has no duration bound (and there is no ``not``), it is a finite automaton
+whose runs are the segmentations, read in the (max, min) semiring:
+
+- a node is one state with a loop (each sample spent in it reads its margin), ``true`` one
+  state that reads ``+inf``;
+- ``seq``: the parts' automata chained (each final state of a part leads to each initial state of
+  the next); ``choice``: their disjoint union;
+- ``concurrent``: the product (both parts read every sample; the pair reads the min of the two).
+
+A run on ``[b, e)`` enters one state per sample; its value is the min of what it read. The max
+over the runs is exactly ``rob(X, [b, e))`` of :mod:`tsc_core.robust`'s contract: for ``seq`` the
+runs are the switching points, and min distributes over max, so the product's best run is the min
+of the parts' best runs (``concurrent``). From a weight per start ``w[b]`` the transfer
+``out[e] = max_b min(w[b], rob(X, [b, e)))`` is one forward sweep of a vector over the states:
+``v'[t] = min(x_t, max(max_{s -> t} v[s], w[i] if t is initial))``, ``out[i + 1] = max_{t final}
+v'[t]``, with ``x_t`` the margin the state reads at sample ``i``. The work per sample is one max
+per transition, whatever the sample rate (the automaton is the chart's, not the trace's); the
+states are capped (:data:`MAX_STATES`), above which the pass leaves the chart to the bisection.
+Every step is a min or a max of input floats, so the values are the bisection's exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import charts as C
+
+__all__ = ["MAX_STATES", "Nfa", "NfaStream", "build", "nfa_ok", "nfa_transfer", "unbounded"]
+
+INF = np.inf
+#: The most states an automaton of the pass may have (a product of the concurrent parts' sizes).
+MAX_STATES = 512
+
+
+def unbounded(x: C.Node) -> bool:
+    """A node without a duration bound (a minimum of at most zero is one sample: no bound)."""
+    return x.max_duration is None and (x.min_duration is None or x.min_duration <= 0)
+
+
+def _size(x) -> int | None:
+    if isinstance(x, C.Node):
+        return 1 if unbounded(x) else None
+    if isinstance(x, C.TrueChart):
+        return 1
+    if isinstance(x, (C.Seq, C.Choice, C.Concurrent)):
+        sizes = [_size(p) for p in x.parts]
+        if any(s is None for s in sizes):
+            return None
+        if isinstance(x, C.Concurrent):
+            out = 1
+            for s in sizes:
+                out = min(out * s, MAX_STATES + 1)
+            return out
+        return sum(sizes)
+    return None  # not: its negation is no max-min automaton
+
+
+def nfa_ok(x) -> bool:
+    """Is ``x`` a part without duration bounds or ``not`` and with at most :data:`MAX_STATES`
+    states (so :func:`nfa_transfer` computes it from weighted starts)?"""
+    s = _size(x)
+    return s is not None and s <= MAX_STATES
+
+
+@dataclass(frozen=True)
+class Nfa:
+    """States (each the tuple of node names whose min margin it reads; ``()`` reads ``+inf``),
+    transitions ``(from, to)``, the initial and the final states."""
+
+    names: tuple[tuple[str, ...], ...]
+    trans: tuple[tuple[int, int], ...]
+    init: tuple[int, ...]
+    final: tuple[int, ...]
+
+    def preds(self) -> np.ndarray:
+        """(S, D) predecessor indices, padded with ``S`` (a state that stays ``-inf``)."""
+        S = len(self.names)
+        by = [[] for _ in range(S)]
+        for s, t in self.trans:
+            by[t].append(s)
+        D = max([len(p) for p in by] + [1])
+        return np.array([p + [S] * (D - len(p)) for p in by], dtype=np.intp).reshape(S, D)
+
+
+def _shift(a: Nfa, k: int) -> tuple:
+    return (tuple((s + k, t + k) for s, t in a.trans), tuple(s + k for s in a.init), tuple(s + k for s in a.final))
+
+
+def build(x) -> Nfa:
+    """The automaton of ``x`` (:func:`nfa_ok` must hold)."""
+    if isinstance(x, C.Node):
+        return Nfa(((x.name,),), ((0, 0),), (0,), (0,))
+    if isinstance(x, C.TrueChart):
+        return Nfa(((),), ((0, 0),), (0,), (0,))
+    parts = [build(p) for p in x.parts]
+    if isinstance(x, C.Concurrent):
+        out = parts[0]
+        for b in parts[1:]:
+            Sb = len(b.names)
+            names = tuple(na + nb for na in out.names for nb in b.names)
+            trans = tuple((sa * Sb + sb, ta * Sb + tb) for sa, ta in out.trans for sb, tb in b.trans)
+            init = tuple(sa * Sb + sb for sa in out.init for sb in b.init)
+            final = tuple(sa * Sb + sb for sa in out.final for sb in b.final)
+            out = Nfa(names, trans, init, final)
+        return out
+    names, trans, init, final, k = (), (), (), (), 0
+    for i, p in enumerate(parts):
+        pt, pi, pf = _shift(p, k)
+        names, trans = names + p.names, trans + pt
+        if isinstance(x, C.Choice):
+            init, final = init + pi, final + pf
+        else:
+            init = pi if i == 0 else init
+            trans = trans + tuple((f, s) for f in final for s in pi)
+            final = pf
+        k += len(p.names)
+    return Nfa(names, trans, init, final)
+
+
+def nfa_transfer(x, margins: Mapping[str, np.ndarray], w: np.ndarray) -> np.ndarray:
+    """``out[e] = max_b min(w[b], rob(x, [b, e)))`` for ``e = 0..n`` (``w`` of shape ``(n,)``;
+    ``x`` as :func:`nfa_ok` allows; ``margins``: node name -> ``(n,)``). Before the first start
+    that weighs more than ``-inf`` every state is ``-inf``, so the sweep begins there."""
+    n = len(w)
+    out = np.full(n + 1, -INF)
+    live = np.flatnonzero(w > -INF)
+    if not len(live):
+        return out
+    b0 = int(live[0])
+    a = build(x)
+    S, k = len(a.names), n - b0
+    X = np.full((k, S), INF)  # the margin each state reads at each sample from b0 on
+    for s, ns in enumerate(a.names):
+        for name in ns:
+            np.minimum(X[:, s], margins[name][b0:], out=X[:, s])
+    # row i: the states after i samples, then -inf (a missing predecessor), then the weight of
+    # the start at sample i (a predecessor of every initial state)
+    V = np.full((k + 1, S + 2), -INF)
+    V[:k, S + 1] = w[b0:]
+    P = a.preds()
+    for t in a.init:
+        P = _add_pred(P, t, S + 1, S)
+    for i in range(k):
+        np.minimum(V[i].take(P).max(axis=1), X[i], out=V[i + 1, :S])
+    out[b0 + 1 :] = V[1:, list(a.final)].max(axis=1)
+    return out
+
+
+def _add_pred(P: np.ndarray, t: int, s: int, pad: int) -> np.ndarray:
+    """``P`` with ``s`` among the predecessors of ``t`` (a column more where ``t``'s row is full)."""
+    free = np.flatnonzero(P[t] == pad)
+    if not len(free):
+        P = np.concatenate([P, np.full((len(P), 1), pad, dtype=P.dtype)], axis=1)
+        free = [P.shape[1] - 1]
+    P[t, free[0]] = s
+    return P
+
+
+class NfaStream:
+    """The transfer of :func:`nfa_transfer`, one sample at a time (for
+    :class:`tsc_core.robust_online.OnlineRobustness`): ``step(w, m)`` takes the weight of the start
+    at this sample and the views' margins (bit order) and returns ``out`` at the next end."""
+
+    def __init__(self, x, index: Mapping[str, int]) -> None:
+        a = build(x)
+        S = len(a.names)
+        k = max(index.values(), default=-1) + 1
+        width = max([len(ns) for ns in a.names] + [1])
+        self.J = np.array([[index[nm] for nm in ns] + [k] * (width - len(ns)) for ns in a.names], dtype=np.intp)
+        self.P = a.preds()
+        self.init = np.zeros(S, dtype=bool)
+        self.init[list(a.init)] = True
+        self.F = np.array(a.final, dtype=np.intp)
+        self.k = k
+        self.v = np.full(S + 1, -INF)
+
+    def weights(self, m) -> np.ndarray:
+        mm = np.empty(self.k + 1)
+        mm[: self.k] = m[: self.k] if self.k else ()
+        mm[self.k] = INF
+        return mm[self.J].min(axis=1)
+
+    def step(self, w: float, m) -> float:
+        v = self.v
+        p = v[self.P].max(axis=1)
+        if w > -INF:
+            np.maximum(p, np.where(self.init, w, -INF), out=p)
+        np.minimum(p, self.weights(m), out=v[:-1])
+        return float(v[self.F].max())
+
+
+class TrackedPC:
+    """The running robustness of a premise-consequence chart ``(H, F, C)`` with a future ``F``
+    that :func:`nfa_ok` accepts and a consequence whose negation is a max over clauses of a min over
+    nodes ``i`` of ``N_i(m, n) = max(-margin_i[m:n])`` (:func:`tsc_core.robust_online.neg_clauses`):
+    ``-max_m min(h[m], rob(F, [m, n)), max_T min_{i in T} N_i(m, n))``, ``h`` the history's running
+    value (``history``: its stream, read forward).
+
+    Per clause ``T`` and subset ``U`` of it, and per state ``s`` of ``F``'s automaton, it keeps
+    ``B_U[s] = max_m min(h[m], V_m[s], min_{i in U} N_i(m, n))`` (``V_m[s]``: the best run of
+    ``F`` from ``m`` now in ``s``; ``B_{}`` is the plain transfer). A sample with margins ``q_i =
+    -margin_i`` raises each ``N_i`` to ``max(N_i, q_i)``, and ``min_{i in U} max(N_i, q_i)`` is the
+    max over ``U' <= U`` of ``min(min_{i in U'} q_i, min_{i in U - U'} N_i)``, so (min distributes
+    over max) ``B_U' = max_{U'} min(min_{U'} q, P_{U - U'})``, ``P`` the automaton step of each
+    ``B``; the start at this sample enters through ``B_{}`` alone (its ``N`` are still empty).
+    Work per sample: ``3 ** |T|`` steps of the automaton per clause, whatever the sample rate.
+    """
+
+    def __init__(self, history, future, clauses, index: Mapping[str, int]) -> None:
+        self.history, self.h = history, -INF
+        self.f = NfaStream(future, index)
+        a = build(future)
+        S = len(a.names)
+        P = a.preds()
+        for t in a.init:
+            P = _add_pred(P, t, S + 1, S)
+        self.P, self.S = P, S
+        self.clauses = []
+        for c in clauses:
+            js = np.array([index[nm] for nm in sorted(c)], dtype=np.intp)
+            kk = len(js)
+            bits = np.array([[u >> j & 1 for j in range(kk)] for u in range(1 << kk)], dtype=bool).reshape(1 << kk, kk)
+            pairs = [(u, sub, u ^ sub) for u in range(1 << kk) for sub in range(1 << kk) if sub & u == sub]
+            U, sub, rest = (np.array(v, dtype=np.intp) for v in zip(*pairs))
+            starts = np.flatnonzero(np.r_[True, U[1:] != U[:-1]])
+            B = np.full((1 << kk, S + 2), -INF)
+            self.clauses.append((js, bits, sub, rest, starts, B))
+
+    def step(self, w: float, m) -> float:
+        """One sample (``w`` is unused: the starts are weighted by the history)."""
+        x = self.f.weights(m)
+        g = -INF
+        S, F = self.S, self.f.F
+        for js, bits, sub, rest, starts, B in self.clauses:
+            B[0, S + 1] = self.h
+            PU = np.minimum(B[:, self.P].max(axis=2), x)  # (2**k, S): each B stepped
+            q = -np.asarray(m, dtype=float)[js]
+            qmin = np.where(bits, q, INF).min(axis=1)
+            vals = np.minimum(qmin[sub][:, None], PU[rest])
+            B[:, :S] = np.maximum.reduceat(vals, starts, axis=0)
+            top = float(B[-1, F].max())
+            g = top if top > g else g
+        self.h = self.history.step(INF, m)
+        return -g
