@@ -1,0 +1,258 @@
+"""Free-start parts without duration bounds (tsc_core.robust_nfa): offline and online.
+
+- The automaton's transfer against the max over every start of tests/reference.py's value.
+- Charts with a concurrency of sequences (or a choice inside one) between other parts, which the
+  pass used to leave to the bisection: the pass against the reference (short traces) and the
+  bisection (1 Hz to 1 kHz, bounds in seconds on the other parts), online after every sample.
+- zipper_script (the literal Fig. 2b) on generated zipper traces (irregular sample times too)
+  and on episodes of the simulator: the pass, the check and the online value equal the bisection.
+- Premise-consequence online (TrackedPC): a future of unbounded parts and a consequence of
+  unbounded nodes under choice and concurrency, after every sample, against the reference, the
+  offline pass and the bisection.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+import reference as ref
+from abstract_trace import BOARD, NAMES, anode
+from hypothesis import HealthCheck, given, reject, settings
+from hypothesis import strategies as st
+from test_lazy_monitor import zipper_traces
+from test_robust_pass import DURS, MARGIN, walks
+
+from tsc_core import CHARTS_DIR, load_chart
+from tsc_core import robust as R
+from tsc_core import robust_nfa as N
+from tsc_core import robust_online as RO
+from tsc_core.automata import TooLargeError
+from tsc_core.charts import TRUE, Choice, Concurrent, PremiseConsequence, Seq
+from tsc_core.monitor import OnlineMonitor, check_trace, compile_chart, robustness
+
+SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+
+
+def _compiled(chart, dt):
+    try:
+        return compile_chart(chart, BOARD, dt)
+    except TooLargeError:
+        reject()
+
+
+def free_parts(names, leaves=5):
+    """Parts without duration bounds or not: what the automaton covers."""
+    leaf = st.sampled_from([anode(n) for n in names]) | st.just(TRUE) | st.just(anode(names[0], 0.0))
+    return st.recursive(
+        leaf,
+        lambda inner: st.builds(lambda xs: Seq(tuple(xs)), st.lists(inner, min_size=2, max_size=3))
+        | st.builds(lambda xs: Choice(tuple(xs)), st.lists(inner, min_size=2, max_size=2))
+        | st.builds(lambda xs: Concurrent(tuple(xs)), st.lists(inner, min_size=2, max_size=3)),
+        max_leaves=leaves,
+    )
+
+
+@st.composite
+def timed(draw, names):
+    lo = draw(st.sampled_from(DURS))
+    hi = draw(st.sampled_from([d for d in DURS if d is None or lo is None or d >= lo]))
+    return anode(draw(st.sampled_from(names)), lo, hi)
+
+
+@st.composite
+def free_start_charts(draw):
+    """seq(X, concurrent(S1, S2, ..), Y[, Z]) with the concurrency's parts free (sequences and
+    choices of unbounded nodes), X / Y / Z nodes with bounds in seconds or free parts."""
+    names = NAMES[: draw(st.sampled_from([2, 3, 4]))]
+    parts = draw(st.lists(free_parts(names, 4), min_size=2, max_size=3))
+    conc = Concurrent(tuple(parts))
+    outer = timed(names) | free_parts(names, 2) | st.just(TRUE)
+    chain = [draw(outer), conc] + draw(st.lists(outer, min_size=0, max_size=2))
+    return Seq(tuple(chain))
+
+
+@settings(max_examples=150, **SETTINGS)
+@given(st.data())
+def test_transfer_equals_every_start(data):
+    names = NAMES[: data.draw(st.sampled_from([1, 2, 3]))]
+    x = data.draw(free_parts(names, 6))
+    assert N.nfa_ok(x)
+    n = data.draw(st.integers(1, 8))
+    margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
+    w = np.array(data.draw(st.lists(MARGIN, min_size=n, max_size=n)))
+    key = ref._key(margins)
+    want = np.full(n + 1, -np.inf)
+    for e in range(1, n + 1):
+        for b in range(e):
+            want[e] = max(want[e], min(w[b], ref._rob(x, key, b, e, 0.1)))
+    got = N.nfa_transfer(x, {k: np.asarray(v, dtype=float) for k, v in margins.items()}, w)
+    assert np.array_equal(got, want), (x, got, want)
+
+
+@settings(max_examples=80, **SETTINGS)
+@given(free_start_charts(), st.integers(1, 9), st.sampled_from([0.5, 1.0, 0.3]), st.data())
+def test_free_start_concurrency_equals_reference_and_bisection(chart, n, dt, data):
+    assert R.plan(chart) in ("forward", "backward")
+    c = _compiled(chart, dt)
+    margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in c.node_names}
+    want = ref.robustness(chart, margins, n, dt)
+    marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
+    assert R.robustness_value(c, marg) == want == robustness(c, marg)
+
+
+@settings(max_examples=40, **SETTINGS)
+@given(free_start_charts(), st.sampled_from([1.0, 10.0, 50.0, 200.0, 1000.0]), st.integers(1, 150), st.data())
+def test_free_start_concurrency_at_rates_and_online(chart, hz, n, data):
+    """Long traces at 1 Hz to 1 kHz against the bisection; online after every sample, the pass."""
+    c = _compiled(chart, 1.0 / hz)
+    k = len(c.node_names)
+    m = data.draw(walks(k, n))
+    rows = [m[j] for j in range(k)]
+    try:
+        want = robustness(c, rows)
+    except TooLargeError:
+        reject()
+    assert R.robustness_value(c, rows) == want
+    if R.plan(chart) != "forward":
+        return
+    on = RO.OnlineRobustness(c)
+    for i in range(n):
+        assert on.step(m[:, i].tolist()) == R.robustness_value(c, [r[: i + 1] for r in rows]), i
+    assert on.value == want
+
+
+# -- zipper_script -------------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=2)
+def script(dt):
+    return load_chart(CHARTS_DIR / "zipper_script.yaml").compile(dt)
+
+
+def _margins(c, sig):
+    _, margins = c.view_values(sig)
+    n = len(next(iter(sig.values())))
+    return [np.broadcast_to(np.asarray(m, dtype=float), (n,)) for m in margins]
+
+
+@settings(max_examples=25, **SETTINGS)
+@given(zipper_traces(), st.integers(0, 2**32 - 1))
+def test_zipper_script_pass_equals_bisection_on_generated_traces(trace, seed):
+    sig, t = trace
+    c = script(0.1)
+    assert R.plan(c.chart) == "forward"
+    marg = _margins(c, sig)
+    want = robustness(c, marg)
+    assert R.robustness_value(c, marg) == want
+    res = check_trace(c, sig, t, 0.1)
+    assert res.robustness == want
+    irregular = np.cumsum(np.random.default_rng(seed).uniform(0.02, 0.2, len(t)))
+    assert check_trace(c, sig, irregular, 0.1).robustness == want  # bounds count samples; there are none
+    assert R.robustness_result(c, sig, robustness).method == "pass"
+
+
+@functools.lru_cache(maxsize=1)
+def sim_traces():
+    """Whole zipper_v0 episodes of the scripted drivers (compliant, and b cutting in / merging
+    late), each world's signals up to its end."""
+    import scenarios
+
+    out = []
+    for b in ("compliant", "cut_in", "late"):
+        core = scenarios.make_batched("zipper_v0", 2, drivers={"a": "compliant", "b": b, "c": "compliant"})
+        core.reset(seed=100)
+        rows = [{k: np.array(v) for k, v in core.signals.items()}]
+        done, ends = np.zeros(2, dtype=bool), np.zeros(2, dtype=int)
+        while not done.all():
+            r = core.step(np.zeros((2, len(core.external), 2)))
+            rows.append({k: np.array(v) for k, v in core.signals.items()})
+            end = (r.terminated | r.truncated) & ~done
+            ends[end] = len(rows)
+            done |= end
+        for w in range(2):
+            out.append((b, core.dt, {k: np.array([row[k][w] for row in rows[: ends[w]]]) for k in rows[0]}))
+    return out
+
+
+@pytest.mark.parametrize("case", range(6))
+def test_zipper_script_on_simulated_episodes(case):
+    """Offline: the pass, the check and the bisection agree; online (OnlineMonitor, robustness=True)
+    the running value equals the pass on prefixes and the bisection at the end."""
+    driver, dt, sig = sim_traces()[case]
+    c = script(dt)
+    marg = _margins(c, sig)
+    n = len(marg[0])
+    want = robustness(c, marg)
+    assert R.robustness_value(c, marg) == want
+    assert check_trace(c, sig, np.arange(n) * dt, dt).robustness == want
+    mon = OnlineMonitor(c, 1, robustness=True)
+    for i in range(n):
+        mon.step({k: v[i : i + 1] for k, v in sig.items()})
+        if i % 97 == 0:
+            assert mon.robustness[0] == R.robustness_value(c, [m[: i + 1] for m in marg]), (driver, i)
+    assert mon.robustness[0] == want
+    if driver != "compliant":
+        assert want < 0
+
+
+# -- premise-consequence online beyond a true future ---------------------------------------------
+
+
+@st.composite
+def tracked_pc_charts(draw):
+    """History: any chart the forward pass reads (bounds in seconds); future: a free part
+    (true included); consequence: unbounded nodes and true under choice and concurrency."""
+    names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
+    leaf = st.sampled_from([anode(n) for n in names]) | st.just(TRUE)
+    cons = st.recursive(leaf, lambda inner: st.builds(lambda xs: Choice(tuple(xs)), st.lists(inner, min_size=2,
+                                                                                               max_size=3))
+                        | st.builds(lambda xs: Concurrent(tuple(xs)), st.lists(inner, min_size=2, max_size=3)),
+                        max_leaves=6)
+    hist = timed(names) | free_parts(names, 3) | st.builds(lambda a, b: Seq((a, b)), timed(names), timed(names))
+    chart = PremiseConsequence(draw(hist.filter(R.supported)), draw(free_parts(names, 4)), draw(cons))
+    if RO.neg_clauses(chart.consequence) is None:
+        reject()
+    assert RO.online_pc_supported(chart)
+    return chart
+
+
+@settings(max_examples=100, **SETTINGS)
+@given(tracked_pc_charts(), st.sampled_from([0.1, 0.25, 0.5]), st.integers(1, 9), st.data())
+def test_tracked_pc_equals_reference_on_every_prefix(chart, dt, n, data):
+    c = _compiled(chart, dt)
+    margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in c.node_names}
+    on = RO.OnlineRobustness(c)
+    for i in range(n):
+        v = on.step([margins[k][i] for k in c.node_names])
+        want = ref.robustness(chart, {k: margins[k][: i + 1] for k in c.node_names}, i + 1, dt)
+        assert v == want, (i, v, want)
+
+
+@settings(max_examples=40, **SETTINGS)
+@given(tracked_pc_charts(), st.sampled_from([1.0, 10.0, 50.0, 200.0, 1000.0]), st.integers(1, 120), st.data())
+def test_tracked_pc_equals_pass_and_bisection_at_rates(chart, hz, n, data):
+    c = _compiled(chart, 1.0 / hz)
+    k = len(c.node_names)
+    m = data.draw(walks(k, n))
+    rows = [m[j] for j in range(k)]
+    on = RO.OnlineRobustness(c)
+    for i in range(n):
+        v = on.step(m[:, i].tolist())
+        assert v == R.robustness_value(c, [r[: i + 1] for r in rows], robustness), i
+    try:
+        assert v == robustness(c, rows)
+    except TooLargeError:
+        reject()
+
+
+def test_neg_clauses_and_what_stays_outside():
+    a, b, c = anode("p0"), anode("p1"), anode("p2")
+    assert RO.neg_clauses(Choice((a, Concurrent((b, c))))) == [frozenset({"p0", "p1"}), frozenset({"p0", "p2"})]
+    assert RO.neg_clauses(Concurrent((a, Choice((a, b))))) == [frozenset({"p0"})]  # {p0, p1} is no larger
+    assert RO.neg_clauses(Choice((a, TRUE))) == []
+    assert RO.neg_clauses(Choice((a, anode("p1", 0.2)))) is None
+    assert RO.neg_clauses(Seq((a, b))) is None
+    for chart in (PremiseConsequence(a, anode("p1", 0.2), c), PremiseConsequence(a, TRUE, Seq((a, b)))):
+        assert not RO.online_pc_supported(chart)
