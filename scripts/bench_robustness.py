@@ -23,7 +23,15 @@ robustness values must be equal (the script stops otherwise). Charts:
 - ``conc-dur``: concurrent(seq(A for 1-3 s, B), seq(C, D for at least 2 s));
 - ``seq-open``: seq(A, B for 2-4 s, C): as ``seq-dur`` but A has no bound, so every start of B
   carries a weight (the pass cannot skip the starts that weigh ``-inf``, as it does after a
-  bounded first part).
+  bounded first part);
+- ``pc-future``: premise seq(true, A for 2-4 s) then the future seq(B, true), consequence C (a
+  future other than ``true``: online, :class:`tsc_core.robust_nfa.TrackedPC`);
+- ``pc-choice``: premise seq(true, A for 2-4 s), future true, consequence choice(B,
+  concurrent(C, D)) (a choice in the consequence: online, ``TrackedPC``);
+- ``script``: the shipped ``zipper_script`` (literal Fig. 2b, seq(P, concurrent(seq(A1, A2),
+  seq(B1, .., B4), seq(C1, C2)), Q), no duration bounds: the pass's max-min automaton,
+  :mod:`tsc_core.robust_nfa`) on a 60 s zipper trace: a, b, c at 10 m/s, b merging between a
+  and c at 15-18 s, the lateral positions wobbling (so the margins move).
 
 ``vs 10 Hz`` divides a row's cost per sample by the chart's first row's; ``check0 vs 10 Hz`` the
 same for the check without robustness.
@@ -46,7 +54,8 @@ import time
 
 import numpy as np
 
-from tsc_core.charts import TRUE, Node, PremiseConsequence, concurrent, seq
+from tsc_core import CHARTS_DIR, load_chart
+from tsc_core.charts import TRUE, Node, PremiseConsequence, choice, concurrent, seq
 from tsc_core.monitor import OnlineMonitor, check_views, compile_chart, pack_letters, robustness
 from tsc_core.monitor import robustness as bisection
 from tsc_core.robust import plan, robustness_value
@@ -66,6 +75,9 @@ CHARTS = {
     "pc-dur": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), TRUE, seq(nd(1, 2.0, 4.0), TRUE)),
     "conc-dur": concurrent(seq(nd(0, 1.0, 3.0), nd(1)), seq(nd(2), nd(3, 2.0))),
     "seq-open": seq(nd(0), nd(1, 2.0, 4.0), nd(2)),
+    "pc-future": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), seq(nd(1), TRUE), nd(2)),
+    "pc-choice": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), TRUE, choice(nd(1), concurrent(nd(2), nd(3)))),
+    "script": "zipper_script",
 }
 
 #: STL for rtamt (bounds in seconds): the closest formula, not the same semantics.
@@ -84,6 +96,32 @@ def margins(k: int, hz: float, seed: int = 0) -> np.ndarray:
     freq = rng.uniform(0.05, 0.4, (k, 1))
     phase = rng.uniform(0, 2 * np.pi, (k, 1))
     return np.sin(2 * np.pi * freq * t + phase) + 0.3 + 0.05 * rng.standard_normal((k, len(t)))
+
+
+def zipper_signals(hz: float) -> dict[str, np.ndarray]:
+    """A 60 s zipper trace at ``hz``: a, b, c at 10 m/s (b on the left lane between them, merging
+    at 15-18 s), lateral positions wobbling by 0.3 m (the same curves at every rate)."""
+    t = np.arange(int(SECONDS * hz)) / hz
+    frac = np.clip((t - 15.0) / 3.0, 0.0, 1.0)
+    wob = 0.3 * np.sin(2 * np.pi * 0.2 * t)
+    return {"a.x": 80.37 + 10.0 * t, "b.x": 55.21 + 10.0 * t, "c.x": 30.13 + 10.0 * t,
+            "a.y": -2.0 + wob, "c.y": -2.0 - wob, "b.y": 2.0 - 4.0 * frac + 0.5 * wob}
+
+
+def case(name: str, hz: float, seconds: float = SECONDS):
+    """The compiled chart at ``hz`` and its views' values and margins on the first ``seconds``."""
+    chart = CHARTS[name]
+    if isinstance(chart, str):
+        c = load_chart(CHARTS_DIR / f"{chart}.yaml").compile(1.0 / hz)
+        sig = {k: v[: int(seconds * hz)] for k, v in zipper_signals(hz).items()}
+    else:
+        c = compile_chart(chart, BOARD, 1.0 / hz, name=name)
+        k = len(c.node_names)
+        marg = margins(k, hz)[:, : int(seconds * hz)]
+        sig = {f"e{j}.v": marg[j] for j in range(k)}
+    n = len(next(iter(sig.values())))
+    values, rows = c.view_values(sig)
+    return c, values, [np.broadcast_to(np.asarray(r, dtype=float), (n,)) for r in rows], n
 
 
 def rounds(fns: dict, repeat: int, inner: int = 1) -> tuple[dict, dict]:
@@ -141,16 +179,12 @@ def main() -> int:
     print(f"{'chart':9s} {'rate':>7s} {'samples':>7s} {'run':>6s} {'check0':>7s} {'pass':>6s} {'bisect':>7s}"
           f" {'bisect/pass':>10s} {'pass/run':>8s} {'pass/check0':>9s} {'vs 10 Hz':>9s} {'check0 vs 10 Hz':>15s}"
           f" {'rtamt':>8s}")
-    for name, chart in charts.items() if not args.online_only else ():
+    for name in charts if not args.online_only else ():
         base = base0 = None
         for hz in rates:
             dt = 1.0 / hz
-            c = compile_chart(chart, BOARD, dt, name=name)
-            k = len(c.node_names)
-            marg = margins(k, hz)
-            n = marg.shape[1]
+            c, values, rows, n = case(name, hz)
             times = np.arange(n) * dt
-            values, rows = c.view_values({f"e{j}.v": marg[j] for j in range(k)})
             fns = {
                 "run": lambda c=c, values=values: c.auto.run(pack_letters(values).tolist()),
                 "check0": lambda c=c, values=values, times=times, dt=dt: check_views(c, values, [], times, dt),
@@ -165,26 +199,24 @@ def main() -> int:
             per = 1e6 / n
             base = base or t["pass"] * per
             base0 = base0 or t["check0"] * per
-            rt = rtamt_seconds(STL[name], marg, hz) if use_rtamt and hz <= args.rtamt_max_hz else None
+            rt = rtamt_seconds(STL[name], np.array(rows), hz) if use_rtamt and hz <= args.rtamt_max_hz \
+                and name in STL else None
             rts = f"{rt * per:8.2f}" if rt is not None else "-"
             print(f"{name:9s} {hz:5.0f}Hz {n:7d} {t['run'] * per:6.3f} {t['check0'] * per:7.3f} {t['pass'] * per:6.3f}"
                   f" {t['bisect'] * per:7.2f} {t['bisect'] / t['pass']:9.1f}x {t['pass'] / t['run']:7.2f}x"
                   f" {t['pass'] / t['check0']:8.2f}x {t['pass'] * per / base:9.2f}x"
                   f" {t['check0'] * per / base0:14.2f}x {rts:>8s}"
-                  f"  [{plan(chart)}; rob {out['pass']:.4g}]", flush=True)
+                  f"  [{plan(c.chart)}; rob {out['pass']:.4g}]", flush=True)
     if args.offline_only:
         return 0
     print("\nverdict only, online, one trace: cost per sample [us] of OnlineMonitor.step_letters (B = 1),"
           " first 20 s, best of --repeat")
     print(f"{'chart':9s} {'rate':>7s} {'path':>5s} {'monitor':>8s} {'vs 10 Hz':>9s}")
-    for name, chart in charts.items():
+    for name in charts:
         base = None
         for hz in rates:
-            c = compile_chart(chart, BOARD, 1.0 / hz, name=name)
-            k = len(c.node_names)
-            marg = margins(k, hz)[:, : int(20 * hz)]
-            values, _ = c.view_values({f"e{j}.v": marg[j] for j in range(k)})
-            letters = np.asarray(pack_letters(values), dtype=np.int64).reshape(marg.shape[1], 1)
+            c, values, _, n = case(name, hz, 20.0)
+            letters = np.asarray(pack_letters(values), dtype=np.int64).reshape(n, 1)
 
             def verdict(c=c, letters=letters):
                 mon = OnlineMonitor(c, 1)
@@ -194,23 +226,19 @@ def main() -> int:
 
             verdict()
             t, _ = rounds({"mon": verdict}, args.repeat)
-            per = 1e6 / marg.shape[1]
+            per = 1e6 / n
             base = base or t["mon"] * per
             print(f"{name:9s} {hz:5.0f}Hz {'table' if c.uses_table else 'lazy':>5s} {t['mon'] * per:8.2f}"
                   f" {t['mon'] * per / base:8.2f}x", flush=True)
     print("\nonline, one trace: cost per sample [us] of OnlineRobustness.step (running robustness) and of"
           " OnlineMonitor.step_letters (B = 1, verdict and status), first 20 s, best of --repeat")
     print(f"{'chart':9s} {'rate':>7s} {'robust':>8s} {'monitor':>8s} {'ratio':>6s} {'vs 10 Hz':>9s}")
-    for name, chart in charts.items():
-        if plan(chart) != "forward" and not online_pc_supported(chart):
-            continue
+    for name in charts:
         base = None
         for hz in rates:
-            c = compile_chart(chart, BOARD, 1.0 / hz, name=name)
-            k = len(c.node_names)
-            marg = margins(k, hz)[:, : int(20 * hz)]
-            n = marg.shape[1]
-            values, rows = c.view_values({f"e{j}.v": marg[j] for j in range(k)})
+            c, values, rows, n = case(name, hz, 20.0)
+            if plan(c.chart) != "forward" and not online_pc_supported(c.chart):
+                break
             per_sample = np.stack(rows, axis=1).tolist()
             letters = np.asarray(pack_letters(values), dtype=np.int64).reshape(n, 1)
 
@@ -232,8 +260,9 @@ def main() -> int:
                 raise SystemExit(f"{name} at {hz} Hz: online {out['rob']!r} != offline")
             per = 1e6 / n
             base = base or t["rob"] * per
+            path = type(OnlineRobustness(c)._root).__name__.strip("_")
             print(f"{name:9s} {hz:5.0f}Hz {t['rob'] * per:8.2f} {t['mon'] * per:8.2f} {t['rob'] / t['mon']:5.2f}x"
-                  f" {t['rob'] * per / base:8.2f}x", flush=True)
+                  f" {t['rob'] * per / base:8.2f}x  [{path}]", flush=True)
     return 0
 
 

@@ -53,9 +53,13 @@ directly (min, minus), so they are handled wherever their start is fixed: the fi
 sequence, the whole chart, the premise's history (forward) and the future and consequence of a
 premise-consequence chart (backward, which gives ``rob(F, [m, n))`` for every ``m`` at once). A
 concurrency of nodes and ``true`` is one node (min of the margins, the intersection of the
-bounds) anywhere. What is left is a concurrency of sequences or a negation in a later part of a
-sequence, with both ends free (e.g. ``seq(P, concurrent(seq(A1, A2), ...), Q)``): there
-:func:`robustness_value` falls back to the bisection (:func:`plan` says which charts).
+bounds) anywhere. A concurrency with both ends free (in a later part of a sequence, e.g. the
+literal Fig. 2b ``seq(P, concurrent(seq(A1, A2), ...), Q)``) whose parts have no duration bound
+and no ``not`` is a max-min automaton swept once from the weighted starts
+(:mod:`tsc_core.robust_nfa`: a few numpy calls per sample, whatever the rate). What is left is
+such a concurrency with a duration-bounded node or a ``not`` inside, or a negation in a later
+part of a sequence: there :func:`robustness_value` falls back to the bisection (:func:`plan` says
+which charts).
 
 :func:`robustness_result` adds, in the same pass over the views, per-atom margins: at the sample
 that decided the value, and each atom's closest approach to its threshold over the trace

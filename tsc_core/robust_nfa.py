@@ -216,37 +216,43 @@ class TrackedPC:
 
     def __init__(self, history, future, clauses, index: Mapping[str, int]) -> None:
         self.history, self.h = history, -INF
-        self.f = NfaStream(future, index)
         a = build(future)
         S = len(a.names)
-        P = a.preds()
+        self.S = S
+        self.names = [[index[nm] for nm in ns] for ns in a.names]  # the views each state reads
+        self.preds = [[] for _ in range(S)]  # index S: the start at this sample (its weight h)
+        for s, t in a.trans:
+            self.preds[t].append(s)
         for t in a.init:
-            P = _add_pred(P, t, S + 1, S)
-        self.P, self.S = P, S
+            self.preds[t].append(S)
+        self.final = list(a.final)
         self.clauses = []
         for c in clauses:
-            js = np.array([index[nm] for nm in sorted(c)], dtype=np.intp)
-            kk = len(js)
-            bits = np.array([[u >> j & 1 for j in range(kk)] for u in range(1 << kk)], dtype=bool).reshape(1 << kk, kk)
-            pairs = [(u, sub, u ^ sub) for u in range(1 << kk) for sub in range(1 << kk) if sub & u == sub]
-            U, sub, rest = (np.array(v, dtype=np.intp) for v in zip(*pairs))
-            starts = np.flatnonzero(np.r_[True, U[1:] != U[:-1]])
-            B = np.full((1 << kk, S + 2), -INF)
-            self.clauses.append((js, bits, sub, rest, starts, B))
+            js = [index[nm] for nm in sorted(c)]
+            full = (1 << len(js)) - 1
+            pairs = [[(sub, u ^ sub) for sub in range(u + 1) if sub & u == sub] for u in range(full + 1)]
+            B = [[-INF] * (S + 1) for _ in range(full + 1)]  # B[U][s]; B[U][S]: the weight
+            self.clauses.append((js, pairs, B))
 
     def step(self, w: float, m) -> float:
-        """One sample (``w`` is unused: the starts are weighted by the history)."""
-        x = self.f.weights(m)
+        """One sample (``w`` is unused: the starts are weighted by the history). Plain floats: the
+        automata of a future are small, where numpy's per-call cost would dominate."""
+        S, preds = self.S, self.preds
+        x = [min([m[j] for j in js], default=INF) for js in self.names]
         g = -INF
-        S, F = self.S, self.f.F
-        for js, bits, sub, rest, starts, B in self.clauses:
-            B[0, S + 1] = self.h
-            PU = np.minimum(B[:, self.P].max(axis=2), x)  # (2**k, S): each B stepped
-            q = -np.asarray(m, dtype=float)[js]
-            qmin = np.where(bits, q, INF).min(axis=1)
-            vals = np.minimum(qmin[sub][:, None], PU[rest])
-            B[:, :S] = np.maximum.reduceat(vals, starts, axis=0)
-            top = float(B[-1, F].max())
+        for js, pairs, B in self.clauses:
+            B[0][S] = self.h
+            PU = [[min(x[t], max([row[s] for s in preds[t]], default=-INF)) for t in range(S)] for row in B]
+            q = [-m[j] for j in js]
+            qmin = [min([q[i] for i in range(len(js)) if u >> i & 1], default=INF) for u in range(len(B))]
+            for u, row in enumerate(B):
+                for t in range(S):
+                    best = -INF
+                    for sub, rest in pairs[u]:
+                        v = qmin[sub] if qmin[sub] < PU[rest][t] else PU[rest][t]
+                        best = v if v > best else best
+                    row[t] = best
+            top = max(B[-1][t] for t in self.final)
             g = top if top > g else g
         self.h = self.history.step(INF, m)
         return -g

@@ -1,5 +1,5 @@
-"""The running robustness of a basic chart read forward, or of a premise-consequence chart with a
-future ``true`` and a consequence of windows (:class:`OnlineRobustness`): after each sample, the
+"""The running robustness of a basic chart read forward, or of a premise-consequence chart of
+:func:`online_pc_supported` (:class:`OnlineRobustness`): after each sample, the
 offline value (:func:`tsc_core.robust.robustness_value`) of the prefix seen so far, at a cost per
 sample that does not grow with the sample rate. The offline pass and the contract it
 keeps are in :mod:`tsc_core.robust`; this module is its online twin.
@@ -289,24 +289,30 @@ def _co_ok(x) -> bool:
 
 
 def online_pc_supported(chart) -> bool:
-    """A premise-consequence chart whose running robustness :class:`OnlineRobustness` streams: a
-    history read forward (:func:`tsc_core.robust.supported`), the future ``true``, and a
-    consequence built from windows (a node, or a concurrency of nodes and true), ``seq(true, W)``,
-    ``seq(W, true)`` (``W`` a window), ``not X`` (``X`` any chart the forward pass reads from
-    weighted starts) and concurrency of those. Every shipped premise-consequence chart is one.
+    """A premise-consequence chart whose running robustness :class:`OnlineRobustness` streams, with
+    a history read forward (:func:`tsc_core.robust.supported`) and either
+
+    - the future ``true`` and a consequence built from windows (a node, or a concurrency of nodes
+      and true), ``seq(true, W)``, ``seq(W, true)`` (``W`` a window), ``not X`` (``X`` any chart
+      the forward pass reads from weighted starts) and concurrency of those (every shipped
+      premise-consequence chart is one; :class:`_PCStream`), or
+    - a future without duration bounds or ``not`` (:func:`tsc_core.robust_nfa.nfa_ok`, ``true``
+      included) and a consequence of nodes without duration bounds and ``true`` under choice and
+      concurrency (:func:`neg_clauses`; :class:`tsc_core.robust_nfa.TrackedPC`).
 
     What remains outside, and why (the running value is ``-max_m min(h[m], rob(F, [m, now)),
-    -rob(C, [m, now)))``, one transfer from the weights ``h[m]`` of every switching point):
+    -rob(C, [m, now)))`` over every switching point ``m`` at once, with the end moving):
 
-    - a future other than ``true``: F and the negated C then read the same interval ``[m, now)``
-      from every weighted start at once, a concurrency with both ends free (what the offline pass
-      also leaves to the bisection in a later part of a sequence);
-    - a choice of two or more parts in the consequence: ``-rob(choice)`` is the min of the parts'
-      negations, which does not split into one transfer per part (the max over ``m`` of a min);
-      a concurrency does (the max of the parts' transfers);
+    - a future with a duration bound or a ``not`` (with a consequence other than a window
+      transfer): the future's value from each start depends on that start's age, so the starts
+      do not merge into one automaton state vector (the automaton covers the unbounded ones);
+    - a choice in the consequence with a duration-bounded part: each part's negation is ``+inf``
+      outside its bounds, so the starts split by age per part (the tracked clauses need nodes
+      without bounds, whose negation is a running max from the start);
     - a sequence in the consequence other than ``seq(true, W)`` and ``seq(W, true)`` (two
       windows, a nested sequence, ``seq(true, W, true)``): its negation is a min over the cuts
       inside the max over the starts, so every cut of every start would be kept;
+    - a ``not`` in the consequence beside a future other than ``true``;
     - a history the forward pass does not read (:func:`tsc_core.robust.supported`).
     """
     if not isinstance(chart, C.PremiseConsequence) or not supported(chart.history):
@@ -370,15 +376,18 @@ class _PCStream:
 class OnlineRobustness:
     """The running robustness of one trace, ``rob(chart, [0, now])``, one sample at a time.
 
-    For basic charts that :func:`plan` reads forward, and premise-consequence charts that
-    :func:`online_pc_supported` accepts: there the value of the prefix ``[0, now]`` is
-    ``-max_m min(rob(H, [0, m)), -rob(C, [m, now]))`` (the future is true), the history read
+    For basic charts that :func:`plan` reads forward (a concurrency with both ends free as the
+    pass's max-min automaton, :class:`tsc_core.robust_nfa.NfaStream`), and premise-consequence
+    charts that :func:`online_pc_supported` accepts. With the future ``true`` the value of the
+    prefix ``[0, now]`` is ``-max_m min(rob(H, [0, m)), -rob(C, [m, now]))``, the history read
     forward and its running value the weight of each switching point ``m`` in a transfer of the
     negated consequence (``-rob`` of a window over ``[m, e)`` is ``+inf`` outside its bounds, else
     the largest ``-v`` over its samples: the largest ``min(w[m], -v[i])`` over pairs ``m <= i``,
-    kept per window of starts as a segment aggregate on two stacks). Not covered: other futures
-    and consequences (a sequence of two windows, say: the negation of a sequence needs every cut
-    of every start at once), and charts the offline pass leaves to the bisection. The value after
+    kept per window of starts as a segment aggregate on two stacks). With another future (or a
+    choice in the consequence) :class:`tsc_core.robust_nfa.TrackedPC` steps the future's automaton
+    from the weighted starts, once per subset of each clause of the negated consequence. Not
+    covered: the shapes :func:`online_pc_supported`'s docstring lists, and charts the offline pass
+    leaves to the bisection. The value after
     each sample equals :func:`robustness_value` of the prefix (``-inf`` before the first sample).
     Work per sample: a few float comparisons per node, amortised (a duration bound is a window of
     clamps or segments on two stacks, a sliding minimum on a monotone queue), independent of the
@@ -391,8 +400,9 @@ class OnlineRobustness:
             raise NotImplementedError(
                 f"chart {compiled.name!r}: online robustness covers basic charts read forward"
                 f" (tsc_core.robust.plan gives {plan(compiled.chart)!r}) and the premise-consequence charts"
-                " of tsc_core.robust_online.online_pc_supported (future true; consequence of windows,"
-                " seq(true, W), seq(W, true), not and concurrency)"
+                " of tsc_core.robust_online.online_pc_supported (future true and a consequence of windows,"
+                " seq(true, W), seq(W, true), not and concurrency; or a future and a consequence without"
+                " duration bounds or not, the consequence's nodes under choice and concurrency)"
             )
         self.compiled = compiled
         self.index = {name: j for j, name in enumerate(compiled.node_names)}
