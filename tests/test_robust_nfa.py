@@ -87,7 +87,7 @@ def test_transfer_equals_every_start(data):
     for e in range(1, n + 1):
         for b in range(e):
             want[e] = max(want[e], min(w[b], ref._rob(x, key, b, e, 0.1)))
-    got = N.nfa_transfer(x, {k: np.asarray(v, dtype=float) for k, v in margins.items()}, w)
+    got = N.nfa_transfer(x, {k: np.asarray(v, dtype=float) for k, v in margins.items()}, w, R.prefix_low)
     assert np.array_equal(got, want), (x, got, want)
 
 
@@ -96,6 +96,8 @@ def test_transfer_equals_every_start(data):
 def test_free_start_concurrency_equals_reference_and_bisection(chart, n, dt, data):
     assert R.plan(chart) in ("forward", "backward")
     c = _compiled(chart, dt)
+    if not c.node_names:  # no views: no margins to read (the check decides by the verdict)
+        return
     margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in c.node_names}
     want = ref.robustness(chart, margins, n, dt)
     marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
@@ -108,6 +110,8 @@ def test_free_start_concurrency_at_rates_and_online(chart, hz, n, data):
     """Long traces at 1 Hz to 1 kHz against the bisection; online after every sample, the pass."""
     c = _compiled(chart, 1.0 / hz)
     k = len(c.node_names)
+    if not k:
+        return
     m = data.draw(walks(k, n))
     rows = [m[j] for j in range(k)]
     try:
@@ -235,6 +239,8 @@ def test_tracked_pc_equals_reference_on_every_prefix(chart, dt, n, data):
 def test_tracked_pc_equals_pass_and_bisection_at_rates(chart, hz, n, data):
     c = _compiled(chart, 1.0 / hz)
     k = len(c.node_names)
+    if not k:
+        return
     m = data.draw(walks(k, n))
     rows = [m[j] for j in range(k)]
     on = RO.OnlineRobustness(c)

@@ -353,7 +353,7 @@ class _Pass:
             return np.maximum.reduce([self.run(p, w) for p in x.parts]) if len(x.parts) > 1 else self.run(x.parts[0], w)
         if isinstance(x, C.Concurrent):
             if w is not None and not _window_like(x):  # both ends free, no duration bounds
-                return nfa_transfer(x, self.margins, w)
+                return nfa_transfer(x, self.margins, w, prefix_low)
             if w is not None:
                 return self.node(*self.window(x), w)
             outs = [self.run(p, None) for p in x.parts]
@@ -377,7 +377,7 @@ class _Pass:
         if isinstance(x, C.TrueChart):
             return INF if w is None else float(w.max())
         if isinstance(x, C.Concurrent) and w is not None and not _window_like(x):
-            return float(nfa_transfer(x, self.margins, w)[n])
+            return float(nfa_transfer(x, self.margins, w, prefix_low)[n])
         if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and w is not None:
             m, lo, hi = self.window(x) if isinstance(x, C.Concurrent) else (self.margins[x.name], *self.bounds(x))
             if hi is not None and hi < lo or lo > n:

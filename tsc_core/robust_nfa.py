@@ -16,12 +16,18 @@ A run on ``[b, e)`` enters one state per sample; its value is the min of what it
 over the runs is exactly ``rob(X, [b, e))`` of :mod:`tsc_core.robust`'s contract: for ``seq`` the
 runs are the switching points, and min distributes over max, so the product's best run is the min
 of the parts' best runs (``concurrent``). From a weight per start ``w[b]`` the transfer
-``out[e] = max_b min(w[b], rob(X, [b, e)))`` is one forward sweep of a vector over the states:
-``v'[t] = min(x_t, max(max_{s -> t} v[s], w[i] if t is initial))``, ``out[i + 1] = max_{t final}
-v'[t]``, with ``x_t`` the margin the state reads at sample ``i``. The work per sample is one max
-per transition, whatever the sample rate (the automaton is the chart's, not the trace's); the
-states are capped (:data:`MAX_STATES`), above which the pass leaves the chart to the bisection.
-Every step is a min or a max of input floats, so the values are the bisection's exactly.
+``out[e] = max_b min(w[b], rob(X, [b, e)))`` follows the states: state ``t`` after sample ``i`` is
+``min(max(v_t, u_i), x_i)``, with ``x_i`` the margin it reads there and ``u_i`` what enters it (its
+other predecessors before the sample, and ``w[i]`` if ``t`` is initial); ``out[i + 1]`` is the max
+over the final states. Every state has a loop and every other transition leads to a later state,
+so offline each state is a clamp scan over the whole trace (the pass's blocked scan, once per
+state, its inputs computed already) and online a loop over the states, last to first. The work
+per sample is a few operations per state and transition, whatever the sample rate (the automaton
+is the chart's, not the trace's); the states are capped (:data:`MAX_STATES`), above which the pass
+leaves the chart to the bisection. Every step is a min or a max of input floats, so the values
+are the bisection's exactly.
+
+:class:`TrackedPC` uses the same automata for premise-consequence charts online.
 """
 
 from __future__ import annotations
@@ -80,15 +86,6 @@ class Nfa:
     init: tuple[int, ...]
     final: tuple[int, ...]
 
-    def preds(self) -> np.ndarray:
-        """(S, D) predecessor indices, padded with ``S`` (a state that stays ``-inf``)."""
-        S = len(self.names)
-        by = [[] for _ in range(S)]
-        for s, t in self.trans:
-            by[t].append(s)
-        D = max([len(p) for p in by] + [1])
-        return np.array([p + [S] * (D - len(p)) for p in by], dtype=np.intp).reshape(S, D)
-
 
 def _shift(a: Nfa, k: int) -> tuple:
     return (tuple((s + k, t + k) for s, t in a.trans), tuple(s + k for s in a.init), tuple(s + k for s in a.final))
@@ -125,10 +122,19 @@ def build(x) -> Nfa:
     return Nfa(names, trans, init, final)
 
 
-def nfa_transfer(x, margins: Mapping[str, np.ndarray], w: np.ndarray) -> np.ndarray:
+def nfa_transfer(x, margins: Mapping[str, np.ndarray], w: np.ndarray, scan) -> np.ndarray:
     """``out[e] = max_b min(w[b], rob(x, [b, e)))`` for ``e = 0..n`` (``w`` of shape ``(n,)``;
-    ``x`` as :func:`nfa_ok` allows; ``margins``: node name -> ``(n,)``). Before the first start
-    that weighs more than ``-inf`` every state is ``-inf``, so the sweep begins there."""
+    ``x`` as :func:`nfa_ok` allows; ``margins``: node name -> ``(n,)``; ``scan``:
+    :func:`tsc_core.robust.prefix_low`, passed in so that this module imports nothing of the pass).
+
+    Every state has a loop and every other transition leads to a later state (a node or ``true``
+    is one state; ``seq`` and ``choice`` place their parts' states one after the other; the
+    product of two such orders is one too), so the states are computed one after the other, each
+    over the whole trace: state ``t`` after sample ``i`` is ``min(max(v_t, u_i), x_i)``, a clamp of
+    its own previous value, where ``u_i`` (what enters it at sample ``i``: its other predecessors
+    before the sample, and the start's weight if ``t`` is initial) is already known, so the
+    states' values are the blocked prefix scan of the pass's clamps, one per state. Before the
+    first start that weighs more than ``-inf`` every state is ``-inf``, so it begins there."""
     n = len(w)
     out = np.full(n + 1, -INF)
     live = np.flatnonzero(w > -INF)
@@ -137,64 +143,59 @@ def nfa_transfer(x, margins: Mapping[str, np.ndarray], w: np.ndarray) -> np.ndar
     b0 = int(live[0])
     a = build(x)
     S, k = len(a.names), n - b0
-    X = np.full((k, S), INF)  # the margin each state reads at each sample from b0 on
-    for s, ns in enumerate(a.names):
-        for name in ns:
-            np.minimum(X[:, s], margins[name][b0:], out=X[:, s])
-    # row i: the states after i samples, then -inf (a missing predecessor), then the weight of
-    # the start at sample i (a predecessor of every initial state)
-    V = np.full((k + 1, S + 2), -INF)
-    V[:k, S + 1] = w[b0:]
-    P = a.preds()
-    for t in a.init:
-        P = _add_pred(P, t, S + 1, S)
-    for i in range(k):
-        np.minimum(V[i].take(P).max(axis=1), X[i], out=V[i + 1, :S])
-    out[b0 + 1 :] = V[1:, list(a.final)].max(axis=1)
+    init = set(a.init)
+    into: list[list[int]] = [[] for _ in range(S)]
+    for s, t in a.trans:
+        if s != t:
+            assert s < t, "the automaton's states are not in order"
+            into[t].append(s)
+    V = np.full((S, k + 1), -INF)  # V[t, i]: state t after i samples from b0
+    for t in range(S):
+        xt = np.full(k, INF)
+        for name in a.names[t]:
+            np.minimum(xt, margins[name][b0:], out=xt)
+        u = w[b0:].copy() if t in init else np.full(k, -INF)
+        for s in into[t]:
+            np.maximum(u, V[s, :k], out=u)
+        V[t, 1:] = scan(np.minimum(u, xt), xt)
+    out[b0 + 1 :] = V[list(a.final), 1:].max(axis=0)
     return out
-
-
-def _add_pred(P: np.ndarray, t: int, s: int, pad: int) -> np.ndarray:
-    """``P`` with ``s`` among the predecessors of ``t`` (a column more where ``t``'s row is full)."""
-    free = np.flatnonzero(P[t] == pad)
-    if not len(free):
-        P = np.concatenate([P, np.full((len(P), 1), pad, dtype=P.dtype)], axis=1)
-        free = [P.shape[1] - 1]
-    P[t, free[0]] = s
-    return P
 
 
 class NfaStream:
     """The transfer of :func:`nfa_transfer`, one sample at a time (for
     :class:`tsc_core.robust_online.OnlineRobustness`): ``step(w, m)`` takes the weight of the start
-    at this sample and the views' margins (bit order) and returns ``out`` at the next end."""
+    at this sample and the views' margins (bit order) and returns ``out`` at the next end. The
+    states are updated last to first, in place (a state's other predecessors come before it, so
+    they still hold their values from before the sample); plain floats, one comparison per
+    transition and per view a state reads."""
 
     def __init__(self, x, index: Mapping[str, int]) -> None:
         a = build(x)
         S = len(a.names)
-        k = max(index.values(), default=-1) + 1
-        width = max([len(ns) for ns in a.names] + [1])
-        self.J = np.array([[index[nm] for nm in ns] + [k] * (width - len(ns)) for ns in a.names], dtype=np.intp)
-        self.P = a.preds()
-        self.init = np.zeros(S, dtype=bool)
-        self.init[list(a.init)] = True
-        self.F = np.array(a.final, dtype=np.intp)
-        self.k = k
-        self.v = np.full(S + 1, -INF)
-
-    def weights(self, m) -> np.ndarray:
-        mm = np.empty(self.k + 1)
-        mm[: self.k] = m[: self.k] if self.k else ()
-        mm[self.k] = INF
-        return mm[self.J].min(axis=1)
+        self.names = [[index[nm] for nm in ns] for ns in a.names]
+        self.into = [[] for _ in range(S)]
+        for s, t in a.trans:
+            if s != t:
+                self.into[t].append(s)
+        init = set(a.init)
+        self.init = [t in init for t in range(S)]
+        self.final = list(a.final)
+        self.v = [-INF] * S
 
     def step(self, w: float, m) -> float:
-        v = self.v
-        p = v[self.P].max(axis=1)
-        if w > -INF:
-            np.maximum(p, np.where(self.init, w, -INF), out=p)
-        np.minimum(p, self.weights(m), out=v[:-1])
-        return float(v[self.F].max())
+        v, names, into, init = self.v, self.names, self.into, self.init
+        for t in range(len(v) - 1, -1, -1):
+            u = w if init[t] else -INF
+            for s in into[t]:
+                if v[s] > u:
+                    u = v[s]
+            y = v[t] if v[t] > u else u
+            for j in names[t]:
+                if m[j] < y:
+                    y = m[j]
+            v[t] = y
+        return max([v[f] for f in self.final])
 
 
 class TrackedPC:
