@@ -7,7 +7,7 @@
 - zipper_script (the literal Fig. 2b) on generated zipper traces (irregular sample times too)
   and on episodes of the simulator: the pass, the check and the online value equal the bisection.
 - Premise-consequence online (TrackedPC): a future of unbounded parts and a consequence of
-  unbounded nodes under choice and concurrency, after every sample, against the reference, the
+  unbounded nodes and negated unbounded parts under choice and concurrency, after every sample, against the reference, the
   offline pass and the bisection.
 """
 
@@ -29,7 +29,7 @@ from tsc_core import robust as R
 from tsc_core import robust_nfa as N
 from tsc_core import robust_online as RO
 from tsc_core.automata import TooLargeError
-from tsc_core.charts import TRUE, Choice, Concurrent, PremiseConsequence, Seq
+from tsc_core.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq
 from tsc_core.monitor import OnlineMonitor, check_trace, compile_chart, robustness
 
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
@@ -207,9 +207,10 @@ def test_zipper_script_on_simulated_episodes(case):
 @st.composite
 def tracked_pc_charts(draw):
     """History: any chart the forward pass reads (bounds in seconds); future: a free part
-    (true included); consequence: unbounded nodes and true under choice and concurrency."""
+    (true included); consequence: unbounded nodes, true and not (a free part) under choice and
+    concurrency."""
     names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
-    leaf = st.sampled_from([anode(n) for n in names]) | st.just(TRUE)
+    leaf = st.sampled_from([anode(n) for n in names]) | st.just(TRUE) | st.builds(Not, free_parts(names, 3))
     cons = st.recursive(leaf, lambda inner: st.builds(lambda xs: Choice(tuple(xs)), st.lists(inner, min_size=2,
                                                                                                max_size=3))
                         | st.builds(lambda xs: Concurrent(tuple(xs)), st.lists(inner, min_size=2, max_size=3)),
@@ -255,10 +256,15 @@ def test_tracked_pc_equals_pass_and_bisection_at_rates(chart, hz, n, data):
 
 def test_neg_clauses_and_what_stays_outside():
     a, b, c = anode("p0"), anode("p1"), anode("p2")
-    assert RO.neg_clauses(Choice((a, Concurrent((b, c))))) == [frozenset({"p0", "p1"}), frozenset({"p0", "p2"})]
-    assert RO.neg_clauses(Concurrent((a, Choice((a, b))))) == [frozenset({"p0"})]  # {p0, p1} is no larger
+    none = frozenset()
+    assert RO.neg_clauses(Choice((a, Concurrent((b, c))))) == [(frozenset({"p0", "p1"}), none),
+                                                               (frozenset({"p0", "p2"}), none)]
+    assert RO.neg_clauses(Concurrent((a, Choice((a, b))))) == [(frozenset({"p0"}), none)]  # {p0, p1}: no larger
     assert RO.neg_clauses(Choice((a, TRUE))) == []
+    assert RO.neg_clauses(Choice((a, Not(Seq((b, c)))))) == [(frozenset({"p0"}), frozenset({Seq((b, c))}))]
     assert RO.neg_clauses(Choice((a, anode("p1", 0.2)))) is None
+    assert RO.neg_clauses(Not(anode("p1", 0.2))) is None
     assert RO.neg_clauses(Seq((a, b))) is None
-    for chart in (PremiseConsequence(a, anode("p1", 0.2), c), PremiseConsequence(a, TRUE, Seq((a, b)))):
+    for chart in (PremiseConsequence(a, anode("p1", 0.2), c), PremiseConsequence(a, TRUE, Seq((a, b))),
+                  PremiseConsequence(a, b, Not(anode("p1", 0.2)))):
         assert not RO.online_pc_supported(chart)

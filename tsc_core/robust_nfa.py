@@ -212,36 +212,38 @@ class TrackedPC:
     max over ``U' <= U`` of ``min(min_{i in U'} q_i, min_{i in U - U'} N_i)``, so (min distributes
     over max) ``B_U' = max_{U'} min(min_{U'} q, P_{U - U'})``, ``P`` the automaton step of each
     ``B``; the start at this sample enters through ``B_{}`` alone (its ``N`` are still empty).
+    A ``not X`` in the consequence puts ``rob(X, [m, n))`` into its clauses (a factor): it reads the
+    same interval as the future from the same start, so the clause's automaton is the product of
+    the future's and the factors' (min distributes over max, as for a concurrency).
     Work per sample: ``3 ** |T|`` steps of the automaton per clause, whatever the sample rate.
     """
 
     def __init__(self, history, future, clauses, index: Mapping[str, int]) -> None:
         self.history, self.h = history, -INF
-        a = build(future)
-        S = len(a.names)
-        self.S = S
-        self.names = [[index[nm] for nm in ns] for ns in a.names]  # the views each state reads
-        self.preds = [[] for _ in range(S)]  # index S: the start at this sample (its weight h)
-        for s, t in a.trans:
-            self.preds[t].append(s)
-        for t in a.init:
-            self.preds[t].append(S)
-        self.final = list(a.final)
         self.clauses = []
-        for c in clauses:
-            js = [index[nm] for nm in sorted(c)]
+        for nodes, factors in clauses:
+            # the future with the clause's factors: one automaton (a product where there are any)
+            part = C.Concurrent((future, *sorted(factors, key=repr))) if factors else future
+            a = build(part)
+            S = len(a.names)
+            names = [[index[nm] for nm in ns] for ns in a.names]  # the views each state reads
+            preds = [[] for _ in range(S)]  # index S: the start at this sample (its weight h)
+            for s, t in a.trans:
+                preds[t].append(s)
+            for t in a.init:
+                preds[t].append(S)
+            js = [index[nm] for nm in sorted(nodes)]
             full = (1 << len(js)) - 1
             pairs = [[(sub, u ^ sub) for sub in range(u + 1) if sub & u == sub] for u in range(full + 1)]
             B = [[-INF] * (S + 1) for _ in range(full + 1)]  # B[U][s]; B[U][S]: the weight
-            self.clauses.append((js, pairs, B))
+            self.clauses.append((S, names, preds, list(a.final), js, pairs, B))
 
     def step(self, w: float, m) -> float:
         """One sample (``w`` is unused: the starts are weighted by the history). Plain floats: the
         automata of a future are small, where numpy's per-call cost would dominate."""
-        S, preds = self.S, self.preds
-        x = [min([m[j] for j in js], default=INF) for js in self.names]
         g = -INF
-        for js, pairs, B in self.clauses:
+        for S, names, preds, final, js, pairs, B in self.clauses:
+            x = [min([m[j] for j in ns], default=INF) for ns in names]
             B[0][S] = self.h
             PU = [[min(x[t], max([row[s] for s in preds[t]], default=-INF)) for t in range(S)] for row in B]
             q = [-m[j] for j in js]
@@ -253,7 +255,7 @@ class TrackedPC:
                         v = qmin[sub] if qmin[sub] < PU[rest][t] else PU[rest][t]
                         best = v if v > best else best
                     row[t] = best
-            top = max(B[-1][t] for t in self.final)
+            top = max(B[-1][t] for t in final)
             g = top if top > g else g
         self.h = self.history.step(INF, m)
         return -g

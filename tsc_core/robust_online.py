@@ -323,23 +323,27 @@ def online_pc_supported(chart) -> bool:
 
 
 def _tracked_ok(chart) -> bool:
-    return nfa_ok(chart.future) and neg_clauses(chart.consequence) is not None
+    return nfa_ok(chart.future) and neg_clauses(chart.consequence) is not None and _tracked_fits(chart)
 
 
 #: The most clauses, and nodes per clause, of :func:`neg_clauses` the tracked stream keeps.
 MAX_CLAUSES, MAX_CLAUSE = 16, 4
 
 
-def neg_clauses(x) -> list[frozenset[str]] | None:
-    """``-rob(x, [m, n))`` as a max over clauses of a min over nodes of ``max(-margin[m:n])``,
-    for ``x`` built from nodes without duration bounds and ``true`` by choice (the min of the
-    parts' negations: clauses crossed) and concurrency (the max: clauses joined); ``[]`` is
-    ``-inf`` (``x`` holds wherever ``true`` does). None outside that fragment or past
-    :data:`MAX_CLAUSES` / :data:`MAX_CLAUSE`."""
+def neg_clauses(x) -> list[tuple[frozenset[str], frozenset]] | None:
+    """``-rob(x, [m, n))`` as a max over clauses of a min over the clause's nodes of
+    ``max(-margin[m:n])`` and over its factors of ``rob(X, [m, n))``, for ``x`` built from nodes
+    without duration bounds, ``true`` and ``not X`` (``X`` as :func:`tsc_core.robust_nfa.nfa_ok`
+    allows: a factor) by choice (the min of the parts' negations: clauses crossed) and
+    concurrency (the max: clauses joined). A clause is ``(nodes, factors)``; ``[]`` is ``-inf``
+    (``x`` holds wherever ``true`` does). None outside that fragment or past
+    :data:`MAX_CLAUSES` / :data:`MAX_CLAUSE` (nodes per clause)."""
     if isinstance(x, C.TrueChart):
         return []
     if isinstance(x, C.Node):
-        return [frozenset([x.name])] if unbounded(x) else None
+        return [(frozenset([x.name]), frozenset())] if unbounded(x) else None
+    if isinstance(x, C.Not):
+        return [(frozenset(), frozenset([x.part]))] if nfa_ok(x.part) else None
     if isinstance(x, C.Seq):
         return neg_clauses(x.parts[0]) if len(x.parts) == 1 else None
     if not isinstance(x, (C.Choice, C.Concurrent)):
@@ -350,14 +354,21 @@ def neg_clauses(x) -> list[frozenset[str]] | None:
     if isinstance(x, C.Concurrent):
         out = [c for p in parts for c in p]
     else:
-        out = [frozenset()]
+        out = [(frozenset(), frozenset())]
         for p in parts:
-            out = [a | b for a in out for b in p]
-    out = [c for c in set(out) if not any(d < c for d in out)]  # a clause with more nodes is no larger
-    out.sort(key=lambda c: (len(c), sorted(c)))
-    if len(out) > MAX_CLAUSES or any(len(c) > MAX_CLAUSE for c in out):
+            out = [(a[0] | b[0], a[1] | b[1]) for a in out for b in p]
+    out = set(out)  # a clause with more nodes and the same factors is no larger
+    out = [c for c in out if not any(d[1] == c[1] and d[0] < c[0] for d in out)]
+    out.sort(key=lambda c: (len(c[0]), sorted(c[0]), len(c[1]), repr(sorted(map(repr, c[1])))))
+    if len(out) > MAX_CLAUSES or any(len(c[0]) > MAX_CLAUSE for c in out):
         return None
     return out
+
+
+def _tracked_fits(chart) -> bool:
+    """Does each clause's automaton (the future with the clause's factors) fit the state cap?"""
+    clauses = neg_clauses(chart.consequence)
+    return all(nfa_ok(C.Concurrent((chart.future, *sorted(f, key=repr)))) for _, f in clauses)
 
 
 class _PCStream:
