@@ -297,22 +297,25 @@ def online_pc_supported(chart) -> bool:
       the forward pass reads from weighted starts) and concurrency of those (every shipped
       premise-consequence chart is one; :class:`_PCStream`), or
     - a future without duration bounds or ``not`` (:func:`tsc_core.robust_nfa.nfa_ok`, ``true``
-      included) and a consequence of nodes without duration bounds and ``true`` under choice and
-      concurrency (:func:`neg_clauses`; :class:`tsc_core.robust_nfa.TrackedPC`).
+      included) and a consequence of nodes without duration bounds, ``true`` and ``not X`` (``X``
+      without bounds or ``not``) under choice and concurrency (:func:`neg_clauses`;
+      :class:`tsc_core.robust_nfa.TrackedPC`).
 
     What remains outside, and why (the running value is ``-max_m min(h[m], rob(F, [m, now)),
     -rob(C, [m, now)))`` over every switching point ``m`` at once, with the end moving):
 
-    - a future with a duration bound or a ``not`` (with a consequence other than a window
-      transfer): the future's value from each start depends on that start's age, so the starts
-      do not merge into one automaton state vector (the automaton covers the unbounded ones);
-    - a choice in the consequence with a duration-bounded part: each part's negation is ``+inf``
-      outside its bounds, so the starts split by age per part (the tracked clauses need nodes
-      without bounds, whose negation is a running max from the start);
+    - a future with a duration bound or a ``not``: from each start its value depends on the
+      start's age (a bound) or is a min over runs (``not``), so the starts do not merge into the
+      state values of one max-min automaton;
+    - a future other than ``true`` with a duration-bounded node in the consequence, and a choice
+      in the consequence with a duration-bounded part: a bounded part's negation is ``+inf``
+      outside its bounds, so the starts split by age per part (a clause needs nodes without
+      bounds, whose negation is a running max from the start);
     - a sequence in the consequence other than ``seq(true, W)`` and ``seq(W, true)`` (two
       windows, a nested sequence, ``seq(true, W, true)``): its negation is a min over the cuts
       inside the max over the starts, so every cut of every start would be kept;
-    - a ``not`` in the consequence beside a future other than ``true``;
+    - a ``not X`` in the consequence beside a future other than ``true``, where ``X`` has a
+      duration bound or a ``not`` (``X`` is then no automaton factor);
     - a history the forward pass does not read (:func:`tsc_core.robust.supported`).
     """
     if not isinstance(chart, C.PremiseConsequence) or not supported(chart.history):
@@ -413,7 +416,7 @@ class OnlineRobustness:
                 f" (tsc_core.robust.plan gives {plan(compiled.chart)!r}) and the premise-consequence charts"
                 " of tsc_core.robust_online.online_pc_supported (future true and a consequence of windows,"
                 " seq(true, W), seq(W, true), not and concurrency; or a future and a consequence without"
-                " duration bounds or not, the consequence's nodes under choice and concurrency)"
+                " duration bounds, the consequence's nodes and negated parts under choice and concurrency)"
             )
         self.compiled = compiled
         self.index = {name: j for j, name in enumerate(compiled.node_names)}
