@@ -53,9 +53,13 @@ directly (min, minus), so they are handled wherever their start is fixed: the fi
 sequence, the whole chart, the premise's history (forward) and the future and consequence of a
 premise-consequence chart (backward, which gives ``rob(F, [m, n))`` for every ``m`` at once). A
 concurrency of nodes and ``true`` is one node (min of the margins, the intersection of the
-bounds) anywhere. What is left is a concurrency of sequences or a negation in a later part of a
-sequence, with both ends free (e.g. ``seq(P, concurrent(seq(A1, A2), ...), Q)``): there
-:func:`robustness_value` falls back to the bisection (:func:`plan` says which charts).
+bounds) anywhere. A concurrency with both ends free (in a later part of a sequence, e.g. the
+literal Fig. 2b ``seq(P, concurrent(seq(A1, A2), ...), Q)``) whose parts have no duration bound
+and no ``not`` is a max-min automaton swept once from the weighted starts
+(:mod:`tsc_core.robust_nfa`: a few numpy calls per sample, whatever the rate). What is left is
+such a concurrency with a duration-bounded node or a ``not`` inside, or a negation in a later
+part of a sequence: there :func:`robustness_value` falls back to the bisection (:func:`plan` says
+which charts).
 
 :func:`robustness_result` adds, in the same pass over the views, per-atom margins: at the sample
 that decided the value, and each atom's closest approach to its threshold over the trace
@@ -70,6 +74,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import charts as C
+from .robust_nfa import nfa_ok, nfa_transfer
 
 __all__ = [
     "AtomMargin",
@@ -253,7 +258,7 @@ def supported(x: C.BasicChart, point: bool = True) -> bool:
     if isinstance(x, C.Choice):
         return all(supported(p, point) for p in x.parts)
     if isinstance(x, C.Concurrent):
-        return all(supported(p, True) for p in x.parts) if point else _window_like(x)
+        return all(supported(p, True) for p in x.parts) if point else _window_like(x) or nfa_ok(x)
     if isinstance(x, C.Not):
         return point and supported(x.part, True)
     assert isinstance(x, C.Seq)
@@ -347,6 +352,8 @@ class _Pass:
         if isinstance(x, C.Choice):
             return np.maximum.reduce([self.run(p, w) for p in x.parts]) if len(x.parts) > 1 else self.run(x.parts[0], w)
         if isinstance(x, C.Concurrent):
+            if w is not None and not _window_like(x):  # both ends free, no duration bounds
+                return nfa_transfer(x, self.margins, w, prefix_low)
             if w is not None:
                 return self.node(*self.window(x), w)
             outs = [self.run(p, None) for p in x.parts]
@@ -369,6 +376,8 @@ class _Pass:
         n = self.n
         if isinstance(x, C.TrueChart):
             return INF if w is None else float(w.max())
+        if isinstance(x, C.Concurrent) and w is not None and not _window_like(x):
+            return float(nfa_transfer(x, self.margins, w, prefix_low)[n])
         if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and w is not None:
             m, lo, hi = self.window(x) if isinstance(x, C.Concurrent) else (self.margins[x.name], *self.bounds(x))
             if hi is not None and hi < lo or lo > n:

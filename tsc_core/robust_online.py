@@ -1,5 +1,5 @@
-"""The running robustness of a basic chart read forward, or of a premise-consequence chart with a
-future ``true`` and a consequence of windows (:class:`OnlineRobustness`): after each sample, the
+"""The running robustness of a basic chart read forward, or of a premise-consequence chart of
+:func:`online_pc_supported` (:class:`OnlineRobustness`): after each sample, the
 offline value (:func:`tsc_core.robust.robustness_value`) of the prefix seen so far, at a cost per
 sample that does not grow with the sample rate. The offline pass and the contract it
 keeps are in :mod:`tsc_core.robust`; this module is its online twin.
@@ -12,6 +12,7 @@ from collections import deque
 
 from . import charts as C
 from .robust import INF, _window_like, plan, supported
+from .robust_nfa import NfaStream, TrackedPC, nfa_ok, unbounded
 
 __all__ = ["OnlineRobustness", "online_pc_supported"]
 
@@ -288,28 +289,89 @@ def _co_ok(x) -> bool:
 
 
 def online_pc_supported(chart) -> bool:
-    """A premise-consequence chart whose running robustness :class:`OnlineRobustness` streams: a
-    history read forward (:func:`tsc_core.robust.supported`), the future ``true``, and a
-    consequence built from windows (a node, or a concurrency of nodes and true), ``seq(true, W)``,
-    ``seq(W, true)`` (``W`` a window), ``not X`` (``X`` any chart the forward pass reads from
-    weighted starts) and concurrency of those. Every shipped premise-consequence chart is one.
+    """A premise-consequence chart whose running robustness :class:`OnlineRobustness` streams, with
+    a history read forward (:func:`tsc_core.robust.supported`) and either
+
+    - the future ``true`` and a consequence built from windows (a node, or a concurrency of nodes
+      and true), ``seq(true, W)``, ``seq(W, true)`` (``W`` a window), ``not X`` (``X`` any chart
+      the forward pass reads from weighted starts) and concurrency of those (every shipped
+      premise-consequence chart is one; :class:`_PCStream`), or
+    - a future without duration bounds or ``not`` (:func:`tsc_core.robust_nfa.nfa_ok`, ``true``
+      included) and a consequence of nodes without duration bounds, ``true`` and ``not X`` (``X``
+      without bounds or ``not``) under choice and concurrency (:func:`neg_clauses`;
+      :class:`tsc_core.robust_nfa.TrackedPC`).
 
     What remains outside, and why (the running value is ``-max_m min(h[m], rob(F, [m, now)),
-    -rob(C, [m, now)))``, one transfer from the weights ``h[m]`` of every switching point):
+    -rob(C, [m, now)))`` over every switching point ``m`` at once, with the end moving):
 
-    - a future other than ``true``: F and the negated C then read the same interval ``[m, now)``
-      from every weighted start at once, a concurrency with both ends free (what the offline pass
-      also leaves to the bisection in a later part of a sequence);
-    - a choice of two or more parts in the consequence: ``-rob(choice)`` is the min of the parts'
-      negations, which does not split into one transfer per part (the max over ``m`` of a min);
-      a concurrency does (the max of the parts' transfers);
+    - a future with a duration bound or a ``not``: from each start its value depends on the
+      start's age (a bound) or is a min over runs (``not``), so the starts do not merge into the
+      state values of one max-min automaton;
+    - a future other than ``true`` with a duration-bounded node in the consequence, and a choice
+      in the consequence with a duration-bounded part: a bounded part's negation is ``+inf``
+      outside its bounds, so the starts split by age per part (a clause needs nodes without
+      bounds, whose negation is a running max from the start);
     - a sequence in the consequence other than ``seq(true, W)`` and ``seq(W, true)`` (two
       windows, a nested sequence, ``seq(true, W, true)``): its negation is a min over the cuts
       inside the max over the starts, so every cut of every start would be kept;
+    - a ``not X`` in the consequence beside a future other than ``true``, where ``X`` has a
+      duration bound or a ``not`` (``X`` is then no automaton factor);
     - a history the forward pass does not read (:func:`tsc_core.robust.supported`).
     """
-    return (isinstance(chart, C.PremiseConsequence) and isinstance(chart.future, C.TrueChart)
-            and supported(chart.history) and _co_ok(chart.consequence))
+    if not isinstance(chart, C.PremiseConsequence) or not supported(chart.history):
+        return False
+    if isinstance(chart.future, C.TrueChart) and _co_ok(chart.consequence):
+        return True
+    return _tracked_ok(chart)
+
+
+def _tracked_ok(chart) -> bool:
+    return nfa_ok(chart.future) and neg_clauses(chart.consequence) is not None and _tracked_fits(chart)
+
+
+#: The most clauses, and nodes per clause, of :func:`neg_clauses` the tracked stream keeps.
+MAX_CLAUSES, MAX_CLAUSE = 16, 4
+
+
+def neg_clauses(x) -> list[tuple[frozenset[str], frozenset]] | None:
+    """``-rob(x, [m, n))`` as a max over clauses of a min over the clause's nodes of
+    ``max(-margin[m:n])`` and over its factors of ``rob(X, [m, n))``, for ``x`` built from nodes
+    without duration bounds, ``true`` and ``not X`` (``X`` as :func:`tsc_core.robust_nfa.nfa_ok`
+    allows: a factor) by choice (the min of the parts' negations: clauses crossed) and
+    concurrency (the max: clauses joined). A clause is ``(nodes, factors)``; ``[]`` is ``-inf``
+    (``x`` holds wherever ``true`` does). None outside that fragment or past
+    :data:`MAX_CLAUSES` / :data:`MAX_CLAUSE` (nodes per clause)."""
+    if isinstance(x, C.TrueChart):
+        return []
+    if isinstance(x, C.Node):
+        return [(frozenset([x.name]), frozenset())] if unbounded(x) else None
+    if isinstance(x, C.Not):
+        return [(frozenset(), frozenset([x.part]))] if nfa_ok(x.part) else None
+    if isinstance(x, C.Seq):
+        return neg_clauses(x.parts[0]) if len(x.parts) == 1 else None
+    if not isinstance(x, (C.Choice, C.Concurrent)):
+        return None
+    parts = [neg_clauses(p) for p in x.parts]
+    if any(p is None for p in parts):
+        return None
+    if isinstance(x, C.Concurrent):
+        out = [c for p in parts for c in p]
+    else:
+        out = [(frozenset(), frozenset())]
+        for p in parts:
+            out = [(a[0] | b[0], a[1] | b[1]) for a in out for b in p]
+    out = set(out)  # a clause with more nodes and the same factors is no larger
+    out = [c for c in out if not any(d[1] == c[1] and d[0] < c[0] for d in out)]
+    out.sort(key=lambda c: (len(c[0]), sorted(c[0]), len(c[1]), repr(sorted(map(repr, c[1])))))
+    if len(out) > MAX_CLAUSES or any(len(c[0]) > MAX_CLAUSE for c in out):
+        return None
+    return out
+
+
+def _tracked_fits(chart) -> bool:
+    """Does each clause's automaton (the future with the clause's factors) fit the state cap?"""
+    clauses = neg_clauses(chart.consequence)
+    return all(nfa_ok(C.Concurrent((chart.future, *sorted(f, key=repr)))) for _, f in clauses)
 
 
 class _PCStream:
@@ -328,15 +390,18 @@ class _PCStream:
 class OnlineRobustness:
     """The running robustness of one trace, ``rob(chart, [0, now])``, one sample at a time.
 
-    For basic charts that :func:`plan` reads forward, and premise-consequence charts that
-    :func:`online_pc_supported` accepts: there the value of the prefix ``[0, now]`` is
-    ``-max_m min(rob(H, [0, m)), -rob(C, [m, now]))`` (the future is true), the history read
+    For basic charts that :func:`plan` reads forward (a concurrency with both ends free as the
+    pass's max-min automaton, :class:`tsc_core.robust_nfa.NfaStream`), and premise-consequence
+    charts that :func:`online_pc_supported` accepts. With the future ``true`` the value of the
+    prefix ``[0, now]`` is ``-max_m min(rob(H, [0, m)), -rob(C, [m, now]))``, the history read
     forward and its running value the weight of each switching point ``m`` in a transfer of the
     negated consequence (``-rob`` of a window over ``[m, e)`` is ``+inf`` outside its bounds, else
     the largest ``-v`` over its samples: the largest ``min(w[m], -v[i])`` over pairs ``m <= i``,
-    kept per window of starts as a segment aggregate on two stacks). Not covered: other futures
-    and consequences (a sequence of two windows, say: the negation of a sequence needs every cut
-    of every start at once), and charts the offline pass leaves to the bisection. The value after
+    kept per window of starts as a segment aggregate on two stacks). With another future (or a
+    choice in the consequence) :class:`tsc_core.robust_nfa.TrackedPC` steps the future's automaton
+    from the weighted starts, once per subset of each clause of the negated consequence. Not
+    covered: the shapes :func:`online_pc_supported`'s docstring lists, and charts the offline pass
+    leaves to the bisection. The value after
     each sample equals :func:`robustness_value` of the prefix (``-inf`` before the first sample).
     Work per sample: a few float comparisons per node, amortised (a duration bound is a window of
     clamps or segments on two stacks, a sliding minimum on a monotone queue), independent of the
@@ -349,8 +414,9 @@ class OnlineRobustness:
             raise NotImplementedError(
                 f"chart {compiled.name!r}: online robustness covers basic charts read forward"
                 f" (tsc_core.robust.plan gives {plan(compiled.chart)!r}) and the premise-consequence charts"
-                " of tsc_core.robust_online.online_pc_supported (future true; consequence of windows,"
-                " seq(true, W), seq(W, true), not and concurrency)"
+                " of tsc_core.robust_online.online_pc_supported (future true and a consequence of windows,"
+                " seq(true, W), seq(W, true), not and concurrency; or a future and a consequence without"
+                " duration bounds, the consequence's nodes and negated parts under choice and concurrency)"
             )
         self.compiled = compiled
         self.index = {name: j for j, name in enumerate(compiled.node_names)}
@@ -392,9 +458,13 @@ class OnlineRobustness:
     def _build(self, x, point: bool):
         dt = self.compiled.dt
         if isinstance(x, C.PremiseConsequence):
-            return _PCStream(self._build(x.history, True), self._co(x.consequence))
+            if isinstance(x.future, C.TrueChart) and _co_ok(x.consequence):
+                return _PCStream(self._build(x.history, True), self._co(x.consequence))
+            return TrackedPC(self._build(x.history, True), x.future, neg_clauses(x.consequence), self.index)
         if isinstance(x, C.TrueChart):
             return _TrueStream(point)
+        if isinstance(x, C.Concurrent) and not point and not _window_like(x):  # both ends free
+            return NfaStream(x, self.index)
         if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and not point:
             if isinstance(x, C.Node):
                 lo, hi = C.duration_samples(x, dt)
