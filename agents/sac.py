@@ -28,7 +28,6 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
 from torch import nn
-from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import RandomSampler
 from torchrl.envs import EnvBase
@@ -37,7 +36,7 @@ from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
 
 from tsc_core.strictjson import dumps_strict
 
-from . import train_state
+from . import collectors, train_state
 
 
 @dataclass(frozen=True)
@@ -209,6 +208,7 @@ def train(
     save: Callable[[dict], None] | None = None,
     save_every: int = 0,
     resume: dict | None = None,
+    collection: collectors.CollectorPlan | None = None,
 ) -> tuple[dict[str, Learner], TrainResult]:
     """Train one SAC learner per role on ``make_env(num_envs, seed)``.
 
@@ -222,6 +222,9 @@ def train(
     or past every ``save_every`` sim steps and after the last one; ``resume``: such a state, from
     which the run continues (the environment and the replay buffer rebuilt by replaying the saved
     actions), giving the same networks and log as the run that was never stopped.
+
+    ``collection``: where the transitions come from (:mod:`agents.collectors`; default: one
+    collector in this process; with worker processes or Ray nothing is saved).
     """
 
     torch.manual_seed(cfg.seed)
@@ -237,15 +240,11 @@ def train(
     frames_per_batch = cfg.num_envs * cfg.decisions_per_batch
     total_frames = max(frames_per_batch, cfg.total_steps // steps_per_decision)
     total_frames -= total_frames % frames_per_batch
-    collector = Collector(
-        env,
-        policy,
-        frames_per_batch=frames_per_batch,
-        total_frames=total_frames,
-        init_random_frames=cfg.init_random_steps // steps_per_decision,
-        auto_register_policy_transforms=False,
-    )
-    collector.set_seed(cfg.seed)
+    # this process's Collector over env (the default), or worker processes / Ray (agents.collectors)
+    collector = collectors.build(env, make_env, policy, cfg, frames_per_batch, total_frames,
+                                 cfg.init_random_steps // steps_per_decision, collection)
+    if collection is not None and not collection.in_process:
+        save = None  # a saved state is resumed by replaying through one in-process collector
     buffer = ReplayBuffer(
         storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler(), batch_size=cfg.batch_size
     )

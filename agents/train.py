@@ -163,13 +163,15 @@ def run(args: argparse.Namespace) -> int:
     import scenarios
     from scenarios.lateral import LATERAL_MAPS, offset_bound
 
+    from .collectors import CoreEnvFactory, plan_from_args
     from .evaluate import EVAL_SEED, TEST_SEED, evaluate, success_charts
     from .policy import CheckpointMeta, save_checkpoint
     from .sac import SACConfig, steps_to_reach, to_config_dict, train
-    from .torchrl_env import CoreEnv, observation_scale
+    from .torchrl_env import observation_scale
 
     sc = scenarios.get(args.scenario)
     check_train_arguments(args)  # agents.argcheck: every number named by its option, before any work
+    collection = plan_from_args(args)  # --collector-workers, --ray (agents.collectors)
     resume = resume_state(args)  # --resume DIR: the saved state, its options checked against these
     roles = tuple(args.role or sc.agent_roles)
     params = dict(TRAIN_PARAMS)
@@ -260,12 +262,11 @@ def run(args: argparse.Namespace) -> int:
                 p.rmdir()  # only while empty
         raise
 
-    def make_env(n: int, seed: int):
-        return CoreEnv(args.scenario, n, roles, drivers=drivers, params=params, seed=seed, reward=reward, guide=guide,
-                       guide_decisions=args.guide_steps // params["action_repeat"], guide_noise=guide_noise,
-                       max_steer=None if lane else steer, max_brake=brake, guide_phase=args.bc, heading_scale=args.heading_scale,
-                       guide_floor=args.guide_floor, relabel=args.relabel, lateral=args.lateral,
-                       max_offset=steer if lane else None)
+    make_env = CoreEnvFactory(  # make_env(n, seed) -> CoreEnv; picklable for --collector-workers / --ray
+        args.scenario, roles, drivers=drivers, params=params, reward=reward, guide=guide,
+        guide_decisions=args.guide_steps // params["action_repeat"], guide_noise=guide_noise,
+        max_steer=None if lane else steer, max_brake=brake, guide_phase=args.bc, heading_scale=args.heading_scale,
+        guide_floor=args.guide_floor, relabel=args.relabel, lateral=args.lateral, max_offset=steer if lane else None)
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
@@ -343,6 +344,7 @@ def run(args: argparse.Namespace) -> int:
         save=save,
         save_every=args.eval_every if getattr(args, "state_every", None) is None else args.state_every,
         resume=resume,
+        collection=collection,
     )
     bar.close()
     train_wall = time.perf_counter() - t0 if resume is None else result.wall_s  # a resumed run: summed over its processes
@@ -613,6 +615,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eval-every", type=int, default=20_000, help="evaluate every N sim steps")
     p.add_argument("--eval-episodes", type=int, default=50, help="episodes per evaluation during training")
     p.add_argument("--final-episodes", type=int, default=200, help="held-out episodes of the final evaluation")
+    from .collectors import add_arguments as add_collector_arguments
+
+    add_collector_arguments(p)  # --collector-workers, --ray
 
 
 def main(args: argparse.Namespace) -> int:
