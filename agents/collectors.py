@@ -30,6 +30,7 @@ Not with ``--resume``: a run's saved state replays its actions through one in-pr
 from __future__ import annotations
 
 import argparse
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -126,6 +127,8 @@ def build(env: Any, make_env: Callable[[int, int], Any], policy: Any, cfg: Any, 
     from torchrl.collectors.distributed import RayCollector
 
     address = None if plan.ray == "local" else plan.ray
+    if address is None:  # Ray's default worker niceness (15) starves the local actors on a busy machine
+        os.environ.setdefault("RAY_worker_niceness", "0")
     collector = RayCollector(
         makers,
         policy,
