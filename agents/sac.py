@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tensordict import TensorDict
+from tensordict import TensorDict, is_tensor_collection
 from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.data import LazyTensorStorage, ReplayBuffer
@@ -74,10 +74,38 @@ class SACConfig:
             raise ValueError(f"SACConfig.alpha_min must be in (0, alpha_init = {self.alpha_init}], got {self.alpha_min}")
 
 
-def make_actor(role: str, n_obs: int, low: torch.Tensor, high: torch.Tensor, hidden: tuple[int, ...]):
-    """Actor MLP ``obs -> (loc, scale)`` under a TanhNormal scaled to the action bounds."""
+class _DirectWrite:
+    """``TensorDictModule._write_to_tensordict`` without ``TensorDict.from_any`` on plain tensors: from_any
+    returns a tensor unchanged, but only after ``importlib.util.find_spec("pandas")`` (a search of
+    ``sys.path``) on every write, 7 writes per SAC update. The same values in the same keys: the
+    update's numbers are unchanged, bit for bit (``scripts/bench_sac_update.py --check``)."""
+
+    def _write_to_tensordict(self, tensordict, tensors, tensordict_out=None, out_keys=None):
+        if out_keys is None:
+            out_keys = self.out_keys_source
+        if (tensordict_out is not None or self.inplace is not True or len(tensors) != len(out_keys)
+                or not all(isinstance(t, torch.Tensor) and not is_tensor_collection(t) for t in tensors)):
+            return super()._write_to_tensordict(tensordict, tensors, tensordict_out, out_keys)
+        for key, t in zip(out_keys, tensors):
+            if key != "_":
+                tensordict.set(key, t)
+        return tensordict
+
+
+class _Module(_DirectWrite, TensorDictModule):
+    pass
+
+
+class _ValueOperator(_DirectWrite, ValueOperator):
+    pass
+
+
+def make_actor(role: str, n_obs: int, low: torch.Tensor, high: torch.Tensor, hidden: tuple[int, ...],
+               direct_write: bool = True):
+    """Actor MLP ``obs -> (loc, scale)`` under a TanhNormal scaled to the action bounds (``direct_write``:
+    :class:`_DirectWrite`'s module, the same numbers; False: TorchRL's own, for the benchmark)."""
     net = MLP(in_features=n_obs, out_features=2 * len(low), num_cells=list(hidden), activation_class=nn.ReLU)
-    module = TensorDictModule(
+    module = (_Module if direct_write else TensorDictModule)(
         nn.Sequential(net, NormalParamExtractor()), in_keys=[(role, "observation")], out_keys=[(role, "loc"), (role, "scale")]
     )
     actor = ProbabilisticActor(
@@ -91,9 +119,9 @@ def make_actor(role: str, n_obs: int, low: torch.Tensor, high: torch.Tensor, hid
     return actor, net
 
 
-def make_qvalue(role: str, n_obs: int, n_act: int, hidden: tuple[int, ...]) -> ValueOperator:
+def make_qvalue(role: str, n_obs: int, n_act: int, hidden: tuple[int, ...], direct_write: bool = True) -> ValueOperator:
     net = MLP(in_features=n_obs + n_act, out_features=1, num_cells=list(hidden), activation_class=nn.ReLU)
-    return ValueOperator(net, in_keys=[(role, "observation"), (role, "action")], out_keys=[(role, "state_action_value")])
+    return (_ValueOperator if direct_write else ValueOperator)(net, in_keys=[(role, "observation"), (role, "action")], out_keys=[(role, "state_action_value")])
 
 
 @dataclass
@@ -124,10 +152,11 @@ class Learner:
             torch._foreach_lerp_(self._pairs[0], self._pairs[1], 1 - self.target.eps)
 
     @staticmethod
-    def build(role: str, n_obs: int, low: np.ndarray, high: np.ndarray, cfg: SACConfig, action_spec) -> Learner:
+    def build(role: str, n_obs: int, low: np.ndarray, high: np.ndarray, cfg: SACConfig, action_spec,
+              direct_write: bool = True) -> Learner:
         lo, hi = torch.as_tensor(low, dtype=torch.float32), torch.as_tensor(high, dtype=torch.float32)
-        actor, net = make_actor(role, n_obs, lo, hi, cfg.hidden)
-        qvalue = make_qvalue(role, n_obs, len(low), cfg.hidden)
+        actor, net = make_actor(role, n_obs, lo, hi, cfg.hidden, direct_write)
+        qvalue = make_qvalue(role, n_obs, len(low), cfg.hidden, direct_write)
         # initialise lazy shapes with one forward pass
         td = TensorDict({(role, "observation"): torch.zeros(1, n_obs)}, batch_size=[1])
         actor(td)

@@ -16,6 +16,11 @@ alternating in ``--rounds`` rounds so that each ratio pairs two numbers taken un
 the rows give medians with the range. The load average is printed before and after: on a shared
 machine the absolute numbers move, the ratio much less.
 
+A third row, ``stock``, is the project's update with TorchRL's own ``TensorDictModule`` /
+``ValueOperator`` instead of :class:`agents.sac._DirectWrite`'s (the code before that change), in
+the same rounds; ``--check`` first runs 15 updates of both from one seed and compares their
+parameters and losses bit for bit.
+
 The issue's target (21, item 3): the project's loop within 1.25x of the plain one (ratio = plain
 updates/s over project updates/s).
 """
@@ -29,8 +34,11 @@ import statistics
 import time
 
 
-def project_update(n_obs: int, hidden: tuple[int, ...], batch: int, seed: int):
-    """The project's update step (a closure doing one ``buffer.sample()`` + ``Learner.update``)."""
+def project_update(n_obs: int, hidden: tuple[int, ...], batch: int, seed: int, direct_write: bool = True,
+                   learner: list | None = None):
+    """The project's update step (a closure doing one ``buffer.sample()`` + ``Learner.update``);
+    ``direct_write=False``: with TorchRL's own modules (before :class:`agents.sac._DirectWrite`);
+    ``learner``: a list that gets the learner and the per-update losses (for ``--check``)."""
     import torch
     from tensordict import TensorDict
     from torchrl.data import Bounded, LazyTensorStorage, ReplayBuffer
@@ -42,7 +50,7 @@ def project_update(n_obs: int, hidden: tuple[int, ...], batch: int, seed: int):
     cfg = SACConfig(hidden=hidden, batch_size=batch)
     role = "r"
     spec = Bounded(-torch.ones(2), torch.ones(2), (2,), dtype=torch.float32)
-    lr = Learner.build(role, n_obs, -torch.ones(2).numpy(), torch.ones(2).numpy(), cfg, spec)
+    lr = Learner.build(role, n_obs, -torch.ones(2).numpy(), torch.ones(2).numpy(), cfg, spec, direct_write)
     n = 20_000
     data = TensorDict({
         (role, "observation"): torch.randn(n, n_obs), (role, "action"): torch.rand(n, 2) * 2 - 1,
@@ -53,10 +61,36 @@ def project_update(n_obs: int, hidden: tuple[int, ...], batch: int, seed: int):
     buffer = ReplayBuffer(storage=LazyTensorStorage(200_000), sampler=RandomSampler(), batch_size=batch)
     buffer.extend(data)
 
+    losses: list[dict] = []
+    if learner is not None:
+        learner += [lr, losses]
+
     def step() -> None:
-        lr.update(buffer.sample())
+        out = lr.update(buffer.sample())
+        if learner is not None:
+            losses.append(out)
 
     return step
+
+
+def check_same_bits(n_obs: int, hidden: tuple[int, ...], batch: int, updates: int = 15) -> bool:
+    """The update with :class:`agents.sac._DirectWrite` against TorchRL's own modules, from one seed:
+    the same parameters (actor, critics, targets, entropy coefficient) and losses, bit for bit."""
+    import torch
+
+    runs = []
+    for direct in (False, True):
+        got: list = []
+        step = project_update(n_obs, hidden, batch, 0, direct, got)
+        for _ in range(updates):
+            step()
+        runs.append(got)
+    (a, la), (b, lb) = runs
+    sa, sb = a.loss.state_dict(), b.loss.state_dict()
+    same = la == lb and sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
+    print(f"check over {updates} updates: direct writes give the same parameters and losses as TorchRL's"
+          f" modules: {'yes, bit for bit' if same else 'NO'}")
+    return same
 
 
 class PlainSAC:
@@ -165,6 +199,8 @@ def main() -> None:
     ap.add_argument("--scenario", default="zipper_v0", help="whose observation size to use (default: zipper_v0)")
     ap.add_argument("--role", default=None, help="the role (default: the scenario's first agent role)")
     ap.add_argument("--threads", type=int, default=1, help="torch threads; training uses 1 (default: 1)")
+    ap.add_argument("--check", action="store_true",
+                    help="first check that the project's update gives TorchRL's stock modules' numbers, bit for bit")
     args = ap.parse_args()
 
     import torch
@@ -175,25 +211,27 @@ def main() -> None:
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
     print(f"torch {torch.__version__}, {args.threads} thread(s); {args.scenario} {role}: {n_obs} observations,"
           f" 2 actions; hidden {hidden}; batch {args.batch}; {args.updates} updates x {args.rounds} rounds")
-    proj, plain = project_update(n_obs, hidden, args.batch, 0), plain_update(n_obs, hidden, args.batch, 0)
-    for step in (proj, plain):  # warm up (allocator, lazy initialisation)
+    if args.check and not check_same_bits(n_obs, hidden, args.batch):
+        raise SystemExit(1)
+    steps = {"project": project_update(n_obs, hidden, args.batch, 0),
+             "stock": project_update(n_obs, hidden, args.batch, 0, direct_write=False),
+             "plain": plain_update(n_obs, hidden, args.batch, 0)}
+    for step in steps.values():  # warm up (allocator, lazy initialisation)
         rate(step, 20)
-    rows: dict[str, list[float]] = {"project": [], "plain": []}
-    ratios = []
+    rows: dict[str, list[float]] = {k: [] for k in steps}
     for k in range(args.rounds):
-        if k % 2 == 0:  # alternate which goes first
-            a = rate(proj, args.updates)
-            b = rate(plain, args.updates)
-        else:
-            b = rate(plain, args.updates)
-            a = rate(proj, args.updates)
-        rows["project"].append(a)
-        rows["plain"].append(b)
-        ratios.append(b / a)
+        order = list(steps) if k % 2 == 0 else list(steps)[::-1]  # alternate which goes first
+        for name in order:
+            rows[name].append(rate(steps[name], args.updates))
     for name, v in rows.items():
         print(f"{name:8s} {statistics.median(v):8.1f} updates/s  (range {min(v):.1f} - {max(v):.1f})")
-    print(f"ratio plain / project: {statistics.median(ratios):.2f}  (range {min(ratios):.2f} - {max(ratios):.2f};"
-          f" target <= 1.25)")
+    for name in ("project", "stock"):
+        ratios = [p / q for p, q in zip(rows["plain"], rows[name])]
+        print(f"ratio plain / {name}: {statistics.median(ratios):.2f}  (range {min(ratios):.2f} - {max(ratios):.2f};"
+              f" target <= 1.25)")
+    gain = [p / q for p, q in zip(rows["project"], rows["stock"])]
+    print(f"ratio project / stock (the direct writes' gain): {statistics.median(gain):.2f}"
+          f"  (range {min(gain):.2f} - {max(gain):.2f})")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
