@@ -25,10 +25,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tensordict import TensorDict
+from tensordict import TensorDict, is_tensor_collection
 from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
 from torch import nn
-from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import RandomSampler
 from torchrl.envs import EnvBase
@@ -37,7 +36,7 @@ from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
 
 from tsc_core.strictjson import dumps_strict
 
-from . import train_state
+from . import collectors, train_state
 
 
 @dataclass(frozen=True)
@@ -78,10 +77,38 @@ class SACConfig:
             raise ValueError(f"SACConfig.alpha_min must be in (0, alpha_init = {self.alpha_init}], got {self.alpha_min}")
 
 
-def make_actor(role: str, n_obs: int, low: torch.Tensor, high: torch.Tensor, hidden: tuple[int, ...]):
-    """Actor MLP ``obs -> (loc, scale)`` under a TanhNormal scaled to the action bounds."""
+class _DirectWrite:
+    """``TensorDictModule._write_to_tensordict`` without ``TensorDict.from_any`` on plain tensors: from_any
+    returns a tensor unchanged, but only after ``importlib.util.find_spec("pandas")`` (a search of
+    ``sys.path``) on every write, 7 writes per SAC update. The same values in the same keys: the
+    update's numbers are unchanged, bit for bit (``scripts/bench_sac_update.py --check``)."""
+
+    def _write_to_tensordict(self, tensordict, tensors, tensordict_out=None, out_keys=None):
+        if out_keys is None:
+            out_keys = self.out_keys_source
+        if (tensordict_out is not None or self.inplace is not True or len(tensors) != len(out_keys)
+                or not all(isinstance(t, torch.Tensor) and not is_tensor_collection(t) for t in tensors)):
+            return super()._write_to_tensordict(tensordict, tensors, tensordict_out, out_keys)
+        for key, t in zip(out_keys, tensors):
+            if key != "_":
+                tensordict.set(key, t)
+        return tensordict
+
+
+class _Module(_DirectWrite, TensorDictModule):
+    pass
+
+
+class _ValueOperator(_DirectWrite, ValueOperator):
+    pass
+
+
+def make_actor(role: str, n_obs: int, low: torch.Tensor, high: torch.Tensor, hidden: tuple[int, ...],
+               direct_write: bool = True):
+    """Actor MLP ``obs -> (loc, scale)`` under a TanhNormal scaled to the action bounds (``direct_write``:
+    :class:`_DirectWrite`'s module, the same numbers; False: TorchRL's own, for the benchmark)."""
     net = MLP(in_features=n_obs, out_features=2 * len(low), num_cells=list(hidden), activation_class=nn.ReLU)
-    module = TensorDictModule(
+    module = (_Module if direct_write else TensorDictModule)(
         nn.Sequential(net, NormalParamExtractor()), in_keys=[(role, "observation")], out_keys=[(role, "loc"), (role, "scale")]
     )
     actor = ProbabilisticActor(
@@ -95,9 +122,9 @@ def make_actor(role: str, n_obs: int, low: torch.Tensor, high: torch.Tensor, hid
     return actor, net
 
 
-def make_qvalue(role: str, n_obs: int, n_act: int, hidden: tuple[int, ...]) -> ValueOperator:
+def make_qvalue(role: str, n_obs: int, n_act: int, hidden: tuple[int, ...], direct_write: bool = True) -> ValueOperator:
     net = MLP(in_features=n_obs + n_act, out_features=1, num_cells=list(hidden), activation_class=nn.ReLU)
-    return ValueOperator(net, in_keys=[(role, "observation"), (role, "action")], out_keys=[(role, "state_action_value")])
+    return (_ValueOperator if direct_write else ValueOperator)(net, in_keys=[(role, "observation"), (role, "action")], out_keys=[(role, "state_action_value")])
 
 
 @dataclass
@@ -128,10 +155,11 @@ class Learner:
             torch._foreach_lerp_(self._pairs[0], self._pairs[1], 1 - self.target.eps)
 
     @staticmethod
-    def build(role: str, n_obs: int, low: np.ndarray, high: np.ndarray, cfg: SACConfig, action_spec) -> Learner:
+    def build(role: str, n_obs: int, low: np.ndarray, high: np.ndarray, cfg: SACConfig, action_spec,
+              direct_write: bool = True) -> Learner:
         lo, hi = torch.as_tensor(low, dtype=torch.float32), torch.as_tensor(high, dtype=torch.float32)
-        actor, net = make_actor(role, n_obs, lo, hi, cfg.hidden)
-        qvalue = make_qvalue(role, n_obs, len(low), cfg.hidden)
+        actor, net = make_actor(role, n_obs, lo, hi, cfg.hidden, direct_write)
+        qvalue = make_qvalue(role, n_obs, len(low), cfg.hidden, direct_write)
         # initialise lazy shapes with one forward pass
         td = TensorDict({(role, "observation"): torch.zeros(1, n_obs)}, batch_size=[1])
         actor(td)
@@ -212,6 +240,7 @@ def train(
     save: Callable[[dict], None] | None = None,
     save_every: int = 0,
     resume: dict | None = None,
+    collection: collectors.CollectorPlan | None = None,
 ) -> tuple[dict[str, Learner], TrainResult]:
     """Train one SAC learner per role on ``make_env(num_envs, seed)``.
 
@@ -226,6 +255,9 @@ def train(
     or past every ``save_every`` sim steps and after the last one; ``resume``: such a state, from
     which the run continues (the environment and the replay buffer rebuilt by replaying the saved
     actions), giving the same networks and log as the run that was never stopped.
+
+    ``collection``: where the transitions come from (:mod:`agents.collectors`; default: one
+    collector in this process; with worker processes or Ray nothing is saved).
     """
 
     torch.manual_seed(cfg.seed)
@@ -241,15 +273,11 @@ def train(
     frames_per_batch = cfg.num_envs * cfg.decisions_per_batch
     total_frames = max(frames_per_batch, cfg.total_steps // steps_per_decision)
     total_frames -= total_frames % frames_per_batch
-    collector = Collector(
-        env,
-        policy,
-        frames_per_batch=frames_per_batch,
-        total_frames=total_frames,
-        init_random_frames=cfg.init_random_steps // steps_per_decision,
-        auto_register_policy_transforms=False,
-    )
-    collector.set_seed(cfg.seed)
+    # this process's Collector over env (the default), or worker processes / Ray (agents.collectors)
+    collector = collectors.build(env, make_env, policy, cfg, frames_per_batch, total_frames,
+                                 cfg.init_random_steps // steps_per_decision, collection)
+    if collection is not None and not collection.in_process:
+        save = None  # a saved state is resumed by replaying through one in-process collector
     buffer = ReplayBuffer(
         storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler(), batch_size=cfg.batch_size
     )
