@@ -158,24 +158,27 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
 
 
-def check_controller_spec(spec: str) -> None:
-    """The spec's syntax, checked before the first episode (BenchError naming it); a Python
-    controller (``file.py:NAME``, ``module:NAME``) is also imported once here: a module whose
-    import raises (``sys.exit()``, a ``SyntaxError``, any ``BaseException``) is bad input, exit 2."""
+def check_controller_spec(spec: str, load: bool = True) -> Any:
+    """The spec's syntax, checked before the first episode (BenchError naming it); returns the parsed
+    :class:`~scenarios.controller_spec.ControllerSpec`. With ``load``, a Python controller
+    (``file.py:NAME``, ``module:NAME``) is also imported once here: a module whose import raises
+    (``sys.exit()``, a ``SyntaxError``, any ``BaseException``) is bad input, exit 2 (without:
+    the caller makes the controller itself, :func:`bench.plan.plan_run`)."""
     from agents import controller_specs  # noqa: F401 - registers checkpoint: and mix:
     from scenarios.controller_spec import ControllerSpecError, make_controller, parse_spec
 
     try:
         parsed = parse_spec(spec, "controller")
-        if parsed.form == "python":
+        if load and parsed.form == "python":
             make_controller(parsed, None, None).close()
     except ControllerSpecError as exc:
         raise BenchError(f"--controller: {exc}") from None
+    return parsed
 
 
-def make_controller(spec: str, scenario_id: str, role: str, step_timeout: float) -> Any:
+def make_controller(spec: Any, scenario_id: str, role: str, step_timeout: float) -> Any:
     """The controller under test: any spec of :mod:`scenarios.controller_spec` (``exec:``,
-    ``builtin:``/NAME, ``file.py:NAME``, ``module:NAME``, ``checkpoint:``), made for ``role``."""
+    ``builtin:``/NAME, ``file.py:NAME``, ``module:NAME``, ``checkpoint:``; its text or parsed), made for ``role``."""
     from agents import controller_specs  # noqa: F401 - registers checkpoint: and mix:
     from scenarios.controller_spec import ControllerSpecError
     from scenarios.controller_spec import make_controller as make

@@ -45,15 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.config import (
-    BenchConfig,
-    BenchError,
-    check_controller_spec,
-    make_controller,
-    other_drivers,
-    scenario_params,
-    scenario_role,
-)
+from bench.config import BenchConfig, BenchError, make_controller, scenario_params
 from bench.preflight import PreflightError, check_lockstep, check_run_arguments, prepare_out_dir
 
 __all__ = ["EpisodeRunner", "reward_meta", "run_bench", "run_episodes"]
@@ -64,21 +56,29 @@ __all__ = ["EpisodeRunner", "reward_meta", "run_bench", "run_episodes"]
 
 
 class EpisodeRunner:
-    """Runs episodes of one bench configuration in this process (one controller instance)."""
+    """Runs episodes of one bench configuration in this process (one controller instance).
 
-    def __init__(self, cfg: BenchConfig) -> None:
-        import scenarios
+    ``plan``: a one-cell :class:`bench.plan.RunPlan` (what :func:`run_bench` hands to the runner,
+    the workers and Ray), or a :class:`~bench.config.BenchConfig`, planned here
+    (:func:`bench.plan.plan_run`). ``core``, ``controller``: the plan's core and controller under
+    test when this process built them already (:class:`bench.plan.Built`); else built here."""
+
+    def __init__(self, plan: Any, core: Any = None, controller: Any = None) -> None:
+        from bench.plan import build_core, plan_run
+        from bench.reward import EpisodeReturns
         from scenarios.external import make_hello
 
-        self.cfg = cfg
-        self.sc, self.role = scenario_role(cfg)
-        self.params = scenario_params(cfg, self.sc)
-        self.drivers, self.policies = other_drivers(cfg, self.sc, self.role)
-        from bench.reward import EpisodeReturns, resolve_reward
-
-        self.reward = resolve_reward(cfg, self.sc, self.role)
-        self.core = scenarios.ScenarioCore(self.sc, 1, self.params, drivers=self.drivers, external=(self.role,),
-                                           reward=self.reward.spec)
+        if isinstance(plan, BenchConfig):
+            plan, built = plan_run(plan)
+            core, controller = built.take()
+        if len(plan.cells) != 1:
+            raise ValueError(f"a runner runs one cell, the plan has {len(plan.cells)} (RunPlan.cell)")
+        self.plan = plan
+        self.cfg = cfg = plan.cfg
+        self.sc, self.role, self.params = plan.sc, plan.role, plan.params
+        self.drivers, self.policies = dict(plan.drivers), dict(plan.described)
+        self.reward = plan.reward
+        self.core = build_core(plan) if core is None else core
         self.returns = EpisodeReturns(self.core)
         self.files = self.core._bundle.files  # the scenario's chart files, regions moved by the params (works_x)
         from scenarios.space import space_of
@@ -94,7 +94,9 @@ class EpisodeRunner:
         self.lanes, self.blocked_boxes = scenario_geometry(self.core.regions, self.sc.blocked_regions, self.sc.lanes)
         lim = self.core.limits
         self.low, self.high = [lim.a_min, -lim.delta_max], [lim.a_max, lim.delta_max]
-        self.controller = make_controller(cfg.controller, cfg.scenario, self.role, cfg.step_timeout)
+        if controller is None:
+            controller = make_controller(plan.controller, cfg.scenario, self.role, cfg.step_timeout)
+        self.controller = controller
         _bind_world(self.controller, self.core)
         self.hello = make_hello(
             scenario=cfg.scenario,
@@ -263,17 +265,27 @@ def _bind_world(controller: Any, core: Any) -> None:
 
 
 def run_episodes(
-    cfg: BenchConfig,
+    cfg: Any,
     progress: Callable[[int], None] | None = None,
     on_records: Callable[[list], None] | None = None,
     on_record: Callable[[Any], None] | None = None,
+    built: Any = None,
 ) -> list:
     """All episodes of ``cfg``, in episode order, wherever they ran.
 
-    ``on_records`` gets the finished episodes (in episode order) after each one, so that the
+    ``cfg``: a one-cell :class:`bench.plan.RunPlan` (with ``built``: what planning built in this
+    process, :class:`bench.plan.Built`, for the runner here), or a :class:`~bench.config.BenchConfig`,
+    planned here. ``on_records`` gets the finished episodes (in episode order) after each one, so that the
     caller can keep a partial report (O(n) per call: prefer ``on_record``, which gets the one
     record that just finished).
     """
+    from bench.plan import Built, plan_run
+
+    if isinstance(cfg, BenchConfig):
+        plan, built = plan_run(cfg)
+    else:
+        plan, built = cfg, built if built is not None else Built()
+    cfg = plan.cfg
     ks = list(range(cfg.episodes))
     done: dict[int, Any] = {}
 
@@ -291,23 +303,24 @@ def run_episodes(
     if cfg.ray is not None or cfg.workers > 1:
         from bench.pool import run_pool, run_ray
 
-        EpisodeRunner(cfg).close()  # validate the configuration here, where errors reach the user
+        built.close()  # the plan was checked here, where errors reach the user; the workers build from it
         if cfg.ray is not None:
             try:
-                run_ray(EpisodeRunner, cfg, ks_run, finished, cfg.ray)
+                run_ray(EpisodeRunner, plan, ks_run, finished, cfg.ray)
             except ModuleNotFoundError as exc:
                 if exc.name != "ray":
                     raise
                 raise BenchError("--ray needs Ray: pip install 'tscbench[ray]'") from None
         else:
-            run_pool(EpisodeRunner, cfg, ks_run, finished, cfg.workers)
+            run_pool(EpisodeRunner, plan, ks_run, finished, cfg.workers)
         return [done[k] for k in ks]
+    core, controller = built.take()
     if cfg.lockstep > 1 and len(ks_run) > 1:  # K episodes at a time in one batched core: the same records
         from bench.lockstep import run_lockstep
 
-        run_lockstep(cfg, ks_run, finished, EpisodeRunner, make_controller)
+        run_lockstep(cfg, ks_run, finished, lambda _cfg: EpisodeRunner(plan, core, controller), make_controller)
         return [done[k] for k in ks]
-    runner = EpisodeRunner(cfg)
+    runner = EpisodeRunner(plan, core, controller)
     try:
         for k in ks_run:
             finished(runner.run(k))
@@ -331,7 +344,7 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     Arguments and ``--out`` are checked before the first episode (:mod:`bench.preflight`).
     """
     from agents.argcheck import OutLock
-    from bench.sweep import cell_configs
+    from bench.plan import plan_run
 
     try:
         check_run_arguments(episodes=cfg.episodes, seed=cfg.seed, step_timeout=cfg.step_timeout, workers=cfg.workers)
@@ -339,26 +352,21 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
         out = prepare_out_dir(out, traces=traces)  # before the first episode: a bad --out loses nothing
     except PreflightError as exc:
         raise BenchError(str(exc)) from None
-    sc, role = scenario_role(cfg)
-    check_controller_spec(cfg.controller)
-    cells = cell_configs(cfg, sweep or {})
-    for cell in cells:
-        scenario_params(cell, sc)  # parameter errors (every cell's) before the progress bar appears
-    reward = reward_meta(cfg, sc, role)  # a bad --reward-spec, too
-    other_drivers(cfg, sc, role)  # and a bad --agents folder or checkpoint, before --out is touched
+    plan, built = plan_run(cfg, sweep)  # every input error (every cell's) before the progress bar appears
     try:
-        lock = OutLock(out, "run").acquire()  # another live run writing here: refused, naming its PID
-    except PreflightError as exc:
-        raise BenchError(str(exc)) from None
-    try:
-        return _run_locked(cfg, out, sc, cells, reward, total=cfg.episodes * len(cells), quiet=quiet, traces=traces,
-                           sweep=sweep, plots=plots)
+        try:
+            lock = OutLock(out, "run").acquire()  # another live run writing here: refused, naming its PID
+        except PreflightError as exc:
+            raise BenchError(str(exc)) from None
+        try:
+            return _run_locked(plan, built, out, quiet=quiet, traces=traces, plots=plots)
+        finally:
+            lock.release()
     finally:
-        lock.release()
+        built.close()
 
 
-def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict, *, total: int, quiet: bool,
-                traces: bool, sweep: Mapping[str, Sequence[Any]] | None, plots: str) -> tuple[int, dict]:
+def _run_locked(plan: Any, built: Any, out: Path, *, quiet: bool, traces: bool, plots: str) -> tuple[int, dict]:
     from bench.report.document import write_partial_json, write_report
     from bench.report.episode import episode_to_json
     from bench.report.stream import EpisodeJournal
@@ -366,6 +374,8 @@ def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict,
     from bench.report.text import format_cell_table, format_summary_table
     from bench.sweep import write_trace
 
+    cfg, sweep, reward = plan.cfg, plan.sweep or None, dict(plan.reward_meta)
+    total = cfg.episodes * len(plan.cells)
     bar = _bar(total, f"{cfg.scenario} {cfg.controller}", quiet)
     t0 = time.perf_counter()
     records: list = []
@@ -392,8 +402,8 @@ def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict,
 
     finished = False
     try:
-        for cell in cells:
-            records += run_episodes(cell, bar.update, on_record=keep)
+        for c in range(len(plan.cells)):  # the first cell's runner takes the core and controller planning built
+            records += run_episodes(plan.cell(c), bar.update, on_record=keep, built=built)
         finished = True
     finally:
         bar.close()
@@ -406,7 +416,7 @@ def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict,
     wall = time.perf_counter() - t0
     meta = _meta(cfg, records, wall, sweep, reward)
     try:
-        paths = write_report(out, records, meta, chart_files=sc.chart_files(), plots=plots)
+        paths = write_report(out, records, meta, chart_files=plan.sc.chart_files(), plots=plots)
     except OSError as exc:
         raise BenchError(f"cannot write the report in {out}: {exc.strerror or exc}"
                          f" (report.json or {journal.path.name} there has the episodes finished before the last one)") from None
@@ -426,7 +436,8 @@ def _run_locked(cfg: BenchConfig, out: Path, sc: Any, cells: list, reward: dict,
 
 
 def reward_meta(cfg: BenchConfig, sc: Any, role: str) -> dict:
-    """``meta.reward_spec``: the run's reward spec and where each role's terms come from."""
+    """``meta.reward_spec`` of a configuration that is not run as one (``tscbench stress``: a suite of
+    controllers; a run's own is its plan's, :attr:`bench.plan.RunPlan.reward_meta`)."""
     import scenarios
     from bench.reward import resolve_reward
 

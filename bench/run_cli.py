@@ -106,16 +106,7 @@ def cmd_run(args) -> int:
             workers=args.workers, ray=args.ray, reward_spec=args.reward_spec, at=at["point"],
             lockstep=getattr(args, "lockstep", 1),
         )
-        if swept:  # every cell's parameters must be valid before the first episode runs
-            import scenarios
-            from bench.sweep import cell_configs
-
-            sc, _ = scenario_role(cfg)
-            for cell in cell_configs(cfg, swept):
-                try:
-                    sc.params_cls.from_kwargs(**dict(cell.params))
-                except (scenarios.ParamsError, TypeError) as exc:
-                    raise BenchError(f"--param cell {cell.cell} ({cell.params}): {exc}") from None
+        # every cell's parameters are checked once, before the first episode (bench.plan.plan_run)
         status, _ = run_bench(cfg, args.out, quiet=args.quiet, traces=args.traces, sweep=swept, plots=args.plots)
         return status
     except BenchError as exc:
