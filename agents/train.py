@@ -56,7 +56,6 @@ from typing import Any
 import numpy as np
 
 from .run_options import TRAIN_GAMMA, TRAIN_PARAMS, parse_driver
-from .run_options import parse_value as _parse_value
 from .run_options import progress as _progress
 
 __all__ = ["TRAIN_PARAMS", "add_arguments", "main", "parse_driver", "run"]
@@ -174,11 +173,9 @@ def run(args: argparse.Namespace) -> int:
     roles = tuple(args.role or sc.agent_roles)
     params = dict(TRAIN_PARAMS)
     params["reward_mode"] = args.reward
-    for item in args.param or []:
-        k, sep, v = item.partition("=")
-        if not sep or not k.strip():
-            raise ValueError(f"--param {item!r}: expected NAME=VALUE")
-        params[k] = _parse_value(v)
+    from .run_options import param_values  # the one --param parser (a ParamError is a ValueError)
+
+    params.update(param_values(args.param or []))
     check_train_params(sc, params, args.transfer)
     others = tuple(r for r in sc.roles if r not in roles)
     drivers = role_drivers(args.scenario, args.driver, "--driver", others)
@@ -349,8 +346,7 @@ def run(args: argparse.Namespace) -> int:
     final = do_eval({r: lr.actor_net for r, lr in learners.items()}, result.env_steps, args.final_episodes, TEST_SEED)
     transfer = {}
     for item in args.transfer or []:
-        k, _, v = item.partition("=")
-        tp = {**params, k: _parse_value(v)}
+        tp = {**params, **param_values([item], "--transfer")}
         pols = {r: torch_policy(learners[r].actor_net, low, high, scales[r]) for r in roles}
         transfer[item] = evaluate(args.scenario, pols, eval_drivers, tp, args.final_episodes, seed=TEST_SEED,
                                   **lateral_roles).summary(success)
@@ -460,17 +456,16 @@ def check_train_params(sc: Any, params: dict, transfer: list[str] | None) -> Non
     import scenarios
 
     from .argcheck import check_episode_size
+    from .run_options import param_values
 
     try:
         check_episode_size(sc.params_cls.from_kwargs(**params))
     except (scenarios.ParamsError, TypeError) as exc:
         raise ValueError(f"--param: {exc}") from None
     for item in transfer or []:
-        k, sep, v = item.partition("=")
-        if not sep or not k.strip():
-            raise ValueError(f"--transfer {item!r}: expected NAME=VALUE")
+        changed = param_values([item], "--transfer")  # "--transfer 'ITEM': expected NAME=VALUE"
         try:
-            check_episode_size(sc.params_cls.from_kwargs(**{**params, k: _parse_value(v)}), "--transfer")
+            check_episode_size(sc.params_cls.from_kwargs(**{**params, **changed}), "--transfer")
         except (scenarios.ParamsError, TypeError) as exc:
             raise ValueError(f"--transfer {item}: {exc}") from None
 

@@ -333,6 +333,7 @@ TRAIN = ["train", "zipper_v0", "--steps", "10", "--num-envs", "1", "--eval-episo
         (["--param", "noequals"], "--param 'noequals': expected NAME=VALUE"),
         (["--param", "dt=1e-6", "--param", "episode_time=1e6"], "at most 200,000 are allowed"),
         (["--transfer", "episode_time=nan"], "--transfer episode_time=nan"),
+        (["--transfer", "noequals"], "--transfer 'noequals': expected NAME=VALUE"),
         (["--reward-spec", "a=zipper_a*1e308"], "at most 1e+06"),
     ],
 )
