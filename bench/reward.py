@@ -83,23 +83,28 @@ def _checkpoint_of(cfg: Any, sc: Any, role: str, r: str) -> Path | None:
     return None
 
 
-def checkpoint_terms(sc: Any, role: str, folder: Path) -> tuple:
+def checkpoint_terms(sc: Any, role: str, folder: Path, probes: dict | None = None) -> tuple:
     """The chart terms ``role`` was trained on, as recorded in ``folder/meta.json`` (its reward
-    spec under its training ``reward_mode``), as explicit :class:`~scenarios.reward_spec.ChartTerm` s."""
+    spec under its training ``reward_mode``), as explicit :class:`~scenarios.reward_spec.ChartTerm` s.
+    ``probes``: reward mode -> a core of the scenario in that mode, shared by the calls of one
+    resolution (its terms are computed on the probe under the checkpoint's spec)."""
     import scenarios
     from agents.policy import CheckpointError, read_meta
     from bench.config import BenchError
     from scenarios.reward_spec import RewardSpec, RewardSpecError
+    from scenarios.reward_terms import RewardTerms
 
     where = f"{folder}/meta.json"
+    probes = {} if probes is None else probes
     try:
         config = read_meta(folder).config or {}
         spec = RewardSpec.from_checkpoint_config(config, where)
         mode = (config.get("scenario_params") or {}).get("reward_mode", "paper")
-        probe = scenarios.ScenarioCore(sc, 1, sc.params_cls.from_kwargs(reward_mode=mode), reward=spec)
+        if mode not in probes:
+            probes[mode] = scenarios.ScenarioCore(sc, 1, sc.params_cls.from_kwargs(reward_mode=mode))
+        return RewardTerms(probes[mode], spec).chart_terms[role]  # what a core paid under ``spec`` computes
     except (CheckpointError, RewardSpecError, scenarios.ParamsError, TypeError) as exc:
         raise BenchError(f"{where}: the reward it was trained on cannot be read: {exc}") from None
-    return probe.chart_terms(role)
 
 
 def resolve_reward(cfg: Any, sc: Any, role: str, core: Any | None = None) -> BenchReward:
@@ -133,13 +138,13 @@ def reward_of(sc: Any, given: str | None, folders: Mapping[str, Path], core: Any
         sources = {r: "--reward-spec" if spec.role_terms(r) is not None else f"--reward-spec ({DEFAULT} terms)"
                    for r in sc.roles}
         return BenchReward(spec, sources, given)
-    terms, sources = [], {}
+    terms, sources, probes = [], {}, {}
     for r in sc.roles:
         folder = folders.get(r)
         if folder is None:
             sources[r] = DEFAULT
             continue
-        ts = checkpoint_terms(sc, r, folder)
+        ts = checkpoint_terms(sc, r, folder, probes)
         sources[r] = f"checkpoint:{rel_path(folder)}"
         if ts:  # a role with no chart terms at all keeps the (equally empty) defaults
             terms.append((r, tuple(ts)))

@@ -1,6 +1,6 @@
 """How often one ``tscbench run`` resolves its configuration, per process (issue 23: a run resolved once).
 
-Runs ``tscbench run SCENARIO --controller compliant --agents builtin --episodes 2 --workers W`` in
+Runs ``tscbench run SCENARIO --controller compliant --agents builtin --episodes 2 --workers W`` (by default) in
 this process, with counters patched onto the scenario core's constructor
 (:class:`scenarios.base.ScenarioCore`), the reward spec's resolution (:func:`bench.reward.reward_of`)
 and the parameters' validation (``Params.from_kwargs``, every scenario's), and prints the counts of
@@ -9,6 +9,7 @@ module, so the same counters are installed there; each process writes its counts
 temporary folder named by its PID as they change).
 
     .venv/bin/python scripts/count_run_resolution.py [--workers 1 --workers 2] [--scenario zipper_v0]
+        [--controller compliant] [--agents builtin|shipped|DIR]
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ if os.environ.get(ENV):  # a spawned worker of the run below
     install()
 
 
-def count(scenario: str, workers: int) -> dict:
+def count(scenario: str, workers: int, controller: str = "compliant", agents: str | None = "builtin") -> dict:
     from tscbench.cli import main
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -68,8 +69,9 @@ def count(scenario: str, workers: int) -> dict:
             COUNTS.update(dict.fromkeys(COUNTS, 0))
             _dump()
             with contextlib.redirect_stdout(io.StringIO()):
-                status = main(["run", scenario, "--controller", "compliant", "--agents", "builtin", "--episodes", "2",
-                               "--workers", str(workers), "--out", str(Path(tmp) / "out"), "--quiet", "--plots", "none"])
+                status = main(["run", scenario, "--controller", controller, *(["--agents", agents] if agents else []),
+                               "--episodes", "2", "--workers", str(workers), "--out", str(Path(tmp) / "out"), "--quiet",
+                               "--plots", "none"])
         finally:
             del os.environ[ENV]
         me = json.loads((folder / f"{os.getpid()}.json").read_text())
@@ -81,10 +83,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="zipper_v0")
     ap.add_argument("--workers", type=int, action="append", help="--workers of the run (repeatable; default: 1 and 2)")
+    ap.add_argument("--controller", default="compliant", help="--controller of the run (default: compliant)")
+    ap.add_argument("--agents", default="builtin",
+                    help="--agents of the run; 'shipped' for none (the shipped checkpoints) (default: builtin)")
     args = ap.parse_args()
     install()
     for w in args.workers or [1, 2]:
-        res = count(args.scenario, w)
+        res = count(args.scenario, w, args.controller, None if args.agents == "shipped" else args.agents)
         print(f"--workers {w} (exit status {res['status']}): main process {res['main']}")
         for i, c in enumerate(res["workers"]):
             print(f"  worker {i}: {c}")
