@@ -2,8 +2,9 @@
 
 :func:`bench.run.run_episodes` decides where episodes run and hands them here with the runner
 class (:class:`bench.run.EpisodeRunner`, passed in, so this module imports nothing from the
-bench). Each worker builds one runner at start and runs episodes by number; the caller's
-``finished`` gets every record as it arrives. Ctrl-C belongs to the main process: it stops the
+bench) and the cell's run plan (:class:`bench.plan.RunPlan`, resolved and checked once in the
+main process, pickled to the workers). Each worker builds one runner from it at start and runs
+episodes by number; the caller's ``finished`` gets every record as it arrives. Ctrl-C belongs to the main process: it stops the
 workers with SIGTERM, which kills a worker's controller process group (:func:`stop_pool`).
 """
 
@@ -71,7 +72,7 @@ def _close_worker() -> None:
 
 def run_pool(factory: Callable[[Any], Any], cfg: Any, ks: list[int], finished: Callable[[Any], None],
              workers: int) -> None:
-    """Episodes ``ks`` in ``workers`` spawned processes, each with one ``factory(cfg)`` runner."""
+    """Episodes ``ks`` in ``workers`` spawned processes, each with one ``factory(cfg)`` runner (``cfg``: the plan)."""
     import concurrent.futures as cf
     import multiprocessing as mp
 
