@@ -51,9 +51,9 @@ def sweep(cells: int, out: Path, legacy: bool, figures: bool) -> tuple[list[floa
     EpisodeJournal.add = add
     real_run_episodes = bench.run_episodes
 
-    def run_episodes(cfg, progress=None, on_records=None, on_record=None):
+    def run_episodes(cfg, progress=None, on_records=None, on_record=None, built=None):
         if not legacy:
-            return real_run_episodes(cfg, progress, on_records, on_record)
+            return real_run_episodes(cfg, progress, on_records, on_record, built=built)
         done: list = []
 
         def every(rec):  # the old callback got every finished record (sorted) each time
@@ -61,7 +61,7 @@ def sweep(cells: int, out: Path, legacy: bool, figures: bool) -> tuple[list[floa
             sorted(done, key=lambda r: r.episode)
             on_record(rec)
 
-        return real_run_episodes(cfg, progress, None, every)
+        return real_run_episodes(cfg, progress, None, every, built=built)
 
     bench.run_episodes = run_episodes
     real_write = report_mod.write_report
