@@ -61,20 +61,14 @@ import numpy as np
 from tsc_core import Status
 from tsc_core.bank import MonitorBank
 from tsc_core.geometry import axis_aligned_box
-from tsc_core.letters import BitProduct as _BitProduct  # noqa: F401  (old import names, re-exported)
 from tsc_core.letters import BoxOverlap as _BoxOverlap
-from tsc_core.letters import Letters as _Letters
-from tsc_core.letters import linear_terms as _linear  # noqa: F401
-from tsc_core.letters import num_closure as _num_closure  # noqa: F401
-from tsc_core.letters import region_consts as _region_consts  # noqa: F401
-from tsc_core.letters import truth as _truth  # noqa: F401
 from tsc_core.letters_one import Fallbacks
-from tsc_core.views import format_atom
 
 from .bundle import bundle as _bundle
 from .declaration import Params, ParamsError, Scenario
-from .follower import FEATURE_BOX, FEATURES
 from .lean import LeanStep
+from .observation_layout import FIELDS as _FIELDS
+from .observation_layout import observation_layout
 from .reward_spec import ChartTerm, RewardSpec
 from .reward_terms import RewardTerms
 from .sample import PolyOverlap as _PolyOverlap
@@ -86,8 +80,6 @@ from .single_world import SingleWorld
 
 __all__ = ["MonitorBank", "Params", "ParamsError", "Scenario", "ScenarioCore", "StepResult"]
 
-_FIELDS = ("x", "y", "heading", "v", "length", "width", "wheelbase")
-_FIELD = {f: i for i, f in enumerate(_FIELDS)}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -283,65 +275,11 @@ class ScenarioCore(SingleWorld):
         return self._rt.term_names(role)
 
     def _build_observations(self) -> None:
-        lt = self._bundle.letters
-        n_atoms = len(lt.atoms)
-        p = self.params
-        N = len(self.roles)
-        self._obs_cols: dict[str, np.ndarray] = {}
-        self._obs_names: dict[str, tuple[str, ...]] = {}
-        followers = tuple(self.scenario.followers)
-        for r in followers:
-            if r not in self.role_index:
-                raise ValueError(f"{self.scenario.id}: follower {r!r} is not a role")
-        if followers and not self.scenario.lanes:
-            raise ValueError(f"{self.scenario.id}: followers need the scenario's lanes")
-        self._followers = np.array([self.role_index[r] for r in followers], dtype=np.intp)
-        self._n_extra = len(FEATURES) * len(followers)
-        lo, hi, cols_all, slices = [], [], [], {}
-        for r in self.roles:
-            seen, cols, names = set(), [], []
-            for name in self.scenario.reward_charts.get(r, ()):
-                c = self.compiled[name]
-                for v in c.views:
-                    for a in v.atoms:
-                        key = self._atom_key(a, lt, p.obs_dedupe)
-                        if key is None or key in seen:
-                            continue
-                        seen.add(key)
-                        cols.append(lt.atom_index[a])
-                        names.append(f"margin[{format_atom(a)}]")
-            k = len(cols)
-            i = self.role_index[r]
-            cols += [n_atoms + _FIELD["heading"] * N + i, n_atoms + _FIELD["v"] * N + i]
-            names += [f"{r}.heading", f"{r}.v"]
-            lo += [-p.obs_range] * k + [-math.pi, self.limits.v_min]
-            hi += [p.obs_range] * k + [math.pi, self.limits.v_max]
-            if r in followers:
-                f0 = n_atoms + len(_FIELDS) * N + len(FEATURES) * followers.index(r)
-                cols += list(range(f0, f0 + len(FEATURES)))
-                names += [f"{r}.{f}" for f in FEATURES]
-                lo += [FEATURE_BOX[f][0] for f in FEATURES]
-                hi += [FEATURE_BOX[f][1] for f in FEATURES]
-            slices[r] = slice(len(cols_all), len(cols_all) + len(cols))
-            cols_all += cols
-            self._obs_names[r] = tuple(names)
-        self._obs_all = np.array(cols_all, dtype=np.intp)
-        self._obs_lo = np.array(lo)
-        self._obs_hi = np.array(hi)
-        self._obs_slices = slices
-
-    @staticmethod
-    def _atom_key(atom, lt: _Letters, mode: str):
-        if atom not in lt.linear_form:
-            return ("atom", atom)
-        w, c = lt.linear_form[atom]
-        nz = np.flatnonzero(w)
-        if len(nz) == 0:
-            return None  # a constant atom carries no information
-        s = 1.0 if w[nz[0]] > 0 else -1.0
-        if mode == "quantities":
-            return ("q", tuple(np.round(s * w, 12)))
-        return ("m", tuple(np.round(s * w, 12)), round(s * c, 12))
+        lay = self.observation_layout = observation_layout(self.scenario, self.roles, self.compiled, self._bundle.letters,
+                                                           self.params, self.limits)
+        self._followers, self._n_extra = lay.followers, lay.n_extra
+        self._obs_names, self._obs_all, self._obs_lo, self._obs_hi, self._obs_slices = (
+            lay.names, lay.columns, lay.low, lay.high, lay.slices)
 
     def observation_names(self, role: str) -> tuple[str, ...]:
         """Names of the observation entries of a role, in order."""

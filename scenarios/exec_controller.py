@@ -15,7 +15,9 @@ restart and at :meth:`ExecController.close`, whether or not the program itself i
 a grandchild left holding the pipes is killed with it, and the program's exit is noticed even
 while such a grandchild keeps the pipes open (a non-zero exit is then a ``crash``).
 
-Standard library and numpy only (no torch).
+The bytes on the pipes (deadlines, the line limit, the stderr tail) are :mod:`scenarios.pipe_io`'s;
+this module speaks the protocol over them and records the faults. Standard library and numpy
+only (no torch).
 """
 
 from __future__ import annotations
@@ -27,7 +29,6 @@ import selectors
 import shlex
 import signal
 import subprocess
-import threading
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -36,77 +37,17 @@ import numpy as np
 
 from .controllers import ControllerSpecError
 from .faults import FaultRecorder, _short
+from .pipe_io import Gone, Late, PipeLines, StderrTail, TooLong
 from .process import kill_group
 from .protocol import PROTOCOL_VERSION, encode_message, encode_plain
 
-__all__ = ["CLOSE_GRACE_S", "EXIT_POLL_S", "STDERR_TAIL_BYTES", "ExecController"]
+__all__ = ["CLOSE_GRACE_S", "ExecController"]
 
-STDERR_TAIL_BYTES = 8192
-"""How much of a child's stderr is kept (the most recent bytes)."""
 CLOSE_GRACE_S = 1.0
 """How long :meth:`ExecController.close` waits for the program to exit after ``close`` [s]."""
-EXIT_POLL_S = 0.05
-"""While waiting for an answer, how often the bench checks whether the program has exited [s]
-(a program can exit while a grandchild still holds its stdout open, so no end of file comes)."""
-
-class _StderrTail:
-    """Drains a pipe in a daemon thread, keeping only the last ``limit`` bytes.
-
-    The thread owns the stream and closes it at end of file (when every process holding the
-    pipe's write end has exited): nobody else closes it, so its descriptor number cannot be
-    reused under a blocked read.
-    """
-
-    def __init__(self, stream: Any, limit: int = STDERR_TAIL_BYTES) -> None:
-        self._buf = bytearray()
-        self._limit = limit
-        self._lock = threading.Lock()
-        self._stream = stream
-        self._thread = threading.Thread(target=self._run, name="controller-stderr", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        fd = self._stream.fileno()
-        try:
-            while True:
-                chunk = os.read(fd, 4096)
-                if not chunk:
-                    return
-                with self._lock:
-                    self._buf += chunk
-                    if len(self._buf) > self._limit:
-                        del self._buf[: len(self._buf) - self._limit]
-        except OSError:
-            return
-        finally:
-            with contextlib.suppress(Exception):
-                self._stream.close()
-
-    def join(self, timeout: float) -> None:
-        self._thread.join(timeout)
-
-    def text(self) -> str:
-        with self._lock:
-            return self._buf.decode("utf-8", "replace")
-
-    def last_lines(self, n: int = 10) -> str:
-        lines = self.text().rstrip("\n").splitlines()
-        return "\n".join(lines[-n:])
 
 
-class _Gone(Exception):
-    """The child closed stdout / stdin (exited, or is exiting)."""
-
-
-class _Late(Exception):
-    """The deadline passed."""
-
-
-class _TooLong(Exception):
-    """A line longer than the limit."""
-
-
-class ExecController(FaultRecorder):
+class ExecController(FaultRecorder, PipeLines):
     """A program speaking the ``exec:`` protocol on stdin/stdout (``docs/protocol.md``).
 
     Args:
@@ -155,7 +96,7 @@ class ExecController(FaultRecorder):
         """How many times the program was started after the first start."""
         self._hello: dict[str, Any] | None = None
         self._proc: subprocess.Popen[bytes] | None = None
-        self._stderr: _StderrTail | None = None
+        self._stderr: StderrTail | None = None
         self._outbuf = bytearray()
         self._t = 0.0
         self._rsel: tuple[int, selectors.BaseSelector] | None = None  # (stdout fd, its read selector)
@@ -218,7 +159,7 @@ class ExecController(FaultRecorder):
         deadline = time.monotonic() + self.step_timeout
         try:
             self._fill(0.0)  # anything already waiting on stdout was not asked for
-        except (_Gone, _Late, _TooLong):
+        except (Gone, Late, TooLong):
             pass
         if b"\n" in self._outbuf:
             line = bytes(self._outbuf.split(b"\n", 1)[0])
@@ -319,7 +260,7 @@ class ExecController(FaultRecorder):
             self._proc = None
             self._record(t, "start_failed", f"cannot run {self.argv!r}: {exc}")
             return False
-        self._stderr = _StderrTail(self._proc.stderr)
+        self._stderr = StderrTail(self._proc.stderr)
         os.set_blocking(self._proc.stdout.fileno(), False)  # type: ignore[union-attr]
         os.set_blocking(self._proc.stdin.fileno(), False)  # type: ignore[union-attr]
         deadline = time.monotonic() + self.hello_timeout
@@ -334,11 +275,11 @@ class ExecController(FaultRecorder):
                 answer = None
             if not (isinstance(answer, dict) and answer.get("type") == "ready"):
                 problem = f"expected {{\"type\": \"ready\"}} after hello, got {_short(line)}"
-        except _Late:
+        except Late:
             problem = f"no ready within the hello timeout ({self.hello_timeout:g} s)"
-        except _TooLong:
+        except TooLong:
             problem = f"answer to hello longer than {self.max_line_bytes} bytes"
-        except _Gone:
+        except Gone:
             problem = self._exit_fault("during hello")[1]
         if problem is None:
             return True
@@ -407,131 +348,24 @@ class ExecController(FaultRecorder):
         try:
             self._write(msg if isinstance(msg, bytes) else encode_message(msg), deadline)
             return True
-        except _Gone:
+        except Gone:
             if not quiet:
                 kind, message = self._exit_fault(f"at t={self._t:g} s")
                 self._fault(self._t, kind, message)
-        except _Late:
+        except Late:
             if not quiet:
                 self._fault(self._t, "timeout", f"stdin not writable within {self.step_timeout:g} s")
         return False
-
-    def _write(self, data: bytes, deadline: float) -> None:
-        assert self._proc is not None and self._proc.stdin is not None
-        fd = self._proc.stdin.fileno()
-        try:  # mostly the pipe has room for the whole line: no selector needed
-            n = os.write(fd, data)
-        except BlockingIOError:
-            n = 0
-        except (OSError, ValueError) as exc:  # BrokenPipeError: the program is gone
-            raise _Gone from exc
-        if n == len(data):
-            return
-        view = memoryview(data)[n:]
-        with selectors.DefaultSelector() as sel:
-            sel.register(fd, selectors.EVENT_WRITE)
-            while view:
-                try:
-                    n = os.write(fd, view)
-                    view = view[n:]
-                    continue
-                except BlockingIOError:
-                    pass
-                except (OSError, ValueError) as exc:  # BrokenPipeError: the program is gone
-                    raise _Gone from exc
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    raise _Late
-                if not sel.select(min(remaining, EXIT_POLL_S)) and self._proc.poll() is not None:
-                    raise _Gone  # exited; a grandchild holds stdin open and does not read
-
-    def _fill(self, timeout: float) -> None:
-        """Read what is available on stdout into the buffer, waiting at most ``timeout``."""
-        assert self._proc is not None and self._proc.stdout is not None
-        proc = self._proc
-        fd = proc.stdout.fileno()
-        if timeout <= 0.0:  # a look only: read what is there without a selector
-            try:
-                chunk = os.read(fd, 65536)
-            except BlockingIOError:
-                if proc.poll() is not None:  # exited, while a grandchild may hold stdout open
-                    raise _Gone from None
-                raise _Late from None
-            except OSError as exc:
-                raise _Gone from exc
-            self._take(chunk, fd)
-            return
-        end = time.monotonic() + timeout
-        rsel = self._rsel
-        if rsel is None or rsel[0] != fd:  # one read selector per program (closed by _kill)
-            if rsel is not None:
-                rsel[1].close()
-            sel = selectors.DefaultSelector()
-            sel.register(fd, selectors.EVENT_READ)
-            rsel = self._rsel = (fd, sel)
-        sel = rsel[1]
-        while True:
-            remaining = end - time.monotonic()
-            if sel.select(min(max(remaining, 0.0), EXIT_POLL_S)):
-                break
-            if proc.poll() is not None:  # exited, while a grandchild may hold stdout open
-                raise _Gone
-            if remaining <= 0:
-                raise _Late
-        try:
-            chunk = os.read(fd, 65536)
-        except BlockingIOError:
-            return
-        except OSError as exc:
-            raise _Gone from exc
-        self._take(chunk, fd)
-
-    def _take(self, chunk: bytes, fd: int) -> None:
-        """Keep ``chunk`` (read from ``fd``: end of file when empty) and what else is there, up to a
-        complete line (a flooding child cannot keep us here)."""
-        while True:
-            if not chunk:
-                raise _Gone
-            self._outbuf += chunk
-            if b"\n" in chunk:
-                return
-            if len(self._outbuf) > self.max_line_bytes:
-                raise _TooLong
-            try:
-                chunk = os.read(fd, 65536)
-            except BlockingIOError:
-                return
-            except OSError as exc:
-                raise _Gone from exc
-
-    def _readline_raw(self, deadline: float) -> bytes:
-        """One line from stdout (without the newline) before ``deadline``; raises on failure."""
-        while True:
-            i = self._outbuf.find(b"\n")
-            if i >= 0:
-                if i > self.max_line_bytes:
-                    raise _TooLong
-                line = bytes(self._outbuf[:i])
-                del self._outbuf[: i + 1]
-                return line.rstrip(b"\r")
-            if len(self._outbuf) > self.max_line_bytes:
-                raise _TooLong
-            try:
-                self._fill(deadline - time.monotonic())
-            except _Gone:
-                if b"\n" in self._outbuf:
-                    continue
-                raise
 
     def _read_line(self, deadline: float, t: float, what: str) -> bytes | None:
         """:meth:`_readline_raw` with faults recorded; None after a fault."""
         try:
             return self._readline_raw(deadline)
-        except _Late:
+        except Late:
             self._fault(t, "timeout", f"no answer to {what} within {self.step_timeout:g} s")
-        except _TooLong:
+        except TooLong:
             self._fault(t, "malformed", f"answer line longer than {self.max_line_bytes} bytes")
-        except _Gone:
+        except Gone:
             kind, message = self._exit_fault(f"at t={t:g} s")
             self._fault(t, kind, message)
         return None

@@ -18,6 +18,8 @@ Where each part lives (this module re-exports their names, the import path of ol
                                     fallback action, per-episode fault and clip bookkeeping
 :mod:`scenarios.exec_controller`    :class:`ExecController`: ``exec:COMMAND``, a child process
                                     behind timeouts, bounded reads and process-group kills
+:mod:`scenarios.pipe_io`            the bytes on its pipes: lines before a deadline, the line
+                                    limit, the stderr tail (:data:`STDERR_TAIL_BYTES`)
 :mod:`scenarios.python_controller`  :class:`PythonController` and :func:`load_python_spec`:
                                     ``file.py:NAME`` / ``package.module:NAME`` in process
 :mod:`scenarios.controller_spec`    the one spec parser (``exec:``, ``builtin:``, ``file.py:NAME``,
@@ -32,8 +34,9 @@ from __future__ import annotations
 from typing import Any
 
 from .controller_spec import ControllerSpecError, make_controller
-from .exec_controller import CLOSE_GRACE_S, EXIT_POLL_S, STDERR_TAIL_BYTES, ExecController
+from .exec_controller import CLOSE_GRACE_S, ExecController
 from .faults import FAULT_KINDS, MAX_CLIP_EVENTS, Fault, FaultRecorder, _Recorder, _short, fallback_action
+from .pipe_io import EXIT_POLL_S, STDERR_TAIL_BYTES
 from .protocol import PROTOCOL_VERSION, _jsonable, encode_message, make_hello
 from .python_controller import PythonController, _exc_text, load_python_spec
 

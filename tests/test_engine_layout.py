@@ -35,12 +35,10 @@ def test_old_import_names_resolve():
     import scenarios.base as base
     from scenarios.parallel_env import TscParallelEnv
     from tsc_core.bank import MonitorBank
-    from tsc_core.letters import BitProduct, Letters, linear_terms
 
     assert scenarios.TscParallelEnv is TscParallelEnv
     assert not hasattr(base, "TscParallelEnv")  # the env imports the core, the core not the env (no circle)
-    assert base.MonitorBank is MonitorBank and base._Letters is Letters and base._BitProduct is BitProduct
-    assert base._linear is linear_terms
+    assert base.MonitorBank is MonitorBank  # (the letters' old private aliases are gone: issue 23, no shims)
     assert base.Params is scenarios.Params and base.Scenario is scenarios.Scenario
     with pytest.raises(AttributeError):
         base.NoSuchName  # noqa: B018

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import scenarios
-from bench.reward_check import _judge, discounted_return, earns_half, train_hook, training_gamma
+from bench.reward_check import _judge, discounted_return, earns_half, train_hook
+from bench.reward_check_plan import training_gamma
 from scenarios.controller_spec import ControllerSpecError, make_driver
 from scenarios.degenerate import CRAWL_SPEED, GENERIC, Crawl, Offroad, Stand, Throttle, UniformRandom
 from scenarios.sim import DEFAULT_LIMITS
