@@ -9,7 +9,8 @@ module, so the same counters are installed there; each process writes its counts
 temporary folder named by its PID as they change).
 
     .venv/bin/python scripts/count_run_resolution.py [--workers 1 --workers 2] [--scenario zipper_v0]
-        [--controller compliant] [--agents builtin|shipped|DIR]
+
+(the options controller and agents choose another run; agents ``shipped``: the shipped checkpoints)
 """
 
 from __future__ import annotations
