@@ -31,6 +31,8 @@ margins and their negations) finds the largest such ``r``. :func:`robustness` is
 as the reference and the fallback; the offline checks compute the same value in one pass over the
 trace (:mod:`tsc_core.robust`, whose module doc states exactly what the value is and what equality
 with the bisection means), and ``OnlineMonitor(..., robustness=True)`` keeps it running.
+
+The satisfying segmentation an offline check reports is found by :mod:`tsc_core.witness`.
 """
 
 from __future__ import annotations
@@ -41,12 +43,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .charts import BasicChart, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, TrueChart, label
+from .charts import PremiseConsequence
 from .compiled import CompiledChart, compile_chart, pack_letters
 from .lazy import Status
 from .robust import robustness_value
 from .robust_online import OnlineRobustness
 from .views import Evaluator
+from .witness import Segment, Witness
 
 _VIOLATED = int(Status.VIOLATED)  # a plain int: an enum member's attribute lookup costs per sample
 
@@ -54,7 +57,6 @@ __all__ = [
     "CheckResult",
     "CompiledChart",
     "OnlineMonitor",
-    "Segment",
     "Status",
     "check_trace",
     "check_views",
@@ -331,75 +333,6 @@ def robustness(compiled: CompiledChart, margins: list[np.ndarray]) -> float | np
 
 
 @dataclass
-class Segment:
-    node: str
-    start_index: int
-    end_index: int  # exclusive
-
-    def as_dict(self, times: np.ndarray) -> dict:
-        return {
-            "node": self.node,
-            "start": float(times[self.start_index]),
-            "end": float(times[self.end_index]),
-            "start_index": self.start_index,
-            "end_index": self.end_index,
-        }
-
-
-class _Witness:
-    """Finds one satisfying segmentation using forward and reversed sub-automata.
-
-    At each sequence it takes the latest switching point, so every part lasts as long as the
-    rest of the chart allows (a reading close to how people describe a maneuver).
-    """
-
-    def __init__(self, compiled: CompiledChart, letters: list[int]) -> None:
-        self.c = compiled
-        self.letters = letters
-
-    def holds_from(self, sub: BasicChart, b: int, e_max: int) -> list[bool]:
-        """out[k] = sub holds on [b, b + k + 1) for k < e_max - b."""
-        auto = self.c.sub_auto(sub, reverse=False)
-        acc = auto.accept
-        return [acc[s][0] for s in auto.run_states(self.letters[b:e_max])]
-
-    def holds_to(self, sub: BasicChart, e: int) -> list[bool]:
-        """out[b] = sub holds on [b, e) for b < e."""
-        auto = self.c.sub_auto(sub, reverse=True)
-        acc = auto.accept
-        return [acc[s][0] for s in auto.run_states(self.letters[:e][::-1])][::-1]
-
-    def holds(self, sub: BasicChart, b: int, e: int) -> bool:
-        return self.holds_from(sub, b, e)[-1]
-
-    def find(self, sub: BasicChart, b: int, e: int) -> list[Segment]:
-        if isinstance(sub, Node):
-            return [Segment(sub.name, b, e)]
-        if isinstance(sub, (TrueChart, Not)):
-            return [Segment(label(sub), b, e)]
-        if isinstance(sub, Choice):
-            for p in sub.parts:
-                if self.holds(p, b, e):
-                    return self.find(p, b, e)
-            raise AssertionError("choice: no part holds")
-        if isinstance(sub, Concurrent):
-            out: list[Segment] = []
-            for p in sub.parts:
-                out.extend(self.find(p, b, e))
-            return out
-        assert isinstance(sub, Seq)
-        if len(sub.parts) == 1:
-            return self.find(sub.parts[0], b, e)
-        first, rest = sub.parts[0], Seq(sub.parts[1:])
-        fwd = self.holds_from(first, b, e)
-        bwd = self.holds_to(rest, e)
-        for m in range(e - 1, b, -1):  # the latest switching point: each part as long as it can
-            if fwd[m - b - 1] and bwd[m]:
-                return self.find(first, b, m) + self.find(rest, m, e)
-        raise AssertionError("seq: no switching point")
-
-
-@dataclass
 class CheckResult:
     """The offline verdict of one chart on one trace."""
 
@@ -495,7 +428,7 @@ def check_views(
             f" in progress: {', '.join(names) if names else 'none'}"
         )
 
-    w = _Witness(compiled, letters)
+    w = Witness(compiled, letters)
     segments: list[Segment] = []
     switching: list[float] = []
     chart = compiled.chart
