@@ -1,7 +1,7 @@
 """The lazy path answers where the chart's full table does (tsc_core.lazy.ChartStates, issue 15).
 
 The lazy monitors' "can it still hold" / progress-distance search has a deterministic work budget
-(tsc_core.lazy.MAX_SEARCH). A small chart can need more than that while its full table (all
+(tsc_core.search.MAX_SEARCH). A small chart can need more than that while its full table (all
 letters, at most 2**10 per state) is cheap to build; there the lazy path reads the table's answer
 for the same state (CompiledChart.table_answer) instead of refusing. Checked here:
 
@@ -31,6 +31,7 @@ from tsc_core import automata as A
 from tsc_core import lazy as L
 from tsc_core.charts import TRUE, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, iter_nodes
 from tsc_core.monitor import OnlineMonitor, compile_chart
+from tsc_core.search import Search
 from tsc_core.world import VEHICLE, BulletinBoard
 
 
@@ -79,7 +80,7 @@ def table_twins(c, words) -> int:
     equals the full search's. Returns how many lazy states were checked."""
     assert c.full_table is not None
     table = c.full_table
-    search = L.Search(c.memo, max_nodes=10**9)
+    search = Search(c.memo, max_nodes=10**9)
     states = L.ChartStates(c.auto, c.is_pc, search)  # no fallback: the search alone
     checked: dict[int, int] = {}
     for word in words:

@@ -33,7 +33,8 @@ from .charts import (
     premise_consequence,
     seq,
 )
-from .monitor import CheckResult, CompiledChart, OnlineMonitor, Status, check_trace, compile_chart
+from .monitor import CheckResult, CompiledChart, OnlineMonitor, check_trace, compile_chart
+from .status import Status
 from .trace import Trace, TraceError, read_csv, write_csv
 
 load_chart = load

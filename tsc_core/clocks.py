@@ -31,7 +31,7 @@ counts constants) merges with entered ones the same way, so the terms written wi
   integer comparisons, not a derivative; ``n_symbolic`` (the symbolic states) does not grow with
   the sample rate.
 - ``terms[s]`` is the configuration written back with concrete counts (built on demand): the
-  searches of :class:`tsc_core.lazy.Search` ("can it still hold", progress distance) run on it.
+  searches of :class:`tsc_core.search.Search` ("can it still hold", progress distance) run on it.
 
 Durations are measured in samples exactly as before (a segment of ``k`` samples lasts
 ``k * dt``, :func:`tsc_core.charts.duration_samples`): the registers count samples, so the
@@ -44,7 +44,8 @@ import math
 from collections.abc import Sequence
 
 from . import automata as A
-from .lazy import MAX_STATES, Automaton, Blame, Explored, no_blame, term_facts
+from .lazy import MAX_STATES, Automaton, Explored, term_facts
+from .search import Blame, no_blame
 
 #: Most configurations (symbolic state + register values) one clocked automaton may create.
 MAX_CONFIGS = 2_000_000

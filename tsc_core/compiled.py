@@ -39,7 +39,8 @@ from . import automata as A
 from . import charts as C
 from . import clocks as K
 from . import lazy as L
-from .lazy import Status
+from .search import Search, duration_blame
+from .status import Status
 from .views import Evaluator, View, parse_view
 from .world import BulletinBoard
 
@@ -143,10 +144,10 @@ class CompiledChart:
 
     def __post_init__(self) -> None:
         nodes = {n.name: n for n in C.iter_nodes(self.chart)}
-        self.blame = L.duration_blame(self.node_names, nodes, self.dt)
+        self.blame = duration_blame(self.node_names, nodes, self.dt)
         what = f"chart {self.name!r}: the automaton"
         self.auto = K.automaton(self.terms, len(self.node_names), self.memo, self.max_states, self.blame, what)
-        self.search = L.Search(self.memo, blame=self.blame, names=self.node_names)
+        self.search = Search(self.memo, blame=self.blame, names=self.node_names)
         self.states = L.ChartStates(self.auto, self.is_pc, self.search, self.table_answer)
 
     # -- the full table (small charts) ---------------------------------------------------------
@@ -343,7 +344,7 @@ class CompiledChart:
         names = [self.node_names[v] for v, _ in bits]
         nodes = {n.name: n for n in C.iter_nodes(self.chart)}
         what = f"chart {self.name!r}: the robustness automaton"
-        return K.automaton((term,), len(bits), self.memo, self.max_states, L.duration_blame(names, nodes, self.dt), what)
+        return K.automaton((term,), len(bits), self.memo, self.max_states, duration_blame(names, nodes, self.dt), what)
 
     @cached_property
     def rob_table(self) -> L.LazyTable:

@@ -45,9 +45,9 @@ import numpy as np
 
 from .charts import PremiseConsequence
 from .compiled import CompiledChart, compile_chart, pack_letters
-from .lazy import Status
 from .robust import robustness_value
 from .robust_online import OnlineRobustness
+from .status import Status
 from .views import Evaluator
 from .witness import Segment, Witness
 
