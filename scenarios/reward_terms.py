@@ -45,7 +45,7 @@ import numpy as np
 
 from tsc_core.recorded import view_columns
 from tsc_core.rewards import ProgressTable, RewardError, paper_stage_values, progress_reward, progress_table
-from tsc_core.views import And, BoolConst, Not, Or
+from tsc_core.view_syntax import And, BoolConst, Not, Or
 
 from .bundle import paper_table
 from .reward_spec import ChartTerm, RewardSpec, RewardSpecError

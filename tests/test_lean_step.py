@@ -237,7 +237,7 @@ def test_lean_equals_batched_generated(sid):
 
 
 def _random_expr(rng, depth, owners):
-    from tsc_core.views import Attr, BinOp, Func, Neg, Num
+    from tsc_core.view_syntax import Attr, BinOp, Func, Neg, Num
 
     if depth == 0 or rng.random() < 0.25:
         if rng.random() < 0.3:
@@ -257,7 +257,7 @@ def test_register_program_equals_numpy_closures():
     gives num_closure's numpy results bit for bit wherever it runs (finite registers)."""
     from tsc_core.letters import FIELD_INDEX, num_closure
     from tsc_core.letters_one import register_program
-    from tsc_core.views import Compare, Func
+    from tsc_core.view_syntax import Compare, Func
 
     rng = np.random.default_rng(11)
     owners = ["a", "b", "c"]

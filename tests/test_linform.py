@@ -25,6 +25,7 @@ import pytest
 import tsc_core.drawing_views as DV
 import tsc_core.letters as LT
 from tsc_core import load, loads
+from tsc_core import view_syntax as VS
 from tsc_core import views as V
 from tsc_core.chartfile import ChartFileError
 from tsc_core.drawing import draw_chart
@@ -41,16 +42,16 @@ CHART_FILES = sorted((ROOT / "tsc_core" / "charts").glob("*.yaml")) + sorted(
 
 def old_letters_terms(expr, col_of):
     """tsc_core.letters.linear_terms before issue 15."""
-    if isinstance(expr, V.Num):
+    if isinstance(expr, VS.Num):
         return [], expr.value
-    if isinstance(expr, V.Attr):
+    if isinstance(expr, VS.Attr):
         if expr.is_region:
             return None
         return [(col_of(expr.owner, expr.attr), 1.0)], 0.0
-    if isinstance(expr, V.Neg):
+    if isinstance(expr, VS.Neg):
         inner = old_letters_terms(expr.arg, col_of)
         return None if inner is None else ([(c, -k) for c, k in inner[0]], -inner[1])
-    if isinstance(expr, V.BinOp):
+    if isinstance(expr, VS.BinOp):
         a, b = old_letters_terms(expr.left, col_of), old_letters_terms(expr.right, col_of)
         if a is None or b is None:
             return None
@@ -67,14 +68,14 @@ def old_letters_terms(expr, col_of):
 
 def old_drawing_form(expr):
     """tsc_core.linform.linear_form before issue 15 (per-subtree sums)."""
-    if isinstance(expr, V.Num):
+    if isinstance(expr, VS.Num):
         return {None: expr.value}
-    if isinstance(expr, V.Attr):
+    if isinstance(expr, VS.Attr):
         return {(expr.owner, expr.attr, expr.is_region): 1.0}
-    if isinstance(expr, V.Neg):
+    if isinstance(expr, VS.Neg):
         inner = old_drawing_form(expr.arg)
         return None if inner is None else {k: -c for k, c in inner.items()}
-    if isinstance(expr, V.BinOp):
+    if isinstance(expr, VS.BinOp):
         a, b = old_drawing_form(expr.left), old_drawing_form(expr.right)
         if a is None or b is None:
             return None
@@ -98,14 +99,14 @@ def old_drawing_form(expr):
 
 def exact_terms(expr):
     """Per-occurrence coefficients and the constant in exact rational arithmetic (None: not linear)."""
-    if isinstance(expr, V.Num):
+    if isinstance(expr, VS.Num):
         return [], Fraction(expr.value)
-    if isinstance(expr, V.Attr):
+    if isinstance(expr, VS.Attr):
         return [((expr.owner, expr.attr, expr.is_region), Fraction(1))], Fraction(0)
-    if isinstance(expr, V.Neg):
+    if isinstance(expr, VS.Neg):
         inner = exact_terms(expr.arg)
         return None if inner is None else ([(k, -c) for k, c in inner[0]], -inner[1])
-    if isinstance(expr, V.BinOp):
+    if isinstance(expr, VS.BinOp):
         a, b = exact_terms(expr.left), exact_terms(expr.right)
         if a is None or b is None:
             return None
@@ -175,7 +176,7 @@ def gen_charts(seed: int, n: int):
 def sides(cf):
     for v in cf.views.values():
         for atom in v.atoms:
-            if isinstance(atom, V.Compare):
+            if isinstance(atom, VS.Compare):
                 yield atom.left
                 yield atom.right
 

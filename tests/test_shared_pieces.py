@@ -17,7 +17,8 @@ import pytest
 
 from tsc_core.atomic import atomic_path, atomic_write
 from tsc_core.linform import linear_form
-from tsc_core.views import Attr, BinOp, Compare, Evaluator, Func, Neg, attr_refs, parse_view
+from tsc_core.view_syntax import Attr, BinOp, Compare, Func, Neg
+from tsc_core.views import Evaluator, attr_refs, parse_view
 from tsc_core.world import FOOTPRINT_ATTRIBUTES, BulletinBoard
 
 ROOT = Path(__file__).resolve().parents[1]

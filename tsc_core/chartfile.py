@@ -23,8 +23,8 @@ the file, the line and column where the YAML parser can tell them, the place in 
 Limits (:mod:`tsc_core.inputs`): a chart file is a regular file of at most 4 MiB
 (``TSCBENCH_MAX_CHART_BYTES``), nested at most 100 levels, at most 200,000 nodes once YAML aliases
 are expanded (checked before expansion), with no duplicate key (an error naming both lines); a
-view is at most :data:`~tsc_core.views.MAX_VIEW_CHARS` characters and nested at most
-:data:`~tsc_core.views.MAX_VIEW_DEPTH` levels; durations are at most :data:`MAX_DURATION_S`.
+view is at most :data:`~tsc_core.view_syntax.MAX_VIEW_CHARS` characters and nested at most
+:data:`~tsc_core.view_syntax.MAX_VIEW_DEPTH` levels; durations are at most :data:`MAX_DURATION_S`.
 ``1e3`` is a number (YAML 1.2 and JSON read it so; YAML 1.1 would read a string).
 """
 
@@ -53,7 +53,8 @@ from .charts import (
     iter_nodes,
 )
 from .inputs import InputError, chart_byte_limit, load_json, load_yaml, read_bounded
-from .views import View, ViewError, parse_view
+from .view_syntax import ViewError
+from .views import View, parse_view
 from .world import ENTITY_TYPES, BulletinBoard, Region, RegionError
 
 SCHEMA_VERSION = 1

@@ -18,8 +18,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from . import views as V
+from . import view_syntax as V
 from .linform import linear_form
+from .views import View
 from .world import BulletinBoard
 
 __all__ = ["Landmark", "Relation", "ViewLayout", "analyse_view", "format_bool", "fmt_number"]
@@ -163,7 +164,7 @@ def _bound_text(lo, lo_strict, hi, hi_strict, lo_sym=None, hi_sym=None) -> str |
     return ", ".join(parts) or None
 
 
-def analyse_view(view: V.View) -> ViewLayout:
+def analyse_view(view: View) -> ViewLayout:
     """Split a parsed view into what the drawing shows and what it lists as text."""
     board: BulletinBoard = view.board
     out = ViewLayout()

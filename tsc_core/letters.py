@@ -38,8 +38,9 @@ from .geometry import (
 from .letters_one import OneWorld
 from .linform import linear_terms  # the one linear-form walk (shared with the drawing)
 from .scalar_geometry import box_consts
-from .views import And, BinOp, BoolConst, Compare, Evaluator, Func, Geo, Neg, Not, Num, Or
-from .views import Attr as _Attr
+from .view_syntax import And, BinOp, BoolConst, Compare, Func, Geo, Neg, Not, Num, Or
+from .view_syntax import Attr as _Attr
+from .views import Evaluator
 
 __all__ = ["FIELD_INDEX", "STATE_FIELDS", "BitProduct", "BoxOverlap", "Letters", "linear_terms", "num_closure",
            "region_consts", "truth"]

@@ -44,8 +44,8 @@ import numpy as np
 
 from .geometry import _REFINE_REL
 from .scalar_geometry import mn, mx
-from .views import Attr as _Attr
-from .views import BinOp, Func, Neg, Num
+from .view_syntax import Attr as _Attr
+from .view_syntax import BinOp, Func, Neg, Num
 
 __all__ = ["Fallbacks", "OneWorld", "register_program"]
 

@@ -11,7 +11,7 @@ the one walk that finds that form, :func:`linear_terms`, and its two readings:
   bit-for-bit contract;
 - the chart drawing (:mod:`tsc_core.drawing_views`) reads distance bounds and lateral ranges off
   :func:`linear_form`, the same terms keyed by ``(owner, attr, is_region)`` of the
-  :class:`~tsc_core.views.Attr` with the coefficients of one attribute summed in tree order, and
+  :class:`~tsc_core.view_syntax.Attr` with the coefficients of one attribute summed in tree order, and
   the constant keyed by ``None``.
 
 Anything else (``abs``, ``min``, ``max``, ``distance``, a product of two attributes, a quotient by
@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Hashable
 
-from . import views as V
+from . import view_syntax as V
 
 __all__ = ["linear_form", "linear_terms"]
 

@@ -47,7 +47,7 @@ from tsc_core.charts import node_polarities
 from tsc_core.explain import format_atom_text
 from tsc_core.monitor import robustness
 from tsc_core.recorded import view_columns
-from tsc_core.views import And, BoolConst, Compare, Geo, Not, Or
+from tsc_core.view_syntax import And, BoolConst, Compare, Geo, Not, Or
 
 PENALTY = 1e6  #: the objective told to the optimiser for an invalid or faulted episode (steers the search away)
 
