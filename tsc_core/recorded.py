@@ -4,7 +4,7 @@ An online run (the batched scenario core with its :class:`tsc_core.letters.Lette
 every atom of every chart at every sample, its value and its signed margin, and packs each
 chart's view values into a letter. :class:`AtomRecord` keeps those per sample of one episode;
 :func:`check_recorded` and :func:`explain_recorded` then give the same
-:class:`~tsc_core.monitor.CheckResult` and :class:`~tsc_core.explain.Explanation` as
+:class:`~tsc_core.monitor.CheckResult` and :class:`~tsc_core.explain_records.Explanation` as
 :func:`~tsc_core.monitor.check_trace` / :func:`~tsc_core.explain.explain` on the recorded
 signals, with the views' values and margins combined from the atoms' (``and`` = min, ``or`` =
 max, ``not`` = minus, exactly as :mod:`tsc_core.views` combines them) and the letters taken from
@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from .explain import Explanation, explain
+from .explain import explain
+from .explain_records import Explanation
 from .monitor import CheckResult, CompiledChart, check_views
 from .views import Evaluator
 
