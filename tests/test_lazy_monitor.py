@@ -36,6 +36,7 @@ from test_monitor_reference import (
 )
 
 from tsc_core import automata as A
+from tsc_core import dfa as D
 from tsc_core import load, shipped_chart
 from tsc_core.charts import TRUE, Choice, Concurrent, Node, PremiseConsequence, Seq, iter_nodes, seq
 from tsc_core.monitor import (
@@ -264,7 +265,7 @@ def test_one_compiled_chart_serves_repeated_checks(monkeypatch):
     c = compile_chart(chart, BIG_BOARD, 0.5)
     rng = np.random.default_rng(1)
     sig = {f"e{k}.v": rng.normal(size=60) + 0.3 for k in range(5)}
-    monkeypatch.setattr(A, "compile_dfa", lambda *a, **k: pytest.fail("check_trace compiled a table"))
+    monkeypatch.setattr(D, "compile_dfa", lambda *a, **k: pytest.fail("check_trace compiled a table"))
     first = check_trace(c, sig, np.arange(60) * 0.5)
     sizes = (c.auto.n_states, c.rob_auto.n_states, len(c._sub), sum(s.n_states for s in c._sub.values()), len(c.memo))
     again = check_trace(c, sig, np.arange(60) * 0.5)

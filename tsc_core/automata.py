@@ -12,133 +12,45 @@ choice / concurrent union / intersection
 not C               ``.+`` minus ``L(C)``
 ==================  ==========================================================
 
-Terms are interned (one object per distinct term) and normalised by smart constructors
-(associativity of concatenation; associativity, commutativity and idempotence of union and
-intersection; double complement), which is what makes the set of derivatives finite. The DFA
-states are *tuples* of terms, so several languages (e.g. the parts of a premise-consequence
-chart) are tracked by one integer state. :func:`compile_dfa` builds the full table (small charts:
-a row is computed only for the letters that differ on the bits the state's terms read, then
-broadcast); :mod:`tsc_core.lazy` explores the same automaton on the fly, one letter at a time.
+The terms themselves (interned, with their local constructors) are :mod:`tsc_core.terms`. This
+module gives unions and intersections their normal form (:func:`alt`, :func:`inter`: associativity,
+commutativity and idempotence, and the merge rules that fold shifted copies of a duration counter,
+plain or on clocks, into one), which is what makes the set of derivatives finite; :func:`derive` is
+the derivative by one letter. The DFA states are *tuples* of terms, so several languages (e.g. the
+parts of a premise-consequence chart) are tracked by one integer state. :func:`compile_dfa` builds
+the full table (small charts: a row is computed only for the letters that differ on the bits the
+state's terms read, then broadcast); :mod:`tsc_core.lazy` explores the same automaton on the fly,
+one letter at a time.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from functools import cmp_to_key
 
-import numpy as np
-
-EMPTY, EPS, ALL, DOT, LEAF, CAT, OR, AND, NOT, CLK = range(10)
-
-
-class Term:
-    """An interned regular-expression term. Identity is equality."""
-
-    __slots__ = ("kind", "args", "nullable", "mask", "front", "pos", "neg", "timed", "regs", "_hash", "__weakref__")
-
-    def __init__(self, kind: int, args: tuple, nullable: bool, mask: int) -> None:
-        self.kind = kind
-        self.args = args
-        self.nullable = nullable
-        self.mask = mask  # bits of the letter this term reads
-        self._hash = hash((kind, args))
-        # front: the bits the next letter's derivative depends on (derive(t, a) == derive(t, a & front));
-        # pos / neg: bits with a leaf under an even / odd number of complements. The language is
-        # upward closed in every bit of pos & ~neg and downward closed in every bit of neg & ~pos.
-        # timed: a duration leaf (counts other than p+ / p*) or a clock leaf occurs; regs: bit mask
-        # of the clock registers the term reads (see :mod:`tsc_core.clocks`)
-        self.timed, self.regs = False, 0
-        if kind == LEAF:
-            self.front = self.pos = mask
-            self.neg = 0
-            self.timed = not (args[2] is None and args[1] <= 1)
-        elif kind == CLK:
-            self.front = self.pos = mask
-            self.neg = 0
-            self.timed = True
-            self.regs = (1 << args[2] if args[2] >= 0 else 0) | (1 << args[4] if args[4] >= 0 else 0)
-        elif kind == CAT:
-            a, b = args
-            self.front = a.front | (b.front if a.nullable else 0)
-            self.pos, self.neg = a.pos | b.pos, a.neg | b.neg
-            self.timed, self.regs = a.timed or b.timed, a.regs | b.regs
-        elif kind in (OR, AND):
-            f = p = n = r = 0
-            tm = False
-            for x in args[0]:
-                f |= x.front
-                p |= x.pos
-                n |= x.neg
-                r |= x.regs
-                tm = tm or x.timed
-            self.front, self.pos, self.neg, self.timed, self.regs = f, p, n, tm, r
-        elif kind == NOT:
-            a = args[0]
-            self.front, self.pos, self.neg = a.front, a.neg, a.pos
-            self.timed, self.regs = a.timed, a.regs
-        else:
-            self.front = self.pos = self.neg = 0
-
-    def __hash__(self) -> int:
-        return self._hash
-
-    def __repr__(self) -> str:
-        return show(self)
-
-
-_TABLE: dict[tuple, Term] = {}
-
-
-def _mk(kind: int, args: tuple, nullable: bool, mask: int) -> Term:
-    key = (kind, args)
-    t = _TABLE.get(key)
-    if t is None:
-        t = Term(kind, args, nullable, mask)
-        _TABLE[key] = t
-    return t
-
-
-E_EMPTY = _mk(EMPTY, (), False, 0)
-E_EPS = _mk(EPS, (), True, 0)
-E_ALL = _mk(ALL, (), True, 0)  # any word, the empty one included
-E_DOT = _mk(DOT, (), False, 0)  # any single letter
-
-
-def leaf(bit: int, lo: int, hi: int | None) -> Term:
-    """``lo..hi`` consecutive letters with ``bit`` set (``hi=None``: unbounded)."""
-    if hi is not None and hi < lo:
-        return E_EMPTY
-    if hi == 0:
-        return E_EPS
-    return _mk(LEAF, (bit, lo, hi), lo == 0, 1 << bit)
-
-
-def cat(a: Term, b: Term) -> Term:
-    if a is E_EMPTY or b is E_EMPTY:
-        return E_EMPTY
-    if a is E_EPS:
-        return b
-    if b is E_EPS:
-        return a
-    if a.kind == CAT:
-        return cat(a.args[0], cat(a.args[1], b))
-    if a.kind == LEAF and a.args[2] != a.args[1] and _absorbs(b):
-        return cat(leaf(a.args[0], a.args[1], a.args[1]), b)  # p{lo,hi}·.*Y = p{lo}·.*Y (and .+)
-    if a.kind == CLK and a.args[3:] != a.args[1:3] and _absorbs(b):  # the same with a clock leaf
-        bit, cl, rl = a.args[:3]
-        return cat(clk(bit, cl, rl, cl, rl), b)
-    return _mk(CAT, (a, b), a.nullable and b.nullable, a.mask | b.mask)
-
-
-def _absorbs(b: Term) -> bool:
-    """Does ``b`` start with ``.*`` or ``.+``? Then ``p{lo,hi}·b = p{lo}·b``: the letters a longer
-    ``p`` segment would read can be read by ``.*`` instead. This is what keeps a duration
-    obligation followed by ``true`` (``seq(K for >= 2 s, true)``) one counter, not one per start."""
-    if b is E_ALL or (b.kind == CAT and b.args[0] is E_ALL):
-        return True
-    return b.kind == CAT and b.args[0] is E_DOT and (b.args[1] is E_ALL or (b.args[1].kind == CAT and b.args[1].args[0] is E_ALL))
+from .terms import (
+    ALL,
+    AND,
+    CAT,
+    CLK,
+    DOT,
+    E_ALL,
+    E_EMPTY,
+    E_EPS,
+    EMPTY,
+    EPS,
+    LEAF,
+    NOT,
+    OR,
+    Term,
+    cat,
+    clk,
+    compl,
+    leaf,
+    make_term,
+    starts_any,
+)
 
 
 def _split_leaf(t: Term) -> tuple[Term, Term] | None:
@@ -170,7 +82,7 @@ def _merge_counts(s: set[Term]) -> set[Term] | None:
             continue
         members.sort(key=lambda m: (m[1], m[2]))
         merged: list[list] = []
-        absorbs = _absorbs(rest)  # p{a}·R includes p{c}·R for a >= c: the union is the smallest count
+        absorbs = starts_any(rest)  # p{a}·R includes p{c}·R for a >= c: the union is the smallest count
         for t, lo, hi in members:
             if merged and (absorbs or lo <= merged[-1][1] + 1):
                 merged[-1][1] = max(merged[-1][1], hi)
@@ -193,7 +105,7 @@ def _intersect_counts(s: set[Term]) -> set[Term] | None:
     groups: dict[tuple, list[Term]] = {}
     for t in s:
         split = _split_leaf(t)
-        if split is not None and (split[1] is E_EPS or _absorbs(split[1])):
+        if split is not None and (split[1] is E_EPS or starts_any(split[1])):
             groups.setdefault((split[0].args[0], split[1]), []).append(t)
     if all(len(g) < 2 for g in groups.values()):
         return None
@@ -218,7 +130,7 @@ def _intersect_counts(s: set[Term]) -> set[Term] | None:
 # unbounded), ``x[r]`` being the samples register ``r`` has counted since it was reset. The term does
 # not change while the clocks run, so a duration obligation is one term whatever the sample rate.
 # A quantity ``(c, r)`` is ``c - x[r]`` or the constant ``c`` (``r < 0``); a plain leaf ``p{lo,hi}``
-# is the clock leaf with two constants (:func:`clk` writes it so), which is how the merge rules below
+# is the clock leaf with two constants (:func:`tsc_core.terms.clk` writes it so), which is how the merge rules below
 # combine an entered copy of an obligation with one not entered yet, as the unrolled counts do.
 
 #: Terms combined by :func:`alt` and :func:`inter` so far (what a derivative costs; searches read it
@@ -265,14 +177,6 @@ def guards_hold(guards: Iterable[tuple], x: Sequence[int]) -> bool:
     return True
 
 
-def clk(bit: int, cl: int, rl: int, ch: float, rh: int) -> Term:
-    """The clock leaf ``p{cl - x[rl], ch - x[rh]}`` (``rl < 0``: lo = ``cl``; ``rh < 0``: hi = ``ch``,
-    ``inf`` unbounded); the plain leaf when both counts are constants."""
-    if rl < 0 and rh < 0:
-        return leaf(bit, cl, None if ch == math.inf else int(ch))
-    return _mk(CLK, (bit, cl, rl, ch, rh), rl < 0 and cl <= 0, 1 << bit)
-
-
 def counts(t: Term) -> tuple[tuple, tuple]:
     """The ``lo`` and ``hi`` quantities of a plain or clock leaf (see above)."""
     if t.kind == LEAF:
@@ -297,7 +201,7 @@ def _clock_groups(s: set[Term], intersect: bool) -> dict[tuple, list[tuple[Term,
     groups: dict[tuple, list[tuple[Term, Term]]] = {}
     for t in s:
         split = _split_counted(t)
-        if split is not None and (not intersect or split[1] is E_EPS or _absorbs(split[1])):
+        if split is not None and (not intersect or split[1] is E_EPS or starts_any(split[1])):
             groups.setdefault((split[0].args[0], split[1]), []).append((t, split[0]))
     return {k: g for k, g in groups.items() if len(g) > 1 and any(c.kind == CLK for _, c in g)}
 
@@ -325,7 +229,7 @@ def _merge_clocks(s: set[Term], ctx: ClockContext) -> set[Term] | None:
             return 0 if ctx.le(hb, ha) else -1
 
         members.sort(key=cmp_to_key(order))
-        absorbs = _absorbs(rest)
+        absorbs = starts_any(rest)
         merged: list[list] = []
         for t, c in members:
             lo, hi = counts(c)
@@ -414,7 +318,7 @@ def alt(items: Iterable[Term]) -> Term:
     mask = 0
     for t in fs:
         mask |= t.mask
-    return _mk(OR, (fs,), any(t.nullable for t in fs), mask)
+    return make_term(OR, (fs,), any(t.nullable for t in fs), mask)
 
 
 def inter(items: Iterable[Term]) -> Term:
@@ -446,21 +350,7 @@ def inter(items: Iterable[Term]) -> Term:
     mask = 0
     for t in fs:
         mask |= t.mask
-    return _mk(AND, (fs,), all(t.nullable for t in fs), mask)
-
-
-def compl(a: Term) -> Term:
-    """Complement with respect to all words (the empty word included)."""
-    if a.kind == NOT:
-        return a.args[0]
-    if a is E_EMPTY:
-        return E_ALL
-    if a is E_ALL:
-        return E_EMPTY
-    return _mk(NOT, (a,), not a.nullable, a.mask)
-
-
-PLUS = cat(E_DOT, E_ALL)  # any nonempty word
+    return make_term(AND, (fs,), all(t.nullable for t in fs), mask)
 
 
 def derive(t: Term, letter: int, memo: dict) -> Term:
@@ -505,137 +395,5 @@ def front_bits(t: Term) -> int:
     return t.front
 
 
-def show(t: Term) -> str:
-    k = t.kind
-    if k == EMPTY:
-        return "∅"
-    if k == EPS:
-        return "ε"
-    if k == ALL:
-        return ".*"
-    if k == DOT:
-        return "."
-    if k == LEAF:
-        bit, lo, hi = t.args
-        return f"p{bit}{{{lo},{'' if hi is None else hi}}}"
-    if k == CLK:
-        bit, cl, rl, ch, rh = t.args
-        lo = f"{cl}" if rl < 0 else f"{cl}-x{rl}"
-        hi = ("" if ch == math.inf else f"{ch}") if rh < 0 else f"{ch}-x{rh}"
-        return f"p{bit}{{{lo},{hi}}}"
-    if k == CAT:
-        return f"({show(t.args[0])} {show(t.args[1])})"
-    if k in (OR, AND):
-        sym = " | " if k == OR else " & "
-        return "(" + sym.join(sorted(show(x) for x in t.args[0])) + ")"
-    return f"!{show(t.args[0])}"
-
-
 class TooLargeError(ValueError):
     """The automaton exceeds the configured size."""
-
-
-@dataclass(frozen=True, eq=False)
-class DFA:
-    """A complete DFA over ``2**n_bits`` letters tracking several languages at once.
-
-    ``table[s, letter]`` is the next state; ``accept[s, j]`` says whether the word read so far
-    is in language ``j``; ``front[s]`` is a bit mask of the leaves in progress. State 0 is the
-    initial state (nothing read).
-    """
-
-    table: np.ndarray  # (S, 2**n_bits) int32
-    accept: np.ndarray  # (S, m) bool
-    front: np.ndarray  # (S,) int64
-    n_bits: int
-    terms: tuple  # per state, the tuple of terms (for debugging)
-
-    @property
-    def n_states(self) -> int:
-        return self.table.shape[0]
-
-    def coreachable(self, target: np.ndarray) -> np.ndarray:
-        """States from which some (possibly empty) continuation reaches ``target``."""
-        co = target.copy()
-        while True:
-            nxt = co | co[self.table].any(axis=1)
-            if (nxt == co).all():
-                return co
-            co = nxt
-
-    def distance(self, target: np.ndarray) -> np.ndarray:
-        """Fewest further letters to reach ``target`` (``inf`` if unreachable)."""
-        dist = np.where(target, 0.0, np.inf)
-        while True:
-            nxt = np.minimum(dist, dist[self.table].min(axis=1) + 1.0)
-            if (nxt == dist).all():
-                return dist
-            dist = nxt
-
-
-def compile_dfa(
-    terms: Sequence[Term], n_bits: int, max_states: int = 20000, max_cells: int | None = None, max_bits: int = 20
-) -> DFA:
-    """Explore the derivatives of a tuple of terms breadth first into a full DFA table.
-
-    The table has ``2**n_bits`` columns, so this is for small charts only; ``max_cells`` bounds the
-    number of derivatives computed (the sum over states of ``2**(bits the state reads)``).
-    :mod:`tsc_core.lazy` builds the same automaton on the fly for any size.
-    """
-    if n_bits > max_bits:
-        raise TooLargeError(f"{n_bits} distinct views: at most {max_bits} for a full table")
-    cells = 0
-    n_letters = 1 << n_bits
-    letters = np.arange(n_letters, dtype=np.int64)
-    start = tuple(terms)
-    index: dict[tuple, int] = {start: 0}
-    order: list[tuple] = [start]
-    rows: list[np.ndarray] = []
-    memo: dict = {}
-    spread_cache: dict[int, tuple[list[int], np.ndarray]] = {}
-    i = 0
-    while i < len(order):
-        state = order[i]
-        mask = 0
-        for t in state:
-            mask |= t.mask
-        spread = spread_cache.get(mask)
-        if spread is None:
-            bits = [b for b in range(n_bits) if mask >> b & 1]
-            idx = np.zeros(n_letters, dtype=np.int64)
-            for j, b in enumerate(bits):
-                idx |= ((letters >> b) & 1) << j
-            spread = (bits, idx)
-            spread_cache[mask] = spread
-        bits, idx = spread
-        cells += 1 << len(bits)
-        if max_cells is not None and cells > max_cells:
-            raise TooLargeError(f"the full table needs more than {max_cells} derivatives")
-        targets = np.empty(1 << len(bits), dtype=np.int32)
-        for a in range(1 << len(bits)):
-            letter = 0
-            for j, b in enumerate(bits):
-                if a >> j & 1:
-                    letter |= 1 << b
-            nxt = tuple(derive(t, letter, memo) for t in state)
-            k = index.get(nxt)
-            if k is None:
-                k = len(order)
-                if k >= max_states:
-                    raise TooLargeError(f"the automaton exceeds {max_states} states")
-                index[nxt] = k
-                order.append(nxt)
-            targets[a] = k
-        rows.append(targets[idx])
-        i += 1
-    table = np.stack(rows).astype(np.int32)
-    accept = np.array([[t.nullable for t in s] for s in order], dtype=bool).reshape(len(order), len(terms))
-    front = np.array([_front_of(s) for s in order], dtype=np.int64)
-    return DFA(table, accept, front, n_bits, tuple(order))
-
-
-def _front_of(state: tuple) -> int:
-    out = 0
-    for t in state:
-        out |= front_bits(t)
-    return out

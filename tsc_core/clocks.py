@@ -1,8 +1,8 @@
 """Durations as clocks: the lazy automaton of a chart with duration bounds, rate independent.
 
-This module owns how duration bounds are *stepped*; :mod:`tsc_core.automata` owns the terms
-(its clock leaf ``CLK`` and the clocked merge rules), :mod:`tsc_core.lazy` the automaton of
-charts without durations and the searches.
+This module owns how duration bounds are *stepped*; :mod:`tsc_core.terms` owns the terms (its
+clock leaf ``CLK``), :mod:`tsc_core.automata` their normal form (the clocked merge rules),
+:mod:`tsc_core.lazy` the automaton of charts without durations, :mod:`tsc_core.search` the searches.
 
 A node with ``min_duration`` / ``max_duration`` is the leaf ``p{lo,hi}`` (``lo..hi`` samples of
 ``p``). Unrolled into sample counts, every sample of an open obligation is a new term, so the
@@ -44,6 +44,7 @@ import math
 from collections.abc import Sequence
 
 from . import automata as A
+from . import terms as T
 from .lazy import MAX_STATES, Automaton, Explored, term_facts
 from .search import Blame, no_blame
 
@@ -51,13 +52,13 @@ from .search import Blame, no_blame
 MAX_CONFIGS = 2_000_000
 
 
-def is_timed(terms: Sequence[A.Term]) -> bool:
+def is_timed(terms: Sequence[T.Term]) -> bool:
     """Does any term carry a duration bound (a count other than ``p+`` / ``p*``)?"""
     return any(t.timed for t in terms)
 
 
 def automaton(
-    terms: Sequence[A.Term], n_bits: int, memo: dict | None = None, max_states: int = MAX_STATES,
+    terms: Sequence[T.Term], n_bits: int, memo: dict | None = None, max_states: int = MAX_STATES,
     blame: Blame = no_blame, what: str = "the automaton",
 ) -> Automaton | ClockedAutomaton:
     """The lazy automaton of ``terms``: clocked when a duration bound occurs, plain otherwise."""
@@ -65,7 +66,7 @@ def automaton(
     return cls(terms, n_bits, memo, max_states, blame, what)
 
 
-def _derive(t: A.Term, letter: int, new: int, ctx: A.ClockContext, memo: dict, local: dict) -> A.Term:
+def _derive(t: T.Term, letter: int, new: int, ctx: A.ClockContext, memo: dict, local: dict) -> T.Term:
     """The derivative of a term with clock leaves; registers are read from ``ctx.x`` (after the
     step), ``new`` is the register of the leaves entered by this letter."""
     if not t.timed:
@@ -76,10 +77,10 @@ def _derive(t: A.Term, letter: int, new: int, ctx: A.ClockContext, memo: dict, l
     if hit is not None:
         return hit
     k = t.kind
-    if k == A.LEAF or k == A.CLK:
+    if k == T.LEAF or k == T.CLK:
         bit = t.args[0]
         if not letter >> bit & 1:
-            r = A.E_EMPTY
+            r = T.E_EMPTY
         else:
             (cl, rl), (ch, rh) = A.counts(t)
             if rl < 0 and cl > 0:  # a count that had not started starts on the new register (x[new] = 1)
@@ -89,27 +90,27 @@ def _derive(t: A.Term, letter: int, new: int, ctx: A.ClockContext, memo: dict, l
             if rl >= 0 and ctx.le((cl, rl), (0, -1)):
                 cl, rl = 0, -1  # lo reached: nullable from now on
             if rh >= 0 and ctx.le((ch, rh), (0, -1)):
-                r = A.E_EPS  # hi reached: no further letter
+                r = T.E_EPS  # hi reached: no further letter
             else:
-                r = A.clk(bit, cl, rl, ch, rh)
-    elif k == A.CAT:
+                r = T.clk(bit, cl, rl, ch, rh)
+    elif k == T.CAT:
         a, b = t.args
-        r = A.cat(_derive(a, letter, new, ctx, memo, local), b)
+        r = T.cat(_derive(a, letter, new, ctx, memo, local), b)
         if a.nullable:
             r = A.alt((r, _derive(b, letter, new, ctx, memo, local)))
-    elif k == A.OR:
+    elif k == T.OR:
         r = A.alt([_derive(x, letter, new, ctx, memo, local) for x in t.args[0]])
-    elif k == A.AND:
+    elif k == T.AND:
         r = A.inter([_derive(x, letter, new, ctx, memo, local) for x in t.args[0]])
-    elif k == A.NOT:
-        r = A.compl(_derive(t.args[0], letter, new, ctx, memo, local))
+    elif k == T.NOT:
+        r = T.compl(_derive(t.args[0], letter, new, ctx, memo, local))
     else:  # pragma: no cover - untimed kinds are handled above
         raise AssertionError(k)
     local[key] = r
     return r
 
 
-def _rename(t: A.Term, to: dict[int, int], memo: dict) -> A.Term:
+def _rename(t: T.Term, to: dict[int, int], memo: dict) -> T.Term:
     """The same term with registers renumbered (an order-preserving map: no normalisation changes)."""
     if not t.regs:
         return t
@@ -117,21 +118,21 @@ def _rename(t: A.Term, to: dict[int, int], memo: dict) -> A.Term:
     if hit is not None:
         return hit
     k = t.kind
-    if k == A.CLK:
+    if k == T.CLK:
         bit, cl, rl, ch, rh = t.args
         args = (bit, cl, to[rl] if rl >= 0 else -1, ch, to[rh] if rh >= 0 else -1)
-    elif k == A.CAT:
+    elif k == T.CAT:
         args = (_rename(t.args[0], to, memo), _rename(t.args[1], to, memo))
-    elif k in (A.OR, A.AND):
+    elif k in (T.OR, T.AND):
         args = (frozenset(_rename(x, to, memo) for x in t.args[0]),)
     else:
         args = (_rename(t.args[0], to, memo),)
-    r = A._mk(k, args, t.nullable, t.mask)
+    r = T.make_term(k, args, t.nullable, t.mask)
     memo[t] = r
     return r
 
 
-def concrete(t: A.Term, x: Sequence[int], memo: dict) -> A.Term:
+def concrete(t: T.Term, x: Sequence[int], memo: dict) -> T.Term:
     """The term with every clock leaf written as the plain counted leaf it stands for."""
     if not t.regs:
         return t
@@ -139,17 +140,17 @@ def concrete(t: A.Term, x: Sequence[int], memo: dict) -> A.Term:
     if hit is not None:
         return hit
     k = t.kind
-    if k == A.CLK:
+    if k == T.CLK:
         bit, cl, rl, ch, rh = t.args
-        r = A.leaf(bit, cl - x[rl] if rl >= 0 else cl, (None if ch == math.inf else ch) if rh < 0 else ch - x[rh])
-    elif k == A.CAT:
-        r = A.cat(concrete(t.args[0], x, memo), concrete(t.args[1], x, memo))
-    elif k == A.OR:
+        r = T.leaf(bit, cl - x[rl] if rl >= 0 else cl, (None if ch == math.inf else ch) if rh < 0 else ch - x[rh])
+    elif k == T.CAT:
+        r = T.cat(concrete(t.args[0], x, memo), concrete(t.args[1], x, memo))
+    elif k == T.OR:
         r = A.alt([concrete(c, x, memo) for c in t.args[0]])
-    elif k == A.AND:
+    elif k == T.AND:
         r = A.inter([concrete(c, x, memo) for c in t.args[0]])
     else:
-        r = A.compl(concrete(t.args[0], x, memo))
+        r = T.compl(concrete(t.args[0], x, memo))
     memo[t] = r
     return r
 
@@ -186,7 +187,7 @@ class ClockedAutomaton(Explored):
     clocked = True
 
     def __init__(
-        self, terms: Sequence[A.Term], n_bits: int, memo: dict | None = None, max_states: int = MAX_STATES,
+        self, terms: Sequence[T.Term], n_bits: int, memo: dict | None = None, max_states: int = MAX_STATES,
         blame: Blame = no_blame, what: str = "the automaton",
     ) -> None:
         self.n_bits = n_bits

@@ -38,7 +38,9 @@ import numpy as np
 from . import automata as A
 from . import charts as C
 from . import clocks as K
+from . import dfa as D
 from . import lazy as L
+from . import terms as T
 from .search import Search, duration_blame
 from .status import Status
 from .views import Evaluator, View, parse_view
@@ -60,14 +62,14 @@ class NoTableError(A.TooLargeError, AttributeError):
     An AttributeError too, so ``getattr(compiled, "table_list", None)`` reads as "not available"."""
 
 
-def _to_term(c: C.BasicChart, bit_of: Callable[[str, int], int], pol: int, rev: bool, dt: float | None) -> A.Term:
+def _to_term(c: C.BasicChart, bit_of: Callable[[str, int], int], pol: int, rev: bool, dt: float | None) -> T.Term:
     if isinstance(c, C.Node):
         lo, hi = C.duration_samples(c, dt)
-        return A.leaf(bit_of(c.name, pol), lo, hi)
+        return T.leaf(bit_of(c.name, pol), lo, hi)
     if isinstance(c, C.TrueChart):
-        return A.PLUS
+        return T.PLUS
     if isinstance(c, C.Not):
-        return A.inter((A.compl(_to_term(c.part, bit_of, -pol, rev, dt)), A.PLUS))
+        return A.inter((T.compl(_to_term(c.part, bit_of, -pol, rev, dt)), T.PLUS))
     parts = [_to_term(p, bit_of, pol, rev, dt) for p in c.parts]
     if isinstance(c, C.Choice):
         return A.alt(parts)
@@ -77,28 +79,28 @@ def _to_term(c: C.BasicChart, bit_of: Callable[[str, int], int], pol: int, rev: 
         parts = parts[::-1]
     out = parts[-1]
     for p in reversed(parts[:-1]):
-        out = A.cat(p, out)
+        out = T.cat(p, out)
     return out
 
 
-def _pc_terms(c: C.PremiseConsequence, bit_of, rev: bool, dt) -> tuple[A.Term, A.Term, A.Term]:
+def _pc_terms(c: C.PremiseConsequence, bit_of, rev: bool, dt) -> tuple[T.Term, T.Term, T.Term]:
     h = _to_term(c.history, bit_of, 1, rev, dt)
     f = _to_term(c.future, bit_of, 1, rev, dt)
     cc = _to_term(c.consequence, bit_of, 1, rev, dt)
-    fv = A.inter((f, A.compl(cc), A.PLUS))
+    fv = A.inter((f, T.compl(cc), T.PLUS))
     if rev:
-        return A.cat(f, h), A.cat(fv, h), A.cat(A.E_ALL, h)
-    return A.cat(h, f), A.cat(h, fv), A.cat(h, A.E_ALL)
+        return T.cat(f, h), T.cat(fv, h), T.cat(T.E_ALL, h)
+    return T.cat(h, f), T.cat(h, fv), T.cat(h, T.E_ALL)
 
 
-def chart_terms(chart: C.Chart, bit_of: Callable[[str, int], int], dt: float | None) -> tuple[A.Term, ...]:
+def chart_terms(chart: C.Chart, bit_of: Callable[[str, int], int], dt: float | None) -> tuple[T.Term, ...]:
     """The tracked languages: ``(chart,)`` or ``(premise, violated, history)``."""
     if isinstance(chart, C.PremiseConsequence):
         return _pc_terms(chart, bit_of, False, dt)
     return (_to_term(chart, bit_of, 1, False, dt),)
 
 
-def _table_arrays(dfa: A.DFA, is_pc: bool) -> dict[str, np.ndarray]:
+def _table_arrays(dfa: D.DFA, is_pc: bool) -> dict[str, np.ndarray]:
     """Per table state: holds, can hold, Status, progress target and distance (see CompiledChart)."""
     acc = dfa.accept
     if is_pc:
@@ -136,7 +138,7 @@ class CompiledChart:
     dt: float | None
     node_names: tuple[str, ...]  # bit j of a letter is the view of node_names[j]
     views: tuple[View, ...]
-    terms: tuple[A.Term, ...]
+    terms: tuple[T.Term, ...]
     is_pc: bool
     max_states: int = L.MAX_STATES
     memo: dict = field(default_factory=dict, init=False, repr=False)
@@ -153,21 +155,21 @@ class CompiledChart:
     # -- the full table (small charts) ---------------------------------------------------------
 
     @cached_property
-    def full_table(self) -> A.DFA | None:
+    def full_table(self) -> D.DFA | None:
         """The chart's full DFA table, or None when the chart is too large for one (see module doc).
 
         :attr:`table` is the one the monitors step (``table = None`` switches them to the lazy
         automaton); the lazy path reads this one only where its search refuses
         (:meth:`table_answer`)."""
         try:
-            return A.compile_dfa(
+            return D.compile_dfa(
                 self.terms, len(self.node_names), TABLE_MAX_STATES, max_cells=TABLE_MAX_CELLS, max_bits=TABLE_MAX_BITS
             )
         except A.TooLargeError:
             return None
 
     @cached_property
-    def table(self) -> A.DFA | None:
+    def table(self) -> D.DFA | None:
         """The full DFA table the monitors step, or None when the chart is too large for one."""
         return self.full_table
 
@@ -202,7 +204,7 @@ class CompiledChart:
         return self.table is not None
 
     @property
-    def dfa(self) -> A.DFA:
+    def dfa(self) -> D.DFA:
         """The full table; raises TooLargeError for a chart that has none (use the ``*_of`` accessors)."""
         if self.table is None:
             raise NoTableError(
@@ -314,7 +316,7 @@ class CompiledChart:
         return hit
 
     @cached_property
-    def _robustness(self) -> tuple[A.Term, list[tuple[int, int]]]:
+    def _robustness(self) -> tuple[T.Term, list[tuple[int, int]]]:
         bits: list[tuple[int, int]] = []
 
         def bit_of(name: str, pol: int) -> int:
@@ -328,12 +330,12 @@ class CompiledChart:
             h = _to_term(c.history, bit_of, -1, False, self.dt)
             f = _to_term(c.future, bit_of, -1, False, self.dt)
             cc = _to_term(c.consequence, bit_of, 1, False, self.dt)
-            term = A.compl(A.cat(h, A.inter((f, A.compl(cc), A.PLUS))))
+            term = T.compl(T.cat(h, A.inter((f, T.compl(cc), T.PLUS))))
         else:
             term = _to_term(self.chart, bit_of, 1, False, self.dt)
         return term, bits
 
-    def robustness_term(self) -> tuple[A.Term, list[tuple[int, int]]]:
+    def robustness_term(self) -> tuple[T.Term, list[tuple[int, int]]]:
         """The robustness language over polarity-split bits; bits[j] = (view index, polarity)."""
         return self._robustness
 

@@ -1,7 +1,8 @@
-"""Monitors without the letter table: lazy determinisation, on-demand searches, batched lookup.
+"""Monitors without the letter table: lazy determinisation and batched lookup.
 
-This module owns how a chart's automaton is *explored*; :mod:`tsc_core.automata` owns the terms
-and their derivatives, :mod:`tsc_core.monitor` the chart semantics on top.
+This module owns how a chart's automaton is *explored*; :mod:`tsc_core.terms` owns the terms,
+:mod:`tsc_core.automata` their normal form and derivatives, :mod:`tsc_core.monitor` the chart
+semantics on top.
 
 - :class:`Automaton`: the DFA of a tuple of terms built on the fly (its word-reading loops,
   :class:`Explored`, are shared with the clocked automaton). A state's transitions are
@@ -47,6 +48,7 @@ from collections.abc import Callable, Iterable, Sequence
 import numpy as np
 
 from . import automata as A
+from . import terms as T
 from .search import INF, Blame, Search, no_blame
 from .status import Status
 
@@ -105,7 +107,7 @@ class Automaton(Explored):
     """
 
     def __init__(
-        self, terms: Sequence[A.Term], n_bits: int, memo: dict | None = None, max_states: int = MAX_STATES,
+        self, terms: Sequence[T.Term], n_bits: int, memo: dict | None = None, max_states: int = MAX_STATES,
         blame: Blame = no_blame, what: str = "the automaton",
     ) -> None:
         self.n_bits = n_bits
@@ -198,17 +200,17 @@ class ChartStates:
         acc = self.auto.accept[s]
         return not acc[1] if self.is_pc else acc[0]
 
-    def hold_goal(self, s: int) -> A.Term:
+    def hold_goal(self, s: int) -> T.Term:
         """The term nullable after exactly the continuations that make the chart hold."""
         t = self.auto.terms[s]
-        return A.compl(t[1]) if self.is_pc else t[0]
+        return T.compl(t[1]) if self.is_pc else t[0]
 
-    def target_goal(self, s: int) -> A.Term:
+    def target_goal(self, s: int) -> T.Term:
         """The term nullable after exactly the continuations that reach the progress target."""
         t = self.auto.terms[s]
-        return A.inter((t[0], A.compl(t[1]))) if self.is_pc else t[0]
+        return A.inter((t[0], T.compl(t[1]))) if self.is_pc else t[0]
 
-    def _searched(self, s: int, goal: A.Term, which: int) -> float:
+    def _searched(self, s: int, goal: T.Term, which: int) -> float:
         """The search distance of ``goal`` (a goal of state ``s``); where the search's work budget
         refuses, the full table's answer (``which``: 0 can hold, 1 distance) if the chart has one.
         Once the table has answered a refusal it is asked first (the same answers, a lookup)."""

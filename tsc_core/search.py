@@ -19,6 +19,7 @@ import math
 from collections.abc import Callable, Iterable, Sequence
 
 from . import automata as A
+from . import terms as T
 
 __all__ = ["MAX_MIXED_BITS", "MAX_SEARCH", "Blame", "Search", "bits_of", "duration_blame", "leaves", "no_blame"]
 
@@ -30,10 +31,10 @@ MAX_MIXED_BITS = 12
 INF = math.inf
 
 #: Names what a too-large state (its terms) is due to, for the message of a refused budget.
-Blame = Callable[[Iterable[A.Term]], str]
+Blame = Callable[[Iterable[T.Term]], str]
 
 
-def no_blame(terms: Iterable[A.Term]) -> str:
+def no_blame(terms: Iterable[T.Term]) -> str:
     return "the chart"
 
 
@@ -47,7 +48,7 @@ def bits_of(mask: int) -> list[int]:
     return out
 
 
-def leaves(terms: Iterable[A.Term], limit: int = 100_000) -> list[A.Term]:
+def leaves(terms: Iterable[T.Term], limit: int = 100_000) -> list[T.Term]:
     """The leaf occurrences of some terms (shared subterms once), at most ``limit`` nodes visited."""
     out, seen, stack = [], set(), list(terms)
     while stack and len(seen) < limit:
@@ -55,13 +56,13 @@ def leaves(terms: Iterable[A.Term], limit: int = 100_000) -> list[A.Term]:
         if id(t) in seen:
             continue
         seen.add(id(t))
-        if t.kind in (A.LEAF, A.CLK):
+        if t.kind in (T.LEAF, T.CLK):
             out.append(t)
-        elif t.kind == A.CAT:
+        elif t.kind == T.CAT:
             stack.extend(t.args)
-        elif t.kind in (A.OR, A.AND):
+        elif t.kind in (T.OR, T.AND):
             stack.extend(t.args[0])
-        elif t.kind == A.NOT:
+        elif t.kind == T.NOT:
             stack.append(t.args[0])
     return out
 
@@ -76,14 +77,14 @@ class Search:
         self.max_nodes = max_nodes
         self.max_mixed = max_mixed
         self.blame = blame
-        self.dist: dict[A.Term, float] = {A.E_EMPTY: INF}
+        self.dist: dict[T.Term, float] = {T.E_EMPTY: INF}
         self._branched: dict[int, int] = {}  # mixed-bit masks branched on -> how often (for the blame)
 
-    def successors(self, u: A.Term) -> set[A.Term]:
+    def successors(self, u: T.Term) -> set[T.Term]:
         """Derivatives of ``u`` by the letters that can be best: only the mixed bits branch."""
         return set(self.moves(u).values())
 
-    def cost(self, u: A.Term) -> int:
+    def cost(self, u: T.Term) -> int:
         """A lower bound of the work of expanding ``u``: the derivatives :meth:`moves` computes (2 to
         the number of mixed bits; raises beyond ``max_mixed``). The search's work is the number of
         terms its derivatives combine (:data:`tsc_core.automata.WORK`), so the budget bounds time."""
@@ -95,7 +96,7 @@ class Search:
             self._branched[mixed] = self._branched.get(mixed, 0) + 1
         return 1 << m
 
-    def _search_blame(self, g: A.Term) -> str:
+    def _search_blame(self, g: T.Term) -> str:
         """The nodes the search branched on most (views occurring both negated and not), else the
         chart's blame."""
         if not self._branched:
@@ -108,7 +109,7 @@ class Search:
         names = ", ".join(repr(self.names[b]) if b < len(self.names) else str(b) for b in top)
         return f"nodes {names} (they occur both negated and not, so the search branches on their values)"
 
-    def moves(self, u: A.Term) -> dict[int, A.Term]:
+    def moves(self, u: T.Term) -> dict[int, T.Term]:
         """Letter -> derivative for the letters that can be best (see :meth:`successors`)."""
         f = u.front
         base = f & u.pos & ~u.neg
@@ -127,7 +128,7 @@ class Search:
             out[letter] = A.derive(u, letter, self.memo)
         return out
 
-    def word(self, g: A.Term) -> list[int] | None:
+    def word(self, g: T.Term) -> list[int] | None:
         """A shortest continuation (letters) after which ``g`` is nullable, or None."""
         d = self.distance(g)
         if d == INF:
@@ -143,15 +144,15 @@ class Search:
                 raise AssertionError("no successor one step closer")
         return out
 
-    def distance(self, g: A.Term) -> float:
+    def distance(self, g: T.Term) -> float:
         hit = self.dist.get(g)
         if hit is not None:
             return hit
         dist = self.dist
-        parent: dict[A.Term, A.Term | None] = {g: None}
+        parent: dict[T.Term, T.Term | None] = {g: None}
         frontier, depth, best, best_node, work0 = [g], 0, INF, None, A.WORK[0]
         while frontier and depth < best:
-            nxt: list[A.Term] = []
+            nxt: list[T.Term] = []
             for u in frontier:
                 known = dist.get(u)
                 if known is not None:
@@ -198,7 +199,7 @@ def duration_blame(names: Sequence[str], nodes: dict, dt: float | None) -> Blame
     its bound in seconds and samples; without durations, the node occurring in most positions.
     """
 
-    def blame(terms: Iterable[A.Term]) -> str:
+    def blame(terms: Iterable[T.Term]) -> str:
         count: dict[int, int] = {}
         for t in leaves(terms):
             bit = t.args[0]
