@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 import scenarios
-from agents.train import TRAIN_PARAMS, legacy_reward_config, reward_spec_from_args
+from agents.train import TRAIN_PARAMS
+from agents.train_options import legacy_reward_config, reward_spec_from_args
 from scenarios.drivers import lookup
 from scenarios.reward_spec import RewardSpec
 from tscbench.cli import build_parser, main

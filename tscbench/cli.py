@@ -51,7 +51,7 @@ def _draw_args(p: argparse.ArgumentParser) -> None:
 
 @command("train", "train SAC agents for a scenario's roles, judged by the monitors", "agents.train:main")
 def _train_args(p: argparse.ArgumentParser) -> None:
-    from agents.train import add_arguments
+    from agents.train_options import add_arguments
 
     add_arguments(p)
 
