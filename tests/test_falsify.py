@@ -172,7 +172,8 @@ def test_clusters_count_a_corner_once():
 def test_clusters_split_by_failure_mode_then_by_the_compliant_evaluations_between():
     """Failure mode first (the atoms that failed, who caused the event), then the point: counterexamples
     of one mode spread over the space are one cluster unless compliant evaluations lie between them."""
-    from bench.falsify.search import Dim, cluster, failure_mode
+    from bench.falsify.outputs import failure_mode
+    from bench.falsify.search import Dim, cluster
 
     nw = {"zipper_rule": {"nodes": [{"node": "NW", "atoms": [{"atom": "overlaps(b, works)"}]}]}}
     q = {"zipper_rule": {"nodes": [{"node": "Q", "atoms": [{"atom": "b.x < a.x - 5"}]}]}}
