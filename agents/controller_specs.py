@@ -71,18 +71,18 @@ def _checkpoint_controller(spec: ControllerSpec, scenario: str | None, role: str
     if pol.meta.action_map not in LATERAL_MAPS.values():
         return PythonController(lambda obs, info: pol.act(obs), name=spec.text)
     # [accel, offset] (lane-offset or road-position action): the offset becomes steering by the
-    # tracking law on the car's own state, as PolicyDriver does for traffic (scenarios.lateral)
+    # tracking law on the car's own state, the law PolicyDriver steers traffic by
     import numpy as np
 
     import scenarios
-    from scenarios.lateral import action_centres, offset_steer_one
 
-    centres = action_centres(scenarios.get(pol.meta.scenario), pol.meta.action_map, pol.meta.scenario).tolist()
+    from .policy_drivers import OffsetSteering
+
+    law = OffsetSteering(scenarios.get(pol.meta.scenario), pol.meta.action_map, pol.meta.scenario)
 
     def act(obs, info):
-        a = pol.act(obs)
         me = info["state"][info["role"]]
-        return np.array([a[0], offset_steer_one(me["y"], me["heading"], me["v"], float(a[1]), centres)])
+        return np.array(law.steer_one(pol.act(obs), me["y"], me["heading"], me["v"]))
 
     return PythonController(act, name=spec.text)
 

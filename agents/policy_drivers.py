@@ -19,29 +19,52 @@ from scenarios.lateral import LATERAL_MAPS, action_centres, offset_steer, offset
 from .policy import NumpyPolicy
 
 
+class OffsetSteering:
+    """The lateral law of a lane-offset or road-position checkpoint (:mod:`scenarios.lateral`): the
+    policy's ``[accel, offset]`` becomes ``[accel, steer]`` by the tracking law on the car's own state,
+    the offset measured from the nearest of the action map's centres (the lane centres, or the road's
+    middle). One law for :class:`PolicyDriver` (batched and single-world) and the ``checkpoint:``
+    controller of ``tscbench run`` (:mod:`agents.controller_specs`)."""
+
+    def __init__(self, scenario: Any, action_map: str, where: str) -> None:
+        self.centres = action_centres(scenario, action_map, where)
+        self._centre_list = self.centres.tolist()
+
+    def steer(self, core: Any, role: str, act: np.ndarray) -> np.ndarray:
+        """In place: the offsets in ``act[:, 1]`` (B,) of ``role``'s car turned into steering [rad]."""
+        act[:, 1] = offset_steer(core, core.role_index[role], act[:, 1], self.centres)
+        return act
+
+    def steer_one(self, act: Any, y: float, heading: float, v: float) -> tuple[float, float]:
+        """One car's ``(accel, offset)`` as ``(accel, steer)`` on Python floats (the same nearest centre
+        and law as :meth:`steer`)."""
+        return act[0], offset_steer_one(y, heading, v, float(act[1]), self._centre_list)
+
+
 class PolicyDriver:
     """A deterministic trained policy as a batched driver (numpy forward pass).
 
     A checkpoint with the lane-offset action (``action_map == "lane_offset"``, :mod:`scenarios.lateral`)
-    (or the road-position action, ``"road_position"``) outputs ``[accel, offset]``; the driver turns the offset into steering by the tracking law on the
-    car's own state, so the core always gets ``[accel, steer]``."""
+    (or the road-position action, ``"road_position"``) outputs ``[accel, offset]``; the driver turns the
+    offset into steering by the tracking law on the car's own state (:class:`OffsetSteering`), so the
+    core always gets ``[accel, steer]``."""
 
     def __init__(self, policy: NumpyPolicy, name: str = "policy") -> None:
         self.policy = policy
         self.name = name
         self.lane_offset = policy.meta.action_map in LATERAL_MAPS.values()
-        self._centres: np.ndarray | None = None
+        self._law: OffsetSteering | None = None
 
-    def _lanes(self, core: Any) -> np.ndarray:
-        if self._centres is None:
-            self._centres = action_centres(core.scenario, self.policy.meta.action_map, core.scenario.id)
-            self._centre_list = self._centres.tolist()
-        return self._centres
+    def law(self, core: Any) -> OffsetSteering:
+        """The lateral law on ``core``'s scenario (made on first use)."""
+        if self._law is None:
+            self._law = OffsetSteering(core.scenario, self.policy.meta.action_map, core.scenario.id)
+        return self._law
 
     def act_batch(self, core: Any, role: str) -> np.ndarray:
         act = self.policy.act(core.obs[role])
         if self.lane_offset:
-            act[:, 1] = offset_steer(core, core.role_index[role], act[:, 1], self._lanes(core))
+            self.law(core).steer(core, role, act)
         return act
 
     def act_one(self, core: Any, role: str, state: list) -> tuple[float, float] | None:
@@ -51,10 +74,9 @@ class PolicyDriver:
         act = self.policy.act_one(core.obs[role])
         if act is None or not self.lane_offset:
             return act
-        self._lanes(core)
         i = core.role_index[role]
         _, y, heading, v = state
-        return act[0], offset_steer_one(y[i], heading[i], v[i], act[1], self._centre_list)
+        return self.law(core).steer_one(act, y[i], heading[i], v[i])
 
 
 class MixDriver:

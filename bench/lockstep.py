@@ -76,12 +76,10 @@ class StackedPolicyDriver:
         self.name = inner.name
 
     def act_batch(self, core: Any, role: str) -> np.ndarray:
-        from scenarios.lateral import offset_steer
-
         inner = self.inner
         act = stacked_act(inner.policy, core.obs[role])
         if inner.lane_offset:
-            act[:, 1] = offset_steer(core, core.role_index[role], act[:, 1], inner._lanes(core))
+            inner.law(core).steer(core, role, act)
         return act
 
 
@@ -337,9 +335,9 @@ def run_lockstep(cfg: Any, ks: list[int], finished: Callable[[Any], None], facto
 def evaluate_lockstep(runners: Any, points: list, charts: tuple, outcome: Callable[..., dict], factory: Callable[[Any], Any],
                       make: Callable[..., Any]) -> list[dict]:
     """``tscbench falsify``'s batch of ``points`` in lockstep, in the order of ``points``: the points that
-    share their Params values (``runners``: :class:`bench.falsify.search.Runners`) run in one batched core,
-    kept between batches; ``outcome``: :func:`bench.falsify.search.outcome` (each episode's result, the same
-    as :func:`bench.falsify.search.evaluate` gives one at a time)."""
+    share their Params values (``runners``: :class:`bench.falsify.evaluator.Runners`) run in one batched core,
+    kept between batches; ``outcome``: :func:`bench.falsify.evaluator.outcome` (each episode's result, the same
+    as :func:`bench.falsify.evaluator.evaluate` gives one at a time)."""
     from dataclasses import replace
 
     groups: dict[tuple, list] = {}
