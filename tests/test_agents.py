@@ -246,9 +246,11 @@ def test_relabelled_worlds_carry_the_guides_action_in_every_state():
         CoreEnv("zipper_v0", 2, ["a", "c"], drivers={"b": "compliant"}, relabel=True)
 
 
-def _toy_cloning(extra=None):
-    """A small SAC learner for role a and a batch whose actions (or labels) follow a known function of
-    the observation; returns the learner, the batch, that target and the actor's mean error on it."""
+def _toy_cloning(extra=None, hidden=(32, 32), **cfg_kw):
+    """A small SAC learner for role a (``hidden`` layers, ``cfg_kw`` for its SACConfig) and a batch
+    whose actions (or labels) follow a known function of the observation; ``extra`` replaces batch
+    entries by functions of that target. Returns the learner, the batch and the actor's mean error
+    on the target."""
     from tensordict import TensorDict
     from torchrl.data import Bounded
     from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -256,7 +258,7 @@ def _toy_cloning(extra=None):
     from agents.sac import Learner
 
     torch.manual_seed(0)
-    cfg = SACConfig(hidden=(32, 32))
+    cfg = SACConfig(hidden=hidden, **cfg_kw)
     spec = Bounded(-torch.ones(2), torch.ones(2), (2,), dtype=torch.float32)
     lr = Learner.build("a", 3, -np.ones(2), np.ones(2), cfg, spec)
     n = 64
@@ -328,31 +330,12 @@ def test_observation_scale_by_feature_name():
     assert observation_scale(names, heading_scale=1.0)[2] == 1.0
 
 
-def _toy_learner(**cfg_kw):
-    from tensordict import TensorDict
-    from torchrl.data import Bounded
-
-    from agents.sac import Learner
-
-    torch.manual_seed(0)
-    cfg = SACConfig(hidden=(16, 16), **cfg_kw)
-    spec = Bounded(-torch.ones(2), torch.ones(2), (2,), dtype=torch.float32)
-    lr = Learner.build("a", 3, -np.ones(2), np.ones(2), cfg, spec)
-    n = 64
-    obs = torch.randn(n, 3)
-    batch = TensorDict({
-        ("a", "observation"): obs, ("a", "action"): torch.rand(n, 2) * 2 - 1,
-        ("next", "a", "observation"): obs, ("next", "a", "reward"): torch.zeros(n, 1),
-        ("next", "done"): torch.zeros(n, 1, dtype=torch.bool), ("next", "terminated"): torch.zeros(n, 1, dtype=torch.bool),
-    }, batch_size=[n])
-    return lr, batch
-
-
 def test_entropy_floor_holds_alpha_and_only_where_asked():
     """--alpha-min: with a wide initial policy the learned coefficient falls (entropy above the
     target); with the floor it stops at it, without it goes below."""
-    free, batch = _toy_learner()
-    floored, _ = _toy_learner(alpha_min=0.15)
+    noise = {("a", "action"): lambda t: torch.rand(t.shape) * 2 - 1}  # the stored actions: uniform noise
+    free, batch, _ = _toy_cloning(noise, hidden=(16, 16))
+    floored, _, _ = _toy_cloning(noise, hidden=(16, 16), alpha_min=0.15)
     for lr in (free, floored):
         lr.optim.param_groups[1]["lr"] = 0.05  # fast alpha (and critics) so that 60 updates move it far
         for _ in range(60):
