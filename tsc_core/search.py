@@ -21,7 +21,7 @@ from collections.abc import Callable, Iterable, Sequence
 from . import automata as A
 from . import terms as T
 
-__all__ = ["MAX_MIXED_BITS", "MAX_SEARCH", "Blame", "Search", "bits_of", "duration_blame", "leaves", "no_blame"]
+__all__ = ["INF", "MAX_MIXED_BITS", "MAX_SEARCH", "Blame", "Search", "bits_of", "duration_blame", "leaves", "no_blame"]
 
 #: Most work one "can it still hold / how far to the target" search may do (see :meth:`Search.cost`).
 MAX_SEARCH = 100_000
