@@ -99,12 +99,18 @@ def _ray_chunk(factory: Callable[[Any], Any], cfg: Any, ks: list[int]):
 def run_ray(factory: Callable[[Any], Any], cfg: Any, ks: list[int], finished: Callable[[Any], None],
             address: str) -> None:
     """Episodes ``ks`` as Ray tasks of a few episodes each (``address`` "" starts a local Ray).
-    Raises ModuleNotFoundError when Ray is not installed."""
+    Raises ModuleNotFoundError when Ray is not installed, bench.falsify.ray_eval.RayAddressError when
+    Ray cannot start or connect there."""
     import ray
 
     started = not ray.is_initialized()
     if started:
-        ray.init(address=address or None, include_dashboard=False, log_to_driver=False)
+        try:
+            ray.init(address=address or None, include_dashboard=False, log_to_driver=False)
+        except (ConnectionError, ValueError, RuntimeError, TimeoutError) as exc:  # e.g. auto with no cluster
+            from bench.falsify.ray_eval import RayAddressError
+
+            raise RayAddressError(f"--ray {address!r}: cannot connect to a Ray cluster there: {exc}") from None
     try:
         remote = ray.remote(_ray_chunk)
         size = max(1, len(ks) // (4 * max(1, int(ray.available_resources().get("CPU", 1)))))

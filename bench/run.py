@@ -305,12 +305,16 @@ def run_episodes(
 
         built.close()  # the plan was checked here, where errors reach the user; the workers build from it
         if cfg.ray is not None:
+            from bench.falsify.ray_eval import RayAddressError
+
             try:
                 run_ray(EpisodeRunner, plan, ks_run, finished, cfg.ray)
             except ModuleNotFoundError as exc:
                 if exc.name != "ray":
                     raise
                 raise BenchError("--ray needs Ray: pip install 'tscbench[ray]'") from None
+            except RayAddressError as exc:
+                raise BenchError(str(exc)) from None
         else:
             run_pool(EpisodeRunner, plan, ks_run, finished, cfg.workers)
         return [done[k] for k in ks]

@@ -106,12 +106,24 @@ def cmd_run(args) -> int:
             workers=args.workers, ray=args.ray, reward_spec=args.reward_spec, at=at["point"],
             lockstep=getattr(args, "lockstep", 1),
         )
+        _check_ray(args.ray)
         # every cell's parameters are checked once, before the first episode (bench.plan.plan_run)
         status, _ = run_bench(cfg, args.out, quiet=args.quiet, traces=args.traces, sweep=swept, plots=args.plots)
         return status
     except BenchError as exc:
         print(f"tscbench run: {exc}", file=sys.stderr)
         return EXIT_USAGE
+
+
+def _check_ray(address: str | None) -> None:
+    """``--ray``: Ray installed and a cluster at ADDRESS, in seconds (Ray itself retries a dead
+    address for minutes): bench.falsify.ray_eval.check_address, exit 2 before any work."""
+    from bench.falsify.ray_eval import RayAddressError, check_ray_option
+
+    try:
+        check_ray_option(address)
+    except RayAddressError as exc:
+        raise BenchError(str(exc)) from None
 
 
 def at_values(scenario: str, params: dict, items: Sequence[str]) -> dict:

@@ -244,10 +244,10 @@ def search_setup(cfg: FalsifyConfig) -> tuple[Any, Any, list[Dim], dict, dict, t
     from scenarios.space import SpaceError, space_of
 
     check_falsify_arguments(cfg)
-    if cfg.ray is not None:  # a malformed address, or one where nothing answers: exit 2 before any work
-        from bench.falsify.ray_eval import check_address
+    if cfg.ray is not None:  # no Ray, a malformed address, or no Ray cluster there: exit 2 before any work
+        from bench.falsify.ray_eval import check_ray_option
 
-        check_address(cfg.ray)
+        check_ray_option(cfg.ray)
     bcfg = BenchConfig(scenario=cfg.scenario, controller=cfg.controller, role=cfg.role, episodes=1, seed=cfg.seed,
                        params=dict(cfg.params), agents=cfg.agents, step_timeout=cfg.step_timeout)
     sc, _ = scenario_role(bcfg)
