@@ -40,7 +40,8 @@ re-exported here):
 - :mod:`bench.report.plots`: the trajectory and timeline PNGs;
 - :mod:`bench.report.page`: :func:`render_html` (the page);
 - :mod:`bench.report.html`: the parts of the page that say why (verdict lines, signal plots,
-  the animation, sweep cells); :mod:`bench.sweep`: sweeps and ``--traces``;
+  the animation); :mod:`bench.report.cells`: the sweep cells on the page (a page-sized summary of
+  a large sweep); :mod:`bench.sweep`: sweeps and ``--traces``;
   :mod:`bench.report.api`: reading a report back (:func:`load`).
 
 Verdicts and exit status

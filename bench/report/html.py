@@ -1,6 +1,6 @@
 """The parts of ``report.html`` that say *why*: verdict lines, signal plots and the animation.
 
-:mod:`bench.report.page` builds the page; this module owns the pieces added with schema 2:
+:mod:`bench.report.page` builds the page; this module owns the pieces added with schema 2 (the sweep cells: :mod:`bench.report.cells`):
 
 - :func:`verdict_lines_html`: per episode one line per chart (rule charts first) with its
   verdict and the explanation of :mod:`tsc_core.explain` (the node that matters, the atom, by
@@ -8,7 +8,6 @@
 - :func:`signals_png`: time series of every vehicle's speed, the gaps (footprint distance [m])
   from the vehicle under test to each neighbour, and the margins of the failing node's atoms
   (the rule chart's explanation), with the violation time marked by a red line.
-- :func:`cells_table_html`: for sweeps, one row per cell with its compliance and Wilson interval.
 - :func:`animation_gif`: a small GIF of the last ``seconds`` of a violated episode (frames drawn
   with :func:`scenarios.render.render_topdown`, written with :func:`scenarios.render.save_animation`),
   embedded as a data URI.
@@ -35,7 +34,7 @@ from bench.report.format import fnum as _fnum
 from bench.report.plots import _traj_arrays
 from tsc_core.palette import VIOLATION, VIOLATION_TEXT
 
-__all__ = ["animation_gif", "atom_margin_series", "cells_table_html", "signals_png", "verdict_lines_html"]
+__all__ = ["animation_gif", "atom_margin_series", "signals_png", "verdict_lines_html"]
 
 
 
@@ -236,22 +235,3 @@ def animation_gif(e: Mapping, rec: Any = None, seconds: float = 10.0, frame_dt: 
         os.unlink(tmp)
     return "data:image/gif;base64," + base64.b64encode(data).decode("ascii")
 
-
-def cells_table_html(summary: Mapping) -> list[str]:
-    """Sweeps: one table row per cell (the swept values, compliance k/n, rate, 95 % Wilson interval)."""
-    cells = summary.get("cells") or []
-    if not cells:
-        return []
-    names = list(cells[0].get("params", {}))
-    out = ["<h3 id='cells'>Sweep: one row per cell</h3>",
-           "<table class='cells'><tr><th>cell</th>" + "".join(f"<th>{_e(k)}</th>" for k in names)
-           + "<th>episodes</th><th>compliant</th><th>rate</th><th>95 % Wilson interval</th></tr>"]
-    for c in cells:
-        lo, hi = c["ci95"]
-        rate = "-" if c.get("rate") is None else f"{100 * c['rate']:.1f} %"
-        out.append(f"<tr><td class='num'>{c['cell']}</td>" + "".join(f"<td class='num'>{_e(c['params'].get(k))}</td>"
-                                                               for k in names)
-                   + f"<td class='num'>{c['episodes']}</td><td class='num'>{c['compliant']}/{c['episodes']}</td>"
-                   f"<td class='num'>{rate}</td><td class='num'>[{100 * lo:.1f} %, {100 * hi:.1f} %]</td></tr>")
-    out.append("</table>")
-    return out

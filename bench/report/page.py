@@ -11,6 +11,12 @@ animation of the last 10 s for the first :data:`MAX_ANIMATIONS` violated episode
 points, faults, events, near misses, phantom stops and each violated chart drawn with its failed
 nodes highlighted.
 
+The page's size does not grow with the number of episodes or cells beyond a bound: the figures
+stop at :data:`MAX_FIGURE_BYTES`, the episode table at :data:`MAX_TABLE_EPISODES` rows, the
+detailed episodes at ``max_detailed_episodes``, a large sweep's cells are summarised
+(:mod:`bench.report.cells`); the page says what it left out, and ``report.json`` has all of it
+(``tests/test_report_scale.py``).
+
 It builds the page from the ``report.json`` document alone (plots from the decimated
 trajectory) or, given the records, from the full-rate trajectories. The plots are
 :mod:`bench.report.plots`, the explaining parts :mod:`bench.report.html`; the drawings come
@@ -35,7 +41,7 @@ from bench.report.format import why_line as _why
 from bench.report.plots import timeline_png, trajectory_png
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_VIOLATED
 
-__all__ = ["MAX_ANIMATIONS", "MAX_FIGURE_BYTES", "PLOTS", "render_html"]
+__all__ = ["MAX_ANIMATIONS", "MAX_FIGURE_BYTES", "MAX_LINKS", "MAX_TABLE_EPISODES", "PLOTS", "render_html"]
 
 #: Violated episodes (the first ones in the page's order) that get an animation of their last 10 s
 #: (each takes seconds to draw and some 300 KiB).
@@ -46,6 +52,12 @@ PLOTS = ("failing", "all", "none")
 #: episodes after the one that spends it get their text but no figures, so a sweep of many
 #: failing cells gives a page of bounded size (issue 25: a 100-cell page was 14 MB).
 MAX_FIGURE_BYTES = 3 * 2**20
+#: Rows of the episode table: every detailed episode, then the others that do not comply, then the
+#: first compliant ones, up to this many (a sweep of 1,000 cells made a table of 1,000 rows); the
+#: page says which episodes it left out, and report.json has every one.
+MAX_TABLE_EPISODES = 200
+#: Episode links after "Faults: ... (episodes: ...)" in the summary.
+MAX_LINKS = 50
 
 _CSS = """
 body{font-family:-apple-system,'Segoe UI',Helvetica,Arial,sans-serif;color:#212529;margin:0;background:#f1f3f5}
@@ -220,14 +232,16 @@ def render_html(
         p.append(f"<tr><td>{_e(c)}</td><td>{kind}</td>"
                  + "".join(f"<td class='num'>{v.get(k, 0)}</td>" for k in VERDICTS) + "</tr>")
     p.append("</table>")
-    from bench.report.html import cells_table_html
+    from bench.report.cells import cells_table_html
     from bench.report.returns import returns_html
 
     p += cells_table_html(summ)
     role = next((e.get("role_under_test") for e in eps), meta.get("role"))
     p += returns_html(summ, meta, role)
     ev = ", ".join(f"{_e(k.replace('_', ' '))} {v}" for k, v in summ["events"].items())
-    fe = ", ".join(f'<a href="#episode-{i}">{i}</a>' for i in summ["faulted_episodes"]) or "none"
+    fe = ", ".join(f'<a href="#episode-{i}">{i}</a>' for i in summ["faulted_episodes"][:MAX_LINKS]) or "none"
+    if len(summ["faulted_episodes"]) > MAX_LINKS:
+        fe += f" and {len(summ['faulted_episodes']) - MAX_LINKS} more (report.json: summary.faulted_episodes)"
     p.append(f"<p class='small'>Faults: {summ['faults']} (episodes: {fe}). Events: {ev}. "
              f"Clipped steps: {summ['clipped_steps']}. Minimum gaps over all episodes [m]: "
              f"{_gap_text(summ['min_gaps'])}.</p>")
@@ -253,8 +267,11 @@ def render_html(
              + "<th>first violation</th><th>faults</th><th>min gaps [m]</th>"
              + (f"<th>return of {_e(role)}</th>" if has_returns else "") + "</tr>")
     detailed = _detailed(list(eps), max_detailed_episodes)
+    listed = detailed | _detailed(list(eps), MAX_TABLE_EPISODES)
     animated: list[int] = []
     for i, e in enumerate(eps):
+        if i not in listed:
+            continue
         fv = _first_violation(e)
         if fv is None:
             fv_s = "-"
@@ -279,9 +296,21 @@ def render_html(
                  + f"<td>{fv_s}</td><td>{faults}</td><td class='small'>{_gap_text(e['min_gaps'], '<br>')}</td>"
                  + (f"<td class='num'>{_e(_ret(e, role))}</td>" if has_returns else "") + "</tr>")
     p.append("</table>")
+    if len(listed) < len(eps):
+        left = [e["episode"] for i, e in enumerate(eps) if i not in listed]
+        n_bad = sum(1 for e in eps if not e["compliant"])
+        which = (f"the {n_bad} that do not comply, then compliant ones" if n_bad < len(listed)
+                 else f"the first {len(listed)} of the {n_bad} that do not comply")
+        p.append(f"<p class='small'>The table lists {len(listed)} of {len(eps)} episodes ({which}; at most"
+                 f" {MAX_TABLE_EPISODES} rows). The other {len(left)} (episode(s) {_e(_ranges(left, 20))}) are"
+                 " in report.json, each in full (<code>episodes[i]</code>: outcome, verdicts, first violation,"
+                 " events, trajectory; <code>bench.report.api.load</code> reads them), and counted in the summary"
+                 " above.</p>")
     if len(detailed) < len(eps):
+        where = ("the table and in report.json" if len(listed) == len(eps)
+                 else f"report.json ({len(listed) - len(detailed)} of them also in the table)")
         p.append(f"<p class='small'>Details below for {len(detailed)} of {len(eps)} episodes (those that do not comply "
-                 "first); the others are in the table and in report.json.</p>")
+                 f"first); the others are in {where}.</p>")
     n_bad = sum(1 for e in eps if not e["compliant"] and not e["faults"])
     if n_bad > MAX_ANIMATIONS:
         p.append(f"<p class='small'>Animations of the last 10 s for the first {MAX_ANIMATIONS} of the {n_bad} violated "
@@ -321,15 +350,18 @@ class _Shared:
         return uri
 
 
-def _ranges(eps: Sequence[int]) -> str:
-    """``[1, 2, 3, 7]`` -> ``1-3, 7``."""
+def _ranges(eps: Sequence[int], limit: int | None = None) -> str:
+    """``[1, 2, 3, 7]`` -> ``1-3, 7``; with ``limit``, the first ``limit`` ranges and how many more."""
     runs: list[list[int]] = []
     for k in eps:
         if runs and k == runs[-1][1] + 1:
             runs[-1][1] = k
         else:
             runs.append([k, k])
-    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
+    text = ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs[:limit])
+    if limit is not None and len(runs) > limit:
+        text += f", ... ({len(runs) - limit} more ranges)"
+    return text
 
 
 def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[str, Any] | None,
