@@ -91,7 +91,7 @@ def test_default_spec_is_each_checkpoints_and_the_report_says_so(tmp_path):
     cfg = BenchConfig("zipper_v0", "builtin:compliant", episodes=1, seed=0)
     status, summary = run_bench(cfg, tmp_path / "rep", quiet=True)
     doc = json.loads((tmp_path / "rep" / "report.json").read_text())
-    assert doc["schema"] == "tscbench-report/4"
+    assert doc["schema"] == "tscbench-report/5"
     meta = doc["meta"]["reward_spec"]
     assert meta["given"] is None
     assert meta["roles"]["a"]["source"] == "checkpoint:agents/checkpoints/zipper_v0/a"

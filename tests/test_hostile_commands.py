@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from tsc_core.strictjson import dumps_strict, loads_strict, sanitize
+from tsc_core.strictjson import NOTES, dumps_strict, loads_strict, number, sanitize
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -500,9 +500,17 @@ def test_the_strict_writer_turns_non_finite_numbers_into_null_with_the_reason():
     doc = {"a": math.inf, "b": [1.0, math.nan, [2.0, -math.inf]], "c": {"d": -math.inf}, "e": 1.5, "f": "inf"}
     text = dumps_strict(doc)
     back = loads_strict(text)
-    assert back == {"a": None, "a_nonfinite": "inf", "b": [1.0, None, [2.0, None]],
-                    "b_nonfinite": {"1": "nan", "2.1": "-inf"}, "c": {"d": None, "d_nonfinite": "-inf"}, "e": 1.5,
-                    "f": "inf"}
+    assert back == {"a": None, "a_nonfinite": "inf", "a_note": NOTES["inf"], "b": [1.0, None, [2.0, None]],
+                    "b_nonfinite": {"1": "nan", "2.1": "-inf"}, "b_note": {"nan": NOTES["nan"], "-inf": NOTES["-inf"]},
+                    "c": {"d": None, "d_nonfinite": "-inf", "d_note": NOTES["-inf"]}, "e": 1.5, "f": "inf"}
+    own = {"a": {"inf": "a is unbounded here"}}  # a caller's reason for a key; a note already there is kept
+    assert sanitize({"a": math.inf, "g": math.nan, "g_note": "mine"}, own) == {
+        "a": None, "a_nonfinite": "inf", "a_note": "a is unbounded here", "g": None, "g_nonfinite": "nan", "g_note": "mine"}
+    for d in back, back["c"]:  # the reader's side: null + KEY_nonfinite is the number again
+        for k in ("a", "d"):
+            if k in d:
+                assert number(d, k) == (math.inf if k == "a" else -math.inf)
+    assert number({"x": None}, "x") is None and number({"x": 2.5}, "x") == 2.5
     clean = {"x": [1, 2.5, None], "y": {"z": "w"}}
     assert dumps_strict(clean, indent=1) == json.dumps(clean, indent=1)  # same bytes when all is finite
     assert sanitize(math.nan) is None
@@ -515,7 +523,7 @@ def test_report_and_checkpoint_meta_never_hold_non_finite_numbers(tmp_path):
     from bench.report.document import dumps_report
 
     text = dumps_report({"schema": "s", "meta": {"w": math.inf}, "episodes": [{"r": [1.0, math.nan]}]})
-    assert loads_strict(text)["meta"] == {"w": None, "w_nonfinite": "inf"}
+    assert loads_strict(text)["meta"] == {"w": None, "w_nonfinite": "inf", "w_note": NOTES["inf"]}
     meta = CheckpointMeta(scenario="s", role="r", observation_names=[], action_low=[-1.0], action_high=[1.0],
                           hidden=[1], obs_scale=[], config={"noise": [math.nan, 0.1]}, evaluation={}, training={})
     assert loads_strict(meta.to_json())["config"]["noise_nonfinite"] == {"0": "nan"}

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from bench.report.document import SCHEMA, build_report, dumps_report, rebuild_html, write_report
+from bench.report.document import SCHEMA, build_report, rebuild_html, write_report
 from bench.report.episode import EpisodeRecord, episode_to_json, failed_nodes, min_gaps
 from bench.report.page import render_html
 from bench.report.summary import exit_status, summarize, wilson_interval
@@ -95,7 +95,7 @@ def test_report_json_schema_and_determinism(tmp_path):
     t1, t2 = p1.json.read_text(), p2.json.read_text()
     doc = json.loads(t1)
     assert list(doc) == ["schema", "created", "meta", "summary", "episodes", "run"]
-    assert doc["schema"] == SCHEMA == "tscbench-report/4"
+    assert doc["schema"] == SCHEMA == "tscbench-report/5"
     assert re.match(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d", doc["created"])
     # apart from created and run, the two files are the same bytes
     no_vol = re.compile(r'\n  "created": [^\n]*|\n  "run": \{.*?\n  \}', re.S)
@@ -136,12 +136,57 @@ def test_report_json_schema_and_determinism(tmp_path):
     assert tr["entities"]["a"]["length"] == 4.5
 
 
-def test_json_is_strict_and_infinities_are_strings():
-    rec = make_record(0, True)
-    rec.charts["zipper_rule"].robustness = float("inf")
-    e = episode_to_json(rec)
-    assert e["charts"]["zipper_rule"]["robustness"] == "inf"
-    json.loads(dumps_report({"episodes": [e]}))  # allow_nan=False inside: would raise on NaN
+def _nonfinite_strings(obj, where: str = "") -> list[str]:
+    """Where a value is a stand-in string for a non-finite number (schemas 1-4 wrote "inf")."""
+    if isinstance(obj, dict):
+        return [w for k, v in obj.items() if not str(k).endswith("_nonfinite") for w in _nonfinite_strings(v, f"{where}.{k}")]
+    if isinstance(obj, list):
+        return [w for i, v in enumerate(obj) for w in _nonfinite_strings(v, f"{where}[{i}]")]
+    return [where] if obj in ("inf", "-inf", "nan", "Infinity", "-Infinity", "NaN") else []
+
+
+def test_non_finite_numbers_are_null_with_the_reason_in_report_json_the_journal_and_the_page(tmp_path):
+    """Issue 25: a chart robust at every threshold (+inf) and an atom failing by an unbounded margin
+    (-inf, as tsc_core.explain writes it: the string "-inf") come out of report.json, its journal
+    line and the page's document as null + KEY_nonfinite + KEY_note; the reader and the page turn
+    them back into the numbers; a schema-4 file with the old strings still loads."""
+    import math
+
+    from bench.report.api import load
+    from bench.report.episode import NOTES
+    from tsc_core.explain import explain
+    from tsc_core.strictjson import dumps_strict, loads_strict
+
+    rec = make_record(1, False)
+    t, states = zipper_states(False)
+    signals = {f"{e}.{k}": v for e, d in states.items() for k, v in d.items()}
+    ex = explain(COMPILED, signals, t, rec.charts["zipper_rule"], DT).as_dict()
+    fact = next(f for nd in ex["nodes"] for f in nd["atoms"] if f["holds"] != f["wanted"])
+    fact["margin"], ex["robustness"] = "-inf", "inf"
+    rec.explanations = {"zipper_rule": ex}
+    rec.charts["zipper_rule"].robustness = math.inf
+    paths = write_report(tmp_path / "r", [rec], META, chart_files=CHARTS, plots="none")
+    text = paths.json.read_text()
+    doc = loads_strict(text)  # strict: no NaN / Infinity tokens
+    assert _nonfinite_strings(doc) == [] and '"inf"' not in text.replace('_nonfinite": "inf"', "")
+    c = doc["episodes"][0]["charts"]["zipper_rule"]
+    assert (c["robustness"], c["robustness_nonfinite"], c["robustness_note"]) == (None, "inf", NOTES["robustness"]["inf"])
+    assert c["explanation"]["robustness"] is None and c["explanation"]["robustness_nonfinite"] == "inf"
+    f = next(f for nd in c["explanation"]["nodes"] for f in nd["atoms"] if f["node"] == fact["node"] and f["atom"] == fact["atom"])
+    assert (f["margin"], f["margin_nonfinite"], f["margin_note"]) == (None, "-inf", NOTES["margin"]["-inf"])
+    assert loads_strict(dumps_strict(episode_to_json(rec))) == doc["episodes"][0]  # the journal's line is the same
+    assert load(paths.json).episodes[0].charts["zipper_rule"].robustness == math.inf
+    page = paths.html.read_text()
+    assert f"margin -∞ {fact['unit']}" in page
+    rebuilt = rebuild_html(paths.json, tmp_path / "again.html", plots="none").read_text()
+    assert f"margin -∞ {fact['unit']}" in rebuilt
+    old = json.loads(text)  # the same report as schema 4 wrote it
+    old["schema"] = "tscbench-report/4"
+    oc = old["episodes"][0]["charts"]["zipper_rule"]
+    oc["robustness"] = "inf"
+    del oc["robustness_nonfinite"], oc["robustness_note"]
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    assert load(tmp_path / "old.json").episodes[0].charts["zipper_rule"].robustness == math.inf
 
 
 @pytest.mark.parametrize(

@@ -39,7 +39,7 @@ def _doc(base: list[dict], n: int, params=lambda k: {"obs_range": 1000 + k}) -> 
         e = copy.copy(base[0 if k % 3 else (1 if k % 2 else 2)])
         e.update(episode=k, seed=100 + k, cell=k, cell_params=params(k))
         eps.append(e)
-    return {"schema": "tscbench-report/4", "created": "-", "meta": dict(META), "summary": summarize(eps),
+    return {"schema": "tscbench-report/5", "created": "-", "meta": dict(META), "summary": summarize(eps),
             "episodes": eps, "run": {}}
 
 

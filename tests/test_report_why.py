@@ -38,7 +38,7 @@ def into_works(tmp_path_factory):
 
 def test_drive_into_the_works_names_nw_the_overlap_and_where(into_works):
     status, doc, out = into_works
-    assert status == 1 and doc["schema"] == "tscbench-report/4"
+    assert status == 1 and doc["schema"] == "tscbench-report/5"
     e = doc["episodes"][0]
     rule = e["charts"]["zipper_rule"]
     ex = rule["explanation"]
@@ -153,7 +153,7 @@ def test_quiet_prints_the_result_line_and_the_report_path(tmp_path, capsys):
 def test_typed_reader(into_works, tmp_path):
     _, doc, out = into_works
     rep = load(out)
-    assert rep.schema == "tscbench-report/4" and rep.summary.episodes == 1 and rep.summary.exit_status == 1
+    assert rep.schema == "tscbench-report/5" and rep.summary.episodes == 1 and rep.summary.exit_status == 1
     (ep,) = rep.violated()
     rule = ep.charts["zipper_rule"]
     assert rule.failed_nodes == ["NW"] and rule.when == pytest.approx(rule.first_violation)

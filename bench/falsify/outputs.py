@@ -290,6 +290,8 @@ def _plain(obj: Any) -> Any:
 
 def write_outputs(out: Path, cfg: Any, doc: dict, evals: Sequence[dict], clusters: Sequence[dict],
                   dims: Sequence[Any]) -> None:
+    from bench.report.episode import NOTES as REPORT_NOTES
+    from bench.report.episode import unstring
     from tsc_core.atomic import atomic_path, atomic_write
     from tsc_core.strictjson import dumps_strict
     from tsc_core.trace import write_csv
@@ -304,8 +306,8 @@ def write_outputs(out: Path, cfg: Any, doc: dict, evals: Sequence[dict], cluster
                    for e, attrs in rec.states.items() for a, v in attrs.items()}
         with atomic_path(folder / "trace.csv") as tmp:
             write_csv(tmp, rec.t, signals)
-        atomic_write(folder / "explanation.json",
-                     (dumps_strict(_json_safe({ch: rec.explanations.get(ch) for ch in rec.explanations}), indent=1) + "\n").encode())
+        why = unstring({ch: rec.explanations.get(ch) for ch in rec.explanations})  # "inf" strings -> floats -> noted nulls
+        atomic_write(folder / "explanation.json", (dumps_strict(_json_safe(why), REPORT_NOTES, indent=1) + "\n").encode())
         atomic_write(folder / "replay.txt", (entry["replay"] + "\n").encode())
         try:
             _plot_cx(folder / "plot.png", rec, entry)

@@ -9,8 +9,10 @@
         print(ep.episode, ep.cell_params, rule.when, rule.why)
     df = rep.to_pandas("charts")             # one row per (episode, chart); needs pandas
 
-:func:`load` accepts schema ``tscbench-report/1``, ``/2``, ``/3`` and ``/4`` (version 1 has no explanations and
-no sweep cells: those fields are None; before version 4 ``Episode.returns`` is empty). Every record keeps its JSON dict as ``raw`` for anything
+:func:`load` accepts schema ``tscbench-report/1`` to ``/5`` (version 1 has no explanations and
+no sweep cells: those fields are None; before version 4 ``Episode.returns`` is empty; version 5
+writes a non-finite number as ``null`` + ``KEY_nonfinite`` + ``KEY_note``, the earlier ones as the
+strings ``"inf"``, ``"-inf"``, ``"nan"``: either is read back as the float). Every record keeps its JSON dict as ``raw`` for anything
 not lifted into a field. ``to_pandas`` imports pandas only when called (it is not a dependency
 of tscbench) and raises an ImportError that says so when it is missing. Standard library only.
 """
@@ -27,7 +29,8 @@ from typing import Any
 
 __all__ = ["ChartResult", "Episode", "Event", "Fault", "Report", "ReportError", "Returns", "Summary", "load"]
 
-SCHEMAS = ("tscbench-report/1", "tscbench-report/2", "tscbench-report/3", "tscbench-report/4")
+SCHEMAS = ("tscbench-report/1", "tscbench-report/2", "tscbench-report/3", "tscbench-report/4", "tscbench-report/5")
+_MARKS = ("_nonfinite", "_note")  # the strict writer's keys beside a null that stands for inf / -inf / nan
 
 
 class ReportError(ValueError):
@@ -215,8 +218,19 @@ def _get(d: Mapping, key: str, where: str, kind: type | tuple, default: Any = ..
     return v
 
 
+def _values(d: Mapping) -> list[str]:
+    """The keys of ``d`` but the strict writer's marks (``KEY_nonfinite``, ``KEY_note`` beside ``KEY``)."""
+    return [k for k in d if not any(k.endswith(m) and k[: -len(m)] in d for m in _MARKS)]
+
+
 def _num(d: Mapping, key: str, where: str, default: Any = ..., none: bool = True) -> float | None:
-    """A number (or the strings inf / -inf / nan older reports use), None where allowed."""
+    """A number (``null`` + ``KEY_nonfinite`` for inf / -inf / nan, or the strings older reports
+    use), None where allowed."""
+    if isinstance(d, Mapping) and key in d and d[key] is None and f"{key}_nonfinite" in d:
+        word = d[f"{key}_nonfinite"]
+        if word not in ("inf", "-inf", "nan"):
+            raise _Bad(f"{where}.{key}_nonfinite", f"must be 'inf', '-inf' or 'nan', got {str(word)[:40]!r}")
+        return _f(word)
     v = _get(d, key, where, (int, float, str), default, none=none)
     if isinstance(v, str):
         if v not in ("inf", "-inf", "nan"):
@@ -270,7 +284,7 @@ def _episode(d: Any, where: str) -> Episode:
                             _num(v, "x", w, None), _num(v, "y", w, None), dict(v)))
     faults = [Fault(ep, _num(f, "t", w, None), str(_get(f, "kind", w, str, "")), str(_get(f, "message", w, str, "")),
                     dict(f)) for w, f in _items(d, "faults", where)]
-    gaps = {k: _num(g, k, f"{where}.min_gaps") for g in [_get(d, "min_gaps", where, dict, {})] for k in g}
+    gaps = {k: _num(g, k, f"{where}.min_gaps") for g in [_get(d, "min_gaps", where, dict, {})] for k in _values(g)}
     returns = {}
     for r, v in (_get(d, "returns", where, dict, {}, none=True) or {}).items():
         w = f"{where}.returns.{r}"
@@ -278,7 +292,7 @@ def _episode(d: Any, where: str) -> Episode:
             raise _Bad(w, f"must be an object, got {_type_name(v)}")
         terms = _get(v, "terms", w, dict)
         returns[r] = Returns(ep, r, _num(v, "return", w, none=False),
-                             {k: _num(terms, k, f"{w}.terms", none=False) for k in terms})
+                             {k: _num(terms, k, f"{w}.terms", none=False) for k in _values(terms)})
     cell = _get(d, "cell", where, int, None, none=True)
     cell_params = _get(d, "cell_params", where, dict, None, none=True)
     return Episode(

@@ -5,7 +5,7 @@ One bench run plays N episodes of a scenario with the controller under test in o
 :class:`EpisodeRecord` (its trajectory, the :class:`~tsc_core.monitor.CheckResult` of every chart,
 events, faults); this module turns a list of them into
 
-- ``report.json``: schema ``tscbench-report/4``, documented field by field in
+- ``report.json``: schema ``tscbench-report/5``, documented field by field in
   ``docs/report-schema.md``. Everything except the top-level ``created`` timestamp and the ``run``
   section (wall-clock times) is a pure function of the records and ``meta``: same seed and same
   controller give byte-identical ``meta``, ``summary`` and ``episodes``.
@@ -19,7 +19,10 @@ events, faults); this module turns a list of them into
 
 Schema 2 added the explanations (``charts[name].explanation``, ``violation_at`` for charts still
 pending at the end) and sweep cells; schema 4 the returns per reward term (``meta.reward_spec``,
-``summary.returns``, ``episodes[i].returns``: :mod:`bench.reward`, :mod:`bench.report.returns`).
+``summary.returns``, ``episodes[i].returns``: :mod:`bench.reward`, :mod:`bench.report.returns`);
+schema 5 writes a non-finite number (an infinite robustness or margin, say) as ``null`` with
+``KEY_nonfinite`` and ``KEY_note`` beside it (:mod:`tsc_core.strictjson`, the convention of every
+JSON output), where schemas 1-4 wrote the strings ``"inf"``, ``"-inf"``, ``"nan"``.
 
 Where each part lives
 ---------------------
@@ -92,7 +95,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from bench.report.episode import EpisodeRecord, ReportPaths, _clean, episode_to_json
+from bench.report.episode import EpisodeRecord, ReportPaths, episode_to_json, json_safe
 from bench.report.page import MAX_FIGURE_BYTES, render_html
 from bench.report.summary import summarize
 from tsc_core.atomic import atomic_write as _atomic_write
@@ -100,7 +103,7 @@ from tsc_core.atomic import atomic_write as _atomic_write
 __all__ = ["SCHEMA", "build_report", "dumps_report", "rebuild_html", "write_partial_json", "write_report"]
 
 #: Version of the ``report.json`` layout; bumped when a field changes meaning or goes away.
-SCHEMA = "tscbench-report/4"
+SCHEMA = "tscbench-report/5"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -144,10 +147,10 @@ def build_report(
     return {
         "schema": SCHEMA,
         "created": str(created),
-        "meta": _clean(meta),
+        "meta": json_safe(meta),
         "summary": summarize(episodes),
         "episodes": episodes,
-        "run": _clean(run),
+        "run": json_safe(run),
     }
 
 
@@ -241,8 +244,8 @@ def write_partial_json(
     created = meta.pop("created", None) or _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     run = {**dict(meta.pop("run", None) or {}), "partial": True, "episodes_done": len(episodes)}
     meta.setdefault("tool_version", _tool_version())
-    doc = {"schema": SCHEMA, "created": str(created), "meta": _clean(meta), "summary": summarize(list(episodes)),
-           "episodes": list(episodes), "run": _clean(run)}
+    doc = {"schema": SCHEMA, "created": str(created), "meta": json_safe(meta), "summary": summarize(list(episodes)),
+           "episodes": list(episodes), "run": json_safe(run)}
     path = out / "report.json"
     _atomic_write(path, dumps_report(doc).encode("utf-8"))
     return path

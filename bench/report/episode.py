@@ -28,8 +28,8 @@ from tsc_core.geometry import footprint_corners, polygon_distance
 from tsc_core.monitor import CheckResult, Status
 from tsc_core.world import Region
 
-__all__ = ["DECIMALS", "EVENT_KINDS", "VERDICTS", "EpisodeRecord", "ReportPaths", "episode_to_json", "failed_nodes",
-           "min_gaps"]
+__all__ = ["DECIMALS", "EVENT_KINDS", "NOTES", "VERDICTS", "EpisodeRecord", "ReportPaths", "episode_to_json", "failed_nodes",
+           "json_safe", "min_gaps", "unstring"]
 
 #: Decimals kept for every float in ``report.json`` (stable diffs across platforms).
 DECIMALS = 6
@@ -144,18 +144,52 @@ class ReportPaths(NamedTuple):
 # JSON values
 
 
+NOTES = {
+    "robustness": {"inf": "+inf: the chart holds at every robustness threshold: no margin of this episode bounds it",
+                   "-inf": "-inf: the chart fails at every robustness threshold: no margin could make it hold (e.g. a"
+                           " duration bound fails, or the episode ends first)"},
+    "margin": {"inf": "+inf: the atom holds by an unbounded margin (e.g. a region test far from every boundary)",
+               "-inf": "-inf: the atom fails by an unbounded margin"},
+}
+"""The reasons written beside a non-finite value of report.json (``KEY_note``, next to ``null``
+and ``KEY_nonfinite``: :mod:`tsc_core.strictjson`, schema ``tscbench-report/5``), by key; any other
+key gets :data:`tsc_core.strictjson.NOTES`."""
+
+
 def _num(x: Any) -> Any:
-    """A float rounded to :data:`DECIMALS`; infinities and NaN as strings (strict JSON)."""
+    """A float rounded to :data:`DECIMALS`; infinities and NaN as they are (:func:`json_safe` makes
+    them null with the reason)."""
     x = float(x)
-    if math.isnan(x):
-        return "nan"
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
+    if not math.isfinite(x):
+        return x
     return round(x, DECIMALS) + 0.0  # + 0.0: no "-0.0"
 
 
+_WORDS = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+
+
+def unstring(obj: Any) -> Any:
+    """``obj`` with the ``"inf"`` / ``"-inf"`` / ``"nan"`` strings that :mod:`tsc_core.monitor` and
+    :mod:`tsc_core.explain` write for ``robustness`` and ``margin`` (the keys of :data:`NOTES`) as
+    floats, for the strict writer to note (the report, falsify's explanation.json)."""
+    if isinstance(obj, Mapping):
+        return {k: (_WORDS[v] if k in NOTES and isinstance(v, str) and v in _WORDS else unstring(v))
+                for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [unstring(v) for v in obj]
+    return obj
+
+
+def json_safe(obj: Any) -> Any:
+    """``_clean(obj)`` with every non-finite number as ``null`` + ``KEY_nonfinite`` + ``KEY_note``
+    (:data:`NOTES`): the one form report.json, its journal and the page's document share."""
+    from tsc_core.strictjson import sanitize
+
+    return sanitize(_clean(obj), NOTES)
+
+
 def _clean(obj: Any) -> Any:
-    """Deterministic, strictly JSON-serializable copy: rounded floats, lists for tuples/arrays."""
+    """Deterministic JSON-able copy: rounded floats (non-finite ones as they are: :func:`json_safe`), lists for tuples/arrays."""
     if obj is None or isinstance(obj, (bool, np.bool_)):
         return None if obj is None else bool(obj)
     if isinstance(obj, enum.Enum):
@@ -353,10 +387,10 @@ def episode_to_json(rec: EpisodeRecord, trajectory_every: int = 10) -> dict:
         charts[name] = {
             "rule": name in rec.rule_charts,
             "verdict": r.verdict,
-            "robustness": d["robustness"],
+            "robustness": float(r.robustness),
             "first_violation": tv,
             "cause": r.cause,
-            "explanation": ex,
+            "explanation": unstring(ex),
             "failed_nodes": [nd["node"] for nd in ex["nodes"]] if ex and ex.get("kind") else failed_nodes(r, t),
             "violation_at": _explained_at(rec, ex, tv) if r.verdict == "violated" else None,
             "switching_points": d["switching_points"],
@@ -415,4 +449,6 @@ def episode_to_json(rec: EpisodeRecord, trajectory_every: int = 10) -> dict:
     out = _clean(out)
     if rec.point is not None:  # exact floats (not rounded): `tscbench run --at` replays the point from them
         out["point"] = {str(k): float(v) for k, v in rec.point.items()}
-    return out
+    from tsc_core.strictjson import sanitize
+
+    return sanitize(out, NOTES)

@@ -9,6 +9,7 @@ page) import them from here. Standard library only.
 from __future__ import annotations
 
 import html
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -16,8 +17,11 @@ __all__ = ["badge", "esc", "first_event_violation", "first_violation", "fnum", "
 
 
 def fnum(x: Any, fmt: str = "{:.2f}") -> str:
+    """A number as text: None "-", infinities "∞" / "-∞" (floats, or the strings of schemas 1-4)."""
     if isinstance(x, str):
         return {"inf": "∞", "-inf": "-∞"}.get(x, x)
+    if isinstance(x, float) and math.isinf(x):
+        return "∞" if x > 0 else "-∞"
     return "-" if x is None else fmt.format(x)
 
 

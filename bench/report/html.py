@@ -33,6 +33,7 @@ from bench.report.format import esc as _e
 from bench.report.format import fnum as _fnum
 from bench.report.plots import _traj_arrays
 from tsc_core.palette import VIOLATION, VIOLATION_TEXT
+from tsc_core.strictjson import number
 
 __all__ = ["animation_gif", "atom_margin_series", "signals_png", "verdict_lines_html"]
 
@@ -65,10 +66,10 @@ def verdict_lines_html(e: Mapping) -> list[str]:
                 if facts:
                     line += "<ul class='atoms'>" + "".join(
                         f"<li><b>{_e(f['node'])}</b>: <code>{_e(f['atom'])}</code> margin "
-                        f"{_e(_fnum(f['margin'], '{:.3f}'))} {_e(f.get('unit', ''))} at t = {f['t']:.2f} s"
+                        f"{_e(_fnum(number(f, 'margin'), '{:.3f}'))} {_e(f.get('unit', ''))} at t = {f['t']:.2f} s"
                         + (f" · {_e(f['context'])}" if f.get("context") else "") + "</li>"
                         for f in facts[:6]) + "</ul>"
-        rob = ex.get("robustness_text") or f"robustness {_fnum(r.get('robustness'), '{:.3f}')}"
+        rob = ex.get("robustness_text") or f"robustness {_fnum(number(r, 'robustness'), '{:.3f}')}"
         line += f"<div class='small'>{_e(rob)}</div></li>"
         out.append(line)
     out.append("</ul>")

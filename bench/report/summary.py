@@ -18,7 +18,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from bench.report.episode import EVENT_KINDS, VERDICTS, EpisodeRecord, _clean, episode_to_json
+from bench.report.episode import EVENT_KINDS, VERDICTS, EpisodeRecord, episode_to_json, json_safe
 
 __all__ = ["Z95", "cell_rows", "exit_status", "summarize", "wilson_interval"]
 
@@ -105,7 +105,7 @@ def summarize(records: Sequence[EpisodeRecord | Mapping]) -> dict:
     if any(e.get("cell") is not None for e in eps):
         out["cells"] = cell_rows(eps)
     out["exit_status"] = exit_status(out)
-    return _clean(out)
+    return json_safe(out)
 
 
 def exit_status(summary: Mapping) -> int:
