@@ -28,6 +28,7 @@ from tsc_core import CHARTS_DIR, load_chart
 from tsc_core import robust as R
 from tsc_core import robust_nfa as N
 from tsc_core import robust_online as RO
+from tsc_core import robust_online_pc as ROP
 from tsc_core.automata import TooLargeError
 from tsc_core.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq
 from tsc_core.monitor import OnlineMonitor, check_trace, compile_chart, robustness
@@ -217,7 +218,7 @@ def tracked_pc_charts(draw):
                         max_leaves=6)
     hist = timed(names) | free_parts(names, 3) | st.builds(lambda a, b: Seq((a, b)), timed(names), timed(names))
     chart = PremiseConsequence(draw(hist.filter(R.supported)), draw(free_parts(names, 4)), draw(cons))
-    if RO.neg_clauses(chart.consequence) is None:
+    if ROP.neg_clauses(chart.consequence) is None:
         reject()
     assert RO.online_pc_supported(chart)
     return chart
@@ -257,14 +258,14 @@ def test_tracked_pc_equals_pass_and_bisection_at_rates(chart, hz, n, data):
 def test_neg_clauses_and_what_stays_outside():
     a, b, c = anode("p0"), anode("p1"), anode("p2")
     none = frozenset()
-    assert RO.neg_clauses(Choice((a, Concurrent((b, c))))) == [(frozenset({"p0", "p1"}), none),
+    assert ROP.neg_clauses(Choice((a, Concurrent((b, c))))) == [(frozenset({"p0", "p1"}), none),
                                                                (frozenset({"p0", "p2"}), none)]
-    assert RO.neg_clauses(Concurrent((a, Choice((a, b))))) == [(frozenset({"p0"}), none)]  # {p0, p1}: no larger
-    assert RO.neg_clauses(Choice((a, TRUE))) == []
-    assert RO.neg_clauses(Choice((a, Not(Seq((b, c)))))) == [(frozenset({"p0"}), frozenset({Seq((b, c))}))]
-    assert RO.neg_clauses(Choice((a, anode("p1", 0.2)))) is None
-    assert RO.neg_clauses(Not(anode("p1", 0.2))) is None
-    assert RO.neg_clauses(Seq((a, b))) is None
+    assert ROP.neg_clauses(Concurrent((a, Choice((a, b))))) == [(frozenset({"p0"}), none)]  # {p0, p1}: no larger
+    assert ROP.neg_clauses(Choice((a, TRUE))) == []
+    assert ROP.neg_clauses(Choice((a, Not(Seq((b, c)))))) == [(frozenset({"p0"}), frozenset({Seq((b, c))}))]
+    assert ROP.neg_clauses(Choice((a, anode("p1", 0.2)))) is None
+    assert ROP.neg_clauses(Not(anode("p1", 0.2))) is None
+    assert ROP.neg_clauses(Seq((a, b))) is None
     for chart in (PremiseConsequence(a, anode("p1", 0.2), c), PremiseConsequence(a, TRUE, Seq((a, b))),
                   PremiseConsequence(a, b, Not(anode("p1", 0.2)))):
         assert not RO.online_pc_supported(chart)

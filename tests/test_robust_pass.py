@@ -28,6 +28,7 @@ from test_monitor_reference import basic_charts
 
 from tsc_core import robust as R
 from tsc_core import robust_online as RO
+from tsc_core import robust_scan as RS
 from tsc_core.automata import TooLargeError
 from tsc_core.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq, iter_nodes
 from tsc_core.monitor import check_trace, compile_chart, robustness
@@ -148,12 +149,12 @@ def test_pass_with_tiny_scan_blocks(chart, hz, data):
         want = robustness(c, marg)
     except TooLargeError:
         reject()
-    old = R.SCAN_BLOCK
-    R.SCAN_BLOCK = 4  # the blocked prefix scans recurse three levels deep
+    old = RS.SCAN_BLOCK
+    RS.SCAN_BLOCK = 4  # the blocked prefix scans recurse three levels deep
     try:
         assert R.robustness_value(c, marg, robustness) == want
     finally:
-        R.SCAN_BLOCK = old
+        RS.SCAN_BLOCK = old
 
 
 def test_batched_rows_and_irregular_times():
@@ -348,5 +349,5 @@ def test_window_node_against_every_start(k, lo, extra, data):
         for b in range(e):
             if lo <= e - b and (hi is None or e - b <= hi):
                 want[e] = max(want[e], min(w[b], m[b:e].min()))
-    assert np.array_equal(R.window_node(w, m, lo, hi), want)
+    assert np.array_equal(RS.window_node(w, m, lo, hi), want)
     assert np.array_equal(R._Pass({}, None, k).node(m, lo, hi, w), want)

@@ -27,7 +27,7 @@ is the chart's, not the trace's); the states are capped (:data:`MAX_STATES`), ab
 leaves the chart to the bisection. Every step is a min or a max of input floats, so the values
 are the bisection's exactly.
 
-:class:`TrackedPC` uses the same automata for premise-consequence charts online.
+:class:`tsc_core.robust_online_pc.TrackedPC` uses the same automata for premise-consequence charts online.
 """
 
 from __future__ import annotations
@@ -196,66 +196,3 @@ class NfaStream:
                     y = m[j]
             v[t] = y
         return max([v[f] for f in self.final])
-
-
-class TrackedPC:
-    """The running robustness of a premise-consequence chart ``(H, F, C)`` with a future ``F``
-    that :func:`nfa_ok` accepts and a consequence whose negation is a max over clauses of a min over
-    nodes ``i`` of ``N_i(m, n) = max(-margin_i[m:n])`` (:func:`tsc_core.robust_online.neg_clauses`):
-    ``-max_m min(h[m], rob(F, [m, n)), max_T min_{i in T} N_i(m, n))``, ``h`` the history's running
-    value (``history``: its stream, read forward).
-
-    Per clause ``T`` and subset ``U`` of it, and per state ``s`` of ``F``'s automaton, it keeps
-    ``B_U[s] = max_m min(h[m], V_m[s], min_{i in U} N_i(m, n))`` (``V_m[s]``: the best run of
-    ``F`` from ``m`` now in ``s``; ``B_{}`` is the plain transfer). A sample with margins ``q_i =
-    -margin_i`` raises each ``N_i`` to ``max(N_i, q_i)``, and ``min_{i in U} max(N_i, q_i)`` is the
-    max over ``U' <= U`` of ``min(min_{i in U'} q_i, min_{i in U - U'} N_i)``, so (min distributes
-    over max) ``B_U' = max_{U'} min(min_{U'} q, P_{U - U'})``, ``P`` the automaton step of each
-    ``B``; the start at this sample enters through ``B_{}`` alone (its ``N`` are still empty).
-    A ``not X`` in the consequence puts ``rob(X, [m, n))`` into its clauses (a factor): it reads the
-    same interval as the future from the same start, so the clause's automaton is the product of
-    the future's and the factors' (min distributes over max, as for a concurrency).
-    Work per sample: ``3 ** |T|`` steps of the automaton per clause, whatever the sample rate.
-    """
-
-    def __init__(self, history, future, clauses, index: Mapping[str, int]) -> None:
-        self.history, self.h = history, -INF
-        self.clauses = []
-        for nodes, factors in clauses:
-            # the future with the clause's factors: one automaton (a product where there are any)
-            part = C.Concurrent((future, *sorted(factors, key=repr))) if factors else future
-            a = build(part)
-            S = len(a.names)
-            names = [[index[nm] for nm in ns] for ns in a.names]  # the views each state reads
-            preds = [[] for _ in range(S)]  # index S: the start at this sample (its weight h)
-            for s, t in a.trans:
-                preds[t].append(s)
-            for t in a.init:
-                preds[t].append(S)
-            js = [index[nm] for nm in sorted(nodes)]
-            full = (1 << len(js)) - 1
-            pairs = [[(sub, u ^ sub) for sub in range(u + 1) if sub & u == sub] for u in range(full + 1)]
-            B = [[-INF] * (S + 1) for _ in range(full + 1)]  # B[U][s]; B[U][S]: the weight
-            self.clauses.append((S, names, preds, list(a.final), js, pairs, B))
-
-    def step(self, w: float, m) -> float:
-        """One sample (``w`` is unused: the starts are weighted by the history). Plain floats: the
-        automata of a future are small, where numpy's per-call cost would dominate."""
-        g = -INF
-        for S, names, preds, final, js, pairs, B in self.clauses:
-            x = [min([m[j] for j in ns], default=INF) for ns in names]
-            B[0][S] = self.h
-            PU = [[min(x[t], max([row[s] for s in preds[t]], default=-INF)) for t in range(S)] for row in B]
-            q = [-m[j] for j in js]
-            qmin = [min([q[i] for i in range(len(js)) if u >> i & 1], default=INF) for u in range(len(B))]
-            for u, row in enumerate(B):
-                for t in range(S):
-                    best = -INF
-                    for sub, rest in pairs[u]:
-                        v = qmin[sub] if qmin[sub] < PU[rest][t] else PU[rest][t]
-                        best = v if v > best else best
-                    row[t] = best
-            top = max(B[-1][t] for t in final)
-            g = top if top > g else g
-        self.h = self.history.step(INF, m)
-        return -g

@@ -11,8 +11,20 @@ import copy
 from collections import deque
 
 from . import charts as C
-from .robust import INF, _window_like, plan, supported
-from .robust_nfa import NfaStream, TrackedPC, nfa_ok, unbounded
+from .robust import _window_like, plan, supported
+from .robust_nfa import NfaStream
+from .robust_online_pc import (
+    CoFalse,
+    CoThenTrue,
+    CoTrueThen,
+    CoWindow,
+    PCStream,
+    TrackedPC,
+    co_ok,
+    neg_clauses,
+    tracked_ok,
+)
+from .robust_scan import INF
 
 __all__ = ["OnlineRobustness", "online_pc_supported"]
 
@@ -144,150 +156,6 @@ class _SeqStream:
         return out
 
 
-# ---------------------------------------------------------------------------------------------
-# Premise-consequence online: the negated consequence as a transfer from weighted starts
-
-
-def _seg(a: tuple, b: tuple) -> tuple:
-    """Two adjacent segments of samples, ``a`` before ``b``, each ``(max w, max q, best)`` where
-    ``best`` is the max over pairs ``b <= i`` inside it of ``min(w[b], q[i])``: the segment of both."""
-    return (a[0] if a[0] > b[0] else b[0], a[1] if a[1] > b[1] else b[1],
-            max(a[2], b[2], a[0] if a[0] < b[1] else b[1]))
-
-
-_NONE = (-INF, -INF, -INF)
-
-
-class _SegQueue:
-    """The last ``cap`` samples (``w``, ``q``) as one :func:`_seg` aggregate (two stacks: amortised
-    O(1) per push); :meth:`push` returns the sample that fell out, if any."""
-
-    def __init__(self, cap: int | None) -> None:
-        self.cap = cap
-        self.front: list[tuple] = []  # suffix aggregates of the older items, the oldest last
-        self.front_items: list[tuple] = []
-        self.back_items: list[tuple] = []
-        self.back = _NONE
-
-    def __len__(self) -> int:
-        return len(self.front_items) + len(self.back_items)
-
-    def push(self, w: float, q: float) -> tuple | None:
-        item = (w, q, w if w < q else q)
-        self.back_items.append(item)
-        self.back = _seg(self.back, item)
-        if self.cap is None or len(self) <= self.cap:
-            return None
-        if not self.front_items:
-            acc = _NONE
-            for it in reversed(self.back_items):
-                acc = _seg(it, acc)
-                self.front.append(acc)
-            self.front_items = self.back_items[::-1]
-            self.back_items, self.back = [], _NONE
-        self.front.pop()
-        return self.front_items.pop()
-
-    def agg(self) -> tuple:
-        return _seg(self.front[-1], self.back) if self.front else self.back
-
-
-class _CoWindow:
-    """``out[e] = max_b min(w[b], -rob(X, [b, e)))`` for a window ``X`` (a node, or a concurrency
-    of nodes and true: margin ``v``, bounds ``lo..hi``): starts younger than ``lo`` or older than
-    ``hi`` give ``w[b]`` (the bound fails, so ``-rob = +inf``), the others the largest
-    ``min(w[b], -v[i])`` over their samples ``i`` (two :class:`_SegQueue`: the last ``lo - 1``
-    samples, and before them the ``hi - lo + 1`` starts within the bounds)."""
-
-    def __init__(self, lo: int, hi: int | None, js: list[int]) -> None:
-        self.js, self.empty = js, hi is not None and hi < lo
-        self.young = _SegQueue(lo - 1)
-        self.within = _SegQueue(None if hi is None else hi - lo + 1)
-        self.old = -INF  # the starts older than hi
-
-    def step(self, w: float, m) -> float:
-        js = self.js
-        v = INF if not js else m[js[0]] if len(js) == 1 else min(m[j] for j in js)
-        if self.empty:  # X never holds: every start gives its weight
-            self.old = w if w > self.old else self.old
-            return self.old
-        out = self.young.push(w, -v)
-        if out is not None or self.young.cap == 0:
-            gone = self.within.push(*(out[:2] if out is not None else (w, -v)))
-            if gone is not None and gone[0] > self.old:
-                self.old = gone[0]
-        yw, yq, _ = self.young.agg()
-        ww, _, best = self.within.agg()
-        return max(yw, self.old, best, ww if ww < yq else yq)
-
-
-class _CoTrueThen:
-    """Negated ``seq(true, X)``, ``X`` a window: on ``[b, e)`` it is ``-min v[e - lo: e]`` where
-    ``b < e - lo`` (the shortest ``X`` at the end is the best cut), else ``+inf``."""
-
-    def __init__(self, lo: int, hi: int | None, js: list[int]) -> None:
-        self.js, self.empty = js, hi is not None and hi < lo
-        self.last = _SegQueue(lo)  # starts e - lo .. e - 1 (their weights) and the last lo samples
-        self.old = -INF
-
-    def step(self, w: float, m) -> float:
-        js = self.js
-        v = INF if not js else m[js[0]] if len(js) == 1 else min(m[j] for j in js)
-        gone = self.last.push(w, -v)
-        if self.empty:
-            self.old = w if w > self.old else self.old
-            return self.old
-        if gone is not None and gone[0] > self.old:
-            self.old = gone[0]
-        yw, yq, _ = self.last.agg()
-        return max(yw, self.old if self.old < yq else yq)
-
-
-class _CoThenTrue:
-    """Negated ``seq(X, true)``, ``X`` a window: on ``[b, e)`` it is ``-min v[b: b + lo]`` where
-    ``b < e - lo`` (the shortest ``X`` at the start is the best cut), else ``+inf``."""
-
-    def __init__(self, lo: int, hi: int | None, js: list[int]) -> None:
-        self.js, self.empty = js, hi is not None and hi < lo
-        self.last = _SegQueue(lo)
-        self.old = -INF
-
-    def step(self, w: float, m) -> float:
-        js = self.js
-        v = INF if not js else m[js[0]] if len(js) == 1 else min(m[j] for j in js)
-        if self.empty:
-            self.old = w if w > self.old else self.old
-            return self.old
-        if len(self.last) == self.last.cap:  # the oldest start b: its lo samples are all here
-            b = self.last.front_items[-1] if self.last.front_items else self.last.back_items[0]
-            worst = self.last.agg()[1]
-            c = b[0] if b[0] < worst else worst
-            self.old = c if c > self.old else self.old
-        self.last.push(w, -v)
-        return max(self.last.agg()[0], self.old)
-
-
-class _CoFalse:
-    def step(self, w: float, m) -> float:  # not true: never
-        return -INF
-
-
-def _co_ok(x) -> bool:
-    """Can :class:`OnlineRobustness` stream ``-rob(x, [b, e))`` from weighted starts?"""
-    if isinstance(x, (C.Seq, C.Choice)) and len(x.parts) == 1:
-        return _co_ok(x.parts[0])
-    if _window_like(x):
-        return True
-    if isinstance(x, C.Concurrent):
-        return all(_co_ok(p) for p in x.parts)
-    if isinstance(x, C.Not):
-        return supported(x.part, False)
-    if isinstance(x, C.Seq) and len(x.parts) == 2:
-        a, b = x.parts
-        return isinstance(a, C.TrueChart) and _window_like(b) or _window_like(a) and isinstance(b, C.TrueChart)
-    return False
-
-
 def online_pc_supported(chart) -> bool:
     """A premise-consequence chart whose running robustness :class:`OnlineRobustness` streams, with
     a history read forward (:func:`tsc_core.robust.supported`) and either
@@ -295,11 +163,11 @@ def online_pc_supported(chart) -> bool:
     - the future ``true`` and a consequence built from windows (a node, or a concurrency of nodes
       and true), ``seq(true, W)``, ``seq(W, true)`` (``W`` a window), ``not X`` (``X`` any chart
       the forward pass reads from weighted starts) and concurrency of those (every shipped
-      premise-consequence chart is one; :class:`_PCStream`), or
+      premise-consequence chart is one; :class:`tsc_core.robust_online_pc.PCStream`), or
     - a future without duration bounds or ``not`` (:func:`tsc_core.robust_nfa.nfa_ok`, ``true``
       included) and a consequence of nodes without duration bounds, ``true`` and ``not X`` (``X``
-      without bounds or ``not``) under choice and concurrency (:func:`neg_clauses`;
-      :class:`tsc_core.robust_nfa.TrackedPC`).
+      without bounds or ``not``) under choice and concurrency (:func:`tsc_core.robust_online_pc.neg_clauses`;
+      :class:`tsc_core.robust_online_pc.TrackedPC`).
 
     What remains outside, and why (the running value is ``-max_m min(h[m], rob(F, [m, now)),
     -rob(C, [m, now)))`` over every switching point ``m`` at once, with the end moving):
@@ -320,71 +188,11 @@ def online_pc_supported(chart) -> bool:
     """
     if not isinstance(chart, C.PremiseConsequence) or not supported(chart.history):
         return False
-    if isinstance(chart.future, C.TrueChart) and _co_ok(chart.consequence):
+    if isinstance(chart.future, C.TrueChart) and co_ok(chart.consequence):
         return True
-    return _tracked_ok(chart)
+    return tracked_ok(chart)
 
 
-def _tracked_ok(chart) -> bool:
-    return nfa_ok(chart.future) and neg_clauses(chart.consequence) is not None and _tracked_fits(chart)
-
-
-#: The most clauses, and nodes per clause, of :func:`neg_clauses` the tracked stream keeps.
-MAX_CLAUSES, MAX_CLAUSE = 16, 4
-
-
-def neg_clauses(x) -> list[tuple[frozenset[str], frozenset]] | None:
-    """``-rob(x, [m, n))`` as a max over clauses of a min over the clause's nodes of
-    ``max(-margin[m:n])`` and over its factors of ``rob(X, [m, n))``, for ``x`` built from nodes
-    without duration bounds, ``true`` and ``not X`` (``X`` as :func:`tsc_core.robust_nfa.nfa_ok`
-    allows: a factor) by choice (the min of the parts' negations: clauses crossed) and
-    concurrency (the max: clauses joined). A clause is ``(nodes, factors)``; ``[]`` is ``-inf``
-    (``x`` holds wherever ``true`` does). None outside that fragment or past
-    :data:`MAX_CLAUSES` / :data:`MAX_CLAUSE` (nodes per clause)."""
-    if isinstance(x, C.TrueChart):
-        return []
-    if isinstance(x, C.Node):
-        return [(frozenset([x.name]), frozenset())] if unbounded(x) else None
-    if isinstance(x, C.Not):
-        return [(frozenset(), frozenset([x.part]))] if nfa_ok(x.part) else None
-    if isinstance(x, C.Seq):
-        return neg_clauses(x.parts[0]) if len(x.parts) == 1 else None
-    if not isinstance(x, (C.Choice, C.Concurrent)):
-        return None
-    parts = [neg_clauses(p) for p in x.parts]
-    if any(p is None for p in parts):
-        return None
-    if isinstance(x, C.Concurrent):
-        out = [c for p in parts for c in p]
-    else:
-        out = [(frozenset(), frozenset())]
-        for p in parts:
-            out = [(a[0] | b[0], a[1] | b[1]) for a in out for b in p]
-    out = set(out)  # a clause with more nodes and the same factors is no larger
-    out = [c for c in out if not any(d[1] == c[1] and d[0] < c[0] for d in out)]
-    out.sort(key=lambda c: (len(c[0]), sorted(c[0]), len(c[1]), repr(sorted(map(repr, c[1])))))
-    if len(out) > MAX_CLAUSES or any(len(c[0]) > MAX_CLAUSE for c in out):
-        return None
-    return out
-
-
-def _tracked_fits(chart) -> bool:
-    """Does each clause's automaton (the future with the clause's factors) fit the state cap?"""
-    clauses = neg_clauses(chart.consequence)
-    return all(nfa_ok(C.Concurrent((chart.future, *sorted(f, key=repr)))) for _, f in clauses)
-
-
-class _PCStream:
-    """``-max_m min(rob(H, [0, m)), -rob(C, [m, now]))``: the history's running value is the weight
-    of the start at the next sample of the negated consequence's transfer."""
-
-    def __init__(self, history, co) -> None:
-        self.history, self.co, self.h = history, co, -INF
-
-    def step(self, w: float, m) -> float:
-        g = self.co.step(self.h, m)
-        self.h = self.history.step(INF, m)
-        return -g
 
 
 class OnlineRobustness:
@@ -398,7 +206,7 @@ class OnlineRobustness:
     negated consequence (``-rob`` of a window over ``[m, e)`` is ``+inf`` outside its bounds, else
     the largest ``-v`` over its samples: the largest ``min(w[m], -v[i])`` over pairs ``m <= i``,
     kept per window of starts as a segment aggregate on two stacks). With another future (or a
-    choice in the consequence) :class:`tsc_core.robust_nfa.TrackedPC` steps the future's automaton
+    choice in the consequence) :class:`tsc_core.robust_online_pc.TrackedPC` steps the future's automaton
     from the weighted starts, once per subset of each clause of the negated consequence. Not
     covered: the shapes :func:`online_pc_supported`'s docstring lists, and charts the offline pass
     leaves to the bisection. The value after
@@ -434,19 +242,19 @@ class OnlineRobustness:
         return out
 
     def _co(self, x):
-        """The stream of ``max_b min(w[b], -rob(x, [b, e)))`` (``x`` as :func:`_co_ok` allows)."""
+        """The stream of ``max_b min(w[b], -rob(x, [b, e)))`` (``x`` as :func:`co_ok` allows)."""
         if isinstance(x, (C.Seq, C.Choice)) and len(x.parts) == 1:
             return self._co(x.parts[0])
         if _window_like(x):
             if isinstance(x, C.TrueChart):
-                return _CoFalse()
-            return _CoWindow(*self._bounds_js(x))
+                return CoFalse()
+            return CoWindow(*self._bounds_js(x))
         if isinstance(x, C.Concurrent):
             return _Combine("max", [self._co(p) for p in x.parts])
         if isinstance(x, C.Not):
             return self._build(x.part, False)
         a, b = x.parts
-        return _CoTrueThen(*self._bounds_js(b)) if isinstance(a, C.TrueChart) else _CoThenTrue(*self._bounds_js(a))
+        return CoTrueThen(*self._bounds_js(b)) if isinstance(a, C.TrueChart) else CoThenTrue(*self._bounds_js(a))
 
     def _bounds_js(self, x) -> tuple[int, int | None, list[int]]:
         if isinstance(x, C.TrueChart):
@@ -458,8 +266,8 @@ class OnlineRobustness:
     def _build(self, x, point: bool):
         dt = self.compiled.dt
         if isinstance(x, C.PremiseConsequence):
-            if isinstance(x.future, C.TrueChart) and _co_ok(x.consequence):
-                return _PCStream(self._build(x.history, True), self._co(x.consequence))
+            if isinstance(x.future, C.TrueChart) and co_ok(x.consequence):
+                return PCStream(self._build(x.history, True), self._co(x.consequence))
             return TrackedPC(self._build(x.history, True), x.future, neg_clauses(x.consequence), self.index)
         if isinstance(x, C.TrueChart):
             return _TrueStream(point)
