@@ -31,7 +31,9 @@ robustness values must be equal (the script stops otherwise). Charts:
 - ``script``: the shipped ``zipper_script`` (literal Fig. 2b, seq(P, concurrent(seq(A1, A2),
   seq(B1, .., B4), seq(C1, C2)), Q), no duration bounds: the pass's max-min automaton,
   :mod:`tsc_core.robust_nfa`) on a 60 s zipper trace: a, b, c at 10 m/s, b merging between a
-  and c at 15-18 s, the lateral positions wobbling (so the margins move).
+  and c at 15-18 s, the lateral positions wobbling (so the margins move);
+- ``seq-not``: seq(A, not (B for 2-4 s), C): a negated window after the first part, from weighted
+  starts (:func:`tsc_core.robust_scan.window_not`; before issue 26's stop 31 the bisection).
 
 ``vs 10 Hz`` divides a row's cost per sample by the chart's first row's; ``check0 vs 10 Hz`` the
 same for the check without robustness.
@@ -55,7 +57,7 @@ import time
 import numpy as np
 
 from tsc_core import CHARTS_DIR, load_chart
-from tsc_core.charts import TRUE, Node, PremiseConsequence, choice, concurrent, seq
+from tsc_core.charts import TRUE, Node, Not, PremiseConsequence, choice, concurrent, seq
 from tsc_core.monitor import OnlineMonitor, check_views, compile_chart, pack_letters, robustness
 from tsc_core.monitor import robustness as bisection
 from tsc_core.robust import plan, robustness_value
@@ -78,6 +80,7 @@ CHARTS = {
     "pc-future": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), seq(nd(1), TRUE), nd(2)),
     "pc-choice": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), TRUE, choice(nd(1), concurrent(nd(2), nd(3)))),
     "script": "zipper_script",
+    "seq-not": seq(nd(0), Not(nd(1, 2.0, 4.0)), nd(2)),
 }
 
 #: STL for rtamt (bounds in seconds): the closest formula, not the same semantics.

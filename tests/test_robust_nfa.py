@@ -29,6 +29,7 @@ from tsc_core import robust as R
 from tsc_core import robust_nfa as N
 from tsc_core import robust_online as RO
 from tsc_core import robust_online_pc as ROP
+from tsc_core import robust_scan as RS
 from tsc_core.automata import TooLargeError
 from tsc_core.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq
 from tsc_core.monitor import OnlineMonitor, check_trace, compile_chart, robustness
@@ -88,8 +89,54 @@ def test_transfer_equals_every_start(data):
     for e in range(1, n + 1):
         for b in range(e):
             want[e] = max(want[e], min(w[b], ref._rob(x, key, b, e, 0.1)))
-    got = N.nfa_transfer(x, {k: np.asarray(v, dtype=float) for k, v in margins.items()}, w, R.prefix_low)
+    got = N.nfa_transfer(x, {k: np.asarray(v, dtype=float) for k, v in margins.items()}, w)
     assert np.array_equal(got, want), (x, got, want)
+
+
+def _clamp_loop(L, H):
+    """The plain sequential clamp scan: y = min(max(y, L[:, j]), H[:, j]) from -inf."""
+    y, out = np.full(L.shape[0], -np.inf), np.empty_like(L)
+    for j in range(L.shape[1]):
+        y = np.minimum(np.maximum(y, L[:, j]), H[:, j])
+        out[:, j] = y
+    return out
+
+
+@settings(max_examples=15, **SETTINGS)
+@given(st.integers(1, 4), st.sampled_from([1, 9, 17, 100, 1025, 5000, 9000, 70000]), st.integers(0, 2**32 - 1))
+def test_scan_low_rows_equals_the_plain_loop(rows, k, seed):
+    """Every block length scan_low_rows picks (8 up to 64 columns), carries recursing, ties and
+    infinities included."""
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(rows, k)).round(1)
+    u = rng.normal(size=(rows, k)).round(1)
+    u[rng.random((rows, k)) < 0.1] = -np.inf
+    x[rng.random((rows, k)) < 0.02] = np.inf
+    L = np.minimum(u, x)
+    assert np.array_equal(RS.scan_low_rows(L, x), _clamp_loop(L, x))
+
+
+@settings(max_examples=40, **SETTINGS)
+@given(st.data())
+def test_transfer_in_every_block_length(data):
+    """The blocked transfer with blocks of 1 to 40 samples (the default picks 8 to 32 by the
+    trace's length) equals the one with a single block, which is the plain column loop."""
+    names = NAMES[: data.draw(st.sampled_from([1, 2, 3]))]
+    x = data.draw(free_parts(names, 6))
+    n = data.draw(st.integers(1, 90))
+    m = data.draw(walks(len(names) + 1, n))
+    margins = {k: m[j] for j, k in enumerate(names)}
+    w = m[-1].copy()
+    w[: data.draw(st.integers(0, n - 1))] = -np.inf
+    old = N._block_len
+    try:
+        N._block_len = lambda k: k
+        want = N.nfa_transfer(x, margins, w)
+        for D in (1, 2, 3, 7, 40):
+            N._block_len = lambda k, D=D: min(k, D)
+            assert np.array_equal(N.nfa_transfer(x, margins, w), want), D
+    finally:
+        N._block_len = old
 
 
 @settings(max_examples=80, **SETTINGS)

@@ -351,3 +351,69 @@ def test_window_node_against_every_start(k, lo, extra, data):
                 want[e] = max(want[e], min(w[b], m[b:e].min()))
     assert np.array_equal(RS.window_node(w, m, lo, hi), want)
     assert np.array_equal(R._Pass({}, None, k).node(m, lo, hi, w), want)
+
+
+@settings(max_examples=100 * SCALE, **SETTINGS)
+@given(st.integers(0, 30), st.integers(1, 8), st.sampled_from([None, 0, 1, 2, 5, 12]), st.data())
+def test_window_not_against_every_start(k, lo, hi, data):
+    """``not W`` from weighted starts: max_b min(w[b], -rob(W, [b, e))), every start tried."""
+    w = np.array(data.draw(st.lists(MARGIN, min_size=k, max_size=k)), dtype=float)
+    q = np.array(data.draw(st.lists(MARGIN, min_size=k, max_size=k)), dtype=float)
+    want = np.full(k + 1, -np.inf)
+    for e in range(1, k + 1):
+        for b in range(e):
+            inside = lo <= e - b and (hi is None or e - b <= hi)
+            want[e] = max(want[e], min(w[b], q[b:e].max() if inside else np.inf))
+    assert np.array_equal(RS.window_not(w, q, lo, hi), want)
+
+
+@st.composite
+def later_not_charts(draw):
+    """Sequences with ``not W`` (W a node with bounds, true, or a concurrency of them) after the
+    first part, nested in choices; the pass reads them (before: the bisection), online too."""
+    names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
+    node = timed_node(names)
+    window = node | st.just(TRUE) | st.builds(lambda a, b: Concurrent((a, b)), node, node | st.just(TRUE))
+    negated = st.builds(Not, window)
+    part = node | st.just(TRUE) | negated | st.builds(lambda a, b: Choice((a, b)), node, negated)
+    parts = draw(st.lists(part, min_size=1, max_size=3))
+    chart = Seq((draw(part), draw(negated), *parts))
+    return PremiseConsequence(draw(part), TRUE, chart) if draw(st.booleans()) else chart
+
+
+@settings(max_examples=60 * SCALE, **SETTINGS)
+@given(later_not_charts(), st.sampled_from([0.1, 0.5, 1.0]), st.integers(1, 8), st.data())
+def test_later_not_equals_reference(chart, dt, n, data):
+    assert R.plan(chart) is not None
+    c = compiled(chart, dt)
+    names = sorted({nd.name for nd in iter_nodes(chart)})
+    margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
+    marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
+    want = ref.robustness(chart, margins, n, dt)
+    assert R.robustness_value(c, marg) == want  # no fallback: the pass alone
+    if R.plan(chart) == "forward":
+        on = RO.OnlineRobustness(c)
+        for i in range(n):
+            v = on.step([m[i] for m in marg])
+        assert v == want
+
+
+@settings(max_examples=20 * SCALE, **SETTINGS)
+@given(later_not_charts(), st.sampled_from([10.0, 200.0, 1000.0]), st.data())
+def test_later_not_equals_bisection_at_rates(chart, hz, data):
+    case = _long_case(chart, hz, 0.5, data)
+    if case is None:
+        return
+    c, marg = case
+    try:
+        want = robustness(c, marg)
+    except TooLargeError:
+        reject()
+    assert R.robustness_value(c, marg) == want
+    if R.plan(chart) == "forward":
+        on = RO.OnlineRobustness(c)
+        n = len(marg[0])
+        for i in range(n):
+            v = on.step([m[i] for m in marg])
+            if i % 37 == 0 or i == n - 1:
+                assert v == R.robustness_value(c, [m[: i + 1] for m in marg]), i

@@ -56,10 +56,25 @@ concurrency of nodes and ``true`` is one node (min of the margins, the intersect
 bounds) anywhere. A concurrency with both ends free (in a later part of a sequence, e.g. the
 literal Fig. 2b ``seq(P, concurrent(seq(A1, A2), ...), Q)``) whose parts have no duration bound
 and no ``not`` is a max-min automaton swept once from the weighted starts
-(:mod:`tsc_core.robust_nfa`: a few numpy calls per sample, whatever the rate). What is left is
-such a concurrency with a duration-bounded node or a ``not`` inside, or a negation in a later
-part of a sequence: there :func:`robustness_value` falls back to the bisection (:func:`plan` says
-which charts).
+(:mod:`tsc_core.robust_nfa`: a few numpy calls per automaton level, whatever the rate). A ``not
+W`` with both ends free, ``W`` a window (a node with its bounds, ``true``, or a concurrency of
+them), is ``+inf`` outside the bounds and ``max(-m[b:e])`` inside, so from weighted starts it is
+a few running and sliding maxima (:func:`tsc_core.robust_scan.window_not`). What is left to the
+bisection (:func:`robustness_value` falls back; :func:`plan` gives None), read on the chart both
+forward and backward, is a part with both ends free (after the first part of a sequence, at any
+depth of choices) that is
+
+- a concurrency that is neither one window (only nodes and ``true`` directly under it) nor a
+  max-min automaton: one with a duration-bounded node inside (``concurrent(seq(A for 1-2 s, B),
+  C)``, ``concurrent(A for 2 s, seq(B, C))``), with a ``not`` inside, or with more than
+  :data:`tsc_core.robust_nfa.MAX_STATES` states;
+- a ``not X`` where ``X`` is no window (``not seq(A, B)``, ``not choice(A, B)``, ``not not A``);
+
+and in a premise-consequence chart such a part in the history (read forward) or in the future
+or the consequence (read backward). Why: from weighted starts these need, per start, either a
+value that depends on the start's age inside a product of parts (a bound inside a concurrency)
+or a min over runs (a negated sequence or choice), so the starts do not merge into one clamp or
+one automaton's state values.
 
 :func:`robustness_result` adds, in the same pass over the views, per-atom margins: at the sample
 that decided the value, and each atom's closest approach to its threshold over the trace
@@ -75,7 +90,7 @@ import numpy as np
 
 from . import charts as C
 from .robust_nfa import nfa_ok, nfa_transfer
-from .robust_scan import INF, prefix_low, sliding_min, window_node
+from .robust_scan import INF, sliding_min, window_node, window_not
 
 __all__ = [
     "AtomMargin",
@@ -115,15 +130,16 @@ def supported(x: C.BasicChart, point: bool = True) -> bool:
         return all(supported(p, point) for p in x.parts)
     if isinstance(x, C.Concurrent):
         return all(supported(p, True) for p in x.parts) if point else _window_like(x) or nfa_ok(x)
-    if isinstance(x, C.Not):
-        return point and supported(x.part, True)
+    if isinstance(x, C.Not):  # from weighted starts: the negation of a window (window_not)
+        return supported(x.part, True) if point else _window_like(x.part)
     assert isinstance(x, C.Seq)
     return supported(x.parts[0], point) and all(supported(p, False) for p in x.parts[1:])
 
 
 def plan(chart: C.Chart) -> str | None:
     """How the pass reads the chart: ``"forward"``, ``"backward"`` (a basic chart on the reversed
-    trace), ``"pc"`` (history forward, future and consequence backward), or None (bisection)."""
+    trace), ``"pc"`` (history forward, future and consequence backward), or None (bisection: the
+    shapes the module doc lists)."""
     if isinstance(chart, C.PremiseConsequence):
         ok = supported(chart.history) and supported(reverse(chart.future)) and supported(reverse(chart.consequence))
         return "pc" if ok else None
@@ -209,13 +225,16 @@ class _Pass:
             return np.maximum.reduce([self.run(p, w) for p in x.parts]) if len(x.parts) > 1 else self.run(x.parts[0], w)
         if isinstance(x, C.Concurrent):
             if w is not None and not _window_like(x):  # both ends free, no duration bounds
-                return nfa_transfer(x, self.margins, w, prefix_low)
+                return nfa_transfer(x, self.margins, w)
             if w is not None:
                 return self.node(*self.window(x), w)
             outs = [self.run(p, None) for p in x.parts]
             return np.minimum.reduce(outs) if len(outs) > 1 else outs[0]
         if isinstance(x, C.Not):
-            assert w is None
+            if w is not None:  # not W, W a window (supported): its negation from weighted starts
+                m, lo, hi = self.window(x.part)
+                q = np.full(self.n, -INF) if m is None else -m
+                return window_not(w, q, lo, hi)
             out = -self.run(x.part, None)
             out[0] = -INF
             return out
@@ -233,7 +252,7 @@ class _Pass:
         if isinstance(x, C.TrueChart):
             return INF if w is None else float(w.max())
         if isinstance(x, C.Concurrent) and w is not None and not _window_like(x):
-            return float(nfa_transfer(x, self.margins, w, prefix_low)[n])
+            return float(nfa_transfer(x, self.margins, w)[n])
         if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and w is not None:
             m, lo, hi = self.window(x) if isinstance(x, C.Concurrent) else (self.margins[x.name], *self.bounds(x))
             if hi is not None and hi < lo or lo > n:
@@ -251,7 +270,7 @@ class _Pass:
         if isinstance(x, C.Concurrent):
             return min(self.final(p, None) for p in x.parts)
         if isinstance(x, C.Not):
-            return -self.final(x.part, None)
+            return -self.final(x.part, None) if w is None else float(self.run(x, w)[n])
         assert isinstance(x, C.Seq)
         if len(x.parts) == 1:
             return self.final(x.parts[0], w)

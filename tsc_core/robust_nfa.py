@@ -38,10 +38,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import charts as C
+from .robust_scan import INF, _clip, scan_low_rows
 
 __all__ = ["MAX_STATES", "Nfa", "NfaStream", "build", "nfa_ok", "nfa_transfer", "unbounded"]
 
-INF = np.inf
 #: The most states an automaton of the pass may have (a product of the concurrent parts' sizes).
 MAX_STATES = 512
 
@@ -122,43 +122,152 @@ def build(x) -> Nfa:
     return Nfa(names, trans, init, final)
 
 
-def nfa_transfer(x, margins: Mapping[str, np.ndarray], w: np.ndarray, scan) -> np.ndarray:
+@dataclass(frozen=True)
+class _Layout:
+    """An automaton laid out for :func:`nfa_transfer`: its states by level (the longest path of
+    other transitions from an initial state), and per level the rows it reads."""
+
+    reads: tuple[tuple[str, ...], ...]  # per state the views it reads (in the product's order; ``()``: +inf)
+    levels: tuple[tuple[np.ndarray, np.ndarray], ...]  # per level: its states, (R, p) rows entering them
+    final_at: tuple[np.ndarray, ...]  # per level: the positions of its final states
+
+
+def _order(a: Nfa) -> list[int]:
+    """Each state's level: every other transition leads to a later state, so one pass in order."""
+    level = [0] * len(a.names)
+    for s, t in sorted(a.trans, key=lambda st: st[1]):
+        if s != t:
+            assert s < t, "the automaton's states are not in order"
+            level[t] = max(level[t], level[s] + 1)
+    return level
+
+
+_LAYOUTS: dict = {}
+
+
+def _layout(x) -> _Layout:
+    hit = _LAYOUTS.get(x)
+    if hit is not None:
+        return hit
+    a = build(x)
+    S = len(a.names)
+    reads = tuple(tuple(dict.fromkeys(ns)) for ns in a.names)
+    level = _order(a)
+    into: list[list[int]] = [[] for _ in range(S)]
+    for s, t in a.trans:
+        if s != t:
+            into[t].append(s)
+    for t in a.init:
+        into[t].append(S)  # row S: the weight of the start at this sample
+    levels = []
+    for lv in range(max(level) + 1):
+        ts = [t for t in range(S) if level[t] == lv]
+        p = max(len(into[t]) for t in ts)
+        rows = np.full((len(ts), p), S + 1)  # row S + 1: -inf
+        for i, t in enumerate(ts):
+            rows[i, : len(into[t])] = into[t]
+        levels.append((np.array(ts), rows))
+    fin = set(a.final)
+    final_at = tuple(np.array([r for r, t in enumerate(ts) if t in fin], dtype=int) for ts, _ in levels)
+    out = _Layout(reads, tuple(levels), final_at)
+    if len(_LAYOUTS) < 256:
+        _LAYOUTS[x] = out
+    return out
+
+
+def _block(a: np.ndarray, fill: float, D: int, nb: int) -> np.ndarray:
+    """``a`` (at most ``nb * D`` samples, padded with ``fill``) in the blocked layout ``(D, nb)``:
+    sample ``b * D + j`` at ``[j, b]``, so that column ``j`` of every block is one contiguous row."""
+    z = np.full(nb * D, fill)
+    z[: len(a)] = a
+    return np.ascontiguousarray(z.reshape(nb, D).T)
+
+
+def _reads(ns: tuple[str, ...], blocked, memo: dict, out: np.ndarray | None = None) -> np.ndarray:
+    """``min`` of the (blocked) margins of ``ns`` (into ``out`` if given), each proper prefix of
+    ``ns`` computed once (the product's states share their parts' prefixes); ``()``: ``+inf``."""
+    if len(ns) <= 1:
+        a = blocked(ns[0]) if ns else blocked(None)
+        if out is None:
+            return a
+        out[...] = a
+        return out
+    if out is not None:
+        return np.minimum(_reads(ns[:-1], blocked, memo), blocked(ns[-1]), out=out)
+    hit = memo.get(ns)
+    if hit is None:
+        hit = memo[ns] = np.minimum(_reads(ns[:-1], blocked, memo), blocked(ns[-1]))
+    return hit
+
+
+def _block_len(k: int) -> int:
+    return k if k <= 8 else 8 if k <= 2048 else 16 if k <= 16384 else 32
+
+
+def nfa_transfer(x, margins: Mapping[str, np.ndarray], w: np.ndarray) -> np.ndarray:
     """``out[e] = max_b min(w[b], rob(x, [b, e)))`` for ``e = 0..n`` (``w`` of shape ``(n,)``;
-    ``x`` as :func:`nfa_ok` allows; ``margins``: node name -> ``(n,)``; ``scan``:
-    :func:`tsc_core.robust.prefix_low`, passed in so that this module imports nothing of the pass).
+    ``x`` as :func:`nfa_ok` allows; ``margins``: node name -> ``(n,)``).
 
     Every state has a loop and every other transition leads to a later state (a node or ``true``
     is one state; ``seq`` and ``choice`` place their parts' states one after the other; the
-    product of two such orders is one too), so the states are computed one after the other, each
-    over the whole trace: state ``t`` after sample ``i`` is ``min(max(v_t, u_i), x_i)``, a clamp of
-    its own previous value, where ``u_i`` (what enters it at sample ``i``: its other predecessors
-    before the sample, and the start's weight if ``t`` is initial) is already known, so the
-    states' values are the blocked prefix scan of the pass's clamps, one per state. Before the
-    first start that weighs more than ``-inf`` every state is ``-inf``, so it begins there."""
+    product of two such orders is one too). State ``t`` after sample ``i`` is ``min(max(v_t,
+    u_i), x_i)``, a clamp of its own previous value, where ``u_i`` (what enters it at sample
+    ``i``: its other predecessors after sample ``i - 1``, and the start's weight if ``t`` is
+    initial) comes from states of lower levels (the longest path from an initial state), so the
+    states of one level are computed together over the whole trace, their inputs already known:
+    one blocked prefix scan of the level's clamps (:mod:`tsc_core.robust_scan`'s column scan, here
+    on arrays kept in the blocked layout from the start, so that nothing is copied into it and
+    out again per level). About six operations per state and sample, and ``2 D`` numpy calls per
+    level for blocks of ``D`` samples. Before the first start that weighs more than ``-inf`` every
+    state is ``-inf``, so it begins there."""
     n = len(w)
     out = np.full(n + 1, -INF)
     live = np.flatnonzero(w > -INF)
     if not len(live):
         return out
     b0 = int(live[0])
-    a = build(x)
-    S, k = len(a.names), n - b0
-    init = set(a.init)
-    into: list[list[int]] = [[] for _ in range(S)]
-    for s, t in a.trans:
-        if s != t:
-            assert s < t, "the automaton's states are not in order"
-            into[t].append(s)
-    V = np.full((S, k + 1), -INF)  # V[t, i]: state t after i samples from b0
-    for t in range(S):
-        xt = np.full(k, INF)
-        for name in a.names[t]:
-            np.minimum(xt, margins[name][b0:], out=xt)
-        u = w[b0:].copy() if t in init else np.full(k, -INF)
-        for s in into[t]:
-            np.maximum(u, V[s, :k], out=u)
-        V[t, 1:] = scan(np.minimum(u, xt), xt)
-    out[b0 + 1 :] = V[list(a.final), 1:].max(axis=0)
+    lay = _layout(x)
+    k = n - b0
+    D = _block_len(k)
+    nb = -(-k // D)
+    cache: dict = {}
+
+    def blocked(name):
+        hit = cache.get(name)
+        if hit is None:
+            hit = cache[name] = _block(margins[name][b0:] if name is not None else (), INF, D, nb)
+        return hit
+
+    S = len(lay.reads)
+    memo: dict = {}
+    V = np.empty((D, S + 2, nb))  # V[:, t]: state t before each sample; row S: the weights; S + 1: -inf
+    V[0, :S, 0] = -INF
+    V[:, S] = _block(w[b0:], -INF, D, nb)
+    V[:, S + 1] = -INF
+    F = None  # the final states' max after each sample
+    for (ts, rows), fin in zip(lay.levels, lay.final_at):
+        lo = V[:, rows[:, 0]]  # (D, R, nb): what enters each state at each sample (a fresh array)
+        for j in range(1, rows.shape[1]):
+            np.maximum(lo, V[:, rows[:, j]], out=lo)
+        hi = np.empty_like(lo)
+        for r, t in enumerate(ts):
+            _reads(lay.reads[t], blocked, memo, hi[:, r])
+        np.minimum(lo, hi, out=lo)
+        lc, hc = list(lo), list(hi)  # per column a contiguous (R, nb) view
+        for j in range(1, D):  # hi first, in place; lo then reads the new hi (the same clamp)
+            _clip(hc[j - 1], lc[j], hc[j], out=hc[j])
+            _clip(lc[j - 1], lc[j], hc[j], out=lc[j])
+        if nb > 1:  # the carry into each block: the low ends of the blocks' totals, scanned
+            carry = np.full((1, len(ts), nb), -INF)
+            carry[0, :, 1:] = scan_low_rows(lc[-1][:, :-1], hc[-1][:, :-1])
+            _clip(carry, lo, hi, out=lo)
+        # lo: after each sample; V holds the states one sample later (before the next sample)
+        V[1:, ts] = lo[:-1]
+        V[0, ts, 1:] = lo[-1, :, :-1]
+        if len(fin):
+            f = lo[:, fin].max(axis=1)
+            F = f if F is None else np.maximum(F, f, out=F)
+    out[b0 + 1 :] = F.T.reshape(-1)[:k]
     return out
 
 

@@ -281,6 +281,8 @@ class OnlineRobustness:
                 lo, hi, js = self._window(x)
             return _ViewStream(_NodeStream(lo, hi, point), js)
         if isinstance(x, C.Not):
+            if not point:  # not W from weighted starts (W a window): the consequence's co-window
+                return CoWindow(*self._bounds_js(x.part))
             return _Combine("not", [self._build(x.part, True)])
         if isinstance(x, (C.Choice, C.Concurrent)):
             kind = "max" if isinstance(x, C.Choice) else "min"

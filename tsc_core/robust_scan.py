@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["INF", "SCAN_BLOCK", "prefix_low", "prefix_scan", "sliding_min", "window_node", "window_transfer"]
+__all__ = ["INF", "SCAN_BLOCK", "prefix_low", "prefix_scan", "scan_low_rows", "sliding_min", "window_node", "window_not",
+           "window_transfer"]
 
 INF = np.inf
 #: Block length of the prefix scans (the number of passes per block is its log2).
@@ -158,4 +159,105 @@ def window_node(w: np.ndarray, m: np.ndarray, lo: int, hi: int | None) -> np.nda
         g = window_transfer(cl, m, hi - lo + 1)  # starts b in [x - D, x - 1]
     tail = sliding_min(m, lo - 1)  # min m[e - lo + 1: e]
     np.minimum(g[: k - lo + 1], tail[lo:], out=out[lo:])  # e = lo .. k
+    return out
+
+
+def scan_low_rows(L: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """Per row of the 2-D clamp arrays ``(L, H)`` (``L <= H``), the low ends of the prefix
+    compositions along axis 1 (entry ``j``: clamps ``0..j`` applied to ``-inf``, entry 0 first).
+
+    Blocks of ``D`` columns: each block's prefix compositions one column at a time across every
+    row and block (``2 D`` vectorised clamps on ``rows * k / D`` entries each), the block totals'
+    low ends the same way one level up (they are the carries into the next blocks: only the low
+    end of a composition applied to ``-inf`` is needed), and one clamp of each carry through its
+    block's prefixes. About five operations per entry; ``D`` grows with the row length so that the
+    number of numpy calls stays near ``2 sqrt(k)``. The result is a fresh array."""
+    rows, k = L.shape
+    if k <= 16:
+        y = L.T.copy()
+        yc, hc = list(y), list(H.T)
+        for j in range(1, k):
+            _clip(yc[j - 1], yc[j], hc[j], out=yc[j])
+        return y.T
+    D = 8 if k <= 1024 else 16 if k <= 8192 else 32 if k <= 65536 else 64
+    pad = (-k) % D
+    if pad:
+        L = np.concatenate([L, np.full((rows, pad), -INF)], axis=1)
+        H = np.concatenate([H, np.full((rows, pad), INF)], axis=1)
+    nb = (k + pad) // D
+    lo = L.reshape(rows * nb, D).T.copy()  # (D, rows * nb): column j of every block, contiguous
+    hi = H.reshape(rows * nb, D).T.copy()
+    lc, hc = list(lo), list(hi)  # the columns as views, made once
+    for j in range(1, D):  # hi first, in place; lo then reads the new hi: the same clamp, as
+        _clip(hc[j - 1], lc[j], hc[j], out=hc[j])  # clip(a, l, h) = clip(a, l, clip(b, l, h)) for a <= b
+        _clip(lc[j - 1], lc[j], hc[j], out=lc[j])
+    carry = np.empty((rows, nb))
+    carry[:, 0] = -INF
+    if nb > 1:
+        carry[:, 1:] = scan_low_rows(lo[-1].reshape(rows, nb)[:, :-1], hi[-1].reshape(rows, nb)[:, :-1])
+    _clip(carry.reshape(1, rows * nb), lo, hi, out=lo)
+    return lo.T.reshape(rows, nb * D)[:, :k]
+
+
+def _sliding_max(a: np.ndarray, k: int) -> np.ndarray:
+    """out[e] = max(a[e - k: e]) for e = 0..n (``-inf`` for k = 0)."""
+    return -sliding_min(-a, k)
+
+
+def _pairs_window(w: np.ndarray, q: np.ndarray, D: int | None) -> np.ndarray:
+    """``G[x] = max min(w[b], q[i])`` over the pairs ``x - D < b <= i <= x`` (``b >= 0``; every
+    ``b <= x`` for ``D`` None), for ``x = 0..k - 1``: the best start of a window of ``D`` starts
+    with the largest ``q`` it has read.
+
+    Van Herk / Gil-Werman on blocks of ``D``: a pair lies in the block of ``x`` (a prefix
+    aggregate: running maxima), in the rest of the previous block (a suffix aggregate: the best
+    ``min(w[b], max q[b: block end])`` from ``b`` on, reversed running maxima) or across the two
+    (the previous block's largest ``w`` from the window's first start, the largest ``q`` of ``x``'s
+    block up to ``x``)."""
+    k = len(w)
+    if D is None or D >= k:
+        return np.maximum.accumulate(np.minimum(q, np.maximum.accumulate(w)))
+    pad = (-k) % D
+    W = np.concatenate([w, np.full(pad, -INF)]).reshape(-1, D)
+    Q = np.concatenate([q, np.full(pad, -INF)]).reshape(-1, D)
+    pre = np.maximum.accumulate(np.minimum(Q, np.maximum.accumulate(W, axis=1)), axis=1).ravel()[:k]
+    qpre = np.maximum.accumulate(Q, axis=1).ravel()[:k]
+    qsuf = np.maximum.accumulate(Q[:, ::-1], axis=1)[:, ::-1]
+    suf = np.maximum.accumulate(np.minimum(W, qsuf)[:, ::-1], axis=1)[:, ::-1].ravel()
+    wsuf = np.maximum.accumulate(W[:, ::-1], axis=1)[:, ::-1].ravel()
+    # x = D .. k - 1: the window's first start s = x - D + 1 lies in the previous block unless x
+    # ends its block (then the window is x's whole block: the prefix alone)
+    s = np.arange(1, k - D + 1)
+    left = np.maximum(suf[s], np.minimum(wsuf[s], qpre[D:]))
+    left[(s % D) == 0] = -INF
+    np.maximum(pre[D:], left, out=pre[D:])
+    return pre
+
+
+def window_not(w: np.ndarray, q: np.ndarray, lo: int, hi: int | None) -> np.ndarray:
+    """``out[e] = max_b min(w[b], -rob(W, [b, e)))`` for ``e = 0..k``, ``W`` a window (a node, or a
+    concurrency of nodes and true) of bounds ``lo..hi`` samples and negated margin ``q = -m``:
+    ``-rob(W, [b, e))`` is ``+inf`` where ``e - b`` is outside the bounds, else ``max q[b: e]``.
+
+    The starts outside the bounds give their weights: the last ``lo - 1`` (a sliding maximum) and
+    those before ``e - hi`` (a running maximum). Those within, ``b`` in ``[e - hi, e - lo]``, give
+    the best ``min(w[b], q[i])`` over ``b <= i < e``: a pair ending by ``x = e - lo``
+    (:func:`_pairs_window`) or one whose ``i`` lies in the last ``lo - 1`` samples (the window's
+    largest weight against their largest ``q``)."""
+    k = len(w)
+    out = np.full(k + 1, -INF)
+    if not k:
+        return out
+    if hi is not None and hi < lo:  # W never holds: every start gives its weight
+        out[1:] = np.maximum.accumulate(w)
+        return out
+    out[1:] = _sliding_max(w, lo - 1)[1:]  # the starts younger than lo
+    if hi is not None and hi + 1 <= k:  # the starts older than hi
+        np.maximum(out[hi + 1 :], np.maximum.accumulate(w)[: k - hi], out=out[hi + 1 :])
+    if lo <= k:  # e = lo .. k: x = e - lo = 0 .. k - lo
+        D = None if hi is None else hi - lo + 1
+        g = _pairs_window(w[: k - lo + 1], q[: k - lo + 1], D)
+        wmax = np.maximum.accumulate(w[: k - lo + 1]) if D is None else _sliding_max(w, D)[1 : k - lo + 2]
+        tail = _sliding_max(q, lo - 1)[lo:]  # max q[e - lo + 1: e]
+        np.maximum(out[lo:], np.maximum(g, np.minimum(wmax, tail)), out=out[lo:])
     return out
