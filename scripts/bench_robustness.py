@@ -33,7 +33,10 @@ robustness values must be equal (the script stops otherwise). Charts:
   :mod:`tsc_core.robust_nfa`) on a 60 s zipper trace: a, b, c at 10 m/s, b merging between a
   and c at 15-18 s, the lateral positions wobbling (so the margins move);
 - ``seq-not``: seq(A, not (B for 2-4 s), C): a negated window after the first part, from weighted
-  starts (:func:`tsc_core.robust_scan.window_not`; before issue 26's stop 31 the bisection).
+  starts (:func:`tsc_core.robust_scan.window_not`; before issue 26's stop 31 the bisection);
+- ``pc-bounded``: premise seq(true, A for 2-4 s), future seq(B, true), consequence C for 1-3 s (a
+  bounded consequence beside a future other than ``true``: online,
+  :class:`tsc_core.robust_online_band.BoundedPC`; before stop 31 refused online).
 
 ``vs 10 Hz`` divides a row's cost per sample by the chart's first row's; ``check0 vs 10 Hz`` the
 same for the check without robustness.
@@ -81,6 +84,7 @@ CHARTS = {
     "pc-choice": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), TRUE, choice(nd(1), concurrent(nd(2), nd(3)))),
     "script": "zipper_script",
     "seq-not": seq(nd(0), Not(nd(1, 2.0, 4.0)), nd(2)),
+    "pc-bounded": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), seq(nd(1), TRUE), nd(2, 1.0, 3.0)),
 }
 
 #: STL for rtamt (bounds in seconds): the closest formula, not the same semantics.

@@ -314,5 +314,45 @@ def test_neg_clauses_and_what_stays_outside():
     assert ROP.neg_clauses(Not(anode("p1", 0.2))) is None
     assert ROP.neg_clauses(Seq((a, b))) is None
     for chart in (PremiseConsequence(a, anode("p1", 0.2), c), PremiseConsequence(a, TRUE, Seq((a, b))),
-                  PremiseConsequence(a, b, Not(anode("p1", 0.2)))):
+                  PremiseConsequence(a, b, Not(anode("p1", 0.2))), PremiseConsequence(a, b, Choice((a, anode("p1", 0.2))))):
         assert not RO.online_pc_supported(chart)
+    assert RO.online_pc_supported(PremiseConsequence(a, b, anode("p1", 0.2, 0.5)))  # BoundedPC
+
+
+@st.composite
+def bounded_pc_charts(draw):
+    """History: any chart the forward pass reads; future: a free part (true included);
+    consequence: a window with duration bounds in seconds (a node, true, or a concurrency of
+    them), which TrackedPC leaves (BoundedPC: the starts in bands by age)."""
+    names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
+    window = timed(names) | st.builds(lambda a, b: Concurrent((a, b)), timed(names), timed(names) | st.just(TRUE))
+    hist = timed(names) | free_parts(names, 3) | st.builds(lambda a, b: Seq((a, b)), timed(names), timed(names))
+    chart = PremiseConsequence(draw(hist.filter(R.supported)), draw(free_parts(names, 4)), draw(window))
+    assert RO.online_pc_supported(chart)
+    return chart
+
+
+@settings(max_examples=40, **SETTINGS)
+@given(bounded_pc_charts(), st.sampled_from([0.01, 0.05, 0.1, 0.25]), st.integers(1, 12), st.data())
+def test_bounded_pc_equals_reference_on_every_prefix(chart, dt, n, data):
+    c = _compiled(chart, dt)
+    margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in c.node_names}
+    on = RO.OnlineRobustness(c)
+    for i in range(n):
+        v = on.step([margins[k][i] for k in c.node_names])
+        want = ref.robustness(chart, {k: margins[k][: i + 1] for k in c.node_names}, i + 1, dt)
+        assert v == want, (i, v, want)
+
+
+@settings(max_examples=25, **SETTINGS)
+@given(bounded_pc_charts(), st.sampled_from([10.0, 50.0, 200.0, 1000.0]), st.integers(1, 150), st.data())
+def test_bounded_pc_equals_pass_at_rates(chart, hz, n, data):
+    """Bounds of up to hundreds of samples, so the bands fill, flip and pass starts on."""
+    c = _compiled(chart, 1.0 / hz)
+    k = len(c.node_names)
+    m = data.draw(walks(k, n))
+    rows = [m[j] for j in range(k)]
+    on = RO.OnlineRobustness(c)
+    for i in range(n):
+        v = on.step(m[:, i].tolist())
+        assert v == R.robustness_value(c, [r[: i + 1] for r in rows], robustness), i

@@ -13,6 +13,7 @@ from collections import deque
 from . import charts as C
 from .robust import _window_like, plan, supported
 from .robust_nfa import NfaStream
+from .robust_online_band import BoundedPC, bounded_ok
 from .robust_online_pc import (
     CoFalse,
     CoThenTrue,
@@ -190,7 +191,7 @@ def online_pc_supported(chart) -> bool:
         return False
     if isinstance(chart.future, C.TrueChart) and co_ok(chart.consequence):
         return True
-    return tracked_ok(chart)
+    return tracked_ok(chart) or bounded_ok(chart)
 
 
 
@@ -268,7 +269,9 @@ class OnlineRobustness:
         if isinstance(x, C.PremiseConsequence):
             if isinstance(x.future, C.TrueChart) and co_ok(x.consequence):
                 return PCStream(self._build(x.history, True), self._co(x.consequence))
-            return TrackedPC(self._build(x.history, True), x.future, neg_clauses(x.consequence), self.index)
+            if tracked_ok(x):
+                return TrackedPC(self._build(x.history, True), x.future, neg_clauses(x.consequence), self.index)
+            return BoundedPC(self._build(x.history, True), x.future, *self._bounds_js(x.consequence), self.index)
         if isinstance(x, C.TrueChart):
             return _TrueStream(point)
         if isinstance(x, C.Concurrent) and not point and not _window_like(x):  # both ends free
