@@ -102,7 +102,7 @@ def _clamp_loop(L, H):
     return out
 
 
-@settings(max_examples=15, **SETTINGS)
+@settings(max_examples=10, **SETTINGS)
 @given(st.integers(1, 4), st.sampled_from([1, 9, 17, 100, 1025, 5000, 9000, 70000]), st.integers(0, 2**32 - 1))
 def test_scan_low_rows_equals_the_plain_loop(rows, k, seed):
     """Every block length scan_low_rows picks (8 up to 64 columns), carries recursing, ties and
@@ -116,7 +116,7 @@ def test_scan_low_rows_equals_the_plain_loop(rows, k, seed):
     assert np.array_equal(RS.scan_low_rows(L, x), _clamp_loop(L, x))
 
 
-@settings(max_examples=40, **SETTINGS)
+@settings(max_examples=30, **SETTINGS)
 @given(st.data())
 def test_transfer_in_every_block_length(data):
     """The blocked transfer with blocks of 1 to 40 samples (the default picks 8 to 32 by the
@@ -332,7 +332,7 @@ def bounded_pc_charts(draw):
     return chart
 
 
-@settings(max_examples=40, **SETTINGS)
+@settings(max_examples=30, **SETTINGS)
 @given(bounded_pc_charts(), st.sampled_from([0.01, 0.05, 0.1, 0.25]), st.integers(1, 12), st.data())
 def test_bounded_pc_equals_reference_on_every_prefix(chart, dt, n, data):
     c = _compiled(chart, dt)

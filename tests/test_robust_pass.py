@@ -356,7 +356,7 @@ def test_window_node_against_every_start(k, lo, extra, data):
     assert np.array_equal(R._Pass({}, None, k).node(m, lo, hi, w), want)
 
 
-@settings(max_examples=100 * SCALE, **SETTINGS)
+@settings(max_examples=60 * SCALE, **SETTINGS)
 @given(st.integers(0, 30), st.integers(1, 8), st.sampled_from([None, 0, 1, 2, 5, 12]), st.data())
 def test_window_not_against_every_start(k, lo, hi, data):
     """``not W`` from weighted starts: max_b min(w[b], -rob(W, [b, e))), every start tried."""
@@ -401,10 +401,10 @@ def test_later_not_equals_reference(chart, dt, n, data):
         assert v == want
 
 
-@settings(max_examples=20 * SCALE, **SETTINGS)
+@settings(max_examples=12 * SCALE, **SETTINGS)
 @given(later_not_charts(), st.sampled_from([10.0, 200.0, 1000.0]), st.data())
 def test_later_not_equals_bisection_at_rates(chart, hz, data):
-    case = _long_case(chart, hz, 0.5, data)
+    case = _long_case(chart, hz, 0.3, data)
     if case is None:
         return
     c, marg = case

@@ -168,21 +168,26 @@ def online_pc_supported(chart) -> bool:
     - a future without duration bounds or ``not`` (:func:`tsc_core.robust_nfa.nfa_ok`, ``true``
       included) and a consequence of nodes without duration bounds, ``true`` and ``not X`` (``X``
       without bounds or ``not``) under choice and concurrency (:func:`tsc_core.robust_online_pc.neg_clauses`;
-      :class:`tsc_core.robust_online_pc.TrackedPC`).
+      :class:`tsc_core.robust_online_pc.TrackedPC`), or
+    - a future as above and a consequence that is one window with any duration bounds (a node,
+      ``true``, or a concurrency of them; :class:`tsc_core.robust_online_band.BoundedPC`: the
+      starts in three bands by age, younger than the lower bound, within the bounds, older than
+      the upper one, each band's vectors mapped together).
 
     What remains outside, and why (the running value is ``-max_m min(h[m], rob(F, [m, now)),
     -rob(C, [m, now)))`` over every switching point ``m`` at once, with the end moving):
 
     - a future with a duration bound or a ``not``: from each start its value depends on the
-      start's age (a bound) or is a min over runs (``not``), so the starts do not merge into the
-      state values of one max-min automaton;
-    - a future other than ``true`` with a duration-bounded node in the consequence, and a choice
-      in the consequence with a duration-bounded part: a bounded part's negation is ``+inf``
-      outside its bounds, so the starts split by age per part (a clause needs nodes without
-      bounds, whose negation is a running max from the start);
-    - a sequence in the consequence other than ``seq(true, W)`` and ``seq(W, true)`` (two
-      windows, a nested sequence, ``seq(true, W, true)``): its negation is a min over the cuts
-      inside the max over the starts, so every cut of every start would be kept;
+      start's age inside the future's own parts (a bound) or is a min over runs (``not``), so the
+      starts do not merge into the state values of one max-min automaton;
+    - beside a future other than ``true``, a consequence with a duration-bounded part that is not
+      the whole consequence (a bounded node in a choice, or beside unbounded clauses): each bounded part splits the starts by its own age bands, and the bands of
+      several parts cross (a choice's negation is a min over its parts per start), so one band
+      per part is not enough;
+    - a sequence in the consequence other than ``seq(true, W)`` and ``seq(W, true)`` with the
+      future ``true`` (two windows, a nested sequence, ``seq(true, W, true)``), or any sequence
+      beside another future: its negation is a min over the cuts inside the max over the
+      starts, so every cut of every start would be kept;
     - a ``not X`` in the consequence beside a future other than ``true``, where ``X`` has a
       duration bound or a ``not`` (``X`` is then no automaton factor);
     - a history the forward pass does not read (:func:`tsc_core.robust.supported`).
@@ -192,8 +197,6 @@ def online_pc_supported(chart) -> bool:
     if isinstance(chart.future, C.TrueChart) and co_ok(chart.consequence):
         return True
     return tracked_ok(chart) or bounded_ok(chart)
-
-
 
 
 class OnlineRobustness:
@@ -208,8 +211,9 @@ class OnlineRobustness:
     the largest ``-v`` over its samples: the largest ``min(w[m], -v[i])`` over pairs ``m <= i``,
     kept per window of starts as a segment aggregate on two stacks). With another future (or a
     choice in the consequence) :class:`tsc_core.robust_online_pc.TrackedPC` steps the future's automaton
-    from the weighted starts, once per subset of each clause of the negated consequence. Not
-    covered: the shapes :func:`online_pc_supported`'s docstring lists, and charts the offline pass
+    from the weighted starts, once per subset of each clause of the negated consequence; with a
+    bounded window as the consequence :class:`tsc_core.robust_online_band.BoundedPC` keeps the
+    starts in bands by age. Not covered: the shapes :func:`online_pc_supported`'s docstring lists, and charts the offline pass
     leaves to the bisection. The value after
     each sample equals :func:`robustness_value` of the prefix (``-inf`` before the first sample).
     Work per sample: a few float comparisons per node, amortised (a duration bound is a window of
@@ -224,8 +228,9 @@ class OnlineRobustness:
                 f"chart {compiled.name!r}: online robustness covers basic charts read forward"
                 f" (tsc_core.robust.plan gives {plan(compiled.chart)!r}) and the premise-consequence charts"
                 " of tsc_core.robust_online.online_pc_supported (future true and a consequence of windows,"
-                " seq(true, W), seq(W, true), not and concurrency; or a future and a consequence without"
-                " duration bounds, the consequence's nodes and negated parts under choice and concurrency)"
+                " seq(true, W), seq(W, true), not and concurrency; or a future without duration bounds and a"
+                " consequence without them, its nodes and negated parts under choice and concurrency, or one"
+                " window with any bounds)"
             )
         self.compiled = compiled
         self.index = {name: j for j, name in enumerate(compiled.node_names)}
