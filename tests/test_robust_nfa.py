@@ -119,8 +119,8 @@ def test_scan_low_rows_equals_the_plain_loop(rows, k, seed):
 @settings(max_examples=30, **SETTINGS)
 @given(st.data())
 def test_transfer_in_every_block_length(data):
-    """The blocked transfer with blocks of 1 to 40 samples (the default picks 8 to 32 by the
-    trace's length) equals the one with a single block, which is the plain column loop."""
+    """The blocked transfer with blocks of 1 to 40 samples (the default: 8) equals the one with a
+    single block, which is the plain column loop."""
     names = NAMES[: data.draw(st.sampled_from([1, 2, 3]))]
     x = data.draw(free_parts(names, 6))
     n = data.draw(st.integers(1, 90))

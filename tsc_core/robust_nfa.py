@@ -201,7 +201,9 @@ def _reads(ns: tuple[str, ...], blocked, memo: dict, out: np.ndarray | None = No
 
 
 def _block_len(k: int) -> int:
-    return k if k <= 8 else 8 if k <= 2048 else 16 if k <= 16384 else 32
+    """Samples per block of :func:`nfa_transfer`: 8 (measured on ``zipper_script`` at 50 Hz to
+    1 kHz, ``scripts/bench_robustness.py``: 16, 32 and 64 were as fast or slower)."""
+    return min(k, 8)
 
 
 def nfa_transfer(x, margins: Mapping[str, np.ndarray], w: np.ndarray) -> np.ndarray:
@@ -218,8 +220,8 @@ def nfa_transfer(x, margins: Mapping[str, np.ndarray], w: np.ndarray) -> np.ndar
     one blocked prefix scan of the level's clamps (:mod:`tsc_core.robust_scan`'s column scan, here
     on arrays kept in the blocked layout from the start, so that nothing is copied into it and
     out again per level). About six operations per state and sample, and ``2 D`` numpy calls per
-    level for blocks of ``D`` samples. Before the first start that weighs more than ``-inf`` every
-    state is ``-inf``, so it begins there."""
+    level for blocks of ``D`` samples (:func:`_block_len`) plus the carries' scan. Before the
+    first start that weighs more than ``-inf`` every state is ``-inf``, so it begins there."""
     n = len(w)
     out = np.full(n + 1, -INF)
     live = np.flatnonzero(w > -INF)
