@@ -51,8 +51,8 @@ class _Band:
     member's vector at that time, the running maxima of the younger ones, and the product of the
     maps since."""
 
-    def __init__(self, d: int) -> None:
-        self.d = d
+    def __init__(self, d: int, keep: bool = True) -> None:
+        self.d, self.keep = d, keep  # keep=False: nothing is popped (the pushes and maps are not kept)
         self.back: list = []  # vectors (1-D) and maps (2-D) in order
         self.back_max = np.full(d, -INF)
         self.back_n = 0
@@ -64,18 +64,21 @@ class _Band:
         return self.back_n + len(self.front)
 
     def push(self, v: np.ndarray) -> None:
-        self.back.append(v)
+        if self.keep:
+            self.back.append(v)
         np.maximum(self.back_max, v, out=self.back_max)
         self.back_n += 1
 
     def apply(self, A: np.ndarray) -> None:
         if self.back_n:
-            self.back.append(A)
+            if self.keep:
+                self.back.append(A)
             self.back_max = _mv(A, self.back_max)
         if self.front:
             self.P = A if self.P is None else _mm(A, self.P)
 
     def pop(self) -> np.ndarray:
+        assert self.keep, "a band that keeps nothing pops nothing"
         if not self.front:
             Q, vs = None, []
             for item in reversed(self.back):
@@ -125,7 +128,7 @@ class BoundedPC:
         self.final1 = self.final0 + S + 1
         self.cap_young = lo - 1
         self.cap_within = 0 if hi is not None and hi < lo else None if hi is None else hi - lo + 1
-        self.young, self.within = _Band(d), _Band(d)
+        self.young, self.within = _Band(d), _Band(d, keep=self.cap_within is not None)  # no hi: none leaves
         self.old = np.full(d, -INF)
 
     def _map(self, m) -> np.ndarray:
