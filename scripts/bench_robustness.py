@@ -25,7 +25,7 @@ robustness values must be equal (the script stops otherwise). Charts:
   carries a weight (the pass cannot skip the starts that weigh ``-inf``, as it does after a
   bounded first part);
 - ``pc-future``: premise seq(true, A for 2-4 s) then the future seq(B, true), consequence C (a
-  future other than ``true``: online, :class:`tsc_core.robust_nfa.TrackedPC`);
+  future other than ``true``: online, :class:`tsc_core.robust_online_pc.TrackedPC`);
 - ``pc-choice``: premise seq(true, A for 2-4 s), future true, consequence choice(B,
   concurrent(C, D)) (a choice in the consequence: online, ``TrackedPC``);
 - ``script``: the shipped ``zipper_script`` (literal Fig. 2b, seq(P, concurrent(seq(A1, A2),

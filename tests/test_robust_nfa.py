@@ -9,6 +9,10 @@
 - Premise-consequence online (TrackedPC): a future of unbounded parts and a consequence of
   unbounded nodes and negated unbounded parts under choice and concurrency, after every sample, against the reference, the
   offline pass and the bisection.
+- The blocked layout: robust_scan.scan_low_rows against the plain clamp loop (1 to 70,000
+  columns), the transfer at block lengths 1 to 40 against one block.
+- Premise-consequence online with a bounded window as the consequence beside a free future
+  (BoundedPC): after every sample against the reference and the offline pass.
 """
 
 from __future__ import annotations

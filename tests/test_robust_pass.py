@@ -1,14 +1,17 @@
 """The single-pass robustness (tsc_core.robust) against the bisection and the plain reference.
 
 Equality is ``==`` on floats: bit for bit, except that the sign of a zero result is defined by
-neither path (see the tsc_core.robust module doc). Three generators:
+neither path (see the tsc_core.robust module doc). Generators:
 
 - short traces (n <= 10) on generated charts, larger than the shipped ones (up to 16 leaves,
   nesting depth 6), against ``tests/reference.py`` and the bisection;
 - long traces at 1 to 1,000 Hz with duration bounds in seconds (so up to hundreds of samples per
   bound), smooth random-walk margins with exact zeros and ties, against the bisection; once more
   with a tiny scan block so the blocked scans recurse;
-- irregular sample times: the value does not read the times (bounds count samples).
+- irregular sample times: the value does not read the times (bounds count samples);
+- sequences with ``not W`` after the first part (``W`` a window), which the pass reads from
+  weighted starts (robust_scan.window_not, itself against every start): against the reference,
+  the bisection at 10 Hz to 1 kHz and the online value.
 
 ``TSC_ROBUST_EXAMPLES=10`` multiplies the examples, ``TSC_ROBUST_MAX_N=3000`` lengthens the long
 traces (300 samples by default: the bisection reference is slow on them), for a harder run.
