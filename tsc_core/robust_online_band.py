@@ -34,13 +34,16 @@ from .robust_scan import INF
 __all__ = ["BoundedPC", "bounded_ok"]
 
 
+_MAX = np.maximum.reduce  # the ufunc's own reduce: no ndarray.max wrapper per call
+
+
 def _mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """Max-min product: ``(A B)[i, j] = max_k min(A[i, k], B[k, j])``."""
-    return np.minimum(A[:, :, None], B[None, :, :]).max(axis=1)
+    return _MAX(np.minimum(A[:, :, None], B[None, :, :]), axis=1)
 
 
 def _mv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return np.minimum(A, v[None, :]).max(axis=1)
+    return _MAX(np.minimum(A, v), axis=1)
 
 
 class _Band:
@@ -159,7 +162,7 @@ class BoundedPC:
         while self.cap_within and len(self.within) > self.cap_within:  # past hi
             np.maximum(self.old, self.within.pop(), out=self.old)
         b0 = np.maximum(self.young.value(), self.old)
-        g = max(b0[self.final0].max(), self.within.value()[self.final1].max())
+        g = max(_MAX(b0[self.final0]), _MAX(self.within.value()[self.final1]))
         self.h = self.history.step(INF, m)
         return -float(g)
 
