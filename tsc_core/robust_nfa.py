@@ -32,6 +32,7 @@ are the bisection's exactly.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -142,13 +143,9 @@ def _order(a: Nfa) -> list[int]:
     return level
 
 
-_LAYOUTS: dict = {}
-
-
+@functools.lru_cache(maxsize=256)
 def _layout(x) -> _Layout:
-    hit = _LAYOUTS.get(x)
-    if hit is not None:
-        return hit
+    """The layout of ``x``'s automaton (charts are frozen, so built once per chart and kept)."""
     a = build(x)
     S = len(a.names)
     reads = tuple(tuple(dict.fromkeys(ns)) for ns in a.names)
@@ -169,10 +166,7 @@ def _layout(x) -> _Layout:
         levels.append((np.array(ts), rows))
     fin = set(a.final)
     final_at = tuple(np.array([r for r, t in enumerate(ts) if t in fin], dtype=int) for ts, _ in levels)
-    out = _Layout(reads, tuple(levels), final_at)
-    if len(_LAYOUTS) < 256:
-        _LAYOUTS[x] = out
-    return out
+    return _Layout(reads, tuple(levels), final_at)
 
 
 def _block(a: np.ndarray, fill: float, D: int, nb: int) -> np.ndarray:
