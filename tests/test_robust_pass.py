@@ -395,6 +395,8 @@ def test_later_not_equals_reference(chart, dt, n, data):
     names = sorted({nd.name for nd in iter_nodes(chart)})
     margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
     marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
+    if not marg:  # no views: nothing for the pass to read (the check decides such a chart)
+        return
     want = ref.robustness(chart, margins, n, dt)
     assert R.robustness_value(c, marg) == want  # no fallback: the pass alone
     if R.plan(chart) == "forward":
