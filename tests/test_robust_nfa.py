@@ -9,6 +9,10 @@
 - Premise-consequence online (TrackedPC): a future of unbounded parts and a consequence of
   unbounded nodes and negated unbounded parts under choice and concurrency, after every sample, against the reference, the
   offline pass and the bisection.
+- The blocked layout: robust_scan.scan_low_rows against the plain clamp loop (1 to 70,000
+  columns), the transfer at block lengths 1 to 40 against one block.
+- Premise-consequence online with a bounded window as the consequence beside a free future
+  (BoundedPC): after every sample against the reference and the offline pass.
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ from tsc_core import CHARTS_DIR, load_chart
 from tsc_core import robust as R
 from tsc_core import robust_nfa as N
 from tsc_core import robust_online as RO
+from tsc_core import robust_online_pc as ROP
+from tsc_core import robust_scan as RS
 from tsc_core.automata import TooLargeError
 from tsc_core.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq
 from tsc_core.monitor import OnlineMonitor, check_trace, compile_chart, robustness
@@ -87,8 +93,54 @@ def test_transfer_equals_every_start(data):
     for e in range(1, n + 1):
         for b in range(e):
             want[e] = max(want[e], min(w[b], ref._rob(x, key, b, e, 0.1)))
-    got = N.nfa_transfer(x, {k: np.asarray(v, dtype=float) for k, v in margins.items()}, w, R.prefix_low)
+    got = N.nfa_transfer(x, {k: np.asarray(v, dtype=float) for k, v in margins.items()}, w)
     assert np.array_equal(got, want), (x, got, want)
+
+
+def _clamp_loop(L, H):
+    """The plain sequential clamp scan: y = min(max(y, L[:, j]), H[:, j]) from -inf."""
+    y, out = np.full(L.shape[0], -np.inf), np.empty_like(L)
+    for j in range(L.shape[1]):
+        y = np.minimum(np.maximum(y, L[:, j]), H[:, j])
+        out[:, j] = y
+    return out
+
+
+@settings(max_examples=10, **SETTINGS)
+@given(st.integers(1, 4), st.sampled_from([1, 9, 17, 100, 1025, 5000, 9000, 70000]), st.integers(0, 2**32 - 1))
+def test_scan_low_rows_equals_the_plain_loop(rows, k, seed):
+    """Every block length scan_low_rows picks (8 up to 64 columns), carries recursing, ties and
+    infinities included."""
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(rows, k)).round(1)
+    u = rng.normal(size=(rows, k)).round(1)
+    u[rng.random((rows, k)) < 0.1] = -np.inf
+    x[rng.random((rows, k)) < 0.02] = np.inf
+    L = np.minimum(u, x)
+    assert np.array_equal(RS.scan_low_rows(L, x), _clamp_loop(L, x))
+
+
+@settings(max_examples=30, **SETTINGS)
+@given(st.data())
+def test_transfer_in_every_block_length(data):
+    """The blocked transfer with blocks of 1 to 40 samples (the default: 8) equals the one with a
+    single block, which is the plain column loop."""
+    names = NAMES[: data.draw(st.sampled_from([1, 2, 3]))]
+    x = data.draw(free_parts(names, 6))
+    n = data.draw(st.integers(1, 90))
+    m = data.draw(walks(len(names) + 1, n))
+    margins = {k: m[j] for j, k in enumerate(names)}
+    w = m[-1].copy()
+    w[: data.draw(st.integers(0, n - 1))] = -np.inf
+    old = N._block_len
+    try:
+        N._block_len = lambda k: k
+        want = N.nfa_transfer(x, margins, w)
+        for D in (1, 2, 3, 7, 40):
+            N._block_len = lambda k, D=D: min(k, D)
+            assert np.array_equal(N.nfa_transfer(x, margins, w), want), D
+    finally:
+        N._block_len = old
 
 
 @settings(max_examples=80, **SETTINGS)
@@ -217,7 +269,7 @@ def tracked_pc_charts(draw):
                         max_leaves=6)
     hist = timed(names) | free_parts(names, 3) | st.builds(lambda a, b: Seq((a, b)), timed(names), timed(names))
     chart = PremiseConsequence(draw(hist.filter(R.supported)), draw(free_parts(names, 4)), draw(cons))
-    if RO.neg_clauses(chart.consequence) is None:
+    if ROP.neg_clauses(chart.consequence) is None:
         reject()
     assert RO.online_pc_supported(chart)
     return chart
@@ -257,14 +309,54 @@ def test_tracked_pc_equals_pass_and_bisection_at_rates(chart, hz, n, data):
 def test_neg_clauses_and_what_stays_outside():
     a, b, c = anode("p0"), anode("p1"), anode("p2")
     none = frozenset()
-    assert RO.neg_clauses(Choice((a, Concurrent((b, c))))) == [(frozenset({"p0", "p1"}), none),
+    assert ROP.neg_clauses(Choice((a, Concurrent((b, c))))) == [(frozenset({"p0", "p1"}), none),
                                                                (frozenset({"p0", "p2"}), none)]
-    assert RO.neg_clauses(Concurrent((a, Choice((a, b))))) == [(frozenset({"p0"}), none)]  # {p0, p1}: no larger
-    assert RO.neg_clauses(Choice((a, TRUE))) == []
-    assert RO.neg_clauses(Choice((a, Not(Seq((b, c)))))) == [(frozenset({"p0"}), frozenset({Seq((b, c))}))]
-    assert RO.neg_clauses(Choice((a, anode("p1", 0.2)))) is None
-    assert RO.neg_clauses(Not(anode("p1", 0.2))) is None
-    assert RO.neg_clauses(Seq((a, b))) is None
+    assert ROP.neg_clauses(Concurrent((a, Choice((a, b))))) == [(frozenset({"p0"}), none)]  # {p0, p1}: no larger
+    assert ROP.neg_clauses(Choice((a, TRUE))) == []
+    assert ROP.neg_clauses(Choice((a, Not(Seq((b, c)))))) == [(frozenset({"p0"}), frozenset({Seq((b, c))}))]
+    assert ROP.neg_clauses(Choice((a, anode("p1", 0.2)))) is None
+    assert ROP.neg_clauses(Not(anode("p1", 0.2))) is None
+    assert ROP.neg_clauses(Seq((a, b))) is None
     for chart in (PremiseConsequence(a, anode("p1", 0.2), c), PremiseConsequence(a, TRUE, Seq((a, b))),
-                  PremiseConsequence(a, b, Not(anode("p1", 0.2)))):
+                  PremiseConsequence(a, b, Not(anode("p1", 0.2))), PremiseConsequence(a, b, Choice((a, anode("p1", 0.2))))):
         assert not RO.online_pc_supported(chart)
+    assert RO.online_pc_supported(PremiseConsequence(a, b, anode("p1", 0.2, 0.5)))  # BoundedPC
+
+
+@st.composite
+def bounded_pc_charts(draw):
+    """History: any chart the forward pass reads; future: a free part (true included);
+    consequence: a window with duration bounds in seconds (a node, true, or a concurrency of
+    them), which TrackedPC leaves (BoundedPC: the starts in bands by age)."""
+    names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
+    window = timed(names) | st.builds(lambda a, b: Concurrent((a, b)), timed(names), timed(names) | st.just(TRUE))
+    hist = timed(names) | free_parts(names, 3) | st.builds(lambda a, b: Seq((a, b)), timed(names), timed(names))
+    chart = PremiseConsequence(draw(hist.filter(R.supported)), draw(free_parts(names, 4)), draw(window))
+    assert RO.online_pc_supported(chart)
+    return chart
+
+
+@settings(max_examples=30, **SETTINGS)
+@given(bounded_pc_charts(), st.sampled_from([0.01, 0.05, 0.1, 0.25]), st.integers(1, 12), st.data())
+def test_bounded_pc_equals_reference_on_every_prefix(chart, dt, n, data):
+    c = _compiled(chart, dt)
+    margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in c.node_names}
+    on = RO.OnlineRobustness(c)
+    for i in range(n):
+        v = on.step([margins[k][i] for k in c.node_names])
+        want = ref.robustness(chart, {k: margins[k][: i + 1] for k in c.node_names}, i + 1, dt)
+        assert v == want, (i, v, want)
+
+
+@settings(max_examples=25, **SETTINGS)
+@given(bounded_pc_charts(), st.sampled_from([10.0, 50.0, 200.0, 1000.0]), st.integers(1, 150), st.data())
+def test_bounded_pc_equals_pass_at_rates(chart, hz, n, data):
+    """Bounds of up to hundreds of samples, so the bands fill, flip and pass starts on."""
+    c = _compiled(chart, 1.0 / hz)
+    k = len(c.node_names)
+    m = data.draw(walks(k, n))
+    rows = [m[j] for j in range(k)]
+    on = RO.OnlineRobustness(c)
+    for i in range(n):
+        v = on.step(m[:, i].tolist())
+        assert v == R.robustness_value(c, [r[: i + 1] for r in rows], robustness), i

@@ -1,14 +1,17 @@
 """The single-pass robustness (tsc_core.robust) against the bisection and the plain reference.
 
 Equality is ``==`` on floats: bit for bit, except that the sign of a zero result is defined by
-neither path (see the tsc_core.robust module doc). Three generators:
+neither path (see the tsc_core.robust module doc). Generators:
 
 - short traces (n <= 10) on generated charts, larger than the shipped ones (up to 16 leaves,
   nesting depth 6), against ``tests/reference.py`` and the bisection;
 - long traces at 1 to 1,000 Hz with duration bounds in seconds (so up to hundreds of samples per
   bound), smooth random-walk margins with exact zeros and ties, against the bisection; once more
   with a tiny scan block so the blocked scans recurse;
-- irregular sample times: the value does not read the times (bounds count samples).
+- irregular sample times: the value does not read the times (bounds count samples);
+- sequences with ``not W`` after the first part (``W`` a window), which the pass reads from
+  weighted starts (robust_scan.window_not, itself against every start): against the reference,
+  the bisection at 10 Hz to 1 kHz and the online value.
 
 ``TSC_ROBUST_EXAMPLES=10`` multiplies the examples, ``TSC_ROBUST_MAX_N=3000`` lengthens the long
 traces (300 samples by default: the bisection reference is slow on them), for a harder run.
@@ -28,6 +31,7 @@ from test_monitor_reference import basic_charts
 
 from tsc_core import robust as R
 from tsc_core import robust_online as RO
+from tsc_core import robust_scan as RS
 from tsc_core.automata import TooLargeError
 from tsc_core.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq, iter_nodes
 from tsc_core.monitor import check_trace, compile_chart, robustness
@@ -148,12 +152,12 @@ def test_pass_with_tiny_scan_blocks(chart, hz, data):
         want = robustness(c, marg)
     except TooLargeError:
         reject()
-    old = R.SCAN_BLOCK
-    R.SCAN_BLOCK = 4  # the blocked prefix scans recurse three levels deep
+    old = RS.SCAN_BLOCK
+    RS.SCAN_BLOCK = 4  # the blocked prefix scans recurse three levels deep
     try:
         assert R.robustness_value(c, marg, robustness) == want
     finally:
-        R.SCAN_BLOCK = old
+        RS.SCAN_BLOCK = old
 
 
 def test_batched_rows_and_irregular_times():
@@ -180,7 +184,10 @@ def test_plan_covers_the_shipped_shapes():
     assert R.plan(Seq((a, Concurrent((Seq((anode("p0", 0.2), b)), Seq((b, a)))), q))) is None
     assert R.plan(Seq((a, Not(Seq((a, b))), q))) is None
     assert R.plan(Seq((a, Concurrent((a, b)), q))) == "forward"  # a concurrency of nodes is one node
-    assert R.plan(Seq((a, Not(b)))) == "backward"
+    assert R.plan(Seq((a, Not(b)))) == "forward"  # a negated window from weighted starts (window_not)
+    assert R.plan(Seq((a, Not(Concurrent((anode("p1", 0.2, 0.5), TRUE))), q))) == "forward"
+    assert R.plan(Seq((a, Not(Choice((a, b))), q))) is None  # not X, X no window: the bisection
+    assert R.plan(Seq((Not(Seq((a, b))), a))) == "forward"  # its start is fixed
     zipper = PremiseConsequence(a, TRUE, Concurrent((Seq((TRUE, q)), b)))
     assert R.plan(zipper) == "pc"
 
@@ -348,5 +355,73 @@ def test_window_node_against_every_start(k, lo, extra, data):
         for b in range(e):
             if lo <= e - b and (hi is None or e - b <= hi):
                 want[e] = max(want[e], min(w[b], m[b:e].min()))
-    assert np.array_equal(R.window_node(w, m, lo, hi), want)
+    assert np.array_equal(RS.window_node(w, m, lo, hi), want)
     assert np.array_equal(R._Pass({}, None, k).node(m, lo, hi, w), want)
+
+
+@settings(max_examples=60 * SCALE, **SETTINGS)
+@given(st.integers(0, 30), st.integers(1, 8), st.sampled_from([None, 0, 1, 2, 5, 12]), st.data())
+def test_window_not_against_every_start(k, lo, hi, data):
+    """``not W`` from weighted starts: max_b min(w[b], -rob(W, [b, e))), every start tried."""
+    w = np.array(data.draw(st.lists(MARGIN, min_size=k, max_size=k)), dtype=float)
+    q = np.array(data.draw(st.lists(MARGIN, min_size=k, max_size=k)), dtype=float)
+    want = np.full(k + 1, -np.inf)
+    for e in range(1, k + 1):
+        for b in range(e):
+            inside = lo <= e - b and (hi is None or e - b <= hi)
+            want[e] = max(want[e], min(w[b], q[b:e].max() if inside else np.inf))
+    assert np.array_equal(RS.window_not(w, q, lo, hi), want)
+
+
+@st.composite
+def later_not_charts(draw):
+    """Sequences with ``not W`` (W a node with bounds, true, or a concurrency of them) after the
+    first part, nested in choices; the pass reads them (before: the bisection), online too."""
+    names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
+    node = timed_node(names)
+    window = node | st.just(TRUE) | st.builds(lambda a, b: Concurrent((a, b)), node, node | st.just(TRUE))
+    negated = st.builds(Not, window)
+    part = node | st.just(TRUE) | negated | st.builds(lambda a, b: Choice((a, b)), node, negated)
+    parts = draw(st.lists(part, min_size=1, max_size=3))
+    chart = Seq((draw(part), draw(negated), *parts))
+    return PremiseConsequence(draw(part), TRUE, chart) if draw(st.booleans()) else chart
+
+
+@settings(max_examples=60 * SCALE, **SETTINGS)
+@given(later_not_charts(), st.sampled_from([0.1, 0.5, 1.0]), st.integers(1, 8), st.data())
+def test_later_not_equals_reference(chart, dt, n, data):
+    assert R.plan(chart) is not None
+    c = compiled(chart, dt)
+    names = sorted({nd.name for nd in iter_nodes(chart)})
+    margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
+    marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
+    if not marg:  # no views: nothing for the pass to read (the check decides such a chart)
+        return
+    want = ref.robustness(chart, margins, n, dt)
+    assert R.robustness_value(c, marg) == want  # no fallback: the pass alone
+    if R.plan(chart) == "forward":
+        on = RO.OnlineRobustness(c)
+        for i in range(n):
+            v = on.step([m[i] for m in marg])
+        assert v == want
+
+
+@settings(max_examples=12 * SCALE, **SETTINGS)
+@given(later_not_charts(), st.sampled_from([10.0, 200.0, 1000.0]), st.data())
+def test_later_not_equals_bisection_at_rates(chart, hz, data):
+    case = _long_case(chart, hz, 0.3, data)
+    if case is None:
+        return
+    c, marg = case
+    try:
+        want = robustness(c, marg)
+    except TooLargeError:
+        reject()
+    assert R.robustness_value(c, marg) == want
+    if R.plan(chart) == "forward":
+        on = RO.OnlineRobustness(c)
+        n = len(marg[0])
+        for i in range(n):
+            v = on.step([m[i] for m in marg])
+            if i % 37 == 0 or i == n - 1:
+                assert v == R.robustness_value(c, [m[: i + 1] for m in marg]), i

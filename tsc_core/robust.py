@@ -56,10 +56,25 @@ concurrency of nodes and ``true`` is one node (min of the margins, the intersect
 bounds) anywhere. A concurrency with both ends free (in a later part of a sequence, e.g. the
 literal Fig. 2b ``seq(P, concurrent(seq(A1, A2), ...), Q)``) whose parts have no duration bound
 and no ``not`` is a max-min automaton swept once from the weighted starts
-(:mod:`tsc_core.robust_nfa`: a few numpy calls per sample, whatever the rate). What is left is
-such a concurrency with a duration-bounded node or a ``not`` inside, or a negation in a later
-part of a sequence: there :func:`robustness_value` falls back to the bisection (:func:`plan` says
-which charts).
+(:mod:`tsc_core.robust_nfa`: a few numpy calls per automaton level, whatever the rate). A ``not
+W`` with both ends free, ``W`` a window (a node with its bounds, ``true``, or a concurrency of
+them), is ``+inf`` outside the bounds and ``max(-m[b:e])`` inside, so from weighted starts it is
+a few running and sliding maxima (:func:`tsc_core.robust_scan.window_not`). What is left to the
+bisection (:func:`robustness_value` falls back; :func:`plan` gives None), read on the chart both
+forward and backward, is a part with both ends free (after the first part of a sequence, at any
+depth of choices) that is
+
+- a concurrency that is neither one window (only nodes and ``true`` directly under it) nor a
+  max-min automaton: one with a duration-bounded node inside (``concurrent(seq(A for 1-2 s, B),
+  C)``, ``concurrent(A for 2 s, seq(B, C))``), with a ``not`` inside, or with more than
+  :data:`tsc_core.robust_nfa.MAX_STATES` states;
+- a ``not X`` where ``X`` is no window (``not seq(A, B)``, ``not choice(A, B)``, ``not not A``);
+
+and in a premise-consequence chart such a part in the history (read forward) or in the future
+or the consequence (read backward). Why: from weighted starts these need, per start, either a
+value that depends on the start's age inside a product of parts (a bound inside a concurrency)
+or a min over runs (a negated sequence or choice), so the starts do not merge into one clamp or
+one automaton's state values.
 
 :func:`robustness_result` adds, in the same pass over the views, per-atom margins: at the sample
 that decided the value, and each atom's closest approach to its threshold over the trace
@@ -75,6 +90,7 @@ import numpy as np
 
 from . import charts as C
 from .robust_nfa import nfa_ok, nfa_transfer
+from .robust_scan import INF, sliding_min, window_node, window_not
 
 __all__ = [
     "AtomMargin",
@@ -85,151 +101,6 @@ __all__ = [
     "robustness_value",
     "supported",
 ]
-
-INF = np.inf
-#: Block length of the prefix scans (the number of passes per block is its log2).
-SCAN_BLOCK = 32
-
-
-# ---------------------------------------------------------------------------------------------
-# The clamp monoid: f(y) = min(max(y, l), h) with l <= h
-
-
-def _after(l1, h1, l2, h2, need_h: bool = True):
-    """(l, h) of ``f2 after f1`` (apply f1 first); ``need_h=False``: h is None."""
-    return _clip(l1, l2, h2), (_clip(h1, l2, h2) if need_h else None)
-
-
-def _clip_fallback(a, lo, hi, out=None):
-    out = np.maximum(a, lo, out=out)
-    return np.minimum(out, hi, out=out)
-
-
-#: ``min(max(a, lo), hi)`` in one ufunc call (numpy's clip ufunc; the two-call fallback elsewhere).
-_clip = getattr(getattr(getattr(np, "_core", None), "umath", None), "clip", None) or _clip_fallback
-
-
-def _hs(L: np.ndarray, H: np.ndarray, need_h: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """Inclusive scan along axis 1 (Hillis-Steele, log2 of the row length passes): entry j is
-    the composition of entries 0..j, entry 0 applied first. ``need_h=False``: only the low ends
-    are wanted (the value at ``-inf``), so the last pass skips the high ends."""
-    L, H = L.copy(), H.copy()
-    k = L.shape[1]
-    d = 1
-    while d < k:
-        l1, h1, l2, h2 = L[:, :-d], H[:, :-d], L[:, d:], H[:, d:]  # new[j] = old[j - d] first, then old[j]
-        a = _clip(l1, l2, h2)
-        if need_h or 2 * d < k:  # in place: numpy buffers the overlapping operands
-            _clip(h1, l2, h2, out=h2)
-        L[:, d:] = a
-        d *= 2
-    return L, H
-
-
-def _scan(L: np.ndarray, H: np.ndarray, need_h: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
-    """Inclusive scan along axis 1 of 2-D clamp arrays, in blocks of :data:`SCAN_BLOCK` (a fixed
-    number of passes per block, then one carry per block, scanned the same way): O(1) work per
-    element at any row length. ``need_h=False``: the high ends are not returned (None)."""
-    rows, k = L.shape
-    K = SCAN_BLOCK
-    if k <= K:
-        lo, hi = _hs(L, H, need_h)
-        return lo, (hi if need_h else None)
-    pad = (-k) % K
-    if pad:
-        L = np.concatenate([L, np.full((rows, pad), -INF)], axis=1)
-        H = np.concatenate([H, np.full((rows, pad), INF)], axis=1)
-    nb = (k + pad) // K
-    a, b = _hs(L.reshape(rows * nb, K), H.reshape(rows * nb, K))
-    a, b = a.reshape(rows, nb, K), b.reshape(rows, nb, K)
-    cl, ch = _scan(a[:, :, -1], b[:, :, -1], need_h)  # the totals of blocks 0..j
-    cl = np.concatenate([np.full((rows, 1), -INF), cl[:, :-1]], axis=1)[:, :, None]  # carry into block j
-    if need_h:
-        ch = np.concatenate([np.full((rows, 1), INF), ch[:, :-1]], axis=1)[:, :, None]
-    a, b = _after(cl, ch, a, b, need_h)
-    return a.reshape(rows, -1)[:, :k], (b.reshape(rows, -1)[:, :k] if need_h else None)
-
-
-def prefix_scan(L: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Inclusive prefix compositions of a 1-D clamp sequence (entry j: f_j after ... after f_0)."""
-    a, b = _scan(L[None], H[None])
-    return a[0], b[0]
-
-
-def prefix_low(L: np.ndarray, H: np.ndarray) -> np.ndarray:
-    """The low ends of :func:`prefix_scan` alone (each prefix composition applied to ``-inf``)."""
-    return _scan(L[None], H[None], False)[0][0]
-
-
-def sliding_min(m: np.ndarray, k: int) -> np.ndarray:
-    """out[e] = min(m[e - k: e]) for e = 0..n (``+inf`` for k = 0; windows cut at 0).
-
-    Van Herk / Gil-Werman: on the trace padded with ``k`` leading ``+inf`` and cut in blocks of
-    ``k``, the window of ``e`` starts at position ``e`` and ends at ``e + k - 1``, in the same
-    block or the next: the suffix minimum of its first block and the prefix minimum of its last."""
-    n = len(m)
-    if k <= 0:
-        return np.full(n + 1, INF)
-    total = k + n + 1
-    mp = np.concatenate([np.full(k, INF), m, np.full((-total) % k + 1, INF)]).reshape(-1, k)
-    suf = np.minimum.accumulate(mp[:, ::-1], axis=1)[:, ::-1].ravel()
-    pre = np.minimum.accumulate(mp, axis=1).ravel()
-    return np.minimum(suf[: n + 1], pre[k - 1 : k + n])
-
-
-def _block_low(L: np.ndarray, H: np.ndarray) -> np.ndarray:
-    """Per row, the low ends of the prefix compositions (each applied to ``-inf``). With many rows
-    (or short ones), one clamp per column across all rows (``D`` calls, each on every row: the
-    calls per sample are ``1 / rows``); else the blocked Hillis-Steele scan."""
-    rows, D = L.shape
-    if D > 32 and rows < 8:
-        return _scan(L, H, False)[0]
-    y, h = L.T.copy(), H.T  # a contiguous row per column
-    for j in range(1, D):
-        _clip(y[j - 1], y[j], h[j], out=y[j])
-    return y.T
-
-
-def window_transfer(cl: np.ndarray, m: np.ndarray, D: int) -> np.ndarray:
-    """``q[x - 1] = max(min(cl[b], min m[b + 1: x]))`` over the starts ``b`` in ``[x - D, x)``
-    (``b >= 0``), for ``x = 1..k``: the node transfer over a window of ``D`` starts, with
-    ``cl = min(w, m)``.
-
-    Van Herk / Gil-Werman on blocks of ``D`` starts: the window of ``x`` is the part of the
-    block holding ``x - 1`` before ``x`` (the clamps' prefix composition, one scan) and, before
-    it, the rest of the previous block, whose best start reaches the block's end with
-    ``max(min(cl[b], min m[b: end]))``: a reversed running minimum and a reversed running maximum,
-    then the running minimum of ``m`` from the block's start to ``x - 1``."""
-    k = len(m)
-    pad = (-k) % D
-    L = np.concatenate([cl, np.full(pad, -INF)]).reshape(-1, D) if pad else cl.reshape(-1, D)
-    H = np.concatenate([m, np.full(pad, INF)]).reshape(-1, D) if pad else m.reshape(-1, D)
-    right = _block_low(L, H).ravel()[:k]  # starts from the block's start up to x - 1
-    if k <= D:
-        return right
-    suf = np.minimum.accumulate(H[:, ::-1], axis=1)  # min m[b: block end], reversed
-    reach = np.maximum.accumulate(np.minimum(L[:, ::-1], suf), axis=1)[:, ::-1].ravel()
-    pre = np.minimum.accumulate(H, axis=1).ravel()  # min m[block start: x]
-    left = np.minimum(reach[1 : k - D + 1], pre[D:k])  # x = D + 1 .. k: the start x - D
-    np.maximum(right[D:], left, out=right[D:])  # right is a fresh array
-    return right
-
-
-def window_node(w: np.ndarray, m: np.ndarray, lo: int, hi: int | None) -> np.ndarray:
-    """``out[e] = max_b min(w[b], min m[b: e])`` over the starts with ``lo <= e - b <= hi``, for
-    ``e = 0..k`` (``-inf`` where there is none)."""
-    k = len(m)
-    out = np.full(k + 1, -INF)
-    if lo > k:
-        return out
-    cl = np.minimum(w, m)
-    if hi is None:
-        g = prefix_low(cl, m)  # G[x] = g[x - 1]: starts b < x, clamped through x - 1
-    else:
-        g = window_transfer(cl, m, hi - lo + 1)  # starts b in [x - D, x - 1]
-    tail = sliding_min(m, lo - 1)  # min m[e - lo + 1: e]
-    np.minimum(g[: k - lo + 1], tail[lo:], out=out[lo:])  # e = lo .. k
-    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -259,15 +130,16 @@ def supported(x: C.BasicChart, point: bool = True) -> bool:
         return all(supported(p, point) for p in x.parts)
     if isinstance(x, C.Concurrent):
         return all(supported(p, True) for p in x.parts) if point else _window_like(x) or nfa_ok(x)
-    if isinstance(x, C.Not):
-        return point and supported(x.part, True)
+    if isinstance(x, C.Not):  # from weighted starts: the negation of a window (window_not)
+        return supported(x.part, True) if point else _window_like(x.part)
     assert isinstance(x, C.Seq)
     return supported(x.parts[0], point) and all(supported(p, False) for p in x.parts[1:])
 
 
 def plan(chart: C.Chart) -> str | None:
     """How the pass reads the chart: ``"forward"``, ``"backward"`` (a basic chart on the reversed
-    trace), ``"pc"`` (history forward, future and consequence backward), or None (bisection)."""
+    trace), ``"pc"`` (history forward, future and consequence backward), or None (bisection: the
+    shapes the module doc lists)."""
     if isinstance(chart, C.PremiseConsequence):
         ok = supported(chart.history) and supported(reverse(chart.future)) and supported(reverse(chart.consequence))
         return "pc" if ok else None
@@ -353,13 +225,16 @@ class _Pass:
             return np.maximum.reduce([self.run(p, w) for p in x.parts]) if len(x.parts) > 1 else self.run(x.parts[0], w)
         if isinstance(x, C.Concurrent):
             if w is not None and not _window_like(x):  # both ends free, no duration bounds
-                return nfa_transfer(x, self.margins, w, prefix_low)
+                return nfa_transfer(x, self.margins, w)
             if w is not None:
                 return self.node(*self.window(x), w)
             outs = [self.run(p, None) for p in x.parts]
             return np.minimum.reduce(outs) if len(outs) > 1 else outs[0]
         if isinstance(x, C.Not):
-            assert w is None
+            if w is not None:  # not W, W a window (supported): its negation from weighted starts
+                m, lo, hi = self.window(x.part)
+                q = np.full(self.n, -INF) if m is None else -m
+                return window_not(w, q, lo, hi)
             out = -self.run(x.part, None)
             out[0] = -INF
             return out
@@ -377,7 +252,7 @@ class _Pass:
         if isinstance(x, C.TrueChart):
             return INF if w is None else float(w.max())
         if isinstance(x, C.Concurrent) and w is not None and not _window_like(x):
-            return float(nfa_transfer(x, self.margins, w, prefix_low)[n])
+            return float(nfa_transfer(x, self.margins, w)[n])
         if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and w is not None:
             m, lo, hi = self.window(x) if isinstance(x, C.Concurrent) else (self.margins[x.name], *self.bounds(x))
             if hi is not None and hi < lo or lo > n:
@@ -395,7 +270,7 @@ class _Pass:
         if isinstance(x, C.Concurrent):
             return min(self.final(p, None) for p in x.parts)
         if isinstance(x, C.Not):
-            return -self.final(x.part, None)
+            return -self.final(x.part, None) if w is None else float(self.run(x, w)[n])
         assert isinstance(x, C.Seq)
         if len(x.parts) == 1:
             return self.final(x.parts[0], w)
