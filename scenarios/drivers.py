@@ -36,7 +36,8 @@ import numpy as np
 
 from .controllers import WorldView, world_from_info
 
-__all__ = ["DRIVERS", "Driver", "IDMParams", "idm", "lane_steer", "lane_steer_one", "lookup", "single_world_path"]
+__all__ = ["DRIVERS", "Driver", "IDMParams", "idm", "idm_one", "lane_steer", "lane_steer_one", "leader_one", "lookup",
+           "single_world_path", "world_floats"]
 
 RIGHT, LEFT = -2.0, 2.0  # lane centres [m]
 
@@ -79,6 +80,62 @@ def single_world_path(driver):
         return None
     owner = {name: next(k for k in cls.__mro__ if name in k.__dict__) for name in ("act_batch", "act_one")}
     return driver.act_one if issubclass(owner["act_one"], owner["act_batch"]) else None
+
+
+_SAFE_ONE = 1e100  # idm_one / leader_one: inputs below it (no overflow to nan on the way)
+
+
+def world_floats(world: WorldView, role: str, state: list, p: IDMParams):
+    """``(x, y, heading, v, length, (v0, T))`` of world 0 as Python floats for a driver's ``act_one``:
+    the ``state`` lists, the vehicles' lengths and ``p``'s desired speed and time gap for ``role``
+    (:func:`idm_for`, world 0's value), or None where floats might not follow numpy bit for bit (a
+    non-finite or huge value, a zero desired speed)."""
+    x, y, h, v = state
+    length = world.length[0].tolist()
+    q = idm_for(world, role, p)
+    v0, T = (q.v0, q.T) if q is p else (_first(q.v0), _first(q.T))
+    tot = abs(v0) + abs(T)
+    for a in x + y + h + v + length:
+        tot += abs(a)
+    if not tot < _SAFE_ONE or v0 == 0.0:  # False for nan and inf too
+        return None
+    return x, y, h, v, length, (v0, T)
+
+
+def _first(a) -> float:
+    return float(a) if np.ndim(a) == 0 else float(np.asarray(a).reshape(-1)[0])
+
+
+def leader_one(x: list, length: list, v: list, i: int, candidates: list) -> tuple[float, float]:
+    """:func:`leader` of world 0 on finite floats: the first nearest candidate ahead (np.argmin),
+    vehicle 0's speed where there is none (the gap is then inf)."""
+    xi, li = x[i], length[i]
+    best, jb = np.inf, 0
+    for j, ok in enumerate(candidates):
+        if j != i and ok:
+            dx = x[j] - xi
+            if dx > 0:
+                g = dx - 0.5 * (length[j] + li)
+                if g < best:
+                    best, jb = g, j
+    return best, v[jb]
+
+
+_P4 = np.empty(1)  # idm_one's (v / v0) ** 4 as the batched path computes it: on a (1,) array
+
+
+def idm_one(v: float, v0: float, T: float, gap: float, dv: float, p: IDMParams) -> float:
+    """:func:`idm` of one vehicle on finite floats (``gap`` may be inf): the same operations in the
+    same order (``** 2`` as numpy's square, a product; ``** 4`` by numpy on a one-element array)."""
+    u = v * T + v * dv / (2.0 * float(np.sqrt(p.a * p.b)))
+    s_star = p.s0 + (u if u > 0.0 else 0.0)  # np.maximum(0.0, u)
+    if gap - gap == 0.0:  # finite
+        q = s_star / (gap if gap >= 0.1 else 0.1)
+        inter = q * q
+    else:
+        inter = 0.0
+    _P4[0] = v / v0
+    return clip_one(p.a * (1.0 - float((_P4 ** 4)[0]) - inter), -6.0, 3.0)
 
 
 @dataclass(frozen=True)

@@ -61,10 +61,10 @@ def test_no_fallback_with_compliant_drivers(sid):
     fb = core.fallbacks
     assert decisions > 100
     assert fb["dynamics"] == fb["sample"] == fb["program"] == 0, dict(fb)
-    # drivers: the overtaking ones have a single-world path for every branch; the zipper's have
-    # none and the oncoming ego's waits (its IDM stop) on the batched one, so those count "driver"
+    # drivers: the overtaking and zipper ones have a single-world path for every branch; the
+    # oncoming ego's waits (its IDM stop) on the batched one, so that counts "driver"
     has_path = [single_world_path(d) is not None for d in core.drivers.values()]
-    if sid == "overtaking_v0":
+    if sid in ("overtaking_v0", "zipper_v0"):
         assert all(has_path) and fb["driver"] == 0, dict(fb)
     else:
         assert fb["driver"] > 0, dict(fb)

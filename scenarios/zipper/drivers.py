@@ -1,7 +1,9 @@
 """The zipper's scripted drivers: a and c keep the right lane behind their leaders, b merges (or not).
 
 Batched and stateless like every driver of :mod:`scenarios.drivers` (whose building blocks,
-:func:`~scenarios.drivers.idm` and :func:`~scenarios.drivers.lane_steer`, they use); the zipper
+:func:`~scenarios.drivers.idm` and :func:`~scenarios.drivers.lane_steer`, they use), each with its
+single-world ``act_one`` (the same action of world 0 on Python floats, bit for bit; None where a
+value is not finite or huge, and the core then calls ``act_batch``); the zipper
 declares them with :mod:`scenarios.zipper.reactive` (``reactive``) and
 :mod:`scenarios.zipper.training` (``wide``) in ``ZipperScenario.drivers`` (table in
 :mod:`scenarios.zipper`).
@@ -12,7 +14,22 @@ from __future__ import annotations
 import numpy as np
 
 from ..controllers import WorldView
-from ..drivers import LEFT, RIGHT, Driver, IDMParams, _out, idm, idm_for, lane_steer, leader, same_lane
+from ..drivers import (
+    LEFT,
+    RIGHT,
+    Driver,
+    IDMParams,
+    _out,
+    idm,
+    idm_for,
+    idm_one,
+    lane_steer,
+    lane_steer_one,
+    leader,
+    leader_one,
+    same_lane,
+    world_floats,
+)
 
 __all__ = ["ZipperA", "ZipperB", "ZipperC"]
 
@@ -36,6 +53,18 @@ class ZipperA(Driver):
         accel = idm(world.v[:, i], p.v0, gap, world.v[:, i] - vl, p)
         return _out(accel, lane_steer(world, i, RIGHT))
 
+    def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
+        """World 0's :meth:`act_batch` on floats (see the module docstring)."""
+        f = world_floats(world, role, state, self.p)
+        if f is None:
+            return None
+        x, y, h, v, length, (v0, T) = f
+        i = world.role_index[role]
+        side = y[i] > 0
+        gap, vl = leader_one(x, length, v, i, [(yj > 0) == side for yj in y])
+        vi = v[i]
+        return idm_one(vi, v0, T, gap, vi - vl, self.p), lane_steer_one(y[i], h[i], vi, RIGHT)
+
 
 class ZipperC(Driver):
     """c: keeps the right lane; ``yields``: b counts as a leader while it is ahead of c."""
@@ -52,6 +81,21 @@ class ZipperC(Driver):
         p = idm_for(world, role, self.p)
         accel = idm(world.v[:, i], p.v0, gap, world.v[:, i] - vl, p)
         return _out(accel, lane_steer(world, i, RIGHT))
+
+    def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
+        """World 0's :meth:`act_batch` on floats (see the module docstring)."""
+        f = world_floats(world, role, state, self.p)
+        if f is None:
+            return None
+        x, y, h, v, length, (v0, T) = f
+        i = world.role_index[role]
+        side = y[i] > 0
+        cand = [(yj > 0) == side for yj in y]
+        if self.yields:
+            cand[world.role_index["b"]] = True
+        gap, vl = leader_one(x, length, v, i, cand)
+        vi = v[i]
+        return idm_one(vi, v0, T, gap, vi - vl, self.p), lane_steer_one(y[i], h[i], vi, RIGHT)
 
 
 class ZipperB(Driver):
@@ -105,3 +149,51 @@ class ZipperB(Driver):
             accel = np.minimum(accel, stop)
         return _out(accel, lane_steer(world, i, np.where(want, RIGHT, LEFT)))
 
+
+    def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
+        """World 0's :meth:`act_batch` on floats (see the module docstring); every mode."""
+        p = self.p
+        f = world_floats(world, role, state, p)  # (b's IDM reads no behaviour parameters: p's v0, T)
+        if f is None:
+            return None
+        x, y, h, v, length, _ = f
+        i, a = world.role_index[role], world.role_index["a"]
+        xi, vi, li = x[i], v[i], length[i]
+        works = _works(world)
+        right = [yj < 0 for yj in y]
+        merged = y[i] < 0
+        mode = self.mode
+        if mode == "never":
+            want = False
+        elif mode == "late":
+            want = merged or xi > works
+        elif mode == "cut_in":
+            want = merged or xi - x[a] - 0.5 * (li + length[a]) > 6.0
+        else:
+            ahead = behind = np.inf
+            for j, r in enumerate(right):
+                if r and j != i:
+                    dx = x[j] - xi
+                    half = 0.5 * (length[j] + li)
+                    if dx > 0:
+                        g = dx - half
+                        ahead = g if g < ahead else ahead
+                    else:
+                        g = -dx - half
+                        behind = g if g < behind else behind
+            need = 5.0 + 0.3 * vi
+            want = merged or (xi > works - self.merge_zone and ahead > need and behind > need)
+        if mode == "never":
+            cand = [False] * len(x)
+        else:
+            cand = right if merged else [False] * len(x)
+            if mode != "cut_in":
+                cand = list(cand)
+                cand[a] = True
+        gap, vl = leader_one(x, length, v, i, cand)
+        accel = idm_one(vi, p.v0, p.T, gap, vi - vl, p)
+        if mode == "compliant":
+            stop_gap = works - self.stop_before - (xi + 0.5 * li + 1.4)
+            stop = idm_one(vi, p.v0, p.T, np.inf if want else stop_gap, vi, p)
+            accel = accel if accel <= stop else stop  # np.minimum: the first on ties
+        return accel, lane_steer_one(y[i], h[i], vi, RIGHT if want else LEFT)
