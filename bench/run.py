@@ -97,7 +97,8 @@ class EpisodeRunner:
         if controller is None:
             controller = make_controller(plan.controller, cfg.scenario, self.role, cfg.step_timeout)
         self.controller = controller
-        _bind_world(self.controller, self.core)
+        #: the step's info dict carries the world's state (False: a built-in driver reading the core itself)
+        self.state_in_info = not _bind_world(self.controller, self.core)
         self.hello = make_hello(
             scenario=cfg.scenario,
             role=self.role,
@@ -140,8 +141,11 @@ class EpisodeRunner:
         n = 1
         reason = "time_limit"
         ob = obs[role][0]
+        state_in_info = self.state_in_info
         while True:
-            info = {**info_base, "t": float(core.t[0]), "state": core.world_state(0)}
+            info = {**info_base, "t": float(core.t[0])}
+            if state_in_info:
+                info["state"] = core.world_state(0)
             action = np.asarray(self.controller.act(ob, info), dtype=np.float64).reshape(1, 1, 2)
             if getattr(self.controller, "faulted", False):
                 reason = "fault"
@@ -250,14 +254,16 @@ class EpisodeRunner:
         return out
 
 
-def _bind_world(controller: Any, core: Any) -> None:
+def _bind_world(controller: Any, core: Any) -> bool:
     """A built-in controller (a scripted driver) reads the core itself instead of the step's info
-    dict (:class:`scenarios.drivers.DriverController`: the same values, the same action)."""
+    dict (:class:`scenarios.drivers.DriverController`: the same values, the same action); True
+    where it does (then its step infos need no ``state``: it never reads it)."""
     from scenarios.drivers import DriverController
 
     target = getattr(controller, "target", None)
     if isinstance(target, DriverController) and target.world is None:
         target.world = core
+    return isinstance(target, DriverController) and target.world is core
 
 
 # ---------------------------------------------------------------------------------------------

@@ -157,10 +157,7 @@ class ExecController(FaultRecorder, PipeLines):
         if self.faulted or not self._in_episode or self._proc is None:
             return False
         deadline = time.monotonic() + self.step_timeout
-        try:
-            self._fill(0.0)  # anything already waiting on stdout was not asked for
-        except (Gone, Late, TooLong):
-            pass
+        self._peek()  # anything already waiting on stdout was not asked for
         if b"\n" in self._outbuf:
             line = bytes(self._outbuf.split(b"\n", 1)[0])
             self._fault(t, "malformed", f"unsolicited line on stdout: {_short(line)}")

@@ -169,6 +169,21 @@ class PipeLines:
             raise Gone from exc
         self._take(chunk, fd)
 
+    def _peek(self) -> None:
+        """Take what is already waiting on stdout, if anything: :meth:`_fill` with no wait, quietly
+        (nothing there, a closed pipe or an overlong line raise nothing here; the next read meets
+        them), and without its exit check, so a look costs one ``read``."""
+        assert self._proc is not None and self._proc.stdout is not None
+        fd = self._proc.stdout.fileno()
+        try:
+            chunk = os.read(fd, 65536)
+        except OSError:  # BlockingIOError: nothing there
+            return
+        try:
+            self._take(chunk, fd)
+        except (Gone, TooLong):
+            pass
+
     def _take(self, chunk: bytes, fd: int) -> None:
         """Keep ``chunk`` (read from ``fd``: end of file when empty) and what else is there, up to a
         complete line (a flooding child cannot keep us here)."""

@@ -215,12 +215,17 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         return f"{text} (default: %(default)s)"
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand; ``only``: the options of that subcommand alone (the others
+    are listed, without theirs: their option modules are not imported), which parses its command
+    lines as the full parser does."""
     parser = argparse.ArgumentParser(prog="tscbench", description=__doc__.split("\n\n")[0],
                                      formatter_class=HelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (help_text, add_args, _) in _COMMANDS.items():
-        add_args(sub.add_parser(name, help=help_text, description=help_text, formatter_class=HelpFormatter))
+        p = sub.add_parser(name, help=help_text, description=help_text, formatter_class=HelpFormatter)
+        if only is None or name == only:
+            add_args(p)
     return parser
 
 
@@ -235,7 +240,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ``argv`` (tests, scripts) leaves the calling process's children alone."""
     from tsc_core.exitstatus import Interrupted, install_signal_handlers, restore_signal_handlers
 
-    parser = build_parser()
+    words = sys.argv[1:] if argv is None else list(argv)
+    # a command line naming its subcommand first needs only that one's options (start-up time)
+    parser = build_parser(words[0] if words and words[0] in _COMMANDS else None)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse exits 2 on usage errors, 0 for --help
