@@ -306,12 +306,17 @@ def test_relabelled_cloning_term_pulls_every_transition_to_the_label():
     (["--relabel", "--guide", "a=compliant"], "--relabel needs --bc or --bc-weight"),
     (["--clone-only"], "--clone-only needs"),
 ])
-def test_train_option_errors_exit_2(tmp_path, extra, message):
-    cmd = [sys.executable, "-m", "tscbench", "train", "zipper_v0", "--role", "a", "--driver", "b=compliant",
-           "--driver", "c=compliant", "--steps", "100", "--out", str(tmp_path / "run"), *extra]
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2, proc.stderr[-2000:]
-    assert message in proc.stderr and "Traceback" not in proc.stderr
+def test_train_option_errors_exit_2(tmp_path, capsys, extra, message):
+    # in this process (a subprocess per case cost 6 CPU-s of imports each); the command's own
+    # exit path, as tests/test_train_collectors.py does
+    from tscbench.cli import main
+
+    args = ["train", "zipper_v0", "--role", "a", "--driver", "b=compliant", "--driver", "c=compliant",
+            "--steps", "100", "--out", str(tmp_path / "run"), *extra]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err, err[-2000:]
+    assert not (tmp_path / "run").exists()
 
 
 def test_behaviour_cloning_update_moves_the_actor_to_the_stored_actions():

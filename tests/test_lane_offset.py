@@ -76,7 +76,7 @@ def test_checkpoint_single_world_path_equals_batched_and_evaluate():
     assert res.episodes == 3
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=10, deadline=None)  # 4 worlds x 1,000 steps each (25 examples cost ~15 s)
 @given(st.floats(-MAX_OFFSET, MAX_OFFSET), st.integers(0, 10_000))
 def test_offsets_within_the_bound_keep_the_car_in_its_lane(offset, seed):
     """Holding any offset within the bound, A and C never leave the right lane's band (their
