@@ -123,3 +123,23 @@ def test_check_never_imports_torch(files):
     r = _run(code=code)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == "0 False"
+
+
+def test_json_writes_an_infinite_robustness_as_null_with_the_reason(tmp_path, capsys):
+    """A node whose duration bound (100 s) no 4 s trace can meet fails at every robustness
+    threshold, robustness -inf: --json writes it as ``null`` with ``robustness_nonfinite`` and the
+    reason (tsc_core.strictjson), never "-inf" or ``-Infinity`` (issue 25, item 3)."""
+    from tsc_core.strictjson import CHART_NOTES, loads_strict, number
+
+    chart = tmp_path / "never.yaml"
+    chart.write_text("name: never\nentities: {ego: vehicle}\nchart: {node: L, view: ego.x >= 0, min_duration: 100}\n")
+    trace = tmp_path / "t.csv"
+    write_csv(trace, T, PROPER)
+    assert main(["check", str(chart), str(trace), "--json"]) == 1
+    text = capsys.readouterr().out.strip()
+    assert "Infinity" not in text and '"-inf"' not in text.replace('_nonfinite": "-inf"', "")
+    row = loads_strict(text)
+    assert row["verdict"] == "violated"
+    assert row["robustness"] is None and row["robustness_nonfinite"] == "-inf"
+    assert row["robustness_note"] == CHART_NOTES["robustness"]["-inf"]
+    assert number(row, "robustness") == float("-inf")

@@ -28,7 +28,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["NOTES", "dumps_strict", "loads_strict", "number", "sanitize"]
+__all__ = ["CHART_NOTES", "NOTES", "dumps_strict", "loads_strict", "number", "sanitize", "unstring"]
 
 NOTES = {
     "inf": "+inf: the value is plus infinity, which JSON cannot write: null here, the sign in KEY_nonfinite",
@@ -38,6 +38,29 @@ NOTES = {
 """The default reason written as ``KEY_note`` beside a non-finite value, by what it was."""
 
 _WORDS = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+
+CHART_NOTES = {
+    "robustness": {"inf": "+inf: the chart holds at every robustness threshold: no margin of this episode bounds it",
+                   "-inf": "-inf: the chart fails at every robustness threshold: no margin could make it hold (e.g. a"
+                           " duration bound fails, or the episode ends first)"},
+    "margin": {"inf": "+inf: the atom holds by an unbounded margin (e.g. a region test far from every boundary)",
+               "-inf": "-inf: the atom fails by an unbounded margin"},
+}
+"""The reasons written beside a non-finite chart robustness or atom margin (``KEY_note``, next to
+``null`` and ``KEY_nonfinite``), by key: ``tscbench check --json``, report.json and falsify's
+explanation.json share them."""
+
+
+def unstring(obj: Any) -> Any:
+    """``obj`` with the ``"inf"`` / ``"-inf"`` / ``"nan"`` strings that the monitors' and the
+    explanations' ``as_dict`` write for ``robustness`` and ``margin`` (the keys of
+    :data:`CHART_NOTES`) as floats, for :func:`dumps_strict` to write as ``null`` with the reason."""
+    if isinstance(obj, Mapping):
+        return {k: (_WORDS[v] if k in CHART_NOTES and isinstance(v, str) and v in _WORDS else unstring(v))
+                for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [unstring(v) for v in obj]
+    return obj
 
 
 def _word(x: float) -> str:

@@ -148,7 +148,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     from tsc_core.automata import TooLargeError
     from tsc_core.exitstatus import combine
     from tsc_core.explain import check_explained
-    from tsc_core.strictjson import dumps_strict
+    from tsc_core.strictjson import CHART_NOTES, dumps_strict, unstring
 
     chart = load_chart_or_exit(args.chart, "check")
     if chart is None:
@@ -170,7 +170,9 @@ def cmd_check(args: argparse.Namespace) -> int:
         results.append((path, res, why))
         statuses.append(EXIT_VIOLATED if res.verdict == "violated" else EXIT_OK)
         if args.json:
-            print(dumps_strict({"trace": path, **res.as_dict(), "explanation": why.as_dict()}), flush=True)
+            # an infinite robustness or margin: null with the reason (tsc_core.strictjson), as report.json
+            print(dumps_strict(unstring({"trace": path, **res.as_dict(), "explanation": why.as_dict()}), CHART_NOTES),
+                  flush=True)
     if not args.json and results:
         _print_check_table(chart.name, results)
     return combine(*statuses)

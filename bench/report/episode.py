@@ -26,6 +26,7 @@ import numpy as np
 
 from tsc_core.geometry import footprint_corners, polygon_distance
 from tsc_core.monitor import CheckResult, Status
+from tsc_core.strictjson import CHART_NOTES, unstring
 from tsc_core.world import Region
 
 __all__ = ["DECIMALS", "EVENT_KINDS", "NOTES", "VERDICTS", "EpisodeRecord", "ReportPaths", "episode_to_json", "failed_nodes",
@@ -144,13 +145,7 @@ class ReportPaths(NamedTuple):
 # JSON values
 
 
-NOTES = {
-    "robustness": {"inf": "+inf: the chart holds at every robustness threshold: no margin of this episode bounds it",
-                   "-inf": "-inf: the chart fails at every robustness threshold: no margin could make it hold (e.g. a"
-                           " duration bound fails, or the episode ends first)"},
-    "margin": {"inf": "+inf: the atom holds by an unbounded margin (e.g. a region test far from every boundary)",
-               "-inf": "-inf: the atom fails by an unbounded margin"},
-}
+NOTES = CHART_NOTES
 """The reasons written beside a non-finite value of report.json (``KEY_note``, next to ``null``
 and ``KEY_nonfinite``: :mod:`tsc_core.strictjson`, schema ``tscbench-report/5``), by key; any other
 key gets :data:`tsc_core.strictjson.NOTES`."""
@@ -163,21 +158,6 @@ def _num(x: Any) -> Any:
     if not math.isfinite(x):
         return x
     return round(x, DECIMALS) + 0.0  # + 0.0: no "-0.0"
-
-
-_WORDS = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
-
-
-def unstring(obj: Any) -> Any:
-    """``obj`` with the ``"inf"`` / ``"-inf"`` / ``"nan"`` strings that :mod:`tsc_core.monitor` and
-    :mod:`tsc_core.explain` write for ``robustness`` and ``margin`` (the keys of :data:`NOTES`) as
-    floats, for the strict writer to note (the report, falsify's explanation.json)."""
-    if isinstance(obj, Mapping):
-        return {k: (_WORDS[v] if k in NOTES and isinstance(v, str) and v in _WORDS else unstring(v))
-                for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [unstring(v) for v in obj]
-    return obj
 
 
 def json_safe(obj: Any) -> Any:
