@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     from agents.run_options import TRAIN_PARAMS, param_values, parse_driver
     from bench.reward import reward_of
     from bench.validity import scenario_geometry
-    from scenarios.lateral import action_centres, steer_offsets
+    from scenarios.lateral import LANE_OFFSET, ROAD_POSITION, action_centres, steer_offsets
     from scenarios.safety import phantom_stops
 
     sid, traffic = "zipper_v0", ("a", "c")
@@ -57,8 +57,9 @@ def main(argv: list[str] | None = None) -> int:
                                   external=traffic, reward=spec)
     core.reset(seed=args.seed)
     lanes, blocked = scenario_geometry(core.regions, cls.blocked_regions, cls.lanes)
-    lateral = [[j for j, r in enumerate(traffic) if pols[r].meta.action_map == m] for m in ("lane_offset", "road_position")]
-    centres = [action_centres(cls, m, sid) if rows else None for m, rows in zip(("lane_offset", "road_position"), lateral)]
+    maps = (LANE_OFFSET, ROAD_POSITION)  # the [accel, offset] actions, steered as agents.evaluate does
+    lateral = [[j for j, r in enumerate(traffic) if pols[r].meta.action_map == m] for m in maps]
+    centres = [action_centres(cls, m, sid) if rows else None for m, rows in zip(maps, lateral)]
     fields = ("x", "y", "heading", "v", "length", "width")
     rec, paid = [{f: np.array(getattr(core.state, f)) for f in fields}], []
     alive, end, crashed = np.ones(n, bool), np.zeros(n, int), np.zeros(n, bool)

@@ -290,10 +290,9 @@ def _plain(obj: Any) -> Any:
 
 def write_outputs(out: Path, cfg: Any, doc: dict, evals: Sequence[dict], clusters: Sequence[dict],
                   dims: Sequence[Any]) -> None:
-    from bench.report.episode import NOTES as REPORT_NOTES
-    from bench.report.episode import unstring
     from tsc_core.atomic import atomic_path, atomic_write
-    from tsc_core.strictjson import dumps_strict
+    from tsc_core.strictjson import CHART_NOTES as REPORT_NOTES
+    from tsc_core.strictjson import dumps_strict, unstring
     from tsc_core.trace import write_csv
 
     for c, entry in zip(clusters, doc["clusters"]):
