@@ -30,7 +30,8 @@ Termination: collision, off the road, an observation outside its box (|margins| 
 
 Params (:class:`OvertakingParams`, plus the shared :class:`scenarios.declaration.Params`):
 ``other_speed`` [m/s] in [0, 30] (0 = parked, the paper's training case; 10 = its transfer case),
-``x_other`` [m] in [60, 500].
+``x_other`` [m] in [60, 500], ``other_speed_spread`` [m/s] (default 0; ``s > 0``: Other's speed is
+drawn per world from ``U[other_speed, other_speed + s]`` and kept, a training distribution).
 
 Scripted drivers (``OvertakingScenario.drivers``, :mod:`scenarios.overtaking.drivers`):
 
@@ -45,31 +46,48 @@ other  compliant        keeps the right lane centre at ``params.other_speed``
 
 Version history: v0 — first version (paper defaults). v0 (issue 21) — the monitored chart
 ``overtaking_lanes`` added (the chart ``overtaking``, the default reward terms and the
-observation unchanged).
+observation unchanged). v0 (stop 32) — ``other_speed_spread`` added (default 0: every episode
+as before, bit for bit).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..declaration import Params, Scenario
+from ..declaration import Params, ParamsError, Scenario
 from ..space import Param, ParameterSpace
 from .drivers import LaneKeeper, Overtaker
 
-__all__ = ["OvertakingParams", "OvertakingScenario"]
+__all__ = ["OvertakingParams", "OvertakingScenario", "other_speed_param"]
+
+
+def other_speed_param(params) -> Param:
+    """Other's initial speed: ``other_speed``, or with ``other_speed_spread > 0`` a uniform draw."""
+    if params.other_speed_spread > 0.0:
+        return Param.uniform("other.v", "m/s", params.other_speed, params.other_speed_spread,
+                             doc="Other's initial speed, U[other_speed, other_speed + other_speed_spread], which its driver keeps")
+    return Param.fixed("other.v", "m/s", params.other_speed,
+                       doc="Other's initial speed (= --param other_speed, which its driver keeps)")
 
 
 @dataclass(frozen=True)
 class OvertakingParams(Params):
-    """``other_speed`` [m/s] in [0, 30]; ``x_other`` [m] in [60, 500] (Other's start)."""
+    """``other_speed`` [m/s] in [0, 30]; ``x_other`` [m] in [60, 500] (Other's start);
+    ``other_speed_spread`` [m/s] in [0, 30]: with ``s > 0`` each world spawns Other at
+    ``U[other_speed, other_speed + s]`` (at most 30 m/s), which its driver keeps."""
 
     other_speed: float = 0.0
     x_other: float = 100.0
+    other_speed_spread: float = 0.0
 
     def validate(self) -> None:
         super().validate()
         self._range("other_speed", 0.0, 30.0)
         self._range("x_other", 60.0, 500.0)
+        self._range("other_speed_spread", 0.0, 30.0)
+        if self.other_speed + self.other_speed_spread > 30.0:
+            raise ParamsError(f"{type(self).__name__}: other_speed + other_speed_spread = "
+                              f"{self.other_speed + self.other_speed_spread!r} exceeds 30 m/s")
 
 
 class OvertakingScenario(Scenario):
@@ -99,7 +117,6 @@ class OvertakingScenario(Scenario):
             Param.fixed("other.x", "m", params.x_other, doc="Other's initial x (= --param x_other)"),
             Param.fixed("other.y", "m", -2.0, doc="Other's initial y (right lane centre)"),
             Param.fixed("other.heading", "rad", 0.0, doc="Other's initial heading"),
-            Param.fixed("other.v", "m/s", params.other_speed,
-                        doc="Other's initial speed (= --param other_speed, which its driver keeps)"),
+            other_speed_param(params),
             Param.fixed("episode_time", "s", params.episode_time, kind="param", doc="truncation time (a Params field)"),
         ))

@@ -17,10 +17,14 @@ __all__ = ["LaneKeeper", "Overtaker"]
 
 
 class LaneKeeper(Driver):
-    """Keeps the right lane centre at ``params.other_speed`` [m/s] (a P controller on speed)."""
+    """Keeps the right lane centre at ``params.other_speed`` [m/s] (a P controller on speed); with
+    ``params.other_speed_spread > 0`` (each world spawns Other at its own speed) at its spawn speed
+    (no acceleration: the bicycle keeps its speed)."""
 
     def act_batch(self, world: WorldView, role: str) -> np.ndarray:
         i = world.role_index[role]
+        if float(getattr(world.params, "other_speed_spread", 0.0)) > 0.0:
+            return _out(np.zeros(len(world.x)), lane_steer(world, i, RIGHT))
         target = float(getattr(world.params, "other_speed", 0.0))
         accel = np.clip(2.0 * (target - world.v[:, i]), -6.0, 3.0)
         return _out(accel, lane_steer(world, i, RIGHT))
@@ -34,6 +38,8 @@ class LaneKeeper(Driver):
             return None
         a = 2.0 * (target - v)
         a = -6.0 if a < -6.0 else (3.0 if a > 3.0 else a)
+        if float(getattr(world.params, "other_speed_spread", 0.0)) > 0.0:
+            a = 0.0
         hc = -0.12 * (y - RIGHT)
         hc = -0.15 if hc < -0.15 else (0.15 if hc > 0.15 else hc)
         return a, float(np.arctan(2.8 * (3.0 * (hc - h)) / (v if v > 1.0 else 1.0)))

@@ -41,7 +41,9 @@ Termination: collision, off the road, an observation outside its box; truncation
 
 Params (:class:`OvertakingOncomingParams`): ``other_speed`` [m/s] in [0, 30], ``x_other`` [m] in
 [60, 500], ``oncoming_speed`` [m/s] in [0, 30], ``oncoming_x_min`` <= ``oncoming_x_max`` [m] in
-[0, 1500], ``no_oncoming`` (probability) in [0, 1], plus the shared :class:`scenarios.declaration.Params`.
+[0, 1500], ``no_oncoming`` (probability) in [0, 1], ``other_speed_spread`` and ``oncoming_speed_spread``
+[m/s] (default 0; ``s > 0``: that car's speed is drawn per world from ``U[speed, speed + s]`` and
+kept, a training distribution; each sum at most 30 m/s), plus the shared :class:`scenarios.declaration.Params`.
 
 Scripted drivers (``OvertakingOncomingScenario.drivers``: :mod:`scenarios.overtaking_oncoming.drivers`;
 ``impatient`` and Other's ``compliant`` are those of :mod:`scenarios.overtaking.drivers`):
@@ -63,7 +65,8 @@ oncoming   compliant        drives straight on at its spawn speed (no reaction: 
 
 Version history: v0 — first version. v0 (issue 21) — the monitored chart ``overtaking_lanes``
 (``overtaking_v0``'s Fig. 1 with the lanes read from Ego's footprint) added; the charts above, the
-default reward terms and the observation unchanged.
+default reward terms and the observation unchanged. v0 (stop 32) — ``other_speed_spread`` and
+``oncoming_speed_spread`` added (default 0: every episode as before, bit for bit).
 """
 
 from __future__ import annotations
@@ -74,6 +77,7 @@ import numpy as np
 
 from ..declaration import Params, ParamsError, Scenario
 from ..drivers import LEFT
+from ..overtaking import other_speed_param
 from ..overtaking.drivers import LaneKeeper, Overtaker
 from ..space import Param, ParameterSpace
 from .drivers import OncomingCar, PatientOvertaker
@@ -90,7 +94,9 @@ class OvertakingOncomingParams(Params):
 
     other_speed: float = 0.0
     x_other: float = 100.0
+    other_speed_spread: float = 0.0
     oncoming_speed: float = 15.0
+    oncoming_speed_spread: float = 0.0
     oncoming_x_min: float = 150.0
     oncoming_x_max: float = 600.0
     no_oncoming: float = 0.2
@@ -102,6 +108,11 @@ class OvertakingOncomingParams(Params):
         self._range("other_speed", 0.0, 30.0)
         self._range("x_other", 60.0, 500.0)
         self._range("oncoming_speed", 0.0, 30.0)
+        for name in ("other_speed", "oncoming_speed"):
+            self._range(f"{name}_spread", 0.0, 30.0)
+            total = getattr(self, name) + getattr(self, f"{name}_spread")
+            if total > 30.0:
+                raise ParamsError(f"{type(self).__name__}: {name} + {name}_spread = {total!r} exceeds 30 m/s")
         self._range("oncoming_x_min", 0.0, 1500.0)
         self._range("oncoming_x_max", 0.0, 1500.0)
         self._range("no_oncoming", 0.0, 1.0)
@@ -148,13 +159,16 @@ class OvertakingOncomingScenario(Scenario):
             Param.fixed("other.x", "m", p.x_other, doc="Other's initial x (= --param x_other)"),
             Param.fixed("other.y", "m", -2.0, doc="Other's initial y (right lane centre)"),
             Param.fixed("other.heading", "rad", 0.0, doc="Other's initial heading"),
-            Param.fixed("other.v", "m/s", p.other_speed, doc="Other's initial speed (= --param other_speed, which its driver keeps)"),
+            other_speed_param(p),
             Param.choice("oncoming.present", "", (0, 1), (p.no_oncoming, 1.0 - p.no_oncoming),
                          doc=f"1: an oncoming car; 0: none (parked at x = {ABSENT_X:g} m, behind Ego)"),
             Param.uniform("oncoming.x", "m", p.oncoming_x_min, p.oncoming_x_max - p.oncoming_x_min,
                           doc="the oncoming car's initial x"),
             Param.uniform("oncoming.y", "m", LEFT - 0.3, 0.6, doc="the oncoming car's initial y (left lane centre +- 0.3)"),
             Param.fixed("oncoming.heading", "rad", float(np.pi), doc="the oncoming car's heading (towards -x)"),
+            Param.uniform("oncoming.v", "m/s", p.oncoming_speed, p.oncoming_speed_spread,
+                          doc="the oncoming car's speed, U[oncoming_speed, oncoming_speed + oncoming_speed_spread]")
+            if p.oncoming_speed_spread > 0.0 else
             Param.fixed("oncoming.v", "m/s", p.oncoming_speed, doc="the oncoming car's speed (= --param oncoming_speed)"),
             Param.fixed("episode_time", "s", p.episode_time, kind="param", doc="truncation time (a Params field)"),
         ))
