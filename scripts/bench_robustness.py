@@ -48,7 +48,20 @@ automaton's configurations, explored on demand) and its cost per sample against 
 online robustness: :class:`tsc_core.robust_online.OnlineRobustness` stepped sample by sample next to
 the online monitor of one trace, over the first 20 s (every chart it covers: all four here).
 
-    .venv/bin/python scripts/bench_robustness.py [--rates 10,50,100,200,1000] [--repeat 7] [--no-rtamt] [--rtamt-max-hz 200] [--charts seq-dur,...] [--online-only | --offline-only]
+``--parts`` (issue 26, stop 32) prints instead where the pass's time goes on ``script``: per rate
+the bare run, the whole pass, its pieces (``plan``, the first part P from the single start, the
+max-min automaton's transfer of the concurrency, the last part Q's final value), the number of
+clamp calls the transfer makes (counted by wrapping :mod:`tsc_core.robust_scan`'s clamp for one
+extra call) and the CPU time of one such call on a 4 x 8 array (the call's own cost, which does not
+depend on the rate): ``clamps x call`` is a floor under the transfer that no rewrite of its numpy
+code removes while it keeps a blocked scan per automaton level (and the other numpy calls of the
+transfer (minima, maxima, gathers, copies), which the script does not count, come on top). Last, two measurements behind the layout the transfer
+keeps (a column of every block one contiguous row): one clamp on a 4 x 10 array whose rows are
+contiguous against one whose elements are 8 apart (a column of a (4, 10, 8) array), and the running
+minimum down the 8 columns of an (8, 4, 7,500) array by ``np.minimum.accumulate(axis=0)`` against 7
+``np.minimum`` calls, one per column.
+
+    .venv/bin/python scripts/bench_robustness.py [--rates 10,50,100,200,1000] [--repeat 7] [--no-rtamt] [--rtamt-max-hz 200] [--charts seq-dur,...] [--online-only | --offline-only | --parts]
 """
 
 from __future__ import annotations
@@ -163,6 +176,76 @@ def rtamt_seconds(formula: str, marg: np.ndarray, hz: float) -> float | None:
     return time.process_time() - t0
 
 
+def parts(rates: list[float], repeat: int) -> None:
+    """Where the pass's time goes on ``script`` (see the module doc): CPU us per trace."""
+    from tsc_core import robust_nfa, robust_scan
+    from tsc_core.robust import _Pass
+
+    print("script: CPU time per trace [us] (best of --repeat interleaved rounds, warm); clamps: calls of the"
+          " clamp ufunc in one transfer; call: one clamp on a 4 x 8 array")
+    print(f"{'rate':>7s} {'samples':>7s} {'run':>8s} {'pass':>8s} {'plan':>6s} {'P':>6s} {'transfer':>8s} {'Q':>6s}"
+          f" {'clamps':>6s} {'call':>5s} {'clamps x call':>13s} {'pass/run':>8s} {'floor/run':>9s}")
+    for hz in rates:
+        c, values, rows, n = case("script", hz)
+        ch = c.chart
+        fwd = {name: rows[j] for j, name in enumerate(c.node_names)}
+        p = _Pass(fwd, c.dt, n)
+        w = p.run(ch.parts[0], None)[:-1]
+        conc_out = robust_nfa.nfa_transfer(ch.parts[1], fwd, w)
+        counted = [0]
+        real = robust_scan._clip
+
+        def counting(*a, counted=counted, real=real, **k):
+            counted[0] += 1
+            return real(*a, **k)
+
+        robust_scan._clip = robust_nfa._clip = counting
+        try:
+            robust_nfa.nfa_transfer(ch.parts[1], fwd, w)
+        finally:
+            robust_scan._clip = robust_nfa._clip = real
+        a, b = np.zeros((8, 4, 8)), np.ones((8, 4, 8))
+        ac, bc = list(a), list(b)
+        fns = {
+            "run": lambda c=c, values=values: c.auto.run(pack_letters(values).tolist()),
+            "pass": lambda c=c, rows=rows: robustness_value(c, rows),
+            "plan": lambda ch=ch: plan(ch),
+            "P": lambda p=p, ch=ch: p.run(ch.parts[0], None),
+            "transfer": lambda ch=ch, fwd=fwd, w=w: robust_nfa.nfa_transfer(ch.parts[1], fwd, w),
+            "Q": lambda p=p, ch=ch, o=conc_out: p.final(ch.parts[2], o[:-1]),
+            "call": lambda ac=ac, bc=bc, real=real: [real(ac[j - 1], ac[j], bc[j], out=ac[j]) for j in range(1, 8)],
+        }
+        for fn in fns.values():
+            fn()
+        t, _ = rounds(fns, repeat, max(1, 12000 // n))
+        t["call"] /= 7
+        us = {k: v * 1e6 for k, v in t.items()}
+        floor = counted[0] * us["call"]
+        print(f"{hz:5.0f}Hz {n:7d} {us['run']:8.0f} {us['pass']:8.0f} {us['plan']:6.1f} {us['P']:6.1f}"
+              f" {us['transfer']:8.0f} {us['Q']:6.1f} {counted[0]:6d} {us['call']:5.2f} {floor:13.0f}"
+              f" {t['pass'] / t['run']:7.2f}x {floor / us['run']:8.2f}x", flush=True)
+    real = robust_scan._clip
+    y = np.random.default_rng(0).normal(size=(4, 10, 8))
+    yc, hc = list(y.transpose(2, 0, 1)), list((y + 1).transpose(2, 0, 1))  # elements 8 apart
+    c = np.ascontiguousarray(y.transpose(2, 0, 1))
+    cc, dc = list(c), list(c + 1)
+    acc = np.random.default_rng(1).normal(size=(8, 4, 7500))
+    ac = list(acc)
+
+    def column_loop():
+        for j in range(1, 8):
+            np.minimum(ac[j - 1], ac[j], out=ac[j])
+
+    fns = {"strided": lambda: real(yc[0], yc[1], hc[1], out=yc[1]),
+           "contiguous": lambda: real(cc[0], cc[1], dc[1], out=cc[1]),
+           "accumulate": lambda: np.minimum.accumulate(acc, axis=0, out=acc), "loop": column_loop}
+    t, _ = rounds(fns, repeat, 200)
+    print(f"one clamp on 4 x 10: contiguous rows {t['contiguous'] * 1e6:.2f} us, elements 8 apart"
+          f" {t['strided'] * 1e6:.2f} us ({t['strided'] / t['contiguous']:.1f}x); running min of (8, 4, 7500) down"
+          f" axis 0: minimum.accumulate {t['accumulate'] * 1e6:.0f} us, column loop {t['loop'] * 1e6:.0f} us"
+          f" ({t['accumulate'] / t['loop']:.1f}x)")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rates", default="10,50,100,200,1000")
@@ -174,12 +257,16 @@ def main() -> int:
     ap.add_argument("--charts", default=",".join(CHARTS), help="comma-separated subset of " + ", ".join(CHARTS))
     ap.add_argument("--online-only", action="store_true", help="only the online tables")
     ap.add_argument("--offline-only", action="store_true", help="only the offline table")
+    ap.add_argument("--parts", action="store_true", help="only where the pass's time goes on script (stop 32)")
     args = ap.parse_args()
     rates = [float(x) for x in args.rates.split(",")]
     wanted = args.charts.split(",")
     if not set(wanted) <= set(CHARTS):
         ap.error(f"--charts: unknown {sorted(set(wanted) - set(CHARTS))}; known: {', '.join(CHARTS)}")
     charts = {k: v for k, v in CHARTS.items() if k in wanted}
+    if args.parts:
+        parts(rates, args.repeat)
+        return 0
     use_rtamt = not args.no_rtamt and importlib.util.find_spec("rtamt") is not None
     print(f"60 s traces, CPU time per sample [us] (best of {args.repeat} interleaved rounds, warm);"
           f" rtamt: {'yes' if use_rtamt else 'off (--no-rtamt)' if args.no_rtamt else 'not installed'}")

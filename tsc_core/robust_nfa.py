@@ -28,6 +28,14 @@ leaves the chart to the bisection. Every step is a min or a max of input floats,
 are the bisection's exactly.
 
 :class:`tsc_core.robust_online_pc.TrackedPC` uses the same automata for premise-consequence charts online.
+
+Cost (``scripts/bench_robustness.py --parts``, issue 26 stop 32): on ``zipper_script`` the transfer
+is 84-95 % of the pass and runs no Python per sample; each automaton level is one blocked scan,
+some 38 sequential clamp calls at 600 samples, so on short traces the fixed cost of the numpy
+calls (about 0.8 us each), not the work, sets the price (10x the bare verdict at 10 Hz, 2.6-4.1x
+at 200 Hz to 1 kHz with the load). The layout keeps a column of every block one contiguous row on purpose: a
+clamp on elements 8 apart costs 2.8x one on contiguous rows, and ``minimum.accumulate`` down the
+first axis 24x a loop over the columns (the same script measures both).
 """
 
 from __future__ import annotations
