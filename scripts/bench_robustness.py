@@ -36,7 +36,9 @@ robustness values must be equal (the script stops otherwise). Charts:
   starts (:func:`tsc_core.robust_scan.window_not`; before issue 26's stop 31 the bisection);
 - ``pc-bounded``: premise seq(true, A for 2-4 s), future seq(B, true), consequence C for 1-3 s (a
   bounded consequence beside a future other than ``true``: online,
-  :class:`tsc_core.robust_online_band.BoundedPC`; before stop 31 refused online).
+  :class:`tsc_core.robust_online_band.BoundedPC`; before stop 31 refused online);
+- ``pc-notband``: as ``pc-bounded`` with the consequence not (C for 1-3 s) (a negated bounded
+  window beside such a future: online the negated ``BoundedPC``; before stop 32 refused online).
 
 ``vs 10 Hz`` divides a row's cost per sample by the chart's first row's; ``check0 vs 10 Hz`` the
 same for the check without robustness.
@@ -98,6 +100,7 @@ CHARTS = {
     "script": "zipper_script",
     "seq-not": seq(nd(0), Not(nd(1, 2.0, 4.0)), nd(2)),
     "pc-bounded": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), seq(nd(1), TRUE), nd(2, 1.0, 3.0)),
+    "pc-notband": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), seq(nd(1), TRUE), Not(nd(2, 1.0, 3.0))),
 }
 
 #: STL for rtamt (bounds in seconds): the closest formula, not the same semantics.

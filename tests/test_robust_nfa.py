@@ -318,18 +318,23 @@ def test_neg_clauses_and_what_stays_outside():
     assert ROP.neg_clauses(Not(anode("p1", 0.2))) is None
     assert ROP.neg_clauses(Seq((a, b))) is None
     for chart in (PremiseConsequence(a, anode("p1", 0.2), c), PremiseConsequence(a, TRUE, Seq((a, b))),
-                  PremiseConsequence(a, b, Not(anode("p1", 0.2))), PremiseConsequence(a, b, Choice((a, anode("p1", 0.2))))):
+                  PremiseConsequence(a, b, Not(Seq((anode("p1", 0.2), c)))),
+                  PremiseConsequence(a, b, Concurrent((c, Not(anode("p1", 0.2))))),
+                  PremiseConsequence(a, b, Choice((a, anode("p1", 0.2))))):
         assert not RO.online_pc_supported(chart)
     assert RO.online_pc_supported(PremiseConsequence(a, b, anode("p1", 0.2, 0.5)))  # BoundedPC
+    assert RO.online_pc_supported(PremiseConsequence(a, b, Not(anode("p1", 0.2))))  # BoundedPC, negated
 
 
 @st.composite
 def bounded_pc_charts(draw):
     """History: any chart the forward pass reads; future: a free part (true included);
     consequence: a window with duration bounds in seconds (a node, true, or a concurrency of
-    them), which TrackedPC leaves (BoundedPC: the starts in bands by age)."""
+    them), or its negation (stop 32), which TrackedPC leaves (BoundedPC: the starts in bands by
+    age)."""
     names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
     window = timed(names) | st.builds(lambda a, b: Concurrent((a, b)), timed(names), timed(names) | st.just(TRUE))
+    window = window | st.builds(Not, window)
     hist = timed(names) | free_parts(names, 3) | st.builds(lambda a, b: Seq((a, b)), timed(names), timed(names))
     chart = PremiseConsequence(draw(hist.filter(R.supported)), draw(free_parts(names, 4)), draw(window))
     assert RO.online_pc_supported(chart)
@@ -360,3 +365,31 @@ def test_bounded_pc_equals_pass_at_rates(chart, hz, n, data):
     for i in range(n):
         v = on.step(m[:, i].tolist())
         assert v == R.robustness_value(c, [r[: i + 1] for r in rows], robustness), i
+
+
+@settings(max_examples=25, **SETTINGS)
+@given(st.data())
+def test_bounded_pc_negated_window_takes_the_band(data):
+    """A consequence ``not W`` (W a window with bounds) beside a future other than true: the
+    negated BoundedPC (before stop 32 refused online), after every sample against the reference
+    and, on longer traces at 10 Hz to 1 kHz, against the offline pass."""
+    names = NAMES[: data.draw(st.sampled_from([2, 3]))]
+    w = data.draw(timed(names) | st.builds(lambda a, b: Concurrent((a, b)), timed(names), timed(names)))
+    fut = data.draw(free_parts(names, 3).filter(lambda f: not isinstance(f, type(TRUE))))
+    hist = data.draw(timed(names) | free_parts(names, 2))
+    chart = PremiseConsequence(hist, fut, Not(w))
+    if not R.supported(hist):
+        reject()
+    hz = data.draw(st.sampled_from([10.0, 50.0, 1000.0]))
+    c = _compiled(chart, 1.0 / hz)
+    on = RO.OnlineRobustness(c)
+    if not ROP.tracked_ok(chart):  # W unbounded: TrackedPC's negated clause
+        assert isinstance(on._root, RO.BoundedPC) and on._root.negated
+    k, n = len(c.node_names), data.draw(st.integers(1, 40))
+    m = data.draw(walks(k, n))
+    for i in range(n):
+        v = on.step(m[:, i].tolist())
+        assert v == R.robustness_value(c, [m[j, : i + 1] for j in range(k)], robustness), i
+        if i < 6:
+            want = ref.robustness(chart, {nm: list(m[j, : i + 1]) for j, nm in enumerate(c.node_names)}, i + 1, 1.0 / hz)
+            assert v == want, (i, v, want)

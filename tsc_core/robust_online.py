@@ -170,9 +170,10 @@ def online_pc_supported(chart) -> bool:
       without bounds or ``not``) under choice and concurrency (:func:`tsc_core.robust_online_pc.neg_clauses`;
       :class:`tsc_core.robust_online_pc.TrackedPC`), or
     - a future as above and a consequence that is one window with any duration bounds (a node,
-      ``true``, or a concurrency of them; :class:`tsc_core.robust_online_band.BoundedPC`: the
-      starts in three bands by age, younger than the lower bound, within the bounds, older than
-      the upper one, each band's vectors mapped together).
+      ``true``, or a concurrency of them), or the negation of one (issue 26 stop 32;
+      :class:`tsc_core.robust_online_band.BoundedPC`: the starts in three bands by age, younger
+      than the lower bound, within the bounds, older than the upper one, each band's vectors
+      mapped together).
 
     What remains outside, and why (the running value is ``-max_m min(h[m], rob(F, [m, now)),
     -rob(C, [m, now)))`` over every switching point ``m`` at once, with the end moving):
@@ -189,7 +190,8 @@ def online_pc_supported(chart) -> bool:
       beside another future: its negation is a min over the cuts inside the max over the
       starts, so every cut of every start would be kept;
     - a ``not X`` in the consequence beside a future other than ``true``, where ``X`` has a
-      duration bound or a ``not`` (``X`` is then no automaton factor);
+      duration bound or a ``not`` (``X`` is then no automaton factor), unless the consequence is
+      ``not W`` alone with ``W`` a window;
     - a history the forward pass does not read (:func:`tsc_core.robust.supported`).
     """
     if not isinstance(chart, C.PremiseConsequence) or not supported(chart.history):
@@ -230,7 +232,7 @@ class OnlineRobustness:
                 " of tsc_core.robust_online.online_pc_supported (future true and a consequence of windows,"
                 " seq(true, W), seq(W, true), not and concurrency; or a future without duration bounds and a"
                 " consequence without them, its nodes and negated parts under choice and concurrency, or one"
-                " window with any bounds)"
+                " window with any bounds or its negation)"
             )
         self.compiled = compiled
         self.index = {name: j for j, name in enumerate(compiled.node_names)}
@@ -276,7 +278,9 @@ class OnlineRobustness:
                 return PCStream(self._build(x.history, True), self._co(x.consequence))
             if tracked_ok(x):
                 return TrackedPC(self._build(x.history, True), x.future, neg_clauses(x.consequence), self.index)
-            return BoundedPC(self._build(x.history, True), x.future, *self._bounds_js(x.consequence), self.index)
+            neg = isinstance(x.consequence, C.Not)
+            w = x.consequence.part if neg else x.consequence
+            return BoundedPC(self._build(x.history, True), x.future, *self._bounds_js(w), self.index, negated=neg)
         if isinstance(x, C.TrueChart):
             return _TrueStream(point)
         if isinstance(x, C.Concurrent) and not point and not _window_like(x):  # both ends free

@@ -1,5 +1,6 @@
 """Premise-consequence charts online with a duration-bounded consequence beside a future other
-than ``true`` (:class:`BoundedPC`, for :class:`tsc_core.robust_online.OnlineRobustness`).
+than ``true`` (:class:`BoundedPC`, for :class:`tsc_core.robust_online.OnlineRobustness`): a window,
+or (issue 26 stop 32) the negation of one.
 
 The running value of ``(H, F, W)`` after ``n`` samples is ``-max_m min(h[m], rob(F, [m, n)),
 -rob(W, [m, n)))``, ``h`` the history's running value, ``F`` a future the max-min automata of
@@ -18,6 +19,12 @@ front keeps the maps' product since it was filled (:class:`_Band`). A start move
 band as it ages, one per sample at most, so the work per sample is a few products of matrices of
 the automaton's size, whatever the sample rate. Every entry is a min or a max of the input
 margins, so the value is exact.
+
+A negated window ``not W`` as the consequence (``negated``): ``-rob(not W, [m, n)) = rob(W, [m,
+n))`` is ``-inf`` outside the bounds and ``min(v[m:n])`` within, so only the band within the
+bounds counts, and there the future's value with the window's running minimum: ``B1`` is then a
+second copy of the automaton whose states read ``min(x_t, v)`` from the start's weight (no
+``B0 -> B1`` entries), and the starts older than the upper bound are dropped.
 """
 
 from __future__ import annotations
@@ -108,10 +115,11 @@ class BoundedPC:
     """The running robustness of ``(H, F, W)`` as the module doc says: ``F`` a future that
     :func:`tsc_core.robust_nfa.nfa_ok` accepts, ``W`` a window of bounds ``lo..hi`` samples (``hi``
     None: no upper bound) whose margin is the min over the views ``js`` (none: ``true``);
-    ``history``: the history's stream, read forward."""
+    ``history``: the history's stream, read forward; ``negated``: the consequence is ``not W``."""
 
-    def __init__(self, history, future, lo: int, hi: int | None, js: list[int], index: Mapping[str, int]) -> None:
-        self.history, self.h = history, -INF
+    def __init__(self, history, future, lo: int, hi: int | None, js: list[int], index: Mapping[str, int],
+                 negated: bool = False) -> None:
+        self.history, self.h, self.negated = history, -INF, negated
         a = build(future)
         S = self.S = len(a.names)
         self.reads = [[index[nm] for nm in ns] for ns in a.names]
@@ -136,12 +144,15 @@ class BoundedPC:
 
     def _map(self, m) -> np.ndarray:
         x = np.array([min([m[j] for j in ns], default=INF) for ns in self.reads])
-        q = -min([m[j] for j in self.js], default=INF)
+        v = min([m[j] for j in self.js], default=INF)
         A = np.full((self.d, self.d), -INF)
         xt = x[self.t0]
         A[self.i00] = xt
-        A[self.i11] = xt
-        A[self.i01] = np.minimum(xt, q)
+        if self.negated:  # B1: the automaton reading min(x_t, v) from the start (rob(W) within the bounds)
+            A[self.i11] = np.minimum(xt, v)
+        else:  # B1: B0 cut by the largest -v since it entered (-rob(W) within the bounds)
+            A[self.i11] = xt
+            A[self.i01] = np.minimum(xt, -v)
         return A
 
     def step(self, w: float, m) -> float:
@@ -149,20 +160,27 @@ class BoundedPC:
         A = self._map(m)
         v = np.full(self.d, -INF)
         v[self.S] = self.h  # the start at this sample, before it reads it
+        if self.negated:
+            v[2 * self.S + 1] = self.h
         self.young.push(v)
         self.young.apply(A)
         self.within.apply(A)
-        self.old = _mv(A, self.old)
+        if not self.negated:  # negated: a start outside the bounds gives -inf, so the old are dropped
+            self.old = _mv(A, self.old)
         while len(self.young) > self.cap_young:  # aged lo: into the bounds
             u = self.young.pop()
             if self.cap_within == 0:
-                np.maximum(self.old, u, out=self.old)
+                if not self.negated:
+                    np.maximum(self.old, u, out=self.old)
             else:
                 self.within.push(u)
         while self.cap_within and len(self.within) > self.cap_within:  # past hi
-            np.maximum(self.old, self.within.pop(), out=self.old)
-        b0 = np.maximum(self.young.value(), self.old)
-        g = max(_MAX(b0[self.final0]), _MAX(self.within.value()[self.final1]))
+            u = self.within.pop()
+            if not self.negated:
+                np.maximum(self.old, u, out=self.old)
+        g = _MAX(self.within.value()[self.final1])
+        if not self.negated:
+            g = max(g, _MAX(np.maximum(self.young.value(), self.old)[self.final0]))
         self.h = self.history.step(INF, m)
         return -float(g)
 
@@ -170,5 +188,9 @@ class BoundedPC:
 def bounded_ok(chart) -> bool:
     """Is ``chart`` a premise-consequence chart for :class:`BoundedPC`: the future an automaton
     (:func:`tsc_core.robust_nfa.nfa_ok`), the consequence a window (a node with any bounds,
-    ``true``, or a concurrency of them)? (The history is the caller's to check.)"""
-    return isinstance(chart, C.PremiseConsequence) and nfa_ok(chart.future) and _window_like(chart.consequence)
+    ``true``, or a concurrency of them) or the negation of one? (The history is the caller's to
+    check.)"""
+    if not isinstance(chart, C.PremiseConsequence) or not nfa_ok(chart.future):
+        return False
+    x = chart.consequence
+    return _window_like(x.part if isinstance(x, C.Not) else x)
