@@ -38,8 +38,8 @@ import numpy as np
 
 import scenarios
 from scenarios.lateral import LANE_OFFSET, ROAD_POSITION, action_centres, steer_offsets
-from tsc_core.monitor import Status
-from tsc_core.rewards import RewardError, paper_reward, paper_stage_values
+from tsc_core.evaluation.rewards import RewardError, paper_reward, paper_stage_values
+from tsc_core.semantics.monitor import Status
 
 EVAL_SEED = 1_000_000  #: validation seeds (evaluations during training, model selection)
 TEST_SEED = 2_000_000  #: held-out test seeds (the final evaluation and the reported numbers)

@@ -3,7 +3,7 @@
 
 :func:`read_meta_dict` reads only a regular file (a FIFO or a device is refused without waiting
 on it) of at most :data:`MAX_META_BYTES`, decodes it as UTF-8, parses strict JSON (no ``NaN`` or
-``Infinity``, at most ``tsc_core.inputs.MAX_NESTING`` levels, duplicate keys named with their
+``Infinity``, at most ``tsc_core.syntax.inputs.MAX_NESTING`` levels, duplicate keys named with their
 lines, no integer of more digits than Python reads) and checks that it is an object whose known
 fields have their JSON types. Every fault is a :class:`MetaFileError` naming the file and the
 field; :func:`agents.policy.read_meta` turns it into a ``CheckpointError`` (exit status 2).
@@ -33,8 +33,8 @@ class MetaFileError(ValueError):
 
 def read_meta_dict(path: str | Path) -> dict[str, Any]:
     """The object in the ``meta.json`` at ``path``, checked (see the module docstring)."""
-    from tsc_core.inputs import InputError, load_json, read_bounded
-    from tsc_core.strictjson import loads_strict
+    from tsc_core.io.strictjson import loads_strict
+    from tsc_core.syntax.inputs import InputError, load_json, read_bounded
 
     p = Path(path)
     try:

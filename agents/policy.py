@@ -56,7 +56,7 @@ class CheckpointMeta:
     version: int = META_VERSION
 
     def to_json(self) -> str:
-        from tsc_core.strictjson import dumps_strict
+        from tsc_core.io.strictjson import dumps_strict
 
         return dumps_strict(asdict(self), indent=2, sort_keys=False) + "\n"
 
@@ -137,7 +137,7 @@ def write_numpy_twin(path: str | Path) -> Path:
     of the ``policy.pt`` they came from. Loading a checkpoint then needs no torch."""
     import torch
 
-    from tsc_core.atomic import atomic_path
+    from tsc_core.io.atomic import atomic_path
 
     folder = Path(path)
     sd = torch.load(folder / "policy.pt", map_location="cpu", weights_only=True)
@@ -166,7 +166,7 @@ def save_checkpoint(path: str | Path, state_dict: dict, meta: CheckpointMeta) ->
     """Write ``policy.pt``, its numpy twin ``policy.npz`` and ``meta.json`` (each atomically)."""
     import torch
 
-    from tsc_core.atomic import atomic_path
+    from tsc_core.io.atomic import atomic_path
 
     out = Path(path)
     out.mkdir(parents=True, exist_ok=True)

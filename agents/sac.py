@@ -34,7 +34,7 @@ from torchrl.envs import EnvBase
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
 
-from tsc_core.strictjson import dumps_strict
+from tsc_core.io.strictjson import dumps_strict
 
 from . import collectors, train_state
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from scenarios.drivers import single_world_path
 from scenarios.follower import lane_leader_one, lane_leaders, rss_brake, rss_brake_one
-from tsc_core.geometry import footprint_corners
+from tsc_core.evaluation.geometry import footprint_corners
 
 __all__ = ["SHIELD_MODES", "ShieldedDriver", "add_shield_arguments", "deploy", "deployed", "shield_of", "standstill_gap_of"]
 

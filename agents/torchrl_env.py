@@ -18,7 +18,7 @@ is the role's sum of its named terms and ``(role, "reward_terms")`` (float32, in
 ``infos[agent]["tsc"]``; training does not change them. The older keyword forms map to a spec:
 ``progress_delta=True`` (with ``reward_mode="progress"``) pays each progress chart term as the
 *change* of the monitor's progress since the last step (a potential-based shaping whose sum over an
-episode telescopes to final minus initial progress, see ``tsc_core.rewards``), with
+episode telescopes to final minus initial progress, see ``tsc_core.evaluation.rewards``), with
 ``robustness_shaping = w > 0`` adding ``w / d(s_0) * tanh(rho / shaping_scale)`` to the potential
 (``rho``: the margin of the views the next progress needs); the level reward pays as long as the
 monitor stays in a state, so standing still in an intermediate node earns forever (the failure the

@@ -307,8 +307,8 @@ def run(args: argparse.Namespace) -> int:
     for r, lr in learners.items():
         save_role(out / r, r, lr.actor_net, evaluation,
                   {"env_steps": result.env_steps, "updates": result.updates, "wall_s": round(train_wall, 1)})
-    from tsc_core.atomic import atomic_write
-    from tsc_core.strictjson import dumps_strict
+    from tsc_core.io.atomic import atomic_write
+    from tsc_core.io.strictjson import dumps_strict
 
     atomic_write(out / "eval.json", (dumps_strict(evaluation, indent=2) + "\n").encode("utf-8"))
     _plot_curve(out / "curve.png", result.log, f"{args.scenario} {'+'.join(roles)} ({args.reward})")
@@ -382,7 +382,7 @@ def _plot_curve(path: Path, log: list[dict], title: str) -> None:
 def main(args: argparse.Namespace) -> int:
     import sys
 
-    from tsc_core.exitstatus import EXIT_USAGE
+    from tsc_core.io.exitstatus import EXIT_USAGE
 
     from .policy import CheckpointError
 

@@ -42,8 +42,8 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from tsc_core.atomic import atomic_path, atomic_write
-from tsc_core.strictjson import dumps_strict
+from tsc_core.io.atomic import atomic_path, atomic_write
+from tsc_core.io.strictjson import dumps_strict
 
 FORMAT = 1  #: version of the state file's layout
 STATE_DIR = "state"

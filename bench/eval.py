@@ -51,7 +51,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from tsc_core.exitstatus import EXIT_OK, EXIT_USAGE
+from tsc_core.io.exitstatus import EXIT_OK, EXIT_USAGE
 
 __all__ = ["add_eval_arguments", "cmd_eval", "run_eval"]
 
@@ -185,7 +185,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     except (ValueError, scenarios.UnknownScenario, scenarios.ScenarioPluginError, scenarios.ParamsError) as exc:
         print(f"tscbench eval: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    from tsc_core.strictjson import dumps_strict
+    from tsc_core.io.strictjson import dumps_strict
 
     print(dumps_strict(out))
     return EXIT_OK

@@ -148,7 +148,7 @@ class LockstepRunner:
 
     def __init__(self, cfg: Any, K: int, factory: Callable[[Any], Any], make: Callable[..., Any]) -> None:
         import scenarios
-        from tsc_core.recorded import AtomRecord
+        from tsc_core.evaluation.recorded import AtomRecord
 
         if int(K) < 1:
             raise ValueError(f"lockstep K must be >= 1, got {K!r}")
@@ -224,7 +224,7 @@ class LockstepRunner:
         """Episodes ``(k, at)`` (episode ``k``: seed ``cfg.seed + k``; ``at`` as in
         :meth:`bench.run.EpisodeRunner.run`, None: ``cfg.at``); ``finished(record)`` for each,
         in the order they end. ``tagged``: items ``(k, at, tag)``, and ``finished(record, tag,
-        atom_record)`` (the episode's :class:`tsc_core.recorded.AtomRecord`, valid during the call)."""
+        atom_record)`` (the episode's :class:`tsc_core.evaluation.recorded.AtomRecord`, valid during the call)."""
         queue = deque(tuple(it) + (None,) * (3 - len(it)) for it in items)
         core, role = self.core, self.role
         first = [queue.popleft() for _ in range(min(self.K, len(queue)))]

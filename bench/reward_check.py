@@ -62,7 +62,7 @@ from typing import Any
 import numpy as np
 
 from bench.reward_check_plan import DEFAULT_EPISODES, Plan, prepare
-from tsc_core.exitstatus import EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
+from tsc_core.io.exitstatus import EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
 
 __all__ = ["DEGENERATE", "SUCCESS_FLOOR", "add_reward_check_arguments", "check_flags", "cmd_reward_check",
            "discounted_return", "earns_half", "format_report", "run_check", "train_hook"]
@@ -386,7 +386,7 @@ def cmd_reward_check(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     report = run_check(plan, progress=not args.no_progress)
     if args.json:
-        from tsc_core.strictjson import dumps_strict
+        from tsc_core.io.strictjson import dumps_strict
 
         print(dumps_strict(report))
         for f in report["flags"]:

@@ -174,7 +174,7 @@ class EpisodeRunner:
         controller's ``end`` and faults (``controller``: default this runner's; ``b``: the core's world,
         :mod:`bench.lockstep` runs several)."""
         from bench.report.episode import EpisodeRecord
-        from tsc_core.recorded import check_recorded, explain_recorded
+        from tsc_core.evaluation.recorded import check_recorded, explain_recorded
 
         cfg, core, role = self.cfg, self.core, self.role
         controller = self.controller if controller is None else controller
@@ -188,7 +188,7 @@ class EpisodeRunner:
         }
         signals = {f"{r}.{a}": arr for r, d in states.items() for a, arr in d.items()}
         # the offline checks reuse the atoms' values and margins and the letters the core computed at
-        # every sample of the episode (tsc_core.recorded): no view is evaluated again
+        # every sample of the episode (tsc_core.evaluation.recorded): no view is evaluated again
         atoms = rec.atom_cache()
         charts = {name: check_recorded(core.compiled[name], atoms, times, core.dt, letters=rec.letters[:n, c])
                   for c, name in enumerate(core.chart_names)}
@@ -234,7 +234,7 @@ class EpisodeRunner:
 
     def _record(self, cap: int):
         """The episode's record of atom values, margins and letters (reused across episodes)."""
-        from tsc_core.recorded import AtomRecord
+        from tsc_core.evaluation.recorded import AtomRecord
 
         rec = getattr(self, "_rec", None)
         if rec is None or len(rec.values) < cap:

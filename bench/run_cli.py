@@ -12,7 +12,7 @@ from pathlib import Path
 
 from bench.config import BenchConfig, BenchError, other_drivers, scenario_role
 from bench.run import run_bench
-from tsc_core.exitstatus import EXIT_USAGE
+from tsc_core.io.exitstatus import EXIT_USAGE
 
 
 def add_run_arguments(p) -> None:

@@ -48,9 +48,9 @@ from pathlib import Path
 
 from bench.config import BenchConfig, BenchError, other_drivers, scenario_role
 from bench.run import reward_meta, run_episodes
-from tsc_core.atomic import atomic_write
-from tsc_core.exitstatus import EXIT_INVALID, EXIT_OK, EXIT_USAGE
-from tsc_core.strictjson import dumps_strict
+from tsc_core.io.atomic import atomic_write
+from tsc_core.io.exitstatus import EXIT_INVALID, EXIT_OK, EXIT_USAGE
+from tsc_core.io.strictjson import dumps_strict
 
 __all__ = ["SCHEMA", "behaviour_row", "format_stress_table", "run_stress"]
 

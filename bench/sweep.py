@@ -47,8 +47,8 @@ def write_trace(out_dir: str | os.PathLike, rec) -> Path:
     """Write ``rec``'s full-rate trajectory (every entity attribute) as traces/episode-NNN.csv, atomically."""
     import numpy as np
 
-    from tsc_core.atomic import atomic_path
-    from tsc_core.trace import write_csv
+    from tsc_core.io.atomic import atomic_path
+    from tsc_core.io.trace import write_csv
 
     path = trace_path(out_dir, rec.episode)
     path.parent.mkdir(parents=True, exist_ok=True)

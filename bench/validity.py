@@ -70,7 +70,7 @@ def _sample(t: np.ndarray, tau: float) -> int:
 
 def _touching_pairs(states: Mapping[str, Mapping[str, np.ndarray]], ents: Sequence[str], k: int) -> list[tuple[str, str]]:
     from scenarios.safety import footprints
-    from tsc_core.geometry import polygon_distance
+    from tsc_core.evaluation.geometry import polygon_distance
 
     ents = [e for e in ents if e in states]
     if len(ents) < 2:

@@ -26,7 +26,7 @@ import scenarios
 from scenarios import safety
 from scenarios.drivers import DRIVERS
 from scenarios.zipper.training import PROGRAMS, WideB
-from tsc_core.geometry import footprint_corners, rects_collide
+from tsc_core.evaluation.geometry import footprint_corners, rects_collide
 
 SEED = 3_000_000  #: this harness's seeds (neither training, validation nor the test seeds)
 LANES = ((-4.0, 0.0), (0.0, 4.0))

@@ -5,7 +5,7 @@ roles, chart files, reward charts per role, spawn distribution, a frozen :class:
 subclass). :class:`ScenarioCore` owns the loop for ``B`` worlds at once (a leading batch axis on
 every array, no Python loop over worlds or vehicles in a step): dynamics (:mod:`scenarios.sim`),
 collisions, leaving the road, blocked areas, one exact DFA monitor per chart
-(:class:`tsc_core.bank.MonitorBank`, letters from :class:`tsc_core.letters.Letters`), named
+(:class:`tsc_core.semantics.bank.MonitorBank`, letters from :class:`tsc_core.evaluation.letters.Letters`), named
 reward terms per role, observations per role, termination and truncation. A single world
 (``B = 1``) steps through :class:`scenarios.single_world.SingleWorld` (the glue on Python floats, the
 outputs built on first read) and :mod:`scenarios.lean`. The PettingZoo env (the
@@ -24,9 +24,9 @@ Rewards per role (:mod:`scenarios.reward_terms`, selected by the core's ``reward
 :class:`~scenarios.reward_spec.RewardSpec`; the defaults described here): one named term per reward
 chart of the role, plus safety terms, summed explicitly. A spec can pay progress terms as their
 change with a robustness bonus, or replace a role's chart terms by terms on any chart (bonuses,
-weights, Eq. 3 pay); every term is in ``terms`` and the infos. A default chart term is Eq. 3 of the seed paper (``tsc_core.rewards.paper_reward``, memoryless)
+weights, Eq. 3 pay); every term is in ``terms`` and the infos. A default chart term is Eq. 3 of the seed paper (``tsc_core.evaluation.rewards.paper_reward``, memoryless)
 for a chart that is a sequence of nodes when ``reward_mode == "paper"``, and otherwise the monitor's
-progress reward (``tsc_core.rewards.progress_reward``; always for premise-consequence charts). Chart
+progress reward (``tsc_core.evaluation.rewards.progress_reward``; always for premise-consequence charts). Chart
 terms are paid on every ``reward_period``-th decision (the paper: every 5th) and are 0 on the other
 steps. Safety terms are paid on the step the event happens (and that step ends the episode):
 ``collision`` (``-collision_penalty``), ``offroad`` (``-offroad_penalty``), and where the scenario
@@ -46,7 +46,7 @@ beyond ``+-obs_range`` [m], heading beyond ``+-pi``, speed outside the vehicle l
 observation is clipped into the box), or, with ``end_when_decided``, every reward chart of the
 agents either violated for good or holding on ``[0, now]``.
 
-Letters: see :mod:`tsc_core.letters` (a handful of numpy calls for all letters of all charts).
+Letters: see :mod:`tsc_core.evaluation.letters` (a handful of numpy calls for all letters of all charts).
 """
 
 from __future__ import annotations
@@ -59,10 +59,10 @@ from typing import Any
 import numpy as np
 
 from tsc_core import Status
-from tsc_core.bank import MonitorBank
-from tsc_core.geometry import axis_aligned_box
-from tsc_core.letters import BoxOverlap as _BoxOverlap
-from tsc_core.letters_one import Fallbacks
+from tsc_core.evaluation.geometry import axis_aligned_box
+from tsc_core.evaluation.letters import BoxOverlap as _BoxOverlap
+from tsc_core.evaluation.letters_one import Fallbacks
+from tsc_core.semantics.bank import MonitorBank
 
 from .bundle import bundle as _bundle
 from .declaration import Params, ParamsError, Scenario
@@ -227,7 +227,7 @@ class ScenarioCore(SingleWorld):
         if lean and B != 1:
             raise ValueError(f"the lean path steps one world, got batch_size={B}")
         #: times the B = 1 scalar mirror handed work to the batched code, by reason (always empty
-        #: on the batched path; see :class:`tsc_core.letters_one.Fallbacks`)
+        #: on the batched path; see :class:`tsc_core.evaluation.letters_one.Fallbacks`)
         self.fallbacks = Fallbacks()
         self._lean = LeanStep(self) if (B == 1 if lean is None else lean) else None
         self._lists: tuple | None = None  # its term values and rewards of world 0

@@ -2,10 +2,10 @@
 
 Owns the per-(scenario class, sample period) cache :func:`bundle` (keyed by the class, not its
 id, so a class registered with ``replace=True`` compiles its own charts): the chart files, their compiled
-charts, the fast letters (:class:`tsc_core.letters.Letters`), which charts are sequences of nodes
+charts, the fast letters (:class:`tsc_core.evaluation.letters.Letters`), which charts are sequences of nodes
 (Eq. 3 of the seed paper applies), their progress tables, the regions of their boards, the
 tables of the charts without a full table over the letters the state can produce
-(:mod:`tsc_core.tabulate`), and :func:`paper_table` (Eq. 3 per letter).
+(:mod:`tsc_core.semantics.tabulate`), and :func:`paper_table` (Eq. 3 per letter).
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 
 from tsc_core import ChartFile, CompiledChart
-from tsc_core.letters import Letters
-from tsc_core.rewards import paper_stage_values, progress_table
-from tsc_core.tabulate import Tabulated, feasible_letters, tabulate
+from tsc_core.evaluation.letters import Letters
+from tsc_core.evaluation.rewards import paper_stage_values, progress_table
+from tsc_core.semantics.tabulate import Tabulated, feasible_letters, tabulate
 
 from .declaration import Scenario
 

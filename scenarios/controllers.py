@@ -11,7 +11,7 @@ Per-episode protocol (attach with ``scenarios.make(..., controllers={"b": ctrl})
 
 ``info`` holds at least ``"t"`` [s], ``"role"``, ``"dt"`` [s] (one decision: ``action_repeat`` sim steps), ``"roles"`` (all
 vehicle names in order), ``"state"`` = ``{entity: {"x", "y", "heading", "v", "length", "width"}}``
-(floats, SI units), ``"regions"`` = ``{name: tsc_core.world.Region}`` and ``"params"`` (the
+(floats, SI units), ``"regions"`` = ``{name: tsc_core.syntax.world.Region}`` and ``"params"`` (the
 scenario's frozen Params). ``observation`` is the role's observation (see
 ``ScenarioCore.observation_names``).
 

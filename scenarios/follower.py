@@ -100,7 +100,7 @@ def lane_leader_one(x: Sequence[float], y: Sequence[float], cos: Sequence[float]
                     wheelbase: float = 2.8) -> tuple[float, int]:
     """The own-lane leader of vehicle ``i`` of one world on Python floats: ``(gap, j)`` equal to
     ``lane_leaders(c[..., 0], c[..., 1], y, [i], lanes)``'s own-lane part (gap ``inf`` and ``j = -1``
-    where none) for the footprints ``c = tsc_core.geometry.footprint_corners(x, y, heading, length,
+    where none) for the footprints ``c = tsc_core.evaluation.geometry.footprint_corners(x, y, heading, length,
     width, wheelbase)`` with ``cos`` / ``sin`` of the headings (numpy's, of the same array).
 
     The same IEEE operations in the same order as the numpy code (corners, then minima / maxima in

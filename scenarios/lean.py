@@ -5,9 +5,9 @@ world (the PettingZoo env): at ``B = 1`` a step of the batched path is about a h
 calls on arrays of two or three elements, so their fixed cost dominates. Here the kinematic
 bicycle step, the footprint corners with their axes and extents (one loop per vehicle),
 collisions, leaving the road, blocked areas, every atom, view and letter
-(:class:`tsc_core.letters_one.OneWorld`, one flat pass) and the follower features are computed on
+(:class:`tsc_core.evaluation.letters_one.OneWorld`, one flat pass) and the follower features are computed on
 Python floats with the same IEEE operations in the same order as the numpy code (``np.minimum`` /
-``np.maximum`` as :func:`tsc_core.scalar_geometry.mn` / ``mx``; square roots by ``math.sqrt``,
+``np.maximum`` as :func:`tsc_core.evaluation.scalar_geometry.mn` / ``mx``; square roots by ``math.sqrt``,
 correctly rounded as ``np.sqrt``); the transcendental functions (cos, sin, tan) stay numpy calls
 on the same arrays as the batched path (the sample's cos / sin of the headings are reused by the
 next step's first simulation step when the headings' bytes are unchanged), and the observations
@@ -15,12 +15,12 @@ keep a few vectorised numpy calls. Work done once: the footprints' half-dimensio
 dimensions (an episode); work done only where used: a footprint's axes and extents, where no
 footprint can be degenerate (positions below 1e9, footprints of at least 1 mm) and no box atom
 or follower reads them; the atom values, from the margins where those are finite
-(:meth:`tsc_core.letters_one.OneWorld.margins`). Results are equal to the batched path bit for
+(:meth:`tsc_core.evaluation.letters_one.OneWorld.margins`). Results are equal to the batched path bit for
 bit (``tests/test_lean_step.py`` and ``tests/test_lean_sample_paths.py`` compare observations,
 rewards, terms, flags, margins, letters, monitor states and verdicts over seeded episodes and
 generated states and params of every registered scenario); where they could differ (a non-finite or huge state, a degenerate
 footprint or zero wheelbase, a margin within rounding of 0) the step falls back to the batched
-code, and counts it in the core's :class:`~tsc_core.letters_one.Fallbacks` (``core.fallbacks``;
+code, and counts it in the core's :class:`~tsc_core.evaluation.letters_one.Fallbacks` (``core.fallbacks``;
 ``tests/test_fallbacks.py`` holds it at 0 on seeded episodes). ``scripts/bench_lean.py`` times
 both paths side by side.
 """
@@ -33,12 +33,12 @@ from typing import Any
 
 import numpy as np
 
-from tsc_core.geometry import _REFINE_REL, rects_collide
-from tsc_core.letters import BoxOverlap
-from tsc_core.letters_one import Fallbacks
-from tsc_core.scalar_geometry import box_consts, box_margins, needs_refine, rect_margin
-from tsc_core.scalar_geometry import extents as _extents
-from tsc_core.scalar_geometry import rect_axes as _rect_axes
+from tsc_core.evaluation.geometry import _REFINE_REL, rects_collide
+from tsc_core.evaluation.letters import BoxOverlap
+from tsc_core.evaluation.letters_one import Fallbacks
+from tsc_core.evaluation.scalar_geometry import box_consts, box_margins, needs_refine, rect_margin
+from tsc_core.evaluation.scalar_geometry import extents as _extents
+from tsc_core.evaluation.scalar_geometry import rect_axes as _rect_axes
 
 from .follower import FEATURE_BOX, FEATURES, GAP_CAP
 from .safety import LANE_OVERLAP

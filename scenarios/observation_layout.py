@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from tsc_core.views import format_atom
+from tsc_core.syntax.views import format_atom
 
 from .follower import FEATURE_BOX, FEATURES
 
@@ -48,7 +48,7 @@ class ObservationLayout:
 def observation_layout(scenario: Any, roles: Sequence[str], compiled: Mapping[str, Any], letters: Any, params: Any,
                        limits: Any) -> ObservationLayout:
     """The layout of ``scenario``'s observations (``compiled``: chart name -> compiled chart,
-    ``letters``: the bundle's :class:`tsc_core.letters.Letters`, ``limits``: the vehicles' limits)."""
+    ``letters``: the bundle's :class:`tsc_core.evaluation.letters.Letters`, ``limits``: the vehicles' limits)."""
     lt, p = letters, params
     n_atoms = len(lt.atoms)
     N = len(roles)

@@ -168,7 +168,7 @@ class _SigintWatch:
 
     While active (in the main thread), a SIGINT sets :attr:`seen` and then does what the old
     handler did. :meth:`reraise_signal` re-raises ``exc`` when it is the user's signal (a SIGINT
-    seen here, or SIGTERM / SIGHUP as :class:`tsc_core.exitstatus.Interrupted`)."""
+    seen here, or SIGTERM / SIGHUP as :class:`tsc_core.io.exitstatus.Interrupted`)."""
 
     def __init__(self) -> None:
         self.seen = False
@@ -202,7 +202,7 @@ class _SigintWatch:
             self._old = None
 
     def reraise_signal(self, exc: BaseException) -> None:
-        from tsc_core.exitstatus import Interrupted
+        from tsc_core.io.exitstatus import Interrupted
 
         if isinstance(exc, Interrupted) or (isinstance(exc, KeyboardInterrupt) and self.seen):
             raise exc

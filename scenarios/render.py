@@ -3,7 +3,7 @@
 A frame shows the road seen from above: lanes as grey strips with solid edge lines and dashed
 markings between adjacent lanes, boxes and polygons (a construction area, a merge zone) hatched
 orange with their name, and the vehicles as rotated rectangles (their footprint, see
-:func:`tsc_core.geometry.footprint_corners`; ``x, y`` is the rear-axle centre) with a windscreen
+:func:`tsc_core.evaluation.geometry.footprint_corners`; ``x, y`` is the rear-axle centre) with a windscreen
 that shows which way they face. Each vehicle carries a tag in its colour: its role and, where
 ``labels`` gives one, the chart node it is in (``"a: A2"``). Small tick labels along the bottom
 edge give x in metres.
@@ -43,15 +43,15 @@ from typing import Any
 
 import numpy as np
 
-from tsc_core.atomic import atomic_path
-from tsc_core.geometry import footprint_corners
-from tsc_core.palette import AREA_EDGE, AREA_FACE, AREA_TEXT, PALETTE
-from tsc_core.world import Region
+from tsc_core.drawing.palette import AREA_EDGE, AREA_FACE, AREA_TEXT, PALETTE
+from tsc_core.evaluation.geometry import footprint_corners
+from tsc_core.io.atomic import atomic_path
+from tsc_core.syntax.world import Region
 
 __all__ = ["ROLE_COLORS", "TopDownRenderer", "render_topdown", "save_animation"]
 
 #: Colours given to vehicles without a ``color``, in the order they appear in ``vehicles``.
-ROLE_COLORS = PALETTE  # the one palette (tsc_core.palette): plots, renders and drawings agree
+ROLE_COLORS = PALETTE  # the one palette (tsc_core.drawing.palette): plots, renders and drawings agree
 
 _BACKGROUND = "#d9e3d0"  # verge
 _ASPHALT = "#8a8d91"
@@ -201,7 +201,7 @@ class TopDownRenderer:
         """One frame, ``(height_px, width_px, 3)`` uint8 RGB.
 
         Args:
-            regions: name -> :class:`~tsc_core.world.Region` (lanes, boxes, polygons).
+            regions: name -> :class:`~tsc_core.syntax.world.Region` (lanes, boxes, polygons).
             vehicles: dicts with ``name``, ``x``, ``y`` [m] (rear-axle centre), ``heading`` [rad],
                 ``length``, ``width`` [m], optional ``wheelbase`` [m] (default 2.8) and ``color``
                 (any matplotlib colour; default :data:`ROLE_COLORS` in list order).

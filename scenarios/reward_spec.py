@@ -16,7 +16,7 @@ progress, paid as its level every ``reward_period``-th step. A spec can
 
 - pay the defaults' progress terms (all of them in ``progress`` mode, the premise-consequence ones
   in ``paper`` mode) as their change since the last step, with a robustness bonus towards the next
-  node (``delta@W,SCALE``; a potential-based shaping, see ``tsc_core.rewards``), and
+  node (``delta@W,SCALE``; a potential-based shaping, see ``tsc_core.evaluation.rewards``), and
 - replace a role's chart terms by explicit :class:`ChartTerm` s on any of the scenario's charts
   (``ROLE=CHART...``; the role's defaults are then dropped, the safety terms stay).
 

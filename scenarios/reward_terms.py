@@ -13,9 +13,9 @@ A chart term's *level* is, for a :class:`~scenarios.reward_spec.ChartTerm`:
 - ``paper``: Eq. 3 of the current letter (:func:`scenarios.bundle.paper_table`; a one-view chart:
   1 while its view holds, else -1); ``cost``: the same clipped to at most 0 (a one-view chart: 0
   while its view holds, else -1);
-- otherwise the monitor's progress (``tsc_core.rewards.progress_table``; -1 once violated for
-  good), plus the robustness bonus ``tsc_core.rewards.progress_reward(..., shaping, scale)`` with
-  the views' margins combined from the atoms' (:func:`tsc_core.recorded.view_columns`), plus the
+- otherwise the monitor's progress (``tsc_core.evaluation.rewards.progress_table``; -1 once violated for
+  good), plus the robustness bonus ``tsc_core.evaluation.rewards.progress_reward(..., shaping, scale)`` with
+  the views' margins combined from the atoms' (:func:`tsc_core.evaluation.recorded.view_columns`), plus the
   hold bonus ``hold * tanh(rho / hold_scale)`` (rho: the margin of the latest node, in sequence
   order, whose view holds now; only while the chart can still hold), and ``violated`` in place of
   the level once the chart is violated for good.
@@ -43,9 +43,9 @@ from typing import Any
 
 import numpy as np
 
-from tsc_core.recorded import view_columns
-from tsc_core.rewards import ProgressTable, RewardError, paper_stage_values, progress_reward, progress_table
-from tsc_core.view_syntax import And, BoolConst, Not, Or
+from tsc_core.evaluation.recorded import view_columns
+from tsc_core.evaluation.rewards import ProgressTable, RewardError, paper_stage_values, progress_reward, progress_table
+from tsc_core.syntax.view_syntax import And, BoolConst, Not, Or
 
 from .bundle import paper_table
 from .reward_spec import ChartTerm, RewardSpec, RewardSpecError
@@ -267,7 +267,7 @@ class RewardTerms:
             level = value
             if v >= 0:
                 vv, vm = vv_all[v], vm_all[v]
-                if t.shaping:  # tsc_core.rewards.progress_reward on floats
+                if t.shaping:  # tsc_core.evaluation.rewards.progress_reward on floats
                     need = _at_int(needed, st)
                     rho = math.inf
                     for j, m in enumerate(vm):
@@ -368,7 +368,7 @@ def _at(tab: Any, k: int) -> float:
     as the batched path reads it: the same float)."""
     if type(tab) is list:
         return tab[k]
-    if getattr(tab, "dtype", None) is np.float64 and hasattr(tab, "at"):  # tsc_core.rewards' on-demand values
+    if getattr(tab, "dtype", None) is np.float64 and hasattr(tab, "at"):  # tsc_core.evaluation.rewards' on-demand values
         return tab.at(k)
     return float(np.asarray(tab[np.array([k])], dtype=np.float64)[0])
 
@@ -377,7 +377,7 @@ def _at_int(tab: Any, k: int) -> int:
     """``tab[k]`` as an int (a list, an int64 on-demand table's ``at``, or an int64 array)."""
     if type(tab) is list:
         return tab[k]
-    if getattr(tab, "dtype", None) is np.int64 and hasattr(tab, "at"):  # tsc_core.rewards' on-demand values
+    if getattr(tab, "dtype", None) is np.int64 and hasattr(tab, "at"):  # tsc_core.evaluation.rewards' on-demand values
         return tab.at(k)
     return int(tab[np.array([k])][0])
 

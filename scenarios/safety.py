@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tsc_core.geometry import footprint_corners, polygon_distance
+from tsc_core.evaluation.geometry import footprint_corners, polygon_distance
 
 __all__ = [
     "LANE_OVERLAP",

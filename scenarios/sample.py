@@ -1,10 +1,10 @@
 """One sample of the batched core: footprints, safety flags, atom margins, letters, observations.
 
 Owns the evaluation of the worlds' current state that :class:`scenarios.base.ScenarioCore` runs
-at every sample (:func:`compute`): the footprint corners (as :func:`tsc_core.geometry.footprint_corners`,
+at every sample (:func:`compute`): the footprint corners (as :func:`tsc_core.evaluation.geometry.footprint_corners`,
 same operations in the same order), collisions (bounding-circle broad phase on the rear axles, the
 exact rectangle test on candidates), leaving the road, blocked areas, the atoms / views / letters
-of every chart (:class:`tsc_core.letters.Letters`), and the clipped observations with their
+of every chart (:class:`tsc_core.evaluation.letters.Letters`), and the clipped observations with their
 out-of-bounds flag, written into preallocated work buffers (:class:`Scratch`).
 """
 
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from tsc_core.geometry import overlap_margin, rects_collide
+from tsc_core.evaluation.geometry import overlap_margin, rects_collide
 
 from .follower import follower_features
 
@@ -22,7 +22,7 @@ __all__ = ["PolyOverlap", "Scratch", "compute", "reduce_last"]
 
 
 _U0 = np.array([-1.0, 1.0, 1.0, -1.0])  # footprint corners in (length/2, width/2) units: x
-_U1 = np.array([-1.0, -1.0, 1.0, 1.0])  # and y (tsc_core.geometry._UNIT_CORNERS)
+_U1 = np.array([-1.0, -1.0, 1.0, 1.0])  # and y (tsc_core.evaluation.geometry._UNIT_CORNERS)
 
 
 class Scratch:
@@ -60,7 +60,7 @@ def reduce_last(op: np.ufunc, a: np.ndarray, out: np.ndarray) -> np.ndarray:
 
 
 class PolyOverlap:
-    """Footprints overlapping a general convex region (:func:`tsc_core.geometry.overlap_margin`)."""
+    """Footprints overlapping a general convex region (:func:`tsc_core.evaluation.geometry.overlap_margin`)."""
 
     def __init__(self, poly: np.ndarray) -> None:
         self.poly = poly
@@ -73,7 +73,7 @@ def compute(core: Any, buf: np.ndarray, S: Scratch) -> tuple[np.ndarray, np.ndar
     """Flags (into ``S.F``), margins (``S.M``), out-of-bounds (``S.oob``) of the worlds in ``buf``
     ``(b, 7, N)``; returns (view values, letters, observations float32 (b, d))."""
     x, y = buf[:, 0], buf[:, 1]
-    # footprints, as tsc_core.geometry.footprint_corners (same operations, same order)
+    # footprints, as tsc_core.evaluation.geometry.footprint_corners (same operations, same order)
     c, s_, A, ly, t1 = S.c, S.s, S.A, S.ly, S.t1
     np.cos(buf[:, 2], out=c)
     np.sin(buf[:, 2], out=s_)

@@ -15,7 +15,7 @@ Defaults: ``L = 2.8`` m (:data:`WHEELBASE`), ``dt = 0.02`` s (:data:`DT`).
 
 Hot path: :func:`step_inplace` updates a :class:`BatchState` in place, allocating
 nothing after the first call (scratch buffers live on the state). Collision,
-off-road and region checks use :mod:`tsc_core.geometry` on all footprints at once.
+off-road and region checks use :mod:`tsc_core.evaluation.geometry` on all footprints at once.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tsc_core.geometry import box_overlap_margin, footprint_corners, rects_collide
+from tsc_core.evaluation.geometry import box_overlap_margin, footprint_corners, rects_collide
 
 __all__ = [
     "DEFAULT_LIMITS",
@@ -167,7 +167,7 @@ class BatchState:
         return BatchState(**{name: getattr(self, name)[index] for name in _FIELDS})
 
     def footprints(self) -> FloatArray:
-        """Footprint corners ``(B, N, 4, 2)`` [m]; see :func:`tsc_core.geometry.footprint_corners`."""
+        """Footprint corners ``(B, N, 4, 2)`` [m]; see :func:`tsc_core.evaluation.geometry.footprint_corners`."""
         return footprint_corners(
             self.x, self.y, self.heading, self.length, self.width, self.wheelbase
         )
@@ -272,7 +272,7 @@ def pairwise_collisions(state: BatchState) -> BoolArray:
 
     Each unordered pair is tested once: a bounding-circle broad phase (centre distance
     below the sum of half-diagonals) selects candidates, which are then tested
-    exactly with :func:`tsc_core.geometry.rects_collide` (equal to ``footprints_collide``; touching footprints
+    exactly with :func:`tsc_core.evaluation.geometry.rects_collide` (equal to ``footprints_collide``; touching footprints
     do not collide).
     """
     B, N = state.shape

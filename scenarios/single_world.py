@@ -192,8 +192,8 @@ class SingleWorld:
         its states before the step, the letters, the safety flags, out of bounds and whether step
         ``k`` pays the chart terms. They are memoised per key (``_memo``, at most :attr:`MEMO_MAX`
         entries, then emptied): a known key replays the monitor transition
-        (:meth:`MonitorBank.advance_one <tsc_core.bank.MonitorBank.advance_one>`) and returns the
-        memoised terms and rewards (tuples: shared by the steps of that key); an unknown one runs :meth:`MonitorBank.step <tsc_core.bank.MonitorBank.step>` and
+        (:meth:`MonitorBank.advance_one <tsc_core.semantics.bank.MonitorBank.advance_one>`) and returns the
+        memoised terms and rewards (tuples: shared by the steps of that key); an unknown one runs :meth:`MonitorBank.step <tsc_core.semantics.bank.MonitorBank.step>` and
         :meth:`RewardTerms.compute_one <scenarios.reward_terms.RewardTerms.compute_one>` and keeps
         their results. Not memoised: the terms where the spec has general terms (margins and levels
         enter them: computed every step), anything while a chart is stepped on its lazy automaton.

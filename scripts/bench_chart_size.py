@@ -28,10 +28,10 @@ import time
 
 import numpy as np
 
-from tsc_core import automata as A
-from tsc_core.charts import TRUE, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, concurrent, seq
-from tsc_core.monitor import OnlineMonitor, check_trace, compile_chart
-from tsc_core.world import VEHICLE, BulletinBoard
+from tsc_core.semantics import automata as A
+from tsc_core.semantics.monitor import OnlineMonitor, check_trace, compile_chart
+from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, concurrent, seq
+from tsc_core.syntax.world import VEHICLE, BulletinBoard
 
 N = 2000
 

@@ -1,4 +1,4 @@
-"""Benchmark: the cost of explaining a verdict (tsc_core.explain) next to the offline check itself.
+"""Benchmark: the cost of explaining a verdict (tsc_core.evaluation.explain) next to the offline check itself.
 
 Plays one zipper episode for each of the three violating B controllers of
 ``tests/report_b_controllers.py`` (they stop, cut in, drive into the works; A and C scripted),
@@ -21,10 +21,10 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
 
-    import tsc_core.explain as X
+    import tsc_core.evaluation.explain as X
     from bench.config import BenchConfig
     from bench.run import EpisodeRunner
-    from tsc_core.monitor import check_trace
+    from tsc_core.semantics.monitor import check_trace
 
     cases = []
     for name in ("Stopper", "CutIn", "IntoWorks"):

@@ -20,8 +20,8 @@ import time
 import numpy as np
 
 from tsc_core import ChartFileError, check, loads
-from tsc_core.trace import Trace
-from tsc_core.view_syntax import And, Compare, Geo, Not, Or
+from tsc_core.io.trace import Trace
+from tsc_core.syntax.view_syntax import And, Compare, Geo, Not, Or
 
 
 def chart_text(n: int) -> str:

@@ -2,7 +2,7 @@
 
 Run: ``python scripts/bench_lean.py [--steps 300] [--repeats 30]``. For every registered scenario
 two PettingZoo envs take the same seeded random actions, one on the lean path (the default at
-``B = 1``: :mod:`scenarios.lean`, :mod:`tsc_core.letters_one`) and one with the lean path switched
+``B = 1``: :mod:`scenarios.lean`, :mod:`tsc_core.evaluation.letters_one`) and one with the lean path switched
 off (``env.core._lean = None``: :func:`scenarios.sample.compute` and the batched letters). Printed:
 microseconds per env step and per sample evaluation (the core's ``_compute``), each the minimum
 over ``--repeats`` blocks of ``--steps`` calls of process CPU time (robust to other load on the

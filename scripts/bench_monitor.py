@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from tsc_core import load, shipped_chart
-from tsc_core.monitor import check_trace, final_states, verdict_of_state, verdicts_batch
+from tsc_core.semantics.monitor import check_trace, final_states, verdict_of_state, verdicts_batch
 
 DT = 0.02
 N = 2000

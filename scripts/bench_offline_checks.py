@@ -1,5 +1,5 @@
 """Benchmark: the bench's offline checks per episode, from the core's recorded atoms and letters
-(:mod:`tsc_core.recorded`, what ``bench.run`` does now) against evaluating every view again from
+(:mod:`tsc_core.evaluation.recorded`, what ``bench.run`` does now) against evaluating every view again from
 the recorded signals (``check_trace`` + ``explain``, what it did before), in the same run.
 
 For each scenario, ``--episodes`` seeded bench episodes of the role under test driven by its
@@ -42,8 +42,8 @@ def same(a, b) -> bool:
 
 def views_again(core, signals: dict, t: np.ndarray) -> tuple[dict, dict]:
     """The old offline part: every view evaluated from the signals, for the checks and again for the explanations."""
-    from tsc_core.explain import explain
-    from tsc_core.monitor import check_trace
+    from tsc_core.evaluation.explain import explain
+    from tsc_core.semantics.monitor import check_trace
 
     res = {c: check_trace(core.compiled[c], signals, t, core.dt) for c in core.chart_names}
     return res, {c: explain(core.compiled[c], signals, t, r, core.dt).as_dict() for c, r in res.items()}
@@ -51,7 +51,7 @@ def views_again(core, signals: dict, t: np.ndarray) -> tuple[dict, dict]:
 
 def recorded(core, atoms: dict, letters: np.ndarray, signals: dict, t: np.ndarray) -> tuple[dict, dict]:
     """The bench's offline part now: the core's recorded atoms and letters."""
-    from tsc_core.recorded import check_recorded, explain_recorded
+    from tsc_core.evaluation.recorded import check_recorded, explain_recorded
 
     res = {c: check_recorded(core.compiled[c], atoms, t, core.dt, letters=letters[:, j])
            for j, c in enumerate(core.chart_names)}

@@ -7,7 +7,7 @@ signal at every rate), compiles the chart once, and times in this process, best 
 - ``check0``: the offline check without robustness (``check_views`` with no margins: verdict,
   per-sample status, first violation, witness, switching points, timeline);
 - ``pass``: :func:`tsc_core.robust.robustness_value` from the views' margins (the single pass);
-- ``bisect``: :func:`tsc_core.monitor.robustness` (the bisection over thresholds, the reference);
+- ``bisect``: :func:`tsc_core.semantics.monitor.robustness` (the bisection over thresholds, the reference);
 - ``rtamt``: rtamt 0.4.10's offline discrete-time STL monitor of the closest formula, evaluate only
   (when rtamt is installed: ``pip install -r scripts/requirements-bench.txt``).
 
@@ -41,7 +41,7 @@ robustness values must be equal (the script stops otherwise). Charts:
 ``vs 10 Hz`` divides a row's cost per sample by the chart's first row's; ``check0 vs 10 Hz`` the
 same for the check without robustness.
 
-Then the verdict-only online monitor (:meth:`tsc_core.monitor.OnlineMonitor.step_letters`, B = 1,
+Then the verdict-only online monitor (:meth:`tsc_core.semantics.monitor.OnlineMonitor.step_letters`, B = 1,
 the first 20 s) of every chart at every rate, with the path it steps (``table``: the full table,
 whose states unroll the duration bounds, so it exists only while they are few; ``lazy``: the clocked
 automaton's configurations, explored on demand) and its cost per sample against 10 Hz. Last,
@@ -60,12 +60,12 @@ import time
 import numpy as np
 
 from tsc_core import CHARTS_DIR, load_chart
-from tsc_core.charts import TRUE, Node, Not, PremiseConsequence, choice, concurrent, seq
-from tsc_core.monitor import OnlineMonitor, check_views, compile_chart, pack_letters, robustness
-from tsc_core.monitor import robustness as bisection
 from tsc_core.robust import plan, robustness_value
 from tsc_core.robust_online import OnlineRobustness, online_pc_supported
-from tsc_core.world import VEHICLE, BulletinBoard
+from tsc_core.semantics.monitor import OnlineMonitor, check_views, compile_chart, pack_letters, robustness
+from tsc_core.semantics.monitor import robustness as bisection
+from tsc_core.syntax.charts import TRUE, Node, Not, PremiseConsequence, choice, concurrent, seq
+from tsc_core.syntax.world import VEHICLE, BulletinBoard
 
 SECONDS = 60.0
 BOARD = BulletinBoard({f"e{i}": VEHICLE for i in range(4)}, {})

@@ -10,7 +10,7 @@ each sample to the innermost of the bench's entry points on the stack (its part)
   the first episode (plus the interpreter's own start, read from the process's CPU clock);
 - ``sim step``: the core's single-world step apart from the parts below (dynamics, the lean sample:
   footprints, atoms, letters, observations);
-- ``monitors``: the online monitor bank (:class:`tsc_core.bank.MonitorBank` step / replay);
+- ``monitors``: the online monitor bank (:class:`tsc_core.semantics.bank.MonitorBank` step / replay);
 - ``reward terms``: the core's named terms and the bench's per-episode sums;
 - ``policy inference``: the traffic's trained policies (:class:`agents.policy.NumpyPolicy`);
 - ``shield``: the RSS shield around them (its leader search);
@@ -61,8 +61,8 @@ PARTS = ["start-up", "sim step", "monitors", "reward terms", "policy inference",
 HOOKS = [
     ("scenarios.single_world", "SingleWorld", "_step_one", "sim step"),
     ("scenarios.base", "ScenarioCore", "step", "sim step"),
-    ("tsc_core.bank", "MonitorBank", "step", "monitors"),
-    ("tsc_core.bank", "MonitorBank", "advance_one", "monitors"),
+    ("tsc_core.semantics.bank", "MonitorBank", "step", "monitors"),
+    ("tsc_core.semantics.bank", "MonitorBank", "advance_one", "monitors"),
     ("scenarios.reward_terms", "RewardTerms", "compute_one", "reward terms"),
     ("bench.reward", "EpisodeReturns", "add", "reward terms"),
     ("agents.policy", "NumpyPolicy", "act_one", "policy inference"),

@@ -6,12 +6,12 @@ exactly. Run it on both and diff the output.
 - Shipped charts (no duration bounds): 64 traces of 2,000 samples of random runs of letters (a
   letter held for 1 to 40 samples) on the lazy path; lazy states, search work ("can it still hold"
   and the progress distance at every state reached, in the units of the search budget,
-  :data:`tsc_core.automata.WORK`) and refusals.
+  :data:`tsc_core.semantics.automata.WORK`) and refusals.
 - "After overtaking, keep 20 m for 2 s" at 10 / 50 / 100 Hz (clocked): the same, and symbolic states.
 - Generated charts (seeded numpy, 1-3 views, duration bounds of 0-2 s at 3-10 Hz, negation,
   premise-consequence): every lazy state reachable by all letters, breadth first up to 2,000
   states per chart, its search work, and whether the full table (where it exists) has a state
-  with exactly its terms ("table twins"; tsc_core.compiled.CompiledChart.table_answer).
+  with exactly its terms ("table twins"; tsc_core.semantics.compiled.CompiledChart.table_answer).
 
     .venv/bin/python scripts/count_states.py [--charts 400] [--seed 0]
 """
@@ -23,11 +23,11 @@ import collections
 
 import numpy as np
 
-from tsc_core import automata as A
 from tsc_core import load, shipped_chart
-from tsc_core.charts import TRUE, Choice, Concurrent, Node, Not, PremiseConsequence, Seq
-from tsc_core.monitor import compile_chart
-from tsc_core.world import VEHICLE, BulletinBoard
+from tsc_core.semantics import automata as A
+from tsc_core.semantics.monitor import compile_chart
+from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Node, Not, PremiseConsequence, Seq
+from tsc_core.syntax.world import VEHICLE, BulletinBoard
 
 SHIPPED = ("overtaking", "overtaking_oncoming_rule", "zipper_rule", "zipper_safe_a", "zipper_safe_c", "zipper_script")
 SECONDS = (0.0, 0.2, 0.5, 0.7, 1.0, 1.5, 2.0)

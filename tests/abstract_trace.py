@@ -10,8 +10,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from tsc_core.charts import Node
-from tsc_core.world import VEHICLE, BulletinBoard
+from tsc_core.syntax.charts import Node
+from tsc_core.syntax.world import VEHICLE, BulletinBoard
 
 NAMES = ("p0", "p1", "p2", "p3")
 BOARD = BulletinBoard({f"e{k}": VEHICLE for k in range(len(NAMES))}, {})

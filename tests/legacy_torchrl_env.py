@@ -24,7 +24,7 @@ from torchrl.envs import EnvBase
 import scenarios
 from agents.policy import from_vehicle_action, to_vehicle_action
 from scenarios.drivers import lookup
-from tsc_core.rewards import ProgressTable, paper_reward, paper_stage_values, progress_reward, progress_table
+from tsc_core.evaluation.rewards import ProgressTable, paper_reward, paper_stage_values, progress_reward, progress_table
 
 
 @dataclass(frozen=True)

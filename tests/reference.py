@@ -25,7 +25,7 @@ from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from itertools import combinations
 
-from tsc_core.charts import Choice, Concurrent, Node, Not, PremiseConsequence, Seq, TrueChart
+from tsc_core.syntax.charts import Choice, Concurrent, Node, Not, PremiseConsequence, Seq, TrueChart
 
 INF = math.inf
 

@@ -151,7 +151,7 @@ def test_chart_rewards_replace_the_core_terms_exactly():
     env = CoreEnv("zipper_v0", 2, ["a", "c"], drivers={"b": "compliant"}, params={**params, "reward_period": 1}, seed=3,
                   chart_rewards=other)
     env.reset()
-    from tsc_core.rewards import progress_table
+    from tsc_core.evaluation.rewards import progress_table
 
     table = progress_table(env.core.compiled["zipper_script"])
     c = env.core.chart_index["zipper_script"]

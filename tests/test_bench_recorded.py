@@ -1,6 +1,6 @@
-"""The bench's offline checks reuse the core's atom values, margins and letters (tsc_core.recorded):
+"""The bench's offline checks reuse the core's atom values, margins and letters (tsc_core.evaluation.recorded):
 same verdicts, robustness, witnesses, timelines and explanations as evaluating every view again
-(tsc_core.monitor.check_trace + tsc_core.explain.explain on the recorded signals), on seeded
+(tsc_core.semantics.monitor.check_trace + tsc_core.evaluation.explain.explain on the recorded signals), on seeded
 episodes of every registered scenario and every declared driver of its role under test, on stress
 behaviours, and on generated traces of every shipped chart."""
 
@@ -15,16 +15,16 @@ import pytest
 import scenarios
 from scenarios.drivers import DRIVERS
 from tsc_core import CHARTS_DIR, shipped_chart
-from tsc_core.chartfile import load
-from tsc_core.explain import explain
-from tsc_core.monitor import check_trace
-from tsc_core.recorded import AtomRecord, check_recorded, explain_recorded
-from tsc_core.views import Evaluator
+from tsc_core.evaluation.explain import explain
+from tsc_core.evaluation.recorded import AtomRecord, check_recorded, explain_recorded
+from tsc_core.semantics.monitor import check_trace
+from tsc_core.syntax.chartfile import load
+from tsc_core.syntax.views import Evaluator
 
 
 def assert_same(a, b, where: str = "") -> None:
     """Equal JSON-like values; floats to 1e-12 (relative). The core computes an overlap with a box
-    region in closed form (``tsc_core.geometry.box_overlap_margin``) and the evaluator through the
+    region in closed form (``tsc_core.evaluation.geometry.box_overlap_margin``) and the evaluator through the
     general polygon routine (``overlap_margin``): the margins agree to rounding, so a robustness
     decided by such an atom can differ in its last bits (seen: 1.064660771966676 vs ...759)."""
     if isinstance(a, dict):
@@ -152,7 +152,7 @@ def test_recorded_checks_name_a_missing_atom():
 def test_recorded_checks_take_the_runs_letters():
     """The letters given are the ones checked: all-ones letters give the statuses of views that all
     hold at every sample, not those of the recorded atoms."""
-    from tsc_core.monitor import check_views
+    from tsc_core.semantics.monitor import check_views
 
     cf = load(shipped_chart("overtaking"))
     compiled = cf.compile(0.1)

@@ -128,8 +128,8 @@ def test_check_never_imports_torch(files):
 def test_json_writes_an_infinite_robustness_as_null_with_the_reason(tmp_path, capsys):
     """A node whose duration bound (100 s) no 4 s trace can meet fails at every robustness
     threshold, robustness -inf: --json writes it as ``null`` with ``robustness_nonfinite`` and the
-    reason (tsc_core.strictjson), never "-inf" or ``-Infinity`` (issue 25, item 3)."""
-    from tsc_core.strictjson import CHART_NOTES, loads_strict, number
+    reason (tsc_core.io.strictjson), never "-inf" or ``-Infinity`` (issue 25, item 3)."""
+    from tsc_core.io.strictjson import CHART_NOTES, loads_strict, number
 
     chart = tmp_path / "never.yaml"
     chart.write_text("name: never\nentities: {ego: vehicle}\nchart: {node: L, view: ego.x >= 0, min_duration: 100}\n")

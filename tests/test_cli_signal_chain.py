@@ -7,7 +7,7 @@ vmap, tensordict raised a RuntimeError while unwinding, and the run ended as "in
 
 import signal
 
-from tsc_core.exitstatus import Interrupted
+from tsc_core.io.exitstatus import Interrupted
 from tscbench.cli import signal_in_chain
 
 

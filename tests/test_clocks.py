@@ -1,4 +1,4 @@
-"""Durations on clocks (tsc_core.clocks) against the reference and against unrolled counts.
+"""Durations on clocks (tsc_core.semantics.clocks) against the reference and against unrolled counts.
 
 - Generated charts with duration bounds at several sample rates (dt from 1/3 s down to 0.1 s,
   bounds of 0 to 20 samples): ``check_trace`` (verdict, robustness, Status per sample) and the
@@ -26,13 +26,24 @@ from hypothesis import given, reject, settings
 from hypothesis import strategies as st
 from test_monitor_reference import SETTINGS, basic_charts, expected_status, ref_holds_prefix
 
-from tsc_core import automata as A
-from tsc_core import clocks as K
-from tsc_core import lazy as L
-from tsc_core.charts import TRUE, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, concurrent, iter_nodes, seq
-from tsc_core.monitor import OnlineMonitor, check_trace, compile_chart
-from tsc_core.trace import Trace, TraceError
-from tsc_core.world import VEHICLE, BulletinBoard
+from tsc_core.io.trace import Trace, TraceError
+from tsc_core.semantics import automata as A
+from tsc_core.semantics import clocks as K
+from tsc_core.semantics import lazy as L
+from tsc_core.semantics.monitor import OnlineMonitor, check_trace, compile_chart
+from tsc_core.syntax.charts import (
+    TRUE,
+    Choice,
+    Concurrent,
+    Node,
+    Not,
+    PremiseConsequence,
+    Seq,
+    concurrent,
+    iter_nodes,
+    seq,
+)
+from tsc_core.syntax.world import VEHICLE, BulletinBoard
 
 RATES = [1 / 3, 0.25, 0.2, 0.1]
 SECONDS = [0.0, 0.2, 0.5, 0.7, 1.0, 1.5, 2.0]
@@ -362,7 +373,7 @@ def test_explosive_searches_are_refused_within_their_work_budget():
 
 
 def test_monitor_bank_steps_a_clocked_chart_like_online_monitors():
-    from tsc_core.bank import MonitorBank
+    from tsc_core.semantics.bank import MonitorBank
 
     keep = compile_chart(keep_chart(min_duration=0.5, max_duration=1.5), BOARD, 0.05)  # 10..30 samples
     small = compile_chart(seq(anode("p0"), anode("p1")), BOARD, 0.05)

@@ -1,4 +1,4 @@
-"""tsc_core.drawing: every shipped chart draws to valid SVG; golden structure counts (not pixels)."""
+"""tsc_core.drawing.chart: every shipped chart draws to valid SVG; golden structure counts (not pixels)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,9 @@ from pathlib import Path
 import pytest
 
 from tsc_core import CHARTS_DIR, from_chart, load, shipped_chart
-from tsc_core.charts import TRUE, choice, concurrent, iter_nodes, neg, node, premise_consequence, seq
-from tsc_core.drawing import analyse_view, draw_chart, save_drawing
+from tsc_core.drawing.chart import draw_chart, save_drawing
+from tsc_core.drawing.views import analyse_view
+from tsc_core.syntax.charts import TRUE, choice, concurrent, iter_nodes, neg, node, premise_consequence, seq
 from tscbench.cli import main
 
 SVG_NS = "{http://www.w3.org/2000/svg}"

@@ -17,8 +17,8 @@ _PROBE = "import sys, {mod}; print(sorted(m for m in ('pettingzoo', 'gymnasium',
         ("scenarios.sim", {"scenarios"}),
         ("scenarios.base", {"scenarios"}),
         ("scenarios", {"scenarios"}),
-        ("tsc_core.letters", set()),
-        ("tsc_core.bank", set()),
+        ("tsc_core.evaluation.letters", set()),
+        ("tsc_core.semantics.bank", set()),
         ("scenarios.parallel_env", {"scenarios", "pettingzoo", "gymnasium"}),
     ],
 )
@@ -34,7 +34,7 @@ def test_old_import_names_resolve():
     import scenarios
     import scenarios.base as base
     from scenarios.parallel_env import TscParallelEnv
-    from tsc_core.bank import MonitorBank
+    from tsc_core.semantics.bank import MonitorBank
 
     assert scenarios.TscParallelEnv is TscParallelEnv
     assert not hasattr(base, "TscParallelEnv")  # the env imports the core, the core not the env (no circle)

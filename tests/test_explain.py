@@ -1,4 +1,4 @@
-"""tsc_core.explain: the failing node, atom, margin, unit, entities and time of a verdict.
+"""tsc_core.evaluation.explain: the failing node, atom, margin, unit, entities and time of a verdict.
 
 Hand-made traces with known answers, a zipper-shaped chart (a harmless pending node next to the
 one that breaks), and generated random traces on which every reported fact is re-derived from
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from tsc_core import loads
-from tsc_core.explain import explain, format_atom_text
-from tsc_core.monitor import check_trace
-from tsc_core.views import Evaluator, parse_view
+from tsc_core.evaluation.explain import explain, format_atom_text
+from tsc_core.semantics.monitor import check_trace
+from tsc_core.syntax.views import Evaluator, parse_view
 
 ZIP = """
 name: mini_zipper
@@ -142,7 +142,7 @@ def test_generated_traces_every_fact_rederived(seed):
             assert float(np.broadcast_to(m, (n,))[f.index]) == pytest.approx(f.margin)
         assert any(not f.ok for f in nr.atoms) or nr.view_holds
     if ex.kind == "violated":  # flipping a named node's view at that sample saves the chart
-        from tsc_core.monitor import OnlineMonitor, pack_letters
+        from tsc_core.semantics.monitor import OnlineMonitor, pack_letters
 
         values = [np.broadcast_to(comp.views[j].evaluate(sig, ev, {})[0], (n,)) for j in range(len(comp.views))]
         letters = np.broadcast_to(pack_letters(values), (n,)).astype(np.int64)
@@ -178,7 +178,7 @@ def test_tscbench_check_prints_and_emits_the_explanation(tmp_path, capsys):
 
 @pytest.mark.parametrize("seed", range(6))
 def test_public_monitor_fallback_gives_the_same_explanation(seed, monkeypatch):
-    import tsc_core.explain as X
+    import tsc_core.evaluation.explain as X
 
     rng = np.random.default_rng(100 + seed)
     n = int(rng.integers(5, 40))

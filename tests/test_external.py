@@ -29,7 +29,7 @@ from scenarios.external import (
     load_python_spec,
     make_hello,
 )
-from tsc_core.geometry import footprint_corners, footprints_collide
+from tsc_core.evaluation.geometry import footprint_corners, footprints_collide
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"

@@ -1,6 +1,6 @@
 """The B = 1 scalar mirror's fallback counter (``ScenarioCore.fallbacks``, issue 23).
 
-Where the lean path (scenarios.lean, scenarios.single_world, tsc_core.letters_one) cannot be exact
+Where the lean path (scenarios.lean, scenarios.single_world, tsc_core.evaluation.letters_one) cannot be exact
 on Python floats it hands the work to the batched numpy code; the results stay equal, only slower.
 Checked here: on seeded episodes of every shipped scenario (the PettingZoo env: its default
 drivers, the agents on seeded random actions in their action box, and every role on its compliant
@@ -17,7 +17,7 @@ import pytest
 import scenarios
 from scenarios.base import ScenarioCore
 from scenarios.drivers import single_world_path
-from tsc_core.letters_one import Fallbacks
+from tsc_core.evaluation.letters_one import Fallbacks
 
 SHIPPED = ("zipper_v0", "overtaking_v0", "overtaking_oncoming_v0")
 

@@ -356,7 +356,7 @@ def test_infinite_robustness_is_null_with_the_marker_and_the_reason():
     import math
 
     from bench.falsify.outputs import NOTES, _json_safe
-    from tsc_core.strictjson import dumps_strict, loads_strict
+    from tsc_core.io.strictjson import dumps_strict, loads_strict
 
     r = {"robustness": {"zipper_rule": math.inf, "other": 1.5}, "atoms": {"zipper_rule": {"Q: b.y < 3": -math.inf}},
          "terms": {"zipper_rule": math.inf, "zipper_rule | Q: b.y < 3": -math.inf}, "objective": math.inf,

@@ -54,7 +54,7 @@ def test_falsify_on_a_local_ray_gives_the_results_of_one_process(tmp_path, capsy
     ray = pytest.importorskip("ray")
     import bench.falsify.search as search
     from bench.falsify.outputs import _json_safe
-    from tsc_core.strictjson import dumps_strict
+    from tsc_core.io.strictjson import dumps_strict
 
     assert not ray.is_initialized()
     monkeypatch.setenv("RAY_worker_niceness", "0")  # Ray's default (15) starves the actors on a busy machine

@@ -1,4 +1,4 @@
-"""tsc_core.geometry against shapely on generated polygons, plus hand-computed cases."""
+"""tsc_core.evaluation.geometry against shapely on generated polygons, plus hand-computed cases."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
-from tsc_core.geometry import (
+from tsc_core.evaluation.geometry import (
     axis_aligned_box,
     box_overlap_margin,
     convex_polygon,

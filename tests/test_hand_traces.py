@@ -15,9 +15,9 @@ import pytest
 from abstract_trace import BOARD, anode, signals_of
 
 from tsc_core import load, shipped_chart
-from tsc_core.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq
-from tsc_core.monitor import OnlineMonitor, Status, check_trace, compile_chart
-from tsc_core.rewards import RewardError, paper_reward, progress_reward, progress_table
+from tsc_core.evaluation.rewards import RewardError, paper_reward, progress_reward, progress_table
+from tsc_core.semantics.monitor import OnlineMonitor, Status, check_trace, compile_chart
+from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq
 
 P0, P1, P2 = anode("p0"), anode("p1"), anode("p2")
 INF = math.inf

@@ -105,7 +105,7 @@ def test_decision_and_sim_step_words():
     """One meaning per word: no docstring or help says "env step" any more."""
     hits = []
     for folder in ("agents", "scenarios", "tscbench", "tsc_core"):
-        for f in (ROOT / folder).glob("*.py"):
+        for f in sorted((ROOT / folder).rglob("*.py")):
             for n, line in enumerate(f.read_text().splitlines(), 1):
                 if re.search(r"\benv steps?\b", line, re.I) and "env_steps" not in line:
                     hits.append(f"{f.relative_to(ROOT)}:{n}: {line.strip()}")

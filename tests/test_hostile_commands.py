@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from tsc_core.strictjson import NOTES, dumps_strict, loads_strict, number, sanitize
+from tsc_core.io.strictjson import NOTES, dumps_strict, loads_strict, number, sanitize
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -445,7 +445,7 @@ def test_a_stale_lock_is_taken_over_with_a_warning(capsys, tmp_path):
 
 def test_run_keeps_every_finished_episode_when_stopped(capsys, tmp_path, monkeypatch):
     import bench.run as bench
-    from tsc_core.exitstatus import Interrupted
+    from tsc_core.io.exitstatus import Interrupted
 
     real = bench.EpisodeRunner.run
 
@@ -470,7 +470,7 @@ def test_stress_writes_each_behaviour_as_it_finishes_and_keeps_it_on_sigterm(cap
     from dataclasses import replace
 
     import bench.stress as stress
-    from tsc_core.exitstatus import Interrupted
+    from tsc_core.io.exitstatus import Interrupted
 
     real, calls = stress.run_episodes, []
 
@@ -804,8 +804,7 @@ def test_a_15000_vertex_polygon_counts_45000_nodes_in_yaml_and_json(tmp_path):
 def test_yaml_node_count_is_exact(monkeypatch):
     import yaml
 
-    from tsc_core import inputs
-
+    from tsc_core.syntax import inputs
     monkeypatch.setattr(inputs, "MAX_YAML_NODES", 2_000)
     inputs._check_events(yaml.safe_dump({"a": [[k, k] for k in range(665)]}))  # mapping, key, list + 665 * 3 = 1,998
     with pytest.raises(inputs.InputError, match="more than 2,000 nodes"):

@@ -203,8 +203,8 @@ def test_sigterm_in_falsify_keeps_the_finished_batches(capsys, tmp_path, monkeyp
     import signal
 
     import bench.falsify.search as falsify
-    from tsc_core.exitstatus import Interrupted
-    from tsc_core.strictjson import loads_strict
+    from tsc_core.io.exitstatus import Interrupted
+    from tsc_core.io.strictjson import loads_strict
 
     real, calls = falsify.Evaluator.__call__, []
 
@@ -230,8 +230,8 @@ def test_sigterm_in_train_keeps_the_saved_state_and_the_log(capsys, tmp_path, mo
     import signal
 
     import agents.train_state as train_state
-    from tsc_core.exitstatus import Interrupted
-    from tsc_core.strictjson import loads_strict
+    from tsc_core.io.exitstatus import Interrupted
+    from tsc_core.io.strictjson import loads_strict
 
     real = train_state.save_state
 
@@ -263,7 +263,7 @@ def test_sigterm_in_eval_and_reward_check_prints_no_half_line(capsys, monkeypatc
     import signal
 
     import agents.evaluate as evaluate
-    from tsc_core.exitstatus import Interrupted
+    from tsc_core.io.exitstatus import Interrupted
 
     def term(*a, **k):
         raise Interrupted(signal.SIGTERM)

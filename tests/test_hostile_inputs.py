@@ -19,8 +19,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tsc_core import ChartFileError, TraceError, load, loads, read_csv
-from tsc_core import inputs as tinputs
-from tsc_core.view_syntax import MAX_VIEW_CHARS, MAX_VIEW_DEPTH
+from tsc_core.syntax import inputs as tinputs
+from tsc_core.syntax.view_syntax import MAX_VIEW_CHARS, MAX_VIEW_DEPTH
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -2,7 +2,7 @@
 
 Python's ``json.loads`` reads ``NaN``, ``Infinity`` and ``-Infinity``; no other JSON reader does.
 Each test here runs one command small, then reads every ``*.json`` file and every line of every
-``*.jsonl`` file it wrote (and its JSON on stdout) with :func:`tsc_core.strictjson.loads_strict`,
+``*.jsonl`` file it wrote (and its JSON on stdout) with :func:`tsc_core.io.strictjson.loads_strict`,
 which refuses those tokens. Where a command can meet a non-finite number (a falsify evaluation, a
 training summary), the number is forced in and must come out as ``null`` with the reason beside
 it (``KEY_nonfinite``), never as a string such as ``"inf"``.
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from tsc_core.strictjson import loads_strict
+from tsc_core.io.strictjson import loads_strict
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]

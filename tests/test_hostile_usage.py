@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from tsc_core import exitstatus as xs
+from tsc_core.io import exitstatus as xs
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]

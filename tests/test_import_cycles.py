@@ -27,7 +27,7 @@ KNOWN = [
 
 def test_no_new_import_circle():
     mods = ic.module_names()
-    assert {"tsc_core.monitor", "scenarios.base", "bench.run", "tscbench.cli"} <= set(mods)
+    assert {"tsc_core.semantics.monitor", "scenarios.base", "bench.run", "tscbench.cli"} <= set(mods)
     found = ic.components(ic.import_graph(mods))
     new = [c for c in found if not any(set(c) <= k for k in KNOWN)]
     assert not new, f"new import circle(s): {new} (scripts/import_cycles.py prints their edges)"

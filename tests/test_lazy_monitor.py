@@ -1,4 +1,4 @@
-"""The lazy automaton (tsc_core.lazy) against the reference and against the full table.
+"""The lazy automaton (tsc_core.semantics.lazy) against the reference and against the full table.
 
 - Generated charts with 12-28 views and duration bounds at 1 to 10 Hz (premise-consequence included), short
   abstract traces: ``check_trace`` (verdict, robustness, witness, switching points) and the online
@@ -35,11 +35,10 @@ from test_monitor_reference import (
     segment_parses,
 )
 
-from tsc_core import automata as A
-from tsc_core import dfa as D
 from tsc_core import load, shipped_chart
-from tsc_core.charts import TRUE, Choice, Concurrent, Node, PremiseConsequence, Seq, iter_nodes, seq
-from tsc_core.monitor import (
+from tsc_core.semantics import automata as A
+from tsc_core.semantics import dfa as D
+from tsc_core.semantics.monitor import (
     OnlineMonitor,
     Status,
     check_trace,
@@ -48,7 +47,8 @@ from tsc_core.monitor import (
     verdict_of_state,
     verdicts_batch,
 )
-from tsc_core.world import VEHICLE, BulletinBoard
+from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Node, PremiseConsequence, Seq, iter_nodes, seq
+from tsc_core.syntax.world import VEHICLE, BulletinBoard
 
 BIG = 40
 BIG_NAMES = tuple(f"p{k}" for k in range(BIG))
@@ -328,7 +328,7 @@ def test_more_than_32_views():
 
 
 def test_progress_values_on_the_lazy_path_equal_the_table():
-    from tsc_core.rewards import progress_table, progress_values
+    from tsc_core.evaluation.rewards import progress_table, progress_values
 
     for chart in (
         seq(big_node(0), big_node(1, 1.0), big_node(2)),

@@ -42,10 +42,10 @@ chart:
 
 
 def test_values_from_margins_equal_evaluate():
-    from tsc_core.chartfile import loads
-    from tsc_core.geometry import box_overlap_margin, footprint_corners
-    from tsc_core.letters import Letters
-    from tsc_core.scalar_geometry import extents, rect_axes
+    from tsc_core.evaluation.geometry import box_overlap_margin, footprint_corners
+    from tsc_core.evaluation.letters import Letters
+    from tsc_core.evaluation.scalar_geometry import extents, rect_axes
+    from tsc_core.syntax.chartfile import loads
 
     lt = Letters(("a", "b", "c"), [loads(_BOXES).compile(0.1)])
     one = lt.one
@@ -197,8 +197,8 @@ def test_linear_sides_equal_batched_sides():
     folded: the zero terms' signs show through it)."""
     from test_lean_step import _SYNTHETIC
 
-    from tsc_core.chartfile import loads
-    from tsc_core.letters import Letters
+    from tsc_core.evaluation.letters import Letters
+    from tsc_core.syntax.chartfile import loads
 
     rng = np.random.default_rng(41)
     for text in (_BOXES, _SYNTHETIC, _BOXES.replace("a.y >= -0.0", "c.v * 0 + -0.0 >= a.y - 0.0")):

@@ -131,7 +131,7 @@ def test_lean_needs_one_world():
 @pytest.mark.parametrize("sid", sorted(scenarios.REGISTRY))
 def test_bank_single_world_equals_batched(sid):
     """MonitorBank's B = 1 step on Python ints equals world 0 of the batched step (random letters)."""
-    from tsc_core.bank import MonitorBank
+    from tsc_core.semantics.bank import MonitorBank
 
     core = ScenarioCore(scenarios.REGISTRY[sid], 1)
     charts = [c for c in core.compiled.values() if c.uses_table]
@@ -237,7 +237,7 @@ def test_lean_equals_batched_generated(sid):
 
 
 def _random_expr(rng, depth, owners):
-    from tsc_core.view_syntax import Attr, BinOp, Func, Neg, Num
+    from tsc_core.syntax.view_syntax import Attr, BinOp, Func, Neg, Num
 
     if depth == 0 or rng.random() < 0.25:
         if rng.random() < 0.3:
@@ -255,9 +255,9 @@ def _random_expr(rng, depth, owners):
 def test_register_program_equals_numpy_closures():
     """Generated numeric expressions: the register program (shared subexpressions, Python floats)
     gives num_closure's numpy results bit for bit wherever it runs (finite registers)."""
-    from tsc_core.letters import FIELD_INDEX, num_closure
-    from tsc_core.letters_one import register_program
-    from tsc_core.view_syntax import Compare, Func
+    from tsc_core.evaluation.letters import FIELD_INDEX, num_closure
+    from tsc_core.evaluation.letters_one import register_program
+    from tsc_core.syntax.view_syntax import Compare, Func
 
     rng = np.random.default_rng(11)
     owners = ["a", "b", "c"]
@@ -301,8 +301,8 @@ def test_register_program_equals_numpy_closures():
 def test_box_margins_equal_numpy():
     """scalar_geometry.box_margins equals geometry.box_overlap_margin on random rectangles (where
     no refinement is due; the callers redo those with the numpy function)."""
-    from tsc_core.geometry import box_overlap_margin, footprint_corners
-    from tsc_core.scalar_geometry import box_consts, box_margins, extents, rect_axes
+    from tsc_core.evaluation.geometry import box_overlap_margin, footprint_corners
+    from tsc_core.evaluation.scalar_geometry import box_consts, box_margins, extents, rect_axes
 
     rng = np.random.default_rng(5)
     m = 400
@@ -353,10 +353,10 @@ def test_one_world_equals_evaluate_every_atom_kind():
     """OneWorld on a synthetic chart with every atom kind (mixed strictness, a three-term linear
     side, box / polygon / lane / entity-entity overlaps, non-linear atoms, an Evaluator atom, a
     known group) equals Letters.evaluate bit for bit on random states."""
-    from tsc_core.chartfile import loads
-    from tsc_core.geometry import box_overlap_margin, footprint_corners
-    from tsc_core.letters import Letters
-    from tsc_core.scalar_geometry import extents, rect_axes
+    from tsc_core.evaluation.geometry import box_overlap_margin, footprint_corners
+    from tsc_core.evaluation.letters import Letters
+    from tsc_core.evaluation.scalar_geometry import extents, rect_axes
+    from tsc_core.syntax.chartfile import loads
 
     roles = ("a", "b", "c")
     lt = Letters(roles, [loads(_SYNTHETIC).compile(0.1)])

@@ -1,4 +1,4 @@
-"""One linear-form walk (tsc_core.linform.linear_terms) for the letter compiler and the drawing.
+"""One linear-form walk (tsc_core.syntax.linform.linear_terms) for the letter compiler and the drawing.
 
 The two walks it replaced (the letters' column-indexed ``linear_terms`` and the drawing's
 ``linear_form``) are kept here as references. On the shipped charts and on generated charts
@@ -22,15 +22,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import tsc_core.drawing_views as DV
-import tsc_core.letters as LT
+import tsc_core.drawing.views as DV
+import tsc_core.evaluation.letters as LT
 from tsc_core import load, loads
-from tsc_core import view_syntax as VS
-from tsc_core import views as V
-from tsc_core.chartfile import ChartFileError
-from tsc_core.drawing import draw_chart
-from tsc_core.letters import FIELD_INDEX, Letters, region_consts
-from tsc_core.linform import linear_form, linear_terms
+from tsc_core.drawing.chart import draw_chart
+from tsc_core.evaluation.letters import FIELD_INDEX, Letters, region_consts
+from tsc_core.syntax import view_syntax as VS
+from tsc_core.syntax import views as V
+from tsc_core.syntax.chartfile import ChartFileError
+from tsc_core.syntax.linform import linear_form, linear_terms
 
 ROOT = Path(__file__).resolve().parents[1]
 CHART_FILES = sorted((ROOT / "tsc_core" / "charts").glob("*.yaml")) + sorted(
@@ -41,7 +41,7 @@ CHART_FILES = sorted((ROOT / "tsc_core" / "charts").glob("*.yaml")) + sorted(
 
 
 def old_letters_terms(expr, col_of):
-    """tsc_core.letters.linear_terms before issue 15."""
+    """tsc_core.evaluation.letters.linear_terms before issue 15."""
     if isinstance(expr, VS.Num):
         return [], expr.value
     if isinstance(expr, VS.Attr):
@@ -67,7 +67,7 @@ def old_letters_terms(expr, col_of):
 
 
 def old_drawing_form(expr):
-    """tsc_core.linform.linear_form before issue 15 (per-subtree sums)."""
+    """tsc_core.syntax.linform.linear_form before issue 15 (per-subtree sums)."""
     if isinstance(expr, VS.Num):
         return {None: expr.value}
     if isinstance(expr, VS.Attr):
@@ -199,7 +199,7 @@ def all_charts():
 def test_one_walk_for_both_users():
     assert LT.linear_terms is linear_terms
     assert DV.linear_form is linear_form
-    text = (ROOT / "tsc_core" / "letters.py").read_text() + (ROOT / "tsc_core" / "drawing_views.py").read_text()
+    text = (ROOT / "tsc_core" / "evaluation" / "letters.py").read_text() + (ROOT / "tsc_core" / "drawing" / "views.py").read_text()
     assert "def linear_terms" not in text and "def linear_form" not in text
 
 

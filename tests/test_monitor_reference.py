@@ -23,8 +23,18 @@ from abstract_trace import BOARD, NAMES, anode, letters_of, signals_of, truth_of
 from hypothesis import HealthCheck, example, given, reject, settings
 from hypothesis import strategies as st
 
-from tsc_core.automata import TooLargeError
-from tsc_core.charts import (
+from tsc_core.semantics.automata import TooLargeError
+from tsc_core.semantics.monitor import (
+    OnlineMonitor,
+    Status,
+    check_trace,
+    compile_chart,
+    final_states,
+    robustness,
+    verdict_of_state,
+    verdicts_batch,
+)
+from tsc_core.syntax.charts import (
     TRUE,
     Choice,
     Concurrent,
@@ -35,16 +45,6 @@ from tsc_core.charts import (
     TrueChart,
     iter_nodes,
     label,
-)
-from tsc_core.monitor import (
-    OnlineMonitor,
-    Status,
-    check_trace,
-    compile_chart,
-    final_states,
-    robustness,
-    verdict_of_state,
-    verdicts_batch,
 )
 
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])

@@ -10,7 +10,7 @@ from agents.evaluate import evaluate
 from scenarios.base import ParamsError
 from scenarios.overtaking_oncoming import ABSENT_X
 from tsc_core import load, shipped_chart
-from tsc_core.monitor import final_states, verdict_of_state
+from tsc_core.semantics.monitor import final_states, verdict_of_state
 
 SID = "overtaking_oncoming_v0"
 RULE = "overtaking_oncoming_rule"

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from scenarios.render import TopDownRenderer, render_topdown, save_animation
-from tsc_core.world import Region
+from tsc_core.syntax.world import Region
 
 REGIONS = {
     "right_lane": Region.from_spec("right_lane", {"y_min": -4.0, "y_max": 0.0}),

@@ -15,7 +15,7 @@ from bench.report.page import render_html
 from bench.report.summary import exit_status, summarize, wilson_interval
 from bench.report.text import format_summary_table
 from tsc_core import chartfile, shipped_chart
-from tsc_core.monitor import check_trace
+from tsc_core.semantics.monitor import check_trace
 
 DT = 0.1
 N = 300  # 30 s
@@ -147,15 +147,15 @@ def _nonfinite_strings(obj, where: str = "") -> list[str]:
 
 def test_non_finite_numbers_are_null_with_the_reason_in_report_json_the_journal_and_the_page(tmp_path):
     """Issue 25: a chart robust at every threshold (+inf) and an atom failing by an unbounded margin
-    (-inf, as tsc_core.explain writes it: the string "-inf") come out of report.json, its journal
+    (-inf, as tsc_core.evaluation.explain writes it: the string "-inf") come out of report.json, its journal
     line and the page's document as null + KEY_nonfinite + KEY_note; the reader and the page turn
     them back into the numbers; a schema-4 file with the old strings still loads."""
     import math
 
     from bench.report.api import load
     from bench.report.episode import NOTES
-    from tsc_core.explain import explain
-    from tsc_core.strictjson import dumps_strict, loads_strict
+    from tsc_core.evaluation.explain import explain
+    from tsc_core.io.strictjson import dumps_strict, loads_strict
 
     rec = make_record(1, False)
     t, states = zipper_states(False)
@@ -235,7 +235,7 @@ def test_html_self_contained(tmp_path):
     assert not re.search(r"https?://", page)  # no external reference (nor SVG namespace URL)
     assert re.search(r"<link|<script|src=['\"](?!data:)", page) is None
     assert "FAIL" in page and "Wilson" in page
-    if "<svg" in page:  # tsc_core.drawing available: the violated chart drawn with NW highlighted
+    if "<svg" in page:  # tsc_core.drawing.chart available: the violated chart drawn with NW highlighted
         assert 'data-node="NW"' in page and "highlight" in page
     assert len(page) < 1_000_000
 
@@ -322,6 +322,6 @@ def test_the_page_has_a_figure_budget_and_draws_each_failed_chart_once(monkeypat
     assert f"before episode(s) {with_plots}-11" in page and "figure budget is spent" in page
     assert len(page) < len(unlimited) / 2
     assert all(f"id='episode-{k}'" in page for k in range(12))  # every detailed episode keeps its section
-    if "<svg" in page:  # tsc_core.drawing available: NW highlighted once, then linked
+    if "<svg" in page:  # tsc_core.drawing.chart available: NW highlighted once, then linked
         assert page.count("<svg") == 2  # the rule chart in the summary, and NW highlighted in episode 0
         assert page.count("highlighted: drawn in <a href='#episode-0'>episode 0</a>") == 11

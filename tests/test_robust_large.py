@@ -3,7 +3,7 @@
 The shipped charts have 2-6 views and nest 2-3 deep; these have 10-30 distinct views (every leaf
 its own node, so the margins of many views interleave) and nest up to 8 deep, with duration bounds
 in seconds at 1 to 1,000 Hz. The pass is checked against ``tests/reference.py`` on short traces
-and against the bisection (:func:`tsc_core.monitor.robustness`) on long ones; the online running
+and against the bisection (:func:`tsc_core.semantics.monitor.robustness`) on long ones; the online running
 value against the pass on every prefix where the chart is in the online fragment.
 """
 
@@ -17,10 +17,10 @@ from hypothesis import strategies as st
 
 from tsc_core import robust as R
 from tsc_core import robust_online as RO
-from tsc_core.automata import TooLargeError
-from tsc_core.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq
-from tsc_core.monitor import compile_chart, robustness
-from tsc_core.world import VEHICLE, BulletinBoard
+from tsc_core.semantics.automata import TooLargeError
+from tsc_core.semantics.monitor import compile_chart, robustness
+from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq
+from tsc_core.syntax.world import VEHICLE, BulletinBoard
 
 BOARD30 = BulletinBoard({f"e{k}": VEHICLE for k in range(30)}, {})
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])

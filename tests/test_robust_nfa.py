@@ -34,9 +34,9 @@ from tsc_core import robust_nfa as N
 from tsc_core import robust_online as RO
 from tsc_core import robust_online_pc as ROP
 from tsc_core import robust_scan as RS
-from tsc_core.automata import TooLargeError
-from tsc_core.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq
-from tsc_core.monitor import OnlineMonitor, check_trace, compile_chart, robustness
+from tsc_core.semantics.automata import TooLargeError
+from tsc_core.semantics.monitor import OnlineMonitor, check_trace, compile_chart, robustness
+from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq
 
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 

@@ -32,9 +32,9 @@ from test_monitor_reference import basic_charts
 from tsc_core import robust as R
 from tsc_core import robust_online as RO
 from tsc_core import robust_scan as RS
-from tsc_core.automata import TooLargeError
-from tsc_core.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq, iter_nodes
-from tsc_core.monitor import check_trace, compile_chart, robustness
+from tsc_core.semantics.automata import TooLargeError
+from tsc_core.semantics.monitor import check_trace, compile_chart, robustness
+from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq, iter_nodes
 
 SCALE = int(os.environ.get("TSC_ROBUST_EXAMPLES", "1"))
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
@@ -309,7 +309,7 @@ def test_online_pc_equals_offline_pass_at_rates(chart, hz, n, data):
 def test_online_monitor_tracks_robustness():
     """OnlineMonitor(..., robustness=True): per trace of a batch, the prefix values; reset and
     get_state / set_state carry the streams."""
-    from tsc_core.monitor import OnlineMonitor
+    from tsc_core.semantics.monitor import OnlineMonitor
 
     chart = Seq((anode("p0", 0.2, 0.6), Concurrent((anode("p1"), anode("p0"))), anode("p2", 0.3)))
     c = compile_chart(chart, BOARD, 0.1)

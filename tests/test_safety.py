@@ -15,7 +15,7 @@ from scenarios.safety import (
     phantom_stops,
     rss_safe_distance,
 )
-from tsc_core.geometry import polygon_distance
+from tsc_core.evaluation.geometry import polygon_distance
 
 LANES = [(-4.0, 0.0), (0.0, 4.0)]  # right, left
 DT = 0.1

@@ -1,7 +1,7 @@
-"""The lazy path answers where the chart's full table does (tsc_core.lazy.ChartStates, issue 15).
+"""The lazy path answers where the chart's full table does (tsc_core.semantics.lazy.ChartStates, issue 15).
 
 The lazy monitors' "can it still hold" / progress-distance search has a deterministic work budget
-(tsc_core.search.MAX_SEARCH). A small chart can need more than that while its full table (all
+(tsc_core.semantics.search.MAX_SEARCH). A small chart can need more than that while its full table (all
 letters, at most 2**10 per state) is cheap to build; there the lazy path reads the table's answer
 for the same state (CompiledChart.table_answer) instead of refusing. Checked here:
 
@@ -12,7 +12,7 @@ for the same state (CompiledChart.table_answer) instead of refusing. Checked her
   traces, and breadth first by every letter) has the table state reached by the same word as its
   twin, with exactly its terms, so ``table_answer`` finds it, and the table's answer equals the
   search's own answer (unlimited budget): the fallback is exact, not a guess. This needs one normal
-  form on both paths (tsc_core.automata: merges of entered and not-entered copies of one obligation,
+  form on both paths (tsc_core.semantics.automata: merges of entered and not-entered copies of one obligation,
   and unions absorbing ``X`` into ``p{0,h}·X`` and ``ε`` into a nullable member); the charts on which
   hypothesis found two forms of one state are explicit regression cases below;
 - a chart without a table still refuses with the located budget error.
@@ -27,12 +27,12 @@ from hypothesis import example, given, settings
 from test_clocks import _explosive_chart, timed_cases
 from test_monitor_reference import SETTINGS, cases, compiled_for
 
-from tsc_core import automata as A
-from tsc_core import lazy as L
-from tsc_core.charts import TRUE, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, iter_nodes
-from tsc_core.monitor import OnlineMonitor, compile_chart
-from tsc_core.search import Search
-from tsc_core.world import VEHICLE, BulletinBoard
+from tsc_core.semantics import automata as A
+from tsc_core.semantics import lazy as L
+from tsc_core.semantics.monitor import OnlineMonitor, compile_chart
+from tsc_core.semantics.search import Search
+from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, iter_nodes
+from tsc_core.syntax.world import VEHICLE, BulletinBoard
 
 
 def n(k: int, lo=None, hi=None) -> Node:

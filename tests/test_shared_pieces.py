@@ -1,6 +1,6 @@
-"""The pieces several modules share, each written once: the atomic write (tsc_core.atomic), the
-attribute walker (tsc_core.views.attr_refs), the linear form (tsc_core.linform), the palette
-(tsc_core.palette), the exit statuses the report names (tsc_core.exitstatus), and the split
+"""The pieces several modules share, each written once: the atomic write (tsc_core.io.atomic), the
+attribute walker (tsc_core.syntax.views.attr_refs), the linear form (tsc_core.syntax.linform), the palette
+(tsc_core.drawing.palette), the exit statuses the report names (tsc_core.io.exitstatus), and the split
 report and drawing modules (each small, each with its own docstring, the old names re-exported).
 
 Walker and linear form are checked against plain recursive references on generated expressions."""
@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tsc_core.atomic import atomic_path, atomic_write
-from tsc_core.linform import linear_form
-from tsc_core.view_syntax import Attr, BinOp, Compare, Func, Neg
-from tsc_core.views import Evaluator, attr_refs, parse_view
-from tsc_core.world import FOOTPRINT_ATTRIBUTES, BulletinBoard
+from tsc_core.io.atomic import atomic_path, atomic_write
+from tsc_core.syntax.linform import linear_form
+from tsc_core.syntax.view_syntax import Attr, BinOp, Compare, Func, Neg
+from tsc_core.syntax.views import Evaluator, attr_refs, parse_view
+from tsc_core.syntax.world import FOOTPRINT_ATTRIBUTES, BulletinBoard
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -213,20 +213,19 @@ def test_no_linear_form_for_what_is_not_linear(text):
 def test_one_palette_everywhere():
     import bench.report.plots as plots
     import scenarios.render as render
-    import tsc_core.drawing as drawing
-    from tsc_core.palette import PALETTE
+    import tsc_core.drawing.svg as drawing
+    from tsc_core.drawing.palette import PALETTE
 
     assert drawing.PALETTE is PALETTE and render.ROLE_COLORS is PALETTE and plots.ROLE_COLORS is PALETTE
     first_two = f'"{PALETTE[0]}", "{PALETTE[1]}"'
     holders = [str(p.relative_to(ROOT)) for d in ("agents", "bench", "scenarios", "tsc_core", "tscbench")
                for p in (ROOT / d).rglob("*.py") if first_two in p.read_text(encoding="utf-8")]
-    assert holders == ["tsc_core/palette.py"]
+    assert holders == ["tsc_core/drawing/palette.py"]
 
 
 def test_the_report_names_every_exit_status_a_bench_run_ends_with():
     from bench.report.text import RESULT_WORDS
-    from tsc_core import exitstatus as X
-
+    from tsc_core.io import exitstatus as X
     assert set(RESULT_WORDS) == {X.EXIT_OK, X.EXIT_VIOLATED, X.EXIT_FAULT, X.EXIT_INVALID}
 
 
@@ -235,6 +234,6 @@ def test_the_report_names_every_exit_status_a_bench_run_ends_with():
 
 
 def test_the_drawing_names_are_importable():
-    drawing = importlib.import_module("tsc_core.drawing")
+    drawing = importlib.import_module("tsc_core.drawing.chart")
     for name in drawing.__all__:
         assert hasattr(drawing, name), name

@@ -20,7 +20,7 @@ from agents.policy_drivers import PolicyDriver
 from agents.shield import ShieldedDriver
 from scenarios.follower import lane_leader_one, lane_leaders, rss_brake, rss_brake_one
 from scenarios.safety import rss_safe_distance, rss_safe_distance_one
-from tsc_core.geometry import footprint_corners
+from tsc_core.evaluation.geometry import footprint_corners
 
 LANES = ((-4.0, 0.0), (0.0, 4.0))
 coord = st.floats(-400.0, 400.0, allow_nan=False, width=64)

@@ -22,7 +22,7 @@ from scenarios.sim import (
     step,
     step_inplace,
 )
-from tsc_core.geometry import footprints_collide
+from tsc_core.evaluation.geometry import footprints_collide
 
 
 def single(x: float, y: float, heading: float, v: float, **kw: float) -> BatchState:

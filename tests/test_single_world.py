@@ -300,9 +300,9 @@ def test_env_infos_equal_batched_and_are_kept(sid, layout):
 
 
 def test_compute_one_with_tables_computed_on_demand():
-    """A chart without a full table gives per-state values on demand (``tsc_core.rewards._OnDemand``,
+    """A chart without a full table gives per-state values on demand (``tsc_core.evaluation.rewards._OnDemand``,
     not a list): compute_one reads it as compute does, float32 values included."""
-    from tsc_core.rewards import _OnDemand
+    from tsc_core.evaluation.rewards import _OnDemand
 
     cls = scenarios.REGISTRY["zipper_v0"]
     rng = np.random.default_rng(4)

@@ -17,7 +17,7 @@ import pytest
 
 import scenarios
 from scenarios.base import ScenarioCore
-from tsc_core.bank import MonitorBank
+from tsc_core.semantics.bank import MonitorBank
 
 SIDS = sorted(scenarios.REGISTRY)
 

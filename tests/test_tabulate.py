@@ -1,4 +1,4 @@
-"""Tabulated lazy charts (tsc_core.tabulate): the feasible letters and the bank stepped on the table
+"""Tabulated lazy charts (tsc_core.semantics.tabulate): the feasible letters and the bank stepped on the table
 equal the lazy automaton exactly, on generated letter sequences (feasible ones, and arbitrary
 letters that meet -1 cells and states beyond the table)."""
 
@@ -9,8 +9,8 @@ import pytest
 
 import scenarios
 from scenarios.base import ScenarioCore
-from tsc_core.bank import MonitorBank
-from tsc_core.tabulate import _consistent, feasible_letters, tabulate
+from tsc_core.semantics.bank import MonitorBank
+from tsc_core.semantics.tabulate import _consistent, feasible_letters, tabulate
 
 
 def _lazy_charts():

@@ -11,7 +11,7 @@ from scenarios import safety
 from scenarios.drivers import DRIVERS, Driver, _out, lane_steer
 from scenarios.follower import FEATURE_BOX, FEATURES, GAP_CAP, follower_features, lane_leaders, rss_brake
 from scenarios.zipper.training import PROGRAMS, WideB
-from tsc_core.geometry import footprint_corners
+from tsc_core.evaluation.geometry import footprint_corners
 
 LANES = ((-4.0, 0.0), (0.0, 4.0))
 Z = scenarios.get("zipper_v0")
@@ -271,7 +271,7 @@ def test_chart_reward_paper_mode_pays_every_sample():
 
 
 def test_compiled_nonlinear_atoms_equal_the_evaluator_bit_for_bit():
-    from tsc_core.views import Evaluator
+    from tsc_core.syntax.views import Evaluator
 
     B = 512
     core = scenarios.ScenarioCore(Z, B, Z.params_cls(), external=("a", "b", "c"))

@@ -1,5 +1,5 @@
-"""tsc_core.letters.truth_table (the views' truth tables, built once over all rows at start-up)
-equals the row-by-row tree walk of tsc_core.letters.truth on every view of the shipped scenarios."""
+"""tsc_core.evaluation.letters.truth_table (the views' truth tables, built once over all rows at start-up)
+equals the row-by-row tree walk of tsc_core.evaluation.letters.truth on every view of the shipped scenarios."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 
 import scenarios
 from scenarios.bundle import bundle
-from tsc_core.letters import truth, truth_table
+from tsc_core.evaluation.letters import truth, truth_table
 
 
 @pytest.mark.parametrize("sid", ["zipper_v0", "overtaking_v0", "overtaking_oncoming_v0"])

@@ -11,11 +11,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tsc_core import shipped_chart
-from tsc_core.chartfile import ChartFileError, from_chart, load, loads
-from tsc_core.charts import PremiseConsequence, Seq, node, premise_consequence, seq
-from tsc_core.view_syntax import And, Compare, Func, Geo, ViewError
-from tsc_core.views import parse_view
-from tsc_core.world import BulletinBoard
+from tsc_core.syntax.chartfile import ChartFileError, from_chart, load, loads
+from tsc_core.syntax.charts import PremiseConsequence, Seq, node, premise_consequence, seq
+from tsc_core.syntax.view_syntax import And, Compare, Func, Geo, ViewError
+from tsc_core.syntax.views import parse_view
+from tsc_core.syntax.world import BulletinBoard
 
 BOARD = BulletinBoard.from_specs(
     {"ego": "vehicle", "other": "vehicle"},

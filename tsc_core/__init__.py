@@ -1,8 +1,8 @@
 """tsc_core: Traffic Sequence Charts as a formal language (numpy and shapely only).
 
-Charts (:mod:`tsc_core.charts`), views (:mod:`tsc_core.views`), chart files
-(:mod:`tsc_core.chartfile`), exact monitors and robustness (:mod:`tsc_core.monitor`), staged
-rewards (:mod:`tsc_core.rewards`) and recorded traces (:mod:`tsc_core.trace`).
+Charts (:mod:`tsc_core.syntax.charts`), views (:mod:`tsc_core.syntax.views`), chart files
+(:mod:`tsc_core.syntax.chartfile`), exact monitors and robustness (:mod:`tsc_core.semantics.monitor`), staged
+rewards (:mod:`tsc_core.evaluation.rewards`) and recorded traces (:mod:`tsc_core.io.trace`).
 
 >>> from tsc_core import load_chart, check
 >>> chart = load_chart("charts/overtaking.yaml")            # doctest: +SKIP
@@ -14,8 +14,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .chartfile import ChartFile, ChartFileError, chart_to_dict, from_chart, load, loads
-from .charts import (
+from .io.trace import Trace, TraceError, read_csv, write_csv
+from .semantics.monitor import CheckResult, CompiledChart, OnlineMonitor, check_trace, compile_chart
+from .status import Status
+from .syntax.chartfile import ChartFile, ChartFileError, chart_to_dict, from_chart, load, loads
+from .syntax.charts import (
     TRUE,
     Chart,
     Choice,
@@ -33,9 +36,6 @@ from .charts import (
     premise_consequence,
     seq,
 )
-from .monitor import CheckResult, CompiledChart, OnlineMonitor, check_trace, compile_chart
-from .status import Status
-from .trace import Trace, TraceError, read_csv, write_csv
 
 load_chart = load
 

@@ -88,9 +88,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import charts as C
 from .robust_nfa import nfa_ok, nfa_transfer
 from .robust_scan import INF, sliding_min, window_node, window_not
+from .syntax import charts as C
 
 __all__ = [
     "AtomMargin",
@@ -387,7 +387,7 @@ def robustness_result(compiled, signals: Mapping[str, np.ndarray], fallback: Cal
     cache, to reuse what the caller evaluated (the cache is filled in); ``value``: the robustness
     when the caller already has it (a check of the same trace), so that only the margins are read.
     """
-    from .views import Evaluator, format_atom_text
+    from .syntax.views import Evaluator, format_atom_text
 
     ev = Evaluator(compiled.board, signals) if evaluator is None else evaluator
     cache = {} if cache is None else cache

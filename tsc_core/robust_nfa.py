@@ -38,8 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import charts as C
 from .robust_scan import INF, _clip, scan_low_rows
+from .syntax import charts as C
 
 __all__ = ["MAX_STATES", "Nfa", "NfaStream", "build", "nfa_ok", "nfa_transfer", "unbounded"]
 

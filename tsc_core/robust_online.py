@@ -10,7 +10,6 @@ from __future__ import annotations
 import copy
 from collections import deque
 
-from . import charts as C
 from .robust import _window_like, plan, supported
 from .robust_nfa import NfaStream
 from .robust_online_band import BoundedPC, bounded_ok
@@ -26,6 +25,7 @@ from .robust_online_pc import (
     tracked_ok,
 )
 from .robust_scan import INF
+from .syntax import charts as C
 
 __all__ = ["OnlineRobustness", "online_pc_supported"]
 

@@ -26,10 +26,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from . import charts as C
 from .robust import _window_like
 from .robust_nfa import build, nfa_ok
 from .robust_scan import INF
+from .syntax import charts as C
 
 __all__ = ["BoundedPC", "bounded_ok"]
 

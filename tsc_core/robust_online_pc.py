@@ -18,10 +18,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from . import charts as C
 from .robust import _window_like, supported
 from .robust_nfa import build, nfa_ok, unbounded
 from .robust_scan import INF
+from .syntax import charts as C
 
 __all__ = ["MAX_CLAUSE", "MAX_CLAUSES", "CoFalse", "CoThenTrue", "CoTrueThen", "CoWindow", "PCStream", "TrackedPC",
            "co_ok", "neg_clauses", "tracked_ok"]

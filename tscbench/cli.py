@@ -5,7 +5,7 @@ Subcommands import only what they need: ``check`` and ``draw`` load numpy, shape
 run. Every option's help shows its default (:class:`HelpFormatter`); words: a *decision* is one
 policy action (held for ``action_repeat`` sim steps), a *sim step* is one step of ``dt`` (0.02 s).
 
-Exit status (``tsc_core.exitstatus``, ``docs/exit-status.md``): 0 success (every trace/episode
+Exit status (``tsc_core.io.exitstatus``, ``docs/exit-status.md``): 0 success (every trace/episode
 satisfies every chart), 1 a chart was violated, 2 usage or input error, 3 the controller under
 test faulted (``run``), 4 an internal error (a bug; the traceback goes to a log file named in
 the one line printed), 5 invalid episodes (``run``), 130/143/129 SIGINT/SIGTERM/SIGHUP.
@@ -17,7 +17,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
-from tsc_core.exitstatus import EXIT_FAULT, EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
+from tsc_core.io.exitstatus import EXIT_FAULT, EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
 
 __all__ = ["EXIT_FAULT", "EXIT_INTERNAL", "EXIT_OK", "EXIT_USAGE", "EXIT_VIOLATED", "HelpFormatter", "build_parser", "main"]
 
@@ -145,10 +145,10 @@ def cmd_check(args: argparse.Namespace) -> int:
     """Each trace is judged on its own: a bad trace prints an error line (status 2 overall) and
     does not discard the verdicts of the good ones."""
     from tsc_core import TraceError, read_csv
-    from tsc_core.automata import TooLargeError
-    from tsc_core.exitstatus import combine
-    from tsc_core.explain import check_explained
-    from tsc_core.strictjson import CHART_NOTES, dumps_strict, unstring
+    from tsc_core.evaluation.explain import check_explained
+    from tsc_core.io.exitstatus import combine
+    from tsc_core.io.strictjson import CHART_NOTES, dumps_strict, unstring
+    from tsc_core.semantics.automata import TooLargeError
 
     chart = load_chart_or_exit(args.chart, "check")
     if chart is None:
@@ -170,7 +170,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         results.append((path, res, why))
         statuses.append(EXIT_VIOLATED if res.verdict == "violated" else EXIT_OK)
         if args.json:
-            # an infinite robustness or margin: null with the reason (tsc_core.strictjson), as report.json
+            # an infinite robustness or margin: null with the reason (tsc_core.io.strictjson), as report.json
             print(dumps_strict(unstring({"trace": path, **res.as_dict(), "explanation": why.as_dict()}), CHART_NOTES),
                   flush=True)
     if not args.json and results:
@@ -240,7 +240,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """The ``tscbench`` program. ``argv=None`` (the real command line) also contains controller
     processes that escape their process group (:data:`_CONTAINED`); a call with an explicit
     ``argv`` (tests, scripts) leaves the calling process's children alone."""
-    from tsc_core.exitstatus import Interrupted, install_signal_handlers, restore_signal_handlers
+    from tsc_core.io.exitstatus import Interrupted, install_signal_handlers, restore_signal_handlers
 
     words = sys.argv[1:] if argv is None else list(argv)
     # a command line naming its subcommand first needs only that one's options (start-up time)

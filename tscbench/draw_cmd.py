@@ -8,11 +8,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from tsc_core.exitstatus import EXIT_OK, EXIT_USAGE
+from tsc_core.io.exitstatus import EXIT_OK, EXIT_USAGE
 
 
 def cmd_draw(args: argparse.Namespace) -> int:
-    from tsc_core.drawing import draw_chart, save_drawing
+    from tsc_core.drawing.chart import draw_chart, save_drawing
 
     from .cli import load_chart_or_exit
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from tsc_core.exitstatus import EXIT_OK, EXIT_USAGE
-from tsc_core.strictjson import dumps_strict
+from tsc_core.io.exitstatus import EXIT_OK, EXIT_USAGE
+from tsc_core.io.strictjson import dumps_strict
 
 
 def add_params_arguments(p) -> None:

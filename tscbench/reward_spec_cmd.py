@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import sys
 
-from tsc_core.exitstatus import EXIT_OK, EXIT_USAGE
+from tsc_core.io.exitstatus import EXIT_OK, EXIT_USAGE
 
 
 def add_reward_spec_arguments(p) -> None:

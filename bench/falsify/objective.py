@@ -12,7 +12,7 @@ own robustness:
   ``not`` flips a literal's sign; a view that is not such a conjunction stays one literal (its
   own margin);
 - the *per-atom robustness* of literal ``l`` of node ``N`` is the chart's exact robustness
-  (:func:`tsc_core.monitor.robustness`) when ``N``'s margin is replaced by ``l``'s signed margin,
+  (:func:`tsc_core.semantics.monitor.robustness`) when ``N``'s margin is replaced by ``l``'s signed margin,
   every other consequence node's margin by +inf, and every premise node's margin by
   ``+-PREMISE_MARGIN`` (1e6) with its sign (the premise keeps its truth values, so the same
   switching points count; with its own margins it would cap every term at the premise's margin,
@@ -43,11 +43,11 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from tsc_core.charts import node_polarities
-from tsc_core.explain import format_atom_text
-from tsc_core.monitor import robustness
-from tsc_core.recorded import view_columns
-from tsc_core.view_syntax import And, BoolConst, Compare, Geo, Not, Or
+from tsc_core.evaluation.explain import format_atom_text
+from tsc_core.evaluation.recorded import view_columns
+from tsc_core.semantics.monitor import robustness
+from tsc_core.syntax.charts import node_polarities
+from tsc_core.syntax.view_syntax import And, BoolConst, Compare, Geo, Not, Or
 
 PENALTY = 1e6  #: the objective told to the optimiser for an invalid or faulted episode (steers the search away)
 

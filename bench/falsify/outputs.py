@@ -244,7 +244,7 @@ _NOTED = {"robustness": "robustness", "best_robustness": "robustness", "atoms": 
 def _json_safe(obj: Any) -> Any:
     """Plain Python values (numpy scalars unwrapped, str keys), each infinite robustness value with
     its reason (:data:`NOTES`). A non-finite float stays a float:
-    :func:`tsc_core.strictjson.dumps_strict` writes it as ``null`` with ``KEY_nonfinite`` alongside."""
+    :func:`tsc_core.io.strictjson.dumps_strict` writes it as ``null`` with ``KEY_nonfinite`` alongside."""
     return _plain(obj)
 
 
@@ -290,10 +290,10 @@ def _plain(obj: Any) -> Any:
 
 def write_outputs(out: Path, cfg: Any, doc: dict, evals: Sequence[dict], clusters: Sequence[dict],
                   dims: Sequence[Any]) -> None:
-    from tsc_core.atomic import atomic_path, atomic_write
-    from tsc_core.strictjson import CHART_NOTES as REPORT_NOTES
-    from tsc_core.strictjson import dumps_strict, unstring
-    from tsc_core.trace import write_csv
+    from tsc_core.io.atomic import atomic_path, atomic_write
+    from tsc_core.io.strictjson import CHART_NOTES as REPORT_NOTES
+    from tsc_core.io.strictjson import dumps_strict, unstring
+    from tsc_core.io.trace import write_csv
 
     for c, entry in zip(clusters, doc["clusters"]):
         r = evals[c["best"]]
@@ -321,7 +321,7 @@ def write_outputs(out: Path, cfg: Any, doc: dict, evals: Sequence[dict], cluster
 
 
 def _savefig(fig, path: Path) -> None:
-    from tsc_core.atomic import atomic_path
+    from tsc_core.io.atomic import atomic_path
 
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=90)
@@ -360,7 +360,7 @@ def _write_html(out: Path, doc: dict, dims: Sequence[Any]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from tsc_core.atomic import atomic_write
+    from tsc_core.io.atomic import atomic_write
 
     ev = doc["evaluations_list"]
     idx = [e["index"] for e in ev if e["objective"] is not None]

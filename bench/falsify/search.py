@@ -49,7 +49,7 @@ import numpy as np
 from bench.falsify.evaluator import Evaluator
 from bench.falsify.objective import PENALTY
 from bench.falsify.outputs import build_document, cluster, print_result, write_outputs
-from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
+from tsc_core.io.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
 
 __all__ = ["PENALTY", "FalsifyConfig", "FalsifyError", "add_falsify_arguments", "cmd_falsify", "run_falsify"]
 
@@ -478,7 +478,7 @@ SIGKILL keeps them; removed once ``falsify.json`` is written."""
 
 def _journal(fh, results: Sequence[dict]) -> None:
     from bench.falsify.outputs import _json_safe
-    from tsc_core.strictjson import dumps_strict
+    from tsc_core.io.strictjson import dumps_strict
 
     for r in results:
         fh.write(dumps_strict(_json_safe({k: v for k, v in r.items() if k != "record"})) + "\n")

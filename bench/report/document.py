@@ -2,7 +2,7 @@
 
 One bench run plays N episodes of a scenario with the controller under test in one role (``b`` of
 ``zipper_v0``) and trained or scripted policies in the others. Each episode ends as an
-:class:`EpisodeRecord` (its trajectory, the :class:`~tsc_core.monitor.CheckResult` of every chart,
+:class:`EpisodeRecord` (its trajectory, the :class:`~tsc_core.semantics.monitor.CheckResult` of every chart,
 events, faults); this module turns a list of them into
 
 - ``report.json``: schema ``tscbench-report/5``, documented field by field in
@@ -15,13 +15,13 @@ events, faults); this module turns a list of them into
   a top-down trajectory plot, a timeline of the chart nodes and the verdicts, with the violations
   marked where and when they happened.
 - :func:`format_summary_table`: the same summary as plain text for the terminal, with a "why:"
-  line per violated rule chart (the explanation of :mod:`tsc_core.explain`).
+  line per violated rule chart (the explanation of :mod:`tsc_core.evaluation.explain`).
 
 Schema 2 added the explanations (``charts[name].explanation``, ``violation_at`` for charts still
 pending at the end) and sweep cells; schema 4 the returns per reward term (``meta.reward_spec``,
 ``summary.returns``, ``episodes[i].returns``: :mod:`bench.reward`, :mod:`bench.report.returns`);
 schema 5 writes a non-finite number (an infinite robustness or margin, say) as ``null`` with
-``KEY_nonfinite`` and ``KEY_note`` beside it (:mod:`tsc_core.strictjson`, the convention of every
+``KEY_nonfinite`` and ``KEY_note`` beside it (:mod:`tsc_core.io.strictjson`, the convention of every
 JSON output), where schemas 1-4 wrote the strings ``"inf"``, ``"-inf"``, ``"nan"``.
 
 Where each part lives
@@ -29,7 +29,7 @@ Where each part lives
 This module owns the document: :func:`build_report` (``schema``, ``created``, ``meta``,
 ``summary``, ``episodes``, ``run``), :func:`dumps_report` (the JSON text), :func:`write_report`,
 :func:`write_partial_json` and :func:`rebuild_html`. Both files are written atomically
-(:func:`tsc_core.atomic.atomic_write`: temporary file in the same folder, ``fsync``,
+(:func:`tsc_core.io.atomic.atomic_write`: temporary file in the same folder, ``fsync``,
 ``os.replace``): a reader sees the old report or the new one, never half of one. The other parts
 live in their own modules of :mod:`bench.report` (import a name from its owner; nothing is
 re-exported here):
@@ -82,7 +82,7 @@ trajectory it stores) or, given the records, from the full-rate trajectories; :f
 re-renders a written ``report.json``.
 
 Dependencies: numpy, the standard library and :mod:`tsc_core`; matplotlib (Agg, no pyplot) is
-imported only when the HTML is drawn; :mod:`tsc_core.drawing` only if it is importable (the
+imported only when the HTML is drawn; :mod:`tsc_core.drawing.chart` only if it is importable (the
 page then shows the charts with the failed nodes highlighted). No torch.
 """
 
@@ -98,7 +98,7 @@ from typing import Any
 from bench.report.episode import EpisodeRecord, ReportPaths, episode_to_json, json_safe
 from bench.report.page import MAX_FIGURE_BYTES, render_html
 from bench.report.summary import summarize
-from tsc_core.atomic import atomic_write as _atomic_write
+from tsc_core.io.atomic import atomic_write as _atomic_write
 
 __all__ = ["SCHEMA", "build_report", "dumps_report", "rebuild_html", "write_partial_json", "write_report"]
 
@@ -182,12 +182,12 @@ def _dump(obj: Any, indent: int, out: list[str]) -> None:
 
 def dumps_report(doc: Mapping) -> str:
     """The document as JSON text: indented, lists of numbers on one line, strict (no NaN: a
-    non-finite number is null with the reason alongside, :mod:`tsc_core.strictjson`)."""
+    non-finite number is null with the reason alongside, :mod:`tsc_core.io.strictjson`)."""
     out: list[str] = []
     try:
         _dump(dict(doc), 0, out)
     except ValueError:
-        from tsc_core.strictjson import sanitize
+        from tsc_core.io.strictjson import sanitize
 
         out = []
         _dump(sanitize(dict(doc)), 0, out)
@@ -209,7 +209,7 @@ def write_report(
 
     ``meta``: scenario, params, controller, seed, episodes, ... (``created`` and ``tool_version``
     are filled in when missing; a ``run`` mapping goes into the non-deterministic ``run`` section).
-    ``chart_files``: chart name -> :class:`~tsc_core.chartfile.ChartFile`, for the drawings and
+    ``chart_files``: chart name -> :class:`~tsc_core.syntax.chartfile.ChartFile`, for the drawings and
     the road geometry. Only the first ``max_detailed_episodes`` episodes (those that are not
     compliant first) get details; all of them are in the table and the JSON. ``plots``: which of
     those get the matplotlib plots (``failing``: those that do not comply, ``all``, ``none``;

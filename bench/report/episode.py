@@ -1,7 +1,7 @@
 """One finished episode of a bench run: the record, and its deterministic JSON form.
 
 :class:`EpisodeRecord` is what the bench hands the report about one episode (trajectory, the
-:class:`~tsc_core.monitor.CheckResult` of every chart, events, faults, validity findings,
+:class:`~tsc_core.semantics.monitor.CheckResult` of every chart, events, faults, validity findings,
 explanations). :func:`episode_to_json` turns it into the ``episodes[i]`` entry of
 ``report.json`` (``docs/report-schema.md``): every float rounded to :data:`DECIMALS`,
 infinities and NaN as strings, so the same record gives the same bytes. The per-episode
@@ -24,10 +24,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from tsc_core.geometry import footprint_corners, polygon_distance
-from tsc_core.monitor import CheckResult, Status
-from tsc_core.strictjson import CHART_NOTES, unstring
-from tsc_core.world import Region
+from tsc_core.evaluation.geometry import footprint_corners, polygon_distance
+from tsc_core.io.strictjson import CHART_NOTES, unstring
+from tsc_core.semantics.monitor import CheckResult, Status
+from tsc_core.syntax.world import Region
 
 __all__ = ["DECIMALS", "EVENT_KINDS", "NOTES", "VERDICTS", "EpisodeRecord", "ReportPaths", "episode_to_json", "failed_nodes",
            "json_safe", "min_gaps", "unstring"]
@@ -49,13 +49,13 @@ class EpisodeRecord:
     ``t``: (n,) sample times [s]; ``states``: entity -> attribute -> (n,) array (``x``, ``y`` [m],
     rear-axle centre; ``heading`` [rad]; ``v`` [m/s]; ``length``, ``width`` [m]; optional
     ``wheelbase`` [m], default 2.8). ``charts``: chart name -> its offline
-    :class:`~tsc_core.monitor.CheckResult` on this trace; ``rule_charts``: the names that decide
+    :class:`~tsc_core.semantics.monitor.CheckResult` on this trace; ``rule_charts``: the names that decide
     compliance. ``events``: ``{"t", "kind" ("collision" | "offroad" | "blocked_area"),
     "entities", "x", "y"}``; ``faults``: ``{"t", "kind", "message"}`` of the controller under test.
-    ``regions``: region name -> chart-file spec (or :class:`~tsc_core.world.Region`) for the plot;
+    ``regions``: region name -> chart-file spec (or :class:`~tsc_core.syntax.world.Region`) for the plot;
     left empty, :func:`write_report` takes them from the chart files. ``wall_s`` [s] goes only
     into the report's non-deterministic ``run`` section. ``explanations``: chart name ->
-    :meth:`tsc_core.explain.Explanation.as_dict` (why the verdict: the node, atom, margin and time);
+    :meth:`tsc_core.evaluation.explain.Explanation.as_dict` (why the verdict: the node, atom, margin and time);
     ``cell``/``cell_params``: the sweep cell the episode belongs to (:mod:`bench.sweep`);
     ``returns``: role -> ``{"return", "terms": {name: value}}``, the episode's sums of the core's
     reward terms (:mod:`bench.reward`).
@@ -86,7 +86,7 @@ class EpisodeRecord:
     near_misses: list = field(default_factory=list)
     phantom_stops: list = field(default_factory=list)
     script_charts: list = field(default_factory=list)
-    explanations: dict[str, dict] = field(default_factory=dict)  # chart -> tsc_core.explain Explanation.as_dict()
+    explanations: dict[str, dict] = field(default_factory=dict)  # chart -> tsc_core.evaluation.explain Explanation.as_dict()
     cell: int | None = None  # sweeps: the cell's index (bench.sweep)
     cell_params: dict | None = None  # sweeps: the cell's scenario parameters
     # role -> {"return": float, "terms": {term: float}}: the episode's sum of the core's reward terms
@@ -147,8 +147,8 @@ class ReportPaths(NamedTuple):
 
 NOTES = CHART_NOTES
 """The reasons written beside a non-finite value of report.json (``KEY_note``, next to ``null``
-and ``KEY_nonfinite``: :mod:`tsc_core.strictjson`, schema ``tscbench-report/5``), by key; any other
-key gets :data:`tsc_core.strictjson.NOTES`."""
+and ``KEY_nonfinite``: :mod:`tsc_core.io.strictjson`, schema ``tscbench-report/5``), by key; any other
+key gets :data:`tsc_core.io.strictjson.NOTES`."""
 
 
 def _num(x: Any) -> Any:
@@ -163,7 +163,7 @@ def _num(x: Any) -> Any:
 def json_safe(obj: Any) -> Any:
     """``_clean(obj)`` with every non-finite number as ``null`` + ``KEY_nonfinite`` + ``KEY_note``
     (:data:`NOTES`): the one form report.json, its journal and the page's document share."""
-    from tsc_core.strictjson import sanitize
+    from tsc_core.io.strictjson import sanitize
 
     return sanitize(_clean(obj), NOTES)
 
@@ -429,6 +429,6 @@ def episode_to_json(rec: EpisodeRecord, trajectory_every: int = 10) -> dict:
     out = _clean(out)
     if rec.point is not None:  # exact floats (not rounded): `tscbench run --at` replays the point from them
         out["point"] = {str(k): float(v) for k, v in rec.point.items()}
-    from tsc_core.strictjson import sanitize
+    from tsc_core.io.strictjson import sanitize
 
     return sanitize(out, NOTES)

@@ -3,7 +3,7 @@
 :mod:`bench.report.page` builds the page; this module owns the pieces added with schema 2 (the sweep cells: :mod:`bench.report.cells`):
 
 - :func:`verdict_lines_html`: per episode one line per chart (rule charts first) with its
-  verdict and the explanation of :mod:`tsc_core.explain` (the node that matters, the atom, by
+  verdict and the explanation of :mod:`tsc_core.evaluation.explain` (the node that matters, the atom, by
   how much, when, the entities); for violated rule charts the deciding atoms as a list.
 - :func:`signals_png`: time series of every vehicle's speed, the gaps (footprint distance [m])
   from the vehicle under test to each neighbour, and the margins of the failing node's atoms
@@ -32,8 +32,8 @@ from bench.report.format import badge as _badge
 from bench.report.format import esc as _e
 from bench.report.format import fnum as _fnum
 from bench.report.plots import _traj_arrays
-from tsc_core.palette import VIOLATION, VIOLATION_TEXT
-from tsc_core.strictjson import number
+from tsc_core.drawing.palette import VIOLATION, VIOLATION_TEXT
+from tsc_core.io.strictjson import number
 
 __all__ = ["animation_gif", "atom_margin_series", "signals_png", "verdict_lines_html"]
 
@@ -81,7 +81,7 @@ def verdict_lines_html(e: Mapping) -> list[str]:
 
 
 def _gaps(states: Mapping[str, Mapping[str, np.ndarray]], me: str, t: np.ndarray) -> dict[str, np.ndarray]:
-    from tsc_core.geometry import polygon_distance
+    from tsc_core.evaluation.geometry import polygon_distance
 
     n = len(t)
     mine = footprint(states[me], n)
@@ -91,8 +91,8 @@ def _gaps(states: Mapping[str, Mapping[str, np.ndarray]], me: str, t: np.ndarray
 def atom_margin_series(e: Mapping, rec: Any, chart_files: Mapping[str, Any] | None,
                        max_atoms: int = 4) -> tuple[np.ndarray, list[tuple[str, str, np.ndarray]]]:
     """(t, [(label, unit, margin per sample)]) of the atoms that decided the first violated rule chart."""
-    from tsc_core.explain import format_atom_text
-    from tsc_core.views import Evaluator
+    from tsc_core.evaluation.explain import format_atom_text
+    from tsc_core.syntax.views import Evaluator
 
     t, states = _traj_arrays(e, rec)
     rule = [c for c in e.get("rule_charts", []) if e["charts"][c]["verdict"] == "violated"]
@@ -198,7 +198,7 @@ def animation_gif(e: Mapping, rec: Any = None, seconds: float = 10.0, frame_dt: 
                   width_px: int = 560, height_px: int = 140) -> str | None:
     """The last ``seconds`` of the episode as a GIF data URI (a frame every ``frame_dt`` s), or None."""
     from scenarios.render import render_topdown, save_animation
-    from tsc_core.world import Region
+    from tsc_core.syntax.world import Region
 
     t, states = _traj_arrays(e, rec)
     if len(t) < 2 or not states:

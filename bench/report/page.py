@@ -20,7 +20,7 @@ detailed episodes at ``max_detailed_episodes``, a large sweep's cells are summar
 It builds the page from the ``report.json`` document alone (plots from the decimated
 trajectory) or, given the records, from the full-rate trajectories. The plots are
 :mod:`bench.report.plots`, the explaining parts :mod:`bench.report.html`; the drawings come
-from :mod:`tsc_core.drawing` only if it is importable.
+from :mod:`tsc_core.drawing.chart` only if it is importable.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from bench.report.format import fnum as _fnum
 from bench.report.format import short as _short
 from bench.report.format import why_line as _why
 from bench.report.plots import timeline_png, trajectory_png
-from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_VIOLATED
+from tsc_core.io.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_VIOLATED
 
 __all__ = ["MAX_ANIMATIONS", "MAX_FIGURE_BYTES", "MAX_LINKS", "MAX_TABLE_EPISODES", "PLOTS", "render_html"]
 
@@ -96,7 +96,7 @@ def _draw(chart_files: Mapping[str, Any] | None, name: str, highlight: Iterable[
     if not chart_files or name not in chart_files:
         return None
     try:
-        from tsc_core.drawing import draw_chart
+        from tsc_core.drawing.chart import draw_chart
     except Exception:  # drawing module missing or broken: the report goes on without drawings
         return None
     try:
@@ -116,7 +116,7 @@ def _files_for(chart_files: Mapping[str, Any] | None, regions: Any, cache: dict 
     key = json.dumps(regions, sort_keys=True, default=str)
     if cache is not None and key in cache:
         return cache[key]
-    from tsc_core.chartfile import from_chart
+    from tsc_core.syntax.chartfile import from_chart
 
     out = {}
     for name, cf in chart_files.items():

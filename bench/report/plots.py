@@ -9,7 +9,7 @@
 
 Each works from the full-rate :class:`~bench.report.episode.EpisodeRecord` when given, else
 from the decimated trajectory in ``report.json``. :func:`_figure` and :func:`_png` are shared
-with :mod:`bench.report.html`. Colours from :mod:`tsc_core.palette`. matplotlib is imported
+with :mod:`bench.report.html`. Colours from :mod:`tsc_core.drawing.palette`. matplotlib is imported
 only when a plot is drawn.
 """
 
@@ -22,9 +22,9 @@ from collections.abc import Mapping
 import numpy as np
 
 from bench.report.episode import EpisodeRecord
-from tsc_core.geometry import footprint_corners
-from tsc_core.palette import AREA_EDGE, AREA_FACE, AREA_TEXT, FAULT, PALETTE, VIOLATION, VIOLATION_TEXT
-from tsc_core.world import Region
+from tsc_core.drawing.palette import AREA_EDGE, AREA_FACE, AREA_TEXT, FAULT, PALETTE, VIOLATION, VIOLATION_TEXT
+from tsc_core.evaluation.geometry import footprint_corners
+from tsc_core.syntax.world import Region
 
 __all__ = ["ROLE_COLORS", "timeline_png", "trajectory_png"]
 

@@ -25,7 +25,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from tsc_core.strictjson import dumps_strict
+from tsc_core.io.strictjson import dumps_strict
 
 JOURNAL = "report.episodes.jsonl"
 REWRITE_FACTOR = 9.0

@@ -5,7 +5,7 @@ verdict, compliant / violated / faulted / invalid episodes (:mod:`bench.validity
 compliance rate over the *valid* episodes with its 95 % Wilson score interval
 (:func:`wilson_interval`), events, clipped steps, the minimum gap per pair, sweep cells
 (:mod:`bench.sweep`), the returns per reward term (:mod:`bench.report.returns`) and the run's
-:func:`exit_status` (from :mod:`tsc_core.exitstatus`, the
+:func:`exit_status` (from :mod:`tsc_core.io.exitstatus`, the
 one table of exit codes). It accepts :class:`~bench.report.episode.EpisodeRecord` objects or
 their JSON dicts, so a partial report and a rebuilt one summarize alike.
 
@@ -111,7 +111,7 @@ def summarize(records: Sequence[EpisodeRecord | Mapping]) -> dict:
 def exit_status(summary: Mapping) -> int:
     """3 if the controller faulted in an episode (wins), else 1 if a valid episode is not compliant,
     else 5 if some episode is invalid (the traffic spoiled it), else 0."""
-    from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_VIOLATED, combine
+    from tsc_core.io.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_VIOLATED, combine
 
     return combine(
         EXIT_FAULT if summary["faulted"] > 0 else EXIT_OK,

@@ -4,7 +4,7 @@
 table of the episodes (only those not compliant when there are more than ``max_rows``) with each
 rule chart's verdict, the first violation (time, chart, failed nodes; an event rule or the
 invalidating event when that came first), faults, clipped steps and the minimum gap; then a
-"why:" line per violated rule chart (the explanation of :mod:`tsc_core.explain`), the compliance
+"why:" line per violated rule chart (the explanation of :mod:`tsc_core.evaluation.explain`), the compliance
 rate with its 95 % Wilson interval, the verdict counts, events, the role under test's returns
 per reward term (:mod:`bench.report.returns`), and the result with its exit
 status. The helpers that pick the first violation and its explanation are shared with the HTML
@@ -24,11 +24,11 @@ from bench.report.format import fnum as _fnum
 from bench.report.format import short as _short
 from bench.report.format import why_line as _why
 from bench.report.summary import _as_json_episodes
-from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_VIOLATED
+from tsc_core.io.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_VIOLATED
 
 __all__ = ["RESULT_WORDS", "format_cell_table", "format_summary_table"]
 
-#: The result line's word for each exit status a bench run can end with (:mod:`tsc_core.exitstatus`).
+#: The result line's word for each exit status a bench run can end with (:mod:`tsc_core.io.exitstatus`).
 RESULT_WORDS = {
     EXIT_OK: "PASS",
     EXIT_VIOLATED: "FAIL (rule chart violated)",

@@ -103,7 +103,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tsc_core import ChartFile, from_chart
-from tsc_core.charts import Concurrent, Seq, seq
+from tsc_core.syntax.charts import Concurrent, Seq, seq
 
 from ..declaration import Params, Scenario
 from ..drivers import IDMParams

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tsc_core.geometry import footprint_corners
+from tsc_core.evaluation.geometry import footprint_corners
 
 from ..drivers import RIGHT, Driver, IDMParams, _out, idm, idm_for, lane_steer
 from ..follower import rss_brake

@@ -32,26 +32,25 @@ Elements carry semantic classes so tests can count structure without looking at 
 >>> from tsc_core import load, shipped_chart
 >>> svg = draw_chart(load(shipped_chart("overtaking")))      # doctest: +SKIP
 
-The drawing is made in four modules, each owning one part: :mod:`tsc_core.drawing_views`
-(view analysis: which atoms the layout can show), :mod:`tsc_core.drawing_svg` (the SVG builder
-and the style), :mod:`tsc_core.drawing_spatial` (node frames and the bulletin board) and
-:mod:`tsc_core.drawing_layout` (the chart's structure). This module is the public API:
-:func:`draw_chart` and :func:`save_drawing`; it re-exports :func:`analyse_view`,
-:class:`ViewLayout`, :func:`format_bool` and :data:`PALETTE`.
+The drawing is made in four modules, each owning one part: :mod:`tsc_core.drawing.views`
+(view analysis: which atoms the layout can show), :mod:`tsc_core.drawing.svg` (the SVG builder
+and the style), :mod:`tsc_core.drawing.spatial` (node frames and the bulletin board) and
+:mod:`tsc_core.drawing.layout` (the chart's structure). This module is the public API:
+:func:`draw_chart` and :func:`save_drawing` (the view analysis and the palette are imported from
+the modules that own them).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from .chartfile import ChartFile
-from .charts import Choice, Concurrent, Seq, label
-from .drawing_layout import ChartDrawer
-from .drawing_svg import FONT, MONO, PALETTE, Svg
-from .drawing_svg import text_width as _tw
-from .drawing_views import Landmark, Relation, ViewLayout, analyse_view, format_bool
+from ..syntax.chartfile import ChartFile
+from ..syntax.charts import Choice, Concurrent, Seq, label
+from .layout import ChartDrawer
+from .svg import FONT, MONO, Svg
+from .svg import text_width as _tw
 
-__all__ = ["PALETTE", "Landmark", "Relation", "ViewLayout", "analyse_view", "draw_chart", "format_bool", "save_drawing"]
+__all__ = ["draw_chart", "save_drawing"]
 
 
 def draw_chart(chart_file: ChartFile, highlight: set[str] | None = None, title: str | None = None) -> str:

@@ -1,19 +1,19 @@
 """The layout of the chart drawing: the chart's structure as nested blocks around the node frames.
 
-:class:`ChartDrawer` turns a :class:`~tsc_core.charts.Chart` into a :class:`~tsc_core.drawing_svg.Block`
+:class:`ChartDrawer` turns a :class:`~tsc_core.syntax.charts.Chart` into a :class:`~tsc_core.drawing.svg.Block`
 following the TSC conventions (seed paper, Fig. 1 and 2): ``seq`` left to right with arrows
 (node frames stretched to a common height so the arrows meet them on one axis), ``concurrent``
 stacked with dashed separators, ``choice`` stacked beside an "or" bar, ``not`` with a "not" side
 panel, ``true`` an empty hatched frame, and a premise-consequence chart as a dashed premise frame
 (history, future) with a double arrow to its consequence. The frames themselves (road, vehicles,
-distances) come from :class:`~tsc_core.drawing_spatial.SpatialDrawer`, which it extends.
+distances) come from :class:`~tsc_core.drawing.spatial.SpatialDrawer`, which it extends.
 """
 
 from __future__ import annotations
 
-from .charts import Chart, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, TrueChart
-from .drawing_spatial import SpatialDrawer
-from .drawing_svg import Block, Svg
+from ..syntax.charts import Chart, Choice, Concurrent, Node, Not, PremiseConsequence, Seq, TrueChart
+from .spatial import SpatialDrawer
+from .svg import Block, Svg
 
 __all__ = ["ChartDrawer"]
 

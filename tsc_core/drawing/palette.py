@@ -1,6 +1,6 @@
 """The one colour palette of every picture tscbench draws.
 
-The chart drawings (:mod:`tsc_core.drawing`), the top-down renders and animations
+The chart drawings (:mod:`tsc_core.drawing.chart`), the top-down renders and animations
 (:mod:`scenarios.render`) and the report's plots (:mod:`bench.report.plots`,
 :mod:`bench.report.html`) take their colours from here, so an entity has the same colour in
 the chart, the render and the report, and a violation is marked in the same red everywhere.

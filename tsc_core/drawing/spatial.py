@@ -12,20 +12,20 @@ scale, the lanes, the entity colours, the layouts of the views) and draws
 - the bulletin board (:meth:`SpatialDrawer.board_block`): each entity with its colour, each region.
 
 The chart structure around the frames (``seq``, ``concurrent``, ``choice``, ``not``,
-premise-consequence) is :mod:`tsc_core.drawing_layout`; what a view constrains is
-:mod:`tsc_core.drawing_views`.
+premise-consequence) is :mod:`tsc_core.drawing.layout`; what a view constrains is
+:mod:`tsc_core.drawing.views`.
 """
 
 from __future__ import annotations
 
 import math
 
-from .chartfile import ChartFile
-from .charts import Node
-from .drawing_svg import AREA, HIGHLIGHT, MAX_ROAD_PX, MONO, PALETTE, PX_PER_M, ROAD, SOMEWHERE, Block, Svg
-from .drawing_svg import text_width as _tw
-from .drawing_views import ViewLayout, analyse_view
-from .drawing_views import fmt_number as _num
+from ..syntax.chartfile import ChartFile
+from ..syntax.charts import Node
+from .svg import AREA, HIGHLIGHT, MAX_ROAD_PX, MONO, PALETTE, PX_PER_M, ROAD, SOMEWHERE, Block, Svg
+from .svg import text_width as _tw
+from .views import ViewLayout, analyse_view
+from .views import fmt_number as _num
 
 __all__ = ["SpatialDrawer"]
 

@@ -5,7 +5,7 @@ most two decimals so the output is stable); its primitives are the ones the TSC 
 (text, rectangles, lines, polygons, arrow heads, diagonal hatching clipped without ``<pattern>``
 so every renderer agrees). :class:`Block` is a laid-out part of a drawing: its size, the height
 of its horizontal axis (where ``seq`` arrows meet it) and a function that draws it at an origin.
-The entity colours are the one palette of :mod:`tsc_core.palette`. Uses shapely for hatching.
+The entity colours are the one palette of :mod:`tsc_core.drawing.palette`. Uses shapely for hatching.
 """
 
 from __future__ import annotations

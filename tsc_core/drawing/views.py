@@ -1,16 +1,16 @@
 """View analysis for the chart drawing: which of a view's atoms the spatial layout can show.
 
-:func:`analyse_view` splits a parsed view (:mod:`tsc_core.views`) into what a node frame of the
+:func:`analyse_view` splits a parsed view (:mod:`tsc_core.syntax.views`) into what a node frame of the
 drawing shows and what it lists as text (:class:`ViewLayout`): lateral ranges of each entity
 (``inside(e, lane)``, bounds on ``e.y``), the left-to-right order of entities and landmarks
 (region edges such as ``works.x_min``, or numbers) from linear comparisons of ``x``
-(:func:`tsc_core.linform.linear_form`), the distance bounds to annotate (``> 50 m``, or with
+(:func:`tsc_core.syntax.linform.linear_form`), the distance bounds to annotate (``> 50 m``, or with
 attribute terms such as ``> a.length + 2 m``), the box regions placed by their edges, and the
 entities the view does not mention. Contradictory bounds are named in the text, never dropped.
 :func:`format_bool` is the readable text of a view expression that the frames list.
 
 Pure functions of the view and its bulletin board (no drawing); the SVG comes from
-:mod:`tsc_core.drawing_spatial` and :mod:`tsc_core.drawing_layout`.
+:mod:`tsc_core.drawing.spatial` and :mod:`tsc_core.drawing.layout`.
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from . import view_syntax as V
-from .linform import linear_form
-from .views import View
-from .world import BulletinBoard
+from ..syntax import view_syntax as V
+from ..syntax.linform import linear_form
+from ..syntax.views import View
+from ..syntax.world import BulletinBoard
 
 __all__ = ["Landmark", "Relation", "ViewLayout", "analyse_view", "format_bool", "fmt_number"]
 

@@ -1,6 +1,6 @@
 """Why a chart was violated: the failing node, the atom, the margin in units, the entities, the time.
 
-:func:`explain` reads a :class:`~tsc_core.monitor.CheckResult` together with the trace it came
+:func:`explain` reads a :class:`~tsc_core.semantics.monitor.CheckResult` together with the trace it came
 from and answers the question an engineer asks of a verdict:
 
 - **violated for good** (``result.first_violation`` set): at the sample ``i`` where no
@@ -16,7 +16,7 @@ from and answers the question an engineer asks of a verdict:
 For each node that matters, its view is decomposed at that sample down to the atoms that
 determine its value (``and`` that fails: every failing part; ``or`` that fails: every part;
 ``not``: the part, with the wanted value flipped; a view that holds: the part that decides its
-margin). Each atom is reported with its signed margin (``tsc_core.views``: ``l < r`` has margin
+margin). Each atom is reported with its signed margin (``tsc_core.syntax.views``: ``l < r`` has margin
 ``r - l``), the unit of that margin when the quantities share one (``m``, ``m/s``, ``rad``), the
 values of the entity attributes it reads, and for position comparisons of two vehicles who is
 behind whom::
@@ -27,11 +27,11 @@ behind whom::
 The robustness is decomposed as well: the (node, sample, atom) whose margin equals the chart's
 robustness value (among ties, a node that matters first, then the sample nearest the decisive one).
 
-Only public results are used: the :class:`~tsc_core.monitor.CheckResult`, the compiled chart's
-views and node names, :func:`~tsc_core.monitor.pack_letters` and an
-:class:`~tsc_core.monitor.OnlineMonitor` (whose state is copied to test the flips). numpy only. The
-records it returns (:class:`~tsc_core.explain_records.Explanation` and its parts) are
-:mod:`tsc_core.explain_records`.
+Only public results are used: the :class:`~tsc_core.semantics.monitor.CheckResult`, the compiled chart's
+views and node names, :func:`~tsc_core.semantics.monitor.pack_letters` and an
+:class:`~tsc_core.semantics.monitor.OnlineMonitor` (whose state is copied to test the flips). numpy only. The
+records it returns (:class:`~tsc_core.evaluation.explain_records.Explanation` and its parts) are
+:mod:`tsc_core.evaluation.explain_records`.
 """
 
 from __future__ import annotations
@@ -41,12 +41,12 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .charts import PremiseConsequence
+from ..robust import RobustnessResult, robustness_result
+from ..semantics.monitor import CheckResult, CompiledChart, OnlineMonitor, Status, end_times, pack_letters, run_states
+from ..syntax.charts import PremiseConsequence
+from ..syntax.view_syntax import And, Attr, BinOp, BoolConst, Compare, Func, Geo, Neg, Not, Num
+from ..syntax.views import Evaluator, attr_refs, format_atom_text
 from .explain_records import AtomFact, Explanation, NodeReason
-from .monitor import CheckResult, CompiledChart, OnlineMonitor, Status, end_times, pack_letters, run_states
-from .robust import RobustnessResult, robustness_result
-from .view_syntax import And, Attr, BinOp, BoolConst, Compare, Func, Geo, Neg, Not, Num
-from .views import Evaluator, attr_refs, format_atom_text
 
 __all__ = ["check_explained", "explain", "format_atom_text"]
 
@@ -311,10 +311,10 @@ def explain(
     dt: float | None = None,
     atoms: Mapping | None = None,
 ) -> Explanation:
-    """Explain ``result`` (from :func:`~tsc_core.monitor.check_trace` on the same signals and times).
+    """Explain ``result`` (from :func:`~tsc_core.semantics.monitor.check_trace` on the same signals and times).
 
     ``atoms``: atom -> (values, margins) per sample, already computed (an online run's, see
-    :mod:`tsc_core.recorded`); the views are then combined from them instead of evaluated again
+    :mod:`tsc_core.evaluation.recorded`); the views are then combined from them instead of evaluated again
     (``signals`` still give the attribute values quoted in the facts)."""
     times = np.asarray(times, dtype=float)
     n = len(times)
@@ -395,8 +395,8 @@ def _robustness_atom(compiled, robust: RobustnessResult, cache: dict, ev: Evalua
 def check_explained(chart, trace) -> tuple[CheckResult, Explanation]:
     """:func:`tsc_core.check` (a chart file against a recorded trace) plus its :class:`Explanation`,
     compiling the chart once."""
-    from .charts import has_durations
-    from .monitor import check_trace
+    from ..semantics.monitor import check_trace
+    from ..syntax.charts import has_durations
 
     keys = {f"{e}.{a}" for v in chart.views.values() for e, a in v.attributes()}
     needed = {k for k in keys if chart.board.entities[k.split(".")[0]].attributes.get(k.split(".")[1]) is None}

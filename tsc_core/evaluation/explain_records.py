@@ -1,4 +1,4 @@
-"""The records of an explanation (:mod:`tsc_core.explain`): what they hold, how they read, their JSON.
+"""The records of an explanation (:mod:`tsc_core.evaluation.explain`): what they hold, how they read, their JSON.
 
 - :class:`AtomFact`: one atom at one sample: its value and the value its node needed, its signed
   margin with the unit, the attribute values it read and a context such as "b is 2.3 m behind a".
@@ -7,7 +7,7 @@
   to the (node, sample, atom) whose margin is the chart's robustness.
 
 Each has ``text()`` (or ``summary``) for people and ``as_dict()`` for the reports (non-finite numbers
-as the strings ``"inf"``, ``"-inf"``, ``"nan"``). They are frozen values; :func:`tsc_core.explain.explain`
+as the strings ``"inf"``, ``"-inf"``, ``"nan"``). They are frozen values; :func:`tsc_core.evaluation.explain.explain`
 builds them.
 """
 
@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .robust import RobustnessResult
+from ..robust import RobustnessResult
 
 __all__ = ["SUMMARY_ATOMS", "AtomFact", "Explanation", "NodeReason"]
 

@@ -8,10 +8,10 @@ every geometric atom into one vectorized call per (predicate, region), non-linea
 state columns into closures with the Evaluator's operations in its order, and every view into a
 truth table over its atoms; all letters of all charts then cost a handful of numpy calls
 (:class:`BitProduct` packs bools and gathers per-byte weighted sums). Values agree with the
-reference evaluator (:class:`tsc_core.views.Evaluator`; exactly for the atom forms used by the
+reference evaluator (:class:`tsc_core.syntax.views.Evaluator`; exactly for the atom forms used by the
 shipped charts; in general up to rounding of re-associated sums within an ulp of an atom's
 boundary); the tests compare them. A single world (``B = 1``) takes :attr:`Letters.one`
-(:class:`tsc_core.letters_one.OneWorld`): the same results in one flat pass on Python floats.
+(:class:`tsc_core.evaluation.letters_one.OneWorld`): the same results in one flat pass on Python floats.
 
 Helpers: :func:`linear_terms` (a numeric expression as linear terms over buffer columns),
 :func:`region_consts`, :func:`truth` (a view's truth under atom values), :func:`num_closure` (a
@@ -27,7 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from .compiled import CompiledChart
+from ..semantics.compiled import CompiledChart
+from ..syntax.linform import linear_terms  # the one linear-form walk (shared with the drawing)
+from ..syntax.view_syntax import And, BinOp, BoolConst, Compare, Func, Geo, Neg, Not, Num, Or
+from ..syntax.view_syntax import Attr as _Attr
+from ..syntax.views import Evaluator
 from .geometry import (
     axis_aligned_box,
     box_overlap_margin,
@@ -36,11 +40,7 @@ from .geometry import (
     rect_overlap_margin,
 )
 from .letters_one import OneWorld
-from .linform import linear_terms  # the one linear-form walk (shared with the drawing)
 from .scalar_geometry import box_consts
-from .view_syntax import And, BinOp, BoolConst, Compare, Func, Geo, Neg, Not, Num, Or
-from .view_syntax import Attr as _Attr
-from .views import Evaluator
 
 __all__ = ["FIELD_INDEX", "STATE_FIELDS", "BitProduct", "BoxOverlap", "Letters", "linear_terms", "num_closure",
            "region_consts", "truth"]
@@ -273,7 +273,7 @@ class Letters:
                 self._lw[j, ci] += 1 << bit
         self._letter_idx = BitProduct(self._lw, np.zeros(len(charts), dtype=np.int64))
         self._all_strict = bool(self._strict.all())
-        # the B = 1 path: all of it as one flat pass on Python floats (tsc_core.letters_one.OneWorld)
+        # the B = 1 path: all of it as one flat pass on Python floats (tsc_core.evaluation.letters_one.OneWorld)
         compiled = {j for j, *_ in self._compiled_slow}
         self.one = OneWorld(self, [(j, a, atom_board[a]) for a in slow_atoms if (j := self.atom_index[a]) in compiled],
                              7 * n, col_of, FIELD_INDEX)
@@ -356,7 +356,7 @@ class Letters:
         return view_values, self._letter_idx(view_values)
 
 class BoxOverlap:
-    """``overlaps(entity, box region)`` in closed form (:func:`tsc_core.geometry.box_overlap_margin`)."""
+    """``overlaps(entity, box region)`` in closed form (:func:`tsc_core.evaluation.geometry.box_overlap_margin`)."""
 
     def __init__(self, box: tuple[float, float, float, float]) -> None:
         self.box = box

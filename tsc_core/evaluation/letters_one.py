@@ -1,8 +1,8 @@
 """One world's atoms, views and letters as one flat pass on Python floats (the ``B = 1`` letters path).
 
-Owns :class:`OneWorld`, built by :class:`tsc_core.letters.Letters` as its ``one`` (the lean step,
+Owns :class:`OneWorld`, built by :class:`tsc_core.evaluation.letters.Letters` as its ``one`` (the lean step,
 :mod:`scenarios.lean`, calls it). At ``B = 1`` every numpy call of the batched
-:meth:`~tsc_core.letters.Letters.evaluate` costs about a microsecond for two or three numbers, and
+:meth:`~tsc_core.evaluation.letters.Letters.evaluate` costs about a microsecond for two or three numbers, and
 the view tree as closures costs a Python call per node. Here, compiled once per chart set:
 
 - the linear sides of the comparison atoms are coefficient tuples over the flat state list, each
@@ -10,7 +10,7 @@ the view tree as closures costs a Python call per node. Here, compiled once per 
   (``((x0 * c0 + x1 * c1) + ...) + const``), so margins and values are equal bit for bit; a side
   without a non-zero coefficient whose constant is not ``-0.0`` is that constant, kept;
 - geometric atoms against axis-aligned boxes use the scalar kernel of
-  :mod:`tsc_core.scalar_geometry` (``box_margins``) inline, one slot per atom in column order
+  :mod:`tsc_core.evaluation.scalar_geometry` (``box_margins``) inline, one slot per atom in column order
   (margins within rounding of 0 are redone by the numpy function, as the batched path redoes
   them); known margins (the blocked areas the caller computed) are read; other geometric groups
   call their numpy function once;
@@ -42,10 +42,10 @@ from typing import Any
 
 import numpy as np
 
+from ..syntax.view_syntax import Attr as _Attr
+from ..syntax.view_syntax import BinOp, Func, Neg, Num
 from .geometry import _REFINE_REL
 from .scalar_geometry import mn, mx
-from .view_syntax import Attr as _Attr
-from .view_syntax import BinOp, Func, Neg, Num
 
 __all__ = ["Fallbacks", "OneWorld", "register_program"]
 
@@ -131,7 +131,7 @@ class _Program:
 
 def _compile_num(expr: Any, board, col_of, prog: _Program, fields):
     """An operand for a numeric expression (the operations of
-    :func:`tsc_core.letters.num_closure_scalar`, in its order), or None if unsupported."""
+    :func:`tsc_core.evaluation.letters.num_closure_scalar`, in its order), or None if unsupported."""
     if isinstance(expr, Num):
         return prog.const(expr.value)
     if isinstance(expr, _Attr):
@@ -192,7 +192,7 @@ def register_program(atoms, n_inputs: int, col_of, fields) -> tuple[list[float],
 
 
 class OneWorld:
-    """The atoms, views and letters of one :class:`~tsc_core.letters.Letters` for a single world."""
+    """The atoms, views and letters of one :class:`~tsc_core.evaluation.letters.Letters` for a single world."""
 
     #: views-and-letters memo entries kept at most (distinct atom valuations met)
     MEMO_MAX = 1 << 14
@@ -377,7 +377,7 @@ class OneWorld:
         """Append the geometric atoms' margins to ``M``, one per slot in column order: a known
         group's (``ks[g]``: the caller's (values, margins), ``ks`` None where none is known), a
         group without a box form from its numpy result ``res[g]``, a box atom by the scalar kernel
-        (:func:`tsc_core.scalar_geometry.box_margins`, inline: no call per slot on the hot path; within rounding of 0 the exact
+        (:func:`tsc_core.evaluation.scalar_geometry.box_margins`, inline: no call per slot on the hot path; within rounding of 0 the exact
         margin, as ``geometry._refine``). One call per sample, shared by :meth:`atoms` and
         :meth:`margins`."""
         for g, e, pos, box, thr in self._slots:
@@ -470,7 +470,7 @@ class OneWorld:
 
     def letters(self, V: list[bool]) -> tuple[np.ndarray, np.ndarray]:
         """View values ``(1, n_views)`` and letters ``(1, C)`` (new arrays) from the atom values,
-        as :meth:`tsc_core.letters.Letters.views_letters` gives them (a memo of its results)."""
+        as :meth:`tsc_core.evaluation.letters.Letters.views_letters` gives them (a memo of its results)."""
         key = tuple(V)
         hit = self._memo.get(key)
         if hit is None:

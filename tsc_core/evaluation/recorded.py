@@ -1,17 +1,17 @@
 """Offline checks from what an online run already computed: no view is evaluated again.
 
-An online run (the batched scenario core with its :class:`tsc_core.letters.Letters`) evaluates
+An online run (the batched scenario core with its :class:`tsc_core.evaluation.letters.Letters`) evaluates
 every atom of every chart at every sample, its value and its signed margin, and packs each
 chart's view values into a letter. :class:`AtomRecord` keeps those per sample of one episode;
 :func:`check_recorded` and :func:`explain_recorded` then give the same
-:class:`~tsc_core.monitor.CheckResult` and :class:`~tsc_core.explain_records.Explanation` as
-:func:`~tsc_core.monitor.check_trace` / :func:`~tsc_core.explain.explain` on the recorded
+:class:`~tsc_core.semantics.monitor.CheckResult` and :class:`~tsc_core.evaluation.explain_records.Explanation` as
+:func:`~tsc_core.semantics.monitor.check_trace` / :func:`~tsc_core.evaluation.explain.explain` on the recorded
 signals, with the views' values and margins combined from the atoms' (``and`` = min, ``or`` =
-max, ``not`` = minus, exactly as :mod:`tsc_core.views` combines them) and the letters taken from
+max, ``not`` = minus, exactly as :mod:`tsc_core.syntax.views` combines them) and the letters taken from
 the run. They agree wherever the run's atom values and margins equal the reference evaluator's:
 exactly for the atom forms of the shipped charts (linear comparisons, geometric atoms, the
 safe-distance closures), up to rounding of re-associated sums otherwise (see
-:mod:`tsc_core.letters`); the bench tests compare both paths on seeded episodes.
+:mod:`tsc_core.evaluation.letters`); the bench tests compare both paths on seeded episodes.
 
 numpy only; the record is filled sample by sample (:meth:`AtomRecord.add`).
 """
@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from ..semantics.monitor import CheckResult, CompiledChart, check_views
+from ..syntax.views import Evaluator
 from .explain import explain
 from .explain_records import Explanation
-from .monitor import CheckResult, CompiledChart, check_views
-from .views import Evaluator
 
 __all__ = ["AtomRecord", "check_recorded", "explain_recorded", "view_columns"]
 
@@ -89,7 +89,7 @@ def check_recorded(
     dt: float | None = None,
     letters: np.ndarray | None = None,
 ) -> CheckResult:
-    """:func:`~tsc_core.monitor.check_trace` from recorded atoms (``cache``: atom -> (values,
+    """:func:`~tsc_core.semantics.monitor.check_trace` from recorded atoms (``cache``: atom -> (values,
     margins) per sample) and, when given, the run's letters of this chart (n,)."""
     values, margins = view_columns(compiled, cache)
     return check_views(compiled, values, margins, times, dt, letters=letters)
@@ -103,7 +103,7 @@ def explain_recorded(
     result: CheckResult,
     dt: float | None = None,
 ) -> Explanation:
-    """:func:`~tsc_core.explain.explain` from recorded atoms (``signals`` only give the entity
+    """:func:`~tsc_core.evaluation.explain.explain` from recorded atoms (``signals`` only give the entity
     attributes the facts quote)."""
     _check_atoms(compiled, cache)
     return explain(compiled, signals, times, result, dt, atoms=cache)

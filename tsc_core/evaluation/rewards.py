@@ -33,8 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .charts import Node, Seq
-from .monitor import CompiledChart
+from ..semantics.monitor import CompiledChart
+from ..syntax.charts import Node, Seq
 
 
 class RewardError(ValueError):
@@ -74,7 +74,7 @@ class ProgressTable:
 
 def progress_values(compiled: CompiledChart, states: np.ndarray) -> np.ndarray:
     """The progress reward (no shaping) for monitor states, on either path: on the lazy one the
-    distances come from the memoised shortest-continuation search (:mod:`tsc_core.lazy`), so no
+    distances come from the memoised shortest-continuation search (:mod:`tsc_core.semantics.lazy`), so no
     table of all letters is built. Equals ``progress_table(compiled).value[states]`` on small charts."""
     d0 = float(compiled.distance_of(np.zeros(1, dtype=np.int64))[0])
     d0 = d0 if np.isfinite(d0) and d0 > 0 else 1.0

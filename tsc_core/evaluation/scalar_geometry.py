@@ -1,13 +1,13 @@
-"""Scalar twins of the closed-form rectangle margins in :mod:`tsc_core.geometry`, for one world.
+"""Scalar twins of the closed-form rectangle margins in :mod:`tsc_core.evaluation.geometry`, for one world.
 
 Owns the per-rectangle Python-float kernels of the ``B = 1`` fast path: :func:`rect_axes`,
-:func:`rect_margin` (:func:`tsc_core.geometry.rect_overlap_margin` of one pair, before the
-refinement), and :func:`box_margins` (:func:`tsc_core.geometry.box_overlap_margin` of one box
+:func:`rect_margin` (:func:`tsc_core.evaluation.geometry.rect_overlap_margin` of one pair, before the
+refinement), and :func:`box_margins` (:func:`tsc_core.evaluation.geometry.box_overlap_margin` of one box
 against several rectangles in one call, the hot loop). Each performs the same IEEE operations in the same order as the numpy version, and
 :func:`mn` / :func:`mx` pick the operand ``np.minimum`` / ``np.maximum`` pick (the second one on
 ties, so even the sign of a zero agrees), so for finite inputs the results are bit for bit equal.
 Margins within rounding of 0 (:func:`needs_refine`) must be redone by the caller with the exact
-:func:`tsc_core.geometry.overlap_margin`, as the numpy versions do. A degenerate rectangle
+:func:`tsc_core.evaluation.geometry.overlap_margin`, as the numpy versions do. A degenerate rectangle
 raises ``ZeroDivisionError`` (numpy would return nan): the caller falls back to numpy.
 """
 
@@ -48,7 +48,7 @@ def rect_axes(cx: list[float], cy: list[float]) -> tuple[float, ...]:
 
 def rect_margin(ax: tuple[float, ...], bx: tuple[float, ...]) -> float:
     """Closed-form overlap margin [m] of two rectangles given by their :func:`rect_axes`, as
-    :func:`tsc_core.geometry.rect_overlap_margin` before refinement."""
+    :func:`tsc_core.evaluation.geometry.rect_overlap_margin` before refinement."""
     amx, amy, a0x, a0y, a1x, a1y, ah0, ah1, _, _, _, _ = ax
     bmx, bmy, b0x, b0y, b1x, b1y, bh0, bh1, _, _, _, _ = bx
     dx, dy = amx - bmx, amy - bmy
@@ -72,7 +72,7 @@ def needs_refine(margin: float, scale: float) -> bool:
 
 def box_consts(box: tuple[float, float, float, float]) -> tuple[float, ...]:
     """``(x_min, x_max, y_min, y_max, centre x, centre y, half width, half height, scale)`` of a box
-    for :func:`box_margins` (the constants :func:`tsc_core.geometry.box_overlap_margin` derives)."""
+    for :func:`box_margins` (the constants :func:`tsc_core.evaluation.geometry.box_overlap_margin` derives)."""
     x_min, x_max, y_min, y_max = box
     return (x_min, x_max, y_min, y_max, 0.5 * (x_min + x_max), 0.5 * (y_min + y_max), 0.5 * (x_max - x_min),
             0.5 * (y_max - y_min), max(abs(x_min), abs(x_max), abs(y_min), abs(y_max)))
@@ -99,7 +99,7 @@ def extents(cx: list[float], cy: list[float]) -> tuple[float, float, float, floa
 
 def box_margins(ext: list, axes: list, ents: list[int], k: tuple[float, ...],
                 thr: float) -> tuple[list[float], bool]:
-    """Closed-form overlap margins [m] (:func:`tsc_core.geometry.box_overlap_margin`) of the rectangles ``ents`` (indices into ``ext`` / ``axes``: their
+    """Closed-form overlap margins [m] (:func:`tsc_core.evaluation.geometry.box_overlap_margin`) of the rectangles ``ents`` (indices into ``ext`` / ``axes``: their
     :func:`extents` and :func:`rect_axes`) against one box ``k`` (:func:`box_consts`), in one call
     (the same operations; the per-rectangle and per-box parts computed once); and whether one of them is within ``thr`` of 0
     (``not abs(m) >= thr``: the caller redoes those exactly, as ``geometry._refine`` does)."""

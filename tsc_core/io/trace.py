@@ -6,7 +6,7 @@ strictly increasing; a chart with duration bounds also needs uniform sampling (w
 relative), because a segment of k samples lasts ``k * dt``.
 
 A trace file must be a regular file of at most 512 MiB (``TSCBENCH_MAX_TRACE_BYTES``, or the
-``max_bytes`` argument; see :mod:`tsc_core.inputs`); a UTF-8 byte-order mark is skipped.
+``max_bytes`` argument; see :mod:`tsc_core.syntax.inputs`); a UTF-8 byte-order mark is skipped.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .inputs import InputError, open_regular, trace_byte_limit
+from ..syntax.inputs import InputError, open_regular, trace_byte_limit
 
 
 class TraceError(ValueError):
@@ -75,7 +75,7 @@ def read_csv(path: str | Path, needed: Iterable[str] | None = None, max_bytes: i
     """Read a trace CSV; only the ``needed`` columns (and ``t``) are parsed when given.
 
     The file must be a regular file of at most ``max_bytes`` (default
-    :func:`tsc_core.inputs.trace_byte_limit`)."""
+    :func:`tsc_core.syntax.inputs.trace_byte_limit`)."""
     p = str(path)
     limit = trace_byte_limit() if max_bytes is None else max_bytes
     try:

@@ -12,14 +12,14 @@ choice / concurrent union / intersection
 not C               ``.+`` minus ``L(C)``
 ==================  ==========================================================
 
-The terms themselves (interned, with their local constructors) are :mod:`tsc_core.terms`. This
+The terms themselves (interned, with their local constructors) are :mod:`tsc_core.semantics.terms`. This
 module gives unions and intersections their normal form (:func:`alt`, :func:`inter`: associativity,
 commutativity and idempotence, and the merge rules that fold shifted copies of a duration counter,
 plain or on clocks, into one), which is what makes the set of derivatives finite; :func:`derive` is
 the derivative by one letter. The DFA states are *tuples* of terms, so several languages (e.g. the
 parts of a premise-consequence chart) are tracked by one integer state. :func:`compile_dfa` builds
 the full table (small charts: a row is computed only for the letters that differ on the bits the
-state's terms read, then broadcast); :mod:`tsc_core.lazy` explores the same automaton on the fly,
+state's terms read, then broadcast); :mod:`tsc_core.semantics.lazy` explores the same automaton on the fly,
 one letter at a time.
 """
 
@@ -122,7 +122,7 @@ def _intersect_counts(s: set[Term]) -> set[Term] | None:
     return out
 
 
-# -- clock leaves (see tsc_core.clocks) ---------------------------------------------------------
+# -- clock leaves (see tsc_core.semantics.clocks) ---------------------------------------------------------
 #
 # ``CLK(bit, cl, rl, ch, rh)`` is a duration leaf whose counts live outside the term, in clock
 # registers: it reads ``lo..hi`` more letters with ``bit`` set, ``lo = cl - x[rl]`` (``cl`` when
@@ -130,14 +130,14 @@ def _intersect_counts(s: set[Term]) -> set[Term] | None:
 # unbounded), ``x[r]`` being the samples register ``r`` has counted since it was reset. The term does
 # not change while the clocks run, so a duration obligation is one term whatever the sample rate.
 # A quantity ``(c, r)`` is ``c - x[r]`` or the constant ``c`` (``r < 0``); a plain leaf ``p{lo,hi}``
-# is the clock leaf with two constants (:func:`tsc_core.terms.clk` writes it so), which is how the merge rules below
+# is the clock leaf with two constants (:func:`tsc_core.semantics.terms.clk` writes it so), which is how the merge rules below
 # combine an entered copy of an obligation with one not entered yet, as the unrolled counts do.
 
 #: Terms combined by :func:`alt` and :func:`inter` so far (what a derivative costs; searches read it
 #: to bound their work deterministically).
 WORK: list = [0]
 
-#: The running clocked derivative's context (None outside one); set by tsc_core.clocks.
+#: The running clocked derivative's context (None outside one); set by tsc_core.semantics.clocks.
 CLOCK: list = [None]
 
 
@@ -368,7 +368,7 @@ def derive(t: Term, letter: int, memo: dict) -> Term:
     elif k == DOT:
         r = E_EPS
     elif k == CLK:
-        raise AssertionError("clock leaves are derived by tsc_core.clocks, not here")
+        raise AssertionError("clock leaves are derived by tsc_core.semantics.clocks, not here")
     elif k == LEAF:
         bit, lo, hi = t.args
         if letter >> bit & 1:

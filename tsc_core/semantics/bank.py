@@ -4,7 +4,7 @@ Owns the batched online monitoring of several compiled charts over ``B`` worlds:
 full transition table share one flat table (one gather per sample for all charts); charts too
 large for a table are stepped on their lazy automaton (``CompiledChart.lazy_table``). Status,
 holds and can_hold per (world, chart), the sample at which a chart became violated for good, and
-an info table for one-gather info dicts. Equivalent to one :class:`tsc_core.monitor.OnlineMonitor`
+an info table for one-gather info dicts. Equivalent to one :class:`tsc_core.semantics.monitor.OnlineMonitor`
 per chart (tested).
 """
 
@@ -24,7 +24,7 @@ __all__ = ["MonitorBank"]
 class MonitorBank:
     """One exact online monitor per chart, stepped together (one table lookup per sample).
 
-    Equivalent to one :class:`tsc_core.monitor.OnlineMonitor` per chart (same DFA states, same
+    Equivalent to one :class:`tsc_core.semantics.monitor.OnlineMonitor` per chart (same DFA states, same
     Status codes; :meth:`monitor` returns one with the current state of a chart). ``state`` is
     ``(B, C)`` int32 (DFA state of chart ``c`` in world ``b``), ``first_violation`` ``(B, C)`` the
     sample index at which the chart became violated for good (-1: not yet), ``samples`` ``(B,)``.
@@ -37,7 +37,7 @@ class MonitorBank:
         tabulated = dict(tabulated or {})
         # charts too large for a full table are stepped on their lazy automaton (a one-state dummy
         # region in the flat table keeps the fast path branch-free); their info lives after the
-        # tables. A chart with a tabulation (tsc_core.tabulate) is stepped on it like a table chart,
+        # tables. A chart with a tabulation (tsc_core.semantics.tabulate) is stepped on it like a table chart,
         # its states in the lazy numbering; its -1 cells are derived on the lazy automaton when met.
         self._lazy = [c for c, ch in enumerate(charts) if not ch.uses_table and c not in tabulated]
         self._tabulated = {c: t for c, t in tabulated.items() if not charts[c].uses_table}

@@ -1,8 +1,8 @@
 """Durations as clocks: the lazy automaton of a chart with duration bounds, rate independent.
 
-This module owns how duration bounds are *stepped*; :mod:`tsc_core.terms` owns the terms (its
-clock leaf ``CLK``), :mod:`tsc_core.automata` their normal form (the clocked merge rules),
-:mod:`tsc_core.lazy` the automaton of charts without durations, :mod:`tsc_core.search` the searches.
+This module owns how duration bounds are *stepped*; :mod:`tsc_core.semantics.terms` owns the terms (its
+clock leaf ``CLK``), :mod:`tsc_core.semantics.automata` their normal form (the clocked merge rules),
+:mod:`tsc_core.semantics.lazy` the automaton of charts without durations, :mod:`tsc_core.semantics.search` the searches.
 
 A node with ``min_duration`` / ``max_duration`` is the leaf ``p{lo,hi}`` (``lo..hi`` samples of
 ``p``). Unrolled into sample counts, every sample of an open obligation is a new term, so the
@@ -19,22 +19,22 @@ counts constants) merges with entered ones the same way, so the terms written wi
 - A **symbolic state** is a tuple of such terms, registers numbered by age (0 the oldest). Its
   transition by a letter depends on the letter's bits it reads and on comparisons of register
   values with the chart's constants (e.g. "has ``x[r]`` reached ``lo``?"). The derivative is
-  computed once under a :class:`tsc_core.automata.ClockContext` that records every comparison
+  computed once under a :class:`tsc_core.semantics.automata.ClockContext` that records every comparison
   made; the result (next symbolic state, which old register each new one continues) is reused
   for every valuation with the same outcomes.
 - A **configuration** is a symbolic state plus its register values (samples, exact integers).
   :class:`ClockedAutomaton` numbers configurations with plain integers and offers the interface
-  of :class:`tsc_core.lazy.Automaton` (``step``, ``accept``, ``front``, ``terms``; ``run`` and
-  ``run_states`` are the loops of :class:`tsc_core.lazy.Explored` that both share), so the online
-  monitor, :class:`tsc_core.lazy.LazyTable`, the batched MonitorBank and the offline checks use it
+  of :class:`tsc_core.semantics.lazy.Automaton` (``step``, ``accept``, ``front``, ``terms``; ``run`` and
+  ``run_states`` are the loops of :class:`tsc_core.semantics.lazy.Explored` that both share), so the online
+  monitor, :class:`tsc_core.semantics.lazy.LazyTable`, the batched MonitorBank and the offline checks use it
   unchanged. A new configuration costs a dictionary lookup and some
   integer comparisons, not a derivative; ``n_symbolic`` (the symbolic states) does not grow with
   the sample rate.
 - ``terms[s]`` is the configuration written back with concrete counts (built on demand): the
-  searches of :class:`tsc_core.search.Search` ("can it still hold", progress distance) run on it.
+  searches of :class:`tsc_core.semantics.search.Search` ("can it still hold", progress distance) run on it.
 
 Durations are measured in samples exactly as before (a segment of ``k`` samples lasts
-``k * dt``, :func:`tsc_core.charts.duration_samples`): the registers count samples, so the
+``k * dt``, :func:`tsc_core.syntax.charts.duration_samples`): the registers count samples, so the
 verdicts are the same as with unrolled counts, bit for bit.
 """
 

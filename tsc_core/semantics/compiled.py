@@ -2,16 +2,16 @@
 (for small charts) the full table.
 
 This module owns :class:`CompiledChart` and :func:`compile_chart`; the monitors that read it live
-in :mod:`tsc_core.monitor`. One compiled chart serves every check: the main automaton, the
+in :mod:`tsc_core.semantics.monitor`. One compiled chart serves every check: the main automaton, the
 robustness automaton and the sub-chart automata of the witnesses share one derivative memo and
 keep what they explored, so a second check of the same chart costs no compilation at all.
 
 Two ways to step it, the same states up to numbering:
 
-- the **lazy automaton** (:class:`tsc_core.lazy.Automaton`, always available): transitions built
+- the **lazy automaton** (:class:`tsc_core.semantics.lazy.Automaton`, always available): transitions built
   for the letters a trace shows, Status and progress distances by a memoised search; this is what
-  :func:`tsc_core.monitor.check_trace` uses, for every chart size. A chart with duration bounds
-  gets a :class:`tsc_core.clocks.ClockedAutomaton` instead (same interface, states are clock
+  :func:`tsc_core.semantics.monitor.check_trace` uses, for every chart size. A chart with duration bounds
+  gets a :class:`tsc_core.semantics.clocks.ClockedAutomaton` instead (same interface, states are clock
   configurations, symbolic states independent of the sample rate);
 - the **full table** (:attr:`CompiledChart.table`): all ``2**k`` letters per state, built on first
   use when the chart is small (at most :data:`TABLE_MAX_BITS` views and :data:`TABLE_MAX_CELLS`
@@ -23,7 +23,7 @@ Two ways to step it, the same states up to numbering:
   bounds), and otherwise the batch is stepped on the clocked lazy automaton.
 
 :attr:`CompiledChart.uses_table` says which numbering the state-valued functions
-(:class:`tsc_core.monitor.OnlineMonitor`, ``verdicts_batch``, ``final_states``) use; the
+(:class:`tsc_core.semantics.monitor.OnlineMonitor`, ``verdicts_batch``, ``final_states``) use; the
 ``*_of(states)`` accessors work in either.
 """
 
@@ -35,16 +35,16 @@ from functools import cached_property
 
 import numpy as np
 
+from ..status import Status
+from ..syntax import charts as C
+from ..syntax.views import Evaluator, View, parse_view
+from ..syntax.world import BulletinBoard
 from . import automata as A
-from . import charts as C
 from . import clocks as K
 from . import dfa as D
 from . import lazy as L
 from . import terms as T
 from .search import Search, duration_blame
-from .status import Status
-from .views import Evaluator, View, parse_view
-from .world import BulletinBoard
 
 #: The full table is built only for charts with at most this many views ...
 TABLE_MAX_BITS = 10
@@ -128,7 +128,7 @@ def _table_arrays(dfa: D.DFA, is_pc: bool) -> dict[str, np.ndarray]:
 class CompiledChart:
     """A chart bound to its bulletin board and compiled for a sample period ``dt`` [s].
 
-    Build with :func:`compile_chart`. Monitor state lives in :class:`tsc_core.monitor.OnlineMonitor`
+    Build with :func:`compile_chart`. Monitor state lives in :class:`tsc_core.semantics.monitor.OnlineMonitor`
     (or is a local of the offline functions); what is cached here is derived from the chart alone.
     """
 
@@ -187,7 +187,7 @@ class CompiledChart:
 
         The lazy automaton builds the table's states (the same derivatives in the same normal
         form; a clock configuration written with concrete counts is the unrolled state, see
-        tsc_core.automata), so where the lazy search's work budget refuses a small chart the table
+        tsc_core.semantics.automata), so where the lazy search's work budget refuses a small chart the table
         answers it (ChartStates). Should a state ever be written in another normal form it is not
         found: None, and the lazy path keeps its refusal, never an answer of another state
         (tests/test_search_fallback.py checks that every lazy state reached has its twin)."""
@@ -364,7 +364,7 @@ def compile_chart(
     """Bind a chart to a bulletin board and compile it (``dt`` needed for duration bounds).
 
     Cheap for any size: only the terms and the initial state are built; states are explored as
-    traces need them, up to ``max_states`` per automaton (default :data:`tsc_core.lazy.MAX_STATES`).
+    traces need them, up to ``max_states`` per automaton (default :data:`tsc_core.semantics.lazy.MAX_STATES`).
     """
     texts = C.node_views(chart)
     names = tuple(texts)

@@ -1,12 +1,12 @@
 """The full table of a chart's automaton: every state by every letter, for small charts.
 
-:func:`compile_dfa` explores the derivatives (:func:`tsc_core.automata.derive`) of a tuple of terms
+:func:`compile_dfa` explores the derivatives (:func:`tsc_core.semantics.automata.derive`) of a tuple of terms
 breadth first into a :class:`DFA`: a ``(states, 2**n_bits)`` array of next states, which the online
 monitor and the batched bank step with one lookup per sample, with per-state acceptance of each
 term's language and the bits in progress. A state's row is derived only for the letters that
 differ on the bits its terms read and then broadcast to all columns. The table has ``2**n_bits``
 columns, so its size is bounded (``max_bits``, ``max_states``, ``max_cells``; beyond them a
-:class:`tsc_core.automata.TooLargeError`); :mod:`tsc_core.lazy` explores the same automaton on
+:class:`tsc_core.semantics.automata.TooLargeError`); :mod:`tsc_core.semantics.lazy` explores the same automaton on
 demand for charts of any size, in the same normal form.
 """
 
@@ -68,7 +68,7 @@ def compile_dfa(
 
     The table has ``2**n_bits`` columns, so this is for small charts only; ``max_cells`` bounds the
     number of derivatives computed (the sum over states of ``2**(bits the state reads)``).
-    :mod:`tsc_core.lazy` builds the same automaton on the fly for any size.
+    :mod:`tsc_core.semantics.lazy` builds the same automaton on the fly for any size.
     """
     if n_bits > max_bits:
         raise TooLargeError(f"{n_bits} distinct views: at most {max_bits} for a full table")

@@ -1,7 +1,7 @@
 """Monitors without the letter table: lazy determinisation and batched lookup.
 
-This module owns how a chart's automaton is *explored*; :mod:`tsc_core.terms` owns the terms,
-:mod:`tsc_core.automata` their normal form and derivatives, :mod:`tsc_core.monitor` the chart
+This module owns how a chart's automaton is *explored*; :mod:`tsc_core.semantics.terms` owns the terms,
+:mod:`tsc_core.semantics.automata` their normal form and derivatives, :mod:`tsc_core.semantics.monitor` the chart
 semantics on top.
 
 - :class:`Automaton`: the DFA of a tuple of terms built on the fly (its word-reading loops,
@@ -10,7 +10,7 @@ semantics on top.
   state's derivative depends on), so letters that differ only on bits the state does not read
   share one entry. Reading a trace of ``n`` samples creates at most ``n`` new states, whatever the
   number of views ``k`` (no ``2**k`` enumeration anywhere).
-- :class:`tsc_core.search.Search` (its own module, with the budgets' blame): the fewest further
+- :class:`tsc_core.semantics.search.Search` (its own module, with the budgets' blame): the fewest further
   letters after which a term is nullable (``inf``: never), by breadth-first search over
   derivatives, memoised per term. It does not enumerate the alphabet: a term's language is
   upward closed in every bit that occurs only positively (under an even number of complements)
@@ -24,19 +24,19 @@ semantics on top.
   on demand for few views, a sorted array of seen ``(state, letter & front)`` keys with one
   ``searchsorted`` per step otherwise.
 
-Charts with duration bounds are explored on clocks instead (:class:`tsc_core.clocks.ClockedAutomaton`,
+Charts with duration bounds are explored on clocks instead (:class:`tsc_core.semantics.clocks.ClockedAutomaton`,
 the same interface), so their state count does not grow with the sample rate.
 
-Budgets (:data:`MAX_STATES`, :data:`tsc_core.search.MAX_SEARCH`,
-:data:`tsc_core.search.MAX_MIXED_BITS`) are the only limits; when one is exceeded a
-:class:`tsc_core.automata.TooLargeError` names the node (and its duration
+Budgets (:data:`MAX_STATES`, :data:`tsc_core.semantics.search.MAX_SEARCH`,
+:data:`tsc_core.semantics.search.MAX_MIXED_BITS`) are the only limits; when one is exceeded a
+:class:`tsc_core.semantics.automata.TooLargeError` names the node (and its duration
 bound) responsible, or for a search the views it branched on. A search's work is counted in terms
 its derivatives combine (deterministic, proportional to its time) and checked before each
 expansion, so an explosive search (nested negations) is refused in about a second. A search
 refused on a chart that has a full table is answered by the table instead (:class:`ChartStates`,
 ``table_answer``: the table state with the lazy state's terms, the same answer); it stays refused
 only if the chart has no table. The lazy and clocked automata write every state they reach in the
-table's normal form (tsc_core.automata: the same merge and absorption rules, for clock leaves
+table's normal form (tsc_core.semantics.automata: the same merge and absorption rules, for clock leaves
 too), so the table state reached by the same word has exactly the lazy state's terms; the
 property tests of tests/test_search_fallback.py check that on generated charts.
 """
@@ -47,10 +47,10 @@ from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
+from ..status import Status
 from . import automata as A
 from . import terms as T
 from .search import INF, Blame, Search, no_blame
-from .status import Status
 
 #: Most automaton states one chart may create (main, robustness and sub-chart automata each).
 MAX_STATES = 200_000
@@ -60,7 +60,7 @@ DENSE_MAX_BITS = 10
 
 def term_facts(terms: tuple) -> tuple[tuple[bool, ...], int]:
     """A new state's facts from its terms: which terms accept (are nullable) and the bits any of
-    them reads (the OR of their fronts). Shared by this module's and tsc_core.clocks' automata."""
+    them reads (the OR of their fronts). Shared by this module's and tsc_core.semantics.clocks' automata."""
     front = 0
     for t in terms:
         front |= t.front
@@ -68,13 +68,13 @@ def term_facts(terms: tuple) -> tuple[tuple[bool, ...], int]:
 
 
 #: (can hold, progress distance) of the state with these terms from a chart's full table, or None
-#: (see :meth:`tsc_core.compiled.CompiledChart.table_answer`).
+#: (see :meth:`tsc_core.semantics.compiled.CompiledChart.table_answer`).
 TableAnswer = Callable[[tuple], "tuple[bool, float] | None"]
 
 
 class Explored:
     """Reading words on an automaton explored on demand: the loops :class:`Automaton` and
-    :class:`tsc_core.clocks.ClockedAutomaton` share. A subclass keeps ``rows[s]`` (``letter &
+    :class:`tsc_core.semantics.clocks.ClockedAutomaton` share. A subclass keeps ``rows[s]`` (``letter &
     front[s]`` -> next state, the transitions built so far) and ``front[s]``, and builds a missing
     transition in ``step(s, letter)``."""
 
@@ -122,7 +122,7 @@ class Automaton(Explored):
         self.front: list[int] = []
         self.state(tuple(terms))
 
-    clocked = False  #: durations on clocks (tsc_core.clocks.ClockedAutomaton) or not
+    clocked = False  #: durations on clocks (tsc_core.semantics.clocks.ClockedAutomaton) or not
 
     @property
     def n_states(self) -> int:
@@ -181,7 +181,7 @@ class ChartStates:
     """Holds / can hold / Status / progress distance per state of a chart's automaton.
 
     A basic chart's automaton tracks one term (the chart); a premise-consequence chart's tracks
-    ``(premise, violated, history)`` (see :mod:`tsc_core.monitor`). "Can hold" is whether some
+    ``(premise, violated, history)`` (see :mod:`tsc_core.semantics.monitor`). "Can hold" is whether some
     continuation, the empty one included, makes the chart hold on ``[0, now]``: the search
     distance of the term (basic) or of the complement of ``violated`` (premise-consequence) is
     finite. The progress target is "holds" (basic) or "premise holds and not violated".

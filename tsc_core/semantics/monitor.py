@@ -5,7 +5,7 @@ verdict is whether it holds on ``[0, n)``; a premise-consequence chart (H, F, C)
 iff some switching point ``m`` has H on ``[0, m)``, F on ``[m, n)`` and C not on ``[m, n)``,
 *vacuous* iff ``seq(H, F)`` does not hold on ``[0, n)``, and *satisfied* otherwise.
 
-A compiled chart (:mod:`tsc_core.compiled`) is one DFA over letters (view valuations) whose state
+A compiled chart (:mod:`tsc_core.semantics.compiled`) is one DFA over letters (view valuations) whose state
 tracks, for a basic chart, the chart's language, and for a premise-consequence chart the three
 languages
 
@@ -13,7 +13,7 @@ languages
 - ``violated`` = H·(F ∩ ¬C) (the rule is violated on ``[0, now]``),
 - ``history`` = H·Σ* (the history has held on some prefix: the premise is active).
 
-The DFA is explored lazily (:mod:`tsc_core.lazy`): offline checks build transitions only for the
+The DFA is explored lazily (:mod:`tsc_core.semantics.lazy`): offline checks build transitions only for the
 letters a trace shows; small charts also get the full table, which the online monitor steps with
 one lookup per sample (larger ones: a vectorised lookup of the cells seen so far). After each
 sample it knows whether the chart holds on ``[0, now]``, whether some continuation can still make
@@ -32,7 +32,7 @@ as the reference and the fallback; the offline checks compute the same value in 
 trace (:mod:`tsc_core.robust`, whose module doc states exactly what the value is and what equality
 with the bisection means), and ``OnlineMonitor(..., robustness=True)`` keeps it running.
 
-The satisfying segmentation an offline check reports is found by :mod:`tsc_core.witness`.
+The satisfying segmentation an offline check reports is found by :mod:`tsc_core.semantics.witness`.
 """
 
 from __future__ import annotations
@@ -43,12 +43,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .charts import PremiseConsequence
+from ..robust import robustness_value
+from ..robust_online import OnlineRobustness
+from ..status import Status
+from ..syntax.charts import PremiseConsequence
+from ..syntax.views import Evaluator
 from .compiled import CompiledChart, compile_chart, pack_letters
-from .robust import robustness_value
-from .robust_online import OnlineRobustness
-from .status import Status
-from .views import Evaluator
 from .witness import Segment, Witness
 
 _VIOLATED = int(Status.VIOLATED)  # a plain int: an enum member's attribute lookup costs per sample
@@ -182,7 +182,7 @@ class OnlineMonitor:
 
     @property
     def distance(self) -> np.ndarray:
-        """Fewest further samples to the progress target (see :mod:`tsc_core.rewards`)."""
+        """Fewest further samples to the progress target (see :mod:`tsc_core.evaluation.rewards`)."""
         return self.compiled.distance_of(self.state)
 
 
@@ -390,7 +390,7 @@ def check_views(
     letters: np.ndarray | None = None,
 ) -> CheckResult:
     """:func:`check_trace` from the views' values and margins per sample (bit order, each of shape
-    (n,) or a scalar), e.g. those an online run already computed (:mod:`tsc_core.recorded`);
+    (n,) or a scalar), e.g. those an online run already computed (:mod:`tsc_core.evaluation.recorded`);
     ``letters`` (n,): the packed view values when already known (they must agree with ``values``)."""
     n = len(times)
     values = [np.broadcast_to(np.asarray(v, dtype=bool), (n,)) for v in values]

@@ -1,14 +1,14 @@
 """Searches over a chart's derivatives: how far a term is from nullable, and who a refused budget blames.
 
-:mod:`tsc_core.lazy` explores a chart's automaton; this module answers the questions asked of its
-states without enumerating the alphabet (see :mod:`tsc_core.lazy`'s module doc for why the searches
+:mod:`tsc_core.semantics.lazy` explores a chart's automaton; this module answers the questions asked of its
+states without enumerating the alphabet (see :mod:`tsc_core.semantics.lazy`'s module doc for why the searches
 fix the bits that occur under one polarity and branch only on the mixed ones):
 
 - :class:`Search`: the fewest further letters after which a term is nullable (``inf``: never), by
   breadth-first search over derivatives, memoised per term, with a shortest such word. Its work
-  is counted in terms its derivatives combine (:data:`tsc_core.automata.WORK`) and bounded by
+  is counted in terms its derivatives combine (:data:`tsc_core.semantics.automata.WORK`) and bounded by
   :data:`MAX_SEARCH`; the views it may branch on at one state by :data:`MAX_MIXED_BITS`.
-- :data:`Blame` functions name what a refused budget is due to (:class:`tsc_core.automata.TooLargeError`):
+- :data:`Blame` functions name what a refused budget is due to (:class:`tsc_core.semantics.automata.TooLargeError`):
   :func:`duration_blame` the node whose duration counters are open most often, :func:`no_blame`
   just "the chart". The lazy and the clocked automata and the searches share them.
 """
@@ -87,7 +87,7 @@ class Search:
     def cost(self, u: T.Term) -> int:
         """A lower bound of the work of expanding ``u``: the derivatives :meth:`moves` computes (2 to
         the number of mixed bits; raises beyond ``max_mixed``). The search's work is the number of
-        terms its derivatives combine (:data:`tsc_core.automata.WORK`), so the budget bounds time."""
+        terms its derivatives combine (:data:`tsc_core.semantics.automata.WORK`), so the budget bounds time."""
         mixed = u.front & u.pos & u.neg
         m = mixed.bit_count()
         if m > self.max_mixed:

@@ -2,7 +2,7 @@
 
 Owns :func:`feasible_letters` and :func:`tabulate`. A chart with many views has no full table
 (``CompiledChart.uses_table`` is False: the table over all ``2**k`` letters is too large), so
-:class:`tsc_core.bank.MonitorBank` would step it on its lazy automaton, at several times the cost
+:class:`tsc_core.semantics.bank.MonitorBank` would step it on its lazy automaton, at several times the cost
 of a table lookup. But most of the ``2**k`` letters cannot occur: views are built from comparison
 atoms over the same few state variables (``a.x + 4 < works.x_min`` and ``a.x + 4 >= works.x_min``
 never hold together). :func:`feasible_letters` computes which letters some real-valued state can
@@ -109,7 +109,7 @@ def _consistent(n: int, edges: Sequence[tuple[int, int, float, bool]]) -> bool:
 
 
 def feasible_letters(lt, chart: int) -> np.ndarray | None:
-    """Sorted letters of chart ``chart`` of a :class:`tsc_core.letters.Letters` that some real
+    """Sorted letters of chart ``chart`` of a :class:`tsc_core.evaluation.letters.Letters` that some real
     state can produce (an over-approximation, see the module docstring); None beyond the budgets."""
     views = [lt.views[j] for j in lt.chart_views[chart]]
     atoms = list(dict.fromkeys(a for v in views for a in v.atoms))
@@ -182,7 +182,7 @@ def _strict(lt, atom) -> bool:
 def tabulate(compiled: CompiledChart, letters: np.ndarray) -> Tabulated | None:
     """Explore ``compiled``'s lazy automaton over ``letters`` from every state it has; None when
     the closure exceeds :data:`MAX_STATES` states or :data:`MAX_CELLS` derived cells, or when the
-    automaton keeps clocks (durations on clocks, :mod:`tsc_core.clocks`)."""
+    automaton keeps clocks (durations on clocks, :mod:`tsc_core.semantics.clocks`)."""
     auto = compiled.auto
     if getattr(auto, "clocked", False) or not hasattr(auto, "rows"):
         return None  # durations on clocks: a state is not a finite row of letters

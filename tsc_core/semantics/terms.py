@@ -3,7 +3,7 @@
 A term denotes a language of words over letters (a letter is an integer whose bit ``j`` is the
 truth of view ``j`` at one sample). The kinds: the empty language, the empty word, any word
 (``.*``), any one letter (``.``), a leaf ``p{lo,hi}`` (``lo..hi`` consecutive letters with bit ``p``
-set), a clock leaf (the same with counts kept in clock registers, :mod:`tsc_core.clocks`),
+set), a clock leaf (the same with counts kept in clock registers, :mod:`tsc_core.semantics.clocks`),
 concatenation, union, intersection and complement.
 
 Terms are interned: :func:`make_term` returns one object per distinct ``(kind, args)``, so identity is
@@ -12,7 +12,7 @@ equality and a term is hashed once. The constructors here normalise what they ca
 that starts with ``.*`` / ``.+`` into ``p{lo}`` (:func:`starts_any`); :func:`compl` removes a double
 complement; :func:`leaf` and :func:`clk` write empty and trivial counts as ``∅`` and ``ε``. Unions
 and intersections, whose normal form merges counters (and is what keeps the set of derivatives
-finite), are :func:`tsc_core.automata.alt` and :func:`tsc_core.automata.inter`, with the
+finite), are :func:`tsc_core.semantics.automata.alt` and :func:`tsc_core.semantics.automata.inter`, with the
 derivatives and the full table.
 """
 
@@ -41,7 +41,7 @@ class Term:
         # pos / neg: bits with a leaf under an even / odd number of complements. The language is
         # upward closed in every bit of pos & ~neg and downward closed in every bit of neg & ~pos.
         # timed: a duration leaf (counts other than p+ / p*) or a clock leaf occurs; regs: bit mask
-        # of the clock registers the term reads (see :mod:`tsc_core.clocks`)
+        # of the clock registers the term reads (see :mod:`tsc_core.semantics.clocks`)
         self.timed, self.regs = False, 0
         if kind == LEAF:
             self.front = self.pos = mask

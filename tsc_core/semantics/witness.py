@@ -1,6 +1,6 @@
 """One satisfying segmentation of a trace: where each node of a chart that holds begins and ends.
 
-:func:`tsc_core.monitor.check_views` reports, with a chart's verdict, the segments of one way the
+:func:`tsc_core.semantics.monitor.check_views` reports, with a chart's verdict, the segments of one way the
 trace satisfies it (for a premise-consequence chart: of its history, future and, where it holds, its
 consequence). :class:`Witness` finds them on the compiled chart's sub-automata, read forward (does a
 part hold on ``[b, b + k)``?) and backward (does the rest hold on ``[m, e)``?), and takes the latest
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .charts import BasicChart, Choice, Concurrent, Node, Not, Seq, TrueChart, label
+from ..syntax.charts import BasicChart, Choice, Concurrent, Node, Not, Seq, TrueChart, label
 from .compiled import CompiledChart
 
 __all__ = ["Segment", "Witness"]

@@ -5,7 +5,7 @@ Schema (version 1)::
     name: overtaking                   # required, a string
     description: ...                   # optional, a string
     entities: {ego: vehicle, other: vehicle}            # name -> world-model type
-    regions:                                            # name -> region (see tsc_core.world)
+    regions:                                            # name -> region (see tsc_core.syntax.world)
       right_lane: {y_min: -4.0, y_max: 0.0}
       works: {x_min: 100.0, x_max: 160.0, y_min: 0.0, y_max: 4.0}
     chart: CHART                       # a basic chart, or a premise-consequence chart:
@@ -20,11 +20,11 @@ No other keys are accepted. A wrong file raises :class:`ChartFileError`, whose m
 the file, the line and column where the YAML parser can tell them, the place in the document
 (``chart.seq[2].view``) and the problem.
 
-Limits (:mod:`tsc_core.inputs`): a chart file is a regular file of at most 4 MiB
+Limits (:mod:`tsc_core.syntax.inputs`): a chart file is a regular file of at most 4 MiB
 (``TSCBENCH_MAX_CHART_BYTES``), nested at most 100 levels, at most 200,000 nodes once YAML aliases
 are expanded (checked before expansion), with no duplicate key (an error naming both lines); a
-view is at most :data:`~tsc_core.view_syntax.MAX_VIEW_CHARS` characters and nested at most
-:data:`~tsc_core.view_syntax.MAX_VIEW_DEPTH` levels; durations are at most :data:`MAX_DURATION_S`.
+view is at most :data:`~tsc_core.syntax.view_syntax.MAX_VIEW_CHARS` characters and nested at most
+:data:`~tsc_core.syntax.view_syntax.MAX_VIEW_DEPTH` levels; durations are at most :data:`MAX_DURATION_S`.
 ``1e3`` is a number (YAML 1.2 and JSON read it so; YAML 1.1 would read a string).
 """
 
@@ -68,7 +68,7 @@ here), so a longer bound is refused up front with the reason instead of running 
 
 def check_duration_samples(chart: Any, dt: float | None, name: str = "chart") -> None:
     """Refuse a duration bound of more than :data:`MAX_DURATION_SAMPLES` samples at ``dt``."""
-    from .automata import TooLargeError
+    from ..semantics.automata import TooLargeError
     from .charts import iter_nodes
 
     if not dt or not math.isfinite(dt) or dt <= 0:
@@ -132,9 +132,9 @@ class ChartFile:
         """Compile for monitoring with sample period ``dt`` [s] (needed for duration bounds).
 
         A duration bound of more than :data:`MAX_DURATION_SAMPLES` samples at ``dt`` is refused
-        here (:class:`~tsc_core.automata.TooLargeError` naming the node), before any work: the
+        here (:class:`~tsc_core.semantics.automata.TooLargeError` naming the node), before any work: the
         explanation's tables grow with the bound's samples, not with the trace."""
-        from .monitor import compile_chart
+        from ..semantics.monitor import compile_chart
 
         check_duration_samples(self.chart, dt, self.name)
         return compile_chart(self.chart, self.board, dt, self.name, self.views)
@@ -363,7 +363,7 @@ def load(path: str | Path, max_bytes: int | None = None) -> ChartFile:
     """Load a chart file; raises :class:`ChartFileError` (also for unreadable files).
 
     The file must be a regular file of at most ``max_bytes`` (default
-    :func:`tsc_core.inputs.chart_byte_limit`); a UTF-8 byte-order mark is allowed."""
+    :func:`tsc_core.syntax.inputs.chart_byte_limit`); a UTF-8 byte-order mark is allowed."""
     p = str(path)
     try:
         data = read_bounded(p, chart_byte_limit() if max_bytes is None else max_bytes)

@@ -7,13 +7,13 @@ does not nest.
 
 DSL::
 
-    from tsc_core.charts import node, seq, choice, concurrent, neg, TRUE, premise_consequence
+    from tsc_core.syntax.charts import node, seq, choice, concurrent, neg, TRUE, premise_consequence
     a = node("A", "other.x - ego.x > 50")
     chart = seq(a, choice(node("B", "..."), neg(node("C", "..."))), TRUE)
     same = a >> (node("B", "...") | ~node("C", "...")) >> TRUE      # >> seq, | choice, & concurrent, ~ not
 
 Node views are text here; they are parsed and checked against a bulletin board when the chart
-is placed in a :class:`tsc_core.chartfile.ChartFile` (or compiled).
+is placed in a :class:`tsc_core.syntax.chartfile.ChartFile` (or compiled).
 
 Durations: ``min_duration`` / ``max_duration`` [s] bound how long the node's segment lasts. A
 segment ``[b, e)`` of a trace sampled every ``dt`` seconds lasts ``(e - b) * dt``: each sample

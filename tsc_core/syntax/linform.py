@@ -1,17 +1,17 @@
 """Linear forms of view expressions: ``2 * (a.x - b.x) + 3`` as terms ``[(a.x, 2), (b.x, -2)]`` and ``3``.
 
-A numeric view expression (:mod:`tsc_core.views`) built from numbers, attributes, ``+``, ``-``,
+A numeric view expression (:mod:`tsc_core.syntax.views`) built from numbers, attributes, ``+``, ``-``,
 unary minus and products / quotients by constants is linear in its attributes. This module owns
 the one walk that finds that form, :func:`linear_terms`, and its two readings:
 
-- the letter compiler (:class:`tsc_core.letters.Letters`) numbers the state attributes by their
+- the letter compiler (:class:`tsc_core.evaluation.letters.Letters`) numbers the state attributes by their
   buffer column (``col_of``) and evaluates an atom's side as ``sum(coef * column) + constant``
   over the terms *in tree order*, one term per attribute occurrence (``a.x + a.x`` is two terms):
   those floats are the atoms' margins, so the order and the products here are part of the env's
   bit-for-bit contract;
-- the chart drawing (:mod:`tsc_core.drawing_views`) reads distance bounds and lateral ranges off
+- the chart drawing (:mod:`tsc_core.drawing.views`) reads distance bounds and lateral ranges off
   :func:`linear_form`, the same terms keyed by ``(owner, attr, is_region)`` of the
-  :class:`~tsc_core.view_syntax.Attr` with the coefficients of one attribute summed in tree order, and
+  :class:`~tsc_core.syntax.view_syntax.Attr` with the coefficients of one attribute summed in tree order, and
   the constant keyed by ``None``.
 
 Anything else (``abs``, ``min``, ``max``, ``distance``, a product of two attributes, a quotient by
@@ -34,7 +34,7 @@ def linear_terms(
 
     With ``col_of(owner, attr)`` a term's key is the state attribute's column and a region
     attribute is refused (it has no column: replace it by its number first,
-    :func:`tsc_core.letters.region_consts`); without it the key is ``(owner, attr, is_region)``.
+    :func:`tsc_core.evaluation.letters.region_consts`); without it the key is ``(owner, attr, is_region)``.
     None if the expression is not linear.
     """
     if isinstance(expr, V.Num):

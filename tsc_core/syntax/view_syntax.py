@@ -17,8 +17,8 @@ Grammar (informally)::
 
 Every node is checked against the grammar and the bulletin board (entities, regions, attributes)
 before the tree is built; a refusal is a :class:`ViewError` with its column in the text. The
-limits :data:`MAX_VIEW_CHARS` and :data:`MAX_VIEW_DEPTH` keep parsing linear. :mod:`tsc_core.views`
-binds a tree to its board (:class:`tsc_core.views.View`) and evaluates it.
+limits :data:`MAX_VIEW_CHARS` and :data:`MAX_VIEW_DEPTH` keep parsing linear. :mod:`tsc_core.syntax.views`
+binds a tree to its board (:class:`tsc_core.syntax.views.View`) and evaluates it.
 """
 
 from __future__ import annotations
@@ -249,8 +249,8 @@ class _Parser:
 
 def parse_expr(text: str, board: BulletinBoard) -> BoolExpr:
     """The expression tree of a view's text, validated against a bulletin board; raises
-    :class:`ViewError` (with the column in ``text`` where it can tell). :func:`tsc_core.views.parse_view`
-    binds it to the board as a :class:`tsc_core.views.View`."""
+    :class:`ViewError` (with the column in ``text`` where it can tell). :func:`tsc_core.syntax.views.parse_view`
+    binds it to the board as a :class:`tsc_core.syntax.views.View`."""
     if not isinstance(text, str) or not text.strip():
         raise ViewError("a view must be a non-empty string")
     if len(text) > MAX_VIEW_CHARS:

@@ -1,7 +1,7 @@
 """Spatial views: a view's expression tree bound to its bulletin board, evaluated per sample.
 
 A view is text such as ``other.x - ego.x > 50 and right_lane.y_min < ego.y < right_lane.y_max``;
-its grammar and parser are :mod:`tsc_core.view_syntax` (whitelisted, never ``eval``). This module
+its grammar and parser are :mod:`tsc_core.syntax.view_syntax` (whitelisted, never ``eval``). This module
 binds the tree to its board (:func:`parse_view`, :class:`View`), evaluates it on signals
 (:class:`Evaluator`) and writes its atoms back as text (:func:`format_atom`, :func:`format_atom_text`).
 
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import geometry
+from ..evaluation import geometry
 from .view_syntax import (
     And,
     Atom,
@@ -47,7 +47,7 @@ Signals = Mapping[str, np.ndarray]
 
 
 def parse_view(text: str, board: BulletinBoard) -> View:
-    """Parse and validate a view against a bulletin board; raises :class:`tsc_core.view_syntax.ViewError`."""
+    """Parse and validate a view against a bulletin board; raises :class:`tsc_core.syntax.view_syntax.ViewError`."""
     return View(text, parse_expr(text, board), board)
 
 
@@ -76,7 +76,7 @@ def attr_refs(expr: NumExpr) -> Iterator[Attr]:
     included). ``distance(p, q)`` contributes its two arguments as references with ``attr == ""``.
 
     The one walker over numeric expressions: :meth:`View.attributes` (what a view reads) and
-    :mod:`tsc_core.explain` (units and values of an atom) both read the tree through it.
+    :mod:`tsc_core.evaluation.explain` (units and values of an atom) both read the tree through it.
     """
     stack: list = [expr]
     while stack:
