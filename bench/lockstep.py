@@ -156,10 +156,13 @@ class LockstepRunner:
         base = self.base = factory(cfg)  # an EpisodeRunner: the configuration's tables; its controller is slot 0's
         EpisodeReturns = type(base.returns)  # (passed in, like the runner: this module imports nothing of the bench)
         self.cfg, self.role, self.params = cfg, base.role, base.params
-        drivers = {r: row_exact(d) for r, d in base.drivers.items()}
-        self.core = core = scenarios.ScenarioCore(base.sc, K, base.params, drivers=drivers, external=(base.role,),
-                                                  reward=base.reward.spec)
-        base.core = core  # EpisodeRunner.finish reads the charts and sizes from it (world b)
+        core = base.core  # a runner of a K-wide plan (bench.plan.lockstep_width: tscbench run) holds the core
+        if core.batch_size != K:  # a runner planned one world wide (tscbench falsify's groups): the core built here
+            drivers = {r: row_exact(d) for r, d in base.drivers.items()}
+            core = scenarios.ScenarioCore(base.sc, K, base.params, drivers=drivers, external=(base.role,),
+                                          reward=base.reward.spec)
+            base.core = core  # EpisodeRunner.finish reads the charts and sizes from it (world b)
+        self.core = core
         N, cap = len(core.roles), core.max_steps + 1
         controllers = [base.controller] + [make(cfg.controller, cfg.scenario, base.role, cfg.step_timeout)
                                            for _ in range(K - 1)]

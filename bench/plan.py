@@ -13,7 +13,8 @@ validates nothing again. Planning builds one core, the first cell's as its runne
 reward spec is checked on it and ``meta.reward_spec`` reads its term names), and makes the
 controller once (a checkpoint is loaded, a Python controller imported: errors reach the user);
 :class:`Built` hands both to the first runner in this process, so a run with ``--workers 1``
-builds one core in all (``scripts/count_run_resolution.py`` counts them, ``tests/test_run_plan.py``
+builds one core in all (with ``--lockstep K`` that core is ``K`` worlds wide, :func:`lockstep_width`,
+and the lockstep runner steps it) (``scripts/count_run_resolution.py`` counts them, ``tests/test_run_plan.py``
 pins the counts).
 """
 
@@ -25,7 +26,7 @@ from typing import Any
 
 from bench.config import BenchConfig, BenchError, check_controller_spec, make_controller, other_drivers, scenario_role
 
-__all__ = ["Built", "Cell", "RunPlan", "build_core", "plan_run"]
+__all__ = ["Built", "Cell", "RunPlan", "build_core", "lockstep_width", "plan_run"]
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,7 @@ class RunPlan:
     reward_meta: Mapping[str, Any]  # report.json's meta.reward_spec
     controller: Any  # the parsed controller spec (scenarios.controller_spec.ControllerSpec)
     sweep: Mapping[str, tuple] = field(default_factory=dict)
+    width: int = 1  # worlds per scenario core: --lockstep K runs K episodes in one core (lockstep_width)
 
     @property
     def params(self) -> Any:
@@ -95,17 +97,34 @@ class Built:
             controller.close()
 
 
-def build_core(plan: RunPlan, reward: Any = None, batch_size: int = 1) -> Any:
-    """The scenario core of a one-cell plan's episodes (``reward``: default the plan's spec)."""
+def lockstep_width(cfg: BenchConfig) -> int:
+    """How many worlds one scenario core of ``cfg``'s episodes holds: ``--lockstep K`` runs
+    ``min(K, episodes)`` episodes at once in one batched core (:mod:`bench.lockstep`) when they run
+    in this process (``--workers 1``, no Ray) and there are several; else 1."""
+    if cfg.lockstep > 1 and cfg.workers <= 1 and cfg.ray is None and cfg.episodes > 1:
+        return min(int(cfg.lockstep), int(cfg.episodes))
+    return 1
+
+
+def build_core(plan: RunPlan, reward: Any = None) -> Any:
+    """The scenario core of a one-cell plan's episodes, ``plan.width`` worlds (``reward``: default
+    the plan's spec). A batched core's drivers compute each world as a one-world core would, bit for
+    bit (:func:`bench.lockstep.row_exact`)."""
     import scenarios
 
-    return scenarios.ScenarioCore(plan.sc, batch_size, plan.params, drivers=dict(plan.drivers), external=(plan.role,),
+    drivers = dict(plan.drivers)
+    if plan.width > 1:
+        from bench.lockstep import row_exact
+
+        drivers = {r: row_exact(d) for r, d in drivers.items()}
+    return scenarios.ScenarioCore(plan.sc, plan.width, plan.params, drivers=drivers, external=(plan.role,),
                                   reward=plan.reward.spec if reward is None else reward)
 
 
-def plan_run(cfg: BenchConfig, sweep: Mapping[str, Sequence[Any]] | None = None) -> tuple[RunPlan, Built]:
+def plan_run(cfg: BenchConfig, sweep: Mapping[str, Sequence[Any]] | None = None, width: int = 1) -> tuple[RunPlan, Built]:
     """The plan of ``cfg`` (with ``sweep``: parameter -> values, run as cells, :mod:`bench.sweep`),
-    and what planning built (:class:`Built`). Raises BenchError on any bad input."""
+    and what planning built (:class:`Built`). Raises BenchError on any bad input. ``width``: the
+    worlds of each core (:func:`lockstep_width`; the core planning builds is the first runner's)."""
     from bench.sweep import cell_configs
 
     sc, role = scenario_role(cfg)
@@ -113,7 +132,7 @@ def plan_run(cfg: BenchConfig, sweep: Mapping[str, Sequence[Any]] | None = None)
     sweep = {k: tuple(v) for k, v in (sweep or {}).items()}
     cells = tuple(Cell(c, _cell_params(c, sc, bool(sweep))) for c in cell_configs(cfg, sweep))
     drivers, described = other_drivers(cfg, sc, role)
-    plan = RunPlan(cfg, sc, role, cells, drivers, described, None, {}, spec, sweep)
+    plan = RunPlan(cfg, sc, role, cells, drivers, described, None, {}, spec, sweep, int(width))
     reward, core = _reward_and_core(plan)
     plan = replace(plan, reward=reward, reward_meta=reward.as_meta(core))
     controller = make_controller(spec, cfg.scenario, role, cfg.step_timeout)

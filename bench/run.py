@@ -117,6 +117,9 @@ class EpisodeRunner:
         """Episode ``k`` (seed ``cfg.seed + k``); ``at``: values of the declared space that replace
         the drawn ones (default: ``cfg.at``)."""
         cfg, core, role = self.cfg, self.core, self.role
+        if core.batch_size != 1:
+            raise ValueError(f"this runner's core holds {core.batch_size} worlds (a --lockstep plan): "
+                             "bench.lockstep.LockstepRunner runs its episodes")
         wall0 = time.perf_counter()
         if not self.started:
             self.controller.start(self.hello)
@@ -285,10 +288,10 @@ def run_episodes(
     caller can keep a partial report (O(n) per call: prefer ``on_record``, which gets the one
     record that just finished).
     """
-    from bench.plan import Built, plan_run
+    from bench.plan import Built, lockstep_width, plan_run
 
     if isinstance(cfg, BenchConfig):
-        plan, built = plan_run(cfg)
+        plan, built = plan_run(cfg, width=lockstep_width(cfg))
     else:
         plan, built = cfg, built if built is not None else Built()
     cfg = plan.cfg
@@ -354,7 +357,7 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     Arguments and ``--out`` are checked before the first episode (:mod:`bench.preflight`).
     """
     from agents.argcheck import OutLock
-    from bench.plan import plan_run
+    from bench.plan import lockstep_width, plan_run
 
     try:
         check_run_arguments(episodes=cfg.episodes, seed=cfg.seed, step_timeout=cfg.step_timeout, workers=cfg.workers)
@@ -362,7 +365,7 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
         out = prepare_out_dir(out, traces=traces)  # before the first episode: a bad --out loses nothing
     except PreflightError as exc:
         raise BenchError(str(exc)) from None
-    plan, built = plan_run(cfg, sweep)  # every input error (every cell's) before the progress bar appears
+    plan, built = plan_run(cfg, sweep, lockstep_width(cfg))  # every input error (every cell's) before the progress bar appears
     try:
         try:
             lock = OutLock(out, "run").acquire()  # another live run writing here: refused, naming its PID

@@ -8,7 +8,7 @@ the main process and of every worker process (spawned workers import this file a
 module, so the same counters are installed there; each process writes its counts to a file in a
 temporary folder named by its PID as they change).
 
-    .venv/bin/python scripts/count_run_resolution.py [--workers 1 --workers 2] [--scenario zipper_v0]
+    .venv/bin/python scripts/count_run_resolution.py [--workers 1 --workers 2] [--scenario zipper_v0] [--lockstep 2]
 
 (the options controller and agents choose another run; agents ``shipped``: the shipped checkpoints)
 """
@@ -59,7 +59,8 @@ if os.environ.get(ENV):  # a spawned worker of the run below
     install()
 
 
-def count(scenario: str, workers: int, controller: str = "compliant", agents: str | None = "builtin") -> dict:
+def count(scenario: str, workers: int, controller: str = "compliant", agents: str | None = "builtin",
+          lockstep: int = 1) -> dict:
     from tscbench.cli import main
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -71,7 +72,7 @@ def count(scenario: str, workers: int, controller: str = "compliant", agents: st
             _dump()
             with contextlib.redirect_stdout(io.StringIO()):
                 status = main(["run", scenario, "--controller", controller, *(["--agents", agents] if agents else []),
-                               "--episodes", "2", "--workers", str(workers), "--out", str(Path(tmp) / "out"), "--quiet",
+                               "--episodes", "2", "--workers", str(workers), "--lockstep", str(lockstep), "--out", str(Path(tmp) / "out"), "--quiet",
                                "--plots", "none"])
         finally:
             del os.environ[ENV]
@@ -87,11 +88,14 @@ def main() -> None:
     ap.add_argument("--controller", default="compliant", help="--controller of the run (default: compliant)")
     ap.add_argument("--agents", default="builtin",
                     help="--agents of the run; 'shipped' for none (the shipped checkpoints) (default: builtin)")
+    ap.add_argument("--lockstep", type=int, default=1, help="--lockstep of the run (with --workers 1) (default: 1)")
     args = ap.parse_args()
     install()
     for w in args.workers or [1, 2]:
-        res = count(args.scenario, w, args.controller, None if args.agents == "shipped" else args.agents)
-        print(f"--workers {w} (exit status {res['status']}): main process {res['main']}")
+        res = count(args.scenario, w, args.controller, None if args.agents == "shipped" else args.agents,
+                    args.lockstep if w == 1 else 1)
+        lock = f" --lockstep {args.lockstep}" if w == 1 and args.lockstep > 1 else ""
+        print(f"--workers {w}{lock} (exit status {res['status']}): main process {res['main']}")
         for i, c in enumerate(res["workers"]):
             print(f"  worker {i}: {c}")
 

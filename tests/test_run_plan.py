@@ -17,7 +17,7 @@ import bench.pool
 import bench.reward
 import scenarios.base
 from bench.config import BenchConfig, BenchError
-from bench.plan import RunPlan, plan_run
+from bench.plan import RunPlan, lockstep_width, plan_run
 from bench.run import EpisodeRunner, run_bench
 from scenarios.declaration import Params
 
@@ -87,6 +87,25 @@ def test_a_sweep_validates_every_cell_once_and_builds_a_core_per_cell(tmp_path, 
                           sweep={"collision_penalty": [1.0, 2.0, 3.0]})
     assert status in (0, 1)  # (4 s episodes: the merge may not have happened yet)
     assert dict(counts) == {"cores": 3, "reward_resolutions": 1, "param_validations": 3}
+
+
+def test_lockstep_runs_on_the_core_planning_built(tmp_path, counts):
+    status, _ = run_bench(_cfg(episodes=3, lockstep=2), tmp_path / "out", quiet=True, plots="none")
+    assert status in (0, 1)  # (4 s episodes: the merge may not have happened yet)
+    assert dict(counts) == {"cores": 1, "reward_resolutions": 1, "param_validations": 1}
+
+
+def test_a_lockstep_plan_is_as_wide_as_its_episodes_at_once():
+    assert [lockstep_width(_cfg(episodes=n, lockstep=4)) for n in (1, 2, 9)] == [1, 2, 4]
+    assert lockstep_width(_cfg(episodes=9, lockstep=4, workers=2)) == 1
+    plan, built = plan_run(_cfg(episodes=3, lockstep=2), width=2)
+    assert plan.width == 2 and built.core.batch_size == 2
+    runner = EpisodeRunner(plan, *built.take())  # (a one-at-a-time runner refuses a wide core)
+    try:
+        with pytest.raises(ValueError, match="2 worlds"):
+            runner.run(0)
+    finally:
+        runner.close()
 
 
 def test_a_bad_cell_is_refused_before_any_core_naming_the_cell(tmp_path, counts):
