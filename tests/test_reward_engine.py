@@ -1,13 +1,14 @@
 """One reward engine (scenarios.reward_terms, selected by scenarios.reward_spec.RewardSpec): the
-core's named terms give the same per-step rewards as the TorchRL env's old reward path
-(tests/legacy_torchrl_env.py) for the shipped training commands, the terms are visible in the
-PettingZoo infos and the TorchRL env, and the spec's text and records round-trip."""
+core's named terms give the recorded per-step rewards of the shipped training commands (recorded
+while the TorchRL env's old reward path still ran beside them: tests/golden_outputs.py), the terms
+are visible in the PettingZoo infos and the TorchRL env, and the spec's text and records round-trip."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
+import golden_outputs as G
 import numpy as np
 import pytest
 
@@ -21,83 +22,20 @@ def _meta(scenario: str, role: str) -> dict:
     return json.loads((CHECKPOINTS / scenario / role / "meta.json").read_text())["config"]
 
 
-def _legacy_kwargs(config: dict) -> dict:
-    """The old CoreEnv's reward keywords of a checkpoint's training config (as agents/train.py passed them)."""
-    from legacy_torchrl_env import ChartReward
-
-    delta = config.get("progress_shaping") == "delta"
-    charts = {r: [ChartReward(**t) for t in ts] for r, ts in (config.get("chart_rewards") or {}).items()}
-    return {"progress_delta": delta, "robustness_shaping": config.get("robustness_shaping") or 0.0 if delta else 0.0,
-            "shaping_scale": config.get("shaping_scale") or 30.0, "chart_rewards": charts}
-
-
-def _drive(config: dict, scenario: str, worlds: int = 6, decisions: int = 420, seed: int = 11) -> tuple[float, int]:
-    """Both envs through the same seeded episodes (a noisy scripted driver's actions, auto-reset on
-    done); returns (largest |new - old| of the per-step float64 rewards, number of nonzero rewards)."""
-    import torch
-    from legacy_torchrl_env import CoreEnv as OldEnv
-    from torchrl.envs.utils import step_mdp
-
-    from agents.policy import from_vehicle_action
-    from agents.torchrl_env import CoreEnv
-    from agents.train import parse_driver
-
-    roles = config["trained_roles"]
-    drivers = {r: parse_driver(scenario, r, d) for r, d in config["drivers"].items()}
-    params = dict(config["scenario_params"])
-    steer = 0.1 if "--max-steer 0.1" in config["command"] else None
-    spec = RewardSpec.from_checkpoint_config(config)
-    new = CoreEnv(scenario, worlds, roles, drivers=drivers, params=params, seed=seed, reward=spec, max_steer=steer)
-    old = OldEnv(scenario, worlds, roles, drivers=drivers, params=params, seed=seed, max_steer=steer,
-                 **_legacy_kwargs(config))
-    guides = {r: parse_driver(scenario, r, "compliant") for r in roles}
-    rng = np.random.default_rng(seed)
-    td_new, td_old = new.reset(), old.reset()
-    worst, paid = 0.0, 0
-    for _ in range(decisions):
-        for r in roles:
-            g = from_vehicle_action(guides[r].act_batch(new.core, r), new.vehicle_low, new.vehicle_high)
-            u = torch.as_tensor(np.clip(g + rng.normal(0, 0.3, g.shape), -1, 1), dtype=torch.float32)
-            td_new[r, "action"] = u
-            td_old[r, "action"] = u.clone()
-        out_new, out_old = new.step(td_new), old.step(td_old)
-        assert np.array_equal(new.core.x, old.core.x)  # the same worlds
-        rewards = new.core.reward_values.copy()  # float64, before a reset of the worlds that ended
-        td_new, td_old = new.maybe_reset(step_mdp(out_new)), old.maybe_reset(step_mdp(out_old))
-        for r in roles:
-            a = rewards[new.core.role_index[r]]
-            b = old.last_reward64[r]
-            worst = max(worst, float(np.max(np.abs(a - b))))
-            paid += int(np.count_nonzero(a))
-            terms = out_new["next", r, "reward_terms"].numpy().astype(np.float64)
-            assert np.allclose(terms.sum(axis=1), a, atol=1e-5)  # float32 terms add up to the reward
-    return worst, paid
-
-
-SHIPPED = [("overtaking_v0", "ego"), ("zipper_v0", "a"), ("zipper_v0", "b"), ("overtaking_oncoming_v0", "ego")]
-
-
-@pytest.mark.parametrize("scenario,role", SHIPPED)
-def test_core_rewards_equal_the_old_torchrl_rewards_for_the_shipped_commands(scenario, role):
-    """Bit for bit where the old path kept the core's reward (no chart_rewards: overtaking, oncoming);
-    to 1e-12 where it replaced chart terms (zipper a/c and b): it subtracted the core's chart terms
-    from their sum and added its own, so (s + t) - t rounds differently from summing the new terms."""
-    config = _meta(scenario, role)
-    worst, paid = _drive(config, scenario)
-    assert paid > 100  # rewards were actually paid (chart terms every decision, reward_period 1)
-    if config.get("chart_rewards"):
-        assert worst <= 1e-12
-    else:
-        assert worst == 0.0
-
-
-def test_core_rewards_equal_the_old_progress_delta_shaping():
-    """``tscbench train --reward progress`` (delta shaping with a robustness bonus, the CLI default)."""
-    config = {"trained_roles": ["ego"], "drivers": {}, "command": "",
-              "scenario_params": {"action_repeat": 5, "reward_period": 1, "reward_mode": "progress"},
-              "progress_shaping": "delta", "robustness_shaping": 0.5, "shaping_scale": 30.0, "chart_rewards": None}
-    worst, paid = _drive(config, "overtaking_v0", decisions=300)
-    assert paid > 50 and worst <= 1e-12
+@pytest.mark.parametrize("case", sorted(G.REWARD_CASES))
+def test_core_rewards_are_the_recorded_ones(case):
+    """The per-step rewards of the shipped training commands (and of ``--reward progress``, delta
+    shaping with a robustness bonus) through the TorchRL env, bit for bit the recorded ones
+    (tests/golden/reward_engine/, scripts/record_golden.py). They were recorded when the old reward
+    path (the TorchRL env's own chart terms before the reward engine) still ran beside the engine in
+    this test: equal bit for bit where it kept the core's reward, to 1e-12 where it replaced chart
+    terms ((s + t) - t rounds differently from summing the new terms)."""
+    scenario, config, decisions = G.case_config(case)
+    got = G.drive_rewards(config, scenario, decisions=decisions)
+    want = np.load(G.reward_file(case))["rewards"]
+    assert np.count_nonzero(got) > (50 if case == "progress_delta" else 100)  # rewards were actually paid
+    assert got.shape == want.shape
+    assert np.array_equal(got, want), f"largest difference {np.max(np.abs(got - want)):.3g}"
 
 
 def test_shipped_checkpoints_load_the_reward_they_were_trained_with():
