@@ -95,7 +95,7 @@ NPZ_DIGEST = "__policy_pt_sha256__"  #: the key of ``policy.npz`` naming the ``p
 def load_state_dict(path: str | Path) -> dict[str, np.ndarray]:
     """The actor weights as numpy arrays: from ``policy.npz`` where it is the numpy twin of this
     ``policy.pt`` (:func:`write_numpy_twin`; no torch import), else ``torch.load(weights_only=True)``."""
-    twin = _numpy_twin(Path(path))
+    twin = read_numpy_twin(Path(path))
     if twin is not None:
         return twin
     import torch
@@ -116,7 +116,7 @@ def _pt_digest(folder: Path) -> str:
     return hashlib.sha256((folder / "policy.pt").read_bytes()).hexdigest()
 
 
-def _numpy_twin(folder: Path) -> dict[str, np.ndarray] | None:
+def read_numpy_twin(folder: Path) -> dict[str, np.ndarray] | None:
     """``policy.npz``'s weights (as float64) where it names this ``policy.pt``'s sha256, else None
     (missing, unreadable or stale: the caller loads ``policy.pt``)."""
     f = folder / "policy.npz"

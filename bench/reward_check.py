@@ -64,8 +64,8 @@ import numpy as np
 from bench.reward_check_plan import DEFAULT_EPISODES, Plan, prepare
 from tsc_core.io.exitstatus import EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
 
-__all__ = ["DEGENERATE", "SUCCESS_FLOOR", "add_reward_check_arguments", "check_flags", "cmd_reward_check",
-           "discounted_return", "earns_half", "format_report", "run_check", "train_hook"]
+__all__ = ["Blocks", "DEGENERATE", "SUCCESS_FLOOR", "add_reward_check_arguments", "check_flags", "cmd_reward_check",
+           "discounted_return", "earns_half", "format_report", "judge", "run_check", "train_hook"]
 
 DEGENERATE = ("stand", "crawl", "throttle", "random", "offroad")  #: :mod:`scenarios.degenerate`
 SUCCESS_FLOOR = 0.5  #: a behaviour with at least this success rate (compliant partners) does the job
@@ -123,7 +123,7 @@ class _BlockView:
         return val
 
 
-class _Blocks:
+class Blocks:
     """One role's driver over consecutive blocks of ``size`` worlds, block ``j`` driven by
     ``drivers[j]``: a stateless driver acts once on the whole batch, a stateful one (with
     ``reset_batch``) is copied per block and acts on its rows alone, so each block's partner
@@ -199,7 +199,7 @@ def run_check(plan: Plan, progress: bool = True) -> dict:
         drivers = {}
         for r in sc.roles:
             per = [b.driver if rc.role == r else rc.mixes[m][r] for rc, m, b in blocks]
-            drivers[r] = _Blocks(per, n)
+            drivers[r] = Blocks(per, n)
         res = evaluate(plan.scenario, {}, drivers, g.params, n * len(blocks), seed=seeds * len(blocks),
                        reward=g.reward.spec, discount=plan.gamma, progress=bar.update if bar else None)
         if bar:
@@ -238,7 +238,7 @@ def run_check(plan: Plan, progress: bool = True) -> dict:
         bar.close()
     report = {"scenario": plan.scenario, "gamma": plan.gamma, "episodes": n, "seeds": seeds,
               "success_floor": SUCCESS_FLOOR, "roles": {r: roles_out[r] for r in _order(plan)}}
-    _judge(report)
+    judge(report)
     report["wall_s"] = round(time.perf_counter() - t0, 2)
     return report
 
@@ -247,7 +247,7 @@ def _order(plan: Plan) -> list[str]:
     return [rc.role for g in plan.groups for rc in g.roles]
 
 
-def _judge(report: dict) -> None:
+def judge(report: dict) -> None:
     """Adds the reference, the ratios and the flags (``report["flags"]``, ``report["flagged"]``)."""
     flags, notes = [], []
     for r, rd in report["roles"].items():

@@ -37,7 +37,7 @@ import numpy as np
 from .controllers import WorldView, world_from_info
 
 __all__ = ["DRIVERS", "Driver", "IDMParams", "idm", "idm_one", "lane_steer", "lane_steer_one", "leader_one", "lookup",
-           "single_world_path", "world_floats"]
+           "single_world_path", "stack_actions", "world_floats"]
 
 RIGHT, LEFT = -2.0, 2.0  # lane centres [m]
 
@@ -226,7 +226,8 @@ class DriverController:
         return self.driver.act_batch(w, info["role"])[0]
 
 
-def _out(accel, steer) -> np.ndarray:
+def stack_actions(accel, steer) -> np.ndarray:
+    """The ``(B, 2)`` actions of a driver's accelerations and steering angles, one row per world."""
     return np.stack([accel, steer], axis=-1)
 
 

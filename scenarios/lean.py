@@ -43,7 +43,7 @@ from tsc_core.evaluation.scalar_geometry import rect_axes as _rect_axes
 from .follower import FEATURE_BOX, FEATURES, GAP_CAP
 from .safety import LANE_OVERLAP
 
-__all__ = ["LeanStep"]
+__all__ = ["LeanStep", "pairwise_min_max"]
 
 _HUGE = 1e100  # states beyond it (or non-finite) take the batched path
 _SAFE = 1e9  # below it (and with footprints >= 1 mm) no footprint is degenerate
@@ -66,7 +66,7 @@ _NO_LEAD = _clip([GAP_CAP, 0.0], _F_BOX[:2])
 _NO_ADJ = _clip([GAP_CAP, 0.0, 8.0, 0.0], _F_BOX[2:])
 
 
-def _pairwise_min_max(c: tuple[float, float, float, float]) -> tuple[float, float]:
+def pairwise_min_max(c: tuple[float, float, float, float]) -> tuple[float, float]:
     """Min and max of four corners in pairs of pairs (``follower_features``' order, which decides
     the sign of a zero on ties), each pick as ``np.minimum`` / ``np.maximum`` makes it."""
     c0, c1, c2, c3 = c
@@ -385,9 +385,9 @@ class LeanStep:
         for j in range(n):
             xl, xh, ylo, yhi = ext[j]
             if xl == 0.0 or xh == 0.0:
-                xl, xh = _pairwise_min_max(CX[j])
+                xl, xh = pairwise_min_max(CX[j])
             if ylo == 0.0 or yhi == 0.0:
-                ylo, yhi = _pairwise_min_max(CY[j])
+                ylo, yhi = pairwise_min_max(CY[j])
             x_lo.append(xl)
             x_hi.append(xh)
             if two:

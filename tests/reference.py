@@ -42,7 +42,7 @@ def duration_ok(node: Node, k: int, dt: float | None) -> bool:
     return True
 
 
-def _splits(b: int, e: int, k: int):
+def splits(b: int, e: int, k: int):
     """Every b = m0 < m1 < ... < mk = e (all segments nonempty)."""
     for inner in combinations(range(b + 1, e), k - 1):
         yield (b, *inner, e)
@@ -68,7 +68,7 @@ def _holds(chart, truth: tuple, b: int, e: int, dt: float | None) -> bool:
         return all(_holds(p, truth, b, e, dt) for p in chart.parts)
     assert isinstance(chart, Seq)
     k = len(chart.parts)
-    for ms in _splits(b, e, k):
+    for ms in splits(b, e, k):
         if all(_holds(p, truth, ms[i], ms[i + 1], dt) for i, p in enumerate(chart.parts)):
             return True
     return False
@@ -116,7 +116,7 @@ def _rob(chart, margins: tuple, b: int, e: int, dt: float | None) -> float:
         return min(_rob(p, margins, b, e, dt) for p in chart.parts)
     assert isinstance(chart, Seq)
     best = -INF
-    for ms in _splits(b, e, len(chart.parts)):
+    for ms in splits(b, e, len(chart.parts)):
         best = max(best, min(_rob(p, margins, ms[i], ms[i + 1], dt) for i, p in enumerate(chart.parts)))
     return best
 

@@ -43,13 +43,13 @@ def test_shipped_numpy_twins_equal_the_torch_weights(tmp_path):
     import numpy as np
     import torch
 
-    from agents.policy import _numpy_twin, load_state_dict, write_numpy_twin
+    from agents.policy import load_state_dict, read_numpy_twin, write_numpy_twin
 
     root = Path(__file__).resolve().parents[1] / "agents" / "checkpoints"
     folders = sorted(p.parent for p in root.glob("*/*/policy.pt"))
     assert folders
     for folder in folders:
-        twin = _numpy_twin(folder)
+        twin = read_numpy_twin(folder)
         assert twin is not None, f"{folder}: no current policy.npz (scripts/ship_checkpoints.py writes it)"
         ref = {k: v.numpy().astype(np.float64) for k, v in torch.load(folder / "policy.pt", weights_only=True).items()}
         assert sorted(twin) == sorted(ref)
@@ -58,9 +58,9 @@ def test_shipped_numpy_twins_equal_the_torch_weights(tmp_path):
     shutil.copytree(folders[0], copy)
     sd = torch.load(copy / "policy.pt", weights_only=True)
     torch.save({k: v + 1.0 for k, v in sd.items()}, copy / "policy.pt")  # retrained: the twin is stale
-    assert _numpy_twin(copy) is None
+    assert read_numpy_twin(copy) is None
     assert all(np.array_equal(v, (sd[k] + 1.0).numpy().astype(np.float64)) for k, v in load_state_dict(copy).items())
     write_numpy_twin(copy)
-    assert _numpy_twin(copy) is not None
+    assert read_numpy_twin(copy) is not None
     (copy / "policy.npz").write_bytes(b"not a zip")
-    assert _numpy_twin(copy) is None
+    assert read_numpy_twin(copy) is None

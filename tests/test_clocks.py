@@ -334,7 +334,7 @@ def test_budgets_name_the_duration_node():
         check_trace(c, sig, t)
 
 
-def _explosive_chart() -> PremiseConsequence:
+def explosive_chart() -> PremiseConsequence:
     """A generated chart (hypothesis, big_cases) whose progress search used to run for 25-100 s
     before its budget: nested negations put 13 views under both polarities."""
 
@@ -355,9 +355,9 @@ def _explosive_chart() -> PremiseConsequence:
 
 
 def test_explosive_searches_are_refused_within_their_work_budget():
-    names = sorted({nd.name for nd in iter_nodes(_explosive_chart())}, key=lambda s: int(s[1:]))
+    names = sorted({nd.name for nd in iter_nodes(explosive_chart())}, key=lambda s: int(s[1:]))
     board = BulletinBoard({f"e{nm[1:]}": VEHICLE for nm in names}, {})
-    c = compile_chart(_explosive_chart(), board, 0.5)
+    c = compile_chart(explosive_chart(), board, 0.5)
     c.table = None
     c.search.max_nodes = 20_000
     mon = OnlineMonitor(c, 1)

@@ -333,7 +333,7 @@ def test_old_external_names_are_the_new_objects():
     import scenarios.python_controller as py
 
     assert old.ExecController is ex.ExecController and old.PythonController is py.PythonController
-    assert old.Fault is fa.Fault and old.FAULT_KINDS is fa.FAULT_KINDS and old._Recorder is fa.FaultRecorder
+    assert old.Fault is fa.Fault and old.FAULT_KINDS is fa.FAULT_KINDS
     assert old.encode_message is pr.encode_message and old.make_hello is pr.make_hello
     assert old.load_python_spec is py.load_python_spec and old.ControllerSpecError is ControllerSpecError
     assert (old.PROTOCOL_VERSION, old.STDERR_TAIL_BYTES, old.MAX_CLIP_EVENTS) == (1, 8192, 20)

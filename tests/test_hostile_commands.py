@@ -806,13 +806,13 @@ def test_yaml_node_count_is_exact(monkeypatch):
 
     from tsc_core.syntax import inputs
     monkeypatch.setattr(inputs, "MAX_YAML_NODES", 2_000)
-    inputs._check_events(yaml.safe_dump({"a": [[k, k] for k in range(665)]}))  # mapping, key, list + 665 * 3 = 1,998
+    inputs.load_yaml(yaml.safe_dump({"a": [[k, k] for k in range(665)]}))  # mapping, key, list + 665 * 3 = 1,998
     with pytest.raises(inputs.InputError, match="more than 2,000 nodes"):
-        inputs._check_events(yaml.safe_dump({"a": [[k, k] for k in range(667)]}))  # 2,004 nodes
+        inputs.load_yaml(yaml.safe_dump({"a": [[k, k] for k in range(667)]}))  # 2,004 nodes
     base = "a: &a [" + ", ".join(["x"] * 99) + "]\n"  # the list and its 99 items: 100 nodes, + the key
-    inputs._check_events(base + "b: [" + ", ".join(["*a"] * 18) + "]\n")  # 1 + 101 + 1 + 1 + 1,800 = 1,904
+    inputs.load_yaml(base + "b: [" + ", ".join(["*a"] * 18) + "]\n")  # 1 + 101 + 1 + 1 + 1,800 = 1,904
     with pytest.raises(inputs.InputError, match="more than 2,000 nodes"):
-        inputs._check_events(base + "b: [" + ", ".join(["*a"] * 19) + "]\n")  # 2,004
+        inputs.load_yaml(base + "b: [" + ", ".join(["*a"] * 19) + "]\n")  # 2,004
 
 
 def test_a_duration_bound_longer_than_the_monitor_can_follow_is_refused_up_front(capsys, tmp_path):

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_lean_step import _compare, _random_state, _same
+from test_lean_step import compare, random_state, same
 
 import scenarios
 from scenarios.base import ScenarioCore
@@ -84,10 +84,10 @@ def test_values_from_margins_equal_evaluate():
         margins, values = np.array([M]), np.empty((1, n_atoms), dtype=bool)
         one.values_into(margins, values, M)
         vv, letters = one.letters_of(values)
-        _same(margins, m_ref, f"margins at {k}")
-        _same(values, v_ref, f"values at {k}")
-        _same(vv, vv_ref, f"view values at {k}")
-        _same(letters, lt_ref, f"letters at {k}")
+        same(margins, m_ref, f"margins at {k}")
+        same(values, v_ref, f"values at {k}")
+        same(vv, vv_ref, f"view values at {k}")
+        same(letters, lt_ref, f"letters at {k}")
         letters_seen.add(letters.tobytes())
     assert seen["refused"] >= 10 and seen["not finite"] >= 10 and seen["derived"] >= 200, seen
     assert len(letters_seen) > 8
@@ -122,12 +122,12 @@ def test_lean_direct_atoms_fallback(sid):
         for k in range(12):
             lean.reset(seed=k)
             ref.reset(seed=k)
-            _compare(lean, ref, f"{sid} reset {k}")
+            compare(lean, ref, f"{sid} reset {k}")
             for t in range(12):
                 a = rng.uniform(-1, 1, (1, n_ext, 2)) * np.array([4.0, 0.3])
                 lean.step(a)
                 ref.step(a)
-                _compare(lean, ref, f"{sid} reset {k} step {t}")
+                compare(lean, ref, f"{sid} reset {k} step {t}")
     finally:
         del one.margins
     assert calls[0] > 30 or not lean._lean._derive
@@ -150,7 +150,7 @@ def test_lean_footprint_paths(sid):
     for k in range(60):
         lean.reset(seed=k)
         ref.reset(seed=k)
-        st = _random_state(rng, lean, boxes)
+        st = random_state(rng, lean, boxes)
         kind = k % 6
         if kind in (1, 5):  # beyond the lazy bound: eager footprints; some within the broad phase
             off = float(rng.choice([1e9, 3e9, 1e12, 1e15])) if kind == 1 else 1e15
@@ -176,7 +176,7 @@ def test_lean_footprint_paths(sid):
             c._sample(None)
         lazy = lean._lean._dims_safe and float(np.abs(lean._buf[0]).sum()) < 1e9
         kinds.add((kind, lazy))
-        _compare(lean, ref, f"{sid} state {k} kind {kind}")
+        compare(lean, ref, f"{sid} state {k} kind {kind}")
         for t in range(4):
             a = rng.uniform(-1, 1, (1, n_ext, 2)) * np.array([6.0, 0.5])
             if t == 1:  # the state written after the last sample: the next step must read it
@@ -186,7 +186,7 @@ def test_lean_footprint_paths(sid):
                     c._buf[0, 4, (k + 1) % n] += 0.5
             lean.step(a)
             ref.step(a)
-            _compare(lean, ref, f"{sid} state {k} kind {kind} step {t}")
+            compare(lean, ref, f"{sid} state {k} kind {kind} step {t}")
     assert {(0, True), (1, False), (2, False), (3, True), (5, False)} <= kinds, kinds
 
 
@@ -195,13 +195,13 @@ def test_linear_sides_equal_batched_sides():
     """OneWorld's linear sides (constant sides folded, the rest with the padded terms) equal the
     batched sides of Letters.eval_cmp bit for bit, signed zeros included (a constant -0.0 is not
     folded: the zero terms' signs show through it)."""
-    from test_lean_step import _SYNTHETIC
+    from test_lean_step import SYNTHETIC
 
     from tsc_core.evaluation.letters import Letters
     from tsc_core.syntax.chartfile import loads
 
     rng = np.random.default_rng(41)
-    for text in (_BOXES, _SYNTHETIC, _BOXES.replace("a.y >= -0.0", "c.v * 0 + -0.0 >= a.y - 0.0")):
+    for text in (_BOXES, SYNTHETIC, _BOXES.replace("a.y >= -0.0", "c.v * 0 + -0.0 >= a.y - 0.0")):
         lt = Letters(("a", "b", "c"), [loads(text).compile(0.1)])
         one, nc = lt.one, lt.n_cmp
         for _ in range(300):
@@ -213,22 +213,22 @@ def test_linear_sides_equal_batched_sides():
             side += lt._side_const
             s = one._side_values(flat[0].tolist())
             got = [s[lo] for lo, _ in one._pairs] + [s[h] for _, h in one._pairs]
-            _same(np.array([got]), side[:, : 2 * nc], "linear sides")
+            same(np.array([got]), side[:, : 2 * nc], "linear sides")
 
 
 def test_pairwise_min_max_picks_numpys_operand_on_signed_zero_ties():
-    """lean._pairwise_min_max equals follower_features' np.minimum / np.maximum of pairs of pairs
+    """lean.pairwise_min_max equals follower_features' np.minimum / np.maximum of pairs of pairs
     bit for bit, signed zeros included (a tie of +0.0 and -0.0 keeps numpy's pick). A break that
     picks the other operand on ties (``<=`` for ``<``) fails here; whole episodes rarely meet it."""
     import itertools
 
-    from scenarios.lean import _pairwise_min_max
+    from scenarios.lean import pairwise_min_max
 
     vals = [0.0, -0.0, 1.5, -1.5]
     for c in itertools.product(vals, repeat=4):
         a = np.array(c, dtype=np.float64)
         lo = np.minimum(np.minimum(a[0], a[1]), np.minimum(a[2], a[3]))
         hi = np.maximum(np.maximum(a[0], a[1]), np.maximum(a[2], a[3]))
-        got = _pairwise_min_max(c)
+        got = pairwise_min_max(c)
         assert np.float64(got[0]).tobytes() == lo.tobytes(), (c, got, lo)
         assert np.float64(got[1]).tobytes() == hi.tobytes(), (c, got, hi)

@@ -15,27 +15,27 @@ import scenarios
 from scenarios.base import ScenarioCore
 
 
-def _same(a, b, what):
+def same(a, b, what):
     a, b = np.asarray(a), np.asarray(b)
     assert a.dtype == b.dtype and a.shape == b.shape, what
     assert a.tobytes() == b.tobytes(), f"{what}: {a} != {b}"
 
 
-def _compare(lean: ScenarioCore, ref: ScenarioCore, where: str) -> None:
+def compare(lean: ScenarioCore, ref: ScenarioCore, where: str) -> None:
     for r in lean.roles:
-        _same(lean.obs[r], ref.obs[r], f"{where} obs[{r}]")
-        _same(lean.reward[r], ref.reward[r], f"{where} reward[{r}]")
+        same(lean.obs[r], ref.obs[r], f"{where} obs[{r}]")
+        same(lean.reward[r], ref.reward[r], f"{where} reward[{r}]")
         for name in lean.terms[r]:
-            _same(lean.terms[r][name], ref.terms[r][name], f"{where} term {r}/{name}")
+            same(lean.terms[r][name], ref.terms[r][name], f"{where} term {r}/{name}")
     for name in ("_buf", "margins", "view_values", "letters", "terminated", "truncated", "t", "steps", "out_of_bounds"):
-        _same(getattr(lean, name), getattr(ref, name), f"{where} {name}")
-    _same(lean.flags, ref.flags, f"{where} flags")
-    _same(lean._S.values, ref._S.values, f"{where} atom values")
-    _same(lean._S.M, ref._S.M, f"{where} margins + state + features")
-    _same(lean.monitors.state, ref.monitors.state, f"{where} monitor states")
-    _same(lean.monitors.first_violation, ref.monitors.first_violation, f"{where} first violations")
+        same(getattr(lean, name), getattr(ref, name), f"{where} {name}")
+    same(lean.flags, ref.flags, f"{where} flags")
+    same(lean._S.values, ref._S.values, f"{where} atom values")
+    same(lean._S.M, ref._S.M, f"{where} margins + state + features")
+    same(lean.monitors.state, ref.monitors.state, f"{where} monitor states")
+    same(lean.monitors.first_violation, ref.monitors.first_violation, f"{where} first violations")
     for name, v in lean.verdicts().items():
-        _same(v, ref.verdicts()[name], f"{where} verdict {name}")
+        same(v, ref.verdicts()[name], f"{where} verdict {name}")
 
 
 def _perturb(rng, core_a, core_b):
@@ -77,7 +77,7 @@ def test_lean_equals_batched(sid):
         seed = 100 + episode
         lean.reset(seed=seed)
         ref.reset(seed=seed)
-        _compare(lean, ref, f"{sid} reset {seed}")
+        compare(lean, ref, f"{sid} reset {seed}")
         for t in range(150):
             a = rng.uniform(-1, 1, (1, n_ext, 2)) * np.array([4.0, 0.2])
             if rng.random() < 0.05:
@@ -88,10 +88,10 @@ def test_lean_equals_batched(sid):
             ref.step(a)
             steps += 1
             where = f"{sid} episode {episode} step {t}"
-            _compare(lean, ref, where)
+            compare(lean, ref, where)
             if rng.random() < 0.1:
                 _perturb(rng, lean, ref)
-                _compare(lean, ref, where + " (perturbed)")
+                compare(lean, ref, where + " (perturbed)")
             if lean.terminated[0] or lean.truncated[0]:
                 break
     assert steps >= 400
@@ -147,10 +147,10 @@ def test_bank_single_world_equals_batched(sid):
             letters[:] = letters[:1]
         one.step(letters[:1])
         many.step(letters)
-        _same(one.state[0], many.state[0], f"{sid} state at {t}")
-        _same(one.first_violation[0], many.first_violation[0], f"{sid} first violation at {t}")
-        _same(one.samples, many.samples[:1], "samples")
-        _same(one.status, many.status[:1], "status")
+        same(one.state[0], many.state[0], f"{sid} state at {t}")
+        same(one.first_violation[0], many.first_violation[0], f"{sid} first violation at {t}")
+        same(one.samples, many.samples[:1], "samples")
+        same(one.status, many.status[:1], "status")
     assert (many.first_violation >= 0).any()
 
 
@@ -174,7 +174,7 @@ def _random_params(cls, rng):
     return cls.params_cls(**kw)
 
 
-def _random_state(rng, core, boxes):
+def random_state(rng, core, boxes):
     """x, y, heading, v of every vehicle: clustered (collisions), on lane / box edges, signed zeros."""
     n = len(core.roles)
     st = core._buf[0, :4].copy()
@@ -218,7 +218,7 @@ def test_lean_equals_batched_generated(sid):
             for k in range(40):
                 lean.reset(seed=trial * 100 + k)
                 ref.reset(seed=trial * 100 + k)
-                st = _random_state(rng, lean, boxes)
+                st = random_state(rng, lean, boxes)
                 if rng.random() < 0.05:  # a degenerate footprint: the batched path
                     i = int(rng.integers(len(lean.roles)))
                     for c in (lean, ref):
@@ -226,12 +226,12 @@ def test_lean_equals_batched_generated(sid):
                 for c in (lean, ref):
                     c._buf[0, :4] = st
                     c._sample(None)
-                _compare(lean, ref, f"{sid} trial {trial} state {k}")
+                compare(lean, ref, f"{sid} trial {trial} state {k}")
                 for t in range(5):
                     a = rng.uniform(-1, 1, (1, n_ext, 2)) * np.array([6.0, 0.5])
                     lean.step(a)
                     ref.step(a)
-                    _compare(lean, ref, f"{sid} trial {trial} state {k} step {t}")
+                    compare(lean, ref, f"{sid} trial {trial} state {k} step {t}")
         finally:
             lt.one.MEMO_MAX = memo_max
 
@@ -326,7 +326,7 @@ def test_box_margins_equal_numpy():
     assert n_same > 1000
 
 
-_SYNTHETIC = """
+SYNTHETIC = """
 name: synthetic
 description: every kind of atom the letters compiler knows, for the single-world path
 entities: {a: vehicle, b: vehicle, c: vehicle}
@@ -359,7 +359,7 @@ def test_one_world_equals_evaluate_every_atom_kind():
     from tsc_core.syntax.chartfile import loads
 
     roles = ("a", "b", "c")
-    lt = Letters(roles, [loads(_SYNTHETIC).compile(0.1)])
+    lt = Letters(roles, [loads(SYNTHETIC).compile(0.1)])
     one = lt.one
     assert lt._slow and one._outs and not one._all_box and one._K == 3 and one._strict_mode == -1  # every path
     seen = set()
@@ -384,9 +384,9 @@ def test_one_world_equals_evaluate_every_atom_kind():
         M, V = one.atoms(flat, flat[0].tolist(), ext, axes, lambda c=corners: c, kn)
         margins, values = np.array([M]), np.array([V], dtype=bool)
         vv, letters = one.letters(V)
-        _same(margins, m_ref, f"margins at {k}")
-        _same(values, v_ref, f"values at {k}")
-        _same(vv, vv_ref, f"view values at {k}")
-        _same(letters, lt_ref, f"letters at {k}")
+        same(margins, m_ref, f"margins at {k}")
+        same(values, v_ref, f"values at {k}")
+        same(vv, vv_ref, f"view values at {k}")
+        same(letters, lt_ref, f"letters at {k}")
         seen.add(letters.tobytes())
     assert len(seen) > 8

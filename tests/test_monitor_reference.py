@@ -192,7 +192,7 @@ def segment_parses(chart, b, e, segs, i, truth, dt) -> set[int]:
         return at
     assert isinstance(chart, Seq)
     out = set()
-    for ms in ref._splits(b, e, len(chart.parts)):
+    for ms in ref.splits(b, e, len(chart.parts)):
         at = {i}
         for k, p in enumerate(chart.parts):
             at = {j for a in at for j in segment_parses(p, ms[k], ms[k + 1], segs, a, truth, dt)}

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import scenarios
-from bench.reward_check import _judge, discounted_return, earns_half, train_hook
+from bench.reward_check import discounted_return, earns_half, judge, train_hook
 from bench.reward_check_plan import training_gamma
 from scenarios.controller_spec import ControllerSpecError, make_driver
 from scenarios.degenerate import CRAWL_SPEED, GENERIC, Crawl, Offroad, Stand, Throttle, UniformRandom
@@ -130,7 +130,7 @@ def test_each_block_runs_as_a_batch_of_its_own():
     """Behaviours share one batch, yet a stateful partner (here seeded random actions) acts in each
     block as in a batch of its own: the comparison between behaviours is paired, world by world."""
     from agents.evaluate import evaluate
-    from bench.reward_check import _Blocks
+    from bench.reward_check import Blocks
 
     params = {"action_repeat": 5, "reward_period": 1, "episode_time": 4.0}
     n, seeds = 3, [11, 12, 13]
@@ -138,8 +138,8 @@ def test_each_block_runs_as_a_batch_of_its_own():
     alone = evaluate("overtaking_v0", {}, {"ego": Stand(), "other": UniformRandom(5)}, params, n, seed=seeds,
                      reward=spec, discount=0.9)
     stand, crawl, partner = Stand(), Crawl(), UniformRandom(5)
-    together = evaluate("overtaking_v0", {}, {"ego": _Blocks([crawl, stand, stand], n),
-                                              "other": _Blocks([partner] * 3, n)}, params, 3 * n, seed=seeds * 3,
+    together = evaluate("overtaking_v0", {}, {"ego": Blocks([crawl, stand, stand], n),
+                                              "other": Blocks([partner] * 3, n)}, params, 3 * n, seed=seeds * 3,
                         reward=spec, discount=0.9)
     for r in ("ego", "other"):
         for k in (1, 2):
@@ -170,7 +170,7 @@ def test_judge_flags_a_degenerate_behaviour_against_the_best_compliant_one(ref, 
     rows = [_row("compliant", "scripted", ref, 1.0), _row("violator", "scripted", ref + 50, 0.0),
             _row("stand", "degenerate", stand, 0.0), _row("throttle", "degenerate", ref + 100, 1.0)]
     report = {"roles": {"a": {"mixes": {"compliant": {"behaviours": rows}}}}}
-    _judge(report)
+    judge(report)
     md = report["roles"]["a"]["mixes"]["compliant"]
     assert md["reference"] == "compliant"  # the violator earns more, but does not do the job
     assert report["flagged"] is flagged and [b["flag"] for b in rows] == [False, False, flagged, False]
@@ -180,7 +180,7 @@ def test_judge_flags_a_degenerate_behaviour_against_the_best_compliant_one(ref, 
 def test_no_reference_flags_nothing_and_says_so():
     rows = [_row("compliant", "scripted", 1.0, 0.0), _row("stand", "degenerate", 5.0, 0.0)]
     report = {"roles": {"a": {"mixes": {"compliant": {"behaviours": rows}}}}}
-    _judge(report)
+    judge(report)
     assert not report["flagged"] and report["roles"]["a"]["mixes"]["compliant"]["reference"] is None
     assert "no compliant reference" in report["notes"][0]
 

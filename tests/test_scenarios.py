@@ -292,7 +292,7 @@ def test_gymnasium_view_passes_check_env(sid):
 @pytest.mark.parametrize("sid", IDS)
 def test_masked_reset_equals_full_sample(sid):
     """A masked reset evaluates only the reset worlds; the result equals a full evaluation."""
-    from scenarios.base import _Scratch
+    from scenarios.sample import Scratch
 
     cls = scenarios.get(sid)
     B = 16
@@ -308,7 +308,7 @@ def test_masked_reset_equals_full_sample(sid):
     for a in kept:  # the arrays returned by step are not overwritten by the reset
         assert np.array_equal(r.obs[a], kept[a])
         assert np.array_equal(obs[a][~mask], kept[a][~mask])
-    S = _Scratch(B, len(cls.roles), core.margins.shape[1], core._obs_arr.shape[1], core._n_extra)
+    S = Scratch(B, len(cls.roles), core.margins.shape[1], core._obs_arr.shape[1], core._n_extra)
     vv, letters, full_obs = core._compute(core._buf, S)
     assert np.array_equal(letters, core.letters) and np.array_equal(vv, core.view_values)
     assert np.array_equal(full_obs, core._obs_arr)

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from abstract_trace import BOARD, letters_of, truth_of
 from hypothesis import example, given, settings
-from test_clocks import _explosive_chart, timed_cases
+from test_clocks import explosive_chart, timed_cases
 from test_monitor_reference import SETTINGS, cases, compiled_for
 
 from tsc_core.semantics import automata as A
@@ -166,7 +166,7 @@ def test_untimed_lazy_states_are_table_states_with_the_same_answers(case):
 
 def test_a_chart_without_a_table_is_still_refused():
     """The explosive chart of tests/test_clocks.py (28 views: no table) keeps its located refusal."""
-    chart = _explosive_chart()
+    chart = explosive_chart()
     names = sorted({nd.name for nd in iter_nodes(chart)}, key=lambda s: int(s[1:]))
     c = compile_chart(chart, BulletinBoard({f"e{nm[1:]}": VEHICLE for nm in names}, {}), 0.5)
     assert c.full_table is None and c.table_answer(tuple(c.auto.terms[0])) is None

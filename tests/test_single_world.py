@@ -300,9 +300,9 @@ def test_env_infos_equal_batched_and_are_kept(sid, layout):
 
 
 def test_compute_one_with_tables_computed_on_demand():
-    """A chart without a full table gives per-state values on demand (``tsc_core.evaluation.rewards._OnDemand``,
+    """A chart without a full table gives per-state values on demand (``tsc_core.evaluation.rewards.OnDemand``,
     not a list): compute_one reads it as compute does, float32 values included."""
-    from tsc_core.evaluation.rewards import _OnDemand
+    from tsc_core.evaluation.rewards import OnDemand
 
     cls = scenarios.REGISTRY["zipper_v0"]
     rng = np.random.default_rng(4)
@@ -312,7 +312,7 @@ def test_compute_one_with_tables_computed_on_demand():
         demand = []
         for c, is_paper, tab, rows in rt._plain:
             values = np.asarray(tab, dtype=np.float64) * 0.3 + 0.1  # values a product with 0/1 keeps exact
-            demand.append((c, is_paper, _OnDemand(lambda s, v=values: v[s], dtype), rows))
+            demand.append((c, is_paper, OnDemand(lambda s, v=values: v[s], dtype), rows))
         rt._plain = demand
         rt._plain_one = list(demand)
         core.reset(seed=2)

@@ -10,7 +10,7 @@ import pytest
 import scenarios
 from scenarios.base import ScenarioCore
 from tsc_core.semantics.bank import MonitorBank
-from tsc_core.semantics.tabulate import _consistent, feasible_letters, tabulate
+from tsc_core.semantics.tabulate import consistent, feasible_letters, tabulate
 
 
 def _lazy_charts():
@@ -35,15 +35,15 @@ def test_some_shipped_chart_is_tabulated():
 
 def test_difference_constraints():
     # nodes: 0 = the constant 0, 1 = x, 2 = y; an edge (u, v, k, strict) is x_u - x_v < k (<= k)
-    assert _consistent(2, [(1, 0, 1.0, True), (0, 1, -0.5, False)])  # x < 1, x >= 0.5
-    assert not _consistent(2, [(1, 0, 1.0, True), (0, 1, -2.0, False)])  # x < 1, x >= 2
-    assert _consistent(2, [(1, 0, 1.0, False), (0, 1, -1.0, False)])  # x <= 1, x >= 1
-    assert not _consistent(2, [(1, 0, 1.0, True), (0, 1, -1.0, False)])  # x < 1, x >= 1
+    assert consistent(2, [(1, 0, 1.0, True), (0, 1, -0.5, False)])  # x < 1, x >= 0.5
+    assert not consistent(2, [(1, 0, 1.0, True), (0, 1, -2.0, False)])  # x < 1, x >= 2
+    assert consistent(2, [(1, 0, 1.0, False), (0, 1, -1.0, False)])  # x <= 1, x >= 1
+    assert not consistent(2, [(1, 0, 1.0, True), (0, 1, -1.0, False)])  # x < 1, x >= 1
     # x - y < 0, y - x < 0: a strict cycle of weight 0
-    assert not _consistent(3, [(1, 2, 0.0, True), (2, 1, 0.0, True)])
-    assert _consistent(3, [(1, 2, 0.0, False), (2, 1, 0.0, False)])
+    assert not consistent(3, [(1, 2, 0.0, True), (2, 1, 0.0, True)])
+    assert consistent(3, [(1, 2, 0.0, False), (2, 1, 0.0, False)])
     # x < y - 5, y < 3, x > -1: x < -2 and x > -1
-    assert not _consistent(3, [(1, 2, -5.0, True), (2, 0, 3.0, True), (0, 1, 1.0, True)])
+    assert not consistent(3, [(1, 2, -5.0, True), (2, 0, 3.0, True), (0, 1, 1.0, True)])
 
 
 @pytest.mark.parametrize(("sid", "name"), LAZY)

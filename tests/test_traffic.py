@@ -8,7 +8,7 @@ import pytest
 
 import scenarios
 from scenarios import safety
-from scenarios.drivers import DRIVERS, Driver, _out, lane_steer
+from scenarios.drivers import DRIVERS, Driver, lane_steer, stack_actions
 from scenarios.follower import FEATURE_BOX, FEATURES, GAP_CAP, follower_features, lane_leaders, rss_brake
 from scenarios.zipper.training import PROGRAMS, WideB
 from tsc_core.evaluation.geometry import footprint_corners
@@ -124,7 +124,7 @@ class HardBraker(Driver):
         t = world.t
         brake = ((t > 4) & (t < 12)) | ((t > 18) & (t < 30))
         acc = np.where(brake, -6.0, np.clip(15.0 - world.v[:, i], -3, 3))
-        return _out(acc, lane_steer(world, i, -2.0))
+        return stack_actions(acc, lane_steer(world, i, -2.0))
 
 
 class StopsLeft(Driver):
@@ -132,7 +132,7 @@ class StopsLeft(Driver):
 
     def act_batch(self, world, role):
         i = world.role_index[role]
-        return _out(np.full(len(world.t), -6.0), lane_steer(world, i, 2.0))
+        return stack_actions(np.full(len(world.t), -6.0), lane_steer(world, i, 2.0))
 
 
 def _run(drivers, episodes=8, seed=11):
@@ -241,7 +241,7 @@ def test_shield_changes_only_the_acceleration_and_counts():
 
     class Gas(Driver):
         def act_batch(self, world, role):
-            return _out(np.full(len(world.t), 2.0), np.full(len(world.t), 0.01))
+            return stack_actions(np.full(len(world.t), 2.0), np.full(len(world.t), 0.01))
 
     core = scenarios.ScenarioCore(Z, 2, Z.params_cls(), external=("a", "b"), drivers={"c": "compliant"})
     core.reset(seed=0)

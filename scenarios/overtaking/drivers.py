@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..controllers import WorldView
-from ..drivers import _HUGE_SUM, LEFT, RIGHT, Driver, _out, lane_steer
+from ..drivers import _HUGE_SUM, LEFT, RIGHT, Driver, lane_steer, stack_actions
 
 __all__ = ["LaneKeeper", "Overtaker"]
 
@@ -23,7 +23,7 @@ class LaneKeeper(Driver):
         i = world.role_index[role]
         target = float(getattr(world.params, "other_speed", 0.0))
         accel = np.clip(2.0 * (target - world.v[:, i]), -6.0, 3.0)
-        return _out(accel, lane_steer(world, i, RIGHT))
+        return stack_actions(accel, lane_steer(world, i, RIGHT))
 
     def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
         # finite(), clip_one() and lane_steer_one(y, h, v, RIGHT) inline (the same operations)
@@ -57,7 +57,7 @@ class Overtaker(Driver):
         y_target = np.where(passing, LEFT, RIGHT)
         v_target = np.maximum(12.0, world.v[:, o] + 8.0)
         accel = np.clip(1.0 * (v_target - world.v[:, i]), -3.0, 2.0)
-        return _out(accel, lane_steer(world, i, y_target))
+        return stack_actions(accel, lane_steer(world, i, y_target))
 
     def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
         # finite(), clip_one() and lane_steer_one() inline (the same operations)

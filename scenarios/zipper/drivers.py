@@ -19,7 +19,6 @@ from ..drivers import (
     RIGHT,
     Driver,
     IDMParams,
-    _out,
     idm,
     idm_for,
     idm_one,
@@ -28,6 +27,7 @@ from ..drivers import (
     leader,
     leader_one,
     same_lane,
+    stack_actions,
     world_floats,
 )
 
@@ -51,7 +51,7 @@ class ZipperA(Driver):
         gap, vl = leader(world, i, same_lane(world, i))
         p = idm_for(world, role, self.p)
         accel = idm(world.v[:, i], p.v0, gap, world.v[:, i] - vl, p)
-        return _out(accel, lane_steer(world, i, RIGHT))
+        return stack_actions(accel, lane_steer(world, i, RIGHT))
 
     def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
         """World 0's :meth:`act_batch` on floats (see the module docstring)."""
@@ -80,7 +80,7 @@ class ZipperC(Driver):
         gap, vl = leader(world, i, cand)
         p = idm_for(world, role, self.p)
         accel = idm(world.v[:, i], p.v0, gap, world.v[:, i] - vl, p)
-        return _out(accel, lane_steer(world, i, RIGHT))
+        return stack_actions(accel, lane_steer(world, i, RIGHT))
 
     def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:
         """World 0's :meth:`act_batch` on floats (see the module docstring)."""
@@ -147,7 +147,7 @@ class ZipperB(Driver):
             stop_gap = works - self.stop_before - (x + 0.5 * world.length[:, i] + 1.4)
             stop = idm(v, self.p.v0, np.where(want, np.inf, stop_gap), v, self.p)
             accel = np.minimum(accel, stop)
-        return _out(accel, lane_steer(world, i, np.where(want, RIGHT, LEFT)))
+        return stack_actions(accel, lane_steer(world, i, np.where(want, RIGHT, LEFT)))
 
 
     def act_one(self, world: WorldView, role: str, state: list) -> tuple[float, float] | None:

@@ -26,7 +26,7 @@ import numpy as np
 
 from tsc_core.evaluation.geometry import footprint_corners
 
-from ..drivers import RIGHT, Driver, IDMParams, _out, idm, idm_for, lane_steer
+from ..drivers import RIGHT, Driver, IDMParams, idm, idm_for, lane_steer, stack_actions
 from ..follower import rss_brake
 from ..safety import DEFAULT_RSS, LANE_OVERLAP, RSS
 
@@ -76,4 +76,4 @@ class ReactiveFollower(Driver):
             ya = idm(v, p.v0, np.where(yields, vgap, np.inf), v - vk, p)
             accel = np.minimum(accel, ya)
         accel, _ = rss_brake(gap, v, vl, accel, self.rss)
-        return _out(accel, lane_steer(world, i, RIGHT))
+        return stack_actions(accel, lane_steer(world, i, RIGHT))

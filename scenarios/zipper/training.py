@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..drivers import LEFT, RIGHT, Driver, _out, lane_steer
+from ..drivers import LEFT, RIGHT, Driver, lane_steer, stack_actions
 from .drivers import ZipperB
 
 __all__ = ["PROGRAMS", "WideB"]
@@ -134,7 +134,7 @@ class WideB(Driver):
         acc = np.where(brake > 0, np.minimum(acc, -brake), acc)
         acc = np.where(t >= u["stop_t"], -4.0, acc)
         acc = acc + st.rng.normal(0.0, self.accel_noise, len(t))
-        return _out(np.clip(acc, -6.0, 3.0), out[:, 1])
+        return stack_actions(np.clip(acc, -6.0, 3.0), out[:, 1])
 
 
 class _State:

@@ -84,7 +84,7 @@ def progress_values(compiled: CompiledChart, states: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(d) | ~can, value, 0.0)
 
 
-class _OnDemand:
+class OnDemand:
     """``values[states]`` computed per state when first asked for (charts without a full table)."""
 
     def __init__(self, fn, dtype) -> None:
@@ -132,8 +132,8 @@ def progress_table(compiled: CompiledChart) -> ProgressTable:
     if not compiled.uses_table:
         d0 = compiled.states.distance(0)
         d0 = d0 if np.isfinite(d0) and d0 > 0 else 1.0
-        value = _OnDemand(lambda s: float(progress_values(compiled, np.array([s]))[0]), np.float64)
-        return ProgressTable(value, _OnDemand(lambda s: _lazy_needed(compiled, s), np.int64), 1.0 / d0)
+        value = OnDemand(lambda s: float(progress_values(compiled, np.array([s]))[0]), np.float64)
+        return ProgressTable(value, OnDemand(lambda s: _lazy_needed(compiled, s), np.int64), 1.0 / d0)
     d = compiled.distance
     d0 = d[0] if np.isfinite(d[0]) and d[0] > 0 else 1.0
     value = np.where(compiled.can_hold, np.clip(1.0 - d / d0, 0.0, 1.0), -1.0)

@@ -32,7 +32,7 @@ import numpy as np
 
 from .compiled import CompiledChart
 
-__all__ = ["MAX_CELLS", "MAX_GROUP_ATOMS", "MAX_LETTERS", "Tabulated", "feasible_letters", "tabulate"]
+__all__ = ["MAX_CELLS", "MAX_GROUP_ATOMS", "MAX_LETTERS", "Tabulated", "consistent", "feasible_letters", "tabulate"]
 
 #: Most atoms of one group of shared variables whose assignments are enumerated (others: free).
 MAX_GROUP_ATOMS = 16
@@ -76,7 +76,7 @@ def _difference(w: np.ndarray, c: float):
     return None
 
 
-def _consistent(n: int, edges: Sequence[tuple[int, int, float, bool]]) -> bool:
+def consistent(n: int, edges: Sequence[tuple[int, int, float, bool]]) -> bool:
     """Do ``x_u - x_v < k`` (strict) / ``<= k`` constraints over nodes ``0..n-1`` have a real solution?"""
     inf = (float("inf"), False)
     d = [[inf] * n for _ in range(n)]
@@ -154,7 +154,7 @@ def feasible_letters(lt, chart: int) -> np.ndarray | None:
                     edges.append((node[q], node[p], k, not non_strict))
                 else:  # x_q - x_p >= k (> k): x_p - x_q <= -k (< -k)
                     edges.append((node[p], node[q], -k, non_strict))
-            if _consistent(len(cols) + 1, edges):
+            if consistent(len(cols) + 1, edges):
                 ok.append(bits)
         parts.append((members, np.array(ok, dtype=bool).reshape(-1, len(members))))
     for a in free:
