@@ -14,8 +14,9 @@ from bench.report.episode import EpisodeRecord, episode_to_json, failed_nodes, m
 from bench.report.page import render_html
 from bench.report.summary import exit_status, summarize, wilson_interval
 from bench.report.text import format_summary_table
-from tsc_core import chartfile, shipped_chart
+from tsc_core import shipped_chart
 from tsc_core.semantics.monitor import check_trace
+from tsc_core.syntax import chartfile
 
 DT = 0.1
 N = 300  # 30 s
