@@ -56,7 +56,7 @@ class CheckpointMeta:
     version: int = META_VERSION
 
     def to_json(self) -> str:
-        from tsc_core.strictjson import dumps_strict
+        from tsc_core.io.strictjson import dumps_strict
 
         return dumps_strict(asdict(self), indent=2, sort_keys=False) + "\n"
 
@@ -95,7 +95,7 @@ NPZ_DIGEST = "__policy_pt_sha256__"  #: the key of ``policy.npz`` naming the ``p
 def load_state_dict(path: str | Path) -> dict[str, np.ndarray]:
     """The actor weights as numpy arrays: from ``policy.npz`` where it is the numpy twin of this
     ``policy.pt`` (:func:`write_numpy_twin`; no torch import), else ``torch.load(weights_only=True)``."""
-    twin = _numpy_twin(Path(path))
+    twin = read_numpy_twin(Path(path))
     if twin is not None:
         return twin
     import torch
@@ -116,7 +116,7 @@ def _pt_digest(folder: Path) -> str:
     return hashlib.sha256((folder / "policy.pt").read_bytes()).hexdigest()
 
 
-def _numpy_twin(folder: Path) -> dict[str, np.ndarray] | None:
+def read_numpy_twin(folder: Path) -> dict[str, np.ndarray] | None:
     """``policy.npz``'s weights (as float64) where it names this ``policy.pt``'s sha256, else None
     (missing, unreadable or stale: the caller loads ``policy.pt``)."""
     f = folder / "policy.npz"
@@ -137,7 +137,7 @@ def write_numpy_twin(path: str | Path) -> Path:
     of the ``policy.pt`` they came from. Loading a checkpoint then needs no torch."""
     import torch
 
-    from tsc_core.atomic import atomic_path
+    from tsc_core.io.atomic import atomic_path
 
     folder = Path(path)
     sd = torch.load(folder / "policy.pt", map_location="cpu", weights_only=True)
@@ -166,7 +166,7 @@ def save_checkpoint(path: str | Path, state_dict: dict, meta: CheckpointMeta) ->
     """Write ``policy.pt``, its numpy twin ``policy.npz`` and ``meta.json`` (each atomically)."""
     import torch
 
-    from tsc_core.atomic import atomic_path
+    from tsc_core.io.atomic import atomic_path
 
     out = Path(path)
     out.mkdir(parents=True, exist_ok=True)

@@ -23,8 +23,18 @@ from abstract_trace import BOARD, NAMES, anode, letters_of, signals_of, truth_of
 from hypothesis import HealthCheck, example, given, reject, settings
 from hypothesis import strategies as st
 
-from tsc_core.automata import TooLargeError
-from tsc_core.charts import (
+from tsc_core.semantics.automata import TooLargeError
+from tsc_core.semantics.monitor import (
+    OnlineMonitor,
+    Status,
+    check_trace,
+    compile_chart,
+    final_states,
+    robustness,
+    verdict_of_state,
+    verdicts_batch,
+)
+from tsc_core.syntax.charts import (
     TRUE,
     Choice,
     Concurrent,
@@ -35,16 +45,6 @@ from tsc_core.charts import (
     TrueChart,
     iter_nodes,
     label,
-)
-from tsc_core.monitor import (
-    OnlineMonitor,
-    Status,
-    check_trace,
-    compile_chart,
-    final_states,
-    robustness,
-    verdict_of_state,
-    verdicts_batch,
 )
 
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
@@ -192,7 +192,7 @@ def segment_parses(chart, b, e, segs, i, truth, dt) -> set[int]:
         return at
     assert isinstance(chart, Seq)
     out = set()
-    for ms in ref._splits(b, e, len(chart.parts)):
+    for ms in ref.splits(b, e, len(chart.parts)):
         at = {i}
         for k, p in enumerate(chart.parts):
             at = {j for a in at for j in segment_parses(p, ms[k], ms[k + 1], segs, a, truth, dt)}
