@@ -16,7 +16,7 @@ margins ``m_p[i]`` (one float per view and sample, bit order of the compiled cha
   is not a special case: a trace whose premise fails everywhere gets a positive value bounded by
   how firmly the premise failed.
 
-This is what :func:`tsc_core.monitor.robustness` (the bisection, kept as the reference) computes:
+This is what :func:`tsc_core.semantics.monitor.robustness` (the bisection, kept as the reference) computes:
 it finds the largest candidate value ``r`` (the margins, their negations, ``+-inf``) at which the
 thresholded chart holds, where a node that occurs under an even number of negations (a
 consequence's node) counts as true where ``m >= r`` and one under an odd number (a premise's node,
@@ -304,17 +304,17 @@ def _value_one(chart: C.Chart, how: str, names: tuple[str, ...], marg, dt: float
 def robustness_value(compiled, margins: list[np.ndarray], fallback: Callable | None = None) -> float | np.ndarray:
     """The robustness of the whole trace(s) from per-view margins (bit order), in one pass.
 
-    Same signature and the same value as :func:`tsc_core.monitor.robustness` (the bisection):
+    Same signature and the same value as :func:`tsc_core.semantics.monitor.robustness` (the bisection):
     ``margins[j]`` of shape ``(n,)`` or ``(B, n)``; returns a float, or an array of shape ``(B,)``.
     For a chart :func:`plan` does not cover (or one without views) it calls ``fallback(compiled,
-    margins)``, the bisection as :mod:`tsc_core.monitor` passes it (this module imports nothing of
+    margins)``, the bisection as :mod:`tsc_core.semantics.monitor` passes it (this module imports nothing of
     the monitors), and without a fallback raises ValueError naming the chart.
     """
     how = plan(compiled.chart)
     if how is None or not margins:
         if fallback is None:
             raise ValueError(f"chart {getattr(compiled.chart, 'name', '') or compiled.chart!r}: the single pass does not"
-                             " cover it (tsc_core.robust.plan gives None); pass fallback=tsc_core.monitor.robustness")
+                             " cover it (tsc_core.robust.plan gives None); pass fallback=tsc_core.semantics.monitor.robustness")
         return fallback(compiled, margins)
     rows = [np.asarray(m, dtype=float) for m in margins]
     if all(r.ndim == 1 for r in rows) and len({len(r) for r in rows}) == 1:  # one trace: no copy
