@@ -24,7 +24,7 @@ class LaneKeeper(Driver):
     def act_batch(self, world: WorldView, role: str) -> np.ndarray:
         i = world.role_index[role]
         if float(getattr(world.params, "other_speed_spread", 0.0)) > 0.0:
-            return _out(np.zeros(len(world.x)), lane_steer(world, i, RIGHT))
+            return stack_actions(np.zeros(len(world.x)), lane_steer(world, i, RIGHT))
         target = float(getattr(world.params, "other_speed", 0.0))
         accel = np.clip(2.0 * (target - world.v[:, i]), -6.0, 3.0)
         return stack_actions(accel, lane_steer(world, i, RIGHT))
