@@ -37,6 +37,12 @@ from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
 from tsc_core.strictjson import dumps_strict
 
 from . import collectors, train_state
+from .sac_update import PlainSACUpdate, tanh_normal_log_prob
+
+#: how :meth:`Learner.update` computes SAC's losses: ``plain`` (:mod:`agents.sac_update`, the default) or
+#: ``torchrl`` (TorchRL's ``SACLoss``, what trained the checkpoints shipped before it): the same numbers
+#: to float rounding from the same batch and generator state (``tests/test_sac_update.py``)
+UPDATE_LOOPS = ("plain", "torchrl")
 
 
 @dataclass(frozen=True)
@@ -60,6 +66,7 @@ class SACConfig:
     bc_steps: int = 0  #: first simulation steps: the actor learns by behaviour cloning of the stored actions
     bc_weight: float = 0.0  #: afterwards: weight of the cloning term in the actor loss (guided or relabelled transitions)
     actor_lr: float | None = None  #: actor learning rate once the cloning phase is over (None: ``lr``)
+    update_loop: str = "plain"  #: plain: the update written out in torch (agents.sac_update); torchrl: TorchRL's SACLoss (the shipped checkpoints' runs)
     keep_best_by: str = "success_rate"  #: the validation metric the kept policy maximises (``final_success_rate``: by final verdicts)
     eval_every: int = 20_000  #: evaluate every this many simulation steps
     eval_episodes: int = 50  #: deterministic evaluation episodes on held-out seeds
@@ -73,6 +80,8 @@ class SACConfig:
             raise ValueError("SACConfig: gamma must be in (0, 1) and tau in (0, 1]")
         if self.keep_best_by not in ("success_rate", "final_success_rate"):
             raise ValueError(f"SACConfig.keep_best_by must be success_rate or final_success_rate, got {self.keep_best_by!r}")
+        if self.update_loop not in UPDATE_LOOPS:
+            raise ValueError(f"SACConfig.update_loop must be one of {', '.join(UPDATE_LOOPS)}, got {self.update_loop!r}")
         if self.alpha_min is not None and not 0 < self.alpha_min <= self.alpha_init:
             raise ValueError(f"SACConfig.alpha_min must be in (0, alpha_init = {self.alpha_init}], got {self.alpha_min}")
 
@@ -137,6 +146,7 @@ class Learner:
     loss: SACLoss
     optim: torch.optim.Optimizer
     target: SoftUpdate
+    plain: PlainSACUpdate | None = None  #: the update in plain torch on the loss's tensors (None: TorchRL's SACLoss)
 
     _pairs: tuple[list[torch.Tensor], list[torch.Tensor]] | None = None
 
@@ -182,7 +192,10 @@ class Learner:
             [{"params": [p for p in params if id(p) in actor_ids], "lr": cfg.lr},
              {"params": [p for p in params if id(p) not in actor_ids], "lr": cfg.lr}], foreach=True
         )
-        return Learner(role, actor, net, loss, optim, SoftUpdate(loss, tau=cfg.tau))
+        learner = Learner(role, actor, net, loss, optim, SoftUpdate(loss, tau=cfg.tau))
+        if cfg.update_loop == "plain":
+            learner.plain = PlainSACUpdate(learner)
+        return learner
 
     def update(self, batch: TensorDict, clone: bool = False, bc_weight: float = 0.0) -> dict[str, float]:
         """One SAC update. ``clone``: the actor instead maximises the likelihood of the stored actions
@@ -192,12 +205,14 @@ class Learner:
         have seen little else. With ``(role, "expert")`` in the batch (DAgger relabelling: the guide's
         action in every stored state, the agent's own included) both clone that label on every
         transition instead."""
-        out = self.loss(batch)
-        relabelled = (self.role, "expert") in batch.keys(include_nested=True)
+        out = self.loss(batch) if self.plain is None else self.plain.losses(batch)
+        relabelled = (clone or bc_weight > 0) and (self.role, "expert") in batch.keys(include_nested=True)
         if clone or bc_weight > 0:
-            dist = self.actor.get_dist(batch.select(*self.actor.in_keys).clone())
-            target = batch[self.role, "expert" if relabelled else "action"]
-            nll = -dist.log_prob(target.clamp(-0.999, 0.999))
+            target = batch[self.role, "expert" if relabelled else "action"].clamp(-0.999, 0.999)
+            if self.plain is None:
+                nll = -self.actor.get_dist(batch.select(*self.actor.in_keys).clone()).log_prob(target)
+            else:  # the same Gaussian, from the actor's pass of the SAC loss
+                nll = -tanh_normal_log_prob(out["loc"], out["scale"], target, self.plain.bounds)
         if clone:
             bc = nll.mean()
             total = bc + out["loss_qvalue"]

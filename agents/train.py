@@ -134,6 +134,7 @@ def run(args: argparse.Namespace) -> int:
         bc_weight=args.bc_weight if args.guide else 0.0,
         actor_lr=args.actor_lr,
         alpha_min=args.alpha_min,
+        update_loop=getattr(args, "update_loop", "plain"),
         keep_best_by="final_success_rate" if args.success_by == "final" else "success_rate",
         num_envs=args.num_envs,
     )

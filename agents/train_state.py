@@ -54,6 +54,10 @@ SUMMARY_FILE = "state.json"
 #: state is written, or what is printed before training, never what is computed.
 FREE_OPTIONS = ("out", "resume", "state_every", "reward_check")
 
+#: what a state saved before an option or a SACConfig field existed ran with: ``--update-loop``
+#: came later, every earlier run used TorchRL's SACLoss
+LEGACY = {"update_loop": "torchrl"}
+
 
 def state_path(folder: str | Path) -> Path:
     return Path(folder) / STATE_DIR / STATE_FILE
@@ -76,7 +80,7 @@ def check_options(saved: Mapping[str, Any], now: Mapping[str, Any], path: Path) 
     """Refuse (ValueError naming the option and the file) a resumed command whose options differ from
     the saved run's."""
     for k in sorted(set(saved) | set(now)):
-        a, b = saved.get(k), now.get(k)
+        a, b = saved.get(k, LEGACY.get(k)), now.get(k)
         if a != b:
             opt = "the scenario" if k == "scenario" else "--" + k.replace("_", "-")
             raise ValueError(f"--resume: {opt} is {_show(b)} here but {_show(a)} in the saved run ({path});"
@@ -271,8 +275,9 @@ def restore_result(result: Any, state: Mapping[str, Any]) -> None:
 
 def check_config(saved: Mapping[str, Any], now: Mapping[str, Any]) -> None:
     for k in sorted(set(saved) | set(now)):
-        if saved.get(k) != now.get(k):
-            raise ValueError(f"resume: the saved run's SACConfig.{k} is {saved.get(k)!r}, this run's {now.get(k)!r}")
+        a = saved.get(k, LEGACY.get(k))
+        if a != now.get(k):
+            raise ValueError(f"resume: the saved run's SACConfig.{k} is {a!r}, this run's {now.get(k)!r}")
 
 
 def replay(collector: Any, iterator: Any, policy: ReplayPolicy, buffer: Any, state: Mapping[str, Any]) -> None:

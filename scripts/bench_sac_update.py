@@ -1,25 +1,30 @@
-"""SAC update throughput: the project's update loop against a plain-PyTorch SAC update of the same networks.
+"""SAC update throughput: the project's update loops against a plain-PyTorch SAC update of the same networks.
 
-Run: ``python scripts/bench_sac_update.py [--updates 200] [--rounds 5] [--hidden 128,128] [--batch 256]``.
+Run: ``python scripts/bench_sac_update.py [--updates 200] [--rounds 5] [--hidden 128,128] [--batch 256] [--check]``.
 
-The project's side is what :func:`agents.sac.train` does per update: ``buffer.sample()`` from the
-``LazyTensorStorage`` replay buffer, then :meth:`agents.sac.Learner.update` (TorchRL's ``SACLoss``
-with two critics, one Adam over actor, critics and entropy coefficient, ``SoftUpdate`` of the
-target critics). The baseline is the same algorithm written directly in PyTorch: the same MLP
-sizes and activations (ReLU), a tanh-squashed Gaussian actor (scale by a biased softplus, as
-TensorDict's ``NormalParamExtractor``), two critics and their target copies, the entropy
+Each project row is what :func:`agents.sac.train` does per update: ``buffer.sample()`` from the
+``LazyTensorStorage`` replay buffer, then :meth:`agents.sac.Learner.update` (one Adam over actor,
+critics and entropy coefficient, Polyak update of the target critics), with its losses computed
+by ``new`` (``--update-loop plain``, the default: :mod:`agents.sac_update`, SAC's losses written
+out in torch on the SACLoss module's tensors) or ``torchrl`` (``--update-loop torchrl``: TorchRL's
+``SACLoss`` with two critics under ``torch.vmap``, with :class:`agents.sac._DirectWrite`'s modules).
+The baseline ``plain`` is the same algorithm written directly in PyTorch, outside the project: the
+same MLP sizes and activations (ReLU), a tanh-squashed Gaussian actor (scale by a biased softplus,
+as TensorDict's ``NormalParamExtractor``), two critics and their target copies, the entropy
 coefficient learned against the target entropy ``-action_dim``, the same smooth-L1 critic loss,
 TD(0) targets, one Adam, and Polyak target updates (``torch._foreach_lerp_``), sampling its batch
-by ``torch.randint`` from plain tensors. Both run in this process on the same data (random
+by ``torch.randint`` from plain tensors. All run in this process on the same data (random
 observations with the shapes of a role of ``--scenario``), one thread (as training runs),
-alternating in ``--rounds`` rounds so that each ratio pairs two numbers taken under the same load;
-the rows give medians with the range. The load average is printed before and after: on a shared
-machine the absolute numbers move, the ratio much less.
+alternating in ``--rounds`` rounds (the order reversed every other round) so that each ratio pairs
+numbers taken under the same load; the rows give medians with the range, by wall clock and by the
+process's CPU time. The load average is printed before and after: on a shared machine the
+absolute numbers move, the ratios much less.
 
-A third row, ``stock``, is the project's update with TorchRL's own ``TensorDictModule`` /
-``ValueOperator`` instead of :class:`agents.sac._DirectWrite`'s (the code before that change), in
-the same rounds; ``--check`` first runs 15 updates of both from one seed and compares their
-parameters and losses bit for bit.
+``--stock`` adds a row ``stock``: ``torchrl`` with TorchRL's own ``TensorDictModule`` /
+``ValueOperator`` instead of :class:`agents.sac._DirectWrite`'s (the code before that change).
+``--check`` first runs 15 updates from one seed and compares: ``_DirectWrite`` against the stock
+modules (bit for bit), and ``new`` against ``torchrl`` (losses and parameters, to 1e-6; the
+unit test is ``tests/test_sac_update.py``).
 
 The issue's target (21, item 3): the project's loop within 1.25x of the plain one (ratio = plain
 updates/s over project updates/s).
@@ -35,10 +40,11 @@ import time
 
 
 def project_update(n_obs: int, hidden: tuple[int, ...], batch: int, seed: int, direct_write: bool = True,
-                   learner: list | None = None):
-    """The project's update step (a closure doing one ``buffer.sample()`` + ``Learner.update``);
-    ``direct_write=False``: with TorchRL's own modules (before :class:`agents.sac._DirectWrite`);
-    ``learner``: a list that gets the learner and the per-update losses (for ``--check``)."""
+                   learner: list | None = None, loop: str = "plain"):
+    """The project's update step (a closure doing one ``buffer.sample()`` + ``Learner.update``) with the
+    update loop ``loop`` (``plain`` or ``torchrl``); ``direct_write=False``: with TorchRL's own modules
+    (before :class:`agents.sac._DirectWrite`); ``learner``: a list that gets the learner and the
+    per-update losses (for ``--check``)."""
     import torch
     from tensordict import TensorDict
     from torchrl.data import Bounded, LazyTensorStorage, ReplayBuffer
@@ -47,7 +53,7 @@ def project_update(n_obs: int, hidden: tuple[int, ...], batch: int, seed: int, d
     from agents.sac import Learner, SACConfig
 
     torch.manual_seed(seed)
-    cfg = SACConfig(hidden=hidden, batch_size=batch)
+    cfg = SACConfig(hidden=hidden, batch_size=batch, update_loop=loop)
     role = "r"
     spec = Bounded(-torch.ones(2), torch.ones(2), (2,), dtype=torch.float32)
     lr = Learner.build(role, n_obs, -torch.ones(2).numpy(), torch.ones(2).numpy(), cfg, spec, direct_write)
@@ -79,18 +85,23 @@ def check_same_bits(n_obs: int, hidden: tuple[int, ...], batch: int, updates: in
     import torch
 
     runs = []
-    for direct in (False, True):
+    for direct, loop in ((False, "torchrl"), (True, "torchrl"), (True, "plain")):
         got: list = []
-        step = project_update(n_obs, hidden, batch, 0, direct, got)
+        step = project_update(n_obs, hidden, batch, 0, direct, got, loop)
         for _ in range(updates):
             step()
         runs.append(got)
-    (a, la), (b, lb) = runs
-    sa, sb = a.loss.state_dict(), b.loss.state_dict()
+    (a, la), (b, lb), (c, lc) = runs
+    sa, sb, sc = a.loss.state_dict(), b.loss.state_dict(), c.loss.state_dict()
     same = la == lb and sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
     print(f"check over {updates} updates: direct writes give the same parameters and losses as TorchRL's"
           f" modules: {'yes, bit for bit' if same else 'NO'}")
-    return same
+    dev = max([abs(x[k] - y[k]) for x, y in zip(lb, lc) for k in x]
+              + [float((sb[k].float() - sc[k].float()).abs().max()) for k in sb])
+    close = sb.keys() == sc.keys() and dev <= 1e-6
+    print(f"check over {updates} updates: the plain loop gives TorchRL SACLoss's parameters and losses:"
+          f" {'yes' if close else 'NO'} (largest difference {dev:.1e}; tolerance 1e-6)")
+    return same and close
 
 
 class PlainSAC:
@@ -174,11 +185,23 @@ def plain_update(n_obs: int, hidden: tuple[int, ...], batch: int, seed: int):
     return step
 
 
-def rate(step, updates: int) -> float:
-    t0 = time.perf_counter()
+def rate(step, updates: int) -> tuple[float, float]:
+    """Updates per second of ``step`` over ``updates`` calls: by wall clock and by this process's CPU time."""
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(updates):
         step()
-    return updates / (time.perf_counter() - t0)
+    return updates / (time.perf_counter() - t0), updates / max(time.process_time() - c0, 1e-9)
+
+
+def profile(step, updates: int) -> None:
+    """``torch.profiler`` over ``updates`` calls of ``step``: the operators by their own CPU time."""
+    from torch.profiler import ProfilerActivity
+    from torch.profiler import profile as torch_profile
+
+    with torch_profile(activities=[ProfilerActivity.CPU]) as prof:
+        for _ in range(updates):
+            step()
+    print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=25))
 
 
 def n_observations(scenario: str, role: str | None) -> tuple[str, int]:
@@ -201,6 +224,10 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1, help="torch threads; training uses 1 (default: 1)")
     ap.add_argument("--check", action="store_true",
                     help="first check that the project's update gives TorchRL's stock modules' numbers, bit for bit")
+    ap.add_argument("--stock", action="store_true",
+                    help="also time the torchrl loop with TorchRL's stock modules (before agents.sac._DirectWrite)")
+    ap.add_argument("--profile", type=int, default=0, metavar="N",
+                    help="then profile N updates of the new loop with torch.profiler and print where the time goes")
     args = ap.parse_args()
 
     import torch
@@ -213,25 +240,33 @@ def main() -> None:
           f" 2 actions; hidden {hidden}; batch {args.batch}; {args.updates} updates x {args.rounds} rounds")
     if args.check and not check_same_bits(n_obs, hidden, args.batch):
         raise SystemExit(1)
-    steps = {"project": project_update(n_obs, hidden, args.batch, 0),
-             "stock": project_update(n_obs, hidden, args.batch, 0, direct_write=False),
+    steps = {"new": project_update(n_obs, hidden, args.batch, 0, loop="plain"),
+             "torchrl": project_update(n_obs, hidden, args.batch, 0, loop="torchrl"),
              "plain": plain_update(n_obs, hidden, args.batch, 0)}
+    if args.stock:
+        steps["stock"] = project_update(n_obs, hidden, args.batch, 0, direct_write=False, loop="torchrl")
     for step in steps.values():  # warm up (allocator, lazy initialisation)
         rate(step, 20)
-    rows: dict[str, list[float]] = {k: [] for k in steps}
+    rows: dict[str, list[tuple[float, float]]] = {k: [] for k in steps}
     for k in range(args.rounds):
         order = list(steps) if k % 2 == 0 else list(steps)[::-1]  # alternate which goes first
         for name in order:
             rows[name].append(rate(steps[name], args.updates))
+    print(f"{'':8s} {'updates/s (wall)':>28s}   {'updates/s (CPU)':>28s}")
     for name, v in rows.items():
-        print(f"{name:8s} {statistics.median(v):8.1f} updates/s  (range {min(v):.1f} - {max(v):.1f})")
-    for name in ("project", "stock"):
-        ratios = [p / q for p, q in zip(rows["plain"], rows[name])]
-        print(f"ratio plain / {name}: {statistics.median(ratios):.2f}  (range {min(ratios):.2f} - {max(ratios):.2f};"
-              f" target <= 1.25)")
-    gain = [p / q for p, q in zip(rows["project"], rows["stock"])]
-    print(f"ratio project / stock (the direct writes' gain): {statistics.median(gain):.2f}"
+        w, c = [x[0] for x in v], [x[1] for x in v]
+        print(f"{name:8s} {statistics.median(w):8.1f} (range {min(w):6.1f} - {max(w):6.1f})"
+              f"   {statistics.median(c):8.1f} (range {min(c):6.1f} - {max(c):6.1f})")
+    for name in [n for n in steps if n != "plain"]:
+        for clock, i in (("wall", 0), ("CPU", 1)):
+            ratios = [p[i] / q[i] for p, q in zip(rows["plain"], rows[name])]
+            print(f"ratio plain / {name} ({clock}): {statistics.median(ratios):.2f}  (range {min(ratios):.2f} -"
+                  f" {max(ratios):.2f}; target <= 1.25)")
+    gain = [p[1] / q[1] for p, q in zip(rows["new"], rows["torchrl"])]
+    print(f"ratio new / torchrl (CPU; the plain loop's gain): {statistics.median(gain):.2f}"
           f"  (range {min(gain):.2f} - {max(gain):.2f})")
+    if args.profile:
+        profile(steps["new"], args.profile)
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
