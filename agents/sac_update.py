@@ -136,11 +136,17 @@ class PlainSACUpdate:
         loc, scale = self.extract(self.actor_net(obs))
         eps = torch.empty(loc.shape, dtype=loc.dtype).normal_()  # torch.distributions.Normal.rsample's draw
         u = loc + eps * scale
-        a, jac = _SafeTanh.apply(u), _log_det_tanh(u)
+        # in TorchRL's order (the action, the Gaussian's log-density, the Jacobian): autograd then sums
+        # the three gradients that reach u in the same order, to the same bits
+        a = _SafeTanh.apply(u)
         if self.bounds is not None:
             mid, half = self.bounds
-            a, jac = mid + half * a, jac + half.abs().log().expand(u.shape)
-        return loc, scale, a, _log_normal(u, loc, scale).sum(-1) - jac.sum(-1)
+            a = mid + half * a
+        logp = _log_normal(u, loc, scale).sum(-1)
+        jac = _log_det_tanh(u)
+        if self.bounds is not None:
+            jac = jac + half.abs().log().expand(u.shape)
+        return loc, scale, a, logp - jac.sum(-1)
 
     def losses(self, batch) -> dict[str, torch.Tensor]:
         """The losses of ``batch`` (a replay sample, TorchRL's keys), with graphs: ``loss_qvalue``,

@@ -26,6 +26,10 @@ term then also covers the states the learned policy drives into), ``--clone-only
 keeps the actor on the cloning loss for the whole run, and ``--actor-lr`` sets the actor's
 learning rate after cloning.
 
+The update: ``--update-loop plain`` (the default) computes SAC's losses written out in torch
+(:mod:`agents.sac_update`) on the networks of TorchRL's ``SACLoss``; ``--update-loop torchrl`` runs
+``SACLoss`` itself, as every run before the option did (``docs/training.md``).
+
 Resuming: every run saves its state into ``OUT/state/state.pt`` (:mod:`agents.train_state`)
 after the first collection at or past every ``--state-every`` sim steps (default: ``--eval-every``)
 and at the end. ``tscbench train ... --resume OUT`` with the same options continues from the last

@@ -118,3 +118,16 @@ def test_plain_update_with_other_action_bounds():
 def test_update_loop_is_checked():
     with pytest.raises(ValueError, match="update_loop"):
         SACConfig(update_loop="jax")
+
+
+def test_a_state_saved_before_the_option_resumes_only_with_the_torchrl_loop(tmp_path):
+    """States saved before --update-loop existed record neither the option nor the SACConfig field: they
+    were trained with TorchRL's SACLoss, and resuming them asks for --update-loop torchrl."""
+    from agents import train_state
+
+    train_state.check_options({"seed": 0}, {"seed": 0, "update_loop": "torchrl"}, tmp_path)
+    train_state.check_config({"seed": 0}, {"seed": 0, "update_loop": "torchrl"})
+    with pytest.raises(ValueError, match=r"--update-loop is 'plain' here but 'torchrl' in the saved run"):
+        train_state.check_options({"seed": 0}, {"seed": 0, "update_loop": "plain"}, tmp_path)
+    with pytest.raises(ValueError, match="update_loop is 'torchrl'"):
+        train_state.check_config({"seed": 0}, {"seed": 0, "update_loop": "plain"})
