@@ -247,7 +247,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--update-loop", choices=("plain", "torchrl"), default="plain",
                    help="how the SAC update computes its losses: written out in torch on the same networks (plain,"
                         " agents.sac_update), or TorchRL's SACLoss (torchrl: what trained the runs and checkpoints from"
-                        " before this option; the same numbers to float rounding, about half the speed)"
+                        " before this option; the same numbers to float rounding, about 1.6x slower on CPU)"
                         " (default: plain)")
     p.add_argument("--gamma", type=float, default=TRAIN_GAMMA, help="discount per decision (one decision = action_repeat 5 sim steps = 0.1 s)")
     p.add_argument("--updates-per-batch", type=int, default=64, help="SAC updates per 256 collected decisions")
