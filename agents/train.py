@@ -26,6 +26,10 @@ term then also covers the states the learned policy drives into), ``--clone-only
 keeps the actor on the cloning loss for the whole run, and ``--actor-lr`` sets the actor's
 learning rate after cloning.
 
+The update: ``--update-loop plain`` (the default) computes SAC's losses written out in torch
+(:mod:`agents.sac_update`) on the networks of TorchRL's ``SACLoss``; ``--update-loop torchrl`` runs
+``SACLoss`` itself, as every run before the option did (``docs/training.md``).
+
 Resuming: every run saves its state into ``OUT/state/state.pt`` (:mod:`agents.train_state`)
 after the first collection at or past every ``--state-every`` sim steps (default: ``--eval-every``)
 and at the end. ``tscbench train ... --resume OUT`` with the same options continues from the last
@@ -134,6 +138,7 @@ def run(args: argparse.Namespace) -> int:
         bc_weight=args.bc_weight if args.guide else 0.0,
         actor_lr=args.actor_lr,
         alpha_min=args.alpha_min,
+        update_loop=getattr(args, "update_loop", "plain"),
         keep_best_by="final_success_rate" if args.success_by == "final" else "success_rate",
         num_envs=args.num_envs,
     )
