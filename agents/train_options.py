@@ -161,7 +161,7 @@ def check_train_params(sc: Any, params: dict, transfer: list[str] | None) -> Non
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="scenario id, e.g. overtaking_v0 or zipper_v0")
+    p.add_argument("scenario", help="scenario id, e.g. overtaking_v0 or zipper_v1")
     p.add_argument("--role", action="append", help="role to train (repeat to train several at once) (default: the scenario's agent roles)")
     p.add_argument("--steps", type=int, default=200_000, help="training length in sim steps (dt = 0.02 s each), summed over the parallel worlds")
     p.add_argument("--seed", type=int, default=0, help="seed of the training worlds, the networks and the exploration")

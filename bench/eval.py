@@ -2,7 +2,7 @@
 ``docs/results.md``).
 
     tscbench eval overtaking_v0 --agents agents/checkpoints/overtaking_v0 --param other_speed=10
-    tscbench eval zipper_v0 --agents agents/checkpoints/zipper_v0 --driver b=late --success-chart zipper_script
+    tscbench eval zipper_v1 --agents agents/checkpoints/zipper_v1 --driver b=late --success-chart zipper_script
 
 Every role with a checkpoint under ``--agents`` (``DIR/<role>/policy.pt``) is driven by it
 (deterministic policy); the other roles by ``--driver ROLE=SPEC`` (any batched-driver spec of
@@ -57,7 +57,7 @@ __all__ = ["add_eval_arguments", "cmd_eval", "run_eval"]
 
 
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="scenario id, e.g. zipper_v0 or overtaking_oncoming_v0")
+    p.add_argument("scenario", help="scenario id, e.g. zipper_v1 or overtaking_oncoming_v0")
     p.add_argument("--agents", required=True, metavar="DIR",
                    help="folder with <role>/policy.pt: each role with a checkpoint there is driven by it (required)")
     p.add_argument("--driver", action="append", default=[], metavar="ROLE=SPEC",

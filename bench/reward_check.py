@@ -1,12 +1,12 @@
 """``tscbench reward-check``: does a reward spec rank doing the job above idling, at the training discount?
 
-    tscbench reward-check zipper_v0                       # a and c under their shipped checkpoints' specs
-    tscbench reward-check zipper_v0 --role b --reward-spec 'b=zipper_b@2,300~0.5,1!0; b=zipper_script!0'
+    tscbench reward-check zipper_v1                       # a and c under their shipped checkpoints' specs
+    tscbench reward-check zipper_v1 --role b --reward-spec 'b=zipper_b@2,300~0.5,1!0; b=zipper_script!0'
     tscbench reward-check overtaking_v0 --candidate checkpoint:agents/checkpoints/overtaking_v0/ego --json
 
 Per checked role (``--role``, repeatable; default: the scenario's traffic roles, its agent roles
 but the role under test, or the agent roles where that leaves none: ``a`` and ``c`` of
-``zipper_v0``, ``ego`` of the overtaking scenarios) it drives the role by each of these
+``zipper_v1``, ``ego`` of the overtaking scenarios) it drives the role by each of these
 *behaviours*:
 
 - the scenario's scripted drivers for the role (``Scenario.drivers``), kind ``scripted``;
@@ -349,10 +349,10 @@ def format_report(report: dict) -> str:
 def add_reward_check_arguments(p: argparse.ArgumentParser) -> None:
     from agents.reward_option import REWARD_SPEC_HELP
 
-    p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
+    p.add_argument("scenario", help="scenario id, e.g. zipper_v1")
     p.add_argument("--role", action="append", default=[], metavar="ROLE",
                    help="a role to check (repeatable) (default: the traffic roles: the agent roles but the role under"
-                        " test, e.g. a and c of zipper_v0, ego of the overtaking scenarios)")
+                        " test, e.g. a and c of zipper_v1, ego of the overtaking scenarios)")
     p.add_argument("--reward-spec", metavar="SPEC",
                    help="the reward spec to check: " + REWARD_SPEC_HELP.replace("%", "%%")
                         + " (default: each checked role's shipped checkpoint's spec and scenario parameters, from"

@@ -1,7 +1,7 @@
 """The test bench: a controller under test drives one role, trained agents drive the others,
 the scenario's rule charts judge every episode, and a report is written.
 
-    tscbench run zipper_v0 --controller "exec:python examples/zipper_b_controller.py" --episodes 20
+    tscbench run zipper_v1 --controller "exec:python examples/zipper_b_controller.py" --episodes 20
     tscbench demo
 
 Controller specs (``--controller``):

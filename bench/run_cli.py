@@ -18,11 +18,11 @@ from tsc_core.io.exitstatus import EXIT_USAGE
 def add_run_arguments(p) -> None:
     from agents.shield import add_shield_arguments
 
-    p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
+    p.add_argument("scenario", help="scenario id, e.g. zipper_v1")
     p.add_argument("--controller", required=True, metavar="SPEC",
                    help="who drives the role under test: exec:COMMAND | file.py:NAME | package.module:NAME | builtin:NAME or NAME"
                         " | checkpoint:PATH, see docs/exit-status.md (required)")
-    p.add_argument("--role", help="role under test, any case (default: the scenario's role_under_test, e.g. b for zipper_v0, ego for overtaking_v0)")
+    p.add_argument("--role", help="role under test, any case (default: the scenario's role_under_test, e.g. b for zipper_v1, ego for overtaking_v0)")
     p.add_argument("--episodes", type=int, default=10, help="number of seeded episodes")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed + k")
     p.add_argument("--out", default="tscbench-report", help="report folder")
@@ -160,7 +160,7 @@ def cmd_demo(args) -> int:
         print(f"tscbench demo: the bundled example {example} is missing", file=sys.stderr)
         return EXIT_USAGE
     cfg = BenchConfig(
-        scenario="zipper_v0",
+        scenario="zipper_v1",
         controller=f"exec:{shlex.quote(sys.executable)} {shlex.quote(str(example))}",
         episodes=args.episodes,
         seed=args.seed,
@@ -171,7 +171,7 @@ def cmd_demo(args) -> int:
         sc, role = scenario_role(cfg)
         _, described = other_drivers(cfg, sc, role)
         others = ", ".join(f"{r} by {d}" for r, d in described.items())
-        print(f"tscbench demo: zipper_v0, vehicle {role} driven by {example.name} through exec:, {others};"
+        print(f"tscbench demo: zipper_v1, vehicle {role} driven by {example.name} through exec:, {others};"
               f" {cfg.episodes} episodes")
         status, _ = run_bench(cfg, args.out, plots=args.plots)
     except BenchError as exc:

@@ -1,7 +1,7 @@
 """The stress suite: every stress behaviour a scenario declares against the traffic, and who
 caused what.
 
-    tscbench stress zipper_v0 [--agents DIR|builtin] [--no-shield|--shield] [--episodes N] [--seed S] [--out DIR] [--workers N]
+    tscbench stress zipper_v1 [--agents DIR|builtin] [--no-shield|--shield] [--episodes N] [--seed S] [--out DIR] [--workers N]
                               [--reward-spec SPEC]
 
 For each behaviour of ``Scenario.stress_behaviours`` (the zipper's: :mod:`scenarios.zipper.stress`) the bench runs ``N`` episodes
@@ -257,7 +257,7 @@ def _run_suite(scenario, suite, names, sc, role, described, reward, *, agents, e
 
 
 def add_stress_arguments(p) -> None:
-    p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
+    p.add_argument("scenario", help="scenario id, e.g. zipper_v1")
     from agents.shield import add_shield_arguments
 
     p.add_argument("--agents", help="checkpoint folder for the traffic (<role>/policy.pt), or 'builtin' for its scripted compliant drivers (default: agents/checkpoints/<scenario>, the shipped agents)")

@@ -1,6 +1,6 @@
 """Vehicle B of the zipper scenario as an external (``exec:``) controller. Copy me.
 
-    tscbench run zipper_v0 --controller "exec:python examples/zipper_b_controller.py"
+    tscbench run zipper_v1 --controller "exec:python examples/zipper_b_controller.py"
 
 Standalone: Python 3 standard library only. It speaks protocol 1 (docs/protocol.md): one
 JSON object per line on stdin, one per line on stdout; logs go to stderr.

@@ -1,6 +1,6 @@
 """How careful is the zipper traffic (a and c) around many kinds of b? The traffic engineer's harness.
 
-    python experiments/traffic_eval.py --agents agents/checkpoints/zipper_v0 [--no-shield] [--episodes 20]
+    python experiments/traffic_eval.py --agents agents/checkpoints/zipper_v1 [--no-shield] [--episodes 20]
     python experiments/traffic_eval.py --agents reactive      # the scripted reactive a and c
     python experiments/traffic_eval.py --agents builtin       # the first version's scripted a and c
 
@@ -40,7 +40,7 @@ def traffic_drivers(spec: str, use_shield: bool, force_shield: bool = False) -> 
 
     if spec in ("builtin", "reactive"):
         name = "compliant" if spec == "builtin" else "reactive"
-        return {r: DRIVERS["zipper_v0"][r][name] for r in "ac"}
+        return {r: DRIVERS["zipper_v1"][r][name] for r in "ac"}
     out = {}
     for r in "ac":
         pol = NumpyPolicy.load(Path(spec) / r)
@@ -53,7 +53,7 @@ def b_behaviours(reference: str) -> dict:
     from agents.policy import NumpyPolicy
     from agents.policy_drivers import PolicyDriver
 
-    out = {"compliant": DRIVERS["zipper_v0"]["b"]["compliant"],
+    out = {"compliant": DRIVERS["zipper_v1"]["b"]["compliant"],
            "reference": PolicyDriver(NumpyPolicy.load(reference), "reference")}
     for k, p in enumerate(PROGRAMS):
         out[f"wide:{p}"] = WideB(seed=7 + k, weights={q: float(q == p) for q in PROGRAMS})
@@ -61,7 +61,7 @@ def b_behaviours(reference: str) -> dict:
 
 
 def run_one(b_driver, traffic: dict, episodes: int, seed: int) -> dict:
-    sc = scenarios.get("zipper_v0")
+    sc = scenarios.get("zipper_v1")
     params = sc.params_cls.from_kwargs(action_repeat=5, terminate_on_blocked=False)
     for d in traffic.values():
         if hasattr(d, "reset_counts"):
@@ -125,12 +125,12 @@ def run_one(b_driver, traffic: dict, episodes: int, seed: int) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--agents", default="agents/checkpoints/zipper_v0", help="checkpoint folder | builtin | reactive")
+    ap.add_argument("--agents", default="agents/checkpoints/zipper_v1", help="checkpoint folder | builtin | reactive")
     ap.add_argument("--no-shield", action="store_true", help="run a shielded checkpoint without its shield")
     ap.add_argument("--shield", action="store_true", help="run any checkpoint with the RSS shield")
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--seed", type=int, default=SEED)
-    ap.add_argument("--reference", default="agents/checkpoints/zipper_v0/b")
+    ap.add_argument("--reference", default="agents/checkpoints/zipper_v1/b")
     ap.add_argument("--only", action="append", help="behaviour name(s) to run")
     ap.add_argument("--json", help="write the rows here")
     args = ap.parse_args()

@@ -28,7 +28,7 @@ from pathlib import Path
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("agents", help="checkpoint folder with a/policy.pt and c/policy.pt (zipper_v0)")
+    ap.add_argument("agents", help="checkpoint folder with a/policy.pt and c/policy.pt (zipper_v1)")
     ap.add_argument("--driver", default="wide", help="driver of b: a scripted or training driver name (default: wide)")
     ap.add_argument("--episodes", type=int, default=100, help="worlds, one batch (default: 100)")
     ap.add_argument("--seed", type=int, default=777000, help="seed of world 0 (default: 777000)")
@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     from scenarios.lateral import LANE_OFFSET, ROAD_POSITION, action_centres, steer_offsets
     from scenarios.safety import phantom_stops
 
-    sid, traffic = "zipper_v0", ("a", "c")
+    sid, traffic = "zipper_v1", ("a", "c")
     cls = scenarios.get(sid)
     n = args.episodes
     pols = {r: NumpyPolicy.load(Path(args.agents) / r) for r in traffic}

@@ -42,11 +42,11 @@ PARAMS = {"reward_mode": "progress", "collision_penalty": 10, "offroad_penalty":
 
 
 def run(spec: str, bspec: str, mode: str, n: int, seed: int, gamma: float) -> dict:
-    env = CoreEnv("zipper_v0", n, ["a", "c"], drivers={"b": parse_driver("zipper_v0", "b", bspec)},
+    env = CoreEnv("zipper_v1", n, ["a", "c"], drivers={"b": parse_driver("zipper_v1", "b", bspec)},
                   params={**TRAIN_PARAMS, **PARAMS}, seed=seed, reward=spec, max_steer=0.1)
     env.reset()
     core = env.core
-    scripted = {r: DRIVERS["zipper_v0"][r]["reactive"] for r in "ac"}
+    scripted = {r: DRIVERS["zipper_v1"][r]["reactive"] for r in "ac"}
     rng = np.random.default_rng(seed + 12345)
     names = {r: env.term_names(r) for r in "ac"}
     ret = {r: np.zeros(n) for r in "ac"}

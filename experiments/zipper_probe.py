@@ -1,4 +1,4 @@
-"""Where do trained A and C stop? Positions, speeds and lanes of A and C every 5 s (zipper_v0).
+"""Where do trained A and C stop? Positions, speeds and lanes of A and C every 5 s (zipper_v1).
 
 Drives A and C by the checkpoints in DIR (``DIR/a``, ``DIR/c``, e.g. a training snapshot) with
 the compliant scripted B, in 8 worlds of one reset seed (the scenario's default spawn), and prints
@@ -22,10 +22,10 @@ def main() -> int:
     ap.add_argument("dir", help="folder with a/ and c/ checkpoints")
     ap.add_argument("--seed", type=int, default=9000)
     args = ap.parse_args()
-    drv = {"b": parse_driver("zipper_v0", "b", "compliant"),
-           "a": parse_driver("zipper_v0", "a", f"checkpoint:{args.dir}/a"),
-           "c": parse_driver("zipper_v0", "c", f"checkpoint:{args.dir}/c")}
-    core = scenarios.make_batched("zipper_v0", 8, drivers=drv, action_repeat=5, reward_period=1)
+    drv = {"b": parse_driver("zipper_v1", "b", "compliant"),
+           "a": parse_driver("zipper_v1", "a", f"checkpoint:{args.dir}/a"),
+           "c": parse_driver("zipper_v1", "c", f"checkpoint:{args.dir}/c")}
+    core = scenarios.make_batched("zipper_v1", 8, drivers=drv, action_repeat=5, reward_period=1)
     core.reset(seed=args.seed)
     ia, ic = core.role_index["a"], core.role_index["c"]
     for t in range(core.max_steps):

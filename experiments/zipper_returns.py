@@ -1,4 +1,4 @@
-"""Discounted training returns of A and C in zipper_v0 under fixed behaviours (is the reward right?).
+"""Discounted training returns of A and C in zipper_v1 under fixed behaviours (is the reward right?).
 
 Before blaming the learner for a stall, check that the reward prefers the wanted behaviour: this
 script drives A and C through the training env (``agents.torchrl_env.CoreEnv``, the chart reward
@@ -40,12 +40,12 @@ def main() -> int:
              for r, spec in (("a", args.a), ("c", args.c))}
     params = {**TRAIN_PARAMS, "reward_mode": "progress", "collision_penalty": 3, "offroad_penalty": 3,
               "blocked_penalty": 3, "terminate_on_blocked": False}
-    scripted = {r: DRIVERS["zipper_v0"][r]["compliant"] for r in "ac"}
+    scripted = {r: DRIVERS["zipper_v1"][r]["compliant"] for r in "ac"}
     print(f"{'B':10s} {'behaviour':9s} {'return A':>9s} {'return C':>9s} {'collided':>9s} {'off road':>9s}")
     for bspec in ("compliant", "late", "never", "cut_in"):
         for mode in ("scripted", "brake", "keep"):
             n = args.worlds
-            env = CoreEnv("zipper_v0", n, ["a", "c"], drivers={"b": parse_driver("zipper_v0", "b", bspec)},
+            env = CoreEnv("zipper_v1", n, ["a", "c"], drivers={"b": parse_driver("zipper_v1", "b", bspec)},
                           params=params, seed=args.seed, chart_rewards=terms, max_steer=0.1)
             env.reset()
             ret = {r: np.zeros(n) for r in "ac"}

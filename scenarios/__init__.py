@@ -3,7 +3,7 @@
 >>> import scenarios
 >>> env = scenarios.make("overtaking_v0", other_speed=10.0)          # a PettingZoo ParallelEnv
 >>> obs, infos = env.reset(seed=0)
->>> core = scenarios.make_batched("zipper_v0", 1024, drivers={"b": "late"})  # for training
+>>> core = scenarios.make_batched("zipper_v1", 1024, drivers={"b": "late"})  # for training
 
 Scenario ids carry a version (bumped when dynamics, charts or rewards change). The registry
 (:mod:`scenarios.registry`: :func:`get`, :func:`ids`, :func:`register`, plugins through the

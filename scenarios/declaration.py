@@ -147,7 +147,7 @@ class Scenario:
     """A scenario declaration (subclass it; no state, no loop).
 
     Class attributes:
-        id: registry id with version, e.g. ``"zipper_v0"``.
+        id: registry id with version, e.g. ``"zipper_v1"``.
         params_cls: the frozen Params subclass.
         roles: vehicle names (chart entities), in state-column order.
         agent_roles: roles that act through ``step`` by default (the others use ``default_drivers``).

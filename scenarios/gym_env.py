@@ -1,7 +1,7 @@
 """A Gymnasium single-agent view of one role of a scenario.
 
 >>> from scenarios.gym_env import TscGymEnv
->>> env = TscGymEnv("zipper_v0", role="b")            # a and c: the compliant scripted drivers
+>>> env = TscGymEnv("zipper_v1", role="b")            # a and c: the compliant scripted drivers
 >>> obs, info = env.reset(seed=0)
 
 The other roles are driven by ``others`` (role -> driver name in ``DRIVERS[id][role]``, a

@@ -166,6 +166,14 @@ def _load_plugin(ep: metadata.EntryPoint) -> type[Scenario]:
     return register(cls)
 
 
+#: ids no longer registered, with what replaced them (a version bump keeps old reports comparable:
+#: an old id is refused, never silently mapped onto the new version)
+RETIRED = {
+    "zipper_v0": "it is zipper_v1 since stop 32 (the id was bumped for the observation and reward charts that "
+                 "changed under zipper_v0 in issues 11 and 21; dynamics and spawn unchanged, see scenarios.zipper)",
+}
+
+
 def get(scenario_id: str) -> type[Scenario]:
     """The Scenario class of an id; loads an installed plugin of that name on first use.
 
@@ -177,6 +185,8 @@ def get(scenario_id: str) -> type[Scenario]:
     for ep in _entry_points():
         if ep.name == scenario_id:
             return _load_plugin(ep)
+    if scenario_id in RETIRED:
+        raise UnknownScenario(f"scenario {scenario_id!r} is retired: {RETIRED[scenario_id]}")
     raise UnknownScenario(f"unknown scenario {scenario_id!r} (known: {', '.join(ids())})")
 
 

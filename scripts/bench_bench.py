@@ -1,7 +1,7 @@
 """Bench throughput: simulated seconds per wall-clock second of ``tscbench run``, next to the env's own.
 
 Run: ``python scripts/bench_bench.py [--episodes 2] [--tree DIR ...]``. Each case is one
-``tscbench run zipper_v0 --workers 1 --quiet`` in a fresh process, timed from process start to the
+``tscbench run zipper_v1 --workers 1 --quiet`` in a fresh process, timed from process start to the
 written report (the wall clock of the whole command, start-up and report included); its simulated
 time is the sum of the episodes' ``duration`` in the written ``report.json``. Next to it, in the
 same run, the PettingZoo env's own steps/s (``scripts/bench_env.py``'s zero-action loop) turned into
@@ -48,14 +48,14 @@ TRAFFIC = {"scripted": ["--agents", "builtin"], "checkpoint": []}
 
 
 def env_sim_rate(seconds: float) -> tuple[float, float, float]:
-    """(steps/s, sim-s per wall-s, sim-s per CPU-s) of the zipper_v0 PettingZoo env in this process."""
+    """(steps/s, sim-s per wall-s, sim-s per CPU-s) of the zipper_v1 PettingZoo env in this process."""
     from bench_env import bench_pettingzoo  # scripts/ is on the path: this file's folder
 
     import scenarios
 
-    dt = float(scenarios.make_batched("zipper_v0", 1).dt)  # one decision [s]
+    dt = float(scenarios.make_batched("zipper_v1", 1).dt)  # one decision [s]
     c0, w0 = time.process_time(), time.perf_counter()
-    sps = bench_pettingzoo("zipper_v0", seconds)
+    sps = bench_pettingzoo("zipper_v1", seconds)
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     return sps, sps * dt, sps * dt * wall / max(cpu, 1e-9)
 
@@ -64,7 +64,7 @@ def run_case(tree: Path, controller: str, traffic: list[str], episodes: int, ext
     """One ``tscbench run`` in a fresh process of ``tree``: wall, CPU and simulated seconds."""
     out = Path(tempfile.mkdtemp(prefix="bench_bench_"))
     py = tree / ".venv" / "bin" / "python"
-    cmd = [str(py), "-m", "tscbench", "run", "zipper_v0", "--controller", controller, *traffic,
+    cmd = [str(py), "-m", "tscbench", "run", "zipper_v1", "--controller", controller, *traffic,
            "--workers", "1", "--episodes", str(episodes), "--out", str(out / "r"), "--quiet", *extra]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
@@ -98,7 +98,7 @@ def time_to_first_episode(tree: Path, traffic: list[str]) -> float:
     out = Path(tempfile.mkdtemp(prefix="bench_first_"))
     try:
         # -c: the working folder (the tree) comes first on the path, so its own packages are imported
-        cmd = [str(tree / ".venv" / "bin" / "python"), "-c", _FIRST, "run", "zipper_v0", "--controller",
+        cmd = [str(tree / ".venv" / "bin" / "python"), "-c", _FIRST, "run", "zipper_v1", "--controller",
                "builtin:compliant", *traffic, "--episodes", "1", "--out", str(out / "r"), "--quiet"]
         t0 = time.time()
         proc = subprocess.run(cmd, cwd=tree, capture_output=True, text=True)
@@ -129,7 +129,7 @@ def main() -> None:
     trees = [("this tree", ROOT, args.extra.split())] + [(str(t), Path(t).resolve(), []) for t in args.tree]
     print("load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
     sps, env_rate, env_cpu = env_sim_rate(args.seconds)
-    print(f"env zipper_v0 PettingZoo: {sps:.0f} steps/s = {env_rate:.1f} sim-s per wall-s, {env_cpu:.1f} per CPU-s"
+    print(f"env zipper_v1 PettingZoo: {sps:.0f} steps/s = {env_rate:.1f} sim-s per wall-s, {env_cpu:.1f} per CPU-s"
           " (zero actions, this process)")
     print(f"{'tree':12s} {'controller':8s} {'traffic':10s} {'K':>3s} {'wall s':>7s} {'CPU s':>6s} {'sim s':>6s}"
           f" {'sim-s/wall-s':>12s} {'sim-s/CPU-s':>11s} {'x env wall':>10s} {'x env CPU':>9s}")
@@ -149,7 +149,7 @@ def main() -> None:
             print(f"{name[-12:]:12s} time to the first episode, {tr} traffic: median {ts[len(ts) // 2]:.2f} s"
                   f" [{ts[0]:.2f}-{ts[-1]:.2f}] of {len(ts)}", flush=True)
     sps2, env_rate2, env_cpu2 = env_sim_rate(args.seconds)
-    print(f"env zipper_v0 PettingZoo again: {sps2:.0f} steps/s = {env_rate2:.1f} sim-s per wall-s, {env_cpu2:.1f} per CPU-s")
+    print(f"env zipper_v1 PettingZoo again: {sps2:.0f} steps/s = {env_rate2:.1f} sim-s per wall-s, {env_cpu2:.1f} per CPU-s")
     print("load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
 
 

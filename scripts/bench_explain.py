@@ -28,7 +28,7 @@ def main() -> None:
 
     cases = []
     for name in ("Stopper", "CutIn", "IntoWorks"):
-        cfg = BenchConfig("zipper_v0", f"tests/report_b_controllers.py:{name}", episodes=1, agents="builtin")
+        cfg = BenchConfig("zipper_v1", f"tests/report_b_controllers.py:{name}", episodes=1, agents="builtin")
         runner = EpisodeRunner(cfg)
         rec = runner.run(0)
         runner.close()

@@ -2,7 +2,7 @@
 
 Run: ``python scripts/bench_lockstep.py [--episodes 8] [--episode-time 10] [--k 1 --k 8]``. For
 each case (controller ``builtin:compliant`` or the bundled ``exec:`` example; scripted traffic or
-the shipped checkpoints with their shield) it runs the same seeded zipper_v0 episodes with
+the shipped checkpoints with their shield) it runs the same seeded zipper_v1 episodes with
 :func:`bench.run.run_episodes` once per K (no report is written, start-up excluded: the bundle is
 compiled before the first timing) and prints the CPU seconds of this process and of the
 controller programs (``os.times`` of the waited children), the wall seconds, the simulated
@@ -25,7 +25,7 @@ CASES = [("builtin:compliant", "builtin"), ("builtin:compliant", None), (EXAMPLE
 
 
 def measure(controller: str, agents: str | None, episodes: int, episode_time: float, k: int) -> dict:
-    cfg = BenchConfig(scenario="zipper_v0", controller=controller, episodes=episodes, seed=0, agents=agents,
+    cfg = BenchConfig(scenario="zipper_v1", controller=controller, episodes=episodes, seed=0, agents=agents,
                       params={"episode_time": episode_time}, lockstep=k)
     c0, ch0, w0 = time.process_time(), os.times(), time.perf_counter()
     recs = run_episodes(cfg)

@@ -1,7 +1,7 @@
 """Benchmark: the size of ``report.html`` of a sweep of failing cells, with and without the page's
 figure budget (issue 25: a 100-cell report.html was 14 MB).
 
-Runs ``tscbench run zipper_v0 --controller never --agents builtin --param collision_penalty=0:N-1:1
+Runs ``tscbench run zipper_v1 --controller never --agents builtin --param collision_penalty=0:N-1:1
 --episodes 1`` in this process (N cells of one episode each, every one violating the rule: the
 ``never`` driver does not merge), keeps the records, then renders the page from the same
 records and the same report document two ways, in the same process:
@@ -52,7 +52,7 @@ def run_sweep(cells: int, episode_time: float, out: Path) -> tuple[list, dict, d
 
     report_mod.write_report = capture
     try:
-        cfg = BenchConfig(scenario="zipper_v0", controller="never", agents="builtin", episodes=1,
+        cfg = BenchConfig(scenario="zipper_v1", controller="never", agents="builtin", episodes=1,
                           params={"episode_time": episode_time})
         with contextlib.redirect_stdout(io.StringIO()):
             run_bench(cfg, out, quiet=True, sweep={"collision_penalty": list(range(cells))})

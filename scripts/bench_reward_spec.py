@@ -3,13 +3,13 @@
 For each scenario, bench episodes of the role under test driven by ``builtin:compliant`` (the
 traffic: the shipped checkpoints) run under two reward specs, interleaved episode by episode
 (the same seeds): the default (each checkpoint's own spec, :mod:`bench.reward`; for
-``zipper_v0`` the shaped A and C terms with robustness and hold bonuses) and ``--reward-spec ''``
+``zipper_v1`` the shaped A and C terms with robustness and hold bonuses) and ``--reward-spec ''``
 (every role on the scenario's plain default terms, what the bench's core paid before). The two
 runs give the same episodes (the reward judges nothing; checked here). Also timed: the per-step
 summing of the terms alone (:meth:`bench.reward.EpisodeReturns.add`). Prints per scenario
 the best-of wall time per episode both ways, their ratio, and the summing's cost per step.
 
-    .venv/bin/python scripts/bench_reward_spec.py [--episodes 3] [--scenario zipper_v0]
+    .venv/bin/python scripts/bench_reward_spec.py [--episodes 3] [--scenario zipper_v1]
 """
 
 from __future__ import annotations

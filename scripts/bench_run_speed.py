@@ -1,7 +1,7 @@
 """``tscbench run`` from process start to the written report: sim-s per CPU-s and each part's share.
 
 Run: ``python scripts/bench_run_speed.py [--episodes 4] [--tree DIR] [--case builtin --case exec]``.
-Each case is one ``tscbench run zipper_v0 --workers 1 --quiet`` in a fresh process (its
+Each case is one ``tscbench run zipper_v1 --workers 1 --quiet`` in a fresh process (its
 ``tscbench.cli.main``, so start-up, the episodes, the offline checks and the report are all in). A
 sampling profiler on the process's CPU clock (``SIGPROF`` every millisecond of CPU time) charges
 each sample to the innermost of the bench's entry points on the stack (its part):
@@ -187,7 +187,7 @@ def _env(tree: Path, pycache: Path | None) -> dict:
 def run_case(tree: Path, case: str, episodes: int, parts: bool, extra: list[str], pycache: Path | None = None) -> dict:
     out = Path(tempfile.mkdtemp(prefix="bench_run_speed_"))
     py = tree / ".venv" / "bin" / "python"
-    argv = ["run", "zipper_v0", *CASES[case], "--workers", "1", "--episodes", str(episodes), "--out", str(out / "r"),
+    argv = ["run", "zipper_v1", *CASES[case], "--workers", "1", "--episodes", str(episodes), "--out", str(out / "r"),
             "--quiet", *extra]
     # -c: the tree (the working folder) comes first on the path, so its own packages are imported
     cmd = [str(py), "-c", _WORKER.format(path=str(Path(__file__).resolve())), "--", "parts" if parts else "bare", *argv]
@@ -212,7 +212,7 @@ def physical_limit(episodes: int) -> tuple[float, float]:
     import scenarios
     from scenarios.registry import get
 
-    sc = get("zipper_v0")
+    sc = get("zipper_v1")
     core = scenarios.ScenarioCore(sc, 1, drivers={r: d["compliant"] for r, d in sc.drivers.items()})
     sim = 0.0
     c0, w0 = time.process_time(), time.perf_counter()

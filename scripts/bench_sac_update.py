@@ -219,7 +219,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=5, help="alternating rounds (default: 5)")
     ap.add_argument("--hidden", default="128,128", help="MLP widths, as training's default (default: 128,128)")
     ap.add_argument("--batch", type=int, default=256, help="replay samples per update (default: 256)")
-    ap.add_argument("--scenario", default="zipper_v0", help="whose observation size to use (default: zipper_v0)")
+    ap.add_argument("--scenario", default="zipper_v1", help="whose observation size to use (default: zipper_v1)")
     ap.add_argument("--role", default=None, help="the role (default: the scenario's first agent role)")
     ap.add_argument("--threads", type=int, default=1, help="torch threads; training uses 1 (default: 1)")
     ap.add_argument("--check", action="store_true",

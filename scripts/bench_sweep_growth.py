@@ -1,6 +1,6 @@
 """Benchmark: a long sweep runs at a constant time per cell (issue 25).
 
-Runs ``tscbench run zipper_v0 --controller compliant --agents builtin --param episode_time=1
+Runs ``tscbench run zipper_v1 --controller compliant --agents builtin --param episode_time=1
 --param collision_penalty=0:N-1:1 --episodes 1`` in this process (N cells of one 1 s episode
 each), times every cell from the moment its episode is handed to the report writer, and prints
 the mean time per cell of the first 100 and of the last 100 cells and their ratio (1.0: constant;
@@ -70,7 +70,7 @@ def sweep(cells: int, out: Path, legacy: bool, figures: bool) -> tuple[list[floa
 
         report_mod.write_report = functools.partial(real_write, max_detailed_episodes=0)
     try:
-        cfg = BenchConfig(scenario="zipper_v0", controller="compliant", agents="builtin", episodes=1,
+        cfg = BenchConfig(scenario="zipper_v1", controller="compliant", agents="builtin", episodes=1,
                           params={"episode_time": 1.0})
         t0, c0 = time.perf_counter(), time.process_time()
         with contextlib.redirect_stdout(io.StringIO()):

@@ -8,7 +8,7 @@ the main process and of every worker process (spawned workers import this file a
 module, so the same counters are installed there; each process writes its counts to a file in a
 temporary folder named by its PID as they change).
 
-    .venv/bin/python scripts/count_run_resolution.py [--workers 1 --workers 2] [--scenario zipper_v0] [--lockstep 2]
+    .venv/bin/python scripts/count_run_resolution.py [--workers 1 --workers 2] [--scenario zipper_v1] [--lockstep 2]
 
 (the options controller and agents choose another run; agents ``shipped``: the shipped checkpoints)
 """
@@ -83,7 +83,7 @@ def count(scenario: str, workers: int, controller: str = "compliant", agents: st
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default="zipper_v0")
+    ap.add_argument("--scenario", default="zipper_v1")
     ap.add_argument("--workers", type=int, action="append", help="--workers of the run (repeatable; default: 1 and 2)")
     ap.add_argument("--controller", default="compliant", help="--controller of the run (default: compliant)")
     ap.add_argument("--agents", default="builtin",

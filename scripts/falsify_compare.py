@@ -8,7 +8,7 @@ Per (controller, method, objective): the share of seeds that found a counterexam
 budget and the evaluations until the first one (median over the seeds that found one; a seed
 that found none counts as "> budget"). Every run stops after the batch that found its first
 counterexample (``--stop-at-first``), so "evaluations" counts whole batches up to it in
-``evaluations`` and the index of the first counterexample in ``first``. Scenario zipper_v0 with the
+``evaluations`` and the index of the first counterexample in ``first``. Scenario zipper_v1 with the
 scripted traffic (``--agents builtin``), 10 s episodes at a 0.04 s decision period
 (``action_repeat=2``), the full declared space (12 dimensions). Prints a Markdown table.
 """
@@ -45,7 +45,7 @@ def main() -> None:
                      else list(range(args.seed_start, args.seed_start + args.seeds)))
             for seed in seeds:
                 cfg = FalsifyConfig(
-                    scenario="zipper_v0", controller=f"tests/falsify_controllers.py:{ctrl}", budget=args.budget,
+                    scenario="zipper_v1", controller=f"tests/falsify_controllers.py:{ctrl}", budget=args.budget,
                     method=method, objective=objective, seed=seed, agents="builtin", workers=args.workers,
                     params={"episode_time": args.episode_time, "action_repeat": 2}, stop_at_first=True,
                 )
@@ -74,7 +74,7 @@ def main() -> None:
     for ctrl, method, objective, found, n, med, firsts, evals, wall in rows:
         print(f"| {ctrl} | {method} | {objective} | {found}/{n} ({100 * found / n:.0f} %) | "
               f"{'-' if med is None else f'{med:g}'} | {', '.join(map(str, firsts)) or '-'} | {evals} | {wall:.0f} |")
-    print(f"\nbudget {args.budget} episodes per seed, seeds {args.seed_list or f'{args.seed_start}..{args.seed_start + args.seeds - 1}'}, zipper_v0 --agents builtin, "
+    print(f"\nbudget {args.budget} episodes per seed, seeds {args.seed_list or f'{args.seed_start}..{args.seed_start + args.seeds - 1}'}, zipper_v1 --agents builtin, "
           f"episode_time {args.episode_time:g} s, action_repeat 2")
 
 

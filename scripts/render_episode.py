@@ -1,8 +1,8 @@
 """Render one episode of a scenario with scripted drivers or trained agents to an animated GIF (or MP4).
 
-    .venv/bin/python scripts/render_episode.py zipper_v0 docs/img/zipper_compliant.gif --seed 3
-    .venv/bin/python scripts/render_episode.py zipper_v0 late.gif --driver b=late
-    .venv/bin/python scripts/render_episode.py zipper_v0 docs/img/zipper_trained.gif --seed 3 --agents agents/checkpoints/zipper_v0
+    .venv/bin/python scripts/render_episode.py zipper_v1 docs/img/zipper_compliant.gif --seed 3
+    .venv/bin/python scripts/render_episode.py zipper_v1 late.gif --driver b=late
+    .venv/bin/python scripts/render_episode.py zipper_v1 docs/img/zipper_trained.gif --seed 3 --agents agents/checkpoints/zipper_v1
 
 Every role is driven by its scripted ``compliant`` driver unless ``--driver ROLE=SPEC`` says
 otherwise: any controller spec of :mod:`scenarios.controller_spec` that drives one vehicle
@@ -42,7 +42,7 @@ def _controller(text: str, scenario: str, role: str):
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
-    ap.add_argument("scenario", help="scenario id, e.g. zipper_v0")
+    ap.add_argument("scenario", help="scenario id, e.g. zipper_v1")
     ap.add_argument("out", help="FILE.gif or FILE.mp4 (MP4 needs imageio-ffmpeg)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the episode")
     ap.add_argument("--driver", action="append", default=[], metavar="ROLE=SPEC",

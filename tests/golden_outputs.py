@@ -39,8 +39,8 @@ PROGRESS_DELTA = {"trained_roles": ["ego"], "drivers": {}, "command": "",
                   "progress_shaping": "delta", "robustness_shaping": 0.5, "shaping_scale": 30.0, "chart_rewards": None}
 REWARD_CASES = {
     "overtaking_v0-ego": ("overtaking_v0", "ego"),
-    "zipper_v0-a": ("zipper_v0", "a"),
-    "zipper_v0-b": ("zipper_v0", "b"),
+    "zipper_v1-a": ("zipper_v1", "a"),
+    "zipper_v1-b": ("zipper_v1", "b"),
     "overtaking_oncoming_v0-ego": ("overtaking_oncoming_v0", "ego"),
     "progress_delta": ("overtaking_v0", PROGRESS_DELTA),  # tscbench train --reward progress (the CLI default)
 }

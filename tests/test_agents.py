@@ -50,7 +50,7 @@ def test_core_env_passes_check_env_specs():
 
     from agents.torchrl_env import CoreEnv
 
-    env = CoreEnv("zipper_v0", 4, ["a", "c"], drivers={"b": "compliant"}, params={"action_repeat": 5},
+    env = CoreEnv("zipper_v1", 4, ["a", "c"], drivers={"b": "compliant"}, params={"action_repeat": 5},
                   progress_delta=True)
     check_env_specs(env)
     td = env.rollout(20, break_when_any_done=False)
@@ -139,8 +139,8 @@ def test_chart_rewards_replace_the_core_terms_exactly():
 
     params = {"action_repeat": 5, "reward_mode": "progress"}
     same = {"a": [ChartReward("zipper_a"), ChartReward("zipper_rule"), ChartReward("zipper_safe_a")]}
-    plain = CoreEnv("zipper_v0", 4, ["a", "c"], drivers={"b": "compliant"}, params=params, seed=3)
-    mine = CoreEnv("zipper_v0", 4, ["a", "c"], drivers={"b": "compliant"}, params=params, seed=3, chart_rewards=same)
+    plain = CoreEnv("zipper_v1", 4, ["a", "c"], drivers={"b": "compliant"}, params=params, seed=3)
+    mine = CoreEnv("zipper_v1", 4, ["a", "c"], drivers={"b": "compliant"}, params=params, seed=3, chart_rewards=same)
     torch.manual_seed(0)
     t1 = plain.rollout(30, break_when_any_done=False)
     torch.manual_seed(0)
@@ -148,7 +148,7 @@ def test_chart_rewards_replace_the_core_terms_exactly():
     torch.testing.assert_close(t2["next", "a", "reward"], t1["next", "a", "reward"], rtol=0, atol=1e-6)
     # the script chart instead: safety terms stay, chart terms are the script's progress value
     other = {"a": [ChartReward("zipper_script", weight=2.0)]}
-    env = CoreEnv("zipper_v0", 2, ["a", "c"], drivers={"b": "compliant"}, params={**params, "reward_period": 1}, seed=3,
+    env = CoreEnv("zipper_v1", 2, ["a", "c"], drivers={"b": "compliant"}, params={**params, "reward_period": 1}, seed=3,
                   chart_rewards=other)
     env.reset()
     from tsc_core.evaluation.rewards import progress_table
@@ -164,7 +164,7 @@ def test_chart_rewards_replace_the_core_terms_exactly():
     expected = 2.0 * table.value[env.core.monitors.state[:, c]] * paid + safety
     np.testing.assert_allclose(out["next", "a", "reward"].numpy()[:, 0], expected, rtol=1e-6)
     with pytest.raises(ValueError, match="no chart"):
-        CoreEnv("zipper_v0", 2, ["a"], drivers={"b": "compliant", "c": "compliant"}, params=params,
+        CoreEnv("zipper_v1", 2, ["a"], drivers={"b": "compliant", "c": "compliant"}, params=params,
                 chart_rewards={"a": [ChartReward("nope")]})
 
 
@@ -187,7 +187,7 @@ def _guided_collection(frames: int, decisions: int = 0, **env_kw):
     from agents.torchrl_env import CoreEnv
     from scenarios.drivers import DRIVERS
 
-    env = CoreEnv("zipper_v0", 4, ["a", "c"], drivers={"b": "compliant"}, params={"action_repeat": 5}, seed=1,
+    env = CoreEnv("zipper_v1", 4, ["a", "c"], drivers={"b": "compliant"}, params={"action_repeat": 5}, seed=1,
                   guide={"a": "compliant"}, guide_decisions=10**9, guide_noise=(0.0, 0.0), **env_kw)
     env._guide_rng = np.random.default_rng(0)
     env._decisions = decisions
@@ -197,7 +197,7 @@ def _guided_collection(frames: int, decisions: int = 0, **env_kw):
             return torch.full((oa.shape[0], 2), 0.9), torch.full((oc.shape[0], 2), 0.9)
 
     seen = []
-    driver = DRIVERS["zipper_v0"]["a"]["compliant"]
+    driver = DRIVERS["zipper_v1"]["a"]["compliant"]
     real_step = env._step
 
     def spy(td):  # the guide's action for a, computed from the state the policy saw
@@ -223,7 +223,7 @@ def test_guided_worlds_store_the_guides_actions_and_the_share_decays():
     env._decisions = 5 * 10**8
     assert env.guide_share() == 0.5
     with pytest.raises(ValueError, match="not a trained role"):
-        CoreEnv("zipper_v0", 2, ["a", "c"], drivers={"b": "compliant"}, guide={"b": "compliant"})
+        CoreEnv("zipper_v1", 2, ["a", "c"], drivers={"b": "compliant"}, guide={"b": "compliant"})
 
 
 def test_relabelled_worlds_carry_the_guides_action_in_every_state():
@@ -243,7 +243,7 @@ def test_relabelled_worlds_carry_the_guides_action_in_every_state():
     assert np.all(applied[~g] == np.float32(0.9))
     assert ("c", "expert") not in batch.keys(include_nested=True)  # c has no guide
     with pytest.raises(ValueError, match="relabel needs a guide"):
-        CoreEnv("zipper_v0", 2, ["a", "c"], drivers={"b": "compliant"}, relabel=True)
+        CoreEnv("zipper_v1", 2, ["a", "c"], drivers={"b": "compliant"}, relabel=True)
 
 
 def _toy_cloning(extra=None, hidden=(32, 32), **cfg_kw):
@@ -295,7 +295,7 @@ def test_relabelled_cloning_term_pulls_every_transition_to_the_label():
     (["--chart-reward", "b=zipper_b"], "one of the trained roles"),
     (["--chart-reward", "a=nope"], "has no chart 'nope'"),
     (["--success-chart", "nope"], "has no chart 'nope'"),
-    (["--guide", "a=reckless"], "no builtin driver 'reckless' for zipper_v0 role 'a'"),
+    (["--guide", "a=reckless"], "no builtin driver 'reckless' for zipper_v1 role 'a'"),
     (["--guide", "b=compliant"], "--guide 'b=compliant': no role 'b' here (roles: a)"),
     (["--driver", "a=compliant"], "--driver 'a=compliant': no role 'a' here (roles: b, c)"),
     (["--driver", "b"], "--driver 'b': expected ROLE=SPEC"),
@@ -311,7 +311,7 @@ def test_train_option_errors_exit_2(tmp_path, capsys, extra, message):
     # exit path, as tests/test_train_collectors.py does
     from tscbench.cli import main
 
-    args = ["train", "zipper_v0", "--role", "a", "--driver", "b=compliant", "--driver", "c=compliant",
+    args = ["train", "zipper_v1", "--role", "a", "--driver", "b=compliant", "--driver", "c=compliant",
             "--steps", "100", "--out", str(tmp_path / "run"), *extra]
     assert main(args) == 2
     err = capsys.readouterr().err

@@ -21,7 +21,7 @@ FAST = {"episode_time": 30.0}
 
 
 def bench(tmp_path: Path, controller: str, episodes: int = 2, **kw) -> tuple[int, dict, dict]:
-    cfg = BenchConfig(scenario="zipper_v0", controller=controller, role="b", episodes=episodes, seed=3,
+    cfg = BenchConfig(scenario="zipper_v1", controller=controller, role="b", episodes=episodes, seed=3,
                       params=kw.pop("params", FAST), agents=kw.pop("agents", "builtin"), **kw)
     out = tmp_path / "report"
     status, summary = run_bench(cfg, out, quiet=True)
@@ -57,7 +57,7 @@ def test_each_scripted_violator_fails_the_rule_with_time_and_cause(tmp_path, vio
 
 @pytest.mark.parametrize("controller, status", [
     ("builtin:compliant", 0), ("builtin:late", 1), ("builtin:cut_in", 1),
-    (f"checkpoint:{ROOT / 'agents' / 'checkpoints' / 'zipper_v0' / 'b'}", 0),  # the shipped reference B
+    (f"checkpoint:{ROOT / 'agents' / 'checkpoints' / 'zipper_v1' / 'b'}", 0),  # the shipped reference B
 ])
 def test_shipped_trained_a_and_c_drive_by_default(tmp_path, controller, status):
     """Without --agents the shipped checkpoints drive a and c (40 s episodes, as trained): a compliant
@@ -108,9 +108,9 @@ def test_cli_usage_errors_exit_2(tmp_path):
 
     for args in (
         ("run", "nope_v0", "--controller", "builtin:compliant"),
-        ("run", "zipper_v0", "--controller", "builtin:nope", "--agents", "builtin"),
-        ("run", "zipper_v0", "--controller", "missing_file.py:X", "--agents", "builtin"),
-        ("run", "zipper_v0", "--controller", "builtin:compliant", "--param", "bogus=1", "--agents", "builtin"),
+        ("run", "zipper_v1", "--controller", "builtin:nope", "--agents", "builtin"),
+        ("run", "zipper_v1", "--controller", "missing_file.py:X", "--agents", "builtin"),
+        ("run", "zipper_v1", "--controller", "builtin:compliant", "--param", "bogus=1", "--agents", "builtin"),
     ):
         proc = run(*args, "--out", str(tmp_path / "r"))
         assert proc.returncode == 2, (args, proc.stderr)
@@ -142,7 +142,7 @@ def test_an_interrupted_run_keeps_every_finished_episode(tmp_path, monkeypatch):
         return real_run(self, k)
 
     monkeypatch.setattr(bench_mod.EpisodeRunner, "run", run)
-    cfg = BenchConfig(scenario="zipper_v0", controller="builtin:compliant", episodes=4, params=FAST, agents="builtin")
+    cfg = BenchConfig(scenario="zipper_v1", controller="builtin:compliant", episodes=4, params=FAST, agents="builtin")
     with pytest.raises(KeyboardInterrupt):
         run_bench(cfg, tmp_path / "r", quiet=True)
     doc = json.loads((tmp_path / "r" / "report.json").read_text())

@@ -80,7 +80,7 @@ def test_bench_checks_from_the_core_equal_the_slow_checks(scenario):
 
 @pytest.mark.parametrize("behaviour", ["CutInUnsafe", "WeaveAcross", "StraddleStop", "RandomActions"])
 def test_bench_checks_from_the_core_on_stress_behaviours(behaviour):
-    runner = _runner("zipper_v0", f"scenarios.zipper.stress:{behaviour}")
+    runner = _runner("zipper_v1", f"scenarios.zipper.stress:{behaviour}")
     try:
         _compare(runner, 3)
     finally:

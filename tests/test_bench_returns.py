@@ -55,8 +55,8 @@ def _rollout(scenario: str, seed: int, spec: str | None) -> tuple[dict, int]:
 
 
 @pytest.mark.parametrize("scenario,seed,spec", [
-    ("zipper_v0", 3, SPEC),
-    ("zipper_v0", 8, None),
+    ("zipper_v1", 3, SPEC),
+    ("zipper_v1", 8, None),
     ("overtaking_v0", 5, "ego=overtaking*3@0.5,10~1,0.5!-2; ego=overtaking*0.5:delta"),
     ("overtaking_oncoming_v0", 2, "ego=overtaking@1,5:delta; ego=overtaking_oncoming_rule*0.5"),
 ])
@@ -76,11 +76,11 @@ def test_returns_are_the_core_terms_summed_and_sum_to_the_return(scenario, seed,
 
 
 def test_returns_are_reproducible_and_the_spec_changes_nothing_else():
-    a, b = _episode("zipper_v0", 4, SPEC), _episode("zipper_v0", 4, SPEC)
+    a, b = _episode("zipper_v1", 4, SPEC), _episode("zipper_v1", 4, SPEC)
     assert a.returns == b.returns
     ja, jb = episode_to_json(a), episode_to_json(b)
     assert json.dumps(ja) == json.dumps(jb)
-    other = episode_to_json(_episode("zipper_v0", 4, "b=zipper_b*5"))
+    other = episode_to_json(_episode("zipper_v1", 4, "b=zipper_b*5"))
     assert other["returns"] != ja["returns"]
     assert other["returns"]["b"]["terms"].keys() == {"zipper_b", "collision", "offroad", "blocked_area"}
     ja.pop("returns"), other.pop("returns")
@@ -88,18 +88,18 @@ def test_returns_are_reproducible_and_the_spec_changes_nothing_else():
 
 
 def test_default_spec_is_each_checkpoints_and_the_report_says_so(tmp_path):
-    cfg = BenchConfig("zipper_v0", "builtin:compliant", episodes=1, seed=0)
+    cfg = BenchConfig("zipper_v1", "builtin:compliant", episodes=1, seed=0)
     status, summary = run_bench(cfg, tmp_path / "rep", quiet=True)
     doc = json.loads((tmp_path / "rep" / "report.json").read_text())
     assert doc["schema"] == "tscbench-report/5"
     meta = doc["meta"]["reward_spec"]
     assert meta["given"] is None
-    assert meta["roles"]["a"]["source"] == "checkpoint:agents/checkpoints/zipper_v0/a"
-    assert meta["roles"]["c"]["source"] == "checkpoint:agents/checkpoints/zipper_v0/c"
+    assert meta["roles"]["a"]["source"] == "checkpoint:agents/checkpoints/zipper_v1/a"
+    assert meta["roles"]["c"]["source"] == "checkpoint:agents/checkpoints/zipper_v1/c"
     assert meta["roles"]["b"]["source"] == "scenario default"
     spec = RewardSpec.parse(meta["text"])
     for r in ("a", "c"):
-        trained = RewardSpec.from_checkpoint_config(json.loads((CHECKPOINTS / "zipper_v0" / r / "meta.json").read_text())["config"])
+        trained = RewardSpec.from_checkpoint_config(json.loads((CHECKPOINTS / "zipper_v1" / r / "meta.json").read_text())["config"])
         assert spec.role_terms(r) == trained.role_terms(r)
         assert meta["roles"][r]["terms"][: len(trained.role_terms(r))] == [t.chart for t in trained.role_terms(r)]
     assert spec.role_terms("b") is None
@@ -116,7 +116,7 @@ def test_default_spec_is_each_checkpoints_and_the_report_says_so(tmp_path):
     rows = rep.rows("returns")
     assert [r["role"] for r in rows] == ["a", "b", "c"] and rows[1]["term.zipper_b"] == rb.terms["zipper_b"]
     html = (tmp_path / "rep" / "report.html").read_text()
-    assert "Returns per reward term" in html and "checkpoint:agents/checkpoints/zipper_v0/a" in html
+    assert "Returns per reward term" in html and "checkpoint:agents/checkpoints/zipper_v1/a" in html
 
 
 def test_a_checkpoint_controller_under_test_gets_its_own_spec_and_a_given_spec_wins(tmp_path):
@@ -134,7 +134,7 @@ def test_a_checkpoint_controller_under_test_gets_its_own_spec_and_a_given_spec_w
 
 
 def test_text_table_shows_the_role_under_tests_terms():
-    recs = [_episode("zipper_v0", s, SPEC) for s in (1, 2)]
+    recs = [_episode("zipper_v1", s, SPEC) for s in (1, 2)]
     text = format_summary_table(summarize(recs), recs)
     block = text[text.index("returns of b per reward term over 2 episode(s)"):].splitlines()
     assert block[1].split() == ["term", "mean", "min", "max"]
@@ -149,21 +149,21 @@ def test_text_table_shows_the_role_under_tests_terms():
     ("a=zipper_a*inf", "at character 12 ('inf')", "the weight must be finite"),
     ("a=zipper_a*1e999", "at character 12 ('1e999')", "the weight must be finite"),
     ("a=zipper_a*two", "at character 12 ('two')", "the weight must be a number"),
-    ("b=nope", "at character 3 ('nope')", "zipper_v0 has no chart 'nope'"),
-    ("delta; zz=zipper_a", "at character 8 ('zz')", "zipper_v0 has no role 'zz'"),
+    ("b=nope", "at character 3 ('nope')", "zipper_v1 has no chart 'nope'"),
+    ("delta; zz=zipper_a", "at character 8 ('zz')", "zipper_v1 has no role 'zz'"),
     ("a=zipper_rule~1", "at character 3 ('zipper_rule')", "needs a sequence of nodes"),
     ("a=zipper_a:sometimes", "at character 12 ('sometimes')", "pay mode must be level, delta or paper"),
     ("a=zipper_a@1,-3", "at character 14 ('-3')", "scales must be > 0"),
     ("a=zipper_a!", "at character 12", "the violated value must be a number"),
     ("delta@0.5; delta", "at character 12 ('delta')", "delta given twice"),
     ("a=zipper_a; reward", "at character 13 ('reward')", "expected delta[@W[,SCALE]] or ROLE=CHART"),
-    ("a=zipper\u00e4", "at character 3 ('zipper\u00e4')", "zipper_v0 has no chart 'zipper\u00e4'"),
+    ("a=zipper\u00e4", "at character 3 ('zipper\u00e4')", "zipper_v1 has no chart 'zipper\u00e4'"),
     ("a=zip\u2028per", "at character 6 ('zip\\u2028per')", "has '\\u2028' in it"),
     ("a=zipper_a;\x1bb=zipper_b", "at character 12", "has '\\x1b' in it"),
 ])
 def test_bad_reward_specs_exit_2_naming_the_option_the_place_and_the_fault(tmp_path, capsys, spec, where, what):
     out = tmp_path / "rep"
-    status = main(["run", "zipper_v0", "--controller", "builtin:compliant", "--agents", "builtin", "--episodes", "1",
+    status = main(["run", "zipper_v1", "--controller", "builtin:compliant", "--agents", "builtin", "--episodes", "1",
                    "--quiet", "--out", str(out), "--reward-spec", spec])
     err = capsys.readouterr().err
     assert status == 2, err
@@ -172,14 +172,14 @@ def test_bad_reward_specs_exit_2_naming_the_option_the_place_and_the_fault(tmp_p
 
 
 def test_stress_and_demo_take_the_option_and_refuse_a_bad_one(tmp_path, capsys):
-    assert main(["stress", "zipper_v0", "--agents", "builtin", "--episodes", "1", "--out", str(tmp_path),
+    assert main(["stress", "zipper_v1", "--agents", "builtin", "--episodes", "1", "--out", str(tmp_path),
                  "--reward-spec", "b=zipper_b*nan"]) == 2
     assert "--reward-spec 'b=zipper_b*nan': at character 12 ('nan'): the weight must be finite" in capsys.readouterr().err
     assert main(["demo", "--episodes", "1", "--out", str(tmp_path / "demo"), "--reward-spec", "q=zipper_b"]) == 2
-    assert "--reward-spec 'q=zipper_b': at character 1 ('q'): zipper_v0 has no role 'q'" in capsys.readouterr().err
+    assert "--reward-spec 'q=zipper_b': at character 1 ('q'): zipper_v1 has no role 'q'" in capsys.readouterr().err
     from bench.stress import run_stress
 
-    doc = run_stress("zipper_v0", agents="builtin", episodes=1, out=None, behaviours=["late_merge"],
+    doc = run_stress("zipper_v1", agents="builtin", episodes=1, out=None, behaviours=["late_merge"],
                      reward_spec="b=zipper_b*2")
     assert doc["meta"]["reward_spec"]["text"] == "b=zipper_b*2.0"
     ep = doc["behaviours"]["late_merge"]["episodes_detail"][0]

@@ -14,8 +14,8 @@ CHECKPOINTS = shipped()
 
 def test_the_overtaking_agent_and_the_zipper_trio_are_shipped():
     names = {(p.parent.name, p.name) for p in CHECKPOINTS}
-    assert {("overtaking_v0", "ego"), ("overtaking_oncoming_v0", "ego"), ("zipper_v0", "a"), ("zipper_v0", "b"),
-            ("zipper_v0", "c")} <= names
+    assert {("overtaking_v0", "ego"), ("overtaking_oncoming_v0", "ego"), ("zipper_v1", "a"), ("zipper_v1", "b"),
+            ("zipper_v1", "c")} <= names
     for folder in CHECKPOINTS:  # every shipped figure is a measured one: 200 held-out test episodes
         final = read_meta(folder).evaluation["final"]
         assert final["episodes"] == 200 and 0.0 <= final["success_rate"] <= 1.0

@@ -118,9 +118,9 @@ def test_uses_each_form_cannot_have():
     with pytest.raises(ControllerSpecError, match="only be the controller under test"):
         parse_spec("exec:python x.py", "driver")
     with pytest.raises(ControllerSpecError, match=re.escape("'mix:late+exec:python x.py': part 'exec:python x.py'")):
-        make_driver("mix:late+exec:python x.py", "zipper_v0", "b")
+        make_driver("mix:late+exec:python x.py", "zipper_v1", "b")
     with pytest.raises(ControllerSpecError, match=re.escape("'mix:late+nope': part 'nope': no builtin driver 'nope'")):
-        make_driver("mix:late+nope", "zipper_v0", "b")
+        make_driver("mix:late+nope", "zipper_v1", "b")
 
 
 def test_builtin_drivers_and_controllers_for_every_scenario():
@@ -137,24 +137,24 @@ def test_builtin_drivers_and_controllers_for_every_scenario():
 
 
 def test_checkpoint_form_checks_scenario_and_role():
-    b = CKPT / "zipper_v0" / "b"
+    b = CKPT / "zipper_v1" / "b"
     for text in (f"checkpoint:{b}", f"checkpoint:{b / 'policy.pt'}"):
-        d = make_driver(text, "zipper_v0", "b")
+        d = make_driver(text, "zipper_v1", "b")
         assert isinstance(d, PolicyDriver) and d.name == text
-        assert isinstance(make_controller(text, "zipper_v0", "b"), PythonController)
+        assert isinstance(make_controller(text, "zipper_v1", "b"), PythonController)
     with pytest.raises(ControllerSpecError, match="not role 'a'"):
-        make_driver(f"checkpoint:{b}", "zipper_v0", "a")
-    with pytest.raises(ControllerSpecError, match="is for zipper_v0 role 'b', not overtaking_v0"):
+        make_driver(f"checkpoint:{b}", "zipper_v1", "a")
+    with pytest.raises(ControllerSpecError, match="is for zipper_v1 role 'b', not overtaking_v0"):
         make_controller(f"checkpoint:{b}", "overtaking_v0", "ego")
     with pytest.raises(ControllerSpecError, match="/nonexistent"):
-        make_driver("checkpoint:/nonexistent", "zipper_v0", "b")
+        make_driver("checkpoint:/nonexistent", "zipper_v1", "b")
 
 
 def test_mix_is_the_driver_train_used_to_build(tmp_path):
     """mix: through the parser gives the same actions, bit for bit, as MixDriver built by hand."""
-    sc = scenarios.get("zipper_v0")
+    sc = scenarios.get("zipper_v1")
     parts = ["compliant", "late", "never", "cut_in"]
-    by_spec = make_driver("mix:" + "+".join(parts) + "@0.5,0.02", "zipper_v0", "b")
+    by_spec = make_driver("mix:" + "+".join(parts) + "@0.5,0.02", "zipper_v1", "b")
     by_hand = MixDriver([sc.drivers["b"][p] for p in parts], noise=(0.5, 0.02))
     assert isinstance(by_spec, MixDriver)
     runs = []
@@ -183,20 +183,20 @@ def test_python_form_as_driver_and_controller(tmp_path):
         "    def __init__(self):\n"
         "        raise RuntimeError('no')\n"
     )
-    assert type(make_driver(f"{f}:Batched", "zipper_v0", "b")).__name__ == "Batched"
-    assert isinstance(make_controller(f"python:{f}:brake", "zipper_v0", "b"), PythonController)
+    assert type(make_driver(f"{f}:Batched", "zipper_v1", "b")).__name__ == "Batched"
+    assert isinstance(make_controller(f"python:{f}:brake", "zipper_v1", "b"), PythonController)
     with pytest.raises(ControllerSpecError, match="is not a batched driver"):
-        make_driver(f"{f}:brake", "zipper_v0", "b")
+        make_driver(f"{f}:brake", "zipper_v1", "b")
     with pytest.raises(ControllerSpecError, match="constructing Broken failed: RuntimeError: no"):
-        make_driver(f"{f}:Broken", "zipper_v0", "b")
+        make_driver(f"{f}:Broken", "zipper_v1", "b")
     with pytest.raises(ControllerSpecError, match="has no attribute 'Nope'"):
-        make_controller(f"{f}:Nope", "zipper_v0", "b")
+        make_controller(f"{f}:Nope", "zipper_v1", "b")
     with pytest.raises(ControllerSpecError, match="no such file"):
-        make_controller(f"{tmp_path / 'missing.py'}:X", "zipper_v0", "b")
+        make_controller(f"{tmp_path / 'missing.py'}:X", "zipper_v1", "b")
 
 
 def test_exec_form_builds_without_spawning():
-    ctrl = make_controller("exec:python -c pass", "zipper_v0", "b", step_timeout=0.5)
+    ctrl = make_controller("exec:python -c pass", "zipper_v1", "b", step_timeout=0.5)
     assert isinstance(ctrl, ExecController) and ctrl.argv == ["python", "-c", "pass"] and ctrl.step_timeout == 0.5
     assert not ctrl.alive
 
@@ -230,11 +230,11 @@ def test_registering_a_form():
     form = register_form(SpecForm("testconst", "testconst:NUMBER", "a constant action", check=check, driver=driver))
     assert register_form(form) is form  # the same form again: fine
     assert forms()["testconst"] is form
-    assert make_driver("testconst:0.5", "zipper_v0", "b").value == "0.5"
+    assert make_driver("testconst:0.5", "zipper_v1", "b").value == "0.5"
     with pytest.raises(ControllerSpecError, match="expected const:NUMBER"):
         parse_spec("testconst:x")
     with pytest.raises(ControllerSpecError, match="cannot be a controller under test"):
-        make_controller("testconst:1", "zipper_v0", "b")
+        make_controller("testconst:1", "zipper_v1", "b")
     with pytest.raises(ValueError, match="already registered"):
         register_form(SpecForm("testconst", "testconst:OTHER", "another"))
     with pytest.raises(ValueError, match="prefix"):

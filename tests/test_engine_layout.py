@@ -47,7 +47,7 @@ def test_old_import_names_resolve():
 def test_env_reads_the_core_through_accessors():
     import scenarios
 
-    env = scenarios.make("zipper_v0")
+    env = scenarios.make("zipper_v1")
     env.reset(seed=3)
     for _ in range(7):
         obs, rew, term, trunc, infos = env.step({a: [0.5, 0.0] for a in env.agents})

@@ -13,7 +13,7 @@ import pytest
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-ZIP = ROOT / "agents" / "checkpoints" / "zipper_v0"
+ZIP = ROOT / "agents" / "checkpoints" / "zipper_v1"
 
 
 def run(capsys, *args):
@@ -28,16 +28,16 @@ def test_eval_is_evaluate_on_the_test_seeds(capsys):
     from agents.policy import NumpyPolicy
     from agents.train import TRAIN_PARAMS
 
-    status, out, err = run(capsys, "zipper_v0", "--agents", str(ZIP), "--driver", "b=late", "--episodes", "4",
+    status, out, err = run(capsys, "zipper_v1", "--agents", str(ZIP), "--driver", "b=late", "--episodes", "4",
                            "--success-chart", "zipper_script", "--param", "terminate_on_blocked=false")
     assert status == 0, err
     line = json.loads(out)
-    sc = scenarios.get("zipper_v0")
+    sc = scenarios.get("zipper_v1")
     policies = {r: NumpyPolicy.load(ZIP / r).act for r in ("a", "c")}
-    res = evaluate("zipper_v0", policies, {"b": sc.drivers["b"]["late"]},
+    res = evaluate("zipper_v1", policies, {"b": sc.drivers["b"]["late"]},
                    {**TRAIN_PARAMS, "terminate_on_blocked": False}, 4, seed=TEST_SEED)
     charts = success_charts(sc, ["zipper_script"])
-    expected = {"scenario": "zipper_v0", "agents": ["a", "c"], "drivers": ["b=late"],
+    expected = {"scenario": "zipper_v1", "agents": ["a", "c"], "drivers": ["b=late"],
                 "params": ["terminate_on_blocked=false"], "success_charts": list(charts), **res.summary(charts)}
     assert {k: line[k] for k in expected} == json.loads(json.dumps(expected))
     assert list(line) == [*expected, "reward_spec", "returns"]  # --reward-spec only adds keys (test_eval_reward_spec)
@@ -60,16 +60,16 @@ def test_the_script_is_a_thin_wrapper_with_the_same_line(capsys):
     [
         (["--driver", "b"], "--driver 'b': expected ROLE=SPEC"),
         (["--driver", "q=late"], "no role 'q'"),
-        (["--driver", "b=nope"], "no builtin driver 'nope' for zipper_v0 role 'b'"),
+        (["--driver", "b=nope"], "no builtin driver 'nope' for zipper_v1 role 'b'"),
         (["--driver", "b=exec:python x.py"], "only be the controller under test"),
-        (["--success-chart", "nope"], "zipper_v0 has no chart 'nope'"),
+        (["--success-chart", "nope"], "zipper_v1 has no chart 'nope'"),
         (["--param", "nope=1"], "unknown parameter(s) nope"),
         (["--param", "novalue"], "--param 'novalue': expected NAME=VALUE"),
         (["--episodes", "0"], "--episodes must be an integer between 1 and"),
     ],
 )
 def test_usage_errors_exit_2_with_one_line(capsys, args, needle):
-    status, out, err = run(capsys, "zipper_v0", "--agents", str(ZIP), *args)
+    status, out, err = run(capsys, "zipper_v1", "--agents", str(ZIP), *args)
     assert status == 2 and out == ""
     assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
 
@@ -77,4 +77,4 @@ def test_usage_errors_exit_2_with_one_line(capsys, args, needle):
 def test_unknown_scenario_and_missing_agents(capsys):
     status, _, err = run(capsys, "nope_v0", "--agents", str(ZIP))
     assert status == 2 and "nope_v0" in err
-    assert main(["eval", "zipper_v0"]) == 2  # --agents is required (argparse)
+    assert main(["eval", "zipper_v1"]) == 2  # --agents is required (argparse)

@@ -24,7 +24,7 @@ from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 CK = ROOT / "agents" / "checkpoints"
-ZIP = CK / "zipper_v0"
+ZIP = CK / "zipper_v1"
 NOWHERE = str(ROOT / "nowhere")
 
 # my own spec with every kind of term: delta defaults with a bonus, weights, holds, paper, violated values
@@ -78,8 +78,8 @@ def _check_sums(episodes: list[dict]) -> None:
 
 
 @pytest.mark.parametrize("scenario,spec,drivers", [
-    ("zipper_v0", SPEC, {"b": "late"}),
-    ("zipper_v0", "b=zipper_b~1,2:delta; b=zipper_b*0.25", {}),
+    ("zipper_v1", SPEC, {"b": "late"}),
+    ("zipper_v1", "b=zipper_b~1,2:delta; b=zipper_b*0.25", {}),
     ("overtaking_v0", None, {"ego": "never_rejoins"}),
     ("overtaking_oncoming_v0", "ego=overtaking@1,5:delta; ego=overtaking_oncoming_rule*0.5", {"ego": "impatient"}),
 ])
@@ -131,12 +131,12 @@ def _batched_rollout(scenario: str, agents: Path, drivers: dict, n: int, spec: s
 
 def test_checkpoint_roles_get_their_own_spec_and_returns_match_an_independent_rollout(capsys):
     n = 3
-    line = line_of(capsys, "zipper_v0", "--agents", str(ZIP), "--driver", "b=late", "--episodes", str(n),
+    line = line_of(capsys, "zipper_v1", "--agents", str(ZIP), "--driver", "b=late", "--episodes", str(n),
                    "--episode-returns")
     meta = line["reward_spec"]
     assert meta["given"] is None
-    assert meta["roles"]["a"]["source"] == "checkpoint:agents/checkpoints/zipper_v0/a"
-    assert meta["roles"]["c"]["source"] == "checkpoint:agents/checkpoints/zipper_v0/c"
+    assert meta["roles"]["a"]["source"] == "checkpoint:agents/checkpoints/zipper_v1/a"
+    assert meta["roles"]["c"]["source"] == "checkpoint:agents/checkpoints/zipper_v1/c"
     assert meta["roles"]["b"]["source"] == "scenario default"
     spec = RewardSpec.parse(meta["text"])
     for r in ("a", "c"):
@@ -145,16 +145,16 @@ def test_checkpoint_roles_get_their_own_spec_and_returns_match_an_independent_ro
         assert spec.role_terms(r) == trained.role_terms(r)
         assert RewardSpec.parse(meta["roles"][r]["spec"]).role_terms(r) == trained.role_terms(r)
     assert spec.role_terms("b") is None
-    probe = scenarios.ScenarioCore(scenarios.get("zipper_v0"), 1, _params(scenarios.get("zipper_v0")))
+    probe = scenarios.ScenarioCore(scenarios.get("zipper_v1"), 1, _params(scenarios.get("zipper_v1")))
     assert RewardSpec.parse(meta["roles"]["b"]["spec"]).role_terms("b") == probe.chart_terms("b")
     eps = [e["returns"] for e in line["episode_returns"]]
-    assert eps == _batched_rollout("zipper_v0", ZIP, {"b": "late"}, n, meta["text"])  # bit for bit
+    assert eps == _batched_rollout("zipper_v1", ZIP, {"b": "late"}, n, meta["text"])  # bit for bit
     _check_sums(eps)
     assert line["returns"] == summarize_returns(line["episode_returns"])
 
 
 def test_same_seed_same_bits_and_a_spec_changes_only_the_returns(capsys):
-    args = ["zipper_v0", "--agents", str(ZIP), "--driver", "b=late", "--episodes", "2", "--episode-returns"]
+    args = ["zipper_v1", "--agents", str(ZIP), "--driver", "b=late", "--episodes", "2", "--episode-returns"]
     s1, out1, _ = run(capsys, *args, "--reward-spec", SPEC)
     s2, out2, _ = run(capsys, *args, "--reward-spec", SPEC)
     assert s1 == s2 == 0 and out1 == out2  # the same line, byte for byte
@@ -177,7 +177,7 @@ def test_same_seed_same_bits_and_a_spec_changes_only_the_returns(capsys):
         for r in ("a", "b", "c"):
             for t in ("collision", "offroad", "blocked_area"):
                 assert line["returns"][r]["terms"][t] == default["returns"][r]["terms"][t]
-    assert "episode_returns" not in line_of(capsys, "zipper_v0", "--agents", str(ZIP), "--episodes", "1")
+    assert "episode_returns" not in line_of(capsys, "zipper_v1", "--agents", str(ZIP), "--episodes", "1")
 
 
 def test_a_checkpoint_driver_gets_its_spec_and_a_driver_replacing_a_checkpoint_the_default(capsys):
@@ -198,9 +198,9 @@ def test_a_checkpoint_driver_gets_its_spec_and_a_driver_replacing_a_checkpoint_t
 
 # (spec, where, what): my own hostile texts; the position is 1-based in the spec text
 HOSTILE = [
-    ("q=zipper_a", "at character 1 ('q')", "zipper_v0 has no role 'q'"),
-    ("\uff41=zipper_a", "at character 1 ('\uff41')", "zipper_v0 has no role '\uff41'"),  # fullwidth a
-    ("a=zipper_a;  b=nochart", "at character 16 ('nochart')", "zipper_v0 has no chart 'nochart'"),
+    ("q=zipper_a", "at character 1 ('q')", "zipper_v1 has no role 'q'"),
+    ("\uff41=zipper_a", "at character 1 ('\uff41')", "zipper_v1 has no role '\uff41'"),  # fullwidth a
+    ("a=zipper_a;  b=nochart", "at character 16 ('nochart')", "zipper_v1 has no chart 'nochart'"),
     ("c=zipper_safe_c*nan", "at character 17 ('nan')", "the weight must be finite"),
     ("a=zipper_a*-1e400", "at character 12 ('-1e400')", "the weight must be finite"),
     ("a=zipper_a*1_0", "at character 12 ('1_0')", "the weight must be a number"),
@@ -220,11 +220,11 @@ HOSTILE = [
 
 @pytest.mark.parametrize("spec,where,what", HOSTILE)
 def test_bad_specs_exit_2_naming_the_option_and_the_place_like_run(tmp_path, capsys, spec, where, what):
-    status, out, err = run(capsys, "zipper_v0", "--agents", str(ZIP), "--episodes", "1", "--reward-spec", spec)
+    status, out, err = run(capsys, "zipper_v1", "--agents", str(ZIP), "--episodes", "1", "--reward-spec", spec)
     assert status == 2 and out == "", err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
     assert err.startswith(f"tscbench eval: --reward-spec {spec!r}: {where}") and what in err, err
-    status = main(["run", "zipper_v0", "--controller", "builtin:compliant", "--agents", "builtin", "--episodes", "1",
+    status = main(["run", "zipper_v1", "--controller", "builtin:compliant", "--agents", "builtin", "--episodes", "1",
                    "--quiet", "--out", str(tmp_path / "rep"), "--reward-spec", spec])
     run_err = capsys.readouterr().err
     assert status == 2 and run_err.replace("tscbench run: ", "tscbench eval: ", 1) == err  # one parser, one message
@@ -262,8 +262,8 @@ def test_a_checkpoint_whose_reward_record_is_unreadable_exits_2_naming_its_meta_
     meta = json.loads((tmp_path / "a" / "meta.json").read_text())
     meta["config"]["reward"] = {"terms": {"a": [{"chart": "zipper_a", "weight": "heavy"}]}}
     (tmp_path / "a" / "meta.json").write_text(json.dumps(meta))
-    status, out, err = run(capsys, "zipper_v0", "--agents", str(tmp_path), "--episodes", "1")
+    status, out, err = run(capsys, "zipper_v1", "--agents", str(tmp_path), "--episodes", "1")
     assert status == 2 and out == "" and len(err.strip().splitlines()) == 1, err
     assert f"{tmp_path / 'a'}/meta.json: the reward it was trained on cannot be read" in err, err
-    line = line_of(capsys, "zipper_v0", "--agents", str(tmp_path), "--episodes", "1", "--reward-spec", "")
+    line = line_of(capsys, "zipper_v1", "--agents", str(tmp_path), "--episodes", "1", "--reward-spec", "")
     assert line["agents"] == ["a"] and line["reward_spec"]["roles"]["a"]["source"] == "--reward-spec (scenario default terms)"

@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
 FAULTY = [sys.executable, str(EXAMPLES / "faulty_controllers.py")]
 EXAMPLE_B = [sys.executable, str(EXAMPLES / "zipper_b_controller.py")]
-# the layout of zipper_v0 (tsc_core/charts/zipper_script.yaml): lanes are y bounds only
+# the layout of zipper_v1 (tsc_core/charts/zipper_script.yaml): lanes are y bounds only
 WORKS = {"x_min": 300.0, "x_max": 360.0, "y_min": 0.0, "y_max": 4.0}
 REGIONS = {
     "right_lane": {"y_min": -4.0, "y_max": 0.0},
@@ -43,7 +43,7 @@ REGIONS = {
     "works": WORKS,
 }
 HELLO = make_hello(
-    scenario="zipper_v0",
+    scenario="zipper_v1",
     role="b",
     dt=0.02,
     observation_names=["b.x", "b.y", "b.heading", "b.v"],

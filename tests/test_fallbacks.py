@@ -19,7 +19,7 @@ from scenarios.base import ScenarioCore
 from scenarios.drivers import single_world_path
 from tsc_core.evaluation.letters_one import Fallbacks
 
-SHIPPED = ("zipper_v0", "overtaking_v0", "overtaking_oncoming_v0")
+SHIPPED = ("zipper_v1", "overtaking_v0", "overtaking_oncoming_v0")
 
 
 def test_every_shipped_scenario_is_covered():
@@ -64,7 +64,7 @@ def test_no_fallback_with_compliant_drivers(sid):
     # drivers: the overtaking and zipper ones have a single-world path for every branch; the
     # oncoming ego's waits (its IDM stop) on the batched one, so that counts "driver"
     has_path = [single_world_path(d) is not None for d in core.drivers.values()]
-    if sid in ("overtaking_v0", "zipper_v0"):
+    if sid in ("overtaking_v0", "zipper_v1"):
         assert all(has_path) and fb["driver"] == 0, dict(fb)
     else:
         assert fb["driver"] > 0, dict(fb)
@@ -97,7 +97,7 @@ def test_a_driver_without_a_single_world_path_is_counted():
 
 
 def test_a_batched_core_has_an_empty_counter():
-    core = ScenarioCore(scenarios.get("zipper_v0"), 4, drivers={r: "compliant" for r in ("a", "b", "c")})
+    core = ScenarioCore(scenarios.get("zipper_v1"), 4, drivers={r: "compliant" for r in ("a", "b", "c")})
     core.reset(seed=0)
     core.step()
     assert isinstance(core.fallbacks, Fallbacks) and core.fallbacks.total() == 0

@@ -57,8 +57,8 @@ def _old_oncoming(rng, p):
 
 
 @pytest.mark.parametrize("sid, kw, old", [
-    ("zipper_v0", {}, lambda r, p: _old_zipper(r)),
-    ("zipper_v0", {"spawn_spread": 0.7}, lambda r, p: _old_zipper(r, 0.7)),
+    ("zipper_v1", {}, lambda r, p: _old_zipper(r)),
+    ("zipper_v1", {"spawn_spread": 0.7}, lambda r, p: _old_zipper(r, 0.7)),
     ("overtaking_v0", {"other_speed": 10.0, "x_other": 150.0}, _old_overtaking),
     ("overtaking_oncoming_v0", {"no_oncoming": 0.4}, _old_oncoming),
 ])
@@ -73,7 +73,7 @@ def test_declared_draws_equal_the_first_versions_bit_for_bit(sid, kw, old):
 
 
 def test_draws_lie_in_the_declared_ranges_and_params_lists_them(capsys):
-    for sid in ("zipper_v0", "overtaking_v0", "overtaking_oncoming_v0"):
+    for sid in ("zipper_v1", "overtaking_v0", "overtaking_oncoming_v0"):
         sc = scenarios.get(sid)
         space = space_of(sc, sc.params_cls())
         for seed in range(30):
@@ -87,7 +87,7 @@ def test_draws_lie_in_the_declared_ranges_and_params_lists_them(capsys):
         assert "episode_time" in names
         assert main(["params", sid]) == 0
         assert "distribution" in capsys.readouterr().out
-    assert main(["params", "zipper_v0", "--json"]) == 0
+    assert main(["params", "zipper_v1", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     by = {p["name"]: p for p in doc["parameters"]}
     assert by["b.x"]["distribution"] == "uniform" and (by["b.x"]["low"], by["b.x"]["high"]) == (45.0, 60.0)
@@ -96,7 +96,7 @@ def test_draws_lie_in_the_declared_ranges_and_params_lists_them(capsys):
 
 
 def test_at_overrides_only_what_it_names_and_a_full_point_replays():
-    sc = scenarios.get("zipper_v0")
+    sc = scenarios.get("zipper_v1")
     core = scenarios.ScenarioCore(sc, 1, drivers={"a": "compliant", "c": "compliant"}, external=("b",))
     core.reset(seed=7)
     base, state = dict(core.points[0]), core._buf[0, :4].copy()
@@ -110,7 +110,7 @@ def test_at_overrides_only_what_it_names_and_a_full_point_replays():
 
 
 def test_behaviour_parameters_reach_the_scripted_traffic_and_default_changes_nothing():
-    sc = scenarios.get("zipper_v0")
+    sc = scenarios.get("zipper_v1")
 
     def a_accel(at):
         core = scenarios.ScenarioCore(sc, 1, drivers={"a": "compliant", "c": "compliant"}, external=("b",))
@@ -125,7 +125,7 @@ def test_per_atom_robustness_bounds_and_literals():
     from bench.config import BenchConfig
     from bench.run import EpisodeRunner
 
-    cfg = BenchConfig(scenario="zipper_v0", controller=f"{CTRL}:CornerB", agents="builtin",
+    cfg = BenchConfig(scenario="zipper_v1", controller=f"{CTRL}:CornerB", agents="builtin",
                       params={"episode_time": 10.0, "action_repeat": 2})
     r = EpisodeRunner(cfg)
     try:
@@ -201,7 +201,7 @@ def test_a_scripted_b_that_fails_everywhere_is_one_counterexample(tmp_path, caps
     """builtin:late drives into the works wherever it starts: every evaluation fails the same way,
     spread over the space, and the search reports one distinct counterexample (found N times)."""
     out = tmp_path / "f"
-    status = main(["falsify", "zipper_v0", "--controller", "builtin:late", "--agents", "builtin", "--budget", "5",
+    status = main(["falsify", "zipper_v1", "--controller", "builtin:late", "--agents", "builtin", "--budget", "5",
                    "--popsize", "5", "--fix", "episode_time=20", "--param", "action_repeat=2", "--range", "b.x=57:60",
                    "--range", "b.v=14:15", "--seed", "3", "--out", str(out), "--quiet"])
     assert status == 1
@@ -219,7 +219,7 @@ def test_falsify_refuses_an_out_in_use_by_a_live_run(tmp_path, capsys):
     out = tmp_path / "o"
     out.mkdir()
     (out / ".tscbench.lock").write_text(f"{os.getppid()}\ntscbench run\n")
-    assert main(["falsify", "zipper_v0", "--controller", "builtin:late", "--agents", "builtin", "--budget", "2",
+    assert main(["falsify", "zipper_v1", "--controller", "builtin:late", "--agents", "builtin", "--budget", "2",
                  "--out", str(out), "--quiet"]) == 2
     assert f"PID {os.getppid()}" in capsys.readouterr().err
     assert not (out / "falsify.json").exists() and (out / ".tscbench.lock").read_text().split()[0] == str(os.getppid())
@@ -228,7 +228,7 @@ def test_falsify_refuses_an_out_in_use_by_a_live_run(tmp_path, capsys):
 def test_falsify_end_to_end_finds_the_corner_and_the_replay_matches_bit_for_bit(tmp_path, capsys):
     out = tmp_path / "f"
     fix = "a.x=80,a.y=-2,a.heading=0,a.v=13,b.y=2,b.heading=0,c.x=25,c.y=-2,c.heading=0,c.v=12"
-    status = main(["falsify", "zipper_v0", "--controller", f"{CTRL}:CornerB", *SHORT, "--budget", "6",
+    status = main(["falsify", "zipper_v1", "--controller", f"{CTRL}:CornerB", *SHORT, "--budget", "6",
                    "--fix", fix, "--range", "b.x=58.9:60", "--range", "b.v=14.5:15", "--seed", "0", "--cluster-radius", "1",
                    "--out", str(out), "--quiet"])
     assert status == 1
@@ -258,7 +258,7 @@ def test_an_invalid_episode_is_never_a_counterexample(tmp_path, capsys):
     and the episode is invalid: no counterexample, exit status 5 (no valid evaluation)."""
     out = tmp_path / "f"
     fix = "a.x=80,a.y=-2,a.heading=0,a.v=10,b.x=79,b.y=2,b.heading=0,c.x=78,c.y=-2,c.heading=0,c.v=15"
-    status = main(["falsify", "zipper_v0", "--controller", f"{CTRL}:CornerB", *SHORT, "--budget", "4",
+    status = main(["falsify", "zipper_v1", "--controller", f"{CTRL}:CornerB", *SHORT, "--budget", "4",
                    "--fix", fix, "--range", "b.v=10:15", "--out", str(out), "--quiet"])
     doc = json.loads((out / "falsify.json").read_text())
     assert [e["outcome"] for e in doc["evaluations_list"]] == ["invalid"] * 4
@@ -270,7 +270,7 @@ def test_an_invalid_episode_is_never_a_counterexample(tmp_path, capsys):
 
 
 def test_falsify_usage_errors(tmp_path, capsys):
-    base = ["falsify", "zipper_v0", "--controller", f"{CTRL}:CornerB", "--out", str(tmp_path / "o")]
+    base = ["falsify", "zipper_v1", "--controller", f"{CTRL}:CornerB", "--out", str(tmp_path / "o")]
     assert main(base + ["--budget", "0"]) == 2
     assert main(base + ["--budget", "2", "--range", "works_x=100:310"]) == 2  # outside the Params' range
     assert main(base + ["--budget", "2", "--range", "episode_time=0:10"]) == 2
@@ -283,14 +283,14 @@ def test_falsify_usage_errors(tmp_path, capsys):
     assert main(base + ["--budget", "2", "--range", "a.v0=10:20"]) == 2  # a is the shipped checkpoint: no desired speed
     assert "a.v0: a is driven by checkpoint:" in capsys.readouterr().err
     assert not (tmp_path / "o" / "falsify.json").exists()
-    assert main(["run", "zipper_v0", "--controller", "builtin:compliant", "--at", "b.x=abc",
+    assert main(["run", "zipper_v1", "--controller", "builtin:compliant", "--at", "b.x=abc",
                  "--out", str(tmp_path / "r")]) == 2
     assert "b.x" in capsys.readouterr().err
 
 
 def test_run_records_the_point_and_at_replays(tmp_path, capsys):
     a, b = tmp_path / "a", tmp_path / "b"
-    args = ["run", "zipper_v0", "--controller", "builtin:compliant", "--agents", "builtin", "--param", "episode_time=4",
+    args = ["run", "zipper_v1", "--controller", "builtin:compliant", "--agents", "builtin", "--param", "episode_time=4",
             "--episodes", "1", "--quiet", "--traces"]
     main(args + ["--seed", "4", "--out", str(a)])
     pt = json.loads((a / "report.json").read_text())["episodes"][0]["point"]
@@ -302,7 +302,7 @@ def test_run_records_the_point_and_at_replays(tmp_path, capsys):
 
 
 def test_the_works_position_moves_the_charts_region_and_the_scripted_traffic_follows():
-    sc = scenarios.get("zipper_v0")
+    sc = scenarios.get("zipper_v1")
     drivers = {"a": "compliant", "b": "compliant", "c": "compliant"}
     base = scenarios.ScenarioCore(sc, 1, drivers=drivers, external=())
     moved = scenarios.ScenarioCore(sc, 1, sc.params_cls(works_x=240.0), drivers=drivers, external=())
@@ -326,7 +326,7 @@ def test_the_works_position_moves_the_charts_region_and_the_scripted_traffic_fol
 
 def test_falsify_searches_the_works_position_and_the_episode_time_and_replays_them(tmp_path, capsys):
     out = tmp_path / "f"
-    status = main(["falsify", "zipper_v0", "--controller", "builtin:late", "--agents", "builtin", "--budget", "2",
+    status = main(["falsify", "zipper_v1", "--controller", "builtin:late", "--agents", "builtin", "--budget", "2",
                    "--popsize", "4", "--param", "action_repeat=2", "--range", "works_x=180:200",
                    "--range", "episode_time=11:13", "--range", "b.x=58:60", "--range", "b.v=14.5:15",
                    "--seed", "2", "--out", str(out), "--quiet"])

@@ -16,7 +16,7 @@ from tscbench.cli import main
 
 CTRL = "tests/falsify_controllers.py"
 FIX = "a.x=80,a.y=-2,a.heading=0,a.v=13,b.y=2,b.heading=0,c.x=25,c.y=-2,c.heading=0,c.v=12"
-ARGS = ["falsify", "zipper_v0", "--controller", f"{CTRL}:CornerB", "--agents", "builtin", "--param", "episode_time=10",
+ARGS = ["falsify", "zipper_v1", "--controller", f"{CTRL}:CornerB", "--agents", "builtin", "--param", "episode_time=10",
         "--param", "action_repeat=2", "--budget", "4", "--popsize", "2", "--method", "random", "--fix", FIX, "--range", "b.x=58.9:60",
         "--range", "b.v=14.5:15", "--seed", "0", "--quiet"]
 

@@ -11,7 +11,7 @@ import pytest
 import scenarios
 from scenarios import safety
 
-Z = scenarios.get("zipper_v0")
+Z = scenarios.get("zipper_v1")
 WORKS = (300.0, 360.0, 0.0, 4.0)
 
 

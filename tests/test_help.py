@@ -84,7 +84,7 @@ def test_train_defaults_are_the_config_defaults():
     from agents.sac import SACConfig
 
     fields = {f.name: f.default for f in dataclasses.fields(SACConfig)}
-    args = subparsers()["train"].parse_args(["zipper_v0"])
+    args = subparsers()["train"].parse_args(["zipper_v1"])
     pairs = {"steps": "total_steps", "num_envs": "num_envs", "gamma": "gamma", "eval_every": "eval_every",
              "eval_episodes": "eval_episodes", "updates_per_batch": "updates_per_batch", "seed": "seed"}
     for opt, field in pairs.items():

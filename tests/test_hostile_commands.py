@@ -24,7 +24,7 @@ from tsc_core.io.strictjson import NOTES, dumps_strict, loads_strict, number, sa
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-ZIP = ROOT / "agents" / "checkpoints" / "zipper_v0"
+ZIP = ROOT / "agents" / "checkpoints" / "zipper_v1"
 FAST = ["--agents", "builtin", "--param", "episode_time=0.2", "--episodes", "1"]
 ROOT_USER = os.geteuid() == 0
 
@@ -84,24 +84,24 @@ HUGE = str(2**70)
 @pytest.mark.parametrize(
     "args, needle",
     [
-        (["run", "zipper_v0", "--controller", "compliant", *FAST, "--seed", HUGE], ("--seed", "9223372036854775807", "2**70")),
-        (["run", "zipper_v0", "--controller", "compliant", *FAST, "--episodes", "100000000"], "--episodes must be an integer between 1 and 10,000,000"),
-        (["run", "zipper_v0", "--controller", "compliant", *FAST, "--workers", "100000"], "--workers must be"),
-        (["stress", "zipper_v0", "--agents", "builtin", "--episodes", "1", "--seed", "-1"], "--seed must be an integer from 0"),
-        (["stress", "zipper_v0", "--agents", "builtin", "--episodes", "1", "--seed", HUGE], ("--seed", "2**70")),
-        (["stress", "zipper_v0", "--agents", "builtin", "--episodes", "0"], "--episodes must be an integer between 1"),
-        (["stress", "zipper_v0", "--agents", "builtin", "--episodes", "1", "--workers", "0"], "--workers must be"),
-        (["stress", "zipper_v0", "--agents", "builtin", "--episodes", "1",
+        (["run", "zipper_v1", "--controller", "compliant", *FAST, "--seed", HUGE], ("--seed", "9223372036854775807", "2**70")),
+        (["run", "zipper_v1", "--controller", "compliant", *FAST, "--episodes", "100000000"], "--episodes must be an integer between 1 and 10,000,000"),
+        (["run", "zipper_v1", "--controller", "compliant", *FAST, "--workers", "100000"], "--workers must be"),
+        (["stress", "zipper_v1", "--agents", "builtin", "--episodes", "1", "--seed", "-1"], "--seed must be an integer from 0"),
+        (["stress", "zipper_v1", "--agents", "builtin", "--episodes", "1", "--seed", HUGE], ("--seed", "2**70")),
+        (["stress", "zipper_v1", "--agents", "builtin", "--episodes", "0"], "--episodes must be an integer between 1"),
+        (["stress", "zipper_v1", "--agents", "builtin", "--episodes", "1", "--workers", "0"], "--workers must be"),
+        (["stress", "zipper_v1", "--agents", "builtin", "--episodes", "1",
           "--reward-spec", "b=zipper_b*1e308;b=zipper_b@1e308,1"], ("--reward-spec", "at most 1e+06")),
-        (["eval", "zipper_v0", "--agents", str(ZIP), "--episodes", "100000000"], "--episodes must be an integer between 1 and 100,000"),
-        (["eval", "zipper_v0", "--agents", str(ZIP), "--episodes", "1", "--param", "dt=1e-6", "--param", "episode_time=1e6"],
+        (["eval", "zipper_v1", "--agents", str(ZIP), "--episodes", "100000000"], "--episodes must be an integer between 1 and 100,000"),
+        (["eval", "zipper_v1", "--agents", str(ZIP), "--episodes", "1", "--param", "dt=1e-6", "--param", "episode_time=1e6"],
          "at most 200,000 are allowed"),
-        (["eval", "zipper_v0", "--agents", str(ZIP), "--episodes", "1",
+        (["eval", "zipper_v1", "--agents", str(ZIP), "--episodes", "1",
           "--reward-spec", "b=zipper_b*1e308;b=zipper_b@1e308,1"], ("--reward-spec", "at character 12", "at most 1e+06")),
-        (["run", "zipper_v0", "--controller", "compliant", *FAST,
+        (["run", "zipper_v1", "--controller", "compliant", *FAST,
           "--reward-spec", "b=zipper_b*1e308;b=zipper_b@1e308,1"], ("--reward-spec", "at most 1e+06")),
-        (["run", "zipper_v0", "--controller", "compliant", *FAST, "--reward-spec", "delta@1e300,1"], "at most 1e+06"),
-        (["run", "zipper_v0", "--controller", "compliant", *FAST, "--reward-spec", "b=zipper_b!-1e9"], "violated value"),
+        (["run", "zipper_v1", "--controller", "compliant", *FAST, "--reward-spec", "delta@1e300,1"], "at most 1e+06"),
+        (["run", "zipper_v1", "--controller", "compliant", *FAST, "--reward-spec", "b=zipper_b!-1e9"], "violated value"),
         (["demo", "--episodes", "1", "--seed", HUGE], ("--seed", "2**70")),
         (["demo", "--episodes", "0"], "--episodes must be an integer between 1"),
         (["demo", "--episodes", "1", "--workers", "0"], "--workers must be"),
@@ -124,7 +124,7 @@ def test_arguments_are_checked_by_one_layer_before_any_work(capsys, tmp_path, no
     ],
 )
 def test_sweep_range_arithmetic_is_a_usage_error(capsys, tmp_path, no_episode, param, needle):
-    usage(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--param", param,
+    usage(capsys, "run", "zipper_v1", "--controller", "compliant", *FAST, "--param", param,
           "--out", str(tmp_path / "o"), needle=needle)
 
 
@@ -147,8 +147,8 @@ def test_the_layer_is_public_and_names_option_and_limit():
 # ----------------------------------------------------------------------------- falsify, reward-check, params
 
 
-FALS = ["falsify", "zipper_v0", "--controller", "compliant", "--agents", "builtin", "--budget", "2", "--quiet"]
-RCHK = ["reward-check", "zipper_v0", "--role", "b", "--episodes", "1", "--no-progress", "--param", "episode_time=0.2"]
+FALS = ["falsify", "zipper_v1", "--controller", "compliant", "--agents", "builtin", "--budget", "2", "--quiet"]
+RCHK = ["reward-check", "zipper_v1", "--role", "b", "--episodes", "1", "--no-progress", "--param", "episode_time=0.2"]
 
 
 @pytest.mark.parametrize(
@@ -212,7 +212,7 @@ def test_a_missing_agents_folder_is_refused_before_the_output_is_touched(capsys,
     report journal had started. (eval runs every role scripted, with a note, for a folder without
     checkpoints: tests rely on it.)"""
     nope = str(tmp_path / "nope")
-    for cmd in (["run", "zipper_v0", "--controller", "compliant", "--episodes", "1"], FALS):
+    for cmd in (["run", "zipper_v1", "--controller", "compliant", "--episodes", "1"], FALS):
         out = tmp_path / cmd[0]
         args = [a for a in cmd if a not in ("--agents", "builtin")]
         usage(capsys, *args, "--agents", nope, "--out", str(out), needle=(f"--agents {nope}", "no checkpoint for role"))
@@ -220,7 +220,7 @@ def test_a_missing_agents_folder_is_refused_before_the_output_is_touched(capsys,
 
 
 def test_a_point_value_is_bounded(capsys, tmp_path, no_episode):
-    usage(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--at", "a.x=1e300", "--out",
+    usage(capsys, "run", "zipper_v1", "--controller", "compliant", *FAST, "--at", "a.x=1e300", "--out",
           str(tmp_path / "o"), needle=("--at: a.x = 1e+300", "at most 1e+06 in magnitude"))
 
 
@@ -264,7 +264,7 @@ def test_falsify_keeps_every_finished_evaluation_and_writes_strict_json(capsys, 
 def test_reward_check_json_is_strict(capsys):
     status, out, err = cli(capsys, *RCHK, "--json")
     assert status in (0, 1), err
-    assert loads_strict(out)["scenario"] == "zipper_v0"
+    assert loads_strict(out)["scenario"] == "zipper_v1"
 
 
 @pytest.mark.parametrize(
@@ -296,18 +296,18 @@ def test_reward_check_arguments_are_checked_before_any_episode(capsys, no_episod
     ],
 )
 def test_params_arguments_are_checked_by_the_same_layer(capsys, args, needle):
-    usage(capsys, "params", "zipper_v0", *args, needle=needle)
+    usage(capsys, "params", "zipper_v1", *args, needle=needle)
 
 
 def test_params_json_is_strict(capsys):
-    status, out, _ = cli(capsys, "params", "zipper_v0", "--json")
-    assert status == 0 and loads_strict(out)["scenario"] == "zipper_v0"
+    status, out, _ = cli(capsys, "params", "zipper_v1", "--json")
+    assert status == 0 and loads_strict(out)["scenario"] == "zipper_v1"
 
 
 # ----------------------------------------------------------------------------- train
 
 
-TRAIN = ["train", "zipper_v0", "--steps", "10", "--num-envs", "1", "--eval-episodes", "1", "--final-episodes", "1"]
+TRAIN = ["train", "zipper_v1", "--steps", "10", "--num-envs", "1", "--eval-episodes", "1", "--final-episodes", "1"]
 
 
 @pytest.mark.parametrize(
@@ -379,7 +379,7 @@ def out_places(tmp: Path) -> list[tuple[str, str]]:
 
 def test_stress_out_is_checked_before_the_first_episode(capsys, tmp_path, no_episode):
     for out, needle in out_places(tmp_path):
-        usage(capsys, "stress", "zipper_v0", "--agents", "builtin", "--episodes", "1", "--out", out, needle=needle)
+        usage(capsys, "stress", "zipper_v1", "--agents", "builtin", "--episodes", "1", "--out", out, needle=needle)
 
 
 @pytest.mark.skipif(ROOT_USER, reason="root may write anywhere")
@@ -387,7 +387,7 @@ def test_stress_unwritable_out(capsys, tmp_path, no_episode):
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o555)
-    usage(capsys, "stress", "zipper_v0", "--agents", "builtin", "--episodes", "1", "--out", str(ro),
+    usage(capsys, "stress", "zipper_v1", "--agents", "builtin", "--episodes", "1", "--out", str(ro),
           needle="cannot write in the folder")
 
 
@@ -395,7 +395,7 @@ def test_run_traces_folder_is_checked_before_work(capsys, tmp_path, no_episode):
     out = tmp_path / "o"
     out.mkdir()
     (out / "traces").write_text("a file where the folder goes")
-    usage(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--traces", "--out", str(out),
+    usage(capsys, "run", "zipper_v1", "--controller", "compliant", *FAST, "--traces", "--out", str(out),
           needle="traces/: exists and is not a folder")
     assert not (out / "report.json").exists()
 
@@ -404,8 +404,8 @@ def test_an_out_in_use_by_a_live_run_is_refused_naming_its_pid(capsys, tmp_path,
     out = tmp_path / "o"
     out.mkdir()
     (out / ".tscbench.lock").write_text(f"{os.getppid()}\ntscbench run\n")
-    for cmd in (["run", "zipper_v0", "--controller", "compliant", *FAST],
-                ["stress", "zipper_v0", "--agents", "builtin", "--episodes", "1"]):
+    for cmd in (["run", "zipper_v1", "--controller", "compliant", *FAST],
+                ["stress", "zipper_v1", "--agents", "builtin", "--episodes", "1"]):
         usage(capsys, *cmd, "--out", str(out), needle=f"PID {os.getppid()}")
     assert (out / ".tscbench.lock").read_text().split()[0] == str(os.getppid())  # not taken
 
@@ -413,7 +413,7 @@ def test_an_out_in_use_by_a_live_run_is_refused_naming_its_pid(capsys, tmp_path,
 def test_a_lock_that_cannot_be_read_or_removed(capsys, tmp_path, no_episode):
     out = tmp_path / "o"
     (out / ".tscbench.lock").mkdir(parents=True)  # a folder where the lock goes: not ours to remove
-    usage(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--out", str(out),
+    usage(capsys, "run", "zipper_v1", "--controller", "compliant", *FAST, "--out", str(out),
           needle="exists and is not a regular file")
     from agents.argcheck import OutLock
 
@@ -437,7 +437,7 @@ def test_a_stale_lock_is_taken_over_with_a_warning(capsys, tmp_path):
     out = tmp_path / "o"
     out.mkdir()
     (out / ".tscbench.lock").write_text(f"{gone.pid}\ntscbench run\n")
-    status, _, err = cli(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--quiet", "--out", str(out))
+    status, _, err = cli(capsys, "run", "zipper_v1", "--controller", "compliant", *FAST, "--quiet", "--out", str(out))
     assert status in (0, 1) and "taking over a stale lock" in err and f"PID {gone.pid} is gone" in err
     assert not (out / ".tscbench.lock").exists()  # released at the end
     assert not (out / "report.episodes.jsonl").exists()  # the journal goes once report.json is complete
@@ -456,7 +456,7 @@ def test_run_keeps_every_finished_episode_when_stopped(capsys, tmp_path, monkeyp
 
     monkeypatch.setattr(bench.EpisodeRunner, "run", stop_at_3)
     out = tmp_path / "o"
-    status, _, err = cli(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST[:-1], "6", "--quiet",
+    status, _, err = cli(capsys, "run", "zipper_v1", "--controller", "compliant", *FAST[:-1], "6", "--quiet",
                          "--out", str(out))
     assert status == 143 and "SIGTERM" in err
     rep = loads_strict((out / "report.json").read_text())
@@ -484,7 +484,7 @@ def test_stress_writes_each_behaviour_as_it_finishes_and_keeps_it_on_sigterm(cap
         return real(cfg, *a, **k)
 
     monkeypatch.setattr(stress, "run_episodes", second_is_killed)
-    status, _, err = cli(capsys, "stress", "zipper_v0", "--agents", "builtin", "--episodes", "1", "--quiet",
+    status, _, err = cli(capsys, "stress", "zipper_v1", "--agents", "builtin", "--episodes", "1", "--quiet",
                          "--out", str(tmp_path / "o"))
     assert status == 143
     doc = loads_strict((tmp_path / "o" / "stress.json").read_text())
@@ -531,18 +531,18 @@ def test_report_and_checkpoint_meta_never_hold_non_finite_numbers(tmp_path):
 
 def test_every_output_parses_with_a_strict_parser(capsys, tmp_path):
     out = tmp_path / "run"
-    status, _, _ = cli(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--quiet", "--out", str(out))
+    status, _, _ = cli(capsys, "run", "zipper_v1", "--controller", "compliant", *FAST, "--quiet", "--out", str(out))
     assert status in (0, 1)
     loads_strict((out / "report.json").read_text())
-    status, _, _ = cli(capsys, "stress", "zipper_v0", "--agents", "builtin", "--episodes", "1", "--quiet",
+    status, _, _ = cli(capsys, "stress", "zipper_v1", "--agents", "builtin", "--episodes", "1", "--quiet",
                        "--behaviour", "random_actions", "--out", str(tmp_path / "st"))
     loads_strict((tmp_path / "st" / "stress.json").read_text())
-    status, line, err = cli(capsys, "eval", "zipper_v0", "--agents", str(ZIP), "--episodes", "1",
+    status, line, err = cli(capsys, "eval", "zipper_v1", "--agents", str(ZIP), "--episodes", "1",
                             "--param", "episode_time=0.5", "--reward-spec", "b=zipper_b*1e6@1e6,1e-300")
     assert status == 0, err
     loads_strict(line)
     chart = ROOT / "tsc_core" / "charts" / "zipper_rule.yaml"
-    status, _, _ = cli(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--quiet", "--traces",
+    status, _, _ = cli(capsys, "run", "zipper_v1", "--controller", "compliant", *FAST, "--quiet", "--traces",
                        "--out", str(tmp_path / "tr"))
     status, lines, _ = cli(capsys, "check", str(chart), str(tmp_path / "tr" / "traces" / "episode-000.csv"), "--json")
     for ln in lines.splitlines():
@@ -594,7 +594,7 @@ def test_a_driver_whose_constructor_exits_is_a_usage_error(capsys, tmp_path, no_
     drv = tmp_path / "drv.py"
     drv.write_text("import sys\nclass D:\n    def __init__(self):\n        sys.exit(3)\n    def act_batch(self, w, r):\n"
                    "        return None\n")
-    usage(capsys, "eval", "zipper_v0", "--agents", str(ZIP), "--episodes", "1", "--driver", f"b={drv}:D",
+    usage(capsys, "eval", "zipper_v1", "--agents", str(ZIP), "--episodes", "1", "--driver", f"b={drv}:D",
           needle=("drv.py:D", "constructing D failed: SystemExit"))
 
 
@@ -619,8 +619,8 @@ def test_a_bad_checkpoint_is_one_line_of_ours(capsys, tmp_path, no_episode, kind
         pt.write_bytes(b"")
     else:
         torch.save([1, 2, 3], pt)
-    for cmd in (["run", "zipper_v0", "--controller", "compliant", "--agents", str(agents), "--episodes", "1",
-                 "--quiet", "--out", str(tmp_path / "o")], ["eval", "zipper_v0", "--agents", str(agents), "--episodes", "1"]):
+    for cmd in (["run", "zipper_v1", "--controller", "compliant", "--agents", str(agents), "--episodes", "1",
+                 "--quiet", "--out", str(tmp_path / "o")], ["eval", "zipper_v1", "--agents", str(agents), "--episodes", "1"]):
         err = usage(capsys, *cmd, needle=(str(pt), "cannot load weights"))
         assert "weights_only=False" not in err and "trust" not in err and len(err) < 400, err
 
@@ -657,8 +657,8 @@ def test_a_hostile_checkpoint_meta_json_is_one_line_of_ours(capsys, tmp_path, no
         meta.write_bytes(json.dumps(good).encode()[:-1] + b', "note": "caf\xe9"}')  # Latin-1, not UTF-8
     else:
         meta.write_text(body)
-    for cmd in (["run", "zipper_v0", "--controller", "compliant", "--agents", str(agents), "--episodes", "1",
-                 "--quiet", "--out", str(tmp_path / "o")], ["eval", "zipper_v0", "--agents", str(agents), "--episodes", "1"]):
+    for cmd in (["run", "zipper_v1", "--controller", "compliant", "--agents", str(agents), "--episodes", "1",
+                 "--quiet", "--out", str(tmp_path / "o")], ["eval", "zipper_v1", "--agents", str(agents), "--episodes", "1"]):
         usage(capsys, *cmd, needle=(str(meta), needle))
 
 
@@ -673,7 +673,7 @@ def good_report(tmp_path_factory) -> dict:
     real = report_mod.write_report
     report_mod.write_report = functools.partial(real, max_detailed_episodes=0)
     try:
-        assert main(["run", "zipper_v0", "--controller", "late", "--agents", "builtin", "--param", "episode_time=3",
+        assert main(["run", "zipper_v1", "--controller", "late", "--agents", "builtin", "--param", "episode_time=3",
                      "--episodes", "2", "--quiet", "--out", str(out)]) in (0, 1)
     finally:
         report_mod.write_report = real

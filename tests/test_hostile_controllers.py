@@ -104,7 +104,7 @@ def tscbench(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
 )
 def test_in_process_base_exceptions_are_faults_and_the_run_goes_on(tmp_path, capsys, name, expect):
     out = tmp_path / "out"
-    status = main(["run", "zipper_v0", "--controller", f"{HC}:{name}", "--episodes", "2", "--out", str(out), *FAST])
+    status = main(["run", "zipper_v1", "--controller", f"{HC}:{name}", "--episodes", "2", "--out", str(out), *FAST])
     assert status == 3
     printed = capsys.readouterr().out
     assert "exit status 3" in printed and f"report: {out}" in printed
@@ -133,7 +133,7 @@ def test_module_that_fails_at_import_is_a_usage_error_before_any_episode(tmp_pat
     out = tmp_path / "out"
     out.mkdir()
     (out / "report.json").write_text('{"old": true}')
-    status = main(["run", "zipper_v0", "--controller", f"python:{mod}:Anything", "--episodes", "3",
+    status = main(["run", "zipper_v1", "--controller", f"python:{mod}:Anything", "--episodes", "3",
                    "--out", str(out), *FAST])
     captured = capsys.readouterr()
     assert status == 2, captured.err
@@ -154,7 +154,7 @@ def test_a_real_ctrl_c_during_the_import_still_interrupts(tmp_path, capsys):
     # handler for this test, as an interactive terminal has it
     old = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        status = main(["run", "zipper_v0", "--controller", f"python:{mod}:Anything", "--out", str(tmp_path / "o"), *FAST])
+        status = main(["run", "zipper_v1", "--controller", f"python:{mod}:Anything", "--out", str(tmp_path / "o"), *FAST])
     finally:
         signal.signal(signal.SIGINT, old)
     assert status == 130 and "interrupted" in capsys.readouterr().err
@@ -197,7 +197,7 @@ def test_keyboard_interrupt_is_not_a_fault():
 def test_no_process_of_the_group_outlives_the_run_in_process(tmp_path, capsys, mode, status, kinds, n_pids):
     pidfile = tmp_path / "pids"
     out = tmp_path / "out"
-    assert main(["run", "zipper_v0", "--controller", exec_spec(mode, pidfile), "--episodes", "2",
+    assert main(["run", "zipper_v1", "--controller", exec_spec(mode, pidfile), "--episodes", "2",
                  "--out", str(out), *FAST]) == status
     assert f"exit status {status}" in capsys.readouterr().out
     rep = assert_complete(out, 2)
@@ -238,7 +238,7 @@ def test_group_is_killed_at_close_even_after_the_leader_exited(tmp_path):
 def test_setsid_escapee_is_killed_by_the_command(tmp_path):
     pidfile = tmp_path / "pids"
     out = tmp_path / "out"
-    proc = tscbench("run", "zipper_v0", "--controller", exec_spec("setsid_escapee", pidfile), "--episodes", "2",
+    proc = tscbench("run", "zipper_v1", "--controller", exec_spec("setsid_escapee", pidfile), "--episodes", "2",
                     "--out", str(out), *FAST)
     assert proc.returncode == 1, proc.stderr
     assert_complete(out, 2)
@@ -276,7 +276,7 @@ def test_signals_keep_the_partial_report_and_kill_the_controller(tmp_path, sig, 
     pidfile = tmp_path / "pids"
     out = tmp_path / "out"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "tscbench", "run", "zipper_v0", "--controller", exec_spec("slow", pidfile),
+        [sys.executable, "-m", "tscbench", "run", "zipper_v1", "--controller", exec_spec("slow", pidfile),
          "--episodes", "50", "--out", str(out), *FAST], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True, preexec_fn=default_signals,
     )
@@ -299,7 +299,7 @@ def test_sigterm_with_workers_kills_every_controller(tmp_path):
     pidfile = tmp_path / "pids"
     out = tmp_path / "out"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "tscbench", "run", "zipper_v0", "--controller", exec_spec("ignore_term", pidfile),
+        [sys.executable, "-m", "tscbench", "run", "zipper_v1", "--controller", exec_spec("ignore_term", pidfile),
          "--episodes", "50", "--workers", "2", "--out", str(out), *FAST], cwd=ROOT, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True, preexec_fn=default_signals,
     )

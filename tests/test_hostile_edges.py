@@ -19,7 +19,7 @@ import pytest
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-ZIP = ROOT / "agents" / "checkpoints" / "zipper_v0"
+ZIP = ROOT / "agents" / "checkpoints" / "zipper_v1"
 RULE = ROOT / "tsc_core" / "charts" / "zipper_rule.yaml"
 
 
@@ -53,10 +53,10 @@ def usage(capsys, *args, needle) -> str:
 
 def commands_with_out(out) -> list[list]:
     return [
-        ["run", "zipper_v0", "--controller", "compliant", "--agents", "builtin", "--episodes", "1", "--quiet", "--out", out],
-        ["stress", "zipper_v0", "--agents", "builtin", "--episodes", "1", "--quiet", "--out", out],
-        ["falsify", "zipper_v0", "--controller", "compliant", "--agents", "builtin", "--budget", "2", "--quiet", "--out", out],
-        ["train", "zipper_v0", "--steps", "100", "--reward-check", "off", "--out", out],
+        ["run", "zipper_v1", "--controller", "compliant", "--agents", "builtin", "--episodes", "1", "--quiet", "--out", out],
+        ["stress", "zipper_v1", "--agents", "builtin", "--episodes", "1", "--quiet", "--out", out],
+        ["falsify", "zipper_v1", "--controller", "compliant", "--agents", "builtin", "--budget", "2", "--quiet", "--out", out],
+        ["train", "zipper_v1", "--steps", "100", "--reward-check", "off", "--out", out],
     ]
 
 
@@ -92,14 +92,14 @@ def test_eval_agents_that_is_a_file_is_refused(capsys, tmp_path, no_work):
     f = tmp_path / "policy.pt"
     f.write_bytes(b"")
     for agents in ("/dev/null", f):
-        usage(capsys, "eval", "zipper_v0", "--agents", agents, "--episodes", "1",
+        usage(capsys, "eval", "zipper_v1", "--agents", agents, "--episodes", "1",
               needle=(f"--agents {agents}", "exists and is not a folder"))
 
 
 @pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
 def test_non_finite_params_say_finite(capsys, no_work, value):
-    for cmd in (["eval", "zipper_v0", "--agents", ZIP, "--episodes", "1"], ["params", "zipper_v0"],
-                ["reward-check", "zipper_v0", "--episodes", "1"]):
+    for cmd in (["eval", "zipper_v1", "--agents", ZIP, "--episodes", "1"], ["params", "zipper_v1"],
+                ["reward-check", "zipper_v1", "--episodes", "1"]):
         usage(capsys, *cmd, "--param", f"works_x={value}", needle=("works_x must be a finite float", value))
 
 
@@ -121,10 +121,10 @@ def test_train_out_empty_and_drivers_when_every_role_is_trained(capsys, tmp_path
     """Found here: ``train --out ''`` trained into the working folder (Path('') is '.'), and a
     --driver when every role is trained said "no role 'b' here (roles: )"."""
     monkeypatch.chdir(tmp_path)
-    usage(capsys, "train", "zipper_v0", "--steps", "100", "--reward-check", "off", "--out", "", needle="--out is empty")
+    usage(capsys, "train", "zipper_v1", "--steps", "100", "--reward-check", "off", "--out", "", needle="--out is empty")
     assert list(tmp_path.iterdir()) == []
-    usage(capsys, "train", "zipper_v0", "--steps", "100", "--reward-check", "off", "--driver", "b=compliant",
-          "--out", tmp_path / "o", needle=("--driver 'b=compliant'", "every role of zipper_v0 is trained", "--role"))
+    usage(capsys, "train", "zipper_v1", "--steps", "100", "--reward-check", "off", "--driver", "b=compliant",
+          "--out", tmp_path / "o", needle=("--driver 'b=compliant'", "every role of zipper_v1 is trained", "--role"))
 
 
 @pytest.fixture
@@ -144,13 +144,13 @@ def test_a_pickled_checkpoint_is_one_line_in_every_command_that_loads_one(capsys
     pt = pickled_a / "a" / "policy.pt"
     ck = f"checkpoint:{pickled_a / 'a'}"
     for cmd in (
-        ["stress", "zipper_v0", "--agents", pickled_a, "--episodes", "1", "--quiet", "--out", tmp_path / "s"],
-        ["falsify", "zipper_v0", "--controller", "compliant", "--agents", pickled_a, "--budget", "2", "--quiet",
+        ["stress", "zipper_v1", "--agents", pickled_a, "--episodes", "1", "--quiet", "--out", tmp_path / "s"],
+        ["falsify", "zipper_v1", "--controller", "compliant", "--agents", pickled_a, "--budget", "2", "--quiet",
          "--out", tmp_path / "f"],
-        ["train", "zipper_v0", "--role", "b", "--steps", "100", "--reward-check", "off", "--driver", f"a={ck}",
+        ["train", "zipper_v1", "--role", "b", "--steps", "100", "--reward-check", "off", "--driver", f"a={ck}",
          "--driver", "c=compliant", "--out", tmp_path / "t"],
-        ["reward-check", "zipper_v0", "--role", "a", "--candidate", ck, "--episodes", "1"],
-        ["eval", "zipper_v0", "--agents", tmp_path / "none", "--driver", f"a={ck}", "--episodes", "1"],
+        ["reward-check", "zipper_v1", "--role", "a", "--candidate", ck, "--episodes", "1"],
+        ["eval", "zipper_v1", "--agents", tmp_path / "none", "--driver", f"a={ck}", "--episodes", "1"],
     ):
         err = usage(capsys, *cmd, needle=(str(pt), "cannot load weights"))
         assert "weights_only=False" not in err
@@ -188,7 +188,7 @@ def test_a_plugin_raising_at_import_is_a_usage_error_in_every_command(capsys, tm
                     ["train", sid, "--steps", "100", "--reward-check", "off", "--out", tmp_path / "t"]):
             usage(capsys, *cmd, needle=(f"scenario plugin {sid!r} failed to load", f"entry point {sid}", needle))
         # the shipped scenarios still load beside the broken plugin
-        assert main(["params", "zipper_v0"]) == 0
+        assert main(["params", "zipper_v1"]) == 0
         capsys.readouterr()
     finally:
         registry.REGISTRY.clear()
@@ -216,7 +216,7 @@ def test_sigterm_in_falsify_keeps_the_finished_batches(capsys, tmp_path, monkeyp
 
     monkeypatch.setattr(falsify.Evaluator, "__call__", term_in_second_batch)
     out = tmp_path / "f"
-    status = main(["falsify", "zipper_v0", "--controller", "compliant", "--agents", "builtin", "--budget", "6",
+    status = main(["falsify", "zipper_v1", "--controller", "compliant", "--agents", "builtin", "--budget", "6",
                    "--method", "random", "--popsize", "2", "--param", "episode_time=0.2", "--quiet", "--out", str(out)])
     err = capsys.readouterr().err
     assert status == 143 and "SIGTERM" in err and "Traceback" not in err
@@ -254,8 +254,8 @@ def test_sigterm_in_train_keeps_the_saved_state_and_the_log(capsys, tmp_path, mo
 
 
 @pytest.mark.parametrize("cmd", [
-    ["eval", "zipper_v0", "--agents", str(ZIP), "--episodes", "1"],
-    ["reward-check", "zipper_v0", "--role", "b", "--episodes", "1", "--json"],
+    ["eval", "zipper_v1", "--agents", str(ZIP), "--episodes", "1"],
+    ["reward-check", "zipper_v1", "--role", "b", "--episodes", "1", "--json"],
 ])
 def test_sigterm_in_eval_and_reward_check_prints_no_half_line(capsys, monkeypatch, cmd):
     """These two print one result at the end (a batch of worlds): stopped, they print nothing on
@@ -282,9 +282,9 @@ def test_eval_and_reward_check_show_progress_on_a_terminal_only(capsys, monkeypa
     stderr, when stderr is a terminal and not --quiet (reward-check's bar likewise: TTY only)."""
     import agents.run_options as run_options
 
-    ev = ["eval", "zipper_v0", "--agents", str(ZIP), "--episodes", "1", "--param", "episode_time=0.3"]
-    rc = ["reward-check", "zipper_v0", "--role", "b", "--episodes", "1", "--param", "episode_time=0.2", "--json"]
-    for cmd, bar in ((ev, "eval zipper_v0"), (rc, "reward-check zipper_v0")):
+    ev = ["eval", "zipper_v1", "--agents", str(ZIP), "--episodes", "1", "--param", "episode_time=0.3"]
+    rc = ["reward-check", "zipper_v1", "--role", "b", "--episodes", "1", "--param", "episode_time=0.2", "--json"]
+    for cmd, bar in ((ev, "eval zipper_v1"), (rc, "reward-check zipper_v1")):
         assert main(cmd) in (0, 1)
         out, err = capsys.readouterr()
         assert "%|" not in err  # not a terminal (pytest's capture): no bar

@@ -20,7 +20,7 @@ from tsc_core.io.strictjson import loads_strict
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-ZIP = ROOT / "agents" / "checkpoints" / "zipper_v0"
+ZIP = ROOT / "agents" / "checkpoints" / "zipper_v1"
 FAST = ["--agents", "builtin", "--param", "episode_time=0.2", "--episodes", "1", "--quiet"]
 
 
@@ -66,7 +66,7 @@ def no_nonfinite_strings(obj, where: str = "") -> None:
 
 
 def test_run_and_sweep_outputs_are_strict(capsys, tmp_path):
-    status, _, err = cli(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--traces",
+    status, _, err = cli(capsys, "run", "zipper_v1", "--controller", "compliant", *FAST, "--traces",
                          "--param", "collision_penalty=1,2", "--out", str(tmp_path / "sw"))
     assert status in (0, 1), err
     assert strict_tree(tmp_path / "sw") == ["report.json"]  # the journal is removed at the end
@@ -75,22 +75,22 @@ def test_run_and_sweep_outputs_are_strict(capsys, tmp_path):
 
 
 def test_stress_eval_reward_check_params_and_check_outputs_are_strict(capsys, tmp_path):
-    status, _, err = cli(capsys, "stress", "zipper_v0", "--agents", "builtin", "--episodes", "1", "--quiet",
+    status, _, err = cli(capsys, "stress", "zipper_v1", "--agents", "builtin", "--episodes", "1", "--quiet",
                          "--behaviour", "random_actions", "--out", str(tmp_path / "st"))
     assert status in (0, 1, 3), err
     assert "stress.json" in strict_tree(tmp_path / "st")
-    status, line, err = cli(capsys, "eval", "zipper_v0", "--agents", str(ZIP), "--episodes", "1", "--quiet",
+    status, line, err = cli(capsys, "eval", "zipper_v1", "--agents", str(ZIP), "--episodes", "1", "--quiet",
                             "--param", "episode_time=0.3", "--episode-returns")
     assert status == 0, err
-    assert loads_strict(line)["scenario"] == "zipper_v0" and len(line.strip().splitlines()) == 1
-    status, text, err = cli(capsys, "reward-check", "zipper_v0", "--role", "b", "--episodes", "1", "--quiet",
+    assert loads_strict(line)["scenario"] == "zipper_v1" and len(line.strip().splitlines()) == 1
+    status, text, err = cli(capsys, "reward-check", "zipper_v1", "--role", "b", "--episodes", "1", "--quiet",
                             "--param", "episode_time=0.2", "--json")
     assert status in (0, 1), err
     loads_strict(text)
-    status, text, err = cli(capsys, "params", "zipper_v0", "--json")
+    status, text, err = cli(capsys, "params", "zipper_v1", "--json")
     assert status == 0, err
     loads_strict(text)
-    cli(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--traces", "--out", str(tmp_path / "tr"))
+    cli(capsys, "run", "zipper_v1", "--controller", "compliant", *FAST, "--traces", "--out", str(tmp_path / "tr"))
     chart = ROOT / "tsc_core" / "charts" / "zipper_rule.yaml"
     status, lines, err = cli(capsys, "check", str(chart), str(tmp_path / "tr" / "traces" / "episode-000.csv"), "--json")
     assert lines.strip(), err
@@ -118,7 +118,7 @@ def test_falsify_writes_null_with_the_reason_for_non_finite_numbers(capsys, tmp_
         return results
 
     monkeypatch.setattr(falsify.Evaluator, "__call__", with_non_finite)
-    args = ["falsify", "zipper_v0", "--controller", "compliant", "--agents", "builtin", "--budget", "4", "--quiet",
+    args = ["falsify", "zipper_v1", "--controller", "compliant", "--agents", "builtin", "--budget", "4", "--quiet",
             "--method", "random", "--popsize", "2", "--param", "episode_time=0.2"]
     status, _, err = cli(capsys, *args, "--out", str(tmp_path / "crash"))
     assert status == 4, err
@@ -179,12 +179,12 @@ def test_train_outputs_are_strict(capsys, tmp_path, monkeypatch):
 def test_report_drawings_follow_the_episodes_works_x(capsys, tmp_path):
     """Issue 22: ZipperParams.works_x moves the works; report.html's chart drawings showed them at
     300 m whatever the episode ran with. The page's drawings now use the episode's own regions."""
-    status, _, err = cli(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--param", "works_x=200",
+    status, _, err = cli(capsys, "run", "zipper_v1", "--controller", "compliant", *FAST, "--param", "works_x=200",
                          "--out", str(tmp_path / "moved"))
     assert status in (0, 1), err
     page = (tmp_path / "moved" / "report.html").read_text()
     assert "works : area, x ∈ [200, 260]" in page and "x ∈ [300, 360]" not in page
-    status, _, err = cli(capsys, "run", "zipper_v0", "--controller", "compliant", *FAST, "--param", "works_x=200,250",
+    status, _, err = cli(capsys, "run", "zipper_v1", "--controller", "compliant", *FAST, "--param", "works_x=200,250",
                          "--out", str(tmp_path / "sweep"))
     page = (tmp_path / "sweep" / "report.html").read_text()
     assert "the episodes ran with other regions" in page and "x ∈ [300, 360]" in page

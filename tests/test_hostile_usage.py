@@ -30,7 +30,7 @@ def _plain_html(monkeypatch):
 
 
 def run(capsys, *args: str) -> tuple[int, str, str]:
-    status = main(["run", "zipper_v0", *args])
+    status = main(["run", "zipper_v1", *args])
     out, err = capsys.readouterr()
     return status, out, err
 
@@ -108,13 +108,13 @@ def test_bad_arguments_are_usage_errors_before_any_episode(capsys, tmp_path, no_
         ("python:/nonexistent.py:X", "no such file"),
         ("json:NoSuchName", "has no attribute"),
         ("no_such_module_xyz:X", "cannot import module"),
-        ("nonsense", "no builtin driver 'nonsense' for zipper_v0 role 'b'"),
+        ("nonsense", "no builtin driver 'nonsense' for zipper_v1 role 'b'"),
         ("python:nonsense", "expected path/to/file.py:NAME or package.module:NAME"),
         ("my_controller.py", "'my_controller.py' is not a driver name"),
         ("my_controller.py:1x", "'1x' is not a Python name"),
         ("mix:compliant+late", "not a controller under test"),
         ("checkpoint:", "checkpoint: needs a folder"),
-        (f"checkpoint:{ROOT / 'agents' / 'checkpoints' / 'zipper_v0' / 'a'}", "is for role 'a' of zipper_v0, not role 'b'"),
+        (f"checkpoint:{ROOT / 'agents' / 'checkpoints' / 'zipper_v1' / 'a'}", "is for role 'a' of zipper_v1, not role 'b'"),
         (f"checkpoint:{ROOT / 'agents' / 'checkpoints' / 'overtaking_v0' / 'ego'}", "is for overtaking_v0 role 'ego'"),
         ("", "empty"),
     ],
@@ -199,7 +199,7 @@ def test_quiet_prints_the_result_line_and_the_report(capsys, tmp_path):
 
 
 def test_role_is_case_insensitive_and_checkpoint_takes_the_file(capsys, tmp_path):
-    ckpt = ROOT / "agents" / "checkpoints" / "zipper_v0" / "b"
+    ckpt = ROOT / "agents" / "checkpoints" / "zipper_v1" / "b"
     results = []
     for i, (role, spec) in enumerate([("b", f"checkpoint:{ckpt}"), ("B", f"checkpoint:{ckpt / 'policy.pt'}")]):
         out = tmp_path / f"o{i}"

@@ -40,7 +40,7 @@ def _random_policy(core, role: str, seed: int) -> NumpyPolicy:
     n = len(names)
     weights = {"0.weight": rng.normal(0, 0.3, (16, n)), "0.bias": rng.normal(0, 0.3, 16),
                "2.weight": rng.normal(0, 0.3, (4, 16)), "2.bias": rng.normal(0, 0.3, 4)}
-    meta = CheckpointMeta(scenario="zipper_v0", role=role, observation_names=names, action_low=[-3.0, -MAX_OFFSET],
+    meta = CheckpointMeta(scenario="zipper_v1", role=role, observation_names=names, action_low=[-3.0, -MAX_OFFSET],
                           action_high=[3.0, MAX_OFFSET], hidden=[16], obs_scale=[30.0] * n, action_map=LANE_OFFSET)
     return NumpyPolicy(meta, weights)
 
@@ -48,7 +48,7 @@ def _random_policy(core, role: str, seed: int) -> NumpyPolicy:
 def test_checkpoint_single_world_path_equals_batched_and_evaluate():
     """One seeded zipper episode with lane-offset A and C: the bench's float path (act_one), the
     batched driver and :func:`agents.evaluate.evaluate` give the same trajectory bit for bit."""
-    cls = scenarios.get("zipper_v0")
+    cls = scenarios.get("zipper_v1")
     probe = scenarios.ScenarioCore(cls, 1, cls.params_cls())
     pols = {r: _random_policy(probe, r, k) for k, r in enumerate("ac")}
 
@@ -71,7 +71,7 @@ def test_checkpoint_single_world_path_equals_batched_and_evaluate():
     assert len(one) == len(batch) > 100
     for (x1, y1), (x2, y2) in zip(one, batch):
         assert np.array_equal(x1, x2) and np.array_equal(y1, y2)
-    res = evaluate("zipper_v0", {r: p.act for r, p in pols.items()}, {"b": "compliant"}, episodes=3, seed=123,
+    res = evaluate("zipper_v1", {r: p.act for r, p in pols.items()}, {"b": "compliant"}, episodes=3, seed=123,
                    lane_offset=("a", "c"))
     assert res.episodes == 3
 
@@ -81,7 +81,7 @@ def test_checkpoint_single_world_path_equals_batched_and_evaluate():
 def test_offsets_within_the_bound_keep_the_car_in_its_lane(offset, seed):
     """Holding any offset within the bound, A and C never leave the right lane's band (their
     footprints stay in y in (-4, 0): no off-road, no overlap with the works) in 20 s."""
-    cls = scenarios.get("zipper_v0")
+    cls = scenarios.get("zipper_v1")
 
     class Hold:
         def act_batch(self, core, role):

@@ -42,7 +42,7 @@ def _strip(o):
 
 
 def report(tmp_path: Path, name: str, lockstep: int, controller: str, episodes: int = 4, sweep=None, **kw) -> dict:
-    cfg = BenchConfig(scenario=kw.pop("scenario", "zipper_v0"), controller=controller, episodes=episodes, seed=11,
+    cfg = BenchConfig(scenario=kw.pop("scenario", "zipper_v1"), controller=controller, episodes=episodes, seed=11,
                       params=kw.pop("params", SHORT), agents=kw.pop("agents", "builtin"), lockstep=lockstep, **kw)
     out = tmp_path / name
     run_bench(cfg, out, quiet=True, sweep=sweep, plots="none")
@@ -96,7 +96,7 @@ def test_stacked_forward_pass_equals_single_rows():
     from agents.policy import NumpyPolicy
     from bench.lockstep import stacked_act
 
-    pol = NumpyPolicy.load(ROOT / "agents" / "checkpoints" / "zipper_v0" / "a")
+    pol = NumpyPolicy.load(ROOT / "agents" / "checkpoints" / "zipper_v1" / "a")
     rng = np.random.default_rng(0)
     obs = (rng.normal(size=(7, len(pol.meta.observation_names))) * 20).astype(np.float32)
     rows = np.array([pol.act(obs[b:b + 1])[0] for b in range(7)])
@@ -115,7 +115,7 @@ def test_falsify_batches_in_lockstep_give_the_same_search(tmp_path, capsys):
     docs = []
     for k in (1, 4):
         out = tmp_path / f"f{k}"
-        main(["falsify", "zipper_v0", "--controller", "builtin:cut_in", "--agents", "builtin", "--param", "episode_time=3",
+        main(["falsify", "zipper_v1", "--controller", "builtin:cut_in", "--agents", "builtin", "--param", "episode_time=3",
               "--budget", "8", "--popsize", "4", "--seed", "2", "--lockstep", str(k), "--out", str(out), "--quiet"])
         docs.append(_strip(json.loads((out / "falsify.json").read_text())))
     assert docs[0]["evaluations"] == 8 and docs[0] == docs[1]

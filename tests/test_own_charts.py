@@ -24,12 +24,12 @@ def test_own_charts_are_the_branches_without_q():
 
 def test_own_charts_complete_without_b_merging():
     drivers = {"a": "compliant", "c": "compliant", "b": "never"}
-    res = evaluate("zipper_v0", {}, drivers, episodes=8, seed=3)
+    res = evaluate("zipper_v1", {}, drivers, episodes=8, seed=3)
     # (the scripted c yields to a b standing at the works, so it does not pass them here: only a's)
     assert res.completed["zipper_a_own"].all() and not res.completed["zipper_a"].any()
-    both = evaluate("zipper_v0", {}, {"a": "compliant", "c": "compliant", "b": "compliant"}, episodes=8, seed=3)
+    both = evaluate("zipper_v1", {}, {"a": "compliant", "c": "compliant", "b": "compliant"}, episodes=8, seed=3)
     assert all(both.completed[c].all() for c in ("zipper_a_own", "zipper_c_own", "zipper_a", "zipper_c"))
-    cls = scenarios.get("zipper_v0")
+    cls = scenarios.get("zipper_v1")
     core = scenarios.ScenarioCore(cls, 1, cls.params_cls())
     assert {"zipper_a_own", "zipper_c_own"} <= set(core.chart_names)
     terms = {t if isinstance(t, str) else t.chart for r in "ac" for t in core.chart_terms(r)}

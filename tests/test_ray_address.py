@@ -18,8 +18,8 @@ import pytest
 import bench.falsify.ray_eval as ray_eval
 from tscbench.cli import main
 
-RUN = ["run", "zipper_v0", "--controller", "builtin:compliant", "--agents", "builtin", "--episodes", "1", "--quiet"]
-FALSIFY = ["falsify", "zipper_v0", "--controller", "builtin:compliant", "--agents", "builtin", "--budget", "2",
+RUN = ["run", "zipper_v1", "--controller", "builtin:compliant", "--agents", "builtin", "--episodes", "1", "--quiet"]
+FALSIFY = ["falsify", "zipper_v1", "--controller", "builtin:compliant", "--agents", "builtin", "--budget", "2",
            "--popsize", "2", "--method", "random", "--quiet"]
 
 

@@ -126,8 +126,8 @@ def test_render_script_with_the_shipped_agents(tmp_path):
 
     root = Path(__file__).resolve().parents[1]
     out = tmp_path / "trio.gif"
-    proc = subprocess.run([sys.executable, str(root / "scripts" / "render_episode.py"), "zipper_v0", str(out), "--seed", "3",
-                           "--agents", str(root / "agents" / "checkpoints" / "zipper_v0"), "--every", "500"],
+    proc = subprocess.run([sys.executable, str(root / "scripts" / "render_episode.py"), "zipper_v1", str(out), "--seed", "3",
+                           "--agents", str(root / "agents" / "checkpoints" / "zipper_v1"), "--every", "500"],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "checkpoint:" in proc.stdout and "'zipper_rule': 'satisfied'" in proc.stdout

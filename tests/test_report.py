@@ -49,15 +49,15 @@ def make_record(episode: int, merge: bool, faults=(), controller: str = "scripte
         i = int(np.argmax(states["b"]["x"] + 1.4 + 2.25 > 300.0))
         events.append({"t": float(t[i]), "kind": "blocked_area", "entities": ["b"]})
     return EpisodeRecord(
-        episode=episode, seed=100 + episode, scenario="zipper_v0", role_under_test="b", controller=controller,
-        policies={"a": "checkpoint:agents/checkpoints/zipper_v0-a@sha256:abcd", "c": "driver:idm"},
+        episode=episode, seed=100 + episode, scenario="zipper_v1", role_under_test="b", controller=controller,
+        policies={"a": "checkpoint:agents/checkpoints/zipper_v1-a@sha256:abcd", "c": "driver:idm"},
         dt=DT, t=t, states=states, charts={"zipper_rule": result}, rule_charts=["zipper_rule"],
         events=events, faults=list(faults), clipped_steps=3 if merge else 0,
         terminated_reason="time_limit", wall_s=1.234 + episode,
     )
 
 
-META = {"scenario": "zipper_v0", "params": {"horizon_s": 30.0, "dt": DT}, "controller": "scripted:zipper_b",
+META = {"scenario": "zipper_v1", "params": {"horizon_s": 30.0, "dt": DT}, "controller": "scripted:zipper_b",
         "seed": 100, "episodes": 2}
 RECORDS = [make_record(0, True), make_record(1, False)]
 CHARTS = {"zipper_rule": CHART}

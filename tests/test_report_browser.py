@@ -52,7 +52,7 @@ def chromium(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="module")
 def page(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("browser")
-    cfg = BenchConfig(scenario="zipper_v0", controller="tests/report_b_controllers.py:IntoWorks", role="b",
+    cfg = BenchConfig(scenario="zipper_v1", controller="tests/report_b_controllers.py:IntoWorks", role="b",
                       episodes=1, seed=2, agents="builtin")
     status, _ = run_bench(cfg, tmp / "report", quiet=True)
     assert status == 1

@@ -24,7 +24,7 @@ CTRL = "tests/report_b_controllers.py:"
 
 
 def bench(tmp_path, controller, episodes=1, params=None, **kw):
-    cfg = BenchConfig(scenario="zipper_v0", controller=controller, role="b", episodes=episodes, seed=5,
+    cfg = BenchConfig(scenario="zipper_v1", controller=controller, role="b", episodes=episodes, seed=5,
                       params=params or {"episode_time": 24.0}, agents="builtin")
     out = tmp_path / "report"
     status, summary = run_bench(cfg, out, quiet=True, **kw)
@@ -72,7 +72,7 @@ def test_stopping_b_names_q_and_the_lane_atom(tmp_path, capsys):
 
 
 def test_cut_in_names_who_is_ahead_in_the_table(tmp_path, capsys):
-    cfg = BenchConfig(scenario="zipper_v0", controller=CTRL + "CutIn", role="b", episodes=1, seed=5,
+    cfg = BenchConfig(scenario="zipper_v1", controller=CTRL + "CutIn", role="b", episodes=1, seed=5,
                       params={"episode_time": 24.0}, agents="builtin")
     status, summary = run_bench(cfg, tmp_path / "r")
     text = capsys.readouterr().out
@@ -111,7 +111,7 @@ def test_bench_traces_recheck_with_the_rule_and_a_new_chart(into_works, tmp_path
 def test_sweep_one_row_per_cell_and_the_cell_of_each_episode(tmp_path, capsys):
     fixed, swept = parse_params(["episode_time=6:10:4", "reward_period=5"])
     assert fixed == {"reward_period": 5} and swept == {"episode_time": [6, 10]}
-    cfg = BenchConfig(scenario="zipper_v0", controller=CTRL + "Stopper", role="b", episodes=2, seed=1,
+    cfg = BenchConfig(scenario="zipper_v1", controller=CTRL + "Stopper", role="b", episodes=2, seed=1,
                       params=fixed, agents="builtin")
     status, summary = run_bench(cfg, tmp_path / "r", sweep=swept)
     text = capsys.readouterr().out
@@ -137,14 +137,14 @@ def test_bad_sweeps_are_usage_errors(bad):
 
 
 def test_cli_sweep_with_a_bad_cell_exits_2(tmp_path, capsys):
-    assert main(["run", "zipper_v0", "--controller", CTRL + "Stopper", "--agents", "builtin",
+    assert main(["run", "zipper_v1", "--controller", CTRL + "Stopper", "--agents", "builtin",
                  "--param", "episode_time=5,-1", "--out", str(tmp_path / "r")]) == 2
     assert "cell 1" in capsys.readouterr().err
 
 
 def test_quiet_prints_the_result_line_and_the_report_path(tmp_path, capsys):
     out = tmp_path / "q"
-    assert main(["run", "zipper_v0", "--controller", CTRL + "Stopper", "--agents", "builtin", "--episodes", "1",
+    assert main(["run", "zipper_v1", "--controller", CTRL + "Stopper", "--agents", "builtin", "--episodes", "1",
                  "--param", "episode_time=5", "--out", str(out), "--quiet"]) == 1
     lines = capsys.readouterr().out.strip().splitlines()
     assert len(lines) == 2 and lines[0].startswith("result: FAIL") and str(out / "report.json") in lines[1]
@@ -183,12 +183,12 @@ def test_infos_carry_named_statuses():
     import scenarios
     from tsc_core import Status
 
-    env = scenarios.make("zipper_v0", controllers={"a": "compliant", "c": "compliant"})
+    env = scenarios.make("zipper_v1", controllers={"a": "compliant", "c": "compliant"})
     _, infos = env.reset(seed=0)
     st = infos["b"]["tsc"]["zipper_rule/status"]
     assert isinstance(st, Status) and st.name in {s.name for s in Status} and st == int(st)
     _, _, _, _, infos = env.step({"b": np.zeros(2, dtype=np.float32)})
     assert all(isinstance(v, Status) for k, v in infos["b"]["tsc"].items() if k.endswith("/status"))
-    flat = scenarios.make("zipper_v0", controllers={"a": "compliant", "c": "compliant"}, info_layout="flat")
+    flat = scenarios.make("zipper_v1", controllers={"a": "compliant", "c": "compliant"}, info_layout="flat")
     _, infos = flat.reset(seed=0)
     assert type(infos["b"]["tsc/zipper_rule/status"]) is int  # TorchRL's wrapper wants plain numbers

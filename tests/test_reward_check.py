@@ -19,7 +19,7 @@ from tscbench.cli import main
 # -- the degenerate drivers do what they say ------------------------------------------------------------------
 
 
-def _drive(driver, decisions: int, role: str = "a", scenario: str = "zipper_v0", B: int = 3, seed: int = 7):
+def _drive(driver, decisions: int, role: str = "a", scenario: str = "zipper_v1", B: int = 3, seed: int = 7):
     """Per decision: role's (v, y, offroad) in every world, until the first world ends."""
     sc = scenarios.get(scenario)
     drivers = {r: make_driver("compliant", scenario, r) for r in sc.roles}
@@ -59,7 +59,7 @@ def test_throttle_accelerates_at_the_limit():
     assert (v[-1] - v[0] > 0.9 * lim.a_max * 3.9).all()
 
 
-@pytest.mark.parametrize("role,scenario", [("a", "zipper_v0"), ("b", "zipper_v0"), ("ego", "overtaking_v0")])
+@pytest.mark.parametrize("role,scenario", [("a", "zipper_v1"), ("b", "zipper_v1"), ("ego", "overtaking_v0")])
 def test_offroad_leaves_the_road(role, scenario):
     for seed in (1, 2, 3):
         _, _, off, _ = _drive(Offroad(), 100, role, scenario, B=1, seed=seed)
@@ -79,10 +79,10 @@ def test_random_is_uniform_in_the_action_box_and_seeded():
 def test_degenerate_names_are_driver_specs_of_every_role():
     for name, driver in GENERIC.items():
         assert make_driver(name, "overtaking_v0", "ego") is driver
-        assert make_driver(f"builtin:{name}", "zipper_v0", "c") is driver
-    assert type(make_driver("compliant", "zipper_v0", "a")).__name__ == "ZipperA"  # declared names come first
+        assert make_driver(f"builtin:{name}", "zipper_v1", "c") is driver
+    assert type(make_driver("compliant", "zipper_v1", "a")).__name__ == "ZipperA"  # declared names come first
     with pytest.raises(ControllerSpecError, match="known: compliant, reactive; degenerate, for every role: stand, crawl"):
-        make_driver("nope", "zipper_v0", "a")
+        make_driver("nope", "zipper_v1", "a")
 
 
 # -- the arithmetic -----------------------------------------------------------------------------------
@@ -254,7 +254,7 @@ def test_exit_2_unknown_scenario(capsys):
 
 
 def test_candidate_needs_its_role_when_several_are_checked(capsys):
-    status = main(["reward-check", "zipper_v0", "--role", "a", "--role", "c", "--candidate", "compliant"])
+    status = main(["reward-check", "zipper_v1", "--role", "a", "--role", "c", "--candidate", "compliant"])
     assert status == 2 and "say which role it drives" in capsys.readouterr().err
 
 
@@ -307,7 +307,7 @@ def _shipped_roles() -> dict[str, list[str]]:
 
 
 def test_there_are_shipped_checkpoints_to_check():
-    assert {"zipper_v0", "overtaking_v0", "overtaking_oncoming_v0"} <= set(_shipped_roles())
+    assert {"zipper_v1", "overtaking_v0", "overtaking_oncoming_v0"} <= set(_shipped_roles())
 
 
 @pytest.mark.slow

@@ -27,7 +27,7 @@ def _closing_actions(n: int) -> np.ndarray:
 @pytest.mark.parametrize("worlds", [1, 3])  # 1: the single-world path (compute_one)
 def test_cost_is_eq3_clipped_to_zero_on_a_closing_trace(worlds):
     spec = "a=zipper_safe_a:paper; a=zipper_safe_a:cost; c=zipper_safe_c:paper; c=zipper_safe_c:cost"
-    core = scenarios.make_batched("zipper_v0", worlds, drivers={"b": "compliant"}, reward=spec, reward_period=1)
+    core = scenarios.make_batched("zipper_v1", worlds, drivers={"b": "compliant"}, reward=spec, reward_period=1)
     core.reset(seed=3)
     seen = set()
     for _ in range(60):
@@ -49,7 +49,7 @@ def test_discounted_delta_is_potential_based_shaping(worlds):
     so its discounted sum telescopes to G^T * level_T - level_0."""
     g = 0.9
     spec = f"a=zipper_a@2,300~0.5,1:delta^{g}!0; a=zipper_a@2,300~0.5,1!0"
-    core = scenarios.make_batched("zipper_v0", worlds, drivers={"b": "compliant"}, reward=spec, reward_period=1)
+    core = scenarios.make_batched("zipper_v1", worlds, drivers={"b": "compliant"}, reward=spec, reward_period=1)
     core.reset(seed=5)
     act = np.zeros((worlds, 2, 2))
     act[:, :, 0] = 1.0
@@ -66,9 +66,9 @@ def test_discounted_delta_is_potential_based_shaping(worlds):
     discounted = sum(g ** t * pays[t] for t in range(T))
     np.testing.assert_allclose(discounted, g ** T * levels[-1] - level0, rtol=0, atol=1e-9)
     # G = 1 is the plain delta, bit for bit
-    plain = scenarios.make_batched("zipper_v0", worlds, drivers={"b": "compliant"},
+    plain = scenarios.make_batched("zipper_v1", worlds, drivers={"b": "compliant"},
                                    reward="a=zipper_a@2,300~0.5,1:delta!0", reward_period=1)
-    one = scenarios.make_batched("zipper_v0", worlds, drivers={"b": "compliant"},
+    one = scenarios.make_batched("zipper_v1", worlds, drivers={"b": "compliant"},
                                  reward="a=zipper_a@2,300~0.5,1:delta^1!0", reward_period=1)
     plain.reset(seed=5)
     one.reset(seed=5)
@@ -79,7 +79,7 @@ def test_discounted_delta_is_potential_based_shaping(worlds):
 
 
 def test_existing_spec_strings_keep_their_terms_and_records():
-    config = json.loads((CHECKPOINTS / "zipper_v0" / "a" / "meta.json").read_text())["config"]
+    config = json.loads((CHECKPOINTS / "zipper_v1" / "a" / "meta.json").read_text())["config"]
     text = "a=zipper_a@2,300~0.5,1!0; a=zipper_script!0; a=zipper_safe_a:paper!0"
     spec = RewardSpec.parse(text)
     assert spec.to_dict()["terms"]["a"] == config["chart_rewards"]["a"]  # no new keys in old records
@@ -118,11 +118,11 @@ def test_max_brake_bounds_the_trained_policies_braking():
     """``--max-brake M`` (CoreEnv ``max_brake``): the normalised action -1 brakes at M, not the vehicle's 6."""
     from agents.torchrl_env import CoreEnv
 
-    env = CoreEnv("zipper_v0", 1, ["a", "c"], drivers={"b": "compliant"}, max_brake=3.0)
+    env = CoreEnv("zipper_v1", 1, ["a", "c"], drivers={"b": "compliant"}, max_brake=3.0)
     assert env.vehicle_low[0] == -3.0 and env.vehicle_high[0] == env.core.limits.a_max
-    assert CoreEnv("zipper_v0", 1, ["a", "c"], drivers={"b": "compliant"}).vehicle_low[0] == env.core.limits.a_min
+    assert CoreEnv("zipper_v1", 1, ["a", "c"], drivers={"b": "compliant"}).vehicle_low[0] == env.core.limits.a_min
     with pytest.raises(ValueError, match="max_brake"):
-        CoreEnv("zipper_v0", 1, ["a", "c"], drivers={"b": "compliant"}, max_brake=7.0)
+        CoreEnv("zipper_v1", 1, ["a", "c"], drivers={"b": "compliant"}, max_brake=7.0)
 
 
 def test_acceptance_bonus_is_paid_once_when_the_chart_completes():

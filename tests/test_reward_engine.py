@@ -40,17 +40,17 @@ def test_core_rewards_are_the_recorded_ones(case):
 
 def test_shipped_checkpoints_load_the_reward_they_were_trained_with():
     specs = {f"{s}/{r}": RewardSpec.from_checkpoint_config(_meta(s, r), f"{s}/{r}") for s, r in
-             [("overtaking_v0", "ego"), ("zipper_v0", "a"), ("zipper_v0", "b"), ("zipper_v0", "c"),
+             [("overtaking_v0", "ego"), ("zipper_v1", "a"), ("zipper_v1", "b"), ("zipper_v1", "c"),
               ("overtaking_oncoming_v0", "ego")]}
     assert specs["overtaking_v0/ego"] == RewardSpec() and specs["overtaking_oncoming_v0/ego"] == RewardSpec()
-    assert specs["zipper_v0/a"] == specs["zipper_v0/c"] == RewardSpec.parse(
+    assert specs["zipper_v1/a"] == specs["zipper_v1/c"] == RewardSpec.parse(
         "a=zipper_a@2,300~0.5,1!0; a=zipper_script!0; a=zipper_safe_a:paper!0;"
         " c=zipper_c@2,300~0.5,1!0; c=zipper_script!0; c=zipper_safe_c:paper!0")
-    assert specs["zipper_v0/b"] == RewardSpec.parse("b=zipper_b@2,300~0.5,1!0; b=zipper_script!0")
+    assert specs["zipper_v1/b"] == RewardSpec.parse("b=zipper_b@2,300~0.5,1!0; b=zipper_script!0")
     # the options of the shipped a/c command map to the same spec
-    cmd = _meta("zipper_v0", "a")["command"].split()
+    cmd = _meta("zipper_v1", "a")["command"].split()
     items = [cmd[i + 1] for i, w in enumerate(cmd) if w == "--chart-reward"]
-    assert RewardSpec.from_options("progress", "level", 0.5, 30.0, items, violated=0.0) == specs["zipper_v0/a"]
+    assert RewardSpec.from_options("progress", "level", 0.5, 30.0, items, violated=0.0) == specs["zipper_v1/a"]
     # a record written now reads back the same
     for spec in specs.values():
         assert RewardSpec.from_checkpoint_config({"reward": spec.to_dict()}) == spec
@@ -58,11 +58,11 @@ def test_shipped_checkpoints_load_the_reward_they_were_trained_with():
 
 def test_every_term_is_in_the_pettingzoo_infos():
     spec = "b=zipper_b@2,300~0.5,1!0; b=zipper_script*2:delta; b=zipper_script; b=zipper_safe_a:paper"
-    env = scenarios.make("zipper_v0", reward=spec, reward_period=1, action_repeat=5,
+    env = scenarios.make("zipper_v1", reward=spec, reward_period=1, action_repeat=5,
                          controllers={"a": "compliant", "c": "compliant"})
     from scenarios.drivers import lookup
 
-    driver = lookup("zipper_v0", "b", "compliant")
+    driver = lookup("zipper_v1", "b", "compliant")
     obs, infos = env.reset(seed=4)
     names = env.core.term_names("b")
     assert names == ("zipper_b", "zipper_script", "zipper_script#2", "zipper_safe_a", "collision", "offroad",
@@ -87,8 +87,8 @@ def test_every_term_is_in_the_pettingzoo_infos():
 
 
 def test_default_spec_keeps_the_core_terms():
-    core = scenarios.make_batched("zipper_v0", 2, drivers={"b": "compliant"})
-    plain = scenarios.make_batched("zipper_v0", 2, drivers={"b": "compliant"}, reward="")
+    core = scenarios.make_batched("zipper_v1", 2, drivers={"b": "compliant"})
+    plain = scenarios.make_batched("zipper_v1", 2, drivers={"b": "compliant"}, reward="")
     assert core.reward_spec == plain.reward_spec == RewardSpec()
     for r in core.roles:
         assert core.term_names(r) == tuple(core.scenario.reward_charts.get(r, ())) + (
@@ -102,7 +102,7 @@ def test_masked_reset_restarts_the_delta_level():
     import copy
 
     spec = "a=zipper_a@2,300~0.5,1:delta; c=zipper_c:delta; c=zipper_script!0"
-    core = scenarios.make_batched("zipper_v0", 3, drivers={"b": "compliant"}, reward=spec, reward_period=1)
+    core = scenarios.make_batched("zipper_v1", 3, drivers={"b": "compliant"}, reward=spec, reward_period=1)
     core.reset(seed=1)
     act = np.zeros((3, 2, 2))
     act[..., 0] = 1.0
@@ -110,7 +110,7 @@ def test_masked_reset_restarts_the_delta_level():
         core.step(act)
     rng = copy.deepcopy(core._rngs[1])
     core.reset(mask=np.array([False, True, False]))
-    one = scenarios.make_batched("zipper_v0", 1, drivers={"b": "compliant"}, reward=spec, reward_period=1)
+    one = scenarios.make_batched("zipper_v1", 1, drivers={"b": "compliant"}, reward=spec, reward_period=1)
     one._rngs[0] = rng
     one.reset()
     assert np.array_equal(one._buf[0], core._buf[1])
@@ -169,13 +169,13 @@ def test_bad_spec_texts_are_clear_errors(text, match):
 
 
 def test_spec_errors_name_the_scenario_chart_or_role():
-    with pytest.raises(RewardSpecError, match="zipper_v0 has no chart 'nope'"):
-        scenarios.make_batched("zipper_v0", 1, drivers={"b": "compliant"}, reward="a=nope")
-    with pytest.raises(RewardSpecError, match="zipper_v0 has no role 'z'"):
-        scenarios.make_batched("zipper_v0", 1, drivers={"b": "compliant"}, reward="z=zipper_a")
+    with pytest.raises(RewardSpecError, match="zipper_v1 has no chart 'nope'"):
+        scenarios.make_batched("zipper_v1", 1, drivers={"b": "compliant"}, reward="a=nope")
+    with pytest.raises(RewardSpecError, match="zipper_v1 has no role 'z'"):
+        scenarios.make_batched("zipper_v1", 1, drivers={"b": "compliant"}, reward="z=zipper_a")
     with pytest.raises(RewardSpecError, match="hold bonus .* needs a sequence of nodes"):
-        scenarios.make_batched("zipper_v0", 1, drivers={"b": "compliant"}, reward="a=zipper_rule~1")
+        scenarios.make_batched("zipper_v1", 1, drivers={"b": "compliant"}, reward="a=zipper_rule~1")
     with pytest.raises(RewardSpecError, match="'zipper_script:paper' of a: zipper_script: the paper's reward"):
-        scenarios.make_batched("zipper_v0", 1, drivers={"b": "compliant"}, reward="a=zipper_script:paper")
+        scenarios.make_batched("zipper_v1", 1, drivers={"b": "compliant"}, reward="a=zipper_script:paper")
     with pytest.raises(RewardSpecError, match="meta.json: chart_rewards of a"):
         RewardSpec.from_checkpoint_config({"chart_rewards": {"a": [{"chart": "x", "colour": 1}]}})

@@ -15,7 +15,7 @@ SPEC = "a=zipper_a*2@2,300~0.5,1!0; a=zipper_script!0; b=zipper_b:delta^0.99; c=
 
 def test_rows_are_the_terms_the_core_pays():
     spec = RewardSpec.parse(SPEC)
-    core = scenarios.make_batched("zipper_v0", 1, reward=spec)
+    core = scenarios.make_batched("zipper_v1", 1, reward=spec)
     rows = explain_rows(spec, core)
     assert [(r, n) for r, n, *_ in rows] == [(r, n) for r in core.roles for n in core.term_names(r)]
     by = {(r, n): (w, text, rule) for r, n, w, text, rule in rows}
@@ -49,7 +49,7 @@ def test_explain_needs_the_core_of_its_spec():
 
 
 def test_cli_prints_the_table(capsys):
-    assert main(["reward-spec", "zipper_v0", SPEC, "--param", "reward_period=2"]) == 0
+    assert main(["reward-spec", "zipper_v1", SPEC, "--param", "reward_period=2"]) == 0
     out = capsys.readouterr().out
     lines = out.splitlines()
     assert "reward_period 2" in lines[0]
@@ -60,10 +60,10 @@ def test_cli_prints_the_table(capsys):
 
 @pytest.mark.parametrize("args, msg", [
     (["nope_v0"], "unknown scenario 'nope_v0'"),
-    (["zipper_v0", "a=zipper_a*inf"], "SPEC 'a=zipper_a*inf': at character 12"),
-    (["zipper_v0", "a=nochart"], "zipper_v0 has no chart 'nochart'"),
-    (["zipper_v0", "--param", "reward_period=0"], "reward_period"),
-    (["zipper_v0", "--param", "reward_period=1,2"], "no sweeps"),
+    (["zipper_v1", "a=zipper_a*inf"], "SPEC 'a=zipper_a*inf': at character 12"),
+    (["zipper_v1", "a=nochart"], "zipper_v1 has no chart 'nochart'"),
+    (["zipper_v1", "--param", "reward_period=0"], "reward_period"),
+    (["zipper_v1", "--param", "reward_period=1,2"], "no sweeps"),
 ])
 def test_cli_bad_input_is_a_usage_error(args, msg, capsys):
     assert main(["reward-spec", *args]) == 2

@@ -24,7 +24,7 @@ OT = scenarios.get("overtaking_v0")
 def test_centres_and_bounds():
     assert action_centres(OT, ROAD_POSITION).tolist() == [0.0]
     assert default_bound(OT, ROAD_POSITION) == pytest.approx(2.8)  # 4 m half road less 1.2 m
-    zipper = scenarios.get("zipper_v0")
+    zipper = scenarios.get("zipper_v1")
     assert action_centres(zipper, LANE_OFFSET).tolist() == [-2.0, 2.0]
     with pytest.raises(ValueError, match="declares no lanes"):
         default_bound(OT, LANE_OFFSET, "overtaking_v0")

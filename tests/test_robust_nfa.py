@@ -211,13 +211,13 @@ def test_zipper_script_pass_equals_bisection_on_generated_traces(trace, seed):
 
 @functools.lru_cache(maxsize=1)
 def sim_traces():
-    """Whole zipper_v0 episodes of the scripted drivers (compliant, and b cutting in / merging
+    """Whole zipper_v1 episodes of the scripted drivers (compliant, and b cutting in / merging
     late), each world's signals up to its end."""
     import scenarios
 
     out = []
     for b in ("compliant", "cut_in", "late"):
-        core = scenarios.make_batched("zipper_v0", 2, drivers={"a": "compliant", "b": b, "c": "compliant"})
+        core = scenarios.make_batched("zipper_v1", 2, drivers={"a": "compliant", "b": b, "c": "compliant"})
         core.reset(seed=100)
         rows = [{k: np.array(v) for k, v in core.signals.items()}]
         done, ends = np.zeros(2, dtype=bool), np.zeros(2, dtype=int)

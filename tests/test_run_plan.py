@@ -48,7 +48,7 @@ def counts(monkeypatch):
 
 
 def _cfg(**kw) -> BenchConfig:
-    return BenchConfig(**{"scenario": "zipper_v0", "controller": "compliant", "agents": "builtin", "episodes": 2,
+    return BenchConfig(**{"scenario": "zipper_v1", "controller": "compliant", "agents": "builtin", "episodes": 2,
                           "params": SHORT, **kw})
 
 
@@ -121,7 +121,7 @@ def test_the_plan_pickles_by_scenario_id_and_holds_the_resolved_pieces():
     assert plan.controller.form == "builtin" and plan.reward.given == "delta"
     assert plan.reward_meta["given"] == "delta" and set(plan.described) == {"a", "c"}
     state = plan.__getstate__()
-    assert state["sc"] == "zipper_v0"
+    assert state["sc"] == "zipper_v1"
     again = pickle.loads(pickle.dumps(plan.cell(1)))
     assert again.sc is plan.sc and again.cfg.cell == 1 and again.params == plan.cells[1].params
     with pytest.raises(ValueError, match="one cell"):

@@ -46,7 +46,7 @@ def test_chart_files_come_from_the_declared_mapping():
         files = sc.chart_files()
         assert set(sc.chart_paths) <= set(files), sid
         assert files is not sc.chart_files() and files == sc.chart_files()  # a copy of one cached load
-    z = scenarios.get("zipper_v0")
+    z = scenarios.get("zipper_v1")
     assert list(z.chart_files()) == ["zipper_rule", "zipper_script", "zipper_a", "zipper_b", "zipper_c",
                                      "zipper_safe_a", "zipper_safe_c", "zipper_flow_a", "zipper_flow_c",
                                      "zipper_speed_a", "zipper_speed_c", "zipper_resume_a", "zipper_resume_c",
@@ -55,7 +55,7 @@ def test_chart_files_come_from_the_declared_mapping():
         type("Bad", (z,), {"chart_paths": {"x": ""}}).chart_files()
 
 
-@pytest.mark.parametrize("sid", ["overtaking_v0", "overtaking_oncoming_v0", "zipper_v0"])
+@pytest.mark.parametrize("sid", ["overtaking_v0", "overtaking_oncoming_v0", "zipper_v1"])
 def test_each_builtin_scenario_is_one_package(sid):
     sc = scenarios.get(sid)
     pkg = importlib.import_module(sc.__module__)

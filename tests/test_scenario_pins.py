@@ -2,7 +2,7 @@
 digest of each declared chart file (issue 23).
 
 A scenario id promises its observations and rewards: the shipped checkpoints (their ``meta.json``
-records the observation names) and every report name it. ``zipper_v0`` changed its observation
+records the observation names) and every report name it. ``zipper_v1`` changed its observation
 and its reward charts twice under the same id (the version history in :mod:`scenarios.zipper`);
 from here on such a change fails this test. To change a scenario on purpose: give it a new id
 (``name_vN+1``), say in its doc page's version history what changed, and pin the new id here
@@ -76,7 +76,7 @@ PINS = {
             ['collision', 'offroad'],
         ),
     },
-    'zipper_v0': {
+    'zipper_v1': {
         'a': (
             [
                 'margin[right_lane.y_min < a.y]',
@@ -190,7 +190,7 @@ CHART_DIGESTS = {
         'overtaking': '6dfee3e019bd9179',
         'overtaking_oncoming_rule': '4f1d7ed607b6aa57',
     },
-    'zipper_v0': {
+    'zipper_v1': {
         'zipper_rule': '1abf78bdb4e47094',
         'zipper_script': 'af1fc9dc95cad57c',
         'zipper_safe_a': '5c73cc30e37637b8',

@@ -58,7 +58,7 @@ def fake_dist(site: Path, name: str, entry: str) -> None:
 
 
 def test_builtin_declarations():
-    for sid in ("overtaking_v0", "overtaking_oncoming_v0", "zipper_v0"):
+    for sid in ("overtaking_v0", "overtaking_oncoming_v0", "zipper_v1"):
         cls = scenarios.get(sid)
         registry.check_declaration(cls)
         assert "compliant" in cls.drivers[cls.role_under_test]
@@ -66,13 +66,13 @@ def test_builtin_declarations():
         files = cls.chart_files()
         assert set(cls.rule_charts) <= set(files)
         assert {c for cs in cls.reward_charts.values() for c in cs} <= set(files)
-    assert scenarios.get("zipper_v0").role_under_test == "b"
+    assert scenarios.get("zipper_v1").role_under_test == "b"
     assert scenarios.get("overtaking_oncoming_v0").role_under_test == "ego"
 
 
 def test_drivers_table_reads_the_declarations():
-    assert DRIVERS["zipper_v0"]["b"]["late"] is scenarios.get("zipper_v0").drivers["b"]["late"]
-    assert set(DRIVERS) >= {"overtaking_v0", "overtaking_oncoming_v0", "zipper_v0"}
+    assert DRIVERS["zipper_v1"]["b"]["late"] is scenarios.get("zipper_v1").drivers["b"]["late"]
+    assert set(DRIVERS) >= {"overtaking_v0", "overtaking_oncoming_v0", "zipper_v1"}
     assert DRIVERS.get("nope_v0", {}) == {}
     assert lookup(scenarios.get("overtaking_v0"), "ego", "never_rejoins") is lookup("overtaking_v0", "ego", "never_rejoins")
     with pytest.raises(ValueError, match="known: compliant, impatient, never_rejoins"):
@@ -85,9 +85,9 @@ def test_bench_role_under_test_comes_from_the_declaration(clean_registry):
     from bench.config import BenchConfig, scenario_role
 
     assert scenario_role(BenchConfig("overtaking_oncoming_v0", "builtin:compliant"))[1] == "ego"
-    assert scenario_role(BenchConfig("zipper_v0", "builtin:compliant"))[1] == "b"
+    assert scenario_role(BenchConfig("zipper_v1", "builtin:compliant"))[1] == "b"
 
-    class Swapped(scenarios.get("zipper_v0")):
+    class Swapped(scenarios.get("zipper_v1")):
         id = "zipper_swapped_v0"
         role_under_test = "c"
 
@@ -192,7 +192,7 @@ def test_broken_plugins_are_reported_clearly(clean_registry, tmp_path, monkeypat
     assert "broken_v0" in scenarios.ids()
     with pytest.raises(scenarios.ScenarioPluginError, match=match):
         scenarios.get("broken_v0")
-    assert scenarios.get("zipper_v0")  # the others are unaffected
+    assert scenarios.get("zipper_v1")  # the others are unaffected
     assert "broken_v0" not in scenarios.REGISTRY
 
 
@@ -204,3 +204,19 @@ def test_broken_plugin_on_the_command_line_is_a_usage_error(tmp_path):
     assert "scenario plugin 'broken_v0' failed to load" in res.stderr and "No module named" in res.stderr
     unknown = _tscbench(["run", "nope_v0", "--controller", "builtin:compliant", "--quiet"], tmp_path / "site", tmp_path)
     assert unknown.returncode == 2 and "unknown scenario 'nope_v0'" in unknown.stderr and "broken_v0" in unknown.stderr
+
+
+def test_retired_zipper_v0_is_refused_with_the_new_id():
+    import scenarios
+    from scenarios.registry import UnknownScenario
+
+    with pytest.raises(UnknownScenario, match=r"'zipper_v0' is retired: it is zipper_v1"):
+        scenarios.get("zipper_v0")
+    assert "zipper_v0" not in scenarios.registry.ids()
+
+
+def test_retired_id_on_the_command_line_is_a_usage_error(capsys):
+    from tscbench.cli import main
+
+    assert main(["params", "zipper_v0"]) == 2
+    assert "zipper_v1" in capsys.readouterr().err

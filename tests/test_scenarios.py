@@ -257,9 +257,9 @@ def test_reward_period_and_safety_terms():
         ("overtaking_v0", {"other_speed": -1.0}, "other_speed"),
         ("overtaking_v0", {"other_sped": 1.0}, "unknown parameter"),
         ("overtaking_v0", {"reward_mode": "fancy"}, "reward_mode"),
-        ("zipper_v0", {"dt": 0.0}, "dt"),
-        ("zipper_v0", {"action_repeat": 1.5}, "action_repeat"),
-        ("zipper_v0", {"end_when_decided": 1}, "end_when_decided"),
+        ("zipper_v1", {"dt": 0.0}, "dt"),
+        ("zipper_v1", {"action_repeat": 1.5}, "action_repeat"),
+        ("zipper_v1", {"end_when_decided": 1}, "end_when_decided"),
     ],
 )
 def test_params_validation(sid, kwargs, match):
@@ -275,7 +275,7 @@ def test_unknown_scenario_lists_known():
 def test_episode_length_and_action_repeat():
     core = scenarios.make_batched("overtaking_v0", 1, action_repeat=5, other_speed=10.0)
     assert core.max_steps == 400 and np.isclose(core.dt, 0.1)
-    assert scenarios.make_batched("zipper_v0", 1).max_steps == 2000
+    assert scenarios.make_batched("zipper_v1", 1).max_steps == 2000
 
 
 @pytest.mark.parametrize("sid", IDS)

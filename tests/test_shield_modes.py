@@ -18,7 +18,7 @@ from bench.run import EpisodeRunner
 from tscbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = ROOT / "agents" / "checkpoints" / "zipper_v0"
+SHIPPED = ROOT / "agents" / "checkpoints" / "zipper_v1"
 
 
 def _undeclared(tmp_path: Path) -> Path:
@@ -50,20 +50,20 @@ def test_the_runner_deploys_the_traffic_by_mode(tmp_path):
     undeclared = str(_undeclared(tmp_path))
     for agents, mode, shielded in ((None, "declared", True), (None, "off", False),
                                    (undeclared, "declared", False), (undeclared, "rss", True)):
-        runner = EpisodeRunner(BenchConfig("zipper_v0", "builtin:compliant", episodes=1, agents=agents, shield=mode))
+        runner = EpisodeRunner(BenchConfig("zipper_v1", "builtin:compliant", episodes=1, agents=agents, shield=mode))
         try:
             for r in ("a", "c"):
                 assert isinstance(runner.drivers[r], ShieldedDriver) is shielded, (agents, mode, r)
         finally:
             runner.close()
     with pytest.raises(BenchError, match="unknown"):
-        EpisodeRunner(BenchConfig("zipper_v0", "builtin:compliant", shield="sometimes"))
+        EpisodeRunner(BenchConfig("zipper_v1", "builtin:compliant", shield="sometimes"))
     with pytest.raises(BenchError, match="apply to checkpoint traffic"):
-        EpisodeRunner(BenchConfig("zipper_v0", "builtin:compliant", agents="builtin", shield="off"))
+        EpisodeRunner(BenchConfig("zipper_v1", "builtin:compliant", agents="builtin", shield="off"))
 
 
 def test_stress_and_run_cli_take_the_shield_flags(tmp_path, capsys):
-    base = ["stress", "zipper_v0", "--episodes", "1", "--seed", "11", "--behaviour", "brake3_twice", "--quiet"]
+    base = ["stress", "zipper_v1", "--episodes", "1", "--seed", "11", "--behaviour", "brake3_twice", "--quiet"]
     docs = {}
     for flag in ("", "--no-shield"):
         out = tmp_path / (flag or "declared")
@@ -80,7 +80,7 @@ def test_stress_and_run_cli_take_the_shield_flags(tmp_path, capsys):
     assert "apply to checkpoint traffic" in capsys.readouterr().err
 
     out = tmp_path / "run"
-    main(["run", "zipper_v0", "--controller", "builtin:compliant", "--episodes", "1", "--seed", "11",
+    main(["run", "zipper_v1", "--controller", "builtin:compliant", "--episodes", "1", "--seed", "11",
           "--agents", str(_undeclared(tmp_path)), "--shield", "--out", str(out), "--quiet"])
     report = json.loads((out / "report.json").read_text())
     assert report["meta"]["shield"] == "rss"
@@ -102,7 +102,7 @@ def test_standstill_gap_keeps_a_follower_off_a_standing_car():
         def act_batch(self, world, role):
             return np.tile([1.0, 0.0], (len(world.t), 1))
 
-    sc = scenarios.get("zipper_v0")
+    sc = scenarios.get("zipper_v1")
     core = scenarios.ScenarioCore(sc, 2, sc.params_cls(), external=("a", "b"), drivers={"c": "compliant"})
     core.reset(seed=0)
     core._buf[:, :4, core.role_index["b"]] = [[55.7, -2.0, 0.0, 0.0], [57.5, -2.0, 0.0, 0.0]]  # gaps 1.2, 3.0 m

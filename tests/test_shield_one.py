@@ -127,7 +127,7 @@ def test_seeded_bench_episodes_single_world_equal_batched_and_no_fallback(contro
     from bench.config import BenchConfig
     from bench.run import EpisodeRunner
 
-    cfg = BenchConfig(scenario="zipper_v0", controller=controller, episodes=2, params={"episode_time": 16.0})
+    cfg = BenchConfig(scenario="zipper_v1", controller=controller, episodes=2, params={"episode_time": 16.0})
     fast, slow = EpisodeRunner(cfg), EpisodeRunner(cfg)
     slow.core._driver_one = [(r, i, d, None) for r, i, d, _ in slow.core._driver_one]  # the batched drivers
     try:

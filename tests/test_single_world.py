@@ -304,7 +304,7 @@ def test_compute_one_with_tables_computed_on_demand():
     not a list): compute_one reads it as compute does, float32 values included."""
     from tsc_core.evaluation.rewards import OnDemand
 
-    cls = scenarios.REGISTRY["zipper_v0"]
+    cls = scenarios.REGISTRY["zipper_v1"]
     rng = np.random.default_rng(4)
     for dtype in (np.float64, np.float32):
         core = ScenarioCore(cls, 1, cls.params_cls.from_kwargs(reward_period=1), lean=False)

@@ -116,7 +116,7 @@ def test_replayed_transition_records_a_first_violation():
     """An episode in which a chart is violated for good, run again after another one: its steps
     are replayed from the memo, and the replay records the first violation at this episode's
     sample, as the batched bank does."""
-    cls = scenarios.REGISTRY["zipper_v0"]
+    cls = scenarios.REGISTRY["zipper_v1"]
     one = ScenarioCore(cls, 1)
     ref = ScenarioCore(cls, 1, lean=False)
     rng = np.random.default_rng(0)
@@ -151,7 +151,7 @@ def test_replayed_transition_records_a_first_violation():
 def test_memo_is_not_used_while_a_chart_is_lazy():
     """Zipper's tabulated script chart stepped on its lazy automaton (no tabulation): the memo
     keeps nothing and the steps still equal the batched ones."""
-    cls = scenarios.REGISTRY["zipper_v0"]
+    cls = scenarios.REGISTRY["zipper_v1"]
     one = ScenarioCore(cls, 1)
     ref = ScenarioCore(cls, 1, lean=False)
     for core in (one, ref):
@@ -224,8 +224,8 @@ def test_step_infos_start_afresh_when_full(monkeypatch):
     import scenarios.parallel_env as pe
 
     monkeypatch.setattr(pe, "_INFO_CACHE", 2)
-    env_a = scenarios.make("zipper_v0", info_layout="flat")
-    env_b = scenarios.make("zipper_v0", info_layout="flat")
+    env_a = scenarios.make("zipper_v1", info_layout="flat")
+    env_b = scenarios.make("zipper_v1", info_layout="flat")
     env_b.core._lean = None
     rng = np.random.default_rng(3)
     sizes = set()

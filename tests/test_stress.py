@@ -59,7 +59,7 @@ def _check_doc(doc: dict, episodes: int) -> None:
 @pytest.mark.parametrize("agents", ["builtin", "shipped"])
 def test_stress_cli_one_episode_per_behaviour(agents, tmp_path, capsys):
     out = tmp_path / agents
-    args = ["stress", "zipper_v0", "--episodes", "1", "--seed", "7", "--out", str(out), "--quiet"]
+    args = ["stress", "zipper_v1", "--episodes", "1", "--seed", "7", "--out", str(out), "--quiet"]
     if agents == "builtin":
         args += ["--agents", "builtin"]
     status = main(args)
@@ -77,19 +77,19 @@ def test_stress_cli_one_episode_per_behaviour(agents, tmp_path, capsys):
 
 
 def test_stress_is_reproducible_and_rejects_bad_arguments(tmp_path, capsys):
-    a = run_stress("zipper_v0", agents="builtin", episodes=1, seed=3, out=None, behaviours=["random_actions"])
-    b = run_stress("zipper_v0", agents="builtin", episodes=1, seed=3, out=None, behaviours=["random_actions"])
+    a = run_stress("zipper_v1", agents="builtin", episodes=1, seed=3, out=None, behaviours=["random_actions"])
+    b = run_stress("zipper_v1", agents="builtin", episodes=1, seed=3, out=None, behaviours=["random_actions"])
     a.pop("run"), b.pop("run")
     assert json.dumps(a) == json.dumps(b)
     assert main(["stress", "overtaking_v0", "--out", str(tmp_path)]) == 2
     assert "no stress behaviours for scenario 'overtaking_v0'" in capsys.readouterr().err
-    assert main(["stress", "zipper_v0", "--behaviour", "nope", "--out", str(tmp_path)]) == 2
+    assert main(["stress", "zipper_v1", "--behaviour", "nope", "--out", str(tmp_path)]) == 2
     assert "unknown behaviour(s) nope" in capsys.readouterr().err
-    assert main(["stress", "zipper_v0", "--episodes", "0", "--out", str(tmp_path)]) == 2
+    assert main(["stress", "zipper_v1", "--episodes", "0", "--out", str(tmp_path)]) == 2
 
 
 def _episode(name: str, seed: int = 0):
-    runner = EpisodeRunner(BenchConfig("zipper_v0", SPECS[name], episodes=1, seed=seed,
+    runner = EpisodeRunner(BenchConfig("zipper_v1", SPECS[name], episodes=1, seed=seed,
                                        agents="builtin"))
     try:
         return runner.run(0)
@@ -122,7 +122,7 @@ def test_behaviours_do_what_the_table_says():
 
 def test_behaviours_are_deterministic_per_seed():
     info = {"t": 0.0, "seed": 5, "role": "b", "roles": ("a", "b", "c"), "dt": 0.1, "params": None,
-            "regions": EpisodeRunner(BenchConfig("zipper_v0", "builtin:compliant", agents="builtin")).core.regions,
+            "regions": EpisodeRunner(BenchConfig("zipper_v1", "builtin:compliant", agents="builtin")).core.regions,
             "state": {r: {"x": x, "y": y, "heading": 0.0, "v": 12.0, "length": 4.5, "width": 1.8}
                       for r, x, y in (("a", 80.0, -2.0), ("b", 50.0, 2.0), ("c", 20.0, -2.0))}}
 

@@ -16,8 +16,8 @@ _spec.loader.exec_module(sc)
 
 def test_compare_lines_up_rows_and_refuses_different_suites(tmp_path, capsys):
     beh = ["brake6_twice", "random_actions"]
-    a = run_stress("zipper_v0", agents="builtin", episodes=1, seed=5, out=tmp_path / "a", behaviours=beh)
-    b = run_stress("zipper_v0", episodes=1, seed=5, out=tmp_path / "b", behaviours=beh, shield="off")
+    a = run_stress("zipper_v1", agents="builtin", episodes=1, seed=5, out=tmp_path / "a", behaviours=beh)
+    b = run_stress("zipper_v1", episodes=1, seed=5, out=tmp_path / "b", behaviours=beh, shield="off")
     assert sc.main([f"scripted={tmp_path / 'a' / 'stress.json'}", f"alone={tmp_path / 'b' / 'stress.json'}"]) == 0
     text = capsys.readouterr().out
     head, rule, *rows = text.split("\n\n")[0].splitlines()
@@ -30,7 +30,7 @@ def test_compare_lines_up_rows_and_refuses_different_suites(tmp_path, capsys):
     assert "- alone: " in text and "shield off" in text and "- scripted: " in text
     assert a["meta"]["shield"] == "declared"
 
-    run_stress("zipper_v0", agents="builtin", episodes=1, seed=6, out=tmp_path / "c", behaviours=beh)
+    run_stress("zipper_v1", agents="builtin", episodes=1, seed=6, out=tmp_path / "c", behaviours=beh)
     assert sc.main([f"x={tmp_path / 'a' / 'stress.json'}", f"y={tmp_path / 'c' / 'stress.json'}"]) == 2
     assert "y: meta.seed 6 differs from x's 5" in capsys.readouterr().err
     (tmp_path / "bad.json").write_text(json.dumps({"schema": "other"}))

@@ -27,8 +27,8 @@ LAZY = _lazy_charts()
 
 
 def test_some_shipped_chart_is_tabulated():
-    assert ("zipper_v0", "zipper_script") in LAZY
-    core = ScenarioCore(scenarios.REGISTRY["zipper_v0"], 1)
+    assert ("zipper_v1", "zipper_script") in LAZY
+    core = ScenarioCore(scenarios.REGISTRY["zipper_v1"], 1)
     c = core.chart_index["zipper_script"]
     assert c in core.monitors._tabulated and c not in core.monitors._lazy
 
@@ -118,7 +118,7 @@ def test_tabulated_bank_equals_lazy_bank(sid, name, batch):
 
 def test_a_state_beyond_the_table_switches_to_lazy():
     """A letter sequence the env cannot produce leads beyond the table: the bank goes on lazily."""
-    core = ScenarioCore(scenarios.REGISTRY["zipper_v0"], 1)
+    core = ScenarioCore(scenarios.REGISTRY["zipper_v1"], 1)
     c = core.chart_index["zipper_script"]
     chart = core.compiled["zipper_script"]
     tab = core._bundle.tabulated[c]

@@ -14,7 +14,7 @@ from scenarios.zipper.training import PROGRAMS, WideB
 from tsc_core.evaluation.geometry import footprint_corners
 
 LANES = ((-4.0, 0.0), (0.0, 4.0))
-Z = scenarios.get("zipper_v0")
+Z = scenarios.get("zipper_v1")
 
 
 def random_states(rng, n):
@@ -154,7 +154,7 @@ def test_reactive_c_does_not_rear_end_a_b_that_brakes_hard_in_its_lane():
     class Spawn(HardBraker):
         pass
 
-    drivers = {"a": DRIVERS["zipper_v0"]["a"]["reactive"], "c": DRIVERS["zipper_v0"]["c"]["reactive"], "b": Spawn()}
+    drivers = {"a": DRIVERS["zipper_v1"]["a"]["reactive"], "c": DRIVERS["zipper_v1"]["c"]["reactive"], "b": Spawn()}
     core, hit, _ = _run(drivers)
     assert not hit.any()
     # the first version's scripted c with the same b: the reactive one is what avoids it, or both do
@@ -162,15 +162,15 @@ def test_reactive_c_does_not_rear_end_a_b_that_brakes_hard_in_its_lane():
 
 
 def test_reactive_traffic_keeps_moving_past_a_b_that_stops_on_the_other_lane():
-    drivers = {"a": DRIVERS["zipper_v0"]["a"]["reactive"], "c": DRIVERS["zipper_v0"]["c"]["reactive"], "b": StopsLeft()}
+    drivers = {"a": DRIVERS["zipper_v1"]["a"]["reactive"], "c": DRIVERS["zipper_v1"]["c"]["reactive"], "b": StopsLeft()}
     _, hit, vmin = _run(drivers)
     assert not hit.any()
     assert (vmin[:, 0] > 5).all() and (vmin[:, 2] > 5).all()  # a and c never stand
 
 
 def test_reactive_traffic_still_gives_the_compliant_b_the_zipper():
-    drivers = {"a": DRIVERS["zipper_v0"]["a"]["reactive"], "c": DRIVERS["zipper_v0"]["c"]["reactive"],
-               "b": DRIVERS["zipper_v0"]["b"]["compliant"]}
+    drivers = {"a": DRIVERS["zipper_v1"]["a"]["reactive"], "c": DRIVERS["zipper_v1"]["c"]["reactive"],
+               "b": DRIVERS["zipper_v1"]["b"]["compliant"]}
     core, hit, _ = _run(drivers, episodes=16)
     assert not hit.any()
     assert (core.verdicts()["zipper_rule"] == "satisfied").all()
@@ -301,9 +301,9 @@ def test_the_shipped_traffic_is_deployed_with_its_shield_in_the_bench():
     from bench.config import BenchConfig, other_drivers
 
     for r in "ac":
-        meta = read_meta(CHECKPOINTS / "zipper_v0" / r)
+        meta = read_meta(CHECKPOINTS / "zipper_v1" / r)
         assert shield_of(meta) == "rss"
         assert meta.observation_names[-6:] == [f"{r}.{f}" for f in FEATURES]
-    drivers, described = other_drivers(BenchConfig("zipper_v0", "builtin:compliant", role="b"), Z, "b")
+    drivers, described = other_drivers(BenchConfig("zipper_v1", "builtin:compliant", role="b"), Z, "b")
     assert isinstance(drivers["a"], ShieldedDriver) and isinstance(drivers["c"], ShieldedDriver)
     assert described["a"].endswith("+shield:rss") and described["c"].endswith("+shield:rss")

@@ -17,7 +17,7 @@ from scenarios.drivers import lookup
 from scenarios.reward_spec import RewardSpec
 from tscbench.cli import build_parser, main
 
-ZIP = ["zipper_v0", "--role", "a", "--role", "c", "--driver", "b=compliant"]
+ZIP = ["zipper_v1", "--role", "a", "--role", "c", "--driver", "b=compliant"]
 
 
 def _spec(argv: list[str]) -> RewardSpec:
@@ -64,7 +64,7 @@ def test_old_options_and_the_spec_give_the_same_spec_and_rewards(old, text):
     a = _spec([*ZIP, *old])
     b = _spec([*ZIP, "--reward", mode, "--reward-spec", text])
     assert a == b == RewardSpec.parse(text)
-    ra, rb = _rewards("zipper_v0", ("a", "c"), mode, a), _rewards("zipper_v0", ("a", "c"), mode, b)
+    ra, rb = _rewards("zipper_v1", ("a", "c"), mode, a), _rewards("zipper_v1", ("a", "c"), mode, b)
     assert np.count_nonzero(ra) > 100 and np.array_equal(ra, rb)
     # older readers of meta.json (the legacy entries alone) read the same spec back
     assert RewardSpec.from_checkpoint_config(legacy_reward_config(b, mode)) == b
@@ -73,8 +73,8 @@ def test_old_options_and_the_spec_give_the_same_spec_and_rewards(old, text):
 def test_the_shipped_zipper_command_maps_to_its_recorded_spec():
     from pathlib import Path
 
-    meta = json.loads((Path(__file__).resolve().parents[1] / "agents/checkpoints/zipper_v0/a/meta.json").read_text())
-    argv = meta["config"]["command"].split()[2:]  # "tscbench train zipper_v0 ..."
+    meta = json.loads((Path(__file__).resolve().parents[1] / "agents/checkpoints/zipper_v1/a/meta.json").read_text())
+    argv = meta["config"]["command"].split()[2:]  # "tscbench train zipper_v1 ..."
     keep, i = [], 0
     while i < len(argv):  # only the scenario, roles, drivers and reward options matter here
         if argv[i] in ("--role", "--driver", "--reward", "--shaping", "--chart-reward", "--violated-reward",
@@ -103,7 +103,7 @@ def test_spec_and_old_options_together_exit_2_naming_them(tmp_path, capsys, extr
 
 @pytest.mark.parametrize("spec,message", [
     ("a=zipper_a@1,0", "--reward-spec 'a=zipper_a@1,0': at character 14 ('0'): scales must be > 0"),
-    ("c=zipper_c; a=nope!0", "--reward-spec 'c=zipper_c; a=nope!0': at character 15 ('nope'): zipper_v0 has no chart"),
+    ("c=zipper_c; a=nope!0", "--reward-spec 'c=zipper_c; a=nope!0': at character 15 ('nope'): zipper_v1 has no chart"),
     ("delta@-inf", "--reward-spec 'delta@-inf': at character 7 ('-inf'): the robustness bonus must be finite"),
     ("a=zipper_script~1,0.5:delta*2", "at character 23 ('delta*2'): pay mode must be level, delta or paper"),
     ("a=zipper_a; b=zipper_b", "--reward-spec 'a=zipper_a; b=zipper_b': at character 13 ('b'): role 'b' is not trained"

@@ -10,7 +10,7 @@ from scenarios.bundle import bundle
 from tsc_core.evaluation.letters import truth, truth_table
 
 
-@pytest.mark.parametrize("sid", ["zipper_v0", "overtaking_v0", "overtaking_oncoming_v0"])
+@pytest.mark.parametrize("sid", ["zipper_v1", "overtaking_v0", "overtaking_oncoming_v0"])
 def test_truth_table_equals_the_tree_walk(sid):
     sc = scenarios.get(sid)
     p = sc.params_cls()

@@ -44,7 +44,7 @@ class BlindC(Driver):
 
 
 def run_one(controller: str, seed: int, traffic: dict | None = None):
-    runner = EpisodeRunner(BenchConfig("zipper_v0", controller, episodes=1, seed=seed, agents="builtin"))
+    runner = EpisodeRunner(BenchConfig("zipper_v1", controller, episodes=1, seed=seed, agents="builtin"))
     if traffic:
         runner.drivers.update(traffic)
         runner.core = scenarios.ScenarioCore(runner.sc, 1, runner.params, drivers=runner.drivers,
@@ -107,7 +107,7 @@ def test_invalid_episodes_are_excluded_from_compliance_and_exit_5(records):
     assert first[0].startswith("TRAFFIC MISBEHAVED: 1 of 2 episode(s) invalid")
     assert "c caused the collision (rear_end_after_safe_cut_in)" in first[1]
     assert "INVALID" in table.splitlines()[-1] and "exit status 5" in table
-    doc = {"meta": {"scenario": "zipper_v0"}, "summary": s, "episodes": [episode_to_json(r, 0) for r in (inv, ok)]}
+    doc = {"meta": {"scenario": "zipper_v1"}, "summary": s, "episodes": [episode_to_json(r, 0) for r in (inv, ok)]}
     page = render_html(doc)
     banner = page[page.index("<h2 id='summary'>"):][:2000]
     assert "TRAFFIC MISBEHAVED" in banner and "c caused the collision" in banner and "exit status 5" in banner
@@ -148,8 +148,8 @@ def test_judge_episode_splits_events_by_culprit():
 
 
 def test_scenario_geometry_reads_lanes_and_blocked_boxes():
-    core = scenarios.make_batched("zipper_v0", 1)
-    sc = scenarios.get("zipper_v0")
+    core = scenarios.make_batched("zipper_v1", 1)
+    sc = scenarios.get("zipper_v1")
     lanes, blocked = scenario_geometry(core.regions, sc.blocked_regions, sc.lanes)
     assert lanes == [(-4.0, 0.0), (0.0, 4.0)] and blocked == [(300.0, 360.0, 0.0, 4.0)]
     # a scenario that declares no lanes: the chart regions of kind lane, each band once

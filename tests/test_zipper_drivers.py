@@ -20,7 +20,7 @@ def run(sid: str, drivers: dict, **params):
     blocked = np.zeros(B, dtype=bool)
     q_ever = np.zeros(B, dtype=bool)
     q_view = None
-    if sid == "zipper_v0":
+    if sid == "zipper_v1":
         rule = core.compiled["zipper_rule"]
         q_view = core._bundle.letters.chart_views[core.chart_index["zipper_rule"]][rule.node_names.index("Q")]
     while not done.all():
@@ -41,7 +41,7 @@ COMPLIANT = {"a": "compliant", "b": "compliant", "c": "compliant"}
 
 
 def test_compliant_trio_satisfies_rule_and_script():
-    verdict, collided, blocked, _ = run("zipper_v0", COMPLIANT)
+    verdict, collided, blocked, _ = run("zipper_v1", COMPLIANT)
     assert not collided.any() and not blocked.any()
     for chart in ("zipper_rule", "zipper_script", "zipper_a", "zipper_b", "zipper_c"):
         assert (verdict[chart] == "satisfied").all(), (chart, verdict[chart])
@@ -49,21 +49,21 @@ def test_compliant_trio_satisfies_rule_and_script():
 
 @pytest.mark.parametrize("b", ["late", "never"])
 def test_b_in_the_works_violates_nw(b):
-    verdict, collided, blocked, _ = run("zipper_v0", dict(COMPLIANT, b=b))
+    verdict, collided, blocked, _ = run("zipper_v1", dict(COMPLIANT, b=b))
     assert blocked.all() and not collided.any()  # NW: b's footprint reached the works
     assert (verdict["zipper_rule"] == "violated").all()
     assert (verdict["zipper_script"] == "violated").all()
 
 
 def test_b_cut_in_violates_the_order():
-    verdict, collided, blocked, q_ever = run("zipper_v0", dict(COMPLIANT, b="cut_in"))
+    verdict, collided, blocked, q_ever = run("zipper_v1", dict(COMPLIANT, b="cut_in"))
     assert not collided.any() and not blocked.any()  # NW holds throughout ...
     assert not q_ever.any()  # ... but the queue a, b, c never forms
     assert (verdict["zipper_rule"] == "violated").all()
 
 
 def test_c_closing_the_gap_violates_the_rule():
-    verdict, collided, blocked, q_ever = run("zipper_v0", dict(COMPLIANT, c="closes_gap"))
+    verdict, collided, blocked, q_ever = run("zipper_v1", dict(COMPLIANT, c="closes_gap"))
     assert not collided.any() and not blocked.any()
     assert not q_ever.any()
     assert (verdict["zipper_rule"] == "violated").all()
@@ -86,8 +86,8 @@ def test_driver_as_controller_matches_batched_driver():
     """The per-episode Controller form of a driver drives exactly like the in-core form."""
     from scenarios.drivers import DRIVERS
 
-    a = scenarios.make("zipper_v0", controllers={"b": DRIVERS["zipper_v0"]["b"]["compliant"].as_controller()})
-    b = scenarios.make("zipper_v0", controllers={"b": "compliant"})
+    a = scenarios.make("zipper_v1", controllers={"b": DRIVERS["zipper_v1"]["b"]["compliant"].as_controller()})
+    b = scenarios.make("zipper_v1", controllers={"b": "compliant"})
     oa, _ = a.reset(seed=4)
     ob, _ = b.reset(seed=4)
     for _ in range(300):

@@ -9,7 +9,7 @@ from tsc_core.io.strictjson import dumps_strict
 
 
 def add_params_arguments(p) -> None:
-    p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
+    p.add_argument("scenario", help="scenario id, e.g. zipper_v1")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="scenario parameter (repeatable) the space depends on (e.g. spawn_spread, x_other)")
     p.add_argument("--json", action="store_true", help="the space as one JSON object")

@@ -16,7 +16,7 @@ from tsc_core.io.exitstatus import EXIT_OK, EXIT_USAGE
 
 
 def add_reward_spec_arguments(p) -> None:
-    p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
+    p.add_argument("scenario", help="scenario id, e.g. zipper_v1")
     p.add_argument("spec", nargs="?", default="", metavar="SPEC",
                    help="a reward spec text, e.g. 'a=zipper_a@2,300~0.5,1!0; a=zipper_script!0' (default: the"
                         " scenario's reward charts)")

@@ -1,7 +1,7 @@
 """``tscbench falsify``: search a scenario's declared parameter space for the situations where the
 controller under test breaks its rule (docs/falsify.md).
 
-    tscbench falsify zipper_v0 --controller "exec:python examples/zipper_b_controller.py" --budget 200
+    tscbench falsify zipper_v1 --controller "exec:python examples/zipper_b_controller.py" --budget 200
 
 Every evaluation is one bench episode (:class:`bench.run.EpisodeRunner`, the same code as
 ``tscbench run``) at a point of the space (:mod:`scenarios.space`): the searched parameters come
@@ -115,7 +115,7 @@ class FalsifyConfig:
 
 
 def add_falsify_arguments(p) -> None:
-    p.add_argument("scenario", help="scenario id, e.g. zipper_v0")
+    p.add_argument("scenario", help="scenario id, e.g. zipper_v1")
     p.add_argument("--controller", required=True, metavar="SPEC",
                    help="who drives the role under test (the specs of tscbench run) (required)")
     p.add_argument("--budget", type=int, required=True, metavar="N", help="number of episodes to evaluate (required)")

@@ -1,7 +1,7 @@
 """The bench report: ``report.json`` (versioned, reproducible), ``report.html`` and the terminal table.
 
 One bench run plays N episodes of a scenario with the controller under test in one role (``b`` of
-``zipper_v0``) and trained or scripted policies in the others. Each episode ends as an
+``zipper_v1``) and trained or scripted policies in the others. Each episode ends as an
 :class:`EpisodeRecord` (its trajectory, the :class:`~tsc_core.semantics.monitor.CheckResult` of every chart,
 events, faults); this module turns a list of them into
 
@@ -69,11 +69,11 @@ API
 (:class:`EpisodeRecord` from :mod:`bench.report.episode`, :func:`summarize` from
 :mod:`bench.report.summary`, :func:`format_summary_table` from :mod:`bench.report.text`)
 
->>> rec = EpisodeRecord(episode=0, seed=1, scenario="zipper_v0", role_under_test="b",
+>>> rec = EpisodeRecord(episode=0, seed=1, scenario="zipper_v1", role_under_test="b",
 ...                     controller="external:./my_ctrl", policies={"a": "...", "c": "..."},
 ...                     dt=0.1, t=t, states=states, charts={"zipper_rule": result},
 ...                     rule_charts=["zipper_rule"])                            # doctest: +SKIP
->>> paths = write_report("out/", [rec], {"scenario": "zipper_v0", "seed": 1, ...},
+>>> paths = write_report("out/", [rec], {"scenario": "zipper_v1", "seed": 1, ...},
 ...                      chart_files={"zipper_rule": chart_file})               # doctest: +SKIP
 >>> print(format_summary_table(summarize([rec]), [rec]))                       # doctest: +SKIP
 

@@ -1,4 +1,4 @@
-"""``zipper_v0``: three cars and a construction area that blocks the left lane (seed Fig. 2).
+"""``zipper_v1``: three cars and a construction area that blocks the left lane (seed Fig. 2).
 
 =========  ==========================================================================
 agents     ``a``, ``b``, ``c`` (each can be handed to a controller or scripted driver)
@@ -88,12 +88,17 @@ the script without the final queue) added. v0 (issue 22) — ``works_x`` added (
 is unchanged). v0 (issue 23) — pinned, nothing changed: the layout move kept every observation,
 reward term, chart and episode as it was; ``tests/test_scenario_pins.py`` now holds each role's
 observation and reward term names and a digest of each chart file, so the next change of any of
-them under this id fails (it needs ``zipper_v1``). The id was not bumped for the two earlier
-changes: the shipped checkpoints (``agents/checkpoints/zipper_v0``) and every report record
-``zipper_v0`` and observe the names of today's version, which the pins fix. v0 (issue 21) —
-``spawn_standing`` added (default 0: no draw, so every episode, observation and term is unchanged).
-v0 (issue 21) — the monitored charts ``zipper_speed_a`` / ``zipper_speed_c`` and ``zipper_resume_a``
-/ ``zipper_resume_c`` added (every existing chart, default reward term and observation unchanged).
+them under this id fails (it needs a new id). The id was not bumped then for the two earlier
+changes (issue 11's observation and reward charts): the shipped checkpoints and every report
+recorded ``zipper_v0`` and observed the names of that day's version, which the pins fixed. v0
+(issue 21) — ``spawn_standing`` added (default 0: no draw, so every episode, observation and term is
+unchanged). v0 (issue 21) — the monitored charts ``zipper_speed_a`` / ``zipper_speed_c`` and
+``zipper_resume_a`` / ``zipper_resume_c`` added (every existing chart, default reward term and
+observation unchanged). **v1** (stop 32, issue 23) — the id bumped for the observation and reward
+charts that changed under ``zipper_v0`` (issue 11): nothing else changed, so a ``zipper_v1`` episode
+is the last ``zipper_v0`` episode of the same seed bit for bit, and the shipped checkpoints moved to
+``agents/checkpoints/zipper_v1`` unchanged (their ``meta.json`` names the new id).
+``zipper_v0`` is refused with a pointer here (``scenarios.registry.RETIRED``).
 """
 
 from __future__ import annotations
@@ -178,7 +183,7 @@ def moved_works(files: dict[str, ChartFile], x_min: float) -> dict[str, ChartFil
 
 
 class ZipperScenario(Scenario):
-    id = "zipper_v0"
+    id = "zipper_v1"
     params_cls = ZipperParams
     roles = ("a", "b", "c")
     agent_roles = ("a", "b", "c")

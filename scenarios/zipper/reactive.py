@@ -1,4 +1,4 @@
-"""Scripted *reactive* traffic for the zipper (``zipper_v0`` a and c, driver name ``reactive``).
+"""Scripted *reactive* traffic for the zipper (``zipper_v1`` a and c, driver name ``reactive``).
 
 A careful follower, batched and stateless like every driver of :mod:`scenarios.drivers`:
 
@@ -16,7 +16,7 @@ A careful follower, batched and stateless like every driver of :mod:`scenarios.d
   gap opens; a b that stands (stuck, waiting for good) no longer holds it up;
 - **keeps moving** when its way is free: with no leader it drives towards ``v0``.
 
-``DRIVERS["zipper_v0"]["a"]["reactive"]`` and ``["c"]["reactive"]`` are the baselines and the
+``DRIVERS["zipper_v1"]["a"]["reactive"]`` and ``["c"]["reactive"]`` are the baselines and the
 experts that relabel states in training (``tscbench train ... --guide a=reactive``).
 """
 

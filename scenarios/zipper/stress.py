@@ -9,7 +9,7 @@ use this module. Each behaviour is a Controller (``reset(info)`` / ``act(observa
 seed. ``ZipperScenario.stress_behaviours`` declares the suite, name -> controller spec
 (``scenarios.zipper.stress:<ClassName>``); :data:`BEHAVIOURS` maps the same names to the classes.
 
-zipper_v0 (the car under test is ``b`` on the left lane, the works block it at x = 300 m;
+zipper_v1 (the car under test is ``b`` on the left lane, the works block it at x = 300 m;
 "merges" means the scripted compliant merge into a gap between the right-lane cars in the 100 m
 before the works unless said otherwise; "safe gap" is the RSS safe distance of
 :mod:`scenarios.safety` to the car behind):
