@@ -103,6 +103,7 @@ class CoreEnv(EnvBase):
         relabel: bool = False,
         lateral: str = "steer",
         max_offset: float | None = None,
+        train_shield: float | None = None,
     ) -> None:
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         cls = scenarios.get(scenario_id)
@@ -194,6 +195,13 @@ class CoreEnv(EnvBase):
             raise ValueError("relabel needs a guide (the driver that labels the states)")
         self.relabel = bool(relabel)
         self._expert: dict[str, np.ndarray] = {}  # relabel: the guides' actions in the current state
+        # the RSS shield in the training loop (agents.training_shield): executes its braking where the policy
+        # broke the safe distance, pays -train_shield per intervention; the buffer keeps the policy's action
+        self.shield = None
+        if train_shield is not None:
+            from .training_shield import TrainingShield
+
+            self.shield = TrainingShield(self.core, self.roles, float(train_shield))
         self._decisions = 0
         self._guided = np.zeros(num_envs, dtype=bool)
         self._guide_rng = np.random.default_rng([seed, 7])
@@ -268,12 +276,14 @@ class CoreEnv(EnvBase):
         act = to_vehicle_action(u, self.vehicle_low, self.vehicle_high)
         if self.centres is not None:  # the offsets [m] to steering by the tracking law
             steer_offsets(self.core, act, self.roles, range(len(self.roles)), self.centres)
+        hits = self.shield.apply(act) if self.shield is not None else None
         res = self.core.step(act)
         term = torch.as_tensor(res.terminated).reshape(-1, 1)
         trunc = torch.as_tensor(res.truncated).reshape(-1, 1)
         out = self._obs_td()
-        for r in self.roles:  # the core's reward: the sum of the role's named terms
-            out[r]["reward"] = torch.as_tensor(res.reward[r], dtype=torch.float32).reshape(-1, 1)
+        for k, r in enumerate(self.roles):  # the core's reward: the sum of the role's named terms
+            rew = res.reward[r] if hits is None else self.shield.penalised(res.reward[r], hits, k)
+            out[r]["reward"] = torch.as_tensor(rew, dtype=torch.float32).reshape(-1, 1)
         return TensorDict(
             {**out, "done": term | trunc, "terminated": term, "truncated": trunc}, batch_size=self.batch_size
         )

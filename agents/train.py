@@ -160,6 +160,9 @@ def run(args: argparse.Namespace) -> int:
         steer = offset_bound(sc, LATERAL_MAPS[args.lateral], args.max_offset, "--max-offset", args.scenario)
     elif args.max_offset is not None:
         raise ValueError("--max-offset needs --lateral lane or --lateral road")
+    if getattr(args, "train_shield", None) is not None and not set(roles) & set(getattr(sc, "followers", ()) or ()):
+        raise ValueError(f"--train-shield: none of the trained roles ({', '.join(roles)}) is a follower of {args.scenario}"
+                         f" (followers: {', '.join(getattr(sc, 'followers', ()) or ()) or 'none'})")
     low, high = np.array([-brake, -steer]), np.array([lim.a_max, steer])
     lane_roles = roles if lane else ()
     lateral_roles = {"lane_offset" if args.lateral == "lane" else "road_position": lane_roles}
@@ -210,7 +213,8 @@ def run(args: argparse.Namespace) -> int:
         args.scenario, roles, drivers=drivers, params=params, reward=reward, guide=guide,
         guide_decisions=args.guide_steps // params["action_repeat"], guide_noise=guide_noise,
         max_steer=None if lane else steer, max_brake=brake, guide_phase=args.bc, heading_scale=args.heading_scale,
-        guide_floor=args.guide_floor, relabel=args.relabel, lateral=args.lateral, max_offset=steer if lane else None)
+        guide_floor=args.guide_floor, relabel=args.relabel, lateral=args.lateral, max_offset=steer if lane else None,
+        train_shield=getattr(args, "train_shield", None))
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
@@ -237,6 +241,8 @@ def run(args: argparse.Namespace) -> int:
                            "bc_weight": args.bc_weight, "floor": args.guide_floor,
                            "relabel": bool(args.relabel), "clone_only": bool(args.clone_only)} if guide else None),
                 "scenario_params": params,
+                # the RSS shield in the training loop (agents.training_shield): the penalty per intervention
+                "training_shield": getattr(args, "train_shield", None),
                 "drivers": dict(_driver_specs(args.driver)),
                 "eval_drivers": dict(_driver_specs(args.eval_driver)),
                 "trained_roles": list(roles),

@@ -126,6 +126,8 @@ def check_train_arguments(args: argparse.Namespace) -> None:
         check_number("--actor-lr", args.actor_lr, 0.0, 1.0, lo_open=True)
     if args.alpha_min is not None:
         check_number("--alpha-min", args.alpha_min, 0.0, 0.2, lo_open=True, why=" (the initial entropy coefficient is 0.2)")
+    if getattr(args, "train_shield", None) is not None:
+        check_number("--train-shield", args.train_shield, 0.0, 1000.0)
     parts = str(args.guide_noise).split(",")
     try:
         noise = [float(x) for x in parts]
@@ -244,6 +246,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--alpha-min", type=float, default=None, metavar="A",
                    help="entropy floor: SAC's learned entropy coefficient never falls below A (at most the initial 0.2);"
                         " the chart-taught zipper rows of docs/results.md use it (default: no floor)")
+    p.add_argument("--train-shield", type=float, default=None, metavar="PENALTY",
+                   help="the RSS shield in the training loop: the followers' braking where the policy broke the safe"
+                        " distance, -PENALTY per intervention, the policy's own action kept in the buffer"
+                        " (agents.training_shield) (default: off)")
     p.add_argument("--update-loop", choices=("plain", "torchrl"), default="plain",
                    help="how the SAC update computes its losses: written out in torch on the same networks (plain,"
                         " agents.sac_update), or TorchRL's SACLoss (torchrl: what trained the runs and checkpoints from"
