@@ -116,6 +116,18 @@ class EpisodeRunner:
     def run(self, k: int, at: Mapping[str, Any] | None = None):
         """Episode ``k`` (seed ``cfg.seed + k``); ``at``: values of the declared space that replace
         the drawn ones (default: ``cfg.at``)."""
+        steps = self.episode(k, at, split=False)
+        while True:
+            try:
+                next(steps)
+            except StopIteration as done:
+                return done.value
+
+    def episode(self, k: int, at: Mapping[str, Any] | None = None, split: bool = True):
+        """:meth:`run` as a generator: with ``split`` (and a controller with ``send_step``, an ``exec:``
+        program) it yields after writing each ``step`` message and reads the answer when resumed, so
+        that :mod:`bench.lockstep` can step other episodes while the program thinks; the record is the
+        generator's return value (the same record as :meth:`run`'s)."""
         cfg, core, role = self.cfg, self.core, self.role
         wall0 = time.perf_counter()
         if not self.started:
@@ -142,12 +154,21 @@ class EpisodeRunner:
         reason = "time_limit"
         ob = obs[role][0]
         state_in_info = self.state_in_info
+        controller = self.controller
+        send = getattr(controller, "send_step", None) if split else None
         while True:
             info = {**info_base, "t": float(core.t[0])}
             if state_in_info:
                 info["state"] = core.world_state(0)
-            action = np.asarray(self.controller.act(ob, info), dtype=np.float64).reshape(1, 1, 2)
-            if getattr(self.controller, "faulted", False):
+            if send is None:
+                act = controller.act(ob, info)
+            elif send(ob, info):  # (ExecController.act: send_step, then read_step, or the fallback)
+                yield
+                act = controller.read_step()
+            else:
+                act = controller.fallback
+            action = np.asarray(act, dtype=np.float64).reshape(1, 1, 2)
+            if getattr(controller, "faulted", False):
                 reason = "fault"
                 break
             terminated, truncated = core.step_world(action)  # (core.step's results, without its dicts)
@@ -243,6 +264,9 @@ class EpisodeRunner:
         return rec
 
     def _events(self, core: Any, b: int = 0) -> list[dict]:
+        f0 = core._F0  # (B = 1) world 0's collision, offroad and blocked flags, one view of the three rows
+        if f0 is not None and not f0.any():
+            return []  # the usual sample: no event (one numpy call instead of three)
         out = []
         t = float(core.t[b])
         for kind, flags in (("collision", core.collision[b]), ("offroad", core.offroad[b]), ("blocked_area", core.blocked[b])):
@@ -325,7 +349,7 @@ def run_episodes(
             run_pool(EpisodeRunner, plan, ks_run, finished, cfg.workers)
         return [done[k] for k in ks]
     core, controller = built.take()
-    if cfg.lockstep > 1 and len(ks_run) > 1:  # K episodes at a time in one batched core: the same records
+    if cfg.lockstep > 1 and len(ks_run) > 1:  # K episodes at a time, interleaved: the same records
         from bench.lockstep import run_lockstep
 
         run_lockstep(cfg, ks_run, finished, lambda _cfg: EpisodeRunner(plan, core, controller), make_controller)
