@@ -155,7 +155,8 @@ class EpisodeRunner:
         ob = obs[role][0]
         state_in_info = self.state_in_info
         controller = self.controller
-        send = getattr(controller, "send_step", None) if split else None
+        send = getattr(controller, "send_step", None)  # an exec: program: write, (think), read
+        ahead = getattr(core, "drive_ahead", None)
         while True:
             info = {**info_base, "t": float(core.t[0])}
             if state_in_info:
@@ -163,7 +164,10 @@ class EpisodeRunner:
             if send is None:
                 act = controller.act(ob, info)
             elif send(ob, info):  # (ExecController.act: send_step, then read_step, or the fallback)
-                yield
+                if ahead is not None:  # the traffic's actions while the program thinks (those the step asks for)
+                    ahead()
+                if split:
+                    yield
                 act = controller.read_step()
             else:
                 act = controller.fallback

@@ -350,6 +350,7 @@ class ScenarioCore(SingleWorld):
         happen). Each world's point is in :attr:`points` (``behaviour`` parameters also in
         :attr:`behaviour`, which the scripted IDM drivers read).
         """
+        self._ahead = None  # (SingleWorld.drive_ahead's actions: of the state before the reset)
         B = self.batch_size
         self._pending = False
         if mask is None:

@@ -35,6 +35,26 @@ class SingleWorld:
 
     #: Most keys the single-world step's memo keeps (then it starts afresh); see :meth:`_sample_one`.
     MEMO_MAX = 4096
+    #: :meth:`drive_ahead`'s actions for the next step (the world's state list and the leading drivers'
+    #: actions), or None; a reset forgets them
+    _ahead: tuple | None = None
+
+    def drive_ahead(self) -> None:
+        """Ask the traffic's single-world drivers now for the next :meth:`step_world`'s actions (they
+        read the state only, not the external roles' actions), so that a caller can do it while it
+        waits for an external controller's answer. The drivers are asked in order until the first
+        that has no single-world answer (it and the rest are asked at the step, as without this);
+        the step uses these answers only while the state is the same. Bit for bit the step's own."""
+        if self._lean is None or not self._driver_one or self.batch_size != 1:
+            return
+        state = self._state_view.tolist()
+        outs = []
+        for r, _, _, one in self._driver_one:
+            out = None if one is None else one(self, r, state)
+            if out is None:
+                break
+            outs.append(out)
+        self._ahead = (state, outs)
 
     @property
     def term_values(self) -> np.ndarray:
@@ -161,7 +181,12 @@ class SingleWorld:
             self._write_actions(actions)
         if self._driver_one:
             state = self._state_view.tolist()  # x, y, heading, v of world 0
-            for r, i, d, one in self._driver_one:
+            ahead, self._ahead = self._ahead, None
+            outs = ahead[1] if ahead is not None and ahead[0] == state else ()
+            for n, (r, i, d, one) in enumerate(self._driver_one):
+                if n < len(outs):  # asked by drive_ahead on this state
+                    act[0, i] = outs[n]
+                    continue
                 out = None if one is None else one(self, r, state)
                 if out is None:
                     self.fallbacks["driver"] += 1

@@ -76,6 +76,8 @@ HOOKS = [
     ("scenarios.zipper.drivers", "ZipperC", "act_one", "traffic scripts"),
     ("scenarios.python_controller", "PythonController", "act", "controller"),
     ("scenarios.exec_controller", "ExecController", "act", "controller"),
+    ("scenarios.exec_controller", "ExecController", "send_step", "controller"),
+    ("scenarios.exec_controller", "ExecController", "read_step", "controller"),
     ("scenarios.exec_controller", "ExecController", "reset", "controller"),
     ("scenarios.exec_controller", "ExecController", "start", "controller"),
     ("scenarios.exec_controller", "ExecController", "end", "controller"),
@@ -133,23 +135,68 @@ def _sampler(counts: dict, first: list):
     return stop
 
 
-def worker(argv: list[str], parts: bool) -> None:
+def _timers(acc: dict, first: list):
+    """Exclusive CPU timers on the hooked entry points (``--timers``): each call's process CPU time,
+    less that of the hooked calls inside it, goes to its part, from the first episode on. Unlike the
+    sampler this sees the short CPU bursts of a loop that waits on a pipe at every step (the kernel
+    charges a sampling timer's ticks to whatever runs at the tick, so those bursts are under-sampled
+    next to long ones such as the report); each timed call costs about 1 us itself."""
+    import importlib
+
+    clock = time.process_time
+    stack: list = []
+
+    def wrap(fn, part):
+        def timed(*a, **k):
+            if not first:
+                return fn(*a, **k)
+            t0 = clock()
+            stack.append(0.0)
+            try:
+                return fn(*a, **k)
+            finally:
+                dt = clock() - t0
+                acc[part] += dt - stack.pop()
+                if stack:
+                    stack[-1] += dt
+        return timed
+
+    for mod, cls, attr, part in HOOKS:
+        if part == "episode loop":  # the rest of the episodes' time (a generator in lockstep runs)
+            continue
+        try:
+            m = importlib.import_module(mod)
+        except ImportError:
+            continue
+        owner = getattr(m, cls, None) if cls else m
+        fn = vars(owner).get(attr) if owner is not None else None
+        if callable(fn):
+            setattr(owner, attr, wrap(fn, part))
+
+
+def worker(argv: list[str], parts: bool, timers: bool = False) -> None:
     """``tscbench run ARGV`` here; prints one JSON line of its times (and, with ``parts``, the CPU
     samples per part)."""
     t_start = time.perf_counter()
     cpu_start = time.process_time()  # the interpreter's start, before this line
     counts = dict.fromkeys(PARTS, 0)
     first: list = []
-    stop = _sampler(counts, first) if parts else None
+    stop = _sampler(counts, first) if parts and not timers else None
+    timed = dict.fromkeys(PARTS, 0.0)
+    if timers:
+        _timers(timed, first)
     import bench.run as br
 
-    orig = br.EpisodeRunner.run
+    for name in ("run", "episode"):  # (episode: the generator a lockstep run steps; run calls it)
+        orig = vars(br.EpisodeRunner).get(name)
+        if orig is None:
+            continue
 
-    def run(self, *a, **k):
-        if not first:
-            first.append((time.process_time(), time.perf_counter()))
-        return orig(self, *a, **k)
-    br.EpisodeRunner.run = run
+        def marked(self, *a, _orig=orig, **k):
+            if not first:
+                first.append((time.process_time(), time.perf_counter()))
+            return _orig(self, *a, **k)
+        setattr(br.EpisodeRunner, name, marked)
     from tscbench.cli import main
 
     try:
@@ -161,7 +208,11 @@ def worker(argv: list[str], parts: bool) -> None:
     ru, ch = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = ru.ru_utime + ru.ru_stime
     acc = None
-    if parts:  # the sampled CPU time split by the samples' shares, plus the interpreter's start
+    if timers:  # the timed parts; start-up: the CPU time to the first episode; the rest: the episode loop
+        acc = dict(timed)
+        acc["start-up"] = first[0][0] if first else cpu
+        acc["episode loop"] = cpu - sum(acc.values())
+    elif parts:  # the sampled CPU time split by the samples' shares, plus the interpreter's start
         n = max(sum(counts.values()), 1)
         acc = {p: (cpu - cpu_start) * c / n for p, c in counts.items()}
         acc["start-up"] += cpu_start
@@ -184,13 +235,14 @@ def _env(tree: Path, pycache: Path | None) -> dict:
     return env
 
 
-def run_case(tree: Path, case: str, episodes: int, parts: bool, extra: list[str], pycache: Path | None = None) -> dict:
+def run_case(tree: Path, case: str, episodes: int, parts: bool, extra: list[str], pycache: Path | None = None,
+             timers: bool = False) -> dict:
     out = Path(tempfile.mkdtemp(prefix="bench_run_speed_"))
     py = tree / ".venv" / "bin" / "python"
     argv = ["run", "zipper_v0", *CASES[case], "--workers", "1", "--episodes", str(episodes), "--out", str(out / "r"),
             "--quiet", *extra]
     # -c: the tree (the working folder) comes first on the path, so its own packages are imported
-    cmd = [str(py), "-c", _WORKER.format(path=str(Path(__file__).resolve())), "--", "parts" if parts else "bare", *argv]
+    cmd = [str(py), "-c", _WORKER.format(path=str(Path(__file__).resolve())), "--", ("timers" if timers else "parts") if parts else "bare", *argv]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=tree, capture_output=True, text=True, env=_env(tree, pycache))
     wall = time.perf_counter() - t0
@@ -227,6 +279,10 @@ def physical_limit(episodes: int) -> tuple[float, float]:
     return sim / cpu, sim / wall
 
 
+def _s(seconds: float | None) -> str:
+    return "-" if seconds is None else f"{seconds:.2f} s"  # (None: a run whose episodes the marks did not see)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=4, help="episodes per run (default: 4; 40 s each)")
@@ -238,6 +294,9 @@ def main() -> None:
     ap.add_argument("--no-pycache", action="store_true",
                     help="keep this environment's byte-code setting (default: byte code cached in a temporary folder,"
                          " as an installed tscbench has it, after one warm-up run per tree)")
+    ap.add_argument("--timers", action="store_true",
+                    help="split the profiled runs' CPU time by exclusive timers on the entry points instead of the"
+                         " sampler (the episode loop is then the rest of the episodes' time)")
     ap.add_argument("--extra", default="", help="extra arguments for every run, e.g. '--lockstep 8'")
     args = ap.parse_args()
     trees = [("this tree", ROOT)] + [(t, Path(t).resolve()) for t in args.tree]
@@ -256,13 +315,13 @@ def main() -> None:
             for _ in range(args.rounds):
                 for name, tree in trees:
                     for parts in ([False] if args.no_parts else [False, True]):
-                        r = run_case(tree, case, args.episodes, parts, args.extra.split(), pycache)
+                        r = run_case(tree, case, args.episodes, parts, args.extra.split(), pycache, args.timers)
                         rows.append((case, name, parts, r))
                         cpu = r["cpu"] + r["kids"]
                         print(f"{case:16s} {name[-16:]:16s} {'parts' if parts else 'bare':5s} sim {r['sim']:5.0f} s"
                               f"  bench CPU {r['cpu']:6.2f} s  +controller {r['kids']:5.2f} s  wall {r['wall']:6.1f} s"
                               f"  sim-s/CPU-s {r['sim'] / r['cpu']:6.1f} (bench) {r['sim'] / cpu:6.1f} (all)"
-                              f"  sim-s/wall-s {r['sim'] / r['wall']:6.1f}  first episode at CPU {r['first_cpu']:.2f} s"
+                              f"  sim-s/wall-s {r['sim'] / r['wall']:6.1f}  first episode at CPU {_s(r['first_cpu'])}"
                               f"  load {os.getloadavg()[0]:.1f}", flush=True)
     finally:
         if pycache is not None:
@@ -290,7 +349,8 @@ def main() -> None:
                     t = tot[n]
                     rate, rate0 = t["sim"] / (t["cpu"] + t["kids"]), base["sim"] / (base["cpu"] + base["kids"])
                     print(f"  {n[-22:]:22s} {rate:6.1f} sim-s/CPU-s ({t['sim'] / t['cpu']:6.1f} bench alone)"
-                          f"  x {names[-1][-16:]}: {rate / rate0:5.2f}  first episode at CPU {min(t['first']):.2f} s (best)")
+                          f"  x {names[-1][-16:]}: {rate / rate0:5.2f}  first episode at CPU"
+                          f" {_s(min((f for f in t['first'] if f is not None), default=None))} (best)")
                 continue
             print(f"{case}: CPU seconds per part (share of the bench's and the controller's CPU time)")
             print(f"  {'part':20s}" + "".join(f" {n[-22:]:>22s}" for n in names))
@@ -308,6 +368,6 @@ def main() -> None:
 
 
 if __name__ == "__worker__":
-    worker(sys.argv[2:], sys.argv[1] == "parts")
+    worker(sys.argv[2:], sys.argv[1] in ("parts", "timers"), sys.argv[1] == "timers")
 elif __name__ == "__main__":
     main()
