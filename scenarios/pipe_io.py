@@ -144,6 +144,15 @@ class PipeLines:
                 raise Gone from exc
             self._take(chunk, fd)
             return
+        try:  # the answer is often there already (lockstep, the traffic asked ahead): no selector needed
+            chunk = os.read(fd, 65536)
+        except BlockingIOError:
+            pass
+        except OSError as exc:
+            raise Gone from exc
+        else:
+            self._take(chunk, fd)
+            return
         end = time.monotonic() + timeout
         rsel = self._rsel
         if rsel is None or rsel[0] != fd:  # one read selector per program (closed by _kill)
