@@ -83,6 +83,26 @@ class StackedPolicyDriver:
         return act
 
 
+def own_drivers(drivers: Any) -> dict:
+    """Copies of the traffic's drivers for another runner (a shield's counters, a driver's state of
+    its own), sharing their numpy policies: read-only weights and scratch buffers that each call
+    fills before it reads them (one copy of the weights stays in the cache for every runner)."""
+    from agents.policy import NumpyPolicy
+
+    memo: dict = {}
+    seen, todo = set(), list(dict(drivers).values())
+    while todo:  # the policies inside the drivers and their wrappers (a shield around a policy driver)
+        obj = todo.pop()
+        if id(obj) in seen or not hasattr(obj, "__dict__"):
+            continue
+        seen.add(id(obj))
+        if isinstance(obj, NumpyPolicy):
+            memo[id(obj)] = obj
+            continue
+        todo.extend(v for v in vars(obj).values() if hasattr(v, "__dict__") and not isinstance(v, type))
+    return copy.deepcopy(dict(drivers), memo)
+
+
 class LockstepRunner:
     """Runs episodes of one bench configuration ``K`` at a time, interleaved (the module docstring);
     :meth:`run_many` gives each record as it finishes. ``factory``: :class:`bench.run.EpisodeRunner`
@@ -99,7 +119,7 @@ class LockstepRunner:
         self.runners = [base]
         try:
             for _ in range(K - 1):  # own drivers: a shield's counters, a driver's state are the runner's own
-                plan = replace(base.plan, drivers=copy.deepcopy(dict(base.plan.drivers)))
+                plan = replace(base.plan, drivers=own_drivers(base.plan.drivers))
                 self.runners.append(type(base)(plan))
         except BaseException:
             self.close()
