@@ -7,7 +7,8 @@ the shipped checkpoints with their shield) it runs the same seeded zipper_v0 epi
 compiled before the first timing) and prints the CPU seconds of this process and of the
 controller programs (``os.times`` of the waited children), the wall seconds, the simulated
 seconds per CPU second and per wall second, and the ratio of the CPU rate to the first K's. The
-machine this was written on is shared and loaded, so the CPU rates are the ones to read.
+machine this was written on is shared and loaded, so the CPU rates are the ones to read. ``--core``:
+only the core's own CPU per world-step, K = 8 single-world cores against one batched core of 8 worlds.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ import argparse
 import os
 import sys
 import time
+
+import numpy as np
 
 from bench.config import BenchConfig
 from bench.run import run_episodes
@@ -35,13 +38,43 @@ def measure(controller: str, agents: str | None, episodes: int, episode_time: fl
     return {"sim": sim, "cpu": c1 - c0, "kids": kids, "wall": w1 - w0}
 
 
+def core_costs(steps: int = 300, K: int = 8) -> None:
+    """CPU per world-step of the zipper core alone (no controller, no records): ``K`` single-world cores
+    stepped one after the other (the scalar path, as the interleaved lockstep runs them) against one
+    batched core of ``K`` worlds (numpy over the batch, as the lockstep before stop 32 ran them)."""
+    from bench.plan import build_core, plan_run
+
+    for agents in (None, "builtin"):
+        plan, built = plan_run(BenchConfig(scenario="zipper_v0", controller="builtin:compliant", episodes=1, agents=agents))
+        built.close()
+        one, many = build_core(plan), build_core(plan, batch_size=K)
+        a1, aK = np.zeros((1, 1, 2)), np.zeros((K, 1, 2))
+        for _ in range(2):  # the second round is printed (the first warms the caches and the memo)
+            one.reset(seed=0)
+            c0 = time.process_time()
+            for _ in range(K * steps):
+                one.step_world(a1)
+            t1 = (time.process_time() - c0) / (K * steps)
+            many.reset(seed=list(range(K)))
+            c0 = time.process_time()
+            for _ in range(steps):
+                many.step(aK)
+            tK = (time.process_time() - c0) / (K * steps)
+        print(f"core alone, {'checkpoint' if agents is None else 'scripted'} traffic: B = 1 {1e6 * t1:6.0f} us per world-step,"
+              f" B = {K} {1e6 * tK:6.0f} us per world-step (x {tK / t1:.2f})", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=8)
     ap.add_argument("--episode-time", type=float, default=10.0, help="seconds per episode (default 10)")
     ap.add_argument("--k", type=int, action="append", help="lockstep K values (default: 1 and 8)")
     ap.add_argument("--case", type=int, action="append", help=f"only these cases (0-{len(CASES) - 1})")
+    ap.add_argument("--core", action="store_true", help="only the core's CPU per world-step: B = 1 against B = 8")
     args = ap.parse_args()
+    if args.core:
+        core_costs()
+        return
     ks = args.k or [1, 8]
     measure("builtin:compliant", "builtin", 1, 1.0, 1)  # compile the bundle, import what the runs need
     print(f"load average {os.getloadavg()[0]:.1f}")
