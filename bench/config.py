@@ -52,7 +52,7 @@ class BenchConfig:
     cell_params: Mapping[str, Any] = field(default_factory=dict)  # sweeps: the swept parameters' values
     reward_spec: str | None = None  # --reward-spec text; None: each role's checkpoint's, else the scenario's (bench.reward)
     at: Mapping[str, Any] = field(default_factory=dict)  # --at: values of the declared space every episode uses (scenarios.space)
-    lockstep: int = 1  # --lockstep K: K episodes at once, interleaved (bench.lockstep; --workers 1 only)
+    lockstep: int = 1  # --lockstep K: K episodes at once in one batched core (bench.lockstep; --workers 1 only)
 
     def as_meta(self) -> dict:
         d = asdict(self)

@@ -48,7 +48,7 @@ def check_run_arguments(*, episodes: int, seed: int, step_timeout: float, worker
 
 
 def check_lockstep(k: int) -> None:
-    """``--lockstep K``: how many episodes run at once, interleaved (:mod:`bench.lockstep`)."""
+    """``--lockstep K``: how many episodes run at once in one batched core (:mod:`bench.lockstep`)."""
     check_int("--lockstep", k, 1, MAX_LOCKSTEP)
 
 

@@ -45,9 +45,8 @@ from typing import Any
 
 import numpy as np
 
-from bench.config import BenchConfig, BenchError, make_controller
+from bench.config import BenchConfig, BenchError, make_controller, scenario_params
 from bench.preflight import PreflightError, check_lockstep, check_run_arguments, prepare_out_dir
-from bench.run_meta import _bar, _meta, reward_meta
 
 __all__ = ["EpisodeRunner", "reward_meta", "run_bench", "run_episodes"]
 
@@ -117,18 +116,6 @@ class EpisodeRunner:
     def run(self, k: int, at: Mapping[str, Any] | None = None):
         """Episode ``k`` (seed ``cfg.seed + k``); ``at``: values of the declared space that replace
         the drawn ones (default: ``cfg.at``)."""
-        steps = self.episode(k, at, split=False)
-        while True:
-            try:
-                next(steps)
-            except StopIteration as done:
-                return done.value
-
-    def episode(self, k: int, at: Mapping[str, Any] | None = None, split: bool = True):
-        """:meth:`run` as a generator: with ``split`` (and a controller with ``send_step``, an ``exec:``
-        program) it yields after writing each ``step`` message and reads the answer when resumed, so
-        that :mod:`bench.lockstep` can step other episodes while the program thinks; the record is the
-        generator's return value (the same record as :meth:`run`'s)."""
         cfg, core, role = self.cfg, self.core, self.role
         wall0 = time.perf_counter()
         if not self.started:
@@ -154,21 +141,17 @@ class EpisodeRunner:
         n = 1
         reason = "time_limit"
         ob = obs[role][0]
-        state_in_info = self.state_in_info
-        controller = self.controller
-        send = getattr(controller, "send_step", None)  # an exec: program: write, (think), read
-        ahead = getattr(core, "drive_ahead", None)
+        state_in_info, controller = self.state_in_info, self.controller
+        send = getattr(controller, "send_step", None)  # an exec: program: write the step, (think), read
+        ahead = getattr(core, "drive_ahead", None) or (lambda: None)  # (scenarios.single_world: bit for bit)
         while True:
             info = {**info_base, "t": float(core.t[0])}
             if state_in_info:
                 info["state"] = core.world_state(0)
             if send is None:
                 act = controller.act(ob, info)
-            elif send(ob, info):  # (ExecController.act: send_step, then read_step, or the fallback)
-                if ahead is not None:  # the traffic's actions while the program thinks (those the step asks for)
-                    ahead()
-                if split:
-                    yield
+            elif send(ob, info):  # ExecController.act, with the traffic's actions asked while the program thinks
+                ahead()
                 act = controller.read_step()
             else:
                 act = controller.fallback
@@ -269,7 +252,7 @@ class EpisodeRunner:
         return rec
 
     def _events(self, core: Any, b: int = 0) -> list[dict]:
-        f0 = core._F0  # (B = 1) world 0's collision, offroad and blocked flags, one view of the three rows
+        f0 = core._F0  # (B = 1) world 0's collision, offroad and blocked flags: one view of the three rows
         if f0 is not None and not f0.any():
             return []  # the usual sample: no event (one numpy call instead of three)
         out = []
@@ -354,7 +337,7 @@ def run_episodes(
             run_pool(EpisodeRunner, plan, ks_run, finished, cfg.workers)
         return [done[k] for k in ks]
     core, controller = built.take()
-    if cfg.lockstep > 1 and len(ks_run) > 1:  # K episodes at a time, interleaved: the same records
+    if cfg.lockstep > 1 and len(ks_run) > 1:  # K episodes at a time in one batched core: the same records
         from bench.lockstep import run_lockstep
 
         run_lockstep(cfg, ks_run, finished, lambda _cfg: EpisodeRunner(plan, core, controller), make_controller)
@@ -472,3 +455,46 @@ def _run_locked(plan: Any, built: Any, out: Path, *, quiet: bool, traces: bool, 
             print(f"traces: {Path(out) / 'traces'}/episode-NNN.csv ({len(records)} files)")
     print(f"report: {paths.json} and {paths.html}")
     return exit_status(summary), summary
+
+
+def reward_meta(cfg: BenchConfig, sc: Any, role: str) -> dict:
+    """``meta.reward_spec`` of a configuration that is not run as one (``tscbench stress``: a suite of
+    controllers; a run's own is its plan's, :attr:`bench.plan.RunPlan.reward_meta`)."""
+    import scenarios
+    from bench.reward import resolve_reward
+
+    params = scenario_params(cfg, sc)
+    reward = resolve_reward(cfg, sc, role, scenarios.ScenarioCore(sc, 1, params))
+    try:
+        core = scenarios.ScenarioCore(sc, 1, params, reward=reward.spec)
+    except ValueError as exc:  # a checkpoint's terms this scenario version cannot compute
+        raise BenchError(f"reward spec {reward.spec.to_text()!r}: {exc}") from None
+    return reward.as_meta(core)
+
+
+def _meta(cfg: BenchConfig, records: list, wall: float, sweep: Mapping[str, Sequence[Any]] | None = None,
+          reward: Mapping[str, Any] | None = None) -> dict:
+    out = {
+        "scenario": cfg.scenario,
+        "params": dict(cfg.params),
+        "controller": cfg.controller,
+        "role": records[0].role_under_test if records else cfg.role,
+        "seed": cfg.seed,
+        "episodes": cfg.episodes,
+        "agents": cfg.agents or "default (shipped checkpoints, else scripted drivers)",
+        "shield": cfg.shield,
+        "step_timeout_s": cfg.step_timeout,
+        **({"reward_spec": dict(reward)} if reward is not None else {}),
+        "run": {"wall_s": round(wall, 3), "workers": cfg.workers, "ray": cfg.ray},
+    }
+    if sweep:
+        out["sweep"] = {k: list(v) for k, v in sweep.items()}
+    if cfg.at:
+        out["at"] = dict(cfg.at)
+    return out
+
+
+def _bar(total: int, desc: str, quiet: bool):
+    from agents.run_options import progress
+
+    return progress(total, desc[:60], unit="episode", unit_scale=False, quiet=quiet)

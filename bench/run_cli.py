@@ -52,8 +52,8 @@ def add_lockstep_argument(p) -> None:
     from bench.lockstep import DEFAULT_LOCKSTEP
 
     p.add_argument("--lockstep", type=int, default=DEFAULT_LOCKSTEP, metavar="K",
-                   help="run K episodes at once, interleaved, each with its own core and controller instance (exec: programs"
-                        " think while the bench steps the others); the same report.json as one at a time, for controllers that"
+                   help="run K episodes at once in one batched core, each with its own controller instance (exec: programs"
+                        " are sent their steps together); the same report.json as one at a time, for controllers that"
                         f" answer each episode from its own messages; with --workers 1 (default: {DEFAULT_LOCKSTEP})")
 
 

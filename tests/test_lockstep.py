@@ -1,4 +1,4 @@
-"""``--lockstep K`` (bench.lockstep): K episodes at a time (interleaved runners) give the records of K
+"""``--lockstep K`` (bench.lockstep): K episodes in one batched core give the records of K
 sequential episodes bit for bit (report.json apart from times): builtin, in-process Python and
 exec controllers, scripted and checkpoint traffic (with its shield), episodes that end early
 (a collision, a crash, a timeout, an exception) and cells of different lengths."""

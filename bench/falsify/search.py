@@ -106,7 +106,7 @@ class FalsifyConfig:
     sigma0: float = 0.3
     cluster_radius: float = 0.2
     stop_at_first: bool = False
-    lockstep: int = 1  # --lockstep K: a batch's points K at a time, interleaved (bench.lockstep)
+    lockstep: int = 1  # --lockstep K: a batch's points K at a time in one batched core (bench.lockstep)
     ray: str | None = None  # --ray: None no Ray, "" a local instance, else an address (bench.falsify.ray_eval)
 
 
