@@ -22,6 +22,9 @@ each sample to the innermost of the bench's entry points on the stack (its part)
 - ``report``: ``report.json`` / ``report.html``, the journal, the summary;
 - ``controller process``: the ``exec:`` program's own CPU time (a child process; on a second core).
 
+``--timers`` splits the profiled runs by exclusive CPU timers on the same entry points instead (each
+call's CPU time less that of the hooked calls inside it; the episode loop is then the rest): the kernel
+ticks the sampler every 4-8 ms, which under-samples the short bursts of a loop that waits on a pipe.
 The sampling costs a little itself, so the rate is also measured without it (the ``bare`` rows,
 the same command). Rates are simulated seconds
 (the episodes' ``duration`` in ``report.json``) per CPU second of the bench process alone and of
