@@ -144,13 +144,22 @@ class EpisodeRunner:
         n = 1
         reason = "time_limit"
         ob = obs[role][0]
-        state_in_info = self.state_in_info
+        state_in_info, controller = self.state_in_info, self.controller
+        send = getattr(controller, "send_step", None)  # an exec: program: write the step, (think), read
+        ahead = getattr(core, "drive_ahead", None) or (lambda: None)  # (scenarios.single_world: bit for bit)
         while True:
             info = {**info_base, "t": float(core.t[0])}
             if state_in_info:
                 info["state"] = core.world_state(0)
-            action = np.asarray(self.controller.act(ob, info), dtype=np.float64).reshape(1, 1, 2)
-            if getattr(self.controller, "faulted", False):
+            if send is None:
+                act = controller.act(ob, info)
+            elif send(ob, info):  # ExecController.act, with the traffic's actions asked while the program thinks
+                ahead()
+                act = controller.read_step()
+            else:
+                act = controller.fallback
+            action = np.asarray(act, dtype=np.float64).reshape(1, 1, 2)
+            if getattr(controller, "faulted", False):
                 reason = "fault"
                 break
             terminated, truncated = core.step_world(action)  # (core.step's results, without its dicts)
@@ -246,6 +255,9 @@ class EpisodeRunner:
         return rec
 
     def _events(self, core: Any, b: int = 0) -> list[dict]:
+        f0 = core._F0  # (B = 1) world 0's collision, offroad and blocked flags: one view of the three rows
+        if f0 is not None and not f0.any():
+            return []  # the usual sample: no event (one numpy call instead of three)
         out = []
         t = float(core.t[b])
         for kind, flags in (("collision", core.collision[b]), ("offroad", core.offroad[b]), ("blocked_area", core.blocked[b])):
