@@ -45,7 +45,7 @@ def core_costs(steps: int = 300, K: int = 8) -> None:
     from bench.plan import build_core, plan_run
 
     for agents in (None, "builtin"):
-        plan, built = plan_run(BenchConfig(scenario="zipper_v0", controller="builtin:compliant", episodes=1, agents=agents))
+        plan, built = plan_run(BenchConfig(scenario="zipper_v1", controller="builtin:compliant", episodes=1, agents=agents))
         built.close()
         one, many = build_core(plan), build_core(plan, batch_size=K)
         a1, aK = np.zeros((1, 1, 2)), np.zeros((K, 1, 2))

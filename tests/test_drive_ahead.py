@@ -11,7 +11,7 @@ from bench.plan import build_core, plan_run
 
 
 def _core(agents):
-    plan, built = plan_run(BenchConfig(scenario="zipper_v0", controller="builtin:compliant", episodes=1, agents=agents))
+    plan, built = plan_run(BenchConfig(scenario="zipper_v1", controller="builtin:compliant", episodes=1, agents=agents))
     built.close()
     return build_core(plan)
 
