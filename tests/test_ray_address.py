@@ -131,3 +131,20 @@ def test_run_and_falsify_without_ray_installed_say_so(tmp_path, capsys, monkeypa
 def test_run_refuses_a_malformed_address(tmp_path, capsys):
     assert main([*RUN, "--out", str(tmp_path / "o"), "--ray", "nonsense"]) == 2
     assert "--ray 'nonsense': expected HOST:PORT, ray://HOST:PORT, auto, local" in capsys.readouterr().err
+
+
+TRAIN = ["train", "overtaking_v0", "--steps", "640", "--num-envs", "2"]
+
+
+@pytest.mark.parametrize("server", [None], indirect=True)
+def test_train_refuses_a_dead_or_silent_address_with_exit_2_before_any_work(tmp_path, capsys, server):
+    """Stop 32: ``train --ray ADDRESS`` went to ray.init, which retries a dead address for minutes."""
+    for address, words in ((f"127.0.0.1:{_closed_port()}", "no Ray cluster answers at 127.0.0.1:"),
+                           (f"127.0.0.1:{server.port}", "is not a Ray cluster (no HTTP/2 (gRPC) answer"),
+                           ("nonsense", "expected HOST:PORT, ray://HOST:PORT, auto, local")):
+        out = tmp_path / "t"
+        assert main([*TRAIN, "--out", str(out), "--ray", address]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"tscbench train: --ray {address!r}: "), err
+        assert words in err, err
+        assert not out.exists()
