@@ -296,30 +296,38 @@ def test_no_torch_import():
 
 
 def test_the_page_has_a_figure_budget_and_draws_each_failed_chart_once(monkeypatch):
-    """Issue 25: a sweep of many failing cells made a 14 MB page. Figures stop at the page's budget
-    (the later detailed episodes keep their text), and a chart drawn with the same failed nodes is
+    """Issue 25: a sweep of many failing cells made a 14 MB page. Figures stop at the page's budgets
+    (3 MiB of figures, 3 MiB for the whole page; the later detailed episodes keep their text), and a chart drawn with the same failed nodes is
     drawn once and linked. Figures here are fakes of a fixed size (no matplotlib)."""
+    import bench.report.figures as report_figures
     import bench.report.html as report_html
     import bench.report.page as report_page
 
     fake = "data:image/png;base64," + "A" * 200_000
-    for mod, name in ((report_page, "trajectory_png"), (report_page, "timeline_png"), (report_html, "signals_png"),
+    for mod, name in ((report_figures, "trajectory_png"), (report_figures, "timeline_png"), (report_html, "signals_png"),
                       (report_html, "animation_gif")):
         monkeypatch.setattr(mod, name, lambda *a, **k: fake)
     records = [make_record(k, False) for k in range(12)]
     doc = build_report(records, META, CHARTS)
-    unlimited = render_html(doc, records, CHARTS, max_figure_bytes=None)
+    unlimited = render_html(doc, records, CHARTS, max_figure_bytes=None, max_page_bytes=None)
     page = render_html(doc, records, CHARTS)
-    assert unlimited.count("class='plot-trajectory'") == 12
-    per_episode = 3 * len(fake)
-    with_plots = page.count("class='plot-trajectory'")
-    used = expect = 0
-    while used < report_page.MAX_FIGURE_BYTES:  # each episode's plots, and an animation for the first five
-        used += per_episode + (len(fake) if expect < report_page.MAX_ANIMATIONS else 0)
-        expect += 1
-    assert with_plots == expect
-    assert page.count(fake) * len(fake) < report_page.MAX_FIGURE_BYTES + per_episode + len(fake)
+    assert unlimited.count("class='plot-trajectory'") == 12 and unlimited.count("class='anim'") == 5
+    with_plots, anims = page.count("class='plot-trajectory'"), page.count("class='anim'")
+    # the whole page within its budget, figures in page order (episode k's plots, then its animation
+    # for the first five) up to the first that does not fit: that one and every later one left out
+    assert len(page.encode("utf-8")) <= report_page.MAX_PAGE_BYTES
+    assert 0 < with_plots < 12
+    if anims == min(with_plots, report_page.MAX_ANIMATIONS):
+        next_item = 3 * len(fake)  # the next episode's plots
+    else:
+        assert anims == with_plots - 1 < report_page.MAX_ANIMATIONS
+        next_item = len(fake)  # the animation of the last episode with plots
+    assert len(page.encode("utf-8")) + next_item > report_page.MAX_PAGE_BYTES
     assert f"before episode(s) {with_plots}-11" in page and "figure budget is spent" in page
+    # the figure budget alone (no page budget): figures up to the first that would pass it
+    figs = render_html(doc, records, CHARTS, max_page_bytes=None)
+    used = figs.count(fake) * len(fake)
+    assert report_page.MAX_FIGURE_BYTES - 3 * len(fake) < used <= report_page.MAX_FIGURE_BYTES
     assert len(page) < len(unlimited) / 2
     assert all(f"id='episode-{k}'" in page for k in range(12))  # every detailed episode keeps its section
     if "<svg" in page:  # tsc_core.drawing available: NW highlighted once, then linked

@@ -13,6 +13,7 @@ nodes highlighted.
 
 The page's size does not grow with the number of episodes or cells beyond a bound: the figures
 stop at :data:`MAX_FIGURE_BYTES`, the episode table at :data:`MAX_TABLE_EPISODES` rows, the
+whole page at :data:`MAX_PAGE_BYTES` (figures drawn in the page's order while they fit), the
 detailed episodes at ``max_detailed_episodes``, a large sweep's cells are summarised
 (:mod:`bench.report.cells`); the page says what it left out, and ``report.json`` has all of it
 (``tests/test_report_scale.py``).
@@ -31,6 +32,9 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from bench.report.episode import VERDICTS, EpisodeRecord, _cause_nodes
+from bench.report.figures import NO_ANIMATION as _NO_ANIMATION
+from bench.report.figures import NO_PLOTS as _NO_PLOTS
+from bench.report.figures import _animation_html, _plots_html, _Shared
 from bench.report.format import badge as _badge
 from bench.report.format import esc as _e
 from bench.report.format import first_event_violation as _first_event_violation
@@ -38,10 +42,9 @@ from bench.report.format import first_violation as _first_violation
 from bench.report.format import fnum as _fnum
 from bench.report.format import short as _short
 from bench.report.format import why_line as _why
-from bench.report.plots import timeline_png, trajectory_png
 from tsc_core.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_VIOLATED
 
-__all__ = ["MAX_ANIMATIONS", "MAX_FIGURE_BYTES", "MAX_LINKS", "MAX_TABLE_EPISODES", "PLOTS", "render_html"]
+__all__ = ["MAX_ANIMATIONS", "MAX_FIGURE_BYTES", "MAX_LINKS", "MAX_PAGE_BYTES", "MAX_TABLE_EPISODES", "PLOTS", "render_html"]
 
 #: Violated episodes (the first ones in the page's order) that get an animation of their last 10 s
 #: (each takes seconds to draw and some 300 KiB).
@@ -52,6 +55,9 @@ PLOTS = ("failing", "all", "none")
 #: episodes after the one that spends it get their text but no figures, so a sweep of many
 #: failing cells gives a page of bounded size (issue 25: a 100-cell page was 14 MB).
 MAX_FIGURE_BYTES = 3 * 2**20
+#: The most bytes of the whole page: figures are drawn, in the page's order, only while the page
+#: stays within it (a 1,000-cell sweep's page with its text and 3 MiB of figures was 3.6 MB).
+MAX_PAGE_BYTES = 3 * 2**20
 #: Rows of the episode table: every detailed episode, then the others that do not comply, then the
 #: first compliant ones, up to this many (a sweep of 1,000 cells made a table of 1,000 rows); the
 #: page says which episodes it left out, and report.json has every one.
@@ -161,6 +167,7 @@ def render_html(
     max_detailed_episodes: int = 50,
     plots: str = "failing",
     max_figure_bytes: int | None = MAX_FIGURE_BYTES,
+    max_page_bytes: int | None = MAX_PAGE_BYTES,
 ) -> str:
     """The self-contained ``report.html`` page for a :func:`build_report` document.
 
@@ -245,7 +252,7 @@ def render_html(
     p.append(f"<p class='small'>Faults: {summ['faults']} (episodes: {fe}). Events: {ev}. "
              f"Clipped steps: {summ['clipped_steps']}. Minimum gaps over all episodes [m]: "
              f"{_gap_text(summ['min_gaps'])}.</p>")
-    shared = _Shared(max_figure_bytes)
+    shared = _Shared(max_figure_bytes, max_page_bytes)
     regions = [e.get("regions") for e in eps]
     same = all(r == regions[0] for r in regions)
     page_files = _files_for(chart_files, regions[0] if regions and same else None, shared.files)
@@ -319,35 +326,20 @@ def render_html(
     for i, e in enumerate(eps):
         if i not in detailed:
             continue
-        animate = not e["compliant"] and not e["faults"] and len(animated) < MAX_ANIMATIONS and shared.left()
+        animate = not e["compliant"] and not e["faults"] and len(animated) < MAX_ANIMATIONS
         if animate:
             animated.append(e["episode"])
         draw = plots == "all" or (plots == "failing" and e.get("outcome") != "compliant")
         p += _episode_html(e, by_ep.get(e["episode"]), _files_for(chart_files, e.get("regions"), shared.files),
                            animate, draw, shared)
+    end = "</main></body></html>\n"
+    page = shared.fill("\n".join(p), reserve=len(end) + 600)  # 600: the line below
     if shared.skipped:
-        p.append(f"<p class='small'>Figures for the first detailed episodes only: the page's figure budget"
-                 f" ({shared.budget / 2**20:g} MiB) was spent before episode(s) {_e(_ranges(shared.skipped))}.</p>")
-    p.append("</main></body></html>\n")
-    return "\n".join(p)
-
-
-class _Shared:
-    """What the episodes of one page share: the figure budget and the chart drawings made."""
-
-    def __init__(self, budget: int | None) -> None:
-        self.budget = budget
-        self.used = 0
-        self.skipped: list[int] = []
-        self.drawn: dict[tuple, int] = {}
-        self.files: dict[str, Any] = {}  # regions (as JSON) -> the chart files with them (_files_for)
-
-    def left(self) -> bool:
-        return self.budget is None or self.used < self.budget
-
-    def spend(self, uri: str) -> str:
-        self.used += len(uri)
-        return uri
+        budgets = [f"{b / 2**20:g} MiB {w}" for b, w in ((shared.budget, "of figures"),
+                                                        (shared.page_budget, "for the whole page")) if b is not None]
+        page += (f"\n<p class='small'>Figures for the first detailed episodes only: the page's budget"
+                 f" ({', '.join(budgets)}) was spent before episode(s) {_e(_ranges(shared.skipped, 20))}.</p>")
+    return page + "\n" + end
 
 
 def _ranges(eps: Sequence[int], limit: int | None = None) -> str:
@@ -375,38 +367,15 @@ def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[st
              f"<code>{_e(e['controller'])}</code> · others: {pol} · duration {e['duration']:.2f} s "
              f"({e['samples']} samples, dt {e['dt']} s) · ended: {_e(e['terminated_reason'])} · "
              f"clipped steps {e['clipped_steps']} · min gaps [m]: {_gap_text(e['min_gaps'])}</p>")
-    from bench.report.html import animation_gif, signals_png, verdict_lines_html
+    from bench.report.html import verdict_lines_html
 
     p += verdict_lines_html(e)
     if not draw:
         p.append("<p class='small'>(no plots for a compliant episode: <code>--plots all</code> draws them)</p>")
-    elif not shared.left():
-        shared.skipped.append(ep)
-        p.append("<p class='small'>(no plots: the page's figure budget is spent on the episodes above; the numbers"
-                 " are in report.json, and a run of this episode alone (its seed, <code>--episodes 1</code>) draws"
-                 " them)</p>")
     else:
-        try:
-            traj = shared.spend(trajectory_png(e, rec))
-            p.append(f"<img class='plot-trajectory' alt='top-down trajectories of episode {ep}' src='{traj}'>")
-            sig = signals_png(e, rec, chart_files)
-            if sig:
-                p.append(f"<img class='plot-signals' alt='speed, gaps and atom margins of episode {ep}'"
-                         f" src='{shared.spend(sig)}'>")
-            p.append(f"<img class='plot-timeline' alt='chart timeline of episode {ep}' src='{shared.spend(timeline_png(e))}'>")
-        except ImportError as exc:  # matplotlib missing: the text still tells the story
-            p.append(f"<p class='small'>(no plots: {_e(exc)})</p>")
+        p.append(shared.slot(ep, lambda: _plots_html(e, rec, chart_files), _NO_PLOTS))
     if animate:
-        why: Any = "the trajectory is too short"
-        try:
-            gif = animation_gif(e, rec)
-        except (ImportError, RuntimeError, ValueError) as exc:  # no imageio/Pillow: say so, go on
-            gif, why = None, exc
-        if gif:
-            p.append(f"<p class='small'>The last 10 s of episode {ep} (a frame every 0.2 s):</p>"
-                     f"<img class='anim' alt='animation of the last 10 s of episode {ep}' src='{shared.spend(gif)}'>")
-        else:
-            p.append(f"<p class='small'>(no animation: {_e(why)})</p>")
+        p.append(shared.slot(ep, lambda: _animation_html(e, rec), _NO_ANIMATION))
     sps = "; ".join(f"{_e(c)}: {_e(_sp_text(r['switching_points']))}" for c, r in e["charts"].items()
                     if r["switching_points"])
     if sps:

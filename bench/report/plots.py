@@ -50,9 +50,23 @@ def _figure(w_px: int, h_px: int):
 
 
 def _png(fig) -> str:
+    """The figure as a PNG data URI, with a palette of at most 256 colours where Pillow is there
+    (matplotlib needs it): a plot has few colours besides the anti-aliased edges, and the page's
+    figure budget then holds about three times as many plots (issue 25)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=_DPI, metadata={"Software": None})
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+    data = buf.getvalue()
+    try:
+        from PIL import Image
+    except ImportError:  # pragma: no cover - matplotlib itself needs Pillow
+        Image = None
+    if Image is not None:
+        small = io.BytesIO()
+        with Image.open(io.BytesIO(data)) as im:
+            im.convert("RGB").quantize(colors=256).save(small, format="PNG", optimize=True)
+        if small.tell() < len(data):
+            data = small.getvalue()
+    return "data:image/png;base64," + base64.b64encode(data).decode("ascii")
 
 
 def _traj_arrays(e: Mapping, rec: EpisodeRecord | None) -> tuple[np.ndarray, dict[str, dict[str, np.ndarray]]]:
