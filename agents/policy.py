@@ -22,6 +22,7 @@ Loading needs torch only (not torchrl), and not even that where the checkpoint c
 
 from __future__ import annotations
 
+import errno
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -95,12 +96,14 @@ NPZ_DIGEST = "__policy_pt_sha256__"  #: the key of ``policy.npz`` naming the ``p
 def load_state_dict(path: str | Path) -> dict[str, np.ndarray]:
     """The actor weights as numpy arrays: from ``policy.npz`` where it is the numpy twin of this
     ``policy.pt`` (:func:`write_numpy_twin`; no torch import), else ``torch.load(weights_only=True)``."""
+    p = Path(path) / "policy.pt"
+    _regular_or_absent(p)  # a FIFO here would block the digest and torch.load for ever
+    _regular_or_absent(Path(path) / "policy.npz")
     twin = _numpy_twin(Path(path))
     if twin is not None:
         return twin
     import torch
 
-    p = Path(path) / "policy.pt"
     try:
         sd = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - any unreadable file is a checkpoint error
@@ -148,12 +151,29 @@ def write_numpy_twin(path: str | Path) -> Path:
     return folder / "policy.npz"
 
 
+def _regular_or_absent(p: Path) -> None:
+    """A CheckpointError unless ``p`` is missing or (after symlinks) a regular file."""
+    import stat
+
+    try:
+        mode = p.stat().st_mode
+    except OSError:
+        return  # missing or unreadable: torch.load says so
+    if not stat.S_ISREG(mode):
+        kind = ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
+                else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a socket" if stat.S_ISSOCK(mode)
+                else "not a file")
+        raise CheckpointError(f"{p}: cannot load weights: not a regular file but {kind}: only regular files are read")
+
+
 def _torch_why(exc: BaseException) -> str:
     """torch.load's many-line advice as one line of ours (the file is never unpickled)."""
     text = str(exc)
     if "Weights only load failed" in text and ("Unsupported global" in text or "GLOBAL" in text):
         return ("it holds pickled Python objects, not only tensors; tscbench loads weights only"
                 " (torch.load(weights_only=True)) and never runs a pickle: save the state dict of tensors")
+    if isinstance(exc, OSError) and exc.errno == errno.EINVAL:  # torch's zip reader on a cut-off file
+        return "not a complete torch file (truncated or corrupt: the zip archive cannot be read)"
     if isinstance(exc, OSError):
         return getattr(exc, "strerror", None) or text.splitlines()[0][:200]
     if "Weights only load failed" in text:  # torch's advice is about trusting pickles: not what is wrong here

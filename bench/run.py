@@ -37,6 +37,7 @@ episode). The recorded trajectory is then checked offline against every chart of
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -356,13 +357,21 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     from agents.argcheck import OutLock
     from bench.plan import plan_run
 
+    made = not os.path.lexists(out)
     try:
         check_run_arguments(episodes=cfg.episodes, seed=cfg.seed, step_timeout=cfg.step_timeout, workers=cfg.workers)
         check_lockstep(cfg.lockstep)
         out = prepare_out_dir(out, traces=traces)  # before the first episode: a bad --out loses nothing
     except PreflightError as exc:
         raise BenchError(str(exc)) from None
-    plan, built = plan_run(cfg, sweep)  # every input error (every cell's) before the progress bar appears
+    try:
+        plan, built = plan_run(cfg, sweep)  # every input error (every cell's) before the progress bar appears
+    except BaseException:
+        if made:  # refused before any work: the folder this call made (empty) goes again
+            for folder in (out / "traces", out):
+                with contextlib.suppress(OSError):
+                    folder.rmdir()
+        raise
     try:
         try:
             lock = OutLock(out, "run").acquire()  # another live run writing here: refused, naming its PID

@@ -122,7 +122,11 @@ def resolve_chart_path(arg: str) -> str:
     """A path, or the stem of a shipped chart (``overtaking``, ``zipper_rule``, ...)."""
     from pathlib import Path
 
-    if Path(arg).exists() or "/" in arg or arg.endswith((".yaml", ".yml", ".json")):
+    try:
+        there = Path(arg).exists()
+    except OSError:  # a name too long for the file system, say: the loader says so, naming it
+        return arg
+    if there or "/" in arg or arg.endswith((".yaml", ".yml", ".json")):
         return arg
     from tsc_core import CHARTS_DIR
 
@@ -236,6 +240,28 @@ _CONTAINED = ("run", "demo", "falsify")
 becomes their child subreaper and kills what they leave behind (``scenarios.process``)."""
 
 
+MAX_MESSAGE_CHARS = 4000
+"""The longest write to stderr a command makes: a message that echoes a hostile input (a 100,000
+character scenario name, --reward-spec or path) is cut in its middle, saying how much is left out."""
+
+
+class _CappedWrites:
+    """``sys.stderr`` while a command runs: each write of more than :data:`MAX_MESSAGE_CHARS`
+    keeps its start and its end (where the messages put what is known or expected)."""
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        if len(text) > MAX_MESSAGE_CHARS:
+            head, tail = MAX_MESSAGE_CHARS // 2, MAX_MESSAGE_CHARS // 2 - 500
+            text = f"{text[:head]} ... ({len(text) - head - tail:,} characters left out) ... {text[-tail:]}"
+        return self._stream.write(text)
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """The ``tscbench`` program. ``argv=None`` (the real command line) also contains controller
     processes that escape their process group (:data:`_CONTAINED`); a call with an explicit
@@ -254,6 +280,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     import threading
 
     handlers = install_signal_handlers() if threading.current_thread() is threading.main_thread() else {}
+    real_stderr = sys.stderr
+    sys.stderr = _CappedWrites(real_stderr)
     contain = argv is None and args.command in _CONTAINED
     if contain:
         from scenarios.process import become_subreaper
@@ -277,6 +305,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return getattr(signal_exc, "status", 130)
         return internal_error(exc, args.command)
     finally:
+        if isinstance(sys.stderr, _CappedWrites):
+            sys.stderr = real_stderr
         if contain:
             _sweep_orphans()
         restore_signal_handlers(handlers)
