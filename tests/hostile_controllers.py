@@ -43,6 +43,13 @@ def _sleeper(pidfile: str, *, hold_pipes: bool = False, setsid: bool = False) ->
     subprocess.Popen([sys.executable, "-c", code], stdin=io, stdout=io, stderr=io)
 
 
+def _count(pidfile: str) -> int:
+    try:
+        return len(open(pidfile).read().split())
+    except OSError:
+        return 0
+
+
 def _wait_for_pids(pidfile: str, n: int) -> None:
     deadline = time.monotonic() + 5.0
     while time.monotonic() < deadline:
@@ -86,8 +93,12 @@ def program(mode: str, pidfile: str) -> int:
             if mode == "stop_self" and steps == 2:
                 os.kill(os.getpid(), signal.SIGSTOP)
             if mode == "exit0_child_holds" and steps == 2:
+                # wait for this grandchild's own pid: in a later episode the file already holds the
+                # earlier controllers' and grandchildren's, and under load the bench's kill came
+                # before the grandchild wrote its pid (the test then counted one pid short)
+                before = _count(pidfile)
                 _sleeper(pidfile, hold_pipes=True)
-                _wait_for_pids(pidfile, 2)
+                _wait_for_pids(pidfile, before + 1)
                 os._exit(0)
             if mode == "slow":
                 time.sleep(0.2)
