@@ -9,7 +9,10 @@ programs on a shared machine do not disturb). With ``--legacy`` the same sweep r
 process, with the report kept the old way (the whole partial ``report.json`` rewritten after
 every episode, the callback given every finished record each time) as the baseline.
 
-    .venv/bin/python scripts/bench_sweep_growth.py [--cells 1000] [--legacy] [--figures] [--out DIR]
+    .venv/bin/python scripts/bench_sweep_growth.py [--cells 1000] [--window 100] [--legacy] [--figures] [--out DIR]
+
+``--window K``: compare the first K cells (after cell 0) with the last K (default 100; for a
+10,000-cell sweep, 1000). The per-cell times are also written to ``OUT/journal/per_cell.json``.
 
 ``--figures``: the final report.html with its per-episode figures (the default page; minutes for
 1,000 episodes on a loaded machine); without it the page has none (as in the tests).
@@ -87,8 +90,12 @@ def sweep(cells: int, out: Path, legacy: bool, figures: bool) -> tuple[list[floa
     return steps(stamps, t0), steps(cpu, c0), final
 
 
-def report(name: str, per_cell: list[float], per_cell_cpu: list[float], final: float, out: Path) -> float:
-    k = min(100, len(per_cell) // 2)
+def report(name: str, per_cell: list[float], per_cell_cpu: list[float], final: float, out: Path,
+           window: int = 100) -> float:
+    import json
+
+    (out / "per_cell.json").write_text(json.dumps({"wall_s": per_cell, "cpu_s": per_cell_cpu, "final_write_s": final}))
+    k = min(window, len(per_cell) // 2)
     ratios = []
     for what, xs in (("wall", per_cell), ("cpu", per_cell_cpu)):
         first, last = sum(xs[1:k + 1]) / k, sum(xs[-k:]) / k  # cell 0 also imports and compiles: left out
@@ -103,14 +110,17 @@ def report(name: str, per_cell: list[float], per_cell_cpu: list[float], final: f
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cells", type=int, default=1000)
+    ap.add_argument("--window", type=int, default=100, help="cells compared at the start and the end")
     ap.add_argument("--legacy", action="store_true", help="also run the old way, as the baseline")
     ap.add_argument("--figures", action="store_true", help="the final page with its per-episode figures")
     ap.add_argument("--out", help="folder for the reports (default: a temporary one)")
     args = ap.parse_args()
     base = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="tscbench-sweep-"))
-    new = report("journal (this branch)", *sweep(args.cells, base / "journal", False, args.figures), base / "journal")
+    new = report("journal (this branch)", *sweep(args.cells, base / "journal", False, args.figures), base / "journal",
+                 args.window)
     if args.legacy:
-        old = report("legacy (full rewrite per episode)", *sweep(args.cells, base / "legacy", True, args.figures), base / "legacy")
+        old = report("legacy (full rewrite per episode)", *sweep(args.cells, base / "legacy", True, args.figures), base / "legacy",
+                 args.window)
         print(f"growth ratio legacy / journal: {old / new:.2f}")
 
 
