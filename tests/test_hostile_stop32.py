@@ -97,3 +97,15 @@ def test_short_messages_are_untouched(capsys):
     assert main(["params", "nonesuch"]) == 2
     assert capsys.readouterr().err == ("tscbench params: unknown scenario 'nonesuch' (known: overtaking_oncoming_v0,"
                                        " overtaking_v0, zipper_v0)\n")
+
+
+def test_a_trace_with_times_near_the_float_limit_is_refused_naming_the_row(tmp_path, capsys):
+    """t = 5e307, 1.7e308: the monitors' step past the last sample overflowed ("the trace ends at
+    t=inf s") and a 309-digit time was printed."""
+    src = (ROOT / "examples" / "traces" / "overtaking_ok.csv").read_text().splitlines()
+    rows = [",".join([t, *r.split(",")[1:]]) for t, r in zip(("5e307", "1.7e308"), src[1:3])]
+    trace = tmp_path / "far.csv"
+    trace.write_text("\n".join([src[0], *rows]) + "\n")
+    assert main(["check", "overtaking", str(trace)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"tscbench check: {trace}:2: column 't': a time of 5e+307 s: times must be within +-1e+09 s\n", err

@@ -61,6 +61,11 @@ class Trace:
             raise TraceError(self.path, "the chart has duration bounds, so the trace must be uniformly sampled")
 
 
+MAX_TIME_S = 1e9
+"""The largest time a trace may hold, in seconds (about 31 years): beyond it a sampling step is
+lost in the float's rounding, and near 1e308 the step past the last sample overflowed to inf."""
+
+
 def _bounded_lines(fh, limit: int, path: str):
     total = 0
     for line in fh:
@@ -124,6 +129,9 @@ def read_csv(path: str | Path, needed: Iterable[str] | None = None, max_bytes: i
     t = np.asarray(data.pop("t"), dtype=float)
     if len(t) == 0:
         raise TraceError(p, "the trace has no samples (a trace needs at least one row)")
+    far = np.flatnonzero(np.abs(t) > MAX_TIME_S)
+    if len(far):  # the monitors add a step past the last sample: near 1e308 that overflowed to inf
+        raise TraceError(p, f"a time of {t[far[0]]:g} s: times must be within +-{MAX_TIME_S:g} s", int(far[0]) + 2, "t")
     bad = np.flatnonzero(np.diff(t) <= 0)
     if len(bad):
         raise TraceError(p, "times must be strictly increasing", int(bad[0]) + 3, "t")
