@@ -11,7 +11,36 @@ from __future__ import annotations
 import os
 import sys
 
+import pytest
+
 for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 if "torch" in sys.modules:  # imported by a plugin before this file: set it directly
     sys.modules["torch"].set_num_threads(1)
+
+
+class _CurrentStdout:
+    """A stream that writes to whatever ``sys.stdout`` is now (see :func:`_torchrl_log_to_current_stdout`)."""
+
+    def write(self, text: str) -> int:
+        return sys.stdout.write(text)
+
+    def flush(self) -> None:
+        sys.stdout.flush()
+
+
+@pytest.fixture(autouse=True)
+def _torchrl_log_to_current_stdout():
+    """torchrl's log handler keeps the ``sys.stdout`` of the moment torchrl is imported: in the
+    test that first imports it, pytest's capture of that test, closed afterwards. A later test's
+    torchrl log line ("Initialized LazyTensorStorage ...") then failed in the handler and logging
+    printed "--- Logging error --- Traceback ..." on stderr, failing a test that checks stderr has no
+    traceback (test_hostile_edges.py's SIGTERM-in-train, depending on the order of the tests)."""
+    mod = sys.modules.get("torchrl._utils")
+    if mod is not None:
+        import logging
+
+        for h in logging.getLogger("torchrl").handlers:
+            if type(h) is logging.StreamHandler and not isinstance(h.stream, _CurrentStdout):  # not pytest's own
+                h.stream = _CurrentStdout()  # not setStream: it flushes the old, closed stream
+    yield
