@@ -37,6 +37,7 @@ episode). The recorded trajectory is then checked offline against every chart of
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -45,10 +46,11 @@ from typing import Any
 
 import numpy as np
 
-from bench.config import BenchConfig, BenchError, make_controller, scenario_params
+from bench.config import BenchConfig, BenchError, make_controller
 from bench.preflight import PreflightError, check_lockstep, check_run_arguments, prepare_out_dir
+from bench.run_meta import episode_bar, report_meta
 
-__all__ = ["EpisodeRunner", "reward_meta", "run_bench", "run_episodes"]
+__all__ = ["EpisodeRunner", "run_bench", "run_episodes"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -371,13 +373,21 @@ def run_bench(cfg: BenchConfig, out: str | os.PathLike, quiet: bool = False, tra
     from agents.argcheck import OutLock
     from bench.plan import lockstep_width, plan_run
 
+    made = not os.path.lexists(out)
     try:
         check_run_arguments(episodes=cfg.episodes, seed=cfg.seed, step_timeout=cfg.step_timeout, workers=cfg.workers)
         check_lockstep(cfg.lockstep)
         out = prepare_out_dir(out, traces=traces)  # before the first episode: a bad --out loses nothing
     except PreflightError as exc:
         raise BenchError(str(exc)) from None
-    plan, built = plan_run(cfg, sweep, lockstep_width(cfg))  # every input error (every cell's) before the progress bar appears
+    try:
+        plan, built = plan_run(cfg, sweep, lockstep_width(cfg))  # every input error (every cell's) before the progress bar appears
+    except BaseException:
+        if made:  # refused before any work: the folder this call made (empty) goes again
+            for folder in (out / "traces", out):
+                with contextlib.suppress(OSError):
+                    folder.rmdir()
+        raise
     try:
         try:
             lock = OutLock(out, "run").acquire()  # another live run writing here: refused, naming its PID
@@ -401,7 +411,7 @@ def _run_locked(plan: Any, built: Any, out: Path, *, quiet: bool, traces: bool, 
 
     cfg, sweep, reward = plan.cfg, plan.sweep or None, dict(plan.reward_meta)
     total = cfg.episodes * len(plan.cells)
-    bar = _bar(total, f"{cfg.scenario} {cfg.controller}", quiet)
+    bar = episode_bar(total, f"{cfg.scenario} {cfg.controller}", quiet)
     t0 = time.perf_counter()
     records: list = []
     role_seen: list = []
@@ -411,7 +421,7 @@ def _run_locked(plan: Any, built: Any, out: Path, *, quiet: bool, traces: bool, 
 
     try:
         journal = EpisodeJournal(out, lambda eps, meta: write_partial_json(out, eps, meta),
-                                 lambda: _meta(cfg, role_seen, time.perf_counter() - t0, sweep, reward))
+                                 lambda: report_meta(cfg, role_seen, time.perf_counter() - t0, sweep, reward))
     except OSError as exc:
         raise write_error(exc) from None
 
@@ -439,7 +449,7 @@ def _run_locked(plan: Any, built: Any, out: Path, *, quiet: bool, traces: bool, 
                 pass
         journal.close()
     wall = time.perf_counter() - t0
-    meta = _meta(cfg, records, wall, sweep, reward)
+    meta = report_meta(cfg, records, wall, sweep, reward)
     try:
         paths = write_report(out, records, meta, chart_files=plan.sc.chart_files(), plots=plots)
     except OSError as exc:
@@ -458,46 +468,3 @@ def _run_locked(plan: Any, built: Any, out: Path, *, quiet: bool, traces: bool, 
             print(f"traces: {Path(out) / 'traces'}/episode-NNN.csv ({len(records)} files)")
     print(f"report: {paths.json} and {paths.html}")
     return exit_status(summary), summary
-
-
-def reward_meta(cfg: BenchConfig, sc: Any, role: str) -> dict:
-    """``meta.reward_spec`` of a configuration that is not run as one (``tscbench stress``: a suite of
-    controllers; a run's own is its plan's, :attr:`bench.plan.RunPlan.reward_meta`)."""
-    import scenarios
-    from bench.reward import resolve_reward
-
-    params = scenario_params(cfg, sc)
-    reward = resolve_reward(cfg, sc, role, scenarios.ScenarioCore(sc, 1, params))
-    try:
-        core = scenarios.ScenarioCore(sc, 1, params, reward=reward.spec)
-    except ValueError as exc:  # a checkpoint's terms this scenario version cannot compute
-        raise BenchError(f"reward spec {reward.spec.to_text()!r}: {exc}") from None
-    return reward.as_meta(core)
-
-
-def _meta(cfg: BenchConfig, records: list, wall: float, sweep: Mapping[str, Sequence[Any]] | None = None,
-          reward: Mapping[str, Any] | None = None) -> dict:
-    out = {
-        "scenario": cfg.scenario,
-        "params": dict(cfg.params),
-        "controller": cfg.controller,
-        "role": records[0].role_under_test if records else cfg.role,
-        "seed": cfg.seed,
-        "episodes": cfg.episodes,
-        "agents": cfg.agents or "default (shipped checkpoints, else scripted drivers)",
-        "shield": cfg.shield,
-        "step_timeout_s": cfg.step_timeout,
-        **({"reward_spec": dict(reward)} if reward is not None else {}),
-        "run": {"wall_s": round(wall, 3), "workers": cfg.workers, "ray": cfg.ray},
-    }
-    if sweep:
-        out["sweep"] = {k: list(v) for k, v in sweep.items()}
-    if cfg.at:
-        out["at"] = dict(cfg.at)
-    return out
-
-
-def _bar(total: int, desc: str, quiet: bool):
-    from agents.run_options import progress
-
-    return progress(total, desc[:60], unit="episode", unit_scale=False, quiet=quiet)

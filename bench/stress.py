@@ -47,7 +47,8 @@ import time
 from pathlib import Path
 
 from bench.config import BenchConfig, BenchError, other_drivers, scenario_role
-from bench.run import reward_meta, run_episodes
+from bench.run import run_episodes
+from bench.run_meta import reward_meta
 from tsc_core.io.atomic import atomic_write
 from tsc_core.io.exitstatus import EXIT_INVALID, EXIT_OK, EXIT_USAGE
 from tsc_core.io.strictjson import dumps_strict
