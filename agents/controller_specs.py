@@ -56,7 +56,9 @@ def load_checkpoint(spec: ControllerSpec, scenario: str | None, role: str | None
         raise spec.error(f"cannot read {str(path)!r}: {exc}") from None
     meta = pol.meta
     if scenario is not None and meta.scenario != scenario:
-        raise spec.error(f"the checkpoint is for {meta.scenario} role {meta.role!r}, not {scenario}")
+        from scenarios.registry import retired_note
+
+        raise spec.error(f"the checkpoint is for {meta.scenario} role {meta.role!r}, not {scenario}{retired_note(meta.scenario)}")
     if role is not None and meta.role != role:
         raise spec.error(f"the checkpoint is for role {meta.role!r} of {meta.scenario}, not role {role!r}")
     return pol

@@ -125,7 +125,10 @@ def other_drivers(cfg: BenchConfig, sc: Any, role: str) -> tuple[dict[str, Any],
             except CheckpointError as exc:
                 raise BenchError(str(exc)) from None
             if pol.meta.scenario != cfg.scenario or pol.meta.role != r:
-                raise BenchError(f"{ckpt}: checkpoint is for {pol.meta.scenario} role {pol.meta.role}, not {cfg.scenario} {r}")
+                from scenarios.registry import retired_note
+
+                raise BenchError(f"{ckpt}: checkpoint is for {pol.meta.scenario} role {pol.meta.role}, not {cfg.scenario} {r}"
+                                 f"{retired_note(pol.meta.scenario)}")
             try:
                 drivers[r], shield = deployed(PolicyDriver(pol, f"checkpoint:{ckpt}"), pol.meta, cfg.shield)
             except ValueError as exc:

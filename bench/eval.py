@@ -126,8 +126,10 @@ def run_eval(args: argparse.Namespace) -> dict:
             except CheckpointError as exc:
                 raise ValueError(f"--agents {args.agents}: {exc}") from None
             if pol.meta.scenario != args.scenario or pol.meta.role != r:
+                from scenarios.registry import retired_note
+
                 raise ValueError(f"--agents {args.agents}: {base / r} is a checkpoint for {pol.meta.scenario}"
-                                 f" role {pol.meta.role!r}, not {args.scenario} role {r!r}")
+                                 f" role {pol.meta.role!r}, not {args.scenario} role {r!r}{retired_note(pol.meta.scenario)}")
             policies[r] = pol.act
             folders[r] = base / r
             if pol.meta.action_map in (LANE_OFFSET, ROAD_POSITION):  # [accel, offset]: evaluate steers

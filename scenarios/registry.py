@@ -174,6 +174,12 @@ RETIRED = {
 }
 
 
+def retired_note(scenario_id: str) -> str:
+    """``"; zipper_v0 is retired: ..."`` for a retired id (what a message about an old checkpoint or
+    report adds), else ``""``."""
+    return f"; {scenario_id} is retired: {RETIRED[scenario_id]}" if scenario_id in RETIRED else ""
+
+
 def get(scenario_id: str) -> type[Scenario]:
     """The Scenario class of an id; loads an installed plugin of that name on first use.
 

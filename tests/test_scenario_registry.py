@@ -220,3 +220,21 @@ def test_retired_id_on_the_command_line_is_a_usage_error(capsys):
 
     assert main(["params", "zipper_v0"]) == 2
     assert "zipper_v1" in capsys.readouterr().err
+
+
+def test_a_retired_checkpoint_names_its_successor(tmp_path, capsys):
+    import json
+    import shutil
+
+    from tscbench.cli import main
+
+    src = Path(__file__).resolve().parent.parent / "agents" / "checkpoints" / "zipper_v1"
+    for r in ("a", "c"):
+        shutil.copytree(src / r, tmp_path / r)
+        meta = json.loads((tmp_path / r / "meta.json").read_text())
+        meta["scenario"] = "zipper_v0"
+        (tmp_path / r / "meta.json").write_text(json.dumps(meta))
+    assert main(["run", "zipper_v1", "--controller", "compliant", "--agents", str(tmp_path), "--episodes", "1",
+                 "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "checkpoint is for zipper_v0" in err and "it is zipper_v1 since stop 32" in err
