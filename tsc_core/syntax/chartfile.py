@@ -120,8 +120,8 @@ class ChartFile:
 
     def dumps(self, fmt: str = "yaml") -> str:
         data = self.to_dict()
-        if fmt == "json":
-            return json.dumps(data, indent=2) + "\n"
+        if fmt == "json":  # strict JSON (a chart file's numbers are finite: the loader and from_chart check)
+            return json.dumps(data, indent=2, allow_nan=False) + "\n"
         return yaml.safe_dump(data, sort_keys=False, allow_unicode=True, width=100)
 
     def dump(self, path: str | Path) -> None:
