@@ -73,7 +73,7 @@ def render(records: list, meta: dict, chart_files: dict, before: bool) -> tuple[
     from bench.report.document import build_report
 
     doc = build_report(records, meta, chart_files, 10)
-    real = page._Shared
+    real = page.SharedFigures
 
     class Unshared(real):  # the old page: no budget, no shared drawings
         def __init__(self, budget):
@@ -81,13 +81,13 @@ def render(records: list, meta: dict, chart_files: dict, before: bool) -> tuple[
             self.drawn = _NeverSeen()
 
     if before:
-        page._Shared = Unshared
+        page.SharedFigures = Unshared
     try:
         t0 = time.process_time()
         html = page.render_html(doc, records, chart_files, max_detailed_episodes=50, plots="failing")
         return html, time.process_time() - t0
     finally:
-        page._Shared = real
+        page.SharedFigures = real
 
 
 def describe(name: str, html: str, cpu: float) -> int:

@@ -182,7 +182,7 @@ def rtamt_seconds(formula: str, marg: np.ndarray, hz: float) -> float | None:
 def parts(rates: list[float], repeat: int) -> None:
     """Where the pass's time goes on ``script`` (see the module doc): CPU us per trace."""
     from tsc_core import robust_nfa, robust_scan
-    from tsc_core.robust import _Pass
+    from tsc_core.robust import RobustPass
 
     print("script: CPU time per trace [us] (best of --repeat interleaved rounds, warm); clamps: calls of the"
           " clamp ufunc in one transfer; call: one clamp on a 4 x 8 array")
@@ -192,7 +192,7 @@ def parts(rates: list[float], repeat: int) -> None:
         c, values, rows, n = case("script", hz)
         ch = c.chart
         fwd = {name: rows[j] for j, name in enumerate(c.node_names)}
-        p = _Pass(fwd, c.dt, n)
+        p = RobustPass(fwd, c.dt, n)
         w = p.run(ch.parts[0], None)[:-1]
         conc_out = robust_nfa.nfa_transfer(ch.parts[1], fwd, w)
         counted = [0]

@@ -48,7 +48,7 @@ def splits(b: int, e: int, k: int):
         yield (b, *inner, e)
 
 
-def _key(truth: Mapping[str, Sequence]) -> tuple:
+def truth_key(truth: Mapping[str, Sequence]) -> tuple:
     return tuple(sorted((name, tuple(v)) for name, v in truth.items()))
 
 
@@ -76,7 +76,7 @@ def _holds(chart, truth: tuple, b: int, e: int, dt: float | None) -> bool:
 
 def holds(chart, views_truth: Mapping[str, Sequence[bool]], b: int, e: int, dt: float | None = None) -> bool:
     """Does the basic chart hold on [b, e) of the abstract trace?"""
-    return _holds(chart, _key({k: [bool(x) for x in v] for k, v in views_truth.items()}), b, e, dt)
+    return _holds(chart, truth_key({k: [bool(x) for x in v] for k, v in views_truth.items()}), b, e, dt)
 
 
 def switching_points(chart: PremiseConsequence, views_truth, n: int, dt: float | None = None) -> list[int]:
@@ -99,7 +99,7 @@ def verdict(chart, views_truth, n: int, dt: float | None = None) -> str:
 
 
 @lru_cache(maxsize=1 << 18)
-def _rob(chart, margins: tuple, b: int, e: int, dt: float | None) -> float:
+def robustness_on(chart, margins: tuple, b: int, e: int, dt: float | None) -> float:
     assert 0 <= b < e
     if isinstance(chart, Node):
         if not duration_ok(chart, e - b, dt):
@@ -109,36 +109,36 @@ def _rob(chart, margins: tuple, b: int, e: int, dt: float | None) -> float:
     if isinstance(chart, TrueChart):
         return INF
     if isinstance(chart, Not):
-        return -_rob(chart.part, margins, b, e, dt)
+        return -robustness_on(chart.part, margins, b, e, dt)
     if isinstance(chart, Choice):
-        return max(_rob(p, margins, b, e, dt) for p in chart.parts)
+        return max(robustness_on(p, margins, b, e, dt) for p in chart.parts)
     if isinstance(chart, Concurrent):
-        return min(_rob(p, margins, b, e, dt) for p in chart.parts)
+        return min(robustness_on(p, margins, b, e, dt) for p in chart.parts)
     assert isinstance(chart, Seq)
     best = -INF
     for ms in splits(b, e, len(chart.parts)):
-        best = max(best, min(_rob(p, margins, ms[i], ms[i + 1], dt) for i, p in enumerate(chart.parts)))
+        best = max(best, min(robustness_on(p, margins, ms[i], ms[i + 1], dt) for i, p in enumerate(chart.parts)))
     return best
 
 
 def robustness(chart, views_margin: Mapping[str, Sequence[float]], n: int, dt: float | None = None) -> float:
     """Reference robustness of the whole trace [0, n)."""
-    key = _key({k: [float(x) for x in v] for k, v in views_margin.items()})
+    key = truth_key({k: [float(x) for x in v] for k, v in views_margin.items()})
     if isinstance(chart, PremiseConsequence):
         worst = -INF
         for m in range(1, n):
             worst = max(
                 worst,
                 min(
-                    _rob(chart.history, key, 0, m, dt),
-                    _rob(chart.future, key, m, n, dt),
-                    -_rob(chart.consequence, key, m, n, dt),
+                    robustness_on(chart.history, key, 0, m, dt),
+                    robustness_on(chart.future, key, m, n, dt),
+                    -robustness_on(chart.consequence, key, m, n, dt),
                 ),
             )
         return -worst
-    return _rob(chart, key, 0, n, dt)
+    return robustness_on(chart, key, 0, n, dt)
 
 
 def clear_caches() -> None:
     _holds.cache_clear()
-    _rob.cache_clear()
+    robustness_on.cache_clear()

@@ -355,13 +355,13 @@ def test_infinite_robustness_is_null_with_the_marker_and_the_reason():
     writer's KEY_nonfinite and falsify's KEY_note (docs/falsify.md); finite values are untouched."""
     import math
 
-    from bench.falsify.outputs import NOTES, _json_safe
+    from bench.falsify.outputs import NOTES, json_ready
     from tsc_core.io.strictjson import dumps_strict, loads_strict
 
     r = {"robustness": {"zipper_rule": math.inf, "other": 1.5}, "atoms": {"zipper_rule": {"Q: b.y < 3": -math.inf}},
          "terms": {"zipper_rule": math.inf, "zipper_rule | Q: b.y < 3": -math.inf}, "objective": math.inf,
          "best_robustness": {"zipper_rule": -math.inf}, "wall_s": 0.25}
-    back = loads_strict(dumps_strict(_json_safe(r)))
+    back = loads_strict(dumps_strict(json_ready(r)))
     assert back["robustness"] == {"zipper_rule": None, "zipper_rule_nonfinite": "inf",
                                   "zipper_rule_note": NOTES["robustness"]["inf"], "other": 1.5}
     assert back["atoms"]["zipper_rule"]["Q: b.y < 3_note"] == NOTES["atoms"]["-inf"]

@@ -53,20 +53,20 @@ def _deterministic(doc: dict) -> dict:
 def test_falsify_on_a_local_ray_gives_the_results_of_one_process(tmp_path, capsys, monkeypatch):
     ray = pytest.importorskip("ray")
     import bench.falsify.search as search
-    from bench.falsify.outputs import _json_safe
+    from bench.falsify.outputs import json_ready
     from tsc_core.io.strictjson import dumps_strict
 
     assert not ray.is_initialized()
     monkeypatch.setenv("RAY_worker_niceness", "0")  # Ray's default (15) starves the actors on a busy machine
     journals: dict[str, list[dict]] = {}
-    real = search._journal
+    real = search.write_journal
 
     def keep(fh, results):  # the journal is removed once falsify.json is written: keep its lines here
         real(fh, results)
-        lines = [json.loads(dumps_strict(_json_safe({k: v for k, v in r.items() if k != "record"}))) for r in results]
+        lines = [json.loads(dumps_strict(json_ready({k: v for k, v in r.items() if k != "record"}))) for r in results]
         journals.setdefault(fh.name, []).extend({k: v for k, v in ln.items() if k != "wall_s"} for ln in lines)
 
-    monkeypatch.setattr(search, "_journal", keep)
+    monkeypatch.setattr(search, "write_journal", keep)
     one, on_ray = tmp_path / "one", tmp_path / "ray"
     assert main([*ARGS, "--out", str(one)]) == 1
     assert main([*ARGS, "--out", str(on_ray), "--ray"]) == 1

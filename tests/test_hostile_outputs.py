@@ -191,23 +191,23 @@ def test_report_drawings_follow_the_episodes_works_x(capsys, tmp_path):
 
 
 def test_each_detailed_episode_draws_its_own_works():
-    from bench.report.page import _episode_html, _files_for, _Shared
+    from bench.report.page import SharedFigures, episode_html, files_for
     from scenarios.zipper import ZipperScenario
 
     files = ZipperScenario.chart_files()
     moved = {"works": {"x_min": 420.0, "x_max": 480.0, "y_min": 0.0, "y_max": 4.0}}
     cache: dict = {}
-    got = _files_for(files, moved, cache)
+    got = files_for(files, moved, cache)
     assert got["zipper_rule"].regions["works"]["x_min"] == 420.0 and files["zipper_rule"].regions["works"]["x_min"] == 300.0
-    assert _files_for(files, moved, cache) is got  # one rebuild per distinct geometry
-    assert _files_for(files, {"works": dict(files["zipper_rule"].regions["works"])})["zipper_rule"] is files["zipper_rule"]
-    assert _files_for(files, {"works": "garbage"})["zipper_rule"] is files["zipper_rule"]
+    assert files_for(files, moved, cache) is got  # one rebuild per distinct geometry
+    assert files_for(files, {"works": dict(files["zipper_rule"].regions["works"])})["zipper_rule"] is files["zipper_rule"]
+    assert files_for(files, {"works": "garbage"})["zipper_rule"] is files["zipper_rule"]
     ep = {"episode": 3, "outcome": "violated", "policies": {}, "seed": 0, "role_under_test": "b", "controller": "x",
           "duration": 1.0, "samples": 10, "dt": 0.1, "terminated_reason": "time", "clipped_steps": 0, "min_gaps": {},
           "charts": {"zipper_rule": {"verdict": "violated", "failed_nodes": ["Q"], "switching_points": [],
                                      "first_violation": 0.5, "cause": None}},
           "faults": [], "events": [], "regions": moved}
-    shared = _Shared(None)
-    html_moved = "\n".join(_episode_html(ep, None, got, draw=False, shared=shared))
-    html_own = "\n".join(_episode_html({**ep, "episode": 4}, None, files, draw=False, shared=shared))
+    shared = SharedFigures(None)
+    html_moved = "\n".join(episode_html(ep, None, got, draw=False, shared=shared))
+    html_own = "\n".join(episode_html({**ep, "episode": 4}, None, files, draw=False, shared=shared))
     assert "x ∈ [420, 480]" in html_moved and "x ∈ [300, 360]" in html_own  # not linked to each other's drawing

@@ -167,7 +167,7 @@ def test_unwritable_out(capsys, tmp_path, no_episode):
 def test_full_disk_mid_run_keeps_the_finished_episodes(capsys, tmp_path, monkeypatch):
     import bench.report.document as report_mod
 
-    real = report_mod._atomic_write
+    real = report_mod.atomic_write
     calls = {"n": 0}
 
     def flaky(path, data):
@@ -176,7 +176,7 @@ def test_full_disk_mid_run_keeps_the_finished_episodes(capsys, tmp_path, monkeyp
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
         real(path, data)
 
-    monkeypatch.setattr(report_mod, "_atomic_write", flaky)
+    monkeypatch.setattr(report_mod, "atomic_write", flaky)
     out = tmp_path / "o"
     status, _, err = run(capsys, "--controller", "builtin:compliant", *FAST[:-1], "3", "--out", str(out))
     assert status == 2 and "No space left on device" in err and "Traceback" not in err

@@ -21,23 +21,9 @@ ROOT = TESTS.parent
 OURS = {"tsc_core", "scenarios", "agents", "bench", "tscbench", "scripts", "examples",
         *(p.stem for p in TESTS.glob("*.py"))}
 
-#: (test file, what it reads) -> who owes the public name. Owned by other open issues' work in
-#: parallel when this check landed (issue 26: tsc_core/robust*.py and its tests; issues 22 and 25:
-#: bench/falsify/ and bench/report/), so renamed there, not here.
-KNOWN = {
-    ("test_falsify.py", "from bench.falsify.outputs import _json_safe"): "bench/falsify/outputs.py",
-    ("test_falsify_ray.py", "from bench.falsify.outputs import _json_safe"): "bench/falsify/outputs.py",
-    ("test_falsify_ray.py", "search._journal"): "bench/falsify/search.py",
-    ("test_hostile_outputs.py", "from bench.report.page import _episode_html"): "bench/report/page.py",
-    ("test_hostile_outputs.py", "from bench.report.page import _files_for"): "bench/report/page.py",
-    ("test_hostile_outputs.py", "from bench.report.page import _Shared"): "bench/report/page.py",
-    ("test_hostile_usage.py", "report_mod._atomic_write"): "bench/report/document.py",
-    ("test_shared_pieces.py", "report._atomic_write"): "bench/report/document.py",
-    ("test_robust_nfa.py", "N._block_len"): "tsc_core/robust_nfa.py",
-    ("test_robust_nfa.py", "ref._key"): "tests/reference.py (issue 26's oracle use)",
-    ("test_robust_nfa.py", "ref._rob"): "tests/reference.py (issue 26's oracle use)",
-    ("test_robust_pass.py", "R._Pass"): "tsc_core/robust.py",
-}
+#: (test file, what it reads) -> who owes the public name. Empty since stop 32 (the last twelve
+#: readings, in bench/falsify, bench/report, tsc_core/robust* and tests/reference.py, got public names).
+KNOWN: dict[tuple[str, str], str] = {}  # every reading has a public name since stop 32
 
 
 def _private(name: str) -> bool:

@@ -88,11 +88,11 @@ def test_transfer_equals_every_start(data):
     n = data.draw(st.integers(1, 8))
     margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
     w = np.array(data.draw(st.lists(MARGIN, min_size=n, max_size=n)))
-    key = ref._key(margins)
+    key = ref.truth_key(margins)
     want = np.full(n + 1, -np.inf)
     for e in range(1, n + 1):
         for b in range(e):
-            want[e] = max(want[e], min(w[b], ref._rob(x, key, b, e, 0.1)))
+            want[e] = max(want[e], min(w[b], ref.robustness_on(x, key, b, e, 0.1)))
     got = N.nfa_transfer(x, {k: np.asarray(v, dtype=float) for k, v in margins.items()}, w)
     assert np.array_equal(got, want), (x, got, want)
 
@@ -132,15 +132,15 @@ def test_transfer_in_every_block_length(data):
     margins = {k: m[j] for j, k in enumerate(names)}
     w = m[-1].copy()
     w[: data.draw(st.integers(0, n - 1))] = -np.inf
-    old = N._block_len
+    old = N.block_len
     try:
-        N._block_len = lambda k: k
+        N.block_len = lambda k: k
         want = N.nfa_transfer(x, margins, w)
         for D in (1, 2, 3, 7, 40):
-            N._block_len = lambda k, D=D: min(k, D)
+            N.block_len = lambda k, D=D: min(k, D)
             assert np.array_equal(N.nfa_transfer(x, margins, w), want), D
     finally:
-        N._block_len = old
+        N.block_len = old
 
 
 @settings(max_examples=80, **SETTINGS)

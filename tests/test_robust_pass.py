@@ -356,7 +356,7 @@ def test_window_node_against_every_start(k, lo, extra, data):
             if lo <= e - b and (hi is None or e - b <= hi):
                 want[e] = max(want[e], min(w[b], m[b:e].min()))
     assert np.array_equal(RS.window_node(w, m, lo, hi), want)
-    assert np.array_equal(R._Pass({}, None, k).node(m, lo, hi, w), want)
+    assert np.array_equal(R.RobustPass({}, None, k).node(m, lo, hi, w), want)
 
 
 @settings(max_examples=60 * SCALE, **SETTINGS)

@@ -66,7 +66,7 @@ def test_report_and_stress_write_through_the_one_function():
     import bench.report.document as report
     import bench.stress as stress
 
-    assert report._atomic_write is atomic_write and stress.atomic_write is atomic_write
+    assert report.atomic_write is atomic_write and stress.atomic_write is atomic_write
     for mod in ("bench/stress.py", "bench/report/document.py", "agents/policy.py", "bench/sweep.py", "scenarios/render.py"):
         text = (ROOT / mod).read_text(encoding="utf-8")
         assert "os.replace(" not in text and "mkstemp(" not in text, mod

@@ -95,6 +95,7 @@ from .syntax import charts as C
 __all__ = [
     "AtomMargin",
     "DecisiveSample",
+    "RobustPass",
     "RobustnessResult",
     "plan",
     "robustness_result",
@@ -154,7 +155,7 @@ def plan(chart: C.Chart) -> str | None:
 # Transfers on arrays: w (n,) weight per start (None: the single start 0), out (n + 1,) per end
 
 
-class _Pass:
+class RobustPass:
     def __init__(self, margins: Mapping[str, np.ndarray], dt: float | None, n: int) -> None:
         self.margins = margins
         self.dt = dt
@@ -285,15 +286,15 @@ def _value_one(chart: C.Chart, how: str, names: tuple[str, ...], marg, dt: float
     n = len(marg[0])
     fwd = {name: marg[j] for j, name in enumerate(names)}
     if how == "forward":
-        return float(_Pass(fwd, dt, n).final(chart, None))
+        return float(RobustPass(fwd, dt, n).final(chart, None))
     bwd = {name: marg[j][::-1] for j, name in enumerate(names)}
     if how == "backward":
-        return float(_Pass(bwd, dt, n).final(reverse(chart), None))
+        return float(RobustPass(bwd, dt, n).final(reverse(chart), None))
     assert how == "pc"
     if n < 2:
         return INF
-    h = _Pass(fwd, dt, n).run(chart.history, None)  # h[m] = rob(H, [0, m))
-    back = _Pass(bwd, dt, n)
+    h = RobustPass(fwd, dt, n).run(chart.history, None)  # h[m] = rob(H, [0, m))
+    back = RobustPass(bwd, dt, n)
     c = back.run(reverse(chart.consequence), None)  # c[n - m] = rob(C, [m, n))
     worst = np.minimum(h[1:n], -c[n - 1 : 0 : -1])  # m = 1 .. n - 1
     if not isinstance(chart.future, C.TrueChart):  # a true future is +inf on every [m, n)

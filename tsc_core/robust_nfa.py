@@ -49,7 +49,7 @@ import numpy as np
 from .robust_scan import INF, _clip, scan_low_rows
 from .syntax import charts as C
 
-__all__ = ["MAX_STATES", "Nfa", "NfaStream", "build", "nfa_ok", "nfa_transfer", "unbounded"]
+__all__ = ["block_len", "build", "MAX_STATES", "Nfa", "nfa_ok", "nfa_transfer", "NfaStream", "unbounded"]
 
 #: The most states an automaton of the pass may have (a product of the concurrent parts' sizes).
 MAX_STATES = 512
@@ -202,7 +202,7 @@ def _reads(ns: tuple[str, ...], blocked, memo: dict, out: np.ndarray | None = No
     return hit
 
 
-def _block_len(k: int) -> int:
+def block_len(k: int) -> int:
     """Samples per block of :func:`nfa_transfer`: 8 (measured on ``zipper_script`` at 50 Hz to
     1 kHz, ``scripts/bench_robustness.py``: 16, 32 and 64 were as fast or slower)."""
     return min(k, 8)
@@ -222,7 +222,7 @@ def nfa_transfer(x, margins: Mapping[str, np.ndarray], w: np.ndarray) -> np.ndar
     one blocked prefix scan of the level's clamps (:mod:`tsc_core.robust_scan`'s column scan, here
     on arrays kept in the blocked layout from the start, so that nothing is copied into it and
     out again per level). About six operations per state and sample, and ``2 D`` numpy calls per
-    level for blocks of ``D`` samples (:func:`_block_len`) plus the carries' scan. Before the
+    level for blocks of ``D`` samples (:func:`block_len`) plus the carries' scan. Before the
     first start that weighs more than ``-inf`` every state is ``-inf``, so it begins there."""
     n = len(w)
     out = np.full(n + 1, -INF)
@@ -232,7 +232,7 @@ def nfa_transfer(x, margins: Mapping[str, np.ndarray], w: np.ndarray) -> np.ndar
     b0 = int(live[0])
     lay = _layout(x)
     k = n - b0
-    D = _block_len(k)
+    D = block_len(k)
     nb = -(-k // D)
     cache: dict = {}
 

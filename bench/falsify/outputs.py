@@ -17,7 +17,7 @@ from bench.falsify.objective import PENALTY
 
 SCHEMA = "tscbench-falsify/1"
 
-__all__ = ["SCHEMA", "build_document", "cluster", "failure_mode", "print_result", "replay_command", "write_outputs"]
+__all__ = ["build_document", "cluster", "failure_mode", "json_ready", "print_result", "replay_command", "SCHEMA", "write_outputs"]
 
 
 def failure_mode(failed: Mapping[str, Mapping], events: Sequence[Mapping]) -> list[str]:
@@ -241,7 +241,7 @@ the strict writer's ``null`` and ``KEY_nonfinite``), by the kind of value: a cha
 _NOTED = {"robustness": "robustness", "best_robustness": "robustness", "atoms": "atoms", "terms": "terms"}
 
 
-def _json_safe(obj: Any) -> Any:
+def json_ready(obj: Any) -> Any:
     """Plain Python values (numpy scalars unwrapped, str keys), each infinite robustness value with
     its reason (:data:`NOTES`). A non-finite float stays a float:
     :func:`tsc_core.io.strictjson.dumps_strict` writes it as ``null`` with ``KEY_nonfinite`` alongside."""
@@ -306,14 +306,14 @@ def write_outputs(out: Path, cfg: Any, doc: dict, evals: Sequence[dict], cluster
         with atomic_path(folder / "trace.csv") as tmp:
             write_csv(tmp, rec.t, signals)
         why = unstring({ch: rec.explanations.get(ch) for ch in rec.explanations})  # "inf" strings -> floats -> noted nulls
-        atomic_write(folder / "explanation.json", (dumps_strict(_json_safe(why), REPORT_NOTES, indent=1) + "\n").encode())
+        atomic_write(folder / "explanation.json", (dumps_strict(json_ready(why), REPORT_NOTES, indent=1) + "\n").encode())
         atomic_write(folder / "replay.txt", (entry["replay"] + "\n").encode())
         try:
             _plot_cx(folder / "plot.png", rec, entry)
             entry["plot"] = f"counterexamples/{c['id']}/plot.png"
         except ImportError:
             pass
-    atomic_write(out / "falsify.json", (dumps_strict(_json_safe(doc), indent=1) + "\n").encode())
+    atomic_write(out / "falsify.json", (dumps_strict(json_ready(doc), indent=1) + "\n").encode())
     try:
         _write_html(out, doc, dims)
     except ImportError:

@@ -51,7 +51,7 @@ from bench.falsify.objective import PENALTY
 from bench.falsify.outputs import build_document, cluster, print_result, write_outputs
 from tsc_core.io.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
 
-__all__ = ["PENALTY", "FalsifyConfig", "FalsifyError", "add_falsify_arguments", "cmd_falsify", "run_falsify"]
+__all__ = ["PENALTY", "FalsifyConfig", "FalsifyError", "add_falsify_arguments", "cmd_falsify", "run_falsify", "write_journal"]
 
 """The objective told to the optimiser for an invalid or faulted evaluation (above every valid one)."""
 METHODS = ("cmaes", "random")
@@ -425,7 +425,7 @@ def _run_locked(cfg: FalsifyConfig, out: Any, quiet: bool, sc: Any, space: Any, 
                 if r["counterexample"] and first_cx is None:
                     first_cx = r["index"]
             search.tell(xs, values)
-            _journal(journal, evals[-len(results):])
+            write_journal(journal, evals[-len(results):])
             best = min((r["objective"] for r in evals if r["objective"] is not None), default=None)
             bar.update(len(results))
             bar.set_postfix_str(f"best J={best:.4g}" if best is not None else "best J=-")
@@ -476,12 +476,12 @@ JOURNAL = "falsify.evaluations.jsonl"
 SIGKILL keeps them; removed once ``falsify.json`` is written."""
 
 
-def _journal(fh, results: Sequence[dict]) -> None:
-    from bench.falsify.outputs import _json_safe
+def write_journal(fh, results: Sequence[dict]) -> None:
+    from bench.falsify.outputs import json_ready
     from tsc_core.io.strictjson import dumps_strict
 
     for r in results:
-        fh.write(dumps_strict(_json_safe({k: v for k, v in r.items() if k != "record"})) + "\n")
+        fh.write(dumps_strict(json_ready({k: v for k, v in r.items() if k != "record"})) + "\n")
     fh.flush()
     os.fsync(fh.fileno())
 

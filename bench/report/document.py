@@ -98,7 +98,7 @@ from typing import Any
 from bench.report.episode import EpisodeRecord, ReportPaths, episode_to_json, json_safe
 from bench.report.page import MAX_FIGURE_BYTES, render_html
 from bench.report.summary import summarize
-from tsc_core.io.atomic import atomic_write as _atomic_write
+from tsc_core.io.atomic import atomic_write
 
 __all__ = ["SCHEMA", "build_report", "dumps_report", "rebuild_html", "write_partial_json", "write_report"]
 
@@ -222,8 +222,8 @@ def write_report(
     page = render_html(doc, records, chart_files, max_detailed_episodes=max_detailed_episodes, plots=plots,
                        max_figure_bytes=max_figure_bytes)
     pj, ph = out / "report.json", out / "report.html"
-    _atomic_write(pj, dumps_report(doc).encode("utf-8"))
-    _atomic_write(ph, page.encode("utf-8"))
+    atomic_write(pj, dumps_report(doc).encode("utf-8"))
+    atomic_write(ph, page.encode("utf-8"))
     return ReportPaths(pj, ph)
 
 
@@ -247,7 +247,7 @@ def write_partial_json(
     doc = {"schema": SCHEMA, "created": str(created), "meta": json_safe(meta), "summary": summarize(list(episodes)),
            "episodes": list(episodes), "run": json_safe(run)}
     path = out / "report.json"
-    _atomic_write(path, dumps_report(doc).encode("utf-8"))
+    atomic_write(path, dumps_report(doc).encode("utf-8"))
     return path
 
 
@@ -258,5 +258,5 @@ def rebuild_html(report_json: str | os.PathLike[str], out_html: str | os.PathLik
     pj = Path(report_json)
     doc = json.loads(pj.read_text(encoding="utf-8"))
     ph = Path(out_html) if out_html is not None else pj.with_name("report.html")
-    _atomic_write(ph, render_html(doc, None, chart_files, plots=plots).encode("utf-8"))
+    atomic_write(ph, render_html(doc, None, chart_files, plots=plots).encode("utf-8"))
     return ph

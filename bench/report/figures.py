@@ -1,8 +1,8 @@
 """The figures of ``report.html``'s detailed episodes, drawn within the page's budgets.
 
 :func:`_plots_html` (trajectory, signals, timeline) and :func:`_animation_html` (the last 10 s)
-make an episode's figures as HTML; :class:`_Shared` holds what the episodes of one page share:
-the chart drawings made, and the figure *slots* that :meth:`_Shared.fill` draws, in page order,
+make an episode's figures as HTML; :class:`SharedFigures` holds what the episodes of one page share:
+the chart drawings made, and the figure *slots* that :meth:`SharedFigures.fill` draws, in page order,
 while the figures stay within ``max_figure_bytes`` and the whole page within ``max_page_bytes``
 (:func:`bench.report.page.render_html`; issue 25: a 1,000-cell sweep's page was 3.6 MB).
 """
@@ -18,7 +18,7 @@ from bench.report.episode import EpisodeRecord
 from bench.report.format import esc as _e
 from bench.report.plots import timeline_png, trajectory_png
 
-__all__ = ["NO_ANIMATION", "NO_PLOTS"]
+__all__ = ["NO_ANIMATION", "NO_PLOTS", "SharedFigures"]
 
 NO_PLOTS = ("<p class='small'>(no plots: the page's figure budget is spent on the episodes above; the numbers"
              " are in report.json, and a run of this episode alone (its seed, <code>--episodes 1</code>) draws"
@@ -59,7 +59,7 @@ def _animation_html(e: Mapping, rec: EpisodeRecord | None) -> str:
 
 
 
-class _Shared:
+class SharedFigures:
     """What the episodes of one page share: the figure budgets and the chart drawings made.
 
     The episodes' figures are *slots* (:meth:`slot`): the page is laid out with a short note in
@@ -73,7 +73,7 @@ class _Shared:
         self.used = 0
         self.skipped: list[int] = []
         self.drawn: dict[tuple, int] = {}
-        self.files: dict[str, Any] = {}  # regions (as JSON) -> the chart files with them (_files_for)
+        self.files: dict[str, Any] = {}  # regions (as JSON) -> the chart files with them (files_for)
         self.slots: list[tuple[int, Any, str]] = []
         self._nonce = uuid.uuid4().hex  # a slot's token: no text of the page can contain it by chance
 

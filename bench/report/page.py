@@ -4,7 +4,7 @@ as inline SVG; no external reference) that a reviewer reads without the tool.
 :func:`render_html` lays out the run (schema, created, meta, params), the summary (a banner with
 the result and its exit status, the compliance rate and its 95 % Wilson interval, the verdict
 counts per chart, sweep cells, the returns per reward term, faults, events, minimum gaps, the rule charts drawn), a table of
-the episodes, then per episode (:func:`_episode_html`, the first ``max_detailed_episodes``, those
+the episodes, then per episode (:func:`episode_html`, the first ``max_detailed_episodes``, those
 that do not comply first) the verdict lines, the trajectory, signal and timeline plots (by default
 only for the episodes that do not comply: ``plots``), an
 animation of the last 10 s for the first :data:`MAX_ANIMATIONS` violated episodes, switching
@@ -34,7 +34,7 @@ from typing import Any
 from bench.report.episode import VERDICTS, EpisodeRecord, _cause_nodes
 from bench.report.figures import NO_ANIMATION as _NO_ANIMATION
 from bench.report.figures import NO_PLOTS as _NO_PLOTS
-from bench.report.figures import _animation_html, _plots_html, _Shared
+from bench.report.figures import SharedFigures, _animation_html, _plots_html
 from bench.report.format import badge as _badge
 from bench.report.format import esc as _e
 from bench.report.format import first_event_violation as _first_event_violation
@@ -44,7 +44,7 @@ from bench.report.format import short as _short
 from bench.report.format import why_line as _why
 from tsc_core.io.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_VIOLATED
 
-__all__ = ["MAX_ANIMATIONS", "MAX_FIGURE_BYTES", "MAX_LINKS", "MAX_PAGE_BYTES", "MAX_TABLE_EPISODES", "PLOTS", "render_html"]
+__all__ = ["episode_html", "files_for", "MAX_ANIMATIONS", "MAX_FIGURE_BYTES", "MAX_LINKS", "MAX_PAGE_BYTES", "MAX_TABLE_EPISODES", "PLOTS", "render_html"]
 
 #: Violated episodes (the first ones in the page's order) that get an animation of their last 10 s
 #: (each takes seconds to draw and some 300 KiB).
@@ -111,7 +111,7 @@ def _draw(chart_files: Mapping[str, Any] | None, name: str, highlight: Iterable[
         return f'<p class="small">(no drawing of {_e(name)}: {_e(exc)})</p>'
 
 
-def _files_for(chart_files: Mapping[str, Any] | None, regions: Any, cache: dict | None = None) -> Mapping[str, Any] | None:
+def files_for(chart_files: Mapping[str, Any] | None, regions: Any, cache: dict | None = None) -> Mapping[str, Any] | None:
     """The chart files with the regions an episode recorded (``e["regions"]``: where its
     parameters put them, e.g. the zipper's works at ``works_x``) in place of the files' own, so
     that a drawing shows the geometry the episode ran in. Files whose regions agree are kept."""
@@ -252,10 +252,10 @@ def render_html(
     p.append(f"<p class='small'>Faults: {summ['faults']} (episodes: {fe}). Events: {ev}. "
              f"Clipped steps: {summ['clipped_steps']}. Minimum gaps over all episodes [m]: "
              f"{_gap_text(summ['min_gaps'])}.</p>")
-    shared = _Shared(max_figure_bytes, max_page_bytes)
+    shared = SharedFigures(max_figure_bytes, max_page_bytes)
     regions = [e.get("regions") for e in eps]
     same = all(r == regions[0] for r in regions)
-    page_files = _files_for(chart_files, regions[0] if regions and same else None, shared.files)
+    page_files = files_for(chart_files, regions[0] if regions and same else None, shared.files)
     drawings = [(c, _draw(page_files, c)) for c in rule]
     drawings = [(c, s) for c, s in drawings if s]
     if drawings:
@@ -330,7 +330,7 @@ def render_html(
         if animate:
             animated.append(e["episode"])
         draw = plots == "all" or (plots == "failing" and e.get("outcome") != "compliant")
-        p += _episode_html(e, by_ep.get(e["episode"]), _files_for(chart_files, e.get("regions"), shared.files),
+        p += episode_html(e, by_ep.get(e["episode"]), files_for(chart_files, e.get("regions"), shared.files),
                            animate, draw, shared)
     end = "</main></body></html>\n"
     page = shared.fill("\n".join(p), reserve=len(end) + 600)  # 600: the line below
@@ -356,9 +356,9 @@ def _ranges(eps: Sequence[int], limit: int | None = None) -> str:
     return text
 
 
-def _episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[str, Any] | None,
-                  animate: bool = False, draw: bool = True, shared: _Shared | None = None) -> list[str]:
-    shared = shared if shared is not None else _Shared(None)
+def episode_html(e: Mapping, rec: EpisodeRecord | None, chart_files: Mapping[str, Any] | None,
+                  animate: bool = False, draw: bool = True, shared: SharedFigures | None = None) -> list[str]:
+    shared = shared if shared is not None else SharedFigures(None)
     ep = e["episode"]
     p = [f"<section class='episode' id='episode-{ep}'>",
          f"<h3>Episode {ep} {_badge(e['outcome'])} <a class='small' href='#row-{ep}'>↑ table</a></h3>"]
