@@ -184,7 +184,7 @@ def plan_from_args(args: argparse.Namespace) -> CollectorPlan:
             import ray  # noqa: F401
         except ImportError:
             raise ValueError("--ray needs the ray package: pip install 'tscbench[ray]'") from None
-        from bench.falsify.ray_eval import RayAddressError, check_address
+        from agents.ray_address import RayAddressError, check_address
 
         try:  # ray.init retries a dead address for minutes: refuse it in seconds, as run and falsify do
             check_address(plan.ray)

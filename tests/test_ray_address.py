@@ -2,7 +2,7 @@
 Ray cluster answers is refused in seconds with exit status 2, naming the option and the address.
 
 Ray's own ``ray.init`` retried ``run --ray 127.0.0.1:1`` for over 120 s and then ended as an
-internal error. :func:`bench.falsify.ray_eval.check_address` probes the port first: it must accept
+internal error. :func:`agents.ray_address.check_address` probes the port first: it must accept
 a connection and answer the HTTP/2 preface with a SETTINGS frame, as a Ray head's GCS (a gRPC
 server) does. The servers here are small sockets in this process: no Ray is started.
 """
@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-import bench.falsify.ray_eval as ray_eval
+import agents.ray_address as ray_eval  # check_address lives in agents (training must not import the bench)
 from tscbench.cli import main
 
 RUN = ["run", "zipper_v1", "--controller", "builtin:compliant", "--agents", "builtin", "--episodes", "1", "--quiet"]
