@@ -18,13 +18,14 @@ from __future__ import annotations
 
 import argparse
 import base64
-import contextlib
 import io
 import re
 import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
+
+from bench_report_size import run_sweep  # this folder's sibling (scripts/ comes first on sys.path)
 
 
 def describe(name: str, html: str, cpu: float) -> None:
@@ -37,12 +38,9 @@ def describe(name: str, html: str, cpu: float) -> None:
 
 
 def main() -> None:
-    import bench.report.document as report_mod
     import bench.report.plots as plots
-    from bench.config import BenchConfig
     from bench.report.document import build_report
     from bench.report.page import render_html
-    from bench.run import run_bench
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cells", type=int, default=20)
@@ -50,22 +48,9 @@ def main() -> None:
     ap.add_argument("--out", help="folder for the sweep's report (default: a temporary one)")
     args = ap.parse_args()
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="tscbench-report-budget-"))
-    cap: dict = {}
-    real = report_mod.write_report
-
-    def capture(out_dir, records, meta, **kw):
-        cap.update(records=list(records), meta=dict(meta), chart_files=kw.get("chart_files"))
-        return real(out_dir, records, meta, chart_files=kw.get("chart_files"), max_detailed_episodes=0)
-
-    report_mod.write_report = capture
-    try:
-        cfg = BenchConfig(scenario="zipper_v1", controller="compliant", agents="builtin", episodes=1,
-                          params={"episode_time": 1.0})
-        t0 = time.perf_counter()
-        with contextlib.redirect_stdout(io.StringIO()):
-            run_bench(cfg, out, quiet=True, sweep={"obs_range": list(range(1000, 1000 + args.cells))})
-    finally:
-        report_mod.write_report = real
+    t0 = time.perf_counter()
+    records, meta, chart_files = run_sweep(args.cells, 1.0, out, controller="compliant", param="obs_range", first=1000)
+    cap = {"records": records, "meta": meta, "chart_files": chart_files}
     failing = sum(not r.compliant for r in cap["records"])
     print(f"sweep: {args.cells} cells, {failing} failing, {time.perf_counter() - t0:.0f} s wall", flush=True)
     records = [replace(r, episode=i, cell=i) for i, r in enumerate(cap["records"] * args.repeat)]

@@ -37,8 +37,11 @@ import time
 from pathlib import Path
 
 
-def run_sweep(cells: int, episode_time: float, out: Path) -> tuple[list, dict, dict]:
-    """The records, the meta and the chart files of the sweep (its own report written with no figures)."""
+def run_sweep(cells: int, episode_time: float, out: Path, controller: str = "never",
+              param: str = "collision_penalty", first: int = 0) -> tuple[list, dict, dict]:
+    """The records, the meta and the chart files of a sweep of ``cells`` cells over ``param``
+    (``first``, ``first + 1``, ...) with ``controller`` as b (its own report written with no figures;
+    scripts/bench_report_budget.py reuses it)."""
     import bench.report.document as report_mod
     from bench.config import BenchConfig
     from bench.run import run_bench
@@ -52,10 +55,10 @@ def run_sweep(cells: int, episode_time: float, out: Path) -> tuple[list, dict, d
 
     report_mod.write_report = capture
     try:
-        cfg = BenchConfig(scenario="zipper_v1", controller="never", agents="builtin", episodes=1,
+        cfg = BenchConfig(scenario="zipper_v1", controller=controller, agents="builtin", episodes=1,
                           params={"episode_time": episode_time})
         with contextlib.redirect_stdout(io.StringIO()):
-            run_bench(cfg, out, quiet=True, sweep={"collision_penalty": list(range(cells))})
+            run_bench(cfg, out, quiet=True, sweep={param: list(range(first, first + cells))})
     finally:
         report_mod.write_report = real
     return captured["records"], captured["meta"], captured["chart_files"]
