@@ -74,6 +74,7 @@ a, c  reactive         careful traffic (:mod:`scenarios.zipper.reactive`): IDM b
                        moving b
 b     wide             a random B program per world plus random braking, for training the
                        traffic (:mod:`scenarios.zipper.training`, the training mix)
+b     wide_stops       the same with a stop for good in half of the worlds (training mix)
 ====  ===============  ==================================================================
 
 The stress suite's held-out behaviours of b are in :mod:`scenarios.zipper.stress`.
@@ -190,7 +191,8 @@ class ZipperScenario(Scenario):
     role_under_test = "b"
     drivers = {
         "a": {"compliant": ZipperA(), "reactive": ReactiveFollower()},
-        "b": {**{m: ZipperB(m) for m in ("compliant", "late", "never", "cut_in")}, "wide": WideB()},
+        "b": {**{m: ZipperB(m) for m in ("compliant", "late", "never", "cut_in")}, "wide": WideB(),
+              "wide_stops": WideB(stop_prob=0.5)},
         "c": {
             "compliant": ZipperC(),
             "closes_gap": ZipperC(yields=False, p=IDMParams(v0=20.0, T=0.5)),
@@ -207,7 +209,7 @@ class ZipperScenario(Scenario):
     rule_charts = ("zipper_rule",)
     script_charts = ("zipper_script",)
     blocked_regions = ("works",)
-    training_mixes = {"b": ("wide",)}
+    training_mixes = {"b": ("wide", "wide_stops")}
     #: the stress suite of b (held out from training: named by spec, imported only when run)
     stress_behaviours = {name: f"{__name__}.stress:{cls}" for name, cls in (
         ("brake6_twice", "Brake6Twice"), ("brake3_twice", "Brake3Twice"), ("crawl_early", "CrawlEarly"),

@@ -26,6 +26,11 @@ On top of every program: ``0-3`` braking events at times ``U[0, 38]`` s, each at
 m/s^2 for ``U[0.5, 8]`` s (many end in a stop, in the lane, beside it or in the middle of a
 merge), with probability 0.15 a stop for good from a random time on, and Gaussian noise on the
 acceleration (0.3 m/s^2). Program weights: ``weights`` (default: compliant 3, others 1 each).
+
+``wide_stops`` is the same distribution with the stop for good at probability ``stop_prob = 0.5``
+(issue 21): a B that stops for good in the lane of a follower is rare in ``wide`` (about 1 world in
+80 for an early merge), and traffic trained on ``wide`` drives into it there (81 of 100 such
+worlds for stop 32's chart-taught ``ctm`` checkpoints, docs/results.md). Neither is the stress suite.
 """
 
 from __future__ import annotations
@@ -45,7 +50,8 @@ _MAX_EVENTS = 3
 class WideB(Driver):
     """b: a random program per world plus random braking (see the module docstring)."""
 
-    def __init__(self, seed: int = 0, weights: dict[str, float] | None = None, accel_noise: float = 0.3) -> None:
+    def __init__(self, seed: int = 0, weights: dict[str, float] | None = None, accel_noise: float = 0.3,
+                 stop_prob: float = 0.15) -> None:
         w = {p: 1.0 for p in PROGRAMS}
         w["compliant"] = 3.0
         w.update(weights or {})
@@ -54,7 +60,9 @@ class WideB(Driver):
             raise ValueError(f"WideB weights: unknown programs {sorted(unknown)} (known: {', '.join(PROGRAMS)})")
         self.p = np.array([w[p] for p in PROGRAMS], dtype=float)
         self.p /= self.p.sum()
-        self.seed, self.accel_noise = seed, accel_noise
+        if not 0.0 <= stop_prob <= 1.0:
+            raise ValueError(f"WideB stop_prob: {stop_prob} is not a probability in [0, 1]")
+        self.seed, self.accel_noise, self.stop_prob = seed, accel_noise, stop_prob
         self.base = {
             "compliant": ZipperB("compliant"),
             "early": ZipperB("compliant", merge_zone=300.0),
@@ -78,7 +86,7 @@ class WideB(Driver):
             "late_zone": r.uniform(5, 40, n), "t_abort": r.uniform(2, 20, n), "d_abort": r.uniform(0.5, 2, n),
             "stop_at": r.uniform(0, 40, n), "crawl_v": r.uniform(1, 4, n), "amp": r.uniform(0.5, 3, n),
             "period": r.uniform(3, 10, n), "phase": r.uniform(0, 2 * np.pi, n), "slow_v": r.uniform(0, 4, n),
-            "slow_t": r.uniform(4, 15, n), "stop_t": np.where(r.random(n) < 0.15, r.uniform(0, 38, n), np.inf),
+            "slow_t": r.uniform(4, 15, n), "stop_t": np.where(r.random(n) < self.stop_prob, r.uniform(0, 38, n), np.inf),
             "rw": r.uniform(-3, 1, n),
         }
         for k, val in draws.items():
