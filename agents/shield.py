@@ -7,11 +7,14 @@ acceleration becomes the RSS proper response (:func:`scenarios.follower.rss_brak
 4 m/s^2 of braking, 6 m/s^2 where that is too late); the steering is never touched. It is derived
 from the same rule as the safe-distance charts ``zipper_safe_a`` / ``zipper_safe_c``.
 ``interventions`` counts, per world batch, the decisions it changed (``reset_counts`` clears).
+The rule itself is :func:`rss_response` (batched over worlds and vehicles), which the training
+loop's shield (:mod:`agents.training_shield`) applies too, and its single-world twin
+:func:`rss_response_one`.
 
 Single-world path (:meth:`ShieldedDriver.act_one`, which a ``B = 1`` core calls, see
 :mod:`scenarios.drivers`): the wrapped driver's ``act_one`` (or its ``act_batch``), then the leader
-search and the RSS response on Python floats (:func:`scenarios.follower.lane_leader_one`,
-:func:`scenarios.follower.rss_brake_one`): the same operations in the same order as
+search and the RSS response on Python floats (:func:`rss_response_one`:
+:func:`scenarios.follower.lane_leader_one`, :func:`scenarios.follower.rss_brake_one`): the same operations in the same order as
 :meth:`ShieldedDriver.act_batch`, so bit for bit the same action (``tests/test_shield_one.py``).
 Where floats cannot be exact (a non-finite or huge value) the numpy shield runs on the same action;
 ``fallbacks`` counts those steps.
@@ -29,6 +32,7 @@ checkpoints declare none).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -37,16 +41,18 @@ from scenarios.drivers import single_world_path
 from scenarios.follower import lane_leader_one, lane_leaders, rss_brake, rss_brake_one
 from tsc_core.evaluation.geometry import footprint_corners
 
-__all__ = ["SHIELD_MODES", "ShieldedDriver", "add_shield_arguments", "deploy", "deployed", "shield_of", "standstill_gap_of"]
+__all__ = ["LANES", "SHIELD_MODES", "ShieldedDriver", "add_shield_arguments", "deploy", "deployed", "rss_response",
+           "rss_response_one", "shield_of", "standstill_gap_of"]
 
 SHIELDS = ("rss",)
 SHIELD_MODES = ("declared", "off", "rss")  # how a run deploys checkpoints: as declared, never, always
+LANES = ((-4.0, 0.0), (0.0, 4.0))  # the lane bands [m] of the zipper scenarios: right, left
 
 
 class ShieldedDriver:
     """``driver`` with the RSS shield on its acceleration (see the module docstring)."""
 
-    def __init__(self, driver: Any, lanes: tuple[tuple[float, float], ...] = ((-4.0, 0.0), (0.0, 4.0)),
+    def __init__(self, driver: Any, lanes: tuple[tuple[float, float], ...] = LANES,
                  standstill_gap: float = 0.0) -> None:
         if not (isinstance(standstill_gap, (int, float)) and 0.0 <= standstill_gap < float("inf")):
             raise ValueError(f"standstill_gap must be a finite number >= 0, got {standstill_gap!r}")
@@ -71,17 +77,11 @@ class ShieldedDriver:
 
     def _shielded(self, core: Any, role: str, act: np.ndarray) -> np.ndarray:
         """The shield on the driver's actions ``act`` (B, 2), in place (numpy, batched)."""
-        i = core.role_index[role]
-        c = footprint_corners(core.x, core.y, core.heading, core.length, core.width, 2.8)
-        gap, j, _, _ = lane_leaders(c[..., 0], c[..., 1], core.y, [i], self.lanes)
-        gap, j = gap[:, 0], j[:, 0]
-        vl = core.v[np.arange(len(j)), np.maximum(j, 0)]
-        accel, hit = rss_brake(gap, core.v[:, i], vl, act[:, 0], standstill_gap=self.standstill_gap)
-        self.interventions += int(np.count_nonzero(hit & (accel < act[:, 0])))  # the action was replaced
-        self.decisions += len(hit)
-        act[:, 0] = accel
+        accel, changed = rss_response(core, [core.role_index[role]], act[:, :1], self.lanes, self.standstill_gap)
+        self.interventions += int(np.count_nonzero(changed))  # the action was replaced
+        self.decisions += len(changed)
+        act[:, 0] = accel[:, 0]
         return act
-
 
     def act_one(self, world: Any, role: str, state: list) -> tuple[float, float] | None:
         """World 0's :meth:`act_batch` on Python floats (``state``: the x, y, heading, v lists of
@@ -92,20 +92,52 @@ class ShieldedDriver:
         if act is None:
             act = self.driver.act_batch(world, role)[0].tolist()
         accel, steer = float(act[0]), float(act[1])
-        x, y, h, v = state
-        length, width = world.length[0].tolist(), world.width[0].tolist()
-        if not sum(map(abs, x + y + h + v + length + width)) + abs(accel) < 1e100:  # False for nan, inf
-            self.fallbacks += 1  # the numpy shield on this action (the driver is not asked again)
+        one = rss_response_one(world, world.role_index[role], state, accel, self._lane_list, self.standstill_gap)
+        if one is None:  # floats could differ: the numpy shield on this action (the driver is not asked again)
+            self.fallbacks += 1
             return tuple(self._shielded(world, role, np.array([[accel, steer]]))[0].tolist())
-        head = world.heading  # cos / sin as footprint_corners takes them: of the (1, N) headings
-        cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]
-        i = world.role_index[role]
-        gap, j = lane_leader_one(x, y, cos, sin, length, width, i, self._lane_list)
-        out, hit = rss_brake_one(gap, v[i], v[j if j > 0 else 0], accel, standstill_gap=self.standstill_gap)
-        if hit and out < accel:  # the action was replaced
-            self.interventions += 1
+        out, changed = one
+        self.interventions += int(changed)  # the action was replaced
         self.decisions += 1
         return out, steer
+
+
+def rss_response(core: Any, rows: Sequence[int], accel: np.ndarray, lanes: Sequence[tuple[float, float]] = LANES,
+                 standstill_gap: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The RSS shield's rule for the vehicles ``rows`` of a batched core, over all its worlds: the
+    bumper gap of each to its leader in its own lane band (:func:`scenarios.follower.lane_leaders` of
+    the footprints, wheelbase 2.8 m) and the RSS proper response (:func:`scenarios.follower.rss_brake`,
+    ``standstill_gap`` [m] added to the safe distance) to the proposed accelerations ``accel``
+    ``(B, len(rows))`` [m/s^2]. Returns ``(response, changed)``, both ``(B, len(rows))``: the proper
+    response (``accel`` where the gap is safe), and where it replaced the proposal by harder braking
+    (the gap unsafe and ``response < accel``: the decisions a shield counts as changed).
+
+    :class:`ShieldedDriver` executes ``response``; :class:`agents.training_shield.TrainingShield`
+    executes it only where ``changed`` (the two differ only where the gap is unsafe and the proposal
+    is not above the response: a proposal below ``a_min`` under full braking, which the deployed
+    shield raises to ``a_min`` and the dynamics' default limits clip there anyway, or a nan)."""
+    c = footprint_corners(core.x, core.y, core.heading, core.length, core.width, 2.8)
+    gap, j, _, _ = lane_leaders(c[..., 0], c[..., 1], core.y, rows, lanes)
+    v_lead = np.take_along_axis(core.v, np.maximum(j, 0), axis=1)
+    response, unsafe = rss_brake(gap, core.v[:, rows], v_lead, accel, standstill_gap=standstill_gap)
+    return response, unsafe & (response < accel)
+
+
+def rss_response_one(world: Any, i: int, state: list, accel: float, lanes: Sequence[tuple[float, float]] = LANES,
+                     standstill_gap: float = 0.0) -> tuple[float, bool] | None:
+    """:func:`rss_response` of world 0 for the one vehicle ``i`` on Python floats (the single-world
+    path; ``state``: the x, y, heading, v lists of world 0): ``(response, changed)``, bit for bit
+    :func:`rss_response`'s (the same IEEE operations in the same order). None where floats could
+    differ from numpy (a non-finite or huge value): the caller takes :func:`rss_response` then."""
+    x, y, h, v = state
+    length, width = world.length[0].tolist(), world.width[0].tolist()
+    if not sum(map(abs, x + y + h + v + length + width)) + abs(accel) < 1e100:  # False for nan, inf
+        return None
+    head = world.heading  # cos / sin as footprint_corners takes them: of the (1, N) headings
+    cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]
+    gap, j = lane_leader_one(x, y, cos, sin, length, width, i, lanes)
+    out, hit = rss_brake_one(gap, v[i], v[j if j > 0 else 0], accel, standstill_gap=standstill_gap)
+    return out, hit and out < accel
 
 
 def shield_of(meta: Any) -> str | None:

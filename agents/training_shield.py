@@ -2,10 +2,11 @@
 
 Before each decision is simulated, every trained role that is one of the scenario's followers
 (``Scenario.followers``: a and c of the zipper) gets the deployed shield's rule
-(:mod:`agents.shield`): where the bumper gap to the car ahead in its lane band is below the RSS
-safe distance, its acceleration becomes the RSS proper response (:func:`scenarios.follower.rss_brake`,
-the same function and arguments as :class:`agents.shield.ShieldedDriver`, batched over the worlds).
-The steering is never touched. Each decision the shield changed costs the role ``penalty``
+(:func:`agents.shield.rss_response`, the function :class:`agents.shield.ShieldedDriver` applies, with
+its default lane bands and no standstill gap, batched over the worlds and the followers): where the
+bumper gap to the car ahead in its lane band is below the RSS safe distance, its acceleration becomes
+the RSS proper response (:func:`scenarios.follower.rss_brake`) where that brakes harder than the
+policy asked. The steering is never touched. Each decision the shield changed costs the role ``penalty``
 (subtracted from its reward, on top of the chart terms).
 
 What the replay buffer keeps: the **policy's own action**, not the executed one. Stored with the
@@ -23,12 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from scenarios.follower import lane_leaders, rss_brake
-from tsc_core.evaluation.geometry import footprint_corners
+from .shield import LANES, rss_response
 
 __all__ = ["TrainingShield"]
-
-LANES = ((-4.0, 0.0), (0.0, 4.0))  # agents.shield.ShieldedDriver's default lane bands
 
 
 class TrainingShield:
@@ -49,20 +47,14 @@ class TrainingShield:
     def apply(self, act: np.ndarray) -> np.ndarray:
         """Shield ``act`` ``(B, len(roles), 2)`` [m/s^2, rad] in place; returns the ``(B, len(roles))``
         mask of the decisions it changed."""
-        core = self.core
         hits = np.zeros(act.shape[:2], dtype=bool)
-        c = footprint_corners(core.x, core.y, core.heading, core.length, core.width, 2.8)
-        idx = [i for _, i in self.slots]
-        gap, j, _, _ = lane_leaders(c[..., 0], c[..., 1], core.y, idx, LANES)
-        rows = np.arange(len(core.x))
-        for col, (k, i) in enumerate(self.slots):
-            vl = core.v[rows, np.maximum(j[:, col], 0)]
-            accel, hit = rss_brake(gap[:, col], core.v[:, i], vl, act[:, k, 0])
-            changed = hit & (accel < act[:, k, 0])
-            act[:, k, 0] = np.where(changed, accel, act[:, k, 0])
-            hits[:, k] = changed
-            self.interventions[k] += int(changed.sum())
-        self.decisions += len(core.x)
+        ks = [k for k, _ in self.slots]
+        proposed = act[:, ks, 0]
+        accel, changed = rss_response(self.core, [i for _, i in self.slots], proposed, LANES)
+        act[:, ks, 0] = np.where(changed, accel, proposed)
+        hits[:, ks] = changed
+        self.interventions[ks] += changed.sum(axis=0)
+        self.decisions += len(changed)
         return hits
 
     def penalised(self, reward: np.ndarray, hits: np.ndarray, k: int) -> np.ndarray:
