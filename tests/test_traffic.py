@@ -227,6 +227,27 @@ def test_spawn_standing_stops_a_and_c_only_and_adds_draws_only_when_on():
     assert pt["a.v"] == 0.0 == pt["c.v"] and pt["b.v"] > 0
 
 
+def test_spawn_blocking_puts_b_standing_in_cs_lane_and_adds_draws_only_when_on():
+    p = Z.params_cls(spawn_blocking=0.4)
+    rng = np.random.default_rng(1)
+    s = np.stack([Z.spawn(rng, p) for _ in range(2000)])
+    x, y, h, v = (s[:, :, k] for k in range(4))
+    blocked = (y[:, 1] < 0)
+    assert 0.35 < blocked.mean() < 0.45
+    assert (v[blocked, 1] == 0).all() and (h[blocked, 1] == 0).all() and (v[~blocked, 1] >= 10).all()
+    assert (y[blocked, 1] >= -2.3).all() and (y[blocked, 1] <= -1.7).all()
+    gap = x[blocked, 1] - x[blocked, 2]
+    assert (gap <= 60 + 1e-9).all() and (x[blocked, 1] <= x[blocked, 0] - 6 + 1e-9).all() and gap.max() > 50
+    with pytest.raises(ValueError):
+        Z.params_cls(spawn_blocking=-0.1)
+    r1, r2 = np.random.default_rng(4), np.random.default_rng(4)  # off: the same draws as before it existed
+    assert np.array_equal(Z.spawn(r1, Z.params_cls()), Z.spawn(r2, Z.params_cls(spawn_blocking=0.0)))
+    # on, the draws of every other car are those of the setting without it (the three draws come last)
+    r1, r2 = np.random.default_rng(8), np.random.default_rng(8)
+    a, b = Z.spawn(r1, Z.params_cls(spawn_standing=0.3)), Z.spawn(r2, Z.params_cls(spawn_standing=0.3, spawn_blocking=1.0))
+    assert np.array_equal(a[[0, 2]], b[[0, 2]]) and b[1, 3] == 0.0
+
+
 def test_rss_brake_only_where_the_distance_is_violated():
     v = np.array([15.0, 15.0, 15.0, 15.0])
     vl = np.array([15.0, 15.0, 0.0, 0.0])

@@ -38,6 +38,12 @@ sides, kept in the order c < b < a with at least 6 m between rear axles (b clipp
 ``(c + 6, a - 6)``), and speeds ~ U[10 - 5 s, 15 + 5 s] clipped to [2, 25] m/s. Standing starts
 (``spawn_standing = p > 0``, for training): a and c each start at v = 0 with probability ``p``
 (two more draws, after all others), so that the traffic learns to drive off from a standstill.
+A car standing in c's lane (``spawn_blocking = p > 0``, for training; issue 21): with probability
+``p`` b starts at v = 0 on the right lane (y ~ -2 + U[-0.3, 0.3] m, heading 0) with its rear axle
+``U[10, 60]`` m ahead of c's, clipped to at most 6 m behind a's (three more draws, after all others,
+drawn whether or not the first is below ``p``), so that c meets a car standing in its lane that is
+not a, as it meets a standing a with ``spawn_standing`` (such a world starts outside node P, so the
+script charts are not completed there).
 
 Observation of a role: the margins of the distinct atoms of its sequence chart, of the rule and
 (a and c) of its safe-distance chart (with ``obs_dedupe="atoms"``: 16 margins for b, 26 for a and c),
@@ -99,7 +105,9 @@ observation unchanged). **v1** (stop 32, issue 23) — the id bumped for the obs
 charts that changed under ``zipper_v0`` (issue 11): nothing else changed, so a ``zipper_v1`` episode
 is the last ``zipper_v0`` episode of the same seed bit for bit, and the shipped checkpoints moved to
 ``agents/checkpoints/zipper_v1`` unchanged (their ``meta.json`` names the new id).
-``zipper_v0`` is refused with a pointer here (``scenarios.registry.RETIRED``).
+``zipper_v0`` is refused with a pointer here (``scenarios.registry.RETIRED``). v1 (stop 33, issue 21)
+— ``spawn_blocking`` added (default 0: no draw, so every episode is unchanged) and the training mix
+``wide_stops``.
 """
 
 from __future__ import annotations
@@ -131,11 +139,13 @@ class ZipperParams(Params):
     spawn_spread: float = 0.0  #: domain randomisation of the spawn (0: off; see the module docstring)
     works_x: float = WORKS_X  #: start of the works [m] (the region ``works`` of every zipper chart moves with it)
     spawn_standing: float = 0.0  #: probability that a, and independently c, start at v = 0 [1] (0: off; for training)
+    spawn_blocking: float = 0.0  #: probability that b starts standing in c's lane ahead of c [1] (0: off; for training)
 
     def validate(self) -> None:
         super().validate()
         self._range("spawn_spread", 0.0, 2.0)
         self._range("spawn_standing", 0.0, 1.0)
+        self._range("spawn_blocking", 0.0, 1.0)
         self._range("works_x", 150.0, 900.0)
 
 
@@ -278,6 +288,10 @@ class ZipperScenario(Scenario):
         if params.spawn_standing > 0:
             notes.append(f"spawn_standing = {params.spawn_standing:g}: two more draws (a, then c): a car whose draw is"
                          " below it starts at v = 0")
+        if params.spawn_blocking > 0:
+            notes.append(f"spawn_blocking = {params.spawn_blocking:g}: three more draws (u, ahead, dy): where u is below"
+                         " it, b starts at v = 0 on the right lane, x = min(c.x + 10 + 50 ahead, a.x - 6),"
+                         " y = -2.3 + 0.6 dy, heading 0")
         return ParameterSpace(cls.id, tuple(ps), tuple(notes))
 
     @classmethod
@@ -296,6 +310,11 @@ class ZipperScenario(Scenario):
             for r, u in zip("ac", rng.uniform(size=2)):
                 if u < params.spawn_standing:
                     point[f"{r}.v"] = 0.0
+        if params.spawn_blocking > 0:  # b standing in c's lane (three draws after every other)
+            u, ahead, dy = rng.uniform(size=3)
+            if u < params.spawn_blocking:
+                bx = min(point["c.x"] + 10.0 + 50.0 * ahead, point["a.x"] - 6.0)
+                point.update({"b.x": float(bx), "b.y": -2.3 + 0.6 * float(dy), "b.heading": 0.0, "b.v": 0.0})
         if overrides:
             space = cls.space(params)
             point.update({k: v for k, v in overrides.items() if space[k].kind in ("spawn", "behaviour")})
