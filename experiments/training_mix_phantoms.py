@@ -13,6 +13,7 @@ Usage::
 
     python experiments/training_mix_phantoms.py runs/ctp-s0 --episodes 100
     python experiments/training_mix_phantoms.py runs/ctp-s0 --driver wide --param episode_time=60 --where
+    python experiments/training_mix_phantoms.py runs/cws-s0 --program early --stop-prob 1 --param episode_time=40
 
 Prints one line ``AGENTS vs b=DRIVER: P phantom stops in N episodes (W worlds) {...} [(role, 10-s bin), ...]``
 and, with ``--where``, each stop with the positions and speeds at its start and the reward terms the
@@ -35,6 +36,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="scenario parameter on top of the training setup (repeatable)")
     ap.add_argument("--where", action="store_true", help="print every stop with positions and the terms paid")
+    ap.add_argument("--program", help="instead of --driver: the wide mix's b restricted to this program"
+                                      " (scenarios.zipper.training.PROGRAMS), e.g. early")
+    ap.add_argument("--stop-prob", type=float, help="with --program: the probability of a stop for good (default: 0.15)")
     args = ap.parse_args(argv)
 
     import numpy as np
@@ -53,7 +57,17 @@ def main(argv: list[str] | None = None) -> int:
     pols = {r: NumpyPolicy.load(Path(args.agents) / r) for r in traffic}
     spec = reward_of(cls, None, {r: Path(args.agents) / r for r in traffic}).spec
     params = cls.params_cls.from_kwargs(**{**TRAIN_PARAMS, **param_values(args.param)})
-    core = scenarios.ScenarioCore(cls, n, params, drivers={"b": parse_driver(sid, "b", args.driver)},
+    if args.program:
+        from scenarios.zipper.training import PROGRAMS, WideB
+
+        if args.program not in PROGRAMS:
+            ap.error(f"--program {args.program!r}: not a program of the wide mix (known: {', '.join(PROGRAMS)})")
+        b_driver = WideB(seed=3, weights={p: float(p == args.program) for p in PROGRAMS},
+                         stop_prob=0.15 if args.stop_prob is None else args.stop_prob)
+        args.driver = f"wide:{args.program} (stop for good {b_driver.stop_prob:g})"
+    else:
+        b_driver = parse_driver(sid, "b", args.driver)
+    core = scenarios.ScenarioCore(cls, n, params, drivers={"b": b_driver},
                                   external=traffic, reward=spec)
     core.reset(seed=args.seed)
     lanes, blocked = scenario_geometry(core.regions, cls.blocked_regions, cls.lanes)
