@@ -147,19 +147,49 @@ def case(name: str, hz: float, seconds: float = SECONDS):
     return c, values, [np.broadcast_to(np.asarray(r, dtype=float), (n,)) for r in rows], n
 
 
+LAST: dict[str, list[float]] = {}  # the last rounds() call's seconds per call, round by round
+
+
 def rounds(fns: dict, repeat: int, inner: int = 1) -> tuple[dict, dict]:
     """The best of ``repeat`` interleaved rounds per function (the machine is shared: the minimum is
     the least disturbed run), each round ``inner`` calls (seconds per call), and each one's last
-    result."""
+    result. Every round's times stay in :data:`LAST` (for :func:`median_ratio`). Each timed batch
+    follows one untimed call of the same function (stop 33): the calls before it, of another
+    function, leave the allocator and the caches in their state (a function that frees large arrays
+    makes the next one fault its pages in again), which moved one function's time by up to 40 %
+    between two orders of the same functions."""
     secs = {k: [] for k in fns}
     out = {}
     for _ in range(repeat):
         for k, fn in fns.items():
+            fn()
             t0 = time.process_time()
             for _ in range(inner):
                 out[k] = fn()
             secs[k].append((time.process_time() - t0) / inner)
+    LAST.clear()
+    LAST.update(secs)
     return {k: min(v) for k, v in secs.items()}, out
+
+
+def median_ratio(a: str, b: str) -> float:
+    """The median over the last :func:`rounds` call's rounds of ``a``'s time over ``b``'s in the same
+    round (the two ran one after the other, so a load that changes between rounds cancels)."""
+    return float(np.median(np.array(LAST[a]) / np.array(LAST[b])))
+
+
+def forward_pass(c, rows):
+    """The pass as it was before issue 26's stop 33: an automaton part swept forward from its
+    weighted starts (:func:`tsc_core.robust_nfa.nfa_transfer`) instead of met in the middle
+    (:func:`tsc_core.robust_meet.nfa_meet`), by lowering ``tsc_core.robust.MEET_MAX`` for the call."""
+    import tsc_core.robust as rb
+
+    keep = rb.MEET_MAX
+    rb.MEET_MAX = -1
+    try:
+        return robustness_value(c, rows, bisection)
+    finally:
+        rb.MEET_MAX = keep
 
 
 def rtamt_seconds(formula: str, marg: np.ndarray, hz: float) -> float | None:
@@ -181,13 +211,15 @@ def rtamt_seconds(formula: str, marg: np.ndarray, hz: float) -> float | None:
 
 def parts(rates: list[float], repeat: int) -> None:
     """Where the pass's time goes on ``script`` (see the module doc): CPU us per trace."""
-    from tsc_core import robust_nfa, robust_scan
+    from tsc_core import robust_meet, robust_nfa, robust_scan
     from tsc_core.robust import RobustPass
+    from tsc_core.robust_meet import nfa_meet
 
     print("script: CPU time per trace [us] (best of --repeat interleaved rounds, warm); clamps: calls of the"
           " clamp ufunc in one transfer; call: one clamp on a 4 x 8 array")
     print(f"{'rate':>7s} {'samples':>7s} {'run':>8s} {'pass':>8s} {'plan':>6s} {'P':>6s} {'transfer':>8s} {'Q':>6s}"
-          f" {'clamps':>6s} {'call':>5s} {'clamps x call':>13s} {'pass/run':>8s} {'floor/run':>9s}")
+          f" {'clamps':>6s} {'call':>5s} {'clamps x call':>13s} {'pass/run':>8s} {'floor/run':>9s}"
+          f" {'Z':>6s} {'meet':>8s} {'meet0':>6s} {'rounds':>6s} {'med pass/run':>12s} {'med fwd/run':>11s}")
     for hz in rates:
         c, values, rows, n = case("script", hz)
         ch = c.chart
@@ -195,6 +227,7 @@ def parts(rates: list[float], repeat: int) -> None:
         p = RobustPass(fwd, c.dt, n)
         w = p.run(ch.parts[0], None)[:-1]
         conc_out = robust_nfa.nfa_transfer(ch.parts[1], fwd, w)
+        z = p.backward(ch.parts[2:])
         counted = [0]
         real = robust_scan._clip
 
@@ -212,21 +245,28 @@ def parts(rates: list[float], repeat: int) -> None:
         fns = {
             "run": lambda c=c, values=values: c.auto.run(pack_letters(values).tolist()),
             "pass": lambda c=c, rows=rows: robustness_value(c, rows),
+            "fwd": lambda c=c, rows=rows: forward_pass(c, rows),
             "plan": lambda ch=ch: plan(ch),
             "P": lambda p=p, ch=ch: p.run(ch.parts[0], None),
             "transfer": lambda ch=ch, fwd=fwd, w=w: robust_nfa.nfa_transfer(ch.parts[1], fwd, w),
             "Q": lambda p=p, ch=ch, o=conc_out: p.final(ch.parts[2], o[:-1]),
+            "Z": lambda ch=ch, fwd=fwd, n=n, dt=c.dt: RobustPass(fwd, dt, n).backward(ch.parts[2:]),
+            "meet": lambda ch=ch, fwd=fwd, w=w, z=z: nfa_meet(ch.parts[1], fwd, w, z),
+            "meet0": lambda ch=ch, fwd=fwd, w=w, z=z: meet_without_rounds(ch.parts[1], fwd, w, z),
             "call": lambda ac=ac, bc=bc, real=real: [real(ac[j - 1], ac[j], bc[j], out=ac[j]) for j in range(1, 8)],
         }
         for fn in fns.values():
             fn()
         t, _ = rounds(fns, repeat, max(1, 12000 // n))
         t["call"] /= 7
+        LAST["call"] = [v / 7 for v in LAST["call"]]
         us = {k: v * 1e6 for k, v in t.items()}
         floor = counted[0] * us["call"]
         print(f"{hz:5.0f}Hz {n:7d} {us['run']:8.0f} {us['pass']:8.0f} {us['plan']:6.1f} {us['P']:6.1f}"
               f" {us['transfer']:8.0f} {us['Q']:6.1f} {counted[0]:6d} {us['call']:5.2f} {floor:13.0f}"
-              f" {t['pass'] / t['run']:7.2f}x {floor / us['run']:8.2f}x", flush=True)
+              f" {t['pass'] / t['run']:7.2f}x {floor / us['run']:8.2f}x {us['Z']:6.1f} {us['meet']:8.0f}"
+              f" {us['meet0']:6.0f} {len(robust_meet.meet_layout(ch.parts[1]).rounds):6d}"
+              f" {median_ratio('pass', 'run'):11.2f}x {median_ratio('fwd', 'run'):10.2f}x", flush=True)
     real = robust_scan._clip
     y = np.random.default_rng(0).normal(size=(4, 10, 8))
     yc, hc = list(y.transpose(2, 0, 1)), list((y + 1).transpose(2, 0, 1))  # elements 8 apart
@@ -247,6 +287,22 @@ def parts(rates: list[float], repeat: int) -> None:
           f" {t['strided'] * 1e6:.2f} us ({t['strided'] / t['contiguous']:.1f}x); running min of (8, 4, 7500) down"
           f" axis 0: minimum.accumulate {t['accumulate'] * 1e6:.0f} us, column loop {t['loop'] * 1e6:.0f} us"
           f" ({t['accumulate'] / t['loop']:.1f}x)")
+
+
+def meet_without_rounds(x, fwd, w, z) -> float:
+    """:func:`tsc_core.robust_meet.nfa_meet` with its layout's rounds left out (its arrays built,
+    the halves combined, no state computed): the meet's fixed part, for ``--parts``."""
+    import dataclasses
+
+    from tsc_core import robust_meet
+
+    lay = robust_meet.meet_layout(x)
+    keep = robust_meet._LAYOUTS.get(id(x))
+    robust_meet._LAYOUTS[id(x)] = (x, dataclasses.replace(lay, rounds=()))
+    try:
+        return robust_meet.nfa_meet(x, fwd, w, z)
+    finally:
+        robust_meet._LAYOUTS[id(x)] = keep if keep is not None else (x, lay)
 
 
 def main() -> int:
@@ -275,7 +331,7 @@ def main() -> int:
           f" rtamt: {'yes' if use_rtamt else 'off (--no-rtamt)' if args.no_rtamt else 'not installed'}")
     print(f"{'chart':9s} {'rate':>7s} {'samples':>7s} {'run':>6s} {'check0':>7s} {'pass':>6s} {'bisect':>7s}"
           f" {'bisect/pass':>10s} {'pass/run':>8s} {'pass/check0':>9s} {'vs 10 Hz':>9s} {'check0 vs 10 Hz':>15s}"
-          f" {'rtamt':>8s}")
+          f" {'rtamt':>8s} {'med p/r':>8s} {'fwd':>6s} {'med f/r':>8s}")
     for name in charts if not args.online_only else ():
         base = base0 = None
         for hz in rates:
@@ -286,13 +342,15 @@ def main() -> int:
                 "run": lambda c=c, values=values: c.auto.run(pack_letters(values).tolist()),
                 "check0": lambda c=c, values=values, times=times, dt=dt: check_views(c, values, [], times, dt),
                 "pass": lambda c=c, rows=rows: robustness_value(c, rows, bisection),
+                "fwd": lambda c=c, rows=rows: forward_pass(c, rows),
                 "bisect": lambda c=c, rows=rows: robustness(c, rows),
             }
             for fn in fns.values():  # warm-up: the automata explore their states on the first trace
                 fn()
             t, out = rounds(fns, args.repeat, max(1, 12000 // n))  # short traces: several calls per round
-            if not out["pass"] == out["bisect"]:
-                raise SystemExit(f"{name} at {hz} Hz: pass {out['pass']!r} != bisection {out['bisect']!r}")
+            if not out["pass"] == out["bisect"] == out["fwd"]:
+                raise SystemExit(f"{name} at {hz} Hz: pass {out['pass']!r}, forward {out['fwd']!r},"
+                                 f" bisection {out['bisect']!r}")
             per = 1e6 / n
             base = base or t["pass"] * per
             base0 = base0 or t["check0"] * per
@@ -302,7 +360,8 @@ def main() -> int:
             print(f"{name:9s} {hz:5.0f}Hz {n:7d} {t['run'] * per:6.3f} {t['check0'] * per:7.3f} {t['pass'] * per:6.3f}"
                   f" {t['bisect'] * per:7.2f} {t['bisect'] / t['pass']:9.1f}x {t['pass'] / t['run']:7.2f}x"
                   f" {t['pass'] / t['check0']:8.2f}x {t['pass'] * per / base:9.2f}x"
-                  f" {t['check0'] * per / base0:14.2f}x {rts:>8s}"
+                  f" {t['check0'] * per / base0:14.2f}x {rts:>8s} {median_ratio('pass', 'run'):7.2f}x"
+                  f" {t['fwd'] * per:6.3f} {median_ratio('fwd', 'run'):7.2f}x"
                   f"  [{plan(c.chart)}; rob {out['pass']:.4g}]", flush=True)
     if args.offline_only:
         return 0

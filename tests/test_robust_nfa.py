@@ -30,6 +30,7 @@ from test_robust_pass import DURS, MARGIN, walks
 
 from tsc_core import CHARTS_DIR, load_chart
 from tsc_core import robust as R
+from tsc_core import robust_meet as M
 from tsc_core import robust_nfa as N
 from tsc_core import robust_online as RO
 from tsc_core import robust_online_pc as ROP
@@ -95,6 +96,41 @@ def test_transfer_equals_every_start(data):
             want[e] = max(want[e], min(w[b], ref.robustness_on(x, key, b, e, 0.1)))
     got = N.nfa_transfer(x, {k: np.asarray(v, dtype=float) for k, v in margins.items()}, w)
     assert np.array_equal(got, want), (x, got, want)
+
+
+@settings(max_examples=60, **SETTINGS)
+@given(st.data())
+def test_meet_equals_the_transfer_against_end_weights(data):
+    """``nfa_meet`` (the automaton split in a forward and a backward half, issue 26 stop 33) equals
+    ``max_e min(nfa_transfer(x, w)[e], z[e])``: ties and infinities at a few samples, random walks
+    up to 300 samples (blocks of 8, carries scanned), starts and ends cut to ``-inf`` at both sides."""
+    names = NAMES[: data.draw(st.sampled_from([1, 2, 3]))]
+    x = data.draw(free_parts(names, 7))
+    assert N.nfa_ok(x)
+    mode = data.draw(st.sampled_from(["ties", "walks", "persist"]))
+    if mode == "ties":
+        n = data.draw(st.integers(1, 8))
+        margins = {k: np.array(data.draw(st.lists(MARGIN, min_size=n, max_size=n))) for k in names}
+        w = np.array(data.draw(st.lists(MARGIN, min_size=n, max_size=n)))
+        z = np.array(data.draw(st.lists(MARGIN, min_size=n + 1, max_size=n + 1)))
+    else:
+        n = data.draw(st.integers(1, 300) if mode == "walks" else st.integers(100, 300))
+        m = data.draw(walks(len(names) + 2, n + 1))
+        margins = {k: m[j][:n] for j, k in enumerate(names)}
+        w, z = m[-2][:n].copy(), m[-1].copy()
+        b = data.draw(st.integers(0, n - 1))
+        w[:b] = -np.inf
+        z[n + 1 - data.draw(st.integers(0, n)) :] = -np.inf
+        if mode == "persist":  # one early start, high margins, the last ends: across many blocks
+            b = min(b, 9)
+            w = np.full(n, -np.inf)
+            w[b] = m[-2][b]
+            z = m[-1].copy()
+            z[: n + 1 - data.draw(st.integers(1, 3))] = -np.inf
+            for k in names:
+                margins[k] = margins[k] + 100.0 * (np.arange(n) > b)
+    want = float(np.minimum(N.nfa_transfer(x, margins, w), z).max())
+    assert M.nfa_meet(x, margins, w, z) == want, x
 
 
 def _clamp_loop(L, H):

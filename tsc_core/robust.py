@@ -56,7 +56,10 @@ concurrency of nodes and ``true`` is one node (min of the margins, the intersect
 bounds) anywhere. A concurrency with both ends free (in a later part of a sequence, e.g. the
 literal Fig. 2b ``seq(P, concurrent(seq(A1, A2), ...), Q)``) whose parts have no duration bound
 and no ``not`` is a max-min automaton swept once from the weighted starts
-(:mod:`tsc_core.robust_nfa`: a few numpy calls per automaton level, whatever the rate). A ``not
+(:mod:`tsc_core.robust_nfa`: a few numpy calls per automaton level, whatever the rate; where
+only the chart's value is wanted, the parts after it are read backward from the trace's end, and
+the trace has at most :data:`tsc_core.robust_meet.MEET_MAX` samples, the automaton is met in the
+middle instead, :mod:`tsc_core.robust_meet`: half its levels forward, half backward). A ``not
 W`` with both ends free, ``W`` a window (a node with its bounds, ``true``, or a concurrency of
 them), is ``+inf`` outside the bounds and ``max(-m[b:e])`` inside, so from weighted starts it is
 a few running and sliding maxima (:func:`tsc_core.robust_scan.window_not`). What is left to the
@@ -88,6 +91,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .robust_meet import MEET_MAX, nfa_meet
 from .robust_nfa import nfa_ok, nfa_transfer
 from .robust_scan import INF, sliding_min, window_node, window_not
 from .syntax import charts as C
@@ -137,7 +141,44 @@ def supported(x: C.BasicChart, point: bool = True) -> bool:
     return supported(x.parts[0], point) and all(supported(p, False) for p in x.parts[1:])
 
 
+_MEETS: dict[int, tuple] = {}
+
+
+def _meet_parts(x: C.Seq) -> dict[int, C.BasicChart]:
+    """Per part of the chain ``x`` that :func:`_meets` allows, the reversed chart of the parts after
+    it (kept by the chain's identity: charts are frozen, and walking one costs microseconds)."""
+    hit = _MEETS.get(id(x))
+    if hit is None or hit[0] is not x:
+        if len(_MEETS) > 256:
+            _MEETS.clear()
+        rest = {i: x.parts[i + 1 :] for i in range(len(x.parts) - 1)}
+        hit = _MEETS[id(x)] = (x, {i: reverse(r[0] if len(r) == 1 else C.Seq(tuple(r)))
+                                   for i, r in rest.items() if _meets(x.parts[i], r)})
+    return hit[1]
+
+
+def _meets(x, rest) -> bool:
+    """Does the last chain's part ``x`` go to :func:`tsc_core.robust_meet.nfa_meet`: an automaton
+    with both ends free whose later parts ``rest`` the pass reads backward from the trace's end?"""
+    if not (isinstance(x, C.Concurrent) and not _window_like(x) and nfa_ok(x)):
+        return False
+    return supported(reverse(rest[0] if len(rest) == 1 else C.Seq(tuple(rest))), True)
+
+
+_PLANS: dict[int, tuple] = {}
+
+
 def plan(chart: C.Chart) -> str | None:
+    """:func:`_plan_of`, kept by the chart's identity (charts are frozen)."""
+    hit = _PLANS.get(id(chart))
+    if hit is None or hit[0] is not chart:
+        if len(_PLANS) > 256:
+            _PLANS.clear()
+        hit = _PLANS[id(chart)] = (chart, _plan_of(chart))
+    return hit[1]
+
+
+def _plan_of(chart: C.Chart) -> str | None:
     """How the pass reads the chart: ``"forward"``, ``"backward"`` (a basic chart on the reversed
     trace), ``"pc"`` (history forward, future and consequence backward), or None (bisection: the
     shapes the module doc lists)."""
@@ -161,6 +202,7 @@ class RobustPass:
         self.dt = dt
         self.n = n
         self._bounds: dict = {}
+        self._back: RobustPass | None = None
 
     def bounds(self, x: C.Node) -> tuple[int, int | None]:
         key = (x.min_duration, x.max_duration)
@@ -252,8 +294,12 @@ class RobustPass:
         n = self.n
         if isinstance(x, C.TrueChart):
             return INF if w is None else float(w.max())
-        if isinstance(x, C.Concurrent) and w is not None and not _window_like(x):
+        if isinstance(x, C.Concurrent) and w is not None and not _window_like(x) and n > MEET_MAX:
             return float(nfa_transfer(x, self.margins, w)[n])
+        if isinstance(x, C.Concurrent) and w is not None and not _window_like(x):
+            z = np.full(n + 1, -INF)
+            z[n] = INF  # the part ends with the trace
+            return nfa_meet(x, self.margins, w, z)
         if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and w is not None:
             m, lo, hi = self.window(x) if isinstance(x, C.Concurrent) else (self.margins[x.name], *self.bounds(x))
             if hi is not None and hi < lo or lo > n:
@@ -275,10 +321,21 @@ class RobustPass:
         assert isinstance(x, C.Seq)
         if len(x.parts) == 1:
             return self.final(x.parts[0], w)
-        out = self.run(x.parts[0], w)
-        for p in x.parts[1:-1]:
-            out = self.run(p, out[:-1])
-        return self.final(x.parts[-1], out[:-1])
+        meet = _meet_parts(x) if n <= MEET_MAX else {}
+        for i, p in enumerate(x.parts[:-1]):
+            if w is not None and i in meet:  # an automaton with both ends free: the rest read backward
+                return nfa_meet(p, self.margins, w, self.backward(meet[i]))
+            w = self.run(p, w)[:-1]
+        return self.final(x.parts[-1], w)
+
+    def backward(self, rest) -> np.ndarray:
+        """``z[e] = rob(seq(rest), [e, n))`` for ``e = 0..n`` (``-inf`` at ``n``), from the trace read
+        backward; ``rest``: the parts, or (from :func:`_meet_parts`) their reversed chart."""
+        if self._back is None:
+            self._back = RobustPass({k: v[::-1] for k, v in self.margins.items()}, self.dt, self.n)
+        if isinstance(rest, (tuple, list)):
+            rest = reverse(rest[0] if len(rest) == 1 else C.Seq(tuple(rest)))
+        return self._back.run(rest, None)[::-1]
 
 
 def _value_one(chart: C.Chart, how: str, names: tuple[str, ...], marg, dt: float | None) -> float:
