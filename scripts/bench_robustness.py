@@ -41,7 +41,10 @@ robustness values must be equal (the script stops otherwise). Charts:
   window beside such a future: online the negated ``BoundedPC``; before stop 32 refused online).
 
 ``vs 10 Hz`` divides a row's cost per sample by the chart's first row's; ``check0 vs 10 Hz`` the
-same for the check without robustness.
+same for the check without robustness. ``med p/r``: the median over the rounds of ``pass``'s time
+over ``run``'s in the same round (issue 26 stop 33: a ratio that a load changing between rounds
+does not move); ``fwd`` / ``med f/r``: the pass with the meet in the middle switched off
+(:func:`forward_pass`, the stop-32 path), in the same process.
 
 Then the verdict-only online monitor (:meth:`tsc_core.semantics.monitor.OnlineMonitor.step_letters`, B = 1,
 the first 20 s) of every chart at every rate, with the path it steps (``table``: the full table,
