@@ -198,6 +198,38 @@ def test_wide_b_is_reproducible_and_draws_every_program():
         WideB(weights={"teleport": 1.0})
 
 
+def test_wide_blocks_holds_a_b_that_starts_standing_and_leaves_wide_unchanged():
+    params = Z.params_cls.from_kwargs(action_repeat=5, spawn_blocking=0.5)
+    hold = WideB(seed=3, stop_prob=0.0, hold_max=20.0)
+    core = scenarios.ScenarioCore(Z, 32, params, drivers={"b": hold}, external=("a", "c"))
+    core.reset(seed=0)
+    ib = core.roles.index("b")
+    standing = np.asarray(core.v[:, ib]) == 0.0
+    hold_t = hold._state[id(core)].u["hold_t"].copy()
+    assert standing.any() and (~standing).any()
+    assert (hold_t[~standing] == 0).all() and (hold_t[standing] > 0).all() and (hold_t <= 20).all()
+    moved_at = np.full(32, np.inf)
+    for k in range(1, 250):  # 25 s of decisions
+        core.step(np.zeros((32, 2, 2)))
+        moved = (np.asarray(core.v[:, ib]) > 0) & np.isinf(moved_at)
+        moved_at[moved] = k * 0.1
+    assert (moved_at[standing] >= hold_t[standing] - 1e-9).all()  # held still until its time
+    assert np.isfinite(moved_at[standing & (hold_t < 15)]).all()  # and driving afterwards
+    with pytest.raises(ValueError, match="hold_max"):
+        WideB(hold_max=-1.0)
+    # hold_max 0 (the wide mixes) draws nothing more: the same actions as before it existed
+    a = WideB(seed=3, stop_prob=0.5)
+    b = WideB(seed=3, stop_prob=0.5, hold_max=0.0)
+    outs = []
+    for d in (a, b):
+        c = scenarios.ScenarioCore(Z, 8, params, drivers={"b": d}, external=("a", "c"))
+        c.reset(seed=1)
+        for _ in range(30):
+            c.step(np.zeros((8, 2, 2)))
+        outs.append(np.array(c.x))
+    assert np.array_equal(outs[0], outs[1])
+
+
 def test_spawn_spread_keeps_the_order_and_widens_the_ranges():
     p = Z.params_cls(spawn_spread=1.0)
     rng = np.random.default_rng(0)

@@ -81,6 +81,7 @@ a, c  reactive         careful traffic (:mod:`scenarios.zipper.reactive`): IDM b
 b     wide             a random B program per world plus random braking, for training the
                        traffic (:mod:`scenarios.zipper.training`, the training mix)
 b     wide_stops       the same with a stop for good in half of the worlds (training mix)
+b     wide_blocks      wide_stops, and a b that starts standing stays for U[0, 60] s (training mix)
 ====  ===============  ==================================================================
 
 The stress suite's held-out behaviours of b are in :mod:`scenarios.zipper.stress`.
@@ -202,7 +203,7 @@ class ZipperScenario(Scenario):
     drivers = {
         "a": {"compliant": ZipperA(), "reactive": ReactiveFollower()},
         "b": {**{m: ZipperB(m) for m in ("compliant", "late", "never", "cut_in")}, "wide": WideB(),
-              "wide_stops": WideB(stop_prob=0.5)},
+              "wide_stops": WideB(stop_prob=0.5), "wide_blocks": WideB(stop_prob=0.5, hold_max=60.0)},
         "c": {
             "compliant": ZipperC(),
             "closes_gap": ZipperC(yields=False, p=IDMParams(v0=20.0, T=0.5)),
@@ -219,7 +220,7 @@ class ZipperScenario(Scenario):
     rule_charts = ("zipper_rule",)
     script_charts = ("zipper_script",)
     blocked_regions = ("works",)
-    training_mixes = {"b": ("wide", "wide_stops")}
+    training_mixes = {"b": ("wide", "wide_stops", "wide_blocks")}
     #: the stress suite of b (held out from training: named by spec, imported only when run)
     stress_behaviours = {name: f"{__name__}.stress:{cls}" for name, cls in (
         ("brake6_twice", "Brake6Twice"), ("brake3_twice", "Brake3Twice"), ("crawl_early", "CrawlEarly"),

@@ -51,7 +51,7 @@ class WideB(Driver):
     """b: a random program per world plus random braking (see the module docstring)."""
 
     def __init__(self, seed: int = 0, weights: dict[str, float] | None = None, accel_noise: float = 0.3,
-                 stop_prob: float = 0.15) -> None:
+                 stop_prob: float = 0.15, hold_max: float = 0.0) -> None:
         w = {p: 1.0 for p in PROGRAMS}
         w["compliant"] = 3.0
         w.update(weights or {})
@@ -62,7 +62,9 @@ class WideB(Driver):
         self.p /= self.p.sum()
         if not 0.0 <= stop_prob <= 1.0:
             raise ValueError(f"WideB stop_prob: {stop_prob} is not a probability in [0, 1]")
-        self.seed, self.accel_noise, self.stop_prob = seed, accel_noise, stop_prob
+        if not 0.0 <= hold_max <= 1e4:
+            raise ValueError(f"WideB hold_max: {hold_max} s is not in [0, 10000]")
+        self.seed, self.accel_noise, self.stop_prob, self.hold_max = seed, accel_noise, stop_prob, hold_max
         self.base = {
             "compliant": ZipperB("compliant"),
             "early": ZipperB("compliant", merge_zone=300.0),
@@ -96,6 +98,9 @@ class WideB(Driver):
                        r.uniform(0.5, 8, (n, _MAX_EVENTS))], axis=-1)
         ev[np.arange(_MAX_EVENTS)[None, :] >= k_ev[:, None], 0] = np.inf
         st.ev[w] = ev
+        if self.hold_max > 0:  # a b that starts standing stays for U[0, hold_max] s (one more draw per world)
+            i = world.role_index[role]
+            st.u["hold_t"][w] = np.where(world.v[w, i] == 0.0, r.uniform(0, self.hold_max, n), 0.0)
 
     def act_batch(self, world, role: str) -> np.ndarray:
         st = self._state.get(id(world))
@@ -141,6 +146,7 @@ class WideB(Driver):
         brake = np.where(active, ev[..., 1], 0.0).max(axis=1)
         acc = np.where(brake > 0, np.minimum(acc, -brake), acc)
         acc = np.where(t >= u["stop_t"], -4.0, acc)
+        acc = np.where(t < u["hold_t"], -4.0, acc)
         acc = acc + st.rng.normal(0.0, self.accel_noise, len(t))
         return stack_actions(np.clip(acc, -6.0, 3.0), out[:, 1])
 
@@ -152,7 +158,7 @@ class _State:
         self.rng = np.random.default_rng([seed, 11])
         self.prog = np.zeros(B, dtype=np.int64)
         self.u = {k: np.zeros(B) for k in ("late_zone", "t_abort", "d_abort", "stop_at", "crawl_v", "amp",
-                                            "period", "phase", "slow_v", "slow_t", "stop_t", "rw")}
+                                            "period", "phase", "slow_v", "slow_t", "stop_t", "rw", "hold_t")}
         self.ev = np.zeros((B, _MAX_EVENTS, 3))  # start, decel, duration
 
 
