@@ -30,8 +30,12 @@ sequential run does.
 Used by :func:`bench.run.run_episodes` when ``BenchConfig.lockstep > 1`` and the episodes run
 in this process (``--workers 1``, no Ray): ``tscbench run``, the cells of a sweep (each cell on its
 own core: Params are one per core, so cells that differ in a Params value cannot share one), and
-``tscbench falsify --lockstep K`` (:func:`evaluate_lockstep`: a batch's points that share their
-Params values; a searched Params field such as ``works_x`` makes most points a group of one).
+``tscbench falsify --lockstep K`` (:meth:`bench.falsify.evaluator.Runners.evaluate_batch`: a batch's
+points that share their Params values; a searched Params field such as ``works_x`` makes most points a
+group of one). The core is the one the configuration's plan built ``K`` wide (:func:`bench.plan.plan_run`'s
+``width``); this module builds none. A batch of fewer than ``K`` episodes (a falsify group of one, the
+last batch of a run) runs on the same core: the surplus worlds idle (reset with the batch, stepped with
+zero actions, never read), so one core serves batches of every size.
 """
 
 from __future__ import annotations
@@ -43,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DEFAULT_LOCKSTEP", "LockstepRunner", "StackedPolicyDriver", "evaluate_lockstep", "run_lockstep", "stacked_act"]
+__all__ = ["DEFAULT_LOCKSTEP", "LockstepRunner", "StackedPolicyDriver", "run_lockstep", "stacked_act"]
 
 DEFAULT_LOCKSTEP = 1
 """``--lockstep``'s default (chosen by measurement: ``scripts/bench_bench.py``, docs/results.md)."""
@@ -142,12 +146,12 @@ class _Slot:
 
 class LockstepRunner:
     """Runs episodes of one bench configuration ``K`` at a time in one batched core (``K``
-    controller instances); :meth:`run_many` gives each record as it finishes. ``factory``:
-    :class:`bench.run.EpisodeRunner`, ``make``: :func:`bench.config.make_controller` (passed in,
-    as to :mod:`bench.pool`: this module imports nothing from the bench)."""
+    controller instances); :meth:`run_many` gives each record as it finishes, of any number of
+    episodes (fewer than ``K``: the other worlds idle). ``factory``: :class:`bench.run.EpisodeRunner`
+    of a plan ``K`` worlds wide (its core is the one stepped here), ``make``: :func:`bench.config.make_controller`
+    (passed in, as to :mod:`bench.pool`: this module imports nothing from the bench)."""
 
     def __init__(self, cfg: Any, K: int, factory: Callable[[Any], Any], make: Callable[..., Any]) -> None:
-        import scenarios
         from tsc_core.evaluation.recorded import AtomRecord
 
         if int(K) < 1:
@@ -156,13 +160,12 @@ class LockstepRunner:
         base = self.base = factory(cfg)  # an EpisodeRunner: the configuration's tables; its controller is slot 0's
         EpisodeReturns = type(base.returns)  # (passed in, like the runner: this module imports nothing of the bench)
         self.cfg, self.role, self.params = cfg, base.role, base.params
-        core = base.core  # a runner of a K-wide plan (bench.plan.lockstep_width: tscbench run) holds the core
-        if core.batch_size != K:  # a runner planned one world wide (tscbench falsify's groups): the core built here
-            drivers = {r: row_exact(d) for r, d in base.drivers.items()}
-            core = scenarios.ScenarioCore(base.sc, K, base.params, drivers=drivers, external=(base.role,),
-                                          reward=base.reward.spec)
-            base.core = core  # EpisodeRunner.finish reads the charts and sizes from it (world b)
-        self.core = core
+        # the runner's core, planned K wide (bench.plan.plan_run's width): the one core of this configuration
+        core = self.core = base.core
+        if core.batch_size != K:
+            base.close()
+            raise ValueError(f"a lockstep runner of {K} worlds needs a core planned {K} wide, got {core.batch_size}"
+                             " (bench.plan.plan_run(cfg, width=K))")
         N, cap = len(core.roles), core.max_steps + 1
         controllers = [base.controller] + [make(cfg.controller, cfg.scenario, base.role, cfg.step_timeout)
                                            for _ in range(K - 1)]
@@ -333,35 +336,3 @@ def run_lockstep(cfg: Any, ks: list[int], finished: Callable[[Any], None], facto
         runner.run_many([(k, None) for k in ks], finished)
     finally:
         runner.close()
-
-
-def evaluate_lockstep(runners: Any, points: list, charts: tuple, outcome: Callable[..., dict], factory: Callable[[Any], Any],
-                      make: Callable[..., Any]) -> list[dict]:
-    """``tscbench falsify``'s batch of ``points`` in lockstep, in the order of ``points``: the points that
-    share their Params values (``runners``: :class:`bench.falsify.evaluator.Runners`) run in one batched core,
-    kept between batches; ``outcome``: :func:`bench.falsify.evaluator.outcome` (each episode's result, the same
-    as :func:`bench.falsify.evaluator.evaluate` gives one at a time)."""
-    from dataclasses import replace
-
-    groups: dict[tuple, list] = {}
-    for i, p in enumerate(points):
-        pp, at = runners.split(p)
-        groups.setdefault(tuple(sorted(pp.items())), []).append((i, pp, at))
-    out: list[dict | None] = [None] * len(points)
-    for key, items in groups.items():
-        K = min(int(runners.bcfg.lockstep), len(items))
-        held = getattr(runners, "lockstep", None)
-        if held is None or held[0] != (key, K):
-            if held is not None:
-                runners.lockstep = None
-                held[1].close()
-            pp = items[0][1]
-            cfg = runners.bcfg if not pp else replace(runners.bcfg, params={**runners.bcfg.params, **pp})
-            held = runners.lockstep = ((key, K), LockstepRunner(cfg, K, factory, make))
-        lr = held[1]
-
-        def done(rec: Any, tag: int, atom_rec: Any, lr: LockstepRunner = lr) -> None:
-            out[tag] = outcome(rec, atom_rec.atom_cache(), lr.core.compiled, charts, time.perf_counter() - rec.wall_s)
-
-        lr.run_many([(0, at, i) for i, _, at in items], done, tagged=True)
-    return out  # type: ignore[return-value]

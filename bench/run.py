@@ -62,16 +62,17 @@ class EpisodeRunner:
 
     ``plan``: a one-cell :class:`bench.plan.RunPlan` (what :func:`run_bench` hands to the runner,
     the workers and Ray), or a :class:`~bench.config.BenchConfig`, planned here
-    (:func:`bench.plan.plan_run`). ``core``, ``controller``: the plan's core and controller under
-    test when this process built them already (:class:`bench.plan.Built`); else built here."""
+    (:func:`bench.plan.plan_run`, its core ``width`` worlds wide: a :class:`bench.lockstep.LockstepRunner`'s
+    base). ``core``, ``controller``: the plan's core and controller under test when this process built
+    them already (:class:`bench.plan.Built`); else built here."""
 
-    def __init__(self, plan: Any, core: Any = None, controller: Any = None) -> None:
+    def __init__(self, plan: Any, core: Any = None, controller: Any = None, width: int = 1) -> None:
         from bench.plan import build_core, plan_run
         from bench.reward import EpisodeReturns
         from scenarios.external import make_hello
 
         if isinstance(plan, BenchConfig):
-            plan, built = plan_run(plan)
+            plan, built = plan_run(plan, width=width)
             core, controller = built.take()
         if len(plan.cells) != 1:
             raise ValueError(f"a runner runs one cell, the plan has {len(plan.cells)} (RunPlan.cell)")

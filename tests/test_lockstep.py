@@ -109,13 +109,27 @@ def test_lockstep_out_of_range_is_a_usage_error(tmp_path):
         report(tmp_path, "bad", 0, "builtin:compliant")
 
 
-def test_falsify_batches_in_lockstep_give_the_same_search(tmp_path, capsys):
+def test_falsify_batches_in_lockstep_give_the_same_search_on_one_core(tmp_path, monkeypatch):
+    # batches of 4, 4 and 1 points: --lockstep 3 runs groups of 3 and 1 and the last single point on
+    # the one core it builds 3 worlds wide (its surplus worlds idle); every run builds one core (issue 23)
+    import scenarios.base
     from tscbench.cli import main
 
-    docs = []
-    for k in (1, 4):
+    widths: list[int] = []
+    real = scenarios.base.ScenarioCore.__init__
+
+    def init(self, *a, **kw):
+        real(self, *a, **kw)
+        widths.append(self.batch_size)
+
+    monkeypatch.setattr(scenarios.base.ScenarioCore, "__init__", init)
+    docs, cores = [], []
+    for k in (1, 3, 4):
         out = tmp_path / f"f{k}"
+        widths.clear()
         main(["falsify", "zipper_v1", "--controller", "builtin:cut_in", "--agents", "builtin", "--param", "episode_time=3",
-              "--budget", "8", "--popsize", "4", "--seed", "2", "--lockstep", str(k), "--out", str(out), "--quiet"])
+              "--budget", "9", "--popsize", "4", "--seed", "2", "--lockstep", str(k), "--out", str(out), "--quiet"])
+        cores.append(list(widths))
         docs.append(_strip(json.loads((out / "falsify.json").read_text())))
-    assert docs[0]["evaluations"] == 8 and docs[0] == docs[1]
+    assert cores == [[1], [3], [4]]  # one core per process, min(K, batch) worlds wide
+    assert docs[0]["evaluations"] == 9 and docs[0] == docs[1] == docs[2]

@@ -7,6 +7,12 @@ outcome, verdicts, robustness, per-atom robustness, failure mode, and the record
 :class:`Evaluator` evaluates a batch of points in this process (in lock step when ``--lockstep``
 asks, :mod:`bench.lockstep`), in ``--workers`` spawned processes (one :class:`Runners` each) or on Ray
 actors (:mod:`bench.falsify.ray_eval`); every way gives the same results in the same order.
+
+One core per process (issue 23): with ``--lockstep K`` the :class:`Runners` holds one
+:class:`bench.lockstep.LockstepRunner` on the one core its plan builds ``min(K, batch)`` worlds wide;
+every batch runs on it, a single point or a group smaller than the core included (the surplus
+worlds idle). A searched Params field needs a core per value (Params are one per core), as it needs
+a runner per value one at a time; such a group's core is only as wide as the group.
 """
 
 from __future__ import annotations
@@ -23,41 +29,74 @@ __all__ = ["Evaluator", "Runners", "evaluate", "outcome"]
 class Runners:
     """The episode runner of a bench configuration for a point's ``param`` values (Params fields
     such as ``episode_time`` or the zipper's ``works_x``): one :class:`bench.run.EpisodeRunner`,
-    rebuilt (its controller restarted) when a point asks for other params."""
+    rebuilt (its controller restarted) when a point asks for other params. ``width`` > 1
+    (``--lockstep``): one :class:`bench.lockstep.LockstepRunner` instead, its core that many worlds
+    wide, which runs every batch (:meth:`evaluate_batch`)."""
 
-    def __init__(self, bcfg, param_names: Sequence[str]) -> None:
+    def __init__(self, bcfg, param_names: Sequence[str], width: int = 1) -> None:
         self.bcfg, self.names = bcfg, frozenset(param_names)
+        self.width = max(1, int(width))
         self.key: tuple | None = None
         self.runner = None
-        self.get({})  # validates the configuration here, where errors reach the user
+        # validates the configuration here, where errors reach the user (with a searched Params field
+        # on a one-world core: every point then asks for a core of its own values)
+        self.get({}, 1 if self.names else None)
 
     def split(self, point: Mapping[str, Any]) -> tuple[dict, dict]:
         return ({k: v for k, v in point.items() if k in self.names},
                 {k: v for k, v in point.items() if k not in self.names})
 
-    def get(self, pp: Mapping[str, Any]):
+    def get(self, pp: Mapping[str, Any], n: int | None = None):
+        """The runner of Params values ``pp``: built when they differ from the held one's (or, in
+        lock step, when the held core is narrower than ``min(width, n)``, the worlds ``n`` points need)."""
         from bench.config import BenchConfig
         from bench.run import EpisodeRunner
 
         key = tuple(sorted(pp.items()))
-        if self.runner is None or key != self.key:
+        width = self.width if n is None else max(1, min(self.width, int(n)))
+        if self.runner is None or key != self.key or (self.width > 1 and self.runner.K < width):
             self.close()
             cfg = self.bcfg if not pp else BenchConfig(**{**self.bcfg.__dict__, "params": {**self.bcfg.params, **pp}})
-            self.runner, self.key = EpisodeRunner(cfg), key
+            if self.width > 1:
+                from bench.config import make_controller
+                from bench.lockstep import LockstepRunner
+
+                self.runner = LockstepRunner(cfg, width, lambda c: EpisodeRunner(c, width=width), make_controller)
+            else:
+                self.runner = EpisodeRunner(cfg)
+            self.key = key
         return self.runner
 
     def evaluate(self, point: Mapping[str, Any], charts: Sequence[str]) -> dict:
+        if self.width > 1:
+            return self.evaluate_batch([point], charts)[0]
         pp, at = self.split(point)
         return evaluate(self.get(pp), at, charts)
+
+    def evaluate_batch(self, points: Sequence[Mapping[str, Any]], charts: Sequence[str]) -> list[dict]:
+        """The results of ``points``, in their order: one at a time, or in lock step (``width`` > 1)
+        the points that share their Params values together on the held core (:mod:`bench.lockstep`;
+        each result the same as :func:`evaluate` gives)."""
+        if self.width == 1:
+            return [self.evaluate(p, charts) for p in points]
+        groups: dict[tuple, list] = {}
+        for i, p in enumerate(points):
+            pp, at = self.split(p)
+            groups.setdefault(tuple(sorted(pp.items())), []).append((i, pp, at))
+        out: list[dict | None] = [None] * len(points)
+        for items in groups.values():
+            lr = self.get(items[0][1], len(items))
+
+            def done(rec: Any, tag: int, atom_rec: Any, lr: Any = lr) -> None:
+                out[tag] = outcome(rec, atom_rec.atom_cache(), lr.core.compiled, charts, time.perf_counter() - rec.wall_s)
+
+            lr.run_many([(0, at, i) for i, _, at in items], done, tagged=True)
+        return out  # type: ignore[return-value]
 
     def close(self) -> None:
         if self.runner is not None:
             self.runner.close()
             self.runner = None
-        held = getattr(self, "lockstep", None)  # bench.lockstep.evaluate_lockstep's runner
-        if held is not None:
-            self.lockstep = None
-            held[1].close()
 
 
 _RUNNERS: Runners | None = None
@@ -123,10 +162,12 @@ class Evaluator:
     fields (each point's values of them pick the runner, :class:`Runners`)."""
 
     def __init__(self, bcfg, charts: Sequence[str], workers: int, param_names: Sequence[str] = (),
-                 ray: str | None = None) -> None:
+                 ray: str | None = None, batch: int | None = None) -> None:
         self.charts = tuple(charts)
         self.pool = None
-        self.runners: Runners | None = Runners(bcfg, param_names)
+        # --lockstep K (one process): one core min(K, batch) worlds wide (batch: the largest batch asked)
+        width = min(int(bcfg.lockstep), int(batch or bcfg.lockstep)) if ray is None and workers <= 1 else 1
+        self.runners: Runners | None = Runners(bcfg, param_names, width)
         if ray is not None:
             self.runners.close()
             self.runners = None
@@ -143,14 +184,8 @@ class Evaluator:
                                                initargs=(bcfg, tuple(param_names)))
 
     def __call__(self, points: Sequence[Mapping[str, Any]]) -> list[dict]:
-        if self.pool is None and self.runners.bcfg.lockstep > 1 and len(points) > 1:
-            from bench.config import make_controller
-            from bench.lockstep import evaluate_lockstep
-            from bench.run import EpisodeRunner
-
-            return evaluate_lockstep(self.runners, points, self.charts, outcome, EpisodeRunner, make_controller)
         if self.pool is None:
-            return [self.runners.evaluate(p, self.charts) for p in points]
+            return self.runners.evaluate_batch(points, self.charts)
         if not hasattr(self.pool, "submit"):  # bench.falsify.ray_eval.RayEvaluator
             return self.pool(points)
         futures = [self.pool.submit(_eval_in_worker, p, self.charts) for p in points]

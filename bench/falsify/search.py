@@ -394,7 +394,8 @@ def _run_locked(cfg: FalsifyConfig, out: Any, quiet: bool, sc: Any, space: Any, 
     evals: list[dict] = []
     scales: dict[str, float] | None = None
     # a bad --agents or controller: exit 2 before the bar
-    evaluator = Evaluator(bcfg, charts, cfg.workers, [d.name for d in dims if d.kind == "param"], ray=cfg.ray)
+    evaluator = Evaluator(bcfg, charts, cfg.workers, [d.name for d in dims if d.kind == "param"], ray=cfg.ray,
+                          batch=min(search.popsize, cfg.budget))  # (the first batch is the largest)
     bar = _bar(cfg.budget, f"falsify {cfg.scenario} {cfg.method}", quiet)
     t0 = time.perf_counter()
     journal = open(out / JOURNAL, "w", encoding="utf-8")  # each batch's evaluations as they finish (O(1) each)
