@@ -26,7 +26,7 @@ from typing import Any
 
 from bench.config import BenchConfig, BenchError, check_controller_spec, make_controller, other_drivers, scenario_role
 
-__all__ = ["Built", "Cell", "RunPlan", "build_core", "lockstep_width", "plan_run"]
+__all__ = ["Built", "Cell", "RunPlan", "build_core", "lockstep_width", "plan_run", "with_controller"]
 
 
 @dataclass(frozen=True)
@@ -137,6 +137,15 @@ def plan_run(cfg: BenchConfig, sweep: Mapping[str, Sequence[Any]] | None = None,
     plan = replace(plan, reward=reward, reward_meta=reward.as_meta(core))
     controller = make_controller(spec, cfg.scenario, role, cfg.step_timeout)
     return plan, Built(core, controller)
+
+
+def with_controller(plan: RunPlan, controller: str) -> RunPlan:
+    """``plan`` with another controller under test (``tscbench stress``'s behaviours): the same
+    scenario, traffic, Params and reward, so its runners can share the core planning built (the
+    controller under test does not shape a core)."""
+    spec = check_controller_spec(controller, load=False)
+    cells = tuple(replace(c, cfg=replace(c.cfg, controller=controller)) for c in plan.cells)
+    return replace(plan, cfg=replace(plan.cfg, controller=controller), cells=cells, controller=spec)
 
 
 def _cell_params(cell: BenchConfig, sc: Any, swept: bool) -> Any:

@@ -1,7 +1,7 @@
 """report.json's ``meta`` of a bench run and the run's progress bar (split from :mod:`bench.run`).
 
-:func:`reward_meta` gives ``meta.reward_spec`` of a configuration that is not run as one
-(``tscbench stress``); :func:`report_meta` the whole ``meta`` block of a run's report.
+:func:`report_meta` gives the whole ``meta`` block of a run's report (its ``reward_spec``: the plan's,
+:attr:`bench.plan.RunPlan.reward_meta`, which ``tscbench stress`` writes too).
 """
 
 from __future__ import annotations
@@ -9,24 +9,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from bench.config import BenchConfig, BenchError, scenario_params
+from bench.config import BenchConfig
 
-__all__ = ["episode_bar", "report_meta", "reward_meta"]
-
-
-def reward_meta(cfg: BenchConfig, sc: Any, role: str) -> dict:
-    """``meta.reward_spec`` of a configuration that is not run as one (``tscbench stress``: a suite of
-    controllers; a run's own is its plan's, :attr:`bench.plan.RunPlan.reward_meta`)."""
-    import scenarios
-    from bench.reward import resolve_reward
-
-    params = scenario_params(cfg, sc)
-    reward = resolve_reward(cfg, sc, role, scenarios.ScenarioCore(sc, 1, params))
-    try:
-        core = scenarios.ScenarioCore(sc, 1, params, reward=reward.spec)
-    except ValueError as exc:  # a checkpoint's terms this scenario version cannot compute
-        raise BenchError(f"reward spec {reward.spec.to_text()!r}: {exc}") from None
-    return reward.as_meta(core)
+__all__ = ["episode_bar", "report_meta"]
 
 
 def report_meta(cfg: BenchConfig, records: list, wall: float, sweep: Mapping[str, Sequence[Any]] | None = None,

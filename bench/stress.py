@@ -46,9 +46,9 @@ import sys
 import time
 from pathlib import Path
 
-from bench.config import BenchConfig, BenchError, other_drivers, scenario_role
+from bench.config import BenchConfig, BenchError, scenario_role
+from bench.plan import plan_run
 from bench.run import run_episodes
-from bench.run_meta import reward_meta
 from tsc_core.io.atomic import atomic_write
 from tsc_core.io.exitstatus import EXIT_INVALID, EXIT_OK, EXIT_USAGE
 from tsc_core.io.strictjson import dumps_strict
@@ -175,32 +175,36 @@ def run_stress(
     unknown = [n for n in names if n not in suite]
     if unknown:
         raise BenchError(f"unknown behaviour(s) {', '.join(unknown)} for {scenario} (known: {', '.join(suite)})")
-    probe = BenchConfig(scenario=scenario, controller="", episodes=episodes, seed=seed, agents=agents, shield=shield,
-                        reward_spec=reward_spec)
-    sc, role = scenario_role(probe)
-    _, described = other_drivers(probe, sc, role)
-    reward = reward_meta(probe, sc, role)  # a bad --reward-spec before the first episode
+    sc, role = scenario_role(BenchConfig(scenario=scenario, controller="", episodes=episodes, seed=seed, agents=agents))
+    first = BenchConfig(scenario=scenario, controller=suite[names[0]], role=role, episodes=episodes, seed=seed,
+                        agents=agents, shield=shield, workers=max(1, workers), reward_spec=reward_spec)
+    # the suite's plan (a bad --reward-spec before the first episode): its one core serves every behaviour
+    plan, built = plan_run(first)
     lock = None
-    if out is not None:  # checked before the first episode: a bad --out loses nothing
-        try:
-            out = check_out_dir(out, "--out", files=("stress.json",))
-            lock = OutLock(out, "stress").acquire()
-        except ArgError as exc:
-            raise BenchError(str(exc)) from None
     try:
-        return _run_suite(scenario, suite, names, sc, role, described, reward, agents=agents, episodes=episodes,
-                          seed=seed, out=out, workers=workers, progress=progress, shield=shield,
-                          reward_spec=reward_spec)
+        if out is not None:  # checked before the first episode: a bad --out loses nothing
+            try:
+                out = check_out_dir(out, "--out", files=("stress.json",))
+                lock = OutLock(out, "stress").acquire()
+            except ArgError as exc:
+                raise BenchError(str(exc)) from None
+        return _run_suite(plan, built, suite, names, out=out, progress=progress)
     finally:
+        built.close()
         if lock is not None:
             lock.release()
 
 
-def _run_suite(scenario, suite, names, sc, role, described, reward, *, agents, episodes, seed, out, workers,
-               progress, shield, reward_spec) -> dict:
-    """The suite's behaviours one after another; ``out/stress.json`` is rewritten as each finishes
-    (``run.partial: true`` and ``run.behaviours_done`` until the last), and once more when the run
-    stops early (a signal, an error), so what is done is kept."""
+def _run_suite(plan, built, suite, names, *, out, progress) -> dict:
+    """The suite's behaviours one after another, each with the plan of the first and its controller
+    (:func:`bench.plan.with_controller`: one scenario core for all); ``out/stress.json`` is rewritten as
+    each finishes (``run.partial: true`` and ``run.behaviours_done`` until the last), and once more when
+    the run stops early (a signal, an error), so what is done is kept."""
+    from bench.plan import Built, with_controller
+
+    cfg0, sc, role, described, reward = plan.cfg, plan.sc, plan.role, dict(plan.described), dict(plan.reward_meta)
+    scenario, agents, shield, episodes, seed, workers = cfg0.scenario, cfg0.agents, cfg0.shield, cfg0.episodes, cfg0.seed, cfg0.workers
+    core = built.core
     rule = list(sc.rule_charts)
     script = [c for c in getattr(sc, "script_charts", ()) if c not in rule]
     t0 = time.perf_counter()
@@ -231,11 +235,9 @@ def _run_suite(scenario, suite, names, sc, role, described, reward, *, agents, e
     done = False
     try:
         for i, name in enumerate(names):
-            cfg = BenchConfig(scenario=scenario, controller=suite[name], role=role, episodes=episodes,
-                              seed=seed, agents=agents, shield=shield, workers=max(1, workers),
-                              reward_spec=reward_spec)
             tb = time.perf_counter()
-            records = run_episodes(cfg)
+            records = run_episodes(plan, built=built) if i == 0 else run_episodes(with_controller(plan, suite[name]),
+                                                                                   built=Built(core))
             rows[name] = behaviour_row(records, role, rule, script)
             walls[name] = round(time.perf_counter() - tb, 3)
             if i + 1 < len(names):

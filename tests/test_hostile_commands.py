@@ -472,17 +472,18 @@ def test_stress_writes_each_behaviour_as_it_finishes_and_keeps_it_on_sigterm(cap
     import bench.stress as stress
     from tsc_core.io.exitstatus import Interrupted
 
-    real, calls = stress.run_episodes, []
+    real, real_plan, calls = stress.run_episodes, stress.plan_run, []
 
-    def second_is_killed(cfg, *a, **k):
-        cfg = replace(cfg, params={"episode_time": 0.5})  # short episodes (stress has no --param)
-        calls.append(cfg.controller)
+    def second_is_killed(plan, *a, **k):
+        calls.append(plan.cfg.controller)
         if len(calls) == 2:
             doc = loads_strict((tmp_path / "o" / "stress.json").read_text())  # written after the first behaviour
             assert doc["run"]["partial"] is True and len(doc["behaviours"]) == 1
             raise Interrupted(signal.SIGTERM)
-        return real(cfg, *a, **k)
+        return real(plan, *a, **k)
 
+    # short episodes (stress has no --param): the suite's one plan, which every behaviour runs with
+    monkeypatch.setattr(stress, "plan_run", lambda cfg, *a, **k: real_plan(replace(cfg, params={"episode_time": 0.5}), *a, **k))
     monkeypatch.setattr(stress, "run_episodes", second_is_killed)
     status, _, err = cli(capsys, "stress", "zipper_v1", "--agents", "builtin", "--episodes", "1", "--quiet",
                          "--out", str(tmp_path / "o"))

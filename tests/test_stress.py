@@ -76,11 +76,19 @@ def test_stress_cli_one_episode_per_behaviour(agents, tmp_path, capsys):
     assert f"exit status {status}" in text
 
 
-def test_stress_is_reproducible_and_rejects_bad_arguments(tmp_path, capsys):
-    a = run_stress("zipper_v1", agents="builtin", episodes=1, seed=3, out=None, behaviours=["random_actions"])
-    b = run_stress("zipper_v1", agents="builtin", episodes=1, seed=3, out=None, behaviours=["random_actions"])
-    a.pop("run"), b.pop("run")
-    assert json.dumps(a) == json.dumps(b)
+def test_stress_is_reproducible_on_one_core_and_rejects_bad_arguments(tmp_path, capsys, monkeypatch):
+    import scenarios.base
+
+    cores = []
+    real = scenarios.base.ScenarioCore.__init__
+    monkeypatch.setattr(scenarios.base.ScenarioCore, "__init__", lambda self, *a, **kw: (cores.append(1), real(self, *a, **kw))[1])
+    suite = ["random_actions", "late_merge"]
+    a = run_stress("zipper_v1", agents="builtin", episodes=1, seed=3, out=None, behaviours=suite)
+    assert len(cores) == 1  # the suite's behaviours share the core of its plan (issue 23: one per process)
+    b = run_stress("zipper_v1", agents="builtin", episodes=1, seed=3, out=None, behaviours=suite[::-1])
+    # the same rows in either order: a behaviour's episodes do not depend on what ran on the core before
+    assert json.dumps(a["behaviours"], sort_keys=True) == json.dumps(b["behaviours"], sort_keys=True)
+    assert a["totals"] == b["totals"] and a["meta"] == {**b["meta"], "behaviours": suite}
     assert main(["stress", "overtaking_v0", "--out", str(tmp_path)]) == 2
     assert "no stress behaviours for scenario 'overtaking_v0'" in capsys.readouterr().err
     assert main(["stress", "zipper_v1", "--behaviour", "nope", "--out", str(tmp_path)]) == 2
