@@ -15,7 +15,9 @@ controller once (a checkpoint is loaded, a Python controller imported: errors re
 :class:`Built` hands both to the first runner in this process, so a run with ``--workers 1``
 builds one core in all (with ``--lockstep K`` that core is ``K`` worlds wide, :func:`lockstep_width`,
 and the lockstep runner steps it) (``scripts/count_run_resolution.py`` counts them, ``tests/test_run_plan.py``
-pins the counts).
+pins the counts). ``tscbench falsify --lockstep K`` plans its configuration ``min(K, popsize)`` wide
+(:class:`bench.falsify.evaluator.Runners`), and ``tscbench stress`` runs every behaviour on the core
+of one plan (:func:`with_controller`).
 """
 
 from __future__ import annotations
