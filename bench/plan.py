@@ -15,7 +15,9 @@ controller once (a checkpoint is loaded, a Python controller imported: errors re
 :class:`Built` hands both to the first runner in this process, so a run with ``--workers 1``
 builds one core in all (with ``--lockstep K`` that core is ``K`` worlds wide, :func:`lockstep_width`,
 and the lockstep runner steps it) (``scripts/count_run_resolution.py`` counts them, ``tests/test_run_plan.py``
-pins the counts).
+pins the counts). ``tscbench falsify --lockstep K`` plans its configuration ``min(K, popsize)`` wide
+(:class:`bench.falsify.evaluator.Runners`), and ``tscbench stress`` runs every behaviour on the core
+of one plan (:func:`with_controller`).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from typing import Any
 
 from bench.config import BenchConfig, BenchError, check_controller_spec, make_controller, other_drivers, scenario_role
 
-__all__ = ["Built", "Cell", "RunPlan", "build_core", "lockstep_width", "plan_run"]
+__all__ = ["Built", "Cell", "RunPlan", "build_core", "lockstep_width", "plan_run", "with_controller"]
 
 
 @dataclass(frozen=True)
@@ -137,6 +139,15 @@ def plan_run(cfg: BenchConfig, sweep: Mapping[str, Sequence[Any]] | None = None,
     plan = replace(plan, reward=reward, reward_meta=reward.as_meta(core))
     controller = make_controller(spec, cfg.scenario, role, cfg.step_timeout)
     return plan, Built(core, controller)
+
+
+def with_controller(plan: RunPlan, controller: str) -> RunPlan:
+    """``plan`` with another controller under test (``tscbench stress``'s behaviours): the same
+    scenario, traffic, Params and reward, so its runners can share the core planning built (the
+    controller under test does not shape a core)."""
+    spec = check_controller_spec(controller, load=False)
+    cells = tuple(replace(c, cfg=replace(c.cfg, controller=controller)) for c in plan.cells)
+    return replace(plan, cfg=replace(plan.cfg, controller=controller), cells=cells, controller=spec)
 
 
 def _cell_params(cell: BenchConfig, sc: Any, swept: bool) -> Any:
