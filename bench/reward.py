@@ -86,13 +86,14 @@ def _checkpoint_of(cfg: Any, sc: Any, role: str, r: str) -> Path | None:
 def checkpoint_terms(sc: Any, role: str, folder: Path, probes: dict | None = None) -> tuple:
     """The chart terms ``role`` was trained on, as recorded in ``folder/meta.json`` (its reward
     spec under its training ``reward_mode``), as explicit :class:`~scenarios.reward_spec.ChartTerm` s.
-    ``probes``: reward mode -> a core of the scenario in that mode, shared by the calls of one
-    resolution (its terms are computed on the probe under the checkpoint's spec)."""
+    ``probes``: reward mode -> the scenario's params in that mode, shared by the calls of one
+    resolution (the terms are resolved as a core under the checkpoint's spec pays them, without
+    building one: :func:`scenarios.reward_terms.resolve_chart_terms`)."""
     import scenarios
     from agents.policy import CheckpointError, read_meta
     from bench.config import BenchError
     from scenarios.reward_spec import RewardSpec, RewardSpecError
-    from scenarios.reward_terms import RewardTerms
+    from scenarios.reward_terms import resolve_chart_terms
 
     where = f"{folder}/meta.json"
     probes = {} if probes is None else probes
@@ -101,8 +102,8 @@ def checkpoint_terms(sc: Any, role: str, folder: Path, probes: dict | None = Non
         spec = RewardSpec.from_checkpoint_config(config, where)
         mode = (config.get("scenario_params") or {}).get("reward_mode", "paper")
         if mode not in probes:
-            probes[mode] = scenarios.ScenarioCore(sc, 1, sc.params_cls.from_kwargs(reward_mode=mode))
-        return RewardTerms(probes[mode], spec).chart_terms[role]  # what a core paid under ``spec`` computes
+            probes[mode] = sc.params_cls.from_kwargs(reward_mode=mode)
+        return resolve_chart_terms(sc, probes[mode], spec)[role]  # what a core paid under ``spec`` computes
     except (CheckpointError, RewardSpecError, scenarios.ParamsError, TypeError) as exc:
         raise BenchError(f"{where}: the reward it was trained on cannot be read: {exc}") from None
 

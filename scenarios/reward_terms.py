@@ -76,6 +76,41 @@ def _paper_tab(compiled, where: str = "") -> np.ndarray:
         raise RewardSpecError(f"{where}{exc}") from None
 
 
+def resolve_chart_terms(sc: Any, params: Any, spec: RewardSpec | str | None = None,
+                        bundle: Any = None) -> dict[str, tuple[ChartTerm, ...]]:
+    """The chart terms of every role of scenario class ``sc`` under ``spec`` and ``params`` (its
+    ``reward_mode``): a role's explicit terms, else one default term per reward chart, as a core of
+    the scenario pays them (:class:`RewardTerms` calls it), without building a core (``bundle``: the
+    scenario's compiled charts, :func:`scenarios.bundle.bundle`, taken from its cache when None).
+    A role or chart the scenario lacks is a :class:`RewardSpecError`."""
+    spec = RewardSpec.parse(spec)
+    if bundle is None:
+        from .bundle import bundle as _bundle
+
+        bundle = _bundle(sc, params.step_dt, params)
+    roles = tuple(sc.roles)
+    for r, _ in spec.terms:
+        if r not in roles:
+            raise RewardSpecError(f"reward spec: {sc.id} has no role {r!r} (roles: {', '.join(roles)})")
+    index = {n: i for i, n in enumerate(bundle.names)}
+    out: dict[str, tuple[ChartTerm, ...]] = {}
+    for r in roles:
+        explicit = spec.role_terms(r)
+        if explicit is None:
+            terms = []
+            for name in sc.reward_charts.get(r, ()):
+                c = index[name]
+                paper = params.reward_mode == "paper" and bundle.paper_ok[c]
+                terms.append(spec.default_term(name, paper, bundle.compiled[c].is_pc, params.reward_mode))
+            explicit = tuple(terms)
+        for t in explicit:
+            if t.chart not in index:
+                raise RewardSpecError(f"chart reward {t.to_text()!r} of {r}: {sc.id} has no chart {t.chart!r}"
+                                      f" (charts: {', '.join(bundle.names)})")
+        out[r] = explicit
+    return out
+
+
 class RewardTerms:
     """Named reward terms of every role of a :class:`~scenarios.base.ScenarioCore` (see module doc)."""
 
@@ -83,24 +118,7 @@ class RewardTerms:
         self.spec = spec = RewardSpec.parse(spec)
         sc, p, b = core.scenario, core.params, core._bundle
         self.roles = core.roles
-        for r, _ in spec.terms:
-            if r not in core.role_index:
-                raise RewardSpecError(f"reward spec: {sc.id} has no role {r!r} (roles: {', '.join(core.roles)})")
-        self.chart_terms: dict[str, tuple[ChartTerm, ...]] = {}
-        for r in self.roles:
-            explicit = spec.role_terms(r)
-            if explicit is None:
-                terms = []
-                for name in sc.reward_charts.get(r, ()):
-                    c = core.chart_index[name]
-                    paper = p.reward_mode == "paper" and b.paper_ok[c]
-                    terms.append(spec.default_term(name, paper, core.compiled[name].is_pc, p.reward_mode))
-                explicit = tuple(terms)
-            for t in explicit:
-                if t.chart not in core.chart_index:
-                    raise RewardSpecError(f"chart reward {t.to_text()!r} of {r}: {sc.id} has no chart {t.chart!r}"
-                                          f" (charts: {', '.join(core.chart_names)})")
-            self.chart_terms[r] = explicit
+        self.chart_terms: dict[str, tuple[ChartTerm, ...]] = resolve_chart_terms(sc, p, spec, b)
         self.safety = [("collision", p.collision_penalty), ("offroad", p.offroad_penalty)]
         if sc.blocked_regions:
             self.safety.append(("blocked_area", p.blocked_penalty))

@@ -89,6 +89,13 @@ def test_a_sweep_validates_every_cell_once_and_builds_a_core_per_cell(tmp_path, 
     assert dict(counts) == {"cores": 3, "reward_resolutions": 1, "param_validations": 3}
 
 
+def test_checkpoint_traffic_builds_one_core_too(tmp_path, counts):
+    """The shipped checkpoints' reward specs are read without a probe core (stop 33: it was a second)."""
+    status, _ = run_bench(_cfg(agents=None, episodes=1), tmp_path / "out", quiet=True, plots="none")
+    assert status in (0, 1)
+    assert counts["cores"] == 1 and counts["reward_resolutions"] == 1
+
+
 def test_lockstep_runs_on_the_core_planning_built(tmp_path, counts):
     status, _ = run_bench(_cfg(episodes=3, lockstep=2), tmp_path / "out", quiet=True, plots="none")
     assert status in (0, 1)  # (4 s episodes: the merge may not have happened yet)
