@@ -36,6 +36,9 @@ def pay_rule(term: Any, period: int) -> str:
         return f"Eq. 3 of the current sample (paper), paid {every}"
     if term.cost:
         return f"Eq. 3 of the current sample clipped to <= 0 (cost), paid {every}"
+    if getattr(term, "adversary", False):
+        return ("drop of the role under test's clipped margins on the chart (adversary: previous level - level),"
+                " paid every decision")
     level = "progress"
     if term.shaping:
         level += f" + robustness bonus {_g(term.shaping)}/d(s0)*tanh(rho/{_g(term.scale)} m)"

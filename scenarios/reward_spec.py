@@ -23,7 +23,7 @@ progress, paid as its level every ``reward_period``-th step. A spec can
 Text form (``RewardSpec.parse``; items separated by ``;``, the empty text is the defaults)::
 
     delta[@W[,SCALE]]                                         the defaults paid as change
-    ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][$B][:level|delta[^G]|paper|cost][!V]   one explicit term of ROLE
+    ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][$B][:level|delta[^G]|paper|cost|adversary][!V]   one explicit term of ROLE
 
 e.g. ``a=zipper_a@2,300~0.5,1!0; a=zipper_script!0; a=zipper_safe_a:paper`` (the shipped zipper a).
 ``*K`` weight, ``@W,SCALE`` robustness bonus ``W / d(s_0) * tanh(rho / SCALE)`` (SCALE [m],
@@ -47,6 +47,15 @@ Two pay modes for chart-taught traffic (issue 21; the texts above keep their mea
   safe-distance charts) 0 while its view holds and -1 while it does not, i.e. a constraint that
   costs when broken instead of a per-sample bonus that standing still also earns.
 
+One pay mode for adversarial but lawful traffic (issue 22 item 4):
+
+- ``:adversary`` pays the role for lowering the robustness of the scenario's role under test on the
+  chart: ``weight * (level at the previous sample - level)``, the level being the clipped,
+  normalised margins of the chart's literals that name the role under test (the running minimum
+  for the invariant nodes, the current value for the final ones; :mod:`scenarios.reward_adversary`).
+  An episode's payments sum to ``weight * (level_0 - level_T)``. It takes no bonus and no
+  violated value and is neither delta, paper nor cost; the role's other terms stay as they are.
+
 The errors, which name the place in the text, and the scanner of numbers and names are
 :mod:`scenarios.reward_text`'s (:class:`RewardSpecError` is re-exported here).
 """
@@ -62,7 +71,7 @@ from .reward_text import MAX_NUMBER, RewardSpecError, SpecText
 
 __all__ = ["MAX_NUMBER", "ChartTerm", "RewardSpec", "RewardSpecError"]
 
-TERM_FORM = "ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][$B][:level|delta[^G]|paper|cost][!V]"
+TERM_FORM = "ROLE=CHART[*K][@W[,SCALE]][~H[,HSCALE]][$B][:level|delta[^G]|paper|cost|adversary][!V]"
 
 
 @dataclass(frozen=True)
@@ -85,6 +94,7 @@ class ChartTerm:
     cost: bool = False  #: Eq. 3 clipped to <= 0 (``:cost``; issue 21)
     discount: float = 1.0  #: ``delta`` pays ``discount * level - previous level`` (``:delta^G``; issue 21)
     accept: float = 0.0  #: added to the level while the monitor accepts (``$B``; issue 21)
+    adversary: bool = False  #: paid for lowering the role under test's margins (``:adversary``; issue 22)
 
     def __post_init__(self) -> None:
         if not isinstance(self.chart, str) or not self.chart:
@@ -94,7 +104,7 @@ class ChartTerm:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise RewardSpecError(f"chart term {self.chart!r}: {f} must be a finite number, got {v!r}")
             object.__setattr__(self, f, float(v))
-        for f in ("delta", "paper", "cost"):
+        for f in ("delta", "paper", "cost", "adversary"):
             if not isinstance(getattr(self, f), bool):
                 raise RewardSpecError(f"chart term {self.chart!r}: {f} must be true or false, got {getattr(self, f)!r}")
         if self.scale <= 0 or self.hold_scale <= 0:
@@ -105,6 +115,10 @@ class ChartTerm:
         if self.cost and (self.shaping or self.hold or self.accept or self.paper or self.delta):
             raise RewardSpecError(f"chart term {self.chart!r}: the cost pay mode takes no bonus (@, ~, $) and is"
                                   f" neither paper nor delta")
+        if self.adversary and (self.shaping or self.hold or self.accept or self.paper or self.delta or self.cost
+                               or self.violated != -1.0):
+            raise RewardSpecError(f"chart term {self.chart!r}: the adversary pay mode takes no bonus (@, ~, $) and no"
+                                  f" violated value (!), and is neither paper, delta nor cost")
         if not 0.0 < self.discount <= 1.0:
             raise RewardSpecError(f"chart term {self.chart!r}: the discount must be in (0, 1], got {self.discount}")
         if self.discount != 1.0 and not self.delta:
@@ -113,7 +127,7 @@ class ChartTerm:
     @property
     def plain(self) -> bool:
         """A level with no bonus and the default violated value (one table lookup per step)."""
-        return not (self.delta or self.shaping or self.hold or self.cost or self.accept) and (
+        return not (self.delta or self.shaping or self.hold or self.cost or self.accept or self.adversary) and (
             self.paper or self.violated == -1.0)
 
     @property
@@ -123,7 +137,7 @@ class ChartTerm:
 
     @classmethod
     def parse(cls, text: str, _at: SpecText | None = None) -> ChartTerm:
-        """``CHART[*K][@W[,SCALE]][~H[,HSCALE]][$B][:level|delta[^G]|paper|cost][!V]`` (see the module docstring).
+        """``CHART[*K][@W[,SCALE]][~H[,HSCALE]][$B][:level|delta[^G]|paper|cost|adversary][!V]`` (module docstring).
 
         A fault is a :class:`RewardSpecError` naming the position in ``text`` and what is wrong."""
         form = TERM_FORM.split("=", 1)[1]
@@ -159,15 +173,15 @@ class ChartTerm:
                 discount = tx.number(caret + 1, end, "the discount")
                 if not 0.0 < discount <= 1.0:
                     raise tx.fail(g_at, g_x, f"the discount must be in (0, 1], got {g_x!r}")
-            if pay not in ("level", "delta", "paper", "cost"):
+            if pay not in ("level", "delta", "paper", "cost", "adversary"):
                 hint = " (the parts come in the order CHART*K@W,SCALE~H,HSCALE:PAY!V)" if set(pay) & set("*@~,") else ""
-                raise tx.fail(p_at, pay, f"pay mode must be level, delta or paper (or cost), got {pay!r}{hint}")
+                raise tx.fail(p_at, pay, f"pay mode must be level, delta or paper (or cost, adversary), got {pay!r}{hint}")
         violated = tx.number(bang + 1, n, "the violated value") if bang >= 0 else -1.0
         for group in (nums[1:], hnums[1:]):
             for p_at, x, v in group:
                 if v <= 0:
                     raise tx.fail(p_at, x, f"scales must be > 0, got {x!r}")
-        if pay in ("paper", "cost") and (nums or hnums or dollar >= 0):
+        if pay in ("paper", "cost", "adversary") and (nums or hnums or dollar >= 0):
             k = at_ if nums else (tilde if hnums else dollar)
             raise tx.fail(k, text[k:end_h if nums else (end_b if hnums else end_d)],
                           f"the {pay} pay mode takes no bonus (@, ~, $)")
@@ -185,13 +199,14 @@ class ChartTerm:
                 cost=pay == "cost",
                 discount=discount,
                 accept=accept,
+                adversary=pay == "adversary",
             )
         except RewardSpecError as exc:  # what the checks above let through
             raise tx.fail(0, text.strip(), str(exc).split(": ", 1)[-1]) from None
 
     def record(self) -> dict:
         """The term's record (``ChartTerm.from_dict(t.record()) == t``): its fields, without the
-        issue-21 ones (``cost``, ``discount``, ``accept``) at their defaults, so that the records of the terms
+        issue-21 and issue-22 ones (``cost``, ``discount``, ``accept``, ``adversary``) at their defaults, so that the records of the terms
         that existed before them stay as they were."""
         d = asdict(self)
         if not d["cost"]:
@@ -200,6 +215,8 @@ class ChartTerm:
             del d["discount"]
         if not d["accept"]:
             del d["accept"]
+        if not d["adversary"]:
+            del d["adversary"]
         return d
 
     def to_text(self) -> str:
@@ -219,6 +236,8 @@ class ChartTerm:
             out += ":paper"
         elif self.cost:
             out += ":cost"
+        elif self.adversary:
+            out += ":adversary"
         if self.violated != -1.0:
             out += f"!{self.violated!r}"
         return out

@@ -48,6 +48,7 @@ from tsc_core.evaluation.rewards import ProgressTable, RewardError, paper_stage_
 from tsc_core.syntax.view_syntax import And, BoolConst, Not, Or
 
 from .bundle import paper_table
+from .reward_adversary import adversary_plan
 from .reward_spec import ChartTerm, RewardSpec, RewardSpecError
 
 __all__ = ["RewardTerms"]
@@ -65,6 +66,7 @@ class _Term:
     hold_bits: tuple[int, ...]
     atoms: tuple  # the chart's atoms (their columns in the core's margins), for bonuses
     cols: np.ndarray
+    plan: Any = None  # ``:adversary``: its scenarios.reward_adversary.AdversaryPlan
 
 
 def _paper_tab(compiled, where: str = "") -> np.ndarray:
@@ -124,6 +126,9 @@ class RewardTerms:
                     plain.setdefault((c, t.paper), []).append(row)
                     if t.weight != 1.0:
                         self._weighted.append((row, t.weight))
+                elif t.adversary:
+                    plan = adversary_plan(comp, _target(sc, r, t), lt.atom_index, f"chart reward {t.to_text()!r} of {r}")
+                    self._general.append(_Term(t, row, c, comp, None, (), (), plan.inv_cols, plan))
                 else:
                     if t.eq3:
                         table = _paper_tab(comp, f"chart reward {t.to_text()!r} of {r}: ")
@@ -166,6 +171,9 @@ class RewardTerms:
         self._saf_pen = np.array(saf_pen, dtype=np.float64)[:, None]
         self._delta = [g for g in self._general if g.term.delta]
         self._level = np.zeros((len(self._general), core.batch_size))  # the latest sample's level per term
+        # ``:adversary`` terms: the invariant literals' running minimum per world (scenarios.reward_adversary)
+        self._adv_run = np.full_like(self._level, np.inf)
+        self._adv_next = self._adv_run.copy()
         # the single-world path: float tables as lists, safety terms as (row, flag, vehicle, -penalty)
         self._plain_one = [(c, is_paper, _as_list(tab), rows) for c, is_paper, tab, rows in self._plain]
         self._saf_one = [(row, int(s_), int(i), float(pen))
@@ -187,6 +195,11 @@ class RewardTerms:
             t = g.term
             if t.eq3:
                 out[k] = g.table[letters[:, g.column]]
+                continue
+            if t.adversary:  # the invariants' running minimum (committed by compute / reset), the final value now
+                inv, fin = g.plan.sample(core.margins)
+                self._adv_next[k] = run = np.minimum(self._adv_run[k], inv)
+                out[k] = np.minimum(run, fin)
                 continue
             st = state[:, g.column]
             table: ProgressTable = g.table
@@ -225,6 +238,9 @@ class RewardTerms:
             if t.eq3:
                 plans.append((0, _as_list(g.table), g.column, None, None, t, -1, ()))
                 continue
+            if t.adversary:
+                plans.append((2, None, g.column, None, None, t, -1, g.plan))
+                continue
             table: ProgressTable = g.table
             v = -1
             if t.shaping or t.hold:
@@ -258,9 +274,18 @@ class RewardTerms:
                 vv_all.append(vv)
                 vm_all.append(vm)
         out = []
-        for kind, tab, column, needed, stage, t, v, hold_bits in self._plans_one:
+        row = None
+        for k, (kind, tab, column, needed, stage, t, v, hold_bits) in enumerate(self._plans_one):
             if kind == 0:
                 out.append(_at(tab, int(letters[column])))
+                continue
+            if kind == 2:  # :adversary (hold_bits: its plan); np.minimum on floats (no nan here)
+                row = core.margins[0].tolist() if row is None else row
+                inv, fin = hold_bits.sample_one(row)
+                run = float(self._adv_run[k, 0])
+                run = inv if inv < run else run
+                self._adv_next[k, 0] = run
+                out.append(fin if fin < run else run)
                 continue
             st = int(state[column])
             value = _at(tab, st)
@@ -293,11 +318,15 @@ class RewardTerms:
         """After a reset sample: the delta terms' levels of the reset worlds start from it."""
         if not self._general:
             return
+        m = None if mask is None else np.asarray(mask, dtype=bool)[None, :]
+        self._adv_run = np.where(True if m is None else m, np.inf, self._adv_run)
         level = self._levels(core)
-        if mask is None:
+        if m is None:
             self._level = level
+            self._adv_run = self._adv_next.copy()
         else:
-            self._level = np.where(np.asarray(mask, dtype=bool)[None, :], level, self._level)
+            self._level = np.where(m, level, self._level)
+            self._adv_run = np.where(m, self._adv_next, self._adv_run)
 
     def compute(self, core: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(term values (n_terms, B), rewards (roles, B))`` of the sample just taken after a step."""
@@ -315,8 +344,12 @@ class RewardTerms:
             before, level = self._level, self._levels(core)
             for k, g in enumerate(self._general):
                 w = g.term.weight
-                T[g.row] = w * (g.term.discount * level[k] - before[k]) if g.term.delta else w * (level[k] * paid)
+                if g.term.adversary:
+                    T[g.row] = w * (before[k] - level[k])
+                else:
+                    T[g.row] = w * (g.term.discount * level[k] - before[k]) if g.term.delta else w * (level[k] * paid)
             self._level = level
+            self._adv_run = self._adv_next.copy()
         if len(self._saf_rows):
             T[self._saf_rows] = core.flags[self._saf_s, :, self._saf_i] * self._saf_pen
         R = np.empty((len(self.roles), B))
@@ -350,8 +383,12 @@ class RewardTerms:
             before, level = self._level[:, 0].tolist(), self._levels_one(core)
             for k, g in enumerate(self._general):
                 w = g.term.weight
-                T[g.row] = w * (g.term.discount * level[k] - before[k]) if g.term.delta else w * (level[k] * pay)
+                if g.term.adversary:
+                    T[g.row] = w * (before[k] - level[k])
+                else:
+                    T[g.row] = w * (g.term.discount * level[k] - before[k]) if g.term.delta else w * (level[k] * pay)
             self._level = np.array(level)[:, None]
+            self._adv_run = self._adv_next.copy()
         for row, s_, i, pen in self._saf_one:
             T[row] = (1.0 if flags[s_][i] else 0.0) * pen
         R = []
@@ -361,6 +398,15 @@ class RewardTerms:
                 r = r + T[row]
             R.append(r)
         return T, R
+
+
+def _target(sc: Any, role: str, t: ChartTerm) -> str:
+    """The role an ``:adversary`` term of ``role`` works against: the scenario's role under test."""
+    rut = getattr(sc, "role_under_test", None)
+    if rut is None or rut == role:
+        raise RewardSpecError(f"chart reward {t.to_text()!r} of {role}: the adversary pay mode works against the role"
+                              f" under test of {sc.id} ({rut}), which must be another role")
+    return rut
 
 
 def _at(tab: Any, k: int) -> float:
