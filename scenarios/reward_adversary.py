@@ -9,8 +9,11 @@ bench's validity rules would call such an episode invalid anyway).
 
 The literals. Each node that enters the chart's robustness with sign +1 (a consequence node,
 :func:`tsc_core.syntax.charts.node_polarities`) is split into literals through ``and`` (and
-``or`` under a ``not``); ``not`` flips a literal's sign; a literal counts when one of its
-entities is the target. A node is
+``or`` under a ``not``); ``not`` flips a literal's sign; a literal counts when the target is
+the only entity it reads (``not overlaps(b, works)``, ``right_lane.y_min < b.y``). A literal that
+also reads another car (``b.x < a.x - 5``) is left out: the paying role could lower it by its own
+position (a falling back beside b), i.e. be paid for breaking the rule itself; b's own literals
+move only by what b does, which the traffic can provoke but not do. A node is
 
 - an *invariant* when no sequence encloses it below the consequence (``NW`` of the zipper rule:
   no car overlaps the works, at every sample), and
@@ -180,7 +183,7 @@ def adversary_plan(compiled, target: str, atom_index, where: str) -> AdversaryPl
         if lits is None:
             continue
         for atom, sign in lits:
-            if target in atom_entities(atom):
+            if atom_entities(atom) == {target}:
                 c, s = cols[kinds[name]]
                 if (atom_index[atom], float(sign)) not in zip(c, s):
                     c.append(atom_index[atom])
@@ -188,5 +191,5 @@ def adversary_plan(compiled, target: str, atom_index, where: str) -> AdversaryPl
                     labels.append(f"{kinds[name]} {name}: {'not ' if sign < 0 else ''}{format_atom_text(atom)}")
     if not labels:
         raise RewardSpecError(f"{where}: the adversary pay mode needs a literal of a consequence node that names the"
-                              f" role under test {target!r}; chart {compiled.name!r} has none")
+                              f" role under test {target!r} alone; chart {compiled.name!r} has none")
     return AdversaryPlan(*cols["invariant"], *cols["final"], labels)

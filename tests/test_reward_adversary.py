@@ -25,8 +25,9 @@ def test_the_literals_are_b_s_in_the_consequence():
     assert "invariant NW: not overlaps(b, works)" in labels
     assert not any("overlaps(a" in x or "overlaps(c" in x for x in labels)  # a's and c's own parts are theirs
     assert all(x.startswith("final Q: ") for x in labels if not x.startswith("invariant"))
-    assert any("b.x < a.x - 5" in x for x in labels) and any("c.x < b.x - 5" in x for x in labels)
-    assert not any(x == "final Q: right_lane.y_min < a.y" for x in labels)
+    assert not any("a." in x or "c." in x for x in labels)  # b's literals alone: b.x < a.x - 5 is a's as well
+    assert sorted(labels) == ["final Q: b.y < right_lane.y_max", "final Q: right_lane.y_min < b.y",
+                              "invariant NW: not overlaps(b, works)"]
 
 
 def test_sample_values_on_hand_made_margins():
@@ -66,7 +67,7 @@ def test_payments_are_the_drop_of_the_level(worlds):
     margins = [core.margins.copy()]
     pays_a, pays_c = [], []
     act = np.zeros((worlds, 2, 2))
-    act[:, 0, 0] = -2.0  # a slows down: b's order margin (b.x < a.x - 5) shrinks
+    act[:, 1, 0] = 3.0  # c closes up on b's merge gap
     for _ in range(80):
         core.step(act)
         if core.terminated.any() or core.truncated.any():
@@ -79,8 +80,7 @@ def test_payments_are_the_drop_of_the_level(worlds):
         ref, _ = _reference_pays([m[w] for m in margins], plan)
         assert [p[w] for p in pays_c] == ref  # exact, bit for bit
         np.testing.assert_allclose([p[w] for p in pays_a], k * np.array(ref), rtol=0, atol=1e-15)
-    total = np.sum(pays_c, axis=0)
-    assert (total > 0).all()  # a's braking brought b's order margin down: c (and a) earned
+    assert any(p != 0 for w in range(worlds) for p in [q[w] for q in pays_c])  # the level moved
 
 
 def test_text_record_and_errors():

@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from bench.falsify import adversary
 from bench.falsify.evaluator import Evaluator
 from bench.falsify.objective import PENALTY
 from bench.falsify.outputs import build_document, cluster, print_result, write_outputs
@@ -54,7 +55,7 @@ from tsc_core.io.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_USAGE
 __all__ = ["PENALTY", "FalsifyConfig", "FalsifyError", "add_falsify_arguments", "cmd_falsify", "run_falsify", "write_journal"]
 
 """The objective told to the optimiser for an invalid or faulted evaluation (above every valid one)."""
-METHODS = ("cmaes", "random")
+METHODS = ("cmaes", "random", "adversarial")  # adversarial: random points, adversarial --agents (bench.falsify.adversary)
 SEARCHED = ("spawn", "behaviour", "param")  # the kinds of parameter a search can vary ("param": with --range)
 OBJECTIVES = ("atoms", "robustness")
 
@@ -120,7 +121,7 @@ def add_falsify_arguments(p) -> None:
                    help="who drives the role under test (the specs of tscbench run) (required)")
     p.add_argument("--budget", type=int, required=True, metavar="N", help="number of episodes to evaluate (required)")
     p.add_argument("--method", choices=METHODS, default="cmaes",
-                   help="cmaes: CMA-ES (the cmaes package) in ask/tell batches; random: uniform samples of the search box")
+                   help="cmaes: CMA-ES (the cmaes package), ask/tell; random: uniform samples; adversarial: random vs --agents")
     p.add_argument("--objective", choices=OBJECTIVES, default="atoms",
                    help="atoms: min of the normalised per-atom robustness (sees near misses, docs/falsify.md);"
                         " robustness: the charts' robustness alone")
@@ -211,6 +212,7 @@ def check_falsify_arguments(cfg: FalsifyConfig) -> None:
     check_int("--budget", cfg.budget, 1, MAX_BUDGET, " (episodes)")
     if cfg.method not in METHODS:
         raise FalsifyError(f"--method {cfg.method!r}: expected one of {', '.join(METHODS)}")
+    adversary.check(cfg, FalsifyError)
     if cfg.objective not in OBJECTIVES:
         raise FalsifyError(f"--objective {cfg.objective!r}: expected one of {', '.join(OBJECTIVES)}")
     check_int("--workers", cfg.workers, 1, 1024)
