@@ -14,7 +14,7 @@ from scenarios.reward_spec import ChartTerm, RewardSpec, RewardSpecError
 
 def _plan(core) -> AdversaryPlan:
     comp = core.compiled["zipper_rule"]
-    return adversary_plan(comp, "b", core._bundle.letters.atom_index, "test")
+    return adversary_plan(comp, "b", {a: j for j, a in enumerate(core.atoms)}, "test")  # the margins' columns
 
 
 def test_the_literals_are_b_s_in_the_consequence():
