@@ -88,12 +88,12 @@ def checkpoint_terms(sc: Any, role: str, folder: Path, probes: dict | None = Non
     spec under its training ``reward_mode``), as explicit :class:`~scenarios.reward_spec.ChartTerm` s.
     ``probes``: reward mode -> the scenario's params in that mode, shared by the calls of one
     resolution (the terms are resolved as a core under the checkpoint's spec pays them, without
-    building one: :func:`scenarios.reward_terms.resolve_chart_terms`)."""
+    building one: :func:`scenarios.reward_resolve.resolve_chart_terms`)."""
     import scenarios
     from agents.policy import CheckpointError, read_meta
     from bench.config import BenchError
+    from scenarios.reward_resolve import resolve_chart_terms
     from scenarios.reward_spec import RewardSpec, RewardSpecError
-    from scenarios.reward_terms import resolve_chart_terms
 
     where = f"{folder}/meta.json"
     probes = {} if probes is None else probes

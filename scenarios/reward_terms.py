@@ -49,6 +49,7 @@ from tsc_core.syntax.view_syntax import And, BoolConst, Not, Or
 
 from .bundle import paper_table
 from .reward_adversary import adversary_plan
+from .reward_resolve import resolve_chart_terms
 from .reward_spec import ChartTerm, RewardSpec, RewardSpecError
 
 __all__ = ["RewardTerms"]
@@ -76,41 +77,6 @@ def _paper_tab(compiled, where: str = "") -> np.ndarray:
         return np.asarray(paper_table(compiled), dtype=np.float64)
     except RewardError as exc:
         raise RewardSpecError(f"{where}{exc}") from None
-
-
-def resolve_chart_terms(sc: Any, params: Any, spec: RewardSpec | str | None = None,
-                        bundle: Any = None) -> dict[str, tuple[ChartTerm, ...]]:
-    """The chart terms of every role of scenario class ``sc`` under ``spec`` and ``params`` (its
-    ``reward_mode``): a role's explicit terms, else one default term per reward chart, as a core of
-    the scenario pays them (:class:`RewardTerms` calls it), without building a core (``bundle``: the
-    scenario's compiled charts, :func:`scenarios.bundle.bundle`, taken from its cache when None).
-    A role or chart the scenario lacks is a :class:`RewardSpecError`."""
-    spec = RewardSpec.parse(spec)
-    if bundle is None:
-        from .bundle import bundle as _bundle
-
-        bundle = _bundle(sc, params.step_dt, params)
-    roles = tuple(sc.roles)
-    for r, _ in spec.terms:
-        if r not in roles:
-            raise RewardSpecError(f"reward spec: {sc.id} has no role {r!r} (roles: {', '.join(roles)})")
-    index = {n: i for i, n in enumerate(bundle.names)}
-    out: dict[str, tuple[ChartTerm, ...]] = {}
-    for r in roles:
-        explicit = spec.role_terms(r)
-        if explicit is None:
-            terms = []
-            for name in sc.reward_charts.get(r, ()):
-                c = index[name]
-                paper = params.reward_mode == "paper" and bundle.paper_ok[c]
-                terms.append(spec.default_term(name, paper, bundle.compiled[c].is_pc, params.reward_mode))
-            explicit = tuple(terms)
-        for t in explicit:
-            if t.chart not in index:
-                raise RewardSpecError(f"chart reward {t.to_text()!r} of {r}: {sc.id} has no chart {t.chart!r}"
-                                      f" (charts: {', '.join(bundle.names)})")
-        out[r] = explicit
-    return out
 
 
 class RewardTerms:

@@ -48,13 +48,12 @@ import numpy as np
 
 from bench.falsify import adversary
 from bench.falsify.evaluator import Evaluator
-from bench.falsify.objective import PENALTY
+from bench.falsify.objective import PENALTY  # the objective told the optimiser for an invalid or faulted evaluation
 from bench.falsify.outputs import build_document, cluster, print_result, write_outputs
 from tsc_core.io.exitstatus import EXIT_FAULT, EXIT_INVALID, EXIT_OK, EXIT_USAGE, EXIT_VIOLATED
 
 __all__ = ["PENALTY", "FalsifyConfig", "FalsifyError", "add_falsify_arguments", "cmd_falsify", "run_falsify", "write_journal"]
 
-"""The objective told to the optimiser for an invalid or faulted evaluation (above every valid one)."""
 METHODS = ("cmaes", "random", "adversarial")  # adversarial: random points, adversarial --agents (bench.falsify.adversary)
 SEARCHED = ("spawn", "behaviour", "param")  # the kinds of parameter a search can vary ("param": with --range)
 OBJECTIVES = ("atoms", "robustness")
