@@ -31,11 +31,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gaps", type=_floats, default=_floats("60,40,25,15,8,4"), help="bumper gaps [m] (default: 60..4)")
     ap.add_argument("--speeds", type=_floats, default=_floats("0,3,6,10,14"), help="C's speeds [m/s] (default: 0..14)")
     ap.add_argument("--time", type=float, default=25.0, help="simulated time per world [s] (default: 25)")
+    ap.add_argument("--returns", action="store_true",
+                    help="also C's discounted return per cell under its checkpoint's reward spec, training parameters"
+                         " and discount, for the policy and for a C that brakes at 4 m/s^2 throughout (stands)")
     ap.add_argument("--leader", choices=("b", "a"), default="b",
                     help="the standing car: b (default; A drives 150 m ahead) or a (B drives on the left lane, 30 m behind C)")
     args = ap.parse_args(argv)
     if args.scripted == bool(args.agents):
         ap.error("give a checkpoint folder or --scripted (one of them)")
+    if args.returns and args.scripted:
+        ap.error("--returns needs a checkpoint folder")
 
     import numpy as np
 
@@ -46,7 +51,14 @@ def main(argv: list[str] | None = None) -> int:
     cls = scenarios.get(sid)
     cells = [(g, v) for g in args.gaps for v in args.speeds]
     n = len(cells)
-    params = cls.params_cls.from_kwargs(**{**TRAIN_PARAMS, "episode_time": args.time})
+    setup, gamma = dict(TRAIN_PARAMS), 1.0
+    if args.returns:  # the checkpoint's own training parameters and discount
+        import json
+
+        config = json.loads((Path(args.agents) / "c" / "meta.json").read_text())["config"]
+        setup, gamma = dict(config["scenario_params"]), float(config["sac"]["gamma"])
+        setup.pop("spawn_blocking", None)  # (a spawn option: the grid places every car itself)
+    params = cls.params_cls.from_kwargs(**{**setup, "episode_time": args.time})
     standing = args.leader
     drivers = {"b": parse_driver(sid, "b", "stand" if standing == "b" else "compliant")}
     if args.scripted:
@@ -63,34 +75,43 @@ def main(argv: list[str] | None = None) -> int:
         maps = (LANE_OFFSET, ROAD_POSITION)
         lateral = [[j for j, r in enumerate(traffic) if pols[r].meta.action_map == m] for m in maps]
         centres = [action_centres(cls, m, sid) if rows else None for m, rows in zip(maps, lateral)]
-    core.reset(seed=0)
-    for w, (gap, v) in enumerate(cells):
-        at = {"b.x": bx, "b.y": -2.0, "b.v": 0.0, "b.heading": 0.0, "c.x": bx - 4.5 - gap, "c.y": -2.0,
-              "c.v": v, "c.heading": 0.0, "a.x": bx + 150.0, "a.y": -2.0, "a.v": 12.0, "a.heading": 0.0}
-        if standing == "a":  # a stands where b stood, b drives on the left lane behind c
-            at.update({"a.x": bx, "a.v": 0.0, "b.x": bx - 4.5 - gap - 30.0, "b.y": 2.0, "b.v": 10.0})
-        core.reset(seed=[w], mask=np.arange(n) == w, at=at)
-    ib, ic = core.roles.index(standing), core.roles.index("c")
-    alive, hit = np.ones(n, bool), np.zeros(n, bool)
-    min_gap = np.full(n, np.inf)
-    while alive.any():
-        if args.scripted:
-            res = core.step(np.zeros((n, 0, 2)))
-        else:
-            acts = np.stack([pols[r].act(core.obs[r]) for r in traffic], axis=1)
-            if standing == "a":
-                acts[:, 0] = (-6.0, 0.0)
-            for rows, cen in zip(lateral, centres):
-                if rows:
-                    steer_offsets(core, acts, traffic, rows, cen)
-            res = core.step(acts)
-        s = core.state
-        same = np.abs(s.y[:, ib] - s.y[:, ic]) < 1.8
-        gap_now = np.where(same, s.x[:, ib] - s.x[:, ic] - 4.5, np.inf)
-        min_gap = np.where(alive, np.minimum(min_gap, gap_now), min_gap)
-        hit |= alive & core.collision[:, ic]
-        alive &= ~(res.terminated | res.truncated)
-    v_end = np.asarray(core.state.v[:, ic])
+    def roll(stand: bool):
+        """One rollout of the grid: hit, smallest bumper gap, final speed, C's discounted return."""
+        core.reset(seed=0)
+        for w, (gap, v) in enumerate(cells):
+            at = {"b.x": bx, "b.y": -2.0, "b.v": 0.0, "b.heading": 0.0, "c.x": bx - 4.5 - gap, "c.y": -2.0,
+                  "c.v": v, "c.heading": 0.0, "a.x": bx + 150.0, "a.y": -2.0, "a.v": 12.0, "a.heading": 0.0}
+            if standing == "a":  # a stands where b stood, b drives on the left lane behind c
+                at.update({"a.x": bx, "a.v": 0.0, "b.x": bx - 4.5 - gap - 30.0, "b.y": 2.0, "b.v": 10.0})
+            core.reset(seed=[w], mask=np.arange(n) == w, at=at)
+        ib, ic = core.roles.index(standing), core.roles.index("c")
+        alive, hit, ret = np.ones(n, bool), np.zeros(n, bool), np.zeros(n)
+        min_gap = np.full(n, np.inf)
+        k = 0
+        while alive.any():
+            if args.scripted:
+                res = core.step(np.zeros((n, 0, 2)))
+            else:
+                acts = np.stack([pols[r].act(core.obs[r]) for r in traffic], axis=1)
+                if standing == "a":
+                    acts[:, 0] = (-6.0, 0.0)
+                if stand:
+                    acts[:, 1, 0] = -4.0
+                for rows, cen in zip(lateral, centres):
+                    if rows:
+                        steer_offsets(core, acts, traffic, rows, cen)
+                res = core.step(acts)
+                ret += np.where(alive, gamma ** k * res.reward["c"], 0.0)
+            k += 1
+            s = core.state
+            same = np.abs(s.y[:, ib] - s.y[:, ic]) < 1.8
+            gap_now = np.where(same, s.x[:, ib] - s.x[:, ic] - 4.5, np.inf)
+            min_gap = np.where(alive, np.minimum(min_gap, gap_now), min_gap)
+            hit |= alive & core.collision[:, ic]
+            alive &= ~(res.terminated | res.truncated)
+        return hit, min_gap, np.asarray(core.state.v[:, ic]).copy(), ret
+
+    hit, min_gap, v_end, ret = roll(False)
     who = "scripted reactive A and C" if args.scripted else args.agents
     print(f"{who}: C behind {standing.upper()} standing in its lane (t <= {args.time:g} s); X = C hit it, else min gap [m] / final v [m/s]")
     print("gap \\ v  " + "".join(f"{v:>11g}" for v in args.speeds))
@@ -101,6 +122,12 @@ def main(argv: list[str] | None = None) -> int:
             row.append("X" if hit[k] else f"{min_gap[k]:.1f}/{v_end[k]:.1f}")
             k += 1
         print(f"{g:>7g}  " + "".join(f"{c:>11}" for c in row))
+    if args.returns:
+        ret_stand = roll(True)[3]
+        print(f"C's discounted return (gamma {gamma:g}), policy / standing: per gap, the mean over the speeds")
+        for j, g in enumerate(args.gaps):
+            row = slice(j * len(args.speeds), (j + 1) * len(args.speeds))
+            print(f"{g:>7g}  {ret[row].mean():9.1f} / {ret_stand[row].mean():9.1f}")
     print(f"collisions: {int(hit.sum())} of {n}")
     return 0
 
