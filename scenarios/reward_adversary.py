@@ -46,31 +46,14 @@ import numpy as np
 
 from tsc_core.evaluation.explain import format_atom_text
 from tsc_core.syntax.charts import Concurrent, Node, Not, PremiseConsequence, Seq, children, node_polarities
-from tsc_core.syntax.view_syntax import And, Attr, BinOp, BoolConst, Compare, Func, Geo, Neg, Or
-from tsc_core.syntax.view_syntax import Not as VNot
+from tsc_core.syntax.view_syntax import Compare, Geo, literals
+from tsc_core.syntax.views import attr_refs
 
 from .reward_spec import RewardSpecError
 
 __all__ = ["ADVERSARY_CLIP", "AdversaryPlan", "adversary_plan"]
 
 ADVERSARY_CLIP = 10.0  #: C [m]: a literal's margin is clipped to [-C, C] and divided by C
-
-
-def _num_entities(e, out: set) -> None:
-    if isinstance(e, Attr):
-        if not e.is_region:
-            out.add(e.owner)
-    elif isinstance(e, Neg):
-        _num_entities(e.arg, out)
-    elif isinstance(e, BinOp):
-        _num_entities(e.left, out)
-        _num_entities(e.right, out)
-    elif isinstance(e, Func):
-        for a in e.args:
-            if isinstance(a, str):
-                out.add(a)
-            else:
-                _num_entities(a, out)
 
 
 def atom_entities(atom) -> frozenset:
@@ -81,28 +64,8 @@ def atom_entities(atom) -> frozenset:
         if not atom.target_is_region:
             out.add(atom.target)
     elif isinstance(atom, Compare):
-        _num_entities(atom.left, out)
-        _num_entities(atom.right, out)
+        out.update(a.owner for side in (atom.left, atom.right) for a in attr_refs(side) if not a.is_region)
     return frozenset(out)
-
-
-def _literals(expr, sign: int = 1) -> list | None:
-    """``(atom, sign)`` of a conjunction of literals (None: the view is not one)."""
-    if isinstance(expr, (Compare, Geo)):
-        return [(expr, sign)]
-    if isinstance(expr, BoolConst):
-        return []
-    if isinstance(expr, VNot):
-        return _literals(expr.arg, -sign)
-    if (isinstance(expr, And) and sign > 0) or (isinstance(expr, Or) and sign < 0):
-        out = []
-        for a in expr.args:
-            sub = _literals(a, sign)
-            if sub is None:
-                return None
-            out += sub
-        return out
-    return None
 
 
 def node_kinds(chart) -> dict[str, str]:
@@ -179,7 +142,7 @@ def adversary_plan(compiled, target: str, atom_index, where: str) -> AdversaryPl
     for j, name in enumerate(compiled.node_names):
         if pols.get(name) != {1} or name not in kinds:
             continue
-        lits = _literals(compiled.views[j].expr, 1)
+        lits = literals(compiled.views[j].expr, 1)
         if lits is None:
             continue
         for atom, sign in lits:

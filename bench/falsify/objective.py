@@ -47,7 +47,7 @@ from tsc_core.evaluation.explain import format_atom_text
 from tsc_core.evaluation.recorded import view_columns
 from tsc_core.semantics.monitor import robustness
 from tsc_core.syntax.charts import node_polarities
-from tsc_core.syntax.view_syntax import And, BoolConst, Compare, Geo, Not, Or
+from tsc_core.syntax.view_syntax import literals
 
 PENALTY = 1e6  #: the objective told to the optimiser for an invalid or faulted episode (steers the search away)
 
@@ -56,25 +56,6 @@ __all__ = ["SCALE_FLOOR", "atom_robustness", "literals", "node_polarities", "obj
 SCALE_FLOOR = 1e-3
 PREMISE_MARGIN = 1e6
 _UNITS = {"x": "m", "y": "m", "v": "m/s", "heading": "rad"}
-
-
-def literals(expr, sign: int = 1) -> list[tuple[object, int]] | None:
-    """The literals ``(atom, sign)`` of a conjunction (None: not a conjunction of literals)."""
-    if isinstance(expr, (Compare, Geo)):
-        return [(expr, sign)]
-    if isinstance(expr, BoolConst):
-        return []
-    if isinstance(expr, Not):
-        return literals(expr.arg, -sign)
-    if (isinstance(expr, And) and sign > 0) or (isinstance(expr, Or) and sign < 0):
-        out = []
-        for a in expr.args:
-            sub = literals(a, sign)
-            if sub is None:
-                return None
-            out += sub
-        return out
-    return None
 
 
 def atom_robustness(compiled, cache: Mapping) -> dict[str, float]:

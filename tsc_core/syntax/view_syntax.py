@@ -129,6 +129,29 @@ class Not:
 BoolExpr = Compare | Geo | BoolConst | And | Or | Not
 Atom = Compare | Geo
 
+
+def literals(expr: BoolExpr, sign: int = 1) -> list[tuple[Atom, int]] | None:
+    """The literals ``(atom, sign)`` of a view that is a conjunction of literals, split through
+    ``and`` (and through ``or`` under a ``not``); ``sign`` -1: the atom appears negated. None where
+    the view is not such a conjunction. The falsifier's per-atom objective
+    (:mod:`bench.falsify.objective`) and the ``:adversary`` reward (:mod:`scenarios.reward_adversary`)
+    both split a node's view with it."""
+    if isinstance(expr, (Compare, Geo)):
+        return [(expr, sign)]
+    if isinstance(expr, BoolConst):
+        return []
+    if isinstance(expr, Not):
+        return literals(expr.arg, -sign)
+    if (isinstance(expr, And) and sign > 0) or (isinstance(expr, Or) and sign < 0):
+        out: list[tuple[Atom, int]] = []
+        for a in expr.args:
+            sub = literals(a, sign)
+            if sub is None:
+                return None
+            out += sub
+        return out
+    return None
+
 _CMP = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">="}
 _BIN = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
 _NUM_FUNCS = {"abs": (1, 1), "min": (2, None), "max": (2, None), "distance": (2, 2)}
