@@ -100,21 +100,28 @@ HOOKS = [
 # The worker: one run in this (fresh) process
 
 
+def _hooked(mod: str, cls: str | None, attr: str):
+    """The object that holds a hooked function and the function itself ((None, None) where the module
+    of this tree does not have it)."""
+    import importlib
+
+    try:
+        m = importlib.import_module(mod)
+    except ImportError:
+        return None, None
+    owner = getattr(m, cls, None) if cls else m
+    return owner, (vars(owner).get(attr) if owner is not None else None)
+
+
 def _sampler(counts: dict, first: list):
     """Start a CPU-time sampling profiler (``SIGPROF`` every millisecond of this process's CPU time):
     each sample goes to the innermost hooked function on the stack (its part), else to ``start-up``
     before the first episode and ``other`` after it. Returns the function that stops it."""
-    import importlib
     import signal
 
     codes = {}
     for mod, cls, attr, part in HOOKS:
-        try:
-            m = importlib.import_module(mod)
-        except ImportError:
-            continue
-        owner = getattr(m, cls, None) if cls else m
-        fn = vars(owner).get(attr) if owner is not None else None
+        _, fn = _hooked(mod, cls, attr)
         code = getattr(fn, "__code__", None)
         if code is not None:
             codes[code] = part
@@ -144,7 +151,6 @@ def _timers(acc: dict, first: list):
     sampler this sees the short CPU bursts of a loop that waits on a pipe at every step (the kernel
     charges a sampling timer's ticks to whatever runs at the tick, so those bursts are under-sampled
     next to long ones such as the report); each timed call costs about 1 us itself."""
-    import importlib
 
     clock = time.process_time
     stack: list = []
@@ -167,12 +173,7 @@ def _timers(acc: dict, first: list):
     for mod, cls, attr, part in HOOKS:
         if part == "episode loop":  # the rest of the episodes' time (a generator in lockstep runs)
             continue
-        try:
-            m = importlib.import_module(mod)
-        except ImportError:
-            continue
-        owner = getattr(m, cls, None) if cls else m
-        fn = vars(owner).get(attr) if owner is not None else None
+        owner, fn = _hooked(mod, cls, attr)
         if callable(fn):
             setattr(owner, attr, wrap(fn, part))
 

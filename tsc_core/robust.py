@@ -92,7 +92,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .robust_meet import MEET_MAX, nfa_meet
-from .robust_nfa import nfa_ok, nfa_transfer
+from .robust_nfa import by_identity, nfa_ok, nfa_transfer
 from .robust_scan import INF, sliding_min, window_node, window_not
 from .syntax import charts as C
 
@@ -170,12 +170,7 @@ _PLANS: dict[int, tuple] = {}
 
 def plan(chart: C.Chart) -> str | None:
     """:func:`_plan_of`, kept by the chart's identity (charts are frozen)."""
-    hit = _PLANS.get(id(chart))
-    if hit is None or hit[0] is not chart:
-        if len(_PLANS) > 256:
-            _PLANS.clear()
-        hit = _PLANS[id(chart)] = (chart, _plan_of(chart))
-    return hit[1]
+    return by_identity(_PLANS, chart, _plan_of)
 
 
 def _plan_of(chart: C.Chart) -> str | None:

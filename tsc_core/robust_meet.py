@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .robust_nfa import build
+from .robust_nfa import build, by_identity, state_levels
 from .robust_scan import INF, _clip
 
 __all__ = ["MEET_MAX", "MeetLayout", "meet_layout", "nfa_meet"]
@@ -56,21 +56,13 @@ class MeetLayout:
     final_low: np.ndarray  # rows of the final states in the low set
 
 
-def _levels(S: int, edges: list[tuple[int, int]]) -> list[int]:
-    """Longest path from a source along ``edges`` (every edge goes from a lower to a higher index)."""
-    level = [0] * S
-    for s, t in sorted(edges, key=lambda st: st[1]):
-        level[t] = max(level[t], level[s] + 1)
-    return level
-
-
 @functools.lru_cache(maxsize=256)
 def meet_layout(x) -> MeetLayout:
     """The layout of ``x``'s automaton for :func:`nfa_meet` (built once per chart)."""
     a = build(x)
     S = len(a.names)
     edges = [(s, t) for s, t in a.trans if s != t]
-    level = _levels(S, edges)
+    level = state_levels(a)
     top = max(level) + 1
     best = None
     for K in range(0, top + 1):  # low: levels < K; high: the rest, by longest path to a sink
@@ -151,12 +143,7 @@ _LAYOUTS: dict[int, tuple] = {}
 
 def _layout(x) -> MeetLayout:
     """:func:`meet_layout` by the chart's identity (a chart's hash walks all of it: microseconds a call)."""
-    hit = _LAYOUTS.get(id(x))
-    if hit is None or hit[0] is not x:
-        if len(_LAYOUTS) > 256:
-            _LAYOUTS.clear()
-        hit = _LAYOUTS[id(x)] = (x, meet_layout(x))
-    return hit[1]
+    return by_identity(_LAYOUTS, x, meet_layout)
 
 
 def nfa_meet(x, margins: Mapping[str, np.ndarray], w: np.ndarray, z: np.ndarray) -> float:

@@ -51,7 +51,8 @@ import numpy as np
 from .robust_scan import INF, _clip, scan_low_rows
 from .syntax import charts as C
 
-__all__ = ["block_len", "build", "MAX_STATES", "Nfa", "nfa_ok", "nfa_transfer", "NfaStream", "unbounded"]
+__all__ = ["block_len", "build", "by_identity", "MAX_STATES", "Nfa", "nfa_ok", "nfa_transfer", "NfaStream", "state_levels",
+           "unbounded"]
 
 #: The most states an automaton of the pass may have (a product of the concurrent parts' sizes).
 MAX_STATES = 512
@@ -143,8 +144,9 @@ class _Layout:
     final_at: tuple[np.ndarray, ...]  # per level: the positions of its final states
 
 
-def _order(a: Nfa) -> list[int]:
-    """Each state's level: every other transition leads to a later state, so one pass in order."""
+def state_levels(a: Nfa) -> list[int]:
+    """Each state's level (the longest path to it from a source): every other transition leads to a
+    later state, so one pass in order (:mod:`tsc_core.robust_meet` splits the automaton by it too)."""
     level = [0] * len(a.names)
     for s, t in sorted(a.trans, key=lambda st: st[1]):
         if s != t:
@@ -159,7 +161,7 @@ def _layout(x) -> _Layout:
     a = build(x)
     S = len(a.names)
     reads = tuple(tuple(dict.fromkeys(ns)) for ns in a.names)
-    level = _order(a)
+    level = state_levels(a)
     into: list[list[int]] = [[] for _ in range(S)]
     for s, t in a.trans:
         if s != t:
@@ -311,3 +313,14 @@ class NfaStream:
                     y = m[j]
             v[t] = y
         return max([v[f] for f in self.final])
+
+
+def by_identity(cache: dict, key, make):
+    """``make(key)``, kept in ``cache`` by ``key``'s identity (charts are frozen, and hashing one walks
+    all of it: microseconds a call); at most 257 entries (the cache is emptied when it is full)."""
+    hit = cache.get(id(key))
+    if hit is None or hit[0] is not key:
+        if len(cache) > 256:
+            cache.clear()
+        hit = cache[id(key)] = (key, make(key))
+    return hit[1]
