@@ -76,6 +76,26 @@ def observation_scale(names: Sequence[str], heading_scale: float = HEADING_SCALE
     return np.asarray(out, dtype=np.float64)
 
 
+#: ``--obs-scale reset``: at the reset the scaled observations lie within +-RESET_BOUND
+RESET_BOUND = 16.0
+
+
+def reset_observation_scale(core: Any, role: str, heading_scale: float = HEADING_SCALE, seed: int = 0) -> np.ndarray:
+    """:func:`observation_scale`, raised where the name's scale leaves a feature large at the start:
+    ``core`` (a :class:`scenarios.ScenarioCore` of many worlds) is reset with ``seed`` and a feature
+    whose largest ``|value|`` over the worlds exceeds ``RESET_BOUND`` times its name's scale gets the
+    power of two that brings it within the bound. The signed distance of a car to a region far
+    ahead (the zipper's ``overlaps(c, works)``, about 300 m at the start) is named like a lateral
+    margin (2 m), so it reached 150 in the scaled observation and dwarfed every other input."""
+    names = core.observation_names(role)
+    base = observation_scale(names, heading_scale)
+    obs = np.asarray(core.reset(seed=seed)[role], dtype=np.float64)
+    big = np.abs(obs).max(axis=0) if obs.size else np.zeros(len(names))
+    need = big / RESET_BOUND
+    raised = np.where(need > base, 2.0 ** np.ceil(np.log2(np.maximum(need, 1e-300))), base)
+    return np.maximum(base, raised)
+
+
 class CoreEnv(EnvBase):
     """TorchRL env of ``num_envs`` worlds; ``roles`` are trained, ``drivers`` drive the rest."""
 
@@ -104,6 +124,7 @@ class CoreEnv(EnvBase):
         lateral: str = "steer",
         max_offset: float | None = None,
         train_shield: float | None = None,
+        obs_scales: Mapping[str, Sequence[float]] | None = None,
     ) -> None:
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         cls = scenarios.get(scenario_id)
@@ -119,7 +140,9 @@ class CoreEnv(EnvBase):
         )
         self.reward = self.core.reward_spec
         self.roles = tuple(roles)
-        self.scales = {r: observation_scale(self.core.observation_names(r), heading_scale) for r in self.roles}
+        # obs_scales: given per role (tscbench train --obs-scale reset computes them once, for the checkpoints too)
+        self.scales = {r: (np.asarray(obs_scales[r], dtype=np.float64) if obs_scales and r in obs_scales
+                           else observation_scale(self.core.observation_names(r), heading_scale)) for r in self.roles}
         lim = self.core.limits
         steer = lim.delta_max if max_steer is None else float(max_steer)
         if not 0 < steer <= lim.delta_max:

@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     from .evaluate import EVAL_SEED, TEST_SEED, evaluate, success_charts
     from .policy import CheckpointMeta, save_checkpoint
     from .sac import SACConfig, steps_to_reach, to_config_dict, train
-    from .torchrl_env import observation_scale
+    from .torchrl_env import observation_scale, reset_observation_scale
 
     sc = scenarios.get(args.scenario)
     check_train_arguments(args)  # agents.argcheck: every number named by its option, before any work
@@ -169,7 +169,13 @@ def run(args: argparse.Namespace) -> int:
     obs_names = {r: list(probe.observation_names(r)) for r in roles}
     if not args.heading_scale > 0:
         raise ValueError(f"--heading-scale must be > 0, got {args.heading_scale}")
-    scales = {r: observation_scale(obs_names[r], args.heading_scale) for r in roles}
+    if getattr(args, "obs_scale", "names") == "reset":  # the names' scales, raised to bound the reset observations
+        wide = scenarios.ScenarioCore(sc, 256, sc.params_cls.from_kwargs(**params), external=roles,  # drivers of its own
+                                      drivers=role_drivers(args.scenario, args.driver, "--driver", others))
+        scales = {r: reset_observation_scale(wide, r, args.heading_scale) for r in roles}
+        del wide
+    else:
+        scales = {r: observation_scale(obs_names[r], args.heading_scale) for r in roles}
     success = success_charts(sc, args.success_chart or [])
     for c in success:
         if c not in probe.compiled:
@@ -214,7 +220,7 @@ def run(args: argparse.Namespace) -> int:
         guide_decisions=args.guide_steps // params["action_repeat"], guide_noise=guide_noise,
         max_steer=None if lane else steer, max_brake=brake, guide_phase=args.bc, heading_scale=args.heading_scale,
         guide_floor=args.guide_floor, relabel=args.relabel, lateral=args.lateral, max_offset=steer if lane else None,
-        train_shield=getattr(args, "train_shield", None))
+        train_shield=getattr(args, "train_shield", None), obs_scales={r: scales[r].tolist() for r in roles})
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}

@@ -369,6 +369,9 @@ def add_reward_check_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--success-chart", action="append", default=[], metavar="CHART",
                    help="a chart a success must also complete (repeatable; the rule charts always count) (default:"
                         " the checkpoint's success charts, else none)")
+    p.add_argument("--gamma", type=float, default=None, metavar="G",
+                   help="the discount per decision the returns are weighed by (default: the shipped checkpoints' training"
+                        " discount when the spec is theirs and they agree, else tscbench train's default, 0.99)")
     p.add_argument("--json", action="store_true", help="one strict JSON object on stdout instead of the table")
     p.add_argument("--no-progress", "--quiet", dest="no_progress", action="store_true",
                    help="no progress bar on stderr (default: a bar when stderr is a terminal, none otherwise)")
@@ -380,7 +383,7 @@ def cmd_reward_check(args: argparse.Namespace) -> int:
 
     try:
         plan = prepare(args.scenario, args.role, args.reward_spec, args.candidate, args.episodes, args.seed,
-                       param_values(args.param), args.success_chart)
+                       param_values(args.param), args.success_chart, gamma=args.gamma)
     except (ValueError, scenarios.UnknownScenario, scenarios.ScenarioPluginError, scenarios.ParamsError) as exc:
         print(f"tscbench reward-check: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["DEFAULT_EPISODES", "Behaviour", "Group", "Plan", "RoleCheck", "default_roles", "prepare", "training_gamma"]
+__all__ = ["DEFAULT_EPISODES", "Behaviour", "Group", "Plan", "RoleCheck", "checkpoint_gamma", "default_roles", "prepare",
+           "training_gamma"]
 
 DEFAULT_EPISODES = 8  #: per behaviour and partner mix (cheap: one batch of a few hundred worlds)
 
@@ -28,6 +29,21 @@ def training_gamma() -> float:
     from agents.run_options import TRAIN_GAMMA
 
     return float(TRAIN_GAMMA)
+
+
+def checkpoint_gamma(folder: Any, roles: Sequence[str], read_meta: Any) -> float | None:
+    """The discount the checked roles' shipped checkpoints were trained at (``config.sac.gamma``), or
+    None where no role has one or they differ (then the training default applies)."""
+    seen = set()
+    for r in roles:
+        if (folder / r / "meta.json").exists():
+            try:
+                g = ((read_meta(folder / r).config or {}).get("sac") or {}).get("gamma")
+            except Exception:  # a bad meta file is reported by the check proper, naming it
+                return None
+            if isinstance(g, (int, float)) and not isinstance(g, bool):
+                seen.add(float(g))
+    return seen.pop() if len(seen) == 1 else None
 
 
 @dataclass
@@ -135,9 +151,11 @@ def prepare(scenario: str, roles: Sequence[str] | None = None, reward_spec: Any 
     for r in roles:
         if r not in sc.roles:
             raise ValueError(f"--role {r}: {scenario} has no role {r!r} (roles: {', '.join(sc.roles)})")
+    if gamma is None and reward_spec is None:  # the shipped checkpoints' own training discount, where they agree
+        gamma = checkpoint_gamma(CHECKPOINTS / scenario, roles, read_meta)
     gamma = training_gamma() if gamma is None else float(gamma)
     if not 0 < gamma <= 1:
-        raise ValueError(f"gamma {gamma}: expected a discount in (0, 1]")
+        raise ValueError(f"--gamma {gamma}: expected a discount in (0, 1]")
     cands = _candidates(candidates, sc, roles)
     groups: dict[str, Group] = {}
     for r in roles:

@@ -112,7 +112,8 @@ regions:
 chart:
   seq:
 """
-CHART_FILES = sorted((ROOT / "tsc_core" / "charts").glob("*.yaml")) + sorted((ROOT / "examples").rglob("*.yaml"))
+CHART_FILES = sorted((ROOT / "tsc_core" / "charts").glob("*.yaml")) + sorted(
+    p for p in (ROOT / "examples").rglob("*.yaml") if "build" not in p.relative_to(ROOT).parts)  # not a pip build's copy
 
 
 def gen_num(rng: random.Random, pool: list[str], depth: int = 0) -> str:

@@ -335,6 +335,26 @@ def test_observation_scale_by_feature_name():
     assert observation_scale(names, heading_scale=1.0)[2] == 1.0
 
 
+def test_reset_observation_scale_bounds_the_start_and_keeps_small_features():
+    """--obs-scale reset: the zipper's distance to the works (about 300 m at the start, named like a
+    lateral margin: 2 m) is raised to a power of two that brings every reset world within the bound;
+    a feature already within it keeps its name's scale."""
+    import scenarios
+    from agents.torchrl_env import RESET_BOUND, observation_scale, reset_observation_scale
+
+    sc = scenarios.get("zipper_v1")
+    core = scenarios.ScenarioCore(sc, 32, sc.params_cls.from_kwargs(), external=("a", "b", "c"))
+    names = core.observation_names("c")
+    base = observation_scale(names)
+    scale = reset_observation_scale(core, "c", seed=3)
+    obs = np.abs(np.asarray(core.reset(seed=3)["c"], dtype=np.float64))
+    assert (obs / scale).max() <= RESET_BOUND
+    works = names.index("margin[overlaps(c, works)]")
+    assert base[works] == 2.0 and scale[works] > 2.0 and np.log2(scale[works]).is_integer()
+    small = (obs / base).max(axis=0) <= RESET_BOUND
+    assert small.sum() > 20 and np.array_equal(scale[small], base[small])
+
+
 def test_entropy_floor_holds_alpha_and_only_where_asked():
     """--alpha-min: with a wide initial policy the learned coefficient falls (entropy above the
     target); with the floor it stops at it, without it goes below."""

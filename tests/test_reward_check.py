@@ -126,6 +126,27 @@ def test_gamma_is_the_training_default():
     assert training_gamma() == SACConfig().gamma
 
 
+def test_the_default_discount_is_the_checkpoints_own_where_they_agree(tmp_path):
+    """Without --reward-spec the returns are weighed at the shipped checkpoints' training discount
+    (``config.sac.gamma``); where the checked roles' discounts differ, or none is recorded, the
+    training default."""
+    from bench.reward_check_plan import checkpoint_gamma
+
+    def meta(role, gamma):
+        (tmp_path / role).mkdir()
+        (tmp_path / role / "meta.json").write_text(json.dumps({"config": {"sac": {"gamma": gamma}}}))
+
+    def read_meta(folder):
+        return type("M", (), {"config": json.loads((folder / "meta.json").read_text())["config"]})
+
+    meta("a", 0.995)
+    meta("c", 0.995)
+    meta("b", 0.9)
+    assert checkpoint_gamma(tmp_path, ["a", "c"], read_meta) == 0.995
+    assert checkpoint_gamma(tmp_path, ["a", "b"], read_meta) is None
+    assert checkpoint_gamma(tmp_path, ["x"], read_meta) is None
+
+
 def test_each_block_runs_as_a_batch_of_its_own():
     """Behaviours share one batch, yet a stateful partner (here seeded random actions) acts in each
     block as in a batch of its own: the comparison between behaviours is paired, world by world."""
@@ -240,6 +261,8 @@ def test_the_same_seed_gives_the_same_report(capsys):
     (["--param", "no_such=1"], "unknown parameter(s) no_such"),
     (["--param", "episode_time"], "--param 'episode_time': expected NAME=VALUE"),
     (["--success-chart", "nope"], "--success-chart nope: overtaking_v0 has no chart 'nope'"),
+    (["--gamma", "0"], "--gamma 0.0: expected a discount in (0, 1]"),
+    (["--gamma", "1.5"], "--gamma 1.5: expected a discount in (0, 1]"),
 ])
 def test_exit_2_for_bad_input_before_any_work(capsys, extra, message):
     status = main([*OT, *extra])

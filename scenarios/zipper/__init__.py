@@ -18,7 +18,10 @@ charts     ``zipper_rule`` (Fig. 2a, premise-consequence), ``zipper_script`` (Fi
            ``zipper_speed_c`` (60 km/h at the works, at every sample; monitored and payable as a
            cost, not default terms, not observed); drive on past the works, ``zipper_resume_a``,
            ``zipper_resume_c`` (front at or past the works start: at least 8 m/s unless the way is
-           not free as in the flow charts; monitored and payable as a cost, not default terms)
+           not free as in the flow charts; monitored and payable as a cost, not default terms);
+           keep pace on a free way, ``zipper_pace_a``, ``zipper_pace_c`` (the flow charts with
+           5 m/s for 1 m/s: a crawl on a free road breaks them; monitored and payable as a cost, not
+           default terms, issue 21 stop 34)
 reward     per role: its sequence chart (Eq. 3 with ``reward_mode="paper"``, else progress), the
            rule (progress reward, always), for a and c their safe-distance chart (Eq. 3 with
            ``reward_mode="paper"``, else progress), ``collision``, ``offroad``, ``blocked_area`` (-1)
@@ -108,7 +111,8 @@ is the last ``zipper_v0`` episode of the same seed bit for bit, and the shipped 
 ``agents/checkpoints/zipper_v1`` unchanged (their ``meta.json`` names the new id).
 ``zipper_v0`` is refused with a pointer here (``scenarios.registry.RETIRED``). v1 (stop 33, issue 21)
 — ``spawn_blocking`` added (default 0: no draw, so every episode is unchanged) and the training mix
-``wide_stops``.
+``wide_stops``. v1 (stop 34, issue 21) — the monitored charts ``zipper_pace_a`` / ``zipper_pace_c``
+added (every existing chart, default reward term and observation unchanged).
 """
 
 from __future__ import annotations
@@ -235,7 +239,7 @@ class ZipperScenario(Scenario):
     #: reward spec, not in the default terms; the per-role sequences come from the script (derive_charts)
     chart_paths = {n: n for n in ("zipper_rule", "zipper_script", "zipper_safe_a", "zipper_safe_c", "zipper_flow_a",
                                   "zipper_flow_c", "zipper_speed_a", "zipper_speed_c", "zipper_resume_a",
-                                  "zipper_resume_c")}
+                                  "zipper_resume_c", "zipper_pace_a", "zipper_pace_c")}
 
     @classmethod
     def derive_charts(cls, files: dict[str, ChartFile]) -> dict[str, ChartFile]:
