@@ -9,7 +9,9 @@ are driven inside the core by batched drivers (scripted drivers or frozen polici
 
 Observations are divided by a fixed per-feature scale (:func:`observation_scale`: 20 m for
 longitudinal margins, 2 m for lateral ones, 0.05 rad for heading, 10 m/s for speed) so the networks
-see values of order one; the scale is stored in each checkpoint's metadata.
+see values of order one; ``tscbench train`` raises a feature's scale where the name's leaves it large at
+the start (:func:`reset_observation_scales`, ``--obs-scale reset``, the default); the scale is stored
+in each checkpoint's metadata.
 
 Rewards: the core's (one engine, :mod:`scenarios.reward_terms`), selected by one
 :class:`scenarios.reward_spec.RewardSpec` (``reward=``: a spec or its text). ``(role, "reward")``
@@ -80,20 +82,26 @@ def observation_scale(names: Sequence[str], heading_scale: float = HEADING_SCALE
 RESET_BOUND = 16.0
 
 
-def reset_observation_scale(core: Any, role: str, heading_scale: float = HEADING_SCALE, seed: int = 0) -> np.ndarray:
-    """:func:`observation_scale`, raised where the name's scale leaves a feature large at the start:
-    ``core`` (a :class:`scenarios.ScenarioCore` of many worlds) is reset with ``seed`` and a feature
-    whose largest ``|value|`` over the worlds exceeds ``RESET_BOUND`` times its name's scale gets the
-    power of two that brings it within the bound. The signed distance of a car to a region far
-    ahead (the zipper's ``overlaps(c, works)``, about 300 m at the start) is named like a lateral
-    margin (2 m), so it reached 150 in the scaled observation and dwarfed every other input."""
-    names = core.observation_names(role)
-    base = observation_scale(names, heading_scale)
-    obs = np.asarray(core.reset(seed=seed)[role], dtype=np.float64)
-    big = np.abs(obs).max(axis=0) if obs.size else np.zeros(len(names))
-    need = big / RESET_BOUND
-    raised = np.where(need > base, 2.0 ** np.ceil(np.log2(np.maximum(need, 1e-300))), base)
-    return np.maximum(base, raised)
+def reset_observation_scales(core: Any, roles: Sequence[str], heading_scale: float = HEADING_SCALE,
+                             seed: int = 0) -> dict[str, np.ndarray]:
+    """Per role, :func:`observation_scale` raised where the name's scale leaves a feature large at the
+    start: ``core`` (a :class:`scenarios.ScenarioCore` of many worlds) is reset once with ``seed``, and
+    a feature whose largest ``|value|`` over the worlds exceeds ``RESET_BOUND`` times its name's scale
+    gets the power of two that brings it within the bound (``tscbench train --obs-scale reset``, the
+    default). The signed distance of a car to a region far ahead (the zipper's
+    ``overlaps(c, works)``, about 300 m at the start) is named like a lateral margin (2 m), so it
+    reached 150 in the scaled observation and dwarfed every other input; a scenario whose reset
+    observations are within the bound (overtaking_v0) keeps the names' scales exactly."""
+    first = core.reset(seed=seed)
+    out = {}
+    for role in roles:
+        base = observation_scale(core.observation_names(role), heading_scale)
+        obs = np.asarray(first[role], dtype=np.float64)
+        big = np.abs(obs).max(axis=0) if obs.size else np.zeros(len(base))
+        need = big / RESET_BOUND
+        raised = np.where(need > base, 2.0 ** np.ceil(np.log2(np.maximum(need, 1e-300))), base)
+        out[role] = np.maximum(base, raised)
+    return out
 
 
 class CoreEnv(EnvBase):

@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     from .evaluate import EVAL_SEED, TEST_SEED, evaluate, success_charts
     from .policy import CheckpointMeta, save_checkpoint
     from .sac import SACConfig, steps_to_reach, to_config_dict, train
-    from .torchrl_env import observation_scale, reset_observation_scale
+    from .torchrl_env import observation_scale, reset_observation_scales
 
     sc = scenarios.get(args.scenario)
     check_train_arguments(args)  # agents.argcheck: every number named by its option, before any work
@@ -169,10 +169,10 @@ def run(args: argparse.Namespace) -> int:
     obs_names = {r: list(probe.observation_names(r)) for r in roles}
     if not args.heading_scale > 0:
         raise ValueError(f"--heading-scale must be > 0, got {args.heading_scale}")
-    if getattr(args, "obs_scale", "names") == "reset":  # the names' scales, raised to bound the reset observations
+    if getattr(args, "obs_scale", "reset") == "reset":  # the names' scales, raised to bound the reset observations
         wide = scenarios.ScenarioCore(sc, 256, sc.params_cls.from_kwargs(**params), external=roles,  # drivers of its own
                                       drivers=role_drivers(args.scenario, args.driver, "--driver", others))
-        scales = {r: reset_observation_scale(wide, r, args.heading_scale) for r in roles}
+        scales = reset_observation_scales(wide, roles, args.heading_scale)
         del wide
     else:
         scales = {r: observation_scale(obs_names[r], args.heading_scale) for r in roles}

@@ -241,9 +241,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         " completed and broken afterwards fails); both rates are logged (default: completed)")
     p.add_argument("--heading-scale", type=float, default=0.05, metavar="RAD",
                    help="observation scale of headings [rad]; the SAC-alone overtaking rows of docs/results.md used 1")
-    p.add_argument("--obs-scale", choices=("names", "reset"), default="names",
-                   help="observation scales: from the feature names (20 m, 2 m, 10 m/s ...), or those raised by powers"
-                        " of two where 256 reset worlds exceed 16 scaled units (reset; agents.torchrl_env.reset_observation_scale)")
+    p.add_argument("--obs-scale", choices=("names", "reset"), default="reset",
+                   help="observation scales: those of the feature names (20 m, 2 m, 10 m/s ...) raised by powers of two"
+                        " where 256 reset worlds exceed 16 scaled units (reset, the default since stop 34;"
+                        " agents.torchrl_env.reset_observation_scales), or the names' alone (names: the runs before)")
     p.add_argument("--actor-lr", type=float, default=None,
                    help="actor learning rate after the cloning phase (--bc) or from the start (default: the critic's, 3e-4)")
     p.add_argument("--alpha-min", type=float, default=None, metavar="A",

@@ -340,19 +340,23 @@ def test_reset_observation_scale_bounds_the_start_and_keeps_small_features():
     lateral margin: 2 m) is raised to a power of two that brings every reset world within the bound;
     a feature already within it keeps its name's scale."""
     import scenarios
-    from agents.torchrl_env import RESET_BOUND, observation_scale, reset_observation_scale
+    from agents.torchrl_env import RESET_BOUND, observation_scale, reset_observation_scales
 
     sc = scenarios.get("zipper_v1")
     core = scenarios.ScenarioCore(sc, 32, sc.params_cls.from_kwargs(), external=("a", "b", "c"))
     names = core.observation_names("c")
     base = observation_scale(names)
-    scale = reset_observation_scale(core, "c", seed=3)
+    scale = reset_observation_scales(core, ["c"], seed=3)["c"]
     obs = np.abs(np.asarray(core.reset(seed=3)["c"], dtype=np.float64))
     assert (obs / scale).max() <= RESET_BOUND
     works = names.index("margin[overlaps(c, works)]")
     assert base[works] == 2.0 and scale[works] > 2.0 and np.log2(scale[works]).is_integer()
     small = (obs / base).max(axis=0) <= RESET_BOUND
     assert small.sum() > 20 and np.array_equal(scale[small], base[small])
+    ot = scenarios.get("overtaking_v0")  # reset observations within the bound: the names' scales exactly
+    core = scenarios.ScenarioCore(ot, 32, ot.params_cls(), external=ot.roles)
+    np.testing.assert_array_equal(reset_observation_scales(core, ["ego"])["ego"],
+                                  observation_scale(core.observation_names("ego")))
 
 
 def test_entropy_floor_holds_alpha_and_only_where_asked():
