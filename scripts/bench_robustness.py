@@ -64,7 +64,9 @@ transfer (minima, maxima, gathers, copies), which the script does not count, com
 keeps (a column of every block one contiguous row): one clamp on a 4 x 10 array whose rows are
 contiguous against one whose elements are 8 apart (a column of a (4, 10, 8) array), and the running
 minimum down the 8 columns of an (8, 4, 7,500) array by ``np.minimum.accumulate(axis=0)`` against 7
-``np.minimum`` calls, one per column.
+``np.minimum`` calls, one per column; and the one behind stop 34's meet (every operand of its
+calls one contiguous block): one ``np.minimum`` on 8 x 120 arrays whose rows lie apart (rows of a
+larger array) against one on the same elements in one contiguous block.
 
     .venv/bin/python scripts/bench_robustness.py [--rates 10,50,100,200,1000] [--repeat 7] [--no-rtamt] [--rtamt-max-hz 200] [--charts seq-dur,...] [--online-only | --offline-only | --parts]
 """
@@ -182,17 +184,18 @@ def median_ratio(a: str, b: str) -> float:
 
 
 def forward_pass(c, rows):
-    """The pass as it was before issue 26's stop 33: an automaton part swept forward from its
-    weighted starts (:func:`tsc_core.robust_nfa.nfa_transfer`) instead of met in the middle
-    (:func:`tsc_core.robust_meet.nfa_meet`), by lowering ``tsc_core.robust.MEET_MAX`` for the call."""
-    import tsc_core.robust as rb
+    """The pass with the meet in the middle switched off (:func:`tsc_core.robust_meet.nfa_meet`): an
+    automaton part swept forward from its weighted starts (:func:`tsc_core.robust_nfa.nfa_transfer`),
+    by setting ``tsc_core.robust_meet.MEET_MAX`` to -1 for the call (the path of traces whose meet
+    buffers would not fit)."""
+    from tsc_core import robust_meet
 
-    keep = rb.MEET_MAX
-    rb.MEET_MAX = -1
+    keep = robust_meet.MEET_MAX
+    robust_meet.MEET_MAX = -1
     try:
         return robustness_value(c, rows, bisection)
     finally:
-        rb.MEET_MAX = keep
+        robust_meet.MEET_MAX = keep
 
 
 def rtamt_seconds(formula: str, marg: np.ndarray, hz: float) -> float | None:
@@ -282,30 +285,36 @@ def parts(rates: list[float], repeat: int) -> None:
         for j in range(1, 8):
             np.minimum(ac[j - 1], ac[j], out=ac[j])
 
+    big = np.random.default_rng(2).normal(size=(20, 6, 120))
+    rows3 = [big[2:10, j] for j in range(3)]  # (8, 120): rows 720 elements apart
+    flat3 = [np.ascontiguousarray(r) for r in rows3]  # the same elements, one contiguous block
     fns = {"strided": lambda: real(yc[0], yc[1], hc[1], out=yc[1]),
            "contiguous": lambda: real(cc[0], cc[1], dc[1], out=cc[1]),
-           "accumulate": lambda: np.minimum.accumulate(acc, axis=0, out=acc), "loop": column_loop}
+           "accumulate": lambda: np.minimum.accumulate(acc, axis=0, out=acc), "loop": column_loop,
+           "rows": lambda: np.minimum(rows3[0], rows3[1], out=rows3[2]),
+           "block": lambda: np.minimum(flat3[0], flat3[1], out=flat3[2])}
     t, _ = rounds(fns, repeat, 200)
     print(f"one clamp on 4 x 10: contiguous rows {t['contiguous'] * 1e6:.2f} us, elements 8 apart"
           f" {t['strided'] * 1e6:.2f} us ({t['strided'] / t['contiguous']:.1f}x); running min of (8, 4, 7500) down"
           f" axis 0: minimum.accumulate {t['accumulate'] * 1e6:.0f} us, column loop {t['loop'] * 1e6:.0f} us"
-          f" ({t['accumulate'] / t['loop']:.1f}x)")
+          f" ({t['accumulate'] / t['loop']:.1f}x); one minimum on 8 x 120 (stop 34): rows apart"
+          f" {t['rows'] * 1e6:.2f} us, one contiguous block {t['block'] * 1e6:.2f} us ({t['rows'] / t['block']:.1f}x)")
 
 
 def meet_without_rounds(x, fwd, w, z) -> float:
-    """:func:`tsc_core.robust_meet.nfa_meet` with its layout's rounds left out (its arrays built,
-    the halves combined, no state computed): the meet's fixed part, for ``--parts``."""
-    import dataclasses
-
+    """:func:`tsc_core.robust_meet.nfa_meet` with its rounds left out (its inputs copied, the states'
+    margins and span minima made, the halves combined, no state computed): the meet's fixed part,
+    for ``--parts``."""
     from tsc_core import robust_meet
 
-    lay = robust_meet.meet_layout(x)
-    keep = robust_meet._LAYOUTS.get(id(x))
-    robust_meet._LAYOUTS[id(x)] = (x, dataclasses.replace(lay, rounds=()))
+    b0, e1 = robust_meet.live_span(w, z)
+    D = robust_meet.block_len(e1 - b0)
+    wk = robust_meet._work(robust_meet._layout(x), D, (e1 - b0) // D + 1)
+    keep, wk.rounds = wk.rounds, []
     try:
         return robust_meet.nfa_meet(x, fwd, w, z)
     finally:
-        robust_meet._LAYOUTS[id(x)] = keep if keep is not None else (x, lay)
+        wk.rounds = keep
 
 
 def main() -> int:

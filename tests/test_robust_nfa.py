@@ -429,3 +429,45 @@ def test_bounded_pc_negated_window_takes_the_band(data):
         if i < 6:
             want = ref.robustness(chart, {nm: list(m[j, : i + 1]) for j, nm in enumerate(c.node_names)}, i + 1, 1.0 / hz)
             assert v == want, (i, v, want)
+
+
+@settings(max_examples=25, **SETTINGS)
+@given(st.data())
+def test_meet_in_every_block_length_on_kept_buffers(data):
+    """``nfa_meet`` with blocks of 1 to 9 samples (issue 26 stop 34: the kept buffers, the carries'
+    scan on the rows laid end to end) equals the transfer's value; each block length sees two traces
+    of one length and then one of another length with the same number of blocks, so the buffers a
+    call finds were written by a call on other data (nothing may carry over)."""
+    names = NAMES[: data.draw(st.sampled_from([1, 2, 3]))]
+    x = data.draw(free_parts(names, 7))
+    n = data.draw(st.integers(2, 120))
+    traces = []
+    for _ in range(3):
+        m = data.draw(walks(len(names) + 2, n + 1))
+        margins = {k: m[j][:n] for j, k in enumerate(names)}
+        w, z = m[-2][:n].copy(), m[-1].copy()
+        w[: data.draw(st.integers(0, n // 3))] = -np.inf
+        z[n + 1 - data.draw(st.integers(0, n // 3)) :] = -np.inf
+        traces.append((margins, w, z))
+    old = M.block_len
+    try:
+        for D in range(1, 10):
+            M.block_len = lambda k, D=D: D
+            for i, (margins, w, z) in enumerate(traces):
+                if i == 2:  # one sample less: the same blocks unless a block boundary is crossed
+                    margins, w, z = {k: v[1:] for k, v in margins.items()}, w[1:], z[1:]
+                want = float(np.minimum(N.nfa_transfer(x, margins, w), z).max())
+                assert M.nfa_meet(x, margins, w, z) == want, (x, D, i)
+    finally:
+        M.block_len = old
+
+
+def test_meet_buffers_are_counted_before_they_are_built():
+    """``meet_fits`` decides by ``_nbytes`` (the buffers' size without building them): it is the size
+    of the buffers built, for the zipper script's automaton and a small one."""
+    script = load_chart(CHARTS_DIR / "zipper_script.yaml").chart.parts[1]
+    for x in (script, Concurrent((anode(NAMES[0]), Seq((anode(NAMES[1]), anode(NAMES[2])))))):
+        lay = M.meet_layout(x)
+        for D, nb in ((1, 1), (4, 3), (8, 100)):
+            assert M._Work(lay, D, nb).nbytes == M._nbytes(lay, D, nb)
+    assert M.meet_fits(script, 600) and not M.meet_fits(script, 10**6)

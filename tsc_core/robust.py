@@ -58,8 +58,9 @@ literal Fig. 2b ``seq(P, concurrent(seq(A1, A2), ...), Q)``) whose parts have no
 and no ``not`` is a max-min automaton swept once from the weighted starts
 (:mod:`tsc_core.robust_nfa`: a few numpy calls per automaton level, whatever the rate; where
 only the chart's value is wanted, the parts after it are read backward from the trace's end, and
-the trace has at most :data:`tsc_core.robust_meet.MEET_MAX` samples, the automaton is met in the
-middle instead, :mod:`tsc_core.robust_meet`: half its levels forward, half backward). A ``not
+the trace is short enough for the meet's kept buffers, :func:`tsc_core.robust_meet.meet_fits`, the
+automaton is met in the middle instead, :mod:`tsc_core.robust_meet`: half its levels forward, half
+backward). A ``not
 W`` with both ends free, ``W`` a window (a node with its bounds, ``true``, or a concurrency of
 them), is ``+inf`` outside the bounds and ``max(-m[b:e])`` inside, so from weighted starts it is
 a few running and sliding maxima (:func:`tsc_core.robust_scan.window_not`). What is left to the
@@ -91,7 +92,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .robust_meet import MEET_MAX, nfa_meet
+from .robust_meet import meet_fits, nfa_meet
 from .robust_nfa import by_identity, nfa_ok, nfa_transfer
 from .robust_scan import INF, sliding_min, window_node, window_not
 from .syntax import charts as C
@@ -289,9 +290,9 @@ class RobustPass:
         n = self.n
         if isinstance(x, C.TrueChart):
             return INF if w is None else float(w.max())
-        if isinstance(x, C.Concurrent) and w is not None and not _window_like(x) and n > MEET_MAX:
-            return float(nfa_transfer(x, self.margins, w)[n])
         if isinstance(x, C.Concurrent) and w is not None and not _window_like(x):
+            if not meet_fits(x, n):
+                return float(nfa_transfer(x, self.margins, w)[n])
             z = np.full(n + 1, -INF)
             z[n] = INF  # the part ends with the trace
             return nfa_meet(x, self.margins, w, z)
@@ -316,9 +317,9 @@ class RobustPass:
         assert isinstance(x, C.Seq)
         if len(x.parts) == 1:
             return self.final(x.parts[0], w)
-        meet = _meet_parts(x) if n <= MEET_MAX else {}
+        meet = _meet_parts(x)
         for i, p in enumerate(x.parts[:-1]):
-            if w is not None and i in meet:  # an automaton with both ends free: the rest read backward
+            if w is not None and i in meet and meet_fits(p, n):  # an automaton with both ends free: the rest read backward
                 return nfa_meet(p, self.margins, w, self.backward(meet[i]))
             w = self.run(p, w)[:-1]
         return self.final(x.parts[-1], w)

@@ -36,8 +36,9 @@ calls (about 0.8 us each), not the work, sets the price (10x the bare verdict at
 at 200 Hz to 1 kHz with the load). The layout keeps a column of every block one contiguous row on purpose: a
 clamp on elements 8 apart costs 2.8x one on contiguous rows, and ``minimum.accumulate`` down the
 first axis 24x a loop over the columns (the same script measures both). Since stop 33, a part
-whose chart needs only the final value is, on traces of at most :data:`tsc_core.robust_meet.MEET_MAX`
-samples, met in the middle instead (:func:`tsc_core.robust_meet.nfa_meet`: half the rounds).
+whose chart needs only the final value is met in the middle instead
+(:func:`tsc_core.robust_meet.nfa_meet`: half the rounds; since stop 34 on every trace whose kept
+buffers fit, :func:`tsc_core.robust_meet.meet_fits`).
 """
 
 from __future__ import annotations
