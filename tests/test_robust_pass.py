@@ -187,6 +187,7 @@ def test_plan_covers_the_shipped_shapes():
     assert R.plan(Seq((a, Not(b)))) == "forward"  # a negated window from weighted starts (window_not)
     assert R.plan(Seq((a, Not(Concurrent((anode("p1", 0.2, 0.5), TRUE))), q))) == "forward"
     assert R.plan(Seq((a, Not(Choice((a, b))), q))) is None  # not X, X no window: the bisection
+    assert R.plan(Seq((a, Not(Not(Choice((a, b)))), q))) == "forward"  # not not X is X (stop 34)
     assert R.plan(Seq((Not(Seq((a, b))), a))) == "forward"  # its start is fixed
     zipper = PremiseConsequence(a, TRUE, Concurrent((Seq((TRUE, q)), b)))
     assert R.plan(zipper) == "pc"
@@ -425,3 +426,36 @@ def test_later_not_equals_bisection_at_rates(chart, hz, data):
             v = on.step([m[i] for m in marg])
             if i % 37 == 0 or i == n - 1:
                 assert v == R.robustness_value(c, [m[: i + 1] for m in marg]), i
+
+
+@st.composite
+def double_not_charts(draw):
+    """Sequences with ``not not X`` after the first part (``X`` a node with bounds, true, a window or
+    a negated node), nested in choices, under a premise-consequence: the pass reads ``not not X``
+    as ``X`` (issue 26 stop 34; before, with both ends free, the bisection)."""
+    names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
+    node = timed_node(names)
+    inner = node | st.just(TRUE) | st.builds(Not, node) | st.builds(lambda a, b: Concurrent((a, b)), node, node)
+    twice = st.builds(lambda x: Not(Not(x)), inner)
+    part = node | st.just(TRUE) | twice | st.builds(lambda a, b: Choice((a, b)), node, twice)
+    chart = Seq((draw(part), draw(twice), *draw(st.lists(part, min_size=1, max_size=2))))
+    return PremiseConsequence(draw(part), TRUE, chart) if draw(st.booleans()) else chart
+
+
+@settings(max_examples=40 * SCALE, **SETTINGS)
+@given(double_not_charts(), st.sampled_from([0.1, 0.5, 1.0]), st.integers(1, 7), st.data())
+def test_double_not_equals_reference_and_bisection(chart, dt, n, data):
+    assert R.plan(chart) is not None
+    c = compiled(chart, dt)
+    names = sorted({nd.name for nd in iter_nodes(chart)})
+    margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
+    marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
+    if not marg:
+        return
+    want = ref.robustness(chart, margins, n, dt)
+    assert R.robustness_value(c, marg) == want == robustness(c, marg)  # no fallback: the pass alone
+    if R.plan(chart) == "forward" or RO.online_pc_supported(chart):
+        on = RO.OnlineRobustness(c)
+        for i in range(n):
+            v = on.step([m[i] for m in marg])
+        assert v == want

@@ -72,7 +72,8 @@ depth of choices) that is
   max-min automaton: one with a duration-bounded node inside (``concurrent(seq(A for 1-2 s, B),
   C)``, ``concurrent(A for 2 s, seq(B, C))``), with a ``not`` inside, or with more than
   :data:`tsc_core.robust_nfa.MAX_STATES` states;
-- a ``not X`` where ``X`` is no window (``not seq(A, B)``, ``not choice(A, B)``, ``not not A``);
+- a ``not X`` where ``X`` is no window (``not seq(A, B)``, ``not choice(A, B)``; ``not not X`` is
+  read as ``X``, which has the same value on every interval, since stop 34);
 
 and in a premise-consequence chart such a part in the history (read forward) or in the future
 or the consequence (read backward). Why: from weighted starts these need, per start, either a
@@ -136,6 +137,8 @@ def supported(x: C.BasicChart, point: bool = True) -> bool:
         return all(supported(p, point) for p in x.parts)
     if isinstance(x, C.Concurrent):
         return all(supported(p, True) for p in x.parts) if point else _window_like(x) or nfa_ok(x)
+    if isinstance(x, C.Not) and isinstance(x.part, C.Not):  # not not X is X (stop 34)
+        return supported(x.part.part, point)
     if isinstance(x, C.Not):  # from weighted starts: the negation of a window (window_not)
         return supported(x.part, True) if point else _window_like(x.part)
     assert isinstance(x, C.Seq)
@@ -269,6 +272,8 @@ class RobustPass:
                 return self.node(*self.window(x), w)
             outs = [self.run(p, None) for p in x.parts]
             return np.minimum.reduce(outs) if len(outs) > 1 else outs[0]
+        if isinstance(x, C.Not) and isinstance(x.part, C.Not):  # rob(not not X) = rob(X) on every interval
+            return self.run(x.part.part, w)
         if isinstance(x, C.Not):
             if w is not None:  # not W, W a window (supported): its negation from weighted starts
                 m, lo, hi = self.window(x.part)
@@ -312,6 +317,8 @@ class RobustPass:
             return max(self.final(p, w) for p in x.parts)
         if isinstance(x, C.Concurrent):
             return min(self.final(p, None) for p in x.parts)
+        if isinstance(x, C.Not) and isinstance(x.part, C.Not):
+            return self.final(x.part.part, w)
         if isinstance(x, C.Not):
             return -self.final(x.part, None) if w is None else float(self.run(x, w)[n])
         assert isinstance(x, C.Seq)

@@ -283,6 +283,8 @@ class OnlineRobustness:
             return BoundedPC(self._build(x.history, True), x.future, *self._bounds_js(w), self.index, negated=neg)
         if isinstance(x, C.TrueChart):
             return _TrueStream(point)
+        if isinstance(x, C.Not) and isinstance(x.part, C.Not):  # not not X is X (as the offline pass reads it)
+            return self._build(x.part.part, point)
         if isinstance(x, C.Concurrent) and not point and not _window_like(x):  # both ends free
             return NfaStream(x, self.index)
         if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and not point:

@@ -100,10 +100,13 @@ def sliding_min(m: np.ndarray, k: int) -> np.ndarray:
     n = len(m)
     if k <= 0:
         return np.full(n + 1, INF)
-    total = k + n + 1
-    mp = np.concatenate([np.full(k, INF), m, np.full((-total) % k + 1, INF)]).reshape(-1, k)
-    suf = np.minimum.accumulate(mp[:, ::-1], axis=1)[:, ::-1].ravel()
-    pre = np.minimum.accumulate(mp, axis=1).ravel()
+    mp = np.empty(k + n + (-(k + n + 1)) % k + 1)
+    mp[:k] = INF
+    mp[k : k + n] = m
+    mp[k + n :] = INF
+    # the suffix minima: the blocks of the reversed array accumulated, read back reversed (views)
+    suf = np.minimum.accumulate(mp[::-1].reshape(-1, k), axis=1).reshape(-1)[::-1]
+    pre = np.minimum.accumulate(mp.reshape(-1, k), axis=1).reshape(-1)
     return np.minimum(suf[: n + 1], pre[k - 1 : k + n])
 
 
@@ -204,6 +207,12 @@ def _sliding_max(a: np.ndarray, k: int) -> np.ndarray:
     return -sliding_min(-a, k)
 
 
+def _suffix_max(a: np.ndarray) -> np.ndarray:
+    """Per row of the contiguous 2-D ``a``, the running max from the row's end, flattened: the rows of
+    the reversed array accumulated and read back reversed (views, no strided accumulate)."""
+    return np.maximum.accumulate(a.reshape(-1)[::-1].reshape(a.shape), axis=1).reshape(-1)[::-1]
+
+
 def _pairs_window(w: np.ndarray, q: np.ndarray, D: int | None) -> np.ndarray:
     """``G[x] = max min(w[b], q[i])`` over the pairs ``x - D < b <= i <= x`` (``b >= 0``; every
     ``b <= x`` for ``D`` None), for ``x = 0..k - 1``: the best start of a window of ``D`` starts
@@ -222,14 +231,13 @@ def _pairs_window(w: np.ndarray, q: np.ndarray, D: int | None) -> np.ndarray:
     Q = np.concatenate([q, np.full(pad, -INF)]).reshape(-1, D)
     pre = np.maximum.accumulate(np.minimum(Q, np.maximum.accumulate(W, axis=1)), axis=1).ravel()[:k]
     qpre = np.maximum.accumulate(Q, axis=1).ravel()[:k]
-    qsuf = np.maximum.accumulate(Q[:, ::-1], axis=1)[:, ::-1]
-    suf = np.maximum.accumulate(np.minimum(W, qsuf)[:, ::-1], axis=1)[:, ::-1].ravel()
-    wsuf = np.maximum.accumulate(W[:, ::-1], axis=1)[:, ::-1].ravel()
+    qsuf = _suffix_max(Q).reshape(-1, D)
+    suf = _suffix_max(np.minimum(W, qsuf))
+    wsuf = _suffix_max(W)
     # x = D .. k - 1: the window's first start s = x - D + 1 lies in the previous block unless x
     # ends its block (then the window is x's whole block: the prefix alone)
-    s = np.arange(1, k - D + 1)
-    left = np.maximum(suf[s], np.minimum(wsuf[s], qpre[D:]))
-    left[(s % D) == 0] = -INF
+    left = np.maximum(suf[1 : k - D + 1], np.minimum(wsuf[1 : k - D + 1], qpre[D:]))  # s = 1 .. k - D
+    left[D - 1 :: D] = -INF  # s a multiple of D
     np.maximum(pre[D:], left, out=pre[D:])
     return pre
 
