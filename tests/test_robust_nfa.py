@@ -463,11 +463,11 @@ def test_meet_in_every_block_length_on_kept_buffers(data):
 
 
 def test_meet_buffers_are_counted_before_they_are_built():
-    """``meet_fits`` decides by ``_nbytes`` (the buffers' size without building them): it is the size
+    """``meet_fits`` decides by ``buffer_bytes`` (the buffers' size without building them): it is the size
     of the buffers built, for the zipper script's automaton and a small one."""
     script = load_chart(CHARTS_DIR / "zipper_script.yaml").chart.parts[1]
     for x in (script, Concurrent((anode(NAMES[0]), Seq((anode(NAMES[1]), anode(NAMES[2])))))):
         lay = M.meet_layout(x)
         for D, nb in ((1, 1), (4, 3), (8, 100)):
-            assert M._Work(lay, D, nb).nbytes == M._nbytes(lay, D, nb)
+            assert M.MeetBuffers(lay, D, nb).nbytes == M.buffer_bytes(lay, D, nb)
     assert M.meet_fits(script, 600) and not M.meet_fits(script, 10**6)

@@ -57,7 +57,8 @@ import numpy as np
 from .robust_nfa import build, by_identity, state_levels
 from .robust_scan import INF, _clip
 
-__all__ = ["KEEP_BYTES", "MEET_MAX", "MeetLayout", "block_len", "live_span", "meet_fits", "meet_layout", "nfa_meet"]
+__all__ = ["KEEP_BYTES", "MEET_MAX", "MeetBuffers", "MeetLayout", "block_len", "buffer_bytes", "live_span", "meet_fits", "meet_layout",
+           "nfa_meet"]
 
 #: At most this many samples take :func:`nfa_meet` in :class:`tsc_core.robust.RobustPass` (None: no
 #: cap but :data:`KEEP_BYTES`; ``scripts/bench_robustness.py`` lowers it to time the forward transfer).
@@ -155,7 +156,7 @@ def block_len(k: int) -> int:
     return 4 if k < 1500 else 8 if k < 20000 else 16
 
 
-class _Work:
+class MeetBuffers:
     """The arrays of :func:`nfa_meet` for one layout, ``D`` and ``nb`` (``K = nb * D`` samples, at
     least one of them padding), with every view its calls use prepared.
 
@@ -268,15 +269,15 @@ class _Work:
         return float(c1.max())
 
 
-#: The most bytes of :class:`_Work` buffers kept per thread; :func:`meet_fits` sends a trace whose
+#: The most bytes of :class:`MeetBuffers` buffers kept per thread; :func:`meet_fits` sends a trace whose
 #: buffers would not fit to the forward transfer (``zipper_script``: about 0.8 KB per sample, so up
 #: to some 40,000 samples).
 KEEP_BYTES = 32 << 20
 _LOCAL = threading.local()
 
 
-def _nbytes(lay: MeetLayout, D: int, nb: int) -> int:
-    """The bytes of :class:`_Work`'s arrays (``_Work.nbytes``), without building them."""
+def buffer_bytes(lay: MeetLayout, D: int, nb: int) -> int:
+    """The bytes of :class:`MeetBuffers`'s arrays (``MeetBuffers.nbytes``), without building them."""
     S, U, K = len(lay.reads), len(lay.views), nb * D
     P = len(lay.cross[0]) + len(lay.init_high) + len(lay.final_low)
     arena = max(3 * U + 4 + S, max(ent.size for _, _, ent in lay.rounds), 2 * P) * K
@@ -290,11 +291,11 @@ def meet_fits(x, n: int) -> bool:
     if MEET_MAX is not None and n > MEET_MAX:
         return False
     D = block_len(n)
-    return _nbytes(_layout(x), D, n // D + 1) <= KEEP_BYTES
+    return buffer_bytes(_layout(x), D, n // D + 1) <= KEEP_BYTES
 
 
-def _work(lay: MeetLayout, D: int, nb: int) -> _Work:
-    """The kept :class:`_Work` of ``lay`` for ``D`` and ``nb`` (built on first use; the oldest are
+def _work(lay: MeetLayout, D: int, nb: int) -> MeetBuffers:
+    """The kept :class:`MeetBuffers` of ``lay`` for ``D`` and ``nb`` (built on first use; the oldest are
     dropped to stay within :data:`KEEP_BYTES`)."""
     cache = getattr(_LOCAL, "works", None)
     if cache is None:
@@ -303,7 +304,7 @@ def _work(lay: MeetLayout, D: int, nb: int) -> _Work:
     hit = cache.get(key)
     if hit is not None and hit.lay is lay:
         return hit
-    wk = _Work(lay, D, nb)
+    wk = MeetBuffers(lay, D, nb)
     if wk.nbytes <= KEEP_BYTES:
         while cache and sum(v.nbytes for v in cache.values()) + wk.nbytes > KEEP_BYTES:
             cache.pop(next(iter(cache)))
