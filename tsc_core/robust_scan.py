@@ -97,17 +97,22 @@ def sliding_min(m: np.ndarray, k: int) -> np.ndarray:
     Van Herk / Gil-Werman: on the trace padded with ``k`` leading ``+inf`` and cut in blocks of
     ``k``, the window of ``e`` starts at position ``e`` and ends at ``e + k - 1``, in the same
     block or the next: the suffix minimum of its first block and the prefix minimum of its last."""
+    return _sliding(m, k, np.minimum, INF)
+
+
+def _sliding(m: np.ndarray, k: int, op, fill: float) -> np.ndarray:
+    """:func:`sliding_min` for the ufunc ``op`` (``np.minimum`` or ``np.maximum``) and its identity ``fill``."""
     n = len(m)
     if k <= 0:
-        return np.full(n + 1, INF)
+        return np.full(n + 1, fill)
     mp = np.empty(k + n + (-(k + n + 1)) % k + 1)
-    mp[:k] = INF
+    mp[:k] = fill
     mp[k : k + n] = m
-    mp[k + n :] = INF
-    # the suffix minima: the blocks of the reversed array accumulated, read back reversed (views)
-    suf = np.minimum.accumulate(mp[::-1].reshape(-1, k), axis=1).reshape(-1)[::-1]
-    pre = np.minimum.accumulate(mp.reshape(-1, k), axis=1).reshape(-1)
-    return np.minimum(suf[: n + 1], pre[k - 1 : k + n])
+    mp[k + n :] = fill
+    # the suffix aggregates: the blocks of the reversed array accumulated, read back reversed (views)
+    suf = op.accumulate(mp[::-1].reshape(-1, k), axis=1).reshape(-1)[::-1]
+    pre = op.accumulate(mp.reshape(-1, k), axis=1).reshape(-1)
+    return op(suf[: n + 1], pre[k - 1 : k + n])
 
 
 def _block_low(L: np.ndarray, H: np.ndarray) -> np.ndarray:
@@ -204,7 +209,7 @@ def scan_low_rows(L: np.ndarray, H: np.ndarray) -> np.ndarray:
 
 def _sliding_max(a: np.ndarray, k: int) -> np.ndarray:
     """out[e] = max(a[e - k: e]) for e = 0..n (``-inf`` for k = 0)."""
-    return -sliding_min(-a, k)
+    return _sliding(a, k, np.maximum, -INF)
 
 
 def _suffix_max(a: np.ndarray) -> np.ndarray:
