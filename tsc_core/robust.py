@@ -58,8 +58,9 @@ literal Fig. 2b ``seq(P, concurrent(seq(A1, A2), ...), Q)``) whose parts have no
 and no ``not`` is a max-min automaton swept once from the weighted starts
 (:mod:`tsc_core.robust_nfa`: a few numpy calls per automaton level, whatever the rate; where
 only the chart's value is wanted, the parts after it are read backward from the trace's end, and
-the trace has at most :data:`tsc_core.robust_meet.MEET_MAX` samples, the automaton is met in the
-middle instead, :mod:`tsc_core.robust_meet`: half its levels forward, half backward). A ``not
+the trace is short enough for the meet's kept buffers, :func:`tsc_core.robust_meet.meet_fits`, the
+automaton is met in the middle instead, :mod:`tsc_core.robust_meet`: half its levels forward, half
+backward). A ``not
 W`` with both ends free, ``W`` a window (a node with its bounds, ``true``, or a concurrency of
 them), is ``+inf`` outside the bounds and ``max(-m[b:e])`` inside, so from weighted starts it is
 a few running and sliding maxima (:func:`tsc_core.robust_scan.window_not`). What is left to the
@@ -71,7 +72,8 @@ depth of choices) that is
   max-min automaton: one with a duration-bounded node inside (``concurrent(seq(A for 1-2 s, B),
   C)``, ``concurrent(A for 2 s, seq(B, C))``), with a ``not`` inside, or with more than
   :data:`tsc_core.robust_nfa.MAX_STATES` states;
-- a ``not X`` where ``X`` is no window (``not seq(A, B)``, ``not choice(A, B)``, ``not not A``);
+- a ``not X`` where ``X`` is no window (``not seq(A, B)``, ``not choice(A, B)``; ``not not X`` is
+  read as ``X``, which has the same value on every interval, since stop 34);
 
 and in a premise-consequence chart such a part in the history (read forward) or in the future
 or the consequence (read backward). Why: from weighted starts these need, per start, either a
@@ -91,7 +93,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .robust_meet import MEET_MAX, nfa_meet
+from .robust_meet import meet_fits, nfa_meet
 from .robust_nfa import by_identity, nfa_ok, nfa_transfer
 from .robust_scan import INF, sliding_min, window_node, window_not
 from .syntax import charts as C
@@ -135,6 +137,8 @@ def supported(x: C.BasicChart, point: bool = True) -> bool:
         return all(supported(p, point) for p in x.parts)
     if isinstance(x, C.Concurrent):
         return all(supported(p, True) for p in x.parts) if point else _window_like(x) or nfa_ok(x)
+    if isinstance(x, C.Not) and isinstance(x.part, C.Not):  # not not X is X (stop 34)
+        return supported(x.part.part, point)
     if isinstance(x, C.Not):  # from weighted starts: the negation of a window (window_not)
         return supported(x.part, True) if point else _window_like(x.part)
     assert isinstance(x, C.Seq)
@@ -268,6 +272,8 @@ class RobustPass:
                 return self.node(*self.window(x), w)
             outs = [self.run(p, None) for p in x.parts]
             return np.minimum.reduce(outs) if len(outs) > 1 else outs[0]
+        if isinstance(x, C.Not) and isinstance(x.part, C.Not):  # rob(not not X) = rob(X) on every interval
+            return self.run(x.part.part, w)
         if isinstance(x, C.Not):
             if w is not None:  # not W, W a window (supported): its negation from weighted starts
                 m, lo, hi = self.window(x.part)
@@ -289,9 +295,9 @@ class RobustPass:
         n = self.n
         if isinstance(x, C.TrueChart):
             return INF if w is None else float(w.max())
-        if isinstance(x, C.Concurrent) and w is not None and not _window_like(x) and n > MEET_MAX:
-            return float(nfa_transfer(x, self.margins, w)[n])
         if isinstance(x, C.Concurrent) and w is not None and not _window_like(x):
+            if not meet_fits(x, n):
+                return float(nfa_transfer(x, self.margins, w)[n])
             z = np.full(n + 1, -INF)
             z[n] = INF  # the part ends with the trace
             return nfa_meet(x, self.margins, w, z)
@@ -311,14 +317,16 @@ class RobustPass:
             return max(self.final(p, w) for p in x.parts)
         if isinstance(x, C.Concurrent):
             return min(self.final(p, None) for p in x.parts)
+        if isinstance(x, C.Not) and isinstance(x.part, C.Not):
+            return self.final(x.part.part, w)
         if isinstance(x, C.Not):
             return -self.final(x.part, None) if w is None else float(self.run(x, w)[n])
         assert isinstance(x, C.Seq)
         if len(x.parts) == 1:
             return self.final(x.parts[0], w)
-        meet = _meet_parts(x) if n <= MEET_MAX else {}
+        meet = _meet_parts(x)
         for i, p in enumerate(x.parts[:-1]):
-            if w is not None and i in meet:  # an automaton with both ends free: the rest read backward
+            if w is not None and i in meet and meet_fits(p, n):  # an automaton with both ends free: the rest read backward
                 return nfa_meet(p, self.margins, w, self.backward(meet[i]))
             w = self.run(p, w)[:-1]
         return self.final(x.parts[-1], w)
