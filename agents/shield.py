@@ -14,7 +14,8 @@ loop's shield (:mod:`agents.training_shield`) applies too, and its single-world 
 Single-world path (:meth:`ShieldedDriver.act_one`, which a ``B = 1`` core calls, see
 :mod:`scenarios.drivers`): the wrapped driver's ``act_one`` (or its ``act_batch``), then the leader
 search and the RSS response on Python floats (:func:`rss_response_one`:
-:func:`scenarios.follower.lane_leader_one`, :func:`scenarios.follower.rss_brake_one`): the same operations in the same order as
+:func:`scenarios.follower.lane_leader_one` in its two parts, the world's footprint extents shared by the followers
+of one step, and :func:`scenarios.follower.rss_brake_one`): the same operations in the same order as
 :meth:`ShieldedDriver.act_batch`, so bit for bit the same action (``tests/test_shield_one.py``).
 Where floats cannot be exact (a non-finite or huge value) the numpy shield runs on the same action;
 ``fallbacks`` counts those steps.
@@ -38,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from scenarios.drivers import single_world_path
-from scenarios.follower import lane_leader_one, lane_leaders, rss_brake, rss_brake_one
+from scenarios.follower import lane_extents_one, lane_leaders, leader_in_lane_one, rss_brake, rss_brake_one
 from tsc_core.evaluation.geometry import footprint_corners
 
 __all__ = ["LANES", "SHIELD_MODES", "ShieldedDriver", "add_shield_arguments", "deploy", "deployed", "rss_response",
@@ -131,13 +132,30 @@ def rss_response_one(world: Any, i: int, state: list, accel: float, lanes: Seque
     differ from numpy (a non-finite or huge value): the caller takes :func:`rss_response` then."""
     x, y, h, v = state
     length, width = world.length[0].tolist(), world.width[0].tolist()
-    if not sum(map(abs, x + y + h + v + length + width)) + abs(accel) < 1e100:  # False for nan, inf
-        return None
     head = world.heading  # cos / sin as footprint_corners takes them: of the (1, N) headings
-    cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]
-    gap, j = lane_leader_one(x, y, cos, sin, length, width, i, lanes)
-    out, hit = rss_brake_one(gap, v[i], v[j if j > 0 else 0], accel, standstill_gap=standstill_gap)
-    return out, hit and out < accel
+    key = (head.tobytes(), length, width, lanes)
+    hit = _EXTENTS.get("last")
+    if hit is not None and hit[0] is world and hit[1] == key and hit[2] == state:
+        total, extents = hit[3], hit[4]  # another follower of the same world and state (A, then C)
+    else:
+        total = sum(map(abs, x + y + h + v + length + width))
+        extents = None
+        if total < 1e100:
+            cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]
+            extents = lane_extents_one(x, y, cos, sin, length, width, lanes)
+        _EXTENTS["last"] = (world, key, [list(r) for r in state], total, extents)
+    if not total + abs(accel) < 1e100:  # False for nan, inf
+        return None
+    gap, j = leader_in_lane_one(extents, y, i, lanes)
+    out, hit_ = rss_brake_one(gap, v[i], v[j if j > 0 else 0], accel, standstill_gap=standstill_gap)
+    return out, hit_ and out < accel
+
+
+#: the last world's footprint extents (:func:`scenarios.follower.lane_extents_one`) that
+#: :func:`rss_response_one` computed, with what they are of (the world, its headings, dimensions and
+#: lanes, a copy of the state lists; the world is held until the next call): the followers of one
+#: world's step share them
+_EXTENTS: dict[str, tuple] = {}
 
 
 def shield_of(meta: Any) -> str | None:

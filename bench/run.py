@@ -66,6 +66,11 @@ class EpisodeRunner:
     base). ``core``, ``controller``: the plan's core and controller under test when this process built
     them already (:class:`bench.plan.Built`); else built here."""
 
+    #: an ``exec:`` program's next ``step`` is written as soon as the core's sample is in, before the
+    #: step's reward terms, records and the traffic's next actions (False: after them, as before stop 34;
+    #: the same messages and results, ``tests/test_write_ahead.py``)
+    write_ahead: bool = True
+
     def __init__(self, plan: Any, core: Any = None, controller: Any = None, width: int = 1) -> None:
         from bench.plan import build_core, plan_run
         from bench.reward import EpisodeReturns
@@ -150,22 +155,32 @@ class EpisodeRunner:
         state_in_info, controller = self.state_in_info, self.controller
         send = getattr(controller, "send_step", None)  # an exec: program: write the step, (think), read
         ahead = getattr(core, "drive_ahead", None) or (lambda: None)  # (scenarios.single_world: bit for bit)
+        # An exec: program's next step is written as soon as the core's sample is in (core.step_world's
+        # `sampled`), so that the step's reward terms, the records below and the traffic's next actions
+        # (drive_ahead) are computed while the program thinks; the same messages in the same order.
+        sent: list = []  # [whether the next step's message was written] (empty: not written yet)
+
+        def write_next(terminated: bool, truncated: bool) -> None:
+            if not (terminated or truncated):
+                sent.append(send(core.observation(role), self._step_info(info_base, core, state_in_info)))
+
+        sampled = write_next if send is not None and self.write_ahead else None
         while True:
-            info = {**info_base, "t": float(core.t[0])}
-            if state_in_info:
-                info["state"] = core.world_state(0)
             if send is None:
-                act = controller.act(ob, info)
-            elif send(ob, info):  # ExecController.act, with the traffic's actions asked while the program thinks
-                ahead()
-                act = controller.read_step()
+                act = controller.act(ob, self._step_info(info_base, core, state_in_info))
             else:
-                act = controller.fallback
+                if not sent:  # the first step (every step without write_ahead)
+                    sent.append(send(ob, self._step_info(info_base, core, state_in_info)))
+                    if sent[0]:
+                        ahead()
+                act = controller.read_step() if sent.pop() else controller.fallback
             action = np.asarray(act, dtype=np.float64).reshape(1, 1, 2)
             if getattr(controller, "faulted", False):
                 reason = "fault"
                 break
-            terminated, truncated = core.step_world(action)  # (core.step's results, without its dicts)
+            terminated, truncated = core.step_world(action, sampled)  # (core.step's results, without its dicts)
+            if sent and sent[0]:  # the program thinks about the next step: the traffic's actions for it
+                ahead()
             returns.add(core)  # the core's named reward terms (the infos' reward/<term>), summed per episode
             ob = core.observation(role)
             hist[n] = core._buf[0, :4]
@@ -247,6 +262,14 @@ class EpisodeRunner:
             point=point,
         )
 
+    @staticmethod
+    def _step_info(info_base: dict, core: Any, with_state: bool) -> dict:
+        """The ``info`` of the controller's step at the core's time (with the world's state)."""
+        info = {**info_base, "t": float(core.t[0])}
+        if with_state:
+            info["state"] = core.world_state(0)
+        return info
+
     def _record(self, cap: int):
         """The episode's record of atom values, margins and letters (reused across episodes)."""
         from tsc_core.evaluation.recorded import AtomRecord
@@ -259,8 +282,8 @@ class EpisodeRunner:
 
     def _events(self, core: Any, b: int = 0) -> list[dict]:
         f0 = core._F0  # (B = 1) world 0's collision, offroad and blocked flags: one view of the three rows
-        if f0 is not None and not f0.any():
-            return []  # the usual sample: no event (one numpy call instead of three)
+        if f0 is not None and b"\x01" not in f0.tobytes():  # (a bool is one byte, 0 or 1)
+            return []  # the usual sample: no event (one look at the flags' bytes instead of three numpy calls)
         out = []
         t = float(core.t[b])
         for kind, flags in (("collision", core.collision[b]), ("offroad", core.offroad[b]), ("blocked_area", core.blocked[b])):

@@ -38,8 +38,8 @@ import numpy as np
 
 from .safety import DEFAULT_RSS, LANE_OVERLAP, RSS, rss_safe_distance, rss_safe_distance_one
 
-__all__ = ["FEATURES", "FEATURE_BOX", "GAP_CAP", "follower_features", "lane_leader_one", "lane_leaders", "rss_brake",
-           "rss_brake_one"]
+__all__ = ["FEATURES", "FEATURE_BOX", "GAP_CAP", "follower_features", "lane_extents_one", "lane_leader_one", "lane_leaders",
+           "leader_in_lane_one", "rss_brake", "rss_brake_one"]
 
 GAP_CAP = 100.0  #: [m] gaps beyond it (or no vehicle) read as this
 FEATURES = ("lead_gap", "lead_closing", "adj_gap", "adj_closing", "merge_dy", "merge_vy")
@@ -106,6 +106,16 @@ def lane_leader_one(x: Sequence[float], y: Sequence[float], cos: Sequence[float]
     The same IEEE operations in the same order as the numpy code (corners, then minima / maxima in
     pairs of pairs, lane overlaps, bumper gaps, the first minimum), for finite inputs; the caller
     checks finiteness (a non-finite value: use the numpy path)."""
+    return leader_in_lane_one(lane_extents_one(x, y, cos, sin, length, width, lanes, wheelbase), y, i, lanes)
+
+
+def lane_extents_one(x: Sequence[float], y: Sequence[float], cos: Sequence[float], sin: Sequence[float],
+                     length: Sequence[float], width: Sequence[float], lanes: Sequence[tuple[float, float]],
+                     wheelbase: float = 2.8) -> tuple[list, list, list]:
+    """The part of :func:`lane_leader_one` that does not depend on the follower ``i``: every
+    vehicle's footprint extent in x (``x_lo``, ``x_hi``) and its lane bands (``occ[j][lane]``: the
+    footprint overlaps the band by more than ``LANE_OVERLAP``), so that several followers of one
+    world share it (:func:`leader_in_lane_one` takes it)."""
     hwb = 0.5 * wheelbase
     x_lo, x_hi, occ = [], [], []
     for k in range(len(x)):
@@ -125,6 +135,14 @@ def lane_leader_one(x: Sequence[float], y: Sequence[float], cos: Sequence[float]
         a, b = (d0 if d0 > d1 else d1), (d2 if d2 > d3 else d3)
         yhi = a if a > b else b
         occ.append([(yhi if yhi < hi else hi) - (ylo if ylo > lo else lo) > LANE_OVERLAP for lo, hi in lanes])
+    return x_lo, x_hi, occ
+
+
+def leader_in_lane_one(extents: tuple[list, list, list], y: Sequence[float], i: int,
+                       lanes: Sequence[tuple[float, float]]) -> tuple[float, int]:
+    """:func:`lane_leader_one`'s own-lane leader of vehicle ``i`` from the world's
+    :func:`lane_extents_one`."""
+    x_lo, x_hi, occ = extents
     yi = y[i]
     own, best_d = 0, math.inf
     for lane, (lo, hi) in enumerate(lanes):  # argmin: the first minimum
@@ -133,7 +151,7 @@ def lane_leader_one(x: Sequence[float], y: Sequence[float], cos: Sequence[float]
             own, best_d = lane, d
     gap, j_best = math.inf, -1
     xh = x_hi[i]
-    for j in range(len(x)):
+    for j in range(len(x_lo)):
         if j == i or not occ[j][own]:
             continue
         g = x_lo[j] - xh

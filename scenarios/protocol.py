@@ -24,6 +24,10 @@ import numpy as np
 
 __all__ = ["PROTOCOL_VERSION", "encode_message", "encode_plain", "make_hello"]
 
+#: the encoder of every protocol line, made once (``json.dumps`` with these options builds a new one
+#: per call): compact separators, ASCII, no NaN; its ``encode`` is ``json.dumps``'s text
+_LINE = json.JSONEncoder(separators=(",", ":"), ensure_ascii=True, allow_nan=False)
+
 PROTOCOL_VERSION: int = 1
 """Version of the ``exec:`` line protocol (``docs/protocol.md``)."""
 
@@ -57,7 +61,7 @@ def encode_message(msg: Mapping[str, Any]) -> bytes:
     (JSON has no non-finite numbers); any other unknown object becomes its ``str``. The
     result depends only on the values, so the same message always gives the same bytes.
     """
-    text = json.dumps(_jsonable(msg), separators=(",", ":"), ensure_ascii=True, allow_nan=False)
+    text = _LINE.encode(_jsonable(msg))
     return text.encode("ascii") + b"\n"
 
 
@@ -67,7 +71,7 @@ def encode_plain(msg: Mapping[str, Any]) -> bytes:
     theirs, the same bytes); anything else (numpy values, non-finite floats) goes through
     :func:`encode_message`."""
     try:
-        text = json.dumps(msg, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
+        text = _LINE.encode(msg)
     except (TypeError, ValueError):  # a numpy value, a non-finite float: the general path
         return encode_message(msg)
     return text.encode("ascii") + b"\n"

@@ -235,7 +235,7 @@ class RewardTerms:
                     views[g.column] = len(self._view_trees)
                     self._view_trees.append(tuple(_view_tree(vw.expr, pos) for vw in g.compiled.views))
                 v = views[g.column]
-            plans.append((1, _as_list(table.value), g.column, _as_list(table.needed) if t.shaping else None,
+            plans.append((1, _as_list(table.value), g.column, _as_int_list(table.needed) if t.shaping else None,
                           float(table.stage), t, v, g.hold_bits))
         self._plans_one = plans
         self._one_cols = np.array(list(cols), dtype=np.intp)
@@ -468,6 +468,14 @@ def _view_one(tree: tuple, vals: list, mars: list) -> tuple[bool, float]:
             v = v or pv
             m = m if (m > pm or m != m) else pm
     return v, m
+
+
+def _as_int_list(tab: Any) -> Any:
+    """An int64 table as a list of ints (``_at_int`` then reads ``tab[k]``: the same int as
+    ``int(tab[np.array([k])][0])``); other tables as they are."""
+    if isinstance(tab, np.ndarray) and tab.dtype == np.int64 and tab.ndim == 1:
+        return tab.tolist()
+    return tab
 
 
 def _as_list(tab: Any) -> Any:

@@ -20,7 +20,7 @@ the same floating-point operations in the same order (``tests/test_single_world.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -158,19 +158,28 @@ class SingleWorld:
         else:
             self._act[:, self._ext_idx] = a
 
-    def step_world(self, actions: np.ndarray | None = None) -> tuple[bool, bool]:
+    def step_world(self, actions: np.ndarray | None = None, sampled: Callable | None = None) -> tuple[bool, bool]:
         """:meth:`step` of a single-world core (``B = 1``), returning world 0's (terminated,
         truncated) as bools; the outputs (:attr:`obs`, :attr:`reward`, :attr:`terms`,
         :attr:`term_values` ...) are read from the core (built on first read, equal to
-        :meth:`step`'s). The PettingZoo env advances its world this way."""
+        :meth:`step`'s). The PettingZoo env advances its world this way.
+
+        ``sampled(terminated, truncated)``: called once the step's sample, observations, monitors
+        and end are in, before its reward terms are computed (the bench writes an ``exec:``
+        program's next ``step`` there, so the terms are computed while the program thinks). It may
+        read the core's state, time and observations, and must change nothing in the core; the
+        outputs that need the terms (:attr:`reward`, :attr:`terms`, ...) are not readable yet."""
         if self.batch_size != 1:
             raise ValueError(f"step_world steps a single world, got batch_size={self.batch_size}")
         if self._lean is None:
             res = self.step(actions)  # the batched path
-            return bool(res.terminated[0]), bool(res.truncated[0])
-        return self._step_one(actions)
+            ends = bool(res.terminated[0]), bool(res.truncated[0])
+            if sampled is not None:
+                sampled(*ends)
+            return ends
+        return self._step_one(actions, sampled)
 
-    def _step_one(self, actions: np.ndarray | None) -> tuple[bool, bool]:
+    def _step_one(self, actions: np.ndarray | None, sampled: Callable | None = None) -> tuple[bool, bool]:
         """:meth:`step` of a single world (the lean path), its glue on Python floats: the drivers'
         ``act_one``, the sample (:meth:`_sample_one`), time, termination; the output arrays are left
         to :meth:`_outputs`. Same results bit for bit (``tests/test_single_world.py``). Until the
@@ -202,14 +211,14 @@ class SingleWorld:
             k = self.steps.item() + 1
             self.steps[0] = k
             self.t[0] = k * self.dt  # as np.multiply(steps, dt): the int converted, then one product
-            lists, end, key = self._sample_one(k)
+            lists, end, key = self._sample_one(k, sampled)
         finally:
             lean.next_row = None  # only this sample may take it
         self._lists, self._ends, self._world_key = lists, (end, not end and k >= self.max_steps), key
         self._pending = True
         return self._ends
 
-    def _sample_one(self, k: int) -> tuple[tuple, bool, tuple | None]:
+    def _sample_one(self, k: int, sampled: Callable | None = None) -> tuple[tuple, bool, tuple | None]:
         """The sample after single-world step ``k``: :meth:`_compute` (the lean sample), then the
         monitors, the reward terms and the end of the episode by the flags (and ``end_when_decided``).
 
@@ -222,6 +231,7 @@ class SingleWorld:
         :meth:`RewardTerms.compute_one <scenarios.reward_terms.RewardTerms.compute_one>` and keeps
         their results. Not memoised: the terms where the spec has general terms (margins and levels
         enter them: computed every step), anything while a chart is stepped on its lazy automaton.
+        ``sampled``: :meth:`step_world`'s, called with (end, truncated) before the terms are computed.
         Returns (term values and rewards, end by the flags, the key where it determines the terms)."""
         S = self._S
         view_values, letters, obs = self._compute(self._buf, S)
@@ -236,17 +246,21 @@ class SingleWorld:
         if hit is not None:
             row, violated, lists, end = hit
             m.advance_one(row, violated)
+            if sampled is not None:
+                sampled(end, not end and k >= self.max_steps)
             if lists is not None:
                 return lists, end, key
             return self._rt.compute_one(self, S.F[:, 0].tolist()), end, None
         m.step(letters)
         flags = S.F[:, 0].tolist()
-        T, R = self._rt.compute_one(self, flags)
         end = key[4]
         for f in flags[: self._n_flags]:
             end = end or True in f
         if self.params.end_when_decided and not end:
             end = bool(self._decided()[0])
+        if sampled is not None:
+            sampled(end, not end and k >= self.max_steps)
+        T, R = self._rt.compute_one(self, flags)  # (after the end: it reads neither the terms nor the rewards)
         if m._lazy:  # (also where this step took a chart beyond its table)
             return (T, R), end, None
         lists = None if self._rt._general else (tuple(T), tuple(R))

@@ -1,0 +1,205 @@
+"""The bench's per-step cost at ``K = 1``, the old paths against the new ones in one process.
+
+Run: ``python scripts/bench_step_cost.py [--episodes 6] [--controller exec|builtin] [--agents builtin]``.
+One :class:`bench.run.EpisodeRunner` (``zipper_v1``, the bundled ``exec:`` controller by default,
+the shipped checkpoint traffic with its declared shield) runs the same seeded episodes twice each,
+alternating the *old* and the *new* variant episode by episode (old, new, new, old, ...: a changing
+load hits both alike); per variant it sums the bench process's CPU time, the controller program's
+CPU time (``/proc/PID/stat``; the exec case) and the wall time of the episodes (the loop and the
+episode's offline checks; no start-up, no report), and prints the ratios. The two variants' episode
+records must be equal (``report.json``'s episode objects apart from the wall time), else it fails.
+
+The old variant undoes, in this process, what stop 34 changed on the per-step path:
+
+- ``write_ahead``: the exec program's next ``step`` written after the step's reward terms, records
+  and the traffic's next actions (:attr:`bench.run.EpisodeRunner.write_ahead` False);
+- ``encoder``: ``json.dumps`` with the protocol's options per message (a new encoder each call);
+- ``world_state``: the nested comprehension of the state dict;
+- ``shield``: each shielded follower computes the world's footprint extents itself;
+- ``events``: the no-event test of a sample by ``ndarray.any``;
+- ``needed``: the shaping terms' needed-bits tables read as int64 arrays per step;
+- each of the further changes listed in :data:`OLD` (a function of this script that restores it).
+
+``--only NAME`` (repeatable) undoes only those in the old variant (the others stay new), to see
+what each one is worth. CPU time is the measure on a shared machine; wall times are printed too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+EXEC = "exec:python examples/zipper_b_controller.py"
+
+
+def _old_encoder():
+    import scenarios.protocol as proto
+
+    class Dumps:  # json.dumps per call, as before
+        @staticmethod
+        def encode(msg):
+            return json.dumps(msg, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
+
+    new = proto._LINE
+    proto._LINE = Dumps()
+    return lambda: setattr(proto, "_LINE", new)
+
+
+def _old_world_state():
+    import scenarios.base as base
+
+    fields = base._FIELDS
+    new = base.ScenarioCore.world_state
+
+    def world_state(self, b=0):
+        vals = self._buf[b].tolist()
+        return {r: {f: vals[k][i] for k, f in enumerate(fields[:6])} for i, r in enumerate(self.roles)}
+
+    base.ScenarioCore.world_state = world_state
+    return lambda: setattr(base.ScenarioCore, "world_state", new)
+
+
+def _old_write_ahead():
+    from bench.run import EpisodeRunner
+
+    EpisodeRunner.write_ahead = False
+    return lambda: setattr(EpisodeRunner, "write_ahead", True)
+
+
+def _old_shield():
+    import numpy as np
+
+    import agents.shield as shield
+    from scenarios.follower import lane_leader_one, rss_brake_one
+
+    new = shield.rss_response_one
+
+    def rss_response_one(world, i, state, accel, lanes=shield.LANES, standstill_gap=0.0):
+        x, y, h, v = state
+        length, width = world.length[0].tolist(), world.width[0].tolist()
+        if not sum(map(abs, x + y + h + v + length + width)) + abs(accel) < 1e100:
+            return None
+        head = world.heading
+        cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]
+        gap, j = lane_leader_one(x, y, cos, sin, length, width, i, lanes)
+        out, hit = rss_brake_one(gap, v[i], v[j if j > 0 else 0], accel, standstill_gap=standstill_gap)
+        return out, hit and out < accel
+
+    shield.rss_response_one = rss_response_one
+    return lambda: setattr(shield, "rss_response_one", new)
+
+
+def _old_events():
+    from bench.run import EpisodeRunner
+
+    new = EpisodeRunner._events
+
+    def _events(self, core, b=0):
+        f0 = core._F0
+        if f0 is not None and not f0.any():
+            return []
+        return new(self, core, b)
+
+    EpisodeRunner._events = _events
+    return lambda: setattr(EpisodeRunner, "_events", new)
+
+
+def _old_needed(runner):
+    import numpy as np
+
+    rt = runner.core._rt
+    new = rt._plans_one
+    rt._plans_one = [p[:3] + ((np.array(p[3], dtype=np.int64) if isinstance(p[3], list) else p[3]),) + p[4:]
+                     for p in new]
+    return lambda: setattr(rt, "_plans_one", new)
+
+
+#: name -> a function that restores the old path in this process and returns its undo
+OLD = {"write_ahead": _old_write_ahead, "encoder": _old_encoder, "world_state": _old_world_state,
+       "shield": _old_shield, "events": _old_events, "needed": _old_needed}
+NEEDS_RUNNER = {"needed"}
+
+
+def _child_cpu(runner) -> float:
+    """CPU seconds of the runner's exec program so far (0 where there is none)."""
+    proc = getattr(runner.controller, "_proc", None)
+    if proc is None:
+        return 0.0
+    try:
+        fields = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _record_json(rec) -> dict:
+    from bench.report.episode import episode_to_json
+
+    doc = episode_to_json(rec)
+    doc.pop("wall_s", None)
+    return doc
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=6, help="episodes per variant (default: 6; 40 s each)")
+    ap.add_argument("--controller", choices=["exec", "builtin"], default="exec")
+    ap.add_argument("--agents", default=None, help="traffic (default: the shipped checkpoints; 'builtin': scripted)")
+    ap.add_argument("--only", action="append", choices=sorted(OLD), help="undo only these in the old variant")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    os.chdir(ROOT)  # (the exec spec's path is relative to the checkout)
+    from bench.config import BenchConfig
+    from bench.run import EpisodeRunner
+
+    controller = EXEC if args.controller == "exec" else "builtin:compliant"
+    cfg = BenchConfig(scenario="zipper_v1", controller=controller, episodes=args.episodes, seed=args.seed,
+                      agents=args.agents)
+    runner = EpisodeRunner(cfg)
+    undo_names = args.only or list(OLD)
+    totals = {v: {"cpu": 0.0, "kid": 0.0, "wall": 0.0, "sim": 0.0} for v in ("old", "new")}
+    print("load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()), f"; old variant undoes: {', '.join(undo_names)}")
+    runner.run(0)  # warm-up (the program's start, the caches)
+    try:
+        for k in range(args.episodes):
+            order = ("old", "new") if k % 2 == 0 else ("new", "old")
+            recs = {}
+            for variant in order:
+                undos = [OLD[n](runner) if n in NEEDS_RUNNER else OLD[n]() for n in undo_names] if variant == "old" else []
+                try:
+                    c0, w0, k0 = time.process_time(), time.perf_counter(), _child_cpu(runner)
+                    rec = runner.run(k)
+                    cpu, wall, kid = time.process_time() - c0, time.perf_counter() - w0, _child_cpu(runner) - k0
+                finally:
+                    for u in undos:
+                        u()
+                tot = totals[variant]
+                tot["cpu"] += cpu
+                tot["kid"] += kid
+                tot["wall"] += wall
+                tot["sim"] += float(rec.t[-1])
+                recs[variant] = _record_json(rec)
+            if recs["old"] != recs["new"]:
+                raise SystemExit(f"episode {k}: the old and the new variant's records differ")
+    finally:
+        runner.close()
+    print(f"{'variant':8s} {'sim s':>7s} {'bench CPU s':>11s} {'program CPU s':>13s} {'wall s':>7s}"
+          f" {'us CPU/step':>11s} {'sim-s/CPU-s':>11s} {'sim-s/wall-s':>12s}")
+    steps = {}
+    for v, tot in totals.items():
+        steps[v] = tot["sim"] / 0.02  # decisions (dt = 0.02 s)
+        cpu = tot["cpu"] + tot["kid"]
+        print(f"{v:8s} {tot['sim']:7.0f} {tot['cpu']:11.2f} {tot['kid']:13.2f} {tot['wall']:7.2f}"
+              f" {tot['cpu'] / steps[v] * 1e6:11.0f} {tot['sim'] / cpu:11.1f} {tot['sim'] / tot['wall']:12.1f}")
+    o, n = totals["old"], totals["new"]
+    print(f"new / old: bench CPU {n['cpu'] / o['cpu']:.3f}, bench + program CPU {(n['cpu'] + n['kid']) / (o['cpu'] + o['kid']):.3f},"
+          f" wall {n['wall'] / o['wall']:.3f} (records equal: yes)")
+    print("load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+
+
+if __name__ == "__main__":
+    main()
