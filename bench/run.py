@@ -282,8 +282,8 @@ class EpisodeRunner:
 
     def _events(self, core: Any, b: int = 0) -> list[dict]:
         f0 = core._F0  # (B = 1) world 0's collision, offroad and blocked flags: one view of the three rows
-        if f0 is not None and b"\x01" not in f0.tobytes():  # (a bool is one byte, 0 or 1)
-            return []  # the usual sample: no event (one look at the flags' bytes instead of three numpy calls)
+        if f0 is not None and not f0.any():
+            return []  # the usual sample: no event (one numpy call instead of three)
         out = []
         t = float(core.t[b])
         for kind, flags in (("collision", core.collision[b]), ("offroad", core.offroad[b]), ("blocked_area", core.blocked[b])):

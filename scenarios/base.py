@@ -495,5 +495,5 @@ class ScenarioCore(SingleWorld):
 
     def world_state(self, b: int = 0) -> dict[str, dict[str, float]]:
         """``{role: {"x", "y", "heading", "v", "length", "width"}}`` of world ``b`` (floats)."""
-        names = _FIELDS[:6]
-        return {r: dict(zip(names, col)) for r, col in zip(self.roles, zip(*self._buf[b, :6].tolist()))}
+        vals = self._buf[b].tolist()
+        return {r: {f: vals[k][i] for k, f in enumerate(_FIELDS[:6])} for i, r in enumerate(self.roles)}

@@ -14,14 +14,14 @@ The old variant undoes, in this process, what stop 34 changed on the per-step pa
 - ``write_ahead``: the exec program's next ``step`` written after the step's reward terms, records
   and the traffic's next actions (:attr:`bench.run.EpisodeRunner.write_ahead` False);
 - ``encoder``: ``json.dumps`` with the protocol's options per message (a new encoder each call);
-- ``world_state``: the nested comprehension of the state dict;
 - ``shield``: each shielded follower computes the world's footprint extents itself;
-- ``events``: the no-event test of a sample by ``ndarray.any``;
 - ``needed``: the shaping terms' needed-bits tables read as int64 arrays per step;
 - each of the further changes listed in :data:`OLD` (a function of this script that restores it).
 
 ``--only NAME`` (repeatable) undoes only those in the old variant (the others stay new), to see
 what each one is worth. CPU time is the measure on a shared machine; wall times are printed too.
+``--parts N`` times each changed piece alone instead (old and new in tight loops on one mid-episode
+state; the shield: its two followers of one step), which a loaded machine disturbs less.
 """
 
 from __future__ import annotations
@@ -47,20 +47,6 @@ def _old_encoder():
     new = proto._LINE
     proto._LINE = Dumps()
     return lambda: setattr(proto, "_LINE", new)
-
-
-def _old_world_state():
-    import scenarios.base as base
-
-    fields = base._FIELDS
-    new = base.ScenarioCore.world_state
-
-    def world_state(self, b=0):
-        vals = self._buf[b].tolist()
-        return {r: {f: vals[k][i] for k, f in enumerate(fields[:6])} for i, r in enumerate(self.roles)}
-
-    base.ScenarioCore.world_state = world_state
-    return lambda: setattr(base.ScenarioCore, "world_state", new)
 
 
 def _old_write_ahead():
@@ -93,21 +79,6 @@ def _old_shield():
     return lambda: setattr(shield, "rss_response_one", new)
 
 
-def _old_events():
-    from bench.run import EpisodeRunner
-
-    new = EpisodeRunner._events
-
-    def _events(self, core, b=0):
-        f0 = core._F0
-        if f0 is not None and not f0.any():
-            return []
-        return new(self, core, b)
-
-    EpisodeRunner._events = _events
-    return lambda: setattr(EpisodeRunner, "_events", new)
-
-
 def _old_needed(runner):
     import numpy as np
 
@@ -119,9 +90,62 @@ def _old_needed(runner):
 
 
 #: name -> a function that restores the old path in this process and returns its undo
-OLD = {"write_ahead": _old_write_ahead, "encoder": _old_encoder, "world_state": _old_world_state,
-       "shield": _old_shield, "events": _old_events, "needed": _old_needed}
+OLD = {"write_ahead": _old_write_ahead, "encoder": _old_encoder, "shield": _old_shield, "needed": _old_needed}
 NEEDS_RUNNER = {"needed"}
+
+
+def parts(n: int) -> None:
+    """``--parts``: each changed piece alone, old and new in tight loops (alternating, best of 5 rounds
+    of ``n`` calls), on the state of a mid-episode step of the checkpoint traffic: process CPU per call."""
+    import numpy as np
+
+    import agents.shield as shield
+    from bench.config import BenchConfig
+    from bench.plan import build_core, plan_run
+    from scenarios.protocol import encode_plain
+
+    plan, built = plan_run(BenchConfig(scenario="zipper_v1", controller="builtin:compliant", episodes=1))
+    built.close()
+    core = build_core(plan)
+    core.reset(seed=1)
+    a = np.zeros((1, 1, 2))
+    for _ in range(300):
+        core.step_world(a)
+    state = core._state_view.tolist()
+    runner = type("R", (), {"core": core})()
+    msg = {"type": "step", "episode": 0, "t": float(core.t[0]), "observation": core.observation("b").tolist(),
+           "state": core.world_state(0)}
+    flags = core._S.F[:, 0].tolist()
+    rt = core._rt
+    level = rt._level.copy()
+
+    def terms():
+        rt._level = level
+        rt.compute_one(core, flags)
+
+    def shield_pair():  # the two shielded followers (a, c) of one step's state, as drive_ahead asks them
+        shield._EXTENTS.clear()
+        st = [list(r) for r in state]
+        for i in (0, 2):
+            shield.rss_response_one(core, i, st, 1.0)
+
+    cases = [("encoder", lambda: encode_plain(msg)), ("shield", shield_pair), ("needed", terms)]
+    print(f"{'piece':12s} {'old us':>8s} {'new us':>8s} {'new/old':>8s}")
+    for name, fn in cases:
+        best = {"old": float("inf"), "new": float("inf")}
+        for _ in range(5):
+            for variant in ("old", "new"):
+                undo = (OLD[name](runner) if name in NEEDS_RUNNER else OLD[name]()) if variant == "old" else None
+                try:
+                    fn()
+                    c0 = time.process_time()
+                    for _ in range(n):
+                        fn()
+                    best[variant] = min(best[variant], (time.process_time() - c0) / n)
+                finally:
+                    if undo:
+                        undo()
+        print(f"{name:12s} {best['old'] * 1e6:8.2f} {best['new'] * 1e6:8.2f} {best['new'] / best['old']:8.3f}")
 
 
 def _child_cpu(runner) -> float:
@@ -151,8 +175,14 @@ def main() -> None:
     ap.add_argument("--agents", default=None, help="traffic (default: the shipped checkpoints; 'builtin': scripted)")
     ap.add_argument("--only", action="append", choices=sorted(OLD), help="undo only these in the old variant")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--parts", type=int, default=0, metavar="N",
+                    help="instead: each changed piece alone, old and new, N calls per round (e.g. 2000)")
     args = ap.parse_args()
     os.chdir(ROOT)  # (the exec spec's path is relative to the checkout)
+    if args.parts:
+        print("load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+        parts(args.parts)
+        return
     from bench.config import BenchConfig
     from bench.run import EpisodeRunner
 

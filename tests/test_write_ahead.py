@@ -1,8 +1,8 @@
 """Stop 34's per-step changes are bit for bit: an ``exec:`` program's next ``step`` written as soon as
 the core's sample is in (``bench.run.EpisodeRunner.write_ahead``, ``core.step_world(sampled=...)``)
 gives the program the same messages and the report the same records as writing it after the step's
-terms and records; the shield's shared footprint extents, the protocol's one encoder and the state
-dict give the values of the code they replace."""
+terms and records; the shield's shared footprint extents and the protocol's one encoder give the
+values of the code they replace."""
 
 from __future__ import annotations
 
@@ -152,16 +152,3 @@ def test_the_encoder_writes_json_dumps_bytes():
     assert encode_plain(msg) == want == encode_message(msg)
     odd = {"type": "step", "observation": np.array([1.0, np.nan], dtype=np.float32), "t": np.float64(2.0)}
     assert encode_plain(odd) == encode_message(odd) == b'{"type":"step","observation":[1.0,null],"t":2.0}\n'
-
-
-def test_the_state_dict_is_the_nested_comprehensions():
-    import scenarios
-    from scenarios.base import _FIELDS
-
-    core = scenarios.make_batched("zipper_v1", 2)
-    core.reset(seed=4)
-    for b in (0, 1):
-        vals = core._buf[b].tolist()
-        old = {r: {f: vals[k][i] for k, f in enumerate(_FIELDS[:6])} for i, r in enumerate(core.roles)}
-        new = core.world_state(b)
-        assert new == old and json.dumps(new) == json.dumps(old)
