@@ -134,7 +134,7 @@ def rss_response_one(world: Any, i: int, state: list, accel: float, lanes: Seque
     length, width = world.length[0].tolist(), world.width[0].tolist()
     head = world.heading  # cos / sin as footprint_corners takes them: of the (1, N) headings
     key = (head.tobytes(), length, width, lanes)
-    hit = _EXTENTS.get("last")
+    hit = EXTENTS_CACHE.get("last")
     if hit is not None and hit[0] is world and hit[1] == key and hit[2] == state:
         total, extents = hit[3], hit[4]  # another follower of the same world and state (A, then C)
     else:
@@ -143,7 +143,7 @@ def rss_response_one(world: Any, i: int, state: list, accel: float, lanes: Seque
         if total < 1e100:
             cos, sin = np.cos(head).tolist()[0], np.sin(head).tolist()[0]
             extents = lane_extents_one(x, y, cos, sin, length, width, lanes)
-        _EXTENTS["last"] = (world, key, [list(r) for r in state], total, extents)
+        EXTENTS_CACHE["last"] = (world, key, [list(r) for r in state], total, extents)
     if not total + abs(accel) < 1e100:  # False for nan, inf
         return None
     gap, j = leader_in_lane_one(extents, y, i, lanes)
@@ -155,7 +155,7 @@ def rss_response_one(world: Any, i: int, state: list, accel: float, lanes: Seque
 #: :func:`rss_response_one` computed, with what they are of (the world, its headings, dimensions and
 #: lanes, a copy of the state lists; the world is held until the next call): the followers of one
 #: world's step share them
-_EXTENTS: dict[str, tuple] = {}
+EXTENTS_CACHE: dict[str, tuple] = {}
 
 
 def shield_of(meta: Any) -> str | None:

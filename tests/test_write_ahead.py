@@ -119,18 +119,18 @@ def test_the_shared_extents_give_each_followers_own_response(cols, accel, gap):
     world = _World(x, y, h, v, length, width)
     state = [list(x), list(y), list(h), list(v)]
     cos, sin = np.cos(world.heading).tolist()[0], np.sin(world.heading).tolist()[0]
-    shield._EXTENTS.clear()
+    shield.EXTENTS_CACHE.clear()
     for i in range(len(x)):  # every follower of one world and state: the first computes, the others share
         g, j = lane_leader_one(x, y, cos, sin, length, width, i, shield.LANES)
         out, hit = rss_brake_one(g, v[i], v[j if j > 0 else 0], accel, standstill_gap=gap)
         assert shield.rss_response_one(world, i, state, accel, shield.LANES, gap) == (out, hit and out < accel)
-    assert shield._EXTENTS["last"][0] is world
+    assert shield.EXTENTS_CACHE["last"][0] is world
 
 
 def test_a_changed_state_or_world_is_not_shared():
     world = _World([0.0, 20.0], [-2.0, -2.0], [0.0, 0.0], [10.0, 0.0], [4.5, 4.5], [1.8, 1.8])
     state = [[0.0, 20.0], [-2.0, -2.0], [0.0, 0.0], [10.0, 0.0]]
-    shield._EXTENTS.clear()
+    shield.EXTENTS_CACHE.clear()
     near = shield.rss_response_one(world, 0, state, 1.0)
     assert near[1]  # 15.5 m behind a standing car at 10 m/s: the RSS brake
     state[0][1] = 500.0  # the same list, changed in place (and the world's array with it)
