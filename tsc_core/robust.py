@@ -72,14 +72,16 @@ depth of choices) that is
   max-min automaton: one with a duration-bounded node inside (``concurrent(seq(A for 1-2 s, B),
   C)``, ``concurrent(A for 2 s, seq(B, C))``), with a ``not`` inside, or with more than
   :data:`tsc_core.robust_nfa.MAX_STATES` states;
-- a ``not X`` where ``X`` is no window (``not seq(A, B)``, ``not choice(A, B)``; ``not not X`` is
-  read as ``X``, which has the same value on every interval, since stop 34);
+- a ``not X`` where ``X`` is no window (``not seq(A, B)``, ``not choice(A, B)``);
 
 and in a premise-consequence chart such a part in the history (read forward) or in the future
 or the consequence (read backward). Why: from weighted starts these need, per start, either a
 value that depends on the start's age inside a product of parts (a bound inside a concurrency)
 or a min over runs (a negated sequence or choice), so the starts do not merge into one clamp or
-one automaton's state values.
+one automaton's state values. A chart refused as written is read, where the pass covers that,
+as its negation normal form (:func:`tsc_core.robust_nnf.nnf`: ``not not X`` as ``X``, ``not
+choice`` as a concurrency of the negations, ``not concurrent`` as a choice; the same value on
+every interval), so the shapes above are those that remain after the rewrite.
 
 :func:`robustness_result` adds, in the same pass over the views, per-atom margins: at the sample
 that decided the value, and each atom's closest approach to its threshold over the trace
@@ -95,19 +97,12 @@ import numpy as np
 
 from .robust_meet import meet_fits, nfa_meet
 from .robust_nfa import by_identity, nfa_ok, nfa_transfer
+from .robust_nnf import is_window, nnf
 from .robust_scan import INF, sliding_min, window_node, window_not
 from .syntax import charts as C
 
-__all__ = [
-    "AtomMargin",
-    "DecisiveSample",
-    "RobustPass",
-    "RobustnessResult",
-    "plan",
-    "robustness_result",
-    "robustness_value",
-    "supported",
-]
+__all__ = ["AtomMargin", "DecisiveSample", "RobustPass", "RobustnessResult", "plan", "plan_chart", "robustness_result",
+           "robustness_value", "supported"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -125,8 +120,7 @@ def reverse(x: C.BasicChart) -> C.BasicChart:
     return x
 
 
-def _window_like(x) -> bool:
-    return isinstance(x, (C.Node, C.TrueChart)) or isinstance(x, C.Concurrent) and all(_window_like(p) for p in x.parts)
+_window_like = is_window  # a node, true, or a concurrency of only those
 
 
 def supported(x: C.BasicChart, point: bool = True) -> bool:
@@ -173,8 +167,20 @@ _PLANS: dict[int, tuple] = {}
 
 
 def plan(chart: C.Chart) -> str | None:
-    """:func:`_plan_of`, kept by the chart's identity (charts are frozen)."""
-    return by_identity(_PLANS, chart, _plan_of)
+    """:func:`_plan_of` of the chart, or of its :func:`tsc_core.robust_nnf.nnf` where it refuses the
+    chart as written (the same value on every interval; :func:`plan_chart` gives the chart read)."""
+    return plan_chart(chart)[0]
+
+
+def plan_chart(chart: C.Chart) -> tuple[str | None, C.Chart]:
+    """(:func:`plan`, the chart the pass reads: ``chart`` or its rewrite), kept by identity."""
+    return by_identity(_PLANS, chart, _plan_nnf)
+
+
+def _plan_nnf(chart: C.Chart) -> tuple[str | None, C.Chart]:
+    how = _plan_of(chart)
+    alt = chart if how is not None else nnf(chart)
+    return (how, chart) if alt is chart else (_plan_of(alt), alt)
 
 
 def _plan_of(chart: C.Chart) -> str | None:
@@ -371,7 +377,7 @@ def robustness_value(compiled, margins: list[np.ndarray], fallback: Callable | N
     margins)``, the bisection as :mod:`tsc_core.semantics.monitor` passes it (this module imports nothing of
     the monitors), and without a fallback raises ValueError naming the chart.
     """
-    how = plan(compiled.chart)
+    how, chart = plan_chart(compiled.chart)
     if how is None or not margins:
         if fallback is None:
             raise ValueError(f"chart {getattr(compiled.chart, 'name', '') or compiled.chart!r}: the single pass does not"
@@ -379,11 +385,11 @@ def robustness_value(compiled, margins: list[np.ndarray], fallback: Callable | N
         return fallback(compiled, margins)
     rows = [np.asarray(m, dtype=float) for m in margins]
     if all(r.ndim == 1 for r in rows) and len({len(r) for r in rows}) == 1:  # one trace: no copy
-        return _value_one(compiled.chart, how, compiled.node_names, rows, compiled.dt)
+        return _value_one(chart, how, compiled.node_names, rows, compiled.dt)
     marg = np.stack(rows, axis=-2)  # (..., k, n)
     if marg.ndim == 2:
-        return _value_one(compiled.chart, how, compiled.node_names, marg, compiled.dt)
-    return np.array([_value_one(compiled.chart, how, compiled.node_names, row, compiled.dt) for row in marg])
+        return _value_one(chart, how, compiled.node_names, marg, compiled.dt)
+    return np.array([_value_one(chart, how, compiled.node_names, row, compiled.dt) for row in marg])
 
 
 # ---------------------------------------------------------------------------------------------

@@ -10,8 +10,9 @@ from __future__ import annotations
 import copy
 from collections import deque
 
-from .robust import _window_like, plan, supported
+from .robust import _window_like, plan, plan_chart, supported
 from .robust_nfa import NfaStream
+from .robust_nnf import nnf
 from .robust_online_band import BoundedPC, bounded_ok
 from .robust_online_pc import (
     CoFalse,
@@ -216,7 +217,8 @@ class OnlineRobustness:
     from the weighted starts, once per subset of each clause of the negated consequence; with a
     bounded window as the consequence :class:`tsc_core.robust_online_band.BoundedPC` keeps the
     starts in bands by age. Not covered: the shapes :func:`online_pc_supported`'s docstring lists, and charts the offline pass
-    leaves to the bisection. The value after
+    leaves to the bisection (a chart refused as written is read, as offline, as its negation normal
+    form where that is covered: :mod:`tsc_core.robust_nnf`). The value after
     each sample equals :func:`robustness_value` of the prefix (``-inf`` before the first sample).
     Work per sample: a few float comparisons per node, amortised (a duration bound is a window of
     clamps or segments on two stacks, a sliding minimum on a monotone queue), independent of the
@@ -225,7 +227,10 @@ class OnlineRobustness:
     """
 
     def __init__(self, compiled) -> None:
-        if plan(compiled.chart) != "forward" and not online_pc_supported(compiled.chart):
+        how, chart = plan_chart(compiled.chart)  # the chart as written, or its rewrite (robust_nnf)
+        if how != "forward":
+            chart = next((x for x in (compiled.chart, nnf(compiled.chart)) if online_pc_supported(x)), None)
+        if chart is None:
             raise NotImplementedError(
                 f"chart {compiled.name!r}: online robustness covers basic charts read forward"
                 f" (tsc_core.robust.plan gives {plan(compiled.chart)!r}) and the premise-consequence charts"
@@ -234,18 +239,18 @@ class OnlineRobustness:
                 " consequence without them, its nodes and negated parts under choice and concurrency, or one"
                 " window with any bounds or its negation)"
             )
-        self.compiled = compiled
+        self.compiled, self._chart = compiled, chart
         self.index = {name: j for j, name in enumerate(compiled.node_names)}
         self.reset()
 
     def reset(self) -> None:
-        self._root = self._build(self.compiled.chart, True)
+        self._root = self._build(self._chart, True)
         self.value = -INF
 
     def __deepcopy__(self, memo: dict) -> OnlineRobustness:
         """A copy of the state (the streams); the compiled chart is shared."""
         out = OnlineRobustness.__new__(OnlineRobustness)
-        out.compiled, out.index, out.value = self.compiled, self.index, self.value
+        out.compiled, out._chart, out.index, out.value = self.compiled, self._chart, self.index, self.value
         out._root = copy.deepcopy(self._root, memo)
         return out
 

@@ -1,0 +1,69 @@
+"""Negations pushed down (De Morgan) for the single pass: a chart with the same value on every interval.
+
+On one interval ``[b, e)`` the semantics (``DESIGN.md`` sec. 2) reads ``choice`` as or,
+``concurrent`` as and and ``not`` as not, and the robustness (:mod:`tsc_core.robust`'s contract)
+as max, min and minus. So on every interval
+
+- ``not not X`` has the value of ``X`` (``-(-r) == r``);
+- ``not choice(A, B)`` that of ``concurrent(not A, not B)`` (``-max(a, b) == min(-a, -b)``);
+- ``not concurrent(A, B)`` that of ``choice(not A, not B)`` (``-min(a, b) == max(-a, -b)``),
+
+and each holds exactly on floats, ``+-inf`` included: negation is exact and max / min only pick
+one of their inputs (only the sign of a zero result may differ, which the contract leaves open,
+and NaN margins are outside it). Sequences keep their switching points, so a rewrite inside a
+part of a sequence, or of a premise-consequence chart's history, future or consequence, leaves
+the chart's value unchanged.
+
+:func:`nnf` applies the rules at every depth, keeping as they are the negations the pass reads
+directly: ``not W`` with ``W`` a window (a node, ``true``, or a concurrency of only those; from
+weighted starts :func:`tsc_core.robust_scan.window_not`), and ``not seq(..)`` (no rule applies;
+the sequence's own parts are rewritten). :func:`tsc_core.robust.plan` reads the rewritten chart
+only where it refuses the chart as written, so the charts the pass read before keep their values
+bit for bit and their cost. What the rewrite adds: a ``not`` that lands on a concurrency's part
+or a choice's part with both ends free and vanishes there or becomes a window's negation (``not
+choice(not A, not seq(B, C))`` is ``concurrent(A, seq(B, C))``, a max-min automaton;
+``concurrent(not not seq(A, B), C)`` one too; ``not concurrent(not seq(A, B), C)`` is
+``choice(seq(A, B), not C)``). What it does not: ``not choice(A, B)`` with both ends free becomes
+``concurrent(not A, not B)``, a concurrency with a ``not`` inside, which the pass still leaves to
+the bisection.
+"""
+
+from __future__ import annotations
+
+from .syntax import charts as C
+
+__all__ = ["is_window", "nnf"]
+
+
+def is_window(x) -> bool:
+    """A node, ``true``, or a concurrency of only those (one node for the pass)."""
+    return isinstance(x, (C.Node, C.TrueChart)) or isinstance(x, C.Concurrent) and all(is_window(p) for p in x.parts)
+
+
+def nnf(x):
+    """``x`` with its negations pushed down as far as the rules above go (the same value on every
+    interval; a premise-consequence chart part by part). Returns ``x`` itself where nothing changes."""
+    if isinstance(x, C.PremiseConsequence):
+        h, f, c = nnf(x.history), nnf(x.future), nnf(x.consequence)
+        same = h is x.history and f is x.future and c is x.consequence
+        return x if same else C.PremiseConsequence(h, f, c)
+    if isinstance(x, C.Not):
+        return _negated(x.part, x)
+    if isinstance(x, (C.Seq, C.Choice, C.Concurrent)):
+        parts = tuple(nnf(p) for p in x.parts)
+        return x if all(a is b for a, b in zip(parts, x.parts)) else type(x)(parts)
+    return x
+
+
+def _negated(y, orig):
+    """The rewritten ``not y`` (``orig``: that chart as written, returned where nothing changes)."""
+    if isinstance(y, C.Not):
+        return nnf(y.part)
+    if is_window(y):
+        return orig
+    if isinstance(y, C.Choice):
+        return C.Concurrent(tuple(_negated(p, C.Not(p)) for p in y.parts))
+    if isinstance(y, C.Concurrent):
+        return C.Choice(tuple(_negated(p, C.Not(p)) for p in y.parts))
+    inner = nnf(y)  # a sequence: the negation stays, its parts are rewritten
+    return orig if inner is y else C.Not(inner)
