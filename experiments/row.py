@@ -7,9 +7,9 @@ phantom stops / collision worlds, B stopping early for good: collision worlds, s
 
 from __future__ import annotations
 
+import argparse
 import json
 import re
-import sys
 from pathlib import Path
 
 
@@ -37,7 +37,16 @@ def row(folder: str) -> str:
     return f"| {folder} | {test} | {stress} | {mix} | {early} | {stand} |"
 
 
-if __name__ == "__main__":
-    print("| run | test rule / script | stress: by A/C / phantom | mix: phantom / coll worlds | early stop: coll worlds | standing B / A |")
-    for f in sys.argv[1:]:
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("folders", nargs="+", help="checkpoint folders evaluated by snap_eval.sh and more_eval.sh")
+    args = ap.parse_args(argv)
+    print("| run | test rule / script | stress: by A/C / phantom | mix: phantom / coll worlds | early stop: coll worlds"
+          " | standing B / A |")
+    for f in args.folders:
         print(row(f))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
