@@ -1,0 +1,39 @@
+"""The chart-taught zipper traffic shipped beside the default (examples/chart_taught_zipper_v1):
+what taught it is on record and true of its metadata (DESIGN.md sec. 8: no scripted driver,
+demonstration, cloning term or training shield), its reward spec is the charts' and passes the
+reward check's inputs, and the bench drives it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EX = ROOT / "examples" / "chart_taught_zipper_v1"
+
+
+@pytest.mark.parametrize("role", ["a", "c"])
+def test_taught_by_the_charts_alone(role):
+    meta = json.loads((EX / role / "meta.json").read_text())
+    cfg = meta["config"]
+    assert meta["scenario"] == "zipper_v1" and meta["role"] == role
+    assert cfg["guide"] is None and cfg.get("training_shield") is None
+    assert "chart rewards alone" in meta["training"]["taught_by"]
+    terms = [t.strip() for t in cfg["reward"]["text"].split(";")]
+    assert all(t.split("=", 1)[1].startswith("zipper_") for t in terms)  # every term pays a chart
+    assert f"{role}=zipper_pace_{role}*0.05:cost" in terms
+    assert cfg["scenario_params"]["collision_penalty"] == 300
+
+
+def test_the_bench_drives_it(tmp_path, capsys):
+    from tscbench.cli import main
+
+    out = tmp_path / "r"
+    status = main(["run", "zipper_v1", "--controller", "compliant", "--agents", str(EX), "--no-shield", "--episodes", "1",
+                   "--seed", "4242", "--out", str(out), "--quiet"])
+    assert status == 0, capsys.readouterr().err[-2000:]
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["summary"]["compliant"] == 1 and rep["summary"]["collisions_caused_by"] == {}
+    assert "chart_taught_zipper_v1" in json.dumps(rep["meta"])
