@@ -99,8 +99,8 @@ def reset_observation_scales(core: Any, roles: Sequence[str], heading_scale: flo
         obs = np.asarray(first[role], dtype=np.float64)
         big = np.abs(obs).max(axis=0) if obs.size else np.zeros(len(base))
         need = big / RESET_BOUND
-        raised = np.where(need > base, 2.0 ** np.ceil(np.log2(np.maximum(need, 1e-300))), base)
-        out[role] = np.maximum(base, raised)
+        # 2 ** ceil(log2(need)) >= need > base where raised, so the scale never falls below the name's
+        out[role] = np.where(need > base, 2.0 ** np.ceil(np.log2(np.maximum(need, 1e-300))), base)
     return out
 
 
