@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from report_compare import without_times
 
 from bench.config import BenchConfig, BenchError
 from bench.run import run_bench
@@ -33,12 +34,6 @@ class Jerky:
 """
 
 
-def _strip(o):
-    if isinstance(o, dict):
-        return {k: _strip(v) for k, v in o.items() if k not in ("wall_s", "created", "run")}
-    if isinstance(o, list):
-        return [_strip(v) for v in o]
-    return o
 
 
 def report(tmp_path: Path, name: str, lockstep: int, controller: str, episodes: int = 4, sweep=None, **kw) -> dict:
@@ -51,9 +46,9 @@ def report(tmp_path: Path, name: str, lockstep: int, controller: str, episodes: 
 
 def same(tmp_path: Path, controller: str, ks=(1, 3), **kw) -> dict:
     docs = [report(tmp_path, f"k{k}", k, controller, **kw) for k in ks]
-    first = _strip(docs[0])
+    first = without_times(docs[0])
     for k, doc in zip(ks[1:], docs[1:]):
-        assert _strip(doc) == first, f"--lockstep {k} differs from --lockstep {ks[0]}"
+        assert without_times(doc) == first, f"--lockstep {k} differs from --lockstep {ks[0]}"
     return docs[0]
 
 
@@ -130,6 +125,6 @@ def test_falsify_batches_in_lockstep_give_the_same_search_on_one_core(tmp_path, 
         main(["falsify", "zipper_v1", "--controller", "builtin:cut_in", "--agents", "builtin", "--param", "episode_time=3",
               "--budget", "9", "--popsize", "4", "--seed", "2", "--lockstep", str(k), "--out", str(out), "--quiet"])
         cores.append(list(widths))
-        docs.append(_strip(json.loads((out / "falsify.json").read_text())))
+        docs.append(without_times(json.loads((out / "falsify.json").read_text())))
     assert cores == [[1], [3], [4]]  # one core per process, min(K, batch) worlds wide
     assert docs[0]["evaluations"] == 9 and docs[0] == docs[1] == docs[2]

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from report_compare import without_times
 
 import agents.shield as shield
 from bench.config import BenchConfig
@@ -42,12 +43,6 @@ for line in sys.stdin:
 """
 
 
-def _strip(o):
-    if isinstance(o, dict):
-        return {k: _strip(v) for k, v in o.items() if k not in ("wall_s", "created", "run")}
-    if isinstance(o, list):
-        return [_strip(v) for v in o]
-    return o
 
 
 def _report(tmp_path: Path, name: str, ahead: bool, controller: str, monkeypatch, **kw) -> dict:
@@ -55,7 +50,7 @@ def _report(tmp_path: Path, name: str, ahead: bool, controller: str, monkeypatch
     cfg = BenchConfig(scenario="zipper_v1", controller=controller, episodes=kw.pop("episodes", 2), seed=5,
                       params={"episode_time": 1.0}, **kw)
     run_bench(cfg, tmp_path / name, quiet=True, plots="none")
-    return _strip(json.loads((tmp_path / name / "report.json").read_text()))
+    return without_times(json.loads((tmp_path / name / "report.json").read_text()))
 
 
 def test_the_program_reads_the_same_messages_and_the_report_is_the_same(tmp_path, monkeypatch):
