@@ -29,9 +29,10 @@ are one table lookup per step, grouped per (chart, kind) as before the spec exis
 Single world: :meth:`RewardTerms.compute_one` is :meth:`RewardTerms.compute` of world 0 of a
 ``B = 1`` core on Python floats (the same operations in the same order), returning lists. The
 general terms' levels there come from :meth:`RewardTerms._levels_one`: the views' values and
-margins combined from the atoms' on floats (:func:`_view_one`, ``np.minimum`` / ``np.maximum``
-semantics kept: the first nan wins, the second operand on ties), ``progress_reward`` and the hold
-bonus on floats (``np.tanh`` on the float); ``tests/test_single_world.py`` and
+margins combined from the atoms' on floats (:mod:`scenarios.reward_one`: flat trees, each view
+evaluated only where a term reads it; ``np.minimum`` / ``np.maximum`` semantics kept: the first nan
+wins, the second operand on ties), ``progress_reward`` and the hold bonus on floats (``np.tanh`` on
+the float); ``tests/test_single_world.py`` and
 ``tests/test_reward_levels_one.py`` compare both paths bit for bit.
 """
 
@@ -45,10 +46,10 @@ import numpy as np
 
 from tsc_core.evaluation.recorded import view_columns
 from tsc_core.evaluation.rewards import ProgressTable, RewardError, paper_stage_values, progress_reward, progress_table
-from tsc_core.syntax.view_syntax import And, BoolConst, Not, Or
 
 from .bundle import paper_table
 from .reward_adversary import adversary_plan
+from .reward_one import LazyViews, as_int_list, as_list, float_getter, int_getter, view_tree
 from .reward_resolve import resolve_chart_terms
 from .reward_spec import ChartTerm, RewardSpec, RewardSpecError
 
@@ -159,7 +160,7 @@ class RewardTerms:
         self._adv_run = np.full_like(self._level, np.inf)
         self._adv_next = self._adv_run.copy()
         # the single-world path: float tables as lists, safety terms as (row, flag, vehicle, -penalty)
-        self._plain_one = [(c, is_paper, _as_list(tab), rows) for c, is_paper, tab, rows in self._plain]
+        self._plain_one = [(c, is_paper, as_list(tab), rows) for c, is_paper, tab, rows in self._plain]
         self._saf_one = [(row, int(s_), int(i), float(pen))
                          for row, s_, i, pen in zip(saf_rows, self._saf_s, self._saf_i, self._saf_pen[:, 0].tolist())]
         self._period = int(p.reward_period)
@@ -211,8 +212,9 @@ class RewardTerms:
         return out
 
     def _init_one(self) -> None:
-        """The general terms' plans for :meth:`_levels_one`: per term (kind, tables as lists where
-        float64 arrays, the views as trees over positions in the atoms read per sample)."""
+        """The general terms' plans for :meth:`_levels_one`: per term (kind, its tables as bound
+        getters (:func:`scenarios.reward_one.float_getter`), the views as flat trees over positions
+        in the atoms read per sample (:func:`scenarios.reward_one.view_tree`), the hold bits last first)."""
         cols: dict[int, int] = {}  # atom column -> position in the per-sample lists
         views: dict[int, int] = {}  # chart column -> position in the per-sample view list
         self._view_trees: list[tuple] = []
@@ -220,7 +222,7 @@ class RewardTerms:
         for g in self._general:
             t = g.term
             if t.eq3:
-                plans.append((0, _as_list(g.table), g.column, None, None, t, -1, ()))
+                plans.append((0, float_getter(as_list(g.table)), g.column, None, None, t, -1, ()))
                 continue
             if t.adversary:
                 plans.append((2, None, g.column, None, None, t, -1, g.plan))
@@ -233,62 +235,64 @@ class RewardTerms:
                         cols.setdefault(j, len(cols))
                     pos = {a: cols[j] for a, j in zip(g.atoms, g.cols.tolist())}
                     views[g.column] = len(self._view_trees)
-                    self._view_trees.append(tuple(_view_tree(vw.expr, pos) for vw in g.compiled.views))
+                    self._view_trees.append(tuple(view_tree(vw.expr, pos) for vw in g.compiled.views))
                 v = views[g.column]
-            plans.append((1, _as_list(table.value), g.column, _as_int_list(table.needed) if t.shaping else None,
-                          float(table.stage), t, v, g.hold_bits))
+            needed = int_getter(as_int_list(table.needed)) if t.shaping else None
+            plans.append((1, float_getter(as_list(table.value)), g.column, needed, float(table.stage), t, v,
+                          g.hold_bits[::-1]))
         self._plans_one = plans
         self._one_cols = np.array(list(cols), dtype=np.intp)
 
-    def _levels_one(self, core: Any) -> list[float]:
+    def _levels_one(self, core: Any, state: list | None = None, letters: list | None = None) -> list[float]:
         """:meth:`_levels` of world 0 of a ``B = 1`` core as a list of floats (same operations in
-        the same order)."""
-        state, letters = core.monitors.state[0], core.letters[0]
-        vv_all = vm_all = None
+        the same order; each view evaluated only where a term reads it, once per sample).
+        ``state`` / ``letters``: the monitors' states and the letters of world 0 as lists, where the
+        caller has them."""
+        if state is None:
+            state, letters = core.monitors.state[0].tolist(), core.letters[0].tolist()
+        lazy = None
         if len(self._one_cols):
             vals = core.atom_values[0].take(self._one_cols).tolist()
             mars = core.margins[0].take(self._one_cols).tolist()
-            vv_all, vm_all = [], []
-            for trees in self._view_trees:
-                vv, vm = [], []
-                for tree in trees:
-                    b, m = _view_one(tree, vals, mars)
-                    vv.append(b)
-                    vm.append(m)
-                vv_all.append(vv)
-                vm_all.append(vm)
+            lazy = [LazyViews(trees, vals, mars) for trees in self._view_trees]
         out = []
         row = None
-        for k, (kind, tab, column, needed, stage, t, v, hold_bits) in enumerate(self._plans_one):
+        for k, (kind, at, column, needed, stage, t, v, hold_rev) in enumerate(self._plans_one):
             if kind == 0:
-                out.append(_at(tab, int(letters[column])))
+                out.append(at(letters[column]))
                 continue
-            if kind == 2:  # :adversary (hold_bits: its plan); np.minimum on floats (no nan here)
+            if kind == 2:  # :adversary (hold_rev: its plan); np.minimum on floats (no nan here)
                 row = core.margins[0].tolist() if row is None else row
-                inv, fin = hold_bits.sample_one(row)
+                inv, fin = hold_rev.sample_one(row)
                 run = float(self._adv_run[k, 0])
                 run = inv if inv < run else run
                 self._adv_next[k, 0] = run
                 out.append(fin if fin < run else run)
                 continue
-            st = int(state[column])
-            value = _at(tab, st)
+            st = state[column]
+            value = at(st)
             level = value
             if v >= 0:
-                vv, vm = vv_all[v], vm_all[v]
+                views = lazy[v]
                 if t.shaping:  # tsc_core.evaluation.rewards.progress_reward on floats
-                    need = _at_int(needed, st)
+                    need = needed(st)
                     rho = math.inf
-                    for j, m in enumerate(vm):
-                        if need >> j & 1:
-                            rho = rho if (rho < m or rho != rho) else m  # np.minimum(rho, m)
+                    j, n_views = 0, len(views.trees)
+                    while need and j < n_views:  # the needed views in order (np.minimum(rho, m) of their margins)
+                        if need & 1:
+                            m = views.get(j)[1]
+                            rho = rho if (rho < m or rho != rho) else m
+                        need >>= 1
+                        j += 1
                     bonus = float(np.tanh(rho / t.scale)) if math.isfinite(rho) else 0.0
                     level = value + t.shaping * stage * bonus if value >= 0 else value
-                if t.hold:
+                if t.hold:  # the margin of the latest node (in sequence order) whose view holds
                     rho = math.nan
-                    for bit in hold_bits:
-                        if vv[bit]:
-                            rho = vm[bit]
+                    for bit in hold_rev:
+                        b, m = views.get(bit)
+                        if b:
+                            rho = m
+                            break
                     ok = value >= 0 and math.isfinite(rho)
                     level = level + (t.hold * float(np.tanh(rho / t.hold_scale)) if ok else 0.0)
             if t.accept:
@@ -364,7 +368,7 @@ class RewardTerms:
         for row, w in self._weighted:
             T[row] = w * T[row]
         if self._general:  # the bonuses' levels on floats
-            before, level = self._level[:, 0].tolist(), self._levels_one(core)
+            before, level = self._level[:, 0].tolist(), self._levels_one(core, state, letters)
             for k, g in enumerate(self._general):
                 w = g.term.weight
                 if g.term.adversary:
@@ -391,95 +395,3 @@ def _target(sc: Any, role: str, t: ChartTerm) -> str:
         raise RewardSpecError(f"chart reward {t.to_text()!r} of {role}: the adversary pay mode works against the role"
                               f" under test of {sc.id} ({rut}), which must be another role")
     return rut
-
-
-def _at(tab: Any, k: int) -> float:
-    """``tab[k]`` as a float64 (a list, an on-demand table's ``at``, or a table indexed by an array,
-    as the batched path reads it: the same float)."""
-    if type(tab) is list:
-        return tab[k]
-    if getattr(tab, "dtype", None) is np.float64 and hasattr(tab, "at"):  # tsc_core.evaluation.rewards' on-demand values
-        return tab.at(k)
-    return float(np.asarray(tab[np.array([k])], dtype=np.float64)[0])
-
-
-def _at_int(tab: Any, k: int) -> int:
-    """``tab[k]`` as an int (a list, an int64 on-demand table's ``at``, or an int64 array)."""
-    if type(tab) is list:
-        return tab[k]
-    if getattr(tab, "dtype", None) is np.int64 and hasattr(tab, "at"):  # tsc_core.evaluation.rewards' on-demand values
-        return tab.at(k)
-    return int(tab[np.array([k])][0])
-
-
-def _view_tree(expr: Any, pos: dict) -> tuple:
-    """A view's expression as a tree over positions in the atom lists: ``(0, position)`` an atom,
-    ``(1, value, margin)`` a constant, ``(2, child)`` a negation, ``(3, children)`` a conjunction,
-    ``(4, children)`` a disjunction, ``(5, positions)`` / ``(6, positions)`` a conjunction /
-    disjunction of atoms only."""
-    if isinstance(expr, BoolConst):
-        return (1, bool(expr.value), math.inf if expr.value else -math.inf)
-    if isinstance(expr, Not):
-        return (2, _view_tree(expr.arg, pos))
-    if isinstance(expr, (And, Or)):
-        if all(not isinstance(a, (BoolConst, Not, And, Or)) for a in expr.args):  # of atoms only
-            return (5 if isinstance(expr, And) else 6, tuple(pos[a] for a in expr.args))
-        return (3 if isinstance(expr, And) else 4, tuple(_view_tree(a, pos) for a in expr.args))
-    return (0, pos[expr])
-
-
-def _view_one(tree: tuple, vals: list, mars: list) -> tuple[bool, float]:
-    """Value and margin of a view tree (:func:`_view_tree`) for one world, as ``View.evaluate``
-    combines them: and / or of the values, ``np.minimum`` / ``np.maximum`` of the margins left to
-    right (the first operand if it is nan or strictly wins, else the second), negation."""
-    kind = tree[0]
-    if kind == 0:
-        j = tree[1]
-        return vals[j], mars[j]
-    if kind >= 5:
-        first, *rest = tree[1]
-        v, m = vals[first], mars[first]
-        if kind == 5:
-            for j in rest:
-                pm = mars[j]
-                v = v and vals[j]
-                m = m if (m < pm or m != m) else pm
-        else:
-            for j in rest:
-                pm = mars[j]
-                v = v or vals[j]
-                m = m if (m > pm or m != m) else pm
-        return v, m
-    if kind == 1:
-        return tree[1], tree[2]
-    if kind == 2:
-        b, m = _view_one(tree[1], vals, mars)
-        return not b, -m
-    parts = tree[1]
-    v, m = _view_one(parts[0], vals, mars)
-    if kind == 3:
-        for p in parts[1:]:
-            pv, pm = _view_one(p, vals, mars)
-            v = v and pv
-            m = m if (m < pm or m != m) else pm
-    else:
-        for p in parts[1:]:
-            pv, pm = _view_one(p, vals, mars)
-            v = v or pv
-            m = m if (m > pm or m != m) else pm
-    return v, m
-
-
-def _as_int_list(tab: Any) -> Any:
-    """An int64 table as a list of ints (``_at_int`` then reads ``tab[k]``: the same int as
-    ``int(tab[np.array([k])][0])``); other tables as they are."""
-    if isinstance(tab, np.ndarray) and tab.dtype == np.int64 and tab.ndim == 1:
-        return tab.tolist()
-    return tab
-
-
-def _as_list(tab: Any) -> Any:
-    """A float64 table as a list of floats (indexed by an int per step); other tables as they are."""
-    if isinstance(tab, np.ndarray) and tab.dtype == np.float64 and tab.ndim == 1:
-        return tab.tolist()
-    return tab
