@@ -9,17 +9,20 @@ CPU time (``/proc/PID/stat``; the exec case) and the wall time of the episodes (
 episode's offline checks; no start-up, no report), and prints the ratios. The two variants' episode
 records must be equal (``report.json``'s episode objects apart from the wall time), else it fails.
 
-The old variant undoes, in this process, what stop 34 changed on the per-step path:
+The old variant undoes, in this process, what stops 34 and 35 changed on the per-step path:
 
 - ``write_ahead``: the exec program's next ``step`` written after the step's reward terms, records
   and the traffic's next actions (:attr:`bench.run.EpisodeRunner.write_ahead` False);
 - ``encoder``: ``json.dumps`` with the protocol's options per message (a new encoder each call);
 - ``shield``: each shielded follower computes the world's footprint extents itself;
-- ``needed``: the shaping terms' needed-bits tables read as int64 arrays per step;
+- ``views`` (stop 35): the reward terms' single-world levels of :data:`BASE` (``git show``): every
+  view tree evaluated recursively per sample, the tables read through ``_at`` (this replaces stop
+  34's ``needed``, which that code includes);
 - each of the further changes listed in :data:`OLD` (a function of this script that restores it).
 
 ``--only NAME`` (repeatable) undoes only those in the old variant (the others stay new), to see
 what each one is worth. CPU time is the measure on a shared machine; wall times are printed too.
+``--terms`` times the reward terms' ``compute_one`` inside whole episodes, old and new (stop 35).
 ``--parts N`` times each changed piece alone instead (old and new in tight loops on one mid-episode
 state; the shield: its two followers of one step), which a loaded machine disturbs less.
 """
@@ -79,19 +82,55 @@ def _old_shield():
     return lambda: setattr(shield, "rss_response_one", new)
 
 
-def _old_needed(runner):
-    import numpy as np
+#: the tree before stop 35's changes (the old variants below load its modules)
+BASE = "ce2c368"
 
+
+def _base_module(name: str):
+    """Module ``name`` (``scenarios.reward_terms``) as it was at :data:`BASE` (``git show``), loaded
+    beside the current one (its relative imports resolve to the current package)."""
+    import importlib.util
+    import subprocess
+    import sys
+    import tempfile
+
+    key = f"{name}__base"
+    if key in sys.modules:
+        return sys.modules[key]
+    src = subprocess.check_output(["git", "show", f"{BASE}:{name.replace('.', '/')}.py"], cwd=ROOT, text=True)
+    path = Path(tempfile.mkdtemp(prefix="step_cost_")) / (name.rsplit(".", 1)[1] + ".py")
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location(key, path)
+    mod = importlib.util.module_from_spec(spec)
+    mod.__package__ = name.rsplit(".", 1)[0]
+    sys.modules[key] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _old_views(runner):
+    """The reward terms' single-world levels as at :data:`BASE` (view trees evaluated recursively,
+    every view of a chart per sample, tables read through ``_at``)."""
+    from scenarios.reward_terms import RewardTerms
+
+    old = _base_module("scenarios.reward_terms").RewardTerms
     rt = runner.core._rt
-    new = rt._plans_one
-    rt._plans_one = [p[:3] + ((np.array(p[3], dtype=np.int64) if isinstance(p[3], list) else p[3]),) + p[4:]
-                     for p in new]
-    return lambda: setattr(rt, "_plans_one", new)
+    names = ("_init_one", "_levels_one", "compute_one")
+    new = {n: vars(RewardTerms)[n] for n in names}
+    for n in names:
+        setattr(RewardTerms, n, vars(old)[n])
+    rt._init_one()
+
+    def undo():
+        for n in names:
+            setattr(RewardTerms, n, new[n])
+        rt._init_one()
+    return undo
 
 
 #: name -> a function that restores the old path in this process and returns its undo
-OLD = {"write_ahead": _old_write_ahead, "encoder": _old_encoder, "shield": _old_shield, "needed": _old_needed}
-NEEDS_RUNNER = {"needed"}
+OLD = {"write_ahead": _old_write_ahead, "encoder": _old_encoder, "shield": _old_shield, "views": _old_views}
+NEEDS_RUNNER = {"views"}
 
 
 def parts(n: int) -> None:
@@ -124,12 +163,12 @@ def parts(n: int) -> None:
         rt.compute_one(core, flags)
 
     def shield_pair():  # the two shielded followers (a, c) of one step's state, as drive_ahead asks them
-        shield._EXTENTS.clear()
+        shield.EXTENTS_CACHE.clear()
         st = [list(r) for r in state]
         for i in (0, 2):
             shield.rss_response_one(core, i, st, 1.0)
 
-    cases = [("encoder", lambda: encode_plain(msg)), ("shield", shield_pair), ("needed", terms)]
+    cases = [("encoder", lambda: encode_plain(msg)), ("shield", shield_pair), ("views", terms)]
     print(f"{'piece':12s} {'old us':>8s} {'new us':>8s} {'new/old':>8s}")
     for name, fn in cases:
         best = {"old": float("inf"), "new": float("inf")}
@@ -146,6 +185,51 @@ def parts(n: int) -> None:
                     if undo:
                         undo()
         print(f"{name:12s} {best['old'] * 1e6:8.2f} {best['new'] * 1e6:8.2f} {best['new'] / best['old']:8.3f}")
+
+
+def terms_in_episodes(episodes: int) -> None:
+    """``--terms``: :meth:`scenarios.reward_terms.RewardTerms.compute_one` timed inside whole episodes
+    (``builtin:compliant``, the checkpoint traffic), the old (:func:`_old_views`) and the new variant
+    alternating episode by episode: process CPU per call (its cost depends on the monitors' states,
+    which one mid-episode state of ``--parts`` does not show)."""
+    from bench.config import BenchConfig
+    from bench.run import EpisodeRunner
+    from scenarios.reward_terms import RewardTerms
+
+    runner = EpisodeRunner(BenchConfig(scenario="zipper_v1", controller="builtin:compliant", episodes=episodes))
+    acc, calls, cur = {"old": 0.0, "new": 0.0}, {"old": 0, "new": 0}, ["new"]
+
+    def timed(fn):
+        def compute_one(self, core, flags):
+            c0 = time.process_time()
+            out = fn(self, core, flags)
+            acc[cur[0]] += time.process_time() - c0
+            calls[cur[0]] += 1
+            return out
+        return compute_one
+
+    runner.run(0)
+    recs = {}
+    try:
+        for k in range(1, episodes + 1):
+            for variant in ("old", "new") if k % 2 else ("new", "old"):
+                undo = _old_views(runner) if variant == "old" else None
+                keep = vars(RewardTerms)["compute_one"]
+                RewardTerms.compute_one = timed(keep)
+                cur[0] = variant
+                try:
+                    recs[variant] = _record_json(runner.run(k))
+                finally:
+                    RewardTerms.compute_one = keep
+                    if undo:
+                        undo()
+            if recs["old"] != recs["new"]:
+                raise SystemExit(f"episode {k}: the old and the new variant's records differ")
+    finally:
+        runner.close()
+    for v in acc:
+        print(f"{v:4s} {acc[v] / calls[v] * 1e6:7.1f} us per compute_one ({calls[v]} calls)")
+    print(f"new / old {acc['new'] / acc['old']:.3f} (records equal: yes)")
 
 
 def _child_cpu(runner) -> float:
@@ -177,8 +261,15 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--parts", type=int, default=0, metavar="N",
                     help="instead: each changed piece alone, old and new, N calls per round (e.g. 2000)")
+    ap.add_argument("--terms", action="store_true",
+                    help="instead: the reward terms' compute_one timed inside --episodes episodes, old and new")
     args = ap.parse_args()
     os.chdir(ROOT)  # (the exec spec's path is relative to the checkout)
+    if args.terms:
+        print("load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+        terms_in_episodes(args.episodes)
+        print("load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
+        return
     if args.parts:
         print("load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
         parts(args.parts)
