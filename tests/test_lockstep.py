@@ -87,6 +87,14 @@ def test_checkpoint_traffic_with_its_shield(tmp_path):
     same(tmp_path, "builtin:compliant", ks=(1, 4), episodes=4, agents=None)
 
 
+def test_bundled_exec_controller_with_checkpoint_traffic(tmp_path):
+    # issue 24's target case: the bundled exec program, the shipped A and C with their shield; K = 1 is the
+    # single-world path (write-ahead, the scalar reward terms), K > 1 the batched core; 8 s episodes
+    example = ROOT / "examples" / "zipper_b_controller.py"
+    same(tmp_path, f"exec:{sys.executable} {example}", ks=(1, 3, 5), episodes=5, agents=None,
+         params={"episode_time": 8.0})
+
+
 def test_sweep_cells_of_different_lengths(tmp_path):
     doc = same(tmp_path, "builtin:compliant", ks=(1, 2), episodes=3, params={}, sweep={"episode_time": [2.0, 3.0]})
     assert len(doc["episodes"]) == 6
