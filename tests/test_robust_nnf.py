@@ -25,7 +25,7 @@ from test_robust_pass import MARGIN, SCALE, SETTINGS, big_charts, compiled, time
 
 from tsc_core import robust as R
 from tsc_core import robust_online as RO
-from tsc_core.robust_nnf import is_window, nnf
+from tsc_core.robust_nnf import is_window, nnf, normal
 from tsc_core.semantics.monitor import robustness
 from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq, iter_nodes
 
@@ -64,7 +64,7 @@ def test_covered_charts_are_read_as_written(chart):
     if as_written(chart) is not None:
         assert read is chart and how == as_written(chart)
     else:
-        assert read == nnf(chart) and how == as_written(read)
+        assert read == normal(chart) and how == as_written(read)
 
 
 @st.composite
@@ -106,7 +106,7 @@ def test_rewritten_charts_in_the_pass(chart, dt, n, data):
         return
     want = ref.robustness(chart, margins, n, dt)
     assert R.robustness_value(c, marg) == want == robustness(c, marg)  # no fallback: the pass alone
-    if R.plan(chart) == "forward" or RO.online_pc_supported(nnf(chart)):
+    if R.plan(chart) == "forward" or RO.online_pc_supported(normal(chart)):
         on = RO.OnlineRobustness(c)
         for i in range(n):
             v = on.step([m[i] for m in marg])
@@ -116,7 +116,9 @@ def test_rewritten_charts_in_the_pass(chart, dt, n, data):
 def test_what_the_rewrite_leaves():
     a, b, q = anode("p0"), anode("p1"), anode("p2", 0.2)
     assert R.plan(Seq((a, Not(Choice((Not(a), Not(b)))), q))) == "forward"
-    assert R.plan(Seq((a, Not(Choice((a, b))), q))) is None  # concurrent(not a, not b): a not inside
+    # concurrent(not a, not b): each not an automaton factor (stop 35; before, the bisection's)
+    assert R.plan(Seq((a, Not(Choice((a, b))), q))) == "forward"
+    assert R.plan(Seq((a, Not(Choice((a, anode("p1", 0.2)))), q))) is None  # not of a bounded node inside
     assert R.plan(Seq((a, Not(Seq((a, b))), q))) is None
     x = Not(Concurrent((Seq((a, b)), b)))
     assert nnf(x) == Choice((Not(Seq((a, b))), Not(b)))

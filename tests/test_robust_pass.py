@@ -186,7 +186,8 @@ def test_plan_covers_the_shipped_shapes():
     assert R.plan(Seq((a, Concurrent((a, b)), q))) == "forward"  # a concurrency of nodes is one node
     assert R.plan(Seq((a, Not(b)))) == "forward"  # a negated window from weighted starts (window_not)
     assert R.plan(Seq((a, Not(Concurrent((anode("p1", 0.2, 0.5), TRUE))), q))) == "forward"
-    assert R.plan(Seq((a, Not(Choice((a, b))), q))) is None  # not X, X no window: the bisection
+    assert R.plan(Seq((a, Not(Choice((a, anode("p1", 0.2)))), q))) is None  # not X, X no window: the bisection
+    assert R.plan(Seq((a, Not(Choice((a, b))), q))) == "forward"  # concurrent(not a, not b): an automaton
     assert R.plan(Seq((a, Not(Not(Choice((a, b)))), q))) == "forward"  # not not X is X (stop 34)
     assert R.plan(Seq((Not(Seq((a, b))), a))) == "forward"  # its start is fixed
     zipper = PremiseConsequence(a, TRUE, Concurrent((Seq((TRUE, q)), b)))

@@ -97,7 +97,7 @@ import numpy as np
 
 from .robust_meet import meet_fits, nfa_meet
 from .robust_nfa import by_identity, nfa_ok, nfa_transfer
-from .robust_nnf import is_window, nnf
+from .robust_nnf import is_window, normal
 from .robust_scan import INF, sliding_min, window_node, window_not
 from .syntax import charts as C
 
@@ -130,7 +130,7 @@ def supported(x: C.BasicChart, point: bool = True) -> bool:
     if isinstance(x, C.Choice):
         return all(supported(p, point) for p in x.parts)
     if isinstance(x, C.Concurrent):
-        return all(supported(p, True) for p in x.parts) if point else _window_like(x) or nfa_ok(x)
+        return all(supported(p, True) for p in x.parts) if point else _window_like(x) or nfa_ok(x, True)
     if isinstance(x, C.Not) and isinstance(x.part, C.Not):  # not not X is X (stop 34)
         return supported(x.part.part, point)
     if isinstance(x, C.Not):  # from weighted starts: the negation of a window (window_not)
@@ -158,7 +158,7 @@ def _meet_parts(x: C.Seq) -> dict[int, C.BasicChart]:
 def _meets(x, rest) -> bool:
     """Does the last chain's part ``x`` go to :func:`tsc_core.robust_meet.nfa_meet`: an automaton
     with both ends free whose later parts ``rest`` the pass reads backward from the trace's end?"""
-    if not (isinstance(x, C.Concurrent) and not _window_like(x) and nfa_ok(x)):
+    if not (isinstance(x, C.Concurrent) and not _window_like(x) and nfa_ok(x, True)):
         return False
     return supported(reverse(rest[0] if len(rest) == 1 else C.Seq(tuple(rest))), True)
 
@@ -179,7 +179,7 @@ def plan_chart(chart: C.Chart) -> tuple[str | None, C.Chart]:
 
 def _plan_nnf(chart: C.Chart) -> tuple[str | None, C.Chart]:
     how = _plan_of(chart)
-    alt = chart if how is not None else nnf(chart)
+    alt = chart if how is not None else normal(chart)
     return (how, chart) if alt is chart else (_plan_of(alt), alt)
 
 

@@ -54,7 +54,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .robust_nfa import build, by_identity, state_levels
+from .robust_nfa import Views, build, by_identity, state_levels
 from .robust_scan import INF, _clip
 
 __all__ = ["KEEP_BYTES", "MEET_MAX", "MeetBuffers", "MeetLayout", "block_len", "buffer_bytes", "live_span", "meet_fits", "meet_layout",
@@ -344,7 +344,8 @@ def nfa_meet(x, margins: Mapping[str, np.ndarray], w: np.ndarray, z: np.ndarray)
     Q, U = wk.Q, wk.U
     Q[:U, k:] = INF
     if U:
-        Q[:U, :k] = [margins[nm][b0:e1] for nm in lay.views]
+        views = Views(margins)  # a not W inside reads -min of W's margins (tsc_core.robust_nfa.Neg)
+        Q[:U, :k] = [views[nm][b0:e1] for nm in lay.views]
     Q[U, :k] = w[b0:e1]
     Q[U:, k:] = -INF
     Q[U + 1, :k] = z[b0 + 1 : e1 + 1]

@@ -52,8 +52,8 @@ import numpy as np
 from .robust_scan import INF, _clip, scan_low_rows
 from .syntax import charts as C
 
-__all__ = ["block_len", "build", "by_identity", "MAX_STATES", "Nfa", "nfa_ok", "nfa_transfer", "NfaStream", "state_levels",
-           "unbounded"]
+__all__ = ["block_len", "build", "by_identity", "MAX_STATES", "Neg", "negated_window", "Nfa", "nfa_ok", "nfa_transfer",
+           "NfaStream", "state_levels", "unbounded", "Views"]
 
 #: The most states an automaton of the pass may have (a product of the concurrent parts' sizes).
 MAX_STATES = 512
@@ -64,13 +64,13 @@ def unbounded(x: C.Node) -> bool:
     return x.max_duration is None and (x.min_duration is None or x.min_duration <= 0)
 
 
-def _size(x) -> int | None:
+def _size(x, neg: bool = False) -> int | None:
     if isinstance(x, C.Node):
         return 1 if unbounded(x) else None
     if isinstance(x, C.TrueChart):
         return 1
     if isinstance(x, (C.Seq, C.Choice, C.Concurrent)):
-        sizes = [_size(p) for p in x.parts]
+        sizes = [_size(p, neg) for p in x.parts]
         if any(s is None for s in sizes):
             return None
         if isinstance(x, C.Concurrent):
@@ -79,14 +79,59 @@ def _size(x) -> int | None:
                 out = min(out * s, MAX_STATES + 1)
             return out
         return sum(sizes)
-    return None  # not: its negation is no max-min automaton
+    if neg and isinstance(x, C.Not) and negated_window(x.part) is not None:
+        return 3  # before, at and after the sample that decides (build)
+    return None  # not of anything else: its negation is no max-min automaton
 
 
-def nfa_ok(x) -> bool:
+def nfa_ok(x, neg: bool = False) -> bool:
     """Is ``x`` a part without duration bounds or ``not`` and with at most :data:`MAX_STATES`
-    states (so :func:`nfa_transfer` computes it from weighted starts)?"""
-    s = _size(x)
+    states (so :func:`nfa_transfer` computes it from weighted starts)? With ``neg`` (the offline
+    pass and :class:`NfaStream`, since issue 26 stop 35) also ``not W`` inside it, ``W`` a window of
+    nodes without duration bounds and ``true`` (:func:`negated_window`)."""
+    s = _size(x, neg)
     return s is not None and s <= MAX_STATES
+
+
+class Neg(tuple):
+    """What a state reads for ``not W``: the node names of ``W``; its margin is ``-min`` of theirs."""
+
+
+def negated_window(x) -> Neg | None:
+    """The node names of ``x`` if it is a window without duration bounds (a node, or a concurrency
+    of such nodes and ``true``) with at least one node, else None."""
+    names: list[str] = []
+
+    def walk(y) -> bool:
+        if isinstance(y, C.Node):
+            names.append(y.name)
+            return unbounded(y)
+        if isinstance(y, C.Concurrent):
+            return all(walk(p) for p in y.parts)
+        return isinstance(y, C.TrueChart)
+
+    return Neg(dict.fromkeys(names)) if walk(x) and names else None
+
+
+class Views(Mapping):
+    """``margins`` with a :class:`Neg` key read as ``-min`` of its nodes' margins (computed once)."""
+
+    def __init__(self, margins: Mapping[str, np.ndarray]) -> None:
+        self.margins, self.neg = margins, {}
+
+    def __getitem__(self, key):
+        if not isinstance(key, Neg):
+            return self.margins[key]
+        hit = self.neg.get(key)
+        if hit is None:
+            hit = self.neg[key] = -functools.reduce(np.minimum, [self.margins[k] for k in key])
+        return hit
+
+    def __iter__(self):
+        return iter(self.margins)
+
+    def __len__(self) -> int:
+        return len(self.margins)
 
 
 @dataclass(frozen=True)
@@ -105,11 +150,16 @@ def _shift(a: Nfa, k: int) -> tuple:
 
 
 def build(x) -> Nfa:
-    """The automaton of ``x`` (:func:`nfa_ok` must hold)."""
+    """The automaton of ``x`` (:func:`nfa_ok` must hold, with ``neg`` for a ``not W`` inside: three
+    states, ``true`` before the sample that reads ``-W``, that sample, ``true`` after; that state's
+    loop adds only runs that read more of ``-W``, no larger, so the best run is still one sample)."""
     if isinstance(x, C.Node):
         return Nfa(((x.name,),), ((0, 0),), (0,), (0,))
     if isinstance(x, C.TrueChart):
         return Nfa(((),), ((0, 0),), (0,), (0,))
+    if isinstance(x, C.Not):  # not W = max_i -min(W's margins at i): true*, then i (and more, no better), true*
+        hit = (negated_window(x.part),)
+        return Nfa(((), hit, ()), ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2)), (0, 1), (1, 2))
     parts = [build(p) for p in x.parts]
     if isinstance(x, C.Concurrent):
         out = parts[0]
@@ -236,6 +286,7 @@ def nfa_transfer(x, margins: Mapping[str, np.ndarray], w: np.ndarray) -> np.ndar
         return out
     b0 = int(live[0])
     lay = _layout(x)
+    margins = Views(margins)
     k = n - b0
     D = block_len(k)
     nb = -(-k // D)
@@ -291,7 +342,8 @@ class NfaStream:
     def __init__(self, x, index: Mapping[str, int]) -> None:
         a = build(x)
         S = len(a.names)
-        self.names = [[index[nm] for nm in ns] for ns in a.names]
+        self.names = [[index[nm] for nm in ns if not isinstance(nm, Neg)] for ns in a.names]
+        self.negs = [[[index[k] for k in nm] for nm in ns if isinstance(nm, Neg)] for ns in a.names]
         self.into = [[] for _ in range(S)]
         for s, t in a.trans:
             if s != t:
@@ -302,7 +354,7 @@ class NfaStream:
         self.v = [-INF] * S
 
     def step(self, w: float, m) -> float:
-        v, names, into, init = self.v, self.names, self.into, self.init
+        v, names, into, init, negs = self.v, self.names, self.into, self.init, self.negs
         for t in range(len(v) - 1, -1, -1):
             u = w if init[t] else -INF
             for s in into[t]:
@@ -312,6 +364,10 @@ class NfaStream:
             for j in names[t]:
                 if m[j] < y:
                     y = m[j]
+            for js in negs[t]:  # a not W: -min of W's margins
+                q = -min([m[j] for j in js])
+                if q < y:
+                    y = q
             v[t] = y
         return max([v[f] for f in self.final])
 

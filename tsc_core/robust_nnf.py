@@ -26,13 +26,25 @@ choice(not A, not seq(B, C))`` is ``concurrent(A, seq(B, C))``, a max-min automa
 ``choice(seq(A, B), not C)``). What it does not: ``not choice(A, B)`` with both ends free becomes
 ``concurrent(not A, not B)``, a concurrency with a ``not`` inside, which the pass still leaves to
 the bisection.
+
+:func:`simplify` (issue 26 stop 35) drops what only wraps or repeats: ``seq``, ``choice`` and
+``concurrent`` of one part are that part, nested ones of the same kind are flattened (the switching
+points of ``seq(seq(A, B), C)`` are those of ``seq(A, B, C)``; max and min are associative), a
+repeated part of a choice or a concurrency counts once, ``true`` inside a concurrency and ``not
+true`` (``-inf`` on every interval) inside a choice are dropped, a choice with ``true`` is
+``true``, and a sequence or concurrency with ``not true`` is ``not true``. Each holds exactly on
+every nonempty interval (max and min only pick one of their inputs). Of 3,000 ``big_charts`` (the
+test generator) most refusals were such wrappers around a shape the pass reads (``not seq(A)``,
+``concurrent(not A)``, ``not concurrent(A, B)`` after a rewrite): ``scripts/count_robust_refused.py``.
+:func:`normal` is the rewrite :func:`tsc_core.robust.plan` reads where it refuses a chart as written:
+``simplify(nnf(simplify(x)))`` (the negations pushed down may leave new wrappers).
 """
 
 from __future__ import annotations
 
 from .syntax import charts as C
 
-__all__ = ["is_window", "nnf"]
+__all__ = ["is_window", "nnf", "normal", "simplify"]
 
 
 def is_window(x) -> bool:
@@ -67,3 +79,38 @@ def _negated(y, orig):
         return C.Choice(tuple(_negated(p, C.Not(p)) for p in y.parts))
     inner = nnf(y)  # a sequence: the negation stays, its parts are rewritten
     return orig if inner is y else C.Not(inner)
+
+
+NOT_TRUE = C.Not(C.TRUE)
+
+
+def simplify(x):
+    """``x`` without the wrappers and repeats the module doc lists (the same value on every
+    interval; a premise-consequence chart part by part). Returns ``x`` itself where nothing changes."""
+    if isinstance(x, C.PremiseConsequence):
+        h, f, c = simplify(x.history), simplify(x.future), simplify(x.consequence)
+        return x if h is x.history and f is x.future and c is x.consequence else C.PremiseConsequence(h, f, c)
+    if isinstance(x, C.Not):
+        p = simplify(x.part)
+        return p.part if isinstance(p, C.Not) else x if p is x.part else C.Not(p)
+    if not isinstance(x, (C.Seq, C.Choice, C.Concurrent)):
+        return x
+    kind, parts = type(x), []
+    for p in map(simplify, x.parts):
+        parts.extend(p.parts if type(p) is kind else (p,))
+    if kind is C.Choice:
+        if C.TRUE in parts:
+            return C.TRUE
+        parts = [p for p in dict.fromkeys(parts) if p != NOT_TRUE] or [NOT_TRUE]
+    elif NOT_TRUE in parts:
+        return NOT_TRUE
+    elif kind is C.Concurrent:
+        parts = [p for p in dict.fromkeys(parts) if p != C.TRUE] or [C.TRUE]
+    if len(parts) == 1:
+        return parts[0]
+    return x if len(parts) == len(x.parts) and all(a is b for a, b in zip(parts, x.parts)) else kind(tuple(parts))
+
+
+def normal(x):
+    """``simplify(nnf(simplify(x)))``: the rewrite the pass reads where it refuses ``x`` as written."""
+    return simplify(nnf(simplify(x)))

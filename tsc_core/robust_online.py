@@ -12,7 +12,7 @@ from collections import deque
 
 from .robust import _window_like, plan, plan_chart, supported
 from .robust_nfa import NfaStream
-from .robust_nnf import nnf
+from .robust_nnf import normal
 from .robust_online_band import BoundedPC, bounded_ok
 from .robust_online_pc import (
     CoFalse,
@@ -229,7 +229,7 @@ class OnlineRobustness:
     def __init__(self, compiled) -> None:
         how, chart = plan_chart(compiled.chart)  # the chart as written, or its rewrite (robust_nnf)
         if how != "forward":
-            chart = next((x for x in (compiled.chart, nnf(compiled.chart)) if online_pc_supported(x)), None)
+            chart = next((x for x in (compiled.chart, normal(compiled.chart)) if online_pc_supported(x)), None)
         if chart is None:
             raise NotImplementedError(
                 f"chart {compiled.name!r}: online robustness covers basic charts read forward"
