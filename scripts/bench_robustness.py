@@ -38,7 +38,10 @@ robustness values must be equal (the script stops otherwise). Charts:
   bounded consequence beside a future other than ``true``: online,
   :class:`tsc_core.robust_online_band.BoundedPC`; before stop 31 refused online);
 - ``pc-notband``: as ``pc-bounded`` with the consequence not (C for 1-3 s) (a negated bounded
-  window beside such a future: online the negated ``BoundedPC``; before stop 32 refused online).
+  window beside such a future: online the negated ``BoundedPC``; before stop 32 refused online);
+- ``conc-not``: seq(A for 1-4 s, concurrent(seq(B, C), not D), C for 1-3 s): a concurrency with a
+  ``not`` inside, both ends free (the max-min automaton with ``not D`` as a factor, issue 26 stop 35;
+  before, the bisection).
 
 ``vs 10 Hz`` divides a row's cost per sample by the chart's first row's; ``check0 vs 10 Hz`` the
 same for the check without robustness. ``med p/r``: the median over the rounds of ``pass``'s time
@@ -106,6 +109,7 @@ CHARTS = {
     "seq-not": seq(nd(0), Not(nd(1, 2.0, 4.0)), nd(2)),
     "pc-bounded": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), seq(nd(1), TRUE), nd(2, 1.0, 3.0)),
     "pc-notband": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), seq(nd(1), TRUE), Not(nd(2, 1.0, 3.0))),
+    "conc-not": seq(nd(0, 1.0, 4.0), concurrent(seq(nd(1), nd(2)), Not(nd(3))), nd(2, 1.0, 3.0)),
 }
 
 #: STL for rtamt (bounds in seconds): the closest formula, not the same semantics.

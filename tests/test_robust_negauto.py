@@ -218,11 +218,11 @@ def test_negated_factor_charts_at_rates(chart, hz, seconds, data):
 @pytest.mark.parametrize("hz", [10.0, 1000.0])
 def test_bench_chart_takes_the_pass(hz):
     """The benchmark's ``conc-not`` chart: read by the pass (the meet), equal to the bisection."""
-    a, b, q = anode("p0"), anode("p1"), anode("p2", 1.0, 3.0)
-    chart = Seq((anode("p0", 1.0, 4.0), Concurrent((Seq((a, b)), Not(anode("p2")))), q))
+    b, c, d = anode("p1"), anode("p2"), anode("p3")
+    chart = Seq((anode("p0", 1.0, 4.0), Concurrent((Seq((b, c)), Not(d))), anode("p2", 1.0, 3.0)))
     assert R.plan(chart) == "forward"
     c = compiled(chart, 1.0 / hz)
     rng = np.random.default_rng(7)
-    m = np.round(np.cumsum(rng.normal(0, 0.1, (3, int(4 * hz))), axis=1), 2)
+    m = np.round(np.cumsum(rng.normal(0, 0.1, (4, int(4 * hz))), axis=1), 2)
     marg = [m[c.node_names.index(k)] for k in c.node_names]
     assert _values(c, marg) == (robustness(c, marg),) * 2
