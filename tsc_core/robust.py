@@ -60,9 +60,8 @@ and no ``not`` is a max-min automaton swept once from the weighted starts
 only the chart's value is wanted, the parts after it are read backward from the trace's end, and
 the trace is short enough for the meet's kept buffers, :func:`tsc_core.robust_meet.meet_fits`, the
 automaton is met in the middle instead, :mod:`tsc_core.robust_meet`: half its levels forward, half
-backward). A ``not
-W`` with both ends free, ``W`` a window (a node with its bounds, ``true``, or a concurrency of
-them), is ``+inf`` outside the bounds and ``max(-m[b:e])`` inside, so from weighted starts it is
+backward). A ``not W`` with both ends free, ``W`` a window (a node with its bounds, ``true``, or a
+concurrency of them), is ``+inf`` outside the bounds and ``max(-m[b:e])`` inside, so from weighted starts it is
 a few running and sliding maxima (:func:`tsc_core.robust_scan.window_not`). What is left to the
 bisection (:func:`robustness_value` falls back; :func:`plan` gives None), read on the chart both
 forward and backward, is a part with both ends free (after the first part of a sequence, at any
@@ -70,8 +69,9 @@ depth of choices) that is
 
 - a concurrency that is neither one window (only nodes and ``true`` directly under it) nor a
   max-min automaton: one with a duration-bounded node inside (``concurrent(seq(A for 1-2 s, B),
-  C)``, ``concurrent(A for 2 s, seq(B, C))``), with a ``not`` inside, or with more than
-  :data:`tsc_core.robust_nfa.MAX_STATES` states;
+  C)``), a ``not X`` inside with ``X`` no unbounded window (``not (A for 2 s)``, ``not seq(A, B)``;
+  since stop 35 ``not W``, ``W`` nodes without bounds and ``true``, is an automaton factor:
+  :func:`tsc_core.robust_nfa.build`), or over :data:`tsc_core.robust_nfa.MAX_STATES` states;
 - a ``not X`` where ``X`` is no window (``not seq(A, B)``, ``not choice(A, B)``);
 
 and in a premise-consequence chart such a part in the history (read forward) or in the future
@@ -79,9 +79,9 @@ or the consequence (read backward). Why: from weighted starts these need, per st
 value that depends on the start's age inside a product of parts (a bound inside a concurrency)
 or a min over runs (a negated sequence or choice), so the starts do not merge into one clamp or
 one automaton's state values. A chart refused as written is read, where the pass covers that,
-as its negation normal form (:func:`tsc_core.robust_nnf.nnf`: ``not not X`` as ``X``, ``not
-choice`` as a concurrency of the negations, ``not concurrent`` as a choice; the same value on
-every interval), so the shapes above are those that remain after the rewrite.
+as :func:`tsc_core.robust_nnf.normal` (wrappers dropped, then the negation normal form: ``not
+not X`` as ``X``, ``not choice`` a concurrency of the negations, ``not concurrent`` a choice;
+the same value on every interval), so the shapes above are those left after the rewrite.
 
 :func:`robustness_result` adds, in the same pass over the views, per-atom margins: at the sample
 that decided the value, and each atom's closest approach to its threshold over the trace

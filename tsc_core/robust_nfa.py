@@ -11,6 +11,13 @@ whose runs are the segmentations, read in the (max, min) semiring:
 - ``seq``: the parts' automata chained (each final state of a part leads to each initial state of
   the next); ``choice``: their disjoint union;
 - ``concurrent``: the product (both parts read every sample; the pair reads the min of the two).
+- ``not W`` (issue 26 stop 35), ``W`` a window of nodes without bounds and ``true``: its value on
+  ``[b, e)`` is ``max_i -min(W's margins at i)``, one sample, so three states: ``true`` (a loop),
+  the sample that reads ``-W`` (a loop too: staying reads more of ``-W``, never more than one
+  sample of it, so the best run is unchanged), ``true`` (a loop); :class:`Neg` is what that state
+  reads and :class:`Views` resolves it. With it every concurrency of unbounded parts and negated
+  unbounded windows is an automaton (:func:`nfa_ok` with ``neg``; the online premise-consequence
+  streams keep the automata without it).
 
 A run on ``[b, e)`` enters one state per sample; its value is the min of what it read. The max
 over the runs is exactly ``rob(X, [b, e))`` of :mod:`tsc_core.robust`'s contract: for ``seq`` the
