@@ -226,3 +226,41 @@ def test_bench_chart_takes_the_pass(hz):
     m = np.round(np.cumsum(rng.normal(0, 0.1, (4, int(4 * hz))), axis=1), 2)
     marg = [m[c.node_names.index(k)] for k in c.node_names]
     assert _values(c, marg) == (robustness(c, marg),) * 2
+
+
+@st.composite
+def tracked_neg_charts(draw):
+    """Premise-consequence charts whose future has a ``not W`` factor (online ``TrackedPC``, since
+    stop 35): a bounded or true history, a consequence of unbounded nodes, ``true`` and ``not X``
+    (``X`` unbounded) under choice and concurrency."""
+    names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
+    future = draw(free(names))
+    if not _has_not(future):
+        future = Concurrent((future, Not(anode(names[-1]))))
+    node = st.sampled_from([anode(k) for k in names])
+    plain = node | st.builds(lambda a, b: Seq((a, b)), node, node)
+    leaf = node | st.just(TRUE) | st.builds(Not, plain)
+    cons = draw(st.recursive(leaf, lambda inner: st.builds(lambda xs: Choice(tuple(xs)), st.lists(inner, min_size=2, max_size=2))
+                             | st.builds(lambda xs: Concurrent(tuple(xs)), st.lists(inner, min_size=2, max_size=2)),
+                             max_leaves=3))
+    chart = PremiseConsequence(draw(timed(names) | st.just(TRUE)), future, cons)
+    if not RO.online_pc_supported(chart):
+        reject()
+    return chart
+
+
+@settings(max_examples=40 * SCALE, **SETTINGS)
+@given(tracked_neg_charts(), st.sampled_from([1.0, 10.0, 200.0]), st.integers(1, 40), st.data())
+def test_online_future_with_negated_window(chart, hz, n, data):
+    """Online after every sample against the offline pass of the prefix (no fallback), and the
+    last value against the bisection and (on up to 8 samples) the reference."""
+    c = compiled(chart, 1.0 / hz)
+    k = len(c.node_names)
+    m = data.draw(walks(k, n))
+    on = RO.OnlineRobustness(c)
+    for i in range(n):
+        v = on.step([m[j, i] for j in range(k)])
+        assert v == R.robustness_value(c, [m[j, : i + 1] for j in range(k)])
+    assert v == robustness(c, [m[j] for j in range(k)])
+    if n <= 8:
+        assert v == ref.robustness(chart, {name: list(m[j]) for j, name in enumerate(c.node_names)}, n, 1.0 / hz)

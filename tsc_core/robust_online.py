@@ -167,10 +167,11 @@ def online_pc_supported(chart) -> bool:
       the forward pass reads from weighted starts) and concurrency of those (every shipped
       premise-consequence chart is one; :class:`tsc_core.robust_online_pc.PCStream`), or
     - a future without duration bounds or ``not`` (:func:`tsc_core.robust_nfa.nfa_ok`, ``true``
-      included) and a consequence of nodes without duration bounds, ``true`` and ``not X`` (``X``
+      included; since stop 35 with ``not W`` inside, ``W`` a window without bounds, the automaton
+      factor of ``nfa_ok(.., neg=True)``) and a consequence of nodes without duration bounds, ``true`` and ``not X`` (``X``
       without bounds or ``not``) under choice and concurrency (:func:`tsc_core.robust_online_pc.neg_clauses`;
       :class:`tsc_core.robust_online_pc.TrackedPC`), or
-    - a future as above and a consequence that is one window with any duration bounds (a node,
+    - a future as above without ``not`` and a consequence that is one window with any duration bounds (a node,
       ``true``, or a concurrency of them), or the negation of one (issue 26 stop 32;
       :class:`tsc_core.robust_online_band.BoundedPC`: the starts in three bands by age, younger
       than the lower bound, within the bounds, older than the upper one, each band's vectors
@@ -179,7 +180,7 @@ def online_pc_supported(chart) -> bool:
     What remains outside, and why (the running value is ``-max_m min(h[m], rob(F, [m, now)),
     -rob(C, [m, now)))`` over every switching point ``m`` at once, with the end moving):
 
-    - a future with a duration bound or a ``not``: from each start its value depends on the
+    - a future with a duration bound or a ``not X`` (``X`` no window without bounds): from each start its value depends on the
       start's age inside the future's own parts (a bound) or is a min over runs (``not``), so the
       starts do not merge into the state values of one max-min automaton;
     - beside a future other than ``true``, a consequence with a duration-bounded part that is not

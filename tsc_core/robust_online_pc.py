@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from .robust import _window_like, supported
-from .robust_nfa import build, nfa_ok, unbounded
+from .robust_nfa import Neg, build, nfa_ok, unbounded
 from .robust_scan import INF
 from .syntax import charts as C
 
@@ -170,7 +170,7 @@ def co_ok(x) -> bool:
 
 
 def tracked_ok(chart) -> bool:
-    return nfa_ok(chart.future) and neg_clauses(chart.consequence) is not None and _tracked_fits(chart)
+    return nfa_ok(chart.future, True) and neg_clauses(chart.consequence) is not None and _tracked_fits(chart)
 
 
 #: The most clauses, and nodes per clause, of :func:`neg_clauses` the tracked stream keeps.
@@ -215,7 +215,7 @@ def neg_clauses(x) -> list[tuple[frozenset[str], frozenset]] | None:
 def _tracked_fits(chart) -> bool:
     """Does each clause's automaton (the future with the clause's factors) fit the state cap?"""
     clauses = neg_clauses(chart.consequence)
-    return all(nfa_ok(C.Concurrent((chart.future, *sorted(f, key=repr)))) for _, f in clauses)
+    return all(nfa_ok(C.Concurrent((chart.future, *sorted(f, key=repr))), True) for _, f in clauses)
 
 
 class PCStream:
@@ -234,7 +234,7 @@ class PCStream:
 
 class TrackedPC:
     """The running robustness of a premise-consequence chart ``(H, F, C)`` with a future ``F``
-    that :func:`nfa_ok` accepts and a consequence whose negation is a max over clauses of a min over
+    that :func:`nfa_ok` accepts (with ``neg``: a ``not W`` factor, issue 26 stop 35) and a consequence whose negation is a max over clauses of a min over
     nodes ``i`` of ``N_i(m, n) = max(-margin_i[m:n])`` (:func:`neg_clauses`):
     ``-max_m min(h[m], rob(F, [m, n)), max_T min_{i in T} N_i(m, n))``, ``h`` the history's running
     value (``history``: its stream, read forward).
@@ -260,7 +260,8 @@ class TrackedPC:
             part = C.Concurrent((future, *sorted(factors, key=repr))) if factors else future
             a = build(part)
             S = len(a.names)
-            names = [[index[nm] for nm in ns] for ns in a.names]  # the views each state reads
+            names = [[index[nm] for nm in ns if not isinstance(nm, Neg)] for ns in a.names]  # the views each state reads
+            negs = [[[index[k] for k in nm] for nm in ns if isinstance(nm, Neg)] for ns in a.names]  # its not W (stop 35)
             preds = [[] for _ in range(S)]  # index S: the start at this sample (its weight h)
             for s, t in a.trans:
                 preds[t].append(s)
@@ -270,14 +271,18 @@ class TrackedPC:
             full = (1 << len(js)) - 1
             pairs = [[(sub, u ^ sub) for sub in range(u + 1) if sub & u == sub] for u in range(full + 1)]
             B = [[-INF] * (S + 1) for _ in range(full + 1)]  # B[U][s]; B[U][S]: the weight
-            self.clauses.append((S, names, preds, list(a.final), js, pairs, B))
+            self.clauses.append((S, names, negs, preds, list(a.final), js, pairs, B))
 
     def step(self, w: float, m) -> float:
         """One sample (``w`` is unused: the starts are weighted by the history). Plain floats: the
         automata of a future are small, where numpy's per-call cost would dominate."""
         g = -INF
-        for S, names, preds, final, js, pairs, B in self.clauses:
+        for S, names, negs, preds, final, js, pairs, B in self.clauses:
             x = [min([m[j] for j in ns], default=INF) for ns in names]
+            for t, gs in enumerate(negs):  # a not W factor of the future: -min of W's margins
+                for vs in gs:
+                    neg = -min([m[j] for j in vs])
+                    x[t] = neg if neg < x[t] else x[t]
             B[0][S] = self.h
             PU = [[min(x[t], max([row[s] for s in preds[t]], default=-INF)) for t in range(S)] for row in B]
             q = [-m[j] for j in js]
