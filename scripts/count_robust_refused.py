@@ -14,6 +14,10 @@ derandomized, so the same code gives the same charts and counts) and reports
   of a sequence (``not-choice`` / ``not-concurrent`` where the rewrite leaves one), and the most
   frequent shapes (``N`` an unbounded node, ``B`` a bounded one, ``T`` true, ``~`` not).
 
+Last, of the premise-consequence charts among them, how many the offline pass reads and how many
+:class:`tsc_core.robust_online.OnlineRobustness` streams (``online_pc_supported`` of the chart as
+written or of the chart :func:`tsc_core.robust.plan_chart` reads).
+
     .venv/bin/python scripts/count_robust_refused.py [--charts 3000] [--shapes 15]
 """
 
@@ -31,6 +35,7 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from test_robust_pass import big_charts  # noqa: E402
 
 from tsc_core import robust as R  # noqa: E402
+from tsc_core.robust_online import online_pc_supported  # noqa: E402
 from tsc_core.robust_nfa import nfa_ok, unbounded  # noqa: E402
 from tsc_core.robust_nnf import is_window  # noqa: E402
 from tsc_core.syntax import charts as C  # noqa: E402
@@ -147,6 +152,10 @@ def main() -> None:
     print(f"the {a.shapes} most frequent blocking shapes:")
     for k, v in shapes.most_common(a.shapes):
         print(f"  {v:5d}  {k}")
+    pcs = [c for c in charts if isinstance(c, C.PremiseConsequence)]
+    online = sum(any(online_pc_supported(x) for x in (c, R.plan_chart(c)[1])) for c in pcs)
+    print(f"premise-consequence charts {len(pcs)}: read by the pass {sum(R.plan(c) is not None for c in pcs)},"
+          f" streamed online {online}")
 
 
 if __name__ == "__main__":

@@ -15,6 +15,8 @@ Equality is ``==`` on floats (the sign of a zero result is open: tsc_core.robust
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 import reference as ref
@@ -240,9 +242,9 @@ def tracked_neg_charts(draw):
     node = st.sampled_from([anode(k) for k in names])
     plain = node | st.builds(lambda a, b: Seq((a, b)), node, node)
     leaf = node | st.just(TRUE) | st.builds(Not, plain)
-    cons = draw(st.recursive(leaf, lambda inner: st.builds(lambda xs: Choice(tuple(xs)), st.lists(inner, min_size=2, max_size=2))
-                             | st.builds(lambda xs: Concurrent(tuple(xs)), st.lists(inner, min_size=2, max_size=2)),
-                             max_leaves=3))
+    two = functools.partial(st.lists, min_size=2, max_size=2)
+    cons = draw(st.recursive(leaf, lambda inner: st.builds(lambda xs: Choice(tuple(xs)), two(inner))
+                             | st.builds(lambda xs: Concurrent(tuple(xs)), two(inner)), max_leaves=3))
     chart = PremiseConsequence(draw(timed(names) | st.just(TRUE)), future, cons)
     if not RO.online_pc_supported(chart):
         reject()

@@ -234,7 +234,8 @@ class PCStream:
 
 class TrackedPC:
     """The running robustness of a premise-consequence chart ``(H, F, C)`` with a future ``F``
-    that :func:`nfa_ok` accepts (with ``neg``: a ``not W`` factor, issue 26 stop 35) and a consequence whose negation is a max over clauses of a min over
+    that :func:`nfa_ok` accepts (with ``neg``: a ``not W`` factor, issue 26 stop 35) and a
+    consequence whose negation is a max over clauses of a min over
     nodes ``i`` of ``N_i(m, n) = max(-margin_i[m:n])`` (:func:`neg_clauses`):
     ``-max_m min(h[m], rob(F, [m, n)), max_T min_{i in T} N_i(m, n))``, ``h`` the history's running
     value (``history``: its stream, read forward).
@@ -260,8 +261,9 @@ class TrackedPC:
             part = C.Concurrent((future, *sorted(factors, key=repr))) if factors else future
             a = build(part)
             S = len(a.names)
-            names = [[index[nm] for nm in ns if not isinstance(nm, Neg)] for ns in a.names]  # the views each state reads
-            negs = [[[index[k] for k in nm] for nm in ns if isinstance(nm, Neg)] for ns in a.names]  # its not W (stop 35)
+            # the views each state reads, and its not W factors (stop 35: -min of W's margins)
+            names = [[index[nm] for nm in ns if not isinstance(nm, Neg)] for ns in a.names]
+            negs = [[[index[k] for k in nm] for nm in ns if isinstance(nm, Neg)] for ns in a.names]
             preds = [[] for _ in range(S)]  # index S: the start at this sample (its weight h)
             for s, t in a.trans:
                 preds[t].append(s)
