@@ -60,9 +60,8 @@ and no ``not`` is a max-min automaton swept once from the weighted starts
 only the chart's value is wanted, the parts after it are read backward from the trace's end, and
 the trace is short enough for the meet's kept buffers, :func:`tsc_core.robust_meet.meet_fits`, the
 automaton is met in the middle instead, :mod:`tsc_core.robust_meet`: half its levels forward, half
-backward). A ``not
-W`` with both ends free, ``W`` a window (a node with its bounds, ``true``, or a concurrency of
-them), is ``+inf`` outside the bounds and ``max(-m[b:e])`` inside, so from weighted starts it is
+backward). A ``not W`` with both ends free, ``W`` a window (a node with its bounds, ``true``, or a
+concurrency of them), is ``+inf`` outside the bounds and ``max(-m[b:e])`` inside, so from weighted starts it is
 a few running and sliding maxima (:func:`tsc_core.robust_scan.window_not`). What is left to the
 bisection (:func:`robustness_value` falls back; :func:`plan` gives None), read on the chart both
 forward and backward, is a part with both ends free (after the first part of a sequence, at any
@@ -70,8 +69,9 @@ depth of choices) that is
 
 - a concurrency that is neither one window (only nodes and ``true`` directly under it) nor a
   max-min automaton: one with a duration-bounded node inside (``concurrent(seq(A for 1-2 s, B),
-  C)``, ``concurrent(A for 2 s, seq(B, C))``), with a ``not`` inside, or with more than
-  :data:`tsc_core.robust_nfa.MAX_STATES` states;
+  C)``), a ``not X`` inside with ``X`` no unbounded window (``not (A for 2 s)``, ``not seq(A, B)``;
+  since stop 35 ``not W``, ``W`` nodes without bounds and ``true``, is an automaton factor:
+  :func:`tsc_core.robust_nfa.build`), or over :data:`tsc_core.robust_nfa.MAX_STATES` states;
 - a ``not X`` where ``X`` is no window (``not seq(A, B)``, ``not choice(A, B)``);
 
 and in a premise-consequence chart such a part in the history (read forward) or in the future
@@ -79,9 +79,9 @@ or the consequence (read backward). Why: from weighted starts these need, per st
 value that depends on the start's age inside a product of parts (a bound inside a concurrency)
 or a min over runs (a negated sequence or choice), so the starts do not merge into one clamp or
 one automaton's state values. A chart refused as written is read, where the pass covers that,
-as its negation normal form (:func:`tsc_core.robust_nnf.nnf`: ``not not X`` as ``X``, ``not
-choice`` as a concurrency of the negations, ``not concurrent`` as a choice; the same value on
-every interval), so the shapes above are those that remain after the rewrite.
+as :func:`tsc_core.robust_nnf.normal` (wrappers dropped, then the negation normal form: ``not
+not X`` as ``X``, ``not choice`` a concurrency of the negations, ``not concurrent`` a choice;
+the same value on every interval), so the shapes above are those left after the rewrite.
 
 :func:`robustness_result` adds, in the same pass over the views, per-atom margins: at the sample
 that decided the value, and each atom's closest approach to its threshold over the trace
@@ -97,7 +97,7 @@ import numpy as np
 
 from .robust_meet import meet_fits, nfa_meet
 from .robust_nfa import by_identity, nfa_ok, nfa_transfer
-from .robust_nnf import is_window, nnf
+from .robust_nnf import is_window, normal
 from .robust_scan import INF, sliding_min, window_node, window_not
 from .syntax import charts as C
 
@@ -130,7 +130,7 @@ def supported(x: C.BasicChart, point: bool = True) -> bool:
     if isinstance(x, C.Choice):
         return all(supported(p, point) for p in x.parts)
     if isinstance(x, C.Concurrent):
-        return all(supported(p, True) for p in x.parts) if point else _window_like(x) or nfa_ok(x)
+        return all(supported(p, True) for p in x.parts) if point else _window_like(x) or nfa_ok(x, True)
     if isinstance(x, C.Not) and isinstance(x.part, C.Not):  # not not X is X (stop 34)
         return supported(x.part.part, point)
     if isinstance(x, C.Not):  # from weighted starts: the negation of a window (window_not)
@@ -158,7 +158,7 @@ def _meet_parts(x: C.Seq) -> dict[int, C.BasicChart]:
 def _meets(x, rest) -> bool:
     """Does the last chain's part ``x`` go to :func:`tsc_core.robust_meet.nfa_meet`: an automaton
     with both ends free whose later parts ``rest`` the pass reads backward from the trace's end?"""
-    if not (isinstance(x, C.Concurrent) and not _window_like(x) and nfa_ok(x)):
+    if not (isinstance(x, C.Concurrent) and not _window_like(x) and nfa_ok(x, True)):
         return False
     return supported(reverse(rest[0] if len(rest) == 1 else C.Seq(tuple(rest))), True)
 
@@ -179,7 +179,7 @@ def plan_chart(chart: C.Chart) -> tuple[str | None, C.Chart]:
 
 def _plan_nnf(chart: C.Chart) -> tuple[str | None, C.Chart]:
     how = _plan_of(chart)
-    alt = chart if how is not None else nnf(chart)
+    alt = chart if how is not None else normal(chart)
     return (how, chart) if alt is chart else (_plan_of(alt), alt)
 
 
