@@ -1,6 +1,9 @@
 """One results row per checkpoint folder from the files experiments/recipes/snap_eval.sh and more_eval.sh
 wrote next to it: test rule / script (100, bench spawn), stress caused-by-A/C / phantom stops, training mix
-phantom stops / collision worlds, B stopping early for good: collision worlds, standing B / A: collisions.
+phantom stops / collision worlds, B stopping early for good: collision worlds, standing B / A: collisions,
+and where experiments/recipes/ood_eval.sh ran: the stress suite with the shield (caused by A/C / phantom) and the
+Bs never seen (example controller / late / cut_in: compliant episodes of 10, then the traffic's collisions,
+near misses, phantom stops and invalid episodes over the 30).
 
     .venv/bin/python experiments/row.py runs/cwr-s0 runs/cwr-s1 ...
 """
@@ -34,7 +37,32 @@ def row(folder: str) -> str:
     mix = _grab(d / "mix.txt", stops) + " / " + _grab(d / "mix.txt", coll)
     early = _grab(d / "early.txt", coll)
     stand = _grab(d / "standing.txt", hit) + " / " + _grab(d / "standing_a.txt", hit)
-    return f"| {folder} | {test} | {stress} | {mix} | {early} | {stand} |"
+    shield = _stress(d / "stress_shield.txt")
+    ood = _ood(d)
+    return f"| {folder} | {test} | {stress} | {mix} | {early} | {stand} | {shield} | {ood} |"
+
+
+def _stress(path: Path) -> str:
+    if not path.exists():
+        return "-"
+    m = re.search(r"^total\s+\d+\s+\d+\s+(\d+)\s+\d+\s+(\d+)", path.read_text(), re.M)
+    return f"{m.group(1)} / {m.group(2)}" if m else "?"
+
+
+def _ood(d: Path) -> str:
+    """example / late / cut_in compliant episodes; the traffic's collisions, near misses, phantom stops, invalid."""
+    parts, coll, near, phantom, invalid = [], 0, 0, 0, 0
+    for name in ("example", "late", "cut_in"):
+        f = d / f"ood_{name}" / "report.json"
+        if not f.exists():
+            return "-"
+        s = json.loads(f.read_text())["summary"]
+        parts.append(str(s["compliant"]))
+        coll += sum(s["collisions_caused_by"].get(r, 0) for r in ("a", "c"))
+        near += s["near_misses"]
+        phantom += sum(s["phantom_stops"].values())
+        invalid += s["invalid"]
+    return f"{' / '.join(parts)}; {coll}, {near}, {phantom}, {invalid}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("folders", nargs="+", help="checkpoint folders evaluated by snap_eval.sh and more_eval.sh")
     args = ap.parse_args(argv)
     print("| run | test rule / script | stress: by A/C / phantom | mix: phantom / coll worlds | early stop: coll worlds"
-          " | standing B / A |")
+          " | standing B / A | stress with shield | unseen Bs: compliant (ex / late / cut_in); coll, near, phantom, invalid |")
     for f in args.folders:
         print(row(f))
     return 0

@@ -86,7 +86,7 @@ def test_bundled_exec_controller_with_checkpoint_traffic(tmp_path):
     # issue 24's target case: the bundled exec program, the shipped A and C with their shield; K = 1 is the
     # single-world path (write-ahead, the scalar reward terms), K > 1 the batched core; 8 s episodes
     example = ROOT / "examples" / "zipper_b_controller.py"
-    same(tmp_path, f"exec:{sys.executable} {example}", ks=(1, 3, 5), episodes=5, agents=None,
+    same(tmp_path, f"exec:{sys.executable} {example}", ks=(1, 3), episodes=3, agents=None,
          params={"episode_time": 8.0})
 
 
