@@ -16,17 +16,14 @@ fails the first test on some trace and the last one (a wrong value, or the plan 
 
 from __future__ import annotations
 
-import numpy as np
 import reference as ref
 from abstract_trace import NAMES, anode
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_robust_pass import MARGIN, SCALE, SETTINGS, big_charts, compiled, timed_node
+from test_robust_pass import MARGIN, SCALE, SETTINGS, big_charts, pass_and_online_equal_reference, timed_node
 
 from tsc_core import robust as R
-from tsc_core import robust_online as RO
 from tsc_core.robust_nnf import is_window, nnf, normal
-from tsc_core.semantics.monitor import robustness
 from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq, iter_nodes
 
 
@@ -98,19 +95,7 @@ def rewritten_charts(draw):
 def test_rewritten_charts_in_the_pass(chart, dt, n, data):
     assert as_written(chart) is None  # refused as written (the bisection before) ...
     assert R.plan(chart) is not None  # ... read by the pass after the rewrite
-    c = compiled(chart, dt)
-    names = sorted({nd.name for nd in iter_nodes(chart)})
-    margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
-    marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
-    if not marg:
-        return
-    want = ref.robustness(chart, margins, n, dt)
-    assert R.robustness_value(c, marg) == want == robustness(c, marg)  # no fallback: the pass alone
-    if R.plan(chart) == "forward" or RO.online_pc_supported(normal(chart)):
-        on = RO.OnlineRobustness(c)
-        for i in range(n):
-            v = on.step([m[i] for m in marg])
-        assert v == want
+    pass_and_online_equal_reference(chart, dt, n, data, normal(chart))
 
 
 def test_what_the_rewrite_leaves():

@@ -447,6 +447,13 @@ def double_not_charts(draw):
 @given(double_not_charts(), st.sampled_from([0.1, 0.5, 1.0]), st.integers(1, 7), st.data())
 def test_double_not_equals_reference_and_bisection(chart, dt, n, data):
     assert R.plan(chart) is not None
+    pass_and_online_equal_reference(chart, dt, n, data)
+
+
+def pass_and_online_equal_reference(chart, dt: float, n: int, data, online_chart=None) -> None:
+    """On drawn margins of ``n`` samples: the pass alone (no fallback) equals the reference and the
+    bisection, and where ``online_chart`` (default: ``chart``) streams, the online value after the last
+    sample equals the reference too."""
     c = compiled(chart, dt)
     names = sorted({nd.name for nd in iter_nodes(chart)})
     margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
@@ -455,7 +462,7 @@ def test_double_not_equals_reference_and_bisection(chart, dt, n, data):
         return
     want = ref.robustness(chart, margins, n, dt)
     assert R.robustness_value(c, marg) == want == robustness(c, marg)  # no fallback: the pass alone
-    if R.plan(chart) == "forward" or RO.online_pc_supported(chart):
+    if R.plan(chart) == "forward" or RO.online_pc_supported(chart if online_chart is None else online_chart):
         on = RO.OnlineRobustness(c)
         for i in range(n):
             v = on.step([m[i] for m in marg])
