@@ -35,9 +35,9 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from test_robust_pass import big_charts  # noqa: E402
 
 from tsc_core import robust as R  # noqa: E402
-from tsc_core.robust_online import online_pc_supported  # noqa: E402
 from tsc_core.robust_nfa import nfa_ok, unbounded  # noqa: E402
 from tsc_core.robust_nnf import is_window  # noqa: E402
+from tsc_core.robust_online import online_pc_supported  # noqa: E402
 from tsc_core.syntax import charts as C  # noqa: E402
 
 
