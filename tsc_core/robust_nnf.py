@@ -35,7 +35,7 @@ true`` (``-inf`` on every interval) inside a choice are dropped, a choice with `
 ``true``, and a sequence or concurrency with ``not true`` is ``not true``. Each holds exactly on
 every nonempty interval (max and min only pick one of their inputs). Of 3,000 ``big_charts`` (the
 test generator) most refusals were such wrappers around a shape the pass reads (``not seq(A)``,
-``concurrent(not A)``, ``not concurrent(A, B)`` after a rewrite): ``scripts/count_robust_refused.py``.
+``concurrent(not A)``, ``not concurrent(A, B)`` after a rewrite): ``tests/count_robust_refused.py``.
 :func:`normal` is the rewrite :func:`tsc_core.robust.plan` reads where it refuses a chart as written:
 ``simplify(nnf(simplify(x)))`` (the negations pushed down may leave new wrappers).
 """

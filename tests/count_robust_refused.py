@@ -25,20 +25,15 @@ from __future__ import annotations
 
 import argparse
 import collections
-import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+from hypothesis import HealthCheck, given, settings
+from test_robust_pass import big_charts
 
-from hypothesis import HealthCheck, given, settings  # noqa: E402
-from test_robust_pass import big_charts  # noqa: E402
-
-from tsc_core import robust as R  # noqa: E402
-from tsc_core.robust_nfa import nfa_ok, unbounded  # noqa: E402
-from tsc_core.robust_nnf import is_window  # noqa: E402
-from tsc_core.robust_online import online_pc_supported  # noqa: E402
-from tsc_core.syntax import charts as C  # noqa: E402
+from tsc_core import robust as R
+from tsc_core.robust_nfa import nfa_ok, unbounded
+from tsc_core.robust_nnf import is_window
+from tsc_core.robust_online import online_pc_supported
+from tsc_core.syntax import charts as C
 
 
 def draw_charts(k: int) -> list:
