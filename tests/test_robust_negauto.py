@@ -23,7 +23,8 @@ import reference as ref
 from abstract_trace import NAMES, anode, signals_of
 from hypothesis import given, reject, settings
 from hypothesis import strategies as st
-from test_robust_pass import DURS, MARGIN, SCALE, SETTINGS, big_charts, compiled, walks
+from test_robust_nfa import timed
+from test_robust_pass import MARGIN, SCALE, SETTINGS, big_charts, compiled, walks
 
 from tsc_core import robust as R
 from tsc_core import robust_meet as M
@@ -103,13 +104,6 @@ def neg_parts(draw, names):
     if not N.nfa_ok(x, True):
         reject()
     return x
-
-
-@st.composite
-def timed(draw, names):
-    lo = draw(st.sampled_from(DURS))
-    hi = draw(st.sampled_from([d for d in DURS if d is None or lo is None or d >= lo]))
-    return anode(draw(st.sampled_from(names)), lo, hi)
 
 
 @st.composite
