@@ -39,6 +39,7 @@ import numpy as np
 import scenarios
 from scenarios.lateral import LANE_OFFSET, ROAD_POSITION, action_centres, steer_offsets
 from tsc_core.evaluation.rewards import RewardError, paper_reward, paper_stage_values
+from tsc_core.semantics.compiled import unpack_letters
 from tsc_core.semantics.monitor import Status
 
 EVAL_SEED = 1_000_000  #: validation seeds (evaluations during training, model selection)
@@ -158,13 +159,16 @@ def evaluate(
     disc_returns = np.zeros_like(return_sums)
     weight = 1.0  # discount ** decisions so far
 
+    column = {c: k for k, c in enumerate(names)}
+
     def observe() -> None:
         status = core.monitors.status
         for k, c in enumerate(names):
             ever[c] |= alive & ((status[:, k] == Status.HOLDS) | (status[:, k] == Status.SATISFIED))
         for c, comp in paper_charts.items():
-            values, _ = comp.view_values(core.signals)
-            r = paper_reward(comp, [np.broadcast_to(v, (B,)) for v in values])
+            # the views' values are the bits of the letter the core's monitors step on (bit i = the
+            # chart's view i; tests/test_scenarios.py checks them against the chart's own evaluation)
+            r = paper_reward(comp, unpack_letters(core.letters[:, column[c]], len(comp.views)))
             paper[c] = np.where(alive, np.maximum(paper[c], r), paper[c])
 
     observe()

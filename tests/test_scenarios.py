@@ -12,6 +12,7 @@ from scenarios.base import ParamsError
 from scenarios.drivers import DRIVERS
 from scenarios.follower import FEATURES
 from tsc_core import OnlineMonitor
+from tsc_core.semantics.compiled import pack_letters, unpack_letters
 
 IDS = scenarios.ids()  # every registered scenario (installed plugins included)
 
@@ -150,14 +151,25 @@ def test_fast_letters_match_reference_and_monitors(sid):
     mons = {n: OnlineMonitor(core.compiled[n], B) for n in core.chart_names}
     for n in mons:
         mons[n].step(core.signals)
-    for _ in range(100):
+    for step in range(100):
         core._buf[:, 1] += rng.normal(0, 0.3, size=core._buf[:, 1].shape)  # wander across boundaries
         core.step(rng.uniform(-1, 1, size=(B, len(cls.agent_roles), 2)) * np.array([3.0, 0.1]))
         for c, n in enumerate(core.chart_names):
             assert np.array_equal(core.compiled[n].letters(core.signals), core.letters[:, c])
+            if step % 10 == 0:  # the views' values back from the letter (agents.evaluate reads them so)
+                values, _ = core.compiled[n].view_values(core.signals)
+                back = unpack_letters(core.letters[:, c], len(values))
+                assert all(np.array_equal(np.broadcast_to(v, (B,)), u) for v, u in zip(values, back))
             mons[n].step_letters(core.letters[:, c])
             assert np.array_equal(mons[n].state, core.monitors.state[:, c])
             assert np.array_equal(mons[n].status, core.monitors.status[:, c])
+
+
+@pytest.mark.parametrize("n", [1, 7, 8, 9, 16, 17, 33, 63])
+def test_unpack_letters_inverts_pack_letters(n):
+    values = list(np.random.default_rng(n).random((n, 50)) < 0.5)
+    back = unpack_letters(pack_letters(values).astype(np.int64), n)
+    assert len(back) == n and all(np.array_equal(v, u) and u.dtype == bool for v, u in zip(values, back))
 
 
 @pytest.mark.parametrize("sid", IDS)

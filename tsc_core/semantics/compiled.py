@@ -401,3 +401,10 @@ def pack_letters(values: list[np.ndarray]) -> np.ndarray:
         else:
             out |= bits.astype(dtype) << dtype(j)
     return out
+
+
+def unpack_letters(letters: np.ndarray, n: int) -> list[np.ndarray]:
+    """The inverse of :func:`pack_letters`: ``n`` boolean arrays, ``out[j]`` bit j of ``letters``."""
+    letters = np.asarray(letters)
+    return [((letters >> j) & 1).astype(bool) for j in range(n)]
+
