@@ -20,11 +20,13 @@ FAULTY = ROOT / "examples" / "faulty_controllers.py"
 FAST = {"episode_time": 30.0}
 
 
-def bench(tmp_path: Path, controller: str, episodes: int = 2, **kw) -> tuple[int, dict, dict]:
+def bench(tmp_path: Path, controller: str, episodes: int = 2, plots: str = "none", **kw) -> tuple[int, dict, dict]:
+    """One zipper bench run; ``plots`` "none" by default (tests/test_report.py covers the plots: here
+    they would only cost the suite about a second per violated episode)."""
     cfg = BenchConfig(scenario="zipper_v1", controller=controller, role="b", episodes=episodes, seed=3,
                       params=kw.pop("params", FAST), agents=kw.pop("agents", "builtin"), **kw)
     out = tmp_path / "report"
-    status, summary = run_bench(cfg, out, quiet=True)
+    status, summary = run_bench(cfg, out, quiet=True, plots=plots)
     doc = json.loads((out / "report.json").read_text())
     return status, summary, doc
 
@@ -34,7 +36,7 @@ def deterministic(doc: dict) -> dict:
 
 
 def test_compliant_b_passes_with_a_clean_report(tmp_path):
-    status, summary, doc = bench(tmp_path, "builtin:compliant")
+    status, summary, doc = bench(tmp_path, "builtin:compliant", plots="failing")
     assert status == 0
     assert summary["compliance"]["k"] == 2 and summary["faults"] == 0
     for ep in doc["episodes"]:

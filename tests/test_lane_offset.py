@@ -76,21 +76,24 @@ def test_checkpoint_single_world_path_equals_batched_and_evaluate():
     assert res.episodes == 3
 
 
-@settings(max_examples=10, deadline=None)  # 4 worlds x 1,000 steps each (25 examples cost ~15 s)
-@given(st.floats(-MAX_OFFSET, MAX_OFFSET), st.integers(0, 10_000))
-def test_offsets_within_the_bound_keep_the_car_in_its_lane(offset, seed):
+def test_offsets_within_the_bound_keep_the_car_in_its_lane():
     """Holding any offset within the bound, A and C never leave the right lane's band (their
-    footprints stay in y in (-4, 0): no off-road, no overlap with the works) in 20 s."""
+    footprints stay in y in (-4, 0): no off-road, no overlap with the works) in 20 s. One batch of
+    24 worlds, each holding its own offset (both bounds, 0 and 21 drawn ones) from its own start
+    (the spread spawn): what ten hypothesis examples of 4 worlds each covered, at a fifth of the cost."""
     cls = scenarios.get("zipper_v1")
+    rng = np.random.default_rng(2026)
+    offsets = np.concatenate([[-MAX_OFFSET, MAX_OFFSET, 0.0], rng.uniform(-MAX_OFFSET, MAX_OFFSET, 21)])
 
     class Hold:
         def act_batch(self, core, role):
             i = core.role_index[role]
-            steer = offset_steer(core, i, np.full(core.batch_size, offset), CENTRES)
+            steer = offset_steer(core, i, offsets, CENTRES)
             return np.stack([np.zeros(core.batch_size), steer], axis=-1)
 
-    core = scenarios.ScenarioCore(cls, 4, cls.params_cls(spawn_spread=0.5), drivers={"a": Hold(), "c": Hold(), "b": "never"})
-    core.reset(seed=seed)
+    core = scenarios.ScenarioCore(cls, len(offsets), cls.params_cls(spawn_spread=0.5),
+                                  drivers={"a": Hold(), "c": Hold(), "b": "never"})
+    core.reset(seed=int(rng.integers(10_000)))
     for _ in range(1000):
         core.step(None)
         for r in "ac":

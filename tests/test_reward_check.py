@@ -334,7 +334,7 @@ def test_there_are_shipped_checkpoints_to_check():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(SHIPPED_FLAGGED, strict=False,
+@pytest.mark.xfail(SHIPPED_FLAGGED, run=False,  # known to fail while flagged: not run (30 s), see SHIPPED_FLAGGED
                    reason="issue 21: the shipped specs pay standing still >= half of the compliant return")
 @pytest.mark.parametrize("scenario,roles", sorted(_shipped_roles().items()))
 def test_reward_check_passes_on_every_shipped_checkpoint(scenario, roles, capsys):

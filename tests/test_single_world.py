@@ -135,7 +135,7 @@ def test_single_world_step_equals_batched(sid):
             ref = ScenarioCore(cls, 1, p, drivers=drivers, reward=spec, lean=False)
             assert one._lean is not None and ref._lean is None
             n_ext = len(one.external)
-            for _ in range(3):
+            for _ in range(2):  # two seeded episodes per spec and driver set (three cost the suite ~15 s more)
                 seed = int(rng.integers(1 << 30))
                 one.reset(seed=seed)
                 ref.reset(seed=seed)
