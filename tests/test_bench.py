@@ -96,8 +96,9 @@ def test_same_seed_same_report_and_workers_do_not_change_it(tmp_path):
     assert deterministic(one) == deterministic(two)
 
 
-def test_ray_gives_the_same_report(tmp_path):
+def test_ray_gives_the_same_report(tmp_path, monkeypatch):
     pytest.importorskip("ray")
+    monkeypatch.setenv("RAY_worker_niceness", "0")  # Ray's default (15) starves its workers on a busy machine (98 s)
     _, _, one = bench(tmp_path / "a", "builtin:compliant", episodes=2)
     _, _, ray = bench(tmp_path / "b", "builtin:compliant", episodes=2, ray="")
     assert deterministic(one) == deterministic(ray)
