@@ -43,7 +43,9 @@ robustness values must be equal (the script stops otherwise). Charts:
   ``not`` inside, both ends free (the max-min automaton with ``not D`` as a factor, issue 26 stop 35;
   before, the bisection);
 - ``pc-notfuture``: ``pc-future`` with the future seq(not B, true) (online ``TrackedPC`` with the
-  negated factor, issue 26 stop 35; before, refused online).
+  negated factor, issue 26 stop 35; before, refused online);
+- ``not-seq``: seq(A for 1-4 s, not seq(B, C), D for 1-3 s): a negated sequence with both ends free
+  (four running maxima, :mod:`tsc_core.robust_notseq`, issue 26 stop 36; before, the bisection).
 
 ``vs 10 Hz`` divides a row's cost per sample by the chart's first row's; ``check0 vs 10 Hz`` the
 same for the check without robustness. ``med p/r``: the median over the rounds of ``pass``'s time
@@ -113,6 +115,7 @@ CHARTS = {
     "pc-notband": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), seq(nd(1), TRUE), Not(nd(2, 1.0, 3.0))),
     "conc-not": seq(nd(0, 1.0, 4.0), concurrent(seq(nd(1), nd(2)), Not(nd(3))), nd(2, 1.0, 3.0)),
     "pc-notfuture": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), seq(Not(nd(1)), TRUE), nd(2)),
+    "not-seq": seq(nd(0, 1.0, 4.0), Not(seq(nd(1), nd(2))), nd(3, 1.0, 3.0)),
 }
 
 #: STL for rtamt (bounds in seconds): the closest formula, not the same semantics.

@@ -104,7 +104,8 @@ def test_what_the_rewrite_leaves():
     # concurrent(not a, not b): each not an automaton factor (stop 35; before, the bisection's)
     assert R.plan(Seq((a, Not(Choice((a, b))), q))) == "forward"
     assert R.plan(Seq((a, Not(Choice((a, anode("p1", 0.2)))), q))) is None  # not of a bounded node inside
-    assert R.plan(Seq((a, Not(Seq((a, b))), q))) is None
+    assert R.plan(Seq((a, Not(Seq((a, b))), q))) == "forward"  # not seq(A, B) of unbounded windows (stop 36)
+    assert R.plan(Seq((a, Not(Seq((a, b, a))), q))) is None  # three parts: still the bisection
     x = Not(Concurrent((Seq((a, b)), b)))
     assert nnf(x) == Choice((Not(Seq((a, b))), Not(b)))
     assert nnf(Not(Choice((a, q)))) == Concurrent((Not(a), Not(q)))

@@ -182,7 +182,8 @@ def test_plan_covers_the_shipped_shapes():
     # both ends free: a max-min automaton without duration bounds (tsc_core.robust_nfa), else bisection
     assert R.plan(Seq((a, Concurrent((Seq((a, b)), Seq((b, a)))), q))) == "forward"
     assert R.plan(Seq((a, Concurrent((Seq((anode("p0", 0.2), b)), Seq((b, a)))), q))) is None
-    assert R.plan(Seq((a, Not(Seq((a, b))), q))) is None
+    assert R.plan(Seq((a, Not(Seq((a, b))), q))) == "forward"  # four running maxima (robust_notseq, stop 36)
+    assert R.plan(Seq((a, Not(Seq((a, b, a))), q))) is None
     assert R.plan(Seq((a, Concurrent((a, b)), q))) == "forward"  # a concurrency of nodes is one node
     assert R.plan(Seq((a, Not(b)))) == "forward"  # a negated window from weighted starts (window_not)
     assert R.plan(Seq((a, Not(Concurrent((anode("p1", 0.2, 0.5), TRUE))), q))) == "forward"

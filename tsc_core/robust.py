@@ -33,55 +33,52 @@ dt``), so on irregular sample times the value is that of the same samples at the
 How it is computed
 ------------------
 
-Each part ``X`` is a transfer ``out[e] = max_{b < e} min(w[b], rob(X, [b, e)))`` from a weight per
-start ``w`` (what the chart before it earned by ending at ``b``) to a value per end, on whole
-arrays (numpy). A sequence chains transfers; a choice is the max of its parts'. A node is
-``min(max(y, w[k]), m[k])`` per sample, a clamp; clamps compose into clamps, so prefix values are
-a scan (blocked: a fixed number of vectorised passes per block of :data:`SCAN_BLOCK`, then one
-carry per block) and a duration bound ``lo..hi`` is a window of ``hi - lo + 1`` clamps (van Herk /
-Gil-Werman blocks: a prefix and a suffix composition per block, two compositions per sample
-whatever the window length; the prefix one column at a time across all blocks, ``D`` vectorised
-clamps for a trace of ``n / D`` blocks of ``D``, or the blocked scan when the blocks are few)
-followed by a sliding minimum over the last ``lo - 1`` samples. Two
-shortcuts: after ``true`` every start weighs the same, so a node there is a sliding minimum; and
-the last part of a chain needs only its value at the trace's end, one max over its starts. The
-work per sample does not depend on the sample rate.
+Each part ``X`` is a transfer ``out[e] = max_{b < e} min(w[b], rob(X, [b, e)))`` from a weight per start ``w``
+(what the chart before it earned by ending at ``b``) to a value per end, on whole arrays (numpy). A sequence
+chains transfers; a choice is the max of its parts'. A node is ``min(max(y, w[k]), m[k])`` per sample, a clamp;
+clamps compose into clamps, so prefix values are a scan (blocked: a fixed number of vectorised passes per block
+of :data:`SCAN_BLOCK`, then one carry per block) and a duration bound ``lo..hi`` is a window of ``hi - lo + 1``
+clamps (van Herk / Gil-Werman blocks: a prefix and a suffix composition per block, two compositions per sample
+whatever the window length; the prefix one column at a time across all blocks, ``D`` vectorised clamps for a
+trace of ``n / D`` blocks of ``D``, or the blocked scan when the blocks are few) followed by a sliding minimum
+over the last ``lo - 1`` samples. Two shortcuts: after ``true`` every start weighs the same, so a node there is
+a sliding minimum; and the last part of a chain needs only its value at the trace's end, one max over its
+starts. The work per sample does not depend on the sample rate.
 
-A concurrency or negation needs one start point for all its parts. From a single start (the
-trace's first sample forward, or its last sample backward on the reversed trace) they combine
-directly (min, minus), so they are handled wherever their start is fixed: the first part of a
-sequence, the whole chart, the premise's history (forward) and the future and consequence of a
-premise-consequence chart (backward, which gives ``rob(F, [m, n))`` for every ``m`` at once). A
-concurrency of nodes and ``true`` is one node (min of the margins, the intersection of the
-bounds) anywhere. A concurrency with both ends free (in a later part of a sequence, e.g. the
-literal Fig. 2b ``seq(P, concurrent(seq(A1, A2), ...), Q)``) whose parts have no duration bound
-and no ``not`` is a max-min automaton swept once from the weighted starts
-(:mod:`tsc_core.robust_nfa`: a few numpy calls per automaton level, whatever the rate; where
-only the chart's value is wanted, the parts after it are read backward from the trace's end, and
-the trace is short enough for the meet's kept buffers, :func:`tsc_core.robust_meet.meet_fits`, the
-automaton is met in the middle instead, :mod:`tsc_core.robust_meet`: half its levels forward, half
-backward). A ``not W`` with both ends free, ``W`` a window (a node with its bounds, ``true``, or a
-concurrency of them), is ``+inf`` outside the bounds and ``max(-m[b:e])`` inside, so from weighted starts it is
-a few running and sliding maxima (:func:`tsc_core.robust_scan.window_not`). What is left to the
-bisection (:func:`robustness_value` falls back; :func:`plan` gives None), read on the chart both
-forward and backward, is a part with both ends free (after the first part of a sequence, at any
-depth of choices) that is
+A concurrency or negation needs one start point for all its parts. From a single start (the trace's first sample
+forward, or its last sample backward on the reversed trace) they combine directly (min, minus), so they are
+handled wherever their start is fixed: the first part of a sequence, the whole chart, the premise's history
+(forward) and the future and consequence of a premise-consequence chart (backward, which gives ``rob(F, [m,
+n))`` for every ``m`` at once). A concurrency of nodes and ``true`` is one node (min of the margins, the
+intersection of the bounds) anywhere. A concurrency with both ends free (in a later part of a sequence, e.g. the
+literal Fig. 2b ``seq(P, concurrent(seq(A1, A2), ...), Q)``) whose parts have no duration bound and no ``not``
+is a max-min automaton swept once from the weighted starts (:mod:`tsc_core.robust_nfa`: a few numpy calls per
+automaton level, whatever the rate; where only the chart's value is wanted, the parts after it are read backward
+from the trace's end, and the trace is short enough for the meet's kept buffers,
+:func:`tsc_core.robust_meet.meet_fits`, the automaton is met in the middle instead, :mod:`tsc_core.robust_meet`:
+half its levels forward, half backward). A ``not W`` with both ends free, ``W`` a window (a node with its
+bounds, ``true``, or a concurrency of them), is ``+inf`` outside the bounds and ``max(-m[b:e])`` inside, so from
+weighted starts it is a few running and sliding maxima (:func:`tsc_core.robust_scan.window_not`), and ``not
+seq(A, B)`` of windows without bounds four running maxima (:mod:`tsc_core.robust_notseq`, since stop 36). What
+is left to the bisection (:func:`robustness_value` falls back; :func:`plan` gives None), read on the chart both
+forward and backward, is a part with both ends free (after the first part of a sequence, at any depth of
+choices) that is
 
 - a concurrency that is neither one window (only nodes and ``true`` directly under it) nor a
   max-min automaton: one with a duration-bounded node inside (``concurrent(seq(A for 1-2 s, B),
   C)``), a ``not X`` inside with ``X`` no unbounded window (``not (A for 2 s)``, ``not seq(A, B)``;
   since stop 35 ``not W``, ``W`` nodes without bounds and ``true``, is an automaton factor:
   :func:`tsc_core.robust_nfa.build`), or over :data:`tsc_core.robust_nfa.MAX_STATES` states;
-- a ``not X`` where ``X`` is no window (``not seq(A, B)``, ``not choice(A, B)``);
+- a ``not X`` where ``X`` is no window nor ``seq(A, B)`` of unbounded windows (``not seq(A, B, C)``,
+  ``not seq(A for 2 s, B)``, ``not choice(A, B)``);
 
-and in a premise-consequence chart such a part in the history (read forward) or in the future
-or the consequence (read backward). Why: from weighted starts these need, per start, either a
-value that depends on the start's age inside a product of parts (a bound inside a concurrency)
-or a min over runs (a negated sequence or choice), so the starts do not merge into one clamp or
-one automaton's state values. A chart refused as written is read, where the pass covers that,
-as :func:`tsc_core.robust_nnf.normal` (wrappers dropped, then the negation normal form: ``not
-not X`` as ``X``, ``not choice`` a concurrency of the negations, ``not concurrent`` a choice;
-the same value on every interval), so the shapes above are those left after the rewrite.
+and in a premise-consequence chart such a part in the history (read forward) or in the future or the consequence
+(read backward). Why: from weighted starts these need, per start, either a value that depends on the start's age
+inside a product of parts (a bound inside a concurrency) or a min over runs (a negated sequence or choice), so
+the starts do not merge into one clamp or one automaton's state values. A chart refused as written is read,
+where the pass covers that, as :func:`tsc_core.robust_nnf.normal` (wrappers dropped, then the negation normal
+form: ``not not X`` as ``X``, ``not choice`` a concurrency of the negations, ``not concurrent`` a choice; the
+same value on every interval), so the shapes above are those left after the rewrite.
 
 :func:`robustness_result` adds, in the same pass over the views, per-atom margins: at the sample
 that decided the value, and each atom's closest approach to its threshold over the trace
@@ -98,6 +95,7 @@ import numpy as np
 from .robust_meet import meet_fits, nfa_meet
 from .robust_nfa import by_identity, nfa_ok, nfa_transfer
 from .robust_nnf import is_window, normal
+from .robust_notseq import not_seq_ok, not_seq_transfer
 from .robust_scan import INF, sliding_min, window_node, window_not
 from .syntax import charts as C
 
@@ -133,8 +131,8 @@ def supported(x: C.BasicChart, point: bool = True) -> bool:
         return all(supported(p, True) for p in x.parts) if point else _window_like(x) or nfa_ok(x, True)
     if isinstance(x, C.Not) and isinstance(x.part, C.Not):  # not not X is X (stop 34)
         return supported(x.part.part, point)
-    if isinstance(x, C.Not):  # from weighted starts: the negation of a window (window_not)
-        return supported(x.part, True) if point else _window_like(x.part)
+    if isinstance(x, C.Not):  # from weighted starts: the negation of a window (window_not) or not seq(A, B)
+        return supported(x.part, True) if point else _window_like(x.part) or not_seq_ok(x.part)
     assert isinstance(x, C.Seq)
     return supported(x.parts[0], point) and all(supported(p, False) for p in x.parts[1:])
 
@@ -281,6 +279,9 @@ class RobustPass:
         if isinstance(x, C.Not) and isinstance(x.part, C.Not):  # rob(not not X) = rob(X) on every interval
             return self.run(x.part.part, w)
         if isinstance(x, C.Not):
+            if w is not None and not _window_like(x.part):  # not seq(A, B) of unbounded windows
+                return not_seq_transfer(w, *(np.full(self.n, -INF) if m is None else -m
+                                             for m, _, _ in map(self.window, x.part.parts)))
             if w is not None:  # not W, W a window (supported): its negation from weighted starts
                 m, lo, hi = self.window(x.part)
                 q = np.full(self.n, -INF) if m is None else -m
@@ -293,7 +294,6 @@ class RobustPass:
         for p in x.parts[1:]:
             out = self.run(p, out[:-1])
         return out
-
 
     def final(self, x: C.BasicChart, w: np.ndarray | None) -> float:
         """``run(x, w)[n]`` alone: the last part of a chain needs no value per end, only one max

@@ -13,6 +13,7 @@ from collections import deque
 from .robust import _window_like, plan, plan_chart, supported
 from .robust_nfa import NfaStream
 from .robust_nnf import normal
+from .robust_notseq import NotSeqStream
 from .robust_online_band import BoundedPC, bounded_ok
 from .robust_online_pc import (
     CoFalse,
@@ -301,6 +302,8 @@ class OnlineRobustness:
                 lo, hi, js = self._window(x)
             return _ViewStream(_NodeStream(lo, hi, point), js)
         if isinstance(x, C.Not):
+            if not point and not _window_like(x.part):  # not seq(A, B) of unbounded windows
+                return NotSeqStream(*(self._bounds_js(p)[2] for p in x.part.parts))
             if not point:  # not W from weighted starts (W a window): the consequence's co-window
                 return CoWindow(*self._bounds_js(x.part))
             return _Combine("not", [self._build(x.part, True)])
