@@ -149,7 +149,7 @@ def test_transfer_and_meet_with_negated_windows(data):
     assert M.nfa_meet(x, arrays, w, z) == np.minimum(want, z).max(), x
 
 
-def _values(c, marg):
+def pass_values(c, marg):
     """The pass (no fallback) with the meet where it fits, and with the forward transfer only."""
     old = M.MEET_MAX
     try:
@@ -161,7 +161,7 @@ def _values(c, marg):
     return got, fwd
 
 
-def _online(c, marg):
+def online_value(c, marg):
     on = RO.OnlineRobustness(c)
     v = -np.inf
     for i in range(len(marg[0])):
@@ -169,7 +169,7 @@ def _online(c, marg):
     return v
 
 
-def _streams(chart) -> bool:
+def streams_online(chart) -> bool:
     how, read = R.plan_chart(chart)
     return how == "forward" or RO.online_pc_supported(read)
 
@@ -183,10 +183,10 @@ def test_negated_factor_charts_against_the_reference(chart, n, dt, data):
     margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
     marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
     want = ref.robustness(chart, margins, n, dt)
-    assert _values(c, marg) == (want, want)
+    assert pass_values(c, marg) == (want, want)
     assert robustness(c, marg) == want
-    if _streams(chart):
-        assert _online(c, marg) == want
+    if streams_online(chart):
+        assert online_value(c, marg) == want
 
 
 @settings(max_examples=50 * SCALE, **SETTINGS)
@@ -203,12 +203,12 @@ def test_negated_factor_charts_at_rates(chart, hz, seconds, data):
         want = robustness(c, marg)
     except TooLargeError:
         reject()
-    assert _values(c, marg) == (want, want)
+    assert pass_values(c, marg) == (want, want)
     times = np.cumsum(np.random.default_rng(n).uniform(0.2 * dt, 3 * dt, n))
     sig = signals_of({name: marg[j] for j, name in enumerate(c.node_names)})
     assert check_trace(c, sig, times, dt).robustness == want
-    if _streams(chart) and n <= 120:
-        assert _online(c, marg) == want
+    if streams_online(chart) and n <= 120:
+        assert online_value(c, marg) == want
 
 
 @pytest.mark.parametrize("hz", [10.0, 1000.0])
@@ -221,7 +221,7 @@ def test_bench_chart_takes_the_pass(hz):
     rng = np.random.default_rng(7)
     m = np.round(np.cumsum(rng.normal(0, 0.1, (4, int(4 * hz))), axis=1), 2)
     marg = [m[c.node_names.index(k)] for k in c.node_names]
-    assert _values(c, marg) == (robustness(c, marg),) * 2
+    assert pass_values(c, marg) == (robustness(c, marg),) * 2
 
 
 @st.composite

@@ -19,7 +19,7 @@ import reference as ref
 from abstract_trace import NAMES, anode, signals_of
 from hypothesis import given, reject, settings
 from hypothesis import strategies as st
-from test_robust_negauto import _online, _streams, _values
+from test_robust_negauto import online_value, pass_values, streams_online
 from test_robust_nfa import timed
 from test_robust_pass import MARGIN, SCALE, SETTINGS, compiled, walks
 
@@ -95,10 +95,10 @@ def test_notseq_charts_against_the_reference(chart, n, dt, data):
     margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
     marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
     want = ref.robustness(chart, margins, n, dt)
-    assert _values(c, marg) == (want, want)
+    assert pass_values(c, marg) == (want, want)
     assert robustness(c, marg) == want
-    if _streams(chart):
-        assert _online(c, marg) == want
+    if streams_online(chart):
+        assert online_value(c, marg) == want
 
 
 @settings(max_examples=40 * SCALE, **SETTINGS)
@@ -115,12 +115,12 @@ def test_notseq_charts_at_rates(chart, hz, seconds, data):
         want = robustness(c, marg)
     except TooLargeError:
         reject()
-    assert _values(c, marg) == (want, want)
+    assert pass_values(c, marg) == (want, want)
     times = np.cumsum(np.random.default_rng(n).uniform(0.2 * dt, 3 * dt, n))
     sig = signals_of({name: marg[j] for j, name in enumerate(c.node_names)})
     assert check_trace(c, sig, times, dt).robustness == want
-    if _streams(chart) and n <= 120:
-        assert _online(c, marg) == want
+    if streams_online(chart) and n <= 120:
+        assert online_value(c, marg) == want
 
 
 def test_cases():
@@ -140,4 +140,4 @@ def test_bench_chart_takes_the_pass(hz):
     rng = np.random.default_rng(7)
     m = np.round(np.cumsum(rng.normal(0, 0.1, (4, int(4 * hz))), axis=1), 2)
     marg = [m[c.node_names.index(k)] for k in c.node_names]
-    assert _values(c, marg) == (robustness(c, marg),) * 2
+    assert pass_values(c, marg) == (robustness(c, marg),) * 2

@@ -42,9 +42,10 @@ test generator) most refusals were such wrappers around a shape the pass reads (
 
 from __future__ import annotations
 
+from .robust_nfa import unbounded
 from .syntax import charts as C
 
-__all__ = ["is_window", "nnf", "normal", "simplify"]
+__all__ = ["distribute", "free_window", "is_window", "MAX_SPREAD", "nnf", "normal", "simplify"]
 
 
 def is_window(x) -> bool:
@@ -111,6 +112,67 @@ def simplify(x):
     return x if len(parts) == len(x.parts) and all(a is b for a, b in zip(parts, x.parts)) else kind(tuple(parts))
 
 
+def free_window(x) -> bool:
+    """A node without duration bounds, ``true``, or a concurrency of only those."""
+    if isinstance(x, C.Node):
+        return unbounded(x)
+    if isinstance(x, C.Concurrent):
+        return all(free_window(p) for p in x.parts)
+    return isinstance(x, C.TrueChart)
+
+
+def _bounded_inside(x) -> bool:
+    if isinstance(x, C.Node):
+        return not unbounded(x)
+    return any(_bounded_inside(p) for p in getattr(x, "parts", ()) + ((x.part,) if isinstance(x, C.Not) else ()))
+
+
+#: The most nodes :func:`distribute` lets a concurrency grow to by spreading it over a choice.
+MAX_SPREAD = 48
+
+
+def distribute(x):
+    """``x`` with each concurrency that has a duration-bounded node inside and is no window spread
+    over its parts where that removes a part (issue 26 stop 36; the same value on every interval):
+
+    - ``concurrent(seq(X1, .., Xk), W, ..)``, ``W`` a window without bounds (:func:`free_window`), is
+      ``concurrent(seq(concurrent(X1, W), .., concurrent(Xk, W)), ..)``: ``W``'s value on ``[b, e)`` is
+      the min of its margins there, which is the min over the segments of any cut of ``[b, e)``;
+    - ``concurrent(choice(Y1, .., Yj), ..)`` is ``choice(concurrent(Y1, ..), .., concurrent(Yj, ..))``
+      (``min(max(y1, y2), z) == max(min(y1, z), min(y2, z))``), while the result has at most
+      :data:`MAX_SPREAD` nodes.
+
+    Returns ``x`` itself where nothing changes."""
+    if isinstance(x, C.PremiseConsequence):
+        h, f, c = distribute(x.history), distribute(x.future), distribute(x.consequence)
+        return x if h is x.history and f is x.future and c is x.consequence else C.PremiseConsequence(h, f, c)
+    if isinstance(x, C.Not):
+        p = distribute(x.part)
+        return x if p is x.part else C.Not(p)
+    if not isinstance(x, (C.Seq, C.Choice, C.Concurrent)):
+        return x
+    parts = tuple(distribute(p) for p in x.parts)
+    y = x if all(a is b for a, b in zip(parts, x.parts)) else simplify(type(x)(parts))
+    if not isinstance(y, C.Concurrent) or is_window(y) or not _bounded_inside(y):
+        return y
+    parts = y.parts
+    w = next((p for p in parts if free_window(p)), None)
+    s = next((p for p in parts if isinstance(p, C.Seq)), None)
+    if w is not None and s is not None:
+        spread = C.Seq(tuple(C.Concurrent((q, w)) for q in s.parts))
+        rest = tuple(spread if p is s else p for p in parts if p is not w)
+        return distribute(simplify(C.Concurrent(rest)))
+    ch = next((p for p in parts if isinstance(p, C.Choice)), None)
+    if ch is not None:
+        out = simplify(C.Choice(tuple(C.Concurrent(tuple(q if p is ch else p for p in parts)) for q in ch.parts)))
+        if sum(1 for _ in C.iter_nodes(out)) <= MAX_SPREAD:
+            return distribute(out)
+    return y
+
+
 def normal(x):
-    """``simplify(nnf(simplify(x)))``: the rewrite the pass reads where it refuses ``x`` as written."""
-    return simplify(nnf(simplify(x)))
+    """``simplify(nnf(simplify(x)))`` (then :func:`distribute` and :func:`simplify` again, since stop
+    36): the rewrite the pass reads where it refuses ``x`` as written."""
+    y = simplify(nnf(simplify(x)))
+    z = distribute(y)
+    return y if z is y else simplify(z)

@@ -39,25 +39,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .robust_nfa import unbounded
+from .robust_nnf import free_window
 from .robust_scan import INF
 from .syntax import charts as C
 
 __all__ = ["NotSeqStream", "not_seq_ok", "not_seq_transfer"]
 
 
-def _free_window(x) -> bool:
-    """A node without duration bounds, ``true``, or a concurrency of only those."""
-    if isinstance(x, C.Node):
-        return unbounded(x)
-    if isinstance(x, C.Concurrent):
-        return all(_free_window(p) for p in x.parts)
-    return isinstance(x, C.TrueChart)
-
-
 def not_seq_ok(x) -> bool:
     """Is ``x`` (the part under a ``not``) ``seq(A, B)`` of windows without duration bounds?"""
-    return isinstance(x, C.Seq) and len(x.parts) == 2 and all(_free_window(p) for p in x.parts)
+    return isinstance(x, C.Seq) and len(x.parts) == 2 and all(free_window(p) for p in x.parts)
 
 
 def not_seq_transfer(w: np.ndarray, qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
