@@ -77,8 +77,8 @@ and in a premise-consequence chart such a part in the history (read forward) or 
 inside a product of parts (a bound inside a concurrency) or a min over runs (a negated sequence or choice), so
 the starts do not merge into one clamp or one automaton's state values. A chart refused as written is read,
 where the pass covers that, as :func:`tsc_core.robust_nnf.normal` (wrappers dropped, then the negation normal
-form: ``not not X`` as ``X``, ``not choice`` a concurrency of the negations, ``not concurrent`` a choice; the
-same value on every interval), so the shapes above are those left after the rewrite.
+form: ``not not X`` as ``X``, ``not choice`` a concurrency of the negations, ``not concurrent`` a choice; a bounded
+concurrency spread, :func:`tsc_core.robust_nnf.distribute`; the same value on every interval), so the shapes above are those left.
 
 :func:`robustness_result` adds, in the same pass over the views, per-atom margins: at the sample
 that decided the value, and each atom's closest approach to its threshold over the trace

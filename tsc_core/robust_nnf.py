@@ -37,7 +37,9 @@ every nonempty interval (max and min only pick one of their inputs). Of 3,000 ``
 test generator) most refusals were such wrappers around a shape the pass reads (``not seq(A)``,
 ``concurrent(not A)``, ``not concurrent(A, B)`` after a rewrite): ``tests/count_robust_refused.py``.
 :func:`normal` is the rewrite :func:`tsc_core.robust.plan` reads where it refuses a chart as written:
-``simplify(nnf(simplify(x)))`` (the negations pushed down may leave new wrappers).
+``simplify(nnf(simplify(x)))`` (the negations pushed down may leave new wrappers), then since stop 36
+:func:`distribute` (a concurrency with a bounded node inside spread over a sequence or a choice among
+its parts, where that removes the concurrency from a free position) and :func:`simplify` again.
 """
 
 from __future__ import annotations
