@@ -29,6 +29,10 @@ from tsc_core.semantics.automata import TooLargeError
 from tsc_core.semantics.monitor import check_trace, robustness
 from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq, iter_nodes
 
+#: derandomized: the same examples every run, so the file's cost does not depend on the draw (a random
+#: draw once compiled a verdict table for 20+ min)
+FIXED = dict(SETTINGS, derandomize=True)
+
 
 def windows(names):
     """Windows without duration bounds: a node, true, or a concurrency of those."""
@@ -40,7 +44,7 @@ def not_seqs(names):
     return st.builds(lambda a, b: Not(Seq((a, b))), windows(names), windows(names))
 
 
-@settings(max_examples=100 * SCALE, **SETTINGS)
+@settings(max_examples=100 * SCALE, **FIXED)
 @given(st.data())
 def test_transfer_against_every_start(data):
     names = NAMES[: data.draw(st.sampled_from([1, 2, 3]))]
@@ -86,7 +90,7 @@ def notseq_charts(draw):
     return chart
 
 
-@settings(max_examples=80 * SCALE, **SETTINGS)
+@settings(max_examples=80 * SCALE, **FIXED)
 @given(notseq_charts(), st.integers(1, 8), st.sampled_from([0.1, 0.5, 1.0]), st.data())
 def test_notseq_charts_against_the_reference(chart, n, dt, data):
     assert R.plan(chart) is not None  # the pass alone
@@ -101,7 +105,7 @@ def test_notseq_charts_against_the_reference(chart, n, dt, data):
         assert online_value(c, marg) == want
 
 
-@settings(max_examples=40 * SCALE, **SETTINGS)
+@settings(max_examples=40 * SCALE, **FIXED)
 @given(notseq_charts(), st.sampled_from([1.0, 10.0, 50.0, 200.0, 1000.0]), st.sampled_from([0.5, 1.0, 3.0]), st.data())
 def test_notseq_charts_at_rates(chart, hz, seconds, data):
     """Long traces (bounds in seconds, up to 300 samples: the bisection is slow) against the

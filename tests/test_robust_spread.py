@@ -28,6 +28,10 @@ from tsc_core.semantics.automata import TooLargeError
 from tsc_core.semantics.monitor import robustness
 from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Seq, iter_nodes
 
+#: derandomized: the same examples every run, so the file's cost does not depend on the draw (a random
+#: draw once compiled a verdict table for 20+ min)
+FIXED = dict(SETTINGS, derandomize=True)
+
 
 def bounded_concs(names):
     """A concurrency of a bounded node or a window, and a sequence or choice of nodes (bounded or not) and true."""
@@ -39,7 +43,7 @@ def bounded_concs(names):
                      st.lists(leaf | inner, min_size=0, max_size=1))
 
 
-@settings(max_examples=120 * SCALE, **SETTINGS)
+@settings(max_examples=120 * SCALE, **FIXED)
 @given(st.data())
 def test_spread_keeps_the_value_on_every_interval(data):
     names = NAMES[: data.draw(st.sampled_from([1, 2, 3]))]
@@ -67,7 +71,7 @@ def spread_charts(draw):
     return chart
 
 
-@settings(max_examples=60 * SCALE, **SETTINGS)
+@settings(max_examples=60 * SCALE, **FIXED)
 @given(spread_charts(), st.integers(1, 8), st.sampled_from([0.1, 0.5, 1.0]), st.data())
 def test_spread_charts_against_the_reference(chart, n, dt, data):
     c = compiled(chart, dt)
@@ -80,7 +84,7 @@ def test_spread_charts_against_the_reference(chart, n, dt, data):
         assert online_value(c, marg) == want
 
 
-@settings(max_examples=30 * SCALE, **SETTINGS)
+@settings(max_examples=30 * SCALE, **FIXED)
 @given(spread_charts(), st.sampled_from([1.0, 10.0, 50.0, 200.0, 1000.0]), st.sampled_from([0.5, 1.0, 3.0]), st.data())
 def test_spread_charts_at_rates(chart, hz, seconds, data):
     dt = 1.0 / hz
