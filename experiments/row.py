@@ -3,7 +3,10 @@ wrote next to it: test rule / script (100, bench spawn), stress caused-by-A/C / 
 phantom stops / collision worlds, B stopping early for good: collision worlds, standing B / A: collisions,
 and where experiments/recipes/ood_eval.sh ran: the stress suite with the shield (caused by A/C / phantom) and the
 Bs never seen (example controller / late / cut_in: compliant episodes of 10, then the traffic's collisions,
-near misses, phantom stops and invalid episodes over the 30).
+near misses, phantom stops and invalid episodes over the 30). The second column is the step of the
+policy the row measures: the trainer's kept policy (``eval.json``'s ``selected_at_step``) for a run
+folder, the folder's name for a snapshot (``runs/X/snapshots/STEP``); stop 36 found kept policies far
+before the end of their runs.
 
     .venv/bin/python experiments/row.py runs/cwr-s0 runs/cwr-s1 ...
 """
@@ -39,7 +42,17 @@ def row(folder: str) -> str:
     stand = _grab(d / "standing.txt", hit) + " / " + _grab(d / "standing_a.txt", hit)
     shield = _stress(d / "stress_shield.txt")
     ood = _ood(d)
-    return f"| {folder} | {test} | {stress} | {mix} | {early} | {stand} | {shield} | {ood} |"
+    return f"| {folder} | {kept_step(d)} | {test} | {stress} | {mix} | {early} | {stand} | {shield} | {ood} |"
+
+
+def kept_step(d: Path) -> str:
+    """The step of the policy in ``d``: a snapshot's folder name, or the run's ``selected_at_step``."""
+    if d.parent.name == "snapshots" and d.name.isdigit():
+        return d.name
+    if (d / "eval.json").exists():
+        step = json.loads((d / "eval.json").read_text()).get("selected_at_step")
+        return "?" if step is None else str(step)
+    return "?"
 
 
 def _stress(path: Path) -> str:
@@ -69,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("folders", nargs="+", help="checkpoint folders evaluated by snap_eval.sh and more_eval.sh")
     args = ap.parse_args(argv)
-    print("| run | test rule / script | stress: by A/C / phantom | mix: phantom / coll worlds | early stop: coll worlds"
+    print("| run | policy at step | test rule / script | stress: by A/C / phantom | mix: phantom / coll worlds | early stop: coll worlds"
           " | standing B / A | stress with shield | unseen Bs: compliant (ex / late / cut_in); coll, near, phantom, invalid |")
     for f in args.folders:
         print(row(f))
