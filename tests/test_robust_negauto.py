@@ -174,26 +174,26 @@ def streams_online(chart) -> bool:
     return how == "forward" or RO.online_pc_supported(read)
 
 
-@settings(max_examples=80 * SCALE, **SETTINGS)
-@given(neg_charts(), st.integers(1, 8), st.sampled_from([0.1, 0.5, 1.0]), st.data())
-def test_negated_factor_charts_against_the_reference(chart, n, dt, data):
-    assert R.plan(chart) is not None  # the pass alone
+def check_against_reference(chart, n: int, dt: float, data, plain_only: bool = True, bisection: bool = True) -> None:
+    """The pass (and the bisection, and online where it streams) against tests/reference.py on
+    short generated margins; ``plain_only``: the pass reads the chart without a rewrite."""
+    if plain_only:
+        assert R.plan(chart) is not None  # the pass alone
     c = compiled(chart, dt)
     names = sorted({nd.name for nd in iter_nodes(chart)})
     margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
     marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
     want = ref.robustness(chart, margins, n, dt)
     assert pass_values(c, marg) == (want, want)
-    assert robustness(c, marg) == want
+    if bisection:
+        assert robustness(c, marg) == want
     if streams_online(chart):
         assert online_value(c, marg) == want
 
 
-@settings(max_examples=50 * SCALE, **SETTINGS)
-@given(neg_charts(), st.sampled_from([1.0, 10.0, 50.0, 200.0, 1000.0]), st.sampled_from([0.5, 1.0, 3.0]), st.data())
-def test_negated_factor_charts_at_rates(chart, hz, seconds, data):
+def check_at_rates(chart, hz: float, seconds: float, data, irregular: bool = True) -> None:
     """Long traces (bounds in seconds, up to 300 samples: the bisection is slow) against the
-    bisection; irregular sample times give the same value (bounds count samples)."""
+    bisection; ``irregular``: irregular sample times give the same value (bounds count samples)."""
     dt = 1.0 / hz
     n = max(1, min(300, int(round(seconds * hz))))
     c = compiled(chart, dt)
@@ -204,11 +204,24 @@ def test_negated_factor_charts_at_rates(chart, hz, seconds, data):
     except TooLargeError:
         reject()
     assert pass_values(c, marg) == (want, want)
-    times = np.cumsum(np.random.default_rng(n).uniform(0.2 * dt, 3 * dt, n))
-    sig = signals_of({name: marg[j] for j, name in enumerate(c.node_names)})
-    assert check_trace(c, sig, times, dt).robustness == want
+    if irregular:
+        times = np.cumsum(np.random.default_rng(n).uniform(0.2 * dt, 3 * dt, n))
+        sig = signals_of({name: marg[j] for j, name in enumerate(c.node_names)})
+        assert check_trace(c, sig, times, dt).robustness == want
     if streams_online(chart) and n <= 120:
         assert online_value(c, marg) == want
+
+
+@settings(max_examples=80 * SCALE, **SETTINGS)
+@given(neg_charts(), st.integers(1, 8), st.sampled_from([0.1, 0.5, 1.0]), st.data())
+def test_negated_factor_charts_against_the_reference(chart, n, dt, data):
+    check_against_reference(chart, n, dt, data)
+
+
+@settings(max_examples=50 * SCALE, **SETTINGS, derandomize=True)  # a random draw once hit the verdict search budget (TooLargeError)
+@given(neg_charts(), st.sampled_from([1.0, 10.0, 50.0, 200.0, 1000.0]), st.sampled_from([0.5, 1.0, 3.0]), st.data())
+def test_negated_factor_charts_at_rates(chart, hz, seconds, data):
+    check_at_rates(chart, hz, seconds, data)
 
 
 @pytest.mark.parametrize("hz", [10.0, 1000.0])

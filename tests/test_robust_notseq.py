@@ -16,17 +16,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import reference as ref
-from abstract_trace import NAMES, anode, signals_of
+from abstract_trace import NAMES, anode
 from hypothesis import given, reject, settings
 from hypothesis import strategies as st
-from test_robust_negauto import online_value, pass_values, streams_online
+from test_robust_negauto import check_against_reference, check_at_rates, pass_values
 from test_robust_nfa import timed
-from test_robust_pass import MARGIN, SCALE, SETTINGS, compiled, walks
+from test_robust_pass import MARGIN, SCALE, SETTINGS, compiled
 
 from tsc_core import robust as R
 from tsc_core.robust_notseq import NotSeqStream, not_seq_ok
-from tsc_core.semantics.automata import TooLargeError
-from tsc_core.semantics.monitor import check_trace, robustness
+from tsc_core.semantics.monitor import robustness
 from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq, iter_nodes
 
 #: derandomized: the same examples every run, so the file's cost does not depend on the draw (a random
@@ -93,38 +92,13 @@ def notseq_charts(draw):
 @settings(max_examples=80 * SCALE, **FIXED)
 @given(notseq_charts(), st.integers(1, 8), st.sampled_from([0.1, 0.5, 1.0]), st.data())
 def test_notseq_charts_against_the_reference(chart, n, dt, data):
-    assert R.plan(chart) is not None  # the pass alone
-    c = compiled(chart, dt)
-    names = sorted({nd.name for nd in iter_nodes(chart)})
-    margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
-    marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
-    want = ref.robustness(chart, margins, n, dt)
-    assert pass_values(c, marg) == (want, want)
-    assert robustness(c, marg) == want
-    if streams_online(chart):
-        assert online_value(c, marg) == want
+    check_against_reference(chart, n, dt, data)
 
 
 @settings(max_examples=40 * SCALE, **FIXED)
 @given(notseq_charts(), st.sampled_from([1.0, 10.0, 50.0, 200.0, 1000.0]), st.sampled_from([0.5, 1.0, 3.0]), st.data())
 def test_notseq_charts_at_rates(chart, hz, seconds, data):
-    """Long traces (bounds in seconds, up to 300 samples: the bisection is slow) against the
-    bisection; irregular sample times give the same value (bounds count samples)."""
-    dt = 1.0 / hz
-    n = max(1, min(300, int(round(seconds * hz))))
-    c = compiled(chart, dt)
-    m = data.draw(walks(len(c.node_names), n))
-    marg = [m[j] for j in range(len(c.node_names))]
-    try:
-        want = robustness(c, marg)
-    except TooLargeError:
-        reject()
-    assert pass_values(c, marg) == (want, want)
-    times = np.cumsum(np.random.default_rng(n).uniform(0.2 * dt, 3 * dt, n))
-    sig = signals_of({name: marg[j] for j, name in enumerate(c.node_names)})
-    assert check_trace(c, sig, times, dt).robustness == want
-    if streams_online(chart) and n <= 120:
-        assert online_value(c, marg) == want
+    check_at_rates(chart, hz, seconds, data)
 
 
 def test_cases():

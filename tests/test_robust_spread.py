@@ -13,20 +13,17 @@ Equality is ``==`` on floats (the sign of a zero result is open: tsc_core.robust
 
 from __future__ import annotations
 
-import numpy as np
 import reference as ref
 from abstract_trace import NAMES, anode
 from hypothesis import given, reject, settings
 from hypothesis import strategies as st
-from test_robust_negauto import online_value, pass_values, streams_online
+from test_robust_negauto import check_against_reference, check_at_rates
 from test_robust_nfa import timed
-from test_robust_pass import MARGIN, SCALE, SETTINGS, compiled, walks
+from test_robust_pass import MARGIN, SCALE, SETTINGS
 
 from tsc_core import robust as R
 from tsc_core.robust_nnf import distribute, normal
-from tsc_core.semantics.automata import TooLargeError
-from tsc_core.semantics.monitor import robustness
-from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Seq, iter_nodes
+from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Seq
 
 #: derandomized: the same examples every run, so the file's cost does not depend on the draw (a random
 #: draw once compiled a verdict table for 20+ min)
@@ -74,31 +71,13 @@ def spread_charts(draw):
 @settings(max_examples=60 * SCALE, **FIXED)
 @given(spread_charts(), st.integers(1, 8), st.sampled_from([0.1, 0.5, 1.0]), st.data())
 def test_spread_charts_against_the_reference(chart, n, dt, data):
-    c = compiled(chart, dt)
-    names = sorted({nd.name for nd in iter_nodes(chart)})
-    margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
-    marg = [np.asarray(margins[k], dtype=float) for k in c.node_names]
-    want = ref.robustness(chart, margins, n, dt)
-    assert pass_values(c, marg) == (want, want)
-    if streams_online(chart):
-        assert online_value(c, marg) == want
+    check_against_reference(chart, n, dt, data, plain_only=False, bisection=False)
 
 
 @settings(max_examples=30 * SCALE, **FIXED)
 @given(spread_charts(), st.sampled_from([1.0, 10.0, 50.0, 200.0, 1000.0]), st.sampled_from([0.5, 1.0, 3.0]), st.data())
 def test_spread_charts_at_rates(chart, hz, seconds, data):
-    dt = 1.0 / hz
-    n = max(1, min(300, int(round(seconds * hz))))
-    c = compiled(chart, dt)
-    m = data.draw(walks(len(c.node_names), n))
-    marg = [m[j] for j in range(len(c.node_names))]
-    try:
-        want = robustness(c, marg)
-    except TooLargeError:
-        reject()
-    assert pass_values(c, marg) == (want, want)
-    if streams_online(chart) and n <= 120:
-        assert online_value(c, marg) == want
+    check_at_rates(chart, hz, seconds, data, irregular=False)
 
 
 def test_spread_cases():
