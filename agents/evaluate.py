@@ -12,6 +12,9 @@ ended once (termination or the 40 s truncation). Per world it records, at the wo
   ``final_success_rate`` those whose success charts are all ``satisfied`` on the whole trace (what
   the bench judges; a chart completed and broken afterwards counts only in the first);
 - collision, off-road, blocked-area flags, end time;
+- with ``phantom_roles``: per world the number of phantom stops of those roles (the bench's rule,
+  :func:`scenarios.safety.phantom_stops`: below 1 m/s for 2 s or more while the way is free), on
+  the trace sampled once per decision, as the charts are;
 - ``paper_max``: the largest Eq. 3 value seen (for a chart that is a sequence of nodes) — the
   paper's memoryless reward pays 1 whenever the last node's view holds, so ``paper_max == 1``
   with ``completed == False`` counts traces the paper's reward pays for but the monitor rejects;
@@ -43,6 +46,7 @@ from tsc_core.semantics.compiled import unpack_letters
 from tsc_core.semantics.monitor import Status
 
 EVAL_SEED = 1_000_000  #: validation seeds (evaluations during training, model selection)
+TRAFFIC_SEED = 1_500_000  #: validation seeds of ``tscbench train --keep traffic`` (against the training drivers)
 TEST_SEED = 2_000_000  #: held-out test seeds (the final evaluation and the reported numbers)
 
 
@@ -67,6 +71,8 @@ class EvalResult:
     return_sums: dict[str, np.ndarray] = field(default_factory=dict)  #: role -> (B,) per-world returns
     discounted_term_sums: dict[str, np.ndarray] = field(default_factory=dict)  #: as term_sums, discounted (``discount``)
     discounted_return_sums: dict[str, np.ndarray] = field(default_factory=dict)  #: as return_sums, discounted
+    phantom_stops: np.ndarray | None = None  #: (B,) phantom stops of ``phantom_roles`` per world (None: not counted)
+    caused: np.ndarray | None = None  #: (B,) with ``phantom_roles``: the world ended in an event one of them caused
 
     def success(self, charts: tuple[str, ...], final: bool = False) -> np.ndarray:
         """Completed every chart in ``charts`` with no collision, off-road or blocked-area event;
@@ -94,6 +100,9 @@ class EvalResult:
                 out[f"{c}/final_{v}"] = int(np.count_nonzero(self.final[c] == v))
         for c, pm in self.paper_max.items():
             out[f"{c}/paper_pays_rejected"] = int(np.count_nonzero((pm >= 1.0) & ~self.completed[c]))
+        if self.phantom_stops is not None:
+            out["phantom_stops"] = int(self.phantom_stops.sum())
+            out["phantom_stop_worlds"] = int(np.count_nonzero(self.phantom_stops))
         return out
 
     def episode_returns(self) -> list[dict[str, dict]]:
@@ -116,6 +125,7 @@ def evaluate(
     progress: Callable[[int], None] | None = None,
     lane_offset: Sequence[str] = (),
     road_position: Sequence[str] = (),
+    phantom_roles: Sequence[str] = (),
 ) -> EvalResult:
     """Roll out ``episodes`` seeded worlds; ``policies`` map role -> (obs (B, d) -> actions (B, 2));
     ``reward``: the reward spec whose returns are summed (default: the scenario's terms);
@@ -124,7 +134,8 @@ def evaluate(
     ``discount ** k`` (:attr:`EvalResult.discounted_term_sums` and ``discounted_return_sums``);
     ``progress``: called with 1 after every decision of the batch; ``lane_offset``: the roles whose
     policies output ``[accel, offset]`` (the lane-offset action, :mod:`scenarios.lateral`), steered
-    here by its tracking law; ``road_position``: the same for the road-position action."""
+    here by its tracking law; ``road_position``: the same for the road-position action;
+    ``phantom_roles``: count these roles' phantom stops per world (:attr:`EvalResult.phantom_stops`)."""
     cls = scenarios.get(scenario_id)
     roles = tuple(policies)
     core = scenarios.ScenarioCore(
@@ -171,6 +182,7 @@ def evaluate(
             r = paper_reward(comp, unpack_letters(core.letters[:, column[c]], len(comp.views)))
             paper[c] = np.where(alive, np.maximum(paper[c], r), paper[c])
 
+    trace = _Trace(core) if phantom_roles else None
     observe()
     while alive.any():
         acts = np.stack([np.asarray(policies[r](core.obs[r]), dtype=np.float64) for r in roles], axis=1) if roles else None
@@ -185,6 +197,8 @@ def evaluate(
             weight *= discount
         if progress is not None:
             progress(1)
+        if trace is not None:
+            trace.record(core, alive)
         observe()
         ended = alive & (res.terminated | res.truncated)
         if ended.any():
@@ -195,6 +209,8 @@ def evaluate(
             offroad[ended] = core.offroad.any(axis=1)[ended]
             blocked[ended] = core.blocked.any(axis=1)[ended]
             end_time[ended] = core.t[ended]
+            if trace is not None:
+                trace.end(core, ended)
             alive &= ~ended
     completed = {}
     for c in names:
@@ -206,4 +222,66 @@ def evaluate(
         "discounted_return_sums": {r: disc_returns[core.role_index[r]] for r in core.roles}}
     return EvalResult(B, completed, {c: final[c].astype(str) for c in names}, collision, offroad, blocked, end_time, paper,
                       term_names, {r: term_sums[core.term_rows(r)] for r in core.roles},
-                      {r: return_sums[core.role_index[r]] for r in core.roles}, **disc)
+                      {r: return_sums[core.role_index[r]] for r in core.roles}, **disc,
+                      **({} if trace is None else trace.judge(cls, core, phantom_roles)))
+
+
+def traffic_metrics(res: EvalResult, success_rate: float) -> dict[str, float]:
+    """``tscbench train --keep traffic``'s validation figures of a run against the training drivers
+    (``res``, counted with ``phantom_roles``) and its success rate against the evaluation drivers:
+    the phantom stops of the trained roles, the worlds that ended in a collision, off the road or in a
+    blocked area that one of them caused (``caused_worlds``; ``failed_worlds`` counts every such end),
+    and ``traffic_score = -(phantom stops + caused worlds) + success_rate / 2``: fewer stops and caused
+    worlds first, the success rate (in [0, 1]) only between runs with equal counts."""
+    if res.phantom_stops is None or res.caused is None:
+        raise ValueError("traffic_metrics: the evaluation did not count phantom stops (phantom_roles)")
+    stops, caused = int(res.phantom_stops.sum()), int(res.caused.sum())
+    return {"traffic/phantom_stops": stops, "traffic/caused_worlds": caused,
+            "traffic/failed_worlds": int(np.count_nonzero(res.collision | res.offroad | res.blocked)),
+            "traffic_score": -float(stops + caused) + success_rate / 2}
+
+
+class _Trace:
+    """The vehicles' states once per decision, per world up to the decision that ended it."""
+
+    FIELDS = ("x", "y", "heading", "v", "length", "width")
+
+    def __init__(self, core: Any) -> None:
+        self.rows = [{f: np.array(getattr(core.state, f)) for f in self.FIELDS}]
+        self.t = [np.array(core.t, dtype=np.float64)]
+        self.samples = np.ones(len(core.t), dtype=int)  # samples of each world so far
+        self.events: dict[int, list[dict]] = {}  # world -> its ending events (the bench's event records)
+
+    def record(self, core: Any, alive: np.ndarray) -> None:
+        self.rows.append({f: np.array(getattr(core.state, f)) for f in self.FIELDS})
+        self.t.append(np.array(core.t, dtype=np.float64))
+        self.samples += alive  # the decision that ends a world is its last sample
+
+    def end(self, core: Any, ended: np.ndarray) -> None:
+        for b in np.flatnonzero(ended):
+            evs = []
+            for kind, flags in (("collision", core.collision), ("offroad", core.offroad), ("blocked_area", core.blocked)):
+                ents = [r for j, r in enumerate(core.roles) if flags[b, j]]
+                if ents:
+                    evs.append({"t": float(core.t[b]), "kind": kind, "entities": ents})
+            self.events[int(b)] = evs
+
+    def judge(self, cls: type, core: Any, who: Sequence[str]) -> dict[str, np.ndarray]:
+        """Per world the phantom stops of ``who`` and whether one of ``who`` caused an ending event,
+        by the bench's rules (:func:`bench.validity.judge_episode`: blame by the RSS-style rule)."""
+        from bench.validity import judge_episode, scenario_geometry  # bench sits above agents
+        from scenarios.safety import phantom_stops
+
+        lanes, blocked = scenario_geometry(core.regions, cls.blocked_regions, cls.lanes)
+        cols = {f: np.stack([r[f] for r in self.rows]) for f in self.FIELDS}  # (samples, B, vehicles)
+        t = np.stack(self.t)
+        stops = np.zeros(len(self.samples), dtype=int)
+        caused = np.zeros(len(self.samples), dtype=bool)
+        under_test = next((r for r in core.roles if r not in who), "")  # culprits other than it are "invalid"
+        for b, m in enumerate(self.samples):
+            states = {r: {f: cols[f][:m, b, j] for f in self.FIELDS} for j, r in enumerate(core.roles)}
+            stops[b] = len(phantom_stops(states, t[:m, b], list(who), lanes, blocked))
+            if self.events.get(b):
+                judged = judge_episode(states, t[:m, b], self.events[b], under_test, lanes, blocked)
+                caused[b] = any(e["caused_by"] in who for e in judged["invalid_reasons"] + judged["event_violations"])
+        return {"phantom_stops": stops, "caused": caused}

@@ -43,6 +43,7 @@ from .sac_update import PlainSACUpdate, tanh_normal_log_prob
 #: ``torchrl`` (TorchRL's ``SACLoss``, what trained the checkpoints shipped before it): the same numbers
 #: to float rounding from the same batch and generator state (``tests/test_sac_update.py``)
 UPDATE_LOOPS = ("plain", "torchrl")
+KEEP_METRICS = ("success_rate", "final_success_rate", "traffic_score", "last")  #: what SACConfig.keep_best_by may name
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,9 @@ class SACConfig:
     bc_weight: float = 0.0  #: afterwards: weight of the cloning term in the actor loss (guided or relabelled transitions)
     actor_lr: float | None = None  #: actor learning rate once the cloning phase is over (None: ``lr``)
     update_loop: str = "plain"  #: plain: the update written out in torch (agents.sac_update); torchrl: TorchRL's SACLoss (the shipped checkpoints' runs)
-    keep_best_by: str = "success_rate"  #: the validation metric the kept policy maximises (``final_success_rate``: by final verdicts)
+    #: the validation metric the kept policy maximises: ``success_rate``, ``final_success_rate`` (by final
+    #: verdicts), ``traffic_score`` (``tscbench train --keep traffic``), or ``last`` (the final policy)
+    keep_best_by: str = "success_rate"
     eval_every: int = 20_000  #: evaluate every this many simulation steps
     eval_episodes: int = 50  #: deterministic evaluation episodes on held-out seeds
     seed: int = 0
@@ -78,8 +81,8 @@ class SACConfig:
                 raise ValueError(f"SACConfig.{name} must be positive")
         if not 0 < self.gamma < 1 or not 0 < self.tau <= 1:
             raise ValueError("SACConfig: gamma must be in (0, 1) and tau in (0, 1]")
-        if self.keep_best_by not in ("success_rate", "final_success_rate"):
-            raise ValueError(f"SACConfig.keep_best_by must be success_rate or final_success_rate, got {self.keep_best_by!r}")
+        if self.keep_best_by not in KEEP_METRICS:
+            raise ValueError(f"SACConfig.keep_best_by must be one of {', '.join(KEEP_METRICS)}, got {self.keep_best_by!r}")
         if self.update_loop not in UPDATE_LOOPS:
             raise ValueError(f"SACConfig.update_loop must be one of {', '.join(UPDATE_LOOPS)}, got {self.update_loop!r}")
         if self.alpha_min is not None and not 0 < self.alpha_min <= self.alpha_init:
@@ -238,7 +241,7 @@ class TrainResult:
     wall_s: float = 0.0
     env_steps: int = 0
     updates: int = 0
-    best_score: float = -1.0
+    best_score: float | None = None  #: the kept evaluation's score (None: no evaluation yet)
     best_step: int | None = None
     best_state: dict | None = None
 
@@ -350,8 +353,9 @@ def train(
                 metrics = evaluate({r: lr.actor_net for r, lr in learners.items()}, result.env_steps)
                 metrics = {"env_steps": result.env_steps, "wall_s": row["wall_s"], **metrics}
                 result.evaluations.append(metrics)
-                score = metrics.get(cfg.keep_best_by, -1.0)
-                if score >= result.best_score:  # keep the best policy on the validation seeds
+                # "last": every evaluation ties, and the latest of tied ones is kept
+                score = 0.0 if cfg.keep_best_by == "last" else metrics.get(cfg.keep_best_by, -1.0)
+                if result.best_score is None or score >= result.best_score:  # keep the best policy on the validation seeds
                     result.best_score, result.best_step = score, result.env_steps
                     result.best_state = {r: copy.deepcopy(lr.actor_net.state_dict()) for r, lr in learners.items()}
                 row.update({f"eval/{k}": v for k, v in metrics.items() if isinstance(v, (int, float))})

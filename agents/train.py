@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     from scenarios.lateral import LATERAL_MAPS, offset_bound
 
     from .collectors import CoreEnvFactory, plan_from_args
-    from .evaluate import EVAL_SEED, TEST_SEED, evaluate, success_charts
+    from .evaluate import EVAL_SEED, TEST_SEED, TRAFFIC_SEED, evaluate, success_charts, traffic_metrics
     from .policy import CheckpointMeta, save_checkpoint
     from .sac import SACConfig, steps_to_reach, to_config_dict, train
     from .torchrl_env import observation_scale, reset_observation_scales
@@ -139,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
         actor_lr=args.actor_lr,
         alpha_min=args.alpha_min,
         update_loop=getattr(args, "update_loop", "plain"),
-        keep_best_by="final_success_rate" if args.success_by == "final" else "success_rate",
+        keep_best_by={"traffic": "traffic_score", "last": "last"}.get(
+            args.keep, "final_success_rate" if args.success_by == "final" else "success_rate"),
         num_envs=args.num_envs,
     )
     if not str(args.out).strip():  # Path("") is ".": training would write into the working folder
@@ -226,7 +227,13 @@ def run(args: argparse.Namespace) -> int:
         pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
         res = evaluate(args.scenario, pols, eval_drivers, params, episodes or cfg.eval_episodes, seed=seed,
                        **lateral_roles)
-        return res.summary(success)
+        out = res.summary(success)
+        if args.keep == "traffic" and seed == EVAL_SEED:  # validation only: the kept policy's choice
+            train_drivers = role_drivers(args.scenario, args.driver, "--driver", others)  # fresh: same draws each time
+            mix = evaluate(args.scenario, pols, train_drivers, params, cfg.eval_episodes, seed=TRAFFIC_SEED,
+                           phantom_roles=roles, **lateral_roles)
+            out.update(traffic_metrics(mix, out["success_rate"]))
+        return out
 
     def save_role(folder: Path, r: str, net, evaluation: dict, training: dict) -> None:
         meta = CheckpointMeta(
@@ -317,7 +324,10 @@ def run(args: argparse.Namespace) -> int:
         "final_episodes": args.final_episodes,
         "steps_to_90": reach90,
         "selected_at_step": result.best_step,
-        "selected_validation_success": result.best_score,
+        "selected_by": cfg.keep_best_by,  # the validation metric the kept policy maximised (latest of ties)
+        "selected_score": result.best_score,
+        "selected_validation_success": next((e.get("success_rate") for e in result.evaluations
+                                             if e["env_steps"] == result.best_step), None),
         "transfer": transfer,
         "during_training": result.evaluations,
     }

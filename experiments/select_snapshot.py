@@ -1,68 +1,79 @@
-"""Pick a run's snapshot by validation on its own training distribution (issue 21, stop 34).
+"""Choose a finished run's policy again, from its snapshots, by ``tscbench train --keep traffic``'s rule
+(issue 21, stop 37; stop 34 first tried a similar rule on two fixed B programs).
 
-Training keeps the policy with the best validation success against the compliant B, which says
-nothing about a B that stops in C's lane. This script rolls every snapshot of a run (``DIR/snapshots/
-STEP/{a,c}``, from ``--min-step`` on, and the kept ``DIR/{a,c}``) out against two B drivers *of the
-training mix* (:mod:`scenarios.zipper.training`), on validation seeds that no reported figure uses
-(``--seed``, default 555000; the reported training-mix figures use 777000 and the stress suite its own
-behaviours, none of them in training): the wide mix (phantom stops) and its ``early`` program with a
-stop for good (collision worlds), each via ``experiments/training_mix_phantoms.py``. The snapshot
-with the fewest collision worlds plus phantom stops wins (ties: the later step); ``--copy OUT``
-copies its ``a/`` and ``c/`` there. Selection sees no stress behaviour, no probe and no test seed.
+A run trained with ``--keep success`` (the default) keeps the policy of the best validation success,
+which saturates where some training worlds cannot complete the script (``spawn_blocking``): then it
+keeps an early policy. ``--keep traffic`` keeps the policy with the fewest phantom stops of the
+trained roles plus worlds that ended in a collision, off the road or in a blocked area that one of
+them caused (the bench's blame, ``bench.validity``), against the run's own
+*training* drivers (``--driver``, from the checkpoint's meta) at its training parameters, on the
+validation seeds ``agents.evaluate.TRAFFIC_SEED + k``, then the best validation success (the
+snapshot's own figure, against the evaluation drivers), then the later step:
+``agents.evaluate.traffic_metrics``. This script applies that rule to every snapshot
+``DIR/snapshots/STEP/{roles}`` of a run (from ``--min-step`` on). It rolls them out in numpy (float64)
+where the trainer uses torch (float32), so a world on a knife's edge can come out differently. It sees
+no stress behaviour, no test seed and no held-out B. ``--copy OUT`` copies the chosen snapshot's role
+folders there.
 
-    .venv/bin/python experiments/select_snapshot.py runs/cwk-s1 --copy runs/cwk-s1-sel
+    .venv/bin/python experiments/select_snapshot.py runs/cwG-s0 --copy runs/cwG-s0-sel
 """
 
 from __future__ import annotations
 
 import argparse
-import re
+import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
-
-TOOL = Path(__file__).with_name("training_mix_phantoms.py")
-
-
-def _count(folder: Path, extra: list[str], seed: int, episodes: int) -> tuple[int, int]:
-    out = subprocess.run([sys.executable, str(TOOL), str(folder), "--episodes", str(episodes), "--seed", str(seed),
-                          *extra], capture_output=True, text=True, check=True).stdout
-    stops = re.search(r"(\d+) phantom stops", out)
-    coll = re.search(r"(\d+) worlds ended in a collision", out)
-    if not (stops and coll):
-        raise SystemExit(f"{folder}: unexpected output of {TOOL.name}: {out[-500:]}")
-    return int(stops.group(1)), int(coll.group(1))
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("run", help="a training run's folder (a/, c/, snapshots/)")
-    ap.add_argument("--min-step", type=int, default=200000, help="the first snapshot considered (default: 200000)")
-    ap.add_argument("--episodes", type=int, default=50, help="worlds per driver (default: 50)")
-    ap.add_argument("--seed", type=int, default=555000, help="validation seed of world 0 (default: 555000)")
-    ap.add_argument("--copy", metavar="OUT", help="copy the chosen snapshot's a/ and c/ into OUT")
+    ap.add_argument("run", help="a training run's folder (its role folders and snapshots/)")
+    ap.add_argument("--min-step", type=int, default=0, help="the first snapshot considered (default: all)")
+    ap.add_argument("--episodes", type=int, default=None,
+                    help="validation worlds (default: the run's --eval-episodes, as the trainer)")
+    ap.add_argument("--copy", metavar="OUT", help="copy the chosen snapshot's role folders into OUT")
     args = ap.parse_args(argv)
+
+    import scenarios
+    from agents.evaluate import TRAFFIC_SEED, evaluate, traffic_metrics
+    from agents.policy import NumpyPolicy
+    from agents.train import role_drivers
+    from scenarios.lateral import LANE_OFFSET, ROAD_POSITION
+
     run = Path(args.run)
-    cands = sorted((int(p.name), p) for p in (run / "snapshots").iterdir() if p.name.isdigit() and int(p.name) >= args.min_step)
-    if not any((folder / "c" / "policy.npz").read_bytes() == (run / "c" / "policy.npz").read_bytes() for _, folder in cands):
-        cands.append((10**12, run))  # the kept policy, where it is not one of the snapshots
+    snaps = run / "snapshots"
+    if not snaps.is_dir():
+        raise SystemExit(f"{run}: no snapshots/ folder (a run of tscbench train keeps one per evaluation)")
+    cands = sorted((int(p.name), p) for p in snaps.iterdir() if p.name.isdigit() and int(p.name) >= args.min_step)
+    if not cands:
+        raise SystemExit(f"{snaps}: no snapshot at or after step {args.min_step}")
+    roles = sorted(p.name for p in cands[0][1].iterdir() if (p / "meta.json").is_file())
+    meta = json.loads((cands[0][1] / roles[0] / "meta.json").read_text())
+    cfg = meta["config"]
+    scenario, params = meta["scenario"], cfg["scenario_params"]
+    episodes = args.episodes or int(cfg["sac"]["eval_episodes"])
+    others = tuple(r for r in scenarios.get(scenario).roles if r not in roles)
     rows = []
     for step, folder in cands:
-        stops, wide_coll = _count(folder, ["--param", "episode_time=60"], args.seed, args.episodes)
-        early_stops, early_coll = _count(folder, ["--program", "early", "--stop-prob", "1", "--param", "episode_time=40"],
-                                         args.seed, args.episodes)
-        score = stops + wide_coll + early_stops + early_coll
-        name = "kept" if step == 10**12 else str(step)
-        rows.append((score, step, name, folder))
-        print(f"{name:>8}: wide {stops} phantom stops, {wide_coll} collision worlds; early {early_stops} phantom stops,"
-              f" {early_coll} collision worlds; score {score}", flush=True)
-    best = min(rows, key=lambda r: (r[0], -r[1]))
-    print(f"chosen: {best[2]} (score {best[0]})")
+        pols = {r: NumpyPolicy.load(folder / r) for r in roles}
+        lateral = {"lane_offset": [r for r in roles if pols[r].meta.action_map == LANE_OFFSET],
+                   "road_position": [r for r in roles if pols[r].meta.action_map == ROAD_POSITION]}
+        drivers = role_drivers(scenario, [f"{r}={s}" for r, s in cfg["drivers"].items()], "--driver", others)
+        res = evaluate(scenario, {r: pols[r].act for r in roles}, drivers, params, episodes, seed=TRAFFIC_SEED,
+                       phantom_roles=roles, **lateral)
+        val = json.loads((folder / roles[0] / "meta.json").read_text())["evaluation"]["validation"]
+        m = traffic_metrics(res, float(val["success_rate"]))
+        rows.append((m["traffic_score"], step, folder))
+        print(f"{step:>8}: {m['traffic/phantom_stops']} phantom stops, {m['traffic/caused_worlds']} worlds ended by the"
+              f" trained roles ({m['traffic/failed_worlds']} ended in an event) of {episodes}; validation success"
+              f" {val['success_rate']:.2f}; score {m['traffic_score']:.2f}", flush=True)
+    best = max(rows, key=lambda r: (r[0], r[1]))
+    print(f"chosen: {best[1]} (score {best[0]:.2f})")
     if args.copy:
         out = Path(args.copy)
-        for r in ("a", "c"):
-            shutil.copytree(best[3] / r, out / r, dirs_exist_ok=True)
+        for r in roles:
+            shutil.copytree(best[2] / r, out / r, dirs_exist_ok=True)
         print(f"copied to {out}")
     return 0
 
