@@ -226,19 +226,22 @@ def evaluate(
                       **({} if trace is None else trace.judge(cls, core, phantom_roles)))
 
 
-def traffic_metrics(res: EvalResult, success_rate: float) -> dict[str, float]:
-    """``tscbench train --keep traffic``'s validation figures of a run against the training drivers
-    (``res``, counted with ``phantom_roles``) and its success rate against the evaluation drivers:
-    the phantom stops of the trained roles, the worlds that ended in a collision, off the road or in a
-    blocked area that one of them caused (``caused_worlds``; ``failed_worlds`` counts every such end),
-    and ``traffic_score = -(phantom stops + caused worlds) + success_rate / 2``: fewer stops and caused
-    worlds first, the success rate (in [0, 1]) only between runs with equal counts."""
+def traffic_metrics(res: EvalResult, validation: Mapping[str, Any]) -> dict[str, float]:
+    """``tscbench train --keep traffic``'s figures: ``res`` rolled out against the training drivers
+    (counted with ``phantom_roles``), ``validation`` the summary of the same policies against the
+    evaluation drivers (``episodes``, ``success_rate``). Counted are the phantom stops of the trained
+    roles, the worlds that ended in a collision, off the road or in a blocked area that one of them
+    caused (``caused_worlds``; ``failed_worlds`` counts every such end), and the validation worlds
+    without a success; ``traffic_score`` is minus their sum: every stop, caused end and missed
+    success weighs the same, so neither a policy that idles safely nor one that completes the script
+    by driving through the traffic scores well."""
     if res.phantom_stops is None or res.caused is None:
         raise ValueError("traffic_metrics: the evaluation did not count phantom stops (phantom_roles)")
     stops, caused = int(res.phantom_stops.sum()), int(res.caused.sum())
+    missed = int(round((1.0 - float(validation["success_rate"])) * int(validation["episodes"])))
     return {"traffic/phantom_stops": stops, "traffic/caused_worlds": caused,
             "traffic/failed_worlds": int(np.count_nonzero(res.collision | res.offroad | res.blocked)),
-            "traffic_score": -float(stops + caused) + success_rate / 2}
+            "traffic/missed_successes": missed, "traffic_score": -float(stops + caused + missed)}
 
 
 class _Trace:

@@ -232,7 +232,7 @@ def run(args: argparse.Namespace) -> int:
             train_drivers = role_drivers(args.scenario, args.driver, "--driver", others)  # fresh: same draws each time
             mix = evaluate(args.scenario, pols, train_drivers, params, cfg.eval_episodes, seed=TRAFFIC_SEED,
                            phantom_roles=roles, **lateral_roles)
-            out.update(traffic_metrics(mix, out["success_rate"]))
+            out.update(traffic_metrics(mix, out))
         return out
 
     def save_role(folder: Path, r: str, net, evaluation: dict, training: dict) -> None:

@@ -243,8 +243,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="which evaluated policy the run keeps (the latest of tied ones): the best validation success"
                         " (success, by --success-by); the fewest phantom stops of the trained roles plus worlds ended in a"
                         " collision, off the road or in a blocked area that one of them caused, against the training"
-                        " drivers (--driver) on validation seeds, then the best success (traffic: does not saturate where some training worlds"
-                        " cannot complete the script); or the last one (default: success)")
+                        " drivers (--driver) on validation seeds, plus validation worlds without a success (traffic:"
+                        " does not saturate where some training worlds cannot complete the script); or the last one"
+                        " (default: success)")
     p.add_argument("--heading-scale", type=float, default=0.05, metavar="RAD",
                    help="observation scale of headings [rad]; the SAC-alone overtaking rows of docs/results.md used 1")
     p.add_argument("--obs-scale", choices=("names", "reset"), default="reset",

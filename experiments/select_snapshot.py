@@ -7,8 +7,8 @@ keeps an early policy. ``--keep traffic`` keeps the policy with the fewest phant
 trained roles plus worlds that ended in a collision, off the road or in a blocked area that one of
 them caused (the bench's blame, ``bench.validity``), against the run's own
 *training* drivers (``--driver``, from the checkpoint's meta) at its training parameters, on the
-validation seeds ``agents.evaluate.TRAFFIC_SEED + k``, then the best validation success (the
-snapshot's own figure, against the evaluation drivers), then the later step:
+validation seeds ``agents.evaluate.TRAFFIC_SEED + k``, plus the validation worlds without a success
+(the snapshot's own figure, against the evaluation drivers), the later step of tied ones:
 ``agents.evaluate.traffic_metrics``. This script applies that rule to every snapshot
 ``DIR/snapshots/STEP/{roles}`` of a run (from ``--min-step`` on). It rolls them out in numpy (float64)
 where the trainer uses torch (float32), so a world on a knife's edge can come out differently. It sees
@@ -63,13 +63,13 @@ def main(argv: list[str] | None = None) -> int:
         res = evaluate(scenario, {r: pols[r].act for r in roles}, drivers, params, episodes, seed=TRAFFIC_SEED,
                        phantom_roles=roles, **lateral)
         val = json.loads((folder / roles[0] / "meta.json").read_text())["evaluation"]["validation"]
-        m = traffic_metrics(res, float(val["success_rate"]))
+        m = traffic_metrics(res, val)
         rows.append((m["traffic_score"], step, folder))
         print(f"{step:>8}: {m['traffic/phantom_stops']} phantom stops, {m['traffic/caused_worlds']} worlds ended by the"
               f" trained roles ({m['traffic/failed_worlds']} ended in an event) of {episodes}; validation success"
-              f" {val['success_rate']:.2f}; score {m['traffic_score']:.2f}", flush=True)
+              f" {val['success_rate']:.2f} ({m['traffic/missed_successes']} missed); score {m['traffic_score']:.0f}", flush=True)
     best = max(rows, key=lambda r: (r[0], r[1]))
-    print(f"chosen: {best[1]} (score {best[0]:.2f})")
+    print(f"chosen: {best[1]} (score {best[0]:.0f})")
     if args.copy:
         out = Path(args.copy)
         for r in roles:

@@ -68,13 +68,13 @@ def test_evaluate_counts_the_phantom_stops_of_the_bench_rule(c_policy):
     assert (sum(ref) > 0) == (c_policy is _stand)
     summary = res.summary(())
     assert summary["phantom_stops"] == sum(ref) and summary["phantom_stop_worlds"] == sum(x > 0 for x in ref)
-    m = traffic_metrics(res, 0.5)
+    m = traffic_metrics(res, {"success_rate": 0.5, "episodes": 12})
     failed = res.collision | res.offroad | res.blocked
     assert not (res.caused & ~failed).any() and m["traffic/failed_worlds"] == failed.sum()
-    assert m["traffic_score"] == -(sum(ref) + res.caused.sum()) + 0.25
+    assert m["traffic/missed_successes"] == 6 and m["traffic_score"] == -(sum(ref) + res.caused.sum() + 6)
     assert "phantom_stops" not in evaluate("zipper_v1", pols, {}, params, 2, seed=40).summary(())
     with pytest.raises(ValueError, match="phantom_roles"):
-        traffic_metrics(evaluate("zipper_v1", pols, {}, params, 2, seed=40), 0.5)
+        traffic_metrics(evaluate("zipper_v1", pols, {}, params, 2, seed=40), {"success_rate": 0.5, "episodes": 2})
 
 
 def _train(tmp_path, keep: str):
@@ -100,7 +100,8 @@ def test_train_keeps_the_policy_its_rule_names(tmp_path, keep):
     if keep == "traffic":
         assert ev["selected_by"] == "traffic_score"
         for e in evals:
-            assert e["traffic_score"] == -(e["traffic/phantom_stops"] + e["traffic/caused_worlds"]) + e["success_rate"] / 2
+            assert e["traffic_score"] == -(e["traffic/phantom_stops"] + e["traffic/caused_worlds"]
+                                       + round((1 - e["success_rate"]) * e["episodes"]))
         best = max(e["traffic_score"] for e in evals)
         want = max(e["env_steps"] for e in evals if e["traffic_score"] == best)
         assert ev["selected_score"] == best
