@@ -46,43 +46,41 @@ a sliding minimum; and the last part of a chain needs only its value at the trac
 starts. The work per sample does not depend on the sample rate.
 
 A concurrency or negation needs one start point for all its parts. From a single start (the trace's first sample
-forward, or its last sample backward on the reversed trace) they combine directly (min, minus), so they are
-handled wherever their start is fixed: the first part of a sequence, the whole chart, the premise's history
-(forward) and the future and consequence of a premise-consequence chart (backward, which gives ``rob(F, [m,
-n))`` for every ``m`` at once). A concurrency of nodes and ``true`` is one node (min of the margins, the
-intersection of the bounds) anywhere. A concurrency with both ends free (in a later part of a sequence, e.g. the
-literal Fig. 2b ``seq(P, concurrent(seq(A1, A2), ...), Q)``) whose parts have no duration bound and no ``not``
-is a max-min automaton swept once from the weighted starts (:mod:`tsc_core.robust_nfa`: a few numpy calls per
-automaton level, whatever the rate; where only the chart's value is wanted, the parts after it are read backward
-from the trace's end, and the trace is short enough for the meet's kept buffers,
-:func:`tsc_core.robust_meet.meet_fits`, the automaton is met in the middle instead, :mod:`tsc_core.robust_meet`:
-half its levels forward, half backward). A ``not W`` with both ends free, ``W`` a window (a node with its
-bounds, ``true``, or a concurrency of them), is ``+inf`` outside the bounds and ``max(-m[b:e])`` inside, so from
-weighted starts it is a few running and sliding maxima (:func:`tsc_core.robust_scan.window_not`), and ``not
-seq(A, B)`` of windows without bounds four running maxima (:mod:`tsc_core.robust_notseq`, since stop 36). What
-is left to the bisection (:func:`robustness_value` falls back; :func:`plan` gives None), read on the chart both
-forward and backward, is a part with both ends free (after the first part of a sequence, at any depth of
-choices) that is
+forward, or its last sample backward on the reversed trace) they combine directly (min, minus), so they are handled
+wherever their start is fixed: the first part of a sequence, the whole chart, the premise's history (forward) and
+the future and consequence of a premise-consequence chart (backward, which gives ``rob(F, [m, n))`` for every ``m``
+at once). A concurrency of nodes and ``true`` is one node (min of the margins, the intersection of the bounds)
+anywhere. A concurrency with both ends free (in a later part of a sequence, e.g. the literal Fig. 2b ``seq(P,
+concurrent(seq(A1, A2), ...), Q)``) whose parts have no duration bound and no ``not`` is a max-min automaton swept
+once from the weighted starts (:mod:`tsc_core.robust_nfa`: a few numpy calls per automaton level, whatever the rate;
+where only the chart's value is wanted, the parts after it are read backward from the trace's end, and the trace is
+short enough for the meet's kept buffers, :func:`tsc_core.robust_meet.meet_fits`, the automaton is met in the middle
+instead, :mod:`tsc_core.robust_meet`: half its levels forward, half backward). A ``not W`` with both ends free,
+``W`` a window (a node with its bounds, ``true``, or a concurrency of them), is ``+inf`` outside the bounds and
+``max(-m[b:e])`` inside, so from weighted starts it is a few running and sliding maxima
+(:func:`tsc_core.robust_scan.window_not`); ``not seq(A, B)`` of windows without bounds four running maxima
+(:mod:`tsc_core.robust_notseq`, stop 36); bounded windows beside ``seq(A, B)`` of such windows two sliding max-min
+matrix products (:mod:`tsc_core.robust_bseq`, stop 37). Left to the bisection (:func:`robustness_value` falls back;
+:func:`plan` gives None), read on the chart both forward and backward, is a part with both ends free (after the
+first part of a sequence, at any depth of choices):
 
-- a concurrency that is neither one window (only nodes and ``true`` directly under it) nor a
-  max-min automaton: one with a duration-bounded node inside (``concurrent(seq(A for 1-2 s, B),
-  C)``), a ``not X`` inside with ``X`` no unbounded window (``not (A for 2 s)``, ``not seq(A, B)``;
-  since stop 35 ``not W``, ``W`` nodes without bounds and ``true``, is an automaton factor:
-  :func:`tsc_core.robust_nfa.build`), or over :data:`tsc_core.robust_nfa.MAX_STATES` states;
-- a ``not X`` where ``X`` is no window nor ``seq(A, B)`` of unbounded windows (``not seq(A, B, C)``,
-  ``not seq(A for 2 s, B)``, ``not choice(A, B)``);
+- a concurrency that is no window (only nodes and ``true`` under it), no max-min automaton (no bound inside;
+  ``not W`` with ``W`` an unbounded window a factor: :func:`tsc_core.robust_nfa.build`; at most
+  :data:`tsc_core.robust_nfa.MAX_STATES` states) and no bounded window beside ``seq(A, B)`` (``concurrent(seq(A
+  for 1-2 s, B), C)``, ``concurrent(A for 2 s, seq(B, C, D))``, ``concurrent(not (A for 2 s), B)``);
+- a ``not X`` where ``X`` is no window nor ``seq(A, B)`` of unbounded windows (``not seq(A, B, C)``, ``not seq(A
+  for 2 s, B)``, ``not choice(A, B)``);
 
 and in a premise-consequence chart such a part in the history (read forward) or in the future or the consequence
 (read backward). Why: from weighted starts these need, per start, either a value that depends on the start's age
-inside a product of parts (a bound inside a concurrency) or a min over runs (a negated sequence or choice), so
-the starts do not merge into one clamp or one automaton's state values. A chart refused as written is read,
-where the pass covers that, as :func:`tsc_core.robust_nnf.normal` (wrappers dropped, then the negation normal
-form: ``not not X`` as ``X``, ``not choice`` a concurrency of the negations, ``not concurrent`` a choice; a bounded
-concurrency spread, :func:`tsc_core.robust_nnf.distribute`; the same value on every interval), so the shapes above are those left.
+inside a product of parts (a bound inside a concurrency) or a min over runs (a negated sequence or choice), so the
+starts do not merge into one clamp or one automaton's state values. A chart refused as written is read, where the
+pass covers that, as :func:`tsc_core.robust_nnf.normal` (wrappers dropped, then the negation normal form: ``not not
+X`` as ``X``, ``not choice`` a concurrency of the negations, ``not concurrent`` a choice; a bounded concurrency
+spread, :func:`tsc_core.robust_nnf.distribute`; the same value on every interval): the shapes above are left.
 
-:func:`robustness_result` adds, in the same pass over the views, per-atom margins: at the sample
-that decided the value, and each atom's closest approach to its threshold over the trace
-(:class:`RobustnessResult`).
+:func:`robustness_result` adds, in the same pass over the views, per-atom margins: at the sample that decided the
+value, and each atom's closest approach to its threshold over the trace (:class:`RobustnessResult`).
 """
 
 from __future__ import annotations
@@ -92,6 +90,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .robust_bseq import bseq_ok, bseq_run
 from .robust_meet import meet_fits, nfa_meet
 from .robust_nfa import by_identity, nfa_ok, nfa_transfer
 from .robust_nnf import is_window, normal
@@ -128,7 +127,7 @@ def supported(x: C.BasicChart, point: bool = True) -> bool:
     if isinstance(x, C.Choice):
         return all(supported(p, point) for p in x.parts)
     if isinstance(x, C.Concurrent):
-        return all(supported(p, True) for p in x.parts) if point else _window_like(x) or nfa_ok(x, True)
+        return all(supported(p, True) for p in x.parts) if point else _window_like(x) or nfa_ok(x, True) or bseq_ok(x)
     if isinstance(x, C.Not) and isinstance(x.part, C.Not):  # not not X is X (stop 34)
         return supported(x.part.part, point)
     if isinstance(x, C.Not):  # from weighted starts: the negation of a window (window_not) or not seq(A, B)
@@ -235,8 +234,7 @@ class RobustPass:
         out = np.full(n + 1, -INF)
         if hi is not None and hi < lo:
             return out
-        if m is None:
-            m = np.full(n, INF)
+        m = np.full(n, INF) if m is None else m
         if w is None:  # single start 0: the running minimum, within the bounds (ends lo .. hi)
             if lo <= n:
                 top = n if hi is None else min(n, hi)
@@ -270,6 +268,8 @@ class RobustPass:
         if isinstance(x, C.Choice):
             return np.maximum.reduce([self.run(p, w) for p in x.parts]) if len(x.parts) > 1 else self.run(x.parts[0], w)
         if isinstance(x, C.Concurrent):
+            if w is not None and bseq_ok(x):  # bounded windows beside seq(A, B) (robust_bseq)
+                return bseq_run(self.window, x, w)
             if w is not None and not _window_like(x):  # both ends free, no duration bounds
                 return nfa_transfer(x, self.margins, w)
             if w is not None:
@@ -302,8 +302,8 @@ class RobustPass:
         if isinstance(x, C.TrueChart):
             return INF if w is None else float(w.max())
         if isinstance(x, C.Concurrent) and w is not None and not _window_like(x):
-            if not meet_fits(x, n):
-                return float(nfa_transfer(x, self.margins, w)[n])
+            if bseq_ok(x) or not meet_fits(x, n):  # run: robust_bseq's transfer, or the automaton's
+                return float(self.run(x, w)[n])
             z = np.full(n + 1, -INF)
             z[n] = INF  # the part ends with the trace
             return nfa_meet(x, self.margins, w, z)

@@ -11,6 +11,7 @@ import copy
 from collections import deque
 
 from .robust import _window_like, plan, plan_chart, supported
+from .robust_bseq import BSeqStream, bseq_split
 from .robust_nfa import NfaStream
 from .robust_nnf import normal
 from .robust_notseq import NotSeqStream
@@ -292,6 +293,10 @@ class OnlineRobustness:
             return _TrueStream(point)
         if isinstance(x, C.Not) and isinstance(x.part, C.Not):  # not not X is X (as the offline pass reads it)
             return self._build(x.part.part, point)
+        split = bseq_split(x) if isinstance(x, C.Concurrent) and not point else None
+        if split:  # bounded windows beside seq(A, B) of unbounded windows (robust_bseq)
+            lo, hi, jb = self._window(C.Concurrent(split[0]))
+            return BSeqStream(lo, hi, jb, *(self._bounds_js(p)[2] for p in split[1].parts))
         if isinstance(x, C.Concurrent) and not point and not _window_like(x):  # both ends free
             return NfaStream(x, self.index)
         if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and not point:

@@ -1,0 +1,220 @@
+"""A duration-bounded window beside a sequence, with both ends free: its robustness from weighted starts.
+
+The single pass (:mod:`tsc_core.robust`) reads a part with both ends free as a transfer ``out[e] =
+max_b min(w[b], rob(X, [b, e)))`` from a weight per start. Stop 36 left to the bisection
+``concurrent(B, seq(X, Y))`` with ``B`` a window with duration bounds (a node with bounds, or a
+concurrency of nodes and ``true`` with one at least) and ``X``, ``Y`` windows without bounds
+(``concurrent(B, seq(N, concurrent(N, N)))``, ``concurrent(B, seq(true, true))``: the most
+frequent blocking shapes of ``tests/count_robust_refused.py`` then). ``B``'s bound ``lo..hi``
+(samples) is on the whole interval, so it does not spread over the cuts as an unbounded window does
+(:func:`tsc_core.robust_nnf.distribute`). Its margins do: ``min(B's margins on [b, e))`` is the min
+over the segments of any cut, so with ``x = min(b_m, X's margins)`` and ``y = min(b_m, Y's
+margins)`` (``b_m`` the min of ``B``'s nodes' margins, ``+inf`` for ``true``)::
+
+    rob(concurrent(B, seq(X, Y)), [b, e)) = max_{b < m < e} min(x[b:m], y[m:e])  if lo <= e - b <= hi, else -inf
+
+As matrices (the max-min semiring: ``(A B)[p, r] = max_q min(A[p, q], B[q, r])``), on three states
+``0`` (not started), ``1`` (in ``X``), ``2`` (in ``Y``), sample ``i`` with start weight ``w[i]`` is
+the upper-triangular ``M_i`` with ``M[0, 0] = +inf``, ``M[0, 1] = min(w[i], x[i])``, ``M[1, 1] =
+x[i]``, ``M[1, 2] = M[2, 2] = y[i]`` and ``-inf`` elsewhere; the product over the samples ``[s, t]``
+holds in ``[0, 1]`` the best start in ``[s, t]`` still in ``X`` at ``t``, in ``[0, 2]`` the best start
+and cut with ``Y`` from the cut through ``t``, in ``[1, 2]`` the best ``X* Y+`` over ``[s, t]``. The
+starts of ``e`` are ``[e - hi, e - lo]``, the ``D = hi - lo + 1`` samples ending at ``e - lo``, and
+after them come the ``L = lo - 1`` samples ``[e - lo + 1, e)`` where no start is admitted. So with
+``E`` the product over the window of starts and ``F`` the product over the last ``L`` samples (the
+identity for ``L = 0``), each a sliding window of fixed length::
+
+    out[e] = max(min(E[0, 1], F[1, 2]), min(E[0, 2], F[2, 2]))
+
+(the cut after ``e - lo``, or before it). Both windows are van Herk / Gil-Werman: in blocks of
+their length, a window is the suffix product of one block times the prefix product of the next, so
+two products per sample whatever the length. Every entry of a block's prefix (suffix) products is
+a running minimum, a running maximum, or a clamp scan (``p12[j] = clip(p12[j - 1], min(y[j],
+p11[j - 1]), y[j])``: :func:`tsc_core.robust_scan.scan_low_rows`), six clamp scans and a few
+accumulations per call, so the work per sample does not depend on the sample rate. Every step is a
+min or a max of the input floats: the reference's value exactly (and the bisection's). Online,
+:class:`BSeqStream` keeps both windows on two stacks each (amortised two 5-entry products per
+sample). Not covered: a sequence of three or more parts beside the bound, or one with bounded or
+negated parts, and a negated bounded window beside a window (``concurrent(not B, N)``): left to
+the bisection.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Sequence
+
+import numpy as np
+
+from .robust_nnf import free_window, is_window
+from .robust_scan import INF, scan_low_rows
+from .syntax import charts as C
+
+__all__ = ["BSeqStream", "bseq_ok", "bseq_run", "bseq_split", "bseq_transfer"]
+
+
+def bseq_split(x) -> tuple[tuple, C.Seq] | None:
+    """``(windows, seq(X, Y))`` if ``x`` is a concurrency of windows, one at least with a duration
+    bound, and one ``seq(X, Y)`` of windows without bounds; else None."""
+    if not isinstance(x, C.Concurrent):
+        return None
+    wins = tuple(p for p in x.parts if is_window(p))
+    rest = [p for p in x.parts if not is_window(p)]
+    if len(rest) != 1 or all(free_window(p) for p in wins):  # no bound: the max-min automaton's
+        return None
+    s = rest[0]
+    ok = isinstance(s, C.Seq) and len(s.parts) == 2 and all(free_window(p) for p in s.parts)
+    return (wins, s) if ok else None
+
+
+def bseq_ok(x) -> bool:
+    """:func:`bseq_split` holds (``x`` is what :func:`bseq_run` reads)."""
+    return bseq_split(x) is not None
+
+
+def _rows(a: np.ndarray, D: int, fill: float) -> np.ndarray:
+    pad = (-len(a)) % D
+    return (np.concatenate([a, np.full(pad, fill)]) if pad else a).reshape(-1, D)
+
+
+def _shift(a: np.ndarray, fill: float) -> np.ndarray:
+    """Per row, the entry before (``fill`` first)."""
+    out = np.empty_like(a)
+    out[:, 0] = fill
+    out[:, 1:] = a[:, :-1]
+    return out
+
+
+def _rmin(a: np.ndarray) -> np.ndarray:
+    return np.minimum.accumulate(a[:, ::-1], axis=1)[:, ::-1]
+
+
+def _rmax(a: np.ndarray) -> np.ndarray:
+    return np.maximum.accumulate(a[:, ::-1], axis=1)[:, ::-1]
+
+
+def _products(X: np.ndarray, Y: np.ndarray, W: np.ndarray | None) -> tuple[dict, dict]:
+    """Per row (block), the entries of the prefix products (``M_start .. M_j``) and the suffix
+    products (``M_i .. M_end``); ``W`` None: only ``11``, ``12``, ``22``."""
+    p11, p22 = np.minimum.accumulate(X, axis=1), np.minimum.accumulate(Y, axis=1)
+    s11, s22 = _rmin(X), _rmin(Y)
+    pre = {"11": p11, "22": p22, "12": scan_low_rows(np.minimum(Y, _shift(p11, INF)), Y)}
+    # s12[i] = max(min(s12[i + 1], x[i]), s22[i]): a clamp, scanned on the reversed rows
+    s12 = scan_low_rows(s22[:, ::-1], np.maximum(X, s22)[:, ::-1])[:, ::-1]
+    suf = {"11": s11, "22": s22, "12": s12}
+    if W is not None:
+        pre["01"] = p01 = scan_low_rows(np.minimum(W, X), X)
+        pre["02"] = scan_low_rows(np.minimum(Y, _shift(p01, -INF)), Y)
+        suf["01"] = _rmax(np.minimum(W, s11))
+        s12n = np.empty_like(s12)  # s12 of the next sample, -inf after the row's end (Y empty)
+        s12n[:, -1] = -INF
+        s12n[:, :-1] = s12[:, 1:]
+        suf["02"] = _rmax(np.minimum(np.minimum(W, X), s12n))
+    return {k: v.ravel() for k, v in pre.items()}, {k: v.ravel() for k, v in suf.items()}
+
+
+def bseq_transfer(w: np.ndarray, x: np.ndarray, y: np.ndarray, lo: int, hi: int | None) -> np.ndarray:
+    """``out[e] = max_b min(w[b], max_{b < m < e} min(x[b:m], y[m:e]))`` over the starts with ``lo <= e
+    - b <= hi`` (``hi`` None: no upper bound), for ``e = 0..n`` (``-inf`` where there is none)."""
+    n = len(w)
+    out = np.full(n + 1, -INF)
+    if hi is not None and hi < lo or lo > n or not (w > -INF).any():
+        return out
+    k = n - lo + 1  # the ends e = lo .. n; t = e - lo the window of starts' last sample
+    D = k if hi is None else min(hi - lo + 1, k)
+    pre, suf = _products(_rows(x[:k], D, INF), _rows(y[:k], D, INF), _rows(w[:k], D, -INF))
+    E01, E02 = pre["01"][:k].copy(), pre["02"][:k].copy()
+    if k > D:  # t = D .. k - 1: the suffix from s = t - D + 1 times the prefix to t (unless s starts a block)
+        s, t = slice(1, k - D + 1), slice(D, k)
+        a01 = np.minimum(suf["01"][s], pre["11"][t])
+        a02 = np.maximum(np.minimum(suf["01"][s], pre["12"][t]), np.minimum(suf["02"][s], pre["22"][t]))
+        a01[D - 1 :: D] = a02[D - 1 :: D] = -INF
+        np.maximum(E01[D:], a01, out=E01[D:])
+        np.maximum(E02[D:], a02, out=E02[D:])
+    L = lo - 1
+    if L == 0:
+        out[lo:] = E02
+        return out
+    pre, suf = _products(_rows(x[1:], L, INF), _rows(y[1:], L, INF), None)  # position j: sample j + 1
+    u, v = slice(0, k), slice(L - 1, L - 1 + k)  # the window [t + 1, t + lo): suffix at t, prefix at t + L - 1
+    F12 = np.maximum(np.minimum(suf["11"][u], pre["12"][v]), np.minimum(suf["12"][u], pre["22"][v]))
+    F22 = np.minimum(suf["22"][u], pre["22"][v])
+    F12[::L], F22[::L] = pre["12"][L - 1 :: L][: len(F12[::L])], pre["22"][L - 1 :: L][: len(F22[::L])]
+    out[lo:] = np.maximum(np.minimum(E01, F12), np.minimum(E02, F22))
+    return out
+
+
+def bseq_run(window, x, w: np.ndarray) -> np.ndarray:
+    """:func:`bseq_transfer` of the chart ``x`` (:func:`bseq_split` holds) from the weights ``w``;
+    ``window``: :meth:`tsc_core.robust.RobustPass.window` (margins or None for ``true``, lo, hi)."""
+    wins, s = bseq_split(x)
+    bm, lo, hi = window(wins[0] if len(wins) == 1 else C.Concurrent(wins))
+    inf = np.full(len(w), INF)
+    xm, ym = (inf if m is None else m for m, _, _ in map(window, s.parts))
+    if bm is not None:
+        xm, ym = np.minimum(xm, bm), np.minimum(ym, bm)
+    return bseq_transfer(w, xm, ym, lo, hi)
+
+
+# ---------------------------------------------------------------------------------------------
+# Online: the two windows on two stacks each
+
+_ID = (-INF, -INF, INF, -INF, INF)  # (m01, m02, m11, m12, m22) of the identity
+
+
+def _mul(a: tuple, b: tuple) -> tuple:
+    """``a`` then ``b`` (the max-min product of the module doc's upper-triangular matrices)."""
+    a01, a02, a11, a12, a22 = a
+    b01, b02, b11, b12, b22 = b
+    return (max(min(a01, b11), b01), max(b02, min(a01, b12), min(a02, b22)), min(a11, b11),
+            max(min(a11, b12), min(a12, b22)), min(a22, b22))
+
+
+class _Slide:
+    """The product of the last ``cap`` elements pushed (None: all of them), amortised O(1)."""
+
+    def __init__(self, cap: int | None) -> None:
+        self.cap, self.front, self.items, self.back = cap, [], [], _ID
+
+    def push(self, f: tuple) -> None:
+        self.items.append(f)
+        self.back = _mul(self.back, f)
+        if self.cap is not None and len(self.front) + len(self.items) > self.cap:
+            if not self.front:  # the suffix products of the items, the oldest last
+                acc = _ID
+                for g in reversed(self.items):
+                    self.front.append(acc := _mul(g, acc))
+                self.items, self.back = [], _ID
+            self.front.pop()
+
+    def value(self) -> tuple:
+        return _mul(self.front[-1], self.back) if self.front else self.back
+
+
+class BSeqStream:
+    """:func:`bseq_transfer` one sample at a time (for :class:`tsc_core.robust_online.OnlineRobustness`):
+    ``step(w, m)`` takes the weight of the start at this sample and the views' margins (bit order)
+    and returns ``out`` at the next end. ``jb``: the bounded windows' view indices (bounds ``lo..hi``),
+    ``jx`` / ``jy``: those of ``X`` and ``Y`` (empty for ``true``)."""
+
+    def __init__(self, lo: int, hi: int | None, jb: Sequence[int], jx: Sequence[int], jy: Sequence[int]) -> None:
+        self.lo, self.hi, self.jb, self.jx, self.jy = lo, hi, list(jb), list(jx), list(jy)
+        self.starts = _Slide(None if hi is None else hi - lo + 1)
+        self.tail, self.delay = _Slide(lo - 1), deque(maxlen=lo)
+
+    def step(self, w: float, m) -> float:
+        if self.hi is not None and self.hi < self.lo:
+            return -INF
+        b = min([m[j] for j in self.jb], default=INF)
+        x = min([m[j] for j in self.jx], default=INF)
+        y = min([m[j] for j in self.jy], default=INF)
+        x, y = min(x, b), min(y, b)
+        f = (min(w, x), -INF, x, y, y)
+        self.delay.append(f)  # the last lo samples: the oldest is e - lo, the newest start admitted
+        if self.lo > 1:
+            self.tail.push(f)  # the last lo - 1 samples, where no start is admitted
+        if len(self.delay) < self.lo:
+            return -INF
+        self.starts.push(self.delay[0])
+        E, F = self.starts.value(), self.tail.value()
+        return max(min(E[0], F[3]), min(E[1], F[4]))
