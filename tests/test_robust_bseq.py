@@ -24,7 +24,7 @@ from test_robust_nfa import timed
 from test_robust_pass import MARGIN, SCALE, SETTINGS, compiled
 
 from tsc_core import robust as R
-from tsc_core.robust_bseq import BSeqStream, bseq_split, bseq_transfer
+from tsc_core.robust_bseq import BSeqStream, bseq_split, bseq_transfer, hit_transfer, lengths, notwin_split
 from tsc_core.semantics.monitor import robustness
 from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq, iter_nodes
 
@@ -70,11 +70,27 @@ def bseqs(draw, names, **bounds):
     return x
 
 
+@st.composite
+def notwins(draw, names, **bounds):
+    """concurrent(W, not V) in either order, W / V windows or bounded nodes (one bound at least), sometimes
+    with another window beside."""
+    one = bounded(names, **bounds) | windows(names)
+    parts = [draw(one), Not(draw(one))]
+    if draw(st.booleans()):
+        parts.append(draw(timed(names) | windows(names)))
+    if draw(st.booleans()):
+        parts.reverse()
+    x = Concurrent(tuple(parts))
+    if notwin_split(x) is None:
+        reject()
+    return x
+
+
 @settings(max_examples=150 * SCALE, **FIXED)
 @given(st.data())
 def test_transfer_against_every_start(data):
     names = NAMES[: data.draw(st.sampled_from([1, 3, 3, 4]))]  # X and Y apart from B and each other, mostly
-    x = data.draw(bseqs(names, los=LOS_T, his=HIS_T))
+    x = data.draw(bseqs(names, los=LOS_T, his=HIS_T) | notwins(names, los=LOS_T, his=HIS_T))
     assert R.supported(x, False)
     n = data.draw(st.integers(1, 12) | st.integers(8, 12))
     dt = 0.1
@@ -94,6 +110,8 @@ def test_transfer_against_every_start(data):
     rp = R.RobustPass(arrays, dt, n)
     assert np.array_equal(rp.run(x, w), want), x
     assert rp.final(x, w) == want[n], x
+    if notwin_split(x) is not None:
+        return  # online: the chart tests below (OnlineRobustness builds it from node streams and a hit stream)
     index = {k: j for j, k in enumerate(names)}
     wins, s = bseq_split(x)
     _, lo, hi = rp.window(Concurrent(wins))
@@ -127,16 +145,54 @@ def test_transfer_against_the_formula_on_seeded_traces():
         assert np.array_equal(bseq_transfer(w, x, y, lo, hi), want), (w, x, y, lo, hi)
         s = BSeqStream(lo, hi, [], [0], [1])
         assert [s.step(w[i], [x[i], y[i]]) for i in range(n)] == list(want[1:]), (w, x, y, lo, hi)
+        # the hit automaton (a window beside not V, within V's bounds): x the window's margins, -y the negated one's
+        want = np.full(n + 1, -np.inf)
+        for e in range(1, n + 1):
+            for b in range(max(0, e - hi) if hi is not None else 0, e - lo + 1):
+                want[e] = max(want[e], min(w[b], x[b:e].min(), -y[b:e].min()))
+        assert np.array_equal(hit_transfer(w, x, -y, lo, hi), want), (w, x, y, lo, hi)
+        s = BSeqStream(lo, hi, [0], [1], hit=True)
+        assert [s.step(w[i], [x[i], y[i]]) for i in range(n)] == list(want[1:]), (w, x, y, lo, hi)
+
+
+def test_notwin_lengths_on_seeded_traces():
+    """concurrent(W, not V) with bounds on both (or one), 400 seeded draws through the pass, against the
+    value by its definition: ``-inf`` outside W's bounds, else ``min(W)``, and within V's bounds also
+    ``max(-V)``: the node transfers of the lengths outside V's bounds and the hit automaton inside."""
+    rng = np.random.default_rng(37)
+    secs = [None, 0.1, 0.2, 0.3, 0.5, 0.8]
+    for _ in range(400):
+        n = int(rng.integers(1, 13))
+        lo1, lo2 = rng.choice(secs[:4], 2)
+        hi1, hi2 = (None if rng.random() < 0.3 or h is None else h for h in rng.choice(secs[1:], 2))
+        hi1 = None if hi1 is None or lo1 is not None and hi1 < lo1 else hi1
+        hi2 = None if hi2 is None or lo2 is not None and hi2 < lo2 else hi2
+        x = Concurrent((anode("p0", lo1, hi1), Not(anode("p1", lo2, hi2))))
+        if notwin_split(x) is None:
+            continue
+        m = {k: np.round(rng.normal(0, 1, n), 1) for k in ("p0", "p1")}
+        w = np.where(rng.random(n) < 0.2, -np.inf, np.round(rng.normal(0, 1, n), 1))
+        rp = R.RobustPass(m, 0.1, n)
+        (_, a1, b1), (_, a2, b2) = rp.window(x.parts[0]), rp.window(x.parts[1].part)
+        want = np.full(n + 1, -np.inf)
+        for e in range(1, n + 1):
+            for b in range(e):
+                k = e - b
+                if a1 <= k and (b1 is None or k <= b1):
+                    inside = a2 <= k and (b2 is None or k <= b2)
+                    v = min(m["p0"][b:e].min(), -m["p1"][b:e].min() if inside else np.inf)
+                    want[e] = max(want[e], min(w[b], v))
+        assert np.array_equal(rp.run(x, w), want), (x, n)
 
 
 @st.composite
-def bseq_charts(draw):
+def bseq_charts(draw, kinds=("bseq", "notwin")):
     """seq(P, concurrent(B, seq(X, Y)), Q..) with P / Q bounded nodes, true or windows; the part
     sometimes in a choice; the whole sometimes the consequence, history or future of a
     premise-consequence chart."""
     names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
     outer = timed(names) | st.just(TRUE) | windows(names)
-    part = draw(bseqs(names))
+    part = draw(st.one_of([{"bseq": bseqs, "notwin": notwins}[k](names) for k in kinds]))
     if draw(st.booleans()):
         part = Choice((part, draw(timed(names))))
     chart = Seq((draw(outer), part, *draw(st.lists(outer, min_size=0, max_size=2))))
@@ -157,8 +213,18 @@ def test_bseq_charts_against_the_reference(chart, n, dt, data):
 
 
 @settings(max_examples=20 * SCALE, **FIXED)
-@given(bseq_charts(), st.sampled_from([1.0, 10.0, 50.0, 200.0, 1000.0]), st.sampled_from([0.5, 1.0, 3.0]), st.data())
+@given(bseq_charts(("bseq",)), st.sampled_from([1.0, 10.0, 50.0, 200.0, 1000.0]), st.sampled_from([0.5, 1.0, 3.0]),
+       st.data())
 def test_bseq_charts_at_rates(chart, hz, seconds, data):
+    check_at_rates(chart, hz, seconds, data)
+
+
+#: the bisection's clocked automaton of a negated bounded window inside a concurrency grows with the
+#: bounds in samples: traces of at most 1 s here (a 3 s draw once took minutes)
+@settings(max_examples=15 * SCALE, **FIXED)
+@given(bseq_charts(("notwin",)), st.sampled_from([1.0, 10.0, 50.0, 200.0, 1000.0]), st.sampled_from([0.5, 1.0]),
+       st.data())
+def test_notwin_charts_at_rates(chart, hz, seconds, data):
     check_at_rates(chart, hz, seconds, data)
 
 
@@ -168,7 +234,10 @@ def test_cases():
     assert R.plan(Seq((a, Concurrent((b, Seq((TRUE, TRUE)))), a))) == "forward"
     assert R.plan(Seq((a, Concurrent((b, Seq((c, d, a)))), a))) is None  # three parts: not covered
     assert R.plan(Seq((a, Concurrent((b, Seq((c, b)))), a))) is None  # a bounded part in the sequence
-    assert R.plan(Seq((a, Concurrent((Not(b), c)), a))) is None  # a negated bounded window: not covered
+    assert R.plan(Seq((a, Concurrent((Not(b), c)), a))) == "forward"  # a negated bounded window beside a window
+    assert R.plan(Seq((a, Concurrent((Not(b), Seq((c, d)))), a))) is None  # beside a sequence: not covered
+    assert lengths(2, 9, 4, 5) == ([(2, 3), (6, 9)], (4, 5)) and lengths(2, None, 4, None) == ([(2, 3)], (4, None))
+    assert lengths(6, 9, 1, 5) == ([(6, 9)], None) and lengths(1, 3, 4, None) == ([(1, 3)], None)
     assert bseq_split(Concurrent((c, Seq((c, d))))) is None  # no bound: the max-min automaton's
 
 
@@ -176,7 +245,7 @@ def test_cases():
 def test_bench_chart_takes_the_pass(hz):
     """The benchmark's ``conc-bseq`` chart: read by the pass, equal to the bisection."""
     chart = Seq((anode("p0", 1.0, 4.0), Concurrent((anode("p1", 1.0, 3.0), Seq((anode("p2"), Concurrent(
-        (anode("p3"), anode("p0"))))))), anode("p3", 1.0, 3.0)))
+        (anode("p3"), anode("p0"))))))), anode("p3")))
     assert R.plan(chart) == "forward"
     c = compiled(chart, 1.0 / hz)
     rng = np.random.default_rng(7)

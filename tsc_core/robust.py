@@ -269,7 +269,7 @@ class RobustPass:
             return np.maximum.reduce([self.run(p, w) for p in x.parts]) if len(x.parts) > 1 else self.run(x.parts[0], w)
         if isinstance(x, C.Concurrent):
             if w is not None and bseq_ok(x):  # bounded windows beside seq(A, B) (robust_bseq)
-                return bseq_run(self.window, x, w)
+                return bseq_run(self, x, w)
             if w is not None and not _window_like(x):  # both ends free, no duration bounds
                 return nfa_transfer(x, self.margins, w)
             if w is not None:

@@ -50,7 +50,8 @@ from .robust_nnf import free_window, is_window
 from .robust_scan import INF, scan_low_rows
 from .syntax import charts as C
 
-__all__ = ["BSeqStream", "bseq_ok", "bseq_run", "bseq_split", "bseq_transfer"]
+__all__ = ["BSeqStream", "bounded_transfer", "bseq_ok", "bseq_run", "bseq_split", "bseq_transfer", "hit_transfer",
+           "lengths", "notwin_split"]
 
 
 def bseq_split(x) -> tuple[tuple, C.Seq] | None:
@@ -67,9 +68,35 @@ def bseq_split(x) -> tuple[tuple, C.Seq] | None:
     return (wins, s) if ok else None
 
 
+def notwin_split(x) -> tuple[tuple, C.BasicChart] | None:
+    """``(windows, V)`` if ``x`` is a concurrency of windows (a node among them) and one ``not V``, ``V``
+    a window, with a duration bound somewhere (else the max-min automaton's); else None."""
+    if not isinstance(x, C.Concurrent):
+        return None
+    wins = tuple(p for p in x.parts if is_window(p))
+    rest = [p for p in x.parts if not is_window(p)]
+    if len(rest) != 1 or not isinstance(rest[0], C.Not) or not is_window(rest[0].part):
+        return None
+    if all(free_window(p) for p in (*wins, rest[0].part)) or not any(True for _ in C.iter_nodes(C.Concurrent(wins))):
+        return None
+    return wins, rest[0].part
+
+
 def bseq_ok(x) -> bool:
-    """:func:`bseq_split` holds (``x`` is what :func:`bseq_run` reads)."""
-    return bseq_split(x) is not None
+    """Is ``x`` what :func:`bseq_run` reads (:func:`bseq_split` or :func:`notwin_split`)?"""
+    return bseq_split(x) is not None or notwin_split(x) is not None
+
+
+def lengths(lo1: int, hi1: int | None, lo2: int, hi2: int | None) -> tuple[list, tuple | None]:
+    """The lengths in ``lo1..hi1`` outside ``lo2..hi2`` (at most two ranges) and those inside (None: none)."""
+    out = []
+    top = lo2 - 1 if hi1 is None else min(hi1, lo2 - 1)
+    if top >= lo1:
+        out.append((lo1, top))
+    if hi2 is not None and (hi1 is None or max(lo1, hi2 + 1) <= hi1):
+        out.append((max(lo1, hi2 + 1), hi1))
+    lo, hi = max(lo1, lo2), (hi1 if hi2 is None else hi2 if hi1 is None else min(hi1, hi2))
+    return out, ((lo, hi) if hi is None or hi >= lo else None)
 
 
 def _rows(a: np.ndarray, D: int, fill: float) -> np.ndarray:
@@ -77,52 +104,63 @@ def _rows(a: np.ndarray, D: int, fill: float) -> np.ndarray:
     return (np.concatenate([a, np.full(pad, fill)]) if pad else a).reshape(-1, D)
 
 
-def _shift(a: np.ndarray, fill: float) -> np.ndarray:
-    """Per row, the entry before (``fill`` first)."""
+def _shift(a: np.ndarray, fill: float, step: int = 1) -> np.ndarray:
+    """Per row, the entry before (``step`` 1; ``fill`` first) or after (``step`` -1; ``fill`` last)."""
     out = np.empty_like(a)
-    out[:, 0] = fill
-    out[:, 1:] = a[:, :-1]
+    if step == 1:
+        out[:, 0], out[:, 1:] = fill, a[:, :-1]
+    else:
+        out[:, -1], out[:, :-1] = fill, a[:, 1:]
     return out
 
 
-def _rmin(a: np.ndarray) -> np.ndarray:
-    return np.minimum.accumulate(a[:, ::-1], axis=1)[:, ::-1]
+def _rev(f, a: np.ndarray) -> np.ndarray:
+    """The running ``f`` (``np.minimum`` / ``np.maximum``) per row from the row's end."""
+    return f.accumulate(a[:, ::-1], axis=1)[:, ::-1]
 
 
-def _rmax(a: np.ndarray) -> np.ndarray:
-    return np.maximum.accumulate(a[:, ::-1], axis=1)[:, ::-1]
+def _scans(pairs: list) -> list:
+    """:func:`tsc_core.robust_scan.scan_low_rows` of each ``(L, H)`` pair (same shape), in one call."""
+    r = len(pairs[0][0])
+    out = scan_low_rows(np.concatenate([p[0] for p in pairs]), np.concatenate([p[1] for p in pairs]))
+    return [out[i * r : (i + 1) * r] for i in range(len(pairs))]
 
 
-def _products(X: np.ndarray, Y: np.ndarray, W: np.ndarray | None) -> tuple[dict, dict]:
+def _products(A01, A02, A11, A12, A22) -> tuple[dict, dict]:
     """Per row (block), the entries of the prefix products (``M_start .. M_j``) and the suffix
-    products (``M_i .. M_end``); ``W`` None: only ``11``, ``12``, ``22``."""
-    p11, p22 = np.minimum.accumulate(X, axis=1), np.minimum.accumulate(Y, axis=1)
-    s11, s22 = _rmin(X), _rmin(Y)
-    pre = {"11": p11, "22": p22, "12": scan_low_rows(np.minimum(Y, _shift(p11, INF)), Y)}
-    # s12[i] = max(min(s12[i + 1], x[i]), s22[i]): a clamp, scanned on the reversed rows
-    s12 = scan_low_rows(s22[:, ::-1], np.maximum(X, s22)[:, ::-1])[:, ::-1]
-    suf = {"11": s11, "22": s22, "12": s12}
-    if W is not None:
-        pre["01"] = p01 = scan_low_rows(np.minimum(W, X), X)
-        pre["02"] = scan_low_rows(np.minimum(Y, _shift(p01, -INF)), Y)
-        suf["01"] = _rmax(np.minimum(W, s11))
-        s12n = np.empty_like(s12)  # s12 of the next sample, -inf after the row's end (Y empty)
-        s12n[:, -1] = -INF
-        s12n[:, :-1] = s12[:, 1:]
-        suf["02"] = _rmax(np.minimum(np.minimum(W, X), s12n))
+    products (``M_i .. M_end``) of the per-sample matrices (entries ``A01`` ... ``A22``, with
+    ``A01 <= A11``, ``A02 <= A22``, ``A12 <= A22``); ``A01`` None: no starts, only ``11``, ``12``, ``22``."""
+    p11, p22 = np.minimum.accumulate(A11, axis=1), np.minimum.accumulate(A22, axis=1)
+    s11, s22 = _rev(np.minimum, A11), _rev(np.minimum, A22)
+    s22n = _shift(s22, INF, -1)
+    low = np.minimum(A12, s22n)  # s12[i] = max(min(s12[i + 1], A11[i]), min(A12[i], s22[i + 1])): a clamp, reversed
+    pairs = [(np.minimum(A12, _shift(p11, INF)), A22), (low[:, ::-1], np.maximum(A11, low)[:, ::-1])]
+    if A01 is not None:
+        pairs.append((A01, A11))
+    got = _scans(pairs)
+    pre, suf = {"11": p11, "22": p22, "12": got[0]}, {"11": s11, "22": s22, "12": got[1][:, ::-1]}
+    if A01 is not None:
+        pre["01"] = p01 = got[2]
+        low = np.minimum(_shift(p01, -INF), A12)
+        pre["02"] = _scans([(low if A02 is None else np.maximum(low, A02), A22)])[0]
+        suf["01"] = _rev(np.maximum, np.minimum(A01, _shift(s11, INF, -1)))
+        two = np.minimum(A01, _shift(suf["12"], -INF, -1))
+        suf["02"] = _rev(np.maximum, two if A02 is None else np.maximum(two, np.minimum(A02, s22n)))
     return {k: v.ravel() for k, v in pre.items()}, {k: v.ravel() for k, v in suf.items()}
 
 
-def bseq_transfer(w: np.ndarray, x: np.ndarray, y: np.ndarray, lo: int, hi: int | None) -> np.ndarray:
-    """``out[e] = max_b min(w[b], max_{b < m < e} min(x[b:m], y[m:e]))`` over the starts with ``lo <= e
-    - b <= hi`` (``hi`` None: no upper bound), for ``e = 0..n`` (``-inf`` where there is none)."""
-    n = len(w)
+def bounded_transfer(m01, m02, m11, m12, m22, lo: int, hi: int | None) -> np.ndarray:
+    """``out[e]``, ``e = 0..n``: the best run from a start ``b`` with ``lo <= e - b <= hi`` (``hi`` None:
+    no upper bound) to state 2 after ``e - 1``, of the per-sample matrices with entries ``m01`` (the
+    start's weight in), ``m02`` (None: ``-inf``), ``m11``, ``m12``, ``m22`` (the module doc)."""
+    n = len(m11)
     out = np.full(n + 1, -INF)
-    if hi is not None and hi < lo or lo > n or not (w > -INF).any():
+    if hi is not None and hi < lo or lo > n or not ((m01 > -INF).any() or m02 is not None and (m02 > -INF).any()):
         return out
     k = n - lo + 1  # the ends e = lo .. n; t = e - lo the window of starts' last sample
     D = k if hi is None else min(hi - lo + 1, k)
-    pre, suf = _products(_rows(x[:k], D, INF), _rows(y[:k], D, INF), _rows(w[:k], D, -INF))
+    pre, suf = _products(*(None if a is None else _rows(a[:k], D, f) for a, f in
+                           ((m01, -INF), (m02, -INF), (m11, INF), (m12, INF), (m22, INF))))
     E01, E02 = pre["01"][:k].copy(), pre["02"][:k].copy()
     if k > D:  # t = D .. k - 1: the suffix from s = t - D + 1 times the prefix to t (unless s starts a block)
         s, t = slice(1, k - D + 1), slice(D, k)
@@ -135,7 +173,7 @@ def bseq_transfer(w: np.ndarray, x: np.ndarray, y: np.ndarray, lo: int, hi: int 
     if L == 0:
         out[lo:] = E02
         return out
-    pre, suf = _products(_rows(x[1:], L, INF), _rows(y[1:], L, INF), None)  # position j: sample j + 1
+    pre, suf = _products(None, None, *(_rows(a[1:], L, INF) for a in (m11, m12, m22)))  # position j: sample j + 1
     u, v = slice(0, k), slice(L - 1, L - 1 + k)  # the window [t + 1, t + lo): suffix at t, prefix at t + L - 1
     F12 = np.maximum(np.minimum(suf["11"][u], pre["12"][v]), np.minimum(suf["12"][u], pre["22"][v]))
     F22 = np.minimum(suf["22"][u], pre["22"][v])
@@ -144,13 +182,36 @@ def bseq_transfer(w: np.ndarray, x: np.ndarray, y: np.ndarray, lo: int, hi: int 
     return out
 
 
-def bseq_run(window, x, w: np.ndarray) -> np.ndarray:
-    """:func:`bseq_transfer` of the chart ``x`` (:func:`bseq_split` holds) from the weights ``w``;
-    ``window``: :meth:`tsc_core.robust.RobustPass.window` (margins or None for ``true``, lo, hi)."""
-    wins, s = bseq_split(x)
-    bm, lo, hi = window(wins[0] if len(wins) == 1 else C.Concurrent(wins))
+def bseq_transfer(w: np.ndarray, x: np.ndarray, y: np.ndarray, lo: int, hi: int | None) -> np.ndarray:
+    """``out[e] = max_b min(w[b], max_{b < m < e} min(x[b:m], y[m:e]))`` over the starts with ``lo <= e
+    - b <= hi`` (``hi`` None: no upper bound), for ``e = 0..n`` (``-inf`` where there is none)."""
+    return bounded_transfer(np.minimum(w, x), None, x, y, y, lo, hi)
+
+
+def hit_transfer(w: np.ndarray, a: np.ndarray, q: np.ndarray, lo: int, hi: int | None) -> np.ndarray:
+    """``out[e] = max_b min(w[b], min a[b:e], max q[b:e])`` over the starts with ``lo <= e - b <= hi``."""
+    aq = np.minimum(a, q)
+    wa = np.minimum(w, a)
+    return bounded_transfer(wa, np.minimum(wa, q), a, aq, a, lo, hi)
+
+
+def bseq_run(rp, x, w: np.ndarray) -> np.ndarray:
+    """The transfer of the chart ``x`` (:func:`bseq_ok` holds) from the weights ``w``; ``rp``: the
+    :class:`tsc_core.robust.RobustPass` (its ``window``: margins or None for ``true``, lo, hi; ``node``)."""
+    split = bseq_split(x)
     inf = np.full(len(w), INF)
-    xm, ym = (inf if m is None else m for m, _, _ in map(window, s.parts))
+    if split is None:  # bounded windows beside not V: by the lengths outside V's bounds and inside
+        wins, v = notwin_split(x)
+        bm, lo1, hi1 = rp.window(wins[0] if len(wins) == 1 else C.Concurrent(wins))
+        vm, lo2, hi2 = rp.window(v)
+        outside, inside = lengths(lo1, hi1, lo2, hi2)
+        outs = [rp.node(bm, lo, hi, w) for lo, hi in outside]
+        if inside is not None:
+            outs.append(hit_transfer(w, inf if bm is None else bm, -inf if vm is None else -vm, *inside))
+        return np.maximum.reduce(outs) if outs else np.full(len(w) + 1, -INF)
+    wins, s = split
+    bm, lo, hi = rp.window(wins[0] if len(wins) == 1 else C.Concurrent(wins))
+    xm, ym = (inf if m is None else m for m, _, _ in map(rp.window, s.parts))
     if bm is not None:
         xm, ym = np.minimum(xm, bm), np.minimum(ym, bm)
     return bseq_transfer(w, xm, ym, lo, hi)
@@ -195,10 +256,12 @@ class BSeqStream:
     """:func:`bseq_transfer` one sample at a time (for :class:`tsc_core.robust_online.OnlineRobustness`):
     ``step(w, m)`` takes the weight of the start at this sample and the views' margins (bit order)
     and returns ``out`` at the next end. ``jb``: the bounded windows' view indices (bounds ``lo..hi``),
-    ``jx`` / ``jy``: those of ``X`` and ``Y`` (empty for ``true``)."""
+    ``jx`` / ``jy``: those of ``X`` and ``Y`` (empty for ``true``). ``hit``: :func:`hit_transfer`
+    instead, ``jx`` the negated window's (``q = -min`` of their margins; ``-inf`` if empty)."""
 
-    def __init__(self, lo: int, hi: int | None, jb: Sequence[int], jx: Sequence[int], jy: Sequence[int]) -> None:
-        self.lo, self.hi, self.jb, self.jx, self.jy = lo, hi, list(jb), list(jx), list(jy)
+    def __init__(self, lo: int, hi: int | None, jb: Sequence[int], jx: Sequence[int], jy: Sequence[int] = (),
+                 hit: bool = False) -> None:
+        self.lo, self.hi, self.jb, self.jx, self.jy, self.hit = lo, hi, list(jb), list(jx), list(jy), hit
         self.starts = _Slide(None if hi is None else hi - lo + 1)
         self.tail, self.delay = _Slide(lo - 1), deque(maxlen=lo)
 
@@ -206,10 +269,14 @@ class BSeqStream:
         if self.hi is not None and self.hi < self.lo:
             return -INF
         b = min([m[j] for j in self.jb], default=INF)
-        x = min([m[j] for j in self.jx], default=INF)
-        y = min([m[j] for j in self.jy], default=INF)
-        x, y = min(x, b), min(y, b)
-        f = (min(w, x), -INF, x, y, y)
+        if self.hit:
+            q = -min([m[j] for j in self.jx]) if self.jx else -INF
+            wb, bq = min(w, b), min(b, q)
+            f = (wb, min(wb, q), b, bq, b)
+        else:
+            x = min(min([m[j] for j in self.jx], default=INF), b)
+            y = min(min([m[j] for j in self.jy], default=INF), b)
+            f = (min(w, x), -INF, x, y, y)
         self.delay.append(f)  # the last lo samples: the oldest is e - lo, the newest start admitted
         if self.lo > 1:
             self.tail.push(f)  # the last lo - 1 samples, where no start is admitted

@@ -11,7 +11,7 @@ import copy
 from collections import deque
 
 from .robust import _window_like, plan, plan_chart, supported
-from .robust_bseq import BSeqStream, bseq_split
+from .robust_bseq import BSeqStream, bseq_split, lengths, notwin_split
 from .robust_nfa import NfaStream
 from .robust_nnf import normal
 from .robust_notseq import NotSeqStream
@@ -297,6 +297,14 @@ class OnlineRobustness:
         if split:  # bounded windows beside seq(A, B) of unbounded windows (robust_bseq)
             lo, hi, jb = self._window(C.Concurrent(split[0]))
             return BSeqStream(lo, hi, jb, *(self._bounds_js(p)[2] for p in split[1].parts))
+        split = notwin_split(x) if isinstance(x, C.Concurrent) and not point else None
+        if split:  # windows beside not V, some bounded (robust_bseq): by the lengths outside V's bounds and inside
+            lo1, hi1, jb = self._window(C.Concurrent(split[0]))
+            lo2, hi2, jv = self._bounds_js(split[1])
+            outside, inside = lengths(lo1, hi1, lo2, hi2)
+            parts = [_ViewStream(_NodeStream(lo, hi, False), jb) for lo, hi in outside]
+            parts += [BSeqStream(*inside, jb, jv, hit=True)] if inside else []
+            return _Combine("max", parts or [_ViewStream(_NodeStream(2, 1, False), jb)])  # no length: -inf
         if isinstance(x, C.Concurrent) and not point and not _window_like(x):  # both ends free
             return NfaStream(x, self.index)
         if isinstance(x, C.Node) or isinstance(x, C.Concurrent) and not point:
