@@ -49,9 +49,11 @@ robustness values must be equal (the script stops otherwise). Charts:
 - ``conc-spread``: seq(A for 1-4 s, concurrent(seq(B for 1-2 s, true), C), D for 1-3 s): a bounded
   node inside a concurrency with both ends free (read as seq(A, concurrent(B, C), C, D) after
   :func:`tsc_core.robust_nnf.distribute`, issue 26 stop 36; before, the bisection);
-- ``conc-bseq``: seq(A for 1-4 s, concurrent(B for 1-3 s, seq(C, concurrent(D, A))), D): a
-  bounded window beside a sequence, both ends free (two sliding max-min matrix products,
-  :mod:`tsc_core.robust_bseq`, issue 26 stop 37; before, the bisection).
+- ``conc-bseq``: seq(A, concurrent(B for 1-3 s, seq(C, concurrent(D, A))), D): a bounded window
+  beside a sequence, both ends free (two sliding max-min matrix products,
+  :mod:`tsc_core.robust_bseq`, issue 26 stop 37; before, the bisection); A unbounded, so that every
+  start carries a weight (as ``seq-open``: after a bounded A the pass reads only the samples its
+  starts reach).
 
 ``vs 10 Hz`` divides a row's cost per sample by the chart's first row's; ``check0 vs 10 Hz`` the
 same for the check without robustness. ``med p/r``: the median over the rounds of ``pass``'s time
@@ -123,7 +125,7 @@ CHARTS = {
     "pc-notfuture": PremiseConsequence(seq(TRUE, nd(0, 2.0, 4.0)), seq(Not(nd(1)), TRUE), nd(2)),
     "not-seq": seq(nd(0, 1.0, 4.0), Not(seq(nd(1), nd(2))), nd(3, 1.0, 3.0)),
     "conc-spread": seq(nd(0, 1.0, 4.0), concurrent(seq(nd(1, 1.0, 2.0), TRUE), nd(2)), nd(3, 1.0, 3.0)),
-    "conc-bseq": seq(nd(0, 1.0, 4.0), concurrent(nd(1, 1.0, 3.0), seq(nd(2), concurrent(nd(3), nd(0)))), nd(3)),
+    "conc-bseq": seq(nd(0), concurrent(nd(1, 1.0, 3.0), seq(nd(2), concurrent(nd(3), nd(0)))), nd(3)),
 }
 
 #: STL for rtamt (bounds in seconds): the closest formula, not the same semantics.

@@ -244,7 +244,7 @@ def test_cases():
 @pytest.mark.parametrize("hz", [10.0, 50.0])  # 1 kHz: 150 s of the bisection (its clocked automaton)
 def test_bench_chart_takes_the_pass(hz):
     """The benchmark's ``conc-bseq`` chart: read by the pass, equal to the bisection."""
-    chart = Seq((anode("p0", 1.0, 4.0), Concurrent((anode("p1", 1.0, 3.0), Seq((anode("p2"), Concurrent(
+    chart = Seq((anode("p0"), Concurrent((anode("p1", 1.0, 3.0), Seq((anode("p2"), Concurrent(
         (anode("p3"), anode("p0"))))))), anode("p3")))
     assert R.plan(chart) == "forward"
     c = compiled(chart, 1.0 / hz)

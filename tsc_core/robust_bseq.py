@@ -155,7 +155,14 @@ def bounded_transfer(m01, m02, m11, m12, m22, lo: int, hi: int | None) -> np.nda
     start's weight in), ``m02`` (None: ``-inf``), ``m11``, ``m12``, ``m22`` (the module doc)."""
     n = len(m11)
     out = np.full(n + 1, -INF)
-    if hi is not None and hi < lo or lo > n or not ((m01 > -INF).any() or m02 is not None and (m02 > -INF).any()):
+    live = np.flatnonzero(m01 > -INF if m02 is None else (m01 > -INF) | (m02 > -INF))
+    if hi is not None and hi < lo or lo > n or not len(live):
+        return out
+    b0, end = int(live[0]), (n if hi is None else min(n, int(live[-1]) + hi))
+    if b0 > 0 or end < n:  # only the samples from the first start that weighs to the last end it reaches matter
+        if end - b0 >= lo:
+            cut = (None if a is None else a[b0:end] for a in (m01, m02, m11, m12, m22))
+            out[b0 : end + 1] = bounded_transfer(*cut, lo, hi)
         return out
     k = n - lo + 1  # the ends e = lo .. n; t = e - lo the window of starts' last sample
     D = k if hi is None else min(hi - lo + 1, k)
