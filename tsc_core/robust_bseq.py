@@ -1,4 +1,4 @@
-"""A duration-bounded window beside a sequence, with both ends free: its robustness from weighted starts.
+"""A duration-bounded window beside a sequence or a negated window, both ends free: robustness from weighted starts.
 
 The single pass (:mod:`tsc_core.robust`) reads a part with both ends free as a transfer ``out[e] =
 max_b min(w[b], rob(X, [b, e)))`` from a weight per start. Stop 36 left to the bisection
@@ -29,14 +29,28 @@ identity for ``L = 0``), each a sliding window of fixed length::
 (the cut after ``e - lo``, or before it). Both windows are van Herk / Gil-Werman: in blocks of
 their length, a window is the suffix product of one block times the prefix product of the next, so
 two products per sample whatever the length. Every entry of a block's prefix (suffix) products is
-a running minimum, a running maximum, or a clamp scan (``p12[j] = clip(p12[j - 1], min(y[j],
-p11[j - 1]), y[j])``: :func:`tsc_core.robust_scan.scan_low_rows`), six clamp scans and a few
-accumulations per call, so the work per sample does not depend on the sample rate. Every step is a
-min or a max of the input floats: the reference's value exactly (and the bisection's). Online,
-:class:`BSeqStream` keeps both windows on two stacks each (amortised two 5-entry products per
-sample). Not covered: a sequence of three or more parts beside the bound, or one with bounded or
-negated parts, and a negated bounded window beside a window (``concurrent(not B, N)``): left to
-the bisection.
+a running minimum, a running maximum, or a clamp scan (``p12[j] = clip(p12[j - 1], min(m12[j],
+p11[j - 1]), m22[j])``: :func:`tsc_core.robust_scan.scan_low_rows`); the independent scans of one
+block size go in one call, three calls in all, so the work per sample does not depend on the
+sample rate. As the node transfer, only the samples from the first start that weighs more than
+``-inf`` to the last end it can reach are read. Every step is a min or a max of the input floats:
+the reference's value exactly (and the bisection's).
+
+:func:`bounded_transfer` takes any such upper-triangular matrices (``M01 <= M11``, ``M02 <= M22``,
+``M12 <= M22``), which also covers **windows beside one** ``not V`` (:func:`notwin_split`), ``V`` a
+window, a bound on either (``concurrent(not B, N)``, ``concurrent(B, not N)``). With ``a`` the
+windows' margins (their min) and ``q = -V``'s, the value on ``[b, e)`` is ``-inf`` outside the
+windows' bounds, ``min a[b:e]`` inside them but outside ``V``'s (``-rob(V) = +inf`` there), and
+``min(min a[b:e], max q[b:e])`` inside both. So the transfer is the max of node transfers over at
+most two ranges of lengths (:func:`lengths`) and, on the lengths inside both bounds, the "hit"
+automaton of :func:`hit_transfer`: state 1 before the sample that reads ``q``, state 2 from it on,
+``M01 = min(w, a)``, ``M02 = min(w, a, q)`` (the hit at the start), ``M11 = M22 = a``, ``M12 =
+min(a, q)``; the best run takes the largest ``q``. Online, :class:`BSeqStream` keeps both windows
+on two stacks each (amortised two 5-entry products per sample), for either automaton. Not covered
+(left to the bisection): a sequence of three or more parts beside the bound, or one with bounded
+or negated parts, and a sequence beside a ``not V`` (``concurrent(seq(A, B), not (C for 2 s))``):
+the same sliding products hold for any max-min automaton (``O(s^2)`` entries per sample for ``s``
+upper-triangular states), but only the 3-state case is written out.
 """
 
 from __future__ import annotations
