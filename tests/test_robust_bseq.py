@@ -19,14 +19,19 @@ import reference as ref
 from abstract_trace import NAMES, anode
 from hypothesis import given, reject, settings
 from hypothesis import strategies as st
-from test_robust_negauto import check_against_reference, check_at_rates, pass_values
+from test_robust_negauto import (
+    check_against_reference,
+    check_at_rates,
+    check_bench_chart,
+    in_sequence,
+    placed,
+)
 from test_robust_nfa import timed
-from test_robust_pass import MARGIN, SCALE, SETTINGS, compiled
+from test_robust_pass import MARGIN, SCALE, SETTINGS
 
 from tsc_core import robust as R
 from tsc_core.robust_bseq import BSeqStream, bseq_split, bseq_transfer, hit_transfer, lengths, notwin_split
-from tsc_core.semantics.monitor import robustness
-from tsc_core.syntax.charts import TRUE, Choice, Concurrent, Not, PremiseConsequence, Seq, iter_nodes
+from tsc_core.syntax.charts import TRUE, Concurrent, Not, Seq, iter_nodes
 
 #: derandomized: the same examples every run, so the file's cost does not depend on the draw
 FIXED = dict(SETTINGS, derandomize=True)
@@ -193,17 +198,8 @@ def bseq_charts(draw, kinds=("bseq", "notwin")):
     names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
     outer = timed(names) | st.just(TRUE) | windows(names)
     part = draw(st.one_of([{"bseq": bseqs, "notwin": notwins}[k](names) for k in kinds]))
-    if draw(st.booleans()):
-        part = Choice((part, draw(timed(names))))
-    chart = Seq((draw(outer), part, *draw(st.lists(outer, min_size=0, max_size=2))))
-    where = draw(st.sampled_from(["basic", "basic", "consequence", "history", "future"]))
-    if where == "consequence":
-        return PremiseConsequence(draw(timed(names) | st.just(TRUE)), TRUE, chart)
-    if where == "history":
-        return PremiseConsequence(chart, TRUE, draw(timed(names)))
-    if where == "future":
-        return PremiseConsequence(draw(timed(names)), chart, draw(timed(names)))
-    return chart
+    chart = in_sequence(draw, names, outer, part)
+    return placed(draw, names, chart)
 
 
 @settings(max_examples=80 * SCALE, **FIXED)
@@ -246,9 +242,4 @@ def test_bench_chart_takes_the_pass(hz):
     """The benchmark's ``conc-bseq`` chart: read by the pass, equal to the bisection."""
     chart = Seq((anode("p0"), Concurrent((anode("p1", 1.0, 3.0), Seq((anode("p2"), Concurrent(
         (anode("p3"), anode("p0"))))))), anode("p3")))
-    assert R.plan(chart) == "forward"
-    c = compiled(chart, 1.0 / hz)
-    rng = np.random.default_rng(7)
-    m = np.round(np.cumsum(rng.normal(0, 0.1, (4, int(4 * hz))), axis=1), 2)
-    marg = [m[c.node_names.index(k)] for k in c.node_names]
-    assert pass_values(c, marg) == (robustness(c, marg),) * 2
+    check_bench_chart(chart, hz)

@@ -106,17 +106,16 @@ def neg_parts(draw, names):
     return x
 
 
-@st.composite
-def neg_charts(draw):
-    """seq(X, conc, Y..) with ``conc`` from :func:`neg_parts`, X / Y bounded nodes, true or free
-    parts; the concurrency sometimes in a choice; the whole sometimes the consequence, history or
-    future of a premise-consequence chart."""
-    names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
-    outer = timed(names) | st.just(TRUE) | free(names)
-    conc = draw(neg_parts(names))
+def in_sequence(draw, names, outer, part):
+    """seq(X, part, Y..) with X / Y drawn from ``outer``, ``part`` sometimes in a choice with a
+    bounded node (the generated charts of the robust tests that cover one new shape)."""
     if draw(st.booleans()):
-        conc = Choice((conc, draw(timed(names))))
-    chart = Seq((draw(outer), conc, *draw(st.lists(outer, min_size=0, max_size=2))))
+        part = Choice((part, draw(timed(names))))
+    return Seq((draw(outer), part, *draw(st.lists(outer, min_size=0, max_size=2))))
+
+
+def placed(draw, names, chart):
+    """``chart`` as it is, or the consequence, history or future of a premise-consequence chart."""
     where = draw(st.sampled_from(["basic", "basic", "consequence", "history", "future"]))
     if where == "consequence":
         return PremiseConsequence(draw(timed(names) | st.just(TRUE)), TRUE, chart)
@@ -125,6 +124,16 @@ def neg_charts(draw):
     if where == "future":
         return PremiseConsequence(draw(timed(names)), chart, draw(timed(names)))
     return chart
+
+
+@st.composite
+def neg_charts(draw):
+    """seq(X, conc, Y..) with ``conc`` from :func:`neg_parts`, X / Y bounded nodes, true or free
+    parts; the concurrency sometimes in a choice; the whole sometimes the consequence, history or
+    future of a premise-consequence chart."""
+    names = NAMES[: draw(st.sampled_from([1, 2, 3]))]
+    outer = timed(names) | st.just(TRUE) | free(names)
+    return placed(draw, names, in_sequence(draw, names, outer, draw(neg_parts(names))))
 
 
 @settings(max_examples=100 * SCALE, **SETTINGS)
@@ -224,17 +233,23 @@ def test_negated_factor_charts_at_rates(chart, hz, seconds, data):
     check_at_rates(chart, hz, seconds, data)
 
 
-@pytest.mark.parametrize("hz", [10.0, 1000.0])
-def test_bench_chart_takes_the_pass(hz):
-    """The benchmark's ``conc-not`` chart: read by the pass (the meet), equal to the bisection."""
-    b, c, d = anode("p1"), anode("p2"), anode("p3")
-    chart = Seq((anode("p0", 1.0, 4.0), Concurrent((Seq((b, c)), Not(d))), anode("p2", 1.0, 3.0)))
+def check_bench_chart(chart, hz: float) -> None:
+    """A benchmark chart of scripts/bench_robustness.py: read by the pass, equal to the bisection
+    on a seeded random walk of 4 s of margins at ``hz``."""
     assert R.plan(chart) == "forward"
     c = compiled(chart, 1.0 / hz)
     rng = np.random.default_rng(7)
     m = np.round(np.cumsum(rng.normal(0, 0.1, (4, int(4 * hz))), axis=1), 2)
     marg = [m[c.node_names.index(k)] for k in c.node_names]
     assert pass_values(c, marg) == (robustness(c, marg),) * 2
+
+
+@pytest.mark.parametrize("hz", [10.0, 1000.0])
+def test_bench_chart_takes_the_pass(hz):
+    """The benchmark's ``conc-not`` chart: read by the pass (the meet), equal to the bisection."""
+    b, c, d = anode("p1"), anode("p2"), anode("p3")
+    chart = Seq((anode("p0", 1.0, 4.0), Concurrent((Seq((b, c)), Not(d))), anode("p2", 1.0, 3.0)))
+    check_bench_chart(chart, hz)
 
 
 @st.composite
