@@ -271,8 +271,9 @@ class _Trace:
 
     def judge(self, cls: type, core: Any, who: Sequence[str]) -> dict[str, np.ndarray]:
         """Per world the phantom stops of ``who`` and whether one of ``who`` caused an ending event,
-        by the bench's rules (:func:`bench.validity.judge_episode`: blame by the RSS-style rule)."""
-        from bench.validity import judge_episode, scenario_geometry  # bench sits above agents
+        by the bench's rules (:func:`scenarios.blame.judge_episode`, which the bench uses too: blame by
+        the RSS-style rule)."""
+        from scenarios.blame import judge_episode, scenario_geometry
         from scenarios.safety import phantom_stops
 
         lanes, blocked = scenario_geometry(core.regions, cls.blocked_regions, cls.lanes)

@@ -97,7 +97,7 @@ class EpisodeRunner:
         self.region_specs = {}
         for cf in self.files.values():
             self.region_specs.update({k: dict(v) for k, v in cf.regions.items()})
-        from bench.validity import scenario_geometry
+        from scenarios.blame import scenario_geometry
 
         self.lanes, self.blocked_boxes = scenario_geometry(self.core.regions, self.sc.blocked_regions, self.sc.lanes)
         lim = self.core.limits
@@ -223,7 +223,7 @@ class EpisodeRunner:
         charts = {name: check_recorded(core.compiled[name], atoms, times, core.dt, letters=rec.letters[:n, c])
                   for c, name in enumerate(core.chart_names)}
         verdicts = {name: res.verdict for name, res in charts.items()}
-        from bench.validity import judge_episode
+        from scenarios.blame import judge_episode
 
         judged = judge_episode(states, times, events, role, self.lanes, self.blocked_boxes)
         why = {name: explain_recorded(core.compiled[name], atoms, signals, times, res, core.dt).as_dict()

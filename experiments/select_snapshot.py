@@ -5,7 +5,7 @@ A run trained with ``--keep success`` (the default) keeps the policy of the best
 which saturates where some training worlds cannot complete the script (``spawn_blocking``): then it
 keeps an early policy. ``--keep traffic`` keeps the policy with the fewest phantom stops of the
 trained roles plus worlds that ended in a collision, off the road or in a blocked area that one of
-them caused (the bench's blame, ``bench.validity``), against the run's own
+them caused (the bench's blame, ``scenarios.blame``), against the run's own
 *training* drivers (``--driver``, from the checkpoint's meta) at its training parameters, on the
 validation seeds ``agents.evaluate.TRAFFIC_SEED + k``, plus the validation worlds without a success
 (the snapshot's own figure, against the evaluation drivers), the later step of tied ones:

@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     from agents.policy import NumpyPolicy
     from agents.run_options import TRAIN_PARAMS, param_values, parse_driver
     from bench.reward import reward_of
-    from bench.validity import scenario_geometry
+    from scenarios.blame import scenario_geometry
     from scenarios.lateral import LANE_OFFSET, ROAD_POSITION, action_centres, steer_offsets
     from scenarios.safety import phantom_stops
 

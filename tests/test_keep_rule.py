@@ -13,7 +13,7 @@ import pytest
 
 import scenarios
 from agents.evaluate import evaluate, traffic_metrics
-from bench.validity import scenario_geometry
+from scenarios.blame import scenario_geometry
 from scenarios.safety import phantom_stops
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -16,7 +16,7 @@ from bench.report.page import render_html
 from bench.report.summary import exit_status, summarize
 from bench.report.text import format_summary_table
 from bench.run import EpisodeRunner
-from bench.validity import judge_episode, scenario_geometry
+from scenarios.blame import judge_episode, scenario_geometry
 from scenarios.drivers import Driver, lane_steer
 from scenarios.zipper import ZipperScenario
 from scenarios.zipper.stress import Behaviour

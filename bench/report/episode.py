@@ -79,7 +79,7 @@ class EpisodeRecord:
     terminated_reason: str = "time_limit"
     regions: Mapping[str, Any] = field(default_factory=dict)
     wall_s: float | None = None
-    # validity (bench.validity.judge_episode): traffic-caused events, events caused by the role
+    # validity (scenarios.blame.judge_episode): traffic-caused events, events caused by the role
     # under test, near misses and phantom stops of the traffic; charts shown beside the rule
     invalid_reasons: list = field(default_factory=list)
     event_violations: list = field(default_factory=list)
