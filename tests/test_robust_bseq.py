@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import reference as ref
 from abstract_trace import NAMES, anode
 from hypothesis import given, reject, settings
 from hypothesis import strategies as st
@@ -26,7 +25,7 @@ from test_robust_negauto import (
     in_sequence,
     placed,
 )
-from test_robust_nfa import timed
+from test_robust_nfa import reference_transfer, timed
 from test_robust_pass import MARGIN, SCALE, SETTINGS
 
 from tsc_core import robust as R
@@ -106,11 +105,7 @@ def test_transfer_against_every_start(data):
         rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
         margins = {k: list(np.round(rng.normal(0, 1, n), 1)) for k in names}
         w = np.where(rng.random(n) < 0.2, -np.inf, np.round(rng.normal(0, 1, n), 1))
-    key = ref.truth_key(margins)
-    want = np.full(n + 1, -np.inf)
-    for e in range(1, n + 1):
-        for b in range(e):
-            want[e] = max(want[e], min(w[b], ref.robustness_on(x, key, b, e, dt)))
+    want = reference_transfer(x, margins, w, n, dt)
     arrays = {k: np.asarray(v, dtype=float) for k, v in margins.items()}
     rp = R.RobustPass(arrays, dt, n)
     assert np.array_equal(rp.run(x, w), want), x

@@ -23,7 +23,7 @@ import reference as ref
 from abstract_trace import NAMES, anode, signals_of
 from hypothesis import given, reject, settings
 from hypothesis import strategies as st
-from test_robust_nfa import timed
+from test_robust_nfa import reference_transfer, timed
 from test_robust_pass import MARGIN, SCALE, SETTINGS, big_charts, compiled, walks
 
 from tsc_core import robust as R
@@ -148,11 +148,7 @@ def test_transfer_and_meet_with_negated_windows(data):
     margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
     w = np.array(data.draw(st.lists(MARGIN, min_size=n, max_size=n)))
     z = np.array(data.draw(st.lists(MARGIN, min_size=n + 1, max_size=n + 1)))
-    key = ref.truth_key(margins)
-    want = np.full(n + 1, -np.inf)
-    for e in range(1, n + 1):
-        for b in range(e):
-            want[e] = max(want[e], min(w[b], ref.robustness_on(x, key, b, e, 0.1)))
+    want = reference_transfer(x, margins, w, n)
     arrays = {k: np.asarray(v, dtype=float) for k, v in margins.items()}
     assert np.array_equal(N.nfa_transfer(x, arrays, w), want), x
     assert M.nfa_meet(x, arrays, w, z) == np.minimum(want, z).max(), x

@@ -81,6 +81,18 @@ def free_start_charts(draw):
 
 
 @settings(max_examples=150, **SETTINGS)
+def reference_transfer(x, margins: dict, w, n: int, dt: float = 0.1) -> np.ndarray:
+    """The plain definition of a part's transfer from weighted starts: at every end ``e`` the max
+    over the starts ``b < e`` of ``min(w[b], rho(x, [b, e)))``, with ``rho`` from tests/reference.py
+    (``-inf`` where no start reaches)."""
+    key = ref.truth_key(margins)
+    want = np.full(n + 1, -np.inf)
+    for e in range(1, n + 1):
+        for b in range(e):
+            want[e] = max(want[e], min(w[b], ref.robustness_on(x, key, b, e, dt)))
+    return want
+
+
 @given(st.data())
 def test_transfer_equals_every_start(data):
     names = NAMES[: data.draw(st.sampled_from([1, 2, 3]))]
@@ -89,11 +101,7 @@ def test_transfer_equals_every_start(data):
     n = data.draw(st.integers(1, 8))
     margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
     w = np.array(data.draw(st.lists(MARGIN, min_size=n, max_size=n)))
-    key = ref.truth_key(margins)
-    want = np.full(n + 1, -np.inf)
-    for e in range(1, n + 1):
-        for b in range(e):
-            want[e] = max(want[e], min(w[b], ref.robustness_on(x, key, b, e, 0.1)))
+    want = reference_transfer(x, margins, w, n)
     got = N.nfa_transfer(x, {k: np.asarray(v, dtype=float) for k, v in margins.items()}, w)
     assert np.array_equal(got, want), (x, got, want)
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import reference as ref
 from abstract_trace import NAMES, anode
 from hypothesis import given, reject, settings
 from hypothesis import strategies as st
@@ -26,7 +25,7 @@ from test_robust_negauto import (
     in_sequence,
     placed,
 )
-from test_robust_nfa import timed
+from test_robust_nfa import reference_transfer, timed
 from test_robust_pass import MARGIN, SCALE, SETTINGS
 
 from tsc_core import robust as R
@@ -57,11 +56,7 @@ def test_transfer_against_every_start(data):
     n = data.draw(st.integers(1, 8))
     margins = {k: data.draw(st.lists(MARGIN, min_size=n, max_size=n)) for k in names}
     w = np.array(data.draw(st.lists(MARGIN, min_size=n, max_size=n)))
-    key = ref.truth_key(margins)
-    want = np.full(n + 1, -np.inf)
-    for e in range(1, n + 1):
-        for b in range(e):
-            want[e] = max(want[e], min(w[b], ref.robustness_on(x, key, b, e, 0.1)))
+    want = reference_transfer(x, margins, w, n)
     arrays = {k: np.asarray(v, dtype=float) for k, v in margins.items()}
     assert np.array_equal(R.RobustPass(arrays, 0.1, n).run(x, w), want), x
     index = {k: j for j, k in enumerate(names)}
