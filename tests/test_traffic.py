@@ -360,3 +360,40 @@ def test_the_shipped_traffic_is_deployed_with_its_shield_in_the_bench():
     drivers, described = other_drivers(BenchConfig("zipper_v1", "builtin:compliant", role="b"), Z, "b")
     assert isinstance(drivers["a"], ShieldedDriver) and isinstance(drivers["c"], ShieldedDriver)
     assert described["a"].endswith("+shield:rss") and described["c"].endswith("+shield:rss")
+
+
+def test_wide_drift_stops_across_the_lane_line_and_leaves_wide_blocks_unchanged():
+    params = Z.params_cls.from_kwargs(action_repeat=5)
+    drift = WideB(seed=2, stop_prob=1.0, drift_prob=0.5)
+    traffic = {"a": DRIVERS["zipper_v1"]["a"]["reactive"], "c": DRIVERS["zipper_v1"]["c"]["reactive"]}
+    core = scenarios.ScenarioCore(Z, 64, params, drivers={**traffic, "b": drift}, external=())
+    core.reset(seed=0)
+    ib = core.roles.index("b")
+    u = drift._state[id(core)].u
+    drifting = np.isfinite(u["drift_t"])
+    assert drifting.any() and (~drifting).any()
+    assert np.all((u["stop_t"][drifting] - u["drift_t"][drifting] >= 1) & (u["stop_t"][drifting] - u["drift_t"][drifting] <= 4))
+    assert np.all(np.abs(u["drift_y"]) <= 1.5)
+    ended = np.zeros(64, dtype=bool)
+    for _ in range(400):  # 40 s of decisions: every stop for good has begun (stop_t < 38 s)
+        core.step()
+        ended |= core.terminated
+    alive = ~ended
+    y = np.asarray(core.y[:, ib])
+    v = np.asarray(core.v[:, ib])
+    # a drifting b that stopped stands near its target, across the line
+    near = drifting & alive & (v < 0.05) & (u["drift_t"] < 30)
+    assert near.sum() >= 5
+    assert np.median(np.abs(y[near] - u["drift_y"][near])) < 0.6
+    assert (np.abs(y[near]) < 2.0).mean() > 0.8
+    with pytest.raises(ValueError, match="drift_prob"):
+        WideB(drift_prob=1.5)
+    # drift_prob 0 (the older mixes) draws nothing more: the same episodes as before it existed
+    outs = []
+    for d in (WideB(seed=3, stop_prob=0.5, hold_max=60.0), WideB(seed=3, stop_prob=0.5, hold_max=60.0, drift_prob=0.0)):
+        c = scenarios.ScenarioCore(Z, 8, params, drivers={"b": d}, external=("a", "c"))
+        c.reset(seed=1)
+        for _ in range(30):
+            c.step(np.zeros((8, 2, 2)))
+        outs.append(np.array(c.x))
+    assert np.array_equal(outs[0], outs[1])

@@ -85,6 +85,8 @@ b     wide             a random B program per world plus random braking, for tra
                        traffic (:mod:`scenarios.zipper.training`, the training mix)
 b     wide_stops       the same with a stop for good in half of the worlds (training mix)
 b     wide_blocks      wide_stops, and a b that starts standing stays for U[0, 60] s (training mix)
+b     wide_drift       wide_blocks, and half of the stops for good end across the lane line
+                       (training mix)
 ====  ===============  ==================================================================
 
 The stress suite's held-out behaviours of b are in :mod:`scenarios.zipper.stress`.
@@ -112,7 +114,8 @@ is the last ``zipper_v0`` episode of the same seed bit for bit, and the shipped 
 ``zipper_v0`` is refused with a pointer here (``scenarios.registry.RETIRED``). v1 (stop 33, issue 21)
 — ``spawn_blocking`` added (default 0: no draw, so every episode is unchanged) and the training mix
 ``wide_stops``. v1 (stop 34, issue 21) — the monitored charts ``zipper_pace_a`` / ``zipper_pace_c``
-added (every existing chart, default reward term and observation unchanged).
+added (every existing chart, default reward term and observation unchanged). v1 (stop 38, issue 21)
+— the training mix ``wide_drift`` added (every existing driver and episode unchanged).
 """
 
 from __future__ import annotations
@@ -207,7 +210,8 @@ class ZipperScenario(Scenario):
     drivers = {
         "a": {"compliant": ZipperA(), "reactive": ReactiveFollower()},
         "b": {**{m: ZipperB(m) for m in ("compliant", "late", "never", "cut_in")}, "wide": WideB(),
-              "wide_stops": WideB(stop_prob=0.5), "wide_blocks": WideB(stop_prob=0.5, hold_max=60.0)},
+              "wide_stops": WideB(stop_prob=0.5), "wide_blocks": WideB(stop_prob=0.5, hold_max=60.0),
+              "wide_drift": WideB(stop_prob=0.5, hold_max=60.0, drift_prob=0.5)},
         "c": {
             "compliant": ZipperC(),
             "closes_gap": ZipperC(yields=False, p=IDMParams(v0=20.0, T=0.5)),
@@ -224,7 +228,7 @@ class ZipperScenario(Scenario):
     rule_charts = ("zipper_rule",)
     script_charts = ("zipper_script",)
     blocked_regions = ("works",)
-    training_mixes = {"b": ("wide", "wide_stops", "wide_blocks")}
+    training_mixes = {"b": ("wide", "wide_stops", "wide_blocks", "wide_drift")}
     #: the stress suite of b (held out from training: named by spec, imported only when run)
     stress_behaviours = {name: f"{__name__}.stress:{cls}" for name, cls in (
         ("brake6_twice", "Brake6Twice"), ("brake3_twice", "Brake3Twice"), ("crawl_early", "CrawlEarly"),

@@ -31,6 +31,14 @@ acceleration (0.3 m/s^2). Program weights: ``weights`` (default: compliant 3, ot
 (issue 21): a B that stops for good in the lane of a follower is rare in ``wide`` (about 1 world in
 80 for an early merge), and traffic trained on ``wide`` drives into it there (81 of 100 such
 worlds for stop 32's chart-taught ``ctm`` checkpoints, docs/results.md). Neither is the stress suite.
+
+``wide_drift`` (stop 38, issue 21) is ``wide_blocks`` whose stops for good leave the lane in half of
+the worlds (``drift_prob = 0.5``): ``U[1, 4]`` s before it starts braking for good, b steers towards
+a lateral position ``U[-1.5, 1.5]`` m around the lane line (0) and stops there, partly in both lanes.
+Stop 37's traffic failed only at such a car (docs/results.md): a b of the other programs stands across
+the line only when a braking event or its stop falls during a weave or a merge. With this program
+the stress suite's ``straddle_stop`` is no longer outside the training distribution; results that use
+``wide_drift`` say so.
 """
 
 from __future__ import annotations
@@ -51,7 +59,7 @@ class WideB(Driver):
     """b: a random program per world plus random braking (see the module docstring)."""
 
     def __init__(self, seed: int = 0, weights: dict[str, float] | None = None, accel_noise: float = 0.3,
-                 stop_prob: float = 0.15, hold_max: float = 0.0) -> None:
+                 stop_prob: float = 0.15, hold_max: float = 0.0, drift_prob: float = 0.0) -> None:
         w = {p: 1.0 for p in PROGRAMS}
         w["compliant"] = 3.0
         w.update(weights or {})
@@ -64,7 +72,10 @@ class WideB(Driver):
             raise ValueError(f"WideB stop_prob: {stop_prob} is not a probability in [0, 1]")
         if not 0.0 <= hold_max <= 1e4:
             raise ValueError(f"WideB hold_max: {hold_max} s is not in [0, 10000]")
+        if not 0.0 <= drift_prob <= 1.0:
+            raise ValueError(f"WideB drift_prob: {drift_prob} is not a probability in [0, 1]")
         self.seed, self.accel_noise, self.stop_prob, self.hold_max = seed, accel_noise, stop_prob, hold_max
+        self.drift_prob = drift_prob
         self.base = {
             "compliant": ZipperB("compliant"),
             "early": ZipperB("compliant", merge_zone=300.0),
@@ -101,6 +112,11 @@ class WideB(Driver):
         if self.hold_max > 0:  # a b that starts standing stays for U[0, hold_max] s (one more draw per world)
             i = world.role_index[role]
             st.u["hold_t"][w] = np.where(world.v[w, i] == 0.0, r.uniform(0, self.hold_max, n), 0.0)
+        if self.drift_prob > 0:  # the stop for good leaves the lane (three more draws per world)
+            drift = r.random(n) < self.drift_prob
+            lead = r.uniform(1, 4, n)
+            st.u["drift_t"][w] = np.where(drift, st.u["stop_t"][w] - lead, np.inf)
+            st.u["drift_y"][w] = r.uniform(-1.5, 1.5, n)
 
     def act_batch(self, world, role: str) -> np.ndarray:
         st = self._state.get(id(world))
@@ -146,6 +162,7 @@ class WideB(Driver):
         brake = np.where(active, ev[..., 1], 0.0).max(axis=1)
         acc = np.where(brake > 0, np.minimum(acc, -brake), acc)
         acc = np.where(t >= u["stop_t"], -4.0, acc)
+        out[:, 1] = np.where(t >= u["drift_t"], lane_steer(world, i, u["drift_y"]), out[:, 1])
         acc = np.where(t < u["hold_t"], -4.0, acc)
         acc = acc + st.rng.normal(0.0, self.accel_noise, len(t))
         return stack_actions(np.clip(acc, -6.0, 3.0), out[:, 1])
@@ -159,6 +176,8 @@ class _State:
         self.prog = np.zeros(B, dtype=np.int64)
         self.u = {k: np.zeros(B) for k in ("late_zone", "t_abort", "d_abort", "stop_at", "crawl_v", "amp",
                                             "period", "phase", "slow_v", "slow_t", "stop_t", "rw", "hold_t")}
+        self.u["drift_t"] = np.full(B, np.inf)  # no drift unless drift_prob draws one
+        self.u["drift_y"] = np.zeros(B)
         self.ev = np.zeros((B, _MAX_EVENTS, 3))  # start, decel, duration
 
 
