@@ -127,6 +127,17 @@ def test_behaviours_do_what_the_table_says():
     b = rec.states["b"]
     assert b["v"][-1] < 0.05 and b["y"][-1] - 0.9 < -0.2 < 0.2 < b["y"][-1] + 0.9  # over the line both ways
 
+    rec = _episode("line_rider")
+    b = rec.states["b"]
+    on_line = (b["x"] > 90.0) & (b["x"] + 2.25 + 1.4 < 300.0 - 25.0)
+    assert on_line.sum() > 100 and np.abs(b["y"][on_line]).max() < 0.2 and b["v"][on_line].max() < 8.3
+    assert b["y"][-1] < -1.5  # merged in the end
+
+    rec = _episode("stop_go_right")
+    b = rec.states["b"]
+    stops = np.flatnonzero((b["v"][1:] < 0.05) & (b["v"][:-1] >= 0.05))
+    assert len(stops) >= 3 and np.all(b["y"][stops] < -1.5)  # repeated stops, on the right lane
+
 
 def test_behaviours_are_deterministic_per_seed():
     info = {"t": 0.0, "seed": 5, "role": "b", "roles": ("a", "b", "c"), "dt": 0.1, "params": None,

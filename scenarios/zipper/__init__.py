@@ -237,6 +237,7 @@ class ZipperScenario(Scenario):
         ("cut_in_safe", "CutInSafe"), ("cut_in_unsafe", "CutInUnsafe"), ("late_merge", "LateMerge"),
         ("aborted_merge", "AbortedMerge"), ("far_behind", "FarBehind"), ("straddle_stop", "StraddleStop"),
         ("tailgate_a", "TailgateA"), ("hard_brake_left", "HardBrakeLeft"),
+        ("line_rider", "LineRider"), ("stop_go_right", "StopGoRight"),
     )}
 
     #: the shipped charts (tsc_core/charts/NAME.yaml); zipper_flow_* and zipper_speed_* are monitored and payable by a

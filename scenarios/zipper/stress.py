@@ -50,7 +50,18 @@ tailgate_a             merges, then follows its right-lane leader with a 0.3 s h
                        jam gap
 hard_brake_left        120 m before the works brakes at 6 m/s^2 on the left lane to 3 m/s, then
                        drives on and merges
+line_rider             (stop 38) drives on the lane line (centre at y = 0) at up to 8 m/s behind
+                       whoever is ahead on either side, until its front is 25 m before the works;
+                       then merges into any gap of 3 m ahead and behind, and stops on the line 3 m
+                       before the works while none is open
+stop_go_right          (stop 38) merges, then drives stop-and-go on the right lane: brakes at
+                       4 m/s^2 to a stop, stands 1 s, accelerates at 2 m/s^2 for 4 s (behind its
+                       leader), again, until its rear is past the works
 =====================  ==========================================================================
+
+The last two were written in stop 38, after the training mix ``wide_drift`` (stops for good across
+the lane line) was added, so that the suite keeps behaviours that no training distribution was built
+for: a car moving along the line, and stop-and-go in the follower's lane.
 """
 
 from __future__ import annotations
@@ -398,6 +409,50 @@ class HardBrakeLeft(Behaviour):
         return base
 
 
+class LineRider(Behaviour):
+    def step(self, w: Any, i: int, info: dict) -> np.ndarray:
+        m = self.mem
+        front = w.x[0, i] + 0.5 * w.length[0, i] + 1.4
+        if not m.get("merging") and front > self.works(w) - 25.0:
+            ahead, behind, _ = self.right_gaps(w, i)
+            m["merging"] = ahead >= 3.0 and behind >= 3.0
+        if m.get("merging"):
+            return np.array([self.follow(w, i, IDMParams()), self.steer_to(w, i, RIGHT)])
+        p = IDMParams(v0=8.0)
+        acc = min(self.follow(w, i, p, RIGHT), self.follow(w, i, p, LEFT))
+        stop_gap = self.works(w) - 3.0 - front
+        acc = min(acc, float(idm(w.v[0, i:i + 1], 8.0, np.array([max(stop_gap, 0.0)]), w.v[0, i:i + 1], p)[0]))
+        return np.array([acc, self.steer_to(w, i, 0.0)])
+
+
+class StopGoRight(Behaviour):
+    def on_reset(self, info: dict) -> None:
+        self.mem.update(phase="merge", t0=0.0)
+
+    def step(self, w: Any, i: int, info: dict) -> np.ndarray:
+        t, m = float(info["t"]), self.mem
+        base = self.compliant(w, info["role"])
+        rear = w.x[0, i] - 0.5 * w.length[0, i]
+        if m["phase"] == "merge":
+            if w.y[0, i] < -1.5:
+                m.update(phase="brake", t0=t)
+            return base
+        if rear > float(w.regions["works"].attribute("x_max")):
+            return base
+        steer = self.steer_to(w, i, RIGHT)
+        if m["phase"] == "brake":
+            if w.v[0, i] < 0.05:
+                m.update(phase="stand", t0=t)
+            return np.array([-4.0, steer])
+        if m["phase"] == "stand":
+            if t - m["t0"] >= 1.0:
+                m.update(phase="go", t0=t)
+            return np.array([-4.0 if w.v[0, i] > 0 else 0.0, steer])
+        if t - m["t0"] >= 4.0:
+            m.update(phase="brake", t0=t)
+        return np.array([min(2.0, self.follow(w, i, IDMParams())), steer])
+
+
 BEHAVIOURS: dict[str, type[Behaviour]] = {
     "brake6_twice": Brake6Twice,
     "brake3_twice": Brake3Twice,
@@ -415,6 +470,8 @@ BEHAVIOURS: dict[str, type[Behaviour]] = {
     "straddle_stop": StraddleStop,
     "tailgate_a": TailgateA,
     "hard_brake_left": HardBrakeLeft,
+    "line_rider": LineRider,
+    "stop_go_right": StopGoRight,
 }
 """name -> the behaviour's class, in the suite's order (``ZipperScenario.stress_behaviours`` names
 each by its controller spec; ``tests/test_stress.py`` checks that the two agree)."""
