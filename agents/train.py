@@ -66,6 +66,7 @@ from .train_options import (
     check_train_params,
     legacy_reward_config,
     reward_spec_from_args,
+    taught_by,
     train_dests,
 )
 
@@ -265,6 +266,7 @@ def run(args: argparse.Namespace) -> int:
             evaluation=evaluation,
             training={**training, "torch": torch.__version__},
         )
+        meta.training.update(taught_by(meta.config))  # design.md sec. 8: teacher, taught_by, from what was recorded
         save_checkpoint(folder, {k: v.detach().cpu() for k, v in net.state_dict().items()}, meta)
 
     t_start = time.perf_counter()

@@ -6,7 +6,8 @@ its command and what ``--resume`` compares. :func:`check_train_arguments` and :f
 refuse bad numbers and scenario parameters before any work, each naming its option (a ValueError,
 exit status 2). :func:`reward_spec_from_args` turns ``--reward-spec`` or the older reward options
 into one :class:`scenarios.reward_spec.RewardSpec`; :func:`legacy_reward_config` writes the
-checkpoint entries older readers take the reward from. Nothing here imports torch.
+checkpoint entries older readers take the reward from; :func:`taught_by` says what taught a checkpoint
+(design.md sec. 8), from its recorded config. Nothing here imports torch.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any
 from .run_options import TRAIN_GAMMA
 
 __all__ = ["MAX_NUM_ENVS", "MAX_TRAIN_STEPS", "OLD_REWARD_OPTIONS", "add_arguments", "check_train_arguments",
-           "check_train_params", "legacy_reward_config", "reward_spec_from_args", "train_dests"]
+           "check_train_params", "legacy_reward_config", "reward_spec_from_args", "taught_by", "train_dests"]
 
 
 #: The older reward options, which --reward-spec replaces (their defaults, when --reward-spec is not given).
@@ -86,6 +87,41 @@ def legacy_reward_config(spec: Any, reward_mode: str) -> dict:
         "shaping_scale": spec.scale if spec.delta else None,
         "chart_rewards": {r: [t.record() for t in ts] for r, ts in spec.terms} or None,
     }
+
+
+def taught_by(config: dict) -> dict:
+    """What taught a checkpoint (design.md sec. 8), from the ``config`` the trainer records: the
+    ``training`` entries ``teacher`` and ``taught_by`` (in words) of its ``meta.json``.
+
+    ``teacher`` is ``"charts"`` only when no scripted guide, demonstration, cloning term, relabelling
+    or training shield was used: the reward (``config["reward"]``, chart terms plus the generic
+    penalties) was the only teacher. Otherwise it names what else taught it, ``"charts+demonstrations"``,
+    ``"charts+training_shield"`` or both. A shield at deployment is a separate matter: the meta's
+    ``config.deployment`` declares it and every report records it (``meta.shield``)."""
+    guide = config.get("guide")
+    shield = config.get("training_shield")
+    extra = (["demonstrations"] if guide else []) + (["training_shield"] if shield is not None else [])
+    reward = config.get("reward") or {}
+    drivers = config.get("drivers") or {}
+    roles = config.get("trained_roles") or []
+    parts = [f"chart rewards ({reward.get('text', 'the scenario default')}) and the generic collision, off-road and"
+             " blocked-area penalties"]
+    if guide:
+        how = [f"scripted {', '.join(f'{r}={d}' for r, d in sorted((guide.get('drivers') or {}).items()))}"]
+        if guide.get("clone_only"):
+            how.append("cloned only (no SAC loss)")
+        elif guide.get("behaviour_cloning"):
+            how.append(f"behaviour cloning, weight {guide.get('bc_weight')}")
+        if guide.get("relabel"):
+            how.append("relabelled states")
+        parts.append(f"demonstrations: {'; '.join(how)} over {guide.get('steps')} sim steps")
+    else:
+        parts.append(f"no scripted driver acting for {'/'.join(roles) or 'the trained roles'}, no demonstration,"
+                     " cloning or relabelling")
+    parts.append(f"training shield, penalty {shield}" if shield is not None else "no training shield")
+    if drivers:
+        parts.append("other roles driven by " + ", ".join(f"{r}={d}" for r, d in sorted(drivers.items())))
+    return {"teacher": "+".join(["charts", *extra]), "taught_by": "; ".join(parts)}
 
 
 def train_dests() -> list[str]:

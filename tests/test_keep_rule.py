@@ -112,3 +112,21 @@ def test_train_keeps_the_policy_its_rule_names(tmp_path, keep):
     assert ev["selected_validation_success"] == next(e["success_rate"] for e in evals if e["env_steps"] == want)
     for r in ("a", "c"):
         assert (out / r / "policy.npz").read_bytes() == (out / "snapshots" / str(want) / r / "policy.npz").read_bytes()
+    meta = json.loads((out / "a" / "meta.json").read_text())
+    assert meta["training"]["teacher"] == "charts"  # design.md sec. 8, written by the trainer
+    assert "no scripted driver acting for a/c" in meta["training"]["taught_by"]
+    assert "b=mix:compliant+wide_blocks" in meta["training"]["taught_by"]
+
+
+def test_taught_by_names_every_teacher():
+    from agents.train_options import taught_by
+
+    base = {"reward": {"text": "a=zipper_a"}, "trained_roles": ["a"], "drivers": {"b": "compliant"}, "guide": None,
+            "training_shield": None}
+    assert taught_by(base)["teacher"] == "charts"
+    guide = {"drivers": {"a": "compliant"}, "steps": 40000, "behaviour_cloning": True, "bc_weight": 0.2,
+             "relabel": True, "clone_only": False}
+    t = taught_by({**base, "guide": guide, "training_shield": 10.0})
+    assert t["teacher"] == "charts+demonstrations+training_shield"
+    assert "scripted a=compliant" in t["taught_by"] and "weight 0.2" in t["taught_by"] and "penalty 10.0" in t["taught_by"]
+    assert "no demonstration" not in t["taught_by"]
