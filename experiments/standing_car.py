@@ -9,6 +9,10 @@ One world per grid cell, the checkpoints of A and C (or, with ``--scripted``, th
 5). The table gives per cell ``X`` where C hit B, else C's smallest bumper gap [m] and, after a
 slash, its final speed [m/s] (a careful driver: a small gap, speed 0). With ``--leader a`` the car
 standing there is A (its action overridden: full braking) and B drives on the left lane behind C.
+``--b-y Y`` / ``--b-heading H`` stand B elsewhere across the road (stop 38: ``--b-y 0`` is a B on the
+lane line, whose footprint reaches 0.9 m into C's lane, the stress suite's ``straddle_stop``); the gap is
+then measured whenever the two cars are within ``|y_B + 2| + 1.8`` m of each other laterally, and a C that
+ends standing more than 30 m behind B is marked ``P`` (the bench's phantom-stop distance).
 
     python experiments/standing_car.py runs/cws-s0
     python experiments/standing_car.py runs/cws-s0 --scripted
@@ -36,6 +40,8 @@ def main(argv: list[str] | None = None) -> int:
                          " and discount, for the policy and for a C that brakes at 4 m/s^2 throughout (stands)")
     ap.add_argument("--leader", choices=("b", "a"), default="b",
                     help="the standing car: b (default; A drives 150 m ahead) or a (B drives on the left lane, 30 m behind C)")
+    ap.add_argument("--b-y", type=float, default=-2.0, help="B's lateral position [m] (default -2: C's lane centre; 0: the lane line)")
+    ap.add_argument("--b-heading", type=float, default=0.0, help="B's heading [rad] (default 0)")
     args = ap.parse_args(argv)
     if args.scripted == bool(args.agents):
         ap.error("give a checkpoint folder or --scripted (one of them)")
@@ -79,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         """One rollout of the grid: hit, smallest bumper gap, final speed, C's discounted return."""
         core.reset(seed=0)
         for w, (gap, v) in enumerate(cells):
-            at = {"b.x": bx, "b.y": -2.0, "b.v": 0.0, "b.heading": 0.0, "c.x": bx - 4.5 - gap, "c.y": -2.0,
+            at = {"b.x": bx, "b.y": args.b_y, "b.v": 0.0, "b.heading": args.b_heading, "c.x": bx - 4.5 - gap, "c.y": -2.0,
                   "c.v": v, "c.heading": 0.0, "a.x": bx + 150.0, "a.y": -2.0, "a.v": 12.0, "a.heading": 0.0}
             if standing == "a":  # a stands where b stood, b drives on the left lane behind c
                 at.update({"a.x": bx, "a.v": 0.0, "b.x": bx - 4.5 - gap - 30.0, "b.y": 2.0, "b.v": 10.0})
@@ -104,22 +110,27 @@ def main(argv: list[str] | None = None) -> int:
                 ret += np.where(alive, gamma ** k * res.reward["c"], 0.0)
             k += 1
             s = core.state
-            same = np.abs(s.y[:, ib] - s.y[:, ic]) < 1.8
-            gap_now = np.where(same, s.x[:, ib] - s.x[:, ic] - 4.5, np.inf)
+            same = np.abs(s.y[:, ib] - s.y[:, ic]) < (1.8 if standing == "a" else abs(args.b_y + 2.0) + 1.8)
+            gap_now = np.where(same & (s.x[:, ib] > s.x[:, ic]), s.x[:, ib] - s.x[:, ic] - 4.5, np.inf)
             min_gap = np.where(alive, np.minimum(min_gap, gap_now), min_gap)
             hit |= alive & core.collision[:, ic]
             alive &= ~(res.terminated | res.truncated)
-        return hit, min_gap, np.asarray(core.state.v[:, ic]).copy(), ret
+        passed = np.asarray(core.state.x[:, ic]) > np.asarray(core.state.x[:, ib])
+        return hit, min_gap, np.asarray(core.state.v[:, ic]).copy(), ret, passed
 
-    hit, min_gap, v_end, ret = roll(False)
+    hit, min_gap, v_end, ret, passed = roll(False)
     who = "scripted reactive A and C" if args.scripted else args.agents
-    print(f"{who}: C behind {standing.upper()} standing in its lane (t <= {args.time:g} s); X = C hit it, else min gap [m] / final v [m/s]")
+    where = "in its lane" if standing == "a" or args.b_y == -2.0 else f"at y = {args.b_y:g} m, heading {args.b_heading:g}"
+    print(f"{who}: C behind {standing.upper()} standing {where} (t <= {args.time:g} s); X = C hit it, else min gap [m] / final v [m/s]"
+          "; P = C stands more than 30 m behind it; > = C ends ahead of it")
     print("gap \\ v  " + "".join(f"{v:>11g}" for v in args.speeds))
     k = 0
     for g in args.gaps:
         row = []
         for _ in args.speeds:
-            row.append("X" if hit[k] else f"{min_gap[k]:.1f}/{v_end[k]:.1f}")
+            phantom = not hit[k] and v_end[k] < 1.0 and min_gap[k] > 30.0
+            gap = "past" if passed[k] and not np.isfinite(min_gap[k]) else f"{min_gap[k]:.1f}"
+            row.append("X" if hit[k] else f"{'>' if passed[k] else ''}{'P ' if phantom else ''}{gap}/{v_end[k]:.1f}")
             k += 1
         print(f"{g:>7g}  " + "".join(f"{c:>11}" for c in row))
     if args.returns:
