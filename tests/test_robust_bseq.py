@@ -223,10 +223,10 @@ def test_cases():
     a, b, c, d = anode("p0"), anode("p1", 0.2, 0.5), anode("p2"), anode("p3")
     assert R.plan(Seq((a, Concurrent((b, Seq((c, Concurrent((d, a)))))), a))) == "forward"  # stop 36: None
     assert R.plan(Seq((a, Concurrent((b, Seq((TRUE, TRUE)))), a))) == "forward"
-    assert R.plan(Seq((a, Concurrent((b, Seq((c, d, a)))), a))) is None  # three parts: not covered
+    assert R.plan(Seq((a, Concurrent((b, Seq((c, d, a)))), a))) == "forward"  # three parts: robust_chain (stop 38)
     assert R.plan(Seq((a, Concurrent((b, Seq((c, b)))), a))) is None  # a bounded part in the sequence
     assert R.plan(Seq((a, Concurrent((Not(b), c)), a))) == "forward"  # a negated bounded window beside a window
-    assert R.plan(Seq((a, Concurrent((Not(b), Seq((c, d)))), a))) is None  # beside a sequence: not covered
+    assert R.plan(Seq((a, Concurrent((Not(b), Seq((c, d)))), a))) == "forward"  # beside a sequence: robust_chain
     assert lengths(2, 9, 4, 5) == ([(2, 3), (6, 9)], (4, 5)) and lengths(2, None, 4, None) == ([(2, 3)], (4, None))
     assert lengths(6, 9, 1, 5) == ([(6, 9)], None) and lengths(1, 3, 4, None) == ([(1, 3)], None)
     assert bseq_split(Concurrent((c, Seq((c, d))))) is None  # no bound: the max-min automaton's

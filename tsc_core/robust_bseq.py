@@ -60,17 +60,19 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .robust_chain import block_rows, chain_transfer, rev_acc, shift_rows
 from .robust_nnf import free_window, is_window
 from .robust_scan import INF, scan_low_rows
 from .syntax import charts as C
 
 __all__ = ["BSeqStream", "bounded_transfer", "bseq_ok", "bseq_run", "bseq_split", "bseq_transfer", "hit_transfer",
-           "lengths", "notwin_split"]
+           "lengths", "notwin_split", "seqnot_split"]
 
 
 def bseq_split(x) -> tuple[tuple, C.Seq] | None:
-    """``(windows, seq(X, Y))`` if ``x`` is a concurrency of windows, one at least with a duration
-    bound, and one ``seq(X, Y)`` of windows without bounds; else None."""
+    """``(windows, seq(X1..Xk))`` if ``x`` is a concurrency of windows, one at least with a duration
+    bound, and one sequence (``k >= 2``; ``k >= 3``: :mod:`tsc_core.robust_chain`) of windows without
+    bounds; else None."""
     if not isinstance(x, C.Concurrent):
         return None
     wins = tuple(p for p in x.parts if is_window(p))
@@ -78,7 +80,7 @@ def bseq_split(x) -> tuple[tuple, C.Seq] | None:
     if len(rest) != 1 or all(free_window(p) for p in wins):  # no bound: the max-min automaton's
         return None
     s = rest[0]
-    ok = isinstance(s, C.Seq) and len(s.parts) == 2 and all(free_window(p) for p in s.parts)
+    ok = isinstance(s, C.Seq) and len(s.parts) >= 2 and all(free_window(p) for p in s.parts)
     return (wins, s) if ok else None
 
 
@@ -96,9 +98,26 @@ def notwin_split(x) -> tuple[tuple, C.BasicChart] | None:
     return wins, rest[0].part
 
 
+def seqnot_split(x) -> tuple[tuple, C.Seq, C.BasicChart] | None:
+    """``(windows, seq(X1..Xk), V)`` if ``x`` is a concurrency of windows (none or more), one sequence
+    (``k >= 2``) of windows without bounds and one ``not V``, ``V`` a window, with a duration bound on
+    a window or on ``V`` (else the max-min automaton's); else None (:mod:`tsc_core.robust_chain`)."""
+    if not isinstance(x, C.Concurrent):
+        return None
+    wins = tuple(p for p in x.parts if is_window(p))
+    seqs = [p for p in x.parts if isinstance(p, C.Seq)]
+    nots = [p for p in x.parts if isinstance(p, C.Not) and is_window(p.part)]
+    if len(seqs) != 1 or len(nots) != 1 or len(wins) + 2 != len(x.parts):
+        return None
+    s, v = seqs[0], nots[0].part
+    if len(s.parts) < 2 or not all(free_window(p) for p in s.parts) or all(free_window(p) for p in (*wins, v)):
+        return None
+    return wins, s, v
+
+
 def bseq_ok(x) -> bool:
-    """Is ``x`` what :func:`bseq_run` reads (:func:`bseq_split` or :func:`notwin_split`)?"""
-    return bseq_split(x) is not None or notwin_split(x) is not None
+    """Is ``x`` what :func:`bseq_run` reads (:func:`bseq_split`, :func:`notwin_split` or :func:`seqnot_split`)?"""
+    return bseq_split(x) is not None or notwin_split(x) is not None or seqnot_split(x) is not None
 
 
 def lengths(lo1: int, hi1: int | None, lo2: int, hi2: int | None) -> tuple[list, tuple | None]:
@@ -113,26 +132,6 @@ def lengths(lo1: int, hi1: int | None, lo2: int, hi2: int | None) -> tuple[list,
     return out, ((lo, hi) if hi is None or hi >= lo else None)
 
 
-def _rows(a: np.ndarray, D: int, fill: float) -> np.ndarray:
-    pad = (-len(a)) % D
-    return (np.concatenate([a, np.full(pad, fill)]) if pad else a).reshape(-1, D)
-
-
-def _shift(a: np.ndarray, fill: float, step: int = 1) -> np.ndarray:
-    """Per row, the entry before (``step`` 1; ``fill`` first) or after (``step`` -1; ``fill`` last)."""
-    out = np.empty_like(a)
-    if step == 1:
-        out[:, 0], out[:, 1:] = fill, a[:, :-1]
-    else:
-        out[:, -1], out[:, :-1] = fill, a[:, 1:]
-    return out
-
-
-def _rev(f, a: np.ndarray) -> np.ndarray:
-    """The running ``f`` (``np.minimum`` / ``np.maximum``) per row from the row's end."""
-    return f.accumulate(a[:, ::-1], axis=1)[:, ::-1]
-
-
 def _scans(pairs: list) -> list:
     """:func:`tsc_core.robust_scan.scan_low_rows` of each ``(L, H)`` pair (same shape), in one call."""
     r = len(pairs[0][0])
@@ -145,21 +144,21 @@ def _products(A01, A02, A11, A12, A22) -> tuple[dict, dict]:
     products (``M_i .. M_end``) of the per-sample matrices (entries ``A01`` ... ``A22``, with
     ``A01 <= A11``, ``A02 <= A22``, ``A12 <= A22``); ``A01`` None: no starts, only ``11``, ``12``, ``22``."""
     p11, p22 = np.minimum.accumulate(A11, axis=1), np.minimum.accumulate(A22, axis=1)
-    s11, s22 = _rev(np.minimum, A11), _rev(np.minimum, A22)
-    s22n = _shift(s22, INF, -1)
+    s11, s22 = rev_acc(np.minimum, A11), rev_acc(np.minimum, A22)
+    s22n = shift_rows(s22, INF, -1)
     low = np.minimum(A12, s22n)  # s12[i] = max(min(s12[i + 1], A11[i]), min(A12[i], s22[i + 1])): a clamp, reversed
-    pairs = [(np.minimum(A12, _shift(p11, INF)), A22), (low[:, ::-1], np.maximum(A11, low)[:, ::-1])]
+    pairs = [(np.minimum(A12, shift_rows(p11, INF)), A22), (low[:, ::-1], np.maximum(A11, low)[:, ::-1])]
     if A01 is not None:
         pairs.append((A01, A11))
     got = _scans(pairs)
     pre, suf = {"11": p11, "22": p22, "12": got[0]}, {"11": s11, "22": s22, "12": got[1][:, ::-1]}
     if A01 is not None:
         pre["01"] = p01 = got[2]
-        low = np.minimum(_shift(p01, -INF), A12)
+        low = np.minimum(shift_rows(p01, -INF), A12)
         pre["02"] = _scans([(low if A02 is None else np.maximum(low, A02), A22)])[0]
-        suf["01"] = _rev(np.maximum, np.minimum(A01, _shift(s11, INF, -1)))
-        two = np.minimum(A01, _shift(suf["12"], -INF, -1))
-        suf["02"] = _rev(np.maximum, two if A02 is None else np.maximum(two, np.minimum(A02, s22n)))
+        suf["01"] = rev_acc(np.maximum, np.minimum(A01, shift_rows(s11, INF, -1)))
+        two = np.minimum(A01, shift_rows(suf["12"], -INF, -1))
+        suf["02"] = rev_acc(np.maximum, two if A02 is None else np.maximum(two, np.minimum(A02, s22n)))
     return {k: v.ravel() for k, v in pre.items()}, {k: v.ravel() for k, v in suf.items()}
 
 
@@ -180,7 +179,7 @@ def bounded_transfer(m01, m02, m11, m12, m22, lo: int, hi: int | None) -> np.nda
         return out
     k = n - lo + 1  # the ends e = lo .. n; t = e - lo the window of starts' last sample
     D = k if hi is None else min(hi - lo + 1, k)
-    pre, suf = _products(*(None if a is None else _rows(a[:k], D, f) for a, f in
+    pre, suf = _products(*(None if a is None else block_rows(a[:k], D, f) for a, f in
                            ((m01, -INF), (m02, -INF), (m11, INF), (m12, INF), (m22, INF))))
     E01, E02 = pre["01"][:k].copy(), pre["02"][:k].copy()
     if k > D:  # t = D .. k - 1: the suffix from s = t - D + 1 times the prefix to t (unless s starts a block)
@@ -194,7 +193,7 @@ def bounded_transfer(m01, m02, m11, m12, m22, lo: int, hi: int | None) -> np.nda
     if L == 0:
         out[lo:] = E02
         return out
-    pre, suf = _products(None, None, *(_rows(a[1:], L, INF) for a in (m11, m12, m22)))  # position j: sample j + 1
+    pre, suf = _products(None, None, *(block_rows(a[1:], L, INF) for a in (m11, m12, m22)))  # position j: sample j + 1
     u, v = slice(0, k), slice(L - 1, L - 1 + k)  # the window [t + 1, t + lo): suffix at t, prefix at t + L - 1
     F12 = np.maximum(np.minimum(suf["11"][u], pre["12"][v]), np.minimum(suf["12"][u], pre["22"][v]))
     F22 = np.minimum(suf["22"][u], pre["22"][v])
@@ -221,6 +220,17 @@ def bseq_run(rp, x, w: np.ndarray) -> np.ndarray:
     :class:`tsc_core.robust.RobustPass` (its ``window``: margins or None for ``true``, lo, hi; ``node``)."""
     split = bseq_split(x)
     inf = np.full(len(w), INF)
+    if split is None and seqnot_split(x) is not None:  # windows, a sequence and not V: by the lengths again
+        wins, s, v = seqnot_split(x)
+        bm, lo1, hi1 = rp.window(C.Concurrent(wins))
+        vm, lo2, hi2 = rp.window(v)
+        xs = [inf if m is None else m for m, _, _ in map(rp.window, s.parts)]
+        xs = xs if bm is None else [np.minimum(m, bm) for m in xs]
+        outside, inside = lengths(lo1, hi1, lo2, hi2)
+        outs = [bseq_transfer(w, *xs, lo, hi) if len(xs) == 2 else chain_transfer(w, xs, lo, hi) for lo, hi in outside]
+        if inside is not None:
+            outs.append(chain_transfer(w, xs, *inside, q=-inf if vm is None else -vm))
+        return np.maximum.reduce(outs) if outs else np.full(len(w) + 1, -INF)
     if split is None:  # bounded windows beside not V: by the lengths outside V's bounds and inside
         wins, v = notwin_split(x)
         bm, lo1, hi1 = rp.window(wins[0] if len(wins) == 1 else C.Concurrent(wins))
@@ -232,10 +242,12 @@ def bseq_run(rp, x, w: np.ndarray) -> np.ndarray:
         return np.maximum.reduce(outs) if outs else np.full(len(w) + 1, -INF)
     wins, s = split
     bm, lo, hi = rp.window(wins[0] if len(wins) == 1 else C.Concurrent(wins))
-    xm, ym = (inf if m is None else m for m, _, _ in map(rp.window, s.parts))
+    xs = [inf if m is None else m for m, _, _ in map(rp.window, s.parts)]
     if bm is not None:
-        xm, ym = np.minimum(xm, bm), np.minimum(ym, bm)
-    return bseq_transfer(w, xm, ym, lo, hi)
+        xs = [np.minimum(m, bm) for m in xs]
+    if len(xs) == 2:
+        return bseq_transfer(w, *xs, lo, hi)
+    return chain_transfer(w, xs, lo, hi)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -11,7 +11,8 @@ import copy
 from collections import deque
 
 from .robust import _window_like, plan, plan_chart, supported
-from .robust_bseq import BSeqStream, bseq_split, lengths, notwin_split
+from .robust_bseq import BSeqStream, bseq_split, lengths, notwin_split, seqnot_split
+from .robust_chain import ChainStream
 from .robust_nfa import NfaStream
 from .robust_nnf import normal
 from .robust_notseq import NotSeqStream
@@ -296,7 +297,17 @@ class OnlineRobustness:
         split = bseq_split(x) if isinstance(x, C.Concurrent) and not point else None
         if split:  # bounded windows beside seq(A, B) of unbounded windows (robust_bseq)
             lo, hi, jb = self._window(C.Concurrent(split[0]))
-            return BSeqStream(lo, hi, jb, *(self._bounds_js(p)[2] for p in split[1].parts))
+            js = [self._bounds_js(p)[2] for p in split[1].parts]
+            return BSeqStream(lo, hi, jb, *js) if len(js) == 2 else ChainStream(lo, hi, jb, js)
+        split = seqnot_split(x) if isinstance(x, C.Concurrent) and not point else None
+        if split:  # windows, a sequence and not V (robust_chain): by the lengths outside V's bounds and inside
+            lo1, hi1, jb = self._window(C.Concurrent(split[0]))
+            lo2, hi2, jv = self._bounds_js(split[2])
+            js = [self._bounds_js(p)[2] for p in split[1].parts]
+            outside, inside = lengths(lo1, hi1, lo2, hi2)
+            parts = [BSeqStream(lo, hi, jb, *js) if len(js) == 2 else ChainStream(lo, hi, jb, js) for lo, hi in outside]
+            parts += [ChainStream(*inside, jb, js, jv)] if inside else []
+            return _Combine("max", parts or [_ViewStream(_NodeStream(2, 1, False), jb)])  # no length: -inf
         split = notwin_split(x) if isinstance(x, C.Concurrent) and not point else None
         if split:  # windows beside not V, some bounded (robust_bseq): by the lengths outside V's bounds and inside
             lo1, hi1, jb = self._window(C.Concurrent(split[0]))
