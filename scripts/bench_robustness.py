@@ -54,6 +54,12 @@ robustness values must be equal (the script stops otherwise). Charts:
   :mod:`tsc_core.robust_bseq`, issue 26 stop 37; before, the bisection); A unbounded, so that every
   start carries a weight (as ``seq-open``: after a bounded A the pass reads only the samples its
   starts reach).
+- ``conc-chain``: seq(A, concurrent(B for 1-3 s, seq(C, D, concurrent(A, C))), D): a bounded window
+  beside a sequence of three parts (the 4-state chain's sliding products, :mod:`tsc_core.robust_chain`,
+  issue 26 stop 38; before, the bisection);
+- ``conc-seqnot``: seq(A, concurrent(seq(B, C), not (D for 1-3 s)), C): a sequence beside a negated
+  bounded window (the chain with the hit of ``not D``, 5 states, :mod:`tsc_core.robust_chain`, stop 38;
+  before, the bisection).
 
 ``vs 10 Hz`` divides a row's cost per sample by the chart's first row's; ``check0 vs 10 Hz`` the
 same for the check without robustness. ``med p/r``: the median over the rounds of ``pass``'s time
@@ -126,6 +132,8 @@ CHARTS = {
     "not-seq": seq(nd(0, 1.0, 4.0), Not(seq(nd(1), nd(2))), nd(3, 1.0, 3.0)),
     "conc-spread": seq(nd(0, 1.0, 4.0), concurrent(seq(nd(1, 1.0, 2.0), TRUE), nd(2)), nd(3, 1.0, 3.0)),
     "conc-bseq": seq(nd(0), concurrent(nd(1, 1.0, 3.0), seq(nd(2), concurrent(nd(3), nd(0)))), nd(3)),
+    "conc-chain": seq(nd(0), concurrent(nd(1, 1.0, 3.0), seq(nd(2), nd(3), concurrent(nd(0), nd(2)))), nd(3)),
+    "conc-seqnot": seq(nd(0), concurrent(seq(nd(1), nd(2)), Not(nd(3, 1.0, 3.0))), nd(2)),
 }
 
 #: STL for rtamt (bounds in seconds): the closest formula, not the same semantics.

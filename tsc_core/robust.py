@@ -59,15 +59,15 @@ instead, :mod:`tsc_core.robust_meet`: half its levels forward, half backward). A
 ``W`` a window (a node with its bounds, ``true``, or a concurrency of them), is ``+inf`` outside the bounds and
 ``max(-m[b:e])`` inside, so from weighted starts it is a few running and sliding maxima
 (:func:`tsc_core.robust_scan.window_not`); ``not seq(A, B)`` of windows without bounds four running maxima
-(:mod:`tsc_core.robust_notseq`, stop 36); bounded windows beside ``seq(A, B)`` of such windows two sliding max-min
-matrix products (:mod:`tsc_core.robust_bseq`, stop 37). Left to the bisection (:func:`robustness_value` falls back;
-:func:`plan` gives None), read on the chart both forward and backward, is a part with both ends free (after the
-first part of a sequence, at any depth of choices):
+(:mod:`tsc_core.robust_notseq`, stop 36); bounded windows beside ``seq(A, B)`` of such windows or beside ``not V``
+two sliding max-min matrix products (:mod:`tsc_core.robust_bseq`, stop 37), beside ``seq(A1..Ak)`` or ``seq(A1..Ak)``
+and ``not V`` those of a chain automaton (:mod:`tsc_core.robust_chain`, stop 38). Left to the bisection (:func:`plan`
+None, :func:`robustness_value` falls back), read both ways, is a part with both ends free (after a sequence's first
+part, at any depth of choices):
 
 - a concurrency that is no window (only nodes and ``true`` under it), no max-min automaton (no bound inside;
-  ``not W`` with ``W`` an unbounded window a factor: :func:`tsc_core.robust_nfa.build`; at most
-  :data:`tsc_core.robust_nfa.MAX_STATES` states) and no bounded window beside ``seq(A, B)`` (``concurrent(seq(A
-  for 1-2 s, B), C)``, ``concurrent(A for 2 s, seq(B, C, D))``, ``concurrent(not (A for 2 s), B)``);
+  ``not W``, ``W`` an unbounded window, a factor; at most :data:`tsc_core.robust_nfa.MAX_STATES` states) and none
+  of those chains (``concurrent(seq(A for 1-2 s, B), C)``, ``concurrent(A for 2 s, seq(B, not C))``);
 - a ``not X`` where ``X`` is no window nor ``seq(A, B)`` of unbounded windows (``not seq(A, B, C)``, ``not seq(A
   for 2 s, B)``, ``not choice(A, B)``);
 

@@ -46,11 +46,11 @@ most two ranges of lengths (:func:`lengths`) and, on the lengths inside both bou
 automaton of :func:`hit_transfer`: state 1 before the sample that reads ``q``, state 2 from it on,
 ``M01 = min(w, a)``, ``M02 = min(w, a, q)`` (the hit at the start), ``M11 = M22 = a``, ``M12 =
 min(a, q)``; the best run takes the largest ``q``. Online, :class:`BSeqStream` keeps both windows
-on two stacks each (amortised two 5-entry products per sample), for either automaton. Not covered
-(left to the bisection): a sequence of three or more parts beside the bound, or one with bounded
-or negated parts, and a sequence beside a ``not V`` (``concurrent(seq(A, B), not (C for 2 s))``):
-the same sliding products hold for any max-min automaton (``O(s^2)`` entries per sample for ``s``
-upper-triangular states), but only the 3-state case is written out.
+on two stacks each (amortised two 5-entry products per sample), for either automaton. A sequence of
+three or more parts beside the bound, and windows beside a sequence and one ``not V``
+(:func:`seqnot_split`, ``concurrent(seq(A, B), not (C for 2 s))``), are the same sliding products
+of a longer upper-triangular automaton (:mod:`tsc_core.robust_chain`, stop 38; the lengths outside
+``V``'s bounds as here). Not covered (left to the bisection): a sequence with bounded or negated parts.
 """
 
 from __future__ import annotations

@@ -206,10 +206,13 @@ def chain_transfer(w: np.ndarray, xs: Sequence[np.ndarray], lo: int, hi: int | N
 
 class _Slide:
     """The product of the last ``cap`` per-sample matrices pushed (None: all of them), amortised; the
-    matrices are ``s x s`` lists (rows ``first..s - 1`` read), a sample a list of edges ``(q, r, value)``."""
+    matrices are ``s x s`` lists (rows ``first..s - 1`` read), a sample the values of the fixed edges
+    ``(q, r)`` (``edges``, in order)."""
 
-    def __init__(self, cap: int | None, s: int, first: int) -> None:
+    def __init__(self, cap: int | None, s: int, first: int, edges: Sequence[tuple[int, int]]) -> None:
         self.cap, self.s, self.first = cap, s, first
+        self.rows = [[(q, r, i) for i, (q, r) in enumerate(edges) if q >= p] for p in range(s)]  # P times M
+        self.left = [(p, q, i) for i, (p, q) in enumerate(edges) if p >= first]  # M times S
         self.front: list = []  # suffix products of the items, the oldest last
         self.items: list = []
         self.back = self._id()
@@ -217,29 +220,33 @@ class _Slide:
     def _id(self) -> list:
         return [[INF if r == p else -INF for r in range(self.s)] for p in range(self.s)]
 
-    def _times(self, P: list, f: list) -> list:
+    def _times(self, P: list, f: tuple) -> list:
         out = [[-INF] * self.s for _ in range(self.s)]
         for p in range(self.first, self.s):
             row, new = P[p], out[p]
-            for q, r, v in f:
-                if q >= p:
-                    x = row[q] if row[q] < v else v
-                    if x > new[r]:
-                        new[r] = x
+            for q, r, i in self.rows[p]:
+                x = row[q]
+                v = f[i]
+                if v < x:
+                    x = v
+                if x > new[r]:
+                    new[r] = x
         return out
 
-    def _before(self, f: list, S: list) -> list:
+    def _before(self, f: tuple, S: list) -> list:
         out = [[-INF] * self.s for _ in range(self.s)]
-        for p, q, v in f:
-            if p >= self.first:
-                row, new = S[q], out[p]
-                for r in range(q, self.s):
-                    x = row[r] if row[r] < v else v
-                    if x > new[r]:
-                        new[r] = x
+        s = self.s
+        for p, q, i in self.left:
+            row, new, v = S[q], out[p], f[i]
+            for r in range(q, s):
+                x = row[r]
+                if v < x:
+                    x = v
+                if x > new[r]:
+                    new[r] = x
         return out
 
-    def push(self, f: list) -> None:
+    def push(self, f: tuple) -> None:
         self.items.append(f)
         self.back = self._times(self.back, f)
         if self.cap is not None and len(self.front) + len(self.items) > self.cap:
@@ -253,15 +260,28 @@ class _Slide:
     def row(self, p: int) -> list:
         if not self.front:
             return self.back[p]
-        F, B = self.front[-1][p], self.back
-        return [max(min(F[q], B[q][r]) for q in range(p, r + 1)) for r in range(self.s)]
+        F, B, out = self.front[-1][p], self.back, [-INF] * self.s
+        for q in range(p, self.s):
+            fq, Bq = F[q], B[q]
+            for r in range(q, self.s):
+                x = Bq[r] if Bq[r] < fq else fq
+                if x > out[r]:
+                    out[r] = x
+        return out
 
     def column(self, r: int) -> list:
         B = self.back
         if not self.front:
             return [B[p][r] for p in range(self.s)]
-        F = self.front[-1]
-        return [max(min(F[p][q], B[q][r]) for q in range(p, r + 1)) if p >= self.first else -INF for p in range(self.s)]
+        F, out = self.front[-1], [-INF] * self.s
+        for p in range(self.first, self.s):
+            Fp, best = F[p], -INF
+            for q in range(p, r + 1):
+                x = Fp[q] if Fp[q] < B[q][r] else B[q][r]
+                if x > best:
+                    best = x
+            out[p] = best
+        return out
 
 
 class ChainStream:
@@ -277,8 +297,9 @@ class ChainStream:
         self.lo, self.hi, self.jb, self.js = lo, hi, list(jb), [list(j) for j in js]
         self.jv = None if jv is None else list(jv)
         self.s = len(js) + 1 if jv is None else 2 * len(js) + 1
-        self.starts = _Slide(None if hi is None else hi - lo + 1, self.s, 0)
-        self.tail, self.delay = _Slide(lo - 1, self.s, 1), deque(maxlen=lo)
+        edges = [(0, 0), *chain_edges(0.0, [0.0] * len(js), None if jv is None else 0.0)]  # the dict's order
+        self.starts = _Slide(None if hi is None else hi - lo + 1, self.s, 0, edges)
+        self.tail, self.delay = _Slide(lo - 1, self.s, 1, edges), deque(maxlen=lo)
 
     def step(self, w: float, m) -> float:
         if self.hi is not None and self.hi < self.lo:
@@ -286,10 +307,10 @@ class ChainStream:
         b = min([m[j] for j in self.jb], default=INF)
         xs = [min(min([m[j] for j in js], default=INF), b) for js in self.js]
         q = None if self.jv is None else (-min([m[j] for j in self.jv]) if self.jv else -INF)
-        f = [(0, 0, INF)] + [(p, r, v) for (p, r), v in chain_edges(w, xs, q).items()]
+        f = (INF, *chain_edges(w, xs, q).values())
         self.delay.append(f)  # the last lo samples: the oldest is e - lo, the newest start admitted
         if self.lo > 1:
-            self.tail.push([e for e in f if e[0] > 0])  # the last lo - 1 samples, where no start is admitted
+            self.tail.push(f)  # the last lo - 1 samples, where no start is admitted (the tail reads no edge from 0)
         if len(self.delay) < self.lo:
             return -INF
         self.starts.push(self.delay[0])
@@ -297,4 +318,9 @@ class ChainStream:
         if self.lo == 1:
             return E[last]
         F = self.tail.column(last)
-        return max(min(E[j], F[j]) for j in range(1, self.s))
+        best = -INF
+        for j in range(1, self.s):
+            x = E[j] if E[j] < F[j] else F[j]
+            if x > best:
+                best = x
+        return best
