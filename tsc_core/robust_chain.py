@@ -1,46 +1,48 @@
-"""A duration-bounded window beside a sequence of ``k >= 2`` unbounded windows: the chain automaton's sliding products.
+"""A duration-bounded window beside a sequence of unbounded windows, and windows beside such a sequence and a ``not V``:
+sliding products of an upper-triangular max-min automaton.
 
 :mod:`tsc_core.robust_bseq` (stop 37) reads ``concurrent(B, seq(X, Y))`` with ``B`` a window with
 duration bounds ``lo..hi`` (samples) and ``X``, ``Y`` windows without bounds as sliding max-min
-products of 3-state upper-triangular matrices. This module (stop 38) writes the same out for a chain
-of any length: ``concurrent(B, seq(X1, ..., Xk))``, each ``Xj`` a window without bounds
-(``concurrent(B, seq(true, N, N))``). With ``x_j = min(b_m, Xj's margins)`` (``b_m`` the min of
-``B``'s nodes' margins, ``+inf`` for ``true``), the value on ``[b, e)`` is::
+products of 3-state upper-triangular matrices. This module (stop 38) writes the same out for any
+upper-triangular automaton (:func:`auto_transfer`) and uses it for two (:func:`chain_edges`):
 
-    max over b = m0 < m1 < ... < mk = e of min_j min(x_j[m(j-1):m(j)])   if lo <= e - b <= hi, else -inf
+- ``concurrent(B, seq(X1, ..., Xk))``, each ``Xj`` a window without bounds (``concurrent(B, seq(true,
+  N, N))``). With ``x_j = min(b_m, Xj's margins)`` (``b_m`` the min of ``B``'s nodes' margins,
+  ``+inf`` for ``true``), the value on ``[b, e)`` is ``max over b = m0 < ... < mk = e of min_j
+  min(x_j[m(j-1):m(j)])`` if ``lo <= e - b <= hi``, else ``-inf``. On the ``k + 1`` states ``0``
+  (not started), ``j`` (in ``Xj``), sample ``i`` with start weight ``w[i]`` is the bidiagonal
+  matrix with diagonal ``+inf``, ``x_j[i]`` and superdiagonal (entry ``[j - 1, j]``) ``min(w[i],
+  x_1[i])``, ``x_j[i]``, ``-inf`` elsewhere.
+- ``concurrent(W.., seq(X1..Xk), not V)`` on the lengths inside both the windows' and ``V``'s bounds
+  (:func:`tsc_core.robust_bseq.seqnot_split` reads the others as the sequence alone): the chain
+  times the "hit" of ``q = -V``'s margins, states ``0`` and ``(j, h)`` (``2 j - 1 + h``; ``h``: the
+  sample whose ``q`` counts read yet), the last ``(k, 1)``: ``2 k + 1`` states.
 
-On the ``k + 1`` states ``0`` (not started), ``j`` (in ``Xj``), sample ``i`` with start weight
-``w[i]`` is the bidiagonal max-min matrix with diagonal ``a_0 = +inf``, ``a_j = x_j[i]`` and
-superdiagonal (entry ``[j - 1, j]``) ``c_1 = min(w[i], x_1[i])``, ``c_j = x_j[i]``, ``-inf``
-elsewhere (``c_j <= a_j``). A product over samples ``[s, t]`` holds in ``[0, j]`` the best start in
-``[s, t]`` with the run in ``Xj`` at ``t``, in ``[p, r]`` the best run from ``Xp`` to ``Xr``. As
-stop 37: ``E`` the product over the ``D = hi - lo + 1`` samples of admitted starts ending at ``t =
-e - lo``, ``F`` the product over the ``L = lo - 1`` samples after it (no start admitted, states ``1..k``
-only), both sliding windows of fixed length, and::
+A product over samples ``[s, t]`` holds in ``[0, j]`` the best start in ``[s, t]`` with the run in
+state ``j`` at ``t``, in ``[p, r]`` the best run from ``p`` to ``r``. As stop 37: ``E`` the product
+over the ``D = hi - lo + 1`` samples of admitted starts ending at ``t = e - lo``, ``F`` the product
+over the ``L = lo - 1`` samples after it (no start admitted, states ``1..``), both sliding windows
+of fixed length, and ``out[e] = max_j min(E[0, j], F[j, f])`` (``f`` the final state; the run is in
+``j`` at ``e - lo``). Each window is van Herk / Gil-Werman: in blocks of its length, the suffix
+product of one block times the prefix product of the next. A prefix product's diagonal entry is a
+running minimum, and for ``r > i``::
 
-    out[e] = max_j min(E[0, j], F[j, k])
+    P[i, r](t) = max(min(P[i, r](t - 1), M[r, r](t)), max_{q < r} min(P[i, q](t - 1), M[q, r](t)))
 
-(the run is in ``Xj`` at ``e - lo``). Each window is van Herk / Gil-Werman: in blocks of its length,
-the suffix product of one block times the prefix product of the next. Prefix products of bidiagonal
-matrices: ``P[i, i]`` a running minimum of ``a_i``, and for ``j > i``::
+a clamp scan (``clip(v, L, H)`` with ``L`` the second term, ``H = max(M[r, r], L)``,
+:func:`tsc_core.robust_scan.scan_low_rows`) reading entries of smaller distance ``q - i``; the
+suffix products (``S[p, r](i) = max(min(M[p, p], S[p, r](i + 1)), max_{q > p} min(M[p, q](i), S[q,
+r](i + 1)))``) are the same clamp reversed. So the entries of one distance ``r - i``, prefix and
+suffix, go into one scan call: ``s - 1`` calls for ``E`` and ``s - 2`` for ``F`` on ``s`` states,
+``O(s^2)`` entries per sample, whatever the sample rate. Only min and max of the input floats: the
+reference's value exactly. As the node transfer, only the samples from the first start that weighs
+more than ``-inf`` to the last end it reaches are read.
 
-    P[i, j](t) = max(min(P[i, j](t - 1), a_j(t)), min(P[i, j - 1](t - 1), c_j(t)))
+Online, :class:`ChainStream` keeps both windows on two stacks each: pushing a sample multiplies the
+kept product by the sample's sparse matrix (``O(s * edges)``), the value reads row 0 of ``E`` and
+the last column of ``F`` (``O(s^2)`` each), amortised whatever the bound.
 
-a clamp scan (``clip(v, L, H)`` with ``L = min(c_j, P[i, j - 1](t - 1)) <= H = a_j``,
-:func:`tsc_core.robust_scan.scan_low_rows`) reading the diagonal below it. So the entries of one
-offset ``j - i`` go into one scan call, and the suffix products' (``S[p, r](i) = max(min(a_p, S[p,
-r](i + 1)), min(c_(p + 1), S[p + 1, r](i + 1)))``, the same clamp reversed, ``H = max(a_p, L)``) of
-the same offset beside them: ``k`` scan calls for ``E`` and ``k - 1`` for ``F``, on ``O(k^2)``
-entries per sample, whatever the sample rate. Only min and max of the input floats: the reference's
-value exactly. As the node transfer, only the samples from the first start that weighs more than
-``-inf`` to the last end it reaches are read.
-
-Online, :class:`ChainStream` keeps both windows on two stacks each: pushing a sample is a
-bidiagonal product (``O(k^2)``), the value reads row 0 of ``E`` and column ``k`` of ``F``
-(``O(k^2)`` each), amortised whatever the bound.
-
-Not covered: a sequence with a bounded or negated part beside the bound, and a sequence beside a
-``not V`` (``concurrent(seq(A, B), not (C for 2 s))``): their automata are no chain.
+Not covered: a sequence with a bounded or negated part, and two ``not``s beside a sequence.
 """
 
 from __future__ import annotations
