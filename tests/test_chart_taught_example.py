@@ -20,10 +20,11 @@ def test_taught_by_the_charts_alone(role):
     cfg = meta["config"]
     assert meta["scenario"] == "zipper_v1" and meta["role"] == role
     assert cfg["guide"] is None and cfg.get("training_shield") is None
-    assert "chart rewards alone" in meta["training"]["taught_by"]
+    assert meta["training"]["teacher"] == "charts" and "chart rewards alone" in meta["training"]["taught_by"]
+    assert "no scripted driver acting for a/c" in meta["training"]["taught_by"]
     terms = [t.strip() for t in cfg["reward"]["text"].split(";")]
     assert all(t.split("=", 1)[1].startswith("zipper_") for t in terms)  # every term pays a chart
-    assert f"{role}=zipper_pace_{role}*0.05:cost" in terms
+    assert f"{role}=zipper_pace_{role}*0.1:cost" in terms
     assert cfg["scenario_params"]["collision_penalty"] == 300
 
 
