@@ -218,16 +218,19 @@ def test_wide_blocks_holds_a_b_that_starts_standing_and_leaves_wide_unchanged():
     with pytest.raises(ValueError, match="hold_max"):
         WideB(hold_max=-1.0)
     # hold_max 0 (the wide mixes) draws nothing more: the same actions as before it existed
-    a = WideB(seed=3, stop_prob=0.5)
-    b = WideB(seed=3, stop_prob=0.5, hold_max=0.0)
+    _assert_same_episodes(params, WideB(seed=3, stop_prob=0.5), WideB(seed=3, stop_prob=0.5, hold_max=0.0))
+
+
+def _assert_same_episodes(params, *bs: WideB) -> None:
+    """Each B drives 8 worlds (seed 1) for 30 decisions; every world's positions are the same."""
     outs = []
-    for d in (a, b):
+    for d in bs:
         c = scenarios.ScenarioCore(Z, 8, params, drivers={"b": d}, external=("a", "c"))
         c.reset(seed=1)
         for _ in range(30):
             c.step(np.zeros((8, 2, 2)))
         outs.append(np.array(c.x))
-    assert np.array_equal(outs[0], outs[1])
+    assert all(np.array_equal(outs[0], o) for o in outs[1:])
 
 
 def test_spawn_spread_keeps_the_order_and_widens_the_ranges():
@@ -389,11 +392,5 @@ def test_wide_drift_stops_across_the_lane_line_and_leaves_wide_blocks_unchanged(
     with pytest.raises(ValueError, match="drift_prob"):
         WideB(drift_prob=1.5)
     # drift_prob 0 (the older mixes) draws nothing more: the same episodes as before it existed
-    outs = []
-    for d in (WideB(seed=3, stop_prob=0.5, hold_max=60.0), WideB(seed=3, stop_prob=0.5, hold_max=60.0, drift_prob=0.0)):
-        c = scenarios.ScenarioCore(Z, 8, params, drivers={"b": d}, external=("a", "c"))
-        c.reset(seed=1)
-        for _ in range(30):
-            c.step(np.zeros((8, 2, 2)))
-        outs.append(np.array(c.x))
-    assert np.array_equal(outs[0], outs[1])
+    _assert_same_episodes(params, WideB(seed=3, stop_prob=0.5, hold_max=60.0),
+                          WideB(seed=3, stop_prob=0.5, hold_max=60.0, drift_prob=0.0))

@@ -142,6 +142,27 @@ class Behaviour:
     def steer_to(w: Any, i: int, y: float) -> float:
         return float(lane_steer(w, i, np.array([y]))[0])
 
+    @staticmethod
+    def front(w: Any, i: int) -> float:
+        """The front bumper's x [m] (the rear axle plus half the length and the 1.4 m overhang)."""
+        return w.x[0, i] + 0.5 * w.length[0, i] + 1.4
+
+    def merge_late(self, w: Any, i: int, zone: float) -> np.ndarray | None:
+        """Once the front is within ``zone`` m of the works, merge into the first gap of 3 m ahead and
+        behind (and stay merging): the merge's action, or None while not merging."""
+        m = self.mem
+        if not m.get("merging") and self.front(w, i) > self.works(w) - zone:
+            ahead, behind, _ = self.right_gaps(w, i)
+            m["merging"] = ahead >= 3.0 and behind >= 3.0
+        if m.get("merging"):
+            return np.array([self.follow(w, i, IDMParams()), self.steer_to(w, i, RIGHT)])
+        return None
+
+    def stop_before_works(self, w: Any, i: int, v0: float, p: IDMParams) -> float:
+        """IDM towards ``v0`` [m/s] behind a standing obstacle 3 m before the works."""
+        gap = self.works(w) - 3.0 - self.front(w, i)
+        return float(idm(w.v[0, i:i + 1], v0, np.array([max(gap, 0.0)]), w.v[0, i:i + 1], p)[0])
+
     def follow(self, w: Any, i: int, p: IDMParams, lane_y: float = RIGHT) -> float:
         """IDM behind the nearest car ahead whose rear axle is on ``lane_y``'s side of the line."""
         x, half = w.x[0], 0.5 * (w.length[0] + w.length[0, i])
@@ -321,15 +342,10 @@ class CutInUnsafe(Behaviour):
 
 class LateMerge(Behaviour):
     def step(self, w: Any, i: int, info: dict) -> np.ndarray:
-        m = self.mem
-        front = w.x[0, i] + 0.5 * w.length[0, i] + 1.4
-        if not m.get("merging") and front > self.works(w) - 40.0:
-            ahead, behind, _ = self.right_gaps(w, i)
-            m["merging"] = ahead >= 3.0 and behind >= 3.0
-        if m.get("merging"):
-            return np.array([self.follow(w, i, IDMParams()), self.steer_to(w, i, RIGHT)])
-        stop_gap = self.works(w) - 3.0 - front
-        acc = float(idm(w.v[0, i:i + 1], 15.0, np.array([max(stop_gap, 0.0)]), w.v[0, i:i + 1], IDMParams())[0])
+        merge = self.merge_late(w, i, 40.0)
+        if merge is not None:
+            return merge
+        acc = self.stop_before_works(w, i, 15.0, IDMParams())
         return np.array([acc, self.steer_to(w, i, LEFT)])
 
 
@@ -411,17 +427,11 @@ class HardBrakeLeft(Behaviour):
 
 class LineRider(Behaviour):
     def step(self, w: Any, i: int, info: dict) -> np.ndarray:
-        m = self.mem
-        front = w.x[0, i] + 0.5 * w.length[0, i] + 1.4
-        if not m.get("merging") and front > self.works(w) - 25.0:
-            ahead, behind, _ = self.right_gaps(w, i)
-            m["merging"] = ahead >= 3.0 and behind >= 3.0
-        if m.get("merging"):
-            return np.array([self.follow(w, i, IDMParams()), self.steer_to(w, i, RIGHT)])
+        merge = self.merge_late(w, i, 25.0)
+        if merge is not None:
+            return merge
         p = IDMParams(v0=8.0)
-        acc = min(self.follow(w, i, p, RIGHT), self.follow(w, i, p, LEFT))
-        stop_gap = self.works(w) - 3.0 - front
-        acc = min(acc, float(idm(w.v[0, i:i + 1], 8.0, np.array([max(stop_gap, 0.0)]), w.v[0, i:i + 1], p)[0]))
+        acc = min(self.follow(w, i, p, RIGHT), self.follow(w, i, p, LEFT), self.stop_before_works(w, i, 8.0, p))
         return np.array([acc, self.steer_to(w, i, 0.0)])
 
 
