@@ -47,6 +47,7 @@ from tsc_core.semantics.monitor import Status
 
 EVAL_SEED = 1_000_000  #: validation seeds (evaluations during training, model selection)
 TRAFFIC_SEED = 1_500_000  #: validation seeds of ``tscbench train --keep traffic`` (against the training drivers)
+PROBE_SEED = 1_600_000  #: the seed of ``--keep traffic+probe``'s probe worlds (``Scenario.keep_probe``)
 TEST_SEED = 2_000_000  #: held-out test seeds (the final evaluation and the reported numbers)
 
 
@@ -126,6 +127,7 @@ def evaluate(
     lane_offset: Sequence[str] = (),
     road_position: Sequence[str] = (),
     phantom_roles: Sequence[str] = (),
+    at: Sequence[Mapping[str, float]] | None = None,
 ) -> EvalResult:
     """Roll out ``episodes`` seeded worlds; ``policies`` map role -> (obs (B, d) -> actions (B, 2));
     ``reward``: the reward spec whose returns are summed (default: the scenario's terms);
@@ -135,7 +137,9 @@ def evaluate(
     ``progress``: called with 1 after every decision of the batch; ``lane_offset``: the roles whose
     policies output ``[accel, offset]`` (the lane-offset action, :mod:`scenarios.lateral`), steered
     here by its tracking law; ``road_position``: the same for the road-position action;
-    ``phantom_roles``: count these roles' phantom stops per world (:attr:`EvalResult.phantom_stops`)."""
+    ``phantom_roles``: count these roles' phantom stops per world (:attr:`EvalResult.phantom_stops`);
+    ``at``: one point of the declared parameter space per world, replacing its drawn values (as
+    ``tscbench run --at``; the world's draws still happen)."""
     cls = scenarios.get(scenario_id)
     roles = tuple(policies)
     core = scenarios.ScenarioCore(
@@ -143,6 +147,12 @@ def evaluate(
         reward=reward,
     )
     core.reset(seed=seed)
+    if at is not None:
+        if len(at) != episodes:
+            raise ValueError(f"evaluate: {len(at)} points for {episodes} worlds")
+        seeds = [int(seed) + w for w in range(episodes)] if isinstance(seed, (int, np.integer)) else list(seed)
+        for w, point in enumerate(at):
+            core.reset(seed=[seeds[w]], mask=np.arange(episodes) == w, at=point)
     lateral = [(rows, action_centres(cls, amap, scenario_id)) for amap, rows in
                ((LANE_OFFSET, [roles.index(r) for r in lane_offset]), (ROAD_POSITION, [roles.index(r) for r in road_position]))
                if rows]
@@ -242,6 +252,27 @@ def traffic_metrics(res: EvalResult, validation: Mapping[str, Any]) -> dict[str,
     return {"traffic/phantom_stops": stops, "traffic/caused_worlds": caused,
             "traffic/failed_worlds": int(np.count_nonzero(res.collision | res.offroad | res.blocked)),
             "traffic/missed_successes": missed, "traffic_score": -float(stops + caused + missed)}
+
+
+def probe_metrics(scenario_id: str, policies: Mapping[str, Callable[[np.ndarray], np.ndarray]],
+                  params: Mapping[str, Any], episodes: int, seed: int = PROBE_SEED,
+                  lateral: Mapping[str, Sequence[str]] | None = None) -> dict[str, float]:
+    """``tscbench train --keep traffic+probe``'s added figures: ``policies`` rolled out in the
+    scenario's :attr:`~scenarios.declaration.Scenario.keep_probe` worlds (``episodes`` of them, drawn
+    with ``seed``) at ``params`` (its spawn options off: the points place every car), counted as
+    :func:`traffic_metrics` counts: the trained roles' phantom stops (``traffic/probe_stops``) and the
+    worlds that one of them ended (``traffic/probe_caused``)."""
+    cls = scenarios.get(scenario_id)
+    if cls.keep_probe is None:
+        raise ValueError(f"--keep traffic+probe: scenario {scenario_id} declares no keep_probe")
+    specs, points = cls.keep_probe(episodes, seed)
+    from scenarios.controller_spec import make_driver
+
+    drivers = {r: make_driver(spec, scenario_id, r) for r, spec in specs.items()}
+    setup = {k: v for k, v in params.items() if k not in ("spawn_blocking", "spawn_standing", "spawn_spread")}
+    res = evaluate(scenario_id, policies, drivers, setup, episodes, seed=seed, phantom_roles=tuple(policies),
+                   at=points, **dict(lateral or {}))
+    return {"traffic/probe_stops": int(res.phantom_stops.sum()), "traffic/probe_caused": int(res.caused.sum())}
 
 
 class _Trace:

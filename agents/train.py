@@ -109,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     from scenarios.lateral import LATERAL_MAPS, offset_bound
 
     from .collectors import CoreEnvFactory, plan_from_args
-    from .evaluate import EVAL_SEED, TEST_SEED, TRAFFIC_SEED, evaluate, success_charts, traffic_metrics
+    from .evaluate import EVAL_SEED, TEST_SEED, TRAFFIC_SEED, evaluate, probe_metrics, success_charts, traffic_metrics
     from .policy import CheckpointMeta, save_checkpoint
     from .sac import SACConfig, steps_to_reach, to_config_dict, train
     from .torchrl_env import observation_scale, reset_observation_scales
@@ -140,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
         actor_lr=args.actor_lr,
         alpha_min=args.alpha_min,
         update_loop=getattr(args, "update_loop", "plain"),
-        keep_best_by={"traffic": "traffic_score", "last": "last"}.get(
+        keep_best_by={"traffic": "traffic_score", "traffic+probe": "traffic_score", "last": "last"}.get(
             args.keep, "final_success_rate" if args.success_by == "final" else "success_rate"),
         num_envs=args.num_envs,
     )
@@ -169,6 +169,10 @@ def run(args: argparse.Namespace) -> int:
     lane_roles = roles if lane else ()
     lateral_roles = {"lane_offset" if args.lateral == "lane" else "road_position": lane_roles}
     obs_names = {r: list(probe.observation_names(r)) for r in roles}
+    if args.keep == "traffic+probe" and sc.keep_probe is None:
+        raise ValueError(f"--keep traffic+probe: {args.scenario} declares no probe worlds (Scenario.keep_probe); use --keep traffic")
+    if getattr(args, "probe_episodes", 100) < 1:
+        raise ValueError(f"--probe-episodes must be >= 1, got {args.probe_episodes}")
     if not args.heading_scale > 0:
         raise ValueError(f"--heading-scale must be > 0, got {args.heading_scale}")
     if getattr(args, "obs_scale", "reset") == "reset":  # the names' scales, raised to bound the reset observations
@@ -229,11 +233,14 @@ def run(args: argparse.Namespace) -> int:
         res = evaluate(args.scenario, pols, eval_drivers, params, episodes or cfg.eval_episodes, seed=seed,
                        **lateral_roles)
         out = res.summary(success)
-        if args.keep == "traffic" and seed == EVAL_SEED:  # validation only: the kept policy's choice
+        if args.keep in ("traffic", "traffic+probe") and seed == EVAL_SEED:  # validation only: the kept policy's choice
             train_drivers = role_drivers(args.scenario, args.driver, "--driver", others)  # fresh: same draws each time
             mix = evaluate(args.scenario, pols, train_drivers, params, cfg.eval_episodes, seed=TRAFFIC_SEED,
                            phantom_roles=roles, **lateral_roles)
             out.update(traffic_metrics(mix, out))
+            if args.keep == "traffic+probe":  # the scenario's probe worlds (Scenario.keep_probe) count the same
+                pm = probe_metrics(args.scenario, pols, params, getattr(args, "probe_episodes", 100), lateral=lateral_roles)
+                out.update(pm, traffic_score=out["traffic_score"] - pm["traffic/probe_stops"] - pm["traffic/probe_caused"])
         return out
 
     def save_role(folder: Path, r: str, net, evaluation: dict, training: dict) -> None:

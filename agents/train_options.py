@@ -275,13 +275,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="what counts as a success for the kept (best) policy: every success chart completed at some"
                         " time (completed), or satisfied on the whole trace, as the bench judges (final; a chart"
                         " completed and broken afterwards fails); both rates are logged (default: completed)")
-    p.add_argument("--keep", choices=("success", "traffic", "last"), default="success",
+    p.add_argument("--keep", choices=("success", "traffic", "traffic+probe", "last"), default="success",
                    help="which evaluated policy the run keeps (the latest of tied ones): the best validation success"
                         " (success, by --success-by); the fewest phantom stops of the trained roles plus worlds ended in a"
                         " collision, off the road or in a blocked area that one of them caused, against the training"
                         " drivers (--driver) on validation seeds, plus validation worlds without a success (traffic:"
-                        " does not saturate where some training worlds cannot complete the script); or the last one"
-                        " (default: success)")
+                        " does not saturate where some training worlds cannot complete the script); the same plus the"
+                        " phantom stops and caused worlds in the scenario's probe worlds (traffic+probe: zipper_v1's B"
+                        " standing for good in C's lane, --probe-episodes of them); or the last one (default: success)")
+    p.add_argument("--probe-episodes", type=int, default=100, metavar="N",
+                   help="probe worlds per evaluation with --keep traffic+probe (default: 100)")
     p.add_argument("--heading-scale", type=float, default=0.05, metavar="RAD",
                    help="observation scale of headings [rad]; the SAC-alone overtaking rows of docs/results.md used 1")
     p.add_argument("--obs-scale", choices=("names", "reset"), default="reset",

@@ -175,6 +175,10 @@ class Scenario:
         training_mixes: role -> names in ``drivers[role]`` of the wide training distributions of
             that role (the other roles are trained against them; ``tscbench reward-check`` checks
             each one as a partner mix).
+        keep_probe: ``(n, seed) -> (drivers, points)``: ``n`` validation worlds that ``tscbench train
+            --keep traffic+probe`` adds to the traffic rule (issue 21, stop 39): driver specs of the
+            roles that are not trained (``{"b": "stand"}``) and one ``--at`` point per world (values of
+            the declared parameter space); ``None``: the scenario has none.
     """
 
     id: ClassVar[str]
@@ -194,6 +198,7 @@ class Scenario:
     vehicle_size: ClassVar[tuple[float, float, float]] = (LENGTH, WIDTH, WHEELBASE)
     stress_behaviours: ClassVar[Mapping[str, str]] = {}
     training_mixes: ClassVar[Mapping[str, tuple[str, ...]]] = {}
+    keep_probe: ClassVar[Any] = None
 
     #: chart name -> its file, in the monitors' order: the stem of a chart shipped with tsc_core
     #: (``"zipper_rule"``: ``tsc_core/charts/zipper_rule.yaml``) or a path ending in ``.yaml`` / ``.yml``,

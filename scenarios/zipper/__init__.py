@@ -21,7 +21,9 @@ charts     ``zipper_rule`` (Fig. 2a, premise-consequence), ``zipper_script`` (Fi
            not free as in the flow charts; monitored and payable as a cost, not default terms);
            keep pace on a free way, ``zipper_pace_a``, ``zipper_pace_c`` (the flow charts with
            5 m/s for 1 m/s: a crawl on a free road breaks them; monitored and payable as a cost, not
-           default terms, issue 21 stop 34)
+           default terms, issue 21 stop 34); a standstill gap, ``zipper_gap_a``, ``zipper_gap_c``
+           (at least 2 m to a car ahead in the lane band, at every sample; monitored and payable as a
+           cost, not default terms, not observed; stop 39)
 reward     per role: its sequence chart (Eq. 3 with ``reward_mode="paper"``, else progress), the
            rule (progress reward, always), for a and c their safe-distance chart (Eq. 3 with
            ``reward_mode="paper"``, else progress), ``collision``, ``offroad``, ``blocked_area`` (-1)
@@ -115,7 +117,10 @@ is the last ``zipper_v0`` episode of the same seed bit for bit, and the shipped 
 — ``spawn_blocking`` added (default 0: no draw, so every episode is unchanged) and the training mix
 ``wide_stops``. v1 (stop 34, issue 21) — the monitored charts ``zipper_pace_a`` / ``zipper_pace_c``
 added (every existing chart, default reward term and observation unchanged). v1 (stop 38, issue 21)
-— the training mix ``wide_drift`` added (every existing driver and episode unchanged).
+— the training mix ``wide_drift`` added (every existing driver and episode unchanged). v1 (stop 39,
+issue 21) — the monitored charts ``zipper_gap_a`` / ``zipper_gap_c`` and the probe worlds of ``tscbench
+train --keep traffic+probe`` (``keep_probe``) added (every existing chart, default reward term,
+observation and episode unchanged).
 """
 
 from __future__ import annotations
@@ -132,7 +137,7 @@ from ..drivers import IDMParams
 from ..space import Param, ParameterSpace
 from .drivers import ZipperA, ZipperB, ZipperC
 from .reactive import ReactiveFollower
-from .training import WideB
+from .training import WideB, standing_probe
 
 __all__ = ["ZipperParams", "ZipperScenario", "moved_works", "own_charts", "role_charts"]
 
@@ -229,6 +234,7 @@ class ZipperScenario(Scenario):
     script_charts = ("zipper_script",)
     blocked_regions = ("works",)
     training_mixes = {"b": ("wide", "wide_stops", "wide_blocks", "wide_drift")}
+    keep_probe = staticmethod(standing_probe)  #: tscbench train --keep traffic+probe's worlds (stop 39)
     #: the stress suite of b (held out from training: named by spec, imported only when run)
     stress_behaviours = {name: f"{__name__}.stress:{cls}" for name, cls in (
         ("brake6_twice", "Brake6Twice"), ("brake3_twice", "Brake3Twice"), ("crawl_early", "CrawlEarly"),
@@ -244,7 +250,7 @@ class ZipperScenario(Scenario):
     #: reward spec, not in the default terms; the per-role sequences come from the script (derive_charts)
     chart_paths = {n: n for n in ("zipper_rule", "zipper_script", "zipper_safe_a", "zipper_safe_c", "zipper_flow_a",
                                   "zipper_flow_c", "zipper_speed_a", "zipper_speed_c", "zipper_resume_a",
-                                  "zipper_resume_c", "zipper_pace_a", "zipper_pace_c")}
+                                  "zipper_resume_c", "zipper_pace_a", "zipper_pace_c", "zipper_gap_a", "zipper_gap_c")}
 
     @classmethod
     def derive_charts(cls, files: dict[str, ChartFile]) -> dict[str, ChartFile]:

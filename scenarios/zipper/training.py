@@ -39,6 +39,13 @@ Stop 37's traffic failed only at such a car (docs/results.md): a b of the other 
 the line only when a braking event or its stop falls during a weave or a merge. With this program
 the stress suite's ``straddle_stop`` is no longer outside the training distribution; results that use
 ``wide_drift`` say so.
+
+:func:`standing_probe` (stop 39, issue 21) is not a training mix: it draws the validation worlds of
+``tscbench train --keep traffic+probe`` (``ZipperScenario.keep_probe``), in which b stands for good
+(the degenerate ``stand`` driver) in the right lane anywhere before the works, and c comes
+up behind it from a gap it can stop in. Stop 38's traffic stopped behind such a car and then crept
+into it after about 20 s in some evaluated policies and not in others, and the traffic rule's
+validation worlds did not tell them apart (docs/results.md); so the rule can see it.
 """
 
 from __future__ import annotations
@@ -48,7 +55,7 @@ import numpy as np
 from ..drivers import LEFT, RIGHT, Driver, lane_steer, stack_actions
 from .drivers import ZipperB
 
-__all__ = ["PROGRAMS", "WideB"]
+__all__ = ["PROGRAMS", "WideB", "standing_probe"]
 
 PROGRAMS = ("compliant", "early", "late", "aborted", "stop_works", "never", "cut_in", "crawl", "weave",
             "random", "behind")
@@ -185,3 +192,27 @@ def _stop_accel(v: np.ndarray, gap: np.ndarray) -> np.ndarray:
     """Braking that stops within ``gap`` [m] (constant deceleration, at most 6 m/s^2)."""
     need = v * v / (2.0 * np.maximum(gap, 0.5))
     return np.where(gap > v * v / 4.0 + 5.0, 3.0, -np.minimum(need, 6.0))
+
+
+def standing_probe(n: int, seed: int) -> tuple[dict[str, str], list[dict[str, float]]]:
+    """``n`` worlds with b standing for good in c's lane (``keep_probe`` of ``zipper_v1``).
+
+    Per world (one generator, ``seed``): b's rear axle at ``x ~ U[100, 290]`` m, ``y ~ U[-2.3, -1.0]``
+    m (in the right lane, up to 1 m off its centre towards the line), heading ``U[-0.1, 0.1]`` rad,
+    ``v = 0``; c comes up behind it at ``v ~ U[0, 14]`` m/s from a bumper gap ``U[v^2 / 6 + 3, 60]`` m
+    (it can stop at 3 m/s^2 with 3 m to spare) on the right lane (``y ~ -2 + U[-0.3, 0.3]`` m, heading
+    0); a drives ahead of b on the right lane, ``U[40, 150]`` m in front of it at ``U[8, 15]`` m/s. The
+    worlds run for the episode time of the parameters they are rolled out with."""
+    rng = np.random.default_rng(seed)
+    points = []
+    for _ in range(n):
+        bx, by, bh = rng.uniform(100.0, 290.0), rng.uniform(-2.3, -1.0), rng.uniform(-0.1, 0.1)
+        v = rng.uniform(0.0, 14.0)
+        gap = rng.uniform(v * v / 6.0 + 3.0, 60.0)
+        ahead, va = rng.uniform(40.0, 150.0), rng.uniform(8.0, 15.0)
+        ya, yc = -2.0 + rng.uniform(-0.3, 0.3, size=2)
+        pt = {"b.x": bx, "b.y": by, "b.heading": bh, "b.v": 0.0,
+              "c.x": bx - 4.5 - gap, "c.y": yc, "c.heading": 0.0, "c.v": v,  # 4.5 m cars (experiments/standing_car.py)
+              "a.x": bx + ahead, "a.y": ya, "a.heading": 0.0, "a.v": va}
+        points.append({k: float(x) for k, x in pt.items()})
+    return {"b": "stand"}, points
