@@ -83,13 +83,14 @@ def _train(tmp_path, keep: str):
                "--eval-driver", "b=compliant", "--steps", "3840", "--eval-every", "1280", "--eval-episodes", "6",
                "--final-episodes", "4", "--lateral", "lane", "--reward", "progress", "--param", "spawn_blocking=0.5",
                "--param", "episode_time=12", "--keep", keep, "--reward-check", "off", "--out", str(out),
-               "--seed", "3", "--num-envs", "4", "--updates-per-batch", "4"],
+               "--seed", "3", "--num-envs", "4", "--updates-per-batch", "4",
+               *(["--probe-episodes", "4"] if keep == "traffic+probe" else [])],
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     return json.loads((out / "eval.json").read_text()), out
 
 
-@pytest.mark.parametrize("keep", ["traffic", "last"])
+@pytest.mark.parametrize("keep", ["traffic", "traffic+probe", "last"])
 def test_train_keeps_the_policy_its_rule_names(tmp_path, keep):
     """--keep traffic keeps the evaluation of the highest traffic_score (the latest of tied ones),
     --keep last the last evaluation; eval.json names the rule, the score and the step, and the kept
@@ -97,11 +98,13 @@ def test_train_keeps_the_policy_its_rule_names(tmp_path, keep):
     ev, out = _train(tmp_path, keep)
     evals = ev["during_training"]
     assert len(evals) >= 3
-    if keep == "traffic":
+    if keep.startswith("traffic"):
         assert ev["selected_by"] == "traffic_score"
         for e in evals:
+            probe = e["traffic/probe_stops"] + e["traffic/probe_caused"] if keep == "traffic+probe" else 0
+            assert ("traffic/probe_caused" in e) == (keep == "traffic+probe")
             assert e["traffic_score"] == -(e["traffic/phantom_stops"] + e["traffic/caused_worlds"]
-                                       + round((1 - e["success_rate"]) * e["episodes"]))
+                                       + round((1 - e["success_rate"]) * e["episodes"]) + probe)
         best = max(e["traffic_score"] for e in evals)
         want = max(e["env_steps"] for e in evals if e["traffic_score"] == best)
         assert ev["selected_score"] == best
