@@ -8,8 +8,10 @@ Every role is driven by its scripted ``compliant`` driver unless ``--driver ROLE
 otherwise: any controller spec of :mod:`scenarios.controller_spec` that drives one vehicle
 (``NAME`` / ``builtin:NAME``, ``checkpoint:PATH``, ``file.py:NAME``, ``package.module:NAME``,
 ``exec:COMMAND``); ``--agents DIR`` puts the checkpoint ``DIR/<role>`` in charge of every role that
-has one. Each frame shows the current node of every role's chart; the verdicts of all charts are
-printed at the end. Exit status 2 (with the reason) for a bad argument.
+has one. The episode runs at the bench's decision period (``--action-repeat``, default 5 sim steps of
+0.02 s, as ``tscbench run``, ``eval`` and training: a checkpoint acts as it was trained). Each frame
+shows the current node of every role's chart; the verdicts of all charts are printed at the end. Exit
+status 2 (with the reason) for a bad argument.
 """
 
 from __future__ import annotations
@@ -20,8 +22,9 @@ from pathlib import Path
 
 import agents.controller_specs  # noqa: F401 - registers checkpoint: and mix:
 import scenarios
+from agents.run_options import TRAIN_PARAMS
 from scenarios.controller_spec import ControllerSpecError, make_controller, parse_role_spec, parse_spec
-from scenarios.controllers import CallableController, as_controller
+from scenarios.controllers import as_controller
 from scenarios.drivers import lookup
 from scenarios.protocol import make_hello
 from scenarios.render import record_episode
@@ -29,14 +32,13 @@ from tscbench.cli import HelpFormatter
 
 
 def _controller(text: str, scenario: str, role: str):
-    """A scripted driver stays its name (driven inside the core); ``checkpoint:`` becomes a
-    per-episode controller; any other spec a started controller under test."""
+    """A scripted driver stays its name (driven inside the core); any other spec (``checkpoint:``
+    included: its lane-offset or road-position action is steered by the tracking law, as in the
+    bench) a controller, started with the bench's hello."""
     spec = parse_spec(text, "controller")
     if spec.form == "builtin":
         lookup(scenario, role, spec.body)  # a clear error now for an unknown name
         return spec.body
-    if spec.form == "checkpoint":
-        return CallableController(agents.controller_specs.load_checkpoint(spec, scenario, role).act, pass_info=False)
     return make_controller(spec, scenario, role)
 
 
@@ -50,7 +52,9 @@ def main(argv: list[str] | None = None) -> int:
                          " (default: each role's compliant driver)")
     ap.add_argument("--agents", metavar="DIR",
                     help="folder of checkpoints (<role>/policy.pt): they drive the roles they cover (default: none)")
-    ap.add_argument("--every", type=int, default=25, help="keep a frame every N decisions")
+    ap.add_argument("--action-repeat", type=int, default=TRAIN_PARAMS["action_repeat"], metavar="N",
+                    help="sim steps per decision, as the bench (default: %(default)s)")
+    ap.add_argument("--every", type=int, default=5, help="keep a frame every N decisions")
     ap.add_argument("--fps", type=float, default=10, help="frames per second of the animation")
     args = ap.parse_args(argv)
     try:
@@ -65,7 +69,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"render_episode: {exc}", file=sys.stderr)
         return 2
     lead = sc.agent_roles[0]  # stays an agent (PettingZoo needs one), driven by its driver here
-    env = scenarios.make(args.scenario, render_mode="rgb_array",
+    if args.action_repeat < 1:
+        print(f"render_episode: --action-repeat must be >= 1, got {args.action_repeat}", file=sys.stderr)
+        return 2
+    env = scenarios.make(args.scenario, render_mode="rgb_array", action_repeat=args.action_repeat,
                          controllers={r: d for r, d in drivers.items() if r != lead})
     ctrl = as_controller(lookup(args.scenario, lead, drivers[lead]) if isinstance(drivers[lead], str) else drivers[lead])
     started = [c for c in drivers.values() if callable(getattr(c, "start", None))]
@@ -77,9 +84,16 @@ def main(argv: list[str] | None = None) -> int:
                                action_low=[lim.a_min, -lim.delta_max], action_high=[lim.a_max, lim.delta_max],
                                regions={k: dict(v) for cf in sc.chart_files().values() for k, v in cf.regions.items()}))
     print("drivers:", names)
+    begun = []
+
+    def lead_action(agent, obs):
+        if not begun:  # the env resets the controllers it drives; the lead's is driven here, so reset it here
+            ctrl.reset(env.controller_info(agent))
+            begun.append(True)
+        return ctrl.act(obs, env.controller_info(agent))
+
     try:
-        record_episode(env, args.out, seed=args.seed, every=args.every, fps=args.fps,
-                       actions=lambda agent, obs: ctrl.act(obs, env.controller_info(agent)))
+        record_episode(env, args.out, seed=args.seed, every=args.every, fps=args.fps, actions=lead_action)
     finally:
         for c in started:
             c.close()

@@ -33,9 +33,11 @@ def test_eval_is_evaluate_on_the_test_seeds(capsys):
     assert status == 0, err
     line = json.loads(out)
     sc = scenarios.get("zipper_v1")
-    policies = {r: NumpyPolicy.load(ZIP / r).act for r in ("a", "c")}
+    loaded = {r: NumpyPolicy.load(ZIP / r) for r in ("a", "c")}
+    policies = {r: p.act for r, p in loaded.items()}
+    lateral = [r for r, p in loaded.items() if p.meta.action_map == "lane_offset"]  # steered by the tracking law
     res = evaluate("zipper_v1", policies, {"b": sc.drivers["b"]["late"]},
-                   {**TRAIN_PARAMS, "terminate_on_blocked": False}, 4, seed=TEST_SEED)
+                   {**TRAIN_PARAMS, "terminate_on_blocked": False}, 4, seed=TEST_SEED, lane_offset=lateral)
     charts = success_charts(sc, ["zipper_script"])
     expected = {"scenario": "zipper_v1", "agents": ["a", "c"], "drivers": ["b=late"],
                 "params": ["terminate_on_blocked=false"], "success_charts": list(charts), **res.summary(charts)}

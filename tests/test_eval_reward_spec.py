@@ -111,7 +111,13 @@ def _batched_rollout(scenario: str, agents: Path, drivers: dict, n: int, spec: s
     from agents.train import parse_driver
 
     sc = scenarios.get(scenario)
-    pols = {r: NumpyPolicy.load(agents / r).act for r in sc.roles if (agents / r / "policy.pt").exists() and r not in drivers}
+    from scenarios.lateral import LANE_OFFSET, ROAD_POSITION, action_centres, steer_offsets
+
+    loaded = {r: NumpyPolicy.load(agents / r) for r in sc.roles if (agents / r / "policy.pt").exists() and r not in drivers}
+    pols = {r: p.act for r, p in loaded.items()}
+    # policies with a lateral action map ([accel, offset]) are steered by the tracking law, as the bench does
+    lateral = [(rows, action_centres(sc, m, scenario)) for m in (LANE_OFFSET, ROAD_POSITION)
+               if (rows := [j for j, r in enumerate(pols) if loaded[r].meta.action_map == m])]
     core = scenarios.ScenarioCore(sc, n, _params(sc), drivers={r: parse_driver(scenario, r, d) for r, d in drivers.items()},
                                   external=tuple(pols), reward=spec)
     core.reset(seed=TEST_SEED)
@@ -119,7 +125,10 @@ def _batched_rollout(scenario: str, agents: Path, drivers: dict, n: int, spec: s
     rewards = [dict.fromkeys(core.roles, 0.0) for _ in range(n)]
     alive = np.ones(n, dtype=bool)
     while alive.any():
-        res = core.step(np.stack([pols[r](core.obs[r]) for r in pols], axis=1))
+        acts = np.stack([pols[r](core.obs[r]) for r in pols], axis=1)
+        for rows, centres in lateral:
+            steer_offsets(core, acts, tuple(pols), rows, centres)
+        res = core.step(acts)
         for b in np.flatnonzero(alive):
             for r in core.roles:
                 rewards[b][r] += float(res.reward[r][b])
