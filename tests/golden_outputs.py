@@ -46,9 +46,16 @@ REWARD_CASES = {
 }
 
 
+#: the zipper traffic whose training commands the reward cases recorded: the cloned A and C, shipped as
+#: the default until stop 39 (issue 21), now examples/cloned_zipper_v1
+CLONED_ZIPPER = ROOT / "examples" / "cloned_zipper_v1"
+
+
 def checkpoint_config(scenario: str, role: str) -> dict:
-    """The training config a shipped checkpoint records (``meta.json``)."""
-    return json.loads((CHECKPOINTS / scenario / role / "meta.json").read_text())["config"]
+    """The training config a recorded checkpoint records (``meta.json``): a shipped one, or for
+    zipper_v1's a and c the cloned ones (:data:`CLONED_ZIPPER`)."""
+    folder = CLONED_ZIPPER if scenario == "zipper_v1" and role in ("a", "c") else CHECKPOINTS / scenario
+    return json.loads((folder / role / "meta.json").read_text())["config"]
 
 
 def case_config(case: str) -> tuple[str, dict, int]:

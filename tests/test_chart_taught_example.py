@@ -1,7 +1,9 @@
-"""The chart-taught zipper traffic shipped beside the default (examples/chart_taught_zipper_v1):
-what taught it is on record and true of its metadata (DESIGN.md sec. 8: no scripted driver,
-demonstration, cloning term or training shield), its reward spec is the charts' and passes the
-reward check's inputs, and the bench drives it."""
+"""The chart-taught zipper traffic: the shipped default since stop 39 (agents/checkpoints/zipper_v1,
+run cwQ-s12) and stop 38's set beside it (examples/chart_taught_zipper_v1, cwN-s7). What taught it
+is on record and true of its metadata (DESIGN.md sec. 8: no scripted driver, demonstration, cloning
+term or training shield), its reward spec is the charts', and the bench drives it. The cloned
+traffic that was the default before ships in examples/cloned_zipper_v1, and its metadata says that
+demonstrations taught it."""
 
 from __future__ import annotations
 
@@ -12,20 +14,33 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 EX = ROOT / "examples" / "chart_taught_zipper_v1"
+SHIPPED = ROOT / "agents" / "checkpoints" / "zipper_v1"
+CLONED = ROOT / "examples" / "cloned_zipper_v1"
 
 
+@pytest.mark.parametrize("folder", [SHIPPED, EX], ids=["shipped", "example"])
 @pytest.mark.parametrize("role", ["a", "c"])
-def test_taught_by_the_charts_alone(role):
-    meta = json.loads((EX / role / "meta.json").read_text())
+def test_taught_by_the_charts_alone(folder, role):
+    meta = json.loads((folder / role / "meta.json").read_text())
     cfg = meta["config"]
     assert meta["scenario"] == "zipper_v1" and meta["role"] == role
     assert cfg["guide"] is None and cfg.get("training_shield") is None
-    assert meta["training"]["teacher"] == "charts" and "chart rewards alone" in meta["training"]["taught_by"]
+    assert meta["training"]["teacher"] == "charts" and meta["training"]["taught_by"].startswith("chart rewards")
     assert "no scripted driver acting for a/c" in meta["training"]["taught_by"]
     terms = [t.strip() for t in cfg["reward"]["text"].split(";")]
     assert all(t.split("=", 1)[1].startswith("zipper_") for t in terms)  # every term pays a chart
     assert f"{role}=zipper_pace_{role}*0.1:cost" in terms
     assert cfg["scenario_params"]["collision_penalty"] == 300
+    if folder == SHIPPED:  # stop 39's recipe: the standstill-gap charts and the keep rule with the probe worlds
+        assert f"{role}=zipper_gap_{role}:cost" in terms and "--keep traffic+probe" in cfg["command"]
+
+
+@pytest.mark.parametrize("role", ["a", "c"])
+def test_the_cloned_traffic_says_demonstrations_taught_it(role):
+    meta = json.loads((CLONED / role / "meta.json").read_text())
+    assert meta["scenario"] == "zipper_v1" and meta["role"] == role
+    assert meta["config"]["guide"] is not None  # scripted reactive drivers' relabelled demonstrations
+    assert meta["training"]["teacher"] == "charts+demonstrations" and "behaviour cloning" in meta["training"]["taught_by"]
 
 
 def test_the_bench_drives_it(tmp_path, capsys):

@@ -342,3 +342,15 @@ def test_reward_check_passes_on_every_shipped_checkpoint(scenario, roles, capsys
     status = main(["reward-check", scenario, *[a for r in roles for a in ("--role", r)], "--no-progress"])
     out = capsys.readouterr().out
     assert status == 0, out[-3000:]
+
+
+@pytest.mark.slow
+def test_reward_check_passes_on_the_shipped_zipper_traffic(capsys):
+    """Since stop 39 the shipped zipper A and C are chart-taught (issue 21): under their own spec and
+    training parameters no degenerate behaviour earns half of the best compliant return (the cloned
+    ones before them were flagged: standing earned 69 %). B's and the overtaking egos' specs are still
+    flagged (SHIPPED_FLAGGED)."""
+    status = main(["reward-check", "zipper_v1", "--role", "a", "--role", "c", "--no-progress"])
+    out = capsys.readouterr().out
+    assert status == 0, out[-3000:]
+    assert "reward-check zipper_v1: ok (0 flag(s))" in out

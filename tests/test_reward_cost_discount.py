@@ -79,7 +79,8 @@ def test_discounted_delta_is_potential_based_shaping(worlds):
 
 
 def test_existing_spec_strings_keep_their_terms_and_records():
-    config = json.loads((CHECKPOINTS / "zipper_v1" / "a" / "meta.json").read_text())["config"]
+    # the cloned A (shipped until stop 39): a record written before the cost and discount options
+    config = json.loads((CHECKPOINTS.parents[1] / "examples" / "cloned_zipper_v1" / "a" / "meta.json").read_text())["config"]
     text = "a=zipper_a@2,300~0.5,1!0; a=zipper_script!0; a=zipper_safe_a:paper!0"
     spec = RewardSpec.parse(text)
     assert spec.to_dict()["terms"]["a"] == config["chart_rewards"]["a"]  # no new keys in old records

@@ -19,7 +19,7 @@ CHECKPOINTS = Path(__file__).resolve().parents[1] / "agents" / "checkpoints"
 
 
 def _meta(scenario: str, role: str) -> dict:
-    return json.loads((CHECKPOINTS / scenario / role / "meta.json").read_text())["config"]
+    return G.checkpoint_config(scenario, role)  # zipper_v1's a and c: the cloned ones (examples/cloned_zipper_v1)
 
 
 @pytest.mark.parametrize("case", sorted(G.REWARD_CASES))
@@ -38,7 +38,7 @@ def test_core_rewards_are_the_recorded_ones(case):
     assert np.array_equal(got, want), f"largest difference {np.max(np.abs(got - want)):.3g}"
 
 
-def test_shipped_checkpoints_load_the_reward_they_were_trained_with():
+def test_recorded_checkpoints_load_the_reward_they_were_trained_with():
     specs = {f"{s}/{r}": RewardSpec.from_checkpoint_config(_meta(s, r), f"{s}/{r}") for s, r in
              [("overtaking_v0", "ego"), ("zipper_v1", "a"), ("zipper_v1", "b"), ("zipper_v1", "c"),
               ("overtaking_oncoming_v0", "ego")]}

@@ -70,10 +70,12 @@ def test_old_options_and_the_spec_give_the_same_spec_and_rewards(old, text):
     assert RewardSpec.from_checkpoint_config(legacy_reward_config(b, mode)) == b
 
 
-def test_the_shipped_zipper_command_maps_to_its_recorded_spec():
+def test_the_cloned_zipper_command_maps_to_its_recorded_spec():
+    """The cloned traffic (shipped as the default until stop 39, now examples/cloned_zipper_v1) was
+    trained with the old reward options: its command maps to the spec its meta.json records."""
     from pathlib import Path
 
-    meta = json.loads((Path(__file__).resolve().parents[1] / "agents/checkpoints/zipper_v1/a/meta.json").read_text())
+    meta = json.loads((Path(__file__).resolve().parents[1] / "examples/cloned_zipper_v1/a/meta.json").read_text())
     argv = meta["config"]["command"].split()[2:]  # "tscbench train zipper_v1 ..."
     keep, i = [], 0
     while i < len(argv):  # only the scenario, roles, drivers and reward options matter here
