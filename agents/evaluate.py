@@ -256,22 +256,24 @@ def traffic_metrics(res: EvalResult, validation: Mapping[str, Any]) -> dict[str,
 
 def probe_metrics(scenario_id: str, policies: Mapping[str, Callable[[np.ndarray], np.ndarray]],
                   params: Mapping[str, Any], episodes: int, seed: int = PROBE_SEED,
-                  lateral: Mapping[str, Sequence[str]] | None = None) -> dict[str, float]:
+                  lateral: Mapping[str, Sequence[str]] | None = None,
+                  traffic: Mapping[str, str] | None = None) -> dict[str, float]:
     """``tscbench train --keep traffic+probe``'s added figures: ``policies`` rolled out in the
     scenario's :attr:`~scenarios.declaration.Scenario.keep_probe` worlds (``episodes`` of them, drawn
     with ``seed``) at ``params`` (its spawn options off: the points place every car), counted as
     :func:`traffic_metrics` counts: the trained roles' phantom stops (``traffic/probe_stops``) and the
-    worlds that one of them ended (``traffic/probe_caused``)."""
+    worlds that one of them ended (``traffic/probe_caused``). ``traffic``: driver specs of roles
+    counted the same way in place of policies (``experiments/probe_worlds.py --scripted``)."""
     cls = scenarios.get(scenario_id)
     if cls.keep_probe is None:
         raise ValueError(f"--keep traffic+probe: scenario {scenario_id} declares no keep_probe")
     specs, points = cls.keep_probe(episodes, seed)
     from scenarios.controller_spec import make_driver
 
-    drivers = {r: make_driver(spec, scenario_id, r) for r, spec in specs.items()}
+    drivers = {r: make_driver(spec, scenario_id, r) for r, spec in {**specs, **dict(traffic or {})}.items()}
     setup = {k: v for k, v in params.items() if k not in ("spawn_blocking", "spawn_standing", "spawn_spread")}
-    res = evaluate(scenario_id, policies, drivers, setup, episodes, seed=seed, phantom_roles=tuple(policies),
-                   at=points, **dict(lateral or {}))
+    res = evaluate(scenario_id, policies, drivers, setup, episodes, seed=seed,
+                   phantom_roles=(*policies, *(traffic or {})), at=points, **dict(lateral or {}))
     return {"traffic/probe_stops": int(res.phantom_stops.sum()), "traffic/probe_caused": int(res.caused.sum())}
 
 

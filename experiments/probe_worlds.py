@@ -27,13 +27,9 @@ def main(argv: list[str] | None = None) -> int:
     if not args.folders and not args.scripted:
         ap.error("give checkpoint folders, --scripted, or both")
 
-    import numpy as np
-
-    from agents.evaluate import PROBE_SEED, evaluate, probe_metrics
+    from agents.evaluate import probe_metrics
     from agents.policy import NumpyPolicy
-    from scenarios.controller_spec import make_driver
     from scenarios.lateral import LANE_OFFSET, ROAD_POSITION
-    from scenarios.zipper.training import standing_probe
 
     sid, roles = "zipper_v1", ("a", "c")
     for folder in map(Path, args.folders):
@@ -47,13 +43,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{folder}: {m['traffic/probe_caused']} of {args.episodes} worlds ended by A or C, "
               f"{m['traffic/probe_stops']} phantom stops ({params.get('episode_time', 40):g} s)")
     if args.scripted:  # the same worlds with the scenario's reactive drivers for a and c
-        specs, points = standing_probe(args.episodes, PROBE_SEED)
-        drivers = {r: make_driver(s, sid, r) for r, s in {**specs, "a": "reactive", "c": "reactive"}.items()}
         t = 60.0 if args.time is None else args.time
-        res = evaluate(sid, {}, drivers, {"episode_time": t, "action_repeat": 5}, args.episodes, seed=PROBE_SEED,
-                       at=points, phantom_roles=roles)
-        print(f"scripted reactive A and C: {int(res.caused.sum())} of {args.episodes} worlds ended by A or C, "
-              f"{int(np.sum(res.phantom_stops))} phantom stops ({t:g} s)")
+        m = probe_metrics(sid, {}, {"episode_time": t, "action_repeat": 5}, args.episodes,
+                          traffic={"a": "reactive", "c": "reactive"})
+        print(f"scripted reactive A and C: {m['traffic/probe_caused']} of {args.episodes} worlds ended by A or C, "
+              f"{m['traffic/probe_stops']} phantom stops ({t:g} s)")
     return 0
 
 

@@ -162,3 +162,14 @@ def test_the_gap_charts_hold_where_their_definition_says(me):
     want = _gap_ok(s, me, tuple(r for r in "abc" if r != me))
     assert np.array_equal(holds, want)
     assert 200 < (~want).sum() < n - 200  # both outcomes are well represented
+
+
+def test_probe_metrics_count_scripted_traffic_the_same_way():
+    """``traffic=`` puts drivers where policies would be and counts them as trained roles: the scripted
+    reactive A and C stop behind the standing b in every world and make no phantom stop."""
+    m = probe_metrics("zipper_v1", {}, {"episode_time": 20.0, "action_repeat": 5}, 12,
+                      traffic={"a": "reactive", "c": "reactive"})
+    assert m == {"traffic/probe_stops": 0, "traffic/probe_caused": 0}
+    hit = probe_metrics("zipper_v1", {"a": _drive}, {"episode_time": 20.0, "action_repeat": 5}, 12,
+                        traffic={"c": "reactive"})
+    assert hit["traffic/probe_caused"] == 0  # a drives ahead of b on a free road: nobody it could hit
