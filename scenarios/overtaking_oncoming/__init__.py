@@ -66,7 +66,9 @@ oncoming   compliant        drives straight on at its spawn speed (no reaction: 
 Version history: v0 — first version. v0 (issue 21) — the monitored chart ``overtaking_lanes``
 (``overtaking_v0``'s Fig. 1 with the lanes read from Ego's footprint) added; the charts above, the
 default reward terms and the observation unchanged. v0 (stop 32) — ``other_speed_spread`` and
-``oncoming_speed_spread`` added (default 0: every episode as before, bit for bit).
+``oncoming_speed_spread`` added (default 0: every episode as before, bit for bit). v0 (stop 40) — the
+monitored chart ``overtaking_oncoming_clear`` (the rule's consequence as a one-view invariant, payable
+as a cost) added; the charts above, the default reward terms and the observation unchanged.
 """
 
 from __future__ import annotations
@@ -142,9 +144,10 @@ class OvertakingOncomingScenario(Scenario):
     reward_charts = {"ego": ("overtaking", "overtaking_oncoming_rule")}
     rule_charts = ("overtaking", "overtaking_oncoming_rule")
 
-    # overtaking_lanes: monitored and payable by a reward spec; not in the default terms or the observation
+    # overtaking_lanes, overtaking_oncoming_clear (the rule's consequence as a one-view chart, payable as a cost;
+    # stop 40): monitored and payable by a reward spec; not in the default terms or the observation
     chart_paths = {"overtaking": "overtaking", "overtaking_oncoming_rule": "overtaking_oncoming_rule",
-                   "overtaking_lanes": "overtaking_lanes"}  # tsc_core/charts/
+                   "overtaking_lanes": "overtaking_lanes", "overtaking_oncoming_clear": "overtaking_oncoming_clear"}
 
     @classmethod
     def space(cls, params: OvertakingOncomingParams) -> ParameterSpace:
