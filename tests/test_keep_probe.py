@@ -124,10 +124,12 @@ def test_keep_traffic_probe_is_refused_where_a_scenario_has_no_probe(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def _gap_ok(s: dict, me: str, others: tuple[str, ...]) -> np.ndarray:
+def _gap_ok(s: dict, me: str, others: tuple[str, ...], rss: bool = False) -> np.ndarray:
     """The standstill-gap view from its definition: every car sharing a lane band with ``me`` (both
     footprints overlap the band by more than 0.2 m, as scenarios.safety: the lanes shrunk by 0.2 m)
-    whose rear axle is at least 4.5 m ahead keeps a bumper gap of at least 2 m (cars at heading 0)."""
+    whose rear axle is at least 4.5 m ahead keeps a bumper gap of at least 2 m (cars at heading 0);
+    with ``rss`` the safe-distance charts' view: the gap is at least the RSS distance
+    (scenarios.safety.RSS: rho 0.5 s, a 2, b_min 4, b_max 6 m/s^2)."""
     def inside(r, lane):
         lo, hi = s[r]["y"] - 0.9, s[r]["y"] + 0.9
         return np.minimum(hi, lane[1]) - np.maximum(lo, lane[0]) > LANE_OVERLAP
@@ -138,16 +140,20 @@ def _gap_ok(s: dict, me: str, others: tuple[str, ...]) -> np.ndarray:
         for lane in SC.lanes:
             share |= inside(me, lane) & inside(j, lane)
         dx = s[j]["x"] - s[me]["x"]
-        ok &= ~share | (dx < 4.5) | (dx - 4.5 >= 2.0)
+        vr, vf = s[me]["v"], s[j]["v"]
+        need = vr * 0.5 + 0.25 + (vr + 1) * (vr + 1) / 8 - vf * vf / 12 if rss else 2.0
+        ok &= ~share | (dx < 4.5) | (dx - 4.5 >= need)
     return ok
 
 
-@pytest.mark.parametrize("me", ["a", "c"])
-def test_the_gap_charts_hold_where_their_definition_says(me):
-    """zipper_gap_a / zipper_gap_c's view at every sample of generated states (cars at heading 0,
-    close behind and beside each other) against the definition."""
+@pytest.mark.parametrize("me,chart", [("a", "gap"), ("c", "gap"), ("b", "gap"), ("b", "safe"), ("a", "safe"),
+                                      ("c", "safe")])
+def test_the_gap_charts_hold_where_their_definition_says(me, chart):
+    """zipper_gap_a / _b / _c's and zipper_safe_a / _b / _c's view at every sample of generated
+    states (cars at heading 0, close behind and beside each other) against the definition (b's two:
+    stop 40)."""
     n = 4000
-    rng = np.random.default_rng(21 if me == "a" else 22)
+    rng = np.random.default_rng({"a": 21, "c": 22, "b": 23}[me] + (10 if chart == "safe" else 0))
     core = scenarios.ScenarioCore(SC, n, SC.params_cls(), external=("a", "b", "c"))
     core.reset(seed=0)
     x0 = rng.uniform(50.0, 250.0, n)
@@ -157,9 +163,9 @@ def test_the_gap_charts_hold_where_their_definition_says(me):
         y = rng.choice([-2.0, 2.0, -0.5, 0.5, -1.1, 1.1, 0.0], n) + rng.uniform(-0.3, 0.3, n)
         s[r] = {"x": x, "y": y, "v": rng.uniform(0.0, 5.0, n)}
         core._buf[:, :4, core.role_index[r]] = np.stack([x, y, np.zeros(n), s[r]["v"]], axis=1)
-    vals, _ = core.compiled[f"zipper_gap_{me}"].view_values(core.signals)
+    vals, _ = core.compiled[f"zipper_{chart}_{me}"].view_values(core.signals)
     holds = np.broadcast_to(np.asarray(vals[0]).reshape(-1), (n,))
-    want = _gap_ok(s, me, tuple(r for r in "abc" if r != me))
+    want = _gap_ok(s, me, tuple(r for r in "abc" if r != me), rss=chart == "safe")
     assert np.array_equal(holds, want)
     assert 200 < (~want).sum() < n - 200  # both outcomes are well represented
 

@@ -23,7 +23,9 @@ charts     ``zipper_rule`` (Fig. 2a, premise-consequence), ``zipper_script`` (Fi
            5 m/s for 1 m/s: a crawl on a free road breaks them; monitored and payable as a cost, not
            default terms, issue 21 stop 34); a standstill gap, ``zipper_gap_a``, ``zipper_gap_c``
            (at least 2 m to a car ahead in the lane band, at every sample; monitored and payable as a
-           cost, not default terms, not observed; stop 39)
+           cost, not default terms, not observed; stop 39); the same two for b, ``zipper_safe_b``,
+           ``zipper_gap_b`` (monitored and payable when b is trained, not default terms, not
+           observed, not rules: stop 40)
 reward     per role: its sequence chart (Eq. 3 with ``reward_mode="paper"``, else progress), the
            rule (progress reward, always), for a and c their safe-distance chart (Eq. 3 with
            ``reward_mode="paper"``, else progress), ``collision``, ``offroad``, ``blocked_area`` (-1)
@@ -120,7 +122,9 @@ added (every existing chart, default reward term and observation unchanged). v1 
 — the training mix ``wide_drift`` added (every existing driver and episode unchanged). v1 (stop 39,
 issue 21) — the monitored charts ``zipper_gap_a`` / ``zipper_gap_c`` and the probe worlds of ``tscbench
 train --keep traffic+probe`` (``keep_probe``) added (every existing chart, default reward term,
-observation and episode unchanged).
+observation and episode unchanged). v1 (stop 40, issue 21) — the monitored charts ``zipper_safe_b`` /
+``zipper_gap_b`` (the safe-distance and standstill-gap charts with b as the follower, payable when b
+is trained) added (every existing chart, default reward term, observation and episode unchanged).
 """
 
 from __future__ import annotations
@@ -250,16 +254,20 @@ class ZipperScenario(Scenario):
     #: reward spec, not in the default terms; the per-role sequences come from the script (derive_charts)
     chart_paths = {n: n for n in ("zipper_rule", "zipper_script", "zipper_safe_a", "zipper_safe_c", "zipper_flow_a",
                                   "zipper_flow_c", "zipper_speed_a", "zipper_speed_c", "zipper_resume_a",
-                                  "zipper_resume_c", "zipper_pace_a", "zipper_pace_c", "zipper_gap_a", "zipper_gap_c")}
+                                  "zipper_resume_c", "zipper_pace_a", "zipper_pace_c", "zipper_gap_a", "zipper_gap_c",
+                                  "zipper_safe_b", "zipper_gap_b")}
 
     @classmethod
     def derive_charts(cls, files: dict[str, ChartFile]) -> dict[str, ChartFile]:
         """The rule, the script, its per-role sequences (:func:`role_charts`), then the others, then
-        a's and c's own parts of the script (:func:`own_charts`; monitored and payable, issue 21)."""
+        a's and c's own parts of the script (:func:`own_charts`; monitored and payable, issue 21), then
+        b's safe-distance and gap charts (stop 40)."""
         out = {n: files[n] for n in ("zipper_rule", "zipper_script")}
         out.update(role_charts(files["zipper_script"]))
-        out.update((n, f) for n, f in files.items() if n not in out)
+        late = ("zipper_safe_b", "zipper_gap_b")  # stop 40: after the own parts, so every earlier chart keeps its index
+        out.update((n, f) for n, f in files.items() if n not in out and n not in late)
         out.update(own_charts(files["zipper_script"]))
+        out.update((n, files[n]) for n in late if n in files)
         return out
 
     @classmethod
