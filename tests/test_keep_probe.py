@@ -179,3 +179,21 @@ def test_probe_metrics_count_scripted_traffic_the_same_way():
     hit = probe_metrics("zipper_v1", {"a": _drive}, {"episode_time": 20.0, "action_repeat": 5}, 12,
                         traffic={"c": "reactive"})
     assert hit["traffic/probe_caused"] == 0  # a drives ahead of b on a free road: nobody it could hit
+
+
+def test_the_lane_chart_of_b_holds_where_its_definition_says():
+    """zipper_lane_b (stop 40): b's footprint (heading 0, 1.8 m wide) wholly inside the right lane
+    [-4, 0] or wholly inside the left lane [0, 4], on generated states across the whole road."""
+    n = 4000
+    rng = np.random.default_rng(24)
+    core = scenarios.ScenarioCore(SC, n, SC.params_cls(), external=("a", "b", "c"))
+    core.reset(seed=0)
+    y = rng.uniform(-3.5, 3.5, n)
+    core._buf[:, :4, core.role_index["b"]] = np.stack([rng.uniform(50.0, 250.0, n), y, np.zeros(n),
+                                                       rng.uniform(0.0, 15.0, n)], axis=1)
+    vals, _ = core.compiled["zipper_lane_b"].view_values(core.signals)
+    holds = np.broadcast_to(np.asarray(vals[0]).reshape(-1), (n,))
+    want = ((y - 0.9 >= -4.0) & (y + 0.9 <= 0.0)) | ((y - 0.9 >= 0.0) & (y + 0.9 <= 4.0))
+    near = np.isclose(np.abs(y), 0.9, atol=1e-9) | np.isclose(np.abs(y), 3.1, atol=1e-9)
+    assert np.array_equal(holds[~near], want[~near])
+    assert 500 < want.sum() < n - 500
