@@ -48,6 +48,10 @@ def read_meta_dict(path: str | Path) -> dict[str, Any]:
         raise MetaFileError(f"{p}: cannot read checkpoint metadata: {type(exc).__name__}: {str(exc)[:200]}") from None
     if not isinstance(data, dict):
         raise MetaFileError(f"{p}: malformed checkpoint metadata: expected a JSON object, got {type(data).__name__}")
+    clip = data.get("obs_clip")
+    if clip is not None and (isinstance(clip, bool) or not isinstance(clip, (int, float)) or not clip > 0):
+        raise MetaFileError(f"{p}: malformed checkpoint metadata: field 'obs_clip' must be a number > 0 or null,"
+                            f" got {clip!r}"[:300])
     for key, typ in FIELD_TYPES.items():
         v = data.get(key)
         if key in data and (not isinstance(v, typ) or (typ is int and isinstance(v, bool))):

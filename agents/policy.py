@@ -49,6 +49,8 @@ class CheckpointMeta:
     action_high: list[float]
     hidden: list[int]
     obs_scale: list[float] = field(default_factory=list)
+    #: the scaled observations are clipped to [-obs_clip, obs_clip] (``tscbench train --obs-clip``); None: not clipped
+    obs_clip: float | None = None
     action_map: str = "zero_centred"
     activation: str = "relu"
     config: dict[str, Any] = field(default_factory=dict)
@@ -59,7 +61,10 @@ class CheckpointMeta:
     def to_json(self) -> str:
         from tsc_core.io.strictjson import dumps_strict
 
-        return dumps_strict(asdict(self), indent=2, sort_keys=False) + "\n"
+        d = asdict(self)
+        if d["obs_clip"] is None:  # not written where unused: every earlier meta.json reads and writes the same
+            del d["obs_clip"]
+        return dumps_strict(d, indent=2, sort_keys=False) + "\n"
 
 
 def to_vehicle_action(u: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
@@ -207,6 +212,7 @@ class NumpyPolicy:
         self.low = np.asarray(meta.action_low, dtype=np.float64)
         n = len(meta.observation_names)
         self.inv_scale = 1.0 / np.asarray(meta.obs_scale or [1.0] * n, dtype=np.float64)
+        self.obs_clip = None if meta.obs_clip is None else float(meta.obs_clip)
         self.high = np.asarray(meta.action_high, dtype=np.float64)
         n_obs = len(meta.observation_names)
         self._in_shape = (1, n_obs)
@@ -225,6 +231,8 @@ class NumpyPolicy:
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Deterministic action(s) for raw (unscaled) observation(s) ``(..., n_obs)``."""
         h = np.asarray(obs, dtype=np.float64) * self.inv_scale
+        if self.obs_clip is not None:
+            np.clip(h, -self.obs_clip, self.obs_clip, out=h)
         for i, (w, b) in enumerate(self.layers):
             h = h @ w + b
             if i < len(self.layers) - 1:
@@ -247,6 +255,8 @@ class NumpyPolicy:
             bufs = self._bufs = [np.empty((1, w.shape[1])) for w, _ in self.layers]
             self._h0 = np.empty(self._in_shape)
         h = np.multiply(obs, self.inv_scale, out=self._h0)  # (obs as float64) * inv_scale
+        if self.obs_clip is not None:
+            np.clip(h, -self.obs_clip, self.obs_clip, out=h)
         last = len(self.layers) - 1
         for i, (w, b) in enumerate(self.layers):
             out = bufs[i]

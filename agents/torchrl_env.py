@@ -133,6 +133,7 @@ class CoreEnv(EnvBase):
         max_offset: float | None = None,
         train_shield: float | None = None,
         obs_scales: Mapping[str, Sequence[float]] | None = None,
+        obs_clip: float | None = None,
     ) -> None:
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         cls = scenarios.get(scenario_id)
@@ -148,6 +149,7 @@ class CoreEnv(EnvBase):
         )
         self.reward = self.core.reward_spec
         self.roles = tuple(roles)
+        self.obs_clip = None if obs_clip is None else float(obs_clip)  # scaled observations clipped to +- this
         # obs_scales: given per role (tscbench train --obs-scale reset computes them once, for the checkpoints too)
         self.scales = {r: (np.asarray(obs_scales[r], dtype=np.float64) if obs_scales and r in obs_scales
                            else observation_scale(self.core.observation_names(r), heading_scale)) for r in self.roles}
@@ -259,6 +261,8 @@ class CoreEnv(EnvBase):
         terms = self.core.term_values
         for r in self.roles:
             o = self.core.obs[r] / self.scales[r]
+            if self.obs_clip is not None:
+                o = np.clip(o, -self.obs_clip, self.obs_clip)
             out[r] = {"observation": torch.as_tensor(o, dtype=torch.float32),
                       "reward_terms": torch.as_tensor(terms[self._term_rows[r]].T, dtype=torch.float32)}
             if r in self.guide:

@@ -88,15 +88,18 @@ def role_drivers(scenario_id: str, items: list[str] | None, option: str, roles: 
 
 
 
-def torch_policy(net, low: np.ndarray, high: np.ndarray, scale: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-    """Deterministic vehicle action of an actor MLP (the TanhNormal's mode), as a numpy function."""
+def torch_policy(net, low: np.ndarray, high: np.ndarray, scale: np.ndarray,
+                 clip: float | None = None) -> Callable[[np.ndarray], np.ndarray]:
+    """Deterministic vehicle action of an actor MLP (the TanhNormal's mode), as a numpy function; the
+    scaled observations clipped to [-clip, clip] where ``clip`` is given (``--obs-clip``)."""
     import torch
 
     from .policy import to_vehicle_action
 
     def act(obs: np.ndarray) -> np.ndarray:
         with torch.no_grad():
-            out = net(torch.as_tensor(obs / scale, dtype=torch.float32)).numpy().astype(np.float64)
+            o = obs / scale if clip is None else np.clip(obs / scale, -clip, clip)
+            out = net(torch.as_tensor(o, dtype=torch.float32)).numpy().astype(np.float64)
         return to_vehicle_action(np.tanh(out[..., : len(low)]), low, high)
 
     return act
@@ -182,6 +185,7 @@ def run(args: argparse.Namespace) -> int:
         del wide
     else:
         scales = {r: observation_scale(obs_names[r], args.heading_scale) for r in roles}
+    obs_clip = getattr(args, "obs_clip", None)  # --obs-clip C: the scaled observations clipped to [-C, C]
     success = success_charts(sc, args.success_chart or [])
     for c in success:
         if c not in probe.compiled:
@@ -226,10 +230,11 @@ def run(args: argparse.Namespace) -> int:
         guide_decisions=args.guide_steps // params["action_repeat"], guide_noise=guide_noise,
         max_steer=None if lane else steer, max_brake=brake, guide_phase=args.bc, heading_scale=args.heading_scale,
         guide_floor=args.guide_floor, relabel=args.relabel, lateral=args.lateral, max_offset=steer if lane else None,
-        train_shield=getattr(args, "train_shield", None), obs_scales={r: scales[r].tolist() for r in roles})
+        train_shield=getattr(args, "train_shield", None), obs_scales={r: scales[r].tolist() for r in roles},
+        obs_clip=obs_clip)
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
-        pols = {r: torch_policy(nets[r], low, high, scales[r]) for r in roles}
+        pols = {r: torch_policy(nets[r], low, high, scales[r], obs_clip) for r in roles}
         res = evaluate(args.scenario, pols, eval_drivers, params, episodes or cfg.eval_episodes, seed=seed,
                        **lateral_roles)
         out = res.summary(success)
@@ -252,6 +257,7 @@ def run(args: argparse.Namespace) -> int:
             action_high=high.tolist(),
             hidden=list(cfg.hidden),
             obs_scale=scales[r].tolist(),
+            obs_clip=obs_clip,
             action_map=LATERAL_MAPS[args.lateral] if lane else "zero_centred",
             config={
                 "sac": to_config_dict(cfg),
@@ -324,7 +330,7 @@ def run(args: argparse.Namespace) -> int:
     transfer = {}
     for item in args.transfer or []:
         tp = {**params, **param_values([item], "--transfer")}
-        pols = {r: torch_policy(learners[r].actor_net, low, high, scales[r]) for r in roles}
+        pols = {r: torch_policy(learners[r].actor_net, low, high, scales[r], obs_clip) for r in roles}
         transfer[item] = evaluate(args.scenario, pols, eval_drivers, tp, args.final_episodes, seed=TEST_SEED,
                                   **lateral_roles).summary(success)
     reach90 = steps_to_reach(result.evaluations, "success_rate", 0.9)

@@ -160,6 +160,8 @@ def check_train_arguments(args: argparse.Namespace) -> None:
         check_number("--max-steer", args.max_steer, 0.0, None, lo_open=True, why=" (rad)")
     if args.actor_lr is not None:
         check_number("--actor-lr", args.actor_lr, 0.0, 1.0, lo_open=True)
+    if getattr(args, "obs_clip", None) is not None:
+        check_number("--obs-clip", args.obs_clip, 0.0, MAX_NUMBER, lo_open=True, why=" (scaled units)")
     if args.alpha_min is not None:
         check_number("--alpha-min", args.alpha_min, 0.0, 0.2, lo_open=True, why=" (the initial entropy coefficient is 0.2)")
     if getattr(args, "train_shield", None) is not None:
@@ -291,6 +293,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="observation scales: those of the feature names (20 m, 2 m, 10 m/s ...) raised by powers of two"
                         " where 256 reset worlds exceed 16 scaled units (reset, the default since stop 34;"
                         " agents.torchrl_env.reset_observation_scales), or the names' alone (names: the runs before)")
+    p.add_argument("--obs-clip", type=float, default=None, metavar="C",
+                   help="clip every scaled observation to [-C, C] in training and wherever the checkpoint drives"
+                        " (meta.json obs_clip): margins far beyond what decides an action (a car 500 m behind) look"
+                        " like ones just beyond it, instead of inputs the network never learned (default: no clip)")
     p.add_argument("--actor-lr", type=float, default=None,
                    help="actor learning rate after the cloning phase (--bc) or from the start (default: the critic's, 3e-4)")
     p.add_argument("--alpha-min", type=float, default=None, metavar="A",

@@ -60,6 +60,8 @@ def stacked_act(policy: Any, obs: np.ndarray) -> np.ndarray:
     from agents.policy import ZERO_CENTRED, to_vehicle_action
 
     h = (np.asarray(obs, dtype=np.float64) * policy.inv_scale)[:, None, :]
+    if policy.obs_clip is not None:
+        np.clip(h, -policy.obs_clip, policy.obs_clip, out=h)
     last = len(policy.layers) - 1
     for i, (w, b) in enumerate(policy.layers):
         h = np.matmul(h, w)
