@@ -182,18 +182,17 @@ def test_probe_metrics_count_scripted_traffic_the_same_way():
 
 
 def test_the_lane_chart_of_b_holds_where_its_definition_says():
-    """zipper_lane_b (stop 40): b's footprint (heading 0, 1.8 m wide) wholly inside the right lane
-    [-4, 0] or wholly inside the left lane [0, 4], on generated states across the whole road."""
+    """zipper_lane_b (stop 40): b's rear axle within 0.5 m of a lane centre (y = -2 or 2), on generated
+    states across the whole road."""
     n = 4000
     rng = np.random.default_rng(24)
     core = scenarios.ScenarioCore(SC, n, SC.params_cls(), external=("a", "b", "c"))
     core.reset(seed=0)
     y = rng.uniform(-3.5, 3.5, n)
-    core._buf[:, :4, core.role_index["b"]] = np.stack([rng.uniform(50.0, 250.0, n), y, np.zeros(n),
+    core._buf[:, :4, core.role_index["b"]] = np.stack([rng.uniform(50.0, 250.0, n), y, rng.uniform(-0.1, 0.1, n),
                                                        rng.uniform(0.0, 15.0, n)], axis=1)
     vals, _ = core.compiled["zipper_lane_b"].view_values(core.signals)
     holds = np.broadcast_to(np.asarray(vals[0]).reshape(-1), (n,))
-    want = ((y - 0.9 >= -4.0) & (y + 0.9 <= 0.0)) | ((y - 0.9 >= 0.0) & (y + 0.9 <= 4.0))
-    near = np.isclose(np.abs(y), 0.9, atol=1e-9) | np.isclose(np.abs(y), 3.1, atol=1e-9)
-    assert np.array_equal(holds[~near], want[~near])
+    want = (np.abs(y + 2.0) < 0.5) | (np.abs(y - 2.0) < 0.5)
+    assert np.array_equal(holds, want)
     assert 500 < want.sum() < n - 500

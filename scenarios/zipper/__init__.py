@@ -24,7 +24,7 @@ charts     ``zipper_rule`` (Fig. 2a, premise-consequence), ``zipper_script`` (Fi
            default terms, issue 21 stop 34); a standstill gap, ``zipper_gap_a``, ``zipper_gap_c``
            (at least 2 m to a car ahead in the lane band, at every sample; monitored and payable as a
            cost, not default terms, not observed; stop 39); the same two for b, ``zipper_safe_b``,
-           ``zipper_gap_b``, and b's footprint inside one lane, ``zipper_lane_b`` (monitored and
+           ``zipper_gap_b``, and b near a lane centre, ``zipper_lane_b`` (monitored and
            payable when b is trained, not default terms, not observed, not rules: stop 40)
 reward     per role: its sequence chart (Eq. 3 with ``reward_mode="paper"``, else progress), the
            rule (progress reward, always), for a and c their safe-distance chart (Eq. 3 with
@@ -124,7 +124,7 @@ issue 21) — the monitored charts ``zipper_gap_a`` / ``zipper_gap_c`` and the p
 train --keep traffic+probe`` (``keep_probe``) added (every existing chart, default reward term,
 observation and episode unchanged). v1 (stop 40, issue 21) — the monitored charts ``zipper_safe_b`` /
 ``zipper_gap_b`` (the safe-distance and standstill-gap charts with b as the follower) and
-``zipper_lane_b`` (b's footprint wholly inside one lane), payable when b is trained, added (every existing chart, default reward term, observation and episode unchanged).
+``zipper_lane_b`` (b's rear axle within 0.5 m of a lane centre), payable when b is trained, added (every existing chart, default reward term, observation and episode unchanged).
 """
 
 from __future__ import annotations
