@@ -104,7 +104,17 @@ def taught_by(config: dict) -> dict:
     reward = config.get("reward") or {}
     drivers = config.get("drivers") or {}
     roles = config.get("trained_roles") or []
-    parts = [f"chart rewards ({reward.get('text', 'the scenario default')}) and the generic collision, off-road and"
+    text = reward.get("text")
+    if text is None:  # a config from before the reward record: the spec its legacy fields map to
+        from scenarios.reward_spec import RewardSpec
+
+        try:
+            text = RewardSpec.from_checkpoint_config(config).to_text() or None
+        except (ValueError, TypeError, KeyError):
+            text = None
+    mode = (config.get("scenario_params") or {}).get("reward_mode")
+    default = "the scenario default" + (f", reward_mode {mode}" if mode else "")
+    parts = [f"chart rewards ({text or default}) and the generic collision, off-road and"
              " blocked-area penalties"]
     if guide:
         how = [f"scripted {', '.join(f'{r}={d}' for r, d in sorted((guide.get('drivers') or {}).items()))}"]

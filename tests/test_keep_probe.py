@@ -196,3 +196,36 @@ def test_the_lane_chart_of_b_holds_where_its_definition_says():
     want = (np.abs(y + 2.0) < 0.5) | (np.abs(y - 2.0) < 0.5)
     assert np.array_equal(holds, want)
     assert 500 < want.sum() < n - 500
+
+
+def test_the_pace_chart_of_b_holds_where_its_definition_says():
+    """zipper_pace_b (stop 40): b at v >= 5 m/s, or a car in its lane band whose rear axle is at most
+    34.5 m ahead, or b in the left band with its front (x + 3.65) before the works' end and the works
+    start at most 30 m ahead of it (cars at heading 0, 1.8 m wide)."""
+    n = 4000
+    rng = np.random.default_rng(25)
+    core = scenarios.ScenarioCore(SC, n, SC.params_cls(), external=("a", "b", "c"))
+    core.reset(seed=0)
+    xb = rng.uniform(200.0, 380.0, n)
+    s = {}
+    for r in "abc":
+        x = xb if r == "b" else xb + rng.uniform(-20.0, 50.0, n)
+        y = rng.choice([-2.0, 2.0, -0.5, 0.5, 0.0], n) + rng.uniform(-0.3, 0.3, n)
+        s[r] = {"x": x, "y": y, "v": rng.uniform(0.0, 8.0, n)}
+        core._buf[:, :4, core.role_index[r]] = np.stack([x, y, np.zeros(n), s[r]["v"]], axis=1)
+    vals, _ = core.compiled["zipper_pace_b"].view_values(core.signals)
+    holds = np.broadcast_to(np.asarray(vals[0]).reshape(-1), (n,))
+
+    def band(r, lane):
+        return np.minimum(s[r]["y"] + 0.9, lane[1]) - np.maximum(s[r]["y"] - 0.9, lane[0]) > LANE_OVERLAP
+
+    want = s["b"]["v"] >= 5.0
+    for j in "ac":
+        share = np.zeros(n, bool)
+        for lane in SC.lanes:
+            share |= band("b", lane) & band(j, lane)
+        dx = s[j]["x"] - xb
+        want |= share & (dx > 0) & (dx <= 34.5)
+    want |= band("b", SC.lanes[1]) & (xb + 3.65 < 360.0) & (300.0 - xb - 3.65 <= 30.0)
+    assert np.array_equal(holds, want)
+    assert 300 < (~want).sum() < n - 300

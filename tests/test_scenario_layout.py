@@ -51,7 +51,8 @@ def test_chart_files_come_from_the_declared_mapping():
                                      "zipper_safe_a", "zipper_safe_c", "zipper_flow_a", "zipper_flow_c",
                                      "zipper_speed_a", "zipper_speed_c", "zipper_resume_a", "zipper_resume_c",
                                      "zipper_pace_a", "zipper_pace_c", "zipper_gap_a", "zipper_gap_c",
-                                     "zipper_a_own", "zipper_c_own", "zipper_safe_b", "zipper_gap_b", "zipper_lane_b"]
+                                     "zipper_a_own", "zipper_c_own", "zipper_safe_b", "zipper_gap_b", "zipper_lane_b",
+                                     "zipper_pace_b"]
     with pytest.raises(ValueError, match=r"chart_paths\['x'\]"):
         type("Bad", (z,), {"chart_paths": {"x": ""}}).chart_files()
 

@@ -24,8 +24,9 @@ charts     ``zipper_rule`` (Fig. 2a, premise-consequence), ``zipper_script`` (Fi
            default terms, issue 21 stop 34); a standstill gap, ``zipper_gap_a``, ``zipper_gap_c``
            (at least 2 m to a car ahead in the lane band, at every sample; monitored and payable as a
            cost, not default terms, not observed; stop 39); the same two for b, ``zipper_safe_b``,
-           ``zipper_gap_b``, and b near a lane centre, ``zipper_lane_b`` (monitored and
-           payable when b is trained, not default terms, not observed, not rules: stop 40)
+           ``zipper_gap_b``, b near a lane centre, ``zipper_lane_b``, and b's keep-pace chart,
+           ``zipper_pace_b`` (monitored and payable when b is trained, not default terms, not
+           observed, not rules: stop 40)
 reward     per role: its sequence chart (Eq. 3 with ``reward_mode="paper"``, else progress), the
            rule (progress reward, always), for a and c their safe-distance chart (Eq. 3 with
            ``reward_mode="paper"``, else progress), ``collision``, ``offroad``, ``blocked_area`` (-1)
@@ -124,7 +125,8 @@ issue 21) — the monitored charts ``zipper_gap_a`` / ``zipper_gap_c`` and the p
 train --keep traffic+probe`` (``keep_probe``) added (every existing chart, default reward term,
 observation and episode unchanged). v1 (stop 40, issue 21) — the monitored charts ``zipper_safe_b`` /
 ``zipper_gap_b`` (the safe-distance and standstill-gap charts with b as the follower) and
-``zipper_lane_b`` (b's rear axle within 0.5 m of a lane centre), payable when b is trained, added (every existing chart, default reward term, observation and episode unchanged).
+``zipper_lane_b`` (b's rear axle within 0.5 m of a lane centre) and ``zipper_pace_b`` (the keep-pace
+chart with b as the driver), payable when b is trained, added (every existing chart, default reward term, observation and episode unchanged).
 """
 
 from __future__ import annotations
@@ -255,7 +257,7 @@ class ZipperScenario(Scenario):
     chart_paths = {n: n for n in ("zipper_rule", "zipper_script", "zipper_safe_a", "zipper_safe_c", "zipper_flow_a",
                                   "zipper_flow_c", "zipper_speed_a", "zipper_speed_c", "zipper_resume_a",
                                   "zipper_resume_c", "zipper_pace_a", "zipper_pace_c", "zipper_gap_a", "zipper_gap_c",
-                                  "zipper_safe_b", "zipper_gap_b", "zipper_lane_b")}
+                                  "zipper_safe_b", "zipper_gap_b", "zipper_lane_b", "zipper_pace_b")}
 
     @classmethod
     def derive_charts(cls, files: dict[str, ChartFile]) -> dict[str, ChartFile]:
@@ -264,7 +266,7 @@ class ZipperScenario(Scenario):
         b's safe-distance and gap charts (stop 40)."""
         out = {n: files[n] for n in ("zipper_rule", "zipper_script")}
         out.update(role_charts(files["zipper_script"]))
-        late = ("zipper_safe_b", "zipper_gap_b", "zipper_lane_b")  # stop 40: after the own parts, so every earlier chart keeps its index
+        late = ("zipper_safe_b", "zipper_gap_b", "zipper_lane_b", "zipper_pace_b")  # stop 40: after the own parts, so every earlier chart keeps its index
         out.update((n, f) for n, f in files.items() if n not in out and n not in late)
         out.update(own_charts(files["zipper_script"]))
         out.update((n, files[n]) for n in late if n in files)
