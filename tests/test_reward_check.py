@@ -315,9 +315,11 @@ def test_train_hook_modes(capsys):
 
 # -- the shipped checkpoints (flip SHIPPED_FLAGGED once the rewards rank behaviours correctly) --------------
 
-#: True while the shipped checkpoints' specs pay standing still too much (issue 21, item 2: the teach branch);
-#: the coordinator sets it to False when `tscbench reward-check` exits 0 on every shipped checkpoint.
-SHIPPED_FLAGGED = True
+#: The shipped scenarios whose checkpoints' specs still pay a degenerate behaviour at least half of the compliant
+#: return (issue 21, item 2); their case is an expected failure (not run). Since stop 40 only the oncoming ego's
+#: (trained with demonstrations; no chart-taught one reaches the targets yet). Empty it when `tscbench
+#: reward-check` exits 0 on every shipped checkpoint.
+SHIPPED_FLAGGED = {"overtaking_oncoming_v0"}
 
 
 def _shipped_roles() -> dict[str, list[str]]:
@@ -333,15 +335,24 @@ def test_there_are_shipped_checkpoints_to_check():
     assert {"zipper_v1", "overtaking_v0", "overtaking_oncoming_v0"} <= set(_shipped_roles())
 
 
+def _shipped_cases():
+    for scenario, roles in sorted(_shipped_roles().items()):
+        marks = [pytest.mark.xfail(run=False, reason="issue 21: this spec still pays a degenerate behaviour >= half"
+                                   " of the compliant return")] if scenario in SHIPPED_FLAGGED else []
+        yield pytest.param(scenario, roles, marks=marks, id=scenario)
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(SHIPPED_FLAGGED, run=False,  # known to fail while flagged: not run (30 s), see SHIPPED_FLAGGED
-                   reason="issue 21: the shipped specs pay standing still >= half of the compliant return")
-@pytest.mark.parametrize("scenario,roles", sorted(_shipped_roles().items()))
+@pytest.mark.parametrize("scenario,roles", list(_shipped_cases()))
 def test_reward_check_passes_on_every_shipped_checkpoint(scenario, roles, capsys):
     """Every shipped checkpoint's role, under its own spec and parameters (roles of one scenario in one call)."""
     status = main(["reward-check", scenario, *[a for r in roles for a in ("--role", r)], "--no-progress"])
     out = capsys.readouterr().out
     assert status == 0, out[-3000:]
+
+
+def test_the_flagged_list_names_shipped_scenarios_only():
+    assert SHIPPED_FLAGGED <= set(_shipped_roles())
 
 
 @pytest.mark.slow
