@@ -98,7 +98,12 @@ def checkpoint_terms(sc: Any, role: str, folder: Path, probes: dict | None = Non
     where = f"{folder}/meta.json"
     probes = {} if probes is None else probes
     try:
-        config = read_meta(folder).config or {}
+        meta = read_meta(folder)
+        if meta.scenario != sc.id:  # before its reward, which names that scenario's charts (as load_checkpoint says it)
+            raise BenchError(f"{folder}: the checkpoint is for {meta.scenario} role {meta.role!r}, not {sc.id}")
+        if meta.role != role:
+            raise BenchError(f"{folder}: the checkpoint is for role {meta.role!r} of {meta.scenario}, not role {role!r}")
+        config = meta.config or {}
         spec = RewardSpec.from_checkpoint_config(config, where)
         mode = (config.get("scenario_params") or {}).get("reward_mode", "paper")
         if mode not in probes:

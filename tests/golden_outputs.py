@@ -47,14 +47,19 @@ REWARD_CASES = {
 
 
 #: the zipper traffic whose training commands the reward cases recorded: the cloned A and C, shipped as
-#: the default until stop 39 (issue 21), now examples/cloned_zipper_v1
+#: the default until stop 39 (issue 21), and the cloned reference B (until stop 40), now examples/cloned_zipper_v1
 CLONED_ZIPPER = ROOT / "examples" / "cloned_zipper_v1"
+#: the overtaking agent the paper's recipe trained (Eq. 3, behaviour cloning), shipped until stop 40, now here
+CLONED_OVERTAKING = ROOT / "examples" / "cloned_overtaking_v0"
+#: where the recorded checkpoints that no longer ship live: (scenario, role) -> the folder holding <role>/
+RECORDED = {("zipper_v1", "a"): CLONED_ZIPPER, ("zipper_v1", "b"): CLONED_ZIPPER, ("zipper_v1", "c"): CLONED_ZIPPER,
+            ("overtaking_v0", "ego"): CLONED_OVERTAKING}
 
 
 def checkpoint_config(scenario: str, role: str) -> dict:
-    """The training config a recorded checkpoint records (``meta.json``): a shipped one, or for
-    zipper_v1's a and c the cloned ones (:data:`CLONED_ZIPPER`)."""
-    folder = CLONED_ZIPPER if scenario == "zipper_v1" and role in ("a", "c") else CHECKPOINTS / scenario
+    """The training config a recorded checkpoint records (``meta.json``): a shipped one, or, for
+    one that was replaced by a chart-taught checkpoint, the recorded one (:data:`RECORDED`)."""
+    folder = RECORDED.get((scenario, role), CHECKPOINTS / scenario)
     return json.loads((folder / role / "meta.json").read_text())["config"]
 
 

@@ -125,7 +125,8 @@ def test_a_checkpoint_controller_under_test_gets_its_own_spec_and_a_given_spec_w
     run_bench(cfg, tmp_path / "ck", quiet=True)
     meta = json.loads((tmp_path / "ck" / "report.json").read_text())["meta"]["reward_spec"]
     assert meta["roles"]["ego"]["source"] == "checkpoint:agents/checkpoints/overtaking_v0/ego"
-    assert RewardSpec.parse(meta["text"]).role_terms("ego")[0].paper  # trained on Eq. 3 (reward_mode paper)
+    terms = RewardSpec.parse(meta["text"]).role_terms("ego")  # chart-taught (stop 40): the footprint chart's change
+    assert [(t.chart, t.delta) for t in terms] == [("overtaking_lanes", True)] * 2
     cfg = BenchConfig("overtaking_v0", ck, episodes=1, seed=1, reward_spec="ego=overtaking:delta")
     run_bench(cfg, tmp_path / "given", quiet=True)
     meta = json.loads((tmp_path / "given" / "report.json").read_text())["meta"]["reward_spec"]

@@ -2,8 +2,8 @@
 run cwQ-s12) and stop 38's set beside it (examples/chart_taught_zipper_v1, cwN-s7). What taught it
 is on record and true of its metadata (DESIGN.md sec. 8: no scripted driver, demonstration, cloning
 term or training shield), its reward spec is the charts', and the bench drives it. The cloned
-traffic that was the default before ships in examples/cloned_zipper_v1, and its metadata says that
-demonstrations taught it."""
+traffic that was the default before ships in examples/cloned_zipper_v1 (with the cloned reference B,
+shipped until stop 40), and its metadata says that demonstrations taught it."""
 
 from __future__ import annotations
 
@@ -35,7 +35,22 @@ def test_taught_by_the_charts_alone(folder, role):
         assert f"{role}=zipper_gap_{role}:cost" in terms and "--keep traffic+probe" in cfg["command"]
 
 
-@pytest.mark.parametrize("role", ["a", "c"])
+def test_the_shipped_b_is_taught_by_the_charts_alone():
+    """Since stop 40 the shipped reference B (agents/checkpoints/zipper_v1/b) is chart-taught too: its
+    part of the script and the script as progress, b's safe-distance, gap, lane-centre and keep-pace
+    charts as costs; the scripted A and C were its environment, not its teacher."""
+    meta = json.loads((SHIPPED / "b" / "meta.json").read_text())
+    cfg = meta["config"]
+    assert meta["role"] == "b" and cfg["guide"] is None and cfg.get("training_shield") is None
+    assert meta["training"]["teacher"] == "charts" and "no scripted driver acting for b" in meta["training"]["taught_by"]
+    terms = [t.strip() for t in cfg["reward"]["text"].split(";")]
+    assert all(t.startswith("b=zipper_") for t in terms)
+    assert {t.split("*")[0].split(":")[0] for t in terms} == {f"b=zipper_{n}" for n in
+                                                              ("b", "script", "safe_b", "gap_b", "lane_b", "pace_b")}
+    assert meta["action_map"] == "road_position" and cfg["drivers"] == {"a": "compliant", "c": "compliant"}
+
+
+@pytest.mark.parametrize("role", ["a", "b", "c"])
 def test_the_cloned_traffic_says_demonstrations_taught_it(role):
     meta = json.loads((CLONED / role / "meta.json").read_text())
     assert meta["scenario"] == "zipper_v1" and meta["role"] == role

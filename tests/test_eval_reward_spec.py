@@ -195,7 +195,8 @@ def test_a_checkpoint_driver_gets_its_spec_and_a_driver_replacing_a_checkpoint_t
         line = line_of(capsys, "overtaking_v0", "--agents", NOWHERE, "--driver", f"ego={spec}", "--episodes", "1")
         roles = line["reward_spec"]["roles"]
         assert roles["ego"]["source"] == "checkpoint:agents/checkpoints/overtaking_v0/ego"
-        assert RewardSpec.parse(roles["ego"]["spec"]).role_terms("ego")[0].paper  # trained on Eq. 3
+        terms = RewardSpec.parse(roles["ego"]["spec"]).role_terms("ego")  # chart-taught since stop 40
+        assert [(t.chart, t.delta) for t in terms] == [("overtaking_lanes", True)] * 2
         assert roles["other"]["source"] == "scenario default"
     line = line_of(capsys, "overtaking_v0", "--agents", str(CK / "overtaking_v0"), "--driver", "ego=compliant",
                    "--episodes", "1")

@@ -359,8 +359,8 @@ def test_the_flagged_list_names_shipped_scenarios_only():
 def test_reward_check_passes_on_the_shipped_zipper_traffic(capsys):
     """Since stop 39 the shipped zipper A and C are chart-taught (issue 21): under their own spec and
     training parameters no degenerate behaviour earns half of the best compliant return (the cloned
-    ones before them were flagged: standing earned 69 %). B's and the overtaking egos' specs are still
-    flagged (SHIPPED_FLAGGED)."""
+    ones before them were flagged: standing earned 69 %). Since stop 40 B's and overtaking_v0's are chart-taught
+    and pass too (the test above); the oncoming ego's spec is still flagged (SHIPPED_FLAGGED)."""
     status = main(["reward-check", "zipper_v1", "--role", "a", "--role", "c", "--no-progress"])
     out = capsys.readouterr().out
     assert status == 0, out[-3000:]
