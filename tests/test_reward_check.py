@@ -345,23 +345,15 @@ def _shipped_cases():
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario,roles", list(_shipped_cases()))
 def test_reward_check_passes_on_every_shipped_checkpoint(scenario, roles, capsys):
-    """Every shipped checkpoint's role, under its own spec and parameters (roles of one scenario in one call)."""
+    """Every shipped checkpoint's role, under its own spec and parameters (roles of one scenario in one call).
+    Since stop 39 the shipped zipper A and C are chart-taught, since stop 40 B and the overtaking ego too: no
+    degenerate behaviour earns half of the best compliant return (the cloned ones before them were flagged:
+    standing earned 85 % for A, 82 % for B, 50 % for the Eq. 3 ego)."""
     status = main(["reward-check", scenario, *[a for r in roles for a in ("--role", r)], "--no-progress"])
     out = capsys.readouterr().out
     assert status == 0, out[-3000:]
+    assert f"reward-check {scenario}: ok (0 flag(s))" in out
 
 
 def test_the_flagged_list_names_shipped_scenarios_only():
     assert SHIPPED_FLAGGED <= set(_shipped_roles())
-
-
-@pytest.mark.slow
-def test_reward_check_passes_on_the_shipped_zipper_traffic(capsys):
-    """Since stop 39 the shipped zipper A and C are chart-taught (issue 21): under their own spec and
-    training parameters no degenerate behaviour earns half of the best compliant return (the cloned
-    ones before them were flagged: standing earned 69 %). Since stop 40 B's and overtaking_v0's are chart-taught
-    and pass too (the test above); the oncoming ego's spec is still flagged (SHIPPED_FLAGGED)."""
-    status = main(["reward-check", "zipper_v1", "--role", "a", "--role", "c", "--no-progress"])
-    out = capsys.readouterr().out
-    assert status == 0, out[-3000:]
-    assert "reward-check zipper_v1: ok (0 flag(s))" in out
