@@ -32,7 +32,7 @@ from scenarios.controller_spec import (
     strip_spec,
 )
 
-__all__ = ["CHECKPOINT", "MIX", "load_checkpoint"]
+__all__ = ["CHECKPOINT", "MIX", "checkpoint_mismatch", "load_checkpoint"]
 
 
 def _check_checkpoint(spec: ControllerSpec) -> None:
@@ -54,14 +54,22 @@ def load_checkpoint(spec: ControllerSpec, scenario: str | None, role: str | None
         raise spec.error(str(exc)) from None
     except OSError as exc:
         raise spec.error(f"cannot read {str(path)!r}: {exc}") from None
-    meta = pol.meta
+    wrong = checkpoint_mismatch(pol.meta, scenario, role)
+    if wrong:
+        raise spec.error(wrong)
+    return pol
+
+
+def checkpoint_mismatch(meta: Any, scenario: str | None, role: str | None) -> str | None:
+    """Why a checkpoint (its :class:`~agents.policy.CheckpointMeta`) cannot drive ``role`` of
+    ``scenario`` (either may be None: not checked), or None when it can."""
     if scenario is not None and meta.scenario != scenario:
         from scenarios.registry import retired_note
 
-        raise spec.error(f"the checkpoint is for {meta.scenario} role {meta.role!r}, not {scenario}{retired_note(meta.scenario)}")
+        return f"the checkpoint is for {meta.scenario} role {meta.role!r}, not {scenario}{retired_note(meta.scenario)}"
     if role is not None and meta.role != role:
-        raise spec.error(f"the checkpoint is for role {meta.role!r} of {meta.scenario}, not role {role!r}")
-    return pol
+        return f"the checkpoint is for role {meta.role!r} of {meta.scenario}, not role {role!r}"
+    return None
 
 
 def _checkpoint_controller(spec: ControllerSpec, scenario: str | None, role: str | None, **_: Any) -> Any:

@@ -90,6 +90,7 @@ def checkpoint_terms(sc: Any, role: str, folder: Path, probes: dict | None = Non
     resolution (the terms are resolved as a core under the checkpoint's spec pays them, without
     building one: :func:`scenarios.reward_resolve.resolve_chart_terms`)."""
     import scenarios
+    from agents.controller_specs import checkpoint_mismatch
     from agents.policy import CheckpointError, read_meta
     from bench.config import BenchError
     from scenarios.reward_resolve import resolve_chart_terms
@@ -99,10 +100,9 @@ def checkpoint_terms(sc: Any, role: str, folder: Path, probes: dict | None = Non
     probes = {} if probes is None else probes
     try:
         meta = read_meta(folder)
-        if meta.scenario != sc.id:  # before its reward, which names that scenario's charts (as load_checkpoint says it)
-            raise BenchError(f"{folder}: the checkpoint is for {meta.scenario} role {meta.role!r}, not {sc.id}")
-        if meta.role != role:
-            raise BenchError(f"{folder}: the checkpoint is for role {meta.role!r} of {meta.scenario}, not role {role!r}")
+        wrong = checkpoint_mismatch(meta, sc.id, role)  # before its reward, which names that scenario's charts
+        if wrong:
+            raise BenchError(f"{folder}: {wrong}")
         config = meta.config or {}
         spec = RewardSpec.from_checkpoint_config(config, where)
         mode = (config.get("scenario_params") or {}).get("reward_mode", "paper")

@@ -69,7 +69,8 @@ default reward terms and the observation unchanged. v0 (stop 32) — ``other_spe
 ``oncoming_speed_spread`` added (default 0: every episode as before, bit for bit). v0 (stop 40) — the
 monitored charts ``overtaking_oncoming_clear`` (the rule's consequence as a one-view invariant, payable
 as a cost), ``overtaking_lane_ego`` (Ego's axle within 0.5 m of a lane centre) and ``overtaking_pace_ego``
-(keep pace unless Other is close ahead in the lane and the oncoming car still to come) added; the charts above, the default reward terms and the observation unchanged.
+(keep pace unless Other is close ahead in the lane and the oncoming car still to come) added; the
+charts above, the default reward terms and the observation unchanged.
 """
 
 from __future__ import annotations
@@ -146,7 +147,8 @@ class OvertakingOncomingScenario(Scenario):
     rule_charts = ("overtaking", "overtaking_oncoming_rule")
 
     # overtaking_lanes, overtaking_oncoming_clear (the rule's consequence as a one-view chart, payable as a cost;
-    # stop 40), overtaking_lane_ego / overtaking_pace_ego (near a lane centre, keep pace; stop 40): monitored and payable by a reward spec; not in the default terms or the observation
+    # stop 40), overtaking_lane_ego / overtaking_pace_ego (near a lane centre, keep pace; stop 40): monitored and
+    # payable by a reward spec; not in the default terms or the observation
     chart_paths = {"overtaking": "overtaking", "overtaking_oncoming_rule": "overtaking_oncoming_rule",
                    "overtaking_lanes": "overtaking_lanes", "overtaking_oncoming_clear": "overtaking_oncoming_clear",
                    "overtaking_lane_ego": "overtaking_lane_ego", "overtaking_pace_ego": "overtaking_pace_ego"}

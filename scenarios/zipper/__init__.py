@@ -126,7 +126,8 @@ train --keep traffic+probe`` (``keep_probe``) added (every existing chart, defau
 observation and episode unchanged). v1 (stop 40, issue 21) — the monitored charts ``zipper_safe_b`` /
 ``zipper_gap_b`` (the safe-distance and standstill-gap charts with b as the follower) and
 ``zipper_lane_b`` (b's rear axle within 0.5 m of a lane centre) and ``zipper_pace_b`` (the keep-pace
-chart with b as the driver), payable when b is trained, added (every existing chart, default reward term, observation and episode unchanged).
+chart with b as the driver), payable when b is trained, added (every existing chart, default reward
+term, observation and episode unchanged).
 """
 
 from __future__ import annotations
@@ -145,7 +146,7 @@ from .drivers import ZipperA, ZipperB, ZipperC
 from .reactive import ReactiveFollower
 from .training import WideB, standing_probe
 
-__all__ = ["ZipperParams", "ZipperScenario", "moved_works", "own_charts", "role_charts"]
+__all__ = ["B_CHARTS", "ZipperParams", "ZipperScenario", "moved_works", "own_charts", "role_charts"]
 
 WORKS_X, WORKS_LENGTH = 300.0, 60.0  # the works of the chart files: x in [300, 360] m
 
@@ -181,6 +182,10 @@ def role_charts(script: ChartFile) -> dict[str, ChartFile]:
         desc = f"Role {role}'s branch of zipper_script: seq(P, {', '.join(n.name for n in branch.parts)}, Q)."
         out[f"zipper_{role}"] = from_chart(f"zipper_{role}", script.entities, script.regions, chart, desc)
     return out
+
+
+#: b's cost charts (stop 40): monitored and payable when b is trained; not rules, default terms or observations
+B_CHARTS = ("zipper_safe_b", "zipper_gap_b", "zipper_lane_b", "zipper_pace_b")
 
 
 def own_charts(script: ChartFile) -> dict[str, ChartFile]:
@@ -257,19 +262,18 @@ class ZipperScenario(Scenario):
     chart_paths = {n: n for n in ("zipper_rule", "zipper_script", "zipper_safe_a", "zipper_safe_c", "zipper_flow_a",
                                   "zipper_flow_c", "zipper_speed_a", "zipper_speed_c", "zipper_resume_a",
                                   "zipper_resume_c", "zipper_pace_a", "zipper_pace_c", "zipper_gap_a", "zipper_gap_c",
-                                  "zipper_safe_b", "zipper_gap_b", "zipper_lane_b", "zipper_pace_b")}
+                                  *B_CHARTS)}
 
     @classmethod
     def derive_charts(cls, files: dict[str, ChartFile]) -> dict[str, ChartFile]:
         """The rule, the script, its per-role sequences (:func:`role_charts`), then the others, then
         a's and c's own parts of the script (:func:`own_charts`; monitored and payable, issue 21), then
-        b's safe-distance and gap charts (stop 40)."""
+        b's cost charts (:data:`B_CHARTS`, stop 40: last, so that every earlier chart keeps its index)."""
         out = {n: files[n] for n in ("zipper_rule", "zipper_script")}
         out.update(role_charts(files["zipper_script"]))
-        late = ("zipper_safe_b", "zipper_gap_b", "zipper_lane_b", "zipper_pace_b")  # stop 40: after the own parts, so every earlier chart keeps its index
-        out.update((n, f) for n, f in files.items() if n not in out and n not in late)
+        out.update((n, f) for n, f in files.items() if n not in out and n not in B_CHARTS)
         out.update(own_charts(files["zipper_script"]))
-        out.update((n, files[n]) for n in late if n in files)
+        out.update((n, files[n]) for n in B_CHARTS if n in files)
         return out
 
     @classmethod
