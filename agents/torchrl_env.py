@@ -38,6 +38,7 @@ so a run is reproducible from its seed.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -52,6 +53,7 @@ from scenarios.drivers import lookup
 from scenarios.lateral import LATERAL_MAPS, action_centres, offset_bound, steer_offsets
 from scenarios.reward_spec import ChartTerm, RewardSpec
 
+from .curriculum import Stage, stage_values
 from .policy import from_vehicle_action, to_vehicle_action
 
 #: A training reward term (the reward spec's :class:`scenarios.reward_spec.ChartTerm`; the old name).
@@ -134,6 +136,7 @@ class CoreEnv(EnvBase):
         train_shield: float | None = None,
         obs_scales: Mapping[str, Sequence[float]] | None = None,
         obs_clip: float | None = None,
+        curriculum: Sequence[Mapping[str, Any]] = (),
     ) -> None:
         super().__init__(batch_size=torch.Size([num_envs]), device="cpu")
         cls = scenarios.get(scenario_id)
@@ -236,6 +239,8 @@ class CoreEnv(EnvBase):
 
             self.shield = TrainingShield(self.core, self.roles, float(train_shield))
         self._decisions = 0
+        # --curriculum (agents.curriculum): parameters of the spawn that move with the sim steps collected so far
+        self.curriculum = tuple(Stage(**dict(c)) for c in curriculum)
         self._guided = np.zeros(num_envs, dtype=bool)
         self._guide_rng = np.random.default_rng([seed, 7])
 
@@ -281,6 +286,10 @@ class CoreEnv(EnvBase):
         mask = None
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict["_reset"].reshape(-1).numpy()
+        if self.curriculum:  # the worlds (re)started now spawn with the stages' current values
+            now = stage_values(self.curriculum, self._decisions * self.core.params.action_repeat)
+            if any(getattr(self.core.params, k) != v for k, v in now.items()):
+                self.core.params = dataclasses.replace(self.core.params, **now)
         if not self._seeded:
             self.core.reset(seed=self._seed)
             self._seeded = True

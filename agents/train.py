@@ -112,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
     from scenarios.lateral import LATERAL_MAPS, offset_bound
 
     from .collectors import CoreEnvFactory, plan_from_args
+    from .curriculum import parse_curriculum
     from .evaluate import EVAL_SEED, TEST_SEED, TRAFFIC_SEED, evaluate, probe_metrics, success_charts, traffic_metrics
     from .policy import CheckpointMeta, save_checkpoint
     from .sac import SACConfig, steps_to_reach, to_config_dict, train
@@ -128,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
 
     params.update(param_values(args.param or []))
     check_train_params(sc, params, args.transfer)
+    stages = parse_curriculum(getattr(args, "curriculum", None), sc, params, args.steps)  # --curriculum
     others = tuple(r for r in sc.roles if r not in roles)
     drivers = role_drivers(args.scenario, args.driver, "--driver", others)
     eval_drivers = {**drivers, **role_drivers(args.scenario, args.eval_driver, "--eval-driver", others)}
@@ -231,7 +233,7 @@ def run(args: argparse.Namespace) -> int:
         max_steer=None if lane else steer, max_brake=brake, guide_phase=args.bc, heading_scale=args.heading_scale,
         guide_floor=args.guide_floor, relabel=args.relabel, lateral=args.lateral, max_offset=steer if lane else None,
         train_shield=getattr(args, "train_shield", None), obs_scales={r: scales[r].tolist() for r in roles},
-        obs_clip=obs_clip)
+        obs_clip=obs_clip, curriculum=[st.to_dict() for st in stages])
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r], obs_clip) for r in roles}
@@ -268,6 +270,8 @@ def run(args: argparse.Namespace) -> int:
                            "bc_weight": args.bc_weight, "floor": args.guide_floor,
                            "relabel": bool(args.relabel), "clone_only": bool(args.clone_only)} if guide else None),
                 "scenario_params": params,
+                # --curriculum: training worlds spawned with other values first (agents.curriculum); absent when unused
+                **({"curriculum": [st.to_dict() for st in stages]} if stages else {}),
                 # the RSS shield in the training loop (agents.training_shield): the penalty per intervention
                 "training_shield": getattr(args, "train_shield", None),
                 "drivers": dict(_driver_specs(args.driver)),

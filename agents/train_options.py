@@ -303,6 +303,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="observation scales: those of the feature names (20 m, 2 m, 10 m/s ...) raised by powers of two"
                         " where 256 reset worlds exceed 16 scaled units (reset, the default since stop 34;"
                         " agents.torchrl_env.reset_observation_scales), or the names' alone (names: the runs before)")
+    p.add_argument("--curriculum", action="append", metavar="NAME=START@FROM-TO",
+                   help="a curriculum over a scenario parameter of the training worlds' spawn (repeatable, one per"
+                        " name): worlds spawn with NAME = START until FROM sim steps, then with a value moved linearly"
+                        " to the run's own (--param or the default) at TO, e.g. no_oncoming=1@0-150000 (FROM omitted: 0);"
+                        " evaluations, the reward check and meta.json's scenario_params use the run's values; recorded"
+                        " in meta.json config.curriculum (agents.curriculum) (default: none)")
     p.add_argument("--obs-clip", type=float, default=None, metavar="C",
                    help="clip every scaled observation to [-C, C] in training and wherever the checkpoint drives"
                         " (meta.json obs_clip): margins far beyond what decides an action (a car 500 m behind) look"
