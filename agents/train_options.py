@@ -131,6 +131,9 @@ def taught_by(config: dict) -> dict:
     parts.append(f"training shield, penalty {shield}" if shield is not None else "no training shield")
     if drivers:
         parts.append("other roles driven by " + ", ".join(f"{r}={d}" for r, d in sorted(drivers.items())))
+    for st in config.get("curriculum") or []:  # --curriculum: the environment moved, not a teacher
+        parts.append(f"a curriculum over the training worlds' spawn: {st['name']} from {st['start']:g} to"
+                     f" {st['target']:g} over sim steps {st['begin']}-{st['end']}")
     return {"teacher": "+".join(["charts", *extra]), "taught_by": "; ".join(parts)}
 
 

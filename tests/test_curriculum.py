@@ -106,6 +106,8 @@ def test_train_records_the_curriculum_and_refuses_a_bad_one(tmp_path):
                                              "end": 512}]
     assert meta["config"]["scenario_params"].get("no_oncoming", 0.2) == 0.2  # the run's value, not the start
     assert meta["training"]["teacher"] == "charts"  # a curriculum is the environment, not a teacher
+    assert "a curriculum over the training worlds' spawn: no_oncoming from 1 to 0.2 over sim steps 0-512" in (
+        meta["training"]["taught_by"])
     bad = subprocess.run([sys.executable, "-m", "tscbench", "train", "overtaking_oncoming_v0", "--steps", "512",
                           "--curriculum", "no_oncoming=1@0-9999", "--out", str(tmp_path / "bad")], cwd=ROOT,
                          capture_output=True, text=True, timeout=120)
