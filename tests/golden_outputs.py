@@ -51,9 +51,11 @@ REWARD_CASES = {
 CLONED_ZIPPER = ROOT / "examples" / "cloned_zipper_v1"
 #: the overtaking agent the paper's recipe trained (Eq. 3, behaviour cloning), shipped until stop 40, now here
 CLONED_OVERTAKING = ROOT / "examples" / "cloned_overtaking_v0"
+#: the oncoming-traffic ego taught with demonstrations (Eq. 3, cloning, relabelling), shipped until stop 41, now here
+CLONED_ONCOMING = ROOT / "examples" / "cloned_overtaking_oncoming_v0"
 #: where the recorded checkpoints that no longer ship live: (scenario, role) -> the folder holding <role>/
 RECORDED = {("zipper_v1", "a"): CLONED_ZIPPER, ("zipper_v1", "b"): CLONED_ZIPPER, ("zipper_v1", "c"): CLONED_ZIPPER,
-            ("overtaking_v0", "ego"): CLONED_OVERTAKING}
+            ("overtaking_v0", "ego"): CLONED_OVERTAKING, ("overtaking_oncoming_v0", "ego"): CLONED_ONCOMING}
 
 
 def checkpoint_config(scenario: str, role: str) -> dict:

@@ -316,10 +316,10 @@ def test_train_hook_modes(capsys):
 # -- the shipped checkpoints (flip SHIPPED_FLAGGED once the rewards rank behaviours correctly) --------------
 
 #: The shipped scenarios whose checkpoints' specs still pay a degenerate behaviour at least half of the compliant
-#: return (issue 21, item 2); their case is an expected failure (not run). Since stop 40 only the oncoming ego's
-#: (trained with demonstrations; no chart-taught one reaches the targets yet). Empty it when `tscbench
-#: reward-check` exits 0 on every shipped checkpoint.
-SHIPPED_FLAGGED = {"overtaking_oncoming_v0"}
+#: return (issue 21, item 2); their case would be an expected failure (not run). Empty since stop 41: the last
+#: demonstration-taught one (the oncoming ego, stand 92 %) moved to examples/cloned_overtaking_oncoming_v0 and
+#: a chart-taught ego ships in its place, so `tscbench reward-check` exits 0 on every shipped checkpoint.
+SHIPPED_FLAGGED: set[str] = set()
 
 
 def _shipped_roles() -> dict[str, list[str]]:
@@ -346,9 +346,10 @@ def _shipped_cases():
 @pytest.mark.parametrize("scenario,roles", list(_shipped_cases()))
 def test_reward_check_passes_on_every_shipped_checkpoint(scenario, roles, capsys):
     """Every shipped checkpoint's role, under its own spec and parameters (roles of one scenario in one call).
-    Since stop 39 the shipped zipper A and C are chart-taught, since stop 40 B and the overtaking ego too: no
-    degenerate behaviour earns half of the best compliant return (the cloned ones before them were flagged:
-    standing earned 85 % for A, 82 % for B, 50 % for the Eq. 3 ego)."""
+    Since stop 39 the shipped zipper A and C are chart-taught, since stop 40 B and the overtaking ego too, since
+    stop 41 the oncoming ego: no degenerate behaviour earns half of the best compliant return (the cloned ones
+    before them were flagged: standing earned 85 % for A, 82 % for B, 50 % for the Eq. 3 ego, 92 % for the
+    oncoming ego)."""
     status = main(["reward-check", scenario, *[a for r in roles for a in ("--role", r)], "--no-progress"])
     out = capsys.readouterr().out
     assert status == 0, out[-3000:]
