@@ -68,3 +68,18 @@ def test_the_bench_drives_it(tmp_path, capsys):
     rep = json.loads((out / "report.json").read_text())
     assert rep["summary"]["compliant"] == 1 and rep["summary"]["collisions_caused_by"] == {}
     assert "chart_taught_zipper_v1" in json.dumps(rep["meta"])
+
+
+def test_the_shipped_oncoming_ego_is_taught_by_the_charts_with_a_curriculum():
+    """Since stop 41 the shipped oncoming ego is chart-taught: the footprint chart's terms, the oncoming rule and
+    its consequence as a cost; the curriculum over the training worlds' spawn (no oncoming car at first) is on
+    record as part of the environment. The demonstration-taught ego it replaced says demonstrations taught it."""
+    meta = json.loads((ROOT / "agents" / "checkpoints" / "overtaking_oncoming_v0" / "ego" / "meta.json").read_text())
+    cfg = meta["config"]
+    assert cfg["guide"] is None and cfg.get("training_shield") is None and meta["training"]["teacher"] == "charts"
+    assert cfg["curriculum"] == [{"name": "no_oncoming", "start": 1.0, "target": 0.2, "begin": 100000, "end": 250000}]
+    assert "a curriculum over the training worlds' spawn: no_oncoming from 1 to 0.2" in meta["training"]["taught_by"]
+    charts = {t.split("*")[0].split(":")[0] for t in (x.strip() for x in cfg["reward"]["text"].split(";"))}
+    assert charts == {"ego=overtaking_lanes", "ego=overtaking_oncoming_rule", "ego=overtaking_oncoming_clear"}
+    old = json.loads((ROOT / "examples" / "cloned_overtaking_oncoming_v0" / "ego" / "meta.json").read_text())
+    assert old["training"]["teacher"] == "charts+demonstrations" and old["config"]["guide"]["relabel"] is True
