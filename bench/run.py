@@ -225,7 +225,8 @@ class EpisodeRunner:
         verdicts = {name: res.verdict for name, res in charts.items()}
         from scenarios.blame import judge_episode
 
-        judged = judge_episode(states, times, events, role, self.lanes, self.blocked_boxes)
+        judged = judge_episode(states, times, events, role, self.lanes, self.blocked_boxes,
+                               parked=self.sc.parked(point, self.params))
         why = {name: explain_recorded(core.compiled[name], atoms, signals, times, res, core.dt).as_dict()
                for name, res in charts.items()}
         controller.end(k, verdicts)

@@ -11,7 +11,8 @@ that training counts what the bench counts) reads its trajectory and events and 
   them); ``offroad`` and ``blocked_area`` events are ``caused_by`` the vehicle that left the road
   or entered the area (``rule`` ``left_road`` / ``entered_blocked_area``);
 - ``near_misses``: pairs (one of them traffic) whose footprints came closer than 2 m without
-  touching; ``phantom_stops``: stops of a traffic role while its way was free;
+  touching; ``phantom_stops``: stops of a traffic role while its way was free (not of a car the scenario parks
+  by design, ``Scenario.parked``: the overtaking scenarios' standing Other);
 - the episode's *validity*:
 
   ========================  ===============================================================

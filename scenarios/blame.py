@@ -67,8 +67,12 @@ def judge_episode(
     role: str,
     lanes: Sequence[tuple[float, float]],
     blocked: Sequence[tuple[float, float, float, float]] = (),
+    parked: Sequence[str] = (),
 ) -> dict:
     """Blame, traffic behaviour and validity of one episode (see the module docstring).
+
+    ``parked``: traffic roles that stand by the scenario's design (``Scenario.parked``); their stops are not
+    phantom stops (their collisions are judged as any other's).
 
     Returns ``{"events", "near_misses", "phantom_stops", "invalid_reasons", "event_violations"}``:
     ``events`` are copies of ``events`` with the blame fields added; the other lists hold dicts
@@ -113,6 +117,7 @@ def judge_episode(
                 invalid.append({**item, "caused_by": c})
     roles = list(states)
     nm = [m for m in near_misses(states, t, NEAR_MISS_M, roles) if any(e != role for e in m["entities"])]
-    ps = phantom_stops(states, t, traffic, lanes, blocked) if traffic and lanes else []
+    moving = [r for r in traffic if r not in set(parked)]
+    ps = phantom_stops(states, t, moving, lanes, blocked) if moving and lanes else []
     return {"events": out_events, "near_misses": nm, "phantom_stops": ps, "invalid_reasons": invalid,
             "event_violations": violations}

@@ -232,6 +232,13 @@ class Scenario:
         return ()
 
     @classmethod
+    def parked(cls, point: Mapping[str, Any], params: Params) -> tuple[str, ...]:
+        """The traffic roles that stand still by the scenario's design in the episode of ``point`` (a parked
+        car, whose driver keeps a speed of 0): the bench does not count their stops as phantom stops
+        (:func:`scenarios.blame.judge_episode`). ``()`` (the default): every traffic stop is judged."""
+        return ()
+
+    @classmethod
     def chart_files_for(cls, params: Params) -> dict[str, ChartFile]:
         """The chart files of an episode with ``params`` (:meth:`chart_files` unless
         :meth:`charts_key` says the params move a region)."""

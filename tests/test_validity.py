@@ -147,6 +147,24 @@ def test_judge_episode_splits_events_by_culprit():
     assert j3["invalid_reasons"][0]["rule"] == "left_road" and j3["event_violations"] == []
 
 
+def test_a_car_parked_by_design_is_not_a_phantom_stop():
+    """Stop 41: the overtaking scenarios' parked Other (and the oncoming scenario's absent car, parked behind
+    Ego) stood still in every episode and the report called it a phantom stop of the traffic. A scenario names
+    the roles that stand by design for an episode's point (``Scenario.parked``); only those are left out."""
+    n = 50
+    t = np.arange(n) * 0.1
+    st = {"ego": _car(10.0 + 10 * t, -2.0, n), "other": _car(100.0, -2.0, n), "third": _car(200.0, 2.0, n)}
+    both = judge_episode(st, t, [], "ego", LANES)["phantom_stops"]
+    assert sorted(p["entity"] for p in both) == ["other", "third"]
+    only = judge_episode(st, t, [], "ego", LANES, parked=("other",))["phantom_stops"]
+    assert [p["entity"] for p in only] == ["third"]  # a stop of a car not parked by design is still judged
+    ot, onc = scenarios.get("overtaking_v0"), scenarios.get("overtaking_oncoming_v0")
+    assert ot.parked({"other.v": 0.0}, None) == ("other",) and ot.parked({"other.v": 10.0}, None) == ()
+    assert onc.parked({"other.v": 0.0, "oncoming.present": 0, "oncoming.v": 15.0}, None) == ("other", "oncoming")
+    assert onc.parked({"other.v": 8.0, "oncoming.present": 1, "oncoming.v": 15.0}, None) == ()
+    assert scenarios.get("zipper_v1").parked({}, None) == ()
+
+
 def test_scenario_geometry_reads_lanes_and_blocked_boxes():
     core = scenarios.make_batched("zipper_v1", 1)
     sc = scenarios.get("zipper_v1")

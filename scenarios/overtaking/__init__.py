@@ -107,6 +107,11 @@ class OvertakingScenario(Scenario):
     chart_paths = {"overtaking": "overtaking", "overtaking_lanes": "overtaking_lanes"}  # tsc_core/charts/
 
     @classmethod
+    def parked(cls, point, params) -> tuple[str, ...]:
+        """Other stands by design when it spawns at 0 m/s (its driver keeps that speed): not a phantom stop."""
+        return ("other",) if float(point.get("other.v", 1.0)) == 0.0 else ()
+
+    @classmethod
     def space(cls, params: OvertakingParams) -> ParameterSpace:
         """Ego's initial state (four draws, the first version's order); Other's is fixed by the params."""
         return ParameterSpace(cls.id, (

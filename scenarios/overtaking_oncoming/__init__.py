@@ -154,6 +154,15 @@ class OvertakingOncomingScenario(Scenario):
                    "overtaking_lane_ego": "overtaking_lane_ego", "overtaking_pace_ego": "overtaking_pace_ego"}
 
     @classmethod
+    def parked(cls, point, params) -> tuple[str, ...]:
+        """Other at 0 m/s and the car of a world without oncoming traffic (parked behind Ego), or one
+        spawned at 0 m/s, stand by design (their drivers keep their speed): not phantom stops."""
+        out = ("other",) if float(point.get("other.v", 1.0)) == 0.0 else ()
+        if int(point.get("oncoming.present", 1)) == 0 or float(point.get("oncoming.v", 1.0)) == 0.0:
+            out += ("oncoming",)
+        return out
+
+    @classmethod
     def space(cls, params: OvertakingOncomingParams) -> ParameterSpace:
         """Seven draws in the first version's order: Ego's four, whether the oncoming car is there,
         its x and its y (drawn even when it is absent, so worlds stay aligned)."""
