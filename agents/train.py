@@ -129,7 +129,8 @@ def run(args: argparse.Namespace) -> int:
 
     params.update(param_values(args.param or []))
     check_train_params(sc, params, args.transfer)
-    stages = parse_curriculum(getattr(args, "curriculum", None), sc, params, args.steps)  # --curriculum
+    # --curriculum: the stages, as the training env takes them and meta.json records them
+    curriculum = [st.to_dict() for st in parse_curriculum(getattr(args, "curriculum", None), sc, params, args.steps)]
     others = tuple(r for r in sc.roles if r not in roles)
     drivers = role_drivers(args.scenario, args.driver, "--driver", others)
     eval_drivers = {**drivers, **role_drivers(args.scenario, args.eval_driver, "--eval-driver", others)}
@@ -233,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
         max_steer=None if lane else steer, max_brake=brake, guide_phase=args.bc, heading_scale=args.heading_scale,
         guide_floor=args.guide_floor, relabel=args.relabel, lateral=args.lateral, max_offset=steer if lane else None,
         train_shield=getattr(args, "train_shield", None), obs_scales={r: scales[r].tolist() for r in roles},
-        obs_clip=obs_clip, curriculum=[st.to_dict() for st in stages])
+        obs_clip=obs_clip, curriculum=curriculum)
 
     def do_eval(nets: dict, steps: int, episodes: int | None = None, seed: int = EVAL_SEED) -> dict:
         pols = {r: torch_policy(nets[r], low, high, scales[r], obs_clip) for r in roles}
@@ -271,7 +272,7 @@ def run(args: argparse.Namespace) -> int:
                            "relabel": bool(args.relabel), "clone_only": bool(args.clone_only)} if guide else None),
                 "scenario_params": params,
                 # --curriculum: training worlds spawned with other values first (agents.curriculum); absent when unused
-                **({"curriculum": [st.to_dict() for st in stages]} if stages else {}),
+                **({"curriculum": curriculum} if curriculum else {}),
                 # the RSS shield in the training loop (agents.training_shield): the penalty per intervention
                 "training_shield": getattr(args, "train_shield", None),
                 "drivers": dict(_driver_specs(args.driver)),
